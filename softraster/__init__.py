@@ -1,0 +1,42 @@
+"""softraster: a pure-numpy reference software rasterizer that computes what OpenGL computes.
+
+Public API (stable)::
+
+    import softraster as sr
+    mesh = sr.load_mesh("model.obj")
+    camera = sr.Camera(eye=(0, 0, 5), target=(0, 0, 0), up=(0, 1, 0), fov_y=45.0, near=1.5, far=20.0)
+    fb = sr.render(mesh, camera, size=(W, H), shading="depth")
+    sr.save_png(fb.color, "out.png")
+"""
+
+from . import depth, primitives
+from .camera import Camera
+from .errors import (
+    ComparisonError,
+    GLUnavailableError,
+    GoldenError,
+    MeshError,
+    OutputError,
+    ParameterError,
+    SceneError,
+    SoftrasterError,
+    SoftrasterWarning,
+)
+from .fragments import Fragments
+from .framebuffer import Framebuffer
+from .image_io import read_png, save_arrays, save_png, to_unorm8
+from .lighting import Material, PointLight
+from .mesh import Mesh, load_mesh
+from .pipeline import clip_coordinates, rasterize_clip, render
+from .shading import register_shader, shading_names
+from .transforms import look_at, model_matrix, normal_matrix, orthographic, perspective
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Camera", "ComparisonError", "Fragments", "Framebuffer", "GLUnavailableError", "GoldenError",
+    "Material", "Mesh", "MeshError", "OutputError", "ParameterError", "PointLight", "SceneError",
+    "SoftrasterError", "SoftrasterWarning", "clip_coordinates", "depth", "load_mesh", "look_at",
+    "model_matrix", "normal_matrix", "orthographic", "perspective", "primitives", "rasterize_clip",
+    "read_png", "register_shader", "render", "save_arrays", "save_png", "shading_names", "to_unorm8",
+]

@@ -1,0 +1,202 @@
+"""Stage 2, clipping in homogeneous clip space (Sutherland-Hodgman), as Mesa's draw_pipe_clip.c.
+
+The clip volume is ``-w <= x, y, z <= w``. Each plane is a 4-vector ``plane`` and a vertex
+``v`` is inside when ``dist = plane . v >= 0``. The planes, in Mesa's order
+(draw_context.c, ``draw->plane[0..5]``)::
+
+    0: x <= w   (-1,  0,  0, 1)     3: y >= -w  ( 0,  1,  0, 1)
+    1: x >= -w  ( 1,  0,  0, 1)     4: z >= -w  ( 0,  0,  1, 1)   near
+    2: y <= w   ( 0, -1,  0, 1)     5: z <= w   ( 0,  0, -1, 1)   far
+
+A triangle is clipped only against the planes some of its vertices are outside of, one
+plane at a time in this order. On an edge from an inside vertex ``v_in`` to an outside
+vertex ``v_out`` the new vertex is ``v_out + t (v_in - v_out)`` with the one parameter
+``t = dist_out / (dist_out - dist_in)`` for the position *and* every varying. softraster's
+only varyings here are the weights of the original triangle's three vertices, ``weights``;
+every attribute a shader needs is those weights applied to the original vertices, which is
+the same linear interpolation GL applies to each attribute. The clipped polygon goes on as a
+triangle fan. Nothing is divided by w here, so triangles crossing w = 0 come out right (the
+near plane removes everything with w <= 0).
+
+x and y are clipped only outside a guard band (:data:`GUARD_BAND`), as llvmpipe does:
+inside it the rasterizer's scissoring to the framebuffer does the work.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: The six clip planes in Mesa's order; rows are (a, b, c, d) with dist = a x + b y + c z + d w.
+CLIP_PLANES = np.array(
+    [
+        [-1, 0, 0, 1],
+        [1, 0, 0, 1],
+        [0, -1, 0, 1],
+        [0, 1, 0, 1],
+        [0, 0, 1, 1],
+        [0, 0, -1, 1],
+    ],
+    dtype=np.float32,
+)
+
+#: Guard-band factor for x and y: those planes clip at |x|, |y| <= GUARD_BAND * w.
+#: 1.0 clips exactly at the viewport edges.
+GUARD_BAND = 1.0
+
+#: Largest polygon a triangle can become: 3 corners plus one per plane.
+MAX_POLYGON = 3 + len(CLIP_PLANES)
+
+
+@dataclass(frozen=True)
+class ClippedTriangles:
+    """The triangles that leave the clipper, in draw order (face order, then fan order).
+
+    clip (T, 3, 4) float32: clip coordinates of the three corners, all with w > 0.
+    weights (T, 3, 3) float64: ``weights[t, k]`` are the barycentric weights of corner k with
+        respect to the *original* face's three vertices (a unit row for an unclipped corner).
+    face (T,) int64: the mesh face each triangle comes from.
+    dropped_nonfinite: number of faces dropped because a vertex is NaN or infinite.
+    """
+
+    clip: np.ndarray
+    weights: np.ndarray
+    face: np.ndarray
+    dropped_nonfinite: int = 0
+
+
+def plane_distances(vertices: np.ndarray, guard_band: float = GUARD_BAND) -> np.ndarray:
+    """Signed distances to the six planes.
+
+    vertices (..., 4) float32 -> (..., 6) float32; >= 0 means inside that plane.
+    """
+    x, y, z, w = (vertices[..., k] for k in range(4))
+    band = np.float32(guard_band) * w
+    return np.stack([band - x, x + band, band - y, y + band, z + w, w - z], axis=-1).astype(np.float32)
+
+
+def outcodes(vertices: np.ndarray, guard_band: float = GUARD_BAND) -> np.ndarray:
+    """Bit p set where a vertex is outside plane p. vertices (..., 4) float32 -> (...,) int64."""
+    outside = plane_distances(vertices, guard_band) < 0
+    return (outside * (1 << np.arange(len(CLIP_PLANES)))).sum(axis=-1)
+
+
+def _clip_polygons_against_plane(position, weights, count, plane_index, guard_band):
+    """One Sutherland-Hodgman pass over many polygons at once (Mesa's do_clip_tri inner loop).
+
+    position (N, K, 4) float32, weights (N, K, 3) float64, count (N,) int64 corners in use.
+    Returns the same three with K + 1 slots.
+    """
+    polygons, slots = count.shape[0], position.shape[1]
+    slot = np.arange(slots)
+    in_use = slot[None, :] < count[:, None]
+    following = np.where(slot[None, :] + 1 < count[:, None], slot[None, :] + 1, 0)  # edge k -> k+1 (wraps)
+    dist = plane_distances(position, guard_band)[..., plane_index]  # (N, K)
+    dist_next = np.take_along_axis(dist, following, axis=1)
+    # Mesa: the previous vertex is kept when dist_prev >= 0; a new vertex is made where
+    # DIFFERENT_SIGNS(dist, dist_prev) = dist * dist_prev <= 0 and dist != dist_prev.
+    keep = in_use & (dist >= 0)
+    crossing = in_use & (dist * dist_next <= 0) & (dist != dist_next)
+    # The new vertex always runs from the outside vertex towards the inside one.
+    next_position = np.take_along_axis(position, following[..., None], axis=1)
+    next_weights = np.take_along_axis(weights, following[..., None], axis=1)
+    current_outside = (dist < 0)[..., None]
+    out_position = np.where(current_outside, position, next_position)
+    in_position = np.where(current_outside, next_position, position)
+    out_weights = np.where(current_outside, weights, next_weights)
+    in_weights = np.where(current_outside, next_weights, weights)
+    dist_out = np.where(current_outside[..., 0], dist, dist_next)
+    dist_in = np.where(current_outside[..., 0], dist_next, dist)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(crossing, dist_out / (dist_out - dist_in), np.float32(0)).astype(np.float32)
+    new_position = (out_position + t[..., None] * (in_position - out_position)).astype(np.float32)
+    new_weights = out_weights + t[..., None].astype(np.float64) * (in_weights - out_weights)
+    # Emit, per slot k: [vertex k if kept] then [crossing of edge k -> k+1]; compact by cumsum.
+    emit = np.stack([keep, crossing], axis=2).reshape(polygons, 2 * slots)
+    candidates_position = np.stack([position, new_position], axis=2).reshape(polygons, 2 * slots, 4)
+    candidates_weights = np.stack([weights, new_weights], axis=2).reshape(polygons, 2 * slots, 3)
+    target = np.cumsum(emit, axis=1) - 1
+    rows = np.broadcast_to(np.arange(polygons)[:, None], emit.shape)
+    out_slots = slots + 1
+    result_position = np.zeros((polygons, out_slots, 4), np.float32)
+    result_weights = np.zeros((polygons, out_slots, 3), np.float64)
+    result_position[rows[emit], target[emit]] = candidates_position[emit]
+    result_weights[rows[emit], target[emit]] = candidates_weights[emit]
+    return result_position, result_weights, emit.sum(axis=1)
+
+
+def clip_polygons(corners: np.ndarray, codes: np.ndarray, guard_band: float = GUARD_BAND):
+    """Clip triangles (N, 3, 4) float32 whose corner outcodes (N, 3) int64 say they cross a plane.
+
+    Returns position (N, MAX_POLYGON, 4) float32, weights (N, MAX_POLYGON, 3) float64 and
+    count (N,) int64 (a polygon with count < 3 is empty).
+    """
+    polygons = corners.shape[0]
+    position = corners.astype(np.float32)
+    weights = np.broadcast_to(np.eye(3), (polygons, 3, 3)).copy()
+    count = np.full(polygons, 3, np.int64)
+    mask = np.bitwise_or.reduce(codes, axis=1)
+    for plane_index in range(len(CLIP_PLANES)):
+        selected = np.flatnonzero(((mask >> plane_index) & 1).astype(bool) & (count >= 3))
+        if selected.size:
+            new_position, new_weights, new_count = _clip_polygons_against_plane(
+                position[selected], weights[selected], count[selected], plane_index, guard_band
+            )
+        grown_position = np.zeros((polygons, position.shape[1] + 1, 4), np.float32)
+        grown_weights = np.zeros((polygons, position.shape[1] + 1, 3), np.float64)
+        grown_position[:, :-1], grown_weights[:, :-1] = position, weights
+        if selected.size:
+            grown_position[selected], grown_weights[selected], count[selected] = new_position, new_weights, new_count
+        position, weights = grown_position, grown_weights
+    return position, weights, count
+
+
+def fan(position: np.ndarray, weights: np.ndarray, count: np.ndarray):
+    """Polygons to triangles (v[k], v[k + 1], v[0]) for k = 1 .. count - 2, as Mesa emits them.
+
+    Returns clip (T, 3, 4), weights (T, 3, 3) and polygon (T,) int64 (the source row),
+    ordered by polygon then k.
+    """
+    triangles = np.clip(count - 2, 0, None)
+    polygon = np.repeat(np.arange(count.shape[0]), triangles)
+    first = np.cumsum(triangles) - triangles
+    k = np.arange(polygon.shape[0]) - np.repeat(first, triangles) + 1
+    corner_index = np.stack([k, k + 1, np.zeros_like(k)], axis=1)  # (T, 3)
+    rows = polygon[:, None]
+    return position[rows, corner_index], weights[rows, corner_index], polygon
+
+
+def clip_triangles(clip: np.ndarray, faces: np.ndarray, guard_band: float = GUARD_BAND) -> ClippedTriangles:
+    """Clip every face of a mesh against the view volume.
+
+    clip (V, 4) float32: vertex clip coordinates; faces (F, 3) int64.
+    Faces wholly inside skip the clipper, faces wholly outside one plane are dropped, faces
+    with a non-finite vertex are dropped and counted. Returns :class:`ClippedTriangles`.
+    """
+    clip = np.asarray(clip, dtype=np.float32)
+    corners = clip[faces]  # (F, 3, 4)
+    finite = np.all(np.isfinite(corners), axis=(1, 2))
+    codes = np.zeros(faces.shape[:1] + (3,), np.int64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        codes[finite] = outcodes(corners[finite], guard_band)
+    inside = finite & np.all(codes == 0, axis=1)
+    rejected = ~finite | (np.bitwise_and.reduce(codes, axis=1) != 0)
+    crossing = np.flatnonzero(~inside & ~rejected)
+    kept = np.flatnonzero(inside)
+    if crossing.size:
+        position, weights, count = clip_polygons(corners[crossing], codes[crossing], guard_band)
+        clipped_clip, clipped_weights, polygon = fan(position, weights, count)
+        clipped_face = crossing[polygon]
+    else:
+        clipped_clip = np.zeros((0, 3, 4), np.float32)
+        clipped_weights = np.zeros((0, 3, 3))
+        clipped_face = np.zeros(0, np.int64)
+    all_face = np.concatenate([kept, clipped_face])
+    order = np.argsort(all_face, kind="stable")  # draw order = face order, fan order within a face
+    all_clip = np.concatenate([corners[kept], clipped_clip])[order]
+    identity = np.broadcast_to(np.eye(3), (kept.size, 3, 3))
+    all_weights = np.concatenate([identity, clipped_weights])[order]
+    return ClippedTriangles(
+        clip=all_clip, weights=all_weights, face=all_face[order], dropped_nonfinite=int((~finite).sum())
+    )

@@ -1,0 +1,75 @@
+"""The conventions of the pipeline, each written in exactly one place.
+
+Coordinate systems (docs/conventions.md says the same in prose):
+
+* clip space: ``(x, y, z, w)``, inside when ``-w <= x, y, z <= w``.
+* NDC: ``(x, y, z) / w`` in ``[-1, 1]^3``.
+* window space: ``x_w = (x_ndc + 1) W / 2``, ``y_w = (y_ndc + 1) H / 2``, ``z_w = (z_ndc + 1) / 2``
+  (glViewport(0, 0, W, H), glDepthRange(0, 1)); y points up, the origin is the
+  bottom-left corner of the framebuffer, pixel (i, j) has its centre at (i + 0.5, j + 0.5).
+* image arrays (everything softraster returns): ``array[row, column]`` with row 0 at
+  the top, so ``row = H - 1 - j``. :func:`window_rows_to_image` is the only flip.
+
+Front faces are counter-clockwise in window space (glFrontFace(GL_CCW)).
+The fill rule lives in :mod:`softraster.rasterize`, the depth test in
+:mod:`softraster.depth_test`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ParameterError
+
+#: glDepthRange(near_val, far_val) of every render: window depth in [0, 1].
+DEPTH_RANGE = (0.0, 1.0)
+
+#: Depth the depth buffer is cleared to (glClearDepth(1.0)).
+DEPTH_CLEAR = 1.0
+
+#: Bits of sub-pixel precision of window x, y (llvmpipe's FIXED_ORDER).
+SUBPIXEL_BITS = 8
+
+#: The largest framebuffer softraster renders (pixels per side; GL_MAX_VIEWPORT_DIMS of llvmpipe).
+MAX_SIDE = 16384
+
+#: The pixel budget W * H of one render (64 Mi pixels, 4096 x 4096 uses a quarter of it).
+MAX_PIXELS = 1 << 26
+
+
+def viewport_transform(clip: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Perspective divide and viewport transform, in float32 as GL does it.
+
+    clip: (..., 4) float32 clip coordinates with w > 0 (after clipping).
+    size: (W, H).
+    Returns window (..., 3) float32: x_w, y_w in pixels (y up), z_w in [0, 1].
+    """
+    width, height = size
+    clip = np.asarray(clip, dtype=np.float32)
+    inv_w = np.float32(1.0) / clip[..., 3]
+    scale = np.array([width / 2.0, height / 2.0, (DEPTH_RANGE[1] - DEPTH_RANGE[0]) / 2.0], dtype=np.float32)
+    offset = np.array([width / 2.0, height / 2.0, (DEPTH_RANGE[1] + DEPTH_RANGE[0]) / 2.0], dtype=np.float32)
+    ndc = clip[..., :3] * inv_w[..., None]
+    return (ndc * scale + offset).astype(np.float32)
+
+
+def window_rows_to_image(array: np.ndarray) -> np.ndarray:
+    """Reorder an array whose row 0 is the window's bottom row (y = 0, as glReadPixels
+    returns it) so that row 0 is the top of the image. The one y-flip of softraster."""
+    return np.ascontiguousarray(np.asarray(array)[::-1])
+
+
+def validate_size(size) -> tuple[int, int]:
+    """``size`` as (W, H) ints with 1 <= W, H <= MAX_SIDE and W * H <= MAX_PIXELS."""
+    try:
+        width, height = (int(v) for v in size)
+        if any(float(v) != int(v) for v in size):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ParameterError("size", "two integers (width, height)", size) from None
+    if not (1 <= width <= MAX_SIDE and 1 <= height <= MAX_SIDE):
+        raise ParameterError("size", f"width and height between 1 and {MAX_SIDE}", size)
+    if width * height > MAX_PIXELS:
+        raise ParameterError("size", f"at most {MAX_PIXELS} pixels (width * height)", size)
+    return width, height
+

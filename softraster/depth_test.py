@@ -1,0 +1,65 @@
+"""Stage 6, the depth test: GL_LESS against a float32 depth buffer cleared to 1.0.
+
+GL processes primitives in order, and a fragment passes when ``depth < stored``. The
+survivor at a pixel is therefore the fragment of least depth, and among fragments of equal
+depth the one drawn first (the lowest index in draw order, i.e. the lowest face index).
+softraster reaches the same result order-independently: each fragment gets the 64-bit key
+``(float32 bits of depth) << 32 | (triangle + 1)`` (non-negative float32 bit patterns sort as
+the numbers), and each pixel keeps the minimum key. The cleared buffer holds the key of
+depth 1.0 and triangle "0" (none), so a fragment at depth exactly 1.0 fails, as GL_LESS
+against 1.0 does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+from .conventions import DEPTH_CLEAR
+from .interpolate import fragment_depth, screen_barycentrics
+from .rasterize import FragmentChunk
+from .triangle_setup import SetupTriangles
+
+_CLEAR_KEY = np.int64(np.float32(DEPTH_CLEAR).view(np.int32)) << 32
+
+
+@dataclass(frozen=True)
+class Visible:
+    """The fragments that survived the depth test, one per covered pixel.
+
+    pixel (N,) int64: window index j * W + i (j from the bottom row), ascending.
+    triangle (N,) int64: index into SetupTriangles.
+    depth (N,) float32: the stored window depth.
+    fragments_tested: how many fragments were tested in all (for benchmarks).
+    """
+
+    pixel: np.ndarray
+    triangle: np.ndarray
+    depth: np.ndarray
+    fragments_tested: int
+
+
+def depth_keys(depth: np.ndarray, triangle: np.ndarray) -> np.ndarray:
+    """(N,) float32 depth in [0, 1] and (N,) int64 triangle -> (N,) int64 keys, ordered as GL_LESS in draw order."""
+    return (depth.view(np.int32).astype(np.int64) << 32) | (triangle + 1)
+
+
+def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel_count: int) -> Visible:
+    """Resolve visibility over all fragment chunks of a frame.
+
+    chunks: the rasterizer's output; triangles: what it rasterized; pixel_count: W * H.
+    Memory: one int64 key per pixel plus one chunk at a time.
+    """
+    buffer = np.full(pixel_count, _CLEAR_KEY, dtype=np.int64)
+    tested = 0
+    for chunk in chunks:
+        bary = screen_barycentrics(chunk.edges, triangles.area[chunk.triangle])
+        depth = fragment_depth(bary, triangles.depth[chunk.triangle])
+        np.minimum.at(buffer, chunk.pixel, depth_keys(depth, chunk.triangle))
+        tested += chunk.pixel.size
+    pixel = np.flatnonzero((buffer & 0xFFFFFFFF) != 0)
+    key = buffer[pixel]
+    depth = (key >> 32).astype(np.int32).view(np.float32)
+    return Visible(pixel=pixel, triangle=(key & 0xFFFFFFFF) - 1, depth=depth, fragments_tested=tested)

@@ -1,0 +1,54 @@
+"""One exception hierarchy for everything softraster rejects.
+
+Every error names the parameter or the file at fault and what was expected.
+``SoftrasterError`` is the root; the subclasses also derive from the builtin
+type a Python user would expect (``ValueError``, ``OSError``), so both
+``except sr.SoftrasterError`` and ``except ValueError`` work.
+"""
+
+from __future__ import annotations
+
+
+class SoftrasterError(Exception):
+    """Root of every error softraster raises on purpose."""
+
+
+class ParameterError(SoftrasterError, ValueError):
+    """A scene, camera, size, shading or other parameter is out of range."""
+
+    def __init__(self, parameter: str, expected: str, got: object = None):
+        self.parameter = parameter
+        self.expected = expected
+        self.got = got
+        message = f"{parameter}: expected {expected}"
+        if got is not None:
+            message += f", got {got!r}"
+        super().__init__(message)
+
+
+class MeshError(SoftrasterError, ValueError):
+    """A mesh (array or file) is malformed, unreadable or empty."""
+
+
+class SceneError(SoftrasterError, ValueError):
+    """A scene file is malformed: unknown key, wrong type, missing mesh."""
+
+
+class OutputError(SoftrasterError, OSError):
+    """An output file or folder cannot be written."""
+
+
+class GLUnavailableError(SoftrasterError, RuntimeError):
+    """No OpenGL 4.5 context can be created (moderngl or EGL missing)."""
+
+
+class ComparisonError(SoftrasterError, AssertionError):
+    """Two renders differ by more than the stated tolerance."""
+
+
+class GoldenError(SoftrasterError, ValueError):
+    """A golden-image folder or manifest is missing, corrupt or incompatible."""
+
+
+class SoftrasterWarning(UserWarning):
+    """Something was dropped or replaced (NaN vertices, zero-length normals); the render goes on."""

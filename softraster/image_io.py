@@ -1,0 +1,87 @@
+"""Writing outputs: 8-bit PNGs (GL's unorm conversion) and arrays, always atomically."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import tempfile
+
+import numpy as np
+
+from .errors import OutputError, ParameterError
+
+
+def to_unorm8(color: np.ndarray) -> np.ndarray:
+    """GL's float-to-unorm8 conversion: round(clamp(c, 0, 1) * 255). (..., C) float -> (..., C) uint8.
+
+    NaN becomes 0.
+    """
+    color = np.nan_to_num(np.asarray(color, dtype=np.float32), nan=0.0)
+    return np.rint(np.clip(color, 0.0, 1.0) * np.float32(255.0)).astype(np.uint8)
+
+
+@contextlib.contextmanager
+def atomic_write(path, mode: str = "wb"):
+    """Open a temporary file beside ``path``; on success it replaces ``path`` in one rename.
+
+    On any error (or Ctrl-C) the temporary file is removed and ``path`` is left as it was.
+    """
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise OutputError(f"{path}: the folder {folder} does not exist")
+    try:
+        handle, temporary = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=folder)
+    except OSError as error:
+        raise OutputError(f"{path}: cannot write in {folder} ({error.strerror})") from None
+    try:
+        with os.fdopen(handle, mode) as stream:
+            yield stream
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(temporary)
+        raise
+
+
+def png_bytes(color: np.ndarray) -> bytes:
+    """Encode (H, W, 4|3) float colour or (H, W) gray as PNG bytes (deterministic)."""
+    from PIL import Image
+
+    array = np.asarray(color)
+    if array.ndim == 2:
+        array = array[..., None].repeat(3, axis=2)
+    if array.ndim != 3 or array.shape[2] not in (3, 4):
+        raise ParameterError("color", "an (H, W, 4), (H, W, 3) or (H, W) array", array.shape)
+    if array.dtype != np.uint8:
+        array = to_unorm8(array)
+    buffer = io.BytesIO()
+    Image.fromarray(array, mode="RGBA" if array.shape[2] == 4 else "RGB").save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def save_png(color: np.ndarray, path) -> None:
+    """Write colour (H, W, 4) float32 (row 0 = top) as an 8-bit PNG, atomically."""
+    data = png_bytes(color)
+    with atomic_write(path) as stream:
+        stream.write(data)
+
+
+def save_arrays(path, **arrays: np.ndarray) -> None:
+    """Write arrays to an uncompressed ``.npz``, atomically."""
+    with atomic_write(path) as stream:
+        np.savez(stream, **arrays)
+
+
+def read_png(path) -> np.ndarray:
+    """Read a PNG as (H, W, C) uint8."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as image:
+            return np.asarray(image.convert("RGBA" if image.mode in ("RGBA", "LA", "P") else "RGB"))
+    except (OSError, UnidentifiedImageError) as error:
+        raise OutputError(f"{path}: cannot be read as an image ({error})") from None

@@ -1,0 +1,143 @@
+"""The report's lighting equations as pure functions, shared by every lit shading model.
+
+With unit vectors N (normal), L = normalize(light - P), V = normalize(eye - P) and
+R = reflect(-L, N) = 2 (N . L) N - L::
+
+    I_a = k_a
+    I_d = max(N . L, 0) k_d
+    I_s = max(R . V, 0)^n k_s            (report: Phong reflection; not gated by N . L)
+    colour = I_a + sum_lights light_colour * (I_d + I_s)      per channel, alpha 1
+
+Blinn-Phong (``Material(model="blinn_phong")``, beyond the report) replaces R . V by
+N . H with H = normalize(L + V).
+
+GLSL twins: softraster/gl/shaders/lighting.glsl, functions of the same names.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ParameterError
+
+REFLECTION_MODELS = ("phong", "blinn_phong")
+
+
+def _rgb(name: str, value) -> tuple[float, float, float]:
+    try:
+        array = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ParameterError(name, "a number or an RGB triple", value) from None
+    if array.shape == (1,):
+        array = np.repeat(array, 3)
+    if array.shape != (3,) or not np.all(np.isfinite(array)):
+        raise ParameterError(name, "a finite number or an RGB triple of finite numbers", value)
+    return tuple(float(v) for v in array)
+
+
+@dataclass(frozen=True)
+class PointLight:
+    """A point light. position: world-space 3-vector (finite); color: RGB or one number."""
+
+    position: tuple = (7.5, 5.0, 4.5)
+    color: tuple = (1.0, 1.0, 1.0)
+
+    def __post_init__(self):
+        try:
+            position = np.asarray(self.position, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise ParameterError("light.position", "3 finite numbers", self.position) from None
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise ParameterError("light.position", "3 finite numbers", self.position)
+        object.__setattr__(self, "position", tuple(float(v) for v in position))
+        object.__setattr__(self, "color", _rgb("light.color", self.color))
+
+
+@dataclass(frozen=True)
+class Material:
+    """Phong material: k_a, k_d, k_s (numbers or RGB triples, >= 0) and shininess n >= 0.
+
+    model: "phong" (the report's R . V, default) or "blinn_phong" (N . H).
+    """
+
+    ambient: object = 0.1
+    diffuse: object = 0.7
+    specular: object = 0.5
+    shininess: float = 32.0
+    model: str = "phong"
+
+    def __post_init__(self):
+        for name in ("ambient", "diffuse", "specular"):
+            rgb = _rgb(f"material.{name}", getattr(self, name))
+            if min(rgb) < 0:
+                raise ParameterError(f"material.{name}", "non-negative coefficient(s)", getattr(self, name))
+            object.__setattr__(self, name, rgb)
+        if not isinstance(self.shininess, (int, float)) or not math.isfinite(self.shininess) or self.shininess < 0:
+            raise ParameterError("material.shininess", "a finite number >= 0", self.shininess)
+        object.__setattr__(self, "shininess", float(self.shininess))
+        if self.model not in REFLECTION_MODELS:
+            raise ParameterError("material.model", f"one of {', '.join(REFLECTION_MODELS)}", self.model)
+
+
+def normalize(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors (N, 3) float64 and a mask (N,) bool of the zero-length (or non-finite) inputs,
+    which come out as (0, 0, 0) instead of NaN."""
+    length = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    bad = ~(np.isfinite(length) & (length > 0))
+    unit = np.divide(vectors, length, out=np.zeros_like(vectors, dtype=np.float64), where=~bad)
+    return unit, bad[..., 0]
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot product (N, 3), (N, 3) -> (N,)."""
+    return np.einsum("...k,...k->...", a, b)
+
+
+def reflect(incident: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """GLSL reflect(I, N) = I - 2 (N . I) N. (N, 3), (N, 3) -> (N, 3)."""
+    return incident - 2.0 * dot(normal, incident)[..., None] * normal
+
+
+def ambient(material: Material) -> np.ndarray:
+    """I_a = k_a, (3,) float64."""
+    return np.asarray(material.ambient, dtype=np.float64)
+
+
+def diffuse(normal: np.ndarray, light_dir: np.ndarray, material: Material) -> np.ndarray:
+    """I_d = max(N . L, 0) k_d. normal, light_dir (N, 3) unit -> (N, 3)."""
+    return np.maximum(dot(normal, light_dir), 0.0)[..., None] * np.asarray(material.diffuse)
+
+
+def specular(normal: np.ndarray, light_dir: np.ndarray, view_dir: np.ndarray, material: Material) -> np.ndarray:
+    """I_s = max(R . V, 0)^n k_s with R = reflect(-L, N) (or max(N . H, 0)^n for Blinn-Phong).
+
+    normal, light_dir, view_dir (N, 3) unit -> (N, 3). 0^0 is 1, as GLSL's pow(0, 0) on llvmpipe.
+    """
+    if material.model == "blinn_phong":
+        half, _ = normalize(light_dir + view_dir)
+        cosine = dot(normal, half)
+    else:
+        cosine = dot(reflect(-light_dir, normal), view_dir)
+    return np.power(np.maximum(cosine, 0.0), material.shininess)[..., None] * np.asarray(material.specular)
+
+
+def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, material: Material) -> tuple[np.ndarray, np.ndarray]:
+    """The report's colour at points: k_a + sum over lights of light_colour (I_d + I_s).
+
+    position (N, 3) world, normal (N, 3) world (any length: renormalised here), eye (3,),
+    lights: sequence of PointLight. Returns rgba (N, 4) float64 and a mask (N,) bool of points
+    whose normal had zero length (those get the ambient term only).
+    """
+    unit_normal, degenerate = normalize(normal)
+    view_dir, _ = normalize(np.asarray(eye, dtype=np.float64) - position)
+    rgb = np.broadcast_to(ambient(material), position.shape).copy()
+    for light in lights:  # a handful of lights, each vectorised over all points
+        light_dir, _ = normalize(np.asarray(light.position) - position)
+        rgb += np.asarray(light.color) * (
+            diffuse(unit_normal, light_dir, material) + specular(unit_normal, light_dir, view_dir, material)
+        )
+    rgb[degenerate] = ambient(material)
+    return np.concatenate([rgb, np.ones((rgb.shape[0], 1))], axis=1), degenerate

@@ -1,0 +1,103 @@
+"""Lit shading models (thin wrappers of :mod:`softraster.lighting`) and the normals view.
+
+* ``"gouraud"``: lighting per *vertex* in world space, colours interpolated perspective-correct
+  (GLSL ``smooth``). GLSL twin: gl/shaders/gouraud.vert.
+* ``"phong"``: world position and normal interpolated perspective-correct, the normal
+  renormalised, lighting per pixel. GLSL twin: gl/shaders/phong.frag.
+* ``"flat"``: one colour per face, as the report's geometry shader: face normal
+  normalize(cross(b - a, c - a)) of the world-space corners, lit at the centroid (a + b + c) / 3;
+  pieces of a clipped face keep the face's colour. GLSL twin: gl/shaders/flat.geom.
+* ``"normals"``: normalize(interpolated world normal) * 0.5 + 0.5. GLSL twin: gl/shaders/normals.frag.
+
+Zero-length normals give the ambient colour (never NaN); they are counted in a warning.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ParameterError
+from .fragments import Fragments
+from .interpolate import interpolate_attribute
+from .lighting import Material, PointLight, normalize, phong_lighting
+from .shading import ShadingContext, register_shader
+
+
+def resolve_lighting(light, material) -> tuple[tuple[PointLight, ...], Material]:
+    """Defaults and checks: light None -> (PointLight(),), a PointLight -> (light,), a list -> tuple."""
+    if light is None:
+        lights = (PointLight(),)
+    elif isinstance(light, PointLight):
+        lights = (light,)
+    elif isinstance(light, (list, tuple)) and light and all(isinstance(item, PointLight) for item in light):
+        lights = tuple(light)
+    else:
+        raise ParameterError("light", "a PointLight or a non-empty list of PointLight", light)
+    if material is None:
+        material = Material()
+    elif not isinstance(material, Material):
+        raise ParameterError("material", "a softraster.Material", material)
+    return lights, material
+
+
+def _corner_values(fragments: Fragments, context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray:
+    """(N, 3, C): the per-vertex values at the three corners of each fragment's face."""
+    return per_vertex[context.mesh.faces[fragments.face]]
+
+
+def _warn_degenerate(context: ShadingContext, count: int, where: str) -> None:
+    if count:
+        context.warnings.append(f"{count} {where} with a zero-length normal shaded with the ambient term only")
+
+
+def gouraud_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
+    """Lighting at the vertices, colours interpolated with the fragments' barycentrics."""
+    vertices = context.vertices
+    vertex_color, degenerate = phong_lighting(
+        vertices.world_position, vertices.world_normal, context.camera.eye, context.lights, context.material
+    )
+    used = np.zeros(vertex_color.shape[0], bool)
+    used[context.mesh.faces[np.unique(fragments.face)]] = True
+    _warn_degenerate(context, int((degenerate & used).sum()), "vertices")
+    return interpolate_attribute(fragments.bary, _corner_values(fragments, context, vertex_color))
+
+
+def phong_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
+    """Position and normal interpolated per pixel, normal renormalised, lighting per pixel."""
+    vertices = context.vertices
+    position = interpolate_attribute(fragments.bary, _corner_values(fragments, context, vertices.world_position))
+    normal = interpolate_attribute(fragments.bary, _corner_values(fragments, context, vertices.world_normal))
+    color, degenerate = phong_lighting(position, normal, context.camera.eye, context.lights, context.material)
+    _warn_degenerate(context, int(degenerate.sum()), "pixels")
+    return color
+
+
+def face_normal_and_centroid(world_corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The report's geometry shader: world_corners (F, 3, 3) -> (cross(b - a, c - a) (F, 3), centroid (F, 3))."""
+    a, b, c = world_corners[:, 0], world_corners[:, 1], world_corners[:, 2]
+    return np.cross(b - a, c - a), (a + b + c) / 3.0
+
+
+def flat_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
+    """One colour per face: lighting at the centroid with the geometric face normal."""
+    faces, inverse = np.unique(fragments.face, return_inverse=True)
+    corners = context.vertices.world_position[context.mesh.faces[faces]]
+    normal, centroid = face_normal_and_centroid(corners)
+    face_color, degenerate = phong_lighting(centroid, normal, context.camera.eye, context.lights, context.material)
+    _warn_degenerate(context, int(degenerate.sum()), "faces")
+    return face_color[inverse.reshape(-1)]
+
+
+def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
+    """Debug view: normalize(interpolated world normal) * 0.5 + 0.5, alpha 1."""
+    normal = interpolate_attribute(fragments.bary, _corner_values(fragments, context, context.vertices.world_normal))
+    unit, degenerate = normalize(normal)
+    _warn_degenerate(context, int(degenerate.sum()), "pixels")
+    rgb = unit * 0.5 + 0.5
+    return np.concatenate([rgb, np.ones((rgb.shape[0], 1))], axis=1)
+
+
+register_shader("gouraud", gouraud_shader)
+register_shader("phong", phong_shader)
+register_shader("flat", flat_shader)
+register_shader("normals", normals_shader)

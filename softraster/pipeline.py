@@ -1,0 +1,151 @@
+"""The pipeline, stage by stage. ``render`` = visibility (stages 1-6), then shading.
+
+    vertex_stage        object -> clip space, world varyings          vertex.py
+    clip_triangles      Sutherland-Hodgman against the view volume    clipping.py
+    setup_triangles     divide, viewport, snap, cull                  triangle_setup.py
+    rasterize           edge functions, fill rule                     rasterize.py
+    depth_test          GL_LESS, float32, draw order at ties          depth_test.py
+    interpolate_fragments  barycentrics of the visible pixels         fragments.py / interpolate.py
+    shader              colour per visible pixel                      shading.py
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .camera import Camera
+from .clipping import clip_triangles
+from .conventions import DEPTH_CLEAR, validate_size
+from .depth_test import depth_test
+from .errors import ParameterError, SoftrasterWarning
+from .fragments import Fragments, interpolate_fragments
+from .framebuffer import Framebuffer
+from .mesh import Mesh
+from .rasterize import rasterize
+from .shading import ShadingContext, get_shader
+from .transforms import model_matrix
+from .triangle_setup import setup_triangles
+from .vertex import VertexOutput, vertex_stage
+
+
+def _validated_model(model) -> np.ndarray:
+    if model is None:
+        return model_matrix()
+    matrix = np.asarray(model, dtype=np.float64)
+    if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
+        raise ParameterError("model", "a finite 4x4 matrix", getattr(matrix, "shape", model))
+    return matrix
+
+
+def _check_inputs(mesh, camera):
+    if not isinstance(mesh, Mesh):
+        raise ParameterError("mesh", "a softraster.Mesh (see sr.load_mesh)", type(mesh).__name__)
+    if not isinstance(camera, Camera):
+        raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
+
+
+def vertex_output(mesh: Mesh, camera: Camera, size, model=None) -> VertexOutput:
+    """Stage 1 for a mesh and camera: clip coordinates (V, 4) float32 and world varyings."""
+    _check_inputs(mesh, camera)
+    width, height = validate_size(size)
+    model = _validated_model(model)
+    return vertex_stage(
+        mesh.positions, mesh.normals, model, camera.view_matrix(), camera.projection_matrix(width / height)
+    )
+
+
+def clip_coordinates(mesh: Mesh, camera: Camera, size, model=None) -> np.ndarray:
+    """(V, 4) float32: gl_Position of every vertex, exactly what the clipper consumes."""
+    return vertex_output(mesh, camera, size, model).clip
+
+
+def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none"):
+    """Stages 2-6 from clip coordinates (V, 4) float32 and faces (F, 3) int64.
+
+    Returns (fragments, stats) with stats = dict(dropped_nonfinite, triangles_rasterized,
+    fragments_tested).
+    """
+    size = validate_size(size)
+    clipped = clip_triangles(clip, faces)
+    triangles = setup_triangles(clipped, size, cull)
+    visible = depth_test(rasterize(triangles, size), triangles, size[0] * size[1])
+    fragments = interpolate_fragments(visible, triangles, size)
+    stats = {
+        "dropped_nonfinite": clipped.dropped_nonfinite,
+        "triangles_rasterized": int(triangles.face.size),
+        "fragments_tested": visible.fragments_tested,
+    }
+    return fragments, stats
+
+
+def _background(background) -> np.ndarray:
+    try:
+        color = np.asarray(background, dtype=np.float32).reshape(-1)
+    except (TypeError, ValueError):
+        color = np.zeros(0)
+    if color.shape == (3,):
+        color = np.append(color, np.float32(1.0))
+    if color.shape != (4,) or not np.all(np.isfinite(color)):
+        raise ParameterError("background", "an RGB or RGBA colour of finite numbers", background)
+    return color
+
+
+def framebuffer_from_fragments(fragments: Fragments, color: np.ndarray, background, info=None) -> Framebuffer:
+    """Assemble the dense Framebuffer from per-fragment colours (N, 4)."""
+    return Framebuffer(
+        color=fragments.image(np.asarray(color, dtype=np.float32), _background(background), np.float32),
+        depth=fragments.image(fragments.depth, DEPTH_CLEAR, np.float32),
+        triangle_id=fragments.image(fragments.face, -1, np.int64),
+        bary=fragments.image(fragments.bary.astype(np.float32), 0.0, np.float32),
+        info=dict(info or {}),
+    )
+
+
+def render(
+    mesh: Mesh,
+    camera: Camera,
+    size=(512, 512),
+    shading: str = "depth",
+    model=None,
+    cull: str = "none",
+    background=(0.0, 0.0, 0.0, 1.0),
+    light=None,
+    material=None,
+    backend: str = "numpy",
+) -> Framebuffer:
+    """Render a mesh: visibility by the numpy pipeline (or GL with backend="gl"), then shading.
+
+    size: (W, H) pixels; shading: a name of :func:`softraster.shading.shading_names`;
+    model: 4x4 model matrix (default identity); cull: "none", "back" or "front";
+    background: RGB(A) where nothing is drawn; light: a PointLight or a list of them;
+    material: a Material (both for the lit shadings).
+    """
+    if backend == "gl":
+        from .gl import render_gl
+
+        return render_gl(mesh, camera, size, shading, model, cull, background, light, material)
+    if backend != "numpy":
+        raise ParameterError("backend", "'numpy' or 'gl'", backend)
+    _check_inputs(mesh, camera)
+    shader = get_shader(shading)
+    background_color = _background(background)
+    model = _validated_model(model)
+    vertices = vertex_output(mesh, camera, size, model)
+    fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, cull)
+    if stats["dropped_nonfinite"]:
+        warnings.warn(
+            f"mesh '{mesh.name}': {stats['dropped_nonfinite']} triangle(s) with NaN or infinite vertices dropped",
+            SoftrasterWarning,
+            stacklevel=2,
+        )
+    from .lighting_shaders import resolve_lighting
+
+    lights, material = resolve_lighting(light, material)
+    context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=model, lights=lights, material=material)
+    color = shader(fragments, context)
+    for message in context.warnings:
+        warnings.warn(message, SoftrasterWarning, stacklevel=2)
+    info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats}
+    return framebuffer_from_fragments(fragments, color, background_color, info)

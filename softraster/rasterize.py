@@ -1,0 +1,174 @@
+"""Stage 4, rasterization: integer edge functions at pixel centres, with GL's fill rule.
+
+Coordinates are the fixed-point ones of :mod:`softraster.triangle_setup`: pixel (i, j)
+has its centre at (i << 8, j << 8), y up. For a counter-clockwise triangle (v0, v1, v2),
+edge k runs from ``a = v[k + 1]`` to ``b = v[k + 2]`` (indices mod 3), opposite corner k,
+and its edge function is::
+
+    E_k(p) = (b.x - a.x) (p.y - a.y) - (b.y - a.y) (p.x - a.x)        (exact in int64)
+
+which is > 0 inside, 0 on the edge, and equals the doubled area at corner k, so that
+``E_k(p) / area`` is corner k's screen-space barycentric.
+
+Fill rule (llvmpipe, lp_setup_tri.c, in GL's y-up window coordinates): a pixel centre
+exactly on an edge is drawn when the edge is a *left* edge (``b.y < a.y``: the triangle is
+to its right) or a *bottom* edge (``b.y == a.y`` and ``b.x > a.x``). Hence a centre on an
+edge shared by two triangles is drawn exactly once. This function is the only place that
+knows the rule: :func:`inclusive_edges`.
+
+Vectorisation: each triangle's pixel bounding box is cut into tiles of Sx x Sy pixels,
+Sx, Sy powers of two fitted to the box (at most :data:`TILE` a side). Tiles of equal shape
+form a bucket, evaluated as one dense (tiles, Sy, Sx) block, chunked so that no block has
+more than :data:`BLOCK_SAMPLES` samples. Peak memory of this stage is about
+``80 bytes x BLOCK_SAMPLES`` (~ 84 MB) plus the fragments of one chunk.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator
+
+import numpy as np
+
+from .conventions import SUBPIXEL_BITS
+from .triangle_setup import SetupTriangles
+
+#: Largest tile side in pixels.
+TILE = 64
+#: Most samples (tile pixels) evaluated in one dense block.
+BLOCK_SAMPLES = 1 << 20
+
+_ONE = 1 << SUBPIXEL_BITS
+
+
+@dataclass(frozen=True)
+class FragmentChunk:
+    """Covered pixel centres of some triangles (one block of the rasterizer).
+
+    pixel (N,) int64: window index j * W + i (j counted from the bottom row).
+    triangle (N,) int64: index into the SetupTriangles.
+    edges (N, 3) int64: E_0, E_1, E_2 at the pixel centre (all >= 0).
+    """
+
+    pixel: np.ndarray
+    triangle: np.ndarray
+    edges: np.ndarray
+
+
+def edge_coefficients(fixed: np.ndarray):
+    """Edge functions as E_k = A_k x + B_k y + C_k, for triangles (T, 3, 2) int64.
+
+    Returns A, B, C, each (T, 3) int64, for x, y in fixed point.
+    """
+    a = fixed[:, [1, 2, 0]]  # edge k starts at v[k + 1]
+    b = fixed[:, [2, 0, 1]]  # and ends at v[k + 2]
+    dx = b[..., 0] - a[..., 0]
+    dy = b[..., 1] - a[..., 1]
+    A = -dy
+    B = dx
+    C = dy * a[..., 0] - dx * a[..., 1]
+    return A, B, C
+
+
+def inclusive_edges(fixed: np.ndarray) -> np.ndarray:
+    """The fill rule: (T, 3) int64, 1 where edge k owns the pixel centres on it, else 0.
+
+    Left edges (dy < 0) and bottom edges (dy == 0, dx > 0) of a counter-clockwise
+    triangle in y-up window space are inclusive.
+    """
+    A, B, _ = edge_coefficients(fixed)
+    dy, dx = -A, B
+    return ((dy < 0) | ((dy == 0) & (dx > 0))).astype(np.int64)
+
+
+def edge_values(fixed: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """E_k at pixel centres: fixed (N, 3, 2) int64, column i (N,), row j (N,) -> (N, 3) int64."""
+    A, B, C = edge_coefficients(fixed)
+    return A * (column[:, None] << SUBPIXEL_BITS) + B * (row[:, None] << SUBPIXEL_BITS) + C
+
+
+def covers(edges: np.ndarray, inclusive: np.ndarray) -> np.ndarray:
+    """Whether pixel centres are inside: edges (..., 3) int64, inclusive (..., 3) -> (...,) bool."""
+    return np.all(edges + inclusive > 0, axis=-1)
+
+
+def pixel_bounds(fixed: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Inclusive pixel box of the centres each triangle can cover, clamped to the framebuffer.
+
+    fixed (T, 3, 2) int64 -> (T, 4) int64 columns (x_min, y_min, x_max, y_max); empty when min > max.
+    """
+    width, height = size
+    low = -(-fixed.min(axis=1) // _ONE)  # ceil: first centre at or right of the leftmost corner
+    high = fixed.max(axis=1) // _ONE  # floor
+    low = np.maximum(low, 0)
+    high = np.minimum(high, [width - 1, height - 1])
+    return np.concatenate([low, high], axis=1)
+
+
+def _next_power_of_two(values: np.ndarray) -> np.ndarray:
+    return np.left_shift(1, np.ceil(np.log2(np.maximum(values, 1))).astype(np.int64))
+
+
+def tiles(bounds: np.ndarray):
+    """Cut the boxes (T, 4) into tiles. Returns triangle (K,), x0 (K,), y0 (K,), and the tile
+    shape (K, 2) = (Sx, Sy), all int64; boxes that are empty give no tiles."""
+    extent = bounds[:, 2:] - bounds[:, :2] + 1  # (T, 2) box width, height
+    nonempty = np.all(extent > 0, axis=1)
+    triangle = np.flatnonzero(nonempty)
+    extent, origin = extent[nonempty], bounds[nonempty, :2]
+    shape = np.minimum(_next_power_of_two(extent), TILE)  # (T', 2)
+    count = -(-extent // shape)  # tiles across, up
+    per_triangle = count[:, 0] * count[:, 1]
+    item_triangle = np.repeat(np.arange(triangle.size), per_triangle)
+    first = np.cumsum(per_triangle) - per_triangle
+    local = np.arange(item_triangle.size) - first[item_triangle]
+    tile_x = local % count[item_triangle, 0]
+    tile_y = local // count[item_triangle, 0]
+    x0 = origin[item_triangle, 0] + tile_x * shape[item_triangle, 0]
+    y0 = origin[item_triangle, 1] + tile_y * shape[item_triangle, 1]
+    return triangle[item_triangle], x0, y0, shape[item_triangle]
+
+
+def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[FragmentChunk]:
+    """Yield the covered pixel centres of every triangle, block by block.
+
+    triangles: T counter-clockwise triangles of non-zero area; size: (W, H).
+    Every (pixel, triangle) pair covered under the fill rule appears exactly once.
+    """
+    width, _ = size
+    if triangles.fixed.shape[0] == 0:
+        return
+    bounds = pixel_bounds(triangles.fixed, size)
+    triangle, x0, y0, shape = tiles(bounds)
+    A, B, C = edge_coefficients(triangles.fixed)
+    inclusive = inclusive_edges(triangles.fixed)
+    bucket_key = shape[:, 0] * (TILE + 1) + shape[:, 1]
+    for key in np.unique(bucket_key):
+        members = np.flatnonzero(bucket_key == key)
+        tile_width, tile_height = int(key // (TILE + 1)), int(key % (TILE + 1))
+        per_block = max(1, BLOCK_SAMPLES // (tile_width * tile_height))
+        offset_x = np.arange(tile_width, dtype=np.int64)
+        offset_y = np.arange(tile_height, dtype=np.int64)
+        for start in range(0, members.size, per_block):
+            items = members[start : start + per_block]
+            owner = triangle[items]
+            column = x0[items, None, None] + offset_x[None, None, :]  # (n, 1, Sx)
+            row = y0[items, None, None] + offset_y[None, :, None]  # (n, Sy, 1)
+            in_box = (column <= bounds[owner, 2, None, None]) & (row <= bounds[owner, 3, None, None])
+            covered = in_box
+            edge_blocks = []
+            for k in range(3):  # E_k = A x + B y + C over the block, x = i << 8, y = j << 8
+                edge = (
+                    (A[owner, k, None, None] * (column << SUBPIXEL_BITS))
+                    + (B[owner, k, None, None] * (row << SUBPIXEL_BITS))
+                    + C[owner, k, None, None]
+                )
+                covered = covered & (edge + inclusive[owner, k, None, None] > 0)
+                edge_blocks.append(edge)
+            item, oy, ox = np.nonzero(covered)
+            if item.size == 0:
+                continue
+            pixel_column = x0[items][item] + ox
+            pixel_row = y0[items][item] + oy
+            edges = np.stack([blk[item, oy, ox] for blk in edge_blocks], axis=1)
+            yield FragmentChunk(pixel=pixel_row * width + pixel_column, triangle=owner[item], edges=edges)

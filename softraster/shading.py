@@ -1,0 +1,87 @@
+"""Shading: turns :class:`~softraster.fragments.Fragments` into colours, once per visible pixel.
+
+A shader is a callable ``shader(fragments, context) -> (N, 4) colour`` registered under a
+name with :func:`register_shader`; ``render(..., shading=name)`` looks it up here. This module
+registers the report's two depth views; :mod:`softraster.lighting_shaders` adds the lit ones.
+
+* ``"depth"`` (the report's Z-buffer): gray = window depth, GL's gl_FragCoord.z.
+* ``"linear_depth"`` (the report's Z'-buffer): gray = z_e / far, with z_e from
+  :func:`softraster.depth.linearize`. Its range is [near / far, 1], not [0, 1] (erratum 3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .camera import Camera
+from .depth import linearize
+from .errors import ParameterError
+from .fragments import Fragments
+from .mesh import Mesh
+from .vertex import VertexOutput
+
+
+@dataclass(frozen=True)
+class ShadingContext:
+    """Everything a shader may read besides the fragments.
+
+    mesh: the mesh drawn; vertices: the vertex stage's output for it (world positions, normals);
+    camera: the camera; model (4, 4) float64; lights: tuple of lights; material: the material
+    (both from :mod:`softraster.lighting`, None for the depth views).
+    """
+
+    mesh: Mesh
+    vertices: VertexOutput
+    camera: Camera
+    model: np.ndarray
+    lights: tuple = ()
+    material: object = None
+    warnings: list = field(default_factory=list)
+
+
+Shader = Callable[[Fragments, ShadingContext], np.ndarray]
+_SHADERS: dict[str, Shader] = {}
+
+
+def register_shader(name: str, shader: Shader) -> None:
+    """Make ``shader`` available as ``render(..., shading=name)``."""
+    _SHADERS[name] = shader
+
+
+def shading_names() -> tuple[str, ...]:
+    """The registered shading names, sorted."""
+    from . import lighting_shaders  # noqa: F401  (registers the lit shaders)
+
+    return tuple(sorted(_SHADERS))
+
+
+def get_shader(name: str) -> Shader:
+    """The shader registered as ``name``; ParameterError listing the names otherwise."""
+    names = shading_names()
+    if name not in _SHADERS:
+        raise ParameterError("shading", f"one of {', '.join(names)}", name)
+    return _SHADERS[name]
+
+
+def gray(values: np.ndarray) -> np.ndarray:
+    """(N,) -> (N, 4) float32 RGBA (v, v, v, 1)."""
+    values = np.asarray(values, dtype=np.float32)
+    return np.stack([values, values, values, np.ones_like(values)], axis=1)
+
+
+def depth_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
+    """The report's Z-buffer: gray = gl_FragCoord.z. GLSL twin: gl/shaders/depth.frag."""
+    return gray(fragments.depth)
+
+
+def linear_depth_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
+    """The report's Z'-buffer: gray = linearize(depth) / far. GLSL twin: gl/shaders/linear_depth.frag."""
+    camera = context.camera
+    return gray(linearize(fragments.depth.astype(np.float64), camera.near, camera.far) / camera.far)
+
+
+register_shader("depth", depth_shader)
+register_shader("linear_depth", linear_depth_shader)

@@ -1,0 +1,194 @@
+"""Matrices of the pipeline: perspective, look-at, model, normal matrix.
+
+Conventions (see docs/conventions.md): column vectors, ``p_clip = P @ V @ M @ p``,
+right-handed eye space with the camera looking down -z, matrices in float64.
+
+``perspective`` is Handmade Math v1's ``HMM_Perspective(FOV, AspectRatio, Near, Far)``
+(FOV in degrees, *vertical*), which is gluPerspective. With
+``c = cot(fov_y / 2)``, ``a = aspect``, ``n = near``, ``f = far``::
+
+        | c/a  0        0             0      |
+    P = |  0   c        0             0      |
+        |  0   0   (n+f)/(n-f)   2nf/(n-f)   |
+        |  0   0       -1             0      |
+
+The report prints a garbled version of this matrix (docs/depth.md, erratum 1).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import ParameterError
+
+
+def _finite_vector(name: str, value, length: int = 3) -> np.ndarray:
+    """``value`` as a float64 vector of ``length`` finite entries, else ParameterError."""
+    try:
+        vector = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(name, f"{length} numbers", value) from None
+    if vector.shape != (length,):
+        raise ParameterError(name, f"{length} numbers", value)
+    if not np.all(np.isfinite(vector)):
+        raise ParameterError(name, "finite numbers", value)
+    return vector
+
+
+def validate_projection(fov_y: float, aspect: float, near: float, far: float) -> None:
+    """Raise ParameterError unless 0 < fov_y < 180, aspect > 0 and 0 < near < far (all finite)."""
+    for name, value in (("fov_y", fov_y), ("aspect", aspect), ("near", near), ("far", far)):
+        if not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
+            raise ParameterError(name, "a finite number", value)
+    if not 0.0 < fov_y < 180.0:
+        raise ParameterError("fov_y", "degrees in the open interval (0, 180)", fov_y)
+    if aspect <= 0.0:
+        raise ParameterError("aspect", "a positive width / height ratio", aspect)
+    if near <= 0.0:
+        raise ParameterError("near", "a positive distance (near > 0)", near)
+    if far <= near:
+        raise ParameterError("far", f"a distance greater than near = {near}", far)
+
+
+def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """HMM_Perspective / gluPerspective, drawn in the module docstring.
+
+    fov_y_deg: vertical field of view in degrees, 0 < fov < 180.
+    Returns P (4, 4) float64.
+    """
+    validate_projection(fov_y_deg, aspect, near, far)
+    c = 1.0 / math.tan(math.radians(fov_y_deg) / 2.0)
+    a, n, f = float(aspect), float(near), float(far)
+    return np.array(
+        [
+            [c / a, 0.0, 0.0, 0.0],
+            [0.0, c, 0.0, 0.0],
+            [0.0, 0.0, (n + f) / (n - f), 2.0 * n * f / (n - f)],
+            [0.0, 0.0, -1.0, 0.0],
+        ],
+        dtype=np.float64,
+    )
+
+
+def orthographic(left: float, right: float, bottom: float, top: float, near: float, far: float) -> np.ndarray:
+    """glOrtho: maps the box to NDC [-1, 1]^3 (z_ndc = -1 at distance near).
+
+    With ``w = r - l``, ``h = t - b``, ``d = f - n``::
+
+        | 2/w   0     0    -(r+l)/w |
+        |  0   2/h    0    -(t+b)/h |
+        |  0    0   -2/d   -(f+n)/d |
+        |  0    0     0        1    |
+
+    Returns (4, 4) float64.
+    """
+    if right == left or top == bottom:
+        raise ParameterError("orthographic box", "right != left and top != bottom")
+    if far == near:
+        raise ParameterError("far", f"a distance different from near = {near}", far)
+    w, h, d = right - left, top - bottom, far - near
+    return np.array(
+        [
+            [2.0 / w, 0.0, 0.0, -(right + left) / w],
+            [0.0, 2.0 / h, 0.0, -(top + bottom) / h],
+            [0.0, 0.0, -2.0 / d, -(far + near) / d],
+            [0.0, 0.0, 0.0, 1.0],
+        ],
+        dtype=np.float64,
+    )
+
+
+def look_at(eye, target, up) -> np.ndarray:
+    """HMM_LookAt_RH: the view matrix of a camera at ``eye`` looking at ``target``.
+
+    With ``F = normalize(target - eye)``, ``S = normalize(F x up)``, ``U = S x F``::
+
+        |  S.x   S.y   S.z  -S.eye |
+    V = |  U.x   U.y   U.z  -U.eye |
+        | -F.x  -F.y  -F.z   F.eye |
+        |   0     0     0     1    |
+
+    The eye goes to the origin, the target onto the -z axis.
+    Returns V (4, 4) float64.
+    """
+    eye = _finite_vector("eye", eye)
+    target = _finite_vector("target", target)
+    up = _finite_vector("up", up)
+    forward = target - eye
+    distance = np.linalg.norm(forward)
+    if distance == 0.0:
+        raise ParameterError("target", "a point different from eye", tuple(target))
+    F = forward / distance
+    up_length = np.linalg.norm(up)
+    if up_length == 0.0:
+        raise ParameterError("up", "a non-zero vector", tuple(up))
+    side = np.cross(F, up / up_length)
+    side_length = np.linalg.norm(side)
+    if side_length < 1e-12:
+        raise ParameterError("up", "a vector not parallel to the view direction target - eye", tuple(up))
+    S = side / side_length
+    U = np.cross(S, F)
+    return np.array(
+        [
+            [S[0], S[1], S[2], -S @ eye],
+            [U[0], U[1], U[2], -U @ eye],
+            [-F[0], -F[1], -F[2], F @ eye],
+            [0.0, 0.0, 0.0, 1.0],
+        ],
+        dtype=np.float64,
+    )
+
+
+def translation(offset) -> np.ndarray:
+    """T (4, 4) float64 with the offset (tx, ty, tz) in the last column."""
+    t = _finite_vector("translate", offset)
+    T = np.eye(4)
+    T[:3, 3] = t
+    return T
+
+
+def rotation_x(degrees: float) -> np.ndarray:
+    """Rx (4, 4): rotation about +x, counter-clockwise looking down the axis."""
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]], dtype=np.float64)
+
+
+def rotation_y(degrees: float) -> np.ndarray:
+    """Ry (4, 4): rotation about +y."""
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1]], dtype=np.float64)
+
+
+def rotation_z(degrees: float) -> np.ndarray:
+    """Rz (4, 4): rotation about +z."""
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)
+
+
+def scaling(scale) -> np.ndarray:
+    """S (4, 4): a uniform scale (one number) or per-axis (sx, sy, sz); no zero factor."""
+    factors = np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,)) if np.ndim(scale) == 0 else None
+    if factors is None:
+        factors = _finite_vector("scale", scale)
+    if not np.all(np.isfinite(factors)) or np.any(factors == 0.0):
+        raise ParameterError("scale", "finite non-zero factor(s)", scale)
+    return np.diag([factors[0], factors[1], factors[2], 1.0])
+
+
+def model_matrix(translate=(0.0, 0.0, 0.0), rotate_deg=(0.0, 0.0, 0.0), scale=1.0) -> np.ndarray:
+    """M = T @ Rz @ Ry @ Rx @ S (scale first, then x, y, z rotations, then translation).
+
+    rotate_deg: (rx, ry, rz) in degrees. Returns M (4, 4) float64.
+    """
+    rx, ry, rz = _finite_vector("rotate_deg", rotate_deg)
+    return translation(translate) @ rotation_z(rz) @ rotation_y(ry) @ rotation_x(rx) @ scaling(scale)
+
+
+def normal_matrix(model: np.ndarray) -> np.ndarray:
+    """N (3, 3) float64 = inverse transpose of M[:3, :3]; maps object normals to world normals."""
+    upper = np.asarray(model, dtype=np.float64)[:3, :3]
+    if abs(np.linalg.det(upper)) < 1e-300:
+        raise ParameterError("model", "an invertible upper-left 3x3 block")
+    return np.linalg.inv(upper).T

@@ -1,0 +1,41 @@
+"""Stage 1, vertex processing: object space to clip space, plus the world-space varyings.
+
+GLSL twin: the ``main`` of softraster/gl/shaders/*.vert (``gl_Position = projection * view * model * position``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .transforms import normal_matrix
+
+
+@dataclass(frozen=True)
+class VertexOutput:
+    """What the vertex stage hands on, one row per mesh vertex.
+
+    clip (V, 4) float32: gl_Position, exactly what the clipper consumes.
+    world_position (V, 3) float64: M @ p, for lighting.
+    world_normal (V, 3) float64: normal_matrix(M) @ n, not renormalised (GLSL passes it on raw too).
+    """
+
+    clip: np.ndarray
+    world_position: np.ndarray
+    world_normal: np.ndarray
+
+
+def vertex_stage(
+    positions: np.ndarray, normals: np.ndarray, model: np.ndarray, view: np.ndarray, projection: np.ndarray
+) -> VertexOutput:
+    """Transform vertices: ``clip = P @ V @ M @ (p, 1)`` in float64, rounded once to float32.
+
+    positions (V, 3) float64, normals (V, 3) float64, model/view/projection (4, 4) float64.
+    """
+    homogeneous = np.concatenate([positions, np.ones((positions.shape[0], 1))], axis=1)  # (V, 4)
+    world = homogeneous @ model.T  # row-vector form of M @ p
+    with np.errstate(invalid="ignore", over="ignore"):
+        clip = world @ (projection @ view).T
+    world_normal = normals @ normal_matrix(model).T
+    return VertexOutput(clip=clip.astype(np.float32), world_position=world[:, :3], world_normal=world_normal)
