@@ -1,0 +1,118 @@
+"""Argument helpers shared by the subcommands: scene sources and their overrides."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from ..errors import ParameterError, SceneError
+from ..lighting import PointLight
+from ..primitives import BUILTIN_MESHES
+from ..scene import MeshSpec, Scene, load_scene, load_scene_mesh
+
+
+def parse_builtin(source: str) -> MeshSpec:
+    """'icosphere' or 'icosphere:subdivisions=4,radius=1.5' -> MeshSpec."""
+    name, _, arguments = source.partition(":")
+    parameters = {}
+    for item in filter(None, arguments.split(",")):
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ParameterError("mesh", "built-in parameters as key=value", item)
+        try:
+            number = float(value)
+        except ValueError:
+            raise ParameterError(f"mesh {name}: {key}", "a number", value) from None
+        parameters[key.strip()] = int(number) if number.is_integer() and "." not in value else number
+    return MeshSpec(builtin=name, parameters=parameters)
+
+
+def scene_from_source(source: str, normalize: bool = False) -> Scene:
+    """A scene file (.toml), a mesh file, or a built-in mesh name (with parameters)."""
+    if source.lower().endswith(".toml"):
+        return load_scene(source)
+    if source.partition(":")[0] in BUILTIN_MESHES and not os.path.exists(source):
+        spec = parse_builtin(source)
+        spec = MeshSpec(builtin=spec.builtin, parameters=spec.parameters, normalize=normalize)
+        mesh, _ = load_scene_mesh(spec, None)
+        return Scene(mesh=mesh, mesh_spec=spec, name=spec.builtin)
+    if not os.path.exists(source):
+        raise SceneError(
+            f"'{source}' is neither a scene file (.toml), an existing mesh file, nor a built-in mesh "
+            f"({', '.join(BUILTIN_MESHES)})"
+        )
+    spec = MeshSpec(file=os.path.abspath(source), normalize=normalize)
+    mesh, path = load_scene_mesh(spec, None)
+    return Scene(mesh=mesh, mesh_spec=spec, name=os.path.splitext(os.path.basename(source))[0], mesh_path=path)
+
+
+def size_argument(text: str) -> tuple[int, int]:
+    """'640x480' -> (640, 480)."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {text!r}") from None
+    return width, height
+
+
+def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
+    """The options that override a scene's parameters."""
+    group = parser.add_argument_group("scene overrides")
+    group.add_argument("--shading", help="depth, linear_depth, gouraud, phong, flat or normals")
+    group.add_argument("--size", type=size_argument, metavar="WxH", help="framebuffer size, e.g. 640x480")
+    group.add_argument("--fov", type=float, help="vertical field of view in degrees")
+    group.add_argument("--near", type=float, help="near plane distance (> 0)")
+    group.add_argument("--far", type=float, help="far plane distance (> near)")
+    group.add_argument("--eye", type=float, nargs=3, metavar=("X", "Y", "Z"), help="camera position")
+    group.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "Z"), help="point looked at")
+    group.add_argument("--up", type=float, nargs=3, metavar=("X", "Y", "Z"), help="camera up vector")
+    group.add_argument("--translate", type=float, nargs=3, metavar=("X", "Y", "Z"), help="model translation")
+    group.add_argument("--rotate", type=float, nargs=3, metavar=("RX", "RY", "RZ"), help="model rotation in degrees")
+    group.add_argument("--scale", type=float, help="uniform model scale")
+    group.add_argument("--light", type=float, nargs=3, action="append", metavar=("X", "Y", "Z"),
+                       help="a point light position (repeat for several lights)")
+    group.add_argument("--cull", choices=("none", "back", "front"), help="face culling")
+    group.add_argument("--background", type=float, nargs=4, metavar=("R", "G", "B", "A"), help="clear colour")
+    group.add_argument("--normalize", action="store_true", help="centre the mesh and fit it in the unit sphere")
+
+
+def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
+    """A copy of ``scene`` with the command-line overrides applied (and validated)."""
+    camera_changes = {
+        key: value
+        for key, value in (("fov_y", arguments.fov), ("near", arguments.near), ("far", arguments.far),
+                           ("eye", arguments.eye), ("target", arguments.target), ("up", arguments.up))
+        if value is not None
+    }
+    changes = {}
+    if camera_changes:
+        changes["camera"] = scene.camera.replace(**camera_changes)
+    if arguments.shading is not None:
+        from ..shading import get_shader
+
+        get_shader(arguments.shading)
+        changes["shading"] = arguments.shading
+    if arguments.size is not None:
+        from ..conventions import validate_size
+
+        changes["size"] = validate_size(arguments.size)
+    model = dict(scene.model_params)
+    for key, value in (("translate", arguments.translate), ("rotate_deg", arguments.rotate), ("scale", arguments.scale)):
+        if value is not None:
+            model[key] = tuple(value) if isinstance(value, list) else value
+    if model != scene.model_params:
+        from ..transforms import model_matrix
+
+        model_matrix(**model)
+        changes["model_params"] = model
+    if arguments.light:
+        changes["lights"] = tuple(PointLight(position=tuple(p)) for p in arguments.light)
+    if arguments.cull is not None:
+        changes["cull"] = arguments.cull
+    if arguments.background is not None:
+        changes["background"] = tuple(arguments.background)
+    if getattr(arguments, "normalize", False) and not scene.mesh_spec.normalize:
+        changes["mesh"] = scene.mesh.normalized()
+        spec = scene.mesh_spec
+        changes["mesh_spec"] = MeshSpec(file=spec.file, builtin=spec.builtin, parameters=spec.parameters, normalize=True)
+    return scene.replace(**changes)
