@@ -57,12 +57,14 @@ class ClippedTriangles:
     weights (T, 3, 3) float64: ``weights[t, k]`` are the barycentric weights of corner k with
         respect to the *original* face's three vertices (a unit row for an unclipped corner).
     face (T,) int64: the mesh face each triangle comes from.
+    created (T, 3) bool: corners made by the clipper (the others are mesh vertices).
     dropped_nonfinite: number of faces dropped because a vertex is NaN or infinite.
     """
 
     clip: np.ndarray
     weights: np.ndarray
     face: np.ndarray
+    created: np.ndarray
     dropped_nonfinite: int = 0
 
 
@@ -82,80 +84,87 @@ def outcodes(vertices: np.ndarray, guard_band: float = GUARD_BAND) -> np.ndarray
     return (outside * (1 << np.arange(len(CLIP_PLANES)))).sum(axis=-1)
 
 
-def _clip_polygons_against_plane(position, weights, count, plane_index, guard_band):
+def _clip_polygons_against_plane(position, varying, count, plane_index, guard_band):
     """One Sutherland-Hodgman pass over many polygons at once (Mesa's do_clip_tri inner loop).
 
-    position (N, K, 4) float32, weights (N, K, 3) float64, count (N,) int64 corners in use.
-    Returns the same three with K + 1 slots.
+    position (N, K, 4) float32, varying (N, K, 4) float64 (3 weights and the 'created' flag),
+    count (N,) int64 corners in use. Returns the same three with K + 1 slots.
+
+    For the edge from ``prev`` (slot k) to ``cur`` (slot k + 1), Mesa 22.3 keeps ``prev`` when
+    ``dist_prev >= 0`` and makes a new vertex when DIFFERENT_SIGNS(dist_cur, dist_prev), i.e.
+    ``dist_cur * dist_prev <= 0 and dist_cur != dist_prev``. The new vertex is interpolated
+    from the corner *nearer* the plane (the inside one on a tie), ``base + t (other - base)``,
+    with ``t = dist_cur / (dist_cur - dist_prev)`` when the base is ``cur`` and
+    ``t = -dist_prev / (dist_cur - dist_prev)`` when it is ``prev``, all in float32.
     """
     polygons, slots = count.shape[0], position.shape[1]
     slot = np.arange(slots)
     in_use = slot[None, :] < count[:, None]
     following = np.where(slot[None, :] + 1 < count[:, None], slot[None, :] + 1, 0)  # edge k -> k+1 (wraps)
-    dist = plane_distances(position, guard_band)[..., plane_index]  # (N, K)
-    dist_next = np.take_along_axis(dist, following, axis=1)
-    # Mesa: the previous vertex is kept when dist_prev >= 0; a new vertex is made where
-    # DIFFERENT_SIGNS(dist, dist_prev) = dist * dist_prev <= 0 and dist != dist_prev.
-    keep = in_use & (dist >= 0)
-    crossing = in_use & (dist * dist_next <= 0) & (dist != dist_next)
-    # The new vertex always runs from the outside vertex towards the inside one.
-    next_position = np.take_along_axis(position, following[..., None], axis=1)
-    next_weights = np.take_along_axis(weights, following[..., None], axis=1)
-    current_outside = (dist < 0)[..., None]
-    out_position = np.where(current_outside, position, next_position)
-    in_position = np.where(current_outside, next_position, position)
-    out_weights = np.where(current_outside, weights, next_weights)
-    in_weights = np.where(current_outside, next_weights, weights)
-    dist_out = np.where(current_outside[..., 0], dist, dist_next)
-    dist_in = np.where(current_outside[..., 0], dist_next, dist)
+    dist_prev = plane_distances(position, guard_band)[..., plane_index]  # (N, K)
+    dist_cur = np.take_along_axis(dist_prev, following, axis=1)
+    keep = in_use & (dist_prev >= 0)
+    crossing = in_use & (dist_cur * dist_prev <= 0) & (dist_cur != dist_prev)
+    cur_position = np.take_along_axis(position, following[..., None], axis=1)
+    cur_varying = np.take_along_axis(varying, following[..., None], axis=1)
+    going_out = dist_cur < 0
+    # base = cur when it is strictly nearer, or on a tie when it is the inside one
+    base_is_cur = np.where(going_out, -dist_cur < dist_prev, ~(-dist_prev < dist_cur))
+    denominator = (dist_cur - dist_prev).astype(np.float32)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(crossing, dist_out / (dist_out - dist_in), np.float32(0)).astype(np.float32)
-    new_position = (out_position + t[..., None] * (in_position - out_position)).astype(np.float32)
-    new_weights = out_weights + t[..., None].astype(np.float64) * (in_weights - out_weights)
-    # Emit, per slot k: [vertex k if kept] then [crossing of edge k -> k+1]; compact by cumsum.
+        t = np.where(base_is_cur, dist_cur / denominator, -dist_prev / denominator).astype(np.float32)
+    t = np.where(crossing, t, np.float32(0))
+    choose = base_is_cur[..., None]
+    base_position = np.where(choose, cur_position, position)
+    other_position = np.where(choose, position, cur_position)
+    base_varying = np.where(choose, cur_varying, varying)
+    other_varying = np.where(choose, varying, cur_varying)
+    new_position = (base_position + t[..., None] * (other_position - base_position)).astype(np.float32)
+    new_varying = base_varying + t[..., None].astype(np.float64) * (other_varying - base_varying)
+    new_varying[..., 3] = 1.0  # made by the clipper
+    # Emit, per slot k: [prev if kept] then [the new vertex on edge k -> k+1]; compact by cumsum.
     emit = np.stack([keep, crossing], axis=2).reshape(polygons, 2 * slots)
     candidates_position = np.stack([position, new_position], axis=2).reshape(polygons, 2 * slots, 4)
-    candidates_weights = np.stack([weights, new_weights], axis=2).reshape(polygons, 2 * slots, 3)
+    candidates_varying = np.stack([varying, new_varying], axis=2).reshape(polygons, 2 * slots, 4)
     target = np.cumsum(emit, axis=1) - 1
     rows = np.broadcast_to(np.arange(polygons)[:, None], emit.shape)
-    out_slots = slots + 1
-    result_position = np.zeros((polygons, out_slots, 4), np.float32)
-    result_weights = np.zeros((polygons, out_slots, 3), np.float64)
+    result_position = np.zeros((polygons, slots + 1, 4), np.float32)
+    result_varying = np.zeros((polygons, slots + 1, 4), np.float64)
     result_position[rows[emit], target[emit]] = candidates_position[emit]
-    result_weights[rows[emit], target[emit]] = candidates_weights[emit]
-    return result_position, result_weights, emit.sum(axis=1)
+    result_varying[rows[emit], target[emit]] = candidates_varying[emit]
+    return result_position, result_varying, emit.sum(axis=1)
 
 
 def clip_polygons(corners: np.ndarray, codes: np.ndarray, guard_band: float = GUARD_BAND):
     """Clip triangles (N, 3, 4) float32 whose corner outcodes (N, 3) int64 say they cross a plane.
 
-    Returns position (N, MAX_POLYGON, 4) float32, weights (N, MAX_POLYGON, 3) float64 and
-    count (N,) int64 (a polygon with count < 3 is empty).
+    Returns position (N, MAX_POLYGON, 4) float32, varying (N, MAX_POLYGON, 4) float64 (the
+    three original-vertex weights, then 1.0 for corners the clipper made) and count (N,) int64
+    (a polygon with count < 3 is empty).
     """
     polygons = corners.shape[0]
     position = corners.astype(np.float32)
-    weights = np.broadcast_to(np.eye(3), (polygons, 3, 3)).copy()
+    varying = np.zeros((polygons, 3, 4))
+    varying[:, :, :3] = np.eye(3)
     count = np.full(polygons, 3, np.int64)
     mask = np.bitwise_or.reduce(codes, axis=1)
-    for plane_index in range(len(CLIP_PLANES)):
+    for plane_index in range(len(CLIP_PLANES)):  # six passes, each over all polygons at once
         selected = np.flatnonzero(((mask >> plane_index) & 1).astype(bool) & (count >= 3))
-        if selected.size:
-            new_position, new_weights, new_count = _clip_polygons_against_plane(
-                position[selected], weights[selected], count[selected], plane_index, guard_band
-            )
         grown_position = np.zeros((polygons, position.shape[1] + 1, 4), np.float32)
-        grown_weights = np.zeros((polygons, position.shape[1] + 1, 3), np.float64)
-        grown_position[:, :-1], grown_weights[:, :-1] = position, weights
+        grown_varying = np.zeros((polygons, position.shape[1] + 1, 4), np.float64)
+        grown_position[:, :-1], grown_varying[:, :-1] = position, varying
         if selected.size:
-            grown_position[selected], grown_weights[selected], count[selected] = new_position, new_weights, new_count
-        position, weights = grown_position, grown_weights
-    return position, weights, count
+            grown_position[selected], grown_varying[selected], count[selected] = _clip_polygons_against_plane(
+                position[selected], varying[selected], count[selected], plane_index, guard_band
+            )
+        position, varying = grown_position, grown_varying
+    return position, varying, count
 
 
-def fan(position: np.ndarray, weights: np.ndarray, count: np.ndarray):
+def fan(position: np.ndarray, varying: np.ndarray, count: np.ndarray):
     """Polygons to triangles (v[k], v[k + 1], v[0]) for k = 1 .. count - 2, as Mesa emits them.
 
-    Returns clip (T, 3, 4), weights (T, 3, 3) and polygon (T,) int64 (the source row),
+    Returns clip (T, 3, 4), varying (T, 3, C) and polygon (T,) int64 (the source row),
     ordered by polygon then k.
     """
     triangles = np.clip(count - 2, 0, None)
@@ -164,7 +173,7 @@ def fan(position: np.ndarray, weights: np.ndarray, count: np.ndarray):
     k = np.arange(polygon.shape[0]) - np.repeat(first, triangles) + 1
     corner_index = np.stack([k, k + 1, np.zeros_like(k)], axis=1)  # (T, 3)
     rows = polygon[:, None]
-    return position[rows, corner_index], weights[rows, corner_index], polygon
+    return position[rows, corner_index], varying[rows, corner_index], polygon
 
 
 def clip_triangles(clip: np.ndarray, faces: np.ndarray, guard_band: float = GUARD_BAND) -> ClippedTriangles:
@@ -185,18 +194,22 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray, guard_band: float = GUAR
     crossing = np.flatnonzero(~inside & ~rejected)
     kept = np.flatnonzero(inside)
     if crossing.size:
-        position, weights, count = clip_polygons(corners[crossing], codes[crossing], guard_band)
-        clipped_clip, clipped_weights, polygon = fan(position, weights, count)
+        position, varying, count = clip_polygons(corners[crossing], codes[crossing], guard_band)
+        clipped_clip, clipped_varying, polygon = fan(position, varying, count)
         clipped_face = crossing[polygon]
     else:
         clipped_clip = np.zeros((0, 3, 4), np.float32)
-        clipped_weights = np.zeros((0, 3, 3))
+        clipped_varying = np.zeros((0, 3, 4))
         clipped_face = np.zeros(0, np.int64)
     all_face = np.concatenate([kept, clipped_face])
     order = np.argsort(all_face, kind="stable")  # draw order = face order, fan order within a face
-    all_clip = np.concatenate([corners[kept], clipped_clip])[order]
-    identity = np.broadcast_to(np.eye(3), (kept.size, 3, 3))
-    all_weights = np.concatenate([identity, clipped_weights])[order]
+    unclipped = np.zeros((kept.size, 3, 4))
+    unclipped[:, :, :3] = np.eye(3)
+    all_varying = np.concatenate([unclipped, clipped_varying])[order]
     return ClippedTriangles(
-        clip=all_clip, weights=all_weights, face=all_face[order], dropped_nonfinite=int((~finite).sum())
+        clip=np.concatenate([corners[kept], clipped_clip])[order],
+        weights=all_varying[..., :3],
+        face=all_face[order],
+        created=all_varying[..., 3] > 0,
+        dropped_nonfinite=int((~finite).sum()),
     )

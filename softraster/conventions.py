@@ -37,20 +37,33 @@ MAX_SIDE = 16384
 MAX_PIXELS = 1 << 26
 
 
-def viewport_transform(clip: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+def fma32(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """float32 fused multiply-add ``a * b + c`` with one rounding (emulated in float64: the
+    product of two float32 is exact there)."""
+    return (a.astype(np.float64) * b.astype(np.float64) + c.astype(np.float64)).astype(np.float32)
+
+
+def viewport_transform(clip: np.ndarray, size: tuple[int, int], fused=True) -> np.ndarray:
     """Perspective divide and viewport transform, in float32 as GL does it.
 
     clip: (..., 4) float32 clip coordinates with w > 0 (after clipping).
     size: (W, H).
+    fused: bool or (...,) bool, per vertex: True computes ``fma(ndc, scale, offset)`` with one
+        rounding, False ``ndc * scale + offset`` with two. llvmpipe transforms the vertices of
+        its vertex shader with a fused multiply-add (LLVM's fmuladd on an FMA CPU) and the
+        vertices its clipper creates without (draw_pipe_clip.c), and the 1/256-pixel snapping
+        that follows can tell the two apart.
     Returns window (..., 3) float32: x_w, y_w in pixels (y up), z_w in [0, 1].
     """
     width, height = size
     clip = np.asarray(clip, dtype=np.float32)
-    inv_w = np.float32(1.0) / clip[..., 3]
+    inv_w = np.float32(1.0) / clip[..., 3:4]
     scale = np.array([width / 2.0, height / 2.0, (DEPTH_RANGE[1] - DEPTH_RANGE[0]) / 2.0], dtype=np.float32)
     offset = np.array([width / 2.0, height / 2.0, (DEPTH_RANGE[1] + DEPTH_RANGE[0]) / 2.0], dtype=np.float32)
-    ndc = clip[..., :3] * inv_w[..., None]
-    return (ndc * scale + offset).astype(np.float32)
+    ndc = clip[..., :3] * inv_w
+    fused_form = fma32(ndc, scale, offset)
+    separate_form = (ndc * scale + offset).astype(np.float32)
+    return np.where(np.asarray(fused)[..., None], fused_form, separate_form)
 
 
 def window_rows_to_image(array: np.ndarray) -> np.ndarray:

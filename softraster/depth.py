@@ -1,4 +1,5 @@
-"""Depth of a point, through the perspective matrix and back (the report's Z- and Z'-buffers).
+"""Depth of a point, through the perspective matrix and back (the report's Z- and Z'-buffers),
+and how precisely each depth-buffer format stores it.
 
 Distances are positive: ``d = -z_eye``. With P of :func:`softraster.transforms.perspective`::
 
@@ -9,22 +10,139 @@ Distances are positive: ``d = -z_eye``. With P of :func:`softraster.transforms.p
 
 so window depth is affine in 1/d. The report's linearization inverts it:
 ``z_e = 2nf / (f + n - z_n (f - n))`` with ``z_n = 2 depth - 1``.
+
+Contents (docs/depth.md has the derivations and the numbers for near 1.5, far 20):
+
+* the mappings and their exact inverses, vectorised: :func:`window_depth` / :func:`linearize`
+  (the report's), :func:`window_depth_infinite` / :func:`linearize_infinite` (far plane at
+  infinity), :func:`window_depth_orthographic` / :func:`linearize_orthographic` (glOrtho, linear
+  depth), :func:`reversed_window_depth` / :func:`linearize_reversed` (reversed Z);
+  :func:`to_depth` / :func:`to_distance` pick one by ``projection``;
+* their derivatives :func:`depth_derivative` (d depth / d distance) and
+  :func:`distance_derivative` (d distance / d depth);
+* storage models :func:`encode`, :func:`decode`, :func:`quantize` for the formats of
+  :data:`FORMATS` and the spacing :func:`quantum` of their representable values;
+* :func:`resolution` (the smallest distance step a format tells apart at a distance),
+  :func:`storage_error`, :func:`depth_share`, :func:`range_share`, :func:`limit_distance` and
+  :func:`precision_summary`, which put numbers on the report's claims;
+* :func:`roundtrip_bound`, the stated error bound of ``linearize(window_depth(d))``;
+* helpers for the report's errata: :func:`depth_coefficients`, :func:`report_printed_matrix`,
+  :func:`frustum_extent`, :func:`z_prime`, :func:`z_prime_range`.
+
+Arithmetic: every mapping and derivative computes in float32 when its array argument is
+float32 (as a GLSL shader would, with near and far rounded to float32 first) and in float64
+otherwise (Python numbers, ints and float64 arrays); the result has that dtype and the
+argument's shape. The storage models and the resolution analysis always compute in float64,
+which holds every unorm16/unorm24/float32 value exactly.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from .errors import ParameterError
+
+#: Storage formats of :func:`encode` / :func:`quantize` / :func:`resolution`.
+#: ``unorm16`` and ``unorm24`` are GL_DEPTH_COMPONENT16 / 24 (24 is the usual window depth
+#: buffer); ``float32`` is GL_DEPTH_COMPONENT32F; ``reversed_float32`` is the reversed-Z float
+#: buffer (it stores ``1 - depth``); ``unorm8`` is not a depth buffer but the 8-bit gray of a
+#: PNG or a screen, which is what the report's Fig. 7 and 8 show.
+FORMATS = ("unorm8", "unorm16", "unorm24", "float32", "reversed_float32")
+
+#: The depth buffer formats (FORMATS without the 8-bit display).
+BUFFER_FORMATS = ("unorm16", "unorm24", "float32", "reversed_float32")
+
+#: Projections of :func:`to_depth`, :func:`to_distance`, :func:`resolution` and friends.
+PROJECTIONS = ("perspective", "infinite", "orthographic")
+
+_UNORM_BITS = {"unorm8": 8, "unorm16": 16, "unorm24": 24}
+
+#: Unit roundoff u = 2^-p of float32 (p = 24) and float64 (p = 53).
+UNIT_ROUNDOFF = {np.dtype(np.float32): 2.0**-24, np.dtype(np.float64): 2.0**-53}
+
+#: Constant K of :func:`roundtrip_bound`.
+ROUNDTRIP_K = 4.0
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _number(name: str, value) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(name, "a finite number", value)
+    if not math.isfinite(float(value)):
+        raise ParameterError(name, "a finite number", value)
+    return float(value)
+
+
+def _planes(near, far=None, *, allow_zero_near: bool = False) -> tuple[float, float | None]:
+    """Validate near (> 0, or >= 0 for orthographic) and far (> near), both finite."""
+    n = _number("near", near)
+    if n < 0.0 or (n == 0.0 and not allow_zero_near):
+        expected = "a distance >= 0" if allow_zero_near else "a positive distance (near > 0)"
+        raise ParameterError("near", expected, near)
+    if far is None:
+        return n, None
+    f = _number("far", far)
+    if f <= n:
+        raise ParameterError("far", f"a distance greater than near = {n}", far)
+    return n, f
+
+
+def _first_bad(array: np.ndarray, bad: np.ndarray):
+    return array[bad].flat[0].item()
+
+
+def _array(name: str, value, *, positive: bool = False) -> tuple[np.ndarray, np.dtype]:
+    """``value`` as an array of the arithmetic dtype (float32 for float32 input, else float64)."""
+    array = np.asarray(value)
+    if array.dtype.kind not in "iuf" or array.dtype == np.bool_:
+        raise ParameterError(name, "real numbers", value if array.ndim == 0 else array.dtype)
+    dtype = np.dtype(np.float32 if array.dtype == np.float32 else np.float64)
+    array = array.astype(dtype, copy=False)
+    finite = np.isfinite(array)
+    if not np.all(finite):
+        raise ParameterError(name, "finite numbers", _first_bad(array, ~finite))
+    if positive and np.any(array <= 0):
+        raise ParameterError(name, "positive distances (d = -z_eye > 0)", _first_bad(array, array <= 0))
+    return array, dtype
+
+
+def _projection(projection: str) -> str:
+    if projection not in PROJECTIONS:
+        raise ParameterError("projection", f"one of {', '.join(PROJECTIONS)}", projection)
+    return projection
+
+
+def _format(fmt: str) -> str:
+    if fmt not in FORMATS:
+        raise ParameterError("fmt", f"one of {', '.join(FORMATS)}", fmt)
+    return fmt
+
+
+# --------------------------------------------------------------------------- perspective
+
+
+def depth_coefficients(near: float, far: float) -> tuple[float, float]:
+    """(a, b) with window depth = a + b / d: a = f / (f - n), b = -n f / (f - n) (float64).
+
+    Equivalently depth = (1/n - 1/d) / (1/n - 1/f): a linear interpolation of 1/d, not of d.
+    """
+    n, f = _planes(near, far)
+    return f / (f - n), -n * f / (f - n)
 
 
 def window_depth(distance, near: float, far: float):
     """Window depth in [0, 1] of points at ``distance`` (= -z_eye) from the eye.
 
-    distance: scalar or array; returns the same shape, float64 (or float32 for float32 input).
+    Computed the way GL does: z_ndc = z_clip / w_clip, then (z_ndc + 1) / 2.
+    distance: scalar or array (> 0); returns the same shape, float64 (or float32 for float32 input).
     """
-    distance = np.asarray(distance)
-    dtype = np.dtype(np.float32 if distance.dtype == np.float32 else np.float64)
-    d = distance.astype(dtype)
-    n, f = dtype.type(near), dtype.type(far)
+    n, f = _planes(near, far)
+    d, dtype = _array("distance", distance, positive=True)
+    n, f = dtype.type(n), dtype.type(f)
     z_ndc = (f + n) / (f - n) - dtype.type(2) * n * f / ((f - n) * d)
     return (z_ndc + dtype.type(1)) / dtype.type(2)
 
@@ -32,12 +150,553 @@ def window_depth(distance, near: float, far: float):
 def linearize(depth, near: float, far: float):
     """The report's equation: distance z_e = 2nf / (f + n - z_n (f - n)), z_n = 2 depth - 1.
 
-    depth: window depth, scalar or array. ``linearize(depth, n, f) / f`` is the Z'-buffer's gray.
-    Returns float64 (float32 for float32 input).
+    The exact inverse of :func:`window_depth`. depth: window depth, scalar or array (finite;
+    [0, 1] maps onto [near, far]). ``linearize(depth, n, f) / f`` is the Z'-buffer's gray.
+    Returns the same shape, float64 (float32 for float32 input).
     """
-    depth = np.asarray(depth)
-    dtype = np.dtype(np.float32 if depth.dtype == np.float32 else np.float64)
-    z = depth.astype(dtype)
-    n, f = dtype.type(near), dtype.type(far)
+    n, f = _planes(near, far)
+    z, dtype = _array("depth", depth)
+    n, f = dtype.type(n), dtype.type(f)
     z_n = dtype.type(2) * z - dtype.type(1)
     return dtype.type(2) * n * f / (f + n - z_n * (f - n))
+
+
+def window_depth_derivative(distance, near: float, far: float):
+    """d depth / d distance = -b / d^2 = n f / ((f - n) d^2) of :func:`window_depth`. Same shape and dtype rule."""
+    n, f = _planes(near, far)
+    d, dtype = _array("distance", distance, positive=True)
+    n, f = dtype.type(n), dtype.type(f)
+    return n * f / (f - n) / (d * d)
+
+
+def linearize_derivative(depth, near: float, far: float):
+    """d distance / d depth = 4 n f (f - n) / (f + n - z_n (f - n))^2 of :func:`linearize`. Same shape and dtype rule."""
+    n, f = _planes(near, far)
+    z, dtype = _array("depth", depth)
+    n, f = dtype.type(n), dtype.type(f)
+    denominator = f + n - (dtype.type(2) * z - dtype.type(1)) * (f - n)
+    return dtype.type(4) * n * f * (f - n) / (denominator * denominator)
+
+
+# --------------------------------------------------------------------------- infinite far plane
+
+
+def perspective_infinite(fov_y_deg: float, aspect: float, near: float) -> np.ndarray:
+    """The limit far -> infinity of :func:`softraster.transforms.perspective`, (4, 4) float64::
+
+        | c/a  0   0    0  |
+        |  0   c   0    0  |
+        |  0   0  -1  -2n  |
+        |  0   0  -1    0  |
+    """
+    from .transforms import perspective
+
+    n, _ = _planes(near)
+    matrix = perspective(fov_y_deg, aspect, n, 2.0 * n)  # validates fov and aspect
+    matrix[2, 2:] = (-1.0, -2.0 * n)
+    return matrix
+
+
+def window_depth_infinite(distance, near: float):
+    """Window depth with the far plane at infinity: z_ndc = 1 - 2n/d, depth = 1 - n/d (a = 1, b = -n).
+
+    distance: scalar or array (> 0); same shape, float64 (float32 for float32 input).
+    """
+    n, _ = _planes(near)
+    d, dtype = _array("distance", distance, positive=True)
+    n = dtype.type(n)
+    z_ndc = dtype.type(1) - dtype.type(2) * n / d
+    return (z_ndc + dtype.type(1)) / dtype.type(2)
+
+
+def linearize_infinite(depth, near: float):
+    """Inverse of :func:`window_depth_infinite`: d = 2n / (1 - z_n), z_n = 2 depth - 1 (depth 1 is infinitely far)."""
+    n, _ = _planes(near)
+    z, dtype = _array("depth", depth)
+    n = dtype.type(n)
+    z_n = dtype.type(2) * z - dtype.type(1)
+    with np.errstate(divide="ignore"):
+        return dtype.type(2) * n / (dtype.type(1) - z_n)
+
+
+def window_depth_infinite_derivative(distance, near: float):
+    """d depth / d distance = n / d^2 of :func:`window_depth_infinite`."""
+    n, _ = _planes(near)
+    d, dtype = _array("distance", distance, positive=True)
+    return dtype.type(n) / (d * d)
+
+
+def linearize_infinite_derivative(depth, near: float):
+    """d distance / d depth = 4n / (1 - z_n)^2 of :func:`linearize_infinite`."""
+    n, _ = _planes(near)
+    z, dtype = _array("depth", depth)
+    one_minus = dtype.type(1) - (dtype.type(2) * z - dtype.type(1))
+    with np.errstate(divide="ignore"):
+        return dtype.type(4) * dtype.type(n) / (one_minus * one_minus)
+
+
+# --------------------------------------------------------------------------- orthographic
+
+
+def window_depth_orthographic(distance, near: float, far: float):
+    """Window depth of glOrtho (:func:`softraster.transforms.orthographic`): linear in distance.
+
+    z_ndc = (2d - (f + n)) / (f - n), depth = (d - n) / (f - n). near may be 0 here
+    (glOrtho allows it); distance: any finite values. Same shape and dtype rule.
+    """
+    n, f = _planes(near, far, allow_zero_near=True)
+    d, dtype = _array("distance", distance)
+    n, f = dtype.type(n), dtype.type(f)
+    z_ndc = dtype.type(2) * d / (f - n) - (f + n) / (f - n)
+    return (z_ndc + dtype.type(1)) / dtype.type(2)
+
+
+def linearize_orthographic(depth, near: float, far: float):
+    """Inverse of :func:`window_depth_orthographic`: d = (z_n (f - n) + f + n) / 2."""
+    n, f = _planes(near, far, allow_zero_near=True)
+    z, dtype = _array("depth", depth)
+    n, f = dtype.type(n), dtype.type(f)
+    z_n = dtype.type(2) * z - dtype.type(1)
+    return (z_n * (f - n) + (f + n)) / dtype.type(2)
+
+
+def window_depth_orthographic_derivative(distance, near: float, far: float):
+    """d depth / d distance = 1 / (f - n), broadcast to the shape of ``distance``."""
+    n, f = _planes(near, far, allow_zero_near=True)
+    d, dtype = _array("distance", distance)
+    return np.full(d.shape, dtype.type(1) / (dtype.type(f) - dtype.type(n)), dtype=dtype)[()]
+
+
+def linearize_orthographic_derivative(depth, near: float, far: float):
+    """d distance / d depth = f - n, broadcast to the shape of ``depth``."""
+    n, f = _planes(near, far, allow_zero_near=True)
+    z, dtype = _array("depth", depth)
+    return np.full(z.shape, dtype.type(f) - dtype.type(n), dtype=dtype)[()]
+
+
+# --------------------------------------------------------------------------- reversed Z
+
+
+def reversed_window_depth(distance, near: float, far: float, infinite: bool = False):
+    """Reversed-Z window depth r = 1 - depth: 1 at near, 0 at far (0 at infinity when ``infinite``).
+
+    The usual set-up: glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE) (depth = z_ndc), a float32
+    depth buffer cleared to 0, glDepthFunc(GL_GREATER), and a projection whose third row is
+    ``(0, 0, n/(f-n), nf/(f-n))`` (``(0, 0, 0, n)`` with infinite far). Then
+    ``r = z_clip / w_clip = n (f - d) / ((f - n) d)`` (``n / d``), computed here that way.
+    Same shape and dtype rule as :func:`window_depth`.
+    """
+    n, f = _planes(near, None if infinite else far)
+    d, dtype = _array("distance", distance, positive=True)
+    n = dtype.type(n)
+    if infinite:
+        return n / d
+    f = dtype.type(f)
+    z_clip = -(n / (f - n)) * d + n * f / (f - n)
+    return z_clip / d
+
+
+def linearize_reversed(reversed_depth, near: float, far: float, infinite: bool = False):
+    """Inverse of :func:`reversed_window_depth`: d = n f / (n + r (f - n)) (``n / r`` when infinite)."""
+    n, f = _planes(near, None if infinite else far)
+    r, dtype = _array("reversed_depth", reversed_depth)
+    n = dtype.type(n)
+    with np.errstate(divide="ignore"):
+        if infinite:
+            return n / r
+        f = dtype.type(f)
+        return n * f / (n + r * (f - n))
+
+
+# --------------------------------------------------------------------------- dispatch
+
+
+def to_depth(distance, near: float, far: float, projection: str = "perspective"):
+    """Window depth of ``distance`` by ``projection`` (far is ignored by "infinite" but still validated)."""
+    projection = _projection(projection)
+    if projection == "perspective":
+        return window_depth(distance, near, far)
+    if projection == "infinite":
+        _planes(near, far)
+        return window_depth_infinite(distance, near)
+    return window_depth_orthographic(distance, near, far)
+
+
+def to_distance(depth, near: float, far: float, projection: str = "perspective"):
+    """Distance of window ``depth`` by ``projection``: the inverse of :func:`to_depth`."""
+    projection = _projection(projection)
+    if projection == "perspective":
+        return linearize(depth, near, far)
+    if projection == "infinite":
+        _planes(near, far)
+        return linearize_infinite(depth, near)
+    return linearize_orthographic(depth, near, far)
+
+
+def depth_derivative(distance, near: float, far: float, projection: str = "perspective"):
+    """d depth / d distance at ``distance`` for ``projection``. Same shape and dtype rule."""
+    projection = _projection(projection)
+    if projection == "perspective":
+        return window_depth_derivative(distance, near, far)
+    if projection == "infinite":
+        _planes(near, far)
+        return window_depth_infinite_derivative(distance, near)
+    return window_depth_orthographic_derivative(distance, near, far)
+
+
+def distance_derivative(depth, near: float, far: float, projection: str = "perspective"):
+    """d distance / d depth at window ``depth`` for ``projection``: 1 / depth_derivative there."""
+    projection = _projection(projection)
+    if projection == "perspective":
+        return linearize_derivative(depth, near, far)
+    if projection == "infinite":
+        _planes(near, far)
+        return linearize_infinite_derivative(depth, near)
+    return linearize_orthographic_derivative(depth, near, far)
+
+
+# --------------------------------------------------------------------------- storage
+
+
+def encode(depth, fmt: str) -> np.ndarray:
+    """What a buffer of format ``fmt`` stores for window ``depth`` (clamped to [0, 1] first, as GL does).
+
+    * ``unorm8/16/24``: the code ``round(depth * (2^N - 1))`` (GL's float-to-unorm conversion,
+      round to nearest; ties to even), uint32.
+    * ``float32``: float32(depth), round to nearest.
+    * ``reversed_float32``: float32(1 - depth), with ``1 - depth`` formed in float64. A real
+      reversed-Z pipeline computes the reversed value directly (:func:`reversed_window_depth`),
+      which :func:`resolution` and :func:`storage_error` do.
+
+    depth: scalar or array, any float dtype (float64 arithmetic). Returns the same shape.
+    """
+    fmt = _format(fmt)
+    z, _ = _array("depth", depth)
+    z = np.clip(z.astype(np.float64), 0.0, 1.0)
+    if fmt in _UNORM_BITS:
+        scale = float(2 ** _UNORM_BITS[fmt] - 1)
+        return np.rint(z * scale).astype(np.uint32)
+    if fmt == "float32":
+        return z.astype(np.float32)
+    return (1.0 - z).astype(np.float32)
+
+
+def decode(stored, fmt: str) -> np.ndarray:
+    """The window depth (float64, same shape) a stored value of format ``fmt`` stands for.
+
+    unorm: code / (2^N - 1); float32: the value; reversed_float32: 1 - value.
+    """
+    fmt = _format(fmt)
+    stored = np.asarray(stored)
+    if fmt in _UNORM_BITS:
+        return stored.astype(np.float64) / float(2 ** _UNORM_BITS[fmt] - 1)
+    if fmt == "float32":
+        return stored.astype(np.float32).astype(np.float64)
+    return 1.0 - stored.astype(np.float32).astype(np.float64)
+
+
+def quantize(depth, fmt: str) -> np.ndarray:
+    """``decode(encode(depth, fmt), fmt)``: the window depth a buffer of ``fmt`` gives back, float64.
+
+    For unorm24: round(d * (2^24 - 1)) / (2^24 - 1), steps of exactly 1 / (2^24 - 1).
+    """
+    return decode(encode(depth, fmt), fmt)
+
+
+def quantum(depth, fmt: str) -> np.ndarray:
+    """Spacing of the representable values of ``fmt`` at window ``depth``, float64, same shape.
+
+    unorm: 1 / (2^N - 1) everywhere. float32: the float32 ulp at the stored value (the gap to
+    the next float32 away from zero, ``np.spacing``). reversed_float32: the float32 ulp at
+    ``1 - depth``.
+    """
+    fmt = _format(fmt)
+    z, _ = _array("depth", depth)
+    z = z.astype(np.float64)
+    if fmt in _UNORM_BITS:
+        return np.full(z.shape, 1.0 / float(2 ** _UNORM_BITS[fmt] - 1))[()]
+    stored = (np.clip(z, 0.0, 1.0) if fmt == "float32" else 1.0 - np.clip(z, 0.0, 1.0)).astype(np.float32)
+    return np.abs(np.spacing(stored)).astype(np.float64)[()]
+
+
+def _stored_value(d: np.ndarray, n: float, f: float, fmt: str, projection: str) -> np.ndarray:
+    """Exact (float64) value that format ``fmt`` rounds: window depth, or 1 - depth for reversed."""
+    if fmt != "reversed_float32":
+        return to_depth(d, n, f, projection)
+    if projection == "orthographic":
+        return (f - d) / (f - n)
+    return reversed_window_depth(d, n, f, infinite=projection == "infinite")
+
+
+def _distance_of_stored(s: np.ndarray, n: float, f: float, fmt: str, projection: str) -> np.ndarray:
+    """Inverse of :func:`_stored_value` in float64, exact formulas (no cancellation at r -> 0)."""
+    if fmt != "reversed_float32":
+        return to_distance(s, n, f, projection)
+    if projection == "orthographic":
+        return f - s * (f - n)
+    return linearize_reversed(s, n, f, infinite=projection == "infinite")
+
+
+def _bucket(s: np.ndarray, fmt: str) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) float64: the interval of exact values that round to the same stored value as s."""
+    if fmt in _UNORM_BITS:
+        scale = float(2 ** _UNORM_BITS[fmt] - 1)
+        code = np.rint(np.clip(s, 0.0, 1.0) * scale)
+        return (code - 0.5) / scale, (code + 0.5) / scale
+    stored = np.clip(s, 0.0, 1.0).astype(np.float32)
+    below = np.nextafter(stored, np.float32(-np.inf)).astype(np.float64)
+    above = np.nextafter(stored, np.float32(np.inf)).astype(np.float64)
+    stored = stored.astype(np.float64)
+    return (below + stored) / 2.0, (stored + above) / 2.0
+
+
+def _distance_width(lo: np.ndarray, hi: np.ndarray, n: float, f: float, fmt: str, projection: str) -> np.ndarray:
+    """|distance(hi) - distance(lo)| without cancellation: affine-in-1/d maps give
+    Δd = Δs d(lo) d(hi) / |b| exactly; linear (orthographic) maps give Δs (f - n)."""
+    if projection == "orthographic":
+        return (hi - lo) * (f - n)
+    b = n if projection == "infinite" else n * f / (f - n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d_lo = _distance_of_stored(lo, n, f, fmt, projection)
+        d_hi = _distance_of_stored(hi, n, f, fmt, projection)
+        width = (hi - lo) * d_lo * d_hi / b
+        # a bucket that reaches depth 1 of the infinite projection (or r = 0) spans infinity
+        return np.where((d_lo > 0) & (d_hi > 0) & np.isfinite(d_lo) & np.isfinite(d_hi), np.abs(width), np.inf)
+
+
+def resolution(distance, near: float, far: float, fmt: str, projection: str = "perspective", method: str = "exact"):
+    """The smallest distance step format ``fmt`` tells apart at ``distance``, float64, same shape.
+
+    method="exact": the width of the interval of distances whose stored value (round to
+    nearest) equals the one stored for ``distance``; two points closer than this may store
+    the same value, two points farther apart never do. Computed in closed form from the
+    neighbouring representable values (no subtraction of nearly equal distances).
+    method="analytic": quantum(stored value) * |d distance / d stored value| at ``distance``
+    (first order; agrees with "exact" to a relative 1e-5 or better except where the
+    float32 spacing changes, at powers of two, where it may differ by a factor up to 2).
+    """
+    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
+    fmt, projection = _format(fmt), _projection(projection)
+    d, _ = _array("distance", distance, positive=projection != "orthographic")
+    d = d.astype(np.float64)
+    s = _stored_value(d, n, f, fmt, projection)
+    if method == "exact":
+        lo, hi = _bucket(s, fmt)
+        return _distance_width(lo, hi, n, f, fmt, projection)[()]
+    if method == "analytic":
+        q = quantum(1.0 - s if fmt == "reversed_float32" else s, fmt)
+        return (q / np.abs(depth_derivative(d, n, f, projection)))[()]
+    raise ParameterError("method", "'exact' or 'analytic'", method)
+
+
+def storage_error(distance, near: float, far: float, fmt: str, projection: str = "perspective"):
+    """Signed error (float64, same shape) of the distance read back from a ``fmt`` buffer.
+
+    distance(stored value) - distance, with the exact depth rounded once to ``fmt`` and both
+    mappings evaluated exactly in float64: the error the storage alone causes. Divide by
+    ``distance`` for the relative error.
+    """
+    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
+    fmt, projection = _format(fmt), _projection(projection)
+    d, _ = _array("distance", distance, positive=projection != "orthographic")
+    d = d.astype(np.float64)
+    s = _stored_value(d, n, f, fmt, projection)
+    if fmt == "reversed_float32":
+        stored = np.clip(s, 0.0, 1.0).astype(np.float32).astype(np.float64)
+    else:
+        stored = quantize(s, fmt)
+    return (_distance_of_stored(stored, n, f, fmt, projection) - d)[()]
+
+
+# --------------------------------------------------------------------------- quantified claims
+
+
+def depth_share(d0, d1, near: float, far: float, projection: str = "perspective"):
+    """Share of the [0, 1] depth range spent on the distances between d0 and d1 (float64).
+
+    |depth(d1) - depth(d0)|; d0, d1 broadcast together.
+    """
+    z0 = to_depth(np.asarray(d0, dtype=np.float64), near, far, projection)
+    z1 = to_depth(np.asarray(d1, dtype=np.float64), near, far, projection)
+    return np.abs(z1 - z0)[()]
+
+
+def range_share(fraction, near: float, far: float, projection: str = "perspective"):
+    """Share of the depth range used by the first ``fraction`` (0..1) of the distance range [near, far].
+
+    = window depth at near + fraction (far - near). Perspective, near 1.5, far 20, fraction 0.1: 0.597.
+    """
+    frac, _ = _array("fraction", fraction)
+    frac = frac.astype(np.float64)
+    if np.any((frac < 0) | (frac > 1)):
+        raise ParameterError("fraction", "values in [0, 1]", _first_bad(frac, (frac < 0) | (frac > 1)))
+    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
+    return depth_share(n, n + frac * (f - n), n, f, projection)
+
+
+def limit_distance(step: float, near: float, far: float, fmt: str, projection: str = "perspective",
+                   method: str = "exact", samples: int = 4097) -> float:
+    """The nearest distance in [near, far] beyond which ``fmt`` can no longer tell ``step`` apart.
+
+    The smallest d with resolution(d) > step, or ``math.inf`` when the resolution stays within
+    ``step`` over all of [near, far] (then, for unorm formats, the distance where it would
+    cross, sqrt(step |b| / q), is beyond far). Found on a geometric grid of ``samples`` points
+    and refined by bisection to a relative 1e-12.
+    """
+    step = _number("step", step)
+    if step <= 0:
+        raise ParameterError("step", "a positive distance", step)
+    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
+    grid = np.geomspace(n, f, samples) if n > 0 else np.linspace(n, f, samples)
+    worse = resolution(grid, n, f, fmt, projection, method) > step
+    if not np.any(worse):
+        return math.inf
+    first = int(np.argmax(worse))
+    if first == 0:
+        return n
+    lo, hi = float(grid[first - 1]), float(grid[first])
+    while hi - lo > 1e-12 * hi:
+        mid = 0.5 * (lo + hi)
+        if resolution(mid, n, f, fmt, projection, method) > step:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def unorm_crossing_distance(step: float, near: float, far: float, fmt: str) -> float:
+    """Perspective, unorm ``fmt``: the distance sqrt(step |b| (2^N - 1)) where the analytic
+    resolution q d^2 / |b| reaches ``step`` (may lie beyond far: the projection's curve extended)."""
+    fmt = _format(fmt)
+    if fmt not in _UNORM_BITS:
+        raise ParameterError("fmt", f"one of {', '.join(_UNORM_BITS)}", fmt)
+    step = _number("step", step)
+    _, b = depth_coefficients(near, far)
+    return math.sqrt(step * abs(b) * float(2 ** _UNORM_BITS[fmt] - 1))
+
+
+def precision_summary(near: float, far: float, fraction: float = 0.1, step: float = 0.01,
+                      formats=FORMATS, projection: str = "perspective") -> dict:
+    """The numbers behind the report's claim that depth "creates very little distinction"
+    (docs/depth.md). A JSON-ready dict:
+
+    * ``share_first_fraction``: share of [0, 1] used by the first ``fraction`` of [near, far];
+    * ``share_last_half``: share used by the farther half of [near, far];
+    * ``distance_at_half_depth``: the distance whose window depth is 0.5, and its
+      ``fraction_at_half_depth`` of the distance range;
+    * ``slope_near`` / ``slope_far``: d depth / d distance at near and far (per unit distance),
+      and their ratio (f/n)^2 for perspective;
+    * per format: resolution (exact) at near and far, max storage error over [near, far]
+      (1025 geometric samples), the ``limit_distance`` for ``step`` (None = never within
+      [near, far]) and, for unorm, the codes spent on the first ``fraction``.
+    """
+    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
+    projection = _projection(projection)
+    summary = {
+        "near": n, "far": f, "projection": projection, "fraction": float(fraction), "step": float(step),
+        "share_first_fraction": float(range_share(fraction, n, f, projection)),
+        "share_last_half": float(1.0 - range_share(0.5, n, f, projection)),
+    }
+    half = float(to_distance(0.5, n, f, projection))
+    summary["distance_at_half_depth"] = half
+    summary["fraction_at_half_depth"] = (half - n) / (f - n)
+    slope_near = float(depth_derivative(n, n, f, projection)) if n > 0 else float(1.0 / (f - n))
+    slope_far = float(depth_derivative(f, n, f, projection))
+    summary.update(slope_near=slope_near, slope_far=slope_far, slope_ratio=slope_near / slope_far)
+    grid = np.geomspace(n, f, 1025) if n > 0 else np.linspace(n, f, 1025)
+    per_format = {}
+    for fmt in formats:
+        entry = {
+            "resolution_near": float(resolution(n, n, f, fmt, projection)),
+            "resolution_far": float(resolution(f, n, f, fmt, projection)),
+            "max_abs_error": float(np.max(np.abs(storage_error(grid, n, f, fmt, projection)))),
+            "max_rel_error": float(np.max(np.abs(storage_error(grid, n, f, fmt, projection)) / np.maximum(grid, 1e-300))),
+        }
+        limit = limit_distance(step, n, f, fmt, projection)
+        entry["limit_distance"] = None if math.isinf(limit) else limit
+        if fmt in _UNORM_BITS:
+            codes = float(2 ** _UNORM_BITS[fmt] - 1)
+            entry["codes_first_fraction"] = int(round(summary["share_first_fraction"] * codes))
+            entry["codes_total"] = int(codes) + 1
+            if projection == "perspective":
+                entry["crossing_distance"] = unorm_crossing_distance(step, n, f, fmt)
+        per_format[fmt] = entry
+    summary["formats"] = per_format
+    return summary
+
+
+# --------------------------------------------------------------------------- round-trip bound
+
+
+def roundtrip_bound(distance, near: float, far: float, dtype=np.float64):
+    """Stated bound on |linearize(window_depth(d)) - d| / d when both run in ``dtype``:
+
+        K u (1 + d (f + n) / (n f)),   K = 4,  u = 2^-24 (float32) or 2^-53 (float64).
+
+    Why: window_depth's z_ndc carries an absolute rounding error of a few u (f+n)/(f-n);
+    linearize's denominator f + n - z_n (f - n) = 2nf/d then has an absolute error of a few
+    u (f + n), relative u d (f + n) / (2 n f) -- the cancellation grows with d. The constant K is
+    measured with a margin (tests/test_depth.py checks it by hypothesis over many (near, far)).
+    Returns float64, the shape of ``distance``.
+    """
+    n, f = _planes(near, far)
+    d, _ = _array("distance", distance, positive=True)
+    u = UNIT_ROUNDOFF[np.dtype(dtype)]
+    return (ROUNDTRIP_K * u * (1.0 + d.astype(np.float64) * (f + n) / (n * f)))[()]
+
+
+# --------------------------------------------------------------------------- errata helpers
+
+
+def report_printed_matrix(fov_deg: float, aspect: float, near: float, far: float,
+                          u_x: float = 1.0, f_x: float = 0.0, f_y: float = 0.0) -> np.ndarray:
+    """The perspective matrix as the report prints it (erratum 1), (4, 4) float64.
+
+    Its first row is (1, 0, 0, 0): x is not scaled by cot(fov/2) / aspect; its second row has
+    ``aspect tan(fov/2) / u_x`` in the x column; its third row has undefined entries f_x, f_y
+    where 0 belongs. u_x, f_x, f_y are symbols the report never defines; pass values to
+    evaluate it. The z and w rows (with f_x = f_y = 0) are right, so the depth equations stand.
+    """
+    n, f = _planes(near, far)
+    t = math.tan(math.radians(_number("fov", fov_deg)) / 2.0)
+    return np.array(
+        [
+            [1.0, 0.0, 0.0, 0.0],
+            [aspect * t / u_x, 1.0 / t, 0.0, 0.0],
+            [f_x, f_y, (n + f) / (n - f), 2.0 * n * f / (n - f)],
+            [0.0, 0.0, -1.0, 0.0],
+        ],
+        dtype=np.float64,
+    )
+
+
+def frustum_extent(fov_y_deg: float, aspect: float, distance) -> tuple[np.ndarray, np.ndarray]:
+    """(width, height) of the view volume's cross-section at ``distance`` for HMM_Perspective:
+    height = 2 d tan(fov_y / 2) (fov is vertical, erratum 2), width = aspect * height.
+    float64 arrays of the shape of ``distance``."""
+    from .transforms import validate_projection
+
+    validate_projection(fov_y_deg, aspect, 1.0, 2.0)
+    d, _ = _array("distance", distance, positive=True)
+    height = 2.0 * d.astype(np.float64) * math.tan(math.radians(fov_y_deg) / 2.0)
+    return (aspect * height)[()], height[()]
+
+
+def horizontal_fov(fov_y_deg: float, aspect: float) -> float:
+    """The horizontal field of view (degrees) of HMM_Perspective(fov_y, aspect): 2 atan(aspect tan(fov_y / 2))."""
+    from .transforms import validate_projection
+
+    validate_projection(fov_y_deg, aspect, 1.0, 2.0)
+    return math.degrees(2.0 * math.atan(aspect * math.tan(math.radians(fov_y_deg) / 2.0)))
+
+
+def z_prime(depth, near: float, far: float):
+    """The Z'-buffer's gray: linearize(depth) / far. Same shape and dtype rule as :func:`linearize`."""
+    z, dtype = _array("depth", depth)
+    return linearize(z, near, far) / dtype.type(far)
+
+
+def z_prime_range(near: float, far: float) -> tuple[float, float]:
+    """(near / far, 1): the range of :func:`z_prime` over depth [0, 1] (erratum 3: not [0, 1])."""
+    n, f = _planes(near, far)
+    return float(z_prime(0.0, n, f)), float(z_prime(1.0, n, f))

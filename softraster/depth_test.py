@@ -18,7 +18,7 @@ from typing import Iterable
 import numpy as np
 
 from .conventions import DEPTH_CLEAR
-from .interpolate import fragment_depth, screen_barycentrics
+from .interpolate import fragment_depth
 from .rasterize import FragmentChunk
 from .triangle_setup import SetupTriangles
 
@@ -55,8 +55,7 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
     buffer = np.full(pixel_count, _CLEAR_KEY, dtype=np.int64)
     tested = 0
     for chunk in chunks:
-        bary = screen_barycentrics(chunk.edges, triangles.area[chunk.triangle])
-        depth = fragment_depth(bary, triangles.depth[chunk.triangle])
+        depth = fragment_depth(triangles.depth_plane[chunk.triangle], chunk.column, chunk.row)
         np.minimum.at(buffer, chunk.pixel, depth_keys(depth, chunk.triangle))
         tested += chunk.pixel.size
     pixel = np.flatnonzero((buffer & 0xFFFFFFFF) != 0)

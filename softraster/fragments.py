@@ -9,7 +9,6 @@ import numpy as np
 from .conventions import window_rows_to_image
 from .depth_test import Visible
 from .interpolate import original_barycentrics, perspective_barycentrics, screen_barycentrics
-from .rasterize import edge_values
 from .triangle_setup import SetupTriangles
 
 
@@ -54,8 +53,7 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
     """Stage 5 for the visible pixels: barycentrics of the winning triangle, mapped to its face."""
     width, _ = size
     winner = visible.triangle
-    edges = edge_values(triangles.fixed[winner], visible.pixel % width, visible.pixel // width)
-    screen = screen_barycentrics(edges, triangles.area[winner])
+    screen = screen_barycentrics(triangles.window[winner][..., :2], visible.pixel % width, visible.pixel // width)
     perspective = perspective_barycentrics(screen, triangles.inv_w[winner])
     bary = original_barycentrics(perspective, triangles.weights[winner])
     return Fragments(

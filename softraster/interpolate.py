@@ -1,7 +1,11 @@
 """Stage 5, interpolation of depth and barycentrics at covered pixel centres.
 
-* Depth is interpolated linearly in window space (GL's gl_FragCoord.z):
-  ``z = sum_k b_k z_k`` with the screen-space barycentrics ``b_k = E_k / area``.
+* Depth is interpolated linearly in window space (GL's gl_FragCoord.z): ``z = sum_k b_k z_k``
+  with the screen-space barycentrics b_k, evaluated as llvmpipe does, as the float32 plane
+  ``a0 + dzdx i + dzdy j`` of :func:`softraster.triangle_setup.depth_plane` with fused
+  multiply-adds, then clamped to the depth range.
+* Screen-space barycentrics for attributes come from the unsnapped window positions (the
+  snapped ones decide coverage only), in float64.
 * Every other attribute is interpolated perspective-correct (GLSL ``smooth``):
   ``lambda_k = (b_k / w_k) / sum_j (b_j / w_j)``.
 * Fragments of clipped triangles get barycentrics with respect to the *original* face:
@@ -14,21 +18,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from .conventions import DEPTH_RANGE
+from .conventions import DEPTH_RANGE, fma32
 
 
-def screen_barycentrics(edges: np.ndarray, area: np.ndarray) -> np.ndarray:
-    """edges (N, 3) int64, area (N,) int64 -> b (N, 3) float64, sum 1, linear in window space."""
-    return edges.astype(np.float64) / area[:, None].astype(np.float64)
+def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """Barycentrics, linear in window space, of pixel centres (i + 0.5, j + 0.5).
 
-
-def fragment_depth(screen_bary: np.ndarray, corner_depth: np.ndarray) -> np.ndarray:
-    """Window depth z = sum_k b_k z_k, clamped to the depth range as GL does.
-
-    screen_bary (N, 3) float64, corner_depth (N, 3) float32 -> (N,) float32.
+    window_xy (N, 3, 2) float (corner window x, y), column i (N,), row j (N,) -> b (N, 3) float64,
+    b_k = area(p, v[k+1], v[k+2]) / area(v0, v1, v2).
     """
-    depth = np.einsum("nk,nk->n", screen_bary, corner_depth.astype(np.float64))
-    return np.clip(depth, *DEPTH_RANGE).astype(np.float32)
+    corners = window_xy.astype(np.float64)
+    point = np.stack([column + 0.5, row + 0.5], axis=1)[:, None, :]  # (N, 1, 2)
+    to_corner = corners - point  # (N, 3, 2)
+    a, b = to_corner[:, [1, 2, 0]], to_corner[:, [2, 0, 1]]
+    sub_areas = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]  # (N, 3) twice the signed areas
+    return sub_areas / sub_areas.sum(axis=1, keepdims=True)
+
+
+def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """Window depth at pixel centres: plane (N, 3) float32 (a0, dzdx, dzdy), column i (N,),
+    row j (N,) -> (N,) float32, ``fma(dzdy, j, fma(dzdx, i, a0))`` clamped to the depth range."""
+    inner = fma32(plane[:, 1], column.astype(np.float32), plane[:, 0])
+    depth = fma32(plane[:, 2], row.astype(np.float32), inner)
+    return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]))
 
 
 def perspective_barycentrics(screen_bary: np.ndarray, inv_w: np.ndarray) -> np.ndarray:

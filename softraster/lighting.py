@@ -27,6 +27,9 @@ REFLECTION_MODELS = ("phong", "blinn_phong")
 
 
 def _rgb(name: str, value) -> tuple[float, float, float]:
+    """``value`` (one number or three) as an RGB triple of finite floats, else ParameterError."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise ParameterError(name, "a number or an RGB triple", value)
     try:
         array = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
@@ -40,7 +43,10 @@ def _rgb(name: str, value) -> tuple[float, float, float]:
 
 @dataclass(frozen=True)
 class PointLight:
-    """A point light. position: world-space 3-vector (finite); color: RGB or one number."""
+    """A point light. position: world-space 3-vector (finite); color: RGB or one number (>= 0).
+
+    Invalid values raise ParameterError naming the field (``light.position``, ``light.color``).
+    """
 
     position: tuple = (7.5, 5.0, 4.5)
     color: tuple = (1.0, 1.0, 1.0)
@@ -53,7 +59,10 @@ class PointLight:
         if position.shape != (3,) or not np.all(np.isfinite(position)):
             raise ParameterError("light.position", "3 finite numbers", self.position)
         object.__setattr__(self, "position", tuple(float(v) for v in position))
-        object.__setattr__(self, "color", _rgb("light.color", self.color))
+        color = _rgb("light.color", self.color)
+        if min(color) < 0:
+            raise ParameterError("light.color", "non-negative intensities", self.color)
+        object.__setattr__(self, "color", color)
 
 
 @dataclass(frozen=True)
@@ -75,10 +84,15 @@ class Material:
             if min(rgb) < 0:
                 raise ParameterError(f"material.{name}", "non-negative coefficient(s)", getattr(self, name))
             object.__setattr__(self, name, rgb)
-        if not isinstance(self.shininess, (int, float)) or not math.isfinite(self.shininess) or self.shininess < 0:
+        if (
+            isinstance(self.shininess, (bool, np.bool_))
+            or not isinstance(self.shininess, (int, float, np.integer, np.floating))
+            or not math.isfinite(self.shininess)
+            or self.shininess < 0
+        ):
             raise ParameterError("material.shininess", "a finite number >= 0", self.shininess)
         object.__setattr__(self, "shininess", float(self.shininess))
-        if self.model not in REFLECTION_MODELS:
+        if not isinstance(self.model, str) or self.model not in REFLECTION_MODELS:
             raise ParameterError("material.model", f"one of {', '.join(REFLECTION_MODELS)}", self.model)
 
 
@@ -128,10 +142,16 @@ def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, materi
     """The report's colour at points: k_a + sum over lights of light_colour (I_d + I_s).
 
     position (N, 3) world, normal (N, 3) world (any length: renormalised here), eye (3,),
-    lights: sequence of PointLight. Returns rgba (N, 4) float64 and a mask (N,) bool of points
-    whose normal had zero length (those get the ambient term only).
+    lights: a PointLight or a sequence of them (diffuse and specular summed, ambient once).
+    Returns rgba (N, 4) float64 (alpha 1, not clamped) and a mask (N,) bool of the points whose
+    normal had zero length or was not finite: those get exactly the ambient colour k_a.
+    At a point on a light's position L is taken as (0, 0, 0) (GLSL's normalize(0) is undefined),
+    so that light adds nothing there for n > 0; nothing here produces NaN for finite positions.
     """
-    unit_normal, degenerate = normalize(normal)
+    if isinstance(lights, PointLight):
+        lights = (lights,)
+    position = np.asarray(position, dtype=np.float64)
+    unit_normal, degenerate = normalize(np.asarray(normal, dtype=np.float64))
     view_dir, _ = normalize(np.asarray(eye, dtype=np.float64) - position)
     rgb = np.broadcast_to(ambient(material), position.shape).copy()
     for light in lights:  # a handful of lights, each vectorised over all points

@@ -46,13 +46,14 @@ class FragmentChunk:
     """Covered pixel centres of some triangles (one block of the rasterizer).
 
     pixel (N,) int64: window index j * W + i (j counted from the bottom row).
+    column (N,) int64 and row (N,) int64: i and j of the pixel.
     triangle (N,) int64: index into the SetupTriangles.
-    edges (N, 3) int64: E_0, E_1, E_2 at the pixel centre (all >= 0).
     """
 
     pixel: np.ndarray
+    column: np.ndarray
+    row: np.ndarray
     triangle: np.ndarray
-    edges: np.ndarray
 
 
 def edge_coefficients(fixed: np.ndarray):
@@ -81,15 +82,9 @@ def inclusive_edges(fixed: np.ndarray) -> np.ndarray:
     return ((dy < 0) | ((dy == 0) & (dx > 0))).astype(np.int64)
 
 
-def edge_values(fixed: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
-    """E_k at pixel centres: fixed (N, 3, 2) int64, column i (N,), row j (N,) -> (N, 3) int64."""
-    A, B, C = edge_coefficients(fixed)
-    return A * (column[:, None] << SUBPIXEL_BITS) + B * (row[:, None] << SUBPIXEL_BITS) + C
-
-
-def covers(edges: np.ndarray, inclusive: np.ndarray) -> np.ndarray:
-    """Whether pixel centres are inside: edges (..., 3) int64, inclusive (..., 3) -> (...,) bool."""
-    return np.all(edges + inclusive > 0, axis=-1)
+def edge_values(A, B, C, column, row):
+    """E = A (i << 8) + B (j << 8) + C at pixel centres (i, j); int64 arrays that broadcast."""
+    return A * (column << SUBPIXEL_BITS) + B * (row << SUBPIXEL_BITS) + C
 
 
 def pixel_bounds(fixed: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -155,20 +150,15 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
             column = x0[items, None, None] + offset_x[None, None, :]  # (n, 1, Sx)
             row = y0[items, None, None] + offset_y[None, :, None]  # (n, Sy, 1)
             in_box = (column <= bounds[owner, 2, None, None]) & (row <= bounds[owner, 3, None, None])
-            covered = in_box
-            edge_blocks = []
+            covered = in_box.copy()
             for k in range(3):  # E_k = A x + B y + C over the block, x = i << 8, y = j << 8
-                edge = (
-                    (A[owner, k, None, None] * (column << SUBPIXEL_BITS))
-                    + (B[owner, k, None, None] * (row << SUBPIXEL_BITS))
-                    + C[owner, k, None, None]
-                )
-                covered = covered & (edge + inclusive[owner, k, None, None] > 0)
-                edge_blocks.append(edge)
+                edge = edge_values(A[owner, k, None, None], B[owner, k, None, None], C[owner, k, None, None], column, row)
+                covered &= edge + inclusive[owner, k, None, None] > 0
             item, oy, ox = np.nonzero(covered)
             if item.size == 0:
                 continue
             pixel_column = x0[items][item] + ox
             pixel_row = y0[items][item] + oy
-            edges = np.stack([blk[item, oy, ox] for blk in edge_blocks], axis=1)
-            yield FragmentChunk(pixel=pixel_row * width + pixel_column, triangle=owner[item], edges=edges)
+            yield FragmentChunk(
+                pixel=pixel_row * width + pixel_column, column=pixel_column, row=pixel_row, triangle=owner[item]
+            )

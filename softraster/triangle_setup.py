@@ -7,6 +7,11 @@ The signed area is computed in integers; zero-area triangles are always dropped;
 are culled on the sign of that area (positive = counter-clockwise in y-up window space =
 front). Clockwise triangles that survive are turned counter-clockwise by swapping
 corners 1 and 2, so that the rasterizer sees one orientation only.
+
+Depth is not interpolated from the snapped positions but, as in llvmpipe (lp_state_setup.c),
+from a float32 plane equation through the *unsnapped* window positions, set up in
+llvmpipe's corner order (corners 0 and 1 swapped for counter-clockwise triangles) and
+evaluated at pixel centres with fused multiply-adds: :func:`depth_plane`.
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ class SetupTriangles:
 
     fixed (T, 3, 2) int64: snapped window x, y in 1/256 pixel, relative to pixel centres:
         pixel (i, j)'s centre is the point (i * 256, j * 256).
-    depth (T, 3) float32: window z of the corners (GL's gl_FragCoord.z at the corners).
+    window (T, 3, 3) float32: unsnapped window x, y, z of the corners (y up, pixel centres at +0.5).
+    depth_plane (T, 3) float32: (a0, dzdx, dzdy), depth at pixel (i, j) = a0 + dzdx i + dzdy j.
     inv_w (T, 3) float64: 1 / w_clip of the corners, for perspective-correct interpolation.
     weights (T, 3, 3) float64: corner weights with respect to the original face (ClippedTriangles).
     face (T,) int64: original face index (draw order).
@@ -40,7 +46,8 @@ class SetupTriangles:
     """
 
     fixed: np.ndarray
-    depth: np.ndarray
+    window: np.ndarray
+    depth_plane: np.ndarray
     inv_w: np.ndarray
     weights: np.ndarray
     face: np.ndarray
@@ -60,6 +67,22 @@ def signed_area(fixed: np.ndarray) -> np.ndarray:
     return (fixed[:, 1, 0] - ax) * (fixed[:, 2, 1] - ay) - (fixed[:, 2, 0] - ax) * (fixed[:, 1, 1] - ay)
 
 
+def depth_plane(window: np.ndarray) -> np.ndarray:
+    """llvmpipe's depth plane, float32 op by op: window (T, 3, 3) float32 in llvmpipe's corner
+    order -> (T, 3) float32 (a0, dzdx, dzdy), relative to pixel centres."""
+    x, y, z = (window[..., k] for k in range(3))
+    half = np.float32(0.5)
+    dx01, dy01 = x[:, 0] - x[:, 1], y[:, 0] - y[:, 1]
+    dx20, dy20 = x[:, 2] - x[:, 0], y[:, 2] - y[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        one_over_area = np.float32(1.0) / (dx01 * dy20 - dy01 * dx20)
+    dz01, dz20 = z[:, 0] - z[:, 1], z[:, 2] - z[:, 0]
+    dzdx = dz01 * (dy20 * one_over_area) - dz20 * (dy01 * one_over_area)
+    dzdy = dz20 * (dx01 * one_over_area) - dz01 * (dx20 * one_over_area)
+    a0 = z[:, 0] - (dzdx * (x[:, 0] - half) + dzdy * (y[:, 0] - half))
+    return np.stack([a0, dzdx, dzdy], axis=1).astype(np.float32)
+
+
 def setup_triangles(clipped: ClippedTriangles, size: tuple[int, int], cull: str = "none") -> SetupTriangles:
     """Divide, map to the viewport, snap, cull and orient the clipped triangles.
 
@@ -68,7 +91,7 @@ def setup_triangles(clipped: ClippedTriangles, size: tuple[int, int], cull: str 
     """
     if cull not in CULL_MODES:
         raise ParameterError("cull", f"one of {', '.join(CULL_MODES)}", cull)
-    window = viewport_transform(clipped.clip, size)  # (T, 3, 3) float32
+    window = viewport_transform(clipped.clip, size, fused=~clipped.created)  # (T, 3, 3) float32
     fixed = snap(window[..., :2])
     area = signed_area(fixed)
     keep = area != 0
@@ -76,16 +99,17 @@ def setup_triangles(clipped: ClippedTriangles, size: tuple[int, int], cull: str 
         keep &= area > 0
     elif cull == "front":
         keep &= area < 0
-    fixed, area = fixed[keep], area[keep]
-    depth = window[keep][..., 2]
+    fixed, area, window = fixed[keep], area[keep], window[keep]
     inv_w = 1.0 / clipped.clip[keep][..., 3].astype(np.float64)
     weights = clipped.weights[keep]
     front = area > 0
+    rows = np.arange(area.shape[0])[:, None]
+    llvmpipe_order = np.where(front[:, None], [1, 0, 2], [0, 1, 2])
     order = np.where(front[:, None], [0, 1, 2], [0, 2, 1])  # clockwise -> counter-clockwise
-    rows = np.arange(order.shape[0])[:, None]
     return SetupTriangles(
         fixed=fixed[rows, order],
-        depth=depth[rows, order],
+        window=window[rows, order],
+        depth_plane=depth_plane(window[rows, llvmpipe_order]),
         inv_w=inv_w[rows, order],
         weights=weights[rows, order],
         face=clipped.face[keep],

@@ -1,0 +1,69 @@
+"""The matrices against Handmade Math's formulas, written out independently here."""
+
+import math
+
+import numpy as np
+import pytest
+
+import softraster as sr
+
+
+@pytest.mark.parametrize("fov, aspect, near, far", [(45.0, 1.0, 1.5, 20.0), (90.0, 16 / 9, 0.1, 100.0), (10.0, 0.5, 2.0, 3.0)])
+def test_perspective_equals_hmm_formula(fov, aspect, near, far):
+    cot = 1.0 / math.tan(math.radians(fov) / 2)
+    expected = np.zeros((4, 4))
+    expected[0, 0] = cot / aspect
+    expected[1, 1] = cot
+    expected[2, 2] = (near + far) / (near - far)
+    expected[2, 3] = 2 * near * far / (near - far)
+    expected[3, 2] = -1.0
+    np.testing.assert_allclose(sr.perspective(fov, aspect, near, far), expected, rtol=1e-15, atol=0)
+
+
+def test_perspective_maps_near_and_far_to_ndc_bounds():
+    P = sr.perspective(60.0, 1.3, 1.5, 20.0)
+    for distance, z_ndc in ((1.5, -1.0), (20.0, 1.0)):
+        clip = P @ np.array([0.0, 0.0, -distance, 1.0])
+        assert clip[2] / clip[3] == pytest.approx(z_ndc, abs=1e-12)
+
+
+def test_look_at_maps_eye_to_origin_and_target_onto_minus_z():
+    eye, target, up = np.array([3.0, -2.0, 7.0]), np.array([0.5, 1.0, -1.0]), np.array([0.0, 1.0, 0.0])
+    V = sr.look_at(eye, target, up)
+    np.testing.assert_allclose(V @ np.append(eye, 1), [0, 0, 0, 1], atol=1e-12)
+    mapped = V @ np.append(target, 1)
+    np.testing.assert_allclose(mapped[:2], [0, 0], atol=1e-12)
+    assert mapped[2] == pytest.approx(-np.linalg.norm(target - eye))
+    np.testing.assert_allclose(V[:3, :3] @ V[:3, :3].T, np.eye(3), atol=1e-12)  # a rotation
+    assert np.linalg.det(V[:3, :3]) == pytest.approx(1.0)
+    # the up vector stays in the upper half of the image
+    assert (V[:3, :3] @ up)[1] > 0
+
+
+def test_model_matrix_order_is_T_Rz_Ry_Rx_S():
+    M = sr.model_matrix(translate=(1, 2, 3), rotate_deg=(90, 0, 0), scale=2.0)
+    # x-rotation by 90 degrees takes +y to +z; scale 2 first, then translate
+    np.testing.assert_allclose(M @ [0, 1, 0, 1], [1, 2, 5, 1], atol=1e-12)
+    M2 = sr.model_matrix(rotate_deg=(90, 90, 0))
+    # Rx first (y -> z), then Ry (z -> x)
+    np.testing.assert_allclose(M2 @ [0, 1, 0, 1], [1, 0, 0, 1], atol=1e-12)
+
+
+def test_normal_matrix_keeps_normals_perpendicular_under_nonuniform_scale():
+    M = sr.model_matrix(rotate_deg=(20, 30, 40), scale=(1.0, 3.0, 0.5))
+    tangent = np.array([1.0, -1.0, 0.0])
+    normal = np.array([1.0, 1.0, 0.0])
+    assert (M[:3, :3] @ tangent) @ (sr.normal_matrix(M) @ normal) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    "changes, parameter",
+    [({"near": 0.0}, "near"), ({"near": -1.0}, "near"), ({"far": 1.0}, "far"), ({"fov_y": 0.0}, "fov_y"),
+     ({"fov_y": 180.0}, "fov_y"), ({"eye": (0, 0, float("nan"))}, "eye"), ({"up": (0, 0, 1)}, "up"),
+     ({"target": (0, 0, 5)}, "target"), ({"eye": (1, 2)}, "eye"), ({"fov_y": float("inf")}, "fov_y")],
+)
+def test_bad_camera_values_name_the_parameter(changes, parameter):
+    with pytest.raises(sr.ParameterError) as error:
+        sr.Camera(**changes)
+    assert error.value.parameter == parameter
+    assert isinstance(error.value, sr.SoftrasterError) and isinstance(error.value, ValueError)
