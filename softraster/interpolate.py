@@ -27,11 +27,14 @@ def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarr
     window_xy (N, 3, 2) float (corner window x, y), column i (N,), row j (N,) -> b (N, 3) float64,
     b_k = area(p, v[k+1], v[k+2]) / area(v0, v1, v2).
     """
-    corners = window_xy.astype(np.float64)
-    point = np.stack([column + 0.5, row + 0.5], axis=1)[:, None, :]  # (N, 1, 2)
-    to_corner = corners - point  # (N, 3, 2)
-    a, b = to_corner[:, [1, 2, 0]], to_corner[:, [2, 0, 1]]
-    sub_areas = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]  # (N, 3) twice the signed areas
+    px = column + 0.5
+    py = row + 0.5
+    x = [window_xy[:, k, 0].astype(np.float64) - px for k in range(3)]  # corners relative to p
+    y = [window_xy[:, k, 1].astype(np.float64) - py for k in range(3)]
+    sub_areas = np.empty((px.shape[0], 3))
+    for k in range(3):  # twice the signed area of (p, v[k+1], v[k+2])
+        a, b = (k + 1) % 3, (k + 2) % 3
+        sub_areas[:, k] = x[a] * y[b] - y[a] * x[b]
     return sub_areas / sub_areas.sum(axis=1, keepdims=True)
 
 

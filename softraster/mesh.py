@@ -161,6 +161,8 @@ def _read_obj(path: str) -> Mesh:
                         normal_refs.append([_obj_index(f[2], len(normals), path, line_number) for f in fields])
                     else:
                         normal_refs.append(None)
+            except MeshError:
+                raise
             except ValueError:
                 raise MeshError(f"{path}:{line_number}: malformed '{tag}' record: {line.strip()!r}") from None
     if not positions:

@@ -61,23 +61,18 @@ def edge_coefficients(fixed: np.ndarray):
 
     Returns A, B, C, each (T, 3) int64, for x, y in fixed point.
     """
-    a = fixed[:, [1, 2, 0]]  # edge k starts at v[k + 1]
-    b = fixed[:, [2, 0, 1]]  # and ends at v[k + 2]
-    dx = b[..., 0] - a[..., 0]
-    dy = b[..., 1] - a[..., 1]
-    A = -dy
-    B = dx
-    C = dy * a[..., 0] - dx * a[..., 1]
-    return A, B, C
+    x, y = fixed[..., 0], fixed[..., 1]
+    ax, ay = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)  # edge k starts at v[k + 1]
+    bx, by = np.roll(x, -2, axis=1), np.roll(y, -2, axis=1)  # and ends at v[k + 2]
+    dx, dy = bx - ax, by - ay
+    return -dy, dx, dy * ax - dx * ay
 
 
-def inclusive_edges(fixed: np.ndarray) -> np.ndarray:
-    """The fill rule: (T, 3) int64, 1 where edge k owns the pixel centres on it, else 0.
-
-    Left edges (dy < 0) and bottom edges (dy == 0, dx > 0) of a counter-clockwise
-    triangle in y-up window space are inclusive.
+def inclusive_edges(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """The fill rule, from the edge coefficients A = -dy, B = dx (T, 3) int64: 1 where edge k
+    owns the pixel centres on it, else 0. Left edges (dy < 0) and bottom edges (dy == 0,
+    dx > 0) of a counter-clockwise triangle in y-up window space are inclusive.
     """
-    A, B, _ = edge_coefficients(fixed)
     dy, dx = -A, B
     return ((dy < 0) | ((dy == 0) & (dx > 0))).astype(np.int64)
 
@@ -136,7 +131,7 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
     bounds = pixel_bounds(triangles.fixed, size)
     triangle, x0, y0, shape = tiles(bounds)
     A, B, C = edge_coefficients(triangles.fixed)
-    inclusive = inclusive_edges(triangles.fixed)
+    inclusive = inclusive_edges(A, B)
     bucket_key = shape[:, 0] * (TILE + 1) + shape[:, 1]
     for key in np.unique(bucket_key):
         members = np.flatnonzero(bucket_key == key)

@@ -103,15 +103,23 @@ def setup_triangles(clipped: ClippedTriangles, size: tuple[int, int], cull: str 
     inv_w = 1.0 / clipped.clip[keep][..., 3].astype(np.float64)
     weights = clipped.weights[keep]
     front = area > 0
-    rows = np.arange(area.shape[0])[:, None]
-    llvmpipe_order = np.where(front[:, None], [1, 0, 2], [0, 1, 2])
-    order = np.where(front[:, None], [0, 1, 2], [0, 2, 1])  # clockwise -> counter-clockwise
+    back = np.flatnonzero(~front)
+
+    def corners_swapped(array, first, second):
+        """A copy of (T, 3, ...) with corners ``first`` and ``second`` exchanged where ``rows``."""
+        result = array.copy()
+        result[rows, first], result[rows, second] = array[rows, second], array[rows, first]
+        return result
+
+    rows = np.flatnonzero(front)
+    llvmpipe_window = corners_swapped(window, 0, 1)  # llvmpipe sets up CCW triangles as (v1, v0, v2)
+    rows = back  # clockwise -> counter-clockwise: (v0, v2, v1)
     return SetupTriangles(
-        fixed=fixed[rows, order],
-        window=window[rows, order],
-        depth_plane=depth_plane(window[rows, llvmpipe_order]),
-        inv_w=inv_w[rows, order],
-        weights=weights[rows, order],
+        fixed=corners_swapped(fixed, 1, 2),
+        window=corners_swapped(window, 1, 2),
+        depth_plane=depth_plane(llvmpipe_window),
+        inv_w=corners_swapped(inv_w, 1, 2),
+        weights=corners_swapped(weights, 1, 2),
         face=clipped.face[keep],
         area=np.abs(area),
         front_facing=front,

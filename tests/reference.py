@@ -18,8 +18,8 @@ def brute_force(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none"):
     """clip (V, 4) float (float64 math), faces (F, 3), size (W, H), small framebuffers only.
 
     Returns triangle_id (H, W) int64 (-1 empty), depth (H, W) float64, bary (H, W, 3) float64,
-    margin (H, W) float64: the least |b_k| scaled to pixels (distance of the pixel centre to the
-    nearest edge of the winning or any touching triangle, in window pixels, approximately),
+    margin (H, W) float64: distance in pixels (estimated from gradients) of the pixel centre to
+    the nearest edge, or near/far cut, of any triangle passing close to it,
     all with row 0 at the top.
     """
     width, height = size
@@ -57,7 +57,8 @@ def brute_force(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none"):
                 inside[:] = False
         # Pixel-space distance to the triangle's edges: |b_k| / |grad b_k| in pixels, estimated
         # by finite differences of the solution over one pixel.
-        edge_distance = _edge_distance_pixels(bary)
+        boundaries = np.concatenate([bary, (point[..., 2] + w)[..., None], (w - point[..., 2])[..., None]], axis=-1)
+        edge_distance = _edge_distance_pixels(boundaries)  # to the edges and the near/far cut
         touching = solvable & inside_volume & np.all(bary >= -1e-3, axis=-1)
         margin = np.where(touching, np.minimum(margin, np.min(np.abs(edge_distance), axis=-1)), margin)
         depth = (z_ndc + 1.0) / 2.0
@@ -71,7 +72,8 @@ def brute_force(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none"):
 
 
 def _edge_distance_pixels(bary: np.ndarray) -> np.ndarray:
-    """|b_k| divided by its gradient per pixel: the distance (in pixels) to edge k's line."""
+    """|f| divided by its gradient per pixel, for boundary functions f (H, W, K): the distance
+    (in pixels) to the line f = 0."""
     gx = np.gradient(bary, axis=1)
     gy = np.gradient(bary, axis=0)
     gradient = np.sqrt(gx**2 + gy**2)

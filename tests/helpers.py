@@ -1,0 +1,31 @@
+"""Small builders shared by the tests: clip coordinates from window positions, coverage counts."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from softraster.clipping import clip_triangles
+from softraster.rasterize import rasterize
+from softraster.triangle_setup import setup_triangles
+
+
+def window_to_clip(window_xy, size, depth=0.5, w=1.0) -> np.ndarray:
+    """Clip coordinates (V, 4) float32 that land exactly on window positions (V, 2)
+    (exact in float32 for power-of-two sizes and positions on the 1/256 grid)."""
+    width, height = size
+    window_xy = np.asarray(window_xy, dtype=np.float64)
+    ndc_x = window_xy[:, 0] * 2.0 / width - 1.0
+    ndc_y = window_xy[:, 1] * 2.0 / height - 1.0
+    depth = np.broadcast_to(np.asarray(depth, dtype=np.float64), ndc_x.shape)
+    return (np.stack([ndc_x, ndc_y, 2.0 * depth - 1.0, np.ones_like(ndc_x)], axis=1) * w).astype(np.float32)
+
+
+def coverage_counts(clip, faces, size, cull="none") -> np.ndarray:
+    """(H, W) int64 with row 0 at the BOTTOM (window rows): how many triangles cover each
+    pixel centre, counting every fragment before the depth test."""
+    width, height = size
+    triangles = setup_triangles(clip_triangles(np.asarray(clip, np.float32), np.asarray(faces, np.int64)), size, cull)
+    counts = np.zeros(width * height, np.int64)
+    for chunk in rasterize(triangles, size):
+        counts += np.bincount(chunk.pixel, minlength=width * height)
+    return counts.reshape(height, width)

@@ -1,0 +1,229 @@
+"""The public API end to end: depth test ties, bad input, determinism, mesh files, the CLI."""
+
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster import rasterize as rasterize_module
+from softraster.cli import COMMANDS, build_parser, main
+
+CAMERA = sr.Camera(eye=(0, 0.5, 4), target=(0, 0, 0), near=1.5, far=20.0)
+
+
+def test_framebuffer_layout_and_types():
+    mesh = sr.primitives.icosphere(2)
+    fb = sr.render(mesh, CAMERA, (64, 48), "depth", background=(0.2, 0.3, 0.4, 1.0))
+    assert fb.color.shape == (48, 64, 4) and fb.color.dtype == np.float32
+    assert fb.depth.shape == (48, 64) and fb.depth.dtype == np.float32
+    assert fb.triangle_id.dtype == np.int64 and fb.bary.dtype == np.float32 and fb.bary.shape == (48, 64, 3)
+    empty = ~fb.coverage
+    assert np.all(fb.depth[empty] == 1.0) and np.all(fb.triangle_id[empty] == -1)
+    np.testing.assert_array_equal(fb.color[empty], np.broadcast_to([0.2, 0.3, 0.4, 1.0], (empty.sum(), 4)).astype(np.float32))
+    np.testing.assert_allclose(fb.bary[fb.coverage].sum(axis=1), 1.0, atol=1e-6)
+    np.testing.assert_array_equal(fb.color[fb.coverage][:, 0], fb.depth[fb.coverage])
+
+
+def test_row_zero_is_the_top_of_the_image():
+    # a triangle in the upper half of the view must land in the first rows
+    mesh = sr.Mesh([(-1, 0.5, 0), (1, 0.5, 0), (0, 1.5, 0)], [[0, 1, 2]])
+    fb = sr.render(mesh, sr.Camera(eye=(0, 0, 5)), (32, 32))
+    rows = np.nonzero(fb.coverage)[0]
+    assert rows.max() < 16
+
+
+def test_equal_depth_goes_to_the_earlier_triangle():
+    quad = [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)]
+    faces = [[0, 1, 2], [0, 2, 3], [0, 1, 2], [0, 2, 3]]  # the same two triangles drawn twice
+    fb = sr.render(sr.Mesh(quad, faces), CAMERA, (40, 40))
+    assert set(np.unique(fb.triangle_id)) == {-1, 0, 1}
+    fb_reversed = sr.render(sr.Mesh(quad, faces[::-1]), CAMERA, (40, 40))
+    assert set(np.unique(fb_reversed.triangle_id)) == {-1, 0, 1}  # now faces 0, 1 are the other copies
+
+
+def test_nearer_triangle_wins_regardless_of_order():
+    near_tri = [(-1, -1, 0.5), (1, -1, 0.5), (0, 1, 0.5)]
+    far_tri = [(-1, -1, -0.5), (1, -1, -0.5), (0, 1, -0.5)]
+    fb = sr.render(sr.Mesh(far_tri + near_tri, [[0, 1, 2], [3, 4, 5]]), CAMERA, (40, 40))
+    assert np.all(fb.triangle_id[fb.coverage] == 1)
+
+
+def test_nan_vertices_are_dropped_and_counted_in_a_warning():
+    positions = np.array(sr.primitives.icosphere(1).positions)
+    positions[0] = np.nan
+    mesh = sr.Mesh(positions, sr.primitives.icosphere(1).faces)
+    with pytest.warns(sr.SoftrasterWarning, match=r"5 triangle\(s\) with NaN"):
+        fb = sr.render(mesh, CAMERA, (32, 32))
+    assert fb.coverage.any() and np.all(np.isfinite(fb.color))
+    used = np.any(mesh.faces == 0, axis=1)
+    assert not np.isin(fb.triangle_id, np.flatnonzero(used)).any()
+
+
+def test_degenerate_triangles_cover_nothing_and_raise_nothing():
+    mesh = sr.Mesh([(0, 0, 0), (1, 1, 0), (2, 2, 0), (0, 0, 0)], [[0, 1, 2], [0, 3, 1], [1, 1, 1]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fb = sr.render(mesh, CAMERA, (32, 32))
+    assert not fb.coverage.any()
+
+
+@pytest.mark.parametrize(
+    "call, parameter",
+    [
+        (lambda m, c: sr.render(m, c, (0, 10)), "size"),
+        (lambda m, c: sr.render(m, c, (20000, 10)), "size"),
+        (lambda m, c: sr.render(m, c, (16384, 16384)), "size"),
+        (lambda m, c: sr.render(m, c, (10.5, 10)), "size"),
+        (lambda m, c: sr.render(m, c, "big"), "size"),
+        (lambda m, c: sr.render(m, c, (8, 8), shading="toon"), "shading"),
+        (lambda m, c: sr.render(m, c, (8, 8), cull="sideways"), "cull"),
+        (lambda m, c: sr.render(m, c, (8, 8), background=(1, 2)), "background"),
+        (lambda m, c: sr.render(m, c, (8, 8), model=np.eye(3)), "model"),
+        (lambda m, c: sr.render(m, c, (8, 8), backend="vulkan"), "backend"),
+        (lambda m, c: sr.render("mesh.obj", c, (8, 8)), "mesh"),
+        (lambda m, c: sr.render(m, None, (8, 8)), "camera"),
+    ],
+)
+def test_bad_render_parameters_raise_parameter_errors(call, parameter):
+    with pytest.raises(sr.ParameterError) as error:
+        call(sr.primitives.cube(), CAMERA)
+    assert error.value.parameter == parameter
+
+
+@pytest.mark.parametrize(
+    "positions, faces, message",
+    [
+        ([(0, 0, 0), (1, 0, 0), (0, 1, 0)], np.zeros((0, 3), int), "no faces"),
+        ([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [[0, 1, 3]], "must lie in"),
+        ([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [[0, -1, 2]], "must lie in"),
+        ([(0, 0), (1, 0), (0, 1)], [[0, 1, 2]], "shape"),
+        ([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [[0, 1]], "shape"),
+        ([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [[0, 1, 1.5]], "integer"),
+    ],
+)
+def test_bad_meshes_raise_mesh_errors(positions, faces, message):
+    with pytest.raises(sr.MeshError, match=message):
+        sr.Mesh(positions, faces)
+
+
+def test_bad_mesh_files(tmp_path):
+    with pytest.raises(sr.MeshError, match="no such mesh file"):
+        sr.load_mesh(tmp_path / "missing.obj")
+    bad = tmp_path / "bad.obj"
+    bad.write_text("v 0 0 0\nv 1 zero 0\nf 1 2 3\n")
+    with pytest.raises(sr.MeshError, match=r"bad.obj:2: malformed 'v'"):
+        sr.load_mesh(bad)
+    out_of_range = tmp_path / "range.obj"
+    out_of_range.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n")
+    with pytest.raises(sr.MeshError, match=r"range.obj:4: index 4 out of range"):
+        sr.load_mesh(out_of_range)
+    no_faces = tmp_path / "points.obj"
+    no_faces.write_text("v 0 0 0\n")
+    with pytest.raises(sr.MeshError, match="no faces"):
+        sr.load_mesh(no_faces)
+    garbage = tmp_path / "garbage.ply"
+    garbage.write_bytes(b"\x00\x01 not a ply file")
+    with pytest.raises(sr.MeshError, match="garbage.ply"):
+        sr.load_mesh(garbage)
+
+
+def test_obj_polygons_are_fan_triangulated_in_file_order_with_normals(tmp_path):
+    path = tmp_path / "poly.obj"
+    path.write_text(
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nvn 0 0 1\nvn 0 0 -1\n"
+        "f 1//1 2//1 3//1 4//1\nf 2//2 5//2 3//2\nf 1 2 3 4 5\n"
+    )
+    mesh = sr.load_mesh(path)
+    # last face has no normals, so the file's normals cannot be used: positions stay as in the file
+    assert mesh.faces.tolist() == [[0, 1, 2], [0, 2, 3], [1, 4, 2], [0, 1, 2], [0, 2, 3], [0, 3, 4]]
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nvn 0 0 1\nvn 0 0 -1\n"
+                    "f 1//1 2//1 3//1 4//1\nf 2//2 5//2 3//2\n")
+    mesh = sr.load_mesh(path)
+    assert mesh.face_count == 3
+    # vertices 2 and 3 are used with two different normals: split into 7 (vertex, normal) pairs
+    assert mesh.vertex_count == 7
+    normals = mesh.normals[mesh.faces]
+    np.testing.assert_array_equal(normals[:2, :, 2], 1.0)
+    np.testing.assert_array_equal(normals[2, :, 2], -1.0)
+
+
+def test_trimesh_formats_load(tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box()
+    box.export(tmp_path / "box.stl")
+    mesh = sr.load_mesh(tmp_path / "box.stl")
+    assert mesh.face_count == 12
+    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0)
+
+
+def test_area_weighted_normals():
+    # two triangles sharing vertex 0: one of area 2 facing +z, one of area 0.5 facing +x
+    positions = [(0, 0, 0), (2, 0, 0), (0, 2, 0), (0, 0, 1), (0, 1, 0)]
+    mesh = sr.Mesh(positions, [[0, 1, 2], [0, 4, 3]])
+    expected = np.array([0.5, 0.0, 2.0]) / np.linalg.norm([0.5, 0.0, 2.0])
+    np.testing.assert_allclose(mesh.normals[0], expected)
+
+
+def test_render_is_deterministic_and_independent_of_block_size(monkeypatch):
+    mesh = sr.primitives.torus()
+    first = sr.render(mesh, CAMERA, (96, 80), "phong")
+    second = sr.render(mesh, CAMERA, (96, 80), "phong")
+    monkeypatch.setattr(rasterize_module, "BLOCK_SAMPLES", 257)
+    monkeypatch.setattr(rasterize_module, "TILE", 8)
+    third = sr.render(mesh, CAMERA, (96, 80), "phong")
+    for name, array in first.arrays().items():
+        assert array.tobytes() == second.arrays()[name].tobytes() == third.arrays()[name].tobytes(), name
+
+
+def test_clip_coordinates_are_float32_and_match_the_matrices():
+    mesh = sr.primitives.cube()
+    model = sr.model_matrix(translate=(0.1, 0.2, 0.3), rotate_deg=(10, 20, 30), scale=0.7)
+    clip = sr.clip_coordinates(mesh, CAMERA, (64, 32), model=model)
+    assert clip.dtype == np.float32 and clip.shape == (8, 4)
+    P = sr.perspective(CAMERA.fov_y, 2.0, CAMERA.near, CAMERA.far)
+    V = sr.look_at(CAMERA.eye, CAMERA.target, CAMERA.up)
+    expected = (P @ V @ model @ np.c_[mesh.positions, np.ones(8)].T).T
+    np.testing.assert_array_equal(clip, expected.astype(np.float32))
+
+
+def test_save_png_is_gl_unorm_conversion(tmp_path):
+    color = np.array([[[-0.5, 0.0, 0.5, 1.0], [1.0 / 510, 3.0 / 510, 2.0, np.nan]]], np.float32)
+    sr.save_png(color, tmp_path / "x.png")
+    image = sr.read_png(tmp_path / "x.png")
+    assert image.tolist() == [[[0, 0, 128, 255], [0, 2, 255, 0]]]
+
+
+def test_every_subcommand_has_help(capsys):
+    parser = build_parser()
+    for name in COMMANDS:
+        with pytest.raises(SystemExit) as exit_info:
+            parser.parse_args([name, "--help"])
+        assert exit_info.value.code == 0
+        assert "usage: softraster " + name in capsys.readouterr().out
+
+
+def test_render_command_writes_png_and_arrays(tmp_path):
+    png, npz = tmp_path / "out.png", tmp_path / "out.npz"
+    status = main(["render", "icosphere:subdivisions=2", "--size", "40x30", "--shading", "depth", "-o", str(png),
+                   "--save-arrays", str(npz), "--eye", "0", "0", "4"])
+    assert status == 0
+    arrays = np.load(npz)
+    assert sorted(arrays.files) == ["bary", "color", "depth", "triangle_id"]
+    assert arrays["color"].shape == (30, 40, 4)
+    expected = sr.render(sr.primitives.icosphere(2), sr.Camera(eye=(0, 0, 4)), (40, 30), "depth")
+    np.testing.assert_array_equal(arrays["depth"], expected.depth)
+    np.testing.assert_array_equal(sr.read_png(png), sr.to_unorm8(expected.color))
+
+
+def test_render_command_reports_bad_input_in_one_line(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "softraster", "render", "torus", "--near", "0", "-o", str(tmp_path / "x.png")],
+        capture_output=True, text=True,
+    )
+    assert result.returncode == 2
+    assert result.stderr.strip() == "softraster render: error: near: expected a positive distance (near > 0), got 0.0"
+    assert not (tmp_path / "x.png").exists()

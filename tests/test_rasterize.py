@@ -1,0 +1,116 @@
+"""Coverage: the fill rule, watertight triangulations, analytic pixel counts."""
+
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from helpers import coverage_counts, window_to_clip
+
+SIZE = (32, 32)
+
+
+def test_square_split_along_diagonal_through_pixel_centres_is_covered_once():
+    # corners on pixel centres: the horizontal, vertical and diagonal edges all pass through centres
+    corners = [(2.5, 3.5), (12.5, 3.5), (12.5, 13.5), (2.5, 13.5)]
+    clip = window_to_clip(corners, SIZE)
+    counts = coverage_counts(clip, [[0, 1, 2], [0, 2, 3]], SIZE)
+    expected = np.zeros(SIZE[::-1], np.int64)
+    # left edge (x = 2.5) and bottom edge (y = 3.5) are inclusive, right and top are not
+    expected[3:13, 2:12] = 1
+    np.testing.assert_array_equal(counts, expected)
+
+
+@pytest.mark.parametrize("order", [[[0, 1, 2], [0, 2, 3]], [[0, 2, 1], [0, 3, 2]], [[1, 2, 3], [1, 3, 0]]])
+def test_fill_rule_is_independent_of_winding_and_diagonal(order):
+    corners = [(4.5, 4.5), (20.5, 4.5), (20.5, 9.5), (4.5, 9.5)]
+    counts = coverage_counts(window_to_clip(corners, SIZE), order, SIZE)
+    expected = np.zeros(SIZE[::-1], np.int64)
+    expected[4:9, 4:20] = 1
+    np.testing.assert_array_equal(counts, expected)
+
+
+def test_fan_around_a_pixel_centre_covers_it_exactly_once():
+    centre = (10.5, 10.5)
+    ring = [(10.5 + 6 * np.cos(a), 10.5 + 6 * np.sin(a)) for a in np.linspace(0, 2 * np.pi, 9)[:-1]]
+    ring = [(round(x * 256) / 256, round(y * 256) / 256) for x, y in ring]
+    positions = [centre] + ring
+    faces = [[0, 1 + k, 1 + (k + 1) % 8] for k in range(8)]
+    counts = coverage_counts(window_to_clip(positions, SIZE), faces, SIZE)
+    assert counts[10, 10] == 1
+    assert counts.max() == 1
+
+
+def _centres_inside_polygon_exact(vertices, size):
+    """Independent count with exact rationals: a centre is inside a convex CCW polygon when it
+    is strictly left of every edge, or on a left/bottom edge (the fill rule)."""
+    width, height = size
+    covered = np.zeros((height, width), bool)
+    vertices = [(Fraction(x), Fraction(y)) for x, y in vertices]
+    for j in range(height):
+        for i in range(width):
+            px, py = Fraction(2 * i + 1, 2), Fraction(2 * j + 1, 2)
+            inside = True
+            for (ax, ay), (bx, by) in zip(vertices, vertices[1:] + vertices[:1]):
+                edge = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+                dx, dy = bx - ax, by - ay
+                owns = dy < 0 or (dy == 0 and dx > 0)
+                if edge < 0 or (edge == 0 and not owns):
+                    inside = False
+                    break
+            covered[j, i] = inside
+    return covered
+
+
+@pytest.mark.parametrize(
+    "triangle",
+    [
+        [(1.25, 2.0), (20.75, 3.5), (9.0, 27.125)],
+        [(3.5, 3.5), (28.5, 3.5), (3.5, 28.5)],  # legs on pixel centres
+        [(0.0, 0.0), (32.0, 0.0), (0.0, 32.0)],
+        [(5.0, 1.0), (6.0, 30.0), (5.5, 30.0)],  # long and thin
+    ],
+)
+def test_triangle_coverage_equals_exact_count(triangle):
+    counts = coverage_counts(window_to_clip(triangle, SIZE), [[0, 1, 2]], SIZE)
+    np.testing.assert_array_equal(counts == 1, _centres_inside_polygon_exact(triangle, SIZE))
+    assert counts.max() <= 1
+
+
+@pytest.mark.parametrize("x0, y0, x1, y1", [(0.0, 0.0, 32.0, 32.0), (3.25, 1.75, 17.5, 9.0), (-5.0, -5.0, 8.5, 40.0)])
+def test_rectangle_coverage_equals_analytic_count(x0, y0, x1, y1):
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    counts = coverage_counts(window_to_clip(corners, SIZE), [[0, 1, 2], [0, 2, 3]], SIZE)
+    # centres c = i + 0.5 with x0 <= c < x1 (left inclusive, right exclusive), inside the framebuffer
+    columns = [i for i in range(SIZE[0]) if x0 <= i + 0.5 < x1]
+    rows = [j for j in range(SIZE[1]) if y0 <= j + 0.5 < y1]
+    assert counts.sum() == len(columns) * len(rows)
+    assert counts.max() == 1
+
+
+grid = st.integers(min_value=0, max_value=24 * 4).map(lambda v: v / 4)  # quarter pixels: many centres on edges
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(grid, grid), min_size=1, max_size=25, unique=True), st.randoms(use_true_random=False))
+def test_random_triangulations_of_a_rectangle_cover_each_pixel_once(points, random):
+    from scipy.spatial import Delaunay
+
+    x0, y0, x1, y1 = 2.0, 3.0, 26.0, 27.0
+    interior = [(x0 + px, y0 + py) for px, py in points if 0 < px < 24 and 0 < py < 24]
+    boundary = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    positions = np.array(boundary + interior, dtype=np.float64)
+    triangulation = Delaunay(positions, qhull_options="QJ" if len(interior) < 2 else "Qbb Qc Qz")
+    faces = triangulation.simplices.copy()
+    # shuffle the draw order and the winding: coverage must not depend on either
+    faces = faces[random.sample(range(len(faces)), len(faces))]
+    for row in faces:
+        if random.random() < 0.5:
+            row[[1, 2]] = row[[2, 1]]
+    counts = coverage_counts(window_to_clip(positions, SIZE), faces, SIZE)
+    columns = np.arange(SIZE[0]) + 0.5
+    rows = np.arange(SIZE[1]) + 0.5
+    inside = ((rows[:, None] >= y0) & (rows[:, None] < y1)) & ((columns[None, :] >= x0) & (columns[None, :] < x1))
+    np.testing.assert_array_equal(counts, inside.astype(np.int64))
