@@ -18,8 +18,9 @@ the same linear interpolation GL applies to each attribute. The clipped polygon 
 triangle fan. Nothing is divided by w here, so triangles crossing w = 0 come out right (the
 near plane removes everything with w <= 0).
 
-x and y are clipped only outside a guard band (:data:`GUARD_BAND`), as llvmpipe does:
-inside it the rasterizer's scissoring to the framebuffer does the work.
+All six planes clip exactly, with no guard band, as llvmpipe does in the draw module for
+OpenGL rendering into a framebuffer object (its guard band is enabled only for its linear
+2D path).
 """
 
 from __future__ import annotations
@@ -41,10 +42,6 @@ CLIP_PLANES = np.array(
     dtype=np.float32,
 )
 
-#: Guard-band factor for x and y: those planes clip at |x|, |y| <= GUARD_BAND * w.
-#: 1.0 clips exactly at the viewport edges.
-GUARD_BAND = 1.0
-
 #: Largest polygon a triangle can become: 3 corners plus one per plane.
 MAX_POLYGON = 3 + len(CLIP_PLANES)
 
@@ -54,37 +51,43 @@ class ClippedTriangles:
     """The triangles that leave the clipper, in draw order (face order, then fan order).
 
     clip (T, 3, 4) float32: clip coordinates of the three corners, all with w > 0.
-    weights (T, 3, 3) float64: ``weights[t, k]`` are the barycentric weights of corner k with
-        respect to the *original* face's three vertices (a unit row for an unclipped corner).
+    weights (T, 3, 3) float64 or None: ``weights[t, k]`` are the barycentric weights of corner k
+        with respect to the *original* face's three vertices (a unit row for an unclipped
+        corner); None when no face needed clipping (the identity everywhere).
     face (T,) int64: the mesh face each triangle comes from.
     created (T, 3) bool: corners made by the clipper (the others are mesh vertices).
     dropped_nonfinite: number of faces dropped because a vertex is NaN or infinite.
     """
 
     clip: np.ndarray
-    weights: np.ndarray
+    weights: np.ndarray | None
     face: np.ndarray
     created: np.ndarray
     dropped_nonfinite: int = 0
 
 
-def plane_distances(vertices: np.ndarray, guard_band: float = GUARD_BAND) -> np.ndarray:
-    """Signed distances to the six planes.
+def plane_distances(vertices: np.ndarray) -> np.ndarray:
+    """Signed distances to the six planes, ``dot(plane, v)`` in float32.
 
     vertices (..., 4) float32 -> (..., 6) float32; >= 0 means inside that plane.
     """
     x, y, z, w = (vertices[..., k] for k in range(4))
-    band = np.float32(guard_band) * w
-    return np.stack([band - x, x + band, band - y, y + band, z + w, w - z], axis=-1).astype(np.float32)
+    distances = np.empty(vertices.shape[:-1] + (6,), np.float32)
+    for index, value in enumerate((w - x, x + w, w - y, y + w, z + w, w - z)):
+        distances[..., index] = value
+    return distances
 
 
-def outcodes(vertices: np.ndarray, guard_band: float = GUARD_BAND) -> np.ndarray:
+def outcodes(vertices: np.ndarray) -> np.ndarray:
     """Bit p set where a vertex is outside plane p. vertices (..., 4) float32 -> (...,) int64."""
-    outside = plane_distances(vertices, guard_band) < 0
-    return (outside * (1 << np.arange(len(CLIP_PLANES)))).sum(axis=-1)
+    x, y, z, w = (vertices[..., k] for k in range(4))
+    codes = np.zeros(vertices.shape[:-1], np.int64)
+    for index, value in enumerate((w - x, x + w, w - y, y + w, z + w, w - z)):
+        codes |= (value < 0).astype(np.int64) << index
+    return codes
 
 
-def _clip_polygons_against_plane(position, varying, count, plane_index, guard_band):
+def _clip_polygons_against_plane(position, varying, count, plane_index):
     """One Sutherland-Hodgman pass over many polygons at once (Mesa's do_clip_tri inner loop).
 
     position (N, K, 4) float32, varying (N, K, 4) float64 (3 weights and the 'created' flag),
@@ -101,7 +104,7 @@ def _clip_polygons_against_plane(position, varying, count, plane_index, guard_ba
     slot = np.arange(slots)
     in_use = slot[None, :] < count[:, None]
     following = np.where(slot[None, :] + 1 < count[:, None], slot[None, :] + 1, 0)  # edge k -> k+1 (wraps)
-    dist_prev = plane_distances(position, guard_band)[..., plane_index]  # (N, K)
+    dist_prev = plane_distances(position)[..., plane_index]  # (N, K)
     dist_cur = np.take_along_axis(dist_prev, following, axis=1)
     keep = in_use & (dist_prev >= 0)
     crossing = in_use & (dist_cur * dist_prev <= 0) & (dist_cur != dist_prev)
@@ -135,7 +138,7 @@ def _clip_polygons_against_plane(position, varying, count, plane_index, guard_ba
     return result_position, result_varying, emit.sum(axis=1)
 
 
-def clip_polygons(corners: np.ndarray, codes: np.ndarray, guard_band: float = GUARD_BAND):
+def clip_polygons(corners: np.ndarray, codes: np.ndarray):
     """Clip triangles (N, 3, 4) float32 whose corner outcodes (N, 3) int64 say they cross a plane.
 
     Returns position (N, MAX_POLYGON, 4) float32, varying (N, MAX_POLYGON, 4) float64 (the
@@ -147,7 +150,7 @@ def clip_polygons(corners: np.ndarray, codes: np.ndarray, guard_band: float = GU
     varying = np.zeros((polygons, 3, 4))
     varying[:, :, :3] = np.eye(3)
     count = np.full(polygons, 3, np.int64)
-    mask = np.bitwise_or.reduce(codes, axis=1)
+    mask = codes[:, 0] | codes[:, 1] | codes[:, 2]
     for plane_index in range(len(CLIP_PLANES)):  # six passes, each over all polygons at once
         selected = np.flatnonzero(((mask >> plane_index) & 1).astype(bool) & (count >= 3))
         grown_position = np.zeros((polygons, position.shape[1] + 1, 4), np.float32)
@@ -155,7 +158,7 @@ def clip_polygons(corners: np.ndarray, codes: np.ndarray, guard_band: float = GU
         grown_position[:, :-1], grown_varying[:, :-1] = position, varying
         if selected.size:
             grown_position[selected], grown_varying[selected], count[selected] = _clip_polygons_against_plane(
-                position[selected], varying[selected], count[selected], plane_index, guard_band
+                position[selected], varying[selected], count[selected], plane_index
             )
         position, varying = grown_position, grown_varying
     return position, varying, count
@@ -176,7 +179,7 @@ def fan(position: np.ndarray, varying: np.ndarray, count: np.ndarray):
     return position[rows, corner_index], varying[rows, corner_index], polygon
 
 
-def clip_triangles(clip: np.ndarray, faces: np.ndarray, guard_band: float = GUARD_BAND) -> ClippedTriangles:
+def clip_triangles(clip: np.ndarray, faces: np.ndarray) -> ClippedTriangles:
     """Clip every face of a mesh against the view volume.
 
     clip (V, 4) float32: vertex clip coordinates; faces (F, 3) int64.
@@ -184,32 +187,34 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray, guard_band: float = GUAR
     with a non-finite vertex are dropped and counted. Returns :class:`ClippedTriangles`.
     """
     clip = np.asarray(clip, dtype=np.float32)
-    corners = clip[faces]  # (F, 3, 4)
-    finite = np.all(np.isfinite(corners), axis=(1, 2))
-    codes = np.zeros(faces.shape[:1] + (3,), np.int64)
+    finite_vertex = np.isfinite(clip).all(axis=1)
     with np.errstate(invalid="ignore", over="ignore"):
-        codes[finite] = outcodes(corners[finite], guard_band)
-    inside = finite & np.all(codes == 0, axis=1)
-    rejected = ~finite | (np.bitwise_and.reduce(codes, axis=1) != 0)
-    crossing = np.flatnonzero(~inside & ~rejected)
+        vertex_codes = np.where(finite_vertex, outcodes(clip), 0)  # per vertex, then per corner
+    finite = finite_vertex[faces[:, 0]] & finite_vertex[faces[:, 1]] & finite_vertex[faces[:, 2]]
+    codes = vertex_codes[faces]  # (F, 3)
+    any_outside = codes[:, 0] | codes[:, 1] | codes[:, 2]
+    all_outside = codes[:, 0] & codes[:, 1] & codes[:, 2]
+    inside = finite & (any_outside == 0)
+    crossing = np.flatnonzero(finite & (any_outside != 0) & (all_outside == 0))
     kept = np.flatnonzero(inside)
-    if crossing.size:
-        position, varying, count = clip_polygons(corners[crossing], codes[crossing], guard_band)
-        clipped_clip, clipped_varying, polygon = fan(position, varying, count)
-        clipped_face = crossing[polygon]
-    else:
-        clipped_clip = np.zeros((0, 3, 4), np.float32)
-        clipped_varying = np.zeros((0, 3, 4))
-        clipped_face = np.zeros(0, np.int64)
+    dropped = int(faces.shape[0] - finite.sum())
+    if crossing.size == 0:  # nothing to clip: the faces pass in order
+        return ClippedTriangles(
+            clip=clip[faces[kept]], weights=None, face=kept,
+            created=np.zeros((kept.size, 3), bool), dropped_nonfinite=dropped,
+        )
+    position, varying, count = clip_polygons(clip[faces[crossing]], codes[crossing])
+    clipped_clip, clipped_varying, polygon = fan(position, varying, count)
+    clipped_face = crossing[polygon]
     all_face = np.concatenate([kept, clipped_face])
     order = np.argsort(all_face, kind="stable")  # draw order = face order, fan order within a face
     unclipped = np.zeros((kept.size, 3, 4))
     unclipped[:, :, :3] = np.eye(3)
     all_varying = np.concatenate([unclipped, clipped_varying])[order]
     return ClippedTriangles(
-        clip=np.concatenate([corners[kept], clipped_clip])[order],
+        clip=np.concatenate([clip[faces[kept]], clipped_clip])[order],
         weights=all_varying[..., :3],
         face=all_face[order],
         created=all_varying[..., 3] > 0,
-        dropped_nonfinite=int((~finite).sum()),
+        dropped_nonfinite=dropped,
     )

@@ -55,12 +55,12 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
     winner = visible.triangle
     screen = screen_barycentrics(triangles.window[winner][..., :2], visible.pixel % width, visible.pixel // width)
     perspective = perspective_barycentrics(screen, triangles.inv_w[winner])
-    bary = original_barycentrics(perspective, triangles.weights[winner])
+    bary = perspective if triangles.weights is None else original_barycentrics(perspective, triangles.weights[winner])
     return Fragments(
         size=size,
         pixel=visible.pixel,
         face=triangles.face[winner],
         bary=bary,
         depth=visible.depth,
-        front_facing=triangles.front_facing[winner],
+        front_facing=triangles.orientation[winner] > 0,
     )

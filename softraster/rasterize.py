@@ -1,8 +1,8 @@
 """Stage 4, rasterization: integer edge functions at pixel centres, with GL's fill rule.
 
 Coordinates are the fixed-point ones of :mod:`softraster.triangle_setup`: pixel (i, j)
-has its centre at (i << 8, j << 8), y up. For a counter-clockwise triangle (v0, v1, v2),
-edge k runs from ``a = v[k + 1]`` to ``b = v[k + 2]`` (indices mod 3), opposite corner k,
+has its centre at (i << 8, j << 8), y up. For a counter-clockwise triangle (v0, v1, v2)
+(clockwise ones are handled by negating their edge functions), edge k runs from ``a = v[k + 1]`` to ``b = v[k + 2]`` (indices mod 3), opposite corner k,
 and its edge function is::
 
     E_k(p) = (b.x - a.x) (p.y - a.y) - (b.y - a.y) (p.x - a.x)        (exact in int64)
@@ -38,7 +38,6 @@ TILE = 64
 #: Most samples (tile pixels) evaluated in one dense block.
 BLOCK_SAMPLES = 1 << 20
 
-_ONE = 1 << SUBPIXEL_BITS
 
 
 @dataclass(frozen=True)
@@ -56,15 +55,18 @@ class FragmentChunk:
     triangle: np.ndarray
 
 
-def edge_coefficients(fixed: np.ndarray):
-    """Edge functions as E_k = A_k x + B_k y + C_k, for triangles (T, 3, 2) int64.
+def edge_coefficients(fixed: np.ndarray, orientation: np.ndarray):
+    """Edge functions as E_k = A_k x + B_k y + C_k, for triangles (T, 3, 2) int64 of
+    orientation (T,) +1 / -1. A clockwise triangle's coefficients are negated, which is the
+    same edge run the other way: every triangle is then counter-clockwise to the rasterizer.
 
     Returns A, B, C, each (T, 3) int64, for x, y in fixed point.
     """
-    x, y = fixed[..., 0], fixed[..., 1]
-    ax, ay = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)  # edge k starts at v[k + 1]
-    bx, by = np.roll(x, -2, axis=1), np.roll(y, -2, axis=1)  # and ends at v[k + 2]
-    dx, dy = bx - ax, by - ay
+    start = fixed[:, [1, 2, 0]]  # edge k starts at v[k + 1]
+    end = fixed[:, [2, 0, 1]]  # and ends at v[k + 2]
+    ax, ay, bx, by = start[..., 0], start[..., 1], end[..., 0], end[..., 1]
+    sign = orientation[:, None]
+    dx, dy = (bx - ax) * sign, (by - ay) * sign
     return -dy, dx, dy * ax - dx * ay
 
 
@@ -77,19 +79,16 @@ def inclusive_edges(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return ((dy < 0) | ((dy == 0) & (dx > 0))).astype(np.int64)
 
 
-def edge_values(A, B, C, column, row):
-    """E = A (i << 8) + B (j << 8) + C at pixel centres (i, j); int64 arrays that broadcast."""
-    return A * (column << SUBPIXEL_BITS) + B * (row << SUBPIXEL_BITS) + C
-
-
 def pixel_bounds(fixed: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """Inclusive pixel box of the centres each triangle can cover, clamped to the framebuffer.
 
     fixed (T, 3, 2) int64 -> (T, 4) int64 columns (x_min, y_min, x_max, y_max); empty when min > max.
     """
     width, height = size
-    low = -(-fixed.min(axis=1) // _ONE)  # ceil: first centre at or right of the leftmost corner
-    high = fixed.max(axis=1) // _ONE  # floor
+    lowest = np.minimum(np.minimum(fixed[:, 0], fixed[:, 1]), fixed[:, 2])  # (T, 2)
+    highest = np.maximum(np.maximum(fixed[:, 0], fixed[:, 1]), fixed[:, 2])
+    low = -((-lowest) >> SUBPIXEL_BITS)  # ceil: first centre at or right of the leftmost corner
+    high = highest >> SUBPIXEL_BITS  # floor
     low = np.maximum(low, 0)
     high = np.minimum(high, [width - 1, height - 1])
     return np.concatenate([low, high], axis=1)
@@ -122,7 +121,7 @@ def tiles(bounds: np.ndarray):
 def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[FragmentChunk]:
     """Yield the covered pixel centres of every triangle, block by block.
 
-    triangles: T counter-clockwise triangles of non-zero area; size: (W, H).
+    triangles: T triangles of non-zero area; size: (W, H).
     Every (pixel, triangle) pair covered under the fill rule appears exactly once.
     """
     width, _ = size
@@ -130,8 +129,9 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
         return
     bounds = pixel_bounds(triangles.fixed, size)
     triangle, x0, y0, shape = tiles(bounds)
-    A, B, C = edge_coefficients(triangles.fixed)
-    inclusive = inclusive_edges(A, B)
+    A, B, C = edge_coefficients(triangles.fixed, triangles.orientation)
+    # inside  <=>  E_k + inclusive_k > 0 for k = 0, 1, 2: fold the fill rule into C
+    coefficients = np.stack([A, B, C + inclusive_edges(A, B)], axis=2)  # (T, 3, 3)
     bucket_key = shape[:, 0] * (TILE + 1) + shape[:, 1]
     for key in np.unique(bucket_key):
         members = np.flatnonzero(bucket_key == key)
@@ -142,18 +142,21 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
         for start in range(0, members.size, per_block):
             items = members[start : start + per_block]
             owner = triangle[items]
-            column = x0[items, None, None] + offset_x[None, None, :]  # (n, 1, Sx)
-            row = y0[items, None, None] + offset_y[None, :, None]  # (n, Sy, 1)
-            in_box = (column <= bounds[owner, 2, None, None]) & (row <= bounds[owner, 3, None, None])
-            covered = in_box.copy()
-            for k in range(3):  # E_k = A x + B y + C over the block, x = i << 8, y = j << 8
-                edge = edge_values(A[owner, k, None, None], B[owner, k, None, None], C[owner, k, None, None], column, row)
-                covered &= edge + inclusive[owner, k, None, None] > 0
+            block = coefficients[owner]  # (n, 3, 3)
+            owner_bounds = bounds[owner]
+            column = x0[items, None] + offset_x  # (n, Sx) pixel i
+            row = y0[items, None] + offset_y  # (n, Sy) pixel j
+            covered = (column <= owner_bounds[:, 2:3])[:, None, :] & (row <= owner_bounds[:, 3:4])[:, :, None]
+            x, y = column << SUBPIXEL_BITS, row << SUBPIXEL_BITS  # pixel centres in fixed point
+            for k in range(3):  # E_k + inclusive_k = (A x + C') + B y over the (n, Sy, Sx) block
+                along_x = block[:, k, 0, None] * x + block[:, k, 2, None]  # (n, Sx)
+                along_y = block[:, k, 1, None] * y  # (n, Sy)
+                covered &= (along_x[:, None, :] + along_y[:, :, None]) > 0
             item, oy, ox = np.nonzero(covered)
             if item.size == 0:
                 continue
-            pixel_column = x0[items][item] + ox
-            pixel_row = y0[items][item] + oy
+            pixel_column = column[item, ox]
+            pixel_row = row[item, oy]
             yield FragmentChunk(
                 pixel=pixel_row * width + pixel_column, column=pixel_column, row=pixel_row, triangle=owner[item]
             )
