@@ -72,6 +72,14 @@ def window_rows_to_image(array: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(array)[::-1])
 
 
+def window_pixels_to_image(pixel: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Flat window indices ``j * W + i`` (j from the bottom) -> flat image indices
+    ``(H - 1 - j) * W + i`` (row 0 at the top): the same flip as :func:`window_rows_to_image`,
+    for scattering sparse values straight into an image."""
+    width, height = size
+    return (height - 1 - pixel // width) * width + pixel % width
+
+
 def validate_size(size) -> tuple[int, int]:
     """``size`` as (W, H) ints with 1 <= W, H <= MAX_SIDE and W * H <= MAX_PIXELS."""
     try:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import window_rows_to_image
+from .conventions import window_pixels_to_image
 from .depth_test import Visible
 from .interpolate import original_barycentrics, perspective_barycentrics, screen_barycentrics
 from .triangle_setup import SetupTriangles
@@ -38,29 +38,49 @@ class Fragments:
     def count(self) -> int:
         return int(self.pixel.size)
 
-    def image(self, values: np.ndarray, fill, dtype=None) -> np.ndarray:
-        """Scatter per-fragment values (N, ...) into an (H, W, ...) image, ``fill`` elsewhere."""
+    def image(self, values: np.ndarray, fill, dtype=None, out: np.ndarray | None = None) -> np.ndarray:
+        """Scatter per-fragment values (N, ...) into an (H, W, ...) image, ``fill`` elsewhere
+        (or into ``out``, an image already filled, at this subset's pixels)."""
         width, height = self.size
         values = np.asarray(values)
-        dtype = dtype or values.dtype
-        window = np.empty((height * width,) + values.shape[1:], dtype=dtype)
-        window[...] = fill
-        window[self.pixel] = values
-        return window_rows_to_image(window.reshape((height, width) + values.shape[1:]))
+        if out is None:
+            out = np.empty((height, width) + values.shape[1:], dtype=dtype or values.dtype)
+            out[...] = fill
+        out.reshape((height * width,) + out.shape[2:])[window_pixels_to_image(self.pixel, self.size)] = values
+        return out
+
+    def chunks(self, size: int = 1 << 20):
+        """The fragments in consecutive pieces of at most ``size`` (Fragments each), to bound memory."""
+        for start in range(0, max(self.count, 1), size):
+            part = slice(start, start + size)
+            yield Fragments(self.size, self.pixel[part], self.face[part], self.bary[part], self.depth[part],
+                            self.front_facing[part])
+
+
+#: Visible pixels interpolated per block (bounds the temporaries of stage 5 to ~ 200 MB).
+INTERPOLATION_BLOCK = 1 << 20
 
 
 def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tuple[int, int]) -> Fragments:
-    """Stage 5 for the visible pixels: barycentrics of the winning triangle, mapped to its face."""
+    """Stage 5 for the visible pixels: barycentrics of the winning triangle, mapped to its face.
+
+    Block by block over the visible pixels; returns Fragments with N = visible.pixel.size.
+    """
     width, _ = size
-    winner = visible.triangle
-    screen = screen_barycentrics(triangles.window[winner][..., :2], visible.pixel % width, visible.pixel // width)
-    perspective = perspective_barycentrics(screen, triangles.inv_w[winner])
-    bary = perspective if triangles.weights is None else original_barycentrics(perspective, triangles.weights[winner])
+    bary = np.empty((visible.pixel.size, 3))
+    for start in range(0, visible.pixel.size, INTERPOLATION_BLOCK):
+        part = slice(start, start + INTERPOLATION_BLOCK)
+        winner, pixel = visible.triangle[part], visible.pixel[part]
+        screen = screen_barycentrics(triangles.window[winner][..., :2], pixel % width, pixel // width)
+        perspective = perspective_barycentrics(screen, triangles.inv_w[winner])
+        bary[part] = perspective if triangles.weights is None else original_barycentrics(
+            perspective, triangles.weights[winner]
+        )
     return Fragments(
         size=size,
         pixel=visible.pixel,
-        face=triangles.face[winner],
+        face=triangles.face[visible.triangle],
         bary=bary,
         depth=visible.depth,
-        front_facing=triangles.orientation[winner] > 0,
+        front_facing=triangles.orientation[visible.triangle] > 0,
     )

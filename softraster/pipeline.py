@@ -92,15 +92,36 @@ def _background(background) -> np.ndarray:
     return color
 
 
-def framebuffer_from_fragments(fragments: Fragments, color: np.ndarray, background, info=None) -> Framebuffer:
-    """Assemble the dense Framebuffer from per-fragment colours (N, 4)."""
+def framebuffer_from_fragments(fragments: Fragments, color, background, info=None) -> Framebuffer:
+    """Assemble the dense Framebuffer. ``color`` is (N, 4) per-fragment colours, or a callable
+    ``color(part) -> (len(part), 4)`` applied to the fragments chunk by chunk (bounded memory)."""
+    width, height = fragments.size
+    image = np.empty((height, width, 4), np.float32)
+    image[...] = _background(background)
+    if callable(color):
+        for part in fragments.chunks():
+            part.image(np.asarray(color(part), dtype=np.float32), None, out=image)
+    else:
+        fragments.image(np.asarray(color, dtype=np.float32), None, out=image)
     return Framebuffer(
-        color=fragments.image(np.asarray(color, dtype=np.float32), _background(background), np.float32),
+        color=image,
         depth=fragments.image(fragments.depth, DEPTH_CLEAR, np.float32),
         triangle_id=fragments.image(fragments.face, -1, np.int64),
         bary=fragments.image(fragments.bary.astype(np.float32), 0.0, np.float32),
         info=dict(info or {}),
     )
+
+
+def _merged_warnings(messages: list[str]) -> list[str]:
+    """Shaders warn once per chunk ("N pixels with ..."): add the counts of equal messages."""
+    totals: dict[str, int] = {}
+    for message in messages:
+        count, _, rest = message.partition(" ")
+        if count.isdigit():
+            totals[rest] = totals.get(rest, 0) + int(count)
+        else:
+            totals[message] = totals.get(message, 0)
+    return [f"{count} {rest}" if count else rest for rest, count in totals.items()]
 
 
 def render(
@@ -144,8 +165,8 @@ def render(
 
     lights, material = resolve_lighting(light, material)
     context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=model, lights=lights, material=material)
-    color = shader(fragments, context)
-    for message in context.warnings:
-        warnings.warn(message, SoftrasterWarning, stacklevel=2)
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats}
-    return framebuffer_from_fragments(fragments, color, background_color, info)
+    framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), background_color, info)
+    for message in _merged_warnings(context.warnings):
+        warnings.warn(message, SoftrasterWarning, stacklevel=2)
+    return framebuffer
