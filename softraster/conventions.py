@@ -61,9 +61,10 @@ def viewport_transform(clip: np.ndarray, size: tuple[int, int], fused=True) -> n
     scale = np.array([width / 2.0, height / 2.0, (DEPTH_RANGE[1] - DEPTH_RANGE[0]) / 2.0], dtype=np.float32)
     offset = np.array([width / 2.0, height / 2.0, (DEPTH_RANGE[1] + DEPTH_RANGE[0]) / 2.0], dtype=np.float32)
     ndc = clip[..., :3] * inv_w
-    fused_form = fma32(ndc, scale, offset)
-    separate_form = (ndc * scale + offset).astype(np.float32)
-    return np.where(np.asarray(fused)[..., None], fused_form, separate_form)
+    fused = np.asarray(fused)
+    if fused.ndim == 0:
+        return fma32(ndc, scale, offset) if fused else (ndc * scale + offset).astype(np.float32)
+    return np.where(fused[..., None], fma32(ndc, scale, offset), (ndc * scale + offset).astype(np.float32))
 
 
 def window_rows_to_image(array: np.ndarray) -> np.ndarray:
