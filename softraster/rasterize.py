@@ -17,7 +17,8 @@ edge shared by two triangles is drawn exactly once. This function is the only pl
 knows the rule: :func:`inclusive_edges`.
 
 Vectorisation: each triangle's pixel bounding box is cut into tiles of Sx x Sy pixels,
-Sx, Sy powers of two fitted to the box (at most :data:`TILE` a side). Tiles of equal shape
+Sx, Sy fitted to the box (its exact sides up to :data:`EXACT_SIDE`, powers of two up to
+:data:`TILE` above). Tiles of equal shape
 form a bucket, evaluated as one dense (tiles, Sy, Sx) block, chunked so that no block has
 more than :data:`BLOCK_SAMPLES` samples. Peak memory of this stage is about
 ``80 bytes x BLOCK_SAMPLES`` (~ 84 MB) plus the fragments of one chunk.
@@ -35,6 +36,8 @@ from .triangle_setup import SetupTriangles
 
 #: Largest tile side in pixels.
 TILE = 64
+#: Boxes up to this side get tiles of exactly their size.
+EXACT_SIDE = 8
 #: Most samples (tile pixels) evaluated in one dense block.
 BLOCK_SAMPLES = 1 << 20
 
@@ -105,7 +108,8 @@ def tiles(bounds: np.ndarray):
     nonempty = np.all(extent > 0, axis=1)
     triangle = np.flatnonzero(nonempty)
     extent, origin = extent[nonempty], bounds[nonempty, :2]
-    shape = np.minimum(_next_power_of_two(extent), TILE)  # (T', 2)
+    # exact sides for small boxes (no wasted samples), powers of two up to TILE above
+    shape = np.where(extent <= EXACT_SIDE, extent, np.minimum(_next_power_of_two(extent), TILE))  # (T', 2)
     count = -(-extent // shape)  # tiles across, up
     per_triangle = count[:, 0] * count[:, 1]
     item_triangle = np.repeat(np.arange(triangle.size), per_triangle)
