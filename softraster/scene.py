@@ -39,7 +39,26 @@ A scene file (stdlib ``tomllib``)::
     shininess = 32.0
     model = "phong"                  # or "blinn_phong"
 
+    [figure]                         # optional: makes the file a figure (``softraster figures``)
+    title = "Figure 10"
+    caption = "Gouraud (left), Phong (middle), flat (right)."
+    columns = 3                      # optional; default: all panels in one row up to 5
+    panels = [                       # each panel: a label and overrides of the scene above
+        { label = "Gouraud", shading = "gouraud" },
+        { label = "near 2.5", camera.near = 2.5 },     # dotted keys = merged into [camera]
+    ]
+    # ... or a sweep of one parameter (a dotted key of this file), one panel per value:
+    # sweep = { parameter = "camera.fov_y", values = [30, 60, 90], label = "fov {value:g} deg" }
+    # With both, the panels are the rows and the sweep the columns.
+
+Panel overrides are merged into the scene's tables key by key, except ``mesh`` and
+``light``, which a panel replaces as a whole. A panel's scene is validated like a file.
+
 Unknown keys are errors that name the key, the file and the closest known key.
+
+Meshes named by ``mesh.file`` are looked up beside the scene file, then in the folders of
+SOFTRASTER_MESH_PATH; when that variable is unset, in the project's shared mesh folder
+(``<repo>/../shared/meshes``) if it exists (:func:`mesh_search_path`, the one place).
 """
 
 from __future__ import annotations
@@ -48,6 +67,7 @@ import dataclasses
 import difflib
 import hashlib
 import os
+import pathlib
 import tomllib
 from dataclasses import dataclass, field
 
@@ -71,6 +91,20 @@ MODEL_KEYS = {"translate", "rotate_deg", "scale"}
 CAMERA_KEYS = {"eye", "target", "up", "fov_y", "near", "far"}
 LIGHT_KEYS = {"position", "color"}
 MATERIAL_KEYS = {"ambient", "diffuse", "specular", "shininess", "model"}
+FIGURE_KEYS = {"title", "caption", "columns", "panels", "sweep"}
+SWEEP_KEYS = {"parameter", "values", "label"}
+#: What a figure panel may set: a label and any scene key but ``name`` and ``figure``.
+PANEL_KEYS = {"label"} | (TOP_KEYS - {"name", "figure"})
+#: Tables a panel replaces as a whole; the other tables are merged key by key.
+REPLACED_TABLES = {"mesh", "light"}
+#: The keys of each table of a scene file (``mesh`` also takes a built-in's parameters).
+TABLE_KEYS = {"model": MODEL_KEYS, "camera": CAMERA_KEYS, "material": MATERIAL_KEYS, "light": LIGHT_KEYS}
+#: Top-level keys that hold a value rather than a table.
+VALUE_KEYS = {"size", "shading", "cull", "background"}
+
+#: The project's shared mesh folder (``<repo>/../shared/meshes``), searched when
+#: SOFTRASTER_MESH_PATH is unset. The only place this default is written.
+DEFAULT_MESH_FOLDER = pathlib.Path(__file__).resolve().parent.parent.parent / "shared" / "meshes"
 
 
 @dataclass(frozen=True)
@@ -189,9 +223,15 @@ def _number(value, key: str, path: str) -> float:
 
 
 def mesh_search_path(scene_folder: str | None) -> list[str]:
-    """Folders searched for a scene's mesh file: the scene's folder, then SOFTRASTER_MESH_PATH."""
+    """Folders searched for a scene's mesh file, in order: the scene's folder, then the folders
+    of SOFTRASTER_MESH_PATH (os.pathsep-separated); when that variable is unset or empty, the
+    project's shared mesh folder :data:`DEFAULT_MESH_FOLDER` if it exists."""
     folders = [scene_folder] if scene_folder else []
-    folders += [p for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p]
+    configured = [p for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p]
+    if configured:
+        folders += configured
+    elif DEFAULT_MESH_FOLDER.is_dir():
+        folders.append(str(DEFAULT_MESH_FOLDER))
     return folders
 
 
@@ -207,19 +247,45 @@ def find_mesh_file(name: str, scene_folder: str | None) -> str:
         searched.append(candidate)
         if os.path.isfile(candidate):
             return candidate
-    where = ", ".join(searched) if searched else "(no folder: set SOFTRASTER_MESH_PATH)"
-    raise SceneError(f"mesh file '{name}' not found; searched: {where}")
+    where = ", ".join(searched) if searched else f"nowhere (no scene folder; set {MESH_PATH_VARIABLE})"
+    hint = "" if os.environ.get(MESH_PATH_VARIABLE) else f" (set {MESH_PATH_VARIABLE} to the folder that holds it)"
+    raise SceneError(f"mesh file '{name}' not found; searched: {where}{hint}")
+
+
+#: Recently loaded meshes (Mesh is immutable, so sharing is safe): key -> Mesh. A figure's
+#: panels load the same mesh many times; files are keyed by path, size and mtime.
+_MESH_CACHE: dict = {}
+_MESH_CACHE_SIZE = 8
+
+
+def _cached(key, make):
+    try:
+        hash(key)
+    except TypeError:
+        return make()
+    if key in _MESH_CACHE:
+        _MESH_CACHE[key] = _MESH_CACHE.pop(key)  # most recent last
+        return _MESH_CACHE[key]
+    mesh = make()
+    _MESH_CACHE[key] = mesh
+    while len(_MESH_CACHE) > _MESH_CACHE_SIZE:
+        _MESH_CACHE.pop(next(iter(_MESH_CACHE)))
+    return mesh
 
 
 def load_scene_mesh(spec: MeshSpec, scene_folder: str | None) -> tuple[Mesh, str | None]:
     """The Mesh of a MeshSpec and the file it came from (None for a built-in)."""
     if spec.file is not None:
         mesh_file = find_mesh_file(spec.file, scene_folder)
-        mesh = load_mesh(mesh_file)
+        stat = os.stat(mesh_file)
+        key = ("file", os.path.abspath(mesh_file), stat.st_size, stat.st_mtime_ns, spec.normalize)
+        make = lambda: load_mesh(mesh_file)  # noqa: E731
     else:
         mesh_file = None
-        mesh = builtin_mesh(spec.builtin, **spec.parameters)
-    return (mesh.normalized() if spec.normalize else mesh), mesh_file
+        key = ("builtin", spec.builtin, tuple(sorted(spec.parameters.items())), spec.normalize)
+        make = lambda: builtin_mesh(spec.builtin, **spec.parameters)  # noqa: E731
+    mesh = _cached(key, lambda: make().normalized() if spec.normalize else make())
+    return mesh, mesh_file
 
 
 def _mesh_spec(table: dict, path: str) -> MeshSpec:
@@ -234,6 +300,8 @@ def _mesh_spec(table: dict, path: str) -> MeshSpec:
             raise SceneError(f"{path}: 'mesh.file' must be a string")
         return MeshSpec(file=table["file"], normalize=normalize)
     builtin = table["builtin"]
+    if not isinstance(builtin, str):
+        raise SceneError(f"{path}: 'mesh.builtin' must be a string (one of {', '.join(BUILTIN_MESHES)}), got {builtin!r}")
     if builtin not in BUILTIN_MESHES:
         close = difflib.get_close_matches(str(builtin), list(BUILTIN_MESHES), n=1)
         hint = f"; did you mean '{close[0]}'?" if close else ""
@@ -323,13 +391,9 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
     scene_name = data.get("name", name)
     if not isinstance(scene_name, str):
         raise SceneError(f"{path}: 'name' must be a string")
-    figure = data.get("figure")
-    if figure is not None and not isinstance(figure, dict):
-        raise SceneError(f"{path}: 'figure' must be a table")
+    figure = validate_figure(data["figure"], path) if "figure" in data else None
     try:
         mesh, mesh_file = load_scene_mesh(spec, folder)
-    except SceneError:
-        raise
     except SoftrasterError as error:
         raise SceneError(f"{path}: {error}") from None
     return Scene(
@@ -339,20 +403,163 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
     )
 
 
-def load_scene(path) -> Scene:
-    """Read and validate a scene file. SceneError names the file (and key) at fault."""
+def load_scene_data(path) -> dict:
+    """The parsed TOML of a scene file, unvalidated. SceneError for a missing or malformed file."""
     path = os.fspath(path)
     try:
         with open(path, "rb") as handle:
-            data = tomllib.load(handle)
+            return tomllib.load(handle)
     except FileNotFoundError:
         raise SceneError(f"{path}: no such scene file") from None
+    except IsADirectoryError:
+        raise SceneError(f"{path}: is a folder, not a scene file") from None
     except OSError as error:
         raise SceneError(f"{path}: cannot be read ({error.strerror})") from None
     except tomllib.TOMLDecodeError as error:
         raise SceneError(f"{path}: not valid TOML ({error})") from None
+
+
+def load_scene(path) -> Scene:
+    """Read and validate a scene file. SceneError names the file (and key) at fault."""
+    path = os.fspath(path)
+    data = load_scene_data(path)
     stem = os.path.splitext(os.path.basename(path))[0]
     return scene_from_dict(data, path=path, folder=os.path.dirname(os.path.abspath(path)), name=stem)
+
+
+# --- figures: the [figure] table -------------------------------------------------------------
+
+
+def _close_hint(key: str, known) -> str:
+    close = difflib.get_close_matches(str(key), sorted(known), n=1)
+    return f"; did you mean '{close[0]}'?" if close else f"; known: {', '.join(sorted(known))}"
+
+
+def _check_parameter(parameter, path: str) -> tuple[str, ...]:
+    """A sweep parameter: a dotted key of a scene file ('camera.fov_y', 'size', 'mesh.subdivisions')."""
+    if not isinstance(parameter, str) or not parameter:
+        raise SceneError(f"{path}: 'figure.sweep.parameter' must be a dotted key such as \"camera.fov_y\", got {parameter!r}")
+    parts = tuple(parameter.split("."))
+    top = parts[0]
+    if top not in PANEL_KEYS - {"label"}:
+        raise SceneError(f"{path}: figure.sweep.parameter '{parameter}': unknown key '{top}'"
+                         f"{_close_hint(top, PANEL_KEYS - {'label'})}")
+    if top in VALUE_KEYS:
+        if len(parts) != 1:
+            raise SceneError(f"{path}: figure.sweep.parameter '{parameter}': '{top}' is a value, not a table")
+        return parts
+    if len(parts) != 2 or not parts[1]:
+        raise SceneError(f"{path}: figure.sweep.parameter '{parameter}' must be 'table.key' (e.g. '{top}."
+                         f"{sorted(TABLE_KEYS.get(top, MESH_KEYS))[0]}')")
+    if top in TABLE_KEYS and parts[1] not in TABLE_KEYS[top]:
+        raise SceneError(f"{path}: figure.sweep.parameter '{parameter}': unknown key '{parts[1]}' in [{top}]"
+                         f"{_close_hint(parts[1], TABLE_KEYS[top])}")
+    return parts
+
+
+def validate_figure(table, path: str) -> dict:
+    """Check a [figure] table's structure; returns it normalised.
+
+    Returns dict(title: str, caption: str, columns: int | None, panels: list of dict,
+    sweep: dict(parameter, values, label) | None). The panels' scene overrides are checked
+    for unknown top-level keys here and fully when each panel's scene is built
+    (:func:`figure_panel_data` then :func:`scene_from_dict`).
+    """
+    where = f"{path}: [figure]"
+    if not isinstance(table, dict):
+        raise SceneError(f"{path}: 'figure' must be a table ([figure]), got {type(table).__name__}")
+    _unknown_keys(table, FIGURE_KEYS, "[figure]", path)
+    figure = {"title": table.get("title", ""), "caption": table.get("caption", ""), "columns": None,
+              "panels": [], "sweep": None}
+    for key in ("title", "caption"):
+        if not isinstance(figure[key], str):
+            raise SceneError(f"{where} '{key}' must be a string, got {figure[key]!r}")
+    if "columns" in table:
+        columns = table["columns"]
+        if isinstance(columns, bool) or not isinstance(columns, int) or columns < 1:
+            raise SceneError(f"{where} 'columns' must be an integer >= 1, got {columns!r}")
+        figure["columns"] = columns
+    if "panels" not in table and "sweep" not in table:
+        raise SceneError(f"{where} needs 'panels' (a list of {{label = ..., overrides}}) or 'sweep'")
+    if "panels" in table:
+        panels = table["panels"]
+        if not isinstance(panels, list) or not panels or not all(isinstance(p, dict) for p in panels):
+            raise SceneError(f"{where} 'panels' must be a non-empty list of tables, got {panels!r}")
+        for index, panel in enumerate(panels):
+            _unknown_keys(panel, PANEL_KEYS, f"[figure] panel #{index + 1}", path)
+            if "label" in panel and not isinstance(panel["label"], str):
+                raise SceneError(f"{where} panel #{index + 1}: 'label' must be a string, got {panel['label']!r}")
+            for key, value in panel.items():
+                if key in TABLE_KEYS or key == "mesh":
+                    ok = isinstance(value, dict) or (key == "light" and isinstance(value, list)
+                                                     and all(isinstance(v, dict) for v in value))
+                    if not ok:
+                        raise SceneError(f"{where} panel #{index + 1}: '{key}' must be a table, got {value!r}")
+                    if key in TABLE_KEYS:
+                        for item in (value if isinstance(value, list) else [value]):
+                            _unknown_keys(item, TABLE_KEYS[key], f"[{key}] of [figure] panel #{index + 1}", path)
+        figure["panels"] = [dict(p) for p in panels]
+    if "sweep" in table:
+        sweep = table["sweep"]
+        if not isinstance(sweep, dict):
+            raise SceneError(f"{where} 'sweep' must be a table {{parameter = ..., values = [...]}}, got {sweep!r}")
+        _unknown_keys(sweep, SWEEP_KEYS, "[figure.sweep]", path)
+        if "parameter" not in sweep or "values" not in sweep:
+            raise SceneError(f"{where} 'sweep' needs 'parameter' and 'values'")
+        parts = _check_parameter(sweep["parameter"], path)
+        values = sweep["values"]
+        if not isinstance(values, list) or not values:
+            raise SceneError(f"{where} 'sweep.values' must be a non-empty list, got {values!r}")
+        label = sweep.get("label")
+        if label is not None:
+            if not isinstance(label, str):
+                raise SceneError(f"{where} 'sweep.label' must be a string, got {label!r}")
+            for value in values:
+                try:
+                    label.format(value=value, parameter=sweep["parameter"])
+                except (KeyError, IndexError, ValueError, TypeError, AttributeError) as error:
+                    raise SceneError(f"{where} 'sweep.label' {label!r} cannot format the value {value!r} "
+                                     f"({type(error).__name__}: {error}); use {{value}}") from None
+        figure["sweep"] = {"parameter": ".".join(parts), "values": list(values), "label": label}
+    return figure
+
+
+def merge_scene_data(base: dict, override: dict) -> dict:
+    """A copy of the scene data ``base`` with a panel's ``override`` applied.
+
+    Tables are merged key by key, except :data:`REPLACED_TABLES` (``mesh``, ``light``), which
+    are replaced whole; ``label`` is not a scene key and is dropped. ``base`` is not changed.
+    """
+    merged = {key: (dict(value) if isinstance(value, dict) else value) for key, value in base.items()}
+    for key, value in override.items():
+        if key == "label":
+            continue
+        if key not in REPLACED_TABLES and isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+    return merged
+
+
+def set_scene_parameter(data: dict, parameter: str, value) -> dict:
+    """A copy of scene data with the dotted key ``parameter`` set to ``value``.
+
+    ``light.position`` / ``light.color`` set the key of every light (of a new one if none).
+    """
+    parts = parameter.split(".")
+    data = {key: (dict(v) if isinstance(v, dict) else v) for key, v in data.items()}
+    if len(parts) == 1:
+        data[parts[0]] = value
+        return data
+    table, key = parts
+    if table == "light":
+        lights = data.get("light", [])
+        lights = [lights] if isinstance(lights, dict) else list(lights)
+        data["light"] = [{**light, key: value} for light in lights] or [{key: value}]
+        return data
+    current = data.get(table, {})
+    data[table] = {**(current if isinstance(current, dict) else {}), key: value}
+    return data
 
 
 def file_digest(path) -> str:

@@ -1,0 +1,74 @@
+"""``softraster figures``: render the report's figures (scene files with a [figure] table)
+as labelled contact sheets, one PNG per figure."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from ..errors import OutputError, SceneError
+from ..figures import ProgressBar, default_scenes_folder, find_figures, load_figure, select_figures, write_figure
+from .common import size_argument
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "figures",
+        help="render the report's figures as labelled contact sheets",
+        description="Render every figure of the scenes folder (each .toml file with a [figure] table) as a "
+        "contact sheet DIR/<name>.png: the title, the panels captioned with the parameter that changes, and "
+        "the caption. Meshes named in the scenes are looked up beside the scene file, then in "
+        "SOFTRASTER_MESH_PATH (default: the project's ../shared/meshes). Files are written atomically.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--only", action="append", metavar="NAME",
+                        help="render only this figure: a name such as fig10_monkey_shading, or a prefix such as "
+                        "fig10 (repeat, or separate with commas)")
+    parser.add_argument("--size", type=size_argument, metavar="WxH",
+                        help="size of every panel (default: each scene's own; an aspect sweep is scaled)")
+    parser.add_argument("--scenes", metavar="DIR", default=None,
+                        help=f"folder of the scene files (default: {default_scenes_folder()})")
+    parser.add_argument("--panels", action="store_true", help="also write each panel as DIR/<name>_<NN>_<label>.png")
+    parser.add_argument("--list", action="store_true", help="list the figures and their panels; render nothing")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    parser.set_defaults(func=run)
+
+
+def run(arguments: argparse.Namespace) -> int:
+    folder = arguments.scenes or str(default_scenes_folder())
+    paths = select_figures(find_figures(folder), arguments.only)
+    if not paths:
+        raise SceneError(f"{folder}: no figure files (.toml with a [figure] table)")
+    figures, problems = [], []
+    for path in paths:  # load (and validate) everything before rendering anything
+        try:
+            figures.append(load_figure(path, size=arguments.size))
+        except SceneError as error:
+            problems.append(str(error))
+    if problems:
+        raise SceneError(f"{len(problems)} figure(s) cannot be built:\n  " + "\n  ".join(problems))
+    if arguments.list:
+        for figure in figures:
+            print(f"{figure.name}: {figure.title} ({len(figure.panels)} panels)")
+            for panel in figure.panels:
+                width, height = panel.scene.size
+                print(f"    {panel.label}  [{panel.scene.shading}, {width}x{height}]")
+        return 0
+    try:
+        os.makedirs(arguments.out, exist_ok=True)
+    except OSError as error:
+        raise OutputError(f"{arguments.out}: cannot create the output folder ({error.strerror})") from None
+    progress = ProgressBar(sum(len(f.panels) for f in figures), enabled=not arguments.no_progress, label="figures")
+    outputs = []
+    try:
+        for figure in figures:
+            outputs.append(write_figure(figure, arguments.out, progress, panels=arguments.panels))
+    finally:
+        progress.close()
+    for figure, output in zip(figures, outputs):
+        height, width = output.sheet.image.shape[:2]
+        print(f"{output.path}: {figure.title}, {len(figure.panels)} panels, {width}x{height}")
+        for panel_path in output.panel_paths:
+            print(f"    {panel_path}")
+    return 0

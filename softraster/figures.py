@@ -1,0 +1,441 @@
+"""Figures: scene files with a ``[figure]`` table, rendered as labelled contact sheets.
+
+A figure file is a scene file (renderable on its own by ``softraster render``) plus a
+``[figure]`` table (see :mod:`softraster.scene`) that lists its panels, each the base scene
+with a few keys overridden, or sweeps one parameter. :func:`load_figure` builds and validates
+every panel's :class:`~softraster.scene.Scene`; :func:`render_figure` renders them and lays
+them out with :func:`contact_sheet`: the title on top, the panels in a grid, each captioned
+with what changes, and the caption below, in PIL's default font. :func:`write_figure` writes
+the sheet atomically.
+
+``softraster figures`` (softraster/commands/figures.py) runs this on every figure of scenes/.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import re
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SceneError
+from .image_io import save_png, to_unorm8
+from .scene import Scene, load_scene_data, merge_scene_data, scene_from_dict, set_scene_parameter
+
+#: Most panels of one row when the figure does not say ``columns``.
+DEFAULT_MAX_COLUMNS = 5
+
+#: Layout of a contact sheet, in pixels.
+MARGIN = 12
+GAP = 10
+TITLE_FONT_SIZE = 16
+LABEL_FONT_SIZE = 12
+CAPTION_FONT_SIZE = 12
+SHEET_BACKGROUND = (255, 255, 255)
+TEXT_COLOR = (0, 0, 0)
+
+
+@dataclass(frozen=True)
+class Panel:
+    """One panel of a figure: its caption ``label`` and the fully resolved ``scene``."""
+
+    label: str
+    scene: Scene
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A figure: ``name`` (the file's stem), ``title``, ``caption``, the grid's ``columns`` and
+    its ``panels`` (tuple of Panel, row-major), from the scene file ``path``."""
+
+    name: str
+    title: str
+    caption: str
+    columns: int
+    panels: tuple
+    path: str
+
+    @property
+    def rows(self) -> int:
+        return math.ceil(len(self.panels) / self.columns)
+
+
+@dataclass(frozen=True)
+class Sheet:
+    """A contact sheet: ``image`` (H, W, 3) uint8 and, per panel, its ``boxes`` entry
+    (x0, y0, x1, y1) in image pixels (x1, y1 exclusive), where the panel's render was pasted."""
+
+    image: np.ndarray
+    boxes: tuple
+
+
+# --- building the panels ---------------------------------------------------------------------
+
+
+def format_value(value) -> str:
+    """A parameter value for a caption: numbers with :g, lists as (a, b, c)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return f"{value:g}"
+    if isinstance(value, list):
+        return "(" + ", ".join(format_value(v) for v in value) + ")"
+    if isinstance(value, dict):
+        return ", ".join(f"{k} = {format_value(v)}" for k, v in value.items())
+    return str(value)
+
+
+def sweep_label(parameter: str, value, template: str | None) -> str:
+    """The caption of one sweep panel: ``template.format(value=..., parameter=...)`` or a default
+    ``parameter = value`` (for ``size``: ``size 384x256 (aspect 1.5)``)."""
+    if template is not None:
+        return template.format(value=value, parameter=parameter)
+    if parameter == "size" and isinstance(value, list) and len(value) == 2 and all(
+        isinstance(v, (int, float)) and v for v in value
+    ):
+        return f"size {value[0]:g}x{value[1]:g} (aspect {value[0] / value[1]:.3g})"
+    return f"{parameter} = {format_value(value)}"
+
+
+def _flatten(override: dict) -> list[tuple[str, object]]:
+    items = []
+    for key, value in override.items():
+        if key == "label":
+            continue
+        if isinstance(value, dict) and key != "mesh":
+            items += [(f"{key}.{k}", v) for k, v in value.items()]
+        else:
+            items.append((key, value))
+    return items
+
+
+def panel_label(override: dict) -> str:
+    """A panel's caption: its ``label``, else its overrides as ``key = value, ...``."""
+    if "label" in override:
+        return override["label"]
+    return ", ".join(f"{k} = {format_value(v)}" for k, v in _flatten(override)) or "base scene"
+
+
+def figure_panel_data(data: dict, figure: dict) -> list[tuple[str, dict, bool]]:
+    """The panels of a validated ``figure`` (from :func:`softraster.scene.validate_figure`) over
+    the scene ``data`` (parsed TOML): a list of (label, scene data, whether the panel sets
+    ``size`` itself), row-major. With both ``panels`` and ``sweep``: panels x sweep values."""
+    base = {key: value for key, value in data.items() if key not in ("figure", "name")}
+    panels = figure["panels"] or [None]
+    sweep = figure["sweep"]
+    result = []
+    for panel in panels:
+        panel_data = merge_scene_data(base, panel) if panel is not None else base
+        sets_size = panel is not None and "size" in panel
+        if sweep is None:
+            result.append((panel_label(panel), panel_data, sets_size))
+            continue
+        for value in sweep["values"]:
+            label = sweep_label(sweep["parameter"], value, sweep["label"])
+            if panel is not None:
+                label = f"{panel_label(panel)}, {label}"
+            result.append((label, set_scene_parameter(panel_data, sweep["parameter"], value),
+                           sets_size or sweep["parameter"] == "size"))
+    return result
+
+
+def _default_columns(count: int) -> int:
+    if count <= DEFAULT_MAX_COLUMNS:
+        return count
+    rows = math.ceil(count / DEFAULT_MAX_COLUMNS)
+    return math.ceil(count / rows)
+
+
+def load_figure(path, size=None) -> Figure:
+    """Read a figure file and build every panel's Scene (validated like a scene file; errors
+    name the file and the panel).
+
+    size: optional (W, H) for every panel; a panel that sets its own ``size`` (an aspect sweep)
+    is scaled by the same factors as the base size, so the sweep keeps its proportions.
+    SceneError when the file has no [figure] table.
+    """
+    path = os.fspath(path)
+    data = load_scene_data(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    name = os.path.splitext(os.path.basename(path))[0]
+    base = scene_from_dict(data, path=path, folder=folder, name=name)
+    if base.figure is None:
+        raise SceneError(f"{path}: not a figure (no [figure] table)")
+    scale = None
+    if size is not None:
+        from .conventions import validate_size
+
+        size = validate_size(size)
+        scale = (size[0] / base.size[0], size[1] / base.size[1])
+    panels = []
+    for index, (label, panel_data, sets_size) in enumerate(figure_panel_data(data, base.figure)):
+        where = f"{path} [figure] panel #{index + 1} ({label})"
+        if scale is not None:
+            if sets_size:
+                value = panel_data.get("size")
+                if isinstance(value, list) and len(value) == 2 and all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+                ):
+                    panel_data = {**panel_data, "size": [max(1, round(value[0] * scale[0])),
+                                                         max(1, round(value[1] * scale[1]))]}
+            else:
+                panel_data = {**panel_data, "size": list(size)}
+        scene = scene_from_dict(panel_data, path=where, folder=folder, name=f"{name}#{index + 1}")
+        panels.append(Panel(label=label, scene=scene.replace(path=path)))
+    columns = base.figure["columns"] or _default_columns(len(panels))
+    return Figure(name=name, title=base.figure["title"] or name,
+                  caption=base.figure["caption"], columns=min(columns, len(panels)),
+                  panels=tuple(panels), path=path)
+
+
+def default_scenes_folder() -> pathlib.Path:
+    """The project's scenes/ folder (beside the package in a checkout), else ./scenes."""
+    beside = pathlib.Path(__file__).resolve().parent.parent / "scenes"
+    return beside if beside.is_dir() else pathlib.Path("scenes")
+
+
+def is_figure_file(path) -> bool:
+    """Whether a .toml file has a [figure] table (False for unreadable or malformed files)."""
+    try:
+        return isinstance(load_scene_data(path).get("figure"), dict)
+    except SceneError:
+        return False
+
+
+def find_figures(folder) -> list[str]:
+    """The figure files (.toml with a [figure] table) of ``folder``, sorted by name."""
+    folder = os.fspath(folder)
+    if not os.path.isdir(folder):
+        raise SceneError(f"{folder}: no such scenes folder")
+    names = sorted(n for n in os.listdir(folder) if n.endswith(".toml"))
+    return [os.path.join(folder, n) for n in names if is_figure_file(os.path.join(folder, n))]
+
+
+def select_figures(paths: list[str], only) -> list[str]:
+    """The figure files whose name (file stem) matches one of ``only``: the whole name or a
+    prefix of it ('fig10' matches 'fig10_monkey_shading'). None selects all. SceneError for a
+    name that matches nothing, with the close matches."""
+    if not only:
+        return list(paths)
+    stems = {os.path.splitext(os.path.basename(p))[0]: p for p in paths}
+    chosen = []
+    for item in only:
+        for wanted in filter(None, (w.strip() for w in item.split(","))):
+            matches = [p for stem, p in stems.items() if stem == wanted] or [
+                p for stem, p in stems.items() if stem.startswith(wanted)
+            ]
+            if not matches:
+                import difflib
+
+                close = difflib.get_close_matches(wanted, list(stems), n=3, cutoff=0.4)
+                hint = f"; did you mean {', '.join(close)}?" if close else f"; figures: {', '.join(stems)}"
+                raise SceneError(f"no figure named '{wanted}'{hint}")
+            chosen += [p for p in matches if p not in chosen]
+    return sorted(chosen, key=paths.index)
+
+
+# --- rendering and layout ---------------------------------------------------------------------
+
+
+def _font(size: int):
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except (TypeError, OSError, ImportError):  # Pillow < 10.1 or no FreeType: the bitmap font
+        return ImageFont.load_default()
+
+
+def _text_width(draw, text: str, font) -> int:
+    left, _, right, _ = draw.textbbox((0, 0), text, font=font)
+    return right - left
+
+
+def _line_height(draw, font) -> int:
+    _, top, _, bottom = draw.textbbox((0, 0), "Ag(|", font=font)
+    return bottom - min(top, 0) + 3
+
+
+def _wrap(draw, text: str, font, width: int) -> list[str]:
+    """Greedy word wrap of ``text`` to lines at most ``width`` pixels wide (paragraphs kept)."""
+    lines = []
+    for paragraph in text.split("\n"):
+        line = ""
+        for word in paragraph.split():
+            candidate = f"{line} {word}".strip()
+            if line and _text_width(draw, candidate, font) > width:
+                lines.append(line)
+                line = word
+            else:
+                line = candidate
+        lines.append(line)
+    return lines if text else []
+
+
+def _fit(draw, text: str, font, width: int) -> str:
+    """``text`` cut with an ellipsis to fit ``width`` pixels."""
+    if _text_width(draw, text, font) <= width:
+        return text
+    while text and _text_width(draw, text + "...", font) > width:
+        text = text[:-1]
+    return text + "..."
+
+
+def panel_image(framebuffer_color: np.ndarray) -> np.ndarray:
+    """A render's colour (H, W, 4) float -> (H, W, 3) uint8 as its PNG stores it (alpha dropped)."""
+    return to_unorm8(framebuffer_color)[..., :3]
+
+
+def contact_sheet(images, labels, title: str = "", caption: str = "", columns: int | None = None) -> Sheet:
+    """Lay panels out in a labelled grid.
+
+    images: sequence of (H_i, W_i, 3) uint8, row-major (sizes may differ: a column is as wide
+    as its widest image, a row as tall as its tallest; each image is centred in its cell);
+    labels: one caption per image, drawn under its cell; title above, caption below, both
+    wrapped to the grid's width. Returns a Sheet (image and panel boxes). Deterministic.
+    """
+    from PIL import Image, ImageDraw
+
+    images = [np.asarray(image, dtype=np.uint8) for image in images]
+    if not images or len(labels) != len(images):
+        raise ValueError("contact_sheet needs one label per image and at least one image")
+    columns = max(1, min(columns or _default_columns(len(images)), len(images)))
+    rows = math.ceil(len(images) / columns)
+    column_w = [max(image.shape[1] for image in images[c::columns]) for c in range(columns)]
+    row_h = [max(image.shape[0] for image in images[r * columns : (r + 1) * columns]) for r in range(rows)]
+    title_font, label_font, caption_font = _font(TITLE_FONT_SIZE), _font(LABEL_FONT_SIZE), _font(CAPTION_FONT_SIZE)
+    measure = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+    title_h, label_h, caption_h = (_line_height(measure, f) for f in (title_font, label_font, caption_font))
+    # a column is at least as wide as its widest label (up to 1.5 x the widest image)
+    for index, label in enumerate(labels):
+        column = index % columns
+        column_w[column] = max(column_w[column], min(_text_width(measure, label, label_font) + 4,
+                                                     int(1.5 * max(column_w))))
+    column_x = np.concatenate([[0], np.cumsum(np.array(column_w) + GAP)]) + MARGIN
+    grid_w = int(sum(column_w) + (columns - 1) * GAP)
+    title_lines = _wrap(measure, title, title_font, grid_w)
+    caption_lines = _wrap(measure, caption, caption_font, grid_w)
+    grid_top = MARGIN + (len(title_lines) * title_h + GAP if title_lines else 0)
+    row_y = np.concatenate([[0], np.cumsum(np.array(row_h) + label_h + GAP)]) + grid_top
+    caption_top = int(row_y[-1])
+    width = grid_w + 2 * MARGIN
+    height = caption_top + len(caption_lines) * caption_h + MARGIN
+    sheet = np.empty((height, width, 3), np.uint8)
+    sheet[...] = SHEET_BACKGROUND
+    boxes = []
+    for index, image in enumerate(images):
+        row, column = divmod(index, columns)
+        h, w = image.shape[:2]
+        x0 = int(column_x[column]) + (column_w[column] - w) // 2
+        y0 = int(row_y[row]) + (row_h[row] - h) // 2
+        sheet[y0 : y0 + h, x0 : x0 + w] = image[..., :3]
+        boxes.append((x0, y0, x0 + w, y0 + h))
+    canvas = Image.fromarray(sheet)
+    draw = ImageDraw.Draw(canvas)
+    for number, line in enumerate(title_lines):
+        draw.text((MARGIN + (grid_w - _text_width(draw, line, title_font)) // 2, MARGIN + number * title_h),
+                  line, fill=TEXT_COLOR, font=title_font)
+    for index, label in enumerate(labels):
+        row, column = divmod(index, columns)
+        text = _fit(draw, label, label_font, column_w[column])
+        x = int(column_x[column]) + (column_w[column] - _text_width(draw, text, label_font)) // 2
+        draw.text((x, int(row_y[row]) + row_h[row] + 2), text, fill=TEXT_COLOR, font=label_font)
+    for number, line in enumerate(caption_lines):
+        draw.text((MARGIN, caption_top + number * caption_h), line, fill=TEXT_COLOR, font=caption_font)
+    return Sheet(image=np.asarray(canvas), boxes=tuple(boxes))
+
+
+def render_figure(figure: Figure, progress=None) -> tuple[Sheet, list[np.ndarray]]:
+    """Render every panel (numpy backend) and lay out the contact sheet.
+
+    progress: optional :class:`ProgressBar`, advanced once per panel. Returns the Sheet and the
+    panel images, each (H, W, 3) uint8.
+    """
+    images = []
+    for panel in figure.panels:
+        images.append(panel_image(panel.scene.render().color))
+        if progress is not None:
+            progress.step(f"{figure.name}: {panel.label}")
+    sheet = contact_sheet(images, [p.label for p in figure.panels], figure.title, figure.caption, figure.columns)
+    return sheet, images
+
+
+def slug(text: str) -> str:
+    """A file-name-safe version of a label: 'fov 30 deg, Phong' -> 'fov_30_deg_phong'."""
+    return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")[:60] or "panel"
+
+
+@dataclass(frozen=True)
+class FigureOutput:
+    """What :func:`write_figure` wrote: the sheet's ``path``, the ``sheet`` and the ``panel_paths``."""
+
+    path: str
+    sheet: Sheet
+    panel_paths: tuple
+
+
+def write_figure(figure: Figure, folder, progress=None, panels: bool = False) -> FigureOutput:
+    """Render ``figure`` and write ``folder/<name>.png`` atomically (with ``panels``, also each
+    panel as ``folder/<name>_<NN>_<label>.png``)."""
+    folder = os.fspath(folder)
+    sheet, images = render_figure(figure, progress)
+    panel_paths = []
+    if panels:
+        for index, (panel, image) in enumerate(zip(figure.panels, images), 1):
+            panel_path = os.path.join(folder, f"{figure.name}_{index:02d}_{slug(panel.label)}.png")
+            save_png(image, panel_path)
+            panel_paths.append(panel_path)
+    path = os.path.join(folder, f"{figure.name}.png")
+    save_png(sheet.image, path)
+    return FigureOutput(path=path, sheet=sheet, panel_paths=tuple(panel_paths))
+
+
+class ProgressBar:
+    """A text progress bar on a stream (stderr by default); no dependency.
+
+    On a terminal the bar is redrawn in place (carriage return); elsewhere (logs, pipes) one
+    line is written per step. ``enabled=False`` writes nothing.
+    """
+
+    def __init__(self, total: int, stream=None, width: int = 24, enabled: bool = True, label: str = "rendering"):
+        self.total = max(int(total), 0)
+        self.count = 0
+        self.stream = sys.stderr if stream is None else stream
+        self.width = width
+        self.enabled = enabled
+        self.label = label
+        self._last = 0
+        try:
+            self.tty = bool(self.stream.isatty())
+        except (AttributeError, ValueError):
+            self.tty = False
+
+    def line(self, text: str = "") -> str:
+        """The bar as text, e.g. 'rendering [######------]  3/6  fig10: Phong'."""
+        filled = self.width if not self.total else round(self.width * self.count / self.total)
+        digits = len(str(self.total))
+        return f"{self.label} [{'#' * filled}{'-' * (self.width - filled)}] {self.count:>{digits}}/{self.total}  {text}".rstrip()
+
+    def step(self, text: str = "") -> None:
+        """Advance by one and show ``text`` (what was just done)."""
+        self.count = min(self.count + 1, self.total) if self.total else self.count + 1
+        if not self.enabled:
+            return
+        line = self.line(text)
+        if self.tty:
+            self.stream.write("\r" + line + " " * max(0, self._last - len(line)))
+            self._last = len(line)
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the bar (a newline after an in-place bar)."""
+        if self.enabled and self.tty and self._last:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._last = 0

@@ -1,0 +1,380 @@
+"""Figures: every figure of scenes/ as a contact sheet with the expected panels, each panel
+checked against what the report's figure shows (closed-form expectations, not our output)."""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import pathlib
+import textwrap
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster.cli import main
+from softraster.commands.demo import demo_scene_path
+from softraster.figures import (
+    ProgressBar,
+    contact_sheet,
+    find_figures,
+    load_figure,
+    render_figure,
+    select_figures,
+    sweep_label,
+)
+from softraster.image_io import read_png
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+SCENES = REPO / "scenes"
+
+#: figure file -> number of panels
+EXPECTED_PANELS = {
+    "blinn_phong": 4,
+    "fig01_aspect": 4,
+    "fig02_fov": 5,
+    "fig03_near": 5,
+    "fig04_far": 5,
+    "fig07_zbuffer": 5,
+    "fig08_linear_zbuffer": 5,
+    "fig09_linear_zbuffer_transform": 5,
+    "fig10_monkey_shading": 3,
+    "fig11_cow_shading": 3,
+    "lowpoly_shading": 3,
+}
+
+_CACHE: dict = {}
+
+
+def rendered(name):
+    """(figure, sheet, panel images) of scenes/<name>.toml, rendered once per test session;
+    skipped when the figure's mesh (../shared/meshes) is not available."""
+    if name not in _CACHE:
+        try:
+            figure = load_figure(SCENES / f"{name}.toml")
+        except sr.SceneError as error:
+            if "not found; searched" in str(error):
+                pytest.skip(f"mesh not available: {error}")
+            raise
+        sheet, images = render_figure(figure)
+        _CACHE[name] = (figure, sheet, images)
+    return _CACHE[name]
+
+
+def covered(figure, index):
+    """Coverage mask of a panel (from the panel's framebuffer)."""
+    return figure.panels[index].scene.render().coverage
+
+
+def test_find_figures_lists_exactly_the_figure_files():
+    names = [pathlib.Path(p).stem for p in find_figures(SCENES)]
+    assert names == sorted(EXPECTED_PANELS)
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED_PANELS))
+def test_contact_sheet_has_the_expected_panels(name):
+    figure, sheet, images = rendered(name)
+    assert len(figure.panels) == len(sheet.boxes) == len(images) == EXPECTED_PANELS[name]
+    assert len({p.label for p in figure.panels}) == len(figure.panels), "every panel says what changes"
+    height, width = sheet.image.shape[:2]
+    assert sheet.image.dtype == np.uint8 and sheet.image.shape[2] == 3
+    for panel, box, image in zip(figure.panels, sheet.boxes, images):
+        x0, y0, x1, y1 = box
+        assert (x1 - x0, y1 - y0) == panel.scene.size
+        assert 0 <= x0 < x1 <= width and 0 <= y0 < y1 <= height
+        assert np.array_equal(sheet.image[y0:y1, x0:x1], image)
+        # the label is drawn under the panel: dark text pixels on the white sheet
+        under = sheet.image[y1 + 1 : y1 + 16, x0:x1]
+        assert (under < 128).any()
+    # boxes do not overlap
+    for i, a in enumerate(sheet.boxes):
+        for b in sheet.boxes[i + 1 :]:
+            assert a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1]
+    # the title is drawn above the panels
+    assert (sheet.image[: min(b[1] for b in sheet.boxes)] < 128).any()
+    # the panels differ from one another (the parameter changes something)
+    for i in range(len(images)):
+        for j in range(i + 1, len(images)):
+            assert images[i].shape != images[j].shape or not np.array_equal(images[i], images[j]), (i, j)
+
+
+def test_figure_rendering_is_deterministic():
+    figure = load_figure(SCENES / "lowpoly_shading.toml")
+    first, _ = render_figure(figure)
+    second, _ = render_figure(load_figure(SCENES / "lowpoly_shading.toml"))
+    assert np.array_equal(first.image, second.image) and first.boxes == second.boxes
+
+
+# --- each figure shows what the report's figure shows -------------------------------------------
+
+
+@pytest.mark.parametrize("name, mesh", [("fig10_monkey_shading", "suzanne.obj"), ("fig11_cow_shading", "spot_triangulated.obj")])
+def test_shading_figures_are_gouraud_phong_flat_under_the_report_light(name, mesh):
+    figure, _, images = rendered(name)
+    assert [p.scene.shading for p in figure.panels] == ["gouraud", "phong", "flat"]
+    for panel in figure.panels:
+        assert [l.position for l in panel.scene.lights] == [(7.5, 5.0, 4.5)]
+        assert panel.scene.mesh_spec.file == mesh and panel.scene.mesh_spec.normalize
+    # same silhouette, different shading
+    masks = [covered(figure, i) for i in range(3)]
+    assert np.array_equal(masks[0], masks[1]) and np.array_equal(masks[1], masks[2])
+    assert masks[0].mean() > 0.15
+    # flat: constant inside each triangle, jumps across triangle edges (the report's
+    # "discontinuous surface"); Gouraud and Phong are continuous across the edges
+    flat_within, flat_across = _edge_jumps(figure, 2, images[2])
+    assert flat_within == 0.0
+    for index in (0, 1):
+        within, across = _edge_jumps(figure, index, images[index])
+        assert within > 0.5 and flat_across > 2 * across
+
+
+def _edge_jumps(figure, index, image):
+    """Mean |difference| of horizontally neighbouring pixels of the same triangle, and of
+    different triangles at nearly the same depth (an edge of the surface, not a silhouette)."""
+    fb = figure.panels[index].scene.render()
+    ids = fb.triangle_id
+    distance = sr.depth.linearize(fb.depth.astype(np.float64), 1.5, 20.0)
+    both = (ids[:, 1:] >= 0) & (ids[:, :-1] >= 0)
+    same = both & (ids[:, 1:] == ids[:, :-1])
+    across = both & ~same & (np.abs(np.diff(distance, axis=1)) < 0.02)
+    jump = np.abs(np.diff(image[..., 0].astype(int), axis=1))
+    assert same.sum() > 1000 and across.sum() > 1000
+    return jump[same].mean(), jump[across].mean()
+
+
+def test_lowpoly_figure_phong_keeps_the_highlight_gouraud_misses():
+    figure, _, images = rendered("lowpoly_shading")
+    gouraud, phong, flat = (image[..., :3].astype(int).sum(axis=2) for image in images)
+    assert phong.max() > gouraud.max() + 150
+
+
+def _window_depth(d, n=1.5, f=20.0):
+    return f / (f - n) * (1.0 - n / d)  # (z_ndc + 1) / 2 of a point at distance d, by hand
+
+
+@pytest.mark.parametrize("name, shading", [("fig07_zbuffer", "depth"), ("fig08_linear_zbuffer", "linear_depth")])
+def test_depth_figures_move_the_object_away_with_near_1_5_and_far_20(name, shading):
+    figure, _, images = rendered(name)
+    distances = [p.scene.camera.eye[2] for p in figure.panels]
+    assert distances == sorted(distances) and len(distances) >= 4
+    medians = []
+    for index, (panel, image) in enumerate(zip(figure.panels, images)):
+        assert panel.scene.shading == shading
+        assert (panel.scene.camera.near, panel.scene.camera.far) == (1.5, 20.0)
+        gray = image[..., 0][covered(figure, index)] / 255.0
+        d = distances[index]  # the monkey (normalised: within radius 1) lies at distances d +- 1
+        low, high = (_window_depth(d - 1), _window_depth(d + 1)) if shading == "depth" else ((d - 1) / 20, (d + 1) / 20)
+        assert low - 0.01 <= np.median(gray) <= high + 0.01, (d, np.median(gray), low, high)
+        medians.append(np.median(gray))
+    assert medians == sorted(medians)
+    change_far = medians[-1] - medians[-2]  # 12 -> 18
+    if shading == "depth":  # the report: far away, moving the object hardly changes the Z-buffer
+        assert change_far < 0.06 and medians[1] - medians[0] > 0.15
+    else:  # the Z'-buffer changes smoothly with distance
+        assert change_far > 0.25
+
+
+def test_fig9_linear_depth_is_consistent_with_the_model_transform():
+    """Z'-buffer gray = (eye z - world z) / far at every pixel, world z from the mesh through the
+    panel's own model matrix: closer parts darker, whatever the scale and rotation."""
+    figure, _, images = rendered("fig09_linear_zbuffer_transform")
+    scales = [p.scene.model_params["scale"] for p in figure.panels]
+    assert all(s != 1.0 for s in scales)
+    assert len({p.scene.model_params["rotate_deg"] for p in figure.panels}) == len(figure.panels)
+    for panel in figure.panels:
+        scene = panel.scene
+        fb = scene.render()
+        mask = fb.coverage
+        world = (np.c_[scene.mesh.positions, np.ones(scene.mesh.vertex_count)] @ scene.model.T)[:, :3]
+        corners = world[scene.mesh.faces[fb.triangle_id[mask]]]  # (N, 3, 3)
+        point = np.einsum("nk,nkc->nc", fb.bary[mask].astype(np.float64), corners)
+        expected = (scene.camera.eye[2] - point[:, 2]) / scene.camera.far
+        np.testing.assert_allclose(fb.color[mask][:, 0], expected, atol=2e-4)
+
+
+def _extent(mask):
+    rows, columns = np.nonzero(mask)
+    return rows.max() - rows.min() + 1, columns.max() - columns.min() + 1
+
+
+def test_fig1_aspect_changes_the_window_not_the_shape():
+    figure, _, _ = rendered("fig01_aspect")
+    sizes = [p.scene.size for p in figure.panels]
+    assert len({h for _, h in sizes}) == 1 and [w for w, _ in sizes] == sorted((w for w, _ in sizes), reverse=True)
+    extents = [_extent(covered(figure, i)) for i in range(len(sizes))]
+    assert len({h for h, _ in extents}) == 1  # the same height in every window: no squish
+    assert extents[0][1] == extents[1][1]  # and the same width where it fits
+
+
+def test_fig2_fov_zooms_as_one_over_tan():
+    figure, _, _ = rendered("fig02_fov")
+    fovs = [p.scene.camera.fov_y for p in figure.panels]
+    assert fovs == sorted(fovs)
+    heights = [_extent(covered(figure, i))[0] for i in range(len(fovs))]
+    for fov, height in zip(fovs[1:], heights[1:]):  # (the first panel may be cut by the window)
+        predicted = heights[-1] * math.tan(math.radians(fovs[-1]) / 2) / math.tan(math.radians(fov) / 2)
+        assert abs(height - predicted) <= 0.05 * predicted + 2
+
+
+@pytest.mark.parametrize("name, key", [("fig03_near", "near"), ("fig04_far", "far")])
+def test_fig3_fig4_clipping_planes_eat_the_object(name, key):
+    figure, _, _ = rendered(name)
+    values = [getattr(p.scene.camera, key) for p in figure.panels]
+    assert values == (sorted(values) if key == "near" else sorted(values, reverse=True))
+    coverage = [int(covered(figure, i).sum()) for i in range(len(values))]
+    assert coverage[0] > 0.15 * 256 * 256
+    assert all(a > b for a, b in zip(coverage, coverage[1:]))
+    assert coverage[-1] == 0  # completely clipped away
+
+
+# --- layout and sizes ---------------------------------------------------------------------------------
+
+
+def test_contact_sheet_layout_of_mixed_sizes():
+    images = [np.full((30, 40, 3), 10 * i, np.uint8) for i in range(1, 6)]
+    images[1] = np.full((50, 20, 3), 99, np.uint8)
+    sheet = contact_sheet(images, [f"panel {i}" for i in range(5)], "Title", "Caption text " * 20, columns=3)
+    assert len(sheet.boxes) == 5
+    (a, b, c, d, e) = sheet.boxes
+    assert a[1] == c[1] and d[1] == e[1] and d[1] > a[3]  # two rows
+    assert d[0] < e[0] and a[2] <= b[0] and b[2] <= c[0]
+    for image, (x0, y0, x1, y1) in zip(images, sheet.boxes):
+        assert np.array_equal(sheet.image[y0:y1, x0:x1], image)
+    # the caption is wrapped to the sheet's width: several lines of text below the grid
+    below = sheet.image[max(box[3] for box in sheet.boxes) + 20 :]
+    text_rows = np.flatnonzero((below < 128).any(axis=(1, 2)))
+    assert text_rows.size and text_rows.max() - text_rows.min() > 20
+
+
+def test_size_option_scales_an_aspect_sweep(tmp_path):
+    path = tmp_path / "aspect.toml"
+    path.write_text(textwrap.dedent("""
+        size = [200, 100]
+        [mesh]
+        builtin = "icosphere"
+        [figure]
+        sweep = { parameter = "size", values = [[200, 100], [100, 100]] }
+    """))
+    figure = load_figure(path, size=(80, 40))
+    assert [p.scene.size for p in figure.panels] == [(80, 40), (40, 40)]
+    assert [p.label for p in figure.panels] == ["size 200x100 (aspect 2)", "size 100x100 (aspect 1)"]
+    other = load_figure(SCENES / "lowpoly_shading.toml", size=(50, 30))
+    assert {p.scene.size for p in other.panels} == {(50, 30)}
+
+
+def test_panels_times_sweep_is_a_grid():
+    figure = load_figure(SCENES / "blinn_phong.toml")
+    assert figure.columns == 2 and figure.rows == 2
+    assert [(p.scene.material.shininess, p.scene.material.model) for p in figure.panels] == [
+        (8.0, "phong"), (8.0, "blinn_phong"), (64.0, "phong"), (64.0, "blinn_phong")]
+    assert figure.panels[0].label == "n = 8, phong"
+
+
+def test_labels():
+    assert sweep_label("camera.fov_y", 30.0, None) == "camera.fov_y = 30"
+    assert sweep_label("camera.eye", [0, 0, 2.5], "distance {value[2]:g}") == "distance 2.5"
+    assert sweep_label("size", [384, 256], None) == "size 384x256 (aspect 1.5)"
+
+
+def test_select_figures():
+    paths = find_figures(SCENES)
+    assert [pathlib.Path(p).stem for p in select_figures(paths, ["fig10"])] == ["fig10_monkey_shading"]
+    assert len(select_figures(paths, ["fig0"])) == 7
+    assert [pathlib.Path(p).stem for p in select_figures(paths, ["fig11,lowpoly_shading"])] == [
+        "fig11_cow_shading", "lowpoly_shading"]
+    with pytest.raises(sr.SceneError, match="did you mean"):
+        select_figures(paths, ["lowpoly_shadng"])
+
+
+def test_progress_bar():
+    log = io.StringIO()
+    bar = ProgressBar(4, stream=log, width=8, label="figures")
+    bar.step("a")
+    bar.step("b")
+    assert log.getvalue().splitlines() == ["figures [##------] 1/4  a", "figures [####----] 2/4  b"]
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    bar = ProgressBar(2, stream=term, width=4)
+    bar.step("x")
+    bar.step("y")
+    bar.close()
+    assert term.getvalue().startswith("\r") and term.getvalue().count("\r") == 2 and term.getvalue().endswith("\n")
+    quiet = io.StringIO()
+    ProgressBar(3, stream=quiet, enabled=False).step("z")
+    assert quiet.getvalue() == ""
+
+
+# --- the commands --------------------------------------------------------------------------------------
+
+
+def test_figures_help(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["figures", "--help"])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    for option in ("--out", "--only", "--size", "--scenes", "--panels"):
+        assert option in out
+
+
+def test_figures_command_writes_labelled_sheets(tmp_path, capsys):
+    out = tmp_path / "figs"
+    assert main(["figures", "--out", str(out), "--only", "lowpoly,blinn", "--size", "96x96", "--panels"]) == 0
+    captured = capsys.readouterr()
+    assert "figures [" in captured.err and "7/7" in captured.err
+    sheet = read_png(out / "lowpoly_shading.png")
+    figure = load_figure(SCENES / "lowpoly_shading.toml", size=(96, 96))
+    expected, _ = render_figure(figure)
+    assert np.array_equal(sheet, expected.image)
+    names = sorted(os.listdir(out))
+    assert "blinn_phong.png" in names and "lowpoly_shading_02_phong.png" in names
+    assert not [n for n in names if n.startswith(".tmp")]  # atomic writes leave nothing behind
+    assert str(out / "lowpoly_shading.png") in captured.out
+
+
+def test_figures_command_errors(tmp_path, capsys):
+    assert main(["figures", "--out", str(tmp_path), "--only", "fig99"]) == 2
+    assert "no figure named 'fig99'" in capsys.readouterr().err
+    bad = tmp_path / "scenes"
+    bad.mkdir()
+    (bad / "a.toml").write_text('[mesh]\nfile = "absent.obj"\n[figure]\npanels = [{}]\n')
+    (bad / "b.toml").write_text('[mesh]\nbuiltin = "cube"\n[figure]\npanels = [{ shadin = "flat" }]\n')
+    assert main(["figures", "--out", str(tmp_path / "o"), "--scenes", str(bad), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "2 figure(s)" in err and "absent.obj" in err and "searched" in err and "shadin" in err
+    assert not (tmp_path / "o").exists()  # nothing rendered or written
+
+
+def test_figures_list(capsys):
+    assert main(["figures", "--out", "unused", "--list", "--only", "blinn"]) == 0
+    out = capsys.readouterr().out
+    assert "blinn_phong:" in out and out.count("[phong, 224x224]") == 4
+
+
+def test_demo_needs_nothing_outside_the_package(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", str(tmp_path / "no_meshes_here"))
+    monkeypatch.chdir(tmp_path)
+    assert pathlib.Path(demo_scene_path()).is_file()
+    assert main(["demo", "--out", "demo", "--size", "48x48", "--no-progress"]) == 0
+    printed = capsys.readouterr().out.split()
+    assert len(printed) == 13 and printed[-1].endswith("demo.png")
+    for path in printed:
+        assert os.path.isfile(path)
+    shadings = {p.scene.shading for p in load_figure(demo_scene_path()).panels}
+    assert shadings == set(sr.shading_names()) | set() and len(shadings) == 6
+    meshes = {p.scene.mesh_spec.builtin for p in load_figure(demo_scene_path()).panels}
+    assert meshes == {"torus", "icosphere"}
+    panel = read_png(printed[3])
+    assert panel.shape[:2] == (48, 48)
+    sheet = read_png(printed[-1])
+    assert sheet.shape[1] > 6 * 48
+
+
+def test_demo_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["demo", "--help"])
+    assert "--out" in capsys.readouterr().out

@@ -1,0 +1,280 @@
+"""Scene files: every file of scenes/ renders; the loader's errors for bad input name the key,
+the file and a close match; meshes are searched where the docs say."""
+
+from __future__ import annotations
+
+import glob
+import os
+import pathlib
+import textwrap
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster import scene as scene_module
+from softraster.cli import main
+from softraster.figures import load_figure
+from softraster.image_io import read_png
+from softraster.scene import load_scene, merge_scene_data, mesh_search_path, set_scene_parameter
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+SCENES = sorted(glob.glob(str(REPO / "scenes" / "*.toml")))
+BUILTIN_ONLY = ["lowpoly_shading", "blinn_phong", "torus_two_lights", "icosphere_flat", "cube_normals"]
+
+
+def load_or_skip(path):
+    """Load a scene; skip (not fail) when it needs a mesh of ../shared/meshes that is absent."""
+    try:
+        return load_scene(path)
+    except sr.SceneError as error:
+        if "not found; searched" in str(error):
+            pytest.skip(f"mesh not available: {error}")
+        raise
+
+
+def write(tmp_path, text, name="scene.toml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+# --- every scene renders ---------------------------------------------------------------------
+
+
+def test_scenes_folder_has_the_report_figures_and_builtin_scenes():
+    names = {pathlib.Path(p).stem for p in SCENES}
+    for prefix in ("fig01", "fig02", "fig03", "fig04", "fig07", "fig08", "fig09", "fig10", "fig11"):
+        assert any(n.startswith(prefix) for n in names), prefix
+    assert set(BUILTIN_ONLY) <= names
+
+
+@pytest.mark.parametrize("path", SCENES, ids=[pathlib.Path(p).stem for p in SCENES])
+def test_every_scene_renders(path):
+    scene = load_or_skip(path)
+    width, height = scene.size
+    small = scene.replace(size=(max(8, width // 4), max(8, height // 4)))
+    with np.errstate(all="raise"):
+        fb = small.render()
+    assert fb.color.shape == (small.size[1], small.size[0], 4)
+    assert np.all(np.isfinite(fb.color))
+    assert fb.coverage.mean() > 0.02, "the object should be in view"
+    drawn = fb.color[fb.coverage][:, :3]
+    assert drawn.min() >= 0.0 and drawn.max() > 0.05
+    if scene.shading in ("depth", "linear_depth"):
+        assert drawn.max() <= 1.0
+
+
+@pytest.mark.parametrize("name", BUILTIN_ONLY)
+def test_builtin_scenes_need_no_mesh_file(name, monkeypatch):
+    monkeypatch.setattr(scene_module, "DEFAULT_MESH_FOLDER", pathlib.Path("/nonexistent"))
+    monkeypatch.delenv(scene_module.MESH_PATH_VARIABLE, raising=False)
+    scene = load_scene(REPO / "scenes" / f"{name}.toml")
+    assert scene.mesh_path is None and scene.mesh_spec.builtin is not None
+
+
+def test_render_command_renders_a_scene_file(tmp_path, capsys):
+    out = tmp_path / "torus.png"
+    assert main(["render", str(REPO / "scenes" / "torus_two_lights.toml"), "-o", str(out), "--size", "80x60"]) == 0
+    image = read_png(out)
+    assert image.shape[:2] == (60, 80)
+    assert "torus_two_lights" in capsys.readouterr().out
+    # the two lights of the file are used: overriding them with one changes the image
+    out2 = tmp_path / "one_light.png"
+    assert main(["render", str(REPO / "scenes" / "torus_two_lights.toml"), "-o", str(out2), "--size", "80x60",
+                 "--light", "7.5", "5", "4.5"]) == 0
+    assert not np.array_equal(read_png(out2), image)
+
+
+def test_scene_values_reach_the_scene():
+    scene = load_scene(REPO / "scenes" / "torus_two_lights.toml")
+    assert scene.size == (320, 240) and scene.shading == "phong"
+    assert [l.position for l in scene.lights] == [(7.5, 5.0, 4.5), (-6.0, -2.0, 3.0)]
+    assert scene.lights[1].color == (0.15, 0.2, 0.4)
+    assert scene.material.diffuse == (0.85, 0.5, 0.2) and scene.material.shininess == 40.0
+    assert scene.model_params["rotate_deg"] == (55.0, 0.0, 20.0)
+
+
+# --- mesh search -------------------------------------------------------------------------------
+
+
+TRIANGLE_OBJ = "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n"
+
+
+def test_mesh_found_beside_the_scene_then_in_the_mesh_path(tmp_path, monkeypatch):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    (meshes / "tri.obj").write_text(TRIANGLE_OBJ)
+    scene_path = write(tmp_path, '[mesh]\nfile = "tri.obj"\n')
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", os.pathsep.join([str(tmp_path / "empty"), str(meshes)]))
+    scene = load_scene(scene_path)
+    assert scene.mesh_path == str(meshes / "tri.obj") and scene.mesh.face_count == 1
+    (tmp_path / "tri.obj").write_text(TRIANGLE_OBJ + "v 0 0 1\nf 1 2 4\n")  # beside the scene wins
+    assert load_scene(scene_path).mesh.face_count == 2
+
+
+def test_missing_mesh_error_names_every_place_searched(tmp_path, monkeypatch):
+    scene_path = write(tmp_path, '[mesh]\nfile = "nowhere.obj"\n')
+    first, second = tmp_path / "a", tmp_path / "b"
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", os.pathsep.join([str(first), str(second)]))
+    with pytest.raises(sr.SceneError) as error:
+        load_scene(scene_path)
+    message = str(error.value)
+    assert str(scene_path) in message and "nowhere.obj" in message
+    for folder in (tmp_path, first, second):
+        assert str(folder / "nowhere.obj") in message
+
+
+def test_mesh_path_defaults_to_the_shared_meshes_folder(tmp_path, monkeypatch):
+    shared = tmp_path / "shared_meshes"
+    shared.mkdir()
+    (shared / "tri.obj").write_text(TRIANGLE_OBJ)
+    monkeypatch.setattr(scene_module, "DEFAULT_MESH_FOLDER", shared)
+    monkeypatch.delenv("SOFTRASTER_MESH_PATH", raising=False)
+    assert mesh_search_path(str(tmp_path / "s")) == [str(tmp_path / "s"), str(shared)]
+    scene_path = write(tmp_path, '[mesh]\nfile = "tri.obj"\n')
+    assert load_scene(scene_path).mesh_path == str(shared / "tri.obj")
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", str(tmp_path / "other"))  # the variable replaces it
+    assert mesh_search_path(None) == [str(tmp_path / "other")]
+    with pytest.raises(sr.SceneError, match="searched"):
+        load_scene(scene_path)
+
+
+def test_default_mesh_folder_is_beside_the_repository():
+    assert scene_module.DEFAULT_MESH_FOLDER == REPO.parent / "shared" / "meshes"
+
+
+# --- bad input ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("text, key, close", [
+    ('shadng = "flat"\n[mesh]\nbuiltin = "cube"\n', "shadng", "shading"),
+    ('[mesh]\nbuiltin = "cube"\n[camera]\nfovy = 30\n', "fovy", "fov_y"),
+    ('[mesh]\nbuiltin = "cube"\n[[light]]\npositon = [1, 2, 3]\n', "positon", "position"),
+    ('[mesh]\nbuiltin = "cube"\n[material]\nshinyness = 3\n', "shinyness", "shininess"),
+    ('[mesh]\nbuiltin = "icosphere"\nsubdivision = 2\n', "subdivision", "subdivisions"),
+    ('[mesh]\nfile = "x.obj"\nnormalise = true\n', "normalise", "normalize"),
+    ('[mesh]\nbuiltin = "cube"\n[model]\nrotate = [0, 1, 0]\n', "rotate", "rotate_deg"),
+])
+def test_unknown_keys_name_the_key_the_file_and_a_close_match(tmp_path, text, key, close):
+    path = write(tmp_path, text)
+    with pytest.raises(sr.SceneError) as error:
+        load_scene(path)
+    message = str(error.value)
+    assert str(path) in message and f"'{key}'" in message and f"did you mean '{close}'" in message
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ('[mesh]\nbuiltin = "cube"\n[camera]\neye = [0, 0]\n', "camera.eye' must be a list of 3 numbers"),
+    ('[mesh]\nbuiltin = "cube"\n[camera]\neye = [0, "a", 5]\n', "camera.eye"),
+    ('size = "big"\n[mesh]\nbuiltin = "cube"\n', "'size' must be a list of 2 numbers"),
+    ('size = [64, 64, 3]\n[mesh]\nbuiltin = "cube"\n', "'size' must be a list of 2 numbers"),
+    ('background = [1, 0]\n[mesh]\nbuiltin = "cube"\n', "background"),
+    ('[mesh]\nbuiltin = "cube"\n[material]\nshininess = "shiny"\n', "material.shininess"),
+    ('[mesh]\nbuiltin = "cube"\n[material]\ndiffuse = [0.5, 0.5]\n', "material.diffuse"),
+    ('[mesh]\nbuiltin = "cube"\nnormalize = "yes"\n', "mesh.normalize"),
+    ('[mesh]\nbuiltin = 3\n', "mesh.builtin"),
+    ('[mesh]\nbuiltin = "sphere"\n', "did you mean"),
+    ('[mesh]\nbuiltin = "icosphere"\nsubdivisions = "many"\n', "subdivisions"),
+    ('mesh = "cube"\n', "'mesh' must be a table"),
+    ('size = [64, 64]\n', "[mesh] table"),
+    ('[mesh]\nbuiltin = "cube"\nfile = "a.obj"\n', "exactly one of"),
+    ('shading = "toon"\n[mesh]\nbuiltin = "cube"\n', "shading"),
+    ('cull = "sideways"\n[mesh]\nbuiltin = "cube"\n', "cull"),
+    ('light = 3\n[mesh]\nbuiltin = "cube"\n', "[[light]]"),
+    ('[mesh]\nbuiltin = "cube"\n[camera]\nnear = 5\nfar = 2\n', "far"),
+    ('[mesh]\nbuiltin = "cube"\n[model]\nscale = 0\n', "scale"),
+    ('name = 3\n[mesh]\nbuiltin = "cube"\n', "'name' must be a string"),
+    ('[mesh]\nbuiltin = "cube"\n[material]\nshininess = -4.0\n', "material.shininess: expected a finite number >= 0"),
+    ('[mesh]\nbuiltin = "cube"\n[material]\nmodel = "toon"\n', "material.model"),
+    ('[mesh]\nbuiltin = "cube"\n[[light]]\nposition = [inf, 0, 0]\n', "light.position: expected 3 finite numbers"),
+    ('[mesh]\nbuiltin = "cube"\n[[light]]\nposition = [0, nan, 0]\n', "light.position: expected 3 finite numbers"),
+    ('[mesh]\nbuiltin = "cube"\n[[light]]\ncolor = -1.0\n', "light.color"),
+    ('[mesh]\nbuiltin = "cube"\n[[light]]\nposition = [1, 2]\n', "'light.position' must be a list of 3 numbers"),
+    ('[mesh\nbuiltin = "cube"\n', "not valid TOML"),
+])
+def test_bad_values_are_scene_errors_naming_the_file(tmp_path, text, fragment):
+    path = write(tmp_path, text)
+    with pytest.raises(sr.SceneError) as error:
+        load_scene(path)
+    assert str(path) in str(error.value)
+    assert fragment in str(error.value)
+
+
+def test_missing_scene_file_and_folder(tmp_path):
+    with pytest.raises(sr.SceneError, match="no such scene file"):
+        load_scene(tmp_path / "absent.toml")
+    folder = tmp_path / "dir.toml"
+    folder.mkdir()
+    with pytest.raises(sr.SceneError, match="folder"):
+        load_scene(folder)
+
+
+def test_cli_reports_scene_errors_in_one_line(tmp_path, capsys):
+    path = write(tmp_path, '[mesh]\nbuiltin = "cube"\n[camera]\nfovy = 30\n')
+    assert main(["render", str(path), "-o", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "fovy" in err and "fov_y" in err
+    assert not (tmp_path / "x.png").exists()
+
+
+# --- the [figure] table --------------------------------------------------------------------------
+
+BASE = '[mesh]\nbuiltin = "icosphere"\nsubdivisions = 1\n'
+
+
+@pytest.mark.parametrize("figure, fragment", [
+    ('[figure]\ntitle = "t"\n', "needs 'panels'"),
+    ('[figure]\npanel = [{ shading = "flat" }]\n', "did you mean 'panels'"),
+    ('[figure]\npanels = []\n', "non-empty list"),
+    ('[figure]\npanels = [{ shadin = "flat" }]\n', "'shadin' in [figure] panel #1; did you mean 'shading'"),
+    ('[figure]\npanels = [{ label = 3 }]\n', "'label' must be a string"),
+    ('[figure]\npanels = [{ camera = { fovy = 3 } }]\n', "'fovy' in [camera] of [figure] panel #1; did you mean 'fov_y'"),
+    ('[figure]\npanels = [{ camera = 3 }]\n', "'camera' must be a table"),
+    ('[figure]\npanels = [{ name = "x" }]\n', "unknown key 'name'"),
+    ('[figure]\ncolumns = 0\npanels = [{}]\n', "'columns' must be an integer >= 1"),
+    ('[figure]\ntitle = 3\npanels = [{}]\n', "'title' must be a string"),
+    ('[figure]\nsweep = { parameter = "camera.fovy", values = [1] }\n', "unknown key 'fovy' in [camera]; did you mean 'fov_y'"),
+    ('[figure]\nsweep = { parameter = "camra.fov_y", values = [1] }\n', "unknown key 'camra'; did you mean 'camera'"),
+    ('[figure]\nsweep = { parameter = "camera", values = [1] }\n', "must be 'table.key'"),
+    ('[figure]\nsweep = { parameter = "size.x", values = [1] }\n', "is a value, not a table"),
+    ('[figure]\nsweep = { parameter = "shading" }\n', "needs 'parameter' and 'values'"),
+    ('[figure]\nsweep = { parameter = "shading", values = [] }\n', "non-empty list"),
+    ('[figure]\nsweep = { parameter = "shading", values = ["flat"], label = "{valeu}" }\n', "cannot format"),
+    ('[figure]\nsweep = { parameter = "shading", values = ["flat"], lable = "x" }\n', "did you mean 'label'"),
+    ('figure = 3\n', "'figure' must be a table"),
+])
+def test_figure_table_is_validated(tmp_path, figure, fragment):
+    path = write(tmp_path, BASE + figure if figure.startswith("[") else figure + BASE)
+    with pytest.raises(sr.SceneError) as error:
+        load_scene(path)
+    assert str(path) in str(error.value) and fragment in str(error.value)
+
+
+@pytest.mark.parametrize("figure, fragment", [
+    ('[figure]\npanels = [{ label = "ok" }, { label = "bad", camera = { near = 30.0 } }]\n', "panel #2 (bad)"),
+    ('[figure]\nsweep = { parameter = "camera.fov_y", values = [30, 200] }\n', "fov_y"),
+    ('[figure]\nsweep = { parameter = "shading", values = ["flat", "toon"] }\n', "shading"),
+    ('[figure]\npanels = [{ mesh = { builtin = "icosphere", subdivision = 2 } }]\n', "did you mean 'subdivisions'"),
+])
+def test_figure_panels_are_validated_like_scene_files(tmp_path, figure, fragment):
+    path = write(tmp_path, BASE + figure)
+    load_scene(path)  # the base scene itself is fine
+    with pytest.raises(sr.SceneError) as error:
+        load_figure(path)
+    assert str(path) in str(error.value) and fragment in str(error.value)
+
+
+def test_panel_overrides_merge_tables_but_replace_mesh_and_lights():
+    base = {"mesh": {"builtin": "torus", "minor_radius": 0.3}, "camera": {"eye": [0, 0, 5], "near": 1.5},
+            "light": [{"position": [1, 2, 3]}, {"position": [4, 5, 6]}]}
+    merged = merge_scene_data(base, {"label": "x", "mesh": {"builtin": "cube"}, "camera": {"near": 2.0},
+                                     "light": [{"position": [0, 0, 9]}]})
+    assert merged == {"mesh": {"builtin": "cube"}, "camera": {"eye": [0, 0, 5], "near": 2.0},
+                      "light": [{"position": [0, 0, 9]}]}
+    assert base["camera"] == {"eye": [0, 0, 5], "near": 1.5}  # unchanged
+    swept = set_scene_parameter(base, "light.position", [9, 9, 9])
+    assert [l["position"] for l in swept["light"]] == [[9, 9, 9], [9, 9, 9]]
+    assert set_scene_parameter({}, "light.color", 0.5) == {"light": [{"color": 0.5}]}
+    assert set_scene_parameter(base, "camera.fov_y", 30)["camera"] == {"eye": [0, 0, 5], "near": 1.5, "fov_y": 30}
+    assert set_scene_parameter(base, "size", [10, 20])["size"] == [10, 20]
