@@ -91,6 +91,13 @@ def _planes(near, far=None, *, allow_zero_near: bool = False) -> tuple[float, fl
     return n, f
 
 
+def validate_planes(near, far, projection: str = "perspective") -> tuple[float, float]:
+    """(near, far) as floats, or ParameterError naming the bad one: both finite, 0 < near < far
+    (0 <= near for "orthographic"); also rejects an unknown ``projection``."""
+    projection = _projection(projection)
+    return _planes(near, far, allow_zero_near=projection == "orthographic")
+
+
 def _first_bad(array: np.ndarray, bad: np.ndarray):
     return array[bad].flat[0].item()
 
@@ -358,11 +365,22 @@ def distance_derivative(depth, near: float, far: float, projection: str = "persp
 # --------------------------------------------------------------------------- storage
 
 
-def encode(depth, fmt: str) -> np.ndarray:
+#: ``arithmetic`` of :func:`encode`: "exact" rounds depth * (2^N - 1) to the nearest integer
+#: exactly; "float32" first rounds the product to float32, as Mesa's llvmpipe does (measured:
+#: tests/test_depth_gl.py). The two differ by one code, the float32 one lower, where the exact
+#: fraction is just above one half (8.1 % of the pixels of that test).
+ARITHMETICS = ("exact", "float32")
+
+
+def encode(depth, fmt: str, arithmetic: str = "exact") -> np.ndarray:
     """What a buffer of format ``fmt`` stores for window ``depth`` (clamped to [0, 1] first, as GL does).
 
     * ``unorm8/16/24``: the code ``round(depth * (2^N - 1))`` (GL's float-to-unorm conversion,
-      round to nearest; ties to even), uint32.
+      round to nearest; ties to even), uint32. With ``arithmetic="float32"`` the product is
+      formed in float32 first: ``rint(float32(float32(depth) * float32(2^N - 1)))``, which is
+      what llvmpipe (Mesa 22.3) stores in a DEPTH_COMPONENT24 buffer, bit for bit. GL allows
+      either ("one of the two closest integers, rounding to nearest preferred"). The float
+      formats ignore ``arithmetic``.
     * ``float32``: float32(depth), round to nearest.
     * ``reversed_float32``: float32(1 - depth), with ``1 - depth`` formed in float64. A real
       reversed-Z pipeline computes the reversed value directly (:func:`reversed_window_depth`),
@@ -371,10 +389,15 @@ def encode(depth, fmt: str) -> np.ndarray:
     depth: scalar or array, any float dtype (float64 arithmetic). Returns the same shape.
     """
     fmt = _format(fmt)
+    if arithmetic not in ARITHMETICS:
+        raise ParameterError("arithmetic", "'exact' or 'float32'", arithmetic)
     z, _ = _array("depth", depth)
     z = np.clip(z.astype(np.float64), 0.0, 1.0)
     if fmt in _UNORM_BITS:
         scale = float(2 ** _UNORM_BITS[fmt] - 1)
+        if arithmetic == "float32":
+            product = z.astype(np.float32) * np.float32(scale)
+            return np.rint(product.astype(np.float64)).astype(np.uint32)
         return np.rint(z * scale).astype(np.uint32)
     if fmt == "float32":
         return z.astype(np.float32)
@@ -388,19 +411,26 @@ def decode(stored, fmt: str) -> np.ndarray:
     """
     fmt = _format(fmt)
     stored = np.asarray(stored)
+    if stored.dtype.kind not in "iuf" or stored.dtype == np.bool_:
+        raise ParameterError("stored", "numbers", stored.dtype)
     if fmt in _UNORM_BITS:
-        return stored.astype(np.float64) / float(2 ** _UNORM_BITS[fmt] - 1)
+        top = 2 ** _UNORM_BITS[fmt] - 1
+        codes = stored.astype(np.float64)
+        bad = ~np.isfinite(codes) | (codes < 0) | (codes > top) | (codes != np.rint(codes))
+        if np.any(bad):
+            raise ParameterError("stored", f"{fmt} codes, integers in [0, {top}]", _first_bad(codes, bad))
+        return codes / float(top)
     if fmt == "float32":
         return stored.astype(np.float32).astype(np.float64)
     return 1.0 - stored.astype(np.float32).astype(np.float64)
 
 
-def quantize(depth, fmt: str) -> np.ndarray:
-    """``decode(encode(depth, fmt), fmt)``: the window depth a buffer of ``fmt`` gives back, float64.
+def quantize(depth, fmt: str, arithmetic: str = "exact") -> np.ndarray:
+    """``decode(encode(depth, fmt, arithmetic), fmt)``: the window depth a buffer of ``fmt`` gives back, float64.
 
     For unorm24: round(d * (2^24 - 1)) / (2^24 - 1), steps of exactly 1 / (2^24 - 1).
     """
-    return decode(encode(depth, fmt), fmt)
+    return decode(encode(depth, fmt, arithmetic), fmt)
 
 
 def quantum(depth, fmt: str) -> np.ndarray:
@@ -412,11 +442,16 @@ def quantum(depth, fmt: str) -> np.ndarray:
     """
     fmt = _format(fmt)
     z, _ = _array("depth", depth)
-    z = z.astype(np.float64)
+    z = np.clip(z.astype(np.float64), 0.0, 1.0)
+    return _spacing(1.0 - z if fmt == "reversed_float32" else z, fmt)[()]
+
+
+def _spacing(s: np.ndarray, fmt: str) -> np.ndarray:
+    """Spacing of representable values at the exact stored value s (float64, s's shape)."""
     if fmt in _UNORM_BITS:
-        return np.full(z.shape, 1.0 / float(2 ** _UNORM_BITS[fmt] - 1))[()]
-    stored = (np.clip(z, 0.0, 1.0) if fmt == "float32" else 1.0 - np.clip(z, 0.0, 1.0)).astype(np.float32)
-    return np.abs(np.spacing(stored)).astype(np.float64)[()]
+        return np.full(np.shape(s), 1.0 / float(2 ** _UNORM_BITS[fmt] - 1))
+    stored = np.clip(s, 0.0, 1.0).astype(np.float32)
+    return np.abs(np.spacing(stored)).astype(np.float64)
 
 
 def _stored_value(d: np.ndarray, n: float, f: float, fmt: str, projection: str) -> np.ndarray:
@@ -484,7 +519,7 @@ def resolution(distance, near: float, far: float, fmt: str, projection: str = "p
         lo, hi = _bucket(s, fmt)
         return _distance_width(lo, hi, n, f, fmt, projection)[()]
     if method == "analytic":
-        q = quantum(1.0 - s if fmt == "reversed_float32" else s, fmt)
+        q = _spacing(s, fmt)
         return (q / np.abs(depth_derivative(d, n, f, projection)))[()]
     raise ParameterError("method", "'exact' or 'analytic'", method)
 
@@ -643,6 +678,26 @@ def roundtrip_bound(distance, near: float, far: float, dtype=np.float64):
     d, _ = _array("distance", distance, positive=True)
     u = UNIT_ROUNDOFF[np.dtype(dtype)]
     return (ROUNDTRIP_K * u * (1.0 + d.astype(np.float64) * (f + n) / (n * f)))[()]
+
+
+#: Constant K' of :func:`depth_roundtrip_bound`.
+DEPTH_ROUNDTRIP_K = 8.0
+
+
+def depth_roundtrip_bound(near: float, far: float, dtype=np.float64) -> float:
+    """Stated bound on |window_depth(linearize(z)) - z| (absolute, z in [0, 1]) in ``dtype``:
+    K' u (f + n) / (f - n), K' = 8 (measured worst about 3.8; checked by hypothesis)."""
+    n, f = _planes(near, far)
+    return DEPTH_ROUNDTRIP_K * UNIT_ROUNDOFF[np.dtype(dtype)] * (f + n) / (f - n)
+
+
+def zprime_crossover(near: float, far: float) -> float:
+    """Distance beyond which the 8-bit Z'-buffer (gray d / far, step far / 255 everywhere) tells
+    distances apart better than the 8-bit Z-buffer (step d^2 / (255 |b|)): sqrt(far |b|) =
+    far sqrt(n / (f - n)). Closer than this the raw Z-buffer image is the finer one. Near 1.5,
+    far 20: 5.695."""
+    _, b = depth_coefficients(near, far)
+    return math.sqrt(float(far) * abs(b))
 
 
 # --------------------------------------------------------------------------- errata helpers

@@ -1,0 +1,223 @@
+"""``softraster depth``: the report's depth equations with numbers -- window depth, the
+linearization back, the error and resolution of each storage format, and the quantified
+form of the report's claim that depth "creates very little distinction" (docs/depth.md)."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+
+import numpy as np
+
+from .. import depth as D
+from ..errors import ParameterError, SoftrasterError
+from ..image_io import atomic_write
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "depth",
+        help="tabulate window depth, linearization, storage error and resolution over [near, far]",
+        description="Tabulate, for distances in [near, far]: the window depth (the report's Z-buffer), "
+        "the distance linearized back (its Z'-buffer, float64 and float32 as a shader computes it), the "
+        "absolute and relative error of the distance read back from each storage format, and the "
+        "smallest distance step each format tells apart; then the numbers behind the report's claim "
+        "that depth 'creates very little distinction'. Formats: " + ", ".join(D.FORMATS) + " (unorm8 is the "
+        "8-bit gray of a PNG, what the report's figures show).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--near", type=float, default=1.5, help="near plane distance (> 0)")
+    parser.add_argument("--far", type=float, default=20.0, help="far plane distance (> near)")
+    parser.add_argument("--samples", type=int, default=11, help="number of distances tabulated (>= 2)")
+    parser.add_argument("--spacing", choices=("linear", "geometric"), default="linear",
+                        help="spacing of the tabulated distances")
+    parser.add_argument("--projection", choices=D.PROJECTIONS, default="perspective",
+                        help="perspective (the report's), infinite far plane, or orthographic")
+    parser.add_argument("--fraction", type=float, default=0.1,
+                        help="claim: share of the depth range used by this first fraction of [near, far]")
+    parser.add_argument("--step", type=float, default=0.01,
+                        help="claim: the distance beyond which each format no longer tells this step apart")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    parser.add_argument("--plot", metavar="PNG",
+                        help="draw Fig. 5 (window depth), Fig. 6 (linearized / far) and the resolution curves "
+                        "(needs matplotlib: pip install 'softraster[plots]')")
+    parser.set_defaults(func=run)
+
+
+def distances(near: float, far: float, samples: int, spacing: str = "linear") -> np.ndarray:
+    """(samples,) float64 distances from near to far inclusive."""
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 2 <= samples <= 100_000:
+        raise ParameterError("samples", "an integer in [2, 100000]", samples)
+    if spacing == "geometric" and near > 0:
+        grid = np.geomspace(near, far, samples)
+    else:
+        grid = np.linspace(near, far, samples)
+    grid[0], grid[-1] = near, far
+    return grid
+
+
+def table(near: float, far: float, samples: int = 11, spacing: str = "linear", projection: str = "perspective") -> dict:
+    """Columns of the table as lists (JSON-ready): distance, depth, depth_float32, linearized,
+    linearized_float32, z_prime, and per format stored-depth, abs_error, rel_error, resolution."""
+    near, far = D.validate_planes(near, far, projection)
+    d = distances(near, far, samples, spacing)
+    depth = D.to_depth(d, near, far, projection)
+    depth32 = D.to_depth(d.astype(np.float32), near, far, projection)
+    columns = {
+        "distance": d,
+        "depth": depth,
+        "depth_float32": depth32.astype(np.float64),
+        "linearized": D.to_distance(depth, near, far, projection),
+        "linearized_float32": D.to_distance(depth32, near, far, projection).astype(np.float64),
+        "z_prime": D.to_distance(depth, near, far, projection) / far,
+    }
+    formats = {}
+    for fmt in D.FORMATS:
+        error = D.storage_error(d, near, far, fmt, projection)
+        formats[fmt] = {
+            "stored_depth": D.quantize(depth, fmt),
+            "abs_error": np.abs(error),
+            "rel_error": np.abs(error) / np.maximum(d, 1e-300),  # orthographic allows d = 0
+            "resolution": D.resolution(d, near, far, fmt, projection),
+        }
+    result = {key: _floats(value) for key, value in columns.items()}
+    result["formats"] = {fmt: {key: _floats(value) for key, value in entry.items()} for fmt, entry in formats.items()}
+    return result
+
+
+def _floats(values) -> list:
+    """A list of floats for JSON: non-finite values (an infinitely wide bucket) become None."""
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, dtype=np.float64)]
+
+
+def _json_safe(value):
+    """``value`` with non-finite floats replaced by None, recursively (strict JSON)."""
+    if isinstance(value, dict):
+        return {key: _json_safe(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(item) for item in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _g(value: float, width: int = 10) -> str:
+    if value is None or math.isinf(value):
+        return "inf".rjust(width)
+    if value == 0.0:
+        return "0".rjust(width)
+    if math.isinf(value):
+        return "inf".rjust(width)
+    return f"{value:.{width - 7}e}".rjust(width) if abs(value) < 1e-3 or abs(value) >= 1e5 else f"{value:.6g}".rjust(width)
+
+
+def format_report(rows: dict, summary: dict) -> str:
+    """The tables and the claims as text."""
+    out = io.StringIO()
+    n, f = summary["near"], summary["far"]
+    print(f"softraster depth: near {n:g}, far {f:g}, {summary['projection']} projection", file=out)
+    print("", file=out)
+    header = ["distance", "depth", "depth f32", "lin f64", "lin f32", "rel err f32", "z'=d/far"]
+    print(" ".join(h.rjust(12) for h in header), file=out)
+    for i, d in enumerate(rows["distance"]):
+        rel32 = abs(rows["linearized_float32"][i] - d) / d if d else 0.0
+        values = [d, rows["depth"][i], rows["depth_float32"][i], rows["linearized"][i],
+                  rows["linearized_float32"][i], rel32, rows["z_prime"][i]]
+        print(" ".join(_g(v, 12) for v in values), file=out)
+    print("", file=out)
+    print("Storage: distance read back from each format (exact depth rounded once), and the smallest", file=out)
+    print("distance step the format tells apart there (exact bucket width).", file=out)
+    for fmt, entry in rows["formats"].items():
+        print("", file=out)
+        print(f"  {fmt}", file=out)
+        print("  " + " ".join(h.rjust(12) for h in ("distance", "stored depth", "abs error", "rel error", "resolution")),
+              file=out)
+        for i, d in enumerate(rows["distance"]):
+            values = [d, entry["stored_depth"][i], entry["abs_error"][i], entry["rel_error"][i], entry["resolution"][i]]
+            print("  " + " ".join(_g(v, 12) for v in values), file=out)
+    print("", file=out)
+    frac = summary["fraction"]
+    if summary["projection"] == "orthographic":
+        print("Orthographic depth is linear in distance: every part of [near, far] gets its share:", file=out)
+    else:
+        print("The report's claim, quantified (it says depth 'creates very little distinction amongst the depth", file=out)
+        print("values of objects near the camera'; the numbers say the opposite: near is resolved best):", file=out)
+    print(f"  the first {frac:.0%} of [near, far] uses {summary['share_first_fraction']:.1%} of the depth range [0, 1]",
+          file=out)
+    print(f"  the farther half of [near, far] uses {summary['share_last_half']:.1%} of it", file=out)
+    print(f"  depth 0.5 is reached at distance {summary['distance_at_half_depth']:.6g} "
+          f"({summary['fraction_at_half_depth']:.1%} of the distance range)", file=out)
+    print(f"  d depth / d distance: {summary['slope_near']:.6g} at near, {summary['slope_far']:.6g} at far "
+          f"(ratio {summary['slope_ratio']:.6g})", file=out)
+    step = summary["step"]
+    print(f"  per format: resolution at near and far, and where a step of {step:g} is no longer told apart:", file=out)
+    for fmt, entry in summary["formats"].items():
+        limit = entry["limit_distance"]
+        where = "never within [near, far]" if limit is None else f"beyond {limit:.6g}"
+        if entry.get("crossing_distance") is not None and limit is None:
+            where += f" (the curve would cross at {entry['crossing_distance']:.6g})"
+        print(f"    {fmt:17s} near {entry['resolution_near']:.3e}  far {entry['resolution_far']:.3e}  {where}", file=out)
+    print("  (float32 and reversed_float32 resolutions are of storage alone; the float32 arithmetic of the", file=out)
+    print("  pipeline adds the error of the 'lin f32' column -- see docs/depth.md)", file=out)
+    return out.getvalue()
+
+
+def plot(path: str, near: float, far: float, projection: str = "perspective", samples: int = 512) -> None:
+    """Write the report's Fig. 5, Fig. 6 and the resolution curves to a PNG, atomically."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise SoftrasterError(
+            "--plot needs matplotlib, which is not installed: pip install 'softraster[plots]'"
+        ) from None
+    d = distances(near, far, samples, "geometric" if projection != "orthographic" else "linear")
+    depth = D.to_depth(d, near, far, projection)
+    figure = Figure(figsize=(15, 4.5), dpi=100)
+    axes = figure.subplots(1, 3)
+    axes[0].plot(d, depth, color="C0")
+    axes[0].set(title="Fig. 5: window depth (Z-buffer)", xlabel="distance d = -z_eye", ylabel="window depth",
+                xlim=(near, far), ylim=(0, 1))
+    axes[1].plot(d, D.to_distance(depth, near, far, projection) / far, color="C1")
+    axes[1].set(title="Fig. 6: linearized depth / far (Z'-buffer)", xlabel="distance", ylabel="z_e / far",
+                xlim=(near, far), ylim=(0, 1))
+    axes[1].axhline(near / far, color="gray", lw=0.8, ls="--")
+    axes[1].annotate(f"near/far = {near / far:.3g}", (near, near / far), textcoords="offset points", xytext=(6, 6))
+    curves = {fmt: D.resolution(d, near, far, fmt, projection) for fmt in D.FORMATS}
+    for i, (fmt, curve) in enumerate(curves.items()):
+        axes[2].semilogy(d, curve, label=fmt, color=f"C{i}")
+    # the float formats reach denormal spacings at depth 0 (float32) and 1 (reversed): keep the
+    # axis on the unorm range, with the float curves dropping off its bottom there
+    finite = [c[np.isfinite(c)] for c in curves.values()]
+    low = 0.1 * float(np.min(curves["unorm24"]))
+    high = 3.0 * max(float(np.max(c)) if c.size else 1.0 for c in finite)
+    axes[2].set(title="resolution: smallest distance step told apart", xlabel="distance",
+                ylabel="distance step (log)", xlim=(near, far), ylim=(low, high))
+    axes[2].legend(fontsize="small")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    figure.suptitle(f"near {near:g}, far {far:g}, {projection}")
+    figure.tight_layout()
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", metadata={"Software": None})
+    with atomic_write(path) as stream:
+        stream.write(buffer.getvalue())
+
+
+def run(arguments: argparse.Namespace) -> int:
+    near, far, projection = arguments.near, arguments.far, arguments.projection
+    summary = D.precision_summary(near, far, arguments.fraction, arguments.step, D.FORMATS, projection)
+    rows = table(near, far, arguments.samples, arguments.spacing, projection)
+    if arguments.plot:
+        plot(arguments.plot, near, far, projection)
+    if arguments.json:
+        print(json.dumps({"table": rows, "summary": _json_safe(summary)}, indent=1, allow_nan=False))
+    else:
+        print(format_report(rows, summary), end="")
+        if arguments.plot:
+            print(f"{arguments.plot}: Fig. 5, Fig. 6 and resolution curves")
+    return 0

@@ -1,0 +1,633 @@
+"""softraster.depth: the report's depth equations, their inverses, derivatives, storage
+formats and resolution, the `softraster depth` command, and the report's errata
+(docs/depth.md lists each erratum with the test here that computes it)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+import re
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import softraster as sr
+from softraster import depth as D
+from softraster.cli import main
+from softraster.errors import ParameterError, SoftrasterError
+from softraster.transforms import perspective
+
+N, F = 1.5, 20.0  # the report's near and far planes
+Q24 = 1.0 / (2**24 - 1)
+Q16 = 1.0 / (2**16 - 1)
+
+
+# --------------------------------------------------------------------------- strategies
+
+# near in [1e-3, 1e2], far / near in [1.01, 1e6], a distance inside [near, far] (log-uniform)
+planes = st.tuples(
+    st.floats(-3.0, 2.0), st.floats(math.log10(1.01), 6.0)
+).map(lambda t: (10.0 ** t[0], 10.0 ** t[0] * 10.0 ** t[1]))
+
+
+def _inside(near, far, t):
+    return float(np.clip(near * (far / near) ** t, near, far))
+
+
+# --------------------------------------------------------------------------- analytic values
+
+
+def test_analytic_values_at_near_far_and_midpoints():
+    a, b = D.depth_coefficients(N, F)
+    assert a == pytest.approx(40 / 37, rel=1e-15) and b == pytest.approx(-60 / 37, rel=1e-15)
+    assert D.window_depth(N, N, F) == pytest.approx(0.0, abs=1e-15)
+    assert D.window_depth(F, N, F) == pytest.approx(1.0, abs=1e-15)
+    # the distance midpoint lands at f / (n + f), the harmonic midpoint 2nf / (n + f) at 0.5
+    middle = (N + F) / 2
+    assert D.window_depth(middle, N, F) == pytest.approx(F / (N + F), rel=1e-15)  # 0.930233
+    harmonic = 2 * N * F / (N + F)
+    assert D.window_depth(harmonic, N, F) == pytest.approx(0.5, rel=1e-15)
+    assert D.linearize(0.0, N, F) == pytest.approx(N, rel=1e-15)
+    assert D.linearize(1.0, N, F) == pytest.approx(F, rel=1e-15)
+    assert D.linearize(0.5, N, F) == pytest.approx(harmonic, rel=1e-15)  # 2.790698
+    # infinite far plane: depth 1 - n/d; orthographic: linear
+    assert D.window_depth_infinite(N, N) == 0.0 and D.window_depth_infinite(2 * N, N) == 0.5
+    assert D.linearize_infinite(1.0, N) == math.inf
+    assert D.window_depth_orthographic(middle, N, F) == pytest.approx(0.5, rel=1e-15)
+    assert D.linearize_orthographic(0.5, N, F) == pytest.approx(middle, rel=1e-15)
+    assert D.reversed_window_depth(N, N, F) == pytest.approx(1.0, rel=1e-15)
+    assert D.reversed_window_depth(F, N, F) == pytest.approx(0.0, abs=1e-16)
+    assert D.reversed_window_depth(4 * N, N, F, infinite=True) == 0.25
+
+
+def test_window_depth_is_the_matrix_path():
+    """window_depth, window_depth_infinite, window_depth_orthographic equal the matrices' clip ->
+    NDC -> window path, and the reversed depth is 1 - window depth."""
+    d = np.geomspace(N, F, 257)
+    points = np.stack([np.zeros_like(d), np.zeros_like(d), -d, np.ones_like(d)])
+    for matrix, expected in (
+        (perspective(45.0, 1.5, N, F), D.window_depth(d, N, F)),
+        (D.perspective_infinite(45.0, 1.5, N), D.window_depth_infinite(d, N)),
+        (sr.orthographic(-1, 1, -1, 1, N, F), D.window_depth_orthographic(d, N, F)),
+    ):
+        clip = matrix @ points
+        np.testing.assert_allclose((clip[2] / clip[3] + 1) / 2, expected, rtol=0, atol=4e-16)
+    np.testing.assert_allclose(D.reversed_window_depth(d, N, F), 1 - D.window_depth(d, N, F), rtol=0, atol=4e-16)
+    np.testing.assert_allclose(D.reversed_window_depth(d, N, F, infinite=True), 1 - D.window_depth_infinite(d, N),
+                               rtol=0, atol=4e-16)
+    # the infinite projection is the limit far -> infinity
+    np.testing.assert_allclose(D.window_depth(d, N, 1e13), D.window_depth_infinite(d, N), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(perspective(45.0, 1.5, N, 1e13), D.perspective_infinite(45.0, 1.5, N), atol=1e-12)
+
+
+# --------------------------------------------------------------------------- round trips
+
+
+@settings(max_examples=300, deadline=None)
+@given(planes, st.lists(st.floats(0.0, 1.0), min_size=1, max_size=64))
+def test_roundtrip_within_the_stated_float64_bound(pair, ts):
+    near, far = pair
+    d = np.array([_inside(near, far, t) for t in ts])
+    back = D.linearize(D.window_depth(d, near, far), near, far)
+    assert back.dtype == np.float64
+    assert np.all(np.abs(back - d) / d <= D.roundtrip_bound(d, near, far, np.float64))
+
+
+@settings(max_examples=300, deadline=None)
+@given(planes, st.lists(st.floats(0.0, 1.0), min_size=1, max_size=64))
+def test_roundtrip_within_the_stated_float32_bound(pair, ts):
+    near, far = pair
+    d = np.array([_inside(near, far, t) for t in ts], dtype=np.float32)
+    depth = D.window_depth(d, near, far)
+    back = D.linearize(depth, near, far)
+    assert depth.dtype == np.float32 and back.dtype == np.float32
+    error = np.abs(back.astype(np.float64) - d) / d
+    assert np.all(error <= D.roundtrip_bound(d, near, far, np.float32))
+
+
+@settings(max_examples=200, deadline=None)
+@given(planes, st.lists(st.floats(0.0, 1.0), min_size=1, max_size=64), st.sampled_from([np.float32, np.float64]))
+def test_depth_roundtrip_within_the_stated_bound(pair, zs, dtype):
+    near, far = pair
+    z = np.array(zs, dtype=dtype)
+    back = D.window_depth(D.linearize(z, near, far), near, far)
+    assert back.dtype == dtype
+    assert np.all(np.abs(back.astype(np.float64) - z) <= D.depth_roundtrip_bound(near, far, dtype))
+
+
+def test_roundtrip_numbers_for_the_report_planes():
+    """The numbers docs/depth.md quotes: worst relative round-trip error over [1.5, 20]."""
+    d = np.linspace(N, F, 100001)
+    worst64 = np.max(np.abs(D.linearize(D.window_depth(d, N, F), N, F) - d) / d)
+    d32 = d.astype(np.float32)
+    back32 = D.linearize(D.window_depth(d32, N, F), N, F).astype(np.float64)
+    worst32 = np.max(np.abs(back32 - d32) / d32)
+    assert worst64 < 3e-15 and worst32 < 1.2e-6
+    assert worst32 < D.roundtrip_bound(F, N, F, np.float32) == pytest.approx(3.656e-6, rel=1e-3)
+    assert D.roundtrip_bound(F, N, F, np.float64) == pytest.approx(6.81e-15, rel=1e-3)
+
+
+@settings(max_examples=150, deadline=None)
+@given(planes, st.lists(st.floats(0.0, 1.0), min_size=1, max_size=32))
+def test_other_projections_roundtrip(pair, ts):
+    near, far = pair
+    d = np.array([_inside(near, far, t) for t in ts])
+    rel = 64 * 2.0**-53 * (1 + d / near)
+    np.testing.assert_array_less(np.abs(D.linearize_infinite(D.window_depth_infinite(d, near), near) - d) / d, rel + 1e-300)
+    r = D.reversed_window_depth(d, near, far)
+    np.testing.assert_array_less(np.abs(D.linearize_reversed(r, near, far) - d) / d, 16 * 2.0**-53 * (1 + far / near))
+    r_inf = D.reversed_window_depth(d, near, far, infinite=True)
+    np.testing.assert_array_less(np.abs(D.linearize_reversed(r_inf, near, far, infinite=True) - d) / d, 4 * 2.0**-53)
+    back = D.linearize_orthographic(D.window_depth_orthographic(d, near, far), near, far)
+    np.testing.assert_array_less(np.abs(back - d), 8 * 2.0**-53 * (far + near))
+    for projection in D.PROJECTIONS:
+        back = D.to_distance(D.to_depth(d, near, far, projection), near, far, projection)
+        assert np.all(np.abs(back - d) <= 64 * 2.0**-53 * (d + far * far / near))
+
+
+def test_float32_in_float32_arithmetic_out():
+    d32, z32 = np.array([2.0, 5.0], dtype=np.float32), np.array([0.25, 0.75], dtype=np.float32)
+    for function, argument in (
+        (lambda x: D.window_depth(x, N, F), d32), (lambda x: D.linearize(x, N, F), z32),
+        (lambda x: D.window_depth_derivative(x, N, F), d32), (lambda x: D.linearize_derivative(x, N, F), z32),
+        (lambda x: D.window_depth_infinite(x, N), d32), (lambda x: D.linearize_infinite(x, N), z32),
+        (lambda x: D.window_depth_orthographic(x, N, F), d32), (lambda x: D.linearize_orthographic(x, N, F), z32),
+        (lambda x: D.reversed_window_depth(x, N, F), d32), (lambda x: D.linearize_reversed(x, N, F), z32),
+        (lambda x: D.z_prime(x, N, F), z32),
+    ):
+        assert function(argument).dtype == np.float32
+        assert function(argument.astype(np.float64)).dtype == np.float64
+        assert np.asarray(function(argument.astype(np.int64) + 2)).dtype == np.float64
+        assert function(argument[:, None]).shape == (2, 1)
+    # float32 arithmetic is what a shader does: it differs from float64 by float32 roundings
+    assert D.window_depth(np.float32(5.0), N, F) == np.float32(0.7567568)
+    assert D.window_depth(np.float32(N), N, F) == np.float32(2.0**-24)  # (z_ndc + 1) / 2 at z_ndc = -1 + ulp
+    assert D.window_depth(N, N, F) == pytest.approx(0.0, abs=2e-16)
+    # the storage models always compute in float64
+    assert D.quantize(np.float32(0.3), "unorm24").dtype == np.float64
+
+
+# --------------------------------------------------------------------------- derivatives
+
+
+@pytest.mark.parametrize("projection", D.PROJECTIONS)
+def test_derivatives_against_finite_differences(projection):
+    d = np.geomspace(N * 1.01, F * 0.99, 101)
+    h = 1e-6 * d
+    numeric = (D.to_depth(d + h, N, F, projection) - D.to_depth(d - h, N, F, projection)) / (2 * h)
+    np.testing.assert_allclose(D.depth_derivative(d, N, F, projection), numeric, rtol=1e-7)
+    z = D.to_depth(d, N, F, projection)
+    k = 1e-7
+    numeric = (D.to_distance(z + k, N, F, projection) - D.to_distance(z - k, N, F, projection)) / (2 * k)
+    np.testing.assert_allclose(D.distance_derivative(z, N, F, projection), numeric, rtol=1e-6)
+    np.testing.assert_allclose(D.depth_derivative(d, N, F, projection) * D.distance_derivative(z, N, F, projection),
+                               1.0, rtol=1e-12)
+
+
+def test_reversed_derivative_and_values():
+    d = np.geomspace(N * 1.01, F * 0.99, 51)
+    h = 1e-6 * d
+    numeric = (D.reversed_window_depth(d + h, N, F) - D.reversed_window_depth(d - h, N, F)) / (2 * h)
+    np.testing.assert_allclose(-D.window_depth_derivative(d, N, F), numeric, rtol=1e-7)
+    # analytic derivative at near and far: f / ((f - n) n) and n / ((f - n) f)
+    assert D.window_depth_derivative(N, N, F) == pytest.approx(F / ((F - N) * N))  # 0.7207 per metre
+    assert D.window_depth_derivative(F, N, F) == pytest.approx(N / ((F - N) * F))  # 0.004054 per metre
+
+
+# --------------------------------------------------------------------------- storage formats
+
+
+def test_unorm24_steps_are_one_over_two_to_the_24_minus_one():
+    z = np.linspace(0.3, 0.3 + 2000 * Q24, 20001)
+    levels = np.unique(D.quantize(z, "unorm24"))
+    np.testing.assert_allclose(np.diff(levels), Q24, rtol=1e-8)  # float64 rounding of k / (2^24 - 1) only
+    codes = D.encode(z, "unorm24")
+    assert codes.dtype == np.uint32 and np.all(np.diff(np.unique(codes)) == 1)
+    assert D.quantum(0.3, "unorm24") == Q24 == 1 / 16777215
+    assert D.encode(1.0, "unorm24") == 2**24 - 1 and D.encode(0.0, "unorm24") == 0
+    assert np.all(D.encode([-0.5, 1.5], "unorm16") == [0, 65535])  # clamped to [0, 1] as GL does
+    # round to nearest (GL's float-to-unorm conversion)
+    k = 1234567
+    assert D.encode((k + 0.49) * Q24, "unorm24") == k and D.encode((k + 0.51) * Q24, "unorm24") == k + 1
+    assert D.quantize((k - 0.3) * Q24, "unorm24") == pytest.approx(k * Q24, rel=1e-15)
+    np.testing.assert_allclose(np.diff(np.unique(D.quantize(np.linspace(0, 1, 300001), "unorm16"))), Q16, rtol=1e-9)
+
+
+def test_float_formats():
+    z = np.random.default_rng(0).uniform(0, 1, 1000)
+    np.testing.assert_array_equal(D.quantize(z, "float32"), z.astype(np.float32).astype(np.float64))
+    np.testing.assert_array_equal(D.encode(z, "reversed_float32"), (1 - z).astype(np.float32))
+    np.testing.assert_array_equal(D.quantize(z, "reversed_float32"), 1 - (1 - z).astype(np.float32).astype(np.float64))
+    assert D.quantum(0.75, "float32") == 2.0**-24 and D.quantum(0.75, "reversed_float32") == 2.0**-25
+    assert D.quantum(1e-3, "reversed_float32") == 2.0**-24  # ulp of 0.999
+
+
+def _brute_force_width(d, fmt, levels):
+    """Bucket width by search of representable values: the stored value of d, its neighbours
+    among ``levels`` (sorted representable window depths), midpoints, linearize, subtract."""
+    z = D.window_depth(d, N, F)
+    i = np.searchsorted(levels, z)
+    i = np.clip(i, 1, len(levels) - 1)
+    i = np.where(np.abs(levels[i - 1] - z) <= np.abs(levels[i] - z), i - 1, i)  # nearest level
+    lo = (levels[np.maximum(i - 1, 0)] + levels[i]) / 2
+    hi = (levels[i] + levels[np.minimum(i + 1, len(levels) - 1)]) / 2
+    return D.linearize(hi, N, F) - D.linearize(lo, N, F)
+
+
+def test_resolution_against_brute_force_unorm16():
+    levels = np.arange(2**16) * Q16  # every representable value
+    d = np.geomspace(N * 1.001, F * 0.999, 97)
+    np.testing.assert_allclose(D.resolution(d, N, F, "unorm16"), _brute_force_width(d, "unorm16", levels), rtol=1e-9)
+
+
+def test_resolution_against_brute_force_float32():
+    """Representable float32 values around the stored depth, found by stepping bit patterns."""
+    d = np.geomspace(2.0, F * 0.999, 41)  # bucket widths >> float64 rounding of the distances
+    expected = []
+    for distance in d:
+        bits = int(np.float32(D.window_depth(distance, N, F)).view(np.int32))
+        levels = np.arange(bits - 3, bits + 4, dtype=np.int32).view(np.float32).astype(np.float64)
+        expected.append(_brute_force_width(np.array([distance]), "float32", levels)[0])
+    np.testing.assert_allclose(D.resolution(d, N, F, "float32"), expected, rtol=1e-7)
+
+
+def test_resolution_against_brute_force_unorm24_scan():
+    """Scan distances finely around d, store each, and measure the run of equal codes containing d."""
+    for d in (1.7, 3.0, 8.0, 19.0):
+        width = float(D.resolution(d, N, F, "unorm24"))
+        grid = d + np.linspace(-3 * width, 3 * width, 60001)
+        codes = D.encode(D.window_depth(grid, N, F), "unorm24")
+        mine = codes == D.encode(D.window_depth(d, N, F), "unorm24")
+        run = grid[mine]
+        assert np.all(np.diff(np.flatnonzero(mine)) == 1)  # one contiguous run
+        assert run[-1] - run[0] == pytest.approx(width, rel=2e-4)  # grid spacing 1e-4 width
+
+
+def test_resolution_against_brute_force_reversed_float32():
+    d = np.geomspace(2.0, F * 0.9, 23)
+    exact = D.resolution(d, N, F, "reversed_float32")
+    for distance, width in zip(d, exact):
+        r = np.float32(D.reversed_window_depth(distance, N, F))
+        bits = np.arange(int(r.view(np.int32)) - 1, int(r.view(np.int32)) + 2, dtype=np.int32)
+        levels = bits.view(np.float32).astype(np.float64)
+        lo, hi = (levels[0] + levels[1]) / 2, (levels[1] + levels[2]) / 2
+        brute = D.linearize_reversed(lo, N, F) - D.linearize_reversed(hi, N, F)
+        assert width == pytest.approx(brute, rel=1e-6)
+
+
+def test_resolution_analytic_agrees_with_exact_and_numbers():
+    d = np.geomspace(N, F, 301)
+    for fmt, rtol in (("unorm24", 1e-6), ("unorm16", 1e-3)):
+        np.testing.assert_allclose(D.resolution(d, N, F, fmt, method="analytic"), D.resolution(d, N, F, fmt), rtol=rtol)
+    # analytic resolution of unorm is q d^2 / |b|: 8.27e-8 m at near, 1.47e-5 m at far for unorm24
+    assert D.resolution(N, N, F, "unorm24", method="analytic") == pytest.approx(Q24 * N**2 * 37 / 60, rel=1e-12)
+    assert D.resolution(N, N, F, "unorm24") == pytest.approx(8.270e-8, rel=1e-3)
+    assert D.resolution(F, N, F, "unorm24") == pytest.approx(1.4702e-5, rel=1e-4)
+    assert D.resolution(F, N, F, "unorm16") == pytest.approx(3.764e-3, rel=1e-3)
+    assert D.resolution(F, N, F, "unorm8") == pytest.approx(0.968, rel=1e-3)
+    # reversed float32 keeps ~2^-24 d (f - d) / f: at most 6e-7 m over [1.5, 20]
+    assert np.max(D.resolution(d, N, F, "reversed_float32")) < 6.5e-7
+    # orthographic resolution is the same everywhere: (f - n) q
+    np.testing.assert_allclose(D.resolution(d, N, F, "unorm24", "orthographic"), (F - N) * Q24, rtol=1e-12)
+    with pytest.raises(ParameterError, match="method"):
+        D.resolution(2.0, N, F, "unorm24", method="guess")
+
+
+def test_storage_error_is_within_half_a_bucket():
+    d = np.geomspace(N, F, 513)
+    for fmt in D.FORMATS:
+        error = np.abs(D.storage_error(d, N, F, fmt))
+        width = D.resolution(d, N, F, fmt)
+        assert np.all(error <= width * (1 + 1e-9) + 1e-15), fmt  # never out of its bucket
+        if fmt != "unorm8":  # fine formats: buckets nearly symmetric in distance
+            assert np.all(error <= 0.5 * width * (1 + 1e-3) + 1e-15), fmt
+
+
+def test_quantified_claims():
+    """The report's "very little distinction", in numbers (docs/depth.md, erratum 6)."""
+    summary = D.precision_summary(N, F)
+    assert summary["share_first_fraction"] == pytest.approx(0.597015, abs=1e-6)  # first 10 % of [1.5, 20]
+    assert D.range_share(0.1, N, F) == pytest.approx(F / (F - N) * (0.1 * (F - N)) / (N + 0.1 * (F - N)), rel=1e-14)
+    assert summary["share_last_half"] == pytest.approx(N / (N + F), rel=1e-12)  # 0.0698
+    assert summary["distance_at_half_depth"] == pytest.approx(2 * N * F / (N + F), rel=1e-14)  # 2.7907
+    assert summary["fraction_at_half_depth"] == pytest.approx(N / (N + F), rel=1e-12)  # 7.0 %
+    assert summary["slope_ratio"] == pytest.approx((F / N) ** 2, rel=1e-12)  # 177.8
+    formats = summary["formats"]
+    assert formats["unorm24"]["limit_distance"] is None  # 1 cm always told apart in [1.5, 20]
+    assert formats["unorm24"]["crossing_distance"] == pytest.approx(521.6, rel=1e-4)
+    assert formats["unorm16"]["limit_distance"] is None
+    assert formats["unorm16"]["crossing_distance"] == pytest.approx(32.60, rel=1e-3)
+    assert formats["unorm8"]["limit_distance"] == pytest.approx(2.035, rel=1e-3)  # the 8-bit image: 2 m
+    assert formats["unorm24"]["codes_first_fraction"] == 10016248  # 59.7 % of the 2^24 codes
+    # with a farther far plane the unorm24 limit falls inside the range: near 1.5, far 1000
+    limit = D.limit_distance(0.01, N, 1000.0, "unorm24")
+    assert limit == pytest.approx(D.unorm_crossing_distance(0.01, N, 1000.0, "unorm24"), rel=1e-4)
+    assert D.resolution(limit, N, 1000.0, "unorm24") == pytest.approx(0.01, rel=1e-4)  # one bucket's jump
+
+
+@settings(max_examples=100, deadline=None)
+@given(planes)
+def test_half_depth_identity(pair):
+    near, far = pair
+    # the farther half of the distances gets n / (n + f) of the depth range, exactly the
+    # fraction of the distance range that reaches depth 0.5
+    assert 1 - D.range_share(0.5, near, far) == pytest.approx(near / (near + far), rel=1e-9, abs=1e-15)
+    half = D.linearize(0.5, near, far)
+    assert (half - near) / (far - near) == pytest.approx(near / (near + far), rel=1e-9, abs=1e-15)
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize(
+    "call, parameter",
+    [
+        (lambda: D.window_depth(2.0, 0.0, F), "near"),
+        (lambda: D.window_depth(2.0, -1.0, F), "near"),
+        (lambda: D.window_depth(2.0, N, N), "far"),
+        (lambda: D.window_depth(2.0, N, 1.0), "far"),
+        (lambda: D.window_depth(2.0, math.nan, F), "near"),
+        (lambda: D.window_depth(2.0, N, math.inf), "far"),
+        (lambda: D.window_depth(2.0, "1.5", F), "near"),
+        (lambda: D.window_depth(2.0, True, F), "near"),
+        (lambda: D.window_depth([2.0, math.nan], N, F), "distance"),
+        (lambda: D.window_depth([2.0, -1.0], N, F), "distance"),
+        (lambda: D.window_depth("far", N, F), "distance"),
+        (lambda: D.linearize([0.5, math.inf], N, F), "depth"),
+        (lambda: D.linearize(0.5, N, -F), "far"),
+        (lambda: D.window_depth_infinite(2.0, 0.0), "near"),
+        (lambda: D.window_depth_orthographic(2.0, -1.0, F), "near"),
+        (lambda: D.quantize(0.5, "unorm32"), "fmt"),
+        (lambda: D.quantize(math.nan, "unorm24"), "depth"),
+        (lambda: D.resolution(2.0, N, F, "half"), "fmt"),
+        (lambda: D.resolution(2.0, N, F, "unorm24", projection="fisheye"), "projection"),
+        (lambda: D.range_share(1.5, N, F), "fraction"),
+        (lambda: D.limit_distance(0.0, N, F, "unorm24"), "step"),
+        (lambda: D.to_depth(2.0, N, F, "weird"), "projection"),
+        (lambda: D.decode([0, 2**24], "unorm24"), "stored"),
+        (lambda: D.decode(0.5, "unorm16"), "stored"),
+    ],
+)
+def test_bad_input_names_the_parameter(call, parameter):
+    with pytest.raises(ParameterError) as error:
+        call()
+    assert error.value.parameter == parameter
+    assert isinstance(error.value, ValueError)
+
+
+# --------------------------------------------------------------------------- the command
+
+
+def test_command_table(capsys):
+    assert main(["depth", "--near", "1.5", "--far", "20", "--samples", "5"]) == 0
+    out = capsys.readouterr().out
+    for text in ("unorm24", "reversed_float32", "59.7%", "never within [near, far]", "beyond 2.03"):
+        assert text in out
+    assert len(re.findall(r"^\s+20\s", out, flags=re.M)) >= 1
+
+
+def test_command_json(capsys):
+    assert main(["depth", "--near", "1.5", "--far", "20", "--samples", "7", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["table"]["distance"][0] == 1.5 and data["table"]["distance"][-1] == 20.0
+    assert len(data["table"]["depth"]) == 7
+    assert data["table"]["formats"]["unorm24"]["resolution"][-1] == pytest.approx(1.4702e-5, rel=1e-4)
+    assert data["summary"]["share_first_fraction"] == pytest.approx(0.597015, abs=1e-6)
+    for projection in ("infinite", "orthographic"):
+        assert main(["depth", "--projection", projection, "--json", "--samples", "3"]) == 0
+        json.loads(capsys.readouterr().out)
+
+
+def test_command_bad_input(capsys):
+    assert main(["depth", "--near", "0", "--far", "20"]) == 2
+    assert "near" in capsys.readouterr().err
+    assert main(["depth", "--near", "5", "--far", "2"]) == 2
+    assert "far" in capsys.readouterr().err
+    assert main(["depth", "--samples", "1"]) == 2
+    assert "samples" in capsys.readouterr().err
+
+
+def test_command_help(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["depth", "--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert "--near" in out and "--plot" in out and "--json" in out
+
+
+def test_command_plot(tmp_path, capsys):
+    if os.environ.get("CI") != "true":  # in CI matplotlib (the test extra) must be there
+        pytest.importorskip("matplotlib")
+    out = tmp_path / "depth.png"
+    assert main(["depth", "--samples", "3", "--plot", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["depth.png"]  # no temporary left behind
+    assert main(["depth", "--plot", str(tmp_path / "missing" / "x.png")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_command_plot_without_matplotlib(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    assert main(["depth", "--plot", str(tmp_path / "x.png")]) == 2
+    assert "softraster[plots]" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()
+    from softraster.commands.depth import plot
+
+    with pytest.raises(SoftrasterError, match="matplotlib"):
+        plot(str(tmp_path / "x.png"), N, F)
+
+
+# --------------------------------------------------------------------------- the report's errata
+
+
+def _report_text() -> str:
+    """The report, from $SOFTRASTER_SEED (a file or a folder) or shared/seed above this file."""
+    candidates = []
+    if os.environ.get("SOFTRASTER_SEED"):
+        candidates.append(pathlib.Path(os.environ["SOFTRASTER_SEED"]))
+    here = pathlib.Path(__file__).resolve()
+    candidates += [parent / "shared" / "seed" for parent in here.parents]
+    for candidate in candidates:
+        files = sorted(candidate.glob("*.txt")) if candidate.is_dir() else [candidate] if candidate.is_file() else []
+        for file in files:
+            text = file.read_text(encoding="utf-8", errors="replace")
+            if "OpenGL Viewer Report" in text:
+                return text
+    if os.environ.get("CI") == "true":
+        pytest.fail("the report (shared/seed/*.txt) is not found: set SOFTRASTER_SEED")
+    pytest.skip("the report (shared/seed/*.txt) is not found: set SOFTRASTER_SEED")
+
+
+def _caption(text: str, figure: int) -> str:
+    match = re.search(rf"^Figure {figure}\b.*$", text, flags=re.M)
+    assert match, f"Figure {figure} caption not found"
+    return match.group(0)
+
+
+def test_erratum_1_printed_matrix_is_garbled():
+    fov, aspect = 45.0, 2.0
+    printed = D.report_printed_matrix(fov, aspect, N, F)
+    correct = perspective(fov, aspect, N, F)
+    c = 1 / math.tan(math.radians(fov) / 2)
+    # first two rows: the printed x row ignores fov and aspect; the y row has an x term
+    assert printed[0, 0] == 1.0 and correct[0, 0] == pytest.approx(c / aspect)  # 1.2071
+    assert printed[1, 0] == pytest.approx(aspect * math.tan(math.radians(fov) / 2))  # 0.828 where 0 belongs
+    assert correct[1, 0] == 0.0 and correct[1, 1] == pytest.approx(c)
+    # f_x, f_y sit where the correct matrix has 0; the z and w rows are otherwise right
+    assert correct[2, 0] == correct[2, 1] == 0.0
+    np.testing.assert_array_equal(printed[2:, 2:], correct[2:, 2:])
+    np.testing.assert_array_equal(printed[3], correct[3])
+    # consequence: a point on the right edge of the frustum, on the horizontal axis
+    d = 5.0
+    right_edge = np.array([aspect * d * math.tan(math.radians(fov) / 2), 0.0, -d, 1.0])
+    x_correct = correct @ right_edge
+    x_printed = printed @ right_edge
+    assert x_correct[0] / x_correct[3] == pytest.approx(1.0)  # on the edge of the image
+    assert x_printed[0] / x_printed[3] == pytest.approx(0.828427, rel=1e-6)  # inside it
+    assert x_printed[1] / x_printed[3] == pytest.approx(0.686292, rel=1e-6)  # and moved up: a shear
+
+
+def test_erratum_2_fov_is_vertical():
+    fov, aspect, d = 60.0, 2.0, 5.0
+    P = perspective(fov, aspect, N, F)
+    half = d * math.tan(math.radians(fov) / 2)
+    top = P @ np.array([0.0, half, -d, 1.0])
+    side = P @ np.array([half, 0.0, -d, 1.0])
+    assert top[1] / top[3] == pytest.approx(1.0)  # fov spans the vertical extent 2 d tan(fov / 2)
+    assert side[0] / side[3] == pytest.approx(1 / aspect)  # the horizontal extent is aspect times wider
+    width, height = D.frustum_extent(fov, aspect, d)
+    assert height == pytest.approx(2 * half) and width == pytest.approx(2 * aspect * half)
+    assert D.horizontal_fov(fov, aspect) == pytest.approx(98.2132, rel=1e-5)  # not 60
+    # rendered: a square of side 2 d tan(fov / 2) fills the image's height and half its width
+    side_length = 2 * half
+    camera = sr.Camera(eye=(0, 0, d), target=(0, 0, 0), fov_y=fov, near=N, far=F)
+    fb = sr.render(sr.primitives.plane(side_length * 0.999, side_length * 0.999), camera, (64, 32), shading="depth")
+    rows, cols = np.nonzero(fb.coverage)
+    assert (rows.min(), rows.max()) == (0, 31)
+    assert (cols.min(), cols.max()) == (16, 47)
+
+
+def test_erratum_3_z_prime_lies_in_near_over_far_to_one():
+    low, high = D.z_prime_range(N, F)
+    assert (low, high) == (pytest.approx(N / F), pytest.approx(1.0))  # [0.075, 1], not [0, 1]
+    z = np.linspace(0, 1, 1001)
+    gray = D.z_prime(z, N, F)
+    assert gray.min() == pytest.approx(0.075) and gray.max() == pytest.approx(1.0)
+    assert D.encode(gray, "unorm8").min() == 19  # the Z'-buffer image is never darker than 19 / 255
+
+
+def test_erratum_4_window_depth_is_affine_in_one_over_distance():
+    a, b = D.depth_coefficients(N, F)
+    assert (a, b) == (pytest.approx(1.081081081), pytest.approx(-1.621621622))
+    d = np.geomspace(N, F, 1001)
+    depth = D.window_depth(d, N, F)
+    np.testing.assert_allclose(depth, a + b / d, rtol=0, atol=1e-15)
+    slope, intercept = np.polyfit(1 / d, depth, 1)
+    assert (intercept, slope) == (pytest.approx(a, rel=1e-12), pytest.approx(b, rel=1e-12))
+    # not proportional to 1/d: depth * d would be constant; it runs from 0 to 20
+    assert (depth * d)[0] == pytest.approx(0.0, abs=1e-12) and (depth * d)[-1] == pytest.approx(F)
+    # and not "an interpolation of the position between the planes": the middle distance
+    # lands at 0.930, depth 0.5 at 2.79; it is a linear interpolation of 1 / d
+    np.testing.assert_allclose(depth, (1 / N - 1 / d) / (1 / N - 1 / F), rtol=0, atol=1e-15)
+
+
+def test_erratum_5_fig4_caption_says_near_for_far():
+    text = _report_text()
+    caption = _caption(text, 4)
+    assert "modification of the far plane" in caption
+    assert "near plane value decreases" in caption  # the sweep is of the far plane
+    assert "far plane value" not in caption
+    # the Fig. 3 caption, about the near plane, is the one the wording was copied from
+    assert "near plane value increases" in _caption(text, 3)
+
+
+def test_erratum_6_distinction_is_poorest_far_not_near():
+    text = _report_text()
+    assert "very little distinction amongst the depth values of objects near the camera" in text
+    # the opposite holds: depth changes 177.8 times faster per metre at near than at far
+    assert D.window_depth_derivative(N, N, F) / D.window_depth_derivative(F, N, F) == pytest.approx((F / N) ** 2)
+    assert D.range_share(0.1, N, F) == pytest.approx(0.597, abs=5e-4)  # 59.7 % of [0, 1] on the first 10 %
+    assert 1 - D.range_share(0.5, N, F) == pytest.approx(0.0698, abs=5e-5)  # 7.0 % on the farther half
+    assert D.resolution(N, N, F, "unorm24") < D.resolution(F, N, F, "unorm24") / 177
+    # in the 8-bit image the report looks at, 1 cm is told apart only up to 2.04 m
+    assert D.limit_distance(0.01, N, F, "unorm8") == pytest.approx(2.035, abs=1e-3)
+    # the report's own Fig. 7 caption says so: far changes do not show, near ones do
+    assert "has to get very close to change the buffer" in _caption(text, 7)
+
+
+def test_erratum_7_linearization_adds_no_precision():
+    text = _report_text()
+    assert "There is more precision for smaller z-values" in _caption(text, 6)
+    # Fig. 6 (z_e / far) is a straight line: the 8-bit gray steps every far / 255 = 7.84 cm at
+    # every distance, and the buffer's resolution underneath is unchanged by linearizing
+    d = np.linspace(N, F, 400001)
+    gray = D.encode(D.z_prime(D.window_depth(d, N, F), N, F), "unorm8")
+    changes = d[1:][np.diff(gray.astype(np.int64)) != 0]
+    np.testing.assert_allclose(np.diff(changes), F / 255, atol=1e-4)
+    # the raw Z-buffer image is the finer one below sqrt(far |b|) = 5.695 m
+    crossover = D.zprime_crossover(N, F)
+    assert crossover == pytest.approx(5.695, abs=1e-3)
+    assert D.resolution(crossover, N, F, "unorm8", method="analytic") == pytest.approx(F / 255, rel=1e-9)
+    assert D.resolution(2.0, N, F, "unorm8") < F / 255 < D.resolution(10.0, N, F, "unorm8")
+
+
+def test_erratum_8_z_e_is_the_distance_not_view_space_z():
+    P = perspective(45.0, 1.0, N, F)
+    point = np.array([0.0, 0.0, -5.0, 1.0])  # view space: z = -5
+    clip = P @ point
+    depth = (clip[2] / clip[3] + 1) / 2
+    assert D.linearize(depth, N, F) == pytest.approx(5.0)  # the equation gives +5 = -z_view
+
+
+def test_erratum_9_view_volume_is_a_frustum_not_a_box():
+    w_near, h_near = D.frustum_extent(45.0, 1.5, N)
+    w_far, h_far = D.frustum_extent(45.0, 1.5, F)
+    assert (w_far * h_far) / (w_near * h_near) == pytest.approx((F / N) ** 2)  # 177.8 times larger
+
+
+def test_numbers_quoted_in_docs_depth_md():
+    """The remaining numbers of docs/depth.md: the resolution table, the 8-bit grays of Fig. 7,
+    the float32 pipeline error and the reversed-Z figures."""
+    table = {  # distance: (unorm8, unorm16, unorm24, float32, reversed_float32)
+        2.0: (9.7e-3, 3.8e-5, 1.5e-7, 7.4e-8, 1.5e-7),
+        2.7907: (0.019, 7.3e-5, 2.9e-7, 2.9e-7, 1.4e-7),  # just beyond depth 0.5
+        5.0: (0.060, 2.4e-4, 9.2e-7, 9.2e-7, 2.3e-7),
+        10.0: (0.24, 9.4e-4, 3.7e-6, 3.7e-6, 4.6e-7),
+        20.0: (0.97, 3.8e-3, 1.5e-5, 2.2e-5, 3.5e-43),
+        1.5: (5.4e-3, 2.1e-5, 8.3e-8, 1.9e-45, 1.2e-7),
+    }
+    for distance, expected in table.items():
+        for fmt, value in zip(D.FORMATS, expected):
+            assert D.resolution(distance, N, F, fmt) == pytest.approx(value, rel=0.05), (distance, fmt)
+    assert D.resolution(5.0, N, F, "unorm24", "orthographic") == pytest.approx(1.1e-6, rel=0.01)
+    assert np.max(D.resolution(np.geomspace(N, F, 1001), N, F, "reversed_float32", "infinite")) == pytest.approx(
+        2.0e-6, rel=0.01)
+    assert np.max(D.resolution(np.geomspace(N, F, 1001), N, F, "reversed_float32")) == pytest.approx(5.85e-7, rel=0.01)
+    # Fig. 7 is the 8-bit image of the Z-buffer
+    grays = D.encode(D.window_depth([3.35, 5.0, 10.0, 10.75, 20.0], N, F), "unorm8")
+    assert list(grays) == [152, 193, 234, 237, 255]
+    # the float32 pipeline's depth error over [1.5, 20]
+    d = np.geomspace(N, F, 10001).astype(np.float32)
+    error = np.abs(D.window_depth(d, N, F).astype(np.float64) - D.window_depth(d.astype(np.float64), N, F))
+    assert np.max(error) == pytest.approx(9.7e-8, rel=0.01)
+    assert D.limit_distance(0.01, N, 1000.0, "unorm24") == pytest.approx(502.0, abs=0.05)
+    assert D.unorm_crossing_distance(0.01, N, F, "unorm24") == pytest.approx(521.6, abs=0.05)
+
+
+def test_encode_float32_arithmetic():
+    z = np.random.default_rng(3).uniform(0, 1, 100000)
+    exact = D.encode(z, "unorm24").astype(np.int64)
+    f32 = D.encode(z, "unorm24", arithmetic="float32").astype(np.int64)
+    assert set(np.unique(f32 - exact)) <= {-1, 0, 1}
+    assert np.mean(f32 == exact) > 0.75  # uniform depths: 79 % (float32 rounds 1/4 of a code at z > 0.5)
+    sixteen = D.encode(z, "unorm16", "float32").astype(np.int64) - D.encode(z, "unorm16")
+    assert np.all(np.abs(sixteen) <= 1) and np.mean(sixteen == 0) > 0.99
+    np.testing.assert_array_equal(D.encode(z, "float32", "float32"), D.encode(z, "float32"))
+    with pytest.raises(ParameterError) as error:
+        D.encode(0.5, "unorm24", arithmetic="float16")
+    assert error.value.parameter == "arithmetic"

@@ -1,0 +1,288 @@
+"""The depth equations cross-checked against rendering: planes facing the camera at known
+distances, rendered by softraster and by real OpenGL (moderngl, EGL), and a real
+DEPTH_COMPONENT24 buffer read back to show its quantization steps (the report's Fig. 7).
+
+GL tests are marked ``gl`` and get their context from tests/conftest.py's ``gl_context``
+(or, without it, make their own): without a GL 4.5 context they skip, except in CI
+(``CI=true``), where they fail. The GL side is softraster.gl.render_gl (this file's minimal
+moderngl program where softraster.gl is absent) and, for the DEPTH_COMPONENT24 buffer, the
+minimal program.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster import depth as D
+from softraster.transforms import rotation_y, translation
+
+N, F = 1.5, 20.0
+Q24 = 2**24 - 1
+DISTANCES = (1.5001, 1.55, 1.6, 2.0, 2.7906977, 3.35, 5.0, 7.7, 10.0, 15.0, 19.9, 19.999)
+SIZE = (48, 32)
+
+# a camera at the origin looking down -z; planes are moved to z = -d by their model matrix
+CAMERA = sr.Camera(eye=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), up=(0.0, 1.0, 0.0), fov_y=45.0, near=N, far=F)
+PLANE = sr.primitives.plane(200.0, 200.0)  # fills the view at every distance up to far
+
+
+def _plane_model(distance: float, yaw_deg: float = 0.0) -> np.ndarray:
+    return translation((0.0, 0.0, -distance)) @ rotation_y(yaw_deg)
+
+
+# --------------------------------------------------------------------------- softraster alone
+
+
+@pytest.mark.parametrize("distance", DISTANCES)
+def test_softraster_plane_depth_linearizes_to_its_distance(distance):
+    """The stored (float32) depth of a plane at a known distance, linearized, is the distance
+    within the float32 round-trip bound of softraster.depth.roundtrip_bound."""
+    fb = sr.render(PLANE, CAMERA, SIZE, shading="depth", model=_plane_model(distance))
+    assert fb.coverage.all()
+    stored = fb.depth
+    assert stored.dtype == np.float32
+    bound = D.roundtrip_bound(distance, N, F, np.float32)
+    for linear in (D.linearize(stored.astype(np.float64), N, F), D.linearize(stored, N, F).astype(np.float64)):
+        assert np.max(np.abs(linear - distance)) / distance <= bound
+    # against the exact window depth: the float32 arithmetic error is absolute, of order
+    # u (f + n) / (f - n) (so many ulps of a depth near 0), within depth_roundtrip_bound
+    exact = D.window_depth(distance, N, F)
+    assert np.max(np.abs(stored.astype(np.float64) - exact)) <= D.depth_roundtrip_bound(N, F, np.float32)
+    # the camera-at-a-distance form of the same scene (plane at the origin) agrees
+    camera = CAMERA.replace(eye=(0.0, 0.0, distance), target=(0.0, 0.0, 0.0))
+    moved = sr.render(PLANE, camera, SIZE, shading="depth")
+    assert np.max(np.abs(D.linearize(moved.depth.astype(np.float64), N, F) - distance)) / distance <= bound
+
+
+def test_softraster_linear_depth_view_is_distance_over_far():
+    for distance in (2.0, 10.0):
+        fb = sr.render(PLANE, CAMERA, SIZE, shading="linear_depth", model=_plane_model(distance))
+        np.testing.assert_allclose(fb.color[..., 0], distance / F, rtol=4 * D.roundtrip_bound(distance, N, F, np.float32))
+
+
+# --------------------------------------------------------------------------- GL
+
+
+class _GL:
+    """A GL context (moderngl) with, where softraster.gl provides them, raw GL entry points."""
+
+    def __init__(self, ctx, raw):
+        self.ctx, self.raw = ctx, raw
+        self._parking = None
+
+    def park(self):
+        """Bind a framebuffer that is never released (releasing the bound one is a moderngl trap)."""
+        if self._parking is None:
+            self._parking = self.ctx.framebuffer([self.ctx.renderbuffer((1, 1))])
+        self._parking.use()
+
+
+def _own_context():
+    """A standalone EGL context of our own, for when tests/conftest.py has no ``gl_context``."""
+    try:
+        import moderngl
+
+        return moderngl.create_standalone_context(backend="egl", require=450)
+    except Exception as error:  # ImportError, glcontext's bare Exception
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"CI=true but no GL 4.5 context: {error}")
+        pytest.skip(f"no GL 4.5 context: {error}")
+
+
+@pytest.fixture(scope="module")
+def gl(request):
+    """tests/conftest.py's ``gl_context`` (softraster.gl's context; it skips outside CI and fails
+    in CI when there is none), else a context of our own with the same skip-or-fail rule."""
+    try:
+        context = request.getfixturevalue("gl_context")
+    except pytest.FixtureLookupError:
+        ctx = _own_context()
+        yield _GL(ctx, None)
+        ctx.release()
+        return
+    yield _GL(context.ctx, context.raw)
+
+
+VERTEX = """#version 450
+uniform mat4 mvp;
+in vec3 position;
+void main() { gl_Position = mvp * vec4(position, 1.0); }
+"""
+FRAGMENT = """#version 450
+out vec4 depth_copy;
+void main() { depth_copy = vec4(gl_FragCoord.z, 0.0, 0.0, 1.0); }
+"""
+
+
+class _MinimalRenderer:
+    """A GL program of our own, the smallest that does what the report's Z-buffer does: gl_Position = P V M p,
+    gl_FragCoord.z copied to an R32F target, and a depth attachment made by moderngl's
+    ``ctx.depth_texture`` (DEPTH_COMPONENT24, the usual window depth buffer)."""
+
+    def __init__(self, gl: _GL, size):
+        import moderngl
+
+        self.moderngl, self.gl, self.size = moderngl, gl, size
+        ctx = gl.ctx
+        self.program = ctx.program(vertex_shader=VERTEX, fragment_shader=FRAGMENT)
+        self.copy = ctx.texture(size, 1, dtype="f4")
+        self.depth = ctx.depth_texture(size)
+        self.framebuffer = ctx.framebuffer(color_attachments=[self.copy], depth_attachment=self.depth)
+
+    def depth_format(self) -> dict:
+        """Internal format, depth bits and type of the depth attachment (glGetTexLevelParameteriv),
+        or {} without softraster.gl's raw GL functions."""
+        raw = self.gl.raw
+        if raw is None:
+            return {}
+        found = {}
+        raw.glBindTexture(0x0DE1, self.depth.glo)  # GL_TEXTURE_2D
+        for name, pname in (("internal_format", 0x1003), ("depth_bits", 0x884A), ("depth_type", 0x8C16)):
+            value = ctypes.c_int()
+            raw.glGetTexLevelParameteriv(0x0DE1, 0, pname, ctypes.byref(value))
+            found[name] = value.value
+        raw.glBindTexture(0x0DE1, 0)
+        return found
+
+    def draw(self, mesh, camera, model) -> tuple[np.ndarray, np.ndarray]:
+        """(gl_FragCoord.z copy, depth buffer read back as floats), both (H, W) float32, row 0 = top."""
+        moderngl, ctx = self.moderngl, self.gl.ctx
+        width, height = self.size
+        mvp = (camera.projection_matrix(width / height) @ camera.view_matrix() @ model).astype(np.float32)
+        corners = np.ascontiguousarray(mesh.positions[mesh.faces].reshape(-1, 3), dtype=np.float32)
+        buffer = ctx.buffer(corners.tobytes())
+        vao = ctx.vertex_array(self.program, [(buffer, "3f", "position")])
+        try:
+            self.program["mvp"].write(np.ascontiguousarray(mvp.T).tobytes())  # GLSL is column-major
+            self.framebuffer.use()
+            ctx.enable_only(moderngl.DEPTH_TEST)
+            ctx.depth_func = "<"
+            self.framebuffer.clear(1.0, 0.0, 0.0, 1.0, depth=1.0)
+            vao.render(moderngl.TRIANGLES)
+            copy = np.frombuffer(self.copy.read(alignment=1), dtype=np.float32).reshape(height, width)
+            stored = np.frombuffer(self.depth.read(alignment=1), dtype=np.float32).reshape(height, width)
+        finally:
+            vao.release()
+            buffer.release()
+        return copy[::-1].copy(), stored[::-1].copy()
+
+    def release(self):
+        self.gl.park()
+        for item in (self.framebuffer, self.copy, self.depth, self.program):
+            item.release()
+
+
+@pytest.fixture(scope="module")
+def minimal(gl):
+    renderer = _MinimalRenderer(gl, SIZE)
+    yield renderer
+    renderer.release()
+
+
+def _gl_depth(minimal, mesh, model) -> np.ndarray:
+    """(H, W) float32 depth (gl_FragCoord.z) by GL, 1.0 where nothing is drawn:
+    softraster.gl.render_gl where it exists, else this file's minimal program."""
+    try:
+        from softraster.gl import render_gl
+    except ImportError:
+        return minimal.draw(mesh, CAMERA, model)[0]
+    return render_gl(mesh, CAMERA, SIZE, "depth", model=model).depth
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize("distance", DISTANCES)
+def test_gl_and_softraster_depth_agree(minimal, distance):
+    gl_depth = _gl_depth(minimal, PLANE, _plane_model(distance))
+    fb = sr.render(PLANE, CAMERA, SIZE, shading="depth", model=_plane_model(distance))
+    assert np.all(gl_depth < 1.0)  # covered everywhere
+    assert np.max(np.abs(gl_depth.astype(np.float64) - fb.depth)) <= 1e-6  # measured on llvmpipe: 0
+    linear = D.linearize(gl_depth.astype(np.float64), N, F)
+    assert np.max(np.abs(linear - distance)) / distance <= D.roundtrip_bound(distance, N, F, np.float32)
+    # and this file's minimal program agrees with render_gl
+    copy, _ = minimal.draw(PLANE, CAMERA, _plane_model(distance))
+    assert np.max(np.abs(copy.astype(np.float64) - gl_depth)) <= 1e-6
+
+
+SMALL_PLANE = sr.primitives.plane(2.0, 2.0)
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize("distance", (1.8, 3.0, 10.0))
+@pytest.mark.parametrize("yaw", (0.01, 1.0, 20.0, 60.0))
+def test_gl_and_softraster_depth_agree_on_a_tilted_plane(minimal, distance, yaw):
+    """A tilted plane wholly inside the view volume (no clipping): the depths agree within
+    1e-6 (measured on llvmpipe: at most 2.1e-7, a few float32 ulps)."""
+    model = _plane_model(distance, yaw) @ sr.transforms.rotation_x(7.0)
+    gl_depth = _gl_depth(minimal, SMALL_PLANE, model)
+    fb = sr.render(SMALL_PLANE, CAMERA, SIZE, shading="depth", model=model)
+    np.testing.assert_array_equal(gl_depth < 1.0, fb.coverage)
+    assert np.max(np.abs(gl_depth[fb.coverage].astype(np.float64) - fb.depth[fb.coverage])) <= 1e-6
+
+
+def _codes_from_readback(stored: np.ndarray) -> np.ndarray:
+    """The unorm24 code k whose float32(k / (2^24 - 1)) is the value read back (asserted exact)."""
+    nearest = np.rint(stored.astype(np.float64) * Q24)
+    candidates = nearest[..., None] + np.array([-1.0, 0.0, 1.0])
+    values = (candidates / Q24).astype(np.float32)
+    which = np.argmin(np.abs(values.astype(np.float64) - stored[..., None]), axis=-1)
+    codes = np.take_along_axis(candidates, which[..., None], axis=-1)[..., 0]
+    np.testing.assert_array_equal((codes / Q24).astype(np.float32), stored)  # on the unorm24 lattice
+    return codes.astype(np.int64)
+
+
+@pytest.mark.gl
+def test_gl_depth_buffer_is_unorm24_with_steps_of_one_over_two_to_the_24_minus_one(minimal):
+    """A real DEPTH_COMPONENT24 buffer: every value read back is k / (2^24 - 1); its code is
+    softraster.depth.encode(gl_FragCoord.z, "unorm24") within one step -- and exactly the
+    float32-arithmetic conversion (encode(..., arithmetic="float32")) on llvmpipe."""
+    found = minimal.depth_format()
+    if found:  # ask the driver: DEPTH_COMPONENT24, 24 bits, GL_UNSIGNED_NORMALIZED
+        assert found == {"internal_format": 0x81A6, "depth_bits": 24, "depth_type": 0x8C17}
+    fragcoord, stored, exact_match, total = [], [], 0, 0
+    for distance in (1.55, 1.6, 1.8, 2.0, 2.5, 3.0, 5.0, 8.0, 12.0, 19.0):
+        for yaw in (0.0, 0.01, 1.0, 20.0):
+            copy, readback = minimal.draw(PLANE, CAMERA, _plane_model(distance, yaw))
+            covered = copy < 1.0
+            fragcoord.append(copy[covered])
+            stored.append(readback[covered])
+    fragcoord, stored = np.concatenate(fragcoord), np.concatenate(stored)
+    codes = _codes_from_readback(stored)
+    softraster_codes = D.encode(fragcoord, "unorm24").astype(np.int64)
+    difference = codes - softraster_codes
+    assert np.all(np.abs(difference) <= 1)  # within one unorm24 step everywhere
+    exact_match = np.mean(difference == 0)
+    assert exact_match > 0.85  # measured on llvmpipe (Mesa 22.3): 91.9 % equal, the rest one lower
+    gl_float32 = D.encode(fragcoord, "unorm24", arithmetic="float32").astype(np.int64)
+    if "llvmpipe" in minimal.gl.ctx.info["GL_RENDERER"]:
+        np.testing.assert_array_equal(codes, gl_float32)  # llvmpipe: rint(float32(z * (2^24 - 1)))
+    # and the value read back is that code's k / (2^24 - 1), rounded to float32
+    same = codes == gl_float32
+    np.testing.assert_array_equal(D.quantize(fragcoord, "unorm24", "float32").astype(np.float32)[same], stored[same])
+    # the staircase: distinct stored values differ by whole steps of 1 / (2^24 - 1)
+    levels = np.unique(codes)
+    steps = np.diff(levels / Q24)
+    np.testing.assert_allclose(steps / (1.0 / Q24), np.rint(steps * Q24), rtol=1e-9)
+    # the values that fall in one step are told apart by gl_FragCoord.z but not by the buffer
+    assert len(np.unique(fragcoord)) > len(levels)
+
+
+@pytest.mark.gl
+def test_gl_unorm24_plane_sweep_shows_the_fig7_staircase(minimal):
+    """Planes at distances a fraction of a unorm24 step apart store the same code; a few
+    steps apart, different ones; and the distance read back from the buffer is within one
+    resolution (softraster.depth.resolution) of the plane's distance."""
+    for distance in (1.6, 2.0, 2.5):
+        width = D.resolution(distance, N, F, "unorm24")
+        _, near_value = minimal.draw(PLANE, CAMERA, _plane_model(distance))
+        code = _codes_from_readback(near_value)
+        assert len(np.unique(code)) == 1
+        back = D.linearize(near_value.astype(np.float64), N, F)
+        assert np.all(np.abs(back - distance) <= width + D.roundtrip_bound(distance, N, F, np.float32) * distance)
+        _, farther = minimal.draw(PLANE, CAMERA, _plane_model(distance + 4 * width))
+        moved = _codes_from_readback(farther)[0, 0] - code[0, 0]
+        assert 2 <= moved <= 6  # about 4 steps: float32 vertex positions round the 4-step move
