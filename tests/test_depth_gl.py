@@ -82,13 +82,20 @@ class _GL:
         self._parking.use()
 
 
-def _own_context():
-    """A standalone EGL context of our own, for when tests/conftest.py has no ``gl_context``."""
+def _fallback_context() -> tuple[object, object, bool]:
+    """(moderngl context, raw GL or None, whether we own it) for when tests/conftest.py has no
+    ``gl_context``: softraster.gl's context where that module exists (one context per process),
+    else a standalone EGL context of our own. Skips outside CI, fails in CI, without one."""
     try:
-        import moderngl
+        try:
+            from softraster.gl import gl_context
+        except ImportError:
+            import moderngl
 
-        return moderngl.create_standalone_context(backend="egl", require=450)
-    except Exception as error:  # ImportError, glcontext's bare Exception
+            return moderngl.create_standalone_context(backend="egl", require=450), None, True
+        context = gl_context()
+        return context.ctx, context.raw, False
+    except Exception as error:  # GLUnavailableError, ImportError, glcontext's bare Exception
         if os.environ.get("CI") == "true":
             pytest.fail(f"CI=true but no GL 4.5 context: {error}")
         pytest.skip(f"no GL 4.5 context: {error}")
@@ -97,13 +104,14 @@ def _own_context():
 @pytest.fixture(scope="module")
 def gl(request):
     """tests/conftest.py's ``gl_context`` (softraster.gl's context; it skips outside CI and fails
-    in CI when there is none), else a context of our own with the same skip-or-fail rule."""
+    in CI when there is none), else :func:`_fallback_context` with the same skip-or-fail rule."""
     try:
         context = request.getfixturevalue("gl_context")
     except pytest.FixtureLookupError:
-        ctx = _own_context()
-        yield _GL(ctx, None)
-        ctx.release()
+        ctx, raw, own = _fallback_context()
+        yield _GL(ctx, raw)
+        if own:
+            ctx.release()
         return
     yield _GL(context.ctx, context.raw)
 
