@@ -42,7 +42,11 @@ CLIP_PLANES = np.array(
     dtype=np.float32,
 )
 
-#: Largest polygon a triangle can become: 3 corners plus one per plane.
+#: Largest polygon a triangle can become when no corner lies exactly on a plane: 3 corners plus
+#: one per plane. A corner exactly on a plane (distance 0, e.g. w = 0 with x = 0) is kept *and*
+#: starts or ends a crossing, as in Mesa's do_clip_tri (DIFFERENT_SIGNS(0, d) holds for d != 0),
+#: so a pass can emit duplicate vertices and grow the polygon by more than one slot; the arrays
+#: then grow as needed (the duplicates only add zero-area triangles to the fan).
 MAX_POLYGON = 3 + len(CLIP_PLANES)
 
 
@@ -131,8 +135,9 @@ def _clip_polygons_against_plane(position, varying, count, plane_index):
     candidates_varying = np.stack([varying, new_varying], axis=2).reshape(polygons, 2 * slots, 4)
     target = np.cumsum(emit, axis=1) - 1
     rows = np.broadcast_to(np.arange(polygons)[:, None], emit.shape)
-    result_position = np.zeros((polygons, slots + 1, 4), np.float32)
-    result_varying = np.zeros((polygons, slots + 1, 4), np.float64)
+    out_slots = max(slots + 1, int(emit.sum(axis=1).max(initial=0)))  # > slots + 1 with corners on the plane
+    result_position = np.zeros((polygons, out_slots, 4), np.float32)
+    result_varying = np.zeros((polygons, out_slots, 4), np.float64)
     result_position[rows[emit], target[emit]] = candidates_position[emit]
     result_varying[rows[emit], target[emit]] = candidates_varying[emit]
     return result_position, result_varying, emit.sum(axis=1)
@@ -141,7 +146,7 @@ def _clip_polygons_against_plane(position, varying, count, plane_index):
 def clip_polygons(corners: np.ndarray, codes: np.ndarray):
     """Clip triangles (N, 3, 4) float32 whose corner outcodes (N, 3) int64 say they cross a plane.
 
-    Returns position (N, MAX_POLYGON, 4) float32, varying (N, MAX_POLYGON, 4) float64 (the
+    Returns position (N, K, 4) float32, varying (N, K, 4) float64 with K >= MAX_POLYGON (the
     three original-vertex weights, then 1.0 for corners the clipper made) and count (N,) int64
     (a polygon with count < 3 is empty).
     """
@@ -153,13 +158,20 @@ def clip_polygons(corners: np.ndarray, codes: np.ndarray):
     mask = codes[:, 0] | codes[:, 1] | codes[:, 2]
     for plane_index in range(len(CLIP_PLANES)):  # six passes, each over all polygons at once
         selected = np.flatnonzero(((mask >> plane_index) & 1).astype(bool) & (count >= 3))
-        grown_position = np.zeros((polygons, position.shape[1] + 1, 4), np.float32)
-        grown_varying = np.zeros((polygons, position.shape[1] + 1, 4), np.float64)
-        grown_position[:, :-1], grown_varying[:, :-1] = position, varying
         if selected.size:
-            grown_position[selected], grown_varying[selected], count[selected] = _clip_polygons_against_plane(
+            new_position, new_varying, new_count = _clip_polygons_against_plane(
                 position[selected], varying[selected], count[selected], plane_index
             )
+        width = max(position.shape[1] + 1, new_position.shape[1] if selected.size else 0)
+        grown_position = np.zeros((polygons, width, 4), np.float32)
+        grown_varying = np.zeros((polygons, width, 4), np.float64)
+        grown_position[:, : position.shape[1]], grown_varying[:, : position.shape[1]] = position, varying
+        if selected.size:
+            grown_position[selected, : new_position.shape[1]] = new_position
+            grown_varying[selected, : new_position.shape[1]] = new_varying
+            grown_position[selected, new_position.shape[1] :] = 0.0
+            grown_varying[selected, new_position.shape[1] :] = 0.0
+            count[selected] = new_count
         position, varying = grown_position, grown_varying
     return position, varying, count
 
