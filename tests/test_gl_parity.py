@@ -1,0 +1,622 @@
+"""softraster (numpy) against real OpenGL (llvmpipe through softraster.gl), pixel by pixel.
+
+Acceptance (issue 4, softraster.compare.TOLERANCES) on every case x shading x input mode:
+
+* ``shared`` (GL gets softraster's clip coordinates): zero coverage mismatches, triangle ids
+  identical except at exact depth ties, depth |diff| <= 1e-6, colour |diff| <= 1e-4;
+* ``full`` (GL's vertex shader transforms): coverage mismatches <= 1e-4 of the covered pixels,
+  depth <= 1e-5, colour <= 2e-4, 8-bit images identical on >= 99.9 % of the pixels and never
+  more than one level apart.
+
+Every wider tolerance is in :data:`EXCEPTIONS`, with its reason and the measured values.
+Run ``python tests/test_gl_parity.py`` for the table of measurements of every case.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster.compare import TOLERANCES, compare_framebuffers, summary, tolerance_failures
+
+try:
+    from helpers import window_to_clip
+except ImportError:  # run as a script from elsewhere
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from helpers import window_to_clip
+
+pytestmark = pytest.mark.gl
+
+SHADINGS = ("depth", "linear_depth", "gouraud", "phong", "flat", "normals")
+MODES = ("shared", "full")
+REPO = Path(__file__).resolve().parent.parent
+
+#: Wider tolerances, (shading, mode) -> {tolerance key: limit (None: dropped)}, each with its
+#: measured reason. Case-specific ones are in Case.exceptions.
+EXCEPTIONS = {
+    # llvmpipe runs the viewport transform of a program WITH a geometry shader in C
+    # (draw_pt_post_vs.c / draw_cliptest_tmp.h: x * (1/w) * scale + trans, two roundings), but
+    # fuses it (LLVM fmuladd) in the vertex shader of a program WITHOUT one, and softraster models
+    # the latter. The flat program's window z (and so its float32 depth plane) differs by ulps:
+    # measured up to 5.7e-6 (95 ulp, cull_front_torus), 1.55e-6 (odd_size_257x193). Instead of a
+    # tolerance, test_parity checks the flat program's depth *exactly* against softraster with an
+    # unfused viewport (numpy_render_unfused); the bound here is only the full-mode one.
+    ("flat", "shared"): {"depth_max_abs": 1e-5},
+    # Rounding ties: a colour exactly on a half level (k + 0.5) / 255 rounds to k or k + 1 by one
+    # float32 ulp. The default ambient k_a = 0.1 is 25.5 levels (Gouraud's unlit pixels
+    # interpolate the constant 0.1; llvmpipe lands an ulp either side): measured 2.0 % of all
+    # pixels on icosphere, 14 % on near_plane_cuts_sphere (its inside is unlit). A zero normal
+    # component is 0.5 = 127.5 levels in the normals view: 1 pixel of 91 on tiny_framebuffer_13x7.
+    # Every such pixel is counted as a tie (compare.HALF_LEVEL_TIE); without the ties the 8-bit
+    # images are identical (>= 99.99 %).
+    ("gouraud", "full"): {"unorm8_identical_fraction_min": None, "unorm8_identical_fraction_excluding_ties_min": 0.999},
+    ("normals", "full"): {"unorm8_identical_fraction_min": None, "unorm8_identical_fraction_excluding_ties_min": 0.999},
+}
+
+#: llvmpipe sets up attribute planes in float32 from float32 window positions; on sub-pixel
+#: triangles (area 0.04 .. 0.2 px^2 on spot at fov 10) that costs up to 5.1e-4 in the
+#: barycentrics (numpy: float64 from the same float32 positions), and where the normals of such a
+#: triangle differ strongly (spot's creases) the normals view differs by 1.7e-4 (measured).
+SUBPIXEL_ATTRIBUTES = {("normals", "shared"): {"color_max_abs": 3e-4}}
+
+
+def tolerances_for(shading: str, mode: str, case=None) -> dict:
+    tolerances = dict(TOLERANCES[mode])
+    extra = dict(EXCEPTIONS.get((shading, mode), {}))
+    if case is not None:
+        extra.update(case.exceptions.get((shading, mode), {}))
+    for key, limit in extra.items():
+        if limit is None:
+            tolerances.pop(key)
+        else:
+            tolerances[key] = limit
+    return tolerances
+
+
+# --------------------------------------------------------------------------- meshes
+
+
+def shared_mesh_folders() -> list[Path]:
+    """SOFTRASTER_MESH_PATH (os.pathsep-separated), then the checkout's ../shared/meshes."""
+    folders = [Path(p) for p in os.environ.get("SOFTRASTER_MESH_PATH", "").split(os.pathsep) if p]
+    return folders + [REPO.parent / "shared" / "meshes"]
+
+
+@functools.lru_cache(maxsize=None)
+def shared_mesh(name: str) -> sr.Mesh:
+    """A mesh of ../shared/meshes, centred and scaled to the unit sphere; skipped (failed in CI) when missing."""
+    for folder in shared_mesh_folders():
+        if (folder / name).is_file():
+            return sr.load_mesh(str(folder / name)).normalized()
+    message = f"{name} not found in {', '.join(map(str, shared_mesh_folders()))} (set SOFTRASTER_MESH_PATH)"
+    if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+        pytest.fail(message, pytrace=False)
+    pytest.skip(message)
+
+
+def sliver_fan(count: int = 400) -> sr.Mesh:
+    """``count`` long thin triangles from an apex at the left to a far edge at the right."""
+    ys = np.linspace(-1.5, 1.5, count + 1)
+    positions = np.concatenate([[[-2.5, 0.1, 0.0]], np.stack([np.full_like(ys, 2.5), ys, 0.3 * ys], 1)])
+    faces = np.stack([np.zeros(count, np.int64), np.arange(1, count + 1), np.arange(2, count + 2)], 1)
+    return sr.Mesh(positions, faces, name="sliver_fan")
+
+
+def with_nan_vertex() -> sr.Mesh:
+    mesh = sr.primitives.icosphere(2)
+    positions = mesh.positions.copy()
+    positions[5] = np.nan
+    return sr.Mesh(positions, mesh.faces, mesh.normals, name="icosphere_nan")
+
+
+# --------------------------------------------------------------------------- cases
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    mesh: object  # callable -> Mesh
+    camera: sr.Camera = sr.Camera(eye=(0.0, 0.0, 4.0))
+    size: tuple = (192, 160)
+    model: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0)  # translate, rotate_deg, scale
+    cull: str = "none"
+    light: object = None
+    material: object = None
+    shadings: tuple = SHADINGS
+    marks: tuple = field(default=(), compare=False)
+    exceptions: dict = field(default_factory=dict, compare=False, hash=False)
+
+    def model_matrix(self):
+        translate, rotate, scale = self.model
+        return sr.model_matrix(translate=translate, rotate_deg=rotate, scale=scale)
+
+    def args(self):
+        return dict(model=self.model_matrix(), cull=self.cull, light=self.light, material=self.material)
+
+
+THREE_LIGHTS = (
+    sr.PointLight(position=(7.5, 5.0, 4.5), color=(1.0, 0.9, 0.8)),
+    sr.PointLight(position=(-6.0, 2.0, 3.0), color=(0.2, 0.3, 0.9)),
+    sr.PointLight(position=(0.0, -5.0, 2.0), color=(0.3, 0.6, 0.2)),
+)
+
+CASES = [
+    # every built-in mesh and the report's two models, all shadings
+    Case("icosphere", lambda: sr.primitives.icosphere(3), size=(256, 256)),
+    Case("torus", lambda: sr.primitives.torus(), model=((0, 0, 0), (35, 20, 0), 1.0)),
+    Case("uv_sphere", lambda: sr.primitives.uv_sphere(16, 32), model=((0, 0, 0), (20, 30, 0), 1.2)),
+    Case("plane", lambda: sr.primitives.plane(2.0, 2.0, 6, 4), model=((0, 0, 0), (-50, 25, 10), 1.3)),
+    Case("cube", lambda: sr.primitives.cube(1.5), model=((0, 0, 0), (30, 40, 0), 1.0)),
+    Case("suzanne", lambda: shared_mesh("suzanne.obj"), camera=sr.Camera(eye=(0.0, 0.0, 3.0)), size=(320, 240)),
+    Case("spot", lambda: shared_mesh("spot_triangulated.obj"), camera=sr.Camera(eye=(1.5, 0.5, 2.5)), size=(300, 300)),
+    # hard cases
+    Case(  # a floor through the camera: faces cross the near plane and w = 0; vertices at w = 0 exactly
+        "floor_through_camera_w0",
+        lambda: sr.primitives.plane(20.0, 20.0, 16, 16),
+        camera=sr.Camera(eye=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), fov_y=90.0, near=0.1, far=30.0),
+        model=((0, -1, 0), (-90, 0, 0), 1.0),
+    ),
+    Case(  # the near plane cuts a sphere: the inside shows
+        "near_plane_cuts_sphere",
+        lambda: sr.primitives.icosphere(3),
+        camera=sr.Camera(eye=(0.3, 0.2, 1.8), target=(0.0, 0.0, 0.0), near=1.5, far=20.0),
+    ),
+    Case("partly_outside_viewport", lambda: sr.primitives.icosphere(4), size=(200, 150), model=((1.7, 1.1, 0), (0, 0, 0), 1.0)),
+    Case("crosses_all_four_edges", lambda: sr.primitives.torus(), model=((0, 0, 0), (70, 0, 10), 2.6)),
+    Case("odd_size_257x193", lambda: sr.primitives.torus(), size=(257, 193), model=((0, 0, 0), (30, 20, 0), 1.0)),
+    Case("tiny_framebuffer_13x7", lambda: sr.primitives.icosphere(2), size=(13, 7)),
+    Case(
+        "fov_10",
+        lambda: shared_mesh("spot_triangulated.obj"),
+        camera=sr.Camera(eye=(0.0, 0.3, 12.0), fov_y=10.0),
+        size=(256, 256),
+        exceptions=SUBPIXEL_ATTRIBUTES,
+    ),
+    Case(
+        "fov_120",
+        lambda: shared_mesh("suzanne.obj"),
+        camera=sr.Camera(eye=(0.2, 0.1, 1.3), fov_y=120.0, near=0.1, far=20.0),
+        size=(256, 192),
+    ),
+    Case("cull_back_suzanne", lambda: shared_mesh("suzanne.obj"), camera=sr.Camera(eye=(1.0, 0.5, 2.5)), cull="back"),
+    Case("cull_front_suzanne", lambda: shared_mesh("suzanne.obj"), camera=sr.Camera(eye=(1.0, 0.5, 2.5)), cull="front"),
+    Case("cull_back_torus", lambda: sr.primitives.torus(), model=((0, 0, 0), (40, 0, 0), 1.0), cull="back"),
+    Case("cull_front_torus", lambda: sr.primitives.torus(), model=((0, 0, 0), (40, 0, 0), 1.0), cull="front"),
+    Case(  # 327,680 triangles at 128 x 128: most smaller than a pixel
+        "many_tiny_triangles",
+        lambda: sr.primitives.icosphere(7),
+        size=(128, 128),
+        shadings=("depth", "phong", "flat"),
+        marks=(pytest.mark.slow,),
+    ),
+    Case("long_thin_fan", sliver_fan, size=(256, 160), model=((0, 0, 0), (10, 15, 3), 1.0)),
+    Case("long_thin_strip", lambda: sr.primitives.plane(3.2, 2.4, 1, 300), size=(240, 200), model=((0, 0, 0), (0, 0, 3), 1.0)),
+    Case(
+        "three_lights_blinn_rgb_material",
+        lambda: sr.primitives.torus(),
+        model=((0, 0, 0), (35, 20, 0), 1.0),
+        light=THREE_LIGHTS,
+        material=sr.Material(ambient=(0.05, 0.1, 0.15), diffuse=(0.8, 0.5, 0.3), specular=(0.4, 0.6, 0.9), shininess=64.0, model="blinn_phong"),
+        shadings=("gouraud", "phong", "flat"),
+    ),
+    Case("nan_vertex_dropped", with_nan_vertex),
+]
+
+
+@functools.lru_cache(maxsize=None)
+def case_mesh(case: Case) -> sr.Mesh:
+    return case.mesh()
+
+
+@functools.lru_cache(maxsize=64)
+def numpy_render(case: Case, shading: str):
+    """The numpy render of a case (the same for both GL input modes)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sr.SoftrasterWarning)
+        return sr.render(case_mesh(case), case.camera, case.size, shading, **case.args())
+
+
+@functools.lru_cache(maxsize=8)
+def numpy_render_unfused(case: Case):
+    """softraster's depth view with every vertex's viewport transform unfused, as llvmpipe does
+    it for a program with a geometry shader (see EXCEPTIONS[("flat", "shared")])."""
+    from unittest import mock
+
+    import softraster.triangle_setup as setup_module
+    from softraster.conventions import viewport_transform
+
+    def unfused(clip, size, fused=True):
+        return viewport_transform(clip, size, fused=False)
+
+    with mock.patch.object(setup_module, "viewport_transform", unfused):
+        return numpy_render(case.__class__(**{**case.__dict__, "name": case.name + "/unfused"}), "depth")
+
+
+def gl_render(case: Case, shading: str, mode: str):
+    from softraster.gl import render_gl
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sr.SoftrasterWarning)
+        return render_gl(case_mesh(case), case.camera, case.size, shading, mode=mode, **case.args())
+
+
+def measure(case: Case, shading: str, mode: str) -> tuple[dict, object, object]:
+    reference = numpy_render(case, shading)
+    candidate = gl_render(case, shading, mode)
+    return compare_framebuffers(reference, candidate), reference, candidate
+
+
+PARAMS = [
+    pytest.param(case, shading, mode, id=f"{case.name}-{shading}-{mode}", marks=case.marks)
+    for case in CASES
+    for shading in case.shadings
+    for mode in MODES
+]
+
+
+@pytest.mark.parametrize("case, shading, mode", PARAMS)
+def test_parity(case, shading, mode):
+    metrics, reference, candidate = measure(case, shading, mode)
+    failures = tolerance_failures(metrics, mode, tolerances_for(shading, mode, case))
+    where = metrics["coverage_mismatch_pixels"][:10].tolist()
+    assert not failures, (
+        f"{case.name} {shading} {mode} on {candidate.info['renderer']} ({candidate.info['gl_version']}): "
+        f"{failures}\n{summary(metrics)}\nfirst coverage mismatches (row, col): {where}"
+    )
+    assert metrics["covered_reference"] > 0, "the case draws nothing: it tests nothing"
+    fragcoord_z, covered = candidate.info["fragcoord_z"], candidate.coverage
+    np.testing.assert_array_equal(np.clip(fragcoord_z[covered], 0, 1), candidate.depth[covered])
+    assert candidate.info["backend"] == "gl" and candidate.info["mode"] == mode
+    if (shading, mode) == ("flat", "shared"):  # the geometry-shader path, exactly (see EXCEPTIONS)
+        unfused = numpy_render_unfused(case)
+        np.testing.assert_array_equal(unfused.triangle_id, candidate.triangle_id)
+        np.testing.assert_array_equal(unfused.depth, candidate.depth)
+
+
+# --------------------------------------------------------------------------- the GL renderer itself
+
+
+def test_renderer_info_and_framebuffer_layout():
+    from softraster.gl import renderer_info
+
+    info = renderer_info()
+    assert info["renderer"] and info["version"] and info["vendor"]
+    mesh = sr.primitives.icosphere(2)
+    fb = sr.render(mesh, sr.Camera(), (64, 48), "phong", backend="gl")
+    assert fb.color.shape == (48, 64, 4) and fb.color.dtype == np.float32
+    assert fb.depth.shape == (48, 64) and fb.depth.dtype == np.float32
+    assert fb.triangle_id.dtype == np.int64 and fb.bary.shape == (48, 64, 3)
+    assert fb.info["renderer"] == info["renderer"] and fb.info["mode"] == "full"
+    empty = ~fb.coverage
+    assert empty.any() and np.all(fb.depth[empty] == 1.0) and np.all(fb.triangle_id[empty] == -1)
+    assert np.allclose(fb.bary[fb.coverage].sum(axis=1), 1.0, atol=1e-5)
+
+
+def test_row_zero_is_the_top_in_gl_too():
+    """A triangle in the upper half of the window (y up) lands in the first rows of the arrays."""
+    from softraster.gl import rasterize_clip_gl
+
+    size = (16, 16)
+    clip = window_to_clip([(2.0, 12.0), (14.0, 12.0), (8.0, 15.0)], size)
+    fb = rasterize_clip_gl(clip, np.array([[0, 1, 2]]), size)
+    rows = np.flatnonzero(fb.coverage.any(axis=1))
+    assert rows.size and rows.max() < 4
+
+
+def test_depth_buffer_is_32_bit_float():
+    """The DEPTH_COMPONENT32F buffer keeps every float32 depth exactly: values a 24-bit unorm
+    buffer could not hold come back bit for bit, equal to the R32F copy of gl_FragCoord.z."""
+    from softraster.gl import rasterize_clip_gl
+
+    size = (32, 32)
+    depth = np.array([0.0123457, 0.1876543, 0.0914159])  # below 0.25 float32 is finer than 24-bit unorm
+    clip = window_to_clip([(0.0, 0.0), (32.0, 0.0), (0.0, 32.0)], size, depth=depth)
+    fb = rasterize_clip_gl(clip, np.array([[0, 1, 2]]), size)
+    stored = fb.depth[fb.coverage]
+    assert stored.size > 400
+    assert np.array_equal(stored, fb.info["fragcoord_z"][fb.coverage])
+    unorm24 = (np.rint(stored.astype(np.float64) * (2**24 - 1)) / (2**24 - 1)).astype(np.float32)
+    assert np.mean(stored != unorm24) > 0.9  # not quantised to 24 bits
+
+
+def test_render_targets_survive_many_sizes():
+    """More sizes than the target cache holds (the moderngl framebuffer-release trap)."""
+    from softraster.gl.targets import MAX_CACHED_SIZES
+
+    mesh = sr.primitives.icosphere(1)
+    for k in range(MAX_CACHED_SIZES + 3):
+        size = (20 + k, 17 + 2 * k)
+        fb = sr.render(mesh, sr.Camera(), size, "depth", backend="gl")
+        assert fb.size == size and fb.coverage.any()
+    again = sr.render(mesh, sr.Camera(), (20, 17), "depth", backend="gl")
+    assert np.array_equal(again.triangle_id, sr.render(mesh, sr.Camera(), (20, 17), "depth").triangle_id)
+
+
+def test_gl_errors_are_softraster_errors():
+    from softraster.gl import render_gl
+
+    mesh = sr.primitives.icosphere(1)
+    with pytest.raises(sr.ParameterError, match="mode"):
+        render_gl(mesh, sr.Camera(), (8, 8), "depth", mode="half")
+    with pytest.raises(sr.ParameterError, match="shading"):
+        render_gl(mesh, sr.Camera(), (8, 8), "toon")
+    with pytest.raises(sr.ParameterError, match="light"):
+        render_gl(mesh, sr.Camera(), (8, 8), "phong", light=[sr.PointLight()] * 9)
+    with pytest.raises(sr.ParameterError, match="cull"):
+        render_gl(mesh, sr.Camera(), (8, 8), "depth", cull="sideways")
+
+
+def test_nan_faces_are_dropped_and_counted():
+    from softraster.gl import render_gl
+
+    with pytest.warns(sr.SoftrasterWarning, match="NaN"):
+        fb = render_gl(with_nan_vertex(), sr.Camera(), (64, 64), "depth")
+    assert fb.info["dropped_nonfinite"] == 5  # vertex 5 of icosphere(2) has five faces
+
+
+def test_unavailable_gl_says_what_to_install(monkeypatch):
+    """Without moderngl the error names the extra and Debian's EGL packages."""
+    import builtins
+
+    from softraster.gl import context as gl_context_module
+
+    real_import = builtins.__import__
+
+    def no_moderngl(name, *args, **kwargs):
+        if name == "moderngl":
+            raise ImportError("No module named 'moderngl'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(gl_context_module, "_CONTEXT", None)
+    monkeypatch.setattr(gl_context_module, "_FAILURE", None)
+    monkeypatch.setattr(builtins, "__import__", no_moderngl)
+    with pytest.raises(sr.GLUnavailableError) as error:
+        gl_context_module.gl_context()
+    for needed in ("softraster[gl]", "libegl1", "libegl-mesa0", "libgl1-mesa-dri"):
+        assert needed in str(error.value)
+    assert gl_context_module.gl_available() is False
+
+
+def test_every_glsl_function_names_its_numpy_twin():
+    """Each function of the GLSL sources (but main) has a '// numpy twin: path::name' comment in
+    the comment block right above it, naming an existing softraster function of the same name."""
+    import importlib
+    import re
+
+    from softraster.gl.programs import SHADER_DIR
+
+    definition = re.compile(r"^(?:vec[234]|float|void|bool|int|VertexOutput)\s+(\w+)\s*\(", re.MULTILINE)
+    other_names = {"write_visibility": "Fragments"}  # writes the fields of a Fragments entry
+    checked = 0
+    for path in sorted(SHADER_DIR.iterdir()):
+        text = path.read_text()
+        for match in definition.finditer(text):
+            name = match.group(1)
+            if name == "main":
+                continue
+            block = []
+            for line in reversed(text[: match.start()].rstrip("\n").splitlines()):
+                if not line.startswith("//"):
+                    break
+                block.append(line)
+            twins = [line.split("numpy twin:")[1] for line in block if "numpy twin:" in line]
+            assert twins, f"{path.name}: {name} has no '// numpy twin:' comment above it"
+            module, _, function = twins[0].strip().split(" ")[0].partition("::")
+            module = module.removeprefix("softraster/").removesuffix(".py").replace("/", ".")
+            assert function == other_names.get(name, name), f"{path.name}: {name} points at {function}"
+            assert hasattr(importlib.import_module(f"softraster.{module}"), function), f"{path.name}: {twins[0]}"
+            checked += 1
+    assert checked >= 10
+
+
+# --------------------------------------------------------------------------- fill rule, snapping, clipping
+
+
+def numpy_ids(clip, faces, size, cull="none") -> np.ndarray:
+    """(H, W) int64 triangle ids of the numpy pipeline from clip coordinates, row 0 at the top."""
+    fragments, _ = sr.rasterize_clip(clip, faces, size, cull)
+    return fragments.image(fragments.face, -1, np.int64)
+
+
+def numpy_depth(clip, faces, size) -> np.ndarray:
+    fragments, _ = sr.rasterize_clip(clip, faces, size)
+    return fragments.image(fragments.depth, 1.0, np.float32)
+
+
+# Pairs of triangles sharing an edge through pixel centres (window x, y; y up; 16 x 16 pixels).
+SHARED_EDGES = {
+    # A above, B below a horizontal edge y = 5.5 from x = 2.5 to 10.5
+    "horizontal": ([(2.5, 5.5), (10.5, 5.5), (6.5, 9.5)], [(2.5, 5.5), (6.5, 1.5), (10.5, 5.5)]),
+    # A left, B right of a vertical edge x = 5.5 from y = 2.5 to 10.5
+    "vertical": ([(5.5, 2.5), (5.5, 10.5), (1.5, 6.5)], [(5.5, 2.5), (9.5, 6.5), (5.5, 10.5)]),
+    # a square of pixel centres split along its diagonal (outer edges horizontal and vertical)
+    "square_diagonal": ([(2.5, 2.5), (12.5, 2.5), (12.5, 12.5)], [(2.5, 2.5), (12.5, 12.5), (2.5, 12.5)]),
+    "square_antidiagonal": ([(2.5, 2.5), (12.5, 2.5), (2.5, 12.5)], [(12.5, 2.5), (12.5, 12.5), (2.5, 12.5)]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SHARED_EDGES))
+@pytest.mark.parametrize("winding", ["ccw", "cw"])
+def test_fill_rule_on_shared_edges_matches_llvmpipe(name, winding):
+    """Pixel centres on horizontal and vertical edges: GL and numpy draw the same pixels with the
+    same triangle, and GL draws each centre on the shared edge exactly once (tested with both
+    depth orders: a centre covered by both shows the nearer triangle in both orders, a gap shows -1)."""
+    from softraster.gl import rasterize_clip_gl
+
+    size = (16, 16)
+    first, second = SHARED_EDGES[name]
+    if winding == "cw":
+        first, second = first[::-1], second[::-1]
+    faces = np.array([[0, 1, 2], [3, 4, 5]])
+    shown = []
+    for near_first in (True, False):
+        depth = np.repeat([0.3, 0.6] if near_first else [0.6, 0.3], 3)
+        clip = window_to_clip(first + second, size, depth=depth)
+        gl = rasterize_clip_gl(clip, faces, size)
+        np.testing.assert_array_equal(gl.triangle_id, numpy_ids(clip, faces, size), err_msg=f"{name} near_first={near_first}")
+        shown.append(gl.triangle_id)
+        # and exactly the same depth: window z of the corners, float32 plane
+        np.testing.assert_array_equal(gl.depth, numpy_depth(clip, faces, size))
+    both = (shown[0] == 0) & (shown[1] == 1)  # the nearer one each time: covered twice
+    assert not both.any(), f"{name}: pixel centres drawn twice at {np.argwhere(both).tolist()}"
+
+
+def test_llvmpipe_owns_left_and_bottom_edges():
+    """Direct evidence of the fill rule in GL's y-up window coordinates: of an axis-aligned
+    rectangle of pixel centres (2.5 .. 12.5)^2, GL draws the left column and the bottom row
+    (window y = 2.5), not the right column nor the top row, as softraster/rasterize.py says."""
+    from softraster.gl import rasterize_clip_gl
+
+    size = (16, 16)
+    first, second = SHARED_EDGES["square_diagonal"]
+    clip = window_to_clip(first + second, size)
+    drawn = rasterize_clip_gl(clip, np.array([[0, 1, 2], [3, 4, 5]]), size).coverage[::-1]  # row index = window y
+    # window pixel (i, j) has its centre at (i + 0.5, j + 0.5): the rectangle spans i, j in 2 .. 12
+    assert drawn[2, 2:12].all(), "bottom edge (y = 2.5) is inclusive"
+    assert not drawn[12, 2:13].any(), "top edge (y = 12.5) is exclusive"
+    assert drawn[2:12, 2].all(), "left edge (x = 2.5) is inclusive"
+    assert not drawn[2:13, 12].any(), "right edge (x = 12.5) is exclusive"
+    assert drawn.sum() == 10 * 10
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_clip_space_triangles_match_exactly(seed):
+    """Random triangles in clip space, many crossing the near plane, w = 0 and the viewport
+    edges, some overlapping: shared mode must give identical coverage, identical triangle ids
+    (but at exact depth ties) and identical depth."""
+    from softraster.gl import rasterize_clip_gl
+
+    rng = np.random.default_rng(seed)
+    size = (97, 61)
+    count = 300
+    w = rng.uniform(-0.5, 2.0, size=(count * 3, 1))
+    xyz = rng.uniform(-1.6, 1.6, size=(count * 3, 3)) * np.abs(w)
+    xyz[::7] *= 4.0  # some far outside the view volume
+    clip = np.concatenate([xyz, w], axis=1).astype(np.float32)
+    faces = np.arange(count * 3).reshape(count, 3)
+    gl = rasterize_clip_gl(clip, faces, size)
+    fragments, _ = sr.rasterize_clip(clip, faces, size)
+    reference = sr.Framebuffer(
+        color=np.zeros(gl.color.shape, np.float32),
+        depth=fragments.image(fragments.depth, 1.0, np.float32),
+        triangle_id=fragments.image(fragments.face, -1, np.int64),
+        bary=fragments.image(fragments.bary.astype(np.float32), 0.0, np.float32),
+    )
+    metrics = compare_framebuffers(reference, gl)
+    assert metrics["covered_reference"] > 1000
+    assert metrics["coverage_mismatches"] == 0, summary(metrics)
+    assert metrics["triangle_id_mismatches_not_tied"] == 0, summary(metrics)
+    assert metrics["depth_max_abs"] <= TOLERANCES["shared"]["depth_max_abs"], summary(metrics)
+
+
+def test_flat_program_depth_is_the_unfused_viewport_of_llvmpipe(monkeypatch):
+    """The reason of the ("flat", "shared") exception, measured: GL's flat program (with a
+    geometry shader) and its depth program (without) draw the same pixels with the same faces
+    but not the same depth; the flat program's depth is exactly softraster's when softraster's
+    viewport transform is made unfused (two roundings) for every vertex."""
+    import softraster.triangle_setup as setup_module
+    from softraster.conventions import viewport_transform
+
+    case = next(c for c in CASES if c.name == "odd_size_257x193")
+    with_gs, without_gs = gl_render(case, "flat", "shared"), gl_render(case, "depth", "shared")
+    np.testing.assert_array_equal(with_gs.triangle_id, without_gs.triangle_id)
+    covered = with_gs.coverage
+    assert np.count_nonzero(with_gs.depth[covered] != without_gs.depth[covered]) > 100
+    np.testing.assert_array_equal(without_gs.depth, numpy_render(case, "depth").depth)
+
+    monkeypatch.setattr(setup_module, "viewport_transform", lambda clip, size, fused=True: viewport_transform(clip, size, fused=False))
+    unfused = sr.render(case_mesh(case), case.camera, case.size, "depth", **case.args())
+    np.testing.assert_array_equal(unfused.triangle_id, with_gs.triangle_id)
+    np.testing.assert_array_equal(unfused.depth, with_gs.depth)
+
+
+# --------------------------------------------------------------------------- every scene of scenes/
+
+
+def scene_panels() -> list:
+    """(id, Scene) of every scene file of scenes/ and every panel of its figure."""
+    from softraster.figures import is_figure_file, load_figure
+    from softraster.scene import load_scene
+
+    panels = []
+    for path in sorted((REPO / "scenes").glob("*.toml")):
+        try:
+            if is_figure_file(path):
+                panels += [(f"{path.stem}#{k + 1}", panel.scene) for k, panel in enumerate(load_figure(path).panels)]
+            else:
+                panels.append((path.stem, load_scene(path)))
+        except sr.SceneError as error:  # a missing shared mesh: reported by the test, not at collection
+            panels.append((path.stem, error))
+    return panels
+
+
+def scene_measurements(scene) -> list[tuple[str, str, dict, list[str]]]:
+    """(shading, mode, metrics, failures) of one scene in every shading and both modes."""
+    results = []
+    for shading in SHADINGS:
+        variant = scene.replace(shading=shading)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sr.SoftrasterWarning)
+            reference = variant.render()
+            for mode in MODES:
+                metrics = compare_framebuffers(reference, variant.render(backend="gl", mode=mode))
+                results.append((shading, mode, metrics, tolerance_failures(metrics, mode, tolerances_for(shading, mode))))
+    return results
+
+
+@pytest.mark.parametrize("name, scene", [pytest.param(n, s, id=n) for n, s in scene_panels()])
+def test_every_scene_panel_in_every_shading_and_mode(name, scene):
+    """Issue 4's acceptance on every scene of scenes/ (each panel of a figure), every shading, both modes."""
+    if isinstance(scene, Exception):
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(str(scene), pytrace=False)
+        pytest.skip(str(scene))
+    bad = [f"{shading} {mode}: {failures}\n  {summary(metrics)}" for shading, mode, metrics, failures in scene_measurements(scene) if failures]
+    assert not bad, f"{name}:\n" + "\n".join(bad)
+
+
+# --------------------------------------------------------------------------- the table of measurements
+
+
+def measurement_table(cases=CASES) -> list[str]:
+    """One line per case x shading x mode with the main metrics (``python tests/test_gl_parity.py``)."""
+    from softraster.gl import renderer_info
+
+    info = renderer_info()
+    lines = [f"# {info['renderer']} / {info['version']}"]
+    for case in cases:
+        for shading in case.shadings:
+            for mode in MODES:
+                metrics, _, _ = measure(case, shading, mode)
+                failures = tolerance_failures(metrics, mode, tolerances_for(shading, mode, case))
+                lines.append(f"{case.name:34s} {shading:12s} {mode:6s} {'FAIL ' + str(failures) if failures else 'ok'}  {summary(metrics)}")
+    return lines
+
+
+def scene_table() -> list[str]:
+    lines = []
+    for name, scene in scene_panels():
+        if isinstance(scene, Exception):
+            lines.append(f"{name:34s} skipped: {scene}")
+            continue
+        for shading, mode, metrics, failures in scene_measurements(scene):
+            lines.append(f"{name:34s} {shading:12s} {mode:6s} {'FAIL ' + str(failures) if failures else 'ok'}  {summary(metrics)}")
+    return lines
+
+
+if __name__ == "__main__":
+    import sys
+
+    wanted = set(sys.argv[1:])
+    print("\n".join(measurement_table([c for c in CASES if not wanted or c.name in wanted])))
+    if not wanted or "scenes" in wanted:
+        print("\n".join(scene_table()))
