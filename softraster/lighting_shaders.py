@@ -46,20 +46,26 @@ def _corner_values(fragments: Fragments, context: ShadingContext, per_vertex: np
 
 
 def _warn_degenerate(context: ShadingContext, count: int, where: str) -> None:
-    if count:
-        context.warnings.append(f"{count} {where} with a zero-length normal shaded with the ambient term only")
+    context.note_degenerate(where, count)
+
+
+def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:
+    """(V, 4) float64: the lighting at every vertex (Gouraud's vertex stage), once per render."""
+    if "gouraud" not in context.cache:
+        vertices = context.vertices
+        vertex_color, degenerate = phong_lighting(
+            vertices.world_position, vertices.world_normal, context.camera.eye, context.lights, context.material
+        )
+        used = np.zeros(vertex_color.shape[0], bool)
+        used[context.mesh.faces] = True
+        _warn_degenerate(context, int((degenerate & used).sum()), "vertices")
+        context.cache["gouraud"] = vertex_color
+    return context.cache["gouraud"]
 
 
 def gouraud_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """Lighting at the vertices, colours interpolated with the fragments' barycentrics."""
-    vertices = context.vertices
-    vertex_color, degenerate = phong_lighting(
-        vertices.world_position, vertices.world_normal, context.camera.eye, context.lights, context.material
-    )
-    used = np.zeros(vertex_color.shape[0], bool)
-    used[context.mesh.faces[np.unique(fragments.face)]] = True
-    _warn_degenerate(context, int((degenerate & used).sum()), "vertices")
-    return interpolate_attribute(fragments.bary, _corner_values(fragments, context, vertex_color))
+    return interpolate_attribute(fragments.bary, _corner_values(fragments, context, gouraud_vertex_colors(context)))
 
 
 def phong_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
@@ -99,5 +105,5 @@ def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
 
 register_shader("gouraud", gouraud_shader)
 register_shader("phong", phong_shader)
-register_shader("flat", flat_shader)
+register_shader("flat", flat_shader, geometry_stage=True)
 register_shader("normals", normals_shader)

@@ -24,7 +24,7 @@ from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
 from .mesh import Mesh
 from .rasterize import rasterize
-from .shading import ShadingContext, get_shader
+from .shading import ShadingContext, get_shader, uses_geometry_stage
 from .transforms import model_matrix
 from .triangle_setup import setup_triangles
 from .vertex import VertexOutput, vertex_stage
@@ -61,15 +61,19 @@ def clip_coordinates(mesh: Mesh, camera: Camera, size, model=None) -> np.ndarray
     return vertex_output(mesh, camera, size, model).clip
 
 
-def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none"):
+def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none", viewport_fma: bool = True):
     """Stages 2-6 from clip coordinates (V, 4) float32 and faces (F, 3) int64.
+
+    viewport_fma: round the viewport transform of the mesh's vertices as llvmpipe does for a
+    program without a geometry shader (fused multiply-add); False for one with (see
+    :func:`softraster.shading.register_shader`).
 
     Returns (fragments, stats) with stats = dict(dropped_nonfinite, triangles_rasterized,
     fragments_tested).
     """
     size = validate_size(size)
     clipped = clip_triangles(clip, faces)
-    triangles = setup_triangles(clipped, size, cull)
+    triangles = setup_triangles(clipped, size, cull, viewport_fma)
     visible = depth_test(rasterize(triangles, size), triangles, size[0] * size[1])
     fragments = interpolate_fragments(visible, triangles, size)
     stats = {
@@ -112,18 +116,6 @@ def framebuffer_from_fragments(fragments: Fragments, color, background, info=Non
     )
 
 
-def _merged_warnings(messages: list[str]) -> list[str]:
-    """Shaders warn once per chunk ("N pixels with ..."): add the counts of equal messages."""
-    totals: dict[str, int] = {}
-    for message in messages:
-        count, _, rest = message.partition(" ")
-        if count.isdigit():
-            totals[rest] = totals.get(rest, 0) + int(count)
-        else:
-            totals[message] = totals.get(message, 0)
-    return [f"{count} {rest}" if count else rest for rest, count in totals.items()]
-
-
 def render(
     mesh: Mesh,
     camera: Camera,
@@ -135,18 +127,20 @@ def render(
     light=None,
     material=None,
     backend: str = "numpy",
+    gl_mode: str = "full",
 ) -> Framebuffer:
     """Render a mesh: visibility by the numpy pipeline (or GL with backend="gl"), then shading.
 
     size: (W, H) pixels; shading: a name of :func:`softraster.shading.shading_names`;
     model: 4x4 model matrix (default identity); cull: "none", "back" or "front";
     background: RGB(A) where nothing is drawn; light: a PointLight or a list of them;
-    material: a Material (both for the lit shadings).
+    material: a Material (both for the lit shadings); gl_mode: with backend="gl", "full" (GL
+    transforms the vertices) or "shared" (GL gets softraster's clip coordinates).
     """
     if backend == "gl":
         from .gl import render_gl
 
-        return render_gl(mesh, camera, size, shading, model, cull, background, light, material)
+        return render_gl(mesh, camera, size, shading, model, cull, background, light, material, mode=gl_mode)
     if backend != "numpy":
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
     _check_inputs(mesh, camera)
@@ -154,7 +148,7 @@ def render(
     background_color = _background(background)
     model = _validated_model(model)
     vertices = vertex_output(mesh, camera, size, model)
-    fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, cull)
+    fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, cull, not uses_geometry_stage(shading))
     if stats["dropped_nonfinite"]:
         warnings.warn(
             f"mesh '{mesh.name}': {stats['dropped_nonfinite']} triangle(s) with NaN or infinite vertices dropped",
@@ -167,6 +161,6 @@ def render(
     context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=model, lights=lights, material=material)
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats}
     framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), background_color, info)
-    for message in _merged_warnings(context.warnings):
+    for message in context.warnings():
         warnings.warn(message, SoftrasterWarning, stacklevel=2)
     return framebuffer

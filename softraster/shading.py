@@ -11,6 +11,7 @@ registers the report's two depth views; :mod:`softraster.lighting_shaders` adds 
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -39,16 +40,43 @@ class ShadingContext:
     model: np.ndarray
     lights: tuple = ()
     material: object = None
-    warnings: list = field(default_factory=list)
+    cache: dict = field(default_factory=dict)
+    degenerate: Counter = field(default_factory=Counter)
+
+    def note_degenerate(self, where: str, count: int) -> None:
+        """Count ``count`` vertices, pixels or faces (``where``) shaded from a zero-length normal."""
+        if count:
+            self.degenerate[where] += count
+
+    def warnings(self) -> list[str]:
+        """The messages of what the shaders replaced, one per kind, with the totals."""
+        return [f"{count} {where} with a zero-length normal shaded with the ambient term only"
+                for where, count in sorted(self.degenerate.items())]
 
 
 Shader = Callable[[Fragments, ShadingContext], np.ndarray]
 _SHADERS: dict[str, Shader] = {}
+_GEOMETRY_STAGE: set[str] = set()
 
 
-def register_shader(name: str, shader: Shader) -> None:
-    """Make ``shader`` available as ``render(..., shading=name)``."""
+def register_shader(name: str, shader: Shader, geometry_stage: bool = False) -> None:
+    """Make ``shader`` available as ``render(..., shading=name)``.
+
+    geometry_stage: whether its GL twin runs a geometry shader (the report's flat shading).
+    llvmpipe then does the viewport transform of *every* vertex without a fused multiply-add,
+    and softraster's rasterizer follows it (:func:`uses_geometry_stage`).
+    """
     _SHADERS[name] = shader
+    if geometry_stage:
+        _GEOMETRY_STAGE.add(name)
+    else:
+        _GEOMETRY_STAGE.discard(name)
+
+
+def uses_geometry_stage(name: str) -> bool:
+    """Whether the shading ``name`` has a geometry stage in GL (changes the viewport rounding)."""
+    get_shader(name)
+    return name in _GEOMETRY_STAGE
 
 
 def shading_names() -> tuple[str, ...]:

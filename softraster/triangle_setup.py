@@ -97,15 +97,18 @@ def depth_plane(window: np.ndarray, swap_first_two: np.ndarray) -> np.ndarray:
     return np.stack([a0, dzdx, dzdy], axis=1).astype(np.float32)
 
 
-def setup_triangles(clipped: ClippedTriangles, size: tuple[int, int], cull: str = "none") -> SetupTriangles:
+def setup_triangles(
+    clipped: ClippedTriangles, size: tuple[int, int], cull: str = "none", viewport_fma: bool = True
+) -> SetupTriangles:
     """Divide, map to the viewport, snap and cull the clipped triangles.
 
-    clipped: the clipper's output (T0 triangles); size: (W, H); cull: "none", "back" or "front".
+    clipped: the clipper's output (T0 triangles); size: (W, H); cull: "none", "back" or "front";
+    viewport_fma: fused viewport rounding for the mesh's own vertices (never for the clipper's).
     Returns :class:`SetupTriangles` with T <= T0 triangles, in draw order.
     """
     if cull not in CULL_MODES:
         raise ParameterError("cull", f"one of {', '.join(CULL_MODES)}", cull)
-    fused = ~clipped.created if clipped.weights is not None else True
+    fused = (~clipped.created if clipped.weights is not None else True) & viewport_fma
     window = viewport_transform(clipped.clip, size, fused=fused)  # (T, 3, 3) float32
     fixed = snap(window[..., :2])
     area = signed_area(fixed)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import softraster as sr
+import softraster.conventions
 from reference import brute_force
 
 SIZE = (48, 40)
@@ -109,3 +110,19 @@ def test_depth_and_linear_depth_of_a_plane_at_known_distance(distance):
     np.testing.assert_allclose(depth.depth[covered], expected, atol=2e-7)
     linear = sr.render(plane, camera, (16, 12), "linear_depth", model=model)
     np.testing.assert_allclose(linear.color[covered][:, 0], distance / far, rtol=2e-6)
+
+
+def test_corner_exactly_on_a_plane_and_at_w_zero_clips_without_error():
+    # a corner at w = 0 with x = 0 lies on several planes at once: Mesa keeps it *and* starts a
+    # crossing there, so one pass can add more than one corner (regression: IndexError)
+    faces = np.array([[0, 1, 2]])
+    degenerate = np.array([(0.0, 0.0, 0.5, 0.0), (3.0, 0.0, 0.0, 1.0), (0.0, 0.5, 0.0, 1.0)], np.float32)
+    fragments, _ = sr.rasterize_clip(degenerate, faces, SIZE)
+    assert fragments.count == 0  # what is left of it has no area
+    clip = np.array([(0.0, -0.2, 0.0, 0.0), (3.0, 0.0, 0.0, 1.0), (0.0, 0.5, 0.0, 1.0)], np.float32)
+    fragments, stats = sr.rasterize_clip(clip, faces, SIZE)
+    reference_id, _, _, margin = brute_force(clip.astype(np.float64), faces, SIZE)
+    covered = np.zeros(SIZE[::-1], bool)
+    covered.reshape(-1)[softraster.conventions.window_pixels_to_image(fragments.pixel, SIZE)] = True
+    assert covered.sum() > 100 and stats["triangles_rasterized"] >= 2
+    assert not np.any((covered != (reference_id >= 0)) & (margin >= 1.0 / 128))

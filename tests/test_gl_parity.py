@@ -43,14 +43,6 @@ REPO = Path(__file__).resolve().parent.parent
 #: Wider tolerances, (shading, mode) -> {tolerance key: limit (None: dropped)}, each with its
 #: measured reason. Case-specific ones are in Case.exceptions.
 EXCEPTIONS = {
-    # llvmpipe runs the viewport transform of a program WITH a geometry shader in C
-    # (draw_pt_post_vs.c / draw_cliptest_tmp.h: x * (1/w) * scale + trans, two roundings), but
-    # fuses it (LLVM fmuladd) in the vertex shader of a program WITHOUT one, and softraster models
-    # the latter. The flat program's window z (and so its float32 depth plane) differs by ulps:
-    # measured up to 5.7e-6 (95 ulp, cull_front_torus), 1.55e-6 (odd_size_257x193). Instead of a
-    # tolerance, test_parity checks the flat program's depth *exactly* against softraster with an
-    # unfused viewport (numpy_render_unfused); the bound here is only the full-mode one.
-    ("flat", "shared"): {"depth_max_abs": 1e-5},
     # Rounding ties: a colour exactly on a half level (k + 0.5) / 255 rounds to k or k + 1 by one
     # float32 ulp. The default ambient k_a = 0.1 is 25.5 levels (Gouraud's unlit pixels
     # interpolate the constant 0.1; llvmpipe lands an ulp either side): measured 2.0 % of all
@@ -225,22 +217,6 @@ def numpy_render(case: Case, shading: str):
         return sr.render(case_mesh(case), case.camera, case.size, shading, **case.args())
 
 
-@functools.lru_cache(maxsize=8)
-def numpy_render_unfused(case: Case):
-    """softraster's depth view with every vertex's viewport transform unfused, as llvmpipe does
-    it for a program with a geometry shader (see EXCEPTIONS[("flat", "shared")])."""
-    from unittest import mock
-
-    import softraster.triangle_setup as setup_module
-    from softraster.conventions import viewport_transform
-
-    def unfused(clip, size, fused=True):
-        return viewport_transform(clip, size, fused=False)
-
-    with mock.patch.object(setup_module, "viewport_transform", unfused):
-        return numpy_render(case.__class__(**{**case.__dict__, "name": case.name + "/unfused"}), "depth")
-
-
 def gl_render(case: Case, shading: str, mode: str):
     from softraster.gl import render_gl
 
@@ -276,10 +252,9 @@ def test_parity(case, shading, mode):
     fragcoord_z, covered = candidate.info["fragcoord_z"], candidate.coverage
     np.testing.assert_array_equal(np.clip(fragcoord_z[covered], 0, 1), candidate.depth[covered])
     assert candidate.info["backend"] == "gl" and candidate.info["mode"] == mode
-    if (shading, mode) == ("flat", "shared"):  # the geometry-shader path, exactly (see EXCEPTIONS)
-        unfused = numpy_render_unfused(case)
-        np.testing.assert_array_equal(unfused.triangle_id, candidate.triangle_id)
-        np.testing.assert_array_equal(unfused.depth, candidate.depth)
+    if mode == "shared":  # coverage, faces and depth to the last bit, on every program
+        np.testing.assert_array_equal(reference.triangle_id, candidate.triangle_id)
+        np.testing.assert_array_equal(reference.depth, candidate.depth)
 
 
 # --------------------------------------------------------------------------- the GL renderer itself
@@ -518,25 +493,21 @@ def test_random_clip_space_triangles_match_exactly(seed):
     assert metrics["depth_max_abs"] <= TOLERANCES["shared"]["depth_max_abs"], summary(metrics)
 
 
-def test_flat_program_depth_is_the_unfused_viewport_of_llvmpipe(monkeypatch):
-    """The reason of the ("flat", "shared") exception, measured: GL's flat program (with a
-    geometry shader) and its depth program (without) draw the same pixels with the same faces
-    but not the same depth; the flat program's depth is exactly softraster's when softraster's
-    viewport transform is made unfused (two roundings) for every vertex."""
-    import softraster.triangle_setup as setup_module
-    from softraster.conventions import viewport_transform
-
+def test_flat_program_depth_is_the_unfused_viewport_of_llvmpipe():
+    """Why softraster's "flat" rasterizes with an unfused viewport transform: llvmpipe runs the
+    viewport of a program WITH a geometry shader in C (x * (1/w) * scale + trans, two roundings)
+    and fuses it (LLVM fmuladd) in a program WITHOUT one. GL's flat program and its depth program
+    draw the same pixels with the same faces but not the same depth; softraster reproduces each
+    exactly (shading.register_shader(..., geometry_stage=True))."""
     case = next(c for c in CASES if c.name == "odd_size_257x193")
     with_gs, without_gs = gl_render(case, "flat", "shared"), gl_render(case, "depth", "shared")
     np.testing.assert_array_equal(with_gs.triangle_id, without_gs.triangle_id)
     covered = with_gs.coverage
     assert np.count_nonzero(with_gs.depth[covered] != without_gs.depth[covered]) > 100
     np.testing.assert_array_equal(without_gs.depth, numpy_render(case, "depth").depth)
-
-    monkeypatch.setattr(setup_module, "viewport_transform", lambda clip, size, fused=True: viewport_transform(clip, size, fused=False))
-    unfused = sr.render(case_mesh(case), case.camera, case.size, "depth", **case.args())
-    np.testing.assert_array_equal(unfused.triangle_id, with_gs.triangle_id)
-    np.testing.assert_array_equal(unfused.depth, with_gs.depth)
+    flat = numpy_render(case, "flat")
+    np.testing.assert_array_equal(flat.triangle_id, with_gs.triangle_id)
+    np.testing.assert_array_equal(flat.depth, with_gs.depth)
 
 
 # --------------------------------------------------------------------------- every scene of scenes/
