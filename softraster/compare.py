@@ -5,11 +5,19 @@ against :data:`TOLERANCES` of the input mode. "Same-triangle pixels" are the pix
 renders drew the same face: colour, barycentrics and depth are compared there, because the
 numpy renderer shades *deferred* from its visibility result and a pixel that shows different
 faces in the two renders has no common value to compare.
+
+Scenes against OpenGL (``softraster compare``, :func:`softraster.testing.assert_gl_parity`):
+:func:`compare_scene` / :func:`compare_render` render both backends and return a
+:class:`SceneComparison` (metrics, the tolerances of :func:`tolerances_for` with the measured
+:data:`EXCEPTIONS`, failures, a text report, JSON, a heat map and a side-by-side image);
+:func:`scene_file_scenes` expands a figure file into its panels.
 """
 
 from __future__ import annotations
 
 import math
+import os
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -208,3 +216,281 @@ def summary(metrics: dict) -> str:
         f"({metrics['unorm8_half_level_ties']} half-level ties) "
         f"max level {metrics['unorm8_max_level_diff']} (all {metrics['unorm8_max_level_diff_all']})"
     )
+
+
+# --------------------------------------------------------------------------- scenes: numpy against GL
+#
+# What `softraster compare` and softraster.testing.assert_gl_parity do: render a scene with both
+# backends, measure with compare_framebuffers, check the tolerances of the input mode (with the
+# measured exceptions below), report as text or JSON, and draw the difference. The heat map,
+# tolerance specs and JSON conversion are softraster.golden's (imported where used: golden
+# imports this module).
+
+#: Wider tolerances of issue 4's acceptance per (shading, mode): {tolerance key: limit (None:
+#: the bound is dropped)}, each with its measured reason. tests/test_gl_parity.py checks every
+#: case against TOLERANCES with these; case-specific ones live there beside their case.
+EXCEPTIONS = {
+    # Rounding ties: a colour exactly on a half level (k + 0.5) / 255 rounds to k or k + 1 by one
+    # float32 ulp. The default ambient k_a = 0.1 is 25.5 levels (Gouraud's unlit pixels
+    # interpolate the constant 0.1; llvmpipe lands an ulp either side): measured 2.0 % of all
+    # pixels on icosphere, 14 % on near_plane_cuts_sphere (its inside is unlit). A zero normal
+    # component is 0.5 = 127.5 levels in the normals view: 1 pixel of 91 on tiny_framebuffer_13x7.
+    # Every such pixel is counted as a tie (HALF_LEVEL_TIE); without the ties the 8-bit images
+    # are identical (>= 99.99 %).
+    ("gouraud", "full"): {"unorm8_identical_fraction_min": None, "unorm8_identical_fraction_excluding_ties_min": 0.999},
+    ("normals", "full"): {"unorm8_identical_fraction_min": None, "unorm8_identical_fraction_excluding_ties_min": 0.999},
+}
+
+#: Input modes of the GL renderer, the default first.
+MODES = ("shared", "full")
+#: Pixels of each list shown in a text report.
+PIXELS_IN_REPORT = 10
+
+
+def tolerances_for(shading: str, mode: str, extra: dict | None = None) -> dict:
+    """The acceptance of ``mode`` (:data:`TOLERANCES`) for ``shading``, with :data:`EXCEPTIONS`
+    and then ``extra`` ({key: limit or None}) applied; a limit of None drops that bound."""
+    if mode not in TOLERANCES:
+        raise ParameterError("mode", f"one of {', '.join(TOLERANCES)}", mode)
+    tolerances = dict(TOLERANCES[mode])
+    for changes in (EXCEPTIONS.get((shading, mode), {}), extra or {}):
+        for key, limit in changes.items():
+            if limit is None:
+                tolerances.pop(key, None)
+            else:
+                tolerances[key] = limit
+    return tolerances
+
+
+def resolve_tolerances(shading: str, mode: str, overrides=None) -> dict:
+    """The tolerances of a numpy-vs-GL comparison: :func:`tolerances_for` (shading, mode), then
+    ``overrides``, validated.
+
+    overrides: None; a dict {key: limit or None} (None drops the bound); or specs as the command
+    line takes them (a string or a list of strings): ``"color_max_abs=1e-3"``, ``"ssim_min=0.99"``,
+    ``"depth_max_abs=none"``, or a profile name of softraster.golden.TOLERANCE_PROFILES (``exact``,
+    ``shared``, ``full``), whose bounds are added. A key is a scalar metric of
+    :func:`compare_framebuffers` (a ceiling) or METRIC_min (a floor); unknown keys raise
+    ParameterError naming the closest one.
+    """
+    from .golden import parse_tolerances
+
+    base = tolerances_for(shading, mode)
+    if overrides is None:
+        return base
+    if isinstance(overrides, dict):
+        specs = [f"{key}={'none' if limit is None else repr(limit)}" for key, limit in overrides.items()]
+    elif isinstance(overrides, str):
+        specs = [overrides]
+    else:
+        specs = [str(spec) for spec in overrides]
+    dropped = [f"{key}=none" for key in TOLERANCES[mode] if key not in base]
+    kept = [f"{key}={limit!r}" for key, limit in base.items()]
+    return parse_tolerances([mode, *dropped, *kept, *specs])
+
+
+@dataclass(frozen=True)
+class SceneComparison:
+    """One numpy-vs-GL comparison: the numpy render ``reference``, the GL render ``candidate``
+    (its ``info`` has the renderer strings), the ``metrics`` of :func:`compare_framebuffers`, the
+    ``tolerances`` checked and the ``failures`` (readable lines, [] when all hold).
+
+    name: the scene's name (a figure panel: ``<figure>#<k>``); label: the figure panel's caption
+    (None for a plain scene); path: the scene file (None for scenes made in code).
+    """
+
+    name: str
+    label: str | None
+    path: str | None
+    shading: str
+    mode: str
+    tolerances: dict
+    metrics: dict
+    failures: list
+    reference: Framebuffer
+    candidate: Framebuffer
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.reference.size
+
+    @property
+    def renderer(self) -> str:
+        return str(self.candidate.info.get("renderer", "?"))
+
+    @property
+    def gl_version(self) -> str:
+        return str(self.candidate.info.get("gl_version", "?"))
+
+    @property
+    def title(self) -> str:
+        """The scene's name, with the panel's label for a figure panel."""
+        return f"{self.name} ({self.label})" if self.label else self.name
+
+    def difference(self) -> np.ndarray:
+        """(H, W) float64: the largest |colour difference| over RGBA per pixel (inf for NaN)."""
+        difference = difference_map(self.reference, self.candidate).astype(np.float64)
+        difference[np.isnan(difference)] = np.inf
+        return difference
+
+    def heat_map(self, scale: float | None = None) -> tuple[np.ndarray, float]:
+        """((H, W, 3) uint8, scale): the colour difference from black (none) through red and
+        yellow to white (``scale``, default the largest finite difference); coverage mismatches
+        magenta (softraster.golden.heat_map)."""
+        from .golden import heat_map
+
+        difference = self.difference()
+        finite = difference[np.isfinite(difference)]
+        if scale is None:
+            scale = float(finite.max()) if finite.size else 0.0
+        mismatch = self.reference.coverage != self.candidate.coverage
+        return heat_map(difference, scale or None, mismatch), scale
+
+    def side_by_side(self, scale: float | None = None) -> np.ndarray:
+        """(H', W', 3) uint8: numpy | GL | difference heat map, labelled, with the scene's name and
+        the renderer above and the verdict below (softraster.figures.contact_sheet)."""
+        from .figures import contact_sheet, panel_image
+
+        heat, used = self.heat_map(scale)
+        width, height = self.size
+        labels = ["numpy (softraster)", f"GL ({self.mode})", f"|difference|, white = {used:.3g}"]
+        verdict = "PASS" if self.passed else "FAIL: " + "; ".join(self.failures)
+        caption = (f"{verdict}. Coverage mismatches (magenta) {self.metrics['coverage_mismatches']}, colour max "
+                   f"|diff| {self.metrics['color_max_abs']:.3g}, 8-bit identical "
+                   f"{self.metrics['unorm8_identical_fraction']:.4%}.")
+        title = f"{self.title}: {self.shading}, {width}x{height}, {self.renderer}"
+        sheet = contact_sheet([panel_image(self.reference.color), panel_image(self.candidate.color), heat],
+                              labels, title=title, caption=caption, columns=3)
+        return sheet.image
+
+    def report(self) -> str:
+        """A readable multi-line report (what ``softraster compare`` prints)."""
+        m = self.metrics
+        width, height = self.size
+        p = m["color_percentiles"]
+
+        def number(value, digits=3):
+            return "n/a" if value is None else (f"{value:.{digits}g}" if math.isfinite(value) else str(value))
+
+        def pixels(key):
+            shown = m[key][:PIXELS_IN_REPORT].tolist()
+            more = len(m[key]) - len(shown)
+            return (" at (row, col) " + ", ".join(f"({r}, {c})" for r, c in shown) + (f", ... {more} more" if more else "")
+                    ) if shown else ""
+
+        lines = [
+            f"{self.title}: {self.shading}, {width}x{height}, mode {self.mode}: {'PASS' if self.passed else 'FAIL'}",
+            f"  GL          {self.renderer}; OpenGL {self.gl_version}",
+            f"  coverage    {m['coverage_mismatches']} mismatches of {m['covered_union']} covered pixels "
+            f"({m['coverage_mismatch_fraction']:.3g}; numpy only {m['only_reference']}, GL only {m['only_candidate']})"
+            + pixels("coverage_mismatch_pixels"),
+            f"  triangles   {m['same_triangle']} of {m['covered_both']} pixels covered by both show the same face; "
+            f"{m['triangle_id_mismatches']} differ ({m['triangle_id_mismatches_tied']} exact depth ties, "
+            f"{m['triangle_id_mismatches_not_tied']} not tied)" + pixels("triangle_id_mismatch_pixels"),
+            f"  depth       max |diff| {number(m['depth_max_abs'])} = {m['depth_max_ulps']} float32 ulp "
+            f"(same-face pixels; {number(m['depth_max_abs_covered_both'])} over all pixels covered by both)",
+            f"  colour      max |diff| {number(m['color_max_abs'])}; percentiles p50 {number(p[50.0])}, "
+            f"p99 {number(p[99.0])}, p99.9 {number(p[99.9])} (same-face pixels, max over RGBA); "
+            f"barycentrics {number(m['bary_max_abs'])}",
+            f"  8-bit       {m['unorm8_identical_fraction']:.4%} of pixels identical "
+            f"({m['unorm8_half_level_ties']} half-level ties; {m['unorm8_identical_fraction_excluding_ties']:.4%} "
+            f"without them); max {m['unorm8_max_level_diff']} level(s) on same-face pixels, "
+            f"{m['unorm8_max_level_diff_all']} on all",
+            f"  image       PSNR {number(m['psnr'], 4)} dB, SSIM {number(m['ssim'], 6)} (RGB clamped to [0, 1], data_range 1)",
+            "  tolerances  " + ", ".join(f"{key[:-4]} >= {limit}" if key.endswith("_min") else f"{key} <= {limit}"
+                                         for key, limit in self.tolerances.items()),
+        ]
+        lines += [f"  EXCEEDED    {failure}" for failure in self.failures]
+        return "\n".join(lines)
+
+    def to_json(self) -> dict:
+        """JSON-ready dict: the scene, the GL strings, verdict, tolerances and every metric
+        (pixel lists cut to softraster.golden.MAX_PIXELS_IN_JSON; their counts are complete)."""
+        from .golden import json_ready
+
+        width, height = self.size
+        return json_ready({
+            "name": self.name,
+            "label": self.label,
+            "scene_file": self.path,
+            "shading": self.shading,
+            "mode": self.mode,
+            "size": [width, height],
+            "renderer": self.renderer,
+            "gl_version": self.gl_version,
+            "gl_vendor": str(self.candidate.info.get("gl_vendor", "?")),
+            "passed": self.passed,
+            "failures": list(self.failures),
+            "tolerances": self.tolerances,
+            "metrics": {k: v for k, v in self.metrics.items()},
+        })
+
+    def write_images(self, folder, scale: float | None = None, stem: str | None = None) -> dict[str, str]:
+        """Write ``<stem>.<mode>.diff.png`` (the heat map, W x H) and ``<stem>.<mode>.side_by_side.png``
+        into ``folder`` (atomically; ``stem`` defaults to the name as a file name); returns
+        {"diff": path, "side_by_side": path}."""
+        from .golden import slug
+        from .image_io import save_png
+
+        stem = os.path.join(os.fspath(folder), f"{stem or slug(self.name)}.{self.mode}")
+        heat, used = self.heat_map(scale)
+        paths = {"diff": f"{stem}.diff.png", "side_by_side": f"{stem}.side_by_side.png"}
+        save_png(heat, paths["diff"])
+        save_png(self.side_by_side(used), paths["side_by_side"])
+        return paths
+
+
+def check_comparison(name, shading: str, mode: str, reference: Framebuffer, candidate: Framebuffer,
+                     tolerances=None, label: str | None = None, path: str | None = None) -> SceneComparison:
+    """Measure ``candidate`` (GL) against ``reference`` (numpy) and check the tolerances
+    (:func:`resolve_tolerances` of ``shading``, ``mode`` and ``tolerances``)."""
+    from .golden import check_tolerances
+
+    resolved = resolve_tolerances(shading, mode, tolerances)
+    metrics = compare_framebuffers(reference, candidate)
+    return SceneComparison(name=name, label=label, path=path, shading=shading, mode=mode, tolerances=resolved,
+                           metrics=metrics, failures=check_tolerances(metrics, resolved),
+                           reference=reference, candidate=candidate)
+
+
+def compare_scene(scene, mode: str = "shared", tolerances=None, label: str | None = None) -> SceneComparison:
+    """Render a :class:`softraster.scene.Scene` with numpy and with GL (input ``mode``) and
+    compare. Raises GLUnavailableError without OpenGL."""
+    if mode not in MODES:
+        raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
+    resolve_tolerances(scene.shading, mode, tolerances)  # bad tolerances fail before rendering
+    candidate = scene.render(backend="gl", mode=mode)
+    reference = scene.render()
+    return check_comparison(scene.name, scene.shading, mode, reference, candidate, tolerances, label, scene.path)
+
+
+def compare_render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cull: str = "none",
+                   background=(0.0, 0.0, 0.0, 1.0), light=None, material=None, *, mode: str = "shared",
+                   tolerances=None, name: str | None = None) -> SceneComparison:
+    """:func:`compare_scene` for the arguments of :func:`softraster.render` instead of a Scene."""
+    from .gl import render_gl
+    from .pipeline import render
+
+    if mode not in MODES:
+        raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
+    resolve_tolerances(shading, mode, tolerances)
+    arguments = dict(model=model, cull=cull, background=background, light=light, material=material)
+    candidate = render_gl(mesh, camera, size, shading, mode=mode, **arguments)
+    reference = render(mesh, camera, size, shading, **arguments)
+    return check_comparison(name or getattr(mesh, "name", "mesh"), shading, mode, reference, candidate, tolerances)
+
+
+def scene_file_scenes(path) -> list[tuple[str | None, object]]:
+    """(label, Scene) of a scene file: [(None, scene)] for a plain scene, one (panel label, Scene)
+    per panel for a figure file (a ``[figure]`` table; the panels' scenes are named
+    ``<figure>#<k>``, see softraster.figures.load_figure). SceneError for a bad file."""
+    from .figures import is_figure_file, load_figure
+    from .scene import load_scene
+
+    if is_figure_file(path):
+        return [(panel.label, panel.scene) for panel in load_figure(path).panels]
+    return [(None, load_scene(path))]

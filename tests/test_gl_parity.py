@@ -24,7 +24,8 @@ import numpy as np
 import pytest
 
 import softraster as sr
-from softraster.compare import TOLERANCES, compare_framebuffers, summary, tolerance_failures
+from softraster.compare import EXCEPTIONS, TOLERANCES, compare_framebuffers, scene_file_scenes, summary, tolerance_failures
+from softraster.compare import tolerances_for as compare_tolerances_for
 
 try:
     from helpers import window_to_clip
@@ -40,20 +41,9 @@ SHADINGS = ("depth", "linear_depth", "gouraud", "phong", "flat", "normals")
 MODES = ("shared", "full")
 REPO = Path(__file__).resolve().parent.parent
 
-#: Wider tolerances, (shading, mode) -> {tolerance key: limit (None: dropped)}, each with its
-#: measured reason. Case-specific ones are in Case.exceptions.
-EXCEPTIONS = {
-    # Rounding ties: a colour exactly on a half level (k + 0.5) / 255 rounds to k or k + 1 by one
-    # float32 ulp. The default ambient k_a = 0.1 is 25.5 levels (Gouraud's unlit pixels
-    # interpolate the constant 0.1; llvmpipe lands an ulp either side): measured 2.0 % of all
-    # pixels on icosphere, 14 % on near_plane_cuts_sphere (its inside is unlit). A zero normal
-    # component is 0.5 = 127.5 levels in the normals view: 1 pixel of 91 on tiny_framebuffer_13x7.
-    # Every such pixel is counted as a tie (compare.HALF_LEVEL_TIE); without the ties the 8-bit
-    # images are identical (>= 99.99 %).
-    ("gouraud", "full"): {"unorm8_identical_fraction_min": None, "unorm8_identical_fraction_excluding_ties_min": 0.999},
-    ("normals", "full"): {"unorm8_identical_fraction_min": None, "unorm8_identical_fraction_excluding_ties_min": 0.999},
-}
-
+#: Wider tolerances per (shading, mode), each with its measured reason: softraster.compare.EXCEPTIONS
+#: (the library applies them too, in `softraster compare` and softraster.testing.assert_gl_parity).
+#: Case-specific ones are in Case.exceptions.
 #: llvmpipe sets up attribute planes in float32 from float32 window positions; on sub-pixel
 #: triangles (area 0.04 .. 0.2 px^2 on spot at fov 10) that costs up to 5.1e-4 in the
 #: barycentrics (numpy: float64 from the same float32 positions), and where the normals of such a
@@ -62,16 +52,8 @@ SUBPIXEL_ATTRIBUTES = {("normals", "shared"): {"color_max_abs": 3e-4}}
 
 
 def tolerances_for(shading: str, mode: str, case=None) -> dict:
-    tolerances = dict(TOLERANCES[mode])
-    extra = dict(EXCEPTIONS.get((shading, mode), {}))
-    if case is not None:
-        extra.update(case.exceptions.get((shading, mode), {}))
-    for key, limit in extra.items():
-        if limit is None:
-            tolerances.pop(key)
-        else:
-            tolerances[key] = limit
-    return tolerances
+    """TOLERANCES[mode] with EXCEPTIONS and the case's own exceptions."""
+    return compare_tolerances_for(shading, mode, case.exceptions.get((shading, mode)) if case is not None else None)
 
 
 # --------------------------------------------------------------------------- meshes
@@ -515,16 +497,10 @@ def test_flat_program_depth_is_the_unfused_viewport_of_llvmpipe():
 
 def scene_panels() -> list:
     """(id, Scene) of every scene file of scenes/ and every panel of its figure."""
-    from softraster.figures import is_figure_file, load_figure
-    from softraster.scene import load_scene
-
     panels = []
     for path in sorted((REPO / "scenes").glob("*.toml")):
         try:
-            if is_figure_file(path):
-                panels += [(f"{path.stem}#{k + 1}", panel.scene) for k, panel in enumerate(load_figure(path).panels)]
-            else:
-                panels.append((path.stem, load_scene(path)))
+            panels += [(scene.name if label is not None else path.stem, scene) for label, scene in scene_file_scenes(path)]
         except sr.SceneError as error:  # a missing shared mesh: reported by the test, not at collection
             panels.append((path.stem, error))
     return panels
