@@ -1,0 +1,180 @@
+"""``softraster golden``: generate, check and diff golden images (see docs/golden.md).
+
+    softraster golden generate SCENES... --out DIR [--backend numpy|gl] [--jobs N]
+    softraster golden check DIR [--tolerance SPEC] [--json]
+    softraster golden diff A B [--out diff.png] [--json]
+
+Exit status: 0 when everything holds, 1 when a check or a bound of diff fails, 2 for bad input
+(unknown scenes, unreadable or incompatible manifests, folders that cannot be written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .. import golden
+from ..compare import summary
+from ..progress import ProgressBar
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "golden",
+        help="generate, check and diff golden images",
+        description="Golden images: reference renders of scene files with a manifest of what made them "
+        "(generate), a re-render and comparison of every one of them (check), and a comparison of any two "
+        "images or arrays with a heat map (diff). See docs/golden.md.",
+    )
+    actions = parser.add_subparsers(dest="action", metavar="ACTION")
+    actions.required = True
+
+    make = actions.add_parser(
+        "generate", help="render scenes into a golden folder",
+        description="Render each scene (scene .toml files, or folders of them) and write, per scene, an 8-bit "
+        "PNG and an .npz (color, depth, triangle_id, bary) into DIR, then DIR/manifest.json. Files are "
+        "content-addressed and the manifest is written last, atomically: an interrupted run leaves the "
+        "previous goldens intact. Output bytes do not depend on --jobs.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    make.add_argument("scenes", nargs="+", metavar="SCENE", help="scene .toml file or folder of them")
+    make.add_argument("--out", required=True, metavar="DIR", help="golden folder (created if missing)")
+    make.add_argument("--backend", choices=golden.BACKENDS, default="numpy", help="renderer")
+    make.add_argument("--jobs", type=_positive_int, default=1, metavar="N", help="render on N processes")
+    make.add_argument("--merge", action="store_true",
+                      help="keep the folder's goldens of scenes not given (default: the folder holds exactly these)")
+    make.add_argument("--force", action="store_true",
+                      help="replace a folder whose manifest is unreadable or of an incompatible version")
+    make.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    make.set_defaults(func=run_generate)
+
+    verify = actions.add_parser(
+        "check", help="re-render a golden folder's scenes and compare",
+        description="Re-render every scene of DIR/manifest.json and compare with the stored arrays. One line "
+        "per scene and a summary; exit status 1 when a scene fails (a tolerance exceeded, a scene file missing "
+        "or changed, a stored file whose sha256 does not match), 2 when the manifest cannot be used.",
+    )
+    verify.add_argument("folder", metavar="DIR", help="golden folder (or its manifest.json)")
+    verify.add_argument("--tolerance", action="append", metavar="SPEC",
+                        help=f"a profile ({', '.join(golden.TOLERANCE_PROFILES)}; default "
+                        f"{golden.DEFAULT_TOLERANCE}) or METRIC=VALUE / METRIC_min=VALUE bounds on the metrics of "
+                        "softraster.compare (e.g. color_max_abs=1e-4, ssim_min=0.99); repeat or separate with commas")
+    verify.add_argument("--backend", choices=golden.BACKENDS, default=None,
+                        help="re-render with this backend (default: the one each golden was made with)")
+    verify.add_argument("--jobs", type=_positive_int, default=1, metavar="N", help="re-render on N processes")
+    verify.add_argument("--json", action="store_true", help="print the report as JSON")
+    verify.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    verify.set_defaults(func=run_check)
+
+    differ = actions.add_parser(
+        "diff", help="compare two images or arrays, with a heat map",
+        description="Compare B with A (reference): PNG images or .npz arrays (softraster's). Two softraster .npz "
+        "files are compared in full (coverage, triangle ids, depth, colour, 8-bit, SSIM); otherwise the colours, "
+        "in 8-bit levels when either side is a PNG. With a bound, exit status 1 when it is exceeded.",
+    )
+    differ.add_argument("reference", metavar="A", help="reference PNG or .npz (e.g. a golden)")
+    differ.add_argument("candidate", metavar="B", help="PNG or .npz to check against A")
+    differ.add_argument("--out", metavar="PNG", help="write the difference heat map here")
+    differ.add_argument("--scale", type=float, default=None,
+                        help="difference drawn white in the heat map (default: the largest)")
+    differ.add_argument("--max-abs", type=float, default=None,
+                        help="a pixel differs when a channel differs by more than this (1/255 = one 8-bit level)")
+    differ.add_argument("--max-differing-fraction", type=float, default=None,
+                        help="the largest fraction of differing pixels allowed (default 0 when --max-abs is given)")
+    differ.add_argument("--ssim-min", type=float, default=None, help="the lowest SSIM allowed")
+    differ.add_argument("--tolerance", action="append", metavar="SPEC",
+                        help="bounds on the metrics as for 'golden check' (arrays: every metric; images: colour)")
+    differ.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    differ.set_defaults(func=run_diff)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
+
+
+def run_generate(arguments: argparse.Namespace) -> int:
+    files = golden.find_scene_files(arguments.scenes)
+    progress = ProgressBar(len(files), enabled=not arguments.no_progress, label="golden")
+    try:
+        result = golden.generate(files, arguments.out, backend=arguments.backend, jobs=arguments.jobs,
+                                 merge=arguments.merge, force=arguments.force, progress=progress)
+    finally:
+        progress.close()
+    print(f"{result.manifest}: {len(result.entries)} scene(s) ({arguments.backend}), {len(result.written)} file(s) "
+          f"written, {len(result.removed)} removed")
+    for entry in result.entries:
+        outputs = entry["outputs"]
+        print(f"    {entry['name']}: {outputs['png']['file']}, {outputs['npz']['file']}")
+    return 0
+
+
+def run_check(arguments: argparse.Namespace) -> int:
+    tolerances = golden.parse_tolerances(arguments.tolerance)
+    manifest = golden.read_manifest(arguments.folder)  # bad manifests fail before the progress bar
+    progress = ProgressBar(len(manifest["scenes"]), enabled=not arguments.no_progress and not arguments.json,
+                           label="golden check")
+    try:
+        report = golden.check(arguments.folder, tolerances=tolerances, backend=arguments.backend,
+                              jobs=arguments.jobs, progress=progress)
+    finally:
+        progress.close()
+    if arguments.json:
+        json.dump(report.to_json(), sys.stdout, indent=2, sort_keys=True)
+        print()
+    else:
+        for result in report.scenes:
+            print(golden.scene_line(result))
+        failed = len(report.failed)
+        verdict = "all passed" if not failed else f"{failed} FAILED"
+        print(f"golden check {report.folder}: {len(report.scenes)} scene(s), {verdict} (made by softraster "
+              f"{report.made_by}, manifest format {report.format_version}; tolerances "
+              f"{', '.join(f'{k}={v}' for k, v in sorted(report.tolerances.items())) or 'none'})")
+    return 0 if report.passed else 1
+
+
+def run_diff(arguments: argparse.Namespace) -> int:
+    comparison = golden.compare(arguments.reference, arguments.candidate)
+    bounded = any(v is not None for v in (arguments.max_abs, arguments.max_differing_fraction, arguments.ssim_min))
+    max_abs = arguments.max_abs if arguments.max_abs is not None else 0.0
+    fraction = arguments.max_differing_fraction if arguments.max_differing_fraction is not None else 0.0
+    failures = golden.image_failures(comparison, max_abs, fraction, arguments.ssim_min) if bounded else []
+    if arguments.tolerance:
+        failures += golden.check_tolerances(comparison.metrics, golden.parse_tolerances(arguments.tolerance))
+    scale = golden.save_heat_map(comparison, arguments.out, arguments.scale) if arguments.out else None
+    metrics = comparison.metrics
+    if arguments.json:
+        report = {
+            "reference": comparison.reference, "candidate": comparison.candidate, "kind": comparison.kind,
+            "eight_bit": comparison.eight_bit, "size": list(comparison.size), "metrics": metrics,
+            "max_abs": comparison.max_abs, "differing_pixels": comparison.differing_count(max_abs),
+            "differing_threshold": max_abs, "heat_map": arguments.out, "heat_map_scale": scale,
+            "failures": failures, "passed": not failures,
+        }
+        json.dump(golden.json_ready(report), sys.stdout, indent=2, sort_keys=True)
+        print()
+    else:
+        width, height = comparison.size
+        units = "8-bit levels" if comparison.eight_bit else "float"
+        print(f"{comparison.candidate} vs {comparison.reference}: {width}x{height}, {comparison.kind} ({units})")
+        if comparison.kind == "arrays":
+            print(f"    {summary(metrics)}")
+        else:
+            print(f"    colour max |difference| {golden._levels(comparison.max_abs, comparison.eight_bit)}, "
+                  f"p99 {metrics['color_percentiles'][99.0]:.3g}, 8-bit identical "
+                  f"{metrics['unorm8_identical_fraction']:.4%}")
+        psnr, ssim = metrics.get("psnr"), metrics.get("ssim")
+        print(f"    PSNR {'n/a' if psnr is None else f'{psnr:.2f} dB'}, SSIM {'n/a' if ssim is None else f'{ssim:.6f}'}"
+              f", pixels differing by more than {max_abs:g}: {comparison.differing_count(max_abs)} "
+              f"({comparison.differing_fraction(max_abs):.4%})")
+        if arguments.out:
+            print(f"    heat map: {arguments.out} (white = {scale:.6g})")
+        for line in failures:
+            print(f"    FAIL {line}")
+    return 1 if failures else 0

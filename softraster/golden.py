@@ -1,0 +1,1106 @@
+"""Golden images: reference renders stored with a manifest, and the checks against them.
+
+A golden folder ``DIR`` holds, per scene, an 8-bit PNG and an ``.npz`` of the float arrays, and
+one ``DIR/manifest.json`` that says what made them (see docs/golden.md for the format)::
+
+    DIR/manifest.json                  written last, atomically: the only file that is ever replaced
+    DIR/<name>.<sha256[:16]>.png       8-bit colour, GL's unorm conversion (image_io.to_unorm8)
+    DIR/<name>.<sha256[:16]>.npz       color, depth, triangle_id, bary as rendered
+
+Output files are *content-addressed*: the 16 hex digits in the name are the start of the file's
+own sha256. A regeneration therefore never overwrites a file that the current manifest points
+to (a file of the same name has the same bytes): it writes the new files beside the old ones,
+replaces the manifest in one rename, and only then removes the files no manifest points to. A
+crash or Ctrl-C at any moment leaves the previous manifest and every file it names intact.
+
+Everything written is deterministic: PNGs from PIL carry no time chunk (IHDR, IDAT, IEND only),
+``.npz`` files are zip archives written here with a fixed entry date (:func:`npz_bytes`), and the
+manifest is sorted JSON with no timestamp. Output bytes do not depend on ``jobs``.
+
+Comparisons reuse :func:`softraster.compare.compare_framebuffers`; this module adds what a
+golden needs on top: loading PNG / npz / arrays as something comparable (:func:`as_comparable`),
+tolerance profiles (:data:`TOLERANCE_PROFILES`), the fraction of pixels over a threshold
+(:func:`image_failures`, the semantics of :func:`softraster.testing.assert_matches_golden`) and a
+heat map (:func:`heat_map`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import difflib
+import hashlib
+import io
+import json
+import math
+import multiprocessing
+import os
+import re
+import signal
+import tempfile
+import warnings
+import zipfile
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .compare import compare_framebuffers, difference_map, tolerance_failures
+from .compare import TOLERANCES as PARITY_TOLERANCES
+from .errors import GLUnavailableError, GoldenError, OutputError, ParameterError, SceneError, SoftrasterError
+from .errors import SoftrasterWarning
+from .framebuffer import Framebuffer
+from .image_io import atomic_write, png_bytes, read_png, save_png, to_unorm8
+from .scene import Scene, file_digest, load_scene
+
+#: The manifest's file name inside a golden folder.
+MANIFEST_NAME = "manifest.json"
+#: The manifest's ``format`` value: what says a JSON file is a golden manifest.
+MANIFEST_FORMAT = "softraster-golden"
+#: The manifest format this softraster writes; bump on any incompatible change.
+FORMAT_VERSION = 1
+#: The manifest format versions this softraster reads.
+READABLE_FORMAT_VERSIONS = (1,)
+#: The date of every entry of the .npz zip archives (the earliest a zip can hold).
+ZIP_DATE_TIME = (1980, 1, 1, 0, 0, 0)
+#: The arrays of a golden .npz, in this order.
+ARRAY_NAMES = ("color", "depth", "triangle_id", "bary")
+#: Hex digits of the content hash in an output file name.
+NAME_DIGITS = 16
+#: Output file names: <slug>.<16 hex>.<png|npz>.
+OUTPUT_PATTERN = re.compile(r"^[A-Za-z0-9_\-]+\.(?P<digest>[0-9a-f]{%d})\.(png|npz)$" % NAME_DIGITS)
+#: Temporary files of ours that a killed run can leave behind: image_io.atomic_write's (SIGKILL,
+#: or Ctrl-C in the instant between creating the file and guarding it) and the writability probe.
+TEMP_PATTERN = re.compile(r"^\.tmp-(probe-.*|.+(\.[0-9a-f]{%d}\.(png|npz)|%s))$" % (NAME_DIGITS, re.escape(MANIFEST_NAME)))
+BACKENDS = ("numpy", "gl")
+
+#: Tolerance profiles for ``golden check`` (keys of compare_framebuffers' metrics; ``KEY_min`` is
+#: a floor on metric KEY, any other key a ceiling).
+#:   exact:  the default: softraster reproduces its own renders bit for bit (same coverage, same
+#:           faces, same depth, colour and barycentrics, identical 8-bit images).
+#:   full / shared: the numpy-vs-llvmpipe acceptance of issue 4 (compare.TOLERANCES), for goldens
+#:           checked with another backend or another GL driver than the one that made them, with
+#:           one change: the 8-bit floor is on unorm8_identical_fraction_excluding_ties. A colour
+#:           within 1e-4 level of a half level (compare.HALF_LEVEL_TIE: Gouraud's unlit 0.1 = 25.5
+#:           levels) rounds either way in float32; measured on a 48x40 Gouraud torus against
+#:           llvmpipe: 11 of 1920 pixels such ties, all 1 level off, unorm8_identical_fraction
+#:           0.9943 < 0.999, 1.0 without the ties. unorm8_max_level_diff <= 1 still bounds them.
+def _cross_backend(values: dict) -> dict:
+    values = dict(values)
+    if "unorm8_identical_fraction_min" in values:
+        values["unorm8_identical_fraction_excluding_ties_min"] = values.pop("unorm8_identical_fraction_min")
+    return values
+
+
+TOLERANCE_PROFILES = {
+    "exact": {
+        "coverage_mismatches": 0,
+        "triangle_id_mismatches": 0,
+        "depth_max_abs": 0.0,
+        "color_max_abs": 0.0,
+        "bary_max_abs": 0.0,
+        "unorm8_identical_fraction_min": 1.0,
+    },
+    **{name: _cross_backend(values) for name, values in PARITY_TOLERANCES.items()},
+}
+DEFAULT_TOLERANCE = "exact"
+
+#: A pixel's colour is drawn in this colour in heat maps where only one side covers it.
+COVERAGE_MISMATCH_COLOR = (255, 0, 255)
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+# --- deterministic files -----------------------------------------------------------------------
+
+
+def npz_bytes(arrays: dict) -> bytes:
+    """An ``.npz`` (what np.load reads) of ``arrays`` {name: array}, byte for byte deterministic.
+
+    np.savez takes each entry's date from the zipfile module, which is 1980-01-01 only in some
+    Python / numpy versions and the current time in others; here every entry has
+    :data:`ZIP_DATE_TIME`, fixed permissions and deflate level 6, in the order given.
+    """
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, mode="w", compression=zipfile.ZIP_DEFLATED, compresslevel=6) as archive:
+        for name, array in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=ZIP_DATE_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3  # unix
+            info.external_attr = 0o644 << 16
+            payload = io.BytesIO()
+            np.lib.format.write_array(payload, np.ascontiguousarray(array), allow_pickle=False)
+            archive.writestr(info, payload.getvalue(), compress_type=zipfile.ZIP_DEFLATED, compresslevel=6)
+    return buffer.getvalue()
+
+
+def load_arrays(path) -> dict[str, np.ndarray]:
+    """The arrays of an ``.npz`` file; GoldenError naming the file when it cannot be read."""
+    path = os.fspath(path)
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            return {name: archive[name] for name in archive.files}
+    except FileNotFoundError:
+        raise GoldenError(f"{path}: no such file") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
+        raise GoldenError(f"{path}: cannot be read as an .npz ({error})") from None
+
+
+def framebuffer_from_arrays(arrays: dict, source: str = "arrays") -> Framebuffer:
+    """A Framebuffer from the four arrays of a golden .npz (``Framebuffer.arrays()``)."""
+    missing = [name for name in ARRAY_NAMES if name not in arrays]
+    if missing:
+        raise GoldenError(f"{source}: lacks the array(s) {', '.join(missing)} (has {', '.join(sorted(arrays))})")
+    color, depth = np.asarray(arrays["color"]), np.asarray(arrays["depth"])
+    triangle_id, bary = np.asarray(arrays["triangle_id"]), np.asarray(arrays["bary"])
+    if depth.ndim != 2 or color.shape != depth.shape + (4,) or triangle_id.shape != depth.shape or (
+        bary.shape != depth.shape + (3,)
+    ):
+        raise GoldenError(f"{source}: inconsistent array shapes: color {color.shape}, depth {depth.shape}, "
+                          f"triangle_id {triangle_id.shape}, bary {bary.shape}")
+    return Framebuffer(color=color.astype(np.float32, copy=False), depth=depth.astype(np.float32, copy=False),
+                       triangle_id=triangle_id.astype(np.int64, copy=False), bary=bary.astype(np.float32, copy=False))
+
+
+# --- comparing anything with anything ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Comparable:
+    """Something to compare: a full Framebuffer (``kind`` "arrays") or colour only ("image").
+
+    color: (H, W, 4) float32 for images (alpha 1 where the source had none);
+    eight_bit: the colour is 8-bit (a PNG or a uint8 array); channels: 3 or 4 in the source.
+    """
+
+    kind: str
+    source: str
+    framebuffer: Framebuffer | None = None
+    color: np.ndarray | None = None
+    eight_bit: bool = False
+    channels: int = 4
+
+    @property
+    def rgba(self) -> np.ndarray:
+        return self.framebuffer.color if self.framebuffer is not None else self.color
+
+    @property
+    def size(self) -> tuple[int, int]:
+        height, width = self.rgba.shape[:2]
+        return width, height
+
+
+def _color_comparable(color, source: str) -> Comparable:
+    array = np.asarray(color)
+    if array.ndim == 2:
+        array = array[..., None].repeat(3, axis=2)
+    if array.ndim != 3 or array.shape[2] not in (3, 4) or array.shape[0] < 1 or array.shape[1] < 1:
+        raise ParameterError(source, "an (H, W, 4), (H, W, 3) or (H, W) image", array.shape)
+    channels = array.shape[2]
+    eight_bit = array.dtype == np.uint8
+    if eight_bit:
+        rgba = array.astype(np.float32) / np.float32(255.0)
+    elif np.issubdtype(array.dtype, np.floating):
+        rgba = array.astype(np.float32)
+    else:
+        raise ParameterError(source, "a float or uint8 image", array.dtype)
+    if channels == 3:
+        rgba = np.concatenate([rgba, np.ones(rgba.shape[:2] + (1,), np.float32)], axis=2)
+    return Comparable(kind="image", source=source, color=rgba, eight_bit=eight_bit, channels=channels)
+
+
+def as_comparable(item, source: str | None = None) -> Comparable:
+    """A Framebuffer, an (H, W, 3|4) float or uint8 array, a PNG path or an .npz path -> Comparable.
+
+    An .npz with the four arrays of a softraster Framebuffer is compared as arrays; an .npz
+    with only ``color`` as an image.
+    """
+    if isinstance(item, Comparable):
+        return item
+    if isinstance(item, Framebuffer):
+        return Comparable(kind="arrays", source=source or "framebuffer", framebuffer=item)
+    if isinstance(item, (str, os.PathLike)):
+        path = os.fspath(item)
+        source = path  # a file is named by its path
+        if not os.path.exists(path):
+            raise GoldenError(f"{path}: no such file")
+        if path.lower().endswith(".npz"):
+            arrays = load_arrays(path)
+            if all(name in arrays for name in ARRAY_NAMES):
+                return Comparable(kind="arrays", source=source, framebuffer=framebuffer_from_arrays(arrays, path))
+            if "color" in arrays:
+                return _color_comparable(arrays["color"], source)
+            raise GoldenError(f"{path}: an .npz without a 'color' array (has {', '.join(sorted(arrays)) or 'nothing'})")
+        try:
+            return _color_comparable(read_png(path), source)
+        except OutputError as error:
+            raise GoldenError(str(error)) from None
+    if isinstance(item, np.ndarray):
+        return _color_comparable(item, source or "array")
+    raise ParameterError(source or "image", "a Framebuffer, an (H, W, 4) array, or the path of a PNG or .npz",
+                         type(item).__name__)
+
+
+def _image_framebuffer(color: np.ndarray) -> Framebuffer:
+    """Colour alone as a Framebuffer that compare_framebuffers reads as 'every pixel covered by
+    face 0': its colour metrics then cover every pixel and its coverage metrics are zero."""
+    height, width = color.shape[:2]
+    return Framebuffer(color=color, depth=np.zeros((height, width), np.float32),
+                       triangle_id=np.zeros((height, width), np.int64), bary=np.zeros((height, width, 3), np.float32))
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """What :func:`compare` measured.
+
+    kind: "arrays" (two Framebuffers: every metric of compare_framebuffers means what it says)
+    or "image" (colour only: coverage, ids, depth and bary metrics are not measured);
+    eight_bit: the colours were compared as 8-bit levels (one side was 8-bit);
+    metrics: compare_framebuffers(reference, candidate);
+    difference: (H, W) float64, the largest |colour difference| over the channels compared, per
+    pixel (levels / 255 for 8-bit comparisons; NaN counts as a difference);
+    coverage_mismatch: (H, W) bool (all False for images).
+    """
+
+    kind: str
+    eight_bit: bool
+    reference: str
+    candidate: str
+    size: tuple
+    metrics: dict
+    difference: np.ndarray
+    coverage_mismatch: np.ndarray
+
+    @property
+    def max_abs(self) -> float:
+        """Largest per-pixel colour difference over all pixels."""
+        values = np.nan_to_num(self.difference, nan=np.inf)
+        return float(values.max()) if values.size else 0.0
+
+    def differing_count(self, max_abs: float = 0.0) -> int:
+        """How many pixels have a colour that differs by more than ``max_abs`` (NaN differs)."""
+        return int(np.count_nonzero(~(self.difference <= max_abs)))
+
+    def differing_fraction(self, max_abs: float = 0.0) -> float:
+        """Fraction of the pixels whose colour differs by more than ``max_abs``."""
+        return self.differing_count(max_abs) / self.difference.size
+
+
+def compare(reference, candidate) -> Comparison:
+    """Compare ``candidate`` with ``reference`` (each anything :func:`as_comparable` takes).
+
+    Two Framebuffers (or softraster .npz files) are compared as arrays. Otherwise the colours
+    are compared, as 8-bit levels when either side is 8-bit (a PNG: the float side goes through
+    GL's unorm conversion first), on RGB only when either side has no alpha. Sizes must agree
+    (ComparisonError otherwise).
+    """
+    from .errors import ComparisonError
+
+    ref, cand = as_comparable(reference, "reference"), as_comparable(candidate, "candidate")
+    if ref.size != cand.size:
+        raise ComparisonError(f"{cand.source} is {cand.size[0]}x{cand.size[1]} but {ref.source} is "
+                              f"{ref.size[0]}x{ref.size[1]}")
+    width, height = ref.size
+    if ref.kind == "arrays" and cand.kind == "arrays":
+        metrics = compare_framebuffers(ref.framebuffer, cand.framebuffer)
+        difference = difference_map(ref.framebuffer, cand.framebuffer).astype(np.float64)
+        difference[np.isnan(difference)] = np.inf
+        mismatch = ref.framebuffer.coverage != cand.framebuffer.coverage
+        return Comparison("arrays", False, ref.source, cand.source, (width, height), metrics, difference, mismatch)
+    eight_bit = ref.eight_bit or cand.eight_bit
+    colors = []
+    for side in (ref, cand):
+        color = side.rgba
+        if eight_bit:
+            color = to_unorm8(color).astype(np.float32) / np.float32(255.0)
+        else:
+            color = color.astype(np.float32)
+        if ref.channels == 3 or cand.channels == 3:
+            color = np.concatenate([color[..., :3], np.ones(color.shape[:2] + (1,), np.float32)], axis=2)
+        colors.append(color)
+    metrics = compare_framebuffers(_image_framebuffer(colors[0]), _image_framebuffer(colors[1]))
+    if eight_bit:  # exact k / 255 in float64: a threshold of 1/255 admits one level, exactly
+        levels = np.abs(np.rint(colors[0].astype(np.float64) * 255.0) - np.rint(colors[1].astype(np.float64) * 255.0))
+        difference = levels.max(axis=-1) / 255.0
+    else:
+        difference = np.abs(colors[0].astype(np.float64) - colors[1].astype(np.float64)).max(axis=-1)
+        difference[np.isnan(difference)] = np.inf
+    mismatch = np.zeros((height, width), bool)
+    return Comparison("image", eight_bit, ref.source, cand.source, (width, height), metrics, difference, mismatch)
+
+
+def image_failures(comparison: Comparison, max_abs: float = 0.0, max_differing_fraction: float = 0.0,
+                   ssim_min: float | None = None) -> list[str]:
+    """The image tolerance of :func:`softraster.testing.assert_matches_golden`, as readable lines.
+
+    A pixel *differs* when its colour differs by more than ``max_abs`` in some channel (colours
+    in [0, 1]; an 8-bit level is 1/255). The comparison passes when at most
+    ``max_differing_fraction`` of the pixels differ and, if ``ssim_min`` is given, the SSIM is
+    at least ``ssim_min``. With the defaults (0, 0, None) the images must be identical.
+    """
+    for name, value in (("max_abs", max_abs), ("max_differing_fraction", max_differing_fraction)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+            raise ParameterError(name, "a number >= 0", value)
+    failures = []
+    count = comparison.differing_count(max_abs)
+    fraction = count / comparison.difference.size
+    if fraction > max_differing_fraction:
+        failures.append(f"{count} of {comparison.difference.size} pixels ({fraction:.4%}) differ by more than "
+                        f"max_abs={max_abs:.6g} (allowed: {max_differing_fraction:.4%}); largest difference "
+                        f"{_levels(comparison.max_abs, comparison.eight_bit)}")
+    if ssim_min is not None:
+        ssim = comparison.metrics.get("ssim")
+        if ssim is None:
+            failures.append(f"SSIM not measurable (scikit-image missing or an image under 3 pixels wide); "
+                            f"ssim_min={ssim_min} cannot be checked")
+        elif not ssim >= ssim_min:
+            failures.append(f"SSIM {ssim:.6f} < ssim_min={ssim_min}")
+    return failures
+
+
+def _levels(value: float, eight_bit: bool) -> str:
+    if math.isinf(value):
+        return "inf (NaN colour)"
+    if eight_bit:
+        return f"{value:.6g} ({int(round(value * 255))} levels)"
+    return f"{value:.6g} ({value * 255:.3g} levels)"
+
+
+def heat_map(difference: np.ndarray, scale: float | None = None, coverage_mismatch: np.ndarray | None = None) -> np.ndarray:
+    """(H, W, 3) uint8: black (no difference) through red and yellow to white (``scale``,
+    default the largest finite difference); pixels covered on one side only in magenta
+    (:data:`COVERAGE_MISMATCH_COLOR`); infinite (NaN-colour) differences white."""
+    difference = np.asarray(difference, dtype=np.float64)
+    finite = difference[np.isfinite(difference)]
+    if scale is None:
+        scale = float(finite.max()) if finite.size else 0.0
+    if not scale > 0:
+        t = np.where(difference > 0, 1.0, 0.0)
+    else:
+        t = np.clip(np.nan_to_num(difference / scale, nan=1.0, posinf=1.0), 0.0, 1.0)
+    ramp = np.stack([np.clip(3.0 * t, 0, 1), np.clip(3.0 * t - 1.0, 0, 1), np.clip(3.0 * t - 2.0, 0, 1)], axis=-1)
+    image = np.rint(ramp * 255.0).astype(np.uint8)
+    if coverage_mismatch is not None:
+        image[np.asarray(coverage_mismatch, bool)] = COVERAGE_MISMATCH_COLOR
+    return image
+
+
+def save_heat_map(comparison: Comparison, path, scale: float | None = None) -> float:
+    """Write the heat map of ``comparison`` as a PNG, atomically; returns the scale used."""
+    finite = comparison.difference[np.isfinite(comparison.difference)]
+    used = float(finite.max()) if scale is None and finite.size else (scale or 0.0)
+    save_png(heat_map(comparison.difference, used or None, comparison.coverage_mismatch), path)
+    return used
+
+
+# --- tolerances --------------------------------------------------------------------------------
+
+
+_METRIC_KEYS: tuple | None = None
+
+
+def metric_keys() -> tuple[str, ...]:
+    """The scalar metrics of compare_framebuffers, by name (what a tolerance may bound)."""
+    global _METRIC_KEYS
+    if _METRIC_KEYS is None:
+        probe = _image_framebuffer(np.zeros((3, 3, 4), np.float32))
+        metrics = compare_framebuffers(probe, probe)
+        _METRIC_KEYS = tuple(sorted(k for k, v in metrics.items()
+                                    if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))))
+    return _METRIC_KEYS
+
+
+def parse_tolerances(specs) -> dict:
+    """Tolerances from specs such as ``["exact"]``, ``["full", "color_max_abs=1e-3"]`` or
+    ``["exact,ssim_min=0.99"]``: profile names (:data:`TOLERANCE_PROFILES`) are merged in order,
+    ``KEY=VALUE`` sets one bound (KEY a metric of compare_framebuffers, or KEY_min for a floor;
+    ``KEY=none`` drops it). No spec: the default profile."""
+    if isinstance(specs, str):
+        specs = [specs]
+    items = [item.strip() for spec in (specs or []) for item in str(spec).split(",") if item.strip()]
+    tolerances = {} if items and "=" not in items[0] else dict(TOLERANCE_PROFILES[DEFAULT_TOLERANCE])
+    if not items:
+        return tolerances
+    known = metric_keys()
+    for item in items:
+        if "=" not in item:
+            if item not in TOLERANCE_PROFILES:
+                raise ParameterError("tolerance", f"a profile ({', '.join(TOLERANCE_PROFILES)}) or KEY=VALUE", item)
+            tolerances.update(TOLERANCE_PROFILES[item])
+            continue
+        key, _, text = (part.strip() for part in item.partition("="))
+        metric = key[: -len("_min")] if key.endswith("_min") else key
+        if metric not in known:
+            close = difflib.get_close_matches(key, list(known) + [k + "_min" for k in known], n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; metrics: {', '.join(known)}"
+            raise ParameterError("tolerance", f"KEY=VALUE with KEY a metric or METRIC_min{hint}", item)
+        if text.lower() == "none":
+            tolerances.pop(key, None)
+            continue
+        try:
+            value = float(text)
+        except ValueError:
+            raise ParameterError(f"tolerance {key}", "a number (or none)", text) from None
+        if math.isnan(value):
+            raise ParameterError(f"tolerance {key}", "a number (or none)", text)
+        tolerances[key] = int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value
+    return tolerances
+
+
+def check_tolerances(metrics: dict, tolerances: dict) -> list[str]:
+    """compare.tolerance_failures for ``tolerances``, where a metric that was not measured
+    (None, e.g. SSIM of a tiny image) fails the bounds on it with a line that says so."""
+    measured = {}
+    failures = []
+    for key, limit in tolerances.items():
+        metric = key[: -len("_min")] if key.endswith("_min") else key
+        if metrics.get(metric) is None:
+            failures.append(f"{metric} not measured (bound {key} = {limit})")
+        else:
+            measured[key] = limit
+    return failures + tolerance_failures(metrics, "golden", measured)
+
+
+# --- JSON --------------------------------------------------------------------------------------
+
+#: Pixel lists in JSON reports are cut to this many (the count is always complete).
+MAX_PIXELS_IN_JSON = 100
+
+
+def json_ready(value):
+    """Metrics (or anything of dicts, lists, numpy values) as strict JSON: arrays of pixels cut
+    to :data:`MAX_PIXELS_IN_JSON`, infinities as the strings "inf" / "-inf", NaN as "nan"."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value[:MAX_PIXELS_IN_JSON].tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return value
+
+
+# --- scenes ------------------------------------------------------------------------------------
+
+
+def find_scene_files(sources) -> list[str]:
+    """Scene files from files and folders (a folder: its ``*.toml`` files, not recursive), in
+    the order given, each folder sorted by name; SceneError for what does not exist."""
+    if isinstance(sources, (str, os.PathLike)):
+        sources = [sources]
+    files = []
+    for source in sources:
+        path = os.fspath(source)
+        if os.path.isdir(path):
+            found = sorted(os.path.join(path, name) for name in os.listdir(path)
+                           if name.lower().endswith(".toml") and os.path.isfile(os.path.join(path, name)))
+            if not found:
+                raise SceneError(f"{path}: a folder without scene files (.toml)")
+            files += found
+        elif os.path.isfile(path):
+            files.append(path)
+        else:
+            raise SceneError(f"{path}: no such scene file or folder")
+    if not files:
+        raise SceneError("no scene files given")
+    seen, unique = set(), []
+    for path in files:
+        key = os.path.realpath(path)
+        if key not in seen:
+            seen.add(key)
+            unique.append(path)
+    return unique
+
+
+def slug(name: str) -> str:
+    """A scene name as a file name: runs of characters other than letters, digits, _ and - become _."""
+    return re.sub(r"[^A-Za-z0-9_\-]+", "_", name).strip("_")[:80] or "scene"
+
+
+def output_file_name(name: str, digest: str, extension: str) -> str:
+    return f"{slug(name)}.{digest[:NAME_DIGITS]}.{extension}"
+
+
+def _relative(path: str, folder: str) -> str:
+    try:
+        relative = os.path.relpath(os.path.abspath(path), os.path.abspath(folder))
+    except ValueError:  # another drive (Windows)
+        relative = os.path.abspath(path)
+    return relative.replace(os.sep, "/")
+
+
+def _resolve(scene_file: str, folder: str) -> str:
+    return os.path.normpath(os.path.join(folder, scene_file.replace("/", os.sep)))
+
+
+def _json_parameters(scene: Scene) -> dict:
+    return json.loads(json.dumps(scene.parameters()))
+
+
+# --- manifest ----------------------------------------------------------------------------------
+
+
+def manifest_path(folder) -> str:
+    folder = os.fspath(folder)
+    return folder if os.path.basename(folder) == MANIFEST_NAME and not os.path.isdir(folder) else os.path.join(
+        folder, MANIFEST_NAME)
+
+
+def _hex64(value) -> bool:
+    return isinstance(value, str) and re.fullmatch(r"[0-9a-f]{64}", value) is not None
+
+
+def _safe_file_name(value) -> bool:
+    return (isinstance(value, str) and value not in ("", ".", "..") and "/" not in value and "\\" not in value
+            and os.sep not in value and "\0" not in value)
+
+
+def read_manifest(folder) -> dict:
+    """The validated manifest of a golden folder (or of the manifest.json path given).
+
+    GoldenError: no manifest, unreadable, not JSON, not a golden manifest, an incompatible
+    format version (saying which softraster made it), or a malformed scene entry.
+    """
+    path = manifest_path(folder)
+    where = os.path.dirname(path) or "."
+    try:
+        with open(path, "rb") as handle:
+            raw = handle.read()
+    except FileNotFoundError:
+        if not os.path.isdir(where):
+            raise GoldenError(f"{where}: no such golden folder") from None
+        raise GoldenError(f"{where}: no {MANIFEST_NAME}: not a golden folder (make one with "
+                          f"'softraster golden generate SCENES --out {where}')") from None
+    except OSError as error:
+        raise GoldenError(f"{path}: cannot be read ({error.strerror})") from None
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise GoldenError(f"{path}: corrupt manifest: not valid JSON ({error})") from None
+    if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
+        raise GoldenError(f"{path}: not a softraster golden manifest (no \"format\": \"{MANIFEST_FORMAT}\")")
+    version, made_by = data.get("format_version"), data.get("softraster_version", "an unknown version")
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise GoldenError(f"{path}: corrupt manifest: format_version must be an integer, got {version!r}")
+    if version not in READABLE_FORMAT_VERSIONS:
+        readable = ", ".join(str(v) for v in READABLE_FORMAT_VERSIONS)
+        advice = ("upgrade softraster to read it" if version > max(READABLE_FORMAT_VERSIONS)
+                  else "regenerate it with 'softraster golden generate'")
+        raise GoldenError(f"{path}: made by softraster {made_by} with manifest format version {version}; this "
+                          f"softraster ({_version()}) reads format version {readable}: {advice}")
+    scenes = data.get("scenes")
+    if not isinstance(scenes, list):
+        raise GoldenError(f"{path}: corrupt manifest: 'scenes' must be a list")
+    names = set()
+    for index, entry in enumerate(scenes, 1):
+        problem = _entry_problem(entry)
+        if problem:
+            label = entry.get("name") if isinstance(entry, dict) and isinstance(entry.get("name"), str) else f"#{index}"
+            raise GoldenError(f"{path}: corrupt manifest: scene {label}: {problem}")
+        if entry["name"] in names:
+            raise GoldenError(f"{path}: corrupt manifest: scene '{entry['name']}' appears twice")
+        names.add(entry["name"])
+    return data
+
+
+def _entry_problem(entry) -> str | None:
+    if not isinstance(entry, dict):
+        return "not an object"
+    for key, kind in (("name", str), ("scene_file", str), ("backend", str), ("renderer", str),
+                      ("parameters", dict), ("outputs", dict)):
+        if not isinstance(entry.get(key), kind):
+            return f"'{key}' missing or not a {kind.__name__}"
+    if not _hex64(entry.get("scene_sha256")):
+        return "'scene_sha256' missing or not a sha256"
+    if entry["backend"] not in BACKENDS:
+        return f"unknown backend {entry['backend']!r}"
+    for kind in ("png", "npz"):
+        output = entry["outputs"].get(kind)
+        if not isinstance(output, dict) or not _safe_file_name(output.get("file")) or not _hex64(output.get("sha256")):
+            return f"outputs.{kind} must be {{\"file\": a file name in the folder, \"sha256\": ...}}"
+    return None
+
+
+def manifest_bytes(entries) -> bytes:
+    """The manifest of ``entries`` as written: sorted JSON, scenes sorted by name, no timestamp."""
+    data = {
+        "format": MANIFEST_FORMAT,
+        "format_version": FORMAT_VERSION,
+        "softraster_version": _version(),
+        "scenes": sorted(entries, key=lambda e: e["name"]),
+    }
+    try:
+        return (json.dumps(data, indent=2, sort_keys=True, allow_nan=False) + "\n").encode("utf-8")
+    except ValueError as error:
+        raise GoldenError(f"a render parameter is not finite, cannot be stored ({error})") from None
+
+
+def golden_file(folder, name: str, kind: str = "npz") -> str:
+    """The path of scene ``name``'s stored ``kind`` ("png" or "npz") in a golden folder."""
+    if kind not in ("png", "npz"):
+        raise ParameterError("kind", "'png' or 'npz'", kind)
+    manifest = read_manifest(folder)
+    for entry in manifest["scenes"]:
+        if entry["name"] == name:
+            return os.path.join(os.path.dirname(manifest_path(folder)), entry["outputs"][kind]["file"])
+    names = [e["name"] for e in manifest["scenes"]]
+    close = difflib.get_close_matches(name, names, n=1)
+    hint = f"; did you mean '{close[0]}'?" if close else f"; it has: {', '.join(names) or 'no scenes'}"
+    raise GoldenError(f"{manifest_path(folder)}: no scene '{name}'{hint}")
+
+
+# --- folders: writability, locking, cleanup ----------------------------------------------------
+
+
+def prepare_folder(out) -> str:
+    """Create the output folder if needed and make sure files can be written there (OutputError)."""
+    folder = os.fspath(out)
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise OutputError(f"{folder}: exists and is not a folder")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as error:
+        raise OutputError(f"{folder}: cannot create the golden folder ({error.strerror})") from None
+    try:
+        descriptor, probe = tempfile.mkstemp(prefix=".tmp-probe-", dir=folder)
+        try:
+            os.close(descriptor)
+        finally:
+            os.unlink(probe)
+    except OSError as error:
+        raise OutputError(f"{folder}: the golden folder is not writable ({getattr(error, 'strerror', None) or error})") from None
+    return folder
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str, exclusive: bool):
+    """flock on the folder itself: one generate at a time, and no check while one writes."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: no locking
+        yield
+        return
+    try:
+        descriptor = os.open(folder, os.O_RDONLY)
+    except OSError:
+        yield
+        return
+    try:
+        try:
+            fcntl.flock(descriptor, (fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH) | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise GoldenError(f"{folder}: in use by another 'softraster golden generate' (or a check while one "
+                              f"runs); try again when it has finished") from None
+        yield
+    finally:
+        os.close(descriptor)
+
+
+def _fsync_folder(folder: str) -> None:
+    with contextlib.suppress(OSError, AttributeError):
+        descriptor = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(descriptor)
+        finally:
+            os.close(descriptor)
+
+
+def _content_addressed(path: str, name: str) -> bool:
+    """Whether ``name`` (matching OUTPUT_PATTERN) really is a file of ours: its sha256 starts
+    with the digits in its name (a user's file that merely looks like one is left alone)."""
+    match = OUTPUT_PATTERN.match(name)
+    if not match:
+        return False
+    try:
+        return file_digest(path).startswith(match.group("digest"))
+    except OSError:
+        return False
+
+
+def remove_unreferenced(folder: str, entries, previous: dict | None) -> list[str]:
+    """Remove the output files no entry of ``entries`` names: those of the ``previous`` manifest,
+    orphans of interrupted runs (content-addressed names, checked), and atomic_write's leftover
+    temporary files of ours. Returns the names removed, sorted."""
+    keep = {entry["outputs"][kind]["file"] for entry in entries for kind in ("png", "npz")}
+    old = set()
+    if previous is not None:
+        old = {entry["outputs"][kind]["file"] for entry in previous["scenes"] for kind in ("png", "npz")}
+    removed = []
+    for name in sorted(os.listdir(folder)):
+        if name in keep or name == MANIFEST_NAME:
+            continue
+        path = os.path.join(folder, name)
+        if not os.path.isfile(path) or os.path.islink(path):
+            continue
+        if name in old or TEMP_PATTERN.match(name) or _content_addressed(path, name):
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(path)
+                removed.append(name)
+    return removed
+
+
+# --- running over scenes, in parallel ----------------------------------------------------------
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C reaches the whole process group; the parent handles it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _pool_context():
+    """forkserver where there is one (workers do not inherit the parent's locks or GL context),
+    preloaded with this module so a worker starts in milliseconds; spawn elsewhere."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(["softraster.golden"])
+        return context
+    return multiprocessing.get_context("spawn")
+
+
+def run_tasks(function, tasks: list, jobs: int = 1, progress=None, labels=None):
+    """``[function(task) for task in tasks]`` on ``jobs`` processes, in the order of ``tasks``;
+    ``progress`` (a ProgressBar) advances as each one finishes. Ctrl-C cancels what has not
+    started and stops the workers, then re-raises KeyboardInterrupt."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ParameterError("jobs", "an integer >= 1", jobs)
+    labels = labels or [str(i) for i in range(len(tasks))]
+    results = [None] * len(tasks)
+    if jobs == 1 or len(tasks) <= 1:
+        for index, task in enumerate(tasks):
+            results[index] = function(task)
+            if progress is not None:
+                progress.step(labels[index])
+        return results
+    executor = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=_pool_context(),
+                                   initializer=_ignore_sigint)
+    try:
+        pending = {executor.submit(function, task): index for index, task in enumerate(tasks)}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                index = pending.pop(future)
+                results[index] = future.result()
+                if progress is not None:
+                    progress.step(labels[index])
+    except BaseException:
+        executor.shutdown(wait=False, cancel_futures=True)
+        for process in list((getattr(executor, "_processes", None) or {}).values()):
+            with contextlib.suppress(Exception):
+                process.terminate()
+                process.join(5)
+        raise
+    executor.shutdown(wait=True)
+    return results
+
+
+# --- generate ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GenerateResult:
+    """What :func:`generate` did: the ``folder``, its ``manifest`` path, the manifest ``entries``
+    (sorted by name), the files ``written`` and ``removed`` (names in the folder)."""
+
+    folder: str
+    manifest: str
+    entries: list
+    written: list = field(default_factory=list)
+    removed: list = field(default_factory=list)
+
+
+def write_file(path: str, data: bytes) -> None:
+    """Write ``data`` atomically (image_io.atomic_write) with the permissions of a plain new file
+    (0666 less the umask: readable by others, as files committed to a repository should be),
+    set before the rename."""
+    mask = os.umask(0)
+    os.umask(mask)
+    with atomic_write(path) as stream:
+        stream.write(data)
+        with contextlib.suppress(OSError, AttributeError):
+            os.fchmod(stream.fileno(), 0o666 & ~mask)
+
+
+def _write_output(folder: str, name: str, data: bytes, digest: str) -> bool:
+    """Write ``data`` to folder/name atomically unless that file already holds it; whether it wrote."""
+    path = os.path.join(folder, name)
+    with contextlib.suppress(OSError):
+        if os.path.getsize(path) == len(data) and file_digest(path) == digest:
+            return False
+    write_file(path, data)
+    return True
+
+
+def render_golden(scene: Scene, backend: str = "numpy") -> tuple[Framebuffer, list[str]]:
+    """Render ``scene`` for a golden; returns the Framebuffer and the SoftrasterWarnings' messages."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SoftrasterWarning)
+        framebuffer = scene.render(backend=backend)
+    messages = sorted({str(w.message) for w in caught if issubclass(w.category, SoftrasterWarning)})
+    for warning in caught:
+        if not issubclass(warning.category, SoftrasterWarning):
+            warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
+    return framebuffer, messages
+
+
+def _generate_one(task: dict) -> dict:
+    """Render one scene, write its PNG and npz, return its manifest entry (worker function)."""
+    scene, folder, backend = task["scene"], task["folder"], task["backend"]
+    framebuffer, messages = render_golden(scene, backend)
+    outputs, written = {}, []
+    for kind, data in (("png", png_bytes(framebuffer.color)), ("npz", npz_bytes(framebuffer.arrays()))):
+        digest = sha256_bytes(data)
+        name = output_file_name(scene.name, digest, kind)
+        if _write_output(folder, name, data, digest):
+            written.append(name)
+        outputs[kind] = {"file": name, "sha256": digest, "bytes": len(data)}
+    info = framebuffer.info
+    entry = {
+        "name": scene.name,
+        "scene_file": task["scene_file"],
+        "scene_sha256": task["scene_sha256"],
+        "backend": backend,
+        "renderer": str(info.get("renderer", backend)),
+        "softraster_version": _version(),
+        "parameters": _json_parameters(scene),
+        "outputs": outputs,
+        "covered_pixels": int(np.count_nonzero(framebuffer.coverage)),
+        "warnings": messages,
+    }
+    if backend == "gl":
+        entry["gl"] = {"version": str(info.get("gl_version", "")), "vendor": str(info.get("gl_vendor", "")),
+                       "mode": str(info.get("mode", ""))}
+    return {"entry": entry, "written": written}
+
+
+def load_scenes(files) -> list[tuple[str, str, Scene]]:
+    """(path, sha256, Scene) of each scene file; every problem collected into one SceneError."""
+    loaded, problems = [], []
+    for path in files:
+        try:
+            digest = file_digest(path)
+            loaded.append((path, digest, load_scene(path)))
+        except SceneError as error:
+            problems.append(str(error))
+        except OSError as error:
+            problems.append(f"{path}: cannot be read ({error.strerror})")
+    if problems:
+        raise SceneError(f"{len(problems)} scene(s) cannot be loaded:\n  " + "\n  ".join(problems))
+    by_name = {}
+    for path, _, scene in loaded:
+        if scene.name in by_name:
+            raise GoldenError(f"two scenes are named '{scene.name}': {by_name[scene.name]} and {path} (scene names "
+                              f"must be unique in a golden folder; set 'name' in one of them)")
+        by_name[scene.name] = path
+    return loaded
+
+
+def generate(sources, out, *, backend: str = "numpy", jobs: int = 1, merge: bool = False, force: bool = False,
+             progress=None) -> GenerateResult:
+    """Render every scene of ``sources`` (scene files or folders of them) into the golden folder ``out``.
+
+    Writes each scene's PNG and npz under content-addressed names, then the manifest (last, in one
+    rename), then removes the files no longer referenced. ``merge``: keep the entries of the
+    existing manifest for scenes not rendered now. An existing manifest that cannot be read (or
+    is of an incompatible version) is an error unless ``force``, which replaces it.
+    """
+    if backend not in BACKENDS:
+        raise ParameterError("backend", "'numpy' or 'gl'", backend)
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ParameterError("jobs", "an integer >= 1", jobs)
+    loaded = load_scenes(find_scene_files(sources))
+    folder = prepare_folder(out)
+    with folder_lock(folder, exclusive=True):
+        previous = None
+        if os.path.exists(os.path.join(folder, MANIFEST_NAME)):
+            try:
+                previous = read_manifest(folder)
+            except GoldenError as error:
+                if not force:
+                    raise GoldenError(f"{error} (the folder's current goldens; pass --force / force=True to "
+                                      f"replace them)") from None
+        tasks = [{"scene": scene, "folder": folder, "backend": backend, "scene_file": _relative(path, folder),
+                  "scene_sha256": digest} for path, digest, scene in loaded]
+        results = run_tasks(_generate_one, tasks, jobs, progress, [scene.name for _, _, scene in loaded])
+        entries = {result["entry"]["name"]: result["entry"] for result in results}
+        if merge and previous is not None:
+            for entry in previous["scenes"]:
+                entries.setdefault(entry["name"], entry)
+        ordered = sorted(entries.values(), key=lambda e: e["name"])
+        data = manifest_bytes(ordered)
+        path = os.path.join(folder, MANIFEST_NAME)
+        write_file(path, data)
+        _fsync_folder(folder)
+        removed = remove_unreferenced(folder, ordered, previous)
+        written = sorted(name for result in results for name in result["written"])
+    return GenerateResult(folder=folder, manifest=path, entries=ordered, written=written, removed=removed)
+
+
+# --- check -------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """What :func:`check` found: ``scenes`` (one dict per manifest entry, manifest order: name,
+    scene_file, backend, renderer, passed, failures [{kind, message}], metrics or None),
+    the manifest's ``format_version`` and ``made_by`` (softraster version), the ``tolerances``."""
+
+    folder: str
+    format_version: int
+    made_by: str
+    tolerances: dict
+    scenes: list
+
+    @property
+    def passed(self) -> bool:
+        return all(scene["passed"] for scene in self.scenes)
+
+    @property
+    def failed(self) -> list:
+        return [scene for scene in self.scenes if not scene["passed"]]
+
+    def to_json(self) -> dict:
+        return json_ready({
+            "folder": self.folder, "format_version": self.format_version, "made_by": self.made_by,
+            "checked_by": _version(), "tolerances": self.tolerances, "passed": self.passed,
+            "summary": {"scenes": len(self.scenes), "passed": len(self.scenes) - len(self.failed),
+                        "failed": len(self.failed)},
+            "scenes": self.scenes,
+        })
+
+
+def _flatten(value, prefix: str = "") -> dict:
+    if isinstance(value, dict):
+        flat = {}
+        for key, item in value.items():
+            flat.update(_flatten(item, f"{prefix}{key}."))
+        return flat
+    return {prefix[:-1]: value}
+
+
+def parameter_changes(stored: dict, current: dict) -> list[str]:
+    """'key: stored -> current' for every render parameter that differs (dotted keys, sorted)."""
+    old, new = _flatten(stored), _flatten(current)
+    changes = []
+    for key in sorted(set(old) | set(new)):
+        if old.get(key, "<absent>") != new.get(key, "<absent>"):
+            changes.append(f"{key}: {_short(old.get(key, '<absent>'))} -> {_short(new.get(key, '<absent>'))}")
+    return changes
+
+
+def _short(value) -> str:
+    text = json.dumps(value) if not isinstance(value, str) else value
+    return text if len(text) <= 24 else text[:12] + "..."
+
+
+def _check_one(task: dict) -> dict:
+    """Check one manifest entry (worker function): scene file, stored outputs, re-render, metrics."""
+    entry, folder, tolerances = task["entry"], task["folder"], task["tolerances"]
+    backend = task["backend"] or entry["backend"]
+    failures = []
+
+    def fail(kind, message):
+        failures.append({"kind": kind, "message": message})
+
+    result = {"name": entry["name"], "scene_file": entry["scene_file"], "backend": backend,
+              "renderer": entry["renderer"], "passed": False, "failures": failures, "metrics": None}
+    scene_path = _resolve(entry["scene_file"], folder)
+    scene = None
+    if not os.path.isfile(scene_path):
+        fail("scene_missing", f"scene file missing: {scene_path}")
+    else:
+        digest = file_digest(scene_path)
+        if digest != entry["scene_sha256"]:
+            fail("scene_changed", f"scene file changed: {scene_path} (sha256 {entry['scene_sha256'][:12]}... in the "
+                                  f"manifest, {digest[:12]}... now)")
+        try:
+            scene = load_scene(scene_path)
+        except SoftrasterError as error:
+            fail("scene_error", f"scene cannot be loaded: {error}")
+    stored = None
+    for kind in ("png", "npz"):
+        output = entry["outputs"][kind]
+        path = os.path.join(folder, output["file"])
+        if not os.path.isfile(path):
+            fail("output_missing", f"stored output missing: {path}")
+            continue
+        digest = file_digest(path)
+        if digest != output["sha256"]:
+            fail("output_changed", f"stored output changed: {path} (sha256 {digest[:12]}..., the manifest says "
+                                   f"{output['sha256'][:12]}...)")
+        elif kind == "npz":
+            try:
+                stored = framebuffer_from_arrays(load_arrays(path), path)
+            except GoldenError as error:
+                fail("output_corrupt", str(error))
+    if scene is not None:
+        changes = parameter_changes(entry["parameters"], _json_parameters(scene))
+        if changes:
+            shown = "; ".join(changes[:6]) + (f"; ... ({len(changes)} in all)" if len(changes) > 6 else "")
+            fail("parameters_changed", f"render parameters changed: {shown}")
+        if stored is not None:
+            try:
+                fresh, _ = render_golden(scene, backend)
+            except GLUnavailableError as error:
+                fail("render_error", f"cannot render with backend {backend}: {error}")
+            except SoftrasterError as error:
+                fail("render_error", f"render failed: {error}")
+            else:
+                if fresh.depth.shape != stored.depth.shape:
+                    fail("size_changed", f"size {fresh.size[0]}x{fresh.size[1]}, the golden is "
+                                         f"{stored.size[0]}x{stored.size[1]}")
+                else:
+                    metrics = compare_framebuffers(stored, fresh)
+                    result["metrics"] = json_ready(metrics)
+                    result["renderer"] = str(fresh.info.get("renderer", result["renderer"]))
+                    for line in check_tolerances(metrics, tolerances):
+                        fail("tolerance", line)
+    result["passed"] = not failures
+    return result
+
+
+def check(folder, *, tolerances: dict | None = None, backend: str | None = None, jobs: int = 1,
+          progress=None) -> CheckReport:
+    """Re-render every scene of the golden folder's manifest and compare with the stored arrays.
+
+    tolerances: bounds on compare_framebuffers' metrics (default: :data:`DEFAULT_TOLERANCE`,
+    see :func:`parse_tolerances`); backend: render with this backend instead of the one each
+    golden was made with. A broken manifest raises GoldenError; everything wrong with one scene
+    (missing or changed scene file, changed parameters, a stored file whose sha256 does not match,
+    a tolerance exceeded) is a failure of that scene in the report.
+    """
+    if backend is not None and backend not in BACKENDS:
+        raise ParameterError("backend", "'numpy' or 'gl'", backend)
+    tolerances = dict(TOLERANCE_PROFILES[DEFAULT_TOLERANCE] if tolerances is None else tolerances)
+    folder = os.path.dirname(manifest_path(folder)) or "."
+    with folder_lock(folder, exclusive=False):
+        manifest = read_manifest(folder)
+        tasks = [{"entry": entry, "folder": folder, "tolerances": tolerances, "backend": backend}
+                 for entry in manifest["scenes"]]
+        results = run_tasks(_check_one, tasks, jobs, progress, [e["name"] for e in manifest["scenes"]])
+    return CheckReport(folder=folder, format_version=manifest["format_version"],
+                       made_by=str(manifest.get("softraster_version", "?")), tolerances=tolerances, scenes=results)
+
+
+def scene_line(result: dict) -> str:
+    """One line for a checked scene: PASS/FAIL, the name, the main metrics, the failures."""
+    status = "PASS" if result["passed"] else "FAIL"
+    text = f"{status}  {result['name']}  [{result['backend']}: {result['renderer']}]"
+    metrics = result["metrics"]
+    if metrics is not None:
+        text += (f"  coverage {metrics['coverage_mismatches']}/{metrics['covered_union']}, ids "
+                 f"{metrics['triangle_id_mismatches']}, depth {metrics['depth_max_abs']:.3g}, colour "
+                 f"{metrics['color_max_abs']:.3g}, 8-bit {metrics['unorm8_identical_fraction']:.4%} identical"
+                 + (f", SSIM {metrics['ssim']:.4f}" if isinstance(metrics.get("ssim"), float) else ""))
+    if result["failures"]:
+        text += "  -- " + "; ".join(f["message"] for f in result["failures"])
+    return text

@@ -1,0 +1,666 @@
+"""Golden images (issue 6): generate, check, diff, assert_matches_golden, and their reliability.
+
+Scenes are small built-in-mesh scenes written into tmp_path (48 x 40 unless a test needs more).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import pathlib
+import signal
+import struct
+import subprocess
+import sys
+import time
+import zipfile
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster import golden
+from softraster.cli import main
+from softraster.compare import compare_framebuffers, tolerance_failures
+from softraster.image_io import png_bytes, read_png, to_unorm8
+from softraster.scene import file_digest, load_scene
+from softraster.testing import assert_matches_golden, failure_paths
+
+SIZE = (48, 40)
+REPO = pathlib.Path(__file__).resolve().parent.parent
+
+
+def scene_text(size=SIZE, shading="phong", mesh='builtin = "icosphere"\nsubdivisions = 2', rotate_y=0.0, fov=45.0,
+               name=None) -> str:
+    lines = [f'name = "{name}"'] if name else []
+    lines += [
+        f"size = [{size[0]}, {size[1]}]",
+        f'shading = "{shading}"',
+        "[mesh]", mesh,
+        "[model]", f"rotate_deg = [10.0, {rotate_y}, 0.0]",
+        "[camera]", "eye = [0.0, 0.0, 3.5]", f"fov_y = {fov}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def write_scene(folder: pathlib.Path, stem: str, **options) -> pathlib.Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{stem}.toml"
+    path.write_text(scene_text(**options))
+    return path
+
+
+@pytest.fixture
+def scenes(tmp_path):
+    """Three small scenes: phong, gouraud on a torus, flat; in tmp_path/scenes."""
+    folder = tmp_path / "scenes"
+    write_scene(folder, "ball", rotate_y=20.0)
+    write_scene(folder, "ring", shading="gouraud", mesh='builtin = "torus"\nmajor_segments = 16\nminor_segments = 8')
+    write_scene(folder, "facets", shading="flat", rotate_y=35.0)
+    return folder
+
+
+def folder_bytes(folder: pathlib.Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def run_cli(capsys, *args) -> tuple[int, str, str]:
+    code = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def scene_lines(out: str) -> dict[str, str]:
+    return {line.split()[1]: line for line in out.splitlines() if line.startswith(("PASS", "FAIL"))}
+
+
+# --- generate and check ------------------------------------------------------------------------
+
+
+def test_generate_writes_png_npz_and_a_complete_manifest(scenes, tmp_path):
+    out = tmp_path / "goldens"
+    result = golden.generate([scenes], out)
+    assert [e["name"] for e in result.entries] == ["ball", "facets", "ring"]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["format"] == golden.MANIFEST_FORMAT
+    assert manifest["format_version"] == golden.FORMAT_VERSION
+    assert manifest["softraster_version"] == sr.__version__
+    assert "created" not in json.dumps(manifest)  # no timestamp anywhere
+    listed = {"manifest.json"}
+    for entry in manifest["scenes"]:
+        scene_path = scenes / f"{entry['name']}.toml"
+        assert entry["scene_file"] == f"../scenes/{entry['name']}.toml"
+        assert entry["scene_sha256"] == file_digest(scene_path)
+        assert entry["parameters"] == json.loads(json.dumps(load_scene(scene_path).parameters()))
+        assert entry["backend"] == "numpy" and entry["renderer"] == "softraster"
+        assert entry["softraster_version"] == sr.__version__
+        for kind in ("png", "npz"):
+            output = entry["outputs"][kind]
+            path = out / output["file"]
+            assert file_digest(path) == output["sha256"] and path.stat().st_size == output["bytes"]
+            assert output["file"] == f"{entry['name']}.{output['sha256'][:16]}.{kind}"
+            listed.add(output["file"])
+        arrays = golden.load_arrays(out / entry["outputs"]["npz"]["file"])
+        assert sorted(arrays) == sorted(golden.ARRAY_NAMES)
+        assert arrays["color"].dtype == np.float32 and arrays["color"].shape == (SIZE[1], SIZE[0], 4)
+        assert arrays["depth"].dtype == np.float32 and arrays["triangle_id"].dtype == np.int64
+        assert arrays["bary"].shape == (SIZE[1], SIZE[0], 3)
+        fb = load_scene(scene_path).render()
+        for name, array in fb.arrays().items():
+            np.testing.assert_array_equal(arrays[name], array)
+        np.testing.assert_array_equal(read_png(out / entry["outputs"]["png"]["file"]), to_unorm8(fb.color))
+        assert entry["covered_pixels"] == int(fb.coverage.sum()) > 100
+    assert set(os.listdir(out)) == listed
+    assert golden.check(out).passed
+
+
+def test_check_passes_and_prints_one_line_per_scene_and_a_summary(scenes, tmp_path, capsys):
+    out = tmp_path / "goldens"
+    code, stdout, stderr = run_cli(capsys, "golden", "generate", scenes, "--out", out)
+    assert code == 0, stderr
+    assert "golden [" in stderr  # the progress bar, on stderr
+    assert "3 scene(s)" in stdout
+    code, stdout, _ = run_cli(capsys, "golden", "check", out, "--no-progress")
+    assert code == 0, stdout
+    lines = scene_lines(stdout)
+    assert sorted(lines) == ["ball", "facets", "ring"]
+    assert all(line.startswith("PASS") for line in lines.values())
+    assert "3 scene(s), all passed" in stdout.splitlines()[-1]
+    code, stdout, _ = run_cli(capsys, "golden", "check", out, "--json", "--jobs", "2")
+    report = json.loads(stdout)
+    assert code == 0 and report["passed"] and report["summary"] == {"scenes": 3, "passed": 3, "failed": 0}
+    assert all(s["metrics"]["color_max_abs"] == 0 and s["metrics"]["psnr"] == "inf" for s in report["scenes"])
+
+
+def test_png_has_no_time_chunk_and_npz_entries_have_a_fixed_date(scenes, tmp_path):
+    out = tmp_path / "goldens"
+    entry = golden.generate([scenes / "ball.toml"], out).entries[0]
+    data = (out / entry["outputs"]["png"]["file"]).read_bytes()
+    chunks, offset = [], 8
+    while offset < len(data):
+        (length,) = struct.unpack(">I", data[offset:offset + 4])
+        chunks.append(data[offset + 4:offset + 8])
+        offset += 12 + length
+    assert chunks[0] == b"IHDR" and chunks[-1] == b"IEND" and set(chunks) == {b"IHDR", b"IDAT", b"IEND"}
+    with zipfile.ZipFile(out / entry["outputs"]["npz"]["file"]) as archive:
+        infos = archive.infolist()
+    assert [i.filename for i in infos] == [f"{n}.npy" for n in golden.ARRAY_NAMES]
+    assert all(i.date_time == golden.ZIP_DATE_TIME for i in infos)
+    arrays = {"a": np.arange(6, dtype=np.float32).reshape(2, 3), "b": np.array([-1, 2], np.int64)}
+    first = golden.npz_bytes(arrays)
+    time.sleep(1.1)  # a zip entry date has a 2 s resolution: make sure the clock moved past one
+    assert golden.npz_bytes(arrays) == first
+    with np.load(io.BytesIO(first)) as loaded:
+        np.testing.assert_array_equal(loaded["a"], arrays["a"])
+        np.testing.assert_array_equal(loaded["b"], arrays["b"])
+
+
+def test_outputs_are_byte_identical_across_runs_and_jobs(scenes, tmp_path):
+    runs = {}
+    for label, jobs in (("first", 1), ("second", 1), ("parallel", 2), ("parallel3", 3)):
+        out = tmp_path / f"goldens_{label}"
+        golden.generate([scenes], out, jobs=jobs)
+        runs[label] = folder_bytes(out)
+    assert runs["first"] == runs["second"] == runs["parallel"] == runs["parallel3"]
+    # regenerating in place writes nothing and changes nothing
+    before = folder_bytes(tmp_path / "goldens_first")
+    result = golden.generate([scenes], tmp_path / "goldens_first", jobs=2)
+    assert result.written == [] and result.removed == []
+    assert folder_bytes(tmp_path / "goldens_first") == before
+
+
+# --- check failures ----------------------------------------------------------------------------
+
+
+def test_changed_scene_parameter_fails_naming_the_scene_the_hash_and_the_metric(scenes, tmp_path, capsys):
+    out = tmp_path / "goldens"
+    golden.generate([scenes], out)
+    write_scene(scenes, "ball", rotate_y=20.0, fov=50.0)
+    code, stdout, _ = run_cli(capsys, "golden", "check", out, "--no-progress")
+    assert code == 1
+    lines = scene_lines(stdout)
+    assert lines["ring"].startswith("PASS") and lines["facets"].startswith("PASS")
+    failed = lines["ball"]
+    assert failed.startswith("FAIL  ball")
+    assert f"scene file changed: {scenes / 'ball.toml'}" in failed
+    assert "camera.fov_y: 45.0 -> 50.0" in failed
+    assert "coverage_mismatches = " in failed and "color_max_abs = " in failed
+    assert "1 FAILED" in stdout.splitlines()[-1]
+    report = golden.check(out)
+    kinds = {f["kind"] for f in report.failed[0]["failures"]}
+    assert kinds == {"scene_changed", "parameters_changed", "tolerance"}
+
+
+def test_changed_mesh_file_fails_on_the_parameters_and_the_metric(tmp_path):
+    """The scene file is unchanged; the mesh it names is not: the manifest's mesh hash and the
+    re-render both catch it."""
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    obj = folder / "quad.obj"
+    obj.write_text("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3\nf 1 3 4\n")
+    write_scene(folder, "quad", shading="depth", mesh='file = "quad.obj"')
+    out = tmp_path / "goldens"
+    golden.generate([folder], out)
+    assert golden.check(out).passed
+    obj.write_text("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -0.5 1 0\nf 1 2 3\nf 1 3 4\n")
+    report = golden.check(out)
+    failures = report.scenes[0]["failures"]
+    assert {f["kind"] for f in failures} == {"parameters_changed", "tolerance"}
+    assert any("mesh_sha256" in f["message"] for f in failures)
+    assert any(f["message"].startswith("coverage_mismatches = ") for f in failures)
+
+
+def test_changed_stored_file_fails_on_its_sha256_naming_the_file(scenes, tmp_path, capsys):
+    out = tmp_path / "goldens"
+    entries = {e["name"]: e for e in golden.generate([scenes], out).entries}
+    png = out / entries["ball"]["outputs"]["png"]["file"]
+    image = read_png(png).copy()
+    image[5, 7, 0] ^= 0x10
+    png.write_bytes(png_bytes(image))
+    npz = out / entries["ring"]["outputs"]["npz"]["file"]
+    arrays = golden.load_arrays(npz)
+    arrays["color"][20, 24, 1] += 0.25
+    npz.write_bytes(golden.npz_bytes(arrays))
+    code, stdout, _ = run_cli(capsys, "golden", "check", out, "--no-progress")
+    assert code == 1
+    lines = scene_lines(stdout)
+    assert lines["facets"].startswith("PASS")
+    assert lines["ball"].startswith("FAIL") and f"stored output changed: {png}" in lines["ball"]
+    assert lines["ring"].startswith("FAIL") and f"stored output changed: {npz}" in lines["ring"]
+
+
+def test_a_golden_that_disagrees_with_the_renderer_fails_on_the_metric(scenes, tmp_path):
+    """A stored render changed *and re-hashed* (as if a renderer change had been baked in): the
+    hashes hold, the re-render comparison catches it."""
+    out = tmp_path / "goldens"
+    golden.generate([scenes], out)
+    manifest = json.loads((out / "manifest.json").read_text())
+    entry = next(e for e in manifest["scenes"] if e["name"] == "facets")
+    arrays = golden.load_arrays(out / entry["outputs"]["npz"]["file"])
+    covered = np.argwhere(arrays["triangle_id"] >= 0)[0]
+    arrays["color"][tuple(covered)] += np.float32(1e-3)
+    data = golden.npz_bytes(arrays)
+    (out / entry["outputs"]["npz"]["file"]).write_bytes(data)
+    entry["outputs"]["npz"]["sha256"] = golden.sha256_bytes(data)
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    report = golden.check(out)
+    failed = report.failed
+    assert [s["name"] for s in failed] == ["facets"]
+    assert [f["kind"] for f in failed[0]["failures"]] == ["tolerance"]
+    assert failed[0]["failures"][0]["message"].startswith("color_max_abs = ")
+    assert golden.check(out, tolerances=golden.parse_tolerances("exact,color_max_abs=2e-3")).passed
+
+
+def test_missing_scene_and_missing_output_fail(scenes, tmp_path, capsys):
+    out = tmp_path / "goldens"
+    entries = {e["name"]: e for e in golden.generate([scenes], out).entries}
+    (scenes / "ring.toml").unlink()
+    (out / entries["facets"]["outputs"]["npz"]["file"]).unlink()
+    code, stdout, _ = run_cli(capsys, "golden", "check", out, "--no-progress")
+    assert code == 1
+    lines = scene_lines(stdout)
+    assert f"scene file missing: {scenes / 'ring.toml'}" in lines["ring"]
+    assert "stored output missing: " in lines["facets"] and entries["facets"]["outputs"]["npz"]["file"] in lines["facets"]
+    assert lines["ball"].startswith("PASS")
+
+
+# --- bad input ---------------------------------------------------------------------------------
+
+
+def test_corrupt_manifests_are_errors(scenes, tmp_path, capsys):
+    out = tmp_path / "goldens"
+    golden.generate([scenes], out)
+    manifest = out / "manifest.json"
+    good = manifest.read_text()
+    cases = {
+        '{"format": "softraster-golden", "format_version": 1, "scenes": [': "corrupt manifest: not valid JSON",
+        '{"hello": 1}': "not a softraster golden manifest",
+        good.replace('"scene_sha256"', '"scene_hash"', 1): "corrupt manifest: scene ",
+        good.replace('"file": "', '"file": "../', 1): "corrupt manifest: scene ",
+        '{"format": "softraster-golden", "format_version": "1", "scenes": []}': "format_version must be an integer",
+    }
+    for text, message in cases.items():
+        manifest.write_text(text)
+        code, stdout, stderr = run_cli(capsys, "golden", "check", out)
+        assert code == 2 and message in stderr and stdout == "", (text[:40], stderr)
+    manifest.unlink()
+    code, _, stderr = run_cli(capsys, "golden", "check", out)
+    assert code == 2 and "no manifest.json: not a golden folder" in stderr
+    code, _, stderr = run_cli(capsys, "golden", "check", tmp_path / "nowhere")
+    assert code == 2 and "no such golden folder" in stderr
+
+
+def test_a_manifest_of_an_incompatible_version_says_which_version_made_it(scenes, tmp_path, capsys):
+    out = tmp_path / "goldens"
+    golden.generate([scenes], out)
+    manifest = json.loads((out / "manifest.json").read_text())
+    manifest.update(format_version=99, softraster_version="9.9.9")
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    code, _, stderr = run_cli(capsys, "golden", "check", out)
+    assert code == 2
+    assert "made by softraster 9.9.9 with manifest format version 99" in stderr and "upgrade softraster" in stderr
+    # generating into it refuses (it would throw away a newer softraster's goldens) unless forced
+    code, _, stderr = run_cli(capsys, "golden", "generate", scenes, "--out", out, "--no-progress")
+    assert code == 2 and "9.9.9" in stderr and "--force" in stderr
+    code, _, _ = run_cli(capsys, "golden", "generate", scenes, "--out", out, "--no-progress", "--force")
+    assert code == 0 and golden.check(out).passed
+
+
+def test_unknown_and_bad_scenes_are_errors(scenes, tmp_path, capsys):
+    out = tmp_path / "goldens"
+    code, _, stderr = run_cli(capsys, "golden", "generate", tmp_path / "missing.toml", "--out", out)
+    assert code == 2 and "missing.toml: no such scene file or folder" in stderr
+    (tmp_path / "empty").mkdir()
+    code, _, stderr = run_cli(capsys, "golden", "generate", tmp_path / "empty", "--out", out)
+    assert code == 2 and "without scene files" in stderr
+    (scenes / "broken.toml").write_text('size = [48, 40]\nshadng = "phong"\n[mesh]\nbuiltin = "cube"\n')
+    code, _, stderr = run_cli(capsys, "golden", "generate", scenes, "--out", out)
+    assert code == 2 and "broken.toml: unknown key 'shadng'" in stderr and "did you mean 'shading'" in stderr
+    assert not out.exists()  # nothing rendered or written before every scene is known good
+    (scenes / "broken.toml").unlink()
+    other = tmp_path / "other"
+    write_scene(other, "ball")
+    code, _, stderr = run_cli(capsys, "golden", "generate", scenes, other, "--out", out)
+    assert code == 2 and "two scenes are named 'ball'" in stderr
+
+
+def test_output_folders_that_cannot_be_made_are_errors(scenes, tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    code, _, stderr = run_cli(capsys, "golden", "generate", scenes, "--out", blocker / "goldens")
+    assert code == 2 and "cannot create the golden folder" in stderr
+    code, _, stderr = run_cli(capsys, "golden", "generate", scenes, "--out", blocker)
+    assert code == 2 and "exists and is not a folder" in stderr
+    assert blocker.read_text() == "not a folder"
+
+
+def test_a_read_only_output_folder_is_an_error(scenes, tmp_path, capsys):
+    locked = tmp_path / "read_only"
+    locked.mkdir()
+    locked.chmod(0o555)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as root, where a read-only mode does not stop writes (the path-under-a-file "
+                        "cases of test_output_folders_that_cannot_be_made_are_errors still run)")
+        code, _, stderr = run_cli(capsys, "golden", "generate", scenes, "--out", locked)
+        assert code == 2 and "not writable" in stderr
+        assert os.listdir(locked) == []
+    finally:
+        locked.chmod(0o755)
+
+
+def test_a_second_generate_on_a_busy_folder_is_refused(scenes, tmp_path):
+    out = tmp_path / "goldens"
+    golden.generate([scenes], out)
+    with golden.folder_lock(str(out), exclusive=True):
+        with pytest.raises(sr.GoldenError, match="in use by another"):
+            golden.generate([scenes], out)
+        with pytest.raises(sr.GoldenError, match="in use by another"):
+            golden.check(out)
+    assert golden.check(out).passed
+
+
+# --- regeneration: merge, cleanup, interruption -------------------------------------------------
+
+
+def test_regeneration_replaces_the_set_and_removes_unreferenced_files(scenes, tmp_path):
+    out = tmp_path / "goldens"
+    first = golden.generate([scenes], out)
+    (out / "README.txt").write_text("user file")
+    (out / "photo.0123456789abcdef.png").write_bytes(b"looks like ours, is not")
+    write_scene(scenes, "ball", rotate_y=25.0)
+    second = golden.generate([scenes / "ball.toml"], out)
+    old_ball = next(e for e in first.entries if e["name"] == "ball")
+    assert sorted(second.removed) == sorted(
+        [old_ball["outputs"][k]["file"] for k in ("png", "npz")]
+        + [e["outputs"][k]["file"] for e in first.entries if e["name"] != "ball" for k in ("png", "npz")])
+    assert [e["name"] for e in second.entries] == ["ball"]
+    assert (out / "README.txt").exists() and (out / "photo.0123456789abcdef.png").exists()
+    # --merge keeps the goldens of the scenes not given
+    golden.generate([scenes], out)
+    write_scene(scenes, "ring", shading="phong", mesh='builtin = "torus"\nmajor_segments = 16\nminor_segments = 8')
+    merged = golden.generate([scenes / "ring.toml"], out, merge=True)
+    assert [e["name"] for e in merged.entries] == ["ball", "facets", "ring"]
+    assert len(merged.removed) == 2 and golden.check(out).passed
+
+
+def _interrupt_generation(tmp_path, signal_number, jobs):
+    """A golden set of three scenes, then a long regeneration of 48 other scenes into the same folder,
+    interrupted once its first new output file exists. With jobs > 1 the signal goes to the whole
+    process group, as a Ctrl-C in a terminal does."""
+    out = tmp_path / "goldens"
+    scenes = tmp_path / "scenes"
+    for stem, rotate in (("ball", 20.0), ("tilt", 40.0), ("spin", 60.0)):
+        write_scene(scenes, stem, rotate_y=rotate)
+    golden.generate([scenes], out)
+    before = folder_bytes(out)
+    many = tmp_path / "many"
+    for index in range(48):
+        write_scene(many, f"big{index:02d}", size=(256, 192), rotate_y=float(index),
+                    mesh='builtin = "icosphere"\nsubdivisions = 4')
+    environment = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    process = subprocess.Popen([sys.executable, "-m", "softraster", "golden", "generate", str(many), "--out", str(out),
+                                "--no-progress", "--jobs", str(jobs)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               env=environment, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+
+        def new_outputs():
+            return {name for name in os.listdir(out) if golden.OUTPUT_PATTERN.match(name)} - set(before)
+
+        while not new_outputs():
+            assert process.poll() is None, process.communicate()
+            assert time.monotonic() < deadline, "the generation never wrote an output"
+            time.sleep(0.002)
+        new = new_outputs()
+        assert process.poll() is None, "the run finished before it could be interrupted: make it longer"
+        if jobs > 1:
+            os.killpg(process.pid, signal_number)
+        else:
+            process.send_signal(signal_number)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return out, scenes, before, new, process.returncode, stderr.decode()
+
+
+@pytest.mark.parametrize("signal_number, jobs", [(signal.SIGINT, 1), (signal.SIGKILL, 1), (signal.SIGINT, 3)],
+                         ids=["sigint", "sigkill", "ctrl-c-jobs3"])
+def test_an_interrupted_regeneration_leaves_the_previous_goldens_intact(tmp_path, signal_number, jobs):
+    out, scenes, before, new, returncode, stderr = _interrupt_generation(tmp_path, signal_number, jobs)
+    assert new  # it had started writing
+    if signal_number == signal.SIGINT:
+        assert returncode == 130 and "interrupted" in stderr and "Traceback" not in stderr, stderr
+    else:
+        assert returncode == -signal.SIGKILL
+    after = folder_bytes(out)
+    assert after["manifest.json"] == before["manifest.json"]
+    assert all(after[name] == data for name, data in before.items())  # every old file, byte for byte
+    report = golden.check(out)
+    assert report.passed, [s["failures"] for s in report.scenes]
+    # atomic_write removes its temporary file on Ctrl-C (SIGKILL leaves it; so can a Ctrl-C in the
+    # instant between its creation and the guard): whatever is left is recognised as ours
+    left = [name for name in os.listdir(out) if name.startswith(".tmp-")]
+    assert all(golden.TEMP_PATTERN.match(name) for name in left), left
+    # the next complete run removes what the interrupted one left behind
+    golden.generate([scenes], out)
+    assert folder_bytes(out) == before
+
+
+# --- diff --------------------------------------------------------------------------------------
+
+
+def test_diff_of_arrays_and_images_with_a_heat_map(scenes, tmp_path, capsys):
+    out = tmp_path / "goldens"
+    entries = {e["name"]: e for e in golden.generate([scenes], out).entries}
+    ball_npz = out / entries["ball"]["outputs"]["npz"]["file"]
+    ball_png = out / entries["ball"]["outputs"]["png"]["file"]
+    facets_npz = out / entries["facets"]["outputs"]["npz"]["file"]
+    code, stdout, _ = run_cli(capsys, "golden", "diff", ball_npz, ball_npz)
+    assert code == 0 and "arrays (float)" in stdout and "coverage mismatches 0/" in stdout
+    heat = tmp_path / "heat.png"
+    code, stdout, _ = run_cli(capsys, "golden", "diff", ball_npz, facets_npz, "--out", heat, "--json")
+    report = json.loads(stdout)
+    assert code == 0 and report["kind"] == "arrays" and report["metrics"]["triangle_id_mismatches"] > 0
+    assert report["heat_map"] == str(heat) and report["heat_map_scale"] > 0
+    image = read_png(heat)
+    assert image.shape == (SIZE[1], SIZE[0], 3) and image.max() == 255
+    mismatch = golden.load_arrays(ball_npz)["triangle_id"] >= 0
+    mismatch ^= golden.load_arrays(facets_npz)["triangle_id"] >= 0
+    assert (image[mismatch] == golden.COVERAGE_MISMATCH_COLOR).all()
+    # a PNG against an npz: 8-bit comparison of the colours
+    code, stdout, _ = run_cli(capsys, "golden", "diff", ball_png, ball_npz, "--max-abs", "0")
+    assert code == 0 and "image (8-bit levels)" in stdout
+    code, stdout, _ = run_cli(capsys, "golden", "diff", ball_png, facets_npz, "--max-abs", str(1 / 255),
+                              "--max-differing-fraction", "0.001")
+    assert code == 1 and "FAIL" in stdout and "differ by more than max_abs=0.00392157" in stdout
+    code, stdout, _ = run_cli(capsys, "golden", "diff", ball_npz, facets_npz, "--tolerance", "full")
+    assert code == 1 and "coverage_mismatch_fraction" in stdout
+    small = tmp_path / "small.png"
+    small.write_bytes(png_bytes(np.zeros((8, 8, 4), np.float32)))
+    code, _, stderr = run_cli(capsys, "golden", "diff", ball_png, small)
+    assert code == 2 and "is 8x8 but" in stderr
+    code, _, stderr = run_cli(capsys, "golden", "diff", ball_png, tmp_path / "none.png")
+    assert code == 2 and "none.png: no such file" in stderr
+
+
+def test_heat_map_colours():
+    difference = np.array([[0.0, 0.5, 1.0, np.inf]])
+    image = golden.heat_map(difference, coverage_mismatch=np.array([[False, False, False, False]]))
+    assert image[0, 0].tolist() == [0, 0, 0] and image[0, 2].tolist() == [255, 255, 255]
+    assert image[0, 3].tolist() == [255, 255, 255]  # NaN colour: infinite difference, white
+    assert image[0, 1, 0] == 255 and image[0, 1, 2] == 0
+    marked = golden.heat_map(np.zeros((2, 2)), coverage_mismatch=np.eye(2, dtype=bool))
+    assert marked[0, 0].tolist() == list(golden.COVERAGE_MISMATCH_COLOR) and marked[0, 1].tolist() == [0, 0, 0]
+
+
+def test_parse_tolerances():
+    assert golden.parse_tolerances(None) == golden.TOLERANCE_PROFILES["exact"]
+    full = golden.parse_tolerances(["full"])
+    assert full == golden.TOLERANCE_PROFILES["full"]
+    assert "unorm8_identical_fraction_excluding_ties_min" in full and "unorm8_identical_fraction_min" not in full
+    tolerances = golden.parse_tolerances(["exact", "color_max_abs=1e-4,ssim_min=0.99", "bary_max_abs=none"])
+    assert tolerances["color_max_abs"] == 1e-4 and tolerances["ssim_min"] == 0.99 and "bary_max_abs" not in tolerances
+    assert golden.parse_tolerances(["coverage_mismatches=3"]) == {**golden.TOLERANCE_PROFILES["exact"],
+                                                                  "coverage_mismatches": 3}
+    with pytest.raises(sr.ParameterError, match="did you mean 'color_max_abs'"):
+        golden.parse_tolerances(["colour_max_abs=1"])
+    with pytest.raises(sr.ParameterError, match="profile"):
+        golden.parse_tolerances(["loose"])
+
+
+# --- assert_matches_golden ---------------------------------------------------------------------
+
+
+@pytest.fixture
+def ball(scenes, tmp_path):
+    """(framebuffer, golden npz path, golden png path) of the 'ball' scene."""
+    out = tmp_path / "goldens"
+    golden.generate([scenes / "ball.toml"], out)
+    return (load_scene(scenes / "ball.toml").render(), golden.golden_file(out, "ball", "npz"),
+            golden.golden_file(out, "ball", "png"))
+
+
+def test_assert_matches_golden_passes_on_the_same_render(ball):
+    fb, npz, png = ball
+    metrics = assert_matches_golden(fb, npz, tolerances={"coverage_mismatches": 0, "depth_max_abs": 0.0})
+    assert metrics["coverage_mismatches"] == 0 and metrics["ssim"] == 1.0
+    assert_matches_golden(fb, png)
+    assert_matches_golden(fb.color, npz)
+    assert_matches_golden(to_unorm8(fb.color), png)
+    assert_matches_golden(to_unorm8(fb.color)[..., :3], png)  # RGB against RGBA: RGB compared
+    assert not any(os.path.exists(p) for p in failure_paths(npz).values())
+
+
+def test_assert_matches_golden_tolerance_semantics(ball):
+    fb, npz, png = ball
+    levels = to_unorm8(fb.color).astype(np.int16)
+    one_up = np.clip(levels + 1, 0, 255).astype(np.uint8)  # every pixel one 8-bit level off (except 255s)
+    with pytest.raises(AssertionError, match=r"differ by more than max_abs=0 "):
+        assert_matches_golden(one_up, png, save_on_failure=False)
+    assert_matches_golden(one_up, png, max_abs=1 / 255)  # one level is exactly 1/255: allowed
+    spotted = to_unorm8(fb.color)
+    spotted[:2, :3] = 255 - spotted[:2, :3]  # 6 pixels of 1920 far off
+    with pytest.raises(sr.ComparisonError, match=r"6 of 1920 pixels \(0\.3125%\)"):
+        assert_matches_golden(spotted, png, max_abs=1 / 255, save_on_failure=False)
+    assert_matches_golden(spotted, png, max_abs=1 / 255, max_differing_fraction=6 / 1920)
+    with pytest.raises(sr.ComparisonError, match="SSIM .* < ssim_min=0.9999"):
+        assert_matches_golden(spotted, png, max_differing_fraction=1.0, ssim_min=0.9999, save_on_failure=False)
+    assert_matches_golden(spotted, png, max_differing_fraction=1.0, ssim_min=0.5)
+    # float comparison against an npz golden: a tiny offset is a difference unless allowed
+    nudged = fb.color + np.float32(1e-5)
+    with pytest.raises(sr.ComparisonError, match="float colours"):
+        assert_matches_golden(nudged, npz, save_on_failure=False)
+    assert_matches_golden(nudged, npz, max_abs=2e-5)
+    nan = fb.color.copy()
+    nan[0, 0, 0] = np.nan
+    with pytest.raises(sr.ComparisonError, match="1 of 1920 pixels"):
+        assert_matches_golden(nan, npz, max_abs=1.0, save_on_failure=False)
+    # framebuffer metrics on top of the colour: a shifted render fails on coverage
+    moved = load_scene_like(fb, npz)
+    with pytest.raises(sr.ComparisonError, match="coverage_mismatches = "):
+        assert_matches_golden(moved, npz, max_differing_fraction=1.0, tolerances={"coverage_mismatches": 0},
+                              save_on_failure=False)
+
+
+def load_scene_like(fb, npz):
+    """The 'ball' scene moved by a few pixels: another Framebuffer of the same size."""
+    scene = load_scene(pathlib.Path(npz).parent.parent / "scenes" / "ball.toml")
+    return scene.replace(model_params={**scene.model_params, "translate": (0.2, 0.0, 0.0)}).render()
+
+
+def test_assert_matches_golden_saves_actual_and_difference_on_failure(ball):
+    fb, npz, png = ball
+    wrong = fb.color.copy()
+    wrong[10:14, 20:30, :3] = 1.0
+    with pytest.raises(sr.ComparisonError) as failure:
+        assert_matches_golden(wrong, png, max_abs=1 / 255)
+    paths = failure_paths(png)
+    message = str(failure.value)
+    assert paths["actual"] in message and paths["diff"] in message
+    assert message.startswith(f"actual does not match the golden {png} (48x40, image, 8-bit levels):")
+    np.testing.assert_array_equal(read_png(paths["actual"]), to_unorm8(wrong))
+    heat = read_png(paths["diff"])
+    assert heat.shape == (40, 48, 3)
+    differs = (to_unorm8(wrong) != to_unorm8(fb.color)).any(axis=-1)
+    assert (heat[~differs] == 0).all() and (heat[differs].max(axis=-1) > 0).all()
+    assert failure.value.saved and failure.value.metrics["unorm8_identical_fraction"] < 1
+    # an npz golden and a Framebuffer: the actual arrays too; a later pass removes them all
+    moved = load_scene_like(fb, npz)
+    with pytest.raises(AssertionError):
+        assert_matches_golden(moved, npz)
+    arrays = golden.load_arrays(failure_paths(npz)["arrays"])
+    np.testing.assert_array_equal(arrays["triangle_id"], moved.triangle_id)
+    assert_matches_golden(fb, npz)
+    assert_matches_golden(fb, png)
+    assert not any(os.path.exists(p) for p in [*failure_paths(npz).values(), *failure_paths(png).values()])
+
+
+def test_assert_matches_golden_bad_input(ball, tmp_path):
+    fb, npz, png = ball
+    with pytest.raises(sr.ComparisonError, match="is 24x20 but"):
+        assert_matches_golden(np.zeros((20, 24, 4), np.float32), png)
+    assert os.path.exists(failure_paths(png)["actual"])
+    with pytest.raises(sr.GoldenError, match="no such file"):
+        assert_matches_golden(fb, tmp_path / "nowhere.png")
+    with pytest.raises(sr.GoldenError, match="no scene 'bal'; did you mean 'ball'"):
+        golden.golden_file(pathlib.Path(npz).parent, "bal")
+    with pytest.raises(sr.ParameterError):
+        assert_matches_golden(np.zeros((4,)), png)
+
+
+# --- independent truth -------------------------------------------------------------------------
+
+PLANE = """size = [48, 40]
+shading = "depth"
+[mesh]
+builtin = "plane"
+[camera]
+eye = [0.0, 0.0, 4.0]
+fov_y = 90.0
+near = 1.5
+far = 20.0
+"""
+
+
+def test_golden_agrees_with_analytic_coverage_and_depth(tmp_path):
+    """A 2 x 2 square at distance 4 with a 90 degree fov covers NDC |y| <= 1/4, |x| <= 1/(4 * 1.2):
+    window x in [19, 29], y in [15, 25] for 48 x 40, i.e. exactly the 10 x 10 pixels whose centres
+    lie inside (no centre on an edge); its depth is the window depth of view distance 4."""
+    (tmp_path / "scenes").mkdir()
+    (tmp_path / "scenes" / "plane.toml").write_text(PLANE)
+    out = tmp_path / "goldens"
+    golden.generate([tmp_path / "scenes"], out)
+    arrays = golden.load_arrays(golden.golden_file(out, "plane"))
+    expected = np.zeros((40, 48), bool)
+    expected[40 - 25:40 - 15, 19:29] = True  # window rows 15..24 (y up) are image rows 15..24 from the top
+    np.testing.assert_array_equal(arrays["triangle_id"] >= 0, expected)
+    near, far, distance = 1.5, 20.0, 4.0
+    window_depth = ((far + near) / (far - near) - 2 * far * near / ((far - near) * distance) + 1) / 2
+    np.testing.assert_allclose(arrays["depth"][expected], window_depth, atol=1e-6)
+    assert (arrays["depth"][~expected] == 1.0).all()
+    assert set(np.unique(arrays["triangle_id"][expected])) == {0, 1}
+
+
+@pytest.mark.gl
+def test_golden_agrees_with_opengl(scenes, tmp_path):
+    """Our goldens against llvmpipe: within issue 4's 'full' tolerances, directly and through
+    'golden check --backend gl --tolerance full'; and GL-made goldens check clean against GL."""
+    out = tmp_path / "goldens"
+    golden.generate([scenes], out)
+    for entry in golden.read_manifest(out)["scenes"]:
+        stored = golden.framebuffer_from_arrays(golden.load_arrays(out / entry["outputs"]["npz"]["file"]))
+        fb_gl = load_scene(scenes / f"{entry['name']}.toml").render(backend="gl")
+        metrics = compare_framebuffers(stored, fb_gl)
+        assert tolerance_failures(metrics, "full", golden.TOLERANCE_PROFILES["full"]) == [], (entry["name"], metrics)
+        assert metrics["unorm8_max_level_diff_all"] <= 1 and metrics["coverage_mismatches"] == 0
+    report = golden.check(out, backend="gl", tolerances=golden.parse_tolerances("full"))
+    assert report.passed, [s["failures"] for s in report.scenes]
+    assert all(s["backend"] == "gl" and s["renderer"] != "softraster" for s in report.scenes)
+    gl_out = tmp_path / "goldens_gl"
+    entries = golden.generate([scenes], gl_out, backend="gl", jobs=2).entries
+    assert all(e["backend"] == "gl" and e["gl"]["version"] for e in entries)
+    assert golden.check(gl_out).passed
