@@ -11,7 +11,7 @@ import sys
 from .errors import SoftrasterError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ("render", "depth", "figures", "demo", "golden")
+COMMANDS = ("render", "depth", "figures", "demo", "golden", "compare")
 
 
 def build_parser() -> argparse.ArgumentParser:

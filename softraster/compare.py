@@ -353,6 +353,10 @@ class SceneComparison:
     def side_by_side(self, scale: float | None = None) -> np.ndarray:
         """(H', W', 3) uint8: numpy | GL | difference heat map, labelled, with the scene's name and
         the renderer above and the verdict below (softraster.figures.contact_sheet)."""
+        return self.side_by_side_sheet(scale).image
+
+    def side_by_side_sheet(self, scale: float | None = None):
+        """The :class:`softraster.figures.Sheet` of :meth:`side_by_side` (image and panel boxes)."""
         from .figures import contact_sheet, panel_image
 
         heat, used = self.heat_map(scale)
@@ -363,9 +367,8 @@ class SceneComparison:
                    f"|diff| {self.metrics['color_max_abs']:.3g}, 8-bit identical "
                    f"{self.metrics['unorm8_identical_fraction']:.4%}.")
         title = f"{self.title}: {self.shading}, {width}x{height}, {self.renderer}"
-        sheet = contact_sheet([panel_image(self.reference.color), panel_image(self.candidate.color), heat],
-                              labels, title=title, caption=caption, columns=3)
-        return sheet.image
+        return contact_sheet([panel_image(self.reference.color), panel_image(self.candidate.color), heat],
+                             labels, title=title, caption=caption, columns=3)
 
     def report(self) -> str:
         """A readable multi-line report (what ``softraster compare`` prints)."""

@@ -1,0 +1,144 @@
+"""``softraster compare``: numpy against OpenGL, pixel by pixel, on scene files (see docs/compare.md).
+
+    softraster compare SCENE.toml [SCENE...] [--mode shared|full] [--out DIR] [--json]
+                       [--tolerance KEY=VALUE ...] [scene overrides]
+
+Each scene (a figure file: each of its panels) is rendered with the numpy renderer and with GL
+(softraster.gl, input mode ``--mode``) and compared with softraster.compare. Exit status: 0 when
+every comparison holds its tolerances, 1 when one is exceeded, 2 for bad input (unknown or
+malformed scenes, bad tolerances, no OpenGL, an output folder that cannot be written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from ..compare import MODES, compare_scene, resolve_tolerances, scene_file_scenes, summary
+from ..errors import OutputError
+from ..progress import ProgressBar
+from .common import add_scene_overrides, apply_overrides
+
+#: The JSON report's file name in --out.
+JSON_NAME = "compare.json"
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "compare",
+        help="compare the numpy renderer with OpenGL, pixel by pixel",
+        description="Render each SCENE (a scene .toml, every panel of a figure file, or every .toml of a folder) "
+        "with the numpy renderer and with OpenGL (moderngl, headless EGL: Mesa llvmpipe or a GPU), and compare: "
+        "coverage mismatches (count and pixels), triangle ids (with exact depth ties), depth |difference| "
+        "(absolute and float32 ulps), colour |difference| and percentiles on pixels showing the same face, "
+        "identical 8-bit pixels, PSNR and SSIM. Tolerances: issue 4's acceptance of the mode (see "
+        "softraster.compare.TOLERANCES and EXCEPTIONS). Exit status 1 when a tolerance is exceeded, 2 for bad input.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("scenes", nargs="+", metavar="SCENE", help="scene .toml file (figure files too) or folder of them")
+    parser.add_argument("--mode", choices=MODES, default="shared",
+                        help="GL input: 'shared' (GL gets softraster's clip coordinates) or 'full' (GL's vertex "
+                        "shader transforms)")
+    parser.add_argument("--out", metavar="DIR",
+                        help=f"write per comparison <name>.<mode>.diff.png (heat map) and "
+                        f"<name>.<mode>.side_by_side.png (numpy | GL | difference), and {JSON_NAME}")
+    parser.add_argument("--json", action="store_true", help="print the report as JSON instead of text")
+    parser.add_argument("--tolerance", action="append", metavar="KEY=VALUE",
+                        help="override a bound: METRIC=VALUE (a ceiling), METRIC_min=VALUE (a floor), METRIC=none "
+                        "(drop it), or a profile (exact, shared, full) whose bounds are added; METRIC is a metric of "
+                        "softraster.compare.compare_framebuffers (e.g. color_max_abs=1e-3, ssim_min=0.99); repeat "
+                        "or separate with commas")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_scene_overrides(parser)
+    parser.set_defaults(func=run)
+
+
+def load_comparisons(sources, arguments: argparse.Namespace) -> list[tuple[str | None, object]]:
+    """(label, Scene) of every scene and figure panel of ``sources``, with the overrides applied."""
+    from ..golden import find_scene_files
+
+    items = []
+    for path in find_scene_files(sources):
+        for label, scene in scene_file_scenes(path):
+            items.append((label, apply_overrides(scene, arguments)))
+    return items
+
+
+def output_stems(names) -> list[str]:
+    """A distinct file-name stem per scene name (slugs; repeated ones get _2, _3, ...)."""
+    from ..golden import slug
+
+    stems, seen = [], {}
+    for name in names:
+        stem = slug(name)
+        seen[stem] = seen.get(stem, 0) + 1
+        stems.append(stem if seen[stem] == 1 else f"{stem}_{seen[stem]}")
+    return stems
+
+
+def run(arguments: argparse.Namespace) -> int:
+    from .. import __version__
+    from ..gl import renderer_info
+
+    items = load_comparisons(arguments.scenes, arguments)
+    for _, scene in items:  # bad tolerances are bad input, found before anything is rendered
+        resolve_tolerances(scene.shading, arguments.mode, arguments.tolerance)
+    info = renderer_info()  # GLUnavailableError (status 2) before the first numpy render
+    folder = None
+    if arguments.out:
+        folder = os.fspath(arguments.out)
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except OSError as error:
+            raise OutputError(f"{folder}: cannot create the output folder ({error.strerror})") from None
+    progress = ProgressBar(len(items), enabled=not arguments.no_progress and not arguments.json, label="compare")
+    comparisons, documents = [], []
+    try:
+        for (label, scene), stem in zip(items, output_stems(scene.name for _, scene in items)):
+            comparison = compare_scene(scene, arguments.mode, arguments.tolerance, label=label)
+            document = comparison.to_json()
+            if folder is not None:
+                document["images"] = comparison.write_images(folder, stem=stem)
+            comparisons.append(comparison)
+            documents.append(document)
+            progress.step(f"{comparison.title}: {'ok' if comparison.passed else 'FAIL'}")
+    finally:
+        progress.close()
+    failed = [c for c in comparisons if not c.passed]
+    report = {
+        "softraster_version": __version__,
+        "mode": arguments.mode,
+        "renderer": info["renderer"],
+        "gl_version": info["version"],
+        "gl_vendor": info["vendor"],
+        "passed": not failed,
+        "summary": {"comparisons": len(comparisons), "passed": len(comparisons) - len(failed), "failed": len(failed)},
+        "comparisons": documents,
+    }
+    text = json.dumps(report, indent=2, sort_keys=True) + "\n"
+    json_path = None
+    if folder is not None:
+        from ..image_io import atomic_write
+
+        json_path = os.path.join(folder, JSON_NAME)
+        with atomic_write(json_path, "w") as stream:
+            stream.write(text)
+    if arguments.json:
+        sys.stdout.write(text)
+    else:
+        print(f"softraster compare: numpy against {info['renderer']}, OpenGL {info['version']}, mode {arguments.mode}")
+        for comparison, document in zip(comparisons, documents):
+            print()
+            print(comparison.report())
+            if "images" in document:
+                print(f"  images      {document['images']['diff']}, {document['images']['side_by_side']}")
+        print()
+        for comparison in failed:
+            print(f"FAILED {comparison.title} {comparison.shading} {comparison.mode}: {'; '.join(comparison.failures)}"
+                  f"\n  {summary(comparison.metrics)}")
+        verdict = "all within tolerance" if not failed else f"{len(failed)} EXCEEDED a tolerance"
+        print(f"softraster compare: {len(comparisons)} comparison(s), {verdict}"
+              + (f"; report {json_path}" if json_path else ""))
+    return 1 if failed else 0

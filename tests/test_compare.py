@@ -1,0 +1,293 @@
+"""softraster compare (the command), softraster.compare's scene comparisons and
+softraster.testing.assert_gl_parity: exit codes, JSON fields, the PNGs, failures that name the metric."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster.cli import main
+from softraster.compare import (
+    EXCEPTIONS,
+    TOLERANCES,
+    check_comparison,
+    compare_scene,
+    resolve_tolerances,
+    scene_file_scenes,
+    tolerances_for,
+)
+from softraster.image_io import read_png
+from softraster.scene import load_scene
+from softraster.testing import assert_gl_parity
+
+REPO = Path(__file__).resolve().parent.parent
+SCENES = REPO / "scenes"
+ICOSPHERE = str(SCENES / "icosphere_flat.toml")  # built-in mesh: needs no shared file
+LOWPOLY = str(SCENES / "lowpoly_shading.toml")  # a figure of three panels, built-in mesh
+
+gl = pytest.mark.gl
+
+
+def small(path: str, size=(64, 48), **changes):
+    return load_scene(path).replace(size=size, **changes)
+
+
+def run_json(capsys, *argv) -> tuple[int, dict]:
+    status = main(["compare", *argv, "--json"])
+    out = capsys.readouterr().out
+    return status, json.loads(out)
+
+
+# --------------------------------------------------------------------------- tolerances (no GL needed)
+
+
+def test_tolerances_for_applies_the_measured_exceptions():
+    assert tolerances_for("phong", "shared") == TOLERANCES["shared"]
+    gouraud = tolerances_for("gouraud", "full")
+    assert "unorm8_identical_fraction_min" not in gouraud
+    assert gouraud["unorm8_identical_fraction_excluding_ties_min"] == 0.999
+    assert ("gouraud", "full") in EXCEPTIONS
+    assert tolerances_for("phong", "full", {"color_max_abs": 1e-3, "depth_max_abs": None}) == {
+        **{k: v for k, v in TOLERANCES["full"].items() if k != "depth_max_abs"}, "color_max_abs": 1e-3}
+    with pytest.raises(sr.ParameterError, match="mode"):
+        tolerances_for("phong", "half")
+
+
+def test_resolve_tolerances_dicts_specs_profiles():
+    assert resolve_tolerances("phong", "shared") == TOLERANCES["shared"]
+    assert resolve_tolerances("phong", "shared", {"color_max_abs": 0})["color_max_abs"] == 0
+    assert resolve_tolerances("phong", "shared", ["color_max_abs=0", "ssim_min=0.99"]) == {
+        **TOLERANCES["shared"], "color_max_abs": 0, "ssim_min": 0.99}
+    assert "depth_max_abs" not in resolve_tolerances("phong", "shared", "depth_max_abs=none")
+    assert resolve_tolerances("phong", "shared", {"depth_max_abs": None}).keys() == TOLERANCES["shared"].keys() - {"depth_max_abs"}
+    # the exceptions survive overrides of other keys
+    assert "unorm8_identical_fraction_min" not in resolve_tolerances("gouraud", "full", ["color_max_abs=1e-3"])
+    # a profile adds its bounds
+    assert resolve_tolerances("phong", "shared", "exact")["bary_max_abs"] == 0.0
+    with pytest.raises(sr.ParameterError, match="color_max_abs"):
+        resolve_tolerances("phong", "shared", ["colour_max_abs=0"])
+    with pytest.raises(sr.ParameterError, match="a number"):
+        resolve_tolerances("phong", "shared", ["color_max_abs=small"])
+
+
+def test_scene_file_scenes_expands_figures():
+    plain = scene_file_scenes(ICOSPHERE)
+    assert [(label, scene.name) for label, scene in plain] == [(None, "icosphere_flat")]
+    panels = scene_file_scenes(LOWPOLY)
+    assert [label for label, _ in panels] == ["Gouraud", "Phong", "flat"]
+    assert [scene.name for _, scene in panels] == ["lowpoly_shading#1", "lowpoly_shading#2", "lowpoly_shading#3"]
+    assert [scene.shading for _, scene in panels] == ["gouraud", "phong", "flat"]
+
+
+def test_bad_input_is_status_2_before_any_render(tmp_path, capsys):
+    assert main(["compare", str(tmp_path / "missing.toml")]) == 2
+    assert "no such scene file" in capsys.readouterr().err
+    assert main(["compare", ICOSPHERE, "--tolerance", "colour_max=0"]) == 2
+    assert "did you mean 'color_max_abs'" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text('shading = "phong"\n[mesh]\nbuiltin = "icosphere"\nsubdivision = 2\n')
+    assert main(["compare", str(bad)]) == 2
+    assert "subdivision" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["compare", ICOSPHERE, "--mode", "both"])
+    assert exit_info.value.code == 2
+
+
+def test_no_opengl_is_status_2_with_the_install_hint(monkeypatch, capsys):
+    import softraster.gl as gl_package
+
+    def unavailable():
+        raise sr.GLUnavailableError("no EGL here; install libegl1 libegl-mesa0 libgl1-mesa-dri")
+
+    monkeypatch.setattr(gl_package, "renderer_info", unavailable)
+    assert main(["compare", ICOSPHERE, "--size", "16x16"]) == 2
+    assert "libegl-mesa0" in capsys.readouterr().err
+
+
+def test_assert_gl_parity_raises_gl_unavailable_not_a_skip(monkeypatch):
+    import softraster.gl.renderer as renderer
+
+    def unavailable():
+        raise sr.GLUnavailableError("no OpenGL 4.5 context")
+
+    monkeypatch.setattr(renderer, "gl_context", unavailable)
+    with pytest.raises(sr.GLUnavailableError):
+        assert_gl_parity(small(ICOSPHERE))
+
+
+# --------------------------------------------------------------------------- the command, with GL
+
+
+@gl
+def test_passing_scene_exit_0_with_pngs_and_json(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["compare", ICOSPHERE, "--out", str(out), "--size", "80x60", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "llvmpipe" in text or "OpenGL" in text
+    assert "mode shared: PASS" in text and "1 comparison(s), all within tolerance" in text
+    diff, side = out / "icosphere_flat.shared.diff.png", out / "icosphere_flat.shared.side_by_side.png"
+    heat = read_png(diff)
+    assert heat.shape[:2] == (60, 80)
+    sheet = read_png(side)
+    assert sheet.shape[1] >= 3 * 80 and sheet.shape[0] > 60
+    report = json.loads((out / "compare.json").read_text())
+    assert report["passed"] and report["summary"] == {"comparisons": 1, "passed": 1, "failed": 0}
+    assert report["comparisons"][0]["images"] == {"diff": str(diff), "side_by_side": str(side)}
+
+
+@gl
+def test_side_by_side_panels_are_numpy_gl_and_the_heat_map():
+    from softraster.figures import panel_image
+
+    comparison = compare_scene(small(ICOSPHERE, size=(70, 50)), "full")
+    heat, scale = comparison.heat_map()
+    assert heat.shape == (50, 70, 3) and scale == comparison.metrics["color_max_abs"] > 0  # no mismatches here
+    sheet = comparison.side_by_side_sheet()
+    np.testing.assert_array_equal(sheet.image, comparison.side_by_side())
+    panels = [sheet.image[y0:y1, x0:x1] for x0, y0, x1, y1 in sheet.boxes]
+    assert [panel.shape for panel in panels] == [(50, 70, 3)] * 3
+    np.testing.assert_array_equal(panels[0], panel_image(comparison.reference.color))
+    np.testing.assert_array_equal(panels[1], panel_image(comparison.candidate.color))
+    np.testing.assert_array_equal(panels[2], heat)
+    assert sheet.boxes[0][2] <= sheet.boxes[1][0] and sheet.boxes[1][2] <= sheet.boxes[2][0]  # left to right
+
+
+@gl
+def test_json_fields(capsys):
+    status, report = run_json(capsys, ICOSPHERE, "--size", "64x48", "--mode", "full")
+    assert status == 0
+    assert report["mode"] == "full" and report["renderer"] and report["gl_version"] and report["gl_vendor"]
+    (entry,) = report["comparisons"]
+    assert entry["name"] == "icosphere_flat" and entry["label"] is None and entry["shading"] == "flat"
+    assert entry["size"] == [64, 48] and entry["passed"] is True and entry["failures"] == []
+    assert entry["renderer"] == report["renderer"] and entry["gl_version"] == report["gl_version"]
+    assert entry["tolerances"] == TOLERANCES["full"]
+    metrics = entry["metrics"]
+    for key in ("coverage_mismatches", "coverage_mismatch_pixels", "coverage_mismatch_fraction", "same_triangle",
+                "triangle_id_mismatches", "triangle_id_mismatches_tied", "depth_max_abs", "depth_max_ulps",
+                "color_max_abs", "color_percentiles", "unorm8_identical_fraction", "psnr", "ssim"):
+        assert key in metrics, key
+    assert set(metrics["color_percentiles"]) == {"50.0", "99.0", "99.9", "100.0"}
+    assert isinstance(metrics["coverage_mismatch_pixels"], list)
+    assert 0.999 <= metrics["unorm8_identical_fraction"] <= 1.0 and metrics["ssim"] > 0.99
+
+
+@gl
+def test_tolerance_of_zero_on_colour_fails_with_the_metric_named(tmp_path, capsys):
+    """Phong in shared mode differs from llvmpipe by float32 rounding of the lighting (~1e-5):
+    a tolerance of 0 on colour must fail, name color_max_abs and exit 1."""
+    args = [LOWPOLY, "--size", "64x64", "--shading", "phong", "--tolerance", "color_max_abs=0"]
+    status, report = run_json(capsys, *args)
+    assert status == 1 and report["passed"] is False
+    assert report["summary"]["failed"] == 3
+    for entry in report["comparisons"]:
+        assert entry["metrics"]["color_max_abs"] > 0
+        assert any(line.startswith("color_max_abs = ") and line.endswith("> 0") for line in entry["failures"])
+    assert main(["compare", *args, "--no-progress", "--out", str(tmp_path)]) == 1
+    text = capsys.readouterr().out
+    assert "EXCEEDED    color_max_abs" in text and "3 EXCEEDED a tolerance" in text
+    assert (tmp_path / "lowpoly_shading_2.shared.side_by_side.png").is_file()
+
+
+@gl
+def test_figure_file_compares_every_panel(capsys):
+    status, report = run_json(capsys, LOWPOLY, "--size", "48x48", "--mode", "full")
+    assert status == 0
+    assert [(e["name"], e["label"], e["shading"]) for e in report["comparisons"]] == [
+        ("lowpoly_shading#1", "Gouraud", "gouraud"), ("lowpoly_shading#2", "Phong", "phong"),
+        ("lowpoly_shading#3", "flat", "flat")]
+    # Gouraud in full mode carries the measured half-level-tie exception
+    assert "unorm8_identical_fraction_min" not in report["comparisons"][0]["tolerances"]
+
+
+@gl
+def test_several_scenes_and_text_report(capsys):
+    assert main(["compare", ICOSPHERE, LOWPOLY, "--size", "40x40", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    for part in ("icosphere_flat: flat, 40x40", "lowpoly_shading#1 (Gouraud)", "GL          ", "OpenGL",
+                 "coverage    0 mismatches", "depth       max |diff|", "float32 ulp", "percentiles p50",
+                 "PSNR", "SSIM", "4 comparison(s), all within tolerance"):
+        assert part in text, part
+
+
+def test_output_stems_are_distinct():
+    from softraster.commands.compare import output_stems
+
+    assert output_stems(["a#1", "a#2", "b", "b", "a#1"]) == ["a_1", "a_2", "b", "b_2", "a_1_2"]
+
+
+# --------------------------------------------------------------------------- the library
+
+
+@gl
+def test_two_different_scenes_fail_with_coverage_named(tmp_path):
+    base = small(ICOSPHERE)
+    moved = base.replace(model_params={**base.model_params, "translate": (0.4, 0.0, 0.0)})
+    comparison = check_comparison("moved", base.shading, "shared", base.render(), moved.render(backend="gl", mode="shared"))
+    assert not comparison.passed
+    assert any(line.startswith("coverage_mismatch_fraction = ") for line in comparison.failures)
+    assert comparison.metrics["coverage_mismatches"] == len(comparison.metrics["coverage_mismatch_pixels"]) > 0
+    report = comparison.report()
+    assert "FAIL" in report and "EXCEEDED    coverage_mismatch_fraction" in report and "at (row, col)" in report
+    paths = comparison.write_images(tmp_path)
+    heat = read_png(paths["diff"])
+    row, column = comparison.metrics["coverage_mismatch_pixels"][0]
+    assert tuple(heat[row, column, :3]) == (255, 0, 255)  # coverage mismatches in magenta
+    assert heat.shape[:2] == (48, 64)
+
+
+@gl
+def test_assert_gl_parity_passes_on_scenes_paths_and_meshes():
+    comparison = assert_gl_parity(small(ICOSPHERE))
+    assert comparison.passed and comparison.mode == "shared" and comparison.metrics["coverage_mismatches"] == 0
+    panels = assert_gl_parity(LOWPOLY, mode="full")
+    assert [c.label for c in panels] == ["Gouraud", "Phong", "flat"]
+    mesh = sr.primitives.torus()
+    result = assert_gl_parity(mesh, sr.Camera(eye=(0.0, 1.0, 4.0)), (57, 43), "gouraud",
+                              model=sr.model_matrix(rotate_deg=(30, 20, 0)), cull="back")
+    assert result.shading == "gouraud" and result.size == (57, 43)
+    with pytest.raises(sr.ParameterError):
+        assert_gl_parity(LOWPOLY, sr.Camera())
+    with pytest.raises(sr.ParameterError):
+        assert_gl_parity(42)
+
+
+@gl
+def test_assert_gl_parity_failure_is_an_assertion_naming_the_metric():
+    with pytest.raises(sr.ComparisonError) as error_info:
+        assert_gl_parity(small(ICOSPHERE).replace(shading="phong"), tolerances={"color_max_abs": 0})
+    error = error_info.value
+    assert isinstance(error, AssertionError)
+    message = str(error)
+    assert "color_max_abs = " in message and "> 0" in message
+    assert "OpenGL" in message and "icosphere_flat: phong, 64x48, mode shared" in message
+    assert "coverage mismatches 0/" in message  # the summary line
+    (failed,) = error.comparisons
+    assert failed.metrics["color_max_abs"] > 0 and error.metrics is failed.metrics
+
+
+@gl
+def test_exact_depth_ties_are_counted_and_accepted():
+    """The same triangles under other face indices: the reference draws n degenerate faces first
+    (ids n..2n-1 show), the candidate a first copy of the plane (ids 0..n-1 show). Every covered
+    pixel is then a triangle-id mismatch at an exact depth tie, which shared mode accepts."""
+    plane = sr.primitives.plane(2.0, 2.0, 3, 2)
+    count = plane.face_count
+    degenerate = np.zeros((count, 3), np.int64)
+    reference_mesh = sr.Mesh(plane.positions, np.concatenate([degenerate, plane.faces]), plane.normals, name="ref")
+    candidate_mesh = sr.Mesh(plane.positions, np.concatenate([plane.faces, plane.faces]), plane.normals, name="cand")
+    camera, size = sr.Camera(eye=(0.0, 0.3, 3.0)), (40, 32)
+    reference = sr.render(reference_mesh, camera, size, "depth")
+    candidate = sr.render(candidate_mesh, camera, size, "depth", backend="gl", gl_mode="shared")
+    comparison = check_comparison("ties", "depth", "shared", reference, candidate)
+    metrics = comparison.metrics
+    assert metrics["covered_both"] > 0 and metrics["coverage_mismatches"] == 0
+    assert metrics["triangle_id_mismatches"] == metrics["triangle_id_mismatches_tied"] == metrics["covered_both"]
+    assert metrics["triangle_id_mismatches_not_tied"] == 0 and comparison.passed
+    assert f"{metrics['covered_both']} exact depth ties" in comparison.report()
+    strict = check_comparison("ties", "depth", "shared", reference, candidate, {"triangle_id_mismatches": 0})
+    assert strict.failures == [f"triangle_id_mismatches = {metrics['covered_both']} > 0"]
