@@ -152,10 +152,12 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
             row = y0[items, None] + offset_y  # (n, Sy) pixel j
             covered = (column <= owner_bounds[:, 2:3])[:, None, :] & (row <= owner_bounds[:, 3:4])[:, :, None]
             x, y = column << SUBPIXEL_BITS, row << SUBPIXEL_BITS  # pixel centres in fixed point
-            for k in range(3):  # E_k + inclusive_k = (A x + C') + B y over the (n, Sy, Sx) block
+            inside = np.empty_like(covered)
+            for k in range(3):  # E_k + inclusive_k = (A x + C') + B y > 0  <=>  A x + C' > -B y
                 along_x = block[:, k, 0, None] * x + block[:, k, 2, None]  # (n, Sx)
-                along_y = block[:, k, 1, None] * y  # (n, Sy)
-                covered &= (along_x[:, None, :] + along_y[:, :, None]) > 0
+                minus_along_y = -block[:, k, 1, None] * y  # (n, Sy)
+                np.greater(along_x[:, None, :], minus_along_y[:, :, None], out=inside)  # no (n, Sy, Sx) int64
+                covered &= inside
             item, oy, ox = np.nonzero(covered)
             if item.size == 0:
                 continue
