@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import io
 import json
+import errno
 import os
+import tempfile
 import pathlib
 import signal
 import struct
@@ -335,16 +337,24 @@ def test_output_folders_that_cannot_be_made_are_errors(scenes, tmp_path, capsys)
     assert blocker.read_text() == "not a folder"
 
 
-def test_a_read_only_output_folder_is_an_error(scenes, tmp_path, capsys):
+def test_a_read_only_output_folder_is_an_error(scenes, tmp_path, capsys, monkeypatch):
     locked = tmp_path / "read_only"
     locked.mkdir()
     locked.chmod(0o555)
+    if os.access(locked, os.W_OK):
+        # running as root, where a mode of 0o555 does not stop writes: make the folder refuse
+        # files the way the kernel would for anyone else
+        real_mkstemp = tempfile.mkstemp
+
+        def refusing_mkstemp(*args, dir=None, **kwargs):
+            if dir is not None and os.path.samefile(dir, locked):
+                raise PermissionError(errno.EACCES, "Permission denied")
+            return real_mkstemp(*args, dir=dir, **kwargs)
+
+        monkeypatch.setattr(tempfile, "mkstemp", refusing_mkstemp)
     try:
-        if os.access(locked, os.W_OK):
-            pytest.skip("running as root, where a read-only mode does not stop writes (the path-under-a-file "
-                        "cases of test_output_folders_that_cannot_be_made_are_errors still run)")
         code, _, stderr = run_cli(capsys, "golden", "generate", scenes, "--out", locked)
-        assert code == 2 and "not writable" in stderr
+        assert code == 2 and "not writable" in stderr and "Permission denied" in stderr
         assert os.listdir(locked) == []
     finally:
         locked.chmod(0o755)
