@@ -16,7 +16,8 @@ only varyings here are the weights of the original triangle's three vertices, ``
 every attribute a shader needs is those weights applied to the original vertices, which is
 the same linear interpolation GL applies to each attribute. The clipped polygon goes on as a
 triangle fan. Nothing is divided by w here, so triangles crossing w = 0 come out right (the
-near plane removes everything with w <= 0).
+near plane removes everything with w < 0; the one point with w = 0 left inside the volume,
+the origin of clip space, is dropped by the triangle setup).
 
 All six planes clip exactly, with no guard band, as llvmpipe does in the draw module for
 OpenGL rendering into a framebuffer object (its guard band is enabled only for its linear
@@ -54,7 +55,8 @@ MAX_POLYGON = 3 + len(CLIP_PLANES)
 class ClippedTriangles:
     """The triangles that leave the clipper, in draw order (face order, then fan order).
 
-    clip (T, 3, 4) float32: clip coordinates of the three corners, all with w > 0.
+    clip (T, 3, 4) float32: clip coordinates of the three corners, all inside the view volume
+        (w >= 0; a corner can have w = 0 only when x = y = z = 0 too, and setup drops it).
     weights (T, 3, 3) float64 or None: ``weights[t, k]`` are the barycentric weights of corner k
         with respect to the *original* face's three vertices (a unit row for an unclipped
         corner); None when no face needed clipping (the identity everywhere).
@@ -71,31 +73,26 @@ class ClippedTriangles:
 
 
 def plane_distances(vertices: np.ndarray) -> np.ndarray:
-    """Signed distances to the six planes, ``dot(plane, v)`` in float32.
+    """Signed distances to the six planes, ``dot(plane, v)`` in float32 (each is one rounded
+    sum, e.g. ``w - x``, whatever the order of the terms: the others are zero).
 
     vertices (..., 4) float32 -> (..., 6) float32; >= 0 means inside that plane.
     """
-    x, y, z, w = (vertices[..., k] for k in range(4))
-    distances = np.empty(vertices.shape[:-1] + (6,), np.float32)
-    for index, value in enumerate((w - x, x + w, w - y, y + w, z + w, w - z)):
-        distances[..., index] = value
-    return distances
+    return np.asarray(vertices, dtype=np.float32) @ CLIP_PLANES.T
 
 
 def outcodes(vertices: np.ndarray) -> np.ndarray:
     """Bit p set where a vertex is outside plane p. vertices (..., 4) float32 -> (...,) int64."""
-    x, y, z, w = (vertices[..., k] for k in range(4))
-    codes = np.zeros(vertices.shape[:-1], np.int64)
-    for index, value in enumerate((w - x, x + w, w - y, y + w, z + w, w - z)):
-        codes |= (value < 0).astype(np.int64) << index
-    return codes
+    outside = plane_distances(vertices) < 0
+    return outside.astype(np.int64) @ (np.int64(1) << np.arange(len(CLIP_PLANES), dtype=np.int64))
 
 
 def _clip_polygons_against_plane(position, varying, count, plane_index):
     """One Sutherland-Hodgman pass over many polygons at once (Mesa's do_clip_tri inner loop).
 
     position (N, K, 4) float32, varying (N, K, 4) float64 (3 weights and the 'created' flag),
-    count (N,) int64 corners in use. Returns the same three with K + 1 slots.
+    count (N,) int64 corners in use. Returns the same three with at least K + 1 slots (more when
+    corners lie exactly on the plane, see :data:`MAX_POLYGON`).
 
     For the edge from ``prev`` (slot k) to ``cur`` (slot k + 1), Mesa 22.3 keeps ``prev`` when
     ``dist_prev >= 0`` and makes a new vertex when DIFFERENT_SIGNS(dist_cur, dist_prev), i.e.
@@ -108,7 +105,7 @@ def _clip_polygons_against_plane(position, varying, count, plane_index):
     slot = np.arange(slots)
     in_use = slot[None, :] < count[:, None]
     following = np.where(slot[None, :] + 1 < count[:, None], slot[None, :] + 1, 0)  # edge k -> k+1 (wraps)
-    dist_prev = plane_distances(position)[..., plane_index]  # (N, K)
+    dist_prev = position @ CLIP_PLANES[plane_index]  # (N, K) float32, as plane_distances
     dist_cur = np.take_along_axis(dist_prev, following, axis=1)
     keep = in_use & (dist_prev >= 0)
     crossing = in_use & (dist_cur * dist_prev <= 0) & (dist_cur != dist_prev)
@@ -158,20 +155,20 @@ def clip_polygons(corners: np.ndarray, codes: np.ndarray):
     mask = codes[:, 0] | codes[:, 1] | codes[:, 2]
     for plane_index in range(len(CLIP_PLANES)):  # six passes, each over all polygons at once
         selected = np.flatnonzero(((mask >> plane_index) & 1).astype(bool) & (count >= 3))
-        if selected.size:
-            new_position, new_varying, new_count = _clip_polygons_against_plane(
-                position[selected], varying[selected], count[selected], plane_index
-            )
-        width = max(position.shape[1] + 1, new_position.shape[1] if selected.size else 0)
+        if selected.size == 0:
+            continue
+        new_position, new_varying, new_count = _clip_polygons_against_plane(
+            position[selected], varying[selected], count[selected], plane_index
+        )
+        width = max(position.shape[1], new_position.shape[1])
         grown_position = np.zeros((polygons, width, 4), np.float32)
         grown_varying = np.zeros((polygons, width, 4), np.float64)
         grown_position[:, : position.shape[1]], grown_varying[:, : position.shape[1]] = position, varying
-        if selected.size:
-            grown_position[selected, : new_position.shape[1]] = new_position
-            grown_varying[selected, : new_position.shape[1]] = new_varying
-            grown_position[selected, new_position.shape[1] :] = 0.0
-            grown_varying[selected, new_position.shape[1] :] = 0.0
-            count[selected] = new_count
+        grown_position[selected] = 0.0
+        grown_varying[selected] = 0.0
+        grown_position[selected, : new_position.shape[1]] = new_position
+        grown_varying[selected, : new_position.shape[1]] = new_varying
+        count[selected] = new_count
         position, varying = grown_position, grown_varying
     return position, varying, count
 

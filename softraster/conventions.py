@@ -6,9 +6,12 @@ Coordinate systems (docs/conventions.md says the same in prose):
 * NDC: ``(x, y, z) / w`` in ``[-1, 1]^3``.
 * window space: ``x_w = (x_ndc + 1) W / 2``, ``y_w = (y_ndc + 1) H / 2``, ``z_w = (z_ndc + 1) / 2``
   (glViewport(0, 0, W, H), glDepthRange(0, 1)); y points up, the origin is the
-  bottom-left corner of the framebuffer, pixel (i, j) has its centre at (i + 0.5, j + 0.5).
+  bottom-left corner of the framebuffer, pixel (i, j) has its centre at (i + 0.5, j + 0.5)
+  (:data:`PIXEL_CENTER`).
 * image arrays (everything softraster returns): ``array[row, column]`` with row 0 at
-  the top, so ``row = H - 1 - j``. :func:`window_rows_to_image` is the only flip.
+  the top, so ``row = H - 1 - j``. The flip lives here only, in two forms of the same
+  rule: :func:`window_rows_to_image` for dense arrays (GL read-back) and
+  :func:`window_pixels_to_image` for flat pixel indices (the numpy pipeline's scatter).
 
 Front faces are counter-clockwise in window space (glFrontFace(GL_CCW)).
 The fill rule lives in :mod:`softraster.rasterize`, the depth test in
@@ -27,6 +30,9 @@ DEPTH_RANGE = (0.0, 1.0)
 #: Depth the depth buffer is cleared to (glClearDepth(1.0)).
 DEPTH_CLEAR = 1.0
 
+#: Window x, y of the centre of pixel (0, 0): GL's half-pixel centres.
+PIXEL_CENTER = 0.5
+
 #: Bits of sub-pixel precision of window x, y (llvmpipe's FIXED_ORDER).
 SUBPIXEL_BITS = 8
 
@@ -38,15 +44,28 @@ MAX_PIXELS = 1 << 26
 
 
 def fma32(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """float32 fused multiply-add ``a * b + c`` with one rounding (emulated in float64: the
-    product of two float32 is exact there)."""
-    return (a.astype(np.float64) * b.astype(np.float64) + c.astype(np.float64)).astype(np.float32)
+    """float32 fused multiply-add ``a * b + c`` with one rounding, for float32 inputs.
+
+    The product of two float32 is exact in float64; the sum is formed in float64 rounded to
+    *odd* (the inexact results are moved to the neighbour with an odd last bit), which makes the
+    final rounding to float32 a correct one (53 >= 24 + 2 bits): no double rounding.
+    """
+    product = a.astype(np.float64) * b.astype(np.float64)
+    addend = np.asarray(c, dtype=np.float64)
+    total = product + addend
+    back = total - product  # TwoSum: the exact error of the float64 sum
+    error = (product - (total - back)) + (addend - back)
+    even = (total.view(np.int64) & 1) == 0
+    inexact = (error != 0) & even & np.isfinite(total)
+    total = np.where(inexact, np.nextafter(total, np.where(error > 0, np.inf, -np.inf)), total)
+    return total.astype(np.float32)
 
 
 def viewport_transform(clip: np.ndarray, size: tuple[int, int], fused=True) -> np.ndarray:
     """Perspective divide and viewport transform, in float32 as GL does it.
 
-    clip: (..., 4) float32 clip coordinates with w > 0 (after clipping).
+    clip: (..., 4) float32 clip coordinates (after clipping: w >= 0; w = 0 gives non-finite
+        positions, which the triangle setup drops).
     size: (W, H).
     fused: bool or (...,) bool, per vertex: True computes ``fma(ndc, scale, offset)`` with one
         rounding, False ``ndc * scale + offset`` with two. llvmpipe transforms the vertices of
@@ -85,7 +104,7 @@ def validate_size(size) -> tuple[int, int]:
     """``size`` as (W, H) ints with 1 <= W, H <= MAX_SIDE and W * H <= MAX_PIXELS."""
     try:
         width, height = (int(v) for v in size)
-        if any(float(v) != int(v) for v in size):
+        if any(isinstance(v, (bool, np.bool_)) or float(v) != int(v) for v in size):
             raise ValueError
     except (TypeError, ValueError):
         raise ParameterError("size", "two integers (width, height)", size) from None

@@ -7,7 +7,11 @@ softraster reaches the same result order-independently: each fragment gets the 6
 ``(float32 bits of depth) << 32 | (triangle + 1)`` (non-negative float32 bit patterns sort as
 the numbers), and each pixel keeps the minimum key. The cleared buffer holds the key of
 depth 1.0 and triangle "0" (none), so a fragment at depth exactly 1.0 fails, as GL_LESS
-against 1.0 does.
+against 1.0 does; a NaN depth gets the largest key and fails too.
+
+Order of work: this stage calls the depth interpolation of stage 5
+(:func:`softraster.interpolate.fragment_depth`) on each fragment before testing it; the
+attribute interpolation of stage 5 then runs on the survivors only (:mod:`softraster.fragments`).
 """
 
 from __future__ import annotations
@@ -41,9 +45,16 @@ class Visible:
     fragments_tested: int
 
 
+#: Key of a fragment that fails every test: a NaN depth (GL_LESS with NaN is false).
+_FAILING_KEY = np.iinfo(np.int64).max
+
+
 def depth_keys(depth: np.ndarray, triangle: np.ndarray) -> np.ndarray:
-    """(N,) float32 depth in [0, 1] and (N,) int64 triangle -> (N,) int64 keys, ordered as GL_LESS in draw order."""
-    return (depth.view(np.int32).astype(np.int64) << 32) | (triangle + 1)
+    """(N,) float32 depth in [0, 1] (or NaN) and (N,) int64 triangle -> (N,) int64 keys,
+    ordered as GL_LESS in draw order. -0.0 counts as +0.0; NaN fails against everything."""
+    depth = np.asarray(depth, dtype=np.float32) + np.float32(0.0)  # -0.0 + 0.0 = +0.0
+    keys = (depth.view(np.int32).astype(np.int64) << 32) | (triangle + 1)
+    return np.where(np.isnan(depth), _FAILING_KEY, keys)
 
 
 def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel_count: int) -> Visible:

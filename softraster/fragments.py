@@ -49,8 +49,10 @@ class Fragments:
         out.reshape((height * width,) + out.shape[2:])[window_pixels_to_image(self.pixel, self.size)] = values
         return out
 
-    def chunks(self, size: int = 1 << 20):
-        """The fragments in consecutive pieces of at most ``size`` (Fragments each), to bound memory."""
+    def chunks(self, size: int | None = None):
+        """The fragments in consecutive pieces of at most ``size`` (default :data:`SHADING_BLOCK`),
+        each a Fragments, to bound the memory of shading."""
+        size = size or SHADING_BLOCK
         for start in range(0, max(self.count, 1), size):
             part = slice(start, start + size)
             yield Fragments(self.size, self.pixel[part], self.face[part], self.bary[part], self.depth[part],
@@ -59,6 +61,8 @@ class Fragments:
 
 #: Visible pixels interpolated per block (bounds the temporaries of stage 5 to ~ 200 MB).
 INTERPOLATION_BLOCK = 1 << 20
+#: Visible pixels shaded per block (:meth:`Fragments.chunks`).
+SHADING_BLOCK = 1 << 20
 
 
 def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tuple[int, int]) -> Fragments:
@@ -82,5 +86,5 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
         face=triangles.face[visible.triangle],
         bary=bary,
         depth=visible.depth,
-        front_facing=triangles.orientation[visible.triangle] > 0,
+        front_facing=triangles.front_facing[visible.triangle],
     )

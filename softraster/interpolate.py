@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .conventions import DEPTH_RANGE, fma32
+from .conventions import DEPTH_RANGE, PIXEL_CENTER, fma32
 
 
 def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
@@ -27,15 +27,16 @@ def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarr
     window_xy (N, 3, 2) float (corner window x, y), column i (N,), row j (N,) -> b (N, 3) float64,
     b_k = area(p, v[k+1], v[k+2]) / area(v0, v1, v2).
     """
-    px = column + 0.5
-    py = row + 0.5
+    px = column + PIXEL_CENTER
+    py = row + PIXEL_CENTER
     x = [window_xy[:, k, 0].astype(np.float64) - px for k in range(3)]  # corners relative to p
     y = [window_xy[:, k, 1].astype(np.float64) - py for k in range(3)]
     sub_areas = np.empty((px.shape[0], 3))
     for k in range(3):  # twice the signed area of (p, v[k+1], v[k+2])
         a, b = (k + 1) % 3, (k + 2) % 3
         sub_areas[:, k] = x[a] * y[b] - y[a] * x[b]
-    return sub_areas / sub_areas.sum(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return sub_areas / sub_areas.sum(axis=1, keepdims=True)
 
 
 def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
@@ -43,7 +44,7 @@ def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np
     row j (N,) -> (N,) float32, ``fma(dzdy, j, fma(dzdx, i, a0))`` clamped to the depth range."""
     inner = fma32(plane[:, 1], column.astype(np.float32), plane[:, 0])
     depth = fma32(plane[:, 2], row.astype(np.float32), inner)
-    return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]))
+    return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]))  # NaN stays NaN
 
 
 def perspective_barycentrics(screen_bary: np.ndarray, inv_w: np.ndarray) -> np.ndarray:

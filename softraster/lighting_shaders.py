@@ -45,10 +45,6 @@ def _corner_values(fragments: Fragments, context: ShadingContext, per_vertex: np
     return per_vertex[context.mesh.faces[fragments.face]]
 
 
-def _warn_degenerate(context: ShadingContext, count: int, where: str) -> None:
-    context.note_degenerate(where, count)
-
-
 def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:
     """(V, 4) float64: the lighting at every vertex (Gouraud's vertex stage), once per render."""
     if "gouraud" not in context.cache:
@@ -58,7 +54,7 @@ def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:
         )
         used = np.zeros(vertex_color.shape[0], bool)
         used[context.mesh.faces] = True
-        _warn_degenerate(context, int((degenerate & used).sum()), "vertices")
+        context.note_degenerate("vertices", int((degenerate & used).sum()))
         context.cache["gouraud"] = vertex_color
     return context.cache["gouraud"]
 
@@ -74,7 +70,7 @@ def phong_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     position = interpolate_attribute(fragments.bary, _corner_values(fragments, context, vertices.world_position))
     normal = interpolate_attribute(fragments.bary, _corner_values(fragments, context, vertices.world_normal))
     color, degenerate = phong_lighting(position, normal, context.camera.eye, context.lights, context.material)
-    _warn_degenerate(context, int(degenerate.sum()), "pixels")
+    context.note_degenerate("pixels", int(degenerate.sum()))
     return color
 
 
@@ -84,21 +80,33 @@ def face_normal_and_centroid(world_corners: np.ndarray) -> tuple[np.ndarray, np.
     return np.cross(b - a, c - a), (a + b + c) / 3.0
 
 
+def flat_face_colors(context: ShadingContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The geometry stage of flat shading, once per render: per face (F, 4) colour, (F,) bool
+    zero-length face normal, and (F,) bool "already counted in the warning"."""
+    if "flat" not in context.cache:
+        corners = context.vertices.world_position[context.mesh.faces]  # (F, 3, 3)
+        normal, centroid = face_normal_and_centroid(corners)
+        color, degenerate = phong_lighting(centroid, normal, context.camera.eye, context.lights, context.material)
+        context.cache["flat"] = (color, degenerate, np.zeros(degenerate.shape, bool))
+    return context.cache["flat"]
+
+
 def flat_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """One colour per face: lighting at the centroid with the geometric face normal."""
-    faces, inverse = np.unique(fragments.face, return_inverse=True)
-    corners = context.vertices.world_position[context.mesh.faces[faces]]
-    normal, centroid = face_normal_and_centroid(corners)
-    face_color, degenerate = phong_lighting(centroid, normal, context.camera.eye, context.lights, context.material)
-    _warn_degenerate(context, int(degenerate.sum()), "faces")
-    return face_color[inverse.reshape(-1)]
+    color, degenerate, counted = flat_face_colors(context)
+    seen = np.zeros(degenerate.shape, bool)
+    seen[fragments.face] = True
+    new = seen & degenerate & ~counted  # a face split over two shading blocks is counted once
+    counted |= new
+    context.note_degenerate("faces", int(new.sum()))
+    return color[fragments.face]
 
 
 def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """Debug view: normalize(interpolated world normal) * 0.5 + 0.5, alpha 1."""
     normal = interpolate_attribute(fragments.bary, _corner_values(fragments, context, context.vertices.world_normal))
     unit, degenerate = normalize(normal)
-    _warn_degenerate(context, int(degenerate.sum()), "pixels")
+    context.note_degenerate("pixels", int(degenerate.sum()))
     rgb = unit * 0.5 + 0.5
     return np.concatenate([rgb, np.ones((rgb.shape[0], 1))], axis=1)
 

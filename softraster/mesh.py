@@ -76,7 +76,10 @@ class Mesh:
         if self.normals is None:
             normals = area_weighted_vertex_normals(np.nan_to_num(positions), faces)
         else:
-            normals = np.array(self.normals, dtype=np.float64)
+            try:
+                normals = np.array(self.normals, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise MeshError(f"mesh '{self.name}': normals must be numbers of shape {positions.shape}") from None
             if normals.shape != positions.shape:
                 raise MeshError(f"mesh '{self.name}': normals must have shape {positions.shape}, got {normals.shape}")
         for name, array in (("positions", positions), ("faces", faces), ("normals", normals)):
@@ -194,6 +197,28 @@ def _read_obj(path: str) -> Mesh:
     return Mesh(position_array[unique_pairs[:, 0]], inverse.reshape(-1, 3), normal_array, name=name)
 
 
+def _file_normals(trimesh, path: str, vertex_count: int, face_count: int):
+    """The per-vertex normals a file stores (PLY and OFF with nx ny nz), or None.
+
+    trimesh.load keeps vertices and faces in file order (process=False) but recomputes the
+    normals, so they are read again from the format's own loader when it has one.
+    """
+    extension = os.path.splitext(path)[1].lower().lstrip(".")
+    loader = getattr(trimesh.exchange.load, "mesh_loaders", {}).get(extension)
+    if loader is None:
+        return None
+    try:
+        with open(path, "rb") as handle:
+            fields = loader(handle, file_type=extension)
+    except Exception:  # the geometry was read by trimesh.load already; normals are optional
+        return None
+    normals = fields.get("vertex_normals") if isinstance(fields, dict) else None
+    if normals is None or np.shape(fields.get("faces")) != (face_count, 3):
+        return None
+    normals = np.asarray(normals, dtype=np.float64)
+    return normals if normals.shape == (vertex_count, 3) else None
+
+
 def _read_with_trimesh(path: str) -> Mesh:
     try:
         import trimesh
@@ -205,15 +230,14 @@ def _read_with_trimesh(path: str) -> Mesh:
         raise MeshError(f"{path}: cannot be read as a mesh ({type(error).__name__}: {error})") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise MeshError(f"{path}: contains no triangle faces")
-    normals = None
-    if "vertex_normals" in loaded._cache:
-        normals = np.asarray(loaded.vertex_normals, dtype=np.float64)
+    normals = _file_normals(trimesh, path, len(loaded.vertices), len(loaded.faces))
     return Mesh(np.asarray(loaded.vertices), np.asarray(loaded.faces), normals, name=os.path.basename(path))
 
 
 def load_mesh(path) -> Mesh:
     """Read a mesh file: OBJ with softraster's own reader (fan triangulation, file normals kept),
-    any other format trimesh reads (PLY, STL, OFF, GLB, ...) through trimesh.
+    any other format trimesh reads (PLY, STL, OFF, GLB, ...) through trimesh (the file's vertex
+    normals kept where trimesh's loader for the format returns them, as for PLY).
 
     Raises MeshError naming the file for a missing, unreadable or malformed file.
     """

@@ -46,14 +46,36 @@ def _check_inputs(mesh, camera):
         raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
 
 
-def vertex_output(mesh: Mesh, camera: Camera, size, model=None) -> VertexOutput:
-    """Stage 1 for a mesh and camera: clip coordinates (V, 4) float32 and world varyings."""
-    _check_inputs(mesh, camera)
-    width, height = validate_size(size)
-    model = _validated_model(model)
+def _vertex_output(mesh: Mesh, camera: Camera, size: tuple[int, int], model: np.ndarray) -> VertexOutput:
+    width, height = size
     return vertex_stage(
         mesh.positions, mesh.normals, model, camera.view_matrix(), camera.projection_matrix(width / height)
     )
+
+
+def vertex_output(mesh: Mesh, camera: Camera, size, model=None) -> VertexOutput:
+    """Stage 1 for a mesh and camera: clip coordinates (V, 4) float32 and world varyings."""
+    _check_inputs(mesh, camera)
+    return _vertex_output(mesh, camera, validate_size(size), _validated_model(model))
+
+
+def validate_clip_faces(clip, faces) -> tuple[np.ndarray, np.ndarray]:
+    """clip as (V, 4) float32 and faces as (F, 3) int64 indices into it, else ParameterError."""
+    try:
+        clip = np.asarray(clip, dtype=np.float32)
+    except (TypeError, ValueError):
+        raise ParameterError("clip", "an array of numbers of shape (V, 4)") from None
+    if clip.ndim != 2 or clip.shape[1] != 4 or clip.shape[0] == 0:
+        raise ParameterError("clip", "an array of shape (V, 4) with V >= 1", getattr(clip, "shape", None))
+    faces_in = np.asarray(faces)
+    if faces_in.ndim != 2 or faces_in.shape[1] != 3 or faces_in.shape[0] == 0:
+        raise ParameterError("faces", "an array of shape (F, 3) with F >= 1", faces_in.shape)
+    if not np.issubdtype(faces_in.dtype, np.integer):
+        raise ParameterError("faces", "integer vertex indices", faces_in.dtype.name)
+    faces = faces_in.astype(np.int64)
+    if faces.min() < 0 or faces.max() >= clip.shape[0]:
+        raise ParameterError("faces", f"indices in [0, {clip.shape[0] - 1}]", (int(faces.min()), int(faces.max())))
+    return clip, faces
 
 
 def clip_coordinates(mesh: Mesh, camera: Camera, size, model=None) -> np.ndarray:
@@ -72,6 +94,7 @@ def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none"
     fragments_tested).
     """
     size = validate_size(size)
+    clip, faces = validate_clip_faces(clip, faces)
     clipped = clip_triangles(clip, faces)
     triangles = setup_triangles(clipped, size, cull, viewport_fma)
     visible = depth_test(rasterize(triangles, size), triangles, size[0] * size[1])
@@ -147,7 +170,8 @@ def render(
     shader = get_shader(shading)
     background_color = _background(background)
     model = _validated_model(model)
-    vertices = vertex_output(mesh, camera, size, model)
+    size = validate_size(size)
+    vertices = _vertex_output(mesh, camera, size, model)
     fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, cull, not uses_geometry_stage(shading))
     if stats["dropped_nonfinite"]:
         warnings.warn(

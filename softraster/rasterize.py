@@ -137,8 +137,10 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
     # inside  <=>  E_k + inclusive_k > 0 for k = 0, 1, 2: fold the fill rule into C
     coefficients = np.stack([A, B, C + inclusive_edges(A, B)], axis=2)  # (T, 3, 3)
     bucket_key = shape[:, 0] * (TILE + 1) + shape[:, 1]
-    for key in np.unique(bucket_key):
-        members = np.flatnonzero(bucket_key == key)
+    by_bucket = np.argsort(bucket_key, kind="stable")
+    keys, starts = np.unique(bucket_key[by_bucket], return_index=True)
+    for key, begin, end in zip(keys, starts, np.append(starts[1:], by_bucket.size)):  # one pass per tile shape
+        members = by_bucket[begin:end]
         tile_width, tile_height = int(key // (TILE + 1)), int(key % (TILE + 1))
         per_block = max(1, BLOCK_SAMPLES // (tile_width * tile_height))
         offset_x = np.arange(tile_width, dtype=np.int64)

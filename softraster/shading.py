@@ -75,7 +75,7 @@ def register_shader(name: str, shader: Shader, geometry_stage: bool = False) -> 
 
 def uses_geometry_stage(name: str) -> bool:
     """Whether the shading ``name`` has a geometry stage in GL (changes the viewport rounding)."""
-    get_shader(name)
+    get_shader(name)  # raises for unknown names
     return name in _GEOMETRY_STAGE
 
 
@@ -89,7 +89,7 @@ def shading_names() -> tuple[str, ...]:
 def get_shader(name: str) -> Shader:
     """The shader registered as ``name``; ParameterError listing the names otherwise."""
     names = shading_names()
-    if name not in _SHADERS:
+    if not isinstance(name, str) or name not in _SHADERS:
         raise ParameterError("shading", f"one of {', '.join(names)}", name)
     return _SHADERS[name]
 

@@ -21,13 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .clipping import ClippedTriangles
-from .conventions import SUBPIXEL_BITS, viewport_transform
+from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, viewport_transform
 from .errors import ParameterError
 
 CULL_MODES = ("none", "back", "front")
 
-#: Window x, y (pixels) of a pixel centre, subtracted before snapping (GL's half-pixel centres).
-PIXEL_CENTER_OFFSET = np.float32(0.5)
 
 
 @dataclass(frozen=True)
@@ -63,7 +61,7 @@ class SetupTriangles:
 
 def snap(window_xy: np.ndarray) -> np.ndarray:
     """Window x, y (..., 2) float32 to fixed point (..., 2) int64: rint((x - 0.5) * 256)."""
-    shifted = (window_xy.astype(np.float32) - PIXEL_CENTER_OFFSET) * np.float32(1 << SUBPIXEL_BITS)
+    shifted = (window_xy.astype(np.float32) - np.float32(PIXEL_CENTER)) * np.float32(1 << SUBPIXEL_BITS)
     return np.rint(shifted).astype(np.int64)
 
 
@@ -85,15 +83,17 @@ def depth_plane(window: np.ndarray, swap_first_two: np.ndarray) -> np.ndarray:
     x0, y0, z0 = first[:, 0], first[:, 1], first[:, 2]
     x1, y1, z1 = second[:, 0], second[:, 1], second[:, 2]
     x2, y2, z2 = window[:, 2, 0], window[:, 2, 1], window[:, 2, 2]
-    half = np.float32(0.5)
+    half = np.float32(PIXEL_CENTER)
     dx01, dy01 = x0 - x1, y0 - y1
     dx20, dy20 = x2 - x0, y2 - y0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # A sliver whose unsnapped corners are collinear in float32 (but not once snapped) gets
+    # 1 / 0 = inf and a NaN plane, as in llvmpipe; its NaN depth then fails the depth test.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         one_over_area = np.float32(1.0) / (dx01 * dy20 - dy01 * dx20)
-    dz01, dz20 = z0 - z1, z2 - z0
-    dzdx = dz01 * (dy20 * one_over_area) - dz20 * (dy01 * one_over_area)
-    dzdy = dz20 * (dx01 * one_over_area) - dz01 * (dx20 * one_over_area)
-    a0 = z0 - (dzdx * (x0 - half) + dzdy * (y0 - half))
+        dz01, dz20 = z0 - z1, z2 - z0
+        dzdx = dz01 * (dy20 * one_over_area) - dz20 * (dy01 * one_over_area)
+        dzdy = dz20 * (dx01 * one_over_area) - dz01 * (dx20 * one_over_area)
+        a0 = z0 - (dzdx * (x0 - half) + dzdy * (y0 - half))
     return np.stack([a0, dzdx, dzdy], axis=1).astype(np.float32)
 
 
@@ -108,11 +108,14 @@ def setup_triangles(
     """
     if cull not in CULL_MODES:
         raise ParameterError("cull", f"one of {', '.join(CULL_MODES)}", cull)
-    fused = (~clipped.created if clipped.weights is not None else True) & viewport_fma
-    window = viewport_transform(clipped.clip, size, fused=fused)  # (T, 3, 3) float32
-    fixed = snap(window[..., :2])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        window = viewport_transform(clipped.clip, size, fused=~clipped.created & viewport_fma)  # (T, 3, 3)
+    # a corner at the origin of clip space (w = 0) has 1 / w = inf and x_w = 0 * inf = NaN:
+    # the sum of the three x_w is finite exactly when every corner is
+    finite = np.isfinite(window[:, 0, 0] + window[:, 1, 0] + window[:, 2, 0])
+    fixed = snap(np.where(finite[:, None, None], window, 0.0)[..., :2])
     area = signed_area(fixed)
-    keep = area != 0
+    keep = finite & (area != 0)
     if cull == "back":
         keep &= area > 0
     elif cull == "front":

@@ -91,8 +91,16 @@ def test_perspective_correct_interpolation_recovers_world_position_on_tilted_pla
     t = (quad[0] @ normal) / (direction @ normal)
     hit = direction * t[:, None]
     np.testing.assert_allclose(world, hit, atol=2e-4)
-    # a screen-space (affine) interpolation would be off by far more on this plane
-    assert np.abs(world[:, 2] - hit[:, 2]).max() < 1e-3
+    # an affine (screen-space) interpolation of the same corners is far off on this plane
+    window = (sr.clip_coordinates(mesh, CAMERA, SIZE).astype(np.float64))
+    window = window[:, :2] / window[:, 3:4]
+    faces = mesh.faces[framebuffer.triangle_id[covered]]
+    a, b, c = (window[faces[:, k]] for k in range(3))
+    p = np.stack([x_ndc, y_ndc], 1)
+    area = lambda u, v, w: (v[:, 0] - u[:, 0]) * (w[:, 1] - u[:, 1]) - (w[:, 0] - u[:, 0]) * (v[:, 1] - u[:, 1])  # noqa: E731
+    affine = np.stack([area(p, b, c), area(a, p, c), area(a, b, p)], 1) / area(a, b, c)[:, None]
+    affine_world = np.einsum("nk,nkc->nc", affine, corners)
+    assert np.abs(affine_world - hit).max() > 0.1
 
 
 @pytest.mark.parametrize("distance", [1.5, 2.0, 5.0, 12.5, 19.0])

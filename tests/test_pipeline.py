@@ -168,13 +168,20 @@ def test_area_weighted_normals():
     np.testing.assert_allclose(mesh.normals[0], expected)
 
 
-def test_render_is_deterministic_and_independent_of_block_size(monkeypatch):
+@pytest.mark.parametrize("shading", ["phong", "gouraud", "flat", "normals", "linear_depth"])
+def test_render_is_deterministic_and_independent_of_block_sizes(monkeypatch, shading):
+    from softraster import fragments as fragments_module
+
     mesh = sr.primitives.torus()
-    first = sr.render(mesh, CAMERA, (96, 80), "phong")
-    second = sr.render(mesh, CAMERA, (96, 80), "phong")
+    first = sr.render(mesh, CAMERA, (96, 80), shading)
+    second = sr.render(mesh, CAMERA, (96, 80), shading)
     monkeypatch.setattr(rasterize_module, "BLOCK_SAMPLES", 257)
     monkeypatch.setattr(rasterize_module, "TILE", 8)
-    third = sr.render(mesh, CAMERA, (96, 80), "phong")
+    monkeypatch.setattr(rasterize_module, "EXACT_SIDE", 2)
+    monkeypatch.setattr(fragments_module, "INTERPOLATION_BLOCK", 300)
+    monkeypatch.setattr(fragments_module, "SHADING_BLOCK", 257)
+    third = sr.render(mesh, CAMERA, (96, 80), shading)
+    assert first.coverage.sum() > 3 * 300  # several interpolation and shading blocks
     for name, array in first.arrays().items():
         assert array.tobytes() == second.arrays()[name].tobytes() == third.arrays()[name].tobytes(), name
 
@@ -227,3 +234,56 @@ def test_render_command_reports_bad_input_in_one_line(tmp_path):
     assert result.returncode == 2
     assert result.stderr.strip() == "softraster render: error: near: expected a positive distance (near > 0), got 0.0"
     assert not (tmp_path / "x.png").exists()
+
+
+def test_fma32_is_one_correct_rounding():
+    from fractions import Fraction
+
+    from softraster.conventions import fma32
+
+    # a case where adding in float64 then rounding to float32 rounds twice
+    assert fma32(np.float32(16519105 * 2.0**-55), np.float32(65), np.float32(0.75)) == np.float32(0.75000006)
+    rng = np.random.default_rng(7)
+    a = (rng.standard_normal(3000) * 10.0 ** rng.integers(-9, 3, 3000)).astype(np.float32)
+    b = rng.integers(0, 4096, 3000).astype(np.float32)
+    c = rng.random(3000).astype(np.float32)
+    result = fma32(a, b, c)
+    for x, y, z, r in zip(a, b, c, result):  # exact rationals; ties to even
+        exact = Fraction(float(x)) * Fraction(float(y)) + Fraction(float(z))
+        error = abs(Fraction(float(r)) - exact)
+        for neighbour in (np.nextafter(r, np.float32(-np.inf)), np.nextafter(r, np.float32(np.inf))):
+            other = abs(Fraction(float(neighbour)) - exact)
+            assert error < other or (error == other and int(r.view(np.int32)) % 2 == 0)
+
+
+def test_depth_keys_order_negative_zero_and_nan_as_gl_less():
+    from softraster.depth_test import depth_keys
+
+    keys = depth_keys(np.array([0.0, -0.0, np.nan, 0.5, 1.0], np.float32), np.array([3, 1, 0, 2, 4]))
+    assert keys[1] < keys[0]  # -0.0 == +0.0: the earlier face (1) wins
+    assert keys[2] > keys[4] and keys[2] > keys[3]  # NaN loses against everything
+    assert keys[0] < keys[3] < keys[4]
+
+
+def test_the_two_forms_of_the_y_flip_agree():
+    from softraster.conventions import window_pixels_to_image, window_rows_to_image
+
+    width, height = 7, 5
+    window = np.arange(width * height).reshape(height, width)  # value = window index j * W + i
+    image = window_rows_to_image(window)
+    pixel = np.arange(width * height)
+    np.testing.assert_array_equal(image.reshape(-1)[window_pixels_to_image(pixel, (width, height))], pixel)
+    assert image[0, 0] == (height - 1) * width  # the top-left pixel is the window's top row
+
+
+def test_ply_file_normals_are_kept(tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box()
+    inward = -np.asarray(box.vertex_normals)
+    trimesh.Trimesh(box.vertices, box.faces, vertex_normals=inward, process=False).export(
+        tmp_path / "box.ply", vertex_normal=True
+    )
+    mesh = sr.load_mesh(tmp_path / "box.ply")
+    np.testing.assert_allclose(mesh.positions, box.vertices, atol=1e-6)
+    np.testing.assert_allclose(mesh.normals, inward, atol=1e-6)  # the file's, not recomputed (outward)

@@ -40,7 +40,8 @@ def test_fan_around_a_pixel_centre_covers_it_exactly_once():
     faces = [[0, 1 + k, 1 + (k + 1) % 8] for k in range(8)]
     counts = coverage_counts(window_to_clip(positions, SIZE), faces, SIZE)
     assert counts[10, 10] == 1
-    assert counts.max() == 1
+    # no gap and no double cover anywhere: the union is the octagon, counted exactly
+    np.testing.assert_array_equal(counts, _centres_inside_polygon_exact(ring, SIZE).astype(np.int64))
 
 
 def _centres_inside_polygon_exact(vertices, size):
@@ -74,9 +75,11 @@ def _centres_inside_polygon_exact(vertices, size):
     ],
 )
 def test_triangle_coverage_equals_exact_count(triangle):
-    counts = coverage_counts(window_to_clip(triangle, SIZE), [[0, 1, 2]], SIZE)
-    np.testing.assert_array_equal(counts == 1, _centres_inside_polygon_exact(triangle, SIZE))
-    assert counts.max() <= 1
+    expected = _centres_inside_polygon_exact(triangle, SIZE).astype(np.int64)
+    assert expected.any()
+    for faces in ([[0, 1, 2]], [[0, 2, 1]]):  # counter-clockwise and clockwise: the same pixels
+        counts = coverage_counts(window_to_clip(triangle, SIZE), faces, SIZE)
+        np.testing.assert_array_equal(counts, expected)
 
 
 @pytest.mark.parametrize("x0, y0, x1, y1", [(0.0, 0.0, 32.0, 32.0), (3.25, 1.75, 17.5, 9.0), (-5.0, -5.0, 8.5, 40.0)])
@@ -84,10 +87,10 @@ def test_rectangle_coverage_equals_analytic_count(x0, y0, x1, y1):
     corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
     counts = coverage_counts(window_to_clip(corners, SIZE), [[0, 1, 2], [0, 2, 3]], SIZE)
     # centres c = i + 0.5 with x0 <= c < x1 (left inclusive, right exclusive), inside the framebuffer
-    columns = [i for i in range(SIZE[0]) if x0 <= i + 0.5 < x1]
-    rows = [j for j in range(SIZE[1]) if y0 <= j + 0.5 < y1]
-    assert counts.sum() == len(columns) * len(rows)
-    assert counts.max() == 1
+    centres_x = np.arange(SIZE[0]) + 0.5
+    centres_y = np.arange(SIZE[1]) + 0.5
+    inside = ((centres_y[:, None] >= y0) & (centres_y[:, None] < y1)) & ((centres_x >= x0) & (centres_x < x1))
+    np.testing.assert_array_equal(counts, inside.astype(np.int64))
 
 
 grid = st.integers(min_value=0, max_value=24 * 4).map(lambda v: v / 4)  # quarter pixels: many centres on edges
@@ -114,3 +117,38 @@ def test_random_triangulations_of_a_rectangle_cover_each_pixel_once(points, rand
     rows = np.arange(SIZE[1]) + 0.5
     inside = ((rows[:, None] >= y0) & (rows[:, None] < y1)) & ((columns[None, :] >= x0) & (columns[None, :] < x1))
     np.testing.assert_array_equal(counts, inside.astype(np.int64))
+
+
+def test_sliver_collinear_in_float_but_not_once_snapped_draws_nothing():
+    # llvmpipe: the unsnapped corners are collinear in float32, so the depth plane is NaN
+    # (1 / 0 area) and the NaN depth fails GL_LESS; the quad behind keeps its pixels
+    import warnings
+
+    import softraster as sr
+
+    quad = [(0.0, 0.0), (32.0, 0.0), (32.0, 32.0), (0.0, 32.0)]
+    sliver = [(1.5, 5.5 + 1.5 / 256), (9.5, 5.5 + 0.5 / 256), (17.5, 5.5 - 0.5 / 256)]
+    clip = np.concatenate([window_to_clip(quad, SIZE, depth=0.2), window_to_clip(sliver, SIZE, depth=0.7)])
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fragments, stats = sr.rasterize_clip(clip, faces, SIZE)
+    assert stats["triangles_rasterized"] == 3  # the sliver has snapped area: it is rasterized
+    assert fragments.count == SIZE[0] * SIZE[1]
+    assert set(np.unique(fragments.face)) == {0, 1}
+    without_sliver, _ = sr.rasterize_clip(clip[:4], faces[:2], SIZE)
+    np.testing.assert_array_equal(fragments.depth, without_sliver.depth)
+    np.testing.assert_allclose(fragments.depth, 0.2, atol=1e-7)
+    assert np.all(np.isfinite(fragments.bary))
+
+
+def test_a_corner_at_the_origin_of_clip_space_is_dropped_quietly():
+    import warnings
+
+    import softraster as sr
+
+    clip = np.array([(0.0, 0.0, 0.0, 0.0), (0.5, 0.0, 0.0, 1.0), (0.0, 0.5, 0.0, 1.0)], np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fragments, stats = sr.rasterize_clip(clip, np.array([[0, 1, 2]]), SIZE)
+    assert fragments.count == 0 and stats["triangles_rasterized"] == 0
