@@ -43,21 +43,30 @@ MAX_SIDE = 16384
 MAX_PIXELS = 1 << 26
 
 
+_FLOAT32_TINY = float(np.finfo(np.float32).tiny)
+
+
 def fma32(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """float32 fused multiply-add ``a * b + c`` with one rounding, for float32 inputs.
 
-    The product of two float32 is exact in float64; the sum is formed in float64 rounded to
-    *odd* (the inexact results are moved to the neighbour with an odd last bit), which makes the
-    final rounding to float32 a correct one (53 >= 24 + 2 bits): no double rounding.
+    The product of two float32 is exact in float64, the sum is not always: rounding it to
+    float64 and then to float32 rounds twice, which differs from one rounding only when the
+    float64 sum is inexact and falls exactly halfway between two float32 (or is tiny). Those
+    few sums are rounded to *odd* instead (moved to the neighbour with an odd last bit), after
+    which the rounding to float32 is the correct one (53 >= 24 + 2 bits).
     """
     product = a.astype(np.float64) * b.astype(np.float64)
     addend = np.asarray(c, dtype=np.float64)
     total = product + addend
     back = total - product  # TwoSum: the exact error of the float64 sum
     error = (product - (total - back)) + (addend - back)
-    even = (total.view(np.int64) & 1) == 0
-    inexact = (error != 0) & even & np.isfinite(total)
-    total = np.where(inexact, np.nextafter(total, np.where(error > 0, np.inf, -np.inf)), total)
+    low_bits = total.view(np.int64) & ((1 << 29) - 1)  # the 29 float64 bits float32 drops
+    # double rounding can only strike an inexact sum exactly halfway between two float32 (or a
+    # tiny one, where float32 has fewer bits): round those to odd, away from the midpoint
+    suspect = (error != 0) & ((low_bits == (1 << 28)) | (np.abs(total) < _FLOAT32_TINY))
+    if np.any(suspect):
+        total = np.where(suspect & ((total.view(np.int64) & 1) == 0),
+                         np.nextafter(total, np.where(error > 0, np.inf, -np.inf)), total)
     return total.astype(np.float32)
 
 

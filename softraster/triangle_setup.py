@@ -108,12 +108,13 @@ def setup_triangles(
     """
     if cull not in CULL_MODES:
         raise ParameterError("cull", f"one of {', '.join(CULL_MODES)}", cull)
+    fused = viewport_fma if clipped.weights is None else ~clipped.created & viewport_fma  # one form when it can
     with np.errstate(divide="ignore", invalid="ignore"):
-        window = viewport_transform(clipped.clip, size, fused=~clipped.created & viewport_fma)  # (T, 3, 3)
+        window = viewport_transform(clipped.clip, size, fused=fused)  # (T, 3, 3) float32
     # a corner at the origin of clip space (w = 0) has 1 / w = inf and x_w = 0 * inf = NaN:
     # the sum of the three x_w is finite exactly when every corner is
     finite = np.isfinite(window[:, 0, 0] + window[:, 1, 0] + window[:, 2, 0])
-    fixed = snap(np.where(finite[:, None, None], window, 0.0)[..., :2])
+    fixed = snap(window[..., :2] if finite.all() else np.where(finite[:, None, None], window, np.float32(0))[..., :2])
     area = signed_area(fixed)
     keep = finite & (area != 0)
     if cull == "back":
