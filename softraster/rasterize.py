@@ -65,12 +65,14 @@ def edge_coefficients(fixed: np.ndarray, orientation: np.ndarray):
 
     Returns A, B, C, each (T, 3) int64, for x, y in fixed point.
     """
-    start = fixed[:, [1, 2, 0]]  # edge k starts at v[k + 1]
-    end = fixed[:, [2, 0, 1]]  # and ends at v[k + 2]
-    ax, ay, bx, by = start[..., 0], start[..., 1], end[..., 0], end[..., 1]
-    sign = orientation[:, None]
-    dx, dy = (bx - ax) * sign, (by - ay) * sign
-    return -dy, dx, dy * ax - dx * ay
+    x, y = fixed[..., 0], fixed[..., 1]
+    A, B, C = (np.empty(x.shape, np.int64) for _ in range(3))
+    for k in range(3):  # edge k runs from v[k + 1] to v[k + 2]
+        ax, ay = x[:, (k + 1) % 3], y[:, (k + 1) % 3]
+        dx = (x[:, (k + 2) % 3] - ax) * orientation
+        dy = (y[:, (k + 2) % 3] - ay) * orientation
+        A[:, k], B[:, k], C[:, k] = -dy, dx, dy * ax - dx * ay
+    return A, B, C
 
 
 def inclusive_edges(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -112,6 +114,8 @@ def tiles(bounds: np.ndarray):
     shape = np.where(extent <= EXACT_SIDE, extent, np.minimum(_next_power_of_two(extent), TILE))  # (T', 2)
     count = -(-extent // shape)  # tiles across, up
     per_triangle = count[:, 0] * count[:, 1]
+    if np.all(per_triangle == 1):  # every box is one tile (small triangles, the common case)
+        return triangle, origin[:, 0], origin[:, 1], shape
     item_triangle = np.repeat(np.arange(triangle.size), per_triangle)
     first = np.cumsum(per_triangle) - per_triangle
     local = np.arange(item_triangle.size) - first[item_triangle]
