@@ -200,7 +200,7 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray) -> ClippedTriangles:
     with np.errstate(invalid="ignore", over="ignore"):
         vertex_codes = np.where(finite_vertex, outcodes(clip), 0)  # per vertex, then per corner
     finite = finite_vertex[faces[:, 0]] & finite_vertex[faces[:, 1]] & finite_vertex[faces[:, 2]]
-    codes = vertex_codes[faces]  # (F, 3)
+    codes = np.take(vertex_codes, faces)  # (F, 3)
     any_outside = codes[:, 0] | codes[:, 1] | codes[:, 2]
     all_outside = codes[:, 0] & codes[:, 1] & codes[:, 2]
     inside = finite & (any_outside == 0)
@@ -209,7 +209,7 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray) -> ClippedTriangles:
     dropped = int(faces.shape[0] - finite.sum())
     if crossing.size == 0:  # nothing to clip: the faces pass in order
         return ClippedTriangles(
-            clip=clip[faces[kept]], weights=None, face=kept,
+            clip=np.take(clip, faces[kept], axis=0), weights=None, face=kept,
             created=np.zeros((kept.size, 3), bool), dropped_nonfinite=dropped,
         )
     position, varying, count = clip_polygons(clip[faces[crossing]], codes[crossing])
@@ -221,7 +221,7 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray) -> ClippedTriangles:
     unclipped[:, :, :3] = np.eye(3)
     all_varying = np.concatenate([unclipped, clipped_varying])[order]
     return ClippedTriangles(
-        clip=np.concatenate([clip[faces[kept]], clipped_clip])[order],
+        clip=np.concatenate([np.take(clip, faces[kept], axis=0), clipped_clip])[order],
         weights=all_varying[..., :3],
         face=all_face[order],
         created=all_varying[..., 3] > 0,

@@ -89,10 +89,17 @@ def viewport_transform(clip: np.ndarray, size: tuple[int, int], fused=True) -> n
     scale = np.array([width / 2.0, height / 2.0, (DEPTH_RANGE[1] - DEPTH_RANGE[0]) / 2.0], dtype=np.float32)
     offset = np.array([width / 2.0, height / 2.0, (DEPTH_RANGE[1] + DEPTH_RANGE[0]) / 2.0], dtype=np.float32)
     ndc = clip[..., :3] * inv_w
+    separate = (ndc * scale + offset).astype(np.float32)
     fused = np.asarray(fused)
-    if fused.ndim == 0:
-        return fma32(ndc, scale, offset) if fused else (ndc * scale + offset).astype(np.float32)
-    return np.where(fused[..., None], fma32(ndc, scale, offset), (ndc * scale + offset).astype(np.float32))
+    # Where the scale is a power of two (z's 1/2 always; x, y for power-of-two sizes) the product
+    # is exact in float32 (or, if it underflows, far below half an ulp of the offset >= 1/2),
+    # so the fused and the separate forms are the same number: no emulation needed.
+    needs_fma = np.frexp(scale)[0] != 0.5
+    if (fused.ndim == 0 and not fused) or not needs_fma.any():
+        return separate
+    fused_form = separate.copy()
+    fused_form[..., needs_fma] = fma32(ndc[..., needs_fma], scale[needs_fma], offset[needs_fma])
+    return fused_form if fused.ndim == 0 else np.where(fused[..., None], fused_form, separate)
 
 
 def window_rows_to_image(array: np.ndarray) -> np.ndarray:

@@ -66,7 +66,7 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
     buffer = np.full(pixel_count, _CLEAR_KEY, dtype=np.int64)
     tested = 0
     for chunk in chunks:
-        depth = fragment_depth(triangles.depth_plane[chunk.triangle], chunk.column, chunk.row)
+        depth = fragment_depth(np.take(triangles.depth_plane, chunk.triangle, axis=0), chunk.column, chunk.row)
         np.minimum.at(buffer, chunk.pixel, depth_keys(depth, chunk.triangle))
         tested += chunk.pixel.size
     pixel = np.flatnonzero((buffer & 0xFFFFFFFF) != 0)

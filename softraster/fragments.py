@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,8 +47,13 @@ class Fragments:
         if out is None:
             out = np.empty((height, width) + values.shape[1:], dtype=dtype or values.dtype)
             out[...] = fill
-        out.reshape((height * width,) + out.shape[2:])[window_pixels_to_image(self.pixel, self.size)] = values
+        out.reshape((height * width,) + out.shape[2:])[self.image_pixel] = values
         return out
+
+    @functools.cached_property
+    def image_pixel(self) -> np.ndarray:
+        """(N,) int64: the flat image index (row 0 at the top) of each fragment's pixel."""
+        return window_pixels_to_image(self.pixel, self.size)
 
     def chunks(self, size: int | None = None):
         """The fragments in consecutive pieces of at most ``size`` (default :data:`SHADING_BLOCK`),
@@ -75,10 +81,10 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
     for start in range(0, visible.pixel.size, INTERPOLATION_BLOCK):
         part = slice(start, start + INTERPOLATION_BLOCK)
         winner, pixel = visible.triangle[part], visible.pixel[part]
-        screen = screen_barycentrics(triangles.window[winner][..., :2], pixel % width, pixel // width)
-        perspective = perspective_barycentrics(screen, triangles.inv_w[winner])
+        screen = screen_barycentrics(np.take(triangles.window, winner, axis=0)[..., :2], pixel % width, pixel // width)
+        perspective = perspective_barycentrics(screen, np.take(triangles.inv_w, winner, axis=0))
         bary[part] = perspective if triangles.weights is None else original_barycentrics(
-            perspective, triangles.weights[winner]
+            perspective, np.take(triangles.weights, winner, axis=0)
         )
     return Fragments(
         size=size,

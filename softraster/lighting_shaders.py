@@ -42,7 +42,7 @@ def resolve_lighting(light, material) -> tuple[tuple[PointLight, ...], Material]
 
 def _corner_values(fragments: Fragments, context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray:
     """(N, 3, C): the per-vertex values at the three corners of each fragment's face."""
-    return per_vertex[context.mesh.faces[fragments.face]]
+    return np.take(per_vertex, np.take(context.mesh.faces, fragments.face, axis=0), axis=0)
 
 
 def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:

@@ -152,8 +152,8 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
         for start in range(0, members.size, per_block):
             items = members[start : start + per_block]
             owner = triangle[items]
-            block = coefficients[owner]  # (n, 3, 3)
-            owner_bounds = bounds[owner]
+            block = np.take(coefficients, owner, axis=0)  # (n, 3, 3); np.take gathers rows faster than indexing
+            owner_bounds = np.take(bounds, owner, axis=0)
             column = x0[items, None] + offset_x  # (n, Sx) pixel i
             row = y0[items, None] + offset_y  # (n, Sy) pixel j
             covered = (column <= owner_bounds[:, 2:3])[:, None, :] & (row <= owner_bounds[:, 3:4])[:, :, None]
