@@ -65,14 +65,20 @@ def edge_coefficients(fixed: np.ndarray, orientation: np.ndarray):
 
     Returns A, B, C, each (T, 3) int64, for x, y in fixed point.
     """
+    coefficients = edge_planes(fixed, orientation)
+    return coefficients[..., 0], coefficients[..., 1], coefficients[..., 2]
+
+
+def edge_planes(fixed: np.ndarray, orientation: np.ndarray) -> np.ndarray:
+    """:func:`edge_coefficients` in one array: (T, 3, 3) int64, [..., k, :] = (A_k, B_k, C_k)."""
     x, y = fixed[..., 0], fixed[..., 1]
-    A, B, C = (np.empty(x.shape, np.int64) for _ in range(3))
+    planes = np.empty(x.shape + (3,), np.int64)
     for k in range(3):  # edge k runs from v[k + 1] to v[k + 2]
         ax, ay = x[:, (k + 1) % 3], y[:, (k + 1) % 3]
         dx = (x[:, (k + 2) % 3] - ax) * orientation
         dy = (y[:, (k + 2) % 3] - ay) * orientation
-        A[:, k], B[:, k], C[:, k] = -dy, dx, dy * ax - dx * ay
-    return A, B, C
+        planes[:, k, 0], planes[:, k, 1], planes[:, k, 2] = -dy, dx, dy * ax - dx * ay
+    return planes
 
 
 def inclusive_edges(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -107,9 +113,11 @@ def tiles(bounds: np.ndarray):
     """Cut the boxes (T, 4) into tiles. Returns triangle (K,), x0 (K,), y0 (K,), and the tile
     shape (K, 2) = (Sx, Sy), all int64; boxes that are empty give no tiles."""
     extent = bounds[:, 2:] - bounds[:, :2] + 1  # (T, 2) box width, height
-    nonempty = np.all(extent > 0, axis=1)
+    nonempty = (extent[:, 0] > 0) & (extent[:, 1] > 0)
     triangle = np.flatnonzero(nonempty)
-    extent, origin = extent[nonempty], bounds[nonempty, :2]
+    origin = bounds[:, :2]
+    if triangle.size < nonempty.size:
+        extent, origin = extent[nonempty], origin[nonempty]
     # exact sides for small boxes (no wasted samples), powers of two up to TILE above
     shape = np.where(extent <= EXACT_SIDE, extent, np.minimum(_next_power_of_two(extent), TILE))  # (T', 2)
     count = -(-extent // shape)  # tiles across, up
@@ -137,9 +145,9 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
         return
     bounds = pixel_bounds(triangles.fixed, size)
     triangle, x0, y0, shape = tiles(bounds)
-    A, B, C = edge_coefficients(triangles.fixed, triangles.orientation)
+    coefficients = edge_planes(triangles.fixed, triangles.orientation)  # (T, 3, 3): A, B, C
     # inside  <=>  E_k + inclusive_k > 0 for k = 0, 1, 2: fold the fill rule into C
-    coefficients = np.stack([A, B, C + inclusive_edges(A, B)], axis=2)  # (T, 3, 3)
+    coefficients[..., 2] += inclusive_edges(coefficients[..., 0], coefficients[..., 1])
     bucket_key = shape[:, 0] * (TILE + 1) + shape[:, 1]
     by_bucket = np.argsort(bucket_key, kind="stable")
     keys, starts = np.unique(bucket_key[by_bucket], return_index=True)
@@ -156,7 +164,10 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
             owner_bounds = np.take(bounds, owner, axis=0)
             column = x0[items, None] + offset_x  # (n, Sx) pixel i
             row = y0[items, None] + offset_y  # (n, Sy) pixel j
-            covered = (column <= owner_bounds[:, 2:3])[:, None, :] & (row <= owner_bounds[:, 3:4])[:, :, None]
+            # tiles of an exact side fit their box; wider ones may overhang it on the last tile
+            inside_x = np.ones((1, 1), bool) if tile_width <= EXACT_SIDE else (column <= owner_bounds[:, 2:3])
+            inside_y = np.ones((1, 1), bool) if tile_height <= EXACT_SIDE else (row <= owner_bounds[:, 3:4])
+            covered = np.broadcast_to(inside_x[:, None, :] & inside_y[:, :, None], (items.size, tile_height, tile_width)).copy()
             x, y = column << SUBPIXEL_BITS, row << SUBPIXEL_BITS  # pixel centres in fixed point
             inside = np.empty_like(covered)
             for k in range(3):  # E_k + inclusive_k = (A x + C') + B y > 0  <=>  A x + C' > -B y
