@@ -18,19 +18,20 @@ import time
 import tracemalloc
 
 import softraster as sr
+from softraster.image_io import atomic_write, make_folder
 from softraster.pipeline import rasterize_clip, vertex_output
+from softraster.scene import find_mesh_file
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def find_spot() -> str | None:
-    folders = [p for p in os.environ.get("SOFTRASTER_MESH_PATH", "").split(os.pathsep) if p]
-    folders.append(os.path.join(HERE, "..", "..", "shared", "meshes"))
-    for folder in folders:
-        path = os.path.join(folder, "spot_triangulated.obj")
-        if os.path.isfile(path):
-            return path
-    return None
+    """spot_triangulated.obj where a scene's mesh is searched (SOFTRASTER_MESH_PATH, else the
+    project's shared mesh folder), or None."""
+    try:
+        return find_mesh_file("spot_triangulated.obj", None)
+    except sr.SceneError:
+        return None
 
 
 def measure(name, mesh, camera, size, repeat):
@@ -85,8 +86,8 @@ def main(argv=None) -> int:
         peak = peak_memory(sphere, camera, (4096, 4096))
         result["peak_bytes_4096"] = peak
         print(f"peak traced memory at 4096x4096: {peak / 2**20:.0f} MiB")
-    os.makedirs(os.path.dirname(os.path.abspath(arguments.json)), exist_ok=True)
-    with open(arguments.json, "w") as handle:
+    make_folder(os.path.dirname(os.path.abspath(arguments.json)))
+    with atomic_write(arguments.json, "w") as handle:
         json.dump(result, handle, indent=2)
     return 0
 

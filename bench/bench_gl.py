@@ -315,8 +315,10 @@ def main(argv=None) -> int:
     print("# llvmpipe workers: " + "; ".join(f"LP_NUM_THREADS={v['LP_NUM_THREADS'] or 'unset'}: {v['process_threads']} "
                                             f"threads in the process" for v in result["llvmpipe"].values()))
     print(f"# benchmark wall time {result['total_seconds']:.0f} s")
-    os.makedirs(os.path.dirname(os.path.abspath(arguments.json)), exist_ok=True)
-    with open(arguments.json, "w") as handle:
+    from softraster.image_io import atomic_write, make_folder
+
+    make_folder(os.path.dirname(os.path.abspath(arguments.json)))
+    with atomic_write(arguments.json, "w") as handle:
         json.dump(result, handle, indent=2)
     return 0
 

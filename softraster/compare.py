@@ -1,7 +1,9 @@
 """Pixel-by-pixel comparison of two Framebuffers (numpy vs GL), with the tolerances of issue 4.
 
 :func:`compare_framebuffers` measures; :func:`tolerance_failures` checks the measurements
-against :data:`TOLERANCES` of the input mode. "Same-triangle pixels" are the pixels where both
+against :data:`TOLERANCES` of the input mode (or any bounds); :func:`difference_image` and
+:func:`heat_map` draw the colour difference, :func:`summary` is the one-line report and
+:func:`json_ready` the JSON conversion of every softraster report. "Same-triangle pixels" are the pixels where both
 renders drew the same face: colour, barycentrics and depth are compared there, because the
 numpy renderer shades *deferred* from its visibility result and a pixel that shows different
 faces in the two renders has no common value to compare.
@@ -92,9 +94,50 @@ def _psnr(reference: np.ndarray, candidate: np.ndarray) -> float | None:
     return float(peak_signal_noise_ratio(reference, candidate, data_range=1.0))
 
 
-def difference_map(reference: Framebuffer, candidate: Framebuffer) -> np.ndarray:
-    """(H, W) float32: the largest |colour difference| over RGBA at each pixel (for heat maps)."""
-    return np.abs(reference.color.astype(np.float32) - candidate.color.astype(np.float32)).max(axis=-1)
+def difference_image(reference: np.ndarray, candidate: np.ndarray, eight_bit: bool = False) -> np.ndarray:
+    """(H, W) float64: the largest |colour difference| over the channels at each pixel, of two
+    (H, W, C) colour images (for heat maps and per-pixel thresholds); a NaN on either side is an
+    infinite difference.
+
+    eight_bit: the colours are k / 255 levels (already through GL's unorm conversion): the
+    difference is then computed in whole levels, |k_ref - k_cand| / 255 exactly in float64, so
+    that a threshold of 1/255 admits one level.
+    """
+    reference = np.asarray(reference, dtype=np.float64)
+    candidate = np.asarray(candidate, dtype=np.float64)
+    if eight_bit:
+        difference = np.abs(np.rint(reference * 255.0) - np.rint(candidate * 255.0)).max(axis=-1) / 255.0
+    else:
+        difference = np.abs(reference - candidate).max(axis=-1)
+    difference[np.isnan(difference)] = np.inf
+    return difference
+
+
+#: A pixel's colour is drawn in this colour in heat maps where only one side covers it.
+COVERAGE_MISMATCH_COLOR = (255, 0, 255)
+
+
+def heat_map(difference: np.ndarray, scale: float | None = None,
+             coverage_mismatch: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """((H, W, 3) uint8, scale) of a :func:`difference_image`: black (no difference) through red
+    and yellow to white at ``scale`` (default: the largest finite difference, which is returned);
+    infinite (NaN-colour) differences white; pixels covered on one side only in magenta
+    (:data:`COVERAGE_MISMATCH_COLOR`). A scale of 0 (no finite difference) draws every
+    differing pixel white."""
+    difference = np.asarray(difference, dtype=np.float64)
+    if scale is None:
+        finite = difference[np.isfinite(difference)]
+        scale = float(finite.max()) if finite.size else 0.0
+    scale = float(scale)
+    if not scale > 0:
+        t = np.where(difference > 0, 1.0, 0.0)
+    else:
+        t = np.clip(np.nan_to_num(difference / scale, nan=1.0, posinf=1.0), 0.0, 1.0)
+    ramp = np.stack([np.clip(3.0 * t, 0, 1), np.clip(3.0 * t - 1.0, 0, 1), np.clip(3.0 * t - 2.0, 0, 1)], axis=-1)
+    image = np.rint(ramp * 255.0).astype(np.uint8)
+    if coverage_mismatch is not None:
+        image[np.asarray(coverage_mismatch, bool)] = COVERAGE_MISMATCH_COLOR
+    return image, scale
 
 
 def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict:
@@ -184,47 +227,85 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
     }
 
 
-def tolerance_failures(metrics: dict, mode: str, tolerances: dict | None = None) -> list[str]:
-    """The tolerances of ``mode`` ("shared" or "full", or a ``tolerances`` dict of the same keys)
-    that ``metrics`` (from :func:`compare_framebuffers`) exceed, as readable lines; [] when all hold."""
+def tolerance_failures(metrics: dict, mode: str | None = None, tolerances: dict | None = None) -> list[str]:
+    """The bounds that ``metrics`` (from :func:`compare_framebuffers`) exceed, as readable lines
+    ([] when all hold): those of ``tolerances`` ({KEY: ceiling, KEY_min: floor}), by default
+    :data:`TOLERANCES` of ``mode`` ("shared" or "full"). A metric that was not measured (None,
+    e.g. the SSIM of an image under 3 pixels wide, or without scikit-image) fails every bound on
+    it, with a line that says so; a NaN metric fails too."""
     if tolerances is None:
         if mode not in TOLERANCES:
             raise ParameterError("mode", f"one of {', '.join(TOLERANCES)}", mode)
         tolerances = TOLERANCES[mode]
     failures = []
     for key, limit in tolerances.items():
-        if key.endswith("_min"):
-            value = metrics[key[: -len("_min")]]
-            if not value >= limit:
-                failures.append(f"{key[: -len('_min')]} = {value} < {limit}")
-        else:
-            value = metrics[key]
-            if not value <= limit:
-                failures.append(f"{key} = {value} > {limit}")
+        floor = key.endswith("_min")
+        metric = key[: -len("_min")] if floor else key
+        value = metrics.get(metric)
+        if value is None:
+            failures.append(f"{metric} not measured (bound {key} = {limit})")
+        elif floor and not value >= limit:
+            failures.append(f"{metric} = {value} < {limit}")
+        elif not floor and not value <= limit:
+            failures.append(f"{key} = {value} > {limit}")
     return failures
 
 
+def number(value, digits: int = 3) -> str:
+    """A metric for a report: ``digits`` significant digits, "n/a" for None (not measured),
+    "nan" / "inf" for non-finite values."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        return str(int(value))
+    value = float(value)
+    return f"{value:.{digits}g}" if math.isfinite(value) else str(value)
+
+
 def summary(metrics: dict) -> str:
-    """One line of the main metrics, for test messages and logs."""
+    """One line of the main metrics, for test messages, logs and ``golden check``."""
+    m = metrics
     return (
-        f"coverage mismatches {metrics['coverage_mismatches']}/{metrics['covered_union']} "
-        f"(ref only {metrics['only_reference']}, cand only {metrics['only_candidate']}), "
-        f"id mismatches {metrics['triangle_id_mismatches']} (tied {metrics['triangle_id_mismatches_tied']}), "
-        f"depth {metrics['depth_max_abs']:.3g} ({metrics['depth_max_ulps']} ulp), "
-        f"colour {metrics['color_max_abs']:.3g} (p99 {metrics['color_percentiles'][99.0]:.3g}), "
-        f"bary {metrics['bary_max_abs']:.3g}, 8-bit identical {metrics['unorm8_identical_fraction']:.5f} "
-        f"({metrics['unorm8_half_level_ties']} half-level ties) "
-        f"max level {metrics['unorm8_max_level_diff']} (all {metrics['unorm8_max_level_diff_all']})"
+        f"coverage mismatches {m['coverage_mismatches']}/{m['covered_union']} "
+        f"(ref only {m['only_reference']}, cand only {m['only_candidate']}), "
+        f"id mismatches {m['triangle_id_mismatches']} (tied {m['triangle_id_mismatches_tied']}), "
+        f"depth {number(m['depth_max_abs'])} ({m['depth_max_ulps']} ulp), "
+        f"colour {number(m['color_max_abs'])} (p99 {number(m['color_percentiles'][99.0])}), "
+        f"bary {number(m['bary_max_abs'])}, 8-bit identical {m['unorm8_identical_fraction']:.5f} "
+        f"({m['unorm8_half_level_ties']} half-level ties) "
+        f"max level {m['unorm8_max_level_diff']} (all {m['unorm8_max_level_diff_all']}), "
+        f"SSIM {number(m.get('ssim'), 6)}"
     )
+
+
+#: Pixel lists in JSON reports are cut to this many (the count is always complete).
+MAX_PIXELS_IN_JSON = 100
+
+
+def json_ready(value, max_rows: int | None = None):
+    """``value`` (dicts, lists, tuples, numpy arrays and scalars) as strict JSON: numpy values as
+    Python numbers and lists, arrays cut to their first ``max_rows`` rows (None: all), and
+    non-finite floats as the strings "inf", "-inf" and "nan" (the one convention of every JSON
+    softraster writes: compare, golden and depth reports)."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v, max_rows) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v, max_rows) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready((value if max_rows is None else value[:max_rows]).tolist(), max_rows)
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return value
 
 
 # --------------------------------------------------------------------------- scenes: numpy against GL
 #
 # What `softraster compare` and softraster.testing.assert_gl_parity do: render a scene with both
 # backends, measure with compare_framebuffers, check the tolerances of the input mode (with the
-# measured exceptions below), report as text or JSON, and draw the difference. The heat map,
-# tolerance specs and JSON conversion are softraster.golden's (imported where used: golden
-# imports this module).
+# measured exceptions below), report as text or JSON, and draw the difference. Tolerance specs
+# are parsed by softraster.golden.parse_tolerances (imported where used: golden imports this module).
 
 #: Wider tolerances of issue 4's acceptance per (shading, mode): {tolerance key: limit (None:
 #: the bound is dropped)}, each with its measured reason. tests/test_gl_parity.py checks every
@@ -284,9 +365,7 @@ def resolve_tolerances(shading: str, mode: str, overrides=None) -> dict:
         specs = [overrides]
     else:
         specs = [str(spec) for spec in overrides]
-    dropped = [f"{key}=none" for key in TOLERANCES[mode] if key not in base]
-    kept = [f"{key}={limit!r}" for key, limit in base.items()]
-    return parse_tolerances([mode, *dropped, *kept, *specs])
+    return parse_tolerances(specs, base=base)
 
 
 @dataclass(frozen=True)
@@ -332,23 +411,14 @@ class SceneComparison:
         return f"{self.name} ({self.label})" if self.label else self.name
 
     def difference(self) -> np.ndarray:
-        """(H, W) float64: the largest |colour difference| over RGBA per pixel (inf for NaN)."""
-        difference = difference_map(self.reference, self.candidate).astype(np.float64)
-        difference[np.isnan(difference)] = np.inf
-        return difference
+        """(H, W) float64: the largest |colour difference| over RGBA per pixel (inf for NaN):
+        :func:`difference_image` of the two colours."""
+        return difference_image(self.reference.color, self.candidate.color)
 
     def heat_map(self, scale: float | None = None) -> tuple[np.ndarray, float]:
-        """((H, W, 3) uint8, scale): the colour difference from black (none) through red and
-        yellow to white (``scale``, default the largest finite difference); coverage mismatches
-        magenta (softraster.golden.heat_map)."""
-        from .golden import heat_map
-
-        difference = self.difference()
-        finite = difference[np.isfinite(difference)]
-        if scale is None:
-            scale = float(finite.max()) if finite.size else 0.0
-        mismatch = self.reference.coverage != self.candidate.coverage
-        return heat_map(difference, scale or None, mismatch), scale
+        """((H, W, 3) uint8, scale): :func:`heat_map` of :meth:`difference`, coverage mismatches
+        magenta."""
+        return heat_map(self.difference(), scale, self.reference.coverage != self.candidate.coverage)
 
     def side_by_side(self, scale: float | None = None) -> np.ndarray:
         """(H', W', 3) uint8: numpy | GL | difference heat map, labelled, with the scene's name and
@@ -375,9 +445,6 @@ class SceneComparison:
         m = self.metrics
         width, height = self.size
         p = m["color_percentiles"]
-
-        def number(value, digits=3):
-            return "n/a" if value is None else (f"{value:.{digits}g}" if math.isfinite(value) else str(value))
 
         def pixels(key):
             shown = m[key][:PIXELS_IN_REPORT].tolist()
@@ -412,9 +479,7 @@ class SceneComparison:
 
     def to_json(self) -> dict:
         """JSON-ready dict: the scene, the GL strings, verdict, tolerances and every metric
-        (pixel lists cut to softraster.golden.MAX_PIXELS_IN_JSON; their counts are complete)."""
-        from .golden import json_ready
-
+        (pixel lists cut to :data:`MAX_PIXELS_IN_JSON`; their counts are complete)."""
         width, height = self.size
         return json_ready({
             "name": self.name,
@@ -430,13 +495,13 @@ class SceneComparison:
             "failures": list(self.failures),
             "tolerances": self.tolerances,
             "metrics": {k: v for k, v in self.metrics.items()},
-        })
+        }, MAX_PIXELS_IN_JSON)
 
     def write_images(self, folder, scale: float | None = None, stem: str | None = None) -> dict[str, str]:
         """Write ``<stem>.<mode>.diff.png`` (the heat map, W x H) and ``<stem>.<mode>.side_by_side.png``
         into ``folder`` (atomically; ``stem`` defaults to the name as a file name); returns
         {"diff": path, "side_by_side": path}."""
-        from .golden import slug
+        from .figures import slug
         from .image_io import save_png
 
         stem = os.path.join(os.fspath(folder), f"{stem or slug(self.name)}.{self.mode}")
@@ -451,12 +516,10 @@ def check_comparison(name, shading: str, mode: str, reference: Framebuffer, cand
                      tolerances=None, label: str | None = None, path: str | None = None) -> SceneComparison:
     """Measure ``candidate`` (GL) against ``reference`` (numpy) and check the tolerances
     (:func:`resolve_tolerances` of ``shading``, ``mode`` and ``tolerances``)."""
-    from .golden import check_tolerances
-
     resolved = resolve_tolerances(shading, mode, tolerances)
     metrics = compare_framebuffers(reference, candidate)
     return SceneComparison(name=name, label=label, path=path, shading=shading, mode=mode, tolerances=resolved,
-                           metrics=metrics, failures=check_tolerances(metrics, resolved),
+                           metrics=metrics, failures=tolerance_failures(metrics, tolerances=resolved),
                            reference=reference, candidate=candidate)
 
 

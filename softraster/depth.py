@@ -318,48 +318,47 @@ def linearize_reversed(reversed_depth, near: float, far: float, infinite: bool =
 # --------------------------------------------------------------------------- dispatch
 
 
-def to_depth(distance, near: float, far: float, projection: str = "perspective"):
-    """Window depth of ``distance`` by ``projection`` (far is ignored by "infinite" but still validated)."""
+#: The mapping, its inverse and their derivatives per projection: projection -> {what: function}.
+#: "infinite" functions take (x, near): far is ignored there (but still validated).
+PROJECTION_FUNCTIONS = {
+    "perspective": {"depth": window_depth, "distance": linearize,
+                    "depth_derivative": window_depth_derivative, "distance_derivative": linearize_derivative},
+    "infinite": {"depth": window_depth_infinite, "distance": linearize_infinite,
+                 "depth_derivative": window_depth_infinite_derivative,
+                 "distance_derivative": linearize_infinite_derivative},
+    "orthographic": {"depth": window_depth_orthographic, "distance": linearize_orthographic,
+                     "depth_derivative": window_depth_orthographic_derivative,
+                     "distance_derivative": linearize_orthographic_derivative},
+}
+
+
+def _dispatch(what: str, value, near: float, far: float, projection: str):
     projection = _projection(projection)
-    if projection == "perspective":
-        return window_depth(distance, near, far)
+    function = PROJECTION_FUNCTIONS[projection][what]
     if projection == "infinite":
         _planes(near, far)
-        return window_depth_infinite(distance, near)
-    return window_depth_orthographic(distance, near, far)
+        return function(value, near)
+    return function(value, near, far)
+
+
+def to_depth(distance, near: float, far: float, projection: str = "perspective"):
+    """Window depth of ``distance`` by ``projection`` (far is ignored by "infinite" but still validated)."""
+    return _dispatch("depth", distance, near, far, projection)
 
 
 def to_distance(depth, near: float, far: float, projection: str = "perspective"):
     """Distance of window ``depth`` by ``projection``: the inverse of :func:`to_depth`."""
-    projection = _projection(projection)
-    if projection == "perspective":
-        return linearize(depth, near, far)
-    if projection == "infinite":
-        _planes(near, far)
-        return linearize_infinite(depth, near)
-    return linearize_orthographic(depth, near, far)
+    return _dispatch("distance", depth, near, far, projection)
 
 
 def depth_derivative(distance, near: float, far: float, projection: str = "perspective"):
     """d depth / d distance at ``distance`` for ``projection``. Same shape and dtype rule."""
-    projection = _projection(projection)
-    if projection == "perspective":
-        return window_depth_derivative(distance, near, far)
-    if projection == "infinite":
-        _planes(near, far)
-        return window_depth_infinite_derivative(distance, near)
-    return window_depth_orthographic_derivative(distance, near, far)
+    return _dispatch("depth_derivative", distance, near, far, projection)
 
 
 def distance_derivative(depth, near: float, far: float, projection: str = "perspective"):
     """d distance / d depth at window ``depth`` for ``projection``: 1 / depth_derivative there."""
-    projection = _projection(projection)
-    if projection == "perspective":
-        return linearize_derivative(depth, near, far)
-    if projection == "infinite":
-        _planes(near, far)
-        return linearize_infinite_derivative(depth, near)
-    return linearize_orthographic_derivative(depth, near, far)
+    return _dispatch("distance_derivative", depth, near, far, projection)
 
 
 # --------------------------------------------------------------------------- storage

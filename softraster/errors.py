@@ -25,6 +25,11 @@ class ParameterError(SoftrasterError, ValueError):
             message += f", got {got!r}"
         super().__init__(message)
 
+    def __reduce__(self):
+        # the default (type, self.args) would call __init__ with the one formatted message:
+        # a worker process's ParameterError could not be unpickled in the parent
+        return (type(self), (self.parameter, self.expected, self.got))
+
 
 class MeshError(SoftrasterError, ValueError):
     """A mesh (array or file) is malformed, unreadable or empty."""

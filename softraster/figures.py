@@ -23,7 +23,6 @@ import numpy as np
 
 from .errors import SceneError
 from .image_io import save_png, to_unorm8
-from .progress import ProgressBar  # noqa: F401  (moved to progress.py; re-exported for the commands)
 from .scene import Scene, load_scene_data, merge_scene_data, scene_from_dict, set_scene_parameter
 
 #: Most panels of one row when the figure does not say ``columns``.
@@ -206,13 +205,20 @@ def is_figure_file(path) -> bool:
         return False
 
 
+def list_scene_files(folder) -> list[str]:
+    """The scene files of ``folder``: its ``*.toml`` files (not recursive), sorted by name, as
+    paths under ``folder``. The one folder scanner of softraster (golden, compare, figures)."""
+    folder = os.fspath(folder)
+    return sorted(os.path.join(folder, name) for name in os.listdir(folder)
+                  if name.lower().endswith(".toml") and os.path.isfile(os.path.join(folder, name)))
+
+
 def find_figures(folder) -> list[str]:
     """The figure files (.toml with a [figure] table) of ``folder``, sorted by name."""
     folder = os.fspath(folder)
     if not os.path.isdir(folder):
         raise SceneError(f"{folder}: no such scenes folder")
-    names = sorted(n for n in os.listdir(folder) if n.endswith(".toml"))
-    return [os.path.join(folder, n) for n in names if is_figure_file(os.path.join(folder, n))]
+    return [path for path in list_scene_files(folder) if is_figure_file(path)]
 
 
 def select_figures(paths: list[str], only) -> list[str]:
@@ -352,7 +358,7 @@ def contact_sheet(images, labels, title: str = "", caption: str = "", columns: i
 def render_figure(figure: Figure, progress=None) -> tuple[Sheet, list[np.ndarray]]:
     """Render every panel (numpy backend) and lay out the contact sheet.
 
-    progress: optional :class:`ProgressBar`, advanced once per panel. Returns the Sheet and the
+    progress: optional :class:`softraster.progress.ProgressBar`, advanced once per panel. Returns the Sheet and the
     panel images, each (H, W, 3) uint8.
     """
     images = []
@@ -365,8 +371,10 @@ def render_figure(figure: Figure, progress=None) -> tuple[Sheet, list[np.ndarray
 
 
 def slug(text: str) -> str:
-    """A file-name-safe version of a label: 'fov 30 deg, Phong' -> 'fov_30_deg_phong'."""
-    return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")[:60] or "panel"
+    """A name or label as a file name: runs of characters other than letters, digits, _ and -
+    become _ ('fov 30 deg, Phong' -> 'fov_30_deg_Phong', 'fig#2' -> 'fig_2'), at most 80 of them.
+    The one slug of softraster: golden outputs, compare's images, figure panels (lower case)."""
+    return re.sub(r"[^A-Za-z0-9_\-]+", "_", text).strip("_")[:80] or "scene"
 
 
 @dataclass(frozen=True)
@@ -386,7 +394,7 @@ def write_figure(figure: Figure, folder, progress=None, panels: bool = False) ->
     panel_paths = []
     if panels:
         for index, (panel, image) in enumerate(zip(figure.panels, images), 1):
-            panel_path = os.path.join(folder, f"{figure.name}_{index:02d}_{slug(panel.label)}.png")
+            panel_path = os.path.join(folder, f"{figure.name}_{index:02d}_{slug(panel.label).lower()}.png")
             save_png(image, panel_path)
             panel_paths.append(panel_path)
     path = os.path.join(folder, f"{figure.name}.png")

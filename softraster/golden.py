@@ -17,11 +17,16 @@ Everything written is deterministic: PNGs from PIL carry no time chunk (IHDR, ID
 ``.npz`` files are zip archives written here with a fixed entry date (:func:`npz_bytes`), and the
 manifest is sorted JSON with no timestamp. Output bytes do not depend on ``jobs``.
 
-Comparisons reuse :func:`softraster.compare.compare_framebuffers`; this module adds what a
-golden needs on top: loading PNG / npz / arrays as something comparable (:func:`as_comparable`),
-tolerance profiles (:data:`TOLERANCE_PROFILES`), the fraction of pixels over a threshold
-(:func:`image_failures`, the semantics of :func:`softraster.testing.assert_matches_golden`) and a
-heat map (:func:`heat_map`).
+Comparisons reuse softraster.compare (:func:`~softraster.compare.compare_framebuffers`, the
+tolerance check :func:`~softraster.compare.tolerance_failures`, :func:`~softraster.compare.difference_image`
+and :func:`~softraster.compare.heat_map`, :func:`~softraster.compare.json_ready`); this module adds
+what a golden needs on top: loading PNG / npz / arrays as something comparable
+(:func:`as_comparable`), tolerance profiles (:data:`TOLERANCE_PROFILES`, :func:`parse_tolerances`)
+and the fraction of pixels over a threshold (:func:`image_failures`, the semantics of
+:func:`softraster.testing.assert_matches_golden`).
+
+Scene sources are scene files and folders of them (:func:`find_scene_files`); a figure file
+gives one golden per panel (:func:`softraster.compare.scene_file_scenes`), named ``<figure>#<k>``.
 """
 
 from __future__ import annotations
@@ -40,17 +45,24 @@ import tempfile
 import warnings
 import zipfile
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .compare import compare_framebuffers, difference_map, tolerance_failures
+from .compare import COVERAGE_MISMATCH_COLOR  # noqa: F401  (re-exported: golden users look for it here)
+from .compare import MAX_PIXELS_IN_JSON, compare_framebuffers, difference_image, heat_map, json_ready
 from .compare import TOLERANCES as PARITY_TOLERANCES
+from .compare import scene_file_scenes, summary, tolerance_failures
 from .errors import GLUnavailableError, GoldenError, OutputError, ParameterError, SceneError, SoftrasterError
 from .errors import SoftrasterWarning
+from .figures import list_scene_files, slug
 from .framebuffer import Framebuffer
-from .image_io import atomic_write, png_bytes, read_png, save_png, to_unorm8
-from .scene import Scene, file_digest, load_scene
+from .image_io import atomic_write, make_folder, png_bytes, read_png, save_png, to_unorm8
+from .scene import Scene, file_digest
+
+# heat_map, json_ready, slug, COVERAGE_MISMATCH_COLOR and MAX_PIXELS_IN_JSON are defined once, in
+# softraster.compare and softraster.figures, and importable from here too.
 
 #: The manifest's file name inside a golden folder.
 MANIFEST_NAME = "manifest.json"
@@ -103,9 +115,6 @@ TOLERANCE_PROFILES = {
     **{name: _cross_backend(values) for name, values in PARITY_TOLERANCES.items()},
 }
 DEFAULT_TOLERANCE = "exact"
-
-#: A pixel's colour is drawn in this colour in heat maps where only one side covers it.
-COVERAGE_MISMATCH_COLOR = (255, 0, 255)
 
 
 def _version() -> str:
@@ -310,8 +319,7 @@ def compare(reference, candidate) -> Comparison:
     width, height = ref.size
     if ref.kind == "arrays" and cand.kind == "arrays":
         metrics = compare_framebuffers(ref.framebuffer, cand.framebuffer)
-        difference = difference_map(ref.framebuffer, cand.framebuffer).astype(np.float64)
-        difference[np.isnan(difference)] = np.inf
+        difference = difference_image(ref.framebuffer.color, cand.framebuffer.color)
         mismatch = ref.framebuffer.coverage != cand.framebuffer.coverage
         return Comparison("arrays", False, ref.source, cand.source, (width, height), metrics, difference, mismatch)
     eight_bit = ref.eight_bit or cand.eight_bit
@@ -326,12 +334,7 @@ def compare(reference, candidate) -> Comparison:
             color = np.concatenate([color[..., :3], np.ones(color.shape[:2] + (1,), np.float32)], axis=2)
         colors.append(color)
     metrics = compare_framebuffers(_image_framebuffer(colors[0]), _image_framebuffer(colors[1]))
-    if eight_bit:  # exact k / 255 in float64: a threshold of 1/255 admits one level, exactly
-        levels = np.abs(np.rint(colors[0].astype(np.float64) * 255.0) - np.rint(colors[1].astype(np.float64) * 255.0))
-        difference = levels.max(axis=-1) / 255.0
-    else:
-        difference = np.abs(colors[0].astype(np.float64) - colors[1].astype(np.float64)).max(axis=-1)
-        difference[np.isnan(difference)] = np.inf
+    difference = difference_image(colors[0], colors[1], eight_bit)  # 8-bit: whole levels, exactly
     mismatch = np.zeros((height, width), bool)
     return Comparison("image", eight_bit, ref.source, cand.source, (width, height), metrics, difference, mismatch)
 
@@ -373,30 +376,11 @@ def _levels(value: float, eight_bit: bool) -> str:
     return f"{value:.6g} ({value * 255:.3g} levels)"
 
 
-def heat_map(difference: np.ndarray, scale: float | None = None, coverage_mismatch: np.ndarray | None = None) -> np.ndarray:
-    """(H, W, 3) uint8: black (no difference) through red and yellow to white (``scale``,
-    default the largest finite difference); pixels covered on one side only in magenta
-    (:data:`COVERAGE_MISMATCH_COLOR`); infinite (NaN-colour) differences white."""
-    difference = np.asarray(difference, dtype=np.float64)
-    finite = difference[np.isfinite(difference)]
-    if scale is None:
-        scale = float(finite.max()) if finite.size else 0.0
-    if not scale > 0:
-        t = np.where(difference > 0, 1.0, 0.0)
-    else:
-        t = np.clip(np.nan_to_num(difference / scale, nan=1.0, posinf=1.0), 0.0, 1.0)
-    ramp = np.stack([np.clip(3.0 * t, 0, 1), np.clip(3.0 * t - 1.0, 0, 1), np.clip(3.0 * t - 2.0, 0, 1)], axis=-1)
-    image = np.rint(ramp * 255.0).astype(np.uint8)
-    if coverage_mismatch is not None:
-        image[np.asarray(coverage_mismatch, bool)] = COVERAGE_MISMATCH_COLOR
-    return image
-
-
 def save_heat_map(comparison: Comparison, path, scale: float | None = None) -> float:
-    """Write the heat map of ``comparison`` as a PNG, atomically; returns the scale used."""
-    finite = comparison.difference[np.isfinite(comparison.difference)]
-    used = float(finite.max()) if scale is None and finite.size else (scale or 0.0)
-    save_png(heat_map(comparison.difference, used or None, comparison.coverage_mismatch), path)
+    """Write the heat map (:func:`softraster.compare.heat_map`) of ``comparison`` as a PNG,
+    atomically; returns the scale used."""
+    image, used = heat_map(comparison.difference, scale, comparison.coverage_mismatch)
+    save_png(image, path)
     return used
 
 
@@ -417,15 +401,22 @@ def metric_keys() -> tuple[str, ...]:
     return _METRIC_KEYS
 
 
-def parse_tolerances(specs) -> dict:
+def parse_tolerances(specs, base: dict | None = None) -> dict:
     """Tolerances from specs such as ``["exact"]``, ``["full", "color_max_abs=1e-3"]`` or
     ``["exact,ssim_min=0.99"]``: profile names (:data:`TOLERANCE_PROFILES`) are merged in order,
     ``KEY=VALUE`` sets one bound (KEY a metric of compare_framebuffers, or KEY_min for a floor;
-    ``KEY=none`` drops it). No spec: the default profile."""
+    ``KEY=none`` drops it).
+
+    base: the bounds the specs modify (e.g. softraster.compare.tolerances_for(shading, mode));
+    None: the specs start from nothing when the first is a profile name, else from the default
+    profile. No spec: ``base``, or the default profile."""
     if isinstance(specs, str):
         specs = [specs]
     items = [item.strip() for spec in (specs or []) for item in str(spec).split(",") if item.strip()]
-    tolerances = {} if items and "=" not in items[0] else dict(TOLERANCE_PROFILES[DEFAULT_TOLERANCE])
+    if base is not None:
+        tolerances = dict(base)
+    else:
+        tolerances = {} if items and "=" not in items[0] else dict(TOLERANCE_PROFILES[DEFAULT_TOLERANCE])
     if not items:
         return tolerances
     known = metric_keys()
@@ -454,42 +445,6 @@ def parse_tolerances(specs) -> dict:
     return tolerances
 
 
-def check_tolerances(metrics: dict, tolerances: dict) -> list[str]:
-    """compare.tolerance_failures for ``tolerances``, where a metric that was not measured
-    (None, e.g. SSIM of a tiny image) fails the bounds on it with a line that says so."""
-    measured = {}
-    failures = []
-    for key, limit in tolerances.items():
-        metric = key[: -len("_min")] if key.endswith("_min") else key
-        if metrics.get(metric) is None:
-            failures.append(f"{metric} not measured (bound {key} = {limit})")
-        else:
-            measured[key] = limit
-    return failures + tolerance_failures(metrics, "golden", measured)
-
-
-# --- JSON --------------------------------------------------------------------------------------
-
-#: Pixel lists in JSON reports are cut to this many (the count is always complete).
-MAX_PIXELS_IN_JSON = 100
-
-
-def json_ready(value):
-    """Metrics (or anything of dicts, lists, numpy values) as strict JSON: arrays of pixels cut
-    to :data:`MAX_PIXELS_IN_JSON`, infinities as the strings "inf" / "-inf", NaN as "nan"."""
-    if isinstance(value, dict):
-        return {str(k): json_ready(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_ready(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_ready(value[:MAX_PIXELS_IN_JSON].tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    return value
-
-
 # --- scenes ------------------------------------------------------------------------------------
 
 
@@ -502,8 +457,7 @@ def find_scene_files(sources) -> list[str]:
     for source in sources:
         path = os.fspath(source)
         if os.path.isdir(path):
-            found = sorted(os.path.join(path, name) for name in os.listdir(path)
-                           if name.lower().endswith(".toml") and os.path.isfile(os.path.join(path, name)))
+            found = list_scene_files(path)
             if not found:
                 raise SceneError(f"{path}: a folder without scene files (.toml)")
             files += found
@@ -520,11 +474,6 @@ def find_scene_files(sources) -> list[str]:
             seen.add(key)
             unique.append(path)
     return unique
-
-
-def slug(name: str) -> str:
-    """A scene name as a file name: runs of characters other than letters, digits, _ and - become _."""
-    return re.sub(r"[^A-Za-z0-9_\-]+", "_", name).strip("_")[:80] or "scene"
 
 
 def output_file_name(name: str, digest: str, extension: str) -> str:
@@ -663,14 +612,9 @@ def golden_file(folder, name: str, kind: str = "npz") -> str:
 
 
 def prepare_folder(out) -> str:
-    """Create the output folder if needed and make sure files can be written there (OutputError)."""
-    folder = os.fspath(out)
-    if os.path.exists(folder) and not os.path.isdir(folder):
-        raise OutputError(f"{folder}: exists and is not a folder")
-    try:
-        os.makedirs(folder, exist_ok=True)
-    except OSError as error:
-        raise OutputError(f"{folder}: cannot create the golden folder ({error.strerror})") from None
+    """Create the output folder if needed (image_io.make_folder) and make sure files can be
+    written there (OutputError)."""
+    folder = make_folder(out, "golden folder")
     try:
         descriptor, probe = tempfile.mkstemp(prefix=".tmp-probe-", dir=folder)
         try:
@@ -775,6 +719,8 @@ def run_tasks(function, tasks: list, jobs: int = 1, progress=None, labels=None):
         raise ParameterError("jobs", "an integer >= 1", jobs)
     labels = labels or [str(i) for i in range(len(tasks))]
     results = [None] * len(tasks)
+    if progress is not None:
+        progress.total = len(tasks)  # known here (a figure file is several scenes), not by the caller
     if jobs == 1 or len(tasks) <= 1:
         for index, task in enumerate(tasks):
             results[index] = function(task)
@@ -792,12 +738,16 @@ def run_tasks(function, tasks: list, jobs: int = 1, progress=None, labels=None):
                 results[index] = future.result()
                 if progress is not None:
                     progress.step(labels[index])
-    except BaseException:
+    except BaseException as error:
         executor.shutdown(wait=False, cancel_futures=True)
         for process in list((getattr(executor, "_processes", None) or {}).values()):
             with contextlib.suppress(Exception):
                 process.terminate()
                 process.join(5)
+        if isinstance(error, BrokenProcessPool):
+            raise GoldenError(f"a worker process died abruptly (killed, out of memory, or a crash in a library) "
+                              f"while running {len(tasks)} task(s) on {jobs} processes; the golden folder's manifest "
+                              f"was not changed ({error})") from None
         raise
     executor.shutdown(wait=True)
     return results
@@ -818,25 +768,14 @@ class GenerateResult:
     removed: list = field(default_factory=list)
 
 
-def write_file(path: str, data: bytes) -> None:
-    """Write ``data`` atomically (image_io.atomic_write) with the permissions of a plain new file
-    (0666 less the umask: readable by others, as files committed to a repository should be),
-    set before the rename."""
-    mask = os.umask(0)
-    os.umask(mask)
-    with atomic_write(path) as stream:
-        stream.write(data)
-        with contextlib.suppress(OSError, AttributeError):
-            os.fchmod(stream.fileno(), 0o666 & ~mask)
-
-
 def _write_output(folder: str, name: str, data: bytes, digest: str) -> bool:
     """Write ``data`` to folder/name atomically unless that file already holds it; whether it wrote."""
     path = os.path.join(folder, name)
     with contextlib.suppress(OSError):
         if os.path.getsize(path) == len(data) and file_digest(path) == digest:
             return False
-    write_file(path, data)
+    with atomic_write(path) as stream:  # the permissions of a plain new file, as committed files should have
+        stream.write(data)
     return True
 
 
@@ -876,19 +815,24 @@ def _generate_one(task: dict) -> dict:
         "covered_pixels": int(np.count_nonzero(framebuffer.coverage)),
         "warnings": messages,
     }
+    if task.get("label") is not None:  # a figure panel: its caption (check finds it by name)
+        entry["label"] = task["label"]
     if backend == "gl":
         entry["gl"] = {"version": str(info.get("gl_version", "")), "vendor": str(info.get("gl_vendor", "")),
                        "mode": str(info.get("mode", ""))}
     return {"entry": entry, "written": written}
 
 
-def load_scenes(files) -> list[tuple[str, str, Scene]]:
-    """(path, sha256, Scene) of each scene file; every problem collected into one SceneError."""
+def load_scenes(files) -> list[tuple[str, str, Scene, str | None]]:
+    """(path, sha256, Scene, label) of each scene of the scene files: a plain scene file gives
+    its scene (label None), a figure file each of its panels (:func:`softraster.compare.scene_file_scenes`:
+    scenes named ``<figure>#<k>``, the panel's caption as label). Every problem is collected into
+    one SceneError; two scenes of one name are a GoldenError."""
     loaded, problems = [], []
     for path in files:
         try:
             digest = file_digest(path)
-            loaded.append((path, digest, load_scene(path)))
+            loaded += [(path, digest, scene, label) for label, scene in scene_file_scenes(path)]
         except SceneError as error:
             problems.append(str(error))
         except OSError as error:
@@ -896,7 +840,7 @@ def load_scenes(files) -> list[tuple[str, str, Scene]]:
     if problems:
         raise SceneError(f"{len(problems)} scene(s) cannot be loaded:\n  " + "\n  ".join(problems))
     by_name = {}
-    for path, _, scene in loaded:
+    for path, _, scene, _ in loaded:
         if scene.name in by_name:
             raise GoldenError(f"two scenes are named '{scene.name}': {by_name[scene.name]} and {path} (scene names "
                               f"must be unique in a golden folder; set 'name' in one of them)")
@@ -906,7 +850,8 @@ def load_scenes(files) -> list[tuple[str, str, Scene]]:
 
 def generate(sources, out, *, backend: str = "numpy", jobs: int = 1, merge: bool = False, force: bool = False,
              progress=None) -> GenerateResult:
-    """Render every scene of ``sources`` (scene files or folders of them) into the golden folder ``out``.
+    """Render every scene of ``sources`` (scene files or folders of them; a figure file: each of its
+    panels, see :func:`load_scenes`) into the golden folder ``out``.
 
     Writes each scene's PNG and npz under content-addressed names, then the manifest (last, in one
     rename), then removes the files no longer referenced. ``merge``: keep the entries of the
@@ -928,9 +873,10 @@ def generate(sources, out, *, backend: str = "numpy", jobs: int = 1, merge: bool
                 if not force:
                     raise GoldenError(f"{error} (the folder's current goldens; pass --force / force=True to "
                                       f"replace them)") from None
-        tasks = [{"scene": scene, "folder": folder, "backend": backend, "scene_file": _relative(path, folder),
-                  "scene_sha256": digest} for path, digest, scene in loaded]
-        results = run_tasks(_generate_one, tasks, jobs, progress, [scene.name for _, _, scene in loaded])
+        tasks = [{"scene": scene, "label": label, "folder": folder, "backend": backend,
+                  "scene_file": _relative(path, folder), "scene_sha256": digest}
+                 for path, digest, scene, label in loaded]
+        results = run_tasks(_generate_one, tasks, jobs, progress, [scene.name for _, _, scene, _ in loaded])
         entries = {result["entry"]["name"]: result["entry"] for result in results}
         if merge and previous is not None:
             for entry in previous["scenes"]:
@@ -938,7 +884,8 @@ def generate(sources, out, *, backend: str = "numpy", jobs: int = 1, merge: bool
         ordered = sorted(entries.values(), key=lambda e: e["name"])
         data = manifest_bytes(ordered)
         path = os.path.join(folder, MANIFEST_NAME)
-        write_file(path, data)
+        with atomic_write(path) as stream:
+            stream.write(data)
         _fsync_folder(folder)
         removed = remove_unreferenced(folder, ordered, previous)
         written = sorted(name for result in results for name in result["written"])
@@ -975,7 +922,7 @@ class CheckReport:
             "summary": {"scenes": len(self.scenes), "passed": len(self.scenes) - len(self.failed),
                         "failed": len(self.failed)},
             "scenes": self.scenes,
-        })
+        }, MAX_PIXELS_IN_JSON)
 
 
 def _flatten(value, prefix: str = "") -> dict:
@@ -1002,6 +949,19 @@ def _short(value) -> str:
     return text if len(text) <= 24 else text[:12] + "..."
 
 
+def entry_scene(scene_file: str, name: str) -> Scene:
+    """The scene of a manifest entry: the scene of a plain scene file, or the panel named ``name``
+    of a figure file (SceneError when the figure has no such panel any more)."""
+    scenes = scene_file_scenes(scene_file)
+    if len(scenes) == 1 and scenes[0][0] is None:
+        return scenes[0][1]
+    for _, scene in scenes:
+        if scene.name == name:
+            return scene
+    names = ", ".join(scene.name for _, scene in scenes)
+    raise SceneError(f"{scene_file}: a figure file without the panel '{name}' (its panels: {names})")
+
+
 def _check_one(task: dict) -> dict:
     """Check one manifest entry (worker function): scene file, stored outputs, re-render, metrics."""
     entry, folder, tolerances = task["entry"], task["folder"], task["tolerances"]
@@ -1023,7 +983,7 @@ def _check_one(task: dict) -> dict:
             fail("scene_changed", f"scene file changed: {scene_path} (sha256 {entry['scene_sha256'][:12]}... in the "
                                   f"manifest, {digest[:12]}... now)")
         try:
-            scene = load_scene(scene_path)
+            scene = entry_scene(scene_path, entry["name"])
         except SoftrasterError as error:
             fail("scene_error", f"scene cannot be loaded: {error}")
     stored = None
@@ -1060,9 +1020,9 @@ def _check_one(task: dict) -> dict:
                                          f"{stored.size[0]}x{stored.size[1]}")
                 else:
                     metrics = compare_framebuffers(stored, fresh)
-                    result["metrics"] = json_ready(metrics)
+                    result["metrics"] = metrics  # as measured; CheckReport.to_json makes it JSON
                     result["renderer"] = str(fresh.info.get("renderer", result["renderer"]))
-                    for line in check_tolerances(metrics, tolerances):
+                    for line in tolerance_failures(metrics, tolerances=tolerances):
                         fail("tolerance", line)
     result["passed"] = not failures
     return result
@@ -1084,6 +1044,10 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
     folder = os.path.dirname(manifest_path(folder)) or "."
     with folder_lock(folder, exclusive=False):
         manifest = read_manifest(folder)
+        if any((backend or entry["backend"]) == "gl" for entry in manifest["scenes"]):
+            from .gl import gl_context
+
+            gl_context()  # no OpenGL is bad input (GLUnavailableError), as for softraster compare
         tasks = [{"entry": entry, "folder": folder, "tolerances": tolerances, "backend": backend}
                  for entry in manifest["scenes"]]
         results = run_tasks(_check_one, tasks, jobs, progress, [e["name"] for e in manifest["scenes"]])
@@ -1092,15 +1056,12 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
 
 
 def scene_line(result: dict) -> str:
-    """One line for a checked scene: PASS/FAIL, the name, the main metrics, the failures."""
+    """One line for a checked scene: PASS/FAIL, the name, the renderer, the metrics
+    (softraster.compare.summary), the failures."""
     status = "PASS" if result["passed"] else "FAIL"
     text = f"{status}  {result['name']}  [{result['backend']}: {result['renderer']}]"
-    metrics = result["metrics"]
-    if metrics is not None:
-        text += (f"  coverage {metrics['coverage_mismatches']}/{metrics['covered_union']}, ids "
-                 f"{metrics['triangle_id_mismatches']}, depth {metrics['depth_max_abs']:.3g}, colour "
-                 f"{metrics['color_max_abs']:.3g}, 8-bit {metrics['unorm8_identical_fraction']:.4%} identical"
-                 + (f", SSIM {metrics['ssim']:.4f}" if isinstance(metrics.get("ssim"), float) else ""))
+    if result["metrics"] is not None:
+        text += "  " + summary(result["metrics"])
     if result["failures"]:
         text += "  -- " + "; ".join(f["message"] for f in result["failures"])
     return text

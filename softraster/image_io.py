@@ -21,11 +21,35 @@ def to_unorm8(color: np.ndarray) -> np.ndarray:
     return np.rint(np.clip(color, 0.0, 1.0) * np.float32(255.0)).astype(np.uint8)
 
 
+def make_folder(path, what: str = "output folder") -> str:
+    """Create the folder ``path`` (and its parents) if needed; OutputError naming it when it
+    exists and is not a folder or cannot be created. Returns the path. The one place where
+    softraster's commands and golden folders are created."""
+    folder = os.fspath(path)
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise OutputError(f"{folder}: exists and is not a folder")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as error:
+        raise OutputError(f"{folder}: cannot create the {what} ({error.strerror})") from None
+    return folder
+
+
+def _new_file_mode() -> int:
+    """The permissions ``open(path, "w")`` gives a new file: 0666 less the process's umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 @contextlib.contextmanager
 def atomic_write(path, mode: str = "wb"):
     """Open a temporary file beside ``path``; on success it replaces ``path`` in one rename.
 
-    On any error (or Ctrl-C) the temporary file is removed and ``path`` is left as it was.
+    The file gets the permissions a plain ``open`` would give it (0666 less the umask; the
+    temporary file of ``tempfile.mkstemp`` is 0600), set before the rename. On any error (or
+    Ctrl-C) the temporary file is removed and ``path`` is left as it was; an OSError while
+    writing, syncing or renaming is raised as :class:`OutputError` naming ``path``.
     """
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
@@ -36,14 +60,19 @@ def atomic_write(path, mode: str = "wb"):
     except OSError as error:
         raise OutputError(f"{path}: cannot write in {folder} ({error.strerror})") from None
     try:
+        with contextlib.suppress(OSError, AttributeError):  # AttributeError: no fchmod (Windows)
+            os.fchmod(handle, _new_file_mode())
         with os.fdopen(handle, mode) as stream:
             yield stream
             stream.flush()
             os.fsync(stream.fileno())
         os.replace(temporary, path)
-    except BaseException:
+    except BaseException as error:
         with contextlib.suppress(OSError):
             os.unlink(temporary)
+        if isinstance(error, OSError) and not isinstance(error, OutputError):
+            reason = error.strerror or str(error)
+            raise OutputError(f"{path}: cannot be written ({reason})") from None
         raise
 
 

@@ -15,6 +15,9 @@ The numpy renderer against OpenGL, with issue 4's acceptance (see :func:`assert_
 
     def test_my_scene_matches_opengl(gl):            # gl: a fixture that skips without OpenGL
         assert_gl_parity("scenes/my_scene.toml", mode="shared")
+
+:func:`running_in_ci` says whether the environment is a CI run (``CI=true``): softraster's own
+tests fail instead of skipping there.
 """
 
 from __future__ import annotations
@@ -22,19 +25,21 @@ from __future__ import annotations
 import contextlib
 import os
 
+from .compare import PIXELS_IN_REPORT, tolerance_failures
 from .errors import ComparisonError, SoftrasterError
-from .golden import (
-    as_comparable,
-    check_tolerances,
-    compare,
-    image_failures,
-    npz_bytes,
-    save_heat_map,
-    write_file,
-)
-from .image_io import png_bytes
+from .golden import as_comparable, compare, image_failures, npz_bytes, save_heat_map
+from .image_io import atomic_write, png_bytes
 
-__all__ = ["assert_gl_parity", "assert_matches_golden", "failure_paths", "remove_failure_files"]
+__all__ = ["assert_gl_parity", "assert_matches_golden", "failure_paths", "remove_failure_files", "running_in_ci"]
+
+#: Values of the CI environment variable that mean "this is a CI run" (case-insensitive).
+CI_VALUES = ("1", "true", "yes")
+
+
+def running_in_ci() -> bool:
+    """Whether the environment says this is a CI run: CI=true (or 1, yes), as GitHub Actions,
+    GitLab CI and most others set it. CI=false, CI=0 or an empty CI are not CI."""
+    return os.environ.get("CI", "").strip().lower() in CI_VALUES
 
 
 def failure_paths(golden_path) -> dict[str, str]:
@@ -88,7 +93,7 @@ def assert_matches_golden(actual, golden_path, *, max_abs: float = 0.0, max_diff
         raise _error(f"{golden_path}: {error}", saved, None) from None
     failures = image_failures(comparison, max_abs, max_differing_fraction, ssim_min)
     if tolerances:
-        failures += check_tolerances(comparison.metrics, tolerances)
+        failures += tolerance_failures(comparison.metrics, tolerances=tolerances)
     if not failures:
         if save_on_failure:
             remove_failure_files(golden_path)  # what an earlier failure left is stale now
@@ -127,13 +132,15 @@ def _save_failure(candidate, comparison, golden_path: str) -> dict:
     paths = failure_paths(golden_path)
     saved = {}
     try:
-        write_file(paths["actual"], png_bytes(candidate.rgba if candidate.channels == 4 else candidate.rgba[..., :3]))
+        with atomic_write(paths["actual"]) as stream:
+            stream.write(png_bytes(candidate.rgba if candidate.channels == 4 else candidate.rgba[..., :3]))
         saved["actual image"] = paths["actual"]
         if comparison is not None:
             scale = save_heat_map(comparison, paths["diff"])
             saved[f"difference heat map, white = {scale:.4g}"] = paths["diff"]
         if candidate.kind == "arrays" and golden_path.lower().endswith(".npz"):
-            write_file(paths["arrays"], npz_bytes(candidate.framebuffer.arrays()))
+            with atomic_write(paths["arrays"]) as stream:
+                stream.write(npz_bytes(candidate.framebuffer.arrays()))
             saved["actual arrays"] = paths["arrays"]
     except (SoftrasterError, OSError) as error:
         saved["_problem"] = str(error)
@@ -175,13 +182,14 @@ def assert_gl_parity(scene, *render_args, mode: str = "shared", tolerances=None,
     on a developer's machine and fail in CI::
 
         from softraster.gl import gl_context
+        from softraster.testing import running_in_ci
 
         @pytest.fixture
         def gl():
             try:
                 return gl_context()
             except softraster.GLUnavailableError as error:
-                if os.environ.get("CI"):
+                if running_in_ci():
                     pytest.fail(f"OpenGL unavailable in CI: {error}")
                 pytest.skip(f"OpenGL unavailable: {error}")
     """
@@ -223,7 +231,7 @@ def _parity_error(failed: list, total: int) -> ComparisonError:
                           ("triangle_id_mismatch_pixels", "triangle id mismatches")):
             pixels = comparison.metrics[key]
             if len(pixels):
-                lines.append(f"    first {what} (row, col): {pixels[:10].tolist()}")
+                lines.append(f"    first {what} (row, col): {pixels[:PIXELS_IN_REPORT].tolist()}")
     error = ComparisonError("\n".join(lines))
     error.comparisons = failed
     error.metrics = first.metrics

@@ -68,6 +68,15 @@ def test_resolve_tolerances_dicts_specs_profiles():
     assert "unorm8_identical_fraction_min" not in resolve_tolerances("gouraud", "full", ["color_max_abs=1e-3"])
     # a profile adds its bounds
     assert resolve_tolerances("phong", "shared", "exact")["bary_max_abs"] == 0.0
+    # full mode: an override changes that bound and nothing else (it starts from tolerances_for,
+    # not from golden's 'full' profile, whose 8-bit floor excludes ties)
+    assert resolve_tolerances("phong", "full", ["color_max_abs=1e-3"]) == {**TOLERANCES["full"], "color_max_abs": 1e-3}
+    assert resolve_tolerances("phong", "full", {"ssim_min": 0.99}) == {**TOLERANCES["full"], "ssim_min": 0.99}
+    assert resolve_tolerances("gouraud", "full", "depth_max_abs=2e-5") == {**tolerances_for("gouraud", "full"),
+                                                                          "depth_max_abs": 2e-5}
+    for mode in ("shared", "full"):
+        for shading in ("depth", "gouraud", "phong", "flat", "normals"):
+            assert resolve_tolerances(shading, mode, []) == tolerances_for(shading, mode)
     with pytest.raises(sr.ParameterError, match="color_max_abs"):
         resolve_tolerances("phong", "shared", ["colour_max_abs=0"])
     with pytest.raises(sr.ParameterError, match="a number"):
@@ -141,19 +150,34 @@ def test_passing_scene_exit_0_with_pngs_and_json(tmp_path, capsys):
 
 @gl
 def test_side_by_side_panels_are_numpy_gl_and_the_heat_map():
-    from softraster.figures import panel_image
+    """The three panels are, independently of the comparison's own arrays: sr.render of the scene
+    (numpy), render_gl of it (GL), both through GL's unorm8 conversion; and a heat map that is
+    black exactly where the two agree and white at the largest difference."""
+    from softraster.gl import render_gl
+    from softraster.image_io import to_unorm8
 
-    comparison = compare_scene(small(ICOSPHERE, size=(70, 50)), "full")
+    scene = small(ICOSPHERE, size=(70, 50))
+    comparison = compare_scene(scene, "full")
     heat, scale = comparison.heat_map()
     assert heat.shape == (50, 70, 3) and scale == comparison.metrics["color_max_abs"] > 0  # no mismatches here
     sheet = comparison.side_by_side_sheet()
     np.testing.assert_array_equal(sheet.image, comparison.side_by_side())
     panels = [sheet.image[y0:y1, x0:x1] for x0, y0, x1, y1 in sheet.boxes]
     assert [panel.shape for panel in panels] == [(50, 70, 3)] * 3
-    np.testing.assert_array_equal(panels[0], panel_image(comparison.reference.color))
-    np.testing.assert_array_equal(panels[1], panel_image(comparison.candidate.color))
+    arguments = (scene.mesh, scene.camera, scene.size, scene.shading, scene.model, scene.cull, scene.background,
+                 list(scene.lights), scene.material)
+    numpy_color, gl_color = sr.render(*arguments).color, render_gl(*arguments, mode="full").color
+    np.testing.assert_array_equal(panels[0], to_unorm8(numpy_color)[..., :3])
+    np.testing.assert_array_equal(panels[1], to_unorm8(gl_color)[..., :3])
+    difference = np.abs(numpy_color.astype(np.float64) - gl_color).max(axis=-1)
     np.testing.assert_array_equal(panels[2], heat)
+    np.testing.assert_array_equal(heat[difference == 0], 0)  # agreement is black
+    assert (heat[difference > 0].max(axis=-1) > 0).all()  # any difference shows
+    np.testing.assert_array_equal(heat[difference == difference.max()], 255)  # the largest is white
+    assert scale == difference.max()
     assert sheet.boxes[0][2] <= sheet.boxes[1][0] and sheet.boxes[1][2] <= sheet.boxes[2][0]  # left to right
+    # the background is the scene's, outside the sphere's silhouette (radius 1 at distance 3.5)
+    assert (panels[0][0, 0] == to_unorm8(np.array(scene.background))[:3]).all()
 
 
 @gl
@@ -218,6 +242,12 @@ def test_output_stems_are_distinct():
     from softraster.commands.compare import output_stems
 
     assert output_stems(["a#1", "a#2", "b", "b", "a#1"]) == ["a_1", "a_2", "b", "b_2", "a_1_2"]
+    # a suffixed stem that is another scene's own slug: still distinct
+    assert output_stems(["a", "a", "a_2"]) == ["a", "a_2", "a_2_2"]
+    assert output_stems(["a_2", "a", "a"]) == ["a_2", "a", "a_3"]
+    names = ["x", "x#2", "x_2", "x 2", "x", "x_2_2", "x"]
+    stems = output_stems(names)
+    assert len(set(stems)) == len(names) and stems[0] == "x"
 
 
 # --------------------------------------------------------------------------- the library

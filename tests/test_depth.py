@@ -20,6 +20,7 @@ import softraster as sr
 from softraster import depth as D
 from softraster.cli import main
 from softraster.errors import ParameterError, SoftrasterError
+from softraster.testing import running_in_ci
 from softraster.transforms import perspective
 
 N, F = 1.5, 20.0  # the report's near and far planes
@@ -403,6 +404,26 @@ def test_command_json(capsys):
         json.loads(capsys.readouterr().out)
 
 
+@pytest.mark.parametrize("argv", [["--near", "1", "--far", "1e9"], ["--projection", "infinite", "--far", "1e7"]],
+                         ids=["far_1e9", "infinite_far_1e7"])
+def test_command_with_infinite_values(argv, capsys):
+    """Planes so far apart that float32 runs out (the float32 depth rounds to 1: its linearization
+    is infinite) or that a format's bucket is infinitely wide: the table says inf, the JSON "inf"
+    (softraster.compare.json_ready, the convention of every softraster JSON report)."""
+    assert main(["depth", *argv, "--samples", "5"]) == 0
+    captured = capsys.readouterr()
+    assert "inf" in captured.out and "Traceback" not in captured.err and captured.err == ""
+    assert main(["depth", *argv, "--samples", "5", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    table = data["table"]
+    values = [v for column in table.values() if isinstance(column, list) for v in column]
+    values += [v for entry in table["formats"].values() for column in entry.values() for v in column]
+    assert "inf" in values and None not in values
+    assert all(isinstance(v, float) or v == "inf" for v in values)
+    if argv[-1] == "1e9":
+        assert table["linearized_float32"][-1] == "inf" and table["linearized"][-1] == pytest.approx(1e9)
+
+
 def test_command_bad_input(capsys):
     assert main(["depth", "--near", "0", "--far", "20"]) == 2
     assert "near" in capsys.readouterr().err
@@ -421,7 +442,7 @@ def test_command_help(capsys):
 
 
 def test_command_plot(tmp_path, capsys):
-    if os.environ.get("CI") != "true":  # in CI matplotlib (the test extra) must be there
+    if not running_in_ci():  # in CI matplotlib (the test extra) must be there
         pytest.importorskip("matplotlib")
     out = tmp_path / "depth.png"
     assert main(["depth", "--samples", "3", "--plot", str(out)]) == 0
@@ -458,7 +479,7 @@ def _report_text() -> str:
             text = file.read_text(encoding="utf-8", errors="replace")
             if "OpenGL Viewer Report" in text:
                 return text
-    if os.environ.get("CI") == "true":
+    if running_in_ci():
         pytest.fail("the report (shared/seed/*.txt) is not found: set SOFTRASTER_SEED")
     pytest.skip("the report (shared/seed/*.txt) is not found: set SOFTRASTER_SEED")
 

@@ -16,7 +16,6 @@ import softraster as sr
 from softraster.cli import main
 from softraster.commands.demo import demo_scene_path
 from softraster.figures import (
-    ProgressBar,
     contact_sheet,
     find_figures,
     load_figure,
@@ -24,7 +23,8 @@ from softraster.figures import (
     select_figures,
     sweep_label,
 )
-from softraster.image_io import read_png
+from softraster.image_io import read_png, to_unorm8
+from softraster.progress import ProgressBar
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 SCENES = REPO / "scenes"
@@ -330,6 +330,24 @@ def test_figures_command_writes_labelled_sheets(tmp_path, capsys):
     figure = load_figure(SCENES / "lowpoly_shading.toml", size=(96, 96))
     expected, _ = render_figure(figure)
     assert np.array_equal(sheet, expected.image)
+    # independent of render_figure: each panel of the written sheet is sr.render of the scene the
+    # file describes (built here in code), through GL's unorm8 conversion
+    mesh = sr.primitives.icosphere(1)
+    camera = sr.Camera(eye=(0.0, 0.0, 3.5), fov_y=45.0, near=1.5, far=20.0)
+    light = sr.PointLight(position=(7.5, 5.0, 4.5))
+    material = sr.Material(ambient=0.1, diffuse=(0.25, 0.45, 0.8), specular=0.6, shininess=48.0)
+    for (x0, y0, x1, y1), shading in zip(expected.boxes, ("gouraud", "phong", "flat")):
+        direct = sr.render(mesh, camera, (96, 96), shading, light=light, material=material)
+        np.testing.assert_array_equal(sheet[y0:y1, x0:x1], to_unorm8(direct.color)[..., :3])
+        panel = sheet[y0:y1, x0:x1].astype(np.int64)
+        # a known property: the sphere (circumradius 1 at distance 3.5, fov 45) covers no pixel
+        # centre farther than 48 tan(asin(1 / 3.5)) / tan(22.5 deg) = 34.6 px from the centre
+        rows, columns = np.mgrid[0:96, 0:96] + 0.5
+        outside = np.hypot(rows - 48, columns - 48) > 34.6
+        assert (panel[outside] == 0).all() and panel[48, 48].sum() > 0
+        if shading == "flat":  # one colour per visible face: at most the 80 faces, at least a dozen
+            colours = {tuple(c) for c in panel[~outside & (panel.sum(axis=-1) > 0)]}
+            assert 12 <= len(colours) <= 80
     names = sorted(os.listdir(out))
     assert "blinn_phong.png" in names and "lowpoly_shading_02_phong.png" in names
     assert not [n for n in names if n.startswith(".tmp")]  # atomic writes leave nothing behind
@@ -365,7 +383,7 @@ def test_demo_needs_nothing_outside_the_package(tmp_path, capsys, monkeypatch):
     for path in printed:
         assert os.path.isfile(path)
     shadings = {p.scene.shading for p in load_figure(demo_scene_path()).panels}
-    assert shadings == set(sr.shading_names()) | set() and len(shadings) == 6
+    assert shadings == set(sr.shading_names()) and len(shadings) == 6
     meshes = {p.scene.mesh_spec.builtin for p in load_figure(demo_scene_path()).panels}
     assert meshes == {"torus", "icosphere"}
     panel = read_png(printed[3])

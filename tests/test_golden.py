@@ -9,9 +9,10 @@ import io
 import json
 import errno
 import os
-import tempfile
 import pathlib
+import pickle
 import signal
+import tempfile
 import struct
 import subprocess
 import sys
@@ -151,7 +152,6 @@ def test_png_has_no_time_chunk_and_npz_entries_have_a_fixed_date(scenes, tmp_pat
     assert all(i.date_time == golden.ZIP_DATE_TIME for i in infos)
     arrays = {"a": np.arange(6, dtype=np.float32).reshape(2, 3), "b": np.array([-1, 2], np.int64)}
     first = golden.npz_bytes(arrays)
-    time.sleep(1.1)  # a zip entry date has a 2 s resolution: make sure the clock moved past one
     assert golden.npz_bytes(arrays) == first
     with np.load(io.BytesIO(first)) as loaded:
         np.testing.assert_array_equal(loaded["a"], arrays["a"])
@@ -371,6 +371,159 @@ def test_a_second_generate_on_a_busy_folder_is_refused(scenes, tmp_path):
     assert golden.check(out).passed
 
 
+def test_parameter_errors_cross_process_boundaries():
+    """A ParameterError has three arguments: it must survive pickling (a worker's error is
+    pickled back to the parent), with its fields and its message."""
+    error = sr.ParameterError("light", "at most 8 lights on the GL backend", 9)
+    back = pickle.loads(pickle.dumps(error))
+    assert type(back) is sr.ParameterError and str(back) == str(error)
+    assert (back.parameter, back.expected, back.got) == ("light", "at most 8 lights on the GL backend", 9)
+    from softraster.conventions import validate_size
+
+    with pytest.raises(sr.ParameterError, match="size: expected width and height") as raised:
+        golden.run_tasks(validate_size, [(8, 8), (0, 0), (4, 4)], jobs=2)
+    assert raised.value.got == (0, 0)
+
+
+def test_a_worker_that_dies_is_a_golden_error_not_a_traceback():
+    with pytest.raises(sr.GoldenError, match="a worker process died abruptly"):
+        golden.run_tasks(os._exit, [3, 3], jobs=2)
+
+
+@pytest.mark.gl
+def test_a_scene_that_fails_to_render_in_a_worker_is_a_one_line_error(scenes, tmp_path, capsys):
+    """Nine lights pass the scene loader but not the GL backend (at most 8): with --jobs 2 the
+    worker's ParameterError reaches the command as the one-line error of exit status 2."""
+    lights = "".join(f"[[light]]\nposition = [{k}.0, 5.0, 4.5]\n" for k in range(9))
+    (scenes / "lights.toml").write_text(scene_text() + lights)
+    out = tmp_path / "goldens"
+    code, stdout, stderr = run_cli(capsys, "golden", "generate", scenes, "--out", out, "--backend", "gl",
+                                   "--jobs", "2", "--no-progress")
+    assert code == 2 and stdout == ""
+    assert stderr.strip() == "softraster golden: error: light: expected at most 8 lights on the GL backend, got 9"
+    assert not (out / "manifest.json").exists()
+
+
+def test_check_of_a_nan_colour_reports_nan(scenes, tmp_path, capsys):
+    """A stored golden with a NaN colour (re-hashed, as if a renderer had written it): the colour
+    metric is NaN, which fails the tolerance and is printed, not a traceback."""
+    out = tmp_path / "goldens"
+    golden.generate([scenes], out)
+    manifest = json.loads((out / "manifest.json").read_text())
+    entry = next(e for e in manifest["scenes"] if e["name"] == "ball")
+    arrays = golden.load_arrays(out / entry["outputs"]["npz"]["file"])
+    arrays["color"][tuple(np.argwhere(arrays["triangle_id"] >= 0)[0])] = np.nan
+    data = golden.npz_bytes(arrays)
+    (out / entry["outputs"]["npz"]["file"]).write_bytes(data)
+    entry["outputs"]["npz"]["sha256"] = golden.sha256_bytes(data)
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    code, stdout, stderr = run_cli(capsys, "golden", "check", out, "--no-progress")
+    assert code == 1 and "Traceback" not in stderr
+    line = scene_lines(stdout)["ball"]
+    assert line.startswith("FAIL") and "colour nan" in line and "color_max_abs = nan > 0.0" in line
+    assert scene_lines(stdout)["ring"].startswith("PASS")
+    code, stdout, _ = run_cli(capsys, "golden", "check", out, "--json")
+    report = json.loads(stdout)
+    ball = next(s for s in report["scenes"] if s["name"] == "ball")
+    assert code == 1 and ball["metrics"]["color_max_abs"] == "nan" and ball["metrics"]["depth_max_abs"] == 0
+
+
+def test_check_with_gl_but_no_opengl_is_status_2(scenes, tmp_path, capsys, monkeypatch):
+    """As softraster compare: no OpenGL is bad input (exit 2 with the hint), not a failure per scene."""
+    import softraster.gl as gl_package
+
+    out = tmp_path / "goldens"
+    golden.generate([scenes], out)
+
+    def unavailable():
+        raise sr.GLUnavailableError("no EGL here; install libegl1 libegl-mesa0 libgl1-mesa-dri")
+
+    monkeypatch.setattr(gl_package, "gl_context", unavailable)
+    code, stdout, stderr = run_cli(capsys, "golden", "check", out, "--backend", "gl", "--no-progress")
+    assert code == 2 and stdout == "" and "libegl-mesa0" in stderr
+    assert golden.check(out).passed  # the numpy goldens with their own backend need no GL
+
+
+FIGURE = """size = [40, 32]
+shading = "phong"
+[mesh]
+builtin = "icosphere"
+subdivisions = 1
+[camera]
+eye = [0.0, 0.0, 3.5]
+[figure]
+title = "two shadings"
+panels = [{ label = "Phong" }, { label = "flat", shading = "flat" }]
+"""
+
+
+def test_a_figure_file_gives_one_golden_per_panel(scenes, tmp_path):
+    """As softraster compare does (scene_file_scenes): a figure file's panels are the goldens,
+    named <figure>#<k>, each the render of that panel's scene; check finds each panel again."""
+    (scenes / "pair.toml").write_text(FIGURE)
+    out = tmp_path / "goldens"
+    entries = {e["name"]: e for e in golden.generate([scenes], out).entries}
+    assert sorted(entries) == ["ball", "facets", "pair#1", "pair#2", "ring"]
+    assert entries["pair#1"]["label"] == "Phong" and entries["pair#2"]["label"] == "flat" and "label" not in entries["ball"]
+    assert entries["pair#2"]["outputs"]["png"]["file"].startswith("pair_2.")
+    assert entries["pair#2"]["parameters"]["shading"] == "flat"
+    base = load_scene(scenes / "pair.toml")
+    for name, shading in (("pair#1", "phong"), ("pair#2", "flat")):
+        stored = golden.load_arrays(golden.golden_file(out, name))
+        direct = sr.render(base.mesh, base.camera, (40, 32), shading, light=list(base.lights), material=base.material)
+        np.testing.assert_array_equal(stored["color"], direct.color)
+        np.testing.assert_array_equal(stored["triangle_id"], direct.triangle_id)
+    assert golden.check(out).passed
+    # a panel that is gone fails its entry, naming the panel
+    (scenes / "pair.toml").write_text(FIGURE.replace(', { label = "flat", shading = "flat" }', ""))
+    report = golden.check(out)
+    failed = {s["name"]: s for s in report.failed}
+    assert sorted(failed) == ["pair#1", "pair#2"]  # the file changed: both; the second is gone too
+    assert [f["kind"] for f in failed["pair#1"]["failures"]] == ["scene_changed"]
+    assert any(f["kind"] == "scene_error" and "without the panel 'pair#2'" in f["message"]
+               for f in failed["pair#2"]["failures"])
+
+
+def test_written_files_have_the_permissions_of_plain_files(scenes, tmp_path):
+    """atomic_write's temporary file is 0600 (mkstemp); what it leaves is 0666 less the umask."""
+    from softraster.image_io import save_png
+
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "goldens"
+        golden.generate([scenes / "ball.toml"], out)
+        modes = {p.name: p.stat().st_mode & 0o777 for p in out.iterdir()}
+        assert set(modes.values()) == {0o644}, modes
+        os.umask(0o077)
+        save_png(np.zeros((2, 2, 4), np.float32), tmp_path / "private.png")
+        assert (tmp_path / "private.png").stat().st_mode & 0o777 == 0o600
+    finally:
+        os.umask(old)
+
+
+@pytest.mark.parametrize("failing", ["fsync", "replace"])
+def test_atomic_write_errors_name_the_file(tmp_path, monkeypatch, failing):
+    from softraster.image_io import atomic_write, save_png
+
+    target = tmp_path / "image.png"
+    target.write_bytes(b"old")
+    real = getattr(os, failing)
+
+    def broken(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, failing, broken)
+    with pytest.raises(sr.OutputError, match=rf"{target}: cannot be written \(No space left on device\)"):
+        save_png(np.zeros((2, 2, 4), np.float32), target)
+    monkeypatch.setattr(os, failing, real)
+    assert target.read_bytes() == b"old" and os.listdir(tmp_path) == ["image.png"]  # nothing left behind
+    with pytest.raises(sr.GoldenError):  # not an OSError: raised as it is
+        with atomic_write(target) as stream:
+            stream.write(b"new")
+            raise sr.GoldenError("stop")
+    assert target.read_bytes() == b"old" and os.listdir(tmp_path) == ["image.png"]
+
+
 # --- regeneration: merge, cleanup, interruption -------------------------------------------------
 
 
@@ -499,11 +652,15 @@ def test_diff_of_arrays_and_images_with_a_heat_map(scenes, tmp_path, capsys):
 
 def test_heat_map_colours():
     difference = np.array([[0.0, 0.5, 1.0, np.inf]])
-    image = golden.heat_map(difference, coverage_mismatch=np.array([[False, False, False, False]]))
+    image, scale = golden.heat_map(difference, coverage_mismatch=np.array([[False, False, False, False]]))
+    assert scale == 1.0  # the largest finite difference
     assert image[0, 0].tolist() == [0, 0, 0] and image[0, 2].tolist() == [255, 255, 255]
     assert image[0, 3].tolist() == [255, 255, 255]  # NaN colour: infinite difference, white
-    assert image[0, 1, 0] == 255 and image[0, 1, 2] == 0
-    marked = golden.heat_map(np.zeros((2, 2)), coverage_mismatch=np.eye(2, dtype=bool))
+    assert image[0, 1].tolist() == [255, 128, 0]  # half way: t = 0.5 -> (1, 0.5, 0)
+    half, scale = golden.heat_map(difference, scale=2.0)
+    assert scale == 2.0 and half[0, 2].tolist() == [255, 128, 0]
+    marked, scale = golden.heat_map(np.zeros((2, 2)), coverage_mismatch=np.eye(2, dtype=bool))
+    assert scale == 0.0
     assert marked[0, 0].tolist() == list(golden.COVERAGE_MISMATCH_COLOR) and marked[0, 1].tolist() == [0, 0, 0]
 
 

@@ -1,4 +1,5 @@
-"""Argument helpers shared by the subcommands: scene sources and their overrides."""
+"""Argument helpers shared by the subcommands: scene sources and their overrides, and the
+common options (--no-progress with its progress bar, --json, --jobs)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import os
 from ..errors import ParameterError, SceneError
 from ..lighting import PointLight
 from ..primitives import BUILTIN_MESHES
+from ..progress import ProgressBar
 from ..scene import MeshSpec, Scene, load_scene, load_scene_mesh
 
 
@@ -116,3 +118,39 @@ def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
         spec = scene.mesh_spec
         changes["mesh_spec"] = MeshSpec(file=spec.file, builtin=spec.builtin, parameters=spec.parameters, normalize=True)
     return scene.replace(**changes)
+
+
+# --- common options ------------------------------------------------------------------------------
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
+
+
+def add_progress(parser: argparse.ArgumentParser) -> None:
+    """``--no-progress``: no progress bar on stderr (see :func:`progress`)."""
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def add_json(parser: argparse.ArgumentParser, help: str = "print the report as JSON") -> None:
+    """``--json``: the report as JSON on stdout (which also turns the progress bar off)."""
+    parser.add_argument("--json", action="store_true", help=help)
+
+
+def add_jobs(parser: argparse.ArgumentParser, help: str = "render on N processes") -> None:
+    """``--jobs N``: N >= 1 worker processes."""
+    parser.add_argument("--jobs", type=positive_int, default=1, metavar="N", help=help)
+
+
+def progress(arguments: argparse.Namespace, total: int, label: str) -> ProgressBar:
+    """The command's progress bar on stderr: off with ``--no-progress``, and with ``--json``
+    where the command has it."""
+    enabled = not getattr(arguments, "no_progress", False) and not getattr(arguments, "json", False)
+    return ProgressBar(total, enabled=enabled, label=label)

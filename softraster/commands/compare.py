@@ -17,9 +17,9 @@ import os
 import sys
 
 from ..compare import MODES, compare_scene, resolve_tolerances, scene_file_scenes, summary
-from ..errors import OutputError
-from ..progress import ProgressBar
-from .common import add_scene_overrides, apply_overrides
+from ..figures import slug
+from ..image_io import atomic_write, make_folder
+from .common import add_json, add_progress, add_scene_overrides, apply_overrides, progress
 
 #: The JSON report's file name in --out.
 JSON_NAME = "compare.json"
@@ -44,13 +44,13 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--out", metavar="DIR",
                         help=f"write per comparison <name>.<mode>.diff.png (heat map) and "
                         f"<name>.<mode>.side_by_side.png (numpy | GL | difference), and {JSON_NAME}")
-    parser.add_argument("--json", action="store_true", help="print the report as JSON instead of text")
+    add_json(parser, "print the report as JSON instead of text")
     parser.add_argument("--tolerance", action="append", metavar="KEY=VALUE",
                         help="override a bound: METRIC=VALUE (a ceiling), METRIC_min=VALUE (a floor), METRIC=none "
                         "(drop it), or a profile (exact, shared, full) whose bounds are added; METRIC is a metric of "
                         "softraster.compare.compare_framebuffers (e.g. color_max_abs=1e-3, ssim_min=0.99); repeat "
                         "or separate with commas")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_progress(parser)
     add_scene_overrides(parser)
     parser.set_defaults(func=run)
 
@@ -67,14 +67,17 @@ def load_comparisons(sources, arguments: argparse.Namespace) -> list[tuple[str |
 
 
 def output_stems(names) -> list[str]:
-    """A distinct file-name stem per scene name (slugs; repeated ones get _2, _3, ...)."""
-    from ..golden import slug
-
-    stems, seen = [], {}
+    """A distinct file-name stem per scene name: its slug, or the slug with _2, _3, ... (the first
+    suffix no stem so far has: ['a', 'a', 'a_2'] -> ['a', 'a_2', 'a_2_2'])."""
+    stems, used = [], set()
     for name in names:
-        stem = slug(name)
-        seen[stem] = seen.get(stem, 0) + 1
-        stems.append(stem if seen[stem] == 1 else f"{stem}_{seen[stem]}")
+        base = stem = slug(name)
+        suffix = 2
+        while stem in used:
+            stem = f"{base}_{suffix}"
+            suffix += 1
+        used.add(stem)
+        stems.append(stem)
     return stems
 
 
@@ -86,14 +89,8 @@ def run(arguments: argparse.Namespace) -> int:
     for _, scene in items:  # bad tolerances are bad input, found before anything is rendered
         resolve_tolerances(scene.shading, arguments.mode, arguments.tolerance)
     info = renderer_info()  # GLUnavailableError (status 2) before the first numpy render
-    folder = None
-    if arguments.out:
-        folder = os.fspath(arguments.out)
-        try:
-            os.makedirs(folder, exist_ok=True)
-        except OSError as error:
-            raise OutputError(f"{folder}: cannot create the output folder ({error.strerror})") from None
-    progress = ProgressBar(len(items), enabled=not arguments.no_progress and not arguments.json, label="compare")
+    folder = make_folder(arguments.out) if arguments.out else None
+    bar = progress(arguments, len(items), "compare")
     comparisons, documents = [], []
     try:
         for (label, scene), stem in zip(items, output_stems(scene.name for _, scene in items)):
@@ -103,9 +100,9 @@ def run(arguments: argparse.Namespace) -> int:
                 document["images"] = comparison.write_images(folder, stem=stem)
             comparisons.append(comparison)
             documents.append(document)
-            progress.step(f"{comparison.title}: {'ok' if comparison.passed else 'FAIL'}")
+            bar.step(f"{comparison.title}: {'ok' if comparison.passed else 'FAIL'}")
     finally:
-        progress.close()
+        bar.close()
     failed = [c for c in comparisons if not c.passed]
     report = {
         "softraster_version": __version__,
@@ -120,8 +117,6 @@ def run(arguments: argparse.Namespace) -> int:
     text = json.dumps(report, indent=2, sort_keys=True) + "\n"
     json_path = None
     if folder is not None:
-        from ..image_io import atomic_write
-
         json_path = os.path.join(folder, JSON_NAME)
         with atomic_write(json_path, "w") as stream:
             stream.write(text)

@@ -7,9 +7,9 @@ import argparse
 import os
 from importlib import resources
 
-from ..errors import OutputError
-from ..figures import ProgressBar, load_figure, write_figure
-from .common import size_argument
+from ..figures import load_figure, write_figure
+from ..image_io import make_folder
+from .common import add_progress, progress, size_argument
 
 
 def demo_scene_path() -> str:
@@ -28,21 +28,18 @@ def add_parser(subparsers) -> None:
     )
     parser.add_argument("--out", default="demo", metavar="DIR", help="output folder (created if missing)")
     parser.add_argument("--size", type=size_argument, metavar="WxH", help="size of each image (default 192x192)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_progress(parser)
     parser.set_defaults(func=run)
 
 
 def run(arguments: argparse.Namespace) -> int:
     figure = load_figure(demo_scene_path(), size=arguments.size)
+    make_folder(arguments.out)
+    bar = progress(arguments, len(figure.panels), "demo")
     try:
-        os.makedirs(arguments.out, exist_ok=True)
-    except OSError as error:
-        raise OutputError(f"{arguments.out}: cannot create the output folder ({error.strerror})") from None
-    progress = ProgressBar(len(figure.panels), enabled=not arguments.no_progress, label="demo")
-    try:
-        output = write_figure(figure, arguments.out, progress, panels=True)
+        output = write_figure(figure, arguments.out, bar, panels=True)
     finally:
-        progress.close()
+        bar.close()
     for path in output.panel_paths:
         print(path)
     print(output.path)

@@ -12,8 +12,10 @@ import math
 import numpy as np
 
 from .. import depth as D
+from ..compare import json_ready
 from ..errors import ParameterError, SoftrasterError
 from ..image_io import atomic_write
+from .common import add_json
 
 
 def add_parser(subparsers) -> None:
@@ -39,7 +41,7 @@ def add_parser(subparsers) -> None:
                         help="claim: share of the depth range used by this first fraction of [near, far]")
     parser.add_argument("--step", type=float, default=0.01,
                         help="claim: the distance beyond which each format no longer tells this step apart")
-    parser.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    add_json(parser, "print JSON instead of tables (non-finite numbers as \"inf\" / \"nan\")")
     parser.add_argument("--plot", metavar="PNG",
                         help="draw Fig. 5 (window depth), Fig. 6 (linearized / far) and the resolution curves "
                         "(needs matplotlib: pip install 'softraster[plots]')")
@@ -59,57 +61,47 @@ def distances(near: float, far: float, samples: int, spacing: str = "linear") ->
 
 
 def table(near: float, far: float, samples: int = 11, spacing: str = "linear", projection: str = "perspective") -> dict:
-    """Columns of the table as lists (JSON-ready): distance, depth, depth_float32, linearized,
-    linearized_float32, z_prime, and per format stored-depth, abs_error, rel_error, resolution."""
+    """Columns of the table as (samples,) float64 arrays: distance, depth, depth_float32,
+    linearized, linearized_float32, z_prime, and per format ("formats": {fmt: {...}})
+    stored_depth, abs_error, rel_error, resolution. Values may be infinite: the float32
+    linearization of a depth that rounded to 1 (a far plane 1e9 away), the resolution where a
+    format's bucket is infinitely wide; :func:`softraster.compare.json_ready` writes them as "inf"."""
     near, far = D.validate_planes(near, far, projection)
     d = distances(near, far, samples, spacing)
-    depth = D.to_depth(d, near, far, projection)
-    depth32 = D.to_depth(d.astype(np.float32), near, far, projection)
-    columns = {
-        "distance": d,
-        "depth": depth,
-        "depth_float32": depth32.astype(np.float64),
-        "linearized": D.to_distance(depth, near, far, projection),
-        "linearized_float32": D.to_distance(depth32, near, far, projection).astype(np.float64),
-        "z_prime": D.to_distance(depth, near, far, projection) / far,
-    }
-    formats = {}
-    for fmt in D.FORMATS:
-        error = D.storage_error(d, near, far, fmt, projection)
-        formats[fmt] = {
-            "stored_depth": D.quantize(depth, fmt),
-            "abs_error": np.abs(error),
-            "rel_error": np.abs(error) / np.maximum(d, 1e-300),  # orthographic allows d = 0
-            "resolution": D.resolution(d, near, far, fmt, projection),
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):  # inf where float32 runs out
+        depth = D.to_depth(d, near, far, projection)
+        depth32 = D.to_depth(d.astype(np.float32), near, far, projection)
+        columns = {
+            "distance": d,
+            "depth": depth,
+            "depth_float32": depth32.astype(np.float64),
+            "linearized": D.to_distance(depth, near, far, projection),
+            "linearized_float32": D.to_distance(depth32, near, far, projection).astype(np.float64),
+            "z_prime": D.to_distance(depth, near, far, projection) / far,
         }
-    result = {key: _floats(value) for key, value in columns.items()}
-    result["formats"] = {fmt: {key: _floats(value) for key, value in entry.items()} for fmt, entry in formats.items()}
+        formats = {}
+        for fmt in D.FORMATS:
+            error = D.storage_error(d, near, far, fmt, projection)
+            formats[fmt] = {
+                "stored_depth": D.quantize(depth, fmt),
+                "abs_error": np.abs(error),
+                "rel_error": np.abs(error) / np.maximum(d, 1e-300),  # orthographic allows d = 0
+                "resolution": D.resolution(d, near, far, fmt, projection),
+            }
+    result = {key: np.asarray(value, dtype=np.float64) for key, value in columns.items()}
+    result["formats"] = {fmt: {key: np.asarray(value, dtype=np.float64) for key, value in entry.items()}
+                         for fmt, entry in formats.items()}
     return result
 
 
-def _floats(values) -> list:
-    """A list of floats for JSON: non-finite values (an infinitely wide bucket) become None."""
-    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, dtype=np.float64)]
-
-
-def _json_safe(value):
-    """``value`` with non-finite floats replaced by None, recursively (strict JSON)."""
-    if isinstance(value, dict):
-        return {key: _json_safe(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(item) for item in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def _g(value: float, width: int = 10) -> str:
-    if value is None or math.isinf(value):
-        return "inf".rjust(width)
+    value = float(value)
+    if math.isnan(value):
+        return "nan".rjust(width)
+    if math.isinf(value):
+        return ("inf" if value > 0 else "-inf").rjust(width)
     if value == 0.0:
         return "0".rjust(width)
-    if math.isinf(value):
-        return "inf".rjust(width)
     return f"{value:.{width - 7}e}".rjust(width) if abs(value) < 1e-3 or abs(value) >= 1e5 else f"{value:.6g}".rjust(width)
 
 
@@ -122,7 +114,7 @@ def format_report(rows: dict, summary: dict) -> str:
     header = ["distance", "depth", "depth f32", "lin f64", "lin f32", "rel err f32", "z'=d/far"]
     print(" ".join(h.rjust(12) for h in header), file=out)
     for i, d in enumerate(rows["distance"]):
-        rel32 = abs(rows["linearized_float32"][i] - d) / d if d else 0.0
+        rel32 = abs(rows["linearized_float32"][i] - d) / d if d else 0.0  # inf where float32 ran out
         values = [d, rows["depth"][i], rows["depth_float32"][i], rows["linearized"][i],
                   rows["linearized_float32"][i], rel32, rows["z_prime"][i]]
         print(" ".join(_g(v, 12) for v in values), file=out)
@@ -215,7 +207,7 @@ def run(arguments: argparse.Namespace) -> int:
     if arguments.plot:
         plot(arguments.plot, near, far, projection)
     if arguments.json:
-        print(json.dumps({"table": rows, "summary": _json_safe(summary)}, indent=1, allow_nan=False))
+        print(json.dumps(json_ready({"table": rows, "summary": summary}), indent=1, allow_nan=False))
     else:
         print(format_report(rows, summary), end="")
         if arguments.plot:

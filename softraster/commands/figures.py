@@ -4,11 +4,11 @@ as labelled contact sheets, one PNG per figure."""
 from __future__ import annotations
 
 import argparse
-import os
 
-from ..errors import OutputError, SceneError
-from ..figures import ProgressBar, default_scenes_folder, find_figures, load_figure, select_figures, write_figure
-from .common import size_argument
+from ..errors import SceneError
+from ..figures import default_scenes_folder, find_figures, load_figure, select_figures, write_figure
+from ..image_io import make_folder
+from .common import add_progress, progress, size_argument
 
 
 def add_parser(subparsers) -> None:
@@ -31,7 +31,7 @@ def add_parser(subparsers) -> None:
                         help=f"folder of the scene files (default: {default_scenes_folder()})")
     parser.add_argument("--panels", action="store_true", help="also write each panel as DIR/<name>_<NN>_<label>.png")
     parser.add_argument("--list", action="store_true", help="list the figures and their panels; render nothing")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_progress(parser)
     parser.set_defaults(func=run)
 
 
@@ -55,17 +55,14 @@ def run(arguments: argparse.Namespace) -> int:
                 width, height = panel.scene.size
                 print(f"    {panel.label}  [{panel.scene.shading}, {width}x{height}]")
         return 0
-    try:
-        os.makedirs(arguments.out, exist_ok=True)
-    except OSError as error:
-        raise OutputError(f"{arguments.out}: cannot create the output folder ({error.strerror})") from None
-    progress = ProgressBar(sum(len(f.panels) for f in figures), enabled=not arguments.no_progress, label="figures")
+    make_folder(arguments.out)
+    bar = progress(arguments, sum(len(f.panels) for f in figures), "figures")
     outputs = []
     try:
         for figure in figures:
-            outputs.append(write_figure(figure, arguments.out, progress, panels=arguments.panels))
+            outputs.append(write_figure(figure, arguments.out, bar, panels=arguments.panels))
     finally:
-        progress.close()
+        bar.close()
     for figure, output in zip(figures, outputs):
         height, width = output.sheet.image.shape[:2]
         print(f"{output.path}: {figure.title}, {len(figure.panels)} panels, {width}x{height}")

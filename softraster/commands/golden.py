@@ -15,8 +15,8 @@ import json
 import sys
 
 from .. import golden
-from ..compare import summary
-from ..progress import ProgressBar
+from ..compare import json_ready, summary, tolerance_failures
+from .common import add_jobs, add_json, add_progress, progress
 
 
 def add_parser(subparsers) -> None:
@@ -38,15 +38,16 @@ def add_parser(subparsers) -> None:
         "previous goldens intact. Output bytes do not depend on --jobs.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    make.add_argument("scenes", nargs="+", metavar="SCENE", help="scene .toml file or folder of them")
+    make.add_argument("scenes", nargs="+", metavar="SCENE",
+                      help="scene .toml file (a figure file: each of its panels, named <figure>#<k>) or folder of them")
     make.add_argument("--out", required=True, metavar="DIR", help="golden folder (created if missing)")
     make.add_argument("--backend", choices=golden.BACKENDS, default="numpy", help="renderer")
-    make.add_argument("--jobs", type=_positive_int, default=1, metavar="N", help="render on N processes")
+    add_jobs(make)
     make.add_argument("--merge", action="store_true",
                       help="keep the folder's goldens of scenes not given (default: the folder holds exactly these)")
     make.add_argument("--force", action="store_true",
                       help="replace a folder whose manifest is unreadable or of an incompatible version")
-    make.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_progress(make)
     make.set_defaults(func=run_generate)
 
     verify = actions.add_parser(
@@ -62,9 +63,9 @@ def add_parser(subparsers) -> None:
                         "softraster.compare (e.g. color_max_abs=1e-4, ssim_min=0.99); repeat or separate with commas")
     verify.add_argument("--backend", choices=golden.BACKENDS, default=None,
                         help="re-render with this backend (default: the one each golden was made with)")
-    verify.add_argument("--jobs", type=_positive_int, default=1, metavar="N", help="re-render on N processes")
-    verify.add_argument("--json", action="store_true", help="print the report as JSON")
-    verify.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_jobs(verify, "re-render on N processes")
+    add_json(verify)
+    add_progress(verify)
     verify.set_defaults(func=run_check)
 
     differ = actions.add_parser(
@@ -85,28 +86,18 @@ def add_parser(subparsers) -> None:
     differ.add_argument("--ssim-min", type=float, default=None, help="the lowest SSIM allowed")
     differ.add_argument("--tolerance", action="append", metavar="SPEC",
                         help="bounds on the metrics as for 'golden check' (arrays: every metric; images: colour)")
-    differ.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    add_json(differ, "print the metrics as JSON")
     differ.set_defaults(func=run_diff)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
-    return value
 
 
 def run_generate(arguments: argparse.Namespace) -> int:
     files = golden.find_scene_files(arguments.scenes)
-    progress = ProgressBar(len(files), enabled=not arguments.no_progress, label="golden")
+    bar = progress(arguments, len(files), "golden")  # its total becomes the number of scenes (figure panels)
     try:
         result = golden.generate(files, arguments.out, backend=arguments.backend, jobs=arguments.jobs,
-                                 merge=arguments.merge, force=arguments.force, progress=progress)
+                                 merge=arguments.merge, force=arguments.force, progress=bar)
     finally:
-        progress.close()
+        bar.close()
     print(f"{result.manifest}: {len(result.entries)} scene(s) ({arguments.backend}), {len(result.written)} file(s) "
           f"written, {len(result.removed)} removed")
     for entry in result.entries:
@@ -118,13 +109,12 @@ def run_generate(arguments: argparse.Namespace) -> int:
 def run_check(arguments: argparse.Namespace) -> int:
     tolerances = golden.parse_tolerances(arguments.tolerance)
     manifest = golden.read_manifest(arguments.folder)  # bad manifests fail before the progress bar
-    progress = ProgressBar(len(manifest["scenes"]), enabled=not arguments.no_progress and not arguments.json,
-                           label="golden check")
+    bar = progress(arguments, len(manifest["scenes"]), "golden check")
     try:
         report = golden.check(arguments.folder, tolerances=tolerances, backend=arguments.backend,
-                              jobs=arguments.jobs, progress=progress)
+                              jobs=arguments.jobs, progress=bar)
     finally:
-        progress.close()
+        bar.close()
     if arguments.json:
         json.dump(report.to_json(), sys.stdout, indent=2, sort_keys=True)
         print()
@@ -146,7 +136,7 @@ def run_diff(arguments: argparse.Namespace) -> int:
     fraction = arguments.max_differing_fraction if arguments.max_differing_fraction is not None else 0.0
     failures = golden.image_failures(comparison, max_abs, fraction, arguments.ssim_min) if bounded else []
     if arguments.tolerance:
-        failures += golden.check_tolerances(comparison.metrics, golden.parse_tolerances(arguments.tolerance))
+        failures += tolerance_failures(comparison.metrics, tolerances=golden.parse_tolerances(arguments.tolerance))
     scale = golden.save_heat_map(comparison, arguments.out, arguments.scale) if arguments.out else None
     metrics = comparison.metrics
     if arguments.json:
@@ -157,7 +147,7 @@ def run_diff(arguments: argparse.Namespace) -> int:
             "differing_threshold": max_abs, "heat_map": arguments.out, "heat_map_scale": scale,
             "failures": failures, "passed": not failures,
         }
-        json.dump(golden.json_ready(report), sys.stdout, indent=2, sort_keys=True)
+        json.dump(json_ready(report, golden.MAX_PIXELS_IN_JSON), sys.stdout, indent=2, sort_keys=True)
         print()
     else:
         width, height = comparison.size
