@@ -57,3 +57,14 @@ class GoldenError(SoftrasterError, ValueError):
 
 class SoftrasterWarning(UserWarning):
     """Something was dropped or replaced (NaN vertices, zero-length normals); the render goes on."""
+
+
+def warn_dropped_nonfinite(mesh_name: str, count: int, stacklevel: int = 3) -> None:
+    """Warn (SoftrasterWarning) that ``count`` triangles of mesh ``mesh_name`` had NaN or infinite
+    vertices and were dropped; nothing when ``count`` is 0. ``stacklevel`` 3 points at the caller
+    of the function that calls this one (the user's ``render`` call)."""
+    if count:
+        import warnings
+
+        warnings.warn(f"mesh '{mesh_name}': {count} triangle(s) with NaN or infinite vertices dropped",
+                      SoftrasterWarning, stacklevel=stacklevel)

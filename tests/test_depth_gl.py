@@ -2,17 +2,13 @@
 distances, rendered by softraster and by real OpenGL (moderngl, EGL), and a real
 DEPTH_COMPONENT24 buffer read back to show its quantization steps (the report's Fig. 7).
 
-GL tests are marked ``gl`` and get their context from tests/conftest.py's ``gl_context``
-(or, without it, make their own): without a GL 4.5 context they skip, except in CI
-(``CI=true``), where they fail. The GL side is softraster.gl.render_gl (this file's minimal
-moderngl program where softraster.gl is absent) and, for the DEPTH_COMPONENT24 buffer, the
-minimal program.
+GL tests are marked ``gl`` and get their context from tests/conftest.py's ``gl_context``:
+without a GL 4.5 context they skip, except in CI (``CI=true``), where they fail. The GL side is
+softraster.gl.render_gl and, for the DEPTH_COMPONENT24 buffer, this file's minimal moderngl
+program.
 """
 
 from __future__ import annotations
-
-import ctypes
-import os
 
 import numpy as np
 import pytest
@@ -69,10 +65,11 @@ def test_softraster_linear_depth_view_is_distance_over_far():
 
 
 class _GL:
-    """A GL context (moderngl) with, where softraster.gl provides them, raw GL entry points."""
+    """softraster.gl's context (moderngl ``ctx``, raw GL entry points ``raw``) and a parking
+    framebuffer."""
 
-    def __init__(self, ctx, raw):
-        self.ctx, self.raw = ctx, raw
+    def __init__(self, context):
+        self.context, self.ctx, self.raw = context, context.ctx, context.raw
         self._parking = None
 
     def park(self):
@@ -82,38 +79,10 @@ class _GL:
         self._parking.use()
 
 
-def _fallback_context() -> tuple[object, object, bool]:
-    """(moderngl context, raw GL or None, whether we own it) for when tests/conftest.py has no
-    ``gl_context``: softraster.gl's context where that module exists (one context per process),
-    else a standalone EGL context of our own. Skips outside CI, fails in CI, without one."""
-    try:
-        try:
-            from softraster.gl import gl_context
-        except ImportError:
-            import moderngl
-
-            return moderngl.create_standalone_context(backend="egl", require=450), None, True
-        context = gl_context()
-        return context.ctx, context.raw, False
-    except Exception as error:  # GLUnavailableError, ImportError, glcontext's bare Exception
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"CI=true but no GL 4.5 context: {error}")
-        pytest.skip(f"no GL 4.5 context: {error}")
-
-
 @pytest.fixture(scope="module")
-def gl(request):
-    """tests/conftest.py's ``gl_context`` (softraster.gl's context; it skips outside CI and fails
-    in CI when there is none), else :func:`_fallback_context` with the same skip-or-fail rule."""
-    try:
-        context = request.getfixturevalue("gl_context")
-    except pytest.FixtureLookupError:
-        ctx, raw, own = _fallback_context()
-        yield _GL(ctx, raw)
-        if own:
-            ctx.release()
-        return
-    yield _GL(context.ctx, context.raw)
+def gl(gl_context):
+    """tests/conftest.py's ``gl_context`` (it skips outside CI and fails in CI when there is none)."""
+    return _GL(gl_context)
 
 
 VERTEX = """#version 450
@@ -143,19 +112,11 @@ class _MinimalRenderer:
         self.framebuffer = ctx.framebuffer(color_attachments=[self.copy], depth_attachment=self.depth)
 
     def depth_format(self) -> dict:
-        """Internal format, depth bits and type of the depth attachment (glGetTexLevelParameteriv),
-        or {} without softraster.gl's raw GL functions."""
-        raw = self.gl.raw
-        if raw is None:
-            return {}
-        found = {}
-        raw.glBindTexture(0x0DE1, self.depth.glo)  # GL_TEXTURE_2D
-        for name, pname in (("internal_format", 0x1003), ("depth_bits", 0x884A), ("depth_type", 0x8C16)):
-            value = ctypes.c_int()
-            raw.glGetTexLevelParameteriv(0x0DE1, 0, pname, ctypes.byref(value))
-            found[name] = value.value
-        raw.glBindTexture(0x0DE1, 0)
-        return found
+        """Internal format, depth bits and type of the depth attachment, as the driver reports
+        them (glGetTexLevelParameteriv, softraster.gl.targets.depth_format)."""
+        from softraster.gl.targets import depth_format
+
+        return depth_format(self.gl.context, self.depth)
 
     def draw(self, mesh, camera, model) -> tuple[np.ndarray, np.ndarray]:
         """(gl_FragCoord.z copy, depth buffer read back as floats), both (H, W) float32, row 0 = top."""
@@ -192,28 +153,30 @@ def minimal(gl):
     renderer.release()
 
 
-def _gl_depth(minimal, mesh, model) -> np.ndarray:
-    """(H, W) float32 depth (gl_FragCoord.z) by GL, 1.0 where nothing is drawn:
-    softraster.gl.render_gl where it exists, else this file's minimal program."""
-    try:
-        from softraster.gl import render_gl
-    except ImportError:
-        return minimal.draw(mesh, CAMERA, model)[0]
-    return render_gl(mesh, CAMERA, SIZE, "depth", model=model).depth
+def _gl_depth(mesh, model, mode: str = "full") -> np.ndarray:
+    """(H, W) float32 depth by GL (softraster.gl.render_gl), 1.0 where nothing is drawn."""
+    from softraster.gl import render_gl
+
+    return render_gl(mesh, CAMERA, SIZE, "depth", model=model, mode=mode).depth
 
 
 @pytest.mark.gl
 @pytest.mark.parametrize("distance", DISTANCES)
 def test_gl_and_softraster_depth_agree(minimal, distance):
-    gl_depth = _gl_depth(minimal, PLANE, _plane_model(distance))
+    """GL fed softraster's clip coordinates (mode shared) stores softraster's depth bit for bit;
+    GL's own vertex stage (mode full, float32 arithmetic) is within one rounding of a float32 in
+    [0.5, 1), 2^-24 (measured on llvmpipe: 0 or 5.96e-8 = 2^-24, by distance); this file's
+    minimal program (its mvp multiplied in float64, as softraster does, and rounded once) agrees
+    bit for bit (measured on llvmpipe)."""
     fb = sr.render(PLANE, CAMERA, SIZE, shading="depth", model=_plane_model(distance))
+    np.testing.assert_array_equal(_gl_depth(PLANE, _plane_model(distance), "shared"), fb.depth)
+    gl_depth = _gl_depth(PLANE, _plane_model(distance))
     assert np.all(gl_depth < 1.0)  # covered everywhere
-    assert np.max(np.abs(gl_depth.astype(np.float64) - fb.depth)) <= 1e-6  # measured on llvmpipe: 0
+    assert np.max(np.abs(gl_depth.astype(np.float64) - fb.depth)) <= 2.0**-24
     linear = D.linearize(gl_depth.astype(np.float64), N, F)
     assert np.max(np.abs(linear - distance)) / distance <= D.roundtrip_bound(distance, N, F, np.float32)
-    # and this file's minimal program agrees with render_gl
     copy, _ = minimal.draw(PLANE, CAMERA, _plane_model(distance))
-    assert np.max(np.abs(copy.astype(np.float64) - gl_depth)) <= 1e-6
+    np.testing.assert_array_equal(copy, fb.depth)
 
 
 SMALL_PLANE = sr.primitives.plane(2.0, 2.0)
@@ -226,7 +189,7 @@ def test_gl_and_softraster_depth_agree_on_a_tilted_plane(minimal, distance, yaw)
     """A tilted plane wholly inside the view volume (no clipping): the depths agree within
     1e-6 (measured on llvmpipe: at most 2.1e-7, a few float32 ulps)."""
     model = _plane_model(distance, yaw) @ sr.transforms.rotation_x(7.0)
-    gl_depth = _gl_depth(minimal, SMALL_PLANE, model)
+    gl_depth = _gl_depth(SMALL_PLANE, model)
     fb = sr.render(SMALL_PLANE, CAMERA, SIZE, shading="depth", model=model)
     np.testing.assert_array_equal(gl_depth < 1.0, fb.coverage)
     assert np.max(np.abs(gl_depth[fb.coverage].astype(np.float64) - fb.depth[fb.coverage])) <= 1e-6
@@ -248,9 +211,8 @@ def test_gl_depth_buffer_is_unorm24_with_steps_of_one_over_two_to_the_24_minus_o
     """A real DEPTH_COMPONENT24 buffer: every value read back is k / (2^24 - 1); its code is
     softraster.depth.encode(gl_FragCoord.z, "unorm24") within one step -- and exactly the
     float32-arithmetic conversion (encode(..., arithmetic="float32")) on llvmpipe."""
-    found = minimal.depth_format()
-    if found:  # ask the driver: DEPTH_COMPONENT24, 24 bits, GL_UNSIGNED_NORMALIZED
-        assert found == {"internal_format": 0x81A6, "depth_bits": 24, "depth_type": 0x8C17}
+    # ask the driver: DEPTH_COMPONENT24, 24 bits, GL_UNSIGNED_NORMALIZED
+    assert minimal.depth_format() == {"internal format": 0x81A6, "depth bits": 24, "depth type": 0x8C17}
     fragcoord, stored, exact_match, total = [], [], 0, 0
     for distance in (1.55, 1.6, 1.8, 2.0, 2.5, 3.0, 5.0, 8.0, 12.0, 19.0):
         for yaw in (0.0, 0.01, 1.0, 20.0):

@@ -14,8 +14,12 @@ Run ``python tests/test_gl_parity.py`` for the table of measurements of every ca
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import importlib
+import inspect
 import os
+import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +30,8 @@ import pytest
 import softraster as sr
 from softraster.compare import EXCEPTIONS, TOLERANCES, compare_framebuffers, scene_file_scenes, summary, tolerance_failures
 from softraster.compare import tolerances_for as compare_tolerances_for
+from softraster.testing import running_in_ci
+from softraster.vertex import VertexOutput
 
 try:
     from helpers import window_to_clip
@@ -72,7 +78,7 @@ def shared_mesh(name: str) -> sr.Mesh:
         if (folder / name).is_file():
             return sr.load_mesh(str(folder / name)).normalized()
     message = f"{name} not found in {', '.join(map(str, shared_mesh_folders()))} (set SOFTRASTER_MESH_PATH)"
-    if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+    if running_in_ci():
         pytest.fail(message, pytrace=False)
     pytest.skip(message)
 
@@ -242,6 +248,74 @@ def test_parity(case, shading, mode):
 # --------------------------------------------------------------------------- the GL renderer itself
 
 
+class _RecordingContext:
+    """A moderngl context that records the textures and framebuffers it makes, and can be told
+    to fail making a framebuffer."""
+
+    def __init__(self, ctx, fail_framebuffer=False):
+        self._ctx, self.made, self.fail_framebuffer = ctx, [], fail_framebuffer
+
+    def __getattr__(self, name):
+        return getattr(self._ctx, name)
+
+    def _record(self, item):
+        self.made.append(item)
+        return item
+
+    def texture(self, *args, **kwargs):
+        return self._record(self._ctx.texture(*args, **kwargs))
+
+    def depth_texture(self, *args, **kwargs):
+        return self._record(self._ctx.depth_texture(*args, **kwargs))
+
+    def framebuffer(self, *args, **kwargs):
+        if self.fail_framebuffer and args and len(args[0]) == 4:  # the render targets', not the parking one
+            raise sr.GLUnavailableError("framebuffer creation failed (test)")
+        return self._record(self._ctx.framebuffer(*args, **kwargs))
+
+
+@pytest.mark.parametrize("failure", ["framebuffer", "depth_format"])
+def test_render_targets_release_what_they_made_when_a_step_fails(monkeypatch, failure):
+    import moderngl
+
+    from softraster.gl import gl_context, targets
+
+    context = gl_context()
+    recording = _RecordingContext(context.ctx, fail_framebuffer=failure == "framebuffer")
+    fake = dataclasses.replace(context, ctx=recording, caches={})
+    if failure == "depth_format":  # the driver gives another depth storage than DEPTH_COMPONENT32F
+        monkeypatch.setattr(targets, "depth_format", lambda context, texture: {"depth bits": 24})
+    cache = targets.TargetCache(fake)
+    parking = list(recording.made)
+    assert parking == [fake.caches["parking"]]
+    with pytest.raises(sr.GLUnavailableError):
+        cache.get((24, 16))
+    made = [item for item in recording.made if item not in parking]
+    assert len(made) == 5  # four colour targets and the depth buffer, each released again
+    assert all(type(item.mglo).__name__ == "InvalidObject" for item in made), made
+    assert cache.entries == {}
+    cache.release()
+    assert isinstance(context.ctx, moderngl.Context)
+    fb = sr.render(sr.primitives.icosphere(1), sr.Camera(), (24, 16), "depth", backend="gl")  # GL still fine
+    assert fb.coverage.any()
+
+
+def test_caches_live_on_the_context_and_release_targets_frees_them():
+    from softraster.gl import gl_context, release_targets
+
+    context = gl_context()
+    mesh = sr.primitives.icosphere(1)
+    first = sr.render(mesh, sr.Camera(), (30, 20), "phong", backend="gl")
+    assert ("phong", "full") in context.caches["programs"] and (30, 20) in context.caches["targets"].entries
+    assert "parking" in context.caches
+    held = context.caches["targets"].entries[(30, 20)]
+    release_targets(context)
+    assert "targets" not in context.caches and type(held.color.mglo).__name__ == "InvalidObject"
+    release_targets(context)  # nothing to release: no error
+    again = sr.render(mesh, sr.Camera(), (30, 20), "phong", backend="gl")
+    np.testing.assert_array_equal(again.color, first.color)
+
+
 def test_renderer_info_and_framebuffer_layout():
     from softraster.gl import renderer_info
 
@@ -343,36 +417,127 @@ def test_unavailable_gl_says_what_to_install(monkeypatch):
     assert gl_context_module.gl_available() is False
 
 
-def test_every_glsl_function_names_its_numpy_twin():
-    """Each function of the GLSL sources (but main) has a '// numpy twin: path::name' comment in
-    the comment block right above it, naming an existing softraster function of the same name."""
-    import importlib
-    import re
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("blinn", [False, True], ids=["phong", "blinn_phong"])
+def test_a_light_on_a_vertex_gives_the_numpy_colour_not_nan(mode, blinn):
+    """A light exactly at a lit vertex: L = normalize(0). numpy's normalize gives (0, 0, 0) (that
+    light adds nothing there for n > 0); GLSL's builtin would give NaN, which Gouraud would spread
+    over the whole triangle. lighting.glsl's normalize_or_zero is the numpy twin. The vertex and
+    the light are exact in float32, so both sides see L = 0 exactly (identity model matrix)."""
+    from softraster.gl import render_gl
 
+    positions = np.array([[0.5, 0.25, 0.0], [-1.0, -0.75, 0.0], [1.0, -0.5, 0.0]])
+    mesh = sr.Mesh(positions, np.array([[0, 1, 2]]), np.tile([0.0, 0.0, 1.0], (3, 1)), name="lit_vertex")
+    camera, size = sr.Camera(eye=(0.0, 0.0, 3.0)), (48, 40)
+    light = sr.PointLight(position=(0.5, 0.25, 0.0))
+    material = sr.Material(model="blinn_phong" if blinn else "phong")
+    reference = sr.render(mesh, camera, size, "gouraud", light=light, material=material)
+    candidate = render_gl(mesh, camera, size, "gouraud", light=light, material=material, mode=mode)
+    assert reference.coverage.sum() > 100 and np.isfinite(reference.color).all()
+    assert np.isfinite(candidate.color).all(), "GL's lighting gave NaN at the light"
+    metrics = compare_framebuffers(reference, candidate)
+    assert tolerance_failures(metrics, mode, tolerances_for("gouraud", mode)) == [], summary(metrics)
+
+
+#: GLSL functions named otherwise than their numpy twin (the reason is in the comment above each).
+GLSL_FUNCTION_RENAMES = {
+    "normalize_or_zero": "normalize",  # GLSL forbids redefining the builtin normalize
+    "write_visibility": "Fragments",   # writes the fields of a Fragments entry
+}
+#: Names GLSL reserves, renamed in the GLSL twin (GLSL name -> numpy name; said in a comment there).
+GLSL_NAME_RENAMES = {"half_vector": "half", "centroid_point": "centroid"}
+#: Twins whose GLSL parameters are not the numpy function's, with what they are instead
+#: (documented in the comment above each GLSL function).
+GLSL_SIGNATURES = {
+    # mode shared: numpy's vertex stage runs in numpy; GL gets its result, a VertexOutput
+    ("vertex_shared.glsl", "vertex_stage"): lambda: [f.name for f in dataclasses.fields(VertexOutput)],
+    # numpy's (mesh, camera, size, model) are the attributes and uniforms of the GLSL stage
+    ("vertex_output.glsl", "vertex_output"): lambda: [],
+}
+
+_GLSL_FUNCTION = re.compile(r"^(?P<type>\w+)\s+(?P<name>\w+)\s*\((?P<params>[^)]*)\)\s*\{", re.MULTILINE)
+_GLSL_STRUCT = re.compile(r"^struct\s+(?P<name>\w+)\s*\{(?P<body>[^}]*)\}", re.MULTILINE)
+
+
+def _comment_block(text: str, start: int) -> list[str]:
+    block = []
+    for line in reversed(text[:start].rstrip("\n").splitlines()):
+        if not line.startswith("//"):
+            break
+        block.append(line)
+    return block[::-1]
+
+
+def _twin(block: list[str], where: str):
+    """(module path, name, object) of the '// numpy twin: path::name' line of a comment block."""
+    twins = [line.split("numpy twin:")[1] for line in block if "numpy twin:" in line]
+    assert twins, f"{where} has no '// numpy twin:' comment above it"
+    module, _, name = twins[0].strip().split(" ")[0].partition("::")
+    module_name = "softraster." + module.removeprefix("softraster/").removesuffix(".py").replace("/", ".")
+    twin = getattr(importlib.import_module(module_name), name, None)
+    assert twin is not None, f"{where}: {twins[0]} does not exist"
+    return module, name, twin
+
+
+def _glsl_parameters(text: str) -> list[tuple[str, str]]:
+    """(qualifier, name) of each parameter of a GLSL parameter list ('out vec3 n, vec3 a[3]')."""
+    parameters = []
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        words = item.split()
+        qualifier = words[0] if words[0] in ("in", "out", "inout") else "in"
+        parameters.append((qualifier, words[-1].split("[")[0]))
+    return parameters
+
+
+def test_every_glsl_function_names_its_numpy_twin_with_its_parameters():
+    """Each function of the GLSL sources (but main) has a '// numpy twin: path::name' comment in
+    the comment block right above it, naming an existing softraster function of the same name,
+    whose parameters have the names of the GLSL function's (in) parameters, in order (renames of
+    GLSL-reserved words: GLSL_NAME_RENAMES; other signatures: GLSL_SIGNATURES, each documented).
+    GLSL out parameters stand for what numpy returns: the comment says so. Each GLSL struct with
+    a twin has the twin dataclass's fields."""
     from softraster.gl.programs import SHADER_DIR
 
-    definition = re.compile(r"^(?:vec[234]|float|void|bool|int|VertexOutput)\s+(\w+)\s*\(", re.MULTILINE)
-    other_names = {"write_visibility": "Fragments"}  # writes the fields of a Fragments entry
     checked = 0
     for path in sorted(SHADER_DIR.iterdir()):
         text = path.read_text()
-        for match in definition.finditer(text):
-            name = match.group(1)
+        for match in _GLSL_FUNCTION.finditer(text):
+            name = match.group("name")
             if name == "main":
                 continue
-            block = []
-            for line in reversed(text[: match.start()].rstrip("\n").splitlines()):
-                if not line.startswith("//"):
-                    break
-                block.append(line)
-            twins = [line.split("numpy twin:")[1] for line in block if "numpy twin:" in line]
-            assert twins, f"{path.name}: {name} has no '// numpy twin:' comment above it"
-            module, _, function = twins[0].strip().split(" ")[0].partition("::")
-            module = module.removeprefix("softraster/").removesuffix(".py").replace("/", ".")
-            assert function == other_names.get(name, name), f"{path.name}: {name} points at {function}"
-            assert hasattr(importlib.import_module(f"softraster.{module}"), function), f"{path.name}: {twins[0]}"
+            where = f"{path.name}: {name}"
+            block = _comment_block(text, match.start())
+            _, function, twin = _twin(block, where)
+            assert function == GLSL_FUNCTION_RENAMES.get(name, name), f"{where} points at {function}"
+            parameters = _glsl_parameters(match.group("params"))
+            inputs = [GLSL_NAME_RENAMES.get(p, p) for q, p in parameters if q != "out"]
+            outputs = [GLSL_NAME_RENAMES.get(p, p) for q, p in parameters if q == "out"]
+            if (path.name, name) in GLSL_SIGNATURES:
+                expected = GLSL_SIGNATURES[(path.name, name)]()
+            elif dataclasses.is_dataclass(twin):  # a GLSL function filling some fields of a record
+                fields = [f.name for f in dataclasses.fields(twin)]
+                assert set(inputs) <= set(fields), f"{where}: {inputs} are not all fields of {function} {fields}"
+                expected = inputs
+            else:
+                expected = list(inspect.signature(twin).parameters)
+            assert inputs == expected, f"{where}({', '.join(inputs)}): its numpy twin takes ({', '.join(expected)})"
+            if outputs:
+                returned = " ".join(block)
+                assert "numpy returns (" in returned and all(re.search(rf"\b{o}\b", returned) for o in outputs), (
+                    f"{where}: out parameters {outputs} must be what its twin returns, said in its comment")
             checked += 1
-    assert checked >= 10
+        for match in _GLSL_STRUCT.finditer(text):
+            where = f"{path.name}: struct {match.group('name')}"
+            _, _, twin = _twin(_comment_block(text, match.start()), where)
+            members = [line.strip().split()[-1] for line in match.group("body").strip().rstrip(";").split(";")]
+            assert members == [f.name for f in dataclasses.fields(twin)], f"{where}: {members}"
+    assert checked >= 13
+    # the renames are said where they are made, and are names the numpy twins use
+    for path in sorted(SHADER_DIR.iterdir()):
+        text = path.read_text()
+        for glsl, numpy_name in GLSL_NAME_RENAMES.items():
+            if re.search(rf"\b{glsl}\b", text):
+                assert re.search(rf"//.*\b{numpy_name}\b", text), f"{path.name}: the rename {numpy_name} -> {glsl} is not said"
 
 
 # --------------------------------------------------------------------------- fill rule, snapping, clipping
@@ -524,7 +689,7 @@ def scene_measurements(scene) -> list[tuple[str, str, dict, list[str]]]:
 def test_every_scene_panel_in_every_shading_and_mode(name, scene):
     """Issue 4's acceptance on every scene of scenes/ (each panel of a figure), every shading, both modes."""
     if isinstance(scene, Exception):
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+        if running_in_ci():
             pytest.fail(str(scene), pytrace=False)
         pytest.skip(str(scene))
     bad = [f"{shading} {mode}: {failures}\n  {summary(metrics)}" for shading, mode, metrics, failures in scene_measurements(scene) if failures]

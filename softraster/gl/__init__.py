@@ -8,7 +8,8 @@
 ``render_gl`` returns the :class:`softraster.framebuffer.Framebuffer` of the numpy renderer
 (colour, depth, triangle id, barycentrics), so that the two can be compared pixel by pixel
 (:mod:`softraster.compare`). GLSL sources: ``softraster/gl/shaders``; each function there has
-the name and variable names of its numpy twin. Needs ``pip install softraster[gl]`` and
+the name and parameter names of its numpy twin (the exceptions, forced by GLSL, are listed in
+docs/gl.md). Needs ``pip install softraster[gl]`` and
 Mesa's EGL (Debian: libegl1 libegl-mesa0 libgl1-mesa-dri); without them every entry point
 raises :class:`softraster.errors.GLUnavailableError` saying so.
 """
@@ -16,8 +17,9 @@ raises :class:`softraster.errors.GLUnavailableError` saying so.
 from .context import INSTALL_HINT, GLContext, gl_available, gl_context, renderer_info
 from .programs import MODES, PROGRAMS, shader_source
 from .renderer import MAX_LIGHTS, rasterize_clip_gl, render_gl
+from .targets import release_targets
 
 __all__ = [
     "GLContext", "INSTALL_HINT", "MAX_LIGHTS", "MODES", "PROGRAMS", "gl_available", "gl_context",
-    "rasterize_clip_gl", "render_gl", "renderer_info", "shader_source",
+    "rasterize_clip_gl", "release_targets", "render_gl", "renderer_info", "shader_source",
 ]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ..errors import GLUnavailableError
 
@@ -49,13 +49,21 @@ class RawGL:
 
 @dataclass(frozen=True)
 class GLContext:
-    """The process's context: ``moderngl`` context, raw GL functions, and the renderer strings."""
+    """The process's context: ``moderngl`` context, raw GL functions, and the renderer strings.
+
+    caches: what lives as long as this context, by name: "programs" (softraster.gl.programs,
+    {(shading, mode): compiled program}), "targets" (softraster.gl.targets.TargetCache) and
+    "parking" (its permanent 1 x 1 framebuffer).
+    Kept on the context itself, so that nothing outlives it or is confused with another
+    context's objects.
+    """
 
     ctx: object
     raw: RawGL
     renderer: str
     version: str
     vendor: str
+    caches: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 _CONTEXT: GLContext | None = None

@@ -63,18 +63,17 @@ def shader_source(name: str, mode: str, _seen: tuple[str, ...] = ()) -> str:
     return _INCLUDE.sub(substitute, text)
 
 
-_PROGRAM_CACHE: dict[tuple[int, str, str], object] = {}
-
-
 def program(context: GLContext, shading: str, mode: str):
-    """The compiled moderngl program for ``shading`` in input ``mode`` (cached per context)."""
+    """The compiled moderngl program for ``shading`` in input ``mode`` (cached on the context:
+    ``context.caches["programs"]``)."""
     if shading not in PROGRAMS:
         raise ParameterError("shading", f"a shading with a GL program: {', '.join(PROGRAMS)}", shading)
-    key = (id(context), shading, mode)
-    if key not in _PROGRAM_CACHE:
+    cache = context.caches.setdefault("programs", {})
+    key = (shading, mode)
+    if key not in cache:
         vertex, geometry, fragment = PROGRAMS[shading]
         try:
-            _PROGRAM_CACHE[key] = context.ctx.program(
+            cache[key] = context.ctx.program(
                 vertex_shader=shader_source(vertex, mode),
                 geometry_shader=shader_source(geometry, mode) if geometry else None,
                 fragment_shader=shader_source(fragment, mode),
@@ -83,4 +82,4 @@ def program(context: GLContext, shading: str, mode: str):
             raise
         except Exception as error:  # moderngl raises a bare Error with the compiler log
             raise GLUnavailableError(f"GLSL program '{shading}' ({mode}) failed to build: {error}") from None
-    return _PROGRAM_CACHE[key]
+    return cache[key]

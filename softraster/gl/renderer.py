@@ -9,8 +9,9 @@ blending, viewport (0, 0, W, H), glDepthRange(0, 1).
 
 Input modes (:data:`softraster.gl.programs.MODES`):
 
-* ``"full"``: GL's vertex shader computes gl_Position = projection * view * model * p from
-  float32 copies of the float64 matrices of :mod:`softraster.transforms`.
+* ``"full"``: GL's vertex shader computes gl_Position = (projection * view) * (model * p), the
+  order of :func:`softraster.vertex.vertex_stage`, from float32 copies of the float64 matrices
+  of :mod:`softraster.transforms`.
 * ``"shared"``: gl_Position is :func:`softraster.clip_coordinates` (the float32 clip coordinates
   the numpy clipper consumes), world position and normal those of
   :func:`softraster.pipeline.vertex_output`: only clipping, rasterization and shading differ.
@@ -18,13 +19,11 @@ Input modes (:data:`softraster.gl.programs.MODES`):
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
 from ..camera import Camera
 from ..conventions import validate_size
-from ..errors import ParameterError, SoftrasterWarning
+from ..errors import ParameterError, warn_dropped_nonfinite
 from ..framebuffer import Framebuffer
 from ..lighting import Material
 from ..mesh import Mesh
@@ -192,18 +191,13 @@ def render_gl(
     faces = mesh.faces
     kept = finite_faces(vertices.clip, faces)
     dropped = int((~kept).sum())
-    if dropped:
-        warnings.warn(
-            f"mesh '{mesh.name}': {dropped} triangle(s) with NaN or infinite vertices dropped",
-            SoftrasterWarning,
-            stacklevel=2,
-        )
+    warn_dropped_nonfinite(mesh.name, dropped)
     corner = corner_vectors(kept)
     if mode == "full":
         safe_positions = np.where(np.isfinite(mesh.positions), mesh.positions, 0.0)
-        attributes = {
-            "position": expand_faces(safe_positions, faces),
-            "normal": expand_faces(mesh.normals, faces),
+        attributes = {  # named after the arguments of vertex.py::vertex_stage (vertex_full.glsl)
+            "positions": expand_faces(safe_positions, faces),
+            "normals": expand_faces(mesh.normals, faces),
             "corner": corner,
         }
         width, height = size

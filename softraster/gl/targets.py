@@ -8,7 +8,9 @@ glTexImage2D as DEPTH_COMPONENT32F and checked (internal format, 32 depth bits, 
 moderngl 5.13 trap: creating a framebuffer after releasing one that was bound fails with
 GL_INVALID_OPERATION (moderngl restores the binding of the deleted framebuffer). Targets are
 therefore cached and reused; when the cache is full the least recently used entry is released
-only after a permanent 1 x 1 "parking" framebuffer has been bound.
+only after a permanent 1 x 1 "parking" framebuffer has been bound (so is everything released by
+:func:`release_targets` or after a failed creation). The cache and the parking framebuffer live
+on the context object (``GLContext.caches``).
 """
 
 from __future__ import annotations
@@ -94,26 +96,47 @@ class RenderTargets:
         }
 
 
+def depth_format(context: GLContext, texture) -> dict[str, int]:
+    """The storage of a depth texture as the driver reports it (glGetTexLevelParameteriv):
+    {"internal format", "depth bits", "depth type"}."""
+    raw = context.raw
+    found = {}
+    raw.glBindTexture(GL_TEXTURE_2D, texture.glo)
+    try:
+        for name, pname in (
+            ("internal format", GL_TEXTURE_INTERNAL_FORMAT),
+            ("depth bits", GL_TEXTURE_DEPTH_SIZE),
+            ("depth type", GL_TEXTURE_DEPTH_TYPE),
+        ):
+            value = ctypes.c_int()
+            raw.glGetTexLevelParameteriv(GL_TEXTURE_2D, 0, pname, ctypes.byref(value))
+            found[name] = value.value
+    finally:
+        raw.glBindTexture(GL_TEXTURE_2D, 0)
+    return found
+
+
+#: What :func:`depth_format` reports for the DEPTH_COMPONENT32F buffer of the render targets.
+DEPTH_32F_FORMAT = {"internal format": GL_DEPTH_COMPONENT32F, "depth bits": 32, "depth type": GL_FLOAT}
+
+
 def _depth_texture_32f(context: GLContext, size: tuple[int, int]):
-    """A moderngl depth texture whose storage is DEPTH_COMPONENT32F, verified."""
+    """A moderngl depth texture whose storage is DEPTH_COMPONENT32F, verified (released again
+    when anything fails)."""
     raw = context.raw
     texture = context.ctx.depth_texture(size)
-    raw.glBindTexture(GL_TEXTURE_2D, texture.glo)
-    raw.glTexImage2D(GL_TEXTURE_2D, 0, GL_DEPTH_COMPONENT32F, size[0], size[1], 0, GL_DEPTH_COMPONENT, GL_FLOAT, None)
-    found = {}
-    for name, pname in (
-        ("internal format", GL_TEXTURE_INTERNAL_FORMAT),
-        ("depth bits", GL_TEXTURE_DEPTH_SIZE),
-        ("depth type", GL_TEXTURE_DEPTH_TYPE),
-    ):
-        value = ctypes.c_int()
-        raw.glGetTexLevelParameteriv(GL_TEXTURE_2D, 0, pname, ctypes.byref(value))
-        found[name] = value.value
-    raw.glBindTexture(GL_TEXTURE_2D, 0)
-    expected = {"internal format": GL_DEPTH_COMPONENT32F, "depth bits": 32, "depth type": GL_FLOAT}
-    if found != expected:
+    try:
+        raw.glBindTexture(GL_TEXTURE_2D, texture.glo)
+        raw.glTexImage2D(GL_TEXTURE_2D, 0, GL_DEPTH_COMPONENT32F, size[0], size[1], 0, GL_DEPTH_COMPONENT, GL_FLOAT,
+                         None)
+        raw.glBindTexture(GL_TEXTURE_2D, 0)
+        found = depth_format(context, texture)
+        if found != DEPTH_32F_FORMAT:
+            raise GLUnavailableError(f"the driver did not give a 32-bit float depth buffer: {found}, expected "
+                                     f"{DEPTH_32F_FORMAT}")
+    except BaseException:
         texture.release()
-        raise GLUnavailableError(f"the driver did not give a 32-bit float depth buffer: {found}, expected {expected}")
+        raise
     return texture
 
 
@@ -123,7 +146,7 @@ class TargetCache:
     def __init__(self, context: GLContext):
         self.context = context
         self.entries: OrderedDict[tuple[int, int], RenderTargets] = OrderedDict()
-        self.parking = context.ctx.framebuffer([context.ctx.renderbuffer((1, 1))])
+        self.parking = parking_framebuffer(context)
 
     def get(self, size: tuple[int, int]) -> RenderTargets:
         size = (int(size[0]), int(size[1]))
@@ -144,24 +167,56 @@ class TargetCache:
             used -= width * height * BYTES_PER_PIXEL
 
     def _create(self, size: tuple[int, int]) -> RenderTargets:
+        """New targets of ``size``; whatever was created is released again when a step fails
+        (a driver error, a depth buffer that is not 32-bit float)."""
         ctx = self.context.ctx
         check_gl_error(self.context, "the state before creating render targets")
-        color = ctx.texture(size, 4, dtype="f4")
-        depth_copy = ctx.texture(size, 1, dtype="f4")
-        triangle = ctx.texture(size, 1, dtype="i4")
-        bary = ctx.texture(size, 4, dtype="f4")
-        depth_buffer = _depth_texture_32f(self.context, size)
-        framebuffer = ctx.framebuffer([color, depth_copy, triangle, bary], depth_buffer)
-        check_gl_error(self.context, f"creating the render targets of size {size}")
+        created = []
+        try:
+            for components, dtype in ((4, "f4"), (1, "f4"), (1, "i4"), (4, "f4")):
+                created.append(ctx.texture(size, components, dtype=dtype))
+            color, depth_copy, triangle, bary = created
+            depth_buffer = _depth_texture_32f(self.context, size)
+            created.append(depth_buffer)
+            framebuffer = ctx.framebuffer([color, depth_copy, triangle, bary], depth_buffer)
+            created.append(framebuffer)
+            check_gl_error(self.context, f"creating the render targets of size {size}")
+        except BaseException:
+            self.parking.use()  # never release the bound framebuffer (the moderngl trap)
+            for item in reversed(created):
+                item.release()
+            raise
         return RenderTargets(size, color, depth_copy, triangle, bary, depth_buffer, framebuffer)
 
+    def release(self) -> None:
+        """Release every cached set of targets (the parking framebuffer stays bound, and alive)."""
+        self.parking.use()
+        while self.entries:
+            _, old = self.entries.popitem(last=False)
+            old.release()
 
-_CACHES: dict[int, TargetCache] = {}
+
+def parking_framebuffer(context: GLContext):
+    """The context's permanent 1 x 1 framebuffer, bound before anything is released (the
+    moderngl trap of the module docstring); never released itself (``context.caches["parking"]``)."""
+    parking = context.caches.get("parking")
+    if parking is None:
+        parking = context.caches["parking"] = context.ctx.framebuffer([context.ctx.renderbuffer((1, 1))])
+    return parking
 
 
 def render_targets(context: GLContext, size: tuple[int, int]) -> RenderTargets:
-    """The (cached) render targets of ``size`` (W, H) in ``context``."""
-    cache = _CACHES.get(id(context))
+    """The (cached) render targets of ``size`` (W, H) in ``context`` (the cache lives on the
+    context object: :attr:`GLContext.caches`)."""
+    cache = context.caches.get("targets")
     if cache is None:
-        cache = _CACHES[id(context)] = TargetCache(context)
+        cache = context.caches["targets"] = TargetCache(context)
     return cache.get(size)
+
+
+def release_targets(context: GLContext) -> None:
+    """Release the cached render targets of ``context`` (their memory back; the next render makes
+    new ones)."""
+    cache = context.caches.pop("targets", None)
+    if cache is not None:
+        cache.release()

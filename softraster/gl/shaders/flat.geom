@@ -14,18 +14,23 @@ smooth out vec3 g_bary;
 flat out vec4 g_color;
 
 // numpy twin: softraster/lighting_shaders.py::face_normal_and_centroid
-// (the normal unnormalised: phong_lighting normalises it, as its twin does;
-// numpy's `centroid` is `centroid_point` here: `centroid` is a GLSL keyword)
-void face_normal_and_centroid(vec3 a, vec3 b, vec3 c, out vec3 normal, out vec3 centroid_point) {
+// (numpy returns (normal, centroid): they are the out parameters here, the normal unnormalised
+// (phong_lighting normalises it, as its twin does); numpy's `centroid` is `centroid_point` here:
+// `centroid` is a GLSL keyword)
+void face_normal_and_centroid(vec3 world_corners[3], out vec3 normal, out vec3 centroid_point) {
+    vec3 a = world_corners[0];
+    vec3 b = world_corners[1];
+    vec3 c = world_corners[2];
     normal = cross(b - a, c - a);
     centroid_point = (a + b + c) / 3.0;
 }
 
 void main() {
+    vec3 world_corners[3] = vec3[3](v_world_position[0], v_world_position[1], v_world_position[2]);
     vec3 normal;
     vec3 centroid_point;
-    face_normal_and_centroid(v_world_position[0], v_world_position[1], v_world_position[2], normal, centroid_point);
-    vec4 face_color = phong_lighting(centroid_point, normal, eye, material);
+    face_normal_and_centroid(world_corners, normal, centroid_point);
+    vec4 face_color = phong_lighting(centroid_point, normal, eye, lights, material);
     for (int k = 0; k < 3; ++k) {
         gl_Position = gl_in[k].gl_Position;
         gl_PrimitiveID = gl_PrimitiveIDIn;  // the face index, as without a geometry shader

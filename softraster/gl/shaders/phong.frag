@@ -9,6 +9,6 @@ smooth in vec3 v_world_normal;
 smooth in vec3 v_bary;
 
 void main() {
-    frag_color = phong_lighting(v_world_position, v_world_normal, eye, material);
+    frag_color = phong_lighting(v_world_position, v_world_normal, eye, lights, material);
     write_visibility(v_bary);
 }
