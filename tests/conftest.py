@@ -1,20 +1,37 @@
-"""Shared fixtures.
+"""Shared fixtures and the CI rules.
 
 GL tests (marker ``gl``) need an OpenGL 4.5 context (moderngl + EGL). Without one they are
 skipped with the install hint on a user's machine, and FAIL in CI (environment CI=true), where
 the parity tests must run for real.
+
+In CI (:func:`softraster.testing.running_in_ci`: CI=true, 1 or yes) nothing may skip: every skip
+(a missing shared mesh, the report, matplotlib, OpenGL) is turned into a failure that says why,
+and Hypothesis runs derandomized (the "ci" profile: the same examples on every run, no example
+database), so that a CI failure reproduces.
 """
 
 from __future__ import annotations
 
-import os
-
 import pytest
 
+from softraster.testing import running_in_ci
 
-def running_in_ci() -> bool:
-    """Whether the environment says CI (CI=true, as GitHub Actions, GitLab and .ci/run set it)."""
-    return os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
+if running_in_ci():
+    from hypothesis import settings
+
+    settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+    settings.load_profile("ci")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Under CI=true a skipped test is a failed one (an expected failure, xfail, stays one)."""
+    outcome = yield
+    report = outcome.get_result()
+    if report.skipped and not hasattr(report, "wasxfail") and running_in_ci():
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        report.outcome = "failed"
+        report.longrepr = f"CI=true: tests must not skip in CI, and this one skipped: {reason}"
 
 
 @pytest.fixture(scope="session")

@@ -6,6 +6,9 @@ from __future__ import annotations
 import glob
 import os
 import pathlib
+import shutil
+import subprocess
+import sys
 import textwrap
 
 import numpy as np
@@ -37,6 +40,45 @@ def write(tmp_path, text, name="scene.toml"):
     path = tmp_path / name
     path.write_text(textwrap.dedent(text))
     return path
+
+
+PROBE = """import os
+
+import pytest
+from hypothesis import settings
+
+
+def test_needs_a_mesh():
+    pytest.skip("spot_triangulated.obj not found")
+
+
+@pytest.mark.xfail(reason="a known bug", strict=True)
+def test_known_bug():
+    assert False
+
+
+def test_hypothesis_profile():
+    if os.environ["CI"] == "true":  # (recent Hypothesis versions load a "ci" profile of their own
+        assert settings().derandomize and settings().database is None  # whenever CI is set at all)
+"""
+
+
+@pytest.mark.parametrize("ci", ["true", "false"])
+def test_no_test_skips_in_ci(tmp_path, ci):
+    """tests/conftest.py under CI=true: a skip (here: a missing mesh, as load_or_skip does) is a
+    failure naming the reason, an xfail stays an xfail, Hypothesis is derandomized. CI=false is no CI."""
+    shutil.copy(REPO / "tests" / "conftest.py", tmp_path / "conftest.py")
+    (tmp_path / "test_probe.py").write_text(PROBE)
+    result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rA", str(tmp_path)],
+                            cwd=tmp_path, env={**os.environ, "CI": ci}, capture_output=True, text=True, timeout=120)
+    out = result.stdout + result.stderr
+    if ci == "true":
+        assert result.returncode == 1, out
+        assert "1 failed, 1 passed, 1 xfailed" in out, out
+        assert "tests must not skip in CI" in out and "spot_triangulated.obj not found" in out
+    else:
+        assert result.returncode == 0, out
+        assert "1 passed, 1 skipped, 1 xfailed" in out, out
 
 
 # --- every scene renders ---------------------------------------------------------------------
