@@ -13,6 +13,15 @@ class SoftrasterError(Exception):
     """Root of every error softraster raises on purpose."""
 
 
+def _plain(value):
+    """numpy scalars (and tuples of them) as Python numbers, so messages read ``0.0``, not ``np.float64(0.0)``."""
+    if isinstance(value, tuple):
+        return tuple(_plain(v) for v in value)
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value.item() if hasattr(value, "item") and getattr(value, "ndim", None) == 0 else value
+
+
 class ParameterError(SoftrasterError, ValueError):
     """A scene, camera, size, shading or other parameter is out of range."""
 
@@ -22,7 +31,7 @@ class ParameterError(SoftrasterError, ValueError):
         self.got = got
         message = f"{parameter}: expected {expected}"
         if got is not None:
-            message += f", got {got!r}"
+            message += f", got {_plain(got)!r}"
         super().__init__(message)
 
     def __reduce__(self):

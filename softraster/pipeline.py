@@ -19,7 +19,7 @@ from .camera import Camera
 from .clipping import clip_triangles
 from .conventions import DEPTH_CLEAR, validate_size
 from .depth_test import depth_test
-from .errors import ParameterError, SoftrasterWarning
+from .errors import ParameterError, SoftrasterWarning, warn_dropped_nonfinite
 from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
 from .mesh import Mesh
@@ -173,12 +173,7 @@ def render(
     size = validate_size(size)
     vertices = _vertex_output(mesh, camera, size, model)
     fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, cull, not uses_geometry_stage(shading))
-    if stats["dropped_nonfinite"]:
-        warnings.warn(
-            f"mesh '{mesh.name}': {stats['dropped_nonfinite']} triangle(s) with NaN or infinite vertices dropped",
-            SoftrasterWarning,
-            stacklevel=2,
-        )
+    warn_dropped_nonfinite(mesh.name, stats["dropped_nonfinite"])
     from .lighting_shaders import resolve_lighting
 
     lights, material = resolve_lighting(light, material)

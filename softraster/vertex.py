@@ -1,6 +1,8 @@
 """Stage 1, vertex processing: object space to clip space, plus the world-space varyings.
 
-GLSL twin: the ``main`` of softraster/gl/shaders/*.vert (``gl_Position = projection * view * model * position``).
+GLSL twin: ``vertex_stage`` in softraster/gl/shaders/vertex_full.glsl
+(``gl_Position = (projection * view) * world``, ``world = model * position``), the same products
+in the same order as here.
 """
 
 from __future__ import annotations
