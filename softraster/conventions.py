@@ -47,7 +47,8 @@ _FLOAT32_TINY = float(np.finfo(np.float32).tiny)
 
 
 def fma32(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """float32 fused multiply-add ``a * b + c`` with one rounding, for float32 inputs.
+    """float32 fused multiply-add ``a * b + c`` with one rounding, for float32 inputs (or
+    integers below 2^24, which float32 holds exactly).
 
     The product of two float32 is exact in float64, the sum is not always: rounding it to
     float64 and then to float32 rounds twice, which differs from one rounding only when the

@@ -54,7 +54,10 @@ def depth_keys(depth: np.ndarray, triangle: np.ndarray) -> np.ndarray:
     ordered as GL_LESS in draw order. -0.0 counts as +0.0; NaN fails against everything."""
     depth = np.asarray(depth, dtype=np.float32) + np.float32(0.0)  # -0.0 + 0.0 = +0.0
     keys = (depth.view(np.int32).astype(np.int64) << 32) | (triangle + 1)
-    return np.where(np.isnan(depth), _FAILING_KEY, keys)
+    nan = np.isnan(depth)
+    if nan.any():
+        keys[nan] = _FAILING_KEY
+    return keys
 
 
 def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel_count: int) -> Visible:

@@ -42,8 +42,8 @@ def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarr
 def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
     """Window depth at pixel centres: plane (N, 3) float32 (a0, dzdx, dzdy), column i (N,),
     row j (N,) -> (N,) float32, ``fma(dzdy, j, fma(dzdx, i, a0))`` clamped to the depth range."""
-    inner = fma32(plane[:, 1], column.astype(np.float32), plane[:, 0])
-    depth = fma32(plane[:, 2], row.astype(np.float32), inner)
+    inner = fma32(plane[:, 1], column, plane[:, 0])  # integer pixel indices: exact as floats
+    depth = fma32(plane[:, 2], row, inner)
     return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]))  # NaN stays NaN
 
 
