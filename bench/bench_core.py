@@ -19,7 +19,6 @@ import tracemalloc
 
 import softraster as sr
 from softraster.image_io import atomic_write, make_folder
-from softraster.pipeline import rasterize_clip, vertex_output
 from softraster.scene import find_mesh_file
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -35,22 +34,21 @@ def find_spot() -> str | None:
 
 
 def measure(name, mesh, camera, size, repeat):
-    """Best-of-``repeat`` wall time of one frame and the fragment counts."""
-    best, stats = float("inf"), None
+    """Best-of-``repeat`` wall time of one ``sr.render`` frame (depth view) and its fragment counts."""
+    best, framebuffer = float("inf"), None
     for _ in range(repeat):
         start = time.perf_counter()
-        vertices = vertex_output(mesh, camera, size)
-        fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size)
-        sr.pipeline.framebuffer_from_fragments(fragments, sr.shading.gray(fragments.depth), (0, 0, 0, 1))
+        framebuffer = sr.render(mesh, camera, size, "depth")
         best = min(best, time.perf_counter() - start)
+    fragments = framebuffer.info["fragments_tested"]
     return {
         "scene": name,
         "triangles": mesh.face_count,
         "size": list(size),
         "seconds_per_frame": best,
-        "fragments": stats["fragments_tested"],
-        "visible_pixels": int(fragments.count),
-        "fragments_per_second": stats["fragments_tested"] / best,
+        "fragments": fragments,
+        "visible_pixels": int(framebuffer.coverage.sum()),
+        "fragments_per_second": fragments / best,
     }
 
 

@@ -80,26 +80,23 @@ def face_normal_and_centroid(world_corners: np.ndarray) -> tuple[np.ndarray, np.
     return np.cross(b - a, c - a), (a + b + c) / 3.0
 
 
-def flat_face_colors(context: ShadingContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The geometry stage of flat shading, once per render: per face (F, 4) colour, (F,) bool
-    zero-length face normal, and (F,) bool "already counted in the warning"."""
+def flat_face_colors(context: ShadingContext) -> np.ndarray:
+    """The geometry stage of flat shading, once per render: (F, 4) float64, one colour per face.
+
+    Faces with a zero-length normal (zero area) are counted in the warning once, as Gouraud
+    counts its vertices: such a face has no area on screen either, so it is never drawn."""
     if "flat" not in context.cache:
         corners = context.vertices.world_position[context.mesh.faces]  # (F, 3, 3)
         normal, centroid = face_normal_and_centroid(corners)
         color, degenerate = phong_lighting(centroid, normal, context.camera.eye, context.lights, context.material)
-        context.cache["flat"] = (color, degenerate, np.zeros(degenerate.shape, bool))
+        context.note_degenerate("faces", int(degenerate.sum()))
+        context.cache["flat"] = color
     return context.cache["flat"]
 
 
 def flat_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """One colour per face: lighting at the centroid with the geometric face normal."""
-    color, degenerate, counted = flat_face_colors(context)
-    seen = np.zeros(degenerate.shape, bool)
-    seen[fragments.face] = True
-    new = seen & degenerate & ~counted  # a face split over two shading blocks is counted once
-    counted |= new
-    context.note_degenerate("faces", int(new.sum()))
-    return color[fragments.face]
+    return np.take(flat_face_colors(context), fragments.face, axis=0)
 
 
 def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:

@@ -119,17 +119,14 @@ def _background(background) -> np.ndarray:
     return color
 
 
-def framebuffer_from_fragments(fragments: Fragments, color, background, info=None) -> Framebuffer:
-    """Assemble the dense Framebuffer. ``color`` is (N, 4) per-fragment colours, or a callable
-    ``color(part) -> (len(part), 4)`` applied to the fragments chunk by chunk (bounded memory)."""
+def framebuffer_from_fragments(fragments: Fragments, shade, background, info=None) -> Framebuffer:
+    """Assemble the dense Framebuffer, shading the fragments block by block (bounded memory):
+    ``shade(part) -> (len(part), 4)`` colours for each :meth:`Fragments.chunks` piece."""
     width, height = fragments.size
     image = np.empty((height, width, 4), np.float32)
     image[...] = _background(background)
-    if callable(color):
-        for part in fragments.chunks():
-            part.image(np.asarray(color(part), dtype=np.float32), None, out=image)
-    else:
-        fragments.image(np.asarray(color, dtype=np.float32), None, out=image)
+    for part in fragments.chunks():
+        part.image(np.asarray(shade(part), dtype=np.float32), None, out=image)
     return Framebuffer(
         color=image,
         depth=fragments.image(fragments.depth, DEPTH_CLEAR, np.float32),

@@ -58,19 +58,13 @@ class FragmentChunk:
     triangle: np.ndarray
 
 
-def edge_coefficients(fixed: np.ndarray, orientation: np.ndarray):
+def edge_planes(fixed: np.ndarray, orientation: np.ndarray) -> np.ndarray:
     """Edge functions as E_k = A_k x + B_k y + C_k, for triangles (T, 3, 2) int64 of
     orientation (T,) +1 / -1. A clockwise triangle's coefficients are negated, which is the
     same edge run the other way: every triangle is then counter-clockwise to the rasterizer.
 
-    Returns A, B, C, each (T, 3) int64, for x, y in fixed point.
+    Returns (T, 3, 3) int64: [..., k, :] = (A_k, B_k, C_k), for x, y in fixed point.
     """
-    coefficients = edge_planes(fixed, orientation)
-    return coefficients[..., 0], coefficients[..., 1], coefficients[..., 2]
-
-
-def edge_planes(fixed: np.ndarray, orientation: np.ndarray) -> np.ndarray:
-    """:func:`edge_coefficients` in one array: (T, 3, 3) int64, [..., k, :] = (A_k, B_k, C_k)."""
     x, y = fixed[..., 0], fixed[..., 1]
     planes = np.empty(x.shape + (3,), np.int64)
     for k in range(3):  # edge k runs from v[k + 1] to v[k + 2]

@@ -151,17 +151,12 @@ class Scene:
     def model(self) -> np.ndarray:
         return model_matrix(**self.model_params)
 
-    def render(self, backend: str = "numpy", **options) -> Framebuffer:
-        """Render this scene (``options`` go to the GL renderer, e.g. mode="shared")."""
+    def render(self, backend: str = "numpy", mode: str = "full") -> Framebuffer:
+        """Render this scene; ``mode`` is the GL input mode with backend="gl" ("full" or "shared")."""
         from .pipeline import render
 
-        if backend == "gl":
-            from .gl import render_gl
-
-            return render_gl(self.mesh, self.camera, self.size, self.shading, self.model, self.cull,
-                             self.background, list(self.lights), self.material, **options)
         return render(self.mesh, self.camera, self.size, self.shading, self.model, self.cull,
-                      self.background, list(self.lights), self.material, backend=backend)
+                      self.background, list(self.lights), self.material, backend=backend, gl_mode=mode)
 
     def replace(self, **changes) -> "Scene":
         return dataclasses.replace(self, **changes)
@@ -374,10 +369,9 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
 
         get_shader(shading)
         cull = data.get("cull", "none")
-        from .triangle_setup import CULL_MODES
+        from .triangle_setup import validate_cull
 
-        if cull not in CULL_MODES:
-            raise ParameterError("cull", f"one of {', '.join(CULL_MODES)}", cull)
+        validate_cull(cull)
         background = data.get("background", [0, 0, 0, 1])
         if not isinstance(background, list) or len(background) not in (3, 4):
             raise SceneError(f"{path}: 'background' must be a list of 3 or 4 numbers, got {background!r}")

@@ -27,6 +27,13 @@ from .errors import ParameterError
 CULL_MODES = ("none", "back", "front")
 
 
+def validate_cull(cull) -> str:
+    """``cull`` if it is one of :data:`CULL_MODES`, else ParameterError."""
+    if not isinstance(cull, str) or cull not in CULL_MODES:
+        raise ParameterError("cull", f"one of {', '.join(CULL_MODES)}", cull)
+    return cull
+
+
 
 @dataclass(frozen=True)
 class SetupTriangles:
@@ -106,8 +113,7 @@ def setup_triangles(
     viewport_fma: fused viewport rounding for the mesh's own vertices (never for the clipper's).
     Returns :class:`SetupTriangles` with T <= T0 triangles, in draw order.
     """
-    if cull not in CULL_MODES:
-        raise ParameterError("cull", f"one of {', '.join(CULL_MODES)}", cull)
+    validate_cull(cull)
     fused = viewport_fma if clipped.weights is None else ~clipped.created & viewport_fma  # one form when it can
     with np.errstate(divide="ignore", invalid="ignore"):
         window = viewport_transform(clipped.clip, size, fused=fused)  # (T, 3, 3) float32

@@ -287,3 +287,13 @@ def test_ply_file_normals_are_kept(tmp_path):
     mesh = sr.load_mesh(tmp_path / "box.ply")
     np.testing.assert_allclose(mesh.positions, box.vertices, atol=1e-6)
     np.testing.assert_allclose(mesh.normals, inward, atol=1e-6)  # the file's, not recomputed (outward)
+
+
+def test_the_shadings_with_a_geometry_stage_are_the_gl_programs_with_a_geometry_shader():
+    # the viewport rounding follows the GL program (see docs/conventions.md): the two lists must agree
+    from softraster.gl.programs import PROGRAMS
+    from softraster.shading import uses_geometry_stage
+
+    assert set(PROGRAMS) == set(sr.shading_names())
+    for shading, (_, geometry, _) in PROGRAMS.items():
+        assert uses_geometry_stage(shading) == (geometry is not None), shading

@@ -11,6 +11,7 @@ from ..lighting import PointLight
 from ..primitives import BUILTIN_MESHES
 from ..progress import ProgressBar
 from ..scene import MeshSpec, Scene, load_scene, load_scene_mesh
+from ..triangle_setup import CULL_MODES
 
 
 def parse_builtin(source: str) -> MeshSpec:
@@ -73,7 +74,7 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--scale", type=float, help="uniform model scale")
     group.add_argument("--light", type=float, nargs=3, action="append", metavar=("X", "Y", "Z"),
                        help="a point light position (repeat for several lights)")
-    group.add_argument("--cull", choices=("none", "back", "front"), help="face culling")
+    group.add_argument("--cull", choices=CULL_MODES, help="face culling")
     group.add_argument("--background", type=float, nargs=4, metavar=("R", "G", "B", "A"), help="clear colour")
     group.add_argument("--normalize", action="store_true", help="centre the mesh and fit it in the unit sphere")
 

@@ -27,9 +27,10 @@ from ..errors import ParameterError, warn_dropped_nonfinite
 from ..framebuffer import Framebuffer
 from ..lighting import Material
 from ..mesh import Mesh
-from ..pipeline import _background, _check_inputs, _validated_model, vertex_output
+from ..pipeline import _background, _check_inputs, _validated_model, validate_clip_faces, vertex_output
 from ..shading import get_shader
 from ..transforms import normal_matrix
+from ..triangle_setup import validate_cull
 from .context import GLContext, check_gl_error, gl_context
 from .programs import MODES, program
 from .targets import render_targets
@@ -37,7 +38,6 @@ from .targets import render_targets
 #: Most lights the GLSL programs take (lighting.glsl's MAX_LIGHTS).
 MAX_LIGHTS = 8
 
-_CULL_FACES = {"back": "back", "front": "front"}
 _REFLECTION_MODEL = {"phong": 0, "blinn_phong": 1}
 
 
@@ -94,8 +94,7 @@ def draw(context: GLContext, prog, attributes: dict[str, np.ndarray], size, cull
     """
     import moderngl
 
-    if cull not in ("none", "back", "front"):
-        raise ParameterError("cull", "one of none, back, front", cull)
+    validate_cull(cull)
     ctx = context.ctx
     targets = render_targets(context, size)
     count = next(iter(attributes.values())).shape[0]
@@ -115,7 +114,7 @@ def draw(context: GLContext, prog, attributes: dict[str, np.ndarray], size, cull
         ctx.depth_func = "<"
         ctx.front_face = "ccw"
         if cull != "none":
-            ctx.cull_face = _CULL_FACES[cull]
+            ctx.cull_face = cull  # moderngl's names are GL's: "back", "front"
         vao.render(moderngl.TRIANGLES, vertices=count)
         check_gl_error(context, "drawing")
         arrays = targets.read()
@@ -227,12 +226,7 @@ def rasterize_clip_gl(clip: np.ndarray, faces: np.ndarray, size, cull: str = "no
     fill rule, snapping and clipping on hand-made coordinates.
     """
     size = validate_size(size)
-    clip = np.asarray(clip, dtype=np.float32)
-    faces = np.asarray(faces, dtype=np.int64)
-    if clip.ndim != 2 or clip.shape[1] != 4:
-        raise ParameterError("clip", "an array of shape (V, 4)", clip.shape)
-    if faces.ndim != 2 or faces.shape[1] != 3 or faces.size == 0 or faces.min() < 0 or faces.max() >= clip.shape[0]:
-        raise ParameterError("faces", f"an (F, 3) array of indices into {clip.shape[0]} vertices", faces.shape)
+    clip, faces = validate_clip_faces(clip, faces)
     context = gl_context()
     prog = program(context, "depth", "shared")
     kept = finite_faces(clip, faces)
