@@ -42,6 +42,18 @@ def _new_file_mode() -> int:
     return 0o666 & ~mask
 
 
+def check_output_path(path) -> str:
+    """``path`` as a string if a file can be written there (its folder exists, it is not a
+    folder itself), else OutputError: lets a command refuse before writing anything."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise OutputError(f"{path}: the folder {folder} does not exist")
+    if os.path.isdir(path):
+        raise OutputError(f"{path}: is a folder, not a file name")
+    return path
+
+
 @contextlib.contextmanager
 def atomic_write(path, mode: str = "wb"):
     """Open a temporary file beside ``path``; on success it replaces ``path`` in one rename.
@@ -51,10 +63,8 @@ def atomic_write(path, mode: str = "wb"):
     Ctrl-C) the temporary file is removed and ``path`` is left as it was; an OSError while
     writing, syncing or renaming is raised as :class:`OutputError` naming ``path``.
     """
-    path = os.fspath(path)
+    path = check_output_path(path)
     folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise OutputError(f"{path}: the folder {folder} does not exist")
     try:
         handle, temporary = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=folder)
     except OSError as error:

@@ -297,3 +297,14 @@ def test_the_shadings_with_a_geometry_stage_are_the_gl_programs_with_a_geometry_
     assert set(PROGRAMS) == set(sr.shading_names())
     for shading, (_, geometry, _) in PROGRAMS.items():
         assert uses_geometry_stage(shading) == (geometry is not None), shading
+
+
+def test_render_command_refuses_bad_outputs_before_writing_any(tmp_path, capsys):
+    png = tmp_path / "half.png"
+    status = main(["render", "torus", "--size", "16x16", "-o", str(png), "--save-arrays", str(tmp_path / "no" / "x.npz")])
+    assert status == 2 and "does not exist" in capsys.readouterr().err
+    assert not png.exists()
+    status = main(["render", "torus", "--size", "16x16", "-o", str(tmp_path)])
+    assert status == 2 and "is a folder" in capsys.readouterr().err
+    with pytest.raises(sr.OutputError, match="is a folder"):
+        sr.save_png(np.zeros((2, 2, 4), np.float32), tmp_path)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..image_io import save_arrays, save_png
+from ..image_io import check_output_path, save_arrays, save_png
 from .common import add_scene_overrides, apply_overrides, scene_from_source
 
 
@@ -25,6 +25,8 @@ def add_parser(subparsers) -> None:
 
 
 def run(arguments: argparse.Namespace) -> int:
+    for path in filter(None, (arguments.output, arguments.save_arrays)):  # refuse before writing either
+        check_output_path(path)
     scene = apply_overrides(scene_from_source(arguments.source, arguments.normalize), arguments)
     framebuffer = scene.render(backend=arguments.backend)
     save_png(framebuffer.color, arguments.output)
