@@ -84,10 +84,14 @@ def _mesh_file(name: str, normalize: bool):
 
 
 def _scene_file(file_name: str):
+    loaded = []  # the Scene, loaded once: cases() reads its shading, the runs render it
+
     def make():
         from softraster.scene import load_scene
 
-        return load_scene(os.path.join(SCENES, file_name))
+        if not loaded:
+            loaded.append(load_scene(os.path.join(SCENES, file_name)))
+        return loaded[0]
 
     return make
 
@@ -113,12 +117,13 @@ def cases() -> list[Case]:
 
 
 def selected(only) -> list[Case]:
-    chosen = cases()
+    every = cases()
+    chosen = every
     if only:
         wanted = [w.strip() for w in only.split(",") if w.strip()]
-        chosen = [case for case in chosen if any(case.name.startswith(w) for w in wanted)]
+        chosen = [case for case in every if any(case.name.startswith(w) for w in wanted)]
         if not chosen:
-            raise SystemExit(f"--only {only}: no case matches ({', '.join(c.name for c in cases())})")
+            raise SystemExit(f"--only {only}: no case matches ({', '.join(c.name for c in every)})")
     return chosen
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from .errors import ParameterError
 from .framebuffer import Framebuffer
+from .gl.programs import MODES  # noqa: F401  (the GL renderer's input modes, compared here too)
 from .image_io import to_unorm8
 
 #: Acceptance of issue 4 per input mode (against llvmpipe).
@@ -322,8 +323,9 @@ EXCEPTIONS = {
     ("normals", "full"): {"unorm8_identical_fraction_min": None, "unorm8_identical_fraction_excluding_ties_min": 0.999},
 }
 
-#: Input modes of the GL renderer, the default first.
-MODES = ("shared", "full")
+#: The input mode a numpy-vs-GL comparison uses unless told (one of :data:`MODES`, the GL
+#: renderer's input modes; render_gl itself defaults to "full").
+DEFAULT_MODE = "shared"
 #: Pixels of each list shown in a text report.
 PIXELS_IN_REPORT = 10
 
@@ -420,16 +422,25 @@ class SceneComparison:
         magenta."""
         return heat_map(self.difference(), scale, self.reference.coverage != self.candidate.coverage)
 
-    def side_by_side(self, scale: float | None = None) -> np.ndarray:
+    def side_by_side(self, scale: float | None = None, heat: np.ndarray | None = None) -> np.ndarray:
         """(H', W', 3) uint8: numpy | GL | difference heat map, labelled, with the scene's name and
-        the renderer above and the verdict below (softraster.figures.contact_sheet)."""
-        return self.side_by_side_sheet(scale).image
+        the renderer above and the verdict below (softraster.figures.contact_sheet). ``heat``:
+        see :meth:`side_by_side_sheet`."""
+        return self.side_by_side_sheet(scale, heat).image
 
-    def side_by_side_sheet(self, scale: float | None = None):
-        """The :class:`softraster.figures.Sheet` of :meth:`side_by_side` (image and panel boxes)."""
+    def side_by_side_sheet(self, scale: float | None = None, heat: np.ndarray | None = None):
+        """The :class:`softraster.figures.Sheet` of :meth:`side_by_side` (image and panel boxes).
+
+        heat: the heat map image of :meth:`heat_map` when the caller has it already (it is then
+        used as it is, and ``scale`` must be the scale it was drawn at); None draws it here."""
         from .figures import contact_sheet, panel_image
 
-        heat, used = self.heat_map(scale)
+        if heat is None:
+            heat, used = self.heat_map(scale)
+        elif scale is None:
+            raise ParameterError("scale", "the scale the given heat map was drawn at (heat_map's second value)", scale)
+        else:
+            used = float(scale)
         width, height = self.size
         labels = ["numpy (softraster)", f"GL ({self.mode})", f"|difference|, white = {used:.3g}"]
         verdict = "PASS" if self.passed else "FAIL: " + "; ".join(self.failures)
@@ -508,55 +519,72 @@ class SceneComparison:
         heat, used = self.heat_map(scale)
         paths = {"diff": f"{stem}.diff.png", "side_by_side": f"{stem}.side_by_side.png"}
         save_png(heat, paths["diff"])
-        save_png(self.side_by_side(used), paths["side_by_side"])
+        save_png(self.side_by_side(used, heat), paths["side_by_side"])
         return paths
 
 
 def check_comparison(name, shading: str, mode: str, reference: Framebuffer, candidate: Framebuffer,
-                     tolerances=None, label: str | None = None, path: str | None = None) -> SceneComparison:
+                     tolerances=None, label: str | None = None, path: str | None = None, *,
+                     resolved: dict | None = None) -> SceneComparison:
     """Measure ``candidate`` (GL) against ``reference`` (numpy) and check the tolerances
-    (:func:`resolve_tolerances` of ``shading``, ``mode`` and ``tolerances``)."""
-    resolved = resolve_tolerances(shading, mode, tolerances)
+    (:func:`resolve_tolerances` of ``shading``, ``mode`` and ``tolerances``).
+
+    resolved: tolerances already resolved (what :func:`resolve_tolerances` returned), checked as
+    they are instead of resolving ``tolerances`` again (pass one or the other)."""
+    if resolved is None:
+        resolved = resolve_tolerances(shading, mode, tolerances)
+    elif tolerances is not None:
+        raise ParameterError("tolerances", "None when resolved tolerances are given", tolerances)
     metrics = compare_framebuffers(reference, candidate)
     return SceneComparison(name=name, label=label, path=path, shading=shading, mode=mode, tolerances=resolved,
                            metrics=metrics, failures=tolerance_failures(metrics, tolerances=resolved),
                            reference=reference, candidate=candidate)
 
 
-def compare_scene(scene, mode: str = "shared", tolerances=None, label: str | None = None) -> SceneComparison:
+def compare_scene(scene, mode: str = DEFAULT_MODE, tolerances=None, label: str | None = None, *,
+                  resolved: dict | None = None) -> SceneComparison:
     """Render a :class:`softraster.scene.Scene` with numpy and with GL (input ``mode``) and
-    compare. Raises GLUnavailableError without OpenGL."""
-    if mode not in MODES:
-        raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
-    resolve_tolerances(scene.shading, mode, tolerances)  # bad tolerances fail before rendering
-    candidate = scene.render(backend="gl", mode=mode)
-    reference = scene.render()
-    return check_comparison(scene.name, scene.shading, mode, reference, candidate, tolerances, label, scene.path)
+    compare (:func:`compare_render` of the scene's parameters). Raises GLUnavailableError without
+    OpenGL. resolved: see :func:`check_comparison`."""
+    return compare_render(scene.mesh, scene.camera, scene.size, scene.shading, scene.model, scene.cull,
+                          scene.background, list(scene.lights), scene.material, mode=mode, tolerances=tolerances,
+                          name=scene.name, label=label, path=scene.path, resolved=resolved)
 
 
 def compare_render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cull: str = "none",
-                   background=(0.0, 0.0, 0.0, 1.0), light=None, material=None, *, mode: str = "shared",
-                   tolerances=None, name: str | None = None) -> SceneComparison:
-    """:func:`compare_scene` for the arguments of :func:`softraster.render` instead of a Scene."""
+                   background=(0.0, 0.0, 0.0, 1.0), light=None, material=None, *, mode: str = DEFAULT_MODE,
+                   tolerances=None, name: str | None = None, label: str | None = None, path: str | None = None,
+                   resolved: dict | None = None) -> SceneComparison:
+    """Render with GL (input ``mode``) and with numpy, the arguments of :func:`softraster.render`,
+    and compare (:func:`check_comparison`). The tolerances are resolved (and bad ones fail)
+    before anything is rendered, unless ``resolved`` gives them already resolved. Raises
+    GLUnavailableError without OpenGL."""
     from .gl import render_gl
     from .pipeline import render
 
     if mode not in MODES:
         raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
-    resolve_tolerances(shading, mode, tolerances)
+    if resolved is None:
+        resolved = resolve_tolerances(shading, mode, tolerances)
+    elif tolerances is not None:
+        raise ParameterError("tolerances", "None when resolved tolerances are given", tolerances)
     arguments = dict(model=model, cull=cull, background=background, light=light, material=material)
     candidate = render_gl(mesh, camera, size, shading, mode=mode, **arguments)
     reference = render(mesh, camera, size, shading, **arguments)
-    return check_comparison(name or getattr(mesh, "name", "mesh"), shading, mode, reference, candidate, tolerances)
+    return check_comparison(name or getattr(mesh, "name", "mesh"), shading, mode, reference, candidate, label=label,
+                            path=path, resolved=resolved)
 
 
 def scene_file_scenes(path) -> list[tuple[str | None, object]]:
     """(label, Scene) of a scene file: [(None, scene)] for a plain scene, one (panel label, Scene)
     per panel for a figure file (a ``[figure]`` table; the panels' scenes are named
     ``<figure>#<k>``, see softraster.figures.load_figure). SceneError for a bad file."""
-    from .figures import is_figure_file, load_figure
-    from .scene import load_scene
+    from .figures import figure_from_data, is_figure_data
+    from .scene import load_scene_data, scene_from_dict
 
-    if is_figure_file(path):
-        return [(panel.label, panel.scene) for panel in load_figure(path).panels]
-    return [(None, load_scene(path))]
+    path = os.fspath(path)
+    data = load_scene_data(path)  # parsed once, then a figure or a plain scene (as load_scene builds it)
+    if is_figure_data(data):
+        return [(panel.label, panel.scene) for panel in figure_from_data(data, path).panels]
+    stem = os.path.splitext(os.path.basename(path))[0]
+    return [(None, scene_from_dict(data, path=path, folder=os.path.dirname(os.path.abspath(path)), name=stem))]

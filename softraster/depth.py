@@ -640,11 +640,12 @@ def precision_summary(near: float, far: float, fraction: float = 0.1, step: floa
     grid = np.geomspace(n, f, 1025) if n > 0 else np.linspace(n, f, 1025)
     per_format = {}
     for fmt in formats:
+        error = np.abs(storage_error(grid, n, f, fmt, projection))
         entry = {
             "resolution_near": float(resolution(n, n, f, fmt, projection)),
             "resolution_far": float(resolution(f, n, f, fmt, projection)),
-            "max_abs_error": float(np.max(np.abs(storage_error(grid, n, f, fmt, projection)))),
-            "max_rel_error": float(np.max(np.abs(storage_error(grid, n, f, fmt, projection)) / np.maximum(grid, 1e-300))),
+            "max_abs_error": float(np.max(error)),
+            "max_rel_error": float(np.max(error / np.maximum(grid, 1e-300))),
         }
         limit = limit_distance(step, n, f, fmt, projection)
         entry["limit_distance"] = None if math.isinf(limit) else limit

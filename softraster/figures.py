@@ -158,7 +158,13 @@ def load_figure(path, size=None) -> Figure:
     SceneError when the file has no [figure] table.
     """
     path = os.fspath(path)
-    data = load_scene_data(path)
+    return figure_from_data(load_scene_data(path), path, size)
+
+
+def figure_from_data(data: dict, path, size=None) -> Figure:
+    """:func:`load_figure` of a figure file already parsed: ``data`` (its TOML, from
+    :func:`softraster.scene.load_scene_data`) read from ``path``."""
+    path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     name = os.path.splitext(os.path.basename(path))[0]
     base = scene_from_dict(data, path=path, folder=folder, name=name)
@@ -197,10 +203,15 @@ def default_scenes_folder() -> pathlib.Path:
     return beside if beside.is_dir() else pathlib.Path("scenes")
 
 
+def is_figure_data(data: dict) -> bool:
+    """Whether parsed scene-file TOML has a [figure] table."""
+    return isinstance(data.get("figure"), dict)
+
+
 def is_figure_file(path) -> bool:
     """Whether a .toml file has a [figure] table (False for unreadable or malformed files)."""
     try:
-        return isinstance(load_scene_data(path).get("figure"), dict)
+        return is_figure_data(load_scene_data(path))
     except SceneError:
         return False
 
@@ -213,12 +224,27 @@ def list_scene_files(folder) -> list[str]:
                   if name.lower().endswith(".toml") and os.path.isfile(os.path.join(folder, name)))
 
 
-def find_figures(folder) -> list[str]:
-    """The figure files (.toml with a [figure] table) of ``folder``, sorted by name."""
+def find_figure_data(folder) -> dict[str, dict]:
+    """{path: parsed TOML} of the figure files (.toml with a [figure] table) of ``folder``,
+    sorted by name (unreadable or malformed files are not figures); each file is parsed once,
+    for :func:`figure_from_data`."""
     folder = os.fspath(folder)
     if not os.path.isdir(folder):
         raise SceneError(f"{folder}: no such scenes folder")
-    return [path for path in list_scene_files(folder) if is_figure_file(path)]
+    found = {}
+    for path in list_scene_files(folder):
+        try:
+            data = load_scene_data(path)
+        except SceneError:
+            continue
+        if is_figure_data(data):
+            found[path] = data
+    return found
+
+
+def find_figures(folder) -> list[str]:
+    """The figure files (.toml with a [figure] table) of ``folder``, sorted by name."""
+    return list(find_figure_data(folder))
 
 
 def select_figures(paths: list[str], only) -> list[str]:

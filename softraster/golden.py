@@ -949,10 +949,12 @@ def _short(value) -> str:
     return text if len(text) <= 24 else text[:12] + "..."
 
 
-def entry_scene(scene_file: str, name: str) -> Scene:
+def entry_scene(scene_file: str, name: str, scenes: list | None = None) -> Scene:
     """The scene of a manifest entry: the scene of a plain scene file, or the panel named ``name``
-    of a figure file (SceneError when the figure has no such panel any more)."""
-    scenes = scene_file_scenes(scene_file)
+    of a figure file (SceneError when the figure has no such panel any more). scenes: the file's
+    :func:`softraster.compare.scene_file_scenes`, when loaded already (None: load it)."""
+    if scenes is None:
+        scenes = scene_file_scenes(scene_file)
     if len(scenes) == 1 and scenes[0][0] is None:
         return scenes[0][1]
     for _, scene in scenes:
@@ -982,10 +984,15 @@ def _check_one(task: dict) -> dict:
         if digest != entry["scene_sha256"]:
             fail("scene_changed", f"scene file changed: {scene_path} (sha256 {entry['scene_sha256'][:12]}... in the "
                                   f"manifest, {digest[:12]}... now)")
-        try:
-            scene = entry_scene(scene_path, entry["name"])
-        except SoftrasterError as error:
-            fail("scene_error", f"scene cannot be loaded: {error}")
+        if task.get("scene") is not None:  # loaded by check(), once per scene file
+            scene = task["scene"]
+        elif task.get("scene_error") is not None:
+            fail("scene_error", f"scene cannot be loaded: {task['scene_error']}")
+        else:
+            try:
+                scene = entry_scene(scene_path, entry["name"])
+            except SoftrasterError as error:
+                fail("scene_error", f"scene cannot be loaded: {error}")
     stored = None
     for kind in ("png", "npz"):
         output = entry["outputs"][kind]
@@ -1028,6 +1035,28 @@ def _check_one(task: dict) -> dict:
     return result
 
 
+def _entry_scenes(entries, folder: str) -> list[tuple[Scene | None, str | None]]:
+    """(Scene, None) or (None, why it cannot be loaded) per manifest entry, loading each scene file
+    once (the entries of a figure's panels share their file); (None, None) for a missing file."""
+    files, result = {}, []
+    for entry in entries:
+        path = _resolve(entry["scene_file"], folder)
+        if path not in files:
+            try:
+                files[path] = scene_file_scenes(path) if os.path.isfile(path) else None
+            except SoftrasterError as error:
+                files[path] = error
+        scenes = files[path]
+        if scenes is None or isinstance(scenes, SoftrasterError):
+            result.append((None, None if scenes is None else str(scenes)))
+            continue
+        try:
+            result.append((entry_scene(path, entry["name"], scenes), None))
+        except SoftrasterError as error:
+            result.append((None, str(error)))
+    return result
+
+
 def check(folder, *, tolerances: dict | None = None, backend: str | None = None, jobs: int = 1,
           progress=None) -> CheckReport:
     """Re-render every scene of the golden folder's manifest and compare with the stored arrays.
@@ -1048,8 +1077,9 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
             from .gl import gl_context
 
             gl_context()  # no OpenGL is bad input (GLUnavailableError), as for softraster compare
-        tasks = [{"entry": entry, "folder": folder, "tolerances": tolerances, "backend": backend}
-                 for entry in manifest["scenes"]]
+        tasks = [{"entry": entry, "folder": folder, "tolerances": tolerances, "backend": backend, "scene": scene,
+                  "scene_error": error}
+                 for entry, (scene, error) in zip(manifest["scenes"], _entry_scenes(manifest["scenes"], folder))]
         results = run_tasks(_check_one, tasks, jobs, progress, [e["name"] for e in manifest["scenes"]])
     return CheckReport(folder=folder, format_version=manifest["format_version"],
                        made_by=str(manifest.get("softraster_version", "?")), tolerances=tolerances, scenes=results)

@@ -83,6 +83,19 @@ def test_resolve_tolerances_dicts_specs_profiles():
         resolve_tolerances("phong", "shared", ["color_max_abs=small"])
 
 
+def test_one_tuple_of_modes_and_compare_default():
+    """compare's modes are the GL renderer's (softraster.gl.programs.MODES); its default is its own."""
+    from softraster import compare
+    from softraster.gl import programs
+
+    assert compare.MODES is programs.MODES and compare.DEFAULT_MODE == "shared" in compare.MODES
+    assert set(compare.MODES) == set(TOLERANCES)
+    with pytest.raises(sr.ParameterError, match="'full' or 'shared'"):
+        programs.shader_source("surface.vert", "half")
+    with pytest.raises(sr.ParameterError):  # before anything is rendered: needs no GL
+        compare_scene(small(ICOSPHERE), "half")
+
+
 def test_scene_file_scenes_expands_figures():
     plain = scene_file_scenes(ICOSPHERE)
     assert [(label, scene.name) for label, scene in plain] == [(None, "icosphere_flat")]
@@ -158,10 +171,15 @@ def test_side_by_side_panels_are_numpy_gl_and_the_heat_map():
 
     scene = small(ICOSPHERE, size=(70, 50))
     comparison = compare_scene(scene, "full")
+    assert comparison.name == scene.name and comparison.path == scene.path and comparison.label is None
+    assert comparison.tolerances == resolve_tolerances(scene.shading, "full")
     heat, scale = comparison.heat_map()
     assert heat.shape == (50, 70, 3) and scale == comparison.metrics["color_max_abs"] > 0  # no mismatches here
     sheet = comparison.side_by_side_sheet()
     np.testing.assert_array_equal(sheet.image, comparison.side_by_side())
+    np.testing.assert_array_equal(comparison.side_by_side(scale, heat), sheet.image)  # a heat map given is used
+    with pytest.raises(sr.ParameterError):
+        comparison.side_by_side(heat=heat)  # without the scale it was drawn at
     panels = [sheet.image[y0:y1, x0:x1] for x0, y0, x1, y1 in sheet.boxes]
     assert [panel.shape for panel in panels] == [(50, 70, 3)] * 3
     arguments = (scene.mesh, scene.camera, scene.size, scene.shading, scene.model, scene.cull, scene.background,
@@ -321,3 +339,11 @@ def test_exact_depth_ties_are_counted_and_accepted():
     assert f"{metrics['covered_both']} exact depth ties" in comparison.report()
     strict = check_comparison("ties", "depth", "shared", reference, candidate, {"triangle_id_mismatches": 0})
     assert strict.failures == [f"triangle_id_mismatches = {metrics['covered_both']} > 0"]
+    # tolerances resolved once (as softraster compare does) are checked as they are: a dropped
+    # bound stays dropped, and they come with no overrides to resolve again
+    resolved = resolve_tolerances("depth", "shared", {"triangle_id_mismatches": 0, "depth_max_abs": None})
+    again = check_comparison("ties", "depth", "shared", reference, candidate, resolved=resolved)
+    assert again.tolerances == resolved and "depth_max_abs" not in again.tolerances
+    assert again.failures == strict.failures
+    with pytest.raises(sr.ParameterError):
+        check_comparison("ties", "depth", "shared", reference, candidate, {"color_max_abs": 0}, resolved=resolved)

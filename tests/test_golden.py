@@ -484,6 +484,27 @@ def test_a_figure_file_gives_one_golden_per_panel(scenes, tmp_path):
                for f in failed["pair#2"]["failures"])
 
 
+def test_check_loads_each_scene_file_once(scenes, tmp_path, monkeypatch):
+    """A figure's panels share their scene file: check loads it once for all its entries, in the
+    parent (a worker gets the Scene in its task), with --jobs too."""
+    (scenes / "pair.toml").write_text(FIGURE)
+    out = tmp_path / "goldens"
+    golden.generate([scenes], out)
+    loads = []
+    real = golden.scene_file_scenes
+
+    def counting(path):
+        loads.append(os.path.basename(path))
+        return real(path)
+
+    monkeypatch.setattr(golden, "scene_file_scenes", counting)
+    for jobs in (1, 2):
+        loads.clear()
+        report = golden.check(out, jobs=jobs)
+        assert report.passed and len(report.scenes) == 5
+        assert sorted(loads) == ["ball.toml", "facets.toml", "pair.toml", "ring.toml"]
+
+
 def test_written_files_have_the_permissions_of_plain_files(scenes, tmp_path):
     """atomic_write's temporary file is 0600 (mkstemp); what it leaves is 0666 less the umask."""
     from softraster.image_io import save_png

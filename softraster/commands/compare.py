@@ -16,7 +16,7 @@ import json
 import os
 import sys
 
-from ..compare import MODES, compare_scene, resolve_tolerances, scene_file_scenes, summary
+from ..compare import DEFAULT_MODE, MODES, compare_scene, resolve_tolerances, scene_file_scenes, summary
 from ..figures import slug
 from ..image_io import atomic_write, make_folder
 from .common import add_json, add_progress, add_scene_overrides, apply_overrides, progress
@@ -38,7 +38,7 @@ def add_parser(subparsers) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("scenes", nargs="+", metavar="SCENE", help="scene .toml file (figure files too) or folder of them")
-    parser.add_argument("--mode", choices=MODES, default="shared",
+    parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
                         help="GL input: 'shared' (GL gets softraster's clip coordinates) or 'full' (GL's vertex "
                         "shader transforms)")
     parser.add_argument("--out", metavar="DIR",
@@ -86,15 +86,15 @@ def run(arguments: argparse.Namespace) -> int:
     from ..gl import renderer_info
 
     items = load_comparisons(arguments.scenes, arguments)
-    for _, scene in items:  # bad tolerances are bad input, found before anything is rendered
-        resolve_tolerances(scene.shading, arguments.mode, arguments.tolerance)
+    # bad tolerances are bad input, found before anything is rendered; resolved once, used as they are
+    resolved = [resolve_tolerances(scene.shading, arguments.mode, arguments.tolerance) for _, scene in items]
     info = renderer_info()  # GLUnavailableError (status 2) before the first numpy render
     folder = make_folder(arguments.out) if arguments.out else None
     bar = progress(arguments, len(items), "compare")
     comparisons, documents = [], []
     try:
-        for (label, scene), stem in zip(items, output_stems(scene.name for _, scene in items)):
-            comparison = compare_scene(scene, arguments.mode, arguments.tolerance, label=label)
+        for (label, scene), tolerances, stem in zip(items, resolved, output_stems(scene.name for _, scene in items)):
+            comparison = compare_scene(scene, arguments.mode, label=label, resolved=tolerances)
             document = comparison.to_json()
             if folder is not None:
                 document["images"] = comparison.write_images(folder, stem=stem)

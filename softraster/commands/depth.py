@@ -71,13 +71,14 @@ def table(near: float, far: float, samples: int = 11, spacing: str = "linear", p
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):  # inf where float32 runs out
         depth = D.to_depth(d, near, far, projection)
         depth32 = D.to_depth(d.astype(np.float32), near, far, projection)
+        linearized = D.to_distance(depth, near, far, projection)
         columns = {
             "distance": d,
             "depth": depth,
             "depth_float32": depth32.astype(np.float64),
-            "linearized": D.to_distance(depth, near, far, projection),
+            "linearized": linearized,
             "linearized_float32": D.to_distance(depth32, near, far, projection).astype(np.float64),
-            "z_prime": D.to_distance(depth, near, far, projection) / far,
+            "z_prime": linearized / far,
         }
         formats = {}
         for fmt in D.FORMATS:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 
 from ..errors import SceneError
-from ..figures import default_scenes_folder, find_figures, load_figure, select_figures, write_figure
+from ..figures import default_scenes_folder, figure_from_data, find_figure_data, select_figures, write_figure
 from ..image_io import make_folder
 from .common import add_progress, progress, size_argument
 
@@ -37,13 +37,14 @@ def add_parser(subparsers) -> None:
 
 def run(arguments: argparse.Namespace) -> int:
     folder = arguments.scenes or str(default_scenes_folder())
-    paths = select_figures(find_figures(folder), arguments.only)
+    found = find_figure_data(folder)  # each file parsed once, built below from what was parsed
+    paths = select_figures(list(found), arguments.only)
     if not paths:
         raise SceneError(f"{folder}: no figure files (.toml with a [figure] table)")
     figures, problems = [], []
     for path in paths:  # load (and validate) everything before rendering anything
         try:
-            figures.append(load_figure(path, size=arguments.size))
+            figures.append(figure_from_data(found[path], path, size=arguments.size))
         except SceneError as error:
             problems.append(str(error))
     if problems:

@@ -37,7 +37,9 @@ PROGRAMS = {
     "normals": ("surface.vert", None, "normals.frag"),
 }
 
-#: The input modes: "full" (GL's vertex shader computes the clip coordinates) and "shared".
+#: The input modes, the one tuple of them (softraster.compare and the renderer use it): "full"
+#: (GL's vertex shader computes the clip coordinates; render_gl's default) and "shared" (GL gets
+#: softraster's clip coordinates).
 MODES = ("full", "shared")
 
 _INCLUDE = re.compile(r'^[ \t]*#include[ \t]+"([^"]+)"[ \t]*$', re.MULTILINE)
@@ -46,7 +48,7 @@ _INCLUDE = re.compile(r'^[ \t]*#include[ \t]+"([^"]+)"[ \t]*$', re.MULTILINE)
 def shader_source(name: str, mode: str, _seen: tuple[str, ...] = ()) -> str:
     """The text of shader file ``name`` with its includes substituted, for input ``mode``."""
     if mode not in MODES:
-        raise ParameterError("mode", "'full' or 'shared'", mode)
+        raise ParameterError("mode", " or ".join(repr(m) for m in MODES), mode)
     if name == "vertex_stage.glsl":
         name = f"vertex_{mode}.glsl"
     if name in _seen:
