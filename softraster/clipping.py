@@ -208,8 +208,9 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray) -> ClippedTriangles:
     kept = np.flatnonzero(inside)
     dropped = int(faces.shape[0] - finite.sum())
     if crossing.size == 0:  # nothing to clip: the faces pass in order
+        kept_faces = faces if kept.size == faces.shape[0] else faces[kept]
         return ClippedTriangles(
-            clip=np.take(clip, faces[kept], axis=0), weights=None, face=kept,
+            clip=np.take(clip, kept_faces, axis=0), weights=None, face=kept,
             created=np.zeros((kept.size, 3), bool), dropped_nonfinite=dropped,
         )
     position, varying, count = clip_polygons(clip[faces[crossing]], codes[crossing])

@@ -127,8 +127,11 @@ def setup_triangles(
         keep &= area > 0
     elif cull == "front":
         keep &= area < 0
-    if not keep.all():
-        fixed, area, window = fixed[keep], area[keep], window[keep]
+    w = clipped.clip[..., 3]
+    weights, face = clipped.weights, clipped.face
+    if not keep.all():  # (copies only when something is dropped)
+        fixed, area, window, w, face = fixed[keep], area[keep], window[keep], w[keep], face[keep]
+        weights = None if weights is None else weights[keep]
     front = area > 0
     return SetupTriangles(
         fixed=fixed,
@@ -136,7 +139,7 @@ def setup_triangles(
         area=np.abs(area),
         window=window,
         depth_plane=depth_plane(window, swap_first_two=front),
-        inv_w=1.0 / clipped.clip[keep][..., 3].astype(np.float64),
-        weights=None if clipped.weights is None else clipped.weights[keep],
-        face=clipped.face[keep],
+        inv_w=1.0 / w.astype(np.float64),
+        weights=weights,
+        face=face,
     )
