@@ -53,21 +53,27 @@ def fma32(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     The product of two float32 is exact in float64, the sum is not always: rounding it to
     float64 and then to float32 rounds twice, which differs from one rounding only when the
     float64 sum is inexact and falls exactly halfway between two float32 (or is tiny). Those
-    few sums are rounded to *odd* instead (moved to the neighbour with an odd last bit), after
-    which the rounding to float32 is the correct one (53 >= 24 + 2 bits).
+    few sums (found by their bits first, then checked with TwoSum) are rounded to *odd* instead
+    (moved to the neighbour with an odd last bit), after which the rounding to float32 is the
+    correct one (53 >= 24 + 2 bits).
     """
     product = a.astype(np.float64) * b.astype(np.float64)
     addend = np.asarray(c, dtype=np.float64)
-    total = product + addend
-    back = total - product  # TwoSum: the exact error of the float64 sum
-    error = (product - (total - back)) + (addend - back)
+    total = np.asarray(product + addend)
     low_bits = total.view(np.int64) & ((1 << 29) - 1)  # the 29 float64 bits float32 drops
-    # double rounding can only strike an inexact sum exactly halfway between two float32 (or a
-    # tiny one, where float32 has fewer bits): round those to odd, away from the midpoint
-    suspect = (error != 0) & ((low_bits == (1 << 28)) | (np.abs(total) < _FLOAT32_TINY))
-    if np.any(suspect):
-        total = np.where(suspect & ((total.view(np.int64) & 1) == 0),
-                         np.nextafter(total, np.where(error > 0, np.inf, -np.inf)), total)
+    # double rounding can only strike a sum exactly halfway between two float32 (or a tiny one,
+    # where float32 has fewer bits), and only if it is inexact: find those, round them to odd
+    suspect = np.flatnonzero((low_bits == (1 << 28)) | (np.abs(total) < _FLOAT32_TINY))
+    if suspect.size:
+        p = np.broadcast_to(product, total.shape).reshape(-1)[suspect]
+        q = np.broadcast_to(addend, total.shape).reshape(-1)[suspect]
+        t = total.reshape(-1)[suspect]
+        back = t - p  # TwoSum: the exact error of the float64 sum
+        error = (p - (t - back)) + (q - back)
+        nudge = (error != 0) & ((t.view(np.int64) & 1) == 0)
+        if nudge.any():
+            total = np.array(total)  # a contiguous copy, so that reshape(-1) is a view
+            total.reshape(-1)[suspect[nudge]] = np.nextafter(t[nudge], np.where(error[nudge] > 0, np.inf, -np.inf))
     return total.astype(np.float32)
 
 
