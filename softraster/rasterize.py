@@ -113,11 +113,13 @@ def tiles(bounds: np.ndarray):
     if triangle.size < nonempty.size:
         extent, origin = extent[nonempty], origin[nonempty]
     # exact sides for small boxes (no wasted samples), powers of two up to TILE above
-    shape = np.where(extent <= EXACT_SIDE, extent, np.minimum(_next_power_of_two(extent), TILE))  # (T', 2)
+    big = extent > EXACT_SIDE
+    if not big.any():  # every box is one tile of its own size (small triangles, the common case)
+        return triangle, origin[:, 0], origin[:, 1], extent
+    shape = extent.copy()
+    shape[big] = np.minimum(_next_power_of_two(extent[big]), TILE)  # (T', 2)
     count = -(-extent // shape)  # tiles across, up
     per_triangle = count[:, 0] * count[:, 1]
-    if np.all(per_triangle == 1):  # every box is one tile (small triangles, the common case)
-        return triangle, origin[:, 0], origin[:, 1], shape
     item_triangle = np.repeat(np.arange(triangle.size), per_triangle)
     first = np.cumsum(per_triangle) - per_triangle
     local = np.arange(item_triangle.size) - first[item_triangle]
