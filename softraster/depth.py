@@ -509,11 +509,7 @@ def resolution(distance, near: float, far: float, fmt: str, projection: str = "p
     (first order; agrees with "exact" to a relative 1e-5 or better except where the
     float32 spacing changes, at powers of two, where it may differ by a factor up to 2).
     """
-    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
-    fmt, projection = _format(fmt), _projection(projection)
-    d, _ = _array("distance", distance, positive=projection != "orthographic")
-    d = d.astype(np.float64)
-    s = _stored_value(d, n, f, fmt, projection)
+    d, n, f, fmt, projection, s = _stored(distance, near, far, fmt, projection)
     if method == "exact":
         lo, hi = _bucket(s, fmt)
         return _distance_width(lo, hi, n, f, fmt, projection)[()]
@@ -523,6 +519,15 @@ def resolution(distance, near: float, far: float, fmt: str, projection: str = "p
     raise ParameterError("method", "'exact' or 'analytic'", method)
 
 
+def _stored(distance, near, far, fmt, projection):
+    """Validated (distance float64, n, f, fmt, projection) and the value ``fmt`` stores for it."""
+    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
+    fmt, projection = _format(fmt), _projection(projection)
+    d, _ = _array("distance", distance, positive=projection != "orthographic")
+    d = d.astype(np.float64)
+    return d, n, f, fmt, projection, _stored_value(d, n, f, fmt, projection)
+
+
 def storage_error(distance, near: float, far: float, fmt: str, projection: str = "perspective"):
     """Signed error (float64, same shape) of the distance read back from a ``fmt`` buffer.
 
@@ -530,11 +535,7 @@ def storage_error(distance, near: float, far: float, fmt: str, projection: str =
     mappings evaluated exactly in float64: the error the storage alone causes. Divide by
     ``distance`` for the relative error.
     """
-    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
-    fmt, projection = _format(fmt), _projection(projection)
-    d, _ = _array("distance", distance, positive=projection != "orthographic")
-    d = d.astype(np.float64)
-    s = _stored_value(d, n, f, fmt, projection)
+    d, n, f, fmt, projection, s = _stored(distance, near, far, fmt, projection)
     if fmt == "reversed_float32":
         stored = np.clip(s, 0.0, 1.0).astype(np.float32).astype(np.float64)
     else:

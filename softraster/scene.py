@@ -75,7 +75,7 @@ import numpy as np
 
 from .camera import Camera
 from .conventions import validate_size
-from .errors import ParameterError, SceneError, SoftrasterError
+from .errors import SceneError, SoftrasterError
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight
 from .mesh import Mesh, load_mesh

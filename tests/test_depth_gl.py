@@ -213,7 +213,7 @@ def test_gl_depth_buffer_is_unorm24_with_steps_of_one_over_two_to_the_24_minus_o
     float32-arithmetic conversion (encode(..., arithmetic="float32")) on llvmpipe."""
     # ask the driver: DEPTH_COMPONENT24, 24 bits, GL_UNSIGNED_NORMALIZED
     assert minimal.depth_format() == {"internal format": 0x81A6, "depth bits": 24, "depth type": 0x8C17}
-    fragcoord, stored, exact_match, total = [], [], 0, 0
+    fragcoord, stored = [], []
     for distance in (1.55, 1.6, 1.8, 2.0, 2.5, 3.0, 5.0, 8.0, 12.0, 19.0):
         for yaw in (0.0, 0.01, 1.0, 20.0):
             copy, readback = minimal.draw(PLANE, CAMERA, _plane_model(distance, yaw))

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 import softraster as sr
-from softraster.compare import EXCEPTIONS, TOLERANCES, compare_framebuffers, scene_file_scenes, summary, tolerance_failures
+from softraster.compare import TOLERANCES, compare_framebuffers, scene_file_scenes, summary, tolerance_failures
 from softraster.compare import tolerances_for as compare_tolerances_for
 from softraster.testing import running_in_ci
 from softraster.vertex import VertexOutput
