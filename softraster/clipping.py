@@ -53,23 +53,32 @@ MAX_POLYGON = 3 + len(CLIP_PLANES)
 
 @dataclass(frozen=True)
 class ClippedTriangles:
-    """The triangles that leave the clipper, in draw order (face order, then fan order).
+    """The triangles that leave the clipper, in draw order (face order, then fan order), as
+    corners indexing a vertex table, so that the triangle setup transforms each vertex once.
 
-    clip (T, 3, 4) float32: clip coordinates of the three corners, all inside the view volume
+    vertices (V', 4) float32: clip coordinates; the mesh's V vertices first, then the corners
+        of the clipped pieces (3 rows per piece, copies of mesh vertices included).
+    corners (T, 3) int64: rows of ``vertices``; every corner is inside the view volume
         (w >= 0; a corner can have w = 0 only when x = y = z = 0 too, and setup drops it).
+    created (V',) bool: rows made by the clipper (the others hold a mesh vertex's own values).
     weights (T, 3, 3) float64 or None: ``weights[t, k]`` are the barycentric weights of corner k
         with respect to the *original* face's three vertices (a unit row for an unclipped
         corner); None when no face needed clipping (the identity everywhere).
     face (T,) int64: the mesh face each triangle comes from.
-    created (T, 3) bool: corners made by the clipper (the others are mesh vertices).
     dropped_nonfinite: number of faces dropped because a vertex is NaN or infinite.
     """
 
-    clip: np.ndarray
+    vertices: np.ndarray
+    corners: np.ndarray
+    created: np.ndarray
     weights: np.ndarray | None
     face: np.ndarray
-    created: np.ndarray
     dropped_nonfinite: int = 0
+
+    @property
+    def clip(self) -> np.ndarray:
+        """(T, 3, 4) float32: the clip coordinates of each triangle's corners."""
+        return np.take(self.vertices, self.corners, axis=0)
 
 
 def plane_distances(vertices: np.ndarray) -> np.ndarray:
@@ -208,23 +217,23 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray) -> ClippedTriangles:
     kept = np.flatnonzero(inside)
     dropped = int(faces.shape[0] - finite.sum())
     if crossing.size == 0:  # nothing to clip: the faces pass in order
-        kept_faces = faces if kept.size == faces.shape[0] else faces[kept]
         return ClippedTriangles(
-            clip=np.take(clip, kept_faces, axis=0), weights=None, face=kept,
-            created=np.zeros((kept.size, 3), bool), dropped_nonfinite=dropped,
+            vertices=clip, corners=faces if kept.size == faces.shape[0] else faces[kept],
+            created=np.zeros(clip.shape[0], bool), weights=None, face=kept, dropped_nonfinite=dropped,
         )
     position, varying, count = clip_polygons(clip[faces[crossing]], codes[crossing])
     clipped_clip, clipped_varying, polygon = fan(position, varying, count)
+    pieces = polygon.size
     clipped_face = crossing[polygon]
     all_face = np.concatenate([kept, clipped_face])
     order = np.argsort(all_face, kind="stable")  # draw order = face order, fan order within a face
-    unclipped = np.zeros((kept.size, 3, 4))
-    unclipped[:, :, :3] = np.eye(3)
-    all_varying = np.concatenate([unclipped, clipped_varying])[order]
+    unclipped = np.broadcast_to(np.eye(3), (kept.size, 3, 3))
+    piece_rows = clip.shape[0] + np.arange(3 * pieces, dtype=np.int64).reshape(pieces, 3)
     return ClippedTriangles(
-        clip=np.concatenate([np.take(clip, faces[kept], axis=0), clipped_clip])[order],
-        weights=all_varying[..., :3],
+        vertices=np.concatenate([clip, clipped_clip.reshape(3 * pieces, 4)]),
+        corners=np.concatenate([faces[kept], piece_rows])[order],
+        created=np.concatenate([np.zeros(clip.shape[0], bool), clipped_varying[..., 3].reshape(-1) > 0]),
+        weights=np.concatenate([unclipped, clipped_varying[..., :3]])[order],
         face=all_face[order],
-        created=all_varying[..., 3] > 0,
         dropped_nonfinite=dropped,
     )

@@ -24,7 +24,7 @@ import numpy as np
 from .conventions import DEPTH_CLEAR
 from .interpolate import fragment_depth
 from .rasterize import FragmentChunk
-from .triangle_setup import SetupTriangles
+from .triangle_setup import SetupTriangles, take_triangles
 
 _CLEAR_KEY = np.int64(np.float32(DEPTH_CLEAR).view(np.int32)) << 32
 
@@ -69,7 +69,7 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
     buffer = np.full(pixel_count, _CLEAR_KEY, dtype=np.int64)
     tested = 0
     for chunk in chunks:
-        depth = fragment_depth(np.take(triangles.depth_plane, chunk.triangle, axis=0), chunk.column, chunk.row)
+        depth = fragment_depth(take_triangles(triangles.depth_plane, chunk.triangle), chunk.column, chunk.row)
         np.minimum.at(buffer, chunk.pixel, depth_keys(depth, chunk.triangle))
         tested += chunk.pixel.size
     pixel = np.flatnonzero((buffer & 0xFFFFFFFF) != 0)

@@ -10,7 +10,7 @@ import numpy as np
 from .conventions import window_pixels_to_image
 from .depth_test import Visible
 from .interpolate import original_barycentrics, perspective_barycentrics, screen_barycentrics
-from .triangle_setup import SetupTriangles
+from .triangle_setup import SetupTriangles, take_triangles
 
 
 @dataclass(frozen=True)
@@ -81,8 +81,9 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
     for start in range(0, visible.pixel.size, INTERPOLATION_BLOCK):
         part = slice(start, start + INTERPOLATION_BLOCK)
         winner, pixel = visible.triangle[part], visible.pixel[part]
-        screen = screen_barycentrics(np.take(triangles.window, winner, axis=0)[..., :2], pixel % width, pixel // width)
-        perspective = perspective_barycentrics(screen, np.take(triangles.inv_w, winner, axis=0))
+        row = pixel // width
+        screen = screen_barycentrics(take_triangles(triangles.window, winner)[..., :2], pixel - row * width, row)
+        perspective = perspective_barycentrics(screen, take_triangles(triangles.inv_w, winner))
         bary[part] = perspective if triangles.weights is None else original_barycentrics(
             perspective, np.take(triangles.weights, winner, axis=0)
         )

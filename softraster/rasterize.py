@@ -2,8 +2,8 @@
 
 Coordinates are the fixed-point ones of :mod:`softraster.triangle_setup`: pixel (i, j)
 has its centre at (i << 8, j << 8), y up. For a counter-clockwise triangle (v0, v1, v2)
-(clockwise ones are handled by negating their edge functions), edge k runs from ``a = v[k + 1]`` to ``b = v[k + 2]`` (indices mod 3), opposite corner k,
-and its edge function is::
+(clockwise ones are handled by negating their edge functions), edge k runs from ``a = v[k + 1]`` to
+``b = v[k + 2]`` (indices mod 3), opposite corner k, and its edge function is::
 
     E_k(p) = (b.x - a.x) (p.y - a.y) - (b.y - a.y) (p.x - a.x)        (exact in int64)
 
@@ -18,10 +18,11 @@ knows the rule: :func:`inclusive_edges`.
 
 Vectorisation: each triangle's pixel bounding box is cut into tiles of Sx x Sy pixels,
 Sx, Sy fitted to the box (its exact sides up to :data:`EXACT_SIDE`, powers of two up to
-:data:`TILE` above). Tiles of equal shape
-form a bucket, evaluated as one dense (tiles, Sy, Sx) block, chunked so that no block has
-more than :data:`BLOCK_SAMPLES` samples. Peak memory of this stage is about
-``80 bytes x BLOCK_SAMPLES`` (~ 84 MB) plus the fragments of one chunk.
+:data:`TILE` above). Tiles of equal shape form a bucket, evaluated as one dense boolean
+(Sy, Sx, tiles) block, sample-major so that numpy's inner loops run over the tiles, and chunked
+so that no block has more than :data:`BLOCK_SAMPLES` samples. Peak memory of this stage is about
+``60 bytes x BLOCK_SAMPLES`` (~ 63 MB, when every sample is covered) plus 15 int64 numbers per
+tile (the edge functions of the bucket-sorted tiles).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from typing import Iterator
 import numpy as np
 
 from .conventions import SUBPIXEL_BITS
-from .triangle_setup import SetupTriangles
+from .triangle_setup import SetupTriangles, take_triangles
 
 #: Largest tile side in pixels.
 TILE = 64
@@ -58,45 +59,52 @@ class FragmentChunk:
     triangle: np.ndarray
 
 
-def edge_planes(fixed: np.ndarray, orientation: np.ndarray) -> np.ndarray:
-    """Edge functions as E_k = A_k x + B_k y + C_k, for triangles (T, 3, 2) int64 of
-    orientation (T,) +1 / -1. A clockwise triangle's coefficients are negated, which is the
-    same edge run the other way: every triangle is then counter-clockwise to the rasterizer.
+def edge_functions(fixed: np.ndarray, orientation: np.ndarray, x0: np.ndarray, y0: np.ndarray):
+    """The three edge functions of triangles, each as its value at a pixel and its steps.
 
-    Returns (T, 3, 3) int64: [..., k, :] = (A_k, B_k, C_k), for x, y in fixed point.
+    fixed (N, 3, 2) int64 corners, orientation (N,) +1 / -1, x0, y0 (N,) int64: a pixel (i, j).
+    A clockwise triangle's edges are negated, which is the same edge run the other way: every
+    triangle is counter-clockwise to the rasterizer. The fill rule is folded in: a centre p is
+    covered when ``E_k(p) + inclusive_k > 0`` for k = 0, 1, 2.
+
+    Returns three lists of three (N,) int64 arrays, per edge k:
+    ``origin[k] = E_k(x0, y0) + inclusive_k``, ``step_x[k] = E_k(i + 1, j) - E_k(i, j)`` and
+    ``step_y[k] = E_k(i, j + 1) - E_k(i, j)``.
     """
-    x, y = fixed[..., 0], fixed[..., 1]
-    planes = np.empty(x.shape + (3,), np.int64)
-    for k in range(3):  # edge k runs from v[k + 1] to v[k + 2]
-        ax, ay = x[:, (k + 1) % 3], y[:, (k + 1) % 3]
-        dx = (x[:, (k + 2) % 3] - ax) * orientation
-        dy = (y[:, (k + 2) % 3] - ay) * orientation
-        planes[:, k, 0], planes[:, k, 1], planes[:, k, 2] = -dy, dx, dy * ax - dx * ay
-    return planes
+    origin_x, origin_y = x0 << SUBPIXEL_BITS, y0 << SUBPIXEL_BITS  # the pixel centre in fixed point
+    origin, step_x, step_y = [], [], []
+    for k in range(3):  # edge k runs from a = v[k + 1] to b = v[k + 2]
+        ax, ay = fixed[:, (k + 1) % 3, 0], fixed[:, (k + 1) % 3, 1]
+        dx = (fixed[:, (k + 2) % 3, 0] - ax) * orientation
+        dy = (fixed[:, (k + 2) % 3, 1] - ay) * orientation
+        origin.append(dx * (origin_y - ay) - dy * (origin_x - ax) + inclusive_edges(dx, dy))
+        step_x.append(-dy << SUBPIXEL_BITS)
+        step_y.append(dx << SUBPIXEL_BITS)
+    return origin, step_x, step_y
 
 
-def inclusive_edges(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """The fill rule, from the edge coefficients A = -dy, B = dx (T, 3) int64: 1 where edge k
-    owns the pixel centres on it, else 0. Left edges (dy < 0) and bottom edges (dy == 0,
-    dx > 0) of a counter-clockwise triangle in y-up window space are inclusive.
+def inclusive_edges(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """The fill rule, for edges (dx, dy) = b - a (N,) int64 of counter-clockwise triangles:
+    1 where the edge owns the pixel centres on it, else 0. Left edges (dy < 0) and bottom edges
+    (dy == 0, dx > 0) in y-up window space are inclusive.
     """
-    dy, dx = -A, B
     return ((dy < 0) | ((dy == 0) & (dx > 0))).astype(np.int64)
 
 
 def pixel_bounds(fixed: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """Inclusive pixel box of the centres each triangle can cover, clamped to the framebuffer.
 
-    fixed (T, 3, 2) int64 -> (T, 4) int64 columns (x_min, y_min, x_max, y_max); empty when min > max.
+    fixed (T, 3, 2) int64 -> (4, T) int64 rows (x_min, y_min, x_max, y_max); empty when min > max.
     """
     width, height = size
-    lowest = np.minimum(np.minimum(fixed[:, 0], fixed[:, 1]), fixed[:, 2])  # (T, 2)
-    highest = np.maximum(np.maximum(fixed[:, 0], fixed[:, 1]), fixed[:, 2])
-    low = -((-lowest) >> SUBPIXEL_BITS)  # ceil: first centre at or right of the leftmost corner
-    high = highest >> SUBPIXEL_BITS  # floor
-    low = np.maximum(low, 0)
-    high = np.minimum(high, [width - 1, height - 1])
-    return np.concatenate([low, high], axis=1)
+    x, y = [fixed[:, k, 0] for k in range(3)], [fixed[:, k, 1] for k in range(3)]
+    ceil = (1 << SUBPIXEL_BITS) - 1  # first centre at or right of (above) the lowest corner
+    return np.stack([
+        np.maximum((np.minimum(np.minimum(x[0], x[1]), x[2]) + ceil) >> SUBPIXEL_BITS, 0),
+        np.maximum((np.minimum(np.minimum(y[0], y[1]), y[2]) + ceil) >> SUBPIXEL_BITS, 0),
+        np.minimum(np.maximum(np.maximum(x[0], x[1]), x[2]) >> SUBPIXEL_BITS, width - 1),
+        np.minimum(np.maximum(np.maximum(y[0], y[1]), y[2]) >> SUBPIXEL_BITS, height - 1),
+    ])
 
 
 def _next_power_of_two(values: np.ndarray) -> np.ndarray:
@@ -104,30 +112,27 @@ def _next_power_of_two(values: np.ndarray) -> np.ndarray:
 
 
 def tiles(bounds: np.ndarray):
-    """Cut the boxes (T, 4) into tiles. Returns triangle (K,), x0 (K,), y0 (K,), and the tile
-    shape (K, 2) = (Sx, Sy), all int64; boxes that are empty give no tiles."""
-    extent = bounds[:, 2:] - bounds[:, :2] + 1  # (T, 2) box width, height
-    nonempty = (extent[:, 0] > 0) & (extent[:, 1] > 0)
-    triangle = np.flatnonzero(nonempty)
-    origin = bounds[:, :2]
-    if triangle.size < nonempty.size:
-        extent, origin = extent[nonempty], origin[nonempty]
+    """Cut the boxes (4, T) into tiles. Returns triangle (K,), x0 (K,), y0 (K,) (the tile's first
+    pixel), shape_x (K,), shape_y (K,) (its size Sx, Sy), all int64, in triangle order; boxes
+    that are empty give no tiles."""
+    extent_x, extent_y = bounds[2] - bounds[0] + 1, bounds[3] - bounds[1] + 1
+    triangle = np.flatnonzero((extent_x > 0) & (extent_y > 0))
+    if triangle.size < extent_x.size:
+        bounds, extent_x, extent_y = bounds[:, triangle], extent_x[triangle], extent_y[triangle]
     # exact sides for small boxes (no wasted samples), powers of two up to TILE above
-    big = extent > EXACT_SIDE
-    if not big.any():  # every box is one tile of its own size (small triangles, the common case)
-        return triangle, origin[:, 0], origin[:, 1], extent
-    shape = extent.copy()
-    shape[big] = np.minimum(_next_power_of_two(extent[big]), TILE)  # (T', 2)
-    count = -(-extent // shape)  # tiles across, up
-    per_triangle = count[:, 0] * count[:, 1]
-    item_triangle = np.repeat(np.arange(triangle.size), per_triangle)
-    first = np.cumsum(per_triangle) - per_triangle
-    local = np.arange(item_triangle.size) - first[item_triangle]
-    tile_x = local % count[item_triangle, 0]
-    tile_y = local // count[item_triangle, 0]
-    x0 = origin[item_triangle, 0] + tile_x * shape[item_triangle, 0]
-    y0 = origin[item_triangle, 1] + tile_y * shape[item_triangle, 1]
-    return triangle[item_triangle], x0, y0, shape[item_triangle]
+    big_x, big_y = extent_x > EXACT_SIDE, extent_y > EXACT_SIDE
+    if not (big_x.any() or big_y.any()):  # every box is one tile of its own size (small triangles, the common case)
+        return triangle, bounds[0], bounds[1], extent_x, extent_y
+    shape_x = np.where(big_x, np.minimum(_next_power_of_two(extent_x), TILE), extent_x)
+    shape_y = np.where(big_y, np.minimum(_next_power_of_two(extent_y), TILE), extent_y)
+    count_x, count_y = -(-extent_x // shape_x), -(-extent_y // shape_y)  # tiles across, up
+    per_triangle = count_x * count_y
+    item = np.repeat(np.arange(triangle.size), per_triangle)
+    local = np.arange(item.size) - np.repeat(np.cumsum(per_triangle) - per_triangle, per_triangle)
+    across = count_x[item]
+    x0 = bounds[0, item] + (local % across) * shape_x[item]
+    y0 = bounds[1, item] + (local // across) * shape_y[item]
+    return triangle[item], x0, y0, shape_x[item], shape_y[item]
 
 
 def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[FragmentChunk]:
@@ -135,47 +140,50 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
 
     triangles: T triangles of non-zero area; size: (W, H).
     Every (pixel, triangle) pair covered under the fill rule appears exactly once.
+
+    A bucket of n tiles of Sx x Sy pixels is evaluated sample-major: the edge tests of one
+    block are a (Sy, Sx, n) boolean array, so that numpy's inner loops run over the n tiles.
     """
     width, _ = size
     if triangles.fixed.shape[0] == 0:
         return
     bounds = pixel_bounds(triangles.fixed, size)
-    triangle, x0, y0, shape = tiles(bounds)
-    coefficients = edge_planes(triangles.fixed, triangles.orientation)  # (T, 3, 3): A, B, C
-    # inside  <=>  E_k + inclusive_k > 0 for k = 0, 1, 2: fold the fill rule into C
-    coefficients[..., 2] += inclusive_edges(coefficients[..., 0], coefficients[..., 1])
-    bucket_key = shape[:, 0] * (TILE + 1) + shape[:, 1]
-    by_bucket = np.argsort(bucket_key, kind="stable")
-    keys, starts = np.unique(bucket_key[by_bucket], return_index=True)
-    for key, begin, end in zip(keys, starts, np.append(starts[1:], by_bucket.size)):  # one pass per tile shape
-        members = by_bucket[begin:end]
-        tile_width, tile_height = int(key // (TILE + 1)), int(key % (TILE + 1))
+    triangle, x0, y0, shape_x, shape_y = tiles(bounds)
+    key = (shape_x * (TILE + 1) + shape_y).astype(np.int16)  # one key per tile shape (< 2^15)
+    order = np.argsort(key, kind="stable")  # radix sort: tiles of one shape side by side
+    key, triangle, x0, y0 = key[order], triangle[order], x0[order], y0[order]
+    x_last, y_last = bounds[2, triangle], bounds[3, triangle]  # the box's last pixel (tiles may overhang)
+    origin, step_x, step_y = edge_functions(take_triangles(triangles.fixed, triangle),
+                                            triangles.orientation[triangle], x0, y0)
+    starts = np.flatnonzero(np.diff(key, prepend=-1))
+    for begin, end in zip(starts, np.append(starts[1:], key.size)):  # one pass per tile shape
+        tile_width, tile_height = int(key[begin]) // (TILE + 1), int(key[begin]) % (TILE + 1)
         per_block = max(1, BLOCK_SAMPLES // (tile_width * tile_height))
-        offset_x = np.arange(tile_width, dtype=np.int64)
-        offset_y = np.arange(tile_height, dtype=np.int64)
-        for start in range(0, members.size, per_block):
-            items = members[start : start + per_block]
-            owner = triangle[items]
-            block = np.take(coefficients, owner, axis=0)  # (n, 3, 3); np.take gathers rows faster than indexing
-            owner_bounds = np.take(bounds, owner, axis=0)
-            column = x0[items, None] + offset_x  # (n, Sx) pixel i
-            row = y0[items, None] + offset_y  # (n, Sy) pixel j
-            # tiles of an exact side fit their box; wider ones may overhang it on the last tile
-            inside_x = np.ones((1, 1), bool) if tile_width <= EXACT_SIDE else (column <= owner_bounds[:, 2:3])
-            inside_y = np.ones((1, 1), bool) if tile_height <= EXACT_SIDE else (row <= owner_bounds[:, 3:4])
-            covered = np.broadcast_to(inside_x[:, None, :] & inside_y[:, :, None], (items.size, tile_height, tile_width)).copy()
-            x, y = column << SUBPIXEL_BITS, row << SUBPIXEL_BITS  # pixel centres in fixed point
+        offset_x = np.arange(tile_width, dtype=np.int64)[:, None]  # (Sx, 1)
+        offset_y = np.arange(tile_height, dtype=np.int64)[:, None]  # (Sy, 1)
+        for start in range(begin, end, per_block):
+            items = slice(start, min(start + per_block, end))
+            n = items.stop - items.start
+            covered = np.empty((tile_height, tile_width, n), bool)
             inside = np.empty_like(covered)
-            for k in range(3):  # E_k + inclusive_k = (A x + C') + B y > 0  <=>  A x + C' > -B y
-                along_x = block[:, k, 0, None] * x + block[:, k, 2, None]  # (n, Sx)
-                minus_along_y = -block[:, k, 1, None] * y  # (n, Sy)
-                np.greater(along_x[:, None, :], minus_along_y[:, :, None], out=inside)  # no (n, Sy, Sx) int64
-                covered &= inside
-            item, oy, ox = np.nonzero(covered)
-            if item.size == 0:
+            for k in range(3):  # E_k + inclusive_k = along_x + along_y > 0  <=>  along_x > -along_y
+                along_x = origin[k][items] + offset_x * step_x[k][items]  # (Sx, n)
+                minus_along_y = offset_y * -step_y[k][items]  # (Sy, n)
+                np.greater(along_x[None, :, :], minus_along_y[:, None, :], out=inside if k else covered)
+                if k:
+                    covered &= inside
+            # tiles of an exact side fit their box; wider ones may overhang it on the last tile
+            if tile_width > EXACT_SIDE:
+                covered &= (x0[items] + offset_x <= x_last[items])[None, :, :]
+            if tile_height > EXACT_SIDE:
+                covered &= (y0[items] + offset_y <= y_last[items])[:, None, :]
+            flat = np.flatnonzero(covered)  # = (oy * Sx + ox) * n + item
+            if flat.size == 0:
                 continue
-            pixel_column = column[item, ox]
-            pixel_row = row[item, oy]
-            yield FragmentChunk(
-                pixel=pixel_row * width + pixel_column, column=pixel_column, row=pixel_row, triangle=owner[item]
-            )
+            sample = flat // n
+            item = flat - sample * n
+            oy = sample // tile_width
+            ox = sample - oy * tile_width
+            column = x0[items][item] + ox
+            row = y0[items][item] + oy
+            yield FragmentChunk(pixel=row * width + column, column=column, row=row, triangle=triangle[items][item])

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .clipping import ClippedTriangles
-from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, viewport_transform
+from .conventions import MAX_SIDE, PIXEL_CENTER, SUBPIXEL_BITS, viewport_transform
 from .errors import ParameterError
 
 CULL_MODES = ("none", "back", "front")
@@ -33,6 +33,15 @@ def validate_cull(cull) -> str:
         raise ParameterError("cull", f"one of {', '.join(CULL_MODES)}", cull)
     return cull
 
+
+
+def take_triangles(array: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``array[index]`` for an array (T, ...) stored component-major (``array.T`` C-contiguous,
+    as every per-triangle array of :class:`SetupTriangles`), keeping that layout.
+
+    array (T, ...) and index (N,) int64 or (T,) bool -> (N, ...).
+    """
+    return np.take(array.T, index, axis=-1).T if index.dtype != bool else array.T[..., index].T
 
 
 @dataclass(frozen=True)
@@ -49,6 +58,11 @@ class SetupTriangles:
     weights (T, 3, 3) float64 or None: corner weights with respect to the original face
         (ClippedTriangles); None when no triangle was clipped (the identity for all).
     face (T,) int64: original face index.
+
+    Layout: fixed, window, depth_plane and inv_w are stored component-major (``fixed.T`` is a
+    C-contiguous (2, 3, T) array), so that ``fixed[:, k, 0]`` is one contiguous run of T
+    numbers: the stages that follow work on whole components, not on rows of three.
+    Gather rows with :func:`take_triangles`, which keeps the layout.
     """
 
     fixed: np.ndarray
@@ -83,12 +97,10 @@ def depth_plane(window: np.ndarray, swap_first_two: np.ndarray) -> np.ndarray:
 
     window (T, 3, 3) float32; swap_first_two (T,) bool: set the plane up from corners
     (1, 0, 2) instead of (0, 1, 2), as llvmpipe does for counter-clockwise triangles.
-    Returns (T, 3) float32 (a0, dzdx, dzdy), relative to pixel centres.
+    Returns (T, 3) float32 (a0, dzdx, dzdy), relative to pixel centres, stored component-major.
     """
-    first = np.where(swap_first_two[:, None], window[:, 1], window[:, 0])
-    second = np.where(swap_first_two[:, None], window[:, 0], window[:, 1])
-    x0, y0, z0 = first[:, 0], first[:, 1], first[:, 2]
-    x1, y1, z1 = second[:, 0], second[:, 1], second[:, 2]
+    x0, y0, z0 = (np.where(swap_first_two, window[:, 1, c], window[:, 0, c]) for c in range(3))
+    x1, y1, z1 = (np.where(swap_first_two, window[:, 0, c], window[:, 1, c]) for c in range(3))
     x2, y2, z2 = window[:, 2, 0], window[:, 2, 1], window[:, 2, 2]
     half = np.float32(PIXEL_CENTER)
     dx01, dy01 = x0 - x1, y0 - y1
@@ -101,7 +113,13 @@ def depth_plane(window: np.ndarray, swap_first_two: np.ndarray) -> np.ndarray:
         dzdx = dz01 * (dy20 * one_over_area) - dz20 * (dy01 * one_over_area)
         dzdy = dz20 * (dx01 * one_over_area) - dz01 * (dx20 * one_over_area)
         a0 = z0 - (dzdx * (x0 - half) + dzdy * (y0 - half))
-    return np.stack([a0, dzdx, dzdy], axis=1).astype(np.float32)
+    return np.stack([a0, dzdx, dzdy]).astype(np.float32, copy=False).T
+
+
+#: Window x, y beyond which a vertex cannot belong to a clipped triangle (its corners lie in
+#: the view volume, so in [0, W] x [0, H] up to rounding): such vertices, and non-finite ones
+#: (w = 0), are not snapped, and a triangle using one is dropped.
+_WINDOW_LIMIT = np.float32(4 * MAX_SIDE)
 
 
 def setup_triangles(
@@ -111,27 +129,30 @@ def setup_triangles(
 
     clipped: the clipper's output (T0 triangles); size: (W, H); cull: "none", "back" or "front";
     viewport_fma: fused viewport rounding for the mesh's own vertices (never for the clipper's).
+    Each vertex of ``clipped.vertices`` is transformed and snapped once, then gathered per corner.
     Returns :class:`SetupTriangles` with T <= T0 triangles, in draw order.
     """
     validate_cull(cull)
     fused = viewport_fma if clipped.weights is None else ~clipped.created & viewport_fma  # one form when it can
-    with np.errstate(divide="ignore", invalid="ignore"):
-        window = viewport_transform(clipped.clip, size, fused=fused)  # (T, 3, 3) float32
-    # a corner at the origin of clip space (w = 0) has 1 / w = inf and x_w = 0 * inf = NaN:
-    # the sum of the three x_w is finite exactly when every corner is
-    finite = np.isfinite(window[:, 0, 0] + window[:, 1, 0] + window[:, 2, 0])
-    fixed = snap(window[..., :2] if finite.all() else np.where(finite[:, None, None], window, np.float32(0))[..., :2])
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        window = viewport_transform(clipped.vertices, size, fused=fused)  # (V', 3) float32
+        # a corner at the origin of clip space (w = 0) has 1 / w = inf and x_w = 0 * inf = NaN
+        usable = (np.abs(window[:, 0]) <= _WINDOW_LIMIT) & (np.abs(window[:, 1]) <= _WINDOW_LIMIT)
+    fixed = snap(window[:, :2] if usable.all() else np.where(usable[:, None], window[:, :2], np.float32(0)))
+    corners = np.ascontiguousarray(clipped.corners.T)  # (3, T): corner k of every triangle
+    fixed = np.take(np.ascontiguousarray(fixed.T), corners, axis=1).T  # (T, 3, 2), component-major
     area = signed_area(fixed)
-    keep = finite & (area != 0)
+    keep = usable[corners[0]] & usable[corners[1]] & usable[corners[2]] & (area != 0)
     if cull == "back":
         keep &= area > 0
     elif cull == "front":
         keep &= area < 0
-    w = clipped.clip[..., 3]
     weights, face = clipped.weights, clipped.face
     if not keep.all():  # (copies only when something is dropped)
-        fixed, area, window, w, face = fixed[keep], area[keep], window[keep], w[keep], face[keep]
+        corners, fixed, area, face = corners[:, keep], take_triangles(fixed, keep), area[keep], face[keep]
         weights = None if weights is None else weights[keep]
+    window = np.take(np.ascontiguousarray(window.T), corners, axis=1).T  # (T, 3, 3), component-major
+    w = np.take(clipped.vertices[:, 3], corners)  # (3, T)
     front = area > 0
     return SetupTriangles(
         fixed=fixed,
@@ -139,7 +160,7 @@ def setup_triangles(
         area=np.abs(area),
         window=window,
         depth_plane=depth_plane(window, swap_first_two=front),
-        inv_w=1.0 / w.astype(np.float64),
+        inv_w=(1.0 / w.astype(np.float64)).T,
         weights=weights,
         face=face,
     )
