@@ -25,18 +25,19 @@ def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarr
     """Barycentrics, linear in window space, of pixel centres (i + 0.5, j + 0.5).
 
     window_xy (N, 3, 2) float (corner window x, y), column i (N,), row j (N,) -> b (N, 3) float64,
-    b_k = area(p, v[k+1], v[k+2]) / area(v0, v1, v2).
+    b_k = area(p, v[k+1], v[k+2]) / area(v0, v1, v2); b is stored component-major (``b.T``
+    C-contiguous), as the per-triangle arrays of the setup.
     """
     px = column + PIXEL_CENTER
     py = row + PIXEL_CENTER
-    x = [window_xy[:, k, 0].astype(np.float64) - px for k in range(3)]  # corners relative to p
-    y = [window_xy[:, k, 1].astype(np.float64) - py for k in range(3)]
-    sub_areas = np.empty((px.shape[0], 3))
+    x = [window_xy[:, k, 0] - px for k in range(3)]  # corners relative to p, float64
+    y = [window_xy[:, k, 1] - py for k in range(3)]
+    sub_areas = np.empty((3, px.shape[0]))
     for k in range(3):  # twice the signed area of (p, v[k+1], v[k+2])
         a, b = (k + 1) % 3, (k + 2) % 3
-        sub_areas[:, k] = x[a] * y[b] - y[a] * x[b]
+        np.subtract(x[a] * y[b], y[a] * x[b], out=sub_areas[k])
     with np.errstate(divide="ignore", invalid="ignore"):
-        return sub_areas / sub_areas.sum(axis=1, keepdims=True)
+        return (sub_areas / ((sub_areas[0] + sub_areas[1]) + sub_areas[2])).T
 
 
 def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
@@ -48,9 +49,10 @@ def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np
 
 
 def perspective_barycentrics(screen_bary: np.ndarray, inv_w: np.ndarray) -> np.ndarray:
-    """lambda_k = (b_k / w_k) / sum_j (b_j / w_j). screen_bary (N, 3), inv_w (N, 3) -> (N, 3) float64."""
+    """lambda_k = (b_k / w_k) / sum_j (b_j / w_j). screen_bary (N, 3), inv_w (N, 3) -> (N, 3) float64
+    (in the layout of the inputs)."""
     weighted = screen_bary * inv_w
-    return weighted / weighted.sum(axis=1, keepdims=True)
+    return weighted / ((weighted[:, 0] + weighted[:, 1]) + weighted[:, 2])[:, None]
 
 
 def original_barycentrics(perspective_bary: np.ndarray, weights: np.ndarray) -> np.ndarray:
