@@ -45,9 +45,12 @@ class Fragments:
         width, height = self.size
         values = np.asarray(values)
         if out is None:
-            out = np.empty((height, width) + values.shape[1:], dtype=dtype or values.dtype)
-            out[...] = fill
-        out.reshape((height * width,) + out.shape[2:])[self.image_pixel] = values
+            out = filled_image(self.size, fill, dtype or values.dtype, values.shape[1:])
+        if values.ndim > 1 and out.flags.c_contiguous:  # whole pixels as opaque items: one copy each
+            flat = out.reshape((height * width,) + out.shape[2:])  # a view: out is contiguous
+            _pixel_items(flat)[self.image_pixel] = _pixel_items(values.astype(out.dtype, copy=False))
+        else:
+            out.reshape((height * width,) + out.shape[2:])[self.image_pixel] = values
         return out
 
     @functools.cached_property
@@ -61,8 +64,31 @@ class Fragments:
         size = size or SHADING_BLOCK
         for start in range(0, max(self.count, 1), size):
             part = slice(start, start + size)
-            yield Fragments(self.size, self.pixel[part], self.face[part], self.bary[part], self.depth[part],
-                            self.front_facing[part])
+            piece = Fragments(self.size, self.pixel[part], self.face[part], self.bary[part], self.depth[part],
+                              self.front_facing[part])
+            piece.__dict__["image_pixel"] = self.image_pixel[part]  # the cached property, computed once
+            yield piece
+
+
+def _pixel_items(array: np.ndarray) -> np.ndarray:
+    """A C-contiguous array (M, ...) viewed as (M,) opaque items, one per row, so that numpy
+    scatters whole pixels (one copy of, e.g., 12 or 16 bytes) rather than number by number."""
+    rows = np.ascontiguousarray(array).reshape(array.shape[0], int(np.prod(array.shape[1:])))
+    return rows.view(np.dtype((np.void, rows.shape[1] * rows.itemsize))).reshape(array.shape[0])
+
+
+def filled_image(size: tuple[int, int], fill, dtype, channels: tuple = ()) -> np.ndarray:
+    """An (H, W, *channels) array of ``dtype`` with every pixel equal to ``fill`` (a scalar or
+    an array of shape ``channels``)."""
+    width, height = size
+    image = np.empty((height, width) + tuple(channels), dtype)
+    pixel = np.empty(tuple(channels), dtype)
+    pixel[...] = fill
+    if channels:
+        _pixel_items(image.reshape((height * width,) + tuple(channels)))[...] = _pixel_items(pixel[None])[0]
+    else:
+        image[...] = pixel
+    return image
 
 
 #: Visible pixels interpolated per block (bounds the temporaries of stage 5 to ~ 200 MB).
@@ -82,7 +108,7 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
         part = slice(start, start + INTERPOLATION_BLOCK)
         winner, pixel = visible.triangle[part], visible.pixel[part]
         row = pixel // width
-        screen = screen_barycentrics(take_triangles(triangles.window, winner)[..., :2], pixel - row * width, row)
+        screen = screen_barycentrics(take_triangles(triangles.window[..., :2], winner), pixel - row * width, row)
         perspective = perspective_barycentrics(screen, take_triangles(triangles.inv_w, winner))
         bary[part] = perspective if triangles.weights is None else original_barycentrics(
             perspective, np.take(triangles.weights, winner, axis=0)

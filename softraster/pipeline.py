@@ -20,7 +20,7 @@ from .clipping import clip_triangles
 from .conventions import DEPTH_CLEAR, validate_size
 from .depth_test import depth_test
 from .errors import ParameterError, SoftrasterWarning, warn_dropped_nonfinite
-from .fragments import Fragments, interpolate_fragments
+from .fragments import Fragments, filled_image, interpolate_fragments
 from .framebuffer import Framebuffer
 from .mesh import Mesh
 from .rasterize import rasterize
@@ -122,9 +122,7 @@ def _background(background) -> np.ndarray:
 def framebuffer_from_fragments(fragments: Fragments, shade, background, info=None) -> Framebuffer:
     """Assemble the dense Framebuffer, shading the fragments block by block (bounded memory):
     ``shade(part) -> (len(part), 4)`` colours for each :meth:`Fragments.chunks` piece."""
-    width, height = fragments.size
-    image = np.empty((height, width, 4), np.float32)
-    image[...] = _background(background)
+    image = filled_image(fragments.size, _background(background), np.float32, (4,))
     for part in fragments.chunks():
         part.image(np.asarray(shade(part), dtype=np.float32), None, out=image)
     return Framebuffer(

@@ -21,8 +21,8 @@ Sx, Sy fitted to the box (its exact sides up to :data:`EXACT_SIDE`, powers of tw
 :data:`TILE` above). Tiles of equal shape form a bucket, evaluated as one dense boolean
 (Sy, Sx, tiles) block, sample-major so that numpy's inner loops run over the tiles, and chunked
 so that no block has more than :data:`BLOCK_SAMPLES` samples. Peak memory of this stage is about
-``60 bytes x BLOCK_SAMPLES`` (~ 63 MB, when every sample is covered) plus 15 int64 numbers per
-tile (the edge functions of the bucket-sorted tiles).
+``66 bytes x BLOCK_SAMPLES`` (~ 70 MB, measured with every sample covered, the yielded chunk
+included) plus 15 int64 numbers per tile (the edge functions of the bucket-sorted tiles).
 """
 
 from __future__ import annotations
@@ -149,7 +149,7 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
         return
     bounds = pixel_bounds(triangles.fixed, size)
     triangle, x0, y0, shape_x, shape_y = tiles(bounds)
-    key = (shape_x * (TILE + 1) + shape_y).astype(np.int16)  # one key per tile shape (< 2^15)
+    key = (shape_x * (TILE + 1) + shape_y).astype(np.int16)  # one key per tile shape (< 2^15 for TILE <= 180)
     order = np.argsort(key, kind="stable")  # radix sort: tiles of one shape side by side
     key, triangle, x0, y0 = key[order], triangle[order], x0[order], y0[order]
     x_last, y_last = bounds[2, triangle], bounds[3, triangle]  # the box's last pixel (tiles may overhang)

@@ -41,7 +41,7 @@ def take_triangles(array: np.ndarray, index: np.ndarray) -> np.ndarray:
 
     array (T, ...) and index (N,) int64 or (T,) bool -> (N, ...).
     """
-    return np.take(array.T, index, axis=-1).T if index.dtype != bool else array.T[..., index].T
+    return np.take(array.T, np.flatnonzero(index) if index.dtype == bool else index, axis=-1).T
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import softraster as sr
+
 from helpers import coverage_counts, window_to_clip
 
 SIZE = (32, 32)
@@ -152,3 +154,43 @@ def test_a_corner_at_the_origin_of_clip_space_is_dropped_quietly():
         warnings.simplefilter("error")
         fragments, stats = sr.rasterize_clip(clip, np.array([[0, 1, 2]]), SIZE)
     assert fragments.count == 0 and stats["triangles_rasterized"] == 0
+
+
+def test_setup_arrays_are_component_major_and_take_triangles_keeps_values_and_layout():
+    from softraster.clipping import clip_triangles
+    from softraster.triangle_setup import setup_triangles, take_triangles
+
+    mesh = sr.primitives.icosphere(2)
+    clip = sr.clip_coordinates(mesh, sr.Camera(eye=(0, 0, 1.3), near=0.4), (64, 48))  # some faces clipped
+    triangles = setup_triangles(clip_triangles(clip, mesh.faces), (64, 48))
+    assert triangles.weights is not None and triangles.face.size > 100
+    index = np.random.default_rng(1).integers(0, triangles.face.size, 500)
+    mask = np.arange(triangles.face.size) % 3 == 0
+    for name in ("fixed", "window", "depth_plane", "inv_w"):
+        array = getattr(triangles, name)
+        assert array.shape[0] == triangles.face.size and array.T.flags.c_contiguous, name
+        for picked in (index, mask):
+            assert take_triangles(array, picked).T.flags.c_contiguous, name
+            np.testing.assert_array_equal(take_triangles(array, picked), np.asarray(array)[picked])
+
+
+@pytest.mark.parametrize("channels", [(), (3,), (4,)])
+def test_fragment_images_scatter_whole_pixels_exactly(channels):
+    from softraster.fragments import Fragments, filled_image
+
+    size, rng = (37, 23), np.random.default_rng(2)
+    pixel = np.sort(rng.choice(37 * 23, 300, replace=False))
+    values = rng.normal(size=(300,) + channels).astype(np.float32)
+    values.reshape(-1)[::7] = np.float32("nan")  # bit patterns are copied, NaNs included
+    fragments = Fragments(size, pixel, np.zeros(300, np.int64), np.zeros((300, 3)), np.zeros(300, np.float32),
+                          np.ones(300, bool))
+    fill = np.arange(1, 1 + int(np.prod(channels)), dtype=np.float32).reshape(channels)
+    expected = np.empty((23, 37) + channels, np.float32)
+    expected[...] = fill
+    rows, columns = 23 - 1 - pixel // 37, pixel % 37  # window row j counts from the bottom
+    expected[rows, columns] = values
+    assert fragments.image(values, fill, np.float32).tobytes() == expected.tobytes()
+    out = filled_image(size, fill, np.float32, channels)
+    for part in fragments.chunks(64):
+        part.image(values[np.searchsorted(pixel, part.pixel)], None, out=out)
+    assert out.tobytes() == expected.tobytes()
