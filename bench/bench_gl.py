@@ -1,6 +1,6 @@
 """softraster against Mesa llvmpipe in the same run: time per frame and the ratio, per scene and shading.
 
-    python bench/bench_gl.py [--repeat 3] [--json bench/results/gl.json] [--only icosphere,spot]
+    python bench/bench_gl.py [--repeat 3] [--json bench/results/gl.json] [--only icosphere,spot] [--shadings depth]
     python bench/bench_gl.py --worker --threads 1|default [--repeat 3] [--only ...]   (internal)
 
 llvmpipe reads LP_NUM_THREADS when its screen (the GL context) is created, so each llvmpipe
@@ -116,6 +116,14 @@ def cases() -> list[Case]:
     return cases
 
 
+def chosen_shadings(case: Case, shadings) -> tuple:
+    """The case's shadings, restricted to the comma-separated ``shadings`` when given."""
+    if not shadings:
+        return case.shadings
+    wanted = {w.strip() for w in shadings.split(",") if w.strip()}
+    return tuple(shading for shading in case.shadings if shading in wanted)
+
+
 def selected(only) -> list[Case]:
     every = cases()
     chosen = every
@@ -187,7 +195,7 @@ def worker(arguments) -> int:
     rows = []
     for case in selected(arguments.only):
         base = case.make()
-        for shading in case.shadings:
+        for shading in chosen_shadings(case, arguments.shadings):
             scene = base.replace(shading=shading)
             frame = best_of(lambda: scene.render(backend="gl", mode="full"), arguments.repeat)
             instrumented_gl_frame(scene)  # warm-up of the instrumented path
@@ -209,6 +217,8 @@ def run_worker(threads: str, arguments) -> dict:
     command = [sys.executable, os.path.abspath(__file__), "--worker", "--threads", threads, "--repeat", str(arguments.repeat)]
     if arguments.only:
         command += ["--only", arguments.only]
+    if getattr(arguments, "shadings", None):
+        command += ["--shadings", arguments.shadings]
     result = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
     if result.returncode != 0:
         sys.stderr.write(result.stderr)
@@ -226,7 +236,7 @@ def numpy_rows(arguments) -> list[dict]:
     rows = []
     for case in selected(arguments.only):
         base = case.make()
-        for shading in case.shadings:
+        for shading in chosen_shadings(case, arguments.shadings):
             scene = base.replace(shading=shading)
             seconds = best_of(scene.render, arguments.repeat)
             rows.append({"scene": case.name, "shading": shading, "triangles": base.mesh.face_count,
@@ -271,6 +281,7 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=3, help="timed frames per scene and shading (best reported)")
     parser.add_argument("--json", default=os.path.join(HERE, "results", "gl.json"), help="where to write the results")
     parser.add_argument("--only", default=None, help="comma-separated case name prefixes")
+    parser.add_argument("--shadings", default=None, help="comma-separated shadings (default: each case's own list)")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--threads", choices=THREADS, default="default", help=argparse.SUPPRESS)
     arguments = parser.parse_args(argv)
