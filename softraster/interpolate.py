@@ -65,5 +65,13 @@ def original_barycentrics(perspective_bary: np.ndarray, weights: np.ndarray) -> 
 
 
 def interpolate_attribute(bary: np.ndarray, corner_values: np.ndarray) -> np.ndarray:
-    """sum_k bary_k value_k. bary (N, 3), corner_values (N, 3, C) -> (N, C) float64."""
-    return np.einsum("nk,nkc->nc", bary, corner_values)
+    """sum_k bary_k value_k, as ``(b_0 v_0 + b_1 v_1) + b_2 v_2``. bary (N, 3), corner_values
+    (N, 3, C) -> (N, C) float64, stored component-major (``result.T`` C-contiguous)."""
+    weights = [np.ascontiguousarray(bary[:, k], dtype=np.float64) for k in range(3)]
+    result = np.empty((corner_values.shape[2], bary.shape[0]))
+    term = np.empty(bary.shape[0])
+    for c in range(corner_values.shape[2]):  # whole components (C is 3 or 4), in place
+        np.multiply(weights[0], corner_values[:, 0, c], out=result[c])
+        result[c] += np.multiply(weights[1], corner_values[:, 1, c], out=term)
+        result[c] += np.multiply(weights[2], corner_values[:, 2, c], out=term)
+    return result.T

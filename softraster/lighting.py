@@ -96,23 +96,41 @@ class Material:
             raise ParameterError("material.model", f"one of {', '.join(REFLECTION_MODELS)}", self.model)
 
 
+def component_major(vectors) -> np.ndarray:
+    """``vectors`` (..., 3) as float64 stored component-major (``result.T`` C-contiguous), so that
+    ``result[..., c]`` is contiguous and every operation below runs whole components; a no-op for
+    arrays already laid out so (softraster's interpolated attributes are)."""
+    return np.ascontiguousarray(np.asarray(vectors, dtype=np.float64).T).T
+
+
 def normalize(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit vectors (N, 3) float64 and a mask (N,) bool of the zero-length (or non-finite) inputs,
-    which come out as (0, 0, 0) instead of NaN."""
-    length = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    which come out as (0, 0, 0) instead of NaN. (In the layout of ``vectors``.)"""
+    length = np.sqrt(dot(vectors, vectors))
     bad = ~(np.isfinite(length) & (length > 0))
-    unit = np.divide(vectors, length, out=np.zeros_like(vectors, dtype=np.float64), where=~bad)
-    return unit, bad[..., 0]
+    unit = np.zeros_like(vectors, dtype=np.float64)
+    for c in range(3):
+        np.divide(vectors[..., c], length, out=unit[..., c], where=~bad)
+    return unit, bad
 
 
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise dot product (N, 3), (N, 3) -> (N,)."""
-    return np.einsum("...k,...k->...", a, b)
+    """Row-wise dot product (N, 3), (N, 3) -> (N,): ``(a_x b_x + a_y b_y) + a_z b_z``."""
+    return (a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]) + a[..., 2] * b[..., 2]
 
 
 def reflect(incident: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """GLSL reflect(I, N) = I - 2 (N . I) N. (N, 3), (N, 3) -> (N, 3)."""
-    return incident - 2.0 * dot(normal, incident)[..., None] * normal
+    """GLSL reflect(I, N) = I - 2 (N . I) N. (N, 3), (N, 3) -> (N, 3) (in the layout of ``incident``)."""
+    twice_cosine = 2.0 * dot(normal, incident)
+    reflected = np.empty_like(incident, dtype=np.float64)
+    for c in range(3):
+        reflected[..., c] = incident[..., c] - twice_cosine * normal[..., c]
+    return reflected
+
+
+def _scaled(rgb: np.ndarray, factor: np.ndarray) -> np.ndarray:
+    """``factor[n] * rgb`` (N, 3), stored component-major: rgb (3,), factor (N,)."""
+    return (rgb[:, None] * factor).T
 
 
 def ambient(material: Material) -> np.ndarray:
@@ -122,7 +140,7 @@ def ambient(material: Material) -> np.ndarray:
 
 def diffuse(normal: np.ndarray, light_dir: np.ndarray, material: Material) -> np.ndarray:
     """I_d = max(N . L, 0) k_d. normal, light_dir (N, 3) unit -> (N, 3)."""
-    return np.maximum(dot(normal, light_dir), 0.0)[..., None] * np.asarray(material.diffuse)
+    return _scaled(np.asarray(material.diffuse), np.maximum(dot(normal, light_dir), 0.0))
 
 
 def specular(normal: np.ndarray, light_dir: np.ndarray, view_dir: np.ndarray, material: Material) -> np.ndarray:
@@ -135,7 +153,7 @@ def specular(normal: np.ndarray, light_dir: np.ndarray, view_dir: np.ndarray, ma
         cosine = dot(normal, half)
     else:
         cosine = dot(reflect(-light_dir, normal), view_dir)
-    return np.power(np.maximum(cosine, 0.0), material.shininess)[..., None] * np.asarray(material.specular)
+    return _scaled(np.asarray(material.specular), np.power(np.maximum(cosine, 0.0), material.shininess))
 
 
 def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, material: Material) -> tuple[np.ndarray, np.ndarray]:
@@ -150,14 +168,17 @@ def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, materi
     """
     if isinstance(lights, PointLight):
         lights = (lights,)
-    position = np.asarray(position, dtype=np.float64)
-    unit_normal, degenerate = normalize(np.asarray(normal, dtype=np.float64))
+    position = component_major(position)
+    unit_normal, degenerate = normalize(component_major(normal))
     view_dir, _ = normalize(np.asarray(eye, dtype=np.float64) - position)
-    rgb = np.broadcast_to(ambient(material), position.shape).copy()
+    rgba = np.empty((4, position.shape[0]))  # component-major (N, 4) result, transposed
+    rgb = rgba[:3].T
+    rgb[...] = ambient(material)
     for light in lights:  # a handful of lights, each vectorised over all points
         light_dir, _ = normalize(np.asarray(light.position) - position)
         rgb += np.asarray(light.color) * (
             diffuse(unit_normal, light_dir, material) + specular(unit_normal, light_dir, view_dir, material)
         )
     rgb[degenerate] = ambient(material)
-    return np.concatenate([rgb, np.ones((rgb.shape[0], 1))], axis=1), degenerate
+    rgba[3] = 1.0
+    return rgba.T, degenerate

@@ -40,9 +40,23 @@ def resolve_lighting(light, material) -> tuple[tuple[PointLight, ...], Material]
     return lights, material
 
 
+def _faces_by_corner(context: ShadingContext) -> np.ndarray:
+    """(3, F) int64: the mesh's faces, corner-major (row k = corner k of every face), once per render."""
+    if "faces_by_corner" not in context.cache:
+        context.cache["faces_by_corner"] = np.ascontiguousarray(context.mesh.faces.T)
+    return context.cache["faces_by_corner"]
+
+
+def _face_corners(context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray:
+    """(F, 3, C): the per-vertex values (V, C) at the corners of every face, component-major."""
+    return np.take(np.ascontiguousarray(per_vertex.T), _faces_by_corner(context), axis=1).T
+
+
 def _corner_values(fragments: Fragments, context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray:
-    """(N, 3, C): the per-vertex values at the three corners of each fragment's face."""
-    return np.take(per_vertex, np.take(context.mesh.faces, fragments.face, axis=0), axis=0)
+    """(N, 3, C): the per-vertex values (V, C) at the three corners of each fragment's face,
+    gathered component by component (stored component-major: ``result.T`` is C-contiguous)."""
+    corners = np.take(_faces_by_corner(context), fragments.face, axis=1)  # (3, N)
+    return np.take(np.ascontiguousarray(per_vertex.T), corners, axis=1).T
 
 
 def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:
@@ -86,7 +100,7 @@ def flat_face_colors(context: ShadingContext) -> np.ndarray:
     Faces with a zero-length normal (zero area) are counted in the warning once, as Gouraud
     counts its vertices: such a face has no area on screen either, so it is never drawn."""
     if "flat" not in context.cache:
-        corners = context.vertices.world_position[context.mesh.faces]  # (F, 3, 3)
+        corners = _face_corners(context, context.vertices.world_position)  # (F, 3, 3)
         normal, centroid = face_normal_and_centroid(corners)
         color, degenerate = phong_lighting(centroid, normal, context.camera.eye, context.lights, context.material)
         context.note_degenerate("faces", int(degenerate.sum()))
@@ -96,7 +110,8 @@ def flat_face_colors(context: ShadingContext) -> np.ndarray:
 
 def flat_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """One colour per face: lighting at the centroid with the geometric face normal."""
-    return np.take(flat_face_colors(context), fragments.face, axis=0)
+    colors = flat_face_colors(context)  # (F, 4), component-major
+    return np.take(colors.T, fragments.face, axis=1).T
 
 
 def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
