@@ -5,6 +5,7 @@
 Scenes: an icosphere of 327,680 triangles and the Spot cow (../shared/meshes, or
 SOFTRASTER_MESH_PATH) at 1024 x 1024, depth shading, no culling; with --big also the
 icosphere at 4096 x 4096 for peak memory (tracemalloc: every numpy allocation is traced).
+Each frame is timed best of --repeat after one untimed warm-up frame.
 Unless --no-gl, the same scenes are rendered by Mesa llvmpipe on one thread in the same run
 (bench_gl.py's worker, in a subprocess with LP_NUM_THREADS=1) and the ratios printed:
 softraster / llvmpipe frame (with readback of all targets) and softraster / llvmpipe draw
@@ -15,7 +16,6 @@ A measurement, not a test: nothing here asserts a time.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -27,10 +27,11 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
 import softraster as sr  # noqa: E402
-from softraster.image_io import atomic_write, make_folder  # noqa: E402
 from softraster.scene import find_mesh_file  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import bench_gl  # noqa: E402  (its llvmpipe worker and results writer)
 
 
 def find_spot() -> str | None:
@@ -43,8 +44,9 @@ def find_spot() -> str | None:
 
 
 def measure(name, mesh, camera, size, repeat):
-    """Best-of-``repeat`` wall time of one ``sr.render`` frame (depth view) and its fragment counts."""
-    best, framebuffer = float("inf"), None
+    """Best-of-``repeat`` wall time of one ``sr.render`` frame (depth view), after one untimed
+    warm-up frame, and its fragment counts."""
+    best, framebuffer = float("inf"), sr.render(mesh, camera, size, "depth")
     for _ in range(repeat):
         start = time.perf_counter()
         framebuffer = sr.render(mesh, camera, size, "depth")
@@ -82,9 +84,6 @@ def pin_to_one_cpu() -> int | None:
 def llvmpipe_one_thread(scenes, repeat) -> tuple[dict, str | None]:
     """({scene: bench_gl timings}, renderer) of llvmpipe on one thread for the depth view of
     ``scenes``; ({}, None) (with a note) when no GL context can be made."""
-    sys.path.insert(0, HERE)
-    import bench_gl
-
     print("  llvmpipe, LP_NUM_THREADS=1 ...", file=sys.stderr)
     try:
         report = bench_gl.run_worker("1", argparse.Namespace(repeat=repeat, only=",".join(scenes), shadings="depth"))
@@ -134,9 +133,7 @@ def main(argv=None) -> int:
         peak = peak_memory(sphere, camera, (4096, 4096))
         result["peak_bytes_4096"] = peak
         print(f"peak traced memory at 4096x4096: {peak / 2**20:.0f} MiB")
-    make_folder(os.path.dirname(os.path.abspath(arguments.json)))
-    with atomic_write(arguments.json, "w") as handle:
-        json.dump(result, handle, indent=2)
+    bench_gl.save_results(arguments.json, result)
     return 0
 
 

@@ -276,6 +276,15 @@ def table(result: dict) -> list[str]:
     return lines
 
 
+def save_results(path: str, result: dict) -> None:
+    """Write a benchmark's results as JSON, atomically (its folder made if missing)."""
+    from softraster.image_io import atomic_write, make_folder
+
+    make_folder(os.path.dirname(os.path.abspath(path)))
+    with atomic_write(path, "w") as handle:
+        json.dump(result, handle, indent=2)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="timed frames per scene and shading (best reported)")
@@ -331,11 +340,7 @@ def main(argv=None) -> int:
     print("# llvmpipe workers: " + "; ".join(f"LP_NUM_THREADS={v['LP_NUM_THREADS'] or 'unset'}: {v['process_threads']} "
                                             f"threads in the process" for v in result["llvmpipe"].values()))
     print(f"# benchmark wall time {result['total_seconds']:.0f} s")
-    from softraster.image_io import atomic_write, make_folder
-
-    make_folder(os.path.dirname(os.path.abspath(arguments.json)))
-    with atomic_write(arguments.json, "w") as handle:
-        json.dump(result, handle, indent=2)
+    save_results(arguments.json, result)
     return 0
 
 
