@@ -123,13 +123,15 @@ def framebuffer_from_fragments(fragments: Fragments, shade, background, info=Non
     """Assemble the dense Framebuffer, shading the fragments block by block (bounded memory):
     ``shade(part) -> (len(part), 4)`` colours for each :meth:`Fragments.chunks` piece."""
     image = filled_image(fragments.size, _background(background), np.float32, (4,))
+    bary = filled_image(fragments.size, 0.0, np.float32, (3,))
     for part in fragments.chunks():
         part.image(np.asarray(shade(part), dtype=np.float32), None, out=image)
+        part.image(part.bary.astype(np.float32), None, out=bary)  # float32 block by block too
     return Framebuffer(
         color=image,
         depth=fragments.image(fragments.depth, DEPTH_CLEAR, np.float32),
         triangle_id=fragments.image(fragments.face, -1, np.int64),
-        bary=fragments.image(fragments.bary.astype(np.float32), 0.0, np.float32),
+        bary=bary,
         info=dict(info or {}),
     )
 
