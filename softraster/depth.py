@@ -284,12 +284,34 @@ def linearize_orthographic_derivative(depth, near: float, far: float):
 # --------------------------------------------------------------------------- reversed Z
 
 
+def perspective_reversed(fov_y_deg: float, aspect: float, near: float, far: float, infinite: bool = False) -> np.ndarray:
+    """The reversed-Z projection, (4, 4) float64: :func:`softraster.transforms.perspective` with
+    its third row replaced, so that z_clip / w_clip is 1 at near and 0 at far (or infinity)::
+
+        | c/a  0      0          0      |
+        |  0   c      0          0      |
+        |  0   0  n/(f-n)    nf/(f-n)   |       infinite far: (0, 0, 0, n)
+        |  0   0     -1          0      |
+
+    For glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE), whose clip volume is 0 <= z <= w and
+    whose window depth is z_ndc (glDepthRange(0, 1)); verified against real GL in
+    tests/test_depth_gl.py.
+    """
+    from .transforms import perspective
+
+    n, f = _planes(near, None if infinite else far)
+    matrix = perspective(fov_y_deg, aspect, n, 2.0 * n if infinite else f)  # validates fov and aspect
+    matrix[2, 2:] = (0.0, n) if infinite else (n / (f - n), n * f / (f - n))
+    return matrix
+
+
 def reversed_window_depth(distance, near: float, far: float, infinite: bool = False):
     """Reversed-Z window depth r = 1 - depth: 1 at near, 0 at far (0 at infinity when ``infinite``).
 
     The usual set-up: glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE) (depth = z_ndc), a float32
-    depth buffer cleared to 0, glDepthFunc(GL_GREATER), and a projection whose third row is
-    ``(0, 0, n/(f-n), nf/(f-n))`` (``(0, 0, 0, n)`` with infinite far). Then
+    depth buffer cleared to 0, glDepthFunc(GL_GREATER), and the projection
+    :func:`perspective_reversed`, whose third row is ``(0, 0, n/(f-n), nf/(f-n))``
+    (``(0, 0, 0, n)`` with infinite far). Then
     ``r = z_clip / w_clip = n (f - d) / ((f - n) d)`` (``n / d``), computed here that way.
     Same shape and dtype rule as :func:`window_depth`.
     """

@@ -81,6 +81,13 @@ def test_window_depth_is_the_matrix_path():
     np.testing.assert_allclose(D.reversed_window_depth(d, N, F), 1 - D.window_depth(d, N, F), rtol=0, atol=4e-16)
     np.testing.assert_allclose(D.reversed_window_depth(d, N, F, infinite=True), 1 - D.window_depth_infinite(d, N),
                                rtol=0, atol=4e-16)
+    # reversed Z's own matrix, with glClipControl's ZERO_TO_ONE depth = z_ndc (real GL: test_depth_gl.py)
+    for infinite in (False, True):
+        clip = D.perspective_reversed(45.0, 1.5, N, F, infinite=infinite) @ points
+        np.testing.assert_allclose(clip[2] / clip[3], D.reversed_window_depth(d, N, F, infinite=infinite),
+                                   rtol=0, atol=4e-16)
+        np.testing.assert_array_equal(D.perspective_reversed(45.0, 1.5, N, F, infinite)[[0, 1, 3]],
+                                      perspective(45.0, 1.5, N, F)[[0, 1, 3]])
     # the infinite projection is the limit far -> infinity
     np.testing.assert_allclose(D.window_depth(d, N, 1e13), D.window_depth_infinite(d, N), rtol=0, atol=1e-12)
     np.testing.assert_allclose(perspective(45.0, 1.5, N, 1e13), D.perspective_infinite(45.0, 1.5, N), atol=1e-12)

@@ -1,6 +1,7 @@
 """The depth equations cross-checked against rendering: planes facing the camera at known
 distances, rendered by softraster and by real OpenGL (moderngl, EGL), and a real
-DEPTH_COMPONENT24 buffer read back to show its quantization steps (the report's Fig. 7).
+DEPTH_COMPONENT24 buffer read back to show its quantization steps (the report's Fig. 7), and a
+real reversed-Z set-up (glClipControl, a DEPTH_COMPONENT32F buffer) against softraster.depth.
 
 GL tests are marked ``gl`` and get their context from tests/conftest.py's ``gl_context``:
 without a GL 4.5 context they skip, except in CI (``CI=true``), where they fail. The GL side is
@@ -256,3 +257,98 @@ def test_gl_unorm24_plane_sweep_shows_the_fig7_staircase(minimal):
         _, farther = minimal.draw(PLANE, CAMERA, _plane_model(distance + 4 * width))
         moved = _codes_from_readback(farther)[0, 0] - code[0, 0]
         assert 2 <= moved <= 6  # about 4 steps: float32 vertex positions round the 4-step move
+
+
+# --------------------------------------------------------------------------- reversed Z in real GL
+
+
+class _FloatDepthRenderer(_MinimalRenderer):
+    """The minimal program into a DEPTH_COMPONENT32F buffer, either the usual way (depth in
+    [0, 1] from NDC z in [-1, 1], GL_LESS, cleared to 1) or reversed (glClipControl(GL_LOWER_LEFT,
+    GL_ZERO_TO_ONE), softraster.depth.perspective_reversed, GL_GREATER, cleared to 0)."""
+
+    def __init__(self, gl: _GL, size):
+        from softraster.gl.targets import depth_texture_32f
+
+        import moderngl
+
+        self.moderngl, self.gl, self.size = moderngl, gl, size
+        ctx = gl.ctx
+        self.program = ctx.program(vertex_shader=VERTEX, fragment_shader=FRAGMENT)
+        self.copy = ctx.texture(size, 1, dtype="f4")
+        self.depth = depth_texture_32f(gl.context, size)
+        self.framebuffer = ctx.framebuffer(color_attachments=[self.copy], depth_attachment=self.depth)
+
+    def draw_planes(self, distances, reversed_z: bool) -> np.ndarray:
+        """The depth buffer's value at the centre pixel for each plane distance, (K,) float32."""
+        from softraster.gl.context import GL_LOWER_LEFT, GL_NEGATIVE_ONE_TO_ONE, GL_ZERO_TO_ONE
+
+        moderngl, ctx, raw = self.moderngl, self.gl.ctx, self.gl.raw
+        width, height = self.size
+        projection = (D.perspective_reversed(CAMERA.fov_y, width / height, N, F) if reversed_z
+                      else CAMERA.projection_matrix(width / height))
+        corners = np.ascontiguousarray(PLANE.positions[PLANE.faces].reshape(-1, 3), dtype=np.float32)
+        buffer = ctx.buffer(corners.tobytes())
+        vao = ctx.vertex_array(self.program, [(buffer, "3f", "position")])
+        values = []
+        try:
+            raw.glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE if reversed_z else GL_NEGATIVE_ONE_TO_ONE)
+            self.framebuffer.use()
+            ctx.enable_only(moderngl.DEPTH_TEST)
+            ctx.depth_func = ">" if reversed_z else "<"
+            for distance in distances:
+                mvp = (projection @ CAMERA.view_matrix() @ _plane_model(distance)).astype(np.float32)
+                self.program["mvp"].write(np.ascontiguousarray(mvp.T).tobytes())
+                self.framebuffer.clear(0.0, 0.0, 0.0, 1.0, depth=0.0 if reversed_z else 1.0)
+                vao.render(moderngl.TRIANGLES)
+                stored = np.frombuffer(self.depth.read(alignment=1), dtype=np.float32).reshape(height, width)
+                copy = np.frombuffer(self.copy.read(alignment=1), dtype=np.float32).reshape(height, width)
+                assert len(np.unique(stored)) == 1 and np.array_equal(stored, copy)  # a facing plane, stored as is
+                values.append(stored[0, 0])
+        finally:
+            raw.glClipControl(GL_LOWER_LEFT, GL_NEGATIVE_ONE_TO_ONE)  # GL's default, for every other test
+            ctx.depth_func = "<"
+            vao.release()
+            buffer.release()
+        return np.array(values, dtype=np.float32)
+
+
+@pytest.fixture(scope="module")
+def float_depth(gl):
+    renderer = _FloatDepthRenderer(gl, (8, 8))
+    assert renderer.depth_format() == {"internal format": 0x8CAC, "depth bits": 32, "depth type": 0x1406}
+    yield renderer
+    renderer.release()
+
+
+@pytest.mark.gl
+def test_gl_reversed_z_stores_softraster_reversed_depth(float_depth):
+    """A real reversed-Z set-up (glClipControl ZERO_TO_ONE, softraster.depth.perspective_reversed,
+    a float32 buffer, GL_GREATER) stores reversed_window_depth(d) = n (f - d) / ((f - n) d) within
+    float32 rounding, 1 at near and 0 at far; linearize_reversed gives the distance back."""
+    distances = np.array((1.5001, 1.6, 2.0, 3.35, 5.0, 10.0, 15.0, 19.0, 19.999))
+    stored = float_depth.draw_planes(distances, reversed_z=True).astype(np.float64)
+    expected = D.reversed_window_depth(distances, N, F)
+    # GL's float32 mvp and vertex transform: within float32 rounding of r (measured on llvmpipe:
+    # at most 0.72 ulp; 2 ulps allowed for a GPU's own float32 arithmetic)
+    ulp = np.spacing(expected.astype(np.float32)).astype(np.float64)
+    assert np.all(np.abs(stored - expected) <= 2 * ulp)
+    assert np.all(np.diff(stored) < 0)  # nearer is larger
+    back = D.linearize_reversed(stored, N, F)
+    assert np.all(np.abs(back - distances) / distances <= 1e-6)  # measured on llvmpipe: <= 4.5e-8
+
+
+@pytest.mark.gl
+def test_gl_reversed_z_resolves_far_planes_that_the_usual_float32_buffer_merges(float_depth):
+    """Reversed Z's point, in a real float32 buffer: near far, 21 planes a few float32 ulps of the
+    distance apart (2e-6 at d = 15) store 21 different reversed values, while the usual mapping,
+    whose depth there is close to 1 where float32 is coarse, stores far fewer (each value holds
+    several planes); softraster.depth.resolution predicts the ratio."""
+    distances = 15.0 + 2e-6 * np.arange(21)
+    reversed_values = float_depth.draw_planes(distances, reversed_z=True)
+    usual_values = float_depth.draw_planes(distances, reversed_z=False)
+    assert len(np.unique(reversed_values)) == distances.size
+    assert len(np.unique(usual_values)) <= distances.size // 2  # measured on llvmpipe: 6
+    usual, reversed_ = (D.resolution(15.0, N, F, fmt) for fmt in ("float32", "reversed_float32"))
+    assert usual / reversed_ > 10  # 8.3e-6 against 2.6e-7 at d = 15: 32 times finer reversed
+    assert reversed_ < 2e-6 < usual  # so 2e-6 apart: distinct reversed, about 4 planes per usual value

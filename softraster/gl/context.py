@@ -2,7 +2,8 @@
 
 Mesa's llvmpipe (software) on machines without a GPU, the GPU's driver where there is one.
 Besides moderngl, a few GL entry points that moderngl does not wrap (glTexImage2D for a
-32-bit float depth buffer, glClearBuffer* for integer targets) are called through ctypes,
+32-bit float depth buffer, glClearBuffer* for integer targets, glClipControl for reversed Z)
+are called through ctypes,
 on function pointers from ``eglGetProcAddress``.
 """
 
@@ -33,6 +34,9 @@ GL_TEXTURE_DEPTH_TYPE = 0x8C16
 GL_COLOR = 0x1800
 GL_DEPTH = 0x1801
 GL_NO_ERROR = 0
+GL_LOWER_LEFT = 0x8CA1
+GL_NEGATIVE_ONE_TO_ONE = 0x935E
+GL_ZERO_TO_ONE = 0x935F
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,7 @@ class RawGL:
     glClearBufferfv: object
     glClearBufferiv: object
     glGetError: object
+    glClipControl: object
 
 
 @dataclass(frozen=True)
@@ -94,6 +99,7 @@ def _load_raw_gl() -> RawGL:
         glClearBufferfv=function("glClearBufferfv", None, u, i, ctypes.POINTER(ctypes.c_float)),
         glClearBufferiv=function("glClearBufferiv", None, u, i, ctypes.POINTER(i)),
         glGetError=function("glGetError", u),
+        glClipControl=function("glClipControl", None, u, u),  # GL 4.5 core (reversed Z, tests/test_depth_gl.py)
     )
 
 

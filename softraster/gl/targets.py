@@ -120,7 +120,7 @@ def depth_format(context: GLContext, texture) -> dict[str, int]:
 DEPTH_32F_FORMAT = {"internal format": GL_DEPTH_COMPONENT32F, "depth bits": 32, "depth type": GL_FLOAT}
 
 
-def _depth_texture_32f(context: GLContext, size: tuple[int, int]):
+def depth_texture_32f(context: GLContext, size: tuple[int, int]):
     """A moderngl depth texture whose storage is DEPTH_COMPONENT32F, verified (released again
     when anything fails)."""
     raw = context.raw
@@ -176,7 +176,7 @@ class TargetCache:
             for components, dtype in ((4, "f4"), (1, "f4"), (1, "i4"), (4, "f4")):
                 created.append(ctx.texture(size, components, dtype=dtype))
             color, depth_copy, triangle, bary = created
-            depth_buffer = _depth_texture_32f(self.context, size)
+            depth_buffer = depth_texture_32f(self.context, size)
             created.append(depth_buffer)
             framebuffer = ctx.framebuffer([color, depth_copy, triangle, bary], depth_buffer)
             created.append(framebuffer)
