@@ -41,16 +41,23 @@ class Fragments:
 
     def image(self, values: np.ndarray, fill, dtype=None, out: np.ndarray | None = None) -> np.ndarray:
         """Scatter per-fragment values (N, ...) into an (H, W, ...) image, ``fill`` elsewhere
-        (or into ``out``, an image already filled, at this subset's pixels)."""
+        (or into ``out``, an image already filled, at this subset's pixels). Values broadcast
+        to a pixel as in numpy's assignment (an (N, 1) gray fills every channel)."""
         width, height = self.size
         values = np.asarray(values)
         if out is None:
             out = filled_image(self.size, fill, dtype or values.dtype, values.shape[1:])
-        if values.ndim > 1 and out.flags.c_contiguous:  # whole pixels as opaque items: one copy each
-            flat = out.reshape((height * width,) + out.shape[2:])  # a view: out is contiguous
+        if not out.flags.c_contiguous:  # no flat view of it: index rows and columns
+            rows, columns = np.divmod(self.image_pixel, width)
+            out[rows, columns] = values
+            return out
+        flat = out.reshape((height * width,) + out.shape[2:])  # a view
+        if values.ndim > 1 and values.shape[1:] == out.shape[2:] and out.dtype.kind in "biuf" \
+                and np.prod(out.shape[2:]) > 0:
+            # whole pixels as opaque items: one copy each (only for values of exactly a pixel's shape)
             _pixel_items(flat)[self.image_pixel] = _pixel_items(values.astype(out.dtype, copy=False))
         else:
-            out.reshape((height * width,) + out.shape[2:])[self.image_pixel] = values
+            flat[self.image_pixel] = values
         return out
 
     @functools.cached_property
@@ -84,7 +91,7 @@ def filled_image(size: tuple[int, int], fill, dtype, channels: tuple = ()) -> np
     image = np.empty((height, width) + tuple(channels), dtype)
     pixel = np.empty(tuple(channels), dtype)
     pixel[...] = fill
-    if channels:
+    if channels and pixel.size and pixel.dtype.kind in "biuf":
         _pixel_items(image.reshape((height * width,) + tuple(channels)))[...] = _pixel_items(pixel[None])[0]
     else:
         image[...] = pixel

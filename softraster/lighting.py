@@ -105,32 +105,40 @@ def component_major(vectors) -> np.ndarray:
 
 def normalize(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit vectors (N, 3) float64 and a mask (N,) bool of the zero-length (or non-finite) inputs,
-    which come out as (0, 0, 0) instead of NaN. (In the layout of ``vectors``.)"""
+    which come out as (0, 0, 0) instead of NaN. (Any (..., 3) shape; in the layout of ``vectors``.)"""
+    vectors = np.asarray(vectors)
     length = np.sqrt(dot(vectors, vectors))
     bad = ~(np.isfinite(length) & (length > 0))
     unit = np.zeros_like(vectors, dtype=np.float64)
-    for c in range(3):
+    for c in range(3):  # whole components
         np.divide(vectors[..., c], length, out=unit[..., c], where=~bad)
     return unit, bad
 
 
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise dot product (N, 3), (N, 3) -> (N,): ``(a_x b_x + a_y b_y) + a_z b_z``."""
+    """Row-wise dot product (N, 3), (N, 3) -> (N,): ``(a_x b_x + a_y b_y) + a_z b_z`` (broadcasting
+    as numpy does, e.g. a (3,) vector against (N, 3) rows)."""
+    a, b = np.asarray(a), np.asarray(b)
     return (a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]) + a[..., 2] * b[..., 2]
 
 
 def reflect(incident: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """GLSL reflect(I, N) = I - 2 (N . I) N. (N, 3), (N, 3) -> (N, 3) (in the layout of ``incident``)."""
+    """GLSL reflect(I, N) = I - 2 (N . I) N. (N, 3), (N, 3) -> (N, 3) (broadcasting; in the
+    layout of ``incident`` when the shapes agree)."""
+    incident, normal = np.asarray(incident, dtype=np.float64), np.asarray(normal, dtype=np.float64)
     twice_cosine = 2.0 * dot(normal, incident)
-    reflected = np.empty_like(incident, dtype=np.float64)
-    for c in range(3):
+    shape = np.broadcast_shapes(incident.shape, normal.shape)
+    reflected = np.empty_like(incident) if incident.shape == shape else np.empty(shape)
+    for c in range(3):  # whole components
         reflected[..., c] = incident[..., c] - twice_cosine * normal[..., c]
     return reflected
 
 
 def _scaled(rgb: np.ndarray, factor: np.ndarray) -> np.ndarray:
-    """``factor[n] * rgb`` (N, 3), stored component-major: rgb (3,), factor (N,)."""
-    return (rgb[:, None] * factor).T
+    """``factor[..., None] * rgb``: rgb (3,), factor (...,) -> (..., 3); stored component-major
+    for (N,) factors (the shaders' case)."""
+    factor = np.asarray(factor)
+    return (rgb[:, None] * factor).T if factor.ndim == 1 else factor[..., None] * rgb
 
 
 def ambient(material: Material) -> np.ndarray:

@@ -119,13 +119,18 @@ def _background(background) -> np.ndarray:
     return color
 
 
-def framebuffer_from_fragments(fragments: Fragments, shade, background, info=None) -> Framebuffer:
+def framebuffer_from_fragments(fragments: Fragments, shade, background, info=None,
+                               shade_name: str = "shade") -> Framebuffer:
     """Assemble the dense Framebuffer, shading the fragments block by block (bounded memory):
-    ``shade(part) -> (len(part), 4)`` colours for each :meth:`Fragments.chunks` piece."""
+    ``shade(part) -> (part.count, 4)`` colours for each :meth:`Fragments.chunks` piece; any other
+    shape is a ParameterError naming ``shade_name``."""
     image = filled_image(fragments.size, _background(background), np.float32, (4,))
     bary = filled_image(fragments.size, 0.0, np.float32, (3,))
     for part in fragments.chunks():
-        part.image(np.asarray(shade(part), dtype=np.float32), None, out=image)
+        colors = np.asarray(shade(part), dtype=np.float32)
+        if colors.shape != (part.count, 4):
+            raise ParameterError(shade_name, f"a shader returning ({part.count}, 4) RGBA colours", colors.shape)
+        part.image(colors, None, out=image)
         part.image(part.bary.astype(np.float32), None, out=bary)  # float32 block by block too
     return Framebuffer(
         color=image,
@@ -176,7 +181,8 @@ def render(
     lights, material = resolve_lighting(light, material)
     context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=model, lights=lights, material=material)
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats}
-    framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), background_color, info)
+    framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), background_color, info,
+                                             shade_name="shading")
     for message in context.warnings():
         warnings.warn(message, SoftrasterWarning, stacklevel=2)
     return framebuffer

@@ -21,8 +21,9 @@ Sx, Sy fitted to the box (its exact sides up to :data:`EXACT_SIDE`, powers of tw
 :data:`TILE` above). Tiles of equal shape form a bucket, evaluated as one dense boolean
 (Sy, Sx, tiles) block, sample-major so that numpy's inner loops run over the tiles, and chunked
 so that no block has more than :data:`BLOCK_SAMPLES` samples. Peak memory of this stage is about
-``66 bytes x BLOCK_SAMPLES`` (~ 70 MB, measured with every sample covered, the yielded chunk
-included) plus 15 int64 numbers per tile (the edge functions of the bucket-sorted tiles).
+``52 bytes x BLOCK_SAMPLES`` (~ 55 MB, measured with every sample covered, the yielded chunk
+included) plus about 230 bytes per tile (the edge functions and bookkeeping of the bucket-sorted
+tiles, measured on the 327,680-triangle icosphere).
 """
 
 from __future__ import annotations
@@ -152,6 +153,7 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
     key = (shape_x * (TILE + 1) + shape_y).astype(np.int16)  # one key per tile shape (< 2^15 for TILE <= 180)
     order = np.argsort(key, kind="stable")  # radix sort: tiles of one shape side by side
     key, triangle, x0, y0 = key[order], triangle[order], x0[order], y0[order]
+    del order, shape_x, shape_y
     x_last, y_last = bounds[2, triangle], bounds[3, triangle]  # the box's last pixel (tiles may overhang)
     origin, step_x, step_y = edge_functions(take_triangles(triangles.fixed, triangle),
                                             triangles.orientation[triangle], x0, y0)
@@ -178,12 +180,20 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
             if tile_height > EXACT_SIDE:
                 covered &= (y0[items] + offset_y <= y_last[items])[:, None, :]
             flat = np.flatnonzero(covered)  # = (oy * Sx + ox) * n + item
+            del covered, inside
             if flat.size == 0:
                 continue
+            # decode in place (bounded memory): flat -> item, sample -> ox
             sample = flat // n
-            item = flat - sample * n
+            item = np.subtract(flat, sample * n, out=flat)
             oy = sample // tile_width
-            ox = sample - oy * tile_width
-            column = x0[items][item] + ox
-            row = y0[items][item] + oy
-            yield FragmentChunk(pixel=row * width + column, column=column, row=row, triangle=triangle[items][item])
+            ox = np.subtract(sample, oy * tile_width, out=sample)
+            column = np.take(x0[items], item)
+            column += ox
+            row = np.take(y0[items], item)
+            row += oy
+            owner = np.take(triangle[items], item)
+            del flat, sample, item, oy, ox
+            pixel = row * width
+            pixel += column
+            yield FragmentChunk(pixel=pixel, column=column, row=row, triangle=owner)

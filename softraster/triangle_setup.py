@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .clipping import ClippedTriangles
-from .conventions import MAX_SIDE, PIXEL_CENTER, SUBPIXEL_BITS, viewport_transform
+from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, viewport_transform
 from .errors import ParameterError
 
 CULL_MODES = ("none", "back", "front")
@@ -116,10 +116,13 @@ def depth_plane(window: np.ndarray, swap_first_two: np.ndarray) -> np.ndarray:
     return np.stack([a0, dzdx, dzdy]).astype(np.float32, copy=False).T
 
 
-#: Window x, y beyond which a vertex cannot belong to a clipped triangle (its corners lie in
-#: the view volume, so in [0, W] x [0, H] up to rounding): such vertices, and non-finite ones
-#: (w = 0), are not snapped, and a triangle using one is dropped.
-_WINDOW_LIMIT = np.float32(4 * MAX_SIDE)
+#: Largest |window x|, |window y| a corner may have (2^21 pixels): the integer arithmetic of
+#: setup and rasterization (snapped coordinates up to 2^29, products of two differences summed
+#: in int64) is exact below it. Corners inside the view volume lie in [0, W] x [0, H]; only
+#: corners the float32 clipper makes from minute clip coordinates (|x|, |w| ~ 1e-12 and below)
+#: land far outside, ~1e6 pixels at worst in random searches. A triangle with a corner beyond the
+#: limit, or a non-finite one (w = 0), is dropped; vertices no triangle uses are not snapped there.
+_WINDOW_LIMIT = np.float32(1 << 21)
 
 
 def setup_triangles(

@@ -640,6 +640,28 @@ def test_random_clip_space_triangles_match_exactly(seed):
     assert metrics["depth_max_abs"] <= TOLERANCES["shared"]["depth_max_abs"], summary(metrics)
 
 
+def test_minute_clip_coordinates_drop_the_far_corner_pieces_quietly():
+    """Clip coordinates of 1e-27 to 1e-4: the float32 clipper (Mesa's, reproduced exactly) makes
+    a corner at w = -1.3e-33, 1e8 pixels off screen. softraster drops the pieces with a corner
+    beyond 2^21 pixels (triangle_setup._WINDOW_LIMIT: past it int64 edge functions could
+    overflow) without a warning, and draws only pixels that llvmpipe draws too (llvmpipe wraps
+    such a corner's int32 fixed-point coordinates and draws more: measured 292 pixels to 54)."""
+    from softraster.gl import rasterize_clip_gl
+
+    clip = np.array([[-9.315240458818153e-05, -3.9861413824837655e-05, 8.834190521156415e-05, 8.75156038091518e-05],
+                     [-3.5189084719028374e-12, -5.115794073085045e-12, -5.542444107831113e-12, 6.225995847347621e-12],
+                     [-1.539034211201659e-27, 3.1662213174458326e-27, -2.61595713228015e-27, 1.1649382084264795e-27]],
+                    np.float32)
+    faces, size = np.array([[0, 1, 2]]), (64, 64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fragments, stats = sr.rasterize_clip(clip, faces, size)
+    assert stats["triangles_rasterized"] == 1 and fragments.count > 0
+    ids = fragments.image(fragments.face, -1, np.int64)
+    gl = rasterize_clip_gl(clip, faces, size)
+    assert np.all(gl.triangle_id[ids >= 0] == 0)
+
+
 def test_flat_program_depth_is_the_unfused_viewport_of_llvmpipe():
     """Why softraster's "flat" rasterizes with an unfused viewport transform: llvmpipe runs the
     viewport of a program WITH a geometry shader in C (x * (1/w) * scale + trans, two roundings)

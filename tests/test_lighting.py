@@ -86,6 +86,30 @@ def test_normalize_flags_zero_and_non_finite_vectors_instead_of_nan():
     assert np.all(unit_vectors[1:] == 0) and np.all(np.isfinite(unit_vectors))
 
 
+@pytest.mark.parametrize("model", ["phong", "blinn_phong"])
+def test_lighting_terms_broadcast_like_numpy_rows(model):
+    """dot, normalize, reflect, diffuse and specular on one vector (3,), on rows (N, 3) in either
+    memory layout, and on stacks (A, B, 3): each output row is the single-vector result."""
+    material = sr.Material(diffuse=(0.7, 0.5, 0.3), specular=(0.2, 0.4, 0.6), model=model)
+    rng = np.random.default_rng(3)
+    normal, light, view = (lighting.normalize(rng.normal(size=(4, 5, 3)))[0] for _ in range(3))
+    single = [[(lighting.diffuse(normal[a, b], light[a, b], material),
+                lighting.specular(normal[a, b], light[a, b], view[a, b], material),
+                lighting.reflect(-light[a, b], normal[a, b])) for b in range(5)] for a in range(4)]
+    assert single[0][0][0].shape == single[0][0][1].shape == single[0][0][2].shape == (3,)
+    expected = [np.array([[row[t] for row in block] for block in single]) for t in range(3)]
+    for stack in ((normal, light, view), tuple(np.asfortranarray(x.reshape(20, 3)) for x in (normal, light, view))):
+        n, l, v = stack
+        got = (lighting.diffuse(n, l, material), lighting.specular(n, l, v, material), lighting.reflect(-l, n))
+        for value, want in zip(got, expected):
+            np.testing.assert_array_equal(value, want.reshape(value.shape))
+    # a (3,) vector against rows, and plain lists
+    np.testing.assert_array_equal(lighting.reflect(-light[0, 0], normal[0]),
+                                  np.array([lighting.reflect(-light[0, 0], row) for row in normal[0]]))
+    assert lighting.dot([1, 2, 3], [4, 5, 6]) == 32
+    np.testing.assert_array_equal(lighting.normalize([[3.0, 0.0, 4.0]])[0], [[0.6, 0.0, 0.8]])
+
+
 def test_terms_by_hand():
     material = sr.Material(ambient=0.1, diffuse=0.7, specular=0.5, shininess=32)
     N, L, V = np.array([[0.0, 0, 1]]), np.array([[0.0, 0.6, 0.8]]), np.array([[0.0, 0, 1]])

@@ -308,3 +308,12 @@ def test_render_command_refuses_bad_outputs_before_writing_any(tmp_path, capsys)
     assert status == 2 and "is a folder" in capsys.readouterr().err
     with pytest.raises(sr.OutputError, match="is a folder"):
         sr.save_png(np.zeros((2, 2, 4), np.float32), tmp_path)
+
+
+@pytest.mark.parametrize("width", [1, 3, 5])
+def test_a_shader_returning_the_wrong_shape_is_a_parameter_error(monkeypatch, width):
+    from softraster import shading
+
+    monkeypatch.setitem(shading._SHADERS, "wrong_width", lambda fragments, context: np.ones((fragments.count, width)))
+    with pytest.raises(sr.ParameterError, match=r"shading: expected a shader returning \(\d+, 4\) RGBA colours"):
+        sr.render(sr.primitives.icosphere(1), CAMERA, (16, 16), "wrong_width")

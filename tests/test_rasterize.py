@@ -194,3 +194,12 @@ def test_fragment_images_scatter_whole_pixels_exactly(channels):
     for part in fragments.chunks(64):
         part.image(values[np.searchsorted(pixel, part.pixel)], None, out=out)
     assert out.tobytes() == expected.tobytes()
+    # an image in another memory layout is written too (no flat view of it exists)
+    fortran = np.asfortranarray(filled_image(size, fill, np.float32, channels))
+    fragments.image(values, None, out=fortran)
+    assert np.array_equal(fortran, expected, equal_nan=True)
+    if channels:  # values of one channel fill every channel of a pixel, as numpy's assignment does
+        gray = fragments.image(values[:, :1], 0.0, np.float32)
+        assert gray.shape == (23, 37, 1)
+        wide = fragments.image(values[:, :1], None, out=filled_image(size, fill, np.float32, channels))
+        np.testing.assert_array_equal(wide[rows, columns], np.broadcast_to(values[:, :1], values.shape))
