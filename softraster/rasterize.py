@@ -21,9 +21,10 @@ Sx, Sy fitted to the box (its exact sides up to :data:`EXACT_SIDE`, powers of tw
 :data:`TILE` above). Tiles of equal shape form a bucket, evaluated as one dense boolean
 (Sy, Sx, tiles) block, sample-major so that numpy's inner loops run over the tiles, and chunked
 so that no block has more than :data:`BLOCK_SAMPLES` samples. Peak memory of this stage is about
-``52 bytes x BLOCK_SAMPLES`` (~ 55 MB, measured with every sample covered, the yielded chunk
-included) plus about 230 bytes per tile (the edge functions and bookkeeping of the bucket-sorted
-tiles, measured on the 327,680-triangle icosphere).
+``34 bytes x BLOCK_SAMPLES`` (~ 36 MB, when every sample is covered: 2 bytes per sample for the
+edge tests, 32 per covered sample for the decoding and the yielded chunk, measured) plus about
+230 bytes per tile (the edge functions and bookkeeping of the bucket-sorted tiles, measured on
+the 327,680-triangle icosphere).
 """
 
 from __future__ import annotations
@@ -136,64 +137,90 @@ def tiles(bounds: np.ndarray):
     return triangle[item], x0, y0, shape_x[item], shape_y[item]
 
 
+def cover_tiles(origin, step_x, step_y, tile_width: int, tile_height: int, last_x=None, last_y=None) -> np.ndarray:
+    """The edge tests of n tiles of one shape Sx x Sy, sample-major.
+
+    origin, step_x, step_y: per edge k, an (n,) int64 array (:func:`edge_functions` of the tiles);
+    last_x, last_y: (n,) int64 offset of the box's last column / row in each tile, or None where
+    the tiles fit their boxes (exact sides). Returns covered (Sy, Sx, n) bool: ``covered[oy, ox, t]``
+    for pixel ``(x0[t] + ox, y0[t] + oy)``. Memory: 2 bytes per sample.
+    """
+    offset_x = np.arange(tile_width, dtype=np.int64)[:, None]  # (Sx, 1)
+    offset_y = np.arange(tile_height, dtype=np.int64)[:, None]  # (Sy, 1)
+    covered = np.empty((tile_height, tile_width, origin[0].size), bool)
+    inside = np.empty_like(covered)
+    for k in range(3):  # E_k + inclusive_k = along_x + along_y > 0  <=>  along_x > -along_y
+        along_x = origin[k] + offset_x * step_x[k]  # (Sx, n)
+        minus_along_y = offset_y * -step_y[k]  # (Sy, n)
+        np.greater(along_x[None, :, :], minus_along_y[:, None, :], out=inside if k else covered)  # no (Sy, Sx, n) int64
+        if k:
+            covered &= inside
+    if last_x is not None:  # a wide tile may overhang its box on the last tile across
+        covered &= (offset_x <= last_x)[None, :, :]
+    if last_y is not None:
+        covered &= (offset_y <= last_y)[:, None, :]
+    return covered
+
+
+def covered_fragments(covered: np.ndarray, x0: np.ndarray, y0: np.ndarray, owner: np.ndarray, width: int):
+    """The fragments of one block: covered (Sy, Sx, n) bool of tiles whose first pixel is
+    (x0, y0) (n,) int64, of triangles owner (n,) int64. Returns a FragmentChunk, or None when
+    nothing is covered. Memory: 32 bytes per covered sample, the chunk's included."""
+    tile_width, tiles_in_block = covered.shape[1], covered.shape[2]
+    flat = np.flatnonzero(covered)  # = (oy * Sx + ox) * n + item
+    if flat.size == 0:
+        return None
+    # decoded in place, each array dropped once used: at most four (N,) int64 alive at a time
+    sample = flat // tiles_in_block
+    item = np.subtract(flat, sample * tiles_in_block, out=flat)
+    oy = sample // tile_width
+    ox = np.subtract(sample, oy * tile_width, out=sample)
+    del flat, sample
+    column = np.take(x0, item)
+    column += ox
+    del ox
+    row = np.take(y0, item)
+    row += oy
+    del oy
+    triangle = np.take(owner, item)
+    del item
+    pixel = row * width
+    pixel += column
+    return FragmentChunk(pixel=pixel, column=column, row=row, triangle=triangle)
+
+
 def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[FragmentChunk]:
     """Yield the covered pixel centres of every triangle, block by block.
 
     triangles: T triangles of non-zero area; size: (W, H).
     Every (pixel, triangle) pair covered under the fill rule appears exactly once.
-
-    A bucket of n tiles of Sx x Sy pixels is evaluated sample-major: the edge tests of one
-    block are a (Sy, Sx, n) boolean array, so that numpy's inner loops run over the n tiles.
     """
     width, _ = size
     if triangles.fixed.shape[0] == 0:
         return
-    bounds = pixel_bounds(triangles.fixed, size)
-    triangle, x0, y0, shape_x, shape_y = tiles(bounds)
+    bounds = pixel_bounds(triangles.fixed, size)  # (4, T) pixel boxes, clamped to the framebuffer
+    triangle, x0, y0, shape_x, shape_y = tiles(bounds)  # the boxes cut into tiles
     key = (shape_x * (TILE + 1) + shape_y).astype(np.int16)  # one key per tile shape (< 2^15 for TILE <= 180)
     order = np.argsort(key, kind="stable")  # radix sort: tiles of one shape side by side
     key, triangle, x0, y0 = key[order], triangle[order], x0[order], y0[order]
     del order, shape_x, shape_y
     x_last, y_last = bounds[2, triangle], bounds[3, triangle]  # the box's last pixel (tiles may overhang)
     origin, step_x, step_y = edge_functions(take_triangles(triangles.fixed, triangle),
-                                            triangles.orientation[triangle], x0, y0)
+                                            triangles.orientation[triangle], x0, y0)  # per tile, fill rule folded in
     starts = np.flatnonzero(np.diff(key, prepend=-1))
-    for begin, end in zip(starts, np.append(starts[1:], key.size)):  # one pass per tile shape
+    for begin, end in zip(starts, np.append(starts[1:], key.size)):  # one bucket per tile shape
         tile_width, tile_height = int(key[begin]) // (TILE + 1), int(key[begin]) % (TILE + 1)
         per_block = max(1, BLOCK_SAMPLES // (tile_width * tile_height))
-        offset_x = np.arange(tile_width, dtype=np.int64)[:, None]  # (Sx, 1)
-        offset_y = np.arange(tile_height, dtype=np.int64)[:, None]  # (Sy, 1)
-        for start in range(begin, end, per_block):
+        for start in range(begin, end, per_block):  # blocks of at most BLOCK_SAMPLES samples
             items = slice(start, min(start + per_block, end))
-            n = items.stop - items.start
-            covered = np.empty((tile_height, tile_width, n), bool)
-            inside = np.empty_like(covered)
-            for k in range(3):  # E_k + inclusive_k = along_x + along_y > 0  <=>  along_x > -along_y
-                along_x = origin[k][items] + offset_x * step_x[k][items]  # (Sx, n)
-                minus_along_y = offset_y * -step_y[k][items]  # (Sy, n)
-                np.greater(along_x[None, :, :], minus_along_y[:, None, :], out=inside if k else covered)
-                if k:
-                    covered &= inside
-            # tiles of an exact side fit their box; wider ones may overhang it on the last tile
-            if tile_width > EXACT_SIDE:
-                covered &= (x0[items] + offset_x <= x_last[items])[None, :, :]
-            if tile_height > EXACT_SIDE:
-                covered &= (y0[items] + offset_y <= y_last[items])[:, None, :]
-            flat = np.flatnonzero(covered)  # = (oy * Sx + ox) * n + item
-            del covered, inside
-            if flat.size == 0:
-                continue
-            # decode in place (bounded memory): flat -> item, sample -> ox
-            sample = flat // n
-            item = np.subtract(flat, sample * n, out=flat)
-            oy = sample // tile_width
-            ox = np.subtract(sample, oy * tile_width, out=sample)
-            column = np.take(x0[items], item)
-            column += ox
-            row = np.take(y0[items], item)
-            row += oy
-            owner = np.take(triangle[items], item)
-            del flat, sample, item, oy, ox
-            pixel = row * width
-            pixel += column
-            yield FragmentChunk(pixel=pixel, column=column, row=row, triangle=owner)
+            covered = cover_tiles(
+                [e[items] for e in origin], [e[items] for e in step_x], [e[items] for e in step_y],
+                tile_width, tile_height,
+                x_last[items] - x0[items] if tile_width > EXACT_SIDE else None,
+                y_last[items] - y0[items] if tile_height > EXACT_SIDE else None,
+            )
+            chunk = covered_fragments(covered, x0[items], y0[items], triangle[items], width)
+            del covered  # only the chunk lives while it is consumed
+            if chunk is not None:
+                yield chunk
+            del chunk  # and not while the next block is computed
