@@ -47,16 +47,20 @@ def _faces_by_corner(context: ShadingContext) -> np.ndarray:
     return context.cache["faces_by_corner"]
 
 
+def _at_corners(per_vertex: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Per-vertex values (V, C) at corners (3, M) int64 -> (M, 3, C), gathered component by
+    component and stored component-major (``result.T`` is C-contiguous)."""
+    return np.take(np.ascontiguousarray(per_vertex.T), corners, axis=1).T
+
+
 def _face_corners(context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray:
-    """(F, 3, C): the per-vertex values (V, C) at the corners of every face, component-major."""
-    return np.take(np.ascontiguousarray(per_vertex.T), _faces_by_corner(context), axis=1).T
+    """(F, 3, C): the per-vertex values (V, C) at the corners of every face."""
+    return _at_corners(per_vertex, _faces_by_corner(context))
 
 
 def _corner_values(fragments: Fragments, context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray:
-    """(N, 3, C): the per-vertex values (V, C) at the three corners of each fragment's face,
-    gathered component by component (stored component-major: ``result.T`` is C-contiguous)."""
-    corners = np.take(_faces_by_corner(context), fragments.face, axis=1)  # (3, N)
-    return np.take(np.ascontiguousarray(per_vertex.T), corners, axis=1).T
+    """(N, 3, C): the per-vertex values (V, C) at the three corners of each fragment's face."""
+    return _at_corners(per_vertex, np.take(_faces_by_corner(context), fragments.face, axis=1))
 
 
 def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:
