@@ -65,6 +65,8 @@ class ClippedTriangles:
         with respect to the *original* face's three vertices (a unit row for an unclipped
         corner); None when no face needed clipping (the identity everywhere).
     face (T,) int64: the mesh face each triangle comes from.
+    piece (T,) bool or None: triangles made by clipping a face (for the others ``weights`` is the
+        identity); None when weights is None.
     dropped_nonfinite: number of faces dropped because a vertex is NaN or infinite.
     """
 
@@ -73,6 +75,7 @@ class ClippedTriangles:
     created: np.ndarray
     weights: np.ndarray | None
     face: np.ndarray
+    piece: np.ndarray | None = None
     dropped_nonfinite: int = 0
 
     @property
@@ -235,5 +238,6 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray) -> ClippedTriangles:
         created=np.concatenate([np.zeros(clip.shape[0], bool), clipped_varying[..., 3].reshape(-1) > 0]),
         weights=np.concatenate([unclipped, clipped_varying[..., :3]])[order],
         face=all_face[order],
+        piece=np.concatenate([np.zeros(kept.size, bool), np.ones(pieces, bool)])[order],
         dropped_nonfinite=dropped,
     )

@@ -22,7 +22,7 @@ class Fragments:
     size: (W, H).
     pixel (N,) int64: window index ``j * W + i``, column i, row j counted from the *bottom*.
     face (N,) int64: index into mesh.faces.
-    bary (N, 3) float64: sum 1; ``attribute = sum_k bary[n, k] * attribute[faces[face[n], k]]``.
+    bary (N, 3) float64: sum 1, no negative zeros; ``attribute = sum_k bary[n, k] * attribute[faces[face[n], k]]``.
     depth (N,) float32: window depth (gl_FragCoord.z) in [0, 1].
     front_facing (N,) bool: gl_FrontFacing.
     dense images come from :meth:`image` (row 0 = top, as every softraster output).
@@ -117,9 +117,11 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
         row = pixel // width
         screen = screen_barycentrics(take_triangles(triangles.window[..., :2], winner), pixel - row * width, row)
         perspective = perspective_barycentrics(screen, take_triangles(triangles.inv_w, winner))
-        bary[part] = perspective if triangles.weights is None else original_barycentrics(
-            perspective, np.take(triangles.weights, winner, axis=0)
-        )
+        bary[part] = perspective
+        if triangles.weights is not None:  # pieces of clipped faces: barycentrics of the face
+            piece = np.flatnonzero(triangles.piece[winner])
+            bary[start + piece] = original_barycentrics(perspective[piece], np.take(triangles.weights, winner[piece], axis=0))
+    bary += 0.0  # no negative zeros (-0.0 + 0.0 = +0.0), whether or not a face was clipped
     return Fragments(
         size=size,
         pixel=visible.pixel,

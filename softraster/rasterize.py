@@ -24,12 +24,13 @@ so that no block has more than :data:`BLOCK_SAMPLES` samples. Peak memory of thi
 ``34 bytes x BLOCK_SAMPLES`` (~ 36 MB, when every sample is covered: 2 bytes per sample for the
 edge tests, 32 per covered sample for the decoding and the yielded chunk, measured) plus about
 230 bytes per tile (the edge functions and bookkeeping of the bucket-sorted tiles, measured on
-the 327,680-triangle icosphere).
+the 327,680-triangle icosphere). Blocks of fewer than :data:`JOIN_BELOW` fragments are joined
+before they are handed on (at most twice that many fragments held).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Iterator
 
 import numpy as np
@@ -43,12 +44,15 @@ TILE = 64
 EXACT_SIDE = 8
 #: Most samples (tile pixels) evaluated in one dense block.
 BLOCK_SAMPLES = 1 << 20
+#: Blocks of fewer fragments are handed on together, once they reach this many (fewer calls of the
+#: depth test's numpy functions for meshes of many tile shapes); bigger blocks pass on alone.
+JOIN_BELOW = 1 << 14
 
 
 
 @dataclass(frozen=True)
 class FragmentChunk:
-    """Covered pixel centres of some triangles (one block of the rasterizer).
+    """Covered pixel centres of some triangles (one block of the rasterizer, or several small ones).
 
     pixel (N,) int64: window index j * W + i (j counted from the bottom row).
     column (N,) int64 and row (N,) int64: i and j of the pixel.
@@ -207,6 +211,7 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
     x_last, y_last = bounds[2, triangle], bounds[3, triangle]  # the box's last pixel (tiles may overhang)
     origin, step_x, step_y = edge_functions(take_triangles(triangles.fixed, triangle),
                                             triangles.orientation[triangle], x0, y0)  # per tile, fill rule folded in
+    pending, pending_count = [], 0  # small blocks' chunks, handed on together
     starts = np.flatnonzero(np.diff(key, prepend=-1))
     for begin, end in zip(starts, np.append(starts[1:], key.size)):  # one bucket per tile shape
         tile_width, tile_height = int(key[begin]) // (TILE + 1), int(key[begin]) % (TILE + 1)
@@ -220,7 +225,23 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
                 y_last[items] - y0[items] if tile_height > EXACT_SIDE else None,
             )
             chunk = covered_fragments(covered, x0[items], y0[items], triangle[items], width)
-            del covered  # only the chunk lives while it is consumed
-            if chunk is not None:
+            del covered  # only the chunks live while they are consumed
+            if chunk is not None and chunk.pixel.size >= JOIN_BELOW:
                 yield chunk
-            del chunk  # and not while the next block is computed
+            elif chunk is not None:
+                pending.append(chunk)
+                pending_count += chunk.pixel.size
+            del chunk
+            if pending_count >= JOIN_BELOW:
+                yield _joined(pending)
+                pending, pending_count = [], 0
+    if pending:
+        yield _joined(pending)
+
+
+def _joined(chunks: list[FragmentChunk]) -> FragmentChunk:
+    """One chunk holding the fragments of several, in order."""
+    if len(chunks) == 1:
+        return chunks[0]
+    return FragmentChunk(**{field.name: np.concatenate([getattr(chunk, field.name) for chunk in chunks])
+                            for field in fields(FragmentChunk)})

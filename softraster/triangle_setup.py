@@ -57,6 +57,8 @@ class SetupTriangles:
     inv_w (T, 3) float64: 1 / w_clip of the corners, for perspective-correct interpolation.
     weights (T, 3, 3) float64 or None: corner weights with respect to the original face
         (ClippedTriangles); None when no triangle was clipped (the identity for all).
+    piece (T,) bool or None: triangles made by the clipper (the others have identity weights);
+        None when weights is None.
     face (T,) int64: original face index.
 
     Layout: fixed, window, depth_plane and inv_w are stored component-major (``fixed.T`` is a
@@ -72,6 +74,7 @@ class SetupTriangles:
     depth_plane: np.ndarray
     inv_w: np.ndarray
     weights: np.ndarray | None
+    piece: np.ndarray | None
     face: np.ndarray
 
     @property
@@ -150,10 +153,10 @@ def setup_triangles(
         keep &= area > 0
     elif cull == "front":
         keep &= area < 0
-    weights, face = clipped.weights, clipped.face
+    weights, piece, face = clipped.weights, clipped.piece, clipped.face
     if not keep.all():  # (copies only when something is dropped)
         corners, fixed, area, face = corners[:, keep], take_triangles(fixed, keep), area[keep], face[keep]
-        weights = None if weights is None else weights[keep]
+        weights, piece = (None, None) if weights is None else (weights[keep], piece[keep])
     window = np.take(np.ascontiguousarray(window.T), corners, axis=1).T  # (T, 3, 3), component-major
     w = np.take(clipped.vertices[:, 3], corners)  # (3, T)
     front = area > 0
@@ -165,5 +168,6 @@ def setup_triangles(
         depth_plane=depth_plane(window, swap_first_two=front),
         inv_w=(1.0 / w.astype(np.float64)).T,
         weights=weights,
+        piece=piece,
         face=face,
     )

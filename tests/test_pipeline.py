@@ -178,6 +178,7 @@ def test_render_is_deterministic_and_independent_of_block_sizes(monkeypatch, sha
     monkeypatch.setattr(rasterize_module, "BLOCK_SAMPLES", 257)
     monkeypatch.setattr(rasterize_module, "TILE", 8)
     monkeypatch.setattr(rasterize_module, "EXACT_SIDE", 2)
+    monkeypatch.setattr(rasterize_module, "JOIN_BELOW", 100)
     monkeypatch.setattr(fragments_module, "INTERPOLATION_BLOCK", 300)
     monkeypatch.setattr(fragments_module, "SHADING_BLOCK", 257)
     third = sr.render(mesh, CAMERA, (96, 80), shading)
@@ -317,3 +318,15 @@ def test_a_shader_returning_the_wrong_shape_is_a_parameter_error(monkeypatch, wi
     monkeypatch.setitem(shading._SHADERS, "wrong_width", lambda fragments, context: np.ones((fragments.count, width)))
     with pytest.raises(sr.ParameterError, match=r"shading: expected a shader returning \(\d+, 4\) RGBA colours"):
         sr.render(sr.primitives.icosphere(1), CAMERA, (16, 16), "wrong_width")
+
+
+def test_barycentrics_have_no_negative_zeros_with_or_without_clipped_faces():
+    """The perspective-correct barycentrics of pixel centres exactly on an edge can come out as
+    -0.0; softraster hands on +0.0 there, the same whether or not another face in the frame was
+    clipped (the pieces' barycentrics are mapped to their face, the others are not touched)."""
+    mesh = sr.primitives.icosphere(4)
+    for camera in (sr.Camera(eye=(0, 0, 1.2), near=0.5), sr.Camera(eye=(0, 0, 3.0))):  # clipped, not clipped
+        fragments, _ = sr.rasterize_clip(sr.clip_coordinates(mesh, camera, (257, 131)), mesh.faces, (257, 131))
+        zero = fragments.bary == 0
+        assert zero.any() and not np.signbit(fragments.bary[zero]).any()
+        np.testing.assert_allclose(fragments.bary.sum(axis=1), 1.0, rtol=1e-12)
