@@ -52,8 +52,7 @@ class Fragments:
             out[rows, columns] = values
             return out
         flat = out.reshape((height * width,) + out.shape[2:])  # a view
-        if values.ndim > 1 and values.shape[1:] == out.shape[2:] and out.dtype.kind in "biuf" \
-                and np.prod(out.shape[2:]) > 0:
+        if values.shape[1:] == out.shape[2:] and _whole_pixels(out.dtype, out.shape[2:]):
             # whole pixels as opaque items: one copy each (only for values of exactly a pixel's shape)
             _pixel_items(flat)[self.image_pixel] = _pixel_items(values.astype(out.dtype, copy=False))
         else:
@@ -77,6 +76,12 @@ class Fragments:
             yield piece
 
 
+def _whole_pixels(dtype, pixel_shape: tuple) -> bool:
+    """Whether pixels of ``pixel_shape`` (several numbers) and ``dtype`` (numeric) are copied as
+    one opaque item each (:func:`_pixel_items`)."""
+    return len(pixel_shape) > 0 and int(np.prod(pixel_shape)) > 0 and np.dtype(dtype).kind in "biuf"
+
+
 def _pixel_items(array: np.ndarray) -> np.ndarray:
     """A C-contiguous array (M, ...) viewed as (M,) opaque items, one per row, so that numpy
     scatters whole pixels (one copy of, e.g., 12 or 16 bytes) rather than number by number."""
@@ -91,7 +96,7 @@ def filled_image(size: tuple[int, int], fill, dtype, channels: tuple = ()) -> np
     image = np.empty((height, width) + tuple(channels), dtype)
     pixel = np.empty(tuple(channels), dtype)
     pixel[...] = fill
-    if channels and pixel.size and pixel.dtype.kind in "biuf":
+    if _whole_pixels(pixel.dtype, pixel.shape):
         _pixel_items(image.reshape((height * width,) + tuple(channels)))[...] = _pixel_items(pixel[None])[0]
     else:
         image[...] = pixel

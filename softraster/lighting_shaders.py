@@ -21,6 +21,7 @@ from .fragments import Fragments
 from .interpolate import interpolate_attribute
 from .lighting import Material, PointLight, normalize, phong_lighting
 from .shading import ShadingContext, register_shader
+from .triangle_setup import at_corners
 
 
 def resolve_lighting(light, material) -> tuple[tuple[PointLight, ...], Material]:
@@ -47,20 +48,14 @@ def _faces_by_corner(context: ShadingContext) -> np.ndarray:
     return context.cache["faces_by_corner"]
 
 
-def _at_corners(per_vertex: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """Per-vertex values (V, C) at corners (3, M) int64 -> (M, 3, C), gathered component by
-    component and stored component-major (``result.T`` is C-contiguous)."""
-    return np.take(np.ascontiguousarray(per_vertex.T), corners, axis=1).T
-
-
 def _face_corners(context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray:
     """(F, 3, C): the per-vertex values (V, C) at the corners of every face."""
-    return _at_corners(per_vertex, _faces_by_corner(context))
+    return at_corners(per_vertex, _faces_by_corner(context))
 
 
 def _corner_values(fragments: Fragments, context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray:
     """(N, 3, C): the per-vertex values (V, C) at the three corners of each fragment's face."""
-    return _at_corners(per_vertex, np.take(_faces_by_corner(context), fragments.face, axis=1))
+    return at_corners(per_vertex, np.take(_faces_by_corner(context), fragments.face, axis=1))
 
 
 def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:

@@ -44,6 +44,12 @@ def take_triangles(array: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.take(array.T, np.flatnonzero(index) if index.dtype == bool else index, axis=-1).T
 
 
+def at_corners(per_vertex: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Per-vertex values (V, C) at corners (3, M) int64 (row k = corner k) -> (M, 3, C), gathered
+    component by component and stored component-major (``result.T`` C-contiguous)."""
+    return np.take(np.ascontiguousarray(per_vertex.T), corners, axis=1).T
+
+
 @dataclass(frozen=True)
 class SetupTriangles:
     """Triangles ready for the rasterizer, all with non-zero area, in draw order.
@@ -146,7 +152,7 @@ def setup_triangles(
         usable = (np.abs(window[:, 0]) <= _WINDOW_LIMIT) & (np.abs(window[:, 1]) <= _WINDOW_LIMIT)
     fixed = snap(window[:, :2] if usable.all() else np.where(usable[:, None], window[:, :2], np.float32(0)))
     corners = np.ascontiguousarray(clipped.corners.T)  # (3, T): corner k of every triangle
-    fixed = np.take(np.ascontiguousarray(fixed.T), corners, axis=1).T  # (T, 3, 2), component-major
+    fixed = at_corners(fixed, corners)  # (T, 3, 2)
     area = signed_area(fixed)
     keep = usable[corners[0]] & usable[corners[1]] & usable[corners[2]] & (area != 0)
     if cull == "back":
@@ -157,7 +163,7 @@ def setup_triangles(
     if not keep.all():  # (copies only when something is dropped)
         corners, fixed, area, face = corners[:, keep], take_triangles(fixed, keep), area[keep], face[keep]
         weights, piece = (None, None) if weights is None else (weights[keep], piece[keep])
-    window = np.take(np.ascontiguousarray(window.T), corners, axis=1).T  # (T, 3, 3), component-major
+    window = at_corners(window, corners)  # (T, 3, 3)
     w = np.take(clipped.vertices[:, 3], corners)  # (3, T)
     front = area > 0
     return SetupTriangles(
