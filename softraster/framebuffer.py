@@ -37,3 +37,10 @@ class Framebuffer:
     def arrays(self) -> dict[str, np.ndarray]:
         """The four arrays by name (what ``--save-arrays`` writes)."""
         return {"color": self.color, "depth": self.depth, "triangle_id": self.triangle_id, "bary": self.bary}
+
+    def _repr_png_(self) -> bytes:
+        """The colour as PNG bytes, 8-bit RGBA exactly as :func:`softraster.save_png` writes it:
+        how a Jupyter notebook shows a Framebuffer."""
+        from .image_io import png_bytes
+
+        return png_bytes(self.color)

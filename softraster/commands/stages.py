@@ -1,0 +1,59 @@
+"""``softraster stages``: a picture of every pipeline stage of one frame, and a contact sheet."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import OutputError
+from .common import add_scene_overrides, apply_overrides, scene_from_source
+
+
+def pixel_argument(text: str) -> tuple[int, int]:
+    """'12,34' -> (12, 34): X the column, Y the row from the top, as fb.color[Y, X]."""
+    try:
+        x, y = (int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y (column, row from the top) such as 12,34, got {text!r}") from None
+    return x, y
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "stages",
+        help="a picture of every pipeline stage of one frame, with a contact sheet",
+        description="Render SOURCE (a scene .toml, a mesh file or a built-in mesh, as for 'softraster render') "
+        "through the engine's stage functions and write one captioned picture per stage to DIR: "
+        "01_clip.png (the mesh against the view volume in clip space and NDC, clipped faces marked), "
+        "02_snap.png (the snapped corners on the 1/256 grid around --pixel), 03_coverage.png (coverage, "
+        "the pixel centres exactly on an edge marked by what the fill rule decided), 04_depth_raw.png, "
+        "05_depth_linear.png (the report's Z'), 06_triangle_id.png, 07_shaded.png, and contact_sheet.png. "
+        "Needs matplotlib (pip install 'softraster[plots]'). Files are written atomically, after every "
+        "picture has been drawn.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("source", help="scene .toml, mesh file, or built-in mesh name[:key=value,...]")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--pixel", type=pixel_argument, metavar="X,Y",
+                        help="pixel the snapping crop is centred on: column X, row Y from the top (default: the "
+                        "first pixel whose centre lies on an edge, else the covered pixel nearest the centre)")
+    add_scene_overrides(parser)
+    parser.set_defaults(func=run)
+
+
+def run(arguments: argparse.Namespace) -> int:
+    import os
+
+    from ..stages import validate_pixel, write_stages
+
+    if os.path.exists(arguments.out) and not os.path.isdir(arguments.out):  # refuse before any work
+        raise OutputError(f"{arguments.out}: exists and is not a folder (--out)")
+    scene = apply_overrides(scene_from_source(arguments.source, arguments.normalize), arguments)
+    if arguments.pixel is not None:
+        validate_pixel(arguments.pixel, scene.size)
+    output = write_stages(scene, arguments.out, arguments.pixel)
+    width, height = scene.size
+    x, y = output.pixel
+    for path, stage in zip(output.files, output.stages):
+        print(f"{path}: {stage.title}")
+    print(f"{output.sheet}: contact sheet ({scene.name}, {width}x{height}, {scene.shading}, pixel {x},{y})")
+    return 0

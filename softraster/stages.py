@@ -1,0 +1,592 @@
+"""Pictures of every stage of one frame (``softraster stages``), computed by the engine's own stage
+functions, in the chain of :mod:`softraster.pipeline`::
+
+    vertex_output -> clip_triangles -> setup_triangles -> rasterize -> depth_test
+                  -> interpolate_fragments -> shader (framebuffer_from_fragments)
+
+:func:`run_stages` runs that chain once and keeps every intermediate result (a :class:`StageFrame`,
+whose framebuffer is bit-identical to ``sr.render``'s); :func:`stage_pictures` draws them:
+
+1. ``clip``: the mesh in clip space (side view z against w, where the view volume is the wedge
+   -w <= z <= w) and the clipper's output in NDC (x, y in [-1, 1]), with the faces the clipper cut
+   (orange) and the faces it removed (red) marked;
+2. ``snap``: a zoomed crop around one pixel of the snapped corners on the 1/256 fixed-point
+   grid (dots) beside their unsnapped window positions (crosses), with an inset of the 1/256 grid
+   around the corner nearest the pixel;
+3. ``coverage``: the covered pixels, with the pixels whose centre lies exactly on an edge of some
+   triangle marked: green where the fill rule drew it, red where it left it out;
+4. ``depth_raw``: the window depth as gray (the report's Z-buffer), 1.0 (white) where empty;
+5. ``depth_linear``: the report's Z' = linearize(depth) / far (:func:`softraster.depth.linearize`);
+6. ``triangle_id``: each face in a random colour (a fixed hash of its index: deterministic);
+7. ``shaded``: the shaded result, as ``softraster render`` writes it.
+
+The pixel pictures (3 to 7) hold the frame's pixels exactly (each pixel an s x s block, s the
+integer :attr:`Stage.scale`); :attr:`Stage.box` says where in the captioned picture.
+:func:`write_stages` writes them and the contact sheet (matplotlib, the ``plots`` extra).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .clipping import ClippedTriangles, clip_triangles
+from .conventions import SUBPIXEL_BITS, window_pixels_to_image
+from .depth import linearize
+from .depth_test import Visible, depth_test
+from .errors import ParameterError, SoftrasterError
+from .figures import contact_sheet, panel_image
+from .fragments import Fragments, interpolate_fragments
+from .framebuffer import Framebuffer
+from .image_io import atomic_write, make_folder, png_bytes
+from .lighting_shaders import resolve_lighting
+from .pipeline import framebuffer_from_fragments, validate_clip_faces, vertex_output
+from .rasterize import edge_functions, inclusive_edges, pixel_bounds, rasterize
+from .scene import Scene
+from .shading import ShadingContext, get_shader, uses_geometry_stage
+from .triangle_setup import SetupTriangles, setup_triangles, take_triangles
+from .vertex import VertexOutput
+
+#: The pictures, in pipeline order: (name, title).
+STAGES = (
+    ("clip", "1. clip space and NDC"),
+    ("snap", "2. snapping to 1/256 pixel"),
+    ("coverage", "3. coverage and the fill rule"),
+    ("depth_raw", "4. depth buffer (raw)"),
+    ("depth_linear", "5. depth linearized, Z'"),
+    ("triangle_id", "6. triangle ids"),
+    ("shaded", "7. shaded result"),
+)
+
+#: Colours of the coverage picture (RGB uint8).
+EMPTY_COLOR = (24, 24, 32)
+COVERED_COLOR = (190, 190, 190)
+FILL_RULE_DRAWN_COLOR = (0, 190, 0)
+FILL_RULE_LEFT_OUT_COLOR = (230, 30, 30)
+
+#: The pixel pictures are scaled up by a whole factor until their longer side reaches this.
+MIN_PICTURE_SIDE = 320
+
+#: Half the side of the snap crop, in pixels.
+CROP_RADIUS = 3
+
+#: Most box samples evaluated at once when finding the centres on edges.
+EDGE_BLOCK = 1 << 20
+
+#: Most faces drawn one by one in the clip picture (above it, an even sample of them, said in the caption).
+MAX_DRAWN_FACES = 60000
+
+
+# --- running the chain ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EdgeCentres:
+    """Pixel centres that lie exactly on an edge of a triangle (E_k = 0 for some k, the other two
+    >= 0): where the fill rule decides.
+
+    pixel (N,) int64: window index j * W + i (j from the bottom); triangle (N,) int64: index into
+    the SetupTriangles; edge (N, 3) bool: which edge functions are 0; drawn (N,) bool: whether the
+    fill rule lets that triangle cover the centre.
+    """
+
+    pixel: np.ndarray
+    triangle: np.ndarray
+    edge: np.ndarray
+    drawn: np.ndarray
+
+
+@dataclass(frozen=True)
+class StageFrame:
+    """Every intermediate result of one frame, from the engine's stage functions.
+
+    vertices: stage 1 (clip (V, 4) float32); clipped: stage 2; triangles: stage 3; chunks: the
+    rasterizer's FragmentChunks (stage 4); visible: stage 6; fragments: stage 5 on the visible;
+    framebuffer: the shaded result; edge_centres: :func:`edge_centres` of ``triangles``.
+    """
+
+    scene: Scene
+    vertices: VertexOutput
+    clipped: ClippedTriangles
+    triangles: SetupTriangles
+    chunks: tuple
+    visible: Visible
+    fragments: Fragments
+    framebuffer: Framebuffer
+    edge_centres: EdgeCentres
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.scene.size
+
+
+def edge_centres(triangles: SetupTriangles, size: tuple[int, int]) -> EdgeCentres:
+    """The pixel centres on an edge of each triangle, by the rasterizer's own edge functions.
+
+    Every centre of each triangle's pixel box (:func:`softraster.rasterize.pixel_bounds`) is
+    evaluated with :func:`softraster.rasterize.edge_functions` (which folds the fill rule in) and
+    :func:`softraster.rasterize.inclusive_edges` (to take it out again), in blocks of at most
+    :data:`EDGE_BLOCK` samples.
+    """
+    width, _ = size
+    empty = EdgeCentres(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3), bool), np.zeros(0, bool))
+    count = triangles.fixed.shape[0]
+    if count == 0:
+        return empty
+    bounds = pixel_bounds(triangles.fixed, size)
+    across = np.maximum(bounds[2] - bounds[0] + 1, 0)
+    rows = np.maximum(bounds[3] - bounds[1] + 1, 0) * (across > 0)
+    # bands of whole rows of each box, none over EDGE_BLOCK samples (a huge triangle gets several)
+    band_rows = np.maximum(EDGE_BLOCK // np.maximum(across, 1), 1)
+    bands = -(-rows // band_rows)
+    owner = np.repeat(np.arange(count), bands)
+    band = np.arange(owner.size) - np.repeat(np.cumsum(bands) - bands, bands)
+    first_row = bounds[1, owner] + band * band_rows[owner]
+    band_height = np.minimum(band_rows[owner], bounds[3, owner] + 1 - first_row)
+    samples = across[owner] * band_height
+    ends = np.cumsum(samples)
+    parts = []
+    start = 0
+    while start < owner.size:
+        stop = int(np.searchsorted(ends, ends[start] - samples[start] + EDGE_BLOCK, "right"))
+        stop = min(max(stop, start + 1), owner.size)
+        counts = samples[start:stop]
+        item = np.repeat(np.arange(start, stop), counts)
+        local = np.arange(item.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        triangle = owner[item]
+        width_of = across[triangle]
+        column = bounds[0, triangle] + local % width_of
+        row = first_row[item] + local // width_of
+        fixed = take_triangles(triangles.fixed, triangle)
+        orientation = triangles.orientation[triangle]
+        origin, _, _ = edge_functions(fixed, orientation, column, row)
+        raw = []
+        for k in range(3):  # edge k runs from v[k + 1] to v[k + 2] (softraster.rasterize)
+            dx = (fixed[:, (k + 2) % 3, 0] - fixed[:, (k + 1) % 3, 0]) * orientation
+            dy = (fixed[:, (k + 2) % 3, 1] - fixed[:, (k + 1) % 3, 1]) * orientation
+            raw.append(origin[k] - inclusive_edges(dx, dy))
+        raw = np.stack(raw, axis=1)  # (n, 3) E_k at the centre, without the fill rule
+        on = (raw == 0).any(axis=1) & (raw >= 0).all(axis=1)
+        drawn = (np.stack(origin, axis=1)[on] > 0).all(axis=1)
+        parts.append((row[on] * width + column[on], triangle[on], raw[on] == 0, drawn))
+        start = stop
+    if not parts:
+        return empty
+    return EdgeCentres(*(np.concatenate([p[i] for p in parts]) for i in range(4)))
+
+
+def run_stages(scene: Scene) -> StageFrame:
+    """Run the engine's stage functions on ``scene`` (numpy backend), keeping each result.
+
+    The framebuffer equals ``scene.render()`` bit for bit (tests/test_stages.py checks it)."""
+    if not isinstance(scene, Scene):
+        raise ParameterError("scene", "a softraster Scene", type(scene).__name__)
+    mesh, size = scene.mesh, scene.size
+    shader = get_shader(scene.shading)
+    vertices = vertex_output(mesh, scene.camera, size, scene.model)
+    clip, faces = validate_clip_faces(vertices.clip, mesh.faces)
+    clipped = clip_triangles(clip, faces)
+    triangles = setup_triangles(clipped, size, scene.cull, not uses_geometry_stage(scene.shading))
+    chunks = tuple(rasterize(triangles, size))
+    visible = depth_test(chunks, triangles, size[0] * size[1])
+    fragments = interpolate_fragments(visible, triangles, size)
+    lights, material = resolve_lighting(list(scene.lights), scene.material)
+    context = ShadingContext(mesh=mesh, vertices=vertices, camera=scene.camera, model=scene.model, lights=lights,
+                             material=material)
+    info = {"backend": "numpy", "renderer": "softraster (stages)", "shading": scene.shading,
+            "dropped_nonfinite": clipped.dropped_nonfinite, "triangles_rasterized": int(triangles.face.size),
+            "fragments_tested": visible.fragments_tested}
+    framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), scene.background, info,
+                                             shade_name="shading")
+    return StageFrame(scene=scene, vertices=vertices, clipped=clipped, triangles=triangles, chunks=chunks,
+                      visible=visible, fragments=fragments, framebuffer=framebuffer,
+                      edge_centres=edge_centres(triangles, size))
+
+
+# --- the pixel pictures --------------------------------------------------------------------------
+
+
+def _image_from_window(frame: StageFrame, pixel: np.ndarray, values: np.ndarray, fill) -> np.ndarray:
+    """Scatter per-pixel RGB values at window pixels into an (H, W, 3) uint8 image (row 0 = top)."""
+    width, height = frame.size
+    image = np.empty((height * width, 3), np.uint8)
+    image[:] = fill
+    image[window_pixels_to_image(pixel, frame.size)] = values
+    return image.reshape(height, width, 3)
+
+
+def coverage_image(frame: StageFrame) -> np.ndarray:
+    """(H, W, 3) uint8: covered pixels (those the depth test kept) in :data:`COVERED_COLOR`, the
+    others in :data:`EMPTY_COLOR`; then every pixel whose centre lies exactly on an edge of some
+    triangle in :data:`FILL_RULE_DRAWN_COLOR` where covered, :data:`FILL_RULE_LEFT_OUT_COLOR` where not."""
+    pixels = frame.size[0] * frame.size[1]
+    covered = np.zeros(pixels, bool)
+    covered[frame.visible.pixel] = True
+    on_edge = np.zeros(pixels, bool)
+    on_edge[frame.edge_centres.pixel] = True
+    colors = np.empty((pixels, 3), np.uint8)
+    colors[:] = EMPTY_COLOR
+    colors[covered] = COVERED_COLOR
+    colors[on_edge & covered] = FILL_RULE_DRAWN_COLOR
+    colors[on_edge & ~covered] = FILL_RULE_LEFT_OUT_COLOR
+    return _image_from_window(frame, np.arange(pixels), colors, EMPTY_COLOR)
+
+
+def fill_rule_pixels(frame: StageFrame) -> np.ndarray:
+    """(H, W) bool, image rows: the pixels the coverage picture marks (a centre on an edge)."""
+    width, height = frame.size
+    marks = np.zeros(width * height, bool)
+    marks[window_pixels_to_image(frame.edge_centres.pixel, frame.size)] = True
+    return marks.reshape(height, width)
+
+
+def gray_image(values: np.ndarray) -> np.ndarray:
+    """(H, W) float in [0, 1] -> (H, W, 3) uint8 gray, as the report's depth images (unorm8)."""
+    return panel_image(np.repeat(np.asarray(values, np.float32)[..., None], 3, axis=2))
+
+
+def linear_depth(frame: StageFrame) -> np.ndarray:
+    """(H, W) float32: the report's Z' = linearize(depth, near, far) / far (1.0 where empty)."""
+    camera = frame.scene.camera
+    return linearize(frame.framebuffer.depth, camera.near, camera.far) / np.float32(camera.far)
+
+
+def id_colors(ids: np.ndarray) -> np.ndarray:
+    """Face indices (...) int64 -> (..., 3) uint8 random-looking colours, a fixed hash of the index
+    (splitmix64), so the same face has the same colour in every run; -1 (empty) is black."""
+    x = (np.asarray(ids, np.int64).astype(np.uint64) + np.uint64(0x9E3779B97F4A7C15))
+    with np.errstate(over="ignore"):
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        x = x ^ (x >> np.uint64(31))
+    rgb = np.stack([(x >> np.uint64(s)) & np.uint64(0xFF) for s in (0, 8, 16)], axis=-1).astype(np.uint8)
+    rgb = (64 + (rgb.astype(np.uint16) * 191) // 255).astype(np.uint8)  # never near black
+    rgb[np.asarray(ids) < 0] = 0
+    return rgb
+
+
+# --- the plotted pictures ------------------------------------------------------------------------
+
+
+def _matplotlib_figure(width_in: float, height_in: float):
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise SoftrasterError("softraster stages needs matplotlib, which is not installed: "
+                              "pip install 'softraster[plots]'") from None
+    return Figure(figsize=(width_in, height_in), dpi=100)
+
+
+def _figure_array(figure) -> np.ndarray:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(figure)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def face_status(frame: StageFrame) -> np.ndarray:
+    """(F,) int8 per mesh face: 0 passed the clipper whole, 1 cut into pieces, 2 removed (wholly
+    outside a plane, clipped to nothing, or non-finite), from the clipper's output alone."""
+    clipped = frame.clipped
+    status = np.full(frame.scene.mesh.face_count, 2, np.int8)
+    if clipped.piece is None:
+        status[clipped.face] = 0
+    else:
+        status[clipped.face[~clipped.piece]] = 0
+        status[clipped.face[clipped.piece]] = 1
+    return status
+
+
+def _sample(count: int) -> np.ndarray:
+    return np.arange(count) if count <= MAX_DRAWN_FACES else np.linspace(0, count - 1, MAX_DRAWN_FACES).astype(np.int64)
+
+
+def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
+    """The mesh against the view volume: (z, w) clip space and (x, y) NDC. Returns (RGB, caption)."""
+    from matplotlib.collections import PolyCollection
+
+    figure = _matplotlib_figure(10.0, 5.0)
+    left, right = figure.subplots(1, 2)
+    status = face_status(frame)
+    faces = frame.scene.mesh.faces
+    clip = frame.vertices.clip.astype(np.float64)
+    palette = {0: ("none", "0.45"), 1: ("#ffb347", "#d2691e"), 2: ("#ff8080", "#c00000")}
+    shown = _sample(faces.shape[0])
+    finite = np.isfinite(clip).all(axis=1)
+    for code in (0, 1, 2):
+        chosen = shown[(status[shown] == code) & finite[faces[shown]].all(axis=1)]
+        if chosen.size:
+            face_color, edge_color = palette[code]
+            left.add_collection(PolyCollection(clip[faces[chosen]][..., [2, 3]], facecolors=face_color,
+                                               edgecolors=edge_color, linewidths=0.3))
+    w_values = clip[finite, 3]
+    w_top = max(float(np.max(w_values, initial=1.0)), 1e-6) * 1.1
+    w_low = min(float(np.min(w_values, initial=0.0)), 0.0) * 1.1 - 0.02 * w_top
+    left.fill([0, w_top, -w_top], [0, w_top, w_top], color="#4a90d9", alpha=0.12, zorder=0)
+    left.plot([0, w_top], [0, w_top], color="#4a90d9", lw=1)
+    left.plot([0, -w_top], [0, w_top], color="#4a90d9", lw=1)
+    left.axhline(0, color="0.6", lw=0.5)
+    left.text(0.55 * w_top, 0.5 * w_top, "far: z = w", color="#1f5fa0", fontsize=8, ha="left")
+    left.text(-0.55 * w_top, 0.5 * w_top, "near: z = -w", color="#1f5fa0", fontsize=8, ha="right")
+    z_span = max(float(np.max(np.abs(clip[finite, 2]), initial=1.0)), w_top) * 1.05
+    left.set(xlim=(-z_span, z_span), ylim=(w_low, w_top), xlabel="z_clip", ylabel="w_clip",
+             title="clip space, side view (volume: -w <= z <= w)")
+    left.title.set_fontsize(9)
+    pieces = frame.clipped.clip.astype(np.float64)
+    ndc = pieces[..., :2] / pieces[..., 3:4]
+    piece_flag = frame.clipped.piece if frame.clipped.piece is not None else np.zeros(pieces.shape[0], bool)
+    drawn = _sample(pieces.shape[0])
+    ok = np.isfinite(ndc[drawn]).all(axis=(1, 2))
+    for flag, (face_color, edge_color) in ((False, palette[0]), (True, palette[1])):
+        chosen = drawn[ok & (piece_flag[drawn] == flag)]
+        if chosen.size:
+            right.add_collection(PolyCollection(ndc[chosen], facecolors=face_color, edgecolors=edge_color,
+                                                linewidths=0.3))
+    right.plot([-1, 1, 1, -1, -1], [-1, -1, 1, 1, -1], color="#4a90d9", lw=1.2)
+    right.set(xlim=(-1.15, 1.15), ylim=(-1.15, 1.15), xlabel="x_ndc = x / w", ylabel="y_ndc = y / w",
+              title="after clipping, NDC (volume: [-1, 1]^2)")
+    right.title.set_fontsize(9)
+    right.set_aspect("equal")
+    image = _figure_array(figure)
+    counts = np.bincount(status, minlength=3)
+    cut_pieces = int(piece_flag.sum())
+    caption = (f"{faces.shape[0]} faces: {counts[0]} inside the view volume (gray), {counts[1]} cut by a clip "
+               f"plane (orange; {cut_pieces} triangles after clipping), {counts[2]} removed (red: wholly outside "
+               f"a plane, clipped to nothing or non-finite). Left: every face in clip space seen from the side; "
+               f"right: the clipper's {pieces.shape[0]} output triangles divided by w.")
+    if faces.shape[0] > MAX_DRAWN_FACES or pieces.shape[0] > MAX_DRAWN_FACES:
+        caption += f" (An even sample of {MAX_DRAWN_FACES} triangles is drawn.)"
+    return image, caption
+
+
+def default_pixel(frame: StageFrame) -> tuple[int, int]:
+    """(X, Y) image column and row: the first pixel (in image order) whose centre lies on an edge,
+    else the covered pixel nearest the centre of the image, else the centre."""
+    marks = fill_rule_pixels(frame)
+    width, height = frame.size
+    if marks.any():
+        row, column = np.unravel_index(int(np.flatnonzero(marks)[0]), marks.shape)
+        return int(column), int(row)
+    covered = frame.framebuffer.coverage
+    if covered.any():
+        rows, columns = np.nonzero(covered)
+        nearest = int(np.argmin((columns - width // 2) ** 2 + (rows - height // 2) ** 2))
+        return int(columns[nearest]), int(rows[nearest])
+    return width // 2, height // 2
+
+
+def validate_pixel(pixel, size: tuple[int, int]) -> tuple[int, int]:
+    """``pixel`` as (X, Y) ints inside a (W, H) frame (X the column, Y the row from the top), else
+    ParameterError naming ``pixel``."""
+    width, height = size
+    try:
+        x, y = pixel
+        if isinstance(x, bool) or isinstance(y, bool) or int(x) != x or int(y) != y:
+            raise TypeError
+        x, y = int(x), int(y)
+    except (TypeError, ValueError):
+        raise ParameterError("pixel", "two whole numbers X,Y (column, row from the top)", pixel) from None
+    if not (0 <= x < width and 0 <= y < height):
+        raise ParameterError("pixel", f"X in [0, {width - 1}] and Y in [0, {height - 1}] for a {width}x{height} frame",
+                             f"{x},{y}")
+    return x, y
+
+
+def snap_picture(frame: StageFrame, pixel: tuple[int, int]) -> tuple[np.ndarray, str]:
+    """Crop of (2 CROP_RADIUS + 1)^2 pixels around ``pixel`` (X, Y): pixel boundaries and centres,
+    the triangles' snapped edges, snapped corners (dots) and unsnapped ones (crosses); inset: the
+    1/256 grid around the snapped corner nearest the pixel's centre."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Rectangle
+
+    x_pixel, y_pixel = pixel
+    width, height = frame.size
+    i, j = x_pixel, height - 1 - y_pixel  # window column and row (j from the bottom)
+    unit = 1 << SUBPIXEL_BITS
+    triangles = frame.triangles
+    fixed = triangles.fixed.astype(np.int64)  # (T, 3, 2): pixel (i, j)'s centre at (256 i, 256 j)
+    low = np.array([i - CROP_RADIUS - 0.5, j - CROP_RADIUS - 0.5]) * unit
+    high = np.array([i + CROP_RADIUS + 0.5, j + CROP_RADIUS + 0.5]) * unit
+    near = ((fixed.max(axis=1) >= low) & (fixed.min(axis=1) <= high)).all(axis=1)
+    chosen = np.flatnonzero(near)
+    figure = _matplotlib_figure(6.4, 6.4)
+    axes = figure.add_axes((0.1, 0.08, 0.86, 0.84))
+    for k in range(-CROP_RADIUS, CROP_RADIUS + 2):  # pixel boundaries at centres +- 1/2
+        axes.axvline(i + k - 0.5, color="0.8", lw=0.6, zorder=0)
+        axes.axhline(j + k - 0.5, color="0.8", lw=0.6, zorder=0)
+    centres = np.arange(-CROP_RADIUS, CROP_RADIUS + 1)
+    grid_x, grid_y = np.meshgrid(i + centres, j + centres)
+    axes.plot(grid_x.ravel(), grid_y.ravel(), "+", color="0.55", ms=5, zorder=1)
+    axes.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, fill=True, color="#4a90d9", alpha=0.18, zorder=0))
+    visible_id = int(frame.framebuffer.triangle_id[y_pixel, x_pixel])
+    snapped = fixed[chosen] / unit
+    window = triangles.window[chosen][..., :2].astype(np.float64) - 0.5  # unsnapped, relative to centres
+    if chosen.size:
+        segments = np.concatenate([snapped[:, [0, 1]], snapped[:, [1, 2]], snapped[:, [2, 0]]])
+        axes.add_collection(LineCollection(segments, colors="0.25", linewidths=0.8, zorder=2))
+        owner = triangles.face[chosen] == visible_id
+        if owner.any():
+            own = snapped[owner]
+            axes.add_collection(LineCollection(np.concatenate([own[:, [0, 1]], own[:, [1, 2]], own[:, [2, 0]]]),
+                                               colors="#d2691e", linewidths=2.0, zorder=3))
+        axes.plot(window[..., 0].ravel(), window[..., 1].ravel(), "x", color="#c00000", ms=5, zorder=4)
+        axes.plot(snapped[..., 0].ravel(), snapped[..., 1].ravel(), "o", color="black", ms=3.5, zorder=5)
+    axes.set(xlim=(i - CROP_RADIUS - 0.5, i + CROP_RADIUS + 0.5), ylim=(j - CROP_RADIUS - 0.5, j + CROP_RADIUS + 0.5),
+             xlabel="window x - 1/2 (pixel centres at whole numbers)", ylabel="window y - 1/2 (y up)")
+    axes.set_aspect("equal")
+    axes.set_title(f"pixel X={x_pixel}, Y={y_pixel} (window i={i}, j={j})", fontsize=9)
+    caption = (f"Snapping: window x, y minus the half-pixel centre offset, rounded to the nearest 1/{unit} pixel "
+               f"(crosses: unsnapped, dots: snapped corners; lines: the snapped edges the rasterizer tests; thick "
+               f"orange: face {visible_id} seen at the pixel). ")
+    if chosen.size:
+        corners_fixed = fixed[chosen].reshape(-1, 2)
+        corners_window = (triangles.window[chosen][..., :2].astype(np.float64) - 0.5).reshape(-1, 2) * unit
+        nearest = int(np.argmin(((corners_fixed - np.array([i, j]) * unit) ** 2).sum(axis=1)))
+        fx, fy = (int(v) for v in corners_fixed[nearest])
+        wx, wy = corners_window[nearest]
+        inset = figure.add_axes((0.62, 0.62, 0.32, 0.28))
+        span = 6
+        for k in range(-span, span + 1):
+            inset.axvline(fx + k, color="0.8", lw=0.5)
+            inset.axhline(fy + k, color="0.8", lw=0.5)
+        inset.plot([wx], [wy], "x", color="#c00000", ms=8)
+        inset.plot([fx], [fy], "o", color="black", ms=6)
+        inset.plot([wx, fx], [wy, fy], color="#c00000", lw=0.8)
+        inset.set(xlim=(fx - span, fx + span), ylim=(fy - span, fy + span), xticks=[fx - 4, fx, fx + 4],
+                  yticks=[fy - 4, fy, fy + 4])
+        inset.ticklabel_format(useOffset=False, style="plain")
+        inset.tick_params(labelsize=6)
+        inset.set_title("1/256 grid", fontsize=7)
+        caption += (f"Inset: the corner nearest the pixel, unsnapped at ({wx:.3f}, {wy:.3f}) / 256, snapped to "
+                    f"fixed point ({fx}, {fy}) = ({fx / unit:.5f}, {fy / unit:.5f}) pixels.")
+    else:
+        caption += "No triangle corner or edge lies in this crop."
+    return _figure_array(figure), caption
+
+
+# --- assembling ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage picture: ``name`` (file stem), ``title``, ``caption``, ``picture`` (H, W, 3) uint8
+    (the captioned image as written); for the pixel pictures ``data`` (H_f, W_f, 3) uint8 is the
+    frame-sized image, pasted into ``picture`` at ``box`` (x0, y0, x1, y1) scaled by ``scale``."""
+
+    name: str
+    title: str
+    caption: str
+    picture: np.ndarray
+    data: np.ndarray | None = None
+    box: tuple | None = None
+    scale: int = 1
+
+    @property
+    def file_name(self) -> str:
+        number = [n for n, _ in STAGES].index(self.name) + 1
+        return f"{number:02d}_{self.name}.png"
+
+
+def _captioned(name: str, image: np.ndarray, caption: str, data=None, scale: int = 1) -> Stage:
+    title = dict(STAGES)[name]
+    sheet = contact_sheet([image], [""], title=title, caption=caption, columns=1)
+    return Stage(name=name, title=title, caption=caption, picture=sheet.image, data=data, box=sheet.boxes[0],
+                 scale=scale)
+
+
+def _pixel_stage(name: str, data: np.ndarray, caption: str) -> Stage:
+    scale = max(1, MIN_PICTURE_SIDE // max(data.shape[:2]))
+    image = np.repeat(np.repeat(data, scale, axis=0), scale, axis=1)
+    return _captioned(name, image, caption, data=data, scale=scale)
+
+
+def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> list[Stage]:
+    """The seven pictures of :data:`STAGES` for ``frame``; ``pixel`` (X, Y) centres the snap crop
+    (default :func:`default_pixel`)."""
+    pixel = default_pixel(frame) if pixel is None else validate_pixel(pixel, frame.size)
+    framebuffer, camera = frame.framebuffer, frame.scene.camera
+    covered = framebuffer.coverage
+    n_covered = int(covered.sum())
+    centres = frame.edge_centres
+    marks = fill_rule_pixels(frame)
+    drawn_marks = int((marks & covered).sum())
+    stages = []
+    image, caption = clip_picture(frame)
+    stages.append(_captioned("clip", image, caption))
+    image, caption = snap_picture(frame, pixel)
+    stages.append(_captioned("snap", image, caption))
+    stages.append(_pixel_stage("coverage", coverage_image(frame), (
+        f"{n_covered} of {covered.size} pixels covered (gray) by {frame.triangles.face.size} rasterized triangles. "
+        f"{int(marks.sum())} pixel centres lie exactly on a triangle edge ({centres.pixel.size} (triangle, centre) "
+        f"pairs): the fill rule drew {drawn_marks} of those pixels (green: a left or bottom edge owns its centres) "
+        f"and left {int(marks.sum()) - drawn_marks} empty (red).")))
+    depth = framebuffer.depth
+    low = float(depth[covered].min()) if n_covered else 1.0
+    high = float(depth[covered].max()) if n_covered else 1.0
+    stages.append(_pixel_stage("depth_raw", gray_image(depth), (
+        f"Window depth z_w = (z_ndc + 1) / 2 as 8-bit gray, the report's Z-buffer: {low:.4f} to {high:.4f} on the "
+        f"mesh, 1.0 (white) where empty; near {camera.near:g}, far {camera.far:g}.")))
+    z_prime = linear_depth(frame)
+    low_l = float(z_prime[covered].min()) if n_covered else 1.0
+    high_l = float(z_prime[covered].max()) if n_covered else 1.0
+    stages.append(_pixel_stage("depth_linear", gray_image(z_prime), (
+        f"The report's Z' = z_e / far with z_e = 2nf / (f + n - z_n (f - n)), z_n = 2 z_w - 1 "
+        f"(softraster.depth.linearize): {low_l:.4f} to {high_l:.4f} on the mesh, 1.0 where empty.")))
+    ids = framebuffer.triangle_id
+    stages.append(_pixel_stage("triangle_id", id_colors(ids), (
+        f"fb.triangle_id, each face a fixed random colour (black: -1, empty): {np.unique(ids[covered]).size} "
+        f"faces of {frame.scene.mesh.face_count} are seen.")))
+    stages.append(_pixel_stage("shaded", panel_image(framebuffer.color), (
+        f"The shaded frame, '{frame.scene.shading}' shading, as softraster render writes it (8-bit).")))
+    return stages
+
+
+def stages_sheet(frame: StageFrame, stages: list[Stage]) -> np.ndarray:
+    """The contact sheet of the stage pictures (without their captions), (H, W, 3) uint8."""
+    width, height = frame.size
+    title = f"softraster stages: {frame.scene.name}, {width}x{height}, {frame.scene.shading}"
+    images = [stage.picture for stage in stages]
+    return contact_sheet(images, [""] * len(images), title=title, columns=4).image  # each picture has its title
+
+
+@dataclass(frozen=True)
+class StagesOutput:
+    """What :func:`write_stages` wrote: the stage files in order, the contact sheet, the pixel used."""
+
+    files: tuple
+    sheet: str
+    pixel: tuple
+    stages: tuple
+    frame: StageFrame
+
+
+def write_stages(scene: Scene, folder, pixel=None) -> StagesOutput:
+    """Run the stages, draw every picture and write them to ``folder`` (created if missing):
+    01_clip.png ... 07_shaded.png and contact_sheet.png, each atomically, after everything has
+    been drawn (nothing is written when something fails before)."""
+    if pixel is not None:
+        validate_pixel(pixel, scene.size)  # before any work
+    frame = run_stages(scene)
+    pixel = default_pixel(frame) if pixel is None else validate_pixel(pixel, frame.size)
+    stages = stage_pictures(frame, pixel)
+    encoded = [(stage.file_name, png_bytes(stage.picture)) for stage in stages]
+    encoded.append(("contact_sheet.png", png_bytes(stages_sheet(frame, stages))))
+    folder = make_folder(folder)
+    written = []
+    for name, data in encoded:
+        path = os.path.join(folder, name)
+        with atomic_write(path) as stream:
+            stream.write(data)
+        written.append(path)
+    return StagesOutput(files=tuple(written[:-1]), sheet=written[-1], pixel=pixel, stages=tuple(stages), frame=frame)
+
+
+__all__ = ["STAGES", "EdgeCentres", "Stage", "StageFrame", "StagesOutput", "coverage_image", "default_pixel",
+           "edge_centres", "fill_rule_pixels", "id_colors", "linear_depth", "run_stages", "stage_pictures",
+           "stages_sheet", "validate_pixel", "write_stages"]

@@ -1,0 +1,217 @@
+"""``softraster stages`` and softraster.stages: the pictures come from the engine's stages and say
+what the framebuffer says; the fill-rule marks are checked by an exact computation of their own."""
+
+from __future__ import annotations
+
+import os
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster import stages as S
+from softraster.camera import Camera
+from softraster.cli import main
+from softraster.clipping import outcodes
+from softraster.commands.common import scene_from_source
+from softraster.mesh import Mesh
+from softraster.scene import MeshSpec, Scene
+
+pytest.importorskip("matplotlib")
+
+SIZE = 32  # the exact-edge scene: a 32 x 32 frame, fov 90 at distance 1, so x_window = 16 x + 16
+
+
+def window_mesh(corners_window, faces) -> Mesh:
+    """A mesh in the plane z = 0 whose corners land on the given window positions (x, y) of the
+    exact-edge scene (camera at z = 1, fov 90, SIZE x SIZE)."""
+    xy = (np.asarray(corners_window, dtype=np.float64) - SIZE / 2) / (SIZE / 2)
+    return Mesh(positions=np.column_stack([xy, np.zeros(len(xy))]), faces=np.asarray(faces), name="exact")
+
+
+def exact_scene() -> Scene:
+    """Corners on pixel centres (i + 0.5): a square of two triangles sharing a diagonal through
+    centres, a triangle whose top edge (not inclusive) runs along a row of centres, and one whose
+    left edge (inclusive) runs down a column of centres, and a triangle off every centre."""
+    c = lambda i, j: (i + 0.5, j + 0.5)  # noqa: E731
+    corners = [c(2, 2), c(12, 2), c(12, 12), c(2, 12),          # square, diagonal (2,2)-(12,12)
+               c(16, 4), c(26, 10), c(22, 10),                  # top edge y = 10.5 from (26,10) to (22,10)
+               c(16, 20), c(24, 16), c(24, 29),                 # right-facing triangle
+               (4.3, 20.1), (10.7, 21.9), (6.2, 28.6)]           # off-grid
+    faces = [[0, 1, 2], [0, 2, 3], [4, 5, 6], [7, 8, 9], [10, 11, 12]]
+    mesh = window_mesh(corners, faces)
+    camera = Camera(eye=(0.0, 0.0, 1.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov_y=90.0, near=0.5, far=4.0)
+    return Scene(mesh=mesh, mesh_spec=MeshSpec(builtin="exact"), camera=camera, size=(SIZE, SIZE), shading="phong",
+                 name="exact")
+
+
+def small_scene(source="icosphere:subdivisions=2", size=(48, 40), **camera) -> Scene:
+    scene = scene_from_source(source).replace(size=size)
+    return scene.replace(camera=scene.camera.replace(**camera)) if camera else scene
+
+
+def on_boundary_pixels(frame: S.StageFrame) -> set:
+    """Independently: image pixels (row, column) whose centre lies on the closed boundary of a
+    rasterized triangle, with exact fractions on its snapped corners (pixel units)."""
+    width, height = frame.size
+    found = set()
+    for corners in frame.triangles.fixed.tolist():
+        (ax, ay), (bx, by), (cx, cy) = [(Fraction(x, 256), Fraction(y, 256)) for x, y in corners]
+        area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
+        xs, ys = (ax, bx, cx), (ay, by, cy)
+        for j in range(max(0, int(np.ceil(min(ys)))), min(height - 1, int(np.floor(max(ys)))) + 1):
+            for i in range(max(0, int(np.ceil(min(xs)))), min(width - 1, int(np.floor(max(xs)))) + 1):
+                lam = [((bx - i) * (cy - j) - (cx - i) * (by - j)) / area,
+                       ((cx - i) * (ay - j) - (ax - i) * (cy - j)) / area,
+                       ((ax - i) * (by - j) - (bx - i) * (ay - j)) / area]
+                if min(lam) == 0:  # on an edge of the closed triangle (all >= 0, one is 0)
+                    found.add((height - 1 - j, i))
+    return found
+
+
+@pytest.fixture(scope="module")
+def exact_frame():
+    return S.run_stages(exact_scene())
+
+
+@pytest.mark.parametrize("make", [exact_scene, lambda: small_scene(),
+                                  lambda: small_scene("torus", (40, 36), eye=(0.0, 0.6, 1.6), near=1.0),
+                                  lambda: small_scene("cube", (36, 36)).replace(shading="flat", cull="back")])
+def test_stage_chain_equals_render(make):
+    """The chain run_stages runs is the engine's: its framebuffer is sr.render's, bit for bit."""
+    scene = make()
+    frame = S.run_stages(scene)
+    expected = scene.render()
+    for name, array in expected.arrays().items():
+        np.testing.assert_array_equal(getattr(frame.framebuffer, name), array, err_msg=name)
+
+
+def test_fill_rule_marks_are_the_centres_on_an_edge(exact_frame):
+    marks = S.fill_rule_pixels(exact_frame)
+    expected = on_boundary_pixels(exact_frame)
+    assert len(expected) > 20  # the scene puts many centres on edges
+    assert set(zip(*np.nonzero(marks))) == expected
+    # both outcomes occur: the shared diagonal and the left edge drawn, the top edge left out
+    coverage = S.coverage_image(exact_frame)
+    colours = {tuple(coverage[r, c]) for r, c in expected}
+    assert colours == {S.FILL_RULE_DRAWN_COLOR, S.FILL_RULE_LEFT_OUT_COLOR}
+    # top edge of triangle 2, centres (22..26, 10): not drawn by triangle 2, nothing else there
+    for i in range(22, 27):
+        assert tuple(coverage[SIZE - 1 - 10, i]) == S.FILL_RULE_LEFT_OUT_COLOR
+        assert exact_frame.framebuffer.triangle_id[SIZE - 1 - 10, i] == -1
+    # the shared diagonal: each centre drawn exactly once, by one of the two triangles
+    for k in range(3, 12):  # its inner centres (the corner (12, 12) is on the top and right edges)
+        assert exact_frame.framebuffer.triangle_id[SIZE - 1 - k, k] in (0, 1)
+
+
+@pytest.mark.parametrize("make", [lambda: small_scene(),
+                                  lambda: small_scene("plane:segments_x=4,segments_y=4", (40, 40), eye=(0.0, 0.0, 4.0)),
+                                  lambda: small_scene("torus", (40, 36), eye=(0.0, 0.6, 1.6), near=1.0)])
+def test_fill_rule_marks_on_meshes(make):
+    frame = S.run_stages(make())
+    assert set(zip(*np.nonzero(S.fill_rule_pixels(frame)))) == on_boundary_pixels(frame)
+
+
+def test_coverage_picture_counts_the_framebuffer_pixels(exact_frame, tmp_path):
+    output = S.write_stages(exact_frame.scene, tmp_path)
+    stage = next(s for s in output.stages if s.name == "coverage")
+    picture = sr.read_png(os.path.join(tmp_path, stage.file_name))[..., :3]
+    x0, y0, x1, y1 = stage.box
+    pasted = picture[y0:y1, x0:x1]
+    assert pasted.shape[:2] == (SIZE * stage.scale, SIZE * stage.scale)
+    data = pasted[:: stage.scale, :: stage.scale]
+    np.testing.assert_array_equal(data, stage.data)  # the file holds the frame's pixels exactly
+    covered = np.isin(data.reshape(-1, 3).view([("", np.uint8)] * 3).ravel(),
+                      np.array([S.COVERED_COLOR, S.FILL_RULE_DRAWN_COLOR], np.uint8).view([("", np.uint8)] * 3).ravel())
+    covered = covered.reshape(SIZE, SIZE)
+    np.testing.assert_array_equal(covered, exact_frame.framebuffer.triangle_id >= 0)
+    assert covered.sum() == (exact_frame.framebuffer.triangle_id >= 0).sum() > 100
+
+
+def test_pixel_pictures_hold_the_framebuffer(exact_frame):
+    stages = {s.name: s for s in S.stage_pictures(exact_frame, (8, 20))}
+    fb = exact_frame.framebuffer
+    np.testing.assert_array_equal(stages["shaded"].data, sr.to_unorm8(fb.color)[..., :3])
+    np.testing.assert_array_equal(stages["depth_raw"].data[..., 0], sr.to_unorm8(fb.depth))
+    z_prime = sr.depth.linearize(fb.depth.astype(np.float64), 0.5, 4.0) / 4.0
+    assert np.abs(stages["depth_linear"].data[..., 0].astype(int) - np.rint(z_prime * 255)).max() <= 1
+    ids = stages["triangle_id"].data
+    assert (ids[fb.triangle_id < 0] == 0).all() and (ids[fb.triangle_id >= 0].max(axis=1) > 0).all()
+    for a in np.unique(fb.triangle_id[fb.triangle_id >= 0]):  # one colour per face, different faces differ
+        assert len({tuple(c) for c in ids[fb.triangle_id == a]}) == 1
+    assert len({tuple(c) for c in ids[fb.triangle_id >= 0]}) == np.unique(fb.triangle_id[fb.triangle_id >= 0]).size
+
+
+def test_clip_status_of_faces():
+    """Faces wholly inside the volume pass whole, faces wholly outside one plane are removed."""
+    scene = small_scene("icosphere:subdivisions=2", (40, 40), eye=(0.0, 0.0, 1.6), near=1.0)
+    frame = S.run_stages(scene)
+    status = S.face_status(frame)
+    codes = outcodes(frame.vertices.clip)[scene.mesh.faces]
+    inside = (codes == 0).all(axis=1)
+    outside = (codes[:, 0] & codes[:, 1] & codes[:, 2]) != 0
+    assert inside.any() and outside.any() and (~inside & ~outside).any()
+    assert (status[inside] == 0).all() and (status[outside] == 2).all()
+    assert (status[~inside & ~outside] != 0).all()
+    assert (status == 1).sum() == np.unique(frame.clipped.face[frame.clipped.piece]).size
+
+
+def test_command_writes_every_picture(tmp_path, capsys):
+    out = tmp_path / "stages"
+    argv = ["stages", "icosphere:subdivisions=1", "--out", str(out), "--size", "40x30", "--pixel", "20,15"]
+    assert main(argv) == 0
+    names = [f"{n:02d}_{name}.png" for n, (name, _) in enumerate(S.STAGES, 1)] + ["contact_sheet.png"]
+    assert sorted(os.listdir(out)) == sorted(names)
+    for name in names:
+        with open(out / name, "rb") as stream:
+            assert stream.read(8) == b"\x89PNG\r\n\x1a\n"
+        image = sr.read_png(out / name)
+        assert image.ndim == 3 and min(image.shape[:2]) > 100
+    assert "pixel 20,15" in capsys.readouterr().out
+    first = (out / "03_coverage.png").read_bytes(), (out / "contact_sheet.png").read_bytes()
+    assert main(argv) == 0  # deterministic: the same bytes again
+    assert ((out / "03_coverage.png").read_bytes(), (out / "contact_sheet.png").read_bytes()) == first
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--pixel", "40,3"], "pixel: expected X in [0, 39]"),
+    (["--pixel=-1,3"], "pixel: expected X in [0, 39]"),
+    (["--near", "-1"], "near"),
+    (["--far", "0.5"], "far"),
+    (["--shading", "glossy"], "shading"),
+])
+def test_bad_input_is_a_clear_error(tmp_path, capsys, extra, needle):
+    out = tmp_path / "never"
+    code = main(["stages", "icosphere:subdivisions=1", "--out", str(out), "--size", "40x30"] + extra)
+    error = capsys.readouterr().err
+    assert code == 2 and needle in error and "Traceback" not in error
+    assert error.startswith("softraster stages: error:")
+    assert not out.exists()  # nothing written
+
+
+def test_bad_source_and_output(tmp_path, capsys):
+    assert main(["stages", str(tmp_path / "missing.obj"), "--out", str(tmp_path / "o")]) == 2
+    assert "missing.obj" in capsys.readouterr().err
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["stages", "cube", "--out", str(blocker), "--size", "20x20"]) == 2
+    assert "not a folder" in capsys.readouterr().err and blocker.read_text() == "x"
+    with pytest.raises(SystemExit) as raised:
+        main(["stages", "cube", "--out", str(tmp_path / "o"), "--pixel", "a,b"])
+    assert raised.value.code == 2 and "--pixel" in capsys.readouterr().err
+    with pytest.raises(sr.errors.ParameterError, match="pixel"):
+        S.validate_pixel((1.5, 2), (10, 10))
+
+
+def test_framebuffer_repr_png_is_the_colour_as_saved():
+    fb = sr.render(sr.primitives.torus(), sr.Camera(eye=(0, 1, 3)), size=(37, 23), shading="phong")
+    data = fb._repr_png_()
+    assert data.startswith(b"\x89PNG\r\n\x1a\n")
+    import io
+
+    from PIL import Image
+
+    with Image.open(io.BytesIO(data)) as image:
+        assert image.mode == "RGBA" and image.size == (37, 23)
+        np.testing.assert_array_equal(np.asarray(image), sr.to_unorm8(fb.color))
