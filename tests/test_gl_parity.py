@@ -637,7 +637,7 @@ def test_random_clip_space_triangles_match_exactly(seed):
     assert metrics["covered_reference"] > 1000
     assert metrics["coverage_mismatches"] == 0, summary(metrics)
     assert metrics["triangle_id_mismatches_not_tied"] == 0, summary(metrics)
-    assert metrics["depth_max_abs"] <= TOLERANCES["shared"]["depth_max_abs"], summary(metrics)
+    assert metrics["depth_max_abs"] == 0.0, summary(metrics)  # identical depth, as the docstring says (measured 0.0)
 
 
 def test_minute_clip_coordinates_drop_the_far_corner_pieces_quietly():
