@@ -526,7 +526,10 @@ def resolution(distance, near: float, far: float, fmt: str, projection: str = "p
     method="exact": the width of the interval of distances whose stored value (round to
     nearest) equals the one stored for ``distance``; two points closer than this may store
     the same value, two points farther apart never do. Computed in closed form from the
-    neighbouring representable values (no subtraction of nearly equal distances).
+    neighbouring representable values (no subtraction of nearly equal distances). Only the part
+    of a bucket inside the depth range [0, 1] counts: at the ends (depth 0 and 1, e.g. near and
+    far of the perspective projection) half of the bucket holds no distance of [near, far], and
+    the width is that of the other half (unorm24 at far 20, near 1.5: 7.35e-6, not 1.47e-5).
     method="analytic": quantum(stored value) * |d distance / d stored value| at ``distance``
     (first order; agrees with "exact" to a relative 1e-5 or better except where the
     float32 spacing changes, at powers of two, where it may differ by a factor up to 2).
@@ -534,6 +537,8 @@ def resolution(distance, near: float, far: float, fmt: str, projection: str = "p
     d, n, f, fmt, projection, s = _stored(distance, near, far, fmt, projection)
     if method == "exact":
         lo, hi = _bucket(s, fmt)
+        # stored values lie in [0, 1]: at the two ends only the half of the bucket inside counts
+        lo, hi = np.maximum(lo, 0.0), np.minimum(hi, 1.0)
         return _distance_width(lo, hi, n, f, fmt, projection)[()]
     if method == "analytic":
         q = _spacing(s, fmt)

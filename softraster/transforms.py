@@ -3,8 +3,11 @@
 Conventions (see docs/conventions.md): column vectors, ``p_clip = P @ V @ M @ p``,
 right-handed eye space with the camera looking down -z, matrices in float64.
 
-``perspective`` is Handmade Math v1's ``HMM_Perspective(FOV, AspectRatio, Near, Far)``
-(FOV in degrees, *vertical*), which is gluPerspective. With
+``perspective`` is Handmade Math 1.10's (and later's) ``HMM_Perspective(FOV, AspectRatio, Near,
+Far)`` (FOV in degrees, *vertical*), which is gluPerspective. Handmade Math 1.0 to 1.9 took a
+*horizontal* FOV instead (``Elements[0][0] = 1 / TanThetaOver2``, ``Elements[1][1] =
+AspectRatio / TanThetaOver2``); 1.10.0 (2019) switched to the vertical one. The report's printed
+``1 / tan(fov / 2)`` in the y slot is 1.10's (docs/depth.md, erratum 2). With
 ``c = cot(fov_y / 2)``, ``a = aspect``, ``n = near``, ``f = far``::
 
         | c/a  0        0             0      |

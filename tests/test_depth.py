@@ -291,17 +291,26 @@ def test_resolution_against_brute_force_reversed_float32():
 def test_resolution_analytic_agrees_with_exact_and_numbers():
     d = np.geomspace(N, F, 301)
     for fmt, rtol in (("unorm24", 1e-6), ("unorm16", 1e-3)):
-        np.testing.assert_allclose(D.resolution(d, N, F, fmt, method="analytic"), D.resolution(d, N, F, fmt), rtol=rtol)
-    # analytic resolution of unorm is q d^2 / |b|: 8.27e-8 m at near, 1.47e-5 m at far for unorm24
+        exact = D.resolution(d, N, F, fmt)
+        analytic = D.resolution(d, N, F, fmt, method="analytic")
+        np.testing.assert_allclose(analytic[1:-1], exact[1:-1], rtol=rtol)
+        # at near and far (depth 0 and 1) only half of the bucket lies inside [0, 1]
+        np.testing.assert_allclose(analytic[[0, -1]] / 2, exact[[0, -1]], rtol=rtol)
+    # analytic resolution of unorm is q d^2 / |b|: 8.27e-8 m at near, 1.47e-5 m at far for unorm24;
+    # the exact one at the ends is half of that (the half bucket inside the depth range)
     assert D.resolution(N, N, F, "unorm24", method="analytic") == pytest.approx(Q24 * N**2 * 37 / 60, rel=1e-12)
-    assert D.resolution(N, N, F, "unorm24") == pytest.approx(8.270e-8, rel=1e-3)
-    assert D.resolution(F, N, F, "unorm24") == pytest.approx(1.4702e-5, rel=1e-4)
-    assert D.resolution(F, N, F, "unorm16") == pytest.approx(3.764e-3, rel=1e-3)
-    assert D.resolution(F, N, F, "unorm8") == pytest.approx(0.968, rel=1e-3)
+    assert D.resolution(N, N, F, "unorm24") == pytest.approx(4.135e-8, rel=1e-3)
+    assert D.resolution(F, N, F, "unorm24", method="analytic") == pytest.approx(1.4702e-5, rel=1e-4)
+    assert D.resolution(F, N, F, "unorm24") == pytest.approx(7.351e-6, rel=1e-4)
+    assert D.resolution(F, N, F, "unorm16") == pytest.approx(1.882e-3, rel=1e-3)
+    assert D.resolution(F, N, F, "unorm8") == pytest.approx(D.linearize(1.0, N, F) - D.linearize(1 - 0.5 / 255, N, F),
+                                                            rel=1e-12)  # 0.486
     # reversed float32 keeps ~2^-24 d (f - d) / f: at most 6e-7 m over [1.5, 20]
     assert np.max(D.resolution(d, N, F, "reversed_float32")) < 6.5e-7
     # orthographic resolution is the same everywhere: (f - n) q
-    np.testing.assert_allclose(D.resolution(d, N, F, "unorm24", "orthographic"), (F - N) * Q24, rtol=1e-12)
+    orthographic = D.resolution(d, N, F, "unorm24", "orthographic")
+    np.testing.assert_allclose(orthographic[1:-1], (F - N) * Q24, rtol=1e-12)
+    np.testing.assert_allclose(orthographic[[0, -1]], (F - N) * Q24 / 2, rtol=1e-12)  # half buckets at the ends
     with pytest.raises(ParameterError, match="method"):
         D.resolution(2.0, N, F, "unorm24", method="guess")
 
@@ -404,7 +413,7 @@ def test_command_json(capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["table"]["distance"][0] == 1.5 and data["table"]["distance"][-1] == 20.0
     assert len(data["table"]["depth"]) == 7
-    assert data["table"]["formats"]["unorm24"]["resolution"][-1] == pytest.approx(1.4702e-5, rel=1e-4)
+    assert data["table"]["formats"]["unorm24"]["resolution"][-1] == pytest.approx(7.351e-6, rel=1e-4)  # half bucket
     assert data["summary"]["share_first_fraction"] == pytest.approx(0.597015, abs=1e-6)
     for projection in ("infinite", "orthographic"):
         assert main(["depth", "--projection", projection, "--json", "--samples", "3"]) == 0
@@ -626,8 +635,8 @@ def test_numbers_quoted_in_docs_depth_md():
         2.7907: (0.019, 7.3e-5, 2.9e-7, 2.9e-7, 1.4e-7),  # just beyond depth 0.5
         5.0: (0.060, 2.4e-4, 9.2e-7, 9.2e-7, 2.3e-7),
         10.0: (0.24, 9.4e-4, 3.7e-6, 3.7e-6, 4.6e-7),
-        20.0: (0.97, 3.8e-3, 1.5e-5, 2.2e-5, 3.5e-43),
-        1.5: (5.4e-3, 2.1e-5, 8.3e-8, 1.9e-45, 1.2e-7),
+        20.0: (0.47, 1.9e-3, 7.35e-6, 7.35e-6, 1.7e-43),  # at the ends: the half bucket inside [0, 1]
+        1.5: (2.7e-3, 1.06e-5, 4.1e-8, 9.7e-46, 4.1e-8),
     }
     for distance, expected in table.items():
         for fmt, value in zip(D.FORMATS, expected):
@@ -659,3 +668,176 @@ def test_encode_float32_arithmetic():
     with pytest.raises(ParameterError) as error:
         D.encode(0.5, "unorm24", arithmetic="float16")
     assert error.value.parameter == "arithmetic"
+
+
+# --------------------------------------------------------------------------- errata 2 and 3 (corrected) and 10-16
+
+
+def _hmm_perspective_v1_9(fov_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """Handmade Math 1.0 to 1.9's HMM_Perspective as a row-major matrix: TanThetaOver2 =
+    tan(FOV / 2), Elements[0][0] = 1 / TanThetaOver2, Elements[1][1] = AspectRatio / TanThetaOver2
+    (the z and w rows as in 1.10)."""
+    t = math.tan(math.radians(fov_deg) / 2)
+    matrix = perspective(fov_deg, aspect, near, far)
+    matrix[0, 0], matrix[1, 1] = 1 / t, aspect / t
+    return matrix
+
+
+def test_erratum_2_handmade_math_version():
+    """1.0-1.9 took a horizontal fov, 1.10.0 a vertical one; the report's printed y slot
+    1/tan(fov/2) is 1.10's (softraster.transforms.perspective), not 1.9's aspect/tan(fov/2)."""
+    fov, aspect, d = 60.0, 2.0, 5.0
+    t = math.tan(math.radians(fov) / 2)
+    old, new = _hmm_perspective_v1_9(fov, aspect, N, F), perspective(fov, aspect, N, F)
+    side = old @ np.array([d * t, 0.0, -d, 1.0])
+    assert side[0] / side[3] == pytest.approx(1.0)  # 1.9: fov spans the horizontal extent
+    top = new @ np.array([0.0, d * t, -d, 1.0])
+    assert top[1] / top[3] == pytest.approx(1.0)  # 1.10: fov spans the vertical extent
+    printed = D.report_printed_matrix(fov, aspect, N, F)
+    assert printed[1, 1] == pytest.approx(1 / t) == new[1, 1]  # the report's y slot is 1.10's
+    assert old[1, 1] == pytest.approx(aspect / t) != pytest.approx(printed[1, 1])
+    import softraster.transforms as T
+
+    assert "1.10" in T.__doc__ and "horizontal" in T.__doc__  # the module names the version
+
+
+def test_erratum_3_is_a_refinement():
+    """The report says "a number between 0 and 1": true, as z_e / far lies in [n / f, 1] inside [0, 1]."""
+    assert "dividing it by the far plane value to get a number between 0 and 1" in _report_text()
+    low, high = D.z_prime_range(N, F)
+    assert 0 < low == pytest.approx(N / F) and high == pytest.approx(1.0)
+    gray = D.z_prime(np.linspace(0, 1, 1001), N, F)
+    assert np.all((gray >= 0) & (gray <= 1 + 1e-12))
+
+
+def _unit(v):
+    from softraster.lighting import normalize
+
+    unit, _ = normalize(np.asarray([v], dtype=np.float64))
+    return unit
+
+
+def test_erratum_10_specular_has_no_n_dot_l_gate():
+    """N = (0, 0, 1), L = normalize(1, 0, -0.1) (the light below the surface), grazing
+    V = normalize(-1, 0, 0.05): diffuse 0 but specular 0.349 with the default material."""
+    from softraster import lighting as Lg
+
+    text = _report_text()
+    assert r"I_s = \max(\hat{R} \cdot \hat{V}, 0)^n * k_s" in text  # no N.L > 0 factor
+    normal, light, view = _unit((0, 0, 1)), _unit((1, 0, -0.1)), _unit((-1, 0, 0.05))
+    material = Lg.Material()  # k_s 0.5, shininess 32
+    assert Lg.dot(normal, light)[0] < 0  # the point is unlit
+    np.testing.assert_array_equal(Lg.diffuse(normal, light, material), 0.0)
+    specular = Lg.specular(normal, light, view, material)[0]
+    assert specular == pytest.approx([0.349] * 3, abs=5e-4)
+    rgba, _ = Lg.phong_lighting(np.zeros((1, 3)), normal, view[0] * 10, Lg.PointLight(position=tuple(light[0] * 10)),
+                                material)
+    assert rgba[0, 0] == pytest.approx(0.1 + 0.349, abs=5e-4)  # a highlight on the unlit side
+
+
+def test_erratum_11_r_is_a_choice():
+    """R is never defined by the report; softraster takes reflect(-L, N) = 2 (N.L) N - L (the
+    standard choice); Blinn-Phong's N.H is another, giving another number."""
+    from softraster import lighting as Lg
+
+    text = _report_text()
+    assert r"reflection direction (\hat{R})" in text and r"\hat{R} =" not in text
+    normal, light, view = _unit((0, 0, 1)), _unit((1, 0, 1)), _unit((0, 1, 1))
+    np.testing.assert_allclose(Lg.reflect(-light, normal), 2 * Lg.dot(normal, light)[:, None] * normal - light,
+                               atol=1e-15)
+    # R = (-1, 0, 1) / sqrt 2: R.V = 1/2; H = normalize(L + V): N.H = sqrt(2/3) = 0.816
+    phong = Lg.specular(normal, light, view, Lg.Material(specular=1.0, shininess=1.0))[0, 0]
+    blinn = Lg.specular(normal, light, view, Lg.Material(specular=1.0, shininess=1.0, model="blinn_phong"))[0, 0]
+    assert (phong, blinn) == (pytest.approx(0.5), pytest.approx(math.sqrt(2 / 3)))
+
+
+def test_erratum_12_combination_and_light_colour_are_assumed():
+    """The report states I_d, I_s, I_a but not how they combine nor a light colour; softraster
+    assumes k_a + sum over lights of c (I_d + I_s)."""
+    from softraster import lighting as Lg
+
+    text = _report_text()
+    assert "I_a = k_a" in text
+    assert not re.search(r"I\s*=\s*I_a|I_a\s*\+|colou?r of the light|light colou?r", text)
+    position, normal = np.array([[0.2, 0.0, 0.5]]), _unit((0.1, 0.3, 1))
+    eye, material = (0.0, 1.0, 4.0), Lg.Material()
+    lights = (Lg.PointLight(position=(3, 2, 4), color=(1.0, 0.5, 0.25)), Lg.PointLight(position=(-4, 1, 2)))
+    rgba, _ = Lg.phong_lighting(position, normal, eye, lights, material)
+    view = _unit(np.subtract(eye, position[0]))
+    expected = np.array(material.ambient)
+    for light in lights:
+        direction = _unit(np.subtract(light.position, position[0]))
+        expected = expected + np.array(light.color) * (Lg.diffuse(normal, direction, material)[0]
+                                                       + Lg.specular(normal, direction, view, material)[0])
+    np.testing.assert_allclose(rgba[0, :3], expected, rtol=1e-14)
+
+
+def test_erratum_13_n_is_both_near_and_shininess():
+    text = _report_text()
+    assert r"z_e = \frac{2 * n * f}{f + n - z_n * (f - n)}" in text  # n: the near plane
+    assert r"0)^n * k_s" in text  # n: the shininess
+
+
+def test_erratum_14_projection_is_not_a_skew():
+    """Parallel lines along the view axis converge under P (a skew keeps them parallel), and P has
+    no off-diagonal (shear) terms in its x and y rows."""
+    text = _report_text()
+    assert "skewing the view space" in text
+    P = perspective(45.0, 1.5, N, F)
+    assert P[0, 1] == P[0, 2] == P[1, 0] == P[1, 2] == 0.0
+    d = np.linspace(2.0, 19.0, 18)
+    for offset in (-1.0, 1.0):  # the lines x = +-1, y = 0.5 running away from the camera
+        points = np.stack([np.full_like(d, offset), np.full_like(d, 0.5), -d, np.ones_like(d)])
+        clip = P @ points
+        ndc = clip[:2] / clip[3]
+        assert np.all(np.diff(np.abs(ndc[0])) < 0)  # towards the centre
+    # x_ndc = c / a * x / d: the gap between the two lines shrinks as 1 / d
+    gap = 2 * P[0, 0] / d
+    assert gap[-1] / gap[0] == pytest.approx(2.0 / 19.0)
+    # any affine map (a skew, a shear) keeps the two parallel: their gap would be constant
+    shear = np.array([[1.0, 0.0, 0.3], [0.0, 1.0, 0.2], [0.0, 0.0, 1.0]])
+    a = shear @ np.stack([np.full_like(d, -1.0), np.full_like(d, 0.5), -d])
+    b = shear @ np.stack([np.full_like(d, 1.0), np.full_like(d, 0.5), -d])
+    np.testing.assert_allclose(b[0] - a[0], 2.0)
+
+
+def test_erratum_15_flat_shading_only_the_shading_is_discontinuous():
+    """Flat shading gives the same silhouette and the same visible faces as Gouraud and Phong;
+    only the colour jumps at the faces' shared edges."""
+    text = _report_text()
+    assert "discontinuous surface, with a lot of jagged edges" in text
+    mesh = sr.primitives.icosphere(1)  # 80 faces, the low-poly scene's mesh
+    camera = sr.Camera(eye=(0.0, 0.0, 3.5), fov_y=45.0, near=N, far=F)
+    light = sr.PointLight(position=(7.5, 5.0, 4.5))
+    renders = {s: sr.render(mesh, camera, (128, 128), s, light=light) for s in ("flat", "gouraud", "phong")}
+    flat = renders["flat"]
+    for other in ("gouraud", "phong"):
+        np.testing.assert_array_equal(flat.coverage, renders[other].coverage)  # the same silhouette
+        np.testing.assert_array_equal(flat.triangle_id, renders[other].triangle_id)
+    ids = flat.triangle_id
+    same = (ids[:, 1:] == ids[:, :-1]) & (ids[:, 1:] >= 0)
+    across = (ids[:, 1:] != ids[:, :-1]) & (ids[:, 1:] >= 0) & (ids[:, :-1] >= 0)
+    for name, fb in renders.items():
+        jump = np.abs(np.diff(fb.color[..., :3], axis=1)).max(axis=2)
+        if name == "flat":
+            assert jump[same].max() == 0 and jump[across].max() > 0.05  # one colour per face, steps between
+        else:  # continuous: no step across an edge bigger than the gradient's steps inside a face
+            assert jump[across].max() <= 1.5 * jump[same].max(), name
+
+
+def test_erratum_16_resolution_at_the_ends_is_half_a_bucket():
+    """At far (depth 1) only the half of unorm24's top bucket below 1 holds distances of
+    [near, far]: 7.35e-6 told apart, not the whole bucket's 1.47e-5."""
+    q = 1.0 / (2**24 - 1)
+    far = float(D.resolution(F, N, F, "unorm24"))
+    whole = float(D.linearize(1.0 + q / 2, N, F) - D.linearize(1.0 - q / 2, N, F))
+    half = float(D.linearize(1.0, N, F) - D.linearize(1.0 - q / 2, N, F))
+    assert whole == pytest.approx(1.47e-5, rel=2e-3) and half == pytest.approx(7.35e-6, rel=2e-3)
+    assert far == pytest.approx(half, rel=1e-9)
+    # brute force: the distances in [near, far] that store the top code span 7.35e-6
+    d = np.linspace(F - 3e-5, F, 300001)
+    top = d[D.encode(D.window_depth(d, N, F), "unorm24") == 2**24 - 1]
+    assert F - top.min() == pytest.approx(far, rel=1e-3)
+    # and at near the bottom code 0 likewise
+    assert float(D.resolution(N, N, F, "unorm24")) == pytest.approx(
+        float(D.linearize(q / 2, N, F) - N), rel=1e-9)
