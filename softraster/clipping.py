@@ -1,5 +1,8 @@
 """Stage 2, clipping in homogeneous clip space (Sutherland-Hodgman), as Mesa's draw_pipe_clip.c.
 
+Reference twin (the same rules, one triangle at a time, written to be read):
+``softraster/reference/clipping.py``.
+
 The clip volume is ``-w <= x, y, z <= w``. Each plane is a 4-vector ``plane`` and a vertex
 ``v`` is inside when ``dist = plane . v >= 0``. The planes, in Mesa's order
 (draw_context.c, ``draw->plane[0..5]``)::
@@ -22,6 +25,12 @@ the origin of clip space, is dropped by the triangle setup).
 All six planes clip exactly, with no guard band, as llvmpipe does in the draw module for
 OpenGL rendering into a framebuffer object (its guard band is enabled only for its linear
 2D path).
+
+Each rule is one named function, which the vectorised clipper here and its readable twin
+``softraster/reference/clipping.py`` (one polygon, one edge at a time: read it first) both
+call: :func:`plane_distance`, :func:`planes_to_clip`, :func:`trivially_rejected`,
+:func:`keeps_corner`, :func:`crosses_plane`, :func:`intersection`, :func:`clip_vertex` and
+:func:`fan_corners`.
 """
 
 from __future__ import annotations
@@ -99,6 +108,71 @@ def outcodes(vertices: np.ndarray) -> np.ndarray:
     return outside.astype(np.int64) @ (np.int64(1) << np.arange(len(CLIP_PLANES), dtype=np.int64))
 
 
+def plane_distance(vertices: np.ndarray, plane_index: int) -> np.ndarray:
+    """Signed distance to one plane, ``dot(CLIP_PLANES[plane_index], v)`` in float32 (as
+    :func:`plane_distances`, one plane). vertices (..., 4) float32 -> (...,) float32."""
+    return vertices @ CLIP_PLANES[plane_index]
+
+
+def planes_to_clip(codes: np.ndarray) -> np.ndarray:
+    """The planes a triangle is clipped against: those some corner is outside of, the OR of
+    the corners' outcodes. codes (..., 3) int64 -> (...,) int64 bit mask (bit p = plane p)."""
+    return codes[..., 0] | codes[..., 1] | codes[..., 2]
+
+
+def trivially_rejected(codes: np.ndarray) -> np.ndarray:
+    """A triangle wholly outside one plane (every corner outside it) is dropped unclipped:
+    the AND of the corners' outcodes is not 0. codes (..., 3) int64 -> (...,) bool."""
+    return (codes[..., 0] & codes[..., 1] & codes[..., 2]) != 0
+
+
+def keeps_corner(dist: np.ndarray) -> np.ndarray:
+    """Sutherland-Hodgman keeps a polygon corner at distance ``dist`` when ``dist >= 0``
+    (a corner exactly on the plane is inside). (...,) float32 -> (...,) bool."""
+    return dist >= 0
+
+
+def crosses_plane(dist_prev: np.ndarray, dist_cur: np.ndarray) -> np.ndarray:
+    """Whether the edge prev -> cur gets a new vertex: Mesa's DIFFERENT_SIGNS(dist_cur,
+    dist_prev), ``dist_cur * dist_prev <= 0 and dist_cur != dist_prev`` (so an edge with one
+    end exactly on the plane and the other strictly off it crosses, and emits a vertex there).
+    (...,) float32 each -> (...,) bool."""
+    return (dist_cur * dist_prev <= 0) & (dist_cur != dist_prev)
+
+
+def intersection(dist_prev: np.ndarray, dist_cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where edge prev -> cur meets the plane, as Mesa 22.3 computes it (draw_pipe_clip.c).
+
+    The new vertex is interpolated from the corner *nearer* the plane (the inside one on a
+    tie): ``base + t (other - base)`` (:func:`clip_vertex`) with
+    ``t = dist_cur / (dist_cur - dist_prev)`` when the base is ``cur`` and
+    ``t = -dist_prev / (dist_cur - dist_prev)`` when it is ``prev``, in float32.
+    dist_prev, dist_cur (...,) float32 -> base_is_cur (...,) bool, t (...,) float32 (meaningful
+    where :func:`crosses_plane`; elsewhere whatever the division gives, no warning).
+    """
+    going_out = dist_cur < 0
+    # base = cur when it is strictly nearer, or on a tie when it is the inside one
+    base_is_cur = np.where(going_out, -dist_cur < dist_prev, ~(-dist_prev < dist_cur))
+    denominator = (dist_cur - dist_prev).astype(np.float32)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(base_is_cur, dist_cur / denominator, -dist_prev / denominator).astype(np.float32)
+    return base_is_cur, t
+
+
+def clip_vertex(base: np.ndarray, other: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The clipper's new vertex ``base + t (other - base)`` in the dtype of ``base``: float32
+    for clip positions, float64 for the varyings (t widened first). The same t serves the
+    position and every varying. base, other (..., C); t broadcastable to them."""
+    t = np.asarray(t).astype(base.dtype)
+    return (base + t * (other - base)).astype(base.dtype, copy=False)
+
+
+def fan_corners(k: np.ndarray) -> tuple:
+    """Corner slots of fan triangle k (k = 1 .. count - 2) of a clipped polygon, as Mesa
+    emits them: (v[k], v[k + 1], v[0]). k int or (T,) int64 -> three of the same."""
+    return k, k + 1, k * 0
+
+
 def _clip_polygons_against_plane(position, varying, count, plane_index):
     """One Sutherland-Hodgman pass over many polygons at once (Mesa's do_clip_tri inner loop).
 
@@ -117,26 +191,21 @@ def _clip_polygons_against_plane(position, varying, count, plane_index):
     slot = np.arange(slots)
     in_use = slot[None, :] < count[:, None]
     following = np.where(slot[None, :] + 1 < count[:, None], slot[None, :] + 1, 0)  # edge k -> k+1 (wraps)
-    dist_prev = position @ CLIP_PLANES[plane_index]  # (N, K) float32, as plane_distances
+    dist_prev = plane_distance(position, plane_index)  # (N, K) float32
     dist_cur = np.take_along_axis(dist_prev, following, axis=1)
-    keep = in_use & (dist_prev >= 0)
-    crossing = in_use & (dist_cur * dist_prev <= 0) & (dist_cur != dist_prev)
+    keep = in_use & keeps_corner(dist_prev)
+    crossing = in_use & crosses_plane(dist_prev, dist_cur)
     cur_position = np.take_along_axis(position, following[..., None], axis=1)
     cur_varying = np.take_along_axis(varying, following[..., None], axis=1)
-    going_out = dist_cur < 0
-    # base = cur when it is strictly nearer, or on a tie when it is the inside one
-    base_is_cur = np.where(going_out, -dist_cur < dist_prev, ~(-dist_prev < dist_cur))
-    denominator = (dist_cur - dist_prev).astype(np.float32)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(base_is_cur, dist_cur / denominator, -dist_prev / denominator).astype(np.float32)
+    base_is_cur, t = intersection(dist_prev, dist_cur)
     t = np.where(crossing, t, np.float32(0))
     choose = base_is_cur[..., None]
     base_position = np.where(choose, cur_position, position)
     other_position = np.where(choose, position, cur_position)
     base_varying = np.where(choose, cur_varying, varying)
     other_varying = np.where(choose, varying, cur_varying)
-    new_position = (base_position + t[..., None] * (other_position - base_position)).astype(np.float32)
-    new_varying = base_varying + t[..., None].astype(np.float64) * (other_varying - base_varying)
+    new_position = clip_vertex(base_position, other_position, t[..., None])
+    new_varying = clip_vertex(base_varying, other_varying, t[..., None])
     new_varying[..., 3] = 1.0  # made by the clipper
     # Emit, per slot k: [prev if kept] then [the new vertex on edge k -> k+1]; compact by cumsum.
     emit = np.stack([keep, crossing], axis=2).reshape(polygons, 2 * slots)
@@ -164,7 +233,7 @@ def clip_polygons(corners: np.ndarray, codes: np.ndarray):
     varying = np.zeros((polygons, 3, 4))
     varying[:, :, :3] = np.eye(3)
     count = np.full(polygons, 3, np.int64)
-    mask = codes[:, 0] | codes[:, 1] | codes[:, 2]
+    mask = planes_to_clip(codes)
     for plane_index in range(len(CLIP_PLANES)):  # six passes, each over all polygons at once
         selected = np.flatnonzero(((mask >> plane_index) & 1).astype(bool) & (count >= 3))
         if selected.size == 0:
@@ -195,7 +264,7 @@ def fan(position: np.ndarray, varying: np.ndarray, count: np.ndarray):
     polygon = np.repeat(np.arange(count.shape[0]), triangles)
     first = np.cumsum(triangles) - triangles
     k = np.arange(polygon.shape[0]) - np.repeat(first, triangles) + 1
-    corner_index = np.stack([k, k + 1, np.zeros_like(k)], axis=1)  # (T, 3)
+    corner_index = np.stack(fan_corners(k), axis=1)  # (T, 3)
     rows = polygon[:, None]
     return position[rows, corner_index], varying[rows, corner_index], polygon
 
@@ -213,10 +282,9 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray) -> ClippedTriangles:
         vertex_codes = np.where(finite_vertex, outcodes(clip), 0)  # per vertex, then per corner
     finite = finite_vertex[faces[:, 0]] & finite_vertex[faces[:, 1]] & finite_vertex[faces[:, 2]]
     codes = np.take(vertex_codes, faces)  # (F, 3)
-    any_outside = codes[:, 0] | codes[:, 1] | codes[:, 2]
-    all_outside = codes[:, 0] & codes[:, 1] & codes[:, 2]
+    any_outside = planes_to_clip(codes)
     inside = finite & (any_outside == 0)
-    crossing = np.flatnonzero(finite & (any_outside != 0) & (all_outside == 0))
+    crossing = np.flatnonzero(finite & (any_outside != 0) & ~trivially_rejected(codes))
     kept = np.flatnonzero(inside)
     dropped = int(faces.shape[0] - finite.sum())
     if crossing.size == 0:  # nothing to clip: the faces pass in order

@@ -16,6 +16,10 @@ Coordinate systems (docs/conventions.md says the same in prose):
 Front faces are counter-clockwise in window space (glFrontFace(GL_CCW)).
 The fill rule lives in :mod:`softraster.rasterize`, the depth test in
 :mod:`softraster.depth_test`.
+
+The readable reference pipeline (``softraster/reference/``, read it first) calls
+:func:`viewport_transform` and :func:`fma32` one vertex at a time
+(``softraster/reference/setup.py``) and :func:`window_pixels_to_image` for its stores.
 """
 
 from __future__ import annotations

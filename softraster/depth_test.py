@@ -1,5 +1,7 @@
 """Stage 6, the depth test: GL_LESS against a float32 depth buffer cleared to 1.0.
 
+Reference twin: ``softraster/reference/depth_test.py``.
+
 GL processes primitives in order, and a fragment passes when ``depth < stored``. The
 survivor at a pixel is therefore the fragment of least depth, and among fragments of equal
 depth the one drawn first (the lowest index in draw order, i.e. the lowest face index).
@@ -8,6 +10,11 @@ softraster reaches the same result order-independently: each fragment gets the 6
 the numbers), and each pixel keeps the minimum key. The cleared buffer holds the key of
 depth 1.0 and triangle "0" (none), so a fragment at depth exactly 1.0 fails, as GL_LESS
 against 1.0 does; a NaN depth gets the largest key and fails too.
+
+The rule is one function, :func:`depth_keys` (with :func:`stored_depth` for the -0.0 case);
+:func:`wins_depth_test` states it for one fragment against the stored one, as the readable
+reference twin ``softraster/reference/depth_test.py`` applies it, fragment by fragment in
+draw order.
 
 Order of work: this stage calls the depth interpolation of stage 5
 (:func:`softraster.interpolate.fragment_depth`) on each fragment before testing it; the
@@ -49,15 +56,32 @@ class Visible:
 _FAILING_KEY = np.iinfo(np.int64).max
 
 
+def stored_depth(depth: np.ndarray) -> np.ndarray:
+    """The value a depth buffer compares and keeps: float32, with -0.0 turned into +0.0
+    (-0.0 + 0.0 = +0.0). (N,) -> (N,) float32."""
+    return np.asarray(depth, dtype=np.float32) + np.float32(0.0)
+
+
 def depth_keys(depth: np.ndarray, triangle: np.ndarray) -> np.ndarray:
     """(N,) float32 depth in [0, 1] (or NaN) and (N,) int64 triangle -> (N,) int64 keys,
     ordered as GL_LESS in draw order. -0.0 counts as +0.0; NaN fails against everything."""
-    depth = np.asarray(depth, dtype=np.float32) + np.float32(0.0)  # -0.0 + 0.0 = +0.0
+    depth = stored_depth(depth)
     keys = (depth.view(np.int32).astype(np.int64) << 32) | (triangle + 1)
     nan = np.isnan(depth)
     if nan.any():
         keys[nan] = _FAILING_KEY
     return keys
+
+
+def wins_depth_test(depth, triangle, held_depth, held_triangle):
+    """GL_LESS in draw order, for fragments (depth, triangle) against what the buffer holds
+    (held_depth, held_triangle; held_triangle = -1 and held_depth = 1.0 for the cleared buffer):
+    True where the fragment replaces it, i.e. its key (:func:`depth_keys`) is smaller: a strictly
+    smaller depth wins; at equal depth the triangle drawn first keeps the pixel (a later one
+    fails GL_LESS); depth 1.0 fails against the clear value; NaN never wins.
+    All (N,) arrays (or scalars) -> (N,) bool."""
+    depth, held_depth = np.atleast_1d(depth), np.atleast_1d(held_depth)
+    return depth_keys(depth, np.atleast_1d(triangle)) < depth_keys(held_depth, np.atleast_1d(held_triangle))
 
 
 def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel_count: int) -> Visible:

@@ -1,4 +1,8 @@
-"""The visibility result of the pipeline, before shading (PyTorch3D's ``Fragments``)."""
+"""The visibility result of the pipeline, before shading (PyTorch3D's ``Fragments``), and
+stage 5 for the visible pixels (:func:`interpolate_fragments`).
+
+Reference twin of the interpolation: ``softraster/reference/interpolate.py``.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ import numpy as np
 
 from .conventions import window_pixels_to_image
 from .depth_test import Visible
-from .interpolate import original_barycentrics, perspective_barycentrics, screen_barycentrics
+from .interpolate import no_negative_zeros, original_barycentrics, perspective_barycentrics, screen_barycentrics
 from .triangle_setup import SetupTriangles, take_triangles
 
 
@@ -126,7 +130,7 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
         if triangles.weights is not None:  # pieces of clipped faces: barycentrics of the face
             piece = np.flatnonzero(triangles.piece[winner])
             bary[start + piece] = original_barycentrics(perspective[piece], np.take(triangles.weights, winner[piece], axis=0))
-    bary += 0.0  # no negative zeros (-0.0 + 0.0 = +0.0), whether or not a face was clipped
+    no_negative_zeros(bary)  # whether or not a face was clipped
     return Fragments(
         size=size,
         pixel=visible.pixel,

@@ -12,6 +12,9 @@
   ``bary = sum_k lambda_k weights_k`` (weights from the clipper). Because the clipper's new
   vertices are linear in clip space, this is exactly the perspective-correct barycentric of
   the original triangle.
+
+Reference twin (one pixel at a time, calling these same functions):
+``softraster/reference/interpolate.py``.
 """
 
 from __future__ import annotations
@@ -62,6 +65,13 @@ def original_barycentrics(perspective_bary: np.ndarray, weights: np.ndarray) -> 
     original vertices) -> (N, 3) float64.
     """
     return np.einsum("nk,nkv->nv", perspective_bary, weights)
+
+
+def no_negative_zeros(values: np.ndarray) -> np.ndarray:
+    """``values + 0.0`` in place (-0.0 + 0.0 = +0.0): the barycentrics softraster returns have
+    no negative zeros, clipped or not. values (N, 3) float64, modified and returned."""
+    values += 0.0
+    return values
 
 
 def interpolate_attribute(bary: np.ndarray, corner_values: np.ndarray) -> np.ndarray:

@@ -12,6 +12,8 @@ Blinn-Phong (``Material(model="blinn_phong")``, beyond the report) replaces R . 
 N . H with H = normalize(L + V).
 
 GLSL twins: softraster/gl/shaders/lighting.glsl, functions of the same names.
+Reference twin (one pixel, each term named): ``softraster/reference/shading.py``, which calls
+these functions.
 """
 
 from __future__ import annotations

@@ -10,6 +10,8 @@
 * ``"normals"``: normalize(interpolated world normal) * 0.5 + 0.5. GLSL twin: gl/shaders/normals.frag.
 
 Zero-length normals give the ambient colour (never NaN); they are counted in a warning.
+
+Reference twin (one pixel at a time, the same lighting functions): ``softraster/reference/shading.py``.
 """
 
 from __future__ import annotations

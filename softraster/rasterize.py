@@ -14,7 +14,12 @@ Fill rule (llvmpipe, lp_setup_tri.c, in GL's y-up window coordinates): a pixel c
 exactly on an edge is drawn when the edge is a *left* edge (``b.y < a.y``: the triangle is
 to its right) or a *bottom* edge (``b.y == a.y`` and ``b.x > a.x``). Hence a centre on an
 edge shared by two triangles is drawn exactly once. This function is the only place that
-knows the rule: :func:`inclusive_edges`.
+knows the rule: :func:`inclusive_edges`; a centre is covered when :func:`covers` holds for
+all three edges (the block test below folds the same comparison into its steps).
+
+Reference twin (one triangle, one pixel of its box at a time, the same rule functions
+:func:`edge_function`, :func:`inclusive_edges`, :func:`covers` and :func:`pixel_bounds`):
+``softraster/reference/rasterize.py``.
 
 Vectorisation: each triangle's pixel bounding box is cut into tiles of Sx x Sy pixels,
 Sx, Sy fitted to the box (its exact sides up to :data:`EXACT_SIDE`, powers of two up to
@@ -83,10 +88,24 @@ def edge_functions(fixed: np.ndarray, orientation: np.ndarray, x0: np.ndarray, y
         ax, ay = fixed[:, (k + 1) % 3, 0], fixed[:, (k + 1) % 3, 1]
         dx = (fixed[:, (k + 2) % 3, 0] - ax) * orientation
         dy = (fixed[:, (k + 2) % 3, 1] - ay) * orientation
-        origin.append(dx * (origin_y - ay) - dy * (origin_x - ax) + inclusive_edges(dx, dy))
+        origin.append(edge_function(ax, ay, dx, dy, origin_x, origin_y) + inclusive_edges(dx, dy))
         step_x.append(-dy << SUBPIXEL_BITS)
         step_y.append(dx << SUBPIXEL_BITS)
     return origin, step_x, step_y
+
+
+def edge_function(ax, ay, dx, dy, px, py):
+    """``E(p) = dx (p.y - a.y) - dy (p.x - a.x)`` for the edge from ``a`` with direction
+    (dx, dy) = b - a, at the point p, all in fixed point (int64 arrays or Python ints, exact):
+    > 0 left of the edge (inside a counter-clockwise triangle), 0 on it."""
+    return dx * (py - ay) - dy * (px - ax)
+
+
+def covers(edge_value, inclusive):
+    """The coverage test of one edge at a pixel centre: ``E + inclusive > 0`` (a centre exactly
+    on the edge, E = 0, is covered only by an inclusive edge); a centre is covered when all
+    three edges pass."""
+    return edge_value + inclusive > 0
 
 
 def inclusive_edges(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:

@@ -7,6 +7,8 @@ registers the report's two depth views; :mod:`softraster.lighting_shaders` adds 
 * ``"depth"`` (the report's Z-buffer): gray = window depth, GL's gl_FragCoord.z.
 * ``"linear_depth"`` (the report's Z'-buffer): gray = z_e / far, with z_e from
   :func:`softraster.depth.linearize`. Its range is [near / far, 1], not [0, 1] (erratum 3).
+
+Reference twin (every shading, one pixel at a time): ``softraster/reference/shading.py``.
 """
 
 from __future__ import annotations

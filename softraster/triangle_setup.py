@@ -12,6 +12,11 @@ Depth is not interpolated from the snapped positions but, as in llvmpipe (lp_sta
 from a float32 plane equation through the *unsnapped* window positions, set up in
 llvmpipe's corner order (corners 0 and 1 swapped for counter-clockwise triangles) and
 evaluated at pixel centres with fused multiply-adds: :func:`depth_plane`.
+
+Reference twin (the same rule functions, one triangle at a time, written to be read):
+``softraster/reference/setup.py``. The rules: :func:`viewport_fused` (which vertices get the
+fused viewport rounding), :func:`snap`, :func:`usable_corners` (the far-corner drop),
+:func:`signed_area`, :func:`keeps_triangle` (zero area and culling), :func:`depth_plane`.
 """
 
 from __future__ import annotations
@@ -134,6 +139,38 @@ def depth_plane(window: np.ndarray, swap_first_two: np.ndarray) -> np.ndarray:
 _WINDOW_LIMIT = np.float32(1 << 21)
 
 
+def viewport_fused(created: np.ndarray, viewport_fma: bool) -> np.ndarray:
+    """Which vertices get the fused viewport rounding (:func:`softraster.conventions.viewport_transform`):
+    the mesh's own vertices when ``viewport_fma`` (llvmpipe's vertex shader path, no geometry
+    shader), never the vertices the clipper made (draw_pipe_clip.c rounds twice).
+    created (V,) bool -> (V,) bool."""
+    return ~np.asarray(created) & viewport_fma
+
+
+def usable_corners(window: np.ndarray) -> np.ndarray:
+    """Corners the integer setup can take: finite window x, y within 2^21 pixels (the far-corner
+    drop; a triangle with any other corner is dropped quietly, as llvmpipe draws nothing of it
+    either). window (..., 3) float32 -> (...,) bool (NaN and inf give False)."""
+    with np.errstate(invalid="ignore"):
+        return (np.abs(window[..., 0]) <= _WINDOW_LIMIT) & (np.abs(window[..., 1]) <= _WINDOW_LIMIT)
+
+
+def keeps_triangle(area: np.ndarray, cull: str) -> np.ndarray:
+    """Zero-area triangles are always dropped; ``cull="back"`` keeps the counter-clockwise ones
+    (area > 0, front facing), ``"front"`` the clockwise ones. area (T,) int64 (:func:`signed_area`)
+    -> (T,) bool."""
+    if cull == "back":
+        return area > 0
+    if cull == "front":
+        return area < 0
+    return area != 0
+
+
+def orientation(area: np.ndarray) -> np.ndarray:
+    """+1 for counter-clockwise (front facing, area > 0), -1 for clockwise. (T,) int64 -> (T,) int64."""
+    return np.where(area > 0, 1, -1)
+
+
 def setup_triangles(
     clipped: ClippedTriangles, size: tuple[int, int], cull: str = "none", viewport_fma: bool = True
 ) -> SetupTriangles:
@@ -145,30 +182,26 @@ def setup_triangles(
     Returns :class:`SetupTriangles` with T <= T0 triangles, in draw order.
     """
     validate_cull(cull)
-    fused = viewport_fma if clipped.weights is None else ~clipped.created & viewport_fma  # one form when it can
+    fused = viewport_fma if clipped.weights is None else viewport_fused(clipped.created, viewport_fma)  # one form when it can
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         window = viewport_transform(clipped.vertices, size, fused=fused)  # (V', 3) float32
-        # a corner at the origin of clip space (w = 0) has 1 / w = inf and x_w = 0 * inf = NaN
-        usable = (np.abs(window[:, 0]) <= _WINDOW_LIMIT) & (np.abs(window[:, 1]) <= _WINDOW_LIMIT)
+    # a corner at the origin of clip space (w = 0) has 1 / w = inf and x_w = 0 * inf = NaN
+    usable = usable_corners(window)
     fixed = snap(window[:, :2] if usable.all() else np.where(usable[:, None], window[:, :2], np.float32(0)))
     corners = np.ascontiguousarray(clipped.corners.T)  # (3, T): corner k of every triangle
     fixed = at_corners(fixed, corners)  # (T, 3, 2)
     area = signed_area(fixed)
-    keep = usable[corners[0]] & usable[corners[1]] & usable[corners[2]] & (area != 0)
-    if cull == "back":
-        keep &= area > 0
-    elif cull == "front":
-        keep &= area < 0
+    keep = usable[corners[0]] & usable[corners[1]] & usable[corners[2]] & keeps_triangle(area, cull)
     weights, piece, face = clipped.weights, clipped.piece, clipped.face
     if not keep.all():  # (copies only when something is dropped)
         corners, fixed, area, face = corners[:, keep], take_triangles(fixed, keep), area[keep], face[keep]
         weights, piece = (None, None) if weights is None else (weights[keep], piece[keep])
     window = at_corners(window, corners)  # (T, 3, 3)
     w = np.take(clipped.vertices[:, 3], corners)  # (3, T)
-    front = area > 0
+    front = area > 0  # llvmpipe's corner order for the depth plane
     return SetupTriangles(
         fixed=fixed,
-        orientation=np.where(front, 1, -1),
+        orientation=orientation(area),
         area=np.abs(area),
         window=window,
         depth_plane=depth_plane(window, swap_first_two=front),

@@ -3,6 +3,9 @@
 GLSL twin: ``vertex_stage`` in softraster/gl/shaders/vertex_full.glsl
 (``gl_Position = (projection * view) * world``, ``world = model * position``), the same products
 in the same order as here.
+
+Reference twin: ``softraster/reference/vertex.py`` (which calls :func:`vertex_stage`: the
+matrix products are the rule, computed once for all vertices).
 """
 
 from __future__ import annotations
