@@ -12,7 +12,7 @@ import sys
 from .errors import SoftrasterError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ("render", "depth", "figures", "demo", "golden", "compare", "stages")
+COMMANDS = ("render", "depth", "figures", "demo", "golden", "compare", "stages", "view")
 
 
 def build_parser() -> argparse.ArgumentParser:

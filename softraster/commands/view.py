@@ -1,0 +1,87 @@
+"""``softraster view``: the report's interactive viewer, OpenGL and the numpy oracle side by side
+with their difference (docs/viewer.md).
+
+    softraster view [SOURCE] [scene overrides]
+    softraster view SOURCE --screenshot window.png [--frames N] [--panels-out DIR] [--state-out state.json]
+
+Exit status: 0; with --screenshot, 1 when the comparison exceeds its tolerance; 2 for bad input
+or when the window cannot open (no display: run under xvfb-run, see --help).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import add_scene_overrides, apply_overrides, positive_int, scene_from_source, size_argument
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "view",
+        help="interactive viewer: OpenGL, softraster and their difference side by side",
+        description="Open the report's model viewer on SOURCE (a scene .toml, a mesh file or a built-in mesh; "
+        "default: the report's monkey when suzanne.obj is found, else an icosphere): fov, near, far, program, "
+        "model, light and material controls; the live OpenGL image, the numpy render and their difference with "
+        "the numbers of softraster compare; a pixel inspector. Needs the viewer extra (pip install "
+        "'softraster[viewer]') and a display; without one: xvfb-run -a -s '-screen 0 1280x800x24' softraster view. "
+        "With --screenshot it runs headless: N frames, waits for the full-size numpy render of the final state, "
+        "writes the files and exits 0, or 1 when the comparison fails its tolerance.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("source", nargs="?", help="scene .toml, mesh file, or built-in mesh name[:key=value,...]")
+    parser.add_argument("--screenshot", metavar="PNG", help="headless: write the whole window to PNG and exit")
+    parser.add_argument("--frames", type=positive_int, default=3, metavar="N",
+                        help="headless: run at least N frames before the final state is written")
+    parser.add_argument("--panels-out", metavar="DIR", help="headless: write DIR/gl.png, softraster.png, diff.png")
+    parser.add_argument("--state-out", metavar="JSON", help="headless: write the state and comparison numbers")
+    parser.add_argument("--window", type=size_argument, default=(1280, 800), metavar="WxH", help="window size")
+    parser.add_argument("--mode", choices=("shared", "full"), default="shared",
+                        help="GL input mode of the OpenGL panel and of the comparison (as softraster compare)")
+    parser.add_argument("--tolerance", action="append", metavar="KEY=VALUE",
+                        help="override a bound of the comparison, as softraster compare --tolerance takes it "
+                        "(e.g. color_max_abs=1e-3, or a profile: exact, shared, full)")
+    parser.add_argument("--inspect", type=int, nargs=2, metavar=("COLUMN", "ROW"),
+                        help="start with the inspector pinned on this pixel (row 0 at the top)")
+    parser.add_argument("--save-dir", default="softraster_view", metavar="DIR",
+                        help="where the save button (Ctrl+S) writes each view (scene.toml and the panels)")
+    parser.add_argument("--timeout", type=float, default=120.0, metavar="S",
+                        help="headless: give up when the renders have not settled after S seconds")
+    add_scene_overrides(parser)
+    parser.set_defaults(func=run)
+
+
+def run(arguments: argparse.Namespace) -> int:
+    from ..image_io import check_output_path
+    from ..viewer.app import Automation, run_viewer
+    from ..viewer.state import ViewerState, default_scene
+
+    headless = arguments.screenshot or arguments.panels_out or arguments.state_out
+    if (arguments.panels_out or arguments.state_out) and not arguments.screenshot:
+        from ..errors import ParameterError
+
+        raise ParameterError("--panels-out / --state-out", "--screenshot too (the headless run)", None)
+    for path in filter(None, (arguments.screenshot, arguments.state_out)):
+        check_output_path(path)
+    base = scene_from_source(arguments.source, arguments.normalize) if arguments.source else default_scene()
+    scene = apply_overrides(base, arguments)
+    state = ViewerState(scene, follow_panel=arguments.size is None, mode=arguments.mode,
+                        tolerances=arguments.tolerance)
+    automation = None
+    if headless:
+        automation = Automation(screenshot=arguments.screenshot, frames=arguments.frames,
+                                panels_out=arguments.panels_out, state_out=arguments.state_out,
+                                timeout=arguments.timeout)
+    if arguments.inspect is not None and (min(arguments.inspect) < 0):
+        from ..errors import ParameterError
+
+        raise ParameterError("--inspect", "a pixel (column, row) with both >= 0", tuple(arguments.inspect))
+    status, app = run_viewer(state, automation, window_size=arguments.window, save_dir=arguments.save_dir,
+                             pinned=arguments.inspect)
+    if automation is not None:
+        numbers = app.session.difference.numbers
+        print(f"softraster view: {scene.name}, {scene.shading}, {state.scene.size[0]}x{state.scene.size[1]}: "
+              f"coverage mismatches {numbers['coverage_mismatches']}, triangle mismatches "
+              f"{numbers['triangle_mismatches']}, depth {numbers['depth_max_abs']:.3g}, colour "
+              f"{numbers['color_max_abs']:.3g}: {'PASS' if numbers['passed'] else 'FAIL'}"
+              + (f"; {arguments.screenshot}" if arguments.screenshot else ""))
+    return status

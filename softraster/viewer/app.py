@@ -1,0 +1,617 @@
+"""The viewer's window (imgui-bundle: hello_imgui / immapp, GLFW, OpenGL 3+): draws the state of
+:mod:`.state` and the results of :mod:`.session` and forwards input to them. The only module of
+softraster that imports imgui.
+
+Textures live in the window's own GL context, through a moderngl context made in
+``post_init`` (``moderngl.create_context()`` attaches to the current context); softraster's own
+GL renders never run on this thread (see :mod:`.session`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SoftrasterError
+from ..image_io import atomic_write, make_folder, save_png, to_unorm8
+from .analysis import depth_curves, pixel_at, pixel_values, state_document
+from .session import ViewerSession
+from .state import (FAR_RANGE, FOV_RANGE, LIGHT_RANGE, NEAR_RANGE, ROTATE_RANGE, SCALE_RANGE, SHININESS_RANGE,
+                    TRANSLATE_RANGE, ViewerState, fit_size, panel_size, scene_toml, shadings)
+
+#: The command that runs the viewer without a display (a virtual X server).
+XVFB_HINT = "xvfb-run -a -s '-screen 0 1280x800x24' softraster view ..."
+VIEWER_EXTRA_HINT = "install the viewer extra: pip install 'softraster[viewer]' (imgui-bundle, moderngl)"
+#: Width of the controls column and height of the information row under the panels (pixels).
+CONTROLS_WIDTH = 340
+INFO_HEIGHT = 250
+PANELS = ("gl", "softraster", "difference")
+PANEL_TITLES = {"gl": "OpenGL", "softraster": "softraster (numpy)", "difference": "difference"}
+#: Orbit: degrees per pixel of mouse drag; zoom: factor per wheel notch.
+ORBIT_DEGREES_PER_PIXEL = 0.4
+ZOOM_PER_NOTCH = 0.9
+#: The window's title (and the Test Engine's reference of its root window).
+WINDOW = "softraster view"
+
+
+class ViewerError(SoftrasterError, RuntimeError):
+    """The viewer cannot run: no display, no imgui-bundle, no OpenGL context, or a headless run
+    that did not settle."""
+
+
+@dataclass
+class Automation:
+    """The headless run of ``softraster view --screenshot``: after ``frames`` frames and once the
+    softraster panel holds the full-size render of the final state, write the window
+    (``screenshot``), the panels (``panels_out``/gl.png, softraster.png, diff.png) and the state
+    (``state_out``), then exit. ``timeout``: seconds before giving up (ViewerError)."""
+
+    screenshot: str | None = None
+    frames: int = 3
+    panels_out: str | None = None
+    state_out: str | None = None
+    timeout: float = 120.0
+
+
+def import_imgui():
+    """(imgui, hello_imgui, immapp, implot), or ViewerError saying what to install."""
+    try:
+        from imgui_bundle import hello_imgui, imgui, immapp, implot
+        import moderngl  # noqa: F401  (the textures)
+    except ImportError as error:
+        raise ViewerError(f"softraster view needs imgui-bundle and moderngl ({error}); {VIEWER_EXTRA_HINT}") from None
+    return imgui, hello_imgui, immapp, implot
+
+
+def check_display() -> None:
+    """ViewerError with the Xvfb command when there is no display to open a window on (Linux)."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ViewerError(f"no display (DISPLAY is not set) to open the viewer's window on; run it under a virtual "
+                          f"X server: {XVFB_HINT} (Debian: apt-get install xvfb xauth)")
+
+
+class ViewerApp:
+    """The window: ``state`` and ``session`` drawn every frame; ``automation`` for headless runs.
+
+    What a test reads: ``inspected`` (the hovered or pinned pixel's values per panel),
+    ``panel_rects`` (screen rectangles of the three images), ``frames``, ``saved`` (folders written)."""
+
+    def __init__(self, state: ViewerState, session: ViewerSession, automation: Automation | None = None,
+                 save_dir: str = "softraster_view"):
+        self.state = state
+        self.session = session
+        self.automation = automation
+        self.save_dir = save_dir
+        self.imgui, self.hello_imgui, self.immapp, self.implot = import_imgui()
+        self.ctx = None
+        self.textures: dict = {}
+        self.texture_revisions: dict = {}
+        self.frames = 0
+        self.inspected: dict | None = None
+        self.pinned: tuple | None = None
+        self.panel_rects: dict = {}
+        self.single_panel = False
+        self.shown_panel = 0
+        self.saved: list[str] = []
+        self.save_requested = False
+        self.mesh_file = ""
+        self.fps = 0.0
+        self._frame_times: list[float] = []
+        self._dragged = False
+        self._finish_at: int | None = None
+        self.automation_error: str | None = None
+        self.exit_status = 0
+        self._start = time.monotonic()
+
+    # -- hello_imgui callbacks -------------------------------------------------------------------
+
+    def post_init(self) -> None:
+        import moderngl
+
+        self.ctx = moderngl.create_context()  # the window's context, current on this thread
+
+    def before_exit(self) -> None:
+        for texture in self.textures.values():
+            texture.release()
+        self.textures.clear()
+
+    def runner_params(self, window_size=(1280, 800)):
+        """hello_imgui.RunnerParams and immapp.AddOnsParams of this window."""
+        hello_imgui, immapp = self.hello_imgui, self.immapp
+        params = hello_imgui.RunnerParams()
+        params.app_window_params.window_title = WINDOW
+        params.app_window_params.window_geometry.size = tuple(int(v) for v in window_size)
+        params.imgui_window_params.default_imgui_window_type = hello_imgui.DefaultImGuiWindowType.no_default_window
+        params.callbacks.show_gui = self.gui
+        params.callbacks.post_init = self.post_init
+        params.callbacks.before_exit = self.before_exit
+        params.ini_disable = True
+        params.fps_idling.enable_idling = False
+        return params, immapp.AddOnsParams(with_implot=True)
+
+    # -- textures ------------------------------------------------------------------------------------
+
+    def upload(self, name: str, image: np.ndarray) -> None:
+        """Show ``image`` ((H, W, 3|4) uint8, row 0 at the top) in panel ``name``."""
+        import moderngl
+
+        if image.shape[2] == 3:
+            image = np.concatenate([image, np.full(image.shape[:2] + (1,), 255, np.uint8)], axis=2)
+        height, width = image.shape[:2]
+        texture = self.textures.get(name)
+        if texture is None or texture.size != (width, height):
+            if texture is not None:
+                texture.release()
+            texture = self.ctx.texture((width, height), 4, dtype="f1")
+            texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self.textures[name] = texture
+        texture.write(np.ascontiguousarray(image).tobytes())
+
+    def _upload_changed(self, changed: set) -> None:
+        session = self.session
+        if "gl" in changed and session.gl.framebuffer is not None:
+            self.upload("gl", to_unorm8(session.gl.framebuffer.color))
+        if "numpy" in changed and session.numpy.framebuffer is not None:
+            self.upload("softraster", to_unorm8(session.numpy.framebuffer.color))
+        if "difference" in changed and session.difference.heat is not None:
+            self.upload("difference", session.difference.heat)
+        for name, key in (("gl", "gl"), ("numpy", "softraster"), ("difference", "difference")):
+            if name in changed:
+                self.texture_revisions[key] = getattr(session, name).revision
+
+    # -- the frame -----------------------------------------------------------------------------------
+
+    def gui(self) -> None:
+        imgui = self.imgui
+        now = time.perf_counter()
+        self._frame_times = [t for t in self._frame_times if now - t < 1.0] + [now]
+        self.fps = len(self._frame_times) - 1 if len(self._frame_times) > 1 else 0.0
+        viewport = imgui.get_main_viewport()
+        imgui.set_next_window_pos(viewport.work_pos)
+        imgui.set_next_window_size(viewport.work_size)
+        flags = (imgui.WindowFlags_.no_decoration | imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_saved_settings
+                 | imgui.WindowFlags_.no_bring_to_front_on_focus)
+        imgui.begin(WINDOW, None, flags)
+        imgui.begin_child("controls", (CONTROLS_WIDTH, 0), imgui.ChildFlags_.borders)
+        self.controls()
+        imgui.end_child()
+        imgui.same_line()
+        imgui.begin_child("views", (0, 0))
+        self.panels()
+        self.information()
+        imgui.end_child()
+        imgui.end()
+        if imgui.is_key_chord_pressed(imgui.Key.mod_ctrl | imgui.Key.s):
+            self.save_requested = True
+        changed = self.session.update(interacting=imgui.is_any_item_active())
+        if changed:
+            self._upload_changed(changed)
+        if self.save_requested and self.session.settled():
+            self.save_requested = False
+            try:
+                self.saved.append(self.save())
+            except SoftrasterError as error:
+                self.state.message = f"save failed: {error}"
+        self.frames += 1
+        if self.automation is not None:
+            self._automate()
+
+    # -- controls --------------------------------------------------------------------------------------
+
+    def controls(self) -> None:
+        imgui, state = self.imgui, self.state
+        scene = state.scene
+        camera = scene.camera
+        labels = [choice.label for choice in state.choices]
+        changed, index = imgui.combo("model", state.model, labels)
+        if changed and index != state.model:
+            state.select_model(index)
+        _, self.mesh_file = imgui.input_text("mesh file", self.mesh_file)
+        imgui.same_line()
+        if imgui.button("load"):
+            state.load_file(self.mesh_file)
+        programs = list(shadings())
+        changed, index = imgui.combo("program", programs.index(scene.shading), programs)
+        if changed:
+            state.set_shading(programs[index])
+        from ..compare import MODES
+
+        modes = list(MODES)
+        changed, index = imgui.combo("GL input", modes.index(state.mode), modes)
+        if changed:
+            state.set_mode(modes[index])
+
+        imgui.separator_text("camera")
+        log = imgui.SliderFlags_.logarithmic | imgui.SliderFlags_.always_clamp
+        changed, value = imgui.slider_float("fov (deg)", camera.fov_y, *FOV_RANGE, "%.1f", imgui.SliderFlags_.always_clamp)
+        if changed:
+            state.set_camera(fov_y=value)
+        changed, value = imgui.slider_float("near", camera.near, *NEAR_RANGE, "%.3f", log)
+        if changed:
+            state.set_camera(near=value)
+        changed, value = imgui.slider_float("far", camera.far, *FAR_RANGE, "%.2f", log)
+        if changed:
+            state.set_camera(far=value)
+        changed, value = imgui.drag_float3("eye", list(camera.eye), 0.02)
+        if changed:
+            state.set_camera(eye=tuple(value))
+        changed, value = imgui.drag_float3("target", list(camera.target), 0.02)
+        if changed:
+            state.set_camera(target=tuple(value))
+        width, height = scene.size
+        imgui.text(f"aspect {width / height:.4f} ({width}x{height})")
+        changed, follow = imgui.checkbox("size follows the panel", state.follow_panel)
+        if changed:
+            state.follow_panel = follow
+        if not state.follow_panel:
+            changed, size = imgui.input_int2("size", [width, height])
+            if changed:
+                state.set_size(size)
+        imgui.text_disabled("drag a panel: orbit; wheel: zoom")
+
+        imgui.separator_text("model")
+        model = scene.model_params
+        changed, value = imgui.slider_float3("translate", list(model["translate"]), *TRANSLATE_RANGE, "%.2f")
+        if changed:
+            state.set_model_params(translate=value)
+        changed, value = imgui.slider_float3("rotate (deg)", list(model["rotate_deg"]), *ROTATE_RANGE, "%.1f")
+        if changed:
+            state.set_model_params(rotate_deg=value)
+        uniform = model["scale"] if not isinstance(model["scale"], tuple) else model["scale"][0]
+        changed, value = imgui.slider_float("scale", float(uniform), *SCALE_RANGE, "%.3f", log)
+        if changed:
+            state.set_model_params(scale=value)
+
+        imgui.separator_text("light and material")
+        light = scene.lights[0]
+        changed, value = imgui.slider_float3("light position", list(light.position), *LIGHT_RANGE, "%.2f")
+        if changed:
+            state.set_light(position=value)
+        changed, value = imgui.color_edit3("light colour", list(light.color))
+        if changed:
+            state.set_light(color=value)
+        material = scene.material
+        for key in ("ambient", "diffuse", "specular"):
+            changed, value = imgui.color_edit3(key, list(getattr(material, key)))
+            if changed:
+                state.set_material(**{key: tuple(value)})
+        changed, value = imgui.slider_float("shininess", material.shininess, *SHININESS_RANGE, "%.1f")
+        if changed:
+            state.set_material(shininess=value)
+        reflection = ["phong", "blinn_phong"]
+        changed, index = imgui.combo("reflection", reflection.index(material.model), ["Phong", "Blinn-Phong"])
+        if changed:
+            state.set_material(model=reflection[index])
+
+        imgui.separator()
+        if imgui.button("reset"):
+            state.reset()
+        imgui.same_line()
+        if imgui.button("save (Ctrl+S)"):
+            self.save_requested = True
+        imgui.same_line()
+        changed, self.single_panel = imgui.checkbox("one panel", self.single_panel)
+        if self.single_panel:
+            _, self.shown_panel = imgui.combo("shown", self.shown_panel, [PANEL_TITLES[p] for p in PANELS])
+        if self.saved:
+            imgui.text_wrapped(f"saved {self.saved[-1]}")
+        if state.message:
+            imgui.push_style_color(imgui.Col_.text, (1.0, 0.45, 0.35, 1.0))
+            imgui.text_wrapped(state.message)
+            imgui.pop_style_color()
+        for error in self.session.errors():
+            imgui.push_style_color(imgui.Col_.text, (1.0, 0.3, 0.3, 1.0))
+            imgui.text_wrapped(error.splitlines()[0])
+            imgui.pop_style_color()
+        imgui.text_disabled(f"{self.fps:.0f} fps")
+
+    # -- panels -------------------------------------------------------------------------------------
+
+    def panels(self) -> None:
+        imgui, state, session = self.imgui, self.state, self.session
+        avail = imgui.get_content_region_avail()
+        spacing = imgui.get_style().item_spacing.x
+        label_height = imgui.get_text_line_height_with_spacing()
+        shown = [PANELS[self.shown_panel]] if self.single_panel else list(PANELS)
+        width = (avail.x - spacing * (len(shown) - 1)) / len(shown)
+        height = max(1.0, avail.y - INFO_HEIGHT - label_height - imgui.get_style().item_spacing.y)
+        if state.follow_panel and width >= 1 and height >= 1:
+            state.set_size(panel_size(width, height))
+        self.panel_rects = {}
+        self.inspected = None  # set again below while a panel is hovered
+        for position, name in enumerate(shown):
+            if position:
+                imgui.same_line()
+            imgui.begin_group()
+            imgui.text(self._panel_label(name))
+            self._panel_image(name, width, height)
+            imgui.end_group()
+
+    def _panel_label(self, name: str) -> str:
+        session = self.session
+        if name == "gl":
+            result = session.gl
+            text = PANEL_TITLES[name]
+            if result is not None and result.framebuffer is not None:
+                text += f": {result.seconds * 1000:.0f} ms"
+        elif name == "softraster":
+            result = session.numpy
+            text = PANEL_TITLES[name]
+            if result is not None and result.framebuffer is not None:
+                width, height = result.framebuffer.size
+                text += f": {result.seconds * 1000:.0f} ms" + (f" (reduced {width}x{height})" if result.reduced else "")
+        else:
+            result = session.difference
+            text = PANEL_TITLES[name]
+            if result is not None and result.numbers is not None:
+                text += f": white = {result.scale:.3g}, " + ("PASS" if result.numbers["passed"] else "FAIL")
+        if result is not None and result.revision != self.state.revision:
+            text += " ..."
+        return text
+
+    def _panel_image(self, name: str, width: float, height: float) -> None:
+        imgui, state = self.imgui, self.state
+        origin = imgui.get_cursor_screen_pos()
+        imgui.invisible_button(f"##panel_{name}", (width, height))
+        hovered, active = imgui.is_item_hovered(), imgui.is_item_active()
+        io = imgui.get_io()
+        if active and imgui.is_mouse_dragging(0, 1.0):
+            self._dragged = True
+            delta = io.mouse_delta
+            if delta.x or delta.y:
+                state.orbit(-delta.x * ORBIT_DEGREES_PER_PIXEL, delta.y * ORBIT_DEGREES_PER_PIXEL)
+        if imgui.is_item_deactivated():
+            if not self._dragged:
+                self.pinned = self._pixel(io.mouse_pos, origin, width, height)
+            self._dragged = False
+        if hovered and io.mouse_wheel:
+            state.zoom(ZOOM_PER_NOTCH ** io.mouse_wheel)
+        shown_w, shown_h = fit_size(state.scene.size, (width, height))
+        image_min = (origin.x + (width - shown_w) / 2, origin.y + (height - shown_h) / 2)
+        image_max = (image_min[0] + shown_w, image_min[1] + shown_h)
+        self.panel_rects[name] = (image_min, (shown_w, shown_h))
+        draw = imgui.get_window_draw_list()
+        draw.add_rect_filled(origin, (origin.x + width, origin.y + height), imgui.get_color_u32((0.1, 0.1, 0.12, 1.0)))
+        texture = self.textures.get(name)
+        if texture is not None:
+            draw.add_image(imgui.ImTextureRef(texture.glo), image_min, image_max)
+        if hovered:
+            pixel = pixel_at((io.mouse_pos.x, io.mouse_pos.y), image_min, (shown_w, shown_h), state.scene.size)
+            if pixel is not None:
+                self.inspected = self.inspect(pixel)
+
+    def _pixel(self, position, origin, width, height):
+        shown_w, shown_h = fit_size(self.state.scene.size, (width, height))
+        image_min = (origin.x + (width - shown_w) / 2, origin.y + (height - shown_h) / 2)
+        return pixel_at((position.x, position.y), image_min, (shown_w, shown_h), self.state.scene.size)
+
+    # -- inspector, numbers, curves -------------------------------------------------------------------
+
+    def inspect(self, pixel) -> dict:
+        """The inspector's values at framebuffer ``pixel`` (column, row) of the current size, for
+        each render shown (a reduced numpy render is read at the same relative position)."""
+        width, height = self.state.scene.size
+        camera = self.state.scene.camera
+        values = {"pixel": tuple(pixel)}
+        for name, result in (("gl", self.session.gl), ("softraster", self.session.numpy)):
+            if result is None or result.framebuffer is None:
+                continue
+            fb = result.framebuffer
+            fw, fh = fb.size
+            column, row = min(fw - 1, pixel[0] * fw // width), min(fh - 1, pixel[1] * fh // height)
+            scene = self.session.scenes.get(result.revision, (self.state.scene,))[0]
+            values[name] = pixel_values(fb, column, row, scene.camera.near, scene.camera.far)
+            values[name]["revision"] = result.revision
+            values[name]["reduced"] = result.reduced
+        values["near"], values["far"] = camera.near, camera.far
+        return values
+
+    def information(self) -> None:
+        imgui = self.imgui
+        if not imgui.begin_table("information", 3, imgui.TableFlags_.borders_inner_v, (0, INFO_HEIGHT)):
+            return
+        height = INFO_HEIGHT - 2 * imgui.get_style().cell_padding.y
+        for name, draw in (("inspector", self._inspector), ("numbers", self._numbers), ("curves", self._curves)):
+            imgui.table_next_column()
+            imgui.begin_child(name, (0, height))  # each cell scrolls on its own: the panels keep their size
+            draw()
+            imgui.end_child()
+        imgui.end_table()
+
+    def _inspector(self) -> None:
+        imgui = self.imgui
+        if self.pinned is not None:
+            width, height = self.state.scene.size
+            self.pinned = (min(self.pinned[0], width - 1), min(self.pinned[1], height - 1))
+            pinned = self.inspect(self.pinned)
+            imgui.text(f"pinned pixel {pinned['pixel']} (click a panel to move it)")
+            self._pixel_table(pinned)
+            imgui.separator()
+        values = self.inspected
+        if values is None:
+            imgui.text_disabled("hover a panel to inspect a pixel")
+            return
+        imgui.text(f"pixel (column, row) {values['pixel']}")
+        self._pixel_table(values)
+
+    def _pixel_table(self, values: dict) -> None:
+        imgui = self.imgui
+        rows = [("triangle id", lambda v: str(v["triangle_id"])), ("window depth", lambda v: f"{v['depth']:.9g}"),
+                ("distance z_e", lambda v: f"{v['distance']:.6g}"), ("Z' = z_e / far", lambda v: f"{v['z_prime']:.6g}"),
+                ("colour", lambda v: ", ".join(f"{c:.4f}" for c in v["color"][:3])),
+                ("8-bit", lambda v: ", ".join(str(c) for c in v["color8"][:3]))]
+        if not imgui.begin_table("pixel", 3, imgui.TableFlags_.borders_inner_h):
+            return
+        imgui.table_setup_column("")
+        imgui.table_setup_column("OpenGL")
+        imgui.table_setup_column("softraster")
+        imgui.table_headers_row()
+        for label, show in rows:
+            imgui.table_next_row()
+            imgui.table_next_column()
+            imgui.text(label)
+            for name in ("gl", "softraster"):
+                imgui.table_next_column()
+                imgui.text(show(values[name]) if name in values else "-")
+        imgui.end_table()
+
+    def _numbers(self) -> None:
+        imgui = self.imgui
+        difference = self.session.difference
+        imgui.text(f"numpy vs OpenGL ({self.state.mode} tolerances of softraster compare)")
+        if difference is None:
+            imgui.text_disabled("waiting for both full-size renders")
+            return
+        if difference.error:
+            imgui.text_wrapped(difference.error.splitlines()[0])
+            return
+        n = difference.numbers
+        imgui.text(f"coverage mismatches   {n['coverage_mismatches']}")
+        imgui.text(f"triangle-id mismatches {n['triangle_mismatches']} ({n['triangle_mismatches_tied']} depth ties)")
+        imgui.text(f"depth max |diff|      {n['depth_max_abs']:.3g}")
+        imgui.text(f"colour max |diff|     {n['color_max_abs']:.3g}")
+        color = (0.4, 1.0, 0.4, 1.0) if n["passed"] else (1.0, 0.35, 0.35, 1.0)
+        imgui.text_colored(color, "PASS" if n["passed"] else "FAIL")
+        for failure in n["failures"]:
+            imgui.text_wrapped(failure)
+        imgui.text_disabled(f"compared in {difference.seconds * 1000:.0f} ms")
+
+    def _curves(self) -> None:
+        imgui, implot = self.imgui, self.implot
+        scene = self.state.scene
+        if scene.shading not in ("depth", "linear_depth"):
+            imgui.text_disabled("depth curves: choose the depth or linear_depth program")
+            return
+        near, far = scene.camera.near, scene.camera.far
+        curves = depth_curves(near, far)
+        if implot.begin_plot(f"depth, near {near:g}, far {far:g}", (-1, -1)):
+            implot.setup_axes("distance from the eye", "value")
+            implot.setup_axes_limits(0.0, far * 1.05, 0.0, 1.05, imgui.Cond_.always)
+            implot.plot_line("window depth (Fig. 5)", curves["distance"], curves["depth"])
+            implot.plot_line("Z' (Fig. 6)", curves["distance"], curves["z_prime"])
+            values = self.inspected
+            if self.pinned is not None and not (values and values.get("softraster", {}).get("covered")):
+                values = self.inspect(self.pinned)  # the hovered pixel when it shows the mesh, else the pinned one
+            key = "softraster" if values and "softraster" in values else "gl"
+            if values and key in values and values[key]["covered"]:
+                point = values[key]
+                implot.plot_scatter("inspected pixel", np.array([point["distance"]] * 2),
+                                    np.array([point["depth"], point["z_prime"]]))
+            implot.end_plot()
+
+    # -- saving ---------------------------------------------------------------------------------------
+
+    def save(self, folder: str | None = None) -> str:
+        """Write the current view into ``folder`` (default: the next ``<save_dir>/<name>_NNN``):
+        scene.toml (reproduced by softraster render / compare / golden), gl.png, softraster.png,
+        diff.png and state.json. Returns the folder."""
+        if folder is None:
+            base = make_folder(self.save_dir, "save folder")
+            stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in self.state.scene.name)
+            index = 1
+            while os.path.exists(os.path.join(base, f"{stem}_{index:03d}")):
+                index += 1
+            folder = os.path.join(base, f"{stem}_{index:03d}")
+        write_view(self.session, folder, scene_file=True)
+        return folder
+
+    # -- automation ---------------------------------------------------------------------------------
+
+    def _automate(self) -> None:
+        automation, session = self.automation, self.session
+        if self._finish_at is None:
+            uploaded = all(self.texture_revisions.get(name) == self.state.revision for name in PANELS)
+            if self.frames >= automation.frames and session.settled() and (uploaded or session.errors()):
+                self._finish_at = self.frames + 2  # two more frames: the window shows the final textures
+            elif time.monotonic() - self._start > automation.timeout:
+                self.automation_error = (f"the renders did not settle within {automation.timeout:g} s "
+                                         f"(errors: {session.errors() or 'none'})")
+                self.hello_imgui.get_runner_params().app_shall_exit = True
+            return
+        if self.frames < self._finish_at:
+            return
+        if session.errors():
+            self.automation_error = "; ".join(e.splitlines()[0] for e in session.errors())
+        else:
+            try:
+                if automation.panels_out:
+                    write_view(session, automation.panels_out, scene_file=False)
+                if automation.state_out:
+                    write_state(session, automation.state_out)
+                self.exit_status = 0 if session.difference.numbers["passed"] else 1
+            except SoftrasterError as error:
+                self.automation_error = str(error)
+        self.hello_imgui.get_runner_params().app_shall_exit = True
+
+
+def write_state(session: ViewerSession, path: str) -> dict:
+    """Write the ``--state-out`` JSON of the settled session (analysis.state_document)."""
+    scene = session.scenes[session.difference.revision][0]
+    document = state_document(scene, session.difference.comparison)
+    with atomic_write(path, "w") as stream:
+        stream.write(json.dumps(document, indent=2) + "\n")
+    return document
+
+
+def write_view(session: ViewerSession, folder: str, scene_file: bool) -> None:
+    """gl.png, softraster.png and diff.png of the settled session into ``folder`` (created), each
+    at the framebuffer's size; with ``scene_file`` also scene.toml and state.json."""
+    if not session.settled() or session.errors():
+        raise ViewerError("the view is not fully rendered (or a render failed): nothing saved")
+    scene = session.scenes[session.numpy.revision][0]
+    folder = make_folder(folder)
+    text = scene_toml(scene) if scene_file else None  # before any file: a bad scene writes nothing
+    save_png(session.gl.framebuffer.color, os.path.join(folder, "gl.png"))
+    save_png(session.numpy.framebuffer.color, os.path.join(folder, "softraster.png"))
+    save_png(session.difference.heat, os.path.join(folder, "diff.png"))
+    if scene_file:
+        with atomic_write(os.path.join(folder, "scene.toml"), "w") as stream:
+            stream.write(text)
+        write_state(session, os.path.join(folder, "state.json"))
+
+
+def run_viewer(state: ViewerState, automation: Automation | None = None, window_size=(1280, 800),
+               save_dir: str = "softraster_view", test_function=None, pinned=None) -> tuple[int, "ViewerApp"]:
+    """Open the window on ``state`` until it is closed (or the automation or ``test_function``, a
+    Dear ImGui Test Engine test, is done). Returns (exit status, the app). ViewerError without a
+    display, imgui-bundle or a GL context; the screenshot is written after the window closed.
+    pinned: a pixel (column, row) the inspector starts pinned on."""
+    import_imgui()
+    check_display()
+    session = ViewerSession(state)
+    try:
+        app = ViewerApp(state, session, automation, save_dir)
+        app.pinned = None if pinned is None else tuple(int(v) for v in pinned)
+        params, add_ons = app.runner_params(window_size)
+        try:
+            if test_function is not None:
+                from imgui_bundle.immapp import testing
+
+                testing.run(test_function=lambda ctx: test_function(ctx, app), runner_params=params,
+                            add_ons_params=add_ons, run_speed=testing.TestRunSpeed.fast)
+            else:
+                app.immapp.run(params, add_ons)
+        except RuntimeError as error:
+            if "glfwInit" in str(error) or "glfw" in str(error).lower():
+                raise ViewerError(f"cannot open a window ({str(error).strip()}); on a machine without a display run: "
+                                  f"{XVFB_HINT}") from None
+            if "OpenGL" in str(error) or "GL" in str(error):
+                raise ViewerError(f"no OpenGL context for the window ({str(error).strip()}); install Mesa's GL "
+                                  f"(Debian: libgl1-mesa-dri libglx-mesa0) or run under {XVFB_HINT}") from None
+            raise
+        if automation is not None:
+            if app.automation_error:
+                raise ViewerError(f"headless run failed: {app.automation_error}")
+            if automation.screenshot:
+                image = app.hello_imgui.final_app_window_screenshot()
+                if image is None or image.size == 0:
+                    raise ViewerError("the window's screenshot is empty (no frame was rendered)")
+                save_png(np.ascontiguousarray(image), automation.screenshot)
+        return app.exit_status, app
+    finally:
+        session.close()

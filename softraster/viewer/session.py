@@ -1,0 +1,189 @@
+"""The viewer's renders, without imgui: which render is wanted for the current state, the
+workers that make them, and the newest result of each panel.
+
+Three :class:`~softraster.viewer.worker.LatestWorker` threads, newest request wins on each:
+
+* ``gl``: the GL renders. softraster.gl's headless EGL context is current on the thread that
+  made it, so every call of softraster's GL backend in a viewer process runs on one process-wide
+  thread (:func:`gl_thread`), never on the GUI thread, whose current context is the window's;
+* ``numpy``: the numpy renders, at 1 / REDUCED_FACTOR of the size while a control is being
+  dragged (``interacting``) and at full size once it is released;
+* ``compare``: the comparison (softraster.compare) of the GL and the full-size numpy render of
+  the same revision, and its heat map.
+
+The UI thread calls :meth:`ViewerSession.update` once a frame; it never waits.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from .analysis import compare_panels, comparison_numbers
+from .state import REDUCED_FACTOR, ViewerState, reduced_size
+from .worker import LatestWorker
+
+
+_GL_THREAD: LatestWorker | None = None
+
+
+def gl_thread() -> LatestWorker:
+    """The process's one thread for softraster.gl (created on first use, lives as long as the
+    process): run work there with ``gl_thread().call(job)``."""
+    global _GL_THREAD
+    if _GL_THREAD is None:
+        _GL_THREAD = LatestWorker("softraster-gl-context")
+    return _GL_THREAD
+
+
+@dataclass(frozen=True)
+class PanelResult:
+    """A render shown in a panel: the state ``revision`` it was made for, the Framebuffer (None
+    with an ``error`` message), whether it is ``reduced`` and the ``seconds`` it took."""
+
+    revision: int
+    framebuffer: Any
+    reduced: bool
+    seconds: float
+    error: str | None = None
+
+
+@dataclass(frozen=True)
+class ComparisonResult:
+    """The difference panel: revision, softraster.compare's SceneComparison, heat map (H, W, 3)
+    uint8 and its scale, the numbers shown (analysis.comparison_numbers), seconds; or an error."""
+
+    revision: int
+    comparison: Any
+    heat: Any
+    scale: float
+    numbers: dict | None
+    seconds: float
+    error: str | None = None
+
+
+def _warm_up() -> None:
+    try:
+        import skimage.metrics  # noqa: F401  (PSNR and SSIM of softraster.compare)
+    except ImportError:
+        pass
+
+
+class ViewerSession:
+    """The renders of a :class:`ViewerState`: ``gl``, ``numpy`` and ``difference`` (the newest
+    result of each, None before the first) and, per revision, the (scene, mode, tolerances) each
+    was made from (``scenes``)."""
+
+    def __init__(self, state: ViewerState, reduced_factor: int = REDUCED_FACTOR):
+        self.state = state
+        self.reduced_factor = reduced_factor
+        self.workers = {name: LatestWorker(f"softraster-{name}") for name in ("gl", "numpy", "compare")}
+        self.gl: PanelResult | None = None
+        self.numpy: PanelResult | None = None
+        self.difference: ComparisonResult | None = None
+        self.scenes: dict[int, Any] = {}  # revision -> (scene, mode) of the renders requested
+        self._requested = {"gl": None, "numpy": None, "compare": None}
+        self.renders = {"gl": 0, "numpy": 0, "numpy_reduced": 0, "compare": 0}
+        self.workers["compare"].submit(None, _warm_up)  # scikit-image's import, before the first comparison
+
+    # -- per frame ---------------------------------------------------------------------------------
+
+    def update(self, interacting: bool = False) -> set[str]:
+        """Request what the current state lacks and collect finished results; returns the names
+        of the panels that changed ("gl", "numpy", "difference")."""
+        revision = self.state.revision
+        scene, mode = self.state.scene, self.state.mode
+        self.scenes[revision] = (scene, mode, self.state.tolerances)
+        if self._requested["gl"] != revision:
+            self._requested["gl"] = revision
+            self.workers["gl"].submit(revision, lambda: gl_thread().call(lambda: scene.render(backend="gl", mode=mode)))
+        wanted = (revision, bool(interacting))
+        current = self._requested["numpy"]
+        if current is None or current[0] != revision or (current[1] and not interacting):
+            self._requested["numpy"] = wanted
+            if interacting:
+                small = scene.replace(size=reduced_size(scene.size, self.reduced_factor))
+                self.workers["numpy"].submit(wanted, small.render)
+            else:
+                self.workers["numpy"].submit(wanted, scene.render)
+        changed = set()
+        for result in self.workers["gl"].poll():
+            self.gl = PanelResult(result.key, result.value, False, result.seconds, result.error)
+            self.renders["gl"] += 1
+            changed.add("gl")
+        for result in self.workers["numpy"].poll():
+            rev, reduced = result.key
+            if self.numpy is not None and not self.numpy.reduced and self.numpy.revision == rev and reduced:
+                continue  # a late reduced render never replaces the full one of the same state
+            self.numpy = PanelResult(rev, result.value, reduced, result.seconds, result.error)
+            self.renders["numpy_reduced" if reduced else "numpy"] += 1
+            changed.add("numpy")
+        for result in self.workers["compare"].poll():
+            if result.key is None:
+                continue  # the warm-up
+            if result.error is not None:
+                self.difference = ComparisonResult(result.key, None, None, 0.0, None, result.seconds, result.error)
+            else:
+                comparison, heat, scale = result.value
+                self.difference = ComparisonResult(result.key, comparison, heat, scale,
+                                                   comparison_numbers(comparison), result.seconds)
+            self.renders["compare"] += 1
+            changed.add("difference")
+        self._request_comparison()
+        self._forget_old_scenes()
+        return changed
+
+    def _request_comparison(self) -> None:
+        gl, numpy = self.gl, self.numpy
+        if gl is None or numpy is None or numpy.reduced or gl.revision != numpy.revision:
+            return
+        if self._requested["compare"] == gl.revision or gl.error or numpy.error:
+            return
+        scene, mode, tolerances = self.scenes[gl.revision]
+        self._requested["compare"] = gl.revision
+        gl_fb, numpy_fb = gl.framebuffer, numpy.framebuffer
+        self.workers["compare"].submit(gl.revision, lambda: compare_panels(scene, mode, numpy_fb, gl_fb, tolerances))
+
+    def _forget_old_scenes(self) -> None:
+        keep = {self.state.revision, *(p.revision for p in (self.gl, self.numpy, self.difference) if p is not None)}
+        for revision in [r for r in self.scenes if r not in keep]:
+            del self.scenes[revision]
+
+    # -- questions ----------------------------------------------------------------------------------
+
+    def settled(self) -> bool:
+        """The current state is fully shown: GL and full-size numpy renders of this revision, and
+        their comparison (or an error in one of them, which the window shows)."""
+        revision = self.state.revision
+        gl, numpy, difference = self.gl, self.numpy, self.difference
+        if gl is None or numpy is None or gl.revision != revision or numpy.revision != revision or numpy.reduced:
+            return False
+        if gl.error or numpy.error:
+            return True
+        return difference is not None and difference.revision == revision
+
+    def errors(self) -> list[str]:
+        """The error messages of the panels now shown."""
+        return [f"{name}: {panel.error}" for name, panel in (("OpenGL", self.gl), ("softraster", self.numpy),
+                                                             ("difference", self.difference))
+                if panel is not None and panel.error]
+
+    def wait_settled(self, timeout: float = 60.0, interval: float = 0.005) -> bool:
+        """Call :meth:`update` until :meth:`settled` (for scripts and tests without a window)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.update(False)
+            if self.settled():
+                return True
+            time.sleep(interval)
+        return False
+
+    def call_gl(self, job, timeout: float = 120.0):
+        """Run ``job`` on the GL worker's thread and return its value: any other use of
+        softraster.gl in a viewer process (the GL context is current on that thread only)."""
+        return gl_thread().call(job, timeout)
+
+    def close(self) -> None:
+        for worker in self.workers.values():
+            worker.close()

@@ -1,0 +1,405 @@
+"""The viewer's state and every rule about it, without imgui: what the controls may set, the
+model catalogue, the aspect from the panel, camera orbit and zoom, and the scene ``.toml`` that
+reproduces a view with ``softraster render``.
+
+The state is a :class:`softraster.scene.Scene` (validated by the scene's own dataclasses:
+Camera, PointLight, Material, model_matrix) plus what only the viewer has (the model chosen,
+whether the size follows the panel, the GL input mode, the last message). Every change goes
+through :meth:`ViewerState.change`, which builds the new Scene and keeps the old one when a
+value is refused: the window then shows the message, nothing raises.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..camera import Camera
+from ..compare import DEFAULT_MODE, MODES
+from ..conventions import validate_size
+from ..errors import ParameterError, SoftrasterError
+from ..lighting import REFLECTION_MODELS, PointLight
+from ..scene import MeshSpec, Scene, find_mesh_file, load_scene_mesh
+from ..shading import shading_names
+
+#: Slider ranges (the report's viewer had fov, near and far sliders). Every value inside them is
+#: a valid camera by itself; near < far is checked on each change (a value that breaks it is
+#: refused with a message). Near and far sliders are logarithmic.
+FOV_RANGE = (5.0, 170.0)
+NEAR_RANGE = (0.01, 50.0)
+FAR_RANGE = (0.1, 500.0)
+#: Model transform and light ranges of the sliders (any finite value typed in is accepted).
+TRANSLATE_RANGE = (-5.0, 5.0)
+ROTATE_RANGE = (-180.0, 180.0)
+SCALE_RANGE = (0.05, 5.0)
+LIGHT_RANGE = (-20.0, 20.0)
+SHININESS_RANGE = (0.0, 256.0)
+#: Orbit: elevation kept within this many degrees of the poles (up would be parallel to the view).
+ORBIT_POLE_MARGIN = 1.0
+#: Zoom keeps the eye's distance to the target in this range.
+ZOOM_RANGE = (0.05, 1000.0)
+#: While a control is being dragged the numpy panel renders at 1 / REDUCED_FACTOR of the size.
+REDUCED_FACTOR = 4
+
+
+@dataclass(frozen=True)
+class ModelChoice:
+    """One entry of the model combo: a label, where the mesh comes from, and the model transform
+    the model starts with (None: keep the current one)."""
+
+    label: str
+    spec: MeshSpec
+    model_params: dict | None = None
+
+
+#: The report's models: Suzanne (the monkey) and Spot (the cow), as scenes/fig10 and fig11 set them.
+MONKEY = ModelChoice("monkey", MeshSpec(file="suzanne.obj", normalize=True),
+                     {"translate": (0.0, 0.0, 0.0), "rotate_deg": (0.0, 0.0, 0.0), "scale": 1.0})
+COW = ModelChoice("cow", MeshSpec(file="spot_triangulated.obj", normalize=True),
+                  {"translate": (0.0, 0.0, 0.0), "rotate_deg": (0.0, 140.0, 0.0), "scale": 1.0})
+#: The built-in meshes in the combo, with the parameters they are shown with.
+BUILTIN_CHOICES = tuple(
+    ModelChoice(name, MeshSpec(builtin=name, parameters=parameters),
+                {"translate": (0.0, 0.0, 0.0), "rotate_deg": rotate, "scale": 1.0})
+    for name, parameters, rotate in (
+        ("icosphere", {"subdivisions": 3}, (0.0, 0.0, 0.0)),
+        ("uv_sphere", {}, (0.0, 0.0, 0.0)),
+        ("torus", {}, (60.0, 0.0, 0.0)),
+        ("cube", {}, (30.0, 40.0, 0.0)),
+        ("plane", {}, (-60.0, 0.0, 0.0)),
+    )
+)
+
+
+def shadings() -> tuple[str, ...]:
+    """The programs of the combo: the report's five (depth, linear_depth, gouraud, phong, flat)
+    and normals, in that order; any other registered shading after them."""
+    order = ("depth", "linear_depth", "gouraud", "phong", "flat", "normals")
+    names = shading_names()
+    return tuple(n for n in order if n in names) + tuple(n for n in names if n not in order)
+
+
+def default_scene() -> Scene:
+    """The scene ``softraster view`` opens without SOURCE: the report's monkey (scenes/fig10's
+    camera and light) when suzanne.obj is found, else the built-in icosphere."""
+    for choice in (MONKEY, BUILTIN_CHOICES[0]):
+        try:
+            mesh, path = load_scene_mesh(choice.spec, None)
+        except SoftrasterError:
+            continue
+        return Scene(mesh=mesh, mesh_spec=choice.spec, camera=Camera(eye=(0.0, 0.0, 3.0)),
+                     size=(640, 480), shading="phong", name=choice.label, mesh_path=path,
+                     model_params=dict(choice.model_params))
+    raise SoftrasterError("no default model: neither suzanne.obj nor the built-in icosphere could be loaded")
+
+
+def model_catalogue(source: Scene) -> list[ModelChoice]:
+    """The model combo for a viewer opened on ``source``: the source's own mesh first (labelled
+    by its file name or built-in), then monkey, cow and the built-ins that are not it. Monkey and
+    cow are listed whether or not their files are found; choosing a missing one shows the
+    message and keeps the current model (:meth:`ViewerState.select_model`)."""
+    own = ModelChoice(_label(source.mesh_spec), source.mesh_spec, None)
+    choices = [own]
+    for choice in (MONKEY, COW, *BUILTIN_CHOICES):
+        if not _same_mesh(choice.spec, source.mesh_spec):
+            choices.append(choice)
+    return choices
+
+
+def _label(spec: MeshSpec) -> str:
+    if spec.file is not None:
+        name = os.path.basename(spec.file)
+        return {"suzanne.obj": "monkey", "spot_triangulated.obj": "cow"}.get(name, f"file: {name}")
+    return spec.builtin if not spec.parameters else f"{spec.builtin} ({spec.describe()})"
+
+
+def _same_mesh(a: MeshSpec, b: MeshSpec) -> bool:
+    if a.file is not None or b.file is not None:
+        return a.file is not None and b.file is not None and os.path.basename(a.file) == os.path.basename(b.file)
+    return a.builtin == b.builtin and a.parameters == b.parameters
+
+
+def panel_size(width: float, height: float) -> tuple[int, int]:
+    """The framebuffer size (W, H) of an image panel of ``width`` x ``height`` pixels (floats, as
+    imgui gives them): whole pixels, at least 1 x 1, within the framebuffer limits. The projection
+    uses W / H of this size, so the image follows the panel's shape (report Fig. 1: it crops,
+    never squashes)."""
+    if not (math.isfinite(width) and math.isfinite(height)):
+        raise ParameterError("panel size", "finite numbers of pixels", (width, height))
+    return validate_size((max(1, int(width)), max(1, int(height))))
+
+
+def reduced_size(size: tuple[int, int], factor: int = REDUCED_FACTOR) -> tuple[int, int]:
+    """(W, H) divided by ``factor`` (rounded, at least 1): the numpy panel's size while a
+    control is being dragged."""
+    width, height = size
+    return max(1, round(width / factor)), max(1, round(height / factor))
+
+
+def fit_size(image: tuple[int, int], panel: tuple[float, float]) -> tuple[float, float]:
+    """The largest (w, h) of the aspect of ``image`` (W, H) that fits in ``panel``: how a
+    framebuffer of a fixed size is shown, letterboxed, never squashed."""
+    scale = min(panel[0] / image[0], panel[1] / image[1])
+    return image[0] * scale, image[1] * scale
+
+
+def orbit(camera, yaw_deg: float, pitch_deg: float):
+    """The camera turned about its target: ``yaw_deg`` about the world's up axis (the camera's
+    ``up``), ``pitch_deg`` towards it; the elevation stays :data:`ORBIT_POLE_MARGIN` degrees from
+    the poles, so that up never becomes parallel to the view direction. Distance kept."""
+    target = np.asarray(camera.target)
+    up = np.asarray(camera.up) / np.linalg.norm(camera.up)
+    offset = np.asarray(camera.eye) - target
+    distance = float(np.linalg.norm(offset))
+    # a frame (right, up, back) with back the offset's part orthogonal to up
+    elevation = math.degrees(math.asin(max(-1.0, min(1.0, float(offset @ up) / distance))))
+    flat = offset - (offset @ up) * up
+    if np.linalg.norm(flat) < 1e-12 * distance:
+        flat = np.cross(up, [1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.cross(up, [0.0, 0.0, 1.0])
+    back = flat / np.linalg.norm(flat)
+    right = np.cross(up, back)
+    azimuth = math.radians(-yaw_deg)
+    back = back * math.cos(azimuth) + right * math.sin(azimuth)
+    limit = 90.0 - ORBIT_POLE_MARGIN
+    elevation = math.radians(max(-limit, min(limit, elevation + pitch_deg)))
+    eye = target + distance * (math.cos(elevation) * back + math.sin(elevation) * up)
+    return camera.replace(eye=tuple(float(v) for v in eye))
+
+
+def zoom(camera, factor: float):
+    """The camera moved along its view line: the distance to the target times ``factor``
+    (> 0), kept within :data:`ZOOM_RANGE`."""
+    if not (math.isfinite(factor) and factor > 0):
+        raise ParameterError("zoom factor", "a finite number > 0", factor)
+    target = np.asarray(camera.target)
+    offset = np.asarray(camera.eye) - target
+    distance = float(np.linalg.norm(offset))
+    new = min(ZOOM_RANGE[1], max(ZOOM_RANGE[0], distance * factor))
+    return camera.replace(eye=tuple(float(v) for v in target + offset * (new / distance)))
+
+
+def check_planes(near: float, far: float, changed: str = "near") -> None:
+    """The viewer's rule for near and far, stated before Camera's own check: ParameterError,
+    naming the plane that was ``changed``, unless 0 < near < far (both finite)."""
+    if not (math.isfinite(near) and near > 0):
+        raise ParameterError("near", "a finite distance > 0", near)
+    if not (math.isfinite(far) and far > 0):
+        raise ParameterError("far", "a finite distance > 0", far)
+    if not near < far:
+        if changed == "far":
+            raise ParameterError("far", f"a distance beyond near ({near:g}); far must stay beyond near", far)
+        raise ParameterError("near", f"a distance below far ({far:g}); near must stay below far", near)
+
+
+class ViewerState:
+    """What the window shows: ``scene`` (the current, valid Scene), ``base`` (the scene reset
+    returns to), the model ``choices`` and the index ``model`` of the one shown, whether the
+    framebuffer size follows the panel (``follow_panel``), the GL input ``mode``, and the last
+    refusal or error ``message`` (None when the last change was taken).
+
+    ``tolerances``: overrides of the comparison's tolerances, as ``softraster compare --tolerance``
+    takes them (softraster.compare.resolve_tolerances; checked here for the scene's shading).
+    ``revision`` counts the accepted changes: renders are requested per revision.
+    """
+
+    def __init__(self, scene: Scene, follow_panel: bool = True, mode: str = DEFAULT_MODE, tolerances=None):
+        if mode not in MODES:
+            raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
+        from ..compare import resolve_tolerances
+
+        resolve_tolerances(scene.shading, mode, tolerances)  # bad tolerances are bad input, refused now
+        self.tolerances = tolerances
+        self.base = scene
+        self.scene = scene
+        self.choices = model_catalogue(scene)
+        self.model = 0
+        self.follow_panel = bool(follow_panel)
+        self.mode = mode
+        self.message: str | None = None
+        self.revision = 0
+
+    # -- the one way to change the scene -------------------------------------------------------
+
+    def change(self, make) -> bool:
+        """Apply ``make()`` (a callable returning the new Scene, raising SoftrasterError to refuse):
+        True and a new revision when taken; False, the scene kept and ``message`` set when refused."""
+        try:
+            scene = make()
+        except SoftrasterError as error:
+            self.message = f"refused: {error}"
+            return False
+        self.message = None
+        if scene is not self.scene:
+            self.scene = scene
+            self.revision += 1
+        return True
+
+    def set_camera(self, **changes) -> bool:
+        """Change camera fields (eye, target, up, fov_y, near, far); near < far is kept."""
+        def make():
+            camera = self.scene.camera
+            check_planes(changes.get("near", camera.near), changes.get("far", camera.far),
+                         "far" if "far" in changes and "near" not in changes else "near")
+            return self.scene.replace(camera=camera.replace(**changes))
+        return self.change(make)
+
+    def set_model_params(self, **changes) -> bool:
+        """Change translate, rotate_deg or scale of the model transform."""
+        def make():
+            from ..transforms import model_matrix
+
+            params = {**self.scene.model_params, **{k: (tuple(v) if isinstance(v, (list, tuple)) else v)
+                                                     for k, v in changes.items()}}
+            unknown = set(params) - {"translate", "rotate_deg", "scale"}
+            if unknown:
+                raise ParameterError("model", "translate, rotate_deg, scale", sorted(unknown))
+            model_matrix(**params)
+            return self.scene.replace(model_params=params)
+        return self.change(make)
+
+    def set_light(self, position=None, color=None) -> bool:
+        """Change the first light's position or colour (the other lights stay)."""
+        def make():
+            first = self.scene.lights[0]
+            light = PointLight(position=first.position if position is None else tuple(position),
+                               color=first.color if color is None else tuple(color))
+            return self.scene.replace(lights=(light,) + tuple(self.scene.lights[1:]))
+        return self.change(make)
+
+    def set_material(self, **changes) -> bool:
+        """Change ambient, diffuse, specular, shininess or model ("phong" / "blinn_phong")."""
+        def make():
+            if "model" in changes and changes["model"] not in REFLECTION_MODELS:
+                raise ParameterError("material.model", f"one of {', '.join(REFLECTION_MODELS)}", changes["model"])
+            return self.scene.replace(material=dataclasses.replace(self.scene.material, **changes))
+        return self.change(make)
+
+    def set_shading(self, shading: str) -> bool:
+        def make():
+            if shading not in shadings():
+                raise ParameterError("shading", f"one of {', '.join(shadings())}", shading)
+            return self.scene if shading == self.scene.shading else self.scene.replace(shading=shading)
+        return self.change(make)
+
+    def set_size(self, size) -> bool:
+        """Set the framebuffer size (W, H) (from the panel, :func:`panel_size`)."""
+        def make():
+            new = validate_size(tuple(size))
+            return self.scene if new == tuple(self.scene.size) else self.scene.replace(size=new)
+        return self.change(make)
+
+    def set_mode(self, mode: str) -> bool:
+        if mode not in MODES:
+            self.message = f"refused: mode: expected one of {', '.join(MODES)}, got {mode!r}"
+            return False
+        if mode != self.mode:
+            self.mode = mode
+            self.revision += 1
+        return True
+
+    def orbit(self, yaw_deg: float, pitch_deg: float) -> bool:
+        return self.change(lambda: self.scene.replace(camera=orbit(self.scene.camera, yaw_deg, pitch_deg)))
+
+    def zoom(self, factor: float) -> bool:
+        return self.change(lambda: self.scene.replace(camera=zoom(self.scene.camera, factor)))
+
+    def reset(self) -> None:
+        """Back to the scene the viewer opened (its model, camera, light, material, shading);
+        the size stays the panel's when it follows the panel."""
+        size = self.scene.size if self.follow_panel else self.base.size
+        self.scene = self.base.replace(size=size)
+        self.model = 0
+        self.message = None
+        self.revision += 1
+
+    # -- models --------------------------------------------------------------------------------
+
+    def select_model(self, index: int) -> bool:
+        """Show the catalogue's model ``index``; a mesh that fails to load leaves the current model
+        and sets ``message``."""
+        if not 0 <= index < len(self.choices):
+            self.message = f"refused: model: expected an index in [0, {len(self.choices) - 1}], got {index}"
+            return False
+        choice = self.choices[index]
+        if self.change(lambda: self._with_mesh(choice)):
+            self.model = index
+            return True
+        return False
+
+    def load_file(self, path: str) -> bool:
+        """Load a mesh file (added to the catalogue); on failure the current model stays."""
+        path = os.path.expanduser(path.strip())
+        if not path:
+            self.message = "refused: mesh file: expected a file name"
+            return False
+        spec = MeshSpec(file=os.path.abspath(path) if os.path.exists(path) else path, normalize=True)
+        choice = ModelChoice(_label(spec), spec, None)
+        if not self.change(lambda: self._with_mesh(choice)):
+            return False
+        self.choices.append(choice)
+        self.model = len(self.choices) - 1
+        return True
+
+    def _with_mesh(self, choice: ModelChoice) -> Scene:
+        try:
+            mesh, path = load_scene_mesh(choice.spec, None)
+        except SoftrasterError as error:
+            raise SoftrasterError(f"model '{choice.label}' not loaded, keeping '{self.scene.name}': {error}") from None
+        if mesh.face_count == 0:
+            raise SoftrasterError(f"model '{choice.label}' has no faces, keeping '{self.scene.name}'")
+        params = self.scene.model_params if choice.model_params is None else dict(choice.model_params)
+        name = choice.label if choice.spec.file is None else os.path.splitext(os.path.basename(choice.spec.file))[0]
+        return self.scene.replace(mesh=mesh, mesh_spec=choice.spec, mesh_path=path, model_params=params, name=name)
+
+
+# --- saving a view as a scene file --------------------------------------------------------------
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        if not math.isfinite(value):
+            raise ParameterError("scene value", "finite numbers (a scene file holds no inf or nan)", value)
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise ParameterError("scene value", "a number, string, boolean or list", type(value).__name__)
+
+
+def scene_toml(scene: Scene) -> str:
+    """A scene file (TOML, the format of softraster.scene) that ``softraster render`` reads back
+    into the same render: every parameter written in full (floats with ``repr``, which round-trips
+    exactly), the mesh as an absolute file path or as a built-in with its parameters."""
+    spec = scene.mesh_spec
+    lines = [f"# softraster view: {scene.name}", f"name = {_toml_value(scene.name)}",
+             f"size = {_toml_value(list(scene.size))}", f"shading = {_toml_value(scene.shading)}",
+             f"cull = {_toml_value(scene.cull)}", f"background = {_toml_value(list(scene.background))}", "", "[mesh]"]
+    if spec.file is not None:
+        mesh_file = scene.mesh_path or find_mesh_file(spec.file, None)
+        lines.append(f"file = {_toml_value(os.path.abspath(mesh_file))}")
+    else:
+        lines.append(f"builtin = {_toml_value(spec.builtin)}")
+        lines += [f"{key} = {_toml_value(value)}" for key, value in sorted(spec.parameters.items())]
+    lines.append(f"normalize = {_toml_value(spec.normalize)}")
+    model = scene.model_params
+    lines += ["", "[model]", f"translate = {_toml_value(list(model['translate']))}",
+              f"rotate_deg = {_toml_value(list(model['rotate_deg']))}", f"scale = {_toml_value(model['scale'])}"]
+    camera = scene.camera
+    lines += ["", "[camera]"] + [f"{key} = {_toml_value(getattr(camera, key))}"
+                                 for key in ("eye", "target", "up", "fov_y", "near", "far")]
+    for light in scene.lights:
+        lines += ["", "[[light]]", f"position = {_toml_value(light.position)}", f"color = {_toml_value(light.color)}"]
+    material = scene.material
+    lines += ["", "[material]"] + [f"{key} = {_toml_value(getattr(material, key))}"
+                                   for key in ("ambient", "diffuse", "specular", "shininess", "model")]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,437 @@
+"""softraster view (issue 10): the viewer's state and logic without a display, its background
+renders, the headless command under Xvfb, and the window driven by the Dear ImGui Test Engine.
+
+The window runs in subprocesses (a crash of GLFW or GL cannot take pytest down), on a display
+from the ``xvfb_display`` fixture: $DISPLAY when set, else an Xvfb server started for the
+session; without either the GUI tests skip on a user's machine and fail in CI (conftest).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster.compare import compare_scene
+from softraster.depth import linearize, window_depth
+from softraster.errors import ParameterError, SoftrasterError
+from softraster.image_io import read_png, to_unorm8
+from softraster.scene import MeshSpec, Scene, load_scene, load_scene_mesh
+from softraster.viewer.analysis import STATE_KEYS, depth_curves, pixel_at, pixel_values, state_document
+from softraster.viewer.session import ViewerSession
+from softraster.viewer.state import (FAR_RANGE, FOV_RANGE, NEAR_RANGE, ViewerState, fit_size, orbit, panel_size,
+                                     reduced_size, scene_toml, shadings, zoom)
+from softraster.viewer.worker import LatestWorker
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def sphere_scene(size=(160, 120), shading="phong", subdivisions=3) -> Scene:
+    spec = MeshSpec(builtin="icosphere", parameters={"subdivisions": subdivisions})
+    mesh, _ = load_scene_mesh(spec, None)
+    return Scene(mesh=mesh, mesh_spec=spec, camera=sr.Camera(eye=(0.0, 0.0, 3.0)), size=size, shading=shading,
+                 name="sphere")
+
+
+def monkey_available() -> bool:
+    try:
+        load_scene_mesh(MeshSpec(file="suzanne.obj", normalize=True), None)
+        return True
+    except SoftrasterError:
+        return False
+
+
+# --- the state: controls that can never make an invalid camera ----------------------------------------
+
+
+def test_near_far_refused_with_message_scene_kept():
+    state = ViewerState(sphere_scene())
+    before, revision = state.scene, state.revision
+    assert not state.set_camera(near=25.0)  # far is 20
+    assert state.scene is before and state.revision == revision
+    assert state.message.startswith("refused: near") and "below far" in state.message
+    assert not state.set_camera(far=1.0)  # near is 1.5
+    assert state.message.startswith("refused: far")
+    assert not state.set_camera(fov_y=180.0)
+    assert "fov" in state.message
+    assert state.set_camera(near=0.5) and state.message is None and state.revision == revision + 1
+    assert state.scene.camera.near == 0.5
+
+
+def test_every_slider_value_is_a_valid_camera():
+    state = ViewerState(sphere_scene())
+    for fov in np.linspace(*FOV_RANGE, 7):
+        assert state.set_camera(fov_y=float(fov)), state.message
+    for near in np.geomspace(NEAR_RANGE[0], NEAR_RANGE[1], 9):
+        state.set_camera(far=FAR_RANGE[1])
+        assert state.set_camera(near=float(near)), state.message
+    for far in np.geomspace(max(FAR_RANGE[0], state.scene.camera.near * 1.01), FAR_RANGE[1], 9):
+        assert state.set_camera(far=float(far)), state.message
+
+
+def test_refused_values_for_every_control_leave_the_scene():
+    state = ViewerState(sphere_scene())
+    before = state.scene
+    for refused in (lambda: state.set_model_params(scale=0.0), lambda: state.set_model_params(translate=(0, math.nan, 0)),
+                    lambda: state.set_light(color=(-1, 0, 0)), lambda: state.set_material(shininess=-1.0),
+                    lambda: state.set_material(model="toon"), lambda: state.set_shading("cartoon"),
+                    lambda: state.set_size((0, 10)), lambda: state.set_camera(eye=(0.0, 0.0, 0.0), target=(0, 0, 0))):
+        assert not refused()
+        assert state.scene is before and state.message.startswith("refused")
+
+
+def test_shading_combo_lists_the_report_programs_and_normals():
+    assert shadings()[:6] == ("depth", "linear_depth", "gouraud", "phong", "flat", "normals")
+
+
+def test_panel_size_gives_the_aspect_and_fit_never_squashes():
+    assert panel_size(320.7, 160.2) == (320, 160)
+    assert panel_size(0.3, 0.2) == (1, 1)
+    with pytest.raises(ParameterError):
+        panel_size(math.inf, 10)
+    assert reduced_size((640, 480)) == (160, 120)
+    w, h = fit_size((640, 480), (300, 500))
+    assert w == pytest.approx(300) and w / h == pytest.approx(640 / 480)
+
+
+def test_orbit_keeps_distance_and_target_zoom_scales_it():
+    camera = sr.Camera(eye=(0.0, 0.0, 3.0))
+    turned = orbit(camera, 90.0, 0.0)
+    assert np.allclose(turned.eye, (3.0, 0.0, 0.0), atol=1e-12) or np.allclose(turned.eye, (-3.0, 0.0, 0.0), atol=1e-12)
+    high = orbit(camera, 0.0, 500.0)  # clamped short of the pole: up never parallel to the view
+    assert np.linalg.norm(high.eye) == pytest.approx(3.0)
+    assert math.degrees(math.asin(high.eye[1] / 3.0)) == pytest.approx(89.0)
+    assert np.linalg.norm(zoom(camera, 0.5).eye) == pytest.approx(1.5)
+    with pytest.raises(ParameterError):
+        zoom(camera, 0.0)
+
+
+def test_failed_model_load_keeps_the_model(tmp_path):
+    state = ViewerState(sphere_scene())
+    before = state.scene
+    broken = tmp_path / "broken.obj"
+    broken.write_text("v 0 0 0\nf 1 2 3\n")
+    assert not state.load_file(str(broken))
+    assert state.scene is before and "not loaded" in state.message and "keeping 'sphere'" in state.message
+    assert not state.load_file(str(tmp_path / "missing.obj"))
+    assert state.scene is before and state.model == 0
+    torus = [c.label for c in state.choices].index("torus")
+    assert state.select_model(torus) and state.scene.mesh_spec.builtin == "torus" and state.model == torus
+
+
+def test_reset_returns_to_the_opened_scene():
+    state = ViewerState(sphere_scene())
+    state.set_camera(fov_y=80.0)
+    state.set_shading("flat")
+    state.set_size((200, 100))
+    state.reset()
+    assert state.scene.camera == state.base.camera and state.scene.shading == "phong"
+    assert state.scene.size == (200, 100)  # the size is the panel's
+
+
+# --- saving: a scene file that softraster render reproduces --------------------------------------------
+
+
+def saved_states():
+    sphere = ViewerState(sphere_scene())
+    sphere.set_camera(fov_y=33.3, near=0.123456789, far=7.7, eye=(0.3, 0.4, 2.9))
+    sphere.set_model_params(translate=(0.1, -0.2, 0.05), rotate_deg=(10.0, 20.0, 30.0), scale=0.9)
+    sphere.set_light(position=(-3.0, 2.0, 5.0), color=(0.9, 0.8, 0.7))
+    sphere.set_material(ambient=(0.2, 0.1, 0.05), shininess=7.5, model="blinn_phong")
+    sphere.set_shading("gouraud")
+    torus = ViewerState(sphere_scene(size=(96, 64), shading="linear_depth"))
+    torus.select_model([c.label for c in torus.choices].index("torus"))
+    torus.orbit(30.0, 20.0)
+    yield "sphere", sphere
+    yield "torus", torus
+    if monkey_available():
+        monkey = ViewerState(sphere_scene(size=(80, 60), shading="flat"))
+        monkey.select_model([c.label for c in monkey.choices].index("cow"))
+        yield "cow", monkey
+
+
+@pytest.mark.parametrize("name", ["sphere", "torus", "cow"])
+def test_saved_scene_renders_identical_arrays(name, tmp_path):
+    states = dict(saved_states())
+    if name not in states:
+        pytest.skip("the cow (spot_triangulated.obj) is not in SOFTRASTER_MESH_PATH")
+    state = states[name]
+    path = tmp_path / "scene.toml"
+    path.write_text(scene_toml(state.scene))
+    loaded = load_scene(path)
+    saved, shown = loaded.parameters(), state.scene.replace(name=loaded.name).parameters()
+    assert saved.pop("mesh") == (loaded.mesh_path or shown["mesh"])  # files as absolute paths, built-ins as they are
+    shown.pop("mesh")
+    assert saved == shown  # mesh_sha256 included
+    out = tmp_path / "arrays.npz"
+    result = subprocess.run([sys.executable, "-m", "softraster", "render", str(path), "-o", str(tmp_path / "r.png"),
+                             "--save-arrays", str(out)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    expected = state.scene.render()
+    with np.load(out) as arrays:
+        for key, value in expected.arrays().items():
+            assert np.array_equal(arrays[key], value), key
+
+
+# --- the inspector, the depth curves, the state document ------------------------------------------------
+
+
+def test_inspector_values_of_a_plane_at_a_known_distance():
+    spec = MeshSpec(builtin="plane", parameters={"width": 4.0, "height": 4.0})
+    mesh, _ = load_scene_mesh(spec, None)
+    near, far = 0.5, 10.0
+    scene = Scene(mesh=mesh, mesh_spec=spec, camera=sr.Camera(eye=(0.0, 0.0, 3.0), near=near, far=far),
+                  size=(64, 48), shading="gouraud", name="plane")
+    fb = scene.render()
+    values = pixel_values(fb, 32, 24, near, far)
+    assert values["covered"] and values["triangle_id"] == fb.triangle_id[24, 32]
+    # the plane z = 0 seen from z = 3: distance 3 along the axis (float32 depth: ~1e-6 relative)
+    assert values["distance"] == pytest.approx(3.0, rel=1e-5)
+    assert values["z_prime"] == pytest.approx(3.0 / far, rel=1e-5)
+    assert values["depth"] == pytest.approx(float(window_depth(3.0, near, far)), abs=1e-6)
+    assert values["color8"] == tuple(int(c) for c in to_unorm8(fb.color[24, 32]))
+    empty = pixel_values(sphere_scene().render(), 0, 0, 1.5, 20.0)
+    assert not empty["covered"] and empty["triangle_id"] == -1 and empty["z_prime"] == pytest.approx(1.0)
+    with pytest.raises(ParameterError):
+        pixel_values(fb, 64, 0, near, far)
+
+
+def test_pixel_at_maps_screen_to_framebuffer_pixels():
+    assert pixel_at((10.0, 20.0), (10.0, 20.0), (320.0, 240.0), (64, 48)) == (0, 0)
+    assert pixel_at((329.9, 259.9), (10.0, 20.0), (320.0, 240.0), (64, 48)) == (63, 47)
+    assert pixel_at((330.0, 100.0), (10.0, 20.0), (320.0, 240.0), (64, 48)) is None
+    assert pixel_at((15.0, 25.0), (10.0, 20.0), (320.0, 240.0), (64, 48)) == (1, 1)
+
+
+def test_depth_curves_are_the_report_equations():
+    curves = depth_curves(1.5, 20.0, 50)
+    assert curves["depth"][0] == pytest.approx(0.0, abs=1e-12) and curves["depth"][-1] == pytest.approx(1.0)
+    assert np.all(np.diff(curves["depth"]) > 0)
+    assert np.allclose(curves["z_prime"], curves["distance"] / 20.0, rtol=1e-12)  # Z' is linear (Fig. 6)
+    # Fig. 5: the window depth is a + b / d (an interpolation of 1 / d)
+    d = curves["distance"]
+    assert np.allclose(curves["depth"], (1 / 1.5 - 1 / d) / (1 / 1.5 - 1 / 20.0), rtol=1e-12, atol=1e-15)
+    assert np.allclose(linearize(curves["depth"], 1.5, 20.0), d)
+
+
+# --- the background worker: newest request wins, the UI never waits ------------------------------------
+
+
+def test_worker_newest_request_wins_and_errors_are_messages():
+    worker = LatestWorker("test")
+    release = threading.Event()
+    try:
+        worker.submit(0, release.wait)
+        time.sleep(0.05)
+        for key in range(1, 6):
+            worker.submit(key, lambda key=key: key * 10)
+        start = time.perf_counter()
+        assert worker.poll() == []  # poll never waits on the running job
+        assert time.perf_counter() - start < 0.05
+        release.set()
+        assert worker.wait_idle(5.0)
+        results = worker.poll()
+        assert [r.key for r in results] == [0, 5] and results[1].value == 50 and worker.dropped == 4
+        worker.submit(9, lambda: sr.Camera(near=-1.0))
+        assert worker.wait_idle(5.0)
+        (failed,) = worker.poll()
+        assert failed.value is None and failed.error.startswith("near")
+    finally:
+        release.set()
+        worker.close()
+
+
+def check_session_renders_compare_like_softraster_compare():
+    state = ViewerState(sphere_scene(size=(96, 72), shading="gouraud"))
+    session = ViewerSession(state)
+    try:
+        assert session.wait_settled(60), session.errors()
+        reference = session.call_gl(lambda: compare_scene(state.scene, state.mode))
+        numbers = session.difference.numbers
+        assert numbers["coverage_mismatches"] == reference.metrics["coverage_mismatches"]
+        assert numbers["color_max_abs"] == reference.metrics["color_max_abs"]
+        assert numbers["passed"] == reference.passed is True
+        assert np.array_equal(session.numpy.framebuffer.color, state.scene.render().color)
+        assert np.array_equal(session.gl.framebuffer.coverage, reference.candidate.coverage)
+        # dragging: reduced numpy render, then the full one once released; a stale one never wins
+        state.set_camera(fov_y=60.0)
+        session.update(interacting=True)
+        deadline = time.monotonic() + 30
+        while (session.numpy is None or session.numpy.revision != state.revision) and time.monotonic() < deadline:
+            session.update(interacting=True)
+            time.sleep(0.005)
+        assert session.numpy.reduced and session.numpy.framebuffer.size == reduced_size(state.scene.size)
+        assert not session.settled()
+        assert session.wait_settled(60)
+        assert not session.numpy.reduced and session.numpy.framebuffer.size == state.scene.size
+        assert session.renders["numpy_reduced"] >= 1
+        for fov in np.linspace(30.0, 50.0, 8):  # many changes at once: the last one is shown
+            state.set_camera(fov_y=float(fov))
+            session.update()
+        assert session.wait_settled(60)
+        assert session.numpy.revision == session.gl.revision == state.revision
+        assert np.array_equal(session.numpy.framebuffer.color, state.scene.render().color)
+        assert session.workers["numpy"].dropped + session.workers["gl"].dropped > 0  # stale requests dropped
+        gl = session.call_gl(lambda: state.scene.render(backend="gl", mode=state.mode))
+        assert np.array_equal(session.gl.framebuffer.color, gl.color)
+    finally:
+        session.close()
+
+
+def check_aspect_follows_the_panel_and_a_sphere_stays_round():
+    state = ViewerState(sphere_scene(subdivisions=4))
+    state.set_size(panel_size(320.6, 160.4))
+    session = ViewerSession(state)
+    try:
+        assert session.wait_settled(60), session.errors()
+        for name in ("gl", "numpy"):
+            coverage = getattr(session, name).framebuffer.coverage
+            rows, columns = np.nonzero(coverage)
+            width, height = columns.max() - columns.min() + 1, rows.max() - rows.min() + 1
+            # analytic: a unit sphere at distance 3 spans tan(asin(1/3)) / tan(22.5 deg) of the half height
+            diameter = 160 * math.tan(math.asin(1 / 3)) / math.tan(math.radians(22.5))
+            assert abs(width - diameter) <= 2 and abs(height - diameter) <= 2, (name, width, height, diameter)
+    finally:
+        session.close()
+
+
+SESSION_CHECKS = (check_session_renders_compare_like_softraster_compare,
+                  check_aspect_follows_the_panel_and_a_sphere_stays_round)
+
+
+@pytest.mark.gl
+def test_session_in_a_process_without_gl_on_its_main_thread():
+    """The session's GL worker owns softraster's EGL context, as in ``softraster view``: a context
+    created on the test process's main thread (by other GL tests) is not current on a worker
+    thread, so the checks run in a fresh process."""
+    result = subprocess.run([sys.executable, os.path.abspath(__file__), "session"], capture_output=True, text=True,
+                            timeout=180, cwd=REPO)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert result.stdout.split() == [check.__name__ for check in SESSION_CHECKS]
+
+
+def test_state_document_has_exactly_the_issue_keys():
+    class Fake:
+        metrics = {"coverage_mismatches": 2, "triangle_id_mismatches": 3, "triangle_id_mismatches_tied": 1,
+                   "depth_max_abs": 1e-7, "color_max_abs": math.inf}
+        failures = ["color_max_abs = inf > 0.0001"]
+        passed = False
+
+    document = state_document(sphere_scene(), Fake())
+    assert tuple(document) == STATE_KEYS
+    assert document["size"] == [160, 120] and document["color_max_abs"] == "inf" and document["passed"] is False
+    json.dumps(document, allow_nan=False)
+
+
+# --- a display for the window ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def xvfb_display():
+    """An X display for the window: $DISPLAY when set, else a fresh ``Xvfb -screen 0 1280x800x24``
+    for the session. Without either: skip (a user's machine) or fail (CI, conftest's rule)."""
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.skip("no display and no Xvfb for the viewer's window (Debian: apt-get install xvfb xauth)")
+    read, write = os.pipe()
+    server = subprocess.Popen([xvfb, "-displayfd", str(write), "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+                              pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    os.close(write)
+    try:
+        with os.fdopen(read) as stream:
+            number = stream.readline().strip()
+        if not number:
+            pytest.fail(f"Xvfb did not start: {server.stderr.read().decode(errors='replace')[-500:]}")
+        yield f":{number}"
+    finally:
+        server.terminate()
+        server.wait(10)
+
+
+def run_view(arguments, display, timeout=120, env=None):
+    environment = dict(os.environ if env is None else env)
+    if display is not None:
+        environment["DISPLAY"] = display
+    return subprocess.run([sys.executable, "-m", "softraster", "view", *arguments], capture_output=True, text=True,
+                          timeout=timeout, env=environment)
+
+
+# --- the headless command ---------------------------------------------------------------------------------
+
+
+@pytest.mark.gl
+def test_headless_command_panels_state_and_screenshot(xvfb_display, tmp_path):
+    arguments = ["icosphere:subdivisions=3", "--size", "160x120", "--shading", "gouraud", "--fov", "50",
+                 "--near", "1.2", "--far", "9", "--eye", "0.4", "0.3", "3", "--rotate", "10", "20", "0"]
+    result = run_view([*arguments, "--screenshot", str(tmp_path / "window.png"), "--frames", "4",
+                       "--panels-out", str(tmp_path / "panels"), "--state-out", str(tmp_path / "state.json"),
+                       "--window", "1100x700"], xvfb_display)
+    assert result.returncode == 0, result.stdout + result.stderr
+    document = json.loads((tmp_path / "state.json").read_text())
+    assert tuple(document) == STATE_KEYS
+    assert document["shading"] == "gouraud" and document["fov_y"] == 50.0 and document["size"] == [160, 120]
+    assert (document["near"], document["far"]) == (1.2, 9.0)
+    scene = sphere_scene((160, 120), "gouraud").replace(
+        camera=sr.Camera(eye=(0.4, 0.3, 3.0), fov_y=50.0, near=1.2, far=9.0),
+        model_params={"translate": (0.0, 0.0, 0.0), "rotate_deg": (10.0, 20.0, 0.0), "scale": 1.0})
+    reference = compare_scene(scene, "shared")
+    assert document["passed"] is True and reference.passed
+    for key, metric in (("coverage_mismatches", "coverage_mismatches"), ("triangle_mismatches", "triangle_id_mismatches"),
+                        ("depth_max_abs", "depth_max_abs"), ("color_max_abs", "color_max_abs")):
+        assert document[key] == reference.metrics[metric], key
+    expected = reference.reference  # sr.render of the same state
+    for name, render in (("softraster", expected), ("gl", reference.candidate)):
+        image = read_png(tmp_path / "panels" / f"{name}.png")
+        assert image.shape[:2] == (120, 160)
+        shown = np.any(image[..., :3] > 0, axis=-1)  # Gouraud: every covered pixel is lit >= ambient 0.1
+        assert shown.sum() > 2000
+        assert np.array_equal(shown, expected.coverage), name
+        assert np.array_equal(image, to_unorm8(render.color)), name
+    diff = read_png(tmp_path / "panels" / "diff.png")
+    assert diff.shape[:2] == (120, 160)
+    window = read_png(tmp_path / "window.png")
+    assert window.shape[:2] == (700, 1100) and len(np.unique(window.reshape(-1, window.shape[-1]), axis=0)) > 50
+
+
+@pytest.mark.gl
+def test_headless_command_exits_1_when_the_comparison_fails(xvfb_display, tmp_path):
+    result = run_view(["icosphere:subdivisions=2", "--size", "64x48", "--shading", "phong", "--tolerance",
+                       "color_max_abs=0", "--screenshot", str(tmp_path / "w.png"), "--state-out",
+                       str(tmp_path / "s.json"), "--frames", "1"], xvfb_display)
+    document = json.loads((tmp_path / "s.json").read_text())
+    assert result.returncode == 1 and document["passed"] is False and document["color_max_abs"] > 0, result.stderr
+    assert "FAIL" in result.stdout
+
+
+def test_bad_input_and_no_display_are_one_clear_error(tmp_path):
+    environment = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    result = run_view(["icosphere", "--screenshot", str(tmp_path / "w.png")], None, env=environment)
+    assert result.returncode == 2 and "xvfb-run -a -s '-screen 0 1280x800x24' softraster view" in result.stderr
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    for arguments, expected in ((["icosphere", "--near", "30"], "near"), (["nowhere.obj"], "nowhere.obj"),
+                                (["icosphere", "--tolerance", "colour=1"], "colour"),
+                                (["icosphere", "--state-out", str(tmp_path / "s.json")], "--screenshot")):
+        result = run_view(arguments, None, env=environment)
+        assert result.returncode == 2 and expected in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert not (tmp_path / "w.png").exists() and not (tmp_path / "s.json").exists()
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["session"]:
+        for check in SESSION_CHECKS:
+            check()
+            print(check.__name__, flush=True)
+    else:
+        sys.exit(f"usage: {sys.argv[0]} session")
