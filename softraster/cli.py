@@ -12,7 +12,7 @@ import sys
 from .errors import SoftrasterError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ("render", "depth", "figures", "demo", "golden", "compare", "stages", "view")
+COMMANDS = ("render", "depth", "figures", "demo", "golden", "compare", "stages", "view", "explain")
 
 
 def build_parser() -> argparse.ArgumentParser:

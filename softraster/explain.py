@@ -1,0 +1,547 @@
+"""``softraster explain``: why one pixel has the triangle, depth and colour it has.
+
+A tool above the pipeline. It finds the triangles whose pixel boxes hold the pixel centre
+with the vectorised engine (clipper and setup, for every face at once: well under a second
+for 327,680 triangles), then derives that pixel with the readable reference stages
+(:mod:`softraster.reference`) for those triangles only, so that every number it prints
+comes from the rule functions that produced the framebuffer: it agrees exactly with what
+:func:`softraster.render` stores there (tests/test_explain.py checks it on every scene).
+
+:func:`explain_pixel` returns a dict with stable keys (docs/explain.md); :func:`format_report`
+prints it as a derivation in pipeline order.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from .camera import Camera
+from .clipping import clip_triangles, outcodes, planes_to_clip
+from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, validate_size, viewport_transform
+from .depth import encode, linearize
+from .errors import ParameterError
+from .image_io import to_unorm8
+from .lighting_shaders import resolve_lighting
+from .mesh import Mesh
+from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds
+from .reference.clipping import PLANE_NAMES, clip_triangle
+from .reference.depth_test import depths
+from .reference.interpolate import barycentrics
+from .reference.rasterize import box, edges
+from .reference.setup import setup_triangle
+from .reference.shading import SHADINGS, Lighting, lighting_terms, shade, shading_point
+from .reference.vertex import transform_vertices, vertex_coordinates
+from .shading import get_shader, uses_geometry_stage
+from .transforms import model_matrix
+from .triangle_setup import orientation, setup_triangles, signed_area, snap, usable_corners, validate_cull
+
+#: Version of the report's layout (docs/explain.md); bumped when a documented key changes.
+FORMAT_VERSION = 1
+
+
+# --------------------------------------------------------------------------- inputs
+
+
+def parse_pixel(text) -> tuple[int, int]:
+    """'X,Y' (or a pair) -> (x, y) ints; ParameterError naming ``pixel`` otherwise."""
+    try:
+        values = text.split(",") if isinstance(text, str) else list(text)
+        x, y = (int(str(v).strip()) for v in values)
+        if isinstance(text, str) and any(str(v).strip() != str(int(str(v).strip())) for v in values):
+            raise ValueError
+    except (TypeError, ValueError, AttributeError):
+        raise ParameterError("pixel", "two whole numbers X,Y (column, row from the top)", text) from None
+    return x, y
+
+
+def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material) -> dict:
+    """The render arguments of a Scene (with any argument given here overriding it) or of a Mesh."""
+    from .scene import Scene
+
+    if isinstance(scene_or_mesh, Scene):
+        scene = scene_or_mesh
+        arguments = dict(mesh=scene.mesh, camera=scene.camera, size=scene.size, shading=scene.shading,
+                         model=scene.model, cull=scene.cull, background=scene.background,
+                         light=list(scene.lights), material=scene.material)
+    elif isinstance(scene_or_mesh, Mesh):
+        arguments = dict(mesh=scene_or_mesh, camera=Camera(), size=(512, 512), shading="depth", model=None,
+                         cull="none", background=(0.0, 0.0, 0.0, 1.0), light=None, material=None)
+    else:
+        raise ParameterError("scene", "a softraster Scene or Mesh", type(scene_or_mesh).__name__)
+    for key, value in (("camera", camera), ("size", size), ("shading", shading), ("model", model), ("cull", cull),
+                       ("background", background), ("light", light), ("material", material)):
+        if value is not None:
+            arguments[key] = value
+    if not isinstance(arguments["camera"], Camera):
+        raise ParameterError("camera", "a softraster.Camera", type(arguments["camera"]).__name__)
+    arguments["size"] = validate_size(arguments["size"])
+    get_shader(arguments["shading"])
+    if arguments["shading"] not in SHADINGS:
+        raise ParameterError("shading", f"one of {', '.join(SHADINGS)} (the ones explain knows)", arguments["shading"])
+    validate_cull(arguments["cull"])
+    if arguments["model"] is None:
+        arguments["model"] = model_matrix()
+    return arguments
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _floats(values) -> list:
+    """Numbers as JSON-ready floats (float32 values exactly, as their float64 value); NaN -> None."""
+    array = np.asarray(values, dtype=np.float64)
+    return [None if not math.isfinite(v) else v for v in array.reshape(-1).tolist()] if array.ndim else \
+        (None if not math.isfinite(float(array)) else float(array))
+
+
+def _nested(values) -> list:
+    """An array of any shape as nested lists of JSON-ready floats."""
+    array = np.asarray(values, dtype=np.float64)
+    return _floats(array) if array.ndim <= 1 else [_nested(row) for row in array]
+
+
+def _bits32(value) -> str:
+    return f"0x{int(np.asarray(value, dtype=np.float32).view(np.uint32)):08x}"
+
+
+def _box_holds(bounds: np.ndarray, column: int, row: int) -> np.ndarray:
+    return (bounds[0] <= column) & (column <= bounds[2]) & (bounds[1] <= row) & (row <= bounds[3])
+
+
+def _plane_names(code: int) -> list[str]:
+    return [PLANE_NAMES[p].split(" ")[0] for p in range(len(PLANE_NAMES)) if (code >> p) & 1]
+
+
+# --------------------------------------------------------------------------- candidates (vectorised)
+
+
+def find_candidates(clip: np.ndarray, faces: np.ndarray, size, column: int, row: int, viewport_fma: bool) -> np.ndarray:
+    """The faces (ascending, int64) with a triangle (or clipped piece) of non-zero area whose
+    pixel box holds window pixel (column, row): the engine's clipper and setup on every face,
+    no culling (culled candidates are reported as culled)."""
+    triangles = setup_triangles(clip_triangles(clip, faces), size, "none", viewport_fma)
+    if triangles.face.size == 0:
+        return np.zeros(0, np.int64)
+    return np.unique(triangles.face[_box_holds(pixel_bounds(triangles.fixed, size), column, row)])
+
+
+def faces_clipped_away(clip: np.ndarray, faces: np.ndarray, size, column: int, row: int, viewport_fma: bool) -> list:
+    """Faces outside some plane whose whole triangle, projected without clipping (possible when
+    every corner has w > 0), would cover the pixel centre: what clipping took from this pixel."""
+    clip = np.asarray(clip, np.float32)
+    with np.errstate(invalid="ignore", over="ignore"):
+        finite = np.isfinite(clip).all(axis=1)
+        codes = np.where(finite, outcodes(clip), 0)
+    face_codes = codes[faces]
+    outside = planes_to_clip(face_codes) != 0
+    positive = (clip[faces, 3] > 0).all(axis=1) & finite[faces].all(axis=1)
+    selected = np.flatnonzero(outside & positive)
+    if selected.size == 0:
+        return []
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        window = viewport_transform(clip[faces[selected]], size, fused=viewport_fma)  # (S, 3, 3)
+    usable = usable_corners(window).all(axis=1)
+    fixed = snap(np.where(usable[:, None, None], window[..., :2], np.float32(0)))
+    area = signed_area(fixed)
+    turn = orientation(area)
+    px, py = column << SUBPIXEL_BITS, row << SUBPIXEL_BITS
+    inside = usable & (area != 0)
+    for k in range(3):
+        ax, ay = fixed[:, (k + 1) % 3, 0], fixed[:, (k + 1) % 3, 1]
+        dx, dy = (fixed[:, (k + 2) % 3, 0] - ax) * turn, (fixed[:, (k + 2) % 3, 1] - ay) * turn
+        inside &= covers(edge_function(ax, ay, dx, dy, px, py), inclusive_edges(dx, dy))
+    return [{"face": int(selected[n]), "outside": _plane_names(int(planes_to_clip(face_codes[selected[n]])))}
+            for n in np.flatnonzero(inside)]
+
+
+# --------------------------------------------------------------------------- one candidate (reference)
+
+
+def _edge_report(triangle, column: int, row: int) -> list[dict]:
+    """The three edge functions of a set-up triangle at the pixel, with the fill rule."""
+    px, py = column << SUBPIXEL_BITS, row << SUBPIXEL_BITS
+    result = []
+    for k, (ax, ay, dx, dy, inclusive) in enumerate(edges(triangle)):
+        value = edge_function(ax, ay, dx, dy, px, py)
+        kind = "left" if dy < 0 else "bottom" if dy == 0 and dx > 0 else "right" if dy > 0 else "top"
+        result.append({
+            "edge": k, "from_corner": (k + 1) % 3 if triangle.orientation > 0 else (k + 2) % 3,
+            "to_corner": (k + 2) % 3 if triangle.orientation > 0 else (k + 1) % 3,
+            "a": [ax, ay], "dx": dx, "dy": dy, "value": value, "kind": kind, "inclusive": bool(inclusive),
+            "passes": bool(covers(value, inclusive)), "on_edge": value == 0,
+        })
+    return result
+
+
+def _decision(edge_list: list[dict]) -> str:
+    failed = [e["edge"] for e in edge_list if not e["passes"]]
+    on = [e for e in edge_list if e["on_edge"]]
+    if failed:
+        reasons = [f"E{e['edge']} = {e['value']}" + (" = 0 on a non-inclusive " + e["kind"] + " edge" if e["on_edge"] else " < 0")
+                   for e in edge_list if not e["passes"]]
+        return "outside: " + ", ".join(reasons)
+    if on:
+        return "covered: centre exactly on " + ", ".join(f"edge {e['edge']} (a {e['kind']} edge, inclusive)" for e in on)
+    return "covered: E0, E1, E2 > 0"
+
+
+def _candidate(face: int, clip: np.ndarray, mesh: Mesh, size, cull: str, viewport_fma: bool, column: int, row: int):
+    """Clip, set up and edge-test one face at the pixel with the reference stages.
+    Returns (report dict, clipped, [(piece index, Triangle)], [(piece, Triangle, depth)] covering)."""
+    clipped = clip_triangle(clip[mesh.faces[face]])
+    pieces = [setup_triangle(face, piece, clipped.status == "clipped", size, cull, viewport_fma)
+              for piece in clipped.pieces]
+    piece_reports, covering = [], []
+    for index, triangle in enumerate(pieces):
+        x_min, y_min, x_max, y_max = box(triangle, size)
+        entry = {"piece": index, "box": [x_min, y_min, x_max, y_max],
+                 "box_holds": bool(x_min <= column <= x_max and y_min <= row <= y_max),
+                 "area": triangle.area, "front_facing": triangle.front_facing, "dropped": triangle.dropped}
+        if triangle.dropped in ("far corner",):
+            entry.update(covers=False, decision="dropped: a corner beyond 2^21 pixels or not finite")
+        elif triangle.area == 0:
+            entry.update(covers=False, decision="dropped: zero area")
+        else:
+            entry["edges"] = _edge_report(triangle, column, row)
+            entry["covers"] = bool(entry["box_holds"] and all(e["passes"] for e in entry["edges"]))
+            entry["decision"] = _decision(entry["edges"]) if entry["box_holds"] else "outside: the box does not hold the centre"
+            if entry["covers"] and triangle.dropped == "culled":
+                entry["decision"] += f"; but culled ({'front' if triangle.front_facing else 'back'} facing, cull={cull})"
+            elif entry["covers"]:
+                depth = depths(triangle, [(column, row)])[0]
+                entry["depth"] = _floats(depth)
+                covering.append((index, triangle, depth))
+        piece_reports.append(entry)
+    report = {"face": face, "clip_status": clipped.status, "pieces": piece_reports, "covers": bool(covering),
+              "culled": any(p["dropped"] == "culled" and "but culled" in p.get("decision", "") for p in piece_reports)}
+    if covering:
+        report["depth"] = _floats(covering[0][2])
+    return report, clipped, pieces, covering
+
+
+# --------------------------------------------------------------------------- the explanation
+
+
+def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, model=None, cull=None,
+                  background=None, light=None, material=None, gl: bool = False) -> dict:
+    """Explain pixel (x, y) = (column, row from the top), as ``fb.color[y, x]`` of the render
+    of a Scene (``scene_or_mesh``; the other arguments override its values) or of a Mesh with
+    :func:`softraster.render`'s arguments. ``gl``: also render with OpenGL and compare there.
+
+    Returns a dict with the keys of docs/explain.md: pixel, window_pixel, size, shading, cull,
+    triangle_id, depth, color, color_8bit, bary, reason, candidates, depth_test, vertices,
+    clipping, culling, edges, barycentrics, depth_codes, lighting, (gl).
+    """
+    args = _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material)
+    mesh, camera, size, shading, cull = args["mesh"], args["camera"], args["size"], args["shading"], args["cull"]
+    width, height = size
+    x, y = parse_pixel(pixel)
+    if not (0 <= x < width and 0 <= y < height):
+        raise ParameterError("pixel", f"X in [0, {width - 1}] and Y in [0, {height - 1}] for a {width}x{height} frame", (x, y))
+    column, row = x, height - 1 - y                                  # window pixel, row from the bottom
+    from .reference.pipeline import background_color
+
+    background_rgba = background_color(args["background"])
+    lights, material = resolve_lighting(args["light"], args["material"])
+    viewport_fma = not uses_geometry_stage(shading)
+    vertices = transform_vertices(mesh, camera, size, args["model"])  # stage 1, every vertex
+    clip = vertices.clip
+
+    report = {"format": FORMAT_VERSION, "pixel": [x, y], "window_pixel": [column, row], "size": [width, height],
+              "shading": shading, "cull": cull, "pixel_centre": [column + PIXEL_CENTER, row + PIXEL_CENTER],
+              "pixel_centre_fixed": [column << SUBPIXEL_BITS, row << SUBPIXEL_BITS]}
+
+    # candidates, then each explained with the reference stages
+    candidates = find_candidates(clip, mesh.faces, size, column, row, viewport_fma)
+    candidate_reports, fragments, triangles_of = [], [], {}
+    for face in candidates.tolist():
+        entry, clipped, pieces, covering = _candidate(face, clip, mesh, size, cull, viewport_fma, column, row)
+        candidate_reports.append(entry)
+        triangles_of[face] = (clipped, pieces)
+        fragments += [(face, index, triangle, depth) for index, triangle, depth in covering]
+    report["candidates"] = candidate_reports
+
+    # the depth test, in draw order (face order, then piece order)
+    from .depth_test import stored_depth, wins_depth_test
+
+    held_depth, held_index, held = np.float32(1.0), -1, None
+    tests = []
+    for draw, (face, piece, triangle, depth) in enumerate(fragments):
+        passes = bool(wins_depth_test(depth, draw, held_depth, held_index)[0])
+        tie = bool(stored_depth(depth) == held_depth)
+        tests.append({"face": face, "piece": piece, "depth": _floats(depth), "depth_bits": _bits32(depth),
+                      "against": None if held is None else {"face": held[0], "piece": held[1]},
+                      "against_depth": _floats(held_depth), "passes": passes, "tie": tie,
+                      "why": ("NaN depth fails GL_LESS" if np.isnan(depth) else
+                              f"{float(depth)!r} < {float(held_depth)!r}" if passes else
+                              ("equal depth: the earlier triangle keeps the pixel" if tie and held is not None else
+                               "depth 1.0 is not < the cleared 1.0" if tie else f"{float(depth)!r} >= {float(held_depth)!r}"))})
+        if passes:
+            held_depth, held_index, held = stored_depth(depth), draw, (face, piece, triangle)
+    report["depth_test"] = tests
+
+    if held is None:
+        report.update(_empty_pixel(report, candidate_reports, fragments, clip, mesh, size, column, row, viewport_fma,
+                                   background_rgba))
+    else:
+        report.update(_winner(held, held_depth, triangles_of, mesh, camera, size, args["model"], vertices, shading,
+                              lights, material, column, row))
+    if gl:
+        report["gl"] = _gl_pixel(args, x, y, report)
+    return report
+
+
+def _empty_pixel(report, candidate_reports, fragments, clip, mesh, size, column, row, viewport_fma, background) -> dict:
+    away = faces_clipped_away(clip, mesh.faces, size, column, row, viewport_fma)
+    culled = [c["face"] for c in candidate_reports if c["culled"]]
+    if fragments:
+        reason = "every fragment failed the depth test"
+    elif culled:
+        reason = "culled: " + ", ".join(f"face {f}" for f in culled) + " would cover the centre"
+    elif away:
+        reason = "clipped away: " + ", ".join(f"face {a['face']} (outside {', '.join(a['outside'])})" for a in away)
+    elif candidate_reports:
+        reason = "outside the edges of every candidate triangle"
+    else:
+        reason = "no triangle's box holds the pixel centre"
+    return {"triangle_id": -1, "depth": 1.0, "color": _floats(background), "color_8bit": to_unorm8(background).tolist(),
+            "bary": [0.0, 0.0, 0.0], "reason": reason, "vertices": None,
+            "clipping": {"clipped_away": away} if away else None, "culling": None, "edges": None,
+            "barycentrics": None, "depth_codes": None, "lighting": None}
+
+
+def _winner(held, depth, triangles_of, mesh, camera, size, model, vertices, shading, lights, material, column, row) -> dict:
+    face, piece, triangle = held
+    clipped, pieces = triangles_of[face]
+    ids = mesh.faces[face]
+    coords = vertex_coordinates(mesh, camera, size, model, ids, vertices)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        window = viewport_transform(coords["clip"], size, fused=not uses_geometry_stage(shading))
+    usable = usable_corners(window)
+    fixed = snap(np.where(usable[:, None], window[:, :2], np.float32(0)))
+    vertex_report = {"ids": ids.tolist(), **{k: _nested(v) for k, v in coords.items()},
+                     "window": _nested(window), "fixed": [[int(a), int(b)] if ok else None for (a, b), ok in zip(fixed, usable)],
+                     "note": None if clipped.status == "inside" else
+                     "the face was clipped: NDC, window and fixed-point values of corners outside the volume "
+                     "(w <= 0 behind the eye) are not drawn; the covering piece's corners are below"}
+    covering = {"clip": _nested(triangle.clip), "window": _nested(triangle.window), "fixed": triangle.fixed.tolist(),
+                "weights": _nested(triangle.weights), "fused_viewport": [bool(f) for f in triangle.fused]}
+    clipping = {"status": clipped.status, "outcodes": list(clipped.codes),
+                "outside": [_plane_names(c) for c in clipped.codes],
+                "cuts": [{"plane": cut.plane, "name": cut.name, "corners_before": cut.corners_before,
+                          "corners_after": cut.corners_after,
+                          "new_vertices": [{"edge": v["edge"], "base": v["base"], "distances": v["distances"], "t": v["t"],
+                                            "position": _floats(v["position"]), "weights": _floats(v["weights"])}
+                                           for v in cut.new_vertices]} for cut in clipped.cuts],
+                "pieces": [{"piece": n, "clip": _nested(p.clip), "dropped": p.dropped} for n, p in enumerate(pieces)],
+                "covering_piece": piece, "covering": covering}
+    culling = {"signed_area": triangle.area, "orientation": "counter-clockwise" if triangle.orientation > 0 else "clockwise",
+               "front_facing": triangle.front_facing, "decision": "kept"}
+    edge_list = _edge_report(triangle, column, row)
+
+    # barycentrics, each with the numbers of its formula
+    bary = barycentrics(triangle, column, row)
+    px, py = column + PIXEL_CENTER, row + PIXEL_CENTER
+    wx = [float(triangle.window[k, 0]) - px for k in range(3)]
+    wy = [float(triangle.window[k, 1]) - py for k in range(3)]
+    sub = [wx[(k + 1) % 3] * wy[(k + 2) % 3] - wy[(k + 1) % 3] * wx[(k + 2) % 3] for k in range(3)]
+    total = (sub[0] + sub[1]) + sub[2]
+    weighted = [float(bary["screen"][k]) * float(triangle.inv_w[k]) for k in range(3)]
+    wsum = (weighted[0] + weighted[1]) + weighted[2]
+    barys = {
+        "screen": _floats(bary["screen"]), "sub_areas": sub, "area": total,
+        "screen_formula": [f"b{k} = area(p, v{(k + 1) % 3}, v{(k + 2) % 3}) / area = {sub[k]!r} / {total!r} = {float(bary['screen'][k])!r}"
+                           for k in range(3)],
+        "inv_w": _floats(triangle.inv_w), "perspective": _floats(bary["perspective"]),
+        "perspective_formula": [f"lambda{k} = (b{k} / w{k}) / sum = ({float(bary['screen'][k])!r} * {float(triangle.inv_w[k])!r}) / {wsum!r}"
+                                f" = {float(bary['perspective'][k])!r}" for k in range(3)],
+        "face": _floats(bary["face"]),
+        "face_formula": None if not triangle.piece else
+        [f"bary{v} = " + " + ".join(f"{float(bary['perspective'][k])!r} * {float(triangle.weights[k, v])!r}" for k in range(3))
+         + f" = {float(bary['face'][v])!r}" for v in range(3)],
+    }
+    plane = triangle.plane
+    depth_codes = {
+        "plane": _floats(plane), "formula": f"z = fma(dzdy, j, fma(dzdx, i, a0)) = fma({float(plane[2])!r}, {row}, "
+                                             f"fma({float(plane[1])!r}, {column}, {float(plane[0])!r})) = {float(depth)!r}",
+        "window_depth": _floats(depth), "float32_bits": _bits32(depth),
+        "z_eye": _floats(linearize(np.float64(depth), camera.near, camera.far)),
+        "z_prime": _floats(linearize(np.float64(depth), camera.near, camera.far) / camera.far),
+        "unorm16": int(encode(np.float64(depth), "unorm16")), "unorm24": int(encode(np.float64(depth), "unorm24")),
+        "unorm24_float32_arithmetic": int(encode(np.float64(depth), "unorm24", "float32")),
+        "float32": _bits32(encode(np.float64(depth), "float32")),
+    }
+    scene = Lighting(mesh, vertices, camera, lights, material)
+    color = shade(shading, face, bary["face"], depth, scene)
+    lighting = _lighting(shading, face, bary["face"], depth, scene, color)
+    return {"triangle_id": face, "depth": _floats(depth), "color": _floats(color), "color_8bit": to_unorm8(color).tolist(),
+            "bary": _floats(bary["face"].astype(np.float32)), "reason": "covered", "vertices": vertex_report,
+            "clipping": clipping, "culling": culling, "edges": edge_list, "barycentrics": barys,
+            "depth_codes": depth_codes, "lighting": lighting}
+
+
+def _terms_json(terms: dict) -> dict:
+    return {"N": _floats(terms["N"]), "V": _floats(terms["V"]), "ambient": _floats(terms["ambient"]),
+            "degenerate_normal": terms["degenerate_normal"], "color": _floats(terms["color"]),
+            "lights": [{k: (_floats(v) if isinstance(v, (np.ndarray, float)) else v) for k, v in light.items()}
+                       for light in terms["lights"]]}
+
+
+def _lighting(shading, face, bary, depth, scene: Lighting, color) -> dict:
+    camera = scene.camera
+    result = {"shading": shading, "color": _floats(color), "color_8bit": to_unorm8(color).tolist()}
+    if shading == "depth":
+        result["formula"] = f"gray = window depth = {float(depth)!r}"
+    elif shading == "linear_depth":
+        z_e = float(linearize(np.float64(depth), camera.near, camera.far))
+        result["formula"] = f"gray = z_e / far = {z_e!r} / {camera.far!r} = {z_e / camera.far!r}"
+    elif shading in ("phong", "flat"):
+        position, normal = shading_point(shading, face, bary, scene)
+        result.update(position=_floats(position), normal=_floats(normal),
+                      where="the interpolated world position and normal" if shading == "phong" else
+                      "the face's centroid and its normal cross(b - a, c - a)",
+                      terms=_terms_json(lighting_terms(position, normal, camera.eye, scene.lights, scene.material)))
+    elif shading == "gouraud":
+        ids = scene.mesh.faces[face]
+        result["vertices"] = [_terms_json(lighting_terms(scene.vertices.world_position[v], scene.vertices.world_normal[v],
+                                                         camera.eye, scene.lights, scene.material)) for v in ids]
+        result["formula"] = "colour = " + " + ".join(f"{float(bary[k])!r} * colour(v{k})" for k in range(3))
+    elif shading == "normals":
+        from .reference.shading import interpolated
+
+        normal = interpolated(scene.vertices.world_normal, scene.mesh, face, bary)[0]
+        result.update(normal=_floats(normal), formula="colour = normalize(N) * 0.5 + 0.5")
+    return result
+
+
+def _gl_pixel(args: dict, x: int, y: int, report: dict) -> dict:
+    """GL's id, depth and colour at the pixel (the whole frame rendered by OpenGL), and the differences."""
+    from .pipeline import render
+
+    framebuffer = render(args["mesh"], args["camera"], args["size"], args["shading"], args["model"], args["cull"],
+                         args["background"], args["light"], args["material"], backend="gl")
+    depth, color = framebuffer.depth[y, x], framebuffer.color[y, x]
+    ours_depth = np.float32(report["depth"] if report["depth"] is not None else np.nan)
+    return {"renderer": framebuffer.info.get("renderer"), "triangle_id": int(framebuffer.triangle_id[y, x]),
+            "depth": _floats(depth), "color": _floats(color), "color_8bit": to_unorm8(color).tolist(),
+            "same_triangle": int(framebuffer.triangle_id[y, x]) == report["triangle_id"],
+            "depth_difference": _floats(np.float64(depth) - np.float64(ours_depth)),
+            "color_difference": _floats(color.astype(np.float64) - np.asarray(report["color"], dtype=np.float64))}
+
+
+# --------------------------------------------------------------------------- output
+
+
+def to_json(report: dict) -> str:
+    """The report as JSON (keys of docs/explain.md)."""
+    return json.dumps(report, indent=2, allow_nan=False, default=_json_default)
+
+
+def _json_default(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return _floats(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    raise TypeError(type(value).__name__)
+
+
+def _vec(values, digits: int = 9) -> str:
+    if values is None:
+        return "-"
+    return "(" + ", ".join("nan" if v is None else f"{v:.{digits}g}" for v in values) + ")"
+
+
+def format_report(report: dict) -> str:
+    """The derivation as text, in pipeline order."""
+    x, y = report["pixel"]
+    i, j = report["window_pixel"]
+    lines = [f"pixel ({x}, {y}) = fb.color[{y}, {x}]: window pixel i = {i}, j = {j} (from the bottom), "
+             f"centre ({report['pixel_centre'][0]}, {report['pixel_centre'][1]}) = fixed {tuple(report['pixel_centre_fixed'])} "
+             f"in 1/256 pixel; {report['size'][0]}x{report['size'][1]}, shading {report['shading']}, cull {report['cull']}",
+             f"result: triangle_id {report['triangle_id']}, depth {report['depth']!r}, colour {_vec(report['color'])} "
+             f"= 8-bit {tuple(report['color_8bit'])}: {report['reason']}", ""]
+    lines.append(f"1. candidates (triangles whose pixel box holds the centre): {len(report['candidates'])}")
+    for candidate in report["candidates"]:
+        lines.append(f"   face {candidate['face']} ({candidate['clip_status']})")
+        for piece in candidate["pieces"]:
+            lines.append(f"     piece {piece['piece']}: box {tuple(piece['box'])}, area {piece['area']}, "
+                         f"{'front' if piece['front_facing'] else 'back'} facing: {piece['decision']}"
+                         + (f", depth {piece['depth']!r}" if "depth" in piece else ""))
+            px, py = report["pixel_centre_fixed"]
+            for edge in piece.get("edges", []) if piece["box_holds"] else []:
+                lines.append(f"       E{edge['edge']} = dx (py - ay) - dy (px - ax) = {edge['dx']} * ({py} - {edge['a'][1]}) - "
+                             f"({edge['dy']}) * ({px} - {edge['a'][0]}) = {edge['value']}; {edge['kind']} edge, inclusive "
+                             f"{int(edge['inclusive'])}: E + inclusive {'> 0, pass' if edge['passes'] else '<= 0, FAIL'}")
+    lines.append("")
+    lines.append("2. depth test (GL_LESS, draw order; the buffer starts at 1.0)")
+    if not report["depth_test"]:
+        lines.append("   no fragment")
+    for test in report["depth_test"]:
+        against = "the cleared buffer" if test["against"] is None else f"face {test['against']['face']}"
+        lines.append(f"   face {test['face']} piece {test['piece']}: depth {test['depth']!r} ({test['depth_bits']}) against "
+                     f"{against} ({test['against_depth']!r}): {'passes' if test['passes'] else 'fails'} ({test['why']})")
+    if report["triangle_id"] < 0:
+        lines += ["", f"empty: {report['reason']}; triangle_id -1, the background colour"]
+        return "\n".join(lines)
+    vertices = report["vertices"]
+    lines += ["", f"3. the winner, face {report['triangle_id']}: vertices {vertices['ids']}"]
+    for name in ("object", "world", "eye", "clip", "ndc", "window"):
+        lines.append(f"   {name:7s}" + "  ".join(_vec(v, 7) for v in vertices[name]))
+    lines.append("   fixed  " + "  ".join(str(tuple(v)) if v else "-" for v in vertices["fixed"]))
+    if vertices["note"]:
+        lines.append(f"   ({vertices['note']})")
+    clipping = report["clipping"]
+    lines.append(f"4. clipping: {clipping['status']}; corners outside: {clipping['outside']}")
+    for cut in clipping["cuts"]:
+        lines.append(f"   plane {cut['name']}: {cut['corners_before']} -> {cut['corners_after']} corners")
+        for new in cut["new_vertices"]:
+            lines.append(f"     edge {new['edge'][0]}->{new['edge'][1]}: distances {tuple(new['distances'])}, base corner "
+                         f"{new['base']}, t = {new['t']!r}: new vertex {_vec(new['position'], 7)}, weights {_vec(new['weights'], 7)}")
+    covering = clipping["covering"]
+    lines.append(f"   covering piece {clipping['covering_piece']} of {len(clipping['pieces'])}: clip "
+                 + "  ".join(_vec(v, 7) for v in covering["clip"]))
+    lines.append("   window " + "  ".join(_vec(v, 9) for v in covering["window"]) + "  fixed "
+                 + "  ".join(str(tuple(v)) for v in covering["fixed"]))
+    culling = report["culling"]
+    lines.append(f"5. culling: signed area {culling['signed_area']} (fixed units^2, doubled): {culling['orientation']}, "
+                 f"{'front' if culling['front_facing'] else 'back'} facing, cull {report['cull']}: kept")
+    lines.append("6. edges at the centre: " + "; ".join(f"E{e['edge']} = {e['value']} ({e['kind']}, inclusive {int(e['inclusive'])})"
+                                                       for e in report["edges"]))
+    barys = report["barycentrics"]
+    lines.append("7. barycentrics")
+    lines += [f"   {f}" for f in barys["screen_formula"] + barys["perspective_formula"] + (barys["face_formula"] or [])]
+    codes = report["depth_codes"]
+    lines.append(f"8. depth: {codes['formula']}")
+    lines.append(f"   Z' = z_e / far = {codes['z_eye']!r} / far = {codes['z_prime']!r}; stored as unorm16 {codes['unorm16']}, "
+                 f"unorm24 {codes['unorm24']} (llvmpipe's float32 product: {codes['unorm24_float32_arithmetic']}), "
+                 f"float32 {codes['float32']}")
+    lighting = report["lighting"]
+    lines.append(f"9. shading ({lighting['shading']})")
+    if "formula" in lighting:
+        lines.append(f"   {lighting['formula']}")
+    if "position" in lighting:
+        lines.append(f"   at {lighting['where']}: P = {_vec(lighting['position'])}, normal {_vec(lighting['normal'])}")
+    for label, terms in ([("", lighting["terms"])] if "terms" in lighting else
+                         [(f"vertex {k}: ", t) for k, t in enumerate(lighting.get("vertices", []))]):
+        lines.append(f"   {label}N = {_vec(terms['N'])}, V = {_vec(terms['V'])}, ambient k_a = {_vec(terms['ambient'])}")
+        for n, light in enumerate(terms["lights"]):
+            mirror = "R" if "R" in light else "H"
+            cosine = "R.V" if "R.V" in light else "N.H"
+            lines.append(f"   {label}light {n} at {_vec(light['position'])}: L = {_vec(light['L'])}, {mirror} = {_vec(light[mirror])}, "
+                         f"N.L = {light['N.L']!r}, {cosine} = {light[cosine]!r}, diffuse {_vec(light['diffuse'])}, "
+                         f"specular {_vec(light['specular'])}")
+        lines.append(f"   {label}colour = k_a + sum c (I_d + I_s) = {_vec(terms['color'])}")
+    lines.append(f"   final colour {_vec(report['color'])} (float32), 8-bit {tuple(report['color_8bit'])}")
+    if "gl" in report:
+        gl = report["gl"]
+        lines += ["", f"OpenGL ({gl['renderer']}): triangle_id {gl['triangle_id']}, depth {gl['depth']!r}, colour "
+                  f"{_vec(gl['color'])}, 8-bit {tuple(gl['color_8bit'])}; same triangle: {gl['same_triangle']}, "
+                  f"depth difference {gl['depth_difference']!r}, colour difference {_vec(gl['color_difference'], 3)}"]
+    return "\n".join(lines)

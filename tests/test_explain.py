@@ -1,0 +1,278 @@
+"""``softraster explain``: agrees with the framebuffer at random pixels of every scene, gives the
+hand-derived numbers on hand-built cases, says why empty pixels are empty, and its JSON has
+the documented keys."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import warnings
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster.cli import main
+from softraster.errors import ParameterError
+from softraster.explain import explain_pixel, format_report, to_json
+from softraster.figures import is_figure_file, load_figure
+from softraster.scene import load_scene
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+SCENES = REPO / "scenes"
+
+#: The keys docs/explain.md documents (with "gl" when --gl is given).
+KEYS = {"format", "pixel", "window_pixel", "size", "shading", "cull", "pixel_centre", "pixel_centre_fixed",
+        "triangle_id", "depth", "color", "color_8bit", "bary", "reason", "candidates", "depth_test", "vertices",
+        "clipping", "culling", "edges", "barycentrics", "depth_codes", "lighting"}
+
+
+def scenes():
+    params = []
+    for path in sorted(SCENES.glob("*.toml")):
+        if is_figure_file(path):
+            panels = load_figure(path, (40, 36)).panels
+            picks = {"fig03_near": [1, 3, 4], "fig04_far": [2], "fig10_monkey_shading": [0, 1, 2],
+                     "fig11_cow_shading": [0, 2]}.get(path.stem, [0])
+            params += [pytest.param(panels[i].scene, id=f"{path.stem}#{i}") for i in picks]
+        else:
+            params.append(pytest.param(load_scene(path).replace(size=(40, 36)), id=path.stem))
+    return params
+
+
+def assert_agrees(report, framebuffer, x, y):
+    assert report["triangle_id"] == framebuffer.triangle_id[y, x]
+    assert np.float32(report["depth"]) == framebuffer.depth[y, x]
+    np.testing.assert_array_equal(np.array(report["color"], np.float32), framebuffer.color[y, x])
+    np.testing.assert_array_equal(np.array(report["bary"], np.float32), framebuffer.bary[y, x])
+    assert report["color_8bit"] == sr.to_unorm8(framebuffer.color[y, x]).tolist()
+
+
+@pytest.mark.parametrize("scene", scenes())
+def test_explain_agrees_with_the_framebuffer_at_random_pixels(scene):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sr.SoftrasterWarning)
+        framebuffer = scene.render()
+    rng = np.random.default_rng(abs(hash(scene.name)) % 2**32)
+    covered, empty = np.argwhere(framebuffer.coverage), np.argwhere(~framebuffer.coverage)
+    picks = [covered[i] for i in rng.choice(len(covered), min(8, len(covered)), replace=False)] if len(covered) else []
+    picks += [empty[i] for i in rng.choice(len(empty), min(3, len(empty)), replace=False)] if len(empty) else []
+    for y, x in picks:
+        report = explain_pixel(scene, (int(x), int(y)))
+        assert_agrees(report, framebuffer, int(x), int(y))
+        assert KEYS <= set(report)
+        json.loads(to_json(report))  # serialisable, no NaN
+        assert f"fb.color[{y}, {x}]" in format_report(report)
+        if report["triangle_id"] >= 0:
+            winner = [t for t in report["depth_test"] if t["passes"]][-1]
+            assert winner["face"] == report["triangle_id"] and report["reason"] == "covered"
+            assert report["lighting"]["color"] == report["color"] or scene.shading in ("depth", "linear_depth")
+
+
+def test_every_scene_file_is_explained():
+    assert {p.id.split("#")[0] for p in scenes()} == {path.stem for path in SCENES.glob("*.toml")}
+
+
+# --------------------------------------------------------------------------- hand-built cases
+
+SIZE = (16, 16)
+#: Camera at the origin looking down -z with a 90 degree FOV: a point (X, Y, -1) lands at window
+#: x = (X + 1) * 8, y = (Y + 1) * 8 (to float32 rounding, far below the 1/256-pixel grid), w = 1.
+CAMERA = sr.Camera(eye=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), fov_y=90.0, near=0.5, far=2.0)
+
+
+def on_plane(window_points, z=-1.0):
+    """World points at depth -z that project onto the given window positions (16 x 16, fov 90)."""
+    return [((wx / 8.0 - 1.0) * -z, (wy / 8.0 - 1.0) * -z, z) for wx, wy in window_points]
+
+
+def explain_window(mesh, column, row, **kwargs):
+    """Explain window pixel (column, row from the bottom) of a 16 x 16 frame."""
+    return explain_pixel(mesh, (column, SIZE[1] - 1 - row), camera=CAMERA, size=SIZE, **kwargs)
+
+
+def test_triangle_with_corners_on_pixel_centres():
+    # corners at the centres of pixels (2, 2), (12, 2), (2, 12): fixed point (512, 512), (3072, 512), (512, 3072)
+    mesh = sr.Mesh(np.array(on_plane([(2.5, 2.5), (12.5, 2.5), (2.5, 12.5)])), np.array([[0, 1, 2]]))
+    report = explain_window(mesh, 5, 4)  # centre (5.5, 4.5) = fixed (1280, 1024)
+    assert report["pixel_centre_fixed"] == [1280, 1024]
+    assert report["vertices"]["fixed"] == [[512, 512], [3072, 512], [512, 3072]]
+    assert report["culling"]["signed_area"] == 2560 * 2560 and report["culling"]["front_facing"]
+    # E_k = dx (p.y - a.y) - dy (p.x - a.x), edge k from v[k+1] to v[k+2], by hand:
+    # E0: a = (3072, 512), (dx, dy) = (-2560, 2560): -2560 * 512 - 2560 * (1280 - 3072) = 3276800
+    # E1: a = (512, 3072), (dx, dy) = (0, -2560): 0 + 2560 * (1280 - 512) = 1966080 (a left edge)
+    # E2: a = (512, 512), (dx, dy) = (2560, 0): 2560 * (1024 - 512) = 1310720 (a bottom edge)
+    assert [e["value"] for e in report["edges"]] == [3276800, 1966080, 1310720]
+    assert [e["inclusive"] for e in report["edges"]] == [False, True, True]
+    assert [e["kind"] for e in report["edges"]] == ["right", "left", "bottom"]
+    # screen barycentrics E_k / area = 0.5, 0.3, 0.2; all w = 1, so the perspective ones are the same
+    np.testing.assert_allclose(report["barycentrics"]["screen"], [0.5, 0.3, 0.2], atol=1e-6)
+    np.testing.assert_allclose(report["barycentrics"]["perspective"], [0.5, 0.3, 0.2], atol=1e-6)
+    np.testing.assert_allclose(report["barycentrics"]["inv_w"], [1.0, 1.0, 1.0], rtol=1e-6)
+    np.testing.assert_allclose(report["bary"], [0.5, 0.3, 0.2], atol=1e-6)
+    # depth: z_ndc = (f + n - 2 f n / w) / (f - n) = (2.5 - 2) / 1.5 = 1/3, window depth (1/3 + 1) / 2 = 2/3
+    assert report["depth"] == pytest.approx(2.0 / 3.0, abs=1e-6)
+    assert report["depth_codes"]["unorm16"] == round(2.0 / 3.0 * 65535)
+    assert report["depth_codes"]["unorm24"] == round(2.0 / 3.0 * (2**24 - 1))
+    assert report["depth_codes"]["z_eye"] == pytest.approx(1.0, rel=1e-6)  # Z' = z_e / far = 1 / 2
+    assert report["depth_codes"]["z_prime"] == pytest.approx(0.5, rel=1e-6)
+    assert report["color"] == pytest.approx([2.0 / 3.0] * 3 + [1.0], abs=1e-6)  # shading "depth": gray = depth
+    # the centre (2.5, 4.5) lies exactly on the left edge x = 2.5: E1 = 0, drawn (inclusive)
+    on_left = explain_window(mesh, 2, 4)
+    assert on_left["edges"][1]["value"] == 0 and on_left["edges"][1]["inclusive"] and on_left["triangle_id"] == 0
+    assert "exactly on edge 1 (a left edge, inclusive)" in on_left["candidates"][0]["pieces"][0]["decision"]
+    # ... and (7.5, 7.5) exactly on the hypotenuse x + y = 15, a right edge: E0 = 0, not drawn
+    on_right = explain_window(mesh, 7, 7)
+    assert on_right["triangle_id"] == -1 and on_right["candidates"][0]["pieces"][0]["edges"][0]["value"] == 0
+    assert on_right["reason"] == "outside the edges of every candidate triangle"
+    assert "E0 = 0 = 0 on a non-inclusive right edge" in on_right["candidates"][0]["pieces"][0]["decision"]
+
+
+@pytest.mark.parametrize("winding", ["ccw", "cw"])
+def test_centre_on_an_edge_shared_by_two_triangles_belongs_to_exactly_one(winding):
+    # a square of pixel centres (2.5 .. 12.5)^2 cut along the diagonal; A below right, B above left.
+    # On the diagonal, A's edge (12.5, 12.5) -> (2.5, 2.5) runs down: a left edge of A, inclusive;
+    # B's edge (2.5, 2.5) -> (12.5, 12.5) runs up: a right edge of B, exclusive. So A owns it.
+    a, b = [(2.5, 2.5), (12.5, 2.5), (12.5, 12.5)], [(2.5, 2.5), (12.5, 12.5), (2.5, 12.5)]
+    if winding == "cw":
+        a, b = a[::-1], b[::-1]
+    mesh = sr.Mesh(np.array(on_plane(a + b)), np.array([[0, 1, 2], [3, 4, 5]]))
+    framebuffer = sr.render(mesh, CAMERA, SIZE, "depth")
+    for k in range(3, 12):
+        report = explain_window(mesh, k, k)  # centre (k + 0.5, k + 0.5) on the diagonal
+        assert report["triangle_id"] == 0 == framebuffer.triangle_id[SIZE[1] - 1 - k, k]
+        by_face = {c["face"]: c["pieces"][0] for c in report["candidates"]}
+        on_a = [e for e in by_face[0]["edges"] if e["value"] == 0]
+        on_b = [e for e in by_face[1]["edges"] if e["value"] == 0]
+        assert len(on_a) == len(on_b) == 1
+        assert on_a[0]["inclusive"] and on_a[0]["kind"] == "left" and by_face[0]["covers"]
+        assert not on_b[0]["inclusive"] and on_b[0]["kind"] == "right" and not by_face[1]["covers"]
+        assert len(report["depth_test"]) == 1  # only one fragment reaches the depth test
+
+
+def test_triangle_cut_by_the_near_plane():
+    # near 1, far 3: z_clip = -2 z_e - 3, w = -z_e. v2 at z_e = -0.5 is in front of the near plane:
+    # its near distance z + w = -2 + 0.5 = -1.5; v0, v1 at z_e = -2 have z + w = 1 + 2 = 3.
+    camera = sr.Camera(eye=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), fov_y=90.0, near=1.0, far=3.0)
+    mesh = sr.Mesh(np.array([(-1.5, -1.5, -2.0), (1.5, -1.5, -2.0), (0.0, 0.2, -0.5)]), np.array([[0, 1, 2]]))
+    framebuffer = sr.render(mesh, camera, SIZE, "phong")
+    row, column = np.argwhere(framebuffer.coverage)[len(np.argwhere(framebuffer.coverage)) // 2]
+    report = explain_pixel(mesh, (int(column), int(row)), camera=camera, size=SIZE, shading="phong")
+    assert_agrees(report, framebuffer, int(column), int(row))
+    clipping = report["clipping"]
+    assert clipping["status"] == "clipped" and clipping["outside"] == [[], [], ["near"]]
+    [cut] = clipping["cuts"]
+    assert cut["name"].startswith("near") and (cut["corners_before"], cut["corners_after"]) == (3, 4)
+    # each new vertex is interpolated from v2, the corner nearer the plane: t = 1.5 / (1.5 + 3) = 1/3 in float32,
+    # giving z_e = -0.5 + (-1.5) / 3 = -1 (on the near plane): clip z = -1, w = 1, exactly in float32
+    assert [v["t"] for v in cut["new_vertices"]] == [float(np.float32(1.5) / np.float32(4.5))] * 2
+    assert sorted(v["distances"] for v in cut["new_vertices"]) == [[-1.5, 3.0], [3.0, -1.5]]
+    for new in cut["new_vertices"]:
+        assert new["position"][2:] == [-1.0, 1.0]
+        assert new["weights"][2] == pytest.approx(2.0 / 3.0, abs=1e-7)  # 1 - t of v2
+    assert len(clipping["pieces"]) == 2
+    assert report["lighting"]["terms"]["lights"][0]["N.L"] is not None
+    # a pixel that only the clipped-away tip covered
+    tip = explain_pixel(mesh, (8, 0), camera=camera, size=SIZE, shading="phong")
+    assert tip["triangle_id"] == -1 == framebuffer.triangle_id[0, 8]
+
+
+def test_reasons_for_empty_pixels():
+    mesh = sr.Mesh(np.array(on_plane([(2.5, 2.5), (12.5, 2.5), (2.5, 12.5)])), np.array([[0, 1, 2]]))
+    assert explain_window(mesh, 14, 1)["reason"] == "no triangle's box holds the pixel centre"
+    assert explain_window(mesh, 11, 11)["reason"] == "outside the edges of every candidate triangle"
+    culled = explain_window(mesh, 5, 4, cull="back")  # counter-clockwise: front facing, culled by "front"
+    assert culled["triangle_id"] == 0
+    culled = explain_window(mesh, 5, 4, cull="front")
+    assert culled["triangle_id"] == -1 and culled["reason"].startswith("culled: face 0")
+    # the near plane moved past the whole triangle (distance 1): clipped away
+    far_camera = CAMERA.replace(near=1.5, far=3.0)
+    away = explain_pixel(mesh, (5, 11), camera=far_camera, size=SIZE)
+    assert away["reason"] == "clipped away: face 0 (outside near)" and away["triangle_id"] == -1
+    for report in (away, explain_window(mesh, 14, 1)):
+        assert report["vertices"] is None and report["lighting"] is None and report["bary"] == [0.0, 0.0, 0.0]
+
+
+def test_depth_ties_are_reported_in_draw_order():
+    triangle = on_plane([(2.5, 2.5), (12.5, 2.5), (2.5, 12.5)])
+    mesh = sr.Mesh(np.array(triangle * 2), np.array([[0, 1, 2], [3, 4, 5]]))
+    report = explain_window(mesh, 5, 4)
+    first, second = report["depth_test"]
+    assert first["passes"] and not second["passes"] and second["tie"]
+    assert second["why"] == "equal depth: the earlier triangle keeps the pixel"
+    assert report["triangle_id"] == 0
+
+
+def test_every_lit_shading_has_its_terms():
+    scene = load_scene(SCENES / "torus_two_lights.toml").replace(size=(48, 48))
+    framebuffer = scene.render()
+    y, x = np.argwhere(framebuffer.coverage)[100]
+    for shading in ("gouraud", "phong", "flat", "normals", "linear_depth"):
+        report = explain_pixel(scene, (int(x), int(y)), shading=shading)
+        assert_agrees(report, scene.replace(shading=shading).render(), int(x), int(y))
+        lighting = report["lighting"]
+        if shading in ("phong", "flat"):
+            assert len(lighting["terms"]["lights"]) == 2
+            light = lighting["terms"]["lights"][0]
+            assert {"L", "R", "N.L", "R.V", "diffuse", "specular"} <= set(light)
+            assert light["diffuse"] == pytest.approx((np.array(scene.material.diffuse) * max(light["N.L"], 0.0)).tolist())
+        if shading == "gouraud":
+            assert len(lighting["vertices"]) == 3
+
+
+def test_icosphere_of_327680_triangles():
+    """Candidates are found vectorised: only a handful of the 327,680 triangles are explained."""
+    scene = sr.primitives.icosphere(7)
+    report = explain_pixel(scene, (256, 256), camera=sr.Camera(eye=(0.0, 0.0, 4.0)), size=(512, 512), shading="phong")
+    assert report["triangle_id"] >= 0 and 1 <= len(report["candidates"]) <= 12
+
+
+def test_bad_pixels_and_arguments_are_refused():
+    mesh = sr.primitives.icosphere(1)
+    for pixel in ("3", "a,b", "1.5,2", (1, 2, 3)):
+        with pytest.raises(ParameterError, match="pixel"):
+            explain_pixel(mesh, pixel, size=(8, 8))
+    with pytest.raises(ParameterError, match=r"X in \[0, 7\]"):
+        explain_pixel(mesh, (8, 0), size=(8, 8))
+    with pytest.raises(ParameterError, match="shading"):
+        explain_pixel(mesh, (1, 1), size=(8, 8), shading="toon")
+    with pytest.raises(ParameterError, match="scene"):
+        explain_pixel("mesh.obj", (1, 1))
+
+
+# --------------------------------------------------------------------------- the command
+
+
+def test_command_prints_the_derivation_and_json(capsys):
+    source = str(SCENES / "fig10_monkey_shading.toml")
+    assert main(["explain", source, "--size", "48x48", "--pixel", "24,24"]) == 0
+    text = capsys.readouterr().out
+    for heading in ("1. candidates", "2. depth test", "3. the winner", "4. clipping", "5. culling", "7. barycentrics",
+                    "8. depth", "9. shading", "N.L"):
+        assert heading in text
+    assert main(["explain", source, "--size", "48x48", "--pixel", "24,24", "--json", "--shading", "flat"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert KEYS <= set(report) and "gl" not in report and report["shading"] == "flat"
+    framebuffer = load_scene(source).replace(size=(48, 48), shading="flat").render()
+    assert_agrees(report, framebuffer, 24, 24)
+
+
+def test_command_refuses_bad_input_in_one_line(capsys):
+    assert main(["explain", "icosphere", "--pixel", "5"]) == 2
+    assert "pixel" in capsys.readouterr().err
+    assert main(["explain", "icosphere", "--size", "8x8", "--pixel", "9,1"]) == 2
+    error = capsys.readouterr().err
+    assert "X in [0, 7]" in error and "Traceback" not in error
+
+
+@pytest.mark.gl
+def test_gl_section_compares_with_opengl(capsys):
+    source = str(SCENES / "fig07_zbuffer.toml")
+    assert main(["explain", source, "--size", "48x48", "--pixel", "24,20", "--json", "--gl"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    gl = report["gl"]
+    assert gl["triangle_id"] == report["triangle_id"] >= 0 and gl["same_triangle"]
+    assert abs(gl["depth_difference"]) < 1e-6 and gl["depth"] == pytest.approx(report["depth"], abs=1e-6)
+    assert max(abs(d) for d in gl["color_difference"]) < 1e-5
+    assert main(["explain", source, "--size", "48x48", "--pixel", "24,20", "--gl"]) == 0
+    assert "OpenGL (" in capsys.readouterr().out
