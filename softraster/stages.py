@@ -7,8 +7,8 @@ functions, in the chain of :mod:`softraster.pipeline`::
 :func:`run_stages` runs that chain once and keeps every intermediate result (a :class:`StageFrame`,
 whose framebuffer is bit-identical to ``sr.render``'s); :func:`stage_pictures` draws them:
 
-1. ``clip``: the mesh in clip space (side view z against w, where the view volume is the wedge
-   -w <= z <= w) and the clipper's output in NDC (x, y in [-1, 1]), with the faces the clipper cut
+1. ``clip``: the mesh in clip space (side view y against w, where the view volume is the wedge
+   |y| <= w between the near plane z = -w and the far plane z = w) and the clipper's output in NDC (x, y in [-1, 1]), with the faces the clipper cut
    (orange) and the faces it removed (red) marked;
 2. ``snap``: a zoomed crop around one pixel of the snapped corners on the 1/256 fixed-point
    grid (dots) beside their unsnapped window positions (crosses), with an inset of the 1/256 grid
@@ -43,7 +43,7 @@ from .framebuffer import Framebuffer
 from .image_io import atomic_write, make_folder, png_bytes
 from .lighting_shaders import resolve_lighting
 from .pipeline import framebuffer_from_fragments, validate_clip_faces, vertex_output
-from .rasterize import edge_functions, inclusive_edges, pixel_bounds, rasterize
+from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
 from .scene import Scene
 from .shading import ShadingContext, get_shader, uses_geometry_stage
 from .triangle_setup import SetupTriangles, setup_triangles, take_triangles
@@ -126,9 +126,9 @@ def edge_centres(triangles: SetupTriangles, size: tuple[int, int]) -> EdgeCentre
     """The pixel centres on an edge of each triangle, by the rasterizer's own edge functions.
 
     Every centre of each triangle's pixel box (:func:`softraster.rasterize.pixel_bounds`) is
-    evaluated with :func:`softraster.rasterize.edge_functions` (which folds the fill rule in) and
-    :func:`softraster.rasterize.inclusive_edges` (to take it out again), in blocks of at most
-    :data:`EDGE_BLOCK` samples.
+    evaluated with the rasterizer's rules :func:`softraster.rasterize.edge_function`,
+    :func:`~softraster.rasterize.inclusive_edges` and :func:`~softraster.rasterize.covers`, in
+    blocks of at most :data:`EDGE_BLOCK` samples.
     """
     width, _ = size
     empty = EdgeCentres(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3), bool), np.zeros(0, bool))
@@ -161,15 +161,18 @@ def edge_centres(triangles: SetupTriangles, size: tuple[int, int]) -> EdgeCentre
         row = first_row[item] + local // width_of
         fixed = take_triangles(triangles.fixed, triangle)
         orientation = triangles.orientation[triangle]
-        origin, _, _ = edge_functions(fixed, orientation, column, row)
-        raw = []
-        for k in range(3):  # edge k runs from v[k + 1] to v[k + 2] (softraster.rasterize)
-            dx = (fixed[:, (k + 2) % 3, 0] - fixed[:, (k + 1) % 3, 0]) * orientation
-            dy = (fixed[:, (k + 2) % 3, 1] - fixed[:, (k + 1) % 3, 1]) * orientation
-            raw.append(origin[k] - inclusive_edges(dx, dy))
-        raw = np.stack(raw, axis=1)  # (n, 3) E_k at the centre, without the fill rule
+        px, py = column << SUBPIXEL_BITS, row << SUBPIXEL_BITS  # the centre in fixed point
+        raw, passes = [], []
+        for k in range(3):  # edge k runs from a = v[k + 1] to b = v[k + 2] (softraster.rasterize)
+            ax, ay = fixed[:, (k + 1) % 3, 0], fixed[:, (k + 1) % 3, 1]
+            dx = (fixed[:, (k + 2) % 3, 0] - ax) * orientation
+            dy = (fixed[:, (k + 2) % 3, 1] - ay) * orientation
+            value = edge_function(ax, ay, dx, dy, px, py)
+            raw.append(value)
+            passes.append(covers(value, inclusive_edges(dx, dy)))
+        raw = np.stack(raw, axis=1)  # (n, 3) E_k at the centre
         on = (raw == 0).any(axis=1) & (raw >= 0).all(axis=1)
-        drawn = (np.stack(origin, axis=1)[on] > 0).all(axis=1)
+        drawn = np.stack(passes, axis=1)[on].all(axis=1)  # the fill rule's decision
         parts.append((row[on] * width + column[on], triangle[on], raw[on] == 0, drawn))
         start = stop
     if not parts:
@@ -308,7 +311,8 @@ def _sample(count: int) -> np.ndarray:
 
 
 def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
-    """The mesh against the view volume: (z, w) clip space and (x, y) NDC. Returns (RGB, caption)."""
+    """The mesh against the view volume: a side view (w, y) of clip space and the clipper's output
+    in NDC (x, y). Returns (RGB, caption)."""
     from matplotlib.collections import PolyCollection
 
     figure = _matplotlib_figure(10.0, 5.0)
@@ -323,20 +327,30 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
         chosen = shown[(status[shown] == code) & finite[faces[shown]].all(axis=1)]
         if chosen.size:
             face_color, edge_color = palette[code]
-            left.add_collection(PolyCollection(clip[faces[chosen]][..., [2, 3]], facecolors=face_color,
+            left.add_collection(PolyCollection(clip[faces[chosen]][..., [3, 1]], facecolors=face_color,
                                                edgecolors=edge_color, linewidths=0.3))
-    w_values = clip[finite, 3]
-    w_top = max(float(np.max(w_values, initial=1.0)), 1e-6) * 1.1
-    w_low = min(float(np.min(w_values, initial=0.0)), 0.0) * 1.1 - 0.02 * w_top
-    left.fill([0, w_top, -w_top], [0, w_top, w_top], color="#4a90d9", alpha=0.12, zorder=0)
-    left.plot([0, w_top], [0, w_top], color="#4a90d9", lw=1)
-    left.plot([0, -w_top], [0, w_top], color="#4a90d9", lw=1)
-    left.axhline(0, color="0.6", lw=0.5)
-    left.text(0.55 * w_top, 0.5 * w_top, "far: z = w", color="#1f5fa0", fontsize=8, ha="left")
-    left.text(-0.55 * w_top, 0.5 * w_top, "near: z = -w", color="#1f5fa0", fontsize=8, ha="right")
-    z_span = max(float(np.max(np.abs(clip[finite, 2]), initial=1.0)), w_top) * 1.05
-    left.set(xlim=(-z_span, z_span), ylim=(w_low, w_top), xlabel="z_clip", ylabel="w_clip",
-             title="clip space, side view (volume: -w <= z <= w)")
+    # where the near (z = -w) and far (z = w) planes cut the w axis, from the projection's z and w rows
+    width, height = frame.size
+    P = frame.scene.camera.projection_matrix(width / height)
+    w_near = P[3, 2] * -P[2, 3] / (P[2, 2] + P[3, 2])
+    w_far = P[3, 2] * -P[2, 3] / (P[2, 2] - P[3, 2])
+    w_values, y_values = clip[finite, 3], clip[finite, 1]
+    w_high = min(max(float(np.max(w_values, initial=w_near)), w_near) * 1.15, w_far * 1.05)
+    w_low = min(float(np.min(w_values, initial=0.0)), 0.0) - 0.05 * w_high
+    volume_end = min(w_far, w_high)
+    left.fill([w_near, volume_end, volume_end, w_near], [-w_near, -volume_end, volume_end, w_near],
+              color="#4a90d9", alpha=0.14, zorder=0)
+    left.plot([0, w_high], [0, w_high], color="#4a90d9", lw=1)
+    left.plot([0, w_high], [0, -w_high], color="#4a90d9", lw=1)
+    left.axvline(w_near, color="#1f5fa0", lw=1.2)
+    if w_far <= w_high:
+        left.axvline(w_far, color="#1f5fa0", lw=1.2)
+    left.text(w_near, 0.02, " near: z = -w", color="#1f5fa0", fontsize=8, transform=left.get_xaxis_transform())
+    left.text(0.98, 0.96, "top: y = w", color="#1f5fa0", fontsize=8, ha="right", va="top", transform=left.transAxes)
+    left.text(0.98, 0.04, "bottom: y = -w", color="#1f5fa0", fontsize=8, ha="right", transform=left.transAxes)
+    y_span = max(float(np.max(np.abs(y_values), initial=1.0)), w_high) * 1.05
+    left.set(xlim=(w_low, w_high), ylim=(-y_span, y_span), xlabel="w_clip (= distance in front of the eye)",
+             ylabel="y_clip", title="clip space, side view: volume |y| <= w, -w <= z <= w")
     left.title.set_fontsize(9)
     pieces = frame.clipped.clip.astype(np.float64)
     ndc = pieces[..., :2] / pieces[..., 3:4]
@@ -358,7 +372,7 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
     cut_pieces = int(piece_flag.sum())
     caption = (f"{faces.shape[0]} faces: {counts[0]} inside the view volume (gray), {counts[1]} cut by a clip "
                f"plane (orange; {cut_pieces} triangles after clipping), {counts[2]} removed (red: wholly outside "
-               f"a plane, clipped to nothing or non-finite). Left: every face in clip space seen from the side; "
+               f"a plane, clipped to nothing or non-finite). Left: every face in clip space seen from the side (w, y); "
                f"right: the clipper's {pieces.shape[0]} output triangles divided by w.")
     if faces.shape[0] > MAX_DRAWN_FACES or pieces.shape[0] > MAX_DRAWN_FACES:
         caption += f" (An even sample of {MAX_DRAWN_FACES} triangles is drawn.)"
@@ -441,9 +455,10 @@ def snap_picture(frame: StageFrame, pixel: tuple[int, int]) -> tuple[np.ndarray,
              xlabel="window x - 1/2 (pixel centres at whole numbers)", ylabel="window y - 1/2 (y up)")
     axes.set_aspect("equal")
     axes.set_title(f"pixel X={x_pixel}, Y={y_pixel} (window i={i}, j={j})", fontsize=9)
+    seen = f"thick orange: face {visible_id}, seen at the pixel" if visible_id >= 0 else "no face is seen at the pixel"
     caption = (f"Snapping: window x, y minus the half-pixel centre offset, rounded to the nearest 1/{unit} pixel "
-               f"(crosses: unsnapped, dots: snapped corners; lines: the snapped edges the rasterizer tests; thick "
-               f"orange: face {visible_id} seen at the pixel). ")
+               f"(crosses: unsnapped, dots: snapped corners; lines: the snapped edges the rasterizer tests; "
+               f"{seen}). ")
     if chosen.size:
         corners_fixed = fixed[chosen].reshape(-1, 2)
         corners_window = (triangles.window[chosen][..., :2].astype(np.float64) - 0.5).reshape(-1, 2) * unit

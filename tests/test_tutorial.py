@@ -1,10 +1,12 @@
 """The tutorial: docs/tutorial.ipynb runs from top to bottom (nbclient, a kernel on this very
-Python)."""
+Python), and docs/tutorial.md's included code is the current source and its images exist."""
 
 from __future__ import annotations
 
 import json
+import os
 import pathlib
+import re
 import sys
 
 import pytest
@@ -54,3 +56,70 @@ def test_notebook_runs(tmp_path, monkeypatch):
     text = "".join(o.get("text", "") for o in outputs)
     assert "same visible faces everywhere: True" in text
     assert "the shared diagonal's centres, drawn once each" in text
+
+
+# --- docs/tutorial.md --------------------------------------------------------------------------
+
+TUTORIAL = DOCS / "tutorial.md"
+INCLUDE = re.compile(r"<!-- include (?P<path>\S+) (?P<name>\w+) -->\n```python\n(?P<code>.*?)```\n<!-- end include -->",
+                     re.S)
+
+
+def _function_source(path: pathlib.Path, name: str) -> str:
+    """The source of top-level function or class ``name`` of ``path``, by the ast (independent of
+    docs/make_tutorial.py)."""
+    import ast
+
+    text = path.read_text(encoding="utf-8")
+    for node in ast.parse(text).body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)) and node.name == name:
+            start = min([node.lineno] + [d.lineno for d in node.decorator_list])
+            return "\n".join(text.splitlines()[start - 1: node.end_lineno]) + "\n"
+    raise AssertionError(f"{path}: no function {name}")
+
+
+def test_tutorial_includes_are_the_current_source():
+    text = TUTORIAL.read_text(encoding="utf-8")
+    includes = list(INCLUDE.finditer(text))
+    assert len(includes) >= 8  # every stage has its code
+    assert text.count("<!-- include ") == len(includes)  # no malformed region
+    for match in includes:
+        path = ROOT / match["path"]
+        assert path.is_file(), match["path"]
+        assert match["code"] == _function_source(path, match["name"]), (
+            f"docs/tutorial.md's copy of {match['path']}:{match['name']} differs from the source: "
+            f"run python docs/make_tutorial.py")
+
+
+def test_tutorial_images_exist():
+    text = TUTORIAL.read_text(encoding="utf-8")
+    links = re.findall(r"!\[[^\]]*\]\(([^)\s]+)\)", text)
+    assert len(links) >= 6
+    for link in links:
+        image = (TUTORIAL.parent / link).resolve()
+        assert image.is_file(), link
+        with open(image, "rb") as stream:
+            assert stream.read(8) == b"\x89PNG\r\n\x1a\n", link
+
+
+RUN = re.compile(r"<!-- run softraster (?P<args>[^\n]*?) -->\n```text\n(?P<output>.*?)```\n<!-- end run -->", re.S)
+
+
+def test_tutorial_command_output_is_current(capsys):
+    """The worked `softraster explain` example is what the command prints now."""
+    import shlex
+
+    from softraster.cli import main
+
+    runs = list(RUN.finditer(TUTORIAL.read_text(encoding="utf-8")))
+    assert any(shlex.split(m["args"])[0] == "explain" for m in runs)
+    here = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        for match in runs:
+            capsys.readouterr()
+            assert main(shlex.split(match["args"])) == 0
+            assert capsys.readouterr().out == match["output"], (
+                f"docs/tutorial.md's output of softraster {match['args']} is stale: run python docs/make_tutorial.py")
+    finally:
+        os.chdir(here)
