@@ -56,6 +56,7 @@ def test_notebook_runs(tmp_path, monkeypatch):
     text = "".join(o.get("text", "") for o in outputs)
     assert "same visible faces everywhere: True" in text
     assert "the shared diagonal's centres, drawn once each" in text
+    assert "reference == engine, bit for bit: True" in text
 
 
 # --- docs/tutorial.md --------------------------------------------------------------------------
