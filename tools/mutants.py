@@ -1,0 +1,410 @@
+"""Plant rule bugs one at a time in a copy of softraster and check that the tests catch each.
+
+    .venv/bin/python tools/mutants.py            # every mutant; a table; exit 1 if one survives
+    .venv/bin/python tools/mutants.py --list     # the mutants and where they go
+    .venv/bin/python tools/mutants.py --show near_plane_removed     # the diff of one mutant
+    .venv/bin/python tools/mutants.py --only snap_floor --only snap_ties_up --keep
+
+How it works (docs/testing.md says the same in prose):
+
+1. The package (softraster/), the tests (tests/), scenes/, docs/, README.md and pyproject.toml are
+   copied once from the working tree into a temporary folder: the *base*. The working tree is
+   never written to (several people share it).
+2. The fast subset (:data:`FAST_SUBSET`) runs once against the base: it must pass, or nothing
+   that follows would mean anything (exit 2).
+3. Each mutant (:data:`MUTANTS`) gets its own copy of the base, with its edits applied. An edit
+   is located by the file, the function it lives in (``"Class.method"``, or ``"<module>"`` for a
+   module-level statement) and an exact piece of source text inside that function, which must
+   occur there exactly ``count`` times: a pattern that is not found (the code moved, or changed)
+   is an error of this tool (exit 2), never a silently skipped mutant. The mutated module must
+   still parse.
+4. pytest runs in the copy (``cwd`` = the copy, ``PYTHONPATH`` = the copy first), so ``import
+   softraster`` finds the mutated package and not the editable install of .venv (its finder comes
+   after the path entries); a plugin (``-p mutant_guard``) checks ``softraster.__file__`` inside
+   the test process and stops the run (exit 2 of this tool) if it is not the copy. The mutant's
+   own tests (``first``) run first, then the rest of the fast subset, with ``-x``: the run stops
+   at the first failure, which is reported as the catching test.
+5. The table: mutant, where, caught or not, by which test, seconds. A surviving mutant makes the
+   exit status 1 (CI fails until a test catches it).
+
+``--jobs 2`` runs two mutants at a time; on the 2-core CI machine it measured no faster than one
+at a time under load (see docs/testing.md), so the default is 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import difflib
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+#: What is copied into the temporary folder (the package, its tests and what they read).
+COPIED = ("softraster", "tests", "scenes", "docs", "README.md", "pyproject.toml")
+
+#: The fast subset of the suite every mutant runs against (after its own ``first`` tests), about
+#: 15 s when nothing fails: everything but the slow files (the 358 GL parity cases, the golden
+#: CLI and interruption tests, the reference pipeline's and the viewer's tests), plus a few GL
+#: parity tests that exercise the rules directly.
+FAST_SUBSET = (
+    "tests/test_ties_gl.py",
+    "tests/test_snapping_exact.py",
+    "tests/test_clip_planes.py",
+    "tests/test_bary_gl.py",
+    "tests/test_golden_guards.py",
+    "tests/test_rasterize.py",
+    "tests/test_clipping.py",
+    "tests/test_transforms.py",
+    "tests/test_lighting.py",
+    "tests/test_pipeline.py",
+    "tests/test_depth.py",
+    "tests/test_depth_gl.py",
+    "tests/test_compare.py",
+    "tests/test_scenes.py",
+    "tests/test_gl_parity.py::test_fill_rule_on_shared_edges_matches_llvmpipe",
+    "tests/test_gl_parity.py::test_llvmpipe_owns_left_and_bottom_edges",
+    "tests/test_gl_parity.py::test_random_clip_space_triangles_match_exactly",
+    "tests/test_gl_parity.py::test_flat_program_depth_is_the_unfused_viewport_of_llvmpipe",
+    "tests/test_gl_parity.py::test_parity[odd_size_257x193-depth-shared]",
+    "tests/test_gl_parity.py::test_parity[near_plane_cuts_sphere-phong-shared]",
+    "tests/test_gl_parity.py::test_parity[floor_through_camera_w0-gouraud-full]",
+)
+
+
+@dataclass(frozen=True)
+class Edit:
+    """Replace ``old`` by ``new`` inside ``function`` of ``path`` (relative to the package copy's
+    root); ``old`` must occur there exactly ``count`` times."""
+
+    path: str
+    function: str
+    old: str
+    new: str
+    count: int = 1
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    bug: str
+    edits: tuple[Edit, ...]
+    first: tuple[str, ...] = field(default=())  # the tests meant to catch it, run before the rest
+
+
+MUTANTS = (
+    Mutant("depth_tie_later_wins", "depth test < becomes <= (the later face wins exact ties)", (
+        Edit("softraster/depth_test.py", "depth_keys", "| (triangle + 1)", "| (0xFFFFFFFE - triangle)"),
+        Edit("softraster/depth_test.py", "depth_test", "(key & 0xFFFFFFFF) - 1", "0xFFFFFFFE - (key & 0xFFFFFFFF)"),
+    ), ("tests/test_ties_gl.py",)),
+    Mutant("fill_rule_bottom_edge", "fill rule: bottom edge dx > 0 becomes dx < 0", (
+        Edit("softraster/rasterize.py", "inclusive_edges", "(dy == 0) & (dx > 0)", "(dy == 0) & (dx < 0)"),
+    ), ("tests/test_snapping_exact.py",)),
+    Mutant("snap_floor", "snapping: rint becomes floor", (
+        Edit("softraster/triangle_setup.py", "snap", "np.rint(shifted)", "np.floor(shifted)"),
+    ), ("tests/test_snapping_exact.py",)),
+    Mutant("snap_ties_up", "snapping: ties round half up, not to even", (
+        Edit("softraster/triangle_setup.py", "snap", "np.rint(shifted)", "np.floor(shifted + np.float32(0.5))"),
+    ), ("tests/test_snapping_exact.py",)),
+    Mutant("subpixel_bits_4", "SUBPIXEL_BITS 8 becomes 4", (
+        Edit("softraster/conventions.py", "<module>", "SUBPIXEL_BITS = 8", "SUBPIXEL_BITS = 4"),
+    ), ("tests/test_snapping_exact.py",)),
+    Mutant("near_plane_removed", "the near-plane clip pass removed", (
+        Edit("softraster/clipping.py", "clip_polygons", "for plane_index in range(len(CLIP_PLANES)):",
+             "for plane_index in (0, 1, 2, 3, 5):"),
+    ), ("tests/test_clip_planes.py",)),
+    Mutant("golden_manifest_in_place", "golden manifest written in place with open(), order kept", (
+        Edit("softraster/golden.py", "generate", "with atomic_write(path) as stream:", 'with open(path, "wb") as stream:'),
+    ), ("tests/test_golden_guards.py",)),
+    Mutant("golden_manifest_in_place_old_removed_first",
+           "golden manifest written in place with open(), old files removed first", (
+        Edit("softraster/golden.py", "generate", "removed = remove_unreferenced(folder, ordered, previous)",
+             "removed = removed_first"),
+        Edit("softraster/golden.py", "generate", "data = manifest_bytes(ordered)",
+             "removed_first = remove_unreferenced(folder, ordered, previous); data = manifest_bytes(ordered)"),
+        Edit("softraster/golden.py", "generate", "with atomic_write(path) as stream:", 'with open(path, "wb") as stream:'),
+    ), ("tests/test_golden_guards.py",)),
+    Mutant("perspective_affine", "perspective-correct interpolation replaced by screen-linear", (
+        Edit("softraster/interpolate.py", "perspective_barycentrics", "weighted = screen_bary * inv_w",
+             "weighted = screen_bary * (inv_w * 0 + 1)"),
+    ), ("tests/test_bary_gl.py",)),
+    Mutant("depth_clamp_removed", "the depth clamp to the depth range removed", (
+        Edit("softraster/interpolate.py", "fragment_depth",
+             "np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]))", "depth"),
+    ), ("tests/test_clip_planes.py",)),
+    Mutant("fma32_unfused", "fma32 rounds twice (a * b + c in float32)", (
+        Edit("softraster/conventions.py", "fma32", "return total.astype(np.float32)",
+             "return (np.asarray(a, np.float32) * np.asarray(b, np.float32) + np.asarray(c, np.float32)).astype(np.float32)"),
+    ), ("tests/test_pipeline.py",)),
+    Mutant("fma32_no_round_to_odd", "fma32 without its round-to-odd fix of double rounding", (
+        Edit("softraster/conventions.py", "fma32", "nudge = (error != 0) & ((t.view(np.int64) & 1) == 0)",
+             "nudge = (error != 0) & False"),
+    ), ("tests/test_pipeline.py",)),
+    Mutant("clip_base_inside", "clip interpolation base: always the inside corner, not the nearer one", (
+        Edit("softraster/clipping.py", "intersection",
+             "base_is_cur = np.where(going_out, -dist_cur < dist_prev, ~(-dist_prev < dist_cur))",
+             "base_is_cur = ~going_out"),
+    ), ("tests/test_gl_parity.py::test_random_clip_space_triangles_match_exactly",)),
+    Mutant("y_flip_removed", "the y-flip of the numpy scatter removed (row 0 at the bottom)", (
+        Edit("softraster/conventions.py", "window_pixels_to_image", "(height - 1 - pixel // width) * width",
+             "(pixel // width) * width"),
+    ), ("tests/test_pipeline.py",)),
+    Mutant("reflect_sign", "lighting: reflect(I, N) = I + 2 (N . I) N", (
+        Edit("softraster/lighting.py", "reflect", "incident[..., c] - twice_cosine * normal[..., c]",
+             "incident[..., c] + twice_cosine * normal[..., c]"),
+    ), ("tests/test_lighting.py",)),
+    Mutant("shininess_halved", "lighting: specular exponent n / 2", (
+        Edit("softraster/lighting.py", "specular", "np.power(np.maximum(cosine, 0.0), material.shininess)",
+             "np.power(np.maximum(cosine, 0.0), material.shininess / 2)"),
+    ), ("tests/test_lighting.py",)),
+    Mutant("diffuse_no_max", "lighting: |N . L| instead of max(N . L, 0)", (
+        Edit("softraster/lighting.py", "diffuse", "np.maximum(dot(normal, light_dir), 0.0)",
+             "np.abs(dot(normal, light_dir))"),
+    ), ("tests/test_lighting.py",)),
+    Mutant("specular_no_max", "lighting: |R . V|^n instead of max(R . V, 0)^n", (
+        Edit("softraster/lighting.py", "specular", "np.maximum(cosine, 0.0)", "np.abs(cosine)"),
+    ), ("tests/test_lighting.py",)),
+    Mutant("linearize_window_depth", "depth linearization with the window depth as z_ndc (no 2 d - 1)", (
+        Edit("softraster/depth.py", "linearize", "z_n = dtype.type(2) * z - dtype.type(1)", "z_n = z"),
+    ), ("tests/test_depth.py",)),
+)
+
+GUARD_PLUGIN = '''"""Loaded by tools/mutants.py (pytest -p mutant_guard): the tests must import the mutated copy."""
+import os
+
+import pytest
+
+
+def pytest_configure(config):
+    import softraster
+
+    expected = os.environ["MUTANT_PACKAGE"]
+    actual = os.path.dirname(os.path.abspath(softraster.__file__))
+    if actual != expected:
+        raise pytest.UsageError(f"mutant_guard: softraster imported from {actual}, not the copy {expected}")
+'''
+
+
+class ToolError(Exception):
+    """A problem of the tool or of its inputs (a pattern not found, a failing baseline): exit 2."""
+
+
+def _function_spans(tree: ast.Module) -> dict[str, tuple[int, int]]:
+    """Qualified name -> (first line, last line) (1-based, inclusive) of every function."""
+    spans = {}
+
+    def visit(node, prefix):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                name = prefix + child.name
+                spans.setdefault(name, (child.lineno, child.end_lineno))
+                visit(child, name + ".")
+            elif isinstance(child, ast.ClassDef):
+                visit(child, prefix + child.name + ".")
+
+    visit(tree, "")
+    return spans
+
+
+def _module_level_spans(tree: ast.Module) -> list[tuple[int, int]]:
+    return [(node.lineno, node.end_lineno) for node in tree.body
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))]
+
+
+def apply_edit(source: str, edit: Edit) -> str:
+    """``source`` with ``edit`` applied inside its function; ToolError if it cannot be located."""
+    where = f"{edit.path}: {edit.function}"
+    tree = ast.parse(source)
+    lines = source.splitlines(keepends=True)
+    if edit.function == "<module>":
+        spans = _module_level_spans(tree)
+    else:
+        found = _function_spans(tree).get(edit.function)
+        if found is None:
+            raise ToolError(f"{where}: no such function (it moved or was renamed: update tools/mutants.py)")
+        spans = [found]
+    hits = []  # (line index of the span start, span text) of each span holding the pattern
+    for first, last in spans:
+        text = "".join(lines[first - 1:last])
+        hits += [(first, last, text)] * text.count(edit.old)
+    if len(hits) != edit.count:
+        raise ToolError(f"{where}: the pattern {edit.old!r} occurs {len(hits)} times there, expected {edit.count} "
+                        f"(the code moved or changed: update tools/mutants.py)")
+    first, last, text = hits[0]
+    mutated_text = text.replace(edit.old, edit.new)
+    mutated = "".join(lines[:first - 1]) + mutated_text + "".join(lines[last:])
+    try:
+        ast.parse(mutated)
+    except SyntaxError as error:
+        raise ToolError(f"{where}: the mutated source does not parse ({error})") from None
+    return mutated
+
+
+def mutated_sources(root: Path, mutant: Mutant) -> dict[str, tuple[str, str]]:
+    """{path: (original, mutated)} of the files ``mutant`` changes, read from ``root``."""
+    sources: dict[str, tuple[str, str]] = {}
+    for edit in mutant.edits:
+        path = root / edit.path
+        if not path.is_file():
+            raise ToolError(f"{edit.path}: no such file (for mutant {mutant.name})")
+        original, current = sources.get(edit.path, (path.read_text(),) * 2)
+        sources[edit.path] = (original, apply_edit(current, edit))
+    return sources
+
+
+def make_base(folder: Path) -> Path:
+    base = folder / "base"
+    base.mkdir()
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", ".pytest_cache", ".hypothesis")
+    for name in COPIED:
+        source = REPO / name
+        if source.is_dir():
+            shutil.copytree(source, base / name, ignore=ignore)
+        elif source.is_file():
+            shutil.copy2(source, base / name)
+    (base / "mutant_guard.py").write_text(GUARD_PLUGIN)
+    shared = REPO.parent / "shared"  # the meshes and the report, found beside the checkout: beside the copies too
+    if shared.is_dir() and not (folder / "shared").exists():
+        (folder / "shared").symlink_to(shared, target_is_directory=True)
+    return base
+
+
+def environment(copy: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(copy) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["MUTANT_PACKAGE"] = str(copy / "softraster")
+    env.setdefault("CI", "true")
+    meshes = REPO.parent / "shared" / "meshes"
+    if not env.get("SOFTRASTER_MESH_PATH") and meshes.is_dir():
+        env["SOFTRASTER_MESH_PATH"] = str(meshes)
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    return env
+
+
+FAILED_LINE = re.compile(r"^(FAILED|ERROR) (\S+)", re.MULTILINE)
+
+
+def run_tests(copy: Path, tests: list[str], stop_at_first: bool = True) -> tuple[int, list[str], str, float]:
+    """pytest on ``tests`` in ``copy``: (exit code, failed test ids, output, seconds)."""
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "mutant_guard",
+               "-o", "addopts=", "-rfE", "--tb=line", *(["-x"] if stop_at_first else []), *tests]
+    start = time.monotonic()
+    result = subprocess.run(command, cwd=copy, env=environment(copy), capture_output=True, text=True)
+    output = result.stdout + result.stderr
+    return result.returncode, [m.group(2) for m in FAILED_LINE.finditer(output)], output, time.monotonic() - start
+
+
+def order(mutant: Mutant) -> list[str]:
+    return list(mutant.first) + [test for test in FAST_SUBSET if test not in mutant.first]
+
+
+@dataclass
+class Outcome:
+    mutant: Mutant
+    caught: bool
+    by: str
+    seconds: float
+    output: str
+
+
+def run_mutant(base: Path, folder: Path, mutant: Mutant, keep: bool) -> Outcome:
+    copy = folder / mutant.name
+    shutil.copytree(base, copy)
+    try:
+        for path, (_, mutated) in mutated_sources(copy, mutant).items():
+            (copy / path).write_text(mutated)
+        code, failed, output, seconds = run_tests(copy, order(mutant))
+        if code == 1 and failed:
+            return Outcome(mutant, True, failed[0], seconds, output)
+        if code == 0:
+            return Outcome(mutant, False, "-", seconds, output)
+        raise ToolError(f"mutant {mutant.name}: pytest exited {code} without a failed test:\n{output[-3000:]}")
+    finally:
+        if not keep:
+            shutil.rmtree(copy, ignore_errors=True)
+
+
+def table(outcomes: list[Outcome]) -> str:
+    rows = [("mutant", "bug", "where", "caught", "by", "s")]
+    for outcome in outcomes:
+        where = ", ".join(sorted({f"{Path(e.path).name}:{e.function}" for e in outcome.mutant.edits}))
+        rows.append((outcome.mutant.name, outcome.mutant.bug, where, "yes" if outcome.caught else "NO",
+                     outcome.by, f"{outcome.seconds:.1f}"))
+    widths = [max(len(row[k]) for row in rows) for k in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(width) for cell, width in zip(row, widths)).rstrip() for row in rows]
+    lines.insert(1, "  ".join("-" * width for width in widths))
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--list", action="store_true", help="list the mutants and where they go")
+    parser.add_argument("--show", metavar="NAME", help="print the diff of one mutant against the working tree")
+    parser.add_argument("--only", metavar="NAME", action="append", help="run only these mutants (repeatable)")
+    parser.add_argument("--jobs", type=int, default=1, help="mutants at a time (default 1)")
+    parser.add_argument("--keep", action="store_true", help="keep the temporary copies (their paths are printed)")
+    parser.add_argument("--no-baseline", action="store_true", help="skip the run of the fast subset without a mutant")
+    args = parser.parse_args(argv)
+    names = {mutant.name for mutant in MUTANTS}
+    try:
+        unknown = sorted(set(args.only or ()) - names) + ([args.show] if args.show and args.show not in names else [])
+        if unknown:
+            raise ToolError(f"unknown mutant(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}")
+        if args.list:
+            for mutant in MUTANTS:
+                where = "; ".join(f"{e.path}:{e.function}" for e in mutant.edits)
+                print(f"{mutant.name:44s} {mutant.bug}  [{where}]")
+            return 0
+        for mutant in MUTANTS:  # every pattern located before anything runs: a moved one fails at once
+            mutated_sources(REPO, mutant)
+        if args.show:
+            mutant = next(m for m in MUTANTS if m.name == args.show)
+            for path, (original, mutated) in mutated_sources(REPO, mutant).items():
+                sys.stdout.writelines(difflib.unified_diff(original.splitlines(True), mutated.splitlines(True),
+                                                           f"a/{path}", f"b/{path}"))
+            return 0
+        selected = [mutant for mutant in MUTANTS if not args.only or mutant.name in args.only]
+        folder = Path(tempfile.mkdtemp(prefix="softraster-mutants-"))
+        started = time.monotonic()
+        try:
+            base = make_base(folder)
+            if not args.no_baseline:
+                code, failed, output, seconds = run_tests(base, list(FAST_SUBSET), stop_at_first=False)
+                if code != 0:
+                    raise ToolError(f"the fast subset fails WITHOUT a mutant (exit {code}; {failed[:5]}): fix that "
+                                    f"first\n{output[-3000:]}")
+                print(f"baseline: the fast subset passes without a mutant ({seconds:.1f} s)", flush=True)
+            with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+                futures = [pool.submit(run_mutant, base, folder, mutant, args.keep) for mutant in selected]
+                outcomes = []
+                for future in futures:
+                    outcome = future.result()
+                    outcomes.append(outcome)
+                    print(f"  {outcome.mutant.name}: {'caught by ' + outcome.by if outcome.caught else 'SURVIVED'} "
+                          f"({outcome.seconds:.1f} s)", flush=True)
+        finally:
+            if args.keep:
+                print(f"copies kept in {folder}")
+            else:
+                shutil.rmtree(folder, ignore_errors=True)
+    except ToolError as error:
+        print(f"mutants: error: {error}", file=sys.stderr)
+        return 2
+    print()
+    print(table(outcomes))
+    survived = [outcome.mutant.name for outcome in outcomes if not outcome.caught]
+    print(f"\n{len(outcomes) - len(survived)} of {len(outcomes)} mutants caught in {time.monotonic() - started:.0f} s"
+          + (f"; SURVIVED: {', '.join(survived)} (add a test that catches each)" if survived else ""))
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
