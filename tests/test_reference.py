@@ -160,6 +160,58 @@ def test_nan_vertices_are_dropped_and_counted_by_both():
     assert_identical(*render_both(mesh, sr.Camera(eye=(0.0, 0.0, 3.0)), (24, 24), "phong"))
 
 
+# --------------------------------------------------------------------------- clip space directly
+
+
+def assert_same_visibility(clip, faces, size, cull="none", viewport_fma=True):
+    """The reference stages 2-6 (and 5's barycentrics) against sr.rasterize_clip, from clip coordinates."""
+    from softraster.reference.interpolate import barycentrics
+    from softraster.reference.pipeline import visibility
+
+    fragments, stats = sr.rasterize_clip(clip, faces, size, cull, viewport_fma)
+    buffer, kept, _ = visibility(np.asarray(clip, np.float32), np.asarray(faces), size, cull, viewport_fma)
+    assert len(kept) == stats["triangles_rasterized"]
+    pixel = np.flatnonzero(buffer.triangle >= 0)
+    np.testing.assert_array_equal(pixel, fragments.pixel)
+    face = np.array([kept[t].face for t in buffer.triangle[pixel]], np.int64)
+    np.testing.assert_array_equal(face, fragments.face)
+    assert buffer.depth[pixel].tobytes() == fragments.depth.tobytes()
+    width = size[0]
+    bary = np.array([barycentrics(kept[buffer.triangle[p]], int(p % width), int(p // width))["face"] for p in pixel])
+    assert bary.reshape(-1, 3).tobytes() == fragments.bary.reshape(-1, 3).tobytes()
+    return fragments
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_clip_space_triangles(seed):
+    """As test_gl_parity's: w in [-0.5, 2], many crossing the near plane, w = 0 and the sides."""
+    rng = np.random.default_rng(seed)
+    count, size = 40, (61, 45)
+    w = rng.uniform(-0.5, 2.0, size=(count * 3, 1))
+    xyz = rng.uniform(-1.6, 1.6, size=(count * 3, 3)) * np.abs(w)
+    xyz[::7] *= 4.0
+    clip = np.concatenate([xyz, w], axis=1).astype(np.float32)
+    clip[5] = (0.0, 0.0, 0.0, 0.0)  # a corner at the origin of clip space (w = 0 on every plane)
+    fragments = assert_same_visibility(clip, np.arange(count * 3).reshape(count, 3), size,
+                                       ("none", "back", "front")[seed], viewport_fma=seed != 1)
+    assert fragments.count > 200
+
+
+def test_minute_clip_coordinates_drop_the_far_corner_pieces_in_both():
+    """test_gl_parity's case: the float32 clipper makes a corner 1e8 pixels away (usable_corners)."""
+    clip = np.array([[-9.315240458818153e-05, -3.9861413824837655e-05, 8.834190521156415e-05, 8.75156038091518e-05],
+                     [-3.5189084719028374e-12, -5.115794073085045e-12, -5.542444107831113e-12, 6.225995847347621e-12],
+                     [-1.539034211201659e-27, 3.1662213174458326e-27, -2.61595713228015e-27, 1.1649382084264795e-27]],
+                    np.float32)
+    from softraster.reference.clipping import clip_triangle
+    from softraster.reference.setup import setup_triangle
+
+    clipped = clip_triangle(clip)
+    dropped = [setup_triangle(0, piece, True, (64, 64), "none", True).dropped for piece in clipped.pieces]
+    assert "far corner" in dropped and None in dropped
+    assert assert_same_visibility(clip, np.array([[0, 1, 2]]), (64, 64)).count > 0
+
+
 # --------------------------------------------------------------------------- triangle soups
 
 

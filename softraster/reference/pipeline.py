@@ -1,6 +1,6 @@
 """``render``: the reference pipeline, the loops that tie the stages together.
 
-    for each face, in order (draw order):
+    for each face, in order (draw order):                 visibility()
         clip it against the view volume               clipping.clip_triangle
         for each piece (one, or the clipped fan):
             set it up: divide, viewport, snap, cull   setup.setup_triangle
@@ -48,13 +48,37 @@ def background_color(background) -> np.ndarray:
     return color
 
 
-def triangles(mesh: Mesh, clip: np.ndarray, size, cull: str, viewport_fma: bool):
-    """Stages 2 and 3 for every face, in draw order: yields (face, ClippedTriangle, [Triangle])
-    with every piece's set-up Triangle (dropped ones included, with their reason)."""
-    for face, corners in enumerate(mesh.faces):
+def triangles(faces: np.ndarray, clip: np.ndarray, size, cull: str, viewport_fma: bool):
+    """Stages 2 and 3 for every face (F, 3) of clip coordinates (V, 4) float32, in draw order:
+    yields (face, ClippedTriangle, [Triangle]) with every piece's set-up Triangle (dropped ones
+    included, with their reason)."""
+    for face, corners in enumerate(faces):
         clipped = clip_triangle(clip[corners])                                   # stage 2
         yield face, clipped, [setup_triangle(face, piece, clipped.status == "clipped", size, cull, viewport_fma)
                               for piece in clipped.pieces]                       # stage 3
+
+
+def visibility(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none", viewport_fma: bool = True):
+    """Stages 2 to 6 from clip coordinates (V, 4) float32 and faces (F, 3) int64 (the reference
+    twin of :func:`softraster.pipeline.rasterize_clip`). Returns (DepthBuffer, the Triangles
+    drawn, in draw order (``buffer.triangle`` indexes this list), the count of faces dropped
+    for a non-finite corner)."""
+    width, height = size
+    buffer = DepthBuffer(width * height)
+    kept, dropped_nonfinite = [], 0
+    for face, clipped, pieces in triangles(faces, clip, size, cull, viewport_fma):
+        dropped_nonfinite += clipped.status == "non-finite"
+        for triangle in pieces:
+            if triangle.dropped:                                                 # far corner, zero area, culled
+                continue
+            triangle.index = len(kept)
+            kept.append(triangle)
+            pixels = covered_pixels(triangle, size)                              # stage 4
+            if not pixels:
+                continue
+            for (column, row), depth in zip(pixels, depths(triangle, pixels)):   # stage 5: depth
+                buffer.test(row * width + column, depth, triangle.index)         # stage 6
+    return buffer, kept, dropped_nonfinite
 
 
 def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cull: str = "none",
@@ -78,21 +102,8 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
     width, height = size
 
     vertices = transform_vertices(mesh, camera, size, model)                     # stage 1
-    buffer = DepthBuffer(width * height)
-    kept = []                                                                    # the triangles drawn
-    dropped_nonfinite = 0
-    for face, clipped, pieces in triangles(mesh, vertices.clip, size, cull, not uses_geometry_stage(shading)):
-        dropped_nonfinite += clipped.status == "non-finite"
-        for triangle in pieces:
-            if triangle.dropped:                                                 # far corner, zero area, culled
-                continue
-            triangle.index = len(kept)
-            kept.append(triangle)
-            pixels = covered_pixels(triangle, size)                              # stage 4
-            if not pixels:
-                continue
-            for (column, row), depth in zip(pixels, depths(triangle, pixels)):   # stage 5: depth
-                buffer.test(row * width + column, depth, triangle.index)         # stage 6
+    buffer, kept, dropped_nonfinite = visibility(vertices.clip, mesh.faces, size, cull,
+                                                 not uses_geometry_stage(shading))   # stages 2 to 6
     warn_dropped_nonfinite(mesh.name, dropped_nonfinite)
 
     image = np.empty((height * width, 4), np.float32)

@@ -78,8 +78,9 @@ def setup_triangle(face: int, corners: list, piece: bool, size, cull: str, viewp
     usable = usable_corners(window)                                 # within 2^21 pixels and finite
     fixed = snap(np.where(usable[:, None], window[:, :2], np.float32(0)))   # (3, 2) int64, 1/256 pixel
     area = int(signed_area(fixed[None])[0])                         # twice the signed area, exact
-    triangle = Triangle(face, piece, clip, weights, fused, window, fixed, area,
-                        int(orientation(np.array([area]))[0]), 1.0 / clip[:, 3].astype(np.float64))        # 1 / w of each corner
+    with np.errstate(divide="ignore"):                              # (w = 0 only in dropped triangles)
+        inv_w = 1.0 / clip[:, 3].astype(np.float64)                 # 1 / w of each corner
+    triangle = Triangle(face, piece, clip, weights, fused, window, fixed, area, int(orientation(np.array([area]))[0]), inv_w)
     if not usable.all():
         triangle.dropped = "far corner"                             # (or w = 0: not finite)
     elif area == 0:
