@@ -28,6 +28,7 @@ integer :attr:`Stage.scale`); :attr:`Stage.box` says where in the captioned pict
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,7 @@ from .clipping import ClippedTriangles, clip_triangles
 from .conventions import SUBPIXEL_BITS, window_pixels_to_image
 from .depth import linearize
 from .depth_test import Visible, depth_test
-from .errors import ParameterError, SoftrasterError
+from .errors import ParameterError, SoftrasterError, SoftrasterWarning, warn_dropped_nonfinite
 from .figures import contact_sheet, panel_image
 from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
@@ -203,6 +204,9 @@ def run_stages(scene: Scene) -> StageFrame:
             "fragments_tested": visible.fragments_tested}
     framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), scene.background, info,
                                              shade_name="shading")
+    warn_dropped_nonfinite(mesh.name, clipped.dropped_nonfinite)  # what sr.render warns about, the same way
+    for message in context.warnings():
+        warnings.warn(message, SoftrasterWarning, stacklevel=2)
     return StageFrame(scene=scene, vertices=vertices, clipped=clipped, triangles=triangles, chunks=chunks,
                       visible=visible, fragments=fragments, framebuffer=framebuffer,
                       edge_centres=edge_centres(triangles, size))

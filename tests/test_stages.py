@@ -215,3 +215,15 @@ def test_framebuffer_repr_png_is_the_colour_as_saved():
     with Image.open(io.BytesIO(data)) as image:
         assert image.mode == "RGBA" and image.size == (37, 23)
         np.testing.assert_array_equal(np.asarray(image), sr.to_unorm8(fb.color))
+
+
+def test_nonfinite_vertices_warn_as_render_does():
+    positions = np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0], [0, 1, 0]], dtype=np.float64)
+    mesh = Mesh(positions=positions, faces=np.array([[0, 1, 2], [0, 1, 3]]), name="holey")
+    scene = Scene(mesh=mesh, mesh_spec=MeshSpec(builtin="holey"), size=(24, 24), name="holey")
+    with pytest.warns(sr.SoftrasterWarning, match="holey.*1 triangle"):
+        frame = S.run_stages(scene)
+    with pytest.warns(sr.SoftrasterWarning):
+        expected = scene.render()
+    np.testing.assert_array_equal(frame.framebuffer.triangle_id, expected.triangle_id)
+    assert (frame.framebuffer.triangle_id >= 0).any()
