@@ -1,6 +1,13 @@
 """The ``softraster`` command. Each subcommand lives in softraster/commands/<name>.py and
 provides ``add_parser(subparsers)``; errors of the softraster hierarchy print one line and
-exit with status 2."""
+exit with status 2.
+
+The conventions every subcommand inherits from here (its parser is a :class:`Parser`, made by
+``subparsers.add_parser``): one help style (:class:`HelpFormatter`: a default is shown only
+where there is one and the help does not state it), one prefix for errors and warnings naming
+the whole subcommand (``softraster golden generate: error: ...``, :func:`command_name`), and
+warnings as one line without a source line (:func:`format_warning`).
+"""
 
 from __future__ import annotations
 
@@ -8,15 +15,62 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 
-from .errors import SoftrasterError
+from .errors import SoftrasterError, SoftrasterWarning
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ("render", "depth", "figures", "demo", "golden", "compare", "stages", "view", "explain")
+COMMANDS = ("render", "depth", "figures", "demo", "golden", "compare", "meshes", "stages", "view", "explain")
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Help with the defaults that mean something: ``(default: X)`` is added to an option's help
+    unless its default is None, False or empty, or the help already speaks of its default."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if ("default" in text.lower() or not action.option_strings or default is argparse.SUPPRESS
+                or default is None or default is False or default == [] or default == ""):
+            return text
+        shown = " ".join(str(v) for v in default) if isinstance(default, (list, tuple)) else "%(default)s"
+        return f"{text} (default: {shown})"
+
+
+class Parser(argparse.ArgumentParser):
+    """The parser of softraster and of each subcommand: :class:`HelpFormatter` always (a
+    subcommand's own formatter_class is replaced, so all help reads alike), and the innermost
+    subcommand's prog recorded as ``command_prog`` for :func:`command_name`."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs["formatter_class"] = HelpFormatter
+        super().__init__(*args, **kwargs)
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        if getattr(namespace, "command_prog", None) is None:  # the innermost parser finishes first
+            namespace.command_prog = self.prog
+        return namespace, extras
+
+
+def command_name(arguments: argparse.Namespace) -> str:
+    """The whole subcommand, as errors and warnings name it: 'softraster golden generate'."""
+    return getattr(arguments, "command_prog", None) or f"softraster {getattr(arguments, 'command', '')}".strip()
+
+
+def format_warning(prefix: str):
+    """A ``warnings.formatwarning`` that writes '<prefix>: warning: <message>' (and the category
+    for warnings not of softraster's), without Python's source line."""
+
+    def formatted(message, category, filename, lineno, line=None):
+        kind = "" if issubclass(category, SoftrasterWarning) else f" ({category.__name__})"
+        return f"{prefix}: warning: {message}{kind}\n"
+
+    return formatted
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="softraster",
         description="A pure-numpy reference rasterizer that computes what OpenGL computes.",
     )
@@ -33,17 +87,22 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     arguments = parser.parse_args(argv)
+    prefix = command_name(arguments)
+    previous_format = warnings.formatwarning
+    warnings.formatwarning = format_warning(prefix)
     try:
         return int(arguments.func(arguments) or 0)
     except SoftrasterError as error:
-        print(f"softraster {arguments.command}: error: {error}", file=sys.stderr)
+        print(f"{prefix}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"softraster {arguments.command}: interrupted", file=sys.stderr)
+        print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # output piped into a command that stopped reading (| head)
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
         return 141
+    finally:
+        warnings.formatwarning = previous_format
 
 
 if __name__ == "__main__":  # pragma: no cover

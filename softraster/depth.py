@@ -144,12 +144,17 @@ def depth_coefficients(near: float, far: float) -> tuple[float, float]:
 def window_depth(distance, near: float, far: float):
     """Window depth in [0, 1] of points at ``distance`` (= -z_eye) from the eye.
 
-    Computed the way GL does: z_ndc = z_clip / w_clip, then (z_ndc + 1) / 2.
+    float32 input is computed the way a float32 GL pipeline does: z_ndc = z_clip / w_clip, then
+    (z_ndc + 1) / 2 (so 5.96e-08, not 0, at the near plane). float64 input uses the closed form
+    f (d - n) / (d (f - n)) of the same function, which is exactly 0 at d = n and exactly 1 at
+    d = f (the GL form gives -1.11e-16 at the near plane) and has no cancellation near n.
     distance: scalar or array (> 0); returns the same shape, float64 (or float32 for float32 input).
     """
     n, f = _planes(near, far)
     d, dtype = _array("distance", distance, positive=True)
     n, f = dtype.type(n), dtype.type(f)
+    if dtype == np.float64:
+        return f * (d - n) / (d * (f - n))
     z_ndc = (f + n) / (f - n) - dtype.type(2) * n * f / ((f - n) * d)
     return (z_ndc + dtype.type(1)) / dtype.type(2)
 

@@ -58,7 +58,7 @@ from .errors import GLUnavailableError, GoldenError, OutputError, ParameterError
 from .errors import SoftrasterWarning
 from .figures import list_scene_files, slug
 from .framebuffer import Framebuffer
-from .image_io import atomic_write, make_folder, png_bytes, read_png, save_png, to_unorm8
+from .image_io import ZIP_DATE_TIME, atomic_write, make_folder, npz_bytes, png_bytes, read_png, save_png, to_unorm8  # noqa: F401
 from .scene import Scene, file_digest
 
 # heat_map, json_ready, slug, COVERAGE_MISMATCH_COLOR and MAX_PIXELS_IN_JSON are defined once, in
@@ -72,8 +72,6 @@ MANIFEST_FORMAT = "softraster-golden"
 FORMAT_VERSION = 1
 #: The manifest format versions this softraster reads.
 READABLE_FORMAT_VERSIONS = (1,)
-#: The date of every entry of the .npz zip archives (the earliest a zip can hold).
-ZIP_DATE_TIME = (1980, 1, 1, 0, 0, 0)
 #: The arrays of a golden .npz, in this order.
 ARRAY_NAMES = ("color", "depth", "triangle_id", "bary")
 #: Hex digits of the content hash in an output file name.
@@ -128,26 +126,6 @@ def sha256_bytes(data: bytes) -> str:
 
 
 # --- deterministic files -----------------------------------------------------------------------
-
-
-def npz_bytes(arrays: dict) -> bytes:
-    """An ``.npz`` (what np.load reads) of ``arrays`` {name: array}, byte for byte deterministic.
-
-    np.savez takes each entry's date from the zipfile module, which is 1980-01-01 only in some
-    Python / numpy versions and the current time in others; here every entry has
-    :data:`ZIP_DATE_TIME`, fixed permissions and deflate level 6, in the order given.
-    """
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, mode="w", compression=zipfile.ZIP_DEFLATED, compresslevel=6) as archive:
-        for name, array in arrays.items():
-            info = zipfile.ZipInfo(f"{name}.npy", date_time=ZIP_DATE_TIME)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.create_system = 3  # unix
-            info.external_attr = 0o644 << 16
-            payload = io.BytesIO()
-            np.lib.format.write_array(payload, np.ascontiguousarray(array), allow_pickle=False)
-            archive.writestr(info, payload.getvalue(), compress_type=zipfile.ZIP_DEFLATED, compresslevel=6)
-    return buffer.getvalue()
 
 
 def load_arrays(path) -> dict[str, np.ndarray]:
@@ -520,6 +498,10 @@ def read_manifest(folder) -> dict:
     GoldenError: no manifest, unreadable, not JSON, not a golden manifest, an incompatible
     format version (saying which softraster made it), or a malformed scene entry.
     """
+    given = os.fspath(folder)
+    if os.path.isfile(given) and os.path.basename(given) != MANIFEST_NAME:
+        raise GoldenError(f"{given}: a file, not a golden folder (a folder holding {MANIFEST_NAME}) nor its "
+                          f"{MANIFEST_NAME}")
     path = manifest_path(folder)
     where = os.path.dirname(path) or "."
     try:
@@ -530,6 +512,8 @@ def read_manifest(folder) -> dict:
             raise GoldenError(f"{where}: no such golden folder") from None
         raise GoldenError(f"{where}: no {MANIFEST_NAME}: not a golden folder (make one with "
                           f"'softraster golden generate SCENES --out {where}')") from None
+    except NotADirectoryError:
+        raise GoldenError(f"{where}: a file, not a golden folder") from None
     except OSError as error:
         raise GoldenError(f"{path}: cannot be read ({error.strerror})") from None
     try:
@@ -837,6 +821,8 @@ def load_scenes(files) -> list[tuple[str, str, Scene, str | None]]:
             problems.append(str(error))
         except OSError as error:
             problems.append(f"{path}: cannot be read ({error.strerror})")
+    if len(problems) == 1:
+        raise SceneError(problems[0])
     if problems:
         raise SceneError(f"{len(problems)} scene(s) cannot be loaded:\n  " + "\n  ".join(problems))
     by_name = {}
@@ -848,6 +834,56 @@ def load_scenes(files) -> list[tuple[str, str, Scene, str | None]]:
     return loaded
 
 
+def _new_folders(path: str) -> list[str]:
+    """The folders that creating ``path`` (with its parents) would create, deepest first."""
+    created, current = [], os.path.abspath(path)
+    while not os.path.exists(current):
+        created.append(current)
+        parent = os.path.dirname(current)
+        if parent == current:
+            break
+        current = parent
+    return created
+
+
+def remove_new_folders(created: list[str]) -> None:
+    """Undo the folders a failed run created (deepest first): each one is emptied of what this
+    module writes (content-addressed outputs, temporary files; never a manifest or anyone else's
+    file) and removed if that leaves it empty; a folder that still holds something stays."""
+    for folder in created:
+        if not os.path.isdir(folder) or os.path.exists(os.path.join(folder, MANIFEST_NAME)):
+            return
+        for name in os.listdir(folder):
+            path = os.path.join(folder, name)
+            if os.path.isfile(path) and not os.path.islink(path) and (
+                    TEMP_PATTERN.match(name) or _content_addressed(path, name)):
+                with contextlib.suppress(OSError):
+                    os.unlink(path)
+        try:
+            os.rmdir(folder)
+        except OSError:  # not empty: someone else's file, or a folder of theirs
+            return
+
+
+def _removes_new_empty_folder(function):
+    """generate(sources, out, ...) that, when it fails (an error, Ctrl-C, no OpenGL), removes
+    the golden folder it created (:func:`remove_new_folders`); an existing folder and its
+    goldens are never touched."""
+    import functools
+
+    @functools.wraps(function)
+    def wrapper(sources, out, *args, **kwargs):
+        created = _new_folders(os.fspath(out)) if isinstance(out, (str, os.PathLike)) else []
+        try:
+            return function(sources, out, *args, **kwargs)
+        except BaseException:
+            remove_new_folders(created)
+            raise
+
+    return wrapper
+
+
+@_removes_new_empty_folder
 def generate(sources, out, *, backend: str = "numpy", jobs: int = 1, merge: bool = False, force: bool = False,
              progress=None) -> GenerateResult:
     """Render every scene of ``sources`` (scene files or folders of them; a figure file: each of its
@@ -925,28 +961,64 @@ class CheckReport:
         }, MAX_PIXELS_IN_JSON)
 
 
-def _flatten(value, prefix: str = "") -> dict:
-    if isinstance(value, dict):
+def _flatten(value, path: str = "") -> dict:
+    """{path: leaf value} of nested dicts and lists: 'camera.eye[2]', 'lights[0].color[1]'."""
+    if isinstance(value, dict) and value:
         flat = {}
         for key, item in value.items():
-            flat.update(_flatten(item, f"{prefix}{key}."))
+            flat.update(_flatten(item, f"{path}.{key}" if path else str(key)))
         return flat
-    return {prefix[:-1]: value}
+    if isinstance(value, list) and value:
+        flat = {}
+        for index, item in enumerate(value):
+            flat.update(_flatten(item, f"{path}[{index}]"))
+        return flat
+    return {path: value}
+
+
+#: Characters of a value shown in a parameter change before it is cut (with its length said).
+CHANGE_VALUE_CHARS = 160
 
 
 def parameter_changes(stored: dict, current: dict) -> list[str]:
-    """'key: stored -> current' for every render parameter that differs (dotted keys, sorted)."""
+    """'path: stored -> current' for every render parameter that differs: the full path of the
+    leaf that changed (``lights[0].position[1]``, ``mesh``) and both values, sorted by path;
+    a list that changed length is one change of the whole list."""
     old, new = _flatten(stored), _flatten(current)
-    changes = []
+    absent = object()
+    changes, whole_lists = [], set()
     for key in sorted(set(old) | set(new)):
-        if old.get(key, "<absent>") != new.get(key, "<absent>"):
-            changes.append(f"{key}: {_short(old.get(key, '<absent>'))} -> {_short(new.get(key, '<absent>'))}")
+        before, after = old.get(key, absent), new.get(key, absent)
+        if before == after:
+            continue
+        if before is absent or after is absent:  # a list or table that grew or shrank: show it whole
+            top = re.split(r"\[\d+\]", key, maxsplit=1)[0] if "[" in key else key.rsplit(".", 1)[0]
+            if top and top != key:
+                if top not in whole_lists:
+                    whole_lists.add(top)
+                    changes.append(f"{top}: {_shown(_lookup(stored, top))} -> {_shown(_lookup(current, top))}")
+                continue
+        changes.append(f"{key}: {_shown(before)} -> {_shown(after)}")
     return changes
 
 
-def _short(value) -> str:
-    text = json.dumps(value) if not isinstance(value, str) else value
-    return text if len(text) <= 24 else text[:12] + "..."
+def _lookup(data, path: str):
+    value = data
+    for part in re.findall(r"[^.\[\]]+|\[\d+\]", path):
+        try:
+            value = value[int(part[1:-1])] if part.startswith("[") else value[part]
+        except (KeyError, IndexError, TypeError, ValueError):
+            return "<absent>"
+    return value
+
+
+def _shown(value) -> str:
+    if value is None or (isinstance(value, str) and value == "<absent>"):
+        return "<absent>"
+    text = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+    if len(text) <= CHANGE_VALUE_CHARS:
+        return text
+    return f"{text[:CHANGE_VALUE_CHARS - 20]}...{text[-12:]} ({len(text)} characters)"
 
 
 def entry_scene(scene_file: str, name: str, scenes: list | None = None) -> Scene:
@@ -1061,18 +1133,20 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
           progress=None) -> CheckReport:
     """Re-render every scene of the golden folder's manifest and compare with the stored arrays.
 
-    tolerances: bounds on compare_framebuffers' metrics (default: :data:`DEFAULT_TOLERANCE`,
-    see :func:`parse_tolerances`); backend: render with this backend instead of the one each
+    tolerances: bounds on compare_framebuffers' metrics (default: :func:`default_tolerances`,
+    "exact" for numpy renders, "full" when OpenGL renders; see :func:`parse_tolerances`); backend: render with this backend instead of the one each
     golden was made with. A broken manifest raises GoldenError; everything wrong with one scene
     (missing or changed scene file, changed parameters, a stored file whose sha256 does not match,
     a tolerance exceeded) is a failure of that scene in the report.
     """
     if backend is not None and backend not in BACKENDS:
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
-    tolerances = dict(TOLERANCE_PROFILES[DEFAULT_TOLERANCE] if tolerances is None else tolerances)
     folder = os.path.dirname(manifest_path(folder)) or "."
     with folder_lock(folder, exclusive=False):
         manifest = read_manifest(folder)
+        if tolerances is None:
+            tolerances = default_tolerances(backend, manifest["scenes"])
+        tolerances = dict(tolerances)
         if any((backend or entry["backend"]) == "gl" for entry in manifest["scenes"]):
             from .gl import gl_context
 
@@ -1083,6 +1157,28 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
         results = run_tasks(_check_one, tasks, jobs, progress, [e["name"] for e in manifest["scenes"]])
     return CheckReport(folder=folder, format_version=manifest["format_version"],
                        made_by=str(manifest.get("softraster_version", "?")), tolerances=tolerances, scenes=results)
+
+
+def default_tolerances(backend: str | None, entries) -> dict:
+    """The tolerances of a check given none: :data:`DEFAULT_TOLERANCE` ("exact") when every
+    golden is re-rendered by numpy; the "full" profile (numpy against llvmpipe, issue 4) when
+    any is rendered by OpenGL (``backend="gl"``, or goldens made with GL), whose output depends
+    on the driver and its version."""
+    uses_gl = backend == "gl" or (backend is None and any(entry.get("backend") == "gl" for entry in entries))
+    return dict(TOLERANCE_PROFILES["full" if uses_gl else DEFAULT_TOLERANCE])
+
+
+def ssim_text(metrics: dict) -> str:
+    """'SSIM 0.999812', or why it is n/a: scikit-image missing (and how to install it), or an
+    image too small for its 7 x 7 window."""
+    ssim = metrics.get("ssim")
+    if ssim is not None:
+        return f"SSIM {ssim:.6f}"
+    import importlib.util
+
+    if importlib.util.find_spec("skimage") is None:
+        return "SSIM n/a (needs scikit-image: pip install scikit-image)"
+    return "SSIM n/a (image too small for SSIM's 7x7 window)"
 
 
 def scene_line(result: dict) -> str:

@@ -3,11 +3,120 @@
 from __future__ import annotations
 
 import os
+import pathlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import MeshError
+
+#: Environment variable: folders (os.pathsep-separated) searched for mesh files.
+MESH_PATH_VARIABLE = "SOFTRASTER_MESH_PATH"
+
+#: The project's shared mesh folder (``<repo>/../shared/meshes``), searched when
+#: SOFTRASTER_MESH_PATH is unset. The only place this default is written.
+DEFAULT_MESH_FOLDER = pathlib.Path(__file__).resolve().parent.parent.parent / "shared" / "meshes"
+
+#: The largest index an int64 face array can hold.
+_INT64_MAX = np.iinfo(np.int64).max
+
+
+def mesh_search_path(scene_folder: str | None) -> list[str]:
+    """Folders searched for a mesh file named by a relative path, in order: the scene's folder
+    (when there is one), then the folders of SOFTRASTER_MESH_PATH (os.pathsep-separated); when
+    that variable is unset or empty, the project's shared mesh folder :data:`DEFAULT_MESH_FOLDER`
+    if it exists. The one search rule of scene files, :func:`load_mesh` and the command line."""
+    folders = [scene_folder] if scene_folder else []
+    configured = [p for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p]
+    if configured:
+        folders += configured
+    elif DEFAULT_MESH_FOLDER.is_dir():
+        folders.append(str(DEFAULT_MESH_FOLDER))
+    return folders
+
+
+def mesh_file_path(value, what: str = "mesh file") -> str:
+    """``value`` as a path string (str, bytes or os.PathLike, not empty), else MeshError."""
+    if isinstance(value, bytes):
+        value = os.fsdecode(value)
+    if not isinstance(value, (str, os.PathLike)):
+        raise MeshError(f"{what}: expected a file path (str or os.PathLike), got {type(value).__name__} {value!r:.60}")
+    path = os.fspath(value)
+    if isinstance(path, bytes):
+        path = os.fsdecode(path)
+    if not path or "\0" in path:
+        raise MeshError(f"{what}: expected a file path, got {path!r}")
+    return path
+
+
+def find_mesh_file(name, scene_folder: str | None = None) -> str:
+    """Resolve a mesh file name: an absolute path as it is; a relative one in the working folder
+    when no scene folder is given, then in :func:`mesh_search_path`. MeshError naming every place
+    searched when it is nowhere, and saying so when the name is a folder."""
+    name = mesh_file_path(name)
+    if os.path.isabs(name):
+        candidates = [name]
+    else:
+        candidates = ([] if scene_folder else [name]) + [os.path.join(f, name) for f in mesh_search_path(scene_folder)]
+    for candidate in candidates:
+        if os.path.isfile(candidate):
+            return candidate
+    folders = [c for c in candidates if os.path.isdir(c)]
+    if folders:
+        raise MeshError(f"{folders[0]}: is a folder, not a mesh file")
+    if os.path.isabs(name):
+        raise MeshError(f"{name}: no such mesh file")
+    hint = "" if os.environ.get(MESH_PATH_VARIABLE) else f" (set {MESH_PATH_VARIABLE} to the folder that holds it)"
+    raise MeshError(f"{name}: no such mesh file; searched: {', '.join(candidates)}{hint}")
+
+
+def _real_array(value, name: str, what: str) -> np.ndarray:
+    """``value`` as a float64 array of real numbers; MeshError for booleans, complex numbers,
+    None, strings and anything else that is not a real number (numpy would make NaN of None
+    and drop the imaginary part of a complex number with only a ComplexWarning)."""
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):
+        raise MeshError(f"mesh '{name}': {what} must be real numbers of shape (V, 3)") from None
+    if array.dtype.kind not in "iuf":
+        kinds = {"b": "booleans", "c": "complex numbers", "O": "objects (None, or rows of different lengths)",
+                 "U": "strings", "S": "bytes"}
+        found = kinds.get(array.dtype.kind, f"dtype {array.dtype}")
+        raise MeshError(f"mesh '{name}': {what} must be real numbers of shape (V, 3), got {found}")
+    return array.astype(np.float64)
+
+
+def validate_faces(value, vertex_count: int, name: str = "mesh") -> np.ndarray:
+    """Face indices as (F, 3) int64 in [0, vertex_count - 1], else MeshError.
+
+    Accepted: integer arrays of any width and float arrays of whole numbers; rejected with a
+    message: booleans, strings, None, complex numbers, fractions, NaN, indices out of range
+    (reported as the values given, e.g. 2^63 of a uint64 array, not their int64 wrap-around)."""
+    try:
+        faces = np.asarray(value)
+    except (TypeError, ValueError):
+        raise MeshError(f"mesh '{name}': faces must be integer vertex indices of shape (F, 3)") from None
+    if faces.dtype.kind not in "iuf":
+        kinds = {"b": "booleans", "c": "complex numbers", "O": "objects (None, or rows of different lengths)",
+                 "U": "strings", "S": "bytes"}
+        found = kinds.get(faces.dtype.kind, f"dtype {faces.dtype}")
+        raise MeshError(f"mesh '{name}': faces must be integer vertex indices, got {found}")
+    if faces.size == 0:
+        raise MeshError(f"mesh '{name}': has no faces")
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise MeshError(f"mesh '{name}': faces must have shape (F, 3), got {faces.shape}")
+    if faces.dtype.kind == "f":
+        with np.errstate(invalid="ignore"):
+            whole = np.isfinite(faces) & (np.mod(faces, 1) == 0)
+        if not whole.all():
+            bad = float(faces[~whole].flat[0])
+            raise MeshError(f"mesh '{name}': faces must be integer vertex indices, found {bad!r}")
+    low, high = faces.min(), faces.max()
+    if low < 0 or high > vertex_count - 1:
+        show = (lambda v: repr(int(v))) if faces.dtype.kind in "iu" else (lambda v: repr(float(v)))
+        raise MeshError(f"mesh '{name}': face indices must lie in [0, {vertex_count - 1}], found "
+                        f"{show(low)}..{show(high)}")
+    return faces.astype(np.int64)
 
 
 def face_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -25,12 +134,31 @@ def area_weighted_vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np
     positions (V, 3) float64, faces (F, 3) int64 -> normals (V, 3) float64, unit length;
     (0, 0, 0) for a vertex with no face of non-zero area.
     """
-    weighted = face_normals(positions, faces)  # |n| = 2 area: the weight comes for free
-    summed = np.zeros_like(positions, dtype=np.float64)
-    for corner in range(3):
-        np.add.at(summed, faces[:, corner], weighted)
-    length = np.linalg.norm(summed, axis=1, keepdims=True)
-    return np.divide(summed, length, out=np.zeros_like(summed), where=length > 0)
+    with np.errstate(over="ignore", invalid="ignore"):  # huge or infinite corners: no normal
+        weighted = face_normals(positions, faces)  # |n| = 2 area: the weight comes for free
+        summed = np.zeros_like(positions, dtype=np.float64)
+        for corner in range(3):
+            np.add.at(summed, faces[:, corner], weighted)
+        # scaled by the largest component first: no overflow in the squares for any finite sum
+        largest = np.max(np.abs(summed), axis=1, keepdims=True)
+        usable = np.isfinite(largest) & (largest > 0)
+        scaled = np.divide(summed, largest, out=np.zeros_like(summed), where=usable)
+        length = np.linalg.norm(scaled, axis=1, keepdims=True)
+    return np.divide(scaled, length, out=np.zeros_like(summed), where=usable & (length > 0))
+
+
+def bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """(centre (3,) float64, radius float) of points (N, 3) float64, N >= 1, finite: the centre
+    of their bounding box and the largest distance of a point from it (scaled before squaring,
+    so no overflow for any finite coordinates; the radius is inf only where it is)."""
+    low, high = points.min(axis=0), points.max(axis=0)
+    centre = low / 2.0 + high / 2.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        offsets = points - centre
+        largest = float(np.max(np.abs(offsets)))
+        if not np.isfinite(largest) or largest == 0.0:
+            return centre, largest
+        return centre, largest * float(np.max(np.linalg.norm(offsets / largest, axis=1)))
 
 
 @dataclass(frozen=True)
@@ -53,33 +181,14 @@ class Mesh:
     name: str = field(default="mesh", compare=False)
 
     def __post_init__(self):
-        try:
-            positions = np.array(self.positions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise MeshError(f"mesh '{self.name}': positions must be numbers of shape (V, 3)") from None
+        positions = _real_array(self.positions, self.name, "positions")
         if positions.ndim != 2 or positions.shape[1] != 3 or positions.shape[0] == 0:
             raise MeshError(f"mesh '{self.name}': positions must have shape (V, 3) with V >= 1, got {positions.shape}")
-        faces_in = np.asarray(self.faces)
-        if faces_in.size and not np.issubdtype(faces_in.dtype, np.integer):
-            if not np.all(np.mod(faces_in, 1) == 0):
-                raise MeshError(f"mesh '{self.name}': faces must be integer vertex indices")
-        if faces_in.size == 0:
-            raise MeshError(f"mesh '{self.name}': has no faces")
-        if faces_in.ndim != 2 or faces_in.shape[1] != 3:
-            raise MeshError(f"mesh '{self.name}': faces must have shape (F, 3), got {faces_in.shape}")
-        faces = faces_in.astype(np.int64)
-        low, high = int(faces.min()), int(faces.max())
-        if low < 0 or high >= positions.shape[0]:
-            raise MeshError(
-                f"mesh '{self.name}': face indices must lie in [0, {positions.shape[0] - 1}], found {low}..{high}"
-            )
+        faces = validate_faces(self.faces, positions.shape[0], self.name)
         if self.normals is None:
-            normals = area_weighted_vertex_normals(np.nan_to_num(positions), faces)
+            normals = area_weighted_vertex_normals(np.where(np.isfinite(positions), positions, 0.0), faces)
         else:
-            try:
-                normals = np.array(self.normals, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise MeshError(f"mesh '{self.name}': normals must be numbers of shape {positions.shape}") from None
+            normals = _real_array(self.normals, self.name, "normals")
             if normals.shape != positions.shape:
                 raise MeshError(f"mesh '{self.name}': normals must have shape {positions.shape}, got {normals.shape}")
         for name, array in (("positions", positions), ("faces", faces), ("normals", normals)):
@@ -94,17 +203,27 @@ class Mesh:
     def face_count(self) -> int:
         return int(self.faces.shape[0])
 
+    def finite_positions(self) -> np.ndarray:
+        """(V', 3) float64: the positions with no NaN or infinite coordinate."""
+        return self.positions[np.all(np.isfinite(self.positions), axis=1)]
+
     def bounds(self) -> np.ndarray:
-        """(2, 3) float64: the minimum and maximum corner of the finite positions."""
-        finite = self.positions[np.all(np.isfinite(self.positions), axis=1)]
+        """(2, 3) float64: the minimum and maximum corner of the finite positions; MeshError
+        when no position is finite."""
+        finite = self.finite_positions()
+        if finite.shape[0] == 0:
+            raise MeshError(f"mesh '{self.name}': no finite vertex position, so no bounds")
         return np.stack([finite.min(axis=0), finite.max(axis=0)])
+
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        """:func:`bounding_sphere` of the finite positions; MeshError when there is none."""
+        self.bounds()
+        return bounding_sphere(self.finite_positions())
 
     def normalized(self, radius: float = 1.0) -> "Mesh":
         """A copy centred on its bounding-box centre and scaled to fit a sphere of ``radius``."""
-        low, high = self.bounds()
-        centre = (low + high) / 2.0
-        extent = np.max(np.linalg.norm(self.positions - centre, axis=1))
-        scale = radius / extent if extent > 0 else 1.0
+        centre, extent = self.bounding_sphere()
+        scale = radius / extent if 0 < extent < np.inf else 1.0
         return Mesh((self.positions - centre) * scale, self.faces, self.normals, name=self.name)
 
 
@@ -226,6 +345,11 @@ def _read_with_trimesh(path: str) -> Mesh:
         raise MeshError(f"{path}: reading this format needs trimesh ({error})") from None
     try:
         loaded = trimesh.load(path, process=False, force="mesh")
+    except ImportError as error:  # an optional dependency of trimesh for this format
+        extension = os.path.splitext(path)[1] or "this format"
+        package = getattr(error, "name", None) or str(error)
+        raise MeshError(f"{path}: reading {extension} files needs the Python package '{package}', which trimesh "
+                        f"uses for it (pip install {package.replace('_', '-')})") from None
     except Exception as error:  # trimesh raises many types for malformed files
         raise MeshError(f"{path}: cannot be read as a mesh ({type(error).__name__}: {error})") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
@@ -239,14 +363,16 @@ def load_mesh(path) -> Mesh:
     any other format trimesh reads (PLY, STL, OFF, GLB, ...) through trimesh (the file's vertex
     normals kept where trimesh's loader for the format returns them, as for PLY).
 
+    A relative path that is not a file in the working folder is looked up in the folders of
+    SOFTRASTER_MESH_PATH (default: the project's ``../shared/meshes``), as scene files do
+    (:func:`find_mesh_file`): ``load_mesh("suzanne.obj")``.
+
     Raises MeshError naming the file for a missing, unreadable or malformed file.
     """
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise MeshError(f"{path}: no such mesh file")
+    path = find_mesh_file(path)
     if path.lower().endswith(".obj"):
         try:
             return _read_obj(path)
         except OSError as error:
-            raise MeshError(f"{path}: cannot be read ({error})") from None
+            raise MeshError(f"{path}: cannot be read ({error.strerror or error})") from None
     return _read_with_trimesh(path)

@@ -67,23 +67,21 @@ import dataclasses
 import difflib
 import hashlib
 import os
-import pathlib
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .camera import Camera
 from .conventions import validate_size
-from .errors import SceneError, SoftrasterError
+from .errors import MeshError, ParameterError, SceneError, SoftrasterError, SoftrasterWarning
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight
-from .mesh import Mesh, load_mesh
+from .mesh import DEFAULT_MESH_FOLDER, MESH_PATH_VARIABLE, Mesh, bounding_sphere, load_mesh, mesh_search_path  # noqa: F401
+from .mesh import find_mesh_file as _find_mesh_file
 from .primitives import BUILTIN_MESHES, builtin_mesh
 from .transforms import model_matrix
-
-#: Environment variable: folders (os.pathsep-separated) searched for scene meshes.
-MESH_PATH_VARIABLE = "SOFTRASTER_MESH_PATH"
 
 TOP_KEYS = {"name", "size", "shading", "cull", "background", "mesh", "model", "camera", "light", "material", "figure"}
 MESH_KEYS = {"file", "builtin", "normalize"}
@@ -102,9 +100,8 @@ TABLE_KEYS = {"model": MODEL_KEYS, "camera": CAMERA_KEYS, "material": MATERIAL_K
 #: Top-level keys that hold a value rather than a table.
 VALUE_KEYS = {"size", "shading", "cull", "background"}
 
-#: The project's shared mesh folder (``<repo>/../shared/meshes``), searched when
-#: SOFTRASTER_MESH_PATH is unset. The only place this default is written.
-DEFAULT_MESH_FOLDER = pathlib.Path(__file__).resolve().parent.parent.parent / "shared" / "meshes"
+#: Room left around the mesh's bounding sphere by :func:`fit_camera` (1.0: the sphere touches the frame).
+FIT_MARGIN = 1.05
 
 
 @dataclass(frozen=True)
@@ -152,11 +149,24 @@ class Scene:
         return model_matrix(**self.model_params)
 
     def render(self, backend: str = "numpy", mode: str = "full") -> Framebuffer:
-        """Render this scene; ``mode`` is the GL input mode with backend="gl" ("full" or "shared")."""
+        """Render this scene; ``mode`` is the GL input mode with backend="gl" ("full" or "shared").
+
+        A render that covers no pixel warns (SoftrasterWarning) with the reason, counted from the
+        pipeline's stages (:func:`softraster.coverage.nothing_covered_message`). Vertices that
+        overflow float32 become infinite and are dropped with the NaN warning, without numpy's
+        RuntimeWarning."""
+        from .coverage import warn_if_nothing_covered
         from .pipeline import render
 
-        return render(self.mesh, self.camera, self.size, self.shading, self.model, self.cull,
-                      self.background, list(self.lights), self.material, backend=backend, gl_mode=mode)
+        with np.errstate(over="ignore", invalid="ignore"):  # huge / infinite vertices: dropped and counted
+            framebuffer = render(self.mesh, self.camera, self.size, self.shading, self.model, self.cull,
+                                 self.background, list(self.lights), self.material, backend=backend, gl_mode=mode)
+        warn_if_nothing_covered(framebuffer, self.mesh, self.camera, self.size, self.model, self.cull, stacklevel=3)
+        return framebuffer
+
+    def fitted(self) -> "Scene":
+        """A copy whose camera frames the mesh (:func:`fit_camera`)."""
+        return self.replace(camera=fit_camera(self.camera, self.mesh, self.size, self.model))
 
     def replace(self, **changes) -> "Scene":
         return dataclasses.replace(self, **changes)
@@ -217,34 +227,43 @@ def _number(value, key: str, path: str) -> float:
     return float(value)
 
 
-def mesh_search_path(scene_folder: str | None) -> list[str]:
-    """Folders searched for a scene's mesh file, in order: the scene's folder, then the folders
-    of SOFTRASTER_MESH_PATH (os.pathsep-separated); when that variable is unset or empty, the
-    project's shared mesh folder :data:`DEFAULT_MESH_FOLDER` if it exists."""
-    folders = [scene_folder] if scene_folder else []
-    configured = [p for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p]
-    if configured:
-        folders += configured
-    elif DEFAULT_MESH_FOLDER.is_dir():
-        folders.append(str(DEFAULT_MESH_FOLDER))
-    return folders
-
-
 def find_mesh_file(name: str, scene_folder: str | None) -> str:
-    """Resolve a mesh file name; SceneError naming every place searched when it is nowhere."""
-    if os.path.isabs(name):
-        if os.path.isfile(name):
-            return name
-        raise SceneError(f"mesh file '{name}' not found")
-    searched = []
-    for folder in mesh_search_path(scene_folder):
-        candidate = os.path.join(folder, name)
-        searched.append(candidate)
-        if os.path.isfile(candidate):
-            return candidate
-    where = ", ".join(searched) if searched else f"nowhere (no scene folder; set {MESH_PATH_VARIABLE})"
-    hint = "" if os.environ.get(MESH_PATH_VARIABLE) else f" (set {MESH_PATH_VARIABLE} to the folder that holds it)"
-    raise SceneError(f"mesh file '{name}' not found; searched: {where}{hint}")
+    """Resolve a scene's mesh file name (softraster.mesh.find_mesh_file, the one search rule);
+    SceneError naming every place searched when it is nowhere."""
+    try:
+        return _find_mesh_file(name, scene_folder)
+    except MeshError as error:
+        raise SceneError(str(error)) from None
+
+
+def fit_camera(camera: Camera, mesh: Mesh, size=(512, 512), model=None) -> Camera:
+    """``camera`` moved to frame ``mesh`` (after ``model``): it looks at the centre of the mesh's
+    bounding sphere from the same direction, with the same up and field of view, from the distance
+    at which the sphere fits the narrower of the two fields of view (with :data:`FIT_MARGIN`),
+    and near / far just outside the sphere. The camera is returned unchanged when the mesh has no
+    finite extent (a single point, or coordinates so large that the distance overflows)."""
+    width, height = validate_size(size)
+    matrix = model_matrix() if model is None else np.asarray(model, dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        points = mesh.finite_positions() @ matrix[:3, :3].T + matrix[:3, 3]
+    points = points[np.all(np.isfinite(points), axis=1)]
+    if points.shape[0] == 0:
+        return camera
+    centre, radius = bounding_sphere(points)
+    eye, target = np.asarray(camera.eye), np.asarray(camera.target)
+    direction = (eye - target) / np.linalg.norm(eye - target)
+    half = np.radians(camera.fov_y) / 2.0
+    narrower = min(half, float(np.arctan(np.tan(half) * width / height)))
+    with np.errstate(over="ignore", invalid="ignore"):
+        distance = FIT_MARGIN * radius / np.sin(narrower)
+        near, far = (distance - radius) * 0.99, (distance + radius) * 1.01
+        new_eye = centre + distance * direction
+    if not (radius > 0 and np.isfinite(far) and near > 0 and np.all(np.isfinite(new_eye)) and far > near):
+        return camera
+    try:
+        return camera.replace(eye=tuple(new_eye), target=tuple(centre), near=float(near), far=float(far))
+    except ParameterError:  # e.g. the new eye coincides with the target in float64
+        return camera
 
 
 #: Recently loaded meshes (Mesh is immutable, so sharing is safe): key -> Mesh. A figure's
@@ -302,11 +321,35 @@ def _mesh_spec(table: dict, path: str) -> MeshSpec:
         hint = f"; did you mean '{close[0]}'?" if close else ""
         raise SceneError(f"{path}: unknown built-in mesh '{builtin}' (known: {', '.join(BUILTIN_MESHES)}){hint}")
     parameters = {k: v for k, v in table.items() if k not in MESH_KEYS}
+    try:
+        check_builtin_parameters(builtin, parameters)
+    except SoftrasterError as error:
+        raise SceneError(f"{path}: [mesh]: {error}") from None
+    return MeshSpec(builtin=builtin, parameters=parameters, normalize=normalize)
+
+
+def builtin_parameters(name: str) -> dict:
+    """{parameter: default} of the built-in mesh ``name`` (its function's signature)."""
     import inspect
 
-    accepted = set(inspect.signature(BUILTIN_MESHES[builtin]).parameters)
-    _unknown_keys(parameters, accepted, f"[mesh] of built-in '{builtin}'", path)
-    return MeshSpec(builtin=builtin, parameters=parameters, normalize=normalize)
+    return {key: p.default for key, p in inspect.signature(BUILTIN_MESHES[name]).parameters.items()}
+
+
+def check_builtin_parameters(name, parameters: dict) -> None:
+    """SceneError for an unknown built-in mesh or parameter, listing the valid ones with their
+    defaults (and the closest name); the values are checked by the mesh function itself. The one
+    check of scene files' [mesh] tables and the command line's ``name:key=value``."""
+    if not isinstance(name, str) or name not in BUILTIN_MESHES:
+        close = difflib.get_close_matches(str(name), list(BUILTIN_MESHES), n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise SceneError(f"unknown built-in mesh {name!r} (known: {', '.join(BUILTIN_MESHES)}){hint}")
+    accepted = builtin_parameters(name)
+    for key in parameters:
+        if key not in accepted:
+            close = difflib.get_close_matches(str(key), list(accepted), n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            listing = ", ".join(f"{k} (default {v!r})" for k, v in accepted.items()) or "none"
+            raise SceneError(f"built-in mesh '{name}' has no parameter '{key}'; {hint}its parameters: {listing}")
 
 
 def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None, name: str = "scene") -> Scene:
@@ -399,18 +442,49 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
 
 def load_scene_data(path) -> dict:
     """The parsed TOML of a scene file, unvalidated. SceneError for a missing or malformed file."""
-    path = os.fspath(path)
+    path = scene_file_path(path)
     try:
         with open(path, "rb") as handle:
-            return tomllib.load(handle)
+            raw = handle.read()
     except FileNotFoundError:
         raise SceneError(f"{path}: no such scene file") from None
     except IsADirectoryError:
         raise SceneError(f"{path}: is a folder, not a scene file") from None
     except OSError as error:
-        raise SceneError(f"{path}: cannot be read ({error.strerror})") from None
+        raise SceneError(f"{path}: cannot be read ({error.strerror or error})") from None
+    return parse_scene_text(raw, path)
+
+
+def scene_file_path(value) -> str:
+    """``value`` as a path string (str, bytes or os.PathLike), else SceneError."""
+    if isinstance(value, bytes):
+        value = os.fsdecode(value)
+    if not isinstance(value, (str, os.PathLike)):
+        raise SceneError(f"scene file: expected a file path (str or os.PathLike), got {type(value).__name__}")
+    path = os.fspath(value)
+    path = os.fsdecode(path) if isinstance(path, bytes) else path
+    if not path or "\0" in path:
+        raise SceneError(f"scene file: expected a file path, got {path!r}")
+    return path
+
+
+def parse_scene_text(raw: bytes, path: str = "<scene>") -> dict:
+    """The TOML of a scene file's bytes: UTF-8 (a leading byte-order mark is skipped), else
+    SceneError naming the file, the offending byte and its offset, or TOML's own complaint."""
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = raw.count(b"\n", 0, error.start) + 1
+        raise SceneError(f"{path}: not a UTF-8 text file (byte 0x{raw[error.start]:02x} at offset {error.start}, "
+                         f"line {line}); scene files are TOML, which is UTF-8") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise SceneError(f"{path}: not valid TOML ({error})") from None
+    except RecursionError:
+        raise SceneError(f"{path}: not valid TOML (nested too deeply)") from None
 
 
 def load_scene(path) -> Scene:

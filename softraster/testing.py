@@ -27,8 +27,8 @@ import os
 
 from .compare import PIXELS_IN_REPORT, tolerance_failures
 from .errors import ComparisonError, SoftrasterError
-from .golden import as_comparable, compare, image_failures, npz_bytes, save_heat_map
-from .image_io import atomic_write, png_bytes
+from .golden import as_comparable, compare, image_failures, save_heat_map, ssim_text
+from .image_io import atomic_write, npz_bytes, png_bytes
 
 __all__ = ["assert_gl_parity", "assert_matches_golden", "failure_paths", "remove_failure_files", "running_in_ci"]
 
@@ -83,6 +83,7 @@ def assert_matches_golden(actual, golden_path, *, max_abs: float = 0.0, max_diff
     (:func:`failure_paths`), and the message names them; a later pass removes them. Raises ComparisonError (an
     AssertionError) on a mismatch, GoldenError when the golden cannot be read.
     """
+    __tracebackhide__ = True  # pytest: the failure is the message, not this function's source
     golden_path = os.fspath(golden_path)
     golden = as_comparable(golden_path)
     candidate = as_comparable(actual, "actual")
@@ -102,17 +103,32 @@ def assert_matches_golden(actual, golden_path, *, max_abs: float = 0.0, max_diff
     width, height = comparison.size
     units = "8-bit levels" if comparison.eight_bit else "float colours"
     metrics = comparison.metrics
-    ssim = metrics.get("ssim")
     lines = [
         f"actual does not match the golden {golden_path} ({width}x{height}, {comparison.kind}, {units}):",
         *(f"  {line}" for line in failures),
-        f"  8-bit identical {metrics['unorm8_identical_fraction']:.4%}, "
-        f"SSIM {'n/a' if ssim is None else f'{ssim:.6f}'}",
+        f"  8-bit identical {metrics['unorm8_identical_fraction']:.4%}, {ssim_text(metrics)}",
     ]
+    box = differing_box(comparison.difference, max_abs)
+    if box is not None:
+        (top, left), (bottom, right) = box
+        lines.append(f"  differing pixels within rows {top}..{bottom}, columns {left}..{right} (row 0 = top; "
+                     f"{bottom - top + 1}x{right - left + 1} pixels)")
     if comparison.kind == "arrays":
         lines.append(f"  coverage mismatches {metrics['coverage_mismatches']}, triangle id mismatches "
                      f"{metrics['triangle_id_mismatches']}, depth max |difference| {metrics['depth_max_abs']:.3g}")
     raise _error("\n".join(lines), saved, comparison)
+
+
+def differing_box(difference, max_abs: float = 0.0):
+    """((top, left), (bottom, right)), inclusive, of the pixels whose difference exceeds
+    ``max_abs`` (NaN exceeds), or None when none does. difference: (H, W) float."""
+    import numpy as np
+
+    differs = ~(np.asarray(difference) <= max_abs)
+    if not differs.any():
+        return None
+    rows, columns = np.flatnonzero(differs.any(axis=1)), np.flatnonzero(differs.any(axis=0))
+    return (int(rows[0]), int(columns[0])), (int(rows[-1]), int(columns[-1]))
 
 
 def _error(message: str, saved: dict, comparison) -> ComparisonError:
@@ -193,6 +209,7 @@ def assert_gl_parity(scene, *render_args, mode: str = "shared", tolerances=None,
                     pytest.fail(f"OpenGL unavailable in CI: {error}")
                 pytest.skip(f"OpenGL unavailable: {error}")
     """
+    __tracebackhide__ = True  # pytest: the failure is the message, not this function's source
     from .compare import compare_render, compare_scene, scene_file_scenes
     from .errors import ParameterError
     from .mesh import Mesh

@@ -303,7 +303,10 @@ def test_progress_bar():
     bar.step("x")
     bar.step("y")
     bar.close()
-    assert term.getvalue().startswith("\r") and term.getvalue().count("\r") == 2 and term.getvalue().endswith("\n")
+    # on a terminal the bar is tqdm's, redrawn in place: carriage returns, each step's text, one final newline
+    shown = term.getvalue()
+    assert shown.startswith("\r") and shown.count("\n") == 1 and shown.endswith("\n")
+    assert "1/2" in shown and "x]" in shown and "2/2" in shown and shown.rstrip().endswith("y]")
     quiet = io.StringIO()
     ProgressBar(3, stream=quiet, enabled=False).step("z")
     assert quiet.getvalue() == ""

@@ -400,7 +400,7 @@ def test_a_scene_that_fails_to_render_in_a_worker_is_a_one_line_error(scenes, tm
     code, stdout, stderr = run_cli(capsys, "golden", "generate", scenes, "--out", out, "--backend", "gl",
                                    "--jobs", "2", "--no-progress")
     assert code == 2 and stdout == ""
-    assert stderr.strip() == "softraster golden: error: light: expected at most 8 lights on the GL backend, got 9"
+    assert stderr.strip() == "softraster golden generate: error: light: expected at most 8 lights on the GL backend, got 9"
     assert not (out / "manifest.json").exists()
 
 

@@ -109,7 +109,7 @@ def test_every_scene_renders(path):
 
 @pytest.mark.parametrize("name", BUILTIN_ONLY)
 def test_builtin_scenes_need_no_mesh_file(name, monkeypatch):
-    monkeypatch.setattr(scene_module, "DEFAULT_MESH_FOLDER", pathlib.Path("/nonexistent"))
+    monkeypatch.setattr(sr.mesh, "DEFAULT_MESH_FOLDER", pathlib.Path("/nonexistent"))  # the search rule lives in mesh.py
     monkeypatch.delenv(scene_module.MESH_PATH_VARIABLE, raising=False)
     scene = load_scene(REPO / "scenes" / f"{name}.toml")
     assert scene.mesh_path is None and scene.mesh_spec.builtin is not None
@@ -171,7 +171,7 @@ def test_mesh_path_defaults_to_the_shared_meshes_folder(tmp_path, monkeypatch):
     shared = tmp_path / "shared_meshes"
     shared.mkdir()
     (shared / "tri.obj").write_text(TRIANGLE_OBJ)
-    monkeypatch.setattr(scene_module, "DEFAULT_MESH_FOLDER", shared)
+    monkeypatch.setattr(sr.mesh, "DEFAULT_MESH_FOLDER", shared)  # the search rule lives in mesh.py
     monkeypatch.delenv("SOFTRASTER_MESH_PATH", raising=False)
     assert mesh_search_path(str(tmp_path / "s")) == [str(tmp_path / "s"), str(shared)]
     scene_path = write(tmp_path, '[mesh]\nfile = "tri.obj"\n')

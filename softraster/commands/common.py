@@ -1,5 +1,12 @@
 """Argument helpers shared by the subcommands: scene sources and their overrides, and the
-common options (--no-progress with its progress bar, --json, --jobs)."""
+common options (--no-progress with its progress bar, --json, --jobs).
+
+A SOURCE is a scene file (.toml), a mesh file (found as given, then in SOFTRASTER_MESH_PATH,
+default ``../shared/meshes``) or a built-in mesh with parameters (``icosphere:subdivisions=4``)
+(:func:`scene_from_source`; :func:`scenes_from_sources` adds folders and figure files). A bare
+mesh file has no camera of its own: :func:`apply_overrides` frames it (``--fit``) unless the
+command line places the camera (``--eye``, ``--target``) or says ``--no-fit``.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +16,8 @@ import os
 from ..errors import ParameterError, SceneError
 from ..lighting import PointLight
 from ..primitives import BUILTIN_MESHES
-from ..progress import ProgressBar
-from ..scene import MeshSpec, Scene, load_scene, load_scene_mesh
+from ..progress import Elapsed, ProgressBar
+from ..scene import MeshSpec, Scene, check_builtin_parameters, load_scene, load_scene_mesh
 from ..triangle_setup import CULL_MODES
 
 
@@ -27,6 +34,7 @@ def parse_builtin(source: str) -> MeshSpec:
         except ValueError:
             raise ParameterError(f"mesh {name}: {key}", "a number", value) from None
         parameters[key.strip()] = int(number) if number.is_integer() and "." not in value else number
+    check_builtin_parameters(name, parameters)
     return MeshSpec(builtin=name, parameters=parameters)
 
 
@@ -39,14 +47,43 @@ def scene_from_source(source: str, normalize: bool = False) -> Scene:
         spec = MeshSpec(builtin=spec.builtin, parameters=spec.parameters, normalize=normalize)
         mesh, _ = load_scene_mesh(spec, None)
         return Scene(mesh=mesh, mesh_spec=spec, name=spec.builtin)
-    if not os.path.exists(source):
+    from ..errors import MeshError
+    from ..mesh import find_mesh_file
+
+    try:
+        found = find_mesh_file(source)
+    except MeshError as error:
+        if "no such mesh file" not in str(error):
+            raise
         raise SceneError(
-            f"'{source}' is neither a scene file (.toml), an existing mesh file, nor a built-in mesh "
-            f"({', '.join(BUILTIN_MESHES)})"
-        )
-    spec = MeshSpec(file=os.path.abspath(source), normalize=normalize)
+            f"'{source}' is neither a scene file (.toml), a mesh file, nor a built-in mesh "
+            f"({', '.join(BUILTIN_MESHES)}): {error}"
+        ) from None
+    spec = MeshSpec(file=os.path.abspath(found), normalize=normalize)
     mesh, path = load_scene_mesh(spec, None)
     return Scene(mesh=mesh, mesh_spec=spec, name=os.path.splitext(os.path.basename(source))[0], mesh_path=path)
+
+
+def is_bare_mesh_file(scene: Scene) -> bool:
+    """Whether ``scene`` is a mesh file given on its own (no scene file, so no camera of its own)."""
+    return scene.path is None and scene.mesh_spec.file is not None
+
+
+def scenes_from_sources(sources, normalize: bool = False) -> list[tuple[str | None, Scene]]:
+    """(label, Scene) of every source: a scene file (a figure file: each of its panels, labelled),
+    a folder of scene files, a mesh file or a built-in mesh (label None)."""
+    from ..compare import scene_file_scenes
+    from ..golden import find_scene_files
+
+    items = []
+    for source in sources:
+        text = os.fspath(source)
+        if text.lower().endswith(".toml") or os.path.isdir(text):
+            for path in find_scene_files([text]):
+                items += scene_file_scenes(path)
+        else:
+            items.append((None, scene_from_source(text, normalize)))
+    return items
 
 
 def size_argument(text: str) -> tuple[int, int]:
@@ -77,6 +114,10 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--cull", choices=CULL_MODES, help="face culling")
     group.add_argument("--background", type=float, nargs=4, metavar=("R", "G", "B", "A"), help="clear colour")
     group.add_argument("--normalize", action="store_true", help="centre the mesh and fit it in the unit sphere")
+    group.add_argument("--fit", action=argparse.BooleanOptionalAction, default=None,
+                       help="frame the camera to the mesh's bounds, looking from the camera's direction (default: "
+                       "on for a bare mesh file unless --eye or --target is given; scene files and built-in meshes "
+                       "keep their camera)")
 
 
 def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
@@ -118,7 +159,16 @@ def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
         changes["mesh"] = scene.mesh.normalized()
         spec = scene.mesh_spec
         changes["mesh_spec"] = MeshSpec(file=spec.file, builtin=spec.builtin, parameters=spec.parameters, normalize=True)
-    return scene.replace(**changes)
+    fit = getattr(arguments, "fit", None)
+    if fit is None:
+        fit = is_bare_mesh_file(scene) and arguments.eye is None and arguments.target is None
+    scene = scene.replace(**changes)
+    if fit:
+        scene = scene.fitted()
+        planes = {key: value for key, value in (("near", arguments.near), ("far", arguments.far)) if value is not None}
+        if planes:  # the command line's planes win over the fitted ones
+            scene = scene.replace(camera=scene.camera.replace(**planes))
+    return scene
 
 
 # --- common options ------------------------------------------------------------------------------
@@ -150,8 +200,30 @@ def add_jobs(parser: argparse.ArgumentParser, help: str = "render on N processes
     parser.add_argument("--jobs", type=positive_int, default=1, metavar="N", help=help)
 
 
+def progress_enabled(arguments: argparse.Namespace) -> bool:
+    """Progress is shown unless ``--no-progress``, or ``--json`` where the command has it."""
+    return not getattr(arguments, "no_progress", False) and not getattr(arguments, "json", False)
+
+
 def progress(arguments: argparse.Namespace, total: int, label: str) -> ProgressBar:
     """The command's progress bar on stderr: off with ``--no-progress``, and with ``--json``
     where the command has it."""
-    enabled = not getattr(arguments, "no_progress", False) and not getattr(arguments, "json", False)
-    return ProgressBar(total, enabled=enabled, label=label)
+    return ProgressBar(total, enabled=progress_enabled(arguments), label=label)
+
+
+def elapsed(arguments: argparse.Namespace, label: str) -> Elapsed:
+    """The elapsed time of one long operation on stderr (a terminal), after the first second;
+    off as :func:`progress` is."""
+    return Elapsed(label, enabled=progress_enabled(arguments))
+
+
+def print_json(document) -> None:
+    """``--json``'s output: one JSON document on stdout (sorted keys, non-finite numbers as
+    strings, numpy values as Python's)."""
+    import json
+    import sys
+
+    from ..compare import json_ready
+
+    json.dump(json_ready(document), sys.stdout, indent=2, sort_keys=True, allow_nan=False)
+    sys.stdout.write("\n")

@@ -16,10 +16,10 @@ import json
 import os
 import sys
 
-from ..compare import DEFAULT_MODE, MODES, compare_scene, resolve_tolerances, scene_file_scenes, summary
+from ..compare import DEFAULT_MODE, MODES, compare_scene, resolve_tolerances, summary
 from ..figures import slug
 from ..image_io import atomic_write, make_folder
-from .common import add_json, add_progress, add_scene_overrides, apply_overrides, progress
+from .common import add_json, add_progress, add_scene_overrides, apply_overrides, progress, scenes_from_sources
 
 #: The JSON report's file name in --out.
 JSON_NAME = "compare.json"
@@ -35,9 +35,9 @@ def add_parser(subparsers) -> None:
         "(absolute and float32 ulps), colour |difference| and percentiles on pixels showing the same face, "
         "identical 8-bit pixels, PSNR and SSIM. Tolerances: issue 4's acceptance of the mode (see "
         "softraster.compare.TOLERANCES and EXCEPTIONS). Exit status 1 when a tolerance is exceeded, 2 for bad input.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("scenes", nargs="+", metavar="SCENE", help="scene .toml file (figure files too) or folder of them")
+    parser.add_argument("scenes", nargs="+", metavar="SCENE",
+                        help="scene .toml file (figure files too), folder of them, mesh file or built-in mesh")
     parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
                         help="GL input: 'shared' (GL gets softraster's clip coordinates) or 'full' (GL's vertex "
                         "shader transforms)")
@@ -56,14 +56,9 @@ def add_parser(subparsers) -> None:
 
 
 def load_comparisons(sources, arguments: argparse.Namespace) -> list[tuple[str | None, object]]:
-    """(label, Scene) of every scene and figure panel of ``sources``, with the overrides applied."""
-    from ..golden import find_scene_files
-
-    items = []
-    for path in find_scene_files(sources):
-        for label, scene in scene_file_scenes(path):
-            items.append((label, apply_overrides(scene, arguments)))
-    return items
+    """(label, Scene) of every scene and figure panel of ``sources`` (scene files, folders of them,
+    mesh files and built-in meshes, as ``softraster render`` takes them), with the overrides applied."""
+    return [(label, apply_overrides(scene, arguments)) for label, scene in scenes_from_sources(sources)]
 
 
 def output_stems(names) -> list[str]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import SceneError
+from ..errors import ParameterError, SceneError
 from ..figures import default_scenes_folder, figure_from_data, find_figure_data, select_figures, write_figure
 from ..image_io import make_folder
 from .common import add_progress, progress, size_argument
@@ -21,7 +21,7 @@ def add_parser(subparsers) -> None:
         "SOFTRASTER_MESH_PATH (default: the project's ../shared/meshes). Files are written atomically.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    parser.add_argument("--out", metavar="DIR", help="output folder (created if missing; required unless --list)")
     parser.add_argument("--only", action="append", metavar="NAME",
                         help="render only this figure: a name such as fig10_monkey_shading, or a prefix such as "
                         "fig10 (repeat, or separate with commas)")
@@ -56,6 +56,8 @@ def run(arguments: argparse.Namespace) -> int:
                 width, height = panel.scene.size
                 print(f"    {panel.label}  [{panel.scene.shading}, {width}x{height}]")
         return 0
+    if arguments.out is None:
+        raise ParameterError("--out", "the output folder (a folder name; only --list needs none)")
     make_folder(arguments.out)
     bar = progress(arguments, sum(len(f.panels) for f in figures), "figures")
     outputs = []

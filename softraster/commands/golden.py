@@ -59,7 +59,7 @@ def add_parser(subparsers) -> None:
     verify.add_argument("folder", metavar="DIR", help="golden folder (or its manifest.json)")
     verify.add_argument("--tolerance", action="append", metavar="SPEC",
                         help=f"a profile ({', '.join(golden.TOLERANCE_PROFILES)}; default "
-                        f"{golden.DEFAULT_TOLERANCE}) or METRIC=VALUE / METRIC_min=VALUE bounds on the metrics of "
+                        f"{golden.DEFAULT_TOLERANCE} when numpy renders, full when OpenGL does) or METRIC=VALUE / METRIC_min=VALUE bounds on the metrics of "
                         "softraster.compare (e.g. color_max_abs=1e-4, ssim_min=0.99); repeat or separate with commas")
     verify.add_argument("--backend", choices=golden.BACKENDS, default=None,
                         help="re-render with this backend (default: the one each golden was made with)")
@@ -107,7 +107,8 @@ def run_generate(arguments: argparse.Namespace) -> int:
 
 
 def run_check(arguments: argparse.Namespace) -> int:
-    tolerances = golden.parse_tolerances(arguments.tolerance)
+    # no --tolerance: golden.default_tolerances (exact for numpy renders, full when OpenGL renders)
+    tolerances = golden.parse_tolerances(arguments.tolerance) if arguments.tolerance else None
     manifest = golden.read_manifest(arguments.folder)  # bad manifests fail before the progress bar
     bar = progress(arguments, len(manifest["scenes"]), "golden check")
     try:
@@ -152,15 +153,16 @@ def run_diff(arguments: argparse.Namespace) -> int:
     else:
         width, height = comparison.size
         units = "8-bit levels" if comparison.eight_bit else "float"
-        print(f"{comparison.candidate} vs {comparison.reference}: {width}x{height}, {comparison.kind} ({units})")
+        print(f"{comparison.reference} (A, reference) vs {comparison.candidate} (B): {width}x{height}, "
+              f"{comparison.kind} ({units})")
         if comparison.kind == "arrays":
             print(f"    {summary(metrics)}")
         else:
             print(f"    colour max |difference| {golden._levels(comparison.max_abs, comparison.eight_bit)}, "
                   f"p99 {metrics['color_percentiles'][99.0]:.3g}, 8-bit identical "
                   f"{metrics['unorm8_identical_fraction']:.4%}")
-        psnr, ssim = metrics.get("psnr"), metrics.get("ssim")
-        print(f"    PSNR {'n/a' if psnr is None else f'{psnr:.2f} dB'}, SSIM {'n/a' if ssim is None else f'{ssim:.6f}'}"
+        psnr = metrics.get("psnr")
+        print(f"    PSNR {'n/a' if psnr is None else f'{psnr:.2f} dB'}, {golden.ssim_text(metrics)}"
               f", pixels differing by more than {max_abs:g}: {comparison.differing_count(max_abs)} "
               f"({comparison.differing_fraction(max_abs):.4%})")
         if arguments.out:

@@ -1,0 +1,484 @@
+"""Issue 13: no traceback, nothing silent, nothing half-written, and the rough edges of the
+command line. The bad-input table BAD_INPUTS is also docs/errors.md: the messages in that file
+are the ones these tests capture (regenerate it with SOFTRASTER_WRITE_ERRORS_DOC=1)."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import pathlib
+import re
+import shutil
+import time
+import warnings
+import zipfile
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster import cli, golden
+from softraster.cli import main
+from softraster.image_io import npz_bytes, read_png, save_arrays, save_image
+from softraster.scene import Scene, fit_camera, load_scene
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+SCENES = REPO / "scenes"
+MESHES = pathlib.Path(os.environ.get("SOFTRASTER_MESH_PATH", str(REPO.parent / "shared" / "meshes")).split(os.pathsep)[0])
+TRIANGLE = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+
+
+# --- the bad-input table (docs/errors.md) ------------------------------------------------------------
+
+def _files(folder: pathlib.Path) -> None:
+    """The bad files the table names, in ``folder``."""
+    (folder / "binary.toml").write_bytes(b"\xff\xfe\x00\x01garbage")
+    (folder / "latin1.toml").write_bytes('name = "caf\xe9"\n[mesh]\nbuiltin = "cube"\n'.encode("latin-1"))
+    (folder / "garbage.stl").write_bytes(bytes(range(256)) * 3)
+    (folder / "file.json").write_text("{}")
+    (folder / "a_folder.obj").mkdir()
+    (folder / "not_a_folder").write_text("x")
+
+
+#: (id, what is wrong, how it is given: "cli" argv or "api" callable name, args, a fragment of the message).
+#: {d} in an argument is the folder of the bad files; the docs show it as DIR.
+BAD_INPUTS = [
+    ("scene-binary", "a scene file of binary bytes", "cli", ["render", "{d}/binary.toml"], "not a UTF-8 text file"),
+    ("scene-latin1", "a Latin-1 scene file (golden generate)", "cli", ["golden", "generate", "{d}/latin1.toml", "--out", "{d}/g"],
+     "not a UTF-8 text file"),
+    ("scene-latin1-compare", "a Latin-1 scene file (compare)", "cli", ["compare", "{d}/latin1.toml"], "not a UTF-8 text file"),
+    ("mesh-folder", "a folder given as a mesh", "cli", ["render", "{d}/a_folder.obj"], "is a folder, not a mesh file"),
+    ("mesh-missing", "a mesh name found nowhere", "cli", ["render", "nowhere.obj"], "no such mesh file; searched"),
+    ("stl-garbage", "a garbage .stl", "cli", ["render", "{d}/garbage.stl"], "garbage.stl"),
+    ("builtin-parameter", "an unknown built-in parameter", "cli", ["render", "icosphere:subdiv=3"],
+     "its parameters: subdivisions (default 3), radius (default 1.0)"),
+    ("builtin-name", "an unknown built-in mesh in a scene", "api", "scene_with_unknown_builtin", [], "unknown built-in mesh"),
+    ("output-format", "an output extension no image format has", "cli", ["render", "cube", "-o", "{d}/out.xyz"],
+     "unknown image format '.xyz'"),
+    ("output-unwritable", "an unwritable --save-arrays beside a fine -o", "cli",
+     ["render", "cube", "-o", "{d}/ok.png", "--save-arrays", "{d}/not_a_folder/x.npz"], "is a file, not a folder"),
+    ("output-twice", "the same file as image and arrays", "cli", ["render", "cube", "-o", "{d}/x.png", "--save-arrays", "{d}/x.png"],
+     "named twice as an output"),
+    ("golden-check-file", "golden check of a file", "cli", ["golden", "check", "{d}/file.json"], "a file, not a golden folder"),
+    ("figures-no-out", "figures without --out (and without --list)", "cli", ["figures", "--only", "fig10"],
+     "--out: expected the output folder"),
+    ("faces-strings", "faces of strings", "api", "mesh_faces_strings", [], "got strings"),
+    ("faces-booleans", "faces of booleans", "api", "mesh_faces_booleans", [], "got booleans"),
+    ("faces-uint64", "a uint64 face index of 2^63", "api", "mesh_faces_uint64", [], "found 0..9223372036854775808"),
+    ("faces-fraction", "a fractional face index", "api", "mesh_faces_fraction", [], "found 1.5"),
+    ("positions-complex", "complex positions", "api", "mesh_positions_complex", [], "got complex numbers"),
+    ("positions-none", "None in positions", "api", "mesh_positions_none", [], "got objects (None"),
+    ("load-mesh-int", "load_mesh(42)", "api", "load_mesh_int", [], "expected a file path"),
+    ("save-png-jpg", "save_png to a .jpg name", "api", "save_png_jpg", ["{d}"], "save_png writes PNG"),
+    ("golden-no-manifest", "golden check of a folder without manifest", "cli", ["golden", "check", "{d}"], "no manifest.json"),
+]
+
+
+def mesh_faces_strings(): sr.Mesh(TRIANGLE, [["0", "1", "2"]])
+def mesh_faces_booleans(): sr.Mesh(TRIANGLE, [[True, False, True]])
+def mesh_faces_uint64(): sr.Mesh(TRIANGLE, np.array([[0, 1, 2**63]], np.uint64))
+def mesh_faces_fraction(): sr.Mesh(TRIANGLE, [[0, 1.5, 2]])
+def mesh_positions_complex(): sr.Mesh([(0, 0, 1j), (1, 0, 0), (0, 1, 0)], [[0, 1, 2]])
+def mesh_positions_none(): sr.Mesh([(0, 0, None), (1, 0, 0), (0, 1, 0)], [[0, 1, 2]])
+def load_mesh_int(): sr.load_mesh(42)
+def save_png_jpg(folder): sr.save_png(np.zeros((2, 2, 4), np.float32), os.path.join(folder, "x.jpg"))
+def scene_with_unknown_builtin():
+    from softraster.scene import scene_from_dict
+
+    scene_from_dict({"mesh": {"builtin": "icosphre"}})
+
+
+def run_case(case, folder: pathlib.Path, capsys) -> tuple[int, str]:
+    """(exit status or -1 for the API, the one-line message) of a bad input."""
+    kind = case[2]
+    target, args = (None, case[3]) if kind == "cli" else (case[3], case[4])
+    args = [a.replace("{d}", str(folder)) for a in args]
+    if kind == "cli":
+        capsys.readouterr()
+        status = main(args + (["--no-progress"] if args[0] in ("compare", "golden") and args[1:2] != ["check"] else []))
+        return status, capsys.readouterr().err.strip()
+    with pytest.raises(sr.SoftrasterError) as error:
+        globals()[target](*args)
+    return -1, f"{type(error.value).__name__}: {error.value}"
+
+
+@pytest.fixture(scope="module")
+def bad_folder(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("bad")
+    _files(folder)
+    return folder
+
+
+@pytest.mark.parametrize("case", BAD_INPUTS, ids=[c[0] for c in BAD_INPUTS])
+def test_bad_input_gets_one_clear_line(case, bad_folder, capsys):
+    status, message = run_case(case, bad_folder, capsys)
+    assert case[-1] in message
+    assert "Traceback" not in message and "\n" not in message.strip()
+    if case[2] == "cli":
+        assert status == 2 and message.startswith("softraster ")
+        assert re.match(r"softraster [a-z ]+: error: ", message), message
+
+
+def errors_doc(messages: dict) -> str:
+    lines = ["# Bad inputs and their messages", "",
+             "Every bad input gets one line from softraster's exception hierarchy (softraster/errors.py): on the",
+             "command line `softraster <subcommand>: error: ...` and exit status 2, in the API the exception",
+             "named. This table is generated from `tests/test_hardening.py::BAD_INPUTS` (the messages are",
+             "the ones that test captures; `DIR` is its folder of bad files, `MESHES` the folder of",
+             "SOFTRASTER_MESH_PATH) and checked by",
+             "`test_errors_doc_is_current`, so it cannot drift; regenerate it with",
+             "`SOFTRASTER_WRITE_ERRORS_DOC=1 python -m pytest tests/test_hardening.py -k errors_doc`.",
+             "The fuzz tests (tests/test_fuzz.py) feed random bytes and token soups as scene files and",
+             "OBJ / PLY / STL files and check that nothing but these errors comes out.", "",
+             "| bad input | given as | message | test |", "|---|---|---|---|"]
+    for case in BAD_INPUTS:
+        key, what, kind = case[:3]
+        target, args = (None, case[3]) if kind == "cli" else (case[3], case[4])
+        given = "`softraster " + " ".join(a.replace("{d}", "DIR") for a in args) + "`" if kind == "cli" else f"`{target}`"
+        message = messages[key].replace("|", "\\|")
+        lines.append(f"| {what} | {given} | `{message}` | `test_bad_input_gets_one_clear_line[{key}]` |")
+    return "\n".join(lines) + "\n"
+
+
+def test_errors_doc_is_current(bad_folder, capsys, monkeypatch):
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", str(MESHES))
+    messages = {}
+    for case in BAD_INPUTS:
+        _, message = run_case(case, bad_folder, capsys)
+        messages[case[0]] = message.replace(str(bad_folder), "DIR").replace(str(MESHES), "MESHES")
+    text = errors_doc(messages)
+    path = REPO / "docs" / "errors.md"
+    if os.environ.get("SOFTRASTER_WRITE_ERRORS_DOC"):
+        path.write_text(text)
+    assert path.read_text() == text, "docs/errors.md is stale: regenerate it (see its first paragraph)"
+
+
+# --- tracebacks ---------------------------------------------------------------------------------------
+
+
+def test_a_bom_scene_file_is_read(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbfsize = [8, 8]\n[mesh]\nbuiltin = \"cube\"\n")
+    assert load_scene(path).size == (8, 8)
+
+
+def test_figures_skip_a_non_utf8_file_when_another_is_named(tmp_path, capsys):
+    shutil.copy(SCENES / "blinn_phong.toml", tmp_path / "blinn_phong.toml")
+    (tmp_path / "broken.toml").write_bytes(b"\xff\xfe garbage")
+    assert main(["figures", "--scenes", str(tmp_path), "--only", "blinn_phong", "--list"]) == 0
+    assert "blinn_phong" in capsys.readouterr().out
+
+
+def test_huge_and_infinite_vertices_give_no_numpy_warning():
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1e300, 1e300, 0], [np.inf, 0, 0]], float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        mesh = sr.Mesh(positions, [[0, 1, 2], [0, 1, 3], [0, 1, 4]])
+        assert np.all(np.isfinite(mesh.normals))
+        scene = Scene(mesh=mesh, mesh_spec=sr.scene.MeshSpec(builtin="cube"), size=(16, 16))
+        with pytest.warns(sr.SoftrasterWarning, match="NaN or infinite"):
+            scene.render()
+
+
+def test_cli_warnings_are_one_line_with_the_command_prefix():
+    text = cli.format_warning("softraster render")("2 triangle(s) dropped", sr.SoftrasterWarning, "/x/scene.py", 158)
+    assert text == "softraster render: warning: 2 triangle(s) dropped\n"
+    assert "scene.py" not in text
+
+
+# --- silent results -------------------------------------------------------------------------------------
+
+
+def _fates(scene):
+    with pytest.warns(sr.SoftrasterWarning, match="nothing covered") as record:
+        scene.render()
+    return str(record[0].message)
+
+
+@pytest.mark.parametrize("camera, cull, mesh, expected", [
+    (sr.Camera(eye=(0, 0, -5), target=(0, 0, -10)), "none", "cube", "12 lie behind the camera"),
+    (sr.Camera(far=2.0), "none", "cube", "12 lie beyond the far plane"),
+    (sr.Camera(eye=(0, 0, 0.6), target=(0, 0, 0)), "none", "plane_far", "lie between the camera and the near plane"),
+    (sr.Camera(eye=(0, 0, 5), target=(3, 0, 0)), "none", "cube", "12 lie outside the field of view"),
+    (sr.Camera(eye=(5, 0, 0)), "none", "plane", "2 have zero area on screen"),
+    (sr.Camera(), "front", "plane", "2 are culled"),
+    (sr.Camera(fov_y=179.9), "none", "cube", "12 have zero area on screen"),
+    (sr.Camera(fov_y=120), "none", "tiny_cube", "cover no pixel centre"),
+])
+def test_nothing_covered_warns_with_the_reason(camera, cull, mesh, expected):
+    if mesh == "tiny_cube":
+        base = sr.primitives.cube()
+        built = sr.Mesh(base.positions * 0.05 + (0.0031, 0.0031, 0), base.faces)
+    elif mesh == "plane_far":
+        base = sr.primitives.plane()
+        built = sr.Mesh(base.positions * 0.01, base.faces)
+    else:
+        built = getattr(sr.primitives, mesh)()
+    scene = Scene(mesh=built, mesh_spec=sr.scene.MeshSpec(builtin="cube"), camera=camera, cull=cull, size=(32, 32))
+    assert expected in _fates(scene)
+
+
+def test_face_fates_match_a_per_face_count():
+    """Each face counted once: the fates of a mixed mesh add up to its faces, against a per-face loop."""
+    from softraster.coverage import face_fates
+    from softraster.pipeline import clip_coordinates
+
+    mesh = sr.primitives.icosphere(2)
+    camera = sr.Camera(eye=(0, 0, 1.8), near=0.5, far=2.2, fov_y=40)
+    clip = clip_coordinates(mesh, camera, (24, 24))
+    fates = face_fates(clip, mesh.faces, (24, 24), "back")
+    reasons = [k for k in fates if k not in ("faces", "drawn")]
+    assert sum(fates[k] for k in reasons if k != "between_pixels") + fates["drawn"] == mesh.face_count
+    behind = sum(all(clip[v, 3] <= 0 for v in face) for face in mesh.faces)
+    far = sum(all(clip[v, 2] > clip[v, 3] for v in face) and not all(clip[v, 2] < -clip[v, 3] for v in face)
+              for face in mesh.faces)
+    assert fates["behind_camera"] == behind and fates["beyond_far"] == far and far > 0
+    assert fates["culled"] > 0
+
+
+def test_bare_mesh_files_are_framed_and_scene_files_keep_their_camera(tmp_path, capsys):
+    out = tmp_path / "s.png"
+    assert main(["render", str(MESHES / "suzanne.obj"), "-o", str(out), "--size", "64x64", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["covered_pixels"] > 0.15 * 64 * 64 and report["warnings"] == []
+    assert report["outputs"] == {"image": str(out), "format": "PNG"}
+    with pytest.warns(sr.SoftrasterWarning, match="nothing covered"):
+        assert main(["render", str(MESHES / "suzanne.obj"), "-o", str(out), "--size", "64x64", "--no-fit"]) == 0
+    capsys.readouterr()
+    scene = load_scene(SCENES / "torus_two_lights.toml")
+    assert main(["render", str(SCENES / "torus_two_lights.toml"), "-o", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["camera"]["eye"] == list(scene.camera.eye)
+
+
+def test_fit_camera_puts_the_whole_bounding_sphere_in_view():
+    mesh = sr.Mesh(sr.primitives.icosphere(2).positions * 40 + (100, -7, 3), sr.primitives.icosphere(2).faces)
+    for size in ((64, 64), (96, 32), (32, 96)):
+        camera = fit_camera(sr.Camera(), mesh, size)
+        clip = sr.clip_coordinates(mesh, camera, size)
+        ndc = clip[:, :3] / clip[:, 3:]
+        assert np.all(np.abs(ndc) <= 1) and np.abs(ndc[:, :2]).max() > 0.7  # all in, and not tiny
+    assert np.allclose(camera.target, (100, -7, 3))
+
+
+def test_output_format_is_the_extension(tmp_path):
+    from PIL import Image
+
+    color = np.random.default_rng(1).random((8, 8, 4)).astype(np.float32)
+    for name, fmt in (("x.jpg", "JPEG"), ("x.bmp", "BMP"), ("x.png", "PNG"), ("x.webp", "WEBP")):
+        assert save_image(color, tmp_path / name) == fmt
+        with Image.open(tmp_path / name) as image:
+            assert image.format == fmt
+
+
+def test_save_png_warns_about_nan(tmp_path):
+    color = np.zeros((2, 2, 4), np.float32)
+    color[0, 0, 1] = np.nan
+    with pytest.warns(sr.SoftrasterWarning, match="1 pixel"):
+        sr.save_png(color, tmp_path / "x.png")
+
+
+# --- half-written results ---------------------------------------------------------------------------
+
+
+def test_unwritable_arrays_leave_no_image(tmp_path):
+    (tmp_path / "f").write_text("x")
+    assert main(["render", "cube", "-o", str(tmp_path / "ok.png"), "--save-arrays", str(tmp_path / "f" / "a.npz")]) == 2
+    assert sorted(os.listdir(tmp_path)) == ["f"]
+
+
+@pytest.mark.parametrize("failure", [KeyboardInterrupt, sr.GLUnavailableError])
+def test_failed_generate_removes_the_folder_it_made_and_keeps_existing_goldens(tmp_path, monkeypatch, failure):
+    scene = str(SCENES / "cube_normals.toml")
+    kept = tmp_path / "kept"
+    golden.generate([scene], kept)
+    before = {name: (kept / name).read_bytes() for name in os.listdir(kept)}
+
+    def fail(*args, **kwargs):
+        raise failure("no OpenGL here") if failure is not KeyboardInterrupt else failure()
+
+    monkeypatch.setattr(golden, "render_golden", fail)
+    for target in (tmp_path / "new" / "deeper", kept):
+        with pytest.raises(failure):
+            golden.generate([scene], target)
+    assert not (tmp_path / "new").exists()
+    assert {name: (kept / name).read_bytes() for name in os.listdir(kept)} == before
+
+
+def test_npz_is_compressed_and_deterministic(tmp_path, monkeypatch):
+    arrays = sr.render(sr.primitives.icosphere(2), sr.Camera(), (64, 64), "phong").arrays()
+    first = npz_bytes(arrays)
+    real = time.localtime
+    monkeypatch.setattr(time, "localtime", lambda *a: real(1_000_000_000))  # np.savez's zip entries take the clock
+    assert npz_bytes(arrays) == first
+    save_arrays(tmp_path / "a.npz", **arrays)
+    assert (tmp_path / "a.npz").read_bytes() == first
+    raw = sum(a.nbytes for a in arrays.values())
+    assert len(first) < raw / 3
+    with zipfile.ZipFile(io.BytesIO(first)) as archive:
+        assert {i.date_time for i in archive.infolist()} == {(1980, 1, 1, 0, 0, 0)}
+        assert all(i.compress_type == zipfile.ZIP_DEFLATED for i in archive.infolist())
+    with np.load(tmp_path / "a.npz") as loaded:
+        assert np.array_equal(loaded["depth"], arrays["depth"])
+
+
+# --- messages ---------------------------------------------------------------------------------------
+
+
+def test_parameter_changes_show_the_path_and_both_values():
+    stored = {"mesh": "icosphere(radius=1.0, subdivisions=2)", "lights": [{"color": [1, 1, 1], "position": [7.5, 5, 4.5]}]}
+    current = {"mesh": "icosphere(radius=1.0, subdivisions=3)", "lights": [{"position": [7.5, 6, 4.5], "color": [1, 1, 1]}]}
+    assert golden.parameter_changes(stored, current) == [
+        "lights[0].position[1]: 5 -> 6",
+        "mesh: icosphere(radius=1.0, subdivisions=2) -> icosphere(radius=1.0, subdivisions=3)",
+    ]
+    grown = {"lights": current["lights"] + [{"position": [0, 0, 1], "color": [1, 1, 1]}]}
+    (change,) = golden.parameter_changes({"lights": current["lights"]}, grown)
+    assert change.startswith("lights: [{") and change.count("position") == 3
+
+
+def test_golden_diff_names_a_first_and_says_why_ssim_is_missing(tmp_path, capsys, monkeypatch):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    sr.save_png(np.zeros((16, 16, 4), np.float32), a)
+    sr.save_png(np.ones((16, 16, 4), np.float32), b)
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *r: None if name == "skimage" else real(name, *r))
+    assert golden.ssim_text({"ssim": None}) == "SSIM n/a (needs scikit-image: pip install scikit-image)"
+    assert main(["golden", "diff", str(a), str(b)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.index(str(a)) < first.index(str(b))
+
+
+def test_gl_checks_default_to_the_full_profile():
+    assert golden.default_tolerances("gl", [{"backend": "numpy"}]) == golden.TOLERANCE_PROFILES["full"]
+    assert golden.default_tolerances(None, [{"backend": "gl"}]) == golden.TOLERANCE_PROFILES["full"]
+    assert golden.default_tolerances(None, [{"backend": "numpy"}]) == golden.TOLERANCE_PROFILES["exact"]
+
+
+def test_assert_matches_golden_hides_its_source_and_gives_the_box(tmp_path):
+    from softraster.testing import assert_matches_golden
+
+    reference = np.zeros((20, 30, 4), np.float32)
+    path = tmp_path / "g.png"
+    sr.save_png(reference, path)
+    actual = reference.copy()
+    actual[3:6, 10:14] = 1.0
+    with pytest.raises(sr.ComparisonError) as error:
+        assert_matches_golden(actual, path, save_on_failure=False)
+    assert "rows 3..5, columns 10..13" in str(error.value)
+    assert "__tracebackhide__" in assert_matches_golden.__code__.co_varnames
+
+
+# --- the command line ---------------------------------------------------------------------------------
+
+
+def _parsers(parser):
+    yield parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                yield from _parsers(sub)
+
+
+def test_help_has_one_style_and_no_empty_defaults():
+    parsers = list(_parsers(cli.build_parser()))
+    assert len(parsers) > 8
+    for parser in parsers:
+        text = parser.format_help()
+        assert "(default: None)" not in text and "(default: False)" not in text, parser.prog
+        assert not re.search(r"\(default[^)]*\)\s*\(default", text), parser.prog
+
+
+def test_errors_name_the_whole_subcommand(tmp_path, capsys):
+    assert main(["golden", "generate", str(tmp_path / "none.toml"), "--out", str(tmp_path / "g")]) == 2
+    assert capsys.readouterr().err.startswith("softraster golden generate: error: ")
+
+
+def test_meshes_lists_builtins_with_parameters(capsys):
+    assert main(["meshes", "--json"]) == 0
+    listing = json.loads(capsys.readouterr().out)
+    names = {item["name"]: item["parameters"] for item in listing["builtin"]}
+    assert names["icosphere"] == {"subdivisions": 3, "radius": 1.0} and set(names) == set(sr.primitives.BUILTIN_MESHES)
+    assert any("suzanne.obj" in entry["files"] for entry in listing["search_path"])
+
+
+def test_load_mesh_and_bare_names_search_the_mesh_path(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", str(MESHES))
+    assert sr.load_mesh("suzanne.obj").face_count > 0
+    assert main(["render", "suzanne.obj", "-o", "s.png", "--size", "16x16"]) == 0
+
+
+def test_elapsed_progress_shows_on_a_terminal_after_the_delay():
+    from softraster.progress import Elapsed
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    with Elapsed("render x", stream=term, delay=0.0, interval=0.01) as progress:
+        progress.stage("writing out.png")
+        time.sleep(0.1)
+    assert "render x" in term.getvalue()
+    quiet = Terminal()
+    with Elapsed("render y", stream=quiet, delay=5.0):
+        pass
+    assert quiet.getvalue() == ""
+
+
+def test_depth_is_exact_at_the_planes():
+    assert sr.depth.window_depth(1.5, 1.5, 20.0) == 0.0 and sr.depth.window_depth(20.0, 1.5, 20.0) == 1.0
+
+
+def test_demo_folder_is_ignored():
+    assert "/demo/" in (REPO / ".gitignore").read_text().split()
+
+
+# --- the docs' examples run as written -------------------------------------------------------------
+
+
+def _python_blocks(path: pathlib.Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
+
+
+DOC_BLOCKS = [(path.name, index, block) for path in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+              for index, block in enumerate(_python_blocks(path))]
+
+
+@pytest.fixture(scope="module")
+def doc_goldens(tmp_path_factory):
+    """The golden folder the docs' examples name (tests/goldens, the scene cube_normals)."""
+    folder = tmp_path_factory.mktemp("doc_goldens")
+    golden.generate([str(SCENES / "cube_normals.toml")], folder)
+    return folder
+
+
+@pytest.mark.parametrize("name, index, block", DOC_BLOCKS, ids=[f"{n}-{i}" for n, i, _ in DOC_BLOCKS])
+def test_doc_examples_run(name, index, block, tmp_path, monkeypatch, doc_goldens):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", str(MESHES))
+    (tmp_path / "scenes").symlink_to(SCENES)
+    (tmp_path / "tests").mkdir()
+    (tmp_path / "tests" / "goldens").symlink_to(doc_goldens)
+    # the names a fragment of the docs may use without defining them (explain.md's signatures)
+    namespace = {"__name__": f"doc_{index}", "scene": load_scene(SCENES / "cube_normals.toml"),
+                 "mesh": sr.primitives.icosphere(2), "camera": sr.Camera(), "W": 64, "H": 48, "x": 32, "y": 24,
+                 "model": sr.model_matrix(), "lights": [sr.PointLight()], "material": sr.Material()}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sr.SoftrasterWarning)  # an example that draws nothing is broken
+        exec(compile(block, f"{name} block {index}", "exec"), namespace)
+        for key, value in list(namespace.items()):
+            if key.startswith("test_") and callable(value):
+                import inspect
+
+                arguments = {}
+                if "gl" in inspect.signature(value).parameters:
+                    from softraster.gl import gl_context
+
+                    arguments["gl"] = gl_context()
+                value(**arguments)
+    assert len(DOC_BLOCKS) >= 4
