@@ -9,12 +9,15 @@ is at most 1 / h per pixel, h the triangle's least altitude in pixels. Hence, pe
     |bary_numpy - bary_gl| <= C * 2^-24 * (1 + (x + y) / h)
 
 Measured over the cases of tests/test_gl_parity.py (both modes, depth shading, faces in front
-of the camera): the ratio of the difference to ``2^-24 (1 + (x + y) / h)`` is at most 3 on faces
-the clipper leaves alone and 21.1 on clipped ones (crosses_all_four_edges, full mode: llvmpipe's
-clipper interpolates the varyings in float32 too); C = 32. Sub-pixel triangles (h ~ 0.3 px) far
-from the origin are where the absolute difference peaks: 5.1e-4 on spot at fov 10 (issue 17
-quotes 3.35e-4 on spot), 6.4e-4 on the culled torus in flat shading; :data:`ABSOLUTE` = 1e-3
-bounds every same-triangle pixel, faces crossing w = 0 included.
+of the camera): the ratio of the difference to ``2^-24 (1 + (x + y) / h)`` is at most 3
+in every case but two with clipped faces: near_plane_cuts_sphere (5.5 shared, 10.4 full) and
+crosses_all_four_edges (21.1 full: llvmpipe's clipper interpolates the varyings in float32
+too); C = 32. Sub-pixel triangles far
+from the origin are where the absolute difference peaks: 2.15e-3 on icosphere(7) at 128 x 128
+(full mode; ratio 2.0), 5.1e-4 on spot at fov 10 (issue 17 quotes 3.35e-4 on spot), 6.4e-4 on
+the culled torus in flat shading. :data:`ABSOLUTE` = 3e-3 bounds every same-triangle pixel of
+these cases, those of faces with a corner behind the camera (which the per-pixel bound skips)
+included.
 
 A barycentric computed screen-linearly instead of perspective-correctly is off by up to ~0.1 on
 these cases: both bounds fail it.
@@ -36,8 +39,8 @@ pytestmark = pytest.mark.gl
 
 #: The constant of the per-pixel bound (measured ratio: at most 21.1).
 C = 32.0
-#: Every same-triangle pixel (measured: at most 6.4e-4).
-ABSOLUTE = 1e-3
+#: Every same-triangle pixel (measured: at most 2.15e-3, icosphere(7) at 128 x 128).
+ABSOLUTE = 3e-3
 
 
 def mesh_from_shared(name: str) -> sr.Mesh:
@@ -60,6 +63,8 @@ CASES = {  # name: (mesh, camera, size, (translate, rotate_deg, scale), shading)
                           ((0, 0, 0), (40, 0, 0), 1.0), "flat"),
     "near_plane_cuts_sphere": (lambda: sr.primitives.icosphere(3), sr.Camera(eye=(0.3, 0.2, 1.8), near=1.5, far=20.0),
                                (192, 160), ((0, 0, 0), (0, 0, 0), 1.0), "depth"),
+    "many_tiny_triangles": (lambda: sr.primitives.icosphere(7), sr.Camera(eye=(0.0, 0.0, 4.0)), (128, 128),
+                            ((0, 0, 0), (0, 0, 0), 1.0), "depth"),
     "spot_fov_10": (lambda: mesh_from_shared("spot_triangulated.obj"), sr.Camera(eye=(0.0, 0.3, 12.0), fov_y=10.0),
                     (256, 256), ((0, 0, 0), (0, 0, 0), 1.0), "depth"),
 }
