@@ -153,6 +153,16 @@ MUTANTS = (
              "base_is_cur = np.where(going_out, -dist_cur < dist_prev, ~(-dist_prev < dist_cur))",
              "base_is_cur = ~going_out"),
     ), ("tests/test_gl_parity.py::test_random_clip_space_triangles_match_exactly",)),
+    Mutant("viewport_fused_for_clipper_vertices", "the clipper's new vertices get the fused viewport rounding too", (
+        Edit("softraster/triangle_setup.py", "viewport_fused", "return ~np.asarray(created) & viewport_fma",
+             "return np.ones_like(np.asarray(created)) & viewport_fma"),
+    ), ("tests/test_gl_parity.py::test_random_clip_space_triangles_match_exactly",)),
+    Mutant("depth_plane_corner_order", "depth plane set up in corner order 0, 1, 2 for every triangle", (
+        Edit("softraster/triangle_setup.py", "setup_triangles", "swap_first_two=front", "swap_first_two=front & False"),
+    ), ("tests/test_gl_parity.py::test_parity[odd_size_257x193-depth-shared]",)),
+    Mutant("cull_swapped", "cull back keeps the clockwise faces", (
+        Edit("softraster/triangle_setup.py", "keeps_triangle", "return area > 0", "return area < 0"),
+    ), ("tests/test_clipping.py",)),
     Mutant("y_flip_removed", "the y-flip of the numpy scatter removed (row 0 at the bottom)", (
         Edit("softraster/conventions.py", "window_pixels_to_image", "(height - 1 - pixel // width) * width",
              "(pixel // width) * width"),
@@ -289,6 +299,9 @@ def environment(copy: Path) -> dict[str, str]:
     return env
 
 
+#: Seconds one pytest run may take (the baseline takes about 15).
+RUN_TIMEOUT = 600
+
 FAILED_LINE = re.compile(r"^(FAILED|ERROR) (\S+)", re.MULTILINE)
 
 
@@ -297,7 +310,11 @@ def run_tests(copy: Path, tests: list[str], stop_at_first: bool = True) -> tuple
     command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "mutant_guard",
                "-o", "addopts=", "-rfE", "--tb=line", *(["-x"] if stop_at_first else []), *tests]
     start = time.monotonic()
-    result = subprocess.run(command, cwd=copy, env=environment(copy), capture_output=True, text=True)
+    try:
+        result = subprocess.run(command, cwd=copy, env=environment(copy), capture_output=True, text=True,
+                                timeout=RUN_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        raise ToolError(f"pytest in {copy} ran longer than {RUN_TIMEOUT} s (a mutant that hangs?)") from None
     output = result.stdout + result.stderr
     return result.returncode, [m.group(2) for m in FAILED_LINE.finditer(output)], output, time.monotonic() - start
 
