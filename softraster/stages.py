@@ -70,6 +70,9 @@ FILL_RULE_LEFT_OUT_COLOR = (230, 30, 30)
 #: The pixel pictures are scaled up by a whole factor until their longer side reaches this.
 MIN_PICTURE_SIDE = 320
 
+#: Longest side of a picture on the contact sheet (bigger ones are shown every k-th pixel).
+SHEET_PICTURE_SIDE = 900
+
 #: Half the side of the snap crop, in pixels.
 CROP_RADIUS = 3
 
@@ -570,7 +573,9 @@ def stages_sheet(frame: StageFrame, stages: list[Stage]) -> np.ndarray:
     """The contact sheet of the stage pictures (without their captions), (H, W, 3) uint8."""
     width, height = frame.size
     title = f"softraster stages: {frame.scene.name}, {width}x{height}, {frame.scene.shading}"
-    images = [stage.picture for stage in stages]
+    # pictures of big frames are shown at a whole fraction of their size (the stage files keep every pixel)
+    images = [stage.picture[::step, ::step] for stage in stages
+              for step in [max(1, -(-max(stage.picture.shape[:2]) // SHEET_PICTURE_SIDE))]]
     return contact_sheet(images, [""] * len(images), title=title, columns=4).image  # each picture has its title
 
 
