@@ -4,6 +4,7 @@
     .venv/bin/python tools/mutants.py --list     # the mutants and where they go
     .venv/bin/python tools/mutants.py --show near_plane_removed     # the diff of one mutant
     .venv/bin/python tools/mutants.py --only snap_floor --only snap_ties_up --keep
+    .venv/bin/python tools/mutants.py --count    # every test of the subset for each mutant: how many fail
 
 How it works (docs/testing.md says the same in prose):
 
@@ -302,7 +303,7 @@ def environment(copy: Path) -> dict[str, str]:
 #: Seconds one pytest run may take (the baseline takes about 15).
 RUN_TIMEOUT = 600
 
-FAILED_LINE = re.compile(r"^(FAILED|ERROR) (\S+)", re.MULTILINE)
+FAILED_LINE = re.compile(r"^(FAILED|ERROR) (tests/\S+)", re.MULTILINE)  # pytest's summary lines
 
 
 def run_tests(copy: Path, tests: list[str], stop_at_first: bool = True) -> tuple[int, list[str], str, float]:
@@ -330,17 +331,18 @@ class Outcome:
     by: str
     seconds: float
     output: str
+    failed: int = 0  # failing tests (all of them with --count, else the first)
 
 
-def run_mutant(base: Path, folder: Path, mutant: Mutant, keep: bool) -> Outcome:
+def run_mutant(base: Path, folder: Path, mutant: Mutant, keep: bool, count: bool = False) -> Outcome:
     copy = folder / mutant.name
     shutil.copytree(base, copy)
     try:
         for path, (_, mutated) in mutated_sources(copy, mutant).items():
             (copy / path).write_text(mutated)
-        code, failed, output, seconds = run_tests(copy, order(mutant))
+        code, failed, output, seconds = run_tests(copy, order(mutant), stop_at_first=not count)
         if code == 1 and failed:
-            return Outcome(mutant, True, failed[0], seconds, output)
+            return Outcome(mutant, True, failed[0], seconds, output, len(failed))
         if code == 0:
             return Outcome(mutant, False, "-", seconds, output)
         raise ToolError(f"mutant {mutant.name}: pytest exited {code} without a failed test:\n{output[-3000:]}")
@@ -350,11 +352,12 @@ def run_mutant(base: Path, folder: Path, mutant: Mutant, keep: bool) -> Outcome:
 
 
 def table(outcomes: list[Outcome]) -> str:
-    rows = [("mutant", "bug", "where", "caught", "by", "s")]
+    counted = any(outcome.failed > 1 for outcome in outcomes)
+    rows = [("mutant", "bug", "where", "caught", "by", *(["failing"] if counted else []), "s")]
     for outcome in outcomes:
         where = ", ".join(sorted({f"{Path(e.path).name}:{e.function}" for e in outcome.mutant.edits}))
         rows.append((outcome.mutant.name, outcome.mutant.bug, where, "yes" if outcome.caught else "NO",
-                     outcome.by, f"{outcome.seconds:.1f}"))
+                     outcome.by, *([str(outcome.failed)] if counted else []), f"{outcome.seconds:.1f}"))
     widths = [max(len(row[k]) for row in rows) for k in range(len(rows[0]))]
     lines = ["  ".join(cell.ljust(width) for cell, width in zip(row, widths)).rstrip() for row in rows]
     lines.insert(1, "  ".join("-" * width for width in widths))
@@ -369,6 +372,8 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="mutants at a time (default 1)")
     parser.add_argument("--keep", action="store_true", help="keep the temporary copies (their paths are printed)")
     parser.add_argument("--no-baseline", action="store_true", help="skip the run of the fast subset without a mutant")
+    parser.add_argument("--count", action="store_true",
+                        help="run the whole subset for each mutant (no -x) and count the failing tests (slower)")
     args = parser.parse_args(argv)
     names = {mutant.name for mutant in MUTANTS}
     try:
@@ -400,7 +405,7 @@ def main(argv=None) -> int:
                                     f"first\n{output[-3000:]}")
                 print(f"baseline: the fast subset passes without a mutant ({seconds:.1f} s)", flush=True)
             with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-                futures = [pool.submit(run_mutant, base, folder, mutant, args.keep) for mutant in selected]
+                futures = [pool.submit(run_mutant, base, folder, mutant, args.keep, args.count) for mutant in selected]
                 outcomes = []
                 for future in futures:
                     outcome = future.result()
