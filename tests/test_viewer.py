@@ -428,10 +428,272 @@ def test_bad_input_and_no_display_are_one_clear_error(tmp_path):
     assert not (tmp_path / "w.png").exists() and not (tmp_path / "s.json").exists()
 
 
+
+# --- the window, driven by the Dear ImGui Test Engine (in a subprocess) ------------------------------------
+
+#: The checks of :func:`gui_test`, in the order they run (each a test below).
+GUI_CHECKS = ("sliders_change_the_camera_and_both_panels", "drag_renders_reduced_then_full",
+              "refused_near_shows_a_message", "every_program", "every_model", "failed_mesh_load_keeps_the_model",
+              "resize_aspect_follows_sphere_round", "inspector_equals_sr_render", "orbit_zoom_and_pin",
+              "save_reproduced_by_render", "reset")
+
+
+def gui_test(ctx, app, results: dict, save_dir: str) -> None:
+    """The Test Engine test: drives the window, records {check: "ok" or the failure} in ``results``."""
+    from imgui_bundle import hello_imgui, imgui
+
+    state, session = app.state, app.session
+
+    def settle(seconds=90.0):
+        deadline = time.monotonic() + seconds  # in time, not frames: a loaded machine draws few frames
+        while time.monotonic() < deadline:
+            ctx.yield_()
+            if session.settled() and all(app.texture_revisions.get(p) == state.revision
+                                         for p in ("gl", "softraster", "difference")):
+                return
+        raise AssertionError(f"not settled after {seconds} s: {session.errors()}")
+
+    def combo(label, item):
+        # the Test Engine's wildcards do not find combos: refer to them from their child window
+        ctx.set_ref(ctx.window_info("//softraster view/controls").window)
+        ctx.combo_click(f"{label}/{item}")
+
+    def engine_ok(what):
+        assert not ctx.is_error(), f"Test Engine error after {what}"
+
+    def check(name, body):
+        start = time.perf_counter()
+        try:
+            body()
+            results[name] = "ok"
+        except Exception as error:  # recorded, the next checks still run
+            import traceback
+
+            results[name] = f"{type(error).__name__}: {error}\n{traceback.format_exc(limit=3)}"
+        results.setdefault("seconds", {})[name] = round(time.perf_counter() - start, 2)
+        if ctx.is_error():
+            results[name] = results[name] if results[name] != "ok" else "Test Engine error"
+            ctx.recover_from_ui_context_errors() if hasattr(ctx, "recover_from_ui_context_errors") else None
+
+    settle()
+
+    def sliders():
+        for label, field, value in (("fov (deg)", "fov_y", 61.5), ("near", "near", 0.75), ("far", "far", 12.5)):
+            before = dict(renders=dict(session.renders), revision=state.revision)
+            ctx.item_input_value(f"//**/{label}", value)
+            engine_ok(label)
+            settle()
+            assert getattr(state.scene.camera, field) == pytest.approx(value, rel=1e-6), (label, state.scene.camera)
+            assert state.revision > before["revision"]
+            assert session.gl.revision == session.numpy.revision == state.revision
+            assert session.renders["gl"] > before["renders"]["gl"] and session.renders["numpy"] > before["renders"]["numpy"]
+        for label, key in (("scale", "scale"), ("shininess", None)):
+            revision = state.revision
+            ctx.item_input_value(f"//**/{label}", 0.8 if key else 12.0)
+            engine_ok(label)
+            settle()
+            assert state.revision > revision
+        assert state.scene.model_params["scale"] == pytest.approx(0.8) and state.scene.material.shininess == pytest.approx(12.0)
+
+    def drag():
+        reduced, fov = session.renders["numpy_reduced"], state.scene.camera.fov_y
+        ctx.item_drag_with_delta("//**/fov (deg)", (60.0, 0.0))
+        engine_ok("drag")
+        settle()
+        assert state.scene.camera.fov_y != fov
+        assert session.renders["numpy_reduced"] > reduced, "no reduced render while dragging"
+        assert not session.numpy.reduced and session.numpy.framebuffer.size == state.scene.size
+
+    def refused():
+        camera, revision = state.scene.camera, state.revision
+        ctx.item_input_value("//**/near", 30.0)  # far is 12.5
+        engine_ok("near 30")
+        ctx.yield_(3)
+        assert state.scene.camera == camera and state.revision == revision
+        assert state.message and "near" in state.message and "below far" in state.message
+
+    def programs():
+        for name in ("depth", "linear_depth", "gouraud", "phong", "flat", "normals"):
+            combo("program", name)
+            engine_ok(name)
+            settle()
+            assert state.scene.shading == name
+            assert session.difference.numbers["passed"], (name, session.difference.numbers)
+            assert np.array_equal(session.numpy.framebuffer.color, state.scene.render().color), name
+
+    def models():
+        for index, choice in enumerate(state.choices):
+            combo("model", choice.label)
+            engine_ok(choice.label)
+            settle()
+            assert state.model == index and state.scene.mesh_spec == choice.spec, (choice.label, state.message)
+            assert session.numpy.framebuffer.coverage.any(), choice.label
+        combo("model", state.choices[0].label)
+        settle()
+
+    def failed_load():
+        scene = state.scene
+        ctx.item_input_value("//**/mesh file", "/nonexistent/broken.obj")
+        ctx.item_click("//**/load")
+        engine_ok("load")
+        ctx.yield_(3)
+        assert state.scene is scene and "not loaded" in (state.message or ""), state.message
+
+    def resize():
+        for window in ((1100, 700), (720, 720)):
+            hello_imgui.change_window_size(window)
+            for _ in range(5):
+                ctx.yield_()
+            settle()
+            image_min, shown = app.panel_rects["softraster"]
+            width, height = state.scene.size
+            assert abs(width / height - shown[0] / shown[1]) < 0.01, (state.scene.size, shown)  # aspect = the panel's
+            rows, columns = np.nonzero(session.numpy.framebuffer.coverage)
+            across, down = columns.max() - columns.min() + 1, rows.max() - rows.min() + 1
+            camera = state.scene.camera
+            distance = float(np.linalg.norm(np.subtract(camera.eye, camera.target)))
+            radius = state.scene.model_params["scale"]
+            diameter = height * math.tan(math.asin(radius / distance)) / math.tan(math.radians(camera.fov_y / 2))
+            assert abs(across - diameter) <= 2 and abs(down - diameter) <= 2, (window, across, down, diameter)
+
+    def inspector():
+        image_min, shown = app.panel_rects["softraster"]
+        width, height = state.scene.size
+        expected_fb = state.scene.render()
+        gl_fb = session.call_gl(lambda: state.scene.render(backend="gl", mode=state.mode))
+        rows, columns = np.nonzero(expected_fb.coverage)
+        for column, row in ((int(np.median(columns)), int(np.median(rows))), (1, 1)):
+            x = image_min[0] + (column + 0.5) * shown[0] / width
+            y = image_min[1] + (row + 0.5) * shown[1] / height
+            ctx.mouse_move_to_pos(imgui.ImVec2(x, y))
+            ctx.yield_(2)
+            values = app.inspected
+            position = imgui.get_io().mouse_pos  # the Test Engine puts the mouse on whole pixels
+            column, row = pixel_at((position.x, position.y), image_min, shown, (width, height))
+            assert values is not None and values["pixel"] == (column, row), (column, row, values)
+            camera = state.scene.camera
+            assert values["softraster"] == {**pixel_values(expected_fb, column, row, camera.near, camera.far),
+                                            "revision": state.revision, "reduced": False}
+            assert values["gl"] == {**pixel_values(gl_fb, column, row, camera.near, camera.far),
+                                    "revision": state.revision, "reduced": False}
+        assert app.inspected["softraster"]["triangle_id"] == -1  # (1, 1) is background
+
+    def orbit_zoom_pin():
+        image_min, shown = app.panel_rects["gl"]
+        centre = imgui.ImVec2(image_min[0] + shown[0] / 2, image_min[1] + shown[1] / 2)
+        camera = state.scene.camera
+        distance = np.linalg.norm(np.subtract(camera.eye, camera.target))
+        ctx.mouse_move_to_pos(centre)
+        ctx.mouse_drag_with_delta(imgui.ImVec2(60.0, 0.0))
+        engine_ok("orbit")
+        settle()
+        moved = state.scene.camera
+        assert moved.eye != camera.eye and np.linalg.norm(np.subtract(moved.eye, moved.target)) == pytest.approx(distance)
+        ctx.mouse_move_to_pos(centre)
+        ctx.mouse_wheel_y(2.0)
+        settle()
+        assert np.linalg.norm(np.subtract(state.scene.camera.eye, moved.target)) == pytest.approx(distance * 0.81, rel=1e-6)
+        ctx.mouse_move_to_pos(centre)
+        ctx.mouse_click(0)
+        ctx.yield_(2)
+        width, height = state.scene.size
+        assert app.pinned is not None and abs(app.pinned[0] - width // 2) <= 1 and abs(app.pinned[1] - height // 2) <= 1
+        # the pinned pixel's derivation comes from softraster explain, for this state and pixel
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            ctx.yield_()
+            explanation = session.explanation
+            if explanation is not None and (explanation.revision, explanation.pixel) == (state.revision, app.pinned):
+                break
+        assert explanation.error is None and (explanation.revision, explanation.pixel) == (state.revision, app.pinned)
+        column, row = app.pinned
+        fb = session.numpy.framebuffer
+        assert explanation.report["triangle_id"] == fb.triangle_id[row, column] >= 0
+        assert np.float32(explanation.report["depth"]) == fb.depth[row, column]
+        assert explanation.text.startswith(f"pixel ({column}, {row})")
+
+    def save():
+        ctx.item_click("//**/save (Ctrl+S)")
+        engine_ok("save")
+        deadline = time.monotonic() + 90
+        while not app.saved and time.monotonic() < deadline:
+            ctx.yield_()
+        assert app.saved, state.message
+        folder = app.saved[-1]
+        out = os.path.join(folder, "arrays.npz")
+        result = subprocess.run([sys.executable, "-m", "softraster", "render", os.path.join(folder, "scene.toml"),
+                                 "-o", os.path.join(folder, "render.png"), "--save-arrays", out],
+                                capture_output=True, text=True, timeout=120)
+        assert result.returncode == 0, result.stderr
+        with np.load(out) as arrays:
+            for key, value in session.numpy.framebuffer.arrays().items():
+                assert np.array_equal(arrays[key], value), key
+        assert np.array_equal(read_png(os.path.join(folder, "softraster.png")), to_unorm8(session.numpy.framebuffer.color))
+        ctx.key_press(imgui.Key.mod_ctrl | imgui.Key.s)  # the shortcut
+        deadline = time.monotonic() + 90
+        while len(app.saved) < 2 and time.monotonic() < deadline:
+            ctx.yield_()
+        assert len(app.saved) == 2 and app.saved[1] != folder
+
+    def reset():
+        ctx.item_click("//**/reset")
+        engine_ok("reset")
+        settle()
+        assert state.scene.camera == state.base.camera and state.scene.shading == state.base.shading
+
+    for name, body in zip(GUI_CHECKS, (sliders, drag, refused, programs, models, failed_load, resize, inspector,
+                                       orbit_zoom_pin, save, reset)):
+        check(name, body)
+
+
+def run_gui_tests(out_path: str, save_dir: str) -> None:
+    """Open the viewer on a unit icosphere and run :func:`gui_test`; write the results as JSON."""
+    from softraster.viewer.app import run_viewer
+
+    scene = sphere_scene(subdivisions=3)
+    state = ViewerState(scene)
+    results: dict = {}
+    try:
+        run_viewer(state, window_size=(960, 720), save_dir=save_dir,
+                   test_function=lambda ctx, app: gui_test(ctx, app, results, save_dir))
+    except Exception as error:  # the engine's own verdict, after the checks were recorded
+        results.setdefault("engine", f"{type(error).__name__}: {str(error)[:2000]}")
+    with open(out_path, "w") as stream:
+        json.dump(results, stream, indent=2)
+
+
+@pytest.fixture(scope="module")
+def gui_results(xvfb_display, tmp_path_factory):
+    if not os.environ.get("CI") and __import__("importlib").util.find_spec("imgui_bundle") is None:
+        pytest.skip("imgui-bundle is not installed (pip install 'softraster[viewer]')")
+    folder = tmp_path_factory.mktemp("gui")
+    out = folder / "results.json"
+    environment = {**os.environ, "DISPLAY": xvfb_display}
+    result = subprocess.run([sys.executable, os.path.abspath(__file__), "gui", str(out), str(folder / "saved")],
+                            capture_output=True, text=True, timeout=300, env=environment, cwd=str(folder))
+    assert out.exists(), f"the GUI test process died (status {result.returncode}):\n{result.stdout[-3000:]}\n{result.stderr[-3000:]}"
+    return json.loads(out.read_text()), result
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize("name", GUI_CHECKS)
+def test_window_through_the_test_engine(gui_results, name):
+    results, process = gui_results
+    assert results.get(name) == "ok", f"{results.get(name, 'not run')} {results.get('seconds')}\n{results.get('engine', '')}\n{process.stderr[-2000:]}"
+
+
+@pytest.mark.gl
+def test_window_test_engine_verdict(gui_results):
+    results, process = gui_results
+    assert "engine" not in results and process.returncode == 0, f"{results.get('engine')}\n{process.stderr[-2000:]}"
+
+
 if __name__ == "__main__":
     if sys.argv[1:] == ["session"]:
         for check in SESSION_CHECKS:
             check()
             print(check.__name__, flush=True)
+    elif len(sys.argv) == 4 and sys.argv[1] == "gui":
+        run_gui_tests(sys.argv[2], sys.argv[3])
     else:
-        sys.exit(f"usage: {sys.argv[0]} session")
+        sys.exit(f"usage: {sys.argv[0]} session | gui RESULTS.json SAVE_DIR")

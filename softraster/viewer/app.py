@@ -35,6 +35,8 @@ PANEL_TITLES = {"gl": "OpenGL", "softraster": "softraster (numpy)", "difference"
 #: Orbit: degrees per pixel of mouse drag; zoom: factor per wheel notch.
 ORBIT_DEGREES_PER_PIXEL = 0.4
 ZOOM_PER_NOTCH = 0.9
+#: The frame rate the window is capped at (it would spin as fast as llvmpipe draws under Xvfb).
+MAX_FPS = 60
 #: The window's title (and the Test Engine's reference of its root window).
 WINDOW = "softraster view"
 
@@ -188,6 +190,7 @@ class ViewerApp:
         imgui.end()
         if imgui.is_key_chord_pressed(imgui.Key.mod_ctrl | imgui.Key.s):
             self.save_requested = True
+        self.session.explain(self.pinned)
         changed = self.session.update(interacting=imgui.is_any_item_active())
         if changed:
             self._upload_changed(changed)
@@ -200,6 +203,10 @@ class ViewerApp:
         self.frames += 1
         if self.automation is not None:
             self._automate()
+        # at most MAX_FPS frames a second: the GUI thread leaves the CPU (and the GIL) to the renders
+        spare = 1.0 / MAX_FPS - (time.perf_counter() - now)
+        if spare > 0:
+            time.sleep(spare)
 
     # -- controls --------------------------------------------------------------------------------------
 
@@ -431,6 +438,7 @@ class ViewerApp:
             pinned = self.inspect(self.pinned)
             imgui.text(f"pinned pixel {pinned['pixel']} (click a panel to move it)")
             self._pixel_table(pinned)
+            self._derivation()
             imgui.separator()
         values = self.inspected
         if values is None:
@@ -438,6 +446,24 @@ class ViewerApp:
             return
         imgui.text(f"pixel (column, row) {values['pixel']}")
         self._pixel_table(values)
+
+    def _derivation(self) -> None:
+        """softraster explain's derivation of the pinned pixel (computed on its own worker)."""
+        imgui = self.imgui
+        explanation = self.session.explanation
+        current = (explanation is not None and explanation.revision == self.state.revision
+                   and explanation.pixel == tuple(self.pinned))
+        if not imgui.tree_node("derivation (softraster explain)"):
+            return
+        if explanation is None:
+            imgui.text_disabled("deriving ...")
+        elif explanation.error:
+            imgui.text_wrapped(explanation.error.splitlines()[0])
+        else:
+            if not current:
+                imgui.text_disabled("(an earlier pixel or state; deriving the current one ...)")
+            imgui.text_unformatted(explanation.text)
+        imgui.tree_pop()
 
     def _pixel_table(self, values: dict) -> None:
         imgui = self.imgui

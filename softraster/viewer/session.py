@@ -63,6 +63,26 @@ class ComparisonResult:
     error: str | None = None
 
 
+@dataclass(frozen=True)
+class Explanation:
+    """softraster explain's derivation of a pinned ``pixel`` in state ``revision``: its report
+    (softraster.explain.explain_pixel) and text (format_report), or an ``error``."""
+
+    revision: int
+    pixel: tuple
+    report: dict | None
+    text: str | None
+    seconds: float
+    error: str | None = None
+
+
+def _explain(scene, pixel) -> tuple[dict, str]:
+    from ..explain import explain_pixel, format_report
+
+    report = explain_pixel(scene, pixel)
+    return report, format_report(report)
+
+
 def _warm_up() -> None:
     try:
         import skimage.metrics  # noqa: F401  (PSNR and SSIM of softraster.compare)
@@ -78,12 +98,13 @@ class ViewerSession:
     def __init__(self, state: ViewerState, reduced_factor: int = REDUCED_FACTOR):
         self.state = state
         self.reduced_factor = reduced_factor
-        self.workers = {name: LatestWorker(f"softraster-{name}") for name in ("gl", "numpy", "compare")}
+        self.workers = {name: LatestWorker(f"softraster-{name}") for name in ("gl", "numpy", "compare", "explain")}
         self.gl: PanelResult | None = None
         self.numpy: PanelResult | None = None
         self.difference: ComparisonResult | None = None
+        self.explanation: Explanation | None = None
         self.scenes: dict[int, Any] = {}  # revision -> (scene, mode) of the renders requested
-        self._requested = {"gl": None, "numpy": None, "compare": None}
+        self._requested = {"gl": None, "numpy": None, "compare": None, "explain": None}
         self.renders = {"gl": 0, "numpy": 0, "numpy_reduced": 0, "compare": 0}
         self.workers["compare"].submit(None, _warm_up)  # scikit-image's import, before the first comparison
 
@@ -130,9 +151,26 @@ class ViewerSession:
                                                    comparison_numbers(comparison), result.seconds)
             self.renders["compare"] += 1
             changed.add("difference")
+        for result in self.workers["explain"].poll():
+            revision, pixel = result.key
+            report, text = result.value if result.value is not None else (None, None)
+            self.explanation = Explanation(revision, pixel, report, text, result.seconds, result.error)
+            changed.add("explanation")
         self._request_comparison()
         self._forget_old_scenes()
         return changed
+
+    def explain(self, pixel) -> None:
+        """Ask for softraster explain's derivation of ``pixel`` (column, row from the top) in the
+        current state (on its own worker; the newest pixel wins). None asks for nothing."""
+        if pixel is None:
+            return
+        key = (self.state.revision, (int(pixel[0]), int(pixel[1])))
+        if self._requested["explain"] == key:
+            return
+        self._requested["explain"] = key
+        scene = self.state.scene
+        self.workers["explain"].submit(key, lambda: _explain(scene, key[1]))
 
     def _request_comparison(self) -> None:
         gl, numpy = self.gl, self.numpy

@@ -232,8 +232,8 @@ class ViewerState:
         except SoftrasterError as error:
             self.message = f"refused: {error}"
             return False
-        self.message = None
-        if scene is not self.scene:
+        if scene is not self.scene:  # a no-op (the same size again) leaves a refusal's message shown
+            self.message = None
             self.scene = scene
             self.revision += 1
         return True
