@@ -127,3 +127,22 @@ def test_one_plane_cuts_a_quadrilateral_that_matches_the_reference(plane):
         assert cut_off_centres(triangle, plane) > 50
         # none of those is drawn, and the survivors lie in the depth range
         assert np.all(fragments.depth >= 0) and np.all(fragments.depth <= 1)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_fragment_depths_stay_in_the_depth_range_where_the_clipper_cuts(seed):
+    """Fragments.depth is window depth in [0, 1] (softraster/fragments.py): a piece the near plane
+    cuts has depth 0 along the cut, and a pixel centre the *snapped* piece covers can lie just
+    outside the unsnapped one, where its depth plane is below 0; the clamp of the depth range
+    brings it back, as llvmpipe does. Random clip-space triangles crossing every plane and w = 0
+    (the cases of test_gl_parity's random test, on the CPU): none outside [0, 1] (measured: in
+    each seed one visible pixel at depth exactly 0.0, at -2.3e-5 to -1.4e-4 without the clamp)."""
+    rng = np.random.default_rng(seed)
+    count = 300
+    w = rng.uniform(-0.5, 2.0, size=(count * 3, 1))
+    xyz = rng.uniform(-1.6, 1.6, size=(count * 3, 3)) * np.abs(w)
+    coordinates = np.concatenate([xyz, w], axis=1).astype(np.float32)
+    fragments, _ = sr.rasterize_clip(coordinates, np.arange(count * 3).reshape(count, 3), (97, 61))
+    assert fragments.count > 1000
+    assert np.all((fragments.depth >= 0) & (fragments.depth <= 1))
+    assert np.count_nonzero((fragments.depth == 0) | (fragments.depth == 1)) > 0  # the clamp was needed
