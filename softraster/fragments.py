@@ -107,10 +107,12 @@ def filled_image(size: tuple[int, int], fill, dtype, channels: tuple = ()) -> np
     return image
 
 
-#: Visible pixels interpolated per block (bounds the temporaries of stage 5 to ~ 200 MB).
-INTERPOLATION_BLOCK = 1 << 20
-#: Visible pixels shaded per block (:meth:`Fragments.chunks`).
-SHADING_BLOCK = 1 << 20
+#: Visible pixels interpolated per block: 2^15 keeps each float64 temporary (256 KiB) and the
+#: handful alive at once inside a core's L2 cache (2 MiB here); 2^20 streamed every one of
+#: ~150 array operations through memory (issue 12: 1.5-1.7x on the whole frame, same output).
+INTERPOLATION_BLOCK = 1 << 15
+#: Visible pixels shaded per block (:meth:`Fragments.chunks`), cache-sized for the same reason.
+SHADING_BLOCK = 1 << 15
 
 
 def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tuple[int, int]) -> Fragments:
