@@ -426,6 +426,23 @@ def test_bad_input_and_no_display_are_one_clear_error(tmp_path):
         result = run_view(arguments, None, env=environment)
         assert result.returncode == 2 and expected in result.stderr and "Traceback" not in result.stderr, result.stderr
     assert not (tmp_path / "w.png").exists() and not (tmp_path / "s.json").exists()
+    # without imgui-bundle: what to install, status 2
+    blocked = tmp_path / "blocked" / "imgui_bundle"
+    blocked.mkdir(parents=True)
+    (blocked / "__init__.py").write_text("raise ImportError('imgui_bundle blocked by the test')\n")
+    result = run_view(["icosphere"], None, env={**environment, "PYTHONPATH": str(blocked.parent)})
+    assert result.returncode == 2 and "pip install 'softraster[viewer]'" in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+
+
+@pytest.mark.gl
+def test_gl_context_failure_is_one_clear_error(xvfb_display, tmp_path):
+    """softraster's EGL context cannot be made (no EGL vendor): status 2 and the install hint."""
+    environment = {**os.environ, "__EGL_VENDOR_LIBRARY_FILENAMES": str(tmp_path / "none.json")}
+    result = run_view(["icosphere:subdivisions=1", "--size", "32x24", "--screenshot", str(tmp_path / "w.png")],
+                      xvfb_display, env=environment)
+    assert result.returncode == 2 and "no headless OpenGL" in result.stderr and "apt-get install" in result.stderr
+    assert "Traceback" not in result.stderr and not (tmp_path / "w.png").exists()
 
 
 

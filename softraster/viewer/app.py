@@ -84,7 +84,8 @@ class ViewerApp:
     ``panel_rects`` (screen rectangles of the three images), ``frames``, ``saved`` (folders written)."""
 
     def __init__(self, state: ViewerState, session: ViewerSession, automation: Automation | None = None,
-                 save_dir: str = "softraster_view"):
+                 save_dir: str = "softraster_view", on_frame=None):
+        self.on_frame = on_frame  # called with the app at the end of every frame (benchmarks, scripts)
         self.state = state
         self.session = session
         self.automation = automation
@@ -203,6 +204,8 @@ class ViewerApp:
         self.frames += 1
         if self.automation is not None:
             self._automate()
+        if self.on_frame is not None:
+            self.on_frame(self)
         # at most MAX_FPS frames a second: the GUI thread leaves the CPU (and the GIL) to the renders
         spare = 1.0 / MAX_FPS - (time.perf_counter() - now)
         if spare > 0:
@@ -602,16 +605,19 @@ def write_view(session: ViewerSession, folder: str, scene_file: bool) -> None:
 
 
 def run_viewer(state: ViewerState, automation: Automation | None = None, window_size=(1280, 800),
-               save_dir: str = "softraster_view", test_function=None, pinned=None) -> tuple[int, "ViewerApp"]:
+               save_dir: str = "softraster_view", test_function=None, pinned=None,
+               on_frame=None) -> tuple[int, "ViewerApp"]:
     """Open the window on ``state`` until it is closed (or the automation or ``test_function``, a
     Dear ImGui Test Engine test, is done). Returns (exit status, the app). ViewerError without a
     display, imgui-bundle or a GL context; the screenshot is written after the window closed.
-    pinned: a pixel (column, row) the inspector starts pinned on."""
+    pinned: a pixel (column, row) the inspector starts pinned on. on_frame: called with the app
+    after every frame (a script's hook; set ``app.hello_imgui.get_runner_params().app_shall_exit``
+    to close the window)."""
     import_imgui()
     check_display()
     session = ViewerSession(state)
     try:
-        app = ViewerApp(state, session, automation, save_dir)
+        app = ViewerApp(state, session, automation, save_dir, on_frame)
         app.pinned = None if pinned is None else tuple(int(v) for v in pinned)
         params, add_ons = app.runner_params(window_size)
         try:

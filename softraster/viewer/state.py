@@ -114,7 +114,7 @@ def _label(spec: MeshSpec) -> str:
     if spec.file is not None:
         name = os.path.basename(spec.file)
         return {"suzanne.obj": "monkey", "spot_triangulated.obj": "cow"}.get(name, f"file: {name}")
-    return spec.builtin if not spec.parameters else f"{spec.builtin} ({spec.describe()})"
+    return spec.builtin + "".join(f" {key}={value}" for key, value in sorted(spec.parameters.items()))
 
 
 def _same_mesh(a: MeshSpec, b: MeshSpec) -> bool:
