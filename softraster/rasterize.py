@@ -21,16 +21,23 @@ Reference twin (one triangle, one pixel of its box at a time, the same rule func
 :func:`edge_function`, :func:`inclusive_edges`, :func:`covers` and :func:`pixel_bounds`):
 ``softraster/reference/rasterize.py``.
 
-Vectorisation: each triangle's pixel bounding box is cut into tiles of Sx x Sy pixels,
-Sx, Sy fitted to the box (its exact sides up to :data:`EXACT_SIDE`, powers of two up to
-:data:`TILE` above). Tiles of equal shape form a bucket, evaluated as one dense boolean
-(Sy, Sx, tiles) block, sample-major so that numpy's inner loops run over the tiles, and chunked
-so that no block has more than :data:`BLOCK_SAMPLES` samples. Peak memory of this stage is about
-``34 bytes x BLOCK_SAMPLES`` (~ 36 MB, when every sample is covered: 2 bytes per sample for the
-edge tests, 32 per covered sample for the decoding and the yielded chunk, measured) plus about
-230 bytes per tile (the edge functions and bookkeeping of the bucket-sorted tiles, measured on
-the 327,680-triangle icosphere). Blocks of fewer than :data:`JOIN_BELOW` fragments are joined
-before they are handed on (at most twice that many fragments held).
+Vectorisation, two paths (issue 12), with the same output:
+
+* Small boxes (both sides at most :data:`EXACT_SIDE` pixels, the common case of big meshes) are
+  dense tiles of exactly their size. Tiles of equal shape form a bucket, evaluated as one dense
+  boolean (Sy, Sx, tiles) block, sample-major so that numpy's inner loops run over the tiles, in
+  blocks of at most :data:`BLOCK_SAMPLES` samples (:func:`tile_fragments`).
+* Larger boxes are rasterized by exact integer row spans (:func:`span_fragments`): on each row of
+  the box the covered centres are one run of columns, and :func:`edge_span` solves
+  ``covers(E_k + t * step_x_k)`` for the run's ends by floor division, in int64, per edge. Only
+  covered pixels are ever made (power-of-two tiles evaluated 5.4 samples per fragment on the
+  1,280-triangle icosphere at 1024 x 1024). The rows of all boxes are cut into runs of at most
+  :data:`BLOCK_SAMPLES` box samples.
+
+Memory: about 2 bytes per dense sample and 32 per covered pixel of a block (the chunk), a few
+int64 per span row, plus about 100 bytes per triangle (the edge functions at the box corners).
+Blocks of fewer than :data:`JOIN_BELOW` fragments are joined before they are handed on (at most
+twice that many fragments held).
 """
 
 from __future__ import annotations
@@ -43,12 +50,14 @@ import numpy as np
 from .conventions import SUBPIXEL_BITS
 from .triangle_setup import SetupTriangles, take_triangles
 
-#: Largest tile side in pixels.
+#: Largest dense tile side the bucket keys can hold (``key = Sx (TILE + 1) + Sy``); the dense path
+#: takes boxes with both sides at most ``min(EXACT_SIDE, TILE)``.
 TILE = 64
-#: Boxes up to this side get tiles of exactly their size.
+#: Boxes with both sides up to this many pixels are dense tiles of their own size, the rest spans.
 EXACT_SIDE = 8
-#: Most samples (tile pixels) evaluated in one dense block.
-BLOCK_SAMPLES = 1 << 20
+#: Most samples (dense tile pixels, or span box pixels) of one block: 2^16 keeps a block's int64
+#: arrays (512 KiB each) near a core's L2 cache.
+BLOCK_SAMPLES = 1 << 16
 #: Blocks of fewer fragments are handed on together, once they reach this many (fewer calls of the
 #: depth test's numpy functions for meshes of many tile shapes); bigger blocks pass on alone.
 JOIN_BELOW = 1 << 14
@@ -132,41 +141,12 @@ def pixel_bounds(fixed: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     ])
 
 
-def _next_power_of_two(values: np.ndarray) -> np.ndarray:
-    return np.left_shift(1, np.ceil(np.log2(np.maximum(values, 1))).astype(np.int64))
-
-
-def tiles(bounds: np.ndarray):
-    """Cut the boxes (4, T) into tiles. Returns triangle (K,), x0 (K,), y0 (K,) (the tile's first
-    pixel), shape_x (K,), shape_y (K,) (its size Sx, Sy), all int64, in triangle order; boxes
-    that are empty give no tiles."""
-    extent_x, extent_y = bounds[2] - bounds[0] + 1, bounds[3] - bounds[1] + 1
-    triangle = np.flatnonzero((extent_x > 0) & (extent_y > 0))
-    if triangle.size < extent_x.size:
-        bounds, extent_x, extent_y = bounds[:, triangle], extent_x[triangle], extent_y[triangle]
-    # exact sides for small boxes (no wasted samples), powers of two up to TILE above
-    big_x, big_y = extent_x > EXACT_SIDE, extent_y > EXACT_SIDE
-    if not (big_x.any() or big_y.any()):  # every box is one tile of its own size (small triangles, the common case)
-        return triangle, bounds[0], bounds[1], extent_x, extent_y
-    shape_x = np.where(big_x, np.minimum(_next_power_of_two(extent_x), TILE), extent_x)
-    shape_y = np.where(big_y, np.minimum(_next_power_of_two(extent_y), TILE), extent_y)
-    count_x, count_y = -(-extent_x // shape_x), -(-extent_y // shape_y)  # tiles across, up
-    per_triangle = count_x * count_y
-    item = np.repeat(np.arange(triangle.size), per_triangle)
-    local = np.arange(item.size) - np.repeat(np.cumsum(per_triangle) - per_triangle, per_triangle)
-    across = count_x[item]
-    x0 = bounds[0, item] + (local % across) * shape_x[item]
-    y0 = bounds[1, item] + (local // across) * shape_y[item]
-    return triangle[item], x0, y0, shape_x[item], shape_y[item]
-
-
-def cover_tiles(origin, step_x, step_y, tile_width: int, tile_height: int, last_x=None, last_y=None) -> np.ndarray:
+def cover_tiles(origin, step_x, step_y, tile_width: int, tile_height: int) -> np.ndarray:
     """The edge tests of n tiles of one shape Sx x Sy, sample-major.
 
-    origin, step_x, step_y: per edge k, an (n,) int64 array (:func:`edge_functions` of the tiles);
-    last_x, last_y: (n,) int64 offset of the box's last column / row in each tile, or None where
-    the tiles fit their boxes (exact sides). Returns covered (Sy, Sx, n) bool: ``covered[oy, ox, t]``
-    for pixel ``(x0[t] + ox, y0[t] + oy)``. Memory: 2 bytes per sample.
+    origin, step_x, step_y: per edge k, an (n,) int64 array (:func:`edge_functions` of the tiles).
+    Returns covered (Sy, Sx, n) bool: ``covered[oy, ox, t]`` for pixel ``(x0[t] + ox, y0[t] + oy)``.
+    Memory: 2 bytes per sample.
     """
     offset_x = np.arange(tile_width, dtype=np.int64)[:, None]  # (Sx, 1)
     offset_y = np.arange(tile_height, dtype=np.int64)[:, None]  # (Sy, 1)
@@ -178,10 +158,6 @@ def cover_tiles(origin, step_x, step_y, tile_width: int, tile_height: int, last_
         np.greater(along_x[None, :, :], minus_along_y[:, None, :], out=inside if k else covered)  # no (Sy, Sx, n) int64
         if k:
             covered &= inside
-    if last_x is not None:  # a wide tile may overhang its box on the last tile across
-        covered &= (offset_x <= last_x)[None, :, :]
-    if last_y is not None:
-        covered &= (offset_y <= last_y)[:, None, :]
     return covered
 
 
@@ -212,45 +188,127 @@ def covered_fragments(covered: np.ndarray, x0: np.ndarray, y0: np.ndarray, owner
     return FragmentChunk(pixel=pixel, column=column, row=row, triangle=triangle)
 
 
-def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[FragmentChunk]:
-    """Yield the covered pixel centres of every triangle, block by block.
+def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    """Narrow the spans [lo, hi] (offsets t along a row, in place) to the centres one edge covers.
 
-    triangles: T triangles of non-zero area; size: (W, H).
-    Every (pixel, triangle) pair covered under the fill rule appears exactly once.
+    value (R,) int64: ``E + inclusive`` of the edge at the row's first box pixel (t = 0); step (R,)
+    int64: its change per pixel to the right (:func:`edge_functions`' step_x). :func:`covers`
+    (``value + t step > 0``) solved for t in exact integer arithmetic: t >= floor(-value / step) + 1
+    for step > 0, t <= -floor(-value / -step) - 1 for step < 0, every t or none for step = 0.
     """
-    width, _ = size
-    if triangles.fixed.shape[0] == 0:
-        return
-    bounds = pixel_bounds(triangles.fixed, size)  # (4, T) pixel boxes, clamped to the framebuffer
-    triangle, x0, y0, shape_x, shape_y = tiles(bounds)  # the boxes cut into tiles
-    key = (shape_x * (TILE + 1) + shape_y).astype(np.int16)  # one key per tile shape (< 2^15 for TILE <= 180)
+    magnitude = np.abs(step)
+    minus = np.negative(value)
+    quotient = np.floor_divide(minus, np.maximum(magnitude, 1), out=minus)  # floor(-value / |step|), exact
+    rising, falling = step > 0, step < 0
+    np.maximum(lo, np.where(rising, quotient + 1, lo), out=lo)
+    np.minimum(hi, np.where(falling, -1 - quotient, hi), out=hi)
+    hi[(step == 0) & (value <= 0)] = -1  # parallel to the row and outside it: nothing
+
+
+def _span_blocks(rows: np.ndarray, width: np.ndarray, budget: int):
+    """Cut the rows of boxes (rows (T,) and width (T,) int64, each >= 1) into consecutive runs of
+    whole rows of at most ``budget`` samples (at least one row each): yields (first, stop) flat row
+    indices (the rows of box t are numbered from ``cumsum(rows)[t - 1]``)."""
+    row_end = np.cumsum(rows)
+    sample_end = np.cumsum(rows * width)
+    total, first = int(row_end[-1]), 0
+    while first < total:
+        box = int(np.searchsorted(row_end, first, "right"))  # the box holding row ``first``
+        before = int(sample_end[box] - (row_end[box] - first) * width[box])  # samples of the rows before it
+        last_box = int(np.searchsorted(sample_end, before + budget, "right"))  # first box that overflows
+        if last_box >= rows.size:
+            stop = total
+        else:
+            box_start = int(sample_end[last_box] - rows[last_box] * width[last_box])
+            stop = int(row_end[last_box] - rows[last_box]) + max(0, (before + budget - box_start) // int(width[last_box]))
+        stop = max(stop, first + 1)
+        yield first, stop
+        first = stop
+
+
+def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndarray, width: int):
+    """The covered pixels of triangles ``index`` (S,) int64 with boxes ``bounds`` (4, S) (none
+    empty) by exact integer row spans: for each row of a box, the covered columns are one run
+    [lo, hi], found from the three edge functions by :func:`edge_span`. Yields FragmentChunks of
+    at most :data:`BLOCK_SAMPLES` box samples each, rows in box order."""
+    rows = bounds[3] - bounds[1] + 1
+    across = bounds[2] - bounds[0] + 1
+    origin, step_x, step_y = edge_functions(take_triangles(triangles.fixed, index), triangles.orientation[index],
+                                            bounds[0], bounds[1])  # at each box's first pixel, fill rule folded in
+    row_start = np.cumsum(rows) - rows
+    for first, stop in _span_blocks(rows, across, BLOCK_SAMPLES):
+        box = np.searchsorted(row_start, np.arange(first, stop), "right") - 1  # (R,) the box of each row
+        local = np.arange(first, stop) - row_start[box]  # row within its box
+        lo = np.zeros(box.size, np.int64)
+        hi = across[box] - 1
+        for k in range(3):
+            value = origin[k][box] + local * step_y[k][box]  # E_k + inclusive_k at the row's first box pixel
+            edge_span(value, step_x[k][box], lo, hi)
+        length = np.maximum(hi - lo + 1, 0)
+        count = int(length.sum())
+        if count == 0:
+            continue
+        # run n of length L_n starts at output position p_n = cumsum - L_n; column = x_min + lo_n + (q - p_n)
+        offset = bounds[0][box] + lo - (np.cumsum(length) - length)
+        column = np.repeat(offset, length)
+        column += np.arange(count)
+        row = np.repeat(bounds[1][box] + local, length)
+        triangle = np.repeat(index[box], length)
+        pixel = row * width
+        pixel += column
+        yield FragmentChunk(pixel=pixel, column=column, row=row, triangle=triangle)
+
+
+def tile_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndarray, width: int):
+    """The covered pixels of triangles ``index`` (S,) int64 whose boxes ``bounds`` (4, S) have both
+    sides at most :data:`EXACT_SIDE` (none empty): each box is one dense tile of its own size,
+    tiles of one shape evaluated together (:func:`cover_tiles`). Yields FragmentChunks."""
+    extent_x, extent_y = bounds[2] - bounds[0] + 1, bounds[3] - bounds[1] + 1
+    key = (extent_x * (TILE + 1) + extent_y).astype(np.int16)  # one key per tile shape
     order = np.argsort(key, kind="stable")  # radix sort: tiles of one shape side by side
-    key, triangle, x0, y0 = key[order], triangle[order], x0[order], y0[order]
-    del order, shape_x, shape_y
-    x_last, y_last = bounds[2, triangle], bounds[3, triangle]  # the box's last pixel (tiles may overhang)
+    key, triangle, x0, y0 = key[order], index[order], bounds[0][order], bounds[1][order]
     origin, step_x, step_y = edge_functions(take_triangles(triangles.fixed, triangle),
                                             triangles.orientation[triangle], x0, y0)  # per tile, fill rule folded in
-    pending, pending_count = [], 0  # small blocks' chunks, handed on together
     starts = np.flatnonzero(np.diff(key, prepend=-1))
     for begin, end in zip(starts, np.append(starts[1:], key.size)):  # one bucket per tile shape
         tile_width, tile_height = int(key[begin]) // (TILE + 1), int(key[begin]) % (TILE + 1)
         per_block = max(1, BLOCK_SAMPLES // (tile_width * tile_height))
         for start in range(begin, end, per_block):  # blocks of at most BLOCK_SAMPLES samples
             items = slice(start, min(start + per_block, end))
-            covered = cover_tiles(
-                [e[items] for e in origin], [e[items] for e in step_x], [e[items] for e in step_y],
-                tile_width, tile_height,
-                x_last[items] - x0[items] if tile_width > EXACT_SIDE else None,
-                y_last[items] - y0[items] if tile_height > EXACT_SIDE else None,
-            )
+            covered = cover_tiles([e[items] for e in origin], [e[items] for e in step_x],
+                                  [e[items] for e in step_y], tile_width, tile_height)
             chunk = covered_fragments(covered, x0[items], y0[items], triangle[items], width)
             del covered  # only the chunks live while they are consumed
-            if chunk is not None and chunk.pixel.size >= JOIN_BELOW:
+            if chunk is not None:
                 yield chunk
-            elif chunk is not None:
-                pending.append(chunk)
-                pending_count += chunk.pixel.size
-            del chunk
+
+
+def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[FragmentChunk]:
+    """Yield the covered pixel centres of every triangle, block by block.
+
+    triangles: T triangles of non-zero area; size: (W, H).
+    Every (pixel, triangle) pair covered under the fill rule appears exactly once.
+    Boxes with both sides at most :data:`EXACT_SIDE` pixels are dense tiles (:func:`tile_fragments`),
+    the others row spans (:func:`span_fragments`).
+    """
+    width, _ = size
+    if triangles.fixed.shape[0] == 0:
+        return
+    bounds = pixel_bounds(triangles.fixed, size)  # (4, T) pixel boxes, clamped to the framebuffer
+    extent_x, extent_y = bounds[2] - bounds[0] + 1, bounds[3] - bounds[1] + 1
+    small = (extent_x <= min(EXACT_SIDE, TILE)) & (extent_y <= min(EXACT_SIDE, TILE))
+    nonempty = (extent_x > 0) & (extent_y > 0)
+    pending, pending_count = [], 0  # small blocks' chunks, handed on together
+    for path, chosen in ((tile_fragments, small & nonempty), (span_fragments, ~small & nonempty)):
+        index = np.flatnonzero(chosen)
+        if index.size == 0:
+            continue
+        for chunk in path(triangles, index, bounds[:, index], width):
+            if chunk.pixel.size >= JOIN_BELOW:
+                yield chunk
+                continue
+            pending.append(chunk)
+            pending_count += chunk.pixel.size
             if pending_count >= JOIN_BELOW:
                 yield _joined(pending)
                 pending, pending_count = [], 0
