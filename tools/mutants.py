@@ -52,8 +52,8 @@ REPO = Path(__file__).resolve().parent.parent
 #: What is copied into the temporary folder (the package, its tests and what they read).
 COPIED = ("softraster", "tests", "scenes", "docs", "README.md", "pyproject.toml")
 
-#: The fast subset of the suite every mutant runs against (after its own ``first`` tests), about
-#: 15 s when nothing fails: everything but the slow files (the 358 GL parity cases, the golden
+#: The fast subset of the suite every mutant runs against (after its own ``first`` tests), 13 s on
+#: the idle 2-core machine when nothing fails (35 s under a load of 5): everything but the slow files (the 358 GL parity cases, the golden
 #: CLI and interruption tests, the reference pipeline's and the viewer's tests), plus a few GL
 #: parity tests that exercise the rules directly.
 FAST_SUBSET = (
@@ -300,7 +300,7 @@ def environment(copy: Path) -> dict[str, str]:
     return env
 
 
-#: Seconds one pytest run may take (the baseline takes about 15).
+#: Seconds one pytest run may take (the baseline takes 13 to 35).
 RUN_TIMEOUT = 600
 
 FAILED_LINE = re.compile(r"^(FAILED|ERROR) (tests/\S+)", re.MULTILINE)  # pytest's summary lines
