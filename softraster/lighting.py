@@ -111,9 +111,12 @@ def normalize(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     vectors = np.asarray(vectors)
     length = np.sqrt(dot(vectors, vectors))
     bad = ~(np.isfinite(length) & (length > 0))
-    unit = np.zeros_like(vectors, dtype=np.float64)
-    for c in range(3):  # whole components
-        np.divide(vectors[..., c], length, out=unit[..., c], where=~bad)
+    unit = np.empty_like(vectors, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for c in range(3):  # whole components, into the result (the bad ones replaced below)
+            np.divide(vectors[..., c], length, out=unit[..., c])
+    if bad.any():
+        unit[bad] = 0.0
     return unit, bad
 
 
@@ -121,7 +124,13 @@ def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise dot product (N, 3), (N, 3) -> (N,): ``(a_x b_x + a_y b_y) + a_z b_z`` (broadcasting
     as numpy does, e.g. a (3,) vector against (N, 3) rows)."""
     a, b = np.asarray(a), np.asarray(b)
-    return (a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]) + a[..., 2] * b[..., 2]
+    total = a[..., 0] * b[..., 0]
+    if np.ndim(total) == 0:  # two single vectors
+        return (a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]) + a[..., 2] * b[..., 2]
+    term = a[..., 1] * b[..., 1]
+    total += term  # the same sums in the same order, in place (two arrays, not five)
+    total += np.multiply(a[..., 2], b[..., 2], out=term)
+    return total
 
 
 def reflect(incident: np.ndarray, normal: np.ndarray) -> np.ndarray:
