@@ -695,45 +695,92 @@ def _pool_context():
     return multiprocessing.get_context("spawn")
 
 
-def run_tasks(function, tasks: list, jobs: int = 1, progress=None, labels=None):
-    """``[function(task) for task in tasks]`` on ``jobs`` processes, in the order of ``tasks``;
-    ``progress`` (a ProgressBar) advances as each one finishes. Ctrl-C cancels what has not
-    started and stops the workers, then re-raises KeyboardInterrupt."""
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ParameterError("jobs", "an integer >= 1", jobs)
+class ProcessExecutor:
+    """Runs golden tasks on this machine: in this process (``jobs`` 1) or on a pool of ``jobs``
+    processes. Its workers share the caller's file system (``shares_files``). The other executor is
+    softraster.golden_cluster.DaskExecutor (``--scheduler``); :func:`task_executor` makes either."""
+
+    shares_files = True
+
+    def __init__(self, jobs: int = 1):
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise ParameterError("jobs", "an integer >= 1", jobs)
+        self.jobs = jobs
+        self.workers = jobs
+
+    def describe(self) -> dict:
+        return {"executor": "processes", "scheduler": None, "workers": self.jobs}
+
+    def __enter__(self) -> "ProcessExecutor":
+        return self
+
+    def __exit__(self, *exception) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Nothing to release: a pool lives only while :meth:`map` runs."""
+
+    def map(self, function, tasks: list, labels=None):
+        """Yield ``(index, function(tasks[index]))`` as each task finishes. On a pool, Ctrl-C (or
+        the caller closing the generator) cancels what has not started and stops the workers; a
+        worker that dies is a GoldenError."""
+        if self.jobs == 1 or len(tasks) <= 1:
+            for index, task in enumerate(tasks):
+                yield index, function(task)
+            return
+        executor = ProcessPoolExecutor(max_workers=min(self.jobs, len(tasks)), mp_context=_pool_context(),
+                                       initializer=_ignore_sigint)
+        try:
+            pending = {executor.submit(function, task): index for index, task in enumerate(tasks)}
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    index = pending.pop(future)
+                    yield index, future.result()
+        except BaseException as error:
+            executor.shutdown(wait=False, cancel_futures=True)
+            for process in list((getattr(executor, "_processes", None) or {}).values()):
+                with contextlib.suppress(Exception):
+                    process.terminate()
+                    process.join(5)
+            if isinstance(error, BrokenProcessPool):
+                raise GoldenError(f"a worker process died abruptly (killed, out of memory, or a crash in a library) "
+                                  f"while running {len(tasks)} task(s) on {self.jobs} processes; the golden folder's "
+                                  f"manifest was not changed ({error})") from None
+            raise
+        executor.shutdown(wait=True)
+
+
+def task_executor(jobs: int = 1, scheduler: str | None = None):
+    """Where golden tasks run: :class:`ProcessExecutor` (``jobs`` processes on this machine), or with
+    ``scheduler`` (``tcp://HOST:PORT`` of a running Dask scheduler, ``local`` or ``local:N``) a
+    softraster.golden_cluster.DaskExecutor connected to it (the ``dask`` extra; GoldenError naming
+    the address when it cannot be reached). A context manager."""
+    if scheduler is None:
+        return ProcessExecutor(jobs)
+    if jobs != 1:
+        raise ParameterError("jobs", "1 (the default) with a scheduler: the cluster's workers run the tasks", jobs)
+    from .golden_cluster import connect
+
+    return connect(scheduler)
+
+
+def run_tasks(function, tasks: list, jobs: int = 1, progress=None, labels=None, *, executor=None, finish=None):
+    """``[finish(i, function(task)) for i, task in enumerate(tasks)]`` in the order of ``tasks``,
+    ``function`` running on ``executor`` (default ``ProcessExecutor(jobs)``) and ``finish`` (default:
+    the result as it is) here, as each result arrives; ``progress`` (a ProgressBar) advances as each
+    task finishes. Ctrl-C cancels what has not started and stops the workers, then re-raises
+    KeyboardInterrupt."""
+    executor = ProcessExecutor(jobs) if executor is None else executor
     labels = labels or [str(i) for i in range(len(tasks))]
     results = [None] * len(tasks)
     if progress is not None:
         progress.total = len(tasks)  # known here (a figure file is several scenes), not by the caller
-    if jobs == 1 or len(tasks) <= 1:
-        for index, task in enumerate(tasks):
-            results[index] = function(task)
+    with contextlib.closing(executor.map(function, tasks, labels)) as finished:
+        for index, result in finished:
+            results[index] = result if finish is None else finish(index, result)
             if progress is not None:
                 progress.step(labels[index])
-        return results
-    executor = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=_pool_context(),
-                                   initializer=_ignore_sigint)
-    try:
-        pending = {executor.submit(function, task): index for index, task in enumerate(tasks)}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                index = pending.pop(future)
-                results[index] = future.result()
-                if progress is not None:
-                    progress.step(labels[index])
-    except BaseException as error:
-        executor.shutdown(wait=False, cancel_futures=True)
-        for process in list((getattr(executor, "_processes", None) or {}).values()):
-            with contextlib.suppress(Exception):
-                process.terminate()
-                process.join(5)
-        if isinstance(error, BrokenProcessPool):
-            raise GoldenError(f"a worker process died abruptly (killed, out of memory, or a crash in a library) "
-                              f"while running {len(tasks)} task(s) on {jobs} processes; the golden folder's manifest "
-                              f"was not changed ({error})") from None
-        raise
-    executor.shutdown(wait=True)
     return results
 
 
@@ -776,15 +823,16 @@ def render_golden(scene: Scene, backend: str = "numpy") -> tuple[Framebuffer, li
 
 
 def _generate_one(task: dict) -> dict:
-    """Render one scene, write its PNG and npz, return its manifest entry (worker function)."""
-    scene, folder, backend = task["scene"], task["folder"], task["backend"]
+    """Render one scene and encode its PNG and npz (worker function: it writes nothing). Returns
+    its manifest entry and ``files`` [(name, bytes, sha256)], which :func:`_store_outputs` writes
+    in the calling process."""
+    scene, backend = task["scene"], task["backend"]
     framebuffer, messages = render_golden(scene, backend)
-    outputs, written = {}, []
+    outputs, files = {}, []
     for kind, data in (("png", png_bytes(framebuffer.color)), ("npz", npz_bytes(framebuffer.arrays()))):
         digest = sha256_bytes(data)
         name = output_file_name(scene.name, digest, kind)
-        if _write_output(folder, name, data, digest):
-            written.append(name)
+        files.append((name, data, digest))
         outputs[kind] = {"file": name, "sha256": digest, "bytes": len(data)}
     info = framebuffer.info
     entry = {
@@ -804,7 +852,14 @@ def _generate_one(task: dict) -> dict:
     if backend == "gl":
         entry["gl"] = {"version": str(info.get("gl_version", "")), "vendor": str(info.get("gl_vendor", "")),
                        "mode": str(info.get("mode", ""))}
-    return {"entry": entry, "written": written}
+    return {"entry": entry, "files": files}
+
+
+def _store_outputs(folder: str, result: dict) -> dict:
+    """Write the files of a :func:`_generate_one` result into ``folder`` (content-addressed, each
+    atomically, skipping a file that already holds them); its entry and the names ``written``."""
+    written = [name for name, data, digest in result["files"] if _write_output(folder, name, data, digest)]
+    return {"entry": result["entry"], "written": written}
 
 
 def load_scenes(files) -> list[tuple[str, str, Scene, str | None]]:
@@ -885,7 +940,7 @@ def _removes_new_empty_folder(function):
 
 @_removes_new_empty_folder
 def generate(sources, out, *, backend: str = "numpy", jobs: int = 1, merge: bool = False, force: bool = False,
-             progress=None) -> GenerateResult:
+             progress=None, scheduler: str | None = None, executor=None) -> GenerateResult:
     """Render every scene of ``sources`` (scene files or folders of them; a figure file: each of its
     panels, see :func:`load_scenes`) into the golden folder ``out``.
 
@@ -893,11 +948,19 @@ def generate(sources, out, *, backend: str = "numpy", jobs: int = 1, merge: bool
     rename), then removes the files no longer referenced. ``merge``: keep the entries of the
     existing manifest for scenes not rendered now. An existing manifest that cannot be read (or
     is of an incompatible version) is an error unless ``force``, which replaces it.
+
+    The scenes render on ``jobs`` processes, or on the Dask cluster of ``scheduler`` (see
+    :func:`task_executor`), or on an open ``executor`` (:func:`task_executor`'s); the bytes written
+    are the same on all of them. Only this process writes into ``out``.
     """
     if backend not in BACKENDS:
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ParameterError("jobs", "an integer >= 1", jobs)
+    if executor is None and scheduler is not None:  # connect first: an unreachable scheduler writes nothing
+        with task_executor(jobs, scheduler) as executor:
+            return generate(sources, out, backend=backend, merge=merge, force=force, progress=progress,
+                            executor=executor)
     loaded = load_scenes(find_scene_files(sources))
     folder = prepare_folder(out)
     with folder_lock(folder, exclusive=True):
@@ -909,10 +972,11 @@ def generate(sources, out, *, backend: str = "numpy", jobs: int = 1, merge: bool
                 if not force:
                     raise GoldenError(f"{error} (the folder's current goldens; pass --force / force=True to "
                                       f"replace them)") from None
-        tasks = [{"scene": scene, "label": label, "folder": folder, "backend": backend,
+        tasks = [{"scene": scene, "label": label, "backend": backend,
                   "scene_file": _relative(path, folder), "scene_sha256": digest}
                  for path, digest, scene, label in loaded]
-        results = run_tasks(_generate_one, tasks, jobs, progress, [scene.name for _, _, scene, _ in loaded])
+        results = run_tasks(_generate_one, tasks, jobs, progress, [scene.name for _, _, scene, _ in loaded],
+                            executor=executor, finish=lambda index, result: _store_outputs(folder, result))
         entries = {result["entry"]["name"]: result["entry"] for result in results}
         if merge and previous is not None:
             for entry in previous["scenes"]:
@@ -1088,7 +1152,7 @@ def _check_one(task: dict) -> dict:
             fail("parameters_changed", f"render parameters changed: {shown}")
         if stored is not None:
             try:
-                fresh, _ = render_golden(scene, backend)
+                fresh = _fresh_render(task, scene, backend)
             except GLUnavailableError as error:
                 fail("render_error", f"cannot render with backend {backend}: {error}")
             except SoftrasterError as error:
@@ -1129,8 +1193,29 @@ def _entry_scenes(entries, folder: str) -> list[tuple[Scene | None, str | None]]
     return result
 
 
+def _check_render(task: dict):
+    """A cluster worker's part of a check (its workers cannot read the folder): the fresh render
+    of the entry's scene (None without a scene), or the softraster error that stopped it."""
+    if task["scene"] is None:
+        return None
+    try:
+        return render_golden(task["scene"], task["backend"] or task["entry"]["backend"])[0]
+    except SoftrasterError as error:
+        return error
+
+
+def _fresh_render(task: dict, scene: Scene, backend: str) -> Framebuffer:
+    """The check's fresh render of ``scene``: rendered here, or the one a cluster worker made
+    (``task["fresh"]``, from :func:`_check_render`: its error is raised here)."""
+    if "fresh" not in task:
+        return render_golden(scene, backend)[0]
+    if isinstance(task["fresh"], BaseException):
+        raise task["fresh"]
+    return task["fresh"]
+
+
 def check(folder, *, tolerances: dict | None = None, backend: str | None = None, jobs: int = 1,
-          progress=None) -> CheckReport:
+          progress=None, scheduler: str | None = None, executor=None) -> CheckReport:
     """Re-render every scene of the golden folder's manifest and compare with the stored arrays.
 
     tolerances: bounds on compare_framebuffers' metrics (default: :func:`default_tolerances`,
@@ -1138,9 +1223,16 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
     golden was made with. A broken manifest raises GoldenError; everything wrong with one scene
     (missing or changed scene file, changed parameters, a stored file whose sha256 does not match,
     a tolerance exceeded) is a failure of that scene in the report.
+
+    The scenes render on ``jobs`` processes, on the Dask cluster of ``scheduler`` or on an open
+    ``executor`` (see :func:`task_executor`); on a cluster the workers only render, and this
+    process reads the folder and compares.
     """
     if backend is not None and backend not in BACKENDS:
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
+    if executor is None and scheduler is not None:
+        with task_executor(jobs, scheduler) as executor:
+            return check(folder, tolerances=tolerances, backend=backend, progress=progress, executor=executor)
     folder = os.path.dirname(manifest_path(folder)) or "."
     with folder_lock(folder, exclusive=False):
         manifest = read_manifest(folder)
@@ -1154,7 +1246,11 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
         tasks = [{"entry": entry, "folder": folder, "tolerances": tolerances, "backend": backend, "scene": scene,
                   "scene_error": error}
                  for entry, (scene, error) in zip(manifest["scenes"], _entry_scenes(manifest["scenes"], folder))]
-        results = run_tasks(_check_one, tasks, jobs, progress, [e["name"] for e in manifest["scenes"]])
+        function, finish = _check_one, None
+        if executor is not None and not executor.shares_files:  # workers render; the folder is read here
+            function, finish = _check_render, (lambda index, fresh: _check_one({**tasks[index], "fresh": fresh}))
+        results = run_tasks(function, tasks, jobs, progress, [e["name"] for e in manifest["scenes"]],
+                            executor=executor, finish=finish)
     return CheckReport(folder=folder, format_version=manifest["format_version"],
                        made_by=str(manifest.get("softraster_version", "?")), tolerances=tolerances, scenes=results)
 

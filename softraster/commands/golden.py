@@ -1,7 +1,7 @@
 """``softraster golden``: generate, check and diff golden images (see docs/golden.md).
 
-    softraster golden generate SCENES... --out DIR [--backend numpy|gl] [--jobs N]
-    softraster golden check DIR [--tolerance SPEC] [--json]
+    softraster golden generate SCENES... --out DIR [--backend numpy|gl] [--jobs N | --scheduler ADDRESS] [--json]
+    softraster golden check DIR [--tolerance SPEC] [--jobs N | --scheduler ADDRESS] [--json]
     softraster golden diff A B [--out diff.png] [--json]
 
 Exit status: 0 when everything holds, 1 when a check or a bound of diff fails, 2 for bad input
@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 
 from .. import golden
 from ..compare import json_ready, summary, tolerance_failures
@@ -43,10 +44,12 @@ def add_parser(subparsers) -> None:
     make.add_argument("--out", required=True, metavar="DIR", help="golden folder (created if missing)")
     make.add_argument("--backend", choices=golden.BACKENDS, default="numpy", help="renderer")
     add_jobs(make)
+    add_scheduler(make)
     make.add_argument("--merge", action="store_true",
                       help="keep the folder's goldens of scenes not given (default: the folder holds exactly these)")
     make.add_argument("--force", action="store_true",
                       help="replace a folder whose manifest is unreadable or of an incompatible version")
+    add_json(make, "print a summary of the run as JSON (scenes, files, where it ran, seconds)")
     add_progress(make)
     make.set_defaults(func=run_generate)
 
@@ -64,6 +67,7 @@ def add_parser(subparsers) -> None:
     verify.add_argument("--backend", choices=golden.BACKENDS, default=None,
                         help="re-render with this backend (default: the one each golden was made with)")
     add_jobs(verify, "re-render on N processes")
+    add_scheduler(verify)
     add_json(verify)
     add_progress(verify)
     verify.set_defaults(func=run_check)
@@ -90,14 +94,36 @@ def add_parser(subparsers) -> None:
     differ.set_defaults(func=run_diff)
 
 
+def add_scheduler(parser: argparse.ArgumentParser) -> None:
+    """``--scheduler ADDRESS``: run the scenes on a Dask cluster instead of ``--jobs`` processes."""
+    parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                        help="render on a Dask cluster instead of --jobs processes: tcp://HOST:PORT of a running "
+                        "'dask scheduler', or local / local:N for a LocalCluster of N worker processes for this run "
+                        "(the dask extra; see docs/golden.md, 'On a cluster')")
+
+
+def run_summary(executor, started: float) -> dict:
+    """What ran where, for --json: the executor's description and the wall time in seconds."""
+    return {**executor.describe(), "seconds": round(time.perf_counter() - started, 3)}
+
+
 def run_generate(arguments: argparse.Namespace) -> int:
     files = golden.find_scene_files(arguments.scenes)
-    bar = progress(arguments, len(files), "golden")  # its total becomes the number of scenes (figure panels)
-    try:
-        result = golden.generate(files, arguments.out, backend=arguments.backend, jobs=arguments.jobs,
-                                 merge=arguments.merge, force=arguments.force, progress=bar)
-    finally:
-        bar.close()
+    with golden.task_executor(arguments.jobs, arguments.scheduler) as executor:  # connects before writing
+        started = time.perf_counter()
+        bar = progress(arguments, len(files), "golden")  # its total becomes the number of scenes (figure panels)
+        try:
+            result = golden.generate(files, arguments.out, backend=arguments.backend, merge=arguments.merge,
+                                     force=arguments.force, progress=bar, executor=executor)
+        finally:
+            bar.close()
+        run = run_summary(executor, started)
+    if arguments.json:
+        json.dump({"folder": result.folder, "manifest": result.manifest, "backend": arguments.backend,
+                   "scenes": len(result.entries), "written": result.written, "removed": result.removed, "run": run},
+                  sys.stdout, indent=2, sort_keys=True)
+        print()
+        return 0
     print(f"{result.manifest}: {len(result.entries)} scene(s) ({arguments.backend}), {len(result.written)} file(s) "
           f"written, {len(result.removed)} removed")
     for entry in result.entries:
@@ -110,14 +136,17 @@ def run_check(arguments: argparse.Namespace) -> int:
     # no --tolerance: golden.default_tolerances (exact for numpy renders, full when OpenGL renders)
     tolerances = golden.parse_tolerances(arguments.tolerance) if arguments.tolerance else None
     manifest = golden.read_manifest(arguments.folder)  # bad manifests fail before the progress bar
-    bar = progress(arguments, len(manifest["scenes"]), "golden check")
-    try:
-        report = golden.check(arguments.folder, tolerances=tolerances, backend=arguments.backend,
-                              jobs=arguments.jobs, progress=bar)
-    finally:
-        bar.close()
+    with golden.task_executor(arguments.jobs, arguments.scheduler) as executor:
+        started = time.perf_counter()
+        bar = progress(arguments, len(manifest["scenes"]), "golden check")
+        try:
+            report = golden.check(arguments.folder, tolerances=tolerances, backend=arguments.backend,
+                                  progress=bar, executor=executor)
+        finally:
+            bar.close()
+        run = run_summary(executor, started)
     if arguments.json:
-        json.dump(report.to_json(), sys.stdout, indent=2, sort_keys=True)
+        json.dump({**report.to_json(), "run": run}, sys.stdout, indent=2, sort_keys=True)
         print()
     else:
         for result in report.scenes:

@@ -1,0 +1,342 @@
+"""Golden sets on a Dask cluster: the executor behind ``--scheduler`` (see docs/golden.md, "On a cluster").
+
+:func:`connect` returns a :class:`DaskExecutor`; :func:`softraster.golden.generate` and
+:func:`softraster.golden.check` run their tasks on it instead of on their process pool
+(:class:`softraster.golden.ProcessExecutor`). The tasks and what is done with their results are
+the same on both (``golden.run_tasks``); only where a task runs differs, so the outputs and the
+manifest are byte-identical to ``--jobs 1`` whatever the number of workers and the order in
+which tasks finish (results are put back in task order; the manifest is sorted by name).
+
+Workers need not share a file system with the client:
+
+* **to a worker** goes each task's parameters. A :class:`~softraster.scene.Scene` in a task goes
+  as its fields without the mesh (:class:`SceneFields`); each distinct mesh goes once per run, as
+  its own Dask task named by the mesh's sha256 (:func:`build_mesh`): a built-in mesh as its
+  :class:`~softraster.scene.MeshSpec` (the worker builds it and checks its sha256 against the
+  client's), a mesh read from a file as its arrays (the worker needs no mesh file and no mesh
+  path). A worker that dies is replaced and the mesh task recomputed from what the scheduler holds.
+* **back to the client** comes what the task function returns: for ``generate`` the manifest
+  entry and the encoded PNG and ``.npz`` bytes, which the client writes into the
+  content-addressed folder before it writes the manifest, last, atomically; for ``check`` the
+  fresh Framebuffer, which the client compares with the stored arrays it reads itself.
+
+Faults: a worker that dies mid-task is replaced (its nanny restarts it) and the scheduler runs the
+task again elsewhere, up to the scheduler's ``distributed.scheduler.allowed-failures`` (3 by
+default); after that the run stops with a GoldenError and the manifest is untouched. A task that
+raises a softraster error (bad input) returns it instead of raising, so it is not retried, and
+the client raises that same error, as ``--jobs`` does; anything else a task raises is retried
+:data:`RETRIES` times. A scheduler that cannot be reached within :data:`CONNECT_TIMEOUT_S` is a
+GoldenError naming its address, raised before anything is written.
+
+Dask is imported only here, and only when a scheduler is asked for: a softraster without the
+``dask`` extra never imports it, and asking it for a scheduler is a GoldenError naming the extra.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import logging
+import os
+import threading
+import time
+import traceback
+import uuid
+
+from .errors import GoldenError, ParameterError, SoftrasterError
+from .mesh import Mesh
+from .scene import MeshSpec, Scene, load_scene_mesh, mesh_digest
+
+#: The pip extra that installs Dask distributed.
+EXTRA = "dask"
+#: Seconds to wait for a scheduler to answer (short: a wrong address fails fast).
+CONNECT_TIMEOUT_S = 5.0
+#: Seconds to wait for the first worker of a scheduler that has none yet.
+WORKER_TIMEOUT_S = 30.0
+#: Dask retries of a task that raised something other than a softraster error (a worker that
+#: dies is not an error of the task: the scheduler reschedules it, see the module docstring).
+RETRIES = 2
+#: The LocalCluster's scheduler, beside dashboard_address=None (no dashboard): its small HTTP
+#: server (health checks) on a free port of 127.0.0.1 instead of 8787, which another cluster may hold.
+LOCAL_SCHEDULER_OPTIONS = {"dashboard_address": "127.0.0.1:0"}
+#: What ``--scheduler`` takes.
+SCHEDULER_FORMS = ("tcp://HOST:PORT (a running Dask scheduler; HOST:PORT means the same), local (a LocalCluster "
+                   "of one worker process per CPU for this run) or local:N (N worker processes)")
+
+_OK, _ERROR = "ok", "error"
+
+
+def parse_scheduler(text) -> tuple[str, object]:
+    """``("local", N)`` for ``local`` / ``local:N``, ``("address", "tcp://HOST:PORT")`` for an
+    address (``HOST:PORT`` gets ``tcp://``); ParameterError("scheduler", ...) for anything else."""
+    if not isinstance(text, str) or not text.strip():
+        raise ParameterError("scheduler", SCHEDULER_FORMS, text)
+    text = text.strip()
+    if text == "local":
+        return "local", os.cpu_count() or 1
+    if text.startswith("local:"):
+        count = text[len("local:"):]
+        if not count.isdigit() or int(count) < 1:
+            raise ParameterError("scheduler", "local:N with N a whole number >= 1", text)
+        return "local", int(count)
+    if "://" in text:
+        scheme, _, rest = text.partition("://")
+        if scheme.isidentifier() and rest:
+            return "address", text
+        raise ParameterError("scheduler", SCHEDULER_FORMS, text)
+    host, separator, port = text.rpartition(":")
+    if separator and host and port.isdigit():
+        return "address", f"tcp://{text}"
+    raise ParameterError("scheduler", SCHEDULER_FORMS, text)
+
+
+def _distributed(scheduler: str):
+    """The ``distributed`` module, or a GoldenError naming the extra that installs it."""
+    try:
+        import distributed
+    except ImportError as error:
+        raise GoldenError(f"scheduler {scheduler}: Dask distributed is not installed ({error}); install "
+                          f"softraster's '{EXTRA}' extra: pip install 'softraster[{EXTRA}]'") from None
+    return distributed
+
+
+def connect(scheduler: str, timeout: float | None = None) -> "DaskExecutor":
+    """A :class:`DaskExecutor` on ``scheduler`` (see :func:`parse_scheduler`): ``local`` / ``local:N``
+    starts a LocalCluster (N processes of one thread, on 127.0.0.1, no dashboard, logging at ERROR)
+    that lives as long as the executor; an address connects to a running scheduler within
+    ``timeout`` seconds (default :data:`CONNECT_TIMEOUT_S`) and waits up to :data:`WORKER_TIMEOUT_S`
+    for a worker. GoldenError naming the address when it cannot be reached. Use it as a context
+    manager (or call ``close()``)."""
+    kind, value = parse_scheduler(scheduler)
+    distributed = _distributed(scheduler)
+    timeout = CONNECT_TIMEOUT_S if timeout is None else timeout
+    if kind == "local":
+        try:
+            cluster = distributed.LocalCluster(n_workers=value, threads_per_worker=1, processes=True,
+                                               host="127.0.0.1", dashboard_address=None,
+                                               worker_dashboard_address=None, silence_logs=logging.ERROR,
+                                               scheduler_kwargs=LOCAL_SCHEDULER_OPTIONS)
+        except (OSError, RuntimeError, TimeoutError) as error:
+            raise GoldenError(f"scheduler {scheduler}: the LocalCluster of {value} worker process(es) did not "
+                              f"start ({type(error).__name__}: {error})") from None
+        try:
+            client = distributed.Client(cluster, set_as_default=False)
+        except BaseException:
+            cluster.close()
+            raise
+        return DaskExecutor(client, scheduler, cluster)
+    try:
+        client = distributed.Client(value, timeout=timeout, set_as_default=False)
+    except (OSError, ValueError, TimeoutError) as error:
+        raise GoldenError(f"the Dask scheduler at {value} cannot be reached ({error}); start one there with "
+                          f"'dask scheduler', or use --scheduler local:N / --jobs N on this machine") from None
+    try:
+        client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+    except (OSError, TimeoutError):
+        client.close()
+        raise GoldenError(f"the Dask scheduler at {value} has no workers (waited {WORKER_TIMEOUT_S:g} s); start "
+                          f"them with 'dask worker {value} --nthreads 1'") from None
+    except BaseException:
+        client.close()
+        raise
+    return DaskExecutor(client, scheduler, None)
+
+
+# --- what travels to a worker ------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneFields:
+    """A Scene on its way to a worker: every field but the mesh (``fields``), and the index of its
+    mesh in the task's list of meshes (``mesh``)."""
+
+    fields: dict
+    mesh: int
+
+
+def scene_fields(scene: Scene) -> dict:
+    """Every field of ``scene`` but ``mesh``: parameters, no arrays (``Scene(mesh=m, **fields)``
+    rebuilds it)."""
+    return {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.name != "mesh"}
+
+
+def mesh_source(scene: Scene):
+    """What a worker needs to have ``scene``'s mesh: the MeshSpec of a built-in mesh (the worker
+    builds it), the Mesh itself for a mesh read from a file (a worker need not have the file)."""
+    spec = scene.mesh_spec
+    if spec is not None and spec.builtin is not None and spec.file is None:
+        return spec
+    return scene.mesh
+
+
+def build_mesh(source, digest: str):
+    """On a worker: the Mesh of ``source`` (:func:`mesh_source`), checked against the client's
+    sha256 ``digest``; a SoftrasterError is returned, not raised (it is not retried)."""
+    try:
+        if isinstance(source, MeshSpec):
+            mesh, _ = load_scene_mesh(source, None)
+        elif isinstance(source, Mesh):
+            mesh = source
+        else:
+            raise ParameterError("mesh source", "a MeshSpec or a Mesh", type(source).__name__)
+        found = mesh_digest(mesh)
+        if found != digest:
+            where = source.describe() if isinstance(source, MeshSpec) else "a mesh sent by the client"
+            raise GoldenError(f"mesh {where}: this worker makes a different mesh (sha256 {found[:12]}..., the "
+                              f"client's {digest[:12]}...): does it run another softraster version than the client?")
+        return mesh
+    except SoftrasterError as error:
+        return error
+
+
+#: One task at a time per worker process: a render records its SoftrasterWarnings with
+#: warnings.catch_warnings, which is process-wide; a worker with several threads would mix them.
+_TASK_LOCK = threading.Lock()
+
+
+def run_task(function, task, meshes: list):
+    """On a worker: ``function(task)`` with the task's SceneFields rebuilt into Scenes from
+    ``meshes`` (what :func:`build_mesh` gave), one task at a time per process. Returns
+    ``("ok", result)``, or ``("error", error)`` for a softraster error (bad input: not retried)."""
+    try:
+        if isinstance(task, dict):
+            task = dict(task)
+            for key, value in task.items():
+                if isinstance(value, SceneFields):
+                    mesh = meshes[value.mesh]
+                    if isinstance(mesh, SoftrasterError):
+                        return _ERROR, mesh
+                    task[key] = Scene(mesh=mesh, **value.fields)
+        with _TASK_LOCK:
+            return _OK, function(task)
+    except SoftrasterError as error:
+        return _ERROR, error
+    except Exception as error:  # not bad input: Dask retries it, then the client raises it
+        trace = "".join(traceback.format_exception(error, limit=-6))
+        failure = RuntimeError(f"{type(error).__name__} in a golden task on a Dask worker: {error}\n{trace}")
+    raise failure  # outside the handler: without the original (a deep traceback may not pickle)
+
+
+def outbound(task, meshes: dict, sources: list, digests: dict):
+    """The task as it is sent, and the indices (into ``sources``) of the meshes it needs: each
+    Scene value of a dict task becomes SceneFields whose ``mesh`` indexes that list. ``meshes``
+    maps a mesh's sha256 to its index in ``sources`` (the :func:`mesh_source` and sha256 of each
+    distinct mesh, extended here); ``digests`` caches sha256 by id(Mesh)."""
+    if not isinstance(task, dict):
+        return task, []
+    sent, needed = dict(task), []
+    for key, value in task.items():
+        if isinstance(value, Scene):
+            mesh = value.mesh
+            digest = digests.get(id(mesh))
+            if digest is None:
+                digest = digests[id(mesh)] = mesh_digest(mesh)
+            if digest not in meshes:
+                meshes[digest] = len(sources)
+                sources.append((mesh_source(value), digest))
+            if meshes[digest] not in needed:
+                needed.append(meshes[digest])
+            sent[key] = SceneFields(scene_fields(value), needed.index(meshes[digest]))
+    return sent, needed
+
+
+# --- the executor ------------------------------------------------------------------------------
+
+
+class DaskExecutor:
+    """Runs golden tasks on a Dask cluster (made by :func:`connect`). ``shares_files`` is False:
+    golden.check then reads the folder itself and has the workers only render."""
+
+    shares_files = False
+
+    def __init__(self, client, scheduler: str, cluster=None):
+        self.client = client
+        self.scheduler = scheduler
+        self.cluster = cluster
+        self._distributed = _distributed(scheduler)
+
+    @property
+    def workers(self) -> int:
+        """Workers connected to the scheduler now."""
+        return len(self.client.nthreads())
+
+    def describe(self) -> dict:
+        """{executor, scheduler (as given), address (the scheduler's), workers, threads} now."""
+        threads = self.client.nthreads()
+        return {"executor": "dask", "scheduler": self.scheduler, "address": self.client.scheduler.address,
+                "workers": len(threads), "threads": int(sum(threads.values()))}
+
+    def __enter__(self) -> "DaskExecutor":
+        return self
+
+    def __exit__(self, *exception) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect; stop the LocalCluster of ``local`` / ``local:N``."""
+        with contextlib.suppress(OSError, TimeoutError, RuntimeError):
+            self.client.close()
+        if self.cluster is not None:
+            with contextlib.suppress(OSError, TimeoutError, RuntimeError):
+                self.cluster.close()
+
+    def map(self, function, tasks: list, labels=None):
+        """Yield ``(index, function(tasks[index]))`` as the tasks finish on the workers (any order).
+        A task's softraster error is raised here as it is; a task whose workers died more often than
+        the scheduler allows, or a run the scheduler cancelled, is a GoldenError. Stopping early
+        (an error, Ctrl-C, the caller closing the generator) cancels what is left."""
+        distributed = self._distributed
+        labels = labels or [str(i) for i in range(len(tasks))]
+        token = uuid.uuid4().hex[:12]
+        meshes, sources, digests, sent = {}, [], {}, []
+        for task in tasks:
+            sent.append(outbound(task, meshes, sources, digests))
+        mesh_futures = [self.client.submit(build_mesh, source, digest, key=f"softraster-mesh-{digest[:16]}-{token}",
+                                           pure=False, retries=RETRIES)
+                        for source, digest in sources]
+        pending = {}
+        for index, (task, needed) in enumerate(sent):
+            future = self.client.submit(run_task, function, task, [mesh_futures[i] for i in needed],
+                                        key=f"softraster-golden-{token}-{index}", pure=False, retries=RETRIES)
+            pending[future] = index
+        del sent
+        try:
+            for future in distributed.as_completed(list(pending), loop=self.client.loop):
+                index = pending.pop(future)
+                try:
+                    status, value = future.result()
+                except distributed.KilledWorker as error:
+                    raise GoldenError(f"{labels[index]}: its worker died on every try ({error}); the run on "
+                                      f"{self.scheduler} stopped and the golden folder's manifest was not "
+                                      f"changed") from None
+                except distributed.CancelledError:
+                    raise GoldenError(f"{labels[index]}: cancelled by the Dask scheduler at {self.scheduler} (did "
+                                      f"it stop?); the golden folder's manifest was not changed") from None
+                del future
+                if status == _ERROR:
+                    raise value
+                yield index, value
+        finally:
+            if pending:
+                with contextlib.suppress(Exception):
+                    self.client.cancel(list(pending), force=True)
+            with contextlib.suppress(Exception):
+                self.client.cancel(mesh_futures, force=True)
+            pending.clear()
+
+
+def wait_until_ready(address: str, workers: int = 1, timeout: float = 30.0) -> None:
+    """Block until the scheduler at ``address`` has ``workers`` workers (for scripts and tests that
+    start ``dask scheduler`` / ``dask worker`` themselves); GoldenError after ``timeout`` s."""
+    distributed = _distributed(address)
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            with distributed.Client(address, timeout=min(CONNECT_TIMEOUT_S, timeout), set_as_default=False) as client:
+                client.wait_for_workers(workers, timeout=max(deadline - time.monotonic(), 0.1))
+                return
+        except (OSError, TimeoutError) as error:
+            if time.monotonic() >= deadline:
+                raise GoldenError(f"the Dask scheduler at {address} has not got {workers} worker(s) after "
+                                  f"{timeout:g} s ({error})") from None
+            time.sleep(0.2)
