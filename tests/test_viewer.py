@@ -205,6 +205,22 @@ def test_inspector_values_of_a_plane_at_a_known_distance():
         pixel_values(fb, 64, 0, near, far)
 
 
+def test_eye_distance_and_curves_of_reversed_depth():
+    from softraster.depth import reversed_window_depth
+    from softraster.viewer.analysis import eye_distance
+
+    distances = np.array([0.5, 1.0, 3.0, 9.5])
+    for mode, infinite in (("reversed", False), ("reversed_infinite", True)):
+        stored = reversed_window_depth(distances, 0.5, 10.0, infinite=infinite)
+        assert np.allclose(eye_distance(stored, 0.5, 10.0, mode), distances, rtol=1e-12)
+        curves = depth_curves(0.5, 10.0, 20, depth_mode=mode)
+        assert np.all(np.diff(curves["depth"]) < 0)  # reversed: 1 at near, falling
+        assert np.allclose(curves["z_prime"], curves["distance"] / 10.0, rtol=1e-12)
+    assert np.allclose(eye_distance(window_depth(distances, 0.5, 10.0), 0.5, 10.0), distances, rtol=1e-12)
+    with pytest.raises(ParameterError):
+        eye_distance(0.5, 0.5, 10.0, "sideways")
+
+
 def test_pixel_at_maps_screen_to_framebuffer_pixels():
     assert pixel_at((10.0, 20.0), (10.0, 20.0), (320.0, 240.0), (64, 48)) == (0, 0)
     assert pixel_at((329.9, 259.9), (10.0, 20.0), (320.0, 240.0), (64, 48)) == (63, 47)

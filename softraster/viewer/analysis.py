@@ -31,11 +31,27 @@ def pixel_at(position, image_min, image_size, framebuffer_size) -> tuple[int, in
     return min(width - 1, int(u * width)), min(height - 1, int(v * height))
 
 
-def pixel_values(framebuffer: Framebuffer, column: int, row: int, near: float, far: float) -> dict:
+def eye_distance(depth, near: float, far: float, depth_mode: str = "standard"):
+    """The eye-space distance z_e a stored window depth encodes: softraster.depth.linearize (the
+    report's equation) for the standard mapping, linearize_reversed for reversed Z (depth_mode
+    "reversed" or "reversed_infinite"); float64 like the depth given, inf where a reversed
+    infinite depth is 0."""
+    if depth_mode == "standard":
+        return linearize(depth, near, far)
+    if depth_mode not in ("reversed", "reversed_infinite"):
+        raise ParameterError("depth_mode", "standard, reversed or reversed_infinite", depth_mode)
+    from ..depth import linearize_reversed
+
+    with np.errstate(divide="ignore"):
+        return linearize_reversed(depth, near, far, infinite=depth_mode == "reversed_infinite")
+
+
+def pixel_values(framebuffer: Framebuffer, column: int, row: int, near: float, far: float,
+                 depth_mode: str = "standard") -> dict:
     """The inspector's values at pixel (column, row) of ``framebuffer``:
 
     covered (bool), triangle_id (int, -1 where empty), depth (the float32 window depth, as a
-    float), distance (softraster.depth.linearize of it: the eye-space distance z_e, the report's
+    float), distance (:func:`eye_distance` of it: the eye-space distance z_e, the report's
     equation), z_prime (distance / far: the report's Z'-buffer gray), color (RGBA floats, linear,
     unclamped) and color8 (its 8-bit value, GL's unorm conversion).
     """
@@ -43,7 +59,7 @@ def pixel_values(framebuffer: Framebuffer, column: int, row: int, near: float, f
     if not (0 <= column < width and 0 <= row < height):
         raise ParameterError("pixel", f"(column, row) inside {width}x{height}", (column, row))
     depth = framebuffer.depth[row, column]
-    distance = float(linearize(np.float64(depth), near, far))
+    distance = float(eye_distance(np.float64(depth), near, far, depth_mode))
     color = framebuffer.color[row, column]
     return {
         "pixel": (int(column), int(row)),
@@ -57,13 +73,20 @@ def pixel_values(framebuffer: Framebuffer, column: int, row: int, near: float, f
     }
 
 
-def depth_curves(near: float, far: float, samples: int = 256) -> dict:
+def depth_curves(near: float, far: float, samples: int = 256, depth_mode: str = "standard") -> dict:
     """The report's Figs. 5 and 6 for ``near`` and ``far``: distances from near to far
     (``samples`` of them, float64), the window depth of each (softraster.depth.window_depth, the
-    Z-buffer's non-linear curve) and Z' = linearize(depth) / far (the linear one)."""
+    Z-buffer's non-linear curve; reversed_window_depth for reversed Z) and Z' = z_e / far of
+    that depth (:func:`eye_distance`: the linear one)."""
     distance = np.linspace(near, far, samples)
-    depth = window_depth(distance, near, far)
-    return {"distance": distance, "depth": depth, "z_prime": linearize(depth, near, far) / far}
+    if depth_mode == "standard":
+        depth = window_depth(distance, near, far)
+    else:
+        from ..depth import reversed_window_depth
+
+        eye_distance(np.float64(0.5), near, far, depth_mode)  # validates depth_mode
+        depth = reversed_window_depth(distance, near, far, infinite=depth_mode == "reversed_infinite")
+    return {"distance": distance, "depth": depth, "z_prime": eye_distance(depth, near, far, depth_mode) / far}
 
 
 def compare_panels(scene, mode: str, numpy_fb: Framebuffer, gl_fb: Framebuffer,

@@ -415,7 +415,8 @@ class ViewerApp:
             fw, fh = fb.size
             column, row = min(fw - 1, pixel[0] * fw // width), min(fh - 1, pixel[1] * fh // height)
             scene = self.session.scenes.get(result.revision, (self.state.scene,))[0]
-            values[name] = pixel_values(fb, column, row, scene.camera.near, scene.camera.far)
+            values[name] = pixel_values(fb, column, row, scene.camera.near, scene.camera.far,
+                                        getattr(scene, "depth_mode", "standard"))
             values[name]["revision"] = result.revision
             values[name]["reduced"] = result.reduced
         values["near"], values["far"] = camera.near, camera.far
@@ -517,11 +518,13 @@ class ViewerApp:
             imgui.text_disabled("depth curves: choose the depth or linear_depth program")
             return
         near, far = scene.camera.near, scene.camera.far
-        curves = depth_curves(near, far)
+        depth_mode = getattr(scene, "depth_mode", "standard")
+        curves = depth_curves(near, far, depth_mode=depth_mode)
         if implot.begin_plot(f"depth, near {near:g}, far {far:g}", (-1, -1)):
             implot.setup_axes("distance from the eye", "value")
             implot.setup_axes_limits(0.0, far * 1.05, 0.0, 1.05, imgui.Cond_.always)
-            implot.plot_line("window depth (Fig. 5)", curves["distance"], curves["depth"])
+            implot.plot_line("window depth (Fig. 5)" if depth_mode == "standard" else f"window depth ({depth_mode})",
+                             curves["distance"], curves["depth"])
             implot.plot_line("Z' (Fig. 6)", curves["distance"], curves["z_prime"])
             values = self.inspected
             if self.pinned is not None and not (values and values.get("softraster", {}).get("covered")):

@@ -380,10 +380,18 @@ def scene_toml(scene: Scene) -> str:
     """A scene file (TOML, the format of softraster.scene) that ``softraster render`` reads back
     into the same render: every parameter written in full (floats with ``repr``, which round-trips
     exactly), the mesh as an absolute file path or as a built-in with its parameters."""
+    if getattr(scene, "objects", None) is not None:  # a scene of [[object]] tables
+        raise ParameterError("scene", "a scene of one mesh (saving a scene of [[object]] tables from the viewer "
+                             "is not supported; its file already reproduces it)", scene.name)
     spec = scene.mesh_spec
     lines = [f"# softraster view: {scene.name}", f"name = {_toml_value(scene.name)}",
              f"size = {_toml_value(list(scene.size))}", f"shading = {_toml_value(scene.shading)}",
-             f"cull = {_toml_value(scene.cull)}", f"background = {_toml_value(list(scene.background))}", "", "[mesh]"]
+             f"cull = {_toml_value(scene.cull)}", f"background = {_toml_value(list(scene.background))}"]
+    for key, default in (("depth_format", "float32"), ("depth_mode", "standard")):  # where the Scene has them
+        value = getattr(scene, key, default)
+        if value != default:
+            lines.append(f"{key} = {_toml_value(value)}")
+    lines += ["", "[mesh]"]
     if spec.file is not None:
         mesh_file = scene.mesh_path or find_mesh_file(spec.file, None)
         lines.append(f"file = {_toml_value(os.path.abspath(mesh_file))}")
