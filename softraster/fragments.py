@@ -26,7 +26,8 @@ class Fragments:
     size: (W, H).
     pixel (N,) int64: window index ``j * W + i``, column i, row j counted from the *bottom*.
     face (N,) int64: index into mesh.faces.
-    bary (N, 3) float64: sum 1, no negative zeros; ``attribute = sum_k bary[n, k] * attribute[faces[face[n], k]]``.
+    bary (N, 3) float64: sum 1, no negative zeros; ``attribute = sum_k bary[n, k] * attribute[faces[face[n], k]]``;
+        stored component-major (``bary.T`` C-contiguous) by :func:`interpolate_fragments`.
     depth (N,) float32: window depth (gl_FragCoord.z) in [0, 1].
     front_facing (N,) bool: gl_FrontFacing.
     dense images come from :meth:`image` (row 0 = top, as every softraster output).
@@ -56,11 +57,17 @@ class Fragments:
             out[rows, columns] = values
             return out
         flat = out.reshape((height * width,) + out.shape[2:])  # a view
-        if values.shape[1:] == out.shape[2:] and _whole_pixels(out.dtype, out.shape[2:]):
-            # whole pixels as opaque items: one copy each (only for values of exactly a pixel's shape)
-            _pixel_items(flat)[self.image_pixel] = _pixel_items(values.astype(out.dtype, copy=False))
-        else:
+        whole = values.shape[1:] == out.shape[2:] and _whole_pixels(out.dtype, out.shape[2:])
+        if whole:  # whole pixels as opaque items: one copy each (only for values of exactly a pixel's shape)
+            flat, values = _pixel_items(flat), _pixel_items(values.astype(out.dtype, copy=False))
+        cached = self.__dict__.get("image_pixel")
+        if values.ndim == 0 or values.shape[0] != self.count:  # a broadcast value: all pixels at once
             flat[self.image_pixel] = values
+            return out
+        for start in range(0, self.count, SHADING_BLOCK):  # block by block: no index array of the whole frame
+            part = slice(start, start + SHADING_BLOCK)
+            index = cached[part] if cached is not None else window_pixels_to_image(self.pixel[part], self.size)
+            flat[index] = values[part]
         return out
 
     @functools.cached_property
@@ -76,7 +83,8 @@ class Fragments:
             part = slice(start, start + size)
             piece = Fragments(self.size, self.pixel[part], self.face[part], self.bary[part], self.depth[part],
                               self.front_facing[part])
-            piece.__dict__["image_pixel"] = self.image_pixel[part]  # the cached property, computed once
+            if "image_pixel" in self.__dict__:  # already computed for the whole: shared, else each piece its own
+                piece.__dict__["image_pixel"] = self.image_pixel[part]
             yield piece
 
 
@@ -121,12 +129,12 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
     Block by block over the visible pixels; returns Fragments with N = visible.pixel.size.
     """
     width, _ = size
-    bary = np.empty((visible.pixel.size, 3))
+    bary = np.empty((3, visible.pixel.size)).T  # component-major, as the interpolation makes it and the shaders read it
     for start in range(0, visible.pixel.size, INTERPOLATION_BLOCK):
         part = slice(start, start + INTERPOLATION_BLOCK)
         winner, pixel = visible.triangle[part], visible.pixel[part]
-        row = pixel // width
-        screen = screen_barycentrics(take_triangles(triangles.window[..., :2], winner), pixel - row * width, row)
+        row, column = np.divmod(pixel, width)
+        screen = screen_barycentrics(take_triangles(triangles.window[..., :2], winner), column, row)
         perspective = perspective_barycentrics(screen, take_triangles(triangles.inv_w, winner))
         bary[part] = perspective
         if triangles.weights is not None:  # pieces of clipped faces: barycentrics of the face

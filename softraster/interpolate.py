@@ -36,11 +36,16 @@ def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarr
     x = [window_xy[:, k, 0] - px for k in range(3)]  # corners relative to p, float64
     y = [window_xy[:, k, 1] - py for k in range(3)]
     sub_areas = np.empty((3, px.shape[0]))
-    for k in range(3):  # twice the signed area of (p, v[k+1], v[k+2])
+    term = px  # reused as scratch (px is no longer needed)
+    for k in range(3):  # twice the signed area of (p, v[k+1], v[k+2]): x[a] y[b] - y[a] x[b]
         a, b = (k + 1) % 3, (k + 2) % 3
-        np.subtract(x[a] * y[b], y[a] * x[b], out=sub_areas[k])
+        np.multiply(x[a], y[b], out=sub_areas[k])
+        sub_areas[k] -= np.multiply(y[a], x[b], out=term)
+    total = np.add(sub_areas[0], sub_areas[1], out=term)  # (s0 + s1) + s2
+    total += sub_areas[2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        return (sub_areas / ((sub_areas[0] + sub_areas[1]) + sub_areas[2])).T
+        sub_areas /= total
+    return sub_areas.T
 
 
 def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
@@ -55,7 +60,10 @@ def perspective_barycentrics(screen_bary: np.ndarray, inv_w: np.ndarray) -> np.n
     """lambda_k = (b_k / w_k) / sum_j (b_j / w_j). screen_bary (N, 3), inv_w (N, 3) -> (N, 3) float64
     (in the layout of the inputs)."""
     weighted = screen_bary * inv_w
-    return weighted / ((weighted[:, 0] + weighted[:, 1]) + weighted[:, 2])[:, None]
+    total = weighted[:, 0] + weighted[:, 1]
+    total += weighted[:, 2]
+    weighted /= total[:, None]  # in place: the same quotients
+    return weighted
 
 
 def original_barycentrics(perspective_bary: np.ndarray, weights: np.ndarray) -> np.ndarray:
