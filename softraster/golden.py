@@ -1152,19 +1152,20 @@ def _check_one(task: dict) -> dict:
             fail("parameters_changed", f"render parameters changed: {shown}")
         if stored is not None:
             try:
-                fresh = _fresh_render(task, scene, backend)
+                measured = _measured(task, scene, backend, stored)  # re-render and compare
             except GLUnavailableError as error:
                 fail("render_error", f"cannot render with backend {backend}: {error}")
             except SoftrasterError as error:
                 fail("render_error", f"render failed: {error}")
             else:
-                if fresh.depth.shape != stored.depth.shape:
-                    fail("size_changed", f"size {fresh.size[0]}x{fresh.size[1]}, the golden is "
+                if measured["metrics"] is None:
+                    size = measured["size"]
+                    fail("size_changed", f"size {size[0]}x{size[1]}, the golden is "
                                          f"{stored.size[0]}x{stored.size[1]}")
                 else:
-                    metrics = compare_framebuffers(stored, fresh)
+                    metrics = measured["metrics"]
                     result["metrics"] = metrics  # as measured; CheckReport.to_json makes it JSON
-                    result["renderer"] = str(fresh.info.get("renderer", result["renderer"]))
+                    result["renderer"] = measured["renderer"] or result["renderer"]
                     for line in tolerance_failures(metrics, tolerances=tolerances):
                         fail("tolerance", line)
     result["passed"] = not failures
@@ -1193,25 +1194,70 @@ def _entry_scenes(entries, folder: str) -> list[tuple[Scene | None, str | None]]
     return result
 
 
-def _check_render(task: dict):
-    """A cluster worker's part of a check (its workers cannot read the folder): the fresh render
-    of the entry's scene (None without a scene), or the softraster error that stopped it."""
-    if task["scene"] is None:
+def _measure(scene: Scene, backend: str, stored: Framebuffer) -> dict:
+    """Re-render ``scene`` and compare with the ``stored`` Framebuffer: {size (W, H) of the render,
+    renderer (None when the backend names none), metrics (compare_framebuffers(stored, fresh);
+    None when the sizes differ)}."""
+    fresh, _ = render_golden(scene, backend)
+    renderer = fresh.info.get("renderer")
+    metrics = compare_framebuffers(stored, fresh) if fresh.depth.shape == stored.depth.shape else None
+    return {"size": fresh.size, "renderer": None if renderer is None else str(renderer), "metrics": metrics}
+
+
+def _measured(task: dict, scene: Scene, backend: str, stored: Framebuffer) -> dict:
+    """The check's :func:`_measure` of ``scene`` against ``stored``: the one a cluster worker made
+    (``task["measured"]``, from :func:`_check_measure`; its softraster error is raised here), or,
+    without one, made here."""
+    measured = task.get("measured")
+    if measured is None:
+        return _measure(scene, backend, stored)
+    if isinstance(measured, BaseException):
+        raise measured
+    return measured
+
+
+def _stored_npz(folder: str, entry: dict) -> bytes | None:
+    """The bytes of an entry's stored .npz when the file holds what the manifest says (else None),
+    for a cluster worker, which cannot read the folder."""
+    output = entry["outputs"]["npz"]
+    try:
+        with open(os.path.join(folder, output["file"]), "rb") as handle:
+            data = handle.read()
+    except OSError:
+        return None
+    return data if sha256_bytes(data) == output["sha256"] else None
+
+
+def _check_measure(task: dict):
+    """A cluster worker's part of a check: decode the stored arrays the client sent
+    (``task["stored_npz"]``), re-render and compare (:func:`_measure`). None without a scene or
+    stored arrays (the client's own reading of the folder reports why); a softraster error is
+    returned, not raised."""
+    if task["scene"] is None or task.get("stored_npz") is None:
         return None
     try:
-        return render_golden(task["scene"], task["backend"] or task["entry"]["backend"])[0]
+        with np.load(io.BytesIO(task["stored_npz"]), allow_pickle=False) as archive:
+            arrays = {name: archive[name] for name in archive.files}
+        stored = framebuffer_from_arrays(arrays, task["entry"]["outputs"]["npz"]["file"])
+        return _measure(task["scene"], task["backend"] or task["entry"]["backend"], stored)
     except SoftrasterError as error:
         return error
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError):
+        return None
 
 
-def _fresh_render(task: dict, scene: Scene, backend: str) -> Framebuffer:
-    """The check's fresh render of ``scene``: rendered here, or the one a cluster worker made
-    (``task["fresh"]``, from :func:`_check_render`: its error is raised here)."""
-    if "fresh" not in task:
-        return render_golden(scene, backend)[0]
-    if isinstance(task["fresh"], BaseException):
-        raise task["fresh"]
-    return task["fresh"]
+def _cluster_check(tasks: list, folder: str):
+    """The function and finish of :func:`run_tasks` for a check on a cluster: each task takes its
+    stored arrays' bytes to the worker, which re-renders and compares; here, :func:`_check_one`
+    reads the folder and uses the worker's measurement."""
+    for task in tasks:
+        task["stored_npz"] = _stored_npz(folder, task["entry"]) if task["scene"] is not None else None
+
+    def finish(index: int, measured) -> dict:
+        tasks[index] = {**tasks[index], "stored_npz": None}  # sent: not kept for the rest of the run
+        return _check_one({**tasks[index], "measured": measured})
+
+    return _check_measure, finish
 
 
 def check(folder, *, tolerances: dict | None = None, backend: str | None = None, jobs: int = 1,
@@ -1225,8 +1271,8 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
     a tolerance exceeded) is a failure of that scene in the report.
 
     The scenes render on ``jobs`` processes, on the Dask cluster of ``scheduler`` or on an open
-    ``executor`` (see :func:`task_executor`); on a cluster the workers only render, and this
-    process reads the folder and compares.
+    ``executor`` (see :func:`task_executor`); on a cluster this process reads the folder and sends
+    each worker the scene's parameters and the stored arrays, which the worker renders and compares.
     """
     if backend is not None and backend not in BACKENDS:
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
@@ -1247,8 +1293,8 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
                   "scene_error": error}
                  for entry, (scene, error) in zip(manifest["scenes"], _entry_scenes(manifest["scenes"], folder))]
         function, finish = _check_one, None
-        if executor is not None and not executor.shares_files:  # workers render; the folder is read here
-            function, finish = _check_render, (lambda index, fresh: _check_one({**tasks[index], "fresh": fresh}))
+        if executor is not None and not executor.shares_files:  # workers render and compare; the folder is read here
+            function, finish = _cluster_check(tasks, folder)
         results = run_tasks(function, tasks, jobs, progress, [e["name"] for e in manifest["scenes"]],
                             executor=executor, finish=finish)
     return CheckReport(folder=folder, format_version=manifest["format_version"],

@@ -59,6 +59,10 @@ RETRIES = 2
 #: The LocalCluster's scheduler, beside dashboard_address=None (no dashboard): its small HTTP
 #: server (health checks) on a free port of 127.0.0.1 instead of 8787, which another cluster may hold.
 LOCAL_SCHEDULER_OPTIONS = {"dashboard_address": "127.0.0.1:0"}
+#: The LocalCluster's worker preload (Dask runs preload text as a module): Ctrl-C at a terminal
+#: reaches the whole process group; the workers ignore it, as the --jobs pool's do, and the client
+#: stops the cluster (exit status 130) instead of every worker printing a KeyboardInterrupt.
+LOCAL_WORKER_PRELOAD = "import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)  # the client handles Ctrl-C\n"
 #: What ``--scheduler`` takes.
 SCHEDULER_FORMS = ("tcp://HOST:PORT (a running Dask scheduler; HOST:PORT means the same), local (a LocalCluster "
                    "of one worker process per CPU for this run) or local:N (N worker processes)")
@@ -102,7 +106,7 @@ def _distributed(scheduler: str):
 
 def connect(scheduler: str, timeout: float | None = None) -> "DaskExecutor":
     """A :class:`DaskExecutor` on ``scheduler`` (see :func:`parse_scheduler`): ``local`` / ``local:N``
-    starts a LocalCluster (N processes of one thread, on 127.0.0.1, no dashboard, logging at ERROR)
+    starts a LocalCluster (N processes of one thread, on 127.0.0.1, no dashboard, its logging silenced)
     that lives as long as the executor; an address connects to a running scheduler within
     ``timeout`` seconds (default :data:`CONNECT_TIMEOUT_S`) and waits up to :data:`WORKER_TIMEOUT_S`
     for a worker. GoldenError naming the address when it cannot be reached. Use it as a context
@@ -114,8 +118,9 @@ def connect(scheduler: str, timeout: float | None = None) -> "DaskExecutor":
         try:
             cluster = distributed.LocalCluster(n_workers=value, threads_per_worker=1, processes=True,
                                                host="127.0.0.1", dashboard_address=None,
-                                               worker_dashboard_address=None, silence_logs=logging.ERROR,
-                                               scheduler_kwargs=LOCAL_SCHEDULER_OPTIONS)
+                                               worker_dashboard_address=None, silence_logs=logging.CRITICAL,
+                                               scheduler_kwargs=LOCAL_SCHEDULER_OPTIONS,
+                                               preload=[LOCAL_WORKER_PRELOAD])
         except (OSError, RuntimeError, TimeoutError) as error:
             raise GoldenError(f"scheduler {scheduler}: the LocalCluster of {value} worker process(es) did not "
                               f"start ({type(error).__name__}: {error})") from None
@@ -301,18 +306,22 @@ class DaskExecutor:
             pending[future] = index
         del sent
         try:
-            for future in distributed.as_completed(list(pending), loop=self.client.loop):
+            finished = distributed.as_completed(list(pending), loop=self.client.loop, with_results=True,
+                                                raise_errors=False)  # results fetched as they finish
+            for future, outcome in finished:
                 index = pending.pop(future)
-                try:
-                    status, value = future.result()
-                except distributed.KilledWorker as error:
-                    raise GoldenError(f"{labels[index]}: its worker died on every try ({error}); the run on "
-                                      f"{self.scheduler} stopped and the golden folder's manifest was not "
-                                      f"changed") from None
-                except distributed.CancelledError:
+                if future.status == "cancelled":
                     raise GoldenError(f"{labels[index]}: cancelled by the Dask scheduler at {self.scheduler} (did "
-                                      f"it stop?); the golden folder's manifest was not changed") from None
+                                      f"it stop?); the golden folder's manifest was not changed")
+                if future.status == "error":
+                    error = future.exception()
+                    if isinstance(error, distributed.KilledWorker):
+                        raise GoldenError(f"{labels[index]}: its worker died on every try ({error}); the run on "
+                                          f"{self.scheduler} stopped and the golden folder's manifest was not "
+                                          f"changed")
+                    raise error
                 del future
+                status, value = outcome
                 if status == _ERROR:
                     raise value
                 yield index, value

@@ -143,8 +143,9 @@ def test_local_cluster_generate_then_check_gives_the_bytes_of_jobs_1(scenes, ref
 
 
 def test_a_cluster_check_finds_what_a_local_check_finds(scenes, local_cluster, tmp_path):
-    """A check on the cluster reads the folder in this process and has the workers render: a
-    changed scene, a changed stored file and a scene file gone fail there as with --jobs."""
+    """A check on the cluster reads the folder in this process and has the workers render and
+    compare: a changed scene, changed stored files and a scene file gone fail there as with --jobs,
+    with the same metrics."""
     copy = write_scenes(tmp_path / "scenes")
     out = tmp_path / "goldens"
     golden.generate([copy], out, executor=local_cluster)
@@ -153,6 +154,8 @@ def test_a_cluster_check_finds_what_a_local_check_finds(scenes, local_cluster, t
     manifest = json.loads((out / "manifest.json").read_text())
     quad = next(e for e in manifest["scenes"] if e["name"] == "quad")
     (out / quad["outputs"]["png"]["file"]).write_bytes(b"not the golden")
+    panel = next(e for e in manifest["scenes"] if e["name"] == "panels#2")
+    (out / panel["outputs"]["npz"]["file"]).write_bytes(b"not the golden either")
     local = golden.check(out)
     recorder = Recorder()
     cluster = golden.check(out, executor=local_cluster, progress=recorder)
@@ -160,6 +163,9 @@ def test_a_cluster_check_finds_what_a_local_check_finds(scenes, local_cluster, t
     failed = {scene["name"]: {f["kind"] for f in scene["failures"]} for scene in cluster.failed}
     assert failed["ball"] >= {"scene_changed", "parameters_changed", "tolerance"}
     assert failed["ring"] == {"scene_missing"} and failed["quad"] == {"output_changed"}
+    assert failed["panels#2"] == {"output_changed"} and len(cluster.failed) == 4
+    assert {s["name"]: s["metrics"] is not None for s in cluster.scenes} == {
+        "a_big": True, "ball": True, "panels#1": True, "panels#2": False, "quad": True, "ring": False}
     assert recorder.total == 6 and sorted(recorder.steps) == sorted(e["name"] for e in manifest["scenes"])
 
 
@@ -380,7 +386,8 @@ def test_an_external_scheduler_and_worker_give_the_bytes_of_jobs_1(scenes, refer
     assert code == 0, stdout + stderr
     report = json.loads(stdout)
     assert report["passed"] and report["run"] == {"executor": "dask", "scheduler": address, "address": address,
-                                                  "workers": 1, "threads": 2, "seconds": report["run"]["seconds"]}
+                                                  "workers": 1, "threads": 2, "seconds": report["run"]["seconds"],
+                                                  "connect_seconds": report["run"]["connect_seconds"]}
 
 
 def test_a_worker_that_dies_mid_run_is_replaced_and_its_task_retried(scenes, reference, external, capsys):
@@ -420,6 +427,47 @@ def test_a_worker_that_dies_on_every_try_fails_cleanly(scenes, tmp_path):
     assert json.loads((out / "manifest.json").read_bytes()) == json.loads(before["manifest.json"])
     assert all((out / name).read_bytes() == data for name, data in before.items())
     assert golden.check(out).passed
+
+
+def test_ctrl_c_on_a_local_cluster_exits_130_and_leaves_the_previous_set(scenes, tmp_path):
+    """Ctrl-C (SIGINT to the process group, as a terminal sends it) after the first scene: status
+    130, one line and no worker's traceback, the previous manifest intact and checking clean, and
+    no process of the run left (the LocalCluster's workers stopped)."""
+    out = tmp_path / "goldens"
+    golden.generate([scenes], out)
+    before = folder_bytes(out)
+    many = tmp_path / "many"
+    many.mkdir()
+    for index in range(80):
+        (many / f"s{index:02d}.toml").write_text(scene_text(mesh='builtin = "icosphere"\nsubdivisions = 3',
+                                                            size=(128, 96), rotate_y=4.5 * index))
+    command = [sys.executable, "-m", "softraster", "golden", "generate", str(many), "--out", str(out),
+               "--scheduler", "local:2"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    try:
+        first = process.stderr.readline()  # the progress bar's first line: a scene is done
+        assert first.startswith("golden ["), first + process.stderr.read()
+        os.killpg(process.pid, signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        stop(process)
+    assert process.returncode == 130, stderr
+    lines = [line for line in stderr.splitlines() if not line.startswith("golden [")]
+    assert len(lines) == 1 and lines[0].startswith("softraster golden") and lines[0].endswith(": interrupted"), stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    assert (out / "manifest.json").read_bytes() == before["manifest.json"]
+    assert all((out / name).read_bytes() == data for name, data in before.items())
+    assert golden.check(out).passed
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        pytest.fail("processes of the interrupted run are still alive")
 
 
 # --- bad input ---------------------------------------------------------------------------------

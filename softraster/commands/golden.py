@@ -102,13 +102,17 @@ def add_scheduler(parser: argparse.ArgumentParser) -> None:
                         "(the dask extra; see docs/golden.md, 'On a cluster')")
 
 
-def run_summary(executor, started: float) -> dict:
-    """What ran where, for --json: the executor's description and the wall time in seconds."""
-    return {**executor.describe(), "seconds": round(time.perf_counter() - started, 3)}
+def run_summary(executor, opened: float, started: float) -> dict:
+    """What ran where, for --json: the executor's description, the seconds it took to start or
+    connect (``connect_seconds``: a LocalCluster's start, a scheduler's answer) and the seconds
+    of the run itself."""
+    return {**executor.describe(), "connect_seconds": round(started - opened, 3),
+            "seconds": round(time.perf_counter() - started, 3)}
 
 
 def run_generate(arguments: argparse.Namespace) -> int:
     files = golden.find_scene_files(arguments.scenes)
+    opened = time.perf_counter()
     with golden.task_executor(arguments.jobs, arguments.scheduler) as executor:  # connects before writing
         started = time.perf_counter()
         bar = progress(arguments, len(files), "golden")  # its total becomes the number of scenes (figure panels)
@@ -117,7 +121,7 @@ def run_generate(arguments: argparse.Namespace) -> int:
                                      force=arguments.force, progress=bar, executor=executor)
         finally:
             bar.close()
-        run = run_summary(executor, started)
+        run = run_summary(executor, opened, started)
     if arguments.json:
         json.dump({"folder": result.folder, "manifest": result.manifest, "backend": arguments.backend,
                    "scenes": len(result.entries), "written": result.written, "removed": result.removed, "run": run},
@@ -136,6 +140,7 @@ def run_check(arguments: argparse.Namespace) -> int:
     # no --tolerance: golden.default_tolerances (exact for numpy renders, full when OpenGL renders)
     tolerances = golden.parse_tolerances(arguments.tolerance) if arguments.tolerance else None
     manifest = golden.read_manifest(arguments.folder)  # bad manifests fail before the progress bar
+    opened = time.perf_counter()
     with golden.task_executor(arguments.jobs, arguments.scheduler) as executor:
         started = time.perf_counter()
         bar = progress(arguments, len(manifest["scenes"]), "golden check")
@@ -144,7 +149,7 @@ def run_check(arguments: argparse.Namespace) -> int:
                                   progress=bar, executor=executor)
         finally:
             bar.close()
-        run = run_summary(executor, started)
+        run = run_summary(executor, opened, started)
     if arguments.json:
         json.dump({**report.to_json(), "run": run}, sys.stdout, indent=2, sort_keys=True)
         print()
