@@ -195,9 +195,11 @@ def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, materi
     rgb[...] = ambient(material)
     for light in lights:  # a handful of lights, each vectorised over all points
         light_dir, _ = normalize(np.asarray(light.position) - position)
-        rgb += np.asarray(light.color) * (
-            diffuse(unit_normal, light_dir, material) + specular(unit_normal, light_dir, view_dir, material)
-        )
-    rgb[degenerate] = ambient(material)
+        term = diffuse(unit_normal, light_dir, material)
+        term += specular(unit_normal, light_dir, view_dir, material)  # I_d + I_s
+        term *= np.asarray(light.color)  # light_colour (I_d + I_s), in place: the same products
+        rgb += term
+    if degenerate.any():
+        rgb[degenerate] = ambient(material)
     rgba[3] = 1.0
     return rgba.T, degenerate
