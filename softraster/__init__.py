@@ -27,6 +27,7 @@ from .framebuffer import Framebuffer
 from .image_io import read_png, save_arrays, save_png, to_unorm8
 from .lighting import Material, PointLight
 from .mesh import Mesh, load_mesh
+from .objects import Object
 from .pipeline import clip_coordinates, rasterize_clip, render
 from .shading import register_shader, shading_names
 from .transforms import look_at, model_matrix, normal_matrix, orthographic, perspective
@@ -35,7 +36,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Camera", "ComparisonError", "Fragments", "Framebuffer", "GLUnavailableError", "GoldenError",
-    "Material", "Mesh", "MeshError", "OutputError", "ParameterError", "PointLight", "SceneError",
+    "Material", "Mesh", "MeshError", "Object", "OutputError", "ParameterError", "PointLight", "SceneError",
     "SoftrasterError", "SoftrasterWarning", "clip_coordinates", "depth", "load_mesh", "look_at",
     "model_matrix", "normal_matrix", "orthographic", "perspective", "primitives", "rasterize_clip",
     "read_png", "register_shader", "render", "save_arrays", "save_png", "shading_names", "to_unorm8",

@@ -3,7 +3,8 @@
 Reference twin (the same rules, one triangle at a time, written to be read):
 ``softraster/reference/clipping.py``.
 
-The clip volume is ``-w <= x, y, z <= w``. Each plane is a 4-vector ``plane`` and a vertex
+The clip volume is ``-w <= x, y, z <= w`` (with glClipControl's zero-to-one depth range,
+reversed Z's, ``0 <= z <= w``: :func:`clip_planes`, from :func:`softraster.conventions.ndc_depth_min`). Each plane is a 4-vector ``plane`` and a vertex
 ``v`` is inside when ``dist = plane . v >= 0``. The planes, in Mesa's order
 (draw_context.c, ``draw->plane[0..5]``)::
 
@@ -39,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .conventions import ndc_depth_min
+
 #: The six clip planes in Mesa's order; rows are (a, b, c, d) with dist = a x + b y + c z + d w.
 CLIP_PLANES = np.array(
     [
@@ -51,6 +54,23 @@ CLIP_PLANES = np.array(
     ],
     dtype=np.float32,
 )
+
+#: Clip planes per glClipControl depth mode (:data:`softraster.conventions.CLIP_RANGES`).
+_PLANES_BY_RANGE = {}
+
+
+def clip_planes(clip_range: str = "negative_one_to_one") -> np.ndarray:
+    """The six clip planes (6, 4) float32 for glClipControl's depth mode: :data:`CLIP_PLANES`, with
+    the near plane ``z >= ndc_depth_min * w`` (:func:`softraster.conventions.ndc_depth_min`):
+    (0, 0, 1, 1) for GL's default, (0, 0, 1, 0), i.e. z >= 0, for "zero_to_one"."""
+    planes = _PLANES_BY_RANGE.get(clip_range)
+    if planes is None:
+        planes = CLIP_PLANES.copy()
+        planes[4, 3] = -ndc_depth_min(clip_range)
+        planes.setflags(write=False)
+        planes = _PLANES_BY_RANGE[clip_range] = planes
+    return planes
+
 
 #: Largest polygon a triangle can become when no corner lies exactly on a plane: 3 corners plus
 #: one per plane. A corner exactly on a plane (distance 0, e.g. w = 0 with x = 0) is kept *and*
@@ -93,25 +113,25 @@ class ClippedTriangles:
         return np.take(self.vertices, self.corners, axis=0)
 
 
-def plane_distances(vertices: np.ndarray) -> np.ndarray:
-    """Signed distances to the six planes, ``dot(plane, v)`` in float32 (each is one rounded
-    sum, e.g. ``w - x``, whatever the order of the terms: the others are zero).
+def plane_distances(vertices: np.ndarray, clip_range: str = "negative_one_to_one") -> np.ndarray:
+    """Signed distances to the six planes (:func:`clip_planes`), ``dot(plane, v)`` in float32
+    (each is one rounded sum, e.g. ``w - x``, whatever the order of the terms: the others are zero).
 
     vertices (..., 4) float32 -> (..., 6) float32; >= 0 means inside that plane.
     """
-    return np.asarray(vertices, dtype=np.float32) @ CLIP_PLANES.T
+    return np.asarray(vertices, dtype=np.float32) @ clip_planes(clip_range).T
 
 
-def outcodes(vertices: np.ndarray) -> np.ndarray:
+def outcodes(vertices: np.ndarray, clip_range: str = "negative_one_to_one") -> np.ndarray:
     """Bit p set where a vertex is outside plane p. vertices (..., 4) float32 -> (...,) int64."""
-    outside = plane_distances(vertices) < 0
+    outside = plane_distances(vertices, clip_range) < 0
     return outside.astype(np.int64) @ (np.int64(1) << np.arange(len(CLIP_PLANES), dtype=np.int64))
 
 
-def plane_distance(vertices: np.ndarray, plane_index: int) -> np.ndarray:
-    """Signed distance to one plane, ``dot(CLIP_PLANES[plane_index], v)`` in float32 (as
-    :func:`plane_distances`, one plane). vertices (..., 4) float32 -> (...,) float32."""
-    return vertices @ CLIP_PLANES[plane_index]
+def plane_distance(vertices: np.ndarray, plane_index: int, clip_range: str = "negative_one_to_one") -> np.ndarray:
+    """Signed distance to one plane, ``dot(clip_planes(clip_range)[plane_index], v)`` in float32
+    (as :func:`plane_distances`, one plane). vertices (..., 4) float32 -> (...,) float32."""
+    return vertices @ clip_planes(clip_range)[plane_index]
 
 
 def planes_to_clip(codes: np.ndarray) -> np.ndarray:
@@ -173,7 +193,7 @@ def fan_corners(k: np.ndarray) -> tuple:
     return k, k + 1, k * 0
 
 
-def _clip_polygons_against_plane(position, varying, count, plane_index):
+def _clip_polygons_against_plane(position, varying, count, plane_index, clip_range="negative_one_to_one"):
     """One Sutherland-Hodgman pass over many polygons at once (Mesa's do_clip_tri inner loop).
 
     position (N, K, 4) float32, varying (N, K, 4) float64 (3 weights and the 'created' flag),
@@ -191,7 +211,7 @@ def _clip_polygons_against_plane(position, varying, count, plane_index):
     slot = np.arange(slots)
     in_use = slot[None, :] < count[:, None]
     following = np.where(slot[None, :] + 1 < count[:, None], slot[None, :] + 1, 0)  # edge k -> k+1 (wraps)
-    dist_prev = plane_distance(position, plane_index)  # (N, K) float32
+    dist_prev = plane_distance(position, plane_index, clip_range)  # (N, K) float32
     dist_cur = np.take_along_axis(dist_prev, following, axis=1)
     keep = in_use & keeps_corner(dist_prev)
     crossing = in_use & crosses_plane(dist_prev, dist_cur)
@@ -221,8 +241,9 @@ def _clip_polygons_against_plane(position, varying, count, plane_index):
     return result_position, result_varying, emit.sum(axis=1)
 
 
-def clip_polygons(corners: np.ndarray, codes: np.ndarray):
-    """Clip triangles (N, 3, 4) float32 whose corner outcodes (N, 3) int64 say they cross a plane.
+def clip_polygons(corners: np.ndarray, codes: np.ndarray, clip_range: str = "negative_one_to_one"):
+    """Clip triangles (N, 3, 4) float32 whose corner outcodes (N, 3) int64 say they cross a plane
+    (the planes of :func:`clip_planes` for ``clip_range``).
 
     Returns position (N, K, 4) float32, varying (N, K, 4) float64 with K >= MAX_POLYGON (the
     three original-vertex weights, then 1.0 for corners the clipper made) and count (N,) int64
@@ -239,7 +260,7 @@ def clip_polygons(corners: np.ndarray, codes: np.ndarray):
         if selected.size == 0:
             continue
         new_position, new_varying, new_count = _clip_polygons_against_plane(
-            position[selected], varying[selected], count[selected], plane_index
+            position[selected], varying[selected], count[selected], plane_index, clip_range
         )
         width = max(position.shape[1], new_position.shape[1])
         grown_position = np.zeros((polygons, width, 4), np.float32)
@@ -269,17 +290,18 @@ def fan(position: np.ndarray, varying: np.ndarray, count: np.ndarray):
     return position[rows, corner_index], varying[rows, corner_index], polygon
 
 
-def clip_triangles(clip: np.ndarray, faces: np.ndarray) -> ClippedTriangles:
+def clip_triangles(clip: np.ndarray, faces: np.ndarray, clip_range: str = "negative_one_to_one") -> ClippedTriangles:
     """Clip every face of a mesh against the view volume.
 
-    clip (V, 4) float32: vertex clip coordinates; faces (F, 3) int64.
+    clip (V, 4) float32: vertex clip coordinates; faces (F, 3) int64; clip_range: glClipControl's
+    depth mode (:func:`clip_planes`: the near plane is z >= -w or z >= 0).
     Faces wholly inside skip the clipper, faces wholly outside one plane are dropped, faces
     with a non-finite vertex are dropped and counted. Returns :class:`ClippedTriangles`.
     """
     clip = np.asarray(clip, dtype=np.float32)
     finite_vertex = np.isfinite(clip).all(axis=1)
     with np.errstate(invalid="ignore", over="ignore"):
-        vertex_codes = np.where(finite_vertex, outcodes(clip), 0)  # per vertex, then per corner
+        vertex_codes = np.where(finite_vertex, outcodes(clip, clip_range), 0)  # per vertex, then per corner
     finite = finite_vertex[faces[:, 0]] & finite_vertex[faces[:, 1]] & finite_vertex[faces[:, 2]]
     codes = np.take(vertex_codes, faces)  # (F, 3)
     any_outside = planes_to_clip(codes)
@@ -292,7 +314,7 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray) -> ClippedTriangles:
             vertices=clip, corners=faces if kept.size == faces.shape[0] else faces[kept],
             created=np.zeros(clip.shape[0], bool), weights=None, face=kept, dropped_nonfinite=dropped,
         )
-    position, varying, count = clip_polygons(clip[faces[crossing]], codes[crossing])
+    position, varying, count = clip_polygons(clip[faces[crossing]], codes[crossing], clip_range)
     clipped_clip, clipped_varying, polygon = fan(position, varying, count)
     pieces = polygon.size
     clipped_face = crossing[polygon]

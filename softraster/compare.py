@@ -169,7 +169,7 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
     ref_cover, cand_cover = reference.coverage, candidate.coverage
     mismatch = ref_cover != cand_cover
     both = ref_cover & cand_cover
-    same = both & (reference.triangle_id == candidate.triangle_id)
+    same = both & (reference.triangle_id == candidate.triangle_id) & (reference.object_id == candidate.object_id)
     id_mismatch = both & ~same
     tied = id_mismatch & (reference.depth == candidate.depth)
 
@@ -196,7 +196,14 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
     cand_rgb = np.clip(np.nan_to_num(candidate.color[..., :3].astype(np.float64)), 0.0, 1.0)
     union = int(np.count_nonzero(ref_cover | cand_cover))
     mismatches = int(np.count_nonzero(mismatch))
+    codes = {}
+    if reference.depth_code is not None and candidate.depth_code is not None:  # unorm buffers: the stored codes
+        code_diff = np.abs(reference.depth_code.astype(np.int64) - candidate.depth_code.astype(np.int64))
+        codes = {"depth_code_mismatches": int(np.count_nonzero(code_diff)),
+                 "depth_code_max_diff": int(code_diff[same].max()) if same.any() else 0}
     return {
+        **codes,
+        "object_id_mismatches": int(np.count_nonzero(both & (reference.object_id != candidate.object_id))),
         "pixels": int(mismatch.size),
         "covered_reference": int(np.count_nonzero(ref_cover)),
         "covered_candidate": int(np.count_nonzero(cand_cover)),
@@ -328,6 +335,56 @@ EXCEPTIONS = {
 DEFAULT_MODE = "shared"
 #: Pixels of each list shown in a text report.
 PIXELS_IN_REPORT = 10
+
+
+def depth_format_tolerances(depth_format: str, mode: str) -> dict:
+    """The bounds a unorm depth buffer adds (none for float32): in "shared" mode the stored codes
+    are identical (depth_code_mismatches 0: measured 0 on every scene, tests/test_depth_formats.py);
+    in "full" mode GL's float32 vertex transform moves the depth by up to a few 1e-6, which for
+    unorm16 is one code (1.5e-5 > the 1e-5 of float32): depth_max_abs is one code there."""
+    from .depth_test import depth_setup
+
+    setup = depth_setup(depth_format)
+    if setup.bits is None:
+        return {}
+    if mode == "shared":
+        return {"depth_code_mismatches": 0}
+    return {"depth_max_abs": max(TOLERANCES["full"]["depth_max_abs"], 1.0 / setup.top_code)}
+
+
+def predicted_fight_share(scene) -> float:
+    """Share of a scene's pixels beyond the predicted z-fighting boundary
+    (:meth:`softraster.zfight.Prediction.beyond`) in its depth format: 0.0 for a one-mesh scene."""
+    if getattr(scene, "objects", None) is None or len(scene.objects) < 2:
+        return 0.0
+    key = (scene.path, scene.name, scene.size, scene.depth_format, scene.depth_mode, scene.camera)
+    if key not in _FIGHT_SHARES:
+        from .zfight import predict
+
+        prediction = predict(list(scene.objects), scene.camera, scene.size, scene.depth_format, scene.depth_mode)
+        _FIGHT_SHARES[key] = float(prediction.beyond().mean())
+    return _FIGHT_SHARES[key]
+
+
+_FIGHT_SHARES: dict = {}
+
+
+def scene_tolerances(scene, shading: str, mode: str) -> dict:
+    """The acceptance of a numpy-vs-GL comparison of ``scene``: :func:`tolerances_for` with the
+    bounds of its depth format (:func:`depth_format_tolerances`) and, in "full" mode, room for
+    z-fighting: where two objects' surfaces are closer than the buffer resolves (beyond the
+    predicted boundary, softraster.zfight) which one keeps a pixel is decided by the float32
+    rounding of each renderer's own vertex transform, so the 8-bit images may differ there (shared
+    mode, where the clip coordinates are the same, still has identical ids and codes). The floors of
+    the 8-bit identical fractions drop by that share of the pixels (measured: zfight_planes in
+    unorm24 9.8 % beyond, 5.8 % differ; zfight_decal 2.4 % beyond, 0.24 % differ)."""
+    tolerances = {**tolerances_for(shading, mode), **depth_format_tolerances(scene.depth_format, mode)}
+    share = predicted_fight_share(scene) if mode == "full" else 0.0
+    if share > 0.0:
+        for key in ("unorm8_identical_fraction_min", "unorm8_identical_fraction_excluding_ties_min"):
+            if key in tolerances:
+                tolerances[key] = min(tolerances[key], tolerances[key] - share)
+    return tolerances
 
 
 def tolerances_for(shading: str, mode: str, extra: dict | None = None) -> dict:
@@ -546,29 +603,45 @@ def compare_scene(scene, mode: str = DEFAULT_MODE, tolerances=None, label: str |
     """Render a :class:`softraster.scene.Scene` with numpy and with GL (input ``mode``) and
     compare (:func:`compare_render` of the scene's parameters). Raises GLUnavailableError without
     OpenGL. resolved: see :func:`check_comparison`."""
+    if resolved is None and tolerances is None:  # the scene's own acceptance (depth format, z-fighting)
+        resolved = scene_tolerances(scene, scene.shading, mode)
+    if scene.objects is not None:  # several objects: each with its own model, cull and material
+        return compare_render(list(scene.objects), scene.camera, scene.size, scene.shading, None, "none",
+                              scene.background, list(scene.lights), None, mode=mode, tolerances=tolerances,
+                              name=scene.name, label=label, path=scene.path, resolved=resolved,
+                              depth_format=scene.depth_format, depth_mode=scene.depth_mode)
     return compare_render(scene.mesh, scene.camera, scene.size, scene.shading, scene.model, scene.cull,
                           scene.background, list(scene.lights), scene.material, mode=mode, tolerances=tolerances,
-                          name=scene.name, label=label, path=scene.path, resolved=resolved)
+                          name=scene.name, label=label, path=scene.path, resolved=resolved,
+                          depth_format=scene.depth_format, depth_mode=scene.depth_mode)
 
 
 def compare_render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cull: str = "none",
                    background=(0.0, 0.0, 0.0, 1.0), light=None, material=None, *, mode: str = DEFAULT_MODE,
                    tolerances=None, name: str | None = None, label: str | None = None, path: str | None = None,
-                   resolved: dict | None = None) -> SceneComparison:
+                   resolved: dict | None = None, depth_format: str = "float32",
+                   depth_mode: str = "standard") -> SceneComparison:
     """Render with GL (input ``mode``) and with numpy, the arguments of :func:`softraster.render`,
     and compare (:func:`check_comparison`). The tolerances are resolved (and bad ones fail)
     before anything is rendered, unless ``resolved`` gives them already resolved. Raises
-    GLUnavailableError without OpenGL."""
+    GLUnavailableError without OpenGL. depth_format / depth_mode: the depth buffer of both
+    renders; a unorm format adds :func:`depth_format_tolerances` (before ``tolerances``)."""
     from .gl import render_gl
     from .pipeline import render
 
     if mode not in MODES:
         raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
     if resolved is None:
+        base = depth_format_tolerances(depth_format, mode)
         resolved = resolve_tolerances(shading, mode, tolerances)
+        if base:  # the format's bounds, unless the caller's tolerances set the same keys
+            given = resolve_tolerances(shading, mode, None)
+            resolved = {**resolved, **{k: v for k, v in base.items() if resolved.get(k) == given.get(k)}}
     elif tolerances is not None:
         raise ParameterError("tolerances", "None when resolved tolerances are given", tolerances)
     arguments = dict(model=model, cull=cull, background=background, light=light, material=material)
+    if (depth_format, depth_mode) != ("float32", "standard"):
+        arguments.update(depth_format=depth_format, depth_mode=depth_mode)
     candidate = render_gl(mesh, camera, size, shading, mode=mode, **arguments)
     reference = render(mesh, camera, size, shading, **arguments)
     return check_comparison(name or getattr(mesh, "name", "mesh"), shading, mode, reference, candidate, label=label,

@@ -5,7 +5,8 @@ Coordinate systems (docs/conventions.md says the same in prose):
 * clip space: ``(x, y, z, w)``, inside when ``-w <= x, y, z <= w``.
 * NDC: ``(x, y, z) / w`` in ``[-1, 1]^3``.
 * window space: ``x_w = (x_ndc + 1) W / 2``, ``y_w = (y_ndc + 1) H / 2``, ``z_w = (z_ndc + 1) / 2``
-  (glViewport(0, 0, W, H), glDepthRange(0, 1)); y points up, the origin is the
+  (glViewport(0, 0, W, H), glDepthRange(0, 1)); with glClipControl's zero-to-one range (reversed
+  Z) the clip volume is ``0 <= z <= w`` and ``z_w = z_ndc``: :func:`ndc_depth_min`; y points up, the origin is the
   bottom-left corner of the framebuffer, pixel (i, j) has its centre at (i + 0.5, j + 0.5)
   (:data:`PIXEL_CENTER`).
 * image arrays (everything softraster returns): ``array[row, column]`` with row 0 at
@@ -31,8 +32,13 @@ from .errors import ParameterError
 #: glDepthRange(near_val, far_val) of every render: window depth in [0, 1].
 DEPTH_RANGE = (0.0, 1.0)
 
-#: Depth the depth buffer is cleared to (glClearDepth(1.0)).
+#: Depth the depth buffer is cleared to (glClearDepth(1.0)); reversed Z clears to 0
+#: (:class:`softraster.depth_test.DepthSetup`).
 DEPTH_CLEAR = 1.0
+
+#: glClipControl's depth modes: GL's default "negative_one_to_one" (clip volume -w <= z <= w) and
+#: "zero_to_one" (0 <= z <= w, GL_ZERO_TO_ONE, what reversed Z uses).
+CLIP_RANGES = ("negative_one_to_one", "zero_to_one")
 
 #: Window x, y of the centre of pixel (0, 0): GL's half-pixel centres.
 PIXEL_CENTER = 0.5
@@ -81,7 +87,32 @@ def fma32(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return total.astype(np.float32)
 
 
-def viewport_transform(clip: np.ndarray, size: tuple[int, int], fused=True) -> np.ndarray:
+def ndc_depth_min(clip_range: str = "negative_one_to_one") -> float:
+    """The zero-to-one clip range rule, the one place it is written: glClipControl's depth mode
+    gives the least NDC z inside the view volume, -1 for "negative_one_to_one" (GL's default) and
+    0 for "zero_to_one" (GL_ZERO_TO_ONE). Everything else follows from it:
+
+    * the near clip plane is ``z >= ndc_depth_min * w`` (:func:`softraster.clipping.clip_planes`);
+    * the viewport maps NDC z in [ndc_depth_min, 1] onto the depth range
+      (:func:`depth_viewport`): ``z_w = (z_ndc + 1) / 2`` or ``z_w = z_ndc``;
+    * the depth plane is set up from those window depths, unchanged.
+    """
+    if clip_range not in CLIP_RANGES:
+        raise ParameterError("clip_range", f"one of {', '.join(CLIP_RANGES)}", clip_range)
+    return -1.0 if clip_range == "negative_one_to_one" else 0.0
+
+
+def depth_viewport(clip_range: str = "negative_one_to_one") -> tuple[float, float]:
+    """(scale, offset) of the viewport's depth, ``z_w = z_ndc * scale + offset``, mapping NDC z
+    in [:func:`ndc_depth_min`, 1] onto :data:`DEPTH_RANGE`: (1/2, 1/2) for GL's default, (1, 0)
+    for zero to one (Mesa: scale f - n, translate n)."""
+    low = ndc_depth_min(clip_range)
+    scale = (DEPTH_RANGE[1] - DEPTH_RANGE[0]) / (1.0 - low)
+    return scale, DEPTH_RANGE[0] - low * scale
+
+
+def viewport_transform(clip: np.ndarray, size: tuple[int, int], fused=True,
+                       clip_range: str = "negative_one_to_one") -> np.ndarray:
     """Perspective divide and viewport transform, in float32 as GL does it.
 
     clip: (..., 4) float32 clip coordinates (after clipping: w >= 0; w = 0 gives non-finite
@@ -92,13 +123,15 @@ def viewport_transform(clip: np.ndarray, size: tuple[int, int], fused=True) -> n
         its vertex shader with a fused multiply-add (LLVM's fmuladd on an FMA CPU) and the
         vertices its clipper creates without (draw_pipe_clip.c), and the 1/256-pixel snapping
         that follows can tell the two apart.
+    clip_range: glClipControl's depth mode (:func:`depth_viewport`).
     Returns window (..., 3) float32: x_w, y_w in pixels (y up), z_w in [0, 1].
     """
     width, height = size
     clip = np.asarray(clip, dtype=np.float32)
     inv_w = np.float32(1.0) / clip[..., 3:4]
-    scale = np.array([width / 2.0, height / 2.0, (DEPTH_RANGE[1] - DEPTH_RANGE[0]) / 2.0], dtype=np.float32)
-    offset = np.array([width / 2.0, height / 2.0, (DEPTH_RANGE[1] + DEPTH_RANGE[0]) / 2.0], dtype=np.float32)
+    z_scale, z_offset = depth_viewport(clip_range)
+    scale = np.array([width / 2.0, height / 2.0, z_scale], dtype=np.float32)
+    offset = np.array([width / 2.0, height / 2.0, z_offset], dtype=np.float32)
     ndc = clip[..., :3] * inv_w
     separate = (ndc * scale + offset).astype(np.float32)
     fused = np.asarray(fused)

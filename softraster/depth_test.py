@@ -1,20 +1,31 @@
-"""Stage 6, the depth test: GL_LESS against a float32 depth buffer cleared to 1.0.
+"""Stage 6, the depth test: GL_LESS against a depth buffer cleared to 1.0 (float32 by default),
+or, for reversed Z, GL_GREATER against a buffer cleared to 0.
 
 Reference twin: ``softraster/reference/depth_test.py``.
 
-GL processes primitives in order, and a fragment passes when ``depth < stored``. The
-survivor at a pixel is therefore the fragment of least depth, and among fragments of equal
-depth the one drawn first (the lowest index in draw order, i.e. the lowest face index).
-softraster reaches the same result order-independently: each fragment gets the 64-bit key
-``(float32 bits of depth) << 32 | (triangle + 1)`` (non-negative float32 bit patterns sort as
-the numbers), and each pixel keeps the minimum key. The cleared buffer holds the key of
-depth 1.0 and triangle "0" (none), so a fragment at depth exactly 1.0 fails, as GL_LESS
-against 1.0 does; a NaN depth gets the largest key and fails too.
+The buffer's format and the comparison are a :class:`DepthSetup` (``depth_format`` float32,
+unorm24 or unorm16; ``depth_mode`` standard, reversed or reversed_infinite). The fragment's depth
+(gl_FragCoord.z, float32, clamped to [0, 1]) is first converted to what the buffer stores
+(:func:`stored_value`): float32 as it is (-0.0 as +0.0), a unorm buffer the code
+``rint(float32(z * (2^b - 1)))`` (llvmpipe's float32 conversion,
+``softraster.depth.encode(z, fmt, arithmetic="float32")``); the test compares those stored values.
 
-The rule is one function, :func:`depth_keys` (with :func:`stored_depth` for the -0.0 case);
-:func:`wins_depth_test` states it for one fragment against the stored one, as the readable
-reference twin ``softraster/reference/depth_test.py`` applies it, fragment by fragment in
-draw order.
+GL processes primitives in order, and a fragment passes when ``stored < held`` (GL_LESS; GL_GREATER
+for reversed Z). The survivor at a pixel is therefore the fragment of least (greatest) stored
+value, and among fragments of equal stored value the one drawn first (the lowest index in draw
+order, i.e. the lowest face index; objects are drawn one after the other). softraster reaches
+the same result order-independently: each fragment gets the 64-bit key
+``(order of its stored value) << 32 | (triangle + 1)`` (:func:`stored_keys`: the float32 bits,
+non-negative bit patterns sort as the numbers, or the unorm code; for GL_GREATER the distance of
+that to the largest value), and each pixel keeps the minimum key. The cleared buffer holds the
+key of the clear value and triangle "0" (none), so a fragment whose stored value equals the
+clear value fails, as GL_LESS against 1.0 (GL_GREATER against 0) does; a NaN depth gets the
+largest key and fails too.
+
+The rule is :func:`depth_keys` (with :func:`stored_value` / :func:`stored_depth` for the
+conversion); :func:`wins_depth_test` states it for one fragment against the stored one, as the
+readable reference twin ``softraster/reference/depth_test.py`` applies it, fragment by fragment
+in draw order.
 
 Order of work: this stage calls the depth interpolation of stage 5
 (:func:`softraster.interpolate.fragment_depth`) on each fragment before testing it; the
@@ -29,11 +40,97 @@ from typing import Iterable
 import numpy as np
 
 from .conventions import DEPTH_CLEAR
+from .errors import ParameterError
 from .interpolate import fragment_depth
 from .rasterize import FragmentChunk
 from .triangle_setup import SetupTriangles, take_triangles
 
 _CLEAR_KEY = np.int64(np.float32(DEPTH_CLEAR).view(np.int32)) << 32
+
+#: Depth buffer formats of a render: GL_DEPTH_COMPONENT32F, GL_DEPTH_COMPONENT24, GL_DEPTH_COMPONENT16.
+DEPTH_FORMATS = ("float32", "unorm24", "unorm16")
+
+#: Depth modes: "standard" (GL's default: clip range -1 to 1, GL_LESS, cleared to 1, the camera's
+#: projection) and reversed Z, "reversed" (glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE),
+#: softraster.depth.perspective_reversed, GL_GREATER, cleared to 0) and "reversed_infinite" (the
+#: same with the far plane at infinity).
+DEPTH_MODES = ("standard", "reversed", "reversed_infinite")
+
+_UNORM_BITS = {"unorm24": 24, "unorm16": 16}
+_FLOAT_ONE_BITS = int(np.float32(1.0).view(np.int32))
+
+
+@dataclass(frozen=True)
+class DepthSetup:
+    """A depth buffer's format and test (validated: :func:`depth_setup`).
+
+    format: one of :data:`DEPTH_FORMATS`; mode: one of :data:`DEPTH_MODES`.
+    """
+
+    format: str = "float32"
+    mode: str = "standard"
+
+    @property
+    def bits(self) -> int | None:
+        """Bits of a unorm format (24, 16), None for float32."""
+        return _UNORM_BITS.get(self.format)
+
+    @property
+    def top_code(self) -> int | None:
+        """2^b - 1, the code of depth 1.0, for unorm formats (None for float32)."""
+        return None if self.bits is None else (1 << self.bits) - 1
+
+    @property
+    def reversed(self) -> bool:
+        """Reversed Z: GL_GREATER, cleared to 0, clip range zero to one."""
+        return self.mode != "standard"
+
+    @property
+    def infinite(self) -> bool:
+        return self.mode == "reversed_infinite"
+
+    @property
+    def clip_range(self) -> str:
+        """glClipControl's depth mode (:data:`softraster.conventions.CLIP_RANGES`)."""
+        return "zero_to_one" if self.reversed else "negative_one_to_one"
+
+    @property
+    def clear_depth(self) -> float:
+        """glClearDepth: 1.0, or 0.0 for reversed Z."""
+        return 0.0 if self.reversed else DEPTH_CLEAR
+
+    @property
+    def function(self) -> str:
+        """glDepthFunc: "less" (GL_LESS) or "greater" (GL_GREATER, reversed Z)."""
+        return "greater" if self.reversed else "less"
+
+    @property
+    def standard(self) -> bool:
+        """The default set-up (float32, standard): the renders softraster always made."""
+        return self.format == "float32" and self.mode == "standard"
+
+    def projection_matrix(self, camera, aspect: float) -> np.ndarray:
+        """(4, 4) float64: the camera's projection (standard) or the reversed-Z one,
+        :func:`softraster.depth.perspective_reversed` (with the infinite far plane for
+        "reversed_infinite")."""
+        if not self.reversed:
+            return camera.projection_matrix(aspect)
+        from .depth import perspective_reversed
+
+        return perspective_reversed(camera.fov_y, aspect, camera.near, camera.far, infinite=self.infinite)
+
+
+#: The default set-up: float32, GL_LESS, cleared to 1.
+STANDARD = DepthSetup()
+
+
+def depth_setup(depth_format="float32", depth_mode="standard") -> DepthSetup:
+    """A validated :class:`DepthSetup`; ParameterError naming ``depth_format`` or ``depth_mode``."""
+    if not isinstance(depth_format, str) or depth_format not in DEPTH_FORMATS:
+        raise ParameterError("depth_format", f"one of {', '.join(DEPTH_FORMATS)}", depth_format)
+    if not isinstance(depth_mode, str) or depth_mode not in DEPTH_MODES:
+        raise ParameterError("depth_mode", f"one of {', '.join(DEPTH_MODES)}", depth_mode)
+    return STANDARD if (depth_format, depth_mode) == ("float32", "standard") else DepthSetup(depth_format, depth_mode)
 
 
 @dataclass(frozen=True)
@@ -42,14 +139,17 @@ class Visible:
 
     pixel (N,) int64: window index j * W + i (j from the bottom row), ascending.
     triangle (N,) int64: index into SetupTriangles.
-    depth (N,) float32: the stored window depth.
+    depth (N,) float32: the winning fragment's window depth (gl_FragCoord.z, clamped to [0, 1];
+        for float32 buffers the stored value).
     fragments_tested: how many fragments were tested in all (for benchmarks).
+    code (N,) uint32 or None: the stored unorm codes (None for float32 buffers).
     """
 
     pixel: np.ndarray
     triangle: np.ndarray
     depth: np.ndarray
     fragments_tested: int
+    code: np.ndarray | None = None
 
 
 #: Key of a fragment that fails every test: a NaN depth (GL_LESS with NaN is false).
@@ -62,9 +162,56 @@ def stored_depth(depth: np.ndarray) -> np.ndarray:
     return np.asarray(depth, dtype=np.float32) + np.float32(0.0)
 
 
-def depth_keys(depth: np.ndarray, triangle: np.ndarray) -> np.ndarray:
+def stored_value(depth: np.ndarray, setup: DepthSetup = STANDARD) -> np.ndarray:
+    """What the buffer stores for fragment depths (N,) float32 in [0, 1] (or NaN): float32
+    (:func:`stored_depth`) or, for unorm formats, the uint32 code ``rint(float32(z * (2^b - 1)))``,
+    the product rounded to float32 first as llvmpipe converts it (= softraster.depth.encode(z, fmt,
+    arithmetic="float32"); NaN gives code 0, and its key fails anyway)."""
+    if setup.bits is None:
+        return stored_depth(depth)
+    product = np.asarray(depth, dtype=np.float32) * np.float32(setup.top_code)
+    with np.errstate(invalid="ignore"):
+        return np.rint(np.nan_to_num(product, nan=0.0)).astype(np.uint32)
+
+
+def stored_as_depth(stored: np.ndarray, setup: DepthSetup = STANDARD) -> np.ndarray:
+    """The depth a stored value stands for, as float32 (what ``Framebuffer.depth`` holds):
+    the value itself, or ``code / (2^b - 1)`` rounded once to float32. (N,) -> (N,) float32."""
+    if setup.bits is None:
+        return np.asarray(stored, dtype=np.float32)
+    return (np.asarray(stored, dtype=np.float64) / setup.top_code).astype(np.float32)
+
+
+def stored_keys(stored: np.ndarray, triangle: np.ndarray, setup: DepthSetup = STANDARD, nan=None) -> np.ndarray:
+    """Keys of stored values (N,) (:func:`stored_value`) and (N,) int64 triangles -> (N,) int64,
+    smaller = passes: ``order << 32 | (triangle + 1)`` with order the float32 bits or the code
+    (GL_LESS), or the largest value's minus those (GL_GREATER). ``nan`` (N,) bool: fragments
+    whose depth was NaN, which fail everything."""
+    if setup.bits is None:
+        order = np.asarray(stored, dtype=np.float32).view(np.int32).astype(np.int64)
+        if setup.reversed:
+            order = _FLOAT_ONE_BITS - order
+    else:
+        order = np.asarray(stored).astype(np.int64)
+        if setup.reversed:
+            order = setup.top_code - order
+    keys = (order << 32) | (triangle + 1)
+    if nan is not None and nan.any():
+        keys[nan] = _FAILING_KEY
+    return keys
+
+
+def clear_key(setup: DepthSetup = STANDARD) -> np.int64:
+    """The key of the cleared buffer: the clear value with triangle "0" (none)."""
+    return stored_keys(stored_value(np.array([setup.clear_depth], np.float32), setup), np.array([-1]), setup)[0]
+
+
+def depth_keys(depth: np.ndarray, triangle: np.ndarray, setup: DepthSetup = STANDARD) -> np.ndarray:
     """(N,) float32 depth in [0, 1] (or NaN) and (N,) int64 triangle -> (N,) int64 keys,
-    ordered as GL_LESS in draw order. -0.0 counts as +0.0; NaN fails against everything."""
+    ordered as the depth test in draw order. -0.0 counts as +0.0; NaN fails against everything."""
+    if setup is not STANDARD:
+        depth = np.asarray(depth, dtype=np.float32)
+        return stored_keys(stored_value(depth, setup), triangle, setup, nan=np.isnan(depth))
     depth = stored_depth(depth)
     keys = (depth.view(np.int32).astype(np.int64) << 32) | (triangle + 1)
     nan = np.isnan(depth)
@@ -73,30 +220,49 @@ def depth_keys(depth: np.ndarray, triangle: np.ndarray) -> np.ndarray:
     return keys
 
 
-def wins_depth_test(depth, triangle, held_depth, held_triangle):
-    """GL_LESS in draw order, for fragments (depth, triangle) against what the buffer holds
-    (held_depth, held_triangle; held_triangle = -1 and held_depth = 1.0 for the cleared buffer):
-    True where the fragment replaces it, i.e. its key (:func:`depth_keys`) is smaller: a strictly
-    smaller depth wins; at equal depth the triangle drawn first keeps the pixel (a later one
-    fails GL_LESS); depth 1.0 fails against the clear value; NaN never wins.
+def wins_depth_test(depth, triangle, held_depth, held_triangle, setup: DepthSetup = STANDARD):
+    """The depth test in draw order, for fragments (depth, triangle) against what the buffer holds
+    (held_depth: the *stored* value, :func:`stored_value`, a float32 or a unorm code; held_triangle
+    = -1 and held_depth = the clear value for the cleared buffer): True where the fragment
+    replaces it, i.e. its key (:func:`depth_keys`) is smaller: a strictly smaller stored value
+    wins (greater for reversed Z); at an equal stored value the triangle drawn first keeps the
+    pixel (a later one fails GL_LESS); the clear value fails against itself; NaN never wins.
     All (N,) arrays (or scalars) -> (N,) bool."""
     depth, held_depth = np.atleast_1d(depth), np.atleast_1d(held_depth)
-    return depth_keys(depth, np.atleast_1d(triangle)) < depth_keys(held_depth, np.atleast_1d(held_triangle))
+    if setup is STANDARD:
+        return depth_keys(depth, np.atleast_1d(triangle)) < depth_keys(held_depth, np.atleast_1d(held_triangle))
+    return depth_keys(depth, np.atleast_1d(triangle), setup) < stored_keys(held_depth, np.atleast_1d(held_triangle), setup)
 
 
-def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel_count: int) -> Visible:
+def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel_count: int,
+               setup: DepthSetup = STANDARD, width: int | None = None) -> Visible:
     """Resolve visibility over all fragment chunks of a frame.
 
-    chunks: the rasterizer's output; triangles: what it rasterized; pixel_count: W * H.
+    chunks: the rasterizer's output; triangles: what it rasterized; pixel_count: W * H;
+    setup: the buffer's format and test (default float32, GL_LESS); width: W, needed for the
+    unorm formats (the winners' gl_FragCoord.z is evaluated again at their pixels).
     Memory: one int64 key per pixel plus one chunk at a time.
     """
-    buffer = np.full(pixel_count, _CLEAR_KEY, dtype=np.int64)
+    buffer = np.full(pixel_count, _CLEAR_KEY if setup is STANDARD else clear_key(setup), dtype=np.int64)
     tested = 0
     for chunk in chunks:
         depth = fragment_depth(take_triangles(triangles.depth_plane, chunk.triangle), chunk.column, chunk.row)
-        np.minimum.at(buffer, chunk.pixel, depth_keys(depth, chunk.triangle))
+        np.minimum.at(buffer, chunk.pixel, depth_keys(depth, chunk.triangle, setup))
         tested += chunk.pixel.size
     pixel = np.flatnonzero((buffer & 0xFFFFFFFF) != 0)
     key = buffer[pixel]
-    depth = (key >> 32).astype(np.int32).view(np.float32)
-    return Visible(pixel=pixel, triangle=(key & 0xFFFFFFFF) - 1, depth=depth, fragments_tested=tested)
+    triangle = (key & 0xFFFFFFFF) - 1
+    if setup is STANDARD:
+        depth = (key >> 32).astype(np.int32).view(np.float32)
+        return Visible(pixel=pixel, triangle=triangle, depth=depth, fragments_tested=tested)
+    order = key >> 32
+    if setup.bits is None:  # reversed float32: the stored value is the depth
+        bits = _FLOAT_ONE_BITS - order
+        return Visible(pixel=pixel, triangle=triangle, depth=bits.astype(np.int32).view(np.float32),
+                       fragments_tested=tested)
+    code = (setup.top_code - order if setup.reversed else order).astype(np.uint32)
+    if width is None:
+        raise ParameterError("width", "the framebuffer width (needed for unorm depth formats)", width)
+    row = pixel // width
+    depth = stored_depth(fragment_depth(take_triangles(triangles.depth_plane, triangle), pixel - row * width, row))
+    return Visible(pixel=pixel, triangle=triangle, depth=depth, fragments_tested=tested, code=code)

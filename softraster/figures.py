@@ -57,6 +57,7 @@ class Figure:
     columns: int
     panels: tuple
     path: str
+    overlay: str | None = None
 
     @property
     def rows(self) -> int:
@@ -194,7 +195,7 @@ def figure_from_data(data: dict, path, size=None) -> Figure:
     columns = base.figure["columns"] or _default_columns(len(panels))
     return Figure(name=name, title=base.figure["title"] or name,
                   caption=base.figure["caption"], columns=min(columns, len(panels)),
-                  panels=tuple(panels), path=path)
+                  panels=tuple(panels), path=path, overlay=base.figure.get("overlay"))
 
 
 def default_scenes_folder() -> pathlib.Path:
@@ -389,11 +390,32 @@ def render_figure(figure: Figure, progress=None) -> tuple[Sheet, list[np.ndarray
     """
     images = []
     for panel in figure.panels:
-        images.append(panel_image(panel.scene.render().color))
+        image = panel_image(panel.scene.render().color)
+        if figure.overlay == "zfight_boundary":
+            image = zfight_boundary_overlay(image, panel.scene)
+        images.append(image)
         if progress is not None:
             progress.step(f"{figure.name}: {panel.label}")
     sheet = contact_sheet(images, [p.label for p in figure.panels], figure.title, figure.caption, figure.columns)
     return sheet, images
+
+
+#: Colour of the predicted z-fighting boundary drawn on a panel.
+BOUNDARY_COLOR = (255, 255, 255)
+
+
+def zfight_boundary_overlay(image: np.ndarray, scene: Scene) -> np.ndarray:
+    """``image`` (H, W, 3) uint8 of ``scene`` with the predicted boundary of the z-fight drawn
+    in :data:`BOUNDARY_COLOR`: the pixels where resolution / separation of the two nearest
+    surfaces crosses 1 (:meth:`softraster.zfight.Prediction.boundary`), for the panel's format."""
+    from .zfight import predict
+
+    if scene.objects is None or len(scene.objects) < 2:
+        return image
+    prediction = predict(list(scene.objects), scene.camera, scene.size, scene.depth_format, scene.depth_mode)
+    marked = image.copy()
+    marked[prediction.boundary()] = BOUNDARY_COLOR
+    return marked
 
 
 def slug(text: str) -> str:

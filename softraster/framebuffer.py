@@ -12,10 +12,18 @@ class Framebuffer:
     """The result of :func:`softraster.render`, on either backend. Row 0 is the top of the image.
 
     color (H, W, 4) float32: linear RGBA, unclamped; ``background`` where nothing was drawn.
-    depth (H, W) float32: window depth in [0, 1] (gl_FragCoord.z); 1.0 where nothing was drawn.
-    triangle_id (H, W) int64: index into mesh.faces; -1 where nothing was drawn.
+    depth (H, W) float32: the depth buffer's value as a window depth in [0, 1]: for a float32
+        buffer the stored gl_FragCoord.z, for a unorm buffer ``code / (2^b - 1)`` (rounded once to
+        float32); the clear value where nothing was drawn (1.0, or 0.0 for reversed Z).
+    triangle_id (H, W) int64: index into mesh.faces (of its own object's mesh in a scene of several
+        objects); -1 where nothing was drawn.
     bary (H, W, 3) float32: perspective-correct barycentrics of the face's vertices; 0 where empty.
-    info: backend, renderer string, warnings and counts.
+    info: backend, renderer string, warnings and counts (``depth_format``, ``depth_mode`` and,
+        for several objects, ``objects``, when not the defaults).
+    object_id (H, W) int64: index of the object drawn (0 for a one-mesh render); -1 where empty.
+        Filled in from triangle_id when not given.
+    depth_code (H, W) uint32 or None: the stored codes of a unorm depth buffer (unorm24, unorm16;
+        the clear code where empty); None for a float32 buffer, whose codes are ``depth`` itself.
     """
 
     color: np.ndarray
@@ -23,6 +31,12 @@ class Framebuffer:
     triangle_id: np.ndarray
     bary: np.ndarray
     info: dict = field(default_factory=dict, compare=False)
+    object_id: np.ndarray | None = field(default=None, compare=False)
+    depth_code: np.ndarray | None = field(default=None, compare=False)
+
+    def __post_init__(self):
+        if self.object_id is None:
+            object.__setattr__(self, "object_id", np.where(self.triangle_id >= 0, 0, -1).astype(np.int64))
 
     @property
     def size(self) -> tuple[int, int]:
@@ -35,8 +49,15 @@ class Framebuffer:
         return self.triangle_id >= 0
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The four arrays by name (what ``--save-arrays`` writes)."""
-        return {"color": self.color, "depth": self.depth, "triangle_id": self.triangle_id, "bary": self.bary}
+        """The arrays by name (what ``--save-arrays`` writes): color, depth, triangle_id, bary;
+        object_id too for a render of several objects (info["objects"]), and depth_code for a
+        unorm depth buffer (so a one-mesh float32 render writes exactly the four it always did)."""
+        arrays = {"color": self.color, "depth": self.depth, "triangle_id": self.triangle_id, "bary": self.bary}
+        if self.info.get("objects") is not None:
+            arrays["object_id"] = self.object_id
+        if self.depth_code is not None:
+            arrays["depth_code"] = self.depth_code
+        return arrays
 
     def _repr_png_(self) -> bytes:
         """The colour as PNG bytes, 8-bit RGBA exactly as :func:`softraster.save_png` writes it:

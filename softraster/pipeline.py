@@ -5,6 +5,10 @@
     setup_triangles     divide, viewport, snap, cull                  triangle_setup.py
     rasterize           edge functions, fill rule                     rasterize.py
     depth_test          GL_LESS, float32, draw order at ties          depth_test.py
+                        (or unorm24/16 codes; GL_GREATER for reversed Z)
+
+Several objects (:class:`softraster.objects.Object`) are concatenated into one face list in
+draw order (:func:`softraster.objects.combine`) and go through the same stages once.
     interpolate_fragments  barycentrics of the visible pixels         fragments.py / interpolate.py
     shader              colour per visible pixel                      shading.py
 """
@@ -18,11 +22,12 @@ import numpy as np
 from .camera import Camera
 from .clipping import clip_triangles
 from .conventions import DEPTH_CLEAR, validate_size
-from .depth_test import depth_test
+from .depth_test import STANDARD, DepthSetup, depth_setup, depth_test, stored_as_depth
 from .errors import ParameterError, SoftrasterWarning, warn_dropped_nonfinite
 from .fragments import Fragments, filled_image, interpolate_fragments
 from .framebuffer import Framebuffer
 from .mesh import Mesh
+from .objects import Combined, Object, as_objects, combine, split_faces
 from .rasterize import rasterize
 from .shading import ShadingContext, get_shader, uses_geometry_stage
 from .transforms import model_matrix
@@ -46,17 +51,34 @@ def _check_inputs(mesh, camera):
         raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
 
 
-def _vertex_output(mesh: Mesh, camera: Camera, size: tuple[int, int], model: np.ndarray) -> VertexOutput:
+def _vertex_output(mesh: Mesh, camera: Camera, size: tuple[int, int], model: np.ndarray,
+                   setup: DepthSetup = STANDARD) -> VertexOutput:
     width, height = size
     return vertex_stage(
-        mesh.positions, mesh.normals, model, camera.view_matrix(), camera.projection_matrix(width / height)
+        mesh.positions, mesh.normals, model, camera.view_matrix(), setup.projection_matrix(camera, width / height)
     )
 
 
-def vertex_output(mesh: Mesh, camera: Camera, size, model=None) -> VertexOutput:
-    """Stage 1 for a mesh and camera: clip coordinates (V, 4) float32 and world varyings."""
+def vertex_output(mesh: Mesh, camera: Camera, size, model=None, depth_mode: str = "standard") -> VertexOutput:
+    """Stage 1 for a mesh and camera: clip coordinates (V, 4) float32 and world varyings.
+    depth_mode: "standard" uses the camera's projection, the reversed modes
+    :func:`softraster.depth.perspective_reversed` (:class:`softraster.depth_test.DepthSetup`)."""
     _check_inputs(mesh, camera)
-    return _vertex_output(mesh, camera, validate_size(size), _validated_model(model))
+    setup = depth_setup("float32", depth_mode)
+    return _vertex_output(mesh, camera, validate_size(size), _validated_model(model), setup)
+
+
+def objects_vertex_output(objects, camera: Camera, size, depth_mode: str = "standard") -> VertexOutput:
+    """Stage 1 for several objects (:class:`softraster.objects.Object`): each object's vertices
+    through its own model matrix, concatenated in draw order (V = the sum of their vertices)."""
+    if not isinstance(camera, Camera):
+        raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
+    setup = depth_setup("float32", depth_mode)
+    size = validate_size(size)
+    parts = [_vertex_output(o.mesh, camera, size, o.model, setup) for o in objects]
+    return VertexOutput(clip=np.concatenate([p.clip for p in parts]),
+                        world_position=np.concatenate([p.world_position for p in parts]),
+                        world_normal=np.concatenate([p.world_normal for p in parts]))
 
 
 def validate_clip_faces(clip, faces) -> tuple[np.ndarray, np.ndarray]:
@@ -83,27 +105,38 @@ def clip_coordinates(mesh: Mesh, camera: Camera, size, model=None) -> np.ndarray
     return vertex_output(mesh, camera, size, model).clip
 
 
-def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none", viewport_fma: bool = True):
+def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
+                   depth_format: str = "float32", depth_mode: str = "standard"):
     """Stages 2-6 from clip coordinates (V, 4) float32 and faces (F, 3) int64.
 
+    cull: "none", "back", "front", or an (F,) array of them (one per face).
     viewport_fma: round the viewport transform of the mesh's vertices as llvmpipe does for a
     program without a geometry shader (fused multiply-add); False for one with (see
     :func:`softraster.shading.register_shader`).
+    depth_format, depth_mode: the depth buffer (:class:`softraster.depth_test.DepthSetup`); the
+    reversed modes clip and map depth with the zero-to-one clip range (the clip coordinates must
+    come from the reversed projection).
 
     Returns (fragments, stats) with stats = dict(dropped_nonfinite, triangles_rasterized,
-    fragments_tested).
+    fragments_tested), and stats["depth_code"]: the winners' (N,) uint32 unorm codes, in the
+    order of the fragments (None for float32).
     """
+    setup = depth_setup(depth_format, depth_mode)
     size = validate_size(size)
     clip, faces = validate_clip_faces(clip, faces)
-    clipped = clip_triangles(clip, faces)
-    triangles = setup_triangles(clipped, size, cull, viewport_fma)
-    visible = depth_test(rasterize(triangles, size), triangles, size[0] * size[1])
+    if not isinstance(cull, str) and np.shape(cull) != (faces.shape[0],):
+        raise ParameterError("cull", f"one cull mode or one per face ({faces.shape[0]})", np.shape(cull))
+    clipped = clip_triangles(clip, faces, setup.clip_range)
+    triangles = setup_triangles(clipped, size, cull, viewport_fma, setup.clip_range)
+    visible = depth_test(rasterize(triangles, size), triangles, size[0] * size[1], setup, size[0])
     fragments = interpolate_fragments(visible, triangles, size)
     stats = {
         "dropped_nonfinite": clipped.dropped_nonfinite,
         "triangles_rasterized": int(triangles.face.size),
         "fragments_tested": visible.fragments_tested,
     }
+    if not setup.standard:
+        stats["depth_code"] = visible.code
     return fragments, stats
 
 
@@ -120,10 +153,14 @@ def _background(background) -> np.ndarray:
 
 
 def framebuffer_from_fragments(fragments: Fragments, shade, background, info=None,
-                               shade_name: str = "shade") -> Framebuffer:
+                               shade_name: str = "shade", depth_code=None, depth_format: str = "float32",
+                               depth_mode: str = "standard") -> Framebuffer:
     """Assemble the dense Framebuffer, shading the fragments block by block (bounded memory):
     ``shade(part) -> (part.count, 4)`` colours for each :meth:`Fragments.chunks` piece; any other
-    shape is a ParameterError naming ``shade_name``."""
+    shape is a ParameterError naming ``shade_name``. For a unorm depth buffer ``depth_code``
+    holds the (N,) stored codes (stats["depth_code"] of :func:`rasterize_clip`): fb.depth is then
+    code / (2^b - 1) and fb.depth_code the codes; the reversed modes clear the depth to 0."""
+    setup = depth_setup(depth_format, depth_mode)
     image = filled_image(fragments.size, _background(background), np.float32, (4,))
     bary = filled_image(fragments.size, 0.0, np.float32, (3,))
     for part in fragments.chunks():
@@ -132,17 +169,44 @@ def framebuffer_from_fragments(fragments: Fragments, shade, background, info=Non
             raise ParameterError(shade_name, f"a shader returning ({part.count}, 4) RGBA colours", colors.shape)
         part.image(colors, None, out=image)
         part.image(part.bary.astype(np.float32), None, out=bary)  # float32 block by block too
+    if setup.bits is None:
+        return Framebuffer(
+            color=image,
+            depth=fragments.image(fragments.depth, setup.clear_depth if setup.reversed else DEPTH_CLEAR, np.float32),
+            triangle_id=fragments.image(fragments.face, -1, np.int64),
+            bary=bary,
+            info=dict(info or {}),
+        )
+    if depth_code is None or np.shape(depth_code) != (fragments.count,):
+        raise ParameterError("depth_code", f"the ({fragments.count},) stored codes of a {setup.format} buffer",
+                             np.shape(depth_code))
+    clear_code = 0 if setup.reversed else setup.top_code
     return Framebuffer(
         color=image,
-        depth=fragments.image(fragments.depth, DEPTH_CLEAR, np.float32),
+        depth=fragments.image(stored_as_depth(depth_code, setup), setup.clear_depth, np.float32),
         triangle_id=fragments.image(fragments.face, -1, np.int64),
         bary=bary,
         info=dict(info or {}),
+        depth_code=fragments.image(np.asarray(depth_code, np.uint32), clear_code, np.uint32),
     )
 
 
+def check_object_arguments(model, cull, material) -> None:
+    """With a list of objects the per-render model, cull and material must stay unset: each
+    Object has its own (ParameterError otherwise)."""
+    for name, value, unset in (("model", model, None), ("cull", cull, "none"), ("material", material, None)):
+        if not (value is unset or (isinstance(value, str) and value == unset)):
+            raise ParameterError(name, f"left unset when rendering a list of objects (each sr.Object has its own {name})",
+                                 value)
+
+
+def depth_info(setup: DepthSetup) -> dict:
+    """The info entries of a render's depth buffer: none for the default (float32, standard)."""
+    return {} if setup.standard else {"depth_format": setup.format, "depth_mode": setup.mode}
+
+
 def render(
-    mesh: Mesh,
+    mesh,
     camera: Camera,
     size=(512, 512),
     shading: str = "depth",
@@ -153,36 +217,102 @@ def render(
     material=None,
     backend: str = "numpy",
     gl_mode: str = "full",
+    depth_format: str = "float32",
+    depth_mode: str = "standard",
 ) -> Framebuffer:
-    """Render a mesh: visibility by the numpy pipeline (or GL with backend="gl"), then shading.
+    """Render a mesh, or several objects: visibility by the numpy pipeline (or GL with
+    backend="gl"), then shading.
 
+    mesh: a Mesh, or a list of :class:`softraster.objects.Object` (``sr.Object(mesh, model,
+    material, cull)``) drawn in the order listed (then model, cull and material stay unset);
     size: (W, H) pixels; shading: a name of :func:`softraster.shading.shading_names`;
     model: 4x4 model matrix (default identity); cull: "none", "back" or "front";
     background: RGB(A) where nothing is drawn; light: a PointLight or a list of them;
     material: a Material (both for the lit shadings); gl_mode: with backend="gl", "full" (GL
-    transforms the vertices) or "shared" (GL gets softraster's clip coordinates).
+    transforms the vertices) or "shared" (GL gets softraster's clip coordinates);
+    depth_format: "float32" (GL_DEPTH_COMPONENT32F), "unorm24" or "unorm16" (the test compares
+    the stored codes, fb.depth_code); depth_mode: "standard" (GL_LESS, cleared to 1), "reversed"
+    or "reversed_infinite" (reversed Z: clip range zero to one, the reversed projection,
+    GL_GREATER, cleared to 0; docs/depth.md).
     """
+    objects = as_objects(mesh)
     if backend == "gl":
         from .gl import render_gl
 
-        return render_gl(mesh, camera, size, shading, model, cull, background, light, material, mode=gl_mode)
+        return render_gl(mesh, camera, size, shading, model, cull, background, light, material, mode=gl_mode,
+                         depth_format=depth_format, depth_mode=depth_mode)
     if backend != "numpy":
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
+    setup = depth_setup(depth_format, depth_mode)
+    if objects is not None:
+        check_object_arguments(model, cull, material)
+        return _render_objects(objects, camera, size, shading, background, light, setup)
     _check_inputs(mesh, camera)
     shader = get_shader(shading)
     background_color = _background(background)
     model = _validated_model(model)
     size = validate_size(size)
-    vertices = _vertex_output(mesh, camera, size, model)
-    fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, cull, not uses_geometry_stage(shading))
+    vertices = _vertex_output(mesh, camera, size, model, setup)
+    fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, cull, not uses_geometry_stage(shading),
+                                      setup.format, setup.mode)
+    depth_code = stats.pop("depth_code", None)
     warn_dropped_nonfinite(mesh.name, stats["dropped_nonfinite"])
     from .lighting_shaders import resolve_lighting
 
     lights, material = resolve_lighting(light, material)
     context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=model, lights=lights, material=material)
-    info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats}
+    info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup)}
     framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), background_color, info,
-                                             shade_name="shading")
+                                             shade_name="shading", depth_code=depth_code, depth_format=setup.format,
+                                             depth_mode=setup.mode)
     for message in context.warnings():
         warnings.warn(message, SoftrasterWarning, stacklevel=2)
     return framebuffer
+
+
+def object_fragments(part: Fragments, combined: Combined, index: int, selected: np.ndarray) -> Fragments:
+    """The fragments ``selected`` (M,) int64 of ``part`` that belong to object ``index``, with
+    their face index made local to the object (what its shader and mesh expect)."""
+    return Fragments(part.size, part.pixel[selected], part.face[selected] - combined.face_offset[index],
+                     part.bary[selected], part.depth[selected], part.front_facing[selected])
+
+
+def _render_objects(objects: tuple[Object, ...], camera, size, shading, background, light, setup: DepthSetup):
+    """render() for several objects: one pass over their concatenated faces (draw order = list
+    order), each fragment shaded with its own object's mesh, vertices and material."""
+    from .lighting_shaders import resolve_lighting
+
+    if not isinstance(camera, Camera):
+        raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
+    shader = get_shader(shading)
+    background_color = _background(background)
+    size = validate_size(size)
+    lights, _ = resolve_lighting(light, None)
+    combined = combine(objects)
+    parts = [_vertex_output(o.mesh, camera, size, o.model, setup) for o in objects]
+    clip = np.concatenate([p.clip for p in parts])
+    fragments, stats = rasterize_clip(clip, combined.faces, size, combined.cull, not uses_geometry_stage(shading),
+                                      setup.format, setup.mode)
+    depth_code = stats.pop("depth_code", None)
+    warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects)), stats["dropped_nonfinite"])
+    contexts = [ShadingContext(mesh=o.mesh, vertices=parts[k], camera=camera, model=o.model, lights=lights,
+                               material=o.material) for k, o in enumerate(objects)]
+
+    def shade(part: Fragments) -> np.ndarray:
+        colors = np.empty((part.count, 4), np.float32)
+        owner = combined.object_of(part.face)
+        for index in np.unique(owner):  # a loop over objects, each shaded at once
+            selected = np.flatnonzero(owner == index)
+            colors[selected] = shader(object_fragments(part, combined, int(index), selected), contexts[index])
+        return colors
+
+    info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup),
+            "objects": len(objects)}
+    framebuffer = framebuffer_from_fragments(fragments, shade, background_color, info, shade_name="shading",
+                                             depth_code=depth_code, depth_format=setup.format, depth_mode=setup.mode)
+    triangle_id, object_id = split_faces(framebuffer.triangle_id, combined)
+    for context in contexts:
+        for message in context.warnings():
+            warnings.warn(message, SoftrasterWarning, stacklevel=3)
+    return Framebuffer(color=framebuffer.color, depth=framebuffer.depth, triangle_id=triangle_id, bary=framebuffer.bary,
+                       info=framebuffer.info, object_id=object_id, depth_code=framebuffer.depth_code)

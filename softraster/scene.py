@@ -83,13 +83,20 @@ from .mesh import find_mesh_file as _find_mesh_file
 from .primitives import BUILTIN_MESHES, builtin_mesh
 from .transforms import model_matrix
 
-TOP_KEYS = {"name", "size", "shading", "cull", "background", "mesh", "model", "camera", "light", "material", "figure"}
+TOP_KEYS = {"name", "size", "shading", "cull", "background", "mesh", "model", "camera", "light", "material", "figure",
+            "object", "depth_format", "depth_mode"}
+#: The keys of an [[object]] table (several objects, drawn in order): the one-mesh scene's tables.
+OBJECT_KEYS = {"mesh", "model", "material", "cull"}
+#: Keys a scene of [[object]] tables must not have at the top level (each object has its own).
+PER_OBJECT_KEYS = {"mesh", "model", "material", "cull"}
 MESH_KEYS = {"file", "builtin", "normalize"}
 MODEL_KEYS = {"translate", "rotate_deg", "scale"}
 CAMERA_KEYS = {"eye", "target", "up", "fov_y", "near", "far"}
 LIGHT_KEYS = {"position", "color"}
 MATERIAL_KEYS = {"ambient", "diffuse", "specular", "shininess", "model"}
-FIGURE_KEYS = {"title", "caption", "columns", "panels", "sweep"}
+FIGURE_KEYS = {"title", "caption", "columns", "panels", "sweep", "overlay"}
+#: What a figure may draw over its panels: "zfight_boundary" (softraster.zfight's predicted boundary).
+FIGURE_OVERLAYS = ("zfight_boundary",)
 SWEEP_KEYS = {"parameter", "values", "label"}
 #: What a figure panel may set: a label and any scene key but ``name`` and ``figure``.
 PANEL_KEYS = {"label"} | (TOP_KEYS - {"name", "figure"})
@@ -98,7 +105,7 @@ REPLACED_TABLES = {"mesh", "light"}
 #: The keys of each table of a scene file (``mesh`` also takes a built-in's parameters).
 TABLE_KEYS = {"model": MODEL_KEYS, "camera": CAMERA_KEYS, "material": MATERIAL_KEYS, "light": LIGHT_KEYS}
 #: Top-level keys that hold a value rather than a table.
-VALUE_KEYS = {"size", "shading", "cull", "background"}
+VALUE_KEYS = {"size", "shading", "cull", "background", "depth_format", "depth_mode"}
 
 #: Room left around the mesh's bounding sphere by :func:`fit_camera` (1.0: the sphere touches the frame).
 FIT_MARGIN = 1.05
@@ -143,6 +150,10 @@ class Scene:
     path: str | None = None
     mesh_path: str | None = None
     figure: dict | None = None
+    objects: tuple | None = None
+    object_specs: tuple | None = None
+    depth_format: str = "float32"
+    depth_mode: str = "standard"
 
     @property
     def model(self) -> np.ndarray:
@@ -158,11 +169,35 @@ class Scene:
         from .coverage import warn_if_nothing_covered
         from .pipeline import render
 
+        if self.objects is not None:  # several objects: each with its own model, material and cull
+            with np.errstate(over="ignore", invalid="ignore"):
+                framebuffer = render(list(self.objects), self.camera, self.size, self.shading, None, "none",
+                                     self.background, list(self.lights), None, backend=backend, gl_mode=mode,
+                                     depth_format=self.depth_format, depth_mode=self.depth_mode)
+            if not framebuffer.coverage.any():
+                import warnings
+
+                from .errors import SoftrasterWarning
+
+                warnings.warn(f"{self.name}: nothing covered: no object of the scene is in view", SoftrasterWarning,
+                              stacklevel=2)
+            return framebuffer
         with np.errstate(over="ignore", invalid="ignore"):  # huge / infinite vertices: dropped and counted
             framebuffer = render(self.mesh, self.camera, self.size, self.shading, self.model, self.cull,
-                                 self.background, list(self.lights), self.material, backend=backend, gl_mode=mode)
+                                 self.background, list(self.lights), self.material, backend=backend, gl_mode=mode,
+                                 **self.depth_arguments())
         warn_if_nothing_covered(framebuffer, self.mesh, self.camera, self.size, self.model, self.cull, stacklevel=3)
         return framebuffer
+
+    def depth_arguments(self) -> dict:
+        """The depth_format / depth_mode arguments of render(), only where not the defaults (so
+        renders of every older scene call render() exactly as before)."""
+        arguments = {}
+        if self.depth_format != "float32":
+            arguments["depth_format"] = self.depth_format
+        if self.depth_mode != "standard":
+            arguments["depth_mode"] = self.depth_mode
+        return arguments
 
     def fitted(self) -> "Scene":
         """A copy whose camera frames the mesh (:func:`fit_camera`)."""
@@ -187,7 +222,26 @@ class Scene:
             "camera": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self.camera).items()},
             "lights": [{"position": list(l.position), "color": list(l.color)} for l in self.lights],
             "material": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self.material).items()},
+            **self._extra_parameters(),
         }
+
+    def _extra_parameters(self) -> dict:
+        """Depth format and mode (when not the defaults) and the objects (for [[object]] scenes)."""
+        extra = {}
+        if self.depth_format != "float32":
+            extra["depth_format"] = self.depth_format
+        if self.depth_mode != "standard":
+            extra["depth_mode"] = self.depth_mode
+        if self.objects is not None:
+            extra["objects"] = [
+                {"mesh": spec["mesh"].describe(), "mesh_normalize": spec["mesh"].normalize,
+                 "mesh_sha256": mesh_digest(item.mesh), "faces": item.mesh.face_count,
+                 "model": {k: (list(v) if isinstance(v, tuple) else v) for k, v in spec["model"].items()},
+                 "material": {k: (list(v) if isinstance(v, tuple) else v)
+                              for k, v in dataclasses.asdict(item.material).items()},
+                 "cull": item.cull}
+                for spec, item in zip(self.object_specs, self.objects)]
+        return extra
 
 
 def mesh_digest(mesh: Mesh) -> str:
@@ -352,9 +406,107 @@ def check_builtin_parameters(name, parameters: dict) -> None:
             raise SceneError(f"built-in mesh '{name}' has no parameter '{key}'; {hint}its parameters: {listing}")
 
 
+def _model_params(model_table: dict, path: str, where: str = "model") -> dict:
+    """translate / rotate_deg / scale of a [model] table, validated (SceneError naming ``where``)."""
+    _unknown_keys(model_table, MODEL_KEYS, f"[{where}]", path)
+    try:
+        params = {
+            "translate": _numbers(model_table.get("translate", [0, 0, 0]), 3, f"{where}.translate", path),
+            "rotate_deg": _numbers(model_table.get("rotate_deg", [0, 0, 0]), 3, f"{where}.rotate_deg", path),
+            "scale": (_number(model_table["scale"], f"{where}.scale", path) if not isinstance(model_table.get("scale"), list)
+                      else _numbers(model_table["scale"], 3, f"{where}.scale", path)) if "scale" in model_table else 1.0,
+        }
+        model_matrix(**params)
+    except SceneError:
+        raise
+    except SoftrasterError as error:
+        raise SceneError(f"{path}: [{where}]: {error}") from None
+    return params
+
+
+def _material(material_table: dict, path: str, where: str = "material") -> Material:
+    """A Material from a [material] table (SceneError naming ``where`` and the key)."""
+    _unknown_keys(material_table, MATERIAL_KEYS, f"[{where}]", path)
+    args = {}
+    try:
+        for key in ("ambient", "diffuse", "specular"):
+            if key in material_table:
+                value = material_table[key]
+                args[key] = (_numbers(value, 3, f"{where}.{key}", path) if isinstance(value, list)
+                             else _number(value, f"{where}.{key}", path))
+        if "shininess" in material_table:
+            args["shininess"] = _number(material_table["shininess"], f"{where}.shininess", path)
+        if "model" in material_table:
+            args["model"] = material_table["model"]
+        return Material(**args)
+    except SceneError:
+        raise
+    except SoftrasterError as error:
+        raise SceneError(f"{path}: [{where}]: {error}") from None
+
+
+def _scene_objects(data: dict, path: str, folder: str | None) -> tuple[tuple, tuple]:
+    """The [[object]] tables of a scene: (Objects, specs), in draw order. SceneError for a bad
+    table, naming its number (``[[object]] #k``) and key."""
+    from .objects import Object
+    from .triangle_setup import CULL_MODES
+
+    tables = data["object"]
+    if isinstance(tables, dict):
+        tables = [tables]
+    if not isinstance(tables, list) or not tables or not all(isinstance(t, dict) for t in tables):
+        raise SceneError(f"{path}: 'object' must be one or more [[object]] tables")
+    both = sorted(PER_OBJECT_KEYS & set(data))
+    if both:
+        raise SceneError(f"{path}: a scene of [[object]] tables gives {', '.join(both)} per object, not at the "
+                         f"top level (found top-level {', '.join(both)})")
+    objects, specs = [], []
+    for number, table in enumerate(tables, start=1):
+        where = f"[[object]] #{number}"
+        _unknown_keys(table, OBJECT_KEYS, where, path)
+        mesh_table = table.get("mesh")
+        if not isinstance(mesh_table, dict) or not mesh_table:
+            raise SceneError(f"{path}: {where} needs a [object.mesh] table with 'file' or 'builtin'")
+        for key in ("model", "material"):
+            if key in table and not isinstance(table[key], dict):
+                raise SceneError(f"{path}: {where}: '{key}' must be a table ([object.{key}])")
+        spec = _mesh_spec(mesh_table, f"{path}: {where}")
+        params = _model_params(table.get("model", {}), path, f"object #{number} model")
+        material = _material(table.get("material", {}), path, f"object #{number} material")
+        cull = table.get("cull", "none")
+        if not isinstance(cull, str) or cull not in CULL_MODES:
+            raise SceneError(f"{path}: {where}: 'cull' must be one of {', '.join(CULL_MODES)}, got {cull!r}")
+        try:
+            mesh, mesh_file = load_scene_mesh(spec, folder)
+        except SoftrasterError as error:
+            raise SceneError(f"{path}: {where}: {error}") from None
+        objects.append(Object(mesh, model_matrix(**params), material, cull))
+        specs.append({"mesh": spec, "model": params, "mesh_path": mesh_file})
+    return tuple(objects), tuple(specs)
+
+
+def _depth_keys(data: dict, path: str) -> tuple[str, str]:
+    """depth_format and depth_mode of a scene (SceneError naming the key)."""
+    from .depth_test import DEPTH_FORMATS, DEPTH_MODES
+
+    depth_format = data.get("depth_format", "float32")
+    if not isinstance(depth_format, str) or depth_format not in DEPTH_FORMATS:
+        raise SceneError(f"{path}: 'depth_format' must be one of {', '.join(DEPTH_FORMATS)}, got {depth_format!r}")
+    depth_mode = data.get("depth_mode", "standard")
+    if not isinstance(depth_mode, str) or depth_mode not in DEPTH_MODES:
+        raise SceneError(f"{path}: 'depth_mode' must be one of {', '.join(DEPTH_MODES)}, got {depth_mode!r}")
+    return depth_format, depth_mode
+
+
 def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None, name: str = "scene") -> Scene:
     """Build and validate a Scene from parsed TOML ``data``. Errors name ``path`` and the key."""
     _unknown_keys(data, TOP_KEYS, "the top level", path)
+    depth_format, depth_mode = _depth_keys(data, path)
+    objects = specs = None
+    if "object" in data:
+        objects, specs = _scene_objects(data, path, folder)
+        data = {**{k: v for k, v in data.items() if k != "object"}, "mesh": _first_mesh_table(data["object"]),
+                "model": _first_table(data["object"], "model")}
     mesh_table = _table(data, "mesh", path)
     if not mesh_table:
         raise SceneError(f"{path}: a [mesh] table with 'file' or 'builtin' is required")
@@ -433,11 +585,25 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
         mesh, mesh_file = load_scene_mesh(spec, folder)
     except SoftrasterError as error:
         raise SceneError(f"{path}: {error}") from None
+    extra = {}
+    if objects is not None:  # the first object stands for the scene where one mesh is asked for
+        extra = {"objects": objects, "object_specs": specs}
+        cull, material = objects[0].cull, objects[0].material
     return Scene(
         mesh=mesh, mesh_spec=spec, camera=camera, size=size, shading=shading, cull=cull, background=background,
         model_params=model_params, lights=tuple(lights) or (PointLight(),), material=material, name=scene_name,
-        path=path, mesh_path=mesh_file, figure=figure,
+        path=path, mesh_path=mesh_file, figure=figure, depth_format=depth_format, depth_mode=depth_mode,
+        **extra,
     )
+
+
+def _first_table(tables, key: str) -> dict:
+    first = tables[0] if isinstance(tables, list) else tables
+    return dict(first.get(key, {}))
+
+
+def _first_mesh_table(tables) -> dict:
+    return _first_table(tables, "mesh")
 
 
 def load_scene_data(path) -> dict:
@@ -538,7 +704,9 @@ def validate_figure(table, path: str) -> dict:
         raise SceneError(f"{path}: 'figure' must be a table ([figure]), got {type(table).__name__}")
     _unknown_keys(table, FIGURE_KEYS, "[figure]", path)
     figure = {"title": table.get("title", ""), "caption": table.get("caption", ""), "columns": None,
-              "panels": [], "sweep": None}
+              "panels": [], "sweep": None, "overlay": table.get("overlay")}
+    if figure["overlay"] is not None and figure["overlay"] not in FIGURE_OVERLAYS:
+        raise SceneError(f"{where} 'overlay' must be one of {', '.join(FIGURE_OVERLAYS)}, got {figure['overlay']!r}")
     for key in ("title", "caption"):
         if not isinstance(figure[key], str):
             raise SceneError(f"{where} '{key}' must be a string, got {figure[key]!r}")

@@ -39,6 +39,20 @@ def validate_cull(cull) -> str:
     return cull
 
 
+def keeps_triangles(area: np.ndarray, cull, face: np.ndarray) -> np.ndarray:
+    """:func:`keeps_triangle` with one cull mode for all (``cull`` a str) or one per mesh face
+    (``cull`` an (F,) array of :data:`CULL_MODES`, as scenes of several objects have; triangle t
+    takes the mode of its ``face[t]``). area (T,) int64, face (T,) int64 -> (T,) bool."""
+    if isinstance(cull, str):
+        return keeps_triangle(area, cull)
+    per_triangle = np.asarray(cull)[face]
+    keep = np.zeros(area.shape, bool)
+    for mode in CULL_MODES:  # three modes, each over all its triangles at once
+        chosen = np.flatnonzero(per_triangle == mode)
+        keep[chosen] = keeps_triangle(area[chosen], mode)
+    return keep
+
+
 
 def take_triangles(array: np.ndarray, index: np.ndarray) -> np.ndarray:
     """``array[index]`` for an array (T, ...) stored component-major (``array.T`` C-contiguous,
@@ -172,26 +186,35 @@ def orientation(area: np.ndarray) -> np.ndarray:
 
 
 def setup_triangles(
-    clipped: ClippedTriangles, size: tuple[int, int], cull: str = "none", viewport_fma: bool = True
+    clipped: ClippedTriangles, size: tuple[int, int], cull="none", viewport_fma: bool = True,
+    clip_range: str = "negative_one_to_one",
 ) -> SetupTriangles:
     """Divide, map to the viewport, snap and cull the clipped triangles.
 
-    clipped: the clipper's output (T0 triangles); size: (W, H); cull: "none", "back" or "front";
+    clipped: the clipper's output (T0 triangles); size: (W, H); cull: "none", "back" or "front",
+    or an (F,) array of them, one per mesh face (:func:`keeps_triangles`);
+    clip_range: glClipControl's depth mode, for the viewport's depth
+    (:func:`softraster.conventions.depth_viewport`);
     viewport_fma: fused viewport rounding for the mesh's own vertices (never for the clipper's).
     Each vertex of ``clipped.vertices`` is transformed and snapped once, then gathered per corner.
     Returns :class:`SetupTriangles` with T <= T0 triangles, in draw order.
     """
-    validate_cull(cull)
+    if isinstance(cull, str):
+        validate_cull(cull)
+    else:
+        cull = np.asarray(cull)
+        for mode in np.unique(cull):
+            validate_cull(str(mode))
     fused = viewport_fma if clipped.weights is None else viewport_fused(clipped.created, viewport_fma)  # one form when it can
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        window = viewport_transform(clipped.vertices, size, fused=fused)  # (V', 3) float32
+        window = viewport_transform(clipped.vertices, size, fused=fused, clip_range=clip_range)  # (V', 3) float32
     # a corner at the origin of clip space (w = 0) has 1 / w = inf and x_w = 0 * inf = NaN
     usable = usable_corners(window)
     fixed = snap(window[:, :2] if usable.all() else np.where(usable[:, None], window[:, :2], np.float32(0)))
     corners = np.ascontiguousarray(clipped.corners.T)  # (3, T): corner k of every triangle
     fixed = at_corners(fixed, corners)  # (T, 3, 2)
     area = signed_area(fixed)
-    keep = usable[corners[0]] & usable[corners[1]] & usable[corners[2]] & keeps_triangle(area, cull)
+    keep = usable[corners[0]] & usable[corners[1]] & usable[corners[2]] & keeps_triangles(area, cull, clipped.face)
     weights, piece, face = clipped.weights, clipped.piece, clipped.face
     if not keep.all():  # (copies only when something is dropped)
         corners, fixed, area, face = corners[:, keep], take_triangles(fixed, keep), area[keep], face[keep]

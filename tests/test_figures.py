@@ -42,6 +42,8 @@ EXPECTED_PANELS = {
     "fig10_monkey_shading": 3,
     "fig11_cow_shading": 3,
     "lowpoly_shading": 3,
+    "zfight_decal": 3,
+    "zfight_planes": 3,
 }
 
 _CACHE: dict = {}

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 import softraster as sr
-from softraster.compare import TOLERANCES, compare_framebuffers, scene_file_scenes, summary, tolerance_failures
+from softraster.compare import TOLERANCES, compare_framebuffers, scene_file_scenes, scene_tolerances, summary, tolerance_failures
 from softraster.compare import tolerances_for as compare_tolerances_for
 from softraster.testing import running_in_ci
 from softraster.vertex import VertexOutput
@@ -703,7 +703,9 @@ def scene_measurements(scene) -> list[tuple[str, str, dict, list[str]]]:
             reference = variant.render()
             for mode in MODES:
                 metrics = compare_framebuffers(reference, variant.render(backend="gl", mode=mode))
-                results.append((shading, mode, metrics, tolerance_failures(metrics, mode, tolerances_for(shading, mode))))
+                # scene_tolerances: the scene's depth format's bounds and its predicted z-fighting (issue 14)
+                results.append((shading, mode, metrics, tolerance_failures(metrics, mode,
+                                                                           scene_tolerances(variant, shading, mode))))
     return results
 
 

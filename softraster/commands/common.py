@@ -112,6 +112,13 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--light", type=float, nargs=3, action="append", metavar=("X", "Y", "Z"),
                        help="a point light position (repeat for several lights)")
     group.add_argument("--cull", choices=CULL_MODES, help="face culling")
+    from ..depth_test import DEPTH_FORMATS, DEPTH_MODES
+
+    group.add_argument("--depth-format", choices=DEPTH_FORMATS,
+                       help="depth buffer: float32 (GL_DEPTH_COMPONENT32F, the default), unorm24 or unorm16")
+    group.add_argument("--depth-mode", choices=DEPTH_MODES,
+                       help="standard (GL_LESS, cleared to 1) or reversed Z (reversed, reversed_infinite: "
+                            "clip range zero to one, GL_GREATER, cleared to 0)")
     group.add_argument("--background", type=float, nargs=4, metavar=("R", "G", "B", "A"), help="clear colour")
     group.add_argument("--normalize", action="store_true", help="centre the mesh and fit it in the unit sphere")
     group.add_argument("--fit", action=argparse.BooleanOptionalAction, default=None,
@@ -153,6 +160,9 @@ def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
         changes["lights"] = tuple(PointLight(position=tuple(p)) for p in arguments.light)
     if arguments.cull is not None:
         changes["cull"] = arguments.cull
+    for key in ("depth_format", "depth_mode"):
+        if getattr(arguments, key, None) is not None:
+            changes[key] = getattr(arguments, key)
     if arguments.background is not None:
         changes["background"] = tuple(arguments.background)
     if getattr(arguments, "normalize", False) and not scene.mesh_spec.normalize:

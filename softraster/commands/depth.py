@@ -41,6 +41,10 @@ def add_parser(subparsers) -> None:
                         help="claim: share of the depth range used by this first fraction of [near, far]")
     parser.add_argument("--step", type=float, default=0.01,
                         help="claim: the distance beyond which each format no longer tells this step apart")
+    parser.add_argument("--separation", type=float, metavar="S",
+                        help="z-fighting: per depth buffer format, the distance beyond which two surfaces S apart "
+                        "along the view axis may store the same value (the nearer then wins only sometimes, in a "
+                        "share S / resolution of the pixels), and where it wins only half and a tenth of the time")
     add_json(parser, "print JSON instead of tables (non-finite numbers as \"inf\" / \"nan\")")
     parser.add_argument("--plot", metavar="PNG",
                         help="draw Fig. 5 (window depth), Fig. 6 (linearized / far) and the resolution curves "
@@ -201,8 +205,67 @@ def plot(path: str, near: float, far: float, projection: str = "perspective", sa
         stream.write(buffer.getvalue())
 
 
+#: Shares of the pixels the nearer surface still wins, reported by :func:`separation_report`.
+WIN_SHARES = (1.0, 0.5, 0.1)
+
+
+def separation_report(separation: float, near: float, far: float, projection: str = "perspective") -> dict:
+    """Z-fighting of two surfaces ``separation`` apart along the view axis, per depth buffer
+    format (softraster.depth.BUFFER_FORMATS): JSON-ready.
+
+    Two stored values whose exact depths are closer than the format's resolution r(d) fall in one
+    bucket (store the same value) with probability 1 - S / r(d) (locally uniform positions), and
+    then the surface drawn first keeps the pixel. So the nearer surface, drawn second, wins
+    everywhere up to ``told_apart_until`` (limit_distance(S): r(d) <= S), and beyond it only in a
+    share S / r(d) of the pixels: ``nearer_wins_half_beyond`` (r = 2 S) and
+    ``nearer_wins_tenth_beyond`` (r = 10 S). None: not within [near, far]."""
+    s = float(separation)
+    if not math.isfinite(s) or s <= 0:
+        raise ParameterError("separation", "a positive distance", separation)
+    near, far = D.validate_planes(near, far, projection)
+    formats = {}
+    for fmt in D.BUFFER_FORMATS:
+        entry = {}
+        for share, key in zip(WIN_SHARES, ("told_apart_until", "nearer_wins_half_beyond", "nearer_wins_tenth_beyond")):
+            limit = D.limit_distance(s / share, near, far, fmt, projection)
+            entry[key] = None if math.isinf(limit) else float(limit)
+        entry["resolution_near"] = float(D.resolution(near, near, far, fmt, projection))
+        entry["resolution_far"] = float(D.resolution(far, near, far, fmt, projection))
+        formats[fmt] = entry
+    return {"separation": s, "near": near, "far": far, "projection": projection, "formats": formats}
+
+
+def format_separation(report: dict) -> str:
+    """:func:`separation_report` as text."""
+    out = io.StringIO()
+    s = report["separation"]
+    print(f"softraster depth: two surfaces {s:g} apart, near {report['near']:g}, far {report['far']:g}, "
+          f"{report['projection']} projection", file=out)
+    print("The nearer surface (drawn second) wins everywhere up to the first distance; beyond it the two may", file=out)
+    print("store the same value and the one drawn first keeps the pixel: the nearer wins only in a share", file=out)
+    print("separation / resolution of the pixels (half and a tenth of them at the next two distances).", file=out)
+    print("", file=out)
+    print("  " + " ".join(h.rjust(17) for h in ("format", "told apart until", "wins half beyond", "wins 1/10 beyond",
+                                              "resolution near", "resolution far")), file=out)
+    for fmt, entry in report["formats"].items():
+        values = [entry["told_apart_until"], entry["nearer_wins_half_beyond"], entry["nearer_wins_tenth_beyond"]]
+        cells = ["(far)" if v is None else f"{v:.6g}" for v in values]
+        print("  " + " ".join(c.rjust(17) for c in [fmt] + cells + [f"{entry['resolution_near']:.3e}",
+                                                                    f"{entry['resolution_far']:.3e}"]), file=out)
+    print("  (far): not within [near, far]. Resolutions of storage alone (softraster.depth.resolution); far", file=out)
+    print("  from the camera the float32 arithmetic of a pipeline adds its own error (docs/depth.md).", file=out)
+    return out.getvalue()
+
+
 def run(arguments: argparse.Namespace) -> int:
     near, far, projection = arguments.near, arguments.far, arguments.projection
+    if getattr(arguments, "separation", None) is not None:
+        report = separation_report(arguments.separation, near, far, projection)
+        if arguments.json:
+            print(json.dumps(json_ready({"separation": report}), indent=1, allow_nan=False))
+        else:
+            print(format_separation(report), end="")
+        return 0
     summary = D.precision_summary(near, far, arguments.fraction, arguments.step, D.FORMATS, projection)
     rows = table(near, far, arguments.samples, arguments.spacing, projection)
     if arguments.plot:

@@ -4,8 +4,14 @@ Faces are drawn *unindexed* (each face's three corners expanded into the vertex 
 that gl_PrimitiveID is the face index, and each corner carries the unit vector (1,0,0),
 (0,1,0) or (0,0,1): GL interpolates it perspective-correct, which gives the barycentrics of
 the original face also on the pieces of clipped faces. State: depth test GL_LESS against a
-DEPTH_COMPONENT32F buffer cleared to 1.0, glFrontFace(GL_CCW), face culling per ``cull``, no
-blending, viewport (0, 0, W, H), glDepthRange(0, 1).
+DEPTH_COMPONENT32F buffer cleared to 1.0 (``depth_format`` "unorm24" / "unorm16":
+DEPTH_COMPONENT24 / 16; ``depth_mode`` reversed: glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE),
+GL_GREATER, cleared to 0, the projection softraster.depth.perspective_reversed),
+glFrontFace(GL_CCW), face culling per ``cull``, no blending, viewport (0, 0, W, H),
+glDepthRange(0, 1). Several objects (a list of softraster.Object) are one draw call each, in
+order, into the same targets, with their own model matrix, material and cull state; the
+triangle target holds gl_PrimitiveID plus the object's first face in the combined list
+(``primitive_offset``), split again by softraster.objects.split_faces.
 
 Input modes (:data:`softraster.gl.programs.MODES`):
 
@@ -23,15 +29,18 @@ import numpy as np
 
 from ..camera import Camera
 from ..conventions import validate_size
+from ..depth_test import STANDARD, DepthSetup, depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
 from ..framebuffer import Framebuffer
 from ..lighting import Material
 from ..mesh import Mesh
-from ..pipeline import _background, _check_inputs, _validated_model, validate_clip_faces, vertex_output
+from ..objects import Object, as_objects, combine, split_faces
+from ..pipeline import (_background, _check_inputs, _validated_model, check_object_arguments, depth_info,
+                        validate_clip_faces, vertex_output)
 from ..shading import get_shader
 from ..transforms import normal_matrix
 from ..triangle_setup import validate_cull
-from .context import GLContext, check_gl_error, gl_context
+from .context import GL_LOWER_LEFT, GL_NEGATIVE_ONE_TO_ONE, GL_ZERO_TO_ONE, GLContext, check_gl_error, gl_context
 from .programs import MODES, program
 from .targets import render_targets
 
@@ -86,41 +95,66 @@ def _set_lighting(prog, camera: Camera, lights, material: Material) -> None:
     _set_uniform(prog, "material.model", _REFLECTION_MODEL[material.model])
 
 
-def draw(context: GLContext, prog, attributes: dict[str, np.ndarray], size, cull: str, background) -> dict[str, np.ndarray]:
+def draw(context: GLContext, prog, attributes: dict[str, np.ndarray], size, cull: str, background,
+         setup: DepthSetup = STANDARD) -> dict[str, np.ndarray]:
     """Draw 3F corners as F unindexed triangles into the targets of ``size`` and read them back.
 
     attributes: name -> (3F, C) float32 per-corner values (those the program does not use are
-    skipped). Returns the arrays of :meth:`softraster.gl.targets.RenderTargets.read`.
+    skipped); setup: the depth buffer's format and test. Returns the arrays of
+    :meth:`softraster.gl.targets.RenderTargets.read`.
+    """
+    return draw_passes(context, prog, [(attributes, cull, None)], size, background, setup)
+
+
+def draw_passes(context: GLContext, prog, passes, size, background, setup: DepthSetup = STANDARD) -> dict[str, np.ndarray]:
+    """Several draw calls, in order, into one cleared set of targets, then read them back.
+
+    passes: a list of (attributes, cull, prepare), one draw call each: attributes as for
+    :func:`draw`, cull its face culling, prepare None or a callable run before the draw call
+    (it sets the pass's uniforms). The depth buffer is ``setup.format``, the depth function and
+    clear value and glClipControl are ``setup``'s (glClipControl is set back to GL's default
+    afterwards).
     """
     import moderngl
 
-    validate_cull(cull)
+    for _, cull, _ in passes:
+        validate_cull(cull)
     ctx = context.ctx
-    targets = render_targets(context, size)
-    count = next(iter(attributes.values())).shape[0]
-    buffers, content = [], []
-    vao = None
+    targets = render_targets(context, size, setup.format)
+    buffers, vaos = [], []
     try:
-        for name, values in attributes.items():
-            if name not in prog:
-                continue
-            values = np.ascontiguousarray(values, dtype=np.float32)
-            buffer = ctx.buffer(values.tobytes())
-            buffers.append(buffer)
-            content.append((buffer, f"{values.shape[1]}f", name))
-        vao = ctx.vertex_array(prog, content)
-        targets.clear(context, background)
-        ctx.enable_only(moderngl.DEPTH_TEST | (moderngl.CULL_FACE if cull != "none" else moderngl.NOTHING))
-        ctx.depth_func = "<"
+        context.raw.glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE if setup.clip_range == "zero_to_one"
+                                  else GL_NEGATIVE_ONE_TO_ONE)
+        targets.clear(context, background, setup.clear_depth)
+        ctx.depth_func = ">" if setup.function == "greater" else "<"
         ctx.front_face = "ccw"
-        if cull != "none":
-            ctx.cull_face = cull  # moderngl's names are GL's: "back", "front"
-        vao.render(moderngl.TRIANGLES, vertices=count)
-        check_gl_error(context, "drawing")
+        for attributes, cull, prepare in passes:
+            count = next(iter(attributes.values())).shape[0]
+            content = []
+            for name, values in attributes.items():
+                if name not in prog:
+                    continue
+                values = np.ascontiguousarray(values, dtype=np.float32)
+                buffer = ctx.buffer(values.tobytes())
+                buffers.append(buffer)
+                content.append((buffer, f"{values.shape[1]}f", name))
+            vao = ctx.vertex_array(prog, content)
+            vaos.append(vao)
+            _set_uniform(prog, "primitive_offset", 0)  # programs are cached: every pass sets its own
+            if prepare is not None:
+                prepare()
+            ctx.enable_only(moderngl.DEPTH_TEST | (moderngl.CULL_FACE if cull != "none" else moderngl.NOTHING))
+            if cull != "none":
+                ctx.cull_face = cull  # moderngl's names are GL's: "back", "front"
+            vao.render(moderngl.TRIANGLES, vertices=count)
+            check_gl_error(context, "drawing")
         arrays = targets.read()
         check_gl_error(context, "reading the render targets")
     finally:
-        if vao is not None:
+        if setup.clip_range != "negative_one_to_one":
+            context.raw.glClipControl(GL_LOWER_LEFT, GL_NEGATIVE_ONE_TO_ONE)  # GL's default, for everything else
+        ctx.depth_func = "<"
+        for vao in vaos:
             vao.release()
         for buffer in buffers:
             buffer.release()
@@ -136,6 +170,10 @@ def _framebuffer(arrays: dict[str, np.ndarray], context: GLContext, info: dict) 
     clip-space triangles)."""
     covered = arrays["triangle_id"] >= 0
     depth_buffer = arrays["depth_buffer"]
+    extra = {}
+    if arrays.get("depth_code") is not None:  # unorm: the stored value is the code; as a float code / (2^b - 1)
+        extra["depth_readback"] = depth_buffer  # GL's own float conversion (unorm16: not always correctly rounded)
+        depth_buffer = stored_as_depth(arrays["depth_code"], depth_setup(arrays["depth_format"]))
     fragcoord_z = arrays["depth"]
     info = {
         "backend": "gl",
@@ -145,14 +183,35 @@ def _framebuffer(arrays: dict[str, np.ndarray], context: GLContext, info: dict) 
         **info,
         "fragcoord_z": fragcoord_z,
         "fragcoord_z_differs": int(np.count_nonzero((depth_buffer != fragcoord_z) & covered)),
+        **extra,
     }
     return Framebuffer(
-        color=arrays["color"], depth=depth_buffer, triangle_id=arrays["triangle_id"], bary=arrays["bary"], info=info
+        color=arrays["color"], depth=depth_buffer, triangle_id=arrays["triangle_id"], bary=arrays["bary"], info=info,
+        depth_code=arrays.get("depth_code"),
     )
 
 
+def _mesh_attributes(mesh: Mesh, vertices, mode: str, kept: np.ndarray) -> dict[str, np.ndarray]:
+    """The per-corner attributes of one mesh for input ``mode`` (see the module docstring)."""
+    faces = mesh.faces
+    corner = corner_vectors(kept)
+    if mode == "full":
+        safe_positions = np.where(np.isfinite(mesh.positions), mesh.positions, 0.0)
+        return {  # named after the arguments of vertex.py::vertex_stage (vertex_full.glsl)
+            "positions": expand_faces(safe_positions, faces),
+            "normals": expand_faces(mesh.normals, faces),
+            "corner": corner,
+        }
+    return {
+        "clip": np.where(np.repeat(kept, 3)[:, None], expand_faces(vertices.clip, faces), 0.0).astype(np.float32),
+        "world_position": expand_faces(np.nan_to_num(vertices.world_position), faces),
+        "world_normal": expand_faces(np.nan_to_num(vertices.world_normal), faces),
+        "corner": corner,
+    }
+
+
 def render_gl(
-    mesh: Mesh,
+    mesh,
     camera: Camera,
     size=(512, 512),
     shading: str = "depth",
@@ -162,64 +221,80 @@ def render_gl(
     light=None,
     material=None,
     mode: str = "full",
+    depth_format: str = "float32",
+    depth_mode: str = "standard",
 ) -> Framebuffer:
     """Render with OpenGL: the arguments of :func:`softraster.render`, plus ``mode`` ("full" or "shared").
 
     Returns a :class:`~softraster.framebuffer.Framebuffer` like the numpy renderer's: color
-    (H, W, 4) float32 (RGBA32F target), depth (H, W) float32 (the DEPTH_COMPONENT32F depth
-    buffer, 1.0 where nothing was drawn), triangle_id (H, W) int64 (gl_PrimitiveID, -1 where
-    nothing was drawn), bary (H, W, 3) float32 (0 where nothing was drawn). info: backend "gl",
-    renderer, gl_version, gl_vendor, mode, shading, dropped_nonfinite, fragcoord_z ((H, W)
+    (H, W, 4) float32 (RGBA32F target), depth (H, W) float32 (the depth buffer: DEPTH_COMPONENT32F,
+    or DEPTH_COMPONENT24 / 16 read back as floats, with their codes in depth_code; the clear
+    value where nothing was drawn), triangle_id (H, W) int64 (gl_PrimitiveID, -1 where
+    nothing was drawn), object_id (H, W) int64, bary (H, W, 3) float32 (0 where nothing was drawn).
+    info: backend "gl", renderer, gl_version, gl_vendor, mode, shading, dropped_nonfinite, fragcoord_z ((H, W)
     float32, the R32F copy of gl_FragCoord.z) and fragcoord_z_differs (covered pixels where it
-    differs from the depth buffer: only where it lies outside [0, 1], see :func:`_framebuffer`).
+    differs from the depth buffer: only where it lies outside [0, 1], see :func:`_framebuffer`;
+    for unorm buffers everywhere the code rounds it).
     """
     from ..lighting_shaders import resolve_lighting
 
-    _check_inputs(mesh, camera)
+    objects = as_objects(mesh)
+    setup = depth_setup(depth_format, depth_mode)
+    if objects is None:
+        _check_inputs(mesh, camera)
+    else:
+        check_object_arguments(model, cull, material)
+        if not isinstance(camera, Camera):
+            raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
     if mode not in MODES:
         raise ParameterError("mode", "'full' or 'shared'", mode)
     size = validate_size(size)
     get_shader(shading)  # unknown names: the same error as the numpy backend
     background = _background(background)
-    model = _validated_model(model)
     lights, material = resolve_lighting(light, material)
+    if objects is None:
+        objects_drawn = (Object(mesh, _validated_model(model), material, validate_cull(cull)),)
+    else:
+        objects_drawn = objects
     context = gl_context()
     prog = program(context, shading, mode)
+    width, height = size
+    combined = combine(objects_drawn)
+    passes, dropped = [], 0
+    for index, item in enumerate(objects_drawn):
+        vertices = vertex_output(item.mesh, camera, size, item.model, setup.mode)
+        kept = finite_faces(vertices.clip, item.mesh.faces)
+        dropped += int((~kept).sum())
 
-    vertices = vertex_output(mesh, camera, size, model)
-    faces = mesh.faces
-    kept = finite_faces(vertices.clip, faces)
-    dropped = int((~kept).sum())
-    warn_dropped_nonfinite(mesh.name, dropped)
-    corner = corner_vectors(kept)
-    if mode == "full":
-        safe_positions = np.where(np.isfinite(mesh.positions), mesh.positions, 0.0)
-        attributes = {  # named after the arguments of vertex.py::vertex_stage (vertex_full.glsl)
-            "positions": expand_faces(safe_positions, faces),
-            "normals": expand_faces(mesh.normals, faces),
-            "corner": corner,
-        }
-        width, height = size
-        _set_matrix(prog, "projection", camera.projection_matrix(width / height))
-        _set_matrix(prog, "view", camera.view_matrix())
-        _set_matrix(prog, "model", model)
-        _set_matrix(prog, "normal_matrix", normal_matrix(model))
-    else:
-        attributes = {
-            "clip": np.where(np.repeat(kept, 3)[:, None], expand_faces(vertices.clip, faces), 0.0).astype(np.float32),
-            "world_position": expand_faces(np.nan_to_num(vertices.world_position), faces),
-            "world_normal": expand_faces(np.nan_to_num(vertices.world_normal), faces),
-            "corner": corner,
-        }
-    _set_lighting(prog, camera, lights, material)
-    _set_uniform(prog, "near", camera.near)
-    _set_uniform(prog, "far", camera.far)
-    arrays = draw(context, prog, attributes, size, cull, background)
-    return _framebuffer(arrays, context, {"mode": mode, "shading": shading, "dropped_nonfinite": dropped})
+        def prepare(item=item, offset=int(combined.face_offset[index])):
+            if mode == "full":
+                _set_matrix(prog, "projection", setup.projection_matrix(camera, width / height))
+                _set_matrix(prog, "view", camera.view_matrix())
+                _set_matrix(prog, "model", item.model)
+                _set_matrix(prog, "normal_matrix", normal_matrix(item.model))
+            _set_lighting(prog, camera, lights, item.material)
+            _set_uniform(prog, "near", camera.near)
+            _set_uniform(prog, "far", camera.far)
+            _set_uniform(prog, "primitive_offset", offset)
+
+        passes.append((_mesh_attributes(item.mesh, vertices, mode, kept), item.cull, prepare))
+    warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects_drawn)), dropped)
+    arrays = draw_passes(context, prog, passes, size, background, setup)
+    info = {"mode": mode, "shading": shading, "dropped_nonfinite": dropped, **depth_info(setup)}
+    if objects is None:
+        return _framebuffer(arrays, context, info)
+    triangle_id, object_id = split_faces(arrays["triangle_id"], combined)
+    arrays["triangle_id"] = triangle_id
+    framebuffer = _framebuffer(arrays, context, {**info, "objects": len(objects)})
+    return Framebuffer(color=framebuffer.color, depth=framebuffer.depth, triangle_id=triangle_id,
+                       bary=framebuffer.bary, info=framebuffer.info, object_id=object_id,
+                       depth_code=framebuffer.depth_code)
 
 
-def rasterize_clip_gl(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none", background=(0.0, 0.0, 0.0, 1.0)) -> Framebuffer:
-    """GL twin of :func:`softraster.rasterize_clip`: draw given clip coordinates with the depth program.
+def rasterize_clip_gl(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none", background=(0.0, 0.0, 0.0, 1.0),
+                      depth_format: str = "float32", depth_mode: str = "standard") -> Framebuffer:
+    """GL twin of :func:`softraster.rasterize_clip`: draw given clip coordinates with the depth program
+    (into a depth buffer of ``depth_format``, tested as ``depth_mode`` says).
 
     clip (V, 4) float32 as gl_Position, faces (F, 3) int64. Returns a Framebuffer (color = the
     Z-buffer view) with exactly the window positions the numpy rasterizer sees: for tests of the
@@ -234,5 +309,7 @@ def rasterize_clip_gl(clip: np.ndarray, faces: np.ndarray, size, cull: str = "no
         "clip": np.where(np.repeat(kept, 3)[:, None], expand_faces(clip, faces), 0.0).astype(np.float32),
         "corner": corner_vectors(kept),
     }
-    arrays = draw(context, prog, attributes, size, cull, _background(background))
-    return _framebuffer(arrays, context, {"mode": "clip", "shading": "depth", "dropped_nonfinite": int((~kept).sum())})
+    setup = depth_setup(depth_format, depth_mode)
+    arrays = draw(context, prog, attributes, size, cull, _background(background), setup)
+    return _framebuffer(arrays, context, {"mode": "clip", "shading": "depth", "dropped_nonfinite": int((~kept).sum()),
+                                          **depth_info(setup)})

@@ -3,6 +3,8 @@
 A clip-space vertex v = (x, y, z, w) is inside the view volume when -w <= x, y, z <= w: six
 planes, each a 4-vector ``plane`` with ``dist = plane . v >= 0`` inside (Mesa's order: x <= w,
 x >= -w, y <= w, y >= -w, z >= -w (near), z <= w (far); :data:`softraster.clipping.CLIP_PLANES`).
+With glClipControl's zero-to-one depth range (reversed Z) the near plane is z >= 0 instead
+(:func:`softraster.clipping.clip_planes`, the rule ``softraster.conventions.ndc_depth_min``).
 
 For one triangle::
 
@@ -73,13 +75,14 @@ class ClippedTriangle:
     rejected_by: int | None = None
 
 
-def clip_triangle(corners: np.ndarray) -> ClippedTriangle:
-    """Clip one triangle, corners (3, 4) float32 clip coordinates. Returns a ClippedTriangle."""
+def clip_triangle(corners: np.ndarray, clip_range: str = "negative_one_to_one") -> ClippedTriangle:
+    """Clip one triangle, corners (3, 4) float32 clip coordinates, against the view volume of
+    ``clip_range`` (glClipControl's depth mode). Returns a ClippedTriangle."""
     corners = np.asarray(corners, dtype=np.float32)
     polygon = [Corner(corners[k], np.eye(3)[k]) for k in range(3)]       # weights: unit rows
     if not np.isfinite(corners).all():                                   # NaN or inf: dropped, counted
         return ClippedTriangle([], (0, 0, 0), [], "non-finite")
-    codes = outcodes(corners)                                            # (3,) bit p = outside plane p
+    codes = outcodes(corners, clip_range)                                # (3,) bit p = outside plane p
     if trivially_rejected(codes):                                        # all outside one plane
         both = int(codes[0] & codes[1] & codes[2])
         return ClippedTriangle([], tuple(int(c) for c in codes), [], "rejected", (both & -both).bit_length() - 1)
@@ -90,17 +93,17 @@ def clip_triangle(corners: np.ndarray) -> ClippedTriangle:
     for plane in range(len(CLIP_PLANES)):                                # Mesa's order
         if not (mask >> plane) & 1 or len(polygon) < 3:                  # only planes a corner is outside of
             continue
-        polygon, cut = clip_polygon(polygon, plane)
+        polygon, cut = clip_polygon(polygon, plane, clip_range)
         cuts.append(cut)
     pieces = [[polygon[a], polygon[b], polygon[c]]                       # the fan (v[k], v[k+1], v[0])
               for a, b, c in (fan_corners(k) for k in range(1, len(polygon) - 1))]
     return ClippedTriangle(pieces, tuple(int(c) for c in codes), cuts, "clipped" if pieces else "emptied")
 
 
-def clip_polygon(polygon: list, plane: int) -> tuple[list, Cut]:
+def clip_polygon(polygon: list, plane: int, clip_range: str = "negative_one_to_one") -> tuple[list, Cut]:
     """One Sutherland-Hodgman pass: the polygon (list of Corners) against one plane."""
     count = len(polygon)
-    distance = [plane_distance(corner.position, plane) for corner in polygon]   # float32, >= 0 inside
+    distance = [plane_distance(corner.position, plane, clip_range) for corner in polygon]   # float32, >= 0 inside
     result, cut = [], Cut(plane, PLANE_NAMES[plane], count, 0)
     for k in range(count):                                               # the edge prev -> cur
         prev, cur = polygon[k], polygon[(k + 1) % count]

@@ -11,7 +11,10 @@
         its barycentrics in the winning triangle      interpolate.barycentrics
         its colour                                    shading.shade
 
-Same signature and result as :func:`softraster.render` (numpy backend), bit for bit.
+Same signature and result as :func:`softraster.render` (numpy backend), bit for bit; a list
+of objects (softraster.Object) is drawn as one face list, object after object
+(softraster.objects.combine), each face with its object's cull mode and shaded with its
+object's mesh and material.
 """
 
 from __future__ import annotations
@@ -19,11 +22,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..camera import Camera
-from ..conventions import DEPTH_CLEAR, validate_size, window_pixels_to_image
+from ..conventions import validate_size, window_pixels_to_image
+from ..depth_test import depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
 from ..framebuffer import Framebuffer
 from ..lighting_shaders import resolve_lighting
 from ..mesh import Mesh
+from ..objects import Object, as_objects, combine, split_faces
+from ..pipeline import check_object_arguments
 from ..shading import get_shader, uses_geometry_stage
 from ..triangle_setup import validate_cull
 from .clipping import clip_triangle
@@ -48,25 +54,30 @@ def background_color(background) -> np.ndarray:
     return color
 
 
-def triangles(faces: np.ndarray, clip: np.ndarray, size, cull: str, viewport_fma: bool):
+def triangles(faces: np.ndarray, clip: np.ndarray, size, cull, viewport_fma: bool,
+              clip_range: str = "negative_one_to_one"):
     """Stages 2 and 3 for every face (F, 3) of clip coordinates (V, 4) float32, in draw order:
     yields (face, ClippedTriangle, [Triangle]) with every piece's set-up Triangle (dropped ones
-    included, with their reason)."""
+    included, with their reason). cull: one mode, or one per face (F,)."""
     for face, corners in enumerate(faces):
-        clipped = clip_triangle(clip[corners])                                   # stage 2
-        yield face, clipped, [setup_triangle(face, piece, clipped.status == "clipped", size, cull, viewport_fma)
+        face_cull = cull if isinstance(cull, str) else str(cull[face])          # this face's object's
+        clipped = clip_triangle(clip[corners], clip_range)                       # stage 2
+        yield face, clipped, [setup_triangle(face, piece, clipped.status == "clipped", size, face_cull, viewport_fma,
+                                             clip_range)
                               for piece in clipped.pieces]                       # stage 3
 
 
-def visibility(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none", viewport_fma: bool = True):
+def visibility(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
+               depth_format: str = "float32", depth_mode: str = "standard"):
     """Stages 2 to 6 from clip coordinates (V, 4) float32 and faces (F, 3) int64 (the reference
     twin of :func:`softraster.pipeline.rasterize_clip`). Returns (DepthBuffer, the Triangles
     drawn, in draw order (``buffer.triangle`` indexes this list), the count of faces dropped
     for a non-finite corner)."""
     width, height = size
-    buffer = DepthBuffer(width * height)
+    setup = depth_setup(depth_format, depth_mode)
+    buffer = DepthBuffer(width * height, setup)
     kept, dropped_nonfinite = [], 0
-    for face, clipped, pieces in triangles(faces, clip, size, cull, viewport_fma):
+    for face, clipped, pieces in triangles(faces, clip, size, cull, viewport_fma, setup.clip_range):
         dropped_nonfinite += clipped.status == "non-finite"
         for triangle in pieces:
             if triangle.dropped:                                                 # far corner, zero area, culled
@@ -83,15 +94,20 @@ def visibility(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none", vi
 
 def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cull: str = "none",
            background=(0.0, 0.0, 0.0, 1.0), light=None, material=None, backend: str = "numpy",
-           gl_mode: str = "full") -> Framebuffer:
+           gl_mode: str = "full", depth_format: str = "float32", depth_mode: str = "standard") -> Framebuffer:
     """The reference pipeline: :func:`softraster.render` with the numpy backend, bit for bit,
     one triangle and one pixel at a time (slow: for small frames)."""
     if backend != "numpy":
         raise ParameterError("backend", "'numpy' (the reference pipeline is the numpy one)", backend)
-    if not isinstance(mesh, Mesh):
-        raise ParameterError("mesh", "a softraster.Mesh (see sr.load_mesh)", type(mesh).__name__)
+    objects = as_objects(mesh)
+    if objects is None:
+        if not isinstance(mesh, Mesh):
+            raise ParameterError("mesh", "a softraster.Mesh (see sr.load_mesh)", type(mesh).__name__)
     if not isinstance(camera, Camera):
         raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
+    setup = depth_setup(depth_format, depth_mode)
+    if objects is not None:
+        check_object_arguments(model, cull, material)                            # each Object has its own
     get_shader(shading)                                                          # a known name
     if shading not in SHADINGS:
         raise ParameterError("shading", f"one of {', '.join(SHADINGS)} (the reference pipeline's)", shading)
@@ -100,25 +116,44 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
     validate_cull(cull)
     lights, material = resolve_lighting(light, material)
     width, height = size
+    several = objects is not None
+    if not several:                                                              # one mesh: one object
+        objects = (Object(mesh, model, material, cull),)
+    combined = combine(objects)
 
-    vertices = transform_vertices(mesh, camera, size, model)                     # stage 1
-    buffer, kept, dropped_nonfinite = visibility(vertices.clip, mesh.faces, size, cull,
-                                                 not uses_geometry_stage(shading))   # stages 2 to 6
-    warn_dropped_nonfinite(mesh.name, dropped_nonfinite)
+    parts = [transform_vertices(o.mesh, camera, size, o.model, setup.mode) for o in objects]   # stage 1
+    clip = np.concatenate([p.clip for p in parts])
+    buffer, kept, dropped_nonfinite = visibility(clip, combined.faces, size, combined.cull if several else cull,
+                                                 not uses_geometry_stage(shading), setup.format,
+                                                 setup.mode)                     # stages 2 to 6
+    warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects)), dropped_nonfinite)
 
     image = np.empty((height * width, 4), np.float32)
     image[:] = color
-    depth_image = np.full(height * width, DEPTH_CLEAR, np.float32)
+    depth_image = np.full(height * width, setup.clear_depth, np.float32)
     id_image = np.full(height * width, -1, np.int64)
     bary_image = np.zeros((height * width, 3), np.float32)
-    scene = Lighting(mesh, vertices, camera, lights, material)
+    code_image = None if setup.bits is None else np.full(height * width, 0 if setup.reversed else setup.top_code,
+                                                         np.uint32)                 # the clear code
+    scenes = [Lighting(o.mesh, parts[k], camera, lights, o.material) for k, o in enumerate(objects)]
     for pixel in np.flatnonzero(buffer.triangle >= 0):                           # every pixel drawn
         triangle = kept[buffer.triangle[pixel]]
+        owner = int(combined.object_of(np.int64(triangle.face)))                 # which object drew it
+        face = triangle.face - int(combined.face_offset[owner])                  # its face in that object
         column, row = int(pixel % width), int(pixel // width)
         bary = barycentrics(triangle, column, row)["face"]                       # stage 5
         at = int(window_pixels_to_image(np.int64(pixel), size))                  # row 0 at the top
-        image[at] = shade(shading, triangle.face, bary, buffer.depth[pixel], scene)   # stage 7
-        depth_image[at], id_image[at], bary_image[at] = buffer.depth[pixel], triangle.face, bary
+        image[at] = shade(shading, face, bary, buffer.depth[pixel], scenes[owner])   # stage 7
+        stored = stored_as_depth(np.atleast_1d(buffer.stored[pixel]), setup)[0]   # code / (2^b - 1) for unorm
+        depth_image[at], id_image[at], bary_image[at] = stored, triangle.face, bary
+        if code_image is not None:
+            code_image[at] = buffer.stored[pixel]
+    info = {"backend": "numpy", "renderer": "softraster.reference", "shading": shading}
+    if not setup.standard:
+        info.update(depth_format=setup.format, depth_mode=setup.mode)
+    triangle_id, object_id = split_faces(id_image.reshape(height, width), combined)
+    if several:
+        info["objects"] = len(objects)
     return Framebuffer(color=image.reshape(height, width, 4), depth=depth_image.reshape(height, width),
-                       triangle_id=id_image.reshape(height, width), bary=bary_image.reshape(height, width, 3),
-                       info={"backend": "numpy", "renderer": "softraster.reference", "shading": shading})
+                       triangle_id=triangle_id, bary=bary_image.reshape(height, width, 3), info=info,
+                       object_id=object_id, depth_code=None if code_image is None else code_image.reshape(height, width))

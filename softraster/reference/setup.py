@@ -4,6 +4,7 @@ For one triangle (three clip-space corners, each inside the view volume)::
 
     ndc    = (x, y, z) / w                                  the perspective divide
     window = ((ndc.x + 1) W / 2, (ndc.y + 1) H / 2, (ndc.z + 1) / 2)     y up, in pixels
+             (depth ndc.z itself with the zero-to-one clip range of reversed Z)
              (in float32: with a fused multiply-add for the mesh's own vertices, as llvmpipe's
               vertex shader path, and without one for the clipper's: viewport_fused)
     fixed  = rint((window.xy - 0.5) * 256)                  1/256 pixel, round half to even;
@@ -67,14 +68,16 @@ class Triangle:
         return depth_plane(self.window[None], swap_first_two=np.array([self.area > 0]))[0]
 
 
-def setup_triangle(face: int, corners: list, piece: bool, size, cull: str, viewport_fma: bool) -> Triangle:
-    """Set up one triangle from its three clipper Corners (softraster.reference.clipping)."""
+def setup_triangle(face: int, corners: list, piece: bool, size, cull: str, viewport_fma: bool,
+                   clip_range: str = "negative_one_to_one") -> Triangle:
+    """Set up one triangle from its three clipper Corners (softraster.reference.clipping);
+    clip_range: glClipControl's depth mode, for the viewport's depth."""
     clip = np.stack([corner.position for corner in corners]).astype(np.float32)          # (3, 4)
     weights = np.stack([corner.weights for corner in corners])                            # (3, 3)
     created = np.array([corner.created for corner in corners])
     fused = viewport_fused(created, viewport_fma)                   # fma for the mesh's own vertices only
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        window = viewport_transform(clip, size, fused=fused)        # divide by w, viewport: (3, 3) float32
+        window = viewport_transform(clip, size, fused=fused, clip_range=clip_range)   # divide, viewport: (3, 3) float32
     usable = usable_corners(window)                                 # within 2^21 pixels and finite
     fixed = snap(np.where(usable[:, None], window[:, :2], np.float32(0)))   # (3, 2) int64, 1/256 pixel
     area = int(signed_area(fixed[None])[0])                         # twice the signed area, exact

@@ -24,9 +24,10 @@ from ..pipeline import vertex_output
 from ..vertex import VertexOutput
 
 
-def transform_vertices(mesh, camera, size, model=None) -> VertexOutput:
-    """Stage 1 for a whole mesh: clip (V, 4) float32, world_position (V, 3), world_normal (V, 3)."""
-    return vertex_output(mesh, camera, validate_size(size), model)   # the one vertex rule
+def transform_vertices(mesh, camera, size, model=None, depth_mode: str = "standard") -> VertexOutput:
+    """Stage 1 for a whole mesh: clip (V, 4) float32, world_position (V, 3), world_normal (V, 3).
+    depth_mode: the reversed modes project with softraster.depth.perspective_reversed."""
+    return vertex_output(mesh, camera, validate_size(size), model, depth_mode)   # the one vertex rule
 
 
 def vertex_coordinates(mesh, camera, size, model, vertex_ids, vertices: VertexOutput) -> dict:

@@ -1,0 +1,116 @@
+"""Scenes of several objects: :class:`Object` (a mesh with its model matrix, material and cull
+mode) and their concatenation into one face list for the pipeline.
+
+GL draws several objects with one draw call each, in order; within a frame the depth test
+keeps, at equal stored depth, the fragment drawn first. softraster draws them in one pass: the
+objects' faces are concatenated in draw order (:func:`combine`), so that a face's index in the
+combined list is its draw order and the depth test's tie rule (the lower index wins) is GL's
+across objects too. ``Framebuffer.triangle_id`` is then mapped back to the face index within
+its object and ``Framebuffer.object_id`` says which object (:func:`split_faces`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ParameterError
+from .lighting import Material
+from .mesh import Mesh
+from .triangle_setup import validate_cull
+
+
+@dataclass(frozen=True)
+class Object:
+    """One object of a scene: ``mesh`` (a softraster.Mesh), ``model`` (4, 4) float64 (default
+    identity; see :func:`softraster.model_matrix`), ``material`` (a softraster.Material, default
+    ``Material()``) and ``cull`` ("none", "back" or "front"). Invalid values raise
+    ParameterError naming the field (``object[k].model`` when part of a list)."""
+
+    mesh: Mesh
+    model: object = None
+    material: object = None
+    cull: str = "none"
+
+    def __post_init__(self):
+        if not isinstance(self.mesh, Mesh):
+            raise ParameterError("object.mesh", "a softraster.Mesh (see sr.load_mesh)", type(self.mesh).__name__)
+        if self.model is None:
+            matrix = np.eye(4)
+        else:
+            try:
+                matrix = np.asarray(self.model, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ParameterError("object.model", "a finite 4x4 matrix", self.model) from None
+            if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
+                raise ParameterError("object.model", "a finite 4x4 matrix", getattr(matrix, "shape", self.model))
+        object.__setattr__(self, "model", matrix)
+        if self.material is None:
+            object.__setattr__(self, "material", Material())
+        elif not isinstance(self.material, Material):
+            raise ParameterError("object.material", "a softraster.Material", self.material)
+        try:
+            validate_cull(self.cull)
+        except ParameterError:
+            raise ParameterError("object.cull", "one of none, back, front", self.cull) from None
+
+
+def as_objects(source) -> tuple[Object, ...] | None:
+    """The objects of ``source`` when it is an Object or a non-empty list/tuple of them; None
+    when it is something else (a single Mesh: the one-mesh form). A list holding anything but
+    Objects, or an empty one, is a ParameterError naming ``mesh``."""
+    if isinstance(source, Object):
+        return (source,)
+    if isinstance(source, (list, tuple)):
+        if not source:
+            raise ParameterError("mesh", "a softraster.Mesh or a non-empty list of softraster.Object", "[]")
+        for index, item in enumerate(source):
+            if not isinstance(item, Object):
+                raise ParameterError(f"mesh[{index}]", "a softraster.Object (sr.Object(mesh, model, material, cull))",
+                                     type(item).__name__)
+        return tuple(source)
+    return None
+
+
+@dataclass(frozen=True)
+class Combined:
+    """Objects concatenated in draw order.
+
+    faces (F, 3) int64: every object's faces, indices into the concatenated vertices;
+    face_offset (K + 1,) int64: object k owns combined faces face_offset[k] .. face_offset[k+1] - 1;
+    vertex_offset (K + 1,) int64: the same for vertices;
+    cull (F,) str array: each face's object's cull mode.
+    """
+
+    faces: np.ndarray
+    face_offset: np.ndarray
+    vertex_offset: np.ndarray
+    cull: np.ndarray
+
+    def object_of(self, face: np.ndarray) -> np.ndarray:
+        """(N,) int64 combined face indices -> (N,) int64 object index."""
+        return np.searchsorted(self.face_offset, face, side="right") - 1
+
+
+def combine(objects: tuple[Object, ...]) -> Combined:
+    """Concatenate the objects' faces in draw order (see the module docstring)."""
+    vertex_counts = np.array([o.mesh.positions.shape[0] for o in objects], np.int64)
+    face_counts = np.array([o.mesh.faces.shape[0] for o in objects], np.int64)
+    vertex_offset = np.concatenate([[0], np.cumsum(vertex_counts)])
+    face_offset = np.concatenate([[0], np.cumsum(face_counts)])
+    faces = np.concatenate([o.mesh.faces + vertex_offset[k] for k, o in enumerate(objects)])
+    cull = np.repeat(np.array([o.cull for o in objects]), face_counts)
+    return Combined(faces=faces, face_offset=face_offset, vertex_offset=vertex_offset, cull=cull)
+
+
+def split_faces(combined_id: np.ndarray, combined: Combined) -> tuple[np.ndarray, np.ndarray]:
+    """A (H, W) int64 image of combined face indices (-1 empty) -> (triangle_id, object_id), both
+    (H, W) int64: the face index within its object and the object's index, -1 where empty."""
+    covered = combined_id >= 0
+    object_id = np.full(combined_id.shape, -1, np.int64)
+    triangle_id = np.full(combined_id.shape, -1, np.int64)
+    which = combined.object_of(combined_id[covered])
+    object_id[covered] = which
+    triangle_id[covered] = combined_id[covered] - combined.face_offset[which]
+    return triangle_id, object_id
