@@ -89,6 +89,22 @@ def test_refused_values_for_every_control_leave_the_scene():
         assert state.scene is before and state.message.startswith("refused")
 
 
+def test_default_scene_is_the_monkey_else_an_icosphere(tmp_path, monkeypatch):
+    from softraster.viewer.state import default_scene
+
+    if monkey_available():
+        scene = default_scene()
+        assert scene.mesh_spec.file == "suzanne.obj" and scene.mesh_spec.normalize and scene.name == "monkey"
+        assert ViewerState(scene).choices[0].label == "monkey"
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", str(tmp_path))  # no meshes there
+    scene = default_scene()
+    assert scene.mesh_spec.builtin == "icosphere" and scene.mesh.face_count > 0
+    state = ViewerState(scene)
+    assert [c.label for c in state.choices][:3] == ["icosphere subdivisions=3", "monkey", "cow"]
+    assert not state.select_model(1)  # suzanne.obj is not found: message, model kept
+    assert state.scene is scene and "suzanne.obj" in state.message
+
+
 def test_shading_combo_lists_the_report_programs_and_normals():
     assert shadings()[:6] == ("depth", "linear_depth", "gouraud", "phong", "flat", "normals")
 

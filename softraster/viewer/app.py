@@ -107,6 +107,7 @@ class ViewerApp:
         self._frame_times: list[float] = []
         self._dragged = False
         self._finish_at: int | None = None
+        self._previous_start: float | None = None
         self.automation_error: str | None = None
         self.exit_status = 0
         self._start = time.monotonic()
@@ -171,7 +172,13 @@ class ViewerApp:
 
     def gui(self) -> None:
         imgui = self.imgui
-        now = time.perf_counter()
+        # at most MAX_FPS frames a second, from one frame's start to the next (the drawing of the
+        # previous frame included): the GUI thread leaves the CPU (and the GIL) to the renders
+        if self._previous_start is not None:
+            spare = 1.0 / MAX_FPS - (time.perf_counter() - self._previous_start)
+            if spare > 0:
+                time.sleep(spare)
+        now = self._previous_start = time.perf_counter()
         self._frame_times = [t for t in self._frame_times if now - t < 1.0] + [now]
         self.fps = len(self._frame_times) - 1 if len(self._frame_times) > 1 else 0.0
         viewport = imgui.get_main_viewport()
@@ -206,10 +213,6 @@ class ViewerApp:
             self._automate()
         if self.on_frame is not None:
             self.on_frame(self)
-        # at most MAX_FPS frames a second: the GUI thread leaves the CPU (and the GIL) to the renders
-        spare = 1.0 / MAX_FPS - (time.perf_counter() - now)
-        if spare > 0:
-            time.sleep(spare)
 
     # -- controls --------------------------------------------------------------------------------------
 
@@ -264,6 +267,11 @@ class ViewerApp:
                 state.set_size(size)
         imgui.text_disabled("drag a panel: orbit; wheel: zoom")
 
+        objects = getattr(scene, "objects", None)
+        if objects is not None:  # a scene of [[object]] tables: each object has its own transform and material
+            imgui.text_wrapped(f"{len(objects)} objects, each with its own model transform and material "
+                               f"(from the scene file): those controls are off")
+        imgui.begin_disabled(objects is not None)
         imgui.separator_text("model")
         model = scene.model_params
         changed, value = imgui.slider_float3("translate", list(model["translate"]), *TRANSLATE_RANGE, "%.2f")
@@ -297,6 +305,7 @@ class ViewerApp:
         changed, index = imgui.combo("reflection", reflection.index(material.model), ["Phong", "Blinn-Phong"])
         if changed:
             state.set_material(model=reflection[index])
+        imgui.end_disabled()
 
         imgui.separator()
         if imgui.button("reset"):
