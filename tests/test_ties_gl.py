@@ -8,7 +8,10 @@ ever produce exact ties, so a depth test that lets the later face win (``<=``) p
 * duplicated faces (the same corners twice, sharing the vertices or with copied vertices): every
   pixel of the copy is an exact tie in both renderers, whatever the input mode;
 * coplanar faces of two different tessellations of one quad, drawn in a shuffled order: facing
-  the camera every overlapping pixel is an exact tie in both renderers; tilted, part of them are.
+  the camera every overlapping pixel is an exact tie in both renderers; tilted, part of them are;
+* several objects (one GL draw call each): the same object twice, and two coplanar objects, in
+  float32, unorm24 and unorm16 depth buffers and with reversed Z (a coarser buffer makes more
+  exact ties of the stored codes).
 
 In "shared" mode (GL gets softraster's clip coordinates) the ids and depths must be identical
 everywhere. In "full" mode GL's vertex shader computes clip coordinates that differ from
@@ -129,3 +132,62 @@ def test_coplanar_tessellations_break_exact_ties_by_draw_order_like_gl(rotate, m
         np.testing.assert_array_equal(numpy_fb.triangle_id, gl_fb.triangle_id)
     if mode == "shared":
         np.testing.assert_array_equal(numpy_fb.depth, gl_fb.depth)
+
+
+# --------------------------------------------------------------------------- ties across objects
+
+#: (depth_format, depth_mode) of the depth buffers: a coarser one turns near-ties into exact ties
+#: of the stored codes (unorm16: every overlapping pixel of the two coplanar objects, measured).
+DEPTH_BUFFERS = [("float32", "standard"), ("unorm24", "standard"), ("unorm16", "standard"), ("float32", "reversed")]
+
+
+def object_scenes():
+    Object = sr.Object
+    turned = sr.model_matrix(rotate_deg=(35.0, 20.0, 0.0))
+    tilted = sr.model_matrix(rotate_deg=(20.0, 0.0, 0.0))
+    torus = sr.primitives.torus()
+    return {
+        "same_object_twice": [Object(torus, turned), Object(torus, turned)],
+        "coplanar_objects": [Object(sr.primitives.plane(2.0, 2.0, 4, 4), tilted),
+                             Object(sr.primitives.plane(2.0, 2.0, 3, 5), tilted)],
+    }
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("depth_format, depth_mode", DEPTH_BUFFERS)
+@pytest.mark.parametrize("name", ["same_object_twice", "coplanar_objects"])
+def test_ties_across_objects_go_to_the_object_drawn_first_like_gl(name, depth_format, depth_mode, mode):
+    """GL draws each object with its own draw call, in order; at equal stored depth (or code) the
+    object drawn first keeps the pixel. Ids and object ids against GL: identical everywhere in
+    mode shared; in mode full wherever both renderers tie (the object drawn twice: everywhere;
+    coplanar objects in unorm16 or reversed float32: everywhere, measured; in float32 and unorm24
+    GL's own clip coordinates tie other pixels, 3618 of 5682 ids differ, measured)."""
+    objects = object_scenes()[name]
+    arguments = dict(depth_format=depth_format, depth_mode=depth_mode)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sr.SoftrasterWarning)
+        numpy_fb = sr.render(objects, CAMERA, SIZE, "depth", **arguments)
+        gl_fb = sr.render(objects, CAMERA, SIZE, "depth", backend="gl", gl_mode=mode, **arguments)
+    assert numpy_fb.coverage.sum() > 3000
+    if name == "same_object_twice":
+        assert np.all(numpy_fb.object_id[numpy_fb.coverage] == 0)
+        assert np.all(gl_fb.object_id[gl_fb.coverage] == 0)
+    exact_everywhere = mode == "shared" or name == "same_object_twice" or depth_format == "unorm16" or depth_mode == "reversed"
+    if exact_everywhere:
+        np.testing.assert_array_equal(numpy_fb.object_id, gl_fb.object_id)
+        np.testing.assert_array_equal(numpy_fb.triangle_id, gl_fb.triangle_id)
+    else:  # each object alone in each renderer: where both renderers tie, both keep object 0
+        np.testing.assert_array_equal(numpy_fb.coverage, gl_fb.coverage)
+        tied = []
+        for backend, fb in (("numpy", numpy_fb), ("gl", gl_fb)):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", sr.SoftrasterWarning)
+                alone = [sr.render([item], CAMERA, SIZE, "depth", backend=backend, gl_mode=mode, **arguments)
+                         for item in objects]
+            stored = [a.depth if a.depth_code is None else a.depth_code for a in alone]
+            ties = alone[0].coverage & alone[1].coverage & (stored[0] == stored[1])
+            np.testing.assert_array_equal(fb.object_id[ties], 0)
+            tied.append(ties)
+        both = tied[0] & tied[1]
+        assert both.sum() > 1000
+        np.testing.assert_array_equal(numpy_fb.triangle_id[both], gl_fb.triangle_id[both])

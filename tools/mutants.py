@@ -102,8 +102,10 @@ class Mutant:
 
 
 MUTANTS = (
-    Mutant("depth_tie_later_wins", "depth test < becomes <= (the later face wins exact ties)", (
+    Mutant("depth_tie_later_wins", "depth test < becomes <= (> becomes >= reversed: the later face wins exact ties)", (
         Edit("softraster/depth_test.py", "depth_keys", "| (triangle + 1)", "| (0xFFFFFFFE - triangle)"),
+        Edit("softraster/depth_test.py", "stored_keys", "keys = (order << 32) | (triangle + 1)",
+             "keys = (order << 32) | (0xFFFFFFFE - triangle)"),
         Edit("softraster/depth_test.py", "depth_test", "(key & 0xFFFFFFFF) - 1", "0xFFFFFFFE - (key & 0xFFFFFFFF)"),
     ), ("tests/test_ties_gl.py",)),
     Mutant("fill_rule_bottom_edge", "fill rule: bottom edge dx > 0 becomes dx < 0", (
