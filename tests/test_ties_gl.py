@@ -159,7 +159,7 @@ def object_scenes():
 def test_ties_across_objects_go_to_the_object_drawn_first_like_gl(name, depth_format, depth_mode, mode):
     """GL draws each object with its own draw call, in order; at equal stored depth (or code) the
     object drawn first keeps the pixel. Ids and object ids against GL: identical everywhere in
-    mode shared; in mode full wherever both renderers tie (the object drawn twice: everywhere;
+    mode shared, and so are the stored values there (float32 depths, unorm codes); in mode full wherever both renderers tie (the object drawn twice: everywhere;
     coplanar objects in unorm16 or reversed float32: everywhere, measured; in float32 and unorm24
     GL's own clip coordinates tie other pixels, 3618 of 5682 ids differ, measured)."""
     objects = object_scenes()[name]
@@ -172,6 +172,10 @@ def test_ties_across_objects_go_to_the_object_drawn_first_like_gl(name, depth_fo
     if name == "same_object_twice":
         assert np.all(numpy_fb.object_id[numpy_fb.coverage] == 0)
         assert np.all(gl_fb.object_id[gl_fb.coverage] == 0)
+    if mode == "shared":  # the same stored values: float32 depths, or unorm codes
+        np.testing.assert_array_equal(numpy_fb.depth, gl_fb.depth)
+        if depth_format != "float32":
+            np.testing.assert_array_equal(numpy_fb.depth_code, gl_fb.depth_code)
     exact_everywhere = mode == "shared" or name == "same_object_twice" or depth_format == "unorm16" or depth_mode == "reversed"
     if exact_everywhere:
         np.testing.assert_array_equal(numpy_fb.object_id, gl_fb.object_id)

@@ -166,6 +166,13 @@ MUTANTS = (
     Mutant("cull_swapped", "cull back keeps the clockwise faces", (
         Edit("softraster/triangle_setup.py", "keeps_triangle", "return area > 0", "return area < 0"),
     ), ("tests/test_clipping.py",)),
+    Mutant("unorm_code_floor", "unorm depth codes truncated (floor) instead of rounded", (
+        Edit("softraster/depth_test.py", "stored_value", "np.rint(np.nan_to_num(product, nan=0.0))",
+             "np.floor(np.nan_to_num(product, nan=0.0))"),
+    ), ("tests/test_ties_gl.py",)),
+    Mutant("reversed_z_less", "reversed Z tested with GL_LESS instead of GL_GREATER", (
+        Edit("softraster/depth_test.py", "stored_keys", "order = _FLOAT_ONE_BITS - order", "order = order"),
+    ), ("tests/test_ties_gl.py",)),
     Mutant("y_flip_removed", "the y-flip of the numpy scatter removed (row 0 at the bottom)", (
         Edit("softraster/conventions.py", "window_pixels_to_image", "(height - 1 - pixel // width) * width",
              "(pixel // width) * width"),
