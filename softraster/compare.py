@@ -402,7 +402,13 @@ def tolerances_for(shading: str, mode: str, extra: dict | None = None) -> dict:
     return tolerances
 
 
-def resolve_tolerances(shading: str, mode: str, overrides=None) -> dict:
+def resolve_scene_tolerances(scene, mode: str, overrides=None) -> dict:
+    """:func:`resolve_tolerances` for a scene: its own acceptance (:func:`scene_tolerances`: the
+    depth format's bounds, room for predicted z-fighting in full mode), then ``overrides``."""
+    return resolve_tolerances(scene.shading, mode, overrides, base=scene_tolerances(scene, scene.shading, mode))
+
+
+def resolve_tolerances(shading: str, mode: str, overrides=None, base: dict | None = None) -> dict:
     """The tolerances of a numpy-vs-GL comparison: :func:`tolerances_for` (shading, mode), then
     ``overrides``, validated.
 
@@ -411,11 +417,13 @@ def resolve_tolerances(shading: str, mode: str, overrides=None) -> dict:
     ``"depth_max_abs=none"``, or a profile name of softraster.golden.TOLERANCE_PROFILES (``exact``,
     ``shared``, ``full``), whose bounds are added. A key is a scalar metric of
     :func:`compare_framebuffers` (a ceiling) or METRIC_min (a floor); unknown keys raise
-    ParameterError naming the closest one.
+    ParameterError naming the closest one. base: the tolerances the overrides apply to (default
+    :func:`tolerances_for` (shading, mode)).
     """
     from .golden import parse_tolerances
 
-    base = tolerances_for(shading, mode)
+    if base is None:
+        base = tolerances_for(shading, mode)
     if overrides is None:
         return base
     if isinstance(overrides, dict):

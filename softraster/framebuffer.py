@@ -34,9 +34,6 @@ class Framebuffer:
     object_id: np.ndarray | None = field(default=None, compare=False)
     depth_code: np.ndarray | None = field(default=None, compare=False)
 
-    def __post_init__(self):
-        if self.object_id is None:
-            object.__setattr__(self, "object_id", np.where(self.triangle_id >= 0, 0, -1).astype(np.int64))
 
     @property
     def size(self) -> tuple[int, int]:
@@ -65,3 +62,20 @@ class Framebuffer:
         from .image_io import png_bytes
 
         return png_bytes(self.color)
+
+
+def _get_object_id(self) -> np.ndarray:
+    """(H, W) int64 object index, -1 where empty; for a one-mesh render made on first access from
+    triangle_id (0 where covered), so that a render that never asks costs no extra (H, W) array."""
+    value = self.__dict__.get("_object_id")
+    if value is None:
+        value = np.where(self.triangle_id >= 0, 0, -1).astype(np.int64)
+        self.__dict__["_object_id"] = value
+    return value
+
+
+def _set_object_id(self, value) -> None:  # the dataclass __init__ (frozen: through object.__setattr__)
+    self.__dict__["_object_id"] = value
+
+
+Framebuffer.object_id = property(_get_object_id, _set_object_id, doc="(H, W) int64 object index, -1 where empty.")

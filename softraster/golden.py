@@ -32,6 +32,7 @@ gives one golden per panel (:func:`softraster.compare.scene_file_scenes`), named
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import difflib
 import hashlib
 import io
@@ -141,7 +142,8 @@ def load_arrays(path) -> dict[str, np.ndarray]:
 
 
 def framebuffer_from_arrays(arrays: dict, source: str = "arrays") -> Framebuffer:
-    """A Framebuffer from the four arrays of a golden .npz (``Framebuffer.arrays()``)."""
+    """A Framebuffer from the four arrays of a golden .npz (``Framebuffer.arrays()``), with the
+    optional ``object_id`` (a scene of several objects) and ``depth_code`` (a unorm depth buffer)."""
     missing = [name for name in ARRAY_NAMES if name not in arrays]
     if missing:
         raise GoldenError(f"{source}: lacks the array(s) {', '.join(missing)} (has {', '.join(sorted(arrays))})")
@@ -152,8 +154,18 @@ def framebuffer_from_arrays(arrays: dict, source: str = "arrays") -> Framebuffer
     ):
         raise GoldenError(f"{source}: inconsistent array shapes: color {color.shape}, depth {depth.shape}, "
                           f"triangle_id {triangle_id.shape}, bary {bary.shape}")
+    extra = {}
+    for name, dtype in (("object_id", np.int64), ("depth_code", np.uint32)):  # issue 14's optional arrays
+        if name in arrays:
+            value = np.asarray(arrays[name])
+            if value.shape != depth.shape or value.dtype.kind not in "iu":
+                raise GoldenError(f"{source}: {name} must be integers of shape {depth.shape}, got {value.dtype} "
+                                  f"{value.shape}")
+            extra[name] = value.astype(dtype, copy=False)
+    info = {"objects": int(extra["object_id"].max(initial=-1)) + 1} if "object_id" in extra else {}
     return Framebuffer(color=color.astype(np.float32, copy=False), depth=depth.astype(np.float32, copy=False),
-                       triangle_id=triangle_id.astype(np.int64, copy=False), bary=bary.astype(np.float32, copy=False))
+                       triangle_id=triangle_id.astype(np.int64, copy=False), bary=bary.astype(np.float32, copy=False),
+                       info=info, **extra)
 
 
 # --- comparing anything with anything ----------------------------------------------------------
@@ -373,6 +385,7 @@ def metric_keys() -> tuple[str, ...]:
     global _METRIC_KEYS
     if _METRIC_KEYS is None:
         probe = _image_framebuffer(np.zeros((3, 3, 4), np.float32))
+        probe = dataclasses.replace(probe, depth_code=np.zeros((3, 3), np.uint32))  # unorm buffers' metrics too
         metrics = compare_framebuffers(probe, probe)
         _METRIC_KEYS = tuple(sorted(k for k, v in metrics.items()
                                     if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))))

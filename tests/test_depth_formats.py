@@ -250,3 +250,32 @@ def test_gl_full_mode_within_the_compare_tolerances():
             assert not result.failures, (scene.name, fmt, mode, result.failures)
         shared = compare_scene(scene.replace(depth_format="unorm24"), mode="shared")
         assert shared.metrics["depth_code_mismatches"] == 0 and not shared.failures
+
+
+def test_golden_arrays_keep_the_codes_and_object_ids():
+    """A golden .npz (Framebuffer.arrays()) of a unorm render of several objects gives back
+    depth_code and object_id (softraster.golden.framebuffer_from_arrays), and golden's metrics
+    include depth_code_mismatches (a tolerance may bound it); a bad depth_code is a GoldenError."""
+    from softraster.golden import framebuffer_from_arrays, metric_keys, parse_tolerances
+
+    objects = [sr.Object(sr.primitives.icosphere(1)), sr.Object(sr.primitives.cube(), sr.model_matrix(scale=0.7))]
+    fb = sr.render(objects, sr.Camera(), (24, 20), "phong", depth_format="unorm16")
+    back = framebuffer_from_arrays(fb.arrays(), "golden.npz")
+    np.testing.assert_array_equal(back.depth_code, fb.depth_code)
+    np.testing.assert_array_equal(back.object_id, fb.object_id)
+    assert sorted(back.arrays()) == sorted(fb.arrays())
+    assert "depth_code_mismatches" in metric_keys() and "object_id_mismatches" in metric_keys()
+    assert parse_tolerances(["depth_code_mismatches=0"])["depth_code_mismatches"] == 0  # added to the default profile
+    with pytest.raises(sr.GoldenError, match="depth_code"):
+        framebuffer_from_arrays({**fb.arrays(), "depth_code": np.zeros((3, 3), np.uint32)}, "golden.npz")
+
+
+@pytest.mark.gl
+def test_cli_compare_checks_the_codes_of_a_unorm_buffer():
+    """softraster compare --depth-format unorm16: the shared-mode acceptance bounds
+    depth_code_mismatches (0), and the scene passes."""
+    scene = REPO / "scenes" / "icosphere_flat.toml"
+    done = subprocess.run([sys.executable, "-m", "softraster", "compare", str(scene), "--depth-format", "unorm16",
+                           "--size", "48x40"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "depth_code_mismatches <= 0" in done.stdout

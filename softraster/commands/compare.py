@@ -16,7 +16,7 @@ import json
 import os
 import sys
 
-from ..compare import DEFAULT_MODE, MODES, compare_scene, resolve_tolerances, summary
+from ..compare import DEFAULT_MODE, MODES, compare_scene, resolve_scene_tolerances, summary
 from ..figures import slug
 from ..image_io import atomic_write, make_folder
 from .common import add_json, add_progress, add_scene_overrides, apply_overrides, progress, scenes_from_sources
@@ -82,7 +82,7 @@ def run(arguments: argparse.Namespace) -> int:
 
     items = load_comparisons(arguments.scenes, arguments)
     # bad tolerances are bad input, found before anything is rendered; resolved once, used as they are
-    resolved = [resolve_tolerances(scene.shading, arguments.mode, arguments.tolerance) for _, scene in items]
+    resolved = [resolve_scene_tolerances(scene, arguments.mode, arguments.tolerance) for _, scene in items]
     info = renderer_info()  # GLUnavailableError (status 2) before the first numpy render
     folder = make_folder(arguments.out) if arguments.out else None
     bar = progress(arguments, len(items), "compare")
