@@ -53,8 +53,9 @@ REPO = Path(__file__).resolve().parent.parent
 COPIED = ("softraster", "tests", "scenes", "docs", "README.md", "pyproject.toml")
 
 #: The fast subset of the suite every mutant runs against (after its own ``first`` tests), 13 s on
-#: the idle 2-core machine when nothing fails (35 s under a load of 5): everything but the slow files (the 364 tests of test_gl_parity.py, the golden
-#: CLI and interruption tests, the reference pipeline's and the viewer's tests), plus a few GL
+#: the idle 2-core machine when nothing fails (35 s under a load of 5): everything but the slow
+#: files (the 364 tests of test_gl_parity.py, the golden CLI and interruption tests, the reference
+#: pipeline's, the viewer's, the hardening, depth-format, object and z-fight tests), plus a few GL
 #: parity tests that exercise the rules directly.
 FAST_SUBSET = (
     "tests/test_ties_gl.py",
