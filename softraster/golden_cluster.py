@@ -10,7 +10,8 @@ which tasks finish (results are put back in task order; the manifest is sorted b
 Workers need not share a file system with the client:
 
 * **to a worker** goes each task's parameters. A :class:`~softraster.scene.Scene` in a task goes
-  as its fields without the mesh (:class:`SceneFields`); each distinct mesh goes once per run, as
+  as its fields without the mesh (:class:`SceneFields`; the objects of a scene of several as
+  :class:`ObjectFields`: model matrix, material, cull); each distinct mesh goes once per run, as
   its own Dask task named by the mesh's sha256 (:func:`build_mesh`): a built-in mesh as its
   :class:`~softraster.scene.MeshSpec` (the worker builds it and checks its sha256 against the
   client's), a mesh read from a file as its arrays (the worker needs no mesh file and no mesh
@@ -152,9 +153,20 @@ def connect(scheduler: str, timeout: float | None = None) -> "DaskExecutor":
 
 @dataclasses.dataclass(frozen=True)
 class SceneFields:
-    """A Scene on its way to a worker: every field but the mesh (``fields``), and the index of its
-    mesh in the task's list of meshes (``mesh``)."""
+    """A Scene on its way to a worker: every field but the mesh (``fields``; a scene of several
+    objects has its ``objects`` as :class:`ObjectFields`), and the index of its mesh in the task's
+    list of meshes (``mesh``)."""
 
+    fields: dict
+    mesh: int
+
+
+@dataclasses.dataclass(frozen=True)
+class ObjectFields:
+    """One object of a scene of several (softraster.Object) on its way: its class, every field but
+    the mesh, and the index of its mesh in the task's list of meshes."""
+
+    kind: type
     fields: dict
     mesh: int
 
@@ -165,13 +177,12 @@ def scene_fields(scene: Scene) -> dict:
     return {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene) if f.name != "mesh"}
 
 
-def mesh_source(scene: Scene):
-    """What a worker needs to have ``scene``'s mesh: the MeshSpec of a built-in mesh (the worker
-    builds it), the Mesh itself for a mesh read from a file (a worker need not have the file)."""
-    spec = scene.mesh_spec
-    if spec is not None and spec.builtin is not None and spec.file is None:
+def mesh_source(mesh: Mesh, spec: MeshSpec | None):
+    """What a worker needs to have ``mesh``: its MeshSpec when it is a built-in mesh (the worker
+    builds it), the Mesh itself when it was read from a file (a worker need not have the file)."""
+    if isinstance(spec, MeshSpec) and spec.builtin is not None and spec.file is None:
         return spec
-    return scene.mesh
+    return mesh
 
 
 def build_mesh(source, digest: str):
@@ -208,10 +219,14 @@ def run_task(function, task, meshes: list):
             task = dict(task)
             for key, value in task.items():
                 if isinstance(value, SceneFields):
-                    mesh = meshes[value.mesh]
-                    if isinstance(mesh, SoftrasterError):
-                        return _ERROR, mesh
-                    task[key] = Scene(mesh=mesh, **value.fields)
+                    failed = [mesh for mesh in meshes if isinstance(mesh, SoftrasterError)]
+                    if failed:
+                        return _ERROR, failed[0]
+                    fields = dict(value.fields)
+                    if fields.get("objects") is not None:
+                        fields["objects"] = tuple(item.kind(mesh=meshes[item.mesh], **item.fields)
+                                                  for item in fields["objects"])
+                    task[key] = Scene(mesh=meshes[value.mesh], **fields)
         with _TASK_LOCK:
             return _OK, function(task)
     except SoftrasterError as error:
@@ -224,24 +239,36 @@ def run_task(function, task, meshes: list):
 
 def outbound(task, meshes: dict, sources: list, digests: dict):
     """The task as it is sent, and the indices (into ``sources``) of the meshes it needs: each
-    Scene value of a dict task becomes SceneFields whose ``mesh`` indexes that list. ``meshes``
-    maps a mesh's sha256 to its index in ``sources`` (the :func:`mesh_source` and sha256 of each
-    distinct mesh, extended here); ``digests`` caches sha256 by id(Mesh)."""
+    Scene value of a dict task becomes SceneFields (its objects ObjectFields) whose ``mesh``
+    indexes that list. ``meshes`` maps a mesh's sha256 to its index in ``sources`` (the
+    :func:`mesh_source` and sha256 of each distinct mesh, extended here); ``digests`` caches
+    sha256 by id(Mesh)."""
     if not isinstance(task, dict):
         return task, []
     sent, needed = dict(task), []
+
+    def need(mesh: Mesh, spec) -> int:
+        digest = digests.get(id(mesh))
+        if digest is None:
+            digest = digests[id(mesh)] = mesh_digest(mesh)
+        if digest not in meshes:
+            meshes[digest] = len(sources)
+            sources.append((mesh_source(mesh, spec), digest))
+        if meshes[digest] not in needed:
+            needed.append(meshes[digest])
+        return needed.index(meshes[digest])
+
     for key, value in task.items():
         if isinstance(value, Scene):
-            mesh = value.mesh
-            digest = digests.get(id(mesh))
-            if digest is None:
-                digest = digests[id(mesh)] = mesh_digest(mesh)
-            if digest not in meshes:
-                meshes[digest] = len(sources)
-                sources.append((mesh_source(value), digest))
-            if meshes[digest] not in needed:
-                needed.append(meshes[digest])
-            sent[key] = SceneFields(scene_fields(value), needed.index(meshes[digest]))
+            fields = scene_fields(value)
+            if value.objects is not None:
+                specs = value.object_specs or [None] * len(value.objects)
+                fields["objects"] = tuple(
+                    ObjectFields(type(item), {f.name: getattr(item, f.name) for f in dataclasses.fields(item)
+                                              if f.name != "mesh"},
+                                 need(item.mesh, spec.get("mesh") if isinstance(spec, dict) else None))
+                    for item, spec in zip(value.objects, specs))
+            sent[key] = SceneFields(fields, need(value.mesh, value.mesh_spec))
     return sent, needed
 
 
@@ -250,7 +277,7 @@ def outbound(task, meshes: dict, sources: list, digests: dict):
 
 class DaskExecutor:
     """Runs golden tasks on a Dask cluster (made by :func:`connect`). ``shares_files`` is False:
-    golden.check then reads the folder itself and has the workers only render."""
+    golden.check then reads the folder itself and sends the workers the stored arrays to compare."""
 
     shares_files = False
 

@@ -54,9 +54,9 @@ def scene_text(shading="phong", mesh='builtin = "icosphere"\nsubdivisions = 1', 
 
 
 def write_scenes(folder: pathlib.Path, turn: float = 0.0) -> pathlib.Path:
-    """Six goldens from five files: a larger scene first (it finishes after the small ones that
-    follow it), built-in meshes in four shadings, a mesh file of the folder, and a figure file of
-    two panels (sharing one mesh)."""
+    """Seven goldens from six files: a larger scene first (it finishes after the small ones that
+    follow it), built-in meshes in four shadings, a mesh file of the folder, a figure file of
+    two panels (sharing one mesh), and a scene of two objects (a built-in plane and the mesh file)."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "a_big.toml").write_text(scene_text(mesh='builtin = "icosphere"\nsubdivisions = 3', size=(160, 120),
                                                   rotate_y=turn))
@@ -69,6 +69,19 @@ def write_scenes(folder: pathlib.Path, turn: float = 0.0) -> pathlib.Path:
         [figure]
         title = "two panels"
         panels = [{ label = "depth" }, { label = "normals", shading = "normals" }]
+        """))
+    (folder / "pair.toml").write_text(textwrap.dedent(f"""\
+        size = [{SIZE[0]}, {SIZE[1]}]
+        shading = "phong"
+        [camera]
+        eye = [0.0, 0.0, 3.5]
+        [[object]]
+        mesh = {{ builtin = "plane" }}
+        model = {{ translate = [0.0, 0.0, -0.5], scale = 1.5 }}
+        material = {{ diffuse = [0.9, 0.2, 0.1] }}
+        [[object]]
+        mesh = {{ file = "quad.obj" }}
+        model = {{ rotate_deg = [0.0, {20.0 + turn}, 0.0] }}
         """))
     return folder
 
@@ -126,7 +139,7 @@ def test_local_cluster_generate_then_check_gives_the_bytes_of_jobs_1(scenes, ref
     code, stdout, stderr = run_cli(capsys, "golden", "generate", scenes, "--out", out, "--scheduler", "local:2", "--json")
     assert code == 0, stderr
     summary = json.loads(stdout)
-    assert summary["scenes"] == 6 and len(summary["written"]) == 12 and summary["removed"] == []
+    assert summary["scenes"] == 7 and len(summary["written"]) == 14 and summary["removed"] == []
     assert summary["run"]["executor"] == "dask" and summary["run"]["scheduler"] == "local:2"
     assert summary["run"]["workers"] == 2 and summary["run"]["seconds"] > 0
     written = folder_bytes(out)
@@ -138,7 +151,7 @@ def test_local_cluster_generate_then_check_gives_the_bytes_of_jobs_1(scenes, ref
     code, stdout, stderr = run_cli(capsys, "golden", "check", out, "--scheduler", "local:2", "--json")
     assert code == 0, stdout + stderr
     report = json.loads(stdout)
-    assert report["passed"] and report["summary"] == {"scenes": 6, "passed": 6, "failed": 0}
+    assert report["passed"] and report["summary"] == {"scenes": 7, "passed": 7, "failed": 0}
     assert report["run"]["executor"] == "dask" and report["run"]["workers"] == 2
 
 
@@ -165,15 +178,15 @@ def test_a_cluster_check_finds_what_a_local_check_finds(scenes, local_cluster, t
     assert failed["ring"] == {"scene_missing"} and failed["quad"] == {"output_changed"}
     assert failed["panels#2"] == {"output_changed"} and len(cluster.failed) == 4
     assert {s["name"]: s["metrics"] is not None for s in cluster.scenes} == {
-        "a_big": True, "ball": True, "panels#1": True, "panels#2": False, "quad": True, "ring": False}
-    assert recorder.total == 6 and sorted(recorder.steps) == sorted(e["name"] for e in manifest["scenes"])
+        "a_big": True, "ball": True, "pair": True, "panels#1": True, "panels#2": False, "quad": True, "ring": False}
+    assert recorder.total == 7 and sorted(recorder.steps) == sorted(e["name"] for e in manifest["scenes"])
 
 
 def test_progress_advances_once_per_scene_as_futures_complete(scenes, reference, local_cluster):
     out = fresh_folder(scenes, "progress")
     recorder = Recorder()
     result = golden.generate([scenes], out, executor=local_cluster, progress=recorder)
-    assert recorder.total == 6 and sorted(recorder.steps) == sorted(e["name"] for e in result.entries)
+    assert recorder.total == 7 and sorted(recorder.steps) == sorted(e["name"] for e in result.entries)
     assert folder_bytes(out) == reference
 
 
@@ -232,7 +245,7 @@ def arrays_in(value) -> list:
         return [a for item in value.values() for a in arrays_in(item)]
     if isinstance(value, (list, tuple)):
         return [a for item in value for a in arrays_in(item)]
-    if isinstance(value, golden_cluster.SceneFields):
+    if isinstance(value, (golden_cluster.SceneFields, golden_cluster.ObjectFields)):
         return arrays_in(value.fields)
     return []
 
@@ -246,10 +259,13 @@ def test_tasks_carry_parameters_and_each_mesh_goes_once(tmp_path):
     tasks = [{"scene": scene, "backend": "numpy", "label": label} for _, _, scene, label in loaded]
     meshes, sources, digests = {}, [], {}
     sent = [golden_cluster.outbound(task, meshes, sources, digests) for task in tasks]
-    assert all(arrays_in(task) == [] for task, _ in sent)
+    # no arrays but the 4 x 4 model matrices of the two objects of 'pair'
+    assert sorted(a.shape for task, _ in sent for a in arrays_in(task)) == [(4, 4), (4, 4)]
     kinds = sorted(type(source).__name__ for source, _ in sources)
-    assert kinds == ["Mesh", "MeshSpec", "MeshSpec", "MeshSpec"]  # icosphere 3, icosphere 1 (3 scenes), torus; quad.obj
-    assert len({digest for _, digest in sources}) == 4
+    assert kinds == ["Mesh", "MeshSpec", "MeshSpec", "MeshSpec", "MeshSpec"]  # icosphere 3 and 1, torus, plane; quad.obj
+    assert len({digest for _, digest in sources}) == 5
+    pair = next(payload for (payload, _), task in zip(sent, tasks) if task["scene"].name == "pair")
+    assert [type(item).__name__ for item in pair["scene"].fields["objects"]] == ["ObjectFields", "ObjectFields"]
     (folder / "quad.obj").unlink()  # the worker side needs no mesh file
     built = [golden_cluster.build_mesh(*pickle.loads(pickle.dumps(source))) for source in sources]
     for task, (payload, needed) in zip(tasks, sent):
@@ -357,7 +373,9 @@ def external(tmp_path_factory):
     environment = dict(os.environ, DASK_DISTRIBUTED__LOGGING__DISTRIBUTED="error")
     environment.pop(sr.scene.MESH_PATH_VARIABLE, None)  # meshes travel with the tasks
     try:
-        for command in ([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+        # --idle-timeout and --death-timeout: gone by themselves if this process dies before its finally
+        for command in ([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard",
+                         "--idle-timeout", "120"],
                         [dask, "worker", address, "--host", "127.0.0.1", "--nworkers", "1", "--nthreads", "2",
                          "--no-dashboard", "--death-timeout", "60", "--preload", str(switch.preload)]):
             processes.append(subprocess.Popen(command, cwd=folder, stdout=log, stderr=subprocess.STDOUT,
@@ -423,7 +441,7 @@ def test_a_worker_that_dies_on_every_try_fails_cleanly(scenes, tmp_path):
             with pytest.raises(sr.GoldenError, match="its worker died on every try") as raised:
                 golden.generate([scenes], out, scheduler=cluster.scheduler_address)
     assert switch.died_in() and "manifest was not changed" in str(raised.value)
-    assert str(raised.value).split(":")[0] in {"a_big", "ball", "ring", "quad", "panels#1", "panels#2"}
+    assert str(raised.value).split(":")[0] in {"a_big", "ball", "ring", "quad", "panels#1", "panels#2", "pair"}
     assert json.loads((out / "manifest.json").read_bytes()) == json.loads(before["manifest.json"])
     assert all((out / name).read_bytes() == data for name, data in before.items())
     assert golden.check(out).passed
