@@ -678,6 +678,16 @@ def gui_test(ctx, app, results: dict, save_dir: str) -> None:
             for key, value in session.numpy.framebuffer.arrays().items():
                 assert np.array_equal(arrays[key], value), key
         assert np.array_equal(read_png(os.path.join(folder, "softraster.png")), to_unorm8(session.numpy.framebuffer.color))
+        # softraster compare on the saved scene: the numbers of the viewer's difference panel
+        result = subprocess.run([sys.executable, "-m", "softraster", "compare", os.path.join(folder, "scene.toml"),
+                                 "--mode", state.mode, "--json", "--no-progress"], capture_output=True, text=True,
+                                timeout=120)
+        assert result.returncode == 0, result.stderr
+        metrics = json.loads(result.stdout)["comparisons"][0]["metrics"]
+        saved_state = json.loads(open(os.path.join(folder, "state.json")).read())
+        for key, metric in (("coverage_mismatches", "coverage_mismatches"), ("triangle_mismatches", "triangle_id_mismatches"),
+                            ("depth_max_abs", "depth_max_abs"), ("color_max_abs", "color_max_abs")):
+            assert saved_state[key] == metrics[metric] == session.difference.numbers[key], key
         ctx.key_press(imgui.Key.mod_ctrl | imgui.Key.s)  # the shortcut
         deadline = time.monotonic() + 90
         while len(app.saved) < 2 and time.monotonic() < deadline:
@@ -703,10 +713,10 @@ def run_gui_tests(out_path: str, save_dir: str) -> None:
     state = ViewerState(scene)
     results: dict = {}
     try:
-        run_viewer(state, window_size=(960, 720), save_dir=save_dir,
+        run_viewer(state, window_size=(780, 720), save_dir=save_dir,
                    test_function=lambda ctx, app: gui_test(ctx, app, results, save_dir))
     except Exception as error:  # the engine's own verdict, after the checks were recorded
-        results.setdefault("engine", f"{type(error).__name__}: {str(error)[:2000]}")
+        results.setdefault("engine", f"{type(error).__name__}: {str(error)[-3000:]}")
     with open(out_path, "w") as stream:
         json.dump(results, stream, indent=2)
 

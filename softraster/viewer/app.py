@@ -37,6 +37,8 @@ ORBIT_DEGREES_PER_PIXEL = 0.4
 ZOOM_PER_NOTCH = 0.9
 #: The frame rate the window is capped at (it would spin as fast as llvmpipe draws under Xvfb).
 MAX_FPS = 60
+#: How long a Dear ImGui Test Engine test may run before the engine aborts it (its default: 60 s).
+TEST_WATCHDOG_SECONDS = 600.0
 #: The window's title (and the Test Engine's reference of its root window).
 WINDOW = "softraster view"
 
@@ -635,6 +637,13 @@ def run_viewer(state: ViewerState, automation: Automation | None = None, window_
         try:
             if test_function is not None:
                 from imgui_bundle.immapp import testing
+
+                def watchdog():  # the engine aborts a test after 60 s; a loaded machine's renders take longer
+                    io = app.imgui.test_engine.get_io(app.hello_imgui.get_imgui_test_engine())
+                    io.config_watchdog_warning = TEST_WATCHDOG_SECONDS
+                    io.config_watchdog_kill_test = TEST_WATCHDOG_SECONDS
+
+                params.callbacks.register_tests = watchdog
 
                 testing.run(test_function=lambda ctx: test_function(ctx, app), runner_params=params,
                             add_ons_params=add_ons, run_speed=testing.TestRunSpeed.fast)
