@@ -220,16 +220,16 @@ def depth_keys(depth: np.ndarray, triangle: np.ndarray, setup: DepthSetup = STAN
     return keys
 
 
-def wins_depth_test(depth, triangle, held_depth, held_triangle, setup: DepthSetup = STANDARD):
+def wins_depth_test(depth, triangle, held_depth, held_triangle, setup=None):
     """The depth test in draw order, for fragments (depth, triangle) against what the buffer holds
     (held_depth: the *stored* value, :func:`stored_value`, a float32 or a unorm code; held_triangle
     = -1 and held_depth = the clear value for the cleared buffer): True where the fragment
     replaces it, i.e. its key (:func:`depth_keys`) is smaller: a strictly smaller stored value
     wins (greater for reversed Z); at an equal stored value the triangle drawn first keeps the
     pixel (a later one fails GL_LESS); the clear value fails against itself; NaN never wins.
-    All (N,) arrays (or scalars) -> (N,) bool."""
+    setup: a DepthSetup (default: float32, GL_LESS). All (N,) arrays (or scalars) -> (N,) bool."""
     depth, held_depth = np.atleast_1d(depth), np.atleast_1d(held_depth)
-    if setup is STANDARD:
+    if setup is None or setup is STANDARD:
         return depth_keys(depth, np.atleast_1d(triangle)) < depth_keys(held_depth, np.atleast_1d(held_triangle))
     return depth_keys(depth, np.atleast_1d(triangle), setup) < stored_keys(held_depth, np.atleast_1d(held_triangle), setup)
 

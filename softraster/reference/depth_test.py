@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..depth_test import STANDARD, DepthSetup, stored_depth, stored_value, wins_depth_test
+from ..depth_test import STANDARD, stored_depth, stored_value, wins_depth_test
 from ..interpolate import fragment_depth
 
 
@@ -34,7 +34,8 @@ class DepthBuffer:
     reversed Z; as a code for unorm buffers) and triangle -1. ``depth`` keeps the winning
     fragment's gl_FragCoord.z (what the shaders read), ``stored`` what the buffer holds."""
 
-    def __init__(self, pixel_count: int, setup: DepthSetup = STANDARD):
+    def __init__(self, pixel_count: int, setup=None):
+        setup = STANDARD if setup is None else setup                # a DepthSetup: format and test
         self.setup = setup
         clear = np.full(pixel_count, setup.clear_depth, dtype=np.float32)
         self.depth = clear
