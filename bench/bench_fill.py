@@ -22,7 +22,8 @@ range shows the load of the shared machine):
 * softraster: ``Scene.render()`` (numpy backend), the whole frame: vertex stage, clipping, setup,
   rasterization, depth test, interpolation, shading, the Framebuffer of four arrays.
 * llvmpipe draw: bench_gl.py's instrumented frame: buffer upload, VAO, clear, draw call to the
-  return of glFinish, plus the readback of the colour target alone.
+  return of glFinish, plus the readback of the colour target alone; "to finish": the same without
+  the colour readback (issue 12's "draw": clear, draw and glFinish, no readback).
 * llvmpipe frame: ``Scene.render(backend="gl", mode="full")``: the project's GL path as a user
   gets it, with the readback of all five targets into a Framebuffer.
 
@@ -126,8 +127,8 @@ def timed(function, repeat: int) -> dict:
     return {"wall_min": min(walls), "wall_max": max(walls), "cpu_min": min(cpus), "cpu_max": max(cpus)}
 
 
-def instrumented_gl_frame(scene) -> tuple[float, float]:
-    """(wall, CPU) seconds of one GL frame's draw as bench_gl.py times it (upload, VAO, clear, draw call to
+def instrumented_gl_frame(scene) -> tuple[float, float, float]:
+    """(wall, CPU, wall to glFinish) seconds of one GL frame's draw as bench_gl.py times it (upload, VAO, clear, draw call to
     glFinish, plus the colour target's readback), timed around the renderer's drawing function
     (``draw_passes`` where the renderer has it, else ``draw``)."""
     import softraster.gl.renderer as renderer
@@ -158,7 +159,8 @@ def instrumented_gl_frame(scene) -> tuple[float, float]:
     finally:
         setattr(renderer, name, original_draw)
         RenderTargets.read = original_read
-    return marks["color_read"] - marks["start"], marks["cpu_read"] - marks["cpu_start"]
+    return (marks["color_read"] - marks["start"], marks["cpu_read"] - marks["cpu_start"],
+            marks["finished"] - marks["start"])
 
 
 def worker(cases_json: str, repeat: int) -> int:
@@ -175,8 +177,9 @@ def worker(cases_json: str, repeat: int) -> int:
         instrumented_gl_frame(scene)  # warm-up of the instrumented path
         draws = [instrumented_gl_frame(scene) for _ in range(repeat)]
         rows.append({"case": case, "frame_min": frame["wall_min"], "frame_max": frame["wall_max"],
-                     "frame_cpu_min": frame["cpu_min"], "draw_min": min(wall for wall, _ in draws),
-                     "draw_max": max(wall for wall, _ in draws), "draw_cpu_min": min(cpu for _, cpu in draws)})
+                     "frame_cpu_min": frame["cpu_min"], "draw_min": min(d[0] for d in draws),
+                     "draw_max": max(d[0] for d in draws), "draw_cpu_min": min(d[1] for d in draws),
+                     "finish_min": min(d[2] for d in draws), "finish_max": max(d[2] for d in draws)})
     json.dump({"renderer": renderer_info()["renderer"], "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"),
                "rows": rows}, sys.stdout)
     return 0
@@ -334,6 +337,8 @@ def main(argv=None) -> int:
                    softraster_cpu_min=numpy_time["cpu_min"], softraster_cpu_max=numpy_time["cpu_max"],
                    draw_min=gl["draw_min"], draw_max=gl["draw_max"], frame_min=gl["frame_min"], frame_max=gl["frame_max"],
                    draw_cpu_min=gl["draw_cpu_min"], frame_cpu_min=gl["frame_cpu_min"],
+                   finish_min=gl["finish_min"], finish_max=gl["finish_max"],
+                   ratio_finish=numpy_time["wall_min"] / gl["finish_min"],
                    ratio_draw=numpy_time["wall_min"] / gl["draw_min"], ratio_frame=numpy_time["wall_min"] / gl["frame_min"],
                    ratio_draw_cpu=numpy_time["cpu_min"] / gl["draw_cpu_min"],
                    ratio_frame_cpu=numpy_time["cpu_min"] / gl["frame_cpu_min"])
@@ -344,14 +349,15 @@ def main(argv=None) -> int:
     print(f"# softraster vs {report['renderer']}, LP_NUM_THREADS=1, same run; ms per frame, min-max of "
           f"{arguments.repeat}; ratio = softraster min / llvmpipe min; load average before: {load}")
     head = (f"{'set':9s} {'frame':32s} {'softraster':>13s} {'draw 1T':>13s} {'ratio':>6s} "
-            f"{'GL frame 1T':>13s} {'ratio':>6s} | cpu: {'sr':>6s} {'draw':>6s} {'ratio':>6s} {'frame':>6s} {'ratio':>6s}")
+            f"{'GL frame 1T':>13s} {'ratio':>6s} {'to finish':>13s} {'ratio':>6s} | cpu: {'sr':>6s} {'draw':>6s} {'ratio':>6s} {'frame':>6s} {'ratio':>6s}")
     print(head)
     print("-" * len(head))
     for row in rows:
         print(f"{row['set']:9s} {case_name(row['case']):32s} "
               f"{row['softraster_min'] * 1e3:6.1f}-{row['softraster_max'] * 1e3:6.1f} "
               f"{row['draw_min'] * 1e3:6.1f}-{row['draw_max'] * 1e3:6.1f} {row['ratio_draw']:6.2f} "
-              f"{row['frame_min'] * 1e3:6.1f}-{row['frame_max'] * 1e3:6.1f} {row['ratio_frame']:6.2f} |      "
+              f"{row['frame_min'] * 1e3:6.1f}-{row['frame_max'] * 1e3:6.1f} {row['ratio_frame']:6.2f} "
+              f"{row['finish_min'] * 1e3:6.1f}-{row['finish_max'] * 1e3:6.1f} {row['ratio_finish']:6.2f} |      "
               f"{row['softraster_cpu_min'] * 1e3:6.1f} {row['draw_cpu_min'] * 1e3:6.1f} {row['ratio_draw_cpu']:6.2f} "
               f"{row['frame_cpu_min'] * 1e3:6.1f} {row['ratio_frame_cpu']:6.2f}")
     memory_rows: list = []
