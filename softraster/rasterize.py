@@ -35,7 +35,9 @@ Vectorisation, two paths (issue 12), with the same output:
   :data:`BLOCK_SAMPLES` box samples.
 
 Memory: about 2 bytes per dense sample and 32 per covered pixel of a block (the chunk), a few
-int64 per span row, plus about 100 bytes per triangle (the edge functions at the box corners).
+int64 per span row, plus about 290 bytes per triangle (boxes, the sort of the dense tiles, gathered
+corners, edge functions; measured with tracemalloc on the icosphere of 327,680 and of 1.3 M
+triangles: 93 and 353 MiB in all).
 Blocks of fewer than :data:`JOIN_BELOW` fragments are joined before they are handed on (at most
 twice that many fragments held).
 """
