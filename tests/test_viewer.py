@@ -306,9 +306,10 @@ def check_session_renders_compare_like_softraster_compare():
         assert session.wait_settled(60)
         assert not session.numpy.reduced and session.numpy.framebuffer.size == state.scene.size
         assert session.renders["numpy_reduced"] >= 1
-        for fov in np.linspace(30.0, 50.0, 8):  # many changes at once: the last one is shown
+        for index, fov in enumerate(np.linspace(30.0, 50.0, 24)):  # many changes: the last one is shown
             state.set_camera(fov_y=float(fov))
-            session.update()
+            session.update(interacting=index % 3 == 0)  # results of older states arrive after newer requests
+            time.sleep(0.01 * (index % 4))
         assert session.wait_settled(60)
         assert session.numpy.revision == session.gl.revision == state.revision
         assert np.array_equal(session.numpy.framebuffer.color, state.scene.render().color)

@@ -425,7 +425,7 @@ class ViewerApp:
             fb = result.framebuffer
             fw, fh = fb.size
             column, row = min(fw - 1, pixel[0] * fw // width), min(fh - 1, pixel[1] * fh // height)
-            scene = self.session.scenes.get(result.revision, (self.state.scene,))[0]
+            scene = result.scene
             values[name] = pixel_values(fb, column, row, scene.camera.near, scene.camera.far,
                                         getattr(scene, "depth_mode", "standard"))
             values[name]["revision"] = result.revision
@@ -594,7 +594,7 @@ class ViewerApp:
 
 def write_state(session: ViewerSession, path: str) -> dict:
     """Write the ``--state-out`` JSON of the settled session (analysis.state_document)."""
-    scene = session.scenes[session.difference.revision][0]
+    scene = session.difference.scene
     document = state_document(scene, session.difference.comparison)
     with atomic_write(path, "w") as stream:
         stream.write(json.dumps(document, indent=2) + "\n")
@@ -606,7 +606,7 @@ def write_view(session: ViewerSession, folder: str, scene_file: bool) -> None:
     at the framebuffer's size; with ``scene_file`` also scene.toml and state.json."""
     if not session.settled() or session.errors():
         raise ViewerError("the view is not fully rendered (or a render failed): nothing saved")
-    scene = session.scenes[session.numpy.revision][0]
+    scene = session.numpy.scene
     folder = make_folder(folder)
     text = scene_toml(scene) if scene_file else None  # before any file: a bad scene writes nothing
     save_png(session.gl.framebuffer.color, os.path.join(folder, "gl.png"))

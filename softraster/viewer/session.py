@@ -37,16 +37,36 @@ def gl_thread() -> LatestWorker:
     return _GL_THREAD
 
 
+@dataclass(frozen=True, eq=False)
+class Request:
+    """What a worker was asked to render: the state ``revision`` and its ``scene``, GL input
+    ``mode`` and comparison ``tolerances``, and whether the render is ``reduced``. Travels with
+    the job and comes back with its result, so that a result always knows its own scene."""
+
+    revision: int
+    scene: Any
+    mode: str
+    tolerances: Any = None
+    reduced: bool = False
+
+
 @dataclass(frozen=True)
 class PanelResult:
     """A render shown in a panel: the state ``revision`` it was made for, the Framebuffer (None
-    with an ``error`` message), whether it is ``reduced`` and the ``seconds`` it took."""
+    with an ``error`` message), whether it is ``reduced``, the ``seconds`` it took, and the
+    :class:`Request` (scene, mode, tolerances) it was made from."""
 
     revision: int
     framebuffer: Any
     reduced: bool
     seconds: float
     error: str | None = None
+    request: Any = None
+
+    @property
+    def scene(self):
+        """The Scene rendered (at the full size of the state, also for a reduced render)."""
+        return self.request.scene
 
 
 @dataclass(frozen=True)
@@ -61,6 +81,11 @@ class ComparisonResult:
     numbers: dict | None
     seconds: float
     error: str | None = None
+    request: Any = None
+
+    @property
+    def scene(self):
+        return self.request.scene
 
 
 @dataclass(frozen=True)
@@ -92,8 +117,7 @@ def _warm_up() -> None:
 
 class ViewerSession:
     """The renders of a :class:`ViewerState`: ``gl``, ``numpy`` and ``difference`` (the newest
-    result of each, None before the first) and, per revision, the (scene, mode, tolerances) each
-    was made from (``scenes``)."""
+    result of each, None before the first; each knows the scene it was made from)."""
 
     def __init__(self, state: ViewerState, reduced_factor: int = REDUCED_FACTOR):
         self.state = state
@@ -103,7 +127,6 @@ class ViewerSession:
         self.numpy: PanelResult | None = None
         self.difference: ComparisonResult | None = None
         self.explanation: Explanation | None = None
-        self.scenes: dict[int, Any] = {}  # revision -> (scene, mode) of the renders requested
         self._requested = {"gl": None, "numpy": None, "compare": None, "explain": None}
         self.renders = {"gl": 0, "numpy": 0, "numpy_reduced": 0, "compare": 0}
         self.workers["compare"].submit(None, _warm_up)  # scikit-image's import, before the first comparison
@@ -115,40 +138,45 @@ class ViewerSession:
         of the panels that changed ("gl", "numpy", "difference")."""
         revision = self.state.revision
         scene, mode = self.state.scene, self.state.mode
-        self.scenes[revision] = (scene, mode, self.state.tolerances)
         if self._requested["gl"] != revision:
             self._requested["gl"] = revision
-            self.workers["gl"].submit(revision, lambda: gl_thread().call(lambda: scene.render(backend="gl", mode=mode)))
+            request = Request(revision, scene, mode, self.state.tolerances)
+            self.workers["gl"].submit(request, lambda: gl_thread().call(lambda: scene.render(backend="gl", mode=mode)))
         wanted = (revision, bool(interacting))
         current = self._requested["numpy"]
         if current is None or current[0] != revision or (current[1] and not interacting):
             self._requested["numpy"] = wanted
+            request = Request(revision, scene, mode, self.state.tolerances, bool(interacting))
             if interacting:
                 small = scene.replace(size=reduced_size(scene.size, self.reduced_factor))
-                self.workers["numpy"].submit(wanted, small.render)
+                self.workers["numpy"].submit(request, small.render)
             else:
-                self.workers["numpy"].submit(wanted, scene.render)
+                self.workers["numpy"].submit(request, scene.render)
         changed = set()
         for result in self.workers["gl"].poll():
-            self.gl = PanelResult(result.key, result.value, False, result.seconds, result.error)
+            request = result.key
+            self.gl = PanelResult(request.revision, result.value, False, result.seconds, result.error, request)
             self.renders["gl"] += 1
             changed.add("gl")
         for result in self.workers["numpy"].poll():
-            rev, reduced = result.key
+            request = result.key
+            rev, reduced = request.revision, request.reduced
             if self.numpy is not None and not self.numpy.reduced and self.numpy.revision == rev and reduced:
                 continue  # a late reduced render never replaces the full one of the same state
-            self.numpy = PanelResult(rev, result.value, reduced, result.seconds, result.error)
+            self.numpy = PanelResult(rev, result.value, reduced, result.seconds, result.error, request)
             self.renders["numpy_reduced" if reduced else "numpy"] += 1
             changed.add("numpy")
         for result in self.workers["compare"].poll():
             if result.key is None:
                 continue  # the warm-up
+            request = result.key
             if result.error is not None:
-                self.difference = ComparisonResult(result.key, None, None, 0.0, None, result.seconds, result.error)
+                self.difference = ComparisonResult(request.revision, None, None, 0.0, None, result.seconds,
+                                                   result.error, request)
             else:
                 comparison, heat, scale = result.value
-                self.difference = ComparisonResult(result.key, comparison, heat, scale,
-                                                   comparison_numbers(comparison), result.seconds)
+                self.difference = ComparisonResult(request.revision, comparison, heat, scale,
+                                                   comparison_numbers(comparison), result.seconds, None, request)
             self.renders["compare"] += 1
             changed.add("difference")
         for result in self.workers["explain"].poll():
@@ -157,7 +185,6 @@ class ViewerSession:
             self.explanation = Explanation(revision, pixel, report, text, result.seconds, result.error)
             changed.add("explanation")
         self._request_comparison()
-        self._forget_old_scenes()
         return changed
 
     def explain(self, pixel) -> None:
@@ -178,15 +205,11 @@ class ViewerSession:
             return
         if self._requested["compare"] == gl.revision or gl.error or numpy.error:
             return
-        scene, mode, tolerances = self.scenes[gl.revision]
+        request = gl.request
         self._requested["compare"] = gl.revision
         gl_fb, numpy_fb = gl.framebuffer, numpy.framebuffer
-        self.workers["compare"].submit(gl.revision, lambda: compare_panels(scene, mode, numpy_fb, gl_fb, tolerances))
-
-    def _forget_old_scenes(self) -> None:
-        keep = {self.state.revision, *(p.revision for p in (self.gl, self.numpy, self.difference) if p is not None)}
-        for revision in [r for r in self.scenes if r not in keep]:
-            del self.scenes[revision]
+        self.workers["compare"].submit(request, lambda: compare_panels(request.scene, request.mode, numpy_fb, gl_fb,
+                                                                       request.tolerances))
 
     # -- questions ----------------------------------------------------------------------------------
 
