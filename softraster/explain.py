@@ -21,11 +21,13 @@ import numpy as np
 from .camera import Camera
 from .clipping import clip_triangles, outcodes, planes_to_clip
 from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, validate_size, viewport_transform
-from .depth import encode, linearize
+from .depth import encode, linearize, linearize_reversed
+from .depth_test import depth_setup, stored_as_depth, stored_depth, stored_value, wins_depth_test
 from .errors import ParameterError
 from .image_io import to_unorm8
 from .lighting_shaders import resolve_lighting
 from .mesh import Mesh
+from .objects import Object, as_objects, combine
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds
 from .reference.clipping import PLANE_NAMES, clip_triangle
 from .reference.depth_test import depths
@@ -57,22 +59,29 @@ def parse_pixel(text) -> tuple[int, int]:
     return x, y
 
 
-def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material) -> dict:
-    """The render arguments of a Scene (with any argument given here overriding it) or of a Mesh."""
+def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material,
+                      depth_format=None, depth_mode=None) -> dict:
+    """The render arguments of a Scene (with any argument given here overriding it), of a Mesh
+    or of a list of softraster Objects (several meshes, each with its model, material, cull)."""
     from .scene import Scene
 
+    defaults = dict(camera=Camera(), size=(512, 512), shading="depth", model=None, cull="none",
+                    background=(0.0, 0.0, 0.0, 1.0), light=None, material=None, depth_format="float32",
+                    depth_mode="standard")
     if isinstance(scene_or_mesh, Scene):
         scene = scene_or_mesh
-        arguments = dict(mesh=scene.mesh, camera=scene.camera, size=scene.size, shading=scene.shading,
-                         model=scene.model, cull=scene.cull, background=scene.background,
-                         light=list(scene.lights), material=scene.material)
-    elif isinstance(scene_or_mesh, Mesh):
-        arguments = dict(mesh=scene_or_mesh, camera=Camera(), size=(512, 512), shading="depth", model=None,
-                         cull="none", background=(0.0, 0.0, 0.0, 1.0), light=None, material=None)
+        arguments = dict(mesh=scene.mesh if scene.objects is None else list(scene.objects), camera=scene.camera,
+                         size=scene.size, shading=scene.shading, model=scene.model if scene.objects is None else None,
+                         cull=scene.cull if scene.objects is None else "none", background=scene.background,
+                         light=list(scene.lights), material=scene.material if scene.objects is None else None,
+                         depth_format=scene.depth_format, depth_mode=scene.depth_mode)
+    elif isinstance(scene_or_mesh, Mesh) or as_objects(scene_or_mesh) is not None:
+        arguments = dict(mesh=scene_or_mesh, **defaults)
     else:
-        raise ParameterError("scene", "a softraster Scene or Mesh", type(scene_or_mesh).__name__)
+        raise ParameterError("scene", "a softraster Scene, Mesh or list of Objects", type(scene_or_mesh).__name__)
     for key, value in (("camera", camera), ("size", size), ("shading", shading), ("model", model), ("cull", cull),
-                       ("background", background), ("light", light), ("material", material)):
+                       ("background", background), ("light", light), ("material", material),
+                       ("depth_format", depth_format), ("depth_mode", depth_mode)):
         if value is not None:
             arguments[key] = value
     if not isinstance(arguments["camera"], Camera):
@@ -82,7 +91,8 @@ def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, backgro
     if arguments["shading"] not in SHADINGS:
         raise ParameterError("shading", f"one of {', '.join(SHADINGS)} (the ones explain knows)", arguments["shading"])
     validate_cull(arguments["cull"])
-    if arguments["model"] is None:
+    arguments["setup"] = depth_setup(arguments["depth_format"], arguments["depth_mode"])
+    if arguments["model"] is None and as_objects(arguments["mesh"]) is None:
         arguments["model"] = model_matrix()
     return arguments
 
@@ -118,23 +128,25 @@ def _plane_names(code: int) -> list[str]:
 # --------------------------------------------------------------------------- candidates (vectorised)
 
 
-def find_candidates(clip: np.ndarray, faces: np.ndarray, size, column: int, row: int, viewport_fma: bool) -> np.ndarray:
+def find_candidates(clip: np.ndarray, faces: np.ndarray, size, column: int, row: int, viewport_fma: bool,
+                    clip_range: str = "negative_one_to_one") -> np.ndarray:
     """The faces (ascending, int64) with a triangle (or clipped piece) of non-zero area whose
     pixel box holds window pixel (column, row): the engine's clipper and setup on every face,
     no culling (culled candidates are reported as culled)."""
-    triangles = setup_triangles(clip_triangles(clip, faces), size, "none", viewport_fma)
+    triangles = setup_triangles(clip_triangles(clip, faces, clip_range), size, "none", viewport_fma, clip_range)
     if triangles.face.size == 0:
         return np.zeros(0, np.int64)
     return np.unique(triangles.face[_box_holds(pixel_bounds(triangles.fixed, size), column, row)])
 
 
-def faces_clipped_away(clip: np.ndarray, faces: np.ndarray, size, column: int, row: int, viewport_fma: bool) -> list:
+def faces_clipped_away(clip: np.ndarray, faces: np.ndarray, size, column: int, row: int, viewport_fma: bool,
+                       clip_range: str = "negative_one_to_one") -> list:
     """Faces outside some plane whose whole triangle, projected without clipping (possible when
     every corner has w > 0), would cover the pixel centre: what clipping took from this pixel."""
     clip = np.asarray(clip, np.float32)
     with np.errstate(invalid="ignore", over="ignore"):
         finite = np.isfinite(clip).all(axis=1)
-        codes = np.where(finite, outcodes(clip), 0)
+        codes = np.where(finite, outcodes(clip, clip_range), 0)
     face_codes = codes[faces]
     outside = planes_to_clip(face_codes) != 0
     positive = (clip[faces, 3] > 0).all(axis=1) & finite[faces].all(axis=1)
@@ -142,7 +154,7 @@ def faces_clipped_away(clip: np.ndarray, faces: np.ndarray, size, column: int, r
     if selected.size == 0:
         return []
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        window = viewport_transform(clip[faces[selected]], size, fused=viewport_fma)  # (S, 3, 3)
+        window = viewport_transform(clip[faces[selected]], size, fused=viewport_fma, clip_range=clip_range)  # (S, 3, 3)
     usable = usable_corners(window).all(axis=1)
     fixed = snap(np.where(usable[:, None, None], window[..., :2], np.float32(0)))
     area = signed_area(fixed)
@@ -188,11 +200,42 @@ def _decision(edge_list: list[dict]) -> str:
     return "covered: E0, E1, E2 > 0"
 
 
-def _candidate(face: int, clip: np.ndarray, mesh: Mesh, size, cull: str, viewport_fma: bool, column: int, row: int):
-    """Clip, set up and edge-test one face at the pixel with the reference stages.
-    Returns (report dict, clipped, [(piece index, Triangle)], [(piece, Triangle, depth)] covering)."""
-    clipped = clip_triangle(clip[mesh.faces[face]])
-    pieces = [setup_triangle(face, piece, clipped.status == "clipped", size, cull, viewport_fma)
+class _Frame:
+    """What the derivation of one pixel needs of the frame: the objects (one for a single mesh)
+    with their faces concatenated in draw order, their vertex stage outputs, the depth set-up."""
+
+    def __init__(self, args: dict, lights, material):
+        self.setup = args["setup"]
+        objects = as_objects(args["mesh"])
+        self.several = objects is not None
+        if not self.several:
+            if not isinstance(args["mesh"], Mesh):
+                raise ParameterError("mesh", "a softraster.Mesh (see sr.load_mesh)", type(args["mesh"]).__name__)
+            objects = (Object(args["mesh"], args["model"], material, args["cull"]),)
+        self.objects = objects
+        self.combined = combine(objects)
+        self.parts = [transform_vertices(o.mesh, args["camera"], args["size"], o.model, self.setup.mode)
+                      for o in objects]                                   # stage 1, every vertex
+        self.clip = np.concatenate([part.clip for part in self.parts])
+        self.faces = self.combined.faces
+        self.cull = args["cull"]
+        self.scenes = [Lighting(o.mesh, self.parts[k], args["camera"], lights, o.material) for k, o in enumerate(objects)]
+
+    def face_cull(self, face: int) -> str:
+        return str(self.combined.cull[face]) if self.several else self.cull
+
+    def local(self, face: int) -> tuple[int, int]:
+        """(object index, face index within the object) of a face in draw order."""
+        owner = int(self.combined.object_of(np.int64(face)))
+        return owner, face - int(self.combined.face_offset[owner])
+
+
+def _candidate(face: int, frame: _Frame, size, viewport_fma: bool, column: int, row: int):
+    """Clip, set up and edge-test one face (index in draw order) at the pixel with the reference
+    stages. Returns (report dict, clipped, [Triangle], [(piece, Triangle, depth)] covering)."""
+    clip_range, cull = frame.setup.clip_range, frame.face_cull(face)
+    clipped = clip_triangle(frame.clip[frame.faces[face]], clip_range)
+    pieces = [setup_triangle(face, piece, clipped.status == "clipped", size, cull, viewport_fma, clip_range)
               for piece in clipped.pieces]
     piece_reports, covering = [], []
     for index, triangle in enumerate(pieces):
@@ -215,28 +258,38 @@ def _candidate(face: int, clip: np.ndarray, mesh: Mesh, size, cull: str, viewpor
                 entry["depth"] = _floats(depth)
                 covering.append((index, triangle, depth))
         piece_reports.append(entry)
-    report = {"face": face, "clip_status": clipped.status, "pieces": piece_reports, "covers": bool(covering),
+    owner, local = frame.local(face)
+    report = {"face": local, "object": owner, "draw_face": face, "clip_status": clipped.status, "cull": cull,
+              "pieces": piece_reports, "covers": bool(covering),
               "culled": any(p["dropped"] == "culled" and "but culled" in p.get("decision", "") for p in piece_reports)}
     if covering:
         report["depth"] = _floats(covering[0][2])
     return report, clipped, pieces, covering
 
 
+def _stored_text(value, setup) -> str:
+    return repr(float(value)) if setup.bits is None else f"code {int(value)}"
+
+
 # --------------------------------------------------------------------------- the explanation
 
 
 def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, model=None, cull=None,
-                  background=None, light=None, material=None, gl: bool = False) -> dict:
+                  background=None, light=None, material=None, gl: bool = False, depth_format=None,
+                  depth_mode=None) -> dict:
     """Explain pixel (x, y) = (column, row from the top), as ``fb.color[y, x]`` of the render
-    of a Scene (``scene_or_mesh``; the other arguments override its values) or of a Mesh with
-    :func:`softraster.render`'s arguments. ``gl``: also render with OpenGL and compare there.
+    of a Scene (``scene_or_mesh``; the other arguments override its values), of a Mesh or of a
+    list of softraster Objects, with :func:`softraster.render`'s arguments. ``gl``: also render
+    with OpenGL and compare there.
 
     Returns a dict with the keys of docs/explain.md: pixel, window_pixel, size, shading, cull,
-    triangle_id, depth, color, color_8bit, bary, reason, candidates, depth_test, vertices,
-    clipping, culling, edges, barycentrics, depth_codes, lighting, (gl).
+    depth_format, depth_mode, triangle_id, object_id, depth, depth_code, color, color_8bit, bary,
+    reason, candidates, depth_test, vertices, clipping, culling, edges, barycentrics, depth_codes,
+    lighting, (gl).
     """
-    args = _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material)
-    mesh, camera, size, shading, cull = args["mesh"], args["camera"], args["size"], args["shading"], args["cull"]
+    args = _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material,
+                             depth_format, depth_mode)
+    camera, size, shading, cull, setup = args["camera"], args["size"], args["shading"], args["cull"], args["setup"]
     width, height = size
     x, y = parse_pixel(pixel)
     if not (0 <= x < width and 0 <= y < height):
@@ -247,55 +300,69 @@ def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, mo
     background_rgba = background_color(args["background"])
     lights, material = resolve_lighting(args["light"], args["material"])
     viewport_fma = not uses_geometry_stage(shading)
-    vertices = transform_vertices(mesh, camera, size, args["model"])  # stage 1, every vertex
-    clip = vertices.clip
+    frame = _Frame(args, lights, material)
 
     report = {"format": FORMAT_VERSION, "pixel": [x, y], "window_pixel": [column, row], "size": [width, height],
-              "shading": shading, "cull": cull, "pixel_centre": [column + PIXEL_CENTER, row + PIXEL_CENTER],
+              "shading": shading, "cull": cull, "depth_format": setup.format, "depth_mode": setup.mode,
+              "objects": len(frame.objects),
+              "pixel_centre": [column + PIXEL_CENTER, row + PIXEL_CENTER],
               "pixel_centre_fixed": [column << SUBPIXEL_BITS, row << SUBPIXEL_BITS]}
 
     # candidates, then each explained with the reference stages
-    candidates = find_candidates(clip, mesh.faces, size, column, row, viewport_fma)
+    candidates = find_candidates(frame.clip, frame.faces, size, column, row, viewport_fma, setup.clip_range)
     candidate_reports, fragments, triangles_of = [], [], {}
     for face in candidates.tolist():
-        entry, clipped, pieces, covering = _candidate(face, clip, mesh, size, cull, viewport_fma, column, row)
+        entry, clipped, pieces, covering = _candidate(face, frame, size, viewport_fma, column, row)
         candidate_reports.append(entry)
         triangles_of[face] = (clipped, pieces)
         fragments += [(face, index, triangle, depth) for index, triangle, depth in covering]
     report["candidates"] = candidate_reports
 
-    # the depth test, in draw order (face order, then piece order)
-    from .depth_test import stored_depth, wins_depth_test
-
-    held_depth, held_index, held = np.float32(1.0), -1, None
+    # the depth test, in draw order (face order, then piece order), on the values the buffer stores
+    clear = stored_value(np.array([setup.clear_depth], np.float32), setup)[0]
+    held_stored, held_index, held, held_depth = clear, -1, None, None
+    less = setup.function == "less"
     tests = []
     for draw, (face, piece, triangle, depth) in enumerate(fragments):
-        passes = bool(wins_depth_test(depth, draw, held_depth, held_index)[0])
-        tie = bool(stored_depth(depth) == held_depth)
-        tests.append({"face": face, "piece": piece, "depth": _floats(depth), "depth_bits": _bits32(depth),
-                      "against": None if held is None else {"face": held[0], "piece": held[1]},
-                      "against_depth": _floats(held_depth), "passes": passes, "tie": tie,
-                      "why": ("NaN depth fails GL_LESS" if np.isnan(depth) else
-                              f"{float(depth)!r} < {float(held_depth)!r}" if passes else
-                              ("equal depth: the earlier triangle keeps the pixel" if tie and held is not None else
-                               "depth 1.0 is not < the cleared 1.0" if tie else f"{float(depth)!r} >= {float(held_depth)!r}"))})
+        stored = stored_value(np.atleast_1d(depth), setup)[0]
+        passes = bool(wins_depth_test(depth, draw, held_stored, held_index, setup)[0])
+        tie = bool(stored == held_stored) and not np.isnan(depth)
+        owner, local = frame.local(face)
+        if np.isnan(depth):
+            why = "NaN depth fails the depth test"
+        elif passes:
+            why = f"{_stored_text(stored, setup)} {'<' if less else '>'} {_stored_text(held_stored, setup)}"
+        elif tie and held is not None:
+            why = "equal stored depth: the earlier triangle keeps the pixel"
+        elif tie:
+            why = f"the clear value {_stored_text(clear, setup)} is not {'<' if less else '>'} itself"
+        else:
+            why = f"{_stored_text(stored, setup)} {'>=' if less else '<='} {_stored_text(held_stored, setup)}"
+        tests.append({"face": local, "object": owner, "piece": piece, "depth": _floats(depth), "depth_bits": _bits32(depth),
+                      "stored": _floats(stored) if setup.bits is None else int(stored),
+                      "against": None if held is None else {"face": frame.local(held[0])[1], "object": frame.local(held[0])[0],
+                                                            "piece": held[1]},
+                      "against_stored": _floats(held_stored) if setup.bits is None else int(held_stored),
+                      "against_depth": _floats(stored_as_depth(np.atleast_1d(held_stored), setup)[0]),
+                      "passes": passes, "tie": tie, "why": why})
         if passes:
-            held_depth, held_index, held = stored_depth(depth), draw, (face, piece, triangle)
+            held_stored, held_index, held, held_depth = stored, draw, (face, piece, triangle), stored_depth(depth)
     report["depth_test"] = tests
 
     if held is None:
-        report.update(_empty_pixel(report, candidate_reports, fragments, clip, mesh, size, column, row, viewport_fma,
+        report.update(_empty_pixel(report, candidate_reports, fragments, frame, size, column, row, viewport_fma,
                                    background_rgba))
     else:
-        report.update(_winner(held, held_depth, triangles_of, mesh, camera, size, args["model"], vertices, shading,
-                              lights, material, column, row))
+        report.update(_winner(held, held_depth, held_stored, triangles_of, frame, camera, size, shading, column, row))
     if gl:
         report["gl"] = _gl_pixel(args, x, y, report)
     return report
 
 
-def _empty_pixel(report, candidate_reports, fragments, clip, mesh, size, column, row, viewport_fma, background) -> dict:
-    away = faces_clipped_away(clip, mesh.faces, size, column, row, viewport_fma)
+def _empty_pixel(report, candidate_reports, fragments, frame: _Frame, size, column, row, viewport_fma, background) -> dict:
+    away = faces_clipped_away(frame.clip, frame.faces, size, column, row, viewport_fma, frame.setup.clip_range)
+    for item in away:                                                # faces as the framebuffer numbers them
+        item["object"], item["face"] = frame.local(item["face"])
     culled = [c["face"] for c in candidate_reports if c["culled"]]
     if fragments:
         reason = "every fragment failed the depth test"
@@ -307,19 +374,27 @@ def _empty_pixel(report, candidate_reports, fragments, clip, mesh, size, column,
         reason = "outside the edges of every candidate triangle"
     else:
         reason = "no triangle's box holds the pixel centre"
-    return {"triangle_id": -1, "depth": 1.0, "color": _floats(background), "color_8bit": to_unorm8(background).tolist(),
+    setup = frame.setup
+    return {"triangle_id": -1, "object_id": -1, "depth": float(setup.clear_depth),
+            "depth_code": None if setup.bits is None else (0 if setup.reversed else setup.top_code),
+            "color": _floats(background), "color_8bit": to_unorm8(background).tolist(),
             "bary": [0.0, 0.0, 0.0], "reason": reason, "vertices": None,
             "clipping": {"clipped_away": away} if away else None, "culling": None, "edges": None,
             "barycentrics": None, "depth_codes": None, "lighting": None}
 
 
-def _winner(held, depth, triangles_of, mesh, camera, size, model, vertices, shading, lights, material, column, row) -> dict:
-    face, piece, triangle = held
-    clipped, pieces = triangles_of[face]
-    ids = mesh.faces[face]
-    coords = vertex_coordinates(mesh, camera, size, model, ids, vertices)
+def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shading, column, row) -> dict:
+    """The winner's derivation. depth: its fragment depth (gl_FragCoord.z, what shaders read);
+    stored: what the buffer holds (the float32 depth, or the unorm code)."""
+    draw_face, piece, triangle = held
+    clipped, pieces = triangles_of[draw_face]
+    owner, face = frame.local(draw_face)
+    setup, obj, scene = frame.setup, frame.objects[owner], frame.scenes[owner]
+    ids = obj.mesh.faces[face]
+    coords = vertex_coordinates(obj.mesh, camera, size, obj.model, ids, frame.parts[owner])
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        window = viewport_transform(coords["clip"], size, fused=not uses_geometry_stage(shading))
+        window = viewport_transform(coords["clip"], size, fused=not uses_geometry_stage(shading),
+                                    clip_range=setup.clip_range)
     usable = usable_corners(window)
     fixed = snap(np.where(usable[:, None], window[:, :2], np.float32(0)))
     vertex_report = {"ids": ids.tolist(), **{k: _nested(v) for k, v in coords.items()},
@@ -364,20 +439,25 @@ def _winner(held, depth, triangles_of, mesh, camera, size, model, vertices, shad
          + f" = {float(bary['face'][v])!r}" for v in range(3)],
     }
     plane = triangle.plane
+    z_eye = (linearize(np.float64(depth), camera.near, camera.far) if not setup.reversed else
+             linearize_reversed(np.float64(depth), camera.near, camera.far, infinite=setup.infinite))
+    buffer_depth = stored_as_depth(np.atleast_1d(stored), setup)[0]      # what fb.depth holds
     depth_codes = {
         "plane": _floats(plane), "formula": f"z = fma(dzdy, j, fma(dzdx, i, a0)) = fma({float(plane[2])!r}, {row}, "
                                              f"fma({float(plane[1])!r}, {column}, {float(plane[0])!r})) = {float(depth)!r}",
         "window_depth": _floats(depth), "float32_bits": _bits32(depth),
-        "z_eye": _floats(linearize(np.float64(depth), camera.near, camera.far)),
-        "z_prime": _floats(linearize(np.float64(depth), camera.near, camera.far) / camera.far),
+        "buffer": {"format": setup.format, "mode": setup.mode, "test": setup.function,
+                   "stored": _floats(stored) if setup.bits is None else int(stored), "depth": _floats(buffer_depth)},
+        "z_eye": _floats(z_eye), "z_prime": _floats(z_eye / camera.far),
         "unorm16": int(encode(np.float64(depth), "unorm16")), "unorm24": int(encode(np.float64(depth), "unorm24")),
         "unorm24_float32_arithmetic": int(encode(np.float64(depth), "unorm24", "float32")),
         "float32": _bits32(encode(np.float64(depth), "float32")),
     }
-    scene = Lighting(mesh, vertices, camera, lights, material)
     color = shade(shading, face, bary["face"], depth, scene)
     lighting = _lighting(shading, face, bary["face"], depth, scene, color)
-    return {"triangle_id": face, "depth": _floats(depth), "color": _floats(color), "color_8bit": to_unorm8(color).tolist(),
+    return {"triangle_id": face, "object_id": owner, "depth": _floats(buffer_depth),
+            "depth_code": None if setup.bits is None else int(stored),
+            "color": _floats(color), "color_8bit": to_unorm8(color).tolist(),
             "bary": _floats(bary["face"].astype(np.float32)), "reason": "covered", "vertices": vertex_report,
             "clipping": clipping, "culling": culling, "edges": edge_list, "barycentrics": barys,
             "depth_codes": depth_codes, "lighting": lighting}
@@ -422,11 +502,13 @@ def _gl_pixel(args: dict, x: int, y: int, report: dict) -> dict:
     from .pipeline import render
 
     framebuffer = render(args["mesh"], args["camera"], args["size"], args["shading"], args["model"], args["cull"],
-                         args["background"], args["light"], args["material"], backend="gl")
+                         args["background"], args["light"], args["material"], backend="gl",
+                         depth_format=args["depth_format"], depth_mode=args["depth_mode"])
     depth, color = framebuffer.depth[y, x], framebuffer.color[y, x]
     ours_depth = np.float32(report["depth"] if report["depth"] is not None else np.nan)
     return {"renderer": framebuffer.info.get("renderer"), "triangle_id": int(framebuffer.triangle_id[y, x]),
             "depth": _floats(depth), "color": _floats(color), "color_8bit": to_unorm8(color).tolist(),
+            "object_id": int(framebuffer.object_id[y, x]) if getattr(framebuffer, "object_id", None) is not None else None,
             "same_triangle": int(framebuffer.triangle_id[y, x]) == report["triangle_id"],
             "depth_difference": _floats(np.float64(depth) - np.float64(ours_depth)),
             "color_difference": _floats(color.astype(np.float64) - np.asarray(report["color"], dtype=np.float64))}
@@ -464,12 +546,18 @@ def format_report(report: dict) -> str:
     i, j = report["window_pixel"]
     lines = [f"pixel ({x}, {y}) = fb.color[{y}, {x}]: window pixel i = {i}, j = {j} (from the bottom), "
              f"centre ({report['pixel_centre'][0]}, {report['pixel_centre'][1]}) = fixed {tuple(report['pixel_centre_fixed'])} "
-             f"in 1/256 pixel; {report['size'][0]}x{report['size'][1]}, shading {report['shading']}, cull {report['cull']}",
-             f"result: triangle_id {report['triangle_id']}, depth {report['depth']!r}, colour {_vec(report['color'])} "
+             f"in 1/256 pixel; {report['size'][0]}x{report['size'][1]}, shading {report['shading']}, cull {report['cull']}, "
+             f"depth buffer {report['depth_format']} {report['depth_mode']}"
+             + (f", {report['objects']} objects" if report["objects"] > 1 else ""),
+             f"result: triangle_id {report['triangle_id']}"
+             + (f" of object {report['object_id']}" if report["objects"] > 1 else "")
+             + f", depth {report['depth']!r}" + (f" (code {report['depth_code']})" if report["depth_code"] is not None else "")
+             + f", colour {_vec(report['color'])} "
              f"= 8-bit {tuple(report['color_8bit'])}: {report['reason']}", ""]
     lines.append(f"1. candidates (triangles whose pixel box holds the centre): {len(report['candidates'])}")
     for candidate in report["candidates"]:
-        lines.append(f"   face {candidate['face']} ({candidate['clip_status']})")
+        owner = f" of object {candidate['object']}" if report["objects"] > 1 else ""
+        lines.append(f"   face {candidate['face']}{owner} ({candidate['clip_status']}, cull {candidate['cull']})")
         for piece in candidate["pieces"]:
             lines.append(f"     piece {piece['piece']}: box {tuple(piece['box'])}, area {piece['area']}, "
                          f"{'front' if piece['front_facing'] else 'back'} facing: {piece['decision']}"
@@ -480,13 +568,17 @@ def format_report(report: dict) -> str:
                              f"({edge['dy']}) * ({px} - {edge['a'][0]}) = {edge['value']}; {edge['kind']} edge, inclusive "
                              f"{int(edge['inclusive'])}: E + inclusive {'> 0, pass' if edge['passes'] else '<= 0, FAIL'}")
     lines.append("")
-    lines.append("2. depth test (GL_LESS, draw order; the buffer starts at 1.0)")
+    lines.append(f"2. depth test ({'GL_LESS' if report['depth_mode'] == 'standard' else 'GL_GREATER'} on the stored "
+                 f"{report['depth_format']} values, draw order; the buffer starts at "
+                 f"{0.0 if report['depth_mode'] != 'standard' else 1.0})")
     if not report["depth_test"]:
         lines.append("   no fragment")
     for test in report["depth_test"]:
         against = "the cleared buffer" if test["against"] is None else f"face {test['against']['face']}"
-        lines.append(f"   face {test['face']} piece {test['piece']}: depth {test['depth']!r} ({test['depth_bits']}) against "
-                     f"{against} ({test['against_depth']!r}): {'passes' if test['passes'] else 'fails'} ({test['why']})")
+        stored = "" if report["depth_format"] == "float32" else f", code {test['stored']}"
+        lines.append(f"   face {test['face']} piece {test['piece']}: depth {test['depth']!r} ({test['depth_bits']}{stored}) "
+                     f"against {against} ({test['against_stored']!r}): {'passes' if test['passes'] else 'fails'} "
+                     f"({test['why']})")
     if report["triangle_id"] < 0:
         lines += ["", f"empty: {report['reason']}; triangle_id -1, the background colour"]
         return "\n".join(lines)
@@ -519,6 +611,9 @@ def format_report(report: dict) -> str:
     lines += [f"   {f}" for f in barys["screen_formula"] + barys["perspective_formula"] + (barys["face_formula"] or [])]
     codes = report["depth_codes"]
     lines.append(f"8. depth: {codes['formula']}")
+    buffer = codes["buffer"]
+    lines.append(f"   the {buffer['format']} buffer ({buffer['mode']}, GL_{buffer['test'].upper()}) holds {buffer['stored']!r}, "
+                 f"fb.depth = {buffer['depth']!r}")
     lines.append(f"   Z' = z_e / far = {codes['z_eye']!r} / far = {codes['z_prime']!r}; stored as unorm16 {codes['unorm16']}, "
                  f"unorm24 {codes['unorm24']} (llvmpipe's float32 product: {codes['unorm24_float32_arithmetic']}), "
                  f"float32 {codes['float32']}")

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import pathlib
 import warnings
+import zlib
 
 import numpy as np
 import pytest
@@ -22,28 +23,19 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 SCENES = REPO / "scenes"
 
 #: The keys docs/explain.md documents (with "gl" when --gl is given).
-KEYS = {"format", "pixel", "window_pixel", "size", "shading", "cull", "pixel_centre", "pixel_centre_fixed",
-        "triangle_id", "depth", "color", "color_8bit", "bary", "reason", "candidates", "depth_test", "vertices",
+KEYS = {"format", "pixel", "window_pixel", "size", "shading", "cull", "depth_format", "depth_mode", "objects",
+        "pixel_centre", "pixel_centre_fixed", "triangle_id", "object_id", "depth", "depth_code", "color", "color_8bit", "bary", "reason", "candidates", "depth_test", "vertices",
         "clipping", "culling", "edges", "barycentrics", "depth_codes", "lighting"}
-
-
-def not_yet_explained(path) -> bool:
-    """Scene files softraster.explain does not know yet (issue 14): [[object]] scenes (several
-    meshes) and depth buffers other than float32 standard; left out of the sample below until
-    explain_pixel supports them."""
-    scene = load_scene(path)
-    return scene.objects is not None or (scene.depth_format, scene.depth_mode) != ("float32", "standard")
 
 
 def scenes():
     params = []
     for path in sorted(SCENES.glob("*.toml")):
-        if not_yet_explained(path):
-            continue
         if is_figure_file(path):
             panels = load_figure(path, (40, 36)).panels
             picks = {"fig03_near": [1, 3, 4], "fig04_far": [2], "fig10_monkey_shading": [0, 1, 2],
-                     "fig11_cow_shading": [0, 2]}.get(path.stem, [0])
+                     "fig11_cow_shading": [0, 2],  # and every depth buffer of the z-fighting scenes (several objects)
+                     "zfight_decal": range(len(panels)), "zfight_planes": range(len(panels))}.get(path.stem, [0])
             params += [pytest.param(panels[i].scene, id=f"{path.stem}#{i}") for i in picks]
         else:
             params.append(pytest.param(load_scene(path).replace(size=(40, 36)), id=path.stem))
@@ -56,6 +48,11 @@ def assert_agrees(report, framebuffer, x, y):
     np.testing.assert_array_equal(np.array(report["color"], np.float32), framebuffer.color[y, x])
     np.testing.assert_array_equal(np.array(report["bary"], np.float32), framebuffer.bary[y, x])
     assert report["color_8bit"] == sr.to_unorm8(framebuffer.color[y, x]).tolist()
+    assert report["object_id"] == framebuffer.object_id[y, x]
+    if framebuffer.depth_code is None:
+        assert report["depth_code"] is None
+    else:
+        assert report["depth_code"] == framebuffer.depth_code[y, x]
 
 
 @pytest.mark.parametrize("scene", scenes())
@@ -63,7 +60,7 @@ def test_explain_agrees_with_the_framebuffer_at_random_pixels(scene):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", sr.SoftrasterWarning)
         framebuffer = scene.render()
-    rng = np.random.default_rng(abs(hash(scene.name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(scene.name.encode()))  # the same pixels on every run
     covered, empty = np.argwhere(framebuffer.coverage), np.argwhere(~framebuffer.coverage)
     picks = [covered[i] for i in rng.choice(len(covered), min(8, len(covered)), replace=False)] if len(covered) else []
     picks += [empty[i] for i in rng.choice(len(empty), min(3, len(empty)), replace=False)] if len(empty) else []
@@ -80,8 +77,10 @@ def test_explain_agrees_with_the_framebuffer_at_random_pixels(scene):
 
 
 def test_every_scene_file_is_explained():
-    assert {p.id.split("#")[0] for p in scenes()} == {path.stem for path in SCENES.glob("*.toml")
-                                                      if not not_yet_explained(path)}
+    assert {p.id.split("#")[0] for p in scenes()} == {path.stem for path in SCENES.glob("*.toml")}
+    formats = {(p.values[0].depth_format, p.values[0].depth_mode) for p in scenes()}
+    assert {("float32", "standard"), ("unorm24", "standard"), ("unorm16", "standard"), ("float32", "reversed")} <= formats
+    assert any(p.values[0].objects is not None for p in scenes())
 
 
 # --------------------------------------------------------------------------- hand-built cases
@@ -210,8 +209,41 @@ def test_depth_ties_are_reported_in_draw_order():
     report = explain_window(mesh, 5, 4)
     first, second = report["depth_test"]
     assert first["passes"] and not second["passes"] and second["tie"]
-    assert second["why"] == "equal depth: the earlier triangle keeps the pixel"
+    assert second["why"] == "equal stored depth: the earlier triangle keeps the pixel"
     assert report["triangle_id"] == 0
+
+
+def test_unorm16_codes_tie_where_float32_depths_differ():
+    """The far triangle drawn first, a nearer one 1e-5 in front of it: float32 depths differ (the
+    near one wins GL_LESS), unorm16 codes are equal (a tie: the first one keeps the pixel)."""
+    far, near = on_plane([(2.5, 2.5), (12.5, 2.5), (2.5, 12.5)], -1.0), on_plane([(2.5, 2.5), (12.5, 2.5), (2.5, 12.5)], -0.99999)
+    mesh = sr.Mesh(np.array(far + near), np.array([[0, 1, 2], [3, 4, 5]]))
+    as_float = explain_window(mesh, 5, 4)
+    assert as_float["triangle_id"] == 1 and as_float["depth_code"] is None
+    report = explain_window(mesh, 5, 4, depth_format="unorm16")
+    first, second = report["depth_test"]
+    assert first["depth"] > second["depth"] and first["stored"] == second["stored"]  # the precondition
+    assert first["stored"] == int(sr.depth.encode(first["depth"], "unorm16", "float32"))
+    assert second["tie"] and not second["passes"] and report["triangle_id"] == 0
+    assert report["depth_code"] == first["stored"] and report["depth"] == pytest.approx(first["stored"] / 65535, abs=1e-7)
+    framebuffer = sr.render(mesh, CAMERA, SIZE, "depth", depth_format="unorm16")
+    assert_agrees(report, framebuffer, 5, SIZE[1] - 1 - 4)
+
+
+def test_reversed_z_and_several_objects():
+    """depth_mode reversed (GL_GREATER, cleared to 0, near plane z >= 0) with two objects, each
+    with its own model and cull mode: ids within each object, the object's index."""
+    triangle = sr.Mesh(np.array(on_plane([(2.5, 2.5), (12.5, 2.5), (2.5, 12.5)])), np.array([[0, 1, 2]]))
+    objects = [sr.Object(triangle, sr.model_matrix(translate=(0.0, 0.0, -0.5)), cull="front"),
+               sr.Object(triangle, None, sr.Material(diffuse=0.3), cull="back")]
+    framebuffer = sr.render(objects, CAMERA, SIZE, "phong", depth_mode="reversed")
+    report = explain_pixel(objects, (5, SIZE[1] - 1 - 4), camera=CAMERA, size=SIZE, shading="phong", depth_mode="reversed")
+    assert_agrees(report, framebuffer, 5, SIZE[1] - 1 - 4)
+    # object 0 (counter-clockwise, culled by "front") would cover it too; object 1 draws it
+    assert (report["object_id"], report["triangle_id"]) == (1, 0) and report["objects"] == 2
+    assert [(c["object"], c["culled"]) for c in report["candidates"]] == [(0, True), (1, False)]
+    assert report["depth_codes"]["buffer"]["test"] == "greater"
+    assert report["depth_codes"]["z_eye"] == pytest.approx(1.0, rel=1e-6)  # linearize_reversed: the plane z = -1
 
 
 def test_every_lit_shading_has_its_terms():
