@@ -574,16 +574,19 @@ def format_report(report: dict) -> str:
     if not report["depth_test"]:
         lines.append("   no fragment")
     for test in report["depth_test"]:
-        against = "the cleared buffer" if test["against"] is None else f"face {test['against']['face']}"
+        several = report["objects"] > 1
+        against = "the cleared buffer" if test["against"] is None else (
+            f"face {test['against']['face']}" + (f" of object {test['against']['object']}" if several else ""))
         stored = "" if report["depth_format"] == "float32" else f", code {test['stored']}"
-        lines.append(f"   face {test['face']} piece {test['piece']}: depth {test['depth']!r} ({test['depth_bits']}{stored}) "
+        lines.append(f"   face {test['face']}" + (f" of object {test['object']}" if several else "") + f" piece {test['piece']}: depth {test['depth']!r} ({test['depth_bits']}{stored}) "
                      f"against {against} ({test['against_stored']!r}): {'passes' if test['passes'] else 'fails'} "
                      f"({test['why']})")
     if report["triangle_id"] < 0:
         lines += ["", f"empty: {report['reason']}; triangle_id -1, the background colour"]
         return "\n".join(lines)
     vertices = report["vertices"]
-    lines += ["", f"3. the winner, face {report['triangle_id']}: vertices {vertices['ids']}"]
+    lines += ["", f"3. the winner, face {report['triangle_id']}" + (f" of object {report['object_id']}" if report["objects"] > 1 else "")
+              + f": vertices {vertices['ids']}"]
     for name in ("object", "world", "eye", "clip", "ndc", "window"):
         lines.append(f"   {name:7s}" + "  ".join(_vec(v, 7) for v in vertices[name]))
     lines.append("   fixed  " + "  ".join(str(tuple(v)) if v else "-" for v in vertices["fixed"]))
