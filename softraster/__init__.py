@@ -26,13 +26,15 @@ from .fragments import Fragments
 from .framebuffer import Framebuffer
 from .image_io import read_png, save_arrays, save_png, to_unorm8
 from .lighting import Material, PointLight
+from . import lighting_shaders  # noqa: F401  (registers the lit shaders with softraster.shading)
 from .mesh import Mesh, load_mesh
 from .objects import Object
 from .pipeline import clip_coordinates, rasterize_clip, render
+from . import gl  # noqa: F401  (registers backend="gl" with the pipeline; moderngl is imported only when used)
 from .shading import register_shader, shading_names
 from .transforms import look_at, model_matrix, normal_matrix, orthographic, perspective
 
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "Camera", "ComparisonError", "Fragments", "Framebuffer", "GLUnavailableError", "GoldenError",

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .transforms import _finite_vector, look_at, perspective, validate_projection
+from .transforms import finite_vector, look_at, perspective, validate_projection
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,7 @@ class Camera:
 
     def __post_init__(self):
         for name in ("eye", "target", "up"):
-            object.__setattr__(self, name, tuple(float(v) for v in _finite_vector(name, getattr(self, name))))
+            object.__setattr__(self, name, tuple(float(v) for v in finite_vector(name, getattr(self, name))))
         validate_projection(self.fov_y, 1.0, self.near, self.far)
         object.__setattr__(self, "fov_y", float(self.fov_y))
         object.__setattr__(self, "near", float(self.near))

@@ -18,6 +18,7 @@ import sys
 import warnings
 
 from .errors import SoftrasterError, SoftrasterWarning
+from .version import __version__
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMANDS = ("render", "depth", "figures", "demo", "golden", "compare", "meshes", "stages", "view", "explain")
@@ -74,8 +75,6 @@ def build_parser() -> argparse.ArgumentParser:
         prog="softraster",
         description="A pure-numpy reference rasterizer that computes what OpenGL computes.",
     )
-    from . import __version__
-
     parser.add_argument("--version", action="version", version=f"softraster {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True

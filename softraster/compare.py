@@ -17,6 +17,8 @@ Scenes against OpenGL (``softraster compare``, :func:`softraster.testing.assert_
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
 import os
 from dataclasses import dataclass
@@ -313,7 +315,7 @@ def json_ready(value, max_rows: int | None = None):
 # What `softraster compare` and softraster.testing.assert_gl_parity do: render a scene with both
 # backends, measure with compare_framebuffers, check the tolerances of the input mode (with the
 # measured exceptions below), report as text or JSON, and draw the difference. Tolerance specs
-# are parsed by softraster.golden.parse_tolerances (imported where used: golden imports this module).
+# and profiles are parsed by :func:`parse_tolerances` below (softraster.golden re-exports it).
 
 #: Wider tolerances of issue 4's acceptance per (shading, mode): {tolerance key: limit (None:
 #: the bound is dropped)}, each with its measured reason. tests/test_gl_parity.py checks every
@@ -408,20 +410,120 @@ def resolve_scene_tolerances(scene, mode: str, overrides=None) -> dict:
     return resolve_tolerances(scene.shading, mode, overrides, base=scene_tolerances(scene, scene.shading, mode))
 
 
+#: Tolerance profiles for ``golden check`` (keys of compare_framebuffers' metrics; ``KEY_min`` is
+#: a floor on metric KEY, any other key a ceiling).
+#:   exact:  the default: softraster reproduces its own renders bit for bit (same coverage, same
+#:           faces, same depth, colour and barycentrics, identical 8-bit images).
+#:   full / shared: the numpy-vs-llvmpipe acceptance of issue 4 (compare.TOLERANCES), for goldens
+#:           checked with another backend or another GL driver than the one that made them, with
+#:           one change: the 8-bit floor is on unorm8_identical_fraction_excluding_ties. A colour
+#:           within 1e-4 level of a half level (compare.HALF_LEVEL_TIE: Gouraud's unlit 0.1 = 25.5
+#:           levels) rounds either way in float32; measured on a 48x40 Gouraud torus against
+#:           llvmpipe: 11 of 1920 pixels such ties, all 1 level off, unorm8_identical_fraction
+#:           0.9943 < 0.999, 1.0 without the ties. unorm8_max_level_diff <= 1 still bounds them.
+def _cross_backend(values: dict) -> dict:
+    values = dict(values)
+    if "unorm8_identical_fraction_min" in values:
+        values["unorm8_identical_fraction_excluding_ties_min"] = values.pop("unorm8_identical_fraction_min")
+    return values
+
+
+TOLERANCE_PROFILES = {
+    "exact": {
+        "coverage_mismatches": 0,
+        "triangle_id_mismatches": 0,
+        "depth_max_abs": 0.0,
+        "color_max_abs": 0.0,
+        "bary_max_abs": 0.0,
+        "unorm8_identical_fraction_min": 1.0,
+    },
+    **{name: _cross_backend(values) for name, values in TOLERANCES.items()},
+}
+DEFAULT_TOLERANCE = "exact"
+
+
+def image_framebuffer(color: np.ndarray) -> Framebuffer:
+    """Colour alone as a Framebuffer that compare_framebuffers reads as 'every pixel covered by
+    face 0': its colour metrics then cover every pixel and its coverage metrics are zero."""
+    height, width = color.shape[:2]
+    return Framebuffer(color=color, depth=np.zeros((height, width), np.float32),
+                       triangle_id=np.zeros((height, width), np.int64), bary=np.zeros((height, width, 3), np.float32))
+
+
+# --------------------------------------------------------------------------- tolerance specs (--tolerance)
+
+
+_METRIC_KEYS: tuple | None = None
+
+
+def metric_keys() -> tuple[str, ...]:
+    """The scalar metrics of compare_framebuffers, by name (what a tolerance may bound)."""
+    global _METRIC_KEYS
+    if _METRIC_KEYS is None:
+        probe = image_framebuffer(np.zeros((3, 3, 4), np.float32))
+        probe = dataclasses.replace(probe, depth_code=np.zeros((3, 3), np.uint32))  # unorm buffers' metrics too
+        metrics = compare_framebuffers(probe, probe)
+        _METRIC_KEYS = tuple(sorted(k for k, v in metrics.items()
+                                    if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))))
+    return _METRIC_KEYS
+
+
+def parse_tolerances(specs, base: dict | None = None) -> dict:
+    """Tolerances from specs such as ``["exact"]``, ``["full", "color_max_abs=1e-3"]`` or
+    ``["exact,ssim_min=0.99"]``: profile names (:data:`TOLERANCE_PROFILES`) are merged in order,
+    ``KEY=VALUE`` sets one bound (KEY a metric of compare_framebuffers, or KEY_min for a floor;
+    ``KEY=none`` drops it).
+
+    base: the bounds the specs modify (e.g. softraster.compare.tolerances_for(shading, mode));
+    None: the specs start from nothing when the first is a profile name, else from the default
+    profile. No spec: ``base``, or the default profile."""
+    if isinstance(specs, str):
+        specs = [specs]
+    items = [item.strip() for spec in (specs or []) for item in str(spec).split(",") if item.strip()]
+    if base is not None:
+        tolerances = dict(base)
+    else:
+        tolerances = {} if items and "=" not in items[0] else dict(TOLERANCE_PROFILES[DEFAULT_TOLERANCE])
+    if not items:
+        return tolerances
+    known = metric_keys()
+    for item in items:
+        if "=" not in item:
+            if item not in TOLERANCE_PROFILES:
+                raise ParameterError("tolerance", f"a profile ({', '.join(TOLERANCE_PROFILES)}) or KEY=VALUE", item)
+            tolerances.update(TOLERANCE_PROFILES[item])
+            continue
+        key, _, text = (part.strip() for part in item.partition("="))
+        metric = key[: -len("_min")] if key.endswith("_min") else key
+        if metric not in known:
+            close = difflib.get_close_matches(key, list(known) + [k + "_min" for k in known], n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; metrics: {', '.join(known)}"
+            raise ParameterError("tolerance", f"KEY=VALUE with KEY a metric or METRIC_min{hint}", item)
+        if text.lower() == "none":
+            tolerances.pop(key, None)
+            continue
+        try:
+            value = float(text)
+        except ValueError:
+            raise ParameterError(f"tolerance {key}", "a number (or none)", text) from None
+        if math.isnan(value):
+            raise ParameterError(f"tolerance {key}", "a number (or none)", text)
+        tolerances[key] = int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value
+    return tolerances
+
+
 def resolve_tolerances(shading: str, mode: str, overrides=None, base: dict | None = None) -> dict:
     """The tolerances of a numpy-vs-GL comparison: :func:`tolerances_for` (shading, mode), then
     ``overrides``, validated.
 
     overrides: None; a dict {key: limit or None} (None drops the bound); or specs as the command
     line takes them (a string or a list of strings): ``"color_max_abs=1e-3"``, ``"ssim_min=0.99"``,
-    ``"depth_max_abs=none"``, or a profile name of softraster.golden.TOLERANCE_PROFILES (``exact``,
+    ``"depth_max_abs=none"``, or a profile name of :data:`TOLERANCE_PROFILES` (``exact``,
     ``shared``, ``full``), whose bounds are added. A key is a scalar metric of
     :func:`compare_framebuffers` (a ceiling) or METRIC_min (a floor); unknown keys raise
     ParameterError naming the closest one. base: the tolerances the overrides apply to (default
     :func:`tolerances_for` (shading, mode)).
     """
-    from .golden import parse_tolerances
-
     if base is None:
         base = tolerances_for(shading, mode)
     if overrides is None:

@@ -53,14 +53,15 @@ import numpy as np
 
 from .compare import COVERAGE_MISMATCH_COLOR  # noqa: F401  (re-exported: golden users look for it here)
 from .compare import MAX_PIXELS_IN_JSON, compare_framebuffers, difference_image, heat_map, json_ready
-from .compare import TOLERANCES as PARITY_TOLERANCES
 from .compare import scene_file_scenes, summary, tolerance_failures
+from .compare import DEFAULT_TOLERANCE, TOLERANCE_PROFILES, image_framebuffer, metric_keys, parse_tolerances  # noqa: F401
 from .errors import GLUnavailableError, GoldenError, OutputError, ParameterError, SceneError, SoftrasterError
 from .errors import SoftrasterWarning
 from .figures import list_scene_files, slug
 from .framebuffer import Framebuffer
 from .image_io import ZIP_DATE_TIME, atomic_write, make_folder, npz_bytes, png_bytes, read_png, save_png, to_unorm8  # noqa: F401
 from .scene import Scene, file_digest
+from .version import __version__
 
 # heat_map, json_ready, slug, COVERAGE_MISMATCH_COLOR and MAX_PIXELS_IN_JSON are defined once, in
 # softraster.compare and softraster.figures, and importable from here too.
@@ -84,41 +85,7 @@ OUTPUT_PATTERN = re.compile(r"^[A-Za-z0-9_\-]+\.(?P<digest>[0-9a-f]{%d})\.(png|n
 TEMP_PATTERN = re.compile(r"^\.tmp-(probe-.*|.+(\.[0-9a-f]{%d}\.(png|npz)|%s))$" % (NAME_DIGITS, re.escape(MANIFEST_NAME)))
 BACKENDS = ("numpy", "gl")
 
-#: Tolerance profiles for ``golden check`` (keys of compare_framebuffers' metrics; ``KEY_min`` is
-#: a floor on metric KEY, any other key a ceiling).
-#:   exact:  the default: softraster reproduces its own renders bit for bit (same coverage, same
-#:           faces, same depth, colour and barycentrics, identical 8-bit images).
-#:   full / shared: the numpy-vs-llvmpipe acceptance of issue 4 (compare.TOLERANCES), for goldens
-#:           checked with another backend or another GL driver than the one that made them, with
-#:           one change: the 8-bit floor is on unorm8_identical_fraction_excluding_ties. A colour
-#:           within 1e-4 level of a half level (compare.HALF_LEVEL_TIE: Gouraud's unlit 0.1 = 25.5
-#:           levels) rounds either way in float32; measured on a 48x40 Gouraud torus against
-#:           llvmpipe: 11 of 1920 pixels such ties, all 1 level off, unorm8_identical_fraction
-#:           0.9943 < 0.999, 1.0 without the ties. unorm8_max_level_diff <= 1 still bounds them.
-def _cross_backend(values: dict) -> dict:
-    values = dict(values)
-    if "unorm8_identical_fraction_min" in values:
-        values["unorm8_identical_fraction_excluding_ties_min"] = values.pop("unorm8_identical_fraction_min")
-    return values
-
-
-TOLERANCE_PROFILES = {
-    "exact": {
-        "coverage_mismatches": 0,
-        "triangle_id_mismatches": 0,
-        "depth_max_abs": 0.0,
-        "color_max_abs": 0.0,
-        "bary_max_abs": 0.0,
-        "unorm8_identical_fraction_min": 1.0,
-    },
-    **{name: _cross_backend(values) for name, values in PARITY_TOLERANCES.items()},
-}
-DEFAULT_TOLERANCE = "exact"
-
-
 def _version() -> str:
-    from . import __version__
-
     return __version__
 
 
@@ -247,14 +214,6 @@ def as_comparable(item, source: str | None = None) -> Comparable:
                          type(item).__name__)
 
 
-def _image_framebuffer(color: np.ndarray) -> Framebuffer:
-    """Colour alone as a Framebuffer that compare_framebuffers reads as 'every pixel covered by
-    face 0': its colour metrics then cover every pixel and its coverage metrics are zero."""
-    height, width = color.shape[:2]
-    return Framebuffer(color=color, depth=np.zeros((height, width), np.float32),
-                       triangle_id=np.zeros((height, width), np.int64), bary=np.zeros((height, width, 3), np.float32))
-
-
 @dataclass(frozen=True)
 class Comparison:
     """What :func:`compare` measured.
@@ -323,7 +282,7 @@ def compare(reference, candidate) -> Comparison:
         if ref.channels == 3 or cand.channels == 3:
             color = np.concatenate([color[..., :3], np.ones(color.shape[:2] + (1,), np.float32)], axis=2)
         colors.append(color)
-    metrics = compare_framebuffers(_image_framebuffer(colors[0]), _image_framebuffer(colors[1]))
+    metrics = compare_framebuffers(image_framebuffer(colors[0]), image_framebuffer(colors[1]))
     difference = difference_image(colors[0], colors[1], eight_bit)  # 8-bit: whole levels, exactly
     mismatch = np.zeros((height, width), bool)
     return Comparison("image", eight_bit, ref.source, cand.source, (width, height), metrics, difference, mismatch)
@@ -347,7 +306,7 @@ def image_failures(comparison: Comparison, max_abs: float = 0.0, max_differing_f
     if fraction > max_differing_fraction:
         failures.append(f"{count} of {comparison.difference.size} pixels ({fraction:.4%}) differ by more than "
                         f"max_abs={max_abs:.6g} (allowed: {max_differing_fraction:.4%}); largest difference "
-                        f"{_levels(comparison.max_abs, comparison.eight_bit)}")
+                        f"{levels_text(comparison.max_abs, comparison.eight_bit)}")
     if ssim_min is not None:
         ssim = comparison.metrics.get("ssim")
         if ssim is None:
@@ -358,7 +317,8 @@ def image_failures(comparison: Comparison, max_abs: float = 0.0, max_differing_f
     return failures
 
 
-def _levels(value: float, eight_bit: bool) -> str:
+def levels_text(value: float, eight_bit: bool) -> str:
+    """A colour difference as text: the value and its 8-bit levels ("inf (NaN colour)" for inf)."""
     if math.isinf(value):
         return "inf (NaN colour)"
     if eight_bit:
@@ -372,68 +332,6 @@ def save_heat_map(comparison: Comparison, path, scale: float | None = None) -> f
     image, used = heat_map(comparison.difference, scale, comparison.coverage_mismatch)
     save_png(image, path)
     return used
-
-
-# --- tolerances --------------------------------------------------------------------------------
-
-
-_METRIC_KEYS: tuple | None = None
-
-
-def metric_keys() -> tuple[str, ...]:
-    """The scalar metrics of compare_framebuffers, by name (what a tolerance may bound)."""
-    global _METRIC_KEYS
-    if _METRIC_KEYS is None:
-        probe = _image_framebuffer(np.zeros((3, 3, 4), np.float32))
-        probe = dataclasses.replace(probe, depth_code=np.zeros((3, 3), np.uint32))  # unorm buffers' metrics too
-        metrics = compare_framebuffers(probe, probe)
-        _METRIC_KEYS = tuple(sorted(k for k, v in metrics.items()
-                                    if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))))
-    return _METRIC_KEYS
-
-
-def parse_tolerances(specs, base: dict | None = None) -> dict:
-    """Tolerances from specs such as ``["exact"]``, ``["full", "color_max_abs=1e-3"]`` or
-    ``["exact,ssim_min=0.99"]``: profile names (:data:`TOLERANCE_PROFILES`) are merged in order,
-    ``KEY=VALUE`` sets one bound (KEY a metric of compare_framebuffers, or KEY_min for a floor;
-    ``KEY=none`` drops it).
-
-    base: the bounds the specs modify (e.g. softraster.compare.tolerances_for(shading, mode));
-    None: the specs start from nothing when the first is a profile name, else from the default
-    profile. No spec: ``base``, or the default profile."""
-    if isinstance(specs, str):
-        specs = [specs]
-    items = [item.strip() for spec in (specs or []) for item in str(spec).split(",") if item.strip()]
-    if base is not None:
-        tolerances = dict(base)
-    else:
-        tolerances = {} if items and "=" not in items[0] else dict(TOLERANCE_PROFILES[DEFAULT_TOLERANCE])
-    if not items:
-        return tolerances
-    known = metric_keys()
-    for item in items:
-        if "=" not in item:
-            if item not in TOLERANCE_PROFILES:
-                raise ParameterError("tolerance", f"a profile ({', '.join(TOLERANCE_PROFILES)}) or KEY=VALUE", item)
-            tolerances.update(TOLERANCE_PROFILES[item])
-            continue
-        key, _, text = (part.strip() for part in item.partition("="))
-        metric = key[: -len("_min")] if key.endswith("_min") else key
-        if metric not in known:
-            close = difflib.get_close_matches(key, list(known) + [k + "_min" for k in known], n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; metrics: {', '.join(known)}"
-            raise ParameterError("tolerance", f"KEY=VALUE with KEY a metric or METRIC_min{hint}", item)
-        if text.lower() == "none":
-            tolerances.pop(key, None)
-            continue
-        try:
-            value = float(text)
-        except ValueError:
-            raise ParameterError(f"tolerance {key}", "a number (or none)", text) from None
-        if math.isnan(value):
-            raise ParameterError(f"tolerance {key}", "a number (or none)", text)
-        tolerances[key] = int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value
-    return tolerances
 
 
 # --- scenes ------------------------------------------------------------------------------------

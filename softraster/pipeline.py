@@ -25,30 +25,15 @@ from .conventions import DEPTH_CLEAR, validate_size
 from .depth_test import STANDARD, DepthSetup, depth_setup, depth_test, stored_as_depth
 from .errors import ParameterError, SoftrasterWarning, warn_dropped_nonfinite
 from .fragments import Fragments, filled_image, interpolate_fragments
+from .lighting_shaders import resolve_lighting
 from .framebuffer import Framebuffer
 from .mesh import Mesh
 from .objects import Combined, Object, as_objects, combine, split_faces
 from .rasterize import rasterize
 from .shading import ShadingContext, get_shader, uses_geometry_stage
-from .transforms import model_matrix
 from .triangle_setup import setup_triangles
+from .validate import background_color, check_camera, check_mesh_and_camera, check_object_arguments, validated_model
 from .vertex import VertexOutput, vertex_stage
-
-
-def _validated_model(model) -> np.ndarray:
-    if model is None:
-        return model_matrix()
-    matrix = np.asarray(model, dtype=np.float64)
-    if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
-        raise ParameterError("model", "a finite 4x4 matrix", getattr(matrix, "shape", model))
-    return matrix
-
-
-def _check_inputs(mesh, camera):
-    if not isinstance(mesh, Mesh):
-        raise ParameterError("mesh", "a softraster.Mesh (see sr.load_mesh)", type(mesh).__name__)
-    if not isinstance(camera, Camera):
-        raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
 
 
 def _vertex_output(mesh: Mesh, camera: Camera, size: tuple[int, int], model: np.ndarray,
@@ -63,16 +48,15 @@ def vertex_output(mesh: Mesh, camera: Camera, size, model=None, depth_mode: str 
     """Stage 1 for a mesh and camera: clip coordinates (V, 4) float32 and world varyings.
     depth_mode: "standard" uses the camera's projection, the reversed modes
     :func:`softraster.depth.perspective_reversed` (:class:`softraster.depth_test.DepthSetup`)."""
-    _check_inputs(mesh, camera)
+    check_mesh_and_camera(mesh, camera)
     setup = depth_setup("float32", depth_mode)
-    return _vertex_output(mesh, camera, validate_size(size), _validated_model(model), setup)
+    return _vertex_output(mesh, camera, validate_size(size), validated_model(model), setup)
 
 
 def objects_vertex_output(objects, camera: Camera, size, depth_mode: str = "standard") -> VertexOutput:
     """Stage 1 for several objects (:class:`softraster.objects.Object`): each object's vertices
     through its own model matrix, concatenated in draw order (V = the sum of their vertices)."""
-    if not isinstance(camera, Camera):
-        raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
+    check_camera(camera)
     setup = depth_setup("float32", depth_mode)
     size = validate_size(size)
     parts = [_vertex_output(o.mesh, camera, size, o.model, setup) for o in objects]
@@ -140,18 +124,6 @@ def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
     return fragments, stats
 
 
-def _background(background) -> np.ndarray:
-    try:
-        color = np.asarray(background, dtype=np.float32).reshape(-1)
-    except (TypeError, ValueError):
-        color = np.zeros(0)
-    if color.shape == (3,):
-        color = np.append(color, np.float32(1.0))
-    if color.shape != (4,) or not np.all(np.isfinite(color)):
-        raise ParameterError("background", "an RGB or RGBA colour of finite numbers", background)
-    return color
-
-
 def framebuffer_from_fragments(fragments: Fragments, shade, background, info=None,
                                shade_name: str = "shade", depth_code=None, depth_format: str = "float32",
                                depth_mode: str = "standard") -> Framebuffer:
@@ -161,7 +133,7 @@ def framebuffer_from_fragments(fragments: Fragments, shade, background, info=Non
     holds the (N,) stored codes (stats["depth_code"] of :func:`rasterize_clip`): fb.depth is then
     code / (2^b - 1) and fb.depth_code the codes; the reversed modes clear the depth to 0."""
     setup = depth_setup(depth_format, depth_mode)
-    image = filled_image(fragments.size, _background(background), np.float32, (4,))
+    image = filled_image(fragments.size, background_color(background), np.float32, (4,))
     bary = filled_image(fragments.size, 0.0, np.float32, (3,))
     for part in fragments.chunks():
         colors = np.asarray(shade(part), dtype=np.float32)
@@ -191,18 +163,21 @@ def framebuffer_from_fragments(fragments: Fragments, shade, background, info=Non
     )
 
 
-def check_object_arguments(model, cull, material) -> None:
-    """With a list of objects the per-render model, cull and material must stay unset: each
-    Object has its own (ParameterError otherwise)."""
-    for name, value, unset in (("model", model, None), ("cull", cull, "none"), ("material", material, None)):
-        if not (value is unset or (isinstance(value, str) and value == unset)):
-            raise ParameterError(name, f"left unset when rendering a list of objects (each sr.Object has its own {name})",
-                                 value)
-
-
 def depth_info(setup: DepthSetup) -> dict:
     """The info entries of a render's depth buffer: none for the default (float32, standard)."""
     return {} if setup.standard else {"depth_format": setup.format, "depth_mode": setup.mode}
+
+
+#: The renderers besides this numpy pipeline, by backend name, called with render's arguments
+#: (``mode=gl_mode``). :mod:`softraster.gl`, which builds on this module (its shared mode draws
+#: our stage-1 clip coordinates), adds "gl" when it is imported -- ``import softraster`` does --
+#: so this module never imports the GL backend back.
+OTHER_BACKENDS: dict = {}
+
+
+def register_backend(name: str, renderer) -> None:
+    """Make ``render(..., backend=name)`` call ``renderer`` (what softraster.gl does for "gl")."""
+    OTHER_BACKENDS[name] = renderer
 
 
 def render(
@@ -236,33 +211,29 @@ def render(
     GL_GREATER, cleared to 0; docs/depth.md).
     """
     objects = as_objects(mesh)
-    if backend == "gl":
-        from .gl import render_gl
-
-        return render_gl(mesh, camera, size, shading, model, cull, background, light, material, mode=gl_mode,
-                         depth_format=depth_format, depth_mode=depth_mode)
+    if backend in OTHER_BACKENDS:
+        return OTHER_BACKENDS[backend](mesh, camera, size, shading, model, cull, background, light, material,
+                                       mode=gl_mode, depth_format=depth_format, depth_mode=depth_mode)
     if backend != "numpy":
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
     setup = depth_setup(depth_format, depth_mode)
     if objects is not None:
         check_object_arguments(model, cull, material)
         return _render_objects(objects, camera, size, shading, background, light, setup)
-    _check_inputs(mesh, camera)
+    check_mesh_and_camera(mesh, camera)
     shader = get_shader(shading)
-    background_color = _background(background)
-    model = _validated_model(model)
+    background_rgba = background_color(background)
+    model = validated_model(model)
     size = validate_size(size)
     vertices = _vertex_output(mesh, camera, size, model, setup)
     fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, cull, not uses_geometry_stage(shading),
                                       setup.format, setup.mode)
     depth_code = stats.pop("depth_code", None)
     warn_dropped_nonfinite(mesh.name, stats["dropped_nonfinite"])
-    from .lighting_shaders import resolve_lighting
-
     lights, material = resolve_lighting(light, material)
     context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=model, lights=lights, material=material)
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup)}
-    framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), background_color, info,
+    framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), background_rgba, info,
                                              shade_name="shading", depth_code=depth_code, depth_format=setup.format,
                                              depth_mode=setup.mode)
     for message in context.warnings():
@@ -280,12 +251,9 @@ def object_fragments(part: Fragments, combined: Combined, index: int, selected: 
 def _render_objects(objects: tuple[Object, ...], camera, size, shading, background, light, setup: DepthSetup):
     """render() for several objects: one pass over their concatenated faces (draw order = list
     order), each fragment shaded with its own object's mesh, vertices and material."""
-    from .lighting_shaders import resolve_lighting
-
-    if not isinstance(camera, Camera):
-        raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
+    check_camera(camera)
     shader = get_shader(shading)
-    background_color = _background(background)
+    background_rgba = background_color(background)
     size = validate_size(size)
     lights, _ = resolve_lighting(light, None)
     combined = combine(objects)
@@ -308,7 +276,7 @@ def _render_objects(objects: tuple[Object, ...], camera, size, shading, backgrou
 
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup),
             "objects": len(objects)}
-    framebuffer = framebuffer_from_fragments(fragments, shade, background_color, info, shade_name="shading",
+    framebuffer = framebuffer_from_fragments(fragments, shade, background_rgba, info, shade_name="shading",
                                              depth_code=depth_code, depth_format=setup.format, depth_mode=setup.mode)
     triangle_id, object_id = split_faces(framebuffer.triangle_id, combined)
     for context in contexts:

@@ -2,7 +2,9 @@
 
 A shader is a callable ``shader(fragments, context) -> (N, 4) colour`` registered under a
 name with :func:`register_shader`; ``render(..., shading=name)`` looks it up here. This module
-registers the report's two depth views; :mod:`softraster.lighting_shaders` adds the lit ones.
+registers the report's two depth views; :mod:`softraster.lighting_shaders` adds the lit ones
+when it is imported, which ``import softraster`` does (the package imports it, and every
+``softraster.x`` import runs the package first), so the registry below never imports upward.
 
 * ``"depth"`` (the report's Z-buffer): gray = window depth, GL's gl_FragCoord.z.
 * ``"linear_depth"`` (the report's Z'-buffer): gray = z_e / far, with z_e from
@@ -83,8 +85,6 @@ def uses_geometry_stage(name: str) -> bool:
 
 def shading_names() -> tuple[str, ...]:
     """The registered shading names, sorted."""
-    from . import lighting_shaders  # noqa: F401  (registers the lit shaders)
-
     return tuple(sorted(_SHADERS))
 
 

@@ -27,7 +27,7 @@ import numpy as np
 from .errors import ParameterError
 
 
-def _finite_vector(name: str, value, length: int = 3) -> np.ndarray:
+def finite_vector(name: str, value, length: int = 3) -> np.ndarray:
     """``value`` as a float64 vector of ``length`` finite entries, else ParameterError."""
     try:
         vector = np.asarray(value, dtype=np.float64)
@@ -116,9 +116,9 @@ def look_at(eye, target, up) -> np.ndarray:
     The eye goes to the origin, the target onto the -z axis.
     Returns V (4, 4) float64.
     """
-    eye = _finite_vector("eye", eye)
-    target = _finite_vector("target", target)
-    up = _finite_vector("up", up)
+    eye = finite_vector("eye", eye)
+    target = finite_vector("target", target)
+    up = finite_vector("up", up)
     forward = target - eye
     distance = np.linalg.norm(forward)
     if distance == 0.0:
@@ -146,7 +146,7 @@ def look_at(eye, target, up) -> np.ndarray:
 
 def translation(offset) -> np.ndarray:
     """T (4, 4) float64 with the offset (tx, ty, tz) in the last column."""
-    t = _finite_vector("translate", offset)
+    t = finite_vector("translate", offset)
     T = np.eye(4)
     T[:3, 3] = t
     return T
@@ -174,7 +174,7 @@ def scaling(scale) -> np.ndarray:
     """S (4, 4): a uniform scale (one number) or per-axis (sx, sy, sz); no zero factor."""
     factors = np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,)) if np.ndim(scale) == 0 else None
     if factors is None:
-        factors = _finite_vector("scale", scale)
+        factors = finite_vector("scale", scale)
     if not np.all(np.isfinite(factors)) or np.any(factors == 0.0):
         raise ParameterError("scale", "finite non-zero factor(s)", scale)
     return np.diag([factors[0], factors[1], factors[2], 1.0])
@@ -185,7 +185,7 @@ def model_matrix(translate=(0.0, 0.0, 0.0), rotate_deg=(0.0, 0.0, 0.0), scale=1.
 
     rotate_deg: (rx, ry, rz) in degrees. Returns M (4, 4) float64.
     """
-    rx, ry, rz = _finite_vector("rotate_deg", rotate_deg)
+    rx, ry, rz = finite_vector("rotate_deg", rotate_deg)
     return translation(translate) @ rotation_z(rz) @ rotation_y(ry) @ rotation_x(rx) @ scaling(scale)
 
 

@@ -77,7 +77,7 @@ def output_stems(names) -> list[str]:
 
 
 def run(arguments: argparse.Namespace) -> int:
-    from .. import __version__
+    from ..version import __version__
     from ..gl import renderer_info
 
     items = load_comparisons(arguments.scenes, arguments)

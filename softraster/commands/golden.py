@@ -192,7 +192,7 @@ def run_diff(arguments: argparse.Namespace) -> int:
         if comparison.kind == "arrays":
             print(f"    {summary(metrics)}")
         else:
-            print(f"    colour max |difference| {golden._levels(comparison.max_abs, comparison.eight_bit)}, "
+            print(f"    colour max |difference| {golden.levels_text(comparison.max_abs, comparison.eight_bit)}, "
                   f"p99 {metrics['color_percentiles'][99.0]:.3g}, 8-bit identical "
                   f"{metrics['unorm8_identical_fraction']:.4%}")
         psnr = metrics.get("psnr")

@@ -33,13 +33,14 @@ from ..depth_test import STANDARD, DepthSetup, depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
 from ..framebuffer import Framebuffer
 from ..lighting import Material
+from ..lighting_shaders import resolve_lighting
 from ..mesh import Mesh
 from ..objects import Object, as_objects, combine, split_faces
-from ..pipeline import (_background, _check_inputs, _validated_model, check_object_arguments, depth_info,
-                        validate_clip_faces, vertex_output)
+from ..pipeline import depth_info, validate_clip_faces, vertex_output
 from ..shading import get_shader
 from ..transforms import normal_matrix
 from ..triangle_setup import validate_cull
+from ..validate import background_color, check_camera, check_mesh_and_camera, check_object_arguments, validated_model
 from .context import GL_LOWER_LEFT, GL_NEGATIVE_ONE_TO_ONE, GL_ZERO_TO_ONE, GLContext, check_gl_error, gl_context
 from .programs import MODES, program
 from .targets import render_targets
@@ -236,24 +237,21 @@ def render_gl(
     differs from the depth buffer: only where it lies outside [0, 1], see :func:`_framebuffer`;
     for unorm buffers everywhere the code rounds it).
     """
-    from ..lighting_shaders import resolve_lighting
-
     objects = as_objects(mesh)
     setup = depth_setup(depth_format, depth_mode)
     if objects is None:
-        _check_inputs(mesh, camera)
+        check_mesh_and_camera(mesh, camera)
     else:
         check_object_arguments(model, cull, material)
-        if not isinstance(camera, Camera):
-            raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
+        check_camera(camera)
     if mode not in MODES:
         raise ParameterError("mode", "'full' or 'shared'", mode)
     size = validate_size(size)
     get_shader(shading)  # unknown names: the same error as the numpy backend
-    background = _background(background)
+    background = background_color(background)
     lights, material = resolve_lighting(light, material)
     if objects is None:
-        objects_drawn = (Object(mesh, _validated_model(model), material, validate_cull(cull)),)
+        objects_drawn = (Object(mesh, validated_model(model), material, validate_cull(cull)),)
     else:
         objects_drawn = objects
     context = gl_context()
@@ -310,6 +308,6 @@ def rasterize_clip_gl(clip: np.ndarray, faces: np.ndarray, size, cull: str = "no
         "corner": corner_vectors(kept),
     }
     setup = depth_setup(depth_format, depth_mode)
-    arrays = draw(context, prog, attributes, size, cull, _background(background), setup)
+    arrays = draw(context, prog, attributes, size, cull, background_color(background), setup)
     return _framebuffer(arrays, context, {"mode": "clip", "shading": "depth", "dropped_nonfinite": int((~kept).sum()),
                                           **depth_info(setup)})

@@ -21,17 +21,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..camera import Camera
 from ..conventions import validate_size, window_pixels_to_image
 from ..depth_test import depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
 from ..framebuffer import Framebuffer
 from ..lighting_shaders import resolve_lighting
-from ..mesh import Mesh
 from ..objects import Object, as_objects, combine, split_faces
-from ..pipeline import check_object_arguments
 from ..shading import get_shader, uses_geometry_stage
 from ..triangle_setup import validate_cull
+from ..validate import background_color, check_camera, check_mesh_and_camera, check_object_arguments
 from .clipping import clip_triangle
 from .depth_test import DepthBuffer, depths
 from .interpolate import barycentrics
@@ -39,19 +37,6 @@ from .rasterize import covered_pixels
 from .setup import setup_triangle
 from .shading import SHADINGS, Lighting, shade
 from .vertex import transform_vertices
-
-
-def background_color(background) -> np.ndarray:
-    """RGB or RGBA -> (4,) float32 (alpha 1 for RGB); ParameterError otherwise."""
-    try:
-        color = np.asarray(background, dtype=np.float32).reshape(-1)
-    except (TypeError, ValueError):
-        color = np.zeros(0)
-    if color.shape == (3,):
-        color = np.append(color, np.float32(1.0))
-    if color.shape != (4,) or not np.all(np.isfinite(color)):
-        raise ParameterError("background", "an RGB or RGBA colour of finite numbers", background)
-    return color
 
 
 def triangles(faces: np.ndarray, clip: np.ndarray, size, cull, viewport_fma: bool,
@@ -101,10 +86,8 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
         raise ParameterError("backend", "'numpy' (the reference pipeline is the numpy one)", backend)
     objects = as_objects(mesh)
     if objects is None:
-        if not isinstance(mesh, Mesh):
-            raise ParameterError("mesh", "a softraster.Mesh (see sr.load_mesh)", type(mesh).__name__)
-    if not isinstance(camera, Camera):
-        raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
+        check_mesh_and_camera(mesh, camera)
+    check_camera(camera)
     setup = depth_setup(depth_format, depth_mode)
     if objects is not None:
         check_object_arguments(model, cull, material)                            # each Object has its own

@@ -1,0 +1,66 @@
+"""The checks of a render's inputs that every entry point shares: the numpy pipeline
+(:func:`softraster.pipeline.render`), the GL backend (:func:`softraster.gl.render_gl`), the
+readable reference pipeline (:mod:`softraster.reference`) and scene files. Each returns the value
+in the form the stages use, or raises :class:`~softraster.errors.ParameterError` naming the
+parameter and what was expected.
+
+The size is checked by :func:`softraster.conventions.validate_size`, a cull mode by
+:func:`softraster.triangle_setup.validate_cull`, a depth format and mode by
+:func:`softraster.depth_test.depth_setup` (each next to the rule it feeds).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import Camera
+from .errors import ParameterError
+from .mesh import Mesh
+from .transforms import model_matrix
+
+
+def validated_model(model) -> np.ndarray:
+    """A model matrix as (4, 4) float64: None is the identity; anything but a finite 4x4 matrix
+    is a ParameterError naming ``model``."""
+    if model is None:
+        return model_matrix()
+    matrix = np.asarray(model, dtype=np.float64)
+    if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
+        raise ParameterError("model", "a finite 4x4 matrix", getattr(matrix, "shape", model))
+    return matrix
+
+
+def check_camera(camera) -> None:
+    """ParameterError unless ``camera`` is a :class:`softraster.Camera`."""
+    if not isinstance(camera, Camera):
+        raise ParameterError("camera", "a softraster.Camera", type(camera).__name__)
+
+
+def check_mesh_and_camera(mesh, camera) -> None:
+    """ParameterError unless ``mesh`` is a :class:`softraster.Mesh` and ``camera`` a Camera."""
+    if not isinstance(mesh, Mesh):
+        raise ParameterError("mesh", "a softraster.Mesh (see sr.load_mesh)", type(mesh).__name__)
+    check_camera(camera)
+
+
+def background_color(background) -> np.ndarray:
+    """RGB or RGBA of finite numbers -> (4,) float32 (alpha 1 for RGB); ParameterError naming
+    ``background`` otherwise."""
+    try:
+        color = np.asarray(background, dtype=np.float32).reshape(-1)
+    except (TypeError, ValueError):
+        color = np.zeros(0)
+    if color.shape == (3,):
+        color = np.append(color, np.float32(1.0))
+    if color.shape != (4,) or not np.all(np.isfinite(color)):
+        raise ParameterError("background", "an RGB or RGBA colour of finite numbers", background)
+    return color
+
+
+def check_object_arguments(model, cull, material) -> None:
+    """With a list of objects the per-render model, cull and material must stay unset: each
+    Object has its own (ParameterError otherwise)."""
+    for name, value, unset in (("model", model, None), ("cull", cull, "none"), ("material", material, None)):
+        if not (value is unset or (isinstance(value, str) and value == unset)):
+            raise ParameterError(name, f"left unset when rendering a list of objects (each sr.Object has its own {name})",
+                                 value)
