@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import softraster as sr
-from softraster import golden
+from softraster import golden, golden_check
 from softraster.cli import main
 from softraster.compare import compare_framebuffers, tolerance_failures
 from softraster.image_io import png_bytes, read_png, to_unorm8
@@ -491,13 +491,13 @@ def test_check_loads_each_scene_file_once(scenes, tmp_path, monkeypatch):
     out = tmp_path / "goldens"
     golden.generate([scenes], out)
     loads = []
-    real = golden.scene_file_scenes
+    real = golden_check.scene_file_scenes
 
     def counting(path):
         loads.append(os.path.basename(path))
         return real(path)
 
-    monkeypatch.setattr(golden, "scene_file_scenes", counting)
+    monkeypatch.setattr(golden_check, "scene_file_scenes", counting)  # where check reads the scene files
     for jobs in (1, 2):
         loads.clear()
         report = golden.check(out, jobs=jobs)

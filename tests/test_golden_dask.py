@@ -300,7 +300,7 @@ PRELOAD = '''\
 {arm} holds 'once' (the first render only, marked by {fired}) or 'always'."""
 import os
 
-import softraster.golden as golden
+import softraster.golden_generate as golden  # where generate's tasks look render_golden up
 
 _render = getattr(golden.render_golden, "original", golden.render_golden)  # this file may be run twice
 

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import softraster as sr
-from softraster import cli, golden
+from softraster import cli, golden, golden_generate
 from softraster.cli import main
 from softraster.image_io import npz_bytes, read_png, save_arrays, save_image
 from softraster.scene import Scene, fit_camera, load_scene
@@ -298,7 +298,7 @@ def test_failed_generate_removes_the_folder_it_made_and_keeps_existing_goldens(t
     def fail(*args, **kwargs):
         raise failure("no OpenGL here") if failure is not KeyboardInterrupt else failure()
 
-    monkeypatch.setattr(golden, "render_golden", fail)
+    monkeypatch.setattr(golden_generate, "render_golden", fail)  # where generate's tasks call it
     for target in (tmp_path / "new" / "deeper", kept):
         with pytest.raises(failure):
             golden.generate([scene], target)

@@ -6,8 +6,8 @@ against :data:`LAYERS`, an ordered list of groups from the bottom of the house t
 
 * a module imports only modules of groups *below* its own; two modules of one group sit beside
   each other and import neither way;
-* the modules of one package (``softraster.gl``, ``softraster.golden``, ``softraster.reference``,
-  ``softraster.viewer``, ``softraster.commands``) may import each other, without cycles;
+* the modules of one package (``softraster.gl``, ``softraster.reference``, ``softraster.viewer``,
+  ``softraster.commands``) may import each other, without cycles;
 * the stages form a chain: a stage imports only the stages before it, plus the foundation (the
   conventions, the errors, and the records and pure maths every stage is written in);
 * nobody imports the package ``softraster`` itself (its ``__init__`` sits on top of everything);
@@ -61,7 +61,13 @@ LAYERS: list[tuple[str, ...]] = [
     ("zfight",),
     ("figures",),
     ("compare",),
-    ("golden_cluster",),
+    # golden: one module per responsibility, softraster.golden the front that re-exports them
+    ("golden_store",),     # the folder on disk
+    ("golden_images",),    # comparing two images
+    ("golden_cluster",),   # the Dask executor
+    ("golden_tasks",),     # where tasks run (processes, or golden_cluster)
+    ("golden_generate",),
+    ("golden_check",),
     ("golden",),
     ("stages", "explain", "testing"),
     ("viewer",),
@@ -74,7 +80,7 @@ LAYERS: list[tuple[str, ...]] = [
 STAGES = ("vertex", "clipping", "triangle_setup", "rasterize", "interpolate", "depth_test", "fragments", "shading",
           "lighting_shaders")
 FOUNDATION = {name for group in LAYERS[:LAYERS.index(("validate",)) + 1] for name in group}
-PACKAGES = ("gl", "golden", "reference", "viewer", "commands")
+PACKAGES = ("gl", "reference", "viewer", "commands")
 
 
 def module_name(path: pathlib.Path) -> str:

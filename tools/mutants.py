@@ -126,15 +126,15 @@ MUTANTS = (
              "for plane_index in (0, 1, 2, 3, 5):"),
     ), ("tests/test_clip_planes.py",)),
     Mutant("golden_manifest_in_place", "golden manifest written in place with open(), order kept", (
-        Edit("softraster/golden.py", "generate", "with atomic_write(path) as stream:", 'with open(path, "wb") as stream:'),
+        Edit("softraster/golden_generate.py", "generate", "with atomic_write(path) as stream:", 'with open(path, "wb") as stream:'),
     ), ("tests/test_golden_guards.py",)),
     Mutant("golden_manifest_in_place_old_removed_first",
            "golden manifest written in place with open(), old files removed first", (
-        Edit("softraster/golden.py", "generate", "removed = remove_unreferenced(folder, ordered, previous)",
+        Edit("softraster/golden_generate.py", "generate", "removed = remove_unreferenced(folder, ordered, previous)",
              "removed = removed_first"),
-        Edit("softraster/golden.py", "generate", "data = manifest_bytes(ordered)",
+        Edit("softraster/golden_generate.py", "generate", "data = manifest_bytes(ordered)",
              "removed_first = remove_unreferenced(folder, ordered, previous); data = manifest_bytes(ordered)"),
-        Edit("softraster/golden.py", "generate", "with atomic_write(path) as stream:", 'with open(path, "wb") as stream:'),
+        Edit("softraster/golden_generate.py", "generate", "with atomic_write(path) as stream:", 'with open(path, "wb") as stream:'),
     ), ("tests/test_golden_guards.py",)),
     Mutant("perspective_affine", "perspective-correct interpolation replaced by screen-linear", (
         Edit("softraster/interpolate.py", "perspective_barycentrics", "weighted = screen_bary * inv_w",
