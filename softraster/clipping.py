@@ -108,6 +108,12 @@ class ClippedTriangles:
     dropped_nonfinite: int = 0
 
     @property
+    def any_clipped(self) -> bool:
+        """Whether some face was clipped into pieces. False: ``weights`` and ``piece`` are None,
+        every triangle is a whole face and its barycentric weights are the identity."""
+        return self.weights is not None
+
+    @property
     def clip(self) -> np.ndarray:
         """(T, 3, 4) float32: the clip coordinates of each triangle's corners."""
         return np.take(self.vertices, self.corners, axis=0)

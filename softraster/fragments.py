@@ -137,7 +137,7 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
         screen = screen_barycentrics(take_triangles(triangles.window[..., :2], winner), column, row)
         perspective = perspective_barycentrics(screen, take_triangles(triangles.inv_w, winner))
         bary[part] = perspective
-        if triangles.weights is not None:  # pieces of clipped faces: barycentrics of the face
+        if triangles.any_clipped:  # pieces of clipped faces: barycentrics of the face
             piece = np.flatnonzero(triangles.piece[winner])
             bary[start + piece] = original_barycentrics(perspective[piece], np.take(triangles.weights, winner[piece], axis=0))
     no_negative_zeros(bary)  # whether or not a face was clipped

@@ -25,14 +25,14 @@ from .conventions import DEPTH_CLEAR, validate_size
 from .depth_test import STANDARD, DepthSetup, depth_setup, depth_test, stored_as_depth
 from .errors import ParameterError, SoftrasterWarning, warn_dropped_nonfinite
 from .fragments import Fragments, filled_image, interpolate_fragments
-from .lighting_shaders import resolve_lighting
 from .framebuffer import Framebuffer
 from .mesh import Mesh
-from .objects import Combined, Object, as_objects, combine, split_faces
+from .objects import Combined, as_objects, combine, split_faces
 from .rasterize import rasterize
-from .shading import ShadingContext, get_shader, uses_geometry_stage
+from .settings import RenderSettings
+from .shading import ShadingContext, get_shader
 from .triangle_setup import setup_triangles
-from .validate import background_color, check_camera, check_mesh_and_camera, check_object_arguments, validated_model
+from .validate import background_color, check_camera, check_mesh_and_camera, validated_model
 from .vertex import VertexOutput, vertex_stage
 
 
@@ -95,8 +95,8 @@ def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
 
     cull: "none", "back", "front", or an (F,) array of them (one per face).
     viewport_fma: round the viewport transform of the mesh's vertices as llvmpipe does for a
-    program without a geometry shader (fused multiply-add); False for one with (see
-    :func:`softraster.shading.register_shader`).
+    program without a geometry shader (fused multiply-add); False for one with (render decides
+    it from the shading: :attr:`softraster.settings.RenderSettings.viewport_fma`).
     depth_format, depth_mode: the depth buffer (:class:`softraster.depth_test.DepthSetup`); the
     reversed modes clip and map depth with the zero-to-one clip range (the clip coordinates must
     come from the reversed projection).
@@ -168,35 +168,37 @@ def depth_info(setup: DepthSetup) -> dict:
     return {} if setup.standard else {"depth_format": setup.format, "depth_mode": setup.mode}
 
 
-#: The renderers besides this numpy pipeline, by backend name, called with render's arguments
-#: (``mode=gl_mode``). :mod:`softraster.gl`, which builds on this module (its shared mode draws
-#: our stage-1 clip coordinates), adds "gl" when it is imported -- ``import softraster`` does --
-#: so this module never imports the GL backend back.
+#: The renderers besides this numpy pipeline, by backend name: ``renderer(mesh, settings, mode=gl_mode)``
+#: with a :class:`softraster.settings.RenderSettings`. :mod:`softraster.gl`, which builds on this
+#: module (its shared mode draws our stage-1 clip coordinates), adds "gl" when it is imported --
+#: ``import softraster`` does -- so this module never imports the GL backend back.
 OTHER_BACKENDS: dict = {}
 
 
 def register_backend(name: str, renderer) -> None:
-    """Make ``render(..., backend=name)`` call ``renderer`` (what softraster.gl does for "gl")."""
+    """Make ``render(..., backend=name)`` call ``renderer(mesh, settings, mode=gl_mode)`` (what
+    softraster.gl does for "gl")."""
     OTHER_BACKENDS[name] = renderer
 
 
 def render(
     mesh,
     camera: Camera,
-    size=(512, 512),
-    shading: str = "depth",
-    model=None,
-    cull: str = "none",
-    background=(0.0, 0.0, 0.0, 1.0),
-    light=None,
-    material=None,
+    size=RenderSettings.size,
+    shading: str = RenderSettings.shading,
+    model=RenderSettings.model,
+    cull: str = RenderSettings.cull,
+    background=RenderSettings.background,
+    light=RenderSettings.lights,
+    material=RenderSettings.material,
     backend: str = "numpy",
     gl_mode: str = "full",
-    depth_format: str = "float32",
-    depth_mode: str = "standard",
+    depth_format: str = RenderSettings.depth_format,
+    depth_mode: str = RenderSettings.depth_mode,
 ) -> Framebuffer:
     """Render a mesh, or several objects: visibility by the numpy pipeline (or GL with
-    backend="gl"), then shading.
+    backend="gl"), then shading. The front door: builds the :class:`~softraster.settings.RenderSettings`
+    (where the arguments are checked and the defaults live) and calls :func:`render_with`.
 
     mesh: a Mesh, or a list of :class:`softraster.objects.Object` (``sr.Object(mesh, model,
     material, cull)``) drawn in the order listed (then model, cull and material stay unset);
@@ -210,34 +212,41 @@ def render(
     or "reversed_infinite" (reversed Z: clip range zero to one, the reversed projection,
     GL_GREATER, cleared to 0; docs/depth.md).
     """
+    if backend != "numpy" and backend not in OTHER_BACKENDS:
+        raise ParameterError("backend", "'numpy' or 'gl'", backend)
     objects = as_objects(mesh)
+    if objects is None:
+        check_mesh_and_camera(mesh, camera)
+    settings = RenderSettings(camera, size, shading, model, cull, background, light, material, depth_format,
+                              depth_mode, objects)
+    return render_with(None if objects is not None else mesh, settings, backend, gl_mode)
+
+
+def render_with(mesh, settings: RenderSettings, backend: str = "numpy", gl_mode: str = "full") -> Framebuffer:
+    """Render ``mesh`` (None when ``settings.objects`` holds the objects) as ``settings`` say,
+    with the numpy pipeline or another backend (``gl_mode``: the GL input mode)."""
     if backend in OTHER_BACKENDS:
-        return OTHER_BACKENDS[backend](mesh, camera, size, shading, model, cull, background, light, material,
-                                       mode=gl_mode, depth_format=depth_format, depth_mode=depth_mode)
+        return OTHER_BACKENDS[backend](mesh, settings, mode=gl_mode)
     if backend != "numpy":
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
-    setup = depth_setup(depth_format, depth_mode)
-    if objects is not None:
-        check_object_arguments(model, cull, material)
-        return _render_objects(objects, camera, size, shading, background, light, setup)
-    check_mesh_and_camera(mesh, camera)
+    if settings.objects is not None:
+        return _render_objects(settings)
+    check_mesh_and_camera(mesh, settings.camera)
+    camera, size, shading, setup = settings.camera, settings.size, settings.shading, settings.depth
     shader = get_shader(shading)
-    background_rgba = background_color(background)
-    model = validated_model(model)
-    size = validate_size(size)
-    vertices = _vertex_output(mesh, camera, size, model, setup)
-    fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, cull, not uses_geometry_stage(shading),
+    vertices = _vertex_output(mesh, camera, size, settings.model, setup)
+    fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, settings.cull, settings.viewport_fma,
                                       setup.format, setup.mode)
     depth_code = stats.pop("depth_code", None)
     warn_dropped_nonfinite(mesh.name, stats["dropped_nonfinite"])
-    lights, material = resolve_lighting(light, material)
-    context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=model, lights=lights, material=material)
+    context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=settings.model, lights=settings.lights,
+                             material=settings.material)
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup)}
-    framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), background_rgba, info,
+    framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), settings.background, info,
                                              shade_name="shading", depth_code=depth_code, depth_format=setup.format,
                                              depth_mode=setup.mode)
     for message in context.warnings():
-        warnings.warn(message, SoftrasterWarning, stacklevel=2)
+        warnings.warn(message, SoftrasterWarning, stacklevel=3)
     return framebuffer
 
 
@@ -248,22 +257,20 @@ def object_fragments(part: Fragments, combined: Combined, index: int, selected: 
                      part.bary[selected], part.depth[selected], part.front_facing[selected])
 
 
-def _render_objects(objects: tuple[Object, ...], camera, size, shading, background, light, setup: DepthSetup):
+def _render_objects(settings: RenderSettings):
     """render() for several objects: one pass over their concatenated faces (draw order = list
     order), each fragment shaded with its own object's mesh, vertices and material."""
-    check_camera(camera)
+    objects, camera, size, shading, setup = settings.objects, settings.camera, settings.size, settings.shading, \
+        settings.depth
     shader = get_shader(shading)
-    background_rgba = background_color(background)
-    size = validate_size(size)
-    lights, _ = resolve_lighting(light, None)
     combined = combine(objects)
     parts = [_vertex_output(o.mesh, camera, size, o.model, setup) for o in objects]
     clip = np.concatenate([p.clip for p in parts])
-    fragments, stats = rasterize_clip(clip, combined.faces, size, combined.cull, not uses_geometry_stage(shading),
+    fragments, stats = rasterize_clip(clip, combined.faces, size, combined.cull, settings.viewport_fma,
                                       setup.format, setup.mode)
     depth_code = stats.pop("depth_code", None)
     warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects)), stats["dropped_nonfinite"])
-    contexts = [ShadingContext(mesh=o.mesh, vertices=parts[k], camera=camera, model=o.model, lights=lights,
+    contexts = [ShadingContext(mesh=o.mesh, vertices=parts[k], camera=camera, model=o.model, lights=settings.lights,
                                material=o.material) for k, o in enumerate(objects)]
 
     def shade(part: Fragments) -> np.ndarray:
@@ -276,11 +283,11 @@ def _render_objects(objects: tuple[Object, ...], camera, size, shading, backgrou
 
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup),
             "objects": len(objects)}
-    framebuffer = framebuffer_from_fragments(fragments, shade, background_rgba, info, shade_name="shading",
+    framebuffer = framebuffer_from_fragments(fragments, shade, settings.background, info, shade_name="shading",
                                              depth_code=depth_code, depth_format=setup.format, depth_mode=setup.mode)
     triangle_id, object_id = split_faces(framebuffer.triangle_id, combined)
     for context in contexts:
         for message in context.warnings():
-            warnings.warn(message, SoftrasterWarning, stacklevel=3)
+            warnings.warn(message, SoftrasterWarning, stacklevel=4)
     return Framebuffer(color=framebuffer.color, depth=framebuffer.depth, triangle_id=triangle_id, bary=framebuffer.bary,
                        info=framebuffer.info, object_id=object_id, depth_code=framebuffer.depth_code)

@@ -80,7 +80,9 @@ from .framebuffer import Framebuffer
 from .lighting import Material, PointLight
 from .mesh import DEFAULT_MESH_FOLDER, MESH_PATH_VARIABLE, Mesh, bounding_sphere, load_mesh, mesh_search_path  # noqa: F401
 from .mesh import find_mesh_file as _find_mesh_file
+from .pipeline import render_with
 from .primitives import BUILTIN_MESHES, builtin_mesh
+from .settings import RenderSettings
 from .transforms import model_matrix
 
 TOP_KEYS = {"name", "size", "shading", "cull", "background", "mesh", "model", "camera", "light", "material", "figure",
@@ -167,13 +169,11 @@ class Scene:
         overflow float32 become infinite and are dropped with the NaN warning, without numpy's
         RuntimeWarning."""
         from .coverage import warn_if_nothing_covered
-        from .pipeline import render
 
+        settings = self.render_settings()
         if self.objects is not None:  # several objects: each with its own model, material and cull
             with np.errstate(over="ignore", invalid="ignore"):
-                framebuffer = render(list(self.objects), self.camera, self.size, self.shading, None, "none",
-                                     self.background, list(self.lights), None, backend=backend, gl_mode=mode,
-                                     depth_format=self.depth_format, depth_mode=self.depth_mode)
+                framebuffer = render_with(None, settings, backend, mode)
             if not framebuffer.coverage.any():
                 import warnings
 
@@ -183,21 +183,19 @@ class Scene:
                               stacklevel=2)
             return framebuffer
         with np.errstate(over="ignore", invalid="ignore"):  # huge / infinite vertices: dropped and counted
-            framebuffer = render(self.mesh, self.camera, self.size, self.shading, self.model, self.cull,
-                                 self.background, list(self.lights), self.material, backend=backend, gl_mode=mode,
-                                 **self.depth_arguments())
+            framebuffer = render_with(self.mesh, settings, backend, mode)
         warn_if_nothing_covered(framebuffer, self.mesh, self.camera, self.size, self.model, self.cull, stacklevel=3)
         return framebuffer
 
-    def depth_arguments(self) -> dict:
-        """The depth_format / depth_mode arguments of render(), only where not the defaults (so
-        renders of every older scene call render() exactly as before)."""
-        arguments = {}
-        if self.depth_format != "float32":
-            arguments["depth_format"] = self.depth_format
-        if self.depth_mode != "standard":
-            arguments["depth_mode"] = self.depth_mode
-        return arguments
+    def render_settings(self) -> RenderSettings:
+        """This scene as the render record (:class:`softraster.settings.RenderSettings`): its camera,
+        size, shading, background, lights and depth buffer, and either its objects or its one
+        mesh's model, cull and material."""
+        if self.objects is not None:
+            return RenderSettings(self.camera, self.size, self.shading, None, "none", self.background,
+                                  list(self.lights), None, self.depth_format, self.depth_mode, self.objects)
+        return RenderSettings(self.camera, self.size, self.shading, self.model, self.cull, self.background,
+                              list(self.lights), self.material, self.depth_format, self.depth_mode)
 
     def fitted(self) -> "Scene":
         """A copy whose camera frames the mesh (:func:`fit_camera`)."""

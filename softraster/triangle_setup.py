@@ -103,6 +103,12 @@ class SetupTriangles:
     face: np.ndarray
 
     @property
+    def any_clipped(self) -> bool:
+        """Whether some face was clipped into pieces. False: ``weights`` and ``piece`` are None,
+        every triangle is a whole face and its barycentric weights are the identity."""
+        return self.weights is not None
+
+    @property
     def front_facing(self) -> np.ndarray:
         """(T,) bool: gl_FrontFacing."""
         return self.orientation > 0
@@ -195,7 +201,8 @@ def setup_triangles(
     or an (F,) array of them, one per mesh face (:func:`keeps_triangles`);
     clip_range: glClipControl's depth mode, for the viewport's depth
     (:func:`softraster.conventions.depth_viewport`);
-    viewport_fma: fused viewport rounding for the mesh's own vertices (never for the clipper's).
+    viewport_fma: fused viewport rounding for the mesh's own vertices (never for the clipper's),
+    decided by the shading's GL programme: :attr:`softraster.settings.RenderSettings.viewport_fma`.
     Each vertex of ``clipped.vertices`` is transformed and snapped once, then gathered per corner.
     Returns :class:`SetupTriangles` with T <= T0 triangles, in draw order.
     """
@@ -205,7 +212,7 @@ def setup_triangles(
         cull = np.asarray(cull)
         for mode in np.unique(cull):
             validate_cull(str(mode))
-    fused = viewport_fma if clipped.weights is None else viewport_fused(clipped.created, viewport_fma)  # one form when it can
+    fused = viewport_fused(clipped.created, viewport_fma) if clipped.any_clipped else viewport_fma  # one form when it can
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         window = viewport_transform(clipped.vertices, size, fused=fused, clip_range=clip_range)  # (V', 3) float32
     # a corner at the origin of clip space (w = 0) has 1 / w = inf and x_w = 0 * inf = NaN
@@ -218,7 +225,7 @@ def setup_triangles(
     weights, piece, face = clipped.weights, clipped.piece, clipped.face
     if not keep.all():  # (copies only when something is dropped)
         corners, fixed, area, face = corners[:, keep], take_triangles(fixed, keep), area[keep], face[keep]
-        weights, piece = (None, None) if weights is None else (weights[keep], piece[keep])
+        weights, piece = (weights[keep], piece[keep]) if clipped.any_clipped else (None, None)
     window = at_corners(window, corners)  # (T, 3, 3)
     w = np.take(clipped.vertices[:, 3], corners)  # (3, T)
     front = area > 0  # llvmpipe's corner order for the depth plane

@@ -50,6 +50,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("lighting_shaders",),
     # --- what a render is made of, then the two backends
     ("objects",),
+    ("settings",),     # the render record every entry point hands to a backend
     ("pipeline",),
     # The GL backend builds on the pipeline (its shared mode draws our stage-1 clip coordinates,
     # softraster.pipeline.vertex_output) and registers itself as render's backend "gl"

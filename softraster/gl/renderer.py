@@ -33,14 +33,13 @@ from ..depth_test import STANDARD, DepthSetup, depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
 from ..framebuffer import Framebuffer
 from ..lighting import Material
-from ..lighting_shaders import resolve_lighting
 from ..mesh import Mesh
-from ..objects import Object, as_objects, combine, split_faces
+from ..objects import as_objects, combine, split_faces
 from ..pipeline import depth_info, validate_clip_faces, vertex_output
-from ..shading import get_shader
+from ..settings import RenderSettings
 from ..transforms import normal_matrix
 from ..triangle_setup import validate_cull
-from ..validate import background_color, check_camera, check_mesh_and_camera, check_object_arguments, validated_model
+from ..validate import background_color, check_mesh_and_camera
 from .context import GL_LOWER_LEFT, GL_NEGATIVE_ONE_TO_ONE, GL_ZERO_TO_ONE, GLContext, check_gl_error, gl_context
 from .programs import MODES, program
 from .targets import render_targets
@@ -214,16 +213,16 @@ def _mesh_attributes(mesh: Mesh, vertices, mode: str, kept: np.ndarray) -> dict[
 def render_gl(
     mesh,
     camera: Camera,
-    size=(512, 512),
-    shading: str = "depth",
-    model=None,
-    cull: str = "none",
-    background=(0.0, 0.0, 0.0, 1.0),
-    light=None,
-    material=None,
+    size=RenderSettings.size,
+    shading: str = RenderSettings.shading,
+    model=RenderSettings.model,
+    cull: str = RenderSettings.cull,
+    background=RenderSettings.background,
+    light=RenderSettings.lights,
+    material=RenderSettings.material,
     mode: str = "full",
-    depth_format: str = "float32",
-    depth_mode: str = "standard",
+    depth_format: str = RenderSettings.depth_format,
+    depth_mode: str = RenderSettings.depth_mode,
 ) -> Framebuffer:
     """Render with OpenGL: the arguments of :func:`softraster.render`, plus ``mode`` ("full" or "shared").
 
@@ -238,22 +237,24 @@ def render_gl(
     for unorm buffers everywhere the code rounds it).
     """
     objects = as_objects(mesh)
-    setup = depth_setup(depth_format, depth_mode)
     if objects is None:
         check_mesh_and_camera(mesh, camera)
-    else:
-        check_object_arguments(model, cull, material)
-        check_camera(camera)
+    settings = RenderSettings(camera, size, shading, model, cull, background, light, material, depth_format,
+                              depth_mode, objects)
+    return render_gl_settings(None if objects is not None else mesh, settings, mode)
+
+
+def render_gl_settings(mesh, settings: RenderSettings, mode: str = "full") -> Framebuffer:
+    """:func:`render_gl` from a :class:`~softraster.settings.RenderSettings` (``mesh`` None when
+    ``settings.objects`` holds the objects): what ``sr.render(..., backend="gl")`` calls."""
+    if settings.objects is None:
+        check_mesh_and_camera(mesh, settings.camera)
     if mode not in MODES:
         raise ParameterError("mode", "'full' or 'shared'", mode)
-    size = validate_size(size)
-    get_shader(shading)  # unknown names: the same error as the numpy backend
-    background = background_color(background)
-    lights, material = resolve_lighting(light, material)
-    if objects is None:
-        objects_drawn = (Object(mesh, validated_model(model), material, validate_cull(cull)),)
-    else:
-        objects_drawn = objects
+    objects, camera, size, shading, setup = settings.objects, settings.camera, settings.size, settings.shading, \
+        settings.depth
+    background, lights = settings.background, settings.lights
+    objects_drawn = settings.drawn_objects(mesh)
     context = gl_context()
     prog = program(context, shading, mode)
     width, height = size
