@@ -8,8 +8,9 @@ one checks every field (:class:`~softraster.errors.ParameterError` naming the fi
 it in the form the stages use, so a backend never re-validates.
 
 The defaults below are the defaults of ``sr.render`` and ``render_gl`` (their signatures read
-them from this class). Scene files have their own defaults (``shading = "phong"``: see
-docs/conventions.md and :mod:`softraster.scene`); a Scene turns its fields into this record.
+them from this class). Scene files keep their own defaults (``shading = "phong"``, the scene
+file format's: :class:`softraster.scene.Scene`); a Scene turns its fields into this record
+(:meth:`softraster.scene.Scene.render_settings`).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
-"""The checks of a render's inputs that every entry point shares: the numpy pipeline
-(:func:`softraster.pipeline.render`), the GL backend (:func:`softraster.gl.render_gl`), the
-readable reference pipeline (:mod:`softraster.reference`) and scene files. Each returns the value
-in the form the stages use, or raises :class:`~softraster.errors.ParameterError` naming the
-parameter and what was expected.
+"""The checks of a render's inputs that every entry point shares: the render record
+(:class:`softraster.settings.RenderSettings`, which sr.render, render_gl and scenes build), the
+numpy pipeline, the GL backend and the readable reference pipeline (:mod:`softraster.reference`).
+Each returns the value in the form the stages use, or raises
+:class:`~softraster.errors.ParameterError` naming the parameter and what was expected.
 
 The size is checked by :func:`softraster.conventions.validate_size`, a cull mode by
 :func:`softraster.triangle_setup.validate_cull`, a depth format and mode by
