@@ -64,6 +64,23 @@ class GoldenError(SoftrasterError, ValueError):
     """A golden-image folder or manifest is missing, corrupt or incompatible."""
 
 
+def checked_path(value, what: str, error: type[SoftrasterError]) -> str:
+    """``value`` as a path string (str, bytes or os.PathLike, not empty, no NUL), else ``error``
+    naming ``what``: the one check of a path argument (mesh files, scene files, outputs)."""
+    import os
+
+    if isinstance(value, bytes):
+        value = os.fsdecode(value)
+    if not isinstance(value, (str, os.PathLike)):
+        raise error(f"{what}: expected a file path (str or os.PathLike), got {type(value).__name__} {value!r:.60}")
+    path = os.fspath(value)
+    if isinstance(path, bytes):
+        path = os.fsdecode(path)
+    if not path or "\0" in path:
+        raise error(f"{what}: expected a file path, got {path!r}")
+    return path
+
+
 class SoftrasterWarning(UserWarning):
     """Something was dropped or replaced (NaN vertices, zero-length normals); the render goes on."""
 

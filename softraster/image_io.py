@@ -17,7 +17,7 @@ import zipfile
 
 import numpy as np
 
-from .errors import OutputError, ParameterError, SoftrasterWarning
+from .errors import OutputError, ParameterError, SoftrasterWarning, checked_path
 
 #: The date of every entry of the .npz zip archives written here (the earliest a zip can hold):
 #: np.savez / np.savez_compressed take the current time, so their bytes differ run to run.
@@ -58,15 +58,7 @@ def _new_file_mode() -> int:
 
 def output_path(value, what: str = "output") -> str:
     """``value`` as a path string (str, bytes or os.PathLike, not empty), else OutputError."""
-    if isinstance(value, bytes):
-        value = os.fsdecode(value)
-    if not isinstance(value, (str, os.PathLike)):
-        raise OutputError(f"{what}: expected a file path (str or os.PathLike), got {type(value).__name__}")
-    path = os.fspath(value)
-    path = os.fsdecode(path) if isinstance(path, bytes) else path
-    if not path or "\0" in path:
-        raise OutputError(f"{what}: expected a file path, got {path!r}")
-    return path
+    return checked_path(value, what, OutputError)
 
 
 def check_output_path(path) -> str:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import MeshError
+from .errors import MeshError, checked_path
 
 #: Environment variable: folders (os.pathsep-separated) searched for mesh files.
 MESH_PATH_VARIABLE = "SOFTRASTER_MESH_PATH"
@@ -37,16 +37,7 @@ def mesh_search_path(scene_folder: str | None) -> list[str]:
 
 def mesh_file_path(value, what: str = "mesh file") -> str:
     """``value`` as a path string (str, bytes or os.PathLike, not empty), else MeshError."""
-    if isinstance(value, bytes):
-        value = os.fsdecode(value)
-    if not isinstance(value, (str, os.PathLike)):
-        raise MeshError(f"{what}: expected a file path (str or os.PathLike), got {type(value).__name__} {value!r:.60}")
-    path = os.fspath(value)
-    if isinstance(path, bytes):
-        path = os.fsdecode(path)
-    if not path or "\0" in path:
-        raise MeshError(f"{what}: expected a file path, got {path!r}")
-    return path
+    return checked_path(value, what, MeshError)
 
 
 def find_mesh_file(name, scene_folder: str | None = None) -> str:

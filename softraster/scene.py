@@ -75,7 +75,7 @@ import numpy as np
 
 from .camera import Camera
 from .conventions import validate_size
-from .errors import MeshError, ParameterError, SceneError, SoftrasterError, SoftrasterWarning
+from .errors import MeshError, ParameterError, SceneError, SoftrasterError, SoftrasterWarning, checked_path
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight
 from .mesh import DEFAULT_MESH_FOLDER, MESH_PATH_VARIABLE, Mesh, bounding_sphere, load_mesh, mesh_search_path  # noqa: F401
@@ -175,10 +175,6 @@ class Scene:
             with np.errstate(over="ignore", invalid="ignore"):
                 framebuffer = render_with(None, settings, backend, mode)
             if not framebuffer.coverage.any():
-                import warnings
-
-                from .errors import SoftrasterWarning
-
                 warnings.warn(f"{self.name}: nothing covered: no object of the scene is in view", SoftrasterWarning,
                               stacklevel=2)
             return framebuffer
@@ -621,15 +617,7 @@ def load_scene_data(path) -> dict:
 
 def scene_file_path(value) -> str:
     """``value`` as a path string (str, bytes or os.PathLike), else SceneError."""
-    if isinstance(value, bytes):
-        value = os.fsdecode(value)
-    if not isinstance(value, (str, os.PathLike)):
-        raise SceneError(f"scene file: expected a file path (str or os.PathLike), got {type(value).__name__}")
-    path = os.fspath(value)
-    path = os.fsdecode(path) if isinstance(path, bytes) else path
-    if not path or "\0" in path:
-        raise SceneError(f"scene file: expected a file path, got {path!r}")
-    return path
+    return checked_path(value, "scene file", SceneError)
 
 
 def parse_scene_text(raw: bytes, path: str = "<scene>") -> dict:

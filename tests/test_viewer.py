@@ -313,7 +313,8 @@ def check_session_renders_compare_like_softraster_compare():
         assert session.wait_settled(60)
         assert session.numpy.revision == session.gl.revision == state.revision
         assert np.array_equal(session.numpy.framebuffer.color, state.scene.render().color)
-        assert session.workers["numpy"].dropped + session.workers["gl"].dropped > 0  # stale requests dropped
+        # (whether a stale request was dropped here depends on timing; the worker test above drops them
+        # deterministically, with its job held by an event)
         gl = session.call_gl(lambda: state.scene.render(backend="gl", mode=state.mode))
         assert np.array_equal(session.gl.framebuffer.color, gl.color)
     finally:
