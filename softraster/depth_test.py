@@ -241,7 +241,8 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
     chunks: the rasterizer's output; triangles: what it rasterized; pixel_count: W * H;
     setup: the buffer's format and test (default float32, GL_LESS); width: W, needed for the
     unorm formats (the winners' gl_FragCoord.z is evaluated again at their pixels).
-    Memory: one int64 key per pixel plus one chunk at a time.
+    Memory: one int64 key per pixel plus one chunk at a time, then the (N,) results plus one
+    block of :data:`DECODE_BLOCK` pixels while the buffer is decoded.
     """
     buffer = np.full(pixel_count, _CLEAR_KEY if setup is STANDARD else clear_key(setup), dtype=np.int64)
     tested = 0
@@ -249,20 +250,37 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
         depth = fragment_depth(take_triangles(triangles.depth_plane, chunk.triangle), chunk.column, chunk.row)
         np.minimum.at(buffer, chunk.pixel, depth_keys(depth, chunk.triangle, setup))
         tested += chunk.pixel.size
-    pixel = np.flatnonzero((buffer & 0xFFFFFFFF) != 0)
-    key = buffer[pixel]
-    triangle = (key & 0xFFFFFFFF) - 1
-    if setup is STANDARD:
-        depth = (key >> 32).astype(np.int32).view(np.float32)
-        return Visible(pixel=pixel, triangle=triangle, depth=depth, fragments_tested=tested)
-    order = key >> 32
-    if setup.bits is None:  # reversed float32: the stored value is the depth
-        bits = _FLOAT_ONE_BITS - order
-        return Visible(pixel=pixel, triangle=triangle, depth=bits.astype(np.int32).view(np.float32),
-                       fragments_tested=tested)
-    code = (setup.top_code - order if setup.reversed else order).astype(np.uint32)
-    if width is None:
+    if setup.bits is not None and width is None:
         raise ParameterError("width", "the framebuffer width (needed for unorm depth formats)", width)
-    row = pixel // width
-    depth = stored_depth(fragment_depth(take_triangles(triangles.depth_plane, triangle), pixel - row * width, row))
+    # Decode the buffer block by block (memory: the results plus one block, no whole-frame temporaries):
+    # a pixel is covered where its key names a triangle (low 32 bits not 0); first how many per block.
+    blocks = range(0, pixel_count, DECODE_BLOCK)
+    counts = [np.count_nonzero(buffer[start:start + DECODE_BLOCK] & 0xFFFFFFFF) for start in blocks]
+    offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)])
+    covered = int(offsets[-1])
+    pixel = np.empty(covered, np.int64)
+    triangle = np.empty(covered, np.int64)
+    code = None if setup.bits is None else np.empty(covered, np.uint32)
+    depth = np.empty(covered, np.float32)
+    for number, start in enumerate(blocks):
+        out = slice(int(offsets[number]), int(offsets[number + 1]))
+        block = buffer[start:start + DECODE_BLOCK]
+        where = np.flatnonzero((block & 0xFFFFFFFF) != 0)
+        pixel[out] = where + start
+        key = block[where]
+        triangle[out] = (key & 0xFFFFFFFF) - 1
+        order = key >> 32
+        if setup is STANDARD:
+            depth[out] = order.astype(np.int32).view(np.float32)
+        elif setup.bits is None:  # reversed float32: the stored value is the depth
+            depth[out] = (_FLOAT_ONE_BITS - order).astype(np.int32).view(np.float32)
+        else:
+            code[out] = (setup.top_code - order if setup.reversed else order).astype(np.uint32)
+            row = pixel[out] // width
+            depth[out] = stored_depth(fragment_depth(take_triangles(triangles.depth_plane, triangle[out]),
+                                                     pixel[out] - row * width, row))
     return Visible(pixel=pixel, triangle=triangle, depth=depth, fragments_tested=tested, code=code)
+
+
+#: Buffer pixels decoded per block at the end of :func:`depth_test` (2^16: 512 KiB of keys).
+DECODE_BLOCK = 1 << 16

@@ -127,20 +127,12 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
     """Stage 5 for the visible pixels: barycentrics of the winning triangle, mapped to its face.
 
     Block by block over the visible pixels; returns Fragments with N = visible.pixel.size.
+    (:func:`fragment_blocks` gives the same fragments as consecutive pieces, never the whole
+    frame's barycentrics at once.)
     """
-    width, _ = size
     bary = np.empty((3, visible.pixel.size)).T  # component-major, as the interpolation makes it and the shaders read it
     for start in range(0, visible.pixel.size, INTERPOLATION_BLOCK):
-        part = slice(start, start + INTERPOLATION_BLOCK)
-        winner, pixel = visible.triangle[part], visible.pixel[part]
-        row, column = np.divmod(pixel, width)
-        screen = screen_barycentrics(take_triangles(triangles.window[..., :2], winner), column, row)
-        perspective = perspective_barycentrics(screen, take_triangles(triangles.inv_w, winner))
-        bary[part] = perspective
-        if triangles.any_clipped:  # pieces of clipped faces: barycentrics of the face
-            piece = np.flatnonzero(triangles.piece[winner])
-            bary[start + piece] = original_barycentrics(perspective[piece], np.take(triangles.weights, winner[piece], axis=0))
-    no_negative_zeros(bary)  # whether or not a face was clipped
+        interpolate_block(visible, triangles, size, slice(start, start + INTERPOLATION_BLOCK), bary[start:])
     return Fragments(
         size=size,
         pixel=visible.pixel,
@@ -149,3 +141,35 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
         depth=visible.depth,
         front_facing=triangles.front_facing[visible.triangle],
     )
+
+
+def interpolate_block(visible: Visible, triangles: SetupTriangles, size: tuple[int, int], part: slice,
+                      out: np.ndarray) -> np.ndarray:
+    """Stage 5 for the visible pixels ``part`` (a slice of them, M pixels): their (M, 3) float64
+    barycentrics written into ``out[:M]`` (and returned), no negative zeros."""
+    width, _ = size
+    winner, pixel = visible.triangle[part], visible.pixel[part]
+    out = out[:winner.size]
+    row, column = np.divmod(pixel, width)
+    screen = screen_barycentrics(take_triangles(triangles.window[..., :2], winner), column, row)
+    perspective = perspective_barycentrics(screen, take_triangles(triangles.inv_w, winner))
+    out[...] = perspective
+    if triangles.any_clipped:  # pieces of clipped faces: barycentrics of the face
+        piece = np.flatnonzero(triangles.piece[winner])
+        out[piece] = original_barycentrics(perspective[piece], np.take(triangles.weights, winner[piece], axis=0))
+    no_negative_zeros(out)  # whether or not a face was clipped
+    return out
+
+
+def fragment_blocks(visible: Visible, triangles: SetupTriangles, size: tuple[int, int], block: int | None = None):
+    """Stage 5 piece by piece: the Fragments of :func:`interpolate_fragments` as consecutive
+    pieces of at most ``block`` (default :data:`SHADING_BLOCK`) visible pixels, each interpolated
+    when it is reached (what :meth:`Fragments.chunks` yields, bit for bit, without the whole
+    frame's (N, 3) float64 barycentrics). One empty piece when nothing is visible."""
+    block = block or SHADING_BLOCK
+    for start in range(0, max(visible.pixel.size, 1), block):
+        part = slice(start, start + block)
+        winner = visible.triangle[part]
+        bary = interpolate_block(visible, triangles, size, part, np.empty((3, winner.size)).T)
+        yield Fragments(size, visible.pixel[part], triangles.face[winner], bary, visible.depth[part],
+                        triangles.front_facing[winner])

@@ -69,7 +69,7 @@ def _get_object_id(self) -> np.ndarray:
     triangle_id (0 where covered), so that a render that never asks costs no extra (H, W) array."""
     value = self.__dict__.get("_object_id")
     if value is None:
-        value = np.where(self.triangle_id >= 0, 0, -1).astype(np.int64)
+        value = np.minimum(self.triangle_id, 0, dtype=np.int64)  # -1 stays -1, a face index becomes 0: one array, no temporaries
         self.__dict__["_object_id"] = value
     return value
 

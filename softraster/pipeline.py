@@ -24,7 +24,7 @@ from .clipping import clip_triangles
 from .conventions import DEPTH_CLEAR, validate_size
 from .depth_test import STANDARD, DepthSetup, depth_setup, depth_test, stored_as_depth
 from .errors import ParameterError, SoftrasterWarning, warn_dropped_nonfinite
-from .fragments import Fragments, filled_image, interpolate_fragments
+from .fragments import Fragments, filled_image, fragment_blocks, interpolate_fragments
 from .framebuffer import Framebuffer
 from .mesh import Mesh
 from .objects import Combined, as_objects, combine, split_faces
@@ -105,6 +105,17 @@ def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
     fragments_tested), and stats["depth_code"]: the winners' (N,) uint32 unorm codes, in the
     order of the fragments (None for float32).
     """
+    size = validate_size(size)
+    visible, triangles, stats = visible_pixels(clip, faces, size, cull, viewport_fma, depth_format, depth_mode)
+    return interpolate_fragments(visible, triangles, size), stats
+
+
+def visible_pixels(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
+                   depth_format: str = "float32", depth_mode: str = "standard"):
+    """Stages 2-4 and 6 of :func:`rasterize_clip` (the same arguments), without the interpolation:
+    (visible, triangles, stats) = the :class:`~softraster.depth_test.Visible` winners, the
+    :class:`~softraster.triangle_setup.SetupTriangles` they index, and rasterize_clip's stats.
+    :func:`softraster.fragments.fragment_blocks` interpolates them piece by piece."""
     setup = depth_setup(depth_format, depth_mode)
     size = validate_size(size)
     clip, faces = validate_clip_faces(clip, faces)
@@ -113,7 +124,6 @@ def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
     clipped = clip_triangles(clip, faces, setup.clip_range)
     triangles = setup_triangles(clipped, size, cull, viewport_fma, setup.clip_range)
     visible = depth_test(rasterize(triangles, size), triangles, size[0] * size[1], setup, size[0])
-    fragments = interpolate_fragments(visible, triangles, size)
     stats = {
         "dropped_nonfinite": clipped.dropped_nonfinite,
         "triangles_rasterized": int(triangles.face.size),
@@ -121,7 +131,7 @@ def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
     }
     if not setup.standard:
         stats["depth_code"] = visible.code
-    return fragments, stats
+    return visible, triangles, stats
 
 
 def framebuffer_from_fragments(fragments: Fragments, shade, background, info=None,
@@ -132,35 +142,42 @@ def framebuffer_from_fragments(fragments: Fragments, shade, background, info=Non
     shape is a ParameterError naming ``shade_name``. For a unorm depth buffer ``depth_code``
     holds the (N,) stored codes (stats["depth_code"] of :func:`rasterize_clip`): fb.depth is then
     code / (2^b - 1) and fb.depth_code the codes; the reversed modes clear the depth to 0."""
+    return assemble_framebuffer(fragments.size, fragments.chunks(), fragments.count, shade, background, info,
+                                shade_name, depth_code, depth_format, depth_mode)
+
+
+def assemble_framebuffer(size, pieces, count: int, shade, background, info=None, shade_name: str = "shade",
+                         depth_code=None, depth_format: str = "float32", depth_mode: str = "standard") -> Framebuffer:
+    """:func:`framebuffer_from_fragments` from ``pieces``: consecutive Fragments of ``count``
+    visible pixels in all (:meth:`Fragments.chunks`, or :func:`softraster.fragments.fragment_blocks`,
+    which interpolates each piece as it comes); every image is filled piece by piece, so the
+    memory beyond the (H, W) images is one piece's."""
     setup = depth_setup(depth_format, depth_mode)
-    image = filled_image(fragments.size, background_color(background), np.float32, (4,))
-    bary = filled_image(fragments.size, 0.0, np.float32, (3,))
-    for part in fragments.chunks():
+    if setup.bits is not None and (depth_code is None or np.shape(depth_code) != (count,)):
+        raise ParameterError("depth_code", f"the ({count},) stored codes of a {setup.format} buffer",
+                             np.shape(depth_code))
+    image = filled_image(size, background_color(background), np.float32, (4,))
+    bary = filled_image(size, 0.0, np.float32, (3,))
+    depth = filled_image(size, setup.clear_depth if setup.reversed else DEPTH_CLEAR, np.float32)
+    triangle_id = filled_image(size, -1, np.int64)
+    codes = None if setup.bits is None else filled_image(size, 0 if setup.reversed else setup.top_code, np.uint32)
+    start = 0
+    for part in pieces:
         colors = np.asarray(shade(part), dtype=np.float32)
         if colors.shape != (part.count, 4):
             raise ParameterError(shade_name, f"a shader returning ({part.count}, 4) RGBA colours", colors.shape)
         part.image(colors, None, out=image)
         part.image(part.bary.astype(np.float32), None, out=bary)  # float32 block by block too
-    if setup.bits is None:
-        return Framebuffer(
-            color=image,
-            depth=fragments.image(fragments.depth, setup.clear_depth if setup.reversed else DEPTH_CLEAR, np.float32),
-            triangle_id=fragments.image(fragments.face, -1, np.int64),
-            bary=bary,
-            info=dict(info or {}),
-        )
-    if depth_code is None or np.shape(depth_code) != (fragments.count,):
-        raise ParameterError("depth_code", f"the ({fragments.count},) stored codes of a {setup.format} buffer",
-                             np.shape(depth_code))
-    clear_code = 0 if setup.reversed else setup.top_code
-    return Framebuffer(
-        color=image,
-        depth=fragments.image(stored_as_depth(depth_code, setup), setup.clear_depth, np.float32),
-        triangle_id=fragments.image(fragments.face, -1, np.int64),
-        bary=bary,
-        info=dict(info or {}),
-        depth_code=fragments.image(np.asarray(depth_code, np.uint32), clear_code, np.uint32),
-    )
+        part.image(part.face, None, out=triangle_id)
+        if codes is None:
+            part.image(part.depth, None, out=depth)
+        else:
+            code = np.asarray(depth_code[start:start + part.count], np.uint32)
+            part.image(stored_as_depth(code, setup), None, out=depth)
+            part.image(code, None, out=codes)
+        start += part.count
+    return Framebuffer(color=image, depth=depth, triangle_id=triangle_id, bary=bary, info=dict(info or {}),
+                       depth_code=codes)
 
 
 def depth_info(setup: DepthSetup) -> dict:
@@ -235,16 +252,17 @@ def render_with(mesh, settings: RenderSettings, backend: str = "numpy", gl_mode:
     camera, size, shading, setup = settings.camera, settings.size, settings.shading, settings.depth
     shader = get_shader(shading)
     vertices = _vertex_output(mesh, camera, size, settings.model, setup)
-    fragments, stats = rasterize_clip(vertices.clip, mesh.faces, size, settings.cull, settings.viewport_fma,
-                                      setup.format, setup.mode)
+    visible, triangles, stats = visible_pixels(vertices.clip, mesh.faces, size, settings.cull, settings.viewport_fma,
+                                               setup.format, setup.mode)
     depth_code = stats.pop("depth_code", None)
     warn_dropped_nonfinite(mesh.name, stats["dropped_nonfinite"])
     context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=settings.model, lights=settings.lights,
                              material=settings.material)
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup)}
-    framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), settings.background, info,
-                                             shade_name="shading", depth_code=depth_code, depth_format=setup.format,
-                                             depth_mode=setup.mode)
+    framebuffer = assemble_framebuffer(size, fragment_blocks(visible, triangles, size), visible.pixel.size,
+                                       lambda part: shader(part, context), settings.background, info,
+                                       shade_name="shading", depth_code=depth_code, depth_format=setup.format,
+                                       depth_mode=setup.mode)
     for message in context.warnings():
         warnings.warn(message, SoftrasterWarning, stacklevel=3)
     return framebuffer
@@ -266,8 +284,8 @@ def _render_objects(settings: RenderSettings):
     combined = combine(objects)
     parts = [_vertex_output(o.mesh, camera, size, o.model, setup) for o in objects]
     clip = np.concatenate([p.clip for p in parts])
-    fragments, stats = rasterize_clip(clip, combined.faces, size, combined.cull, settings.viewport_fma,
-                                      setup.format, setup.mode)
+    visible, triangles, stats = visible_pixels(clip, combined.faces, size, combined.cull, settings.viewport_fma,
+                                               setup.format, setup.mode)
     depth_code = stats.pop("depth_code", None)
     warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects)), stats["dropped_nonfinite"])
     contexts = [ShadingContext(mesh=o.mesh, vertices=parts[k], camera=camera, model=o.model, lights=settings.lights,
@@ -283,8 +301,9 @@ def _render_objects(settings: RenderSettings):
 
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup),
             "objects": len(objects)}
-    framebuffer = framebuffer_from_fragments(fragments, shade, settings.background, info, shade_name="shading",
-                                             depth_code=depth_code, depth_format=setup.format, depth_mode=setup.mode)
+    framebuffer = assemble_framebuffer(size, fragment_blocks(visible, triangles, size), visible.pixel.size, shade,
+                                       settings.background, info, shade_name="shading", depth_code=depth_code,
+                                       depth_format=setup.format, depth_mode=setup.mode)
     triangle_id, object_id = split_faces(framebuffer.triangle_id, combined)
     for context in contexts:
         for message in context.warnings():
