@@ -17,7 +17,6 @@ import numpy as np
 
 from .clipping import clip_triangles, outcodes
 from .errors import SoftrasterWarning
-from .pipeline import clip_coordinates
 from .triangle_setup import setup_triangles
 
 #: Outcode bits of the clipper (clipping.CLIP_PLANES order): the four sides, near, far.
@@ -83,14 +82,14 @@ def nothing_covered_message(fates: dict, mesh_name: str = "mesh") -> str:
     return f"mesh '{mesh_name}': nothing covered: of {total} face(s), " + ", ".join(parts or ["none reach the screen"])
 
 
-def warn_if_nothing_covered(framebuffer, mesh, camera, size, model=None, cull: str = "none",
+def warn_if_nothing_covered(framebuffer, mesh, camera, clip, size, cull: str = "none",
                             stacklevel: int = 2) -> dict | None:
     """When ``framebuffer`` covers no pixel, warn (SoftrasterWarning) why, with the mesh's
-    bounding sphere and the camera; returns the fates (None when something is covered)."""
+    bounding box and the camera; returns the fates (None when something is covered).
+    clip (V, 4) float32: the vertex stage's output for ``mesh`` (``pipeline.render_with`` passes
+    it; this module sits below the pipeline)."""
     if framebuffer.coverage.any():
         return None
-    with np.errstate(over="ignore", invalid="ignore"):
-        clip = clip_coordinates(mesh, camera, size, model)
     fates = face_fates(clip, mesh.faces, size, cull)
     message = nothing_covered_message(fates, mesh.name)
     finite = mesh.finite_positions()

@@ -21,6 +21,7 @@ import numpy as np
 
 from .camera import Camera
 from .clipping import clip_triangles
+from .coverage import warn_if_nothing_covered
 from .conventions import DEPTH_CLEAR, validate_size
 from .depth_test import STANDARD, DepthSetup, depth_setup, depth_test, stored_as_depth
 from .errors import ParameterError, SoftrasterWarning, warn_dropped_nonfinite
@@ -241,7 +242,25 @@ def render(
 
 def render_with(mesh, settings: RenderSettings, backend: str = "numpy", gl_mode: str = "full") -> Framebuffer:
     """Render ``mesh`` (None when ``settings.objects`` holds the objects) as ``settings`` say,
-    with the numpy pipeline or another backend (``gl_mode``: the GL input mode)."""
+    with the numpy pipeline or another backend (``gl_mode``: the GL input mode).
+
+    A render that covers no pixel warns (SoftrasterWarning) with the reason, counted from the
+    stages (:func:`softraster.coverage.warn_if_nothing_covered`): whatever the entry point
+    (``sr.render``, scenes, golden, the viewer) and the backend."""
+    framebuffer = _render_backend(mesh, settings, backend, gl_mode)
+    if framebuffer.coverage.any():
+        return framebuffer
+    if settings.objects is not None:
+        warnings.warn(f"nothing covered: none of the {len(settings.objects)} object(s) is in view", SoftrasterWarning,
+                      stacklevel=3)
+    else:
+        with np.errstate(over="ignore", invalid="ignore"):
+            clip = _vertex_output(mesh, settings.camera, settings.size, settings.model, settings.depth).clip
+        warn_if_nothing_covered(framebuffer, mesh, settings.camera, clip, settings.size, settings.cull, stacklevel=3)
+    return framebuffer
+
+
+def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) -> Framebuffer:
     if backend in OTHER_BACKENDS:
         return OTHER_BACKENDS[backend](mesh, settings, mode=gl_mode)
     if backend != "numpy":

@@ -68,14 +68,13 @@ import difflib
 import hashlib
 import os
 import tomllib
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .camera import Camera
 from .conventions import validate_size
-from .errors import MeshError, ParameterError, SceneError, SoftrasterError, SoftrasterWarning, checked_path
+from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight
 from .mesh import DEFAULT_MESH_FOLDER, MESH_PATH_VARIABLE, Mesh, bounding_sphere, load_mesh, mesh_search_path  # noqa: F401
@@ -165,23 +164,11 @@ class Scene:
         """Render this scene; ``mode`` is the GL input mode with backend="gl" ("full" or "shared").
 
         A render that covers no pixel warns (SoftrasterWarning) with the reason, counted from the
-        pipeline's stages (:func:`softraster.coverage.nothing_covered_message`). Vertices that
-        overflow float32 become infinite and are dropped with the NaN warning, without numpy's
+        pipeline's stages (:func:`softraster.pipeline.render_with`). Vertices that overflow
+        float32 become infinite and are dropped with the NaN warning, without numpy's
         RuntimeWarning."""
-        from .coverage import warn_if_nothing_covered
-
-        settings = self.render_settings()
-        if self.objects is not None:  # several objects: each with its own model, material and cull
-            with np.errstate(over="ignore", invalid="ignore"):
-                framebuffer = render_with(None, settings, backend, mode)
-            if not framebuffer.coverage.any():
-                warnings.warn(f"{self.name}: nothing covered: no object of the scene is in view", SoftrasterWarning,
-                              stacklevel=2)
-            return framebuffer
         with np.errstate(over="ignore", invalid="ignore"):  # huge / infinite vertices: dropped and counted
-            framebuffer = render_with(self.mesh, settings, backend, mode)
-        warn_if_nothing_covered(framebuffer, self.mesh, self.camera, self.size, self.model, self.cull, stacklevel=3)
-        return framebuffer
+            return render_with(self.mesh if self.objects is None else None, self.render_settings(), backend, mode)
 
     def render_settings(self) -> RenderSettings:
         """This scene as the render record (:class:`softraster.settings.RenderSettings`): its camera,

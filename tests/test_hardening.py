@@ -220,6 +220,26 @@ def test_nothing_covered_warns_with_the_reason(camera, cull, mesh, expected):
     assert expected in _fates(scene)
 
 
+def test_sr_render_warns_once_at_the_callers_line_whatever_the_entry_point(gl_context):
+    """The library's front door warns too (the README's example with an off-centre mesh), once,
+    pointing at the caller's line, with either backend; a scene's render warns once as well."""
+    off_centre = sr.Mesh(sr.primitives.cube().positions + (0, 0, 10), sr.primitives.cube().faces, name="far_cube")
+    for backend in ("numpy", "gl"):
+        with warnings.catch_warnings(record=True) as record:
+            warnings.simplefilter("always")
+            sr.render(off_centre, sr.Camera(), size=(16, 16), backend=backend)
+        messages = [w for w in record if issubclass(w.category, sr.SoftrasterWarning)]
+        assert len(messages) == 1 and "12 lie behind the camera" in str(messages[0].message), backend
+        assert messages[0].filename == __file__, backend
+    scene = Scene(mesh=off_centre, mesh_spec=sr.scene.MeshSpec(builtin="cube"), camera=sr.Camera(), size=(16, 16))
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        scene.render()
+    assert [str(w.message).count("nothing covered") for w in record] == [1]
+    with pytest.warns(sr.SoftrasterWarning, match="none of the 2 object"):
+        sr.render([sr.Object(off_centre), sr.Object(off_centre)], sr.Camera(), size=(16, 16))
+
+
 def test_face_fates_match_a_per_face_count():
     """Each face counted once: the fates of a mixed mesh add up to its faces, against a per-face loop."""
     from softraster.coverage import face_fates

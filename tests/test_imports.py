@@ -49,6 +49,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("shading",),
     ("lighting_shaders",),
     # --- what a render is made of, then the two backends
+    ("coverage",),     # why a render covers nothing, from the stages (the pipeline warns with it)
     ("objects",),
     ("settings",),     # the render record every entry point hands to a backend
     ("pipeline",),
@@ -57,7 +58,7 @@ LAYERS: list[tuple[str, ...]] = [
     # (pipeline.register_backend), so the pipeline never imports it back.
     ("gl",),
     # --- tools, above the pipeline
-    ("reference", "coverage"),
+    ("reference",),
     ("scene",),
     ("zfight",),
     ("figures",),

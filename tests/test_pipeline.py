@@ -64,10 +64,13 @@ def test_nan_vertices_are_dropped_and_counted_in_a_warning():
 
 def test_degenerate_triangles_cover_nothing_and_raise_nothing():
     mesh = sr.Mesh([(0, 0, 0), (1, 1, 0), (2, 2, 0), (0, 0, 0)], [[0, 1, 2], [0, 3, 1], [1, 1, 1]])
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
         fb = sr.render(mesh, CAMERA, (32, 32))
     assert not fb.coverage.any()
+    # no numpy warning and no error: only softraster's own word that nothing was covered, and why
+    assert [w.category for w in record] == [sr.SoftrasterWarning]
+    assert "nothing covered" in str(record[0].message) and "2 have zero area on screen" in str(record[0].message)
 
 
 @pytest.mark.parametrize(
