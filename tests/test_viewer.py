@@ -26,7 +26,7 @@ from softraster.depth import linearize, window_depth
 from softraster.errors import ParameterError, SoftrasterError
 from softraster.image_io import read_png, to_unorm8
 from softraster.scene import MeshSpec, Scene, load_scene, load_scene_mesh
-from softraster.viewer.analysis import STATE_KEYS, depth_curves, pixel_at, pixel_values, state_document
+from softraster.viewer.analysis import DEPTH_KEYS, STATE_KEYS, compare_panels, depth_curves, pixel_at, pixel_values, state_document
 from softraster.viewer.session import ViewerSession
 from softraster.viewer.state import (FAR_RANGE, FOV_RANGE, NEAR_RANGE, ViewerState, fit_size, orbit, panel_size,
                                      reduced_size, scene_toml, shadings, zoom)
@@ -237,6 +237,47 @@ def test_eye_distance_and_curves_of_reversed_depth():
         eye_distance(0.5, 0.5, 10.0, "sideways")
 
 
+def test_depth_buffer_control_rerenders_with_the_format_and_is_saved(tmp_path):
+    """The depth buffer combos (state.set_depth): the scene renders with the format, the inspector
+    reads sr.render's stored code and object id, bad names are refused, the saved scene keeps them."""
+    state = ViewerState(sphere_scene(size=(64, 48)))
+    scene = state.scene
+    for depth_format, bits in (("unorm24", 24), ("unorm16", 16)):
+        revision = state.revision
+        assert state.set_depth(depth_format=depth_format) and state.revision == revision + 1
+        assert state.scene.depth_format == depth_format and state.message is None
+        fb = state.scene.render()
+        expected = sr.render(scene.mesh, scene.camera, scene.size, scene.shading, scene.model, scene.cull,
+                             depth_format=depth_format)
+        assert np.array_equal(fb.depth_code, expected.depth_code) and expected.depth_code.max() < 2 ** bits
+        rows, columns = np.nonzero(expected.coverage)
+        for column, row in ((int(np.median(columns)), int(np.median(rows))), (0, 0)):
+            values = pixel_values(fb, column, row, scene.camera.near, scene.camera.far)
+            assert values["depth_code"] == int(expected.depth_code[row, column])
+            assert values["object_id"] == int(expected.object_id[row, column])
+            assert values["depth"] == pytest.approx(values["depth_code"] / (2 ** bits - 1), rel=1e-6)
+        assert values["object_id"] == -1 and values["depth_code"] == 2 ** bits - 1  # (0, 0): cleared to 1.0
+        # the comparison uses the scene's tolerances (softraster compare's: identical codes in shared mode)
+        comparison, _, _ = compare_panels(state.scene, "shared", fb, fb)
+        assert comparison.tolerances["depth_code_mismatches"] == 0 and comparison.passed
+    assert pixel_values(scene.render(), 0, 0, 3.0, 20.0)["depth_code"] is None  # float32: no codes
+    assert state.set_depth(depth_mode="reversed") and state.scene.depth_mode == "reversed"
+    assert state.scene.depth_format == "unorm16"
+    kept, revision = state.scene, state.revision
+    for changes, name in (({"depth_format": "unorm32"}, "depth_format"), ({"depth_mode": "inverted"}, "depth_mode"),
+                          ({"depth_format": 16}, "depth_format")):
+        assert not state.set_depth(**changes)
+        assert state.scene is kept and state.revision == revision and name in state.message, state.message
+    assert state.set_depth("unorm16", "reversed") and state.revision == revision  # the same again: no new revision
+    path = tmp_path / "saved.toml"
+    path.write_text(scene_toml(state.scene))
+    loaded = load_scene(str(path))
+    assert (loaded.depth_format, loaded.depth_mode) == ("unorm16", "reversed")
+    assert np.array_equal(loaded.render().depth_code, state.scene.render().depth_code)
+    state.reset()
+    assert (state.scene.depth_format, state.scene.depth_mode) == ("float32", "standard")
+
+
 def test_pixel_at_maps_screen_to_framebuffer_pixels():
     assert pixel_at((10.0, 20.0), (10.0, 20.0), (320.0, 240.0), (64, 48)) == (0, 0)
     assert pixel_at((329.9, 259.9), (10.0, 20.0), (320.0, 240.0), (64, 48)) == (63, 47)
@@ -338,8 +379,34 @@ def check_aspect_follows_the_panel_and_a_sphere_stays_round():
         session.close()
 
 
+def check_depth_formats_in_both_panels():
+    """unorm24 and unorm16: both panels render with the format, the inspector's depth code is
+    sr.render's at the pixel for numpy and for GL, and the comparison passes with the scene's
+    tolerances (identical codes in shared mode)."""
+    state = ViewerState(sphere_scene(size=(80, 60), shading="gouraud"))
+    session = ViewerSession(state)
+    try:
+        for depth_format in ("unorm24", "unorm16"):
+            assert state.set_depth(depth_format=depth_format)
+            assert session.wait_settled(60), session.errors()
+            scene = state.scene
+            expected = sr.render(scene.mesh, scene.camera, scene.size, scene.shading, scene.model, scene.cull,
+                                 depth_format=depth_format)
+            rows, columns = np.nonzero(expected.coverage)
+            for column, row in ((int(np.median(columns)), int(np.median(rows))), (int(columns.min()), int(rows[columns.argmin()]))):
+                for name in ("numpy", "gl"):
+                    values = pixel_values(getattr(session, name).framebuffer, column, row, scene.camera.near, scene.camera.far)
+                    assert values["depth_code"] == int(expected.depth_code[row, column]), (depth_format, name)
+                    assert values["object_id"] == 0 and values["triangle_id"] == expected.triangle_id[row, column]
+            numbers = session.difference.numbers
+            assert numbers["passed"] and session.difference.comparison.tolerances["depth_code_mismatches"] == 0, numbers
+            assert session.difference.comparison.metrics["depth_code_mismatches"] == 0
+    finally:
+        session.close()
+
+
 SESSION_CHECKS = (check_session_renders_compare_like_softraster_compare,
-                  check_aspect_follows_the_panel_and_a_sphere_stays_round)
+                  check_aspect_follows_the_panel_and_a_sphere_stays_round, check_depth_formats_in_both_panels)
 
 
 @pytest.mark.gl
@@ -361,7 +428,7 @@ def test_state_document_has_exactly_the_issue_keys():
         passed = False
 
     document = state_document(sphere_scene(), Fake())
-    assert tuple(document) == STATE_KEYS
+    assert tuple(document) == STATE_KEYS + DEPTH_KEYS
     assert document["size"] == [160, 120] and document["color_max_abs"] == "inf" and document["passed"] is False
     json.dumps(document, allow_nan=False)
 
@@ -414,7 +481,7 @@ def test_headless_command_panels_state_and_screenshot(xvfb_display, tmp_path):
                        "--window", "1100x700"], xvfb_display)
     assert result.returncode == 0, result.stdout + result.stderr
     document = json.loads((tmp_path / "state.json").read_text())
-    assert tuple(document) == STATE_KEYS
+    assert tuple(document) == STATE_KEYS + DEPTH_KEYS
     assert document["shading"] == "gouraud" and document["fov_y"] == 50.0 and document["size"] == [160, 120]
     assert (document["near"], document["far"]) == (1.2, 9.0)
     scene = sphere_scene((160, 120), "gouraud").replace(
@@ -437,6 +504,24 @@ def test_headless_command_panels_state_and_screenshot(xvfb_display, tmp_path):
     assert diff.shape[:2] == (120, 160)
     window = read_png(tmp_path / "window.png")
     assert window.shape[:2] == (700, 1100) and len(np.unique(window.reshape(-1, window.shape[-1]), axis=0)) > 50
+
+
+@pytest.mark.gl
+def test_headless_command_honours_the_depth_buffer_overrides(xvfb_display, tmp_path):
+    arguments = ["icosphere:subdivisions=2", "--size", "64x48", "--shading", "gouraud", "--eye", "0", "0", "3",
+                 "--depth-format", "unorm16", "--depth-mode", "reversed"]
+    result = run_view([*arguments, "--screenshot", str(tmp_path / "w.png"), "--frames", "1", "--panels-out",
+                       str(tmp_path / "panels"), "--state-out", str(tmp_path / "s.json")], xvfb_display)
+    assert result.returncode == 0, result.stdout + result.stderr
+    document = json.loads((tmp_path / "s.json").read_text())
+    assert tuple(document) == STATE_KEYS + DEPTH_KEYS and document["passed"] is True
+    assert (document["depth_format"], document["depth_mode"]) == ("unorm16", "reversed")
+    scene = sphere_scene((64, 48), "gouraud", subdivisions=2).replace(depth_format="unorm16", depth_mode="reversed")
+    expected = scene.render()
+    assert np.array_equal(read_png(tmp_path / "panels" / "softraster.png"), to_unorm8(expected.color))
+    gl_image = read_png(tmp_path / "panels" / "gl.png")
+    assert np.array_equal(np.any(gl_image[..., :3] > 0, axis=-1), expected.coverage)
+    assert read_png(tmp_path / "panels" / "diff.png").shape[:2] == (48, 64)
 
 
 @pytest.mark.gl
@@ -485,7 +570,8 @@ def test_gl_context_failure_is_one_clear_error(xvfb_display, tmp_path):
 #: The checks of :func:`gui_test`, in the order they run (each a test below).
 GUI_CHECKS = ("sliders_change_the_camera_and_both_panels", "drag_renders_reduced_then_full",
               "refused_near_shows_a_message", "every_program", "every_model", "failed_mesh_load_keeps_the_model",
-              "resize_aspect_follows_sphere_round", "inspector_equals_sr_render", "orbit_zoom_and_pin",
+              "resize_aspect_follows_sphere_round", "inspector_equals_sr_render", "depth_buffer_combo",
+              "orbit_zoom_and_pin",
               "save_reproduced_by_render", "reset")
 
 
@@ -702,8 +788,26 @@ def gui_test(ctx, app, results: dict, save_dir: str) -> None:
         settle()
         assert state.scene.camera == state.base.camera and state.scene.shading == state.base.shading
 
+    def depth_buffer():
+        combo("depth format", "unorm16")
+        engine_ok("depth format")
+        settle()
+        assert state.scene.depth_format == "unorm16" and session.numpy.framebuffer.depth_code is not None
+        assert session.gl.framebuffer.depth_code is not None and session.difference.numbers["passed"]
+        assert session.difference.comparison.tolerances["depth_code_mismatches"] == 0
+        rows, columns = np.nonzero(session.numpy.framebuffer.coverage)
+        column, row = int(np.median(columns)), int(np.median(rows))
+        expected = state.scene.render()
+        values = app.inspect((column, row))
+        for name in ("softraster", "gl"):
+            assert values[name]["depth_code"] == int(expected.depth_code[row, column]), (name, values[name])
+            assert values[name]["object_id"] == 0
+        combo("depth format", "float32")
+        settle()
+        assert state.scene.depth_format == "float32" and session.numpy.framebuffer.depth_code is None
+
     for name, body in zip(GUI_CHECKS, (sliders, drag, refused, programs, models, failed_load, resize, inspector,
-                                       orbit_zoom_pin, save, reset)):
+                                       depth_buffer, orbit_zoom_pin, save, reset)):
         check(name, body)
 
 

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from ..compare import SceneComparison, check_comparison
+from ..compare import SceneComparison, check_comparison, resolve_scene_tolerances
 from ..depth import linearize, window_depth
 from ..errors import ParameterError
 from ..framebuffer import Framebuffer
@@ -17,6 +17,8 @@ from ..image_io import to_unorm8
 #: The keys of the ``--state-out`` JSON document, in this order (issue 10).
 STATE_KEYS = ("shading", "fov_y", "near", "far", "size", "coverage_mismatches", "triangle_mismatches",
               "depth_max_abs", "color_max_abs", "passed")
+#: The depth buffer keys the document adds after :data:`STATE_KEYS` (issue 14).
+DEPTH_KEYS = ("depth_format", "depth_mode")
 
 
 def pixel_at(position, image_min, image_size, framebuffer_size) -> tuple[int, int] | None:
@@ -53,7 +55,9 @@ def pixel_values(framebuffer: Framebuffer, column: int, row: int, near: float, f
     covered (bool), triangle_id (int, -1 where empty), depth (the float32 window depth, as a
     float), distance (:func:`eye_distance` of it: the eye-space distance z_e, the report's
     equation), z_prime (distance / far: the report's Z'-buffer gray), color (RGBA floats, linear,
-    unclamped) and color8 (its 8-bit value, GL's unorm conversion).
+    unclamped), color8 (its 8-bit value, GL's unorm conversion), depth_code (the stored code of a
+    unorm depth buffer, ``framebuffer.depth_code``; None for float32) and object_id (which object
+    of the scene, -1 where empty; 0 for a one-mesh scene).
     """
     width, height = framebuffer.size
     if not (0 <= column < width and 0 <= row < height):
@@ -70,6 +74,8 @@ def pixel_values(framebuffer: Framebuffer, column: int, row: int, near: float, f
         "z_prime": distance / far,
         "color": tuple(float(c) for c in color),
         "color8": tuple(int(c) for c in to_unorm8(color)),
+        "depth_code": None if framebuffer.depth_code is None else int(framebuffer.depth_code[row, column]),
+        "object_id": int(framebuffer.object_id[row, column]),
     }
 
 
@@ -92,10 +98,12 @@ def depth_curves(near: float, far: float, samples: int = 256, depth_mode: str = 
 def compare_panels(scene, mode: str, numpy_fb: Framebuffer, gl_fb: Framebuffer,
                    tolerances=None) -> tuple[SceneComparison, np.ndarray, float]:
     """The comparison ``softraster compare`` makes (numpy is the reference, GL the candidate, the
-    tolerances of the scene's shading in ``mode`` with the overrides ``tolerances`` of
-    softraster.compare.resolve_tolerances) and its heat map: (comparison, (H, W, 3) uint8 image,
-    its white-point scale: the colour tolerance, or the largest difference where there is none)."""
-    comparison = check_comparison(scene.name, scene.shading, mode, numpy_fb, gl_fb, tolerances)
+    scene's tolerances in ``mode``: softraster.compare.resolve_scene_tolerances, its shading's and
+    its depth format's bounds, then the overrides ``tolerances``) and its heat map: (comparison,
+    (H, W, 3) uint8 image, its white-point scale: the colour tolerance, or the largest difference
+    where there is none)."""
+    resolved = resolve_scene_tolerances(scene, mode, tolerances)
+    comparison = check_comparison(scene.name, scene.shading, mode, numpy_fb, gl_fb, resolved=resolved)
     # white = the colour tolerance, so that the picture says how close to failing a pixel is
     # (softraster compare's default, white = the largest difference, makes 1e-8 look like 1)
     heat, scale = comparison.heat_map(comparison.tolerances.get("color_max_abs"))
@@ -119,8 +127,8 @@ def comparison_numbers(comparison: SceneComparison) -> dict:
 
 
 def state_document(scene, comparison: SceneComparison) -> dict:
-    """The ``--state-out`` JSON: exactly :data:`STATE_KEYS` (size as [W, H]; non-finite numbers as
-    the strings softraster's JSON uses)."""
+    """The ``--state-out`` JSON: :data:`STATE_KEYS` (size as [W, H]; non-finite numbers as the
+    strings softraster's JSON uses), then ``depth_format`` and ``depth_mode`` (:data:`DEPTH_KEYS`)."""
     numbers = comparison_numbers(comparison)
     document = {
         "shading": scene.shading,
@@ -133,4 +141,7 @@ def state_document(scene, comparison: SceneComparison) -> dict:
     for key, value in document.items():
         if isinstance(value, float) and not math.isfinite(value):
             document[key] = "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    return {key: document[key] for key in STATE_KEYS}
+    document = {key: document[key] for key in STATE_KEYS}
+    for key, default in zip(DEPTH_KEYS, ("float32", "standard")):
+        document[key] = getattr(scene, key, default)
+    return document

@@ -240,6 +240,16 @@ class ViewerApp:
         changed, index = imgui.combo("GL input", modes.index(state.mode), modes)
         if changed:
             state.set_mode(modes[index])
+        from ..depth_test import DEPTH_FORMATS, DEPTH_MODES
+
+        imgui.separator_text("depth buffer")
+        formats, depth_modes = list(DEPTH_FORMATS), list(DEPTH_MODES)
+        changed, index = imgui.combo("depth format", formats.index(scene.depth_format), formats)
+        if changed:
+            state.set_depth(depth_format=formats[index])
+        changed, index = imgui.combo("depth mode", depth_modes.index(scene.depth_mode), depth_modes)
+        if changed:
+            state.set_depth(depth_mode=depth_modes[index])
 
         imgui.separator_text("camera")
         log = imgui.SliderFlags_.logarithmic | imgui.SliderFlags_.always_clamp
@@ -482,7 +492,9 @@ class ViewerApp:
 
     def _pixel_table(self, values: dict) -> None:
         imgui = self.imgui
-        rows = [("triangle id", lambda v: str(v["triangle_id"])), ("window depth", lambda v: f"{v['depth']:.9g}"),
+        rows = [("triangle id", lambda v: str(v["triangle_id"])), ("object id", lambda v: str(v["object_id"])),
+                ("window depth", lambda v: f"{v['depth']:.9g}"),
+                ("depth code", lambda v: "-" if v["depth_code"] is None else str(v["depth_code"])),
                 ("distance z_e", lambda v: f"{v['distance']:.6g}"), ("Z' = z_e / far", lambda v: f"{v['z_prime']:.6g}"),
                 ("colour", lambda v: ", ".join(f"{c:.4f}" for c in v["color"][:3])),
                 ("8-bit", lambda v: ", ".join(str(c) for c in v["color8"][:3]))]

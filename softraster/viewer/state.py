@@ -209,9 +209,9 @@ class ViewerState:
     def __init__(self, scene: Scene, follow_panel: bool = True, mode: str = DEFAULT_MODE, tolerances=None):
         if mode not in MODES:
             raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
-        from ..compare import resolve_tolerances
+        from ..compare import resolve_scene_tolerances
 
-        resolve_tolerances(scene.shading, mode, tolerances)  # bad tolerances are bad input, refused now
+        resolve_scene_tolerances(scene, mode, tolerances)  # bad tolerances are bad input, refused now
         self.tolerances = tolerances
         self.base = scene
         self.scene = scene
@@ -283,6 +283,22 @@ class ViewerState:
             if shading not in shadings():
                 raise ParameterError("shading", f"one of {', '.join(shadings())}", shading)
             return self.scene if shading == self.scene.shading else self.scene.replace(shading=shading)
+        return self.change(make)
+
+    def set_depth(self, depth_format: str | None = None, depth_mode: str | None = None) -> bool:
+        """Change the depth buffer: ``depth_format`` (float32, unorm24, unorm16) and / or
+        ``depth_mode`` (standard, reversed, reversed_infinite), both renders and the comparison's
+        tolerances (softraster.compare.resolve_scene_tolerances) follow; a name or combination
+        softraster.depth_test.depth_setup refuses is refused with its message."""
+        def make():
+            from ..depth_test import depth_setup
+
+            new_format = self.scene.depth_format if depth_format is None else depth_format
+            new_mode = self.scene.depth_mode if depth_mode is None else depth_mode
+            depth_setup(new_format, new_mode)
+            if (new_format, new_mode) == (self.scene.depth_format, self.scene.depth_mode):
+                return self.scene
+            return self.scene.replace(depth_format=new_format, depth_mode=new_mode)
         return self.change(make)
 
     def set_size(self, size) -> bool:
@@ -387,8 +403,8 @@ def scene_toml(scene: Scene) -> str:
     lines = [f"# softraster view: {scene.name}", f"name = {_toml_value(scene.name)}",
              f"size = {_toml_value(list(scene.size))}", f"shading = {_toml_value(scene.shading)}",
              f"cull = {_toml_value(scene.cull)}", f"background = {_toml_value(list(scene.background))}"]
-    for key, default in (("depth_format", "float32"), ("depth_mode", "standard")):  # where the Scene has them
-        value = getattr(scene, key, default)
+    for key, default in (("depth_format", "float32"), ("depth_mode", "standard")):
+        value = getattr(scene, key)
         if value != default:
             lines.append(f"{key} = {_toml_value(value)}")
     lines += ["", "[mesh]"]
