@@ -35,18 +35,20 @@ import numpy as np
 
 from .clipping import ClippedTriangles, clip_triangles
 from .conventions import SUBPIXEL_BITS, window_pixels_to_image
-from .depth import linearize
-from .depth_test import Visible, depth_test
+from .depth import linearize, linearize_reversed
+from .depth_test import DepthSetup, Visible, depth_test
 from .errors import ParameterError, SoftrasterError, SoftrasterWarning, warn_dropped_nonfinite
 from .figures import contact_sheet, panel_image
 from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
 from .image_io import atomic_write, make_folder, png_bytes
 from .lighting_shaders import resolve_lighting
-from .pipeline import framebuffer_from_fragments, validate_clip_faces, vertex_output
+from .objects import Combined, combine, split_faces
+from .pipeline import (depth_info, framebuffer_from_fragments, object_fragments, objects_vertex_output,
+                       validate_clip_faces, vertex_output)
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
 from .scene import Scene
-from .shading import ShadingContext, get_shader, uses_geometry_stage
+from .shading import ShadingContext, get_shader
 from .triangle_setup import SetupTriangles, setup_triangles, take_triangles
 from .vertex import VertexOutput
 
@@ -108,7 +110,10 @@ class StageFrame:
 
     vertices: stage 1 (clip (V, 4) float32); clipped: stage 2; triangles: stage 3; chunks: the
     rasterizer's FragmentChunks (stage 4); visible: stage 6; fragments: stage 5 on the visible;
-    framebuffer: the shaded result; edge_centres: :func:`edge_centres` of ``triangles``.
+    framebuffer: the shaded result; edge_centres: :func:`edge_centres` of ``triangles``;
+    faces (F, 3) int64: the faces drawn, indices into ``vertices`` (for several objects their
+    concatenation in draw order); combined: the objects' :class:`~softraster.objects.Combined`
+    (None for one mesh); depth: the depth buffer's :class:`~softraster.depth_test.DepthSetup`.
     """
 
     scene: Scene
@@ -120,10 +125,26 @@ class StageFrame:
     fragments: Fragments
     framebuffer: Framebuffer
     edge_centres: EdgeCentres
+    faces: np.ndarray
+    combined: Combined | None
+    depth: DepthSetup
 
     @property
     def size(self) -> tuple[int, int]:
         return self.scene.size
+
+    @property
+    def face_ids(self) -> np.ndarray:
+        """(H, W) int64: the face seen at each pixel as an index into :attr:`faces` (what
+        ``triangles.face`` holds), -1 where empty; fb.triangle_id for one mesh, for several
+        objects fb.triangle_id plus the object's first face."""
+        ids = self.framebuffer.triangle_id
+        if self.combined is None:
+            return ids
+        seen = ids >= 0
+        out = np.full(ids.shape, -1, np.int64)
+        out[seen] = ids[seen] + self.combined.face_offset[self.framebuffer.object_id[seen]]
+        return out
 
 
 def edge_centres(triangles: SetupTriangles, size: tuple[int, int]) -> EdgeCentres:
@@ -185,34 +206,75 @@ def edge_centres(triangles: SetupTriangles, size: tuple[int, int]) -> EdgeCentre
 
 
 def run_stages(scene: Scene) -> StageFrame:
-    """Run the engine's stage functions on ``scene`` (numpy backend), keeping each result.
+    """Run the engine's stage functions on ``scene`` (numpy backend), keeping each result: the
+    chain of :func:`softraster.pipeline.render_with` with the scene's render settings (depth
+    format and mode included; several objects concatenated in draw order as
+    :func:`softraster.objects.combine` does, each fragment shaded with its own object).
 
     The framebuffer equals ``scene.render()`` bit for bit (tests/test_stages.py checks it)."""
     if not isinstance(scene, Scene):
         raise ParameterError("scene", "a softraster Scene", type(scene).__name__)
-    mesh, size = scene.mesh, scene.size
-    shader = get_shader(scene.shading)
-    vertices = vertex_output(mesh, scene.camera, size, scene.model)
-    clip, faces = validate_clip_faces(vertices.clip, mesh.faces)
-    clipped = clip_triangles(clip, faces)
-    triangles = setup_triangles(clipped, size, scene.cull, not uses_geometry_stage(scene.shading))
+    settings = scene.render_settings()
+    size, setup, objects = settings.size, settings.depth, settings.objects
+    shader = get_shader(settings.shading)
+    if objects is None:
+        mesh = scene.mesh
+        vertices = vertex_output(mesh, settings.camera, size, settings.model, setup.mode)
+        combined, faces, cull, names = None, mesh.faces, settings.cull, mesh.name
+    else:
+        vertices = objects_vertex_output(objects, settings.camera, size, setup.mode)
+        combined = combine(objects)
+        faces, cull = combined.faces, combined.cull
+        names = ", ".join(dict.fromkeys(o.mesh.name for o in objects))
+    clip, faces = validate_clip_faces(vertices.clip, faces)
+    if not isinstance(cull, str) and np.shape(cull) != (faces.shape[0],):
+        raise ParameterError("cull", f"one cull mode or one per face ({faces.shape[0]})", np.shape(cull))
+    clipped = clip_triangles(clip, faces, setup.clip_range)
+    triangles = setup_triangles(clipped, size, cull, settings.viewport_fma, setup.clip_range)
     chunks = tuple(rasterize(triangles, size))
-    visible = depth_test(chunks, triangles, size[0] * size[1])
+    visible = depth_test(chunks, triangles, size[0] * size[1], setup, size[0])
     fragments = interpolate_fragments(visible, triangles, size)
-    lights, material = resolve_lighting(list(scene.lights), scene.material)
-    context = ShadingContext(mesh=mesh, vertices=vertices, camera=scene.camera, model=scene.model, lights=lights,
-                             material=material)
-    info = {"backend": "numpy", "renderer": "softraster (stages)", "shading": scene.shading,
+    info = {"backend": "numpy", "renderer": "softraster (stages)", "shading": settings.shading,
             "dropped_nonfinite": clipped.dropped_nonfinite, "triangles_rasterized": int(triangles.face.size),
-            "fragments_tested": visible.fragments_tested}
-    framebuffer = framebuffer_from_fragments(fragments, lambda part: shader(part, context), scene.background, info,
-                                             shade_name="shading")
-    warn_dropped_nonfinite(mesh.name, clipped.dropped_nonfinite)  # what sr.render warns about, the same way
-    for message in context.warnings():
-        warnings.warn(message, SoftrasterWarning, stacklevel=2)
+            "fragments_tested": visible.fragments_tested, **depth_info(setup)}
+    depth_code = None if setup.standard else visible.code
+    if objects is None:
+        contexts = [ShadingContext(mesh=mesh, vertices=vertices, camera=settings.camera, model=settings.model,
+                                   lights=settings.lights, material=settings.material)]
+
+        def shade(part: Fragments) -> np.ndarray:
+            return shader(part, contexts[0])
+    else:
+        contexts = []
+        for k, o in enumerate(objects):
+            first, last = combined.vertex_offset[k], combined.vertex_offset[k + 1]
+            own = VertexOutput(clip=vertices.clip[first:last], world_position=vertices.world_position[first:last],
+                               world_normal=vertices.world_normal[first:last])
+            contexts.append(ShadingContext(mesh=o.mesh, vertices=own, camera=settings.camera, model=o.model,
+                                           lights=settings.lights, material=o.material))
+        info["objects"] = len(objects)
+
+        def shade(part: Fragments) -> np.ndarray:
+            colors = np.empty((part.count, 4), np.float32)
+            owner = combined.object_of(part.face)
+            for index in np.unique(owner):  # a loop over objects, each shaded at once
+                selected = np.flatnonzero(owner == index)
+                colors[selected] = shader(object_fragments(part, combined, int(index), selected), contexts[index])
+            return colors
+    framebuffer = framebuffer_from_fragments(fragments, shade, settings.background, info, shade_name="shading",
+                                             depth_code=depth_code, depth_format=setup.format, depth_mode=setup.mode)
+    if combined is not None:
+        triangle_id, object_id = split_faces(framebuffer.triangle_id, combined)
+        framebuffer = Framebuffer(color=framebuffer.color, depth=framebuffer.depth, triangle_id=triangle_id,
+                                  bary=framebuffer.bary, info=framebuffer.info, object_id=object_id,
+                                  depth_code=framebuffer.depth_code)
+    warn_dropped_nonfinite(names, clipped.dropped_nonfinite)  # what sr.render warns about, the same way
+    for context in contexts:
+        for message in context.warnings():
+            warnings.warn(message, SoftrasterWarning, stacklevel=2)
     return StageFrame(scene=scene, vertices=vertices, clipped=clipped, triangles=triangles, chunks=chunks,
                       visible=visible, fragments=fragments, framebuffer=framebuffer,
-                      edge_centres=edge_centres(triangles, size))
+                      edge_centres=edge_centres(triangles, size), faces=faces, combined=combined, depth=setup)
 
 
 # --- the pixel pictures --------------------------------------------------------------------------
@@ -258,9 +320,18 @@ def gray_image(values: np.ndarray) -> np.ndarray:
 
 
 def linear_depth(frame: StageFrame) -> np.ndarray:
-    """(H, W) float32: the report's Z' = linearize(depth, near, far) / far (1.0 where empty)."""
+    """(H, W) float32: the report's Z' = d / far, d the eye distance of the stored depth
+    (:func:`softraster.depth.linearize` for the standard mode, :func:`softraster.depth.linearize_reversed`
+    for the reversed ones); 1.0 where empty."""
     camera = frame.scene.camera
-    return linearize(frame.framebuffer.depth, camera.near, camera.far) / np.float32(camera.far)
+    depth = frame.framebuffer.depth
+    if frame.depth.reversed:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            distance = linearize_reversed(depth, camera.near, camera.far, infinite=frame.depth.infinite)
+    else:
+        distance = linearize(depth, camera.near, camera.far)
+    z_prime = (distance / np.float32(camera.far)).astype(np.float32)
+    return np.where(frame.framebuffer.coverage, z_prime, np.float32(1.0)).astype(np.float32)
 
 
 def id_colors(ids: np.ndarray) -> np.ndarray:
@@ -304,7 +375,7 @@ def face_status(frame: StageFrame) -> np.ndarray:
     """(F,) int8 per mesh face: 0 passed the clipper whole, 1 cut into pieces, 2 removed (wholly
     outside a plane, clipped to nothing, or non-finite), from the clipper's output alone."""
     clipped = frame.clipped
-    status = np.full(frame.scene.mesh.face_count, 2, np.int8)
+    status = np.full(frame.faces.shape[0], 2, np.int8)
     if clipped.piece is None:
         status[clipped.face] = 0
     else:
@@ -325,7 +396,7 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
     figure = _matplotlib_figure(10.0, 5.0)
     left, right = figure.subplots(1, 2)
     status = face_status(frame)
-    faces = frame.scene.mesh.faces
+    faces = frame.faces
     clip = frame.vertices.clip.astype(np.float64)
     palette = {0: ("none", "0.45"), 1: ("#ffb347", "#d2691e"), 2: ("#ff8080", "#c00000")}
     shown = _sample(faces.shape[0])
@@ -445,7 +516,7 @@ def snap_picture(frame: StageFrame, pixel: tuple[int, int]) -> tuple[np.ndarray,
     grid_x, grid_y = np.meshgrid(i + centres, j + centres)
     axes.plot(grid_x.ravel(), grid_y.ravel(), "+", color="0.55", ms=5, zorder=1)
     axes.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, fill=True, color="#4a90d9", alpha=0.18, zorder=0))
-    visible_id = int(frame.framebuffer.triangle_id[y_pixel, x_pixel])
+    visible_id = int(frame.face_ids[y_pixel, x_pixel])
     snapped = fixed[chosen] / unit
     window = triangles.window[chosen][..., :2].astype(np.float64) - 0.5  # unsnapped, relative to centres
     if chosen.size:
@@ -528,6 +599,36 @@ def _pixel_stage(name: str, data: np.ndarray, caption: str) -> Stage:
     return _captioned(name, image, caption, data=data, scale=scale)
 
 
+def depth_caption(frame: StageFrame) -> str:
+    """The depth picture's caption: the buffer (format, mode, test, clear value), the range of the
+    stored depth on the mesh and, for the unorm formats, of the stored codes (fb.depth_code)."""
+    framebuffer, camera, setup = frame.framebuffer, frame.scene.camera, frame.depth
+    covered = framebuffer.coverage
+    depth = framebuffer.depth
+    n_covered = int(covered.sum())
+    low = float(depth[covered].min()) if n_covered else setup.clear_depth
+    high = float(depth[covered].max()) if n_covered else setup.clear_depth
+    if setup.reversed:
+        mapping = ("reversed window depth r = z_clip / w_clip (clip range zero to one, "
+                   f"{'infinite far plane' if setup.infinite else 'the reversed projection'}; 1 at near)")
+    else:
+        mapping = "window depth z_w = (z_ndc + 1) / 2"
+    empty = "0.0 (black)" if setup.reversed else "1.0 (white)"
+    caption = (f"Depth buffer {setup.format}, mode {setup.mode} (GL_{setup.function.upper()}, cleared to "
+               f"{setup.clear_depth:g}): {mapping} as 8-bit gray, the report's Z-buffer: {low:.4f} to {high:.4f} on "
+               f"the mesh, {empty} where empty; near {camera.near:g}, far {camera.far:g}.")
+    if setup.bits is not None:
+        codes = framebuffer.depth_code
+        if n_covered:
+            caption += (f" Stored {setup.bits}-bit codes (fb.depth_code, depth = code / {setup.top_code}): "
+                        f"{int(codes[covered].min())} to {int(codes[covered].max())} on the mesh, "
+                        f"{np.unique(codes[covered]).size} distinct; {0 if setup.reversed else setup.top_code} "
+                        f"where empty.")
+        else:
+            caption += f" Stored {setup.bits}-bit codes (fb.depth_code): none on the mesh."
+    return caption
+
+
 def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> list[Stage]:
     """The seven pictures of :data:`STAGES` for ``frame``; ``pixel`` (X, Y) centres the snap crop
     (default :func:`default_pixel`)."""
@@ -548,22 +649,29 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
         f"{int(marks.sum())} pixel centres lie exactly on a triangle edge ({centres.pixel.size} (triangle, centre) "
         f"pairs): the fill rule drew {drawn_marks} of those pixels (green: a left or bottom edge owns its centres) "
         f"and left {int(marks.sum()) - drawn_marks} empty (red).")))
-    depth = framebuffer.depth
-    low = float(depth[covered].min()) if n_covered else 1.0
-    high = float(depth[covered].max()) if n_covered else 1.0
-    stages.append(_pixel_stage("depth_raw", gray_image(depth), (
-        f"Window depth z_w = (z_ndc + 1) / 2 as 8-bit gray, the report's Z-buffer: {low:.4f} to {high:.4f} on the "
-        f"mesh, 1.0 (white) where empty; near {camera.near:g}, far {camera.far:g}.")))
+    stages.append(_pixel_stage("depth_raw", gray_image(framebuffer.depth), depth_caption(frame)))
     z_prime = linear_depth(frame)
     low_l = float(z_prime[covered].min()) if n_covered else 1.0
     high_l = float(z_prime[covered].max()) if n_covered else 1.0
+    if frame.depth.reversed:
+        rule = (f"d = nf / (n + r (f - n)){' (n / r with the infinite far plane)' if frame.depth.infinite else ''}, "
+                f"r the stored reversed depth (softraster.depth.linearize_reversed)")
+    else:
+        rule = "z_e = 2nf / (f + n - z_n (f - n)), z_n = 2 z_w - 1 (softraster.depth.linearize)"
     stages.append(_pixel_stage("depth_linear", gray_image(z_prime), (
-        f"The report's Z' = z_e / far with z_e = 2nf / (f + n - z_n (f - n)), z_n = 2 z_w - 1 "
-        f"(softraster.depth.linearize): {low_l:.4f} to {high_l:.4f} on the mesh, 1.0 where empty.")))
-    ids = framebuffer.triangle_id
-    stages.append(_pixel_stage("triangle_id", id_colors(ids), (
-        f"fb.triangle_id, each face a fixed random colour (black: -1, empty): {np.unique(ids[covered]).size} "
-        f"faces of {frame.scene.mesh.face_count} are seen.")))
+        f"The report's Z' = distance / far with {rule}: {low_l:.4f} to {high_l:.4f} on the mesh, 1.0 where "
+        f"empty.")))
+    ids = frame.face_ids
+    if frame.combined is None:
+        what = f"fb.triangle_id, each face a fixed random colour (black: -1, empty): "
+        of = f"faces of {frame.faces.shape[0]} are seen."
+    else:
+        count = frame.combined.face_offset.size - 1
+        what = (f"The face seen, numbered across the {count} objects in draw order (fb.triangle_id plus the "
+                f"object's first face; fb.object_id says which object), each a fixed random colour (black: empty): ")
+        of = (f"faces of {frame.faces.shape[0]} are seen, from {np.unique(framebuffer.object_id[covered]).size} "
+              f"of the {count} objects.")
+    stages.append(_pixel_stage("triangle_id", id_colors(ids), what + f"{np.unique(ids[covered]).size} " + of))
     stages.append(_pixel_stage("shaded", panel_image(framebuffer.color), (
         f"The shaded frame, '{frame.scene.shading}' shading, as softraster render writes it (8-bit).")))
     return stages
@@ -573,6 +681,10 @@ def stages_sheet(frame: StageFrame, stages: list[Stage]) -> np.ndarray:
     """The contact sheet of the stage pictures (without their captions), (H, W, 3) uint8."""
     width, height = frame.size
     title = f"softraster stages: {frame.scene.name}, {width}x{height}, {frame.scene.shading}"
+    if not frame.depth.standard:
+        title += f", depth {frame.depth.format} {frame.depth.mode}"
+    if frame.combined is not None:
+        title += f", {frame.combined.face_offset.size - 1} objects"
     # pictures of big frames are shown at a whole fraction of their size (the stage files keep every pixel)
     images = [stage.picture[::step, ::step] for stage in stages
               for step in [max(1, -(-max(stage.picture.shape[:2]) // SHEET_PICTURE_SIDE))]]
@@ -612,5 +724,5 @@ def write_stages(scene: Scene, folder, pixel=None) -> StagesOutput:
 
 
 __all__ = ["STAGES", "EdgeCentres", "Stage", "StageFrame", "StagesOutput", "coverage_image", "default_pixel",
-           "edge_centres", "fill_rule_pixels", "id_colors", "linear_depth", "run_stages", "stage_pictures",
-           "stages_sheet", "validate_pixel", "write_stages"]
+           "depth_caption", "edge_centres", "fill_rule_pixels", "id_colors", "linear_depth", "run_stages",
+           "stage_pictures", "stages_sheet", "validate_pixel", "write_stages"]

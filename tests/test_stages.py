@@ -227,3 +227,96 @@ def test_nonfinite_vertices_warn_as_render_does():
         expected = scene.render()
     np.testing.assert_array_equal(frame.framebuffer.triangle_id, expected.triangle_id)
     assert (frame.framebuffer.triangle_id >= 0).any()
+
+
+ZFIGHT_PLANES = os.path.join(os.path.dirname(__file__), "..", "scenes", "zfight_planes.toml")
+
+
+def assert_frame_is_render(frame: S.StageFrame, expected: sr.Framebuffer) -> None:
+    """Every array of the stages' framebuffer equals sr.render's bit for bit (depth_code and
+    object_id included where the render has them)."""
+    arrays = expected.arrays()
+    assert frame.framebuffer.arrays().keys() == arrays.keys()
+    for name, array in arrays.items():
+        np.testing.assert_array_equal(getattr(frame.framebuffer, name), array, err_msg=name)
+    assert (frame.framebuffer.depth_code is None) == (expected.depth_code is None)
+    if expected.depth_code is not None:
+        assert frame.framebuffer.depth_code.dtype == expected.depth_code.dtype
+        np.testing.assert_array_equal(frame.framebuffer.depth_code, expected.depth_code)
+    np.testing.assert_array_equal(frame.framebuffer.depth.view(np.uint32), expected.depth.view(np.uint32))
+
+
+def coverage_count(frame: S.StageFrame) -> int:
+    """Covered pixels counted in the coverage picture (gray or green)."""
+    data = S.coverage_image(frame)
+    return int(sum(((data == np.array(c, np.uint8)).all(axis=2)).sum()
+                   for c in (S.COVERED_COLOR, S.FILL_RULE_DRAWN_COLOR)))
+
+
+@pytest.mark.parametrize("depth_mode", ["standard", "reversed", "reversed_infinite"])
+@pytest.mark.parametrize("depth_format", ["float32", "unorm24", "unorm16"])
+def test_stage_chain_equals_render_for_every_depth_buffer(depth_format, depth_mode):
+    """A close-up icosphere cut by the near and the far plane (distances 0.4 to 2.4 from the eye):
+    the scene's depth format and mode go through the whole chain (projection, clip range, test,
+    stored codes)."""
+    scene = small_scene(size=(40, 32), eye=(0.0, 0.0, 1.4), near=0.45, far=2.0).replace(
+        depth_format=depth_format, depth_mode=depth_mode)
+    frame = S.run_stages(scene)
+    expected = scene.render()
+    assert expected.coverage.sum() > 200
+    assert_frame_is_render(frame, expected)
+    assert coverage_count(frame) == int(expected.coverage.sum())
+    caption = S.depth_caption(frame)
+    assert depth_format in caption and depth_mode in caption
+    if depth_format != "float32":
+        codes = expected.depth_code[expected.coverage]
+        assert f"{int(codes.min())} to {int(codes.max())}" in caption
+    # the depth buffer really is the scene's: the stored codes are there for unorm formats, and
+    # the reversed modes and 16-bit codes give other depth values than the standard float32 buffer
+    # (24-bit codes / (2^24 - 1) may round back to the float32 depths)
+    assert (frame.framebuffer.depth_code is not None) == (depth_format != "float32")
+    if depth_mode != "standard" or depth_format == "unorm16":
+        standard = S.run_stages(scene.replace(depth_format="float32", depth_mode="standard")).framebuffer
+        assert not np.array_equal(standard.depth, frame.framebuffer.depth)
+
+
+@pytest.mark.parametrize("depth_format, depth_mode", [("unorm24", "standard"), ("unorm16", "standard"),
+                                                      ("float32", "reversed"), ("unorm16", "reversed_infinite")])
+def test_stage_chain_equals_render_for_objects(depth_format, depth_mode):
+    """Several objects ([[object]] tables): one pass over their concatenated faces, each shaded
+    with its own material, as sr.render does; the z-fighting scene's pairs resolve as its buffer says."""
+    scene = scene_from_source(ZFIGHT_PLANES).replace(size=(96, 72), depth_format=depth_format, depth_mode=depth_mode)
+    assert scene.objects is not None and len(scene.objects) > 2
+    frame = S.run_stages(scene)
+    expected = scene.render()
+    assert_frame_is_render(frame, expected)
+    np.testing.assert_array_equal(frame.framebuffer.object_id, expected.object_id)
+    assert np.unique(expected.object_id[expected.coverage]).size > 2
+    assert coverage_count(frame) == int(expected.coverage.sum())
+    # face_ids index the concatenated faces: the seen face's corners are the object's own
+    ids = frame.face_ids[expected.coverage]
+    local = expected.triangle_id[expected.coverage]
+    owner = expected.object_id[expected.coverage]
+    np.testing.assert_array_equal(frame.faces[ids] - frame.combined.vertex_offset[owner][:, None],
+                                  np.stack([scene.objects[k].mesh.faces[t] for k, t in zip(owner, local)]))
+    stages = {s.name: s for s in S.stage_pictures(frame)}
+    np.testing.assert_array_equal(stages["triangle_id"].data, S.id_colors(frame.face_ids))
+    assert "objects" in stages["triangle_id"].caption
+
+
+def test_command_uses_the_depth_overrides(tmp_path, capsys):
+    """--depth-format / --depth-mode reach the stages: the depth picture's caption names them and the codes."""
+    out = tmp_path / "stages"
+    assert main(["stages", "icosphere:subdivisions=1", "--size", "32x24", "--depth-format", "unorm16",
+                 "--depth-mode", "reversed", "--out", str(out)]) == 0
+    capsys.readouterr()
+    scene = apply_depth(scene_from_source("icosphere:subdivisions=1").replace(size=(32, 24)), "unorm16", "reversed")
+    expected = scene.render()
+    caption = S.depth_caption(S.run_stages(scene))
+    codes = expected.depth_code[expected.coverage]
+    assert "unorm16" in caption and "reversed" in caption and f"{int(codes.min())} to {int(codes.max())}" in caption
+    assert (out / "04_depth_raw.png").is_file()
+
+
+def apply_depth(scene: Scene, depth_format: str, depth_mode: str) -> Scene:
+    return scene.replace(depth_format=depth_format, depth_mode=depth_mode)

@@ -1,4 +1,5 @@
-"""``softraster stages``: a picture of every pipeline stage of one frame, and a contact sheet."""
+"""``softraster stages``: a picture of every pipeline stage of one frame (its depth buffer and
+objects as the scene says), and a contact sheet."""
 
 from __future__ import annotations
 
@@ -27,6 +28,9 @@ def add_parser(subparsers) -> None:
         "02_snap.png (the snapped corners on the 1/256 grid around --pixel), 03_coverage.png (coverage, "
         "the pixel centres exactly on an edge marked by what the fill rule decided), 04_depth_raw.png, "
         "05_depth_linear.png (the report's Z'), 06_triangle_id.png, 07_shaded.png, and contact_sheet.png. "
+        "The frame is sr.render's, bit for bit: the scene's depth buffer (depth_format, depth_mode, or "
+        "--depth-format / --depth-mode; the depth caption gives the stored codes of a unorm buffer) and "
+        "its [[object]] tables, drawn in order in one pass. "
         "Needs matplotlib (pip install 'softraster[plots]'). Files are written atomically, after every "
         "picture has been drawn.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
