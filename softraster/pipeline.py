@@ -294,6 +294,22 @@ def object_fragments(part: Fragments, combined: Combined, index: int, selected: 
                      part.bary[selected], part.depth[selected], part.front_facing[selected])
 
 
+def object_shader(shader, combined: Combined, contexts: list) -> object:
+    """``shade(part) -> (part.count, 4)`` for a frame of several objects: each fragment of ``part``
+    shaded by ``shader`` with its own object's ShadingContext (``contexts[k]`` for object k), its
+    face index made local to the object. A loop over the objects present, each shaded at once."""
+
+    def shade(part: Fragments) -> np.ndarray:
+        colors = np.empty((part.count, 4), np.float32)
+        owner = combined.object_of(part.face)
+        for index in np.unique(owner):
+            selected = np.flatnonzero(owner == index)
+            colors[selected] = shader(object_fragments(part, combined, int(index), selected), contexts[index])
+        return colors
+
+    return shade
+
+
 def _render_objects(settings: RenderSettings):
     """render() for several objects: one pass over their concatenated faces (draw order = list
     order), each fragment shaded with its own object's mesh, vertices and material."""
@@ -309,18 +325,10 @@ def _render_objects(settings: RenderSettings):
     warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects)), stats["dropped_nonfinite"])
     contexts = [ShadingContext(mesh=o.mesh, vertices=parts[k], camera=camera, model=o.model, lights=settings.lights,
                                material=o.material) for k, o in enumerate(objects)]
-
-    def shade(part: Fragments) -> np.ndarray:
-        colors = np.empty((part.count, 4), np.float32)
-        owner = combined.object_of(part.face)
-        for index in np.unique(owner):  # a loop over objects, each shaded at once
-            selected = np.flatnonzero(owner == index)
-            colors[selected] = shader(object_fragments(part, combined, int(index), selected), contexts[index])
-        return colors
-
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup),
             "objects": len(objects)}
-    framebuffer = assemble_framebuffer(size, fragment_blocks(visible, triangles, size), visible.pixel.size, shade,
+    framebuffer = assemble_framebuffer(size, fragment_blocks(visible, triangles, size), visible.pixel.size,
+                                       object_shader(shader, combined, contexts),
                                        settings.background, info, shade_name="shading", depth_code=depth_code,
                                        depth_format=setup.format, depth_mode=setup.mode)
     triangle_id, object_id = split_faces(framebuffer.triangle_id, combined)

@@ -42,9 +42,8 @@ from .figures import contact_sheet, panel_image
 from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
 from .image_io import atomic_write, make_folder, png_bytes
-from .lighting_shaders import resolve_lighting
 from .objects import Combined, combine, split_faces
-from .pipeline import (depth_info, framebuffer_from_fragments, object_fragments, objects_vertex_output,
+from .pipeline import (depth_info, framebuffer_from_fragments, object_shader, objects_vertex_output,
                        validate_clip_faces, vertex_output)
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
 from .scene import Scene
@@ -253,14 +252,7 @@ def run_stages(scene: Scene) -> StageFrame:
             contexts.append(ShadingContext(mesh=o.mesh, vertices=own, camera=settings.camera, model=o.model,
                                            lights=settings.lights, material=o.material))
         info["objects"] = len(objects)
-
-        def shade(part: Fragments) -> np.ndarray:
-            colors = np.empty((part.count, 4), np.float32)
-            owner = combined.object_of(part.face)
-            for index in np.unique(owner):  # a loop over objects, each shaded at once
-                selected = np.flatnonzero(owner == index)
-                colors[selected] = shader(object_fragments(part, combined, int(index), selected), contexts[index])
-            return colors
+        shade = object_shader(shader, combined, contexts)
     framebuffer = framebuffer_from_fragments(fragments, shade, settings.background, info, shade_name="shading",
                                              depth_code=depth_code, depth_format=setup.format, depth_mode=setup.mode)
     if combined is not None:
