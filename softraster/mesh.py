@@ -61,20 +61,27 @@ def find_mesh_file(name, scene_folder: str | None = None) -> str:
     raise MeshError(f"{name}: no such mesh file; searched: {', '.join(candidates)}{hint}")
 
 
-def _real_array(value, name: str, what: str) -> np.ndarray:
-    """``value`` as a float64 array of real numbers; MeshError for booleans, complex numbers,
-    None, strings and anything else that is not a real number (numpy would make NaN of None
-    and drop the imaginary part of a complex number with only a ComplexWarning)."""
+#: What numpy made of a value that is not an array of real numbers, by dtype kind.
+_NOT_REAL = {"b": "booleans", "c": "complex numbers", "O": "objects (None, or rows of different lengths)",
+             "U": "strings", "S": "bytes"}
+
+
+def _numeric_array(value, expected: str) -> np.ndarray:
+    """``value`` as a numpy array of integers or reals, else MeshError("<expected>, got <what>"):
+    booleans, complex numbers, None, strings (numpy would make NaN of None and drop the imaginary
+    part of a complex number with only a ComplexWarning)."""
     try:
         array = np.asarray(value)
     except (TypeError, ValueError):
-        raise MeshError(f"mesh '{name}': {what} must be real numbers of shape (V, 3)") from None
+        raise MeshError(expected) from None
     if array.dtype.kind not in "iuf":
-        kinds = {"b": "booleans", "c": "complex numbers", "O": "objects (None, or rows of different lengths)",
-                 "U": "strings", "S": "bytes"}
-        found = kinds.get(array.dtype.kind, f"dtype {array.dtype}")
-        raise MeshError(f"mesh '{name}': {what} must be real numbers of shape (V, 3), got {found}")
-    return array.astype(np.float64)
+        raise MeshError(f"{expected}, got {_NOT_REAL.get(array.dtype.kind, f'dtype {array.dtype}')}")
+    return array
+
+
+def _real_array(value, name: str, what: str) -> np.ndarray:
+    """``value`` as a float64 array of real numbers; MeshError otherwise (:func:`_numeric_array`)."""
+    return _numeric_array(value, f"mesh '{name}': {what} must be real numbers of shape (V, 3)").astype(np.float64)
 
 
 def validate_faces(value, vertex_count: int, name: str = "mesh") -> np.ndarray:
@@ -83,15 +90,7 @@ def validate_faces(value, vertex_count: int, name: str = "mesh") -> np.ndarray:
     Accepted: integer arrays of any width and float arrays of whole numbers; rejected with a
     message: booleans, strings, None, complex numbers, fractions, NaN, indices out of range
     (reported as the values given, e.g. 2^63 of a uint64 array, not their int64 wrap-around)."""
-    try:
-        faces = np.asarray(value)
-    except (TypeError, ValueError):
-        raise MeshError(f"mesh '{name}': faces must be integer vertex indices of shape (F, 3)") from None
-    if faces.dtype.kind not in "iuf":
-        kinds = {"b": "booleans", "c": "complex numbers", "O": "objects (None, or rows of different lengths)",
-                 "U": "strings", "S": "bytes"}
-        found = kinds.get(faces.dtype.kind, f"dtype {faces.dtype}")
-        raise MeshError(f"mesh '{name}': faces must be integer vertex indices, got {found}")
+    faces = _numeric_array(value, f"mesh '{name}': faces must be integer vertex indices of shape (F, 3)")
     if faces.size == 0:
         raise MeshError(f"mesh '{name}': has no faces")
     if faces.ndim != 2 or faces.shape[1] != 3:
