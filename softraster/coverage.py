@@ -11,12 +11,10 @@ separate rule: every test is the stage's own function (``clipping.outcodes``,
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
 from .clipping import clip_triangles, outcodes
-from .errors import SoftrasterWarning
+from .errors import warn
 from .triangle_setup import setup_triangles
 
 #: Outcode bits of the clipper (clipping.CLIP_PLANES order): the four sides, near, far.
@@ -82,8 +80,7 @@ def nothing_covered_message(fates: dict, mesh_name: str = "mesh") -> str:
     return f"mesh '{mesh_name}': nothing covered: of {total} face(s), " + ", ".join(parts or ["none reach the screen"])
 
 
-def warn_if_nothing_covered(framebuffer, mesh, camera, clip, size, cull: str = "none",
-                            stacklevel: int = 2) -> dict | None:
+def warn_if_nothing_covered(framebuffer, mesh, camera, clip, size, cull: str = "none") -> dict | None:
     """When ``framebuffer`` covers no pixel, warn (SoftrasterWarning) why, with the mesh's
     bounding box and the camera; returns the fates (None when something is covered).
     clip (V, 4) float32: the vertex stage's output for ``mesh`` (``pipeline.render_with`` passes
@@ -99,7 +96,7 @@ def warn_if_nothing_covered(framebuffer, mesh, camera, clip, size, cull: str = "
                     f"at {_vector(camera.eye)} looks at {_vector(camera.target)}, near {camera.near:g}, far "
                     f"{camera.far:g}, fov_y {camera.fov_y:g} (frame it with --fit or Scene.fitted(), or centre "
                     f"it with --normalize)")
-    warnings.warn(message, SoftrasterWarning, stacklevel=stacklevel + 1)
+    warn(message)
     return fates
 
 

@@ -85,12 +85,22 @@ class SoftrasterWarning(UserWarning):
     """Something was dropped or replaced (NaN vertices, zero-length normals); the render goes on."""
 
 
-def warn_dropped_nonfinite(mesh_name: str, count: int, stacklevel: int = 3) -> None:
-    """Warn (SoftrasterWarning) that ``count`` triangles of mesh ``mesh_name`` had NaN or infinite
-    vertices and were dropped; nothing when ``count`` is 0. ``stacklevel`` 3 points at the caller
-    of the function that calls this one (the user's ``render`` call)."""
-    if count:
-        import warnings
+def warn(message: str) -> None:
+    """Warn (SoftrasterWarning) at the first caller outside the softraster package: the user's
+    line, however deep inside softraster the warning is found (one rule for every warning)."""
+    import os
+    import sys
+    import warnings
 
-        warnings.warn(f"mesh '{mesh_name}': {count} triangle(s) with NaN or infinite vertices dropped",
-                      SoftrasterWarning, stacklevel=stacklevel)
+    package = os.path.dirname(os.path.abspath(__file__)) + os.sep
+    frame, level = sys._getframe(1), 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, SoftrasterWarning, stacklevel=level + 1)
+
+
+def warn_dropped_nonfinite(mesh_name: str, count: int) -> None:
+    """Warn (SoftrasterWarning, at the user's line) that ``count`` triangles of mesh
+    ``mesh_name`` had NaN or infinite vertices and were dropped; nothing when ``count`` is 0."""
+    if count:
+        warn(f"mesh '{mesh_name}': {count} triangle(s) with NaN or infinite vertices dropped")

@@ -12,12 +12,11 @@ import contextlib
 import io
 import os
 import tempfile
-import warnings
 import zipfile
 
 import numpy as np
 
-from .errors import OutputError, ParameterError, SoftrasterWarning, checked_path
+from .errors import OutputError, ParameterError, checked_path, warn
 
 #: The date of every entry of the .npz zip archives written here (the earliest a zip can hold):
 #: np.savez / np.savez_compressed take the current time, so their bytes differ run to run.
@@ -167,8 +166,7 @@ def _unorm8_image(color) -> np.ndarray:
         raise ParameterError("color", "real numbers (float in [0, 1] or uint8)", array.dtype.name)
     nan = np.isnan(array).any(axis=2) if array.dtype.kind == "f" else None
     if nan is not None and nan.any():
-        warnings.warn(f"color: {int(nan.sum())} pixel(s) with NaN written as 0 (black)", SoftrasterWarning,
-                      stacklevel=4)
+        warn(f"color: {int(nan.sum())} pixel(s) with NaN written as 0 (black)")
     return to_unorm8(array)
 
 

@@ -15,7 +15,6 @@ draw order (:func:`softraster.objects.combine`) and go through the same stages o
 
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 
@@ -24,7 +23,7 @@ from .clipping import clip_triangles
 from .coverage import warn_if_nothing_covered
 from .conventions import DEPTH_CLEAR, validate_size
 from .depth_test import STANDARD, DepthSetup, depth_setup, depth_test, stored_as_depth
-from .errors import ParameterError, SoftrasterWarning, warn_dropped_nonfinite
+from .errors import ParameterError, warn, warn_dropped_nonfinite
 from .fragments import Fragments, filled_image, fragment_blocks, interpolate_fragments
 from .framebuffer import Framebuffer
 from .mesh import Mesh
@@ -251,12 +250,11 @@ def render_with(mesh, settings: RenderSettings, backend: str = "numpy", gl_mode:
     if framebuffer.coverage.any():
         return framebuffer
     if settings.objects is not None:
-        warnings.warn(f"nothing covered: none of the {len(settings.objects)} object(s) is in view", SoftrasterWarning,
-                      stacklevel=3)
+        warn(f"nothing covered: none of the {len(settings.objects)} object(s) is in view")
     else:
         with np.errstate(over="ignore", invalid="ignore"):
             clip = _vertex_output(mesh, settings.camera, settings.size, settings.model, settings.depth).clip
-        warn_if_nothing_covered(framebuffer, mesh, settings.camera, clip, settings.size, settings.cull, stacklevel=3)
+        warn_if_nothing_covered(framebuffer, mesh, settings.camera, clip, settings.size, settings.cull)
     return framebuffer
 
 
@@ -283,7 +281,7 @@ def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) 
                                        shade_name="shading", depth_code=depth_code, depth_format=setup.format,
                                        depth_mode=setup.mode)
     for message in context.warnings():
-        warnings.warn(message, SoftrasterWarning, stacklevel=3)
+        warn(message)
     return framebuffer
 
 
@@ -334,6 +332,6 @@ def _render_objects(settings: RenderSettings):
     triangle_id, object_id = split_faces(framebuffer.triangle_id, combined)
     for context in contexts:
         for message in context.warnings():
-            warnings.warn(message, SoftrasterWarning, stacklevel=4)
+            warn(message)
     return Framebuffer(color=framebuffer.color, depth=framebuffer.depth, triangle_id=triangle_id, bary=framebuffer.bary,
                        info=framebuffer.info, object_id=object_id, depth_code=framebuffer.depth_code)

@@ -28,7 +28,6 @@ integer :attr:`Stage.scale`); :attr:`Stage.box` says where in the captioned pict
 from __future__ import annotations
 
 import os
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +36,7 @@ from .clipping import ClippedTriangles, clip_triangles
 from .conventions import SUBPIXEL_BITS, window_pixels_to_image
 from .depth import linearize, linearize_reversed
 from .depth_test import DepthSetup, Visible, depth_test
-from .errors import ParameterError, SoftrasterError, SoftrasterWarning, warn_dropped_nonfinite
+from .errors import ParameterError, SoftrasterError, warn, warn_dropped_nonfinite
 from .figures import contact_sheet, panel_image
 from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
@@ -263,7 +262,7 @@ def run_stages(scene: Scene) -> StageFrame:
     warn_dropped_nonfinite(names, clipped.dropped_nonfinite)  # what sr.render warns about, the same way
     for context in contexts:
         for message in context.warnings():
-            warnings.warn(message, SoftrasterWarning, stacklevel=2)
+            warn(message)
     return StageFrame(scene=scene, vertices=vertices, clipped=clipped, triangles=triangles, chunks=chunks,
                       visible=visible, fragments=fragments, framebuffer=framebuffer,
                       edge_centres=edge_centres(triangles, size), faces=faces, combined=combined, depth=setup)

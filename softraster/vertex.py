@@ -39,8 +39,11 @@ def vertex_stage(
     positions (V, 3) float64, normals (V, 3) float64, model/view/projection (4, 4) float64.
     """
     homogeneous = np.concatenate([positions, np.ones((positions.shape[0], 1))], axis=1)  # (V, 4)
-    world = homogeneous @ model.T  # row-vector form of M @ p
+    # Huge or infinite vertices become inf / NaN here, and the clipper drops their triangles with
+    # softraster's own warning (errors.warn_dropped_nonfinite): no numpy RuntimeWarning.
     with np.errstate(invalid="ignore", over="ignore"):
+        world = homogeneous @ model.T  # row-vector form of M @ p
         clip = world @ (projection @ view).T
-    world_normal = normals @ normal_matrix(model).T
-    return VertexOutput(clip=clip.astype(np.float32), world_position=world[:, :3], world_normal=world_normal)
+        world_normal = normals @ normal_matrix(model).T
+        clip32 = clip.astype(np.float32)
+    return VertexOutput(clip=clip32, world_position=world[:, :3], world_normal=world_normal)

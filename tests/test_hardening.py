@@ -240,6 +240,23 @@ def test_sr_render_warns_once_at_the_callers_line_whatever_the_entry_point(gl_co
         sr.render([sr.Object(off_centre), sr.Object(off_centre)], sr.Camera(), size=(16, 16))
 
 
+def test_huge_and_infinite_vertices_through_sr_render_give_only_softraster_warnings_at_the_callers_line(gl_context):
+    """No numpy RuntimeWarning leaks from the library's front door either (vertex stage, lighting),
+    and every softraster warning points at the caller's line, whatever its depth inside softraster."""
+    base = sr.primitives.icosphere(1)
+    positions = base.positions.copy()
+    positions[0], positions[1] = 1e30, np.inf
+    mesh = sr.Mesh(positions, base.faces)
+    for shading, backend in (("phong", "numpy"), ("flat", "numpy"), ("gouraud", "gl")):
+        with warnings.catch_warnings(record=True) as record:
+            warnings.simplefilter("always")
+            sr.render(mesh, sr.Camera(), size=(32, 32), shading=shading, backend=backend)
+        assert record and all(issubclass(w.category, sr.SoftrasterWarning) for w in record), \
+            [(w.category.__name__, str(w.message)) for w in record]
+        assert {w.filename for w in record} == {__file__}
+        assert any("NaN or infinite vertices dropped" in str(w.message) for w in record)
+
+
 def test_face_fates_match_a_per_face_count():
     """Each face counted once: the fates of a mixed mesh add up to its faces, against a per-face loop."""
     from softraster.coverage import face_fates
