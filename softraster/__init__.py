@@ -9,7 +9,7 @@ Public API (stable)::
     sr.save_png(fb.color, "out.png")
 """
 
-from . import depth, primitives
+from . import depth, primitives, reference
 from .camera import Camera
 from .errors import (
     ComparisonError,
@@ -41,5 +41,5 @@ __all__ = [
     "Material", "Mesh", "MeshError", "Object", "OutputError", "ParameterError", "PointLight", "SceneError",
     "SoftrasterError", "SoftrasterWarning", "clip_coordinates", "depth", "load_mesh", "look_at",
     "model_matrix", "normal_matrix", "orthographic", "perspective", "primitives", "rasterize_clip",
-    "read_png", "register_shader", "render", "save_arrays", "save_png", "shading_names", "to_unorm8",
+    "read_png", "reference", "register_shader", "render", "save_arrays", "save_png", "shading_names", "to_unorm8",
 ]

@@ -78,7 +78,8 @@ def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, backgro
     elif isinstance(scene_or_mesh, Mesh) or as_objects(scene_or_mesh) is not None:
         arguments = dict(mesh=scene_or_mesh, **defaults)
     else:
-        raise ParameterError("scene", "a softraster Scene, Mesh or list of Objects", type(scene_or_mesh).__name__)
+        raise ParameterError("scene_or_mesh", "a softraster Scene, Mesh or list of Objects (for a SOURCE name: "
+                             "softraster.commands.common.scene_from_source)", type(scene_or_mesh).__name__)
     for key, value in (("camera", camera), ("size", size), ("shading", shading), ("model", model), ("cull", cull),
                        ("background", background), ("light", light), ("material", material),
                        ("depth_format", depth_format), ("depth_mode", depth_mode)):

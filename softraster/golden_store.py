@@ -199,7 +199,7 @@ def read_manifest(folder) -> dict:
         if not os.path.isdir(where):
             raise GoldenError(f"{where}: no such golden folder") from None
         raise GoldenError(f"{where}: no {MANIFEST_NAME}: not a golden folder (make one with "
-                          f"'softraster golden generate SCENES --out {where}')") from None
+                          f"'softraster golden generate SCENES --out GOLDEN_FOLDER', then check GOLDEN_FOLDER)") from None
     except NotADirectoryError:
         raise GoldenError(f"{where}: a file, not a golden folder") from None
     except OSError as error:

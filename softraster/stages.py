@@ -342,15 +342,22 @@ def id_colors(ids: np.ndarray) -> np.ndarray:
 # --- the plotted pictures ------------------------------------------------------------------------
 
 
-def _matplotlib_figure(width_in: float, height_in: float):
+def require_matplotlib() -> None:
+    """SoftrasterError naming the ``plots`` extra when matplotlib is not installed (checked
+    before any work, so that a bare install gets one line, not a traceback)."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
-        from matplotlib.figure import Figure
     except ImportError:
         raise SoftrasterError("softraster stages needs matplotlib, which is not installed: "
                               "pip install 'softraster[plots]'") from None
+
+
+def _matplotlib_figure(width_in: float, height_in: float):
+    require_matplotlib()
+    from matplotlib.figure import Figure
+
     return Figure(figsize=(width_in, height_in), dpi=100)
 
 
@@ -697,8 +704,9 @@ def write_stages(scene: Scene, folder, pixel=None) -> StagesOutput:
     """Run the stages, draw every picture and write them to ``folder`` (created if missing):
     01_clip.png ... 07_shaded.png and contact_sheet.png, each atomically, after everything has
     been drawn (nothing is written when something fails before)."""
+    require_matplotlib()  # before any work
     if pixel is not None:
-        validate_pixel(pixel, scene.size)  # before any work
+        validate_pixel(pixel, scene.size)
     frame = run_stages(scene)
     pixel = default_pixel(frame) if pixel is None else validate_pixel(pixel, frame.size)
     stages = stage_pictures(frame, pixel)

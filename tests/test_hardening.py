@@ -280,6 +280,10 @@ def test_bare_mesh_files_are_framed_and_scene_files_keep_their_camera(tmp_path, 
     assert main(["render", str(MESHES / "suzanne.obj"), "-o", str(out), "--size", "64x64", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["covered_pixels"] > 0.15 * 64 * 64 and report["warnings"] == []
+    assert (report["depth_format"], report["depth_mode"], report["objects"]) == ("float32", "standard", None)
+    assert main(["render", str(MESHES / "suzanne.obj"), "-o", str(out), "--size", "64x64", "--json",
+                 "--depth-format", "unorm16", "--depth-mode", "reversed"]) == 0
+    assert json.loads(capsys.readouterr().out)["depth_format"] == "unorm16"
     assert report["outputs"] == {"image": str(out), "format": "PNG"}
     with pytest.warns(sr.SoftrasterWarning, match="nothing covered"):
         assert main(["render", str(MESHES / "suzanne.obj"), "-o", str(out), "--size", "64x64", "--no-fit"]) == 0
@@ -519,3 +523,13 @@ def test_doc_examples_run(name, index, block, tmp_path, monkeypatch, doc_goldens
                     arguments["gl"] = gl_context()
                 value(**arguments)
     assert len(DOC_BLOCKS) >= 4
+
+
+@pytest.mark.parametrize("flags", [["--cull", "front"], ["--rotate", "0", "90", "0"], ["--scale", "2"],
+                                   ["--translate", "1", "0", "0"], ["--normalize"]])
+def test_one_mesh_overrides_on_a_scene_of_objects_are_refused_not_dropped(tmp_path, capsys, flags):
+    out = tmp_path / "z.png"
+    assert main(["render", str(SCENES / "zfight_planes.toml"), "-o", str(out), *flags]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"softraster render: error: {flags[0]}: expected no ") and "[[object]]" in err
+    assert not out.exists()

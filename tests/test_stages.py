@@ -320,3 +320,15 @@ def test_command_uses_the_depth_overrides(tmp_path, capsys):
 
 def apply_depth(scene: Scene, depth_format: str, depth_mode: str) -> Scene:
     return scene.replace(depth_format=depth_format, depth_mode=depth_mode)
+
+
+def test_without_matplotlib_stages_is_one_clear_line_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    """A bare install (no plots extra): one line naming the extra, exit 2, no folder made."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib raises ImportError
+    out = tmp_path / "stages"
+    assert main(["stages", "cube", "--out", str(out), "--size", "32x32"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "softraster[plots]" in err and "Traceback" not in err
+    assert not out.exists()

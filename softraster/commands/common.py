@@ -128,7 +128,17 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
 
 
 def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
-    """A copy of ``scene`` with the command-line overrides applied (and validated)."""
+    """A copy of ``scene`` with the command-line overrides applied (and validated). A scene of
+    several objects ([[object]] tables) has a model, cull and mesh per object: the one-mesh
+    overrides are refused for it, never dropped silently."""
+    if scene.objects is not None:
+        per_object = [flag for flag, value in (("--translate", arguments.translate), ("--rotate", arguments.rotate),
+                                               ("--scale", arguments.scale), ("--cull", arguments.cull),
+                                               ("--normalize", getattr(arguments, "normalize", False) or None))
+                      if value is not None]
+        if per_object:
+            raise ParameterError(per_object[0], f"no {'/'.join(per_object)} for a scene of {len(scene.objects)} "
+                                 "objects ([[object]] tables): set model, cull and mesh in each [[object]] table")
     camera_changes = {
         key: value
         for key, value in (("fov_y", arguments.fov), ("near", arguments.near), ("far", arguments.far),

@@ -242,8 +242,9 @@ def format_separation(report: dict) -> str:
     print(f"softraster depth: two surfaces {s:g} apart, near {report['near']:g}, far {report['far']:g}, "
           f"{report['projection']} projection", file=out)
     print("The nearer surface (drawn second) wins everywhere up to the first distance; beyond it the two may", file=out)
-    print("store the same value and the one drawn first keeps the pixel: the nearer wins only in a share", file=out)
-    print("separation / resolution of the pixels (half and a tenth of them at the next two distances).", file=out)
+    print("store the same value, and then the one drawn first keeps the pixel: beyond it the nearer wins on", file=out)
+    print("a share of about separation / resolution of the pixels (half of them at the second distance, a tenth", file=out)
+    print("at the third).", file=out)
     print("", file=out)
     print("  " + " ".join(h.rjust(17) for h in ("format", "told apart until", "wins half beyond", "wins 1/10 beyond",
                                               "resolution near", "resolution far")), file=out)
