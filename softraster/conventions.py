@@ -174,3 +174,32 @@ def validate_size(size) -> tuple[int, int]:
         raise ParameterError("size", f"at most {MAX_PIXELS} pixels (width * height)", size)
     return width, height
 
+
+def validate_pixel(pixel, size=None) -> tuple[int, int]:
+    """``pixel`` as (X, Y) ints inside a (W, H) frame (no range check when ``size`` is None), X the
+    column and Y the row from the top (as ``fb.color[Y, X]``): a pair of whole numbers or the
+    text 'X,Y'; else ParameterError naming ``pixel``. The one check of a pixel argument (explain,
+    stages)."""
+    expected = "two whole numbers X,Y (column, row from the top)"
+    try:
+        values = pixel.split(",") if isinstance(pixel, str) else list(pixel)
+        if len(values) != 2 or any(isinstance(v, bool) for v in values):
+            raise ValueError
+        if isinstance(pixel, str):
+            texts = [v.strip() for v in values]
+            if any(t != str(int(t)) for t in texts):
+                raise ValueError
+            x, y = int(texts[0]), int(texts[1])
+        else:
+            if any(int(v) != v for v in values):
+                raise ValueError
+            x, y = int(values[0]), int(values[1])
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError("pixel", expected, pixel) from None
+    if size is None:
+        return x, y
+    width, height = size
+    if not (0 <= x < width and 0 <= y < height):
+        raise ParameterError("pixel", f"X in [0, {width - 1}] and Y in [0, {height - 1}] for a {width}x{height} frame",
+                             (x, y))
+    return x, y

@@ -20,7 +20,7 @@ import numpy as np
 
 from .camera import Camera
 from .clipping import clip_triangles, outcodes, planes_to_clip
-from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, validate_size, viewport_transform
+from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, validate_pixel, validate_size, viewport_transform
 from .depth import encode, linearize, linearize_reversed
 from .depth_test import depth_setup, stored_as_depth, stored_depth, stored_value, wins_depth_test
 from .errors import ParameterError
@@ -36,6 +36,7 @@ from .reference.rasterize import box, edges
 from .reference.setup import setup_triangle
 from .reference.shading import SHADINGS, Lighting, lighting_terms, shade, shading_point
 from .reference.vertex import transform_vertices, vertex_coordinates
+from .settings import RenderSettings
 from .shading import get_shader, uses_geometry_stage
 from .transforms import model_matrix
 from .triangle_setup import orientation, setup_triangles, signed_area, snap, usable_corners, validate_cull
@@ -48,15 +49,9 @@ FORMAT_VERSION = 1
 
 
 def parse_pixel(text) -> tuple[int, int]:
-    """'X,Y' (or a pair) -> (x, y) ints; ParameterError naming ``pixel`` otherwise."""
-    try:
-        values = text.split(",") if isinstance(text, str) else list(text)
-        x, y = (int(str(v).strip()) for v in values)
-        if isinstance(text, str) and any(str(v).strip() != str(int(str(v).strip())) for v in values):
-            raise ValueError
-    except (TypeError, ValueError, AttributeError):
-        raise ParameterError("pixel", "two whole numbers X,Y (column, row from the top)", text) from None
-    return x, y
+    """'X,Y' (or a pair) -> (x, y) ints; ParameterError naming ``pixel`` otherwise
+    (:func:`softraster.conventions.validate_pixel` without the frame)."""
+    return validate_pixel(text)
 
 
 def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material,
@@ -65,9 +60,10 @@ def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, backgro
     or of a list of softraster Objects (several meshes, each with its model, material, cull)."""
     from .scene import Scene
 
-    defaults = dict(camera=Camera(), size=(512, 512), shading="depth", model=None, cull="none",
-                    background=(0.0, 0.0, 0.0, 1.0), light=None, material=None, depth_format="float32",
-                    depth_mode="standard")
+    defaults = dict(camera=Camera(), size=RenderSettings.size, shading=RenderSettings.shading,  # sr.render's
+                    model=RenderSettings.model, cull=RenderSettings.cull, background=RenderSettings.background,
+                    light=RenderSettings.lights, material=RenderSettings.material,
+                    depth_format=RenderSettings.depth_format, depth_mode=RenderSettings.depth_mode)
     if isinstance(scene_or_mesh, Scene):
         scene = scene_or_mesh
         arguments = dict(mesh=scene.mesh if scene.objects is None else list(scene.objects), camera=scene.camera,
@@ -292,9 +288,7 @@ def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, mo
                              depth_format, depth_mode)
     camera, size, shading, cull, setup = args["camera"], args["size"], args["shading"], args["cull"], args["setup"]
     width, height = size
-    x, y = parse_pixel(pixel)
-    if not (0 <= x < width and 0 <= y < height):
-        raise ParameterError("pixel", f"X in [0, {width - 1}] and Y in [0, {height - 1}] for a {width}x{height} frame", (x, y))
+    x, y = validate_pixel(pixel, size)
     column, row = x, height - 1 - y                                  # window pixel, row from the bottom
     from .reference.pipeline import background_color
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .clipping import ClippedTriangles, clip_triangles
-from .conventions import SUBPIXEL_BITS, window_pixels_to_image
+from .conventions import SUBPIXEL_BITS, validate_pixel, window_pixels_to_image
 from .depth import linearize, linearize_reversed
 from .depth_test import DepthSetup, Visible, depth_test
 from .errors import ParameterError, SoftrasterError, warn, warn_dropped_nonfinite
@@ -469,23 +469,6 @@ def default_pixel(frame: StageFrame) -> tuple[int, int]:
         nearest = int(np.argmin((columns - width // 2) ** 2 + (rows - height // 2) ** 2))
         return int(columns[nearest]), int(rows[nearest])
     return width // 2, height // 2
-
-
-def validate_pixel(pixel, size: tuple[int, int]) -> tuple[int, int]:
-    """``pixel`` as (X, Y) ints inside a (W, H) frame (X the column, Y the row from the top), else
-    ParameterError naming ``pixel``."""
-    width, height = size
-    try:
-        x, y = pixel
-        if isinstance(x, bool) or isinstance(y, bool) or int(x) != x or int(y) != y:
-            raise TypeError
-        x, y = int(x), int(y)
-    except (TypeError, ValueError):
-        raise ParameterError("pixel", "two whole numbers X,Y (column, row from the top)", pixel) from None
-    if not (0 <= x < width and 0 <= y < height):
-        raise ParameterError("pixel", f"X in [0, {width - 1}] and Y in [0, {height - 1}] for a {width}x{height} frame",
-                             f"{x},{y}")
-    return x, y
 
 
 def snap_picture(frame: StageFrame, pixel: tuple[int, int]) -> tuple[np.ndarray, str]:

@@ -197,9 +197,13 @@ def test_bad_source_and_output(tmp_path, capsys):
     blocker.write_text("x")
     assert main(["stages", "cube", "--out", str(blocker), "--size", "20x20"]) == 2
     assert "not a folder" in capsys.readouterr().err and blocker.read_text() == "x"
-    with pytest.raises(SystemExit) as raised:
-        main(["stages", "cube", "--out", str(tmp_path / "o"), "--pixel", "a,b"])
-    assert raised.value.code == 2 and "--pixel" in capsys.readouterr().err
+    # a bad --pixel: one line, as softraster explain says it (conventions.validate_pixel), no usage block
+    assert main(["stages", "cube", "--out", str(tmp_path / "o"), "--pixel", "a,b"]) == 2
+    err = capsys.readouterr().err
+    assert err == "softraster stages: error: pixel: expected two whole numbers X,Y (column, row from the top), got 'a,b'\n"
+    assert main(["explain", "cube", "--pixel", "a,b"]) == 2
+    assert capsys.readouterr().err == err.replace("stages", "explain")
+    assert not (tmp_path / "o").exists()
     with pytest.raises(sr.errors.ParameterError, match="pixel"):
         S.validate_pixel((1.5, 2), (10, 10))
 

@@ -9,15 +9,6 @@ from ..errors import OutputError
 from .common import add_scene_overrides, apply_overrides, scene_from_source
 
 
-def pixel_argument(text: str) -> tuple[int, int]:
-    """'12,34' -> (12, 34): X the column, Y the row from the top, as fb.color[Y, X]."""
-    try:
-        x, y = (int(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y (column, row from the top) such as 12,34, got {text!r}") from None
-    return x, y
-
-
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "stages",
@@ -37,7 +28,7 @@ def add_parser(subparsers) -> None:
     )
     parser.add_argument("source", help="scene .toml, mesh file, or built-in mesh name[:key=value,...]")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
-    parser.add_argument("--pixel", type=pixel_argument, metavar="X,Y",
+    parser.add_argument("--pixel", metavar="X,Y",
                         help="pixel the snapping crop is centred on: column X, row Y from the top (default: the "
                         "first pixel whose centre lies on an edge, else the covered pixel nearest the centre)")
     add_scene_overrides(parser)
@@ -47,14 +38,16 @@ def add_parser(subparsers) -> None:
 def run(arguments: argparse.Namespace) -> int:
     import os
 
-    from ..stages import validate_pixel, write_stages
+    from ..conventions import validate_pixel
+    from ..stages import write_stages
 
     if os.path.exists(arguments.out) and not os.path.isdir(arguments.out):  # refuse before any work
         raise OutputError(f"{arguments.out}: exists and is not a folder (--out)")
+    pixel = None if arguments.pixel is None else validate_pixel(arguments.pixel)  # before the scene is read
     scene = apply_overrides(scene_from_source(arguments.source, arguments.normalize), arguments)
-    if arguments.pixel is not None:
-        validate_pixel(arguments.pixel, scene.size)
-    output = write_stages(scene, arguments.out, arguments.pixel)
+    if pixel is not None:
+        validate_pixel(pixel, scene.size)
+    output = write_stages(scene, arguments.out, pixel)
     width, height = scene.size
     x, y = output.pixel
     for path, stage in zip(output.files, output.stages):
