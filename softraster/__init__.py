@@ -29,7 +29,8 @@ from .lighting import Material, PointLight
 from . import lighting_shaders  # noqa: F401  (registers the lit shaders with softraster.shading)
 from .mesh import Mesh, load_mesh
 from .objects import Object
-from .pipeline import clip_coordinates, rasterize_clip, render
+from .backends import clip_coordinates
+from .pipeline import rasterize_clip, render
 from . import gl  # noqa: F401  (registers backend="gl" with the pipeline; moderngl is imported only when used)
 from .shading import register_shader, shading_names
 from .transforms import look_at, model_matrix, normal_matrix, orthographic, perspective

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 import warnings
 
@@ -83,9 +84,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: A comma-separated list of numbers that starts with a minus ("-1,10", "-0.5,2,3"): a value, not
+#: an option, although argparse would read any token that starts with "-" and is not one plain
+#: negative number as an option.
+NEGATIVE_LIST = re.compile(r"^-\d*\.?\d+(?:[eE][-+]?\d+)?(?:,-?\d*\.?\d+(?:[eE][-+]?\d+)?)+$")
+
+
+def join_negative_lists(argv: list[str]) -> list[str]:
+    """``["--pixel", "-1,10"]`` -> ``["--pixel=-1,10"]``: a negative list of numbers after a long
+    option is that option's value (so ``--pixel -1,10`` gets the range message, as
+    ``--pixel=-1,10`` does, not argparse's "expected one argument")."""
+    joined: list[str] = []
+    for token in argv:
+        previous = joined[-1] if joined else ""
+        if NEGATIVE_LIST.match(token) and previous.startswith("--") and "=" not in previous and previous != "--":
+            joined[-1] = f"{previous}={token}"
+        else:
+            joined.append(token)
+    return joined
+
+
 def main(argv=None) -> int:
     parser = build_parser()
-    arguments = parser.parse_args(argv)
+    arguments = parser.parse_args(join_negative_lists(list(sys.argv[1:] if argv is None else argv)))
     prefix = command_name(arguments)
     previous_format = warnings.formatwarning
     warnings.formatwarning = format_warning(prefix)

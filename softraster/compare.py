@@ -344,7 +344,7 @@ def depth_format_tolerances(depth_format: str, mode: str) -> dict:
     are identical (depth_code_mismatches 0: measured 0 on every scene, tests/test_depth_formats.py);
     in "full" mode GL's float32 vertex transform moves the depth by up to a few 1e-6, which for
     unorm16 is one code (1.5e-5 > the 1e-5 of float32): depth_max_abs is one code there."""
-    from .depth_test import depth_setup
+    from .depth_buffer import depth_setup
 
     setup = depth_setup(depth_format)
     if setup.bits is None:

@@ -16,7 +16,7 @@ Coordinate systems (docs/conventions.md says the same in prose):
 
 Front faces are counter-clockwise in window space (glFrontFace(GL_CCW)).
 The fill rule lives in :mod:`softraster.rasterize`, the depth test in
-:mod:`softraster.depth_test`.
+:mod:`softraster.depth_buffer`.
 
 The readable reference pipeline (``softraster/reference/``, read it first) calls
 :func:`viewport_transform` and :func:`fma32` one vertex at a time
@@ -33,7 +33,7 @@ from .errors import ParameterError
 DEPTH_RANGE = (0.0, 1.0)
 
 #: Depth the depth buffer is cleared to (glClearDepth(1.0)); reversed Z clears to 0
-#: (:class:`softraster.depth_test.DepthSetup`).
+#: (:class:`softraster.depth_buffer.DepthSetup`).
 DEPTH_CLEAR = 1.0
 
 #: glClipControl's depth modes: GL's default "negative_one_to_one" (clip volume -w <= z <= w) and

@@ -13,7 +13,8 @@ so window depth is affine in 1/d. The report's linearization inverts it:
 
 Contents (docs/depth.md has the derivations and the numbers for near 1.5, far 20):
 
-* the mappings and their exact inverses, vectorised: :func:`window_depth` / :func:`linearize`
+* from :mod:`softraster.depth_mapping` (re-exported here, so ``softraster.depth.linearize``
+  is the same function), the mappings and their exact inverses, vectorised: :func:`window_depth` / :func:`linearize`
   (the report's), :func:`window_depth_infinite` / :func:`linearize_infinite` (far plane at
   infinity), :func:`window_depth_orthographic` / :func:`linearize_orthographic` (glOrtho, linear
   depth), :func:`reversed_window_depth` / :func:`linearize_reversed` (reversed Z);
@@ -42,6 +43,37 @@ import math
 
 import numpy as np
 
+from .depth_mapping import (
+    PROJECTIONS,
+    PROJECTION_FUNCTIONS,
+    checked_planes,
+    checked_projection,
+    depth_array,
+    depth_coefficients,
+    depth_derivative,
+    distance_derivative,
+    finite_number,
+    first_bad,
+    linearize,
+    linearize_derivative,
+    linearize_infinite,
+    linearize_infinite_derivative,
+    linearize_orthographic,
+    linearize_orthographic_derivative,
+    linearize_reversed,
+    perspective_infinite,
+    perspective_reversed,
+    reversed_window_depth,
+    to_depth,
+    to_distance,
+    validate_planes,
+    window_depth,
+    window_depth_derivative,
+    window_depth_infinite,
+    window_depth_infinite_derivative,
+    window_depth_orthographic,
+    window_depth_orthographic_derivative,
+)
 from .errors import ParameterError
 
 #: Storage formats of :func:`encode` / :func:`quantize` / :func:`resolution`.
@@ -54,9 +86,6 @@ FORMATS = ("unorm8", "unorm16", "unorm24", "float32", "reversed_float32")
 #: The depth buffer formats (FORMATS without the 8-bit display).
 BUFFER_FORMATS = ("unorm16", "unorm24", "float32", "reversed_float32")
 
-#: Projections of :func:`to_depth`, :func:`to_distance`, :func:`resolution` and friends.
-PROJECTIONS = ("perspective", "infinite", "orthographic")
-
 _UNORM_BITS = {"unorm8": 8, "unorm16": 16, "unorm24": 24}
 
 #: Unit roundoff u = 2^-p of float32 (p = 24) and float64 (p = 53).
@@ -66,326 +95,14 @@ UNIT_ROUNDOFF = {np.dtype(np.float32): 2.0**-24, np.dtype(np.float64): 2.0**-53}
 ROUNDTRIP_K = 4.0
 
 
+
 # --------------------------------------------------------------------------- validation
-
-
-def _number(name: str, value) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ParameterError(name, "a finite number", value)
-    if not math.isfinite(float(value)):
-        raise ParameterError(name, "a finite number", value)
-    return float(value)
-
-
-def _planes(near, far=None, *, allow_zero_near: bool = False) -> tuple[float, float | None]:
-    """Validate near (> 0, or >= 0 for orthographic) and far (> near), both finite."""
-    n = _number("near", near)
-    if n < 0.0 or (n == 0.0 and not allow_zero_near):
-        expected = "a distance >= 0" if allow_zero_near else "a positive distance (near > 0)"
-        raise ParameterError("near", expected, near)
-    if far is None:
-        return n, None
-    f = _number("far", far)
-    if f <= n:
-        raise ParameterError("far", f"a distance greater than near = {n}", far)
-    return n, f
-
-
-def validate_planes(near, far, projection: str = "perspective") -> tuple[float, float]:
-    """(near, far) as floats, or ParameterError naming the bad one: both finite, 0 < near < far
-    (0 <= near for "orthographic"); also rejects an unknown ``projection``."""
-    projection = _projection(projection)
-    return _planes(near, far, allow_zero_near=projection == "orthographic")
-
-
-def _first_bad(array: np.ndarray, bad: np.ndarray):
-    return array[bad].flat[0].item()
-
-
-def _array(name: str, value, *, positive: bool = False) -> tuple[np.ndarray, np.dtype]:
-    """``value`` as an array of the arithmetic dtype (float32 for float32 input, else float64)."""
-    array = np.asarray(value)
-    if array.dtype.kind not in "iuf" or array.dtype == np.bool_:
-        raise ParameterError(name, "real numbers", value if array.ndim == 0 else array.dtype)
-    dtype = np.dtype(np.float32 if array.dtype == np.float32 else np.float64)
-    array = array.astype(dtype, copy=False)
-    finite = np.isfinite(array)
-    if not np.all(finite):
-        raise ParameterError(name, "finite numbers", _first_bad(array, ~finite))
-    if positive and np.any(array <= 0):
-        raise ParameterError(name, "positive distances (d = -z_eye > 0)", _first_bad(array, array <= 0))
-    return array, dtype
-
-
-def _projection(projection: str) -> str:
-    if projection not in PROJECTIONS:
-        raise ParameterError("projection", f"one of {', '.join(PROJECTIONS)}", projection)
-    return projection
 
 
 def _format(fmt: str) -> str:
     if fmt not in FORMATS:
         raise ParameterError("fmt", f"one of {', '.join(FORMATS)}", fmt)
     return fmt
-
-
-# --------------------------------------------------------------------------- perspective
-
-
-def depth_coefficients(near: float, far: float) -> tuple[float, float]:
-    """(a, b) with window depth = a + b / d: a = f / (f - n), b = -n f / (f - n) (float64).
-
-    Equivalently depth = (1/n - 1/d) / (1/n - 1/f): a linear interpolation of 1/d, not of d.
-    """
-    n, f = _planes(near, far)
-    return f / (f - n), -n * f / (f - n)
-
-
-def window_depth(distance, near: float, far: float):
-    """Window depth in [0, 1] of points at ``distance`` (= -z_eye) from the eye.
-
-    float32 input is computed the way a float32 GL pipeline does: z_ndc = z_clip / w_clip, then
-    (z_ndc + 1) / 2 (so 5.96e-08, not 0, at the near plane). float64 input uses the closed form
-    f (d - n) / (d (f - n)) of the same function, which is exactly 0 at d = n and exactly 1 at
-    d = f (the GL form gives -1.11e-16 at the near plane) and has no cancellation near n.
-    distance: scalar or array (> 0); returns the same shape, float64 (or float32 for float32 input).
-    """
-    n, f = _planes(near, far)
-    d, dtype = _array("distance", distance, positive=True)
-    n, f = dtype.type(n), dtype.type(f)
-    if dtype == np.float64:
-        return f * (d - n) / (d * (f - n))
-    z_ndc = (f + n) / (f - n) - dtype.type(2) * n * f / ((f - n) * d)
-    return (z_ndc + dtype.type(1)) / dtype.type(2)
-
-
-def linearize(depth, near: float, far: float):
-    """The report's equation: distance z_e = 2nf / (f + n - z_n (f - n)), z_n = 2 depth - 1.
-
-    The exact inverse of :func:`window_depth`. depth: window depth, scalar or array (finite;
-    [0, 1] maps onto [near, far]). ``linearize(depth, n, f) / f`` is the Z'-buffer's gray.
-    Returns the same shape, float64 (float32 for float32 input).
-    """
-    n, f = _planes(near, far)
-    z, dtype = _array("depth", depth)
-    n, f = dtype.type(n), dtype.type(f)
-    z_n = dtype.type(2) * z - dtype.type(1)
-    return dtype.type(2) * n * f / (f + n - z_n * (f - n))
-
-
-def window_depth_derivative(distance, near: float, far: float):
-    """d depth / d distance = -b / d^2 = n f / ((f - n) d^2) of :func:`window_depth`. Same shape and dtype rule."""
-    n, f = _planes(near, far)
-    d, dtype = _array("distance", distance, positive=True)
-    n, f = dtype.type(n), dtype.type(f)
-    return n * f / (f - n) / (d * d)
-
-
-def linearize_derivative(depth, near: float, far: float):
-    """d distance / d depth = 4 n f (f - n) / (f + n - z_n (f - n))^2 of :func:`linearize`. Same shape and dtype rule."""
-    n, f = _planes(near, far)
-    z, dtype = _array("depth", depth)
-    n, f = dtype.type(n), dtype.type(f)
-    denominator = f + n - (dtype.type(2) * z - dtype.type(1)) * (f - n)
-    return dtype.type(4) * n * f * (f - n) / (denominator * denominator)
-
-
-# --------------------------------------------------------------------------- infinite far plane
-
-
-def perspective_infinite(fov_y_deg: float, aspect: float, near: float) -> np.ndarray:
-    """The limit far -> infinity of :func:`softraster.transforms.perspective`, (4, 4) float64::
-
-        | c/a  0   0    0  |
-        |  0   c   0    0  |
-        |  0   0  -1  -2n  |
-        |  0   0  -1    0  |
-    """
-    from .transforms import perspective
-
-    n, _ = _planes(near)
-    matrix = perspective(fov_y_deg, aspect, n, 2.0 * n)  # validates fov and aspect
-    matrix[2, 2:] = (-1.0, -2.0 * n)
-    return matrix
-
-
-def window_depth_infinite(distance, near: float):
-    """Window depth with the far plane at infinity: z_ndc = 1 - 2n/d, depth = 1 - n/d (a = 1, b = -n).
-
-    distance: scalar or array (> 0); same shape, float64 (float32 for float32 input).
-    """
-    n, _ = _planes(near)
-    d, dtype = _array("distance", distance, positive=True)
-    n = dtype.type(n)
-    z_ndc = dtype.type(1) - dtype.type(2) * n / d
-    return (z_ndc + dtype.type(1)) / dtype.type(2)
-
-
-def linearize_infinite(depth, near: float):
-    """Inverse of :func:`window_depth_infinite`: d = 2n / (1 - z_n), z_n = 2 depth - 1 (depth 1 is infinitely far)."""
-    n, _ = _planes(near)
-    z, dtype = _array("depth", depth)
-    n = dtype.type(n)
-    z_n = dtype.type(2) * z - dtype.type(1)
-    with np.errstate(divide="ignore"):
-        return dtype.type(2) * n / (dtype.type(1) - z_n)
-
-
-def window_depth_infinite_derivative(distance, near: float):
-    """d depth / d distance = n / d^2 of :func:`window_depth_infinite`."""
-    n, _ = _planes(near)
-    d, dtype = _array("distance", distance, positive=True)
-    return dtype.type(n) / (d * d)
-
-
-def linearize_infinite_derivative(depth, near: float):
-    """d distance / d depth = 4n / (1 - z_n)^2 of :func:`linearize_infinite`."""
-    n, _ = _planes(near)
-    z, dtype = _array("depth", depth)
-    one_minus = dtype.type(1) - (dtype.type(2) * z - dtype.type(1))
-    with np.errstate(divide="ignore"):
-        return dtype.type(4) * dtype.type(n) / (one_minus * one_minus)
-
-
-# --------------------------------------------------------------------------- orthographic
-
-
-def window_depth_orthographic(distance, near: float, far: float):
-    """Window depth of glOrtho (:func:`softraster.transforms.orthographic`): linear in distance.
-
-    z_ndc = (2d - (f + n)) / (f - n), depth = (d - n) / (f - n). near may be 0 here
-    (glOrtho allows it); distance: any finite values. Same shape and dtype rule.
-    """
-    n, f = _planes(near, far, allow_zero_near=True)
-    d, dtype = _array("distance", distance)
-    n, f = dtype.type(n), dtype.type(f)
-    z_ndc = dtype.type(2) * d / (f - n) - (f + n) / (f - n)
-    return (z_ndc + dtype.type(1)) / dtype.type(2)
-
-
-def linearize_orthographic(depth, near: float, far: float):
-    """Inverse of :func:`window_depth_orthographic`: d = (z_n (f - n) + f + n) / 2."""
-    n, f = _planes(near, far, allow_zero_near=True)
-    z, dtype = _array("depth", depth)
-    n, f = dtype.type(n), dtype.type(f)
-    z_n = dtype.type(2) * z - dtype.type(1)
-    return (z_n * (f - n) + (f + n)) / dtype.type(2)
-
-
-def window_depth_orthographic_derivative(distance, near: float, far: float):
-    """d depth / d distance = 1 / (f - n), broadcast to the shape of ``distance``."""
-    n, f = _planes(near, far, allow_zero_near=True)
-    d, dtype = _array("distance", distance)
-    return np.full(d.shape, dtype.type(1) / (dtype.type(f) - dtype.type(n)), dtype=dtype)[()]
-
-
-def linearize_orthographic_derivative(depth, near: float, far: float):
-    """d distance / d depth = f - n, broadcast to the shape of ``depth``."""
-    n, f = _planes(near, far, allow_zero_near=True)
-    z, dtype = _array("depth", depth)
-    return np.full(z.shape, dtype.type(f) - dtype.type(n), dtype=dtype)[()]
-
-
-# --------------------------------------------------------------------------- reversed Z
-
-
-def perspective_reversed(fov_y_deg: float, aspect: float, near: float, far: float, infinite: bool = False) -> np.ndarray:
-    """The reversed-Z projection, (4, 4) float64: :func:`softraster.transforms.perspective` with
-    its third row replaced, so that z_clip / w_clip is 1 at near and 0 at far (or infinity)::
-
-        | c/a  0      0          0      |
-        |  0   c      0          0      |
-        |  0   0  n/(f-n)    nf/(f-n)   |       infinite far: (0, 0, 0, n)
-        |  0   0     -1          0      |
-
-    For glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE), whose clip volume is 0 <= z <= w and
-    whose window depth is z_ndc (glDepthRange(0, 1)); verified against real GL in
-    tests/test_depth_gl.py.
-    """
-    from .transforms import perspective
-
-    n, f = _planes(near, None if infinite else far)
-    matrix = perspective(fov_y_deg, aspect, n, 2.0 * n if infinite else f)  # validates fov and aspect
-    matrix[2, 2:] = (0.0, n) if infinite else (n / (f - n), n * f / (f - n))
-    return matrix
-
-
-def reversed_window_depth(distance, near: float, far: float, infinite: bool = False):
-    """Reversed-Z window depth r = 1 - depth: 1 at near, 0 at far (0 at infinity when ``infinite``).
-
-    The usual set-up: glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE) (depth = z_ndc), a float32
-    depth buffer cleared to 0, glDepthFunc(GL_GREATER), and the projection
-    :func:`perspective_reversed`, whose third row is ``(0, 0, n/(f-n), nf/(f-n))``
-    (``(0, 0, 0, n)`` with infinite far). Then
-    ``r = z_clip / w_clip = n (f - d) / ((f - n) d)`` (``n / d``), computed here that way.
-    Same shape and dtype rule as :func:`window_depth`.
-    """
-    n, f = _planes(near, None if infinite else far)
-    d, dtype = _array("distance", distance, positive=True)
-    n = dtype.type(n)
-    if infinite:
-        return n / d
-    f = dtype.type(f)
-    z_clip = -(n / (f - n)) * d + n * f / (f - n)
-    return z_clip / d
-
-
-def linearize_reversed(reversed_depth, near: float, far: float, infinite: bool = False):
-    """Inverse of :func:`reversed_window_depth`: d = n f / (n + r (f - n)) (``n / r`` when infinite)."""
-    n, f = _planes(near, None if infinite else far)
-    r, dtype = _array("reversed_depth", reversed_depth)
-    n = dtype.type(n)
-    with np.errstate(divide="ignore"):
-        if infinite:
-            return n / r
-        f = dtype.type(f)
-        return n * f / (n + r * (f - n))
-
-
-# --------------------------------------------------------------------------- dispatch
-
-
-#: The mapping, its inverse and their derivatives per projection: projection -> {what: function}.
-#: "infinite" functions take (x, near): far is ignored there (but still validated).
-PROJECTION_FUNCTIONS = {
-    "perspective": {"depth": window_depth, "distance": linearize,
-                    "depth_derivative": window_depth_derivative, "distance_derivative": linearize_derivative},
-    "infinite": {"depth": window_depth_infinite, "distance": linearize_infinite,
-                 "depth_derivative": window_depth_infinite_derivative,
-                 "distance_derivative": linearize_infinite_derivative},
-    "orthographic": {"depth": window_depth_orthographic, "distance": linearize_orthographic,
-                     "depth_derivative": window_depth_orthographic_derivative,
-                     "distance_derivative": linearize_orthographic_derivative},
-}
-
-
-def _dispatch(what: str, value, near: float, far: float, projection: str):
-    projection = _projection(projection)
-    function = PROJECTION_FUNCTIONS[projection][what]
-    if projection == "infinite":
-        _planes(near, far)
-        return function(value, near)
-    return function(value, near, far)
-
-
-def to_depth(distance, near: float, far: float, projection: str = "perspective"):
-    """Window depth of ``distance`` by ``projection`` (far is ignored by "infinite" but still validated)."""
-    return _dispatch("depth", distance, near, far, projection)
-
-
-def to_distance(depth, near: float, far: float, projection: str = "perspective"):
-    """Distance of window ``depth`` by ``projection``: the inverse of :func:`to_depth`."""
-    return _dispatch("distance", depth, near, far, projection)
-
-
-def depth_derivative(distance, near: float, far: float, projection: str = "perspective"):
-    """d depth / d distance at ``distance`` for ``projection``. Same shape and dtype rule."""
-    return _dispatch("depth_derivative", distance, near, far, projection)
-
-
-def distance_derivative(depth, near: float, far: float, projection: str = "perspective"):
-    """d distance / d depth at window ``depth`` for ``projection``: 1 / depth_derivative there."""
-    return _dispatch("distance_derivative", depth, near, far, projection)
 
 
 # --------------------------------------------------------------------------- storage
@@ -417,7 +134,7 @@ def encode(depth, fmt: str, arithmetic: str = "exact") -> np.ndarray:
     fmt = _format(fmt)
     if arithmetic not in ARITHMETICS:
         raise ParameterError("arithmetic", "'exact' or 'float32'", arithmetic)
-    z, _ = _array("depth", depth)
+    z, _ = depth_array("depth", depth)
     z = np.clip(z.astype(np.float64), 0.0, 1.0)
     if fmt in _UNORM_BITS:
         scale = float(2 ** _UNORM_BITS[fmt] - 1)
@@ -444,7 +161,7 @@ def decode(stored, fmt: str) -> np.ndarray:
         codes = stored.astype(np.float64)
         bad = ~np.isfinite(codes) | (codes < 0) | (codes > top) | (codes != np.rint(codes))
         if np.any(bad):
-            raise ParameterError("stored", f"{fmt} codes, integers in [0, {top}]", _first_bad(codes, bad))
+            raise ParameterError("stored", f"{fmt} codes, integers in [0, {top}]", first_bad(codes, bad))
         return codes / float(top)
     if fmt == "float32":
         return stored.astype(np.float32).astype(np.float64)
@@ -467,7 +184,7 @@ def quantum(depth, fmt: str) -> np.ndarray:
     ``1 - depth``.
     """
     fmt = _format(fmt)
-    z, _ = _array("depth", depth)
+    z, _ = depth_array("depth", depth)
     z = np.clip(z.astype(np.float64), 0.0, 1.0)
     return _spacing(1.0 - z if fmt == "reversed_float32" else z, fmt)[()]
 
@@ -553,9 +270,9 @@ def resolution(distance, near: float, far: float, fmt: str, projection: str = "p
 
 def _stored(distance, near, far, fmt, projection):
     """Validated (distance float64, n, f, fmt, projection) and the value ``fmt`` stores for it."""
-    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
-    fmt, projection = _format(fmt), _projection(projection)
-    d, _ = _array("distance", distance, positive=projection != "orthographic")
+    n, f = checked_planes(near, far, allow_zero_near=projection == "orthographic")
+    fmt, projection = _format(fmt), checked_projection(projection)
+    d, _ = depth_array("distance", distance, positive=projection != "orthographic")
     d = d.astype(np.float64)
     return d, n, f, fmt, projection, _stored_value(d, n, f, fmt, projection)
 
@@ -593,11 +310,11 @@ def range_share(fraction, near: float, far: float, projection: str = "perspectiv
 
     = window depth at near + fraction (far - near). Perspective, near 1.5, far 20, fraction 0.1: 0.597.
     """
-    frac, _ = _array("fraction", fraction)
+    frac, _ = depth_array("fraction", fraction)
     frac = frac.astype(np.float64)
     if np.any((frac < 0) | (frac > 1)):
-        raise ParameterError("fraction", "values in [0, 1]", _first_bad(frac, (frac < 0) | (frac > 1)))
-    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
+        raise ParameterError("fraction", "values in [0, 1]", first_bad(frac, (frac < 0) | (frac > 1)))
+    n, f = checked_planes(near, far, allow_zero_near=projection == "orthographic")
     return depth_share(n, n + frac * (f - n), n, f, projection)
 
 
@@ -610,10 +327,10 @@ def limit_distance(step: float, near: float, far: float, fmt: str, projection: s
     cross, sqrt(step |b| / q), is beyond far). Found on a geometric grid of ``samples`` points
     and refined by bisection to a relative 1e-12.
     """
-    step = _number("step", step)
+    step = finite_number("step", step)
     if step <= 0:
         raise ParameterError("step", "a positive distance", step)
-    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
+    n, f = checked_planes(near, far, allow_zero_near=projection == "orthographic")
     grid = np.geomspace(n, f, samples) if n > 0 else np.linspace(n, f, samples)
     worse = resolution(grid, n, f, fmt, projection, method) > step
     if not np.any(worse):
@@ -637,7 +354,7 @@ def unorm_crossing_distance(step: float, near: float, far: float, fmt: str) -> f
     fmt = _format(fmt)
     if fmt not in _UNORM_BITS:
         raise ParameterError("fmt", f"one of {', '.join(_UNORM_BITS)}", fmt)
-    step = _number("step", step)
+    step = finite_number("step", step)
     _, b = depth_coefficients(near, far)
     return math.sqrt(step * abs(b) * float(2 ** _UNORM_BITS[fmt] - 1))
 
@@ -657,8 +374,8 @@ def precision_summary(near: float, far: float, fraction: float = 0.1, step: floa
       (1025 geometric samples), the ``limit_distance`` for ``step`` (None = never within
       [near, far]) and, for unorm, the codes spent on the first ``fraction``.
     """
-    n, f = _planes(near, far, allow_zero_near=projection == "orthographic")
-    projection = _projection(projection)
+    n, f = checked_planes(near, far, allow_zero_near=projection == "orthographic")
+    projection = checked_projection(projection)
     summary = {
         "near": n, "far": f, "projection": projection, "fraction": float(fraction), "step": float(step),
         "share_first_fraction": float(range_share(fraction, n, f, projection)),
@@ -707,8 +424,8 @@ def roundtrip_bound(distance, near: float, far: float, dtype=np.float64):
     measured with a margin (tests/test_depth.py checks it by hypothesis over many (near, far)).
     Returns float64, the shape of ``distance``.
     """
-    n, f = _planes(near, far)
-    d, _ = _array("distance", distance, positive=True)
+    n, f = checked_planes(near, far)
+    d, _ = depth_array("distance", distance, positive=True)
     u = UNIT_ROUNDOFF[np.dtype(dtype)]
     return (ROUNDTRIP_K * u * (1.0 + d.astype(np.float64) * (f + n) / (n * f)))[()]
 
@@ -720,7 +437,7 @@ DEPTH_ROUNDTRIP_K = 8.0
 def depth_roundtrip_bound(near: float, far: float, dtype=np.float64) -> float:
     """Stated bound on |window_depth(linearize(z)) - z| (absolute, z in [0, 1]) in ``dtype``:
     K' u (f + n) / (f - n), K' = 8 (measured worst about 3.8; checked by hypothesis)."""
-    n, f = _planes(near, far)
+    n, f = checked_planes(near, far)
     return DEPTH_ROUNDTRIP_K * UNIT_ROUNDOFF[np.dtype(dtype)] * (f + n) / (f - n)
 
 
@@ -745,8 +462,8 @@ def report_printed_matrix(fov_deg: float, aspect: float, near: float, far: float
     where 0 belongs. u_x, f_x, f_y are symbols the report never defines; pass values to
     evaluate it. The z and w rows (with f_x = f_y = 0) are right, so the depth equations stand.
     """
-    n, f = _planes(near, far)
-    t = math.tan(math.radians(_number("fov", fov_deg)) / 2.0)
+    n, f = checked_planes(near, far)
+    t = math.tan(math.radians(finite_number("fov", fov_deg)) / 2.0)
     return np.array(
         [
             [1.0, 0.0, 0.0, 0.0],
@@ -765,7 +482,7 @@ def frustum_extent(fov_y_deg: float, aspect: float, distance) -> tuple[np.ndarra
     from .transforms import validate_projection
 
     validate_projection(fov_y_deg, aspect, 1.0, 2.0)
-    d, _ = _array("distance", distance, positive=True)
+    d, _ = depth_array("distance", distance, positive=True)
     height = 2.0 * d.astype(np.float64) * math.tan(math.radians(fov_y_deg) / 2.0)
     return (aspect * height)[()], height[()]
 
@@ -780,11 +497,11 @@ def horizontal_fov(fov_y_deg: float, aspect: float) -> float:
 
 def z_prime(depth, near: float, far: float):
     """The Z'-buffer's gray: linearize(depth) / far. Same shape and dtype rule as :func:`linearize`."""
-    z, dtype = _array("depth", depth)
+    z, dtype = depth_array("depth", depth)
     return linearize(z, near, far) / dtype.type(far)
 
 
 def z_prime_range(near: float, far: float) -> tuple[float, float]:
     """(near / far, 1): the range of :func:`z_prime` over depth [0, 1] (erratum 3: not [0, 1])."""
-    n, f = _planes(near, far)
+    n, f = checked_planes(near, far)
     return float(z_prime(0.0, n, f)), float(z_prime(1.0, n, f))

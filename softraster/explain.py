@@ -22,7 +22,7 @@ from .camera import Camera
 from .clipping import clip_triangles, outcodes, planes_to_clip
 from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, validate_pixel, validate_size, viewport_transform
 from .depth import encode, linearize, linearize_reversed
-from .depth_test import depth_setup, stored_as_depth, stored_depth, stored_value, wins_depth_test
+from .depth_buffer import depth_setup, stored_as_depth, stored_depth, stored_value, wins_depth_test
 from .errors import ParameterError
 from .image_io import to_unorm8
 from .lighting_shaders import resolve_lighting
@@ -30,7 +30,7 @@ from .mesh import Mesh
 from .objects import Object, as_objects, combine
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds
 from .reference.clipping import PLANE_NAMES, clip_triangle
-from .reference.depth_test import depths
+from .reference.depth_buffer import depths
 from .reference.interpolate import barycentrics
 from .reference.rasterize import box, edges
 from .reference.setup import setup_triangle

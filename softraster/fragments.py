@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .conventions import window_pixels_to_image
-from .depth_test import Visible
+from .depth_buffer import Visible
 from .interpolate import no_negative_zeros, original_barycentrics, perspective_barycentrics, screen_barycentrics
 from .triangle_setup import SetupTriangles, take_triangles
 

@@ -4,7 +4,7 @@
     clip_triangles      Sutherland-Hodgman against the view volume    clipping.py
     setup_triangles     divide, viewport, snap, cull                  triangle_setup.py
     rasterize           edge functions, fill rule                     rasterize.py
-    depth_test          GL_LESS, float32, draw order at ties          depth_test.py
+    depth_test          GL_LESS, float32, draw order at ties          depth_buffer.py
                         (or unorm24/16 codes; GL_GREATER for reversed Z)
 
 Several objects (:class:`softraster.objects.Object`) are concatenated into one face list in
@@ -19,74 +19,20 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
+from .backends import OTHER_BACKENDS, depth_info, vertex_output_unchecked, validate_clip_faces
 from .clipping import clip_triangles
 from .coverage import warn_if_nothing_covered
 from .conventions import DEPTH_CLEAR, validate_size
-from .depth_test import STANDARD, DepthSetup, depth_setup, depth_test, stored_as_depth
+from .depth_buffer import depth_setup, depth_test, stored_as_depth
 from .errors import ParameterError, warn, warn_dropped_nonfinite
 from .fragments import Fragments, filled_image, fragment_blocks, interpolate_fragments
 from .framebuffer import Framebuffer
-from .mesh import Mesh
 from .objects import Combined, as_objects, combine, split_faces
 from .rasterize import rasterize
 from .settings import RenderSettings
 from .shading import ShadingContext, get_shader
 from .triangle_setup import setup_triangles
-from .validate import background_color, check_camera, check_mesh_and_camera, validated_model
-from .vertex import VertexOutput, vertex_stage
-
-
-def _vertex_output(mesh: Mesh, camera: Camera, size: tuple[int, int], model: np.ndarray,
-                   setup: DepthSetup = STANDARD) -> VertexOutput:
-    width, height = size
-    return vertex_stage(
-        mesh.positions, mesh.normals, model, camera.view_matrix(), setup.projection_matrix(camera, width / height)
-    )
-
-
-def vertex_output(mesh: Mesh, camera: Camera, size, model=None, depth_mode: str = "standard") -> VertexOutput:
-    """Stage 1 for a mesh and camera: clip coordinates (V, 4) float32 and world varyings.
-    depth_mode: "standard" uses the camera's projection, the reversed modes
-    :func:`softraster.depth.perspective_reversed` (:class:`softraster.depth_test.DepthSetup`)."""
-    check_mesh_and_camera(mesh, camera)
-    setup = depth_setup("float32", depth_mode)
-    return _vertex_output(mesh, camera, validate_size(size), validated_model(model), setup)
-
-
-def objects_vertex_output(objects, camera: Camera, size, depth_mode: str = "standard") -> VertexOutput:
-    """Stage 1 for several objects (:class:`softraster.objects.Object`): each object's vertices
-    through its own model matrix, concatenated in draw order (V = the sum of their vertices)."""
-    check_camera(camera)
-    setup = depth_setup("float32", depth_mode)
-    size = validate_size(size)
-    parts = [_vertex_output(o.mesh, camera, size, o.model, setup) for o in objects]
-    return VertexOutput(clip=np.concatenate([p.clip for p in parts]),
-                        world_position=np.concatenate([p.world_position for p in parts]),
-                        world_normal=np.concatenate([p.world_normal for p in parts]))
-
-
-def validate_clip_faces(clip, faces) -> tuple[np.ndarray, np.ndarray]:
-    """clip as (V, 4) float32 and faces as (F, 3) int64 indices into it, else ParameterError."""
-    try:
-        clip = np.asarray(clip, dtype=np.float32)
-    except (TypeError, ValueError):
-        raise ParameterError("clip", "an array of numbers of shape (V, 4)") from None
-    if clip.ndim != 2 or clip.shape[1] != 4 or clip.shape[0] == 0:
-        raise ParameterError("clip", "an array of shape (V, 4) with V >= 1", getattr(clip, "shape", None))
-    faces_in = np.asarray(faces)
-    if faces_in.ndim != 2 or faces_in.shape[1] != 3 or faces_in.shape[0] == 0:
-        raise ParameterError("faces", "an array of shape (F, 3) with F >= 1", faces_in.shape)
-    if not np.issubdtype(faces_in.dtype, np.integer):
-        raise ParameterError("faces", "integer vertex indices", faces_in.dtype.name)
-    faces = faces_in.astype(np.int64)
-    if faces.min() < 0 or faces.max() >= clip.shape[0]:
-        raise ParameterError("faces", f"indices in [0, {clip.shape[0] - 1}]", (int(faces.min()), int(faces.max())))
-    return clip, faces
-
-
-def clip_coordinates(mesh: Mesh, camera: Camera, size, model=None) -> np.ndarray:
-    """(V, 4) float32: gl_Position of every vertex, exactly what the clipper consumes."""
-    return vertex_output(mesh, camera, size, model).clip
+from .validate import background_color, check_mesh_and_camera
 
 
 def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
@@ -97,7 +43,7 @@ def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
     viewport_fma: round the viewport transform of the mesh's vertices as llvmpipe does for a
     program without a geometry shader (fused multiply-add); False for one with (render decides
     it from the shading: :attr:`softraster.settings.RenderSettings.viewport_fma`).
-    depth_format, depth_mode: the depth buffer (:class:`softraster.depth_test.DepthSetup`); the
+    depth_format, depth_mode: the depth buffer (:class:`softraster.depth_buffer.DepthSetup`); the
     reversed modes clip and map depth with the zero-to-one clip range (the clip coordinates must
     come from the reversed projection).
 
@@ -113,7 +59,7 @@ def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
 def visible_pixels(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
                    depth_format: str = "float32", depth_mode: str = "standard"):
     """Stages 2-4 and 6 of :func:`rasterize_clip` (the same arguments), without the interpolation:
-    (visible, triangles, stats) = the :class:`~softraster.depth_test.Visible` winners, the
+    (visible, triangles, stats) = the :class:`~softraster.depth_buffer.Visible` winners, the
     :class:`~softraster.triangle_setup.SetupTriangles` they index, and rasterize_clip's stats.
     :func:`softraster.fragments.fragment_blocks` interpolates them piece by piece."""
     setup = depth_setup(depth_format, depth_mode)
@@ -180,24 +126,6 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
                        depth_code=codes)
 
 
-def depth_info(setup: DepthSetup) -> dict:
-    """The info entries of a render's depth buffer: none for the default (float32, standard)."""
-    return {} if setup.standard else {"depth_format": setup.format, "depth_mode": setup.mode}
-
-
-#: The renderers besides this numpy pipeline, by backend name: ``renderer(mesh, settings, mode=gl_mode)``
-#: with a :class:`softraster.settings.RenderSettings`. :mod:`softraster.gl`, which builds on this
-#: module (its shared mode draws our stage-1 clip coordinates), adds "gl" when it is imported --
-#: ``import softraster`` does -- so this module never imports the GL backend back.
-OTHER_BACKENDS: dict = {}
-
-
-def register_backend(name: str, renderer) -> None:
-    """Make ``render(..., backend=name)`` call ``renderer(mesh, settings, mode=gl_mode)`` (what
-    softraster.gl does for "gl")."""
-    OTHER_BACKENDS[name] = renderer
-
-
 def render(
     mesh,
     camera: Camera,
@@ -253,7 +181,7 @@ def render_with(mesh, settings: RenderSettings, backend: str = "numpy", gl_mode:
         warn(f"nothing covered: none of the {len(settings.objects)} object(s) is in view")
     else:
         with np.errstate(over="ignore", invalid="ignore"):
-            clip = _vertex_output(mesh, settings.camera, settings.size, settings.model, settings.depth).clip
+            clip = vertex_output_unchecked(mesh, settings.camera, settings.size, settings.model, settings.depth).clip
         warn_if_nothing_covered(framebuffer, mesh, settings.camera, clip, settings.size, settings.cull)
     return framebuffer
 
@@ -268,7 +196,7 @@ def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) 
     check_mesh_and_camera(mesh, settings.camera)
     camera, size, shading, setup = settings.camera, settings.size, settings.shading, settings.depth
     shader = get_shader(shading)
-    vertices = _vertex_output(mesh, camera, size, settings.model, setup)
+    vertices = vertex_output_unchecked(mesh, camera, size, settings.model, setup)
     visible, triangles, stats = visible_pixels(vertices.clip, mesh.faces, size, settings.cull, settings.viewport_fma,
                                                setup.format, setup.mode)
     depth_code = stats.pop("depth_code", None)
@@ -315,7 +243,7 @@ def _render_objects(settings: RenderSettings):
         settings.depth
     shader = get_shader(shading)
     combined = combine(objects)
-    parts = [_vertex_output(o.mesh, camera, size, o.model, setup) for o in objects]
+    parts = [vertex_output_unchecked(o.mesh, camera, size, o.model, setup) for o in objects]
     clip = np.concatenate([p.clip for p in parts])
     visible, triangles, stats = visible_pixels(clip, combined.faces, size, combined.cull, settings.viewport_fma,
                                                setup.format, setup.mode)

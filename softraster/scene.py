@@ -468,7 +468,7 @@ def _scene_objects(data: dict, path: str, folder: str | None) -> tuple[tuple, tu
 
 def _depth_keys(data: dict, path: str) -> tuple[str, str]:
     """depth_format and depth_mode of a scene (SceneError naming the key)."""
-    from .depth_test import DEPTH_FORMATS, DEPTH_MODES
+    from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 
     depth_format = data.get("depth_format", "float32")
     if not isinstance(depth_format, str) or depth_format not in DEPTH_FORMATS:

@@ -21,7 +21,7 @@ import numpy as np
 
 from .camera import Camera
 from .conventions import validate_size
-from .depth_test import DepthSetup, depth_setup
+from .depth_buffer import DepthSetup, depth_setup
 from .errors import ParameterError
 from .lighting import Material
 from .lighting_shaders import resolve_lighting
@@ -89,7 +89,7 @@ class RenderSettings:
 
     @property
     def depth(self) -> DepthSetup:
-        """The depth buffer's rules (:class:`softraster.depth_test.DepthSetup`)."""
+        """The depth buffer's rules (:class:`softraster.depth_buffer.DepthSetup`)."""
         return depth_setup(self.depth_format, self.depth_mode)
 
     @property

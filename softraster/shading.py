@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 
 from .camera import Camera
-from .depth import linearize
+from .depth_mapping import linearize
 from .errors import ParameterError
 from .fragments import Fragments
 from .mesh import Mesh

@@ -35,15 +35,15 @@ import numpy as np
 from .clipping import ClippedTriangles, clip_triangles
 from .conventions import SUBPIXEL_BITS, validate_pixel, window_pixels_to_image
 from .depth import linearize, linearize_reversed
-from .depth_test import DepthSetup, Visible, depth_test
+from .depth_buffer import DepthSetup, Visible, depth_test
 from .errors import ParameterError, SoftrasterError, warn, warn_dropped_nonfinite
 from .figures import contact_sheet, panel_image
 from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
 from .image_io import atomic_write, make_folder, png_bytes
 from .objects import Combined, combine, split_faces
-from .pipeline import (depth_info, framebuffer_from_fragments, object_shader, objects_vertex_output,
-                       validate_clip_faces, vertex_output)
+from .backends import depth_info, objects_vertex_output, validate_clip_faces, vertex_output
+from .pipeline import framebuffer_from_fragments, object_shader
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
 from .scene import Scene
 from .shading import ShadingContext, get_shader
@@ -111,7 +111,7 @@ class StageFrame:
     framebuffer: the shaded result; edge_centres: :func:`edge_centres` of ``triangles``;
     faces (F, 3) int64: the faces drawn, indices into ``vertices`` (for several objects their
     concatenation in draw order); combined: the objects' :class:`~softraster.objects.Combined`
-    (None for one mesh); depth: the depth buffer's :class:`~softraster.depth_test.DepthSetup`.
+    (None for one mesh); depth: the depth buffer's :class:`~softraster.depth_buffer.DepthSetup`.
     """
 
     scene: Scene

@@ -6,7 +6,7 @@ Each returns the value in the form the stages use, or raises
 
 The size is checked by :func:`softraster.conventions.validate_size`, a cull mode by
 :func:`softraster.triangle_setup.validate_cull`, a depth format and mode by
-:func:`softraster.depth_test.depth_setup` (each next to the rule it feeds).
+:func:`softraster.depth_buffer.depth_setup` (each next to the rule it feeds).
 """
 
 from __future__ import annotations

@@ -31,9 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import depth as D
-from .depth_test import depth_setup
+from .clipping import clip_triangles
+from .conventions import PIXEL_CENTER, fma32
+from .depth_buffer import depth_setup
 from .errors import ParameterError
 from .objects import Object, as_objects
+from .triangle_setup import setup_triangles, take_triangles
+from .vertex import vertex_stage
 
 #: softraster.depth format names of the buffer formats and modes.
 _FORMAT_MODEL = {("float32", False): "float32", ("float32", True): "reversed_float32",
@@ -43,36 +47,91 @@ _FORMAT_MODEL = {("float32", False): "float32", ("float32", True): "reversed_flo
 
 @dataclass(frozen=True)
 class Prediction:
-    """The predicted depth test of a scene, image arrays (row 0 at the top).
+    """The predicted depth test of a scene, image arrays (row 0 at the top), K objects.
 
     distance (K, H, W) float64: exact eye depth of object k at each pixel, inf where it is absent.
-    stored (K, H, W) float64: the value the buffer stores for it (a code, or a float32 value), NaN absent.
-    winner (H, W) int64: the object kept, -1 where none covers the pixel.
+    window (K, H, W) float64: its exact window depth (the exact plane of its face), NaN absent.
+    error (K, H, W) float64: the bound E on |computed - exact| window depth (:class:`DepthBound`),
+        inf for a face the clipper cut into pieces, NaN absent.
+    low, high (K, H, W) float64: the orders (stored code or float32 value, negated for GL_GREATER;
+        smaller passes) the computed depths within the bound can take (:func:`order_interval`).
+    stored (K, H, W) float64: the value the buffer stores for the exact depth (a code, or a float32
+        value), NaN absent.
+    winner (H, W) int64: the object whose encoded exact depth wins (first drawn on a tie), -1 none.
+    certain (H, W) int64: the object that wins whatever the arithmetic's error within the bounds,
+        -1 the cleared buffer, :data:`UNDECIDED` when the bounds do not decide (:func:`certain_winner`).
+    nearer, farther (H, W) int64: the two nearest objects by exact distance (-1 where fewer).
+    margin (H, W) float64: the least exact window-depth gap of the two nearest surfaces at which the
+        nearer is certain to be stored with a distinct value: E_1 + E_2 plus, for unorm formats, the
+        codes' rounding (:func:`code_margin`).
     separation (H, W) float64: d2 - d1 of the two nearest surfaces (inf where fewer than two).
     resolution (H, W) float64: the format's resolution at d1 (softraster.depth.resolution).
     ratio (H, W) float64: resolution / separation (> 1: the two may store the same value).
     """
 
     distance: np.ndarray
+    window: np.ndarray
+    error: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
     stored: np.ndarray
     winner: np.ndarray
+    certain: np.ndarray
+    nearer: np.ndarray
+    farther: np.ndarray
+    margin: np.ndarray
     separation: np.ndarray
     resolution: np.ndarray
     ratio: np.ndarray
 
+    @property
+    def two(self) -> np.ndarray:
+        """(H, W) bool: pixels with at least two surfaces."""
+        return self.farther >= 0
+
     def beyond(self) -> np.ndarray:
-        """(H, W) bool: pixels beyond the predicted boundary, ratio > 1 (the two nearest surfaces
-        may store the same value there)."""
+        """(H, W) bool: pixels beyond the storage-only boundary, ratio > 1 (the exact depths of the
+        two nearest surfaces may be encoded to the same value there)."""
         with np.errstate(invalid="ignore"):
             return self.ratio > 1.0
 
+    def may_fight(self) -> np.ndarray:
+        """(H, W) bool: pixels where the nearer of the two nearest surfaces is not certain to be
+        stored with the nearer value: their exact window-depth gap is at most :attr:`margin`
+        (the quantisation plus both error bounds). Everywhere else the nearer wins whatever the
+        draw order (tests/test_zfight.py)."""
+        gap = self._gap()
+        with np.errstate(invalid="ignore"):
+            return self.two & ~(gap > self.margin)
+
+    def _gap(self) -> np.ndarray:
+        rows, cols = np.indices(self.nearer.shape)
+        near, far = np.maximum(self.nearer, 0), np.maximum(self.farther, 0)
+        return np.abs(self.window[far, rows, cols] - self.window[near, rows, cols])
+
+    def classes(self) -> np.ndarray:
+        """(H, W) int8, per pixel: :data:`ONE` (fewer than two surfaces), :data:`NEAR` (the nearer
+        of the two nearest surfaces wins certainly), :data:`FAR` (another object, the farther or a
+        tie kept by the earlier drawn, or the cleared buffer wins certainly), :data:`UNDECIDED_CLASS`
+        (the error intervals straddle a code boundary: either may win)."""
+        out = np.full(self.nearer.shape, ONE, np.int8)
+        two = self.two
+        out[two & (self.certain == self.nearer)] = NEAR
+        out[two & (self.certain != self.nearer) & (self.certain != UNDECIDED)] = FAR
+        out[two & (self.certain == UNDECIDED)] = UNDECIDED_CLASS
+        return out
+
     def boundary(self) -> np.ndarray:
-        """(H, W) bool: the outline of :meth:`beyond`, its pixels with a 4-neighbour outside it
+        """(H, W) bool: the outline of :meth:`may_fight`, its pixels with a 4-neighbour outside it
         (or on the image's edge): the predicted boundary of the fight, as a figure draws it."""
-        inside = self.beyond()
+        inside = self.may_fight()
         padded = np.pad(inside, 1, constant_values=False)
         interior = padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:]
         return inside & ~interior
+
+
+#: Pixel classes of :meth:`Prediction.classes`.
+ONE, NEAR, FAR, UNDECIDED_CLASS = 0, 1, 2, 3
 
 
 def _eye_rays(camera, size) -> np.ndarray:
@@ -106,9 +165,348 @@ def exact_distances(item: Object, camera, size, face_id: np.ndarray) -> np.ndarr
     return distance
 
 
-def predict(objects, camera, size, depth_format: str = "float32", depth_mode: str = "standard") -> Prediction:
+# --------------------------------------------------------------------------------------------
+# The error of the computed fragment depth (docs/depth.md, "The error of a fragment's depth")
+# --------------------------------------------------------------------------------------------
+
+#: Unit roundoff of float32 (2^-24) and float64 (2^-53).
+U32, U64 = 2.0**-24, 2.0**-53
+#: Vertex arithmetics a bound can be made for: "float64" (softraster's vertex stage, and GL in
+#: shared mode: clip = P V M p in float64, rounded once to float32) and "float32" (GL's own vertex
+#: shader, full mode: float32 copies of the matrices and positions, float32 4-term dot products in
+#: any order, fused or not).
+VERTEX_ARITHMETICS = ("float64", "float32")
+#: Relative slack on every bound: covers the float64 evaluation of the bound and of the exact
+#: depths themselves (relative errors ~1e-15, against bounds whose terms are >= 2^-24 relative).
+BOUND_SLACK = 2.0**-20
+
+
+def gamma(n: int, u: float) -> float:
+    """gamma_n = n u / (1 - n u): a sum or product chain of n roundings has relative error at most
+    gamma_n (Higham, Accuracy and Stability, lemma 3.1)."""
+    return n * u / (1.0 - n * u)
+
+
+def rounding_bound(magnitude) -> np.ndarray:
+    """The largest error of rounding a real of absolute value at most ``magnitude`` to float32,
+    round to nearest: half the float32 spacing of the binade ``magnitude`` lies in,
+    2^(floor(log2 m) - 24) (at least 2^-150, half the least subnormal; inf for inf). A result that
+    rounds up across a power of two still errs by at most half the spacing below it, so this is
+    valid for every real in [0, magnitude]. (N,) float64 -> (N,) float64."""
+    m = np.asarray(magnitude, dtype=np.float64)
+    _, exponent = np.frexp(np.maximum(m, 2.0**-126))
+    with np.errstate(invalid="ignore"):
+        return np.where(np.isfinite(m), np.ldexp(1.0, exponent - 25), np.inf)
+
+
+# A computed quantity with its error bound: (v, e), v the float32 value as the pipeline computes it,
+# e >= |v' - x| for every value v' a pipeline whose inputs lie within their bounds can compute, x the
+# exact real. Magnitudes of such values are bounded by |v| + 2 e (both lie within e of x).
+
+def _sub(a, b):
+    v = (a[0] - b[0]).astype(np.float32)
+    reach = np.abs(a[0].astype(np.float64) - b[0]) + 2.0 * (a[1] + b[1])
+    return v, a[1] + b[1] + rounding_bound(reach)
+
+
+def _add(a, b):
+    return _sub(a, (-b[0], b[1]))
+
+
+def _mul(a, b):
+    v = (a[0] * b[0]).astype(np.float32)
+    ma, mb = np.abs(a[0].astype(np.float64)), np.abs(b[0].astype(np.float64))
+    propagated = (ma + 2.0 * a[1]) * b[1] + (mb + b[1]) * a[1]
+    return v, propagated + rounding_bound((ma + 2.0 * a[1]) * (mb + 2.0 * b[1]))
+
+
+def _reciprocal(a):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        v = (np.float32(1.0) / a[0]).astype(np.float32)
+        m = np.abs(a[0].astype(np.float64))
+        low = m - 2.0 * a[1]
+        propagated = np.where(low > 0, a[1] / (low * (m - a[1])), np.inf)
+        return v, propagated + rounding_bound(np.where(low > 0, 1.0 / low, np.inf))
+
+
+def _exact(v):
+    v = np.asarray(v, dtype=np.float32)
+    return v, np.zeros(v.shape)
+
+
+def clip_error(positions: np.ndarray, model: np.ndarray, view: np.ndarray, projection: np.ndarray,
+               clip32: np.ndarray, vertex_arithmetic: str = "float64") -> tuple[np.ndarray, np.ndarray]:
+    """The vertex stage's output and its error: (clip64 (V, 4) float64 = P V M (p, 1) evaluated in
+    float64, the reference "exact" clip coordinates; bound (V, 4) float64 >= |clip32 - exact|).
+
+    With A = |P| |V| |M| |(p, 1)| (absolute values, element by element, multiplied out), every
+    entry of a product of the four is a sum of the 64 terms of A's, each rounded at most 16 times
+    by three levels of 4-term dot products (whichever way they are associated) and the rounding of
+    the inputs: "float64": |clip32 - c| <= rounding(|clip32|) + gamma_16(2^-53) A (the final
+    rounding to float32, the float64 products); "float32": gamma_16(2^-24) A (+ the float64
+    reference's own gamma_16(2^-53) A).
+    """
+    if vertex_arithmetic not in VERTEX_ARITHMETICS:
+        raise ParameterError("vertex_arithmetic", f"one of {', '.join(VERTEX_ARITHMETICS)}", vertex_arithmetic)
+    homogeneous = np.concatenate([positions, np.ones((positions.shape[0], 1))], axis=1)
+    with np.errstate(invalid="ignore", over="ignore"):
+        clip64 = (homogeneous @ model.T) @ (projection @ view).T  # vertex_stage's float64 products
+        magnitude = (np.abs(homogeneous) @ np.abs(model).T) @ (np.abs(projection) @ np.abs(view)).T
+    reference = gamma(16, U64) * magnitude
+    if vertex_arithmetic == "float64":
+        bound = rounding_bound(np.abs(clip64) + reference) + reference
+    else:
+        bound = gamma(16, U32) * magnitude + reference
+    return clip64, bound
+
+
+def window_error(clip32: np.ndarray, clip_bound: np.ndarray, size, clip_range: str) -> np.ndarray:
+    """(V, 3) float64 bounds on |computed - exact| of window x, y, z of vertices, from the clip
+    coordinates (V, 4) float32 and their bounds: the divide ``1 / w`` and ``c (1 / w)`` rounded, the
+    viewport ``ndc s + o`` rounded twice (a fused form rounds once and is bounded too), the depth's
+    ``z_ndc / 2 + 1 / 2`` (the halving exact) or, zero to one, ``z_ndc`` itself
+    (:func:`softraster.conventions.viewport_transform`)."""
+    width, height = size
+    inv_w = _reciprocal((clip32[:, 3], clip_bound[:, 3]))
+    out = np.empty((clip32.shape[0], 3))
+    for axis, half in ((0, width / 2.0), (1, height / 2.0)):
+        ndc = _mul((clip32[:, axis], clip_bound[:, axis]), inv_w)
+        out[:, axis] = _add(_mul(ndc, _exact(np.full(ndc[0].shape, half))), _exact(np.full(ndc[0].shape, half)))[1]
+    ndc_z = _mul((clip32[:, 2], clip_bound[:, 2]), inv_w)
+    if clip_range == "zero_to_one":
+        out[:, 2] = ndc_z[1]
+    else:
+        halved = ((ndc_z[0] * np.float32(0.5)).astype(np.float32), 0.5 * ndc_z[1])
+        out[:, 2] = _add(halved, _exact(np.full(ndc_z[0].shape, 0.5)))[1]
+    return out
+
+
+def _exact_window(clip64: np.ndarray, size, clip_range: str) -> np.ndarray:
+    """(V, 3) float64 window x, y, z of the float64 clip coordinates (the exact reference)."""
+    width, height = size
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ndc = clip64[:, :3] / clip64[:, 3:4]
+    window = np.empty(ndc.shape)
+    window[:, 0] = ndc[:, 0] * (width / 2.0) + width / 2.0
+    window[:, 1] = ndc[:, 1] * (height / 2.0) + height / 2.0
+    window[:, 2] = ndc[:, 2] if clip_range == "zero_to_one" else ndc[:, 2] * 0.5 + 0.5
+    return window
+
+
+@dataclass(frozen=True)
+class DepthBound:
+    """The computed depth of each setup triangle's fragments, bounded (docs/depth.md, "The error
+    of a fragment's depth"). Per triangle of ``triangles`` (T):
+
+    exact (T, 3, 3) float64: exact window x, y, z of the corners (from the float64 clip coordinates).
+    corner_error (T, 3, 3) float64: bounds on |computed - exact| of the float32 corners' x, y, z.
+    gradient (T, 2) float64: |dz/dx|, |dz/dy| of the exact plane.
+    gradient_error (T, 2) float64: bounds on |dzdx - d~z/dx|, |dzdy - d~z/dy| of llvmpipe's float32
+        plane against the exact plane through the float32 corners.
+    offset (T, 2) float32: x0 - 1/2, y0 - 1/2 of llvmpipe's corner 0; offset_error (T, 2) its rounding.
+    a0_error (T,) float64: the roundings of a0 = z0 - (dzdx (x0 - 1/2) + dzdy (y0 - 1/2)).
+    bounded (T,) bool: False for the clipper's pieces (their corners are not the mesh's; no bound).
+    """
+
+    triangles: object
+    exact: np.ndarray
+    corner_error: np.ndarray
+    gradient: np.ndarray
+    gradient_error: np.ndarray
+    offset: np.ndarray
+    offset_error: np.ndarray
+    a0_error: np.ndarray
+    bounded: np.ndarray
+
+    def exact_depth(self, triangle: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """(N,) float64 exact window depth of triangle (N,) at pixel centres (column, row) (row
+        from the bottom): the exact plane through the exact corners."""
+        corners = self.exact[triangle]
+        b = _barycentrics(corners[:, :, :2], column + 0.5, row + 0.5)
+        return np.einsum("nk,nk->n", b, corners[:, :, 2])
+
+    def bound(self, triangle: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """(N,) float64 E >= |computed - exact window depth| of triangle (N,) at (column, row):
+
+        E = sum_k |b~_k| (Ez_k + |dz/dx| Ex_k + |dz/dy| Ey_k)           corners' errors, carried by the plane
+          + Edzdx |i - x0'| + Edzdy |j - y0'|                          the float32 gradient, away from corner 0
+          + (|dzdx| + Edzdx) rnd(x0') + (|dzdy| + Edzdy) rnd(y0')     x0' = x0 - 1/2 rounded
+          + a0's roundings + rnd(|dzdx i + a0|) + rnd(|dzdy j + inner|)   the two fused multiply-adds
+        times (1 + BOUND_SLACK); inf for a clipper's piece."""
+        t = triangle
+        tris = self.triangles
+        window = take_triangles(tris.window, t).astype(np.float64)
+        b = np.abs(_barycentrics(window[:, :, :2], column + 0.5, row + 0.5))
+        err = self.corner_error[t]
+        grad = self.gradient[t]
+        corners = np.einsum("nk,nk->n", b, err[:, :, 2] + grad[:, 0:1] * err[:, :, 0] + grad[:, 1:2] * err[:, :, 1])
+        plane = take_triangles(tris.depth_plane, t).astype(np.float64)
+        a0, dzdx, dzdy = plane[:, 0], plane[:, 1], plane[:, 2]
+        ge = self.gradient_error[t]
+        offset = self.offset[t].astype(np.float64)
+        setup = (ge[:, 0] * np.abs(column - offset[:, 0]) + ge[:, 1] * np.abs(row - offset[:, 1])
+                 + (np.abs(dzdx) + ge[:, 0]) * self.offset_error[t, 0] + (np.abs(dzdy) + ge[:, 1]) * self.offset_error[t, 1]
+                 + self.a0_error[t])
+        inner = dzdx * column + a0
+        inner32 = fma32(plane[:, 1].astype(np.float32), column, plane[:, 0].astype(np.float32)).astype(np.float64)
+        evaluation = rounding_bound(np.abs(inner)) + rounding_bound(np.abs(dzdy * row + inner32))
+        total = (corners + setup + evaluation) * (1.0 + BOUND_SLACK)
+        return np.where(self.bounded[t], total, np.inf)
+
+
+def _barycentrics(xy: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+    """(N, 3) float64 barycentrics of points (px, py) with respect to triangles xy (N, 3, 2)."""
+    x, y = xy[:, :, 0], xy[:, :, 1]
+    sub = np.empty(x.shape)
+    for k in range(3):
+        a, c = (k + 1) % 3, (k + 2) % 3
+        sub[:, k] = (x[:, a] - px) * (y[:, c] - py) - (y[:, a] - py) * (x[:, c] - px)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return sub / sub.sum(axis=1, keepdims=True)
+
+
+def depth_bound(positions, faces, model, camera, size, depth_format="float32", depth_mode="standard",
+                cull="none", viewport_fma: bool = True, vertex_arithmetic: str = "float64"):
+    """The pipeline's stages 1-3 for one mesh (positions (V, 3), faces (F, 3), model (4, 4)) and the
+    bound of its fragments' depths: (DepthBound, face_triangle (F,) int64: the setup triangle of each
+    face, -1 where the face was dropped, culled or clipped into pieces)."""
+    setup = depth_setup(depth_format, depth_mode)
+    width, height = size
+    positions = np.asarray(positions, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    model = np.asarray(model, dtype=np.float64)
+    view, projection = camera.view_matrix(), setup.projection_matrix(camera, width / height)
+    clip32 = vertex_stage(positions, np.zeros_like(positions), model, view, projection).clip
+    clip64, clip_bound = clip_error(positions, model, view, projection, clip32, vertex_arithmetic)
+    clipped = clip_triangles(clip32, faces, setup.clip_range)
+    tris = setup_triangles(clipped, size, cull, viewport_fma, setup.clip_range)
+    count = tris.face.shape[0]
+    bounded = np.ones(count, bool) if tris.piece is None else ~tris.piece
+    vertex = faces[tris.face]  # (T, 3): a whole face's corners keep the face's order (pieces: unused)
+    per_vertex = window_error(clip32, clip_bound, size, setup.clip_range)
+    exact_vertex = _exact_window(clip64, size, setup.clip_range)
+    corner_error = per_vertex[vertex]
+    exact = exact_vertex[vertex]
+    # the exact plane's gradient
+    d1, d2 = exact[:, 1] - exact[:, 0], exact[:, 2] - exact[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        area = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+        gradient = np.abs(np.stack([(d1[:, 2] * d2[:, 1] - d2[:, 2] * d1[:, 1]) / area,
+                                    (d1[:, 0] * d2[:, 2] - d2[:, 0] * d1[:, 2]) / area], axis=1))
+    # llvmpipe's plane (triangle_setup.depth_plane), its float32 corners taken as exact
+    window = tris.window
+    swap = tris.orientation > 0
+    first = [np.where(swap, window[:, 1, c], window[:, 0, c]) for c in range(3)]
+    second = [np.where(swap, window[:, 0, c], window[:, 1, c]) for c in range(3)]
+    third = [window[:, 2, c] for c in range(3)]
+    x0, y0, z0 = (_exact(v) for v in first)
+    x1, y1, z1 = (_exact(v) for v in second)
+    x2, y2, z2 = (_exact(v) for v in third)
+    dx01, dy01, dx20, dy20 = _sub(x0, x1), _sub(y0, y1), _sub(x2, x0), _sub(y2, y0)
+    one_over_area = _reciprocal(_sub(_mul(dx01, dy20), _mul(dy01, dx20)))
+    dz01, dz20 = _sub(z0, z1), _sub(z2, z0)
+    dzdx = _sub(_mul(dz01, _mul(dy20, one_over_area)), _mul(dz20, _mul(dy01, one_over_area)))
+    dzdy = _sub(_mul(dz20, _mul(dx01, one_over_area)), _mul(dz01, _mul(dx20, one_over_area)))
+    half = np.float32(PIXEL_CENTER)
+    offset = np.stack([(x0[0] - half).astype(np.float32), (y0[0] - half).astype(np.float32)], axis=1)
+    offset_error = rounding_bound(np.abs(np.stack([x0[0], y0[0]], axis=1).astype(np.float64) - PIXEL_CENTER))
+    plane = tris.depth_plane
+    p1 = plane[:, 1] * offset[:, 0]
+    p2 = plane[:, 2] * offset[:, 1]
+    s = (p1 + p2).astype(np.float32)
+    a0_error = (rounding_bound(np.abs(p1.astype(np.float64))) + rounding_bound(np.abs(p2.astype(np.float64)))
+                + rounding_bound(np.abs(p1.astype(np.float64) + p2)) + rounding_bound(np.abs(z0[0].astype(np.float64) - s)))
+    gradient_error = np.stack([dzdx[1], dzdy[1]], axis=1)
+    bound = DepthBound(triangles=tris, exact=exact, corner_error=corner_error, gradient=gradient,
+                       gradient_error=gradient_error, offset=offset, offset_error=offset_error, a0_error=a0_error,
+                       bounded=bounded & np.isfinite(gradient_error).all(axis=1))
+    face_triangle = np.full(faces.shape[0], -1, np.int64)
+    whole = np.flatnonzero(bounded)
+    face_triangle[tris.face[whole]] = whole
+    if tris.piece is not None:
+        face_triangle[tris.face[tris.piece]] = -1
+    return bound, face_triangle
+
+
+def _float32_within(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The least float32 >= low and the greatest float32 <= high (float64 (N,) -> float32 (N,))."""
+    lo = low.astype(np.float32)
+    lo = np.where(lo.astype(np.float64) < low, np.nextafter(lo, np.float32(np.inf)), lo)
+    hi = high.astype(np.float32)
+    hi = np.where(hi.astype(np.float64) > high, np.nextafter(hi, np.float32(-np.inf)), hi)
+    return lo, hi
+
+
+def _order(depth32: np.ndarray, setup) -> np.ndarray:
+    """(N,) float64 order of float32 depths in the buffer's test, smaller = passes: the stored
+    code (rint(float32(z (2^b - 1))), llvmpipe's conversion) or the float32 value, negated for
+    GL_GREATER. Monotone in the depth, so an interval of depths gives an interval of orders."""
+    if setup.bits is not None:
+        stored = D.encode(depth32, setup.format, "float32").astype(np.float64)
+    else:
+        stored = depth32.astype(np.float64) + 0.0
+    return -stored if setup.reversed else stored
+
+
+def order_interval(window: np.ndarray, error: np.ndarray, setup) -> tuple[np.ndarray, np.ndarray]:
+    """The orders (:func:`_order`) a fragment can be stored with when its exact window depth is
+    ``window`` and the computed one lies within ``error`` of it (then clamped to [0, 1], as the
+    pipeline clamps): (low, high) (N,) float64, (-inf, inf) where the depth is unbounded (inf error)."""
+    with np.errstate(invalid="ignore"):
+        low, high = _float32_within(np.clip(window - error, 0.0, 1.0), np.clip(window + error, 0.0, 1.0))
+    a, b = _order(low, setup), _order(high, setup)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    unbounded = ~np.isfinite(error)
+    return np.where(unbounded, -np.inf, lo), np.where(unbounded, np.inf, hi)
+
+
+def certain_winner(low: np.ndarray, high: np.ndarray, clear: float) -> np.ndarray:
+    """(H, W) int64: the object that wins the depth test at each pixel whatever the computed depths
+    within their bounds, or :data:`UNDECIDED`; -1 where the cleared buffer certainly keeps the
+    pixel (no object there, or none can pass). low, high (K, H, W) float64: order intervals
+    (:func:`order_interval`, smaller passes), NaN where an object is absent (an unbounded one has
+    (-inf, inf)); objects in draw order, the clear value ``clear``
+    drawn before all. Object a wins certainly when for every b drawn before it (the clear value
+    included) high_a < low_b and for every b drawn after it high_a <= low_b (equal orders keep the
+    earlier one)."""
+    count = low.shape[0]
+    present = ~np.isnan(low)
+    lo = np.where(present, low, np.inf)
+    hi = np.where(present, high, np.inf)
+    winner = np.full(low.shape[1:], UNDECIDED, np.int64)
+    # the clear value keeps the pixel: every object present certainly fails (its least order >= clear)
+    winner[np.all(lo >= clear, axis=0)] = -1
+    for a in range(count):
+        wins = present[a] & (hi[a] < clear)
+        for b in range(count):
+            if b != a:
+                wins &= (hi[a] < lo[b]) if b < a else (hi[a] <= lo[b])
+        winner[wins] = a
+    return winner
+
+
+#: certain_winner's mark of a pixel whose winner the bounds do not decide.
+UNDECIDED = -2
+
+
+def code_margin(window: np.ndarray, setup) -> np.ndarray:
+    """(N,) float64: for a unorm buffer, the most a stored code can differ from ``window`` (2^b - 1)
+    divided by 2^b - 1: half a code for the final rounding, plus the float32 rounding of the product
+    where its spacing is below one (llvmpipe's ``rint(float32(z (2^b - 1)))``). 0 for float32 (the
+    value stored is the computed depth, whose rounding the bound E includes)."""
+    if setup.bits is None:
+        return np.zeros(np.shape(window))
+    product = np.abs(np.asarray(window, dtype=np.float64)) * setup.top_code
+    rounding = rounding_bound(product)
+    return (0.5 + np.where(rounding < 0.5, rounding, 0.0)) / setup.top_code
+
+
+def predict(objects, camera, size, depth_format: str = "float32", depth_mode: str = "standard",
+            vertex_arithmetic: str = "float64") -> Prediction:
     """The predicted depth test of ``objects`` (a list of softraster.Object) in a buffer of
-    ``depth_format`` tested as ``depth_mode`` (see the module docstring)."""
+    ``depth_format`` tested as ``depth_mode`` (see the module docstring). vertex_arithmetic:
+    "float64" (softraster, and GL in shared mode) or "float32" (GL's own vertex shader, full mode)
+    for the bounds (:func:`clip_error`)."""
     from .pipeline import render
 
     items = as_objects(objects)
@@ -116,30 +514,60 @@ def predict(objects, camera, size, depth_format: str = "float32", depth_mode: st
         raise ParameterError("objects", "a non-empty list of softraster.Object", type(objects).__name__)
     setup = depth_setup(depth_format, depth_mode)
     n, f = camera.near, camera.far
-    distances, stored = [], []
+    width, height = size
+    distances, stored, windows, errors = [], [], [], []
     for item in items:
         alone = render(item.mesh, camera, size, "depth", item.model, item.cull, depth_mode=setup.mode)
-        d = exact_distances(item, camera, size, alone.triangle_id)
+        face_id = alone.triangle_id
+        d = exact_distances(item, camera, size, face_id)
         present = np.isfinite(d)
-        if setup.reversed:
-            window = D.reversed_window_depth(np.where(present, d, n), n, f, infinite=setup.infinite)
+        bound, face_triangle = depth_bound(item.mesh.positions, item.mesh.faces, item.model, camera, size,
+                                           setup.format, setup.mode, item.cull, True, vertex_arithmetic)
+        rows, cols = np.nonzero(present)
+        triangle = face_triangle[face_id[rows, cols]]
+        whole = triangle >= 0
+        column, row = cols[whole], height - 1 - rows[whole]
+        window = np.full(d.shape, np.nan)
+        error = np.full(d.shape, np.nan)
+        if setup.reversed:  # the ray's exact depth, for the pieces of clipped faces (unbounded)
+            ray_window = D.reversed_window_depth(np.where(present, d, n), n, f, infinite=setup.infinite)
         else:
-            window = D.window_depth(np.where(present, d, n), n, f)
-        value = D.encode(window, setup.format, "exact").astype(np.float64)
+            ray_window = D.window_depth(np.where(present, d, n), n, f)
+        window[present] = ray_window[present]
+        error[present] = np.inf
+        window[rows[whole], cols[whole]] = bound.exact_depth(triangle[whole], column, row)
+        error[rows[whole], cols[whole]] = bound.bound(triangle[whole], column, row)
+        value = D.encode(np.where(present, window, 0.5), setup.format, "exact").astype(np.float64)
         distances.append(d)
+        windows.append(window)
+        errors.append(error)
         stored.append(np.where(present, value, np.nan))
-    distance, stored = np.stack(distances), np.stack(stored)
+    distance, stored, window, error = np.stack(distances), np.stack(stored), np.stack(windows), np.stack(errors)
     present = np.isfinite(distance)
     order = -stored if setup.reversed else stored
     order = np.where(present, order, np.inf)
     winner = np.argmin(order, axis=0)  # the first of equal values: draw order
     winner[~present.any(axis=0)] = -1
+    low, high = order_interval(np.where(present, window, 0.5), np.where(present, error, 0.0), setup)
+    low, high = np.where(present, low, np.nan), np.where(present, high, np.nan)
+    clear = float(_order(np.array([setup.clear_depth], np.float32), setup)[0])
+    certain = certain_winner(low, high, clear)
+    ranking = np.argsort(np.where(present, distance, np.inf), axis=0, kind="stable")
+    count = present.sum(axis=0)
+    nearer = np.where(count >= 1, ranking[0], -1)
+    farther = np.where(count >= 2, ranking[1] if ranking.shape[0] > 1 else -1, -1)
     nearest = np.sort(distance, axis=0)
     d1 = nearest[0]
     d2 = nearest[1] if nearest.shape[0] > 1 else np.full(d1.shape, np.inf)
     two = np.isfinite(d1) & np.isfinite(d2)
     with np.errstate(invalid="ignore"):  # inf - inf where no surface: not used
         separation = np.where(two, d2 - d1, np.inf)
+    rows, cols = np.indices(d1.shape)
+    near, far = np.maximum(nearer, 0), np.maximum(farther, 0)
+    near_window, far_window = window[near, rows, cols], window[far, rows, cols]
+    with np.errstate(invalid="ignore"):
+        margin = np.where(two, error[near, rows, cols] + error[far, rows, cols]
+                          + code_margin(near_window, setup) + code_margin(far_window, setup), np.nan)
     model = _FORMAT_MODEL[(setup.format, setup.reversed)]
     projection = "perspective"
     resolution = np.full(d1.shape, np.nan)
@@ -152,5 +580,96 @@ def predict(objects, camera, size, depth_format: str = "float32", depth_mode: st
             resolution[two] = D.resolution(np.clip(d1[two], n, f), n, f, model, projection)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(two, resolution / separation, np.nan)
-    return Prediction(distance=distance, stored=stored, winner=winner, separation=separation,
-                      resolution=resolution, ratio=ratio)
+    return Prediction(distance=distance, window=window, error=error, low=low, high=high, stored=stored,
+                      winner=winner, certain=certain, nearer=nearer, farther=farther, margin=margin,
+                      separation=separation, resolution=resolution, ratio=ratio)
+
+
+# --------------------------------------------------------------------------------------------
+# Per distance: where two surfaces S apart may start to fight, with the error bound
+# --------------------------------------------------------------------------------------------
+
+#: softraster.depth's buffer format names as (depth_format, depth_mode) of a render.
+BUFFER_SETUPS = {"unorm16": ("unorm16", "standard"), "unorm24": ("unorm24", "standard"),
+                 "float32": ("float32", "standard"), "reversed_float32": ("float32", "reversed")}
+
+
+def axis_window(distance, near: float, far: float, depth_mode: str = "standard") -> np.ndarray:
+    """(N,) float64 exact window depth at eye depth ``distance`` in a depth mode."""
+    d = np.asarray(distance, dtype=np.float64)
+    if depth_mode == "standard":
+        return D.window_depth(d, near, far)
+    return D.reversed_window_depth(d, near, far, infinite=depth_mode == "reversed_infinite")
+
+
+def axis_error(distance, near: float, far: float, depth_mode: str = "standard") -> np.ndarray:
+    """(N,) float64: the bound E of :class:`DepthBound` for a fragment at eye depth ``distance`` on
+    a surface whose corners lie at that depth on the view axis (clip coordinates from softraster's
+    float64 vertex stage, an identity view): the corners' window-depth error (clip z and w rounded
+    to float32, the divide, the viewport) plus the roundings of a0, of the two fused multiply-adds
+    and of the sum in a0 (three roundings at the window depth: a tilted plane's, whose gradient
+    terms are small beside them; an exactly facing plane has none). The per-distance counterpart
+    of the per-pixel bound, for :func:`onset_distance`."""
+    d = np.atleast_1d(np.asarray(distance, dtype=np.float64))
+    setup = depth_setup("float32", depth_mode)
+    projection = setup.projection_matrix(_AxisCamera(near, far), 1.0)
+    eye = np.stack([np.zeros_like(d), np.zeros_like(d), -d, np.ones_like(d)], axis=1)
+    clip64 = eye @ projection.T
+    magnitude = eye.__abs__() @ np.abs(projection).T
+    reference = gamma(16, U64) * magnitude
+    clip32 = clip64.astype(np.float32)
+    bound = rounding_bound(np.abs(clip64) + reference) + reference
+    corner = window_error(clip32, bound, (2, 2), setup.clip_range)[:, 2]
+    z = axis_window(d, near, far, depth_mode)
+    return (corner + 3.0 * rounding_bound(np.abs(z))) * (1.0 + BOUND_SLACK)
+
+
+@dataclass(frozen=True)
+class _AxisCamera:
+    near: float
+    far: float
+    fov_y: float = 90.0
+
+    def projection_matrix(self, aspect: float) -> np.ndarray:
+        from .transforms import perspective
+
+        return perspective(self.fov_y, aspect, self.near, self.far)
+
+
+def may_fight_at(distance, separation, near: float, far: float, fmt: str) -> np.ndarray:
+    """(N,) bool: two surfaces on the view axis at eye depths d and d + S, the nearer drawn second,
+    may store values that let the farther win: their exact window-depth gap is at most
+    E(d) + E(d + S) (:func:`axis_error`) plus the codes' rounding (:func:`code_margin`)."""
+    depth_format, depth_mode = BUFFER_SETUPS[fmt]
+    setup = depth_setup(depth_format, depth_mode)
+    d = np.asarray(distance, dtype=np.float64)
+    d2 = d + separation
+    z1, z2 = axis_window(d, near, far, depth_mode), axis_window(d2, near, far, depth_mode)
+    margin = (axis_error(d, near, far, depth_mode) + axis_error(d2, near, far, depth_mode)
+              + code_margin(z1, setup) + code_margin(z2, setup))
+    return np.abs(z2 - z1) <= margin
+
+
+def onset_distance(separation: float, near: float, far: float, fmt: str, samples: int = 4096) -> float:
+    """The least eye depth d in [near, far - S] at which two surfaces S apart may fight
+    (:func:`may_fight_at`), inf if none: found on a geometric grid of ``samples`` distances, then
+    refined by bisection to 1e-9 relative between the last grid point where they cannot fight and
+    the first where they may. fmt: one of softraster.depth.BUFFER_FORMATS."""
+    top = far - separation
+    if top <= near:
+        return float("inf")
+    grid = np.geomspace(near, top, samples)
+    fight = may_fight_at(grid, separation, near, far, fmt)
+    if not fight.any():
+        return float("inf")
+    first = int(np.argmax(fight))
+    if first == 0:
+        return float(near)
+    low, high = grid[first - 1], grid[first]
+    while high - low > 1e-9 * high:
+        middle = 0.5 * (low + high)
+        if may_fight_at(np.array([middle]), separation, near, far, fmt)[0]:
+            high = middle
+        else:
+            low = middle
+    return float(high)

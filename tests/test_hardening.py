@@ -260,7 +260,7 @@ def test_huge_and_infinite_vertices_through_sr_render_give_only_softraster_warni
 def test_face_fates_match_a_per_face_count():
     """Each face counted once: the fates of a mixed mesh add up to its faces, against a per-face loop."""
     from softraster.coverage import face_fates
-    from softraster.pipeline import clip_coordinates
+    from softraster.backends import clip_coordinates
 
     mesh = sr.primitives.icosphere(2)
     camera = sr.Camera(eye=(0, 0, 1.8), near=0.5, far=2.2, fov_y=40)

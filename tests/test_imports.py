@@ -32,19 +32,18 @@ LAYERS: list[tuple[str, ...]] = [
     # --- foundation: what every stage is written in
     ("errors",),
     ("conventions", "version"),
-    # Records and pure maths with no pipeline knowledge. depth is the precision analysis of depth
-    # buffers, but its functions are pure maths on errors and transforms only (shading uses its
-    # linearize, depth_test its perspective_reversed), so it sits here, below the stages.
+    # Records and pure maths with no pipeline knowledge; depth_mapping holds the depth equations
+    # (shading uses its linearize, depth_buffer its perspective_reversed).
     ("transforms", "mesh", "image_io", "progress", "lighting"),
-    ("camera", "framebuffer", "primitives", "depth"),
+    ("camera", "framebuffer", "primitives", "depth_mapping"),
     ("validate",),
     # --- the stages, in pipeline order (each its own group: a chain)
     ("vertex",),
     ("clipping",),
     ("triangle_setup",),
     ("rasterize",),
-    ("interpolate",),   # the depth plane and the interpolation rules depth_test evaluates
-    ("depth_test",),
+    ("interpolate",),   # the depth plane and the interpolation rules depth_buffer evaluates
+    ("depth_buffer",),
     ("fragments",),
     ("shading",),
     ("lighting_shaders",),
@@ -52,12 +51,14 @@ LAYERS: list[tuple[str, ...]] = [
     ("coverage",),     # why a render covers nothing, from the stages (the pipeline warns with it)
     ("objects",),
     ("settings",),     # the render record every entry point hands to a backend
-    ("pipeline",),
-    # The GL backend builds on the pipeline (its shared mode draws our stage-1 clip coordinates,
-    # softraster.pipeline.vertex_output) and registers itself as render's backend "gl"
-    # (pipeline.register_backend), so the pipeline never imports it back.
-    ("gl",),
+    ("backends",),     # stage 1 for both backends, the clip-input check, the registry of backends
+    # The two backends, beside each other: the numpy pipeline (with sr.render, which dispatches
+    # through backends.OTHER_BACKENDS) and GL (its shared mode draws backends.vertex_output's clip
+    # coordinates; it registers itself as "gl" with backends.register_backend). Neither imports
+    # the other.
+    ("pipeline", "gl"),
     # --- tools, above the pipeline
+    ("depth",),        # the precision analysis of depth-buffer formats (re-exports depth_mapping)
     ("reference",),
     ("scene",),
     ("zfight",),
@@ -79,7 +80,7 @@ LAYERS: list[tuple[str, ...]] = [
 ]
 
 #: The chain of stages: a stage may import only the stages before it (and the foundation).
-STAGES = ("vertex", "clipping", "triangle_setup", "rasterize", "interpolate", "depth_test", "fragments", "shading",
+STAGES = ("vertex", "clipping", "triangle_setup", "rasterize", "interpolate", "depth_buffer", "fragments", "shading",
           "lighting_shaders")
 FOUNDATION = {name for group in LAYERS[:LAYERS.index(("validate",)) + 1] for name in group}
 PACKAGES = ("gl", "reference", "viewer", "commands")
@@ -246,5 +247,7 @@ def test_the_checks_can_fail():
     assert sorted(private) == ["softraster.vertex:4 imports softraster.transforms._hidden",
                                "softraster.vertex:5 uses softraster.transforms._other"]
     assert group_of("softraster.compare")[0] > group_of("softraster.vertex")[0]
-    assert group_of("softraster.gl.renderer")[0] > group_of("softraster.pipeline")[0]
+    # GL sits beside the pipeline (an import either way is "beside"), both above backends
+    assert group_of("softraster.gl.renderer")[0] == group_of("softraster.pipeline")[0] > group_of("softraster.backends")[0]
+    assert group_of("softraster.gl.renderer")[1] != group_of("softraster.pipeline")[1]
     assert strongly_connected({"a": [("b", 1)], "b": [("a", 2)], "c": [("a", 3)]}) == [["a", "b"]]

@@ -261,7 +261,7 @@ def test_fma32_is_one_correct_rounding():
 
 
 def test_depth_keys_order_negative_zero_and_nan_as_gl_less():
-    from softraster.depth_test import depth_keys
+    from softraster.depth_buffer import depth_keys
 
     keys = depth_keys(np.array([0.0, -0.0, np.nan, 0.5, 1.0], np.float32), np.array([3, 1, 0, 2, 4]))
     assert keys[1] < keys[0]  # -0.0 == +0.0: the earlier face (1) wins

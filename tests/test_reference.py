@@ -271,7 +271,7 @@ def test_reference_rejects_what_the_engine_rejects():
 
 REFERENCE = REPO / "softraster" / "reference"
 ENGINE_TWINS = {"clipping.py": "clipping.py", "triangle_setup.py": "setup.py", "rasterize.py": "rasterize.py",
-                "depth_test.py": "depth_test.py", "interpolate.py": "interpolate.py", "fragments.py": "interpolate.py",
+                "depth_buffer.py": "depth_buffer.py", "interpolate.py": "interpolate.py", "fragments.py": "interpolate.py",
                 "shading.py": "shading.py", "lighting.py": "shading.py", "lighting_shaders.py": "shading.py",
                 "vertex.py": "vertex.py"}
 
@@ -288,7 +288,7 @@ RULES = {  # rule function -> the engine module that defines it: the reference m
     "setup.py": {"viewport_transform", "snap", "signed_area", "keeps_triangle", "usable_corners", "depth_plane",
                  "viewport_fused"},
     "rasterize.py": {"inclusive_edges", "edge_function", "covers", "pixel_bounds"},
-    "depth_test.py": {"fragment_depth", "wins_depth_test", "stored_depth"},
+    "depth_buffer.py": {"fragment_depth", "wins_depth_test", "stored_depth"},
     "interpolate.py": {"screen_barycentrics", "perspective_barycentrics", "original_barycentrics"},
     "shading.py": {"phong_lighting", "linearize", "interpolate_attribute", "face_normal_and_centroid"},
 }

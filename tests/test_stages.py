@@ -177,6 +177,8 @@ def test_command_writes_every_picture(tmp_path, capsys):
 @pytest.mark.parametrize("extra, needle", [
     (["--pixel", "40,3"], "pixel: expected X in [0, 39]"),
     (["--pixel=-1,3"], "pixel: expected X in [0, 39]"),
+    (["--pixel", "-1,3"], "pixel: expected X in [0, 39]"),  # a negative list is a value, not an option
+    (["--pixel", "3,-2.5"], "pixel"),
     (["--near", "-1"], "near"),
     (["--far", "0.5"], "far"),
     (["--shading", "glossy"], "shading"),
@@ -336,3 +338,17 @@ def test_without_matplotlib_stages_is_one_clear_line_and_writes_nothing(tmp_path
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "softraster[plots]" in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_negative_lists_after_long_options_are_values():
+    """cli.join_negative_lists: only a comma list of numbers with a leading minus, only after a
+    long option without '=', is joined; a plain negative number is left to argparse."""
+    from softraster.cli import join_negative_lists
+
+    assert join_negative_lists(["explain", "cube", "--pixel", "-1,10"]) == ["explain", "cube", "--pixel=-1,10"]
+    assert join_negative_lists(["--pixel", "-1.5e2,-3"]) == ["--pixel=-1.5e2,-3"]
+    assert join_negative_lists(["--near", "-1"]) == ["--near", "-1"]          # argparse reads -1 as a value itself
+    assert join_negative_lists(["--pixel=1,2", "-1,2"]) == ["--pixel=1,2", "-1,2"]
+    assert join_negative_lists(["-p", "-1,2"]) == ["-p", "-1,2"]              # short options: left alone
+    assert join_negative_lists(["--", "-1,2"]) == ["--", "-1,2"]
+    assert join_negative_lists(["--pixel", "-x,2"]) == ["--pixel", "-x,2"]    # not numbers

@@ -104,10 +104,10 @@ class Mutant:
 
 MUTANTS = (
     Mutant("depth_tie_later_wins", "depth test < becomes <= (> becomes >= reversed: the later face wins exact ties)", (
-        Edit("softraster/depth_test.py", "depth_keys", "| (triangle + 1)", "| (0xFFFFFFFE - triangle)"),
-        Edit("softraster/depth_test.py", "stored_keys", "keys = (order << 32) | (triangle + 1)",
+        Edit("softraster/depth_buffer.py", "depth_keys", "| (triangle + 1)", "| (0xFFFFFFFE - triangle)"),
+        Edit("softraster/depth_buffer.py", "stored_keys", "keys = (order << 32) | (triangle + 1)",
              "keys = (order << 32) | (0xFFFFFFFE - triangle)"),
-        Edit("softraster/depth_test.py", "depth_test", "(key & 0xFFFFFFFF) - 1", "0xFFFFFFFE - (key & 0xFFFFFFFF)"),
+        Edit("softraster/depth_buffer.py", "depth_test", "(key & 0xFFFFFFFF) - 1", "0xFFFFFFFE - (key & 0xFFFFFFFF)"),
     ), ("tests/test_ties_gl.py",)),
     Mutant("fill_rule_bottom_edge", "fill rule: bottom edge dx > 0 becomes dx < 0", (
         Edit("softraster/rasterize.py", "inclusive_edges", "(dy == 0) & (dx > 0)", "(dy == 0) & (dx < 0)"),
@@ -168,11 +168,11 @@ MUTANTS = (
         Edit("softraster/triangle_setup.py", "keeps_triangle", "return area > 0", "return area < 0"),
     ), ("tests/test_clipping.py",)),
     Mutant("unorm_code_floor", "unorm depth codes truncated (floor) instead of rounded", (
-        Edit("softraster/depth_test.py", "stored_value", "np.rint(np.nan_to_num(product, nan=0.0))",
+        Edit("softraster/depth_buffer.py", "stored_value", "np.rint(np.nan_to_num(product, nan=0.0))",
              "np.floor(np.nan_to_num(product, nan=0.0))"),
     ), ("tests/test_ties_gl.py",)),
     Mutant("reversed_z_less", "reversed Z tested with GL_LESS instead of GL_GREATER", (
-        Edit("softraster/depth_test.py", "stored_keys", "order = _FLOAT_ONE_BITS - order", "order = order"),
+        Edit("softraster/depth_buffer.py", "stored_keys", "order = _FLOAT_ONE_BITS - order", "order = order"),
     ), ("tests/test_ties_gl.py",)),
     Mutant("y_flip_removed", "the y-flip of the numpy scatter removed (row 0 at the bottom)", (
         Edit("softraster/conventions.py", "window_pixels_to_image", "(height - 1 - pixel // width) * width",

@@ -112,7 +112,7 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--light", type=float, nargs=3, action="append", metavar=("X", "Y", "Z"),
                        help="a point light position (repeat for several lights)")
     group.add_argument("--cull", choices=CULL_MODES, help="face culling")
-    from ..depth_test import DEPTH_FORMATS, DEPTH_MODES
+    from ..depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 
     group.add_argument("--depth-format", choices=DEPTH_FORMATS,
                        help="depth buffer: float32 (GL_DEPTH_COMPONENT32F, the default), unorm24 or unorm16")

@@ -14,13 +14,13 @@ Mesa's EGL (Debian: libegl1 libegl-mesa0 libgl1-mesa-dri); without them every en
 raises :class:`softraster.errors.GLUnavailableError` saying so.
 """
 
-from ..pipeline import register_backend
+from ..backends import register_backend
 from .context import INSTALL_HINT, GLContext, gl_available, gl_context, renderer_info
 from .programs import MODES, PROGRAMS, shader_source
 from .renderer import MAX_LIGHTS, rasterize_clip_gl, render_gl, render_gl_settings
 from .targets import release_targets
 
-register_backend("gl", render_gl_settings)  # sr.render(..., backend="gl") (softraster.pipeline.OTHER_BACKENDS)
+register_backend("gl", render_gl_settings)  # sr.render(..., backend="gl") (softraster.backends.OTHER_BACKENDS)
 
 __all__ = [
     "GLContext", "INSTALL_HINT", "MAX_LIGHTS", "MODES", "PROGRAMS", "gl_available", "gl_context",

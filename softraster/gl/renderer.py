@@ -20,7 +20,7 @@ Input modes (:data:`softraster.gl.programs.MODES`):
   of :mod:`softraster.transforms`.
 * ``"shared"``: gl_Position is :func:`softraster.clip_coordinates` (the float32 clip coordinates
   the numpy clipper consumes), world position and normal those of
-  :func:`softraster.pipeline.vertex_output`: only clipping, rasterization and shading differ.
+  :func:`softraster.backends.vertex_output`: only clipping, rasterization and shading differ.
 """
 
 from __future__ import annotations
@@ -29,13 +29,13 @@ import numpy as np
 
 from ..camera import Camera
 from ..conventions import validate_size
-from ..depth_test import STANDARD, DepthSetup, depth_setup, stored_as_depth
+from ..depth_buffer import STANDARD, DepthSetup, depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
 from ..framebuffer import Framebuffer
 from ..lighting import Material
 from ..mesh import Mesh
 from ..objects import as_objects, combine, split_faces
-from ..pipeline import depth_info, validate_clip_faces, vertex_output
+from ..backends import depth_info, validate_clip_faces, vertex_output
 from ..settings import RenderSettings
 from ..transforms import normal_matrix
 from ..triangle_setup import validate_cull

@@ -132,7 +132,7 @@ def depth_format(context: GLContext, texture) -> dict[str, int]:
 #: What :func:`depth_format` reports for the DEPTH_COMPONENT32F buffer of the render targets.
 DEPTH_32F_FORMAT = {"internal format": GL_DEPTH_COMPONENT32F, "depth bits": 32, "depth type": GL_FLOAT}
 
-#: softraster's depth formats (softraster.depth_test.DEPTH_FORMATS) -> what :func:`depth_format`
+#: softraster's depth formats (softraster.depth_buffer.DEPTH_FORMATS) -> what :func:`depth_format`
 #: must report for the GL texture made for them.
 DEPTH_TEXTURE_FORMATS = {
     "float32": DEPTH_32F_FORMAT,

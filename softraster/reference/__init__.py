@@ -8,7 +8,7 @@ pipelines give bit-identical framebuffers (tests/test_reference.py checks it)::
     clipping.py     Sutherland-Hodgman, one polygon edge at a time     (engine: clipping.py)
     setup.py        divide, viewport, snap to 1/256 pixel, cull        (engine: triangle_setup.py)
     rasterize.py    edge functions at each pixel centre, fill rule     (engine: rasterize.py)
-    depth_test.py   GL_LESS, fragment by fragment, in draw order       (engine: depth_test.py)
+    depth_buffer.py   GL_LESS, fragment by fragment, in draw order       (engine: depth_buffer.py)
     interpolate.py  screen and perspective-correct barycentrics        (engine: interpolate.py, fragments.py)
     shading.py      the colour of one pixel, every shading             (engine: shading.py, lighting*.py)
     pipeline.py     render(): the loops that tie the stages together

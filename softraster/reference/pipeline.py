@@ -5,8 +5,8 @@
         for each piece (one, or the clipped fan):
             set it up: divide, viewport, snap, cull   setup.setup_triangle
             for each pixel centre it covers:          rasterize.covered_pixels
-                its depth from the depth plane        depth_test.depths
-                the depth test against the buffer     depth_test.DepthBuffer.test
+                its depth from the depth plane        depth_buffer.depths
+                the depth test against the buffer     depth_buffer.DepthBuffer.test
     for each pixel some triangle won:
         its barycentrics in the winning triangle      interpolate.barycentrics
         its colour                                    shading.shade
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..conventions import validate_size, window_pixels_to_image
-from ..depth_test import depth_setup, stored_as_depth
+from ..depth_buffer import depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
 from ..framebuffer import Framebuffer
 from ..lighting_shaders import resolve_lighting
@@ -31,7 +31,7 @@ from ..shading import get_shader, uses_geometry_stage
 from ..triangle_setup import validate_cull
 from ..validate import background_color, check_camera, check_mesh_and_camera, check_object_arguments
 from .clipping import clip_triangle
-from .depth_test import DepthBuffer, depths
+from .depth_buffer import DepthBuffer, depths
 from .interpolate import barycentrics
 from .rasterize import covered_pixels
 from .setup import setup_triangle

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..depth import linearize
+from ..depth_mapping import linearize
 from ..interpolate import interpolate_attribute
 from ..lighting import ambient, diffuse, dot, normalize, phong_lighting, reflect, specular
 from ..lighting_shaders import face_normal_and_centroid

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..conventions import validate_size
-from ..pipeline import vertex_output
+from ..backends import vertex_output
 from ..vertex import VertexOutput
 
 

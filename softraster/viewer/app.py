@@ -240,7 +240,7 @@ class ViewerApp:
         changed, index = imgui.combo("GL input", modes.index(state.mode), modes)
         if changed:
             state.set_mode(modes[index])
-        from ..depth_test import DEPTH_FORMATS, DEPTH_MODES
+        from ..depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 
         imgui.separator_text("depth buffer")
         formats, depth_modes = list(DEPTH_FORMATS), list(DEPTH_MODES)

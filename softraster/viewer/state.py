@@ -289,9 +289,9 @@ class ViewerState:
         """Change the depth buffer: ``depth_format`` (float32, unorm24, unorm16) and / or
         ``depth_mode`` (standard, reversed, reversed_infinite), both renders and the comparison's
         tolerances (softraster.compare.resolve_scene_tolerances) follow; a name or combination
-        softraster.depth_test.depth_setup refuses is refused with its message."""
+        softraster.depth_buffer.depth_setup refuses is refused with its message."""
         def make():
-            from ..depth_test import depth_setup
+            from ..depth_buffer import depth_setup
 
             new_format = self.scene.depth_format if depth_format is None else depth_format
             new_mode = self.scene.depth_mode if depth_mode is None else depth_mode

@@ -18,7 +18,7 @@ const vec4 DROPPED = vec4(0.0, 0.0, 0.0, -1.0);
 // vertex_stage(VERTEX_STAGE_INPUTS) of the input mode
 #include "vertex_stage.glsl"
 
-// numpy twin: softraster/pipeline.py::vertex_output
+// numpy twin: softraster/backends.py::vertex_output
 // (numpy's parameters mesh, camera, size, model are this stage's attributes and uniforms; a
 // corner of a dropped face, marked by softraster/gl/renderer.py::corner_vectors, gets DROPPED)
 VertexOutput vertex_output() {

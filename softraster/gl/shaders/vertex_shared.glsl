@@ -1,5 +1,5 @@
 // Vertex stage of mode "shared": GL gets softraster.clip_coordinates(...) as gl_Position and the
-// world position and normal of softraster.pipeline.vertex_output, so that only clipping,
+// world position and normal of softraster.backends.vertex_output, so that only clipping,
 // rasterization and shading are compared. numpy twin: softraster/vertex.py::vertex_stage, whose
 // result (a VertexOutput) arrives here as the attributes: its fields are the parameters.
 

@@ -1,7 +1,7 @@
 """Stage 6, the depth test: GL_LESS against a depth buffer cleared to 1.0 (float32 by default),
 or, for reversed Z, GL_GREATER against a buffer cleared to 0.
 
-Reference twin: ``softraster/reference/depth_test.py``.
+Reference twin: ``softraster/reference/depth_buffer.py``.
 
 The buffer's format and the comparison are a :class:`DepthSetup` (``depth_format`` float32,
 unorm24 or unorm16; ``depth_mode`` standard, reversed or reversed_infinite). The fragment's depth
@@ -24,7 +24,7 @@ largest key and fails too.
 
 The rule is :func:`depth_keys` (with :func:`stored_value` / :func:`stored_depth` for the
 conversion); :func:`wins_depth_test` states it for one fragment against the stored one, as the
-readable reference twin ``softraster/reference/depth_test.py`` applies it, fragment by fragment
+readable reference twin ``softraster/reference/depth_buffer.py`` applies it, fragment by fragment
 in draw order.
 
 Order of work: this stage calls the depth interpolation of stage 5
@@ -40,6 +40,7 @@ from typing import Iterable
 import numpy as np
 
 from .conventions import DEPTH_CLEAR
+from .depth_mapping import perspective_reversed
 from .errors import ParameterError
 from .interpolate import fragment_depth
 from .rasterize import FragmentChunk
@@ -111,12 +112,10 @@ class DepthSetup:
 
     def projection_matrix(self, camera, aspect: float) -> np.ndarray:
         """(4, 4) float64: the camera's projection (standard) or the reversed-Z one,
-        :func:`softraster.depth.perspective_reversed` (with the infinite far plane for
+        :func:`softraster.depth_mapping.perspective_reversed` (with the infinite far plane for
         "reversed_infinite")."""
         if not self.reversed:
             return camera.projection_matrix(aspect)
-        from .depth import perspective_reversed
-
         return perspective_reversed(camera.fov_y, aspect, camera.near, camera.far, infinite=self.infinite)
 
 

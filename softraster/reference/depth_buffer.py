@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..depth_test import STANDARD, stored_depth, stored_value, wins_depth_test
+from ..depth_buffer import STANDARD, stored_depth, stored_value, wins_depth_test
 from ..interpolate import fragment_depth
 
 
