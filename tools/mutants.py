@@ -194,7 +194,7 @@ MUTANTS = (
         Edit("softraster/lighting.py", "specular", "np.maximum(cosine, 0.0)", "np.abs(cosine)"),
     ), ("tests/test_lighting.py",)),
     Mutant("linearize_window_depth", "depth linearization with the window depth as z_ndc (no 2 d - 1)", (
-        Edit("softraster/depth.py", "linearize", "z_n = dtype.type(2) * z - dtype.type(1)", "z_n = z"),
+        Edit("softraster/depth_mapping.py", "linearize", "z_n = dtype.type(2) * z - dtype.type(1)", "z_n = z"),
     ), ("tests/test_depth.py",)),
 )
 
