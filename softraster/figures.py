@@ -406,8 +406,9 @@ BOUNDARY_COLOR = (255, 255, 255)
 
 def zfight_boundary_overlay(image: np.ndarray, scene: Scene) -> np.ndarray:
     """``image`` (H, W, 3) uint8 of ``scene`` with the predicted boundary of the z-fight drawn
-    in :data:`BOUNDARY_COLOR`: the pixels where resolution / separation of the two nearest
-    surfaces crosses 1 (:meth:`softraster.zfight.Prediction.boundary`), for the panel's format."""
+    in :data:`BOUNDARY_COLOR`: the outline of the pixels where the nearer of the two nearest
+    surfaces may lose, their exact window-depth gap within the quantisation plus both float32
+    error bounds (:meth:`softraster.zfight.Prediction.boundary`), for the panel's format."""
     from .zfight import predict
 
     if scene.objects is None or len(scene.objects) < 2:

@@ -1,24 +1,27 @@
 """Z-fighting predicted: which of several overlapping surfaces a depth buffer format keeps at
-each pixel, computed from the exact geometry rather than by the pipeline.
+each pixel, computed from the exact geometry and a bound on the pipeline's float32 error.
 
 For every object of a scene and every pixel centre it covers, the eye-space ray through the
-centre is intersected, in float64, with the plane of the object's face seen there; that gives
-the exact eye depth d, the exact window depth (:func:`softraster.depth.window_depth`, or
-:func:`softraster.depth.reversed_window_depth` for reversed Z) and the value a buffer of the
-format stores for it (:func:`softraster.depth.encode`, round to nearest). The predicted winner
-at a pixel is the object whose stored value passes the depth test first in draw order: the
-least (greatest for reversed Z), the first listed on a tie. The pipeline evaluates the depth in
-float32 (the depth plane of llvmpipe); the two agree except where the exact depth lies within
-float32 rounding of a code boundary (measured in tests/test_zfight.py).
+centre meets the object's face (the exact eye depth d, float64), and the face's exact plane in
+window space gives the exact window depth (the plane through the corners of the float64 clip
+coordinates). The pipeline computes that depth in float32 (vertex stage, divide, viewport,
+llvmpipe's depth plane and its fused evaluation): :func:`depth_bound` bounds the difference by E
+(docs/depth.md, "The error of a fragment's depth"; checked on every fragment of thousands of
+triangles in tests/test_zfight.py). So the stored value (code, or float32) of each surface lies in
+a known interval (:func:`order_interval`), and :func:`certain_winner` names the object that wins
+the depth test whatever the rounding (GL_LESS, or GL_GREATER for reversed Z; equal values keep the
+earlier drawn), or UNDECIDED where the intervals straddle a code boundary.
+:meth:`Prediction.classes` sorts the pixels of two surfaces into NEAR, FAR (far wins or a tie
+kept by the earlier drawn) and UNDECIDED; every decided pixel is won so in the render (numpy, and
+llvmpipe in shared and, with ``vertex_arithmetic="float32"``, full mode).
 
-The *boundary* of the fight, the curve a figure draws: where the two nearest surfaces at a
-pixel, ``delta = d2 - d1`` apart along the view axis, are exactly one resolution apart,
-``softraster.depth.resolution(d1) = delta``; beyond it (ratio = resolution / delta > 1) the two
-may store the same value and, when the nearer is drawn second, it wins only sometimes: in a share
-of about delta / resolution of the pixels (the two values fall in one bucket of the format with
-probability 1 - delta / resolution). For unorm16 that is what renders show (tests/test_zfight.py);
-for unorm24 and float32 far from the camera the float32 arithmetic of the pipeline, whose depth
-steps there are as fine as the buffer's, adds its own error and the shares differ.
+The *boundary* of the fight, the curve a figure draws (:meth:`Prediction.boundary`): the outline of
+the pixels where the exact window-depth gap of the two nearest surfaces is within the codes'
+rounding plus both bounds (:meth:`Prediction.may_fight`); outside it the nearer wins certainly.
+Per distance, :func:`onset_distance` (``softraster depth --separation``) gives where two surfaces
+S apart on the view axis may start to fight. The storage-only model of the earlier prediction
+stays: ``stored`` / ``winner`` (the exact depth encoded), ``resolution`` / ``ratio`` /
+:meth:`Prediction.beyond` (softraster.depth.resolution against the separation).
 
 Which face covers a pixel comes from a float32 render of each object on its own (coverage, not
 depth, is what it contributes; coverage is checked against GL elsewhere).

@@ -1,7 +1,9 @@
 """Z-fighting predicted and shown (issue 14, section 3): scenes/zfight_*.toml fight in unorm16,
-unorm24 (and the standard float32 buffer) and not with reversed float32; the fighting pixels
-agree with the prediction of softraster.zfight (exact geometry, softraster.depth's storage
-models) and with llvmpipe code for code; ``softraster depth --separation``; the figure sheet.
+unorm24 (and the standard float32 buffer) and not with reversed float32; the bound E on the
+pipeline's float32 depth error holds on every fragment of many triangles and is within a stated
+factor of the largest error seen; every pixel whose winner the bounds decide is won by that object
+in the render (numpy, and llvmpipe in shared and full mode), the undecided ones are the stated
+shares; llvmpipe fights code for code; ``softraster depth --separation``; the figure sheet.
 """
 
 from __future__ import annotations
@@ -18,10 +20,13 @@ import pytest
 import softraster as sr
 from softraster import depth as D
 from softraster.scene import load_scene
+from softraster import zfight as Z
 from softraster.zfight import predict
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = (("unorm16", "standard"), ("unorm24", "standard"), ("float32", "standard"), ("float32", "reversed"))
+#: every format x mode the bounds are checked in
+ALL_CONFIGS = CONFIGS + (("float32", "reversed_infinite"), ("unorm24", "reversed"))
 #: (scene file, size of the test renders)
 SCENES = {"zfight_planes": (384, 288), "zfight_decal": (128, 128)}
 
@@ -144,8 +149,21 @@ def test_depth_separation_command(tmp_path):
     assert 1.9 < report["formats"]["unorm16"]["told_apart_until"] < 2.1
     assert 31 < report["formats"]["unorm24"]["told_apart_until"] < 33
     assert report["formats"]["reversed_float32"]["told_apart_until"] is None
+    # with the float32 error bound the nearer is certain to win only up to may_fight_from, before
+    # told_apart_until (measured: unorm16 1.96, unorm24 11.5, float32 12.4, reversed float32 none)
+    for fmt, entry in report["formats"].items():
+        onset = entry["may_fight_from"]
+        if onset is None:
+            assert not Z.may_fight_at(np.geomspace(0.1, 100 - 6e-4, 4096), 6e-4, 0.1, 100.0, fmt).any()
+            continue
+        assert Z.may_fight_at(np.array([onset]), 6e-4, 0.1, 100.0, fmt)[0]
+        assert not Z.may_fight_at(np.array([onset * (1 - 1e-6)]), 6e-4, 0.1, 100.0, fmt)[0]
+        assert entry["told_apart_until"] is None or onset <= entry["told_apart_until"]
+    assert 1.9 < report["formats"]["unorm16"]["may_fight_from"] < 1.98
+    assert 11 < report["formats"]["unorm24"]["may_fight_from"] < 12
+    assert report["formats"]["reversed_float32"]["may_fight_from"] is None
     text = subprocess.run(base, capture_output=True, text=True, timeout=60)
-    assert text.returncode == 0 and "unorm24" in text.stdout and "31.7434" in text.stdout
+    assert text.returncode == 0 and "unorm24" in text.stdout and "31.7434" in text.stdout and "11.5242" in text.stdout
     for bad in ("0", "-1", "nan"):
         failed = subprocess.run(base[:-1] + [bad], capture_output=True, text=True, timeout=60)
         assert failed.returncode == 2 and "separation" in failed.stderr and "Traceback" not in failed.stderr
@@ -168,3 +186,202 @@ def test_figure_sheet_draws_the_predicted_boundary():
         boundary = predict(list(scene.objects), scene.camera, scene.size, scene.depth_format,
                            scene.depth_mode).boundary()
         np.testing.assert_array_equal(np.all(image == BOUNDARY_COLOR, axis=-1) & boundary, boundary)
+
+
+# ---- the bound on the computed depth's error (docs/depth.md, "The error of a fragment's depth") ----
+
+def _random_triangles(rng, count, camera_far=100.0):
+    """``count`` triangles of all shapes (a tenth of them slivers) at eye depths 0.3 to 90 before a
+    camera that is not at the origin, under a model matrix that rotates, scales and moves them."""
+    d = np.exp(rng.uniform(np.log(0.3), np.log(90.0), count))
+    centre = np.stack([rng.uniform(-0.35, 0.35, count) * d, rng.uniform(-0.3, 0.3, count) * d, -d], axis=1)
+    radius = d * rng.uniform(0.01, 0.12, count)
+    offsets = rng.normal(size=(count, 3, 3))
+    offsets /= np.linalg.norm(offsets, axis=2, keepdims=True)
+    sliver = rng.random(count) < 0.1
+    offsets[sliver, 2] = offsets[sliver, 0] + 0.02 * offsets[sliver, 2]  # nearly collinear corners
+    eye_points = (centre[:, None, :] + radius[:, None, None] * offsets).reshape(-1, 3)
+    camera = sr.Camera(eye=(1.5, -2.0, 3.0), target=(1.5, -2.0, 2.0), up=(0.0, 1.0, 0.0), fov_y=50.0,
+                       near=0.1, far=camera_far)
+    model = sr.model_matrix(translate=(1.5, -2.0, 3.0), rotate_deg=(0.0, 0.0, 0.0), scale=1.0)
+    scale_rotate = sr.model_matrix(rotate_deg=(20.0, -35.0, 10.0), scale=2.5)
+    # object-space positions whose world positions (model @ scale_rotate) are the eye points seen from the camera
+    inverse = np.linalg.inv(scale_rotate)
+    object_points = (np.c_[eye_points, np.ones(len(eye_points))] @ inverse.T)[:, :3]
+    return object_points, np.arange(3 * count).reshape(count, 3), model @ scale_rotate, camera
+
+
+def _fragments(bound, size):
+    """(computed, exact, E, triangle) of every fragment of the bound's triangles (bounded ones)."""
+    from softraster.interpolate import fragment_depth
+    from softraster.rasterize import rasterize
+    from softraster.triangle_setup import take_triangles
+
+    tris = bound.triangles
+    parts = []
+    for chunk in rasterize(tris, size):
+        keep = bound.bounded[chunk.triangle]
+        t, i, j = chunk.triangle[keep], chunk.column[keep], chunk.row[keep]
+        computed = fragment_depth(take_triangles(tris.depth_plane, t), i, j).astype(np.float64)
+        parts.append((computed, bound.exact_depth(t, i, j), bound.bound(t, i, j), t, i, j))
+    return [np.concatenate(column) for column in zip(*parts)]
+
+
+@pytest.mark.parametrize("mode", ("standard", "reversed", "reversed_infinite"))
+def test_the_depth_bound_holds_on_every_fragment_and_is_sharp(mode):
+    """3000 triangles (slivers among them), every fragment: |computed - exact| <= E, and E is not
+    loose by more than a factor 2.5 on the worst fragment, 10 on the median triangle (measured: the
+    largest error is 0.54 to 0.69 of E; each triangle's largest error a median 0.18 to 0.29 of its E)."""
+    size = (160, 120)
+    positions, faces, model, camera = _random_triangles(np.random.default_rng(7), 3000)
+    bound, _ = Z.depth_bound(positions, faces, model, camera, size, "float32", mode)
+    assert bound.bounded.size > 2900 and bound.bounded.mean() > 0.9  # the rest: clipped into pieces
+    computed, exact, limit, triangle, _, _ = _fragments(bound, size)
+    assert computed.size > 40000
+    ratio = np.abs(computed - exact) / limit
+    assert ratio.max() <= 1.0, ratio.max()
+    assert ratio.max() >= 0.4, ratio.max()
+    worst = np.zeros(bound.bounded.size)
+    np.maximum.at(worst, triangle, ratio)
+    assert np.median(worst[worst > 0]) >= 0.1, np.median(worst[worst > 0])
+
+
+def test_the_float64_reference_is_exact_enough():
+    """The "exact" depths are float64 (clip coordinates P V M p and the plane through the corners):
+    against rational arithmetic (fractions.Fraction) on 60 fragments they are off by less than
+    BOUND_SLACK * E, which the bound adds for them."""
+    from fractions import Fraction
+
+    size = (160, 120)
+    positions, faces, model, camera = _random_triangles(np.random.default_rng(3), 200)
+    bound, _ = Z.depth_bound(positions, faces, model, camera, size, "float32", "standard")
+    computed, exact, limit, triangle, column, row = _fragments(bound, size)
+    chosen = np.random.default_rng(0).choice(computed.size, 60, replace=False)
+    width, height = size
+    view = camera.view_matrix()
+    projection = camera.projection_matrix(width / height)
+    pv = [[sum(Fraction(projection[r, k]) * Fraction(view[k, c]) for k in range(4)) for c in range(4)] for r in range(4)]
+    full = [[sum(pv[r][k] * Fraction(model[k, c]) for k in range(4)) for c in range(4)] for r in range(4)]
+    face_of = bound.triangles.face
+    for index in chosen:
+        corners = []
+        for vertex in faces[face_of[triangle[index]]]:
+            p = [Fraction(v) for v in positions[vertex]] + [Fraction(1)]
+            clip = [sum(full[r][c] * p[c] for c in range(4)) for r in range(4)]
+            x, y, z = (clip[k] / clip[3] for k in range(3))
+            corners.append((x * width / 2 + Fraction(width, 2), y * height / 2 + Fraction(height, 2), z / 2 + Fraction(1, 2)))
+        px, py = Fraction(int(column[index])) + Fraction(1, 2), Fraction(int(row[index])) + Fraction(1, 2)
+        (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = corners
+        area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+        b1 = ((px - x0) * (y2 - y0) - (x2 - x0) * (py - y0)) / area
+        b2 = ((x1 - x0) * (py - y0) - (px - x0) * (y1 - y0)) / area
+        rational = z0 + b1 * (z1 - z0) + b2 * (z2 - z0)
+        assert abs(float(rational - Fraction(exact[index]))) <= Z.BOUND_SLACK * limit[index] / 16
+
+
+def test_a_dropped_error_term_breaks_the_bound():
+    """The soundness check can fail: without the corners' error term (the vertex stage, the divide,
+    the viewport) the bound is exceeded on some fragments (measured: 0.8 %)."""
+    size = (160, 120)
+    positions, faces, model, camera = _random_triangles(np.random.default_rng(7), 1000)
+    bound, _ = Z.depth_bound(positions, faces, model, camera, size, "float32", "standard")
+    crippled = Z.DepthBound(**{**bound.__dict__, "corner_error": np.zeros_like(bound.corner_error)})
+    computed, exact, _, triangle, column, row = _fragments(bound, size)
+    assert (np.abs(computed - exact) > crippled.bound(triangle, column, row)).mean() > 0.002
+
+
+# ---- the per-pixel classification ----
+
+#: measured shares of the two-surface pixels the bounds leave undecided (numpy = GL shared mode),
+#: per (scene, format, mode): the fight's own region where the error exceeds the code width.
+UNDECIDED_SHARE = {
+    ("zfight_planes", "unorm16", "standard"): 0.018, ("zfight_planes", "unorm24", "standard"): 0.334,
+    ("zfight_planes", "float32", "standard"): 0.334, ("zfight_planes", "float32", "reversed"): 0.0,
+    ("zfight_planes", "float32", "reversed_infinite"): 0.0, ("zfight_planes", "unorm24", "reversed"): 0.012,
+    ("zfight_decal", "unorm16", "standard"): 0.014, ("zfight_decal", "unorm24", "standard"): 0.605,
+    ("zfight_decal", "float32", "standard"): 0.605, ("zfight_decal", "float32", "reversed"): 0.538,
+    ("zfight_decal", "float32", "reversed_infinite"): 0.536, ("zfight_decal", "unorm24", "reversed"): 0.360,
+}
+
+
+def _classified(name, fmt, mode):
+    key = ("classified", name, fmt, mode)
+    if key not in _CACHE:
+        scene = _scene(name, fmt, mode)
+        fb = _render(scene)
+        _CACHE[key] = scene, fb, predict(list(scene.objects), scene.camera, scene.size, fmt, mode)
+    return _CACHE[key]
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+@pytest.mark.parametrize("fmt,mode", ALL_CONFIGS)
+def test_every_decided_pixel_is_won_as_predicted(name, fmt, mode):
+    """Every pixel whose winner the error bounds decide (near wins, far wins or ties, background) is
+    won by that object in the render: 100 %; the two-surface pixels left undecided are the measured
+    share (UNDECIDED_SHARE, to 0.005); the nearer wins certainly wherever the exact gap exceeds the
+    margin (quantisation + both bounds: Prediction.may_fight), and no far-wins pixel lies outside it."""
+    _, fb, prediction = _classified(name, fmt, mode)
+    decided = (prediction.certain != Z.UNDECIDED) & fb.coverage
+    np.testing.assert_array_equal(prediction.certain[decided], fb.object_id[decided])
+    classes = prediction.classes()
+    two = prediction.two & fb.coverage
+    assert two.sum() > 500
+    undecided = (classes == Z.UNDECIDED_CLASS)[two].mean()
+    assert abs(undecided - UNDECIDED_SHARE[(name, fmt, mode)]) <= 0.005, undecided
+    assert (classes == Z.NEAR)[two].sum() > 250  # decided pixels of two surfaces: not a vacuous check
+    outside = two & ~prediction.may_fight()
+    assert np.all(classes[outside] == Z.NEAR)
+    far_wins = two & (fb.object_id != prediction.nearer)
+    assert not (far_wins & ~prediction.may_fight()).any()
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+@pytest.mark.parametrize("fmt", sorted(Z.BUFFER_SETUPS))
+def test_no_far_wins_pixel_before_the_onset_distance(name, fmt):
+    """``softraster depth --separation``'s per-distance onset (softraster.zfight.onset_distance, the
+    same error bound on the view axis) and the pixels agree: no rendered far-wins pixel has its
+    nearer surface closer than the onset for its separation (pixels binned by separation, each bin
+    checked against the onset of its least separation, the earliest); and the pixels the bounds
+    classify as possibly fighting lie no more than 2 % nearer than it (measured: 0.5 %; the per-pixel
+    bound of a tilted plane exceeds the on-axis one by up to 22 %)."""
+    depth_format, depth_mode = Z.BUFFER_SETUPS[fmt]
+    scene, fb, prediction = _classified(name, depth_format, depth_mode)
+    two = prediction.two & fb.coverage
+    rows, cols = np.indices(prediction.nearer.shape)
+    d1 = prediction.distance[np.maximum(prediction.nearer, 0), rows, cols]
+    far_wins = two & (fb.object_id != prediction.nearer)
+    may = two & prediction.may_fight()
+    near, far = scene.camera.near, scene.camera.far
+    checked = 0
+    for chosen, slack in ((far_wins, 1.0), (may, 0.98)):
+        if not chosen.any():
+            continue
+        separation, distance = prediction.separation[chosen], d1[chosen]
+        edges = np.quantile(separation, np.linspace(0, 1, 9))
+        for low, high in zip(edges[:-1], edges[1:]):
+            group = (separation >= low) & (separation <= high)
+            if not group.any():
+                continue
+            onset = Z.onset_distance(float(low), near, far, fmt)
+            assert distance[group].min() >= slack * onset, (fmt, low, distance[group].min(), onset)
+            checked += 1
+    if fmt != "reversed_float32":
+        assert checked > 0
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize("name", sorted(SCENES))
+@pytest.mark.parametrize("fmt,mode", CONFIGS)
+def test_gl_full_mode_decided_pixels_agree(name, fmt, mode):
+    """Full mode (GL's own float32 vertex shader): with the float32 vertex-transform bound
+    (vertex_arithmetic="float32": gamma_16 |P||V||M||p|) every decided pixel is won by that object
+    in llvmpipe too (where both renders cover it); more pixels are undecided than in shared mode."""
+    scene = _scene(name, fmt, mode)
+    gl = _render(scene, backend="gl", mode="full")
+    prediction = predict(list(scene.objects), scene.camera, scene.size, fmt, mode, vertex_arithmetic="float32")
+    _, fb, shared = _classified(name, fmt, mode)
+    covered = gl.coverage & fb.coverage
+    decided = (prediction.certain != Z.UNDECIDED) & covered
+    assert decided.sum() > 0.4 * covered.sum()
+    np.testing.assert_array_equal(prediction.certain[decided], gl.object_id[decided])
+    assert (prediction.certain == Z.UNDECIDED).sum() >= (shared.certain == Z.UNDECIDED).sum()

@@ -218,7 +218,12 @@ def separation_report(separation: float, near: float, far: float, projection: st
     then the surface drawn first keeps the pixel. So the nearer surface, drawn second, wins
     everywhere up to ``told_apart_until`` (limit_distance(S): r(d) <= S), and beyond it only in a
     share S / r(d) of the pixels: ``nearer_wins_half_beyond`` (r = 2 S) and
-    ``nearer_wins_tenth_beyond`` (r = 10 S). None: not within [near, far]."""
+    ``nearer_wins_tenth_beyond`` (r = 10 S). Those count storage alone; the pipeline's float32
+    arithmetic errs too (the bound E of docs/depth.md, "The error of a fragment's depth"), so the
+    nearer is certain to win only up to ``may_fight_from`` (softraster.zfight.onset_distance: the
+    window-depth gap of the two falls to the quantisation plus both bounds there), which lies
+    before ``told_apart_until``; between the two the winner is not decided by the geometry.
+    None: not within [near, far]."""
     s = float(separation)
     if not math.isfinite(s) or s <= 0:
         raise ParameterError("separation", "a positive distance", separation)
@@ -229,6 +234,13 @@ def separation_report(separation: float, near: float, far: float, projection: st
         for share, key in zip(WIN_SHARES, ("told_apart_until", "nearer_wins_half_beyond", "nearer_wins_tenth_beyond")):
             limit = D.limit_distance(s / share, near, far, fmt, projection)
             entry[key] = None if math.isinf(limit) else float(limit)
+        if projection == "perspective":  # the error bound models the perspective pipeline
+            from ..zfight import onset_distance
+
+            onset = onset_distance(s, near, far, fmt)
+            entry["may_fight_from"] = None if math.isinf(onset) else onset
+        else:
+            entry["may_fight_from"] = None
         entry["resolution_near"] = float(D.resolution(near, near, far, fmt, projection))
         entry["resolution_far"] = float(D.resolution(far, near, far, fmt, projection))
         formats[fmt] = entry
@@ -241,20 +253,22 @@ def format_separation(report: dict) -> str:
     s = report["separation"]
     print(f"softraster depth: two surfaces {s:g} apart, near {report['near']:g}, far {report['far']:g}, "
           f"{report['projection']} projection", file=out)
-    print("The nearer surface (drawn second) wins everywhere up to the first distance; beyond it the two may", file=out)
+    print("The nearer surface (drawn second) wins everywhere up to 'told apart until'; beyond it the two may", file=out)
     print("store the same value, and then the one drawn first keeps the pixel: beyond it the nearer wins on", file=out)
-    print("a share of about separation / resolution of the pixels (half of them at the second distance, a tenth", file=out)
-    print("at the third).", file=out)
+    print("a share of about separation / resolution of the pixels (half of them at 'wins half beyond', a tenth", file=out)
+    print("at 'wins 1/10 beyond'). With the float32 arithmetic's error bound the nearer is certain to win only up to", file=out)
+    print("'may fight from' (before it; between the two the winner is not decided by the geometry).", file=out)
     print("", file=out)
-    print("  " + " ".join(h.rjust(17) for h in ("format", "told apart until", "wins half beyond", "wins 1/10 beyond",
-                                              "resolution near", "resolution far")), file=out)
+    print("  " + " ".join(h.rjust(17) for h in ("format", "may fight from", "told apart until", "wins half beyond",
+                                              "wins 1/10 beyond", "resolution near", "resolution far")), file=out)
     for fmt, entry in report["formats"].items():
-        values = [entry["told_apart_until"], entry["nearer_wins_half_beyond"], entry["nearer_wins_tenth_beyond"]]
+        values = [entry.get("may_fight_from"), entry["told_apart_until"], entry["nearer_wins_half_beyond"],
+                  entry["nearer_wins_tenth_beyond"]]
         cells = ["(far)" if v is None else f"{v:.6g}" for v in values]
         print("  " + " ".join(c.rjust(17) for c in [fmt] + cells + [f"{entry['resolution_near']:.3e}",
                                                                     f"{entry['resolution_far']:.3e}"]), file=out)
-    print("  (far): not within [near, far]. Resolutions of storage alone (softraster.depth.resolution); far", file=out)
-    print("  from the camera the float32 arithmetic of a pipeline adds its own error (docs/depth.md).", file=out)
+    print("  (far): not within [near, far]. Resolutions of storage alone (softraster.depth.resolution); 'may fight", file=out)
+    print("  from' adds the bound on the pipeline's float32 error (softraster.zfight.onset_distance, docs/depth.md).", file=out)
     return out.getvalue()
 
 
