@@ -68,12 +68,24 @@ def fma32(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     correct one (53 >= 24 + 2 bits).
     """
     product = a.astype(np.float64) * b.astype(np.float64)
-    addend = np.asarray(c, dtype=np.float64)
-    total = np.asarray(product + addend)
+    return fused_round(product, np.asarray(c, dtype=np.float64))
+
+
+_FLOAT32_TINY_32 = np.float32(_FLOAT32_TINY)
+
+
+def fused_round(product: np.ndarray, addend: np.ndarray) -> np.ndarray:
+    """The rounding of :func:`fma32`: ``product + addend`` (float64 arrays, broadcasting; the
+    product of two float32 or of a float32 and an integer below 2^24, hence exact) rounded once
+    to float32. The sum is made in float64; the sums whose rounding to float32 could be a double
+    rounding (their dropped 29 bits exactly halfway, or a float32 result at most the smallest
+    normal float32) are checked with TwoSum and, when inexact, rounded to odd first."""
+    total = np.asarray(np.add(product, addend))
+    result = total.astype(np.float32)
     low_bits = total.view(np.int64) & ((1 << 29) - 1)  # the 29 float64 bits float32 drops
-    # double rounding can only strike a sum exactly halfway between two float32 (or a tiny one,
-    # where float32 has fewer bits), and only if it is inexact: find those, round them to odd
-    suspect = np.flatnonzero((low_bits == (1 << 28)) | (np.abs(total) < _FLOAT32_TINY))
+    suspect = np.equal(low_bits, 1 << 28, out=np.empty(total.shape, bool))
+    suspect |= np.abs(result) <= _FLOAT32_TINY_32  # every |sum| below the smallest normal float32, and a few more
+    suspect = np.flatnonzero(suspect)
     if suspect.size:
         p = np.broadcast_to(product, total.shape).reshape(-1)[suspect]
         q = np.broadcast_to(addend, total.shape).reshape(-1)[suspect]
@@ -82,9 +94,9 @@ def fma32(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
         error = (p - (t - back)) + (q - back)
         nudge = (error != 0) & ((t.view(np.int64) & 1) == 0)
         if nudge.any():
-            total = np.array(total)  # a contiguous copy, so that reshape(-1) is a view
-            total.reshape(-1)[suspect[nudge]] = np.nextafter(t[nudge], np.where(error[nudge] > 0, np.inf, -np.inf))
-    return total.astype(np.float32)
+            t = np.where(nudge, np.nextafter(t, np.where(error > 0, np.inf, -np.inf)), t)
+            result.reshape(-1)[suspect] = t.astype(np.float32)
+    return result
 
 
 def ndc_depth_min(clip_range: str = "negative_one_to_one") -> float:
@@ -157,7 +169,11 @@ def window_pixels_to_image(pixel: np.ndarray, size: tuple[int, int]) -> np.ndarr
     ``(H - 1 - j) * W + i`` (row 0 at the top): the same flip as :func:`window_rows_to_image`,
     for scattering sparse values straight into an image."""
     width, height = size
-    return (height - 1 - pixel // width) * width + pixel % width
+    flipped = pixel // width  # j, then (H - 1 - j) W + i = pixel + (H - 1) W - 2 j W: one division, exact in int64
+    flipped *= -2 * width
+    flipped += pixel
+    flipped += (height - 1) * width
+    return flipped
 
 
 def validate_size(size) -> tuple[int, int]:

@@ -42,7 +42,7 @@ import numpy as np
 from .conventions import DEPTH_CLEAR
 from .depth_mapping import perspective_reversed
 from .errors import ParameterError
-from .interpolate import fragment_depth
+from .interpolate import depth_plane_table, fragment_depth, table_fragment_depth
 from .rasterize import FragmentChunk
 from .triangle_setup import SetupTriangles, take_triangles
 
@@ -219,6 +219,22 @@ def depth_keys(depth: np.ndarray, triangle: np.ndarray, setup: DepthSetup = STAN
     return keys
 
 
+def _standard_keys(depth: np.ndarray, triangle: np.ndarray, nan_free: bool) -> np.ndarray:
+    """:func:`depth_keys` for the default set-up (float32, GL_LESS), in place on ``depth`` (N,)
+    float32 (overwritten): the same keys, ``bits << 32 | (triangle + 1)`` as a sum (the low 32 bits
+    are zero). ``nan_free``: no depth is NaN (finite planes), so no NaN test."""
+    depth += np.float32(0.0)  # stored_depth: -0.0 as +0.0
+    keys = depth.view(np.int32).astype(np.int64)
+    keys <<= 32
+    keys += triangle
+    keys += 1
+    if not nan_free:
+        nan = np.isnan(depth)
+        if nan.any():
+            keys[nan] = _FAILING_KEY
+    return keys
+
+
 def wins_depth_test(depth, triangle, held_depth, held_triangle, setup=None):
     """The depth test in draw order, for fragments (depth, triangle) against what the buffer holds
     (held_depth: the *stored* value, :func:`stored_value`, a float32 or a unorm code; held_triangle
@@ -245,9 +261,14 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
     """
     buffer = np.full(pixel_count, _CLEAR_KEY if setup is STANDARD else clear_key(setup), dtype=np.int64)
     tested = 0
+    planes = depth_plane_table(triangles.depth_plane)  # (3, T) float64, once per frame
+    # finite planes give no NaN depth (finite products and sums; an overflow is inf, clamped to 1)
+    nan_free = bool(np.isfinite(planes).all())
     for chunk in chunks:
-        depth = fragment_depth(take_triangles(triangles.depth_plane, chunk.triangle), chunk.column, chunk.row)
-        np.minimum.at(buffer, chunk.pixel, depth_keys(depth, chunk.triangle, setup))
+        depth = table_fragment_depth(planes, chunk.triangle, chunk.column, chunk.row)
+        keys = _standard_keys(depth, chunk.triangle, nan_free) if setup is STANDARD else \
+            depth_keys(depth, chunk.triangle, setup)
+        np.minimum.at(buffer, chunk.pixel, keys)
         tested += chunk.pixel.size
     if setup.bits is not None and width is None:
         raise ParameterError("width", "the framebuffer width (needed for unorm depth formats)", width)

@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import window_pixels_to_image
+from .conventions import PIXEL_CENTER, window_pixels_to_image
 from .depth_buffer import Visible
-from .interpolate import no_negative_zeros, original_barycentrics, perspective_barycentrics, screen_barycentrics
-from .triangle_setup import SetupTriangles, take_triangles
+from .interpolate import no_negative_zeros, original_barycentrics
+from .triangle_setup import SetupTriangles
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,8 @@ class Fragments:
         if whole:  # whole pixels as opaque items: one copy each (only for values of exactly a pixel's shape)
             flat, values = _pixel_items(flat), _pixel_items(values.astype(out.dtype, copy=False))
         cached = self.__dict__.get("image_pixel")
+        if cached is None and self.count <= SHADING_BLOCK:  # a piece: its image index once, for every image it fills
+            cached = self.__dict__["image_pixel"] = window_pixels_to_image(self.pixel, self.size)
         if values.ndim == 0 or values.shape[0] != self.count:  # a broadcast value: all pixels at once
             flat[self.image_pixel] = values
             return out
@@ -108,10 +110,20 @@ def filled_image(size: tuple[int, int], fill, dtype, channels: tuple = ()) -> np
     image = np.empty((height, width) + tuple(channels), dtype)
     pixel = np.empty(tuple(channels), dtype)
     pixel[...] = fill
-    if _whole_pixels(pixel.dtype, pixel.shape):
-        _pixel_items(image.reshape((height * width,) + tuple(channels)))[...] = _pixel_items(pixel[None])[0]
-    else:
-        image[...] = pixel
+    numbers = pixel.reshape(-1)
+    flat = image.reshape(-1)
+    if flat.size == 0:
+        return image
+    if numbers.size == 1 or len(set(numbers.view(np.uint8).reshape(numbers.size, -1).tobytes()
+                                    [k * numbers.itemsize:(k + 1) * numbers.itemsize] for k in range(numbers.size))) == 1:
+        flat.fill(numbers[0])  # every number the same bits (a gray, zeros): one fill
+        return image
+    flat[:numbers.size] = numbers  # one pixel, then doubling copies of what is filled (contiguous, no per-item copies)
+    done = numbers.size
+    while done < flat.size:
+        step = min(done, flat.size - done)
+        flat[done:done + step] = flat[:step]
+        done += step
     return image
 
 
@@ -123,6 +135,18 @@ INTERPOLATION_BLOCK = 1 << 15
 SHADING_BLOCK = 1 << 15
 
 
+def interpolation_table(triangles: SetupTriangles) -> np.ndarray:
+    """(9, T) float64, once per frame: rows 0-2 the corners' unsnapped window x, rows 3-5 their
+    window y (the float32 values, exact in float64), rows 6-8 their 1 / w. The per-triangle numbers
+    :func:`interpolate_block` gathers for each visible pixel, in one gather instead of nine."""
+    window = triangles.window.T  # (3, 3, T) C-contiguous: component, corner, triangle
+    table = np.empty((9, triangles.window.shape[0]))
+    table[0:3] = window[0]
+    table[3:6] = window[1]
+    table[6:9] = triangles.inv_w.T
+    return table
+
+
 def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tuple[int, int]) -> Fragments:
     """Stage 5 for the visible pixels: barycentrics of the winning triangle, mapped to its face.
 
@@ -131,8 +155,9 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
     frame's barycentrics at once.)
     """
     bary = np.empty((3, visible.pixel.size)).T  # component-major, as the interpolation makes it and the shaders read it
+    table = interpolation_table(triangles)
     for start in range(0, visible.pixel.size, INTERPOLATION_BLOCK):
-        interpolate_block(visible, triangles, size, slice(start, start + INTERPOLATION_BLOCK), bary[start:])
+        interpolate_block(visible, triangles, size, slice(start, start + INTERPOLATION_BLOCK), bary[start:], table)
     return Fragments(
         size=size,
         pixel=visible.pixel,
@@ -144,19 +169,46 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
 
 
 def interpolate_block(visible: Visible, triangles: SetupTriangles, size: tuple[int, int], part: slice,
-                      out: np.ndarray) -> np.ndarray:
+                      out: np.ndarray, table: np.ndarray | None = None) -> np.ndarray:
     """Stage 5 for the visible pixels ``part`` (a slice of them, M pixels): their (M, 3) float64
-    barycentrics written into ``out[:M]`` (and returned), no negative zeros."""
+    barycentrics written into ``out[:M]`` (and returned), no negative zeros. ``out`` must be
+    component-major (``out.T`` C-contiguous); ``table``: :func:`interpolation_table` of the
+    triangles (made here when not given).
+
+    The operations of :func:`~softraster.interpolate.screen_barycentrics`,
+    :func:`~softraster.interpolate.perspective_barycentrics`, ``original_barycentrics`` and
+    ``no_negative_zeros`` (the readable forms, which the reference pipeline calls), number for
+    number in the same order, done in place on one gather of the triangles' table."""
     width, _ = size
+    if table is None:
+        table = interpolation_table(triangles)
     winner, pixel = visible.triangle[part], visible.pixel[part]
     out = out[:winner.size]
+    corners = np.take(table, winner, axis=1)  # (9, M): x0 x1 x2 y0 y1 y2 1/w0 1/w1 1/w2
     row, column = np.divmod(pixel, width)
-    screen = screen_barycentrics(take_triangles(triangles.window[..., :2], winner), column, row)
-    perspective = perspective_barycentrics(screen, take_triangles(triangles.inv_w, winner))
-    out[...] = perspective
+    px = np.add(column, PIXEL_CENTER)  # pixel centres, float64
+    py = np.add(row, PIXEL_CENTER, out=np.empty(winner.size))
+    del row, column
+    x, y, inv_w = corners[0:3], corners[3:6], corners[6:9]
+    x -= px  # corners relative to p
+    y -= py[None]
+    sub_areas = out.T  # (3, M) view: the result is built in place
+    term = px  # scratch from here on
+    for k in range(3):  # twice the signed area of (p, v[k+1], v[k+2]): x[a] y[b] - y[a] x[b]
+        a, b = (k + 1) % 3, (k + 2) % 3
+        np.multiply(x[a], y[b], out=sub_areas[k])
+        sub_areas[k] -= np.multiply(y[a], x[b], out=term)
+    total = np.add(sub_areas[0], sub_areas[1], out=py)  # (s0 + s1) + s2
+    total += sub_areas[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sub_areas /= total  # screen-space barycentrics
+    sub_areas *= inv_w  # perspective: (b_k / w_k) / sum_j (b_j / w_j)
+    total = np.add(sub_areas[0], sub_areas[1], out=total)
+    total += sub_areas[2]
+    sub_areas /= total
     if triangles.any_clipped:  # pieces of clipped faces: barycentrics of the face
         piece = np.flatnonzero(triangles.piece[winner])
-        out[piece] = original_barycentrics(perspective[piece], np.take(triangles.weights, winner[piece], axis=0))
+        out[piece] = original_barycentrics(out[piece], np.take(triangles.weights, winner[piece], axis=0))
     no_negative_zeros(out)  # whether or not a face was clipped
     return out
 
@@ -167,9 +219,11 @@ def fragment_blocks(visible: Visible, triangles: SetupTriangles, size: tuple[int
     when it is reached (what :meth:`Fragments.chunks` yields, bit for bit, without the whole
     frame's (N, 3) float64 barycentrics). One empty piece when nothing is visible."""
     block = block or SHADING_BLOCK
+    table = interpolation_table(triangles)
+    front_facing = triangles.front_facing  # (T,), once per frame
     for start in range(0, max(visible.pixel.size, 1), block):
         part = slice(start, start + block)
         winner = visible.triangle[part]
-        bary = interpolate_block(visible, triangles, size, part, np.empty((3, winner.size)).T)
+        bary = interpolate_block(visible, triangles, size, part, np.empty((3, winner.size)).T, table)
         yield Fragments(size, visible.pixel[part], triangles.face[winner], bary, visible.depth[part],
-                        triangles.front_facing[winner])
+                        front_facing[winner])

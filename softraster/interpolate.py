@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .conventions import DEPTH_RANGE, PIXEL_CENTER, fma32
+from .conventions import DEPTH_RANGE, PIXEL_CENTER, fma32, fused_round
 
 
 def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
@@ -54,6 +54,25 @@ def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np
     inner = fma32(plane[:, 1], column, plane[:, 0])  # integer pixel indices: exact as floats
     depth = fma32(plane[:, 2], row, inner)
     return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]))  # NaN stays NaN
+
+
+def depth_plane_table(plane: np.ndarray) -> np.ndarray:
+    """(3, T) float64: the depth planes (T, 3) float32 of :func:`fragment_depth` as rows
+    (a0, dzdx, dzdy), exact float64 copies, made once per frame for :func:`table_fragment_depth`."""
+    return np.asarray(plane, dtype=np.float64).T.copy()
+
+
+def table_fragment_depth(table: np.ndarray, triangle: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """:func:`fragment_depth` of fragments of triangles ``triangle`` (N,) int64 with the planes of
+    :func:`depth_plane_table`: the same numbers (the same fused multiply-adds, fma32's rounding),
+    with one gather and no float32 -> float64 conversions per fragment."""
+    gathered = np.take(table, triangle, axis=1)  # (3, N): a0, dzdx, dzdy
+    gathered[1] *= column  # exact products (float32 times an integer below 2^24)
+    inner = fused_round(gathered[1], gathered[0])  # fma(dzdx, i, a0)
+    gathered[0] = inner  # float64 of the float32
+    gathered[2] *= row
+    depth = fused_round(gathered[2], gathered[0])  # fma(dzdy, j, inner)
+    return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]), out=depth)  # NaN stays NaN
 
 
 def perspective_barycentrics(screen_bary: np.ndarray, inv_w: np.ndarray) -> np.ndarray:

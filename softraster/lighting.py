@@ -203,3 +203,79 @@ def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, materi
         rgb[degenerate] = ambient(material)
     rgba[3] = 1.0
     return rgba.T, degenerate
+
+
+def _normalize_in_place(vectors: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """:func:`normalize` of (3, N) component rows, in place: ``length`` (N,) scratch gets
+    ``sqrt(dot(v, v))``, every row is divided by it, the zero-length or non-finite ones become
+    (0, 0, 0). Returns the mask (N,) bool of those (the same numbers as :func:`normalize`)."""
+    np.multiply(vectors[0], vectors[0], out=length)  # dot(v, v) = (x x + y y) + z z
+    term = vectors[1] * vectors[1]
+    length += term
+    length += np.multiply(vectors[2], vectors[2], out=term)
+    np.sqrt(length, out=length)
+    bad = ~(np.isfinite(length) & (length > 0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vectors /= length
+    if bad.any():
+        vectors[:, bad] = 0.0
+    return bad
+
+
+def phong_lighting_components(position: np.ndarray, normal: np.ndarray, eye, lights,
+                              material: Material) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`phong_lighting` on (3, N) component rows, for the engine's per-pixel shaders:
+    the same operations on the same numbers in the same order (so the same colours, bit for bit:
+    tests/test_lighting.py), without its temporaries. ``normal`` (3, N) float64 is overwritten
+    (with the unit normal); ``position`` (3, N) float64 is read. Returns rgba (4, N) float64 (alpha
+    1) and the degenerate mask (N,) bool.
+
+    One shortcut, exact: reflect(-L, N) = -L - 2 (N . -L) N is computed as 2 (N . L) N - L with
+    the diffuse term's N . L (negating a product or a sum negates its rounding)."""
+    if isinstance(lights, PointLight):
+        lights = (lights,)
+    count = position.shape[1]
+    scratch = np.empty(count)
+    degenerate = _normalize_in_place(normal, scratch)
+    view_dir = np.subtract(np.asarray(eye, dtype=np.float64)[:, None], position)
+    _normalize_in_place(view_dir, scratch)
+    rgba = np.empty((4, count))
+    rgb = rgba[:3]
+    rgb[...] = ambient(material)[:, None]
+    light_dir, mirror = np.empty((3, count)), np.empty((3, count))
+    kd, ks = np.asarray(material.diffuse), np.asarray(material.specular)
+    n_dot_l, term, cosine = np.empty(count), np.empty(count), np.empty(count)
+    for light in lights:  # a handful of lights, each vectorised over all points
+        np.subtract(np.asarray(light.position, dtype=np.float64)[:, None], position, out=light_dir)
+        _normalize_in_place(light_dir, scratch)  # L
+        _dot_rows(normal, light_dir, n_dot_l, term)  # N . L
+        factor = np.maximum(n_dot_l, 0.0)
+        if material.model == "blinn_phong":
+            np.add(light_dir, view_dir, out=mirror)
+            _normalize_in_place(mirror, scratch)  # H
+            _dot_rows(normal, mirror, cosine, term)  # N . H
+        else:
+            n_dot_l *= 2.0  # R = reflect(-L, N) = 2 (N . L) N - L
+            np.multiply(normal, n_dot_l, out=mirror)
+            mirror -= light_dir
+            _dot_rows(mirror, view_dir, cosine, term)  # R . V
+        np.maximum(cosine, 0.0, out=cosine)
+        power = np.power(cosine, material.shininess, out=cosine)
+        color = np.asarray(light.color)
+        for c in range(3):  # light_colour (k_d max(N . L, 0) + k_s max(R . V, 0)^n), per channel
+            np.multiply(kd[c], factor, out=term)
+            term += np.multiply(ks[c], power, out=scratch)
+            term *= color[c]
+            rgb[c] += term
+    if degenerate.any():
+        rgb[:, degenerate] = ambient(material)[:, None]
+    rgba[3] = 1.0
+    return rgba, degenerate
+
+
+def _dot_rows(a: np.ndarray, b: np.ndarray, out: np.ndarray, term: np.ndarray) -> np.ndarray:
+    """:func:`dot` of (3, N) component rows into ``out`` (N,): (a_x b_x + a_y b_y) + a_z b_z."""
+    np.multiply(a[0], b[0], out=out)
+    out += np.multiply(a[1], b[1], out=term)
+    out += np.multiply(a[2], b[2], out=term)
+    return out

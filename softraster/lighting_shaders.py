@@ -21,7 +21,7 @@ import numpy as np
 from .errors import ParameterError
 from .fragments import Fragments
 from .interpolate import interpolate_attribute
-from .lighting import Material, PointLight, normalize, phong_lighting
+from .lighting import Material, PointLight, _normalize_in_place, phong_lighting, phong_lighting_components
 from .shading import ShadingContext, register_shader
 from .triangle_setup import at_corners
 
@@ -60,6 +60,39 @@ def _corner_values(fragments: Fragments, context: ShadingContext, per_vertex: np
     return at_corners(per_vertex, np.take(_faces_by_corner(context), fragments.face, axis=1))
 
 
+#: Meshes of at most this many faces get per-face tables of corner values (one gather per fragment
+#: from the face index); bigger ones gather the corners' vertex indices first, then their values
+#: from a per-vertex table (a table of F rows would cost more to make than it saves).
+FACE_TABLE_FACES = 1 << 16
+
+
+def _corner_rows(fragments: Fragments, context: ShadingContext, name: str, per_vertex: tuple) -> np.ndarray:
+    """(R, 3, N) float64: rows of the per-vertex arrays ``per_vertex`` (each (V, C) float64, R = the
+    sum of their C) at the three corners of each fragment's face, ``rows[r, k, n]`` = row r of
+    corner k of fragment n: the numbers of :func:`_corner_values`, by one gather from a table
+    made once per render (``context.cache[name]``)."""
+    faces = context.mesh.faces
+    if name not in context.cache:
+        table = np.ascontiguousarray(np.concatenate([np.asarray(v, np.float64).T for v in per_vertex]))  # (R, V)
+        if faces.shape[0] <= FACE_TABLE_FACES:
+            table = np.ascontiguousarray(np.take(table, _faces_by_corner(context), axis=1))  # (R, 3, F)
+        context.cache[name] = table
+    table = context.cache[name]
+    if table.ndim == 3:
+        return np.take(table, fragments.face, axis=2)
+    return np.take(table, np.take(_faces_by_corner(context), fragments.face, axis=1), axis=1)
+
+
+def _interpolated_rows(bary: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """:func:`softraster.interpolate.interpolate_attribute` of corner rows (R, 3, N) (overwritten)
+    with bary (N, 3): (R, N) float64, ``(b_0 v_0 + b_1 v_1) + b_2 v_2`` per row, as it computes."""
+    for k in range(3):
+        corners[:, k] *= bary[:, k]
+    result = np.add(corners[:, 0], corners[:, 1])
+    result += corners[:, 2]
+    return result
+
+
 def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:
     """(V, 4) float64: the lighting at every vertex (Gouraud's vertex stage), once per render."""
     if "gouraud" not in context.cache:
@@ -76,17 +109,20 @@ def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:
 
 def gouraud_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """Lighting at the vertices, colours interpolated with the fragments' barycentrics."""
-    return interpolate_attribute(fragments.bary, _corner_values(fragments, context, gouraud_vertex_colors(context)))
+    corners = _corner_rows(fragments, context, "gouraud_corners", (gouraud_vertex_colors(context),))
+    return _interpolated_rows(fragments.bary, corners).T
 
 
 def phong_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
-    """Position and normal interpolated per pixel, normal renormalised, lighting per pixel."""
+    """Position and normal interpolated per pixel, normal renormalised, lighting per pixel
+    (:func:`softraster.lighting.phong_lighting_components`: phong_lighting's numbers on component rows)."""
     vertices = context.vertices
-    position = interpolate_attribute(fragments.bary, _corner_values(fragments, context, vertices.world_position))
-    normal = interpolate_attribute(fragments.bary, _corner_values(fragments, context, vertices.world_normal))
-    color, degenerate = phong_lighting(position, normal, context.camera.eye, context.lights, context.material)
+    attributes = _interpolated_rows(fragments.bary, _corner_rows(
+        fragments, context, "phong_corners", (vertices.world_position, vertices.world_normal)))  # (6, N)
+    color, degenerate = phong_lighting_components(attributes[:3], attributes[3:], context.camera.eye, context.lights,
+                                                  context.material)
     context.note_degenerate("pixels", int(degenerate.sum()))
-    return color
+    return color.T
 
 
 def face_normal_and_centroid(world_corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -117,11 +153,15 @@ def flat_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
 
 def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """Debug view: normalize(interpolated world normal) * 0.5 + 0.5, alpha 1."""
-    normal = interpolate_attribute(fragments.bary, _corner_values(fragments, context, context.vertices.world_normal))
-    unit, degenerate = normalize(normal)
+    normal = _interpolated_rows(fragments.bary, _corner_rows(fragments, context, "normal_corners",
+                                                             (context.vertices.world_normal,)))  # (3, N)
+    rgba = np.empty((4, normal.shape[1]))
+    degenerate = _normalize_in_place(normal, rgba[3])  # normalize()'s numbers, in place
     context.note_degenerate("pixels", int(degenerate.sum()))
-    rgb = unit * 0.5 + 0.5
-    return np.concatenate([rgb, np.ones((rgb.shape[0], 1))], axis=1)
+    np.multiply(normal, 0.5, out=rgba[:3])
+    rgba[:3] += 0.5
+    rgba[3] = 1.0
+    return rgba.T
 
 
 register_shader("gouraud", gouraud_shader)

@@ -1,0 +1,132 @@
+"""The engine's fast forms (issue 12) against the readable rule functions they stand for, bit for
+bit: lighting on component rows, the depth plane from a float64 table, the in-place
+interpolation, the shaders' corner tables, the image fill and the y-flip. (Whole renders against
+the readable reference pipeline: tests/test_reference.py.)"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster import lighting
+from softraster.conventions import fma32, window_pixels_to_image
+from softraster.fragments import filled_image, interpolate_block, interpolation_table
+from softraster.interpolate import (depth_plane_table, fragment_depth, no_negative_zeros, original_barycentrics,
+                                    perspective_barycentrics, screen_barycentrics, table_fragment_depth)
+
+
+def _bits(array):
+    return np.ascontiguousarray(array).tobytes()
+
+
+@pytest.mark.parametrize("model", ["phong", "blinn_phong"])
+@pytest.mark.parametrize("shininess", [32.0, 0.0, 1.0, 7.5])
+def test_lighting_on_component_rows_is_phong_lighting_bit_for_bit(model, shininess):
+    rng = np.random.default_rng(12)
+    count = 4000
+    position = rng.standard_normal((count, 3)) * 2.0
+    normal = rng.standard_normal((count, 3)) * rng.choice([1e-3, 1.0, 1e3], (count, 1))
+    normal[:7] = 0.0  # zero-length normals: ambient only
+    normal[7] = np.nan
+    lights = (sr.PointLight(position=(1.0, 2.0, 3.0)), sr.PointLight(position=(-2.0, 0.5, 1.0), color=(0.3, 0.6, 0.9)))
+    position[8] = lights[0].position  # a point on a light: L = 0
+    position[9] = (0.0, 0.0, 3.0)  # a point at the eye: V = 0
+    material = sr.Material(ambient=(0.1, 0.2, 0.05), diffuse=0.6, specular=(0.5, 0.4, 0.3), shininess=shininess,
+                           model=model)
+    for chosen in (lights[:1], lights, lights[0]):
+        expected, expected_degenerate = lighting.phong_lighting(position, normal, (0.0, 0.0, 3.0), chosen, material)
+        rows = np.ascontiguousarray(normal.T)
+        got, degenerate = lighting.phong_lighting_components(np.ascontiguousarray(position.T), rows, (0.0, 0.0, 3.0),
+                                                             chosen, material)
+        assert _bits(got.T) == _bits(expected)
+        np.testing.assert_array_equal(degenerate, expected_degenerate)
+        assert degenerate[:8].all() and not degenerate[8:].any()
+
+
+def test_table_depth_is_fragment_depth_bit_for_bit():
+    rng = np.random.default_rng(3)
+    planes = np.stack([rng.random(500), rng.standard_normal(500) * 1e-3, rng.standard_normal(500) * 1e-3], axis=1)
+    planes = planes.astype(np.float32)
+    planes[:20, 0] = rng.standard_normal(20).astype(np.float32) * np.float32(1e-37)  # sums near the smallest normal
+    planes[20:30] = np.float32(0.0)
+    planes[30, 1] = np.nan  # a NaN plane: NaN depth
+    triangle = rng.integers(0, 500, 20000)
+    column, row = rng.integers(0, 4096, 20000), rng.integers(0, 4096, 20000)
+    expected = fragment_depth(planes[triangle], column, row)
+    got = table_fragment_depth(depth_plane_table(planes), triangle, column, row)
+    assert got.dtype == np.float32 and _bits(got) == _bits(expected)
+
+
+def test_fma32_of_tiny_sums_is_one_correct_rounding():
+    rng = np.random.default_rng(5)
+    a = (rng.standard_normal(2000) * 2.0 ** -140).astype(np.float32)  # subnormal float32 products and sums
+    b = rng.integers(0, 64, 2000).astype(np.float32)
+    c = (rng.standard_normal(2000) * 2.0 ** -126).astype(np.float32)
+    result = fma32(a, b, c)
+    for x, y, z, r in zip(a, b, c, result):
+        exact = Fraction(float(x)) * Fraction(float(y)) + Fraction(float(z))
+        error = abs(Fraction(float(r)) - exact)
+        for neighbour in (np.nextafter(r, np.float32(-np.inf)), np.nextafter(r, np.float32(np.inf))):
+            other = abs(Fraction(float(neighbour)) - exact)
+            assert error < other or (error == other and int(r.view(np.int32)) % 2 == 0)
+
+
+def _readable_barycentrics(visible, triangles, size):
+    width = size[0]
+    row, column = np.divmod(visible.pixel, width)
+    screen = screen_barycentrics(triangles.window[visible.triangle][:, :, :2], column, row)
+    perspective = perspective_barycentrics(screen, triangles.inv_w[visible.triangle])
+    bary = np.array(perspective)
+    if triangles.any_clipped:
+        piece = np.flatnonzero(triangles.piece[visible.triangle])
+        bary[piece] = original_barycentrics(perspective[piece], triangles.weights[visible.triangle[piece]])
+    return no_negative_zeros(bary)
+
+
+@pytest.mark.parametrize("eye", [(0.0, 0.0, 3.0), (0.0, 0.0, 1.05)])  # far, and near-clipped (pieces)
+def test_in_place_interpolation_is_the_readable_functions_bit_for_bit(eye):
+    from softraster.backends import clip_coordinates
+    from softraster.pipeline import visible_pixels
+
+    mesh, size = sr.primitives.icosphere(2), (173, 97)
+    camera = sr.Camera(eye=eye, near=0.1)
+    clip = clip_coordinates(mesh, camera, size)
+    visible, triangles, _ = visible_pixels(clip, mesh.faces, size)
+    assert triangles.any_clipped == (eye[2] < 2)
+    out = np.empty((3, visible.pixel.size)).T
+    got = interpolate_block(visible, triangles, size, slice(0, None), out, interpolation_table(triangles))
+    assert _bits(got) == _bits(_readable_barycentrics(visible, triangles, size))
+
+
+@pytest.mark.parametrize("shading", ["phong", "gouraud", "normals"])
+def test_face_and_vertex_corner_tables_give_the_same_colours(shading, monkeypatch):
+    from softraster import lighting_shaders
+
+    mesh = sr.primitives.icosphere(2)
+    camera = sr.Camera(eye=(0.0, 0.0, 3.0))
+    by_face = sr.render(mesh, camera, (96, 80), shading)
+    monkeypatch.setattr(lighting_shaders, "FACE_TABLE_FACES", 0)  # every mesh through the per-vertex table
+    by_vertex = sr.render(mesh, camera, (96, 80), shading)
+    assert by_face.coverage.any()
+    assert _bits(by_face.color) == _bits(by_vertex.color)
+
+
+@pytest.mark.parametrize("fill, channels", [((0.0, 0.0, 0.0, 1.0), (4,)), (0.0, (3,)), (-0.0, (3,)),
+                                            ((0.0, -0.0, 0.0), (3,)), (np.nan, (2,)), (1.0, ()), (-1, ())])
+def test_filled_image_holds_the_fill_bits_everywhere(fill, channels):
+    dtype = np.int64 if fill == -1 else np.float32
+    image = filled_image((37, 23), fill, dtype, channels)
+    pixel = np.empty(channels, dtype)
+    pixel[...] = fill
+    assert image.shape == (23, 37) + channels
+    assert _bits(image) == _bits(np.broadcast_to(pixel, image.shape))
+
+
+def test_the_y_flip_of_window_indices():
+    for width, height in ((7, 5), (1, 9), (1024, 768)):
+        pixel = np.arange(width * height)
+        expected = (height - 1 - pixel // width) * width + pixel % width
+        np.testing.assert_array_equal(window_pixels_to_image(pixel, (width, height)), expected)
