@@ -32,6 +32,8 @@ from .objects import Object
 from .backends import clip_coordinates
 from .pipeline import rasterize_clip, render
 from . import gl  # noqa: F401  (registers backend="gl" with the pipeline; moderngl is imported only when used)
+from . import explain, stages  # the teaching tools: sr.explain.explain_pixel, sr.stages.write_stages (matplotlib when drawn)
+from .explain import explain_pixel
 from .shading import register_shader, shading_names
 from .transforms import look_at, model_matrix, normal_matrix, orthographic, perspective
 
@@ -40,7 +42,7 @@ from .version import __version__
 __all__ = [
     "Camera", "ComparisonError", "Fragments", "Framebuffer", "GLUnavailableError", "GoldenError",
     "Material", "Mesh", "MeshError", "Object", "OutputError", "ParameterError", "PointLight", "SceneError",
-    "SoftrasterError", "SoftrasterWarning", "clip_coordinates", "depth", "load_mesh", "look_at",
+    "SoftrasterError", "SoftrasterWarning", "clip_coordinates", "depth", "explain", "explain_pixel", "load_mesh", "look_at",
     "model_matrix", "normal_matrix", "orthographic", "perspective", "primitives", "rasterize_clip",
-    "read_png", "reference", "register_shader", "render", "save_arrays", "save_png", "shading_names", "to_unorm8",
+    "read_png", "reference", "register_shader", "render", "save_arrays", "save_png", "shading_names", "stages", "to_unorm8",
 ]

@@ -25,10 +25,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .depth_buffer import depth_setup
 from .errors import ParameterError
+from .figures import contact_sheet, figure_from_data, is_figure_data, panel_image, slug
 from .framebuffer import Framebuffer
+from .gl import render_gl
 from .gl.programs import MODES  # noqa: F401  (the GL renderer's input modes, compared here too)
-from .image_io import to_unorm8
+from .image_io import save_png, to_unorm8
+from .pipeline import render
+from .scene import load_scene_data, scene_from_dict
+from .zfight import predict
 
 #: Acceptance of issue 4 per input mode (against llvmpipe).
 #:  shared: zero coverage mismatches; triangle ids identical except at exact depth ties;
@@ -344,8 +350,6 @@ def depth_format_tolerances(depth_format: str, mode: str) -> dict:
     are identical (depth_code_mismatches 0: measured 0 on every scene, tests/test_depth_formats.py);
     in "full" mode GL's float32 vertex transform moves the depth by up to a few 1e-6, which for
     unorm16 is one code (1.5e-5 > the 1e-5 of float32): depth_max_abs is one code there."""
-    from .depth_buffer import depth_setup
-
     setup = depth_setup(depth_format)
     if setup.bits is None:
         return {}
@@ -361,8 +365,6 @@ def predicted_fight_share(scene) -> float:
         return 0.0
     key = (scene.path, scene.name, scene.size, scene.depth_format, scene.depth_mode, scene.camera)
     if key not in _FIGHT_SHARES:
-        from .zfight import predict
-
         prediction = predict(list(scene.objects), scene.camera, scene.size, scene.depth_format, scene.depth_mode)
         _FIGHT_SHARES[key] = float(prediction.beyond().mean())
     return _FIGHT_SHARES[key]
@@ -600,8 +602,6 @@ class SceneComparison:
 
         heat: the heat map image of :meth:`heat_map` when the caller has it already (it is then
         used as it is, and ``scale`` must be the scale it was drawn at); None draws it here."""
-        from .figures import contact_sheet, panel_image
-
         if heat is None:
             heat, used = self.heat_map(scale)
         elif scale is None:
@@ -679,9 +679,6 @@ class SceneComparison:
         """Write ``<stem>.<mode>.diff.png`` (the heat map, W x H) and ``<stem>.<mode>.side_by_side.png``
         into ``folder`` (atomically; ``stem`` defaults to the name as a file name); returns
         {"diff": path, "side_by_side": path}."""
-        from .figures import slug
-        from .image_io import save_png
-
         stem = os.path.join(os.fspath(folder), f"{stem or slug(self.name)}.{self.mode}")
         heat, used = self.heat_map(scale)
         paths = {"diff": f"{stem}.diff.png", "side_by_side": f"{stem}.side_by_side.png"}
@@ -736,9 +733,6 @@ def compare_render(mesh, camera, size=(512, 512), shading: str = "depth", model=
     before anything is rendered, unless ``resolved`` gives them already resolved. Raises
     GLUnavailableError without OpenGL. depth_format / depth_mode: the depth buffer of both
     renders; a unorm format adds :func:`depth_format_tolerances` (before ``tolerances``)."""
-    from .gl import render_gl
-    from .pipeline import render
-
     if mode not in MODES:
         raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
     if resolved is None:
@@ -762,9 +756,6 @@ def scene_file_scenes(path) -> list[tuple[str | None, object]]:
     """(label, Scene) of a scene file: [(None, scene)] for a plain scene, one (panel label, Scene)
     per panel for a figure file (a ``[figure]`` table; the panels' scenes are named
     ``<figure>#<k>``, see softraster.figures.load_figure). SceneError for a bad file."""
-    from .figures import figure_from_data, is_figure_data
-    from .scene import load_scene_data, scene_from_dict
-
     path = os.fspath(path)
     data = load_scene_data(path)  # parsed once, then a figure or a plain scene (as load_scene builds it)
     if is_figure_data(data):

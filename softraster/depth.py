@@ -75,6 +75,7 @@ from .depth_mapping import (
     window_depth_orthographic_derivative,
 )
 from .errors import ParameterError
+from .transforms import validate_projection
 
 #: Storage formats of :func:`encode` / :func:`quantize` / :func:`resolution`.
 #: ``unorm16`` and ``unorm24`` are GL_DEPTH_COMPONENT16 / 24 (24 is the usual window depth
@@ -479,8 +480,6 @@ def frustum_extent(fov_y_deg: float, aspect: float, distance) -> tuple[np.ndarra
     """(width, height) of the view volume's cross-section at ``distance`` for HMM_Perspective:
     height = 2 d tan(fov_y / 2) (fov is vertical, erratum 2), width = aspect * height.
     float64 arrays of the shape of ``distance``."""
-    from .transforms import validate_projection
-
     validate_projection(fov_y_deg, aspect, 1.0, 2.0)
     d, _ = depth_array("distance", distance, positive=True)
     height = 2.0 * d.astype(np.float64) * math.tan(math.radians(fov_y_deg) / 2.0)
@@ -489,8 +488,6 @@ def frustum_extent(fov_y_deg: float, aspect: float, distance) -> tuple[np.ndarra
 
 def horizontal_fov(fov_y_deg: float, aspect: float) -> float:
     """The horizontal field of view (degrees) of HMM_Perspective(fov_y, aspect): 2 atan(aspect tan(fov_y / 2))."""
-    from .transforms import validate_projection
-
     validate_projection(fov_y_deg, aspect, 1.0, 2.0)
     return math.degrees(2.0 * math.atan(aspect * math.tan(math.radians(fov_y_deg) / 2.0)))
 

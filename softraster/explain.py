@@ -28,14 +28,17 @@ from .image_io import to_unorm8
 from .lighting_shaders import resolve_lighting
 from .mesh import Mesh
 from .objects import Object, as_objects, combine
+from .pipeline import render
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds
 from .reference.clipping import PLANE_NAMES, clip_triangle
 from .reference.depth_buffer import depths
 from .reference.interpolate import barycentrics
+from .reference.pipeline import background_color
 from .reference.rasterize import box, edges
 from .reference.setup import setup_triangle
-from .reference.shading import SHADINGS, Lighting, lighting_terms, shade, shading_point
+from .reference.shading import Lighting, SHADINGS, interpolated, lighting_terms, shade, shading_point
 from .reference.vertex import transform_vertices, vertex_coordinates
+from .scene import Scene
 from .settings import RenderSettings
 from .shading import get_shader, uses_geometry_stage
 from .transforms import model_matrix
@@ -58,8 +61,6 @@ def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, backgro
                       depth_format=None, depth_mode=None) -> dict:
     """The render arguments of a Scene (with any argument given here overriding it), of a Mesh
     or of a list of softraster Objects (several meshes, each with its model, material, cull)."""
-    from .scene import Scene
-
     defaults = dict(camera=Camera(), size=RenderSettings.size, shading=RenderSettings.shading,  # sr.render's
                     model=RenderSettings.model, cull=RenderSettings.cull, background=RenderSettings.background,
                     light=RenderSettings.lights, material=RenderSettings.material,
@@ -138,8 +139,14 @@ def find_candidates(clip: np.ndarray, faces: np.ndarray, size, column: int, row:
 
 def faces_clipped_away(clip: np.ndarray, faces: np.ndarray, size, column: int, row: int, viewport_fma: bool,
                        clip_range: str = "negative_one_to_one") -> list:
-    """Faces outside some plane whose whole triangle, projected without clipping (possible when
-    every corner has w > 0), would cover the pixel centre: what clipping took from this pixel."""
+    """Faces outside some plane that clipping took from this pixel centre: [{"face", "outside"}].
+
+    A face whose corners all have w > 0 is projected whole, without clipping, and rasterized by
+    the engine's rules (snapping, the fill rule): it is reported when that triangle covers the
+    centre. A face with a corner at w <= 0 has no such projection (it crosses the eye's plane);
+    it is reported when the line of sight through the centre meets the face in front of the eye
+    (:func:`sight_line_hits`), and "outside" names the planes that point lies outside (near or far:
+    the part of the face the clipper cut away at this pixel)."""
     clip = np.asarray(clip, np.float32)
     with np.errstate(invalid="ignore", over="ignore"):
         finite = np.isfinite(clip).all(axis=1)
@@ -147,9 +154,11 @@ def faces_clipped_away(clip: np.ndarray, faces: np.ndarray, size, column: int, r
     face_codes = codes[faces]
     outside = planes_to_clip(face_codes) != 0
     positive = (clip[faces, 3] > 0).all(axis=1) & finite[faces].all(axis=1)
+    crossing = _crossing_faces_clipped_away(clip, faces, size, column, row, outside & ~positive & finite[faces].all(axis=1),
+                                            clip_range)
     selected = np.flatnonzero(outside & positive)
     if selected.size == 0:
-        return []
+        return crossing
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         window = viewport_transform(clip[faces[selected]], size, fused=viewport_fma, clip_range=clip_range)  # (S, 3, 3)
     usable = usable_corners(window).all(axis=1)
@@ -162,8 +171,54 @@ def faces_clipped_away(clip: np.ndarray, faces: np.ndarray, size, column: int, r
         ax, ay = fixed[:, (k + 1) % 3, 0], fixed[:, (k + 1) % 3, 1]
         dx, dy = (fixed[:, (k + 2) % 3, 0] - ax) * turn, (fixed[:, (k + 2) % 3, 1] - ay) * turn
         inside &= covers(edge_function(ax, ay, dx, dy, px, py), inclusive_edges(dx, dy))
-    return [{"face": int(selected[n]), "outside": _plane_names(int(planes_to_clip(face_codes[selected[n]])))}
-            for n in np.flatnonzero(inside)]
+    whole = [{"face": int(selected[n]), "outside": _plane_names(int(planes_to_clip(face_codes[selected[n]])))}
+             for n in np.flatnonzero(inside)]
+    return sorted(whole + crossing, key=lambda item: item["face"])
+
+
+def sight_line_hits(corners: np.ndarray, ndc_x: float, ndc_y: float) -> tuple[np.ndarray, np.ndarray]:
+    """Where the line of sight through NDC point (ndc_x, ndc_y) meets each triangle, in clip space.
+
+    corners (S, 3, 4) float64 clip coordinates. A point of the triangle is ``sum_k b_k c_k`` (its
+    barycentrics b, which clip space keeps: the projection is linear there); it lies on the line
+    of sight when ``x = ndc_x w`` and ``y = ndc_y w``. With ``b0 + b1 + b2 = 1`` that is a 3 x 3
+    linear system per triangle, solved here by Cramer's rule (elementwise, so the result does not
+    depend on a LAPACK build). Returns (b (S, 3) float64, hit (S,) bool): hit where the system is
+    regular, every b_k >= 0 (the point is on the triangle) and its w > 0 (in front of the eye).
+    """
+    rows = np.stack([corners[..., 0] - ndc_x * corners[..., 3], corners[..., 1] - ndc_y * corners[..., 3],
+                     np.ones(corners.shape[:2])], axis=1)                     # (S, 3 equations, 3 unknowns)
+    right = np.array([0.0, 0.0, 1.0])
+
+    def det(m):
+        return (m[:, 0, 0] * (m[:, 1, 1] * m[:, 2, 2] - m[:, 1, 2] * m[:, 2, 1])
+                - m[:, 0, 1] * (m[:, 1, 0] * m[:, 2, 2] - m[:, 1, 2] * m[:, 2, 0])
+                + m[:, 0, 2] * (m[:, 1, 0] * m[:, 2, 1] - m[:, 1, 1] * m[:, 2, 0]))
+
+    denominator = det(rows)
+    regular = denominator != 0
+    safe = np.where(regular, denominator, 1.0)
+    b = np.empty(corners.shape[:2])
+    for k in range(3):                                                        # Cramer: column k replaced
+        replaced = rows.copy()
+        replaced[:, :, k] = right
+        b[:, k] = det(replaced) / safe
+    w = (b * corners[..., 3]).sum(axis=1)
+    return b, regular & (b >= 0).all(axis=1) & (w > 0)
+
+
+def _crossing_faces_clipped_away(clip, faces, size, column, row, selected_mask, clip_range) -> list:
+    selected = np.flatnonzero(selected_mask)
+    if selected.size == 0:
+        return []
+    width, height = size
+    ndc_x, ndc_y = 2.0 * (column + PIXEL_CENTER) / width - 1.0, 2.0 * (row + PIXEL_CENTER) / height - 1.0
+    corners = clip[faces[selected]].astype(np.float64)                         # (S, 3, 4)
+    b, hit = sight_line_hits(corners, ndc_x, ndc_y)
+    point = (b[:, :, None] * corners).sum(axis=1).astype(np.float32)          # (S, 4) the face at the pixel
+    codes = outcodes(point, clip_range)
+    return [{"face": int(selected[n]), "outside": _plane_names(int(codes[n]))}
+            for n in np.flatnonzero(hit & (codes != 0))]
 
 
 # --------------------------------------------------------------------------- one candidate (reference)
@@ -290,8 +345,6 @@ def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, mo
     width, height = size
     x, y = validate_pixel(pixel, size)
     column, row = x, height - 1 - y                                  # window pixel, row from the bottom
-    from .reference.pipeline import background_color
-
     background_rgba = background_color(args["background"])
     lights, material = resolve_lighting(args["light"], args["material"])
     viewport_fma = not uses_geometry_stage(shading)
@@ -485,8 +538,6 @@ def _lighting(shading, face, bary, depth, scene: Lighting, color) -> dict:
                                                          camera.eye, scene.lights, scene.material)) for v in ids]
         result["formula"] = "colour = " + " + ".join(f"{float(bary[k])!r} * colour(v{k})" for k in range(3))
     elif shading == "normals":
-        from .reference.shading import interpolated
-
         normal = interpolated(scene.vertices.world_normal, scene.mesh, face, bary)[0]
         result.update(normal=_floats(normal), formula="colour = normalize(N) * 0.5 + 0.5")
     return result
@@ -494,8 +545,6 @@ def _lighting(shading, face, bary, depth, scene: Lighting, color) -> dict:
 
 def _gl_pixel(args: dict, x: int, y: int, report: dict) -> dict:
     """GL's id, depth and colour at the pixel (the whole frame rendered by OpenGL), and the differences."""
-    from .pipeline import render
-
     framebuffer = render(args["mesh"], args["camera"], args["size"], args["shading"], args["model"], args["cull"],
                          args["background"], args["light"], args["material"], backend="gl",
                          depth_format=args["depth_format"], depth_mode=args["depth_mode"])

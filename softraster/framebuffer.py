@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .image_io import png_bytes
+
 
 @dataclass(frozen=True)
 class Framebuffer:
@@ -59,8 +61,6 @@ class Framebuffer:
     def _repr_png_(self) -> bytes:
         """The colour as PNG bytes, 8-bit RGBA exactly as :func:`softraster.save_png` writes it:
         how a Jupyter notebook shows a Framebuffer."""
-        from .image_io import png_bytes
-
         return png_bytes(self.color)
 
 

@@ -23,6 +23,7 @@ from .compare import (DEFAULT_TOLERANCE, MAX_PIXELS_IN_JSON, TOLERANCE_PROFILES,
                       scene_file_scenes, summary, tolerance_failures)
 from .errors import GLUnavailableError, GoldenError, ParameterError, SceneError, SoftrasterError
 from .framebuffer import Framebuffer
+from . import gl
 from .golden_generate import render_golden
 from .golden_store import (BACKENDS, folder_lock, framebuffer_from_arrays, json_parameters, load_arrays,
                            manifest_path, read_manifest, scene_file_path, sha256_bytes)
@@ -322,9 +323,7 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
             tolerances = default_tolerances(backend, manifest["scenes"])
         tolerances = dict(tolerances)
         if any((backend or entry["backend"]) == "gl" for entry in manifest["scenes"]):
-            from .gl import gl_context
-
-            gl_context()  # no OpenGL is bad input (GLUnavailableError), as for softraster compare
+            gl.gl_context()  # no OpenGL is bad input (GLUnavailableError), as for softraster compare
         tasks = [{"entry": entry, "folder": folder, "tolerances": tolerances, "backend": backend, "scene": scene,
                   "scene_error": error}
                  for entry, (scene, error) in zip(manifest["scenes"], _entry_scenes(manifest["scenes"], folder))]

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .compare import compare_framebuffers, difference_image, heat_map, image_framebuffer
-from .errors import GoldenError, OutputError, ParameterError
+from .errors import ComparisonError, GoldenError, OutputError, ParameterError
 from .framebuffer import Framebuffer
 from .golden_store import ARRAY_NAMES, framebuffer_from_arrays, load_arrays
 from .image_io import read_png, save_png, to_unorm8
@@ -143,8 +143,6 @@ def compare(reference, candidate) -> Comparison:
     GL's unorm conversion first), on RGB only when either side has no alpha. Sizes must agree
     (ComparisonError otherwise).
     """
-    from .errors import ComparisonError
-
     ref, cand = as_comparable(reference, "reference"), as_comparable(candidate, "candidate")
     if ref.size != cand.size:
         raise ComparisonError(f"{cand.source} is {cand.size[0]}x{cand.size[1]} but {ref.source} is "

@@ -16,6 +16,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
 from .errors import GoldenError, ParameterError
+from .golden_cluster import connect
 
 
 def _ignore_sigint() -> None:
@@ -98,7 +99,6 @@ def task_executor(jobs: int = 1, scheduler: str | None = None):
         return ProcessExecutor(jobs)
     if jobs != 1:
         raise ParameterError("jobs", "1 (the default) with a scheduler: the cluster's workers run the tasks", jobs)
-    from .golden_cluster import connect
 
     return connect(scheduler)
 

@@ -74,15 +74,19 @@ import numpy as np
 
 from .camera import Camera
 from .conventions import validate_size
+from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight
 from .mesh import DEFAULT_MESH_FOLDER, MESH_PATH_VARIABLE, Mesh, bounding_sphere, load_mesh, mesh_search_path  # noqa: F401
 from .mesh import find_mesh_file as _find_mesh_file
+from .objects import Object
 from .pipeline import render_with
 from .primitives import BUILTIN_MESHES, builtin_mesh
 from .settings import RenderSettings
+from .shading import get_shader
 from .transforms import model_matrix
+from .triangle_setup import CULL_MODES, validate_cull
 
 TOP_KEYS = {"name", "size", "shading", "cull", "background", "mesh", "model", "camera", "light", "material", "figure",
             "object", "depth_format", "depth_mode"}
@@ -429,9 +433,6 @@ def _material(material_table: dict, path: str, where: str = "material") -> Mater
 def _scene_objects(data: dict, path: str, folder: str | None) -> tuple[tuple, tuple]:
     """The [[object]] tables of a scene: (Objects, specs), in draw order. SceneError for a bad
     table, naming its number (``[[object]] #k``) and key."""
-    from .objects import Object
-    from .triangle_setup import CULL_MODES
-
     tables = data["object"]
     if isinstance(tables, dict):
         tables = [tables]
@@ -468,8 +469,6 @@ def _scene_objects(data: dict, path: str, folder: str | None) -> tuple[tuple, tu
 
 def _depth_keys(data: dict, path: str) -> tuple[str, str]:
     """depth_format and depth_mode of a scene (SceneError naming the key)."""
-    from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
-
     depth_format = data.get("depth_format", "float32")
     if not isinstance(depth_format, str) or depth_format not in DEPTH_FORMATS:
         raise SceneError(f"{path}: 'depth_format' must be one of {', '.join(DEPTH_FORMATS)}, got {depth_format!r}")
@@ -541,12 +540,8 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
         material = Material(**material_args)
         size = validate_size(_numbers(data.get("size", [512, 512]), 2, "size", path))
         shading = data.get("shading", "phong")
-        from .shading import get_shader
-
         get_shader(shading)
         cull = data.get("cull", "none")
-        from .triangle_setup import validate_cull
-
         validate_cull(cull)
         background = data.get("background", [0, 0, 0, 1])
         if not isinstance(background, list) or len(background) not in (3, 4):

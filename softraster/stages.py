@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .backends import depth_info, objects_vertex_output, validate_clip_faces, vertex_output
 from .clipping import ClippedTriangles, clip_triangles
 from .conventions import SUBPIXEL_BITS, validate_pixel, window_pixels_to_image
 from .depth import linearize, linearize_reversed
@@ -42,7 +43,6 @@ from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
 from .image_io import atomic_write, make_folder, png_bytes
 from .objects import Combined, combine, split_faces
-from .backends import depth_info, objects_vertex_output, validate_clip_faces, vertex_output
 from .pipeline import framebuffer_from_fragments, object_shader
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
 from .scene import Scene
@@ -70,8 +70,8 @@ FILL_RULE_LEFT_OUT_COLOR = (230, 30, 30)
 #: The pixel pictures are scaled up by a whole factor until their longer side reaches this.
 MIN_PICTURE_SIDE = 320
 
-#: Longest side of a picture on the contact sheet (bigger ones are shown every k-th pixel).
-SHEET_PICTURE_SIDE = 900
+#: Longest side of a picture on the contact sheet (bigger ones are scaled down to it: sheet_picture).
+SHEET_PICTURE_SIDE = 1024
 
 #: Half the side of the snap crop, in pixels.
 CROP_RADIUS = 3
@@ -658,6 +658,22 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
     return stages
 
 
+def sheet_picture(picture: np.ndarray, side: int = None) -> np.ndarray:
+    """(H, W, 3) uint8 as the contact sheet shows it: as it is when its longer side is at most
+    ``side`` (default SHEET_PICTURE_SIDE), else scaled down to that side by averaging the pixels
+    it covers (a box filter, so the captions and plots drawn in it stay legible; striding by a
+    whole step made the 1024-pixel clip-space plot half as wide as the others). Deterministic."""
+    from PIL import Image
+
+    side = SHEET_PICTURE_SIDE if side is None else side
+    height, width = picture.shape[:2]
+    if max(height, width) <= side:
+        return picture
+    scale = side / max(height, width)
+    size = (max(1, round(width * scale)), max(1, round(height * scale)))
+    return np.asarray(Image.fromarray(np.ascontiguousarray(picture)).resize(size, Image.Resampling.BOX))
+
+
 def stages_sheet(frame: StageFrame, stages: list[Stage]) -> np.ndarray:
     """The contact sheet of the stage pictures (without their captions), (H, W, 3) uint8."""
     width, height = frame.size
@@ -666,9 +682,8 @@ def stages_sheet(frame: StageFrame, stages: list[Stage]) -> np.ndarray:
         title += f", depth {frame.depth.format} {frame.depth.mode}"
     if frame.combined is not None:
         title += f", {frame.combined.face_offset.size - 1} objects"
-    # pictures of big frames are shown at a whole fraction of their size (the stage files keep every pixel)
-    images = [stage.picture[::step, ::step] for stage in stages
-              for step in [max(1, -(-max(stage.picture.shape[:2]) // SHEET_PICTURE_SIDE))]]
+    # pictures longer than SHEET_PICTURE_SIDE are shown scaled down to it (the stage files keep every pixel)
+    images = [sheet_picture(stage.picture) for stage in stages]
     return contact_sheet(images, [""] * len(images), title=title, columns=4).image  # each picture has its title
 
 

@@ -25,10 +25,12 @@ from __future__ import annotations
 import contextlib
 import os
 
-from .compare import PIXELS_IN_REPORT, tolerance_failures
-from .errors import ComparisonError, SoftrasterError
+from .compare import PIXELS_IN_REPORT, compare_render, compare_scene, scene_file_scenes, summary, tolerance_failures
+from .errors import ComparisonError, ParameterError, SoftrasterError
 from .golden import as_comparable, compare, image_failures, save_heat_map, ssim_text
 from .image_io import atomic_write, npz_bytes, png_bytes
+from .mesh import Mesh
+from .scene import Scene
 
 __all__ = ["assert_gl_parity", "assert_matches_golden", "failure_paths", "remove_failure_files", "running_in_ci"]
 
@@ -210,10 +212,6 @@ def assert_gl_parity(scene, *render_args, mode: str = "shared", tolerances=None,
                 pytest.skip(f"OpenGL unavailable: {error}")
     """
     __tracebackhide__ = True  # pytest: the failure is the message, not this function's source
-    from .compare import compare_render, compare_scene, scene_file_scenes
-    from .errors import ParameterError
-    from .mesh import Mesh
-    from .scene import Scene
 
     if isinstance(scene, (str, os.PathLike)):
         if render_args or render_kwargs:
@@ -234,8 +232,6 @@ def assert_gl_parity(scene, *render_args, mode: str = "shared", tolerances=None,
 
 
 def _parity_error(failed: list, total: int) -> ComparisonError:
-    from .compare import summary
-
     first = failed[0]
     lines = [f"numpy and OpenGL differ beyond tolerance in {len(failed)} of {total} comparison(s) "
              f"(GL: {first.renderer}; OpenGL {first.gl_version}):"]

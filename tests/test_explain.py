@@ -203,6 +203,35 @@ def test_reasons_for_empty_pixels():
         assert report["vertices"] is None and report["lighting"] is None and report["bary"] == [0.0, 0.0, 0.0]
 
 
+def test_faces_crossing_the_eye_plane_are_reported_clipped_away_where_the_near_plane_cut_them():
+    """A floor that runs from behind the eye (w < 0 there) to far in front: the bottom rows of the
+    frame see the floor nearer than the near plane, which the clipper cut away. explain says so
+    (the line of sight meets the face in front of the eye, before the near plane), and an
+    independent render with the near plane moved to 0.05 covers those pixels with the same face;
+    the sky above the horizon meets the floor's plane only behind the eye: not "clipped away"."""
+    floor = sr.Mesh(np.array([[-10.0, -1.0, 5.0], [10.0, -1.0, 5.0], [10.0, -1.0, -40.0], [-10.0, -1.0, -40.0]]),
+                    np.array([[0, 1, 2], [0, 2, 3]]))
+    size = (40, 30)
+    camera = sr.Camera(eye=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), up=(0.0, 1.0, 0.0), fov_y=60.0, near=3.0, far=100.0)
+    clip = sr.clip_coordinates(floor, camera, size)
+    assert (clip[:, 3] < 0).any() and (clip[:, 3] > 0).any()  # the precondition: the faces cross w = 0
+    framebuffer = sr.render(floor, camera, size, "depth")
+    closer = sr.render(floor, camera.replace(near=0.05), size, "depth")
+    x, y = 20, size[1] - 1                                         # the bottom row, middle
+    assert framebuffer.triangle_id[y, x] == -1 and closer.triangle_id[y, x] >= 0
+    report = explain_pixel(floor, (x, y), camera=camera, size=size, shading="depth")
+    assert report["reason"] == f"clipped away: face {int(closer.triangle_id[y, x])} (outside near)"
+    checked = 0
+    for x, y in [(3, 29), (36, 27), (20, 26), (5, 2), (20, 10)]:
+        report = explain_pixel(floor, (x, y), camera=camera, size=size, shading="depth")
+        assert_agrees(report, framebuffer, x, y)
+        if framebuffer.triangle_id[y, x] == -1:
+            checked += 1
+            clipped = closer.triangle_id[y, x] >= 0                  # the brute-force answer
+            assert report["reason"].startswith("clipped away") == clipped, (x, y, report["reason"])
+    assert checked >= 4
+
+
 def test_depth_ties_are_reported_in_draw_order():
     triangle = on_plane([(2.5, 2.5), (12.5, 2.5), (2.5, 12.5)])
     mesh = sr.Mesh(np.array(triangle * 2), np.array([[0, 1, 2], [3, 4, 5]]))

@@ -251,3 +251,15 @@ def test_the_checks_can_fail():
     assert group_of("softraster.gl.renderer")[0] == group_of("softraster.pipeline")[0] > group_of("softraster.backends")[0]
     assert group_of("softraster.gl.renderer")[1] != group_of("softraster.pipeline")[1]
     assert strongly_connected({"a": [("b", 1)], "b": [("a", 2)], "c": [("a", 3)]}) == [["a", "b"]]
+
+
+def test_the_public_api_is_reachable_from_the_package():
+    """Every name of ``softraster.__all__`` is an attribute of the package, and the teaching tools
+    need no import of their own: ``sr.explain_pixel``, ``sr.explain``, ``sr.stages``."""
+    import softraster as sr
+    from softraster import explain, stages
+
+    missing = [name for name in sr.__all__ if not hasattr(sr, name)]
+    assert not missing, f"softraster.__all__ names missing from the package: {missing}"
+    assert sr.explain is explain and sr.stages is stages and sr.explain_pixel is explain.explain_pixel
+    assert {"explain", "explain_pixel", "stages", "render", "reference"} <= set(sr.__all__)

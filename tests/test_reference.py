@@ -258,6 +258,38 @@ def test_coplanar_overlap_resolves_ties_in_draw_order_in_both():
 # --------------------------------------------------------------------------- the code itself
 
 
+def _custom_shader(fragments, context):
+    """A registered shader of the kind users write: each fragment's colour from its own values
+    (face, barycentrics, depth, facing) and the context (the world position, interpolated)."""
+    corners = context.vertices.world_position[context.mesh.faces[fragments.face]]         # (N, 3, 3)
+    position = np.einsum("nk,nkc->nc", fragments.bary, corners)
+    red = (fragments.face % 7) / 6.0
+    green = np.where(fragments.front_facing, fragments.depth, 1.0 - fragments.depth)
+    blue = 0.5 + 0.5 * np.tanh(position[:, 0] + position[:, 2])
+    return np.stack([red, green, blue, np.ones_like(red)], axis=1)
+
+
+def test_registered_shaders_run_in_the_reference_too(monkeypatch):
+    """reference.render calls a shader registered with sr.register_shader once per drawn pixel, and
+    gets the engine's arrays bit for bit, for one mesh (culled, clipped by the near plane) and for
+    objects; a shader returning the wrong shape is the engine's ParameterError."""
+    monkeypatch.setitem(sr.shading._SHADERS, "test_custom", _custom_shader)  # removed again after the test
+    mesh = sr.primitives.icosphere(2)
+    camera = sr.Camera(eye=(0.0, 0.3, 1.6), near=0.9)                        # the near plane cuts the sphere
+    engine, readable = render_both(mesh, camera, (36, 28), "test_custom", cull="front")  # the inside, seen through the cut
+    assert_identical(engine, readable, "custom shader")
+    assert engine.coverage.sum() > 200 and len(np.unique(engine.color[engine.coverage][:, 0])) > 3
+    objects = [sr.Object(mesh, sr.model_matrix(translate=(-0.6, 0.0, -1.0))),
+               sr.Object(sr.primitives.cube(), sr.model_matrix(translate=(0.5, 0.0, -0.5), scale=0.4), cull="front")]
+    engine, readable = render_both(objects, sr.Camera(eye=(0.0, 0.0, 3.0)), (32, 24), "test_custom")
+    assert_identical(engine, readable, "custom shader, objects")
+    assert engine.object_id.max() == 1
+
+    monkeypatch.setitem(sr.shading._SHADERS, "test_custom", lambda fragments, context: np.zeros((fragments.count, 3)))
+    with pytest.raises(ParameterError, match="shading"):
+        reference.render(mesh, camera, (12, 12), "test_custom")
+
+
 def test_reference_rejects_what_the_engine_rejects():
     mesh, camera = sr.primitives.icosphere(1), sr.Camera()
     for kwargs, name in ((dict(size=(0, 4)), "size"), (dict(cull="sideways"), "cull"), (dict(shading="x"), "shading"),

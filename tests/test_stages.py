@@ -352,3 +352,17 @@ def test_negative_lists_after_long_options_are_values():
     assert join_negative_lists(["-p", "-1,2"]) == ["-p", "-1,2"]              # short options: left alone
     assert join_negative_lists(["--", "-1,2"]) == ["--", "-1,2"]
     assert join_negative_lists(["--pixel", "-x,2"]) == ["--pixel", "-x,2"]    # not numbers
+
+
+def test_sheet_pictures_are_scaled_down_by_averaging_not_striding():
+    """A picture longer than SHEET_PICTURE_SIDE is shown at that side (the clip-space plot of a
+    1024-pixel figure used to be shown at half width by striding), its pixels averaged: a 2x2
+    checkerboard of black and white becomes mid gray, where striding would keep only black."""
+    side = S.SHEET_PICTURE_SIDE
+    picture = np.zeros((100, 2 * side, 3), np.uint8)
+    picture[0::2, 0::2] = picture[1::2, 1::2] = 255
+    shown = S.sheet_picture(picture)
+    assert shown.shape == (50, side, 3) and shown.dtype == np.uint8
+    assert np.all(np.abs(shown.astype(int) - 127.5) <= 1)
+    small = picture[:, :side]
+    assert S.sheet_picture(small) is small  # short enough: as it is

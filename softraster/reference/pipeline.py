@@ -9,12 +9,15 @@
                 the depth test against the buffer     depth_buffer.DepthBuffer.test
     for each pixel some triangle won:
         its barycentrics in the winning triangle      interpolate.barycentrics
-        its colour                                    shading.shade
+        its colour                                    shading.shade (a registered shader:
+                                                      called with this one fragment)
 
 Same signature and result as :func:`softraster.render` (numpy backend), bit for bit; a list
 of objects (softraster.Object) is drawn as one face list, object after object
 (softraster.objects.combine), each face with its object's cull mode and shaded with its
-object's mesh and material.
+object's mesh and material. A shader registered with :func:`softraster.register_shader` is
+called once per drawn pixel, with a Fragments of that one pixel: bit for bit the engine's
+result when the shader computes each fragment's colour from that fragment alone.
 """
 
 from __future__ import annotations
@@ -24,10 +27,11 @@ import numpy as np
 from ..conventions import validate_size, window_pixels_to_image
 from ..depth_buffer import depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
+from ..fragments import Fragments
 from ..framebuffer import Framebuffer
 from ..lighting_shaders import resolve_lighting
 from ..objects import Object, as_objects, combine, split_faces
-from ..shading import get_shader, uses_geometry_stage
+from ..shading import ShadingContext, get_shader, uses_geometry_stage
 from ..triangle_setup import validate_cull
 from ..validate import background_color, check_camera, check_mesh_and_camera, check_object_arguments
 from .clipping import clip_triangle
@@ -91,9 +95,7 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
     setup = depth_setup(depth_format, depth_mode)
     if objects is not None:
         check_object_arguments(model, cull, material)                            # each Object has its own
-    get_shader(shading)                                                          # a known name
-    if shading not in SHADINGS:
-        raise ParameterError("shading", f"one of {', '.join(SHADINGS)} (the reference pipeline's)", shading)
+    registered = None if shading in SHADINGS else get_shader(shading)           # a known name; custom: its function
     color = background_color(background)
     size = validate_size(size)
     validate_cull(cull)
@@ -119,6 +121,7 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
     code_image = None if setup.bits is None else np.full(height * width, 0 if setup.reversed else setup.top_code,
                                                          np.uint32)                 # the clear code
     scenes = [Lighting(o.mesh, parts[k], camera, lights, o.material) for k, o in enumerate(objects)]
+    contexts = [ShadingContext(o.mesh, parts[k], camera, o.model, lights, o.material) for k, o in enumerate(objects)]
     for pixel in np.flatnonzero(buffer.triangle >= 0):                           # every pixel drawn
         triangle = kept[buffer.triangle[pixel]]
         owner = int(combined.object_of(np.int64(triangle.face)))                 # which object drew it
@@ -126,7 +129,15 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
         column, row = int(pixel % width), int(pixel // width)
         bary = barycentrics(triangle, column, row)["face"]                       # stage 5
         at = int(window_pixels_to_image(np.int64(pixel), size))                  # row 0 at the top
-        image[at] = shade(shading, face, bary, buffer.depth[pixel], scenes[owner])   # stage 7
+        if registered is None:
+            image[at] = shade(shading, face, bary, buffer.depth[pixel], scenes[owner])   # stage 7
+        else:                                                                    # stage 7, one fragment
+            one = Fragments(size, np.array([pixel]), np.array([face]), bary[None], buffer.depth[pixel:pixel + 1],
+                            np.array([triangle.front_facing]))
+            color = np.asarray(registered(one, contexts[owner]), dtype=np.float32)
+            if color.shape != (1, 4):
+                raise ParameterError("shading", "a shader returning (1, 4) RGBA colours for one fragment", color.shape)
+            image[at] = color[0]
         stored = stored_as_depth(np.atleast_1d(buffer.stored[pixel]), setup)[0]   # code / (2^b - 1) for unorm
         depth_image[at], id_image[at], bary_image[at] = stored, triangle.face, bary
         if code_image is not None:
