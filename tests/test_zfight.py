@@ -230,8 +230,8 @@ def _fragments(bound, size):
 @pytest.mark.parametrize("mode", ("standard", "reversed", "reversed_infinite"))
 def test_the_depth_bound_holds_on_every_fragment_and_is_sharp(mode):
     """3000 triangles (slivers among them), every fragment: |computed - exact| <= E, and E is not
-    loose by more than a factor 2.5 on the worst fragment, 10 on the median triangle (measured: the
-    largest error is 0.54 to 0.69 of E; each triangle's largest error a median 0.18 to 0.29 of its E)."""
+    loose by more than a factor 2.5 on the worst fragment, 10 on the median triangle (measured, 77 934
+    fragments: the largest error is 0.56 to 0.69 of E; each triangle's largest a median 0.18 to 0.30 of its E)."""
     size = (160, 120)
     positions, faces, model, camera = _random_triangles(np.random.default_rng(7), 3000)
     bound, _ = Z.depth_bound(positions, faces, model, camera, size, "float32", mode)
