@@ -11,7 +11,9 @@ time, with
 * ``local:2 cold``: golden_cluster.connect("local:2") + the run + close: what
   ``--scheduler local:2`` costs on the command line, LocalCluster start and stop included;
 * ``local:2 warm``: the run alone on a LocalCluster of 2 processes started before (a running
-  cluster: what ``--scheduler tcp://...`` costs once connected).
+  cluster: what ``--scheduler tcp://...`` costs once connected);
+* ``local:2 warm, 1 a task``: the same with one scene per Dask task (golden_cluster.batch_size
+  forced to 1: how runs went before batching), for the A/B in the same minutes.
 
 Each is the median of --repeat runs (wall clock). The overhead per task is
 (local:2 warm - jobs 2) / scenes. All outputs are compared byte for byte with jobs 1's.
@@ -96,6 +98,12 @@ def main(argv=None) -> int:
         with golden_cluster.connect("local:2") as executor:
             started = time.perf_counter() - start
             record("local:2 warm", lambda out: golden.generate([scenes], out, executor=executor))
+            batched = golden_cluster.batch_size
+            golden_cluster.batch_size = lambda tasks, threads: 1
+            try:
+                record("local:2 warm, 1 a task", lambda out: golden.generate([scenes], out, executor=executor))
+            finally:
+                golden_cluster.batch_size = batched
             start = time.perf_counter()
         stopped = time.perf_counter() - start
         reference = folder_bytes(root / "jobs 1")
@@ -113,6 +121,9 @@ def main(argv=None) -> int:
         "median_seconds": median,
         "ms_per_scene": {name: 1000 * value / count for name, value in median.items()},
         "overhead_ms_per_task_warm_vs_jobs_2": 1000 * (median["local:2 warm"] - median["jobs 2"]) / count,
+        "overhead_ms_per_task_warm_unbatched_vs_jobs_2":
+            1000 * (median["local:2 warm, 1 a task"] - median["jobs 2"]) / count,
+        "batch_size": golden_cluster.batch_size(count, 2),
         "overhead_ms_per_task_cold_vs_jobs_2": 1000 * (median["local:2 cold"] - median["jobs 2"]) / count,
         "local_cluster_start_s": started,
         "local_cluster_stop_s": stopped,
@@ -121,6 +132,7 @@ def main(argv=None) -> int:
     bench_gl.save_results(arguments.json, result)
     print(f"{count} scenes: per scene {', '.join(f'{k} {v:.2f} ms' for k, v in result['ms_per_scene'].items())}")
     print(f"overhead per task of local:2 against jobs 2: warm {result['overhead_ms_per_task_warm_vs_jobs_2']:+.2f} ms, "
+          f"warm one scene a task {result['overhead_ms_per_task_warm_unbatched_vs_jobs_2']:+.2f} ms, "
           f"cold {result['overhead_ms_per_task_cold_vs_jobs_2']:+.2f} ms (LocalCluster start {started:.2f} s, "
           f"stop {stopped:.2f} s); bytes identical to jobs 1: {all(identical.values())}")
     print(f"-> {arguments.json}")

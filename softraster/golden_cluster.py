@@ -68,7 +68,23 @@ LOCAL_WORKER_PRELOAD = "import signal\nsignal.signal(signal.SIGINT, signal.SIG_I
 SCHEDULER_FORMS = ("tcp://HOST:PORT (a running Dask scheduler; HOST:PORT means the same), local (a LocalCluster "
                    "of one worker process per CPU for this run) or local:N (N worker processes)")
 
+#: Batches in flight per worker thread: enough to keep every thread busy while results travel
+#: back, few enough that a run of many scenes does not put a future per scene on the scheduler at
+#: once (results are fetched and dropped as they finish; the next batch goes out then).
+IN_FLIGHT_PER_THREAD = 4
+#: Most scenes in one Dask task. Each task costs a few ms of scheduling (4 to 21 ms measured on
+#: this VM), so small scenes go several to a task; batches stay small enough that every thread
+#: still gets IN_FLIGHT_PER_THREAD of them (:func:`batch_size`).
+MAX_BATCH = 16
+
 _OK, _ERROR = "ok", "error"
+
+
+def batch_size(tasks: int, threads: int) -> int:
+    """Scenes per Dask task for ``tasks`` tasks on ``threads`` worker threads: 1 while there are
+    fewer than ``4 * threads * IN_FLIGHT_PER_THREAD`` tasks, then growing so that each thread
+    still gets at least 2 * IN_FLIGHT_PER_THREAD batches, up to MAX_BATCH."""
+    return max(1, min(MAX_BATCH, tasks // (max(1, threads) * IN_FLIGHT_PER_THREAD * 2)))
 
 
 def parse_scheduler(text) -> tuple[str, object]:
@@ -237,6 +253,14 @@ def run_task(function, task, meshes: list):
     raise failure  # outside the handler: without the original (a deep traceback may not pickle)
 
 
+def run_batch(function, batch: list, meshes: list) -> list:
+    """On a worker: :func:`run_task` for each ``(task, positions)`` of ``batch``, the task's meshes
+    being ``meshes[p]`` for p in positions (the batch's meshes, each sent once). Returns the
+    outcomes in order; a softraster error is one task's outcome, anything else raised fails (and
+    retries) the whole batch."""
+    return [run_task(function, task, [meshes[p] for p in positions]) for task, positions in batch]
+
+
 def outbound(task, meshes: dict, sources: list, digests: dict):
     """The task as it is sent, and the indices (into ``sources``) of the meshes it needs: each
     Scene value of a dict task becomes SceneFields (its objects ObjectFields) whose ``mesh``
@@ -316,7 +340,11 @@ class DaskExecutor:
         """Yield ``(index, function(tasks[index]))`` as the tasks finish on the workers (any order).
         A task's softraster error is raised here as it is; a task whose workers died more often than
         the scheduler allows, or a run the scheduler cancelled, is a GoldenError. Stopping early
-        (an error, Ctrl-C, the caller closing the generator) cancels what is left."""
+        (an error, Ctrl-C, the caller closing the generator) cancels what is left.
+
+        The tasks go in batches of :func:`batch_size` (one Dask task each, :func:`run_batch`), at
+        most IN_FLIGHT_PER_THREAD batches per worker thread at once: the next batch is submitted
+        as one finishes, so the scheduler never holds a future per scene of a large run."""
         distributed = self._distributed
         labels = labels or [str(i) for i in range(len(tasks))]
         token = uuid.uuid4().hex[:12]
@@ -326,32 +354,47 @@ class DaskExecutor:
         mesh_futures = [self.client.submit(build_mesh, source, digest, key=f"softraster-mesh-{digest[:16]}-{token}",
                                            pure=False, retries=RETRIES)
                         for source, digest in sources]
-        pending = {}
-        for index, (task, needed) in enumerate(sent):
-            future = self.client.submit(run_task, function, task, [mesh_futures[i] for i in needed],
-                                        key=f"softraster-golden-{token}-{index}", pure=False, retries=RETRIES)
-            pending[future] = index
-        del sent
+        threads = max(1, int(sum(self.client.nthreads().values())))
+        size = batch_size(len(sent), threads)
+        batches = [list(range(start, min(start + size, len(sent)))) for start in range(0, len(sent), size)]
+        pending, queued = {}, iter(enumerate(batches))
+
+        def submit_next():
+            number, indices = next(queued, (None, None))
+            if indices is None:
+                return None
+            union = sorted({i for index in indices for i in sent[index][1]})
+            batch = [(sent[index][0], [union.index(i) for i in sent[index][1]]) for index in indices]
+            future = self.client.submit(run_batch, function, batch, [mesh_futures[i] for i in union],
+                                        key=f"softraster-golden-{token}-{number}", pure=False, retries=RETRIES)
+            pending[future] = indices
+            return future
+
+        first = [future for future in (submit_next() for _ in range(IN_FLIGHT_PER_THREAD * threads)) if future]
         try:
-            finished = distributed.as_completed(list(pending), loop=self.client.loop, with_results=True,
+            finished = distributed.as_completed(first, loop=self.client.loop, with_results=True,
                                                 raise_errors=False)  # results fetched as they finish
-            for future, outcome in finished:
-                index = pending.pop(future)
+            for future, outcomes in finished:
+                indices = pending.pop(future)
+                label = labels[indices[0]] if len(indices) == 1 else f"{labels[indices[0]]} (and {len(indices) - 1} more)"
                 if future.status == "cancelled":
-                    raise GoldenError(f"{labels[index]}: cancelled by the Dask scheduler at {self.scheduler} (did "
+                    raise GoldenError(f"{label}: cancelled by the Dask scheduler at {self.scheduler} (did "
                                       f"it stop?); the golden folder's manifest was not changed")
                 if future.status == "error":
                     error = future.exception()
                     if isinstance(error, distributed.KilledWorker):
-                        raise GoldenError(f"{labels[index]}: its worker died on every try ({error}); the run on "
+                        raise GoldenError(f"{label}: its worker died on every try ({error}); the run on "
                                           f"{self.scheduler} stopped and the golden folder's manifest was not "
                                           f"changed")
                     raise error
                 del future
-                status, value = outcome
-                if status == _ERROR:
-                    raise value
-                yield index, value
+                following = submit_next()                                  # keep the threads busy
+                if following is not None:
+                    finished.add(following)
+                for index, (status, value) in zip(indices, outcomes):
+                    if status == _ERROR:
+                        raise value
+                    yield index, value
         finally:
             if pending:
                 with contextlib.suppress(Exception):

@@ -155,6 +155,45 @@ def test_local_cluster_generate_then_check_gives_the_bytes_of_jobs_1(scenes, ref
     assert report["run"]["executor"] == "dask" and report["run"]["workers"] == 2
 
 
+def test_batch_sizes():
+    """One scene a task for small runs; several to a task once each thread has enough batches."""
+    per = golden_cluster.IN_FLIGHT_PER_THREAD
+    assert golden_cluster.batch_size(1, 2) == 1 and golden_cluster.batch_size(4 * 2 * per - 1, 2) == 1
+    assert golden_cluster.batch_size(40 * 2 * per, 2) == min(20, golden_cluster.MAX_BATCH)
+    assert golden_cluster.batch_size(10**6, 8) == golden_cluster.MAX_BATCH
+    assert golden_cluster.batch_size(10, 0) == 1  # no thread reported yet: as one
+
+
+def test_many_scenes_go_in_batches_with_a_bounded_number_in_flight(tmp_path, local_cluster, monkeypatch):
+    """40 small scenes on 2 worker threads with at most 1 batch per thread in flight and 3 scenes
+    a batch: the scheduler never holds more than 2 golden tasks at once (counted at every
+    submit), 14 tasks carry the 40 scenes, and the folder is byte for byte that of --jobs 1."""
+    folder = tmp_path / "many"
+    folder.mkdir()
+    for k in range(40):
+        (folder / f"s{k:02d}.toml").write_text(scene_text("phong" if k % 2 else "depth", rotate_y=9.0 * k, size=(16, 12)))
+    expected = tmp_path / "jobs1"
+    golden.generate([folder], expected)
+    monkeypatch.setattr(golden_cluster, "IN_FLIGHT_PER_THREAD", 1)
+    monkeypatch.setattr(golden_cluster, "batch_size", lambda tasks, threads: 3)
+    client = local_cluster.client
+    submitted, in_flight = [], []
+    real_submit = client.submit
+
+    def counting_submit(function, *args, **kwargs):
+        future = real_submit(function, *args, **kwargs)
+        if function is golden_cluster.run_batch:
+            submitted.append(future)
+            in_flight.append(sum(not f.done() for f in submitted))
+        return future
+
+    monkeypatch.setattr(client, "submit", counting_submit)
+    out = tmp_path / "cluster"
+    golden.generate([folder], out, executor=local_cluster)
+    assert len(submitted) == 14 and max(in_flight) <= 2
+    assert folder_bytes(out) == folder_bytes(expected)
+
+
 def test_a_cluster_check_finds_what_a_local_check_finds(scenes, local_cluster, tmp_path):
     """A check on the cluster reads the folder in this process and has the workers render and
     compare: a changed scene, changed stored files and a scene file gone fail there as with --jobs,
