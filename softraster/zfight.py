@@ -35,11 +35,12 @@ import numpy as np
 
 from . import depth as D
 from .clipping import clip_triangles
-from .conventions import PIXEL_CENTER, fma32
+from .conventions import PIXEL_CENTER, fma32, viewport_transform
 from .depth_buffer import depth_setup
 from .errors import ParameterError
 from .objects import Object, as_objects
-from .triangle_setup import setup_triangles, take_triangles
+from .triangle_setup import (at_corners, keeps_triangles, setup_triangles, signed_area, snap, take_triangles,
+                             usable_corners, viewport_fused)
 from .vertex import vertex_stage
 
 #: softraster.depth format names of the buffer formats and modes.
@@ -55,7 +56,7 @@ class Prediction:
     distance (K, H, W) float64: exact eye depth of object k at each pixel, inf where it is absent.
     window (K, H, W) float64: its exact window depth (the exact plane of its face), NaN absent.
     error (K, H, W) float64: the bound E on |computed - exact| window depth (:class:`DepthBound`),
-        inf for a face the clipper cut into pieces, NaN absent.
+        inf where unbounded (a clipper's piece with vertex_arithmetic="float32"), NaN absent.
     low, high (K, H, W) float64: the orders (stored code or float32 value, negated for GL_GREATER;
         smaller passes) the computed depths within the bound can take (:func:`order_interval`).
     stored (K, H, W) float64: the value the buffer stores for the exact depth (a code, or a float32
@@ -308,7 +309,8 @@ class DepthBound:
         plane against the exact plane through the float32 corners.
     offset (T, 2) float32: x0 - 1/2, y0 - 1/2 of llvmpipe's corner 0; offset_error (T, 2) its rounding.
     a0_error (T,) float64: the roundings of a0 = z0 - (dzdx (x0 - 1/2) + dzdy (y0 - 1/2)).
-    bounded (T,) bool: False for the clipper's pieces (their corners are not the mesh's; no bound).
+    bounded (T,) bool: False where no bound is made (the clipper's pieces for GL's own float32
+        vertex transform, or if setup's kept corners cannot be matched; non-finite gradient bounds).
     """
 
     triangles: object
@@ -335,7 +337,7 @@ class DepthBound:
           + Edzdx |i - x0'| + Edzdy |j - y0'|                          the float32 gradient, away from corner 0
           + (|dzdx| + Edzdx) rnd(x0') + (|dzdy| + Edzdy) rnd(y0')     x0' = x0 - 1/2 rounded
           + a0's roundings + rnd(|dzdx i + a0|) + rnd(|dzdy j + inner|)   the two fused multiply-adds
-        times (1 + BOUND_SLACK); inf for a clipper's piece."""
+        times (1 + BOUND_SLACK); inf where not ``bounded``."""
         t = triangle
         tris = self.triangles
         window = take_triangles(tris.window, t).astype(np.float64)
@@ -357,6 +359,36 @@ class DepthBound:
         return np.where(self.bounded[t], total, np.inf)
 
 
+    def piece_depth(self, face: np.ndarray, column: np.ndarray, row: np.ndarray):
+        """For pixels of faces the clipper cut into pieces (face (N,) int64, column, row from the
+        bottom): (exact window depth, bound) (N,) float64, the bound the largest of those of the
+        face's bounded pieces whose float32 corners hold the pixel centre (barycentrics >= -1e-9:
+        the fill rule picks one of them), inf where none does."""
+        tris = self.triangles
+        exact = np.full(face.shape, np.nan)
+        worst = np.full(face.shape, -np.inf)
+        if tris.piece is None or face.size == 0:
+            return exact, np.full(face.shape, np.inf)
+        order = np.flatnonzero(tris.piece)
+        order = order[np.argsort(tris.face[order], kind="stable")]
+        faces_sorted = tris.face[order]
+        first = np.searchsorted(faces_sorted, face, side="left")
+        last = np.searchsorted(faces_sorted, face, side="right")
+        for step in range(int((last - first).max(initial=0))):  # pieces per face: a few
+            has = first + step < last
+            t = order[np.minimum(first + step, order.size - 1)]
+            window = take_triangles(tris.window, t).astype(np.float64)
+            inside = has & np.all(_barycentrics(window[:, :, :2], column + 0.5, row + 0.5) >= -1e-9, axis=1)
+            if not inside.any():
+                continue
+            chosen = np.flatnonzero(inside)
+            value = self.bound(t[chosen], column[chosen], row[chosen])
+            exact[chosen] = np.where(np.isnan(exact[chosen]), self.exact_depth(t[chosen], column[chosen], row[chosen]),
+                                     exact[chosen])
+            worst[chosen] = np.maximum(worst[chosen], value)
+        return exact, np.where(np.isfinite(worst) & (worst >= 0), worst, np.inf)
+
+
 def _barycentrics(xy: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
     """(N, 3) float64 barycentrics of points (px, py) with respect to triangles xy (N, 3, 2)."""
     x, y = xy[:, :, 0], xy[:, :, 1]
@@ -372,7 +404,7 @@ def depth_bound(positions, faces, model, camera, size, depth_format="float32", d
                 cull="none", viewport_fma: bool = True, vertex_arithmetic: str = "float64"):
     """The pipeline's stages 1-3 for one mesh (positions (V, 3), faces (F, 3), model (4, 4)) and the
     bound of its fragments' depths: (DepthBound, face_triangle (F,) int64: the setup triangle of each
-    face, -1 where the face was dropped, culled or clipped into pieces)."""
+    face, -1 where the face was dropped, culled or clipped into pieces: :meth:`DepthBound.piece_depth`)."""
     setup = depth_setup(depth_format, depth_mode)
     width, height = size
     positions = np.asarray(positions, dtype=np.float64)
@@ -384,12 +416,27 @@ def depth_bound(positions, faces, model, camera, size, depth_format="float32", d
     clipped = clip_triangles(clip32, faces, setup.clip_range)
     tris = setup_triangles(clipped, size, cull, viewport_fma, setup.clip_range)
     count = tris.face.shape[0]
-    bounded = np.ones(count, bool) if tris.piece is None else ~tris.piece
-    vertex = faces[tris.face]  # (T, 3): a whole face's corners keep the face's order (pieces: unused)
+    bounded = np.ones(count, bool)
+    vertex = faces[tris.face]  # (T, 3): a whole face's corners keep the face's order
     per_vertex = window_error(clip32, clip_bound, size, setup.clip_range)
     exact_vertex = _exact_window(clip64, size, setup.clip_range)
     corner_error = per_vertex[vertex]
     exact = exact_vertex[vertex]
+    if tris.piece is not None and tris.piece.any():
+        piece = tris.piece
+        kept = _kept_corners(clipped, size, cull, viewport_fma, setup.clip_range, tris)
+        if kept is None or vertex_arithmetic != "float64":
+            bounded &= ~piece
+        else:
+            corners = kept[piece]  # (P, 3) rows of clipped.vertices
+            weights = tris.weights[piece]  # (P, 3, 3): corner k's weights of the face's vertices
+            face_vertex = faces[tris.face[piece]]  # (P, 3)
+            clip_bound_p, clip_exact_p = _piece_clip_error(clipped.vertices[corners], weights, clip64[face_vertex],
+                                                           clip_bound, clip64, clip32, face_vertex,
+                                                           positions, model, view, projection)
+            flat32 = clipped.vertices[corners].reshape(-1, 4)
+            corner_error[piece] = window_error(flat32, clip_bound_p.reshape(-1, 4), size, setup.clip_range).reshape(-1, 3, 3)
+            exact[piece] = _exact_window(clip_exact_p.reshape(-1, 4), size, setup.clip_range).reshape(-1, 3, 3)
     # the exact plane's gradient
     d1, d2 = exact[:, 1] - exact[:, 0], exact[:, 2] - exact[:, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -424,11 +471,47 @@ def depth_bound(positions, faces, model, camera, size, depth_format="float32", d
                        gradient_error=gradient_error, offset=offset, offset_error=offset_error, a0_error=a0_error,
                        bounded=bounded & np.isfinite(gradient_error).all(axis=1))
     face_triangle = np.full(faces.shape[0], -1, np.int64)
-    whole = np.flatnonzero(bounded)
+    whole = np.flatnonzero(np.ones(count, bool) if tris.piece is None else ~tris.piece)
     face_triangle[tris.face[whole]] = whole
-    if tris.piece is not None:
-        face_triangle[tris.face[tris.piece]] = -1
     return bound, face_triangle
+
+
+def _kept_corners(clipped, size, cull, viewport_fma, clip_range, tris):
+    """(T, 3) int64 rows of ``clipped.vertices`` of the triangles setup_triangles kept, found with
+    its own rules (viewport_fused, usable_corners, snap, signed_area, keeps_triangles), or None if
+    their window corners are not exactly setup's (then the pieces stay unbounded)."""
+    fused = viewport_fused(clipped.created, viewport_fma)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        window = viewport_transform(clipped.vertices, size, fused=fused, clip_range=clip_range)
+    usable = usable_corners(window)
+    fixed = snap(np.where(usable[:, None], window[:, :2], np.float32(0)))
+    corners = np.ascontiguousarray(clipped.corners.T)
+    area = signed_area(at_corners(fixed, corners))
+    cull_modes = cull if isinstance(cull, str) else np.asarray(cull)
+    keep = usable[corners[0]] & usable[corners[1]] & usable[corners[2]] & keeps_triangles(area, cull_modes, clipped.face)
+    kept = clipped.corners[keep]
+    if kept.shape[0] != tris.face.shape[0] or not np.array_equal(window[kept], tris.window, equal_nan=True):
+        return None
+    return kept
+
+
+def _piece_clip_error(corner32, weights, face_clip64, clip_bound, clip64, clip32, face_vertex,
+                      positions, model, view, projection):
+    """Clip-coordinate bounds of the corners of the clipper's pieces, (P, 3, 4) each: (bound, exact).
+    A piece's corner k stands for the point X = sum_m w_km c_m of the face (w the clipper's weights,
+    c the face's exact clip coordinates): any linear combination of them projects onto the face's
+    plane in window space, so X is an exact point of that plane. Its bound, measured in float64:
+    |c32_k - sum_m w_km c64_m| + sum_m |w_km| gamma_16(2^-53) A_m + 2^-50 (|c32_k| + sum_m |w_km| |c64_m|)
+    (the float64 products of the vertex stage, the float64 evaluation). The clipper's arithmetic
+    is not modelled op by op: its output is measured against the face."""
+    homogeneous = np.concatenate([positions, np.ones((positions.shape[0], 1))], axis=1)
+    magnitude = (np.abs(homogeneous) @ np.abs(model).T) @ (np.abs(projection) @ np.abs(view)).T
+    reference = gamma(16, U64) * magnitude[face_vertex]  # (P, 3 face vertices, 4)
+    exact = np.einsum("pkm,pmc->pkc", weights, face_clip64)
+    spread = np.einsum("pkm,pmc->pkc", np.abs(weights), np.abs(face_clip64))
+    bound = (np.abs(corner32.astype(np.float64) - exact) + np.einsum("pkm,pmc->pkc", np.abs(weights), reference)
+             + 2.0**-50 * (np.abs(corner32.astype(np.float64)) + spread))
+    return bound, exact
 
 
 def _float32_within(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -540,6 +623,13 @@ def predict(objects, camera, size, depth_format: str = "float32", depth_mode: st
         error[present] = np.inf
         window[rows[whole], cols[whole]] = bound.exact_depth(triangle[whole], column, row)
         error[rows[whole], cols[whole]] = bound.bound(triangle[whole], column, row)
+        cut = ~whole  # pixels of faces the clipper cut: the bound of the pieces that hold the centre
+        if cut.any():
+            piece_window, piece_error = bound.piece_depth(face_id[rows[cut], cols[cut]], cols[cut],
+                                                          height - 1 - rows[cut])
+            known = np.isfinite(piece_error)
+            window[rows[cut][known], cols[cut][known]] = piece_window[known]
+            error[rows[cut][known], cols[cut][known]] = piece_error[known]
         value = D.encode(np.where(present, window, 0.5), setup.format, "exact").astype(np.float64)
         distances.append(d)
         windows.append(window)

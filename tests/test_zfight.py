@@ -246,6 +246,31 @@ def test_the_depth_bound_holds_on_every_fragment_and_is_sharp(mode):
     assert np.median(worst[worst > 0]) >= 0.1, np.median(worst[worst > 0])
 
 
+@pytest.mark.parametrize("mode", ("standard", "reversed", "reversed_infinite"))
+def test_the_depth_bound_holds_on_the_clippers_pieces(mode):
+    """Large triangles crossing the near plane and the sides of the view: the pieces the clipper
+    makes are bounded too (their corners measured against the face's exact points with the
+    clipper's weights) and no fragment of them exceeds its bound (measured: at most 0.69 to 0.86
+    of E)."""
+    rng = np.random.default_rng(11)
+    count = 120
+    d = np.exp(rng.uniform(np.log(0.3), np.log(60.0), count))
+    centre = np.stack([rng.uniform(-0.6, 0.6, count) * d, rng.uniform(-0.5, 0.5, count) * d, -d], axis=1)
+    offsets = rng.normal(size=(count, 3, 3))
+    offsets /= np.linalg.norm(offsets, axis=2, keepdims=True)
+    points = (centre[:, None, :] + (d * rng.uniform(0.3, 1.2, count))[:, None, None] * offsets).reshape(-1, 3)
+    camera = sr.Camera(eye=(0, 0, 0), target=(0, 0, -1), up=(0, 1, 0), fov_y=50.0, near=0.1, far=100.0)
+    size = (96, 72)
+    bound, _ = Z.depth_bound(points, np.arange(3 * count).reshape(count, 3), np.eye(4), camera, size, "float32", mode)
+    pieces = bound.triangles.piece
+    assert pieces is not None and pieces.sum() > 100 and bound.bounded[pieces].all()
+    computed, exact, limit, triangle, _, _ = _fragments(bound, size)
+    on_piece = pieces[triangle]
+    assert on_piece.sum() > 20000
+    ratio = np.abs(computed - exact) / limit
+    assert ratio.max() <= 1.0, ratio.max()
+
+
 def test_the_float64_reference_is_exact_enough():
     """The "exact" depths are float64 (clip coordinates P V M p and the plane through the corners):
     against rational arithmetic (fractions.Fraction) on 60 fragments they are off by less than
@@ -371,11 +396,12 @@ def test_no_far_wins_pixel_before_the_onset_distance(name, fmt):
 
 @pytest.mark.gl
 @pytest.mark.parametrize("name", sorted(SCENES))
-@pytest.mark.parametrize("fmt,mode", CONFIGS)
+@pytest.mark.parametrize("fmt,mode", ALL_CONFIGS)
 def test_gl_full_mode_decided_pixels_agree(name, fmt, mode):
     """Full mode (GL's own float32 vertex shader): with the float32 vertex-transform bound
     (vertex_arithmetic="float32": gamma_16 |P||V||M||p|) every decided pixel is won by that object
-    in llvmpipe too (where both renders cover it); more pixels are undecided than in shared mode."""
+    in llvmpipe too (where both renders cover it); more pixels are undecided than in shared mode (the
+    clipper's pieces among them: their bound is made for softraster's vertex stage only)."""
     scene = _scene(name, fmt, mode)
     gl = _render(scene, backend="gl", mode="full")
     prediction = predict(list(scene.objects), scene.camera, scene.size, fmt, mode, vertex_arithmetic="float32")
