@@ -1,15 +1,8 @@
 """Depth of a point, through the perspective matrix and back (the report's Z- and Z'-buffers),
 and how precisely each depth-buffer format stores it.
 
-Distances are positive: ``d = -z_eye``. With P of :func:`softraster.transforms.perspective`::
-
-    z_clip = (n+f)/(n-f) z_eye + 2nf/(n-f),   w_clip = -z_eye = d
-    z_ndc  = z_clip / w_clip = (f+n)/(f-n) - 2nf / ((f-n) d)
-    depth  = (z_ndc + 1) / 2                            (glDepthRange(0, 1))
-           = a + b / d,  a = f / (f-n),  b = -n f / (f-n)
-
-so window depth is affine in 1/d. The report's linearization inverts it:
-``z_e = 2nf / (f + n - z_n (f - n))`` with ``z_n = 2 depth - 1``.
+Distances are positive, ``d = -z_eye``; window depth is affine in 1/d, ``depth = a + b / d``
+(the derivation is in :mod:`softraster.depth_mapping`, which holds the equations).
 
 Contents (docs/depth.md has the derivations and the numbers for near 1.5, far 20):
 
