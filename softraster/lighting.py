@@ -205,7 +205,7 @@ def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, materi
     return rgba.T, degenerate
 
 
-def _normalize_in_place(vectors: np.ndarray, length: np.ndarray) -> np.ndarray:
+def normalize_in_place(vectors: np.ndarray, length: np.ndarray) -> np.ndarray:
     """:func:`normalize` of (3, N) component rows, in place: ``length`` (N,) scratch gets
     ``sqrt(dot(v, v))``, every row is divided by it, the zero-length or non-finite ones become
     (0, 0, 0). Returns the mask (N,) bool of those (the same numbers as :func:`normalize`)."""
@@ -236,9 +236,9 @@ def phong_lighting_components(position: np.ndarray, normal: np.ndarray, eye, lig
         lights = (lights,)
     count = position.shape[1]
     scratch = np.empty(count)
-    degenerate = _normalize_in_place(normal, scratch)
+    degenerate = normalize_in_place(normal, scratch)
     view_dir = np.subtract(np.asarray(eye, dtype=np.float64)[:, None], position)
-    _normalize_in_place(view_dir, scratch)
+    normalize_in_place(view_dir, scratch)
     rgba = np.empty((4, count))
     rgb = rgba[:3]
     rgb[...] = ambient(material)[:, None]
@@ -247,12 +247,12 @@ def phong_lighting_components(position: np.ndarray, normal: np.ndarray, eye, lig
     n_dot_l, term, cosine = np.empty(count), np.empty(count), np.empty(count)
     for light in lights:  # a handful of lights, each vectorised over all points
         np.subtract(np.asarray(light.position, dtype=np.float64)[:, None], position, out=light_dir)
-        _normalize_in_place(light_dir, scratch)  # L
+        normalize_in_place(light_dir, scratch)  # L
         _dot_rows(normal, light_dir, n_dot_l, term)  # N . L
         factor = np.maximum(n_dot_l, 0.0)
         if material.model == "blinn_phong":
             np.add(light_dir, view_dir, out=mirror)
-            _normalize_in_place(mirror, scratch)  # H
+            normalize_in_place(mirror, scratch)  # H
             _dot_rows(normal, mirror, cosine, term)  # N . H
         else:
             n_dot_l *= 2.0  # R = reflect(-L, N) = 2 (N . L) N - L

@@ -21,7 +21,7 @@ import numpy as np
 from .errors import ParameterError
 from .fragments import Fragments
 from .interpolate import interpolate_attribute
-from .lighting import Material, PointLight, _normalize_in_place, phong_lighting, phong_lighting_components
+from .lighting import Material, PointLight, normalize_in_place, phong_lighting, phong_lighting_components
 from .shading import ShadingContext, register_shader
 from .triangle_setup import at_corners
 
@@ -156,7 +156,7 @@ def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     normal = _interpolated_rows(fragments.bary, _corner_rows(fragments, context, "normal_corners",
                                                              (context.vertices.world_normal,)))  # (3, N)
     rgba = np.empty((4, normal.shape[1]))
-    degenerate = _normalize_in_place(normal, rgba[3])  # normalize()'s numbers, in place
+    degenerate = normalize_in_place(normal, rgba[3])  # normalize()'s numbers, in place
     context.note_degenerate("pixels", int(degenerate.sum()))
     np.multiply(normal, 0.5, out=rgba[:3])
     rgba[:3] += 0.5
