@@ -34,6 +34,7 @@ attribute interpolation of stage 5 then runs on the survivors only (:mod:`softra
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -42,9 +43,10 @@ import numpy as np
 from .conventions import DEPTH_CLEAR
 from .depth_mapping import perspective_reversed
 from .errors import ParameterError
-from .interpolate import depth_plane_table, fragment_depth, table_fragment_depth
+from .interpolate import depth_plane_table, exact_depth_sums, fragment_depth, table_fragment_depth
 from .rasterize import FragmentChunk
 from .triangle_setup import SetupTriangles, take_triangles
+from .workers import pool as workers_pool
 
 _CLEAR_KEY = np.int64(np.float32(DEPTH_CLEAR).view(np.int32)) << 32
 
@@ -264,12 +266,33 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
     planes = depth_plane_table(triangles.depth_plane)  # (3, T) float64, once per frame
     # finite planes give no NaN depth (finite products and sums; an overflow is inf, clamped to 1)
     nan_free = bool(np.isfinite(planes).all())
-    for chunk in chunks:
-        depth = table_fragment_depth(planes, chunk.triangle, chunk.column, chunk.row)
-        keys = _standard_keys(depth, chunk.triangle, nan_free) if setup is STANDARD else \
-            depth_keys(depth, chunk.triangle, setup)
-        np.minimum.at(buffer, chunk.pixel, keys)
-        tested += chunk.pixel.size
+    exact = exact_depth_sums(planes)  # (T,) no double rounding possible: the common case
+    all_exact = bool(exact.all())
+    def keys_of(chunk: FragmentChunk) -> np.ndarray:  # gl_FragCoord.z of every fragment, then its key
+        chunk_exact = all_exact or bool(exact[chunk.triangle].all())
+        depth = table_fragment_depth(planes, chunk.triangle, chunk.column, chunk.row, chunk_exact)
+        if setup is STANDARD:
+            return _standard_keys(depth, chunk.triangle, nan_free)
+        return depth_keys(depth, chunk.triangle, setup)
+
+    workers = workers_pool()  # keys made by the workers while this thread rasterizes and folds them in
+    pending: deque = deque()
+    try:
+        for chunk in chunks:
+            if workers is None:
+                np.minimum.at(buffer, chunk.pixel, keys_of(chunk))
+            else:
+                pending.append((chunk, workers.submit(keys_of, chunk)))
+                if len(pending) > 3:  # a bounded number of chunks in flight
+                    done, keys = pending.popleft()
+                    np.minimum.at(buffer, done.pixel, keys.result())  # the minimum: in any order
+            tested += chunk.pixel.size
+        while pending:
+            done, keys = pending.popleft()
+            np.minimum.at(buffer, done.pixel, keys.result())
+    finally:
+        for _, keys in pending:
+            keys.cancel()
     if setup.bits is not None and width is None:
         raise ParameterError("width", "the framebuffer width (needed for unorm depth formats)", width)
     # Decode the buffer block by block (memory: the results plus one block, no whole-frame temporaries):

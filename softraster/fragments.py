@@ -213,17 +213,40 @@ def interpolate_block(visible: Visible, triangles: SetupTriangles, size: tuple[i
     return out
 
 
-def fragment_blocks(visible: Visible, triangles: SetupTriangles, size: tuple[int, int], block: int | None = None):
+@dataclass(frozen=True)
+class PendingFragments:
+    """A piece of :func:`fragment_blocks` not interpolated yet (``lazy=True``): the visible pixels
+    ``start`` to ``start + count``; calling it interpolates them and returns their Fragments, so that
+    the pieces of a frame can be made in any order, or by several threads at once."""
+
+    start: int
+    count: int
+    make: object  # () -> Fragments
+
+    def __call__(self) -> Fragments:
+        return self.make()
+
+
+def fragment_blocks(visible: Visible, triangles: SetupTriangles, size: tuple[int, int], block: int | None = None,
+                    lazy: bool = False):
     """Stage 5 piece by piece: the Fragments of :func:`interpolate_fragments` as consecutive
     pieces of at most ``block`` (default :data:`SHADING_BLOCK`) visible pixels, each interpolated
     when it is reached (what :meth:`Fragments.chunks` yields, bit for bit, without the whole
-    frame's (N, 3) float64 barycentrics). One empty piece when nothing is visible."""
+    frame's (N, 3) float64 barycentrics). One empty piece when nothing is visible.
+    lazy: yield :class:`PendingFragments` instead, each interpolated when called."""
     block = block or SHADING_BLOCK
     table = interpolation_table(triangles)
     front_facing = triangles.front_facing  # (T,), once per frame
-    for start in range(0, max(visible.pixel.size, 1), block):
-        part = slice(start, start + block)
+
+    def piece(part: slice) -> Fragments:
         winner = visible.triangle[part]
         bary = interpolate_block(visible, triangles, size, part, np.empty((3, winner.size)).T, table)
-        yield Fragments(size, visible.pixel[part], triangles.face[winner], bary, visible.depth[part],
-                        front_facing[winner])
+        return Fragments(size, visible.pixel[part], triangles.face[winner], bary, visible.depth[part],
+                         front_facing[winner])
+
+    for start in range(0, max(visible.pixel.size, 1), block):
+        part = slice(start, start + block)
+        if lazy:
+            yield PendingFragments(start, max(0, min(block, visible.pixel.size - start)), functools.partial(piece, part))
+        else:
+            yield piece(part)

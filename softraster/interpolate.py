@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .conventions import DEPTH_RANGE, PIXEL_CENTER, fma32, fused_round
+from .conventions import DEPTH_RANGE, MAX_SIDE, PIXEL_CENTER, fma32, fused_round
 
 
 def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
@@ -62,16 +62,55 @@ def depth_plane_table(plane: np.ndarray) -> np.ndarray:
     return np.asarray(plane, dtype=np.float64).T.copy()
 
 
-def table_fragment_depth(table: np.ndarray, triangle: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
+def _float32_quantum(values: np.ndarray) -> np.ndarray:
+    """The spacing of the float32 grid each float32 value (held as float64) lies on: 2^(e - 23)
+    for 2^e <= |x| < 2^(e + 1), 2^-149 for subnormals; +inf for 0 (a multiple of everything)."""
+    _, exponent = np.frexp(values)
+    quantum = np.ldexp(1.0, np.maximum(exponent - 24, -149))
+    quantum[values == 0] = np.inf
+    return quantum
+
+
+def exact_depth_sums(table: np.ndarray) -> np.ndarray:
+    """(T,) bool: the triangles whose float64 sums in :func:`fragment_depth` are exact at every
+    pixel (i, j < :data:`~softraster.conventions.MAX_SIDE`), so that rounding each sum once to
+    float32 is the fused multiply-add, with no double rounding to repair (:func:`table_fragment_depth`).
+
+    table: :func:`depth_plane_table`. The sum ``dzdx i + a0`` is a multiple of
+    u = min(quantum(dzdx), quantum(a0)) and at most B = |a0| + |dzdx| i_max in magnitude, so it is
+    exact in float64 when B <= 2^52 u (margin included); its float32 rounding is a multiple of u
+    too, and so ``dzdy j + inner`` is exact when |dzdy| j_max + B <= 2^52 min(quantum(dzdy), u).
+    Non-finite planes, and bounds that could overflow float32, are never exact."""
+    a0, dzdx, dzdy = table
+    largest = float(MAX_SIDE - 1)
+    inner_quantum = np.minimum(_float32_quantum(a0), _float32_quantum(dzdx))
+    with np.errstate(over="ignore", invalid="ignore"):
+        inner_bound = (np.abs(a0) + np.abs(dzdx) * largest) * (1.0 + 2.0 ** -40)
+        outer_quantum = np.minimum(_float32_quantum(dzdy), inner_quantum)
+        outer_bound = (np.abs(dzdy) * largest + inner_bound * (1.0 + 2.0 ** -20)) * (1.0 + 2.0 ** -40)
+        return (np.isfinite(table).all(axis=0) & (outer_bound < 2.0 ** 100)
+                & (inner_bound <= 2.0 ** 52 * inner_quantum) & (outer_bound <= 2.0 ** 52 * outer_quantum))
+
+
+def table_fragment_depth(table: np.ndarray, triangle: np.ndarray, column: np.ndarray, row: np.ndarray,
+                         exact: bool = False) -> np.ndarray:
     """:func:`fragment_depth` of fragments of triangles ``triangle`` (N,) int64 with the planes of
     :func:`depth_plane_table`: the same numbers (the same fused multiply-adds, fma32's rounding),
-    with one gather and no float32 -> float64 conversions per fragment."""
+    with one gather and no float32 -> float64 conversions per fragment. ``exact``: every one of
+    these triangles is in :func:`exact_depth_sums`, so each float64 sum is rounded once to float32
+    without fma32's test for double roundings (the same result)."""
     gathered = np.take(table, triangle, axis=1)  # (3, N): a0, dzdx, dzdy
     gathered[1] *= column  # exact products (float32 times an integer below 2^24)
-    inner = fused_round(gathered[1], gathered[0])  # fma(dzdx, i, a0)
-    gathered[0] = inner  # float64 of the float32
-    gathered[2] *= row
-    depth = fused_round(gathered[2], gathered[0])  # fma(dzdy, j, inner)
+    if exact:
+        gathered[1] += gathered[0]
+        gathered[0] = gathered[1].astype(np.float32)  # fma(dzdx, i, a0), held as float64
+        gathered[2] *= row
+        gathered[2] += gathered[0]
+        depth = gathered[2].astype(np.float32)  # fma(dzdy, j, inner)
+    else:
+        gathered[0] = fused_round(gathered[1], gathered[0])  # fma(dzdx, i, a0)
+        gathered[2] *= row
+        depth = fused_round(gathered[2], gathered[0])  # fma(dzdy, j, inner)
     return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]), out=depth)  # NaN stays NaN
 
 

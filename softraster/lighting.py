@@ -214,11 +214,14 @@ def normalize_in_place(vectors: np.ndarray, length: np.ndarray) -> np.ndarray:
     length += term
     length += np.multiply(vectors[2], vectors[2], out=term)
     np.sqrt(length, out=length)
-    bad = ~(np.isfinite(length) & (length > 0))
+    good = np.less(length, np.inf)  # 0 < length < inf: finite and not zero (NaN fails both)
+    good &= length > 0
     with np.errstate(divide="ignore", invalid="ignore"):
         vectors /= length
-    if bad.any():
-        vectors[:, bad] = 0.0
+    if good.all():
+        return np.zeros(good.shape, bool)
+    bad = ~good
+    vectors[:, bad] = 0.0
     return bad
 
 
@@ -262,11 +265,15 @@ def phong_lighting_components(position: np.ndarray, normal: np.ndarray, eye, lig
         np.maximum(cosine, 0.0, out=cosine)
         power = np.power(cosine, material.shininess, out=cosine)
         color = np.asarray(light.color)
-        for c in range(3):  # light_colour (k_d max(N . L, 0) + k_s max(R . V, 0)^n), per channel
+        gray = kd[0] == kd[1] == kd[2] and ks[0] == ks[1] == ks[2] and color[0] == color[1] == color[2]
+        for c in range(1 if gray else 3):  # light_colour (k_d max(N . L, 0) + k_s max(R . V, 0)^n), per channel
             np.multiply(kd[c], factor, out=term)
             term += np.multiply(ks[c], power, out=scratch)
             term *= color[c]
-            rgb[c] += term
+            if gray:  # the same numbers for the three channels: made once
+                rgb += term
+            else:
+                rgb[c] += term
     if degenerate.any():
         rgb[:, degenerate] = ambient(material)[:, None]
     rgba[3] = 1.0

@@ -45,9 +45,7 @@ def resolve_lighting(light, material) -> tuple[tuple[PointLight, ...], Material]
 
 def _faces_by_corner(context: ShadingContext) -> np.ndarray:
     """(3, F) int64: the mesh's faces, corner-major (row k = corner k of every face), once per render."""
-    if "faces_by_corner" not in context.cache:
-        context.cache["faces_by_corner"] = np.ascontiguousarray(context.mesh.faces.T)
-    return context.cache["faces_by_corner"]
+    return context.cached("faces_by_corner", lambda: np.ascontiguousarray(context.mesh.faces.T))
 
 
 def _face_corners(context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray:
@@ -66,36 +64,48 @@ def _corner_values(fragments: Fragments, context: ShadingContext, per_vertex: np
 FACE_TABLE_FACES = 1 << 16
 
 
-def _corner_rows(fragments: Fragments, context: ShadingContext, name: str, per_vertex: tuple) -> np.ndarray:
-    """(R, 3, N) float64: rows of the per-vertex arrays ``per_vertex`` (each (V, C) float64, R = the
-    sum of their C) at the three corners of each fragment's face, ``rows[r, k, n]`` = row r of
-    corner k of fragment n: the numbers of :func:`_corner_values`, by one gather from a table
-    made once per render (``context.cache[name]``)."""
-    faces = context.mesh.faces
-    if name not in context.cache:
+def _corner_table(context: ShadingContext, name: str, per_vertex: tuple) -> np.ndarray:
+    """The rows of the per-vertex arrays ``per_vertex`` (each (V, C) float64; R = the sum of their C),
+    made once per render (``context.cache[name]``): (R, 3, F), row r of corner k of every face,
+    for meshes of at most :data:`FACE_TABLE_FACES` faces, else (R, V)."""
+    def make() -> np.ndarray:
         table = np.ascontiguousarray(np.concatenate([np.asarray(v, np.float64).T for v in per_vertex]))  # (R, V)
-        if faces.shape[0] <= FACE_TABLE_FACES:
+        if context.mesh.faces.shape[0] <= FACE_TABLE_FACES:
             table = np.ascontiguousarray(np.take(table, _faces_by_corner(context), axis=1))  # (R, 3, F)
-        context.cache[name] = table
-    table = context.cache[name]
-    if table.ndim == 3:
-        return np.take(table, fragments.face, axis=2)
-    return np.take(table, np.take(_faces_by_corner(context), fragments.face, axis=1), axis=1)
+        return table
+
+    return context.cached(name, make)
 
 
-def _interpolated_rows(bary: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """:func:`softraster.interpolate.interpolate_attribute` of corner rows (R, 3, N) (overwritten)
-    with bary (N, 3): (R, N) float64, ``(b_0 v_0 + b_1 v_1) + b_2 v_2`` per row, as it computes."""
-    for k in range(3):
-        corners[:, k] *= bary[:, k]
-    result = np.add(corners[:, 0], corners[:, 1])
-    result += corners[:, 2]
+def _interpolated(fragments: Fragments, context: ShadingContext, name: str, per_vertex: tuple,
+                  part: slice = slice(None)) -> np.ndarray:
+    """(R, M) float64: the per-vertex arrays ``per_vertex`` interpolated at the fragments ``part``
+    (M of them), row by row: the numbers of :func:`softraster.interpolate.interpolate_attribute`
+    of :func:`_corner_values`, ``(b_0 v_0 + b_1 v_1) + b_2 v_2``, each corner's values gathered
+    from :func:`_corner_table` into one scratch row (no (M, 3, C) array)."""
+    table = _corner_table(context, name, per_vertex)
+    face = fragments.face[part]
+    bary = fragments.bary[part]
+    if table.ndim == 3:  # per face: gather by the face index
+        sources, index = (lambda r, k: table[r, k]), (face, face, face)
+    else:  # per vertex: the corners' vertex indices first
+        corners = np.take(_faces_by_corner(context), face, axis=1)
+        sources, index = (lambda r, k: table[r]), tuple(corners)
+    result = np.empty((table.shape[0], face.size))
+    term = np.empty(face.size)
+    for r in range(table.shape[0]):
+        np.take(sources(r, 0), index[0], out=result[r], mode="clip")  # indices are valid: no bounds copy
+        result[r] *= bary[:, 0]
+        for k in (1, 2):
+            np.take(sources(r, k), index[k], out=term, mode="clip")
+            term *= bary[:, k]
+            result[r] += term
     return result
 
 
 def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:
     """(V, 4) float64: the lighting at every vertex (Gouraud's vertex stage), once per render."""
-    if "gouraud" not in context.cache:
+    def make() -> np.ndarray:
         vertices = context.vertices
         vertex_color, degenerate = phong_lighting(
             vertices.world_position, vertices.world_normal, context.camera.eye, context.lights, context.material
@@ -103,24 +113,23 @@ def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:
         used = np.zeros(vertex_color.shape[0], bool)
         used[context.mesh.faces] = True
         context.note_degenerate("vertices", int((degenerate & used).sum()))
-        context.cache["gouraud"] = vertex_color
-    return context.cache["gouraud"]
+        return vertex_color
+
+    return context.cached("gouraud", make)
 
 
 def gouraud_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """Lighting at the vertices, colours interpolated with the fragments' barycentrics."""
-    corners = _corner_rows(fragments, context, "gouraud_corners", (gouraud_vertex_colors(context),))
-    return _interpolated_rows(fragments.bary, corners).T
+    return _interpolated(fragments, context, "gouraud_corners", (gouraud_vertex_colors(context),)).T
 
 
 def phong_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """Position and normal interpolated per pixel, normal renormalised, lighting per pixel
     (:func:`softraster.lighting.phong_lighting_components`: phong_lighting's numbers on component rows)."""
     vertices = context.vertices
-    attributes = _interpolated_rows(fragments.bary, _corner_rows(
-        fragments, context, "phong_corners", (vertices.world_position, vertices.world_normal)))  # (6, N)
+    attributes = _interpolated(fragments, context, "phong_corners", (vertices.world_position, vertices.world_normal))
     color, degenerate = phong_lighting_components(attributes[:3], attributes[3:], context.camera.eye, context.lights,
-                                                  context.material)
+                                                  context.material)  # (6, N) rows: position, normal
     context.note_degenerate("pixels", int(degenerate.sum()))
     return color.T
 
@@ -136,13 +145,14 @@ def flat_face_colors(context: ShadingContext) -> np.ndarray:
 
     Faces with a zero-length normal (zero area) are counted in the warning once, as Gouraud
     counts its vertices: such a face has no area on screen either, so it is never drawn."""
-    if "flat" not in context.cache:
+    def make() -> np.ndarray:
         corners = _face_corners(context, context.vertices.world_position)  # (F, 3, 3)
         normal, centroid = face_normal_and_centroid(corners)
         color, degenerate = phong_lighting(centroid, normal, context.camera.eye, context.lights, context.material)
         context.note_degenerate("faces", int(degenerate.sum()))
-        context.cache["flat"] = color
-    return context.cache["flat"]
+        return color
+
+    return context.cached("flat", make)
 
 
 def flat_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
@@ -153,8 +163,7 @@ def flat_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
 
 def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """Debug view: normalize(interpolated world normal) * 0.5 + 0.5, alpha 1."""
-    normal = _interpolated_rows(fragments.bary, _corner_rows(fragments, context, "normal_corners",
-                                                             (context.vertices.world_normal,)))  # (3, N)
+    normal = _interpolated(fragments, context, "normal_corners", (context.vertices.world_normal,))  # (3, N)
     rgba = np.empty((4, normal.shape[1]))
     degenerate = normalize_in_place(normal, rgba[3])  # normalize()'s numbers, in place
     context.note_degenerate("pixels", int(degenerate.sum()))

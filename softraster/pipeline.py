@@ -15,6 +15,7 @@ draw order (:func:`softraster.objects.combine`) and go through the same stages o
 
 from __future__ import annotations
 
+from collections import deque
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from .coverage import warn_if_nothing_covered
 from .conventions import DEPTH_CLEAR, validate_size
 from .depth_buffer import depth_setup, depth_test, stored_as_depth
 from .errors import ParameterError, warn, warn_dropped_nonfinite
-from .fragments import Fragments, filled_image, fragment_blocks, interpolate_fragments
+from .fragments import Fragments, PendingFragments, filled_image, fragment_blocks, interpolate_fragments
 from .framebuffer import Framebuffer
 from .objects import Combined, as_objects, combine, split_faces
 from .rasterize import rasterize
@@ -33,6 +34,7 @@ from .settings import RenderSettings
 from .shading import ShadingContext, get_shader
 from .triangle_setup import setup_triangles
 from .validate import background_color, check_mesh_and_camera
+from .workers import pool as workers_pool
 
 
 def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
@@ -93,11 +95,14 @@ def framebuffer_from_fragments(fragments: Fragments, shade, background, info=Non
 
 
 def assemble_framebuffer(size, pieces, count: int, shade, background, info=None, shade_name: str = "shade",
-                         depth_code=None, depth_format: str = "float32", depth_mode: str = "standard") -> Framebuffer:
+                         depth_code=None, depth_format: str = "float32", depth_mode: str = "standard",
+                         threads: int | None = None) -> Framebuffer:
     """:func:`framebuffer_from_fragments` from ``pieces``: consecutive Fragments of ``count``
     visible pixels in all (:meth:`Fragments.chunks`, or :func:`softraster.fragments.fragment_blocks`,
-    which interpolates each piece as it comes); every image is filled piece by piece, so the
-    memory beyond the (H, W) images is one piece's."""
+    which interpolates each piece as it comes, or its :class:`~softraster.fragments.PendingFragments`,
+    interpolated by whichever thread shades them); every image is filled piece by piece, so the
+    memory beyond the (H, W) images is a few pieces'. threads: 1 shades and writes the pieces in this
+    thread; None (default) hands them to :func:`softraster.workers.pool` (the result is the same)."""
     setup = depth_setup(depth_format, depth_mode)
     if setup.bits is not None and (depth_code is None or np.shape(depth_code) != (count,)):
         raise ParameterError("depth_code", f"the ({count},) stored codes of a {setup.format} buffer",
@@ -107,8 +112,10 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
     depth = filled_image(size, setup.clear_depth if setup.reversed else DEPTH_CLEAR, np.float32)
     triangle_id = filled_image(size, -1, np.int64)
     codes = None if setup.bits is None else filled_image(size, 0 if setup.reversed else setup.top_code, np.uint32)
-    start = 0
-    for part in pieces:
+
+    def write(start: int, part) -> None:  # one piece: shade it and write its pixels (its own) into every image
+        if isinstance(part, PendingFragments):
+            part = part()
         colors = np.asarray(shade(part), dtype=np.float32)
         if colors.shape != (part.count, 4):
             raise ParameterError(shade_name, f"a shader returning ({part.count}, 4) RGBA colours", colors.shape)
@@ -121,7 +128,29 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
             code = np.asarray(depth_code[start:start + part.count], np.uint32)
             part.image(stored_as_depth(code, setup), None, out=depth)
             part.image(code, None, out=codes)
-        start += part.count
+
+    workers = workers_pool() if threads is None or threads > 1 else None
+    pending: deque = deque()
+    start = 0
+    try:
+        for part in pieces:
+            if isinstance(part, PendingFragments):
+                start = part.start
+            if workers is None:
+                write(start, part)
+            else:
+                pending.append(workers.submit(write, start, part))
+                if len(pending) > 4:  # a bounded number of pieces in flight
+                    pending.popleft().result()
+            start += part.count
+        while pending:
+            pending.popleft().result()  # re-raises a piece's error here
+    finally:
+        for future in pending:
+            future.cancel()
+        for future in pending:
+            if not future.cancelled():
+                future.exception()  # wait: no thread writes into the images once this returns
     return Framebuffer(color=image, depth=depth, triangle_id=triangle_id, bary=bary, info=dict(info or {}),
                        depth_code=codes)
 
@@ -204,7 +233,7 @@ def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) 
     context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=settings.model, lights=settings.lights,
                              material=settings.material)
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup)}
-    framebuffer = assemble_framebuffer(size, fragment_blocks(visible, triangles, size), visible.pixel.size,
+    framebuffer = assemble_framebuffer(size, fragment_blocks(visible, triangles, size, lazy=True), visible.pixel.size,
                                        lambda part: shader(part, context), settings.background, info,
                                        shade_name="shading", depth_code=depth_code, depth_format=setup.format,
                                        depth_mode=setup.mode)
@@ -253,7 +282,7 @@ def _render_objects(settings: RenderSettings):
                                material=o.material) for k, o in enumerate(objects)]
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup),
             "objects": len(objects)}
-    framebuffer = assemble_framebuffer(size, fragment_blocks(visible, triangles, size), visible.pixel.size,
+    framebuffer = assemble_framebuffer(size, fragment_blocks(visible, triangles, size, lazy=True), visible.pixel.size,
                                        object_shader(shader, combined, contexts),
                                        settings.background, info, shade_name="shading", depth_code=depth_code,
                                        depth_format=setup.format, depth_mode=setup.mode)

@@ -15,6 +15,7 @@ Reference twin (every shading, one pixel at a time): ``softraster/reference/shad
 
 from __future__ import annotations
 
+import threading
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Callable
@@ -46,11 +47,24 @@ class ShadingContext:
     material: object = None
     cache: dict = field(default_factory=dict)
     degenerate: Counter = field(default_factory=Counter)
+    lock: object = field(default_factory=threading.RLock, compare=False, repr=False)
+
+    def cached(self, name: str, make: Callable[[], object]) -> object:
+        """``cache[name]``, made by ``make()`` once per render, also when several threads shade
+        blocks of the frame at once (:data:`softraster.pipeline.THREADS`)."""
+        value = self.cache.get(name)
+        if value is None:
+            with self.lock:
+                value = self.cache.get(name)
+                if value is None:
+                    value = self.cache[name] = make()
+        return value
 
     def note_degenerate(self, where: str, count: int) -> None:
         """Count ``count`` vertices, pixels or faces (``where``) shaded from a zero-length normal."""
         if count:
-            self.degenerate[where] += count
+            with self.lock:
+                self.degenerate[where] += count
 
     def warnings(self) -> list[str]:
         """The messages of what the shaders replaced, one per kind, with the totals."""

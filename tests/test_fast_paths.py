@@ -14,7 +14,7 @@ import softraster as sr
 from softraster import lighting
 from softraster.conventions import fma32, window_pixels_to_image
 from softraster.fragments import filled_image, interpolate_block, interpolation_table
-from softraster.interpolate import (depth_plane_table, fragment_depth, no_negative_zeros, original_barycentrics,
+from softraster.interpolate import (depth_plane_table, exact_depth_sums, fragment_depth, no_negative_zeros, original_barycentrics,
                                     perspective_barycentrics, screen_barycentrics, table_fragment_depth)
 
 
@@ -34,9 +34,11 @@ def test_lighting_on_component_rows_is_phong_lighting_bit_for_bit(model, shinine
     lights = (sr.PointLight(position=(1.0, 2.0, 3.0)), sr.PointLight(position=(-2.0, 0.5, 1.0), color=(0.3, 0.6, 0.9)))
     position[8] = lights[0].position  # a point on a light: L = 0
     position[9] = (0.0, 0.0, 3.0)  # a point at the eye: V = 0
-    material = sr.Material(ambient=(0.1, 0.2, 0.05), diffuse=0.6, specular=(0.5, 0.4, 0.3), shininess=shininess,
+    coloured = sr.Material(ambient=(0.1, 0.2, 0.05), diffuse=0.6, specular=(0.5, 0.4, 0.3), shininess=shininess,
                            model=model)
-    for chosen in (lights[:1], lights, lights[0]):
+    gray = sr.Material(shininess=shininess, model=model)  # gray coefficients: one channel's numbers for all three
+    for chosen, material in ((lights[:1], coloured), (lights, coloured), (lights[0], coloured), (lights[:1], gray),
+                             (lights, gray)):
         expected, expected_degenerate = lighting.phong_lighting(position, normal, (0.0, 0.0, 3.0), chosen, material)
         rows = np.ascontiguousarray(normal.T)
         got, degenerate = lighting.phong_lighting_components(np.ascontiguousarray(position.T), rows, (0.0, 0.0, 3.0),
@@ -58,6 +60,40 @@ def test_table_depth_is_fragment_depth_bit_for_bit():
     expected = fragment_depth(planes[triangle], column, row)
     got = table_fragment_depth(depth_plane_table(planes), triangle, column, row)
     assert got.dtype == np.float32 and _bits(got) == _bits(expected)
+
+
+def test_exact_depth_sums_need_no_double_rounding_test():
+    from softraster.conventions import MAX_SIDE
+
+    rng = np.random.default_rng(11)
+    count = 3000
+    scale = 10.0 ** rng.integers(-12, 1, (count, 3))
+    planes = (rng.standard_normal((count, 3)) * scale).astype(np.float32)
+    planes[:5] = (0.75, 3e-30, 0.0)  # a tiny slope next to a large offset: the sums are inexact in float64
+    planes[5:10] = (0.0, 0.0, 0.0)
+    planes[10] = (np.inf, 0.0, 0.0)
+    table = depth_plane_table(planes)
+    exact = exact_depth_sums(table)
+    assert not exact[:5].any() and exact[5:10].all() and not exact[10]
+    assert 0.2 < exact.mean() < 1.0  # both kinds among the random planes
+    chosen = np.flatnonzero(exact)
+    triangle = rng.choice(chosen, 50000)
+    column = rng.integers(0, MAX_SIDE, 50000)
+    row = rng.integers(0, MAX_SIDE, 50000)
+    column[:100], row[:100] = MAX_SIDE - 1, MAX_SIDE - 1
+    expected = fragment_depth(planes[triangle], column, row)
+    got = table_fragment_depth(table, triangle, column, row, exact=True)
+    assert _bits(got) == _bits(expected)
+
+    def two_sum_error(p, q):  # the exact error of the float64 sum p + q
+        t = p + q
+        back = t - p
+        return (p - (t - back)) + (q - back)
+
+    a0, dzdx, dzdy = table[:, triangle]
+    assert not two_sum_error(dzdx * column, a0).any()  # every flagged sum is exact in float64
+    inner = (dzdx * column + a0).astype(np.float32).astype(np.float64)
+    assert not two_sum_error(dzdy * row, inner).any()
 
 
 def test_fma32_of_tiny_sums_is_one_correct_rounding():
@@ -130,3 +166,30 @@ def test_the_y_flip_of_window_indices():
         pixel = np.arange(width * height)
         expected = (height - 1 - pixel // width) * width + pixel % width
         np.testing.assert_array_equal(window_pixels_to_image(pixel, (width, height)), expected)
+
+
+@pytest.mark.parametrize("shading", ["phong", "gouraud", "depth", "flat"])
+def test_two_threads_render_the_same_bits_and_warnings(shading, monkeypatch):
+    import warnings
+
+    from softraster import fragments, workers
+
+    monkeypatch.setattr(fragments, "SHADING_BLOCK", 512)  # many blocks, so the threads interleave
+    mesh = sr.primitives.icosphere(2)
+    normals = mesh.normals.copy()
+    normals[::3] = 0.0  # faces with zero-length normals at every corner: the warning counts pixels of many blocks
+    mesh = sr.Mesh(mesh.positions, mesh.faces, normals)
+    camera = sr.Camera(eye=(0.0, 0.0, 3.0))
+    objects = [sr.Object(mesh), sr.Object(sr.primitives.icosphere(1), model=np.diag([0.4, 0.4, 0.4, 1.0]))]
+    results = {}
+    for threads in (1, 2):
+        monkeypatch.setattr(workers, "THREADS", threads)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            one = sr.render(mesh, camera, (120, 90), shading, depth_format="unorm24")
+            several = sr.render(objects, camera, (120, 90), shading)
+        results[threads] = ([{k: _bits(v) for k, v in fb.arrays().items()} for fb in (one, several)],
+                            sorted(str(w.message) for w in caught))
+    assert results[1] == results[2]
+    if shading in ("phong", "gouraud"):
+        assert any("zero-length normal" in message for message in results[2][1])

@@ -1,0 +1,61 @@
+"""The threads of a numpy render (issue 12: llvmpipe, the GL path's rasterizer, uses both cores too).
+
+sr.render hands two kinds of work to a pool of :data:`THREADS` threads, each piece of which writes
+only its own memory, so that every output is the same bit for bit whatever the number of threads:
+
+* the depth test's key of every fragment chunk (:func:`softraster.depth_buffer.depth_test`), while
+  the calling thread rasterizes the next chunks and folds the keys into the depth buffer;
+* the interpolation, shading and writing of each block of visible pixels
+  (:func:`softraster.pipeline.assemble_framebuffer`), each block's pixels its own.
+
+numpy releases the GIL inside its loops, gathers and scatters, which are most of that work.
+``THREADS = 1`` (or the environment variable ``SOFTRASTER_THREADS=1``) does everything in the
+calling thread. Measured in docs/performance.md.
+"""
+
+from __future__ import annotations
+
+import contextvars
+import os
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
+
+
+def _default_threads() -> int:
+    value = os.environ.get("SOFTRASTER_THREADS", "").strip()
+    if value.isdigit() and int(value) >= 1:
+        return int(value)
+    return 1
+
+
+#: Threads of a render (1: none besides the caller's). Default: the environment variable
+#: SOFTRASTER_THREADS, else 1: on the 2-core machine of docs/performance.md, shared with other
+#: processes, a second thread measured slower, not faster (the handing over costs more than it
+#: gains while the other core is busy).
+THREADS = _default_threads()
+
+_POOLS: dict = {}
+_LOCK = threading.Lock()
+
+
+class Workers:
+    """A pool of threads whose tasks run in a copy of the submitting thread's context, so that
+    numpy's error state (np.errstate, a context variable) is the caller's there too."""
+
+    def __init__(self, executor: ThreadPoolExecutor):
+        self.executor = executor
+
+    def submit(self, function, *args) -> Future:
+        return self.executor.submit(contextvars.copy_context().run, function, *args)
+
+
+def pool() -> Workers | None:
+    """The process's pool of :data:`THREADS` worker threads (made once, reused by every frame),
+    or None when THREADS is 1."""
+    threads = THREADS
+    if threads <= 1:
+        return None
+    with _LOCK:
+        if threads not in _POOLS:
+            _POOLS[threads] = Workers(ThreadPoolExecutor(max_workers=threads, thread_name_prefix="softraster"))
+        return _POOLS[threads]
