@@ -26,11 +26,12 @@ from softraster.depth import linearize, window_depth
 from softraster.errors import ParameterError, SoftrasterError
 from softraster.image_io import read_png, to_unorm8
 from softraster.scene import MeshSpec, Scene, load_scene, load_scene_mesh
-from softraster.viewer.analysis import DEPTH_KEYS, STATE_KEYS, compare_panels, depth_curves, pixel_at, pixel_values, state_document
+from softraster.viewer.analysis import (DEPTH_KEYS, STATE_KEYS, compare_panels, depth_curves, display_image, pixel_at,
+                                        pixel_values, state_document)
 from softraster.viewer.session import ViewerSession
 from softraster.viewer.state import (FAR_RANGE, FOV_RANGE, NEAR_RANGE, ViewerState, fit_size, orbit, panel_size,
                                      reduced_size, scene_toml, shadings, zoom)
-from softraster.viewer.worker import LatestWorker
+from softraster.viewer.worker import LatestWorker, Result
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -323,6 +324,79 @@ def test_worker_newest_request_wins_and_errors_are_messages():
         worker.close()
 
 
+def test_worker_brings_softraster_warnings_with_each_result_not_to_stderr():
+    import warnings
+
+    from softraster.errors import SoftrasterWarning, warn
+
+    worker = LatestWorker("test-warnings")
+    try:
+        with warnings.catch_warnings(record=True) as shown:
+            warnings.simplefilter("default")  # once a location, as outside pytest
+            for key in (1, 2):  # the same warning again: it comes with the second result too
+                worker.submit(key, lambda: (warn("nothing covered here"), warn("nothing covered here"), 7)[2])
+                assert worker.wait_idle(5.0)
+            worker.submit(3, lambda: warnings.warn("not softraster's", UserWarning) or 8)
+            assert worker.wait_idle(5.0)
+        results = worker.poll()
+        assert [(r.key, r.value, r.warnings) for r in results] == [
+            (1, 7, ("nothing covered here",)), (2, 7, ("nothing covered here",)), (3, 8, ())]
+        # softraster's went to the results only; another category's goes where it went
+        assert [str(w.message) for w in shown] == ["not softraster's"]
+        # a call on the worker's thread gives its warnings again on the calling thread
+        with pytest.warns(SoftrasterWarning, match="from the worker's thread"):
+            assert worker.call(lambda: warn("from the worker's thread") or 5) == 5
+        assert Result(0, None, None, 0.0).warnings == ()
+    finally:
+        worker.close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="thread priorities are set on Linux only")
+def test_worker_threads_run_nicer_than_the_window():
+    from softraster.viewer import session as session_module
+
+    base = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    worker = LatestWorker("test-nice", nice=3)
+    try:
+        assert worker.call(lambda: os.getpriority(os.PRIO_PROCESS, threading.get_native_id())) == min(19, base + 3)
+        assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == base  # this thread untouched
+    finally:
+        worker.close()
+    assert session_module.WORKER_NICE > 0 and session_module.GL_NICE > 0
+
+
+def test_display_image_is_the_texture_of_a_colour_or_a_heat_map():
+    color = np.random.default_rng(3).uniform(-0.2, 1.2, (5, 7, 4)).astype(np.float32)
+    image = display_image(color)
+    assert image.dtype == np.uint8 and image.shape == (5, 7, 4) and image.flags.c_contiguous
+    assert np.array_equal(image, to_unorm8(color))
+    heat = np.arange(5 * 7 * 3, dtype=np.uint8).reshape(5, 7, 3)[:, ::-1]  # not contiguous
+    shown = display_image(heat)
+    assert shown.flags.c_contiguous and np.array_equal(shown[..., :3], heat) and (shown[..., 3] == 255).all()
+    with pytest.raises(ParameterError, match="image"):
+        display_image(np.zeros((5, 7), np.uint8))
+
+
+def test_letterbox_bars_cover_the_panel_around_the_image_only():
+    from softraster.viewer.app import letterbox_bars
+
+    for panel, framebuffer in (((300.0, 500.0), (640, 480)), ((500.0, 200.0), (640, 480)), ((320.0, 240.0), (640, 480)),
+                               ((301.5, 203.25), (97, 64))):
+        origin = (10.5, 20.0)
+        shown = fit_size(framebuffer, panel)
+        image_min = (origin[0] + (panel[0] - shown[0]) / 2, origin[1] + (panel[1] - shown[1]) / 2)
+        image_max = (image_min[0] + shown[0], image_min[1] + shown[1])
+        bars = letterbox_bars(origin, panel, image_min, image_max)
+        area = sum((high[0] - low[0]) * (high[1] - low[1]) for low, high in bars)
+        assert area + shown[0] * shown[1] == pytest.approx(panel[0] * panel[1], abs=0.05 * (panel[0] + panel[1]))
+        for low, high in bars:  # inside the panel, and none overlaps the image
+            assert origin[0] <= low[0] < high[0] <= origin[0] + panel[0] and origin[1] <= low[1] < high[1] <= origin[1] + panel[1]
+            overlap_x = min(high[0], image_max[0]) - max(low[0], image_min[0])
+            overlap_y = min(high[1], image_max[1]) - max(low[1], image_min[1])
+            assert overlap_x <= 1e-9 or overlap_y <= 1e-9, (panel, low, high)
+    assert letterbox_bars((0, 0), (10, 10), (0, 0), (10, 10)) == []  # the image fills the panel: no bar
+
+
 def check_session_renders_compare_like_softraster_compare():
     state = ViewerState(sphere_scene(size=(96, 72), shading="gouraud"))
     session = ViewerSession(state)
@@ -358,6 +432,39 @@ def check_session_renders_compare_like_softraster_compare():
         # deterministically, with its job held by an event)
         gl = session.call_gl(lambda: state.scene.render(backend="gl", mode=state.mode))
         assert np.array_equal(session.gl.framebuffer.color, gl.color)
+        # the textures' images are made on the workers, of exactly the panels' framebuffers
+        assert np.array_equal(session.gl.image, to_unorm8(session.gl.framebuffer.color))
+        assert np.array_equal(session.numpy.image, to_unorm8(session.numpy.framebuffer.color))
+        assert np.array_equal(session.difference.image[..., :3], session.difference.heat)
+        assert session.warnings() == []
+    finally:
+        session.close()
+
+
+def check_warnings_come_with_the_renders_not_stderr():
+    """A camera that looks away from the mesh: softraster's "nothing covered" comes with the
+    numpy panel's result (session.warnings, what the window shows), again for a second such
+    state, and goes once the mesh is in view again."""
+    import contextlib
+    import io
+
+    state = ViewerState(sphere_scene(size=(64, 48)))
+    session = ViewerSession(state)
+    stderr = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(stderr):
+            assert session.wait_settled(60), session.errors()
+            assert session.warnings() == []
+            for target in ((0.0, 0.0, 6.0), (0.0, 0.5, 6.0)):  # behind the eye at z = 3: nothing in view
+                assert state.set_camera(target=target), state.message
+                assert session.wait_settled(60), session.errors()
+                assert any(w.startswith("softraster: ") and "nothing covered" in w for w in session.warnings()), \
+                    session.warnings()
+                assert not session.numpy.framebuffer.coverage.any()
+            assert state.set_camera(target=(0.0, 0.0, 0.0))
+            assert session.wait_settled(60)
+            assert session.warnings() == [] and session.numpy.framebuffer.coverage.any()
+        assert "nothing covered" not in stderr.getvalue(), stderr.getvalue()
     finally:
         session.close()
 
@@ -406,7 +513,8 @@ def check_depth_formats_in_both_panels():
 
 
 SESSION_CHECKS = (check_session_renders_compare_like_softraster_compare,
-                  check_aspect_follows_the_panel_and_a_sphere_stays_round, check_depth_formats_in_both_panels)
+                  check_aspect_follows_the_panel_and_a_sphere_stays_round, check_depth_formats_in_both_panels,
+                  check_warnings_come_with_the_renders_not_stderr)
 
 
 @pytest.mark.gl
@@ -572,7 +680,7 @@ GUI_CHECKS = ("sliders_change_the_camera_and_both_panels", "drag_renders_reduced
               "refused_near_shows_a_message", "every_program", "every_model", "failed_mesh_load_keeps_the_model",
               "resize_aspect_follows_sphere_round", "inspector_equals_sr_render", "depth_buffer_combo",
               "orbit_zoom_and_pin",
-              "save_reproduced_by_render", "reset")
+              "save_reproduced_by_render", "warning_shown_in_the_window", "reset")
 
 
 def gui_test(ctx, app, results: dict, save_dir: str) -> None:
@@ -782,6 +890,14 @@ def gui_test(ctx, app, results: dict, save_dir: str) -> None:
             ctx.yield_()
         assert len(app.saved) == 2 and app.saved[1] != folder
 
+    def warning_shown():
+        assert app.shown_warnings == [], app.shown_warnings
+        assert state.set_camera(eye=(0.0, 0.0, 3.0), target=(0.0, 0.0, 9.0)), state.message  # away from the sphere
+        settle()
+        for _ in range(3):
+            ctx.yield_()  # the controls drawn with the final results
+        assert any("nothing covered" in w for w in app.shown_warnings), app.shown_warnings
+
     def reset():
         ctx.item_click("//**/reset")
         engine_ok("reset")
@@ -807,7 +923,7 @@ def gui_test(ctx, app, results: dict, save_dir: str) -> None:
         assert state.scene.depth_format == "float32" and session.numpy.framebuffer.depth_code is None
 
     for name, body in zip(GUI_CHECKS, (sliders, drag, refused, programs, models, failed_load, resize, inspector,
-                                       depth_buffer, orbit_zoom_pin, save, reset)):
+                                       depth_buffer, orbit_zoom_pin, save, warning_shown, reset)):
         check(name, body)
 
 
@@ -845,6 +961,13 @@ def gui_results(xvfb_display, tmp_path_factory):
 def test_window_through_the_test_engine(gui_results, name):
     results, process = gui_results
     assert results.get(name) == "ok", f"{results.get(name, 'not run')} {results.get('seconds')}\n{results.get('engine', '')}\n{process.stderr[-2000:]}"
+
+
+@pytest.mark.gl
+def test_window_shows_warnings_not_stderr(gui_results):
+    results, process = gui_results
+    assert results.get("warning_shown_in_the_window") == "ok"
+    assert "nothing covered" not in process.stderr, process.stderr[-2000:]
 
 
 @pytest.mark.gl

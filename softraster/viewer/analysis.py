@@ -95,6 +95,21 @@ def depth_curves(near: float, far: float, samples: int = 256, depth_mode: str = 
     return {"distance": distance, "depth": depth, "z_prime": eye_distance(depth, near, far, depth_mode) / far}
 
 
+def display_image(image: np.ndarray) -> np.ndarray:
+    """The (H, W, 4) uint8 C-contiguous RGBA a panel's texture takes, of a framebuffer's colour
+    ((H, W, 4) floats: GL's unorm8 conversion, softraster.image_io.to_unorm8) or of an (H, W, 3|4)
+    uint8 image (the heat map: alpha 255 added). Made on the render workers, so that the window's
+    frame only copies it into the texture."""
+    image = np.asarray(image)
+    if image.dtype != np.uint8:
+        image = to_unorm8(image)
+    if image.ndim != 3 or image.shape[2] not in (3, 4):
+        raise ParameterError("image", "an (H, W, 3 or 4) image", image.shape)
+    if image.shape[2] == 3:
+        image = np.concatenate([image, np.full(image.shape[:2] + (1,), 255, np.uint8)], axis=2)
+    return np.ascontiguousarray(image)
+
+
 def compare_panels(scene, mode: str, numpy_fb: Framebuffer, gl_fb: Framebuffer,
                    tolerances=None) -> tuple[SceneComparison, np.ndarray, float]:
     """The comparison ``softraster compare`` makes (numpy is the reference, GL the candidate, the

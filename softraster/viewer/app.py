@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SoftrasterError
-from ..image_io import atomic_write, make_folder, save_png, to_unorm8
-from .analysis import depth_curves, pixel_at, pixel_values, state_document
+from ..image_io import atomic_write, make_folder, save_png
+from .analysis import depth_curves, display_image, pixel_at, pixel_values, state_document
 from .session import ViewerSession
 from .state import (FAR_RANGE, FOV_RANGE, LIGHT_RANGE, NEAR_RANGE, ROTATE_RANGE, SCALE_RANGE, SHININESS_RANGE,
                     TRANSLATE_RANGE, ViewerState, fit_size, panel_size, scene_toml, shadings)
@@ -37,6 +37,15 @@ ORBIT_DEGREES_PER_PIXEL = 0.4
 ZOOM_PER_NOTCH = 0.9
 #: The frame rate the window is capped at (it would spin as fast as llvmpipe draws under Xvfb).
 MAX_FPS = 60
+#: Multisampling of the window's framebuffer. hello_imgui asks for 8 samples by default; Dear ImGui
+#: anti-aliases its own shapes and text, so 8 samples change little on screen, but on Mesa's
+#: llvmpipe (a software GL) they cost 3 times the window's drawing (docs/viewer.md, Speed).
+ANTI_ALIASING_SAMPLES = 0
+#: The window's background is the GL clear, and a panel fills only its letterbox's bars around the
+#: image: each layer of pixels over the whole window costs llvmpipe as much as the rest of a frame.
+#: False: Dear ImGui's window background and a rectangle under each image (as before, for the
+#: benchmark's comparison).
+FLAT_BACKGROUND = True
 #: How long a Dear ImGui Test Engine test may run before the engine aborts it (its default: 60 s).
 TEST_WATCHDOG_SECONDS = 600.0
 #: The window's title (and the Test Engine's reference of its root window).
@@ -83,7 +92,8 @@ class ViewerApp:
     """The window: ``state`` and ``session`` drawn every frame; ``automation`` for headless runs.
 
     What a test reads: ``inspected`` (the hovered or pinned pixel's values per panel),
-    ``panel_rects`` (screen rectangles of the three images), ``frames``, ``saved`` (folders written)."""
+    ``panel_rects`` (screen rectangles of the three images), ``frames``, ``saved`` (folders written),
+    ``shown_warnings`` (softraster's warnings of the renders shown, as the window shows them)."""
 
     def __init__(self, state: ViewerState, session: ViewerSession, automation: Automation | None = None,
                  save_dir: str = "softraster_view", on_frame=None):
@@ -103,6 +113,7 @@ class ViewerApp:
         self.single_panel = False
         self.shown_panel = 0
         self.saved: list[str] = []
+        self.shown_warnings: list[str] = []
         self.save_requested = False
         self.mesh_file = ""
         self.fps = 0.0
@@ -110,6 +121,7 @@ class ViewerApp:
         self._dragged = False
         self._finish_at: int | None = None
         self._previous_start: float | None = None
+        self._curves_of: tuple | None = None
         self.automation_error: str | None = None
         self.exit_status = 0
         self._start = time.monotonic()
@@ -120,6 +132,12 @@ class ViewerApp:
         import moderngl
 
         self.ctx = moderngl.create_context()  # the window's context, current on this thread
+        if FLAT_BACKGROUND:
+            # the window's background is the GL clear, of the colour Dear ImGui's WindowBg gave over
+            # the clear, not a quad over the whole window (the main window has no_background)
+            bg = self.imgui.get_style().color_(self.imgui.Col_.window_bg)
+            clear = (bg.x * bg.w, bg.y * bg.w, bg.z * bg.w, 1.0)
+            self.hello_imgui.get_runner_params().imgui_window_params.background_color = clear
 
     def before_exit(self) -> None:
         for texture in self.textures.values():
@@ -138,16 +156,17 @@ class ViewerApp:
         params.callbacks.before_exit = self.before_exit
         params.ini_disable = True
         params.fps_idling.enable_idling = False
+        params.renderer_backend_options.open_gl_options.anti_aliasing_samples = ANTI_ALIASING_SAMPLES
         return params, immapp.AddOnsParams(with_implot=True)
 
     # -- textures ------------------------------------------------------------------------------------
 
     def upload(self, name: str, image: np.ndarray) -> None:
-        """Show ``image`` ((H, W, 3|4) uint8, row 0 at the top) in panel ``name``."""
+        """Show ``image`` ((H, W, 3|4) uint8, row 0 at the top; the session's results bring it as
+        analysis.display_image made it, which this only copies) in panel ``name``."""
         import moderngl
 
-        if image.shape[2] == 3:
-            image = np.concatenate([image, np.full(image.shape[:2] + (1,), 255, np.uint8)], axis=2)
+        image = display_image(image)
         height, width = image.shape[:2]
         texture = self.textures.get(name)
         if texture is None or texture.size != (width, height):
@@ -156,16 +175,16 @@ class ViewerApp:
             texture = self.ctx.texture((width, height), 4, dtype="f1")
             texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self.textures[name] = texture
-        texture.write(np.ascontiguousarray(image).tobytes())
+        texture.write(image)
 
     def _upload_changed(self, changed: set) -> None:
         session = self.session
-        if "gl" in changed and session.gl.framebuffer is not None:
-            self.upload("gl", to_unorm8(session.gl.framebuffer.color))
-        if "numpy" in changed and session.numpy.framebuffer is not None:
-            self.upload("softraster", to_unorm8(session.numpy.framebuffer.color))
-        if "difference" in changed and session.difference.heat is not None:
-            self.upload("difference", session.difference.heat)
+        if "gl" in changed and session.gl.image is not None:
+            self.upload("gl", session.gl.image)
+        if "numpy" in changed and session.numpy.image is not None:
+            self.upload("softraster", session.numpy.image)
+        if "difference" in changed and session.difference.image is not None:
+            self.upload("difference", session.difference.image)
         for name, key in (("gl", "gl"), ("numpy", "softraster"), ("difference", "difference")):
             if name in changed:
                 self.texture_revisions[key] = getattr(session, name).revision
@@ -188,6 +207,8 @@ class ViewerApp:
         imgui.set_next_window_size(viewport.work_size)
         flags = (imgui.WindowFlags_.no_decoration | imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_saved_settings
                  | imgui.WindowFlags_.no_bring_to_front_on_focus)
+        if FLAT_BACKGROUND:
+            flags |= imgui.WindowFlags_.no_background
         imgui.begin(WINDOW, None, flags)
         imgui.begin_child("controls", (CONTROLS_WIDTH, 0), imgui.ChildFlags_.borders)
         self.controls()
@@ -339,6 +360,11 @@ class ViewerApp:
             imgui.push_style_color(imgui.Col_.text, (1.0, 0.3, 0.3, 1.0))
             imgui.text_wrapped(error.splitlines()[0])
             imgui.pop_style_color()
+        self.shown_warnings = self.session.warnings()  # softraster's warnings: here, not on stderr
+        for warning in self.shown_warnings:
+            imgui.push_style_color(imgui.Col_.text, (1.0, 0.8, 0.3, 1.0))
+            imgui.text_wrapped(f"warning: {warning}")
+            imgui.pop_style_color()
         imgui.text_disabled(f"{self.fps:.0f} fps")
 
     # -- panels -------------------------------------------------------------------------------------
@@ -407,8 +433,13 @@ class ViewerApp:
         image_max = (image_min[0] + shown_w, image_min[1] + shown_h)
         self.panel_rects[name] = (image_min, (shown_w, shown_h))
         draw = imgui.get_window_draw_list()
-        draw.add_rect_filled(origin, (origin.x + width, origin.y + height), imgui.get_color_u32((0.1, 0.1, 0.12, 1.0)))
         texture = self.textures.get(name)
+        letterbox = imgui.get_color_u32((0.1, 0.1, 0.12, 1.0))
+        if texture is None or not FLAT_BACKGROUND:
+            draw.add_rect_filled(origin, (origin.x + width, origin.y + height), letterbox)
+        else:  # the letterbox's bars only, not a rectangle under the image (FLAT_BACKGROUND)
+            for low, high in letterbox_bars((origin.x, origin.y), (width, height), image_min, image_max):
+                draw.add_rect_filled(low, high, letterbox)
         if texture is not None:
             draw.add_image(imgui.ImTextureRef(texture.glo), image_min, image_max)
         if hovered:
@@ -542,7 +573,9 @@ class ViewerApp:
             return
         near, far = scene.camera.near, scene.camera.far
         depth_mode = getattr(scene, "depth_mode", "standard")
-        curves = depth_curves(near, far, depth_mode=depth_mode)
+        if self._curves_of is None or self._curves_of[0] != (near, far, depth_mode):
+            self._curves_of = ((near, far, depth_mode), depth_curves(near, far, depth_mode=depth_mode))
+        curves = self._curves_of[1]  # made again only when near, far or the mode change
         if implot.begin_plot(f"depth, near {near:g}, far {far:g}", (-1, -1)):
             implot.setup_axes("distance from the eye", "value")
             implot.setup_axes_limits(0.0, far * 1.05, 0.0, 1.05, imgui.Cond_.always)
@@ -604,6 +637,16 @@ class ViewerApp:
         self.hello_imgui.get_runner_params().app_shall_exit = True
 
 
+def letterbox_bars(origin, size, image_min, image_max) -> list[tuple[tuple, tuple]]:
+    """The rectangles ((x0, y0), (x1, y1)) of a panel at ``origin`` of ``size`` that an image from
+    ``image_min`` to ``image_max`` (centred, :func:`fit_size`) leaves uncovered: above and below
+    it, or left and right of it; none thinner than a hundredth of a pixel."""
+    (x0, y0), (x1, y1) = origin, (origin[0] + size[0], origin[1] + size[1])
+    bars = [((x0, y0), (x1, image_min[1])), ((x0, image_max[1]), (x1, y1)),
+            ((x0, image_min[1]), (image_min[0], image_max[1])), ((image_max[0], image_min[1]), (x1, image_max[1]))]
+    return [(low, high) for low, high in bars if high[0] - low[0] > 0.01 and high[1] - low[1] > 0.01]
+
+
 def write_state(session: ViewerSession, path: str) -> dict:
     """Write the ``--state-out`` JSON of the settled session (analysis.state_document)."""
     scene = session.difference.scene
@@ -632,13 +675,14 @@ def write_view(session: ViewerSession, folder: str, scene_file: bool) -> None:
 
 def run_viewer(state: ViewerState, automation: Automation | None = None, window_size=(1280, 800),
                save_dir: str = "softraster_view", test_function=None, pinned=None,
-               on_frame=None) -> tuple[int, "ViewerApp"]:
+               on_frame=None, configure=None) -> tuple[int, "ViewerApp"]:
     """Open the window on ``state`` until it is closed (or the automation or ``test_function``, a
     Dear ImGui Test Engine test, is done). Returns (exit status, the app). ViewerError without a
     display, imgui-bundle or a GL context; the screenshot is written after the window closed.
     pinned: a pixel (column, row) the inspector starts pinned on. on_frame: called with the app
     after every frame (a script's hook; set ``app.hello_imgui.get_runner_params().app_shall_exit``
-    to close the window)."""
+    to close the window). configure: called with the RunnerParams and AddOnsParams before the
+    window opens (a benchmark's timers in their callbacks)."""
     import_imgui()
     check_display()
     session = ViewerSession(state)
@@ -646,6 +690,8 @@ def run_viewer(state: ViewerState, automation: Automation | None = None, window_
         app = ViewerApp(state, session, automation, save_dir, on_frame)
         app.pinned = None if pinned is None else tuple(int(v) for v in pinned)
         params, add_ons = app.runner_params(window_size)
+        if configure is not None:
+            configure(params, add_ons)
         try:
             if test_function is not None:
                 from imgui_bundle.immapp import testing

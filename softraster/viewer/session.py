@@ -20,12 +20,17 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from .analysis import compare_panels, comparison_numbers
+from .analysis import compare_panels, comparison_numbers, display_image
 from .state import REDUCED_FACTOR, ViewerState, reduced_size
 from .worker import LatestWorker
 
 
 _GL_THREAD: LatestWorker | None = None
+#: How much nicer than the window the render threads run (Linux ``nice`` steps; 0: the same):
+#: on a machine whose cores the renders fill, the window's frames come first.
+WORKER_NICE = 10
+#: The same for the GL renders' threads (softraster.gl's context and the llvmpipe threads it starts).
+GL_NICE = 5
 
 
 def gl_thread() -> LatestWorker:
@@ -33,7 +38,7 @@ def gl_thread() -> LatestWorker:
     process): run work there with ``gl_thread().call(job)``."""
     global _GL_THREAD
     if _GL_THREAD is None:
-        _GL_THREAD = LatestWorker("softraster-gl-context")
+        _GL_THREAD = LatestWorker("softraster-gl-context", nice=GL_NICE)
     return _GL_THREAD
 
 
@@ -53,8 +58,10 @@ class Request:
 @dataclass(frozen=True)
 class PanelResult:
     """A render shown in a panel: the state ``revision`` it was made for, the Framebuffer (None
-    with an ``error`` message), whether it is ``reduced``, the ``seconds`` it took, and the
-    :class:`Request` (scene, mode, tolerances) it was made from."""
+    with an ``error`` message), whether it is ``reduced``, the ``seconds`` it took, the
+    :class:`Request` (scene, mode, tolerances) it was made from, the ``image`` its texture shows
+    ((H, W, 4) uint8, analysis.display_image, made on the worker) and the ``warnings`` softraster
+    gave while rendering it (their messages)."""
 
     revision: int
     framebuffer: Any
@@ -62,6 +69,8 @@ class PanelResult:
     seconds: float
     error: str | None = None
     request: Any = None
+    image: Any = None
+    warnings: tuple = ()
 
     @property
     def scene(self):
@@ -72,7 +81,8 @@ class PanelResult:
 @dataclass(frozen=True)
 class ComparisonResult:
     """The difference panel: revision, softraster.compare's SceneComparison, heat map (H, W, 3)
-    uint8 and its scale, the numbers shown (analysis.comparison_numbers), seconds; or an error."""
+    uint8 and its scale, the numbers shown (analysis.comparison_numbers), seconds; or an error.
+    ``image``: the heat map as its texture takes it (made on the worker)."""
 
     revision: int
     comparison: Any
@@ -82,6 +92,7 @@ class ComparisonResult:
     seconds: float
     error: str | None = None
     request: Any = None
+    image: Any = None
 
     @property
     def scene(self):
@@ -108,6 +119,21 @@ def _explain(scene, pixel) -> tuple[dict, str]:
     return report, format_report(report)
 
 
+def _render_shown(render) -> tuple:
+    """(framebuffer, its display image, the seconds ``render()`` took): the image is made here, on
+    the worker, so that the window's frame only copies it into a texture."""
+    start = time.perf_counter()
+    framebuffer = render()
+    seconds = time.perf_counter() - start
+    return framebuffer, display_image(framebuffer.color), seconds
+
+
+def _compare_shown(*arguments) -> tuple:
+    """compare_panels(*arguments) and the heat map's display image."""
+    comparison, heat, scale = compare_panels(*arguments)
+    return comparison, heat, scale, display_image(heat)
+
+
 def _warm_up() -> None:
     try:
         import skimage.metrics  # noqa: F401  (PSNR and SSIM of softraster.compare)
@@ -122,7 +148,8 @@ class ViewerSession:
     def __init__(self, state: ViewerState, reduced_factor: int = REDUCED_FACTOR):
         self.state = state
         self.reduced_factor = reduced_factor
-        self.workers = {name: LatestWorker(f"softraster-{name}") for name in ("gl", "numpy", "compare", "explain")}
+        self.workers = {name: LatestWorker(f"softraster-{name}", nice=GL_NICE if name == "gl" else WORKER_NICE)
+                        for name in ("gl", "numpy", "compare", "explain")}
         self.gl: PanelResult | None = None
         self.numpy: PanelResult | None = None
         self.difference: ComparisonResult | None = None
@@ -141,7 +168,8 @@ class ViewerSession:
         if self._requested["gl"] != revision:
             self._requested["gl"] = revision
             request = Request(revision, scene, mode, self.state.tolerances)
-            self.workers["gl"].submit(request, lambda: gl_thread().call(lambda: scene.render(backend="gl", mode=mode)))
+            self.workers["gl"].submit(request, lambda: _render_shown(
+                lambda: gl_thread().call(lambda: scene.render(backend="gl", mode=mode))))
         wanted = (revision, bool(interacting))
         current = self._requested["numpy"]
         if current is None or current[0] != revision or (current[1] and not interacting):
@@ -149,13 +177,15 @@ class ViewerSession:
             request = Request(revision, scene, mode, self.state.tolerances, bool(interacting))
             if interacting:
                 small = scene.replace(size=reduced_size(scene.size, self.reduced_factor))
-                self.workers["numpy"].submit(request, small.render)
+                self.workers["numpy"].submit(request, lambda: _render_shown(small.render))
             else:
-                self.workers["numpy"].submit(request, scene.render)
+                self.workers["numpy"].submit(request, lambda: _render_shown(scene.render))
         changed = set()
         for result in self.workers["gl"].poll():
             request = result.key
-            self.gl = PanelResult(request.revision, result.value, False, result.seconds, result.error, request)
+            framebuffer, image, seconds = result.value if result.value is not None else (None, None, result.seconds)
+            self.gl = PanelResult(request.revision, framebuffer, False, seconds, result.error, request, image,
+                                  result.warnings)
             self.renders["gl"] += 1
             changed.add("gl")
         for result in self.workers["numpy"].poll():
@@ -163,7 +193,8 @@ class ViewerSession:
             rev, reduced = request.revision, request.reduced
             if self.numpy is not None and not self.numpy.reduced and self.numpy.revision == rev and reduced:
                 continue  # a late reduced render never replaces the full one of the same state
-            self.numpy = PanelResult(rev, result.value, reduced, result.seconds, result.error, request)
+            framebuffer, image, seconds = result.value if result.value is not None else (None, None, result.seconds)
+            self.numpy = PanelResult(rev, framebuffer, reduced, seconds, result.error, request, image, result.warnings)
             self.renders["numpy_reduced" if reduced else "numpy"] += 1
             changed.add("numpy")
         for result in self.workers["compare"].poll():
@@ -174,9 +205,9 @@ class ViewerSession:
                 self.difference = ComparisonResult(request.revision, None, None, 0.0, None, result.seconds,
                                                    result.error, request)
             else:
-                comparison, heat, scale = result.value
+                comparison, heat, scale, image = result.value
                 self.difference = ComparisonResult(request.revision, comparison, heat, scale,
-                                                   comparison_numbers(comparison), result.seconds, None, request)
+                                                   comparison_numbers(comparison), result.seconds, None, request, image)
             self.renders["compare"] += 1
             changed.add("difference")
         for result in self.workers["explain"].poll():
@@ -208,7 +239,7 @@ class ViewerSession:
         request = gl.request
         self._requested["compare"] = gl.revision
         gl_fb, numpy_fb = gl.framebuffer, numpy.framebuffer
-        self.workers["compare"].submit(request, lambda: compare_panels(request.scene, request.mode, numpy_fb, gl_fb,
+        self.workers["compare"].submit(request, lambda: _compare_shown(request.scene, request.mode, numpy_fb, gl_fb,
                                                                        request.tolerances))
 
     # -- questions ----------------------------------------------------------------------------------
@@ -229,6 +260,13 @@ class ViewerSession:
         return [f"{name}: {panel.error}" for name, panel in (("OpenGL", self.gl), ("softraster", self.numpy),
                                                              ("difference", self.difference))
                 if panel is not None and panel.error]
+
+    def warnings(self) -> list[str]:
+        """The SoftrasterWarnings of the renders now shown (e.g. "nothing covered"), each once, with
+        the panel that gave it (the window shows them, not stderr)."""
+        given = [f"{name}: {message}" for name, panel in (("OpenGL", self.gl), ("softraster", self.numpy))
+                 if panel is not None for message in panel.warnings]
+        return list(dict.fromkeys(given))
 
     def wait_settled(self, timeout: float = 60.0, interval: float = 0.005) -> bool:
         """Call :meth:`update` until :meth:`settled` (for scripts and tests without a window)."""
