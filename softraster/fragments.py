@@ -107,10 +107,12 @@ def filled_image(size: tuple[int, int], fill, dtype, channels: tuple = ()) -> np
     """An (H, W, *channels) array of ``dtype`` with every pixel equal to ``fill`` (a scalar or
     an array of shape ``channels``)."""
     width, height = size
-    image = np.empty((height, width) + tuple(channels), dtype)
     pixel = np.empty(tuple(channels), dtype)
     pixel[...] = fill
     numbers = pixel.reshape(-1)
+    if not numbers.view(np.uint8).any():  # all bits zero: memory the system hands out zeroed, nothing to write
+        return np.zeros((height, width) + tuple(channels), dtype)
+    image = np.empty((height, width) + tuple(channels), dtype)
     flat = image.reshape(-1)
     if flat.size == 0:
         return image

@@ -199,12 +199,15 @@ def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarra
     for step > 0, t <= -floor(-value / -step) - 1 for step < 0, every t or none for step = 0.
     """
     magnitude = np.abs(step)
-    minus = np.negative(value)
-    quotient = np.floor_divide(minus, np.maximum(magnitude, 1), out=minus)  # floor(-value / |step|), exact
-    rising, falling = step > 0, step < 0
-    np.maximum(lo, np.where(rising, quotient + 1, lo), out=lo)
-    np.minimum(hi, np.where(falling, -1 - quotient, hi), out=hi)
-    hi[(step == 0) & (value <= 0)] = -1  # parallel to the row and outside it: nothing
+    np.maximum(magnitude, 1, out=magnitude)
+    quotient = np.floor_divide(np.negative(value), magnitude, out=magnitude)  # floor(-value / |step|), exact
+    bound = np.add(quotient, 1)
+    np.maximum(lo, bound, out=lo, where=step > 0)  # rising: t >= floor(-value / step) + 1
+    np.subtract(-1, quotient, out=bound)
+    np.minimum(hi, bound, out=hi, where=step < 0)  # falling: t <= -1 - floor(-value / -step)
+    flat = np.flatnonzero(step == 0)
+    if flat.size:
+        hi[flat[value[flat] <= 0]] = -1  # parallel to the row and outside it: nothing
 
 
 def _span_blocks(rows: np.ndarray, width: np.ndarray, budget: int):
@@ -237,25 +240,33 @@ def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
     across = bounds[2] - bounds[0] + 1
     origin, step_x, step_y = edge_functions(take_triangles(triangles.fixed, index), triangles.orientation[index],
                                             bounds[0], bounds[1])  # at each box's first pixel, fill rule folded in
-    row_start = np.cumsum(rows) - rows
+    # one table of everything a row needs from its box: one gather per block instead of thirteen
+    table = np.stack(origin + step_x + step_y + [across, bounds[0], bounds[1], index])  # (13, S)
+    row_end = np.cumsum(rows)
+    row_start = row_end - rows
     for first, stop in _span_blocks(rows, across, BLOCK_SAMPLES):
-        box = np.searchsorted(row_start, np.arange(first, stop), "right") - 1  # (R,) the box of each row
+        first_box = int(np.searchsorted(row_end, first, "right"))  # the boxes holding rows first .. stop - 1
+        last_box = int(np.searchsorted(row_end, stop - 1, "right"))
+        in_block = np.minimum(row_end[first_box:last_box + 1], stop) - np.maximum(row_start[first_box:last_box + 1], first)
+        box = np.repeat(np.arange(first_box, last_box + 1), in_block)  # (R,) the box of each row
         local = np.arange(first, stop) - row_start[box]  # row within its box
+        own = np.take(table, box, axis=1)  # (13, R)
         lo = np.zeros(box.size, np.int64)
-        hi = across[box] - 1
+        hi = own[9] - 1
         for k in range(3):
-            value = origin[k][box] + local * step_y[k][box]  # E_k + inclusive_k at the row's first box pixel
-            edge_span(value, step_x[k][box], lo, hi)
+            value = own[6 + k] * local
+            value += own[k]  # E_k + inclusive_k at the row's first box pixel
+            edge_span(value, own[3 + k], lo, hi)
         length = np.maximum(hi - lo + 1, 0)
         count = int(length.sum())
         if count == 0:
             continue
         # run n of length L_n starts at output position p_n = cumsum - L_n; column = x_min + lo_n + (q - p_n)
-        offset = bounds[0][box] + lo - (np.cumsum(length) - length)
+        offset = own[10] + lo - (np.cumsum(length) - length)
         column = np.repeat(offset, length)
         column += np.arange(count)
-        row = np.repeat(bounds[1][box] + local, length)
-        triangle = np.repeat(index[box], length)
+        row = np.repeat(own[11] + local, length)
+        triangle = np.repeat(own[12], length)
         pixel = row * width
         pixel += column
         yield FragmentChunk(pixel=pixel, column=column, row=row, triangle=triangle)

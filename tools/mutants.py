@@ -108,6 +108,8 @@ MUTANTS = (
         Edit("softraster/depth_buffer.py", "stored_keys", "keys = (order << 32) | (triangle + 1)",
              "keys = (order << 32) | (0xFFFFFFFE - triangle)"),
         Edit("softraster/depth_buffer.py", "depth_test", "(key & 0xFFFFFFFF) - 1", "0xFFFFFFFE - (key & 0xFFFFFFFF)"),
+        Edit("softraster/depth_buffer.py", "_standard_keys", "keys += triangle", "keys += 0xFFFFFFFE - triangle"),
+        Edit("softraster/depth_buffer.py", "_standard_keys", "keys += 1", "keys += 0"),
     ), ("tests/test_ties_gl.py",)),
     Mutant("fill_rule_bottom_edge", "fill rule: bottom edge dx > 0 becomes dx < 0", (
         Edit("softraster/rasterize.py", "inclusive_edges", "(dy == 0) & (dx > 0)", "(dy == 0) & (dx < 0)"),
@@ -139,17 +141,20 @@ MUTANTS = (
     Mutant("perspective_affine", "perspective-correct interpolation replaced by screen-linear", (
         Edit("softraster/interpolate.py", "perspective_barycentrics", "weighted = screen_bary * inv_w",
              "weighted = screen_bary * (inv_w * 0 + 1)"),
+        Edit("softraster/fragments.py", "interpolate_block", "sub_areas *= inv_w", "sub_areas *= inv_w * 0 + 1"),
     ), ("tests/test_bary_gl.py",)),
     Mutant("depth_clamp_removed", "the depth clamp to the depth range removed", (
         Edit("softraster/interpolate.py", "fragment_depth",
              "np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]))", "depth"),
+        Edit("softraster/interpolate.py", "table_fragment_depth",
+             "np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]), out=depth)", "depth"),
     ), ("tests/test_clip_planes.py",)),
     Mutant("fma32_unfused", "fma32 rounds twice (a * b + c in float32)", (
-        Edit("softraster/conventions.py", "fma32", "return total.astype(np.float32)",
+        Edit("softraster/conventions.py", "fma32", "return fused_round(product, np.asarray(c, dtype=np.float64))",
              "return (np.asarray(a, np.float32) * np.asarray(b, np.float32) + np.asarray(c, np.float32)).astype(np.float32)"),
     ), ("tests/test_pipeline.py",)),
     Mutant("fma32_no_round_to_odd", "fma32 without its round-to-odd fix of double rounding", (
-        Edit("softraster/conventions.py", "fma32", "nudge = (error != 0) & ((t.view(np.int64) & 1) == 0)",
+        Edit("softraster/conventions.py", "fused_round", "nudge = (error != 0) & ((t.view(np.int64) & 1) == 0)",
              "nudge = (error != 0) & False"),
     ), ("tests/test_pipeline.py",)),
     Mutant("clip_base_inside", "clip interpolation base: always the inside corner, not the nearer one", (
@@ -175,23 +180,31 @@ MUTANTS = (
         Edit("softraster/depth_buffer.py", "stored_keys", "order = _FLOAT_ONE_BITS - order", "order = order"),
     ), ("tests/test_ties_gl.py",)),
     Mutant("y_flip_removed", "the y-flip of the numpy scatter removed (row 0 at the bottom)", (
-        Edit("softraster/conventions.py", "window_pixels_to_image", "(height - 1 - pixel // width) * width",
-             "(pixel // width) * width"),
+        Edit("softraster/conventions.py", "window_pixels_to_image", "flipped *= -2 * width", "flipped *= 0"),
+        Edit("softraster/conventions.py", "window_pixels_to_image", "flipped += (height - 1) * width", "flipped += 0"),
     ), ("tests/test_pipeline.py",)),
     Mutant("reflect_sign", "lighting: reflect(I, N) = I + 2 (N . I) N", (
         Edit("softraster/lighting.py", "reflect", "incident[..., c] - twice_cosine * normal[..., c]",
              "incident[..., c] + twice_cosine * normal[..., c]"),
+        Edit("softraster/lighting.py", "phong_lighting_components", "mirror -= light_dir",
+             "np.negative(mirror, out=mirror); mirror -= light_dir"),
     ), ("tests/test_lighting.py",)),
     Mutant("shininess_halved", "lighting: specular exponent n / 2", (
         Edit("softraster/lighting.py", "specular", "np.power(np.maximum(cosine, 0.0), material.shininess)",
              "np.power(np.maximum(cosine, 0.0), material.shininess / 2)"),
+        Edit("softraster/lighting.py", "phong_lighting_components", "np.power(cosine, material.shininess, out=cosine)",
+             "np.power(cosine, material.shininess / 2, out=cosine)"),
     ), ("tests/test_lighting.py",)),
     Mutant("diffuse_no_max", "lighting: |N . L| instead of max(N . L, 0)", (
         Edit("softraster/lighting.py", "diffuse", "np.maximum(dot(normal, light_dir), 0.0)",
              "np.abs(dot(normal, light_dir))"),
+        Edit("softraster/lighting.py", "phong_lighting_components", "factor = np.maximum(n_dot_l, 0.0)",
+             "factor = np.abs(n_dot_l)"),
     ), ("tests/test_lighting.py",)),
     Mutant("specular_no_max", "lighting: |R . V|^n instead of max(R . V, 0)^n", (
         Edit("softraster/lighting.py", "specular", "np.maximum(cosine, 0.0)", "np.abs(cosine)"),
+        Edit("softraster/lighting.py", "phong_lighting_components", "np.maximum(cosine, 0.0, out=cosine)",
+             "np.abs(cosine, out=cosine)"),
     ), ("tests/test_lighting.py",)),
     Mutant("linearize_window_depth", "depth linearization with the window depth as z_ndc (no 2 d - 1)", (
         Edit("softraster/depth_mapping.py", "linearize", "z_n = dtype.type(2) * z - dtype.type(1)", "z_n = z"),
