@@ -9,15 +9,16 @@ Three sets of frames:
 
 * ``targets``: the frames of issue 12's targets: icosphere(3), icosphere(5) and icosphere(7) at
   1024 x 1024 (phong; depth too for icosphere(7)), Spot and Suzanne at 1024 x 1024 in every
-  shading of bench_gl.py (depth, gouraud, phong, flat).
+  registered shading (:func:`softraster.shading.shading_names`: depth, flat, gouraud,
+  linear_depth, normals, phong).
 * ``triangles``: time against triangles at fixed pixels: icosphere(1) to icosphere(7) at
   1024 x 1024, depth and phong.
 * ``pixels``: time against pixels at fixed triangles: icosphere(3) at 256 to 2048 pixels square,
   depth and phong.
 
 What is timed, on both sides (wall clock and, for softraster, the process's CPU time; each frame
-``--repeat`` times after one untimed warm-up; the minimum and maximum are reported, so that a
-range shows the load of the shared machine):
+``--repeat`` times after one untimed warm-up; the median, minimum and maximum are reported, so
+that a range shows the load of the shared machine):
 
 * softraster: ``Scene.render()`` (numpy backend), the whole frame: vertex stage, clipping, setup,
   rasterization, depth test, interpolation, shading, the Framebuffer of four arrays.
@@ -27,12 +28,21 @@ range shows the load of the shared machine):
 * llvmpipe frame: ``Scene.render(backend="gl", mode="full")``: the project's GL path as a user
   gets it, with the readback of all five targets into a Framebuffer.
 
+After the table, ``Targets of issue 12`` prints each target's ratio, of the medians and of the
+minima of the same run, and whether it is met: icosphere(3) Phong at most 6 times llvmpipe's
+draw and no slower than the GL frame; icosphere(7) Phong at most 2.5 and depth at most 2 times the
+draw; Spot and Suzanne, every shading, no slower than the GL frame. ``--threads 1,2`` measures the
+softraster side with each number of worker threads (:data:`softraster.workers.THREADS`) and
+prints the targets for each.
+
 Besides the wall-clock ratios, the CPU-time ones (``time.process_time``, every thread of the
 process: llvmpipe's rasterizer thread included) are printed: on a loaded machine a process that is
 waiting for a core loses wall time but no CPU time, so these vary less from run to run.
 
-The numpy side runs first, in this process; then one subprocess (``--worker``) with
-LP_NUM_THREADS=1 renders the same frames with llvmpipe; nothing runs concurrently. No BLAS or
+The numpy side runs in this process, the llvmpipe side in one subprocess (``--serve``) with
+LP_NUM_THREADS=1, frame by frame: for each frame, softraster's renders and llvmpipe's (one GL
+frame and one instrumented draw) alternate, ``--repeat`` times each after a warm-up, so both are
+measured in the same minutes of a shared machine; nothing runs concurrently. No BLAS or
 OpenMP threads on either side. ratio = softraster / llvmpipe (how many times slower softraster is).
 
 ``--memory``: peak memory of single frames, each in a fresh subprocess: ``ru_maxrss`` (the
@@ -61,8 +71,11 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-#: bench_gl.py's shadings of its mesh cases.
-EVERY_SHADING = ("depth", "gouraud", "phong", "flat")
+def every_shading() -> tuple[str, ...]:
+    """Every registered shading (issue 12: Spot and Suzanne in every shading)."""
+    from softraster.shading import shading_names
+
+    return shading_names()
 
 
 def target_cases() -> list[dict]:
@@ -71,7 +84,7 @@ def target_cases() -> list[dict]:
              {"mesh": "icosphere", "level": 7, "size": 1024, "shading": "phong"},
              {"mesh": "icosphere", "level": 7, "size": 1024, "shading": "depth"}]
     for mesh in ("spot", "suzanne"):
-        cases += [{"mesh": mesh, "size": 1024, "shading": shading} for shading in EVERY_SHADING]
+        cases += [{"mesh": mesh, "size": 1024, "shading": shading} for shading in every_shading()]
     return cases
 
 
@@ -115,16 +128,26 @@ def make_scene(case: dict):
                  name=case_name(case)).replace(shading=case["shading"])
 
 
-def timed(function, repeat: int) -> dict:
-    """Wall and CPU seconds of ``repeat`` calls after one untimed warm-up: min and max of each."""
+def summary(walls: list, cpus: list) -> dict:
+    """Median, min and max of wall and CPU seconds."""
+    import statistics
+
+    return {"wall_min": min(walls), "wall_max": max(walls), "wall_median": statistics.median(walls),
+            "cpu_min": min(cpus), "cpu_max": max(cpus), "cpu_median": statistics.median(cpus)}
+
+
+def one_call(function) -> tuple[float, float]:
+    """(wall, CPU) seconds of one call."""
+    wall, cpu = time.perf_counter(), time.process_time()
     function()
-    walls, cpus = [], []
-    for _ in range(repeat):
-        wall, cpu = time.perf_counter(), time.process_time()
-        function()
-        cpus.append(time.process_time() - cpu)
-        walls.append(time.perf_counter() - wall)
-    return {"wall_min": min(walls), "wall_max": max(walls), "cpu_min": min(cpus), "cpu_max": max(cpus)}
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
+def timed(function, repeat: int) -> dict:
+    """Wall and CPU seconds of ``repeat`` calls after one untimed warm-up: median, min and max."""
+    function()
+    calls = [one_call(function) for _ in range(repeat)]
+    return summary([c[0] for c in calls], [c[1] for c in calls])
 
 
 def instrumented_gl_frame(scene) -> tuple[float, float, float]:
@@ -164,6 +187,7 @@ def instrumented_gl_frame(scene) -> tuple[float, float, float]:
 
 
 def worker(cases_json: str, repeat: int) -> int:
+    import statistics
     import warnings
 
     import softraster as sr
@@ -177,12 +201,80 @@ def worker(cases_json: str, repeat: int) -> int:
         instrumented_gl_frame(scene)  # warm-up of the instrumented path
         draws = [instrumented_gl_frame(scene) for _ in range(repeat)]
         rows.append({"case": case, "frame_min": frame["wall_min"], "frame_max": frame["wall_max"],
+                     "frame_median": frame["wall_median"], "frame_cpu_median": frame["cpu_median"],
+                     "draw_median": statistics.median(d[0] for d in draws),
                      "frame_cpu_min": frame["cpu_min"], "draw_min": min(d[0] for d in draws),
                      "draw_max": max(d[0] for d in draws), "draw_cpu_min": min(d[1] for d in draws),
                      "finish_min": min(d[2] for d in draws), "finish_max": max(d[2] for d in draws)})
     json.dump({"renderer": renderer_info()["renderer"], "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"),
                "rows": rows}, sys.stdout)
     return 0
+
+
+def serve() -> int:
+    """The llvmpipe side, one frame at a time (``--serve``): for each line of stdin (a JSON case),
+    one GL frame and one instrumented draw of that case (warmed up the first time), answered as one
+    JSON line: {"frame": [wall, cpu], "draw": [wall, cpu, wall to glFinish], "renderer": ...}. The
+    parent alternates these with softraster's frames, so both sides are measured in the same minutes."""
+    import warnings
+
+    import softraster as sr
+    from softraster.gl import renderer_info
+
+    warnings.simplefilter("ignore", sr.SoftrasterWarning)
+    scenes: dict = {}
+    renderer = None
+    for line in sys.stdin:
+        case = json.loads(line)
+        key = json.dumps(case, sort_keys=True)
+        if key not in scenes:
+            scenes[key] = make_scene(case)
+            scenes[key].render(backend="gl", mode="full")  # warm-ups
+            instrumented_gl_frame(scenes[key])
+            renderer = renderer or renderer_info()["renderer"]
+        scene = scenes[key]
+        frame = one_call(lambda: scene.render(backend="gl", mode="full"))
+        draw = instrumented_gl_frame(scene)
+        sys.stdout.write(json.dumps({"frame": frame, "draw": draw, "renderer": renderer}) + "\n")
+        sys.stdout.flush()
+    return 0
+
+
+class Llvmpipe:
+    """The ``--serve`` subprocess (LP_NUM_THREADS=1): ``round(case)`` times one GL frame and one draw."""
+
+    def __init__(self):
+        env = dict(os.environ, LP_NUM_THREADS="1")
+        self.process = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--serve"], env=env,
+                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        self.renderer = None
+
+    def round(self, case: dict) -> dict:
+        self.process.stdin.write(json.dumps(case) + "\n")
+        self.process.stdin.flush()
+        line = self.process.stdout.readline()
+        if not line:
+            raise SystemExit(f"the llvmpipe worker stopped (status {self.process.wait()})")
+        answer = json.loads(line)
+        self.renderer = answer["renderer"]
+        return answer
+
+    def close(self) -> None:
+        self.process.stdin.close()
+        self.process.wait()
+
+
+def gl_row(case: dict, rounds: list[dict]) -> dict:
+    """The llvmpipe numbers of a case from its rounds (as :func:`worker` reports them)."""
+    import statistics
+
+    frames, draws = [r["frame"] for r in rounds], [r["draw"] for r in rounds]
+    return {"case": case, "frame_min": min(f[0] for f in frames), "frame_max": max(f[0] for f in frames),
+            "frame_median": statistics.median(f[0] for f in frames),
+            "frame_cpu_median": statistics.median(f[1] for f in frames), "frame_cpu_min": min(f[1] for f in frames),
+            "draw_median": statistics.median(d[0] for d in draws), "draw_min": min(d[0] for d in draws),
+            "draw_max": max(d[0] for d in draws), "draw_cpu_min": min(d[1] for d in draws),
+            "finish_min": min(d[2] for d in draws), "finish_max": max(d[2] for d in draws)}
 
 
 def llvmpipe(cases: list[dict], repeat: int) -> dict:
@@ -278,6 +370,41 @@ def plots(rows: list[dict], folder: str) -> list[str]:
     return written
 
 
+#: Issue 12's speed targets: (name, frames, against what, at most this ratio).
+TARGETS = (
+    ("icosphere(3) phong <= 6 x llvmpipe draw", lambda c: c.get("level") == 3, "draw", 6.0),
+    ("icosphere(3) phong <= GL frame", lambda c: c.get("level") == 3, "frame", 1.0),
+    ("icosphere(7) phong <= 2.5 x llvmpipe draw", lambda c: c.get("level") == 7 and c["shading"] == "phong", "draw", 2.5),
+    ("icosphere(7) depth <= 2 x llvmpipe draw", lambda c: c.get("level") == 7 and c["shading"] == "depth", "draw", 2.0),
+    ("Spot, every shading, <= GL frame", lambda c: c["mesh"] == "spot", "frame", 1.0),
+    ("Suzanne, every shading, <= GL frame", lambda c: c["mesh"] == "suzanne", "frame", 1.0),
+)
+
+
+def print_targets(rows: list[dict], threads: int, repeat: int) -> None:
+    """Each target of issue 12, frame by frame: softraster / llvmpipe of the medians (and of the
+    minima) of this run, and whether the median ratio is within the target."""
+    chosen = [row for row in rows if row["set"] == "targets"]
+    if not chosen:
+        return
+    print(f"# Targets of issue 12 (softraster with {threads} thread(s); ratio = softraster / llvmpipe 1T, "
+          f"medians of {repeat}, minima in brackets)")
+    for name, wanted, against, limit in TARGETS:
+        frames = [row for row in chosen if wanted(row["case"])]
+        if not frames:
+            continue
+        verdicts = []
+        for row in frames:
+            own = row["softraster_by_threads"][str(threads)]
+            ratio = own["wall_median"] / row[f"{against}_median"]
+            ratio_min = own["wall_min"] / row[f"{against}_min"]
+            verdicts.append(ratio <= limit)
+            print(f"  {name:44s} {case_name(row['case']):32s} {own['wall_median'] * 1e3:6.1f} / "
+                  f"{row[f'{against}_median'] * 1e3:6.1f} ms = {ratio:5.2f} ({ratio_min:5.2f})  "
+                  f"{'met' if ratio <= limit else 'MISSED'}")
+        print(f"  => {name}: {'met' if all(verdicts) else 'missed'} ({sum(verdicts)} of {len(verdicts)} frames)")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
@@ -285,12 +412,17 @@ def main(argv=None) -> int:
     parser.add_argument("--only", default="targets,triangles,pixels", help="comma-separated sets")
     parser.add_argument("--plots", default=None, help="folder for the two plots (matplotlib)")
     parser.add_argument("--memory", action="store_true", help="also the peak memory at 4096 and 8192")
+    parser.add_argument("--threads", default="1",
+                        help="comma-separated numbers of softraster worker threads to measure (first: the table)")
     parser.add_argument("--replot", default=None, help="only redraw the plots (--plots) from this results JSON")
     parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--memory-child", nargs=3, default=None, help=argparse.SUPPRESS)
     arguments = parser.parse_args(argv)
     if arguments.worker is not None:
         return worker(arguments.worker, arguments.repeat)
+    if arguments.serve:
+        return serve()
     if arguments.memory_child is not None:
         level, side, shading = arguments.memory_child
         return memory_child(int(level), int(side), shading)
@@ -319,15 +451,37 @@ def main(argv=None) -> int:
                 seen.add(key)
                 cases.append(case)
     started = time.perf_counter()
-    numpy_times = {}
-    for case in cases:
+    import softraster.workers as workers
+
+    thread_counts = [int(value) for value in arguments.threads.split(",") if value.strip()]
+    by_threads = {threads: {} for threads in thread_counts}
+    server = Llvmpipe()
+    gl_times = {}
+    for case in cases:  # frame by frame, softraster's and llvmpipe's frames alternated: the same minutes
+        key = json.dumps(case, sort_keys=True)
         scene = make_scene(case)
-        numpy_times[json.dumps(case, sort_keys=True)] = (timed(scene.render, arguments.repeat), scene.mesh.face_count)
-        print(f"  softraster {case_name(case)}: {numpy_times[json.dumps(case, sort_keys=True)][0]['wall_min'] * 1e3:.1f} ms",
-              file=sys.stderr)
-    print("  llvmpipe, LP_NUM_THREADS=1 ...", file=sys.stderr)
-    report = llvmpipe(cases, arguments.repeat)
-    gl_times = {json.dumps(row["case"], sort_keys=True): row for row in report["rows"]}
+        for threads in thread_counts:
+            workers.THREADS = threads
+            scene.render()  # warm-up
+        server.round(case)  # llvmpipe's warm-up round
+        calls = {threads: [] for threads in thread_counts}
+        rounds = []
+        for _ in range(arguments.repeat):
+            for threads in thread_counts:
+                workers.THREADS = threads
+                calls[threads].append(one_call(scene.render))
+            rounds.append(server.round(case))
+        for threads in thread_counts:
+            by_threads[threads][key] = (summary([c[0] for c in calls[threads]], [c[1] for c in calls[threads]]),
+                                        scene.mesh.face_count)
+        gl_times[key] = gl_row(case, rounds)
+        print(f"  {case_name(case)}: softraster " + ", ".join(
+            f"{by_threads[t][key][0]['wall_median'] * 1e3:.1f} ms ({t} thread(s))" for t in thread_counts)
+            + f"; llvmpipe frame {gl_times[key]['frame_median'] * 1e3:.1f} ms", file=sys.stderr)
+    server.close()
+    workers.THREADS = thread_counts[0]
+    numpy_times = by_threads[thread_counts[0]]
+    report = {"renderer": server.renderer}
     for row in rows:
         key = json.dumps(row["case"], sort_keys=True)
         numpy_time, triangles = numpy_times[key]
@@ -335,6 +489,10 @@ def main(argv=None) -> int:
         row.update(triangles=triangles, pixels=row["case"]["size"] ** 2,
                    softraster_min=numpy_time["wall_min"], softraster_max=numpy_time["wall_max"],
                    softraster_cpu_min=numpy_time["cpu_min"], softraster_cpu_max=numpy_time["cpu_max"],
+                   softraster_median=numpy_time["wall_median"], softraster_cpu_median=numpy_time["cpu_median"],
+                   draw_median=gl["draw_median"], frame_median=gl["frame_median"],
+                   frame_cpu_median=gl["frame_cpu_median"],
+                   softraster_by_threads={str(t): by_threads[t][key][0] for t in thread_counts},
                    draw_min=gl["draw_min"], draw_max=gl["draw_max"], frame_min=gl["frame_min"], frame_max=gl["frame_max"],
                    draw_cpu_min=gl["draw_cpu_min"], frame_cpu_min=gl["frame_cpu_min"],
                    finish_min=gl["finish_min"], finish_max=gl["finish_max"],
@@ -360,6 +518,8 @@ def main(argv=None) -> int:
               f"{row['finish_min'] * 1e3:6.1f}-{row['finish_max'] * 1e3:6.1f} {row['ratio_finish']:6.2f} |      "
               f"{row['softraster_cpu_min'] * 1e3:6.1f} {row['draw_cpu_min'] * 1e3:6.1f} {row['ratio_draw_cpu']:6.2f} "
               f"{row['frame_cpu_min'] * 1e3:6.1f} {row['ratio_frame_cpu']:6.2f}")
+    for threads in thread_counts:
+        print_targets(rows, threads, arguments.repeat)
     memory_rows: list = []
     if arguments.memory:
         memory(memory_rows)

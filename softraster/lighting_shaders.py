@@ -157,8 +157,15 @@ def flat_face_colors(context: ShadingContext) -> np.ndarray:
 
 def flat_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """One colour per face: lighting at the centroid with the geometric face normal."""
-    colors = flat_face_colors(context)  # (F, 4), component-major
-    return np.take(colors.T, fragments.face, axis=1).T
+    colors = context.cached("flat_float32", lambda: _pixel_rows(flat_face_colors(context)))  # (F,) 16-byte RGBA items
+    return np.take(colors, fragments.face).view(np.float32).reshape(fragments.count, 4)  # float32 as the framebuffer
+
+
+def _pixel_rows(colors: np.ndarray) -> np.ndarray:
+    """(F, 4) float64 colours -> (F,) opaque 16-byte items of their float32 RGBA (rounded once, as the
+    framebuffer rounds a shader's colours), so that a fragment's colour is one gather."""
+    rgba = np.ascontiguousarray(colors, dtype=np.float32)
+    return rgba.view(np.dtype((np.void, 16))).reshape(rgba.shape[0])
 
 
 def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:

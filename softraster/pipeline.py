@@ -204,15 +204,23 @@ def render_with(mesh, settings: RenderSettings, backend: str = "numpy", gl_mode:
     stages (:func:`softraster.coverage.warn_if_nothing_covered`): whatever the entry point
     (``sr.render``, scenes, golden, the viewer) and the backend."""
     framebuffer = _render_backend(mesh, settings, backend, gl_mode)
+    warn_if_empty(framebuffer, mesh, settings)
+    return framebuffer
+
+
+def warn_if_empty(framebuffer: Framebuffer, mesh, settings: RenderSettings) -> None:
+    """When ``framebuffer`` covers no pixel, warn (SoftrasterWarning) why: for one mesh, each
+    face's fate counted from the stages (:func:`softraster.coverage.warn_if_nothing_covered`);
+    for objects, that none is in view. What :func:`render_with` and ``softraster stages`` say."""
     if framebuffer.coverage.any():
-        return framebuffer
+        return
     if settings.objects is not None:
         warn(f"nothing covered: none of the {len(settings.objects)} object(s) is in view")
-    else:
-        with np.errstate(over="ignore", invalid="ignore"):
-            clip = vertex_output_unchecked(mesh, settings.camera, settings.size, settings.model, settings.depth).clip
-        warn_if_nothing_covered(framebuffer, mesh, settings.camera, clip, settings.size, settings.cull)
-    return framebuffer
+        return
+    with np.errstate(over="ignore", invalid="ignore"):
+        clip = vertex_output_unchecked(mesh, settings.camera, settings.size, settings.model, settings.depth).clip
+    warn_if_nothing_covered(framebuffer, mesh, settings.camera, clip, settings.size, settings.cull,
+                            settings.depth.clip_range)
 
 
 def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) -> Framebuffer:
