@@ -48,6 +48,11 @@ class Parser(argparse.ArgumentParser):
         kwargs["formatter_class"] = HelpFormatter
         super().__init__(*args, **kwargs)
 
+    def error(self, message):
+        """One line, as every softraster error: '<prog>: error: <message>' and exit status 2
+        (argparse would print the whole usage block first)."""
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
     def parse_known_args(self, args=None, namespace=None):
         namespace, extras = super().parse_known_args(args, namespace)
         if getattr(namespace, "command_prog", None) is None:  # the innermost parser finishes first
@@ -84,16 +89,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-#: A comma-separated list of numbers that starts with a minus ("-1,10", "-0.5,2,3"): a value, not
-#: an option, although argparse would read any token that starts with "-" and is not one plain
-#: negative number as an option.
-NEGATIVE_LIST = re.compile(r"^-\d*\.?\d+(?:[eE][-+]?\d+)?(?:,-?\d*\.?\d+(?:[eE][-+]?\d+)?)+$")
+#: A list of numbers separated by commas or an "x" that starts with a minus ("-1,10", "-0.5,2,3",
+#: "-5x10"): a value, not an option, although argparse would read any token that starts with "-"
+#: and is not one plain negative number as an option.
+NEGATIVE_LIST = re.compile(r"^-\d*\.?\d+(?:[eE][-+]?\d+)?(?:[,x]-?\d*\.?\d+(?:[eE][-+]?\d+)?)+$")
 
 
 def join_negative_lists(argv: list[str]) -> list[str]:
     """``["--pixel", "-1,10"]`` -> ``["--pixel=-1,10"]``: a negative list of numbers after a long
-    option is that option's value (so ``--pixel -1,10`` gets the range message, as
-    ``--pixel=-1,10`` does, not argparse's "expected one argument")."""
+    option is that option's value (so ``--pixel -1,10`` and ``--size -5x10`` get the range
+    message, as ``--pixel=-1,10`` does, not argparse's "expected one argument")."""
     joined: list[str] = []
     for token in argv:
         previous = joined[-1] if joined else ""
@@ -106,7 +111,10 @@ def join_negative_lists(argv: list[str]) -> list[str]:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    arguments = parser.parse_args(join_negative_lists(list(sys.argv[1:] if argv is None else argv)))
+    arguments, extras = parser.parse_known_args(join_negative_lists(list(sys.argv[1:] if argv is None else argv)))
+    if extras:  # named by the subcommand that was given them, not by the top parser
+        print(f"{command_name(arguments)}: error: unrecognized arguments: {' '.join(extras)}", file=sys.stderr)
+        return 2
     prefix = command_name(arguments)
     previous_format = warnings.formatwarning
     warnings.formatwarning = format_warning(prefix)

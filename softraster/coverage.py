@@ -3,10 +3,14 @@
 A render that covers no pixel is almost always a camera or mesh problem (the mesh is off-centre,
 behind the camera, beyond the far plane, culled, or flat). :func:`face_fates` runs the stages
 that decide visibility (vertex transform, the clipper's outcodes, the triangle setup with and
-without culling) on the whole mesh at once and says, per reason, how many faces it removed;
+without culling, the rasterizer) on the whole mesh at once and says, per reason, how many faces
+it removed;
 :func:`warn_if_nothing_covered` turns that into one SoftrasterWarning. Nothing here is a
 separate rule: every test is the stage's own function (``clipping.outcodes``,
-``clipping.clip_triangles``, ``triangle_setup.setup_triangles``).
+``clipping.clip_triangles``, ``triangle_setup.setup_triangles``, ``rasterize.rasterize``). A face
+that reaches pixel centres in a frame that covers nothing lost every fragment to the depth test
+(its window depth rounds to the cleared value, as with a near plane far too close to the eye for
+float32 depth, or is NaN): that is said as such, not as a framing problem.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import numpy as np
 
 from .clipping import clip_triangles, outcodes
 from .errors import warn
+from .rasterize import rasterize
 from .triangle_setup import setup_triangles
 
 #: Outcode bits of the clipper (clipping.CLIP_PLANES order): the four sides, near, far.
@@ -30,16 +35,26 @@ REASONS = {
     "degenerate": "have zero area on screen (degenerate, seen edge-on, or smaller than the 1/256-pixel snapping grid)",
     "culled": "are culled",
     "between_pixels": "cover no pixel centre (smaller than a pixel, or between pixel centres)",
+    "depth_failed": "cover pixel centres but every fragment failed the depth test (the window depth rounds to the "
+                    "cleared depth, or is NaN)",
 }
 
+#: What to try, per reason of :data:`REASONS` that is not a framing problem.
+DEPTH_HINT = ("a window depth that rounds to the cleared value means the depth range is too wide for the buffer "
+              "at that distance: a larger near plane, a smaller far/near ratio, or --depth-mode reversed")
 
-def face_fates(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none") -> dict:
+
+def face_fates(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none",
+               clip_range: str = "negative_one_to_one") -> dict:
     """How many of the faces each stage removes, in the order the pipeline removes them.
 
     clip (V, 4) float32: the vertex stage's gl_Position; faces (F, 3) int64; size (W, H);
     cull: as for render. Returns {reason: count} over :data:`REASONS` (each face counted once,
     under the first stage that removes it; a face outside several planes counts under the
-    first of near, far, sides) plus "faces" (F) and "drawn" (faces left to the rasterizer).
+    first of near, far, sides) plus "faces" (F) and "drawn" (faces left to the rasterizer: those
+    that reach a pixel centre are "depth_failed", since this is asked of a frame that covers
+    nothing, the others "between_pixels"). clip_range: the depth mode's clip volume
+    (``DepthSetup.clip_range``).
     Vectorised: one pass of each stage over the whole mesh.
     """
     clip = np.asarray(clip, dtype=np.float32)
@@ -47,7 +62,7 @@ def face_fates(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none") ->
     finite_vertex = np.isfinite(clip).all(axis=1)
     finite = finite_vertex[faces].all(axis=1)
     with np.errstate(invalid="ignore", over="ignore"):
-        codes = np.where(finite_vertex, outcodes(clip), 0)[faces]  # (F, 3)
+        codes = np.where(finite_vertex, outcodes(clip, clip_range), 0)[faces]  # (F, 3)
     all_outside = codes[:, 0] & codes[:, 1] & codes[:, 2]
     behind = finite & (clip[faces, 3] <= 0).all(axis=1)
     rest = finite & ~behind
@@ -57,40 +72,54 @@ def face_fates(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none") ->
     inside = rest & (all_outside == 0)
     fates = {"faces": int(faces.shape[0]), "nonfinite": int((~finite).sum()), "behind_camera": int(behind.sum()),
              "before_near": int(before_near.sum()), "beyond_far": int(beyond_far.sum()),
-             "outside_sides": int(sides.sum()), "degenerate": 0, "culled": 0, "between_pixels": 0, "drawn": 0}
+             "outside_sides": int(sides.sum()), "degenerate": 0, "culled": 0, "between_pixels": 0, "depth_failed": 0,
+             "drawn": 0}
     candidates = np.flatnonzero(inside)
     if candidates.size:
-        clipped = clip_triangles(clip, faces[candidates])
+        clipped = clip_triangles(clip, faces[candidates], clip_range)
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            unculled = np.unique(setup_triangles(clipped, size, "none").face)
-            kept = unculled if cull == "none" else np.unique(setup_triangles(clipped, size, cull).face)
+            unculled = np.unique(setup_triangles(clipped, size, "none", clip_range=clip_range).face)
+            triangles = setup_triangles(clipped, size, cull, clip_range=clip_range)
+            kept = np.unique(triangles.face)
+            reached = np.zeros(triangles.face.size, bool)
+            for chunk in rasterize(triangles, size):                       # stage 4, block by block
+                reached[chunk.triangle] = True
         fates["degenerate"] = int(candidates.size - unculled.size)
         fates["culled"] = int(unculled.size - kept.size)
         fates["drawn"] = int(kept.size)
+        fates["depth_failed"] = int(np.unique(triangles.face[reached]).size)
     return fates
 
 
 def nothing_covered_message(fates: dict, mesh_name: str = "mesh") -> str:
     """One sentence from :func:`face_fates`: 'mesh 'x': nothing covered: of 968 faces, 968 lie
     outside the field of view'."""
-    parts = [f"{fates[key]} {wording}" for key, wording in REASONS.items() if key != "between_pixels" and fates[key]]
-    if fates["drawn"]:
-        parts.append(f"{fates['drawn']} {REASONS['between_pixels']}")
+    parts = [f"{fates[key]} {wording}" for key, wording in REASONS.items()
+             if key not in ("between_pixels", "depth_failed") and fates[key]]
+    between = fates["drawn"] - fates["depth_failed"]
+    if between:
+        parts.append(f"{between} {REASONS['between_pixels']}")
+    if fates["depth_failed"]:
+        parts.append(f"{fates['depth_failed']} {REASONS['depth_failed']}")
     total = fates["faces"]
     return f"mesh '{mesh_name}': nothing covered: of {total} face(s), " + ", ".join(parts or ["none reach the screen"])
 
 
-def warn_if_nothing_covered(framebuffer, mesh, camera, clip, size, cull: str = "none") -> dict | None:
+def warn_if_nothing_covered(framebuffer, mesh, camera, clip, size, cull: str = "none",
+                            clip_range: str = "negative_one_to_one") -> dict | None:
     """When ``framebuffer`` covers no pixel, warn (SoftrasterWarning) why, with the mesh's
     bounding box and the camera; returns the fates (None when something is covered).
     clip (V, 4) float32: the vertex stage's output for ``mesh`` (``pipeline.render_with`` passes
     it; this module sits below the pipeline)."""
     if framebuffer.coverage.any():
         return None
-    fates = face_fates(clip, mesh.faces, size, cull)
+    fates = face_fates(clip, mesh.faces, size, cull, clip_range)
     message = nothing_covered_message(fates, mesh.name)
     finite = mesh.finite_positions()
-    if finite.shape[0]:
+    if fates["depth_failed"]:
+        message += (f"; near {camera.near:g}, far {camera.far:g} (far/near = {camera.far / camera.near:.3g}): "
+                    f"{DEPTH_HINT}")
+    elif finite.shape[0]:
         low, high = finite.min(axis=0), finite.max(axis=0)
         message += (f"; the mesh spans {_vector(low)} to {_vector(high)} (before the model transform), the camera "
                     f"at {_vector(camera.eye)} looks at {_vector(camera.target)}, near {camera.near:g}, far "

@@ -43,7 +43,7 @@ from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
 from .image_io import atomic_write, make_folder, png_bytes
 from .objects import Combined, combine, split_faces
-from .pipeline import framebuffer_from_fragments, object_shader
+from .pipeline import framebuffer_from_fragments, object_shader, warn_if_empty
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
 from .scene import Scene
 from .shading import ShadingContext, get_shader
@@ -263,6 +263,7 @@ def run_stages(scene: Scene) -> StageFrame:
     for context in contexts:
         for message in context.warnings():
             warn(message)
+    warn_if_empty(framebuffer, scene.mesh if objects is None else None, settings)
     return StageFrame(scene=scene, vertices=vertices, clipped=clipped, triangles=triangles, chunks=chunks,
                       visible=visible, fragments=fragments, framebuffer=framebuffer,
                       edge_centres=edge_centres(triangles, size), faces=faces, combined=combined, depth=setup)

@@ -182,6 +182,27 @@ def test_huge_and_infinite_vertices_give_no_numpy_warning():
             scene.render()
 
 
+@pytest.mark.parametrize("argv, needle", [
+    (["render", "cube", "--size", "10"], "softraster render: error: argument --size: expected WIDTHxHEIGHT"),
+    (["render", "cube", "--size", "-5x10"], "softraster render: error: size: expected width and height"),
+    (["render", "cube", "--cull", "sideways"], "softraster render: error: argument --cull: invalid choice"),
+    (["meshes", "--bogus"], "softraster meshes: error: unrecognized arguments: --bogus"),
+    (["golden", "diff", "a.png"], "softraster golden diff: error:"),
+    (["nosuch"], "softraster: error: argument COMMAND: invalid choice"),
+])
+def test_argument_errors_are_one_line_naming_the_subcommand(tmp_path, capsys, argv, needle):
+    """argparse's own errors read as softraster's: one line, the whole subcommand named, exit 2,
+    no usage block (argparse prints one first); a negative WxH after --size is its value."""
+    out = tmp_path / "never.png"
+    try:
+        code = main(argv + (["-o", str(out)] if argv[0] == "render" else []))
+    except SystemExit as stop:  # argparse exits by itself
+        code = stop.code
+    error = capsys.readouterr().err
+    assert code == 2 and error.startswith(needle) and error.count("\n") == 1 and "usage:" not in error, error
+    assert not out.exists()
+
+
 def test_cli_warnings_are_one_line_with_the_command_prefix():
     text = cli.format_warning("softraster render")("2 triangle(s) dropped", sr.SoftrasterWarning, "/x/scene.py", 158)
     assert text == "softraster render: warning: 2 triangle(s) dropped\n"
@@ -218,6 +239,30 @@ def test_nothing_covered_warns_with_the_reason(camera, cull, mesh, expected):
         built = getattr(sr.primitives, mesh)()
     scene = Scene(mesh=built, mesh_spec=sr.scene.MeshSpec(builtin="cube"), camera=camera, cull=cull, size=(32, 32))
     assert expected in _fates(scene)
+
+
+def test_nothing_covered_because_every_fragment_failed_the_depth_test_says_so():
+    """A near plane of 1e-8 with far 100: the cube's window depth rounds to 1.0 in float32 and
+    fails GL_LESS against the cleared 1.0 everywhere. The warning says that (not a framing
+    problem, no --fit), and the independent check agrees: reversed Z, whose float32 keeps the
+    precision there, covers the same frame."""
+    camera = sr.Camera(near=1e-8, far=100.0)
+    cube = sr.primitives.cube()
+    with pytest.warns(sr.SoftrasterWarning) as record:
+        empty = sr.render(cube, camera, (48, 48))
+    message = str(record[0].message)
+    assert not empty.coverage.any()
+    assert "12 cover pixel centres but every fragment failed the depth test" in message
+    assert "--depth-mode reversed" in message and "--fit" not in message and "far/near = 1e+10" in message
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sr.SoftrasterWarning)
+        assert sr.render(cube, camera, (48, 48), depth_mode="reversed").coverage.sum() > 100
+    # a face that reaches no pixel centre still counts as such beside one that failed the depth test
+    from softraster.coverage import face_fates, nothing_covered_message
+
+    fates = face_fates(sr.clip_coordinates(cube, camera, (48, 48)), cube.faces, (48, 48))
+    assert fates["depth_failed"] == fates["drawn"] == 12
+    assert "cover no pixel centre" not in nothing_covered_message(fates)
 
 
 def test_sr_render_warns_once_at_the_callers_line_whatever_the_entry_point(gl_context):
@@ -267,7 +312,7 @@ def test_face_fates_match_a_per_face_count():
     clip = clip_coordinates(mesh, camera, (24, 24))
     fates = face_fates(clip, mesh.faces, (24, 24), "back")
     reasons = [k for k in fates if k not in ("faces", "drawn")]
-    assert sum(fates[k] for k in reasons if k != "between_pixels") + fates["drawn"] == mesh.face_count
+    assert sum(fates[k] for k in reasons if k not in ("between_pixels", "depth_failed")) + fates["drawn"] == mesh.face_count
     behind = sum(all(clip[v, 3] <= 0 for v in face) for face in mesh.faces)
     far = sum(all(clip[v, 2] > clip[v, 3] for v in face) and not all(clip[v, 2] < -clip[v, 3] for v in face)
               for face in mesh.faces)

@@ -366,3 +366,11 @@ def test_sheet_pictures_are_scaled_down_by_averaging_not_striding():
     assert np.all(np.abs(shown.astype(int) - 127.5) <= 1)
     small = picture[:, :side]
     assert S.sheet_picture(small) is small  # short enough: as it is
+
+
+def test_an_empty_frame_warns_as_render_does(tmp_path, capsys):
+    """softraster stages says why nothing is covered, with render's message (beyond the far plane)."""
+    with pytest.warns(sr.SoftrasterWarning, match="12 lie beyond the far plane"):
+        assert main(["stages", "cube", "--eye", "0", "0", "50", "--far", "20", "--size", "40x30",
+                     "--out", str(tmp_path / "empty")]) == 0
+    capsys.readouterr()
