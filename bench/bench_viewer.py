@@ -15,11 +15,13 @@ Scene: the report's monkey (suzanne.obj, scenes/fig10's camera and light), Phong
   llvmpipe draws the frame there), the time from after_swap to the next frame's Python
   (``between_ms``: GLFW's events and the wait for the GIL), and the CPU time per frame of
   the llvmpipe threads (the window's and the GL panel's EGL context's) and of the others
-  (the GUI thread and the workers). Three configurations, interleaved, in ``--rounds`` rounds
-  (the same minutes): ``bare`` (a Dear ImGui window with one line of text, the same size and
-  GL settings as ``after``), ``before`` (the window as it was: hello_imgui's 8 samples of
+  (the GUI thread and the workers). Four configurations, interleaved, in ``--rounds`` rounds
+  (the same minutes): ``empty`` (a small Dear ImGui window with one line of text in the window,
+  the same size and GL settings as ``after``: the floor), ``bare`` (hello_imgui's window over the
+  whole window with that line: the baseline the docs first measured), ``before`` (the window as it was: hello_imgui's 8 samples of
   multisampling, Dear ImGui's window background and a rectangle under each image, the workers at
-  the window's priority) and ``after`` (the viewer as it is). ``cpu_probe``: the cores two
+  the window's priority) and ``after`` (the viewer as it is). The viewer's fixed 640 x 480 image
+  is letterboxed in panels about 310 x 520. ``cpu_probe``: the cores two
   busy processes got in one second, before each round (how much of the machine other jobs
   left).
 * ``release_to_full``: without a window (ViewerSession, the viewer's worker threads): a slider
@@ -46,7 +48,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-CONFIGURATIONS = ("bare", "before", "after")
+CONFIGURATIONS = ("empty", "bare", "before", "after")
 WINDOW_SIZE = (1280, 800)
 
 
@@ -137,8 +139,10 @@ class FrameClock:
         }
 
 
-def bare_window(seconds: float) -> dict:
-    """A Dear ImGui window with one line of text, the viewer's size and GL settings."""
+def bare_window(seconds: float, empty: bool = False) -> dict:
+    """A Dear ImGui window with one line of text, the viewer's size and GL settings: hello_imgui's
+    window over the whole window (the baseline docs/viewer.md first measured), or with ``empty``
+    a small one (the floor: the GL clear, Xvfb's copy and a few triangles)."""
     from imgui_bundle import hello_imgui, imgui, immapp
 
     from softraster.viewer.app import ANTI_ALIASING_SAMPLES
@@ -147,7 +151,11 @@ def bare_window(seconds: float) -> dict:
 
     def gui():
         clock.marks["gui0"].append(time.perf_counter())
+        if empty:
+            imgui.begin("empty")
         imgui.text("a bare Dear ImGui window")
+        if empty:
+            imgui.end()
         count[0] += 1
         if count[0] == 20:
             clock.begin()
@@ -162,9 +170,11 @@ def bare_window(seconds: float) -> dict:
     params.ini_disable = True
     params.fps_idling.enable_idling = False
     params.renderer_backend_options.open_gl_options.anti_aliasing_samples = ANTI_ALIASING_SAMPLES
+    if empty:
+        params.imgui_window_params.default_imgui_window_type = hello_imgui.DefaultImGuiWindowType.no_default_window
     clock.configure(params)
     immapp.run(params)
-    return {"configuration": "bare", "changing": False, **clock.summary()}
+    return {"configuration": "empty" if empty else "bare", "changing": False, **clock.summary()}
 
 
 def frame_rate(seconds: float, changing: bool, configuration: str = "after") -> dict:
@@ -275,8 +285,8 @@ def main(argv=None) -> int:
     parser.add_argument("--changing", action="store_true", help=argparse.SUPPRESS)
     arguments = parser.parse_args(argv)
     if arguments.worker:  # in the display's process
-        if arguments.worker == "bare":
-            result = bare_window(arguments.seconds)
+        if arguments.worker in ("bare", "empty"):
+            result = bare_window(arguments.seconds, arguments.worker == "empty")
         else:
             result = frame_rate(arguments.seconds, arguments.changing, arguments.worker)
         print(json.dumps(result))
@@ -284,6 +294,7 @@ def main(argv=None) -> int:
     runs, probes = [], []
     for _ in range(arguments.rounds):
         probes.append(cpu_probe())
+        runs.append(run_frames(arguments.seconds, "empty", False))
         runs.append(run_frames(arguments.seconds, "bare", False))
         for configuration in ("before", "after"):
             for changing in (False, True):

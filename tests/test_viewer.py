@@ -377,26 +377,6 @@ def test_display_image_is_the_texture_of_a_colour_or_a_heat_map():
         display_image(np.zeros((5, 7), np.uint8))
 
 
-def test_letterbox_bars_cover_the_panel_around_the_image_only():
-    from softraster.viewer.app import letterbox_bars
-
-    for panel, framebuffer in (((300.0, 500.0), (640, 480)), ((500.0, 200.0), (640, 480)), ((320.0, 240.0), (640, 480)),
-                               ((301.5, 203.25), (97, 64))):
-        origin = (10.5, 20.0)
-        shown = fit_size(framebuffer, panel)
-        image_min = (origin[0] + (panel[0] - shown[0]) / 2, origin[1] + (panel[1] - shown[1]) / 2)
-        image_max = (image_min[0] + shown[0], image_min[1] + shown[1])
-        bars = letterbox_bars(origin, panel, image_min, image_max)
-        area = sum((high[0] - low[0]) * (high[1] - low[1]) for low, high in bars)
-        assert area + shown[0] * shown[1] == pytest.approx(panel[0] * panel[1], abs=0.05 * (panel[0] + panel[1]))
-        for low, high in bars:  # inside the panel, and none overlaps the image
-            assert origin[0] <= low[0] < high[0] <= origin[0] + panel[0] and origin[1] <= low[1] < high[1] <= origin[1] + panel[1]
-            overlap_x = min(high[0], image_max[0]) - max(low[0], image_min[0])
-            overlap_y = min(high[1], image_max[1]) - max(low[1], image_min[1])
-            assert overlap_x <= 1e-9 or overlap_y <= 1e-9, (panel, low, high)
-    assert letterbox_bars((0, 0), (10, 10), (0, 0), (10, 10)) == []  # the image fills the panel: no bar
-
-
 def check_session_renders_compare_like_softraster_compare():
     state = ViewerState(sphere_scene(size=(96, 72), shading="gouraud"))
     session = ViewerSession(state)

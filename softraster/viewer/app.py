@@ -41,10 +41,10 @@ MAX_FPS = 60
 #: anti-aliases its own shapes and text, so 8 samples change little on screen, but on Mesa's
 #: llvmpipe (a software GL) they cost 3 times the window's drawing (docs/viewer.md, Speed).
 ANTI_ALIASING_SAMPLES = 0
-#: The window's background is the GL clear, and a panel fills only its letterbox's bars around the
-#: image: each layer of pixels over the whole window costs llvmpipe as much as the rest of a frame.
-#: False: Dear ImGui's window background and a rectangle under each image (as before, for the
-#: benchmark's comparison).
+#: The window's background is the GL clear, and a panel's letterbox is its outline: each layer of
+#: pixels over the whole window costs llvmpipe as much as the rest of a frame (docs/viewer.md,
+#: Speed). False: Dear ImGui's window background and a filled rectangle under each image (as
+#: before, for the benchmark's comparison).
 FLAT_BACKGROUND = True
 #: How long a Dear ImGui Test Engine test may run before the engine aborts it (its default: 60 s).
 TEST_WATCHDOG_SECONDS = 600.0
@@ -437,9 +437,8 @@ class ViewerApp:
         letterbox = imgui.get_color_u32((0.1, 0.1, 0.12, 1.0))
         if texture is None or not FLAT_BACKGROUND:
             draw.add_rect_filled(origin, (origin.x + width, origin.y + height), letterbox)
-        else:  # the letterbox's bars only, not a rectangle under the image (FLAT_BACKGROUND)
-            for low, high in letterbox_bars((origin.x, origin.y), (width, height), image_min, image_max):
-                draw.add_rect_filled(low, high, letterbox)
+        else:  # the panel's outline, not a rectangle under the image (FLAT_BACKGROUND)
+            draw.add_rect(origin, (origin.x + width, origin.y + height), imgui.get_color_u32((0.3, 0.3, 0.34, 1.0)))
         if texture is not None:
             draw.add_image(imgui.ImTextureRef(texture.glo), image_min, image_max)
         if hovered:
@@ -635,16 +634,6 @@ class ViewerApp:
             except SoftrasterError as error:
                 self.automation_error = str(error)
         self.hello_imgui.get_runner_params().app_shall_exit = True
-
-
-def letterbox_bars(origin, size, image_min, image_max) -> list[tuple[tuple, tuple]]:
-    """The rectangles ((x0, y0), (x1, y1)) of a panel at ``origin`` of ``size`` that an image from
-    ``image_min`` to ``image_max`` (centred, :func:`fit_size`) leaves uncovered: above and below
-    it, or left and right of it; none thinner than a hundredth of a pixel."""
-    (x0, y0), (x1, y1) = origin, (origin[0] + size[0], origin[1] + size[1])
-    bars = [((x0, y0), (x1, image_min[1])), ((x0, image_max[1]), (x1, y1)),
-            ((x0, image_min[1]), (image_min[0], image_max[1])), ((image_max[0], image_min[1]), (x1, image_max[1]))]
-    return [(low, high) for low, high in bars if high[0] - low[0] > 0.01 and high[1] - low[1] > 0.01]
 
 
 def write_state(session: ViewerSession, path: str) -> dict:
