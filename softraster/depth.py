@@ -92,6 +92,53 @@ ROUNDTRIP_K = 4.0
 
 # --------------------------------------------------------------------------- validation
 
+#: The distances the precision analysis takes for near and far: [ANALYSIS_MIN, ANALYSIS_MAX]
+#: (near may also be 0 for "orthographic"). The float32 pipeline's depth arithmetic (the table's
+#: "depth f32" / "lin f32" columns: n f, (f - n) d) must neither overflow nor vanish in float32:
+#: products up to 1e36 and down to 1e-36 stay inside its range (1.2e-38 .. 3.4e38).
+ANALYSIS_MIN, ANALYSIS_MAX = 1e-18, 1e18
+
+#: The ratio far / near the analysis takes (perspective and infinite): at most MAX_FAR_NEAR,
+#: because the float64 inverse of the depth mapping errs by about 4 u far / near relative
+#: (:func:`roundtrip_bound`, u = 2^-53): 4.4e-4 at 1e12, and it is infinite from about 1e16 (f + n
+#: and f - n round to the same float64). At least MIN_FAR_NEAR, so that float32 tells near and
+#: far apart by 8 or more of its steps (its relative spacing is at most 2^-23 = 1.2e-7).
+MAX_FAR_NEAR, MIN_FAR_NEAR = 1e12, 1.000001
+
+#: :data:`MAX_FAR_NEAR` etc. as the messages print them.
+_DOMAIN = "far/near between 1.000001 and 1e12"
+
+
+def analysis_planes(near, far, projection: str = "perspective", names=("near", "far")) -> tuple[float, float]:
+    """(near, far) as floats for the precision analysis (:func:`resolution`, :func:`storage_error`,
+    :func:`limit_distance`, :func:`precision_summary`, ``softraster depth``), or a ParameterError
+    naming ``names[0]`` / ``names[1]`` (the API's ``near`` / ``far``, the CLI's ``--near`` /
+    ``--far``) and the domain: both finite distances in [1e-18, 1e18] (:data:`ANALYSIS_MIN`,
+    :data:`ANALYSIS_MAX`; near may be 0 for orthographic), far / near between 1.000001 and 1e12
+    (:data:`MIN_FAR_NEAR`, :data:`MAX_FAR_NEAR`; orthographic: only far >= 1.000001 near).
+    Inside it every analysis function returns finite numbers without a numpy warning (tested by
+    hypothesis), except where the format itself runs out (a bucket of the infinite projection
+    that reaches depth 1, the float32 linearization of a depth that rounded to 1: inf)."""
+    near_name, far_name = names
+    projection = checked_projection(projection)
+    orthographic = projection == "orthographic"
+    n, f = finite_number(near_name, near), finite_number(far_name, far)
+    magnitudes = "[1e-18, 1e18] (the float32 depth arithmetic holds them)"
+    if n < 0.0 or (n == 0.0 and not orthographic):
+        raise ParameterError(near_name, "a distance >= 0" if orthographic else "a positive distance (near > 0)", near)
+    if not (ANALYSIS_MIN <= n <= ANALYSIS_MAX or (orthographic and n == 0.0)):
+        raise ParameterError(near_name, f"a distance in {magnitudes}" + (" or 0" if orthographic else ""), near)
+    if f <= n:
+        raise ParameterError(far_name, f"a distance greater than {near_name} = {n:g}", far)
+    if not ANALYSIS_MIN <= f <= ANALYSIS_MAX:
+        raise ParameterError(far_name, f"a distance in {magnitudes}", far)
+    if f < n * MIN_FAR_NEAR or (not orthographic and f > n * MAX_FAR_NEAR):
+        span = (f"at least {n * MIN_FAR_NEAR:.7g} (float32 must tell it from {near_name} = {n:g})" if orthographic
+                else f"a distance from {n * MIN_FAR_NEAR:.7g} to {n * MAX_FAR_NEAR:g} ({_DOMAIN}: the float32 "
+                f"pipeline tells them apart, the float64 analysis stays within 1e-3)")
+        raise ParameterError(far_name, span, far)
+    return n, f
+
 
 def _format(fmt: str) -> str:
     if fmt not in FORMATS:
@@ -264,8 +311,8 @@ def resolution(distance, near: float, far: float, fmt: str, projection: str = "p
 
 def _stored(distance, near, far, fmt, projection):
     """Validated (distance float64, n, f, fmt, projection) and the value ``fmt`` stores for it."""
-    n, f = checked_planes(near, far, allow_zero_near=projection == "orthographic")
-    fmt, projection = _format(fmt), checked_projection(projection)
+    n, f = analysis_planes(near, far, projection)
+    fmt = _format(fmt)
     d, _ = depth_array("distance", distance, positive=projection != "orthographic")
     d = d.astype(np.float64)
     return d, n, f, fmt, projection, _stored_value(d, n, f, fmt, projection)
@@ -294,6 +341,7 @@ def depth_share(d0, d1, near: float, far: float, projection: str = "perspective"
 
     |depth(d1) - depth(d0)|; d0, d1 broadcast together.
     """
+    near, far = analysis_planes(near, far, projection)
     z0 = to_depth(np.asarray(d0, dtype=np.float64), near, far, projection)
     z1 = to_depth(np.asarray(d1, dtype=np.float64), near, far, projection)
     return np.abs(z1 - z0)[()]
@@ -308,7 +356,7 @@ def range_share(fraction, near: float, far: float, projection: str = "perspectiv
     frac = frac.astype(np.float64)
     if np.any((frac < 0) | (frac > 1)):
         raise ParameterError("fraction", "values in [0, 1]", first_bad(frac, (frac < 0) | (frac > 1)))
-    n, f = checked_planes(near, far, allow_zero_near=projection == "orthographic")
+    n, f = analysis_planes(near, far, projection)
     return depth_share(n, n + frac * (f - n), n, f, projection)
 
 
@@ -324,7 +372,7 @@ def limit_distance(step: float, near: float, far: float, fmt: str, projection: s
     step = finite_number("step", step)
     if step <= 0:
         raise ParameterError("step", "a positive distance", step)
-    n, f = checked_planes(near, far, allow_zero_near=projection == "orthographic")
+    n, f = analysis_planes(near, far, projection)
     grid = np.geomspace(n, f, samples) if n > 0 else np.linspace(n, f, samples)
     worse = resolution(grid, n, f, fmt, projection, method) > step
     if not np.any(worse):
@@ -349,7 +397,7 @@ def unorm_crossing_distance(step: float, near: float, far: float, fmt: str) -> f
     if fmt not in _UNORM_BITS:
         raise ParameterError("fmt", f"one of {', '.join(_UNORM_BITS)}", fmt)
     step = finite_number("step", step)
-    _, b = depth_coefficients(near, far)
+    _, b = depth_coefficients(*analysis_planes(near, far))
     return math.sqrt(step * abs(b) * float(2 ** _UNORM_BITS[fmt] - 1))
 
 
@@ -368,8 +416,7 @@ def precision_summary(near: float, far: float, fraction: float = 0.1, step: floa
       (1025 geometric samples), the ``limit_distance`` for ``step`` (None = never within
       [near, far]) and, for unorm, the codes spent on the first ``fraction``.
     """
-    n, f = checked_planes(near, far, allow_zero_near=projection == "orthographic")
-    projection = checked_projection(projection)
+    n, f = analysis_planes(near, far, projection)
     summary = {
         "near": n, "far": f, "projection": projection, "fraction": float(fraction), "step": float(step),
         "share_first_fraction": float(range_share(fraction, n, f, projection)),
@@ -440,7 +487,7 @@ def zprime_crossover(near: float, far: float) -> float:
     distances apart better than the 8-bit Z-buffer (step d^2 / (255 |b|)): sqrt(far |b|) =
     far sqrt(n / (f - n)). Closer than this the raw Z-buffer image is the finer one. Near 1.5,
     far 20: 5.695."""
-    _, b = depth_coefficients(near, far)
+    _, b = depth_coefficients(*analysis_planes(near, far))
     return math.sqrt(float(far) * abs(b))
 
 

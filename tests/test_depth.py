@@ -10,6 +10,7 @@ import os
 import pathlib
 import re
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -449,6 +450,118 @@ def test_command_bad_input(capsys):
     assert "samples" in capsys.readouterr().err
 
 
+# --------------------------------------------------------------------------- the analysis's domain (trial F1)
+
+
+@pytest.mark.parametrize(
+    "near, far, option, words",
+    [
+        ("1", "1e200", "--far", "[1e-18, 1e18]"),
+        ("1e-160", "1e160", "--near", "[1e-18, 1e18]"),
+        ("1e-300", "1e300", "--near", "[1e-18, 1e18]"),
+        ("1e-100", "1e100", "--near", "[1e-18, 1e18]"),
+        ("1e-200", "1", "--near", "[1e-18, 1e18]"),
+        ("1e-20", "1e20", "--near", "[1e-18, 1e18]"),
+        ("0.001", "1e30", "--far", "[1e-18, 1e18]"),
+        ("1e-10", "1e10", "--far", "far/near between 1.000001 and 1e12"),
+        ("1", "1.0000001", "--far", "far/near between 1.000001 and 1e12"),
+    ],
+)
+@pytest.mark.parametrize("extra", [[], ["--json"], ["--separation", "0.5"]], ids=["table", "json", "separation"])
+def test_command_refuses_planes_outside_the_analysis_domain(near, far, option, words, extra, capsys):
+    """Trial F1: extreme planes crashed (ZeroDivisionError after RuntimeWarnings) or named a
+    'distance' option that does not exist. Now: one line naming the option and the domain."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["depth", "--near", near, "--far", far, *extra]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert captured.out == "" and len(lines) == 1, captured.err
+    assert lines[0].startswith(f"softraster depth: error: {option}: expected ") and words in lines[0]
+    assert "distance:" not in lines[0] and "Warning" not in captured.err
+
+
+@pytest.mark.parametrize("near, far", [("1", "1e12"), ("1e-18", "1e-6"), ("1e6", "1e18"), ("1e-18", "1.000001e-18"),
+                                       ("0.001", "1e9")])
+def test_command_works_without_warnings_at_the_edges_of_the_domain(near, far, capsys):
+    for projection in D.PROJECTIONS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert main(["depth", "--near", near, "--far", far, "--projection", projection, "--json"]) == 0
+            assert main(["depth", "--near", near, "--far", far, "--projection", projection,
+                         "--separation", str(float(near) / 100)]) == 0
+        assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda n, f: D.precision_summary(n, f),
+        lambda n, f: D.resolution(2.0, n, f, "unorm24"),
+        lambda n, f: D.storage_error(2.0, n, f, "float32"),
+        lambda n, f: D.limit_distance(0.01, n, f, "unorm16"),
+        lambda n, f: D.range_share(0.1, n, f),
+        lambda n, f: D.depth_share(1.0, 2.0, n, f),
+        lambda n, f: D.unorm_crossing_distance(0.01, n, f, "unorm24"),
+        lambda n, f: D.zprime_crossover(n, f),
+    ],
+    ids=["precision_summary", "resolution", "storage_error", "limit_distance", "range_share", "depth_share",
+         "unorm_crossing_distance", "zprime_crossover"],
+)
+@pytest.mark.parametrize("near, far, parameter", [(1.0, 1e200, "far"), (1e-160, 1e160, "near"), (1e-300, 1e300, "near"),
+                                                  (1e-20, 1e20, "near"), (1e-10, 1e10, "far")])
+def test_analysis_functions_refuse_planes_outside_the_domain(call, near, far, parameter):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ParameterError) as error:
+            call(near, far)
+    assert error.value.parameter == parameter
+
+
+def _numbers(summary):
+    values = [v for v in summary.values() if isinstance(v, float)]
+    return values, {(fmt, key): v for fmt, entry in summary["formats"].items() for key, v in entry.items()
+                    if isinstance(v, float)}
+
+
+# near anywhere in [1e-18, 1e18], far / near in [1.000001, 1e12] (log-uniform), far <= 1e18
+domain_planes = st.tuples(st.floats(-18.0, 18.0), st.floats(math.log10(D.MIN_FAR_NEAR), 12.0)).map(
+    lambda t: (10.0 ** t[0], min(max(10.0 ** (t[0] + t[1]), 10.0 ** t[0] * D.MIN_FAR_NEAR), D.ANALYSIS_MAX))
+).filter(lambda p: p[1] >= p[0] * D.MIN_FAR_NEAR)
+
+
+@settings(max_examples=60, deadline=None)
+@given(domain_planes, st.sampled_from(D.PROJECTIONS), st.floats(0.0, 1.0))
+def test_analysis_inside_the_domain_is_finite_and_silent(pair, projection, t):
+    """Every analysis function, on any near/far of the domain: no exception, no numpy warning,
+    finite numbers -- except the infinite projection's buckets that reach depth 1 (a stored value
+    of 1 is infinitely far there, which the format really cannot tell from infinity)."""
+    near, far = pair
+    d = _inside(near, far, t)
+    from softraster.commands.depth import format_report, separation_report, table
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        summary = D.precision_summary(near, far, projection=projection)
+        rows = table(near, far, 7, "geometric", projection)
+        format_report(rows, summary)
+        separation_report(near / 100, near, far, projection)
+        scalars, per_format = _numbers(summary)
+        assert all(math.isfinite(v) for v in scalars), summary
+        for (fmt, key), value in per_format.items():
+            rounds_to_one = projection == "infinite" and fmt != "reversed_float32" and D.quantize(
+                D.window_depth_infinite(far, near), fmt) == 1.0
+            assert math.isfinite(value) or (rounds_to_one and key in ("resolution_far", "max_abs_error",
+                                                                       "max_rel_error")), (fmt, key, value)
+        for fmt in D.FORMATS:
+            at_one = projection == "infinite" and fmt != "reversed_float32" and D.quantize(
+                D.window_depth_infinite(d, near), fmt) == 1.0
+            assert math.isfinite(D.storage_error(d, near, far, fmt, projection)) or at_one
+            resolution = D.resolution(d, near, far, fmt, projection)
+            assert resolution > 0 and (math.isfinite(resolution) or projection == "infinite")
+        assert not np.isnan(rows["depth_float32"]).any() and not np.isnan(rows["linearized"]).any()
+
+
 def test_command_help(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["depth", "--help"])
@@ -477,6 +590,34 @@ def test_command_plot_without_matplotlib(tmp_path, monkeypatch, capsys):
 
     with pytest.raises(SoftrasterError, match="matplotlib"):
         plot(str(tmp_path / "x.png"), N, F)
+
+
+@pytest.mark.parametrize("name", ["x.txt", "x.jpg", "x"])
+def test_command_plot_refuses_a_name_that_is_not_png(name, tmp_path, capsys):
+    """Trial F10: --plot x.txt wrote a PNG into x.txt without a word."""
+    assert main(["depth", "--plot", str(tmp_path / name)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--plot" in err and "expected a file name ending in .png" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_command_table_says_depth_read_not_stored_depth(capsys):
+    """Trial F10: for reversed_float32 the column showed the window depth under 'stored depth'
+    (the buffer stores 1 - depth): the heading says what the column is."""
+    assert main(["depth", "--samples", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "stored depth" not in out and out.count("depth read") == len(D.FORMATS) + 1
+    assert "reversed_float32 stores 1 - depth" in out
+
+
+def test_docs_unorm8_resolution_sentence_matches_the_table():
+    """Trial F10: docs/depth.md section 5 quoted the whole buckets (5.4 mm, 0.97 m) where its table
+    and the command give the half bucket inside [0, 1]."""
+    text = (pathlib.Path(__file__).resolve().parent.parent / "docs" / "depth.md").read_text(encoding="utf-8")
+    match = re.search(r"its resolution is ([\d.]+) mm at near and ([\d.]+) m at far", text)
+    assert match, "the unorm8 resolution sentence of section 5 is gone"
+    assert float(match.group(1)) * 1e-3 == pytest.approx(D.resolution(N, N, F, "unorm8"), rel=0.02)
+    assert float(match.group(2)) == pytest.approx(D.resolution(F, N, F, "unorm8"), rel=0.02)
 
 
 # --------------------------------------------------------------------------- the report's errata

@@ -73,6 +73,14 @@ BAD_INPUTS = [
     ("load-mesh-int", "load_mesh(42)", "api", "load_mesh_int", [], "expected a file path"),
     ("save-png-jpg", "save_png to a .jpg name", "api", "save_png_jpg", ["{d}"], "save_png writes PNG"),
     ("golden-no-manifest", "golden check of a folder without manifest", "cli", ["golden", "check", "{d}"], "no manifest.json"),
+    ("save-arrays-extension", "--save-arrays with a name not ending in .npz", "cli",
+     ["render", "cube", "-o", "{d}/ok.png", "--save-arrays", "{d}/a.txt"], "a.txt: expected a file name ending in .npz"),
+    ("depth-plot-extension", "depth --plot with a name not ending in .png", "cli", ["depth", "--plot", "{d}/x.txt"],
+     "x.txt: expected a file name ending in .png"),
+    ("depth-far-huge", "depth with a far plane beyond the analysis's domain", "cli", ["depth", "--near", "1", "--far", "1e200"],
+     "--far: expected a distance in [1e-18, 1e18]"),
+    ("depth-ratio", "depth with far/near above 1e12", "cli", ["depth", "--near", "1e-10", "--far", "1e10"],
+     "far/near between 1.000001 and 1e12"),
 ]
 
 

@@ -8,13 +8,14 @@ import argparse
 import io
 import json
 import math
+import os
 
 import numpy as np
 
 from .. import depth as D
 from ..compare import json_ready
-from ..errors import ParameterError, SoftrasterError
-from ..image_io import atomic_write
+from ..errors import OutputError, ParameterError, SoftrasterError
+from ..image_io import atomic_write, check_output_paths
 from .common import add_json
 
 
@@ -70,7 +71,7 @@ def table(near: float, far: float, samples: int = 11, spacing: str = "linear", p
     stored_depth, abs_error, rel_error, resolution. Values may be infinite: the float32
     linearization of a depth that rounded to 1 (a far plane 1e9 away), the resolution where a
     format's bucket is infinitely wide; :func:`softraster.compare.json_ready` writes them as "inf"."""
-    near, far = D.validate_planes(near, far, projection)
+    near, far = D.analysis_planes(near, far, projection)
     d = distances(near, far, samples, spacing)
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):  # inf where float32 runs out
         depth = D.to_depth(d, near, far, projection)
@@ -125,11 +126,12 @@ def format_report(rows: dict, summary: dict) -> str:
         print(" ".join(_g(v, 12) for v in values), file=out)
     print("", file=out)
     print("Storage: distance read back from each format (exact depth rounded once), and the smallest", file=out)
-    print("distance step the format tells apart there (exact bucket width).", file=out)
+    print("distance step the format tells apart there (exact bucket width). 'depth read' is the window depth", file=out)
+    print("the stored value stands for (reversed_float32 stores 1 - depth; unorm the code / (2^N - 1)).", file=out)
     for fmt, entry in rows["formats"].items():
         print("", file=out)
         print(f"  {fmt}", file=out)
-        print("  " + " ".join(h.rjust(12) for h in ("distance", "stored depth", "abs error", "rel error", "resolution")),
+        print("  " + " ".join(h.rjust(12) for h in ("distance", "depth read", "abs error", "rel error", "resolution")),
               file=out)
         for i, d in enumerate(rows["distance"]):
             values = [d, entry["stored_depth"][i], entry["abs_error"][i], entry["rel_error"][i], entry["resolution"][i]]
@@ -159,6 +161,15 @@ def format_report(rows: dict, summary: dict) -> str:
     print("  (float32 and reversed_float32 resolutions are of storage alone; the float32 arithmetic of the", file=out)
     print("  pipeline adds the error of the 'lin f32' column -- see docs/depth.md)", file=out)
     return out.getvalue()
+
+
+def check_plot_path(path) -> str:
+    """``path`` if --plot can write its PNG there (a name ending in .png, in a writable folder),
+    else OutputError naming --plot and the expected extension (the plot is always a PNG)."""
+    (path,) = check_output_paths(path)
+    if os.path.splitext(path)[1].lower() != ".png":
+        raise OutputError(f"--plot {path}: expected a file name ending in .png (the plot is written as PNG)")
+    return path
 
 
 def plot(path: str, near: float, far: float, projection: str = "perspective", samples: int = 512) -> None:
@@ -227,7 +238,7 @@ def separation_report(separation: float, near: float, far: float, projection: st
     s = float(separation)
     if not math.isfinite(s) or s <= 0:
         raise ParameterError("separation", "a positive distance", separation)
-    near, far = D.validate_planes(near, far, projection)
+    near, far = D.analysis_planes(near, far, projection)
     formats = {}
     for fmt in D.BUFFER_FORMATS:
         entry = {}
@@ -274,6 +285,10 @@ def format_separation(report: dict) -> str:
 
 def run(arguments: argparse.Namespace) -> int:
     near, far, projection = arguments.near, arguments.far, arguments.projection
+    # the domain of the analysis, named as the command line spells it (--near, --far)
+    near, far = D.analysis_planes(near, far, projection, names=("--near", "--far"))
+    if arguments.plot:  # refused before anything is computed: a .png name in a folder that can be written
+        check_plot_path(arguments.plot)
     if getattr(arguments, "separation", None) is not None:
         report = separation_report(arguments.separation, near, far, projection)
         if arguments.json:

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import os
 import time
 import warnings
 
-from ..errors import SoftrasterWarning
+from ..errors import OutputError, SoftrasterWarning
 from ..image_io import check_output_paths, image_format, save_arrays, save_image
 from .common import add_json, add_progress, add_scene_overrides, apply_overrides, elapsed, print_json
 from .common import scene_from_source
@@ -26,7 +27,8 @@ def add_parser(subparsers) -> None:
                         "(softraster meshes lists them)")
     parser.add_argument("-o", "--output", default="render.png", help="output image; its extension names the format")
     parser.add_argument("--save-arrays", metavar="NPZ",
-                        help="also write color, depth, triangle_id, bary to a compressed .npz")
+                        help="also write color, depth, triangle_id, bary (and depth_code for unorm depth buffers, "
+                        "object_id for objects) to a compressed .npz (the name must end in .npz)")
     parser.add_argument("--backend", choices=("numpy", "gl"), default="numpy", help="renderer")
     add_json(parser, "print what was rendered and written as JSON (covered pixels, time, outputs)")
     add_progress(parser)
@@ -37,6 +39,9 @@ def add_parser(subparsers) -> None:
 def run(arguments: argparse.Namespace) -> int:
     output, arrays_path = arguments.output, arguments.save_arrays
     check_output_paths(output, arrays_path)  # every output, before anything is rendered or written
+    if arrays_path is not None and os.path.splitext(str(arrays_path))[1].lower() != ".npz":
+        raise OutputError(f"--save-arrays {arrays_path}: expected a file name ending in .npz "
+                          "(the arrays are written as a compressed NumPy .npz)")
     image_format(output)
     scene = apply_overrides(scene_from_source(arguments.source, arguments.normalize), arguments)
     start = time.perf_counter()
