@@ -57,9 +57,10 @@ from .triangle_setup import SetupTriangles, take_triangles
 TILE = 64
 #: Boxes with both sides up to this many pixels are dense tiles of their own size, the rest spans.
 EXACT_SIDE = 8
-#: Most samples (dense tile pixels, or span box pixels) of one block: 2^16 keeps a block's int64
-#: arrays (512 KiB each) near a core's L2 cache.
-BLOCK_SAMPLES = 1 << 16
+#: Most samples (dense tile pixels, or span box pixels) of one block: 2^17 keeps a block's int64
+#: arrays (at most 1 MiB each) near a core's L2 cache, with half the numpy calls per row of 2^16
+#: (issue 12: rasterization and depth test 8-10 % faster for Spot, Suzanne and icosphere(3)).
+BLOCK_SAMPLES = 1 << 17
 #: Blocks of fewer fragments are handed on together, once they reach this many (fewer calls of the
 #: depth test's numpy functions for meshes of many tile shapes); bigger blocks pass on alone.
 JOIN_BELOW = 1 << 14
