@@ -377,6 +377,24 @@ def test_display_image_is_the_texture_of_a_colour_or_a_heat_map():
         display_image(np.zeros((5, 7), np.uint8))
 
 
+def test_window_asks_for_no_multisampling():
+    """hello_imgui's default of 8 samples tripled the cost of every frame on llvmpipe (docs/viewer.md,
+    Speed): the viewer's RunnerParams ask for none, with idling off (the panels change on their own)."""
+    if not os.environ.get("CI") and __import__("importlib").util.find_spec("imgui_bundle") is None:
+        pytest.skip("imgui-bundle is not installed (pip install 'softraster[viewer]')")
+    from softraster.viewer.app import ANTI_ALIASING_SAMPLES, FLAT_BACKGROUND, ViewerApp
+
+    state = ViewerState(sphere_scene())
+    session = ViewerSession(state)
+    try:
+        params, _ = ViewerApp(state, session).runner_params((640, 480))
+        assert ANTI_ALIASING_SAMPLES == 0 and FLAT_BACKGROUND
+        assert params.renderer_backend_options.open_gl_options.anti_aliasing_samples == 0
+        assert not params.fps_idling.enable_idling and tuple(params.app_window_params.window_geometry.size) == (640, 480)
+    finally:
+        session.close()
+
+
 def check_session_renders_compare_like_softraster_compare():
     state = ViewerState(sphere_scene(size=(96, 72), shading="gouraud"))
     session = ViewerSession(state)
@@ -660,7 +678,7 @@ GUI_CHECKS = ("sliders_change_the_camera_and_both_panels", "drag_renders_reduced
               "refused_near_shows_a_message", "every_program", "every_model", "failed_mesh_load_keeps_the_model",
               "resize_aspect_follows_sphere_round", "inspector_equals_sr_render", "depth_buffer_combo",
               "orbit_zoom_and_pin",
-              "save_reproduced_by_render", "warning_shown_in_the_window", "reset")
+              "save_reproduced_by_render", "warning_shown_in_the_window", "background_is_the_gl_clear", "reset")
 
 
 def gui_test(ctx, app, results: dict, save_dir: str) -> None:
@@ -878,6 +896,12 @@ def gui_test(ctx, app, results: dict, save_dir: str) -> None:
             ctx.yield_()  # the controls drawn with the final results
         assert any("nothing covered" in w for w in app.shown_warnings), app.shown_warnings
 
+    def background():  # no layer of Dear ImGui's over the whole window: the clear has the colour it gave
+        bg = imgui.get_style().color_(imgui.Col_.window_bg)
+        clear = hello_imgui.get_runner_params().imgui_window_params.background_color
+        assert (clear.x, clear.y, clear.z, clear.w) == pytest.approx((bg.x * bg.w, bg.y * bg.w, bg.z * bg.w, 1.0)), \
+            ((clear.x, clear.y, clear.z, clear.w), (bg.x, bg.y, bg.z, bg.w))
+
     def reset():
         ctx.item_click("//**/reset")
         engine_ok("reset")
@@ -903,7 +927,7 @@ def gui_test(ctx, app, results: dict, save_dir: str) -> None:
         assert state.scene.depth_format == "float32" and session.numpy.framebuffer.depth_code is None
 
     for name, body in zip(GUI_CHECKS, (sliders, drag, refused, programs, models, failed_load, resize, inspector,
-                                       depth_buffer, orbit_zoom_pin, save, warning_shown, reset)):
+                                       depth_buffer, orbit_zoom_pin, save, warning_shown, background, reset)):
         check(name, body)
 
 

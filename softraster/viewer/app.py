@@ -132,12 +132,6 @@ class ViewerApp:
         import moderngl
 
         self.ctx = moderngl.create_context()  # the window's context, current on this thread
-        if FLAT_BACKGROUND:
-            # the window's background is the GL clear, of the colour Dear ImGui's WindowBg gave over
-            # the clear, not a quad over the whole window (the main window has no_background)
-            bg = self.imgui.get_style().color_(self.imgui.Col_.window_bg)
-            clear = (bg.x * bg.w, bg.y * bg.w, bg.z * bg.w, 1.0)
-            self.hello_imgui.get_runner_params().imgui_window_params.background_color = clear
 
     def before_exit(self) -> None:
         for texture in self.textures.values():
@@ -202,6 +196,13 @@ class ViewerApp:
         now = self._previous_start = time.perf_counter()
         self._frame_times = [t for t in self._frame_times if now - t < 1.0] + [now]
         self.fps = len(self._frame_times) - 1 if len(self._frame_times) > 1 else 0.0
+        if FLAT_BACKGROUND:
+            # the window's background is the GL clear, of the colour Dear ImGui's WindowBg gave over
+            # a clear of 0 before, not a quad over the whole window (the main window has
+            # no_background); set every frame: hello_imgui's theme sets its own after post_init
+            bg = imgui.get_style().color_(imgui.Col_.window_bg)
+            self.hello_imgui.get_runner_params().imgui_window_params.background_color = (
+                bg.x * bg.w, bg.y * bg.w, bg.z * bg.w, 1.0)
         viewport = imgui.get_main_viewport()
         imgui.set_next_window_pos(viewport.work_pos)
         imgui.set_next_window_size(viewport.work_size)
