@@ -126,6 +126,17 @@ def difference_image(reference: np.ndarray, candidate: np.ndarray, eight_bit: bo
 COVERAGE_MISMATCH_COLOR = (255, 0, 255)
 
 
+def checked_scale(name: str, scale, allow_zero: bool = False) -> float:
+    """A heat map's scale (the difference drawn white) as a float: a finite number > 0 (>= 0 with
+    ``allow_zero``: :func:`heat_map`'s scale 0 draws every differing pixel white), else
+    ParameterError naming ``name`` (``scale``, golden diff's ``--scale``)."""
+    if (isinstance(scale, (bool, np.bool_)) or not isinstance(scale, (int, float, np.integer, np.floating))
+            or not math.isfinite(float(scale)) or not (float(scale) >= 0 if allow_zero else float(scale) > 0)):
+        words = "a finite number >= 0" if allow_zero else "a finite number > 0"
+        raise ParameterError(name, f"{words} (the difference drawn white)", scale)
+    return float(scale)
+
+
 def heat_map(difference: np.ndarray, scale: float | None = None,
              coverage_mismatch: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """((H, W, 3) uint8, scale) of a :func:`difference_image`: black (no difference) through red
@@ -134,6 +145,8 @@ def heat_map(difference: np.ndarray, scale: float | None = None,
     (:data:`COVERAGE_MISMATCH_COLOR`). A scale of 0 (no finite difference) draws every
     differing pixel white."""
     difference = np.asarray(difference, dtype=np.float64)
+    if scale is not None:
+        checked_scale("scale", scale, allow_zero=True)
     if scale is None:
         finite = difference[np.isfinite(difference)]
         scale = float(finite.max()) if finite.size else 0.0
@@ -147,6 +160,41 @@ def heat_map(difference: np.ndarray, scale: float | None = None,
     if coverage_mismatch is not None:
         image[np.asarray(coverage_mismatch, bool)] = COVERAGE_MISMATCH_COLOR
     return image, scale
+
+
+#: Metrics measured on the pixels that show the same face in both (same_triangle of them).
+SAME_FACE_METRICS = ("depth_max_abs", "depth_max_ulps", "depth_code_max_diff", "color_max_abs", "color_percentiles",
+                     "bary_max_abs", "unorm8_max_level_diff")
+#: Why a metric was not measured (the text of ``metrics["not_measured"]``).
+NO_SAME_FACE = "no pixel shows the same face in both"
+NO_COVERED_BOTH = "no pixel is covered in both"
+NO_ARRAYS = "images have no coverage, faces, depth or barycentrics"
+#: The metrics a comparison of two images (colours alone: PNGs, golden diff) does not measure.
+IMAGE_UNMEASURED = ("covered_reference", "covered_candidate", "covered_union", "coverage_mismatches",
+                    "only_reference", "only_candidate", "coverage_mismatch_fraction", "coverage_mismatch_pixels",
+                    "covered_both", "same_triangle", "triangle_id_mismatches", "triangle_id_mismatches_tied",
+                    "triangle_id_mismatches_not_tied", "triangle_id_mismatch_pixels", "object_id_mismatches",
+                    "depth_max_abs", "depth_max_ulps", "depth_max_abs_covered_both", "depth_code_mismatches",
+                    "depth_code_max_diff", "bary_max_abs")
+
+
+def not_measured(metrics: dict) -> dict:
+    """{metric: why} of the metrics of ``metrics`` that were not measured (no pixel to measure them
+    on: e.g. every covered pixel shows another face), from ``metrics["not_measured"]``; {} for none."""
+    return metrics.get("not_measured") or {}
+
+
+def reported_metrics(metrics: dict) -> dict:
+    """``metrics`` as the reports give them: every metric that was not measured (:func:`not_measured`)
+    is None (JSON null; its key stays), ``not_measured`` says why. The values in ``metrics`` itself
+    stay numbers (0 where nothing was measured), so that code reading them as numbers keeps working."""
+    missing = not_measured(metrics)
+    return {key: (None if key in missing else value) for key, value in metrics.items()}
+
+
+def measured(metrics: dict, key: str, digits: int = 3) -> str:
+    """A metric for a text report: :func:`number`, or "n/a" when it was not measured."""
+    return "n/a" if key in not_measured(metrics) else number(metrics.get(key), digits)
 
 
 def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict:
@@ -170,7 +218,12 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
       unorm8_half_level_ties (same-triangle pixels that differ in 8 bits only in channels whose
       reference value is a rounding tie, :data:`HALF_LEVEL_TIE`) and
       unorm8_identical_fraction_excluding_ties (identical / (pixels - ties));
-    * psnr, ssim (scikit-image on the clamped RGB, data_range 1; None without scikit-image).
+    * psnr, ssim (scikit-image on the clamped RGB, data_range 1; None without scikit-image);
+    * not_measured: {metric: why} of the metrics there was no pixel to measure on
+      (:data:`SAME_FACE_METRICS` when no pixel shows the same face in both,
+      depth_max_abs_covered_both when none is covered in both; {} otherwise). Their values are 0
+      here; the reports show them as "n/a: why" and the JSON as null (:func:`reported_metrics`),
+      and a bound on one of them holds (there is no pixel to exceed it).
     """
     if reference.depth.shape != candidate.depth.shape:
         raise ParameterError("candidate", f"a framebuffer of size {reference.size}", candidate.size)
@@ -209,8 +262,14 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
         code_diff = np.abs(reference.depth_code.astype(np.int64) - candidate.depth_code.astype(np.int64))
         codes = {"depth_code_mismatches": int(np.count_nonzero(code_diff)),
                  "depth_code_max_diff": int(code_diff[same].max()) if same.any() else 0}
+    missing = {}
+    if not same.any():
+        missing.update({key: NO_SAME_FACE for key in SAME_FACE_METRICS if key in codes or not key.startswith("depth_code")})
+    if not both.any():
+        missing["depth_max_abs_covered_both"] = NO_COVERED_BOTH
     return {
         **codes,
+        "not_measured": missing,
         "object_id_mismatches": int(np.count_nonzero(both & (reference.object_id != candidate.object_id))),
         "pixels": int(mismatch.size),
         "covered_reference": int(np.count_nonzero(ref_cover)),
@@ -253,11 +312,14 @@ def tolerance_failures(metrics: dict, mode: str | None = None, tolerances: dict 
         if mode not in TOLERANCES:
             raise ParameterError("mode", f"one of {', '.join(TOLERANCES)}", mode)
         tolerances = TOLERANCES[mode]
+    checked_tolerances(tolerances)
     failures = []
     for key, limit in tolerances.items():
         floor = key.endswith("_min")
         metric = key[: -len("_min")] if floor else key
         value = metrics.get(metric)
+        if metric in not_measured(metrics):  # no pixel to measure it on: none exceeds the bound
+            continue
         if value is None:
             failures.append(f"{metric} not measured (bound {key} = {limit})")
         elif floor and not value >= limit:
@@ -281,16 +343,23 @@ def number(value, digits: int = 3) -> str:
 def summary(metrics: dict) -> str:
     """One line of the main metrics, for test messages, logs and ``golden check``."""
     m = metrics
+    missing = not_measured(m)
+    if "depth_max_abs" in missing:  # nothing measured on same-face pixels: say so, not "0"
+        same_face = f"depth, colour, bary: n/a: {missing['depth_max_abs']}, "
+        level = f"max level n/a (all {m['unorm8_max_level_diff_all']}), "
+    else:
+        same_face = (f"depth {number(m['depth_max_abs'])} ({m['depth_max_ulps']} ulp), "
+                     f"colour {number(m['color_max_abs'])} (p99 {number(m['color_percentiles'][99.0])}), "
+                     f"bary {number(m['bary_max_abs'])}, ")
+        level = f"max level {m['unorm8_max_level_diff']} (all {m['unorm8_max_level_diff_all']}), "
     return (
         f"coverage mismatches {m['coverage_mismatches']}/{m['covered_union']} "
         f"(ref only {m['only_reference']}, cand only {m['only_candidate']}), "
         f"id mismatches {m['triangle_id_mismatches']} (tied {m['triangle_id_mismatches_tied']}), "
-        f"depth {number(m['depth_max_abs'])} ({m['depth_max_ulps']} ulp), "
-        f"colour {number(m['color_max_abs'])} (p99 {number(m['color_percentiles'][99.0])}), "
-        f"bary {number(m['bary_max_abs'])}, 8-bit identical {m['unorm8_identical_fraction']:.5f} "
-        f"({m['unorm8_half_level_ties']} half-level ties) "
-        f"max level {m['unorm8_max_level_diff']} (all {m['unorm8_max_level_diff_all']}), "
-        f"SSIM {number(m.get('ssim'), 6)}"
+        + same_face
+        + f"8-bit identical {m['unorm8_identical_fraction']:.5f} ({m['unorm8_half_level_ties']} half-level ties) "
+        + level
+        + f"SSIM {number(m.get('ssim'), 6)}"
     )
 
 
@@ -470,6 +539,57 @@ def metric_keys() -> tuple[str, ...]:
     return _METRIC_KEYS
 
 
+#: Metrics that are shares of pixels, in [0, 1]: a bound on one is a fraction too.
+FRACTION_METRICS = ("coverage_mismatch_fraction", "unorm8_identical_fraction",
+                    "unorm8_identical_fraction_excluding_ties")
+
+
+def bound_rule(metric: str) -> tuple[float, float, str]:
+    """(lowest, highest, words) a bound on ``metric`` may take: the one rule of every tolerance,
+    whether a --tolerance spec, a dict given to the API, or golden diff's --max-abs,
+    --max-differing-fraction and --ssim-min. Shares of pixels (:data:`FRACTION_METRICS`) in
+    [0, 1]; SSIM in [-1, 1]; PSNR any finite number of dB; every other metric (counts, colour,
+    depth and barycentric differences, ulps, levels) a finite number >= 0."""
+    if metric in FRACTION_METRICS:
+        return 0.0, 1.0, "a fraction in [0, 1]"
+    if metric == "ssim":
+        return -1.0, 1.0, "an SSIM in [-1, 1]"
+    if metric == "psnr":
+        return -math.inf, math.inf, "a finite number of dB"
+    return 0.0, math.inf, "a finite number >= 0"
+
+
+def checked_bound(name: str, metric: str, value, text: str | None = None):
+    """``value`` if it is a bound ``metric`` may take (:func:`bound_rule`; never NaN or infinite),
+    else ParameterError naming ``name`` (as the user gave it: ``--ssim-min``, ``tolerance
+    ssim_min``, ``max_differing_fraction``) and what was expected. ``text``: the value as typed."""
+    low, high, words = bound_rule(metric)
+    shown = value if text is None else text
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(name, words, shown)
+    if not (math.isfinite(float(value)) and low <= float(value) <= high):
+        raise ParameterError(name, words, shown)
+    return value
+
+
+def checked_tolerances(tolerances: dict) -> dict:
+    """``tolerances`` ({KEY: ceiling, KEY_min: floor}) if every key is a metric of
+    :func:`compare_framebuffers` (or METRIC_min) and every bound holds :func:`bound_rule`;
+    ParameterError naming ``tolerance KEY`` otherwise."""
+    if not isinstance(tolerances, dict):
+        raise ParameterError("tolerances", "a dict {metric: bound} (or specs, see parse_tolerances)",
+                             type(tolerances).__name__)
+    known = metric_keys()
+    for key, limit in tolerances.items():
+        metric = key[: -len("_min")] if isinstance(key, str) and key.endswith("_min") else key
+        if metric not in known:
+            close = difflib.get_close_matches(str(key), list(known) + [k + "_min" for k in known], n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; metrics: {', '.join(known)}"
+            raise ParameterError("tolerances", f"keys that are metrics or METRIC_min{hint}", key)
+        checked_bound(f"tolerance {key}", metric, limit)
+    return tolerances
+
+
 def parse_tolerances(specs, base: dict | None = None) -> dict:
     """Tolerances from specs such as ``["exact"]``, ``["full", "color_max_abs=1e-3"]`` or
     ``["exact,ssim_min=0.99"]``: profile names (:data:`TOLERANCE_PROFILES`) are merged in order,
@@ -504,12 +624,12 @@ def parse_tolerances(specs, base: dict | None = None) -> dict:
         if text.lower() == "none":
             tolerances.pop(key, None)
             continue
+        words = bound_rule(metric)[2]
         try:
             value = float(text)
         except ValueError:
-            raise ParameterError(f"tolerance {key}", "a number (or none)", text) from None
-        if math.isnan(value):
-            raise ParameterError(f"tolerance {key}", "a number (or none)", text)
+            raise ParameterError(f"tolerance {key}", f"a number ({words}, or none)", text) from None
+        checked_bound(f"tolerance {key}", metric, value, text)
         tolerances[key] = int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value
     return tolerances
 
@@ -612,7 +732,7 @@ class SceneComparison:
         labels = ["numpy (softraster)", f"GL ({self.mode})", f"|difference|, white = {used:.3g}"]
         verdict = "PASS" if self.passed else "FAIL: " + "; ".join(self.failures)
         caption = (f"{verdict}. Coverage mismatches (magenta) {self.metrics['coverage_mismatches']}, colour max "
-                   f"|diff| {self.metrics['color_max_abs']:.3g}, 8-bit identical "
+                   f"|diff| {measured(self.metrics, 'color_max_abs')}, 8-bit identical "
                    f"{self.metrics['unorm8_identical_fraction']:.4%}.")
         title = f"{self.title}: {self.shading}, {width}x{height}, {self.renderer}"
         return contact_sheet([panel_image(self.reference.color), panel_image(self.candidate.color), heat],
@@ -621,6 +741,7 @@ class SceneComparison:
     def report(self) -> str:
         """A readable multi-line report (what ``softraster compare`` prints)."""
         m = self.metrics
+        missing = not_measured(m)
         width, height = self.size
         p = m["color_percentiles"]
 
@@ -639,14 +760,19 @@ class SceneComparison:
             f"  triangles   {m['same_triangle']} of {m['covered_both']} pixels covered by both show the same face; "
             f"{m['triangle_id_mismatches']} differ ({m['triangle_id_mismatches_tied']} exact depth ties, "
             f"{m['triangle_id_mismatches_not_tied']} not tied)" + pixels("triangle_id_mismatch_pixels"),
-            f"  depth       max |diff| {number(m['depth_max_abs'])} = {m['depth_max_ulps']} float32 ulp "
-            f"(same-face pixels; {number(m['depth_max_abs_covered_both'])} over all pixels covered by both)",
-            f"  colour      max |diff| {number(m['color_max_abs'])}; percentiles p50 {number(p[50.0])}, "
-            f"p99 {number(p[99.0])}, p99.9 {number(p[99.9])} (same-face pixels, max over RGBA); "
-            f"barycentrics {number(m['bary_max_abs'])}",
+            (f"  depth       max |diff| {number(m['depth_max_abs'])} = {m['depth_max_ulps']} float32 ulp "
+             f"(same-face pixels; {measured(m, 'depth_max_abs_covered_both')} over all pixels covered by both)")
+            if "depth_max_abs" not in missing else
+            f"  depth       n/a: {missing['depth_max_abs']} (over all pixels covered by both: "
+            f"{measured(m, 'depth_max_abs_covered_both')})",
+            (f"  colour      max |diff| {number(m['color_max_abs'])}; percentiles p50 {number(p[50.0])}, "
+             f"p99 {number(p[99.0])}, p99.9 {number(p[99.9])} (same-face pixels, max over RGBA); "
+             f"barycentrics {number(m['bary_max_abs'])}")
+            if "color_max_abs" not in missing else
+            f"  colour      n/a: {missing['color_max_abs']} (colour and barycentrics are measured on those pixels)",
             f"  8-bit       {m['unorm8_identical_fraction']:.4%} of pixels identical "
             f"({m['unorm8_half_level_ties']} half-level ties; {m['unorm8_identical_fraction_excluding_ties']:.4%} "
-            f"without them); max {m['unorm8_max_level_diff']} level(s) on same-face pixels, "
+            f"without them); max {measured(m, 'unorm8_max_level_diff')} level(s) on same-face pixels, "
             f"{m['unorm8_max_level_diff_all']} on all",
             f"  image       PSNR {number(m['psnr'], 4)} dB, SSIM {number(m['ssim'], 6)} (RGB clamped to [0, 1], data_range 1)",
             "  tolerances  " + ", ".join(f"{key[:-4]} >= {limit}" if key.endswith("_min") else f"{key} <= {limit}"
@@ -672,7 +798,7 @@ class SceneComparison:
             "passed": self.passed,
             "failures": list(self.failures),
             "tolerances": self.tolerances,
-            "metrics": {k: v for k, v in self.metrics.items()},
+            "metrics": reported_metrics(self.metrics),
         }, MAX_PIXELS_IN_JSON)
 
     def write_images(self, folder, scale: float | None = None, stem: str | None = None) -> dict[str, str]:

@@ -27,14 +27,16 @@ panel (:func:`softraster.compare.scene_file_scenes`), named ``<figure>#<k>``.
 """
 
 # ruff: noqa: F401  (re-exports)
-from .compare import (COVERAGE_MISMATCH_COLOR, DEFAULT_TOLERANCE, MAX_PIXELS_IN_JSON, TOLERANCE_PROFILES,
-                      compare_framebuffers, heat_map, image_framebuffer, json_ready, metric_keys, parse_tolerances,
-                      scene_file_scenes, tolerance_failures)
+from .compare import (COVERAGE_MISMATCH_COLOR, DEFAULT_TOLERANCE, MAX_PIXELS_IN_JSON, TOLERANCE_PROFILES, bound_rule,
+                      checked_bound, checked_scale, checked_tolerances, compare_framebuffers, heat_map,
+                      image_framebuffer, json_ready, metric_keys, parse_tolerances, scene_file_scenes,
+                      tolerance_failures)
 from .figures import slug
 from .golden_check import (CHANGE_VALUE_CHARS, CheckReport, check, default_tolerances, entry_scene,
                            parameter_changes, scene_line, ssim_text)
 from .golden_generate import GenerateResult, generate, render_golden
-from .golden_images import Comparable, Comparison, as_comparable, compare, image_failures, levels_text, save_heat_map
+from .golden_images import (Comparable, Comparison, as_comparable, checked_image_bounds, compare, image_failures,
+                            levels_text, save_heat_map)
 from .golden_store import (ARRAY_NAMES, BACKENDS, FORMAT_VERSION, MANIFEST_FORMAT, MANIFEST_NAME, NAME_DIGITS,
                            OUTPUT_PATTERN, READABLE_FORMAT_VERSIONS, TEMP_PATTERN, find_scene_files, folder_lock,
                            framebuffer_from_arrays, golden_file, load_arrays, load_scenes, manifest_bytes,

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compare import (DEFAULT_TOLERANCE, MAX_PIXELS_IN_JSON, TOLERANCE_PROFILES, compare_framebuffers, json_ready,
-                      scene_file_scenes, summary, tolerance_failures)
+from .compare import (DEFAULT_TOLERANCE, MAX_PIXELS_IN_JSON, TOLERANCE_PROFILES, checked_tolerances, compare_framebuffers,
+                      json_ready, reported_metrics, scene_file_scenes, summary, tolerance_failures)
 from .errors import GLUnavailableError, GoldenError, ParameterError, SceneError, SoftrasterError
 from .framebuffer import Framebuffer
 from . import gl
@@ -58,7 +58,9 @@ class CheckReport:
             "checked_by": __version__, "tolerances": self.tolerances, "passed": self.passed,
             "summary": {"scenes": len(self.scenes), "passed": len(self.scenes) - len(self.failed),
                         "failed": len(self.failed)},
-            "scenes": self.scenes,
+            # metrics that were not measured (no pixel shows the same face in both) are null
+            "scenes": [{**scene, "metrics": None if scene.get("metrics") is None else reported_metrics(scene["metrics"])}
+                       for scene in self.scenes],
         }, MAX_PIXELS_IN_JSON)
 
 
@@ -313,6 +315,8 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
     """
     if backend is not None and backend not in BACKENDS:
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
+    if tolerances is not None:  # bad bounds are bad input, found before anything is read or rendered
+        checked_tolerances(tolerances)
     if executor is None and scheduler is not None:
         with task_executor(jobs, scheduler) as executor:
             return check(folder, tolerances=tolerances, backend=backend, progress=progress, executor=executor)

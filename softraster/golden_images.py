@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compare import compare_framebuffers, difference_image, heat_map, image_framebuffer
+from .compare import (IMAGE_UNMEASURED, NO_ARRAYS, checked_bound, checked_scale, compare_framebuffers, difference_image,
+                      heat_map, image_framebuffer)
 from .errors import ComparisonError, GoldenError, OutputError, ParameterError
 from .framebuffer import Framebuffer
 from .golden_store import ARRAY_NAMES, framebuffer_from_arrays, load_arrays
@@ -165,9 +166,23 @@ def compare(reference, candidate) -> Comparison:
             color = np.concatenate([color[..., :3], np.ones(color.shape[:2] + (1,), np.float32)], axis=2)
         colors.append(color)
     metrics = compare_framebuffers(image_framebuffer(colors[0]), image_framebuffer(colors[1]))
+    # colours alone: coverage, faces, depth and barycentrics are not measured (null in JSON)
+    metrics["not_measured"] = {**metrics["not_measured"], **{key: NO_ARRAYS for key in IMAGE_UNMEASURED if key in metrics}}
     difference = difference_image(colors[0], colors[1], eight_bit)  # 8-bit: whole levels, exactly
     mismatch = np.zeros((height, width), bool)
     return Comparison("image", eight_bit, ref.source, cand.source, (width, height), metrics, difference, mismatch)
+
+
+def checked_image_bounds(max_abs=0.0, max_differing_fraction=0.0, ssim_min=None,
+                         names=("max_abs", "max_differing_fraction", "ssim_min")) -> None:
+    """ParameterError, naming the bound as ``names`` spell it (the API's, or golden diff's
+    ``--max-abs``, ``--max-differing-fraction``, ``--ssim-min``), unless each holds the one rule of
+    every tolerance (:func:`softraster.compare.bound_rule`): max_abs a colour difference (finite,
+    >= 0), max_differing_fraction a fraction in [0, 1], ssim_min an SSIM in [-1, 1] (or None)."""
+    checked_bound(names[0], "color_max_abs", max_abs)
+    checked_bound(names[1], "coverage_mismatch_fraction", max_differing_fraction)
+    if ssim_min is not None:
+        checked_bound(names[2], "ssim", ssim_min)
 
 
 def image_failures(comparison: Comparison, max_abs: float = 0.0, max_differing_fraction: float = 0.0,
@@ -179,9 +194,7 @@ def image_failures(comparison: Comparison, max_abs: float = 0.0, max_differing_f
     ``max_differing_fraction`` of the pixels differ and, if ``ssim_min`` is given, the SSIM is
     at least ``ssim_min``. With the defaults (0, 0, None) the images must be identical.
     """
-    for name, value in (("max_abs", max_abs), ("max_differing_fraction", max_differing_fraction)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
-            raise ParameterError(name, "a number >= 0", value)
+    checked_image_bounds(max_abs, max_differing_fraction, ssim_min)
     failures = []
     count = comparison.differing_count(max_abs)
     fraction = count / comparison.difference.size
@@ -210,7 +223,9 @@ def levels_text(value: float, eight_bit: bool) -> str:
 
 def save_heat_map(comparison: Comparison, path, scale: float | None = None) -> float:
     """Write the heat map (:func:`softraster.compare.heat_map`) of ``comparison`` as a PNG,
-    atomically; returns the scale used."""
+    atomically; returns the scale used. scale: None (the largest difference) or a finite number > 0."""
+    if scale is not None:
+        checked_scale("scale", scale)
     image, used = heat_map(comparison.difference, scale, comparison.coverage_mismatch)
     save_png(image, path)
     return used

@@ -700,6 +700,148 @@ def test_parse_tolerances():
         golden.parse_tolerances(["loose"])
 
 
+# --- bounds and scales: one rule wherever they are parsed (trial F3) -----------------------------
+
+
+@pytest.mark.parametrize("option, value, words", [
+    ("--ssim-min", "nan", "an SSIM in [-1, 1]"),
+    ("--ssim-min", "1.5", "an SSIM in [-1, 1]"),
+    ("--max-differing-fraction", "2", "a fraction in [0, 1]"),
+    ("--max-differing-fraction", "-0.1", "a fraction in [0, 1]"),
+    ("--max-differing-fraction", "nan", "a fraction in [0, 1]"),
+    ("--max-abs", "inf", "a finite number >= 0"),
+    ("--max-abs", "-1", "a finite number >= 0"),
+    ("--scale", "nan", "a finite number > 0"),
+    ("--scale", "-1", "a finite number > 0"),
+    ("--scale", "0", "a finite number > 0"),
+    ("--scale", "inf", "a finite number > 0"),
+    ("--tolerance", "ssim_min=nan", "tolerance ssim_min: expected an SSIM in [-1, 1]"),
+    ("--tolerance", "coverage_mismatch_fraction=2", "tolerance coverage_mismatch_fraction: expected a fraction"),
+    ("--tolerance", "unorm8_identical_fraction_min=1.5", "expected a fraction in [0, 1]"),
+    ("--tolerance", "color_max_abs=-1", "tolerance color_max_abs: expected a finite number >= 0"),
+    ("--tolerance", "depth_max_abs=inf", "tolerance depth_max_abs: expected a finite number >= 0"),
+    ("--tolerance", "psnr_min=inf", "tolerance psnr_min: expected a finite number of dB"),
+])
+def test_golden_diff_refuses_bad_bounds_and_scales(option, value, words, ball, tmp_path, capsys):
+    """Trial F3: --ssim-min nan failed every image ("SSIM 1.0 < nan"), --max-differing-fraction 2
+    and --scale nan / -1 / 0 / inf were taken and drew meaningless heat maps. Now one line naming
+    the option, before anything is read or written."""
+    _, npz, png = ball
+    heat = tmp_path / "heat.png"
+    code, stdout, stderr = run_cli(capsys, "golden", "diff", npz, png, f"{option}={value}", "--out", heat)
+    assert code == 2 and stdout == "" and stderr.count("\n") == 1, stderr
+    name = option if option != "--tolerance" else ""
+    assert stderr.startswith(f"softraster golden diff: error: {name}") and words in stderr
+    assert not heat.exists()
+
+
+def test_one_rule_for_bounds_in_check_compare_and_the_api(ball, tmp_path, capsys):
+    _, npz, png = ball
+    folder = os.path.dirname(npz)
+    for command in (["golden", "check", folder], ["compare", "cube", "--no-progress"]):
+        code, stdout, stderr = run_cli(capsys, *command, "--tolerance", "ssim_min=nan")
+        assert code == 2 and "tolerance ssim_min: expected an SSIM in [-1, 1], got 'nan'" in stderr, stderr
+    for bad in ({"ssim_min": float("nan")}, {"coverage_mismatch_fraction": 2}, {"color_max_abs": -1.0},
+                {"colour_max_abs": 0}):
+        with pytest.raises(sr.ParameterError, match="tolerance"):
+            golden.check(folder, tolerances=bad)
+        with pytest.raises(sr.ParameterError, match="tolerance"):
+            tolerance_failures({}, tolerances=bad)
+    comparison = golden.compare(npz, png)
+    for kwargs, parameter in (({"max_differing_fraction": 2.0}, "max_differing_fraction"),
+                              ({"max_abs": float("inf")}, "max_abs"), ({"ssim_min": float("nan")}, "ssim_min")):
+        with pytest.raises(sr.ParameterError) as error:
+            golden.image_failures(comparison, **kwargs)
+        assert error.value.parameter == parameter
+        with pytest.raises(sr.ParameterError):
+            assert_matches_golden(golden.load_arrays(npz)["color"], png, save_on_failure=False, **kwargs)
+    for scale in (float("nan"), -1.0, float("inf")):
+        with pytest.raises(sr.ParameterError, match="scale"):
+            golden.heat_map(np.zeros((2, 2)), scale=scale)
+    for scale in (float("nan"), -1.0, 0.0, float("inf")):
+        with pytest.raises(sr.ParameterError, match="scale"):
+            golden.save_heat_map(comparison, tmp_path / "h.png", scale)
+    assert not (tmp_path / "h.png").exists()
+    # bounds inside the rule still work, at their edges too
+    assert golden.image_failures(comparison, 1.0, 1.0, -1.0) == []
+    assert golden.parse_tolerances(["ssim_min=-1", "coverage_mismatch_fraction=1", "psnr_min=-5"])["ssim_min"] == -1
+
+
+# --- metrics that were not measured (trial F4) ---------------------------------------------------
+
+
+def test_check_says_not_measured_when_no_pixel_shows_the_same_face(tmp_path, capsys):
+    """Trial F4: after subdivisions 2 -> 3 no pixel shows the same face, and golden check printed
+    "depth 0 (0 ulp), colour 0, bary 0" although nothing was compared. Now n/a with the reason in
+    the text, null in the JSON (the keys stay)."""
+    folder = tmp_path / "scenes"
+    path = write_scene(folder, "ico", shading="flat")
+    out = tmp_path / "goldens"
+    golden.generate([path], out)
+    code, stdout, _ = run_cli(capsys, "golden", "check", out, "--json", "--no-progress")
+    unchanged = json.loads(stdout)["scenes"][0]["metrics"]
+    assert code == 0 and unchanged["depth_max_abs"] == 0.0 and unchanged["not_measured"] == {}
+    path.write_text(path.read_text().replace("subdivisions = 2", "subdivisions = 3"))
+    code, stdout, _ = run_cli(capsys, "golden", "check", out, "--no-progress")
+    line = scene_lines(stdout)["ico"]
+    assert code == 1 and "depth, colour, bary: n/a: no pixel shows the same face in both" in line, line
+    assert "depth 0 (0 ulp)" not in line and "colour 0 (p99" not in line and "max level n/a" in line
+    code, stdout, _ = run_cli(capsys, "golden", "check", out, "--json", "--no-progress")
+    metrics = json.loads(stdout)["scenes"][0]["metrics"]
+    assert set(metrics) == set(unchanged)  # stable keys: null, not missing
+    for key in ("depth_max_abs", "depth_max_ulps", "color_max_abs", "color_percentiles", "bary_max_abs",
+                "unorm8_max_level_diff"):
+        assert metrics[key] is None and metrics["not_measured"][key] == "no pixel shows the same face in both"
+    assert metrics["same_triangle"] == 0 and metrics["triangle_id_mismatches"] > 0
+    assert isinstance(metrics["depth_max_abs_covered_both"], float)  # covered by both: measured
+
+
+def test_diff_of_images_reports_depth_and_coverage_as_not_measured(ball, tmp_path, capsys):
+    """Trial F4: golden diff A.png B.png --json reported depth_max_abs 0, bary_max_abs 0,
+    coverage_mismatches 0 and covered_* for PNGs, which have none of them."""
+    fb, npz, png = ball
+    other = tmp_path / "other.png"
+    other.write_bytes(png_bytes(np.clip(fb.color + 0.1, 0, 1)))
+    code, stdout, _ = run_cli(capsys, "golden", "diff", png, other, "--json")
+    images = json.loads(stdout)["metrics"]
+    code, stdout, _ = run_cli(capsys, "golden", "diff", npz, npz, "--json")
+    arrays = json.loads(stdout)["metrics"]
+    assert set(images) == set(arrays) and arrays["not_measured"] == {}
+    for key in ("depth_max_abs", "depth_max_ulps", "bary_max_abs", "coverage_mismatches", "covered_reference",
+                "covered_both", "same_triangle", "triangle_id_mismatches"):
+        assert images[key] is None and "images have no" in images["not_measured"][key], key
+    assert images["color_max_abs"] > 0.09 and images["unorm8_identical_fraction"] < 1.0
+    # bounds on what images do not have do not apply to them ("images: colour"); colour bounds do
+    code, stdout, _ = run_cli(capsys, "golden", "diff", png, png, "--tolerance", "exact")
+    assert code == 0, stdout
+    code, stdout, _ = run_cli(capsys, "golden", "diff", png, other, "--tolerance", "exact")
+    assert code == 1 and "color_max_abs" in stdout and "depth_max_abs" not in stdout.split("FAIL", 1)[1]
+
+
+def test_compare_report_says_not_measured_too():
+    """The numpy-vs-GL report (softraster compare) reads the same: n/a where no pixel shows the
+    same face, null in its JSON; the bounds on those metrics hold (no pixel exceeds them)."""
+    from softraster.compare import check_comparison
+    from softraster.primitives import icosphere
+
+    reference = sr.render(icosphere(2), sr.Camera(eye=(0, 0, 3.5)), (24, 20), "flat")
+    candidate = sr.render(icosphere(3), sr.Camera(eye=(0, 0, 3.5)), (24, 20), "flat")
+    comparison = check_comparison("ico", "flat", "shared", reference, candidate)
+    assert comparison.metrics["same_triangle"] == 0
+    report = comparison.report()
+    assert "depth       n/a: no pixel shows the same face in both" in report
+    assert "colour      n/a: no pixel shows the same face in both" in report
+    metrics = comparison.to_json()["metrics"]
+    assert metrics["depth_max_abs"] is None and metrics["color_max_abs"] is None and metrics["bary_max_abs"] is None
+    assert not any("depth_max_abs" in line or "color_max_abs" in line for line in comparison.failures)
+    assert any("triangle_id_mismatches_not_tied" in line for line in comparison.failures)
+    comparison.side_by_side()  # the caption says n/a, no TypeError
+    with pytest.warns(sr.SoftrasterWarning, match="nothing covered"):
+        empty = sr.render(icosphere(2), sr.Camera(eye=(0, 0, -3.5), target=(0, 0, -10)), (8, 8), "flat")
+    assert empty.coverage.sum() == 0
+    assert tolerance_failures(compare_framebuffers(empty, empty), tolerances=golden.TOLERANCE_PROFILES["exact"]) == []
+
+
 # --- assert_matches_golden ---------------------------------------------------------------------
 
 

@@ -77,6 +77,14 @@ BAD_INPUTS = [
      ["render", "cube", "-o", "{d}/ok.png", "--save-arrays", "{d}/a.txt"], "a.txt: expected a file name ending in .npz"),
     ("depth-plot-extension", "depth --plot with a name not ending in .png", "cli", ["depth", "--plot", "{d}/x.txt"],
      "x.txt: expected a file name ending in .png"),
+    ("diff-ssim-nan", "golden diff --ssim-min nan", "cli", ["golden", "diff", "{d}/a.png", "{d}/b.png", "--ssim-min", "nan"],
+     "--ssim-min: expected an SSIM in [-1, 1], got nan"),
+    ("diff-fraction", "golden diff --max-differing-fraction 2", "cli",
+     ["golden", "diff", "{d}/a.png", "{d}/b.png", "--max-differing-fraction", "2"], "--max-differing-fraction: expected a fraction in [0, 1]"),
+    ("diff-scale", "golden diff --scale 0", "cli", ["golden", "diff", "{d}/a.png", "{d}/b.png", "--scale", "0", "--out", "{d}/h.png"],
+     "--scale: expected a finite number > 0"),
+    ("tolerance-fraction", "a tolerance fraction above 1", "cli", ["golden", "check", "{d}", "--tolerance", "coverage_mismatch_fraction=2"],
+     "tolerance coverage_mismatch_fraction: expected a fraction in [0, 1]"),
     ("depth-far-huge", "depth with a far plane beyond the analysis's domain", "cli", ["depth", "--near", "1", "--far", "1e200"],
      "--far: expected a distance in [1e-18, 1e18]"),
     ("depth-ratio", "depth with far/near above 1e12", "cli", ["depth", "--near", "1e-10", "--far", "1e10"],
@@ -105,7 +113,8 @@ def run_case(case, folder: pathlib.Path, capsys) -> tuple[int, str]:
     args = [a.replace("{d}", str(folder)) for a in args]
     if kind == "cli":
         capsys.readouterr()
-        status = main(args + (["--no-progress"] if args[0] in ("compare", "golden") and args[1:2] != ["check"] else []))
+        status = main(args + (["--no-progress"] if args[0] in ("compare", "golden") and args[1:2] not in (["check"], ["diff"])
+                              else []))
         return status, capsys.readouterr().err.strip()
     with pytest.raises(sr.SoftrasterError) as error:
         globals()[target](*args)

@@ -16,7 +16,7 @@ import sys
 import time
 
 from .. import golden
-from ..compare import json_ready, summary, tolerance_failures
+from ..compare import checked_scale, json_ready, reported_metrics, summary, tolerance_failures
 from .common import add_jobs, add_json, add_progress, progress
 
 
@@ -165,19 +165,25 @@ def run_check(arguments: argparse.Namespace) -> int:
 
 
 def run_diff(arguments: argparse.Namespace) -> int:
+    # every bound and the scale checked as typed, before anything is read (one rule: compare.bound_rule)
+    golden.checked_image_bounds(arguments.max_abs or 0.0, arguments.max_differing_fraction or 0.0, arguments.ssim_min,
+                                names=("--max-abs", "--max-differing-fraction", "--ssim-min"))
+    if arguments.scale is not None:
+        checked_scale("--scale", arguments.scale)
+    tolerances = golden.parse_tolerances(arguments.tolerance) if arguments.tolerance else None
     comparison = golden.compare(arguments.reference, arguments.candidate)
     bounded = any(v is not None for v in (arguments.max_abs, arguments.max_differing_fraction, arguments.ssim_min))
     max_abs = arguments.max_abs if arguments.max_abs is not None else 0.0
     fraction = arguments.max_differing_fraction if arguments.max_differing_fraction is not None else 0.0
     failures = golden.image_failures(comparison, max_abs, fraction, arguments.ssim_min) if bounded else []
-    if arguments.tolerance:
-        failures += tolerance_failures(comparison.metrics, tolerances=golden.parse_tolerances(arguments.tolerance))
+    if tolerances is not None:
+        failures += tolerance_failures(comparison.metrics, tolerances=tolerances)
     scale = golden.save_heat_map(comparison, arguments.out, arguments.scale) if arguments.out else None
     metrics = comparison.metrics
     if arguments.json:
         report = {
             "reference": comparison.reference, "candidate": comparison.candidate, "kind": comparison.kind,
-            "eight_bit": comparison.eight_bit, "size": list(comparison.size), "metrics": metrics,
+            "eight_bit": comparison.eight_bit, "size": list(comparison.size), "metrics": reported_metrics(metrics),
             "max_abs": comparison.max_abs, "differing_pixels": comparison.differing_count(max_abs),
             "differing_threshold": max_abs, "heat_map": arguments.out, "heat_map_scale": scale,
             "failures": failures, "passed": not failures,
