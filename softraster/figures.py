@@ -248,6 +248,24 @@ def find_figures(folder) -> list[str]:
     return list(find_figure_data(folder))
 
 
+def close_figure_names(wanted: str, stems: list[str], n: int = 3) -> list[str]:
+    """The figure names (stems) ``wanted`` is a likely misspelling of, best first, at most ``n``:
+    close to the whole name (difflib ratio >= 0.75), to its beginning of the same length (a
+    mistyped prefix, 'fig3' for fig03_near; >= 0.75) or to one of its words ('monky' for
+    fig10_monkey_shading; >= 0.85). [] when none is close ('nosuchfig'): then the caller lists
+    the names instead of suggesting an unrelated one."""
+    import difflib
+
+    def score(stem: str) -> float:
+        ratio = lambda a, b: difflib.SequenceMatcher(None, wanted.lower(), b.lower()).ratio()  # noqa: E731
+        candidates = [(ratio(wanted, stem), 0.75), (ratio(wanted, stem[: len(wanted)]), 0.75)]
+        candidates += [(ratio(wanted, word), 0.85) for word in stem.split("_") if word]
+        return max((value for value, cutoff in candidates if value >= cutoff), default=0.0)
+
+    scored = sorted(((score(stem), stem) for stem in stems), key=lambda item: -item[0])
+    return [stem for value, stem in scored if value > 0][:n]
+
+
 def select_figures(paths: list[str], only) -> list[str]:
     """The figure files whose name (file stem) matches one of ``only``: the whole name or a
     prefix of it ('fig10' matches 'fig10_monkey_shading'). None selects all. SceneError for a
@@ -262,9 +280,7 @@ def select_figures(paths: list[str], only) -> list[str]:
                 p for stem, p in stems.items() if stem.startswith(wanted)
             ]
             if not matches:
-                import difflib
-
-                close = difflib.get_close_matches(wanted, list(stems), n=3, cutoff=0.4)
+                close = close_figure_names(wanted, list(stems))
                 hint = f"; did you mean {', '.join(close)}?" if close else f"; figures: {', '.join(stems)}"
                 raise SceneError(f"no figure named '{wanted}'{hint}")
             chosen += [p for p in matches if p not in chosen]

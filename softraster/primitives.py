@@ -13,6 +13,11 @@ from .errors import ParameterError
 from .mesh import Mesh
 
 
+# ``name`` is the built-in mesh and its parameter, "cube size", so that the message cannot be read
+# as another option's (the frame's --size) and always says which mesh: one form wherever it is given
+# (the API, a scene file's [mesh] table, the command line's cube:size=0).
+
+
 def _count(name: str, value, low: int, high: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
         raise ParameterError(name, f"an integer in [{low}, {high}]", value)
@@ -20,15 +25,16 @@ def _count(name: str, value, low: int, high: int) -> int:
 
 
 def _positive(name: str, value) -> float:
-    if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value) \
+            or value <= 0:
         raise ParameterError(name, "a finite number > 0", value)
     return float(value)
 
 
 def icosphere(subdivisions: int = 3, radius: float = 1.0) -> Mesh:
     """Icosahedron subdivided ``subdivisions`` times (20 * 4^s faces), projected on the sphere."""
-    subdivisions = _count("subdivisions", subdivisions, 0, 8)
-    radius = _positive("radius", radius)
+    subdivisions = _count("icosphere subdivisions", subdivisions, 0, 8)
+    radius = _positive("icosphere radius", radius)
     t = (1.0 + 5.0**0.5) / 2.0
     positions = np.array(
         [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
@@ -60,9 +66,9 @@ def icosphere(subdivisions: int = 3, radius: float = 1.0) -> Mesh:
 
 def uv_sphere(rows: int = 16, cols: int = 32, radius: float = 1.0) -> Mesh:
     """Latitude-longitude sphere: ``rows`` bands, ``cols`` segments, poles on +-y."""
-    rows = _count("rows", rows, 2, 4096)
-    cols = _count("cols", cols, 3, 4096)
-    radius = _positive("radius", radius)
+    rows = _count("uv_sphere rows", rows, 2, 4096)
+    cols = _count("uv_sphere cols", cols, 3, 4096)
+    radius = _positive("uv_sphere radius", radius)
     theta = np.linspace(0.0, np.pi, rows + 1)[1:-1]  # inner latitude rings, from +y down
     phi = np.arange(cols) * (2.0 * np.pi / cols)
     ring = np.stack(
@@ -87,10 +93,10 @@ def uv_sphere(rows: int = 16, cols: int = 32, radius: float = 1.0) -> Mesh:
 
 def torus(major_radius: float = 1.0, minor_radius: float = 0.35, major_segments: int = 48, minor_segments: int = 24) -> Mesh:
     """Torus around the y axis."""
-    major_radius = _positive("major_radius", major_radius)
-    minor_radius = _positive("minor_radius", minor_radius)
-    major_segments = _count("major_segments", major_segments, 3, 4096)
-    minor_segments = _count("minor_segments", minor_segments, 3, 4096)
+    major_radius = _positive("torus major_radius", major_radius)
+    minor_radius = _positive("torus minor_radius", minor_radius)
+    major_segments = _count("torus major_segments", major_segments, 3, 4096)
+    minor_segments = _count("torus minor_segments", minor_segments, 3, 4096)
     u = np.arange(major_segments) * (2 * np.pi / major_segments)
     v = np.arange(minor_segments) * (2 * np.pi / minor_segments)
     U, Vv = np.meshgrid(u, v, indexing="ij")
@@ -108,7 +114,7 @@ def torus(major_radius: float = 1.0, minor_radius: float = 0.35, major_segments:
 
 def cube(size: float = 1.0) -> Mesh:
     """Axis-aligned cube of edge ``size`` centred on the origin; 8 shared corners, 12 faces."""
-    half = _positive("size", size) / 2.0
+    half = _positive("cube size", size) / 2.0
     corners = np.array([[x, y, z] for z in (-1, 1) for y in (-1, 1) for x in (-1, 1)], dtype=np.float64) * half
     faces = np.array(
         [[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4],
@@ -120,9 +126,9 @@ def cube(size: float = 1.0) -> Mesh:
 
 def plane(width: float = 2.0, height: float = 2.0, segments_x: int = 1, segments_y: int = 1) -> Mesh:
     """A grid in the z = 0 plane facing +z, centred on the origin."""
-    width, height = _positive("width", width), _positive("height", height)
-    segments_x = _count("segments_x", segments_x, 1, 4096)
-    segments_y = _count("segments_y", segments_y, 1, 4096)
+    width, height = _positive("plane width", width), _positive("plane height", height)
+    segments_x = _count("plane segments_x", segments_x, 1, 4096)
+    segments_y = _count("plane segments_y", segments_y, 1, 4096)
     xs = np.linspace(-width / 2, width / 2, segments_x + 1)
     ys = np.linspace(-height / 2, height / 2, segments_y + 1)
     X, Y = np.meshgrid(xs, ys, indexing="xy")

@@ -24,9 +24,17 @@ def validated_model(model) -> np.ndarray:
     is a ParameterError naming ``model``."""
     if model is None:
         return model_matrix()
-    matrix = np.asarray(model, dtype=np.float64)
-    if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
-        raise ParameterError("model", "a finite 4x4 matrix", getattr(matrix, "shape", model))
+    try:
+        matrix = np.asarray(model, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError("model", "a finite 4x4 matrix of numbers", type(model).__name__) from None
+    if matrix.shape != (4, 4):
+        raise ParameterError("model", f"a finite 4x4 matrix, got one of shape {matrix.shape}")
+    finite = np.isfinite(matrix)
+    if not np.all(finite):  # the offending entry, not the shape (which is right)
+        row, column = (int(i) for i in np.argwhere(~finite)[0])
+        raise ParameterError("model", f"a finite 4x4 matrix, got {matrix[row, column]} at model[{row}][{column}] "
+                             f"({int(np.count_nonzero(~finite))} of 16 entries not finite)")
     return matrix
 
 

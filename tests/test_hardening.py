@@ -77,6 +77,11 @@ BAD_INPUTS = [
      ["render", "cube", "-o", "{d}/ok.png", "--save-arrays", "{d}/a.txt"], "a.txt: expected a file name ending in .npz"),
     ("depth-plot-extension", "depth --plot with a name not ending in .png", "cli", ["depth", "--plot", "{d}/x.txt"],
      "x.txt: expected a file name ending in .png"),
+    ("builtin-value", "a built-in mesh parameter out of range", "cli", ["render", "cube:size=0", "-o", "{d}/c.png"],
+     "cube size: expected a finite number > 0, got 0"),
+    ("model-nan", "a NaN model matrix", "api", "render_nan_model", [], "got nan at model[0][0]"),
+    ("figures-unknown", "figures --only a name close to none", "cli", ["figures", "--list", "--only", "nosuchfig"],
+     "no figure named 'nosuchfig'; figures: blinn_phong,"),
     ("diff-ssim-nan", "golden diff --ssim-min nan", "cli", ["golden", "diff", "{d}/a.png", "{d}/b.png", "--ssim-min", "nan"],
      "--ssim-min: expected an SSIM in [-1, 1], got nan"),
     ("diff-fraction", "golden diff --max-differing-fraction 2", "cli",
@@ -100,6 +105,10 @@ def mesh_positions_complex(): sr.Mesh([(0, 0, 1j), (1, 0, 0), (0, 1, 0)], [[0, 1
 def mesh_positions_none(): sr.Mesh([(0, 0, None), (1, 0, 0), (0, 1, 0)], [[0, 1, 2]])
 def load_mesh_int(): sr.load_mesh(42)
 def save_png_jpg(folder): sr.save_png(np.zeros((2, 2, 4), np.float32), os.path.join(folder, "x.jpg"))
+def render_nan_model():
+    sr.render(sr.primitives.cube(), sr.Camera(), (8, 8), model=np.full((4, 4), np.nan))
+
+
 def scene_with_unknown_builtin():
     from softraster.scene import scene_from_dict
 
@@ -170,6 +179,61 @@ def test_errors_doc_is_current(bad_folder, capsys, monkeypatch):
     if os.environ.get("SOFTRASTER_WRITE_ERRORS_DOC"):
         path.write_text(text)
     assert path.read_text() == text, "docs/errors.md is stale: regenerate it (see its first paragraph)"
+
+
+# --- wording (trial F6) ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("source, message", [
+    ("cube:size=0", "cube size: expected a finite number > 0, got 0"),
+    ("icosphere:subdivisions=-1", "icosphere subdivisions: expected an integer in [0, 8], got -1"),
+    ("icosphere:subdivisions=abc", "icosphere subdivisions: expected a number, got 'abc'"),
+    ("torus:minor_radius=nan", "torus minor_radius: expected a finite number > 0, got nan"),
+    ("plane:segments_x", "plane parameters: expected key=value items"),
+])
+def test_builtin_parameter_errors_name_the_mesh_always(source, message, tmp_path, capsys):
+    """Trial F6: 'size: expected ...' read like the frame's --size, and the mesh name came only
+    with some errors (subdivisions=abc, not subdivisions=-1)."""
+    assert main(["render", source, "-o", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"softraster render: error: {message}"), err
+    assert err.count("\n") == 1 and not list(tmp_path.iterdir())
+
+
+def test_builtin_parameter_errors_read_the_same_in_scene_files_and_the_api(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text('[mesh]\nbuiltin = "cube"\nsize = 0\n')
+    with pytest.raises(sr.SoftrasterError, match=r"c.toml: cube size: expected a finite number > 0, got 0"):
+        load_scene(path)
+    with pytest.raises(sr.ParameterError, match=r"^icosphere subdivisions: expected an integer in \[0, 8\], got 9$"):
+        sr.primitives.icosphere(9)
+    with pytest.raises(sr.ParameterError, match="cube size"):
+        sr.primitives.cube(True)
+
+
+@pytest.mark.parametrize("model, fragment", [
+    (np.full((4, 4), np.nan), "got nan at model[0][0] (16 of 16 entries not finite)"),
+    (np.diag([1.0, 1.0, np.inf, 1.0]), "got inf at model[2][2] (1 of 16 entries not finite)"),
+    (np.eye(3), "got one of shape (3, 3)"),
+    ("abc", "a finite 4x4 matrix of numbers, got 'str'"),
+])
+def test_bad_model_matrix_reports_the_offending_value(model, fragment):
+    """Trial F6: a NaN model was reported as 'got (4, 4)', its (right) shape."""
+    with pytest.raises(sr.ParameterError) as error:
+        sr.render(sr.primitives.cube(), sr.Camera(), (8, 8), model=model)
+    assert error.value.parameter == "model" and fragment in str(error.value), str(error.value)
+
+
+def test_figures_suggest_only_close_names(capsys):
+    """Trial F6: --only nosuchfig suggested lowpoly_shading; now only close matches are
+    suggested, else the names are listed."""
+    assert main(["figures", "--list", "--only", "nosuchfig"]) == 2
+    err = capsys.readouterr().err
+    assert "did you mean" not in err and "figures: blinn_phong, fig01_aspect" in err
+    assert main(["figures", "--list", "--only", "lowpoly_shadng"]) == 2
+    assert "did you mean lowpoly_shading?" in capsys.readouterr().err
+    assert main(["figures", "--list", "--only", "monky"]) == 2
+    assert "did you mean fig10_monkey_shading?" in capsys.readouterr().err
 
 
 # --- tracebacks ---------------------------------------------------------------------------------------

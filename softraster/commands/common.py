@@ -28,11 +28,11 @@ def parse_builtin(source: str) -> MeshSpec:
     for item in filter(None, arguments.split(",")):
         key, sep, value = item.partition("=")
         if not sep:
-            raise ParameterError("mesh", "built-in parameters as key=value", item)
+            raise ParameterError(f"{name} parameters", f"key=value items (e.g. {name}:key=1,other=2)", item)
         try:
             number = float(value)
         except ValueError:
-            raise ParameterError(f"mesh {name}: {key}", "a number", value) from None
+            raise ParameterError(f"{name} {key.strip()}", "a number", value) from None  # as primitives name it
         parameters[key.strip()] = int(number) if number.is_integer() and "." not in value else number
     check_builtin_parameters(name, parameters)
     return MeshSpec(builtin=name, parameters=parameters)
