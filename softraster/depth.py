@@ -463,9 +463,9 @@ def roundtrip_bound(distance, near: float, far: float, dtype=np.float64):
     linearize's denominator f + n - z_n (f - n) = 2nf/d then has an absolute error of a few
     u (f + n), relative u d (f + n) / (2 n f) -- the cancellation grows with d. The constant K is
     measured with a margin (tests/test_depth.py checks it by hypothesis over many (near, far)).
-    Returns float64, the shape of ``distance``.
+    Returns float64, the shape of ``distance``. near, far: the analysis's domain (:func:`analysis_planes`).
     """
-    n, f = checked_planes(near, far)
+    n, f = analysis_planes(near, far)
     d, _ = depth_array("distance", distance, positive=True)
     u = UNIT_ROUNDOFF[np.dtype(dtype)]
     return (ROUNDTRIP_K * u * (1.0 + d.astype(np.float64) * (f + n) / (n * f)))[()]
@@ -478,7 +478,7 @@ DEPTH_ROUNDTRIP_K = 8.0
 def depth_roundtrip_bound(near: float, far: float, dtype=np.float64) -> float:
     """Stated bound on |window_depth(linearize(z)) - z| (absolute, z in [0, 1]) in ``dtype``:
     K' u (f + n) / (f - n), K' = 8 (measured worst about 3.8; checked by hypothesis)."""
-    n, f = checked_planes(near, far)
+    n, f = analysis_planes(near, far)
     return DEPTH_ROUNDTRIP_K * UNIT_ROUNDOFF[np.dtype(dtype)] * (f + n) / (f - n)
 
 
@@ -533,12 +533,16 @@ def horizontal_fov(fov_y_deg: float, aspect: float) -> float:
 
 
 def z_prime(depth, near: float, far: float):
-    """The Z'-buffer's gray: linearize(depth) / far. Same shape and dtype rule as :func:`linearize`."""
+    """The Z'-buffer's gray: linearize(depth) / far. Same shape and dtype rule as :func:`linearize`.
+    near, far: the analysis's domain (:func:`analysis_planes`); float32 input may give inf where
+    float32 runs out (a depth that rounded to 1 with far/near beyond about 1e7), without a warning."""
+    near, far = analysis_planes(near, far)
     z, dtype = depth_array("depth", depth)
-    return linearize(z, near, far) / dtype.type(far)
+    with np.errstate(divide="ignore"):
+        return linearize(z, near, far) / dtype.type(far)
 
 
 def z_prime_range(near: float, far: float) -> tuple[float, float]:
     """(near / far, 1): the range of :func:`z_prime` over depth [0, 1] (erratum 3: not [0, 1])."""
-    n, f = checked_planes(near, far)
+    n, f = analysis_planes(near, far)
     return float(z_prime(0.0, n, f)), float(z_prime(1.0, n, f))

@@ -504,9 +504,14 @@ def test_command_works_without_warnings_at_the_edges_of_the_domain(near, far, ca
         lambda n, f: D.depth_share(1.0, 2.0, n, f),
         lambda n, f: D.unorm_crossing_distance(0.01, n, f, "unorm24"),
         lambda n, f: D.zprime_crossover(n, f),
+        lambda n, f: D.z_prime([0.0, 1.0], n, f),
+        lambda n, f: D.z_prime_range(n, f),
+        lambda n, f: D.roundtrip_bound(2.0, n, f),
+        lambda n, f: D.depth_roundtrip_bound(n, f),
     ],
     ids=["precision_summary", "resolution", "storage_error", "limit_distance", "range_share", "depth_share",
-         "unorm_crossing_distance", "zprime_crossover"],
+         "unorm_crossing_distance", "zprime_crossover", "z_prime", "z_prime_range", "roundtrip_bound",
+         "depth_roundtrip_bound"],
 )
 @pytest.mark.parametrize("near, far, parameter", [(1.0, 1e200, "far"), (1e-160, 1e160, "near"), (1e-300, 1e300, "near"),
                                                   (1e-20, 1e20, "near"), (1e-10, 1e10, "far")])
@@ -560,6 +565,14 @@ def test_analysis_inside_the_domain_is_finite_and_silent(pair, projection, t):
             resolution = D.resolution(d, near, far, fmt, projection)
             assert resolution > 0 and (math.isfinite(resolution) or projection == "infinite")
         assert not np.isnan(rows["depth_float32"]).any() and not np.isnan(rows["linearized"]).any()
+        # the errata helpers and the stated bounds: finite (float32's Z' may be inf where it runs out)
+        assert np.all(np.isfinite(D.z_prime(np.linspace(0.0, 1.0, 5), near, far)))
+        assert not np.isnan(D.z_prime(np.linspace(0.0, 1.0, 5, dtype=np.float32), near, far)).any()
+        assert all(math.isfinite(v) for v in D.z_prime_range(near, far))
+        if projection != "orthographic":
+            assert math.isfinite(D.roundtrip_bound(d, near, far)) and math.isfinite(D.depth_roundtrip_bound(near, far))
+            assert math.isfinite(D.unorm_crossing_distance(0.01, near, far, "unorm16"))
+            assert math.isfinite(D.zprime_crossover(near, far))
 
 
 def test_command_help(capsys):
