@@ -451,8 +451,10 @@ def main(argv=None) -> int:
                 seen.add(key)
                 cases.append(case)
     started = time.perf_counter()
-    import softraster.workers as workers
-
+    try:
+        import softraster.workers as workers
+    except ImportError:  # a softraster from before the worker threads (for before / after runs)
+        workers = type("NoWorkers", (), {"THREADS": 1})()
     thread_counts = [int(value) for value in arguments.threads.split(",") if value.strip()]
     by_threads = {threads: {} for threads in thread_counts}
     server = Llvmpipe()
