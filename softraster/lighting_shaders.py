@@ -120,7 +120,15 @@ def gouraud_vertex_colors(context: ShadingContext) -> np.ndarray:
 
 def gouraud_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """Lighting at the vertices, colours interpolated with the fragments' barycentrics."""
-    return _interpolated(fragments, context, "gouraud_corners", (gouraud_vertex_colors(context),)).T
+    colors = gouraud_vertex_colors(context)
+    if not context.cached("gouraud_opaque", lambda: bool((colors[:, 3] == 1.0).all())):
+        return _interpolated(fragments, context, "gouraud_corners", (colors,)).T
+    # alpha 1 at every vertex: its interpolation 1 b_0 + 1 b_1 + 1 b_2 is (b_0 + b_1) + b_2, no gathers
+    rgba = np.empty((4, fragments.count))
+    rgba[:3] = _interpolated(fragments, context, "gouraud_rgb_corners", (colors[:, :3],))
+    np.add(fragments.bary[:, 0], fragments.bary[:, 1], out=rgba[3])
+    rgba[3] += fragments.bary[:, 2]
+    return rgba.T
 
 
 def phong_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
