@@ -25,7 +25,8 @@ from __future__ import annotations
 import contextlib
 import os
 
-from .compare import PIXELS_IN_REPORT, compare_render, compare_scene, scene_file_scenes, summary, tolerance_failures
+from .compare import (PIXELS_IN_REPORT, compare_render, compare_scene, measured, not_measured, scene_file_scenes,
+                      summary, tolerance_failures)
 from .errors import ComparisonError, ParameterError, SoftrasterError
 from .golden import as_comparable, compare, image_failures, save_heat_map, ssim_text
 from .image_io import atomic_write, npz_bytes, png_bytes
@@ -117,7 +118,8 @@ def assert_matches_golden(actual, golden_path, *, max_abs: float = 0.0, max_diff
                      f"{bottom - top + 1}x{right - left + 1} pixels)")
     if comparison.kind == "arrays":
         lines.append(f"  coverage mismatches {metrics['coverage_mismatches']}, triangle id mismatches "
-                     f"{metrics['triangle_id_mismatches']}, depth max |difference| {metrics['depth_max_abs']:.3g}")
+                     f"{metrics['triangle_id_mismatches']}, depth max |difference| {measured(metrics, 'depth_max_abs')}"
+                     + (f" ({not_measured(metrics)['depth_max_abs']})" if "depth_max_abs" in not_measured(metrics) else ""))
     raise _error("\n".join(lines), saved, comparison)
 
 

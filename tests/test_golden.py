@@ -794,6 +794,8 @@ def test_check_says_not_measured_when_no_pixel_shows_the_same_face(tmp_path, cap
         assert metrics[key] is None and metrics["not_measured"][key] == "no pixel shows the same face in both"
     assert metrics["same_triangle"] == 0 and metrics["triangle_id_mismatches"] > 0
     assert isinstance(metrics["depth_max_abs_covered_both"], float)  # covered by both: measured
+    with pytest.raises(sr.ComparisonError, match=r"depth max \|difference\| n/a \(no pixel shows the same face"):
+        assert_matches_golden(load_scene(path).render(), golden.golden_file(out, "ico", "npz"), save_on_failure=False)
 
 
 def test_diff_of_images_reports_depth_and_coverage_as_not_measured(ball, tmp_path, capsys):
