@@ -185,7 +185,7 @@ def plot(path: str, near: float, far: float, projection: str = "perspective", sa
         ) from None
     d = distances(near, far, samples, "geometric" if projection != "orthographic" else "linear")
     depth = D.to_depth(d, near, far, projection)
-    figure = Figure(figsize=(15, 4.5), dpi=100)
+    figure = Figure(figsize=(17, 4.5), dpi=100)
     axes = figure.subplots(1, 3)
     axes[0].plot(d, depth, color="C0")
     axes[0].set(title="Fig. 5: window depth (Z-buffer)", xlabel="distance d = -z_eye", ylabel="window depth",
@@ -197,7 +197,10 @@ def plot(path: str, near: float, far: float, projection: str = "perspective", sa
     axes[1].annotate(f"near/far = {near / far:.3g}", (near, near / far), textcoords="offset points", xytext=(6, 6))
     curves = {fmt: D.resolution(d, near, far, fmt, projection) for fmt in D.FORMATS}
     for i, (fmt, curve) in enumerate(curves.items()):
-        axes[2].semilogy(d, curve, label=fmt, color=f"C{i}")
+        # unorm24 lies exactly under float32 beyond depth 0.5 (the same 24-bit spacing): dashed, on top
+        dashed = fmt == "unorm24"
+        axes[2].semilogy(d, curve, label="unorm24 (= float32 beyond depth 0.5)" if dashed else fmt, color=f"C{i}",
+                         ls="--" if dashed else "-", zorder=3 if dashed else 2)
     # the float formats reach denormal spacings at depth 0 (float32) and 1 (reversed): keep the
     # axis on the unorm range, with the float curves dropping off its bottom there
     finite = [c[np.isfinite(c)] for c in curves.values()]
@@ -205,7 +208,8 @@ def plot(path: str, near: float, far: float, projection: str = "perspective", sa
     high = 3.0 * max(float(np.max(c)) if c.size else 1.0 for c in finite)
     axes[2].set(title="resolution: smallest distance step told apart", xlabel="distance",
                 ylabel="distance step (log)", xlim=(near, far), ylim=(low, high))
-    axes[2].legend(fontsize="small")
+    # beside the axes: inside, any corner covers a curve (unorm8 runs along the top)
+    axes[2].legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     for ax in axes:
         ax.grid(True, alpha=0.3)
     figure.suptitle(f"near {near:g}, far {far:g}, {projection}")
