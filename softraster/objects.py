@@ -19,6 +19,7 @@ from .errors import ParameterError
 from .lighting import Material
 from .mesh import Mesh
 from .triangle_setup import validate_cull
+from .validate import validated_model
 
 
 @dataclass(frozen=True)
@@ -36,15 +37,8 @@ class Object:
     def __post_init__(self):
         if not isinstance(self.mesh, Mesh):
             raise ParameterError("object.mesh", "a softraster.Mesh (see sr.load_mesh)", type(self.mesh).__name__)
-        if self.model is None:
-            matrix = np.eye(4)
-        else:
-            try:
-                matrix = np.asarray(self.model, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ParameterError("object.model", "a finite 4x4 matrix", self.model) from None
-            if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
-                raise ParameterError("object.model", "a finite 4x4 matrix", getattr(matrix, "shape", self.model))
+        # the one check of a model matrix (softraster.validate): a NaN entry is named with its value
+        matrix = np.eye(4) if self.model is None else validated_model(self.model, "object.model")
         object.__setattr__(self, "model", matrix)
         if self.material is None:
             object.__setattr__(self, "material", Material())

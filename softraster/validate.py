@@ -19,21 +19,22 @@ from .mesh import Mesh
 from .transforms import model_matrix
 
 
-def validated_model(model) -> np.ndarray:
+def validated_model(model, name: str = "model") -> np.ndarray:
     """A model matrix as (4, 4) float64: None is the identity; anything but a finite 4x4 matrix
-    is a ParameterError naming ``model``."""
+    is a ParameterError naming ``name`` (``model``, an Object's ``object.model``) and, for a
+    non-finite entry, the entry and its value (not the shape, which is right)."""
     if model is None:
         return model_matrix()
     try:
         matrix = np.asarray(model, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ParameterError("model", "a finite 4x4 matrix of numbers", type(model).__name__) from None
+        raise ParameterError(name, "a finite 4x4 matrix of numbers", type(model).__name__) from None
     if matrix.shape != (4, 4):
-        raise ParameterError("model", f"a finite 4x4 matrix, got one of shape {matrix.shape}")
+        raise ParameterError(name, f"a finite 4x4 matrix, got one of shape {matrix.shape}")
     finite = np.isfinite(matrix)
     if not np.all(finite):  # the offending entry, not the shape (which is right)
         row, column = (int(i) for i in np.argwhere(~finite)[0])
-        raise ParameterError("model", f"a finite 4x4 matrix, got {matrix[row, column]} at model[{row}][{column}] "
+        raise ParameterError(name, f"a finite 4x4 matrix, got {matrix[row, column]} at {name}[{row}][{column}] "
                              f"({int(np.count_nonzero(~finite))} of 16 entries not finite)")
     return matrix
 

@@ -222,6 +222,9 @@ def test_bad_model_matrix_reports_the_offending_value(model, fragment):
     with pytest.raises(sr.ParameterError) as error:
         sr.render(sr.primitives.cube(), sr.Camera(), (8, 8), model=model)
     assert error.value.parameter == "model" and fragment in str(error.value), str(error.value)
+    with pytest.raises(sr.ParameterError) as error:  # an Object's model: the same check, its own name
+        sr.Object(sr.primitives.cube(), model=model)
+    assert error.value.parameter == "object.model" and fragment.replace("model[", "object.model[") in str(error.value)
 
 
 def test_figures_suggest_only_close_names(capsys):
