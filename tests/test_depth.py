@@ -481,6 +481,19 @@ def test_command_refuses_planes_outside_the_analysis_domain(near, far, option, w
     assert "distance:" not in lines[0] and "Warning" not in captured.err
 
 
+@pytest.mark.parametrize("argv, option", [
+    (["--fraction", "2"], "--fraction"), (["--fraction", "nan"], "--fraction"), (["--step", "0"], "--step"),
+    (["--step", "inf"], "--step"), (["--separation", "nan"], "--separation"), (["--separation", "-1"], "--separation"),
+    (["--samples", "1"], "--samples"),
+])
+def test_command_names_its_other_options_as_typed(argv, option, capsys):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["depth", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"softraster depth: error: {option}: expected ") and err.count("\n") == 1, err
+
+
 @pytest.mark.parametrize("near, far", [("1", "1e12"), ("1e-18", "1e-6"), ("1e6", "1e18"), ("1e-18", "1.000001e-18"),
                                        ("0.001", "1e9")])
 def test_command_works_without_warnings_at_the_edges_of_the_domain(near, far, capsys):

@@ -287,10 +287,25 @@ def format_separation(report: dict) -> str:
     return out.getvalue()
 
 
+def check_options(arguments: argparse.Namespace) -> None:
+    """The numbers of the command line, named as typed (--fraction, --step, --separation,
+    --samples), before anything is computed: ParameterError naming the option otherwise."""
+    fraction, step, separation = arguments.fraction, arguments.step, getattr(arguments, "separation", None)
+    if not (math.isfinite(fraction) and 0.0 <= fraction <= 1.0):
+        raise ParameterError("--fraction", "a fraction in [0, 1] of [near, far]", fraction)
+    if not (math.isfinite(step) and step > 0.0):
+        raise ParameterError("--step", "a positive finite distance", step)
+    if separation is not None and not (math.isfinite(separation) and separation > 0.0):
+        raise ParameterError("--separation", "a positive finite distance", separation)
+    if not 2 <= arguments.samples <= 100_000:
+        raise ParameterError("--samples", "an integer in [2, 100000]", arguments.samples)
+
+
 def run(arguments: argparse.Namespace) -> int:
     near, far, projection = arguments.near, arguments.far, arguments.projection
     # the domain of the analysis, named as the command line spells it (--near, --far)
     near, far = D.analysis_planes(near, far, projection, names=("--near", "--far"))
+    check_options(arguments)
     if arguments.plot:  # refused before anything is computed: a .png name in a folder that can be written
         check_plot_path(arguments.plot)
     if getattr(arguments, "separation", None) is not None:
