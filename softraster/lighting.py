@@ -229,7 +229,7 @@ def phong_lighting_components(position: np.ndarray, normal: np.ndarray, eye, lig
                               material: Material) -> tuple[np.ndarray, np.ndarray]:
     """:func:`phong_lighting` on (3, N) component rows, for the engine's per-pixel shaders:
     the same operations on the same numbers in the same order (so the same colours, bit for bit:
-    tests/test_lighting.py), without its temporaries. ``normal`` (3, N) float64 is overwritten
+    tests/test_fast_paths.py), without its temporaries. ``normal`` (3, N) float64 is overwritten
     (with the unit normal); ``position`` (3, N) float64 is read. Returns rgba (4, N) float64 (alpha
     1) and the degenerate mask (N,) bool.
 
