@@ -13,7 +13,7 @@ import numpy as np
 
 from .conventions import PIXEL_CENTER, window_pixels_to_image
 from .depth_buffer import Visible
-from .interpolate import no_negative_zeros, original_barycentrics
+from .interpolate import no_negative_zeros, original_barycentrics, sub_area_rows
 from .triangle_setup import SetupTriangles
 
 
@@ -195,13 +195,7 @@ def interpolate_block(visible: Visible, triangles: SetupTriangles, size: tuple[i
     x -= px  # corners relative to p
     y -= py[None]
     sub_areas = out.T  # (3, M) view: the result is built in place
-    term = px  # scratch from here on
-    for k in range(3):  # twice the signed area of (p, v[k+1], v[k+2]): x[a] y[b] - y[a] x[b]
-        a, b = (k + 1) % 3, (k + 2) % 3
-        np.multiply(x[a], y[b], out=sub_areas[k])
-        sub_areas[k] -= np.multiply(y[a], x[b], out=term)
-    total = np.add(sub_areas[0], sub_areas[1], out=py)  # (s0 + s1) + s2
-    total += sub_areas[2]
+    total = sub_area_rows(x, y, sub_areas, px)  # screen_barycentrics' numerators; px is scratch from here on
     with np.errstate(divide="ignore", invalid="ignore"):
         sub_areas /= total  # screen-space barycentrics
     sub_areas *= inv_w  # perspective: (b_k / w_k) / sum_j (b_j / w_j)

@@ -36,16 +36,24 @@ def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarr
     x = [window_xy[:, k, 0] - px for k in range(3)]  # corners relative to p, float64
     y = [window_xy[:, k, 1] - py for k in range(3)]
     sub_areas = np.empty((3, px.shape[0]))
-    term = px  # reused as scratch (px is no longer needed)
-    for k in range(3):  # twice the signed area of (p, v[k+1], v[k+2]): x[a] y[b] - y[a] x[b]
-        a, b = (k + 1) % 3, (k + 2) % 3
-        np.multiply(x[a], y[b], out=sub_areas[k])
-        sub_areas[k] -= np.multiply(y[a], x[b], out=term)
-    total = np.add(sub_areas[0], sub_areas[1], out=term)  # (s0 + s1) + s2
-    total += sub_areas[2]
+    total = sub_area_rows(x, y, sub_areas, px)  # px is no longer needed: scratch
     with np.errstate(divide="ignore", invalid="ignore"):
         sub_areas /= total
     return sub_areas.T
+
+
+def sub_area_rows(x, y, out: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+    """The numerators of :func:`screen_barycentrics`, in place: ``out[k]`` = twice the signed area
+    of (p, v[k+1], v[k+2]) = ``x[a] y[b] - y[a] x[b]`` (a, b = k+1, k+2 mod 3) from the corners
+    relative to p, x and y three (N,) float64 rows each; returns their sum ``(s0 + s1) + s2``,
+    written into ``scratch`` (N,), which is also used for the products. out (3, N) float64."""
+    for k in range(3):
+        a, b = (k + 1) % 3, (k + 2) % 3
+        np.multiply(x[a], y[b], out=out[k])
+        out[k] -= np.multiply(y[a], x[b], out=scratch)
+    total = np.add(out[0], out[1], out=scratch)
+    total += out[2]
+    return total
 
 
 def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
