@@ -17,11 +17,12 @@ import math
 import os
 import pathlib
 import re
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SceneError
+from .errors import SceneError, SoftrasterWarning, warn
 from .image_io import save_png, to_unorm8
 from .scene import Scene, load_scene_data, merge_scene_data, scene_from_dict, set_scene_parameter
 
@@ -398,6 +399,24 @@ def contact_sheet(images, labels, title: str = "", caption: str = "", columns: i
     return Sheet(image=np.asarray(canvas), boxes=tuple(boxes))
 
 
+def render_panel(figure: Figure, panel) -> np.ndarray:
+    """The colour (H, W, 4) of one panel. Its warnings name the figure and the panel; an empty
+    panel (a figure may show one on purpose, as the report's near-plane sweep does) says why, without
+    render's advice on framing the camera (figures has no --fit: the scene file is the figure)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        color = panel.scene.render().color
+    for item in caught:
+        message = str(item.message)
+        if not issubclass(item.category, SoftrasterWarning):
+            warnings.warn(item.message, item.category, stacklevel=2)
+            continue
+        if "nothing covered" in message:
+            message = message.split("; the mesh spans")[0]
+        warn(f"{figure.name}, panel '{panel.label}': {message}")
+    return color
+
+
 def render_figure(figure: Figure, progress=None) -> tuple[Sheet, list[np.ndarray]]:
     """Render every panel (numpy backend) and lay out the contact sheet.
 
@@ -406,7 +425,7 @@ def render_figure(figure: Figure, progress=None) -> tuple[Sheet, list[np.ndarray
     """
     images = []
     for panel in figure.panels:
-        image = panel_image(panel.scene.render().color)
+        image = panel_image(render_panel(figure, panel))
         if figure.overlay == "zfight_boundary":
             image = zfight_boundary_overlay(image, panel.scene)
         images.append(image)

@@ -8,6 +8,7 @@ import math
 import os
 import pathlib
 import textwrap
+import warnings
 
 import numpy as np
 import pytest
@@ -106,6 +107,22 @@ def test_figure_rendering_is_deterministic():
     first, _ = render_figure(figure)
     second, _ = render_figure(load_figure(SCENES / "lowpoly_shading.toml"))
     assert np.array_equal(first.image, second.image) and first.boxes == second.boxes
+
+
+def test_an_empty_panel_warns_naming_the_figure_and_panel_without_framing_advice():
+    """The report's near-plane sweep ends in a panel whose near plane is past the monkey: the
+    warning names the figure and the panel and says why, without render's --fit advice (figures
+    has no --fit), once; the panels that show the monkey warn nothing."""
+    figure = load_figure(SCENES / "fig03_near.toml", (48, 36))
+    with pytest.warns(sr.SoftrasterWarning) as record:
+        render_figure(figure)
+    messages = [str(w.message) for w in record if issubclass(w.category, sr.SoftrasterWarning)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sr.SoftrasterWarning)
+        empty = [p.label for p in figure.panels if not p.scene.render().coverage.any()]
+    assert len(messages) == len(empty) == 1
+    assert messages[0].startswith(f"fig03_near, panel '{empty[0]}': mesh 'suzanne.obj': nothing covered")
+    assert "lie between the camera and the near plane" in messages[0] and "--fit" not in messages[0]
 
 
 # --- each figure shows what the report's figure shows -------------------------------------------
