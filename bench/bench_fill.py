@@ -410,6 +410,8 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--json", default=os.path.join(HERE, "results", "fill.json"))
     parser.add_argument("--only", default="targets,triangles,pixels", help="comma-separated sets")
+    parser.add_argument("--frames", default=None,
+                        help="comma-separated parts of frame names: only the frames whose name holds one (e.g. spot,suzanne)")
     parser.add_argument("--plots", default=None, help="folder for the two plots (matplotlib)")
     parser.add_argument("--memory", action="store_true", help="also the peak memory at 4096 and 8192")
     parser.add_argument("--threads", default="1",
@@ -445,6 +447,9 @@ def main(argv=None) -> int:
     rows = []
     for set_name in sets:
         for case in SETS[set_name]():
+            if arguments.frames and not any(part.strip().lower() in case_name(case).lower()
+                                            for part in arguments.frames.split(",") if part.strip()):
+                continue
             rows.append({"set": set_name, "case": case})
             key = json.dumps(case, sort_keys=True)
             if key not in seen:

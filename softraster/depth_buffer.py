@@ -142,8 +142,11 @@ class Visible:
     triangle (N,) int64: index into SetupTriangles.
     depth (N,) float32: the winning fragment's window depth (gl_FragCoord.z, clamped to [0, 1];
         for float32 buffers the stored value).
-    fragments_tested: how many fragments were tested in all (for benchmarks).
+    fragments_tested: how many fragments reached the depth test (for benchmarks): every covered
+        pixel of every triangle, less those of the triangles the occlusion test skipped.
     code (N,) uint32 or None: the stored unorm codes (None for float32 buffers).
+    triangles_occluded: how many triangles the occlusion test skipped unrasterized
+        (:mod:`softraster.occlusion`; 0 without it), each one that would have lost every test.
     """
 
     pixel: np.ndarray
@@ -151,6 +154,7 @@ class Visible:
     depth: np.ndarray
     fragments_tested: int
     code: np.ndarray | None = None
+    triangles_occluded: int = 0
 
 
 #: Key of a fragment that fails every test: a NaN depth (GL_LESS with NaN is false).
@@ -260,22 +264,46 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
     unorm formats (the winners' gl_FragCoord.z is evaluated again at their pixels).
     Memory: one int64 key per pixel plus one chunk at a time, then the (N,) results plus one
     block of :data:`DECODE_BLOCK` pixels while the buffer is decoded.
+    (:func:`softraster.occlusion.occlusion_depth_test`: the same result in two passes, with the
+    triangles of the second that cannot win skipped.)
     """
-    buffer = np.full(pixel_count, _CLEAR_KEY if setup is STANDARD else clear_key(setup), dtype=np.int64)
-    tested = 0
+    if setup.bits is not None and width is None:
+        raise ParameterError("width", "the framebuffer width (needed for unorm depth formats)", width)
+    buffer = cleared_buffer(pixel_count, setup)
+    tested = fold_chunks(buffer, chunks, fragment_keys(triangles, setup))
+    return decode_buffer(buffer, triangles, setup, width, tested)
+
+
+def cleared_buffer(pixel_count: int, setup: DepthSetup = STANDARD) -> np.ndarray:
+    """(pixel_count,) int64: the cleared buffer's keys (:func:`clear_key`)."""
+    return np.full(pixel_count, _CLEAR_KEY if setup is STANDARD else clear_key(setup), dtype=np.int64)
+
+
+def fragment_keys(triangles: SetupTriangles, setup: DepthSetup = STANDARD):
+    """The function chunk -> (N,) int64 keys (:func:`depth_keys` of the fragments' gl_FragCoord.z)
+    for the triangles of a frame, with the frame's plane table made once."""
     planes = depth_plane_table(triangles.depth_plane)  # (3, T) float64, once per frame
     # finite planes give no NaN depth (finite products and sums; an overflow is inf, clamped to 1)
     nan_free = bool(np.isfinite(planes).all())
     exact = exact_depth_sums(planes)  # (T,) no double rounding possible: the common case
     all_exact = bool(exact.all())
+
     def keys_of(chunk: FragmentChunk) -> np.ndarray:  # gl_FragCoord.z of every fragment, then its key
         chunk_exact = all_exact or bool(exact[chunk.triangle].all())
         depth = table_fragment_depth(planes, chunk.triangle, chunk.column, chunk.row, chunk_exact)
         if setup is STANDARD:
             return _standard_keys(depth, chunk.triangle, nan_free)
         return depth_keys(depth, chunk.triangle, setup)
+    return keys_of
 
-    workers = workers_pool()  # keys made by the workers while this thread rasterizes and folds them in
+
+def fold_chunks(buffer: np.ndarray, chunks: Iterable[FragmentChunk], keys_of) -> int:
+    """Test fragment chunks against the buffer (keys, in place: the minimum per pixel) and return
+    how many fragments were tested. keys_of: :func:`fragment_keys`. With worker threads the keys
+    are made by the workers while this thread rasterizes and folds them in; every chunk is folded
+    in when this returns."""
+    tested = 0
+    workers = workers_pool()
     pending: deque = deque()
     try:
         for chunk in chunks:
@@ -293,6 +321,13 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
     finally:
         for _, keys in pending:
             keys.cancel()
+    return tested
+
+
+def decode_buffer(buffer: np.ndarray, triangles: SetupTriangles, setup: DepthSetup, width: int | None,
+                  tested: int, occluded: int = 0) -> Visible:
+    """The :class:`Visible` winners of a buffer of keys (tested, occluded: its counts)."""
+    pixel_count = buffer.size
     if setup.bits is not None and width is None:
         raise ParameterError("width", "the framebuffer width (needed for unorm depth formats)", width)
     # Decode the buffer block by block (memory: the results plus one block, no whole-frame temporaries):
@@ -322,7 +357,8 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
             row = pixel[out] // width
             depth[out] = stored_depth(fragment_depth(take_triangles(triangles.depth_plane, triangle[out]),
                                                      pixel[out] - row * width, row))
-    return Visible(pixel=pixel, triangle=triangle, depth=depth, fragments_tested=tested, code=code)
+    return Visible(pixel=pixel, triangle=triangle, depth=depth, fragments_tested=tested, code=code,
+                   triangles_occluded=occluded)
 
 
 #: Buffer pixels decoded per block at the end of :func:`depth_test` (2^16: 512 KiB of keys).

@@ -24,12 +24,12 @@ from .backends import OTHER_BACKENDS, depth_info, vertex_output_unchecked, valid
 from .clipping import clip_triangles
 from .coverage import warn_if_nothing_covered
 from .conventions import DEPTH_CLEAR, validate_size
-from .depth_buffer import depth_setup, depth_test, stored_as_depth
+from .depth_buffer import depth_setup, stored_as_depth
 from .errors import ParameterError, warn, warn_dropped_nonfinite
 from .fragments import Fragments, PendingFragments, filled_image, fragment_blocks, interpolate_fragments
 from .framebuffer import Framebuffer
 from .objects import Combined, as_objects, combine, split_faces
-from .rasterize import rasterize
+from .occlusion import occlusion_depth_test
 from .settings import RenderSettings
 from .shading import ShadingContext, get_shader
 from .triangle_setup import setup_triangles
@@ -63,7 +63,10 @@ def visible_pixels(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
     """Stages 2-4 and 6 of :func:`rasterize_clip` (the same arguments), without the interpolation:
     (visible, triangles, stats) = the :class:`~softraster.depth_buffer.Visible` winners, the
     :class:`~softraster.triangle_setup.SetupTriangles` they index, and rasterize_clip's stats.
-    :func:`softraster.fragments.fragment_blocks` interpolates them piece by piece."""
+    :func:`softraster.fragments.fragment_blocks` interpolates them piece by piece. The depth test
+    runs in two passes with hierarchical-Z culling (:mod:`softraster.occlusion`, the same result):
+    stats["fragments_tested"] counts the fragments that reached the depth test,
+    stats["triangles_occluded"] the triangles skipped unrasterized because they would have lost."""
     setup = depth_setup(depth_format, depth_mode)
     size = validate_size(size)
     clip, faces = validate_clip_faces(clip, faces)
@@ -71,11 +74,12 @@ def visible_pixels(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
         raise ParameterError("cull", f"one cull mode or one per face ({faces.shape[0]})", np.shape(cull))
     clipped = clip_triangles(clip, faces, setup.clip_range)
     triangles = setup_triangles(clipped, size, cull, viewport_fma, setup.clip_range)
-    visible = depth_test(rasterize(triangles, size), triangles, size[0] * size[1], setup, size[0])
+    visible = occlusion_depth_test(triangles, size, setup)  # = depth_test(rasterize(...)), occluded ones skipped
     stats = {
         "dropped_nonfinite": clipped.dropped_nonfinite,
         "triangles_rasterized": int(triangles.face.size),
-        "fragments_tested": visible.fragments_tested,
+        "fragments_tested": visible.fragments_tested,  # fragments that reached the depth test
+        "triangles_occluded": visible.triangles_occluded,  # skipped by the occlusion test (softraster.occlusion)
     }
     if not setup.standard:
         stats["depth_code"] = visible.code

@@ -297,10 +297,12 @@ def tile_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
                 yield chunk
 
 
-def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[FragmentChunk]:
+def rasterize(triangles: SetupTriangles, size: tuple[int, int], only: np.ndarray | None = None) -> Iterator[FragmentChunk]:
     """Yield the covered pixel centres of every triangle, block by block.
 
-    triangles: T triangles of non-zero area; size: (W, H).
+    triangles: T triangles of non-zero area; size: (W, H); only: None, or (T,) bool: rasterize
+    just these triangles (the passes of the occlusion test, :mod:`softraster.occlusion`; the
+    chunks' triangle indices still index all T).
     Every (pixel, triangle) pair covered under the fill rule appears exactly once.
     Boxes with both sides at most :data:`EXACT_SIDE` pixels are dense tiles (:func:`tile_fragments`),
     the others row spans (:func:`span_fragments`).
@@ -312,6 +314,8 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int]) -> Iterator[Frag
     extent_x, extent_y = bounds[2] - bounds[0] + 1, bounds[3] - bounds[1] + 1
     small = (extent_x <= min(EXACT_SIDE, TILE)) & (extent_y <= min(EXACT_SIDE, TILE))
     nonempty = (extent_x > 0) & (extent_y > 0)
+    if only is not None:
+        nonempty &= only
     pending, pending_count = [], 0  # small blocks' chunks, handed on together
     for path, chosen in ((tile_fragments, small & nonempty), (span_fragments, ~small & nonempty)):
         index = np.flatnonzero(chosen)

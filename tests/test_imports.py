@@ -44,6 +44,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("rasterize",),
     ("interpolate",),   # the depth plane and the interpolation rules depth_buffer evaluates
     ("depth_buffer",),
+    ("occlusion",),     # the depth test in two passes, hierarchical-Z culling of the second
     ("fragments",),
     ("shading",),
     ("lighting_shaders",),

@@ -107,7 +107,7 @@ MUTANTS = (
         Edit("softraster/depth_buffer.py", "depth_keys", "| (triangle + 1)", "| (0xFFFFFFFE - triangle)"),
         Edit("softraster/depth_buffer.py", "stored_keys", "keys = (order << 32) | (triangle + 1)",
              "keys = (order << 32) | (0xFFFFFFFE - triangle)"),
-        Edit("softraster/depth_buffer.py", "depth_test", "(key & 0xFFFFFFFF) - 1", "0xFFFFFFFE - (key & 0xFFFFFFFF)"),
+        Edit("softraster/depth_buffer.py", "decode_buffer", "(key & 0xFFFFFFFF) - 1", "0xFFFFFFFE - (key & 0xFFFFFFFF)"),
         Edit("softraster/depth_buffer.py", "_standard_keys", "keys += triangle", "keys += 0xFFFFFFFE - triangle"),
         Edit("softraster/depth_buffer.py", "_standard_keys", "keys += 1", "keys += 0"),
     ), ("tests/test_ties_gl.py",)),
@@ -179,6 +179,12 @@ MUTANTS = (
     Mutant("reversed_z_less", "reversed Z tested with GL_LESS instead of GL_GREATER", (
         Edit("softraster/depth_buffer.py", "stored_keys", "order = _FLOAT_ONE_BITS - order", "order = order"),
     ), ("tests/test_ties_gl.py",)),
+    Mutant("occlusion_reversed_far_corner", "occlusion test: the reversed-Z bound from the farthest corner (min f, not max)", (
+        Edit("softraster/occlusion.py", "nearest_corner", "np.maximum if setup.reversed", "np.minimum if setup.reversed"),
+    ), ("tests/test_occlusion.py",)),
+    Mutant("occlusion_no_margin", "occlusion test: no margin for the float32 roundings of the fragment depth", (
+        Edit("softraster/occlusion.py", "<module>", "MARGIN = 2.0 ** -22", "MARGIN = 0.0"),
+    ), ("tests/test_occlusion.py",)),
     Mutant("y_flip_removed", "the y-flip of the numpy scatter removed (row 0 at the bottom)", (
         Edit("softraster/conventions.py", "window_pixels_to_image", "flipped *= -2 * width", "flipped *= 0"),
         Edit("softraster/conventions.py", "window_pixels_to_image", "flipped += (height - 1) * width", "flipped += 0"),
