@@ -43,15 +43,28 @@ def find_spot() -> str | None:
         return None
 
 
+def covered_fragments(mesh, camera, size) -> int:
+    """(pixel, triangle) pairs the rasterizer covers: the workload of the frame, counted once
+    with the occlusion test off (with it on, ``info["fragments_tested"]`` counts only the
+    fragments that reached the depth test, fewer for the same frame)."""
+    from softraster import occlusion
+
+    enabled, occlusion.ENABLED = occlusion.ENABLED, False
+    try:
+        return sr.render(mesh, camera, size, "depth").info["fragments_tested"]
+    finally:
+        occlusion.ENABLED = enabled
+
+
 def measure(name, mesh, camera, size, repeat):
     """Best-of-``repeat`` wall time of one ``sr.render`` frame (depth view), after one untimed
-    warm-up frame, and its fragment counts."""
+    warm-up frame, and its fragment counts (:func:`covered_fragments`)."""
     best, framebuffer = float("inf"), sr.render(mesh, camera, size, "depth")
     for _ in range(repeat):
         start = time.perf_counter()
         framebuffer = sr.render(mesh, camera, size, "depth")
         best = min(best, time.perf_counter() - start)
-    fragments = framebuffer.info["fragments_tested"]
+    fragments = covered_fragments(mesh, camera, size)
     return {
         "scene": name,
         "triangles": mesh.face_count,
