@@ -2,7 +2,7 @@
 
     python bench/bench_fill.py [--repeat 5] [--json bench/results/fill.json] [--plots docs/images]
                                [--only targets,triangles,pixels] [--memory]
-    python bench/bench_fill.py --worker CASES_JSON      (internal: the llvmpipe side)
+    python bench/bench_fill.py --serve                  (internal: the llvmpipe side, a frame per line)
     python bench/bench_fill.py --memory-child LEVEL SIZE SHADING   (internal: one frame's peak memory)
 
 Three sets of frames:
@@ -62,6 +62,7 @@ import argparse
 import json
 import os
 import subprocess
+import statistics
 import sys
 import time
 
@@ -130,8 +131,6 @@ def make_scene(case: dict):
 
 def summary(walls: list, cpus: list) -> dict:
     """Median, min and max of wall and CPU seconds."""
-    import statistics
-
     return {"wall_min": min(walls), "wall_max": max(walls), "wall_median": statistics.median(walls),
             "cpu_min": min(cpus), "cpu_max": max(cpus), "cpu_median": statistics.median(cpus)}
 
@@ -141,13 +140,6 @@ def one_call(function) -> tuple[float, float]:
     wall, cpu = time.perf_counter(), time.process_time()
     function()
     return time.perf_counter() - wall, time.process_time() - cpu
-
-
-def timed(function, repeat: int) -> dict:
-    """Wall and CPU seconds of ``repeat`` calls after one untimed warm-up: median, min and max."""
-    function()
-    calls = [one_call(function) for _ in range(repeat)]
-    return summary([c[0] for c in calls], [c[1] for c in calls])
 
 
 def instrumented_gl_frame(scene) -> tuple[float, float, float]:
@@ -184,31 +176,6 @@ def instrumented_gl_frame(scene) -> tuple[float, float, float]:
         RenderTargets.read = original_read
     return (marks["color_read"] - marks["start"], marks["cpu_read"] - marks["cpu_start"],
             marks["finished"] - marks["start"])
-
-
-def worker(cases_json: str, repeat: int) -> int:
-    import statistics
-    import warnings
-
-    import softraster as sr
-    from softraster.gl import renderer_info
-
-    warnings.simplefilter("ignore", sr.SoftrasterWarning)
-    rows = []
-    for case in json.loads(cases_json):
-        scene = make_scene(case)
-        frame = timed(lambda: scene.render(backend="gl", mode="full"), repeat)
-        instrumented_gl_frame(scene)  # warm-up of the instrumented path
-        draws = [instrumented_gl_frame(scene) for _ in range(repeat)]
-        rows.append({"case": case, "frame_min": frame["wall_min"], "frame_max": frame["wall_max"],
-                     "frame_median": frame["wall_median"], "frame_cpu_median": frame["cpu_median"],
-                     "draw_median": statistics.median(d[0] for d in draws),
-                     "frame_cpu_min": frame["cpu_min"], "draw_min": min(d[0] for d in draws),
-                     "draw_max": max(d[0] for d in draws), "draw_cpu_min": min(d[1] for d in draws),
-                     "finish_min": min(d[2] for d in draws), "finish_max": max(d[2] for d in draws)})
-    json.dump({"renderer": renderer_info()["renderer"], "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"),
-               "rows": rows}, sys.stdout)
-    return 0
 
 
 def serve() -> int:
@@ -265,26 +232,15 @@ class Llvmpipe:
 
 
 def gl_row(case: dict, rounds: list[dict]) -> dict:
-    """The llvmpipe numbers of a case from its rounds (as :func:`worker` reports them)."""
-    import statistics
-
+    """The llvmpipe numbers of a case from its rounds (:meth:`Llvmpipe.round`'s answers)."""
     frames, draws = [r["frame"] for r in rounds], [r["draw"] for r in rounds]
-    return {"case": case, "frame_min": min(f[0] for f in frames), "frame_max": max(f[0] for f in frames),
-            "frame_median": statistics.median(f[0] for f in frames),
-            "frame_cpu_median": statistics.median(f[1] for f in frames), "frame_cpu_min": min(f[1] for f in frames),
-            "draw_median": statistics.median(d[0] for d in draws), "draw_min": min(d[0] for d in draws),
-            "draw_max": max(d[0] for d in draws), "draw_cpu_min": min(d[1] for d in draws),
+    frame = summary([f[0] for f in frames], [f[1] for f in frames])
+    draw = summary([d[0] for d in draws], [d[1] for d in draws])
+    return {"case": case, "frame_min": frame["wall_min"], "frame_max": frame["wall_max"],
+            "frame_median": frame["wall_median"], "frame_cpu_median": frame["cpu_median"],
+            "frame_cpu_min": frame["cpu_min"], "draw_median": draw["wall_median"], "draw_min": draw["wall_min"],
+            "draw_max": draw["wall_max"], "draw_cpu_min": draw["cpu_min"],
             "finish_min": min(d[2] for d in draws), "finish_max": max(d[2] for d in draws)}
-
-
-def llvmpipe(cases: list[dict], repeat: int) -> dict:
-    env = dict(os.environ, LP_NUM_THREADS="1")
-    command = [sys.executable, os.path.abspath(__file__), "--worker", json.dumps(cases), "--repeat", str(repeat)]
-    result = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
-    if result.returncode != 0:
-        sys.stderr.write(result.stderr)
-        raise SystemExit(f"the llvmpipe worker failed with status {result.returncode}")
-    return json.loads(result.stdout)
 
 
 def memory_child(level: int, side: int, shading: str) -> int:
@@ -417,12 +373,9 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", default="1",
                         help="comma-separated numbers of softraster worker threads to measure (first: the table)")
     parser.add_argument("--replot", default=None, help="only redraw the plots (--plots) from this results JSON")
-    parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--memory-child", nargs=3, default=None, help=argparse.SUPPRESS)
     arguments = parser.parse_args(argv)
-    if arguments.worker is not None:
-        return worker(arguments.worker, arguments.repeat)
     if arguments.serve:
         return serve()
     if arguments.memory_child is not None:
