@@ -177,19 +177,27 @@ def occlusion_pyramid(buffer: np.ndarray, size: tuple[int, int]) -> list[np.ndar
     return levels
 
 
+def level_shifts(bounds: np.ndarray, levels: int, most: int) -> np.ndarray:
+    """(S,) int64: for pixel boxes ``bounds`` (4, S), the shift ``CELL_SHIFT + l`` of the finest of
+    ``levels`` pyramid levels l where each box spans at most ``most`` cells a side (the coarsest
+    level where none does): one step per level for all boxes at once, not a loop per triangle."""
+    x0, y0, x1, y1 = bounds
+    shift = np.full(x0.size, CELL_SHIFT, np.int64)
+    for _ in range(levels):
+        wide = ((x1 >> shift) - (x0 >> shift) >= most) | ((y1 >> shift) - (y0 >> shift) >= most)
+        if not wide.any():
+            break
+        shift[wide] += 1
+    return np.minimum(shift, CELL_SHIFT + levels - 1)
+
+
 def occluded(pyramid: list[np.ndarray], bounds: np.ndarray, nearest: np.ndarray) -> np.ndarray:
     """(S,) bool: the triangles with pixel boxes ``bounds`` (4, S) (none empty) and bounds
     ``nearest`` (S,) (:func:`nearest_orders`) that lose every depth test: nearest is strictly
     greater than the largest order of every cell their box touches, at the finest level where
     the box spans at most 2 x 2 cells (:func:`occlusion_pyramid`)."""
     x0, y0, x1, y1 = bounds
-    shift = np.full(x0.size, CELL_SHIFT, np.int64)
-    for _ in range(len(pyramid)):  # one step per level (not per triangle): the coarsest that fits
-        wide = ((x1 >> shift) - (x0 >> shift) > 1) | ((y1 >> shift) - (y0 >> shift) > 1)
-        if not wide.any():
-            break
-        shift[wide] += 1
-    shift = np.minimum(shift, CELL_SHIFT + len(pyramid) - 1)
+    shift = level_shifts(bounds, len(pyramid), 2)
     farthest = np.full(x0.size, np.iinfo(np.int64).max, np.int64)
     for number, level in enumerate(pyramid):
         chosen = np.flatnonzero(shift == CELL_SHIFT + number)
@@ -204,22 +212,17 @@ def occluded(pyramid: list[np.ndarray], bounds: np.ndarray, nearest: np.ndarray)
 
 
 def occluded_in_cells(pyramid: list[np.ndarray], triangles: SetupTriangles, index: np.ndarray,
-                      bounds: np.ndarray, setup: DepthSetup = STANDARD) -> np.ndarray:
+                      bounds: np.ndarray, nearest: tuple, setup: DepthSetup = STANDARD) -> np.ndarray:
     """(S,) bool: the finer test, cell by cell, for triangles ``index`` with boxes ``bounds`` (4, S)
     (none empty): at the finest level where the box spans at most :data:`FINE_CELLS` cells a side,
     each cell of the box is either one the triangle covers no pixel centre of (each edge function's
     largest value over the cell's centres, at a corner of their rectangle, fails the fill rule's
     test: exact integers) or one where the triangle's bound there, the plane's nearest value over
     the cell's centres (a corner of their rectangle) but no nearer than its nearest corner, less
-    the margin, is strictly behind the cell's farthest stored order. True where every cell is."""
+    the margin, is strictly behind the cell's farthest stored order. True where every cell is.
+    nearest: the triangles' (near, margin, known) of :func:`nearest_depths`."""
     x0, y0, x1, y1 = bounds
-    shift = np.full(x0.size, CELL_SHIFT, np.int64)
-    for _ in range(len(pyramid)):
-        wide = ((x1 >> shift) - (x0 >> shift) >= FINE_CELLS) | ((y1 >> shift) - (y0 >> shift) >= FINE_CELLS)
-        if not wide.any():
-            break
-        shift[wide] += 1
-    shift = np.minimum(shift, CELL_SHIFT + len(pyramid) - 1)[:, None]  # (S, 1)
+    shift = level_shifts(bounds, len(pyramid), FINE_CELLS)[:, None]  # (S, 1)
     slot = np.arange(FINE_CELLS, dtype=np.int64)
     cx = ((x0[:, None] >> shift) + slot[None, :])[:, None, :]  # (S, 1, G)
     cy = ((y0[:, None] >> shift) + slot[None, :])[:, :, None]  # (S, G, 1)
@@ -234,7 +237,7 @@ def occluded_in_cells(pyramid: list[np.ndarray], triangles: SetupTriangles, inde
         sx, sy = step_x[k][:, None, None], step_y[k][:, None, None]
         largest = origin[k][:, None, None] + np.maximum(sx * px0, sx * px1) + np.maximum(sy * py0, sy * py1)
         inside &= largest > 0
-    near, margin, known = nearest_depths(triangles, index, bounds, setup)
+    near, margin, known = nearest
     plane = np.asarray(triangles.depth_plane[index], dtype=np.float64)
     a0, dzdx, dzdy = (plane[:, k][:, None, None] for k in range(3))
     fx0, fx1 = dzdx * (px0 + x0[:, None, None]), dzdx * (px1 + x0[:, None, None])  # exact products
@@ -269,11 +272,13 @@ def occluded_triangles(buffer: np.ndarray, triangles: SetupTriangles, candidates
     if candidates.size == 0:
         return candidates
     pyramid = occlusion_pyramid(buffer, size)
-    hidden = occluded(pyramid, bounds, nearest_orders(triangles, candidates, bounds, setup))
+    near, margin, known = nearest_depths(triangles, candidates, bounds, setup)
+    hidden = occluded(pyramid, bounds, bound_orders(near, margin, known, setup))
     large = (bounds[2] - bounds[0] >= FINE_SIDE) | (bounds[3] - bounds[1] >= FINE_SIDE)
     rest = np.flatnonzero(~hidden & large)  # small boxes: the 2 x 2 cells are as fine as it gets
     if FINE_CELLS and rest.size:
-        hidden[rest] = occluded_in_cells(pyramid, triangles, candidates[rest], bounds[:, rest], setup)
+        hidden[rest] = occluded_in_cells(pyramid, triangles, candidates[rest], bounds[:, rest],
+                                         (near[rest], margin[rest], known[rest]), setup)
     return candidates[hidden]
 
 
