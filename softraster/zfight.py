@@ -39,6 +39,8 @@ from .conventions import PIXEL_CENTER, fma32, viewport_transform
 from .depth_buffer import depth_setup
 from .errors import ParameterError
 from .objects import Object, as_objects
+from .pipeline import render
+from .transforms import perspective
 from .triangle_setup import (at_corners, keeps_triangles, setup_triangles, signed_area, snap, take_triangles,
                              usable_corners, viewport_fused)
 from .vertex import vertex_stage
@@ -593,8 +595,6 @@ def predict(objects, camera, size, depth_format: str = "float32", depth_mode: st
     ``depth_format`` tested as ``depth_mode`` (see the module docstring). vertex_arithmetic:
     "float64" (softraster, and GL in shared mode) or "float32" (GL's own vertex shader, full mode)
     for the bounds (:func:`clip_error`)."""
-    from .pipeline import render
-
     items = as_objects(objects)
     if items is None:
         raise ParameterError("objects", "a non-empty list of softraster.Object", type(objects).__name__)
@@ -615,10 +615,7 @@ def predict(objects, camera, size, depth_format: str = "float32", depth_mode: st
         column, row = cols[whole], height - 1 - rows[whole]
         window = np.full(d.shape, np.nan)
         error = np.full(d.shape, np.nan)
-        if setup.reversed:  # the ray's exact depth, for the pieces of clipped faces (unbounded)
-            ray_window = D.reversed_window_depth(np.where(present, d, n), n, f, infinite=setup.infinite)
-        else:
-            ray_window = D.window_depth(np.where(present, d, n), n, f)
+        ray_window = axis_window(np.where(present, d, n), n, f, setup.mode)  # the ray's exact depth (clipped pieces)
         window[present] = ray_window[present]
         error[present] = np.inf
         window[rows[whole], cols[whole]] = bound.exact_depth(triangle[whole], column, row)
@@ -724,8 +721,6 @@ class _AxisCamera:
     fov_y: float = 90.0
 
     def projection_matrix(self, aspect: float) -> np.ndarray:
-        from .transforms import perspective
-
         return perspective(self.fov_y, aspect, self.near, self.far)
 
 
