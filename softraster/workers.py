@@ -3,7 +3,8 @@
 sr.render hands two kinds of work to a pool of :data:`THREADS` threads, each piece of which writes
 only its own memory, so that every output is the same bit for bit whatever the number of threads:
 
-* the depth test's key of every fragment chunk (:func:`softraster.depth_buffer.depth_test`), while
+* the depth test's key of every fragment chunk (:func:`softraster.depth_buffer.fold_chunks`, which both passes of
+  :func:`softraster.occlusion.occlusion_depth_test` and ``depth_buffer.depth_test`` use), while
   the calling thread rasterizes the next chunks and folds the keys into the depth buffer;
 * the interpolation, shading and writing of each block of visible pixels
   (:func:`softraster.pipeline.assemble_framebuffer`), each block's pixels its own.
