@@ -59,7 +59,7 @@ class Fragments:
         flat = out.reshape((height * width,) + out.shape[2:])  # a view
         whole = values.shape[1:] == out.shape[2:] and _whole_pixels(out.dtype, out.shape[2:])
         if whole:  # whole pixels as opaque items: one copy each (only for values of exactly a pixel's shape)
-            flat, values = _pixel_items(flat), _pixel_items(values.astype(out.dtype, copy=False))
+            flat, values = _pixel_items(flat), _pixel_items(_pixel_major(values, out.dtype))
         cached = self.__dict__.get("image_pixel")
         if cached is None and self.count <= SHADING_BLOCK:  # a piece: its image index once, for every image it fills
             cached = self.__dict__["image_pixel"] = window_pixels_to_image(self.pixel, self.size)
@@ -94,6 +94,21 @@ def _whole_pixels(dtype, pixel_shape: tuple) -> bool:
     """Whether pixels of ``pixel_shape`` (several numbers) and ``dtype`` (numeric) are copied as
     one opaque item each (:func:`_pixel_items`)."""
     return len(pixel_shape) > 0 and int(np.prod(pixel_shape)) > 0 and np.dtype(dtype).kind in "biuf"
+
+
+def _pixel_major(values: np.ndarray, dtype) -> np.ndarray:
+    """``values`` (M, ...) as a C-contiguous array of ``dtype`` (numpy's casting, the same numbers).
+    An (M, C) array stored otherwise (the component-major barycentrics, a shader's transposed
+    (C, M) colours) is copied channel by channel, each a contiguous read: 1.6-1.8 times faster than
+    one cast and a transposing copy (issue 12, fourth round)."""
+    if values.flags.c_contiguous and values.dtype == dtype:
+        return values
+    if values.ndim != 2:
+        return np.ascontiguousarray(values.astype(dtype, copy=False))
+    result = np.empty(values.shape, dtype)
+    for channel in range(values.shape[1]):  # a few channels, each a whole column
+        result[:, channel] = values[:, channel]
+    return result
 
 
 def _pixel_items(array: np.ndarray) -> np.ndarray:

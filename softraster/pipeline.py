@@ -124,7 +124,7 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
         if colors.shape != (part.count, 4):
             raise ParameterError(shade_name, f"a shader returning ({part.count}, 4) RGBA colours", colors.shape)
         part.image(colors, None, out=image)
-        part.image(part.bary.astype(np.float32), None, out=bary)  # float32 block by block too
+        part.image(part.bary, None, out=bary)  # cast to the image's float32 as it is written, piece by piece
         part.image(part.face, None, out=triangle_id)
         if codes is None:
             part.image(part.depth, None, out=depth)
