@@ -59,7 +59,7 @@ class Fragments:
         flat = out.reshape((height * width,) + out.shape[2:])  # a view
         whole = values.shape[1:] == out.shape[2:] and _whole_pixels(out.dtype, out.shape[2:])
         if whole:  # whole pixels as opaque items: one copy each (only for values of exactly a pixel's shape)
-            flat, values = _pixel_items(flat), _pixel_items(_pixel_major(values, out.dtype))
+            flat, values = pixel_items(flat), pixel_items(_pixel_major(values, out.dtype))
         cached = self.__dict__.get("image_pixel")
         if cached is None and self.count <= SHADING_BLOCK:  # a piece: its image index once, for every image it fills
             cached = self.__dict__["image_pixel"] = window_pixels_to_image(self.pixel, self.size)
@@ -92,7 +92,7 @@ class Fragments:
 
 def _whole_pixels(dtype, pixel_shape: tuple) -> bool:
     """Whether pixels of ``pixel_shape`` (several numbers) and ``dtype`` (numeric) are copied as
-    one opaque item each (:func:`_pixel_items`)."""
+    one opaque item each (:func:`pixel_items`)."""
     return len(pixel_shape) > 0 and int(np.prod(pixel_shape)) > 0 and np.dtype(dtype).kind in "biuf"
 
 
@@ -111,7 +111,7 @@ def _pixel_major(values: np.ndarray, dtype) -> np.ndarray:
     return result
 
 
-def _pixel_items(array: np.ndarray) -> np.ndarray:
+def pixel_items(array: np.ndarray) -> np.ndarray:
     """A C-contiguous array (M, ...) viewed as (M,) opaque items, one per row, so that numpy
     scatters whole pixels (one copy of, e.g., 12 or 16 bytes) rather than number by number."""
     rows = np.ascontiguousarray(array).reshape(array.shape[0], int(np.prod(array.shape[1:])))
@@ -131,8 +131,8 @@ def filled_image(size: tuple[int, int], fill, dtype, channels: tuple = ()) -> np
     flat = image.reshape(-1)
     if flat.size == 0:
         return image
-    if numbers.size == 1 or len(set(numbers.view(np.uint8).reshape(numbers.size, -1).tobytes()
-                                    [k * numbers.itemsize:(k + 1) * numbers.itemsize] for k in range(numbers.size))) == 1:
+    bits = numbers.view(f"u{numbers.itemsize}")
+    if (bits == bits[0]).all():
         flat.fill(numbers[0])  # every number the same bits (a gray, zeros): one fill
         return image
     flat[:numbers.size] = numbers  # one pixel, then doubling copies of what is filled (contiguous, no per-item copies)

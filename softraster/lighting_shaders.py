@@ -19,8 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ParameterError
-from .fragments import Fragments
-from .interpolate import interpolate_attribute
+from .fragments import Fragments, pixel_items
 from .lighting import Material, PointLight, normalize_in_place, phong_lighting, phong_lighting_components
 from .shading import ShadingContext, register_shader
 from .triangle_setup import at_corners
@@ -53,11 +52,6 @@ def _face_corners(context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray
     return at_corners(per_vertex, _faces_by_corner(context))
 
 
-def _corner_values(fragments: Fragments, context: ShadingContext, per_vertex: np.ndarray) -> np.ndarray:
-    """(N, 3, C): the per-vertex values (V, C) at the three corners of each fragment's face."""
-    return at_corners(per_vertex, np.take(_faces_by_corner(context), fragments.face, axis=1))
-
-
 #: Meshes of at most this many faces get per-face tables of corner values (one gather per fragment
 #: from the face index); bigger ones gather the corners' vertex indices first, then their values
 #: from a per-vertex table (a table of F rows would cost more to make than it saves).
@@ -81,7 +75,7 @@ def _interpolated(fragments: Fragments, context: ShadingContext, name: str, per_
                   part: slice = slice(None)) -> np.ndarray:
     """(R, M) float64: the per-vertex arrays ``per_vertex`` interpolated at the fragments ``part``
     (M of them), row by row: the numbers of :func:`softraster.interpolate.interpolate_attribute`
-    of :func:`_corner_values`, ``(b_0 v_0 + b_1 v_1) + b_2 v_2``, each corner's values gathered
+    of the fragment's corner values, ``(b_0 v_0 + b_1 v_1) + b_2 v_2``, each corner's values gathered
     from :func:`_corner_table` into one scratch row (no (M, 3, C) array)."""
     table = _corner_table(context, name, per_vertex)
     face = fragments.face[part]
@@ -165,15 +159,8 @@ def flat_face_colors(context: ShadingContext) -> np.ndarray:
 
 def flat_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """One colour per face: lighting at the centroid with the geometric face normal."""
-    colors = context.cached("flat_float32", lambda: _pixel_rows(flat_face_colors(context)))  # (F,) 16-byte RGBA items
+    colors = context.cached("flat_float32", lambda: pixel_items(flat_face_colors(context).astype(np.float32)))  # (F,) 16-byte RGBA items
     return np.take(colors, fragments.face).view(np.float32).reshape(fragments.count, 4)  # float32 as the framebuffer
-
-
-def _pixel_rows(colors: np.ndarray) -> np.ndarray:
-    """(F, 4) float64 colours -> (F,) opaque 16-byte items of their float32 RGBA (rounded once, as the
-    framebuffer rounds a shader's colours), so that a fragment's colour is one gather."""
-    rgba = np.ascontiguousarray(colors, dtype=np.float32)
-    return rgba.view(np.dtype((np.void, 16))).reshape(rgba.shape[0])
 
 
 def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:

@@ -51,7 +51,7 @@ class ShadingContext:
 
     def cached(self, name: str, make: Callable[[], object]) -> object:
         """``cache[name]``, made by ``make()`` once per render, also when several threads shade
-        blocks of the frame at once (:data:`softraster.pipeline.THREADS`)."""
+        blocks of the frame at once (:data:`softraster.workers.THREADS`)."""
         value = self.cache.get(name)
         if value is None:
             with self.lock:
