@@ -34,7 +34,6 @@ attribute interpolation of stage 5 then runs on the survivors only (:mod:`softra
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -46,7 +45,7 @@ from .errors import ParameterError
 from .interpolate import depth_plane_table, exact_depth_sums, fragment_depth, table_fragment_depth
 from .rasterize import FragmentChunk
 from .triangle_setup import SetupTriangles, take_triangles
-from .workers import pool as workers_pool
+from .workers import pool as workers_pool, run_in_order
 
 _CLEAR_KEY = np.int64(np.float32(DEPTH_CLEAR).view(np.int32)) << 32
 
@@ -303,24 +302,13 @@ def fold_chunks(buffer: np.ndarray, chunks: Iterable[FragmentChunk], keys_of) ->
     are made by the workers while this thread rasterizes and folds them in; every chunk is folded
     in when this returns."""
     tested = 0
-    workers = workers_pool()
-    pending: deque = deque()
-    try:
-        for chunk in chunks:
-            if workers is None:
-                np.minimum.at(buffer, chunk.pixel, keys_of(chunk))
-            else:
-                pending.append((chunk, workers.submit(keys_of, chunk)))
-                if len(pending) > 3:  # a bounded number of chunks in flight
-                    done, keys = pending.popleft()
-                    np.minimum.at(buffer, done.pixel, keys.result())  # the minimum: in any order
-            tested += chunk.pixel.size
-        while pending:
-            done, keys = pending.popleft()
-            np.minimum.at(buffer, done.pixel, keys.result())
-    finally:
-        for _, keys in pending:
-            keys.cancel()
+
+    def fold(item, keys) -> None:
+        nonlocal tested
+        np.minimum.at(buffer, item[0].pixel, keys)  # the minimum: in any order
+        tested += item[0].pixel.size
+
+    run_in_order(workers_pool(), keys_of, ((chunk,) for chunk in chunks), fold, 3)
     return tested
 
 

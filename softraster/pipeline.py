@@ -15,8 +15,6 @@ draw order (:func:`softraster.objects.combine`) and go through the same stages o
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 from .camera import Camera
@@ -34,7 +32,7 @@ from .settings import RenderSettings
 from .shading import ShadingContext, get_shader
 from .triangle_setup import setup_triangles
 from .validate import background_color, check_mesh_and_camera
-from .workers import pool as workers_pool
+from .workers import pool as workers_pool, run_in_order
 
 
 def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
@@ -133,28 +131,16 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
             part.image(stored_as_depth(code, setup), None, out=depth)
             part.image(code, None, out=codes)
 
-    workers = workers_pool() if threads is None or threads > 1 else None
-    pending: deque = deque()
-    start = 0
-    try:
+    def numbered():  # (start, piece): where each piece's codes begin
+        start = 0
         for part in pieces:
             if isinstance(part, PendingFragments):
                 start = part.start
-            if workers is None:
-                write(start, part)
-            else:
-                pending.append(workers.submit(write, start, part))
-                if len(pending) > 4:  # a bounded number of pieces in flight
-                    pending.popleft().result()
+            yield start, part
             start += part.count
-        while pending:
-            pending.popleft().result()  # re-raises a piece's error here
-    finally:
-        for future in pending:
-            future.cancel()
-        for future in pending:
-            if not future.cancelled():
-                future.exception()  # wait: no thread writes into the images once this returns
+
+    workers = workers_pool() if threads is None or threads > 1 else None
+    run_in_order(workers, write, numbered(), lambda item, result: None, 4)  # no thread writes once it returns
     return Framebuffer(color=image, depth=depth, triangle_id=triangle_id, bary=bary, info=dict(info or {}),
                        depth_code=codes)
 

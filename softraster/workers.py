@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextvars
 import os
 import threading
+from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 
 
@@ -60,3 +61,33 @@ def pool() -> Workers | None:
         if threads not in _POOLS:
             _POOLS[threads] = Workers(ThreadPoolExecutor(max_workers=threads, thread_name_prefix="softraster"))
         return _POOLS[threads]
+
+
+def run_in_order(workers: Workers | None, function, items, consume, in_flight: int) -> None:
+    """``consume(item, function(*item))`` for each tuple ``item`` of ``items``, in their order.
+
+    With ``workers`` (:func:`pool`), ``function`` runs on the pool's threads, at most ``in_flight``
+    items ahead of ``consume``, which runs in the calling thread (as does the iteration of
+    ``items``: the rasterizer, say); with None, everything runs in the calling thread. An error is
+    raised here, in order; when this returns or raises, no call of ``function`` is still running
+    (the rest are cancelled or waited for), so nothing writes into the caller's arrays afterwards."""
+    if workers is None:
+        for item in items:
+            consume(item, function(*item))
+        return
+    pending: deque = deque()
+    try:
+        for item in items:
+            pending.append((item, workers.submit(function, *item)))
+            if len(pending) > in_flight:  # a bounded number of items in flight
+                done, future = pending.popleft()
+                consume(done, future.result())
+        while pending:
+            done, future = pending.popleft()
+            consume(done, future.result())
+    finally:
+        for _, future in pending:
+            future.cancel()
+        for _, future in pending:
+            if not future.cancelled():
+                future.exception()  # wait for it
