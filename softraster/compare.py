@@ -418,13 +418,24 @@ def depth_format_tolerances(depth_format: str, mode: str) -> dict:
     """The bounds a unorm depth buffer adds (none for float32): in "shared" mode the stored codes
     are identical (depth_code_mismatches 0: measured 0 on every scene, tests/test_depth_formats.py);
     in "full" mode GL's float32 vertex transform moves the depth by up to a few 1e-6, which for
-    unorm16 is one code (1.5e-5 > the 1e-5 of float32): depth_max_abs is one code there."""
+    unorm16 is one code (1.5e-5 > the 1e-5 of float32): depth_max_abs is one code there, as the
+    depth images hold it: two neighbouring codes read back as float32 (code / (2^b - 1), each
+    rounded) differ by up to one code plus two half-ulps of float32 below 1, 2^-24 each
+    (:func:`one_code_apart`)."""
     setup = depth_setup(depth_format)
     if setup.bits is None:
         return {}
     if mode == "shared":
         return {"depth_code_mismatches": 0}
-    return {"depth_max_abs": max(TOLERANCES["full"]["depth_max_abs"], 1.0 / setup.top_code)}
+    return {"depth_max_abs": max(TOLERANCES["full"]["depth_max_abs"], one_code_apart(setup.top_code))}
+
+
+def one_code_apart(top_code: int) -> float:
+    """The largest difference of two neighbouring unorm codes c and c + 1 of a buffer whose top code
+    is ``top_code`` (2^b - 1) as float32 depths (code / top_code rounded to float32): one code,
+    1 / top_code, plus a rounding of 2^-24 (half an ulp below 1) on each side. Checked against
+    every pair of neighbouring unorm16 codes (tests/test_compare.py)."""
+    return 1.0 / top_code + 2.0 * 2.0 ** -24
 
 
 def predicted_fight_share(scene) -> float:

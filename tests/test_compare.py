@@ -347,3 +347,20 @@ def test_exact_depth_ties_are_counted_and_accepted():
     assert again.failures == strict.failures
     with pytest.raises(sr.ParameterError):
         check_comparison("ties", "depth", "shared", reference, candidate, {"color_max_abs": 0}, resolved=resolved)
+
+
+def test_one_unorm_code_apart_holds_every_pair_of_neighbouring_codes_read_as_float32():
+    """The full-mode depth bound of a unorm buffer is one code as the depth images hold it: every
+    pair of neighbouring unorm16 codes, each read back as float32 (code / 65535 rounded), differs
+    by at most compare.one_code_apart, and some pair by more than one code alone (the float32
+    rounding the viewer's trial found: 1.5318e-05 against 1/65535 = 1.5259e-05)."""
+    from softraster.compare import depth_format_tolerances, one_code_apart
+
+    top = 2 ** 16 - 1
+    depths = (np.arange(top + 1, dtype=np.float64) / top).astype(np.float32).astype(np.float64)
+    steps = np.diff(depths)
+    assert steps.max() <= one_code_apart(top) and steps.max() > 1.0 / top
+    assert depth_format_tolerances("unorm16", "full")["depth_max_abs"] == one_code_apart(top)
+    top24 = 2 ** 24 - 1
+    depths24 = (np.arange(top24 + 1, dtype=np.float64) / top24).astype(np.float32).astype(np.float64)
+    assert np.diff(depths24).max() <= one_code_apart(top24)

@@ -120,6 +120,30 @@ def test_panel_size_gives_the_aspect_and_fit_never_squashes():
     assert w == pytest.approx(300) and w / h == pytest.approx(640 / 480)
 
 
+def test_the_opening_view_is_framed_for_a_narrow_panel_and_later_resizes_crop():
+    """A sphere that fills a 4:3 frame across would lose its sides in a tall panel (three panels side
+    by side): the first panel size moves the eye back until it spans the width again, with the
+    planes moved where a fitted camera's tight planes would cut it; later sizes never move the
+    camera (the report's Fig. 1: the image crops), and reset goes back to the framed view."""
+    wide = sphere_scene(size=(160, 120)).fitted()
+    state = ViewerState(wide)
+    assert state.set_size((60, 120))
+    framed = state.scene
+    covered = framed.render().coverage
+    columns = np.flatnonzero(covered.any(axis=0))
+    assert columns.size and columns[0] > 0 and columns[-1] < 59  # the whole width is inside the frame
+    assert covered.sum() > 0.3 * math.pi / 4 * 60 * 60  # not lost in the distance either
+    with_plain_camera = wide.replace(size=(60, 120)).render().coverage
+    assert with_plain_camera[:, 0].any() and with_plain_camera[:, -1].any()  # the precondition: it was cropped
+    assert framed.camera.far > np.linalg.norm(np.asarray(framed.camera.eye)) + 1.0  # the tight far plane moved too
+    camera = framed.camera
+    assert state.set_size((40, 120)) and state.scene.camera == camera  # a later resize crops, no move
+    state.reset()
+    assert state.scene.camera == camera and state.scene.size == (40, 120)
+    unchanged = ViewerState(wide)
+    assert unchanged.set_size((200, 100)) and unchanged.scene.camera == wide.camera  # wider: as it is
+
+
 def test_orbit_keeps_distance_and_target_zoom_scales_it():
     camera = sr.Camera(eye=(0.0, 0.0, 3.0))
     turned = orbit(camera, 90.0, 0.0)
@@ -456,8 +480,8 @@ def check_warnings_come_with_the_renders_not_stderr():
             for target in ((0.0, 0.0, 6.0), (0.0, 0.5, 6.0)):  # behind the eye at z = 3: nothing in view
                 assert state.set_camera(target=target), state.message
                 assert session.wait_settled(60), session.errors()
-                assert any(w.startswith("softraster: ") and "nothing covered" in w for w in session.warnings()), \
-                    session.warnings()
+                assert any("softraster" in w.split(": ")[0] and "nothing covered" in w and "--fit" not in w
+                           for w in session.warnings()), session.warnings()
                 assert not session.numpy.framebuffer.coverage.any()
             assert state.set_camera(target=(0.0, 0.0, 0.0))
             assert session.wait_settled(60)
@@ -647,9 +671,16 @@ def test_bad_input_and_no_display_are_one_clear_error(tmp_path):
     assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
     for arguments, expected in ((["icosphere", "--near", "30"], "near"), (["nowhere.obj"], "nowhere.obj"),
                                 (["icosphere", "--tolerance", "colour=1"], "colour"),
-                                (["icosphere", "--state-out", str(tmp_path / "s.json")], "--screenshot")):
+                                (["icosphere", "--state-out", str(tmp_path / "s.json")], "--screenshot"),
+                                (["icosphere", "--window", "100x100"], "--window: expected a window of at least 640x400"),
+                                (["icosphere", "--window", "0x0"], "--window"),
+                                (["icosphere", "--timeout", "0"], "--timeout: expected a number of seconds > 0"),
+                                (["icosphere", "--timeout", "nan"], "--timeout"),
+                                (["icosphere", "--size", "64x48", "--inspect", "70", "10"],
+                                 "--inspect: expected a pixel with column < 64 and row < 48")):
         result = run_view(arguments, None, env=environment)
         assert result.returncode == 2 and expected in result.stderr and "Traceback" not in result.stderr, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
     assert not (tmp_path / "w.png").exists() and not (tmp_path / "s.json").exists()
     # without imgui-bundle: what to install, status 2
     blocked = tmp_path / "blocked" / "imgui_bundle"

@@ -11,8 +11,33 @@ or when the window cannot open (no display: run under xvfb-run, see --help).
 from __future__ import annotations
 
 import argparse
+import math
 
 from .common import add_scene_overrides, apply_overrides, positive_int, scene_from_source, size_argument
+
+
+#: The smallest window the viewer lays out: the controls column and three panels beside it.
+MIN_WINDOW = (640, 400)
+
+
+def window_argument(text: str) -> tuple[int, int]:
+    """'1280x800' -> (1280, 800), at least :data:`MIN_WINDOW` (and at most 16384 a side)."""
+    width, height = size_argument(text)
+    if not (MIN_WINDOW[0] <= width <= 16384 and MIN_WINDOW[1] <= height <= 16384):
+        raise argparse.ArgumentTypeError(f"expected a window of at least {MIN_WINDOW[0]}x{MIN_WINDOW[1]} (and at "
+                                         f"most 16384 a side), got {width}x{height}")
+    return width, height
+
+
+def seconds_argument(text: str) -> float:
+    """A positive, finite number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text}")
+    return value
 
 
 def add_parser(subparsers) -> None:
@@ -34,7 +59,8 @@ def add_parser(subparsers) -> None:
                         help="headless: run at least N frames before the final state is written")
     parser.add_argument("--panels-out", metavar="DIR", help="headless: write DIR/gl.png, softraster.png, diff.png")
     parser.add_argument("--state-out", metavar="JSON", help="headless: write the state and comparison numbers")
-    parser.add_argument("--window", type=size_argument, default=(1280, 800), metavar="WxH", help="window size")
+    parser.add_argument("--window", type=window_argument, default=(1280, 800), metavar="WxH",
+                        help=f"window size (at least {MIN_WINDOW[0]}x{MIN_WINDOW[1]})")
     parser.add_argument("--mode", choices=("shared", "full"), default="shared",
                         help="GL input mode of the OpenGL panel and of the comparison (as softraster compare)")
     parser.add_argument("--tolerance", action="append", metavar="KEY=VALUE",
@@ -44,7 +70,7 @@ def add_parser(subparsers) -> None:
                         help="start with the inspector pinned on this pixel (row 0 at the top)")
     parser.add_argument("--save-dir", default="softraster_view", metavar="DIR",
                         help="where the save button (Ctrl+S) writes each view (scene.toml and the panels)")
-    parser.add_argument("--timeout", type=float, default=120.0, metavar="S",
+    parser.add_argument("--timeout", type=seconds_argument, default=120.0, metavar="S",
                         help="headless: give up when the renders have not settled after S seconds")
     add_scene_overrides(parser)
     parser.set_defaults(func=run)
@@ -75,6 +101,13 @@ def run(arguments: argparse.Namespace) -> int:
         from ..errors import ParameterError
 
         raise ParameterError("--inspect", "a pixel (column, row) with both >= 0", tuple(arguments.inspect))
+    if arguments.inspect is not None and arguments.size is not None:  # a fixed frame: the pixel must be in it
+        width, height = state.scene.size
+        if arguments.inspect[0] >= width or arguments.inspect[1] >= height:
+            from ..errors import ParameterError
+
+            raise ParameterError("--inspect", f"a pixel with column < {width} and row < {height} (--size "
+                                 f"{width}x{height})", tuple(arguments.inspect))
     status, app = run_viewer(state, automation, window_size=arguments.window, save_dir=arguments.save_dir,
                              pinned=arguments.inspect)
     if automation is not None:

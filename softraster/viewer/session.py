@@ -263,10 +263,13 @@ class ViewerSession:
 
     def warnings(self) -> list[str]:
         """The SoftrasterWarnings of the renders now shown (e.g. "nothing covered"), each once, with
-        the panel that gave it (the window shows them, not stderr)."""
-        given = [f"{name}: {message}" for name, panel in (("OpenGL", self.gl), ("softraster", self.numpy))
-                 if panel is not None for message in panel.warnings]
-        return list(dict.fromkeys(given))
+        the panels that gave it ("OpenGL and softraster: ..." when both did; the window shows them,
+        not stderr), without the command line's advice on framing (the window has its own controls)."""
+        panels: dict = {}
+        for name, panel in (("OpenGL", self.gl), ("softraster", self.numpy)):
+            for message in (panel.warnings if panel is not None else ()):
+                panels.setdefault(message.split(" (frame it with --fit")[0], []).append(name)
+        return [f"{' and '.join(dict.fromkeys(names))}: {message}" for message, names in panels.items()]
 
     def wait_settled(self, timeout: float = 60.0, interval: float = 0.005) -> bool:
         """Call :meth:`update` until :meth:`settled` (for scripts and tests without a window)."""
