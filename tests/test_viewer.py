@@ -120,28 +120,28 @@ def test_panel_size_gives_the_aspect_and_fit_never_squashes():
     assert w == pytest.approx(300) and w / h == pytest.approx(640 / 480)
 
 
-def test_the_opening_view_is_framed_for_a_narrow_panel_and_later_resizes_crop():
-    """A sphere that fills a 4:3 frame across would lose its sides in a tall panel (three panels side
-    by side): the first panel size moves the eye back until it spans the width again, with the
-    planes moved where a fitted camera's tight planes would cut it; later sizes never move the
-    camera (the report's Fig. 1: the image crops), and reset goes back to the framed view."""
+def test_a_fitted_opening_view_is_fitted_again_for_the_panel_and_later_resizes_crop():
+    """A bare mesh is fitted for the scene's 4:3 size, which crops it in a tall panel (three panels
+    side by side): the first panel size fits it again (the narrower field of view frames it),
+    keeping the command line's near plane; later sizes never move the camera (the report's Fig. 1:
+    the image crops), reset goes back to the fitted view, and a scene's own camera is never moved."""
     wide = sphere_scene(size=(160, 120)).fitted()
-    state = ViewerState(wide)
+    with_plain_camera = wide.replace(size=(60, 120)).render().coverage
+    assert with_plain_camera[:, 0].any() and with_plain_camera[:, -1].any()  # the precondition: it is cropped
+    state = ViewerState(wide, refit=True, planes={"near": 0.5})
     assert state.set_size((60, 120))
     framed = state.scene
     covered = framed.render().coverage
     columns = np.flatnonzero(covered.any(axis=0))
-    assert columns.size and columns[0] > 0 and columns[-1] < 59  # the whole width is inside the frame
-    assert covered.sum() > 0.3 * math.pi / 4 * 60 * 60  # not lost in the distance either
-    with_plain_camera = wide.replace(size=(60, 120)).render().coverage
-    assert with_plain_camera[:, 0].any() and with_plain_camera[:, -1].any()  # the precondition: it was cropped
-    assert framed.camera.far > np.linalg.norm(np.asarray(framed.camera.eye)) + 1.0  # the tight far plane moved too
+    assert columns.size and columns[0] > 0 and columns[-1] < 59  # the whole width inside the frame
+    assert covered.sum() > 0.3 * math.pi / 4 * 60 * 60  # and not lost in the distance
+    assert framed.camera.near == 0.5 and framed.camera == wide.replace(size=(60, 120)).fitted().camera.replace(near=0.5)
     camera = framed.camera
     assert state.set_size((40, 120)) and state.scene.camera == camera  # a later resize crops, no move
     state.reset()
     assert state.scene.camera == camera and state.scene.size == (40, 120)
-    unchanged = ViewerState(wide)
-    assert unchanged.set_size((200, 100)) and unchanged.scene.camera == wide.camera  # wider: as it is
+    own = ViewerState(wide)  # a scene's camera (refit False): kept, cropped as the report's Fig. 1
+    assert own.set_size((60, 120)) and own.scene.camera == wide.camera
 
 
 def test_orbit_keeps_distance_and_target_zoom_scales_it():

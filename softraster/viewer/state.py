@@ -23,7 +23,6 @@ from ..compare import DEFAULT_MODE, MODES
 from ..conventions import validate_size
 from ..errors import ParameterError, SoftrasterError
 from ..lighting import REFLECTION_MODELS, PointLight
-from ..mesh import bounding_sphere
 from ..scene import MeshSpec, Scene, find_mesh_file, load_scene_mesh
 from ..shading import shading_names
 
@@ -82,33 +81,6 @@ def shadings() -> tuple[str, ...]:
     order = ("depth", "linear_depth", "gouraud", "phong", "flat", "normals")
     names = shading_names()
     return tuple(n for n in order if n in names) + tuple(n for n in names if n not in order)
-
-
-def frame_for_aspect(scene: Scene, size) -> Scene:
-    """``scene`` seen in a frame of ``size`` (W, H) as it is in its own size horizontally: where
-    the new frame is narrower (W / H below the scene's), the eye moves back along its line of sight
-    until the horizontal field of view spans at the target what it spanned in the scene's own
-    frame, and near and far move back with it where the model would otherwise leave them (a fitted
-    camera's tight planes); otherwise the scene is returned as it is."""
-    camera = scene.camera
-    old_aspect, new_aspect = scene.size[0] / scene.size[1], size[0] / size[1]
-    if new_aspect >= old_aspect:
-        return scene
-    factor = old_aspect / new_aspect  # tan of the horizontal half-angle is tan(fov_y / 2) * W / H
-    eye, target = np.asarray(camera.eye, np.float64), np.asarray(camera.target, np.float64)
-    new_eye = target + (eye - target) * factor
-    moved = float(np.linalg.norm(eye - target)) * (factor - 1.0)
-    near, far = camera.near, camera.far
-    points = scene.mesh.finite_positions() if scene.mesh is not None else np.zeros((0, 3))
-    if points.shape[0]:
-        model = np.asarray(scene.model, np.float64)
-        centre, radius = bounding_sphere(points @ model[:3, :3].T + model[:3, 3])
-        if float(np.linalg.norm(new_eye - centre)) + radius > far:  # tight planes (a fitted camera): move them too
-            near, far = near + moved, far + moved
-    try:
-        return scene.replace(camera=camera.replace(eye=tuple(float(v) for v in new_eye), near=near, far=far))
-    except SoftrasterError:
-        return scene
 
 
 def default_scene() -> Scene:
@@ -234,7 +206,8 @@ class ViewerState:
     ``revision`` counts the accepted changes: renders are requested per revision.
     """
 
-    def __init__(self, scene: Scene, follow_panel: bool = True, mode: str = DEFAULT_MODE, tolerances=None):
+    def __init__(self, scene: Scene, follow_panel: bool = True, mode: str = DEFAULT_MODE, tolerances=None,
+                 refit: bool = False, planes: dict | None = None):
         if mode not in MODES:
             raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
         from ..compare import resolve_scene_tolerances
@@ -249,7 +222,10 @@ class ViewerState:
         self.mode = mode
         self.message: str | None = None
         self.revision = 0
-        self.framed = not self.follow_panel  # the first panel size still to frame the opening view for
+        # a fitted opening view (a bare mesh, --fit) is fitted again for the first panel size, with the
+        # command line's near / far (``planes``) kept: the panels are tall, the fit was for scene.size
+        self.refit = bool(refit) and self.follow_panel and scene.mesh is not None
+        self.planes = dict(planes or {})
 
     # -- the one way to change the scene -------------------------------------------------------
 
@@ -331,16 +307,18 @@ class ViewerState:
         return self.change(make)
 
     def set_size(self, size) -> bool:
-        """Set the framebuffer size (W, H) (from the panel, :func:`panel_size`). The first panel
-        size the viewer opens with frames the opening view for it (:func:`frame_for_aspect`:
-        a panel narrower than the scene's own size would crop the model at the sides); later
-        resizes crop, as the report's Fig. 1 shows, and never move the camera."""
+        """Set the framebuffer size (W, H) (from the panel, :func:`panel_size`). A fitted opening view
+        (``refit``) is fitted again for the first panel size (Scene.fitted: the narrower of the two
+        fields of view frames the model), keeping the command line's near / far; later resizes crop,
+        as the report's Fig. 1 shows, and never move the camera; a scene's own camera is never moved."""
         def make():
             new = validate_size(tuple(size))
-            if not self.framed:
-                self.framed = True
-                self.base = frame_for_aspect(self.base, new)
-                return self.base.replace(size=new)
+            if self.refit:
+                fitted = self.base.replace(size=new).fitted()
+                if self.planes:
+                    fitted = fitted.replace(camera=fitted.camera.replace(**self.planes))
+                self.base, self.refit = fitted, False
+                return fitted
             return self.scene if new == tuple(self.scene.size) else self.scene.replace(size=new)
         return self.change(make)
 
