@@ -39,6 +39,10 @@ REASONS = {
                     "cleared depth, or is NaN)",
 }
 
+#: The advice on framing that ends a "nothing covered" message of a mesh in view of no pixel (for
+#: the command line and the library; a window with its own camera controls leaves it out).
+FRAMING_HINT = " (frame it with --fit or Scene.fitted(), or centre it with --normalize)"
+
 #: What to try, per reason of :data:`REASONS` that is not a framing problem.
 DEPTH_HINT = ("a window depth that rounds to the cleared value means the depth range is too wide for the buffer "
               "at that distance: a larger near plane, a smaller far/near ratio, or --depth-mode reversed")
@@ -123,8 +127,7 @@ def warn_if_nothing_covered(framebuffer, mesh, camera, clip, size, cull: str = "
         low, high = finite.min(axis=0), finite.max(axis=0)
         message += (f"; the mesh spans {_vector(low)} to {_vector(high)} (before the model transform), the camera "
                     f"at {_vector(camera.eye)} looks at {_vector(camera.target)}, near {camera.near:g}, far "
-                    f"{camera.far:g}, fov_y {camera.fov_y:g} (frame it with --fit or Scene.fitted(), or centre "
-                    f"it with --normalize)")
+                    f"{camera.far:g}, fov_y {camera.fov_y:g}{FRAMING_HINT}")
     warn(message)
     return fates
 

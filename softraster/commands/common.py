@@ -179,16 +179,28 @@ def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
         changes["mesh"] = scene.mesh.normalized()
         spec = scene.mesh_spec
         changes["mesh_spec"] = MeshSpec(file=spec.file, builtin=spec.builtin, parameters=spec.parameters, normalize=True)
-    fit = getattr(arguments, "fit", None)
-    if fit is None:
-        fit = is_bare_mesh_file(scene) and arguments.eye is None and arguments.target is None
+    fit = wants_fit(scene, arguments)
     scene = scene.replace(**changes)
     if fit:
         scene = scene.fitted()
-        planes = {key: value for key, value in (("near", arguments.near), ("far", arguments.far)) if value is not None}
+        planes = plane_overrides(arguments)
         if planes:  # the command line's planes win over the fitted ones
             scene = scene.replace(camera=scene.camera.replace(**planes))
     return scene
+
+
+def wants_fit(scene: Scene, arguments: argparse.Namespace) -> bool:
+    """Whether the command line frames ``scene``'s camera: ``--fit`` / ``--no-fit`` when given, else
+    for a bare mesh file whose camera the command line does not place (``--eye``, ``--target``)."""
+    fit = getattr(arguments, "fit", None)
+    if fit is None:
+        fit = is_bare_mesh_file(scene) and arguments.eye is None and arguments.target is None
+    return bool(fit)
+
+
+def plane_overrides(arguments: argparse.Namespace) -> dict:
+    """The command line's ``--near`` / ``--far`` as camera fields ({} when neither is given)."""
+    return {key: value for key, value in (("near", arguments.near), ("far", arguments.far)) if value is not None}
 
 
 # --- common options ------------------------------------------------------------------------------

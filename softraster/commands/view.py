@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 import math
 
-from .common import (add_scene_overrides, apply_overrides, is_bare_mesh_file, positive_int, scene_from_source,
-                     size_argument)
+from .common import (add_scene_overrides, apply_overrides, plane_overrides, positive_int, scene_from_source,
+                     size_argument, wants_fit)
 
 
 #: The smallest window the viewer lays out: the controls column and three panels beside it.
@@ -91,11 +91,9 @@ def run(arguments: argparse.Namespace) -> int:
         check_output_path(path)
     base = scene_from_source(arguments.source, arguments.normalize) if arguments.source else default_scene()
     scene = apply_overrides(base, arguments)
-    fitted = arguments.fit if arguments.fit is not None else (
-        is_bare_mesh_file(scene) and arguments.eye is None and arguments.target is None)
-    planes = {key: value for key, value in (("near", arguments.near), ("far", arguments.far)) if value is not None}
     state = ViewerState(scene, follow_panel=arguments.size is None, mode=arguments.mode,
-                        tolerances=arguments.tolerance, refit=fitted, planes=planes)
+                        tolerances=arguments.tolerance, refit=wants_fit(base, arguments),
+                        planes=plane_overrides(arguments))
     automation = None
     if headless:
         automation = Automation(screenshot=arguments.screenshot, frames=arguments.frames,

@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from ..coverage import FRAMING_HINT
 from .analysis import compare_panels, comparison_numbers, display_image
 from .state import REDUCED_FACTOR, ViewerState, reduced_size
 from .worker import LatestWorker
@@ -268,7 +269,7 @@ class ViewerSession:
         panels: dict = {}
         for name, panel in (("OpenGL", self.gl), ("softraster", self.numpy)):
             for message in (panel.warnings if panel is not None else ()):
-                panels.setdefault(message.split(" (frame it with --fit")[0], []).append(name)
+                panels.setdefault(message.replace(FRAMING_HINT, ""), []).append(name)
         return [f"{' and '.join(dict.fromkeys(names))}: {message}" for message, names in panels.items()]
 
     def wait_settled(self, timeout: float = 60.0, interval: float = 0.005) -> bool:
