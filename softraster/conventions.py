@@ -176,6 +176,21 @@ def window_pixels_to_image(pixel: np.ndarray, size: tuple[int, int]) -> np.ndarr
     return flipped
 
 
+def pixel_centres(pixel: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """The centres (i + 0.5, j + 0.5) of window pixels ``pixel`` (N,) int64 (``j * W + i``), as two
+    (N,) float64 arrays (px, py), exact: q = (pixel + 0.5) / W = j + (i + 0.5) / W lies at least
+    0.5 / W from an integer, far more than the division's rounding (pixel < 2^26 and W <= 2^14),
+    so floor(q) = j; then i + 0.5 = (pixel + 0.5) - j W. (No int64 division: about half the time
+    of ``divmod``.)"""
+    centre = np.add(pixel, PIXEL_CENTER)  # float64, exact below 2^52
+    row = np.divide(centre, width)
+    np.floor(row, out=row)  # j
+    px = np.multiply(row, width)  # j W, exact
+    np.subtract(centre, px, out=px)  # i + 0.5
+    row += PIXEL_CENTER  # j + 0.5
+    return px, row
+
+
 def validate_size(size) -> tuple[int, int]:
     """``size`` as (W, H) ints with 1 <= W, H <= MAX_SIDE and W * H <= MAX_PIXELS."""
     try:

@@ -270,7 +270,7 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
         raise ParameterError("width", "the framebuffer width (needed for unorm depth formats)", width)
     buffer = cleared_buffer(pixel_count, setup)
     tested = fold_chunks(buffer, chunks, fragment_keys(triangles, setup))
-    return decode_buffer(buffer, triangles, setup, width, tested)
+    return KeyBuffer(buffer, triangles, setup, width, tested).visible()
 
 
 def cleared_buffer(pixel_count: int, setup: DepthSetup = STANDARD) -> np.ndarray:
@@ -314,40 +314,125 @@ def fold_chunks(buffer: np.ndarray, chunks: Iterable[FragmentChunk], keys_of) ->
 
 def decode_buffer(buffer: np.ndarray, triangles: SetupTriangles, setup: DepthSetup, width: int | None,
                   tested: int, occluded: int = 0) -> Visible:
-    """The :class:`Visible` winners of a buffer of keys (tested, occluded: its counts)."""
-    pixel_count = buffer.size
-    if setup.bits is not None and width is None:
-        raise ParameterError("width", "the framebuffer width (needed for unorm depth formats)", width)
-    # Decode the buffer block by block (memory: the results plus one block, no whole-frame temporaries):
-    # a pixel is covered where its key names a triangle (low 32 bits not 0); first how many per block.
-    blocks = range(0, pixel_count, DECODE_BLOCK)
-    counts = [np.count_nonzero(buffer[start:start + DECODE_BLOCK] & 0xFFFFFFFF) for start in blocks]
-    offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)])
-    covered = int(offsets[-1])
-    pixel = np.empty(covered, np.int64)
-    triangle = np.empty(covered, np.int64)
-    code = None if setup.bits is None else np.empty(covered, np.uint32)
-    depth = np.empty(covered, np.float32)
-    for number, start in enumerate(blocks):
-        out = slice(int(offsets[number]), int(offsets[number + 1]))
-        block = buffer[start:start + DECODE_BLOCK]
-        where = np.flatnonzero((block & 0xFFFFFFFF) != 0)
-        pixel[out] = where + start
-        key = block[where]
-        triangle[out] = (key & 0xFFFFFFFF) - 1
-        order = key >> 32
+    """The :class:`Visible` winners of a buffer of keys (tested, occluded: its counts):
+    :meth:`KeyBuffer.visible` of the whole frame."""
+    return KeyBuffer(buffer, triangles, setup, width, tested, occluded).visible()
+
+
+@dataclass(frozen=True)
+class KeyBuffer:
+    """The depth buffer after stage 6, not decoded yet: the :class:`Visible` winners come from it
+    whole (:meth:`visible`) or band of rows by band (:meth:`ranges`, :meth:`visible_in`), so
+    that a render never holds the whole frame's winners at once (issue 12: nor touches their fresh
+    memory, which cost more than decoding them).
+
+    keys (P,) int64: each pixel's least key (:func:`depth_keys`), window index j * W + i, folded
+        into :func:`cleared_buffer` (every key at most the clear key; a pixel is covered where its
+        key is below it, i.e. names a triangle).
+    triangles: what was rasterized; setup: the buffer's format and test; width: W (needed for
+        the unorm formats, whose winners' gl_FragCoord.z is evaluated again at their pixels).
+    fragments_tested, triangles_occluded: as in :class:`Visible`.
+    """
+
+    keys: np.ndarray
+    triangles: SetupTriangles
+    setup: DepthSetup
+    width: int | None
+    fragments_tested: int
+    triangles_occluded: int = 0
+
+    def __post_init__(self):
+        if self.setup.bits is not None and self.width is None:
+            raise ParameterError("width", "the framebuffer width (needed for unorm depth formats)", self.width)
+
+    @property
+    def clear(self) -> np.int64:
+        """The cleared buffer's key (:func:`clear_key`); covered pixels hold smaller ones."""
+        return _CLEAR_KEY if self.setup is STANDARD else clear_key(self.setup)
+
+    @property
+    def row_width(self) -> int:
+        """Pixels a row: the width W (the whole buffer as one row when it is not known)."""
+        return self.width if self.width else self.keys.size
+
+    def row_bands(self) -> range:
+        """The first rows of bands of whole rows of at most :data:`DECODE_BLOCK` pixels (one row
+        at least), the blocks :meth:`visible` and :meth:`row_counts` read the buffer in."""
+        rows = self.keys.size // self.row_width
+        return range(0, rows, max(1, DECODE_BLOCK // self.row_width))
+
+    def row_counts(self) -> np.ndarray:
+        """(rows,) int64: how many pixels of each row are covered (read band by band: a byte per
+        pixel of a band)."""
+        width, bands = self.row_width, self.row_bands()
+        counts = np.empty(self.keys.size // width, np.int64)
+        for row in bands:
+            covered = self.keys[row * width:(row + bands.step) * width] < self.clear
+            counts[row:row + bands.step] = np.count_nonzero(covered.reshape(-1, width), axis=1)
+        return counts
+
+    def ranges(self, most: int) -> list[tuple[int, int, int, int]]:
+        """Consecutive bands of whole rows covering the buffer, each with at most ``most`` covered
+        pixels (``most`` >= W): (row0, row1, first, count), the rows [row0, row1) holding the
+        covered pixels first .. first + count - 1 of the frame (in :meth:`visible`'s order).
+        One band of every row when nothing is covered."""
+        if most < self.row_width:
+            raise ParameterError("most", f"at least a row's {self.row_width} pixels a band", most)
+        before = np.concatenate([[0], np.cumsum(self.row_counts())])  # covered pixels before each row
+        result, row, rows = [], 0, before.size - 1
+        while row < rows:  # greedy: the most rows that hold at most ``most`` covered pixels
+            stop = max(int(np.searchsorted(before, before[row] + most, "right")) - 1, row + 1)
+            result.append((row, stop, int(before[row]), int(before[stop] - before[row])))
+            row = stop
+        return result
+
+    def visible_in(self, row0: int, row1: int) -> Visible:
+        """The :class:`Visible` winners of the rows [row0, row1) (the frame's counts kept)."""
+        start = row0 * self.row_width
+        block = self.keys[start:row1 * self.row_width]
+        where = np.flatnonzero(block < self.clear)
+        winners = self._empty(where.size)
+        self._decode(block, where, start, *winners)
+        return Visible(*winners[:3], fragments_tested=self.fragments_tested, code=winners[3],
+                       triangles_occluded=self.triangles_occluded)
+
+    def visible(self) -> Visible:
+        """The :class:`Visible` winners of the whole frame, decoded band by band (memory: the
+        results plus one band of at most :data:`DECODE_BLOCK` pixels, no whole-frame temporaries)."""
+        width, bands = self.row_width, self.row_bands()
+        before = np.concatenate([[0], np.cumsum(self.row_counts())])
+        winners = self._empty(int(before[-1]))
+        for row in bands:
+            stop = min(row + bands.step, before.size - 1)
+            out = slice(int(before[row]), int(before[stop]))
+            block = self.keys[row * width:stop * width]
+            self._decode(block, np.flatnonzero(block < self.clear), row * width,
+                         *(None if array is None else array[out] for array in winners))
+        return Visible(*winners[:3], fragments_tested=self.fragments_tested, code=winners[3],
+                       triangles_occluded=self.triangles_occluded)
+
+    def _empty(self, count: int) -> tuple:
+        """(pixel, triangle, depth, code) of ``count`` winners, not filled (code None for float32)."""
+        return (np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.float32),
+                None if self.setup.bits is None else np.empty(count, np.uint32))
+
+    def _decode(self, block, where, start: int, pixel, triangle, depth, code) -> None:
+        """Decode the covered pixels ``where`` (M,) of ``block`` (keys of the pixels from ``start``)
+        into the (M,) outputs, in place: pixel index, triangle (low 32 bits - 1), depth."""
+        setup = self.setup
+        np.add(where, start, out=pixel)
+        key = np.take(block, where)
+        np.bitwise_and(key, 0xFFFFFFFF, out=triangle)
+        triangle -= 1
+        key >>= 32  # the order of the stored value
         if setup is STANDARD:
-            depth[out] = order.astype(np.int32).view(np.float32)
+            depth.view(np.int32)[...] = key  # the float32 bits
         elif setup.bits is None:  # reversed float32: the stored value is the depth
-            depth[out] = (_FLOAT_ONE_BITS - order).astype(np.int32).view(np.float32)
+            depth.view(np.int32)[...] = _FLOAT_ONE_BITS - key
         else:
-            code[out] = (setup.top_code - order if setup.reversed else order).astype(np.uint32)
-            row = pixel[out] // width
-            depth[out] = stored_depth(fragment_depth(take_triangles(triangles.depth_plane, triangle[out]),
-                                                     pixel[out] - row * width, row))
-    return Visible(pixel=pixel, triangle=triangle, depth=depth, fragments_tested=tested, code=code,
-                   triangles_occluded=occluded)
-
-
+            code[...] = setup.top_code - key if setup.reversed else key
+            row = pixel // self.width
+            depth[...] = stored_depth(fragment_depth(take_triangles(self.triangles.depth_plane, triangle),
+                                                     pixel - row * self.width, row))
 #: Buffer pixels decoded per block at the end of :func:`depth_test` (2^16: 512 KiB of keys).
 DECODE_BLOCK = 1 << 16

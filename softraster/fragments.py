@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import PIXEL_CENTER, window_pixels_to_image
-from .depth_buffer import Visible
+from .conventions import pixel_centres, window_pixels_to_image
+from .depth_buffer import KeyBuffer, Visible
 from .interpolate import no_negative_zeros, original_barycentrics, sub_area_rows
 from .triangle_setup import SetupTriangles
 
@@ -30,6 +30,7 @@ class Fragments:
         stored component-major (``bary.T`` C-contiguous) by :func:`interpolate_fragments`.
     depth (N,) float32: window depth (gl_FragCoord.z) in [0, 1].
     front_facing (N,) bool: gl_FrontFacing.
+    depth_code (N,) uint32 or None: the stored codes of a unorm depth buffer (None for float32).
     dense images come from :meth:`image` (row 0 = top, as every softraster output).
     """
 
@@ -39,6 +40,7 @@ class Fragments:
     bary: np.ndarray
     depth: np.ndarray
     front_facing: np.ndarray
+    depth_code: np.ndarray | None = None
 
     @property
     def count(self) -> int:
@@ -72,6 +74,14 @@ class Fragments:
             flat[index] = values[part]
         return out
 
+    def in_band(self, row0: int, row1: int) -> "Fragments":
+        """These fragments, all inside the window rows [row0, row1), as fragments of that band
+        alone (size (W, row1 - row0), pixel indices from the band's bottom row): what they
+        scatter into ``image[H - row1:H - row0]`` of a whole (H, W, ...) image."""
+        width, _ = self.size
+        return Fragments((width, row1 - row0), self.pixel - row0 * width, self.face, self.bary, self.depth,
+                         self.front_facing, self.depth_code)
+
     @functools.cached_property
     def image_pixel(self) -> np.ndarray:
         """(N,) int64: the flat image index (row 0 at the top) of each fragment's pixel."""
@@ -84,7 +94,7 @@ class Fragments:
         for start in range(0, max(self.count, 1), size):
             part = slice(start, start + size)
             piece = Fragments(self.size, self.pixel[part], self.face[part], self.bary[part], self.depth[part],
-                              self.front_facing[part])
+                              self.front_facing[part], None if self.depth_code is None else self.depth_code[part])
             if "image_pixel" in self.__dict__:  # already computed for the whole: shared, else each piece its own
                 piece.__dict__["image_pixel"] = self.image_pixel[part]
             yield piece
@@ -122,13 +132,24 @@ def filled_image(size: tuple[int, int], fill, dtype, channels: tuple = ()) -> np
     """An (H, W, *channels) array of ``dtype`` with every pixel equal to ``fill`` (a scalar or
     an array of shape ``channels``)."""
     width, height = size
-    pixel = np.empty(tuple(channels), dtype)
-    pixel[...] = fill
-    numbers = pixel.reshape(-1)
+    numbers = _pixel_numbers(fill, dtype, channels)
     if not numbers.view(np.uint8).any():  # all bits zero: memory the system hands out zeroed, nothing to write
         return np.zeros((height, width) + tuple(channels), dtype)
-    image = np.empty((height, width) + tuple(channels), dtype)
-    flat = image.reshape(-1)
+    return fill_image(np.empty((height, width) + tuple(channels), dtype), fill)
+
+
+def _pixel_numbers(fill, dtype, channels: tuple) -> np.ndarray:
+    """The numbers of one pixel of ``fill`` (a scalar or an array of shape ``channels``), flat."""
+    pixel = np.empty(tuple(channels), dtype)
+    pixel[...] = fill
+    return pixel.reshape(-1)
+
+
+def fill_image(image: np.ndarray, fill) -> np.ndarray:
+    """Set every pixel of ``image`` (H, W, *channels), C-contiguous, to ``fill`` (a scalar or an
+    array of shape ``channels``), in place, and return it."""
+    numbers = _pixel_numbers(fill, image.dtype, image.shape[2:])
+    flat = image.reshape(-1)  # a view
     if flat.size == 0:
         return image
     bits = numbers.view(f"u{numbers.itemsize}")
@@ -182,6 +203,7 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
         bary=bary,
         depth=visible.depth,
         front_facing=triangles.front_facing[visible.triangle],
+        depth_code=visible.code,
     )
 
 
@@ -202,10 +224,7 @@ def interpolate_block(visible: Visible, triangles: SetupTriangles, size: tuple[i
     winner, pixel = visible.triangle[part], visible.pixel[part]
     out = out[:winner.size]
     corners = np.take(table, winner, axis=1)  # (9, M): x0 x1 x2 y0 y1 y2 1/w0 1/w1 1/w2
-    row, column = np.divmod(pixel, width)
-    px = np.add(column, PIXEL_CENTER)  # pixel centres, float64
-    py = np.add(row, PIXEL_CENTER, out=np.empty(winner.size))
-    del row, column
+    px, py = pixel_centres(pixel, width)  # float64
     x, y, inv_w = corners[0:3], corners[3:6], corners[6:9]
     x -= px  # corners relative to p
     y -= py[None]
@@ -218,8 +237,9 @@ def interpolate_block(visible: Visible, triangles: SetupTriangles, size: tuple[i
     total += sub_areas[2]
     sub_areas /= total
     if triangles.any_clipped:  # pieces of clipped faces: barycentrics of the face
-        piece = np.flatnonzero(triangles.piece[winner])
-        out[piece] = original_barycentrics(out[piece], np.take(triangles.weights, winner[piece], axis=0))
+        piece = np.flatnonzero(np.take(triangles.piece, winner))
+        if piece.size:
+            out[piece] = original_barycentrics(out[piece], np.take(triangles.weights, winner[piece], axis=0))
     no_negative_zeros(out)  # whether or not a face was clipped
     return out
 
@@ -228,36 +248,49 @@ def interpolate_block(visible: Visible, triangles: SetupTriangles, size: tuple[i
 class PendingFragments:
     """A piece of :func:`fragment_blocks` not interpolated yet (``lazy=True``): the visible pixels
     ``start`` to ``start + count``; calling it interpolates them and returns their Fragments, so that
-    the pieces of a frame can be made in any order, or by several threads at once."""
+    the pieces of a frame can be made in any order, or by several threads at once. ``rows``: the
+    band of window rows [row0, row1) whose visible pixels the piece holds, all of them (pieces
+    decoded from a KeyBuffer), else None."""
 
     start: int
     count: int
     make: object  # () -> Fragments
+    rows: tuple[int, int] | None = None  # (row0, row1): the piece is every visible pixel of these window rows
 
     def __call__(self) -> Fragments:
         return self.make()
 
 
-def fragment_blocks(visible: Visible, triangles: SetupTriangles, size: tuple[int, int], block: int | None = None,
-                    lazy: bool = False):
+def fragment_blocks(visible: Visible | KeyBuffer, triangles: SetupTriangles, size: tuple[int, int],
+                    block: int | None = None, lazy: bool = False):
     """Stage 5 piece by piece: the Fragments of :func:`interpolate_fragments` as consecutive
     pieces of at most ``block`` (default :data:`SHADING_BLOCK`) visible pixels, each interpolated
     when it is reached (what :meth:`Fragments.chunks` yields, bit for bit, without the whole
     frame's (N, 3) float64 barycentrics). One empty piece when nothing is visible.
+    visible: the :class:`~softraster.depth_buffer.Visible` winners, or the
+    :class:`~softraster.depth_buffer.KeyBuffer` they are decoded from, then range by range as each
+    piece is made (never the whole frame's winners: the pieces are cut at ranges of pixels, so
+    they may hold fewer than ``block``; the same fragments in the same order).
     lazy: yield :class:`PendingFragments` instead, each interpolated when called."""
     block = block or SHADING_BLOCK
     table = interpolation_table(triangles)
     front_facing = triangles.front_facing  # (T,), once per frame
 
-    def piece(part: slice) -> Fragments:
-        winner = visible.triangle[part]
-        bary = interpolate_block(visible, triangles, size, part, np.empty((3, winner.size)).T, table)
-        return Fragments(size, visible.pixel[part], triangles.face[winner], bary, visible.depth[part],
-                         front_facing[winner])
+    def piece(winners: Visible, part: slice) -> Fragments:
+        winner = winners.triangle[part]
+        bary = interpolate_block(winners, triangles, size, part, np.empty((3, winner.size)).T, table)
+        return Fragments(size, winners.pixel[part], triangles.face[winner], bary, winners.depth[part],
+                         front_facing[winner], None if winners.code is None else winners.code[part])
 
-    for start in range(0, max(visible.pixel.size, 1), block):
-        part = slice(start, start + block)
-        if lazy:
-            yield PendingFragments(start, max(0, min(block, visible.pixel.size - start)), functools.partial(piece, part))
-        else:
-            yield piece(part)
+    def decoded(row0: int, row1: int) -> Fragments:  # the rows [row0, row1) of a KeyBuffer
+        return piece(visible.visible_in(row0, row1), slice(None))
+
+    if isinstance(visible, KeyBuffer):
+        pieces = [(first, count, functools.partial(decoded, row0, row1), (row0, row1))
+                  for row0, row1, first, count in visible.ranges(max(block, size[0]))]
+    else:
+        pieces = [(start, max(0, min(block, visible.pixel.size - start)),
+                   functools.partial(piece, visible, slice(start, start + block)), None)
+                  for start in range(0, max(visible.pixel.size, 1), block)]
+    for start, count, make, rows in pieces:
+        yield PendingFragments(start, count, make, rows) if lazy else make()

@@ -136,9 +136,16 @@ def original_barycentrics(perspective_bary: np.ndarray, weights: np.ndarray) -> 
     """Map barycentrics of a clipped piece to its original face.
 
     perspective_bary (N, 3) float64, weights (N, 3, 3) float64 (corner k's weights of the
-    original vertices) -> (N, 3) float64.
+    original vertices) -> (N, 3) float64, ``(l_0 w_0 + l_1 w_1) + l_2 w_2``, every product and sum
+    rounded once (no fused multiply-add, whatever the CPU: einsum's kernels may fuse; its
+    numbers, where it does not, up to the sign of a zero sum, which :func:`no_negative_zeros` drops).
     """
-    return np.einsum("nk,nkv->nv", perspective_bary, weights)
+    lam = np.asarray(perspective_bary, dtype=np.float64)
+    weights = np.asarray(weights, dtype=np.float64)
+    result = lam[:, 0, None] * weights[:, 0]
+    result += lam[:, 1, None] * weights[:, 1]
+    result += lam[:, 2, None] * weights[:, 2]
+    return result
 
 
 def no_negative_zeros(values: np.ndarray) -> np.ndarray:

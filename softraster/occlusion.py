@@ -46,8 +46,8 @@ from __future__ import annotations
 import numpy as np
 
 from .conventions import SUBPIXEL_BITS
-from .depth_buffer import (STANDARD, DepthSetup, Visible, cleared_buffer, decode_buffer, fold_chunks,
-                           fragment_keys, stored_keys, stored_value)
+from .depth_buffer import (STANDARD, DepthSetup, KeyBuffer, Visible, cleared_buffer, fold_chunks, fragment_keys,
+                           stored_keys, stored_value)
 from .rasterize import edge_functions, pixel_bounds, rasterize
 from .triangle_setup import SetupTriangles
 
@@ -286,20 +286,28 @@ def occlusion_depth_test(triangles: SetupTriangles, size: tuple[int, int], setup
                          enabled: bool = True) -> Visible:
     """:func:`softraster.depth_buffer.depth_test` of ``rasterize(triangles, size)``, the same
     Visible (bit for bit), in two passes with the occluded triangles of the second skipped (the
-    module docstring). Visible.fragments_tested counts the fragments that reached the depth test,
-    Visible.triangles_occluded the triangles skipped. enabled=False (or :data:`ENABLED` False):
-    one pass, nothing skipped. Memory: depth_test's, plus the pyramid and a few int64 per
-    triangle of the second pass."""
+    module docstring): :func:`occlusion_key_buffer`, decoded."""
+    return occlusion_key_buffer(triangles, size, setup, enabled).visible()
+
+
+def occlusion_key_buffer(triangles: SetupTriangles, size: tuple[int, int], setup: DepthSetup = STANDARD,
+                         enabled: bool = True) -> KeyBuffer:
+    """The depth test of ``rasterize(triangles, size)`` in two passes, the occluded triangles of
+    the second skipped (the module docstring): the :class:`~softraster.depth_buffer.KeyBuffer`
+    before decoding. fragments_tested counts the fragments that reached the depth test,
+    triangles_occluded the triangles skipped. enabled=False (or :data:`ENABLED` False): one pass,
+    nothing skipped. Memory: depth_test's, plus the pyramid and a few int64 per triangle of the
+    second pass."""
     width, height = size
     buffer = cleared_buffer(width * height, setup)
     keys_of = fragment_keys(triangles, setup)
     first = triangles.orientation > 0
     if not (enabled and ENABLED) or first.all() or not first.any():
         tested = fold_chunks(buffer, rasterize(triangles, size), keys_of)
-        return decode_buffer(buffer, triangles, setup, width, tested)
+        return KeyBuffer(buffer, triangles, setup, width, tested)
     tested = fold_chunks(buffer, rasterize(triangles, size, only=first), keys_of)
     hidden = occluded_triangles(buffer, triangles, np.flatnonzero(~first), size, setup)
     second = ~first
     second[hidden] = False
     tested += fold_chunks(buffer, rasterize(triangles, size, only=second), keys_of)
-    return decode_buffer(buffer, triangles, setup, width, tested, int(hidden.size))
+    return KeyBuffer(buffer, triangles, setup, width, tested, int(hidden.size))

@@ -15,6 +15,8 @@ draw order (:func:`softraster.objects.combine`) and go through the same stages o
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from .camera import Camera
@@ -24,10 +26,10 @@ from .coverage import warn_if_nothing_covered
 from .conventions import DEPTH_CLEAR, validate_size
 from .depth_buffer import depth_setup, stored_as_depth
 from .errors import ParameterError, warn, warn_dropped_nonfinite
-from .fragments import Fragments, PendingFragments, filled_image, fragment_blocks, interpolate_fragments
+from .fragments import Fragments, PendingFragments, fill_image, filled_image, fragment_blocks, interpolate_fragments
 from .framebuffer import Framebuffer
 from .objects import Combined, as_objects, combine, split_faces
-from .occlusion import occlusion_depth_test
+from .occlusion import occlusion_key_buffer
 from .settings import RenderSettings
 from .shading import ShadingContext, get_shader
 from .triangle_setup import setup_triangles
@@ -60,10 +62,24 @@ def visible_pixels(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
                    depth_format: str = "float32", depth_mode: str = "standard"):
     """Stages 2-4 and 6 of :func:`rasterize_clip` (the same arguments), without the interpolation:
     (visible, triangles, stats) = the :class:`~softraster.depth_buffer.Visible` winners, the
-    :class:`~softraster.triangle_setup.SetupTriangles` they index, and rasterize_clip's stats.
-    :func:`softraster.fragments.fragment_blocks` interpolates them piece by piece. The depth test
-    runs in two passes with hierarchical-Z culling (:mod:`softraster.occlusion`, the same result):
-    stats["fragments_tested"] counts the fragments that reached the depth test,
+    :class:`~softraster.triangle_setup.SetupTriangles` they index, and rasterize_clip's stats
+    (:func:`tested_buffer`, decoded). :func:`softraster.fragments.fragment_blocks` interpolates
+    them piece by piece."""
+    buffer, triangles, stats = tested_buffer(clip, faces, size, cull, viewport_fma, depth_format, depth_mode)
+    visible = buffer.visible()
+    if not buffer.setup.standard:
+        stats["depth_code"] = visible.code
+    return visible, triangles, stats
+
+
+def tested_buffer(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
+                  depth_format: str = "float32", depth_mode: str = "standard"):
+    """Stages 2-4 and 6 of :func:`rasterize_clip` (the same arguments), the depth buffer not decoded:
+    (buffer, triangles, stats) = the :class:`~softraster.depth_buffer.KeyBuffer`, the
+    :class:`~softraster.triangle_setup.SetupTriangles` its keys name, and rasterize_clip's stats
+    without depth_code (the pieces of :func:`softraster.fragments.fragment_blocks` carry their codes).
+    The depth test runs in two passes with hierarchical-Z culling (:mod:`softraster.occlusion`, the
+    same result): stats["fragments_tested"] counts the fragments that reached the depth test,
     stats["triangles_occluded"] the triangles skipped unrasterized because they would have lost."""
     setup = depth_setup(depth_format, depth_mode)
     size = validate_size(size)
@@ -72,16 +88,14 @@ def visible_pixels(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
         raise ParameterError("cull", f"one cull mode or one per face ({faces.shape[0]})", np.shape(cull))
     clipped = clip_triangles(clip, faces, setup.clip_range)
     triangles = setup_triangles(clipped, size, cull, viewport_fma, setup.clip_range)
-    visible = occlusion_depth_test(triangles, size, setup)  # = depth_test(rasterize(...)), occluded ones skipped
+    buffer = occlusion_key_buffer(triangles, size, setup)  # = depth_test(rasterize(...)), occluded ones skipped
     stats = {
         "dropped_nonfinite": clipped.dropped_nonfinite,
         "triangles_rasterized": int(triangles.face.size),
-        "fragments_tested": visible.fragments_tested,  # fragments that reached the depth test
-        "triangles_occluded": visible.triangles_occluded,  # skipped by the occlusion test (softraster.occlusion)
+        "fragments_tested": buffer.fragments_tested,  # fragments that reached the depth test
+        "triangles_occluded": buffer.triangles_occluded,  # skipped by the occlusion test (softraster.occlusion)
     }
-    if not setup.standard:
-        stats["depth_code"] = visible.code
-    return visible, triangles, stats
+    return buffer, triangles, stats
 
 
 def framebuffer_from_fragments(fragments: Fragments, shade, background, info=None,
@@ -104,32 +118,57 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
     which interpolates each piece as it comes, or its :class:`~softraster.fragments.PendingFragments`,
     interpolated by whichever thread shades them); every image is filled piece by piece, so the
     memory beyond the (H, W) images is a few pieces'. threads: 1 shades and writes the pieces in this
-    thread; None (default) hands them to :func:`softraster.workers.pool` (the result is the same)."""
+    thread; None (default) hands them to :func:`softraster.workers.pool` (the result is the same).
+
+    Pieces that name their rows (``PendingFragments.rows``, the pieces decoded from a
+    :class:`~softraster.depth_buffer.KeyBuffer`: together they hold every row once) each fill their
+    own band of rows of every image and write into it while it is in the cache; the images are not
+    filled first. count may then be None (not known before the pieces are decoded), and a unorm
+    buffer's codes come with the pieces (``Fragments.depth_code``) instead of ``depth_code``."""
     setup = depth_setup(depth_format, depth_mode)
-    if setup.bits is not None and (depth_code is None or np.shape(depth_code) != (count,)):
+    if setup.bits is not None and depth_code is not None and np.shape(depth_code) != (count,):
         raise ParameterError("depth_code", f"the ({count},) stored codes of a {setup.format} buffer",
                              np.shape(depth_code))
-    image = filled_image(size, background_color(background), np.float32, (4,))
-    bary = filled_image(size, 0.0, np.float32, (3,))
-    depth = filled_image(size, setup.clear_depth if setup.reversed else DEPTH_CLEAR, np.float32)
-    triangle_id = filled_image(size, -1, np.int64)
-    codes = None if setup.bits is None else filled_image(size, 0 if setup.reversed else setup.top_code, np.uint32)
+    pieces = iter(pieces)
+    first = next(pieces, None)
+    banded = isinstance(first, PendingFragments) and first.rows is not None  # each piece fills its own rows
+    pieces = iter(()) if first is None else itertools.chain([first], pieces)
+    fills = [(background_color(background), np.float32, (4,)), (0.0, np.float32, (3,)),
+             (setup.clear_depth if setup.reversed else DEPTH_CLEAR, np.float32, ()), (-1, np.int64, ())]
+    if setup.bits is not None:
+        fills.append((0 if setup.reversed else setup.top_code, np.uint32, ()))
+    width, height = size
+    images = [np.empty((height, width) + channels, dtype) if banded else filled_image(size, fill, dtype, channels)
+              for fill, dtype, channels in fills]  # colour, barycentrics, depth, triangle id (, codes)
 
     def write(start: int, part) -> None:  # one piece: shade it and write its pixels (its own) into every image
+        rows = part.rows if isinstance(part, PendingFragments) else None
         if isinstance(part, PendingFragments):
             part = part()
-        colors = np.asarray(shade(part), dtype=np.float32)
+        colors = np.asarray(shade(part))  # cast to the image's float32 as it is written (one copy, not two)
+        if colors.dtype.kind not in "biuf":
+            colors = colors.astype(np.float32)
         if colors.shape != (part.count, 4):
             raise ParameterError(shade_name, f"a shader returning ({part.count}, 4) RGBA colours", colors.shape)
-        part.image(colors, None, out=image)
-        part.image(part.bary, None, out=bary)  # cast to the image's float32 as it is written, piece by piece
-        part.image(part.face, None, out=triangle_id)
-        if codes is None:
-            part.image(part.depth, None, out=depth)
-        else:
-            code = np.asarray(depth_code[start:start + part.count], np.uint32)
-            part.image(stored_as_depth(code, setup), None, out=depth)
-            part.image(code, None, out=codes)
+        targets = images
+        if banded:  # the piece's band of every image, filled then written while it is in the cache
+            if rows is None:
+                raise ParameterError("pieces", "pieces that all name their rows, or none", None)
+            row0, row1 = rows
+            targets = [fill_image(image[height - row1:height - row0], fill) for image, (fill, _, _) in zip(images, fills)]
+            part = part.in_band(row0, row1)
+        part.image(colors, None, out=targets[0])
+        part.image(part.bary, None, out=targets[1])  # cast to the image's float32 as it is written, piece by piece
+        part.image(part.face, None, out=targets[3])
+        if setup.bits is None:
+            part.image(part.depth, None, out=targets[2])
+        else:  # the piece's own codes (Fragments.depth_code), else those given for all
+            code = part.depth_code if depth_code is None else depth_code[start:start + part.count]
+            if code is None:
+                raise ParameterError("depth_code", f"the stored codes of a {setup.format} buffer", None)
+            code = np.asarray(code, np.uint32)
+            part.image(stored_as_depth(code, setup), None, out=targets[2])
+            part.image(code, None, out=targets[4])
 
     def numbered():  # (start, piece): where each piece's codes begin
         start = 0
@@ -141,8 +180,8 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
 
     workers = workers_pool() if threads is None or threads > 1 else None
     run_in_order(workers, write, numbered(), lambda item, result: None, 4)  # no thread writes once it returns
-    return Framebuffer(color=image, depth=depth, triangle_id=triangle_id, bary=bary, info=dict(info or {}),
-                       depth_code=codes)
+    return Framebuffer(color=images[0], depth=images[2], triangle_id=images[3], bary=images[1], info=dict(info or {}),
+                       depth_code=images[4] if setup.bits is not None else None)
 
 
 def render(
@@ -224,17 +263,15 @@ def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) 
     camera, size, shading, setup = settings.camera, settings.size, settings.shading, settings.depth
     shader = get_shader(shading)
     vertices = vertex_output_unchecked(mesh, camera, size, settings.model, setup)
-    visible, triangles, stats = visible_pixels(vertices.clip, mesh.faces, size, settings.cull, settings.viewport_fma,
-                                               setup.format, setup.mode)
-    depth_code = stats.pop("depth_code", None)
+    buffer, triangles, stats = tested_buffer(vertices.clip, mesh.faces, size, settings.cull, settings.viewport_fma,
+                                             setup.format, setup.mode)
     warn_dropped_nonfinite(mesh.name, stats["dropped_nonfinite"])
     context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=settings.model, lights=settings.lights,
                              material=settings.material)
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup)}
-    framebuffer = assemble_framebuffer(size, fragment_blocks(visible, triangles, size, lazy=True), visible.pixel.size,
+    framebuffer = assemble_framebuffer(size, fragment_blocks(buffer, triangles, size, lazy=True), None,
                                        lambda part: shader(part, context), settings.background, info,
-                                       shade_name="shading", depth_code=depth_code, depth_format=setup.format,
-                                       depth_mode=setup.mode)
+                                       shade_name="shading", depth_format=setup.format, depth_mode=setup.mode)
     for message in context.warnings():
         warn(message)
     return framebuffer
@@ -244,7 +281,8 @@ def object_fragments(part: Fragments, combined: Combined, index: int, selected: 
     """The fragments ``selected`` (M,) int64 of ``part`` that belong to object ``index``, with
     their face index made local to the object (what its shader and mesh expect)."""
     return Fragments(part.size, part.pixel[selected], part.face[selected] - combined.face_offset[index],
-                     part.bary[selected], part.depth[selected], part.front_facing[selected])
+                     part.bary[selected], part.depth[selected], part.front_facing[selected],
+                     None if part.depth_code is None else part.depth_code[selected])
 
 
 def object_shader(shader, combined: Combined, contexts: list) -> object:
@@ -272,17 +310,16 @@ def _render_objects(settings: RenderSettings):
     combined = combine(objects)
     parts = [vertex_output_unchecked(o.mesh, camera, size, o.model, setup) for o in objects]
     clip = np.concatenate([p.clip for p in parts])
-    visible, triangles, stats = visible_pixels(clip, combined.faces, size, combined.cull, settings.viewport_fma,
-                                               setup.format, setup.mode)
-    depth_code = stats.pop("depth_code", None)
+    buffer, triangles, stats = tested_buffer(clip, combined.faces, size, combined.cull, settings.viewport_fma,
+                                             setup.format, setup.mode)
     warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects)), stats["dropped_nonfinite"])
     contexts = [ShadingContext(mesh=o.mesh, vertices=parts[k], camera=camera, model=o.model, lights=settings.lights,
                                material=o.material) for k, o in enumerate(objects)]
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup),
             "objects": len(objects)}
-    framebuffer = assemble_framebuffer(size, fragment_blocks(visible, triangles, size, lazy=True), visible.pixel.size,
+    framebuffer = assemble_framebuffer(size, fragment_blocks(buffer, triangles, size, lazy=True), None,
                                        object_shader(shader, combined, contexts),
-                                       settings.background, info, shade_name="shading", depth_code=depth_code,
+                                       settings.background, info, shade_name="shading",
                                        depth_format=setup.format, depth_mode=setup.mode)
     triangle_id, object_id = split_faces(framebuffer.triangle_id, combined)
     for context in contexts:
