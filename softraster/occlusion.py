@@ -282,27 +282,25 @@ def occluded_triangles(buffer: np.ndarray, triangles: SetupTriangles, candidates
     return candidates[hidden]
 
 
-def occlusion_depth_test(triangles: SetupTriangles, size: tuple[int, int], setup: DepthSetup = STANDARD,
-                         enabled: bool = True) -> Visible:
+def occlusion_depth_test(triangles: SetupTriangles, size: tuple[int, int], setup: DepthSetup = STANDARD) -> Visible:
     """:func:`softraster.depth_buffer.depth_test` of ``rasterize(triangles, size)``, the same
     Visible (bit for bit), in two passes with the occluded triangles of the second skipped (the
     module docstring): :func:`occlusion_key_buffer`, decoded."""
-    return occlusion_key_buffer(triangles, size, setup, enabled).visible()
+    return occlusion_key_buffer(triangles, size, setup).visible()
 
 
-def occlusion_key_buffer(triangles: SetupTriangles, size: tuple[int, int], setup: DepthSetup = STANDARD,
-                         enabled: bool = True) -> KeyBuffer:
+def occlusion_key_buffer(triangles: SetupTriangles, size: tuple[int, int], setup: DepthSetup = STANDARD) -> KeyBuffer:
     """The depth test of ``rasterize(triangles, size)`` in two passes, the occluded triangles of
     the second skipped (the module docstring): the :class:`~softraster.depth_buffer.KeyBuffer`
     before decoding. fragments_tested counts the fragments that reached the depth test,
-    triangles_occluded the triangles skipped. enabled=False (or :data:`ENABLED` False): one pass,
-    nothing skipped. Memory: depth_test's, plus the pyramid and a few int64 per triangle of the
+    triangles_occluded the triangles skipped. :data:`ENABLED` False (the one switch, for A/B
+    measurements): one pass, nothing skipped. Memory: depth_test's, plus the pyramid and a few int64 per triangle of the
     second pass."""
     width, height = size
     buffer = cleared_buffer(width * height, setup)
     keys_of = fragment_keys(triangles, setup)
     first = triangles.orientation > 0
-    if not (enabled and ENABLED) or first.all() or not first.any():
+    if not ENABLED or first.all() or not first.any():
         tested = fold_chunks(buffer, rasterize(triangles, size), keys_of)
         return KeyBuffer(buffer, triangles, setup, width, tested)
     tested = fold_chunks(buffer, rasterize(triangles, size, only=first), keys_of)

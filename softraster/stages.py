@@ -615,7 +615,7 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
     """The seven pictures of :data:`STAGES` for ``frame``; ``pixel`` (X, Y) centres the snap crop
     (default :func:`default_pixel`)."""
     pixel = default_pixel(frame) if pixel is None else validate_pixel(pixel, frame.size)
-    framebuffer, camera = frame.framebuffer, frame.scene.camera
+    framebuffer = frame.framebuffer
     covered = framebuffer.coverage
     n_covered = int(covered.sum())
     centres = frame.edge_centres
@@ -645,7 +645,7 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
         f"empty.")))
     ids = frame.face_ids
     if frame.combined is None:
-        what = f"fb.triangle_id, each face a fixed random colour (black: -1, empty): "
+        what = "fb.triangle_id, each face a fixed random colour (black: -1, empty): "
         of = f"faces of {frame.faces.shape[0]} are seen."
     else:
         count = frame.combined.face_offset.size - 1
