@@ -176,6 +176,13 @@ def window_pixels_to_image(pixel: np.ndarray, size: tuple[int, int]) -> np.ndarr
     return flipped
 
 
+def window_band_to_image(row0: int, row1: int, height: int) -> slice:
+    """The image rows (row 0 at the top) of the window rows [row0, row1) (row 0 at the bottom) of
+    an image of ``height`` rows: ``image[slice]`` is that band, its rows in image order (the
+    y-flip of :func:`window_rows_to_image`, for a band of rows)."""
+    return slice(height - row1, height - row0)
+
+
 def pixel_centres(pixel: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
     """The centres (i + 0.5, j + 0.5) of window pixels ``pixel`` (N,) int64 (``j * W + i``), as two
     (N,) float64 arrays (px, py), exact: q = (pixel + 0.5) / W = j + (i + 0.5) / W lies at least

@@ -344,6 +344,12 @@ class KeyBuffer:
     def __post_init__(self):
         if self.setup.bits is not None and self.width is None:
             raise ParameterError("width", "the framebuffer width (needed for unorm depth formats)", self.width)
+        if self.width is not None and (self.width < 1 or self.keys.size % self.width):
+            raise ParameterError("width", f"the width W of the buffer's {self.keys.size} pixels (W x H)", self.width)
+
+    def covered(self, keys: np.ndarray) -> np.ndarray:
+        """(M,) bool: which of the buffer's ``keys`` (M,) name a triangle (are below the clear key)."""
+        return keys < self.clear
 
     @property
     def clear(self) -> np.int64:
@@ -353,7 +359,7 @@ class KeyBuffer:
     @property
     def row_width(self) -> int:
         """Pixels a row: the width W (the whole buffer as one row when it is not known)."""
-        return self.width if self.width else self.keys.size
+        return self.width if self.width else max(self.keys.size, 1)
 
     def row_bands(self) -> range:
         """The first rows of bands of whole rows of at most :data:`DECODE_BLOCK` pixels (one row
@@ -367,13 +373,13 @@ class KeyBuffer:
         width, bands = self.row_width, self.row_bands()
         counts = np.empty(self.keys.size // width, np.int64)
         for row in bands:
-            covered = self.keys[row * width:(row + bands.step) * width] < self.clear
+            covered = self.covered(self.keys[row * width:(row + bands.step) * width])
             counts[row:row + bands.step] = np.count_nonzero(covered.reshape(-1, width), axis=1)
         return counts
 
     def ranges(self, most: int) -> list[tuple[int, int, int, int]]:
         """Consecutive bands of whole rows covering the buffer, each with at most ``most`` covered
-        pixels (``most`` >= W): (row0, row1, first, count), the rows [row0, row1) holding the
+        pixels (``most`` >= W), none empty: (row0, row1, first, count), the rows [row0, row1) holding the
         covered pixels first .. first + count - 1 of the frame (in :meth:`visible`'s order).
         One band of every row when nothing is covered."""
         if most < self.row_width:
@@ -387,10 +393,14 @@ class KeyBuffer:
         return result
 
     def visible_in(self, row0: int, row1: int) -> Visible:
-        """The :class:`Visible` winners of the rows [row0, row1) (the frame's counts kept)."""
+        """The :class:`Visible` winners of the rows [row0, row1) (the frame's counts kept; a byte
+        per pixel of the band while it is decoded)."""
+        rows = self.keys.size // self.row_width
+        if not 0 <= row0 < row1 <= rows:
+            raise ParameterError("rows", f"a band [row0, row1) of the buffer's {rows} rows", (row0, row1))
         start = row0 * self.row_width
         block = self.keys[start:row1 * self.row_width]
-        where = np.flatnonzero(block < self.clear)
+        where = np.flatnonzero(self.covered(block))
         winners = self._empty(where.size)
         self._decode(block, where, start, *winners)
         return Visible(*winners[:3], fragments_tested=self.fragments_tested, code=winners[3],
@@ -406,7 +416,7 @@ class KeyBuffer:
             stop = min(row + bands.step, before.size - 1)
             out = slice(int(before[row]), int(before[stop]))
             block = self.keys[row * width:stop * width]
-            self._decode(block, np.flatnonzero(block < self.clear), row * width,
+            self._decode(block, np.flatnonzero(self.covered(block)), row * width,
                          *(None if array is None else array[out] for array in winners))
         return Visible(*winners[:3], fragments_tested=self.fragments_tested, code=winners[3],
                        triangles_occluded=self.triangles_occluded)
@@ -425,7 +435,7 @@ class KeyBuffer:
         np.bitwise_and(key, 0xFFFFFFFF, out=triangle)
         triangle -= 1
         key >>= 32  # the order of the stored value
-        if setup is STANDARD:
+        if setup.bits is None and not setup.reversed:  # float32, GL_LESS (any equal DepthSetup, not only STANDARD)
             depth.view(np.int32)[...] = key  # the float32 bits
         elif setup.bits is None:  # reversed float32: the stored value is the depth
             depth.view(np.int32)[...] = _FLOAT_ONE_BITS - key

@@ -77,7 +77,8 @@ class Fragments:
     def in_band(self, row0: int, row1: int) -> "Fragments":
         """These fragments, all inside the window rows [row0, row1), as fragments of that band
         alone (size (W, row1 - row0), pixel indices from the band's bottom row): what they
-        scatter into ``image[H - row1:H - row0]`` of a whole (H, W, ...) image."""
+        scatter into the band ``image[window_band_to_image(row0, row1, H)]`` of a whole (H, W, ...) image
+        (:func:`softraster.conventions.window_band_to_image`)."""
         width, _ = self.size
         return Fragments((width, row1 - row0), self.pixel - row0 * width, self.face, self.bary, self.depth,
                          self.front_facing, self.depth_code)
@@ -268,9 +269,11 @@ def fragment_blocks(visible: Visible | KeyBuffer, triangles: SetupTriangles, siz
     when it is reached (what :meth:`Fragments.chunks` yields, bit for bit, without the whole
     frame's (N, 3) float64 barycentrics). One empty piece when nothing is visible.
     visible: the :class:`~softraster.depth_buffer.Visible` winners, or the
-    :class:`~softraster.depth_buffer.KeyBuffer` they are decoded from, then range by range as each
-    piece is made (never the whole frame's winners: the pieces are cut at ranges of pixels, so
-    they may hold fewer than ``block``; the same fragments in the same order).
+    :class:`~softraster.depth_buffer.KeyBuffer` they are decoded from, then band by band as each
+    piece is made (never the whole frame's winners; the same fragments in the same order): the
+    pieces are bands of whole window rows (:meth:`KeyBuffer.ranges`, named in
+    ``PendingFragments.rows``), so they may hold fewer than ``block``, or up to a row's W when
+    ``block`` is smaller than that.
     lazy: yield :class:`PendingFragments` instead, each interpolated when called."""
     block = block or SHADING_BLOCK
     table = interpolation_table(triangles)

@@ -23,7 +23,7 @@ from .camera import Camera
 from .backends import OTHER_BACKENDS, depth_info, vertex_output_unchecked, validate_clip_faces
 from .clipping import clip_triangles
 from .coverage import warn_if_nothing_covered
-from .conventions import DEPTH_CLEAR, validate_size
+from .conventions import DEPTH_CLEAR, validate_size, window_band_to_image
 from .depth_buffer import depth_setup, stored_as_depth
 from .errors import ParameterError, warn, warn_dropped_nonfinite
 from .fragments import Fragments, PendingFragments, fill_image, filled_image, fragment_blocks, interpolate_fragments
@@ -103,9 +103,11 @@ def framebuffer_from_fragments(fragments: Fragments, shade, background, info=Non
                                depth_mode: str = "standard") -> Framebuffer:
     """Assemble the dense Framebuffer, shading the fragments block by block (bounded memory):
     ``shade(part) -> (part.count, 4)`` colours for each :meth:`Fragments.chunks` piece; any other
-    shape is a ParameterError naming ``shade_name``. For a unorm depth buffer ``depth_code``
-    holds the (N,) stored codes (stats["depth_code"] of :func:`rasterize_clip`): fb.depth is then
-    code / (2^b - 1) and fb.depth_code the codes; the reversed modes clear the depth to 0."""
+    shape is a ParameterError naming ``shade_name``. For a unorm depth buffer the stored codes are
+    ``depth_code`` (N,) (stats["depth_code"] of :func:`rasterize_clip`) or, when it is None, the
+    fragments' own ``Fragments.depth_code`` (read as codes of ``depth_format``); neither is a
+    ParameterError. fb.depth is then code / (2^b - 1) and fb.depth_code the codes; the reversed
+    modes clear the depth to 0."""
     return assemble_framebuffer(fragments.size, fragments.chunks(), fragments.count, shade, background, info,
                                 shade_name, depth_code, depth_format, depth_mode)
 
@@ -126,6 +128,8 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
     filled first. count may then be None (not known before the pieces are decoded), and a unorm
     buffer's codes come with the pieces (``Fragments.depth_code``) instead of ``depth_code``."""
     setup = depth_setup(depth_format, depth_mode)
+    if count is None and depth_code is not None:
+        raise ParameterError("depth_code", "None when count is None (the pieces carry their codes)", "an array")
     if setup.bits is not None and depth_code is not None and np.shape(depth_code) != (count,):
         raise ParameterError("depth_code", f"the ({count},) stored codes of a {setup.format} buffer",
                              np.shape(depth_code))
@@ -155,8 +159,10 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
             if rows is None:
                 raise ParameterError("pieces", "pieces that all name their rows, or none", None)
             row0, row1 = rows
-            targets = [fill_image(image[height - row1:height - row0], fill) for image, (fill, _, _) in zip(images, fills)]
+            band = window_band_to_image(row0, row1, height)
+            targets = [fill_image(image[band], fill) for image, (fill, _, _) in zip(images, fills)]
             part = part.in_band(row0, row1)
+            written.append(rows)
         part.image(colors, None, out=targets[0])
         part.image(part.bary, None, out=targets[1])  # cast to the image's float32 as it is written, piece by piece
         part.image(part.face, None, out=targets[3])
@@ -178,8 +184,13 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
             yield start, part
             start += part.count
 
+    written = []  # the bands of rows written (banded pieces)
     workers = workers_pool() if threads is None or threads > 1 else None
     run_in_order(workers, write, numbered(), lambda item, result: None, 4)  # no thread writes once it returns
+    bands = sorted(written)
+    edges = [0] + [row1 for _, row1 in bands]
+    if banded and ([row0 for row0, _ in bands] != edges[:-1] or edges[-1] != height):  # a gap: unwritten memory
+        raise ParameterError("pieces", f"bands of rows that together hold each of the {height} rows once", bands)
     return Framebuffer(color=images[0], depth=images[2], triangle_id=images[3], bary=images[1], info=dict(info or {}),
                        depth_code=images[4] if setup.bits is not None else None)
 

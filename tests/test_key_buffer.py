@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import softraster as sr
-from softraster import clipping, triangle_setup
+from softraster import clipping, triangle_setup, workers
 from softraster.backends import vertex_output
 from softraster.conventions import MAX_PIXELS, MAX_SIDE, pixel_centres
-from softraster.depth_buffer import DEPTH_FORMATS, DEPTH_MODES, KeyBuffer, depth_setup
+from softraster.depth_buffer import DEPTH_FORMATS, DEPTH_MODES, DepthSetup, KeyBuffer, cleared_buffer, depth_setup
 from softraster.errors import ParameterError
 from softraster.fragments import PendingFragments, fill_image, fragment_blocks, interpolate_fragments
 from softraster.interpolate import no_negative_zeros, original_barycentrics
@@ -25,8 +25,14 @@ from softraster.pipeline import assemble_framebuffer
 SETUPS = list(itertools.product(DEPTH_FORMATS, DEPTH_MODES))
 
 
-def _bits(array):
-    return None if array is None else np.ascontiguousarray(array).tobytes()
+def _same(first, second) -> bool:
+    """Whether two arrays (or None) hold the same bytes: a bool, so that a failing assert reports
+    at once (pytest would diff the bytes of whole images)."""
+    if first is None or second is None:
+        return first is None and second is None
+    first, second = np.ascontiguousarray(first), np.ascontiguousarray(second)
+    return first.dtype == second.dtype and first.shape == second.shape and \
+        bool(np.array_equal(first.reshape(-1).view(np.uint8), second.reshape(-1).view(np.uint8)))
 
 
 def _tested(mesh, camera, size, setup):
@@ -59,7 +65,7 @@ def test_bands_hold_the_whole_frames_winners_in_order(case, depth_format, depth_
     np.testing.assert_array_equal(whole.pixel, np.flatnonzero(low))
     np.testing.assert_array_equal(whole.triangle, low[whole.pixel] - 1)
     if setup.bits is None and not setup.reversed:
-        assert _bits(whole.depth) == _bits((buffer.keys[whole.pixel] >> 32).astype(np.int32).view(np.float32))
+        assert _same(whole.depth, (buffer.keys[whole.pixel] >> 32).astype(np.int32).view(np.float32))
     np.testing.assert_array_equal(buffer.row_counts(), np.count_nonzero(low.reshape(size[1], size[0]), axis=1))
     for most in sorted({size[0], 100 if size[0] <= 100 else size[0], 1 << 15}):
         bands = buffer.ranges(most)
@@ -72,8 +78,8 @@ def test_bands_hold_the_whole_frames_winners_in_order(case, depth_format, depth_
             chosen = slice(first, first + count)
             assert part.pixel.size == count
             for name in ("pixel", "triangle", "depth", "code"):
-                assert _bits(getattr(part, name)) == _bits(None if getattr(whole, name) is None
-                                                           else getattr(whole, name)[chosen]), name
+                assert _same(getattr(part, name), None if getattr(whole, name) is None
+                             else getattr(whole, name)[chosen]), name
 
 
 def test_bands_narrower_than_a_row_are_refused():
@@ -98,7 +104,7 @@ def test_pieces_of_the_buffer_are_those_of_the_whole_frame(case, depth_format, d
     setup = depth_setup(depth_format, depth_mode)
     buffer, triangles = _tested(mesh, camera, size, setup)
     whole = interpolate_fragments(buffer.visible(), triangles, size)
-    assert _bits(whole.depth_code) == _bits(buffer.visible().code)
+    assert _same(whole.depth_code, buffer.visible().code)
     pending = list(fragment_blocks(buffer, triangles, size, block=300, lazy=True))
     assert all(isinstance(p, PendingFragments) and p.rows is not None for p in pending)
     assert [p.rows for p in pending] == [band[:2] for band in buffer.ranges(300)]
@@ -107,16 +113,18 @@ def test_pieces_of_the_buffer_are_those_of_the_whole_frame(case, depth_format, d
     assert [p.start for p in pending] == list(np.cumsum([0] + [p.count for p in pieces])[:-1])
     for name in ("pixel", "face", "bary", "depth", "front_facing", "depth_code"):
         joined = None if getattr(whole, name) is None else np.concatenate([getattr(p, name) for p in pieces])
-        assert _bits(joined) == _bits(getattr(whole, name)), name
+        assert _same(joined, getattr(whole, name)), name
     eager = list(fragment_blocks(buffer, triangles, size, block=300))
-    assert all(_bits(a.bary) == _bits(b.bary) for a, b in zip(eager, pieces))
+    assert all(_same(a.bary, b.bary) for a, b in zip(eager, pieces))
 
 
 @pytest.mark.parametrize("case", [0, 1, 4])
 @pytest.mark.parametrize("depth_format, depth_mode", [("float32", "standard"), ("float32", "reversed"),
                                                       ("unorm16", "reversed_infinite"), ("unorm24", "standard")])
-@pytest.mark.parametrize("threads", [1, None])
-def test_the_framebuffer_filled_band_by_band_is_the_one_filled_first(case, depth_format, depth_mode, threads):
+@pytest.mark.parametrize("threads", [1, 2])
+def test_the_framebuffer_filled_band_by_band_is_the_one_filled_first(case, depth_format, depth_mode, threads,
+                                                                     monkeypatch):
+    monkeypatch.setattr(workers, "THREADS", threads)  # 2: the pieces are written by the pool's threads
     mesh, camera, size = CASES[case]
     setup = depth_setup(depth_format, depth_mode)
     buffer, triangles = _tested(mesh, camera, size, setup)
@@ -127,15 +135,48 @@ def test_the_framebuffer_filled_band_by_band_is_the_one_filled_first(case, depth
         return np.stack([part.bary[:, 0], part.depth, part.face * 0.5, part.front_facing * 1.0], axis=1)
 
     banded = assemble_framebuffer(size, fragment_blocks(buffer, triangles, size, block=200, lazy=True), None, shade,
-                                  background, depth_format=setup.format, depth_mode=setup.mode, threads=threads)
+                                  background, depth_format=setup.format, depth_mode=setup.mode)
     filled = assemble_framebuffer(size, interpolate_fragments(visible, triangles, size).chunks(200), visible.pixel.size,
                                   shade, background, depth_code=visible.code, depth_format=setup.format,
-                                  depth_mode=setup.mode, threads=threads)
+                                  depth_mode=setup.mode, threads=1)
     assert banded.arrays().keys() == filled.arrays().keys()
     for name, array in filled.arrays().items():
-        assert _bits(banded.arrays()[name]) == _bits(array), name
+        assert _same(banded.arrays()[name], array), name
     if visible.pixel.size == 0:  # nothing in view: every pixel is the clear value
-        assert _bits(banded.color) == _bits(np.broadcast_to(np.float32(background), banded.color.shape))
+        assert _same(banded.color, np.broadcast_to(np.float32(background), banded.color.shape))
+
+
+def test_a_standard_setup_equal_to_the_default_decodes_as_it():
+    mesh, camera, size = CASES[0]
+    buffer, triangles = _tested(mesh, camera, size, depth_setup())
+    again = KeyBuffer(buffer.keys, triangles, DepthSetup(), size[0], 0).visible()  # equal, not the same object
+    assert again.pixel.size > 0 and _same(again.depth, buffer.visible().depth)
+
+
+def test_a_buffer_and_a_band_that_do_not_fit_are_refused():
+    mesh, camera, size = CASES[0]
+    buffer, triangles = _tested(mesh, camera, size, depth_setup())
+    with pytest.raises(ParameterError, match="width"):
+        KeyBuffer(buffer.keys[:-1], triangles, buffer.setup, size[0], 0)
+    for rows in ((0, 0), (-1, 3), (5, 2), (0, size[1] + 1)):
+        with pytest.raises(ParameterError, match="rows"):
+            buffer.visible_in(*rows)
+    empty = KeyBuffer(cleared_buffer(0), triangles, buffer.setup, None, 0).visible()
+    assert empty.pixel.size == 0
+
+
+def test_banded_pieces_must_hold_every_row_once():
+    mesh, camera, size = CASES[0]
+    buffer, triangles = _tested(mesh, camera, size, depth_setup())
+    pieces = list(fragment_blocks(buffer, triangles, size, block=500, lazy=True))
+    assert len(pieces) > 2
+    shade = lambda part: np.zeros((part.count, 4))  # noqa: E731
+    for broken in (pieces[:1] + pieces[2:], pieces[:-1], pieces + pieces[-1:]):
+        with pytest.raises(ParameterError, match="pieces"):
+            assemble_framebuffer(size, broken, None, shade, (0, 0, 0), threads=1)
+    with pytest.raises(ParameterError, match="depth_code"):
+        assemble_framebuffer(size, pieces, None, shade, (0, 0, 0), depth_code=np.zeros(3, np.uint32),
+                             depth_format="unorm16")
 
 
 def test_pieces_that_name_their_rows_cannot_be_mixed_with_others():
@@ -153,7 +194,7 @@ def test_fill_image_fills_a_band_in_place():
     assert band.base is image or band.base is image.base
     expected = np.zeros_like(image)
     expected[2:6] = np.float32([1.0, -0.0, 0.5, 2.0])
-    assert _bits(image) == _bits(expected)
+    assert _same(image, expected)
 
 
 def test_pixel_centres_are_exact_for_every_width():
@@ -166,7 +207,7 @@ def test_pixel_centres_are_exact_for_every_width():
         px, py = pixel_centres(pixel.astype(np.int64), width)
         row, column = np.divmod(pixel, width)
         assert px.dtype == py.dtype == np.float64
-        assert _bits(px) == _bits(column + 0.5) and _bits(py) == _bits(row + 0.5), width
+        assert _same(px, column + 0.5) and _same(py, row + 0.5), width
 
 
 def test_original_barycentrics_are_the_ordered_sums_of_products():

@@ -189,6 +189,8 @@ MUTANTS = (
     Mutant("y_flip_removed", "the y-flip of the numpy scatter removed (row 0 at the bottom)", (
         Edit("softraster/conventions.py", "window_pixels_to_image", "flipped *= -2 * width", "flipped *= 0"),
         Edit("softraster/conventions.py", "window_pixels_to_image", "flipped += (height - 1) * width", "flipped += 0"),
+        Edit("softraster/conventions.py", "window_band_to_image", "return slice(height - row1, height - row0)",
+             "return slice(row0, row1)"),
     ), ("tests/test_pipeline.py",)),
     Mutant("reflect_sign", "lighting: reflect(I, N) = I + 2 (N . I) N", (
         Edit("softraster/lighting.py", "reflect", "incident[..., c] - twice_cosine * normal[..., c]",
