@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .conventions import checked_number
 from .depth_buffer import depth_setup
 from .errors import ParameterError
 from .figures import contact_sheet, figure_from_data, is_figure_data, panel_image, slug
@@ -130,11 +131,8 @@ def checked_scale(name: str, scale, allow_zero: bool = False) -> float:
     """A heat map's scale (the difference drawn white) as a float: a finite number > 0 (>= 0 with
     ``allow_zero``: :func:`heat_map`'s scale 0 draws every differing pixel white), else
     ParameterError naming ``name`` (``scale``, golden diff's ``--scale``)."""
-    if (isinstance(scale, (bool, np.bool_)) or not isinstance(scale, (int, float, np.integer, np.floating))
-            or not math.isfinite(float(scale)) or not (float(scale) >= 0 if allow_zero else float(scale) > 0)):
-        words = "a finite number >= 0" if allow_zero else "a finite number > 0"
-        raise ParameterError(name, f"{words} (the difference drawn white)", scale)
-    return float(scale)
+    words = "a finite number >= 0" if allow_zero else "a finite number > 0"
+    return checked_number(name, scale, f"{words} (the difference drawn white)", 0.0, above=not allow_zero)
 
 
 def heat_map(difference: np.ndarray, scale: float | None = None,
@@ -575,11 +573,7 @@ def checked_bound(name: str, metric: str, value, text: str | None = None):
     else ParameterError naming ``name`` (as the user gave it: ``--ssim-min``, ``tolerance
     ssim_min``, ``max_differing_fraction``) and what was expected. ``text``: the value as typed."""
     low, high, words = bound_rule(metric)
-    shown = value if text is None else text
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ParameterError(name, words, shown)
-    if not (math.isfinite(float(value)) and low <= float(value) <= high):
-        raise ParameterError(name, words, shown)
+    checked_number(name, value, words, low, high, shown=text)
     return value
 
 

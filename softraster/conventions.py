@@ -25,6 +25,8 @@ The readable reference pipeline (``softraster/reference/``, read it first) calls
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import ParameterError
@@ -196,6 +198,23 @@ def pixel_centres(pixel: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray
     np.subtract(centre, px, out=px)  # i + 0.5
     row += PIXEL_CENTER  # j + 0.5
     return px, row
+
+
+def checked_number(name: str, value, expected: str = "a finite number", low: float = -math.inf,
+                   high: float = math.inf, above: bool = False, shown=None) -> float:
+    """``value`` as a float when it is a real number (an int or float of Python or numpy, not a
+    bool), finite, and in [low, high] (``above``: strictly above ``low``); else ParameterError
+    naming ``name`` with ``expected`` (the parameter's own words) and ``shown`` (default: the
+    value). The one check of every "finite number in a range" of softraster's parameters."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(name, expected, value if shown is None else shown)
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond float's range
+        number = math.inf
+    if not (math.isfinite(number) and (number > low if above else number >= low) and number <= high):
+        raise ParameterError(name, expected, value if shown is None else shown)
+    return number
 
 
 def validate_size(size) -> tuple[int, int]:

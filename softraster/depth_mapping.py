@@ -27,10 +27,9 @@ argument's shape.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from .conventions import checked_number
 from .errors import ParameterError
 from .transforms import perspective
 
@@ -42,11 +41,8 @@ PROJECTIONS = ("perspective", "infinite", "orthographic")
 
 
 def finite_number(name: str, value) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ParameterError(name, "a finite number", value)
-    if not math.isfinite(float(value)):
-        raise ParameterError(name, "a finite number", value)
-    return float(value)
+    """``value`` as a float if it is a finite real number, else ParameterError naming ``name``."""
+    return checked_number(name, value, "a finite number")
 
 
 def checked_planes(near, far=None, *, allow_zero_near: bool = False) -> tuple[float, float | None]:

@@ -18,11 +18,11 @@ these functions.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .conventions import checked_number
 from .errors import ParameterError
 
 REFLECTION_MODELS = ("phong", "blinn_phong")
@@ -86,14 +86,8 @@ class Material:
             if min(rgb) < 0:
                 raise ParameterError(f"material.{name}", "non-negative coefficient(s)", getattr(self, name))
             object.__setattr__(self, name, rgb)
-        if (
-            isinstance(self.shininess, (bool, np.bool_))
-            or not isinstance(self.shininess, (int, float, np.integer, np.floating))
-            or not math.isfinite(self.shininess)
-            or self.shininess < 0
-        ):
-            raise ParameterError("material.shininess", "a finite number >= 0", self.shininess)
-        object.__setattr__(self, "shininess", float(self.shininess))
+        object.__setattr__(self, "shininess", checked_number("material.shininess", self.shininess,
+                                                             "a finite number >= 0", 0.0))
         if not isinstance(self.model, str) or self.model not in REFLECTION_MODELS:
             raise ParameterError("material.model", f"one of {', '.join(REFLECTION_MODELS)}", self.model)
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .conventions import checked_number
 from .errors import ParameterError
 from .mesh import Mesh
 
@@ -25,10 +26,7 @@ def _count(name: str, value, low: int, high: int) -> int:
 
 
 def _positive(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value) \
-            or value <= 0:
-        raise ParameterError(name, "a finite number > 0", value)
-    return float(value)
+    return checked_number(name, value, "a finite number > 0", 0.0, above=True)
 
 
 def icosphere(subdivisions: int = 3, radius: float = 1.0) -> Mesh:

@@ -662,3 +662,22 @@ def test_one_mesh_overrides_on_a_scene_of_objects_are_refused_not_dropped(tmp_pa
     err = capsys.readouterr().err
     assert err.startswith(f"softraster render: error: {flags[0]}: expected no ") and "[[object]]" in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("make, name", [
+    (lambda v: sr.primitives.icosphere(2, radius=v), "icosphere radius"),
+    (lambda v: sr.Material(shininess=v), "material.shininess"),
+    (lambda v: sr.depth.linearize(0.5, v, 100.0), "near"),
+    (lambda v: sr.compare.checked_scale("--scale", v), "--scale"),
+    (lambda v: sr.compare.checked_bound("--ssim-min", "ssim", v), "--ssim-min"),
+])
+@pytest.mark.parametrize("value", [10 ** 400, -(10 ** 400), float("nan"), float("inf"), True, np.bool_(False), "1",
+                                   None, [1.0]])
+def test_every_finite_number_in_a_range_is_checked_by_one_rule(make, name, value):
+    """conventions.checked_number serves every "finite number in a range": huge ints (float()
+    overflows), NaN, infinities, bools and non-numbers are one-line ParameterErrors naming the
+    parameter, never a traceback."""
+    with pytest.raises(sr.ParameterError) as caught:
+        make(value)
+    assert str(caught.value).startswith(f"{name}: expected ")
+    assert "\n" not in str(caught.value)
