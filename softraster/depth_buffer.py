@@ -378,10 +378,10 @@ class KeyBuffer:
         return counts
 
     def ranges(self, most: int) -> list[tuple[int, int, int, int]]:
-        """Consecutive bands of whole rows covering the buffer, each with at most ``most`` covered
-        pixels (``most`` >= W), none empty: (row0, row1, first, count), the rows [row0, row1) holding the
-        covered pixels first .. first + count - 1 of the frame (in :meth:`visible`'s order).
-        One band of every row when nothing is covered."""
+        """Consecutive bands of whole rows covering the buffer, none empty, each with at most
+        ``most`` covered pixels (``most`` >= W): (row0, row1, first, count), the rows [row0, row1)
+        holding the covered pixels first .. first + count - 1 of the frame (in :meth:`visible`'s
+        order). One band of every row when nothing is covered."""
         if most < self.row_width:
             raise ParameterError("most", f"at least a row's {self.row_width} pixels a band", most)
         before = np.concatenate([[0], np.cumsum(self.row_counts())])  # covered pixels before each row
@@ -444,5 +444,7 @@ class KeyBuffer:
             row = pixel // self.width
             depth[...] = stored_depth(fragment_depth(take_triangles(self.triangles.depth_plane, triangle),
                                                      pixel - row * self.width, row))
+
+
 #: Buffer pixels decoded per block at the end of :func:`depth_test` (2^16: 512 KiB of keys).
 DECODE_BLOCK = 1 << 16
