@@ -312,13 +312,6 @@ def fold_chunks(buffer: np.ndarray, chunks: Iterable[FragmentChunk], keys_of) ->
     return tested
 
 
-def decode_buffer(buffer: np.ndarray, triangles: SetupTriangles, setup: DepthSetup, width: int | None,
-                  tested: int, occluded: int = 0) -> Visible:
-    """The :class:`Visible` winners of a buffer of keys (tested, occluded: its counts):
-    :meth:`KeyBuffer.visible` of the whole frame."""
-    return KeyBuffer(buffer, triangles, setup, width, tested, occluded).visible()
-
-
 @dataclass(frozen=True)
 class KeyBuffer:
     """The depth buffer after stage 6, not decoded yet: the :class:`Visible` winners come from it

@@ -294,8 +294,8 @@ def occlusion_key_buffer(triangles: SetupTriangles, size: tuple[int, int], setup
     the second skipped (the module docstring): the :class:`~softraster.depth_buffer.KeyBuffer`
     before decoding. fragments_tested counts the fragments that reached the depth test,
     triangles_occluded the triangles skipped. :data:`ENABLED` False (the one switch, for A/B
-    measurements): one pass, nothing skipped. Memory: depth_test's, plus the pyramid and a few int64 per triangle of the
-    second pass."""
+    measurements): one pass, nothing skipped. Memory: depth_test's, plus the pyramid and a few
+    int64 per triangle of the second pass."""
     width, height = size
     buffer = cleared_buffer(width * height, setup)
     keys_of = fragment_keys(triangles, setup)

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from .conventions import checked_number
 from .errors import ParameterError
 
 
@@ -43,8 +44,7 @@ def finite_vector(name: str, value, length: int = 3) -> np.ndarray:
 def validate_projection(fov_y: float, aspect: float, near: float, far: float) -> None:
     """Raise ParameterError unless 0 < fov_y < 180, aspect > 0 and 0 < near < far (all finite)."""
     for name, value in (("fov_y", fov_y), ("aspect", aspect), ("near", near), ("far", far)):
-        if not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
-            raise ParameterError(name, "a finite number", value)
+        checked_number(name, value, "a finite number")
     if not 0.0 < fov_y < 180.0:
         raise ParameterError("fov_y", "degrees in the open interval (0, 180)", fov_y)
     if aspect <= 0.0:

@@ -670,6 +670,7 @@ def test_one_mesh_overrides_on_a_scene_of_objects_are_refused_not_dropped(tmp_pa
     (lambda v: sr.depth.linearize(0.5, v, 100.0), "near"),
     (lambda v: sr.compare.checked_scale("--scale", v), "--scale"),
     (lambda v: sr.compare.checked_bound("--ssim-min", "ssim", v), "--ssim-min"),
+    (lambda v: sr.transforms.perspective(v, 1.0, 0.1, 10.0), "fov_y"),
 ])
 @pytest.mark.parametrize("value", [10 ** 400, -(10 ** 400), float("nan"), float("inf"), True, np.bool_(False), "1",
                                    None, [1.0]])
