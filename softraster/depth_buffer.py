@@ -388,16 +388,25 @@ class KeyBuffer:
     def visible_in(self, row0: int, row1: int) -> Visible:
         """The :class:`Visible` winners of the rows [row0, row1) (the frame's counts kept; a byte
         per pixel of the band while it is decoded)."""
+        return self.band(row0, row1)[0]
+
+    def band(self, row0: int, row1: int) -> tuple[Visible, np.ndarray]:
+        """(visible, covered): :meth:`visible_in` of the rows [row0, row1), and their coverage
+        (row1 - row0, W') bool, row 0 = window row row0 (W' = :attr:`row_width`): the winners'
+        pixels are exactly its True entries, in its C order (``flatnonzero(covered) + row0 W' ==
+        visible.pixel``)."""
         rows = self.keys.size // self.row_width
         if not 0 <= row0 < row1 <= rows:
             raise ParameterError("rows", f"a band [row0, row1) of the buffer's {rows} rows", (row0, row1))
         start = row0 * self.row_width
         block = self.keys[start:row1 * self.row_width]
-        where = np.flatnonzero(self.covered(block))
+        covered = self.covered(block)
+        where = np.flatnonzero(covered)
         winners = self._empty(where.size)
         self._decode(block, where, start, *winners)
-        return Visible(*winners[:3], fragments_tested=self.fragments_tested, code=winners[3],
-                       triangles_occluded=self.triangles_occluded)
+        visible = Visible(*winners[:3], fragments_tested=self.fragments_tested, code=winners[3],
+                          triangles_occluded=self.triangles_occluded)
+        return visible, covered.reshape(row1 - row0, self.row_width)
 
     def visible(self) -> Visible:
         """The :class:`Visible` winners of the whole frame, decoded band by band (memory: the

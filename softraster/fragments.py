@@ -62,6 +62,12 @@ class Fragments:
         whole = values.shape[1:] == out.shape[2:] and _whole_pixels(out.dtype, out.shape[2:])
         if whole:  # whole pixels as opaque items: one copy each (only for values of exactly a pixel's shape)
             flat, values = pixel_items(flat), pixel_items(_pixel_major(values, out.dtype))
+        covered = self.__dict__.get("_covered")  # (H, W) window order, set by in_band: pixel = flatnonzero(covered)
+        if covered is not None and values.ndim and values.shape[0] == self.count:
+            # every pixel of the band, ascending: a boolean assignment into the rows in window order
+            # (row 0 at the bottom), 1.5 to 3 times faster than scattering by index (issue 12)
+            flat.reshape((height, width) + flat.shape[1:])[::-1][covered] = values
+            return out
         cached = self.__dict__.get("image_pixel")
         if cached is None and self.count <= SHADING_BLOCK:  # a piece: its image index once, for every image it fills
             cached = self.__dict__["image_pixel"] = window_pixels_to_image(self.pixel, self.size)
@@ -80,8 +86,12 @@ class Fragments:
         scatter into the band ``image[window_band_to_image(row0, row1, H)]`` of a whole (H, W, ...) image
         (:func:`softraster.conventions.window_band_to_image`)."""
         width, _ = self.size
-        return Fragments((width, row1 - row0), self.pixel - row0 * width, self.face, self.bary, self.depth,
+        band = Fragments((width, row1 - row0), self.pixel - row0 * width, self.face, self.bary, self.depth,
                          self.front_facing, self.depth_code)
+        known = self.__dict__.get("_band")  # (row0, row1, covered) of a piece decoded from those rows
+        if known is not None and known[:2] == (row0, row1) and known[2].shape == (row1 - row0, width):
+            band.__dict__["_covered"] = known[2]  # its pixels are exactly the True entries: image() assigns by mask
+        return band
 
     @functools.cached_property
     def image_pixel(self) -> np.ndarray:
@@ -286,7 +296,10 @@ def fragment_blocks(visible: Visible | KeyBuffer, triangles: SetupTriangles, siz
                          front_facing[winner], None if winners.code is None else winners.code[part])
 
     def decoded(row0: int, row1: int) -> Fragments:  # the rows [row0, row1) of a KeyBuffer
-        return piece(visible.visible_in(row0, row1), slice(None))
+        winners, covered = visible.band(row0, row1)
+        fragments = piece(winners, slice(None))
+        fragments.__dict__["_band"] = (row0, row1, covered)  # what in_band(row0, row1) writes by mask
+        return fragments
 
     if isinstance(visible, KeyBuffer):
         pieces = [(first, count, functools.partial(decoded, row0, row1), (row0, row1))

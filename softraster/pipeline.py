@@ -26,8 +26,9 @@ from .coverage import warn_if_nothing_covered
 from .conventions import DEPTH_CLEAR, validate_size, window_band_to_image
 from .depth_buffer import depth_setup, stored_as_depth
 from .errors import ParameterError, warn, warn_dropped_nonfinite
-from .fragments import Fragments, PendingFragments, fill_image, filled_image, fragment_blocks, interpolate_fragments
+from .fragments import Fragments, PendingFragments, fill_image, fragment_blocks, interpolate_fragments
 from .framebuffer import Framebuffer
+from .memory import frame_arrays
 from .objects import Combined, as_objects, combine, split_faces
 from .occlusion import occlusion_key_buffer
 from .settings import RenderSettings
@@ -142,8 +143,10 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
     if setup.bits is not None:
         fills.append((0 if setup.reversed else setup.top_code, np.uint32, ()))
     width, height = size
-    images = [np.empty((height, width) + channels, dtype) if banded else filled_image(size, fill, dtype, channels)
-              for fill, dtype, channels in fills]  # colour, barycentrics, depth, triangle id (, codes)
+    # colour, barycentrics, depth, triangle id (, codes): one fresh block (softraster.memory)
+    images = frame_arrays([((height, width) + channels, dtype) for _, dtype, channels in fills])
+    if not banded:  # filled first, written into later
+        images = [fill_image(image, fill) for image, (fill, _, _) in zip(images, fills)]
 
     def write(start: int, part) -> None:  # one piece: shade it and write its pixels (its own) into every image
         rows = part.rows if isinstance(part, PendingFragments) else None

@@ -57,6 +57,10 @@ from .triangle_setup import SetupTriangles, take_triangles
 TILE = 64
 #: Boxes with both sides up to this many pixels are dense tiles of their own size, the rest spans.
 EXACT_SIDE = 8
+#: Tile shapes with fewer boxes than this in a frame (or pass) are rasterized as spans instead:
+#: each bucket costs a dozen numpy calls, more than a few boxes' rows of spans (issue 12: Spot's
+#: 160 small boxes made 55 buckets a frame, about 5 ms of its rasterization).
+TILE_BUCKET_LEAST = 64
 #: Most samples (dense tile pixels, or span box pixels) of one block: 2^17 keeps a block's int64
 #: arrays (at most 1 MiB each) near a core's L2 cache, with half the numpy calls per row of 2^16
 #: (issue 12: rasterization and depth test 8-10 % faster for Spot, Suzanne and icosphere(3)).
@@ -273,12 +277,18 @@ def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
         yield FragmentChunk(pixel=pixel, column=column, row=row, triangle=triangle)
 
 
+def tile_shape_keys(bounds: np.ndarray) -> np.ndarray:
+    """(S,) int16: one key per tile shape of boxes ``bounds`` (4, S) with both sides at most
+    :data:`TILE`: ``Sx (TILE + 1) + Sy``."""
+    extent_x, extent_y = bounds[2] - bounds[0] + 1, bounds[3] - bounds[1] + 1
+    return (extent_x * (TILE + 1) + extent_y).astype(np.int16)
+
+
 def tile_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndarray, width: int):
     """The covered pixels of triangles ``index`` (S,) int64 whose boxes ``bounds`` (4, S) have both
     sides at most :data:`EXACT_SIDE` (none empty): each box is one dense tile of its own size,
     tiles of one shape evaluated together (:func:`cover_tiles`). Yields FragmentChunks."""
-    extent_x, extent_y = bounds[2] - bounds[0] + 1, bounds[3] - bounds[1] + 1
-    key = (extent_x * (TILE + 1) + extent_y).astype(np.int16)  # one key per tile shape
+    key = tile_shape_keys(bounds)
     order = np.argsort(key, kind="stable")  # radix sort: tiles of one shape side by side
     key, triangle, x0, y0 = key[order], index[order], bounds[0][order], bounds[1][order]
     origin, step_x, step_y = edge_functions(take_triangles(triangles.fixed, triangle),
@@ -316,6 +326,11 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int], only: np.ndarray
     nonempty = (extent_x > 0) & (extent_y > 0)
     if only is not None:
         nonempty &= only
+    small &= nonempty
+    tiles = np.flatnonzero(small)
+    if tiles.size:  # shapes of few tiles cost more as buckets than as spans: those go to the spans
+        key = tile_shape_keys(bounds[:, tiles])
+        small[tiles[np.bincount(key)[key] < TILE_BUCKET_LEAST]] = False
     pending, pending_count = [], 0  # small blocks' chunks, handed on together
     for path, chosen in ((tile_fragments, small & nonempty), (span_fragments, ~small & nonempty)):
         index = np.flatnonzero(chosen)

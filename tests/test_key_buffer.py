@@ -77,6 +77,9 @@ def test_bands_hold_the_whole_frames_winners_in_order(case, depth_format, depth_
             part = buffer.visible_in(row0, row1)
             chosen = slice(first, first + count)
             assert part.pixel.size == count
+            again, covered = buffer.band(row0, row1)  # and the band's coverage: exactly its winners' pixels
+            assert covered.shape == (row1 - row0, size[0]) and covered.dtype == bool
+            assert _same(np.flatnonzero(covered) + row0 * size[0], part.pixel) and _same(again.pixel, part.pixel)
             for name in ("pixel", "triangle", "depth", "code"):
                 assert _same(getattr(part, name), None if getattr(whole, name) is None
                              else getattr(whole, name)[chosen]), name
@@ -222,3 +225,44 @@ def test_original_barycentrics_are_the_ordered_sums_of_products():
             terms = [float(lam[n, k]) * float(weights[n, k, v]) for k in range(3)]
             expected = (terms[0] + terms[1]) + terms[2] + 0.0
             assert got[n, v].tobytes() == np.float64(expected).tobytes()
+
+
+@pytest.mark.parametrize("case", [0, 1, 2, 3])
+def test_pieces_of_a_band_write_by_mask_what_scattering_by_index_writes(case):
+    """The pieces decoded from a band write into it by boolean assignment (Fragments.in_band knows
+    their coverage): the same bytes as the scatter by index, for every dtype and pixel shape the
+    framebuffer has, NaN bit patterns included; a band the piece was not decoded from is written
+    by index (nothing is assumed of it)."""
+    mesh, camera, size = CASES[case]
+    buffer, triangles = _tested(mesh, camera, size, depth_setup())
+    width, height = size
+    rng = np.random.default_rng(case)
+    shapes = [((4,), np.float32), ((3,), np.float32), ((), np.float32), ((), np.int64)]
+    checked = 0
+    for pending in fragment_blocks(buffer, triangles, size, block=max(width, 200), lazy=True):
+        row0, row1 = pending.rows
+        piece = pending()
+        band = piece.in_band(row0, row1)
+        assert "_covered" in band.__dict__  # the mask path is taken
+        plain = piece.in_band(row0, row1)
+        plain.__dict__.pop("_covered")  # the same fragments, written by index
+        for channels, dtype in shapes:
+            values = rng.normal(size=(piece.count,) + channels).astype(dtype if dtype != np.int64 else np.float64)
+            values = values.astype(dtype)
+            if dtype == np.float32:
+                values.reshape(-1)[::5] = np.float32("nan")
+            by_mask, by_index = (np.full((row1 - row0, width) + channels, 7, dtype) for _ in range(2))
+            band.image(values, None, out=by_mask)
+            plain.image(values, None, out=by_index)
+            assert _same(by_mask, by_index), (channels, dtype)
+            # the whole-frame image, its band written through the flip of window rows
+            whole = np.full((height, width) + channels, 7, dtype)
+            expected = whole.copy()
+            band.image(values, None, out=whole[sr.conventions.window_band_to_image(row0, row1, height)])
+            rows, columns = height - 1 - piece.pixel // width, piece.pixel % width
+            expected[rows, columns] = values
+            assert _same(whole, expected)
+            checked += piece.count
+        if row1 - row0 > 1:  # another band than the piece's: no mask
+            assert "_covered" not in piece.in_band(row0, row1 - 1).__dict__
+    assert checked > 0

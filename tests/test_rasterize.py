@@ -4,14 +4,26 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import softraster as sr
 
 from helpers import coverage_counts, window_to_clip
+from softraster import rasterize as rasterize_module
 
 SIZE = (32, 32)
+
+#: The routings of small boxes (rasterize's two paths): as shipped (shapes of few boxes as spans),
+#: every small box as a dense tile, every box as spans. Each coverage test of this file runs with each.
+ROUTES = {"default": {}, "tiles": {"TILE_BUCKET_LEAST": 1}, "spans": {"EXACT_SIDE": 0}}
+
+
+@pytest.fixture(autouse=True, params=list(ROUTES))
+def route(request, monkeypatch):
+    for name, value in ROUTES[request.param].items():
+        monkeypatch.setattr(rasterize_module, name, value)
+    return request.param
 
 
 def test_square_split_along_diagonal_through_pixel_centres_is_covered_once():
@@ -98,7 +110,7 @@ def test_rectangle_coverage_equals_analytic_count(x0, y0, x1, y1):
 grid = st.integers(min_value=0, max_value=24 * 4).map(lambda v: v / 4)  # quarter pixels: many centres on edges
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.tuples(grid, grid), min_size=1, max_size=25, unique=True), st.randoms(use_true_random=False))
 def test_random_triangulations_of_a_rectangle_cover_each_pixel_once(points, random):
     from scipy.spatial import Delaunay
@@ -203,3 +215,46 @@ def test_fragment_images_scatter_whole_pixels_exactly(channels):
         assert gray.shape == (23, 37, 1)
         wide = fragments.image(values[:, :1], None, out=filled_image(size, fill, np.float32, channels))
         np.testing.assert_array_equal(wide[rows, columns], np.broadcast_to(values[:, :1], values.shape))
+
+
+def _pairs(triangles, size):
+    """The (pixel, triangle) pairs of ``rasterize``, sorted, and which paths made them."""
+    chunks = list(rasterize_module.rasterize(triangles, size))
+    pixel = np.concatenate([c.pixel for c in chunks])
+    triangle = np.concatenate([c.triangle for c in chunks])
+    order = np.lexsort((triangle, pixel))
+    return pixel[order], triangle[order]
+
+
+def test_the_two_paths_and_their_routing_give_the_same_fragments(monkeypatch, route):
+    from softraster.clipping import clip_triangles
+    from softraster.triangle_setup import setup_triangles
+
+    size = (160, 120)
+    mesh = sr.primitives.icosphere(4)  # 5,120 faces: hundreds of small boxes of a few shapes, and large ones
+    clip = sr.clip_coordinates(mesh, sr.Camera(eye=(0.3, 0.2, 1.6), near=0.3), size)  # near-clipped too
+    triangles = setup_triangles(clip_triangles(clip, mesh.faces), size)
+    calls = {"tile": 0, "span": 0}
+    for path in ("tile", "span"):
+        original = getattr(rasterize_module, f"{path}_fragments")
+
+        def spy(*args, _original=original, _path=path):
+            calls[_path] += args[1].size  # the boxes handed to the path
+            yield from _original(*args)
+
+        monkeypatch.setattr(rasterize_module, f"{path}_fragments", spy)
+    pixel, triangle = _pairs(triangles, size)
+    bounds = rasterize_module.pixel_bounds(triangles.fixed, size)
+    nonempty = (bounds[2] >= bounds[0]) & (bounds[3] >= bounds[1])
+    side = rasterize_module.EXACT_SIDE
+    small = nonempty & (bounds[2] - bounds[0] < side) & (bounds[3] - bounds[1] < side)
+    key = rasterize_module.tile_shape_keys(bounds[:, small])
+    many = int((np.bincount(key)[key] >= rasterize_module.TILE_BUCKET_LEAST).sum()) if key.size else 0
+    assert calls["tile"] == many and calls["span"] == int(nonempty.sum()) - many
+    if route == "default":  # both paths ran, and shapes of few boxes went to the spans
+        assert 0 < many < small.sum() and calls["span"] > 0
+    # every pair exactly once (no pixel of a triangle twice), the same pairs whatever the routing
+    assert not np.any((np.diff(pixel) == 0) & (np.diff(triangle) == 0))
+    monkeypatch.setattr(rasterize_module, "EXACT_SIDE", 0)  # every box as spans
+    spans = _pairs(triangles, size)
+    assert np.array_equal(pixel, spans[0]) and np.array_equal(triangle, spans[1])
