@@ -43,6 +43,7 @@ from .conventions import DEPTH_CLEAR
 from .depth_mapping import perspective_reversed
 from .errors import ParameterError
 from .interpolate import depth_plane_table, exact_depth_sums, fragment_depth, table_fragment_depth
+from .memory import frame_arrays
 from .rasterize import FragmentChunk
 from .triangle_setup import SetupTriangles, take_triangles
 from .workers import pool as workers_pool, run_in_order
@@ -275,7 +276,9 @@ def depth_test(chunks: Iterable[FragmentChunk], triangles: SetupTriangles, pixel
 
 def cleared_buffer(pixel_count: int, setup: DepthSetup = STANDARD) -> np.ndarray:
     """(pixel_count,) int64: the cleared buffer's keys (:func:`clear_key`)."""
-    return np.full(pixel_count, _CLEAR_KEY if setup is STANDARD else clear_key(setup), dtype=np.int64)
+    buffer, = frame_arrays([((pixel_count,), np.int64)])  # recycled frame memory (softraster.memory)
+    buffer.fill(_CLEAR_KEY if setup is STANDARD else clear_key(setup))
+    return buffer
 
 
 def fragment_keys(triangles: SetupTriangles, setup: DepthSetup = STANDARD):
