@@ -182,13 +182,13 @@ def covered_fragments(covered: np.ndarray, x0: np.ndarray, y0: np.ndarray, owner
     oy = sample // tile_width
     ox = np.subtract(sample, oy * tile_width, out=sample)
     del flat, sample
-    column = np.take(x0, item)
+    column = np.take(x0, item, mode="clip")  # item indexes the tiles: no bounds check
     column += ox
     del ox
-    row = np.take(y0, item)
+    row = np.take(y0, item, mode="clip")
     row += oy
     del oy
-    triangle = np.take(owner, item)
+    triangle = np.take(owner, item, mode="clip")
     del item
     pixel = row * width
     pixel += column
@@ -255,7 +255,7 @@ def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
         in_block = np.minimum(row_end[first_box:last_box + 1], stop) - np.maximum(row_start[first_box:last_box + 1], first)
         box = np.repeat(np.arange(first_box, last_box + 1), in_block)  # (R,) the box of each row
         local = np.arange(first, stop) - row_start[box]  # row within its box
-        own = np.take(table, box, axis=1)  # (13, R)
+        own = np.take(table, box, axis=1, mode="clip")  # (13, R); box indexes the table: no bounds check
         lo = np.zeros(box.size, np.int64)
         hi = own[9] - 1
         for k in range(3):
