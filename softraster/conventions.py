@@ -166,6 +166,13 @@ def window_rows_to_image(array: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(array)[::-1])
 
 
+def image_as_window_rows(image: np.ndarray) -> np.ndarray:
+    """A view of ``image`` (row 0 at the top) with its rows in window order (row 0 = the window's
+    bottom row), for writing window-ordered values into it in place: the flip of
+    :func:`window_rows_to_image`, without a copy."""
+    return image[::-1]
+
+
 def window_pixels_to_image(pixel: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """Flat window indices ``j * W + i`` (j from the bottom) -> flat image indices
     ``(H - 1 - j) * W + i`` (row 0 at the top): the same flip as :func:`window_rows_to_image`,

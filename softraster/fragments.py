@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import pixel_centres, window_pixels_to_image
+from .conventions import image_as_window_rows, pixel_centres, window_pixels_to_image
 from .depth_buffer import KeyBuffer, Visible
 from .interpolate import no_negative_zeros, original_barycentrics, sub_area_rows
 from .triangle_setup import SetupTriangles
@@ -66,7 +66,7 @@ class Fragments:
         if covered is not None and values.ndim and values.shape[0] == self.count:
             # every pixel of the band, ascending: a boolean assignment into the rows in window order
             # (row 0 at the bottom), 1.5 to 3 times faster than scattering by index (issue 12)
-            flat.reshape((height, width) + flat.shape[1:])[::-1][covered] = values
+            image_as_window_rows(flat.reshape((height, width) + flat.shape[1:]))[covered] = values
             return out
         cached = self.__dict__.get("image_pixel")
         if cached is None and self.count <= SHADING_BLOCK:  # a piece: its image index once, for every image it fills

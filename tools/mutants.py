@@ -191,7 +191,14 @@ MUTANTS = (
         Edit("softraster/conventions.py", "window_pixels_to_image", "flipped += (height - 1) * width", "flipped += 0"),
         Edit("softraster/conventions.py", "window_band_to_image", "return slice(height - row1, height - row0)",
              "return slice(row0, row1)"),
+        Edit("softraster/conventions.py", "image_as_window_rows", "return image[::-1]", "return image"),
     ), ("tests/test_pipeline.py",)),
+    Mutant("band_fill_skipped", "the pieces' bands of the barycentric image not cleared (a recycled block's old bytes show)", (
+        Edit("softraster/pipeline.py", "assemble_framebuffer",
+             "targets = [fill_image(image[band], fill) for image, (fill, _, _) in zip(images, fills)]",
+             "targets = [fill_image(image[band], fill) if image.ndim != 3 or image.shape[2] != 3 else image[band]"
+             " for image, (fill, _, _) in zip(images, fills)]"),
+    ), ("tests/test_memory.py",)),
     Mutant("reflect_sign", "lighting: reflect(I, N) = I + 2 (N . I) N", (
         Edit("softraster/lighting.py", "reflect", "incident[..., c] - twice_cosine * normal[..., c]",
              "incident[..., c] + twice_cosine * normal[..., c]"),
