@@ -167,9 +167,9 @@ def window_rows_to_image(array: np.ndarray) -> np.ndarray:
 
 
 def image_as_window_rows(image: np.ndarray) -> np.ndarray:
-    """A view of ``image`` (row 0 at the top) with its rows in window order (row 0 = the window's
-    bottom row), for writing window-ordered values into it in place: the flip of
-    :func:`window_rows_to_image`, without a copy."""
+    """image (H, W, ...) with row 0 at the top -> the (H, W, ...) view of it with its rows in window
+    order (row 0 = the window's bottom row), for writing window-ordered values into it in place:
+    the flip of :func:`window_rows_to_image`, without a copy."""
     return image[::-1]
 
 

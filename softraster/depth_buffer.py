@@ -436,7 +436,7 @@ class KeyBuffer:
         into the (M,) outputs, in place: pixel index, triangle (low 32 bits - 1), depth."""
         setup = self.setup
         np.add(where, start, out=pixel)
-        key = np.take(block, where, mode="clip")  # where indexes block: no bounds check
+        key = np.take(block, where)
         np.bitwise_and(key, 0xFFFFFFFF, out=triangle)
         triangle -= 1
         key >>= 32  # the order of the stored value

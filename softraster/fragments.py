@@ -234,9 +234,7 @@ def interpolate_block(visible: Visible, triangles: SetupTriangles, size: tuple[i
         table = interpolation_table(triangles)
     winner, pixel = visible.triangle[part], visible.pixel[part]
     out = out[:winner.size]
-    # (9, M): x0 x1 x2 y0 y1 y2 1/w0 1/w1 1/w2; mode "clip": the winners index the table, so no
-    # per-index bounds check (15 to 20 % faster; the same for every gather of valid indices below)
-    corners = np.take(table, winner, axis=1, mode="clip")
+    corners = np.take(table, winner, axis=1)  # (9, M): x0 x1 x2 y0 y1 y2 1/w0 1/w1 1/w2
     px, py = pixel_centres(pixel, width)  # float64
     x, y, inv_w = corners[0:3], corners[3:6], corners[6:9]
     x -= px  # corners relative to p
@@ -294,9 +292,8 @@ def fragment_blocks(visible: Visible | KeyBuffer, triangles: SetupTriangles, siz
     def piece(winners: Visible, part: slice) -> Fragments:
         winner = winners.triangle[part]
         bary = interpolate_block(winners, triangles, size, part, np.empty((3, winner.size)).T, table)
-        return Fragments(size, winners.pixel[part], np.take(triangles.face, winner, mode="clip"), bary,
-                         winners.depth[part], np.take(front_facing, winner, mode="clip"),
-                         None if winners.code is None else winners.code[part])
+        return Fragments(size, winners.pixel[part], triangles.face[winner], bary, winners.depth[part],
+                         front_facing[winner], None if winners.code is None else winners.code[part])
 
     def decoded(row0: int, row1: int) -> Fragments:  # the rows [row0, row1) of a KeyBuffer
         winners, covered = visible.band(row0, row1)

@@ -107,7 +107,7 @@ def table_fragment_depth(table: np.ndarray, triangle: np.ndarray, column: np.nda
     with one gather and no float32 -> float64 conversions per fragment. ``exact``: every one of
     these triangles is in :func:`exact_depth_sums`, so each float64 sum is rounded once to float32
     without fma32's test for double roundings (the same result)."""
-    gathered = np.take(table, triangle, axis=1, mode="clip")  # (3, N): a0, dzdx, dzdy (valid indices: no bounds check)
+    gathered = np.take(table, triangle, axis=1)  # (3, N): a0, dzdx, dzdy
     gathered[1] *= column  # exact products (float32 times an integer below 2^24)
     if exact:
         gathered[1] += gathered[0]

@@ -160,7 +160,7 @@ def flat_face_colors(context: ShadingContext) -> np.ndarray:
 def flat_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
     """One colour per face: lighting at the centroid with the geometric face normal."""
     colors = context.cached("flat_float32", lambda: pixel_items(flat_face_colors(context).astype(np.float32)))  # (F,) 16-byte RGBA items
-    return np.take(colors, fragments.face, mode="clip").view(np.float32).reshape(fragments.count, 4)  # float32 as the framebuffer
+    return np.take(colors, fragments.face).view(np.float32).reshape(fragments.count, 4)  # float32 as the framebuffer
 
 
 def normals_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:

@@ -1,36 +1,39 @@
 """Memory for a frame's big arrays (issue 12): the framebuffer's images and the depth test's
 buffer of keys, which every frame needs anew.
 
-Made one by one with ``np.empty``, the images of a 1024 x 1024 frame (16, 12, 8 and 4 MB) sit
-below glibc's mmap threshold once it has risen (it follows the largest block freed, up to
-32 MiB): the allocator serves them from its heap and trims the heap when they are freed, so
-every frame faults them in again, 4 KiB at a time, and the kernel zeroes every page first (on
-this project's 2-core VM about 6,000 faults, 10 to 15 % of a Spot frame). Two remedies:
+Made with plain ``np.empty``, the images of a 1024 x 1024 frame (16, 12, 8 and 4 MB) sit below
+glibc's mmap threshold once it has risen (it follows the largest block freed, up to 32 MiB):
+the allocator serves them from its heap and trims the heap when they are freed, so every frame
+faulted them in again, 4 KiB at a time, each page zeroed by the kernel first (on this
+project's 2-core VM 4,800 to 6,200 faults a Spot frame, 15 to 25 % of it). So
+:func:`frame_arrays` gives each array a block of its own that
 
-* :func:`frame_arrays` lays a frame's arrays out in one block, which from 4 MiB starts on a
-  2 MiB boundary: numpy advises the kernel to back blocks of 4 MiB or more with 2 MiB pages
-  (``madvise(MADV_HUGEPAGE)``, where the kernel has transparent huge pages), so a fresh block
-  faults in a few large pages, and above 32 MiB the allocator maps it fresh rather than from
-  its heap.
-* Blocks are recycled: up to :data:`RECYCLE_BYTES` of them are tracked, and a tracked block
-  that nothing uses any more (no array, view or buffer made from it is alive: its reference
-  count is the pool's own) is handed to the next frame that asks for a block of that size,
-  instead of new memory. A framebuffer that is kept keeps its block; one that is dropped lends
-  it to the next render (the benchmarks' loops, the viewer, golden checks). At most
-  RECYCLE_BYTES stay allocated after every framebuffer is dropped. (CPython only: the check is
-  ``sys.getrefcount``; elsewhere every block is new.)
+* starts on a 2 MiB boundary from 4 MiB (numpy advises the kernel to back blocks of 4 MiB or
+  more with 2 MiB pages, ``madvise(MADV_HUGEPAGE)``, where it has transparent huge pages), and
+* is recycled: up to :data:`RECYCLE_BYTES` of blocks are tracked, and a tracked block that
+  nothing uses any more (no array, view or buffer made from it is alive: its reference count is
+  the pool's own) is handed to the next array of that size instead of new memory. A kept image
+  keeps its own block (only its own); a dropped framebuffer lends its blocks to the next render
+  (the benchmarks' loops, the viewer, golden checks). At most RECYCLE_BYTES stay allocated
+  after every framebuffer is dropped. (CPython only: the check is ``sys.getrefcount``;
+  elsewhere every block is new.)
 
-The numbers in the arrays are the same either way: every frame writes every pixel of its
-images and clears its buffer of keys, so nothing of an earlier frame can show.
+The arrays are views of their blocks, so they do not own their data (``ndarray.resize`` refuses
+them; everything else an array does, they do). The numbers in them are the same either way:
+every frame writes every pixel of its images and clears its buffer of keys, so nothing of an
+earlier frame can show.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import sysconfig
 import threading
 
 import numpy as np
+
+from .errors import ParameterError
 
 #: Bytes of a large page (x86-64 and arm64 Linux's transparent huge pages).
 LARGE_PAGE = 1 << 21
@@ -39,7 +42,8 @@ LARGE_FROM = 1 << 22
 #: Each array of a block starts on a multiple of this many bytes (a cache line).
 ALIGN = 64
 #: Most bytes of blocks tracked for recycling (in use or not); 0 turns recycling off. 128 MiB: the
-#: images of two 1024 x 1024 frames (40 MB each: the one kept while the next renders) and a key buffer (8 MB).
+#: images of two 1024 x 1024 frames (48 MiB each with their alignment: the one kept while the next
+#: renders) and a key buffer (10 MiB).
 RECYCLE_BYTES = 1 << 27
 
 #: Whether reference counts tell when a block is unused (CPython with the GIL).
@@ -47,6 +51,16 @@ COUNTED = sys.implementation.name == "cpython" and not sysconfig.get_config_var(
 
 _lock = threading.Lock()
 _tracked: list[np.ndarray] = []  # blocks that may be recycled, oldest first
+
+
+def _new_lock_in_child() -> None:
+    """After fork(): a lock of the child's own (another thread of the parent may have held it)."""
+    global _lock
+    _lock = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_new_lock_in_child)
 
 
 def _references(blocks: list, index: int) -> int:
@@ -124,18 +138,18 @@ def recycled_bytes() -> int:
 
 
 def frame_arrays(kinds) -> list[np.ndarray]:
-    """Uninitialised C-contiguous arrays, one per ``(shape, dtype)`` of ``kinds``, as views of
-    one block of memory (a view keeps the whole block alive), each starting on :data:`ALIGN`
-    bytes; a block of :data:`LARGE_FROM` bytes or more starts on a :data:`LARGE_PAGE` boundary.
-    The block may be a recycled one (the module docstring): its old bytes are there until written."""
-    kinds = [(tuple(int(n) for n in shape), np.dtype(dtype)) for shape, dtype in kinds]
-    sizes = [int(np.prod(shape, dtype=np.int64)) * dtype.itemsize for shape, dtype in kinds]
-    offsets = [0]
-    for size in sizes:
-        offsets.append(offsets[-1] + -(-size // ALIGN) * ALIGN)
-    total = offsets[-1]
-    large = total >= LARGE_FROM
-    block = _block(total + (LARGE_PAGE if large else ALIGN))
-    start = -block.ctypes.data % (LARGE_PAGE if large else ALIGN)
-    return [block[start + offset:start + offset + size].view(dtype).reshape(shape)
-            for (shape, dtype), offset, size in zip(kinds, offsets, sizes)]
+    """Uninitialised C-contiguous arrays, one per ``(shape, dtype)`` of ``kinds``, each the view of
+    a block of its own (the module docstring: recycled where it can be, its old bytes there until
+    written) that starts on :data:`ALIGN` bytes, or on a :data:`LARGE_PAGE` boundary from
+    :data:`LARGE_FROM` bytes. A shape with a negative or non-integer size is a ParameterError."""
+    arrays = []
+    for shape, dtype in kinds:
+        if not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 0 for n in shape):
+            raise ParameterError("shape", "sizes that are integers of at least 0", tuple(shape))
+        shape, dtype = tuple(int(n) for n in shape), np.dtype(dtype)
+        size = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+        align = LARGE_PAGE if size >= LARGE_FROM else ALIGN
+        block = _block(size + align)
+        start = -block.ctypes.data % align
+        arrays.append(block[start:start + size].view(dtype).reshape(shape))
+    return arrays

@@ -26,8 +26,9 @@ Vectorisation, two paths (issue 12), with the same output:
 * Small boxes (both sides at most :data:`EXACT_SIDE` pixels, the common case of big meshes) are
   dense tiles of exactly their size. Tiles of equal shape form a bucket, evaluated as one dense
   boolean (Sy, Sx, tiles) block, sample-major so that numpy's inner loops run over the tiles, in
-  blocks of at most :data:`BLOCK_SAMPLES` samples (:func:`tile_fragments`).
-* Larger boxes are rasterized by exact integer row spans (:func:`span_fragments`): on each row of
+  blocks of at most :data:`BLOCK_SAMPLES` samples (:func:`tile_fragments`). A shape with fewer
+  than :data:`TILE_BUCKET_LEAST` boxes goes to the spans instead (:func:`as_tiles`).
+* Larger boxes, and small ones of rare shapes, are rasterized by exact integer row spans (:func:`span_fragments`): on each row of
   the box the covered centres are one run of columns, and :func:`edge_span` solves
   ``covers(E_k + t * step_x_k)`` for the run's ends by floor division, in int64, per edge. Only
   covered pixels are ever made (power-of-two tiles evaluated 5.4 samples per fragment on the
@@ -55,7 +56,8 @@ from .triangle_setup import SetupTriangles, take_triangles
 #: Largest dense tile side the bucket keys can hold (``key = Sx (TILE + 1) + Sy``); the dense path
 #: takes boxes with both sides at most ``min(EXACT_SIDE, TILE)``.
 TILE = 64
-#: Boxes with both sides up to this many pixels are dense tiles of their own size, the rest spans.
+#: Boxes with both sides up to this many pixels are dense tiles of their own size (in shapes of at
+#: least TILE_BUCKET_LEAST boxes), the rest spans.
 EXACT_SIDE = 8
 #: Tile shapes with fewer boxes than this in a frame (or pass) are rasterized as spans instead:
 #: each bucket costs a dozen numpy calls, more than a few boxes' rows of spans (issue 12: Spot's
@@ -182,13 +184,13 @@ def covered_fragments(covered: np.ndarray, x0: np.ndarray, y0: np.ndarray, owner
     oy = sample // tile_width
     ox = np.subtract(sample, oy * tile_width, out=sample)
     del flat, sample
-    column = np.take(x0, item, mode="clip")  # item indexes the tiles: no bounds check
+    column = np.take(x0, item)
     column += ox
     del ox
-    row = np.take(y0, item, mode="clip")
+    row = np.take(y0, item)
     row += oy
     del oy
-    triangle = np.take(owner, item, mode="clip")
+    triangle = np.take(owner, item)
     del item
     pixel = row * width
     pixel += column
@@ -255,7 +257,7 @@ def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
         in_block = np.minimum(row_end[first_box:last_box + 1], stop) - np.maximum(row_start[first_box:last_box + 1], first)
         box = np.repeat(np.arange(first_box, last_box + 1), in_block)  # (R,) the box of each row
         local = np.arange(first, stop) - row_start[box]  # row within its box
-        own = np.take(table, box, axis=1, mode="clip")  # (13, R); box indexes the table: no bounds check
+        own = np.take(table, box, axis=1)  # (13, R)
         lo = np.zeros(box.size, np.int64)
         hi = own[9] - 1
         for k in range(3):
@@ -282,6 +284,19 @@ def tile_shape_keys(bounds: np.ndarray) -> np.ndarray:
     :data:`TILE`: ``Sx (TILE + 1) + Sy``."""
     extent_x, extent_y = bounds[2] - bounds[0] + 1, bounds[3] - bounds[1] + 1
     return (extent_x * (TILE + 1) + extent_y).astype(np.int16)
+
+
+def as_tiles(bounds: np.ndarray, small: np.ndarray) -> np.ndarray:
+    """(T,) bool: which of the boxes ``bounds`` (4, T) marked ``small`` (T,) bool (both sides at
+    most :data:`EXACT_SIDE`, not empty) are rasterized as dense tiles: those whose tile shape has
+    at least :data:`TILE_BUCKET_LEAST` of them; the rest go to the spans (a bucket of a few tiles
+    costs more numpy calls than their rows of spans). Either path gives the same fragments."""
+    small = small.copy()
+    tiles = np.flatnonzero(small)
+    if tiles.size:
+        key = tile_shape_keys(bounds[:, tiles])
+        small[tiles[np.bincount(key)[key] < TILE_BUCKET_LEAST]] = False
+    return small
 
 
 def tile_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndarray, width: int):
@@ -314,7 +329,8 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int], only: np.ndarray
     just these triangles (the passes of the occlusion test, :mod:`softraster.occlusion`; the
     chunks' triangle indices still index all T).
     Every (pixel, triangle) pair covered under the fill rule appears exactly once.
-    Boxes with both sides at most :data:`EXACT_SIDE` pixels are dense tiles (:func:`tile_fragments`),
+    Boxes with both sides at most :data:`EXACT_SIDE` pixels, of shapes with at least
+    :data:`TILE_BUCKET_LEAST` such boxes (:func:`as_tiles`), are dense tiles (:func:`tile_fragments`),
     the others row spans (:func:`span_fragments`).
     """
     width, _ = size
@@ -326,11 +342,7 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int], only: np.ndarray
     nonempty = (extent_x > 0) & (extent_y > 0)
     if only is not None:
         nonempty &= only
-    small &= nonempty
-    tiles = np.flatnonzero(small)
-    if tiles.size:  # shapes of few tiles cost more as buckets than as spans: those go to the spans
-        key = tile_shape_keys(bounds[:, tiles])
-        small[tiles[np.bincount(key)[key] < TILE_BUCKET_LEAST]] = False
+    small = as_tiles(bounds, small & nonempty)
     pending, pending_count = [], 0  # small blocks' chunks, handed on together
     for path, chosen in ((tile_fragments, small & nonempty), (span_fragments, ~small & nonempty)):
         index = np.flatnonzero(chosen)

@@ -218,12 +218,12 @@ def test_fragment_images_scatter_whole_pixels_exactly(channels):
 
 
 def _pairs(triangles, size):
-    """The (pixel, triangle) pairs of ``rasterize``, sorted, and which paths made them."""
+    """The fragments of ``rasterize`` as (pixel, triangle, column, row) arrays, sorted by pixel
+    then triangle."""
     chunks = list(rasterize_module.rasterize(triangles, size))
-    pixel = np.concatenate([c.pixel for c in chunks])
-    triangle = np.concatenate([c.triangle for c in chunks])
-    order = np.lexsort((triangle, pixel))
-    return pixel[order], triangle[order]
+    fields = [np.concatenate([getattr(c, name) for c in chunks]) for name in ("pixel", "triangle", "column", "row")]
+    order = np.lexsort((fields[1], fields[0]))
+    return [field[order] for field in fields]
 
 
 def test_the_two_paths_and_their_routing_give_the_same_fragments(monkeypatch, route):
@@ -243,7 +243,8 @@ def test_the_two_paths_and_their_routing_give_the_same_fragments(monkeypatch, ro
             yield from _original(*args)
 
         monkeypatch.setattr(rasterize_module, f"{path}_fragments", spy)
-    pixel, triangle = _pairs(triangles, size)
+    pixel, triangle, column, row = _pairs(triangles, size)
+    assert np.array_equal(pixel, row * size[0] + column)  # the columns and rows the depth keys use
     bounds = rasterize_module.pixel_bounds(triangles.fixed, size)
     nonempty = (bounds[2] >= bounds[0]) & (bounds[3] >= bounds[1])
     side = rasterize_module.EXACT_SIDE
@@ -257,4 +258,4 @@ def test_the_two_paths_and_their_routing_give_the_same_fragments(monkeypatch, ro
     assert not np.any((np.diff(pixel) == 0) & (np.diff(triangle) == 0))
     monkeypatch.setattr(rasterize_module, "EXACT_SIDE", 0)  # every box as spans
     spans = _pairs(triangles, size)
-    assert np.array_equal(pixel, spans[0]) and np.array_equal(triangle, spans[1])
+    assert all(np.array_equal(mine, theirs) for mine, theirs in zip((pixel, triangle, column, row), spans))
