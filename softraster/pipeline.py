@@ -143,7 +143,7 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
     if setup.bits is not None:
         fills.append((0 if setup.reversed else setup.top_code, np.uint32, ()))
     width, height = size
-    # colour, barycentrics, depth, triangle id (, codes): one fresh block (softraster.memory)
+    # colour, barycentrics, depth, triangle id (, codes), in recycled frame memory (softraster.memory)
     images = frame_arrays([((height, width) + channels, dtype) for _, dtype, channels in fills])
     if not banded:  # filled first, written into later
         images = [fill_image(image, fill) for image, (fill, _, _) in zip(images, fills)]

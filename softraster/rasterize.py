@@ -28,10 +28,10 @@ Vectorisation, two paths (issue 12), with the same output:
   boolean (Sy, Sx, tiles) block, sample-major so that numpy's inner loops run over the tiles, in
   blocks of at most :data:`BLOCK_SAMPLES` samples (:func:`tile_fragments`). A shape with fewer
   than :data:`TILE_BUCKET_LEAST` boxes goes to the spans instead (:func:`as_tiles`).
-* Larger boxes, and small ones of rare shapes, are rasterized by exact integer row spans (:func:`span_fragments`): on each row of
-  the box the covered centres are one run of columns, and :func:`edge_span` solves
-  ``covers(E_k + t * step_x_k)`` for the run's ends by floor division, in int64, per edge. Only
-  covered pixels are ever made (power-of-two tiles evaluated 5.4 samples per fragment on the
+* Larger boxes, and small ones of rare shapes, are rasterized by exact integer row spans
+  (:func:`span_fragments`): on each row of the box the covered centres are one run of columns,
+  and :func:`edge_span` solves ``covers(E_k + t * step_x_k)`` for the run's ends by floor
+  division, in int64, per edge. Only covered pixels are ever made (power-of-two tiles evaluated 5.4 samples per fragment on the
   1,280-triangle icosphere at 1024 x 1024). The rows of all boxes are cut into runs of at most
   :data:`BLOCK_SAMPLES` box samples.
 
@@ -344,7 +344,7 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int], only: np.ndarray
         nonempty &= only
     small = as_tiles(bounds, small & nonempty)
     pending, pending_count = [], 0  # small blocks' chunks, handed on together
-    for path, chosen in ((tile_fragments, small & nonempty), (span_fragments, ~small & nonempty)):
+    for path, chosen in ((tile_fragments, small), (span_fragments, ~small & nonempty)):
         index = np.flatnonzero(chosen)
         if index.size == 0:
             continue
