@@ -110,16 +110,16 @@ def _block(nbytes: int) -> np.ndarray:
                 block = _tracked.pop(k)
                 _tracked.append(block)  # now the newest
                 return block
-        _make_room(unused, nbytes)
+        held = _make_room(unused, nbytes)
         block = np.empty(nbytes, np.uint8)
-        if sum(tracked.size for tracked in _tracked) + nbytes <= RECYCLE_BYTES:
+        if held + nbytes <= RECYCLE_BYTES:
             _tracked.append(block)
         return block
 
 
-def _make_room(unused: list, nbytes: int) -> None:
+def _make_room(unused: list, nbytes: int) -> int:
     """Drop unused tracked blocks, oldest first, until ``nbytes`` more fit in :data:`RECYCLE_BYTES`
-    (under the lock; ``unused``: their indices, ascending)."""
+    (under the lock; ``unused``: their indices, ascending). Returns the bytes still tracked."""
     held = sum(block.size for block in _tracked)
     gone = []
     for k in unused:
@@ -129,6 +129,7 @@ def _make_room(unused: list, nbytes: int) -> None:
         gone.append(k)
     for k in reversed(gone):
         del _tracked[k]
+    return held
 
 
 def recycled_bytes() -> int:
