@@ -213,7 +213,10 @@ def frame_rate(seconds: float, changing: bool, configuration: str = "after") -> 
             app.hello_imgui.get_runner_params().app_shall_exit = True
 
     try:
-        _, app = app_module.run_viewer(state, window_size=WINDOW_SIZE, on_frame=on_frame, configure=clock.configure)
+        # idle=False: the window's cost a frame is what is measured ("idle" is a state that does
+        # not change, not hello_imgui's idling, which an interactive window enters once quiet)
+        _, app = app_module.run_viewer(state, window_size=WINDOW_SIZE, on_frame=on_frame, configure=clock.configure,
+                                       idle=False)
     finally:
         app_module.ViewerApp.gui = gui
     return {"configuration": configuration, "changing": changing, **clock.summary(),

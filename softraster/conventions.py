@@ -101,6 +101,18 @@ def fused_round(product: np.ndarray, addend: np.ndarray) -> np.ndarray:
     return result
 
 
+def float32_toward(values: np.ndarray, upward: bool) -> np.ndarray:
+    """float64 values (any shape) rounded to float32 towards +inf (``upward``: the least float32
+    >= each value) or towards -inf (the greatest float32 <= it): a bound that stays on its safe
+    side. NaN stays NaN; beyond float32's range, +-inf (or the largest float32 on the safe side)."""
+    values = np.asarray(values, dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        rounded = np.asarray(values.astype(np.float32))
+        wrong = rounded.astype(np.float64) < values if upward else rounded.astype(np.float64) > values
+    rounded[wrong] = np.nextafter(rounded[wrong], np.float32(np.inf if upward else -np.inf))
+    return rounded
+
+
 def ndc_depth_min(clip_range: str = "negative_one_to_one") -> float:
     """The zero-to-one clip range rule, the one place it is written: glClipControl's depth mode
     gives the least NDC z inside the view volume, -1 for "negative_one_to_one" (GL's default) and

@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .conventions import SUBPIXEL_BITS
+from .conventions import SUBPIXEL_BITS, float32_toward
 from .depth_buffer import (STANDARD, DepthSetup, KeyBuffer, Visible, cleared_buffer, fold_chunks, fragment_keys,
                            stored_keys, stored_value)
 from .rasterize import edge_functions, pixel_bounds, rasterize
@@ -105,16 +105,8 @@ def bound_orders(near: np.ndarray, margin: np.ndarray, known: np.ndarray, setup:
     towards the far side, clamped to [0, 1], stored (:func:`~softraster.depth_buffer.stored_value`)
     and ordered as the keys are; -1 (never culls) where not ``known``."""
     with np.errstate(over="ignore", invalid="ignore"):
-        if setup.reversed:  # GL_GREATER: nearer is larger
-            bound = near + margin
-            depth = bound.astype(np.float32)
-            up = depth.astype(np.float64) < bound
-            depth[up] = np.nextafter(depth[up], np.float32(np.inf))
-        else:
-            bound = near - margin
-            depth = bound.astype(np.float32)
-            down = depth.astype(np.float64) > bound
-            depth[down] = np.nextafter(depth[down], np.float32(-np.inf))
+        bound = near + margin if setup.reversed else near - margin  # GL_GREATER: nearer is larger
+        depth = float32_toward(bound, upward=setup.reversed)  # towards the far side
         known = known & np.isfinite(bound)
     depth = np.clip(np.where(known, depth, np.float32(0.0)), np.float32(0.0), np.float32(1.0)).ravel()
     orders = stored_keys(stored_value(depth, setup), np.full(depth.size, -1, np.int64), setup) >> 32

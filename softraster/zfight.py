@@ -35,7 +35,7 @@ import numpy as np
 
 from . import depth as D
 from .clipping import clip_triangles
-from .conventions import PIXEL_CENTER, fma32, viewport_transform
+from .conventions import PIXEL_CENTER, float32_toward, fma32, viewport_transform
 from .depth_buffer import depth_setup
 from .errors import ParameterError
 from .objects import Object, as_objects
@@ -518,11 +518,7 @@ def _piece_clip_error(corner32, weights, face_clip64, clip_bound, clip64, clip32
 
 def _float32_within(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The least float32 >= low and the greatest float32 <= high (float64 (N,) -> float32 (N,))."""
-    lo = low.astype(np.float32)
-    lo = np.where(lo.astype(np.float64) < low, np.nextafter(lo, np.float32(np.inf)), lo)
-    hi = high.astype(np.float32)
-    hi = np.where(hi.astype(np.float64) > high, np.nextafter(hi, np.float32(-np.inf)), hi)
-    return lo, hi
+    return float32_toward(low, upward=True), float32_toward(high, upward=False)
 
 
 def _order(depth32: np.ndarray, setup) -> np.ndarray:

@@ -12,7 +12,7 @@ import pytest
 
 import softraster as sr
 from softraster import lighting
-from softraster.conventions import fma32, window_pixels_to_image
+from softraster.conventions import float32_toward, fma32, window_pixels_to_image
 from softraster.fragments import filled_image, interpolate_block, interpolation_table
 from softraster.interpolate import (depth_plane_table, exact_depth_sums, fragment_depth, no_negative_zeros, original_barycentrics,
                                     perspective_barycentrics, screen_barycentrics, table_fragment_depth)
@@ -120,6 +120,29 @@ def _readable_barycentrics(visible, triangles, size):
         piece = np.flatnonzero(triangles.piece[visible.triangle])
         bary[piece] = original_barycentrics(perspective[piece], triangles.weights[visible.triangle[piece]])
     return no_negative_zeros(bary)
+
+
+@pytest.mark.parametrize("upward", [True, False])
+def test_float32_toward_is_the_nearest_float32_on_the_safe_side(upward):
+    """conventions.float32_toward (occlusion's bounds, zfight's windows) against exact rationals:
+    the float32 is on the asked side of the float64 and its neighbour towards the value is not."""
+    rng = np.random.default_rng(7)
+    values = np.concatenate([rng.uniform(-2.0, 2.0, 3000), rng.uniform(0, 1, 1000) * 2.0 ** rng.integers(-140, 120, 1000),
+                             np.float32(rng.uniform(0, 1, 500)).astype(np.float64),  # exact float32: unchanged
+                             [0.0, -0.0, 1e-46, -1e-46, 3.5e38, -3.5e38, 1e300, -1e300, np.inf, -np.inf]])
+    result = float32_toward(values, upward)
+    assert result.dtype == np.float32 and result.shape == values.shape
+    away = np.float32(-np.inf if upward else np.inf)
+    for value, rounded in zip(values.tolist(), result.tolist()):
+        with np.errstate(over="ignore"):  # the neighbour of the largest float32 is inf
+            neighbour = float(np.nextafter(np.float32(rounded), away))
+        if upward:
+            assert rounded >= value and (neighbour < value or rounded == -np.inf), (value, rounded)
+        else:
+            assert rounded <= value and (neighbour > value or rounded == np.inf), (value, rounded)
+    assert np.isnan(float32_toward(np.array([np.nan]), upward)).all()
+    nearest = np.float32(0.1)  # 0.100000001..., above 0.1
+    assert float32_toward(np.float64(0.1), upward) == (nearest if upward else np.nextafter(nearest, np.float32(-1)))
 
 
 @pytest.mark.parametrize("eye", [(0.0, 0.0, 3.0), (0.0, 0.0, 1.05)])  # far, and near-clipped (pieces)

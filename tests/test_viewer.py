@@ -12,6 +12,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -1011,6 +1012,105 @@ def test_window_test_engine_verdict(gui_results):
     assert "engine" not in results and process.returncode == 0, f"{results.get('engine')}\n{process.stderr[-2000:]}"
 
 
+# --- idling and Ctrl+C in an interactive window (in a subprocess) -----------------------------------------
+
+
+def run_idle_script(out_path: str) -> None:
+    """Open the window interactively (no automation: it may idle) on an icosphere, with an
+    ``on_frame`` hook that waits for hello_imgui to idle, counts the idle frames, changes the fov
+    (the window must leave idling until the new state is shown and idle again), then sends
+    itself SIGINT; records what it saw and how run_viewer ended, as JSON."""
+    import signal as signals
+
+    from softraster.viewer.app import IDLE_FPS, run_viewer
+
+    state = ViewerState(sphere_scene(size=(96, 72), subdivisions=2))
+    seen = {"phase": "first idle", "idle_fps": IDLE_FPS, "busy_frames_idling": 0}
+    start = time.monotonic()
+
+    def on_frame(app):
+        now = time.monotonic()
+        idling = app.hello_imgui.get_runner_params().fps_idling
+        if now - start > 150:
+            seen["timeout"] = seen["phase"]
+            app.hello_imgui.get_runner_params().app_shall_exit = True
+            return
+        if not app.quiet() and idling.enable_idling:
+            seen["busy_frames_idling"] += 1  # work pending, and the window allowed to idle: a bug
+        if seen["phase"] == "first idle" and idling.is_idling:
+            seen.update(phase="counting", count_from=now, count_frames=0, first_idle_after=round(now - start, 2))
+        elif seen["phase"] == "counting":
+            seen["count_frames"] += 1
+            if now - seen["count_from"] >= 2.0:
+                seen["idle_frames_per_second"] = seen["count_frames"] / (now - seen["count_from"])
+                seen["revision_before"] = app.state.revision
+                assert app.state.set_camera(fov_y=52.0), app.state.message
+                seen["phase"] = "changed"
+        elif seen["phase"] == "changed":
+            seen["enable_idling_after_change"] = bool(idling.enable_idling)  # this frame's decision
+            seen["phase"] = "second idle"
+        elif seen["phase"] == "second idle" and idling.is_idling and app.session.quiet():
+            session = app.session
+            seen["shown_after_change"] = [session.gl.revision, session.numpy.revision, session.difference.revision,
+                                          app.state.revision, session.numpy.reduced]
+            seen["phase"] = "interrupted"
+            os.kill(os.getpid(), signals.SIGINT)  # Ctrl+C: the window closes at the next frame
+        elif seen["phase"] == "interrupted":
+            seen["frames_after_interrupt"] = seen.get("frames_after_interrupt", 0) + 1
+
+    try:
+        run_viewer(state, window_size=(640, 400), on_frame=on_frame)
+        seen["ended"] = "returned"
+    except KeyboardInterrupt:
+        seen["ended"] = "KeyboardInterrupt"
+    seen["handler_restored"] = signals.getsignal(signals.SIGINT) is signals.default_int_handler
+    with open(out_path, "w") as stream:
+        json.dump(seen, stream, indent=2)
+
+
+@pytest.mark.gl
+def test_an_unchanging_window_idles_and_wakes_for_a_change_and_ctrl_c_closes_it(xvfb_display, tmp_path):
+    """hello_imgui idles only while nothing is pending (at most IDLE_FPS frames a second, not the
+    60 of MAX_FPS), leaves idling the frame the state changes, shows the new state, idles again;
+    SIGINT closes the window at the next frame and run_viewer raises KeyboardInterrupt."""
+    if not os.environ.get("CI") and __import__("importlib").util.find_spec("imgui_bundle") is None:
+        pytest.skip("imgui-bundle is not installed (pip install 'softraster[viewer]')")
+    out = tmp_path / "idle.json"
+    result = subprocess.run([sys.executable, os.path.abspath(__file__), "idle", str(out)], capture_output=True,
+                            text=True, timeout=240, env={**os.environ, "DISPLAY": xvfb_display}, cwd=str(tmp_path))
+    assert out.exists(), f"status {result.returncode}:\n{result.stdout[-2000:]}\n{result.stderr[-2000:]}"
+    seen = json.loads(out.read_text())
+    assert "timeout" not in seen, seen
+    assert seen["busy_frames_idling"] == 0, seen
+    assert seen["idle_frames_per_second"] <= seen["idle_fps"] + 1.0, seen  # idling: 1 / IDLE_FPS s a frame at least
+    assert seen["enable_idling_after_change"] is False, seen
+    gl, numpy, difference, revision, reduced = seen["shown_after_change"]
+    assert gl == numpy == difference == revision > seen["revision_before"] and not reduced, seen
+    assert seen["ended"] == "KeyboardInterrupt" and seen["frames_after_interrupt"] <= 2, seen
+    assert seen["handler_restored"], seen
+
+
+@pytest.mark.gl
+def test_ctrl_c_closes_the_interactive_command(xvfb_display, tmp_path):
+    """``softraster view`` in a terminal, Ctrl+C: "interrupted", exit status 130, no traceback."""
+    if not os.environ.get("CI") and __import__("importlib").util.find_spec("imgui_bundle") is None:
+        pytest.skip("imgui-bundle is not installed (pip install 'softraster[viewer]')")
+    process = subprocess.Popen([sys.executable, "-m", "softraster", "view", "icosphere:subdivisions=2", "--size",
+                                "96x72", "--window", "640x400", "--save-dir", str(tmp_path / "saved")],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(tmp_path),
+                               env={**os.environ, "DISPLAY": xvfb_display})
+    try:
+        time.sleep(10.0)  # the window open (earlier, the command line's own Ctrl+C handling answers the same)
+        process.send_signal(signal.SIGINT)
+        stdout, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 130, (process.returncode, stdout[-1000:], stderr[-2000:])
+    assert "interrupted" in stderr and "Traceback" not in stderr, stderr[-2000:]
+
+
 if __name__ == "__main__":
     if sys.argv[1:] == ["session"]:
         for check in SESSION_CHECKS:
@@ -1018,5 +1118,7 @@ if __name__ == "__main__":
             print(check.__name__, flush=True)
     elif len(sys.argv) == 4 and sys.argv[1] == "gui":
         run_gui_tests(sys.argv[2], sys.argv[3])
+    elif len(sys.argv) == 3 and sys.argv[1] == "idle":
+        run_idle_script(sys.argv[2])
     else:
-        sys.exit(f"usage: {sys.argv[0]} session | gui RESULTS.json SAVE_DIR")
+        sys.exit(f"usage: {sys.argv[0]} session | gui RESULTS.json SAVE_DIR | idle RESULTS.json")

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 
@@ -37,6 +39,11 @@ ORBIT_DEGREES_PER_PIXEL = 0.4
 ZOOM_PER_NOTCH = 0.9
 #: The frame rate the window is capped at (it would spin as fast as llvmpipe draws under Xvfb).
 MAX_FPS = 60
+#: While nothing is pending (both panels and the difference show the current state, no worker
+#: runs, no control is held), hello_imgui may idle: after ``time_active_after_last_event`` (3 s)
+#: without input it waits for the next event, or at most 1 / IDLE_FPS s, instead of drawing
+#: MAX_FPS frames a second of an unchanged window. Input, a resize or a Ctrl+C wakes it.
+IDLE_FPS = 9.0
 #: Multisampling of the window's framebuffer. hello_imgui asks for 8 samples by default; Dear ImGui
 #: anti-aliases its own shapes and text, so 8 samples change little on screen, but on Mesa's
 #: llvmpipe (a software GL) they cost 3 times the window's drawing (docs/viewer.md, Speed).
@@ -96,7 +103,7 @@ class ViewerApp:
     ``shown_warnings`` (softraster's warnings of the renders shown, as the window shows them)."""
 
     def __init__(self, state: ViewerState, session: ViewerSession, automation: Automation | None = None,
-                 save_dir: str = "softraster_view", on_frame=None):
+                 save_dir: str = "softraster_view", on_frame=None, idle: bool = False):
         self.on_frame = on_frame  # called with the app at the end of every frame (benchmarks, scripts)
         self.state = state
         self.session = session
@@ -124,6 +131,8 @@ class ViewerApp:
         self._curves_of: tuple | None = None
         self.automation_error: str | None = None
         self.exit_status = 0
+        self.idle = bool(idle)  # whether the window may idle when quiet (interactive runs)
+        self.interrupted = False  # set by run_viewer's SIGINT handler: the window closes next frame
         self._start = time.monotonic()
 
     # -- hello_imgui callbacks -------------------------------------------------------------------
@@ -149,7 +158,8 @@ class ViewerApp:
         params.callbacks.post_init = self.post_init
         params.callbacks.before_exit = self.before_exit
         params.ini_disable = True
-        params.fps_idling.enable_idling = False
+        params.fps_idling.enable_idling = False  # until quiet (:meth:`quiet`), frame by frame
+        params.fps_idling.fps_idle = IDLE_FPS
         params.renderer_backend_options.open_gl_options.anti_aliasing_samples = ANTI_ALIASING_SAMPLES
         return params, immapp.AddOnsParams(with_implot=True)
 
@@ -233,10 +243,20 @@ class ViewerApp:
             except SoftrasterError as error:
                 self.state.message = f"save failed: {error}"
         self.frames += 1
+        runner = self.hello_imgui.get_runner_params()
+        if self.interrupted:
+            runner.app_shall_exit = True
+        if self.idle:
+            runner.fps_idling.enable_idling = self.quiet()
         if self.automation is not None:
             self._automate()
         if self.on_frame is not None:
             self.on_frame(self)
+
+    def quiet(self) -> bool:
+        """Nothing to draw until the next input: the session shows the current state and its workers
+        are idle (:meth:`ViewerSession.quiet`), no control is held, no save is waiting."""
+        return not (self.save_requested or self.imgui.is_any_item_active()) and self.session.quiet()
 
     # -- controls --------------------------------------------------------------------------------------
 
@@ -366,7 +386,8 @@ class ViewerApp:
             imgui.push_style_color(imgui.Col_.text, (1.0, 0.8, 0.3, 1.0))
             imgui.text_wrapped(f"warning: {warning}")
             imgui.pop_style_color()
-        imgui.text_disabled(f"{self.fps:.0f} fps")
+        idling = self.hello_imgui.get_runner_params().fps_idling.is_idling
+        imgui.text_disabled(f"{self.fps:.0f} fps" + (" (idle: nothing changes until the next input)" if idling else ""))
 
     # -- panels -------------------------------------------------------------------------------------
 
@@ -665,19 +686,32 @@ def write_view(session: ViewerSession, folder: str, scene_file: bool) -> None:
 
 def run_viewer(state: ViewerState, automation: Automation | None = None, window_size=(1280, 800),
                save_dir: str = "softraster_view", test_function=None, pinned=None,
-               on_frame=None, configure=None) -> tuple[int, "ViewerApp"]:
+               on_frame=None, configure=None, idle: bool | None = None) -> tuple[int, "ViewerApp"]:
     """Open the window on ``state`` until it is closed (or the automation or ``test_function``, a
     Dear ImGui Test Engine test, is done). Returns (exit status, the app). ViewerError without a
     display, imgui-bundle or a GL context; the screenshot is written after the window closed.
     pinned: a pixel (column, row) the inspector starts pinned on. on_frame: called with the app
     after every frame (a script's hook; set ``app.hello_imgui.get_runner_params().app_shall_exit``
     to close the window). configure: called with the RunnerParams and AddOnsParams before the
-    window opens (a benchmark's timers in their callbacks)."""
+    window opens (a benchmark's timers in their callbacks). idle: whether the window idles while
+    quiet (:data:`IDLE_FPS`; default: only when neither ``automation`` nor ``test_function`` drives it).
+
+    Ctrl+C (SIGINT, when called on the main thread) closes the window at the next frame and
+    raises KeyboardInterrupt once it is closed and the workers stopped (the command line's
+    "interrupted", exit status 130)."""
     import_imgui()
     check_display()
+    if idle is None:
+        idle = automation is None and test_function is None
     session = ViewerSession(state)
+    previous_handler = None
     try:
-        app = ViewerApp(state, session, automation, save_dir, on_frame)
+        app = ViewerApp(state, session, automation, save_dir, on_frame, idle=idle)
+        if threading.current_thread() is threading.main_thread():
+            def interrupt(signum, frame):  # runs on the main thread, between two Python lines of a frame
+                app.interrupted = True
+
+            previous_handler = signal.signal(signal.SIGINT, interrupt)
         app.pinned = None if pinned is None else tuple(int(v) for v in pinned)
         params, add_ons = app.runner_params(window_size)
         if configure is not None:
@@ -705,6 +739,8 @@ def run_viewer(state: ViewerState, automation: Automation | None = None, window_
                 raise ViewerError(f"no OpenGL context for the window ({str(error).strip()}); install Mesa's GL "
                                   f"(Debian: libgl1-mesa-dri libglx-mesa0) or run under {XVFB_HINT}") from None
             raise
+        if app.interrupted:
+            raise KeyboardInterrupt
         if automation is not None:
             if app.automation_error:
                 raise ViewerError(f"headless run failed: {app.automation_error}")
@@ -715,4 +751,6 @@ def run_viewer(state: ViewerState, automation: Automation | None = None, window_
                 save_png(np.ascontiguousarray(image), automation.screenshot)
         return app.exit_status, app
     finally:
+        if previous_handler is not None:
+            signal.signal(signal.SIGINT, previous_handler)
         session.close()

@@ -256,6 +256,11 @@ class ViewerSession:
             return True
         return difference is not None and difference.revision == revision
 
+    def quiet(self) -> bool:
+        """:meth:`settled`, and no worker runs, waits or holds an undelivered result (the pinned
+        pixel's derivation included): nothing changes until the state does."""
+        return self.settled() and all(worker.idle for worker in self.workers.values())
+
     def errors(self) -> list[str]:
         """The error messages of the panels now shown."""
         return [f"{name}: {panel.error}" for name, panel in (("OpenGL", self.gl), ("softraster", self.numpy),
