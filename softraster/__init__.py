@@ -34,6 +34,7 @@ from .pipeline import rasterize_clip, render
 from . import gl  # noqa: F401  (registers backend="gl" with the pipeline; moderngl is imported only when used)
 from . import explain, stages  # the teaching tools: sr.explain.explain_pixel, sr.stages.write_stages (matplotlib when drawn)
 from .explain import explain_pixel
+from .scene import Scene, load_scene
 from .shading import register_shader, shading_names
 from .transforms import look_at, model_matrix, normal_matrix, orthographic, perspective
 
@@ -44,5 +45,5 @@ __all__ = [
     "Material", "Mesh", "MeshError", "Object", "OutputError", "ParameterError", "PointLight", "SceneError",
     "SoftrasterError", "SoftrasterWarning", "clip_coordinates", "depth", "explain", "explain_pixel", "load_mesh", "look_at",
     "model_matrix", "normal_matrix", "orthographic", "perspective", "primitives", "rasterize_clip",
-    "read_png", "reference", "register_shader", "render", "save_arrays", "save_png", "shading_names", "stages", "to_unorm8",
+    "read_png", "reference", "register_shader", "render", "Scene", "load_scene", "save_arrays", "save_png", "shading_names", "stages", "to_unorm8",
 ]

@@ -126,6 +126,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
+    except MemoryError as error:  # numpy's "Unable to allocate 1.12 GiB for an array with shape ..."
+        detail = f" ({str(error).strip()})" if str(error).strip() else ""
+        print(f"{prefix}: error: out of memory{detail}: the input needs more memory than this machine gives; "
+              f"use a smaller --size or a mesh with fewer faces", file=sys.stderr)
+        return 2
     except BrokenPipeError:  # output piped into a command that stopped reading (| head)
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
         return 141

@@ -32,7 +32,7 @@ from .figures import contact_sheet, figure_from_data, is_figure_data, panel_imag
 from .framebuffer import Framebuffer
 from .gl import render_gl
 from .gl.programs import MODES  # noqa: F401  (the GL renderer's input modes, compared here too)
-from .image_io import save_png, to_unorm8
+from .image_io import OutputSet, joined, png_bytes, to_unorm8
 from .pipeline import render
 from .scene import load_scene_data, scene_from_dict
 from .zfight import predict
@@ -247,7 +247,8 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
     identical = int(np.count_nonzero(~np.any(channel_diff, axis=-1)))
     same_color = color_diff[same]
     percentiles = (
-        {p: float(v) for p, v in zip(PERCENTILES, np.percentile(same_color, PERCENTILES))}
+        {p: float(v) if not np.isnan(v) else math.inf  # a NaN colour is an infinite difference
+         for p, v in zip(PERCENTILES, np.percentile(np.nan_to_num(same_color, nan=np.inf), PERCENTILES))}
         if same_color.size
         else {p: 0.0 for p in PERCENTILES}
     )
@@ -287,7 +288,7 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
         "depth_max_abs": max_or_zero(depth_diff[same]),
         "depth_max_ulps": int(float32_ulps(reference.depth[same], candidate.depth[same]).max()) if same.any() else 0,
         "depth_max_abs_covered_both": max_or_zero(depth_diff[both]),
-        "color_max_abs": max_or_zero(same_color),
+        "color_max_abs": max_or_zero(np.nan_to_num(same_color, nan=np.inf)),  # a NaN colour: an infinite difference
         "color_percentiles": percentiles,
         "bary_max_abs": max_or_zero(bary_diff[same]),
         "unorm8_identical_fraction": identical / mismatch.size,
@@ -606,6 +607,8 @@ def parse_tolerances(specs, base: dict | None = None) -> dict:
     profile. No spec: ``base``, or the default profile."""
     if isinstance(specs, str):
         specs = [specs]
+    if specs and any(not str(spec).strip() for spec in specs):
+        raise ParameterError("tolerance", f"a profile ({', '.join(TOLERANCE_PROFILES)}) or KEY=VALUE", "")
     items = [item.strip() for spec in (specs or []) for item in str(spec).split(",") if item.strip()]
     if base is not None:
         tolerances = dict(base)
@@ -806,16 +809,27 @@ class SceneComparison:
             "metrics": reported_metrics(self.metrics),
         }, MAX_PIXELS_IN_JSON)
 
-    def write_images(self, folder, scale: float | None = None, stem: str | None = None) -> dict[str, str]:
+    def write_images(self, folder, scale: float | None = None, stem: str | None = None, *,
+                     outputs: OutputSet | None = None) -> dict[str, str]:
         """Write ``<stem>.<mode>.diff.png`` (the heat map, W x H) and ``<stem>.<mode>.side_by_side.png``
-        into ``folder`` (atomically; ``stem`` defaults to the name as a file name); returns
-        {"diff": path, "side_by_side": path}."""
-        stem = os.path.join(os.fspath(folder), f"{stem or slug(self.name)}.{self.mode}")
+        into ``folder`` (both or neither; into ``outputs``, the caller's
+        :class:`~softraster.image_io.OutputSet`, when given; ``stem`` defaults to the name as a
+        file name); returns {"diff": path, "side_by_side": path}."""
+        paths = image_paths(folder, stem or slug(self.name), self.mode)
         heat, used = self.heat_map(scale)
-        paths = {"diff": f"{stem}.diff.png", "side_by_side": f"{stem}.side_by_side.png"}
-        save_png(heat, paths["diff"])
-        save_png(self.side_by_side(used, heat), paths["side_by_side"])
+        with joined(outputs) as out:
+            if outputs is None:
+                out.add_all(paths.values())
+            out.write(paths["diff"], png_bytes(heat))
+            out.write(paths["side_by_side"], png_bytes(self.side_by_side(used, heat)))
         return paths
+
+
+def image_paths(folder, stem: str, mode: str) -> dict[str, str]:
+    """The files :meth:`SceneComparison.write_images` writes for ``stem`` and ``mode``:
+    {"diff": folder/<stem>.<mode>.diff.png, "side_by_side": folder/<stem>.<mode>.side_by_side.png}."""
+    base = os.path.join(os.fspath(folder), f"{stem}.{mode}")
+    return {"diff": f"{base}.diff.png", "side_by_side": f"{base}.side_by_side.png"}
 
 
 def check_comparison(name, shading: str, mode: str, reference: Framebuffer, candidate: Framebuffer,

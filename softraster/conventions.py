@@ -26,6 +26,7 @@ The readable reference pipeline (``softraster/reference/``, read it first) calls
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
@@ -236,12 +237,44 @@ def checked_number(name: str, value, expected: str = "a finite number", low: flo
     return number
 
 
-def validate_size(size) -> tuple[int, int]:
-    """``size`` as (W, H) ints with 1 <= W, H <= MAX_SIDE and W * H <= MAX_PIXELS."""
+def real_array(name: str, value, expected: str) -> np.ndarray:
+    """``value`` as a float64 array when every entry is a real number (a Python or numpy int or
+    float, not a bool, a string or a complex number), else ParameterError naming ``name`` with
+    ``expected``. Shapes and finiteness are the caller's to check. The one check of "numbers" in
+    the vectors and matrices of softraster's parameters (a string "5" or True is not one, even
+    though numpy would convert it)."""
     try:
-        width, height = (int(v) for v in size)
-        if any(isinstance(v, (bool, np.bool_)) or float(v) != int(v) for v in size):
+        array = np.asarray(value)
+        if array.dtype.kind == "O" or not isinstance(value, np.ndarray):  # lists: (True, 0, 0) is an int array
+            entries = np.asarray(value, dtype=object).ravel()
+            if not all(isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in entries):
+                raise TypeError
+        elif array.dtype.kind not in "iuf":
+            raise TypeError
+        with np.errstate(over="ignore"):
+            return array.astype(np.float64)
+    except (TypeError, ValueError, OverflowError):
+        if isinstance(value, np.ndarray):
+            shown = f"an array of {value.dtype} of shape {value.shape}"
+        else:  # a list or tuple as given; anything else by its type (a str "abc" as 'str')
+            shown = value if isinstance(value, (list, tuple)) else type(value).__name__
+        raise ParameterError(name, expected, shown) from None
+
+
+def _whole_number(value) -> bool:
+    """An int of Python or numpy, or a float equal to an int; not a bool or a string."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return False
+    return math.isfinite(value) and float(value) == int(value)
+
+
+def validate_size(size) -> tuple[int, int]:
+    """``size`` as (W, H) ints with 1 <= W, H <= MAX_SIDE and W * H <= MAX_PIXELS (whole numbers:
+    ints, or floats such as 64.0; not strings or bools)."""
+    try:
+        if isinstance(size, (str, bytes)) or len(size) != 2 or not all(_whole_number(v) for v in size):
             raise ValueError
+        width, height = (int(v) for v in size)
     except (TypeError, ValueError):
         raise ParameterError("size", "two integers (width, height)", size) from None
     if not (1 <= width <= MAX_SIDE and 1 <= height <= MAX_SIDE):

@@ -27,7 +27,8 @@ SIDE_BITS, NEAR_BIT, FAR_BIT = 0b001111, 0b010000, 0b100000
 
 #: The reasons of :func:`face_fates`, in the order they are decided, with their wording.
 REASONS = {
-    "nonfinite": "have a NaN or infinite vertex",
+    "nonfinite": "have a NaN or infinite vertex in clip space (a NaN or infinite position, or one beyond float32's "
+                 "range once transformed)",
     "behind_camera": "lie behind the camera",
     "before_near": "lie between the camera and the near plane",
     "beyond_far": "lie beyond the far plane",

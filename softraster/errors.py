@@ -103,4 +103,6 @@ def warn_dropped_nonfinite(mesh_name: str, count: int) -> None:
     """Warn (SoftrasterWarning, at the user's line) that ``count`` triangles of mesh
     ``mesh_name`` had NaN or infinite vertices and were dropped; nothing when ``count`` is 0."""
     if count:
-        warn(f"mesh '{mesh_name}': {count} triangle(s) with NaN or infinite vertices dropped")
+        warn(f"mesh '{mesh_name}': {count} triangle(s) with NaN or infinite vertices dropped (in clip space, after "
+             f"the float32 vertex transform: a NaN or infinite position, or one beyond float32's range, about 3.4e38, "
+             f"once transformed)")

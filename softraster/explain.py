@@ -75,8 +75,8 @@ def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, backgro
     elif isinstance(scene_or_mesh, Mesh) or as_objects(scene_or_mesh) is not None:
         arguments = dict(mesh=scene_or_mesh, **defaults)
     else:
-        raise ParameterError("scene_or_mesh", "a softraster Scene, Mesh or list of Objects (for a SOURCE name: "
-                             "softraster.commands.common.scene_from_source)", type(scene_or_mesh).__name__)
+        raise ParameterError("scene_or_mesh", "a softraster Scene, Mesh or list of Objects (a scene file: "
+                             "sr.load_scene(path))", type(scene_or_mesh).__name__)
     for key, value in (("camera", camera), ("size", size), ("shading", shading), ("model", model), ("cull", cull),
                        ("background", background), ("light", light), ("material", material),
                        ("depth_format", depth_format), ("depth_mode", depth_mode)):
@@ -585,7 +585,11 @@ def _vec(values, digits: int = 9) -> str:
 
 
 def format_report(report: dict) -> str:
-    """The derivation as text, in pipeline order."""
+    """The derivation as text, in pipeline order. report: :func:`explain_pixel`'s dict
+    (ParameterError for anything else)."""
+    if not isinstance(report, dict) or not {"pixel", "window_pixel", "size", "shading", "triangle_id"} <= set(report):
+        raise ParameterError("report", "the dict explain_pixel returns",
+                             type(report).__name__ if not isinstance(report, dict) else f"a dict of keys {sorted(report)[:8]}")
     x, y = report["pixel"]
     i, j = report["window_pixel"]
     lines = [f"pixel ({x}, {y}) = fb.color[{y}, {x}]: window pixel i = {i}, j = {j} (from the bottom), "

@@ -6,7 +6,7 @@ with a few keys overridden, or sweeps one parameter. :func:`load_figure` builds 
 every panel's :class:`~softraster.scene.Scene`; :func:`render_figure` renders them and lays
 them out with :func:`contact_sheet`: the title on top, the panels in a grid, each captioned
 with what changes, and the caption below, in PIL's default font. :func:`write_figure` writes
-the sheet atomically.
+the sheet (and the panels) all or nothing.
 
 ``softraster figures`` (softraster/commands/figures.py) runs this on every figure of scenes/.
 """
@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SceneError, SoftrasterWarning, warn
-from .image_io import save_png, to_unorm8
+from .errors import ParameterError, SceneError, SoftrasterWarning, warn
+from .image_io import OutputSet, joined, png_bytes, to_unorm8
 from .scene import Scene, load_scene_data, merge_scene_data, scene_from_dict, set_scene_parameter
 
 #: Most panels of one row when the figure does not say ``columns``.
@@ -470,17 +470,31 @@ class FigureOutput:
     panel_paths: tuple
 
 
-def write_figure(figure: Figure, folder, progress=None, panels: bool = False) -> FigureOutput:
-    """Render ``figure`` and write ``folder/<name>.png`` atomically (with ``panels``, also each
-    panel as ``folder/<name>_<NN>_<label>.png``)."""
+def figure_paths(figure: Figure, folder, panels: bool = False) -> tuple[str, list[str]]:
+    """The files :func:`write_figure` writes: ``folder/<name>.png`` and, with ``panels``, each
+    panel's ``folder/<name>_<NN>_<label>.png`` (what a command declares before rendering)."""
     folder = os.fspath(folder)
-    sheet, images = render_figure(figure, progress)
-    panel_paths = []
-    if panels:
-        for index, (panel, image) in enumerate(zip(figure.panels, images), 1):
-            panel_path = os.path.join(folder, f"{figure.name}_{index:02d}_{slug(panel.label).lower()}.png")
-            save_png(image, panel_path)
-            panel_paths.append(panel_path)
-    path = os.path.join(folder, f"{figure.name}.png")
-    save_png(sheet.image, path)
+    panel_paths = [os.path.join(folder, f"{figure.name}_{index:02d}_{slug(panel.label).lower()}.png")
+                   for index, panel in enumerate(figure.panels, 1)] if panels else []
+    return os.path.join(folder, f"{figure.name}.png"), panel_paths
+
+
+def write_figure(figure: Figure, folder, progress=None, panels: bool = False, *,
+                 outputs: OutputSet | None = None) -> FigureOutput:
+    """Render ``figure`` and write ``folder/<name>.png`` (with ``panels``, also each panel as
+    ``folder/<name>_<NN>_<label>.png``), all or nothing: the folder (created if missing) and the
+    files are checked before rendering and renamed into place together (an
+    :class:`~softraster.image_io.OutputSet`; ``outputs``, when given, is the caller's set, which
+    declares and commits them)."""
+    if not isinstance(figure, Figure):
+        raise ParameterError("figure", "a softraster Figure (softraster.figures.load_figure)", type(figure).__name__)
+    with joined(outputs) as out:
+        folder = out.folder(folder, "folder")
+        path, panel_paths = figure_paths(figure, folder, panels)
+        if outputs is None:
+            out.add_all([*panel_paths, path])  # before any rendering (a caller's set has declared them)
+        sheet, images = render_figure(figure, progress)
+        for panel_path, image in zip(panel_paths, images):
+            out.write(panel_path, png_bytes(image))
+        out.write(path, png_bytes(sheet.image))
     return FigureOutput(path=path, sheet=sheet, panel_paths=tuple(panel_paths))

@@ -88,7 +88,7 @@ def parameter_changes(stored: dict, current: dict) -> list[str]:
     leaf that changed (``lights[0].position[1]``, ``mesh``) and both values, sorted by path;
     a list that changed length is one change of the whole list."""
     old, new = _flatten(stored), _flatten(current)
-    absent = object()
+    absent = _ABSENT
     changes, whole_lists = [], set()
     for key in sorted(set(old) | set(new)):
         before, after = old.get(key, absent), new.get(key, absent)
@@ -115,10 +115,14 @@ def _lookup(data, path: str):
     return value
 
 
+#: A key one side of a comparison lacks.
+_ABSENT = object()
+
+
 def _shown(value) -> str:
-    if value is None or (isinstance(value, str) and value == "<absent>"):
+    if value is _ABSENT or (isinstance(value, str) and value == "<absent>"):
         return "<absent>"
-    text = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+    text = value if isinstance(value, str) else json.dumps(value, sort_keys=True, default=repr)
     if len(text) <= CHANGE_VALUE_CHARS:
         return text
     return f"{text[:CHANGE_VALUE_CHARS - 20]}...{text[-12:]} ({len(text)} characters)"

@@ -124,7 +124,7 @@ class Comparison:
     @property
     def max_abs(self) -> float:
         """Largest per-pixel colour difference over all pixels."""
-        values = np.nan_to_num(self.difference, nan=np.inf)
+        values = np.nan_to_num(self.difference, nan=np.inf, posinf=np.inf)  # not the largest float for inf
         return float(values.max()) if values.size else 0.0
 
     def differing_count(self, max_abs: float = 0.0) -> int:

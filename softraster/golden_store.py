@@ -211,6 +211,8 @@ def read_manifest(folder) -> dict:
     if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
         raise GoldenError(f"{path}: not a softraster golden manifest (no \"format\": \"{MANIFEST_FORMAT}\")")
     version, made_by = data.get("format_version"), data.get("softraster_version", "an unknown version")
+    if not isinstance(made_by, str):
+        raise GoldenError(f"{path}: corrupt manifest: softraster_version must be a string, got {made_by!r}")
     if isinstance(version, bool) or not isinstance(version, int):
         raise GoldenError(f"{path}: corrupt manifest: format_version must be an integer, got {version!r}")
     if version not in READABLE_FORMAT_VERSIONS:
@@ -222,6 +224,8 @@ def read_manifest(folder) -> dict:
     scenes = data.get("scenes")
     if not isinstance(scenes, list):
         raise GoldenError(f"{path}: corrupt manifest: 'scenes' must be a list")
+    if not scenes:  # golden generate never writes one: a check of it would pass, checking nothing
+        raise GoldenError(f"{path}: corrupt manifest: 'scenes' is empty (a golden folder holds at least one scene)")
     names = set()
     for index, entry in enumerate(scenes, 1):
         problem = _entry_problem(entry)

@@ -1,9 +1,16 @@
 """Writing outputs: 8-bit images (GL's unorm conversion; PNG, or the format a file name's
 extension names), and arrays as compressed, deterministic .npz files, always atomically.
 
-Every writer goes through :func:`atomic_write` (a temporary file beside the target, renamed
-over it only when complete), and a command checks all its outputs first with
-:func:`check_output_paths`, so a run either writes everything or leaves everything as it was.
+A command's outputs are one :class:`OutputSet` (a transaction): every output folder and file is
+declared and checked before any rendering (:meth:`OutputSet.folder`, :meth:`OutputSet.add`: the
+folder exists or can be made and is writable, no file name is a folder, no two outputs are the
+same file, the extension is the one written), each file is written to a temporary file beside its
+target as soon as it is ready (:meth:`OutputSet.write`, through :func:`write_temporary`), and all are
+renamed into place only when every one was written (:meth:`OutputSet.commit`). On any failure
+(an OSError such as ENOSPC, a bad input found late, Ctrl-C) the temporary files are removed, the
+folders the set made are removed again and the files that were there are left as they were.
+The single-file writers (:func:`save_png`, :func:`save_image`, :func:`save_arrays`) are sets of
+one file; :func:`atomic_write` streams one file the same way.
 """
 
 from __future__ import annotations
@@ -11,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import secrets
 import tempfile
 import zipfile
 
@@ -23,22 +31,66 @@ from .errors import OutputError, ParameterError, checked_path, warn
 ZIP_DATE_TIME = (1980, 1, 1, 0, 0, 0)
 #: zlib level of the .npz files: 6 is zlib's default (level 9 is slower for about 1 % smaller).
 NPZ_COMPRESSION_LEVEL = 6
+#: Prefix of every temporary file written beside an output (golden_store.TEMP_PATTERN knows it).
+TEMP_PREFIX = ".tmp-"
 
 
 def to_unorm8(color: np.ndarray) -> np.ndarray:
     """GL's float-to-unorm8 conversion: round(clamp(c, 0, 1) * 255). (..., C) float -> (..., C) uint8.
 
-    NaN becomes 0.
+    NaN becomes 0. ParameterError for anything but real numbers (strings, objects, complex).
     """
-    color = np.nan_to_num(np.asarray(color, dtype=np.float32), nan=0.0)
+    array = np.asarray(color) if not isinstance(color, np.ndarray) else color
+    if array.dtype.kind not in "biuf":
+        kind = type(color).__name__ if not isinstance(color, np.ndarray) else f"an array of {array.dtype.name}"
+        raise ParameterError("color", "a numeric array (real numbers, float in [0, 1])", kind)
+    color = np.nan_to_num(np.asarray(array, dtype=np.float32), nan=0.0)
     return np.rint(np.clip(color, 0.0, 1.0) * np.float32(255.0)).astype(np.uint8)
+
+
+# --- checking output paths -------------------------------------------------------------------------
+
+
+def _folder_name(value, parameter: str) -> str:
+    """``value`` as a folder path string: ParameterError naming ``parameter`` for a value that is
+    no path (None, a number), OutputError when the name is empty."""
+    if isinstance(value, bytes):
+        value = os.fsdecode(value)
+    if not isinstance(value, (str, os.PathLike)):
+        raise ParameterError(parameter, "a folder path (str or os.PathLike)", type(value).__name__)
+    folder = os.fspath(value)
+    if isinstance(folder, bytes):
+        folder = os.fsdecode(folder)
+    if not folder:
+        raise OutputError(f"{parameter}: the folder name is empty (expected the folder to write the files into)")
+    if "\0" in folder:
+        raise OutputError(f"{parameter}: expected a folder name, got {folder!r} (a NUL character)")
+    return folder
+
+
+def check_output_folder(path, parameter: str = "output folder") -> str:
+    """``path`` as a string if it is a folder, or can be created (its nearest existing ancestor is
+    a folder), else OutputError naming it; creates nothing. ParameterError (naming ``parameter``)
+    for a value that is no path, OutputError for an empty name."""
+    folder = _folder_name(path, parameter)
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise OutputError(f"{folder}: exists and is not a folder ({parameter})")
+    ancestor = os.path.abspath(folder)
+    while not os.path.exists(ancestor):
+        parent = os.path.dirname(ancestor)
+        if parent == ancestor:
+            break
+        ancestor = parent
+    if os.path.exists(ancestor) and not os.path.isdir(ancestor):
+        raise OutputError(f"{folder}: cannot create the folder: {ancestor} is a file, not a folder ({parameter})")
+    return folder
 
 
 def make_folder(path, what: str = "output folder") -> str:
     """Create the folder ``path`` (and its parents) if needed; OutputError naming it when it
     exists and is not a folder or cannot be created. Returns the path. The one place where
     softraster's commands and golden folders are created."""
-    folder = os.fspath(path)
+    folder = _folder_name(path, what)
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise OutputError(f"{folder}: exists and is not a folder")
     try:
@@ -60,10 +112,10 @@ def output_path(value, what: str = "output") -> str:
     return checked_path(value, what, OutputError)
 
 
-def check_output_path(path) -> str:
+def check_output_path(path, what: str = "output") -> str:
     """``path`` as a string if a file can be written there (its folder exists, it is not a
     folder itself), else OutputError: lets a command refuse before writing anything."""
-    path = output_path(path)
+    path = output_path(path, what)
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         what = "is a file, not a folder" if os.path.exists(folder) else "does not exist"
@@ -73,11 +125,36 @@ def check_output_path(path) -> str:
     return path
 
 
+def check_extension(path, extensions, written_as: str, parameter: str | None = None) -> str:
+    """``path`` if its name ends in one of ``extensions`` (".npz", or a tuple; any case), else
+    OutputError: ``[parameter ]path: expected a file name ending in .npz (written_as)``. The one
+    check of a fixed output format (render --save-arrays, depth --plot, view --screenshot,
+    save_arrays)."""
+    extensions = (extensions,) if isinstance(extensions, str) else tuple(extensions)
+    if os.path.splitext(path)[1].lower() not in extensions:
+        named = " or ".join(extensions)
+        prefix = f"{parameter} " if parameter else ""
+        raise OutputError(f"{prefix}{path}: expected a file name ending in {named} ({written_as})")
+    return path
+
+
+def _probe_folder(path: str, folder: str) -> None:
+    """Create and remove a temporary file in ``folder``: the one test of writability that holds for
+    every user, file system and mount. OutputError naming ``path`` when it fails."""
+    try:
+        descriptor, probe = tempfile.mkstemp(prefix=TEMP_PREFIX + "probe-", dir=folder)
+        os.close(descriptor)
+        os.unlink(probe)
+    except OSError as error:
+        raise OutputError(f"{path}: cannot write in {folder} ({error.strerror or error})") from None
+
+
 def check_output_paths(*paths) -> list[str]:
     """Check every output of a command before any is written: each as :func:`check_output_path`,
     no two the same file, and each folder writable (a temporary file is created and removed
     there, the one test that holds for every user, file system and mount). None entries are
-    skipped. Returns the paths as strings; OutputError naming the first that cannot be written."""
+    skipped. Returns the paths as strings; OutputError naming the first that cannot be written.
+    (An :class:`OutputSet` does the same with :meth:`OutputSet.add` and then writes them.)"""
     checked, seen, probed = [], {}, set()
     for path in paths:
         if path is None:
@@ -89,47 +166,272 @@ def check_output_paths(*paths) -> list[str]:
         seen[key] = path
         folder = os.path.dirname(key)
         if folder not in probed:
-            try:
-                descriptor, probe = tempfile.mkstemp(prefix=".tmp-probe-", dir=folder)
-                os.close(descriptor)
-                os.unlink(probe)
-            except OSError as error:
-                raise OutputError(f"{path}: cannot write in {folder} ({error.strerror or error})") from None
+            _probe_folder(path, folder)
             probed.add(folder)
         checked.append(path)
     return checked
+
+
+# --- writing: the transaction ------------------------------------------------------------------------
+
+
+def _write_data(stream, data) -> None:
+    """Write ``data`` to the open temporary file ``stream``: the lowest level of every file an
+    :class:`OutputSet` writes (tests replace it to simulate a full disk)."""
+    stream.write(data)
+
+
+def _os_reason(error: BaseException) -> str:
+    return getattr(error, "strerror", None) or str(error) or type(error).__name__
+
+
+@contextlib.contextmanager
+def _temporary_file(path: str, mode: str = "wb"):
+    """A new temporary file beside ``path`` (named ``.tmp-<random><name>``) with the permissions of
+    a plain new file (0666 less the umask; mkstemp's own is 0600): yields (stream, its name), and
+    flushes and syncs it when the block ends. On any failure (or Ctrl-C) the temporary file is
+    removed, and an OSError is raised as OutputError naming ``path``."""
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        handle, temporary = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=os.path.basename(path), dir=folder)
+    except OSError as error:
+        raise OutputError(f"{path}: cannot write in {folder} ({_os_reason(error)})") from None
+    try:
+        with contextlib.suppress(OSError, AttributeError):  # AttributeError: no fchmod (Windows)
+            os.fchmod(handle, _new_file_mode())
+        with os.fdopen(handle, mode) as stream:
+            yield stream, temporary
+            stream.flush()
+            os.fsync(stream.fileno())
+    except BaseException as error:
+        with contextlib.suppress(OSError):
+            os.unlink(temporary)
+        if isinstance(error, OSError) and not isinstance(error, OutputError):
+            raise OutputError(f"{path}: cannot be written ({_os_reason(error)})") from None
+        raise
+
+
+def write_temporary(path: str, data: bytes | str) -> str:
+    """Write ``data`` (bytes, or str as UTF-8) to a new temporary file beside ``path``
+    (:func:`_temporary_file`: flushed, synced, removed on failure); returns its name."""
+    with _temporary_file(path) as (stream, temporary):
+        _write_data(stream, data.encode("utf-8") if isinstance(data, str) else data)
+    return temporary
+
+
+class OutputSet:
+    """All the output files of one command, written all or nothing (a transaction).
+
+    1. :meth:`folder` and :meth:`add` declare and check every output before any rendering (a folder
+       is created here, and removed again if the set fails);
+    2. :meth:`write` writes each file, when it is ready, to a temporary file beside its target;
+    3. :meth:`commit` renames them all into place; :meth:`abort` (or any exception, Ctrl-C
+       included, leaving a ``with OutputSet() as outputs:`` block) removes the temporary files and
+       the folders this set made, and leaves every file that was there as it was.
+
+    A commit that fails half-way (a rename refused) puts back the files it had replaced (they
+    are kept as hard links until the commit is done) and removes the new ones.
+    """
+
+    def __init__(self):
+        self._declared: dict[str, str] = {}  # realpath -> path as given
+        self._staged: dict[str, tuple[str, str]] = {}  # realpath -> (temporary, path)
+        self._created: list[str] = []  # folders this set made, parents first
+        self._probed: set[str] = set()
+        self.state = "open"  # "open", "committed" or "aborted"
+
+    def __enter__(self) -> "OutputSet":
+        return self
+
+    def __exit__(self, kind, error, traceback) -> bool:
+        if kind is None:
+            self.commit()
+        else:
+            self.abort()
+        return False
+
+    def _check_open(self) -> None:
+        if self.state != "open":
+            raise OutputError(f"this output set is {self.state}: nothing more can be written with it")
+
+    def _probe(self, path: str, folder: str) -> None:
+        if folder not in self._probed:
+            _probe_folder(path, folder)
+            self._probed.add(folder)
+
+    @property
+    def paths(self) -> tuple:
+        """The declared and written paths, in the order they were named."""
+        return tuple(self._declared.values())
+
+    def folder(self, path, parameter: str = "output folder") -> str:
+        """Check the output folder ``path`` (:func:`check_output_folder`), create it (and its
+        parents) if missing, remembering what it made, and check that files can be written in it.
+        Declaring the same folder again is harmless. Returns the path as a string."""
+        self._check_open()
+        folder = check_output_folder(path, parameter)
+        missing, ancestor = [], os.path.abspath(folder)
+        while not os.path.exists(ancestor):
+            missing.append(ancestor)
+            ancestor = os.path.dirname(ancestor)
+        for made in reversed(missing):
+            try:
+                os.mkdir(made)
+            except FileExistsError:
+                if not os.path.isdir(made):
+                    raise OutputError(f"{folder}: cannot create the folder ({made} is a file) ({parameter})") from None
+                continue
+            except OSError as error:
+                raise OutputError(f"{folder}: cannot create the folder ({_os_reason(error)}) ({parameter})") from None
+            self._created.append(made)
+        self._probe(folder, os.path.realpath(folder))
+        return folder
+
+    def add(self, path, *, parameter: str | None = None, extension=None, written_as: str = "",
+            image: bool = False) -> str:
+        """Declare the output file ``path`` and check it, before anything is rendered: its folder
+        exists and is writable, it is not a folder, no other output of the set is the same file,
+        its name ends in ``extension`` (with ``written_as`` saying why; :func:`check_extension`), and
+        with ``image`` its extension names an image format Pillow writes (:func:`check_image_path`).
+        OutputError naming the file (and ``parameter``, the option that gave it) otherwise.
+        Returns the path as a string."""
+        self._check_open()
+        path = check_output_path(path, parameter or "output")
+        key = os.path.realpath(path)
+        if key in self._declared:
+            raise OutputError(f"{path}: named twice as an output (also as {self._declared[key]})")
+        if extension is not None:
+            check_extension(path, extension, written_as, parameter)
+        if image:
+            check_image_path(path)
+        self._probe(path, os.path.dirname(key))
+        self._declared[key] = path
+        return path
+
+    def add_all(self, paths, **options) -> list[str]:
+        """:meth:`add` each of ``paths`` (None skipped), with the same options."""
+        return [self.add(p, **options) for p in paths if p is not None]
+
+    def write(self, path, data: bytes | str) -> str:
+        """Write ``data`` (bytes, or str as UTF-8) for ``path`` to a temporary file beside it,
+        renamed into place by :meth:`commit`. ``path`` need not have been declared (it is then
+        checked now), but no file can be written twice. Returns the path as a string."""
+        self._check_open()
+        path = check_output_path(path)
+        key = os.path.realpath(path)
+        if key in self._staged:
+            raise OutputError(f"{path}: written twice in one output set (also as {self._staged[key][1]})")
+        self._declared.setdefault(key, path)
+        temporary = write_temporary(path, data)
+        self._staged[key] = (temporary, path)
+        return path
+
+    def _backup(self, path: str) -> str | None:
+        """A hard link to the file at ``path`` beside it (what a failed commit puts back); None
+        when there is no file or the file system makes no hard links (then it cannot be put back)."""
+        if not os.path.lexists(path) or os.path.isdir(path):
+            return None
+        folder, name = os.path.split(os.path.abspath(path))
+        for _ in range(8):
+            backup = os.path.join(folder, f"{TEMP_PREFIX}old-{secrets.token_hex(4)}{name}")
+            try:
+                os.link(path, backup, follow_symlinks=False)
+                return backup
+            except FileExistsError:
+                continue
+            except (OSError, NotImplementedError):
+                return None
+        return None
+
+    def commit(self) -> list[str]:
+        """Rename every written file into place (only now are the targets touched); returns the
+        paths. On a failure, the files replaced so far are put back and the set is aborted."""
+        self._check_open()
+        done = []  # (path, backup or None, whether a file was there)
+        current = None
+        try:
+            for temporary, path in self._staged.values():
+                current = path
+                existed = os.path.lexists(path)
+                backup = self._backup(path) if existed else None
+                try:
+                    os.replace(temporary, path)
+                except BaseException:
+                    if backup is not None:
+                        with contextlib.suppress(OSError):
+                            os.unlink(backup)
+                    raise
+                done.append((path, backup, existed))
+        except BaseException as error:
+            for path, backup, existed in reversed(done):
+                with contextlib.suppress(OSError):
+                    if backup is not None:
+                        os.replace(backup, path)
+                    elif not existed:
+                        os.unlink(path)
+            self.abort()
+            if isinstance(error, OSError) and not isinstance(error, OutputError):
+                raise OutputError(f"{current}: cannot be written ({_os_reason(error)})") from None
+            raise
+        for _, backup, _ in done:
+            if backup is not None:
+                with contextlib.suppress(OSError):
+                    os.unlink(backup)
+        self.state = "committed"
+        self._created = []
+        return [path for path, _, _ in done]
+
+    def abort(self) -> None:
+        """Remove every temporary file and the folders this set made (when empty); leave every
+        target as it was. Harmless after a commit or a previous abort."""
+        if self.state != "open":
+            return
+        self.state = "aborted"
+        for temporary, _ in self._staged.values():
+            with contextlib.suppress(OSError):
+                os.unlink(temporary)
+        self._staged = {}
+        for folder in reversed(self._created):
+            with contextlib.suppress(OSError):
+                os.rmdir(folder)
+        self._created = []
+
+
+@contextlib.contextmanager
+def joined(outputs: OutputSet | None):
+    """``outputs`` as it is (its owner commits it), or a new :class:`OutputSet` committed when the
+    block ends without an error (aborted otherwise): how a library writer takes part in its
+    caller's set or writes all or nothing on its own."""
+    if outputs is not None:
+        yield outputs
+        return
+    with OutputSet() as own:
+        yield own
 
 
 @contextlib.contextmanager
 def atomic_write(path, mode: str = "wb"):
     """Open a temporary file beside ``path``; on success it replaces ``path`` in one rename.
 
-    The file gets the permissions a plain ``open`` would give it (0666 less the umask; the
-    temporary file of ``tempfile.mkstemp`` is 0600), set before the rename. On any error (or
-    Ctrl-C) the temporary file is removed and ``path`` is left as it was; an OSError while
-    writing, syncing or renaming is raised as :class:`OutputError` naming ``path``.
+    The file gets the permissions a plain ``open`` would give it, set before the rename. On any
+    error (or Ctrl-C) the temporary file is removed and ``path`` is left as it was; an OSError while
+    writing, syncing or renaming is raised as :class:`OutputError` naming ``path``
+    (:func:`_temporary_file`).
     """
     path = check_output_path(path)
-    folder = os.path.dirname(os.path.abspath(path))
+    with _temporary_file(path, mode) as (stream, temporary):
+        yield stream
     try:
-        handle, temporary = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=folder)
-    except OSError as error:
-        raise OutputError(f"{path}: cannot write in {folder} ({error.strerror})") from None
-    try:
-        with contextlib.suppress(OSError, AttributeError):  # AttributeError: no fchmod (Windows)
-            os.fchmod(handle, _new_file_mode())
-        with os.fdopen(handle, mode) as stream:
-            yield stream
-            stream.flush()
-            os.fsync(stream.fileno())
         os.replace(temporary, path)
     except BaseException as error:
         with contextlib.suppress(OSError):
             os.unlink(temporary)
         if isinstance(error, OSError) and not isinstance(error, OutputError):
-            reason = error.strerror or str(error)
-            raise OutputError(f"{path}: cannot be written ({reason})") from None
+            raise OutputError(f"{path}: cannot be written ({_os_reason(error)})") from None
         raise
+
+
+# --- images and arrays -------------------------------------------------------------------------------
 
 
 def image_format(path) -> str:
@@ -152,6 +454,15 @@ def image_format(path) -> str:
     raise OutputError(f"{path}: unknown image format '{extension}' (writable: {known}, and Pillow's others)")
 
 
+def check_image_path(path) -> str:
+    """The format of ``path`` (:func:`image_format`) if softraster's colour images can be written in
+    it, found before rendering by encoding a 1x1 image; OutputError naming the file otherwise (XBM,
+    for one, takes only 1-bit images)."""
+    format = image_format(path)
+    image_bytes(np.zeros((1, 1, 4), np.float32), format, path=path)
+    return format
+
+
 def _unorm8_image(color) -> np.ndarray:
     """(H, W, 3|4) uint8 of colour (H, W, 4|3) float or uint8, or (H, W) gray; warns
     (SoftrasterWarning) when float colour has NaN, written as 0."""
@@ -170,25 +481,26 @@ def _unorm8_image(color) -> np.ndarray:
     return to_unorm8(array)
 
 
-def image_bytes(color: np.ndarray, format: str = "PNG") -> bytes:
+def image_bytes(color: np.ndarray, format: str = "PNG", path=None) -> bytes:
     """Encode colour (H, W, 4|3) float (GL's unorm conversion) or uint8, or (H, W) gray, as
     ``format`` (a Pillow format name); deterministic. Formats without alpha (JPEG, BMP, ...) get
-    the RGB channels."""
+    the RGB channels. ``path``, when given, is the file the error names."""
     from PIL import Image
 
     array = _unorm8_image(color)
     image = Image.fromarray(array, mode="RGBA" if array.shape[2] == 4 else "RGB")
+    prefix = f"{os.fspath(path)}: " if path is not None else ""
     buffer = io.BytesIO()
     try:
         image.save(buffer, format=format)
     except (OSError, ValueError, KeyError):
         if image.mode != "RGBA":
-            raise OutputError(f"Pillow cannot write this image as {format}") from None
+            raise OutputError(f"{prefix}Pillow cannot write this image as {format}") from None
         buffer = io.BytesIO()
         try:
             image.convert("RGB").save(buffer, format=format)
         except (OSError, ValueError, KeyError) as error:
-            raise OutputError(f"Pillow cannot write this image as {format} ({error})") from None
+            raise OutputError(f"{prefix}Pillow cannot write this image as {format} ({error})") from None
     return buffer.getvalue()
 
 
@@ -197,9 +509,9 @@ def png_bytes(color: np.ndarray) -> bytes:
     return image_bytes(color, "PNG")
 
 
-def save_png(color: np.ndarray, path) -> None:
-    """Write colour (H, W, 4) float32 (row 0 = top) as an 8-bit PNG, atomically. A file name
-    whose extension names another image format (``.jpg``) is refused: see :func:`save_image`."""
+def check_png_path(path) -> str:
+    """``path`` as a string unless its extension names another image format than PNG (``.jpg``):
+    OutputError pointing at :func:`save_image`."""
     path = output_path(path)
     extension = os.path.splitext(path)[1].lower()
     if extension and extension != ".png":
@@ -209,18 +521,27 @@ def save_png(color: np.ndarray, path) -> None:
         if named is not None and named != "PNG":
             raise OutputError(f"{path}: the extension names {named}, but save_png writes PNG (use "
                               f"softraster.image_io.save_image for {named}, or a .png name)")
+    return path
+
+
+def save_png(color: np.ndarray, path, *, outputs: OutputSet | None = None) -> None:
+    """Write colour (H, W, 4) float32 (row 0 = top) as an 8-bit PNG, atomically (into
+    ``outputs``, an :class:`OutputSet`, when given). A file name whose extension names another
+    image format (``.jpg``) is refused: see :func:`save_image`."""
+    path = check_png_path(path)
     data = png_bytes(color)
-    with atomic_write(path) as stream:
-        stream.write(data)
+    with joined(outputs) as out:
+        out.write(path, data)
 
 
-def save_image(color: np.ndarray, path) -> str:
+def save_image(color: np.ndarray, path, *, outputs: OutputSet | None = None) -> str:
     """Write colour as the 8-bit image format ``path``'s extension names (:func:`image_format`:
-    .png, .jpg, .bmp, .tif, .webp, ...), atomically; returns the format written."""
+    .png, .jpg, .bmp, .tif, .webp, ...), atomically (into ``outputs`` when given); returns the
+    format written."""
     format = image_format(path)
-    data = image_bytes(color, format)
-    with atomic_write(path) as stream:
-        stream.write(data)
+    data = image_bytes(color, format, path=path)
+    with joined(outputs) as out:
+        out.write(path, data)
     return format
 
 
@@ -230,34 +551,61 @@ def npz_bytes(arrays: dict) -> bytes:
 
     np.savez_compressed takes each entry's date from the clock; here every entry has
     :data:`ZIP_DATE_TIME`, fixed permissions and the given order, so the same arrays always give
-    the same bytes (golden files are content-addressed by them).
+    the same bytes (golden files are content-addressed by them). ParameterError naming the array
+    for object arrays (they would need pickle) and values that are no array.
     """
+    checked = {}
+    for name, array in arrays.items():
+        try:
+            value = np.ascontiguousarray(array)
+        except (ValueError, TypeError) as error:
+            raise ParameterError(f"array '{name}'", "an array of numbers (a rectangular, numeric array)",
+                                 str(error).split("\n")[0]) from None
+        if value.dtype.hasobject:
+            raise ParameterError(f"array '{name}'", "an array of numbers, booleans or strings (object arrays "
+                                 "cannot be saved: they would need pickle)", f"an array of {value.dtype.name}")
+        checked[name] = value
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, mode="w", compression=zipfile.ZIP_DEFLATED,
                          compresslevel=NPZ_COMPRESSION_LEVEL) as archive:
-        for name, array in arrays.items():
+        for name, array in checked.items():
             info = zipfile.ZipInfo(f"{name}.npy", date_time=ZIP_DATE_TIME)
             info.compress_type = zipfile.ZIP_DEFLATED
             info.create_system = 3  # unix
             info.external_attr = 0o644 << 16
             payload = io.BytesIO()
-            np.lib.format.write_array(payload, np.ascontiguousarray(array), allow_pickle=False)
+            np.lib.format.write_array(payload, array, allow_pickle=False)
             archive.writestr(info, payload.getvalue(), compress_type=zipfile.ZIP_DEFLATED,
                              compresslevel=NPZ_COMPRESSION_LEVEL)
     return buffer.getvalue()
 
 
-def save_arrays(path, **arrays: np.ndarray) -> None:
-    """Write arrays to a compressed, deterministic ``.npz`` (:func:`npz_bytes`), atomically."""
+#: Why an arrays file must end in .npz (the message of :func:`check_extension`).
+NPZ_WRITTEN_AS = "the arrays are written as a compressed NumPy .npz"
+
+
+def save_arrays(path, *, outputs: OutputSet | None = None, **arrays: np.ndarray) -> None:
+    """Write arrays to a compressed, deterministic ``.npz`` (:func:`npz_bytes`), atomically (into
+    ``outputs`` when given). The name must end in .npz (OutputError otherwise)."""
+    path = check_extension(output_path(path), ".npz", NPZ_WRITTEN_AS)
     data = npz_bytes(arrays)
-    with atomic_write(path) as stream:
-        stream.write(data)
+    with joined(outputs) as out:
+        out.write(path, data)
 
 
 def read_png(path) -> np.ndarray:
-    """Read a PNG as (H, W, C) uint8."""
+    """Read a PNG (or any image Pillow reads) as (H, W, C) uint8. ``path``: a file path or an
+    open binary file; ParameterError for anything else."""
     from PIL import Image, UnidentifiedImageError
 
+    if not hasattr(path, "read"):
+        if isinstance(path, bytes):
+            path = os.fsdecode(path)
+        if not isinstance(path, (str, os.PathLike)):
+            raise ParameterError("path", "an image file path (str or os.PathLike) or an open binary file",
+                                 type(path).__name__)
+        if not os.fspath(path):
+            raise ParameterError("path", "an image file path, not an empty string")
     try:
         with Image.open(path) as image:
             return np.asarray(image.convert("RGBA" if image.mode in ("RGBA", "LA", "P") else "RGB"))

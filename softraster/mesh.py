@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,10 +56,30 @@ def find_mesh_file(name, scene_folder: str | None = None) -> str:
     folders = [c for c in candidates if os.path.isdir(c)]
     if folders:
         raise MeshError(f"{folders[0]}: is a folder, not a mesh file")
+    others = [c for c in candidates if os.path.lexists(c)]  # a device, a FIFO, a broken link, ...
+    if others:
+        raise MeshError(f"{others[0]}: {_not_a_regular_file(others[0])}; expected a mesh file")
     if os.path.isabs(name):
         raise MeshError(f"{name}: no such mesh file")
     hint = "" if os.environ.get(MESH_PATH_VARIABLE) else f" (set {MESH_PATH_VARIABLE} to the folder that holds it)"
     raise MeshError(f"{name}: no such mesh file; searched: {', '.join(candidates)}{hint}")
+
+
+def _not_a_regular_file(path: str) -> str:
+    """What ``path`` is, which exists (os.path.lexists) but is neither a regular file nor a folder."""
+    import stat
+
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return f"is a broken symbolic link (to {os.readlink(path)!r})" if os.path.islink(path) else "cannot be found"
+    except OSError as error:
+        return f"cannot be examined ({error.strerror or error})"
+    for test, what in ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return f"is {what}, not a regular file"
+    return "is not a regular file"
 
 
 #: What numpy made of a value that is not an array of real numbers, by dtype kind.
@@ -234,85 +255,803 @@ def fan_triangulate(polygons: list[np.ndarray]) -> np.ndarray:
     return np.concatenate(pieces) if pieces else np.zeros((0, 3), np.int64)
 
 
-def _obj_index(token: str, count: int, path: str, line_number: int) -> int:
-    value = int(token)
-    index = value - 1 if value > 0 else count + value  # OBJ: 1-based, negative = relative to the end
-    if not 0 <= index < count:
-        raise MeshError(f"{path}:{line_number}: index {value} out of range (have {count})")
+# --- reading mesh files ------------------------------------------------------------------------------
+# OBJ, OFF, PLY and STL are read here (file:line in every message, faces in file order, polygons
+# fan-triangulated as fan_triangulate does); any other format trimesh reads goes through trimesh.
+
+#: Leading bytes of compressed data: (magic, name, the command that decompresses it).
+_COMPRESSED = ((b"\x1f\x8b", "gzip", "gunzip"), (b"BZh", "bzip2", "bunzip2"), (b"\xfd7zXZ\x00", "xz", "unxz"),
+               (b"(\xb5/\xfd", "zstd", "unzstd"), (b"PK\x03\x04", "zip", "unzip"))
+
+
+def _file_bytes(path: str, kind: str, size: int = -1) -> bytes:
+    """The bytes of mesh file ``path`` (its first ``size``, all by default), which should be ``kind``
+    ("an OBJ file"); MeshError when it cannot be read or is empty."""
+    try:
+        with open(path, "rb") as handle:
+            data = handle.read(size)
+    except OSError as error:
+        raise MeshError(f"{path}: cannot be read ({error.strerror or error})") from None
+    if not data:
+        raise MeshError(f"{path}: is empty (0 bytes); expected {kind}")
+    return data
+
+
+def _refuse_compressed(path: str, data: bytes, kind: str) -> None:
+    """MeshError when ``data`` starts as compressed data does (a gzip file named .obj)."""
+    for magic, name, tool in _COMPRESSED:
+        if data.startswith(magic):
+            raise MeshError(f"{path}: is {name}-compressed data, not {kind}; decompress it first ({tool})")
+
+
+def _text_lines(path: str, data: bytes, kind: str) -> list[str]:
+    """The lines of a text mesh file: UTF-8 (a byte-order mark is skipped; other bytes that are not
+    UTF-8 become U+FFFD, which matters only outside comments), lines ended by LF, CRLF or CR.
+    MeshError for compressed or binary data (a NUL byte)."""
+    _refuse_compressed(path, data, kind)
+    nul = data.find(b"\0")
+    if nul >= 0:
+        raise MeshError(f"{path}: is not a text file (a NUL byte at offset {nul}); expected {kind}")
+    text = data.decode("utf-8-sig", errors="replace")
+    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+
+
+def _float(token: str) -> float:
+    """float(token) for the numbers of a mesh file: no underscores, no non-ASCII digits (which
+    Python's float() accepts); ValueError otherwise."""
+    if not token.isascii() or "_" in token:
+        raise ValueError(token)
+    try:
+        return float(token)
+    except ValueError:
+        raise ValueError(token) from None
+
+
+def _int(token: str) -> int:
+    """int(token) for the indices of a mesh file (ASCII digits, an optional sign); ValueError otherwise."""
+    if not token.isascii() or "_" in token:
+        raise ValueError(token)
+    try:
+        return int(token)
+    except ValueError:
+        raise ValueError(token) from None
+
+
+def _triangulate_in_file_order(polygons: list) -> np.ndarray:
+    """(F, 3) int64: polygons (sequences of >= 3 corner indices) fan-triangulated
+    (:func:`fan_triangulate`), the triangles of one polygon consecutive, polygons in their order."""
+    sizes = np.fromiter((len(p) for p in polygons), np.int64, len(polygons))
+    pieces, order = [], []
+    for size in np.unique(sizes):
+        members = np.flatnonzero(sizes == size)
+        group = np.array([polygons[i] for i in members], dtype=np.int64).reshape(len(members), size)
+        pieces.append(fan_triangulate([group]))
+        order.append(np.repeat(members, size - 2))
+    return np.concatenate(pieces)[np.argsort(np.concatenate(order), kind="stable")]
+
+
+def _plural(count: int, word: str, many: str | None = None) -> str:
+    """'1 face', '2 faces', '2 vertices' (``many``: the plural when it is not ``word`` + 's')."""
+    return f"{count} {word if count == 1 else many or word + 's'}"
+
+
+# --- OBJ -------------------------------------------------------------------------------------------
+
+#: OBJ statements read and ignored: they group, name or dress the polygons, or belong to free-form
+#: geometry (reported with its curv / surf statement), and change no triangle.
+_OBJ_IGNORED = frozenset("vp o g s mg usemtl mtllib usemap maplib lod bevel c_interp d_interp ctech stech "
+                         "shadow_obj trace_obj cstype deg bmat step parm trim hole scrt sp end con".split())
+#: OBJ statements of what softraster does not draw: ignored with a warning (tag: what it is).
+_OBJ_NOT_DRAWN = {"l": "line", "p": "point", "curv": "curve", "curv2": "2D curve", "surf": "surface",
+                  "call": "file inclusion ('call')", "csh": "shell command ('csh')"}
+_OBJ_KINDS = {"v": "positions", "vt": "texture coordinates", "vn": "normals"}
+
+
+def _obj_index(token: str, count: int, where: str, tag: str) -> int:
+    """The 0-based index of OBJ index ``token`` (1-based; negative: counted back from the last of the
+    ``count`` ``tag`` records so far); MeshError naming the kind of index when it is out of range."""
+    value = _int(token)
+    index = value - 1 if value > 0 else count + value
+    if value == 0 or not 0 <= index < count:
+        detail = "; OBJ indices start at 1 (negative ones count back from the last record)" if value == 0 else ""
+        raise MeshError(f"{where}: index {value} out of range for the {_OBJ_KINDS[tag]} "
+                        f"({_plural(count, repr(tag) + ' record')} before this line){detail}")
     return index
 
 
-def _read_obj(path: str) -> Mesh:
-    """Read a Wavefront OBJ: v, vn and f records (other records ignored).
+def _obj_records(lines: list[str]):
+    """(line number, tokens, plain) of the non-empty OBJ records: comments (from '#') removed, a
+    line ending in a backslash joined to the next (numbered as its first line); plain: ASCII
+    without underscores, so float() and int() read its numbers as OBJ means them."""
+    pending, start = [], 0
+    for number, line in enumerate(lines, 1):
+        if "#" in line:
+            line = line[:line.index("#")]
+        if pending or line.rstrip().endswith("\\"):
+            line = line.rstrip()
+            if line.endswith("\\"):
+                pending.append(line[:-1])
+                start = start or number
+                continue
+            line = " ".join(pending + [line])
+            number, pending, start = start, [], 0
+        tokens = line.split()
+        if tokens:
+            yield number, tokens, line.isascii() and "_" not in line
+    if pending and " ".join(pending).split():
+        yield start, " ".join(pending).split(), False
+
+
+class _ObjMalformed(Exception):
+    """A record of an OBJ file is malformed: the detail of the message (see :func:`_read_obj`)."""
+
+
+def _obj_floats(values: list[str], counts: tuple, expected: str, plain: bool) -> list[float]:
+    if len(values) not in counts:
+        raise _ObjMalformed(f"{len(values)} values; expected {expected}")
+    if plain:
+        try:
+            return [float(v) for v in values]
+        except ValueError:
+            pass  # find the token, below
+    try:
+        return [_float(v) for v in values]
+    except ValueError as error:
+        raise _ObjMalformed(f"{error.args[0]!r} is not a number") from None
+
+
+def _obj_indices(indices: list[int], count: int) -> list[int]:
+    """0-based indices of OBJ indices (1-based or negative), all valid; else ValueError."""
+    result = [i - 1 if i > 0 else count + i for i in indices]
+    if 0 in indices or min(result) < 0 or max(result) >= count:
+        raise ValueError
+    return result
+
+
+def _obj_face_fast(values: list[str], counts: dict) -> tuple[list[int], list[int] | None]:
+    """:func:`_obj_face` of the usual forms (f v v v, f v/vt ..., f v/vt/vn ..., f v//vn ...), all valid;
+    ValueError for anything else, which :func:`_obj_face` reads corner by corner."""
+    if "/" not in values[0]:
+        return _obj_indices([int(v) for v in values], counts["v"]), None
+    fields = [v.split("/") for v in values]
+    width = len(fields[0])
+    if width not in (2, 3) or any(len(f) != width for f in fields):
+        raise ValueError
+    textures = [int(f[1]) for f in fields if f[1]]
+    if textures:
+        _obj_indices(textures, counts["vt"])
+    elif width == 2:
+        raise ValueError
+    positions = _obj_indices([int(f[0]) for f in fields], counts["v"])
+    return positions, (_obj_indices([int(f[2]) for f in fields], counts["vn"]) if width == 3 else None)
+
+
+def _obj_face(values: list[str], counts: dict, where: str, plain: bool) -> tuple[list[int], list[int] | None]:
+    """(0-based position indices, 0-based normal indices or None) of the corners of an 'f' record;
+    counts: the number of 'v', 'vt' and 'vn' records before it; plain: see :func:`_obj_records`."""
+    if plain:
+        try:
+            return _obj_face_fast(values, counts)
+        except ValueError:
+            pass  # read corner by corner, for the message
+    corners, normals = [], []
+    for corner in values:
+        fields = corner.split("/")
+        if len(fields) > 3 or not fields[0] or (len(fields) == 2 and not fields[1]) or \
+                (len(fields) == 3 and not fields[2]):
+            raise _ObjMalformed(f"corner {corner!r}; expected v, v/vt, v/vt/vn or v//vn (whole numbers)")
+        try:
+            corners.append(_obj_index(fields[0], counts["v"], where, "v"))
+            if len(fields) >= 2 and fields[1]:
+                _obj_index(fields[1], counts["vt"], where, "vt")
+            if len(fields) == 3:
+                normals.append(_obj_index(fields[2], counts["vn"], where, "vn"))
+        except MeshError:
+            raise
+        except ValueError as error:
+            raise _ObjMalformed(f"corner {corner!r}: {error.args[0]!r} is not a whole number") from None
+    return corners, normals if len(normals) == len(corners) else None
+
+
+def _read_obj(path: str, data: bytes) -> Mesh:
+    """Read a Wavefront OBJ: v (x y z, x y z 1, or x y z r g b), vt, vn and f records (f v, v/vt,
+    v/vt/vn or v//vn, 1-based or negative indices); grouping, material and smoothing records are
+    ignored, lines, points and free-form geometry ignored with a warning; anything else is refused
+    with the file and line.
 
     Polygons are fan-triangulated in file order; a vertex is split where faces use it with
-    different normals (``f v//vn``); normals are kept when every face corner names one.
+    different normals (``f v//vn``); normals are kept when every face corner names one (a warning
+    says so when only some do).
     """
-    positions, normals, corners, normal_refs = [], [], [], []
-    with open(path, "r", encoding="utf-8", errors="replace") as handle:
-        for line_number, line in enumerate(handle, 1):
-            parts = line.split()
-            if not parts:
-                continue
-            tag = parts[0]
-            try:
-                if tag == "v":
-                    positions.append([float(x) for x in parts[1:4]])
-                    if len(parts) < 4:
-                        raise ValueError
-                elif tag == "vn":
-                    normals.append([float(x) for x in parts[1:4]])
-                    if len(parts) < 4:
-                        raise ValueError
-                elif tag == "f":
-                    if len(parts) < 4:
-                        raise MeshError(f"{path}:{line_number}: a face needs at least 3 corners")
-                    fields = [p.split("/") for p in parts[1:]]
-                    corners.append([_obj_index(f[0], len(positions), path, line_number) for f in fields])
-                    if all(len(f) >= 3 and f[2] for f in fields):
-                        normal_refs.append([_obj_index(f[2], len(normals), path, line_number) for f in fields])
-                    else:
-                        normal_refs.append(None)
-            except MeshError:
-                raise
-            except ValueError:
-                raise MeshError(f"{path}:{line_number}: malformed '{tag}' record: {line.strip()!r}") from None
+    from .errors import warn
+
+    positions, normals, polygons, normal_refs, face_lines = [], [], [], [], []
+    counts, not_drawn, unknown = {"v": 0, "vt": 0, "vn": 0}, {}, {}
+    for line_number, tokens, plain in _obj_records(_text_lines(path, data, "a text OBJ file")):
+        tag, values = tokens[0], tokens[1:]
+        try:
+            if tag == "v":
+                xyz = _obj_floats(values, (3, 4, 6), "3 (x y z), 4 (x y z w) or 6 (x y z r g b)", plain)
+                if len(xyz) == 4 and xyz[3] != 1.0:
+                    raise _ObjMalformed(f"weight w = {values[3]}; expected 1 (w weighs the control points of "
+                                        "rational curves and surfaces, which softraster does not read; a polygon "
+                                        "vertex is x y z)")
+                positions.append(xyz[:3])
+                counts["v"] += 1
+            elif tag == "f":
+                if len(values) < 3:
+                    raise MeshError(f"{path}:{line_number}: a face needs at least 3 corners, got {len(values)}: "
+                                    f"{' '.join(tokens)!r}")
+                corners, corner_normals = _obj_face(values, counts, f"{path}:{line_number}", plain)
+                polygons.append(corners)
+                normal_refs.append(corner_normals)
+                face_lines.append(line_number)
+            elif tag == "vn":
+                normals.append(_obj_floats(values, (3,), "3 (x y z)", plain))
+                counts["vn"] += 1
+            elif tag == "vt":
+                _obj_floats(values, (1, 2, 3), "1 to 3 (u [v [w]])", plain)
+                counts["vt"] += 1
+            elif tag in _OBJ_NOT_DRAWN:
+                not_drawn.setdefault(tag, [0, line_number])[0] += 1
+            elif tag in _OBJ_IGNORED:
+                pass
+            elif tag.isascii() and tag.replace("_", "a").isalnum() and not tag[0].isdigit():
+                # a statement of some exporter's own (or a misspelt one): no triangle changes; said once
+                unknown.setdefault(tag, [0, line_number])[0] += 1
+            else:
+                hint = " (the line has bytes that are not UTF-8)" if "\ufffd" in tag else ""
+                raise MeshError(f"{path}:{line_number}: unknown OBJ record {tag!r}{hint}; expected v, vt, vn, f, "
+                                "another OBJ statement (o, g, s, usemtl, mtllib, l, p, ...) or a comment (#)")
+        except _ObjMalformed as error:
+            record = " ".join(tokens)
+            hint = " (the line has bytes that are not UTF-8)" if "\ufffd" in record else ""
+            raise MeshError(f"{path}:{line_number}: malformed '{tag}' record {record!r}: {error}{hint}") from None
     if not positions:
-        raise MeshError(f"{path}: no vertices ('v' records) found")
-    if not corners:
-        raise MeshError(f"{path}: no faces ('f' records) found")
+        raise MeshError(f"{path}: no vertices ('v' records) found; expected an OBJ file of 'v' and 'f' records")
+    if not polygons:
+        only = "; its " + ", ".join(f"'{tag}'" for tag in not_drawn) + " records are not drawn" if not_drawn else ""
+        raise MeshError(f"{path}: no faces ('f' records) found; softraster draws the polygons of 'f' records{only}")
+    if unknown:
+        listed = ", ".join(f"'{tag}' ({_plural(count, 'line')}, first at line {first})"
+                           for tag, (count, first) in unknown.items())
+        warn(f"{path}: ignored records OBJ does not define: {listed}; softraster reads v, vt, vn and f")
+    if not_drawn:
+        ignored = ", ".join(f"{_plural(count, _OBJ_NOT_DRAWN[tag] + ' record')} ('{tag}', first at line {first})"
+                            for tag, (count, first) in not_drawn.items())
+        warn(f"{path}: ignored {ignored}: softraster draws the polygons of 'f' records only")
     position_array = np.asarray(positions, dtype=np.float64)
-    has_normals = all(ref is not None for ref in normal_refs)
-    # Triangulate per polygon size, then restore file order with a stable sort on polygon number.
-    order, faces_by_size, normal_faces_by_size = [], [], []
-    sizes = np.array([len(c) for c in corners])
-    for size in np.unique(sizes):
-        members = np.flatnonzero(sizes == size)
-        group = np.array([corners[i] for i in members], dtype=np.int64)
-        faces_by_size.append(fan_triangulate([group]))
-        if has_normals:
-            normal_faces_by_size.append(fan_triangulate([np.array([normal_refs[i] for i in members], np.int64)]))
-        order.append(np.repeat(members, size - 2))
-    polygon_of_face = np.concatenate(order)
-    file_order = np.argsort(polygon_of_face, kind="stable")
-    faces = np.concatenate(faces_by_size)[file_order]
+    faces = _triangulate_in_file_order(polygons)
     name = os.path.basename(path)
-    if not has_normals:
+    without = [line for line, ref in zip(face_lines, normal_refs) if ref is None]
+    if without:
+        if len(without) < len(polygons):
+            warn(f"{path}: the file's normals are not used: {len(without)} of {len(polygons)} faces name none "
+                 f"(first at line {without[0]}); vertex normals computed from the faces instead")
         return Mesh(position_array, faces, None, name=name)
-    normal_faces = np.concatenate(normal_faces_by_size)[file_order]
+    normal_faces = _triangulate_in_file_order(normal_refs)
     pairs = np.stack([faces.ravel(), normal_faces.ravel()], axis=1)
     unique_pairs, inverse = np.unique(pairs, axis=0, return_inverse=True)
     normal_array = np.asarray(normals, dtype=np.float64)[unique_pairs[:, 1]]
     return Mesh(position_array[unique_pairs[:, 0]], inverse.reshape(-1, 3), normal_array, name=name)
 
 
+# --- OFF -------------------------------------------------------------------------------------------
+
+#: The OFF header keyword: [ST][C][N][4][n]OFF (texture coordinates, colours, normals, 4-D, n-D).
+_OFF_KEYWORD = re.compile(r"(ST)?(C)?(N)?(4)?(n)?OFF", re.ASCII)
+_OFF_EXPECTED = "an OFF file: 'OFF', the counts 'vertex_count face_count edge_count', the vertices, the faces"
+
+
+def _read_off(path: str, data: bytes) -> Mesh:
+    """Read an Object File Format mesh (OFF, COFF, NOFF, CNOFF, STOFF...; the keyword is optional):
+    one line of counts, one line a vertex (x y z, then nx ny nz for N, a colour of 3 or 4 values
+    for C, s t for ST; plain OFF allows a colour of 3 or 4 values), one line a face (the corner
+    count n >= 3, n indices from 0, then an optional colour of 1, 3 or 4 values). Comments (#) and
+    blank lines are skipped; anything more or less than the counts declare is refused. Normals
+    (NOFF) are kept."""
+    lines = _text_lines(path, data, "a text OFF file")
+    records = [(n, line.split("#", 1)[0].split()) for n, line in enumerate(lines, 1)]
+    records = [(n, tokens) for n, tokens in records if tokens]
+    if not records:
+        raise MeshError(f"{path}: has only comments and blank lines; expected {_OFF_EXPECTED}")
+    line, tokens = records[0]
+    keyword = _OFF_KEYWORD.match(tokens[0])
+    texture = colour = normal = False
+    if keyword:
+        texture, colour, normal, four, many = (bool(g) for g in keyword.groups())
+        if four or many:
+            raise MeshError(f"{path}:{line}: {tokens[0][:keyword.end()]!r}: vertices of 4 or n dimensions are "
+                            "not read; expected 3-D vertices (OFF, COFF, NOFF, CNOFF, STOFF, ...)")
+        rest = tokens[0][keyword.end():]
+        tokens = ([rest] if rest else []) + tokens[1:]
+        if tokens and tokens[0].upper() == "BINARY":
+            raise MeshError(f"{path}:{line}: binary OFF is not read; expected a text OFF file")
+        if not tokens:
+            records = records[1:]
+            if not records:
+                raise MeshError(f"{path}: ends after the header; expected the counts 'vertex_count face_count "
+                                "edge_count' next")
+            line, tokens = records[0]
+    elif not tokens[0][:1].isdigit():
+        raise MeshError(f"{path}:{line}: expected the OFF header keyword ('OFF', 'COFF', 'NOFF', ...) or the "
+                        f"counts 'vertex_count face_count edge_count', got {tokens[0]!r}")
+    try:
+        counts = [_int(t) for t in tokens]
+        if len(counts) not in (2, 3) or min(counts) < 0:
+            raise ValueError
+    except ValueError:
+        raise MeshError(f"{path}:{line}: expected the counts 'vertex_count face_count edge_count' (whole numbers "
+                        f">= 0), got {' '.join(tokens)!r}") from None
+    vertex_count, face_count, counts_line = counts[0], counts[1], line
+    if vertex_count == 0 or face_count == 0:
+        raise MeshError(f"{path}:{line}: declares {_plural(vertex_count, 'vertex', 'vertices')} "
+                        f"and {_plural(face_count, 'face')}; expected a mesh with at least one face")
+    base = 3 + 3 * normal + 2 * texture
+    widths = [base + c for c in ((3, 4) if colour else (0, 3, 4))]
+    expected = " or ".join(map(str, widths)) + " values (x y z" + (" nx ny nz" if normal else "") + \
+        (" r g b [a]" if colour else " [r g b [a]]") + (" s t" if texture else "") + ")"
+    body = records[1:]
+    if len(body) < vertex_count + face_count:
+        have = len(body)
+        part = (f"{have} of the {vertex_count} vertices" if have < vertex_count
+                else f"the vertices and {have - vertex_count} of the {face_count} faces")
+        raise MeshError(f"{path}: ends after {part} its counts (line {counts_line}) declare; the file is "
+                        "truncated, or a count is wrong")
+    positions, normals = np.empty((vertex_count, 3)), np.empty((vertex_count, 3))
+    for k, (line, tokens) in enumerate(body[:vertex_count]):
+        if len(tokens) not in widths:
+            raise MeshError(f"{path}:{line}: vertex {k + 1} of {vertex_count}: {len(tokens)} values; "
+                            f"expected {expected}")
+        try:
+            values = [_float(t) for t in tokens]
+        except ValueError as error:
+            raise MeshError(f"{path}:{line}: vertex {k + 1}: {error.args[0]!r} is not a number") from None
+        positions[k] = values[:3]
+        if normal:
+            normals[k] = values[3:6]
+    polygons = []
+    for k, (line, tokens) in enumerate(body[vertex_count:vertex_count + face_count]):
+        where = f"{path}:{line}: face {k + 1} of {face_count}"
+        try:
+            corners = _int(tokens[0])
+            indices = [_int(t) for t in tokens[1:corners + 1]]
+        except ValueError as error:
+            raise MeshError(f"{where}: {error.args[0]!r} is not a whole number; expected the corner count n, "
+                            "n vertex indices, then an optional colour") from None
+        if corners < 3:
+            raise MeshError(f"{where}: {corners} corners; a face needs at least 3")
+        if len(tokens) - 1 - corners not in (0, 1, 3, 4):
+            raise MeshError(f"{where}: {len(tokens) - 1} values after the corner count {corners}; expected {corners} "
+                            f"vertex indices, then an optional colour of 1, 3 or 4 values")
+        bad = [i for i in indices if not 0 <= i < vertex_count]
+        if bad:
+            raise MeshError(f"{where}: vertex index {bad[0]} out of range (the file has "
+                            f"{_plural(vertex_count, 'vertex', 'vertices')}, "
+                            f"indices 0..{vertex_count - 1})")
+        polygons.append(indices)
+    extra = body[vertex_count + face_count:]
+    if extra:
+        raise MeshError(f"{path}:{extra[0][0]}: more lines than the counts (line {counts_line}) declare "
+                        f"({_plural(vertex_count, 'vertex', 'vertices')}, {_plural(face_count, 'face')}); "
+                        "expected the end of the file")
+    return Mesh(positions, _triangulate_in_file_order(polygons), normals if normal else None,
+                name=os.path.basename(path))
+
+
+# --- STL -------------------------------------------------------------------------------------------
+
+#: The bytes of text (tab, line ends, printable ASCII, UTF-8): an ASCII STL has no others.
+_TEXT_BYTES = bytes([9, 10, 12, 13, *range(32, 127), *range(128, 256)])
+_STL_BINARY = "a binary STL (an 80-byte header, a 4-byte triangle count, 50 bytes a triangle)"
+
+
+def _read_stl(path: str, data: bytes) -> Mesh:
+    """Read an STL, binary (when its size is what its triangle count says) or ASCII (solid, facet
+    normal, outer loop, three vertex lines, endloop, endfacet, ..., endsolid). Three vertices a
+    triangle, in file order, as trimesh reads them; the file's facet normals are not used."""
+    count = int.from_bytes(data[80:84], "little") if len(data) >= 84 else -1
+    name = os.path.basename(path)
+    if len(data) == 84 + 50 * count:
+        if count == 0:
+            raise MeshError(f"{path}: contains no triangle faces (its binary STL header declares 0 triangles)")
+        dtype = np.dtype([("normal", "<f4", (3,)), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
+        triangles = np.frombuffer(data, dtype, count, 84)
+        positions = triangles["corners"].reshape(-1, 3).astype(np.float64)
+        return Mesh(positions, np.arange(3 * count, dtype=np.int64).reshape(count, 3), None, name=name)
+    text = data[3:] if data.startswith(b"\xef\xbb\xbf") else data  # a byte-order mark before 'solid'
+    if text.lstrip()[:5].lower() == b"solid" and not text.translate(None, _TEXT_BYTES):
+        return _read_ascii_stl(path, data)
+    _refuse_compressed(path, data, "an STL file")
+    if len(data) < 84:
+        raise MeshError(f"{path}: is {_plural(len(data), 'byte')}, too short for {_STL_BINARY}, and not an "
+                        "ASCII STL (which starts with 'solid')")
+    raise MeshError(f"{path}: contains no triangle faces")  # this message is in docs/errors.md
+
+
+def _read_ascii_stl(path: str, data: bytes) -> Mesh:
+    """The ASCII STL reader of :func:`_read_stl`: every line checked, file:line in every message."""
+    expect = {  # what each state expects next
+        "outside": "'solid [name]'",
+        "solid": "'facet normal nx ny nz' or 'endsolid'",
+        "facet": "'outer loop'",
+        "loop": "'vertex x y z' or 'endloop'",
+        "endloop": "'endfacet'",
+    }
+    state, corners, loop, last = "outside", [], [], 0
+    for number, line in enumerate(_text_lines(path, data, "an ASCII STL file"), 1):
+        tokens = line.split()
+        if not tokens:
+            continue
+        last, where, keyword = number, f"{path}:{number}", tokens[0].lower()
+
+        def values(start: int, what: str) -> list[float]:
+            if len(tokens) != start + 3:
+                raise MeshError(f"{where}: {' '.join(tokens[:start])!r} with {len(tokens) - start} values; "
+                                f"expected 3 ({what})")
+            try:
+                return [_float(t) for t in tokens[start:]]
+            except ValueError as error:
+                raise MeshError(f"{where}: {error.args[0]!r} is not a number") from None
+
+        if state == "outside" and keyword == "solid":
+            state = "solid"
+        elif state == "solid" and keyword == "facet" and tokens[1:2] and tokens[1].lower() == "normal":
+            values(2, "nx ny nz")
+            state = "facet"
+        elif state == "solid" and keyword == "endsolid":
+            state = "outside"
+        elif state == "facet" and [t.lower() for t in tokens] == ["outer", "loop"]:
+            state, loop = "loop", []
+        elif state == "loop" and keyword == "vertex":
+            loop.append(values(1, "x y z"))
+        elif state == "loop" and keyword == "endloop" and len(tokens) == 1:
+            if len(loop) != 3:
+                raise MeshError(f"{where}: a facet of {_plural(len(loop), 'vertex', 'vertices')}; expected 3 "
+                                "(STL facets are triangles)")
+            corners.extend(loop)
+            state = "endloop"
+        elif state == "endloop" and keyword == "endfacet" and len(tokens) == 1:
+            state = "solid"
+        else:
+            raise MeshError(f"{where}: expected {expect[state]}, got {line.strip()[:60]!r}")
+    if state != "outside":
+        raise MeshError(f"{path}: ends (line {last}) before the solid is complete; expected {expect[state]} "
+                        "and at last 'endsolid': the file is truncated?")
+    if not corners:
+        raise MeshError(f"{path}: contains no triangle faces (an ASCII STL without a 'facet')")
+    positions = np.asarray(corners, dtype=np.float64)
+    count = len(corners) // 3
+    return Mesh(positions, np.arange(3 * count, dtype=np.int64).reshape(count, 3), None, name=os.path.basename(path))
+
+
+# --- PLY -------------------------------------------------------------------------------------------
+
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+_PLY_FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
+_PLY_FACE_LISTS = ("vertex_indices", "vertex_index")
+
+
+@dataclass
+class _PlyElement:
+    name: str
+    count: int
+    line: int
+    #: (name, value type, list-length type or None)
+    properties: list = field(default_factory=list)
+
+    def declared(self) -> str:
+        return f"line {self.line}: 'element {self.name} {self.count}'"
+
+
+def _ply_header(path: str, data: bytes):
+    """(format: None for ascii or the byte order, elements, the body's offset, its first line number);
+    a UTF-8 byte-order mark before 'ply' is skipped."""
+    position = 3 if data.startswith(b"\xef\xbb\xbfply") else 0
+    if not data.startswith(b"ply", position):
+        _refuse_compressed(path, data, "a PLY file")
+        raise MeshError(f"{path}: is not a PLY file: expected 'ply' on its first line")
+    order, elements, number = "?", [], 0
+    while True:
+        end = data.find(b"\n", position)
+        if end < 0:
+            raise MeshError(f"{path}: the PLY header has no 'end_header' line (a truncated file?)")
+        number += 1
+        tokens = data[position:end].decode("ascii", errors="replace").split()
+        position, where = end + 1, f"{path}:{number}"
+        if number == 1:
+            if tokens != ["ply"]:
+                raise MeshError(f"{where}: expected 'ply' alone on the first line, got {' '.join(tokens)!r}")
+            continue
+        if not tokens or tokens[0] in ("comment", "obj_info"):
+            continue
+        if tokens == ["end_header"]:
+            break
+        if tokens[0] == "format" and len(tokens) == 3 and tokens[1] in _PLY_FORMATS and order == "?":
+            order = _PLY_FORMATS[tokens[1]]
+        elif tokens[0] == "element" and len(tokens) == 3 and tokens[2].isascii() and tokens[2].isdigit():
+            if any(e.name == tokens[1] for e in elements):
+                raise MeshError(f"{where}: a second element '{tokens[1]}' (the first at line "
+                                f"{next(e.line for e in elements if e.name == tokens[1])}); expected each element once")
+            elements.append(_PlyElement(tokens[1], int(tokens[2]), number))
+        elif tokens[0] == "property" and elements and len(tokens) == 3 and tokens[1] in _PLY_TYPES:
+            elements[-1].properties.append((tokens[2], _PLY_TYPES[tokens[1]], None))
+        elif (tokens[0] == "property" and elements and len(tokens) == 5 and tokens[1] == "list"
+              and tokens[2] in _PLY_TYPES and tokens[3] in _PLY_TYPES and _PLY_TYPES[tokens[2]][0] in "iu"):
+            elements[-1].properties.append((tokens[4], _PLY_TYPES[tokens[3]], _PLY_TYPES[tokens[2]]))
+        else:
+            raise MeshError(f"{where}: unexpected PLY header line {' '.join(tokens)!r}; expected 'format ascii|"
+                            "binary_little_endian|binary_big_endian 1.0' (once), 'element NAME COUNT', 'property "
+                            "TYPE NAME', 'property list COUNT_TYPE TYPE NAME' (after an element), 'comment ...' "
+                            "or 'end_header'")
+    if order == "?":
+        raise MeshError(f"{path}: the PLY header has no 'format' line; expected 'format ascii 1.0' (or "
+                        "binary_little_endian / binary_big_endian)")
+    return order, elements, position, number + 1
+
+
+def _ply_ascii_rows(path: str, body: bytes, first_line: int, elements: list):
+    """{element name: (rows: list of token lists, their line numbers)} of the vertex and face
+    elements of an ASCII PLY body, every element's rows checked against its properties."""
+    lines = body.decode("ascii", errors="replace").replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    rows = ((first_line + k, line.split()) for k, line in enumerate(lines))
+    rows = ((n, tokens) for n, tokens in rows if tokens)
+    kept = {}
+    for element in elements:
+        fixed = all(kind is None for _, _, kind in element.properties)
+        names = " ".join(name if kind is None else f"{name}[]" for name, _, kind in element.properties)
+        keep = element.name in ("vertex", "face")
+        tokens_of, lines_of = [], []
+        for index in range(element.count):
+            number, tokens = next(rows, (None, None))
+            if number is None:
+                raise MeshError(f"{path}: the data ends in {element.name} {index + 1} of the {element.count} that "
+                                f"the header declares ({element.declared()}): the file is truncated, or the count "
+                                "is wrong")
+            where = f"{path}:{number}: {element.name} {index + 1} of {element.count}"
+            if fixed:
+                if len(tokens) != len(element.properties):
+                    raise MeshError(f"{where}: {len(tokens)} values; expected {len(element.properties)} ({names}) "
+                                    "(a count in the header wrong?)")
+            else:
+                at = 0
+                for name, _, kind in element.properties:
+                    if kind is not None:
+                        try:
+                            length = _int(tokens[at]) if at < len(tokens) else -1
+                        except ValueError:
+                            length = -1
+                        if length < 0:
+                            raise MeshError(f"{where}: expected the length of list '{name}' (a whole number >= 0), "
+                                            f"got {tokens[at] if at < len(tokens) else 'the end of the line'!r}")
+                        at += length
+                    at += 1
+                if at != len(tokens):
+                    raise MeshError(f"{where}: {len(tokens)} values; expected {at} ({names}, each list its length "
+                                    "then its values) (a count in the header wrong?)")
+            if keep:
+                tokens_of.append(tokens)
+                lines_of.append(number)
+        kept[element.name] = (tokens_of, lines_of)
+    number, tokens = next(rows, (None, None))
+    if number is not None:
+        declared = ", ".join(f"'element {e.name} {e.count}'" for e in elements)
+        raise MeshError(f"{path}:{number}: data after the elements the header declares ({declared}); expected the "
+                        "end of the file (a count in an 'element' line too small?)")
+    return kept
+
+
+def _ply_ascii_columns(path: str, element: _PlyElement, rows, lines, wanted: list[str]) -> dict:
+    """{property: (N,) float64} of the fixed-size properties ``wanted`` of an ASCII element, each
+    rounded to its declared type (a float property to float32, as a binary file stores it)."""
+    def positions(tokens) -> dict:  # where each fixed-size property is in a row
+        at, where = 0, {}
+        for name, _, kind in element.properties:
+            if kind is None:
+                where[name], at = at, at + 1
+            else:
+                at += 1 + int(tokens[at])
+        return where
+
+    fixed = None if any(kind is not None for _, _, kind in element.properties) else positions([])
+    columns = {}
+    for name in wanted:
+        declared = next(value for p, value, _ in element.properties if p == name)
+        column = np.empty(len(rows))
+        for k, tokens in enumerate(rows):
+            position = fixed[name] if fixed else positions(tokens)[name]
+            try:
+                column[k] = _float(tokens[position])
+            except ValueError:
+                raise MeshError(f"{path}:{lines[k]}: {element.name} {k + 1}: property '{name}' is "
+                                f"{tokens[position]!r}, not a number") from None
+        if declared[0] in "iu":
+            with np.errstate(invalid="ignore"):
+                bad = ~(np.mod(column, 1) == 0) | (column < np.iinfo(declared).min) | (column > np.iinfo(declared).max)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                value = rows[k][fixed[name] if fixed else positions(rows[k])[name]]
+                raise MeshError(f"{path}:{lines[k]}: {element.name} {k + 1}: property '{name}' is {value!r}; "
+                                "expected a whole number that fits its declared type")
+        else:
+            column = column.astype(declared).astype(np.float64)
+        columns[name] = column
+    return columns
+
+
+def _ply_ascii_lists(path: str, element: _PlyElement, rows, lines, wanted: str) -> list:
+    """The integer lists of the list property ``wanted`` of an ASCII element, one a row."""
+    lists = []
+    for k, tokens in enumerate(rows):
+        at = 0
+        for name, _, kind in element.properties:
+            if kind is None:
+                at += 1
+                continue
+            length = int(tokens[at])
+            if name == wanted:
+                try:
+                    lists.append([_int(t) for t in tokens[at + 1:at + 1 + length]])
+                except ValueError as error:
+                    raise MeshError(f"{path}:{lines[k]}: {element.name} {k + 1}: {error.args[0]!r} in list "
+                                    f"'{name}' is not a whole number") from None
+            at += 1 + length
+    return lists
+
+
+def _ply_binary(path: str, body: bytes, order: str, elements: list):
+    """{element name: data} of a binary PLY body: a structured array for an element of fixed-size
+    properties (or whose lists all have the first row's lengths), else a list of row dicts."""
+    import struct
+
+    codes = {"i1": "b", "u1": "B", "i2": "h", "u2": "H", "i4": "i", "u4": "I", "f4": "f", "f8": "d"}
+    offset, kept = 0, {}
+
+    def truncated(element, index):
+        raise MeshError(f"{path}: the binary data ends in {element.name} {index + 1} of the {element.count} that "
+                        f"the header declares ({element.declared()}): the file is truncated, or the count is wrong")
+
+    def negative(element, index, name, length):
+        raise MeshError(f"{path}: {element.name} {index + 1} of {element.count}: list '{name}' has the length "
+                        f"{length}; expected a length >= 0 (a corrupt file?)")
+
+    for element in elements:
+        lengths = {}
+        if element.count == 0:
+            kept[element.name] = []
+            continue
+        if any(kind is not None for _, _, kind in element.properties):
+            at = offset  # the list lengths of the first row
+            for name, value, kind in element.properties:
+                if kind is None:
+                    at += int(value[1])
+                    continue
+                if at + int(kind[1]) > len(body):
+                    truncated(element, 0)
+                lengths[name] = struct.unpack_from(order + codes[kind], body, at)[0]
+                if lengths[name] < 0:
+                    negative(element, 0, name, lengths[name])
+                at += int(kind[1]) + lengths[name] * int(value[1])
+        fields = []
+        for k, (name, value, kind) in enumerate(element.properties):
+            if kind is not None:
+                fields.append((f"n{k}", order + kind))
+                fields.append((f"p{k}", order + value, (lengths[name],)) if lengths[name] != 1
+                              else (f"p{k}", order + value))
+            else:
+                fields.append((f"p{k}", order + value))
+        dtype = np.dtype(fields)
+        uniform = len(body) - offset >= dtype.itemsize * element.count
+        if uniform:
+            array = np.frombuffer(body, dtype, element.count, offset)
+            uniform = all(np.all(array[f"n{k}"] == lengths[name])
+                          for k, (name, _, kind) in enumerate(element.properties) if kind is not None)
+        if uniform:
+            offset += dtype.itemsize * element.count
+            kept[element.name] = {name: array[f"p{k}"].reshape(element.count, -1) if kind is not None
+                                  else array[f"p{k}"] for k, (name, _, kind) in enumerate(element.properties)}
+            continue
+        rows = []  # lists of different lengths: row by row
+        for index in range(element.count):
+            row = {}
+            for name, value, kind in element.properties:
+                try:
+                    if kind is None:
+                        row[name] = struct.unpack_from(order + codes[value], body, offset)[0]
+                        offset += int(value[1])
+                    else:
+                        length = struct.unpack_from(order + codes[kind], body, offset)[0]
+                        if length < 0:
+                            negative(element, index, name, length)
+                        offset += int(kind[1])
+                        row[name] = struct.unpack_from(f"{order}{length}{codes[value]}", body, offset)
+                        offset += length * int(value[1])
+                except struct.error:
+                    truncated(element, index)
+            rows.append(row)
+        kept[element.name] = rows
+    if offset != len(body):
+        declared = ", ".join(f"'element {e.name} {e.count}'" for e in elements)
+        raise MeshError(f"{path}: {_plural(len(body) - offset, 'byte')} after the elements the header declares "
+                        f"({declared}); expected the end of the file (a count in an 'element' line too small?)")
+    return kept
+
+
+def _read_ply(path: str, data: bytes) -> Mesh:
+    """Read a PLY file, ASCII or binary: the x y z (and nx ny nz, kept as the normals) of its
+    'vertex' element, the vertex_indices (or vertex_index) lists of its 'face' element,
+    fan-triangulated in file order; other elements and properties are checked and skipped. Every
+    element must have exactly the rows the header declares."""
+    order, elements, offset, first_line = _ply_header(path, data)
+    by_name = {e.name: e for e in elements}
+    vertex, face = by_name.get("vertex"), by_name.get("face")
+    if vertex is None or face is None:
+        raise MeshError(f"{path}: the PLY header declares no '{'vertex' if vertex is None else 'face'}' element; "
+                        "expected a mesh of 'vertex' and 'face' elements")
+    names = {name: kind for name, _, kind in vertex.properties}
+    if not all(axis in names and names[axis] is None for axis in "xyz"):
+        raise MeshError(f"{path}: the 'vertex' element ({vertex.declared()}) has no x, y and z properties")
+    lists = [name for name, _, kind in face.properties if kind is not None and name in _PLY_FACE_LISTS]
+    if not lists:
+        raise MeshError(f"{path}: the 'face' element ({face.declared()}) has no list property 'vertex_indices' "
+                        "(or 'vertex_index')")
+    if vertex.count == 0 or face.count == 0:
+        raise MeshError(f"{path}: the header declares {_plural(vertex.count, 'vertex', 'vertices')} and "
+                        f"{_plural(face.count, 'face')}; expected a mesh with at least one face")
+    with_normals = all(axis in names and names[axis] is None for axis in ("nx", "ny", "nz"))
+    wanted = ["x", "y", "z"] + (["nx", "ny", "nz"] if with_normals else [])
+    body = data[offset:]
+    face_lines = None
+    if order is None:
+        kept = _ply_ascii_rows(path, body, first_line, elements)
+        columns = _ply_ascii_columns(path, vertex, *kept["vertex"], wanted)
+        polygons = _ply_ascii_lists(path, face, *kept["face"], lists[0])
+        face_lines = kept["face"][1]
+    else:
+        kept = _ply_binary(path, body, order, elements)
+        vertices, faces = kept["vertex"], kept["face"]
+        if isinstance(vertices, list):
+            columns = {name: np.array([row[name] for row in vertices], np.float64) for name in wanted}
+        else:
+            columns = {name: np.asarray(vertices[name], np.float64) for name in wanted}
+        polygons = [row[lists[0]] for row in faces] if isinstance(faces, list) else faces[lists[0]].astype(np.int64)
+    positions = np.stack([columns[a] for a in "xyz"], axis=1)
+    normals = np.stack([columns[a] for a in ("nx", "ny", "nz")], axis=1) if with_normals else None
+    sizes = np.fromiter((len(p) for p in polygons), np.int64, len(polygons))
+    if (sizes < 3).any():
+        k = int(np.flatnonzero(sizes < 3)[0])
+        where = f"{path}:{face_lines[k]}" if face_lines else path
+        raise MeshError(f"{where}: face {k + 1} of {face.count}: {_plural(int(sizes[k]), 'corner')}; a face needs "
+                        "at least 3")
+    flat = np.concatenate([np.asarray(p, np.int64).ravel() for p in polygons]) if isinstance(polygons, list) \
+        else polygons.ravel()
+    outside = (flat < 0) | (flat >= vertex.count)
+    if outside.any():
+        k = int(np.searchsorted(np.cumsum(sizes), int(np.flatnonzero(outside)[0]), side="right"))
+        where = f"{path}:{face_lines[k]}" if face_lines else path
+        raise MeshError(f"{where}: face {k + 1} of {face.count}: vertex index {int(flat[outside][0])} out of range "
+                        f"(the file has {_plural(vertex.count, 'vertex', 'vertices')}, indices 0..{vertex.count - 1})")
+    if isinstance(polygons, np.ndarray):
+        faces = fan_triangulate([polygons])
+    else:
+        faces = _triangulate_in_file_order(polygons)
+    return Mesh(positions, faces, normals, name=os.path.basename(path))
+
+
+#: The formats read by softraster itself: extension -> (reader, what the file should be).
+_OWN_READERS = {"obj": (_read_obj, "an OBJ file"), "off": (_read_off, "an OFF file"),
+                "ply": (_read_ply, "a PLY file"), "stl": (_read_stl, "an STL file")}
+
+
 def _file_normals(trimesh, path: str, vertex_count: int, face_count: int):
-    """The per-vertex normals a file stores (PLY and OFF with nx ny nz), or None.
+    """The per-vertex normals a file read by trimesh stores, or None.
 
     trimesh.load keeps vertices and faces in file order (process=False) but recomputes the
     normals, so they are read again from the format's own loader when it has one.
     """
-    extension = os.path.splitext(path)[1].lower().lstrip(".")
+    extension = _extension(path)
     loader = getattr(trimesh.exchange.load, "mesh_loaders", {}).get(extension)
     if loader is None:
         return None
@@ -328,41 +1067,92 @@ def _file_normals(trimesh, path: str, vertex_count: int, face_count: int):
     return normals if normals.shape == (vertex_count, 3) else None
 
 
+def _extension(path: str) -> str:
+    """The lower-case extension of ``path`` without its dot ('obj', 'tar.gz'; '' for none)."""
+    name = os.path.basename(path).lower()
+    for double in ("tar.gz", "tar.bz2"):
+        if name.endswith("." + double):
+            return double
+    return name.rpartition(".")[2] if "." in name else ""
+
+
+def _trimesh_formats(trimesh) -> tuple[set, set]:
+    """(the extensions trimesh is given: its mesh and archive loaders, less softraster's own
+    formats; those of them it can read now, its optional packages for the others missing)."""
+    load = trimesh.exchange.load
+    loaders = set(getattr(load, "mesh_loaders", {})) | set(getattr(load, "compressed_loaders", {}))
+    available = set(load.mesh_formats()) | set(getattr(load, "compressed_loaders", {}))
+    ignored = set(_OWN_READERS) | {"stl_ascii"}
+    return loaders - ignored, available - ignored
+
+
+def _missing_package(error: ImportError) -> str:
+    """The package an ImportError of trimesh's asks for: its name, or the one in its message
+    ("missing `pip install pycollada`", "No module named 'lxml'")."""
+    text = str(error)
+    found = re.search(r"pip install ([\w.\-\[\]]+)", text) or re.search(r"No module named '([\w.]+)'", text)
+    return found.group(1).split(".")[0] if found else (getattr(error, "name", None) or "")
+
+
+#: What a file read by trimesh should be, by extension (the others: "a valid .EXT file").
+_TRIMESH_EXPECTED = {"glb": "a binary glTF 2.0 (.glb) file", "gltf": "a glTF 2.0 file (JSON, its buffers beside it)",
+                     "zip": "a zip archive of mesh files", "tar.gz": "a gzip-compressed tar archive of mesh files",
+                     "tar.bz2": "a bzip2-compressed tar archive of mesh files", "bz2": "a bzip2-compressed mesh file"}
+
+
 def _read_with_trimesh(path: str) -> Mesh:
     try:
         import trimesh
     except ImportError as error:  # pragma: no cover - trimesh is a runtime dependency
         raise MeshError(f"{path}: reading this format needs trimesh ({error})") from None
+    extension = _extension(path)
+    known, available = _trimesh_formats(trimesh)
+    if extension not in known:
+        listed = ", ".join("." + e for e in sorted(set(_OWN_READERS) | available))
+        what = f"the extension '.{extension}'" if extension else "no extension"
+        hint = ("; a compressed file: decompress it first" if extension in ("gz", "xz", "zst", "bz", "7z", "rar")
+                else "")
+        raise MeshError(f"{path}: has {what}, which names no mesh format{hint}; expected one of: {listed}")
+    expected = _TRIMESH_EXPECTED.get(extension, f"a valid .{extension} file")
+    start = _file_bytes(path, expected, 16)  # readable, not empty
+    if extension not in ("zip", "tar.gz", "tar.bz2", "bz2"):
+        _refuse_compressed(path, start, expected)
     try:
-        loaded = trimesh.load(path, process=False, force="mesh")
+        loaded = trimesh.load(path, file_type=extension, process=False, force="mesh")
     except ImportError as error:  # an optional dependency of trimesh for this format
-        extension = os.path.splitext(path)[1] or "this format"
-        package = getattr(error, "name", None) or str(error)
-        raise MeshError(f"{path}: reading {extension} files needs the Python package '{package}', which trimesh "
-                        f"uses for it (pip install {package.replace('_', '-')})") from None
-    except Exception as error:  # trimesh raises many types for malformed files
-        raise MeshError(f"{path}: cannot be read as a mesh ({type(error).__name__}: {error})") from None
+        package = _missing_package(error)
+        needs = (f"the Python package '{package}', which trimesh uses for it (pip install {package.replace('_', '-')})"
+                 if package else f"an optional package of trimesh ({error})")
+        raise MeshError(f"{path}: reading .{extension} files needs {needs}") from None
+    except Exception:  # trimesh raises many types for malformed files; its words are of its insides
+        raise MeshError(f"{path}: cannot be read as {expected}: the file is malformed or truncated") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise MeshError(f"{path}: contains no triangle faces")
-    normals = _file_normals(trimesh, path, len(loaded.vertices), len(loaded.faces))
-    return Mesh(np.asarray(loaded.vertices), np.asarray(loaded.faces), normals, name=os.path.basename(path))
+    vertices, faces = np.asarray(loaded.vertices), np.asarray(loaded.faces)
+    if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
+        bad = int(faces.min()) if faces.min() < 0 else int(faces.max())
+        raise MeshError(f"{path}: a face index {bad} out of range (the file has "
+                        f"{_plural(len(vertices), 'vertex', 'vertices')}, indices 0..{len(vertices) - 1})")
+    normals = _file_normals(trimesh, path, len(vertices), len(faces))
+    return Mesh(vertices, faces, normals, name=os.path.basename(path))
 
 
 def load_mesh(path) -> Mesh:
-    """Read a mesh file: OBJ with softraster's own reader (fan triangulation, file normals kept),
-    any other format trimesh reads (PLY, STL, OFF, GLB, ...) through trimesh (the file's vertex
-    normals kept where trimesh's loader for the format returns them, as for PLY).
+    """Read a mesh file: OBJ, OFF, PLY (ASCII and binary) and STL (ASCII and binary) with
+    softraster's own readers (polygons fan-triangulated in file order, the file's vertex normals
+    kept: OBJ vn, PLY nx ny nz, NOFF), any other format trimesh reads (GLB, glTF, ...) through
+    trimesh (the file's vertex normals kept where trimesh's loader for the format returns them).
 
     A relative path that is not a file in the working folder is looked up in the folders of
     SOFTRASTER_MESH_PATH (default: the project's ``../shared/meshes``), as scene files do
     (:func:`find_mesh_file`): ``load_mesh("suzanne.obj")``.
 
-    Raises MeshError naming the file for a missing, unreadable or malformed file.
+    Raises MeshError naming the file (and the line, for text formats) and what was expected for a
+    missing, unreadable, empty, compressed, truncated or malformed file, or an unknown extension.
     """
     path = find_mesh_file(path)
-    if path.lower().endswith(".obj"):
-        try:
-            return _read_obj(path)
-        except OSError as error:
-            raise MeshError(f"{path}: cannot be read ({error.strerror or error})") from None
-    return _read_with_trimesh(path)
+    reader = _OWN_READERS.get(_extension(path))
+    if reader is None:
+        return _read_with_trimesh(path)
+    read, kind = reader
+    return read(path, _file_bytes(path, kind))

@@ -153,8 +153,9 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
         if isinstance(part, PendingFragments):
             part = part()
         colors = np.asarray(shade(part))  # cast to the image's float32 as it is written (one copy, not two)
-        if colors.dtype.kind not in "biuf":
-            colors = colors.astype(np.float32)
+        if colors.dtype.kind not in "biuf":  # complex, strings, objects: not colours
+            raise ParameterError(shade_name, "a shader returning real numbers (float or integer RGBA)",
+                                 f"an array of {colors.dtype}")
         if colors.shape != (part.count, 4):
             raise ParameterError(shade_name, f"a shader returning ({part.count}, 4) RGBA colours", colors.shape)
         targets = images
@@ -285,7 +286,7 @@ def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) 
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup)}
     framebuffer = assemble_framebuffer(size, fragment_blocks(buffer, triangles, size, lazy=True), None,
                                        lambda part: shader(part, context), settings.background, info,
-                                       shade_name="shading", depth_format=setup.format, depth_mode=setup.mode)
+                                       shade_name=f"shading {shading!r}", depth_format=setup.format, depth_mode=setup.mode)
     for message in context.warnings():
         warn(message)
     return framebuffer
@@ -333,7 +334,7 @@ def _render_objects(settings: RenderSettings):
             "objects": len(objects)}
     framebuffer = assemble_framebuffer(size, fragment_blocks(buffer, triangles, size, lazy=True), None,
                                        object_shader(shader, combined, contexts),
-                                       settings.background, info, shade_name="shading",
+                                       settings.background, info, shade_name=f"shading {shading!r}",
                                        depth_format=setup.format, depth_mode=setup.mode)
     triangle_id, object_id = split_faces(framebuffer.triangle_id, combined)
     for context in contexts:

@@ -502,6 +502,9 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
         light_tables = [light_tables]
     if not isinstance(light_tables, list) or not all(isinstance(t, dict) for t in light_tables):
         raise SceneError(f"{path}: 'light' must be one or more [[light]] tables")
+    if "light" in data and not light_tables:  # light = [] (as sr.render's light=[]): no default to fall back on
+        raise SceneError(f"{path}: 'light' must be one or more [[light]] tables, got an empty list "
+                         "(leave the key out for the default light)")
     try:
         model_params = {
             "translate": _numbers(model_table.get("translate", [0, 0, 0]), 3, "model.translate", path),
@@ -623,6 +626,8 @@ def parse_scene_text(raw: bytes, path: str = "<scene>") -> dict:
 
 def load_scene(path) -> Scene:
     """Read and validate a scene file. SceneError names the file (and key) at fault."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ParameterError("path", "a scene file's path (a str or os.PathLike)", type(path).__name__)
     path = os.fspath(path)
     data = load_scene_data(path)
     stem = os.path.splitext(os.path.basename(path))[0]

@@ -68,11 +68,14 @@ class ShadingContext:
 
     def warnings(self) -> list[str]:
         """The messages of what the shaders replaced, one per kind, with the totals."""
-        return [f"{count} {where} with a zero-length normal shaded with the ambient term only"
+        return [f"{count} {where} with a zero-length or non-finite normal shaded with the ambient term only"
                 for where, count in sorted(self.degenerate.items())]
 
 
 Shader = Callable[[Fragments, ShadingContext], np.ndarray]
+#: The report's programs and the debug view, each with its GLSL twin in ``softraster/gl/shaders``:
+#: registered once, never replaced.
+BUILTIN_SHADINGS = ("depth", "linear_depth", "gouraud", "phong", "flat", "normals")
 _SHADERS: dict[str, Shader] = {}
 _GEOMETRY_STAGE: set[str] = set()
 
@@ -84,6 +87,15 @@ def register_shader(name: str, shader: Shader, geometry_stage: bool = False) -> 
     llvmpipe then does the viewport transform of *every* vertex without a fused multiply-add,
     and softraster's rasterizer follows it (:func:`uses_geometry_stage`).
     """
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ParameterError("shading name", "a name of letters, digits and underscores (e.g. 'toon')", name)
+    if name in BUILTIN_SHADINGS and name in _SHADERS:
+        raise ParameterError("shading name", f"a name not taken by the built-in shadings ({', '.join(BUILTIN_SHADINGS)}), "
+                             "whose GLSL twins the comparison with OpenGL runs", name)
+    if not callable(shader):
+        raise ParameterError("shader", "a callable shader(fragments, context) -> (N, 4) colours", shader)
+    if not isinstance(geometry_stage, (bool, np.bool_)):
+        raise ParameterError("geometry_stage", "True or False", geometry_stage)
     _SHADERS[name] = shader
     if geometry_stage:
         _GEOMETRY_STAGE.add(name)

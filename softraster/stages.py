@@ -41,7 +41,7 @@ from .errors import ParameterError, SoftrasterError, warn, warn_dropped_nonfinit
 from .figures import contact_sheet, panel_image
 from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
-from .image_io import atomic_write, make_folder, png_bytes
+from .image_io import OutputSet, joined, png_bytes
 from .objects import Combined, combine, split_faces
 from .pipeline import framebuffer_from_fragments, object_shader, warn_if_empty
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
@@ -699,28 +699,44 @@ class StagesOutput:
     frame: StageFrame
 
 
-def write_stages(scene: Scene, folder, pixel=None) -> StagesOutput:
+#: The contact sheet's file name (beside the stage files, :attr:`Stage.file_name`).
+SHEET_NAME = "contact_sheet.png"
+
+
+def stage_paths(folder) -> list[str]:
+    """The files :func:`write_stages` writes into ``folder``: 01_clip.png ... 07_shaded.png, then
+    contact_sheet.png (what a command declares in its :class:`~softraster.image_io.OutputSet`)."""
+    folder = os.fspath(folder)
+    names = [f"{number:02d}_{name}.png" for number, (name, _) in enumerate(STAGES, 1)]
+    return [os.path.join(folder, name) for name in names + [SHEET_NAME]]
+
+
+def write_stages(scene: Scene, folder, pixel=None, *, outputs: OutputSet | None = None) -> StagesOutput:
     """Run the stages, draw every picture and write them to ``folder`` (created if missing):
-    01_clip.png ... 07_shaded.png and contact_sheet.png, each atomically, after everything has
-    been drawn (nothing is written when something fails before)."""
+    01_clip.png ... 07_shaded.png and contact_sheet.png, all or nothing: every path is checked
+    before any work, each file is written to a temporary file beside it, and all are renamed into
+    place only when all were written (an :class:`~softraster.image_io.OutputSet`; ``outputs``, when
+    given, is the caller's set, committed by the caller). On a failure (a full disk, Ctrl-C) no new
+    file is left and the previous files are as they were."""
     require_matplotlib()  # before any work
+    if not isinstance(scene, Scene):
+        raise ParameterError("scene", "a softraster Scene", type(scene).__name__)
     if pixel is not None:
         validate_pixel(pixel, scene.size)
-    frame = run_stages(scene)
-    pixel = default_pixel(frame) if pixel is None else validate_pixel(pixel, frame.size)
-    stages = stage_pictures(frame, pixel)
-    encoded = [(stage.file_name, png_bytes(stage.picture)) for stage in stages]
-    encoded.append(("contact_sheet.png", png_bytes(stages_sheet(frame, stages))))
-    folder = make_folder(folder)
-    written = []
-    for name, data in encoded:
-        path = os.path.join(folder, name)
-        with atomic_write(path) as stream:
-            stream.write(data)
-        written.append(path)
-    return StagesOutput(files=tuple(written[:-1]), sheet=written[-1], pixel=pixel, stages=tuple(stages), frame=frame)
+    with joined(outputs) as out:
+        folder = out.folder(folder, "folder")
+        paths = stage_paths(folder)
+        if outputs is None:
+            out.add_all(paths)  # before any rendering (a caller's set has declared them)
+        frame = run_stages(scene)
+        pixel = default_pixel(frame) if pixel is None else validate_pixel(pixel, frame.size)
+        stages = stage_pictures(frame, pixel)
+        for path, stage in zip(paths, stages):
+            out.write(path, png_bytes(stage.picture))
+        out.write(paths[-1], png_bytes(stages_sheet(frame, stages)))
+    return StagesOutput(files=tuple(paths[:-1]), sheet=paths[-1], pixel=pixel, stages=tuple(stages), frame=frame)
 
 
-__all__ = ["STAGES", "EdgeCentres", "Stage", "StageFrame", "StagesOutput", "coverage_image", "default_pixel",
+__all__ = ["SHEET_NAME", "STAGES", "EdgeCentres", "Stage", "StageFrame", "StagesOutput", "coverage_image", "default_pixel",
            "depth_caption", "edge_centres", "fill_rule_pixels", "id_colors", "linear_depth", "run_stages",
-           "stage_pictures", "stages_sheet", "validate_pixel", "write_stages"]
+           "stage_paths", "stage_pictures", "stages_sheet", "validate_pixel", "write_stages"]

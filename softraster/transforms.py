@@ -24,16 +24,23 @@ import math
 
 import numpy as np
 
-from .conventions import checked_number
+from .conventions import checked_number, real_array
 from .errors import ParameterError
 
 
+#: The largest magnitude of a camera coordinate (eye, target) and of near and far: beyond it the
+#: view and projection matrices overflow float64 or float32 (the same bound as softraster depth's
+#: analysis, :data:`softraster.depth.ANALYSIS_MAX`).
+COORDINATE_MAX = 1e18
+#: The smallest near plane distance and the smallest vertical field of view (degrees): 1 / tan(fov / 2)
+#: is then at most 1.2e8, far inside float32's range.
+NEAR_MIN, FOV_MIN = 1e-18, 1e-6
+
+
 def finite_vector(name: str, value, length: int = 3) -> np.ndarray:
-    """``value`` as a float64 vector of ``length`` finite entries, else ParameterError."""
-    try:
-        vector = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ParameterError(name, f"{length} numbers", value) from None
+    """``value`` as a float64 vector of ``length`` finite entries (real numbers: not strings,
+    bools or complex numbers), else ParameterError."""
+    vector = real_array(name, value, f"{length} numbers")
     if vector.shape != (length,):
         raise ParameterError(name, f"{length} numbers", value)
     if not np.all(np.isfinite(vector)):
@@ -47,12 +54,20 @@ def validate_projection(fov_y: float, aspect: float, near: float, far: float) ->
         checked_number(name, value, "a finite number")
     if not 0.0 < fov_y < 180.0:
         raise ParameterError("fov_y", "degrees in the open interval (0, 180)", fov_y)
+    if fov_y < FOV_MIN:
+        raise ParameterError("fov_y", f"at least {FOV_MIN:g} degrees (1 / tan(fov_y / 2) must stay in float32's range)",
+                             fov_y)
     if aspect <= 0.0:
         raise ParameterError("aspect", "a positive width / height ratio", aspect)
     if near <= 0.0:
         raise ParameterError("near", "a positive distance (near > 0)", near)
+    if near < NEAR_MIN:
+        raise ParameterError("near", f"a distance of at least {NEAR_MIN:g}", near)
     if far <= near:
         raise ParameterError("far", f"a distance greater than near = {near}", far)
+    if far > COORDINATE_MAX:
+        raise ParameterError("far", f"a distance of at most {COORDINATE_MAX:g} (2 near far must not overflow; for "
+                             "no far plane use depth_mode='reversed_infinite')", far)
 
 
 def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
@@ -119,10 +134,15 @@ def look_at(eye, target, up) -> np.ndarray:
     eye = finite_vector("eye", eye)
     target = finite_vector("target", target)
     up = finite_vector("up", up)
+    for name, point in (("eye", eye), ("target", target), ("up", up)):
+        if np.abs(point).max() > COORDINATE_MAX:
+            raise ParameterError(name, f"coordinates of magnitude at most {COORDINATE_MAX:g}", tuple(point))
     forward = target - eye
     distance = np.linalg.norm(forward)
-    if distance == 0.0:
+    if not np.any(forward):
         raise ParameterError("target", "a point different from eye", tuple(target))
+    if distance < NEAR_MIN:  # (its length may even underflow to 0)
+        raise ParameterError("target", f"a point at least {NEAR_MIN:g} from eye", tuple(target))
     F = forward / distance
     up_length = np.linalg.norm(up)
     if up_length == 0.0:
@@ -172,8 +192,9 @@ def rotation_z(degrees: float) -> np.ndarray:
 
 def scaling(scale) -> np.ndarray:
     """S (4, 4): a uniform scale (one number) or per-axis (sx, sy, sz); no zero factor."""
-    factors = np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,)) if np.ndim(scale) == 0 else None
-    if factors is None:
+    if np.ndim(scale) == 0:
+        factors = np.broadcast_to(real_array("scale", scale, "finite non-zero factor(s)"), (3,))
+    else:
         factors = finite_vector("scale", scale)
     if not np.all(np.isfinite(factors)) or np.any(factors == 0.0):
         raise ParameterError("scale", "finite non-zero factor(s)", scale)
@@ -191,7 +212,11 @@ def model_matrix(translate=(0.0, 0.0, 0.0), rotate_deg=(0.0, 0.0, 0.0), scale=1.
 
 def normal_matrix(model: np.ndarray) -> np.ndarray:
     """N (3, 3) float64 = inverse transpose of M[:3, :3]; maps object normals to world normals."""
-    upper = np.asarray(model, dtype=np.float64)[:3, :3]
+    matrix = real_array("model", model, "a 4x4 matrix of numbers")
+    if matrix.shape != (4, 4) or not np.isfinite(matrix).all():
+        raise ParameterError("model", "a finite 4x4 matrix", f"an array of shape {matrix.shape}"
+                             if matrix.shape != (4, 4) else "non-finite entries")
+    upper = matrix[:3, :3]
     if abs(np.linalg.det(upper)) < 1e-300:
         raise ParameterError("model", "an invertible upper-left 3x3 block")
     return np.linalg.inv(upper).T

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
+from .conventions import real_array
 from .errors import ParameterError
 from .mesh import Mesh
 from .transforms import model_matrix
@@ -25,10 +26,7 @@ def validated_model(model, name: str = "model") -> np.ndarray:
     non-finite entry, the entry and its value (not the shape, which is right)."""
     if model is None:
         return model_matrix()
-    try:
-        matrix = np.asarray(model, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ParameterError(name, "a finite 4x4 matrix of numbers", type(model).__name__) from None
+    matrix = real_array(name, model, "a finite 4x4 matrix of numbers")
     if matrix.shape != (4, 4):
         raise ParameterError(name, f"a finite 4x4 matrix, got one of shape {matrix.shape}")
     finite = np.isfinite(matrix)

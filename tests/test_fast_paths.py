@@ -215,4 +215,4 @@ def test_two_threads_render_the_same_bits_and_warnings(shading, monkeypatch):
                             sorted(str(w.message) for w in caught))
     assert results[1] == results[2]
     if shading in ("phong", "gouraud"):
-        assert any("zero-length normal" in message for message in results[2][1])
+        assert any("zero-length or non-finite normal" in message for message in results[2][1])

@@ -634,6 +634,61 @@ def test_an_interrupted_regeneration_leaves_the_previous_goldens_intact(tmp_path
     assert folder_bytes(out) == before
 
 
+def _pool_left_behind() -> list:
+    """The worker processes and the pool management threads of concurrent.futures still there."""
+    import multiprocessing
+    import threading
+
+    return multiprocessing.active_children() + [t for t in threading.enumerate()
+                                                if type(t).__name__ == "_ExecutorManagerThread" and t.is_alive()]
+
+
+def test_ctrl_c_on_a_pool_stops_its_workers_before_it_goes_on():
+    def finish(index, result):
+        signal.raise_signal(signal.SIGINT)  # Ctrl-C while the caller stores the first result
+
+    with pytest.raises(KeyboardInterrupt):
+        golden.run_tasks(abs, list(range(-400, 0)), jobs=2, finish=finish)
+    assert not _pool_left_behind()  # ended (killed if need be), not left to finish their tasks
+
+
+def test_ctrl_c_inside_concurrent_futures_is_raised_only_once_it_has_returned(monkeypatch):
+    """A KeyboardInterrupt raised inside concurrent.futures.wait can leave a future's lock held
+    (its lock taking is not atomic with respect to signals); the pool's management thread then
+    waits for that lock for ever, and Python joins that thread at exit: the process never ends."""
+    from softraster import golden_tasks
+
+    returned = []
+
+    def wait(*args, **kwargs):
+        signal.raise_signal(signal.SIGINT)
+        result = real_wait(*args, **kwargs)
+        returned.append(True)  # the Ctrl-C above did not interrupt it
+        return result
+
+    real_wait = golden_tasks.wait
+    monkeypatch.setattr(golden_tasks, "wait", wait)
+    with pytest.raises(KeyboardInterrupt):
+        golden.run_tasks(abs, list(range(-400, 0)), jobs=2)
+    assert returned == [True]
+    assert not _pool_left_behind()
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="no signal masks here")
+def test_the_pool_processes_start_with_ctrl_c_blocked_and_ignored():
+    """Ctrl-C reaches the whole process group: a worker (or the forkserver) that it reached while
+    starting, before it ignores SIGINT, died with a traceback and broke the pool."""
+    import functools
+
+    masks = golden.run_tasks(functools.partial(signal.pthread_sigmask, signal.SIG_BLOCK), [[], []], jobs=2)
+    handlers = golden.run_tasks(signal.getsignal, [signal.SIGINT] * 2, jobs=2)
+    assert all(signal.SIGINT in mask for mask in masks), masks
+    assert handlers == [signal.SIG_IGN] * 2
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])  # not left blocked here
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # nor the handler replaced
+
+
+
 # --- diff --------------------------------------------------------------------------------------
 
 

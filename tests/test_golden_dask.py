@@ -147,7 +147,8 @@ def test_local_cluster_generate_then_check_gives_the_bytes_of_jobs_1(scenes, ref
     assert written == reference  # every PNG, npz and the manifest, byte for byte
     manifest = json.loads(written["manifest.json"])
     quad = next(e for e in manifest["scenes"] if e["name"] == "quad")
-    assert "mesh 'quad.obj': 1 triangle(s) with NaN or infinite vertices dropped" in quad["warnings"]
+    assert any(w.startswith("mesh 'quad.obj': 1 triangle(s) with NaN or infinite vertices dropped")
+               for w in quad["warnings"]), quad["warnings"]
     code, stdout, stderr = run_cli(capsys, "golden", "check", out, "--scheduler", "local:2", "--json")
     assert code == 0, stdout + stderr
     report = json.loads(stdout)

@@ -303,3 +303,65 @@ def test_a_run_killed_inside_the_manifest_write_or_before_its_rename_leaves_the_
     fresh = tmp_path / "fresh"
     golden.generate([scenes], fresh)
     assert folder_bytes(out) == folder_bytes(fresh)
+
+
+# --- manifests edited by hand, and NaN colours in golden diff --------------------------------------
+
+def _edited_manifest(out: pathlib.Path, edit) -> None:
+    import json
+
+    path = out / golden.MANIFEST_NAME
+    data = json.loads(path.read_text())
+    edit(data)
+    path.write_text(json.dumps(data))
+
+
+@pytest.mark.parametrize("key", ["camera", "size", "lights", "material", "model", "background"])
+@pytest.mark.parametrize("value", [None, "text", 5, [], {}])
+def test_golden_check_of_stored_parameters_of_another_type_reports_them(golden_set, capsys, key, value):
+    """A manifest whose stored parameters are of another type (edited by hand): the check fails
+    naming the parameter and both values, with no traceback (it used to raise TypeError: the
+    marker of a missing key reached json.dumps)."""
+    from softraster.cli import main
+
+    _, out, _ = golden_set
+    _edited_manifest(out, lambda data: data["scenes"][0]["parameters"].__setitem__(key, value))
+    status = main(["golden", "check", str(out), "--no-progress"])
+    captured = capsys.readouterr()
+    assert status == 1, captured.out + captured.err
+    assert "Traceback" not in captured.err and "render parameters changed" in captured.out, captured.out
+    assert f"{key}" in captured.out.split("render parameters changed", 1)[1]
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda data: data.__setitem__("scenes", []), "'scenes' is empty"),
+    (lambda data: data.__setitem__("softraster_version", []), "softraster_version must be a string"),
+])
+def test_golden_check_refuses_an_empty_or_odd_manifest(golden_set, capsys, edit, words):
+    from softraster.cli import main
+
+    _, out, _ = golden_set
+    _edited_manifest(out, edit)
+    status = main(["golden", "check", str(out), "--no-progress"])
+    error = capsys.readouterr().err.strip()
+    assert status == 2 and words in error and error.count("\n") == 0, error
+
+
+def test_golden_diff_of_a_nan_colour_says_infinite(tmp_path, capsys):
+    """B's colour all NaN: the largest difference is infinite (not the largest float), and so is p99."""
+    import numpy as np
+
+    from softraster.cli import main
+
+    fb = softraster.render(softraster.primitives.icosphere(1), softraster.Camera(eye=(0, 0, 3)), (16, 16), "flat")
+    arrays = fb.arrays()
+    softraster.save_arrays(tmp_path / "a.npz", **arrays)
+    arrays["color"] = np.full_like(arrays["color"], np.nan)
+    softraster.save_arrays(tmp_path / "b.npz", **arrays)
+    status = main(["golden", "diff", str(tmp_path / "a.npz"), str(tmp_path / "b.npz"), "--max-abs", "0.5"])
+    out = capsys.readouterr().out.replace(str(tmp_path), "DIR")  # (the folder's name holds "nan")
+    assert status == 1 and "1.79769e+308" not in out and "colour inf (p99 inf)" in out, out
+    assert "nan" not in out.lower().replace("nan colour", ""), out
+    comparison = golden.compare(str(tmp_path / "a.npz"), str(tmp_path / "b.npz"))
+    assert comparison.max_abs == np.inf and comparison.metrics["color_percentiles"][99.0] == np.inf
+    assert comparison.metrics["color_max_abs"] == np.inf

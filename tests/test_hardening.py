@@ -40,6 +40,8 @@ def _files(folder: pathlib.Path) -> None:
     (folder / "file.json").write_text("{}")
     (folder / "a_folder.obj").mkdir()
     (folder / "not_a_folder").write_text("x")
+    (folder / "nolight.toml").write_text('light = []\n[mesh]\nbuiltin = "icosphere"\n')
+    (folder / "seven.obj").write_text("v 0 0 0 1 2 3 4\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
 
 
 #: (id, what is wrong, how it is given: "cli" argv or "api" callable name, args, a fragment of the message).
@@ -94,7 +96,30 @@ BAD_INPUTS = [
      "--far: expected a distance in [1e-18, 1e18]"),
     ("depth-ratio", "depth with far/near above 1e12", "cli", ["depth", "--near", "1e-10", "--far", "1e10"],
      "far/near between 1.000001 and 1e12"),
+    ("camera-eye-huge", "an eye whose view matrix would overflow", "cli", ["render", "icosphere", "--eye", "1e300", "0", "0",
+                                                                         "-o", "{d}/e.png"],
+     "eye: expected coordinates of magnitude at most 1e+18"),
+    ("camera-far-huge", "a far plane whose projection would overflow", "cli", ["render", "icosphere", "--far", "1e308",
+                                                                             "-o", "{d}/f.png"],
+     "far: expected a distance of at most 1e+18"),
+    ("size-strings", "a size of strings", "api", "render_size_strings", [], "size: expected two integers"),
+    ("eye-strings", "camera coordinates as strings", "api", "camera_eye_strings", [], "eye: expected 3 numbers"),
+    ("builtin-twice", "a built-in mesh parameter given twice", "cli",
+     ["render", "icosphere:subdivisions=3,subdivisions=2", "-o", "{d}/t.png"], "given twice"),
+    ("shader-builtin", "a shader registered under a built-in name", "api", "register_builtin_shader", [],
+     "a name not taken by the built-in shadings"),
+    ("scene-no-light", "an empty light list in a scene file", "cli", ["render", "{d}/nolight.toml", "-o", "{d}/n.png"],
+     "got an empty list (leave the key out for the default light)"),
+    ("obj-vertex-values", "an OBJ vertex of 7 values", "cli", ["render", "{d}/seven.obj", "-o", "{d}/s.png"],
+     "expected 3 (x y z), 4 (x y z w) or 6 (x y z r g b)"),
+    ("mesh-device", "a device given as a mesh", "api", "load_mesh_device", [], "is a character device, not a regular file"),
 ]
+
+
+def render_size_strings(): sr.render(sr.primitives.cube(), sr.Camera(), ("64", "64"))
+def camera_eye_strings(): sr.Camera(eye=("0", "0", "5"))
+def register_builtin_shader(): sr.register_shader("phong", lambda fragments, context: None)
+def load_mesh_device(): sr.load_mesh("/dev/null")
 
 
 def mesh_faces_strings(): sr.Mesh(TRIANGLE, [["0", "1", "2"]])
@@ -682,3 +707,55 @@ def test_every_finite_number_in_a_range_is_checked_by_one_rule(make, name, value
         make(value)
     assert str(caught.value).startswith(f"{name}: expected ")
     assert "\n" not in str(caught.value)
+
+
+# --- mesh files: the problems a new user reported (the readers' own tests: tests/test_mesh_files.py) ----
+
+_TRIANGLE_OBJ = b"v 0 0 0\nv 1 0 0\nv 0 1 0\n"
+MESH_FILE_PROBLEMS = [
+    ("bom.obj", b"\xef\xbb\xbf" + _TRIANGLE_OBJ + b"f 1 2 3\n", None),
+    ("seven.obj", b"v 0 0 0 1 2 3 4\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+     "seven.obj:1: malformed 'v' record 'v 0 0 0 1 2 3 4': 7 values; "
+     "expected 3 (x y z), 4 (x y z w) or 6 (x y z r g b)"),
+    ("weight.obj", b"v 0 0 0 2\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+     "weight.obj:1: malformed 'v' record 'v 0 0 0 2': weight w = 2; expected 1 (w weighs the control points "
+     "of rational curves and surfaces, which softraster does not read; a polygon vertex is x y z)"),
+    ("texture.obj", _TRIANGLE_OBJ + b"f 1/1 2/1 3/1\n",
+     "texture.obj:4: index 1 out of range for the texture coordinates (0 'vt' records before this line)"),
+    ("normal.obj", _TRIANGLE_OBJ + b"f 1//1 2//1 3//1\n",
+     "normal.obj:4: index 1 out of range for the normals (0 'vn' records before this line)"),
+    ("empty.off", b"", "empty.off: is empty (0 bytes); expected an OFF file"),
+    ("gzip.obj", b"\x1f\x8b\x08\x00" + bytes(20),
+     "gzip.obj: is gzip-compressed data, not a text OBJ file; decompress it first (gunzip)"),
+    ("no_extension", _TRIANGLE_OBJ + b"f 1 2 3\n",
+     "no_extension: has no extension, which names no mesh format; expected one of: "),
+]
+
+
+@pytest.mark.parametrize("name, content, message", MESH_FILE_PROBLEMS, ids=[p[0] for p in MESH_FILE_PROBLEMS])
+def test_reported_mesh_file_problems_give_one_line_or_the_right_mesh(tmp_path, capsys, name, content, message):
+    path = tmp_path / name
+    path.write_bytes(content)
+    out = tmp_path / "o.png"
+    status = main(["render", str(path), "-o", str(out), "--size", "16x16"])
+    err = capsys.readouterr().err
+    if message is None:
+        assert status == 0 and out.exists() and err == "", err
+        mesh = sr.load_mesh(path)
+        np.testing.assert_array_equal(mesh.positions, TRIANGLE)  # the BOM no longer hides the first vertex
+        np.testing.assert_array_equal(mesh.faces, [[0, 1, 2]])
+        return
+    assert status == 2 and not out.exists()
+    assert err.startswith(f"softraster render: error: {tmp_path / message}") and err.count("\n") == 1, err
+    with pytest.raises(sr.MeshError) as caught:
+        sr.load_mesh(path)
+    assert type(caught.value) is sr.MeshError and str(caught.value).startswith(str(tmp_path / message))
+
+
+@pytest.mark.parametrize("make, what", [(lambda folder: "/dev/null", "is a character device, not a regular file"),
+                                        (lambda folder: os.mkfifo(folder / "pipe.obj") or folder / "pipe.obj",
+                                         "is a named pipe (FIFO), not a regular file")])
+def test_a_mesh_that_is_not_a_regular_file_is_named_so(tmp_path, capsys, make, what):
+    path = make(tmp_path)
+    assert main(["render", str(path), "-o", str(tmp_path / "o.png")]) == 2
+    assert capsys.readouterr().err == f"softraster render: error: {path}: {what}; expected a mesh file\n"

@@ -403,7 +403,7 @@ def test_phong_catches_a_highlight_between_vertices_that_gouraud_misses():
 def test_zero_length_normals_get_a_defined_colour_and_a_warning(shading, expected, where):
     mesh = plane(width=8.0, height=8.0)
     zero = np.zeros_like(mesh.positions)
-    with pytest.warns(sr.SoftrasterWarning, match=rf"(\d+) {where} with a zero-length normal") as record:
+    with pytest.warns(sr.SoftrasterWarning, match=rf"(\d+) {where} with a zero-length or non-finite normal") as record:
         fb = render_plane(shading, sr.PointLight((0.0, 3.0, 4.0)), size=(17, 17), normals=zero)
     assert np.all(np.isfinite(fb.color))
     np.testing.assert_allclose(fb.color[..., :3], expected)
@@ -420,7 +420,7 @@ def test_nan_normals_do_not_leak_nan():
         for shading in ("gouraud", "phong", "normals", "flat"):
             fb = sr.render(sr.Mesh(mesh.positions, mesh.faces, normals), sr.Camera(), (32, 32), shading)
             assert np.all(np.isfinite(fb.color)), shading
-    assert any("zero-length normal" in str(w.message) for w in record)
+    assert any("zero-length or non-finite normal" in str(w.message) for w in record)
 
 
 def test_lit_renders_are_deterministic():

@@ -319,7 +319,7 @@ def test_a_shader_returning_the_wrong_shape_is_a_parameter_error(monkeypatch, wi
     from softraster import shading
 
     monkeypatch.setitem(shading._SHADERS, "wrong_width", lambda fragments, context: np.ones((fragments.count, width)))
-    with pytest.raises(sr.ParameterError, match=r"shading: expected a shader returning \(\d+, 4\) RGBA colours"):
+    with pytest.raises(sr.ParameterError, match=r"shading 'wrong_width': expected a shader returning \(\d+, 4\) RGBA colours"):
         sr.render(sr.primitives.icosphere(1), CAMERA, (16, 16), "wrong_width")
 
 

@@ -1038,7 +1038,8 @@ def run_idle_script(out_path: str) -> None:
         if not app.quiet() and idling.enable_idling:
             seen["busy_frames_idling"] += 1  # work pending, and the window allowed to idle: a bug
         if seen["phase"] == "first idle" and idling.is_idling:
-            seen.update(phase="counting", count_from=now, count_frames=0, first_idle_after=round(now - start, 2))
+            seen.update(phase="counting", count_from=now, count_frames=0, first_idle_after=round(now - start, 2),
+                        pinned=list(app.pinned), size=list(app.state.scene.size), message=app.state.message)
         elif seen["phase"] == "counting":
             seen["count_frames"] += 1
             if now - seen["count_from"] >= 2.0:
@@ -1059,7 +1060,7 @@ def run_idle_script(out_path: str) -> None:
             seen["frames_after_interrupt"] = seen.get("frames_after_interrupt", 0) + 1
 
     try:
-        run_viewer(state, window_size=(640, 400), on_frame=on_frame)
+        run_viewer(state, window_size=(640, 400), on_frame=on_frame, pinned=(9999, 9999))  # beyond the frame
         seen["ended"] = "returned"
     except KeyboardInterrupt:
         seen["ended"] = "KeyboardInterrupt"
@@ -1072,7 +1073,8 @@ def run_idle_script(out_path: str) -> None:
 def test_an_unchanging_window_idles_and_wakes_for_a_change_and_ctrl_c_closes_it(xvfb_display, tmp_path):
     """hello_imgui idles only while nothing is pending (at most IDLE_FPS frames a second, not the
     60 of MAX_FPS), leaves idling the frame the state changes, shows the new state, idles again;
-    SIGINT closes the window at the next frame and run_viewer raises KeyboardInterrupt."""
+    SIGINT closes the window at the next frame and run_viewer raises KeyboardInterrupt. The window
+    opens pinned beyond its frame: the pin moves to the last pixel, with a message."""
     if not os.environ.get("CI") and __import__("importlib").util.find_spec("imgui_bundle") is None:
         pytest.skip("imgui-bundle is not installed (pip install 'softraster[viewer]')")
     out = tmp_path / "idle.json"
@@ -1088,6 +1090,8 @@ def test_an_unchanging_window_idles_and_wakes_for_a_change_and_ctrl_c_closes_it(
     assert gl == numpy == difference == revision > seen["revision_before"] and not reduced, seen
     assert seen["ended"] == "KeyboardInterrupt" and seen["frames_after_interrupt"] <= 2, seen
     assert seen["handler_restored"], seen
+    width, height = seen["size"]  # a pin beyond the frame is moved into it, and the window says so
+    assert seen["pinned"] == [width - 1, height - 1] and "(9999, 9999) is outside" in (seen["message"] or ""), seen
 
 
 @pytest.mark.gl

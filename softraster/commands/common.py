@@ -33,6 +33,8 @@ def parse_builtin(source: str) -> MeshSpec:
             number = float(value)
         except ValueError:
             raise ParameterError(f"{name} {key.strip()}", "a number", value) from None  # as primitives name it
+        if key.strip() in parameters:
+            raise ParameterError(f"{name} parameters", "each key once", f"{key.strip()} given twice in {source!r}")
         parameters[key.strip()] = int(number) if number.is_integer() and "." not in value else number
     check_builtin_parameters(name, parameters)
     return MeshSpec(builtin=name, parameters=parameters)

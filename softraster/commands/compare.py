@@ -16,9 +16,9 @@ import json
 import os
 import sys
 
-from ..compare import DEFAULT_MODE, MODES, compare_scene, resolve_scene_tolerances, summary
+from ..compare import DEFAULT_MODE, MODES, compare_scene, image_paths, resolve_scene_tolerances, summary
 from ..figures import slug
-from ..image_io import atomic_write, make_folder
+from ..image_io import OutputSet
 from .common import add_json, add_progress, add_scene_overrides, apply_overrides, progress, scenes_from_sources
 
 #: The JSON report's file name in --out.
@@ -84,37 +84,42 @@ def run(arguments: argparse.Namespace) -> int:
     # bad tolerances are bad input, found before anything is rendered; resolved once, used as they are
     resolved = [resolve_scene_tolerances(scene, arguments.mode, arguments.tolerance) for _, scene in items]
     info = renderer_info()  # GLUnavailableError (status 2) before the first numpy render
-    folder = make_folder(arguments.out) if arguments.out else None
-    bar = progress(arguments, len(items), "compare")
-    comparisons, documents = [], []
-    try:
-        for (label, scene), tolerances, stem in zip(items, resolved, output_stems(scene.name for _, scene in items)):
-            comparison = compare_scene(scene, arguments.mode, label=label, resolved=tolerances)
-            document = comparison.to_json()
-            if folder is not None:
-                document["images"] = comparison.write_images(folder, stem=stem)
-            comparisons.append(comparison)
-            documents.append(document)
-            bar.step(f"{comparison.title}: {'ok' if comparison.passed else 'FAIL'}")
-    finally:
-        bar.close()
-    failed = [c for c in comparisons if not c.passed]
-    report = {
-        "softraster_version": __version__,
-        "mode": arguments.mode,
-        "renderer": info["renderer"],
-        "gl_version": info["version"],
-        "gl_vendor": info["vendor"],
-        "passed": not failed,
-        "summary": {"comparisons": len(comparisons), "passed": len(comparisons) - len(failed), "failed": len(failed)},
-        "comparisons": documents,
-    }
-    text = json.dumps(report, indent=2, sort_keys=True) + "\n"
-    json_path = None
-    if folder is not None:
-        json_path = os.path.join(folder, JSON_NAME)
-        with atomic_write(json_path, "w") as stream:
-            stream.write(text)
+    stems = output_stems(scene.name for _, scene in items)
+    with OutputSet() as outputs:  # every file checked first; all renamed into place at the end, or none
+        folder = json_path = None
+        if arguments.out is not None:
+            folder = outputs.folder(arguments.out, "--out")
+            json_path = outputs.add(os.path.join(folder, JSON_NAME))
+            for stem in stems:
+                outputs.add_all(image_paths(folder, stem, arguments.mode).values())
+        bar = progress(arguments, len(items), "compare")
+        comparisons, documents = [], []
+        try:
+            for (label, scene), tolerances, stem in zip(items, resolved, stems):
+                comparison = compare_scene(scene, arguments.mode, label=label, resolved=tolerances)
+                document = comparison.to_json()
+                if folder is not None:
+                    document["images"] = comparison.write_images(folder, stem=stem, outputs=outputs)
+                comparisons.append(comparison)
+                documents.append(document)
+                bar.step(f"{comparison.title}: {'ok' if comparison.passed else 'FAIL'}")
+        finally:
+            bar.close()
+        failed = [c for c in comparisons if not c.passed]
+        report = {
+            "softraster_version": __version__,
+            "mode": arguments.mode,
+            "renderer": info["renderer"],
+            "gl_version": info["version"],
+            "gl_vendor": info["vendor"],
+            "passed": not failed,
+            "summary": {"comparisons": len(comparisons), "passed": len(comparisons) - len(failed),
+                        "failed": len(failed)},
+            "comparisons": documents,
+        }
+        text = json.dumps(report, indent=2, sort_keys=True) + "\n"
+        if json_path is not None:
+            outputs.write(json_path, text)
     if arguments.json:
         sys.stdout.write(text)
     else:

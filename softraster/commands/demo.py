@@ -7,8 +7,8 @@ import argparse
 import os
 from importlib import resources
 
-from ..figures import load_figure, write_figure
-from ..image_io import make_folder
+from ..figures import figure_paths, load_figure, write_figure
+from ..image_io import OutputSet
 from .common import add_progress, progress, size_argument
 
 
@@ -23,7 +23,9 @@ def add_parser(subparsers) -> None:
         help="render the built-in demo scene (all six shadings) to PNGs",
         description="Render the demo scene shipped with softraster (a torus and an icosphere, built-in meshes, "
         "each in the six shadings depth, linear_depth, gouraud, phong, flat and normals) to one PNG per image "
-        "and a labelled contact sheet DIR/demo.png, and print their paths. Needs no file from outside the package.",
+        "and a labelled contact sheet DIR/demo.png, and print their paths. Needs no file from outside the package. "
+        "Every output is checked before rendering, and the files are renamed into place together at the end: a "
+        "run that fails leaves no new file and the previous ones as they were.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--out", default="demo", metavar="DIR", help="output folder (created if missing)")
@@ -34,12 +36,15 @@ def add_parser(subparsers) -> None:
 
 def run(arguments: argparse.Namespace) -> int:
     figure = load_figure(demo_scene_path(), size=arguments.size)
-    make_folder(arguments.out)
-    bar = progress(arguments, len(figure.panels), "demo")
-    try:
-        output = write_figure(figure, arguments.out, bar, panels=True)
-    finally:
-        bar.close()
+    with OutputSet() as outputs:  # every file checked first; all renamed into place at the end, or none
+        folder = outputs.folder(arguments.out, "--out")
+        path, panel_paths = figure_paths(figure, folder, panels=True)
+        outputs.add_all([*panel_paths, path])
+        bar = progress(arguments, len(figure.panels), "demo")
+        try:
+            output = write_figure(figure, folder, bar, panels=True, outputs=outputs)
+        finally:
+            bar.close()
     for path in output.panel_paths:
         print(path)
     print(output.path)

@@ -166,6 +166,8 @@ def format_report(rows: dict, summary: dict) -> str:
 def check_plot_path(path) -> str:
     """``path`` if --plot can write its PNG there (a name ending in .png, in a writable folder),
     else OutputError naming --plot and the expected extension (the plot is always a PNG)."""
+    if not path:
+        raise OutputError("--plot: expected a file name ending in .png, got an empty name")
     (path,) = check_output_paths(path)
     if os.path.splitext(path)[1].lower() != ".png":
         raise OutputError(f"--plot {path}: expected a file name ending in .png (the plot is written as PNG)")
@@ -306,7 +308,7 @@ def run(arguments: argparse.Namespace) -> int:
     # the domain of the analysis, named as the command line spells it (--near, --far)
     near, far = D.analysis_planes(near, far, projection, names=("--near", "--far"))
     check_options(arguments)
-    if arguments.plot:  # refused before anything is computed: a .png name in a folder that can be written
+    if arguments.plot is not None:  # refused before anything is computed: a .png name in a folder that can be written
         check_plot_path(arguments.plot)
     if getattr(arguments, "separation", None) is not None:
         report = separation_report(arguments.separation, near, far, projection)
@@ -317,12 +319,12 @@ def run(arguments: argparse.Namespace) -> int:
         return 0
     summary = D.precision_summary(near, far, arguments.fraction, arguments.step, D.FORMATS, projection)
     rows = table(near, far, arguments.samples, arguments.spacing, projection)
-    if arguments.plot:
+    if arguments.plot is not None:
         plot(arguments.plot, near, far, projection)
     if arguments.json:
         print(json.dumps(json_ready({"table": rows, "summary": summary}), indent=1, allow_nan=False))
     else:
         print(format_report(rows, summary), end="")
-        if arguments.plot:
+        if arguments.plot is not None:
             print(f"{arguments.plot}: Fig. 5, Fig. 6 and resolution curves")
     return 0

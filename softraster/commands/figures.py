@@ -6,8 +6,9 @@ from __future__ import annotations
 import argparse
 
 from ..errors import ParameterError, SceneError
-from ..figures import default_scenes_folder, figure_from_data, find_figure_data, select_figures, write_figure
-from ..image_io import make_folder
+from ..figures import (default_scenes_folder, figure_from_data, figure_paths, find_figure_data, select_figures,
+                       write_figure)
+from ..image_io import OutputSet
 from .common import add_progress, progress, size_argument
 
 
@@ -18,7 +19,9 @@ def add_parser(subparsers) -> None:
         description="Render every figure of the scenes folder (each .toml file with a [figure] table) as a "
         "contact sheet DIR/<name>.png: the title, the panels captioned with the parameter that changes, and "
         "the caption. Meshes named in the scenes are looked up beside the scene file, then in "
-        "SOFTRASTER_MESH_PATH (default: the project's ../shared/meshes). Files are written atomically.",
+        "SOFTRASTER_MESH_PATH (default: the project's ../shared/meshes). Every output is checked before rendering, "
+        "and the files are renamed into place together at the end: a run that fails leaves no new file and the "
+        "previous ones as they were.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--out", metavar="DIR", help="output folder (created if missing; required unless --list)")
@@ -58,15 +61,19 @@ def run(arguments: argparse.Namespace) -> int:
         return 0
     if arguments.out is None:
         raise ParameterError("--out", "the output folder (a folder name; only --list needs none)")
-    make_folder(arguments.out)
-    bar = progress(arguments, sum(len(f.panels) for f in figures), "figures")
-    outputs = []
-    try:
+    with OutputSet() as outputs:  # every file checked first; all renamed into place at the end, or none
+        out = outputs.folder(arguments.out, "--out")
         for figure in figures:
-            outputs.append(write_figure(figure, arguments.out, bar, panels=arguments.panels))
-    finally:
-        bar.close()
-    for figure, output in zip(figures, outputs):
+            path, panel_paths = figure_paths(figure, out, panels=arguments.panels)
+            outputs.add_all([*panel_paths, path])
+        bar = progress(arguments, sum(len(f.panels) for f in figures), "figures")
+        written = []
+        try:
+            for figure in figures:
+                written.append(write_figure(figure, out, bar, panels=arguments.panels, outputs=outputs))
+        finally:
+            bar.close()
+    for figure, output in zip(figures, written):
         height, width = output.sheet.image.shape[:2]
         print(f"{output.path}: {figure.title}, {len(figure.panels)} panels, {width}x{height}")
         for panel_path in output.panel_paths:

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import os
 import time
 import warnings
 
-from ..errors import OutputError, SoftrasterWarning
-from ..image_io import check_output_paths, image_format, save_arrays, save_image
+from ..errors import SoftrasterWarning
+from ..image_io import NPZ_WRITTEN_AS, OutputSet, save_arrays, save_image
 from .common import add_json, add_progress, add_scene_overrides, apply_overrides, elapsed, print_json
 from .common import scene_from_source
 
@@ -20,8 +19,9 @@ def add_parser(subparsers) -> None:
         description="Render SOURCE (a scene .toml, a mesh file trimesh reads, or a built-in mesh such as "
         "'icosphere' or 'torus:major_radius=1.2') to an 8-bit image in the format the output's extension names "
         "(.png, .jpg, .bmp, .tif, .webp, ...). A mesh file given on its own is framed by the camera (--fit); "
-        "a scene file keeps its camera. Every output is checked before any is written, and each is written "
-        "atomically. A render that covers no pixel warns and says why.",
+        "a scene file keeps its camera. Every output is checked before rendering, and the outputs are renamed into "
+        "place together once all were written: a run that fails leaves no new file and the previous ones as they "
+        "were. A render that covers no pixel warns and says why.",
     )
     parser.add_argument("source", help="scene .toml, mesh file, or built-in mesh name[:key=value,...] "
                         "(softraster meshes lists them)")
@@ -38,25 +38,24 @@ def add_parser(subparsers) -> None:
 
 def run(arguments: argparse.Namespace) -> int:
     output, arrays_path = arguments.output, arguments.save_arrays
-    check_output_paths(output, arrays_path)  # every output, before anything is rendered or written
-    if arrays_path is not None and os.path.splitext(str(arrays_path))[1].lower() != ".npz":
-        raise OutputError(f"--save-arrays {arrays_path}: expected a file name ending in .npz "
-                          "(the arrays are written as a compressed NumPy .npz)")
-    image_format(output)
-    scene = apply_overrides(scene_from_source(arguments.source, arguments.normalize), arguments)
-    start = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", SoftrasterWarning)
-        with elapsed(arguments, f"render {scene.name}") as progress:
-            progress.stage(f"{scene.size[0]}x{scene.size[1]} {scene.shading}")
-            framebuffer = scene.render(backend=arguments.backend)
-            render_seconds = time.perf_counter() - start
-            progress.stage(f"writing {output}")
-            written = {"image": output, "format": save_image(framebuffer.color, output)}
-            if arrays_path:
-                progress.stage(f"writing {arrays_path}")
-                save_arrays(arrays_path, **framebuffer.arrays())
-                written["arrays"] = arrays_path
+    with OutputSet() as outputs:  # every output checked before rendering; renamed into place together, or none
+        outputs.add(output, parameter="-o", image=True)  # its folder, and a format Pillow writes this image in
+        if arrays_path is not None:  # not the same file, and a name ending in .npz
+            outputs.add(arrays_path, parameter="--save-arrays", extension=".npz", written_as=NPZ_WRITTEN_AS)
+        scene = apply_overrides(scene_from_source(arguments.source, arguments.normalize), arguments)
+        start = time.perf_counter()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", SoftrasterWarning)
+            with elapsed(arguments, f"render {scene.name}") as progress:
+                progress.stage(f"{scene.size[0]}x{scene.size[1]} {scene.shading}")
+                framebuffer = scene.render(backend=arguments.backend)
+                render_seconds = time.perf_counter() - start
+                progress.stage(f"writing {output}")
+                written = {"image": output, "format": save_image(framebuffer.color, output, outputs=outputs)}
+                if arrays_path is not None:
+                    progress.stage(f"writing {arrays_path}")
+                    save_arrays(arrays_path, outputs=outputs, **framebuffer.arrays())
+                    written["arrays"] = arrays_path
     messages = []
     for warning in caught:  # shown as the command's warnings (one line each), and kept for --json
         if issubclass(warning.category, SoftrasterWarning):

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import OutputError
 from .common import add_scene_overrides, apply_overrides, scene_from_source
 
 
@@ -22,8 +21,9 @@ def add_parser(subparsers) -> None:
         "The frame is sr.render's, bit for bit: the scene's depth buffer (depth_format, depth_mode, or "
         "--depth-format / --depth-mode; the depth caption gives the stored codes of a unorm buffer) and "
         "its [[object]] tables, drawn in order in one pass. "
-        "Needs matplotlib (pip install 'softraster[plots]'). Files are written atomically, after every "
-        "picture has been drawn.",
+        "Needs matplotlib (pip install 'softraster[plots]'). Every output is checked before any work, "
+        "and the files are renamed into place together after every picture was written: a run that fails "
+        "leaves no new file and the previous ones as they were.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("source", help="scene .toml, mesh file, or built-in mesh name[:key=value,...]")
@@ -36,18 +36,19 @@ def add_parser(subparsers) -> None:
 
 
 def run(arguments: argparse.Namespace) -> int:
-    import os
-
     from ..conventions import validate_pixel
-    from ..stages import write_stages
+    from ..image_io import OutputSet
+    from ..stages import require_matplotlib, stage_paths, write_stages
 
-    if os.path.exists(arguments.out) and not os.path.isdir(arguments.out):  # refuse before any work
-        raise OutputError(f"{arguments.out}: exists and is not a folder (--out)")
+    require_matplotlib()  # before the folder is made
     pixel = None if arguments.pixel is None else validate_pixel(arguments.pixel)  # before the scene is read
-    scene = apply_overrides(scene_from_source(arguments.source, arguments.normalize), arguments)
-    if pixel is not None:
-        validate_pixel(pixel, scene.size)
-    output = write_stages(scene, arguments.out, pixel)
+    with OutputSet() as outputs:  # every file checked first; all renamed into place at the end, or none
+        folder = outputs.folder(arguments.out, "--out")
+        outputs.add_all(stage_paths(folder))
+        scene = apply_overrides(scene_from_source(arguments.source, arguments.normalize), arguments)
+        if pixel is not None:
+            validate_pixel(pixel, scene.size)
+        output = write_stages(scene, folder, pixel, outputs=outputs)
     width, height = scene.size
     x, y = output.pixel
     for path, stage in zip(output.files, output.stages):

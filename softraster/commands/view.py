@@ -77,8 +77,36 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
+#: The files --panels-out writes into its folder (softraster.viewer.app.write_view).
+PANEL_FILES = ("gl.png", "softraster.png", "diff.png")
+
+
+def check_view_outputs(arguments: argparse.Namespace) -> None:
+    """Check the headless outputs before the window opens: --screenshot a writable name ending in
+    .png, --state-out one ending in .json, --panels-out a folder (or one that can be made) whose
+    three PNG names are no folders, and no two outputs the same file. OutputError otherwise."""
+    import os
+
+    from ..image_io import check_extension, check_output_folder, check_output_paths
+
+    paths = []
+    if arguments.screenshot is not None:
+        (screenshot,) = check_output_paths(arguments.screenshot)
+        paths.append(check_extension(screenshot, ".png", "the window is written as PNG", "--screenshot"))
+    if arguments.state_out is not None:
+        (state,) = check_output_paths(arguments.state_out)
+        paths.append(check_extension(state, ".json", "the state is written as JSON", "--state-out"))
+    if arguments.panels_out is not None:
+        folder = check_output_folder(arguments.panels_out, "--panels-out")
+        panels = [os.path.join(folder, name) for name in PANEL_FILES]
+        if os.path.isdir(folder):
+            check_output_paths(*panels)
+        paths += panels
+    check_output_paths(*(p for p in paths if os.path.isdir(os.path.dirname(os.path.abspath(p)))))  # none twice
+
+
 def run(arguments: argparse.Namespace) -> int:
-    from ..image_io import check_output_path
+    check_view_outputs(arguments)  # every output path, before the viewer is imported or the window opens
     from ..viewer.app import Automation, run_viewer
     from ..viewer.state import ViewerState, default_scene
 
@@ -87,8 +115,6 @@ def run(arguments: argparse.Namespace) -> int:
         from ..errors import ParameterError
 
         raise ParameterError("--panels-out / --state-out", "--screenshot too (the headless run)", None)
-    for path in filter(None, (arguments.screenshot, arguments.state_out)):
-        check_output_path(path)
     base = scene_from_source(arguments.source, arguments.normalize) if arguments.source else default_scene()
     scene = apply_overrides(base, arguments)
     state = ViewerState(scene, follow_panel=arguments.size is None, mode=arguments.mode,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SoftrasterError
-from ..image_io import atomic_write, make_folder, save_png
+from ..image_io import OutputSet, joined, make_folder, png_bytes, save_png
 from .analysis import depth_curves, display_image, pixel_at, pixel_values, state_document
 from .session import ViewerSession
 from .state import (FAR_RANGE, FOV_RANGE, LIGHT_RANGE, NEAR_RANGE, ROTATE_RANGE, SCALE_RANGE, SHININESS_RANGE,
@@ -130,6 +130,7 @@ class ViewerApp:
         self._previous_start: float | None = None
         self._curves_of: tuple | None = None
         self.automation_error: str | None = None
+        self.outputs: OutputSet | None = None  # a headless run's files, committed once the screenshot is in
         self.exit_status = 0
         self.idle = bool(idle)  # whether the window may idle when quiet (interactive runs)
         self.interrupted = False  # set by run_viewer's SIGINT handler: the window closes next frame
@@ -511,7 +512,11 @@ class ViewerApp:
         imgui = self.imgui
         if self.pinned is not None:
             width, height = self.state.scene.size
-            self.pinned = (min(self.pinned[0], width - 1), min(self.pinned[1], height - 1))
+            inside = (min(self.pinned[0], width - 1), min(self.pinned[1], height - 1))
+            if inside != tuple(self.pinned):  # --inspect beyond the panel's frame, or a smaller window
+                self.state.message = (f"pinned pixel {tuple(self.pinned)} is outside the {width}x{height} frame: "
+                                      f"moved to {inside}")
+                self.pinned = inside
             pinned = self.inspect(self.pinned)
             imgui.text(f"pinned pixel {pinned['pixel']} (click a panel to move it)")
             self._pixel_table(pinned)
@@ -647,41 +652,45 @@ class ViewerApp:
         if session.errors():
             self.automation_error = "; ".join(e.splitlines()[0] for e in session.errors())
         else:
+            self.outputs = OutputSet()  # the panels, the state and (after the window closed) the screenshot
             try:
                 if automation.panels_out:
-                    write_view(session, automation.panels_out, scene_file=False)
+                    write_view(session, automation.panels_out, scene_file=False, outputs=self.outputs)
                 if automation.state_out:
-                    write_state(session, automation.state_out)
+                    write_state(session, automation.state_out, self.outputs)
                 self.exit_status = 0 if session.difference.numbers["passed"] else 1
             except SoftrasterError as error:
+                self.outputs.abort()
                 self.automation_error = str(error)
         self.hello_imgui.get_runner_params().app_shall_exit = True
 
 
-def write_state(session: ViewerSession, path: str) -> dict:
-    """Write the ``--state-out`` JSON of the settled session (analysis.state_document)."""
+def write_state(session: ViewerSession, path: str, outputs: OutputSet | None = None) -> dict:
+    """Write the ``--state-out`` JSON of the settled session (analysis.state_document), into the
+    caller's ``outputs`` when given (else on its own, atomically)."""
     scene = session.difference.scene
     document = state_document(scene, session.difference.comparison)
-    with atomic_write(path, "w") as stream:
-        stream.write(json.dumps(document, indent=2) + "\n")
+    with joined(outputs) as files:
+        files.write(path, json.dumps(document, indent=2) + "\n")
     return document
 
 
-def write_view(session: ViewerSession, folder: str, scene_file: bool) -> None:
+def write_view(session: ViewerSession, folder: str, scene_file: bool, outputs: OutputSet | None = None) -> None:
     """gl.png, softraster.png and diff.png of the settled session into ``folder`` (created), each
-    at the framebuffer's size; with ``scene_file`` also scene.toml and state.json."""
+    at the framebuffer's size; with ``scene_file`` also scene.toml and state.json. All or none
+    (:class:`~softraster.image_io.OutputSet`: the caller's ``outputs`` when given)."""
     if not session.settled() or session.errors():
         raise ViewerError("the view is not fully rendered (or a render failed): nothing saved")
     scene = session.numpy.scene
-    folder = make_folder(folder)
     text = scene_toml(scene) if scene_file else None  # before any file: a bad scene writes nothing
-    save_png(session.gl.framebuffer.color, os.path.join(folder, "gl.png"))
-    save_png(session.numpy.framebuffer.color, os.path.join(folder, "softraster.png"))
-    save_png(session.difference.heat, os.path.join(folder, "diff.png"))
-    if scene_file:
-        with atomic_write(os.path.join(folder, "scene.toml"), "w") as stream:
-            stream.write(text)
-        write_state(session, os.path.join(folder, "state.json"))
+    with joined(outputs) as files:
+        folder = files.folder(folder, "save folder" if scene_file else "--panels-out")
+        for name, image in (("gl.png", session.gl.framebuffer.color), ("softraster.png", session.numpy.framebuffer.color),
+                            ("diff.png", session.difference.heat)):
+            files.write(os.path.join(folder, name), png_bytes(image))
+        if scene_file:
+            files.write(os.path.join(folder, "scene.toml"), text)
+            write_state(session, os.path.join(folder, "state.json"), files)
 
 
 def run_viewer(state: ViewerState, automation: Automation | None = None, window_size=(1280, 800),
@@ -704,7 +713,7 @@ def run_viewer(state: ViewerState, automation: Automation | None = None, window_
     if idle is None:
         idle = automation is None and test_function is None
     session = ViewerSession(state)
-    previous_handler = None
+    previous_handler, app = None, None
     try:
         app = ViewerApp(state, session, automation, save_dir, on_frame, idle=idle)
         if threading.current_thread() is threading.main_thread():
@@ -744,13 +753,17 @@ def run_viewer(state: ViewerState, automation: Automation | None = None, window_
         if automation is not None:
             if app.automation_error:
                 raise ViewerError(f"headless run failed: {app.automation_error}")
-            if automation.screenshot:
-                image = app.hello_imgui.final_app_window_screenshot()
-                if image is None or image.size == 0:
-                    raise ViewerError("the window's screenshot is empty (no frame was rendered)")
-                save_png(np.ascontiguousarray(image), automation.screenshot)
+            outputs = app.outputs if app.outputs is not None else OutputSet()
+            with outputs:  # all the headless run's files, or none
+                if automation.screenshot:
+                    image = app.hello_imgui.final_app_window_screenshot()
+                    if image is None or image.size == 0:
+                        raise ViewerError("the window's screenshot is empty (no frame was rendered)")
+                    save_png(np.ascontiguousarray(image), automation.screenshot, outputs=outputs)
         return app.exit_status, app
     finally:
+        if app is not None and app.outputs is not None:
+            app.outputs.abort()  # a run that failed or was interrupted leaves no file (harmless after the commit)
         if previous_handler is not None:
             signal.signal(signal.SIGINT, previous_handler)
         session.close()
