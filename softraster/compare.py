@@ -247,8 +247,7 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
     identical = int(np.count_nonzero(~np.any(channel_diff, axis=-1)))
     same_color = color_diff[same]
     percentiles = (
-        {p: float(v) if not np.isnan(v) else math.inf  # a NaN colour is an infinite difference
-         for p, v in zip(PERCENTILES, np.percentile(np.nan_to_num(same_color, nan=np.inf), PERCENTILES))}
+        {p: float(v) for p, v in zip(PERCENTILES, np.percentile(same_color, PERCENTILES))}
         if same_color.size
         else {p: 0.0 for p in PERCENTILES}
     )
@@ -288,7 +287,7 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
         "depth_max_abs": max_or_zero(depth_diff[same]),
         "depth_max_ulps": int(float32_ulps(reference.depth[same], candidate.depth[same]).max()) if same.any() else 0,
         "depth_max_abs_covered_both": max_or_zero(depth_diff[both]),
-        "color_max_abs": max_or_zero(np.nan_to_num(same_color, nan=np.inf)),  # a NaN colour: an infinite difference
+        "color_max_abs": max_or_zero(same_color),
         "color_percentiles": percentiles,
         "bary_max_abs": max_or_zero(bary_diff[same]),
         "unorm8_identical_fraction": identical / mismatch.size,

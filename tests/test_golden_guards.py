@@ -347,8 +347,9 @@ def test_golden_check_refuses_an_empty_or_odd_manifest(golden_set, capsys, edit,
     assert status == 2 and words in error and error.count("\n") == 0, error
 
 
-def test_golden_diff_of_a_nan_colour_says_infinite(tmp_path, capsys):
-    """B's colour all NaN: the largest difference is infinite (not the largest float), and so is p99."""
+def test_golden_diff_of_a_nan_colour_says_nan_and_an_infinite_largest_difference(tmp_path, capsys):
+    """B's colour all NaN: the colour metrics are NaN (as golden check reports them) and the largest
+    per-pixel difference is infinite, "inf (NaN colour)", not the largest float (1.79769e+308)."""
     import numpy as np
 
     from softraster.cli import main
@@ -360,8 +361,7 @@ def test_golden_diff_of_a_nan_colour_says_infinite(tmp_path, capsys):
     softraster.save_arrays(tmp_path / "b.npz", **arrays)
     status = main(["golden", "diff", str(tmp_path / "a.npz"), str(tmp_path / "b.npz"), "--max-abs", "0.5"])
     out = capsys.readouterr().out.replace(str(tmp_path), "DIR")  # (the folder's name holds "nan")
-    assert status == 1 and "1.79769e+308" not in out and "colour inf (p99 inf)" in out, out
-    assert "nan" not in out.lower().replace("nan colour", ""), out
+    assert status == 1 and "1.79769e+308" not in out and "colour nan (p99 nan)" in out, out
+    assert "largest difference inf (NaN colour)" in out, out
     comparison = golden.compare(str(tmp_path / "a.npz"), str(tmp_path / "b.npz"))
-    assert comparison.max_abs == np.inf and comparison.metrics["color_percentiles"][99.0] == np.inf
-    assert comparison.metrics["color_max_abs"] == np.inf
+    assert comparison.max_abs == np.inf
