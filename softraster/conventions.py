@@ -25,6 +25,7 @@ The readable reference pipeline (``softraster/reference/``, read it first) calls
 
 from __future__ import annotations
 
+import decimal
 import math
 import numbers
 
@@ -247,7 +248,7 @@ def real_array(name: str, value, expected: str) -> np.ndarray:
         array = np.asarray(value)
         if array.dtype.kind == "O" or not isinstance(value, np.ndarray):  # lists: (True, 0, 0) is an int array
             entries = np.asarray(value, dtype=object).ravel()
-            if not all(isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in entries):
+            if not all(_real_number(v) for v in entries):
                 raise TypeError
         elif array.dtype.kind not in "iuf":
             raise TypeError
@@ -261,18 +262,29 @@ def real_array(name: str, value, expected: str) -> np.ndarray:
         raise ParameterError(name, expected, shown) from None
 
 
+def _real_number(value) -> bool:
+    """A real number: a Python or numpy int or float, a Fraction or Decimal, or a 0-d numpy array
+    of one; not a bool, a string or a complex number."""
+    if isinstance(value, np.ndarray):
+        return value.ndim == 0 and value.dtype.kind in "iuf"
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)) or (
+        isinstance(value, decimal.Decimal) and value.is_finite())
+
+
 def _whole_number(value) -> bool:
-    """An int of Python or numpy, or a float equal to an int; not a bool or a string."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    """A real number (:func:`_real_number`) equal to an int: 64, 64.0, np.int32(64), np.array(64)."""
+    if not _real_number(value):
         return False
-    return math.isfinite(value) and float(value) == int(value)
+    number = float(value)
+    return math.isfinite(number) and number == int(number)
 
 
 def validate_size(size) -> tuple[int, int]:
     """``size`` as (W, H) ints with 1 <= W, H <= MAX_SIDE and W * H <= MAX_PIXELS (whole numbers:
     ints, or floats such as 64.0; not strings or bools)."""
     try:
-        if isinstance(size, (str, bytes)) or len(size) != 2 or not all(_whole_number(v) for v in size):
+        if (isinstance(size, (str, bytes, dict, set, frozenset)) or len(size) != 2
+                or not all(_whole_number(v) for v in size)):  # (a dict or set has no order)
             raise ValueError
         width, height = (int(v) for v in size)
     except (TypeError, ValueError):

@@ -68,7 +68,7 @@ from .depth_mapping import (
     window_depth_orthographic_derivative,
 )
 from .errors import ParameterError
-from .transforms import validate_projection
+from .transforms import COORDINATE_MAX, NEAR_MIN, validate_projection
 
 #: Storage formats of :func:`encode` / :func:`quantize` / :func:`resolution`.
 #: ``unorm16`` and ``unorm24`` are GL_DEPTH_COMPONENT16 / 24 (24 is the usual window depth
@@ -96,7 +96,7 @@ ROUNDTRIP_K = 4.0
 #: (near may also be 0 for "orthographic"). The float32 pipeline's depth arithmetic (the table's
 #: "depth f32" / "lin f32" columns: n f, (f - n) d) must neither overflow nor vanish in float32:
 #: products up to 1e36 and down to 1e-36 stay inside its range (1.2e-38 .. 3.4e38).
-ANALYSIS_MIN, ANALYSIS_MAX = 1e-18, 1e18
+ANALYSIS_MIN, ANALYSIS_MAX = NEAR_MIN, COORDINATE_MAX  # the camera's own bounds (softraster.transforms)
 
 #: The ratio far / near the analysis takes (perspective and infinite): at most MAX_FAR_NEAR,
 #: because the float64 inverse of the depth mapping errs by about 4 u far / near relative

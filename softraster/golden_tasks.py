@@ -42,8 +42,12 @@ STOP_SECONDS = 5.0
 
 
 def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C reaches the whole process group; the parent handles it."""
+    """Worker initializer: Ctrl-C reaches the whole process group; the parent handles it. The
+    worker was started with SIGINT blocked (:func:`_sigint_blocked`); once ignored it is unblocked
+    again, so that what the task itself starts inherits a plain mask."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 @contextlib.contextmanager

@@ -33,6 +33,9 @@ ZIP_DATE_TIME = (1980, 1, 1, 0, 0, 0)
 NPZ_COMPRESSION_LEVEL = 6
 #: Prefix of every temporary file written beside an output (golden_store.TEMP_PATTERN knows it).
 TEMP_PREFIX = ".tmp-"
+#: At most this many characters of a target's name go into its temporary and backup names, so that
+#: a legal long name (up to 255 bytes) gives legal temporary names (prefix and random part added).
+TEMP_NAME_CHARS = 120
 
 
 def to_unorm8(color: np.ndarray) -> np.ndarray:
@@ -193,7 +196,8 @@ def _temporary_file(path: str, mode: str = "wb"):
     removed, and an OSError is raised as OutputError naming ``path``."""
     folder = os.path.dirname(os.path.abspath(path))
     try:
-        handle, temporary = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=os.path.basename(path), dir=folder)
+        handle, temporary = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=os.path.basename(path)[-TEMP_NAME_CHARS:],
+                                             dir=folder)
     except OSError as error:
         raise OutputError(f"{path}: cannot write in {folder} ({_os_reason(error)})") from None
     try:
@@ -304,7 +308,7 @@ class OutputSet:
             check_extension(path, extension, written_as, parameter)
         if image:
             check_image_path(path)
-        self._probe(path, os.path.dirname(key))
+        self._probe(path, os.path.dirname(os.path.abspath(path)))  # where the temporary file goes (a link's folder)
         self._declared[key] = path
         return path
 
@@ -333,7 +337,7 @@ class OutputSet:
             return None
         folder, name = os.path.split(os.path.abspath(path))
         for _ in range(8):
-            backup = os.path.join(folder, f"{TEMP_PREFIX}old-{secrets.token_hex(4)}{name}")
+            backup = os.path.join(folder, f"{TEMP_PREFIX}old-{secrets.token_hex(4)}{name[-TEMP_NAME_CHARS:]}")
             try:
                 os.link(path, backup, follow_symlinks=False)
                 return backup

@@ -471,11 +471,10 @@ def _read_obj(path: str, data: bytes) -> Mesh:
         tag, values = tokens[0], tokens[1:]
         try:
             if tag == "v":
-                xyz = _obj_floats(values, (3, 4, 6), "3 (x y z), 4 (x y z w) or 6 (x y z r g b)", plain)
-                if len(xyz) == 4 and xyz[3] != 1.0:
-                    raise _ObjMalformed(f"weight w = {values[3]}; expected 1 (w weighs the control points of "
-                                        "rational curves and surfaces, which softraster does not read; a polygon "
-                                        "vertex is x y z)")
+                # x y z, then w (which weighs only the control points of rational curves and surfaces:
+                # ignored for a polygon's vertex, as other readers do) or a colour r g b [a] (not used)
+                xyz = _obj_floats(values, (3, 4, 6, 7), "3 (x y z), 4 (x y z w), 6 (x y z r g b) or 7 (x y z r g b a)",
+                                  plain)
                 positions.append(xyz[:3])
                 counts["v"] += 1
             elif tag == "f":
@@ -696,9 +695,8 @@ def _read_ascii_stl(path: str, data: bytes) -> Mesh:
 
         if state == "outside" and keyword == "solid":
             state = "solid"
-        elif state == "solid" and keyword == "facet" and tokens[1:2] and tokens[1].lower() == "normal":
-            values(2, "nx ny nz")
-            state = "facet"
+        elif state == "solid" and keyword == "facet":  # its normal is not used (vertex normals come from the faces):
+            state = "facet"  # not parsed, so "facet", or "-1.#IND00e+000" (MSVC's NaN) as a component, read
         elif state == "solid" and keyword == "endsolid":
             state = "outside"
         elif state == "facet" and [t.lower() for t in tokens] == ["outer", "loop"]:

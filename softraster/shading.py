@@ -87,14 +87,15 @@ def register_shader(name: str, shader: Shader, geometry_stage: bool = False) -> 
     llvmpipe then does the viewport transform of *every* vertex without a fused multiply-add,
     and softraster's rasterizer follows it (:func:`uses_geometry_stage`).
     """
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ParameterError("shading name", "a name of letters, digits and underscores (e.g. 'toon')", name)
+    if (not isinstance(name, str) or not name or not name.isascii() or not name.isprintable()
+            or any(c.isspace() for c in name)):
+        raise ParameterError("shading name", "a non-empty ASCII name without spaces (e.g. 'toon' or 'toon-2')", name)
     if name in BUILTIN_SHADINGS and name in _SHADERS:
         raise ParameterError("shading name", f"a name not taken by the built-in shadings ({', '.join(BUILTIN_SHADINGS)}), "
                              "whose GLSL twins the comparison with OpenGL runs", name)
     if not callable(shader):
         raise ParameterError("shader", "a callable shader(fragments, context) -> (N, 4) colours", shader)
-    if not isinstance(geometry_stage, (bool, np.bool_)):
+    if not (isinstance(geometry_stage, (bool, np.bool_)) or (isinstance(geometry_stage, int) and geometry_stage in (0, 1))):
         raise ParameterError("geometry_stage", "True or False", geometry_stage)
     _SHADERS[name] = shader
     if geometry_stage:

@@ -28,9 +28,9 @@ from .conventions import checked_number, real_array
 from .errors import ParameterError
 
 
-#: The largest magnitude of a camera coordinate (eye, target) and of near and far: beyond it the
-#: view and projection matrices overflow float64 or float32 (the same bound as softraster depth's
-#: analysis, :data:`softraster.depth.ANALYSIS_MAX`).
+#: The largest magnitude of a camera coordinate (eye, target, up) and of far: beyond it the view and
+#: projection matrices overflow float64 or float32 (also the domain of softraster depth's analysis,
+#: :data:`softraster.depth.ANALYSIS_MAX`, whose float32 products n f stay inside float32's range).
 COORDINATE_MAX = 1e18
 #: The smallest near plane distance and the smallest vertical field of view (degrees): 1 / tan(fov / 2)
 #: is then at most 1.2e8, far inside float32's range.

@@ -41,7 +41,7 @@ def _files(folder: pathlib.Path) -> None:
     (folder / "a_folder.obj").mkdir()
     (folder / "not_a_folder").write_text("x")
     (folder / "nolight.toml").write_text('light = []\n[mesh]\nbuiltin = "icosphere"\n')
-    (folder / "seven.obj").write_text("v 0 0 0 1 2 3 4\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    (folder / "eight.obj").write_text("v 0 0 0 1 2 3 4 5\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
 
 
 #: (id, what is wrong, how it is given: "cli" argv or "api" callable name, args, a fragment of the message).
@@ -110,8 +110,8 @@ BAD_INPUTS = [
      "a name not taken by the built-in shadings"),
     ("scene-no-light", "an empty light list in a scene file", "cli", ["render", "{d}/nolight.toml", "-o", "{d}/n.png"],
      "got an empty list (leave the key out for the default light)"),
-    ("obj-vertex-values", "an OBJ vertex of 7 values", "cli", ["render", "{d}/seven.obj", "-o", "{d}/s.png"],
-     "expected 3 (x y z), 4 (x y z w) or 6 (x y z r g b)"),
+    ("obj-vertex-values", "an OBJ vertex of 8 values", "cli", ["render", "{d}/eight.obj", "-o", "{d}/s.png"],
+     "expected 3 (x y z), 4 (x y z w), 6 (x y z r g b) or 7 (x y z r g b a)"),
     ("mesh-device", "a device given as a mesh", "api", "load_mesh_device", [], "is a character device, not a regular file"),
 ]
 
@@ -714,12 +714,10 @@ def test_every_finite_number_in_a_range_is_checked_by_one_rule(make, name, value
 _TRIANGLE_OBJ = b"v 0 0 0\nv 1 0 0\nv 0 1 0\n"
 MESH_FILE_PROBLEMS = [
     ("bom.obj", b"\xef\xbb\xbf" + _TRIANGLE_OBJ + b"f 1 2 3\n", None),
-    ("seven.obj", b"v 0 0 0 1 2 3 4\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
-     "seven.obj:1: malformed 'v' record 'v 0 0 0 1 2 3 4': 7 values; "
-     "expected 3 (x y z), 4 (x y z w) or 6 (x y z r g b)"),
-    ("weight.obj", b"v 0 0 0 2\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
-     "weight.obj:1: malformed 'v' record 'v 0 0 0 2': weight w = 2; expected 1 (w weighs the control points "
-     "of rational curves and surfaces, which softraster does not read; a polygon vertex is x y z)"),
+    ("eight.obj", b"v 0 0 0 1 2 3 4 5\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+     "eight.obj:1: malformed 'v' record 'v 0 0 0 1 2 3 4 5': 8 values; "
+     "expected 3 (x y z), 4 (x y z w), 6 (x y z r g b) or 7 (x y z r g b a)"),
+    ("weight.obj", b"v 0 0 0 2\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", None),  # w weighs only curves: ignored
     ("texture.obj", _TRIANGLE_OBJ + b"f 1/1 2/1 3/1\n",
      "texture.obj:4: index 1 out of range for the texture coordinates (0 'vt' records before this line)"),
     ("normal.obj", _TRIANGLE_OBJ + b"f 1//1 2//1 3//1\n",

@@ -97,6 +97,9 @@ def test_register_shader_refuses_bad_names_shaders_and_built_ins():
     refused(lambda: sr.register_shader("phong", lambda f, c: None), "built-in")
     refused(lambda: sr.register_shader(5, lambda f, c: None), "shading name")
     refused(lambda: sr.register_shader("my toon", lambda f, c: None), "shading name")
+    refused(lambda: sr.register_shader("", lambda f, c: None), "shading name")
+    refused(lambda: sr.register_shader("  ", lambda f, c: None), "shading name")
+    refused(lambda: sr.register_shader("caf\u00e9", lambda f, c: None), "shading name")
     refused(lambda: sr.register_shader("toon_x", None), "callable")
     refused(lambda: sr.register_shader("toon_x", lambda f, c: None, geometry_stage="yes"), "geometry_stage")
     assert "toon_x" not in sr.shading_names() and shading.get_shader("phong") is not None

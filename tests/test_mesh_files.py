@@ -57,17 +57,17 @@ def test_obj_with_a_byte_order_mark_keeps_its_first_vertex(tmp_path):
     "v 0 0 0\nv 1 0 0\nv 0 1 0\n",
     "v 0 0 0 1\nv 1 0 0 1.0\nv 0 1 0 1\n",  # w = 1
     "v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\n",  # vertex colours
+    "v 0 0 0 1 0 0 1\nv 1 0 0 0 1 0 0.5\nv 0 1 0 0 0 1 1\n",  # vertex colours with alpha
+    "v 0 0 0 2\nv 1 0 0 0\nv 0 1 0 1\n",  # w != 1: it weighs only curves' control points, ignored
 ])
-def test_obj_vertices_of_3_4_and_6_values(tmp_path, lines):
+def test_obj_vertices_of_3_4_6_and_7_values(tmp_path, lines):
     loaded(write(tmp_path, "v.obj", lines + "f 1 2 3\n"), positions=TRIANGLE, faces=[[0, 1, 2]])
 
 
 @pytest.mark.parametrize("record, fragment", [
-    ("v 0 0 0 1 2 3 4", "7 values; expected 3 (x y z), 4 (x y z w) or 6 (x y z r g b)"),
+    ("v 0 0 0 1 2 3 4 5", "8 values; expected 3 (x y z), 4 (x y z w), 6 (x y z r g b) or 7 (x y z r g b a)"),
     ("v 0 0", "2 values; expected 3 (x y z)"),
     ("v 0 0 0 1 2", "5 values"),
-    ("v 0 0 0 2", "weight w = 2; expected 1"),
-    ("v 0 0 0 0", "weight w = 0; expected 1"),
     ("v 1_0 0 0", "'1_0' is not a number"),
     ("v 0 zero 0", "'zero' is not a number"),
     ("vn 0 0", "2 values; expected 3 (x y z)"),
@@ -476,3 +476,12 @@ def test_ply_ascii_lists_before_the_coordinates_and_integer_coordinates(tmp_path
 def test_ply_an_element_declared_twice(tmp_path):
     error_of(write(tmp_path, "twice.ply", ply_header("ascii", extra="element vertex 2\n")),
              "twice.ply:13: a second element 'vertex' (the first at line 4); expected each element once")
+
+
+@pytest.mark.parametrize("facet", ["facet normal -1.#IND00e+000 -1.#IND00e+000 -1.#IND00e+000", "facet",
+                                   "facet normal 0 0 1"])
+def test_ascii_stl_facet_normals_are_not_read(tmp_path, facet):
+    """The facet normal is not used (vertex normals come from the faces): MSVC's NaN text, or no
+    normal at all, reads as well as a plain one."""
+    text = f"solid t\n{facet}\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n"
+    loaded(write(tmp_path, "t.stl", text), positions=TRIANGLE, faces=[[0, 1, 2]])

@@ -713,14 +713,17 @@ def run_viewer(state: ViewerState, automation: Automation | None = None, window_
     if idle is None:
         idle = automation is None and test_function is None
     session = ViewerSession(state)
-    previous_handler, app = None, None
+    previous_handler, installed, app = None, False, None
     try:
         app = ViewerApp(state, session, automation, save_dir, on_frame, idle=idle)
-        if threading.current_thread() is threading.main_thread():
+        # only over Python's own handler (not SIG_IGN: a background or nohup run keeps ignoring it)
+        if threading.current_thread() is threading.main_thread() and callable(signal.getsignal(signal.SIGINT)):
             def interrupt(signum, frame):  # runs on the main thread, between two Python lines of a frame
                 app.interrupted = True
+                signal.signal(signal.SIGINT, previous_handler)  # a second Ctrl+C is the usual KeyboardInterrupt
 
             previous_handler = signal.signal(signal.SIGINT, interrupt)
+            installed = True
         app.pinned = None if pinned is None else tuple(int(v) for v in pinned)
         params, add_ons = app.runner_params(window_size)
         if configure is not None:
@@ -753,6 +756,8 @@ def run_viewer(state: ViewerState, automation: Automation | None = None, window_
         if automation is not None:
             if app.automation_error:
                 raise ViewerError(f"headless run failed: {app.automation_error}")
+            if (automation.panels_out or automation.state_out) and app.outputs is None:
+                raise ViewerError("headless run failed: the window closed before the renders settled (nothing written)")
             outputs = app.outputs if app.outputs is not None else OutputSet()
             with outputs:  # all the headless run's files, or none
                 if automation.screenshot:
@@ -764,6 +769,6 @@ def run_viewer(state: ViewerState, automation: Automation | None = None, window_
     finally:
         if app is not None and app.outputs is not None:
             app.outputs.abort()  # a run that failed or was interrupted leaves no file (harmless after the commit)
-        if previous_handler is not None:
+        if installed:
             signal.signal(signal.SIGINT, previous_handler)
         session.close()
