@@ -208,11 +208,17 @@ def _temporary_file(path: str, mode: str = "wb"):
             stream.flush()
             os.fsync(stream.fileno())
     except BaseException as error:
-        with contextlib.suppress(OSError):
-            os.unlink(temporary)
-        if isinstance(error, OSError) and not isinstance(error, OutputError):
-            raise OutputError(f"{path}: cannot be written ({_os_reason(error)})") from None
+        _failed_write(temporary, path, error)
         raise
+
+
+def _failed_write(temporary: str, path: str, error: BaseException) -> None:
+    """After a failed write or rename: remove ``temporary``; an OSError is raised again as the
+    OutputError naming ``path`` (anything else is the caller's to raise again)."""
+    with contextlib.suppress(OSError):
+        os.unlink(temporary)
+    if isinstance(error, OSError) and not isinstance(error, OutputError):
+        raise OutputError(f"{path}: cannot be written ({_os_reason(error)})") from None
 
 
 def write_temporary(path: str, data: bytes | str) -> str:
@@ -428,10 +434,7 @@ def atomic_write(path, mode: str = "wb"):
     try:
         os.replace(temporary, path)
     except BaseException as error:
-        with contextlib.suppress(OSError):
-            os.unlink(temporary)
-        if isinstance(error, OSError) and not isinstance(error, OutputError):
-            raise OutputError(f"{path}: cannot be written ({_os_reason(error)})") from None
+        _failed_write(temporary, path, error)
         raise
 
 
