@@ -45,9 +45,20 @@ def _ignore_sigint() -> None:
     """Worker initializer: Ctrl-C reaches the whole process group; the parent handles it. The
     worker was started with SIGINT blocked (:func:`_sigint_blocked`); once ignored it is unblocked
     again, so that what the task itself starts inherits a plain mask."""
+    global STARTED_BLOCKED
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        STARTED_BLOCKED = signal.SIGINT in signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+#: In a pool's worker: whether it started with SIGINT blocked (:func:`_sigint_blocked`), as the
+#: initializer found it before unblocking it; None elsewhere.
+STARTED_BLOCKED = None
+
+
+def started_blocked(_=None):
+    """A task: :data:`STARTED_BLOCKED` of the worker that runs it."""
+    return STARTED_BLOCKED
 
 
 @contextlib.contextmanager

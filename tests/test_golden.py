@@ -680,10 +680,14 @@ def test_the_pool_processes_start_with_ctrl_c_blocked_and_ignored():
     starting, before it ignores SIGINT, died with a traceback and broke the pool."""
     import functools
 
+    from softraster import golden_tasks
+
+    started = golden.run_tasks(golden_tasks.started_blocked, [0, 1], jobs=2)
     masks = golden.run_tasks(functools.partial(signal.pthread_sigmask, signal.SIG_BLOCK), [[], []], jobs=2)
     handlers = golden.run_tasks(signal.getsignal, [signal.SIGINT] * 2, jobs=2)
-    assert all(signal.SIGINT in mask for mask in masks), masks
-    assert handlers == [signal.SIG_IGN] * 2
+    assert started == [True, True], started  # blocked from the fork to the initializer
+    assert all(signal.SIGINT not in mask for mask in masks), masks  # then ignored and unblocked: what a task
+    assert handlers == [signal.SIG_IGN] * 2  # starts inherits a plain mask
     assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])  # not left blocked here
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # nor the handler replaced
 
