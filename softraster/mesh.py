@@ -296,25 +296,25 @@ def _text_lines(path: str, data: bytes, kind: str) -> list[str]:
     return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
 
 
-def _float(token: str) -> float:
-    """float(token) for the numbers of a mesh file: no underscores, no non-ASCII digits (which
-    Python's float() accepts); ValueError otherwise."""
+def _parsed(token: str, convert):
+    """``convert(token)`` (float or int) for the numbers and indices of a mesh file: no underscores,
+    no non-ASCII digits (which Python's float() and int() accept); ValueError(token) otherwise."""
     if not token.isascii() or "_" in token:
         raise ValueError(token)
     try:
-        return float(token)
+        return convert(token)
     except ValueError:
         raise ValueError(token) from None
+
+
+def _float(token: str) -> float:
+    """A number of a mesh file (:func:`_parsed`)."""
+    return _parsed(token, float)
 
 
 def _int(token: str) -> int:
-    """int(token) for the indices of a mesh file (ASCII digits, an optional sign); ValueError otherwise."""
-    if not token.isascii() or "_" in token:
-        raise ValueError(token)
-    try:
-        return int(token)
-    except ValueError:
-        raise ValueError(token) from None
+    """An index or count of a mesh file: ASCII digits, an optional sign (:func:`_parsed`)."""
+    return _parsed(token, int)
 
 
 def _triangulate_in_file_order(polygons: list) -> np.ndarray:
