@@ -115,6 +115,46 @@ def float32_toward(values: np.ndarray, upward: bool) -> np.ndarray:
     return rounded
 
 
+def matrix_product(a, b) -> np.ndarray:
+    """``a @ b`` in float64, the same bits on every CPU: a (..., K), b (K, M) -> (..., M), each
+    entry ``(((a_0 b_0m + a_1 b_1m) + a_2 b_2m) + ...)``, every product and every sum rounded
+    once, left to right. (numpy's ``@`` calls the BLAS library, whose kernels block the sums
+    differently and fuse multiply-adds where the CPU has them, so their last bits depend on the
+    machine.) One output column at a time: the temporaries are (...,), not (..., K, M)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    if a.shape[-1] != b.shape[0] or b.ndim != 2:
+        raise ValueError(f"matrix_product of shapes {a.shape} and {b.shape}")
+    result = np.empty(a.shape[:-1] + (b.shape[1],))
+    term = np.empty(a.shape[:-1])
+    for m in range(b.shape[1]):
+        column = result[..., m]
+        np.multiply(a[..., 0], b[0, m], out=column)
+        for k in range(1, b.shape[0]):
+            column += np.multiply(a[..., k], b[k, m], out=term)
+    return result
+
+
+def vector_dot(a, b) -> float:
+    """The dot product of two 3-vectors, ``(a_x b_x + a_y b_y) + a_z b_z`` in Python floats
+    (IEEE double, each operation rounded once: the same bits on every CPU)."""
+    ax, ay, az = (float(v) for v in a)
+    bx, by, bz = (float(v) for v in b)
+    return (ax * bx + ay * by) + az * bz
+
+
+def vector_length(a) -> float:
+    """The length of a 3-vector, ``sqrt(vector_dot(a, a))`` of ``a`` scaled by a power of two
+    (exact) so that no square overflows or underflows: the same bits on every CPU."""
+    values = [float(v) for v in a]
+    largest = max(abs(v) for v in values)
+    if largest == 0.0 or not math.isfinite(largest):
+        return largest
+    _, exponent = math.frexp(largest)
+    scaled = [math.ldexp(v, -exponent) for v in values]
+    return math.ldexp(math.sqrt(vector_dot(scaled, scaled)), exponent)
+
+
 def ndc_depth_min(clip_range: str = "negative_one_to_one") -> float:
     """The zero-to-one clip range rule, the one place it is written: glClipControl's depth mode
     gives the least NDC z inside the view volume, -1 for "negative_one_to_one" (GL's default) and

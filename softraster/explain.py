@@ -40,7 +40,7 @@ from .reference.shading import Lighting, SHADINGS, interpolated, lighting_terms,
 from .reference.vertex import transform_vertices, vertex_coordinates
 from .scene import Scene
 from .settings import RenderSettings
-from .shading import get_shader, uses_geometry_stage
+from .shading import check_precision, get_shader, uses_geometry_stage
 from .transforms import model_matrix
 from .triangle_setup import orientation, setup_triangles, signed_area, snap, usable_corners, validate_cull
 
@@ -58,20 +58,21 @@ def parse_pixel(text) -> tuple[int, int]:
 
 
 def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material,
-                      depth_format=None, depth_mode=None) -> dict:
+                      depth_format=None, depth_mode=None, precision=None) -> dict:
     """The render arguments of a Scene (with any argument given here overriding it), of a Mesh
     or of a list of softraster Objects (several meshes, each with its model, material, cull)."""
     defaults = dict(camera=Camera(), size=RenderSettings.size, shading=RenderSettings.shading,  # sr.render's
                     model=RenderSettings.model, cull=RenderSettings.cull, background=RenderSettings.background,
                     light=RenderSettings.lights, material=RenderSettings.material,
-                    depth_format=RenderSettings.depth_format, depth_mode=RenderSettings.depth_mode)
+                    depth_format=RenderSettings.depth_format, depth_mode=RenderSettings.depth_mode,
+                    precision=RenderSettings.precision)
     if isinstance(scene_or_mesh, Scene):
         scene = scene_or_mesh
         arguments = dict(mesh=scene.mesh if scene.objects is None else list(scene.objects), camera=scene.camera,
                          size=scene.size, shading=scene.shading, model=scene.model if scene.objects is None else None,
                          cull=scene.cull if scene.objects is None else "none", background=scene.background,
                          light=list(scene.lights), material=scene.material if scene.objects is None else None,
-                         depth_format=scene.depth_format, depth_mode=scene.depth_mode)
+                         depth_format=scene.depth_format, depth_mode=scene.depth_mode, precision=scene.precision)
     elif isinstance(scene_or_mesh, Mesh) or as_objects(scene_or_mesh) is not None:
         arguments = dict(mesh=scene_or_mesh, **defaults)
     else:
@@ -79,7 +80,7 @@ def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, backgro
                              "sr.load_scene(path))", type(scene_or_mesh).__name__)
     for key, value in (("camera", camera), ("size", size), ("shading", shading), ("model", model), ("cull", cull),
                        ("background", background), ("light", light), ("material", material),
-                       ("depth_format", depth_format), ("depth_mode", depth_mode)):
+                       ("depth_format", depth_format), ("depth_mode", depth_mode), ("precision", precision)):
         if value is not None:
             arguments[key] = value
     if not isinstance(arguments["camera"], Camera):
@@ -90,9 +91,14 @@ def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, backgro
         raise ParameterError("shading", f"one of {', '.join(SHADINGS)} (the ones explain knows)", arguments["shading"])
     validate_cull(arguments["cull"])
     arguments["setup"] = depth_setup(arguments["depth_format"], arguments["depth_mode"])
+    check_precision(arguments["precision"])
     if arguments["model"] is None and as_objects(arguments["mesh"]) is None:
         arguments["model"] = model_matrix()
     return arguments
+
+
+#: The shadings whose arithmetic the precision sets (the text says it for these).
+LIT_SHADINGS = ("gouraud", "phong", "flat", "normals")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -271,7 +277,8 @@ class _Frame:
         self.clip = np.concatenate([part.clip for part in self.parts])
         self.faces = self.combined.faces
         self.cull = args["cull"]
-        self.scenes = [Lighting(o.mesh, self.parts[k], args["camera"], lights, o.material) for k, o in enumerate(objects)]
+        self.scenes = [Lighting(o.mesh, self.parts[k], args["camera"], lights, o.material, args["precision"])
+                       for k, o in enumerate(objects)]
 
     def face_cull(self, face: int) -> str:
         return str(self.combined.cull[face]) if self.several else self.cull
@@ -328,11 +335,11 @@ def _stored_text(value, setup) -> str:
 
 def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, model=None, cull=None,
                   background=None, light=None, material=None, gl: bool = False, depth_format=None,
-                  depth_mode=None) -> dict:
+                  depth_mode=None, precision=None) -> dict:
     """Explain pixel (x, y) = (column, row from the top), as ``fb.color[y, x]`` of the render
     of a Scene (``scene_or_mesh``; the other arguments override its values), of a Mesh or of a
     list of softraster Objects, with :func:`softraster.render`'s arguments. ``gl``: also render
-    with OpenGL and compare there.
+    with OpenGL and compare there. ``precision``: the lit shadings' type, "float32" or "float64".
 
     Returns a dict with the keys of docs/explain.md: pixel, window_pixel, size, shading, cull,
     depth_format, depth_mode, triangle_id, object_id, depth, depth_code, color, color_8bit, bary,
@@ -340,7 +347,7 @@ def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, mo
     lighting, (gl).
     """
     args = _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material,
-                             depth_format, depth_mode)
+                             depth_format, depth_mode, precision)
     camera, size, shading, cull, setup = args["camera"], args["size"], args["shading"], args["cull"], args["setup"]
     width, height = size
     x, y = validate_pixel(pixel, size)
@@ -351,7 +358,8 @@ def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, mo
     frame = _Frame(args, lights, material)
 
     report = {"format": FORMAT_VERSION, "pixel": [x, y], "window_pixel": [column, row], "size": [width, height],
-              "shading": shading, "cull": cull, "depth_format": setup.format, "depth_mode": setup.mode,
+              "shading": shading, "precision": args["precision"], "cull": cull, "depth_format": setup.format,
+              "depth_mode": setup.mode,
               "objects": len(frame.objects),
               "pixel_centre": [column + PIXEL_CENTER, row + PIXEL_CENTER],
               "pixel_centre_fixed": [column << SUBPIXEL_BITS, row << SUBPIXEL_BITS]}
@@ -501,8 +509,9 @@ def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shad
         "unorm24_float32_arithmetic": int(encode(np.float64(depth), "unorm24", "float32")),
         "float32": _bits32(encode(np.float64(depth), "float32")),
     }
-    color = shade(shading, face, bary["face"], depth, scene)
-    lighting = _lighting(shading, face, bary["face"], depth, scene, color)
+    with np.errstate(under="ignore", over="ignore", invalid="ignore"):  # as the engine's shaders
+        color = shade(shading, face, bary["face"], depth, scene)
+        lighting = _lighting(shading, face, bary["face"], depth, scene, color)
     return {"triangle_id": face, "object_id": owner, "depth": _floats(buffer_depth),
             "depth_code": None if setup.bits is None else int(stored),
             "color": _floats(color), "color_8bit": to_unorm8(color).tolist(),
@@ -531,14 +540,16 @@ def _lighting(shading, face, bary, depth, scene: Lighting, color) -> dict:
         result.update(position=_floats(position), normal=_floats(normal),
                       where="the interpolated world position and normal" if shading == "phong" else
                       "the face's centroid and its normal cross(b - a, c - a)",
-                      terms=_terms_json(lighting_terms(position, normal, camera.eye, scene.lights, scene.material)))
+                      terms=_terms_json(lighting_terms(position, normal, camera.eye, scene.lights, scene.material,
+                                                       scene.dtype)))
     elif shading == "gouraud":
         ids = scene.mesh.faces[face]
         result["vertices"] = [_terms_json(lighting_terms(scene.vertices.world_position[v], scene.vertices.world_normal[v],
-                                                         camera.eye, scene.lights, scene.material)) for v in ids]
+                                                         camera.eye, scene.lights, scene.material, scene.dtype))
+                              for v in ids]
         result["formula"] = "colour = " + " + ".join(f"{float(bary[k])!r} * colour(v{k})" for k in range(3))
     elif shading == "normals":
-        normal = interpolated(scene.vertices.world_normal, scene.mesh, face, bary)[0]
+        normal = interpolated(scene.vertices.world_normal, scene.mesh, face, bary, scene.dtype)[0]
         result.update(normal=_floats(normal), formula="colour = normalize(N) * 0.5 + 0.5")
     return result
 
@@ -594,7 +605,9 @@ def format_report(report: dict) -> str:
     i, j = report["window_pixel"]
     lines = [f"pixel ({x}, {y}) = fb.color[{y}, {x}]: window pixel i = {i}, j = {j} (from the bottom), "
              f"centre ({report['pixel_centre'][0]}, {report['pixel_centre'][1]}) = fixed {tuple(report['pixel_centre_fixed'])} "
-             f"in 1/256 pixel; {report['size'][0]}x{report['size'][1]}, shading {report['shading']}, cull {report['cull']}, "
+             f"in 1/256 pixel; {report['size'][0]}x{report['size'][1]}, shading {report['shading']}"
+             + (f" in {report['precision']}" if report.get("precision") and report["shading"] in LIT_SHADINGS else "")
+             + f", cull {report['cull']}, "
              f"depth buffer {report['depth_format']} {report['depth_mode']}"
              + (f", {report['objects']} objects" if report["objects"] > 1 else ""),
              f"result: triangle_id {report['triangle_id']}"

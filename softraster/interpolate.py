@@ -155,12 +155,15 @@ def no_negative_zeros(values: np.ndarray) -> np.ndarray:
     return values
 
 
-def interpolate_attribute(bary: np.ndarray, corner_values: np.ndarray) -> np.ndarray:
-    """sum_k bary_k value_k, as ``(b_0 v_0 + b_1 v_1) + b_2 v_2``. bary (N, 3), corner_values
-    (N, 3, C) -> (N, C) float64, stored component-major (``result.T`` C-contiguous)."""
-    weights = [np.ascontiguousarray(bary[:, k], dtype=np.float64) for k in range(3)]
-    result = np.empty((corner_values.shape[2], bary.shape[0]))
-    term = np.empty(bary.shape[0])
+def interpolate_attribute(bary: np.ndarray, corner_values: np.ndarray, dtype=np.float64) -> np.ndarray:
+    """sum_k bary_k value_k, as ``(b_0 v_0 + b_1 v_1) + b_2 v_2``, in ``dtype`` (float64, or
+    float32 as GLSL interpolates; bary and the corner values are rounded to it first). bary
+    (N, 3), corner_values (N, 3, C) -> (N, C) of ``dtype``, stored component-major (``result.T``
+    C-contiguous)."""
+    weights = [np.ascontiguousarray(bary[:, k], dtype=dtype) for k in range(3)]
+    corner_values = np.asarray(corner_values, dtype=dtype)
+    result = np.empty((corner_values.shape[2], bary.shape[0]), dtype)
+    term = np.empty(bary.shape[0], dtype)
     for c in range(corner_values.shape[2]):  # whole components (C is 3 or 4), in place
         np.multiply(weights[0], corner_values[:, 0, c], out=result[c])
         result[c] += np.multiply(weights[1], corner_values[:, 1, c], out=term)

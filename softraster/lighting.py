@@ -11,6 +11,11 @@ R = reflect(-L, N) = 2 (N . L) N - L::
 Blinn-Phong (``Material(model="blinn_phong")``, beyond the report) replaces R . V by
 N . H with H = normalize(L + V).
 
+Precision: every function computes in the floating type of its inputs, float32 (GLSL's
+``float``, the renders' default, :data:`softraster.shading.PRECISIONS`) or float64 (for
+checking the equations), and returns that type. The power n of the specular term is
+:func:`specular_power`, one deterministic evaluation on every CPU.
+
 GLSL twins: softraster/gl/shaders/lighting.glsl, functions of the same names.
 Reference twin (one pixel, each term named): ``softraster/reference/shading.py``, which calls
 these functions.
@@ -18,6 +23,7 @@ these functions.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,20 +98,46 @@ class Material:
             raise ParameterError("material.model", f"one of {', '.join(REFLECTION_MODELS)}", self.model)
 
 
-def component_major(vectors) -> np.ndarray:
-    """``vectors`` (..., 3) as float64 stored component-major (``result.T`` C-contiguous), so that
-    ``result[..., c]`` is contiguous and every operation below runs whole components; a no-op for
-    arrays already laid out so (softraster's interpolated attributes are)."""
-    return np.ascontiguousarray(np.asarray(vectors, dtype=np.float64).T).T
+def quiet_float_errors(function):
+    """``function`` run with numpy's underflow, overflow and invalid-operation reports off (no
+    RuntimeWarning, no error under ``np.errstate(all="raise")``): a tiny cosine's power becomes
+    subnormal or zero, and in float32 a huge but finite coordinate's square overflows to inf, as
+    on the GPU; the lighting turns non-finite lengths into zero vectors and counts the normals
+    (:func:`normalize`), so the colours stay finite and nothing else needs reporting. On the
+    engine's shaders and the reference pipeline's loop, around the readable functions here
+    (which, called directly, report as numpy does)."""
+    @functools.wraps(function)
+    def wrapped(*args, **kwargs):
+        with np.errstate(under="ignore", over="ignore", invalid="ignore"):
+            return function(*args, **kwargs)
+
+    return wrapped
+
+
+def working_type(*arrays) -> type:
+    """The floating type the lighting computes in for these inputs: float32 when every one that
+    is an ndarray is float32 (and at least one is), else float64."""
+    given = [a.dtype for a in arrays if isinstance(a, np.ndarray)]
+    return np.float32 if given and all(d == np.float32 for d in given) else np.float64
+
+
+def component_major(vectors, dtype=np.float64) -> np.ndarray:
+    """``vectors`` (..., 3) as ``dtype`` (float64 or float32) stored component-major (``result.T``
+    C-contiguous), so that ``result[..., c]`` is contiguous and every operation below runs whole
+    components; a no-op for arrays already laid out so (softraster's interpolated attributes are)."""
+    return np.ascontiguousarray(np.asarray(vectors, dtype=dtype).T).T
 
 
 def normalize(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit vectors (N, 3) float64 and a mask (N,) bool of the zero-length (or non-finite) inputs,
-    which come out as (0, 0, 0) instead of NaN. (Any (..., 3) shape; in the layout of ``vectors``.)"""
+    """Unit vectors (N, 3) and a mask (N,) bool of the zero-length (or non-finite) inputs, which
+    come out as (0, 0, 0) instead of NaN. float32 in, float32 out; anything else gives float64.
+    (Any (..., 3) shape; in the layout of ``vectors``.)"""
     vectors = np.asarray(vectors)
+    if vectors.dtype not in (np.float32, np.float64):
+        vectors = vectors.astype(np.float64)
     length = np.sqrt(dot(vectors, vectors))
     bad = ~(np.isfinite(length) & (length > 0))
-    unit = np.empty_like(vectors, dtype=np.float64)
+    unit = np.empty_like(vectors)
     with np.errstate(divide="ignore", invalid="ignore"):
         for c in range(3):  # whole components, into the result (the bad ones replaced below)
             np.divide(vectors[..., c], length, out=unit[..., c])
@@ -130,10 +162,11 @@ def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def reflect(incident: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """GLSL reflect(I, N) = I - 2 (N . I) N. (N, 3), (N, 3) -> (N, 3) (broadcasting; in the
     layout of ``incident`` when the shapes agree)."""
-    incident, normal = np.asarray(incident, dtype=np.float64), np.asarray(normal, dtype=np.float64)
+    dtype = working_type(np.asarray(incident), np.asarray(normal))
+    incident, normal = np.asarray(incident, dtype=dtype), np.asarray(normal, dtype=dtype)
     twice_cosine = 2.0 * dot(normal, incident)
     shape = np.broadcast_shapes(incident.shape, normal.shape)
-    reflected = np.empty_like(incident) if incident.shape == shape else np.empty(shape)
+    reflected = np.empty_like(incident) if incident.shape == shape else np.empty(shape, dtype)
     for c in range(3):  # whole components
         reflected[..., c] = incident[..., c] - twice_cosine * normal[..., c]
     return reflected
@@ -146,55 +179,130 @@ def _scaled(rgb: np.ndarray, factor: np.ndarray) -> np.ndarray:
     return (rgb[:, None] * factor).T if factor.ndim == 1 else factor[..., None] * rgb
 
 
-def ambient(material: Material) -> np.ndarray:
-    """I_a = k_a, (3,) float64."""
-    return np.asarray(material.ambient, dtype=np.float64)
+def ambient(material: Material, dtype=np.float64) -> np.ndarray:
+    """I_a = k_a, (3,) of ``dtype``."""
+    return np.asarray(material.ambient, dtype=dtype)
 
 
 def diffuse(normal: np.ndarray, light_dir: np.ndarray, material: Material) -> np.ndarray:
-    """I_d = max(N . L, 0) k_d. normal, light_dir (N, 3) unit -> (N, 3)."""
-    return _scaled(np.asarray(material.diffuse), np.maximum(dot(normal, light_dir), 0.0))
+    """I_d = max(N . L, 0) k_d. normal, light_dir (N, 3) unit -> (N, 3), in their type."""
+    cosine = dot(normal, light_dir)
+    return _scaled(np.asarray(material.diffuse, dtype=np.asarray(cosine).dtype), np.maximum(cosine, 0.0))
+
+
+#: Integer exponents up to this are raised by repeated squaring in :func:`specular_power`.
+SQUARING_MAX = 1 << 16
+#: ln 2 (float64's nearest) and the Taylor coefficients 1 / k! of exp near 0, k = 0 .. 14.
+_LN2 = 0.6931471805599453
+_EXP_TAYLOR = tuple(1.0 / float(np.prod(np.arange(1, k + 1), dtype=np.float64)) for k in range(15))
+
+
+def _deterministic_log2(x: np.ndarray) -> np.ndarray:
+    """log2 of finite x > 0 (float64), from +, *, / and frexp only (the same bits on every CPU):
+    x = m 2^e with m in [sqrt(1/2), sqrt(2)), ln m = 2 atanh(s) = 2 (s + s^3/3 + ... + s^23/23),
+    s = (m - 1) / (m + 1), |s| <= 0.172 (relative error below 1e-16)."""
+    mantissa, exponent = np.frexp(x)
+    low = mantissa < np.sqrt(0.5)
+    mantissa = np.where(low, mantissa * 2.0, mantissa)
+    exponent = exponent - low
+    s = (mantissa - 1.0) / (mantissa + 1.0)
+    s2 = s * s
+    series = np.full_like(s, 1.0 / 23.0)
+    for k in range(21, 0, -2):  # Horner in s^2: 1 + s^2/3 + s^4/5 + ... + s^22/23
+        series = series * s2 + 1.0 / k
+    return exponent + (2.0 * s * series) / _LN2
+
+
+def _deterministic_exp2(t: np.ndarray) -> np.ndarray:
+    """2^t (float64) from +, * and ldexp only: t = k + r, |r| <= 1/2, 2^r = exp(r ln 2) by its
+    Taylor polynomial of degree 14 (relative error below 1e-16); below 2^-1074 it is 0."""
+    t = np.clip(t, -1100.0, 1100.0)
+    whole = np.rint(t)
+    z = (t - whole) * _LN2
+    poly = np.full_like(z, _EXP_TAYLOR[-1])
+    for coefficient in _EXP_TAYLOR[-2::-1]:
+        poly = poly * z + coefficient
+    return np.ldexp(poly, whole.astype(np.int64))
+
+
+@quiet_float_errors
+def specular_power(cosine: np.ndarray, shininess: float) -> np.ndarray:
+    """cosine^n for cosine >= 0 (max(R . V, 0) or max(N . H, 0)), in the type of ``cosine``
+    (float32 or float64, any shape), with 0^0 = 1 (GLSL's pow(0, 0) on llvmpipe).
+
+    One evaluation on every CPU and numpy version (numpy's ``power`` is SVML's on AVX-512
+    processors and the C library's elsewhere, and their last bits differ): an integer n up to
+    :data:`SQUARING_MAX` by repeated squaring (the bits of n from the lowest: the result
+    multiplied by cosine^(2^k) where bit k is set), in the type of cosine; any other n as
+    2^(n log2 cosine) in float64 from additions and multiplications (:func:`_deterministic_log2`,
+    :func:`_deterministic_exp2`), rounded once to the type of cosine."""
+    cosine = np.asarray(cosine)
+    n = float(shininess)
+    if n == int(n) and 0 <= n <= SQUARING_MAX:
+        remaining = int(n)
+        result = None
+        base = cosine
+        while remaining:
+            if remaining & 1:
+                result = base.copy() if result is None else np.multiply(result, base, out=result)
+            remaining >>= 1
+            if remaining:
+                base = base * base
+        return np.ones_like(cosine) if result is None else result
+    wide = np.asarray(cosine, dtype=np.float64)
+    positive = wide > 0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+        raised = _deterministic_exp2(n * _deterministic_log2(np.where(positive, wide, 1.0)))
+    raised = np.where(positive, raised, 0.0 if n > 0 else 1.0)  # 0^n = 0 for n > 0, 0^0 = 1
+    raised = np.where(np.isinf(wide), np.inf if n > 0 else 1.0, raised)
+    return raised.astype(cosine.dtype if cosine.dtype == np.float32 else np.float64)
 
 
 def specular(normal: np.ndarray, light_dir: np.ndarray, view_dir: np.ndarray, material: Material) -> np.ndarray:
     """I_s = max(R . V, 0)^n k_s with R = reflect(-L, N) (or max(N . H, 0)^n for Blinn-Phong).
 
-    normal, light_dir, view_dir (N, 3) unit -> (N, 3). 0^0 is 1, as GLSL's pow(0, 0) on llvmpipe.
+    normal, light_dir, view_dir (N, 3) unit -> (N, 3), in their type. The power is
+    :func:`specular_power` (0^0 is 1, as GLSL's pow(0, 0) on llvmpipe).
     """
     if material.model == "blinn_phong":
         half, _ = normalize(light_dir + view_dir)
         cosine = dot(normal, half)
     else:
         cosine = dot(reflect(-light_dir, normal), view_dir)
-    return _scaled(np.asarray(material.specular), np.power(np.maximum(cosine, 0.0), material.shininess))
+    cosine = np.asarray(cosine)
+    return _scaled(np.asarray(material.specular, dtype=cosine.dtype),
+                   specular_power(np.maximum(cosine, 0.0), material.shininess))
 
 
-def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, material: Material) -> tuple[np.ndarray, np.ndarray]:
+def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, material: Material,
+                   dtype=float) -> tuple[np.ndarray, np.ndarray]:
     """The report's colour at points: k_a + sum over lights of light_colour (I_d + I_s).
 
     position (N, 3) world, normal (N, 3) world (any length: renormalised here), eye (3,),
-    lights: a PointLight or a sequence of them (diffuse and specular summed, ambient once).
-    Returns rgba (N, 4) float64 (alpha 1, not clamped) and a mask (N,) bool of the points whose
+    lights: a PointLight or a sequence of them (diffuse and specular summed, ambient once);
+    everything is converted to ``dtype`` (``float``, i.e. float64, or np.float32 as GLSL
+    computes) first.
+    Returns rgba (N, 4) of ``dtype`` (alpha 1, not clamped) and a mask (N,) bool of the points whose
     normal had zero length or was not finite: those get exactly the ambient colour k_a.
     At a point on a light's position L is taken as (0, 0, 0) (GLSL's normalize(0) is undefined),
     so that light adds nothing there for n > 0; nothing here produces NaN for finite positions.
     """
     if isinstance(lights, PointLight):
         lights = (lights,)
-    position = component_major(position)
-    unit_normal, degenerate = normalize(component_major(normal))
-    view_dir, _ = normalize(np.asarray(eye, dtype=np.float64) - position)
-    rgba = np.empty((4, position.shape[0]))  # component-major (N, 4) result, transposed
+    position = component_major(position, dtype)
+    unit_normal, degenerate = normalize(component_major(normal, dtype))
+    view_dir, _ = normalize(np.asarray(eye, dtype=dtype) - position)
+    rgba = np.empty((4, position.shape[0]), dtype)  # component-major (N, 4) result, transposed
     rgb = rgba[:3].T
-    rgb[...] = ambient(material)
+    rgb[...] = ambient(material, dtype)
     for light in lights:  # a handful of lights, each vectorised over all points
-        light_dir, _ = normalize(np.asarray(light.position) - position)
+        light_dir, _ = normalize(np.asarray(light.position, dtype=dtype) - position)
         term = diffuse(unit_normal, light_dir, material)
         term += specular(unit_normal, light_dir, view_dir, material)  # I_d + I_s
-        term *= np.asarray(light.color)  # light_colour (I_d + I_s), in place: the same products
+        term *= np.asarray(light.color, dtype=dtype)  # light_colour (I_d + I_s), in place: the same products
         rgb += term
     if degenerate.any():
-        rgb[degenerate] = ambient(material)
+        rgb[degenerate] = ambient(material, dtype)
     rgba[3] = 1.0
     return rgba.T, degenerate
 
@@ -219,31 +327,35 @@ def normalize_in_place(vectors: np.ndarray, length: np.ndarray) -> np.ndarray:
     return bad
 
 
+@quiet_float_errors
 def phong_lighting_components(position: np.ndarray, normal: np.ndarray, eye, lights,
                               material: Material) -> tuple[np.ndarray, np.ndarray]:
     """:func:`phong_lighting` on (3, N) component rows, for the engine's per-pixel shaders:
     the same operations on the same numbers in the same order (so the same colours, bit for bit:
-    tests/test_fast_paths.py), without its temporaries. ``normal`` (3, N) float64 is overwritten
-    (with the unit normal); ``position`` (3, N) float64 is read. Returns rgba (4, N) float64 (alpha
-    1) and the degenerate mask (N,) bool.
+    tests/test_fast_paths.py), without its temporaries. ``normal`` (3, N) is overwritten (with
+    the unit normal); ``position`` (3, N) is read; both float32 or both float64, the type of the
+    computation (phong_lighting's ``dtype``). Returns rgba (4, N) of that type (alpha 1) and the
+    degenerate mask (N,) bool.
 
     One shortcut, exact: reflect(-L, N) = -L - 2 (N . -L) N is computed as 2 (N . L) N - L with
     the diffuse term's N . L (negating a product or a sum negates its rounding)."""
     if isinstance(lights, PointLight):
         lights = (lights,)
-    count = position.shape[1]
-    scratch = np.empty(count)
+    count, dtype = position.shape[1], position.dtype
+    if normal.dtype != dtype or dtype not in (np.float32, np.float64):
+        raise ValueError(f"position and normal must both be float32 or both float64, got {dtype} and {normal.dtype}")
+    scratch = np.empty(count, dtype)
     degenerate = normalize_in_place(normal, scratch)
-    view_dir = np.subtract(np.asarray(eye, dtype=np.float64)[:, None], position)
+    view_dir = np.subtract(np.asarray(eye, dtype=dtype)[:, None], position)
     normalize_in_place(view_dir, scratch)
-    rgba = np.empty((4, count))
+    rgba = np.empty((4, count), dtype)
     rgb = rgba[:3]
-    rgb[...] = ambient(material)[:, None]
-    light_dir, mirror = np.empty((3, count)), np.empty((3, count))
-    kd, ks = np.asarray(material.diffuse), np.asarray(material.specular)
-    n_dot_l, term, cosine = np.empty(count), np.empty(count), np.empty(count)
+    rgb[...] = ambient(material, dtype)[:, None]
+    light_dir, mirror = np.empty((3, count), dtype), np.empty((3, count), dtype)
+    kd, ks = np.asarray(material.diffuse, dtype), np.asarray(material.specular, dtype)
+    n_dot_l, term, cosine = np.empty(count, dtype), np.empty(count, dtype), np.empty(count, dtype)
     for light in lights:  # a handful of lights, each vectorised over all points
-        np.subtract(np.asarray(light.position, dtype=np.float64)[:, None], position, out=light_dir)
+        np.subtract(np.asarray(light.position, dtype=dtype)[:, None], position, out=light_dir)
         normalize_in_place(light_dir, scratch)  # L
         _dot_rows(normal, light_dir, n_dot_l, term)  # N . L
         factor = np.maximum(n_dot_l, 0.0)
@@ -257,8 +369,8 @@ def phong_lighting_components(position: np.ndarray, normal: np.ndarray, eye, lig
             mirror -= light_dir
             _dot_rows(mirror, view_dir, cosine, term)  # R . V
         np.maximum(cosine, 0.0, out=cosine)
-        power = np.power(cosine, material.shininess, out=cosine)
-        color = np.asarray(light.color)
+        power = specular_power(cosine, material.shininess)
+        color = np.asarray(light.color, dtype)
         gray = kd[0] == kd[1] == kd[2] and ks[0] == ks[1] == ks[2] and color[0] == color[1] == color[2]
         for c in range(1 if gray else 3):  # light_colour (k_d max(N . L, 0) + k_s max(R . V, 0)^n), per channel
             np.multiply(kd[c], factor, out=term)
@@ -269,7 +381,7 @@ def phong_lighting_components(position: np.ndarray, normal: np.ndarray, eye, lig
             else:
                 rgb[c] += term
     if degenerate.any():
-        rgb[:, degenerate] = ambient(material)[:, None]
+        rgb[:, degenerate] = ambient(material, dtype)[:, None]
     rgba[3] = 1.0
     return rgba, degenerate
 

@@ -213,6 +213,7 @@ def render(
     gl_mode: str = "full",
     depth_format: str = RenderSettings.depth_format,
     depth_mode: str = RenderSettings.depth_mode,
+    precision: str = RenderSettings.precision,
 ) -> Framebuffer:
     """Render a mesh, or several objects: visibility by the numpy pipeline (or GL with
     backend="gl"), then shading. The front door: builds the :class:`~softraster.settings.RenderSettings`
@@ -228,7 +229,9 @@ def render(
     depth_format: "float32" (GL_DEPTH_COMPONENT32F), "unorm24" or "unorm16" (the test compares
     the stored codes, fb.depth_code); depth_mode: "standard" (GL_LESS, cleared to 1), "reversed"
     or "reversed_infinite" (reversed Z: clip range zero to one, the reversed projection,
-    GL_GREATER, cleared to 0; docs/depth.md).
+    GL_GREATER, cleared to 0; docs/depth.md); precision: "float32" (GLSL's float, default) or
+    "float64", the type the lit shadings compute in (docs/equations.md, "Precision"; the GL
+    backend computes in float32 whatever it says).
     """
     if backend != "numpy" and backend not in OTHER_BACKENDS:
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
@@ -236,7 +239,7 @@ def render(
     if objects is None:
         check_mesh_and_camera(mesh, camera)
     settings = RenderSettings(camera, size, shading, model, cull, background, light, material, depth_format,
-                              depth_mode, objects)
+                              depth_mode, objects, precision)
     return render_with(None if objects is not None else mesh, settings, backend, gl_mode)
 
 
@@ -282,8 +285,10 @@ def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) 
                                              setup.format, setup.mode)
     warn_dropped_nonfinite(mesh.name, stats["dropped_nonfinite"])
     context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=settings.model, lights=settings.lights,
-                             material=settings.material)
-    info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup)}
+                             material=settings.material,
+                             precision=settings.precision)
+    info = {"backend": "numpy", "renderer": "softraster", "shading": shading, "precision": settings.precision, **stats,
+            **depth_info(setup)}
     framebuffer = assemble_framebuffer(size, fragment_blocks(buffer, triangles, size, lazy=True), None,
                                        lambda part: shader(part, context), settings.background, info,
                                        shade_name=f"shading {shading!r}", depth_format=setup.format, depth_mode=setup.mode)
@@ -329,9 +334,10 @@ def _render_objects(settings: RenderSettings):
                                              setup.format, setup.mode)
     warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects)), stats["dropped_nonfinite"])
     contexts = [ShadingContext(mesh=o.mesh, vertices=parts[k], camera=camera, model=o.model, lights=settings.lights,
-                               material=o.material) for k, o in enumerate(objects)]
-    info = {"backend": "numpy", "renderer": "softraster", "shading": shading, **stats, **depth_info(setup),
-            "objects": len(objects)}
+                               material=o.material, precision=settings.precision)
+                for k, o in enumerate(objects)]
+    info = {"backend": "numpy", "renderer": "softraster", "shading": shading, "precision": settings.precision, **stats,
+            **depth_info(setup), "objects": len(objects)}
     framebuffer = assemble_framebuffer(size, fragment_blocks(buffer, triangles, size, lazy=True), None,
                                        object_shader(shader, combined, contexts),
                                        settings.background, info, shade_name=f"shading {shading!r}",

@@ -7,6 +7,8 @@ corners; use ``flat`` shading for crisp faces).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .conventions import checked_number
@@ -62,6 +64,13 @@ def icosphere(subdivisions: int = 3, radius: float = 1.0) -> Mesh:
     return Mesh(positions * radius, faces, positions.copy(), name=f"icosphere({subdivisions})")
 
 
+def _sin_cos(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sin, cos) of a short 1-D array of angles (a ring's or a segment's, at most 4096) with
+    Python's math, the C library's functions: numpy's float64 kernels may differ by CPU."""
+    values = [float(a) for a in angles]
+    return np.array([math.sin(a) for a in values]), np.array([math.cos(a) for a in values])
+
+
 def uv_sphere(rows: int = 16, cols: int = 32, radius: float = 1.0) -> Mesh:
     """Latitude-longitude sphere: ``rows`` bands, ``cols`` segments, poles on +-y."""
     rows = _count("uv_sphere rows", rows, 2, 4096)
@@ -69,9 +78,11 @@ def uv_sphere(rows: int = 16, cols: int = 32, radius: float = 1.0) -> Mesh:
     radius = _positive("uv_sphere radius", radius)
     theta = np.linspace(0.0, np.pi, rows + 1)[1:-1]  # inner latitude rings, from +y down
     phi = np.arange(cols) * (2.0 * np.pi / cols)
+    sin_theta, cos_theta = _sin_cos(theta)
+    sin_phi, cos_phi = _sin_cos(phi)
     ring = np.stack(
-        [np.sin(theta)[:, None] * np.sin(phi)[None], np.repeat(np.cos(theta)[:, None], cols, 1),
-         np.sin(theta)[:, None] * np.cos(phi)[None]],
+        [sin_theta[:, None] * sin_phi[None], np.repeat(cos_theta[:, None], cols, 1),
+         sin_theta[:, None] * cos_phi[None]],
         axis=-1,
     ).reshape(-1, 3)
     positions = np.concatenate([[[0.0, 1.0, 0.0]], ring, [[0.0, -1.0, 0.0]]])
@@ -97,9 +108,12 @@ def torus(major_radius: float = 1.0, minor_radius: float = 0.35, major_segments:
     minor_segments = _count("torus minor_segments", minor_segments, 3, 4096)
     u = np.arange(major_segments) * (2 * np.pi / major_segments)
     v = np.arange(minor_segments) * (2 * np.pi / minor_segments)
-    U, Vv = np.meshgrid(u, v, indexing="ij")
-    centre = np.stack([np.cos(U), np.zeros_like(U), -np.sin(U)], -1)
-    normal = np.cos(Vv)[..., None] * centre + np.sin(Vv)[..., None] * np.array([0.0, 1.0, 0.0])
+    (sin_u, cos_u), (sin_v, cos_v) = _sin_cos(u), _sin_cos(v)
+    shape = (major_segments, minor_segments)
+    cos_U, sin_U = np.broadcast_to(cos_u[:, None], shape), np.broadcast_to(sin_u[:, None], shape)
+    cos_V, sin_V = np.broadcast_to(cos_v[None, :], shape), np.broadcast_to(sin_v[None, :], shape)
+    centre = np.stack([cos_U, np.zeros(shape), -sin_U], -1)
+    normal = cos_V[..., None] * centre + sin_V[..., None] * np.array([0.0, 1.0, 0.0])
     positions = (major_radius * centre + minor_radius * normal).reshape(-1, 3)
     i = np.arange(major_segments)[:, None]
     j = np.arange(minor_segments)[None, :]

@@ -7,6 +7,7 @@ A scene file (stdlib ``tomllib``)::
     shading = "phong"                # depth, linear_depth, gouraud, phong, flat, normals
     cull = "none"                    # none, back, front
     background = [0, 0, 0, 1]
+    precision = "float32"            # the lit shadings' arithmetic: float32 (GLSL's) or float64
 
     [mesh]                           # either a file ...
     file = "suzanne.obj"             # looked up beside the scene file, then in SOFTRASTER_MESH_PATH
@@ -66,6 +67,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import hashlib
+import math
 import os
 import tomllib
 from dataclasses import dataclass, field
@@ -73,7 +75,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import Camera
-from .conventions import validate_size
+from .conventions import matrix_product, validate_size, vector_length
 from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path
 from .framebuffer import Framebuffer
@@ -84,12 +86,12 @@ from .objects import Object
 from .pipeline import render_with
 from .primitives import BUILTIN_MESHES, builtin_mesh
 from .settings import RenderSettings
-from .shading import get_shader
+from .shading import PRECISIONS, get_shader
 from .transforms import model_matrix
 from .triangle_setup import CULL_MODES, validate_cull
 
 TOP_KEYS = {"name", "size", "shading", "cull", "background", "mesh", "model", "camera", "light", "material", "figure",
-            "object", "depth_format", "depth_mode"}
+            "object", "depth_format", "depth_mode", "precision"}
 #: The keys of an [[object]] table (several objects, drawn in order): the one-mesh scene's tables.
 OBJECT_KEYS = {"mesh", "model", "material", "cull"}
 #: Keys a scene of [[object]] tables must not have at the top level (each object has its own).
@@ -110,7 +112,7 @@ REPLACED_TABLES = {"mesh", "light"}
 #: The keys of each table of a scene file (``mesh`` also takes a built-in's parameters).
 TABLE_KEYS = {"model": MODEL_KEYS, "camera": CAMERA_KEYS, "material": MATERIAL_KEYS, "light": LIGHT_KEYS}
 #: Top-level keys that hold a value rather than a table.
-VALUE_KEYS = {"size", "shading", "cull", "background", "depth_format", "depth_mode"}
+VALUE_KEYS = {"size", "shading", "cull", "background", "depth_format", "depth_mode", "precision"}
 
 #: Room left around the mesh's bounding sphere by :func:`fit_camera` (1.0: the sphere touches the frame).
 FIT_MARGIN = 1.05
@@ -159,6 +161,7 @@ class Scene:
     object_specs: tuple | None = None
     depth_format: str = "float32"
     depth_mode: str = "standard"
+    precision: str = "float32"
 
     @property
     def model(self) -> np.ndarray:
@@ -180,9 +183,11 @@ class Scene:
         mesh's model, cull and material."""
         if self.objects is not None:
             return RenderSettings(self.camera, self.size, self.shading, None, "none", self.background,
-                                  list(self.lights), None, self.depth_format, self.depth_mode, self.objects)
+                                  list(self.lights), None, self.depth_format, self.depth_mode, self.objects,
+                                  self.precision)
         return RenderSettings(self.camera, self.size, self.shading, self.model, self.cull, self.background,
-                              list(self.lights), self.material, self.depth_format, self.depth_mode)
+                              list(self.lights), self.material, self.depth_format, self.depth_mode, None,
+                              self.precision)
 
     def fitted(self) -> "Scene":
         """A copy whose camera frames the mesh (:func:`fit_camera`)."""
@@ -211,8 +216,11 @@ class Scene:
         }
 
     def _extra_parameters(self) -> dict:
-        """Depth format and mode (when not the defaults) and the objects (for [[object]] scenes)."""
+        """Depth format and mode and the precision (when not the defaults: the manifests of golden
+        sets made before they existed stay valid) and the objects (for [[object]] scenes)."""
         extra = {}
+        if self.precision != "float32":
+            extra["precision"] = self.precision
         if self.depth_format != "float32":
             extra["depth_format"] = self.depth_format
         if self.depth_mode != "standard":
@@ -284,17 +292,17 @@ def fit_camera(camera: Camera, mesh: Mesh, size=(512, 512), model=None) -> Camer
     width, height = validate_size(size)
     matrix = model_matrix() if model is None else np.asarray(model, dtype=np.float64)
     with np.errstate(over="ignore", invalid="ignore"):
-        points = mesh.finite_positions() @ matrix[:3, :3].T + matrix[:3, 3]
+        points = matrix_product(mesh.finite_positions(), matrix[:3, :3].T) + matrix[:3, 3]
     points = points[np.all(np.isfinite(points), axis=1)]
     if points.shape[0] == 0:
         return camera
     centre, radius = bounding_sphere(points)
     eye, target = np.asarray(camera.eye), np.asarray(camera.target)
-    direction = (eye - target) / np.linalg.norm(eye - target)
-    half = np.radians(camera.fov_y) / 2.0
-    narrower = min(half, float(np.arctan(np.tan(half) * width / height)))
+    direction = (eye - target) / vector_length(eye - target)
+    half = math.radians(camera.fov_y) / 2.0  # Python's math (the C library's), not numpy's per-CPU SIMD kernels
+    narrower = min(half, math.atan(math.tan(half) * width / height))
     with np.errstate(over="ignore", invalid="ignore"):
-        distance = FIT_MARGIN * radius / np.sin(narrower)
+        distance = FIT_MARGIN * float(radius) / math.sin(narrower)
         near, far = (distance - radius) * 0.99, (distance + radius) * 1.01
         new_eye = centre + distance * direction
     if not (radius > 0 and np.isfinite(far) and near > 0 and np.all(np.isfinite(new_eye)) and far > near):
@@ -467,6 +475,14 @@ def _scene_objects(data: dict, path: str, folder: str | None) -> tuple[tuple, tu
     return tuple(objects), tuple(specs)
 
 
+def _precision_key(data: dict, path: str) -> str:
+    """The scene's ``precision`` (SceneError naming the key)."""
+    precision = data.get("precision", "float32")
+    if not isinstance(precision, str) or precision not in PRECISIONS:
+        raise SceneError(f"{path}: 'precision' must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    return precision
+
+
 def _depth_keys(data: dict, path: str) -> tuple[str, str]:
     """depth_format and depth_mode of a scene (SceneError naming the key)."""
     depth_format = data.get("depth_format", "float32")
@@ -482,6 +498,7 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
     """Build and validate a Scene from parsed TOML ``data``. Errors name ``path`` and the key."""
     _unknown_keys(data, TOP_KEYS, "the top level", path)
     depth_format, depth_mode = _depth_keys(data, path)
+    precision = _precision_key(data, path)
     objects = specs = None
     if "object" in data:
         objects, specs = _scene_objects(data, path, folder)
@@ -572,7 +589,7 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
         mesh=mesh, mesh_spec=spec, camera=camera, size=size, shading=shading, cull=cull, background=background,
         model_params=model_params, lights=tuple(lights) or (PointLight(),), material=material, name=scene_name,
         path=path, mesh_path=mesh_file, figure=figure, depth_format=depth_format, depth_mode=depth_mode,
-        **extra,
+        precision=precision, **extra,
     )
 
 

@@ -26,7 +26,7 @@ from .errors import ParameterError
 from .lighting import Material
 from .lighting_shaders import resolve_lighting
 from .objects import Object, as_objects
-from .shading import get_shader, uses_geometry_stage
+from .shading import check_precision, get_shader, uses_geometry_stage
 from .triangle_setup import validate_cull
 from .validate import background_color, check_camera, check_object_arguments, validated_model
 
@@ -53,6 +53,12 @@ class RenderSettings:
             (docs/depth.md).
         objects: None for a one-mesh render, else the :class:`softraster.Object` list (stored as
             a tuple), drawn in that order; then model, cull and material must stay unset.
+        precision: "float32" (default) or "float64", the type the lit shadings (gouraud, phong,
+            flat, normals) interpolate their attributes and evaluate the lighting in: float32 as
+            GLSL's ``float`` computes on the GPU, float64 to check the report's equations
+            (docs/equations.md, "Precision", states each one's tolerance against OpenGL). Depth,
+            triangle ids and barycentrics are the same under both; the GL backend always
+            computes in float32.
     """
 
     camera: Camera
@@ -66,6 +72,7 @@ class RenderSettings:
     depth_format: str = "float32"
     depth_mode: str = "standard"
     objects: tuple | None = None
+    precision: str = "float32"
 
     def __post_init__(self):
         objects = None if self.objects is None else as_objects(self.objects)
@@ -80,12 +87,18 @@ class RenderSettings:
             values["model"] = validated_model(self.model)
         values["size"] = validate_size(self.size)
         depth_setup(self.depth_format, self.depth_mode)
+        check_precision(self.precision)
         values["cull"] = validate_cull(self.cull)
         lights, material = resolve_lighting(self.lights, None if objects is not None else self.material)
         values["lights"] = lights
         values["material"] = None if objects is not None else material
         for name, value in values.items():
             object.__setattr__(self, name, value)
+
+    @property
+    def dtype(self) -> type:
+        """np.float32 or np.float64: the type of :attr:`precision`."""
+        return np.dtype(self.precision).type
 
     @property
     def depth(self) -> DepthSetup:

@@ -30,13 +30,26 @@ from .mesh import Mesh
 from .vertex import VertexOutput
 
 
+#: The types the lit shadings may compute in (``RenderSettings.precision``): float32, GLSL's
+#: ``float`` (the default), or float64.
+PRECISIONS = ("float32", "float64")
+
+
+def check_precision(precision) -> str:
+    """``precision`` if it is one of :data:`PRECISIONS`, else ParameterError naming it."""
+    if not isinstance(precision, str) or precision not in PRECISIONS:
+        raise ParameterError("precision", f"one of {', '.join(PRECISIONS)}", precision)
+    return precision
+
+
 @dataclass(frozen=True)
 class ShadingContext:
     """Everything a shader may read besides the fragments.
 
     mesh: the mesh drawn; vertices: the vertex stage's output for it (world positions, normals);
     camera: the camera; model (4, 4) float64; lights: tuple of lights; material: the material
-    (both from :mod:`softraster.lighting`, None for the depth views).
+    (both from :mod:`softraster.lighting`, None for the depth views); precision: "float32" or
+    "float64", the type the lit shadings compute in (:data:`softraster.shading.PRECISIONS`).
     """
 
     mesh: Mesh
@@ -45,9 +58,18 @@ class ShadingContext:
     model: np.ndarray
     lights: tuple = ()
     material: object = None
+    precision: str = "float32"
     cache: dict = field(default_factory=dict)
     degenerate: Counter = field(default_factory=Counter)
     lock: object = field(default_factory=threading.RLock, compare=False, repr=False)
+
+    def __post_init__(self):
+        check_precision(self.precision)
+
+    @property
+    def dtype(self) -> type:
+        """np.float32 or np.float64: the type of :attr:`precision`."""
+        return np.float64 if self.precision == "float64" else np.float32
 
     def cached(self, name: str, make: Callable[[], object]) -> object:
         """``cache[name]``, made by ``make()`` once per render, also when several threads shade

@@ -233,12 +233,14 @@ def run_stages(scene: Scene) -> StageFrame:
     visible = depth_test(chunks, triangles, size[0] * size[1], setup, size[0])
     fragments = interpolate_fragments(visible, triangles, size)
     info = {"backend": "numpy", "renderer": "softraster (stages)", "shading": settings.shading,
-            "dropped_nonfinite": clipped.dropped_nonfinite, "triangles_rasterized": int(triangles.face.size),
+            "precision": settings.precision, "dropped_nonfinite": clipped.dropped_nonfinite,
+            "triangles_rasterized": int(triangles.face.size),
             "fragments_tested": visible.fragments_tested, **depth_info(setup)}
     depth_code = None if setup.standard else visible.code
     if objects is None:
         contexts = [ShadingContext(mesh=mesh, vertices=vertices, camera=settings.camera, model=settings.model,
-                                   lights=settings.lights, material=settings.material)]
+                                   lights=settings.lights, material=settings.material,
+                                   precision=settings.precision)]
 
         def shade(part: Fragments) -> np.ndarray:
             return shader(part, contexts[0])
@@ -249,7 +251,8 @@ def run_stages(scene: Scene) -> StageFrame:
             own = VertexOutput(clip=vertices.clip[first:last], world_position=vertices.world_position[first:last],
                                world_normal=vertices.world_normal[first:last])
             contexts.append(ShadingContext(mesh=o.mesh, vertices=own, camera=settings.camera, model=o.model,
-                                           lights=settings.lights, material=o.material))
+                                           lights=settings.lights, material=o.material,
+                                           precision=settings.precision))
         info["objects"] = len(objects)
         shade = object_shader(shader, combined, contexts)
     framebuffer = framebuffer_from_fragments(fragments, shade, settings.background, info, shade_name="shading",

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from .conventions import checked_number, real_array
+from .conventions import checked_number, matrix_product, real_array, vector_dot, vector_length
 from .errors import ParameterError
 
 
@@ -138,26 +138,26 @@ def look_at(eye, target, up) -> np.ndarray:
         if np.abs(point).max() > COORDINATE_MAX:
             raise ParameterError(name, f"coordinates of magnitude at most {COORDINATE_MAX:g}", tuple(point))
     forward = target - eye
-    distance = np.linalg.norm(forward)
+    distance = vector_length(forward)
     if not np.any(forward):
         raise ParameterError("target", "a point different from eye", tuple(target))
     if distance < NEAR_MIN:  # (its length may even underflow to 0)
         raise ParameterError("target", f"a point at least {NEAR_MIN:g} from eye", tuple(target))
     F = forward / distance
-    up_length = np.linalg.norm(up)
+    up_length = vector_length(up)
     if up_length == 0.0:
         raise ParameterError("up", "a non-zero vector", tuple(up))
     side = np.cross(F, up / up_length)
-    side_length = np.linalg.norm(side)
+    side_length = vector_length(side)
     if side_length < 1e-12:
         raise ParameterError("up", "a vector not parallel to the view direction target - eye", tuple(up))
     S = side / side_length
     U = np.cross(S, F)
     return np.array(
         [
-            [S[0], S[1], S[2], -S @ eye],
-            [U[0], U[1], U[2], -U @ eye],
-            [-F[0], -F[1], -F[2], F @ eye],
+            [S[0], S[1], S[2], -vector_dot(S, eye)],
+            [U[0], U[1], U[2], -vector_dot(U, eye)],
+            [-F[0], -F[1], -F[2], vector_dot(F, eye)],
             [0.0, 0.0, 0.0, 1.0],
         ],
         dtype=np.float64,
@@ -207,16 +207,29 @@ def model_matrix(translate=(0.0, 0.0, 0.0), rotate_deg=(0.0, 0.0, 0.0), scale=1.
     rotate_deg: (rx, ry, rz) in degrees. Returns M (4, 4) float64.
     """
     rx, ry, rz = finite_vector("rotate_deg", rotate_deg)
-    return translation(translate) @ rotation_z(rz) @ rotation_y(ry) @ rotation_x(rx) @ scaling(scale)
+    product = translation(translate)
+    for factor in (rotation_z(rz), rotation_y(ry), rotation_x(rx), scaling(scale)):  # left to right
+        product = matrix_product(product, factor)
+    return product
 
 
 def normal_matrix(model: np.ndarray) -> np.ndarray:
-    """N (3, 3) float64 = inverse transpose of M[:3, :3]; maps object normals to world normals."""
+    """N (3, 3) float64 = inverse transpose of M[:3, :3]; maps object normals to world normals.
+    Computed as cofactor(A) / det(A) of A scaled by a power of two to entries below 1 (cross
+    products and a dot product, each operation rounded once: the same bits on every CPU, where
+    LAPACK's inverse is not)."""
     matrix = real_array("model", model, "a 4x4 matrix of numbers")
     if matrix.shape != (4, 4) or not np.isfinite(matrix).all():
         raise ParameterError("model", "a finite 4x4 matrix", f"an array of shape {matrix.shape}"
                              if matrix.shape != (4, 4) else "non-finite entries")
     upper = matrix[:3, :3]
-    if abs(np.linalg.det(upper)) < 1e-300:
+    largest = float(np.abs(upper).max())
+    _, exponent = math.frexp(largest) if largest > 0 else (0.0, 0)
+    scaled = np.ldexp(upper, -exponent)  # entries below 1 in magnitude, exactly (a power of two)
+    # (A^-1)^T = cofactor(A) / det(A): the cofactor rows are the cross products of A's rows
+    cofactor = np.array([np.cross(scaled[1], scaled[2]), np.cross(scaled[2], scaled[0]),
+                         np.cross(scaled[0], scaled[1])])
+    determinant = vector_dot(scaled[0], cofactor[0])
+    if not abs(determinant) >= 1e-300:
         raise ParameterError("model", "an invertible upper-left 3x3 block")
-    return np.linalg.inv(upper).T
+    return np.ldexp(cofactor / determinant, -exponent)

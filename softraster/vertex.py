@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .conventions import matrix_product
 from .transforms import normal_matrix
 
 
@@ -34,7 +35,8 @@ class VertexOutput:
 def vertex_stage(
     positions: np.ndarray, normals: np.ndarray, model: np.ndarray, view: np.ndarray, projection: np.ndarray
 ) -> VertexOutput:
-    """Transform vertices: ``clip = P @ V @ M @ (p, 1)`` in float64, rounded once to float32.
+    """Transform vertices: ``clip = P @ V @ M @ (p, 1)`` in float64, rounded once to float32
+    (every product :func:`softraster.conventions.matrix_product`, the same bits on every CPU).
 
     positions (V, 3) float64, normals (V, 3) float64, model/view/projection (4, 4) float64.
     """
@@ -42,8 +44,8 @@ def vertex_stage(
     # Huge or infinite vertices become inf / NaN here, and the clipper drops their triangles with
     # softraster's own warning (errors.warn_dropped_nonfinite): no numpy RuntimeWarning.
     with np.errstate(invalid="ignore", over="ignore"):
-        world = homogeneous @ model.T  # row-vector form of M @ p
-        clip = world @ (projection @ view).T
-        world_normal = normals @ normal_matrix(model).T
+        world = matrix_product(homogeneous, model.T)  # row-vector form of M @ p
+        clip = matrix_product(world, matrix_product(projection, view).T)
+        world_normal = matrix_product(normals, normal_matrix(model).T)
         clip32 = clip.astype(np.float32)
     return VertexOutput(clip=clip32, world_position=world[:, :3], world_normal=world_normal)

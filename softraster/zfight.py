@@ -35,7 +35,7 @@ import numpy as np
 
 from . import depth as D
 from .clipping import clip_triangles
-from .conventions import PIXEL_CENTER, float32_toward, fma32, viewport_transform
+from .conventions import PIXEL_CENTER, float32_toward, fma32, matrix_product, viewport_transform
 from .depth_buffer import depth_setup
 from .errors import ParameterError
 from .objects import Object, as_objects
@@ -156,9 +156,9 @@ def _eye_rays(camera, size) -> np.ndarray:
 def exact_distances(item: Object, camera, size, face_id: np.ndarray) -> np.ndarray:
     """(H, W) float64 exact eye depth of ``item``'s face ``face_id`` (H, W) int64 (-1: absent,
     giving inf) at each pixel centre: the ray through the centre meets the face's plane."""
-    view = camera.view_matrix() @ item.model
+    view = matrix_product(camera.view_matrix(), item.model)
     homogeneous = np.concatenate([item.mesh.positions, np.ones((item.mesh.positions.shape[0], 1))], axis=1)
-    eye = (homogeneous @ view.T)[:, :3]
+    eye = matrix_product(homogeneous, view.T)[:, :3]
     corners = eye[item.mesh.faces]  # (F, 3, 3)
     normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     offset = np.einsum("fc,fc->f", normal, corners[:, 0])
@@ -256,8 +256,9 @@ def clip_error(positions: np.ndarray, model: np.ndarray, view: np.ndarray, proje
         raise ParameterError("vertex_arithmetic", f"one of {', '.join(VERTEX_ARITHMETICS)}", vertex_arithmetic)
     homogeneous = np.concatenate([positions, np.ones((positions.shape[0], 1))], axis=1)
     with np.errstate(invalid="ignore", over="ignore"):
-        clip64 = (homogeneous @ model.T) @ (projection @ view).T  # vertex_stage's float64 products
-        magnitude = (np.abs(homogeneous) @ np.abs(model).T) @ (np.abs(projection) @ np.abs(view)).T
+        clip64 = matrix_product(matrix_product(homogeneous, model.T), matrix_product(projection, view).T)  # vertex_stage's
+        magnitude = matrix_product(matrix_product(np.abs(homogeneous), np.abs(model).T),
+                                   matrix_product(np.abs(projection), np.abs(view)).T)
     reference = gamma(16, U64) * magnitude
     if vertex_arithmetic == "float64":
         bound = rounding_bound(np.abs(clip64) + reference) + reference
@@ -507,7 +508,8 @@ def _piece_clip_error(corner32, weights, face_clip64, clip_bound, clip64, clip32
     (the float64 products of the vertex stage, the float64 evaluation). The clipper's arithmetic
     is not modelled op by op: its output is measured against the face."""
     homogeneous = np.concatenate([positions, np.ones((positions.shape[0], 1))], axis=1)
-    magnitude = (np.abs(homogeneous) @ np.abs(model).T) @ (np.abs(projection) @ np.abs(view)).T
+    magnitude = matrix_product(matrix_product(np.abs(homogeneous), np.abs(model).T),
+                               matrix_product(np.abs(projection), np.abs(view)).T)
     reference = gamma(16, U64) * magnitude[face_vertex]  # (P, 3 face vertices, 4)
     exact = np.einsum("pkm,pmc->pkc", weights, face_clip64)
     spread = np.einsum("pkm,pmc->pkc", np.abs(weights), np.abs(face_clip64))
@@ -700,8 +702,8 @@ def axis_error(distance, near: float, far: float, depth_mode: str = "standard") 
     setup = depth_setup("float32", depth_mode)
     projection = setup.projection_matrix(_AxisCamera(near, far), 1.0)
     eye = np.stack([np.zeros_like(d), np.zeros_like(d), -d, np.ones_like(d)], axis=1)
-    clip64 = eye @ projection.T
-    magnitude = eye.__abs__() @ np.abs(projection).T
+    clip64 = matrix_product(eye, projection.T)
+    magnitude = matrix_product(np.abs(eye), np.abs(projection).T)
     reference = gamma(16, U64) * magnitude
     clip32 = clip64.astype(np.float32)
     bound = rounding_bound(np.abs(clip64) + reference) + reference

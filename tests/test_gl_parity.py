@@ -494,8 +494,9 @@ def test_every_glsl_function_names_its_numpy_twin_with_its_parameters():
     the comment block right above it, naming an existing softraster function of the same name,
     whose parameters have the names of the GLSL function's (in) parameters, in order (renames of
     GLSL-reserved words: GLSL_NAME_RENAMES; other signatures: GLSL_SIGNATURES, each documented).
-    GLSL out parameters stand for what numpy returns: the comment says so. Each GLSL struct with
-    a twin has the twin dataclass's fields."""
+    GLSL out parameters stand for what numpy returns: the comment says so. A numpy twin's
+    ``dtype`` (the lighting's precision, float32 or float64) has no GLSL parameter: GLSL's float
+    is float32. Each GLSL struct with a twin has the twin dataclass's fields."""
     from softraster.gl.programs import SHADER_DIR
 
     checked = 0
@@ -518,8 +519,8 @@ def test_every_glsl_function_names_its_numpy_twin_with_its_parameters():
                 fields = [f.name for f in dataclasses.fields(twin)]
                 assert set(inputs) <= set(fields), f"{where}: {inputs} are not all fields of {function} {fields}"
                 expected = inputs
-            else:
-                expected = list(inspect.signature(twin).parameters)
+            else:  # a numpy twin's ``dtype`` is its precision: GLSL's float is float32, no parameter
+                expected = [p for p in inspect.signature(twin).parameters if p != "dtype"]
             assert inputs == expected, f"{where}({', '.join(inputs)}): its numpy twin takes ({', '.join(expected)})"
             if outputs:
                 returned = " ".join(block)

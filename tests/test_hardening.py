@@ -41,6 +41,7 @@ def _files(folder: pathlib.Path) -> None:
     (folder / "a_folder.obj").mkdir()
     (folder / "not_a_folder").write_text("x")
     (folder / "nolight.toml").write_text('light = []\n[mesh]\nbuiltin = "icosphere"\n')
+    (folder / "double.toml").write_text('precision = "double"\n[mesh]\nbuiltin = "cube"\n')
     (folder / "eight.obj").write_text("v 0 0 0 1 2 3 4 5\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
 
 
@@ -51,6 +52,10 @@ BAD_INPUTS = [
     ("scene-latin1", "a Latin-1 scene file (golden generate)", "cli", ["golden", "generate", "{d}/latin1.toml", "--out", "{d}/g"],
      "not a UTF-8 text file"),
     ("scene-latin1-compare", "a Latin-1 scene file (compare)", "cli", ["compare", "{d}/latin1.toml"], "not a UTF-8 text file"),
+    ("precision-scene", "a precision no shading computes in (scene file)", "cli", ["render", "{d}/double.toml"],
+     "'precision' must be one of float32, float64, got 'double'"),
+    ("precision-cli", "a precision no shading computes in (command line)", "cli", ["render", "cube", "--precision", "half"],
+     "argument --precision: invalid choice: 'half'"),
     ("mesh-folder", "a folder given as a mesh", "cli", ["render", "{d}/a_folder.obj"], "is a folder, not a mesh file"),
     ("mesh-missing", "a mesh name found nowhere", "cli", ["render", "nowhere.obj"], "no such mesh file; searched"),
     ("stl-garbage", "a garbage .stl", "cli", ["render", "{d}/garbage.stl"], "garbage.stl"),
@@ -147,8 +152,11 @@ def run_case(case, folder: pathlib.Path, capsys) -> tuple[int, str]:
     args = [a.replace("{d}", str(folder)) for a in args]
     if kind == "cli":
         capsys.readouterr()
-        status = main(args + (["--no-progress"] if args[0] in ("compare", "golden") and args[1:2] not in (["check"], ["diff"])
-                              else []))
+        try:
+            status = main(args + (["--no-progress"] if args[0] in ("compare", "golden")
+                                  and args[1:2] not in (["check"], ["diff"]) else []))
+        except SystemExit as exit:  # the command line's own errors (argparse's, one line: cli.Parser.error)
+            status = exit.code
         return status, capsys.readouterr().err.strip()
     with pytest.raises(sr.SoftrasterError) as error:
         globals()[target](*args)

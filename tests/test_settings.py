@@ -29,7 +29,10 @@ def test_the_front_doors_defaults_are_the_records(front_door):
         if field in RenderSettings.__dataclass_fields__ and field != "camera":
             assert parameter.default == RenderSettings.__dataclass_fields__[field].default, name
             checked += 1
-    assert checked == 9  # size, shading, model, cull, background, light, material, depth_format, depth_mode
+    # size, shading, model, cull, background, light, material, depth_format, depth_mode, and for
+    # sr.render precision (GL computes in float32 whatever the record says)
+    assert checked == (10 if front_door is sr.render else 9)
+    assert ("precision" in parameters) == (front_door is sr.render)
 
 
 def test_the_record_is_frozen_and_stores_what_the_stages_use():

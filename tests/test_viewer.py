@@ -27,7 +27,7 @@ from softraster.depth import linearize, window_depth
 from softraster.errors import ParameterError, SoftrasterError
 from softraster.image_io import read_png, to_unorm8
 from softraster.scene import MeshSpec, Scene, load_scene, load_scene_mesh
-from softraster.viewer.analysis import (DEPTH_KEYS, STATE_KEYS, compare_panels, depth_curves, display_image, pixel_at,
+from softraster.viewer.analysis import (RENDER_KEYS, STATE_KEYS, compare_panels, depth_curves, display_image, pixel_at,
                                         pixel_values, state_document)
 from softraster.viewer.session import ViewerSession
 from softraster.viewer.state import (FAR_RANGE, FOV_RANGE, NEAR_RANGE, ViewerState, fit_size, orbit, panel_size,
@@ -304,6 +304,32 @@ def test_depth_buffer_control_rerenders_with_the_format_and_is_saved(tmp_path):
     assert (state.scene.depth_format, state.scene.depth_mode) == ("float32", "standard")
 
 
+def test_precision_control_rerenders_the_numpy_panel_and_is_saved(tmp_path):
+    """The numpy precision combo (state.set_precision): the numpy render computes in float64, the
+    comparison with GL still passes (the same tolerance), bad names are refused, the saved scene
+    keeps it and reset returns to the opened scene's."""
+    state = ViewerState(sphere_scene(size=(64, 48)).replace(shading="phong"))
+    scene = state.scene
+    revision = state.revision
+    assert state.set_precision("float64") and state.revision == revision + 1 and state.scene.precision == "float64"
+    fb = state.scene.render()
+    expected = sr.render(scene.mesh, scene.camera, scene.size, "phong", scene.model, scene.cull,
+                         light=list(scene.lights), material=scene.material, precision="float64")
+    assert np.array_equal(fb.color, expected.color)
+    assert not np.array_equal(fb.color, scene.render().color)  # float32's colour differs in the last bits
+    assert state_document(state.scene, compare_panels(state.scene, "shared", fb, state.scene.render(backend="gl",
+                                                      mode="shared"))[0])["precision"] == "float64"
+    kept = state.scene
+    for bad in ("float16", 64, None):
+        assert not state.set_precision(bad) and state.scene is kept and "precision" in state.message
+    assert state.set_precision("float64") and state.revision == revision + 1  # the same again: no new revision
+    path = tmp_path / "saved.toml"
+    path.write_text(scene_toml(state.scene))
+    assert load_scene(str(path)).precision == "float64"
+    state.reset()
+    assert state.scene.precision == "float32"
+
+
 def test_pixel_at_maps_screen_to_framebuffer_pixels():
     assert pixel_at((10.0, 20.0), (10.0, 20.0), (320.0, 240.0), (64, 48)) == (0, 0)
     assert pixel_at((329.9, 259.9), (10.0, 20.0), (320.0, 240.0), (64, 48)) == (63, 47)
@@ -559,7 +585,7 @@ def test_state_document_has_exactly_the_issue_keys():
         passed = False
 
     document = state_document(sphere_scene(), Fake())
-    assert tuple(document) == STATE_KEYS + DEPTH_KEYS
+    assert tuple(document) == STATE_KEYS + RENDER_KEYS
     assert document["size"] == [160, 120] and document["color_max_abs"] == "inf" and document["passed"] is False
     json.dumps(document, allow_nan=False)
 
@@ -612,7 +638,7 @@ def test_headless_command_panels_state_and_screenshot(xvfb_display, tmp_path):
                        "--window", "1100x700"], xvfb_display)
     assert result.returncode == 0, result.stdout + result.stderr
     document = json.loads((tmp_path / "state.json").read_text())
-    assert tuple(document) == STATE_KEYS + DEPTH_KEYS
+    assert tuple(document) == STATE_KEYS + RENDER_KEYS
     assert document["shading"] == "gouraud" and document["fov_y"] == 50.0 and document["size"] == [160, 120]
     assert (document["near"], document["far"]) == (1.2, 9.0)
     scene = sphere_scene((160, 120), "gouraud").replace(
@@ -645,7 +671,7 @@ def test_headless_command_honours_the_depth_buffer_overrides(xvfb_display, tmp_p
                        str(tmp_path / "panels"), "--state-out", str(tmp_path / "s.json")], xvfb_display)
     assert result.returncode == 0, result.stdout + result.stderr
     document = json.loads((tmp_path / "s.json").read_text())
-    assert tuple(document) == STATE_KEYS + DEPTH_KEYS and document["passed"] is True
+    assert tuple(document) == STATE_KEYS + RENDER_KEYS and document["passed"] is True
     assert (document["depth_format"], document["depth_mode"]) == ("unorm16", "reversed")
     scene = sphere_scene((64, 48), "gouraud", subdivisions=2).replace(depth_format="unorm16", depth_mode="reversed")
     expected = scene.render()
@@ -957,6 +983,14 @@ def gui_test(ctx, app, results: dict, save_dir: str) -> None:
         combo("depth format", "float32")
         settle()
         assert state.scene.depth_format == "float32" and session.numpy.framebuffer.depth_code is None
+        combo("numpy precision", "float64")  # the numpy panel's lit arithmetic; GL's stays float32
+        engine_ok("numpy precision")
+        settle()
+        assert state.scene.precision == "float64" and session.numpy.framebuffer.info["precision"] == "float64"
+        assert session.difference.numbers["passed"]
+        combo("numpy precision", "float32")
+        settle()
+        assert state.scene.precision == "float32"
 
     for name, body in zip(GUI_CHECKS, (sliders, drag, refused, programs, models, failed_load, resize, inspector,
                                        depth_buffer, orbit_zoom_pin, save, warning_shown, background, reset)):

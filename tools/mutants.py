@@ -206,14 +206,22 @@ MUTANTS = (
              "np.negative(mirror, out=mirror); mirror -= light_dir"),
     ), ("tests/test_lighting.py",)),
     Mutant("shininess_halved", "lighting: specular exponent n / 2", (
-        Edit("softraster/lighting.py", "specular", "np.power(np.maximum(cosine, 0.0), material.shininess)",
-             "np.power(np.maximum(cosine, 0.0), material.shininess / 2)"),
-        Edit("softraster/lighting.py", "phong_lighting_components", "np.power(cosine, material.shininess, out=cosine)",
-             "np.power(cosine, material.shininess / 2, out=cosine)"),
+        Edit("softraster/lighting.py", "specular", "specular_power(np.maximum(cosine, 0.0), material.shininess)",
+             "specular_power(np.maximum(cosine, 0.0), material.shininess / 2)"),
+        Edit("softraster/lighting.py", "phong_lighting_components", "specular_power(cosine, material.shininess)",
+             "specular_power(cosine, material.shininess / 2)"),
     ), ("tests/test_lighting.py",)),
+    Mutant("power_bit_dropped", "lighting: repeated squaring keeps only the lowest set bit of n", (
+        Edit("softraster/lighting.py", "specular_power",
+             "result = base.copy() if result is None else np.multiply(result, base, out=result)",
+             "result = base.copy() if result is None else result"),
+    ), ("tests/test_precision.py", "tests/test_lighting.py")),
+    Mutant("precision_ignored", "shading: the lit shadings compute in float64 whatever the precision", (
+        Edit("softraster/shading.py", "ShadingContext.dtype",
+             'return np.float64 if self.precision == "float64" else np.float32', "return np.float64"),
+    ), ("tests/test_precision.py",)),
     Mutant("diffuse_no_max", "lighting: |N . L| instead of max(N . L, 0)", (
-        Edit("softraster/lighting.py", "diffuse", "np.maximum(dot(normal, light_dir), 0.0)",
-             "np.abs(dot(normal, light_dir))"),
+        Edit("softraster/lighting.py", "diffuse", "np.maximum(cosine, 0.0)", "np.abs(cosine)"),
         Edit("softraster/lighting.py", "phong_lighting_components", "factor = np.maximum(n_dot_l, 0.0)",
              "factor = np.abs(n_dot_l)"),
     ), ("tests/test_lighting.py",)),

@@ -2,6 +2,7 @@
 """Hash every output array of a broad set of renders, to check that an engine change is bit-identical.
 
     python tools/render_hashes.py REPO OUT.json          # the renders of the softraster in REPO
+    python tools/render_hashes.py REPO OUT.json --precision float64   # every render in that precision
     python tools/render_hashes.py --compare A.json B.json  # which renders differ
 
 The renders (327, about 20 s): every scene file; Spot, Suzanne and icosphere(3) in every shading
@@ -9,7 +10,8 @@ at 1024 x 1024 and, smaller, in every depth format x mode; icosphere(7) in every
 per-vertex corner tables) and depth format x mode; back- and front-culled; near-clipped; a scene
 of three objects; random triangle soups with coplanar overlaps and duplicated faces (exact depth
 ties). Each render's hash covers colour, depth, triangle_id, bary, object_id and depth_code
-(dtype, shape and bytes); the stats fragments_tested and triangles_occluded are kept beside.
+(dtype, shape and bytes), and each array has its own hash, so that ``--compare`` says which
+arrays differ; the stats fragments_tested and triangles_occluded are kept beside.
 The meshes come from SOFTRASTER_MESH_PATH (default ../shared/meshes beside the checkout).
 """
 
@@ -22,14 +24,21 @@ import warnings
 
 
 def compare(first: str, second: str) -> int:
-    a = json.load(open(first))["hashes"]
-    b = json.load(open(second))["hashes"]
+    a_all, b_all = json.load(open(first)), json.load(open(second))
+    a, b = a_all["hashes"], b_all["hashes"]
     differ = [name for name in a if a[name] != b.get(name)] + [name for name in b if name not in a]
     print(f"{len(a)} renders, {len(differ)} differ" + (": " + ", ".join(differ[:20]) if differ else ""))
+    if differ and "fields" in a_all and "fields" in b_all:  # which arrays differ
+        for field in FIELDS:
+            names = [n for n in differ if a_all["fields"].get(n, {}).get(field) != b_all["fields"].get(n, {}).get(field)]
+            print(f"  {field}: {len(names)} differ" + (": " + ", ".join(names[:8]) if names else ""))
     return 1 if differ else 0
 
 
-def main(repo: str, out: str) -> int:
+FIELDS = ("color", "depth", "triangle_id", "bary", "object_id", "depth_code")
+
+
+def main(repo: str, out: str, precision: str | None = None) -> int:
     sys.path.insert(0, os.path.abspath(repo))
     os.environ.setdefault("SOFTRASTER_MESH_PATH", os.path.join(os.path.abspath(repo), "..", "shared", "meshes"))
     warnings.simplefilter("ignore")
@@ -40,24 +49,31 @@ def main(repo: str, out: str) -> int:
     from softraster.scene import find_mesh_file, load_scene
     from softraster.shading import shading_names
 
-    results, stats = {}, {}
+    if precision is not None:  # every render of this run in that precision (sr.render's and the scenes')
+        import functools
 
-    def record(name, fb):  # one render: a hash of all its arrays, and its counts
+        sr.render = functools.partial(sr.render, precision=precision)
+    results, stats, fields = {}, {}, {}
+
+    def record(name, fb):  # one render: a hash of all its arrays (and of each), and its counts
         digest = hashlib.sha256()
-        for field in ("color", "depth", "triangle_id", "bary", "object_id", "depth_code"):
+        fields[name] = {}
+        for field in FIELDS:
             array = getattr(fb, field)
             if array is None:
                 digest.update(f"{field}:None".encode())
+                fields[name][field] = None
                 continue
             array = np.ascontiguousarray(array)
             digest.update(f"{field}:{array.dtype}:{array.shape}".encode())
             digest.update(array.tobytes())
+            fields[name][field] = hashlib.sha256(array.tobytes()).hexdigest()
         results[name] = digest.hexdigest()
         stats[name] = {k: fb.info.get(k) for k in ("fragments_tested", "triangles_occluded")}
 
     for path in sorted(glob.glob(os.path.join(repo, "scenes", "*.toml"))):
         scene = load_scene(path)
-        record("scene:" + os.path.basename(path), scene.render())
+        record("scene:" + os.path.basename(path), (scene.replace(precision=precision) if precision else scene).render())
     spot = sr.load_mesh(find_mesh_file("spot_triangulated.obj", None))
     suz = sr.load_mesh(find_mesh_file("suzanne.obj", None)).normalized()
     ico3, ico7 = sr.primitives.icosphere(3), sr.primitives.icosphere(7)
@@ -110,7 +126,7 @@ def main(repo: str, out: str) -> int:
                 record(f"soup{trial}:{sh}:{f}:{m}", sr.render(mesh, cam, size=(257, 193), shading=sh, depth_format=f, depth_mode=m))
         record(f"soup{trial}:cullback", sr.render(mesh, cam, size=(257, 193), shading="flat", cull="back"))
 
-    json.dump({"hashes": results, "stats": stats}, open(out, "w"), indent=0)
+    json.dump({"hashes": results, "stats": stats, "fields": fields}, open(out, "w"), indent=0)
     print(len(results), "renders hashed from", sr.__file__)
     return 0
 
@@ -118,6 +134,8 @@ def main(repo: str, out: str) -> int:
 if __name__ == "__main__":
     if len(sys.argv) == 4 and sys.argv[1] == "--compare":
         sys.exit(compare(sys.argv[2], sys.argv[3]))
+    if len(sys.argv) == 5 and sys.argv[3] == "--precision":
+        sys.exit(main(sys.argv[1], sys.argv[2], sys.argv[4]))
     if len(sys.argv) != 3:
         sys.exit(__doc__)
     sys.exit(main(sys.argv[1], sys.argv[2]))

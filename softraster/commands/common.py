@@ -121,6 +121,11 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--depth-mode", choices=DEPTH_MODES,
                        help="standard (GL_LESS, cleared to 1) or reversed Z (reversed, reversed_infinite: "
                             "clip range zero to one, GL_GREATER, cleared to 0)")
+    from ..shading import PRECISIONS
+
+    group.add_argument("--precision", choices=PRECISIONS,
+                       help="the lit shadings' arithmetic: float32 (GLSL's float, the default) or float64 (to check "
+                            "the report's equations)")
     group.add_argument("--background", type=float, nargs=4, metavar=("R", "G", "B", "A"), help="clear colour")
     group.add_argument("--normalize", action="store_true", help="centre the mesh and fit it in the unit sphere")
     group.add_argument("--fit", action=argparse.BooleanOptionalAction, default=None,
@@ -172,7 +177,7 @@ def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
         changes["lights"] = tuple(PointLight(position=tuple(p)) for p in arguments.light)
     if arguments.cull is not None:
         changes["cull"] = arguments.cull
-    for key in ("depth_format", "depth_mode"):
+    for key in ("depth_format", "depth_mode", "precision"):
         if getattr(arguments, key, None) is not None:
             changes[key] = getattr(arguments, key)
     if arguments.background is not None:

@@ -31,7 +31,7 @@ from ..fragments import Fragments
 from ..framebuffer import Framebuffer
 from ..lighting_shaders import resolve_lighting
 from ..objects import Object, as_objects, combine, split_faces
-from ..shading import ShadingContext, get_shader, uses_geometry_stage
+from ..shading import ShadingContext, check_precision, get_shader, uses_geometry_stage
 from ..triangle_setup import validate_cull
 from ..validate import background_color, check_camera, check_mesh_and_camera, check_object_arguments
 from .clipping import clip_triangle
@@ -83,7 +83,8 @@ def visibility(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_
 
 def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cull: str = "none",
            background=(0.0, 0.0, 0.0, 1.0), light=None, material=None, backend: str = "numpy",
-           gl_mode: str = "full", depth_format: str = "float32", depth_mode: str = "standard") -> Framebuffer:
+           gl_mode: str = "full", depth_format: str = "float32", depth_mode: str = "standard",
+           precision: str = "float32") -> Framebuffer:
     """The reference pipeline: :func:`softraster.render` with the numpy backend, bit for bit,
     one triangle and one pixel at a time (slow: for small frames)."""
     if backend != "numpy":
@@ -93,6 +94,7 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
         check_mesh_and_camera(mesh, camera)
     check_camera(camera)
     setup = depth_setup(depth_format, depth_mode)
+    check_precision(precision)
     if objects is not None:
         check_object_arguments(model, cull, material)                            # each Object has its own
     registered = None if shading in SHADINGS else get_shader(shading)           # a known name; custom: its function
@@ -120,8 +122,9 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
     bary_image = np.zeros((height * width, 3), np.float32)
     code_image = None if setup.bits is None else np.full(height * width, 0 if setup.reversed else setup.top_code,
                                                          np.uint32)                 # the clear code
-    scenes = [Lighting(o.mesh, parts[k], camera, lights, o.material) for k, o in enumerate(objects)]
-    contexts = [ShadingContext(o.mesh, parts[k], camera, o.model, lights, o.material) for k, o in enumerate(objects)]
+    scenes = [Lighting(o.mesh, parts[k], camera, lights, o.material, precision) for k, o in enumerate(objects)]
+    contexts = [ShadingContext(o.mesh, parts[k], camera, o.model, lights, o.material, precision)
+                for k, o in enumerate(objects)]
     for pixel in np.flatnonzero(buffer.triangle >= 0):                           # every pixel drawn
         triangle = kept[buffer.triangle[pixel]]
         owner = int(combined.object_of(np.int64(triangle.face)))                 # which object drew it
@@ -130,7 +133,8 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
         bary = barycentrics(triangle, column, row)["face"]                       # stage 5
         at = int(window_pixels_to_image(np.int64(pixel), size))                  # row 0 at the top
         if registered is None:
-            image[at] = shade(shading, face, bary, buffer.depth[pixel], scenes[owner])   # stage 7
+            with np.errstate(under="ignore", over="ignore", invalid="ignore"):     # as the engine's shaders
+                image[at] = shade(shading, face, bary, buffer.depth[pixel], scenes[owner])   # stage 7
         else:                                                                    # stage 7, one fragment
             one = Fragments(size, np.array([pixel]), np.array([face]), bary[None], buffer.depth[pixel:pixel + 1],
                             np.array([triangle.front_facing]))
@@ -142,7 +146,7 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
         depth_image[at], id_image[at], bary_image[at] = stored, triangle.face, bary
         if code_image is not None:
             code_image[at] = buffer.stored[pixel]
-    info = {"backend": "numpy", "renderer": "softraster.reference", "shading": shading}
+    info = {"backend": "numpy", "renderer": "softraster.reference", "shading": shading, "precision": precision}
     if not setup.standard:
         info.update(depth_format=setup.format, depth_mode=setup.mode)
     triangle_id, object_id = split_faces(id_image.reshape(height, width), combined)

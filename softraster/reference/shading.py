@@ -19,6 +19,9 @@ V = normalize(eye - P), R = reflect(-L, N) = 2 (N.L) N - L::
 (Blinn-Phong: N.H with H = normalize(L + V) instead of R.V.) :func:`lighting_terms` spells out
 each term for one point; :func:`shade` takes the colour from :func:`phong_lighting`, the one
 place the equations are summed.
+
+Everything a lit shading computes is in the scene's precision (``Lighting.dtype``: float32 as
+GLSL, or float64): the corner values and the barycentrics are rounded to it first.
 """
 
 from __future__ import annotations
@@ -39,23 +42,28 @@ SHADINGS = ("depth", "linear_depth", "gouraud", "phong", "flat", "normals")
 @dataclass(frozen=True)
 class Lighting:
     """What shading reads besides the pixel: the mesh, the vertex stage's output, the camera,
-    the lights (tuple of PointLight) and the material."""
+    the lights (tuple of PointLight), the material and the precision ("float32" or "float64")."""
 
     mesh: object
     vertices: object
     camera: object
     lights: tuple
     material: object
+    precision: str = "float32"
+
+    @property
+    def dtype(self) -> type:
+        return np.dtype(self.precision).type
 
 
-def corner_values(per_vertex: np.ndarray, mesh, face: int) -> np.ndarray:
-    """(1, 3, C): a per-vertex attribute at the face's three corners."""
-    return per_vertex[mesh.faces[face]][None]
+def corner_values(per_vertex: np.ndarray, mesh, face: int, dtype=np.float64) -> np.ndarray:
+    """(1, 3, C) of ``dtype``: a per-vertex attribute at the face's three corners."""
+    return per_vertex[mesh.faces[face]][None].astype(dtype)
 
 
-def interpolated(per_vertex: np.ndarray, mesh, face: int, bary: np.ndarray) -> np.ndarray:
-    """(1, C): sum_k bary_k attribute_k over the face's corners."""
-    return interpolate_attribute(bary[None], corner_values(per_vertex, mesh, face))
+def interpolated(per_vertex: np.ndarray, mesh, face: int, bary: np.ndarray, dtype=np.float64) -> np.ndarray:
+    """(1, C) of ``dtype``: sum_k bary_k attribute_k over the face's corners."""
+    return interpolate_attribute(bary[None], corner_values(per_vertex, mesh, face, dtype), dtype)
 
 
 def gray(value) -> np.ndarray:
@@ -64,13 +72,13 @@ def gray(value) -> np.ndarray:
 
 def shading_point(shading: str, face: int, bary: np.ndarray, scene: Lighting):
     """Where and with which normal a lit shading evaluates the lighting, (position (3,),
-    normal (3,)) float64, for phong (per pixel) and flat (the face's centroid); None otherwise."""
-    vertices = scene.vertices
+    normal (3,)) of the scene's type, for phong (per pixel) and flat (the face's centroid); None otherwise."""
+    vertices, dtype = scene.vertices, scene.dtype
     if shading == "phong":
-        return (interpolated(vertices.world_position, scene.mesh, face, bary)[0],
-                interpolated(vertices.world_normal, scene.mesh, face, bary)[0])
+        return (interpolated(vertices.world_position, scene.mesh, face, bary, dtype)[0],
+                interpolated(vertices.world_normal, scene.mesh, face, bary, dtype)[0])
     if shading == "flat":
-        normal, centroid = face_normal_and_centroid(vertices.world_position[scene.mesh.faces[face]][None])
+        normal, centroid = face_normal_and_centroid(corner_values(vertices.world_position, scene.mesh, face, dtype))
         return centroid[0], normal[0]
     return None
 
@@ -78,34 +86,35 @@ def shading_point(shading: str, face: int, bary: np.ndarray, scene: Lighting):
 def shade(shading: str, face: int, bary: np.ndarray, depth, scene: Lighting) -> np.ndarray:
     """The colour (4,) float32 of a pixel showing ``face`` with barycentrics ``bary`` (3,)
     float64 and window depth ``depth`` (float32)."""
-    camera, vertices = scene.camera, scene.vertices
+    camera, vertices, dtype = scene.camera, scene.vertices, scene.dtype
     if shading == "depth":
         return gray(depth)                                           # the Z-buffer
     if shading == "linear_depth":                                    # the Z'-buffer: z_e / far
         return gray(linearize(np.array([depth], dtype=np.float64), camera.near, camera.far)[0] / camera.far)
     if shading == "gouraud":                                         # light the 3 vertices, interpolate
         position, normal = vertices.world_position[scene.mesh.faces[face]], vertices.world_normal[scene.mesh.faces[face]]
-        vertex_colors, _ = phong_lighting(position, normal, camera.eye, scene.lights, scene.material)
-        return interpolate_attribute(bary[None], vertex_colors[None])[0].astype(np.float32)
+        vertex_colors, _ = phong_lighting(position, normal, camera.eye, scene.lights, scene.material, dtype)
+        return interpolate_attribute(bary[None], vertex_colors[None], dtype)[0].astype(np.float32)
     if shading in ("phong", "flat"):                                 # light one point
         position, normal = shading_point(shading, face, bary, scene)
-        color, _ = phong_lighting(position[None], normal[None], camera.eye, scene.lights, scene.material)
+        color, _ = phong_lighting(position[None], normal[None], camera.eye, scene.lights, scene.material, dtype)
         return color[0].astype(np.float32)
     if shading == "normals":                                         # the normal as a colour
-        unit, _ = normalize(interpolated(vertices.world_normal, scene.mesh, face, bary))
+        unit, _ = normalize(interpolated(vertices.world_normal, scene.mesh, face, bary, dtype))
         return np.append(unit[0] * 0.5 + 0.5, 1.0).astype(np.float32)
     raise ValueError(shading)
 
 
-def lighting_terms(position: np.ndarray, normal: np.ndarray, eye, lights, material) -> dict:
-    """Each term of the lighting at one point (position, normal (3,) float64, any length):
-    N, V and per light L, R (or H), N.L, R.V (or N.H), diffuse and specular (RGB), and the
-    sum k_a + sum c (I_d + I_s) as phong_lighting computes it."""
-    unit_normal, degenerate = normalize(np.asarray(normal, dtype=np.float64)[None])      # N
-    view_dir, _ = normalize(np.asarray(eye, dtype=np.float64)[None] - position[None])   # V
+def lighting_terms(position: np.ndarray, normal: np.ndarray, eye, lights, material, dtype=np.float64) -> dict:
+    """Each term of the lighting at one point (position, normal (3,), any length), computed in
+    ``dtype`` (float64 or float32): N, V and per light L, R (or H), N.L, R.V (or N.H), diffuse and
+    specular (RGB), and the sum k_a + sum c (I_d + I_s) as phong_lighting computes it."""
+    position = np.asarray(position, dtype=dtype)
+    unit_normal, degenerate = normalize(np.asarray(normal, dtype=dtype)[None])           # N
+    view_dir, _ = normalize(np.asarray(eye, dtype=dtype)[None] - position[None])        # V
     per_light = []
     for light in lights:
-        light_dir, _ = normalize(np.asarray(light.position)[None] - position[None])     # L
+        light_dir, _ = normalize(np.asarray(light.position, dtype=dtype)[None] - position[None])   # L
         if material.model == "blinn_phong":
             half, _ = normalize(light_dir + view_dir)                                   # H
             mirror, cosine, name = half, dot(unit_normal, half), "H"
@@ -120,6 +129,6 @@ def lighting_terms(position: np.ndarray, normal: np.ndarray, eye, lights, materi
             "diffuse": diffuse(unit_normal, light_dir, material)[0],                   # max(N.L, 0) k_d
             "specular": specular(unit_normal, light_dir, view_dir, material)[0],       # max(R.V, 0)^n k_s
         })
-    color, _ = phong_lighting(position[None], np.asarray(normal)[None], eye, lights, material)
-    return {"N": unit_normal[0], "V": view_dir[0], "ambient": ambient(material), "lights": per_light,
+    color, _ = phong_lighting(position[None], np.asarray(normal)[None], eye, lights, material, dtype)
+    return {"N": unit_normal[0], "V": view_dir[0], "ambient": ambient(material, dtype), "lights": per_light,
             "degenerate_normal": bool(degenerate[0]), "color": color[0]}

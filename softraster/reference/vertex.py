@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..conventions import validate_size
+from ..conventions import matrix_product, validate_size
 from ..backends import vertex_output
 from ..vertex import VertexOutput
 
@@ -41,7 +41,7 @@ def vertex_coordinates(mesh, camera, size, model, vertex_ids, vertices: VertexOu
     ids = np.asarray(vertex_ids, dtype=np.int64)
     world = vertices.world_position[ids]                                  # M (p, 1), float64
     view = camera.view_matrix()
-    eye = np.concatenate([world, np.ones((ids.size, 1))], axis=1) @ view.T  # V world
+    eye = matrix_product(np.concatenate([world, np.ones((ids.size, 1))], axis=1), view.T)  # V world
     clip = vertices.clip[ids]                                             # P V M (p, 1), float32
     with np.errstate(divide="ignore", invalid="ignore"):
         ndc = clip[:, :3] * (np.float32(1.0) / clip[:, 3:4])              # the perspective divide

@@ -19,6 +19,8 @@ STATE_KEYS = ("shading", "fov_y", "near", "far", "size", "coverage_mismatches", 
               "depth_max_abs", "color_max_abs", "passed")
 #: The depth buffer keys the document adds after :data:`STATE_KEYS` (issue 14).
 DEPTH_KEYS = ("depth_format", "depth_mode")
+#: The keys of the state document after STATE_KEYS: the depth buffer's, then the numpy render's precision.
+RENDER_KEYS = DEPTH_KEYS + ("precision",)
 
 
 def pixel_at(position, image_min, image_size, framebuffer_size) -> tuple[int, int] | None:
@@ -143,7 +145,8 @@ def comparison_numbers(comparison: SceneComparison) -> dict:
 
 def state_document(scene, comparison: SceneComparison) -> dict:
     """The ``--state-out`` JSON: :data:`STATE_KEYS` (size as [W, H]; non-finite numbers as the
-    strings softraster's JSON uses), then ``depth_format`` and ``depth_mode`` (:data:`DEPTH_KEYS`)."""
+    strings softraster's JSON uses), then :data:`RENDER_KEYS`: ``depth_format``, ``depth_mode`` and
+    the numpy render's ``precision``."""
     numbers = comparison_numbers(comparison)
     document = {
         "shading": scene.shading,
@@ -159,4 +162,5 @@ def state_document(scene, comparison: SceneComparison) -> dict:
     document = {key: document[key] for key in STATE_KEYS}
     for key, default in zip(DEPTH_KEYS, ("float32", "standard")):
         document[key] = getattr(scene, key, default)
+    document["precision"] = getattr(scene, "precision", "float32")
     return document

@@ -283,6 +283,12 @@ class ViewerApp:
         changed, index = imgui.combo("GL input", modes.index(state.mode), modes)
         if changed:
             state.set_mode(modes[index])
+        from ..shading import PRECISIONS
+
+        precisions = list(PRECISIONS)
+        changed, index = imgui.combo("numpy precision", precisions.index(scene.precision), precisions)
+        if changed:
+            state.set_precision(precisions[index])
         from ..depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 
         imgui.separator_text("depth buffer")

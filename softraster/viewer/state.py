@@ -20,7 +20,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..compare import DEFAULT_MODE, MODES
-from ..conventions import validate_size
+from ..conventions import validate_size, vector_dot, vector_length
 from ..errors import ParameterError, SoftrasterError
 from ..lighting import REFLECTION_MODELS, PointLight
 from ..scene import MeshSpec, Scene, find_mesh_file, load_scene_mesh
@@ -152,15 +152,15 @@ def orbit(camera, yaw_deg: float, pitch_deg: float):
     ``up``), ``pitch_deg`` towards it; the elevation stays :data:`ORBIT_POLE_MARGIN` degrees from
     the poles, so that up never becomes parallel to the view direction. Distance kept."""
     target = np.asarray(camera.target)
-    up = np.asarray(camera.up) / np.linalg.norm(camera.up)
+    up = np.asarray(camera.up) / vector_length(camera.up)
     offset = np.asarray(camera.eye) - target
-    distance = float(np.linalg.norm(offset))
+    distance = vector_length(offset)
     # a frame (right, up, back) with back the offset's part orthogonal to up
-    elevation = math.degrees(math.asin(max(-1.0, min(1.0, float(offset @ up) / distance))))
-    flat = offset - (offset @ up) * up
-    if np.linalg.norm(flat) < 1e-12 * distance:
+    elevation = math.degrees(math.asin(max(-1.0, min(1.0, vector_dot(offset, up) / distance))))
+    flat = offset - vector_dot(offset, up) * up
+    if vector_length(flat) < 1e-12 * distance:
         flat = np.cross(up, [1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.cross(up, [0.0, 0.0, 1.0])
-    back = flat / np.linalg.norm(flat)
+    back = flat / vector_length(flat)
     right = np.cross(up, back)
     azimuth = math.radians(-yaw_deg)
     back = back * math.cos(azimuth) + right * math.sin(azimuth)
@@ -177,7 +177,7 @@ def zoom(camera, factor: float):
         raise ParameterError("zoom factor", "a finite number > 0", factor)
     target = np.asarray(camera.target)
     offset = np.asarray(camera.eye) - target
-    distance = float(np.linalg.norm(offset))
+    distance = vector_length(offset)
     new = min(ZOOM_RANGE[1], max(ZOOM_RANGE[0], distance * factor))
     return camera.replace(eye=tuple(float(v) for v in target + offset * (new / distance)))
 
@@ -306,6 +306,16 @@ class ViewerState:
             return self.scene.replace(depth_format=new_format, depth_mode=new_mode)
         return self.change(make)
 
+    def set_precision(self, precision: str) -> bool:
+        """The lit shadings' arithmetic of the numpy render: "float32" (GLSL's, as the GL panel) or
+        "float64" (softraster.shading.PRECISIONS); anything else is refused with its message."""
+        def make():
+            from ..shading import check_precision
+
+            check_precision(precision)
+            return self.scene if precision == self.scene.precision else self.scene.replace(precision=precision)
+        return self.change(make)
+
     def set_size(self, size) -> bool:
         """Set the framebuffer size (W, H) (from the panel, :func:`panel_size`). A fitted opening view
         (``refit``) is fitted again for the first panel size (Scene.fitted: the narrower of the two
@@ -417,7 +427,7 @@ def scene_toml(scene: Scene) -> str:
     lines = [f"# softraster view: {scene.name}", f"name = {_toml_value(scene.name)}",
              f"size = {_toml_value(list(scene.size))}", f"shading = {_toml_value(scene.shading)}",
              f"cull = {_toml_value(scene.cull)}", f"background = {_toml_value(list(scene.background))}"]
-    for key, default in (("depth_format", "float32"), ("depth_mode", "standard")):
+    for key, default in (("depth_format", "float32"), ("depth_mode", "standard"), ("precision", "float32")):
         value = getattr(scene, key)
         if value != default:
             lines.append(f"{key} = {_toml_value(value)}")
