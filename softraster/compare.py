@@ -860,23 +860,25 @@ def compare_scene(scene, mode: str = DEFAULT_MODE, tolerances=None, label: str |
         return compare_render(list(scene.objects), scene.camera, scene.size, scene.shading, None, "none",
                               scene.background, list(scene.lights), None, mode=mode, tolerances=tolerances,
                               name=scene.name, label=label, path=scene.path, resolved=resolved,
-                              depth_format=scene.depth_format, depth_mode=scene.depth_mode)
+                              depth_format=scene.depth_format, depth_mode=scene.depth_mode,
+                              precision=scene.precision)
     return compare_render(scene.mesh, scene.camera, scene.size, scene.shading, scene.model, scene.cull,
                           scene.background, list(scene.lights), scene.material, mode=mode, tolerances=tolerances,
                           name=scene.name, label=label, path=scene.path, resolved=resolved,
-                          depth_format=scene.depth_format, depth_mode=scene.depth_mode)
+                          depth_format=scene.depth_format, depth_mode=scene.depth_mode, precision=scene.precision)
 
 
 def compare_render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cull: str = "none",
                    background=(0.0, 0.0, 0.0, 1.0), light=None, material=None, *, mode: str = DEFAULT_MODE,
                    tolerances=None, name: str | None = None, label: str | None = None, path: str | None = None,
                    resolved: dict | None = None, depth_format: str = "float32",
-                   depth_mode: str = "standard") -> SceneComparison:
+                   depth_mode: str = "standard", precision: str = "float32") -> SceneComparison:
     """Render with GL (input ``mode``) and with numpy, the arguments of :func:`softraster.render`,
     and compare (:func:`check_comparison`). The tolerances are resolved (and bad ones fail)
     before anything is rendered, unless ``resolved`` gives them already resolved. Raises
     GLUnavailableError without OpenGL. depth_format / depth_mode: the depth buffer of both
-    renders; a unorm format adds :func:`depth_format_tolerances` (before ``tolerances``)."""
+    renders; a unorm format adds :func:`depth_format_tolerances` (before ``tolerances``). precision:
+    the numpy render's (GL computes in float32); both hold the same tolerances."""
     if mode not in MODES:
         raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
     if resolved is None:
@@ -891,7 +893,7 @@ def compare_render(mesh, camera, size=(512, 512), shading: str = "depth", model=
     if (depth_format, depth_mode) != ("float32", "standard"):
         arguments.update(depth_format=depth_format, depth_mode=depth_mode)
     candidate = render_gl(mesh, camera, size, shading, mode=mode, **arguments)
-    reference = render(mesh, camera, size, shading, **arguments)
+    reference = render(mesh, camera, size, shading, precision=precision, **arguments)
     return check_comparison(name or getattr(mesh, "name", "mesh"), shading, mode, reference, candidate, label=label,
                             path=path, resolved=resolved)
 

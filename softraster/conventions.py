@@ -145,14 +145,20 @@ def vector_dot(a, b) -> float:
 
 def vector_length(a) -> float:
     """The length of a 3-vector, ``sqrt(vector_dot(a, a))`` of ``a`` scaled by a power of two
-    (exact) so that no square overflows or underflows: the same bits on every CPU."""
+    (exact) so that no square overflows or underflows: the same bits on every CPU. inf when the
+    length exceeds the largest float, NaN when a component is NaN."""
     values = [float(v) for v in a]
+    if any(math.isnan(v) for v in values):
+        return math.nan
     largest = max(abs(v) for v in values)
-    if largest == 0.0 or not math.isfinite(largest):
+    if largest == 0.0 or math.isinf(largest):
         return largest
     _, exponent = math.frexp(largest)
     scaled = [math.ldexp(v, -exponent) for v in values]
-    return math.ldexp(math.sqrt(vector_dot(scaled, scaled)), exponent)
+    try:
+        return math.ldexp(math.sqrt(vector_dot(scaled, scaled)), exponent)
+    except OverflowError:  # longer than the largest float
+        return math.inf
 
 
 def ndc_depth_min(clip_range: str = "negative_one_to_one") -> float:

@@ -547,7 +547,8 @@ def _lighting(shading, face, bary, depth, scene: Lighting, color) -> dict:
         result["vertices"] = [_terms_json(lighting_terms(scene.vertices.world_position[v], scene.vertices.world_normal[v],
                                                          camera.eye, scene.lights, scene.material, scene.dtype))
                               for v in ids]
-        result["formula"] = "colour = " + " + ".join(f"{float(bary[k])!r} * colour(v{k})" for k in range(3))
+        weights = np.asarray(bary, dtype=scene.dtype)  # the barycentrics as the precision rounds them
+        result["formula"] = "colour = " + " + ".join(f"{float(weights[k])!r} * colour(v{k})" for k in range(3))
     elif shading == "normals":
         normal = interpolated(scene.vertices.world_normal, scene.mesh, face, bary, scene.dtype)[0]
         result.update(normal=_floats(normal), formula="colour = normalize(N) * 0.5 + 0.5")

@@ -190,8 +190,11 @@ def diffuse(normal: np.ndarray, light_dir: np.ndarray, material: Material) -> np
     return _scaled(np.asarray(material.diffuse, dtype=np.asarray(cosine).dtype), np.maximum(cosine, 0.0))
 
 
-#: Integer exponents up to this are raised by repeated squaring in :func:`specular_power`.
-SQUARING_MAX = 1 << 16
+#: Integer exponents up to these are raised by repeated squaring in :func:`specular_power`, in
+#: the cosine's type: its relative error grows as about (n - 1) units in the last place, so
+#: float32 squares up to 256 (at most 1.5e-5), float64 up to 65536 (7e-12); above them the
+#: float64 polynomial, rounded once.
+SQUARING_MAX = {np.float32: 1 << 8, np.float64: 1 << 16}
 #: ln 2 (float64's nearest) and the Taylor coefficients 1 / k! of exp near 0, k = 0 .. 14.
 _LN2 = 0.6931471805599453
 _EXP_TAYLOR = tuple(1.0 / float(np.prod(np.arange(1, k + 1), dtype=np.float64)) for k in range(15))
@@ -222,7 +225,7 @@ def _deterministic_exp2(t: np.ndarray) -> np.ndarray:
     poly = np.full_like(z, _EXP_TAYLOR[-1])
     for coefficient in _EXP_TAYLOR[-2::-1]:
         poly = poly * z + coefficient
-    return np.ldexp(poly, whole.astype(np.int64))
+    return np.ldexp(poly, whole.astype(np.int32))  # |whole| <= 1100: a C int on every platform
 
 
 @quiet_float_errors
@@ -232,13 +235,16 @@ def specular_power(cosine: np.ndarray, shininess: float) -> np.ndarray:
 
     One evaluation on every CPU and numpy version (numpy's ``power`` is SVML's on AVX-512
     processors and the C library's elsewhere, and their last bits differ): an integer n up to
-    :data:`SQUARING_MAX` by repeated squaring (the bits of n from the lowest: the result
-    multiplied by cosine^(2^k) where bit k is set), in the type of cosine; any other n as
+    :data:`SQUARING_MAX` of the type by repeated squaring (the bits of n from the lowest: the
+    result multiplied by cosine^(2^k) where bit k is set), in the type of cosine; any other n as
     2^(n log2 cosine) in float64 from additions and multiplications (:func:`_deterministic_log2`,
-    :func:`_deterministic_exp2`), rounded once to the type of cosine."""
+    :func:`_deterministic_exp2`), rounded once to the type of cosine. NaN stays NaN (but NaN^0
+    = 1, as C's pow); any type but float32 is computed and returned as float64."""
     cosine = np.asarray(cosine)
+    if cosine.dtype != np.float32:
+        cosine = cosine.astype(np.float64)
     n = float(shininess)
-    if n == int(n) and 0 <= n <= SQUARING_MAX:
+    if n == int(n) and 0 <= n <= SQUARING_MAX[cosine.dtype.type]:
         remaining = int(n)
         result = None
         base = cosine
@@ -255,7 +261,9 @@ def specular_power(cosine: np.ndarray, shininess: float) -> np.ndarray:
         raised = _deterministic_exp2(n * _deterministic_log2(np.where(positive, wide, 1.0)))
     raised = np.where(positive, raised, 0.0 if n > 0 else 1.0)  # 0^n = 0 for n > 0, 0^0 = 1
     raised = np.where(np.isinf(wide), np.inf if n > 0 else 1.0, raised)
-    return raised.astype(cosine.dtype if cosine.dtype == np.float32 else np.float64)
+    if n != 0:
+        raised = np.where(np.isnan(wide), np.nan, raised)
+    return raised.astype(cosine.dtype)
 
 
 def specular(normal: np.ndarray, light_dir: np.ndarray, view_dir: np.ndarray, material: Material) -> np.ndarray:

@@ -215,9 +215,10 @@ def model_matrix(translate=(0.0, 0.0, 0.0), rotate_deg=(0.0, 0.0, 0.0), scale=1.
 
 def normal_matrix(model: np.ndarray) -> np.ndarray:
     """N (3, 3) float64 = inverse transpose of M[:3, :3]; maps object normals to world normals.
-    Computed as cofactor(A) / det(A) of A scaled by a power of two to entries below 1 (cross
-    products and a dot product, each operation rounded once: the same bits on every CPU, where
-    LAPACK's inverse is not)."""
+    Computed as cofactor(A) / det(A) of A scaled by a power of two to entries below 1 (exact, but
+    for entries 2^1022 times smaller than the largest; cross products and a dot product, each
+    operation rounded once: the same bits on every CPU, where LAPACK's inverse is not). The
+    scaled determinant decides invertibility, so a tiny uniform scale (1e-120) is accepted."""
     matrix = real_array("model", model, "a 4x4 matrix of numbers")
     if matrix.shape != (4, 4) or not np.isfinite(matrix).all():
         raise ParameterError("model", "a finite 4x4 matrix", f"an array of shape {matrix.shape}"

@@ -79,6 +79,8 @@ def test_vector_length_is_the_correctly_rounded_length_at_any_scale():
             length = vector_length(v)
             assert abs(length - math.sqrt(float(exact / Fraction(scale) ** 2)) * scale) <= 4e-16 * length
     assert vector_length((0.0, 0.0, 0.0)) == 0.0
+    assert vector_length((1.7e308, 1.7e308, 0.0)) == math.inf and vector_length((math.inf, 1.0, 0.0)) == math.inf
+    assert math.isnan(vector_length((math.inf, math.nan, 0.0))) and math.isnan(vector_length((1.0, math.nan, 2.0)))
     assert vector_length((3.0, 4.0, 0.0)) == 5.0
     assert vector_dot((1.0, 2.0, 3.0), (4.0, 5.0, 6.0)) == 32.0
 
@@ -150,6 +152,9 @@ def test_no_engine_module_uses_a_machine_dependent_kernel():
         def visit_BinOp(self, node):
             if isinstance(node.op, ast.MatMult):
                 self.flag(node, "@")
+            squared = isinstance(node.right, ast.Constant) and node.right.value == 2  # numpy: square(x), exact
+            if isinstance(node.op, ast.Pow) and not squared and not all(_constant(s) for s in (node.left, node.right)):
+                self.flag(node, "**")  # an array's ** is numpy's power
             self.generic_visit(node)
 
         def visit_Call(self, node):
@@ -158,8 +163,24 @@ def test_no_engine_module_uses_a_machine_dependent_kernel():
                     and ast.unparse(function.value) in ("np", "numpy", "np.linalg")
                     and not (function.attr == "norm" and any(k.arg == "axis" for k in node.keywords))):
                 self.flag(node, ast.unparse(function))
+            elif isinstance(function, ast.Attribute) and function.attr == "dot":  # an array's .dot: BLAS
+                self.flag(node, ast.unparse(function))
             self.generic_visit(node)
 
     for path in paths:
-        Scan(path).visit(ast.parse(path.read_text()))
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):  # numpy's kernels imported under other names
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("numpy"):
+                found += [f"{path.name}:{node.lineno}: from {node.module} import {a.name}" for a in node.names
+                          if a.name in MACHINE_DEPENDENT]
+        Scan(path).visit(tree)
     assert not found, found
+
+
+def _constant(node) -> bool:
+    """A number written in the source (or its negation): Python computes ``2.0 ** -40`` itself."""
+    import ast
+
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        node = node.operand
+    return isinstance(node, ast.Constant) and isinstance(node.value, (int, float))

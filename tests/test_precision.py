@@ -17,7 +17,7 @@ import pytest
 import softraster as sr
 from softraster.compare import TOLERANCES
 from softraster.errors import ParameterError, SceneError
-from softraster.lighting import Material, PointLight, phong_lighting, specular_power
+from softraster.lighting import SQUARING_MAX, Material, PointLight, phong_lighting, specular_power
 from softraster.reference import render as reference_render
 from softraster.scene import scene_from_dict
 from softraster.settings import RenderSettings
@@ -39,13 +39,16 @@ def _cosines(dtype, count=20001):
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64], ids=["float32", "float64"])
-@pytest.mark.parametrize("n", [1.0, 2.0, 3.0, 5.0, 8.0, 32.0, 40.0, 48.0, 64.0, 127.0, 1000.0])
+@pytest.mark.parametrize("n", [1.0, 2.0, 3.0, 5.0, 8.0, 32.0, 40.0, 48.0, 64.0, 127.0, 256.0, 257.0, 1000.0, 4096.0,
+                               65536.0])
 def test_integer_powers_are_within_their_bound_of_the_exact_power(dtype, n):
     """x^n by repeated squaring: every multiplication rounds once, so the relative error is at most
     about (n - 1) unit roundoffs u (a square doubles its input's error and adds one rounding), and
     where products fall among the subnormals each rounding adds at most half the smallest
     subnormal s (carried on by factors <= 1): |x^n - exact| <= n u exact + n s, against math.pow
-    of the same (exact) input. Also what the bound allows is used: the error is not zero."""
+    of the same (exact) input. Also what the bound allows is used: the error is not zero. Above
+    SQUARING_MAX of the type (256 for float32) the float64 polynomial rounded once: within one
+    rounding (u) of the exact power."""
     x = _cosines(dtype)
     got = specular_power(x, n)
     assert got.dtype == dtype
@@ -54,6 +57,8 @@ def test_integer_powers_are_within_their_bound_of_the_exact_power(dtype, n):
     smallest = float(np.finfo(dtype).smallest_subnormal)
     error = np.abs(got.astype(np.float64) - exact)
     assert np.all(error <= n * unit * exact + n * smallest)
+    if n > SQUARING_MAX[dtype]:
+        assert np.all(error <= 1.0001 * unit * exact + smallest)
     if n > 2:
         assert error.max() > 0  # rounded in dtype, not computed wider
 
@@ -196,6 +201,25 @@ def test_the_precision_is_a_scene_key_the_viewer_saves_and_the_command_line_sets
     bad = subprocess.run([sys.executable, "-m", "softraster", "render", str(path), "--precision", "half",
                           "-o", str(out)], capture_output=True, text=True)
     assert bad.returncode == 2 and "precision" in bad.stderr and "Traceback" not in bad.stderr
+
+
+@pytest.mark.gl
+def test_the_comparison_with_gl_renders_the_scenes_precision():
+    """softraster compare and assert_gl_parity render the numpy side in the scene's precision;
+    GL's framebuffer says float32."""
+    from softraster.compare import compare_render, compare_scene
+    from softraster.testing import assert_gl_parity
+
+    scene = scene_from_dict({"mesh": {"builtin": "icosphere", "subdivisions": 2}, "precision": "float64",
+                             "size": [48, 40], "shading": "phong"})
+    comparison = compare_scene(scene, "shared")
+    assert np.array_equal(comparison.reference.color, scene.render().color)
+    assert not np.array_equal(comparison.reference.color, scene.replace(precision="float32").render().color)
+    assert comparison.reference.info["precision"] == "float64" and comparison.candidate.info["precision"] == "float32"
+    assert comparison.passed
+    direct = compare_render(scene.mesh, scene.camera, scene.size, "phong", mode="shared", precision="float64")
+    assert direct.reference.info["precision"] == "float64"
+    assert assert_gl_parity(scene.mesh, scene.camera, scene.size, "phong", precision="float64").passed
 
 
 @pytest.mark.gl

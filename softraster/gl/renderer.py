@@ -231,8 +231,8 @@ def render_gl(
     or DEPTH_COMPONENT24 / 16 read back as floats, with their codes in depth_code; the clear
     value where nothing was drawn), triangle_id (H, W) int64 (gl_PrimitiveID, -1 where
     nothing was drawn), object_id (H, W) int64, bary (H, W, 3) float32 (0 where nothing was drawn).
-    info: backend "gl", renderer, gl_version, gl_vendor, mode, shading, dropped_nonfinite, fragcoord_z ((H, W)
-    float32, the R32F copy of gl_FragCoord.z) and fragcoord_z_differs (covered pixels where it
+    info: backend "gl", renderer, gl_version, gl_vendor, mode, shading, precision ("float32": GLSL's
+    float), dropped_nonfinite, fragcoord_z ((H, W) float32, the R32F copy of gl_FragCoord.z) and fragcoord_z_differs (covered pixels where it
     differs from the depth buffer: only where it lies outside [0, 1], see :func:`_framebuffer`;
     for unorm buffers everywhere the code rounds it).
     """
@@ -279,7 +279,8 @@ def render_gl_settings(mesh, settings: RenderSettings, mode: str = "full") -> Fr
         passes.append((_mesh_attributes(item.mesh, vertices, mode, kept), item.cull, prepare))
     warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects_drawn)), dropped)
     arrays = draw_passes(context, prog, passes, size, background, setup)
-    info = {"mode": mode, "shading": shading, "dropped_nonfinite": dropped, **depth_info(setup)}
+    info = {"mode": mode, "shading": shading, "precision": "float32", "dropped_nonfinite": dropped,  # GLSL's float
+            **depth_info(setup)}
     if objects is None:
         return _framebuffer(arrays, context, info)
     triangle_id, object_id = split_faces(arrays["triangle_id"], combined)
