@@ -256,7 +256,8 @@ def clip_error(positions: np.ndarray, model: np.ndarray, view: np.ndarray, proje
         raise ParameterError("vertex_arithmetic", f"one of {', '.join(VERTEX_ARITHMETICS)}", vertex_arithmetic)
     homogeneous = np.concatenate([positions, np.ones((positions.shape[0], 1))], axis=1)
     with np.errstate(invalid="ignore", over="ignore"):
-        clip64 = matrix_product(matrix_product(homogeneous, model.T), matrix_product(projection, view).T)  # vertex_stage's
+        world = matrix_product(homogeneous, model.T)
+        clip64 = matrix_product(world, matrix_product(projection, view).T)  # vertex_stage's float64 products
         magnitude = matrix_product(matrix_product(np.abs(homogeneous), np.abs(model).T),
                                    matrix_product(np.abs(projection), np.abs(view)).T)
     reference = gamma(16, U64) * magnitude

@@ -67,7 +67,8 @@ def run(arguments: argparse.Namespace) -> int:
     if arguments.json:
         print_json({
             "source": arguments.source, "scene": scene.name, "size": [width, height], "shading": scene.shading,
-            "depth_format": scene.depth_format, "depth_mode": scene.depth_mode, "precision": framebuffer.info.get("precision", scene.precision),
+            "depth_format": scene.depth_format, "depth_mode": scene.depth_mode,
+            "precision": framebuffer.info.get("precision", scene.precision),
             "objects": None if scene.objects is None else len(scene.objects),
             "backend": arguments.backend, "renderer": renderer, "covered_pixels": covered,
             "pixels": width * height, "render_seconds": render_seconds,

@@ -232,9 +232,9 @@ def render_gl(
     value where nothing was drawn), triangle_id (H, W) int64 (gl_PrimitiveID, -1 where
     nothing was drawn), object_id (H, W) int64, bary (H, W, 3) float32 (0 where nothing was drawn).
     info: backend "gl", renderer, gl_version, gl_vendor, mode, shading, precision ("float32": GLSL's
-    float), dropped_nonfinite, fragcoord_z ((H, W) float32, the R32F copy of gl_FragCoord.z) and fragcoord_z_differs (covered pixels where it
-    differs from the depth buffer: only where it lies outside [0, 1], see :func:`_framebuffer`;
-    for unorm buffers everywhere the code rounds it).
+    float), dropped_nonfinite, fragcoord_z ((H, W) float32, the R32F copy of gl_FragCoord.z) and
+    fragcoord_z_differs (covered pixels where it differs from the depth buffer: only where it lies
+    outside [0, 1], see :func:`_framebuffer`; for unorm buffers everywhere the code rounds it).
     """
     objects = as_objects(mesh)
     if objects is None:
