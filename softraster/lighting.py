@@ -11,9 +11,9 @@ R = reflect(-L, N) = 2 (N . L) N - L::
 Blinn-Phong (``Material(model="blinn_phong")``, beyond the report) replaces R . V by
 N . H with H = normalize(L + V).
 
-Precision: every function computes in the floating type of its inputs, float32 (GLSL's
+Precision: every function computes in one floating type and returns it, float32 (GLSL's
 ``float``, the renders' default, :data:`softraster.shading.PRECISIONS`) or float64 (for
-checking the equations), and returns that type. The power n of the specular term is
+checking the equations): :func:`phong_lighting` its ``dtype``, the others that of their inputs. The power n of the specular term is
 :func:`specular_power`, one deterministic evaluation on every CPU.
 
 GLSL twins: softraster/gl/shaders/lighting.glsl, functions of the same names.

@@ -96,11 +96,6 @@ class RenderSettings:
             object.__setattr__(self, name, value)
 
     @property
-    def dtype(self) -> type:
-        """np.float32 or np.float64: the type of :attr:`precision`."""
-        return np.dtype(self.precision).type
-
-    @property
     def depth(self) -> DepthSetup:
         """The depth buffer's rules (:class:`softraster.depth_buffer.DepthSetup`)."""
         return depth_setup(self.depth_format, self.depth_mode)

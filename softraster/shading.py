@@ -42,6 +42,11 @@ def check_precision(precision) -> str:
     return precision
 
 
+def precision_type(precision: str) -> type:
+    """np.float32 or np.float64: the numpy type of a precision (checked: :func:`check_precision`)."""
+    return np.float64 if check_precision(precision) == "float64" else np.float32
+
+
 @dataclass(frozen=True)
 class ShadingContext:
     """Everything a shader may read besides the fragments.
@@ -69,7 +74,7 @@ class ShadingContext:
     @property
     def dtype(self) -> type:
         """np.float32 or np.float64: the type of :attr:`precision`."""
-        return np.float64 if self.precision == "float64" else np.float32
+        return precision_type(self.precision)
 
     def cached(self, name: str, make: Callable[[], object]) -> object:
         """``cache[name]``, made by ``make()`` once per render, also when several threads shade

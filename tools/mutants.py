@@ -218,7 +218,7 @@ MUTANTS = (
     ), ("tests/test_precision.py", "tests/test_lighting.py")),
     Mutant("precision_ignored", "shading: the lit shadings compute in float64 whatever the precision", (
         Edit("softraster/shading.py", "ShadingContext.dtype",
-             'return np.float64 if self.precision == "float64" else np.float32', "return np.float64"),
+             "return precision_type(self.precision)", "return np.float64"),
     ), ("tests/test_precision.py",)),
     Mutant("diffuse_no_max", "lighting: |N . L| instead of max(N . L, 0)", (
         Edit("softraster/lighting.py", "diffuse", "np.maximum(cosine, 0.0)", "np.abs(cosine)"),

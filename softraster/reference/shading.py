@@ -34,6 +34,7 @@ from ..depth_mapping import linearize
 from ..interpolate import interpolate_attribute
 from ..lighting import ambient, diffuse, dot, normalize, phong_lighting, reflect, specular
 from ..lighting_shaders import face_normal_and_centroid
+from ..shading import precision_type
 
 #: The shadings the reference pipeline knows (the engine's built-in ones).
 SHADINGS = ("depth", "linear_depth", "gouraud", "phong", "flat", "normals")
@@ -53,7 +54,7 @@ class Lighting:
 
     @property
     def dtype(self) -> type:
-        return np.dtype(self.precision).type
+        return precision_type(self.precision)
 
 
 def corner_values(per_vertex: np.ndarray, mesh, face: int, dtype=np.float64) -> np.ndarray:
