@@ -700,6 +700,11 @@ class SceneComparison:
         return str(self.candidate.info.get("renderer", "?"))
 
     @property
+    def precision(self) -> str:
+        """The numpy render's precision (``RenderSettings.precision``; GL computes in float32)."""
+        return str(self.reference.info.get("precision", "float32"))
+
+    @property
     def gl_version(self) -> str:
         return str(self.candidate.info.get("gl_version", "?"))
 
@@ -760,7 +765,7 @@ class SceneComparison:
 
         lines = [
             f"{self.title}: {self.shading}, {width}x{height}, mode {self.mode}: {'PASS' if self.passed else 'FAIL'}",
-            f"  GL          {self.renderer}; OpenGL {self.gl_version}",
+            f"  GL          {self.renderer}; OpenGL {self.gl_version}; numpy's shading in {self.precision}",
             f"  coverage    {m['coverage_mismatches']} mismatches of {m['covered_union']} covered pixels "
             f"({m['coverage_mismatch_fraction']:.3g}; numpy only {m['only_reference']}, GL only {m['only_candidate']})"
             + pixels("coverage_mismatch_pixels"),
@@ -797,6 +802,7 @@ class SceneComparison:
             "label": self.label,
             "scene_file": self.path,
             "shading": self.shading,
+            "precision": self.precision,
             "mode": self.mode,
             "size": [width, height],
             "renderer": self.renderer,

@@ -115,6 +115,13 @@ def float32_toward(values: np.ndarray, upward: bool) -> np.ndarray:
     return rounded
 
 
+#: The largest magnitude of a camera coordinate (eye, target, up), of far and of a light's position:
+#: beyond it the view and projection matrices overflow float64 or float32, and the float32
+#: lighting's squared distances overflow (also the domain of softraster depth's analysis,
+#: :data:`softraster.depth.ANALYSIS_MAX`, whose float32 products n f stay inside float32's range).
+COORDINATE_MAX = 1e18
+
+
 def matrix_product(a, b) -> np.ndarray:
     """``a @ b`` in float64, the same bits on every CPU: a (..., K), b (K, M) -> (..., M), each
     entry ``(((a_0 b_0m + a_1 b_1m) + a_2 b_2m) + ...)``, every product and every sum rounded

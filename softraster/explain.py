@@ -40,7 +40,7 @@ from .reference.shading import Lighting, SHADINGS, interpolated, lighting_terms,
 from .reference.vertex import transform_vertices, vertex_coordinates
 from .scene import Scene
 from .settings import RenderSettings
-from .shading import check_precision, get_shader, uses_geometry_stage
+from .shading import LIT_SHADINGS, check_precision, get_shader, uses_geometry_stage
 from .transforms import model_matrix
 from .triangle_setup import orientation, setup_triangles, signed_area, snap, usable_corners, validate_cull
 
@@ -95,10 +95,6 @@ def _render_arguments(scene_or_mesh, camera, size, shading, model, cull, backgro
     if arguments["model"] is None and as_objects(arguments["mesh"]) is None:
         arguments["model"] = model_matrix()
     return arguments
-
-
-#: The shadings whose arithmetic the precision sets (the text says it for these).
-LIT_SHADINGS = ("gouraud", "phong", "flat", "normals")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -683,21 +679,22 @@ def format_report(report: dict) -> str:
                  f"unorm24 {codes['unorm24']} (llvmpipe's float32 product: {codes['unorm24_float32_arithmetic']}), "
                  f"float32 {codes['float32']}")
     lighting = report["lighting"]
+    d = 17 if report.get("precision") == "float64" else 9  # the digits of the shading's type
     lines.append(f"9. shading ({lighting['shading']})")
     if "formula" in lighting:
         lines.append(f"   {lighting['formula']}")
     if "position" in lighting:
-        lines.append(f"   at {lighting['where']}: P = {_vec(lighting['position'])}, normal {_vec(lighting['normal'])}")
+        lines.append(f"   at {lighting['where']}: P = {_vec(lighting['position'], d)}, normal {_vec(lighting['normal'], d)}")
     for label, terms in ([("", lighting["terms"])] if "terms" in lighting else
                          [(f"vertex {k}: ", t) for k, t in enumerate(lighting.get("vertices", []))]):
-        lines.append(f"   {label}N = {_vec(terms['N'])}, V = {_vec(terms['V'])}, ambient k_a = {_vec(terms['ambient'])}")
+        lines.append(f"   {label}N = {_vec(terms['N'], d)}, V = {_vec(terms['V'], d)}, ambient k_a = {_vec(terms['ambient'], d)}")
         for n, light in enumerate(terms["lights"]):
             mirror = "R" if "R" in light else "H"
             cosine = "R.V" if "R.V" in light else "N.H"
-            lines.append(f"   {label}light {n} at {_vec(light['position'])}: L = {_vec(light['L'])}, {mirror} = {_vec(light[mirror])}, "
-                         f"N.L = {light['N.L']!r}, {cosine} = {light[cosine]!r}, diffuse {_vec(light['diffuse'])}, "
-                         f"specular {_vec(light['specular'])}")
-        lines.append(f"   {label}colour = k_a + sum c (I_d + I_s) = {_vec(terms['color'])}")
+            lines.append(f"   {label}light {n} at {_vec(light['position'], d)}: L = {_vec(light['L'], d)}, {mirror} = {_vec(light[mirror], d)}, "
+                         f"N.L = {light['N.L']!r}, {cosine} = {light[cosine]!r}, diffuse {_vec(light['diffuse'], d)}, "
+                         f"specular {_vec(light['specular'], d)}")
+        lines.append(f"   {label}colour = k_a + sum c (I_d + I_s) = {_vec(terms['color'], d)}")
     lines.append(f"   final colour {_vec(report['color'])} (float32), 8-bit {tuple(report['color_8bit'])}")
     if "gl" in report:
         gl = report["gl"]

@@ -28,7 +28,7 @@ from .golden_generate import render_golden
 from .golden_store import (BACKENDS, folder_lock, framebuffer_from_arrays, json_parameters, load_arrays,
                            manifest_path, read_manifest, scene_file_path, sha256_bytes)
 from .golden_tasks import run_tasks, task_executor
-from .scene import Scene, file_digest
+from .scene import OPTIONAL_PARAMETERS, Scene, file_digest
 from .version import __version__
 
 
@@ -86,7 +86,9 @@ CHANGE_VALUE_CHARS = 160
 def parameter_changes(stored: dict, current: dict) -> list[str]:
     """'path: stored -> current' for every render parameter that differs: the full path of the
     leaf that changed (``lights[0].position[1]``, ``mesh``) and both values, sorted by path;
-    a list that changed length is one change of the whole list."""
+    a list that changed length is one change of the whole list. An absent optional parameter
+    (:data:`softraster.scene.OPTIONAL_PARAMETERS`) is its default on either side."""
+    stored, current = ({**OPTIONAL_PARAMETERS, **side} for side in (stored, current))
     old, new = _flatten(stored), _flatten(current)
     absent = _ABSENT
     changes, whole_lists = [], set()

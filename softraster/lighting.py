@@ -28,10 +28,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import checked_number
+from .conventions import COORDINATE_MAX, checked_number
 from .errors import ParameterError
 
 REFLECTION_MODELS = ("phong", "blinn_phong")
+
+
+#: The largest intensity or coefficient a light or material may have: float32's largest, so that
+#: every one is a float32 number as GL's uniforms are (the lighting may compute in float32).
+INTENSITY_MAX = float(np.finfo(np.float32).max)
 
 
 def _rgb(name: str, value) -> tuple[float, float, float]:
@@ -46,12 +51,17 @@ def _rgb(name: str, value) -> tuple[float, float, float]:
         array = np.repeat(array, 3)
     if array.shape != (3,) or not np.all(np.isfinite(array)):
         raise ParameterError(name, "a finite number or an RGB triple of finite numbers", value)
+    if np.abs(array).max() > INTENSITY_MAX:
+        raise ParameterError(name, f"numbers of magnitude at most {INTENSITY_MAX:.7g} (float32's largest, as GL's "
+                             "uniforms)", value)
     return tuple(float(v) for v in array)
 
 
 @dataclass(frozen=True)
 class PointLight:
-    """A point light. position: world-space 3-vector (finite); color: RGB or one number (>= 0).
+    """A point light. position: world-space 3-vector (finite, coordinates of magnitude at most
+    :data:`softraster.conventions.COORDINATE_MAX`, 1e18, as the camera's: the float32 lighting
+    squares the distances); color: RGB or one number (>= 0, at most :data:`INTENSITY_MAX`).
 
     Invalid values raise ParameterError naming the field (``light.position``, ``light.color``).
     """
@@ -66,6 +76,10 @@ class PointLight:
             raise ParameterError("light.position", "3 finite numbers", self.position) from None
         if position.shape != (3,) or not np.all(np.isfinite(position)):
             raise ParameterError("light.position", "3 finite numbers", self.position)
+        if np.abs(position).max() > COORDINATE_MAX:
+            raise ParameterError("light.position", f"coordinates of magnitude at most {COORDINATE_MAX:g} (the "
+                                 "float32 lighting squares its distances; for a light far away, 1e6 is as good)",
+                                 self.position)
         object.__setattr__(self, "position", tuple(float(v) for v in position))
         color = _rgb("light.color", self.color)
         if min(color) < 0:

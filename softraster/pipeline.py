@@ -240,7 +240,17 @@ def render(
         check_mesh_and_camera(mesh, camera)
     settings = RenderSettings(camera, size, shading, model, cull, background, light, material, depth_format,
                               depth_mode, objects, precision)
+    warn_if_precision_unused(settings.precision, backend)
     return render_with(None if objects is not None else mesh, settings, backend, gl_mode)
+
+
+def warn_if_precision_unused(precision: str, backend: str) -> None:
+    """Warn (SoftrasterWarning) when float64 is asked of a backend that computes in float32: the
+    GL backend's shaders compute GLSL's float whatever the precision (its framebuffer's
+    ``info["precision"]`` says "float32"). What ``sr.render`` and ``softraster render`` say."""
+    if backend != "numpy" and precision != "float32":
+        warn(f"precision {precision!r} is the numpy backend's: the {backend} backend computes the shading in "
+             "float32 (GLSL's float)")
 
 
 def render_with(mesh, settings: RenderSettings, backend: str = "numpy", gl_mode: str = "full") -> Framebuffer:

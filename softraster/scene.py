@@ -114,6 +114,10 @@ TABLE_KEYS = {"model": MODEL_KEYS, "camera": CAMERA_KEYS, "material": MATERIAL_K
 #: Top-level keys that hold a value rather than a table.
 VALUE_KEYS = {"size", "shading", "cull", "background", "depth_format", "depth_mode", "precision"}
 
+#: The render parameters that :meth:`Scene.parameters` names only when they differ from these
+#: defaults (an absent one is its default: :func:`softraster.golden_check.parameter_changes`).
+OPTIONAL_PARAMETERS = {"precision": "float32", "depth_format": "float32", "depth_mode": "standard"}
+
 #: Room left around the mesh's bounding sphere by :func:`fit_camera` (1.0: the sphere touches the frame).
 FIT_MARGIN = 1.05
 
@@ -216,15 +220,11 @@ class Scene:
         }
 
     def _extra_parameters(self) -> dict:
-        """Depth format and mode and the precision (when not the defaults: the manifests of golden
-        sets made before they existed stay valid) and the objects (for [[object]] scenes)."""
-        extra = {}
-        if self.precision != "float32":
-            extra["precision"] = self.precision
-        if self.depth_format != "float32":
-            extra["depth_format"] = self.depth_format
-        if self.depth_mode != "standard":
-            extra["depth_mode"] = self.depth_mode
+        """Depth format and mode and the precision (when not their :data:`OPTIONAL_PARAMETERS`
+        defaults: the manifests of golden sets made before they existed stay valid) and the
+        objects (for [[object]] scenes)."""
+        extra = {key: getattr(self, key) for key, default in OPTIONAL_PARAMETERS.items()
+                 if getattr(self, key) != default}
         if self.objects is not None:
             extra["objects"] = [
                 {"mesh": spec["mesh"].describe(), "mesh_normalize": spec["mesh"].normalize,

@@ -33,12 +33,15 @@ from .vertex import VertexOutput
 #: The types the lit shadings may compute in (``RenderSettings.precision``): float32, GLSL's
 #: ``float`` (the default), or float64.
 PRECISIONS = ("float32", "float64")
+#: The built-in shadings whose arithmetic the precision sets (softraster.lighting_shaders).
+LIT_SHADINGS = ("gouraud", "phong", "flat", "normals")
 
 
 def check_precision(precision) -> str:
     """``precision`` if it is one of :data:`PRECISIONS`, else ParameterError naming it."""
     if not isinstance(precision, str) or precision not in PRECISIONS:
-        raise ParameterError("precision", f"one of {', '.join(PRECISIONS)}", precision)
+        expected = f"one of {', '.join(PRECISIONS)}"
+        raise ParameterError("precision", expected + (", got None" if precision is None else ""), precision)
     return precision
 
 

@@ -46,7 +46,7 @@ from .objects import Combined, combine, split_faces
 from .pipeline import framebuffer_from_fragments, object_shader, warn_if_empty
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
 from .scene import Scene
-from .shading import ShadingContext, get_shader
+from .shading import LIT_SHADINGS, ShadingContext, get_shader
 from .triangle_setup import SetupTriangles, setup_triangles, take_triangles
 from .vertex import VertexOutput
 
@@ -658,7 +658,9 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
               f"of the {count} objects.")
     stages.append(_pixel_stage("triangle_id", id_colors(ids), what + f"{np.unique(ids[covered]).size} " + of))
     stages.append(_pixel_stage("shaded", panel_image(framebuffer.color), (
-        f"The shaded frame, '{frame.scene.shading}' shading, as softraster render writes it (8-bit).")))
+        f"The shaded frame, '{frame.scene.shading}' shading"
+        + (f" computed in {frame.scene.precision}" if frame.scene.shading in LIT_SHADINGS else "")
+        + ", as softraster render writes it (8-bit).")))
     return stages
 
 
@@ -682,6 +684,8 @@ def stages_sheet(frame: StageFrame, stages: list[Stage]) -> np.ndarray:
     """The contact sheet of the stage pictures (without their captions), (H, W, 3) uint8."""
     width, height = frame.size
     title = f"softraster stages: {frame.scene.name}, {width}x{height}, {frame.scene.shading}"
+    if frame.scene.precision != "float32" and frame.scene.shading in LIT_SHADINGS:
+        title += f" in {frame.scene.precision}"
     if not frame.depth.standard:
         title += f", depth {frame.depth.format} {frame.depth.mode}"
     if frame.combined is not None:

@@ -24,14 +24,10 @@ import math
 
 import numpy as np
 
-from .conventions import checked_number, matrix_product, real_array, vector_dot, vector_length
+from .conventions import COORDINATE_MAX, checked_number, matrix_product, real_array, vector_dot, vector_length
 from .errors import ParameterError
 
 
-#: The largest magnitude of a camera coordinate (eye, target, up) and of far: beyond it the view and
-#: projection matrices overflow float64 or float32 (also the domain of softraster depth's analysis,
-#: :data:`softraster.depth.ANALYSIS_MAX`, whose float32 products n f stay inside float32's range).
-COORDINATE_MAX = 1e18
 #: The smallest near plane distance and the smallest vertical field of view (degrees): 1 / tan(fov / 2)
 #: is then at most 1.2e8, far inside float32's range.
 NEAR_MIN, FOV_MIN = 1e-18, 1e-6

@@ -129,6 +129,24 @@ def test_a_bad_precision_is_one_clear_error(bad):
             build()
     with pytest.raises(SceneError, match="'precision' must be one of float32, float64"):
         scene_from_dict({"mesh": {"builtin": "cube"}, "precision": bad}, path="bad.toml")
+    with pytest.raises(ParameterError, match=f"got {bad!r}" if bad is not None else "got None"):
+        sr.render(MESH, CAMERA, (8, 8), "phong", precision=bad)
+
+
+def test_lights_and_coefficients_stay_where_float32_lighting_is_exact_enough():
+    """A light beyond 1e18 (whose squared distance overflows float32) and intensities beyond
+    float32's largest are refused, naming the field; at 1e18 both precisions agree."""
+    with pytest.raises(ParameterError, match="light.position: expected coordinates of magnitude at most 1e"):
+        PointLight(position=(1e20, 1e20, 1e20))
+    for build, name in ((lambda: PointLight(color=1e39), "light.color"), (lambda: Material(diffuse=1e39), "material.diffuse"),
+                        (lambda: Material(ambient=(0.1, 4e38, 0.1)), "material.ambient")):
+        with pytest.raises(ParameterError, match=f"{name}: expected numbers of magnitude at most 3.4"):
+            build()
+    far = [PointLight(position=(1e18, 1e18, 1e18))]
+    single = sr.render(MESH, CAMERA, (48, 40), "phong", light=far)
+    double = sr.render(MESH, CAMERA, (48, 40), "phong", light=far, precision="float64")
+    assert np.abs(single.color.astype(np.float64) - double.color).max() <= 2e-5
+    assert single.color[..., 0].max() > 0.2  # lit by the light, not only by the ambient 0.1
 
 
 @pytest.mark.parametrize("shading", LIT + ("depth", "linear_depth"))
@@ -181,6 +199,16 @@ def test_float32_lighting_is_within_its_bound_of_the_float64_equations():
         assert np.abs(single - double).max() <= 5e-5  # n = 48 amplifies the cosine's rounding 48 times
 
 
+def test_golden_parameter_changes_read_an_absent_precision_as_float32():
+    from softraster.golden_check import parameter_changes
+
+    stored = scene_from_dict({"mesh": {"builtin": "cube"}, "precision": "float64"}).parameters()
+    current = scene_from_dict({"mesh": {"builtin": "cube"}, "precision": "float32"}).parameters()
+    assert "precision" not in current
+    assert parameter_changes(stored, current) == ["precision: float64 -> float32"]
+    assert parameter_changes(current, {**current, "precision": "float32"}) == []
+
+
 def test_the_precision_is_a_scene_key_the_viewer_saves_and_the_command_line_sets(tmp_path):
     scene = scene_from_dict({"mesh": {"builtin": "icosphere", "subdivisions": 2}, "precision": "float64",
                              "size": [24, 24]})
@@ -214,12 +242,16 @@ def test_the_comparison_with_gl_renders_the_scenes_precision():
                              "size": [48, 40], "shading": "phong"})
     comparison = compare_scene(scene, "shared")
     assert np.array_equal(comparison.reference.color, scene.render().color)
+    assert comparison.to_json()["precision"] == "float64" and "numpy's shading in float64" in comparison.report()
     assert not np.array_equal(comparison.reference.color, scene.replace(precision="float32").render().color)
     assert comparison.reference.info["precision"] == "float64" and comparison.candidate.info["precision"] == "float32"
     assert comparison.passed
     direct = compare_render(scene.mesh, scene.camera, scene.size, "phong", mode="shared", precision="float64")
     assert direct.reference.info["precision"] == "float64"
     assert assert_gl_parity(scene.mesh, scene.camera, scene.size, "phong", precision="float64").passed
+    with pytest.warns(sr.SoftrasterWarning, match="precision 'float64' is the numpy backend's: the gl backend"):
+        gl = sr.render(scene.mesh, scene.camera, scene.size, "phong", backend="gl", precision="float64")
+    assert gl.info["precision"] == "float32"
 
 
 @pytest.mark.gl

@@ -8,6 +8,7 @@ import warnings
 
 from ..errors import SoftrasterWarning
 from ..image_io import NPZ_WRITTEN_AS, OutputSet, save_arrays, save_image
+from ..pipeline import warn_if_precision_unused
 from .common import add_json, add_progress, add_scene_overrides, apply_overrides, elapsed, print_json
 from .common import scene_from_source
 
@@ -48,6 +49,7 @@ def run(arguments: argparse.Namespace) -> int:
             warnings.simplefilter("always", SoftrasterWarning)
             with elapsed(arguments, f"render {scene.name}") as progress:
                 progress.stage(f"{scene.size[0]}x{scene.size[1]} {scene.shading}")
+                warn_if_precision_unused(scene.precision, arguments.backend)
                 framebuffer = scene.render(backend=arguments.backend)
                 render_seconds = time.perf_counter() - start
                 progress.stage(f"writing {output}")
