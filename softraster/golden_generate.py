@@ -24,6 +24,7 @@ from .golden_store import (BACKENDS, MANIFEST_NAME, find_scene_files, folder_loc
                            remove_unreferenced, removes_new_empty_folder, sha256_bytes)
 from .golden_tasks import run_tasks, task_executor
 from .image_io import atomic_write, npz_bytes, png_bytes
+from .pipeline import warn_if_precision_unused
 from .scene import Scene, file_digest
 from .version import __version__
 
@@ -55,6 +56,7 @@ def render_golden(scene: Scene, backend: str = "numpy") -> tuple[Framebuffer, li
     """Render ``scene`` for a golden; returns the Framebuffer and the SoftrasterWarnings' messages."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SoftrasterWarning)
+        warn_if_precision_unused(scene.precision, backend)  # a GL golden of a float64 scene: said in its entry
         framebuffer = scene.render(backend=backend)
     messages = sorted({str(w.message) for w in caught if issubclass(w.category, SoftrasterWarning)})
     for warning in caught:

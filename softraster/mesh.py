@@ -665,7 +665,11 @@ def _read_stl(path: str, data: bytes) -> Mesh:
     if len(data) < 84:
         raise MeshError(f"{path}: is {_plural(len(data), 'byte')}, too short for {_STL_BINARY}, and not an "
                         "ASCII STL (which starts with 'solid')")
-    raise MeshError(f"{path}: contains no triangle faces")  # this message is in docs/errors.md
+    whole, extra = divmod(len(data) - 84, 50)
+    holds = f"{_plural(whole, 'whole triangle')}" + (f" and {_plural(extra, 'byte')}" if extra else "")
+    raise MeshError(f"{path}: is {_plural(len(data), 'byte')}: not {_STL_BINARY}, whose header here declares "
+                    f"{_plural(count, 'triangle')} ({84 + 50 * count} bytes) where the file holds {holds} (truncated "
+                    "or not an STL), and not an ASCII STL (which starts with 'solid')")  # in docs/errors.md
 
 
 def _read_ascii_stl(path: str, data: bytes) -> Mesh:

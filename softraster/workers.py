@@ -22,11 +22,22 @@ import threading
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 
+from .errors import warn
+
+
+#: The most threads SOFTRASTER_THREADS may ask for (more is refused with a warning, and 1 is used).
+THREADS_MAX = 256
+
 
 def _default_threads() -> int:
+    """SOFTRASTER_THREADS as a whole number 1 .. THREADS_MAX; unset or empty: 1; anything else:
+    1, with a SoftrasterWarning naming the variable (not silently)."""
     value = os.environ.get("SOFTRASTER_THREADS", "").strip()
-    if value.isdigit() and int(value) >= 1:
+    if not value:
+        return 1
+    if value.isascii() and value.isdigit() and 1 <= int(value) <= THREADS_MAX:
         return int(value)
+    warn(f"SOFTRASTER_THREADS={value!r}: expected a whole number from 1 to {THREADS_MAX}; using 1 thread")
     return 1
 
 

@@ -765,3 +765,18 @@ def test_a_mesh_that_is_not_a_regular_file_is_named_so(tmp_path, capsys, make, w
     path = make(tmp_path)
     assert main(["render", str(path), "-o", str(tmp_path / "o.png")]) == 2
     assert capsys.readouterr().err == f"softraster render: error: {path}: {what}; expected a mesh file\n"
+
+
+@pytest.mark.parametrize("value, threads", [("abc", 1), ("0", 1), ("99999", 1), ("-2", 1), ("2", 2), ("", 1)])
+def test_a_bad_softraster_threads_is_named_not_ignored(value, threads):
+    """SOFTRASTER_THREADS must be a whole number from 1 to workers.THREADS_MAX: anything else
+    runs on one thread with a warning that names the variable and its value."""
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", "import softraster.workers as w; print(w.THREADS)"],
+                         env={**os.environ, "SOFTRASTER_THREADS": value}, capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.strip() == str(threads)
+    named = f"SOFTRASTER_THREADS={value!r}: expected a whole number from 1 to 256" in run.stderr
+    assert named == (value not in ("2", "")), run.stderr
+    assert "Traceback" not in run.stderr

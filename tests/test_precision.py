@@ -271,3 +271,15 @@ def test_each_precision_agrees_with_opengl(precision, shading):
     assert same.sum() > 2000
     difference = np.abs(ours.color[same].astype(np.float64) - gl.color[same])
     assert difference.max() <= TOLERANCES["shared"]["color_max_abs"]
+
+
+@pytest.mark.gl
+def test_a_gl_golden_of_a_float64_scene_says_that_gl_computed_float32(tmp_path):
+    from softraster import golden
+
+    scene_file = tmp_path / "ball64.toml"
+    scene_file.write_text('precision = "float64"\nsize = [24, 24]\n[mesh]\nbuiltin = "icosphere"\nsubdivisions = 1\n')
+    result = golden.generate([str(scene_file)], tmp_path / "g", backend="gl")
+    (entry,) = result.entries
+    assert entry["parameters"]["precision"] == "float64"
+    assert any("the gl backend computes the shading in float32" in w for w in entry["warnings"]), entry["warnings"]
