@@ -25,19 +25,23 @@ def _plain(value):
 class ParameterError(SoftrasterError, ValueError):
     """A scene, camera, size, shading or other parameter is out of range."""
 
-    def __init__(self, parameter: str, expected: str, got: object = None):
+    def __init__(self, parameter: str, expected: str, *got: object):
+        """``got``: the value given, if any (None too is shown: ``got None``)."""
+        if len(got) > 1:
+            raise TypeError("ParameterError(parameter, expected[, got])")
         self.parameter = parameter
         self.expected = expected
-        self.got = got
+        self.got = got[0] if got else None
         message = f"{parameter}: expected {expected}"
-        if got is not None:
-            message += f", got {_plain(got)!r}"
+        if got:
+            message += f", got {_plain(got[0])!r}"
         super().__init__(message)
+        self._given = bool(got)
 
     def __reduce__(self):
         # the default (type, self.args) would call __init__ with the one formatted message:
         # a worker process's ParameterError could not be unpickled in the parent
-        return (type(self), (self.parameter, self.expected, self.got))
+        return (type(self), (self.parameter, self.expected) + ((self.got,) if self._given else ()))
 
 
 class MeshError(SoftrasterError, ValueError):

@@ -586,10 +586,19 @@ def _json_default(value):
     raise TypeError(type(value).__name__)
 
 
-def _vec(values, digits: int = 9) -> str:
+def _vec(values, digits: int | None = 9) -> str:
+    """A vector as text: each number to ``digits`` significant digits (9: float32's), or with
+    ``digits=None`` in the shortest form that reads back as the same float64 (``repr``)."""
     if values is None:
         return "-"
-    return "(" + ", ".join("nan" if v is None else f"{v:.{digits}g}" for v in values) + ")"
+    return "(" + ", ".join(_number(v, digits) for v in values) + ")"
+
+
+def _number(value, digits: int | None = 9) -> str:
+    """One number of :func:`_vec`."""
+    if value is None:
+        return "nan"
+    return repr(float(value)) if digits is None else f"{value:.{digits}g}"
 
 
 def format_report(report: dict) -> str:
@@ -679,7 +688,7 @@ def format_report(report: dict) -> str:
                  f"unorm24 {codes['unorm24']} (llvmpipe's float32 product: {codes['unorm24_float32_arithmetic']}), "
                  f"float32 {codes['float32']}")
     lighting = report["lighting"]
-    d = 17 if report.get("precision") == "float64" else 9  # the digits of the shading's type
+    d = None if report.get("precision") == "float64" else 9  # the shading's type: float64's shortest, float32's 9
     lines.append(f"9. shading ({lighting['shading']})")
     if "formula" in lighting:
         lines.append(f"   {lighting['formula']}")
@@ -692,7 +701,8 @@ def format_report(report: dict) -> str:
             mirror = "R" if "R" in light else "H"
             cosine = "R.V" if "R.V" in light else "N.H"
             lines.append(f"   {label}light {n} at {_vec(light['position'], d)}: L = {_vec(light['L'], d)}, {mirror} = {_vec(light[mirror], d)}, "
-                         f"N.L = {light['N.L']!r}, {cosine} = {light[cosine]!r}, diffuse {_vec(light['diffuse'], d)}, "
+                         f"N.L = {_number(light['N.L'], d)}, {cosine} = {_number(light[cosine], d)}, "
+                         f"diffuse {_vec(light['diffuse'], d)}, "
                          f"specular {_vec(light['specular'], d)}")
         lines.append(f"   {label}colour = k_a + sum c (I_d + I_s) = {_vec(terms['color'], d)}")
     lines.append(f"   final colour {_vec(report['color'])} (float32), 8-bit {tuple(report['color_8bit'])}")

@@ -56,7 +56,7 @@ def render_golden(scene: Scene, backend: str = "numpy") -> tuple[Framebuffer, li
     """Render ``scene`` for a golden; returns the Framebuffer and the SoftrasterWarnings' messages."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SoftrasterWarning)
-        warn_if_precision_unused(scene.precision, backend)  # a GL golden of a float64 scene: said in its entry
+        warn_if_precision_unused(scene.precision, backend, scene.shading)  # a GL golden of a float64 scene: said in its entry
         framebuffer = scene.render(backend=backend)
     messages = sorted({str(w.message) for w in caught if issubclass(w.category, SoftrasterWarning)})
     for warning in caught:

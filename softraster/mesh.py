@@ -667,8 +667,9 @@ def _read_stl(path: str, data: bytes) -> Mesh:
                         "ASCII STL (which starts with 'solid')")
     whole, extra = divmod(len(data) - 84, 50)
     holds = f"{_plural(whole, 'whole triangle')}" + (f" and {_plural(extra, 'byte')}" if extra else "")
+    why = "truncated" if len(data) < 84 + 50 * count else "bytes after the last triangle"
     raise MeshError(f"{path}: is {_plural(len(data), 'byte')}: not {_STL_BINARY}, whose header here declares "
-                    f"{_plural(count, 'triangle')} ({84 + 50 * count} bytes) where the file holds {holds} (truncated "
+                    f"{_plural(count, 'triangle')} ({84 + 50 * count} bytes) where the file holds {holds} ({why}, "
                     "or not an STL), and not an ASCII STL (which starts with 'solid')")  # in docs/errors.md
 
 

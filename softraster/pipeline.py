@@ -32,7 +32,7 @@ from .memory import frame_arrays
 from .objects import Combined, as_objects, combine, split_faces
 from .occlusion import occlusion_key_buffer
 from .settings import RenderSettings
-from .shading import ShadingContext, get_shader
+from .shading import LIT_SHADINGS, ShadingContext, get_shader
 from .triangle_setup import setup_triangles
 from .validate import background_color, check_mesh_and_camera
 from .workers import pool as workers_pool, run_in_order
@@ -161,7 +161,7 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
         targets = images
         if banded:  # the piece's band of every image, filled then written while it is in the cache
             if rows is None:
-                raise ParameterError("pieces", "pieces that all name their rows, or none", None)
+                raise ParameterError("pieces", "pieces that all name their rows, or none")
             row0, row1 = rows
             band = window_band_to_image(row0, row1, height)
             targets = [fill_image(image[band], fill) for image, (fill, _, _) in zip(images, fills)]
@@ -175,7 +175,7 @@ def assemble_framebuffer(size, pieces, count: int, shade, background, info=None,
         else:  # the piece's own codes (Fragments.depth_code), else those given for all
             code = part.depth_code if depth_code is None else depth_code[start:start + part.count]
             if code is None:
-                raise ParameterError("depth_code", f"the stored codes of a {setup.format} buffer", None)
+                raise ParameterError("depth_code", f"the stored codes of a {setup.format} buffer")
             code = np.asarray(code, np.uint32)
             part.image(stored_as_depth(code, setup), None, out=targets[2])
             part.image(code, None, out=targets[4])
@@ -240,15 +240,17 @@ def render(
         check_mesh_and_camera(mesh, camera)
     settings = RenderSettings(camera, size, shading, model, cull, background, light, material, depth_format,
                               depth_mode, objects, precision)
-    warn_if_precision_unused(settings.precision, backend)
+    warn_if_precision_unused(settings.precision, backend, settings.shading)
     return render_with(None if objects is not None else mesh, settings, backend, gl_mode)
 
 
-def warn_if_precision_unused(precision: str, backend: str) -> None:
-    """Warn (SoftrasterWarning) when float64 is asked of a backend that computes in float32: the
-    GL backend's shaders compute GLSL's float whatever the precision (its framebuffer's
-    ``info["precision"]`` says "float32"). What ``sr.render`` and ``softraster render`` say."""
-    if backend != "numpy" and precision != "float32":
+def warn_if_precision_unused(precision: str, backend: str, shading: str) -> None:
+    """Warn (SoftrasterWarning) when float64 is asked of a backend that computes in float32 for a
+    lit shading (:data:`softraster.shading.LIT_SHADINGS`, the ones the precision changes): the GL
+    backend's shaders compute GLSL's float whatever the precision (its framebuffer's
+    ``info["precision"]`` says "float32"). What ``sr.render``, ``softraster render`` and golden
+    generation say; ``Scene.render`` (the viewer's and compare's GL panel) does not."""
+    if backend != "numpy" and precision != "float32" and shading in LIT_SHADINGS:
         warn(f"precision {precision!r} is the numpy backend's: the {backend} backend computes the shading in "
              "float32 (GLSL's float)")
 

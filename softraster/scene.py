@@ -175,7 +175,9 @@ class Scene:
         """Render this scene; ``mode`` is the GL input mode with backend="gl" ("full" or "shared").
 
         A render that covers no pixel warns (SoftrasterWarning) with the reason, counted from the
-        pipeline's stages (:func:`softraster.pipeline.render_with`). Vertices that overflow
+        pipeline's stages (:func:`softraster.pipeline.render_with`). With backend="gl" the
+        shading is GL's float32 whatever ``precision`` says, silently (the viewer and compare
+        render so every frame; ``sr.render`` and ``softraster render`` warn). Vertices that overflow
         float32 become infinite and are dropped with the NaN warning, without numpy's
         RuntimeWarning."""
         with np.errstate(over="ignore", invalid="ignore"):  # huge / infinite vertices: dropped and counted

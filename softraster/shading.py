@@ -40,8 +40,7 @@ LIT_SHADINGS = ("gouraud", "phong", "flat", "normals")
 def check_precision(precision) -> str:
     """``precision`` if it is one of :data:`PRECISIONS`, else ParameterError naming it."""
     if not isinstance(precision, str) or precision not in PRECISIONS:
-        expected = f"one of {', '.join(PRECISIONS)}"
-        raise ParameterError("precision", expected + (", got None" if precision is None else ""), precision)
+        raise ParameterError("precision", f"one of {', '.join(PRECISIONS)}", precision)
     return precision
 
 

@@ -25,27 +25,30 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from .errors import warn
 
 
-#: The most threads SOFTRASTER_THREADS may ask for (more is refused with a warning, and 1 is used).
+#: The most threads SOFTRASTER_THREADS may ask for (more is capped to it, with a warning).
 THREADS_MAX = 256
 
 
-def _default_threads() -> int:
-    """SOFTRASTER_THREADS as a whole number 1 .. THREADS_MAX; unset or empty: 1; anything else:
-    1, with a SoftrasterWarning naming the variable (not silently)."""
+def _default_threads() -> tuple[int, str | None]:
+    """(threads, the warning to give or None) of SOFTRASTER_THREADS: a whole number 1 ..
+    THREADS_MAX; unset or empty: 1; more than THREADS_MAX: THREADS_MAX; anything else: 1. The
+    warning names the variable (never silently ignored) and is given at the first render
+    (:func:`pool`), not at import, so that warning filters apply and it points at the caller."""
     value = os.environ.get("SOFTRASTER_THREADS", "").strip()
     if not value:
-        return 1
-    if value.isascii() and value.isdigit() and 1 <= int(value) <= THREADS_MAX:
-        return int(value)
-    warn(f"SOFTRASTER_THREADS={value!r}: expected a whole number from 1 to {THREADS_MAX}; using 1 thread")
-    return 1
+        return 1, None
+    if value.isascii() and value.isdigit() and int(value) >= 1:
+        if int(value) <= THREADS_MAX:
+            return int(value), None
+        return THREADS_MAX, f"SOFTRASTER_THREADS={value!r}: at most {THREADS_MAX}; using {THREADS_MAX} threads"
+    return 1, f"SOFTRASTER_THREADS={value!r}: expected a whole number from 1 to {THREADS_MAX}; using 1 thread"
 
 
 #: Threads of a render (1: none besides the caller's). Default: the environment variable
 #: SOFTRASTER_THREADS, else 1: on the 2-core machine of docs/performance.md, shared with other
 #: processes, a second thread measured slower, not faster (the handing over costs more than it
 #: gains while the other core is busy).
-THREADS = _default_threads()
+THREADS, _THREADS_WARNING = _default_threads()
 
 _POOLS: dict = {}
 _LOCK = threading.Lock()
@@ -64,7 +67,11 @@ class Workers:
 
 def pool() -> Workers | None:
     """The process's pool of :data:`THREADS` worker threads (made once, reused by every frame),
-    or None when THREADS is 1."""
+    or None when THREADS is 1. The first call gives SOFTRASTER_THREADS's warning, if it has one."""
+    global _THREADS_WARNING
+    if _THREADS_WARNING is not None:
+        message, _THREADS_WARNING = _THREADS_WARNING, None
+        warn(message)
     threads = THREADS
     if threads <= 1:
         return None

@@ -52,6 +52,8 @@ BAD_INPUTS = [
     ("scene-latin1", "a Latin-1 scene file (golden generate)", "cli", ["golden", "generate", "{d}/latin1.toml", "--out", "{d}/g"],
      "not a UTF-8 text file"),
     ("scene-latin1-compare", "a Latin-1 scene file (compare)", "cli", ["compare", "{d}/latin1.toml"], "not a UTF-8 text file"),
+    ("light-far", "a light beyond 1e18, whose float32 squared distance would overflow", "cli",
+     ["render", "icosphere", "--light", "1e20", "0", "0", "-o", "{d}/x.png"], "light.position: expected coordinates"),
     ("precision-scene", "a precision no shading computes in (scene file)", "cli", ["render", "{d}/double.toml"],
      "'precision' must be one of float32, float64, got 'double'"),
     ("precision-cli", "a precision no shading computes in (command line)", "cli", ["render", "cube", "--precision", "half"],
@@ -767,16 +769,30 @@ def test_a_mesh_that_is_not_a_regular_file_is_named_so(tmp_path, capsys, make, w
     assert capsys.readouterr().err == f"softraster render: error: {path}: {what}; expected a mesh file\n"
 
 
-@pytest.mark.parametrize("value, threads", [("abc", 1), ("0", 1), ("99999", 1), ("-2", 1), ("2", 2), ("", 1)])
-def test_a_bad_softraster_threads_is_named_not_ignored(value, threads):
-    """SOFTRASTER_THREADS must be a whole number from 1 to workers.THREADS_MAX: anything else
-    runs on one thread with a warning that names the variable and its value."""
+@pytest.mark.parametrize("value, threads, warning", [
+    ("abc", 1, "expected a whole number from 1 to 256; using 1 thread"), ("0", 1, "expected a whole number"),
+    ("-2", 1, "expected a whole number"), ("99999", 256, "at most 256; using 256 threads"), ("2", 2, None), ("", 1, None)])
+def test_a_bad_softraster_threads_is_named_not_ignored(value, threads, warning):
+    """SOFTRASTER_THREADS must be a whole number from 1 to workers.THREADS_MAX (more is capped):
+    anything else runs on one thread. The warning names the variable and its value, once, at the
+    caller's first render (not at import: ``python -W error -c "import softraster"`` works)."""
     import subprocess
     import sys
 
-    run = subprocess.run([sys.executable, "-c", "import softraster.workers as w; print(w.THREADS)"],
-                         env={**os.environ, "SOFTRASTER_THREADS": value}, capture_output=True, text=True)
-    assert run.returncode == 0 and run.stdout.strip() == str(threads)
-    named = f"SOFTRASTER_THREADS={value!r}: expected a whole number from 1 to 256" in run.stderr
-    assert named == (value not in ("2", "")), run.stderr
+    env = {**{k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}, "SOFTRASTER_THREADS": value}
+    code = ("import softraster as sr, softraster.workers as w\n"
+            "m = sr.primitives.icosphere(1)\n"
+            "sr.render(m, sr.Camera(), (16, 16))\n"
+            "sr.render(m, sr.Camera(), (16, 16))\n"
+            "print(w.THREADS)\n")
+    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.strip() == str(threads), run.stderr
     assert "Traceback" not in run.stderr
+    if warning is None:
+        assert "SOFTRASTER_THREADS" not in run.stderr
+    else:
+        assert run.stderr.count(f"SOFTRASTER_THREADS={value!r}: {warning}"[:60]) == 1, run.stderr
+        assert run.stderr.startswith("<string>:3: SoftrasterWarning"), run.stderr  # the first render's line
+    strict = subprocess.run([sys.executable, "-W", "error", "-c", "import softraster"], env=env, capture_output=True,
+                            text=True)
+    assert strict.returncode == 0, strict.stderr

@@ -439,7 +439,8 @@ def test_stl_ascii_bad_files(tmp_path, content, fragment):
 
 
 @pytest.mark.parametrize("cut, fragment", [
-    (lambda data: data[:84], "where the file holds 0 whole triangles (truncated or not an STL)"),  # after the header
+    (lambda data: data[:84], "where the file holds 0 whole triangles (truncated, or not an STL)"),  # after the header
+    (lambda data: data + bytes(60), "holds 3 whole triangles and 10 bytes (bytes after the last triangle, or not an"),
     (lambda data: data[:-1], "declares 2 triangles (184 bytes) where the file holds 1 whole triangle and 49 bytes"),
     (lambda data: data[:80] + struct.pack("<I", 0), "contains no triangle faces (its binary STL header declares 0 "
                                                     "triangles)"),

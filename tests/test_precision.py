@@ -283,3 +283,36 @@ def test_a_gl_golden_of_a_float64_scene_says_that_gl_computed_float32(tmp_path):
     (entry,) = result.entries
     assert entry["parameters"]["precision"] == "float64"
     assert any("the gl backend computes the shading in float32" in w for w in entry["warnings"]), entry["warnings"]
+
+
+def test_float64_asked_of_gl_warns_once_and_only_for_the_lit_shadings():
+    from softraster.pipeline import warn_if_precision_unused
+
+    for precision, backend, shading, warns in (("float64", "gl", "phong", True), ("float64", "gl", "depth", False),
+                                               ("float64", "gl", "linear_depth", False), ("float32", "gl", "phong", False),
+                                               ("float64", "numpy", "phong", False)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            warn_if_precision_unused(precision, backend, shading)
+        assert len(caught) == int(warns), (precision, backend, shading)
+        if warns:
+            assert issubclass(caught[0].category, sr.SoftrasterWarning) and caught[0].filename == __file__
+    with warnings.catch_warnings(record=True) as caught:  # the numpy backend in float64: nothing to say
+        warnings.simplefilter("always")
+        sr.render(MESH, CAMERA, (16, 16), "phong", precision="float64")
+    assert not caught
+
+
+def test_stages_and_explain_say_the_precision_in_their_text(tmp_path):
+    stages = subprocess.run([sys.executable, "-m", "softraster", "stages", "icosphere:subdivisions=1", "--size", "48x40",
+                             "--shading", "gouraud", "--precision", "float64", "--out", str(tmp_path / "st")],
+                            capture_output=True, text=True)
+    assert stages.returncode == 0, stages.stderr
+    assert "contact sheet (icosphere, 48x40, gouraud in float64, pixel" in stages.stdout
+    for precision, ambient in (("float32", "ambient k_a = (0.100000001, 0.100000001, 0.100000001)"),
+                               ("float64", "ambient k_a = (0.1, 0.1, 0.1)")):
+        explain = subprocess.run([sys.executable, "-m", "softraster", "explain", "icosphere:subdivisions=2", "--size",
+                                  "64x48", "--shading", "phong", "--pixel", "32,24", "--precision", precision],
+                                 capture_output=True, text=True)
+        assert explain.returncode == 0, explain.stderr
+        assert f"shading phong in {precision}" in explain.stdout and ambient in explain.stdout

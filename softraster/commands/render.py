@@ -49,7 +49,7 @@ def run(arguments: argparse.Namespace) -> int:
             warnings.simplefilter("always", SoftrasterWarning)
             with elapsed(arguments, f"render {scene.name}") as progress:
                 progress.stage(f"{scene.size[0]}x{scene.size[1]} {scene.shading}")
-                warn_if_precision_unused(scene.precision, arguments.backend)
+                warn_if_precision_unused(scene.precision, arguments.backend, scene.shading)
                 framebuffer = scene.render(backend=arguments.backend)
                 render_seconds = time.perf_counter() - start
                 progress.stage(f"writing {output}")
