@@ -479,7 +479,7 @@ def _scene_objects(data: dict, path: str, folder: str | None) -> tuple[tuple, tu
 
 def _precision_key(data: dict, path: str) -> str:
     """The scene's ``precision`` (SceneError naming the key)."""
-    precision = data.get("precision", "float32")
+    precision = data.get("precision", OPTIONAL_PARAMETERS["precision"])
     if not isinstance(precision, str) or precision not in PRECISIONS:
         raise SceneError(f"{path}: 'precision' must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     return precision

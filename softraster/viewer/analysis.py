@@ -13,6 +13,7 @@ from ..depth import linearize, window_depth
 from ..errors import ParameterError
 from ..framebuffer import Framebuffer
 from ..image_io import to_unorm8
+from ..scene import OPTIONAL_PARAMETERS
 
 #: The keys of the ``--state-out`` JSON document, in this order (issue 10).
 STATE_KEYS = ("shading", "fov_y", "near", "far", "size", "coverage_mismatches", "triangle_mismatches",
@@ -160,7 +161,6 @@ def state_document(scene, comparison: SceneComparison) -> dict:
         if isinstance(value, float) and not math.isfinite(value):
             document[key] = "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
     document = {key: document[key] for key in STATE_KEYS}
-    for key, default in zip(DEPTH_KEYS, ("float32", "standard")):
-        document[key] = getattr(scene, key, default)
-    document["precision"] = getattr(scene, "precision", "float32")
+    for key in RENDER_KEYS:
+        document[key] = getattr(scene, key, OPTIONAL_PARAMETERS[key])
     return document

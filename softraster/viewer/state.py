@@ -23,7 +23,7 @@ from ..compare import DEFAULT_MODE, MODES
 from ..conventions import validate_size, vector_dot, vector_length
 from ..errors import ParameterError, SoftrasterError
 from ..lighting import REFLECTION_MODELS, PointLight
-from ..scene import MeshSpec, Scene, find_mesh_file, load_scene_mesh
+from ..scene import OPTIONAL_PARAMETERS, MeshSpec, Scene, find_mesh_file, load_scene_mesh
 from ..shading import shading_names
 
 #: Slider ranges (the report's viewer had fov, near and far sliders). Every value inside them is
@@ -427,7 +427,7 @@ def scene_toml(scene: Scene) -> str:
     lines = [f"# softraster view: {scene.name}", f"name = {_toml_value(scene.name)}",
              f"size = {_toml_value(list(scene.size))}", f"shading = {_toml_value(scene.shading)}",
              f"cull = {_toml_value(scene.cull)}", f"background = {_toml_value(list(scene.background))}"]
-    for key, default in (("depth_format", "float32"), ("depth_mode", "standard"), ("precision", "float32")):
+    for key, default in OPTIONAL_PARAMETERS.items():  # written when not the default, as Scene.parameters
         value = getattr(scene, key)
         if value != default:
             lines.append(f"{key} = {_toml_value(value)}")
