@@ -116,7 +116,7 @@ def warn_if_nothing_covered(framebuffer, mesh, camera, clip, size, cull: str = "
     bounding box and the camera; returns the fates (None when something is covered).
     clip (V, 4) float32: the vertex stage's output for ``mesh`` (``pipeline.render_with`` passes
     it; this module sits below the pipeline)."""
-    if framebuffer.coverage.any():
+    if framebuffer.covers_any():
         return None
     fates = face_fates(clip, mesh.faces, size, cull, clip_range)
     message = nothing_covered_message(fates, mesh.name)

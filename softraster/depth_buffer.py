@@ -34,6 +34,7 @@ attribute interpolation of stage 5 then runs on the survivors only (:mod:`softra
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -226,19 +227,26 @@ def depth_keys(depth: np.ndarray, triangle: np.ndarray, setup: DepthSetup = STAN
 
 
 def _standard_keys(depth: np.ndarray, triangle: np.ndarray, nan_free: bool) -> np.ndarray:
-    """:func:`depth_keys` for the default set-up (float32, GL_LESS), in place on ``depth`` (N,)
-    float32 (overwritten): the same keys, ``bits << 32 | (triangle + 1)`` as a sum (the low 32 bits
-    are zero). ``nan_free``: no depth is NaN (finite planes), so no NaN test."""
-    depth += np.float32(0.0)  # stored_depth: -0.0 as +0.0
-    keys = depth.view(np.int32).astype(np.int64)
-    keys <<= 32
-    keys += triangle
-    keys += 1
+    """:func:`depth_keys` for the default set-up (float32, GL_LESS) of fragments of fewer than
+    2^31 - 1 triangles: depth (N,) float32, triangle (N,) int64 -> the same keys,
+    ``bits << 32 | (triangle + 1)``, written as the two 32-bit halves of each int64 (two passes
+    over the fragments instead of five: the high half is ``depth + 0.0``'s bits, -0.0 as +0.0, both
+    halves non-negative). ``nan_free``: no depth is NaN (finite planes), so no NaN test."""
+    halves = np.empty((depth.size, 2), np.int32)  # each row one int64 key, in the machine's byte order
+    np.add(triangle, 1, out=halves[:, _LOW_HALF], casting="unsafe")  # below 2^31: the low 32 bits
+    np.add(depth, np.float32(0.0), out=halves[:, 1 - _LOW_HALF].view(np.float32))  # stored_depth, as bits
+    keys = halves.view(np.int64).reshape(depth.size)
     if not nan_free:
         nan = np.isnan(depth)
         if nan.any():
             keys[nan] = _FAILING_KEY
     return keys
+
+
+#: Which 32-bit half of an int64 holds its low bits (0 on little-endian machines).
+_LOW_HALF = 0 if sys.byteorder == "little" else 1
+#: Triangles the two-halves keys of :func:`_standard_keys` can number (triangle + 1 < 2^31).
+HALVES_TRIANGLES = (1 << 31) - 1
 
 
 def wins_depth_test(depth, triangle, held_depth, held_triangle, setup=None):
@@ -289,11 +297,12 @@ def fragment_keys(triangles: SetupTriangles, setup: DepthSetup = STANDARD):
     nan_free = bool(np.isfinite(planes).all())
     exact = exact_depth_sums(planes)  # (T,) no double rounding possible: the common case
     all_exact = bool(exact.all())
+    halves = setup is STANDARD and planes.shape[1] < HALVES_TRIANGLES
 
     def keys_of(chunk: FragmentChunk) -> np.ndarray:  # gl_FragCoord.z of every fragment, then its key
         chunk_exact = all_exact or bool(exact[chunk.triangle].all())
         depth = table_fragment_depth(planes, chunk.triangle, chunk.column, chunk.row, chunk_exact)
-        if setup is STANDARD:
+        if halves:
             return _standard_keys(depth, chunk.triangle, nan_free)
         return depth_keys(depth, chunk.triangle, setup)
     return keys_of
@@ -368,9 +377,12 @@ class KeyBuffer:
         pixel of a band)."""
         width, bands = self.row_width, self.row_bands()
         counts = np.empty(self.keys.size // width, np.int64)
+        count_type = np.uint16 if width < (1 << 16) else np.int64
         for row in bands:
             covered = self.covered(self.keys[row * width:(row + bands.step) * width])
-            counts[row:row + bands.step] = np.count_nonzero(covered.reshape(-1, width), axis=1)
+            # a byte per pixel summed along each row, as uint16 where a row has fewer than 2^16 pixels:
+            # the counts of count_nonzero(axis=1), 4 times faster (issue 12)
+            counts[row:row + bands.step] = covered.view(np.uint8).reshape(-1, width).sum(axis=1, dtype=count_type)
         return counts
 
     def ranges(self, most: int) -> list[tuple[int, int, int, int]]:

@@ -469,22 +469,31 @@ def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shad
                "front_facing": triangle.front_facing, "decision": "kept"}
     edge_list = _edge_report(triangle, column, row)
 
-    # barycentrics, each with the numbers of its formula
+    # barycentrics, each with the numbers of its formula (Python floats: the IEEE doubles numpy computes)
     bary = barycentrics(triangle, column, row)
-    px, py = column + PIXEL_CENTER, row + PIXEL_CENTER
-    wx = [float(triangle.window[k, 0]) - px for k in range(3)]
-    wy = [float(triangle.window[k, 1]) - py for k in range(3)]
-    sub = [wx[(k + 1) % 3] * wy[(k + 2) % 3] - wy[(k + 1) % 3] * wx[(k + 2) % 3] for k in range(3)]
-    total = (sub[0] + sub[1]) + sub[2]
-    weighted = [float(bary["screen"][k]) * float(triangle.inv_w[k]) for k in range(3)]
-    wsum = (weighted[0] + weighted[1]) + weighted[2]
+    ox, oy = (float(value) for value in bary["origin"])
+    dx, dy = (column + PIXEL_CENTER) - ox, (row + PIXEL_CENTER) - oy  # exact
+
+    def evaluated(planes) -> list[float]:  # plane_barycentrics' q_k = (c_k + dx_k dx) + dy_k dy
+        return [(float(planes[k][0]) + float(planes[k][1]) * dx) + float(planes[k][2]) * dy for k in range(3)]
+
+    edges, weighted = evaluated(bary["edge"]), evaluated(bary["perspective_planes"])
+    total, wsum = (edges[0] + edges[1]) + edges[2], (weighted[0] + weighted[1]) + weighted[2]
     barys = {
-        "screen": _floats(bary["screen"]), "sub_areas": sub, "area": total,
-        "screen_formula": [f"b{k} = area(p, v{(k + 1) % 3}, v{(k + 2) % 3}) / area = {sub[k]!r} / {total!r} = {float(bary['screen'][k])!r}"
+        "origin": [ox, oy], "offset": [dx, dy], "edge_planes": _nested(bary["edge"]),
+        "perspective_planes": _nested(bary["perspective_planes"]),
+        "screen": _floats(bary["screen"]), "sub_areas": edges, "area": total,
+        "edge_formula": [f"E{k}(p) = area2(p, v{(k + 1) % 3}, v{(k + 2) % 3}) = E{k}(o) + dE/dx (x - o.x) + dE/dy (y - o.y) = "
+                         f"{float(bary['edge'][k][0])!r} + {float(bary['edge'][k][1])!r} * {dx!r} + "
+                         f"{float(bary['edge'][k][2])!r} * {dy!r} = {edges[k]!r}" for k in range(3)],
+        "screen_formula": [f"b{k} = E{k} / sum = {edges[k]!r} * (1 / {total!r}) = {float(bary['screen'][k])!r}"
                            for k in range(3)],
-        "inv_w": _floats(triangle.inv_w), "perspective": _floats(bary["perspective"]),
-        "perspective_formula": [f"lambda{k} = (b{k} / w{k}) / sum = ({float(bary['screen'][k])!r} * {float(triangle.inv_w[k])!r}) / {wsum!r}"
-                                f" = {float(bary['perspective'][k])!r}" for k in range(3)],
+        "inv_w": _floats(triangle.inv_w), "weighted": weighted, "perspective": _floats(bary["perspective"]),
+        "weighted_formula": [f"q{k} = E{k}(p) / w{k} = {float(bary['perspective_planes'][k][0])!r} + "
+                             f"{float(bary['perspective_planes'][k][1])!r} * {dx!r} + {float(bary['perspective_planes'][k][2])!r} * {dy!r}"
+                             f" = {weighted[k]!r}" for k in range(3)],
+        "perspective_formula": [f"lambda{k} = q{k} / sum = {weighted[k]!r} * (1 / {wsum!r}) = {float(bary['perspective'][k])!r}"
+                                for k in range(3)],
         "face": _floats(bary["face"]),
         "face_formula": None if not triangle.piece else
         [f"bary{v} = " + " + ".join(f"{float(bary['perspective'][k])!r} * {float(triangle.weights[k, v])!r}" for k in range(3))
@@ -677,8 +686,10 @@ def format_report(report: dict) -> str:
     lines.append("6. edges at the centre: " + "; ".join(f"E{e['edge']} = {e['value']} ({e['kind']}, inclusive {int(e['inclusive'])})"
                                                        for e in report["edges"]))
     barys = report["barycentrics"]
-    lines.append("7. barycentrics")
-    lines += [f"   {f}" for f in barys["screen_formula"] + barys["perspective_formula"] + (barys["face_formula"] or [])]
+    lines.append(f"7. barycentrics: the edge functions as planes about o = ({barys['origin'][0]!r}, {barys['origin'][1]!r}), "
+                 f"p - o = ({barys['offset'][0]!r}, {barys['offset'][1]!r})")
+    lines += [f"   {f}" for f in barys["edge_formula"] + barys["screen_formula"] + barys["weighted_formula"]
+              + barys["perspective_formula"] + (barys["face_formula"] or [])]
     codes = report["depth_codes"]
     lines.append(f"8. depth: {codes['formula']}")
     buffer = codes["buffer"]

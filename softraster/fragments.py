@@ -13,7 +13,7 @@ import numpy as np
 
 from .conventions import image_as_window_rows, pixel_centres, window_pixels_to_image
 from .depth_buffer import KeyBuffer, Visible
-from .interpolate import no_negative_zeros, original_barycentrics, sub_area_rows
+from .interpolate import edge_planes, no_negative_zeros, original_barycentric_rows, perspective_planes
 from .triangle_setup import SetupTriangles
 
 
@@ -185,14 +185,15 @@ SHADING_BLOCK = 1 << 15
 
 
 def interpolation_table(triangles: SetupTriangles) -> np.ndarray:
-    """(9, T) float64, once per frame: rows 0-2 the corners' unsnapped window x, rows 3-5 their
-    window y (the float32 values, exact in float64), rows 6-8 their 1 / w. The per-triangle numbers
-    :func:`interpolate_block` gathers for each visible pixel, in one gather instead of nine."""
-    window = triangles.window.T  # (3, 3, T) C-contiguous: component, corner, triangle
-    table = np.empty((9, triangles.window.shape[0]))
-    table[0:3] = window[0]
-    table[3:6] = window[1]
-    table[6:9] = triangles.inv_w.T
+    """(11, T) float64, once per frame: rows 3k, 3k + 1, 3k + 2 the perspective plane of corner k
+    (c_k, dx_k, dy_k: :func:`~softraster.interpolate.perspective_planes` of
+    :func:`~softraster.interpolate.edge_planes`), rows 9 and 10 the planes' origin x, y. The
+    per-triangle numbers :func:`interpolate_block` gathers for each visible pixel, in one gather."""
+    planes, origin = edge_planes(triangles.window[:, :, :2])
+    planes = perspective_planes(planes, triangles.inv_w)  # (T, 3, 3)
+    table = np.empty((11, planes.shape[0]))
+    table[:9] = planes.reshape(-1, 9).T
+    table[9:] = origin.T
     return table
 
 
@@ -225,32 +226,35 @@ def interpolate_block(visible: Visible, triangles: SetupTriangles, size: tuple[i
     component-major (``out.T`` C-contiguous); ``table``: :func:`interpolation_table` of the
     triangles (made here when not given).
 
-    The operations of :func:`~softraster.interpolate.screen_barycentrics`,
-    :func:`~softraster.interpolate.perspective_barycentrics`, ``original_barycentrics`` and
-    ``no_negative_zeros`` (the readable forms, which the reference pipeline calls), number for
+    The operations of :func:`~softraster.interpolate.plane_barycentrics` on the triangles'
+    perspective planes, then ``original_barycentrics`` (:func:`~softraster.interpolate.original_barycentric_rows`)
+    and ``no_negative_zeros`` (the readable forms, which the reference pipeline calls), number for
     number in the same order, done in place on one gather of the triangles' table."""
     width, _ = size
     if table is None:
         table = interpolation_table(triangles)
     winner, pixel = visible.triangle[part], visible.pixel[part]
     out = out[:winner.size]
-    corners = np.take(table, winner, axis=1)  # (9, M): x0 x1 x2 y0 y1 y2 1/w0 1/w1 1/w2
-    px, py = pixel_centres(pixel, width)  # float64
-    x, y, inv_w = corners[0:3], corners[3:6], corners[6:9]
-    x -= px  # corners relative to p
-    y -= py[None]
-    sub_areas = out.T  # (3, M) view: the result is built in place
-    total = sub_area_rows(x, y, sub_areas, px)  # screen_barycentrics' numerators; px is scratch from here on
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sub_areas /= total  # screen-space barycentrics
-    sub_areas *= inv_w  # perspective: (b_k / w_k) / sum_j (b_j / w_j)
-    total = np.add(sub_areas[0], sub_areas[1], out=total)
-    total += sub_areas[2]
-    sub_areas /= total
+    planes = np.take(table, winner, axis=1)  # (11, M): c0 dx0 dy0 c1 dx1 dy1 c2 dx2 dy2 ox oy
+    dx, dy = pixel_centres(pixel, width)  # float64 centres
+    dx -= planes[9]  # relative to the planes' origin: exact
+    dy -= planes[10]
+    rows = out.T  # (3, M) view: the result is built in place
+    for k in range(3):  # q_k = (c_k + dx_k dx) + dy_k dy
+        np.multiply(planes[3 * k + 1], dx, out=rows[k])
+        rows[k] += planes[3 * k]
+        planes[3 * k + 2] *= dy
+        rows[k] += planes[3 * k + 2]
+    total = np.add(rows[0], rows[1], out=dx)  # dx is scratch from here on
+    total += rows[2]
+    with np.errstate(divide="ignore", invalid="ignore"):  # a zero sum (no area in float64): inf and NaN, as before
+        np.divide(1.0, total, out=total)  # one reciprocal per pixel
+        rows *= total  # lambda_k = q_k / sum_j q_j
     if triangles.any_clipped:  # pieces of clipped faces: barycentrics of the face
         piece = np.flatnonzero(np.take(triangles.piece, winner))
-        if piece.size:
-            out[piece] = original_barycentrics(out[piece], np.take(triangles.weights, winner[piece], axis=0))
+        if piece.size:  # component-major, as the rows are: (3, n) and (3, 3, n) gathers, no transposing copies
+            weight_rows = np.moveaxis(np.take(triangles.weights, np.take(winner, piece), axis=0), 0, -1)
+            rows[:, piece] = original_barycentric_rows(np.take(rows, piece, axis=1), weight_rows)
     no_negative_zeros(out)  # whether or not a face was clipped
     return out
 

@@ -9,6 +9,10 @@ import numpy as np
 from .image_io import png_bytes
 
 
+#: Pixels a band of :meth:`Framebuffer.covers_any` (2^14: 16 rows of a 1024-wide frame).
+COVERS_ANY_PIXELS = 1 << 14
+
+
 @dataclass(frozen=True)
 class Framebuffer:
     """The result of :func:`softraster.render`, on either backend. Row 0 is the top of the image.
@@ -46,6 +50,18 @@ class Framebuffer:
     def coverage(self) -> np.ndarray:
         """(H, W) bool: where a triangle was drawn."""
         return self.triangle_id >= 0
+
+    def covers_any(self) -> bool:
+        """Whether a triangle was drawn anywhere (``coverage.any()``), looked for in bands of rows
+        from the middle row outwards: a frame that shows something is usually decided in its first
+        band, without a pass over the whole image (every render asks: the warning of an empty one)."""
+        ids = self.triangle_id  # (H, W)
+        rows, width = ids.shape
+        band = max(1, COVERS_ANY_PIXELS // max(width, 1))
+        for start in sorted(range(0, rows, band), key=lambda first: abs(first + band // 2 - rows // 2)):
+            if (ids[start:start + band] >= 0).any():
+                return True
+        return False
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The arrays by name (what ``--save-arrays`` writes): color, depth, triangle_id, bary;

@@ -4,10 +4,15 @@
   with the screen-space barycentrics b_k, evaluated as llvmpipe does, as the float32 plane
   ``a0 + dzdx i + dzdy j`` of :func:`softraster.triangle_setup.depth_plane` with fused
   multiply-adds, then clamped to the depth range.
-* Screen-space barycentrics for attributes come from the unsnapped window positions (the
-  snapped ones decide coverage only), in float64.
+* Barycentrics for attributes come from the unsnapped window positions (the snapped ones decide
+  coverage only), in float64, as planes set up once per triangle (llvmpipe's way, lp_setup_tri.c
+  and lp_bld_interp.c): the edge function ``E_k(p)`` of the edge opposite corner k, twice the
+  signed area of (p, v[k+1], v[k+2]), is affine in p (:func:`edge_planes`); the screen-space
+  barycentric is ``b_k = E_k / sum_j E_j``.
 * Every other attribute is interpolated perspective-correct (GLSL ``smooth``):
-  ``lambda_k = (b_k / w_k) / sum_j (b_j / w_j)``.
+  ``lambda_k = (b_k / w_k) / sum_j (b_j / w_j) = (E_k / w_k) / sum_j (E_j / w_j)``: the planes
+  divided by w_k (:func:`perspective_planes`), evaluated at the pixel centre and normalised by
+  one reciprocal (:func:`plane_barycentrics`).
 * Fragments of clipped triangles get barycentrics with respect to the *original* face:
   ``bary = sum_k lambda_k weights_k`` (weights from the clipper). Because the clipper's new
   vertices are linear in clip space, this is exactly the perspective-correct barycentric of
@@ -24,36 +29,50 @@ import numpy as np
 from .conventions import DEPTH_RANGE, MAX_SIDE, PIXEL_CENTER, fma32, fused_round
 
 
-def screen_barycentrics(window_xy: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
-    """Barycentrics, linear in window space, of pixel centres (i + 0.5, j + 0.5).
-
-    window_xy (N, 3, 2) float (corner window x, y), column i (N,), row j (N,) -> b (N, 3) float64,
-    b_k = area(p, v[k+1], v[k+2]) / area(v0, v1, v2); b is stored component-major (``b.T``
-    C-contiguous), as the per-triangle arrays of the setup.
-    """
-    px = column + PIXEL_CENTER
-    py = row + PIXEL_CENTER
-    x = [window_xy[:, k, 0] - px for k in range(3)]  # corners relative to p, float64
-    y = [window_xy[:, k, 1] - py for k in range(3)]
-    sub_areas = np.empty((3, px.shape[0]))
-    total = sub_area_rows(x, y, sub_areas, px)  # px is no longer needed: scratch
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sub_areas /= total
-    return sub_areas.T
-
-
-def sub_area_rows(x, y, out: np.ndarray, scratch: np.ndarray) -> np.ndarray:
-    """The numerators of :func:`screen_barycentrics`, in place: ``out[k]`` = twice the signed area
-    of (p, v[k+1], v[k+2]) = ``x[a] y[b] - y[a] x[b]`` (a, b = k+1, k+2 mod 3) from the corners
-    relative to p, x and y three (N,) float64 rows each; returns their sum ``(s0 + s1) + s2``,
-    written into ``scratch`` (N,), which is also used for the products. out (3, N) float64."""
+def edge_planes(window_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The edge functions of triangles as planes about a pixel centre o near each:
+    window_xy (T, 3, 2) float32 (corner window x, y) -> (planes (T, 3, 3) float64, origin (T, 2)
+    float64). origin = (floor(x_0) + 0.5, floor(y_0) + 0.5), the centre of corner 0's pixel;
+    ``planes[t, k] = (E_k(o), dE_k/dx, dE_k/dy)`` for the edge from a = v[k+1] to b = v[k+2], with
+    ``E_k(p) = (a.x - p.x)(b.y - p.y) - (a.y - p.y)(b.x - p.x)`` (twice the signed area of p, a, b),
+    so ``dE_k/dx = a.y - b.y`` and ``dE_k/dy = b.x - a.x`` (float32 differences, exact in float64).
+    About o the plane's terms stay of the size of the triangle, so evaluating it loses no more than
+    a few roundings of those (a plane about the window's origin would cancel terms of the window's
+    size)."""
+    xy = np.asarray(window_xy, dtype=np.float64)
+    origin = np.floor(xy[:, 0]) + PIXEL_CENTER  # (T, 2)
+    x, y = xy[:, :, 0] - origin[:, 0:1], xy[:, :, 1] - origin[:, 1:2]  # corners relative to o, exact
+    planes = np.empty((xy.shape[0], 3, 3))
     for k in range(3):
         a, b = (k + 1) % 3, (k + 2) % 3
-        np.multiply(x[a], y[b], out=out[k])
-        out[k] -= np.multiply(y[a], x[b], out=scratch)
-    total = np.add(out[0], out[1], out=scratch)
-    total += out[2]
-    return total
+        planes[:, k, 0] = x[:, a] * y[:, b] - y[:, a] * x[:, b]  # E_k(o)
+        planes[:, k, 1] = xy[:, a, 1] - xy[:, b, 1]
+        planes[:, k, 2] = xy[:, b, 0] - xy[:, a, 0]
+    return planes, origin
+
+
+def perspective_planes(planes: np.ndarray, inv_w: np.ndarray) -> np.ndarray:
+    """The planes of ``E_k / w_k``: planes (T, 3, 3) of :func:`edge_planes`, inv_w (T, 3) float64
+    (1 / w of each corner) -> (T, 3, 3) float64, each coefficient times its corner's 1 / w_k."""
+    return planes * inv_w[:, :, None]
+
+
+def plane_barycentrics(planes: np.ndarray, origin: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """The planes of N fragments' triangles evaluated at their pixel centres and normalised:
+    planes (N, 3, 3) and origin (N, 2) (:func:`edge_planes`, or :func:`perspective_planes` for
+    the perspective-correct ones), column i (N,), row j (N,) -> (N, 3) float64,
+    ``q_k = (c_k + dx_k * dx) + dy_k * dy`` with (dx, dy) = (i + 0.5, j + 0.5) - o (exact), then
+    ``q_k * (1 / ((q_0 + q_1) + q_2))``: the screen-space barycentrics b_k for edge planes, the
+    perspective-correct lambda_k for perspective planes (one reciprocal per pixel, as llvmpipe's
+    1 / w). Stored component-major (``result.T`` C-contiguous)."""
+    dx = (np.asarray(column) + PIXEL_CENTER) - origin[:, 0]
+    dy = (np.asarray(row) + PIXEL_CENTER) - origin[:, 1]
+    values = np.empty((3, dx.shape[0]))
+    for k in range(3):
+        values[k] = (planes[:, k, 0] + planes[:, k, 1] * dx) + planes[:, k, 2] * dy
+    with np.errstate(divide="ignore", invalid="ignore"):  # a zero sum (no area in float64): inf and NaN
+        reciprocal = 1.0 / ((values[0] + values[1]) + values[2])
+        return (values * reciprocal).T
 
 
 def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
@@ -122,16 +141,6 @@ def table_fragment_depth(table: np.ndarray, triangle: np.ndarray, column: np.nda
     return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]), out=depth)  # NaN stays NaN
 
 
-def perspective_barycentrics(screen_bary: np.ndarray, inv_w: np.ndarray) -> np.ndarray:
-    """lambda_k = (b_k / w_k) / sum_j (b_j / w_j). screen_bary (N, 3), inv_w (N, 3) -> (N, 3) float64
-    (in the layout of the inputs)."""
-    weighted = screen_bary * inv_w
-    total = weighted[:, 0] + weighted[:, 1]
-    total += weighted[:, 2]
-    weighted /= total[:, None]  # in place: the same quotients
-    return weighted
-
-
 def original_barycentrics(perspective_bary: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Map barycentrics of a clipped piece to its original face.
 
@@ -139,12 +148,21 @@ def original_barycentrics(perspective_bary: np.ndarray, weights: np.ndarray) -> 
     original vertices) -> (N, 3) float64, ``(l_0 w_0 + l_1 w_1) + l_2 w_2``, every product and sum
     rounded once (no fused multiply-add, whatever the CPU: einsum's kernels may fuse; its
     numbers, where it does not, up to the sign of a zero sum, which :func:`no_negative_zeros` drops).
+    The result is stored component-major (``result.T`` C-contiguous):
+    :func:`original_barycentric_rows` of the transposed inputs.
     """
     lam = np.asarray(perspective_bary, dtype=np.float64)
     weights = np.asarray(weights, dtype=np.float64)
-    result = lam[:, 0, None] * weights[:, 0]
-    result += lam[:, 1, None] * weights[:, 1]
-    result += lam[:, 2, None] * weights[:, 2]
+    return original_barycentric_rows(lam.T, np.moveaxis(weights, 0, -1)).T
+
+
+def original_barycentric_rows(perspective_rows: np.ndarray, weight_rows: np.ndarray) -> np.ndarray:
+    """:func:`original_barycentrics` component-major, the same numbers: perspective_rows (3, N)
+    float64 (row k: lambda_k), weight_rows (3, 3, N) float64 (``[k, v]``: corner k's weight of the
+    face's vertex v) -> (3, N) float64, row v = ``(l_0 w_0v + l_1 w_1v) + l_2 w_2v``."""
+    result = np.multiply(perspective_rows[0], weight_rows[0])  # (3, N): corner 0's share of each vertex
+    result += np.multiply(perspective_rows[1], weight_rows[1])
+    result += np.multiply(perspective_rows[2], weight_rows[2])
     return result
 
 

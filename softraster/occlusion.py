@@ -48,7 +48,7 @@ import numpy as np
 from .conventions import SUBPIXEL_BITS, float32_toward
 from .depth_buffer import (STANDARD, DepthSetup, KeyBuffer, Visible, cleared_buffer, fold_chunks, fragment_keys,
                            stored_keys, stored_value)
-from .rasterize import edge_functions, pixel_bounds, rasterize
+from .rasterize import FragmentChunk, edge_functions, pixel_bounds, rasterize
 from .triangle_setup import SetupTriangles
 
 #: log2 of the side of level 0's cells (8 x 8 pixels).
@@ -258,20 +258,63 @@ def occluded_triangles(buffer: np.ndarray, triangles: SetupTriangles, candidates
     a subset of candidates: :func:`occluded` at the box's 2 x 2 cells, then
     :func:`occluded_in_cells` for the rest (:func:`occlusion_pyramid`, :func:`nearest_orders`).
     Triangles with empty pixel boxes (they have no fragment) are never in it."""
+    return occlusion_test(buffer, triangles, candidates, size, setup)[0]
+
+
+def occlusion_test(buffer: np.ndarray, triangles: SetupTriangles, candidates: np.ndarray,
+                   size: tuple[int, int], setup: DepthSetup = STANDARD) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(hidden, boxed, orders): :func:`occluded_triangles` (K,) int64, and the candidates with
+    non-empty pixel boxes, boxed (S,) int64, with their :func:`nearest_orders` (S,) int64 (-1: none
+    known), the bounds the early test of their fragments compares with (:func:`early_depth_test`)."""
     bounds = pixel_bounds(triangles.fixed[candidates], size)
     nonempty = np.flatnonzero((bounds[0] <= bounds[2]) & (bounds[1] <= bounds[3]))
     candidates, bounds = candidates[nonempty], bounds[:, nonempty]
     if candidates.size == 0:
-        return candidates
+        return candidates, candidates, np.empty(0, np.int64)
     pyramid = occlusion_pyramid(buffer, size)
     near, margin, known = nearest_depths(triangles, candidates, bounds, setup)
-    hidden = occluded(pyramid, bounds, bound_orders(near, margin, known, setup))
+    orders = bound_orders(near, margin, known, setup)
+    hidden = occluded(pyramid, bounds, orders)
     large = (bounds[2] - bounds[0] >= FINE_SIDE) | (bounds[3] - bounds[1] >= FINE_SIDE)
     rest = np.flatnonzero(~hidden & large)  # small boxes: the 2 x 2 cells are as fine as it gets
     if FINE_CELLS and rest.size:
         hidden[rest] = occluded_in_cells(pyramid, triangles, candidates[rest], bounds[:, rest],
                                          (near[rest], margin[rest], known[rest]), setup)
-    return candidates[hidden]
+    return candidates[hidden], candidates, orders
+
+
+def bound_keys(count: int, boxed: np.ndarray, orders: np.ndarray) -> np.ndarray:
+    """(count,) int64: for each of ``count`` triangles, the smallest key (``order << 32``) any of its
+    fragments can have: triangles ``boxed`` get their ``orders`` (:func:`occlusion_test`), the
+    others, and those with none known (-1), the smallest int64 (no fragment is ever dropped)."""
+    keys = np.full(count, np.iinfo(np.int64).min, np.int64)
+    known = orders >= 0
+    keys[boxed[known]] = orders[known] << 32
+    return keys
+
+
+def early_depth_test(chunks, buffer: np.ndarray, least_keys: np.ndarray, seen: list):
+    """The fragment chunks, less the fragments that lose against what ``buffer`` holds already
+    (GL's early depth test, exact): a fragment of triangle t has a key of at least
+    ``least_keys[t]`` (:func:`bound_keys`), so where the held key is below that, the held order is
+    below the fragment's and it fails the test, whatever the draw order; the buffer only gets nearer,
+    so dropping it leaves every pixel's minimum as it was. ``seen[0]`` counts every fragment of
+    the chunks (those dropped too: they reached the depth test). Yields FragmentChunks, the empty
+    ones left out. The buffer is read here, in the thread that folds the chunks in, so it holds what
+    was folded before (with worker threads some folds may not have happened yet: fewer are dropped,
+    the result is the same)."""
+    for chunk in chunks:
+        seen[0] += chunk.pixel.size
+        if chunk.pixel.size == 0:
+            continue
+        passing = np.take(buffer, chunk.pixel) >= np.take(least_keys, chunk.triangle)
+        if passing.all():
+            yield chunk
+            continue
+        kept = np.flatnonzero(passing)
+        if kept.size:
+            yield FragmentChunk(np.take(chunk.pixel, kept), np.take(chunk.column, kept), np.take(chunk.row, kept),
+                                np.take(chunk.triangle, kept))
 
 
 def occlusion_depth_test(triangles: SetupTriangles, size: tuple[int, int], setup: DepthSetup = STANDARD) -> Visible:
@@ -296,8 +339,10 @@ def occlusion_key_buffer(triangles: SetupTriangles, size: tuple[int, int], setup
         tested = fold_chunks(buffer, rasterize(triangles, size), keys_of)
         return KeyBuffer(buffer, triangles, setup, width, tested)
     tested = fold_chunks(buffer, rasterize(triangles, size, only=first), keys_of)
-    hidden = occluded_triangles(buffer, triangles, np.flatnonzero(~first), size, setup)
+    hidden, boxed, orders = occlusion_test(buffer, triangles, np.flatnonzero(~first), size, setup)
     second = ~first
     second[hidden] = False
-    tested += fold_chunks(buffer, rasterize(triangles, size, only=second), keys_of)
-    return KeyBuffer(buffer, triangles, setup, width, tested, int(hidden.size))
+    seen = [0]  # the second pass's fragments, those the early test drops included
+    fold_chunks(buffer, early_depth_test(rasterize(triangles, size, only=second), buffer,
+                                         bound_keys(first.size, boxed, orders), seen), keys_of)
+    return KeyBuffer(buffer, triangles, setup, width, tested + seen[0], int(hidden.size))

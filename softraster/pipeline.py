@@ -271,7 +271,7 @@ def warn_if_empty(framebuffer: Framebuffer, mesh, settings: RenderSettings) -> N
     """When ``framebuffer`` covers no pixel, warn (SoftrasterWarning) why: for one mesh, each
     face's fate counted from the stages (:func:`softraster.coverage.warn_if_nothing_covered`);
     for objects, that none is in view. What :func:`render_with` and ``softraster stages`` say."""
-    if framebuffer.coverage.any():
+    if framebuffer.covers_any():
         return
     if settings.objects is not None:
         warn(f"nothing covered: none of the {len(settings.objects)} object(s) is in view")

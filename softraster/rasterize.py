@@ -31,7 +31,7 @@ Vectorisation, two paths (issue 12), with the same output:
 * Larger boxes, and small ones of rare shapes, are rasterized by exact integer row spans
   (:func:`span_fragments`): on each row of the box the covered centres are one run of columns,
   and :func:`edge_span` solves ``covers(E_k + t * step_x_k)`` for the run's ends by floor
-  division, in int64, per edge. Only covered pixels are ever made (power-of-two tiles evaluated 5.4 samples per fragment on the
+  division, per edge (:func:`floor_quotient`: exact, in float64 where the operands allow). Only covered pixels are ever made (power-of-two tiles evaluated 5.4 samples per fragment on the
   1,280-triangle icosphere at 1024 x 1024). The rows of all boxes are cut into runs of at most
   :data:`BLOCK_SAMPLES` box samples.
 
@@ -197,17 +197,19 @@ def covered_fragments(covered: np.ndarray, x0: np.ndarray, y0: np.ndarray, owner
     return FragmentChunk(pixel=pixel, column=column, row=row, triangle=triangle)
 
 
-def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray, small: bool = False) -> None:
     """Narrow the spans [lo, hi] (offsets t along a row, in place) to the centres one edge covers.
 
     value (R,) int64: ``E + inclusive`` of the edge at the row's first box pixel (t = 0); step (R,)
     int64: its change per pixel to the right (:func:`edge_functions`' step_x). :func:`covers`
     (``value + t step > 0``) solved for t in exact integer arithmetic: t >= floor(-value / step) + 1
     for step > 0, t <= -floor(-value / -step) - 1 for step < 0, every t or none for step = 0.
+    small: every |value| and |step| is below :data:`FLOAT_QUOTIENT_BELOW`, so that the floor
+    quotients may be found in float64 (:func:`floor_quotient`, the same integers).
     """
     magnitude = np.abs(step)
     np.maximum(magnitude, 1, out=magnitude)
-    quotient = np.floor_divide(np.negative(value), magnitude, out=magnitude)  # floor(-value / |step|), exact
+    quotient = floor_quotient(np.negative(value), magnitude, small)  # floor(-value / |step|), exact
     bound = np.add(quotient, 1)
     np.maximum(lo, bound, out=lo, where=step > 0)  # rising: t >= floor(-value / step) + 1
     np.subtract(-1, quotient, out=bound)
@@ -215,6 +217,27 @@ def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarra
     flat = np.flatnonzero(step == 0)
     if flat.size:
         hi[flat[value[flat] <= 0]] = -1  # parallel to the row and outside it: nothing
+
+
+#: Operands of magnitude below 2^52: exact in float64, and their rounded quotient has the floor of
+#: the exact one (:func:`floor_quotient`).
+FLOAT_QUOTIENT_BELOW = 1 << 52
+
+
+def floor_quotient(numerator: np.ndarray, divisor: np.ndarray, small: bool = False) -> np.ndarray:
+    """floor(numerator / divisor) of (R,) int64 arrays, divisor >= 1, exactly (numpy's floor_divide);
+    ``numerator`` may be overwritten. small: every |numerator| and divisor is below
+    :data:`FLOAT_QUOTIENT_BELOW`; then the quotient is found in float64, 3 to 4 times faster
+    (numpy's int64 division is not vectorised; issue 12). Why it is exact: both operands are exact
+    in float64; let f = floor(n / d). Rounding is monotone and f is a float64, so fl(n / d) >= f.
+    If n / d is not an integer, it is at least 1 / d below f + 1, while rounding moves it by at
+    most half an ulp, at most |n / d| 2^-53 < 1 / d (as |n| < 2^53): fl(n / d) < f + 1. So
+    floor(fl(n / d)) = f."""
+    if not small:
+        return np.floor_divide(numerator, divisor, out=numerator)
+    quotient = np.divide(numerator, divisor)  # float64: both exact
+    np.floor(quotient, out=quotient)
+    return quotient.astype(np.int64)
 
 
 def _span_blocks(rows: np.ndarray, width: np.ndarray, budget: int):
@@ -251,6 +274,11 @@ def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
     table = np.stack(origin + step_x + step_y + [across, bounds[0], bounds[1], index])  # (13, S)
     row_end = np.cumsum(rows)
     row_start = row_end - rows
+    # |E| at any pixel of a box is at most |origin| + |step_x| (across - 1) + |step_y| (rows - 1), and
+    # |step_x| is at most |step_x| across too: the quotients of edge_span may be float64 ones below 2^52
+    reach = sum(np.abs(origin[k]).astype(np.float64) + np.abs(step_x[k]) * across.astype(np.float64)
+                + np.abs(step_y[k]) * (rows - 1.0) for k in range(3))
+    small = bool(reach.max() < FLOAT_QUOTIENT_BELOW / 2)  # half: room for the float64 rounding of reach
     for first, stop in _span_blocks(rows, across, BLOCK_SAMPLES):
         first_box = int(np.searchsorted(row_end, first, "right"))  # the boxes holding rows first .. stop - 1
         last_box = int(np.searchsorted(row_end, stop - 1, "right"))
@@ -263,7 +291,7 @@ def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
         for k in range(3):
             value = own[6 + k] * local
             value += own[k]  # E_k + inclusive_k at the row's first box pixel
-            edge_span(value, own[3 + k], lo, hi)
+            edge_span(value, own[3 + k], lo, hi, small)
         length = np.maximum(hi - lo + 1, 0)
         count = int(length.sum())
         if count == 0:

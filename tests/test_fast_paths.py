@@ -14,8 +14,8 @@ import softraster as sr
 from softraster import lighting
 from softraster.conventions import float32_toward, fma32, window_pixels_to_image
 from softraster.fragments import filled_image, interpolate_block, interpolation_table
-from softraster.interpolate import (depth_plane_table, exact_depth_sums, fragment_depth, no_negative_zeros, original_barycentrics,
-                                    perspective_barycentrics, screen_barycentrics, table_fragment_depth)
+from softraster.interpolate import (depth_plane_table, edge_planes, exact_depth_sums, fragment_depth, no_negative_zeros,
+                                    original_barycentrics, perspective_planes, plane_barycentrics, table_fragment_depth)
 
 
 def _bits(array):
@@ -113,8 +113,9 @@ def test_fma32_of_tiny_sums_is_one_correct_rounding():
 def _readable_barycentrics(visible, triangles, size):
     width = size[0]
     row, column = np.divmod(visible.pixel, width)
-    screen = screen_barycentrics(triangles.window[visible.triangle][:, :, :2], column, row)
-    perspective = perspective_barycentrics(screen, triangles.inv_w[visible.triangle])
+    planes, origin = edge_planes(triangles.window[visible.triangle][:, :, :2])
+    planes = perspective_planes(planes, triangles.inv_w[visible.triangle])
+    perspective = plane_barycentrics(planes, origin, column, row)
     bary = np.array(perspective)
     if triangles.any_clipped:
         piece = np.flatnonzero(triangles.piece[visible.triangle])
@@ -216,3 +217,143 @@ def test_two_threads_render_the_same_bits_and_warnings(shading, monkeypatch):
     assert results[1] == results[2]
     if shading in ("phong", "gouraud"):
         assert any("zero-length or non-finite normal" in message for message in results[2][1])
+
+
+def test_floor_quotient_in_float64_is_numpy_floor_divide():
+    """The span ends' quotients (rasterize.floor_quotient) in float64 for operands below 2^52:
+    numpy's exact int64 floor_divide, on random operands and on the adversarial ones whose quotient
+    lies as near an integer as such operands allow (n = q d - 1, q d near 2^52)."""
+    from softraster.rasterize import FLOAT_QUOTIENT_BELOW, floor_quotient
+
+    rng = np.random.default_rng(21)
+    largest = FLOAT_QUOTIENT_BELOW - 1
+    divisor = np.concatenate([rng.integers(1, 1 << 33, 20000), rng.integers(1, 1 << 8, 20000),
+                              [1, 2, 3, largest, largest, 1 << 40, (1 << 40) + 1, 7, 7, 7]])
+    numerator = np.concatenate([rng.integers(-largest, largest, 40000, endpoint=True),
+                                [largest, -largest, 0, largest, -largest, -1, 1, 13, -13, 14]])
+    # n = q d + r with r in {-1, 0, 1} and q d up to 2^52: quotients as near integers as the operands allow
+    close = np.concatenate([rng.integers(1, 1 << 20, 5000), rng.integers(1 << 25, 1 << 26, 5000)])
+    close_divisor = np.concatenate([rng.integers(1 << 30, 1 << 31, 5000), rng.integers(1 << 25, 1 << 26, 5000)])
+    divisor = np.concatenate([divisor, close_divisor, close_divisor, close_divisor])
+    numerator = np.concatenate([numerator, close * close_divisor - 1, close * close_divisor, -close * close_divisor + 1])
+    assert np.abs(numerator).max() < FLOAT_QUOTIENT_BELOW
+    expected = np.floor_divide(numerator, divisor)
+    np.testing.assert_array_equal(floor_quotient(numerator.copy(), divisor, small=True), expected)
+    np.testing.assert_array_equal(floor_quotient(numerator.copy(), divisor, small=False), expected)
+
+
+def test_edge_span_ends_are_the_same_in_float64_and_in_integers():
+    """edge_span with small=True (float64 quotients) narrows the spans exactly as in int64."""
+    from softraster.rasterize import edge_span
+
+    rng = np.random.default_rng(22)
+    count = 30000
+    value = rng.integers(-(1 << 46), 1 << 46, count)
+    step = rng.integers(-(1 << 31), 1 << 31, count)
+    step[:500] = 0
+    value[:250] = rng.integers(-5, 1, 250)  # parallel and outside (value <= 0) or on the edge
+    spans = []
+    for small in (False, True):
+        lo, hi = np.zeros(count, np.int64), np.full(count, 4096, np.int64)
+        edge_span(value.copy(), step, lo, hi, small)
+        spans.append((lo, hi))
+    np.testing.assert_array_equal(spans[0][0], spans[1][0])
+    np.testing.assert_array_equal(spans[0][1], spans[1][1])
+
+
+def test_keys_from_two_halves_are_depth_keys():
+    """The depth test's default keys written as two 32-bit halves (depth_buffer._standard_keys):
+    depth_keys' int64 numbers, for -0.0, 0, 1, subnormals, NaN and triangle numbers up to 2^31 - 2."""
+    from softraster import depth_buffer
+
+    rng = np.random.default_rng(23)
+    count = 20000
+    depth = rng.random(count).astype(np.float32)
+    depth[:6] = [-0.0, 0.0, 1.0, np.float32(1e-45), np.float32(1.1754942e-38), np.nan]
+    triangle = rng.integers(0, depth_buffer.HALVES_TRIANGLES, count)
+    triangle[:3] = [0, depth_buffer.HALVES_TRIANGLES - 1, 1]
+    expected = depth_buffer.depth_keys(depth.copy(), triangle)
+    got = depth_buffer._standard_keys(depth.copy(), triangle, nan_free=False)
+    assert got.dtype == np.int64
+    np.testing.assert_array_equal(got, expected)
+    finite = ~np.isnan(depth)
+    np.testing.assert_array_equal(depth_buffer._standard_keys(depth[finite].copy(), triangle[finite], nan_free=True),
+                                  expected[finite])
+
+
+def test_early_depth_test_drops_exactly_the_fragments_below_their_bound():
+    """occlusion.early_depth_test keeps a fragment where the held key is at least its triangle's
+    least key, drops it elsewhere (in order, fields together), and counts every fragment."""
+    from softraster.occlusion import early_depth_test
+    from softraster.rasterize import FragmentChunk
+
+    rng = np.random.default_rng(24)
+    buffer = rng.integers(0, 1 << 40, 5000)
+    least = rng.integers(0, 1 << 40, 300)
+    least[:50] = np.iinfo(np.int64).min  # none known: every fragment kept
+    chunks = []
+    for size in (1000, 0, 2500, 700):
+        pixel = rng.integers(0, buffer.size, size)
+        chunks.append(FragmentChunk(pixel, pixel % 100, pixel // 100, rng.integers(0, least.size, size)))
+    seen = [0]
+    got = list(early_depth_test(iter(chunks), buffer, least, seen))
+    assert seen[0] == 4200
+    kept = [np.flatnonzero(buffer[c.pixel] >= least[c.triangle]) for c in chunks]
+    expected = [(c, k) for c, k in zip(chunks, kept) if k.size]
+    assert len(got) == len(expected)
+    for chunk, (source, index) in zip(got, expected):
+        for name in ("pixel", "column", "row", "triangle"):
+            np.testing.assert_array_equal(getattr(chunk, name), getattr(source, name)[index])
+
+
+@pytest.mark.parametrize("size", [(1, 1), (7, 3), (64, 1030), (1024, 40)])
+def test_covers_any_is_coverage_any(size):
+    """Framebuffer.covers_any, searched band by band from the middle, is coverage.any()."""
+    width, height = size
+    rng = np.random.default_rng(width * 31 + height)
+    images = [np.full((height, width), -1, np.int64) for _ in range(4)]
+    images[1][0, 0] = 3  # a corner
+    images[2][-1, -1] = 0  # the other corner, triangle 0
+    images[3][rng.integers(height), rng.integers(width)] = 9
+    for triangle_id in images:
+        fb = sr.Framebuffer(color=np.zeros((height, width, 4), np.float32), depth=np.ones((height, width), np.float32),
+                            triangle_id=triangle_id, bary=np.zeros((height, width, 3), np.float32))
+        assert fb.covers_any() == bool(fb.coverage.any())
+
+
+def test_plane_barycentrics_are_the_exact_ones_to_a_few_ulps():
+    """interpolate.plane_barycentrics of the perspective planes against exact rational arithmetic
+    from the same float32 corners and float64 1 / w: lambda_k = (E_k / w_k) / sum_j (E_j / w_j) to
+    within 16 roundings of the triangle's own terms (2 R^2 / w, R its reach from the pixel), for
+    triangles from a pixel to the whole window anywhere in a 4096-pixel window, pixels anywhere in
+    their box (and the screen-space b_k of the edge planes likewise)."""
+    from softraster.interpolate import edge_planes, perspective_planes, plane_barycentrics
+
+    rng = np.random.default_rng(26)
+    count = 400
+    scale = 10.0 ** rng.uniform(0, np.log10(4000), (count, 1, 1))
+    corners = (rng.uniform(0, 4096, (count, 1, 2)) + rng.uniform(-1, 1, (count, 3, 2)) * scale).astype(np.float32)
+    inv_w = 10.0 ** rng.uniform(-3, 1, (count, 3))
+    low, high = np.floor(corners.min(axis=1)), np.floor(corners.max(axis=1))
+    column = rng.integers(low[:, 0], high[:, 0] + 1)
+    row = rng.integers(low[:, 1], high[:, 1] + 1)
+    edges, origin = edge_planes(corners)
+    planes = perspective_planes(edges, inv_w)
+    for name, chosen, weights in (("perspective", planes, inv_w), ("screen", edges, np.ones_like(inv_w))):
+        got = plane_barycentrics(chosen, origin, column, row)
+        for n in range(count):
+            p = (Fraction(int(column[n])) + Fraction(1, 2), Fraction(int(row[n])) + Fraction(1, 2))
+            v = [(Fraction(float(corners[n, k, 0])), Fraction(float(corners[n, k, 1]))) for k in range(3)]
+            area = [(v[(k + 1) % 3][0] - p[0]) * (v[(k + 2) % 3][1] - p[1]) - (v[(k + 1) % 3][1] - p[1]) * (v[(k + 2) % 3][0] - p[0])
+                    for k in range(3)]
+            q = [area[k] * Fraction(float(weights[n, k])) for k in range(3)]
+            total = sum(q)
+            if total == 0:
+                continue
+            # the triangle's own size: R, the farthest a corner is from p (or p from the origin o), in pixels;
+            # every term of the planes is at most 2 R^2 / w (a plane about the window's origin is not)
+            reach = max(max(abs(float(c) - float(x)) for c, x in zip(v[k], p)) for k in range(3)) + 1.0
+            size = 2.0 * reach ** 2 * float(weights[n].max())
+            bound = 16 * 2.0 ** -52 * size / abs(float(total)) + 2.0 ** -50
+            for k in range(3):
+                assert abs(Fraction(float(got[n, k])) - q[k] / total) <= Fraction(bound), (name, n, k)

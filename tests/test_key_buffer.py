@@ -15,7 +15,8 @@ import softraster as sr
 from softraster import clipping, triangle_setup, workers
 from softraster.backends import vertex_output
 from softraster.conventions import MAX_PIXELS, MAX_SIDE, pixel_centres
-from softraster.depth_buffer import DEPTH_FORMATS, DEPTH_MODES, DepthSetup, KeyBuffer, cleared_buffer, depth_setup
+from softraster.depth_buffer import (DEPTH_FORMATS, DEPTH_MODES, STANDARD, DepthSetup, KeyBuffer, clear_key, cleared_buffer,
+                                     depth_setup)
 from softraster.errors import ParameterError
 from softraster.fragments import PendingFragments, fill_image, fragment_blocks, interpolate_fragments
 from softraster.interpolate import no_negative_zeros, original_barycentrics
@@ -266,3 +267,17 @@ def test_pieces_of_a_band_write_by_mask_what_scattering_by_index_writes(case):
         if row1 - row0 > 1:  # another band than the piece's: no mask
             assert "_covered" not in piece.in_band(row0, row1 - 1).__dict__
     assert checked > 0
+
+
+@pytest.mark.parametrize("width", [1000, 70000, None])
+def test_row_counts_count_every_covered_pixel_of_long_rows(width):
+    """KeyBuffer.row_counts sums a byte per pixel along the rows, as uint16 below 2^16 pixels a row
+    and as int64 beyond (a buffer of unknown width is one row): count_nonzero's numbers."""
+    rng = np.random.default_rng(25)
+    pixels = 140000
+    keys = np.full(pixels, clear_key(STANDARD), np.int64)
+    covered = rng.random(pixels) < 0.97
+    keys[covered] = (np.int64(np.float32(0.5).view(np.int32)) << 32) + 1
+    buffer = KeyBuffer(keys, None, STANDARD, width, int(covered.sum()))
+    row = buffer.row_width
+    np.testing.assert_array_equal(buffer.row_counts(), np.count_nonzero(covered.reshape(-1, row), axis=1))

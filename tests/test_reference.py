@@ -321,7 +321,7 @@ RULES = {  # rule function -> the engine module that defines it: the reference m
                  "viewport_fused"},
     "rasterize.py": {"inclusive_edges", "edge_function", "covers", "pixel_bounds"},
     "depth_buffer.py": {"fragment_depth", "wins_depth_test", "stored_depth"},
-    "interpolate.py": {"screen_barycentrics", "perspective_barycentrics", "original_barycentrics"},
+    "interpolate.py": {"edge_planes", "perspective_planes", "plane_barycentrics", "original_barycentrics"},
     "shading.py": {"phong_lighting", "linearize", "interpolate_attribute", "face_normal_and_centroid"},
 }
 

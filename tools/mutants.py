@@ -109,8 +109,8 @@ MUTANTS = (
              "keys = (order << 32) | (0xFFFFFFFE - triangle)"),
         Edit("softraster/depth_buffer.py", "KeyBuffer._decode", "triangle -= 1",
              "np.subtract(0xFFFFFFFE, triangle, out=triangle)"),
-        Edit("softraster/depth_buffer.py", "_standard_keys", "keys += triangle", "keys += 0xFFFFFFFE - triangle"),
-        Edit("softraster/depth_buffer.py", "_standard_keys", "keys += 1", "keys += 0"),
+        Edit("softraster/depth_buffer.py", "_standard_keys", "np.add(triangle, 1, out=halves[:, _LOW_HALF], casting=\"unsafe\")",
+             "np.subtract(0xFFFFFFFE, triangle, out=halves[:, _LOW_HALF], casting=\"unsafe\")"),
     ), ("tests/test_ties_gl.py",)),
     Mutant("fill_rule_bottom_edge", "fill rule: bottom edge dx > 0 becomes dx < 0", (
         Edit("softraster/rasterize.py", "inclusive_edges", "(dy == 0) & (dx > 0)", "(dy == 0) & (dx < 0)"),
@@ -140,9 +140,8 @@ MUTANTS = (
         Edit("softraster/golden_generate.py", "generate", "with atomic_write(path) as stream:", 'with open(path, "wb") as stream:'),
     ), ("tests/test_golden_guards.py",)),
     Mutant("perspective_affine", "perspective-correct interpolation replaced by screen-linear", (
-        Edit("softraster/interpolate.py", "perspective_barycentrics", "weighted = screen_bary * inv_w",
-             "weighted = screen_bary * (inv_w * 0 + 1)"),
-        Edit("softraster/fragments.py", "interpolate_block", "sub_areas *= inv_w", "sub_areas *= inv_w * 0 + 1"),
+        Edit("softraster/interpolate.py", "perspective_planes", "return planes * inv_w[:, :, None]",
+             "return planes * (inv_w[:, :, None] * 0 + 1)"),
     ), ("tests/test_bary_gl.py",)),
     Mutant("depth_clamp_removed", "the depth clamp to the depth range removed", (
         Edit("softraster/interpolate.py", "fragment_depth",
