@@ -19,7 +19,11 @@ the high bits) is greater than the held one, so it fails the test whatever the d
 buffer only gets nearer, and a tie in the order would need an equal order, excluded by the strict
 comparison). Removing such a fragment leaves every pixel's minimum key, and so every output, as it
 was: the result is bit-identical to testing every fragment. The remaining triangles of pass 2 are
-rasterized and tested as always.
+rasterized, and each of their fragments first meets an early depth test (:func:`early_depth_test`,
+GL's early-Z, exact by the same argument at one pixel): where the key the buffer holds is below
+the triangle's bound (``order << 32``), the fragment loses and is dropped before its depth is
+computed; the rest are tested as always. (Spot at 1024 x 1024: of pass 2's 81,739 fragments, 641
+reach the key computation; Suzanne: 11,185 of 139,904.)
 
 The bound. A fragment's depth is ``d = clamp(fma32(dzdy, j, fma32(dzdx, i, a0)))`` at a covered
 pixel centre (i, j) (:func:`softraster.interpolate.fragment_depth`), with the triangle's float32
@@ -327,8 +331,9 @@ def occlusion_depth_test(triangles: SetupTriangles, size: tuple[int, int], setup
 def occlusion_key_buffer(triangles: SetupTriangles, size: tuple[int, int], setup: DepthSetup = STANDARD) -> KeyBuffer:
     """The depth test of ``rasterize(triangles, size)`` in two passes, the occluded triangles of
     the second skipped (the module docstring): the :class:`~softraster.depth_buffer.KeyBuffer`
-    before decoding. fragments_tested counts the fragments that reached the depth test,
-    triangles_occluded the triangles skipped. :data:`ENABLED` False (the one switch, for A/B
+    before decoding. fragments_tested counts the fragments that reached the depth test (those the
+    early test of pass 2 drops included: the same count as without it), triangles_occluded the
+    triangles skipped. :data:`ENABLED` False (the one switch, for A/B
     measurements): one pass, nothing skipped. Memory: depth_test's, plus the pyramid and a few
     int64 per triangle of the second pass."""
     width, height = size

@@ -21,6 +21,7 @@ fused viewport rounding), :func:`snap`, :func:`usable_corners` (the far-corner d
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,6 +113,13 @@ class SetupTriangles:
     def front_facing(self) -> np.ndarray:
         """(T,) bool: gl_FrontFacing."""
         return self.orientation > 0
+
+    @functools.cached_property
+    def weight_rows(self) -> np.ndarray | None:
+        """(3, 3, T) float64 C-contiguous, ``[k, v, t] = weights[t, k, v]`` (None when nothing was
+        clipped): the weights component-major, made once per frame, so that the pieces' fragments
+        gather them as (3, 3, n) rows (:func:`softraster.interpolate.original_barycentric_rows`)."""
+        return None if self.weights is None else np.ascontiguousarray(np.moveaxis(self.weights, 0, -1))
 
 
 def snap(window_xy: np.ndarray) -> np.ndarray:
