@@ -247,7 +247,7 @@ def interpolate_block(visible: Visible, triangles: SetupTriangles, size: tuple[i
         rows[k] += planes[3 * k + 2]
     total = np.add(rows[0], rows[1], out=dx)  # dx is scratch from here on
     total += rows[2]
-    with np.errstate(divide="ignore", invalid="ignore"):  # a zero sum (no area in float64): inf and NaN, as before
+    with np.errstate(divide="ignore", invalid="ignore"):  # a zero sum (a degenerate fragment): inf or NaN
         np.divide(1.0, total, out=total)  # one reciprocal per pixel
         rows *= total  # lambda_k = q_k / sum_j q_j
     if triangles.any_clipped:  # pieces of clipped faces: barycentrics of the face

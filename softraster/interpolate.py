@@ -35,13 +35,15 @@ def edge_planes(window_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     float64). origin = (floor(x_0) + 0.5, floor(y_0) + 0.5), the centre of corner 0's pixel;
     ``planes[t, k] = (E_k(o), dE_k/dx, dE_k/dy)`` for the edge from a = v[k+1] to b = v[k+2], with
     ``E_k(p) = (a.x - p.x)(b.y - p.y) - (a.y - p.y)(b.x - p.x)`` (twice the signed area of p, a, b),
-    so ``dE_k/dx = a.y - b.y`` and ``dE_k/dy = b.x - a.x`` (float32 differences, exact in float64).
-    About o the plane's terms stay of the size of the triangle, so evaluating it loses no more than
-    a few roundings of those (a plane about the window's origin would cancel terms of the window's
-    size)."""
+    so ``dE_k/dx = a.y - b.y`` and ``dE_k/dy = b.x - a.x``. These float32 differences, and the
+    corners relative to o, are exact in float64 unless the two numbers differ in magnitude by more
+    than 2^29 (a corner at 1e-8 and one at 100); then they are rounded once, relative to the
+    triangle's size. About o the plane's terms stay of the size of the triangle, so evaluating it
+    loses no more than a few roundings of those (a plane about the window's origin would cancel
+    terms of the window's size)."""
     xy = np.asarray(window_xy, dtype=np.float64)
     origin = np.floor(xy[:, 0]) + PIXEL_CENTER  # (T, 2)
-    x, y = xy[:, :, 0] - origin[:, 0:1], xy[:, :, 1] - origin[:, 1:2]  # corners relative to o, exact
+    x, y = xy[:, :, 0] - origin[:, 0:1], xy[:, :, 1] - origin[:, 1:2]  # corners relative to o
     planes = np.empty((xy.shape[0], 3, 3))
     for k in range(3):
         a, b = (k + 1) % 3, (k + 2) % 3
@@ -70,7 +72,7 @@ def plane_barycentrics(planes: np.ndarray, origin: np.ndarray, column: np.ndarra
     values = np.empty((3, dx.shape[0]))
     for k in range(3):
         values[k] = (planes[:, k, 0] + planes[:, k, 1] * dx) + planes[:, k, 2] * dy
-    with np.errstate(divide="ignore", invalid="ignore"):  # a zero sum (no area in float64): inf and NaN
+    with np.errstate(divide="ignore", invalid="ignore"):  # a zero sum (a degenerate fragment): inf or NaN
         reciprocal = 1.0 / ((values[0] + values[1]) + values[2])
         return (values * reciprocal).T
 

@@ -226,7 +226,7 @@ FLOAT_QUOTIENT_BELOW = 1 << 52
 
 def floor_quotient(numerator: np.ndarray, divisor: np.ndarray, small: bool = False) -> np.ndarray:
     """floor(numerator / divisor) of (R,) int64 arrays, divisor >= 1, exactly (numpy's floor_divide);
-    ``numerator`` may be overwritten. small: every |numerator| and divisor is below
+    ``numerator`` may be overwritten (the int64 path divides in place). small: every |numerator| and divisor is below
     :data:`FLOAT_QUOTIENT_BELOW`; then the quotient is found in float64, 3 to 4 times faster
     (numpy's int64 division is not vectorised; issue 12). Why it is exact: both operands are exact
     in float64; let f = floor(n / d). Rounding is monotone and f is a float64, so fl(n / d) >= f.

@@ -339,8 +339,15 @@ def test_plane_barycentrics_are_the_exact_ones_to_a_few_ulps():
     row = rng.integers(low[:, 1], high[:, 1] + 1)
     edges, origin = edge_planes(corners)
     planes = perspective_planes(edges, inv_w)
-    for name, chosen, weights in (("perspective", planes, inv_w), ("screen", edges, np.ones_like(inv_w))):
-        got = plane_barycentrics(chosen, origin, column, row)
+    # the same planes about the window's origin (the centre of pixel (0, 0)): not within the bound
+    centre = np.full_like(origin, 0.5)
+    shift = centre - origin
+    global_planes = planes.copy()
+    global_planes[:, :, 0] = (planes[:, :, 0] + planes[:, :, 1] * shift[:, 0:1]) + planes[:, :, 2] * shift[:, 1:2]
+    outside = 0
+    for name, chosen, weights, where in (("perspective", planes, inv_w, origin), ("screen", edges, np.ones_like(inv_w), origin),
+                                         ("window origin", global_planes, inv_w, centre)):
+        got = plane_barycentrics(chosen, where, column, row)
         for n in range(count):
             p = (Fraction(int(column[n])) + Fraction(1, 2), Fraction(int(row[n])) + Fraction(1, 2))
             v = [(Fraction(float(corners[n, k, 0])), Fraction(float(corners[n, k, 1]))) for k in range(3)]
@@ -355,5 +362,9 @@ def test_plane_barycentrics_are_the_exact_ones_to_a_few_ulps():
             reach = max(max(abs(float(c) - float(x)) for c, x in zip(v[k], p)) for k in range(3)) + 1.0
             size = 2.0 * reach ** 2 * float(weights[n].max())
             bound = 16 * 2.0 ** -52 * size / abs(float(total)) + 2.0 ** -50
-            for k in range(3):
-                assert abs(Fraction(float(got[n, k])) - q[k] / total) <= Fraction(bound), (name, n, k)
+            within = all(abs(Fraction(float(got[n, k])) - q[k] / total) <= Fraction(bound) for k in range(3))
+            if name == "window origin":
+                outside += not within
+            else:
+                assert within, (name, n)
+    assert outside > count // 20, "planes about the window's origin would pass the bound: it tests nothing"
