@@ -197,7 +197,8 @@ def covered_fragments(covered: np.ndarray, x0: np.ndarray, y0: np.ndarray, owner
     return FragmentChunk(pixel=pixel, column=column, row=row, triangle=triangle)
 
 
-def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray, small: bool = False) -> None:
+def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray, small: bool = False,
+              parallel: bool = True) -> None:
     """Narrow the spans [lo, hi] (offsets t along a row, in place) to the centres one edge covers.
 
     value (R,) int64: ``E + inclusive`` of the edge at the row's first box pixel (t = 0); step (R,)
@@ -205,7 +206,8 @@ def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarra
     (``value + t step > 0``) solved for t in exact integer arithmetic: t >= floor(-value / step) + 1
     for step > 0, t <= -floor(-value / -step) - 1 for step < 0, every t or none for step = 0.
     small: every |value| and |step| is below :data:`FLOAT_QUOTIENT_BELOW`, so that the floor
-    quotients may be found in float64 (:func:`floor_quotient`, the same integers).
+    quotients may be found in float64 (:func:`floor_quotient`, the same integers). parallel: False
+    when no step is 0 (no row runs along this edge: the test for them is skipped).
     """
     magnitude = np.abs(step)
     np.maximum(magnitude, 1, out=magnitude)
@@ -214,8 +216,8 @@ def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarra
     np.maximum(lo, bound, out=lo, where=step > 0)  # rising: t >= floor(-value / step) + 1
     np.subtract(-1, quotient, out=bound)
     np.minimum(hi, bound, out=hi, where=step < 0)  # falling: t <= -1 - floor(-value / -step)
-    flat = np.flatnonzero(step == 0)
-    if flat.size:
+    if parallel:
+        flat = np.flatnonzero(step == 0)
         hi[flat[value[flat] <= 0]] = -1  # parallel to the row and outside it: nothing
 
 
@@ -279,6 +281,7 @@ def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
     reach = sum(np.abs(origin[k]).astype(np.float64) + np.abs(step_x[k]) * across.astype(np.float64)
                 + np.abs(step_y[k]) * (rows - 1.0) for k in range(3))
     small = bool(reach.max() < FLOAT_QUOTIENT_BELOW / 2)  # half: room for the float64 rounding of reach
+    horizontal = [np.cumsum(step == 0) for step in step_x]  # [k][b]: boxes 0 .. b whose edge k runs along the rows
     for first, stop in _span_blocks(rows, across, BLOCK_SAMPLES):
         first_box = int(np.searchsorted(row_end, first, "right"))  # the boxes holding rows first .. stop - 1
         last_box = int(np.searchsorted(row_end, stop - 1, "right"))
@@ -291,7 +294,8 @@ def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
         for k in range(3):
             value = own[6 + k] * local
             value += own[k]  # E_k + inclusive_k at the row's first box pixel
-            edge_span(value, own[3 + k], lo, hi, small)
+            parallel = horizontal[k][last_box] > (horizontal[k][first_box - 1] if first_box else 0)  # in this block
+            edge_span(value, own[3 + k], lo, hi, small, bool(parallel))
         length = np.maximum(hi - lo + 1, 0)
         count = int(length.sum())
         if count == 0:

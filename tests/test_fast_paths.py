@@ -243,13 +243,15 @@ def test_floor_quotient_in_float64_is_numpy_floor_divide():
 
 
 def test_edge_span_ends_are_the_same_in_float64_and_in_integers():
-    """edge_span with small=True (float64 quotients) narrows the spans exactly as in int64."""
+    """edge_span with small=True (float64 quotients) narrows the spans exactly as in int64, and
+    parallel=False (no step 0) as parallel=True where no step is 0."""
     from softraster.rasterize import edge_span
 
     rng = np.random.default_rng(22)
     count = 30000
     value = rng.integers(-(1 << 46), 1 << 46, count)
     step = rng.integers(-(1 << 31), 1 << 31, count)
+    step[500:][step[500:] == 0] = 1
     step[:500] = 0
     value[:250] = rng.integers(-5, 1, 250)  # parallel and outside (value <= 0) or on the edge
     spans = []
@@ -259,6 +261,11 @@ def test_edge_span_ends_are_the_same_in_float64_and_in_integers():
         spans.append((lo, hi))
     np.testing.assert_array_equal(spans[0][0], spans[1][0])
     np.testing.assert_array_equal(spans[0][1], spans[1][1])
+    sloped = slice(500, None)  # no step 0 there: the test for rows along the edge may be skipped
+    lo, hi = np.zeros(count - 500, np.int64), np.full(count - 500, 4096, np.int64)
+    edge_span(value[sloped].copy(), step[sloped], lo, hi, True, parallel=False)
+    np.testing.assert_array_equal(lo, spans[0][0][sloped])
+    np.testing.assert_array_equal(hi, spans[0][1][sloped])
 
 
 def test_keys_from_two_halves_are_depth_keys():
