@@ -296,6 +296,12 @@ def fan(position: np.ndarray, varying: np.ndarray, count: np.ndarray):
     return position[rows, corner_index], varying[rows, corner_index], polygon
 
 
+def _all_four(flags: np.ndarray) -> np.ndarray:
+    """(V, 4) bool C-contiguous -> (V,) bool, ``flags.all(axis=1)``: the four bytes of a row read
+    as one uint32 (numpy's reduction over an axis of 4 is 5 times slower)."""
+    return flags.view(np.uint32)[:, 0] == np.frombuffer(b"\x01\x01\x01\x01", np.uint32)[0]
+
+
 def clip_triangles(clip: np.ndarray, faces: np.ndarray, clip_range: str = "negative_one_to_one") -> ClippedTriangles:
     """Clip every face of a mesh against the view volume.
 
@@ -304,8 +310,8 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray, clip_range: str = "negat
     Faces wholly inside skip the clipper, faces wholly outside one plane are dropped, faces
     with a non-finite vertex are dropped and counted. Returns :class:`ClippedTriangles`.
     """
-    clip = np.asarray(clip, dtype=np.float32)
-    finite_vertex = np.isfinite(clip).all(axis=1)
+    clip = np.ascontiguousarray(clip, dtype=np.float32)
+    finite_vertex = _all_four(np.isfinite(clip))
     with np.errstate(invalid="ignore", over="ignore"):
         vertex_codes = np.where(finite_vertex, outcodes(clip, clip_range), 0)  # per vertex, then per corner
     finite = finite_vertex[faces[:, 0]] & finite_vertex[faces[:, 1]] & finite_vertex[faces[:, 2]]

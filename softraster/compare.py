@@ -460,8 +460,23 @@ def scene_tolerances(scene, shading: str, mode: str) -> dict:
     mode, where the clip coordinates are the same, still has identical ids and codes). The floors of
     the 8-bit identical fractions drop by that share of the pixels (measured: zfight_planes in
     unorm24 9.8 % beyond, 5.8 % differ; zfight_decal 2.4 % beyond, 0.24 % differ)."""
-    tolerances = {**tolerances_for(shading, mode), **depth_format_tolerances(scene.depth_format, mode)}
-    share = predicted_fight_share(scene) if mode == "full" else 0.0
+    return scene_allowances({**tolerances_for(shading, mode), **depth_format_tolerances(scene.depth_format, mode)},
+                            scene, mode)
+
+
+def scene_allowances(tolerances: dict, scene, mode: str) -> dict:
+    """``tolerances`` (a cross-backend acceptance: :data:`TOLERANCES` of ``mode`` or a profile of
+    :data:`TOLERANCE_PROFILES` made from it) with the room ``scene`` needs against another backend
+    in ``mode``, as :func:`scene_tolerances` gives it: a unorm buffer's depth bound at least one
+    code (:func:`depth_format_tolerances`, "full" mode), and the 8-bit floors lowered by the share
+    of predicted z-fighting ("full" mode). Only loosens; bounds ``tolerances`` lacks stay absent."""
+    tolerances = dict(tolerances)
+    if mode != "full":
+        return tolerances
+    for key, limit in depth_format_tolerances(scene.depth_format, mode).items():
+        if key in tolerances:
+            tolerances[key] = max(tolerances[key], limit)
+    share = predicted_fight_share(scene)
     if share > 0.0:
         for key in ("unorm8_identical_fraction_min", "unorm8_identical_fraction_excluding_ties_min"):
             if key in tolerances:

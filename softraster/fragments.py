@@ -190,9 +190,8 @@ def interpolation_table(triangles: SetupTriangles) -> np.ndarray:
     :func:`~softraster.interpolate.edge_planes`), rows 9 and 10 the planes' origin x, y. The
     per-triangle numbers :func:`interpolate_block` gathers for each visible pixel, in one gather."""
     planes, origin = edge_planes(triangles.window[:, :, :2])
-    planes = perspective_planes(planes, triangles.inv_w)  # (T, 3, 3)
     table = np.empty((11, planes.shape[0]))
-    table[:9] = planes.reshape(-1, 9).T
+    perspective_planes(planes, triangles.inv_w, out=table[:9].reshape(3, 3, planes.shape[0]).transpose(2, 0, 1))  # (T, 3, 3) view
     table[9:] = origin.T
     return table
 

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .compare import (DEFAULT_TOLERANCE, MAX_PIXELS_IN_JSON, TOLERANCE_PROFILES, checked_tolerances, compare_framebuffers,
-                      json_ready, reported_metrics, scene_file_scenes, summary, tolerance_failures)
+                      json_ready, reported_metrics, scene_allowances, scene_file_scenes, summary,
+                      tolerance_failures)
 from .errors import GLUnavailableError, GoldenError, ParameterError, SceneError, SoftrasterError
 from .framebuffer import Framebuffer
 from . import gl
@@ -211,6 +212,10 @@ def _check_one(task: dict) -> dict:
                     metrics = measured["metrics"]
                     result["metrics"] = metrics  # as measured; CheckReport.to_json makes it JSON
                     result["renderer"] = measured["renderer"] or result["renderer"]
+                    if task.get("allowances"):  # the default "full" profile: this scene's room too
+                        tolerances = scene_allowances(tolerances, scene, "full")
+                        if tolerances != task["tolerances"]:
+                            result["tolerances"] = tolerances
                     for line in tolerance_failures(metrics, tolerances=tolerances):
                         fail("tolerance", line)
     result["passed"] = not failures
@@ -329,13 +334,14 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
     folder = os.path.dirname(manifest_path(folder)) or "."
     with folder_lock(folder, exclusive=False):
         manifest = read_manifest(folder)
+        allowances = tolerances is None and uses_gl(backend, manifest["scenes"])  # each scene's room, as compare's
         if tolerances is None:
             tolerances = default_tolerances(backend, manifest["scenes"])
         tolerances = dict(tolerances)
         if any((backend or entry["backend"]) == "gl" for entry in manifest["scenes"]):
             gl.gl_context()  # no OpenGL is bad input (GLUnavailableError), as for softraster compare
         tasks = [{"entry": entry, "folder": folder, "tolerances": tolerances, "backend": backend, "scene": scene,
-                  "scene_error": error}
+                  "scene_error": error, "allowances": allowances}
                  for entry, (scene, error) in zip(manifest["scenes"], _entry_scenes(manifest["scenes"], folder))]
         function, finish = _check_one, None
         if executor is not None and not executor.shares_files:  # workers render and compare; the folder is read here
@@ -346,13 +352,20 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
                        made_by=str(manifest.get("softraster_version", "?")), tolerances=tolerances, scenes=results)
 
 
+def uses_gl(backend: str | None, entries) -> bool:
+    """Whether a check renders any golden with OpenGL (``backend="gl"``, or goldens made with GL
+    re-rendered by their own backend) or checks GL-made goldens."""
+    return backend == "gl" or any(entry.get("backend") == "gl" for entry in entries)
+
+
 def default_tolerances(backend: str | None, entries) -> dict:
     """The tolerances of a check given none: :data:`DEFAULT_TOLERANCE` ("exact") when every
-    golden is re-rendered by numpy; the "full" profile (numpy against llvmpipe, issue 4) when
-    any is rendered by OpenGL (``backend="gl"``, or goldens made with GL), whose output depends
-    on the driver and its version."""
-    uses_gl = backend == "gl" or (backend is None and any(entry.get("backend") == "gl" for entry in entries))
-    return dict(TOLERANCE_PROFILES["full" if uses_gl else DEFAULT_TOLERANCE])
+    golden is made and re-rendered by numpy; the "full" profile (numpy against llvmpipe, issue 4)
+    when OpenGL made or renders any (:func:`uses_gl`), whose output depends on the driver and its
+    version. Each scene then also gets its own room against another backend
+    (:func:`softraster.compare.scene_allowances`: a unorm buffer's one code of depth, predicted
+    z-fighting), as ``softraster compare`` gives it; tolerances given to :func:`check` are taken as they are."""
+    return dict(TOLERANCE_PROFILES["full" if uses_gl(backend, entries) else DEFAULT_TOLERANCE])
 
 
 def ssim_text(metrics: dict) -> str:

@@ -40,23 +40,40 @@ def edge_planes(window_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     than 2^29 (a corner at 1e-8 and one at 100); then they are rounded once, relative to the
     triangle's size. About o the plane's terms stay of the size of the triangle, so evaluating it
     loses no more than a few roundings of those (a plane about the window's origin would cancel
-    terms of the window's size)."""
-    xy = np.asarray(window_xy, dtype=np.float64)
-    origin = np.floor(xy[:, 0]) + PIXEL_CENTER  # (T, 2)
-    x, y = xy[:, :, 0] - origin[:, 0:1], xy[:, :, 1] - origin[:, 1:2]  # corners relative to o
-    planes = np.empty((xy.shape[0], 3, 3))
+    terms of the window's size).
+
+    Both are stored component-major (views of (3, 3, T) and (2, T) arrays: each coefficient of
+    every triangle contiguous), as the engine gathers them (issue 12: a third of the time of
+    writing (T, 3, 3) triangle by triangle)."""
+    count = np.shape(window_xy)[0]
+    corner_x = [np.asarray(window_xy[:, k, 0], dtype=np.float64) for k in range(3)]  # (T,) each
+    corner_y = [np.asarray(window_xy[:, k, 1], dtype=np.float64) for k in range(3)]
+    origin = np.empty((2, count))
+    np.floor(corner_x[0], out=origin[0])
+    np.floor(corner_y[0], out=origin[1])
+    origin += PIXEL_CENTER
+    x = [corner - origin[0] for corner in corner_x]  # corners relative to o
+    y = [corner - origin[1] for corner in corner_y]
+    planes = np.empty((3, 3, count))
     for k in range(3):
         a, b = (k + 1) % 3, (k + 2) % 3
-        planes[:, k, 0] = x[:, a] * y[:, b] - y[:, a] * x[:, b]  # E_k(o)
-        planes[:, k, 1] = xy[:, a, 1] - xy[:, b, 1]
-        planes[:, k, 2] = xy[:, b, 0] - xy[:, a, 0]
-    return planes, origin
+        planes[k, 0] = x[a] * y[b] - y[a] * x[b]  # E_k(o)
+        planes[k, 1] = corner_y[a] - corner_y[b]
+        planes[k, 2] = corner_x[b] - corner_x[a]
+    return planes.transpose(2, 0, 1), origin.T
 
 
-def perspective_planes(planes: np.ndarray, inv_w: np.ndarray) -> np.ndarray:
+def perspective_planes(planes: np.ndarray, inv_w: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """The planes of ``E_k / w_k``: planes (T, 3, 3) of :func:`edge_planes`, inv_w (T, 3) float64
-    (1 / w of each corner) -> (T, 3, 3) float64, each coefficient times its corner's 1 / w_k."""
-    return planes * inv_w[:, :, None]
+    (1 / w of each corner) -> (T, 3, 3) float64, each coefficient times its corner's 1 / w_k
+    (written into ``out``, (T, 3, 3), when given; else laid out as ``planes``): coefficient by
+    coefficient, each a loop over the triangles whatever the layout."""
+    if out is None:
+        out = np.empty_like(planes)  # the layout of planes (component-major from edge_planes)
+    for k in range(3):
+        for c in range(3):
+            np.multiply(planes[:, k, c], inv_w[:, k], out=out[:, k, c])
+    return out
 
 
 def plane_barycentrics(planes: np.ndarray, origin: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
@@ -93,9 +110,15 @@ def depth_plane_table(plane: np.ndarray) -> np.ndarray:
 
 def _float32_quantum(values: np.ndarray) -> np.ndarray:
     """The spacing of the float32 grid each float32 value (held as float64) lies on: 2^(e - 23)
-    for 2^e <= |x| < 2^(e + 1), 2^-149 for subnormals; +inf for 0 (a multiple of everything)."""
-    _, exponent = np.frexp(values)
-    quantum = np.ldexp(1.0, np.maximum(exponent - 24, -149))
+    for 2^e <= |x| < 2^(e + 1), 2^-149 for subnormals; +inf for 0 (a multiple of everything).
+    From the float32's exponent field E: 2^(max(E, 1) - 150), built as a float64's bits (no
+    frexp / ldexp). Non-finite values give some power of two (their planes are never exact)."""
+    exponent = (np.asarray(values, dtype=np.float32).view(np.uint32) >> 23) & 0xFF  # biased, 0 for subnormals
+    np.maximum(exponent, 1, out=exponent)
+    bits = exponent.astype(np.int64)
+    bits += 1023 - 150  # the float64 exponent of 2^(E - 150)
+    bits <<= 52
+    quantum = bits.view(np.float64)
     quantum[values == 0] = np.inf
     return quantum
 

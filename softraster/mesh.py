@@ -649,9 +649,9 @@ def _read_stl(path: str, data: bytes) -> Mesh:
     """Read an STL, binary (when its size is what its triangle count says) or ASCII (solid, facet
     normal, outer loop, three vertex lines, endloop, endfacet, ..., endsolid). Three vertices a
     triangle, in file order, as trimesh reads them; the file's facet normals are not used."""
-    count = int.from_bytes(data[80:84], "little") if len(data) >= 84 else -1
+    count = int.from_bytes(data[80:84], "little") if len(data) >= 84 else None  # None: no header
     name = os.path.basename(path)
-    if len(data) == 84 + 50 * count:
+    if count is not None and len(data) == 84 + 50 * count:
         if count == 0:
             raise MeshError(f"{path}: contains no triangle faces (its binary STL header declares 0 triangles)")
         dtype = np.dtype([("normal", "<f4", (3,)), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])

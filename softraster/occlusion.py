@@ -53,7 +53,7 @@ from .conventions import SUBPIXEL_BITS, float32_toward
 from .depth_buffer import (STANDARD, DepthSetup, KeyBuffer, Visible, cleared_buffer, fold_chunks, fragment_keys,
                            stored_keys, stored_value)
 from .rasterize import FragmentChunk, edge_functions, pixel_bounds, rasterize
-from .triangle_setup import SetupTriangles
+from .triangle_setup import SetupTriangles, take_triangles
 
 #: log2 of the side of level 0's cells (8 x 8 pixels).
 CELL_SHIFT = 3
@@ -86,16 +86,21 @@ def nearest_depths(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
     (S,): the exact plane's value at the nearest corner (float64, :func:`nearest_corner`), the
     margin of the fragment depth's roundings (the module docstring), and where both are finite
     (elsewhere nothing is known and nothing is culled)."""
-    plane = np.asarray(triangles.depth_plane, dtype=np.float32)[index].astype(np.float64).T  # (3, S)
+    plane = take_triangles(np.asarray(triangles.depth_plane, dtype=np.float32), index).astype(np.float64).T  # (3, S)
     a0, dzdx, dzdy = plane
-    fixed = triangles.fixed[index]  # (S, 3, 2) int64
+    fixed = take_triangles(triangles.fixed, index)  # (S, 3, 2) int64, component-major
     scale = 1.0 / (1 << SUBPIXEL_BITS)
     xs = [fixed[:, k, 0] * scale for k in range(3)]  # exact: pixel units
     ys = [fixed[:, k, 1] * scale for k in range(3)]
     with np.errstate(over="ignore", invalid="ignore"):
-        values = [a0 + dzdx * x + dzdy * y for x, y in zip(xs, ys)]  # f(v_k)
         reach_x = np.maximum(np.maximum(np.abs(xs[0]), np.abs(xs[1])), np.maximum(np.abs(xs[2]), bounds[2]))
         reach_y = np.maximum(np.maximum(np.abs(ys[0]), np.abs(ys[1])), np.maximum(np.abs(ys[2]), bounds[3]))
+        values = []  # f(v_k) = (a0 + dzdx x_k) + dzdy y_k, in place (an addition commutes exactly)
+        for x, y in zip(xs, ys):
+            value = np.multiply(dzdx, x)
+            value += a0
+            value += np.multiply(dzdy, y, out=y)  # y_k is not needed after this (reach_y is taken)
+            values.append(value)
         size = np.abs(a0) + np.abs(dzdx) * reach_x + np.abs(dzdy) * reach_y  # S'
         margin = size * MARGIN + MARGIN_TINY
         near = nearest_corner(values, setup)
@@ -200,10 +205,11 @@ def occluded(pyramid: list[np.ndarray], bounds: np.ndarray, nearest: np.ndarray)
         if chosen.size == 0:
             continue
         s = CELL_SHIFT + number
-        cx0, cx1 = x0[chosen] >> s, x1[chosen] >> s
-        cy0, cy1 = y0[chosen] >> s, y1[chosen] >> s
-        farthest[chosen] = np.maximum(np.maximum(level[cy0, cx0], level[cy0, cx1]),
-                                      np.maximum(level[cy1, cx0], level[cy1, cx1]))
+        cx0, cx1 = np.take(x0, chosen) >> s, np.take(x1, chosen) >> s
+        row0, row1 = (np.take(y0, chosen) >> s) * level.shape[1], (np.take(y1, chosen) >> s) * level.shape[1]
+        cells = level.reshape(-1)  # flat: the cell (cy, cx) is cy * width + cx
+        farthest[chosen] = np.maximum(np.maximum(np.take(cells, row0 + cx0), np.take(cells, row0 + cx1)),
+                                      np.maximum(np.take(cells, row1 + cx0), np.take(cells, row1 + cx1)))
     return nearest > farthest
 
 
@@ -228,13 +234,13 @@ def occluded_in_cells(pyramid: list[np.ndarray], triangles: SetupTriangles, inde
     py0 = np.maximum(cy << shift, y0[:, None, None]) - y0[:, None, None]
     py1 = np.minimum(((cy + 1) << shift) - 1, y1[:, None, None]) - y0[:, None, None]
     inside = (px0 <= px1) & (py0 <= py1)  # (S, G, G): cells of the box
-    origin, step_x, step_y = edge_functions(triangles.fixed[index], triangles.orientation[index], x0, y0)
+    origin, step_x, step_y = edge_functions(take_triangles(triangles.fixed, index), triangles.orientation[index], x0, y0)
     for k in range(3):  # the largest E_k + inclusive_k over the cell's centres > 0, or no centre is covered
         sx, sy = step_x[k][:, None, None], step_y[k][:, None, None]
         largest = origin[k][:, None, None] + np.maximum(sx * px0, sx * px1) + np.maximum(sy * py0, sy * py1)
         inside &= largest > 0
     near, margin, known = nearest
-    plane = np.asarray(triangles.depth_plane[index], dtype=np.float64)
+    plane = np.asarray(take_triangles(triangles.depth_plane, index), dtype=np.float64)
     a0, dzdx, dzdy = (plane[:, k][:, None, None] for k in range(3))
     fx0, fx1 = dzdx * (px0 + x0[:, None, None]), dzdx * (px1 + x0[:, None, None])  # exact products
     fy0, fy1 = dzdy * (py0 + y0[:, None, None]), dzdy * (py1 + y0[:, None, None])
@@ -266,13 +272,19 @@ def occluded_triangles(buffer: np.ndarray, triangles: SetupTriangles, candidates
 
 
 def occlusion_test(buffer: np.ndarray, triangles: SetupTriangles, candidates: np.ndarray,
-                   size: tuple[int, int], setup: DepthSetup = STANDARD) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   size: tuple[int, int], setup: DepthSetup = STANDARD,
+                   bounds: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(hidden, boxed, orders): :func:`occluded_triangles` (K,) int64, and the candidates with
     non-empty pixel boxes, boxed (S,) int64, with their :func:`nearest_orders` (S,) int64 (-1: none
-    known), the bounds the early test of their fragments compares with (:func:`early_depth_test`)."""
-    bounds = pixel_bounds(triangles.fixed[candidates], size)
+    known), the bounds the early test of their fragments compares with (:func:`early_depth_test`).
+    bounds: None, or the (4, T) :func:`~softraster.rasterize.pixel_bounds` of all the triangles."""
+    if bounds is None:
+        bounds = pixel_bounds(take_triangles(triangles.fixed, candidates), size)
+    else:
+        bounds = np.take(bounds, candidates, axis=1)
     nonempty = np.flatnonzero((bounds[0] <= bounds[2]) & (bounds[1] <= bounds[3]))
-    candidates, bounds = candidates[nonempty], bounds[:, nonempty]
+    if nonempty.size < candidates.size:  # boxes without a pixel centre (slivers, off-screen) left out
+        candidates, bounds = np.take(candidates, nonempty), np.take(bounds, nonempty, axis=1)
     if candidates.size == 0:
         return candidates, candidates, np.empty(0, np.int64)
     pyramid = occlusion_pyramid(buffer, size)
@@ -343,11 +355,12 @@ def occlusion_key_buffer(triangles: SetupTriangles, size: tuple[int, int], setup
     if not ENABLED or first.all() or not first.any():
         tested = fold_chunks(buffer, rasterize(triangles, size), keys_of)
         return KeyBuffer(buffer, triangles, setup, width, tested)
-    tested = fold_chunks(buffer, rasterize(triangles, size, only=first), keys_of)
-    hidden, boxed, orders = occlusion_test(buffer, triangles, np.flatnonzero(~first), size, setup)
+    bounds = pixel_bounds(triangles.fixed, size)  # (4, T), once for both passes and the test
+    tested = fold_chunks(buffer, rasterize(triangles, size, only=first, bounds=bounds), keys_of)
+    hidden, boxed, orders = occlusion_test(buffer, triangles, np.flatnonzero(~first), size, setup, bounds)
     second = ~first
     second[hidden] = False
     seen = [0]  # the second pass's fragments, those the early test drops included
-    fold_chunks(buffer, early_depth_test(rasterize(triangles, size, only=second), buffer,
+    fold_chunks(buffer, early_depth_test(rasterize(triangles, size, only=second, bounds=bounds), buffer,
                                          bound_keys(first.size, boxed, orders), seen), keys_of)
     return KeyBuffer(buffer, triangles, setup, width, tested + seen[0], int(hidden.size))

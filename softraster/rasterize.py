@@ -140,14 +140,18 @@ def pixel_bounds(fixed: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     fixed (T, 3, 2) int64 -> (4, T) int64 rows (x_min, y_min, x_max, y_max); empty when min > max.
     """
     width, height = size
-    x, y = [fixed[:, k, 0] for k in range(3)], [fixed[:, k, 1] for k in range(3)]
     ceil = (1 << SUBPIXEL_BITS) - 1  # first centre at or right of (above) the lowest corner
-    return np.stack([
-        np.maximum((np.minimum(np.minimum(x[0], x[1]), x[2]) + ceil) >> SUBPIXEL_BITS, 0),
-        np.maximum((np.minimum(np.minimum(y[0], y[1]), y[2]) + ceil) >> SUBPIXEL_BITS, 0),
-        np.minimum(np.maximum(np.maximum(x[0], x[1]), x[2]) >> SUBPIXEL_BITS, width - 1),
-        np.minimum(np.maximum(np.maximum(y[0], y[1]), y[2]) >> SUBPIXEL_BITS, height - 1),
-    ])
+    bounds = np.empty((4, np.shape(fixed)[0]), np.int64)
+    for axis, (low, high) in enumerate(((bounds[0], bounds[2]), (bounds[1], bounds[3]))):
+        a, b, c = (fixed[:, k, axis] for k in range(3))
+        np.minimum(np.minimum(a, b, out=low), c, out=low)  # (min + ceil) >> bits, at least 0
+        low += ceil
+        low >>= SUBPIXEL_BITS
+        np.maximum(low, 0, out=low)
+        np.maximum(np.maximum(a, b, out=high), c, out=high)  # max >> bits, at most the last pixel
+        high >>= SUBPIXEL_BITS
+        np.minimum(high, (width, height)[axis] - 1, out=high)
+    return bounds
 
 
 def cover_tiles(origin, step_x, step_y, tile_width: int, tile_height: int) -> np.ndarray:
@@ -354,12 +358,14 @@ def tile_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
                 yield chunk
 
 
-def rasterize(triangles: SetupTriangles, size: tuple[int, int], only: np.ndarray | None = None) -> Iterator[FragmentChunk]:
+def rasterize(triangles: SetupTriangles, size: tuple[int, int], only: np.ndarray | None = None,
+              bounds: np.ndarray | None = None) -> Iterator[FragmentChunk]:
     """Yield the covered pixel centres of every triangle, block by block.
 
     triangles: T triangles of non-zero area; size: (W, H); only: None, or (T,) bool: rasterize
     just these triangles (the passes of the occlusion test, :mod:`softraster.occlusion`; the
-    chunks' triangle indices still index all T).
+    chunks' triangle indices still index all T); bounds: None, or the (4, T)
+    :func:`pixel_bounds` of all T (made once for several passes).
     Every (pixel, triangle) pair covered under the fill rule appears exactly once.
     Boxes with both sides at most :data:`EXACT_SIDE` pixels, of shapes with at least
     :data:`TILE_BUCKET_LEAST` such boxes (:func:`as_tiles`), are dense tiles (:func:`tile_fragments`),
@@ -368,7 +374,8 @@ def rasterize(triangles: SetupTriangles, size: tuple[int, int], only: np.ndarray
     width, _ = size
     if triangles.fixed.shape[0] == 0:
         return
-    bounds = pixel_bounds(triangles.fixed, size)  # (4, T) pixel boxes, clamped to the framebuffer
+    if bounds is None:  # (4, T) pixel boxes, clamped to the framebuffer
+        bounds = pixel_bounds(triangles.fixed, size)
     extent_x, extent_y = bounds[2] - bounds[0] + 1, bounds[3] - bounds[1] + 1
     small = (extent_x <= min(EXACT_SIDE, TILE)) & (extent_y <= min(EXACT_SIDE, TILE))
     nonempty = (extent_x > 0) & (extent_y > 0)

@@ -375,3 +375,20 @@ def test_plane_barycentrics_are_the_exact_ones_to_a_few_ulps():
             else:
                 assert within, (name, n)
     assert outside > count // 20, "planes about the window's origin would pass the bound: it tests nothing"
+
+
+def test_float32_quantum_from_the_exponent_bits_is_frexps():
+    """The grid spacing of float32 values, read from the exponent field, equals its definition
+    2^max(e - 24, -149) with frexp's e (inf for zeros), for every exponent, subnormals included."""
+    from softraster.interpolate import _float32_quantum
+
+    rng = np.random.default_rng(11)
+    exponents = np.arange(256, dtype=np.uint32) << 23  # every biased exponent (255: inf / NaN, left out)
+    bits = (rng.integers(0, 1 << 23, (256, 64), dtype=np.uint32) | exponents[:, None]).ravel()
+    values = bits.view(np.float32)
+    values = values[np.isfinite(values)]
+    values = np.concatenate([values, -values, [0.0, -0.0]]).astype(np.float64)
+    _, exponent = np.frexp(values)
+    expected = np.ldexp(1.0, np.maximum(exponent - 24, -149))
+    expected[values == 0] = np.inf
+    np.testing.assert_array_equal(_float32_quantum(values), expected)

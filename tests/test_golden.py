@@ -25,7 +25,7 @@ import pytest
 import softraster as sr
 from softraster import golden, golden_check
 from softraster.cli import main
-from softraster.compare import compare_framebuffers, tolerance_failures
+from softraster.compare import compare_framebuffers, one_code_apart, tolerance_failures
 from softraster.image_io import png_bytes, read_png, to_unorm8
 from softraster.scene import file_digest, load_scene
 from softraster.testing import assert_matches_golden, failure_paths
@@ -1055,3 +1055,31 @@ def test_golden_agrees_with_opengl(scenes, tmp_path):
     entries = golden.generate([scenes], gl_out, backend="gl", jobs=2).entries
     assert all(e["backend"] == "gl" and e["gl"]["version"] for e in entries)
     assert golden.check(gl_out).passed
+
+
+@pytest.mark.gl
+def test_default_gl_check_gives_each_scene_its_room(tmp_path):
+    """``golden check --backend gl`` without --tolerance: the 'full' profile with each scene's own
+    room, as ``softraster compare`` gives it (a unorm16 buffer's depth bound one code; the 8-bit
+    floor lowered by the predicted z-fighting). The repository's z-fighting scenes fail the bare
+    profile (one unorm16 code of depth, 8-bit pixels where the surfaces fight) and pass this."""
+    out = tmp_path / "goldens"
+    golden.generate([REPO / "scenes" / "zfight_decal.toml", REPO / "scenes" / "zfight_planes.toml"], out)
+    bare = golden.check(out, backend="gl", tolerances=golden.parse_tolerances("full"))
+    failed = {s["name"]: [f["message"] for f in s["failures"]] for s in bare.scenes if not s["passed"]}
+    assert any("depth_max_abs" in " ".join(m) for m in failed.values()), failed
+    assert any("unorm8_identical_fraction_excluding_ties" in " ".join(m) for m in failed.values()), failed
+    report = golden.check(out, backend="gl")
+    assert report.passed, [(s["name"], s["failures"]) for s in report.scenes if not s["passed"]]
+    assert report.tolerances == golden.TOLERANCE_PROFILES["full"]
+    by_name = {s["name"]: s for s in report.scenes}
+    unorm16 = [s for s in report.scenes if s["name"].startswith("zfight_decal") and "tolerances" in s
+               and s["tolerances"]["depth_max_abs"] == one_code_apart(2 ** 16 - 1)]
+    assert unorm16, {name: s.get("tolerances") for name, s in by_name.items()}
+    for scene in report.scenes:  # only loosened, and only where the scene needs it
+        own = scene.get("tolerances", report.tolerances)
+        assert own.keys() == report.tolerances.keys()
+        assert own["depth_max_abs"] >= report.tolerances["depth_max_abs"]
+        assert own["unorm8_identical_fraction_excluding_ties_min"] <= 0.999
+    exact = golden.check(out)  # numpy against its own goldens: exact, no room
+    assert exact.passed and all("tolerances" not in s for s in exact.scenes)

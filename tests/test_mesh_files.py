@@ -452,6 +452,18 @@ def test_stl_binary_bad_files(tmp_path, cut, fragment):
     error_of(write(tmp_path, "b.stl", cut(stl_binary([TRIANGLE, TRIANGLE]))), fragment)
 
 
+def test_stl_shorter_than_a_header_is_never_read_as_binary(tmp_path):
+    """Every length below the 84-byte header, text and binary bytes alike, is refused by name: a
+    file shorter than the header has no triangle count (a 34-byte file once passed for a binary
+    STL of -1 triangles, 84 + 50 * -1 bytes, and numpy's frombuffer raised)."""
+    rng = np.random.default_rng(5)
+    for size in range(1, 84):
+        for data in (b"x" * size, rng.integers(0, 256, size, dtype=np.uint8).tobytes()):
+            path = write(tmp_path, "short.stl", data)
+            with pytest.raises(sr.MeshError, match=f"is {size} byte"):
+                sr.load_mesh(path)
+
+
 def test_trimesh_exports_read_the_same_as_trimesh_read_them(tmp_path):
     import trimesh
 

@@ -140,8 +140,8 @@ MUTANTS = (
         Edit("softraster/golden_generate.py", "generate", "with atomic_write(path) as stream:", 'with open(path, "wb") as stream:'),
     ), ("tests/test_golden_guards.py",)),
     Mutant("perspective_affine", "perspective-correct interpolation replaced by screen-linear", (
-        Edit("softraster/interpolate.py", "perspective_planes", "return planes * inv_w[:, :, None]",
-             "return planes * (inv_w[:, :, None] * 0 + 1)"),
+        Edit("softraster/interpolate.py", "perspective_planes", "np.multiply(planes[:, k, c], inv_w[:, k], out=out[:, k, c])",
+             "np.multiply(planes[:, k, c], inv_w[:, k] * 0 + 1, out=out[:, k, c])"),
     ), ("tests/test_bary_gl.py",)),
     Mutant("depth_clamp_removed", "the depth clamp to the depth range removed", (
         Edit("softraster/interpolate.py", "fragment_depth",
