@@ -132,7 +132,8 @@ def linearize(depth, near: float, far: float):
     z, dtype = depth_array("depth", depth)
     n, f = dtype.type(n), dtype.type(f)
     z_n = dtype.type(2) * z - dtype.type(1)
-    return dtype.type(2) * n * f / (f + n - z_n * (f - n))
+    with np.errstate(divide="ignore", over="ignore"):  # a denominator that rounds to 0 (far / near ~ 1e36): inf
+        return dtype.type(2) * n * f / (f + n - z_n * (f - n))
 
 
 def window_depth_derivative(distance, near: float, far: float):

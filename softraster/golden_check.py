@@ -315,7 +315,8 @@ def check(folder, *, tolerances: dict | None = None, backend: str | None = None,
     """Re-render every scene of the golden folder's manifest and compare with the stored arrays.
 
     tolerances: bounds on compare_framebuffers' metrics (default: :func:`default_tolerances`,
-    "exact" for numpy renders, "full" when OpenGL renders; see :func:`parse_tolerances`); backend: render with this backend instead of the one each
+    "exact" when numpy makes and renders every golden, else "full" with each scene's room,
+    :func:`softraster.compare.scene_allowances`; see :func:`parse_tolerances`); backend: render with this backend instead of the one each
     golden was made with. A broken manifest raises GoldenError; everything wrong with one scene
     (missing or changed scene file, changed parameters, a stored file whose sha256 does not match,
     a tolerance exceeded) is a failure of that scene in the report.
@@ -388,6 +389,8 @@ def scene_line(result: dict) -> str:
     text = f"{status}  {result['name']}  [{result['backend']}: {result['renderer']}]"
     if result["metrics"] is not None:
         text += "  " + summary(result["metrics"])
+    if result.get("tolerances"):  # this scene's own room (the default full profile, loosened)
+        text += "  (this scene's bounds: " + ", ".join(f"{k}={v:.6g}" for k, v in sorted(result["tolerances"].items())) + ")"
     if result["failures"]:
         text += "  -- " + "; ".join(f["message"] for f in result["failures"])
     return text

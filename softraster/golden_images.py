@@ -226,6 +226,11 @@ def save_heat_map(comparison: Comparison, path, scale: float | None = None) -> f
     atomically; returns the scale used. scale: None (the largest difference) or a finite number > 0."""
     if scale is not None:
         checked_scale("scale", scale)
+    target = os.path.realpath(os.fspath(path)) if isinstance(path, (str, bytes, os.PathLike)) else None
+    for side, source in (("reference", comparison.reference), ("candidate", comparison.candidate)):
+        if target is not None and os.path.exists(source) and os.path.realpath(source) == target:
+            raise OutputError(f"{os.fsdecode(path)}: the heat map would overwrite the {side} it was made from "
+                              f"({source}); name another file")
     image, used = heat_map(comparison.difference, scale, comparison.coverage_mismatch)
     save_png(image, path)
     return used

@@ -28,6 +28,7 @@ import numpy as np
 
 from .compare import scene_file_scenes
 from .errors import GoldenError, OutputError, ParameterError, SceneError
+from .files import irregular_file
 from .figures import list_scene_files, slug
 from .framebuffer import Framebuffer
 from .image_io import make_folder
@@ -78,6 +79,9 @@ def sha256_bytes(data: bytes) -> str:
 def load_arrays(path) -> dict[str, np.ndarray]:
     """The arrays of an ``.npz`` file; GoldenError naming the file when it cannot be read."""
     path = os.fspath(path)
+    problem = irregular_file(path)
+    if problem:
+        raise GoldenError(f"{path}: {problem}; expected an .npz file")
     try:
         with np.load(path, allow_pickle=False) as archive:
             return {name: archive[name] for name in archive.files}
@@ -192,6 +196,9 @@ def read_manifest(folder) -> dict:
                           f"{MANIFEST_NAME}")
     path = manifest_path(folder)
     where = os.path.dirname(path) or "."
+    problem = irregular_file(path)
+    if problem:
+        raise GoldenError(f"{path}: {problem}; expected a golden manifest")
     try:
         with open(path, "rb") as handle:
             raw = handle.read()
@@ -207,6 +214,10 @@ def read_manifest(folder) -> dict:
     try:
         data = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise GoldenError(f"{path}: corrupt manifest: not valid JSON ({error})") from None
+    except RecursionError:
+        raise GoldenError(f"{path}: corrupt manifest: not valid JSON (nested too deeply)") from None
+    except ValueError as error:  # an integer of more digits than Python converts
         raise GoldenError(f"{path}: corrupt manifest: not valid JSON ({error})") from None
     if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
         raise GoldenError(f"{path}: not a softraster golden manifest (no \"format\": \"{MANIFEST_FORMAT}\")")

@@ -25,6 +25,7 @@ import zipfile
 import numpy as np
 
 from .errors import OutputError, ParameterError, checked_path, warn
+from .files import irregular_file
 
 #: The date of every entry of the .npz zip archives written here (the earliest a zip can hold):
 #: np.savez / np.savez_compressed take the current time, so their bytes differ run to run.
@@ -613,6 +614,9 @@ def read_png(path) -> np.ndarray:
                                  type(path).__name__)
         if not os.fspath(path):
             raise ParameterError("path", "an image file path, not an empty string")
+        problem = irregular_file(path)
+        if problem:
+            raise OutputError(f"{os.fspath(path)}: {problem}; expected an image file")
     try:
         with Image.open(path) as image:
             return np.asarray(image.convert("RGBA" if image.mode in ("RGBA", "LA", "P") else "RGB"))

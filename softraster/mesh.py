@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import MeshError, checked_path
+from .files import irregular_file
 
 #: Environment variable: folders (os.pathsep-separated) searched for mesh files.
 MESH_PATH_VARIABLE = "SOFTRASTER_MESH_PATH"
@@ -67,19 +68,7 @@ def find_mesh_file(name, scene_folder: str | None = None) -> str:
 
 def _not_a_regular_file(path: str) -> str:
     """What ``path`` is, which exists (os.path.lexists) but is neither a regular file nor a folder."""
-    import stat
-
-    try:
-        mode = os.stat(path).st_mode
-    except FileNotFoundError:
-        return f"is a broken symbolic link (to {os.readlink(path)!r})" if os.path.islink(path) else "cannot be found"
-    except OSError as error:
-        return f"cannot be examined ({error.strerror or error})"
-    for test, what in ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-                       (stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISSOCK, "a socket")):
-        if test(mode):
-            return f"is {what}, not a regular file"
-    return "is not a regular file"
+    return irregular_file(path) or "cannot be found"
 
 
 #: What numpy made of a value that is not an array of real numbers, by dtype kind.
@@ -267,6 +256,9 @@ _COMPRESSED = ((b"\x1f\x8b", "gzip", "gunzip"), (b"BZh", "bzip2", "bunzip2"), (b
 def _file_bytes(path: str, kind: str, size: int = -1) -> bytes:
     """The bytes of mesh file ``path`` (its first ``size``, all by default), which should be ``kind``
     ("an OBJ file"); MeshError when it cannot be read or is empty."""
+    problem = irregular_file(path)
+    if problem:
+        raise MeshError(f"{path}: {problem}; expected {kind}")
     try:
         with open(path, "rb") as handle:
             data = handle.read(size)

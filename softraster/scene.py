@@ -69,6 +69,7 @@ import difflib
 import hashlib
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 
@@ -78,6 +79,7 @@ from .camera import Camera
 from .conventions import matrix_product, validate_size, vector_length
 from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path
+from .files import irregular_file
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight
 from .mesh import DEFAULT_MESH_FOLDER, MESH_PATH_VARIABLE, Mesh, bounding_sphere, load_mesh, mesh_search_path  # noqa: F401
@@ -200,7 +202,33 @@ class Scene:
         return self.replace(camera=fit_camera(self.camera, self.mesh, self.size, self.model))
 
     def replace(self, **changes) -> "Scene":
-        return dataclasses.replace(self, **changes)
+        """A copy with some fields changed, checked as a scene file's are: ParameterError naming
+        the field for an unknown field or a bad value (every render parameter is checked by
+        building the render record, :meth:`render_settings`)."""
+        fields = [item.name for item in dataclasses.fields(self)]
+        for key in changes:
+            if key not in fields:
+                close = difflib.get_close_matches(key, fields, 1)
+                raise ParameterError(f"Scene.replace({key}=...)", "a field of Scene"
+                                     + (f" (did you mean {close[0]!r}?)" if close else f": {', '.join(fields)}"), key)
+        if "lights" in changes:
+            lights = changes["lights"]
+            if isinstance(lights, PointLight):
+                lights = (lights,)
+            if not (isinstance(lights, (list, tuple)) and lights and all(isinstance(l, PointLight) for l in lights)):
+                raise ParameterError("lights", "a PointLight or a non-empty list of PointLight", lights)
+            changes["lights"] = tuple(lights)
+        if "model_params" in changes:
+            changes["model_params"] = _checked_model_params(changes["model_params"])
+        if "mesh" in changes and not isinstance(changes["mesh"], Mesh):
+            raise ParameterError("mesh", "a softraster Mesh", type(changes["mesh"]).__name__)
+        if "mesh_spec" in changes and not isinstance(changes["mesh_spec"], MeshSpec):
+            raise ParameterError("mesh_spec", "a softraster.scene.MeshSpec", type(changes["mesh_spec"]).__name__)
+        if "camera" in changes and not isinstance(changes["camera"], Camera):
+            raise ParameterError("camera", "a softraster.Camera", type(changes["camera"]).__name__)
+        scene = dataclasses.replace(self, **changes)
+        scene.render_settings()  # camera, size, shading, cull, background, lights, material, depth, precision
+        return scene
 
     def parameters(self) -> dict:
         """Every render parameter as resolved, JSON-ready (for manifests and reports)."""
@@ -237,6 +265,23 @@ class Scene:
                  "cull": item.cull}
                 for spec, item in zip(self.object_specs, self.objects)]
         return extra
+
+
+#: The keys of Scene.model_params (the arguments of softraster.transforms.model_matrix).
+MODEL_KEYS = ("translate", "rotate_deg", "scale")
+
+
+def _checked_model_params(params) -> dict:
+    """``params`` as Scene.model_params: a dict of some of :data:`MODEL_KEYS` whose values
+    model_matrix takes (each checked there), with the missing ones at their defaults."""
+    if not isinstance(params, dict):
+        raise ParameterError("model_params", f"a dict of {', '.join(MODEL_KEYS)}", type(params).__name__)
+    unknown = sorted(set(params) - set(MODEL_KEYS))
+    if unknown:
+        raise ParameterError("model_params", f"keys among {', '.join(MODEL_KEYS)}", unknown[0])
+    full = {"translate": (0.0, 0.0, 0.0), "rotate_deg": (0.0, 0.0, 0.0), "scale": 1.0, **params}
+    model_matrix(**full)  # bad values are ParameterErrors naming them
+    return full
 
 
 def mesh_digest(mesh: Mesh) -> str:
@@ -607,6 +652,9 @@ def _first_mesh_table(tables) -> dict:
 def load_scene_data(path) -> dict:
     """The parsed TOML of a scene file, unvalidated. SceneError for a missing or malformed file."""
     path = scene_file_path(path)
+    problem = irregular_file(path)
+    if problem:
+        raise SceneError(f"{path}: {problem}; expected a scene file")
     try:
         with open(path, "rb") as handle:
             raw = handle.read()
@@ -683,6 +731,29 @@ def _check_parameter(parameter, path: str) -> tuple[str, ...]:
     return parts
 
 
+#: The longest title, caption or panel label a figure takes (characters): what a contact sheet
+#: can show (Pillow refuses to lay out more than 10^6), and a bound on format widths in sweep labels.
+FIGURE_TEXT_MAX = 10_000
+
+
+def _check_figure_text(text: str, what: str) -> None:
+    """SceneError when a figure's text ``text`` (``what``: where it is) is longer than
+    :data:`FIGURE_TEXT_MAX` characters, or, for a sweep label template, asks for a wider field."""
+    if len(text) > FIGURE_TEXT_MAX:
+        raise SceneError(f"{what} is {len(text):,} characters; expected at most {FIGURE_TEXT_MAX:,}")
+    import string
+
+    try:
+        fields = list(string.Formatter().parse(text))
+    except ValueError:
+        return  # not a template (the format itself reports a bad one)
+    for _, _, spec, _ in fields:
+        widths = [int(number) for number in re.findall(r"\d+", spec or "")]
+        if widths and max(widths) > FIGURE_TEXT_MAX:
+            raise SceneError(f"{what} asks for a field {max(widths):,} characters wide (in {spec!r}); "
+                             f"expected at most {FIGURE_TEXT_MAX:,}")
+
+
 def validate_figure(table, path: str) -> dict:
     """Check a [figure] table's structure; returns it normalised.
 
@@ -702,6 +773,7 @@ def validate_figure(table, path: str) -> dict:
     for key in ("title", "caption"):
         if not isinstance(figure[key], str):
             raise SceneError(f"{where} '{key}' must be a string, got {figure[key]!r}")
+        _check_figure_text(figure[key], f"{where} '{key}'")
     if "columns" in table:
         columns = table["columns"]
         if isinstance(columns, bool) or not isinstance(columns, int) or columns < 1:
@@ -717,6 +789,8 @@ def validate_figure(table, path: str) -> dict:
             _unknown_keys(panel, PANEL_KEYS, f"[figure] panel #{index + 1}", path)
             if "label" in panel and not isinstance(panel["label"], str):
                 raise SceneError(f"{where} panel #{index + 1}: 'label' must be a string, got {panel['label']!r}")
+            if "label" in panel:
+                _check_figure_text(panel["label"], f"{where} panel #{index + 1}: 'label'")
             for key, value in panel.items():
                 if key in TABLE_KEYS or key == "mesh":
                     ok = isinstance(value, dict) or (key == "light" and isinstance(value, list)
@@ -742,12 +816,14 @@ def validate_figure(table, path: str) -> dict:
         if label is not None:
             if not isinstance(label, str):
                 raise SceneError(f"{where} 'sweep.label' must be a string, got {label!r}")
+            _check_figure_text(label, f"{where} 'sweep.label'")
             for value in values:
                 try:
-                    label.format(value=value, parameter=sweep["parameter"])
-                except (KeyError, IndexError, ValueError, TypeError, AttributeError) as error:
-                    raise SceneError(f"{where} 'sweep.label' {label!r} cannot format the value {value!r} "
+                    text = label.format(value=value, parameter=sweep["parameter"])
+                except (KeyError, IndexError, ValueError, TypeError, AttributeError, OverflowError) as error:
+                    raise SceneError(f"{where} 'sweep.label' {label[:60]!r} cannot format the value {value!r} "
                                      f"({type(error).__name__}: {error}); use {{value}}") from None
+                _check_figure_text(text, f"{where} 'sweep.label' for the value {value!r}")
         figure["sweep"] = {"parameter": ".".join(parts), "values": list(values), "label": label}
     return figure
 

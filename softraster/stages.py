@@ -27,6 +27,7 @@ integer :attr:`Stage.scale`); :attr:`Stage.box` says where in the captioned pict
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 
@@ -412,8 +413,12 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
     # where the near (z = -w) and far (z = w) planes cut the w axis, from the projection's z and w rows
     width, height = frame.size
     P = frame.scene.camera.projection_matrix(width / height)
-    w_near = P[3, 2] * -P[2, 3] / (P[2, 2] + P[3, 2])
-    w_far = P[3, 2] * -P[2, 3] / (P[2, 2] - P[3, 2])
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        w_near = float(P[3, 2] * -P[2, 3] / (P[2, 2] + P[3, 2]))
+        w_far = float(P[3, 2] * -P[2, 3] / (P[2, 2] - P[3, 2]))
+    camera = frame.scene.camera  # where the matrix's rows cancel (far / near near 1e36): the planes as given
+    w_near = w_near if math.isfinite(w_near) and w_near > 0 else float(camera.near)
+    w_far = w_far if math.isfinite(w_far) and w_far > w_near else float(camera.far)
     w_values, y_values = clip[finite, 3], clip[finite, 1]
     w_high = min(max(float(np.max(w_values, initial=w_near)), w_near) * 1.15, w_far * 1.05)
     w_low = min(float(np.min(w_values, initial=0.0)), 0.0) - 0.05 * w_high

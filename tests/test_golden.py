@@ -1060,26 +1060,35 @@ def test_golden_agrees_with_opengl(scenes, tmp_path):
 @pytest.mark.gl
 def test_default_gl_check_gives_each_scene_its_room(tmp_path):
     """``golden check --backend gl`` without --tolerance: the 'full' profile with each scene's own
-    room, as ``softraster compare`` gives it (a unorm16 buffer's depth bound one code; the 8-bit
-    floor lowered by the predicted z-fighting). The repository's z-fighting scenes fail the bare
-    profile (one unorm16 code of depth, 8-bit pixels where the surfaces fight) and pass this."""
+    room, as ``softraster compare`` gives it (a unorm buffer's depth bound one code; the 8-bit
+    floor lowered by the share of predicted z-fighting). On llvmpipe the repository's z-fighting
+    scenes fail the bare profile (one unorm16 code of depth, 8-bit pixels where the surfaces
+    fight) and pass this."""
+    from softraster.compare import predicted_fight_share, scene_file_scenes
+
+    files = [REPO / "scenes" / "zfight_decal.toml", REPO / "scenes" / "zfight_planes.toml"]
     out = tmp_path / "goldens"
-    golden.generate([REPO / "scenes" / "zfight_decal.toml", REPO / "scenes" / "zfight_planes.toml"], out)
-    bare = golden.check(out, backend="gl", tolerances=golden.parse_tolerances("full"))
-    failed = {s["name"]: [f["message"] for f in s["failures"]] for s in bare.scenes if not s["passed"]}
-    assert any("depth_max_abs" in " ".join(m) for m in failed.values()), failed
-    assert any("unorm8_identical_fraction_excluding_ties" in " ".join(m) for m in failed.values()), failed
+    golden.generate(files, out)
     report = golden.check(out, backend="gl")
     assert report.passed, [(s["name"], s["failures"]) for s in report.scenes if not s["passed"]]
-    assert report.tolerances == golden.TOLERANCE_PROFILES["full"]
-    by_name = {s["name"]: s for s in report.scenes}
-    unorm16 = [s for s in report.scenes if s["name"].startswith("zfight_decal") and "tolerances" in s
-               and s["tolerances"]["depth_max_abs"] == one_code_apart(2 ** 16 - 1)]
-    assert unorm16, {name: s.get("tolerances") for name, s in by_name.items()}
-    for scene in report.scenes:  # only loosened, and only where the scene needs it
-        own = scene.get("tolerances", report.tolerances)
-        assert own.keys() == report.tolerances.keys()
-        assert own["depth_max_abs"] >= report.tolerances["depth_max_abs"]
-        assert own["unorm8_identical_fraction_excluding_ties_min"] <= 0.999
+    profile = golden.TOLERANCE_PROFILES["full"]
+    assert report.tolerances == profile
+    scenes = {scene.name: scene for path in files for _, scene in scene_file_scenes(path)}
+    for result in report.scenes:
+        scene = scenes[result["name"]]
+        own = result.get("tolerances", profile)
+        assert own.keys() == profile.keys()
+        depth = one_code_apart(2 ** 16 - 1) if scene.depth_format == "unorm16" else profile["depth_max_abs"]
+        assert own["depth_max_abs"] == depth, (result["name"], own)
+        floor = "unorm8_identical_fraction_excluding_ties_min"
+        assert own[floor] == profile[floor] - predicted_fight_share(scene), (result["name"], own)
+        assert ("tolerances" in result) == (own != profile)
+    assert any(result.get("tolerances", {}).get("depth_max_abs", 0) > profile["depth_max_abs"] for result in report.scenes)
+    assert any(predicted_fight_share(scene) > 0 for scene in scenes.values())
+    if "llvmpipe" in report.scenes[0]["renderer"]:  # measured on llvmpipe: the bare profile is too tight here
+        bare = golden.check(out, backend="gl", tolerances=golden.parse_tolerances("full"))
+        messages = " ".join(f["message"] for s in bare.scenes for f in s["failures"])
+        assert "depth_max_abs" in messages and "unorm8_identical_fraction_excluding_ties" in messages, messages
     exact = golden.check(out)  # numpy against its own goldens: exact, no room
     assert exact.passed and all("tolerances" not in s for s in exact.scenes)
+    assert golden.default_tolerances("numpy", [{"backend": "gl"}]) == profile  # GL-made goldens, numpy renders

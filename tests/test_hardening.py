@@ -769,6 +769,68 @@ def test_a_mesh_that_is_not_a_regular_file_is_named_so(tmp_path, capsys, make, w
     assert capsys.readouterr().err == f"softraster render: error: {path}: {what}; expected a mesh file\n"
 
 
+def _special_file(folder, kind: str, name: str):
+    """A named pipe at folder/name, or a link there to the character device /dev/zero (a reader
+    that opens either without asking first blocks, or reads forever)."""
+    path = folder / name
+    if kind == "fifo":
+        os.mkfifo(path)
+    else:
+        path.symlink_to("/dev/zero")
+    return path
+
+
+SPECIAL = {"fifo": "is a named pipe (FIFO), not a regular file", "zero": "is a character device, not a regular file"}
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("kind", sorted(SPECIAL))
+def test_scene_image_npz_and_manifest_files_that_are_not_regular_are_named_so(tmp_path, capsys, kind):
+    """Every file softraster reads is asked first whether it is a regular file: a named pipe or a
+    device as a scene, an image or an .npz to diff, or a golden manifest gives one line, status 2,
+    instead of blocking (a FIFO) or filling the memory (/dev/zero)."""
+    what = SPECIAL[kind]
+    scene = _special_file(tmp_path, kind, "scene.toml")
+    assert main(["render", str(scene), "-o", str(tmp_path / "o.png")]) == 2
+    assert capsys.readouterr().err == f"softraster render: error: {scene}: {what}; expected a scene file\n"
+    assert not (tmp_path / "o.png").exists()
+    sr.save_png(np.ones((4, 4, 4), np.float32), tmp_path / "a.png")
+    for name, expected in (("b.png", "an image file"), ("b.npz", "an .npz file")):
+        other = _special_file(tmp_path, kind, name)
+        assert main(["golden", "diff", str(tmp_path / "a.png"), str(other)]) == 2
+        assert capsys.readouterr().err == f"softraster golden diff: error: {other}: {what}; expected {expected}\n"
+    folder = tmp_path / "goldens"
+    folder.mkdir()
+    manifest = _special_file(folder, kind, "manifest.json")
+    assert main(["golden", "check", str(folder)]) == 2
+    assert capsys.readouterr().err.endswith(f"{manifest}: {what}; expected a golden manifest\n")
+
+
+@pytest.mark.parametrize("text, reason", [("[" * 100000 + "]" * 100000, "nested too deeply"),
+                                          ('{"format": ' + "9" * 5000 + "}", "digits")])
+def test_a_manifest_too_deep_or_with_a_huge_integer_is_corrupt_not_a_traceback(tmp_path, capsys, text, reason):
+    folder = tmp_path / "goldens"
+    folder.mkdir()
+    (folder / "manifest.json").write_text(text)
+    assert main(["golden", "check", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert "corrupt manifest: not valid JSON" in err and reason in err and err.count("\n") == 1, err
+
+
+def test_golden_diff_never_writes_its_heat_map_over_an_input(tmp_path, capsys):
+    sr.save_png(np.ones((4, 4, 4), np.float32), tmp_path / "a.png")
+    sr.save_png(np.zeros((4, 4, 4), np.float32), tmp_path / "b.png")
+    before = {name: (tmp_path / name).read_bytes() for name in ("a.png", "b.png")}
+    (tmp_path / "link.png").symlink_to(tmp_path / "b.png")
+    for out, side in (("a.png", "reference"), ("b.png", "candidate"), ("link.png", "candidate")):
+        assert main(["golden", "diff", str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--out", str(tmp_path / out)]) == 2
+        err = capsys.readouterr().err
+        assert f"the heat map would overwrite the {side} it was made from" in err and err.count("\n") == 1, err
+    assert {name: (tmp_path / name).read_bytes() for name in ("a.png", "b.png")} == before
+    assert main(["golden", "diff", str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--out", str(tmp_path / "h.png")]) == 0  # no bound given
+    assert (tmp_path / "h.png").exists()
+
+
 @pytest.mark.parametrize("value, threads, warning", [
     ("abc", 1, "expected a whole number from 1 to 256; using 1 thread"), ("0", 1, "expected a whole number"),
     ("-2", 1, "expected a whole number"), ("99999", 256, "at most 256; using 256 threads"), ("2", 2, None), ("", 1, None)])
@@ -796,3 +858,44 @@ def test_a_bad_softraster_threads_is_named_not_ignored(value, threads, warning):
     strict = subprocess.run([sys.executable, "-W", "error", "-c", "import softraster"], env=env, capture_output=True,
                             text=True)
     assert strict.returncode == 0, strict.stderr
+
+
+@pytest.mark.parametrize("changes, name", [
+    ({"lights": None}, "lights"), ({"lights": 5}, "lights"), ({"lights": []}, "lights"),
+    ({"model_params": None}, "model_params"), ({"model_params": {"bogus": 1}}, "model_params"),
+    ({"model_params": {"scale": "a"}}, "scale"), ({"mesh": None}, "mesh"), ({"mesh_spec": None}, "mesh_spec"),
+    ({"camera": None}, "camera"), ({"bogus": 1}, "Scene.replace(bogus=...)"), ({"size": (0, 4)}, "size"),
+    ({"shading": "nope"}, "shading"), ({"depth_format": "unorm8"}, "depth_format"), ({"precision": 64}, "precision"),
+])
+def test_scene_replace_checks_what_it_changes(changes, name):
+    """Scene.replace refuses an unknown field or a bad value with a ParameterError naming it, when
+    it is called (not later, as a TypeError deep in render, parameters, fitted or explain)."""
+    scene = Scene(mesh=sr.primitives.icosphere(1), mesh_spec=sr.scene.MeshSpec(builtin="icosphere"), size=(16, 16))
+    with pytest.raises(sr.ParameterError) as caught:
+        scene.replace(**changes)
+    assert str(caught.value).startswith(f"{name}: expected"), str(caught.value)
+    good = scene.replace(lights=sr.PointLight(position=(1, 2, 3)), model_params={"scale": 2.0})
+    assert good.lights == (sr.PointLight(position=(1, 2, 3)),) and good.model_params["scale"] == 2.0
+    assert good.model_params["translate"] == (0.0, 0.0, 0.0) and good.render().color.shape == (16, 16, 4)
+
+
+@pytest.mark.parametrize("figure, message", [
+    ('panels = [{label = "' + "x" * 10_001 + '"}]', "panel #1: 'label' is 10,001 characters; expected at most 10,000"),
+    ('title = "' + "t" * 20_000 + '"\npanels = [{label = "a"}]', "'title' is 20,000 characters"),
+    ('caption = "' + "c" * 20_000 + '"\npanels = [{label = "a"}]', "'caption' is 20,000 characters"),
+    ('sweep = {parameter = "camera.near", values = [0.5, 1.0], label = "{value:>100000000}"}',
+     "'sweep.label' asks for a field 100,000,000 characters wide"),
+    ('sweep = {parameter = "camera.near", values = [0.5], label = "{value:>9999}{value:>9999}"}',
+     "'sweep.label' for the value 0.5 is 19,998 characters"),
+])
+def test_figure_texts_longer_than_a_sheet_shows_are_refused_by_name(tmp_path, capsys, figure, message):
+    """Titles, captions and panel labels (sweep labels once formatted) of at most 10,000
+    characters: longer ones are a SceneError naming the key (Pillow refused a million with a
+    traceback, and a format width of 10^8 made a 100 MB string first)."""
+    folder = tmp_path / "figs"
+    folder.mkdir()
+    (folder / "f.toml").write_text('size = [8, 8]\nmesh = {builtin = "icosphere"}\n[figure]\n' + figure + "\n")
+    assert main(["figures", "--scenes", str(folder), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert message in err, err
+    assert not (tmp_path / "out").exists()

@@ -374,3 +374,15 @@ def test_an_empty_frame_warns_as_render_does(tmp_path, capsys):
         assert main(["stages", "cube", "--eye", "0", "0", "50", "--far", "20", "--size", "40x30",
                      "--out", str(tmp_path / "empty")]) == 0
     capsys.readouterr()
+
+
+def test_stages_at_the_extreme_planes_draws_the_clip_space_picture(tmp_path, capsys):
+    """near 1e-18 and far 1e18, the widest pair a Camera takes: the projection's rows cancel in
+    float64 (its far plane's w from them is inf or NaN), and the clip-space picture places the
+    planes at the camera's own distances instead (once a matplotlib ValueError on inf limits)."""
+    out = tmp_path / "stages"
+    with pytest.warns(sr.SoftrasterWarning, match="far/near = 1e\\+36"):  # and nothing covered: depths round to 1
+        assert main(["stages", "icosphere", "--out", str(out), "--size", "16x16", "--near", "1e-18", "--far", "1e18"]) == 0
+    capsys.readouterr()
+    assert (out / "contact_sheet.png").is_file()
+    assert (out / "01_clip.png").is_file()

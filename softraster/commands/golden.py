@@ -62,7 +62,8 @@ def add_parser(subparsers) -> None:
     verify.add_argument("folder", metavar="DIR", help="golden folder (or its manifest.json)")
     verify.add_argument("--tolerance", action="append", metavar="SPEC",
                         help=f"a profile ({', '.join(golden.TOLERANCE_PROFILES)}; default "
-                        f"{golden.DEFAULT_TOLERANCE} when numpy renders, full when OpenGL does) or METRIC=VALUE / METRIC_min=VALUE bounds on the metrics of "
+                        f"{golden.DEFAULT_TOLERANCE} when numpy makes and renders every golden, else full with each scene's room "
+                        "as softraster compare gives it) or METRIC=VALUE / METRIC_min=VALUE bounds on the metrics of "
                         "softraster.compare (e.g. color_max_abs=1e-4, ssim_min=0.99); repeat or separate with commas")
     verify.add_argument("--backend", choices=golden.BACKENDS, default=None,
                         help="re-render with this backend (default: the one each golden was made with)")
@@ -137,7 +138,8 @@ def run_generate(arguments: argparse.Namespace) -> int:
 
 
 def run_check(arguments: argparse.Namespace) -> int:
-    # no --tolerance: golden.default_tolerances (exact for numpy renders, full when OpenGL renders)
+    # no --tolerance: golden.default_tolerances (exact when numpy makes and renders every golden, else full
+    # with each scene's room, compare.scene_allowances)
     tolerances = golden.parse_tolerances(arguments.tolerance) if arguments.tolerance else None
     manifest = golden.read_manifest(arguments.folder)  # bad manifests fail before the progress bar
     opened = time.perf_counter()
