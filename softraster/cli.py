@@ -39,6 +39,10 @@ class HelpFormatter(argparse.HelpFormatter):
         return f"{text} (default: {shown})"
 
 
+#: What a negative number looks like on the command line: -5, -.5, -5., -1e3, -2.5E-7, -inf, -nan.
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
 class Parser(argparse.ArgumentParser):
     """The parser of softraster and of each subcommand: :class:`HelpFormatter` always (a
     subcommand's own formatter_class is replaced, so all help reads alike), and the innermost
@@ -47,6 +51,9 @@ class Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
         kwargs["formatter_class"] = HelpFormatter
         super().__init__(*args, **kwargs)
+        # a value that starts with '-' is a negative number, not an option, in scientific notation
+        # too ('--eye -1e1 0 5', '--scale -1e308'): argparse's own pattern knows only -5 and -.5
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message):
         """One line, as every softraster error: '<prog>: error: <message>' and exit status 2

@@ -85,6 +85,17 @@ _UNORM_BITS = {"unorm8": 8, "unorm16": 16, "unorm24": 24}
 #: Unit roundoff u = 2^-p of float32 (p = 24) and float64 (p = 53).
 UNIT_ROUNDOFF = {np.dtype(np.float32): 2.0**-24, np.dtype(np.float64): 2.0**-53}
 
+def _unit_roundoff(dtype) -> float:
+    """u of ``dtype`` (float32 or float64, as :data:`UNIT_ROUNDOFF`), else ParameterError."""
+    try:
+        key = np.dtype(dtype)
+    except TypeError:
+        key = None
+    if key not in UNIT_ROUNDOFF:
+        raise ParameterError("dtype", "float32 or float64", dtype)
+    return UNIT_ROUNDOFF[key]
+
+
 #: Constant K of :func:`roundtrip_bound`.
 ROUNDTRIP_K = 4.0
 
@@ -417,6 +428,7 @@ def precision_summary(near: float, far: float, fraction: float = 0.1, step: floa
       [near, far]) and, for unorm, the codes spent on the first ``fraction``.
     """
     n, f = analysis_planes(near, far, projection)
+    fraction, step = finite_number("fraction", fraction), finite_number("step", step)  # numbers, before float()
     summary = {
         "near": n, "far": f, "projection": projection, "fraction": float(fraction), "step": float(step),
         "share_first_fraction": float(range_share(fraction, n, f, projection)),
@@ -467,7 +479,7 @@ def roundtrip_bound(distance, near: float, far: float, dtype=np.float64):
     """
     n, f = analysis_planes(near, far)
     d, _ = depth_array("distance", distance, positive=True)
-    u = UNIT_ROUNDOFF[np.dtype(dtype)]
+    u = _unit_roundoff(dtype)
     return (ROUNDTRIP_K * u * (1.0 + d.astype(np.float64) * (f + n) / (n * f)))[()]
 
 
@@ -479,7 +491,7 @@ def depth_roundtrip_bound(near: float, far: float, dtype=np.float64) -> float:
     """Stated bound on |window_depth(linearize(z)) - z| (absolute, z in [0, 1]) in ``dtype``:
     K' u (f + n) / (f - n), K' = 8 (measured worst about 3.8; checked by hypothesis)."""
     n, f = analysis_planes(near, far)
-    return DEPTH_ROUNDTRIP_K * UNIT_ROUNDOFF[np.dtype(dtype)] * (f + n) / (f - n)
+    return DEPTH_ROUNDTRIP_K * _unit_roundoff(dtype) * (f + n) / (f - n)
 
 
 def zprime_crossover(near: float, far: float) -> float:

@@ -102,11 +102,15 @@ def parse_scheduler(text) -> tuple[str, object]:
         return "local", int(count)
     if "://" in text:
         scheme, _, rest = text.partition("://")
-        if scheme.isidentifier() and rest:
-            return "address", text
-        raise ParameterError("scheduler", SCHEDULER_FORMS, text)
+        if not (scheme.isidentifier() and rest):
+            raise ParameterError("scheduler", SCHEDULER_FORMS, text)
+        if scheme in ("tcp", "tls"):  # host:port, checked here: distributed's own parse fails half-way into a Client
+            host, separator, port = rest.rpartition(":")
+            if not (separator and host.strip("[]") and port.isdigit() and 0 < int(port) < 65536):
+                raise ParameterError("scheduler", f"{scheme}://HOST:PORT with a port from 1 to 65535", text)
+        return "address", text
     host, separator, port = text.rpartition(":")
-    if separator and host and port.isdigit():
+    if separator and host and port.isdigit() and 0 < int(port) < 65536:
         return "address", f"tcp://{text}"
     raise ParameterError("scheduler", SCHEDULER_FORMS, text)
 

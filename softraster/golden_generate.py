@@ -54,6 +54,8 @@ def _write_output(folder: str, name: str, data: bytes, digest: str) -> bool:
 
 def render_golden(scene: Scene, backend: str = "numpy") -> tuple[Framebuffer, list[str]]:
     """Render ``scene`` for a golden; returns the Framebuffer and the SoftrasterWarnings' messages."""
+    if not isinstance(scene, Scene):
+        raise ParameterError("scene", "a softraster Scene (softraster.load_scene)", type(scene).__name__)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SoftrasterWarning)
         warn_if_precision_unused(scene.precision, backend, scene.shading)  # a GL golden of a float64 scene: said in its entry

@@ -27,7 +27,7 @@ import zipfile
 import numpy as np
 
 from .compare import scene_file_scenes
-from .errors import GoldenError, OutputError, ParameterError, SceneError
+from .errors import GoldenError, OutputError, ParameterError, SceneError, checked_path
 from .files import irregular_file
 from .figures import list_scene_files, slug
 from .framebuffer import Framebuffer
@@ -78,7 +78,7 @@ def sha256_bytes(data: bytes) -> str:
 
 def load_arrays(path) -> dict[str, np.ndarray]:
     """The arrays of an ``.npz`` file; GoldenError naming the file when it cannot be read."""
-    path = os.fspath(path)
+    path = checked_path(path, ".npz file", GoldenError)
     problem = irregular_file(path)
     if problem:
         raise GoldenError(f"{path}: {problem}; expected an .npz file")
@@ -104,6 +104,9 @@ def framebuffer_from_arrays(arrays: dict, source: str = "arrays") -> Framebuffer
     ):
         raise GoldenError(f"{source}: inconsistent array shapes: color {color.shape}, depth {depth.shape}, "
                           f"triangle_id {triangle_id.shape}, bary {bary.shape}")
+    for name, array in (("color", color), ("depth", depth), ("triangle_id", triangle_id), ("bary", bary)):
+        if array.dtype.kind not in "biuf":  # strings, objects, complex numbers: no numbers to cast
+            raise GoldenError(f"{source}: {name} must be real numbers, got {array.dtype}")
     extra = {}
     for name, dtype in (("object_id", np.int64), ("depth_code", np.uint32)):  # issue 14's optional arrays
         if name in arrays:
@@ -121,11 +124,13 @@ def framebuffer_from_arrays(arrays: dict, source: str = "arrays") -> Framebuffer
 def find_scene_files(sources) -> list[str]:
     """Scene files from files and folders (a folder: its ``*.toml`` files, not recursive), in
     the order given, each folder sorted by name; SceneError for what does not exist."""
-    if isinstance(sources, (str, os.PathLike)):
+    if isinstance(sources, (str, bytes, os.PathLike)):
         sources = [sources]
+    if not isinstance(sources, (list, tuple)):
+        raise SceneError(f"scene files: expected a path or a list of paths, got {type(sources).__name__}")
     files = []
     for source in sources:
-        path = os.fspath(source)
+        path = checked_path(source, "scene file or folder", SceneError)
         if os.path.isdir(path):
             found = list_scene_files(path)
             if not found:
@@ -170,7 +175,7 @@ def json_parameters(scene: Scene) -> dict:
 
 
 def manifest_path(folder) -> str:
-    folder = os.fspath(folder)
+    folder = checked_path(folder, "golden folder", GoldenError)
     return folder if os.path.basename(folder) == MANIFEST_NAME and not os.path.isdir(folder) else os.path.join(
         folder, MANIFEST_NAME)
 
@@ -190,7 +195,7 @@ def read_manifest(folder) -> dict:
     GoldenError: no manifest, unreadable, not JSON, not a golden manifest, an incompatible
     format version (saying which softraster made it), or a malformed scene entry.
     """
-    given = os.fspath(folder)
+    given = checked_path(folder, "golden folder", GoldenError)
     if os.path.isfile(given) and os.path.basename(given) != MANIFEST_NAME:
         raise GoldenError(f"{given}: a file, not a golden folder (a folder holding {MANIFEST_NAME}) nor its "
                           f"{MANIFEST_NAME}")

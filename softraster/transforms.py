@@ -75,6 +75,9 @@ def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.
     validate_projection(fov_y_deg, aspect, near, far)
     c = 1.0 / math.tan(math.radians(fov_y_deg) / 2.0)
     a, n, f = float(aspect), float(near), float(far)
+    if not math.isfinite(c / a) or c / a == 0.0:
+        raise ParameterError("aspect", f"a width / height ratio whose x scale cot(fov_y / 2) / aspect is finite "
+                             f"and not 0 (fov_y {fov_y_deg})", aspect)
     return np.array(
         [
             [c / a, 0.0, 0.0, 0.0],
@@ -98,20 +101,27 @@ def orthographic(left: float, right: float, bottom: float, top: float, near: flo
 
     Returns (4, 4) float64.
     """
+    left, right, bottom, top, near, far = (checked_number(name, value) for name, value in (
+        ("left", left), ("right", right), ("bottom", bottom), ("top", top), ("near", near), ("far", far)))
     if right == left or top == bottom:
         raise ParameterError("orthographic box", "right != left and top != bottom")
     if far == near:
         raise ParameterError("far", f"a distance different from near = {near}", far)
     w, h, d = right - left, top - bottom, far - near
-    return np.array(
-        [
-            [2.0 / w, 0.0, 0.0, -(right + left) / w],
-            [0.0, 2.0 / h, 0.0, -(top + bottom) / h],
-            [0.0, 0.0, -2.0 / d, -(far + near) / d],
-            [0.0, 0.0, 0.0, 1.0],
-        ],
-        dtype=np.float64,
-    )
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        matrix = np.array(
+            [
+                [2.0 / w, 0.0, 0.0, -(right + left) / w],
+                [0.0, 2.0 / h, 0.0, -(top + bottom) / h],
+                [0.0, 0.0, -2.0 / d, -(far + near) / d],
+                [0.0, 0.0, 0.0, 1.0],
+            ],
+            dtype=np.float64,
+        )
+    if not np.isfinite(matrix).all() or 0.0 in (matrix[0, 0], matrix[1, 1], matrix[2, 2]):
+        raise ParameterError("orthographic box", "sides whose widths and scales are finite and not 0",
+                             (left, right, bottom, top, near, far))
+    return matrix
 
 
 def look_at(eye, target, up) -> np.ndarray:

@@ -54,7 +54,8 @@ def background_color(background) -> np.ndarray:
     """RGB or RGBA of finite numbers -> (4,) float32 (alpha 1 for RGB); ParameterError naming
     ``background`` otherwise."""
     try:
-        color = np.asarray(background, dtype=np.float32).reshape(-1)
+        with np.errstate(over="ignore", invalid="ignore"):  # beyond float32: inf, refused below
+            color = np.asarray(background, dtype=np.float32).reshape(-1)
     except (TypeError, ValueError):
         color = np.zeros(0)
     if color.shape == (3,):

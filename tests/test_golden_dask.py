@@ -552,7 +552,9 @@ def test_scheduler_addresses(scenes, tmp_path, capsys):
     assert parse("local:3") == ("local", 3) and parse("local") == ("local", os.cpu_count() or 1)
     assert parse("tcp://10.0.0.1:8786") == ("address", "tcp://10.0.0.1:8786")
     assert parse("10.0.0.1:8786") == ("address", "tcp://10.0.0.1:8786")
-    for bad in ("", "local:0", "local:two", "nowhere", "tcp://", "://x:1"):
+    assert parse("tcp://[::1]:8786") == ("address", "tcp://[::1]:8786")
+    for bad in ("", "local:0", "local:two", "nowhere", "tcp://", "://x:1", "tcp://:", "tcp://host:", "tcp://:8786",
+                "tcp://host:99999", "tcp://host:0", "host:0", "host:70000"):  # checked before a Client is made
         with pytest.raises(sr.ParameterError, match="scheduler"):
             parse(bad)
     out = tmp_path / "goldens"

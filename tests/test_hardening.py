@@ -899,3 +899,55 @@ def test_figure_texts_longer_than_a_sheet_shows_are_refused_by_name(tmp_path, ca
     err = capsys.readouterr().err
     assert message in err, err
     assert not (tmp_path / "out").exists()
+
+
+def _arrays(**changes):
+    arrays = dict(color=np.zeros((4, 4, 4), np.float32), depth=np.ones((4, 4), np.float32),
+                  triangle_id=np.full((4, 4), -1, np.int64), bary=np.zeros((4, 4, 3), np.float32))
+    return {**arrays, **changes}
+
+
+@pytest.mark.parametrize("call, error, start", [
+    (lambda: golden.generate(None, "o"), sr.SceneError, "scene files: expected a path or a list of paths"),
+    (lambda: golden.find_scene_files([5]), sr.SceneError, "scene file or folder: expected a file path"),
+    (lambda: golden.check(None), sr.GoldenError, "golden folder: expected a file path"),
+    (lambda: golden.load_arrays(None), sr.GoldenError, ".npz file: expected a file path"),
+    (lambda: golden.render_golden(None), sr.ParameterError, "scene: expected a softraster Scene"),
+    (lambda: golden.parse_tolerances(["exact"], base="x"), sr.ParameterError, "base: expected a dict"),
+    (lambda: golden.framebuffer_from_arrays(_arrays(color=np.zeros((4, 4, 4), "U1"))), sr.GoldenError,
+     "arrays: color must be real numbers, got <U1"),
+    (lambda: sr.depth.precision_summary(1, 2, step="x"), sr.ParameterError, "step: expected a finite number"),
+    (lambda: sr.depth.roundtrip_bound(1.5, 1, 2, dtype="x"), sr.ParameterError, "dtype: expected float32 or float64"),
+    (lambda: sr.depth.roundtrip_bound(1.5, 1, 2, dtype=np.int8), sr.ParameterError, "dtype: expected float32"),
+    (lambda: sr.orthographic("a", 1, -1, 1, 1, 2), sr.ParameterError, "left: expected a finite number"),
+    (lambda: sr.orthographic(float("nan"), 1, -1, 1, 1, 2), sr.ParameterError, "left: expected a finite number"),
+    (lambda: sr.orthographic(-1e308, 1e308, -1, 1, 1, 2), sr.ParameterError, "orthographic box: expected sides"),
+    (lambda: sr.perspective(45, 1e-308, 1, 2), sr.ParameterError, "aspect: expected a width / height ratio"),
+])
+def test_library_functions_refuse_bad_arguments_by_name(call, error, start):
+    """Bad arguments of the golden, depth and transform functions are softraster errors naming the
+    argument, not TypeErrors, KeyErrors or ValueErrors from deep inside (or a silent NaN matrix)."""
+    with pytest.raises(error) as caught:
+        call()
+    assert str(caught.value).startswith(start), str(caught.value)
+    assert golden.framebuffer_from_arrays(_arrays()).triangle_id.dtype == np.int64
+    assert np.isfinite(sr.orthographic(-1, 1, -1, 1, 1, 2)).all() and np.isfinite(sr.perspective(45, 1.5, 1, 2)).all()
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--eye", "-1e1", "0", "5"], None), (["--eye", "-2.5E+0", "1e-1", "5"], None),
+    (["--background", "-1e39", "0", "0", "1"], "background: expected an RGB or RGBA colour of finite numbers"),
+    (["--eye", "-inf", "0", "5"], "eye: expected finite numbers"),
+])
+def test_negative_numbers_in_scientific_notation_are_values_not_options(tmp_path, capsys, flags, message):
+    """'--eye -1e1 0 5': argparse's own pattern of negative numbers knows only -5 and -.5, and took
+    -1e1 for an option ('expected 3 arguments'). A value refused is refused by name, with no
+    numpy warning before it."""
+    out = tmp_path / "o.png"
+    status = main(["render", "icosphere", "-o", str(out), "--size", "16x16", *flags])
+    err = capsys.readouterr().err
+    if message is None:
+        assert status == 0 and out.exists(), err
+    else:
+        assert status == 2 and err == f"softraster render: error: {message}, got {err.split(', got ')[1]}", err
+        assert "RuntimeWarning" not in err and not out.exists()
