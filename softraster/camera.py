@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import ParameterError
 from .transforms import finite_vector, look_at, perspective, validate_projection
 
 
@@ -47,5 +48,8 @@ class Camera:
     def replace(self, **changes) -> "Camera":
         """A copy with some fields changed (validated again)."""
         fields = dict(eye=self.eye, target=self.target, up=self.up, fov_y=self.fov_y, near=self.near, far=self.far)
+        unknown = sorted(set(changes) - set(fields))
+        if unknown:
+            raise ParameterError(f"Camera.replace({unknown[0]}=...)", f"a field of Camera: {', '.join(fields)}", unknown[0])
         fields.update(changes)
         return Camera(**fields)

@@ -356,6 +356,8 @@ def validate_pixel(pixel, size=None) -> tuple[int, int]:
     stages)."""
     expected = "two whole numbers X,Y (column, row from the top)"
     try:
+        if isinstance(pixel, (bytes, dict, set, frozenset)):  # a dict or a set has no order
+            raise ValueError
         values = pixel.split(",") if isinstance(pixel, str) else list(pixel)
         if len(values) != 2 or any(isinstance(v, bool) for v in values):
             raise ValueError

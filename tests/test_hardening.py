@@ -39,6 +39,8 @@ def _files(folder: pathlib.Path) -> None:
     (folder / "garbage.stl").write_bytes(bytes(range(256)) * 3)
     (folder / "file.json").write_text("{}")
     (folder / "a_folder.obj").mkdir()
+    for name, value in (("a.png", 1.0), ("b.png", 0.5)):  # two images to diff
+        sr.save_png(np.full((4, 4, 4), value, np.float32), folder / name)
     (folder / "not_a_folder").write_text("x")
     (folder / "nolight.toml").write_text('light = []\n[mesh]\nbuiltin = "icosphere"\n')
     (folder / "double.toml").write_text('precision = "double"\n[mesh]\nbuiltin = "cube"\n')
@@ -93,6 +95,14 @@ BAD_INPUTS = [
      "no figure named 'nosuchfig'; figures: blinn_phong,"),
     ("diff-ssim-nan", "golden diff --ssim-min nan", "cli", ["golden", "diff", "{d}/a.png", "{d}/b.png", "--ssim-min", "nan"],
      "--ssim-min: expected an SSIM in [-1, 1], got nan"),
+    ("diff-heat-map-over-input", "golden diff --out naming one of its inputs", "cli",
+     ["golden", "diff", "{d}/a.png", "{d}/b.png", "--out", "{d}/b.png"], "the heat map would overwrite the candidate"),
+    ("background-beyond-float32", "a background colour beyond float32, in scientific notation", "cli",
+     ["render", "cube", "-o", "{d}/bg.png", "--background", "-1e39", "0", "0", "1"],
+     "background: expected an RGB or RGBA colour of finite numbers"),
+    ("scheduler-no-port", "a scheduler address without a port", "cli",
+     ["golden", "generate", "{d}/latin1.toml", "--out", "{d}/g2", "--scheduler", "tcp://host:"],
+     "scheduler: expected tcp://HOST:PORT with a port from 1 to 65535"),
     ("diff-fraction", "golden diff --max-differing-fraction 2", "cli",
      ["golden", "diff", "{d}/a.png", "{d}/b.png", "--max-differing-fraction", "2"], "--max-differing-fraction: expected a fraction in [0, 1]"),
     ("diff-scale", "golden diff --scale 0", "cli", ["golden", "diff", "{d}/a.png", "{d}/b.png", "--scale", "0", "--out", "{d}/h.png"],
@@ -874,6 +884,8 @@ def test_scene_replace_checks_what_it_changes(changes, name):
     with pytest.raises(sr.ParameterError) as caught:
         scene.replace(**changes)
     assert str(caught.value).startswith(f"{name}: expected"), str(caught.value)
+    with pytest.raises(sr.ParameterError, match=r"^Camera.replace\(bogus=...\): expected a field of Camera"):
+        scene.camera.replace(bogus=1)
     good = scene.replace(lights=sr.PointLight(position=(1, 2, 3)), model_params={"scale": 2.0})
     assert good.lights == (sr.PointLight(position=(1, 2, 3)),) and good.model_params["scale"] == 2.0
     assert good.model_params["translate"] == (0.0, 0.0, 0.0) and good.render().color.shape == (16, 16, 4)
@@ -951,3 +963,34 @@ def test_negative_numbers_in_scientific_notation_are_values_not_options(tmp_path
     else:
         assert status == 2 and err == f"softraster render: error: {message}, got {err.split(', got ')[1]}", err
         assert "RuntimeWarning" not in err and not out.exists()
+
+
+def test_sizes_with_underscores_or_signs_and_pixels_as_sets_are_refused(tmp_path, capsys):
+    """'--size 1_6x16' is not 16x16 (Python's int() reads '1_6' as 16, '+5' as 5), and a pixel
+    given as a set has no order to be (column, row)."""
+    for text in ("1_6x16", "+5x5", "16x1e1"):
+        with pytest.raises(SystemExit) as caught:  # argparse's type error: status 2
+            main(["render", "icosphere", "-o", str(tmp_path / "s.png"), "--size", text])
+        assert caught.value.code == 2
+        assert capsys.readouterr().err == (f"softraster render: error: argument --size: expected WIDTHxHEIGHT "
+                                           f"such as 640x480, got {text!r}\n")
+    assert not (tmp_path / "s.png").exists()
+    from softraster.conventions import validate_pixel
+
+    for pixel in ({1, 2}, frozenset((3, 4)), {1: 2, 3: 4}, b"1,2"):
+        with pytest.raises(sr.ParameterError, match="^pixel: expected two whole numbers"):
+            validate_pixel(pixel)
+    assert validate_pixel((1, 2)) == (1, 2) and validate_pixel(" 3, 4") == (3, 4)
+
+
+def test_one_figure_that_cannot_be_built_is_one_line(tmp_path, capsys):
+    folder = tmp_path / "figs"
+    folder.mkdir()
+    (folder / "f.toml").write_text('size = [8, 8]\nmesh = {builtin = "icosphere"}\n[figure]\npanels = [{label = 5}]\n')
+    assert main(["figures", "--scenes", str(folder), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"softraster figures: error: {folder / 'f.toml'}: [figure] panel #1: 'label' must be a string, got 5\n", err
+    (folder / "g.toml").write_text('size = [8, 8]\nmesh = {builtin = "icosphere"}\n[figure]\npanels = [{label = 6}]\n')
+    assert main(["figures", "--scenes", str(folder), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("softraster figures: error: 2 figures cannot be built:\n  ") and err.count("\n") == 3, err

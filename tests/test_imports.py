@@ -31,7 +31,7 @@ PACKAGE = pathlib.Path(__file__).resolve().parent.parent / "softraster"
 LAYERS: list[tuple[str, ...]] = [
     # --- foundation: what every stage is written in
     ("errors",),
-    ("conventions", "version", "workers", "memory"),  # workers: the thread pool of a render; memory: its big arrays
+    ("conventions", "version", "workers", "memory", "files"),  # workers: the thread pool of a render; memory: its big arrays; files: what a path to read is
     # Records and pure maths with no pipeline knowledge; depth_mapping holds the depth equations
     # (shading uses its linearize, depth_buffer its perspective_reversed).
     ("transforms", "mesh", "image_io", "progress", "lighting"),

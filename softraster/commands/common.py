@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 
 from ..errors import ParameterError, SceneError
 from ..lighting import PointLight
@@ -91,7 +92,10 @@ def scenes_from_sources(sources, normalize: bool = False) -> list[tuple[str | No
 def size_argument(text: str) -> tuple[int, int]:
     """'640x480' -> (640, 480)."""
     try:
-        width, height = (int(v) for v in text.lower().split("x"))
+        parts = text.lower().split("x")
+        if not all(re.fullmatch(r"\s*-?[0-9]+\s*", part) for part in parts):  # int() would take '1_6' and '+5'
+            raise ValueError(text)  # (a negative number is a size, refused with the range by validate_size)
+        width, height = (int(v) for v in parts)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {text!r}") from None
     return width, height

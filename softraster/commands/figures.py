@@ -50,8 +50,10 @@ def run(arguments: argparse.Namespace) -> int:
             figures.append(figure_from_data(found[path], path, size=arguments.size))
         except SceneError as error:
             problems.append(str(error))
-    if problems:
-        raise SceneError(f"{len(problems)} figure(s) cannot be built:\n  " + "\n  ".join(problems))
+    if len(problems) == 1:  # one line, as every error
+        raise SceneError(problems[0])
+    if problems:  # several: each on its own line, after a count
+        raise SceneError(f"{len(problems)} figures cannot be built:\n  " + "\n  ".join(problems))
     if arguments.list:
         for figure in figures:
             print(f"{figure.name}: {figure.title} ({len(figure.panels)} panels)")
