@@ -124,6 +124,10 @@ OPTIONAL_PARAMETERS = {"precision": "float32", "depth_format": "float32", "depth
 FIT_MARGIN = 1.05
 
 
+#: Scene.model_params of no transform: the arguments of softraster.transforms.model_matrix, its defaults.
+DEFAULT_MODEL_PARAMS = {"translate": (0.0, 0.0, 0.0), "rotate_deg": (0.0, 0.0, 0.0), "scale": 1.0}
+
+
 @dataclass(frozen=True)
 class MeshSpec:
     """Where a scene's mesh comes from: ``file`` (a path as written) or ``builtin`` with ``parameters``."""
@@ -156,7 +160,7 @@ class Scene:
     shading: str = "phong"
     cull: str = "none"
     background: tuple = (0.0, 0.0, 0.0, 1.0)
-    model_params: dict = field(default_factory=lambda: {"translate": (0.0, 0.0, 0.0), "rotate_deg": (0.0, 0.0, 0.0), "scale": 1.0})
+    model_params: dict = field(default_factory=lambda: dict(DEFAULT_MODEL_PARAMS))
     lights: tuple = (PointLight(),)
     material: Material = Material()
     name: str = "scene"
@@ -267,19 +271,16 @@ class Scene:
         return extra
 
 
-#: The keys of Scene.model_params (the arguments of softraster.transforms.model_matrix).
-MODEL_KEYS = ("translate", "rotate_deg", "scale")
-
-
 def _checked_model_params(params) -> dict:
-    """``params`` as Scene.model_params: a dict of some of :data:`MODEL_KEYS` whose values
-    model_matrix takes (each checked there), with the missing ones at their defaults."""
+    """``params`` as Scene.model_params: a dict of some of the keys of :data:`DEFAULT_MODEL_PARAMS`
+    whose values model_matrix takes (each checked there), with the missing ones at their defaults."""
+    keys = ", ".join(DEFAULT_MODEL_PARAMS)
     if not isinstance(params, dict):
-        raise ParameterError("model_params", f"a dict of {', '.join(MODEL_KEYS)}", type(params).__name__)
-    unknown = sorted(set(params) - set(MODEL_KEYS))
+        raise ParameterError("model_params", f"a dict of {keys}", type(params).__name__)
+    unknown = sorted(set(params) - set(DEFAULT_MODEL_PARAMS))
     if unknown:
-        raise ParameterError("model_params", f"keys among {', '.join(MODEL_KEYS)}", unknown[0])
-    full = {"translate": (0.0, 0.0, 0.0), "rotate_deg": (0.0, 0.0, 0.0), "scale": 1.0, **params}
+        raise ParameterError("model_params", f"keys among {keys}", unknown[0])
+    full = {**DEFAULT_MODEL_PARAMS, **params}
     model_matrix(**full)  # bad values are ParameterErrors naming them
     return full
 
