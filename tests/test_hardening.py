@@ -993,4 +993,4 @@ def test_one_figure_that_cannot_be_built_is_one_line(tmp_path, capsys):
     (folder / "g.toml").write_text('size = [8, 8]\nmesh = {builtin = "icosphere"}\n[figure]\npanels = [{label = 6}]\n')
     assert main(["figures", "--scenes", str(folder), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("softraster figures: error: 2 figures cannot be built:\n  ") and err.count("\n") == 3, err
+    assert err.startswith("softraster figures: error: 2 figure(s) cannot be built:\n  ") and err.count("\n") == 3, err

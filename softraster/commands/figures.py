@@ -53,7 +53,7 @@ def run(arguments: argparse.Namespace) -> int:
     if len(problems) == 1:  # one line, as every error
         raise SceneError(problems[0])
     if problems:  # several: each on its own line, after a count
-        raise SceneError(f"{len(problems)} figures cannot be built:\n  " + "\n  ".join(problems))
+        raise SceneError(f"{len(problems)} figure(s) cannot be built:\n  " + "\n  ".join(problems))
     if arguments.list:
         for figure in figures:
             print(f"{figure.name}: {figure.title} ({len(figure.panels)} panels)")
