@@ -624,6 +624,8 @@ def parse_tolerances(specs, base: dict | None = None) -> dict:
     if specs and any(not str(spec).strip() for spec in specs):
         raise ParameterError("tolerance", f"a profile ({', '.join(TOLERANCE_PROFILES)}) or KEY=VALUE", "")
     items = [item.strip() for spec in (specs or []) for item in str(spec).split(",") if item.strip()]
+    if specs and not items:  # only commas: nothing was said
+        raise ParameterError("tolerance", f"a profile ({', '.join(TOLERANCE_PROFILES)}) or KEY=VALUE", ",".join(map(str, specs)))
     if base is not None and not isinstance(base, dict):
         raise ParameterError("base", "a dict of tolerances {metric: bound} or None", type(base).__name__)
     if base is not None:

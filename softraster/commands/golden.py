@@ -17,6 +17,7 @@ import time
 
 from .. import golden
 from ..compare import checked_scale, json_ready, reported_metrics, summary, tolerance_failures
+from ..image_io import check_extension
 from .common import add_jobs, add_json, add_progress, progress
 
 
@@ -173,6 +174,8 @@ def run_diff(arguments: argparse.Namespace) -> int:
     if arguments.scale is not None:
         checked_scale("--scale", arguments.scale)
     tolerances = golden.parse_tolerances(arguments.tolerance) if arguments.tolerance else None
+    if arguments.out:  # the heat map is a PNG: a .txt name would hold one under the wrong name
+        check_extension(arguments.out, ".png", "the heat map is written as PNG", "--out")
     comparison = golden.compare(arguments.reference, arguments.candidate)
     bounded = any(v is not None for v in (arguments.max_abs, arguments.max_differing_fraction, arguments.ssim_min))
     max_abs = arguments.max_abs if arguments.max_abs is not None else 0.0
