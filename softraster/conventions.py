@@ -328,7 +328,10 @@ def _whole_number(value) -> bool:
     """A real number (:func:`_real_number`) equal to an int: 64, 64.0, np.int32(64), np.array(64)."""
     if not _real_number(value):
         return False
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond float's range: whole, but no size (validate_size's range says so)
+        return True
     return math.isfinite(number) and number == int(number)
 
 

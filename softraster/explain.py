@@ -25,6 +25,7 @@ from .depth import encode, linearize, linearize_reversed
 from .depth_buffer import depth_setup, stored_as_depth, stored_depth, stored_value, wins_depth_test
 from .errors import ParameterError
 from .image_io import to_unorm8
+from .lighting import quiet_float_errors
 from .lighting_shaders import resolve_lighting
 from .mesh import Mesh
 from .objects import Object, as_objects, combine
@@ -329,6 +330,7 @@ def _stored_text(value, setup) -> str:
 # --------------------------------------------------------------------------- the explanation
 
 
+@quiet_float_errors  # huge vertices overflow to inf: explained as numbers, without numpy's warnings
 def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, model=None, cull=None,
                   background=None, light=None, material=None, gl: bool = False, depth_format=None,
                   depth_mode=None, precision=None) -> dict:

@@ -20,6 +20,7 @@ import io
 import os
 import secrets
 import tempfile
+import warnings
 import zipfile
 
 import numpy as np
@@ -618,7 +619,11 @@ def read_png(path) -> np.ndarray:
         if problem:
             raise OutputError(f"{os.fspath(path)}: {problem}; expected an image file")
     try:
-        with Image.open(path) as image:
-            return np.asarray(image.convert("RGBA" if image.mode in ("RGBA", "LA", "P") else "RGB"))
+        with warnings.catch_warnings():  # Pillow warns above 89 M pixels and refuses above twice that
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(path) as image:
+                return np.asarray(image.convert("RGBA" if image.mode in ("RGBA", "LA", "P") else "RGB"))
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning) as error:
+        raise OutputError(f"{path}: an image too large to read ({error})") from None
     except (OSError, UnidentifiedImageError) as error:
         raise OutputError(f"{path}: cannot be read as an image ({error})") from None

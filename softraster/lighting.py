@@ -45,8 +45,8 @@ def _rgb(name: str, value) -> tuple[float, float, float]:
         raise ParameterError(name, "a number or an RGB triple", value)
     try:
         array = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise ParameterError(name, "a number or an RGB triple", value) from None
+    except (TypeError, ValueError, OverflowError):  # an int beyond float64 overflows
+        raise ParameterError(name, "a number or an RGB triple of finite numbers", value) from None
     if array.shape == (1,):
         array = np.repeat(array, 3)
     if array.shape != (3,) or not np.all(np.isfinite(array)):
@@ -72,7 +72,7 @@ class PointLight:
     def __post_init__(self):
         try:
             position = np.asarray(self.position, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ParameterError("light.position", "3 finite numbers", self.position) from None
         if position.shape != (3,) or not np.all(np.isfinite(position)):
             raise ParameterError("light.position", "3 finite numbers", self.position)

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .conventions import checked_number
 from .errors import MeshError, checked_path
 from .files import irregular_file
 
@@ -221,9 +222,15 @@ class Mesh:
         return bounding_sphere(self.finite_positions())
 
     def normalized(self, radius: float = 1.0) -> "Mesh":
-        """A copy centred on its bounding-box centre and scaled to fit a sphere of ``radius``."""
+        """A copy centred on its bounding-box centre and scaled to fit a sphere of ``radius`` (a
+        finite number > 0, else ParameterError; MeshError for a mesh whose extent is so small that
+        the scale overflows)."""
+        number = checked_number("radius", radius, "a finite number > 0", 0.0, above=True)
         centre, extent = self.bounding_sphere()
-        scale = radius / extent if 0 < extent < np.inf else 1.0
+        with np.errstate(over="ignore"):
+            scale = number / extent if 0 < extent < np.inf else 1.0
+        if not np.isfinite(scale):
+            raise MeshError(f"mesh '{self.name}': extent {extent:g} too small to scale to radius {number:g}")
         return Mesh((self.positions - centre) * scale, self.faces, self.normals, name=self.name)
 
 

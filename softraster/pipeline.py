@@ -261,8 +261,11 @@ def render_with(mesh, settings: RenderSettings, backend: str = "numpy", gl_mode:
 
     A render that covers no pixel warns (SoftrasterWarning) with the reason, counted from the
     stages (:func:`softraster.coverage.warn_if_nothing_covered`): whatever the entry point
-    (``sr.render``, scenes, golden, the viewer) and the backend."""
-    framebuffer = _render_backend(mesh, settings, backend, gl_mode)
+    (``sr.render``, scenes, golden, the viewer) and the backend. Huge or infinite vertices become
+    inf / NaN in the transforms and the clipper drops their triangles with softraster's own
+    warning (errors.warn_dropped_nonfinite): numpy's overflow RuntimeWarnings are not raised."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        framebuffer = _render_backend(mesh, settings, backend, gl_mode)
     warn_if_empty(framebuffer, mesh, settings)
     return framebuffer
 

@@ -56,7 +56,7 @@ def background_color(background) -> np.ndarray:
     try:
         with np.errstate(over="ignore", invalid="ignore"):  # beyond float32: inf, refused below
             color = np.asarray(background, dtype=np.float32).reshape(-1)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         color = np.zeros(0)
     if color.shape == (3,):
         color = np.append(color, np.float32(1.0))

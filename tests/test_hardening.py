@@ -999,3 +999,75 @@ def test_one_figure_that_cannot_be_built_is_one_line(tmp_path, capsys):
     assert main(["figures", "--scenes", str(folder), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("softraster figures: error: 2 figure(s) cannot be built:\n  ") and err.count("\n") == 3, err
+
+
+def _png_header_only(width: int, height: int) -> bytes:
+    """A PNG of a width x height 8-bit gray image whose pixel data is missing (an empty IDAT):
+    enough for Pillow to read the size (and refuse a decompression bomb) on opening."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(b"")) + chunk(b"IEND", b""))
+
+
+@pytest.mark.parametrize("side", [10_000, 30_000])  # 10^8 pixels: Pillow's warning; 9 x 10^8: its error
+def test_an_image_too_large_to_read_is_named_not_a_pillow_traceback(tmp_path, capsys, side):
+    bomb = tmp_path / "bomb.png"
+    bomb.write_bytes(_png_header_only(side, side))
+    with pytest.raises(sr.OutputError, match=f"^{re.escape(str(bomb))}: an image too large to read"):
+        read_png(bomb)
+    assert main(["golden", "diff", str(bomb), str(bomb)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"softraster golden diff: error: {bomb}: an image too large to read") and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: sr.render(sr.primitives.icosphere(1), sr.Camera(), size=(10 ** 400, 4)), "size"),
+    (lambda: sr.Material(ambient=10 ** 400), "material.ambient"), (lambda: sr.Material(specular=10 ** 400), "material.specular"),
+    (lambda: sr.PointLight(color=10 ** 400), "light.color"), (lambda: sr.PointLight(position=(10 ** 400, 0, 0)), "light.position"),
+    (lambda: sr.render(sr.primitives.icosphere(1), sr.Camera(), size=(4, 4), background=(10 ** 400, 0, 0)), "background"),
+])
+def test_integers_beyond_float_are_refused_by_name(call, name):
+    """Python ints beyond float64's range: numpy's conversion raises OverflowError, which the
+    checks now read as what it is, a number out of range."""
+    with pytest.raises(sr.ParameterError, match=f"^{re.escape(name)}: expected"):
+        call()
+
+
+@pytest.mark.parametrize("radius", ["1", 10 ** 400, float("nan"), float("inf"), -1, 0, True])
+def test_normalized_refuses_a_radius_that_is_not_a_positive_number(radius):
+    with pytest.raises(sr.ParameterError, match="^radius: expected a finite number > 0"):
+        sr.primitives.icosphere(1).normalized(radius)
+
+
+def test_normalizing_a_mesh_of_subnormal_extent_is_a_mesh_error():
+    with pytest.raises(sr.MeshError, match="too small to scale to radius 1"):
+        sr.Mesh(np.eye(3) * 1e-320, [[0, 1, 2]]).normalized()
+    assert np.abs(sr.primitives.icosphere(1).normalized(2.0).positions).max() == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("entry", ["render", "render-gl", "reference", "explain"])
+def test_huge_vertices_give_softraster_warnings_not_numpy_ones(entry):
+    """Vertices near 1e30 (and 1e308) overflow in the transforms: the clipper drops or keeps their
+    triangles and softraster warns as it does, without numpy's RuntimeWarning, from every entry."""
+    if entry == "render-gl":
+        pytest.importorskip("moderngl")
+    calls = {"render": lambda m: sr.render(m, sr.Camera(), (8, 8)),
+             "render-gl": lambda m: sr.render(m, sr.Camera(), (8, 8), backend="gl"),
+             "reference": lambda m: sr.reference.render(m, sr.Camera(), (8, 8)),
+             "explain": lambda m: sr.explain_pixel(m, (4, 4), camera=sr.Camera(), size=(8, 8))}
+    for far in (1e30, 1e308):
+        mesh = sr.Mesh([[0, 0, 0], [far, 0, 0], [0, far, 0]], [[0, 1, 2]])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sr.SoftrasterWarning)
+            warnings.simplefilter("error", RuntimeWarning)
+            try:
+                calls[entry](mesh)
+            except sr.GLUnavailableError:
+                if os.environ.get("CI"):
+                    raise
+                pytest.skip("no OpenGL")

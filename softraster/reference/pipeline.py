@@ -29,6 +29,7 @@ from ..depth_buffer import depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
 from ..fragments import Fragments
 from ..framebuffer import Framebuffer
+from ..lighting import quiet_float_errors
 from ..lighting_shaders import resolve_lighting
 from ..objects import Object, as_objects, combine, split_faces
 from ..shading import ShadingContext, check_precision, get_shader, uses_geometry_stage
@@ -81,6 +82,7 @@ def visibility(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_
     return buffer, kept, dropped_nonfinite
 
 
+@quiet_float_errors  # huge vertices overflow to inf and are dropped, counted, as sr.render does
 def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cull: str = "none",
            background=(0.0, 0.0, 0.0, 1.0), light=None, material=None, backend: str = "numpy",
            gl_mode: str = "full", depth_format: str = "float32", depth_mode: str = "standard",
