@@ -1071,3 +1071,16 @@ def test_huge_vertices_give_softraster_warnings_not_numpy_ones(entry):
                 if os.environ.get("CI"):
                     raise
                 pytest.skip("no OpenGL")
+
+
+def test_compare_framebuffers_takes_framebuffers_of_consistent_shapes():
+    from softraster.compare import compare_framebuffers
+
+    fb = sr.render(sr.primitives.icosphere(1), sr.Camera(), (5, 4))
+    for reference, candidate, name in ((fb, "x", "candidate"), (None, fb, "reference"), (fb, np.zeros((4, 5)), "candidate")):
+        with pytest.raises(sr.ParameterError, match=f"^{name}: expected a softraster Framebuffer"):
+            compare_framebuffers(reference, candidate)
+    broadcast = sr.Framebuffer(fb.color, fb.depth, np.zeros((1, 1), np.int64), fb.bary)  # would broadcast
+    with pytest.raises(sr.ParameterError, match=r"^candidate: expected a Framebuffer of \(H, W, 4\) colour"):
+        compare_framebuffers(fb, broadcast)
+    assert compare_framebuffers(fb, fb)["coverage_mismatches"] == 0
