@@ -113,8 +113,14 @@ def difference_image(reference: np.ndarray, candidate: np.ndarray, eight_bit: bo
     difference is then computed in whole levels, |k_ref - k_cand| / 255 exactly in float64, so
     that a threshold of 1/255 admits one level.
     """
-    reference = np.asarray(reference, dtype=np.float64)
-    candidate = np.asarray(candidate, dtype=np.float64)
+    try:
+        reference = np.asarray(reference, dtype=np.float64)
+        candidate = np.asarray(candidate, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError("difference_image", "two colour images (H, W, C) of real numbers") from None
+    if reference.ndim != 3 or reference.shape != candidate.shape:
+        raise ParameterError("candidate", f"a colour image of the reference's shape {reference.shape} (H, W, C)",
+                             candidate.shape)
     if eight_bit:
         difference = np.abs(np.rint(reference * 255.0) - np.rint(candidate * 255.0)).max(axis=-1) / 255.0
     else:

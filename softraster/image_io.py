@@ -49,7 +49,8 @@ def to_unorm8(color: np.ndarray) -> np.ndarray:
     if array.dtype.kind not in "biuf":
         kind = type(color).__name__ if not isinstance(color, np.ndarray) else f"an array of {array.dtype.name}"
         raise ParameterError("color", "a numeric array (real numbers, float in [0, 1])", kind)
-    color = np.nan_to_num(np.asarray(array, dtype=np.float32), nan=0.0)
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond float32: +-inf, clamped like any other
+        color = np.nan_to_num(np.asarray(array, dtype=np.float32), nan=0.0)
     return np.rint(np.clip(color, 0.0, 1.0) * np.float32(255.0)).astype(np.uint8)
 
 

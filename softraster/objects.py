@@ -88,7 +88,11 @@ class Combined:
 
 
 def combine(objects: tuple[Object, ...]) -> Combined:
-    """Concatenate the objects' faces in draw order (see the module docstring)."""
+    """Concatenate the objects' faces in draw order (see the module docstring). objects: an
+    Object or a non-empty list of them (:func:`as_objects`; ParameterError otherwise)."""
+    given, objects = objects, as_objects(objects)
+    if objects is None:
+        raise ParameterError("objects", "a softraster.Object or a non-empty list of them", type(given).__name__)
     vertex_counts = np.array([o.mesh.positions.shape[0] for o in objects], np.int64)
     face_counts = np.array([o.mesh.faces.shape[0] for o in objects], np.int64)
     vertex_offset = np.concatenate([[0], np.cumsum(vertex_counts)])

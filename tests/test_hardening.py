@@ -1084,3 +1084,21 @@ def test_compare_framebuffers_takes_framebuffers_of_consistent_shapes():
     with pytest.raises(sr.ParameterError, match=r"^candidate: expected a Framebuffer of \(H, W, 4\) colour"):
         compare_framebuffers(fb, broadcast)
     assert compare_framebuffers(fb, fb)["coverage_mismatches"] == 0
+
+
+def test_combine_difference_image_and_to_unorm8_take_bad_input_without_bare_errors():
+    from softraster.compare import difference_image
+    from softraster.image_io import to_unorm8
+    from softraster.objects import combine
+
+    mesh = sr.primitives.icosphere(1)
+    for value in ((), [], None, [mesh], mesh):
+        with pytest.raises(sr.ParameterError):
+            combine(value)
+    assert combine([sr.Object(mesh)]).faces.shape == mesh.faces.shape
+    for reference, candidate in ((np.zeros((4, 4, 4)), np.zeros((3, 4, 4))), (np.zeros(3), np.zeros(3)), ("x", "y")):
+        with pytest.raises(sr.ParameterError):
+            difference_image(reference, candidate)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # beyond float32: clamped, without numpy's overflow warning
+        assert (to_unorm8(np.full((1, 1, 4), 1e300)) == 255).all() and (to_unorm8(np.full((1, 1, 4), -1e300)) == 0).all()
