@@ -2,6 +2,7 @@
 would block the reader or never end (``/dev/zero``), so every reader asks first.
 
     problem = irregular_file(path)   # None for a regular file, a folder, or nothing there
+    refuse_irregular_file(path, "a scene file", SceneError)   # what every reader calls first
 """
 
 from __future__ import annotations
@@ -29,3 +30,12 @@ def irregular_file(path) -> str | None:
         if test(mode):
             return f"is {what}, not a regular file"
     return "is not a regular file"
+
+
+def refuse_irregular_file(path, expected: str, error: type) -> None:
+    """Raise ``error`` (a softraster exception class) "<path>: <what it is>; expected <expected>"
+    when ``path`` is not a regular file, a folder or absent (:func:`irregular_file`): the check
+    every reader of a file makes before it opens it."""
+    problem = irregular_file(path)
+    if problem:
+        raise error(f"{os.fspath(path)}: {problem}; expected {expected}")

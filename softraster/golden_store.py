@@ -28,7 +28,7 @@ import numpy as np
 
 from .compare import scene_file_scenes
 from .errors import GoldenError, OutputError, ParameterError, SceneError, checked_path
-from .files import irregular_file
+from .files import refuse_irregular_file
 from .figures import list_scene_files, slug
 from .framebuffer import Framebuffer
 from .image_io import make_folder
@@ -79,9 +79,7 @@ def sha256_bytes(data: bytes) -> str:
 def load_arrays(path) -> dict[str, np.ndarray]:
     """The arrays of an ``.npz`` file; GoldenError naming the file when it cannot be read."""
     path = checked_path(path, ".npz file", GoldenError)
-    problem = irregular_file(path)
-    if problem:
-        raise GoldenError(f"{path}: {problem}; expected an .npz file")
+    refuse_irregular_file(path, "an .npz file", GoldenError)
     try:
         with np.load(path, allow_pickle=False) as archive:
             return {name: archive[name] for name in archive.files}
@@ -201,9 +199,7 @@ def read_manifest(folder) -> dict:
                           f"{MANIFEST_NAME}")
     path = manifest_path(folder)
     where = os.path.dirname(path) or "."
-    problem = irregular_file(path)
-    if problem:
-        raise GoldenError(f"{path}: {problem}; expected a golden manifest")
+    refuse_irregular_file(path, "a golden manifest", GoldenError)
     try:
         with open(path, "rb") as handle:
             raw = handle.read()

@@ -26,7 +26,7 @@ import zipfile
 import numpy as np
 
 from .errors import OutputError, ParameterError, checked_path, warn
-from .files import irregular_file
+from .files import refuse_irregular_file
 
 #: The date of every entry of the .npz zip archives written here (the earliest a zip can hold):
 #: np.savez / np.savez_compressed take the current time, so their bytes differ run to run.
@@ -616,9 +616,7 @@ def read_png(path) -> np.ndarray:
                                  type(path).__name__)
         if not os.fspath(path):
             raise ParameterError("path", "an image file path, not an empty string")
-        problem = irregular_file(path)
-        if problem:
-            raise OutputError(f"{os.fspath(path)}: {problem}; expected an image file")
+        refuse_irregular_file(path, "an image file", OutputError)
     try:
         with warnings.catch_warnings():  # Pillow warns above 89 M pixels and refuses above twice that
             warnings.simplefilter("error", Image.DecompressionBombWarning)

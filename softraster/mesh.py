@@ -11,7 +11,7 @@ import numpy as np
 
 from .conventions import checked_number
 from .errors import MeshError, checked_path
-from .files import irregular_file
+from .files import irregular_file, refuse_irregular_file
 
 #: Environment variable: folders (os.pathsep-separated) searched for mesh files.
 MESH_PATH_VARIABLE = "SOFTRASTER_MESH_PATH"
@@ -263,9 +263,7 @@ _COMPRESSED = ((b"\x1f\x8b", "gzip", "gunzip"), (b"BZh", "bzip2", "bunzip2"), (b
 def _file_bytes(path: str, kind: str, size: int = -1) -> bytes:
     """The bytes of mesh file ``path`` (its first ``size``, all by default), which should be ``kind``
     ("an OBJ file"); MeshError when it cannot be read or is empty."""
-    problem = irregular_file(path)
-    if problem:
-        raise MeshError(f"{path}: {problem}; expected {kind}")
+    refuse_irregular_file(path, kind, MeshError)
     try:
         with open(path, "rb") as handle:
             data = handle.read(size)

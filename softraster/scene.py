@@ -79,7 +79,7 @@ from .camera import Camera
 from .conventions import matrix_product, validate_size, vector_length
 from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path
-from .files import irregular_file
+from .files import refuse_irregular_file
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight
 from .mesh import DEFAULT_MESH_FOLDER, MESH_PATH_VARIABLE, Mesh, bounding_sphere, load_mesh, mesh_search_path  # noqa: F401
@@ -653,9 +653,7 @@ def _first_mesh_table(tables) -> dict:
 def load_scene_data(path) -> dict:
     """The parsed TOML of a scene file, unvalidated. SceneError for a missing or malformed file."""
     path = scene_file_path(path)
-    problem = irregular_file(path)
-    if problem:
-        raise SceneError(f"{path}: {problem}; expected a scene file")
+    refuse_irregular_file(path, "a scene file", SceneError)
     try:
         with open(path, "rb") as handle:
             raw = handle.read()
