@@ -25,16 +25,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import checked_number
+from .conventions import checked_number, real_array
 from .depth_buffer import depth_setup
-from .errors import ParameterError
+from .errors import OutputError, ParameterError, SceneError, checked_path
 from .figures import contact_sheet, figure_from_data, is_figure_data, panel_image, slug
 from .framebuffer import Framebuffer
 from .gl import render_gl
 from .gl.programs import MODES  # noqa: F401  (the GL renderer's input modes, compared here too)
 from .image_io import OutputSet, joined, png_bytes, to_unorm8
 from .pipeline import render
-from .scene import load_scene_data, scene_from_dict
+from .scene import Scene, load_scene_data, scene_from_dict
 from .zfight import predict
 
 #: Acceptance of issue 4 per input mode (against llvmpipe).
@@ -106,26 +106,41 @@ def _psnr(reference: np.ndarray, candidate: np.ndarray) -> float | None:
 
 def difference_image(reference: np.ndarray, candidate: np.ndarray, eight_bit: bool = False) -> np.ndarray:
     """(H, W) float64: the largest |colour difference| over the channels at each pixel, of two
-    (H, W, C) colour images (for heat maps and per-pixel thresholds); a NaN on either side is an
-    infinite difference.
+    (H, W, C) colour images (for heat maps and per-pixel thresholds); a NaN or infinite value on
+    either side is an infinite difference. ParameterError naming the side for finite values so
+    large that their difference is beyond float64 (|value| about 1e308).
 
     eight_bit: the colours are k / 255 levels (already through GL's unorm conversion): the
     difference is then computed in whole levels, |k_ref - k_cand| / 255 exactly in float64, so
     that a threshold of 1/255 admits one level.
     """
-    try:
-        reference = np.asarray(reference, dtype=np.float64)
-        candidate = np.asarray(candidate, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise ParameterError("difference_image", "two colour images (H, W, C) of real numbers") from None
-    if reference.ndim != 3 or reference.shape != candidate.shape:
+    sides = {}
+    for name, image in (("reference", reference), ("candidate", candidate)):
+        try:
+            sides[name] = np.asarray(image, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            raise ParameterError(name, "a colour image (H, W, C) of real numbers", type(image).__name__) from None
+    reference, candidate = sides["reference"], sides["candidate"]
+    if reference.ndim != 3:
+        raise ParameterError("reference", "a colour image (H, W, C)", reference.shape)
+    if reference.shape != candidate.shape:
         raise ParameterError("candidate", f"a colour image of the reference's shape {reference.shape} (H, W, C)",
                              candidate.shape)
-    if eight_bit:
-        difference = np.abs(np.rint(reference * 255.0) - np.rint(candidate * 255.0)).max(axis=-1) / 255.0
-    else:
-        difference = np.abs(reference - candidate).max(axis=-1)
-    difference[np.isnan(difference)] = np.inf
+    with np.errstate(over="ignore", invalid="ignore"):  # NaN, infinite or beyond float64: checked below
+        if eight_bit:
+            difference = np.abs(np.rint(reference * 255.0) - np.rint(candidate * 255.0)).max(axis=-1) / 255.0
+        else:
+            difference = np.abs(reference - candidate).max(axis=-1)
+    finite = np.isfinite(reference).all(axis=-1) & np.isfinite(candidate).all(axis=-1)
+    beyond = finite & ~np.isfinite(difference)  # two finite colours whose difference float64 cannot hold
+    if beyond.any():
+        row, column = np.argwhere(beyond)[0]
+        side = "reference" if np.abs(reference[row, column]).max() >= np.abs(candidate[row, column]).max() else "candidate"
+        limit = "levels (value x 255 within float64: |value| up to about 7e305)" if eight_bit else (
+            "values whose differences float64 holds (|value| up to about 8e307)")
+        raise ParameterError(side, f"colour {limit}; NaN and infinite values count as an infinite difference",
+                             float(np.abs(sides[side][row, column]).max()))
+    difference[~finite] = np.inf
     return difference
 
 
@@ -148,7 +163,16 @@ def heat_map(difference: np.ndarray, scale: float | None = None,
     infinite (NaN-colour) differences white; pixels covered on one side only in magenta
     (:data:`COVERAGE_MISMATCH_COLOR`). A scale of 0 (no finite difference) draws every
     differing pixel white."""
-    difference = np.asarray(difference, dtype=np.float64)
+    difference = real_array("difference", difference, "an (H, W) array of differences (difference_image)")
+    if difference.ndim != 2:
+        raise ParameterError("difference", "an (H, W) array of differences (difference_image)", difference.shape)
+    if (difference < 0).any():
+        raise ParameterError("difference", "differences >= 0 (NaN and inf: drawn white)", float(difference.min()))
+    if coverage_mismatch is not None:
+        mask = np.asarray(coverage_mismatch)
+        if mask.dtype != bool or mask.shape != difference.shape:
+            raise ParameterError("coverage_mismatch", f"a bool array of the difference's shape {difference.shape}",
+                                 f"an array of {mask.dtype} of shape {mask.shape}")
     if scale is not None:
         checked_scale("scale", scale, allow_zero=True)
     if scale is None:
@@ -157,12 +181,14 @@ def heat_map(difference: np.ndarray, scale: float | None = None,
     scale = float(scale)
     if not scale > 0:
         t = np.where(difference > 0, 1.0, 0.0)
+        t[np.isnan(difference)] = 1.0
     else:
-        t = np.clip(np.nan_to_num(difference / scale, nan=1.0, posinf=1.0), 0.0, 1.0)
+        with np.errstate(over="ignore"):  # a difference beyond float64 / scale: white, as any above the scale
+            t = np.clip(np.nan_to_num(difference / scale, nan=1.0, posinf=1.0), 0.0, 1.0)
     ramp = np.stack([np.clip(3.0 * t, 0, 1), np.clip(3.0 * t - 1.0, 0, 1), np.clip(3.0 * t - 2.0, 0, 1)], axis=-1)
     image = np.rint(ramp * 255.0).astype(np.uint8)
     if coverage_mismatch is not None:
-        image[np.asarray(coverage_mismatch, bool)] = COVERAGE_MISMATCH_COLOR
+        image[mask] = COVERAGE_MISMATCH_COLOR
     return image, scale
 
 
@@ -184,7 +210,11 @@ IMAGE_UNMEASURED = ("covered_reference", "covered_candidate", "covered_union", "
 
 def not_measured(metrics: dict) -> dict:
     """{metric: why} of the metrics of ``metrics`` that were not measured (no pixel to measure them
-    on: e.g. every covered pixel shows another face), from ``metrics["not_measured"]``; {} for none."""
+    on: e.g. every covered pixel shows another face), from ``metrics["not_measured"]``; {} for none.
+    ParameterError when ``metrics`` is not a dict (what every report of metrics reads first)."""
+    if not isinstance(metrics, dict):
+        raise ParameterError("metrics", "a dict of metrics (softraster.compare.compare_framebuffers)",
+                             type(metrics).__name__)
     return metrics.get("not_measured") or {}
 
 
@@ -249,22 +279,25 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
     def max_or_zero(values):
         return float(values.max()) if values.size else 0.0
 
-    depth_diff = np.abs(reference.depth.astype(np.float64) - candidate.depth.astype(np.float64))
-    color_diff = np.abs(reference.color.astype(np.float64) - candidate.color.astype(np.float64)).max(axis=-1)
-    bary_diff = np.abs(reference.bary.astype(np.float64) - candidate.bary.astype(np.float64)).max(axis=-1)
-    ref8, cand8 = to_unorm8(reference.color), to_unorm8(candidate.color)
-    channel_diff = ref8 != cand8  # (H, W, 4)
-    level_diff = np.abs(ref8.astype(np.int16) - cand8.astype(np.int16)).max(axis=-1)
-    levels = np.nan_to_num(reference.color.astype(np.float64)) * 255.0
-    at_half_level = np.abs(levels - np.floor(levels) - 0.5) <= HALF_LEVEL_TIE
-    ties = same & np.any(channel_diff, axis=-1) & np.all(~channel_diff | at_half_level, axis=-1)
-    identical = int(np.count_nonzero(~np.any(channel_diff, axis=-1)))
-    same_color = color_diff[same]
-    percentiles = (
-        {p: float(v) for p, v in zip(PERCENTILES, np.percentile(same_color, PERCENTILES))}
-        if same_color.size
-        else {p: 0.0 for p in PERCENTILES}
-    )
+    # infinite colours, depths or barycentrics (a float32 overflow) give NaN or infinite metrics, which fail
+    # every bound: without numpy's warnings (inf - inf, inf * 255)
+    with np.errstate(over="ignore", invalid="ignore"):
+        depth_diff = np.abs(reference.depth.astype(np.float64) - candidate.depth.astype(np.float64))
+        color_diff = np.abs(reference.color.astype(np.float64) - candidate.color.astype(np.float64)).max(axis=-1)
+        bary_diff = np.abs(reference.bary.astype(np.float64) - candidate.bary.astype(np.float64)).max(axis=-1)
+        ref8, cand8 = to_unorm8(reference.color), to_unorm8(candidate.color)
+        channel_diff = ref8 != cand8  # (H, W, 4)
+        level_diff = np.abs(ref8.astype(np.int16) - cand8.astype(np.int16)).max(axis=-1)
+        levels = np.nan_to_num(reference.color.astype(np.float64)) * 255.0
+        at_half_level = np.abs(levels - np.floor(levels) - 0.5) <= HALF_LEVEL_TIE
+        ties = same & np.any(channel_diff, axis=-1) & np.all(~channel_diff | at_half_level, axis=-1)
+        identical = int(np.count_nonzero(~np.any(channel_diff, axis=-1)))
+        same_color = color_diff[same]
+        percentiles = (
+            {p: float(v) for p, v in zip(PERCENTILES, np.percentile(same_color, PERCENTILES))}
+            if same_color.size
+            else {p: 0.0 for p in PERCENTILES}
+        )
     ref_rgb = np.clip(np.nan_to_num(reference.color[..., :3].astype(np.float64)), 0.0, 1.0)
     cand_rgb = np.clip(np.nan_to_num(candidate.color[..., :3].astype(np.float64)), 0.0, 1.0)
     union = int(np.count_nonzero(ref_cover | cand_cover))
@@ -321,17 +354,19 @@ def tolerance_failures(metrics: dict, mode: str | None = None, tolerances: dict 
     e.g. the SSIM of an image under 3 pixels wide, or without scikit-image) fails every bound on
     it, with a line that says so; a NaN metric fails too."""
     if tolerances is None:
-        if mode not in TOLERANCES:
-            raise ParameterError("mode", f"one of {', '.join(TOLERANCES)}", mode)
-        tolerances = TOLERANCES[mode]
+        tolerances = TOLERANCES[checked_mode(mode)]
     checked_tolerances(tolerances)
+    missing = not_measured(metrics)
     failures = []
     for key, limit in tolerances.items():
         floor = key.endswith("_min")
         metric = key[: -len("_min")] if floor else key
         value = metrics.get(metric)
-        if metric in not_measured(metrics):  # no pixel to measure it on: none exceeds the bound
+        if metric in missing:  # no pixel to measure it on: none exceeds the bound
             continue
+        if value is not None and (isinstance(value, (bool, np.bool_))
+                                  or not isinstance(value, (int, float, np.integer, np.floating))):
+            raise ParameterError(f"metrics['{metric}']", "a number or None (not measured)", value)
         if value is None:
             failures.append(f"{metric} not measured (bound {key} = {limit})")
         elif floor and not value >= limit:
@@ -344,18 +379,33 @@ def tolerance_failures(metrics: dict, mode: str | None = None, tolerances: dict 
 def number(value, digits: int = 3) -> str:
     """A metric for a report: ``digits`` significant digits, "n/a" for None (not measured),
     "nan" / "inf" for non-finite values."""
+    if isinstance(digits, (bool, np.bool_)) or not isinstance(digits, (int, np.integer)) or digits < 1:
+        raise ParameterError("digits", "a whole number >= 1 (significant digits)", digits)
     if value is None:
         return "n/a"
-    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError("value", "a metric: a number, or None (not measured)", value)
+    if isinstance(value, (int, np.integer)):
         return str(int(value))
     value = float(value)
     return f"{value:.{digits}g}" if math.isfinite(value) else str(value)
+
+
+#: The metrics :func:`summary` reports.
+SUMMARY_METRICS = ("coverage_mismatches", "covered_union", "only_reference", "only_candidate", "triangle_id_mismatches",
+                   "triangle_id_mismatches_tied", "depth_max_abs", "depth_max_ulps", "color_max_abs",
+                   "color_percentiles", "bary_max_abs", "unorm8_identical_fraction", "unorm8_half_level_ties",
+                   "unorm8_max_level_diff", "unorm8_max_level_diff_all")
 
 
 def summary(metrics: dict) -> str:
     """One line of the main metrics, for test messages, logs and ``golden check``."""
     m = metrics
     missing = not_measured(m)
+    absent = [key for key in SUMMARY_METRICS if key not in m]
+    if absent:
+        raise ParameterError("metrics", "the metrics of softraster.compare.compare_framebuffers",
+                             f"a dict without {', '.join(absent)}")
     if "depth_max_abs" in missing:  # nothing measured on same-face pixels: say so, not "0"
         same_face = f"depth, colour, bary: n/a: {missing['depth_max_abs']}, "
         level = f"max level n/a (all {m['unorm8_max_level_diff_all']}), "
@@ -435,6 +485,7 @@ def depth_format_tolerances(depth_format: str, mode: str) -> dict:
     rounded) differ by up to one code plus two half-ulps of float32 below 1, 2^-24 each
     (:func:`one_code_apart`)."""
     setup = depth_setup(depth_format)
+    checked_mode(mode)
     if setup.bits is None:
         return {}
     if mode == "shared":
@@ -447,6 +498,7 @@ def one_code_apart(top_code: int) -> float:
     is ``top_code`` (2^b - 1) as float32 depths (code / top_code rounded to float32): one code,
     1 / top_code, plus a rounding of 2^-24 (half an ulp below 1) on each side. Checked against
     every pair of neighbouring unorm16 codes (tests/test_compare.py)."""
+    checked_number("top_code", top_code, "the top code 2^b - 1 of a unorm buffer (a number >= 1)", 1.0)
     return 1.0 / top_code + 2.0 * 2.0 ** -24
 
 
@@ -465,6 +517,20 @@ def predicted_fight_share(scene) -> float:
 _FIGHT_SHARES: dict = {}
 
 
+def checked_mode(mode) -> str:
+    """``mode`` if it is an input mode of :data:`TOLERANCES` ("shared" or "full"), else ParameterError."""
+    if not isinstance(mode, str) or mode not in TOLERANCES:
+        raise ParameterError("mode", f"one of {', '.join(TOLERANCES)}", mode)
+    return mode
+
+
+def checked_scene(scene) -> Scene:
+    """``scene`` if it is a :class:`softraster.scene.Scene`, else ParameterError naming ``scene``."""
+    if not isinstance(scene, Scene):
+        raise ParameterError("scene", "a softraster Scene (softraster.load_scene)", type(scene).__name__)
+    return scene
+
+
 def scene_tolerances(scene, shading: str, mode: str) -> dict:
     """The acceptance of a numpy-vs-GL comparison of ``scene``: :func:`tolerances_for` with the
     bounds of its depth format (:func:`depth_format_tolerances`) and, in "full" mode, room for
@@ -474,6 +540,7 @@ def scene_tolerances(scene, shading: str, mode: str) -> dict:
     mode, where the clip coordinates are the same, still has identical ids and codes). The floors of
     the 8-bit identical fractions drop by that share of the pixels (measured: zfight_planes in
     unorm24 9.8 % beyond, 5.8 % differ; zfight_decal 2.4 % beyond, 0.24 % differ)."""
+    checked_scene(scene)
     return scene_allowances({**tolerances_for(shading, mode), **depth_format_tolerances(scene.depth_format, mode)},
                             scene, mode)
 
@@ -484,6 +551,10 @@ def scene_allowances(tolerances: dict, scene, mode: str) -> dict:
     in ``mode``, as :func:`scene_tolerances` gives it: a unorm buffer's depth bound at least one
     code (:func:`depth_format_tolerances`, "full" mode), and the 8-bit floors lowered by the share
     of predicted z-fighting ("full" mode). Only loosens; bounds ``tolerances`` lacks stay absent."""
+    if not isinstance(tolerances, dict):
+        raise ParameterError("tolerances", "a dict {metric: bound}", type(tolerances).__name__)
+    checked_mode(mode)
+    checked_scene(scene)
     tolerances = dict(tolerances)
     if mode != "full":
         return tolerances
@@ -501,8 +572,9 @@ def scene_allowances(tolerances: dict, scene, mode: str) -> dict:
 def tolerances_for(shading: str, mode: str, extra: dict | None = None) -> dict:
     """The acceptance of ``mode`` (:data:`TOLERANCES`) for ``shading``, with :data:`EXCEPTIONS`
     and then ``extra`` ({key: limit or None}) applied; a limit of None drops that bound."""
-    if mode not in TOLERANCES:
-        raise ParameterError("mode", f"one of {', '.join(TOLERANCES)}", mode)
+    checked_mode(mode)
+    if extra is not None and not isinstance(extra, dict):
+        raise ParameterError("extra", "a dict {metric: bound or None} or None", type(extra).__name__)
     tolerances = dict(TOLERANCES[mode])
     for changes in (EXCEPTIONS.get((shading, mode), {}), extra or {}):
         for key, limit in changes.items():
@@ -510,12 +582,13 @@ def tolerances_for(shading: str, mode: str, extra: dict | None = None) -> dict:
                 tolerances.pop(key, None)
             else:
                 tolerances[key] = limit
-    return tolerances
+    return checked_tolerances(tolerances) if extra else tolerances
 
 
 def resolve_scene_tolerances(scene, mode: str, overrides=None) -> dict:
     """:func:`resolve_tolerances` for a scene: its own acceptance (:func:`scene_tolerances`: the
     depth format's bounds, room for predicted z-fighting in full mode), then ``overrides``."""
+    checked_scene(scene)
     return resolve_tolerances(scene.shading, mode, overrides, base=scene_tolerances(scene, scene.shading, mode))
 
 
@@ -553,7 +626,12 @@ DEFAULT_TOLERANCE = "exact"
 
 def image_framebuffer(color: np.ndarray) -> Framebuffer:
     """Colour alone as a Framebuffer that compare_framebuffers reads as 'every pixel covered by
-    face 0': its colour metrics then cover every pixel and its coverage metrics are zero."""
+    face 0': its colour metrics then cover every pixel and its coverage metrics are zero. ``color``:
+    an (H, W, 4) array of real numbers, else ParameterError."""
+    shape = np.shape(color) if isinstance(color, np.ndarray) else None
+    if shape is None or len(shape) != 3 or shape[2] != 4 or color.dtype.kind not in "iuf":
+        raise ParameterError("color", "an (H, W, 4) array of real numbers (RGBA)",
+                             shape if shape is not None else type(color).__name__)
     height, width = color.shape[:2]
     return Framebuffer(color=color, depth=np.zeros((height, width), np.float32),
                        triangle_id=np.zeros((height, width), np.int64), bary=np.zeros((height, width, 3), np.float32))
@@ -563,18 +641,27 @@ def image_framebuffer(color: np.ndarray) -> Framebuffer:
 
 
 _METRIC_KEYS: tuple | None = None
+_COUNT_KEYS: tuple | None = None
 
 
 def metric_keys() -> tuple[str, ...]:
     """The scalar metrics of compare_framebuffers, by name (what a tolerance may bound)."""
-    global _METRIC_KEYS
+    global _METRIC_KEYS, _COUNT_KEYS
     if _METRIC_KEYS is None:
         probe = image_framebuffer(np.zeros((3, 3, 4), np.float32))
         probe = dataclasses.replace(probe, depth_code=np.zeros((3, 3), np.uint32))  # unorm buffers' metrics too
         metrics = compare_framebuffers(probe, probe)
+        _COUNT_KEYS = tuple(sorted(k for k, v in metrics.items() if isinstance(v, int) and not isinstance(v, bool)))
         _METRIC_KEYS = tuple(sorted(k for k, v in metrics.items()
                                     if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))))
     return _METRIC_KEYS
+
+
+def count_metrics() -> tuple[str, ...]:
+    """The metrics of compare_framebuffers that are whole numbers (counts of pixels, ulps, 8-bit
+    levels, depth codes): a bound on one is a whole number too."""
+    metric_keys()
+    return _COUNT_KEYS
 
 
 #: Metrics that are shares of pixels, in [0, 1]: a bound on one is a fraction too.
@@ -586,23 +673,29 @@ def bound_rule(metric: str) -> tuple[float, float, str]:
     """(lowest, highest, words) a bound on ``metric`` may take: the one rule of every tolerance,
     whether a --tolerance spec, a dict given to the API, or golden diff's --max-abs,
     --max-differing-fraction and --ssim-min. Shares of pixels (:data:`FRACTION_METRICS`) in
-    [0, 1]; SSIM in [-1, 1]; PSNR any finite number of dB; every other metric (counts, colour,
-    depth and barycentric differences, ulps, levels) a finite number >= 0."""
+    [0, 1]; SSIM in [-1, 1]; PSNR any finite number of dB; a count (of pixels, ulps, 8-bit
+    levels, depth codes: :func:`count_metrics`) a whole number >= 0; every other metric (colour,
+    depth and barycentric differences) a finite number >= 0."""
     if metric in FRACTION_METRICS:
         return 0.0, 1.0, "a fraction in [0, 1]"
     if metric == "ssim":
         return -1.0, 1.0, "an SSIM in [-1, 1]"
     if metric == "psnr":
         return -math.inf, math.inf, "a finite number of dB"
+    if metric in count_metrics():
+        return 0.0, math.inf, "a whole number >= 0 (the metric is a count)"
     return 0.0, math.inf, "a finite number >= 0"
 
 
 def checked_bound(name: str, metric: str, value, text: str | None = None):
-    """``value`` if it is a bound ``metric`` may take (:func:`bound_rule`; never NaN or infinite),
-    else ParameterError naming ``name`` (as the user gave it: ``--ssim-min``, ``tolerance
-    ssim_min``, ``max_differing_fraction``) and what was expected. ``text``: the value as typed."""
+    """``value`` if it is a bound ``metric`` may take (:func:`bound_rule`; never NaN or infinite;
+    a whole number for a count), else ParameterError naming ``name`` (as the user gave it:
+    ``--ssim-min``, ``tolerance ssim_min``, ``max_differing_fraction``) and what was expected.
+    ``text``: the value as typed."""
     low, high, words = bound_rule(metric)
-    checked_number(name, value, words, low, high, shown=text)
+    number = checked_number(name, value, words, low, high, shown=text)
+    if metric in count_metrics() and not number.is_integer():  # 1.5 pixels: no count is
+        raise ParameterError(name, words, value if text is None else text)
     return value
 
 
@@ -635,6 +728,9 @@ def parse_tolerances(specs, base: dict | None = None) -> dict:
     profile. No spec: ``base``, or the default profile."""
     if isinstance(specs, str):
         specs = [specs]
+    if specs is not None and not (isinstance(specs, (list, tuple)) and all(isinstance(spec, str) for spec in specs)):
+        raise ParameterError("tolerance", f"specs: a string or a list of strings (a profile, {', '.join(TOLERANCE_PROFILES)}, "
+                             "or KEY=VALUE)", specs if isinstance(specs, (list, tuple)) else type(specs).__name__)
     if specs and any(not str(spec).strip() for spec in specs):
         raise ParameterError("tolerance", f"a profile ({', '.join(TOLERANCE_PROFILES)}) or KEY=VALUE", "")
     items = [item.strip() for spec in (specs or []) for item in str(spec).split(",") if item.strip()]
@@ -670,7 +766,8 @@ def parse_tolerances(specs, base: dict | None = None) -> dict:
         except ValueError:
             raise ParameterError(f"tolerance {key}", f"a number ({words}, or none)", text) from None
         checked_bound(f"tolerance {key}", metric, value, text)
-        tolerances[key] = int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value
+        whole = metric in count_metrics() or ("." not in text and "e" not in text.lower())
+        tolerances[key] = int(value) if value.is_integer() and whole else value
     return tolerances
 
 
@@ -688,14 +785,14 @@ def resolve_tolerances(shading: str, mode: str, overrides=None, base: dict | Non
     """
     if base is None:
         base = tolerances_for(shading, mode)
+    elif not isinstance(base, dict):
+        raise ParameterError("base", "a dict of tolerances {metric: bound} or None", type(base).__name__)
     if overrides is None:
         return base
     if isinstance(overrides, dict):
         specs = [f"{key}={'none' if limit is None else repr(limit)}" for key, limit in overrides.items()]
-    elif isinstance(overrides, str):
-        specs = [overrides]
     else:
-        specs = [str(spec) for spec in overrides]
+        specs = overrides  # a spec or a list of specs: parse_tolerances checks them
     return parse_tolerances(specs, base=base)
 
 
@@ -866,7 +963,11 @@ class SceneComparison:
 def image_paths(folder, stem: str, mode: str) -> dict[str, str]:
     """The files :meth:`SceneComparison.write_images` writes for ``stem`` and ``mode``:
     {"diff": folder/<stem>.<mode>.diff.png, "side_by_side": folder/<stem>.<mode>.side_by_side.png}."""
-    base = os.path.join(os.fspath(folder), f"{stem}.{mode}")
+    folder = checked_path(folder, "folder", OutputError)
+    for name, value in (("stem", stem), ("mode", mode)):
+        if not isinstance(value, str) or not value:
+            raise ParameterError(name, "a non-empty name (str)", value)
+    base = os.path.join(folder, f"{stem}.{mode}")
     return {"diff": f"{base}.diff.png", "side_by_side": f"{base}.side_by_side.png"}
 
 
@@ -893,6 +994,7 @@ def compare_scene(scene, mode: str = DEFAULT_MODE, tolerances=None, label: str |
     """Render a :class:`softraster.scene.Scene` with numpy and with GL (input ``mode``) and
     compare (:func:`compare_render` of the scene's parameters). Raises GLUnavailableError without
     OpenGL. resolved: see :func:`check_comparison`."""
+    checked_scene(scene)
     if resolved is None and tolerances is None:  # the scene's own acceptance (depth format, z-fighting)
         resolved = scene_tolerances(scene, scene.shading, mode)
     if scene.objects is not None:  # several objects: each with its own model, cull and material
@@ -941,7 +1043,7 @@ def scene_file_scenes(path) -> list[tuple[str | None, object]]:
     """(label, Scene) of a scene file: [(None, scene)] for a plain scene, one (panel label, Scene)
     per panel for a figure file (a ``[figure]`` table; the panels' scenes are named
     ``<figure>#<k>``, see softraster.figures.load_figure). SceneError for a bad file."""
-    path = os.fspath(path)
+    path = checked_path(path, "scene file", SceneError)
     data = load_scene_data(path)  # parsed once, then a figure or a plain scene (as load_scene builds it)
     if is_figure_data(data):
         return [(panel.label, panel.scene) for panel in figure_from_data(data, path).panels]

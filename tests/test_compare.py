@@ -4,6 +4,7 @@ softraster.testing.assert_gl_parity: exit codes, JSON fields, the PNGs, failures
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -364,3 +365,105 @@ def test_one_unorm_code_apart_holds_every_pair_of_neighbouring_codes_read_as_flo
     top24 = 2 ** 24 - 1
     depths24 = (np.arange(top24 + 1, dtype=np.float64) / top24).astype(np.float32).astype(np.float64)
     assert np.diff(depths24).max() <= one_code_apart(top24)
+
+
+# --------------------------------------------------------------------------- bad arguments (no GL needed)
+
+
+@pytest.mark.parametrize("spec", ["coverage_mismatches=1.5", "depth_max_ulps=0.5", "covered_both_min=2.5",
+                                  "unorm8_max_level_diff=1e-3"])
+def test_a_bound_on_a_count_is_a_whole_number(spec):
+    """A count of pixels, ulps or levels bounded by 1.5 was taken as it was (1.5 pixels)."""
+    from softraster.compare import checked_tolerances, parse_tolerances
+
+    key = spec.split("=")[0]
+    with pytest.raises(sr.ParameterError, match=rf"^tolerance {key}: expected a whole number >= 0"):
+        parse_tolerances([spec])
+    with pytest.raises(sr.ParameterError, match=rf"^tolerance {key}: expected a whole number"):
+        checked_tolerances({key: float(spec.split("=")[1])})
+    with pytest.raises(sr.ParameterError, match=rf"^tolerance {key}: expected a whole number"):
+        resolve_tolerances("phong", "full", {key: float(spec.split("=")[1])})
+    assert parse_tolerances(["coverage_mismatches=2.0", "depth_max_ulps=1e3"]) == {
+        **parse_tolerances(None), "coverage_mismatches": 2, "depth_max_ulps": 1000}
+
+
+def test_compare_command_refuses_a_count_bound_of_a_fraction(capsys):
+    assert main(["compare", ICOSPHERE, "--tolerance", "coverage_mismatches=1.5"]) == 2
+    err = capsys.readouterr().err
+    assert "tolerance coverage_mismatches: expected a whole number >= 0" in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize("call, error, start", [
+    (lambda c: c.parse_tolerances(5), sr.ParameterError, "tolerance: expected specs: a string or a list"),
+    (lambda c: c.parse_tolerances([None]), sr.ParameterError, "tolerance: expected specs: a string or a list"),
+    (lambda c: c.resolve_tolerances("phong", "full", 5), sr.ParameterError, "tolerance: expected specs"),
+    (lambda c: c.resolve_tolerances("phong", "full", None, [1]), sr.ParameterError, "base: expected a dict"),
+    (lambda c: c.tolerances_for("phong", "full", [1]), sr.ParameterError, "extra: expected a dict"),
+    (lambda c: c.tolerances_for("phong", "full", {"depth_max_ulps": 0.5}), sr.ParameterError,
+     "tolerance depth_max_ulps: expected a whole number"),
+    (lambda c: c.tolerance_failures(None, "full"), sr.ParameterError, "metrics: expected a dict of metrics"),
+    (lambda c: c.tolerance_failures({"color_max_abs": "x"}, "full"), sr.ParameterError,
+     "metrics['color_max_abs']: expected a number or None"),
+    (lambda c: c.summary({}), sr.ParameterError, "metrics: expected the metrics of"),
+    (lambda c: c.summary(None), sr.ParameterError, "metrics: expected a dict of metrics"),
+    (lambda c: c.reported_metrics([]), sr.ParameterError, "metrics: expected a dict of metrics"),
+    (lambda c: c.number("x"), sr.ParameterError, "value: expected a metric"),
+    (lambda c: c.number(1.5, "x"), sr.ParameterError, "digits: expected a whole number >= 1"),
+    (lambda c: c.scene_allowances(None, small(ICOSPHERE), "full"), sr.ParameterError, "tolerances: expected a dict"),
+    (lambda c: c.scene_allowances({}, None, "full"), sr.ParameterError, "scene: expected a softraster Scene"),
+    (lambda c: c.scene_allowances({}, small(ICOSPHERE), "half"), sr.ParameterError, "mode: expected one of"),
+    (lambda c: c.scene_tolerances(None, "phong", "full"), sr.ParameterError, "scene: expected a softraster Scene"),
+    (lambda c: c.resolve_scene_tolerances(None, "full"), sr.ParameterError, "scene: expected a softraster Scene"),
+    (lambda c: c.compare_scene(None), sr.ParameterError, "scene: expected a softraster Scene"),
+    (lambda c: c.depth_format_tolerances("unorm16", "half"), sr.ParameterError, "mode: expected one of"),
+    (lambda c: c.one_code_apart(0), sr.ParameterError, "top_code: expected the top code"),
+    (lambda c: c.image_framebuffer(None), sr.ParameterError, "color: expected an (H, W, 4) array"),
+    (lambda c: c.image_framebuffer(np.zeros(3)), sr.ParameterError, "color: expected an (H, W, 4) array"),
+    (lambda c: c.image_paths(None, "s", "full"), sr.OutputError, "folder: expected a file path"),
+    (lambda c: c.image_paths("out", None, "full"), sr.ParameterError, "stem: expected a non-empty name"),
+    (lambda c: c.scene_file_scenes(None), sr.SceneError, "scene file: expected a file path"),
+    (lambda c: c.heat_map(None), sr.ParameterError, "difference: expected an (H, W) array"),
+    (lambda c: c.heat_map("abc"), sr.ParameterError, "difference: expected an (H, W) array"),
+    (lambda c: c.heat_map([[1, 2], [3]]), sr.ParameterError, "difference: expected an (H, W) array"),
+    (lambda c: c.heat_map(np.zeros(3)), sr.ParameterError, "difference: expected an (H, W) array"),
+    (lambda c: c.heat_map(-np.ones((2, 2))), sr.ParameterError, "difference: expected differences >= 0"),
+    (lambda c: c.heat_map(np.zeros((2, 2)), None, np.zeros((3, 3), bool)), sr.ParameterError,
+     "coverage_mismatch: expected a bool array of the difference's shape"),
+    (lambda c: c.heat_map(np.zeros((2, 2)), None, "x"), sr.ParameterError, "coverage_mismatch: expected a bool"),
+    (lambda c: c.difference_image(np.zeros(3), np.zeros(3)), sr.ParameterError, "reference: expected a colour image"),
+    (lambda c: c.difference_image(np.full((1, 1, 3), 1e308), np.full((1, 1, 3), -1e308)), sr.ParameterError,
+     "reference: expected colour values whose differences float64 holds"),
+    (lambda c: c.difference_image(np.zeros((1, 1, 3)), np.full((1, 1, 3), 1e306), True), sr.ParameterError,
+     "candidate: expected colour levels"),
+])
+def test_compare_functions_refuse_bad_arguments_by_name(call, error, start):
+    """Each was a TypeError, AttributeError, KeyError, IndexError or ValueError from inside, a numpy
+    RuntimeWarning, or a silent wrong result (a 1-d 'difference', a string mask drawn all magenta,
+    an unknown mode taken as shared, 1 / 0)."""
+    from softraster import compare
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(error) as caught:
+            call(compare)
+    assert str(caught.value).startswith(start), str(caught.value)
+
+
+def test_non_finite_colours_are_infinite_differences_without_numpy_warnings():
+    """inf - inf and inf * 255 gave numpy RuntimeWarnings (difference_image, compare_framebuffers,
+    golden compare); a NaN difference was drawn black when no difference was finite."""
+    from softraster.compare import compare_framebuffers, difference_image, heat_map, image_framebuffer, tolerance_failures
+
+    inf, zero = np.full((2, 2, 4), np.inf, np.float32), np.zeros((2, 2, 4), np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for reference, candidate in ((inf, zero), (inf, inf), (zero * np.nan, zero)):
+            for eight_bit in (False, True):
+                assert np.isposinf(difference_image(reference, candidate, eight_bit)).all()
+            metrics = compare_framebuffers(image_framebuffer(reference), image_framebuffer(candidate))
+            assert tolerance_failures(metrics, "shared")
+        assert difference_image(np.full((1, 1, 3), 1e300), np.full((1, 1, 3), -1e300))[0, 0] == 2e300
+        image, scale = heat_map(np.full((2, 2), np.nan))
+        assert scale == 0.0 and (image == 255).all()
+        image, _ = heat_map(np.full((2, 2), 1e308), 1e-300)
+        assert (image == 255).all()
