@@ -19,6 +19,7 @@ import contextlib
 import io
 import os
 import secrets
+import struct
 import tempfile
 import warnings
 import zipfile
@@ -45,13 +46,25 @@ def to_unorm8(color: np.ndarray) -> np.ndarray:
 
     NaN becomes 0. ParameterError for anything but real numbers (strings, objects, complex).
     """
-    array = np.asarray(color) if not isinstance(color, np.ndarray) else color
+    array = _color_array(color)
     if array.dtype.kind not in "biuf":
         kind = type(color).__name__ if not isinstance(color, np.ndarray) else f"an array of {array.dtype.name}"
         raise ParameterError("color", "a numeric array (real numbers, float in [0, 1])", kind)
     with np.errstate(over="ignore", invalid="ignore"):  # beyond float32: +-inf, clamped like any other
         color = np.nan_to_num(np.asarray(array, dtype=np.float32), nan=0.0)
     return np.rint(np.clip(color, 0.0, 1.0) * np.float32(255.0)).astype(np.uint8)
+
+
+def _color_array(color) -> np.ndarray:
+    """``color`` as an array; ParameterError naming ``color`` for a ragged nested list (rows of
+    different lengths), which numpy refuses with a bare ValueError."""
+    if isinstance(color, np.ndarray):
+        return color
+    try:
+        return np.asarray(color)
+    except ValueError:
+        raise ParameterError("color", "a rectangular array (every row of the same length)",
+                             f"a ragged {type(color).__name__}") from None
 
 
 # --- checking output paths -------------------------------------------------------------------------
@@ -136,6 +149,7 @@ def check_extension(path, extensions, written_as: str, parameter: str | None = N
     OutputError: ``[parameter ]path: expected a file name ending in .npz (written_as)``. The one
     check of a fixed output format (render --save-arrays, depth --plot, view --screenshot,
     save_arrays)."""
+    path = output_path(path, parameter or "output")
     extensions = (extensions,) if isinstance(extensions, str) else tuple(extensions)
     if os.path.splitext(path)[1].lower() not in extensions:
         named = " or ".join(extensions)
@@ -226,7 +240,10 @@ def _failed_write(temporary: str, path: str, error: BaseException) -> None:
 
 def write_temporary(path: str, data: bytes | str) -> str:
     """Write ``data`` (bytes, or str as UTF-8) to a new temporary file beside ``path``
-    (:func:`_temporary_file`: flushed, synced, removed on failure); returns its name."""
+    (:func:`_temporary_file`: flushed, synced, removed on failure); returns its name. ParameterError
+    for data of another type (checked before the temporary file is made)."""
+    if not isinstance(data, (bytes, bytearray, memoryview, str)):
+        raise ParameterError("data", "the file's contents: bytes, or str (written as UTF-8)", type(data).__name__)
     with _temporary_file(path) as (stream, temporary):
         _write_data(stream, data.encode("utf-8") if isinstance(data, str) else data)
     return temporary
@@ -322,7 +339,10 @@ class OutputSet:
         return path
 
     def add_all(self, paths, **options) -> list[str]:
-        """:meth:`add` each of ``paths`` (None skipped), with the same options."""
+        """:meth:`add` each of ``paths`` (a list, a tuple or another iterable of paths; None entries
+        skipped), with the same options."""
+        if isinstance(paths, (str, bytes, os.PathLike)) or not hasattr(paths, "__iter__"):  # a str: one letter a file
+            raise ParameterError("paths", "a list of output paths", type(paths).__name__)
         return [self.add(p, **options) for p in paths if p is not None]
 
     def write(self, path, data: bytes | str) -> str:
@@ -414,7 +434,10 @@ class OutputSet:
 def joined(outputs: OutputSet | None):
     """``outputs`` as it is (its owner commits it), or a new :class:`OutputSet` committed when the
     block ends without an error (aborted otherwise): how a library writer takes part in its
-    caller's set or writes all or nothing on its own."""
+    caller's set or writes all or nothing on its own. ParameterError naming ``outputs`` for
+    anything else (checked before anything is rendered or written)."""
+    if outputs is not None and not isinstance(outputs, OutputSet):
+        raise ParameterError("outputs", "an OutputSet (softraster.image_io.OutputSet) or None", type(outputs).__name__)
     if outputs is not None:
         yield outputs
         return
@@ -429,8 +452,11 @@ def atomic_write(path, mode: str = "wb"):
     The file gets the permissions a plain ``open`` would give it, set before the rename. On any
     error (or Ctrl-C) the temporary file is removed and ``path`` is left as it was; an OSError while
     writing, syncing or renaming is raised as :class:`OutputError` naming ``path``
-    (:func:`_temporary_file`).
+    (:func:`_temporary_file`). ``mode``: "wb" (bytes) or "w" (text, UTF-8 by the locale), else
+    ParameterError.
     """
+    if mode not in ("wb", "w"):
+        raise ParameterError("mode", "'wb' or 'w' (a new file, written from the start)", mode)
     path = check_output_path(path)
     with _temporary_file(path, mode) as (stream, temporary):
         yield stream
@@ -469,14 +495,14 @@ def check_image_path(path) -> str:
     it, found before rendering by encoding a 1x1 image; OutputError naming the file otherwise (XBM,
     for one, takes only 1-bit images)."""
     format = image_format(path)
-    image_bytes(np.zeros((1, 1, 4), np.float32), format, path=path)
+    _encoded(np.zeros((1, 1, 4), np.uint8), format, f"{path}: ")  # (a size limit or a rescaling: the image's own)
     return format
 
 
 def _unorm8_image(color) -> np.ndarray:
     """(H, W, 3|4) uint8 of colour (H, W, 4|3) float or uint8, or (H, W) gray; warns
     (SoftrasterWarning) when float colour has NaN, written as 0."""
-    array = np.asarray(color)
+    array = _color_array(color)
     if array.ndim == 2:
         array = array[..., None].repeat(3, axis=2)
     if array.ndim != 3 or array.shape[2] not in (3, 4) or array.shape[0] < 1 or array.shape[1] < 1:
@@ -491,25 +517,64 @@ def _unorm8_image(color) -> np.ndarray:
     return to_unorm8(array)
 
 
+#: The largest (width, height) of the image formats that have one: beyond it their Pillow writers
+#: fail with an OverflowError (16-bit sizes: GIF, TGA, SGI, PCX), a RuntimeError (AVIF) or a message
+#: of libjpeg on stderr (JPEG, and PDF, which holds a JPEG). PNG, TIFF, BMP and PPM have none that
+#: softraster's sizes reach.
+IMAGE_SIDE_LIMITS = {"JPEG": (65500, 65500), "MPO": (65500, 65500), "PDF": (65500, 65500), "WEBP": (16383, 16383),
+                     "GIF": (65535, 65535), "TGA": (65535, 65535), "SGI": (65535, 65535), "PCX": (65534, 65536),
+                     "AVIF": (65536, 65536)}
+#: Formats whose Pillow writer may store another size than the image's (ICO: its icon sizes, at most
+#: 256x256; ICNS: 1024x1024): the size written is read back, and another one refused.
+RESCALING_FORMATS = ("ICO", "ICNS")
+#: What Pillow's writers raise for an image they cannot write.
+_ENCODE_ERRORS = (OSError, ValueError, KeyError, OverflowError, RuntimeError, struct.error)
+
+
 def image_bytes(color: np.ndarray, format: str = "PNG", path=None) -> bytes:
     """Encode colour (H, W, 4|3) float (GL's unorm conversion) or uint8, or (H, W) gray, as
     ``format`` (a Pillow format name); deterministic. Formats without alpha (JPEG, BMP, ...) get
-    the RGB channels. ``path``, when given, is the file the error names."""
+    the RGB channels. ``path``, when given, is the file the error names. OutputError for an image
+    the format cannot hold: beyond its size limit (:data:`IMAGE_SIDE_LIMITS`), or one its writer
+    would store at another size (:data:`RESCALING_FORMATS`)."""
     from PIL import Image
 
+    if not isinstance(format, str) or not format:
+        raise ParameterError("format", "a Pillow image format name such as 'PNG' (str)", format)
     array = _unorm8_image(color)
-    image = Image.fromarray(array, mode="RGBA" if array.shape[2] == 4 else "RGB")
     prefix = f"{os.fspath(path)}: " if path is not None else ""
+    height, width = array.shape[:2]
+    limit = IMAGE_SIDE_LIMITS.get(format.upper())
+    if limit is not None and (width > limit[0] or height > limit[1]):
+        raise OutputError(f"{prefix}{format} images are at most {limit[0]} pixels wide and {limit[1]} high; this one "
+                          f"is {width}x{height} (PNG or TIFF hold it)")
+    data = _encoded(array, format, prefix)
+    if format.upper() in RESCALING_FORMATS:
+        with Image.open(io.BytesIO(data)) as written:
+            stored = written.size
+        if stored != (width, height):
+            raise OutputError(f"{prefix}Pillow's {format} writer would store this {width}x{height} image as "
+                              f"{stored[0]}x{stored[1]} (it rescales to its own sizes); name another format, "
+                              f"such as .png")
+    return data
+
+
+def _encoded(array: np.ndarray, format: str, prefix: str) -> bytes:
+    """(H, W, 3|4) uint8 encoded by Pillow as ``format`` (RGB when the format takes no alpha);
+    OutputError "<prefix>Pillow cannot write this image as <format>" when it cannot."""
+    from PIL import Image
+
+    image = Image.fromarray(array, mode="RGBA" if array.shape[2] == 4 else "RGB")
     buffer = io.BytesIO()
     try:
         image.save(buffer, format=format)
-    except (OSError, ValueError, KeyError):
+    except _ENCODE_ERRORS:
         if image.mode != "RGBA":
             raise OutputError(f"{prefix}Pillow cannot write this image as {format}") from None
         buffer = io.BytesIO()
         try:
             image.convert("RGB").save(buffer, format=format)
-        except (OSError, ValueError, KeyError) as error:
+        except _ENCODE_ERRORS as error:
             raise OutputError(f"{prefix}Pillow cannot write this image as {format} ({error})") from None
     return buffer.getvalue()
 
@@ -564,6 +629,8 @@ def npz_bytes(arrays: dict) -> bytes:
     the same bytes (golden files are content-addressed by them). ParameterError naming the array
     for object arrays (they would need pickle) and values that are no array.
     """
+    if not isinstance(arrays, dict):
+        raise ParameterError("arrays", "a dict {name: array}", type(arrays).__name__)
     checked = {}
     for name, array in arrays.items():
         try:
@@ -596,8 +663,12 @@ NPZ_WRITTEN_AS = "the arrays are written as a compressed NumPy .npz"
 
 def save_arrays(path, *, outputs: OutputSet | None = None, **arrays: np.ndarray) -> None:
     """Write arrays to a compressed, deterministic ``.npz`` (:func:`npz_bytes`), atomically (into
-    ``outputs`` when given). The name must end in .npz (OutputError otherwise)."""
+    ``outputs`` when given). The name must end in .npz (OutputError otherwise); ParameterError
+    when no array is given (an empty .npz holds nothing to read back)."""
     path = check_extension(output_path(path), ".npz", NPZ_WRITTEN_AS)
+    if not arrays:
+        raise ParameterError("arrays", "at least one array, by name: save_arrays(path, color=..., depth=...)",
+                             "none")
     data = npz_bytes(arrays)
     with joined(outputs) as out:
         out.write(path, data)

@@ -16,7 +16,7 @@ import softraster as sr
 from softraster import image_io
 from softraster import stages as S
 from softraster.cli import main
-from softraster.image_io import OutputSet
+from softraster.image_io import OutputSet, read_png
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 SCENES = REPO / "scenes"
@@ -389,3 +389,59 @@ def test_view_refuses_panels_out_over_a_file_and_names_twice(tmp_path, capsys):
                  str(tmp_path / "panels")]) == 2
     assert "named twice as an output" in capsys.readouterr().err
     assert listing(tmp_path) == {"file": b"x", "panels": None}
+
+
+@pytest.mark.parametrize("call, error, start", [
+    (lambda d: sr.save_png([[1, 2], [3]], d / "r.png"), sr.ParameterError, "color: expected a rectangular array"),
+    (lambda d: image_io.save_image([[[1, 2, 3]], [[1, 2]]], d / "r.tga"), sr.ParameterError,
+     "color: expected a rectangular array"),
+    (lambda d: image_io.to_unorm8([[1, 2], [3]]), sr.ParameterError, "color: expected a rectangular array"),
+    (lambda d: sr.save_png(np.zeros((2, 2, 4)), d / "o.png", outputs="x"), sr.ParameterError,
+     "outputs: expected an OutputSet"),
+    (lambda d: image_io.save_image(np.zeros((2, 2, 4)), d / "o.png", outputs=5), sr.ParameterError,
+     "outputs: expected an OutputSet"),
+    (lambda d: sr.save_arrays(d / "o.npz", outputs=True, a=np.zeros(2)), sr.ParameterError,
+     "outputs: expected an OutputSet"),
+    (lambda d: sr.save_arrays(d / "e.npz"), sr.ParameterError, "arrays: expected at least one array"),
+    (lambda d: image_io.npz_bytes(None), sr.ParameterError, "arrays: expected a dict"),
+    (lambda d: image_io.image_bytes(np.zeros((2, 2, 4)), 5), sr.ParameterError, "format: expected a Pillow image"),
+    (lambda d: image_io.write_temporary(str(d / "t"), 5), sr.ParameterError, "data: expected the file's contents"),
+    (lambda d: OutputSet().write(d / "t", None), sr.ParameterError, "data: expected the file's contents"),
+    (lambda d: OutputSet().add_all("abc"), sr.ParameterError, "paths: expected a list of output paths"),
+    (lambda d: OutputSet().add_all(None), sr.ParameterError, "paths: expected a list of output paths"),
+    (lambda d: image_io.check_extension(None, ".npz", "x"), sr.OutputError, "output: expected a file path"),
+    (lambda d: image_io.atomic_write(d / "a", "r").__enter__(), sr.ParameterError, "mode: expected 'wb' or 'w'"),
+])
+def test_image_io_refuses_bad_arguments_by_name_and_writes_nothing(call, error, start, tmp_path):
+    """Each was a bare ValueError, AttributeError or TypeError (a ragged list, an outputs= of the wrong
+    type), or a silent wrong result: an empty .npz, 'abc' declared as the outputs a, b and c, a file
+    opened for reading by atomic_write."""
+    with pytest.raises(error) as caught:
+        call(tmp_path)
+    assert str(caught.value).startswith(start), str(caught.value)
+    assert listing(tmp_path) == {}
+
+
+@pytest.mark.parametrize("name, limit", [("w.tga", "65535"), ("w.gif", "65535"), ("w.jpg", "65500"),
+                                         ("w.webp", "16383"), ("w.pcx", "65534")])
+def test_an_image_beyond_its_format_size_limit_is_refused_with_the_limit(name, limit, tmp_path):
+    """A TGA or GIF 70000 pixels wide was an OverflowError from Pillow; a JPEG one printed libjpeg's
+    message on stderr and said only that Pillow cannot write it."""
+    with pytest.raises(sr.OutputError, match=rf"{name}: \w+ images are at most {limit} pixels wide") as caught:
+        image_io.save_image(np.zeros((1, 70000, 3), np.uint8), tmp_path / name)
+    assert "this one is 70000x1" in str(caught.value)
+    assert listing(tmp_path) == {}
+    sr.save_png(np.zeros((1, 70000, 3), np.uint8), tmp_path / "w.png")  # PNG has no such limit
+    assert read_png(tmp_path / "w.png").shape == (1, 70000, 3)
+
+
+def test_an_icon_format_that_would_rescale_the_image_is_refused(tmp_path, capsys):
+    """ICO stored a 64x48 render as 48x36 (and any over 256 as 256), ICNS any as 1024x1024: silently."""
+    with pytest.raises(sr.OutputError, match=r"i\.ico: Pillow's ICO writer would store this 64x48 image as 48x36"):
+        image_io.save_image(np.zeros((48, 64, 4)), tmp_path / "i.ico")
+    assert main(["render", "cube", "--size", "64x48", "-o", str(tmp_path / "r.icns")]) == 2
+    err = capsys.readouterr().err
+    assert "r.icns: Pillow's ICNS writer would store this 64x48 image as 1024x1024" in err and "Traceback" not in err
+    assert listing(tmp_path) == {}
+    image_io.save_image(np.zeros((32, 32, 4)), tmp_path / "i.ico")  # an icon size: kept as it is
+    assert read_png(tmp_path / "i.ico").shape[:2] == (32, 32)
