@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError, SceneError, SoftrasterWarning, warn
-from .image_io import OutputSet, joined, png_bytes, to_unorm8
+from .errors import ParameterError, SceneError, SoftrasterWarning, checked_path, warn
+from .image_io import OutputSet, check_output_folder, joined, png_bytes, to_unorm8
 from .scene import Scene, load_scene_data, merge_scene_data, scene_from_dict, set_scene_parameter
 
 #: Most panels of one row when the figure does not say ``columns``.
@@ -65,6 +65,13 @@ class Figure:
         return math.ceil(len(self.panels) / self.columns)
 
 
+def checked_figure(figure) -> Figure:
+    """``figure`` if it is a :class:`Figure`, else ParameterError naming ``figure``."""
+    if not isinstance(figure, Figure):
+        raise ParameterError("figure", "a softraster Figure (softraster.figures.load_figure)", type(figure).__name__)
+    return figure
+
+
 @dataclass(frozen=True)
 class Sheet:
     """A contact sheet: ``image`` (H, W, 3) uint8 and, per panel, its ``boxes`` entry
@@ -82,7 +89,10 @@ def format_value(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (int, float)):
-        return f"{value:g}"
+        try:
+            return f"{value:g}"
+        except OverflowError:  # an int beyond float's range: its digits
+            return str(value)
     if isinstance(value, list):
         return "(" + ", ".join(format_value(v) for v in value) + ")"
     if isinstance(value, dict):
@@ -92,9 +102,18 @@ def format_value(value) -> str:
 
 def sweep_label(parameter: str, value, template: str | None) -> str:
     """The caption of one sweep panel: ``template.format(value=..., parameter=...)`` or a default
-    ``parameter = value`` (for ``size``: ``size 384x256 (aspect 1.5)``)."""
+    ``parameter = value`` (for ``size``: ``size 384x256 (aspect 1.5)``). ParameterError naming
+    ``parameter`` or ``template`` when it is no name, or no format string of these two."""
+    if not isinstance(parameter, str) or not parameter:
+        raise ParameterError("parameter", "a scene parameter's name (str), such as 'camera.fov_y'", parameter)
     if template is not None:
-        return template.format(value=value, parameter=parameter)
+        if not isinstance(template, str):
+            raise ParameterError("template", "a format string of {value} and {parameter} (str), or None", template)
+        try:
+            return template.format(value=value, parameter=parameter)
+        except (KeyError, IndexError, ValueError, TypeError, AttributeError, OverflowError) as error:
+            raise ParameterError("template", f"a format string of {{value}} and {{parameter}} that formats the value "
+                                 f"{value!r:.40} ({type(error).__name__}: {error})", template) from None
     if parameter == "size" and isinstance(value, list) and len(value) == 2 and all(
         isinstance(v, (int, float)) and v for v in value
     ):
@@ -116,7 +135,11 @@ def _flatten(override: dict) -> list[tuple[str, object]]:
 
 def panel_label(override: dict) -> str:
     """A panel's caption: its ``label``, else its overrides as ``key = value, ...``."""
+    if not isinstance(override, dict):
+        raise ParameterError("override", "a dict of scene keys (a [figure] panel)", type(override).__name__)
     if "label" in override:
+        if not isinstance(override["label"], str):
+            raise ParameterError("label", "the panel's caption (str)", override["label"])
         return override["label"]
     return ", ".join(f"{k} = {format_value(v)}" for k, v in _flatten(override)) or "base scene"
 
@@ -125,6 +148,11 @@ def figure_panel_data(data: dict, figure: dict) -> list[tuple[str, dict, bool]]:
     """The panels of a validated ``figure`` (from :func:`softraster.scene.validate_figure`) over
     the scene ``data`` (parsed TOML): a list of (label, scene data, whether the panel sets
     ``size`` itself), row-major. With both ``panels`` and ``sweep``: panels x sweep values."""
+    if not isinstance(data, dict):
+        raise ParameterError("data", "the parsed TOML of a scene file (a dict)", type(data).__name__)
+    if not isinstance(figure, dict) or not {"panels", "sweep"} <= figure.keys():
+        raise ParameterError("figure", "a validated [figure] table (a dict with panels and sweep: "
+                             "softraster.scene.validate_figure)", figure if not isinstance(figure, dict) else sorted(figure))
     base = {key: value for key, value in data.items() if key not in ("figure", "name")}
     panels = figure["panels"] or [None]
     sweep = figure["sweep"]
@@ -159,14 +187,17 @@ def load_figure(path, size=None) -> Figure:
     is scaled by the same factors as the base size, so the sweep keeps its proportions.
     SceneError when the file has no [figure] table.
     """
-    path = os.fspath(path)
+    path = checked_path(path, "figure file", SceneError)
     return figure_from_data(load_scene_data(path), path, size)
 
 
 def figure_from_data(data: dict, path, size=None) -> Figure:
     """:func:`load_figure` of a figure file already parsed: ``data`` (its TOML, from
     :func:`softraster.scene.load_scene_data`) read from ``path``."""
-    path = os.fspath(path)
+    if not isinstance(data, dict):
+        raise ParameterError("data", "the parsed TOML of a figure file (a dict: softraster.scene.load_scene_data)",
+                             type(data).__name__)
+    path = checked_path(path, "figure file", SceneError)
     folder = os.path.dirname(os.path.abspath(path))
     name = os.path.splitext(os.path.basename(path))[0]
     base = scene_from_dict(data, path=path, folder=folder, name=name)
@@ -206,8 +237,8 @@ def default_scenes_folder() -> pathlib.Path:
 
 
 def is_figure_data(data: dict) -> bool:
-    """Whether parsed scene-file TOML has a [figure] table."""
-    return isinstance(data.get("figure"), dict)
+    """Whether parsed scene-file TOML has a [figure] table (False for anything but a dict)."""
+    return isinstance(data, dict) and isinstance(data.get("figure"), dict)
 
 
 def is_figure_file(path) -> bool:
@@ -220,8 +251,12 @@ def is_figure_file(path) -> bool:
 
 def list_scene_files(folder) -> list[str]:
     """The scene files of ``folder``: its ``*.toml`` files (not recursive), sorted by name, as
-    paths under ``folder``. The one folder scanner of softraster (golden, compare, figures)."""
-    folder = os.fspath(folder)
+    paths under ``folder``. The one folder scanner of softraster (golden, compare, figures).
+    SceneError naming ``folder`` when it is no path, or no folder."""
+    folder = checked_path(folder, "scenes folder", SceneError)
+    if not os.path.isdir(folder):
+        raise SceneError(f"{folder}: " + ("is a file, not a scenes folder" if os.path.exists(folder)
+                                         else "no such scenes folder"))
     return sorted(os.path.join(folder, name) for name in os.listdir(folder)
                   if name.lower().endswith(".toml") and os.path.isfile(os.path.join(folder, name)))
 
@@ -230,9 +265,6 @@ def find_figure_data(folder) -> dict[str, dict]:
     """{path: parsed TOML} of the figure files (.toml with a [figure] table) of ``folder``,
     sorted by name (unreadable or malformed files are not figures); each file is parsed once,
     for :func:`figure_from_data`."""
-    folder = os.fspath(folder)
-    if not os.path.isdir(folder):
-        raise SceneError(f"{folder}: no such scenes folder")
     found = {}
     for path in list_scene_files(folder):
         try:
@@ -257,6 +289,13 @@ def close_figure_names(wanted: str, stems: list[str], n: int = 3) -> list[str]:
     the names instead of suggesting an unrelated one."""
     import difflib
 
+    if not isinstance(wanted, str):
+        raise ParameterError("wanted", "a figure name (str)", wanted)
+    if not isinstance(stems, (list, tuple)) or not all(isinstance(stem, str) for stem in stems):
+        raise ParameterError("stems", "a list of figure names (str)", stems)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ParameterError("n", "a whole number >= 1", n)
+
     def score(stem: str) -> float:
         ratio = lambda a, b: difflib.SequenceMatcher(None, wanted.lower(), b.lower()).ratio()  # noqa: E731
         candidates = [(ratio(wanted, stem), 0.75), (ratio(wanted, stem[: len(wanted)]), 0.75)]
@@ -267,24 +306,35 @@ def close_figure_names(wanted: str, stems: list[str], n: int = 3) -> list[str]:
     return [stem for value, stem in scored if value > 0][:n]
 
 
-def select_figures(paths: list[str], only) -> list[str]:
-    """The figure files whose name (file stem) matches one of ``only``: the whole name or a
-    prefix of it ('fig10' matches 'fig10_monkey_shading'). None selects all. SceneError for a
-    name that matches nothing, with the close matches."""
-    if not only:
+def select_figures(paths: list[str], only, parameter: str = "only") -> list[str]:
+    """The figure files whose name (file stem) matches one of ``only`` (a name, or a list of
+    names; each may hold several separated by commas): the whole name or a prefix of it ('fig10'
+    matches 'fig10_monkey_shading'). None selects all. SceneError for a name that matches nothing,
+    with the close matches; ParameterError naming ``parameter`` (the option that gave ``only``:
+    ``--only``) when ``only`` names no figure at all ('', ',' or [])."""
+    if not isinstance(paths, (list, tuple)) or not all(isinstance(p, (str, os.PathLike)) for p in paths):
+        raise ParameterError("paths", "a list of figure file paths (find_figures)", paths)
+    if only is None:
         return list(paths)
+    if isinstance(only, str):
+        only = [only]
+    if not isinstance(only, (list, tuple)) or not all(isinstance(item, str) for item in only):
+        raise ParameterError(parameter, "figure names or prefixes (str, or a list of them; None selects all)", only)
+    names = [w.strip() for item in only for w in item.split(",") if w.strip()]
+    if not names:
+        raise ParameterError(parameter, "a figure name or prefix, such as fig10 (leave it out to select every figure)",
+                             ",".join(only))
     stems = {os.path.splitext(os.path.basename(p))[0]: p for p in paths}
     chosen = []
-    for item in only:
-        for wanted in filter(None, (w.strip() for w in item.split(","))):
-            matches = [p for stem, p in stems.items() if stem == wanted] or [
-                p for stem, p in stems.items() if stem.startswith(wanted)
-            ]
-            if not matches:
-                close = close_figure_names(wanted, list(stems))
-                hint = f"; did you mean {', '.join(close)}?" if close else f"; figures: {', '.join(stems)}"
-                raise SceneError(f"no figure named '{wanted}'{hint}")
-            chosen += [p for p in matches if p not in chosen]
+    for wanted in names:
+        matches = [p for stem, p in stems.items() if stem == wanted] or [
+            p for stem, p in stems.items() if stem.startswith(wanted)
+        ]
+        if not matches:
+            close = close_figure_names(wanted, list(stems))
+            hint = f"; did you mean {', '.join(close)}?" if close else f"; figures: {', '.join(stems)}"
+            raise SceneError(f"no figure named '{wanted}'{hint}")
+        chosen += [p for p in matches if p not in chosen]
     return sorted(chosen, key=paths.index)
 
 
@@ -337,7 +387,34 @@ def _fit(draw, text: str, font, width: int) -> str:
 
 def panel_image(framebuffer_color: np.ndarray) -> np.ndarray:
     """A render's colour (H, W, 4) float -> (H, W, 3) uint8 as its PNG stores it (alpha dropped)."""
-    return to_unorm8(framebuffer_color)[..., :3]
+    image = to_unorm8(framebuffer_color)
+    if image.ndim != 3 or image.shape[2] not in (3, 4):
+        raise ParameterError("color", "an (H, W, 4) or (H, W, 3) colour array", image.shape)
+    return image[..., :3]
+
+
+def _sheet_image(index: int, image) -> np.ndarray:
+    """``image`` as the (H, W, 3|4) uint8 panel ``images[index]`` of :func:`contact_sheet` ((H, W)
+    gray repeated to RGB); ParameterError naming it unless its values are 8-bit levels: uint8, or
+    whole numbers in [0, 255] of another type (a float colour in [0, 1] is :func:`panel_image`'s)."""
+    name, expected = f"images[{index}]", ("an (H, W, 3), (H, W, 4) or (H, W) image of 8-bit values: uint8, or whole "
+                                          "numbers in [0, 255] (panel_image converts a float colour in [0, 1])")
+    try:
+        array = np.asarray(image)
+    except ValueError:  # a ragged nested list
+        raise ParameterError(name, expected, f"a ragged {type(image).__name__}") from None
+    if array.ndim == 2:
+        array = array[..., None].repeat(3, axis=2)
+    if array.ndim != 3 or array.shape[2] not in (3, 4):
+        raise ParameterError(name, expected, f"an array of shape {array.shape}")
+    if array.dtype == np.uint8:
+        return array
+    if array.dtype.kind not in "iuf":
+        raise ParameterError(name, expected, f"an array of {array.dtype}")
+    levels = (array >= 0) & (array <= 255) & (np.floor(array) == array)  # NaN is none (and warns of nothing)
+    if not levels.all():
+        raise ParameterError(name, expected, f"a value of {array[~levels].flat[0]!r}")
+    return array.astype(np.uint8)
 
 
 def contact_sheet(images, labels, title: str = "", caption: str = "", columns: int | None = None) -> Sheet:
@@ -347,13 +424,26 @@ def contact_sheet(images, labels, title: str = "", caption: str = "", columns: i
     as its widest image, a row as tall as its tallest; each image is centred in its cell);
     labels: one caption per image, drawn under its cell; title above, caption below, both
     wrapped to the grid's width. Returns a Sheet (image and panel boxes). Deterministic.
+    columns: None (up to :data:`DEFAULT_MAX_COLUMNS` a row) or a whole number >= 1.
+    ParameterError naming the argument (``images[2]``, ``labels``, ...) for anything else.
     """
     from PIL import Image, ImageDraw
 
-    images = [np.asarray(image, dtype=np.uint8) for image in images]
-    if not images or len(labels) != len(images):
-        raise ValueError("contact_sheet needs one label per image and at least one image")
-    columns = max(1, min(columns or _default_columns(len(images)), len(images)))
+    if isinstance(images, (str, bytes)) or not hasattr(images, "__iter__"):
+        raise ParameterError("images", "a list of images (H, W, 3) uint8", type(images).__name__)
+    images = [_sheet_image(index, image) for index, image in enumerate(images)]
+    if not images:
+        raise ParameterError("images", "at least one image (H, W, 3) uint8", [])
+    if not isinstance(labels, (list, tuple)) or len(labels) != len(images) or not all(
+            isinstance(label, str) for label in labels):
+        raise ParameterError("labels", f"a list of {len(images)} caption(s) (str), one per image",
+                             labels if isinstance(labels, (list, tuple)) else type(labels).__name__)
+    for name, text in (("title", title), ("caption", caption)):
+        if not isinstance(text, str):
+            raise ParameterError(name, "a text (str; '' for none)", text)
+    if columns is not None and (isinstance(columns, bool) or not isinstance(columns, (int, np.integer)) or columns < 1):
+        raise ParameterError("columns", "a whole number >= 1, or None", columns)
+    columns = min(columns or _default_columns(len(images)), len(images))
     rows = math.ceil(len(images) / columns)
     column_w = [max(image.shape[1] for image in images[c::columns]) for c in range(columns)]
     row_h = [max(image.shape[0] for image in images[r * columns : (r + 1) * columns]) for r in range(rows)]
@@ -403,6 +493,9 @@ def render_panel(figure: Figure, panel) -> np.ndarray:
     """The colour (H, W, 4) of one panel. Its warnings name the figure and the panel; an empty
     panel (a figure may show one on purpose, as the report's near-plane sweep does) says why, without
     render's advice on framing the camera (figures has no --fit: the scene file is the figure)."""
+    checked_figure(figure)
+    if not isinstance(panel, Panel):
+        raise ParameterError("panel", "a Panel of the figure (figure.panels)", type(panel).__name__)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         color = panel.scene.render().color
@@ -423,6 +516,7 @@ def render_figure(figure: Figure, progress=None) -> tuple[Sheet, list[np.ndarray
     progress: optional :class:`softraster.progress.ProgressBar`, advanced once per panel. Returns the Sheet and the
     panel images, each (H, W, 3) uint8.
     """
+    checked_figure(figure)
     images = []
     for panel in figure.panels:
         image = panel_image(render_panel(figure, panel))
@@ -446,6 +540,12 @@ def zfight_boundary_overlay(image: np.ndarray, scene: Scene) -> np.ndarray:
     error bounds (:meth:`softraster.zfight.Prediction.boundary`), for the panel's format."""
     from .zfight import predict
 
+    if not isinstance(scene, Scene):
+        raise ParameterError("scene", "a softraster Scene (the panel's)", type(scene).__name__)
+    width, height = scene.size
+    if not isinstance(image, np.ndarray) or image.shape != (height, width, 3) or image.dtype != np.uint8:
+        raise ParameterError("image", f"the panel's (H, W, 3) uint8 image of its scene's size {width}x{height}",
+                             np.shape(image))
     if scene.objects is None or len(scene.objects) < 2:
         return image
     prediction = predict(list(scene.objects), scene.camera, scene.size, scene.depth_format, scene.depth_mode)
@@ -458,6 +558,8 @@ def slug(text: str) -> str:
     """A name or label as a file name: runs of characters other than letters, digits, _ and -
     become _ ('fov 30 deg, Phong' -> 'fov_30_deg_Phong', 'fig#2' -> 'fig_2'), at most 80 of them.
     The one slug of softraster: golden outputs, compare's images, figure panels (lower case)."""
+    if not isinstance(text, str):
+        raise ParameterError("text", "a name or label (str)", text)
     return re.sub(r"[^A-Za-z0-9_\-]+", "_", text).strip("_")[:80] or "scene"
 
 
@@ -473,7 +575,8 @@ class FigureOutput:
 def figure_paths(figure: Figure, folder, panels: bool = False) -> tuple[str, list[str]]:
     """The files :func:`write_figure` writes: ``folder/<name>.png`` and, with ``panels``, each
     panel's ``folder/<name>_<NN>_<label>.png`` (what a command declares before rendering)."""
-    folder = os.fspath(folder)
+    checked_figure(figure)
+    folder = check_output_folder(folder, "folder")
     panel_paths = [os.path.join(folder, f"{figure.name}_{index:02d}_{slug(panel.label).lower()}.png")
                    for index, panel in enumerate(figure.panels, 1)] if panels else []
     return os.path.join(folder, f"{figure.name}.png"), panel_paths
@@ -486,8 +589,7 @@ def write_figure(figure: Figure, folder, progress=None, panels: bool = False, *,
     files are checked before rendering and renamed into place together (an
     :class:`~softraster.image_io.OutputSet`; ``outputs``, when given, is the caller's set, which
     declares and commits them)."""
-    if not isinstance(figure, Figure):
-        raise ParameterError("figure", "a softraster Figure (softraster.figures.load_figure)", type(figure).__name__)
+    checked_figure(figure)
     with joined(outputs) as out:
         folder = out.folder(folder, "folder")
         path, panel_paths = figure_paths(figure, folder, panels)

@@ -418,3 +418,102 @@ def test_demo_help(capsys):
     with pytest.raises(SystemExit):
         main(["demo", "--help"])
     assert "--out" in capsys.readouterr().out
+
+
+# --- bad arguments -------------------------------------------------------------------------------
+
+_IMAGE = np.zeros((4, 4, 3), np.uint8)
+
+
+@pytest.mark.parametrize("call, error, start", [
+    (lambda F: F.contact_sheet(None, None), sr.ParameterError, "images: expected a list of images"),
+    (lambda F: F.contact_sheet([], []), sr.ParameterError, "images: expected at least one image"),
+    (lambda F: F.contact_sheet([_IMAGE], None), sr.ParameterError, "labels: expected a list of 1 caption(s)"),
+    (lambda F: F.contact_sheet([_IMAGE, _IMAGE], "ab"), sr.ParameterError, "labels: expected a list of 2 caption(s)"),
+    (lambda F: F.contact_sheet([_IMAGE], [5]), sr.ParameterError, "labels: expected a list of 1 caption(s)"),
+    (lambda F: F.contact_sheet([_IMAGE], ["a"], title=None), sr.ParameterError, "title: expected a text"),
+    (lambda F: F.contact_sheet([_IMAGE], ["a"], caption=5), sr.ParameterError, "caption: expected a text"),
+    (lambda F: F.contact_sheet([_IMAGE], ["a"], columns=-1), sr.ParameterError, "columns: expected a whole number"),
+    (lambda F: F.contact_sheet([_IMAGE] * 2, ["a", "b"], columns=1.5), sr.ParameterError, "columns: expected a whole"),
+    (lambda F: F.contact_sheet([np.full((4, 4, 3), np.nan)], ["a"]), sr.ParameterError,
+     "images[0]: expected an (H, W, 3), (H, W, 4) or (H, W) image of 8-bit values"),
+    (lambda F: F.contact_sheet([_IMAGE, np.full((4, 4, 3), 0.5)], ["a", "b"]), sr.ParameterError,
+     "images[1]: expected an (H, W, 3)"),
+    (lambda F: F.contact_sheet([np.full((4, 4, 3), 300)], ["a"]), sr.ParameterError, "images[0]: expected"),
+    (lambda F: F.contact_sheet([np.zeros((4, 4, 5), np.uint8)], ["a"]), sr.ParameterError, "images[0]: expected"),
+    (lambda F: F.contact_sheet([np.zeros(4)], ["a"]), sr.ParameterError, "images[0]: expected"),
+    (lambda F: F.contact_sheet([[[1, 2], [3]]], ["a"]), sr.ParameterError, "images[0]: expected"),
+    (lambda F: F.contact_sheet(["abc"], ["a"]), sr.ParameterError, "images[0]: expected"),
+    (lambda F: F.sweep_label(None, 1, None), sr.ParameterError, "parameter: expected"),
+    (lambda F: F.sweep_label("fov", 1, "{nope}"), sr.ParameterError, "template: expected a format string"),
+    (lambda F: F.sweep_label("fov", 1, "{"), sr.ParameterError, "template: expected a format string"),
+    (lambda F: F.sweep_label("fov", 1, 5), sr.ParameterError, "template: expected a format string"),
+    (lambda F: F.panel_label(None), sr.ParameterError, "override: expected a dict"),
+    (lambda F: F.panel_label({"label": 5}), sr.ParameterError, "label: expected the panel's caption (str)"),
+    (lambda F: F.list_scene_files(None), sr.SceneError, "scenes folder: expected a file path"),
+    (lambda F: F.list_scene_files(""), sr.SceneError, "scenes folder: expected a file path"),
+    (lambda F: F.list_scene_files(SCENES / "nosuchfolder"), sr.SceneError, f"{SCENES / 'nosuchfolder'}: no such"),
+    (lambda F: F.list_scene_files(SCENES / "blinn_phong.toml"), sr.SceneError, f"{SCENES / 'blinn_phong.toml'}: is a file"),
+    (lambda F: F.find_figures(5), sr.SceneError, "scenes folder: expected a file path"),
+    (lambda F: F.select_figures(None, ["fig10"]), sr.ParameterError, "paths: expected a list of figure file paths"),
+    (lambda F: F.select_figures([5], ["fig10"]), sr.ParameterError, "paths: expected a list of figure file paths"),
+    (lambda F: F.select_figures(find_figures(SCENES), [5]), sr.ParameterError, "only: expected figure names"),
+    (lambda F: F.select_figures(find_figures(SCENES), [""]), sr.ParameterError, "only: expected a figure name"),
+    (lambda F: F.select_figures(find_figures(SCENES), [" , "]), sr.ParameterError, "only: expected a figure name"),
+    (lambda F: F.select_figures(find_figures(SCENES), []), sr.ParameterError, "only: expected a figure name"),
+    (lambda F: F.close_figure_names(None, ["fig10"]), sr.ParameterError, "wanted: expected a figure name"),
+    (lambda F: F.close_figure_names("fig", ["fig10"], -1), sr.ParameterError, "n: expected a whole number >= 1"),
+    (lambda F: F.slug(None), sr.ParameterError, "text: expected a name or label (str)"),
+    (lambda F: F.slug(b"ab"), sr.ParameterError, "text: expected a name or label (str)"),
+    (lambda F: F.load_figure(None), sr.SceneError, "figure file: expected a file path"),
+    (lambda F: F.figure_from_data(None, "x.toml"), sr.ParameterError, "data: expected the parsed TOML"),
+    (lambda F: F.figure_from_data({}, None), sr.SceneError, "figure file: expected a file path"),
+    (lambda F: F.figure_panel_data({}, {}), sr.ParameterError, "figure: expected a validated [figure] table"),
+    (lambda F: F.panel_image(np.float32(0.5)), sr.ParameterError, "color: expected an (H, W, 4) or (H, W, 3)"),
+    (lambda F: F.panel_image(np.zeros(3)), sr.ParameterError, "color: expected an (H, W, 4) or (H, W, 3)"),
+    (lambda F: F.render_figure(None), sr.ParameterError, "figure: expected a softraster Figure"),
+    (lambda F: F.render_panel(load_figure(SCENES / "blinn_phong.toml"), None), sr.ParameterError,
+     "panel: expected a Panel"),
+    (lambda F: F.figure_paths(None, "out"), sr.ParameterError, "figure: expected a softraster Figure"),
+    (lambda F: F.zfight_boundary_overlay(_IMAGE, None), sr.ParameterError, "scene: expected a softraster Scene"),
+    (lambda F: F.write_figure(load_figure(SCENES / "blinn_phong.toml"), "out", outputs="x"), sr.ParameterError,
+     "outputs: expected an OutputSet"),
+])
+def test_figure_functions_refuse_bad_arguments_by_name(call, error, start):
+    """Each was a TypeError, AttributeError, KeyError, IndexError or ValueError from inside, a numpy
+    RuntimeWarning (NaN pixels), or a silent wrong result: 0.5 drawn as 0, 300 as 44, an (H, W)
+    image broadcast across the colour channels, 'ab' as the labels 'a' and 'b', [''] selecting no
+    figure, n = -1 dropping the best match."""
+    from softraster import figures
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(error) as caught:
+            call(figures)
+    assert str(caught.value).startswith(start), str(caught.value)
+
+
+def test_contact_sheet_takes_gray_and_whole_number_images_as_8_bit():
+    gray = np.arange(16, dtype=np.uint8).reshape(4, 4) * 10
+    sheet = contact_sheet([gray, gray.astype(np.float64), np.dstack([gray] * 3).astype(np.int64)], ["", "", ""])
+    for x0, y0, x1, y1 in sheet.boxes:
+        assert np.array_equal(sheet.image[y0:y1, x0:x1], np.dstack([gray] * 3))
+    from softraster.figures import format_value
+
+    assert format_value(10**400) == str(10**400) and format_value(2.5) == "2.5"
+
+
+@pytest.mark.parametrize("only", ["", ",", " "])
+def test_figures_only_of_no_name_is_refused_naming_only(only, tmp_path, capsys):
+    """--only '' selected nothing and said the scenes folder had no figure files."""
+    assert main(["figures", "--only", only, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "--only: expected a figure name or prefix" in err and "Traceback" not in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_figures_scenes_of_an_empty_name_is_refused(capsys):
+    """--scenes '' listed the default scenes folder's figures."""
+    assert main(["figures", "--scenes", "", "--list"]) == 2
+    captured = capsys.readouterr()
+    assert "--scenes: expected a folder of scene files" in captured.err and captured.out == "", captured

@@ -39,9 +39,12 @@ def add_parser(subparsers) -> None:
 
 
 def run(arguments: argparse.Namespace) -> int:
+    if arguments.scenes == "":  # not the default folder: an empty name names none
+        raise ParameterError("--scenes", f"a folder of scene files (leave the option out for {default_scenes_folder()})",
+                             "")
     folder = arguments.scenes or str(default_scenes_folder())
     found = find_figure_data(folder)  # each file parsed once, built below from what was parsed
-    paths = select_figures(list(found), arguments.only)
+    paths = select_figures(list(found), arguments.only, parameter="--only")
     if not paths:
         raise SceneError(f"{folder}: no figure files (.toml with a [figure] table)")
     figures, problems = [], []
