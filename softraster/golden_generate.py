@@ -126,6 +126,9 @@ def generate(sources, out, *, backend: str = "numpy", jobs: int = 1, merge: bool
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ParameterError("jobs", "an integer >= 1", jobs)
+    for name, flag in (("merge", merge), ("force", force)):
+        if not isinstance(flag, (bool, np.bool_)):  # merge="no" would merge
+            raise ParameterError(name, "True or False", flag)
     if executor is None and scheduler is not None:  # connect first: an unreachable scheduler writes nothing
         with task_executor(jobs, scheduler) as executor:
             return generate(sources, out, backend=backend, merge=merge, force=force, progress=progress,

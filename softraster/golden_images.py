@@ -17,7 +17,7 @@ import numpy as np
 
 from .compare import (IMAGE_UNMEASURED, NO_ARRAYS, checked_bound, checked_scale, compare_framebuffers, difference_image,
                       heat_map, image_framebuffer)
-from .errors import ComparisonError, GoldenError, OutputError, ParameterError
+from .errors import ComparisonError, GoldenError, OutputError, ParameterError, checked_path
 from .framebuffer import Framebuffer
 from .golden_store import ARRAY_NAMES, framebuffer_from_arrays, load_arrays
 from .image_io import read_png, save_png, to_unorm8
@@ -59,7 +59,13 @@ def _color_comparable(color, source: str) -> Comparable:
     if eight_bit:
         rgba = array.astype(np.float32) / np.float32(255.0)
     elif np.issubdtype(array.dtype, np.floating):
-        rgba = array.astype(np.float32)
+        with np.errstate(over="ignore"):  # beyond float32: refused below, without numpy's warning
+            rgba = array.astype(np.float32)
+        beyond = np.isinf(rgba) & np.isfinite(array)
+        if beyond.any():
+            raise ParameterError(source, "colour values within float32's range (|value| up to about 3.4e38: colours "
+                                 "are compared as float32; NaN and inf count as an infinite difference)",
+                                 float(array[beyond].flat[0]))
     else:
         raise ParameterError(source, "a float or uint8 image", array.dtype)
     if channels == 3:
@@ -78,7 +84,7 @@ def as_comparable(item, source: str | None = None) -> Comparable:
     if isinstance(item, Framebuffer):
         return Comparable(kind="arrays", source=source or "framebuffer", framebuffer=item)
     if isinstance(item, (str, os.PathLike)):
-        path = os.fspath(item)
+        path = checked_path(item, source or "image", GoldenError)  # '' is no file name
         source = path  # a file is named by its path
         if not os.path.exists(path):
             raise GoldenError(f"{path}: no such file")
@@ -128,7 +134,9 @@ class Comparison:
         return float(values.max()) if values.size else 0.0
 
     def differing_count(self, max_abs: float = 0.0) -> int:
-        """How many pixels have a colour that differs by more than ``max_abs`` (NaN differs)."""
+        """How many pixels have a colour that differs by more than ``max_abs`` (NaN differs);
+        ``max_abs`` a colour difference (finite, >= 0), else ParameterError."""
+        checked_bound("max_abs", "color_max_abs", max_abs)
         return int(np.count_nonzero(~(self.difference <= max_abs)))
 
     def differing_fraction(self, max_abs: float = 0.0) -> float:
@@ -173,6 +181,13 @@ def compare(reference, candidate) -> Comparison:
     return Comparison("image", eight_bit, ref.source, cand.source, (width, height), metrics, difference, mismatch)
 
 
+def checked_comparison(comparison) -> Comparison:
+    """``comparison`` if it is a :class:`Comparison`, else ParameterError naming ``comparison``."""
+    if not isinstance(comparison, Comparison):
+        raise ParameterError("comparison", "a Comparison (softraster.golden.compare)", type(comparison).__name__)
+    return comparison
+
+
 def checked_image_bounds(max_abs=0.0, max_differing_fraction=0.0, ssim_min=None,
                          names=("max_abs", "max_differing_fraction", "ssim_min")) -> None:
     """ParameterError, naming the bound as ``names`` spell it (the API's, or golden diff's
@@ -194,6 +209,7 @@ def image_failures(comparison: Comparison, max_abs: float = 0.0, max_differing_f
     ``max_differing_fraction`` of the pixels differ and, if ``ssim_min`` is given, the SSIM is
     at least ``ssim_min``. With the defaults (0, 0, None) the images must be identical.
     """
+    checked_comparison(comparison)
     checked_image_bounds(max_abs, max_differing_fraction, ssim_min)
     failures = []
     count = comparison.differing_count(max_abs)
@@ -214,6 +230,8 @@ def image_failures(comparison: Comparison, max_abs: float = 0.0, max_differing_f
 
 def levels_text(value: float, eight_bit: bool) -> str:
     """A colour difference as text: the value and its 8-bit levels ("inf (NaN colour)" for inf)."""
+    if math.isnan(value):
+        return "nan"
     if math.isinf(value):
         return "inf (NaN colour)"
     if eight_bit:
@@ -224,6 +242,7 @@ def levels_text(value: float, eight_bit: bool) -> str:
 def save_heat_map(comparison: Comparison, path, scale: float | None = None) -> float:
     """Write the heat map (:func:`softraster.compare.heat_map`) of ``comparison`` as a PNG,
     atomically; returns the scale used. scale: None (the largest difference) or a finite number > 0."""
+    checked_comparison(comparison)
     if scale is not None:
         checked_scale("scale", scale)
     target = os.path.realpath(os.fspath(path)) if isinstance(path, (str, bytes, os.PathLike)) else None

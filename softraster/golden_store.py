@@ -92,6 +92,8 @@ def load_arrays(path) -> dict[str, np.ndarray]:
 def framebuffer_from_arrays(arrays: dict, source: str = "arrays") -> Framebuffer:
     """A Framebuffer from the four arrays of a golden .npz (``Framebuffer.arrays()``), with the
     optional ``object_id`` (a scene of several objects) and ``depth_code`` (a unorm depth buffer)."""
+    if not isinstance(arrays, dict):
+        raise ParameterError("arrays", "a dict {name: array} (softraster.golden.load_arrays)", type(arrays).__name__)
     missing = [name for name in ARRAY_NAMES if name not in arrays]
     if missing:
         raise GoldenError(f"{source}: lacks the array(s) {', '.join(missing)} (has {', '.join(sorted(arrays))})")
@@ -286,6 +288,8 @@ def golden_file(folder, name: str, kind: str = "npz") -> str:
     """The path of scene ``name``'s stored ``kind`` ("png" or "npz") in a golden folder."""
     if kind not in ("png", "npz"):
         raise ParameterError("kind", "'png' or 'npz'", kind)
+    if not isinstance(name, str):
+        raise ParameterError("name", "a scene name of the manifest (str)", name)
     manifest = read_manifest(folder)
     for entry in manifest["scenes"]:
         if entry["name"] == name:

@@ -17,6 +17,7 @@ import struct
 import subprocess
 import sys
 import time
+import warnings
 import zipfile
 
 import numpy as np
@@ -1092,3 +1093,69 @@ def test_default_gl_check_gives_each_scene_its_room(tmp_path):
     exact = golden.check(out)  # numpy against its own goldens: exact, no room
     assert exact.passed and all("tolerances" not in s for s in exact.scenes)
     assert golden.default_tolerances("numpy", [{"backend": "gl"}]) == profile  # GL-made goldens, numpy renders
+
+
+# --- bad arguments --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("spec", ["coverage_mismatches=1.5", "depth_max_ulps=0.5"])
+def test_golden_check_and_diff_refuse_a_count_bound_of_a_fraction(spec, tmp_path, capsys):
+    """--tolerance coverage_mismatches=1.5 was taken as a bound of 1.5 pixels."""
+    pngs = []
+    for name in ("a.png", "b.png"):
+        sr.save_png(np.zeros((4, 4, 4), np.float32), tmp_path / name)
+        pngs.append(tmp_path / name)
+    key = spec.split("=")[0]
+    for argv in (["golden", "check", tmp_path / "gold", "--tolerance", spec],
+                 ["golden", "diff", *pngs, "--tolerance", spec]):
+        code, out, err = run_cli(capsys, *argv)
+        assert code == 2 and f"tolerance {key}: expected a whole number >= 0 (the metric is a count)" in err, err
+        assert "Traceback" not in err and out == ""
+
+
+def test_golden_diff_refuses_an_empty_out_and_an_empty_image_name(tmp_path, capsys):
+    """--out '' printed the comparison and wrote no heat map without a word; B '' said ': no such file'."""
+    for name in ("a.png", "b.png"):
+        sr.save_png(np.zeros((4, 4, 4), np.float32), tmp_path / name)
+    code, out, err = run_cli(capsys, "golden", "diff", tmp_path / "a.png", tmp_path / "b.png", "--out", "")
+    assert code == 2 and "--out: expected a file path, got ''" in err and out == "", err
+    code, out, err = run_cli(capsys, "golden", "diff", tmp_path / "a.png", "")
+    assert code == 2 and "candidate: expected a file path, got ''" in err and "Traceback" not in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png"]
+
+
+@pytest.mark.parametrize("call, error, start", [
+    (lambda d: golden.compare(np.full((2, 2, 3), 1e300), np.zeros((2, 2, 3))), sr.ParameterError,
+     "reference: expected colour values within float32's range"),
+    (lambda d: golden.as_comparable(np.full((2, 2, 4), -1e39, np.float64), "candidate"), sr.ParameterError,
+     "candidate: expected colour values within float32's range"),
+    (lambda d: golden.image_failures(None), sr.ParameterError, "comparison: expected a Comparison"),
+    (lambda d: golden.save_heat_map(None, d / "h.png"), sr.ParameterError, "comparison: expected a Comparison"),
+    (lambda d: golden.compare(np.zeros((2, 2, 3)), np.zeros((2, 2, 3))).differing_count(float("nan")),
+     sr.ParameterError, "max_abs: expected a finite number >= 0"),
+    (lambda d: golden.compare(np.zeros((2, 2, 3)), np.zeros((2, 2, 3))).differing_fraction("x"),
+     sr.ParameterError, "max_abs: expected a finite number >= 0"),
+    (lambda d: golden.framebuffer_from_arrays(None), sr.ParameterError, "arrays: expected a dict"),
+    (lambda d: golden.golden_file(d, None), sr.ParameterError, "name: expected a scene name"),
+    (lambda d: golden.generate(write_scene(d / "s", "ball"), d / "g", merge="no"), sr.ParameterError,
+     "merge: expected True or False"),
+    (lambda d: golden.generate(write_scene(d / "s", "ball"), d / "g", force=1), sr.ParameterError,
+     "force: expected True or False"),
+])
+def test_golden_functions_refuse_bad_arguments_by_name(call, error, start, tmp_path):
+    """Each was a numpy RuntimeWarning (a cast beyond float32), an AttributeError or TypeError from
+    inside, or a silent wrong result: a NaN threshold counting every pixel, merge='no' merging."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(error) as caught:
+            call(tmp_path)
+    assert str(caught.value).startswith(start), str(caught.value)
+    assert not (tmp_path / "g").exists()
+
+
+def test_golden_compare_of_infinite_colours_fails_without_numpy_warnings():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        comparison = golden.compare(np.full((4, 4, 4), np.inf, np.float32), np.full((4, 4, 4), np.inf, np.float32))
+        assert comparison.max_abs == np.inf and golden.image_failures(comparison)
+        assert golden.levels_text(float("nan"), True) == "nan"

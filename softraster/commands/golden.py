@@ -174,7 +174,7 @@ def run_diff(arguments: argparse.Namespace) -> int:
     if arguments.scale is not None:
         checked_scale("--scale", arguments.scale)
     tolerances = golden.parse_tolerances(arguments.tolerance) if arguments.tolerance else None
-    if arguments.out:  # the heat map is a PNG: a .txt name would hold one under the wrong name
+    if arguments.out is not None:  # the heat map is a PNG: a .txt name would hold one under the wrong name ('' none)
         check_extension(arguments.out, ".png", "the heat map is written as PNG", "--out")
     comparison = golden.compare(arguments.reference, arguments.candidate)
     bounded = any(v is not None for v in (arguments.max_abs, arguments.max_differing_fraction, arguments.ssim_min))
