@@ -364,8 +364,7 @@ def tolerance_failures(metrics: dict, mode: str | None = None, tolerances: dict 
         value = metrics.get(metric)
         if metric in missing:  # no pixel to measure it on: none exceeds the bound
             continue
-        if value is not None and (isinstance(value, (bool, np.bool_))
-                                  or not isinstance(value, (int, float, np.integer, np.floating))):
+        if value is not None and not _is_number(value):
             raise ParameterError(f"metrics['{metric}']", "a number or None (not measured)", value)
         if value is None:
             failures.append(f"{metric} not measured (bound {key} = {limit})")
@@ -376,6 +375,11 @@ def tolerance_failures(metrics: dict, mode: str | None = None, tolerances: dict 
     return failures
 
 
+def _is_number(value) -> bool:
+    """Whether a metric's value is a number (a Python or numpy int or float, not a bool)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
 def number(value, digits: int = 3) -> str:
     """A metric for a report: ``digits`` significant digits, "n/a" for None (not measured),
     "nan" / "inf" for non-finite values."""
@@ -383,7 +387,7 @@ def number(value, digits: int = 3) -> str:
         raise ParameterError("digits", "a whole number >= 1 (significant digits)", digits)
     if value is None:
         return "n/a"
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not _is_number(value):
         raise ParameterError("value", "a metric: a number, or None (not measured)", value)
     if isinstance(value, (int, np.integer)):
         return str(int(value))
