@@ -6,11 +6,40 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import ParameterError
 from .image_io import png_bytes
 
 
 #: Pixels a band of :meth:`Framebuffer.covers_any` (2^14: 16 rows of a 1024-wide frame).
 COVERS_ANY_PIXELS = 1 << 14
+
+#: The arrays of a Framebuffer: name -> (their shape after (H, W), the dtype kinds taken, in words).
+#: object_id and depth_code may also be None (:func:`check_arrays`).
+ARRAY_RULES = {"depth": ((), "iuf", "real numbers"), "color": ((4,), "iuf", "real numbers"),
+               "triangle_id": ((), "iu", "integers"), "bary": ((3,), "iuf", "real numbers"),
+               "object_id": ((), "iu", "integers"), "depth_code": ((), "iu", "integers")}
+
+
+def check_arrays(arrays: dict) -> None:
+    """ParameterError naming ``framebuffer.<name>`` unless each of ``arrays`` ({name: value} of
+    :data:`ARRAY_RULES`' names; object_id and depth_code may be None or left out) is a numpy array
+    of its rule's dtype and of shape (H, W) + its rule's, (H, W) the shape of ``depth``: the one
+    check of a Framebuffer's arrays (its construction). Shapes and dtypes only: no pass over the
+    pixels, no copy."""
+    depth = arrays.get("depth")
+    height_width = depth.shape if isinstance(depth, np.ndarray) and depth.ndim == 2 else None
+    for name, (trailing, kinds, words) in ARRAY_RULES.items():
+        value = arrays.get(name)
+        if value is None and name in ("object_id", "depth_code"):
+            continue
+        shape = "(H, W" + "".join(f", {n}" for n in trailing) + ")"
+        expected = f"an {shape} numpy array of {words}" + (
+            f" (H, W = {height_width[0]}, {height_width[1]}: depth's shape)" if height_width and name != "depth" else "")
+        if not isinstance(value, np.ndarray):
+            raise ParameterError(f"framebuffer.{name}", expected, type(value).__name__)
+        if value.dtype.kind not in kinds or (height_width is None and name == "depth") or (
+                height_width is not None and value.shape != height_width + trailing):
+            raise ParameterError(f"framebuffer.{name}", expected, f"an array of {value.dtype} of shape {value.shape}")
 
 
 @dataclass(frozen=True)
@@ -40,6 +69,12 @@ class Framebuffer:
     object_id: np.ndarray | None = field(default=None, compare=False)
     depth_code: np.ndarray | None = field(default=None, compare=False)
 
+    def __post_init__(self):
+        check_arrays({"color": self.color, "depth": self.depth, "triangle_id": self.triangle_id, "bary": self.bary,
+                      "object_id": self.__dict__.get("_object_id"), "depth_code": self.depth_code})  # (not made)
+        if not isinstance(self.info, dict):
+            raise ParameterError("framebuffer.info", "a dict (backend, renderer, warnings, counts)",
+                                 type(self.info).__name__)
 
     @property
     def size(self) -> tuple[int, int]:

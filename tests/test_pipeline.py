@@ -27,6 +27,40 @@ def test_framebuffer_layout_and_types():
     np.testing.assert_array_equal(fb.color[fb.coverage][:, 0], fb.depth[fb.coverage])
 
 
+def _frame_arrays(height=4, width=5) -> dict:
+    return {"color": np.zeros((height, width, 4), np.float32), "depth": np.ones((height, width), np.float32),
+            "triangle_id": np.full((height, width), -1, np.int64), "bary": np.zeros((height, width, 3), np.float32)}
+
+
+@pytest.mark.parametrize("field, value", [
+    ("color", "x"), ("depth", "y"), ("triangle_id", 1), ("bary", None), ("color", np.zeros((4, 5, 3), np.float32)),
+    ("color", np.zeros((1, 1, 4), np.float32)), ("depth", np.ones((4, 5, 1), np.float32)), ("depth", np.ones(20, np.float32)),
+    ("triangle_id", np.zeros((1, 1), np.int64)), ("triangle_id", np.zeros((4, 5), np.float32)),
+    ("bary", np.zeros((4, 5, 2), np.float32)), ("bary", np.zeros((4, 5, 3), complex)), ("color", [[[0.0] * 4] * 5] * 4),
+    ("depth", np.full((4, 5), "a")), ("object_id", np.zeros((5, 4), np.int64)), ("object_id", np.zeros((4, 5))),
+    ("depth_code", np.zeros((4, 5), np.float32)), ("depth_code", "codes"), ("info", None), ("info", [("backend", "numpy")]),
+])
+def test_a_framebuffer_is_made_of_consistent_arrays(field, value):
+    """Framebuffer(...) checks its fields' shapes and dtypes (not their pixels) when it is made:
+    ParameterError naming the field, not a wrong shape or a bare error in whatever reads it later."""
+    arrays = {**_frame_arrays(), field: value}
+    with pytest.raises(sr.ParameterError, match=rf"^framebuffer\.{field}: expected "):
+        sr.Framebuffer(**arrays)
+
+
+def test_every_framebuffer_the_backends_make_passes_its_checks():
+    fb = sr.Framebuffer(**_frame_arrays(), object_id=np.zeros((4, 5), np.int64), depth_code=np.zeros((4, 5), np.uint32))
+    assert fb.size == (5, 4) and fb.object_id.dtype == np.int64
+    arrays = _frame_arrays()
+    made = sr.Framebuffer(**arrays)
+    assert all(made.arrays()[key] is arrays[key] for key in arrays)  # not copied
+    objects = [sr.Object(sr.primitives.icosphere(1)), sr.Object(sr.primitives.cube(), sr.model_matrix(translate=(1, 0, 0)))]
+    for render in (sr.render, sr.reference.render):
+        for source in (sr.primitives.icosphere(1), objects):
+            fb = render(source, CAMERA, (12, 10), "depth", depth_format="unorm24")
+            assert fb.depth_code.dtype == np.uint32 and fb.object_id.shape == (10, 12)
+
+
 def test_row_zero_is_the_top_of_the_image():
     # a triangle in the upper half of the view must land in the first rows
     mesh = sr.Mesh([(-1, 0.5, 0), (1, 0.5, 0), (0, 1.5, 0)], [[0, 1, 2]])
