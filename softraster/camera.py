@@ -31,10 +31,9 @@ class Camera:
     def __post_init__(self):
         for name in ("eye", "target", "up"):
             object.__setattr__(self, name, tuple(float(v) for v in finite_vector(name, getattr(self, name))))
-        validate_projection(self.fov_y, 1.0, self.near, self.far)
-        object.__setattr__(self, "fov_y", float(self.fov_y))
-        object.__setattr__(self, "near", float(self.near))
-        object.__setattr__(self, "far", float(self.far))
+        fov_y, _, near, far = validate_projection(self.fov_y, 1.0, self.near, self.far)
+        for name, value in (("fov_y", fov_y), ("near", near), ("far", far)):
+            object.__setattr__(self, name, value)
         look_at(self.eye, self.target, self.up)  # raises for eye == target or a parallel up
 
     def view_matrix(self) -> np.ndarray:

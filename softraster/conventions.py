@@ -276,11 +276,13 @@ def pixel_centres(pixel: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray
 
 def checked_number(name: str, value, expected: str = "a finite number", low: float = -math.inf,
                    high: float = math.inf, above: bool = False, shown=None) -> float:
-    """``value`` as a float when it is a real number (an int or float of Python or numpy, not a
-    bool), finite, and in [low, high] (``above``: strictly above ``low``); else ParameterError
-    naming ``name`` with ``expected`` (the parameter's own words) and ``shown`` (default: the
-    value). The one check of every "finite number in a range" of softraster's parameters."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    """``value`` as a float when it is a real number (:func:`_real_number`: an int or float of
+    Python or numpy, a 0-d numpy array of one, a Fraction or a Decimal, as the entries of
+    :func:`real_array`'s vectors; not a bool, a string or a complex number), finite, and in
+    [low, high] (``above``: strictly above ``low``); else ParameterError naming ``name`` with
+    ``expected`` (the parameter's own words) and ``shown`` (default: the value). The one check of
+    every "finite number in a range" of softraster's parameters."""
+    if not _real_number(value):
         raise ParameterError(name, expected, value if shown is None else shown)
     try:
         number = float(value)
@@ -289,6 +291,15 @@ def checked_number(name: str, value, expected: str = "a finite number", low: flo
     if not (math.isfinite(number) and (number > low if above else number >= low) and number <= high):
         raise ParameterError(name, expected, value if shown is None else shown)
     return number
+
+
+def checked_count(name: str, value, low: int, high: int) -> int:
+    """``value`` as an int when it is an integer (a Python or numpy int, not a bool) in [low, high];
+    else ParameterError naming ``name``. The one check of a count of softraster's parameters (a
+    built-in mesh's subdivisions and segments, the samples of a search)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
+        raise ParameterError(name, f"an integer in [{low}, {high}]", value)
+    return int(value)
 
 
 def real_array(name: str, value, expected: str) -> np.ndarray:
@@ -313,6 +324,17 @@ def real_array(name: str, value, expected: str) -> np.ndarray:
         else:  # a list or tuple as given; anything else by its type (a str "abc" as 'str')
             shown = value if isinstance(value, (list, tuple)) else type(value).__name__
         raise ParameterError(name, expected, shown) from None
+
+
+def finite_vector(name: str, value, length: int = 3) -> np.ndarray:
+    """``value`` as a float64 vector of ``length`` finite entries (real numbers: not strings,
+    bools or complex numbers, :func:`real_array`), else ParameterError naming ``name``."""
+    vector = real_array(name, value, f"{length} numbers")
+    if vector.shape != (length,):
+        raise ParameterError(name, f"{length} numbers", value)
+    if not np.all(np.isfinite(vector)):
+        raise ParameterError(name, "finite numbers", value)
+    return vector
 
 
 def _real_number(value) -> bool:

@@ -532,7 +532,7 @@ def frustum_extent(fov_y_deg: float, aspect: float, distance) -> tuple[np.ndarra
     """(width, height) of the view volume's cross-section at ``distance`` for HMM_Perspective:
     height = 2 d tan(fov_y / 2) (fov is vertical, erratum 2), width = aspect * height.
     float64 arrays of the shape of ``distance``."""
-    validate_projection(fov_y_deg, aspect, 1.0, 2.0)
+    fov_y_deg, aspect, _, _ = validate_projection(fov_y_deg, aspect, 1.0, 2.0)
     d, _ = depth_array("distance", distance, positive=True)
     height = 2.0 * d.astype(np.float64) * math.tan(math.radians(fov_y_deg) / 2.0)
     return (aspect * height)[()], height[()]
@@ -540,7 +540,7 @@ def frustum_extent(fov_y_deg: float, aspect: float, distance) -> tuple[np.ndarra
 
 def horizontal_fov(fov_y_deg: float, aspect: float) -> float:
     """The horizontal field of view (degrees) of HMM_Perspective(fov_y, aspect): 2 atan(aspect tan(fov_y / 2))."""
-    validate_projection(fov_y_deg, aspect, 1.0, 2.0)
+    fov_y_deg, aspect, _, _ = validate_projection(fov_y_deg, aspect, 1.0, 2.0)
     return math.degrees(2.0 * math.atan(aspect * math.tan(math.radians(fov_y_deg) / 2.0)))
 
 

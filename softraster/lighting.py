@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import COORDINATE_MAX, checked_number
+from .conventions import COORDINATE_MAX, checked_number, finite_vector, real_array
 from .errors import ParameterError
 
 REFLECTION_MODELS = ("phong", "blinn_phong")
@@ -40,13 +40,9 @@ INTENSITY_MAX = float(np.finfo(np.float32).max)
 
 
 def _rgb(name: str, value) -> tuple[float, float, float]:
-    """``value`` (one number or three) as an RGB triple of finite floats, else ParameterError."""
-    if isinstance(value, (bool, np.bool_, str, bytes)):
-        raise ParameterError(name, "a number or an RGB triple", value)
-    try:
-        array = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError, OverflowError):  # an int beyond float64 overflows
-        raise ParameterError(name, "a number or an RGB triple of finite numbers", value) from None
+    """``value`` (one number or three) as an RGB triple of finite floats, else ParameterError (real
+    numbers: not strings or bools, :func:`softraster.conventions.real_array`)."""
+    array = real_array(name, value, "a number or an RGB triple of finite numbers").reshape(-1)
     if array.shape == (1,):
         array = np.repeat(array, 3)
     if array.shape != (3,) or not np.all(np.isfinite(array)):
@@ -70,10 +66,7 @@ class PointLight:
     color: tuple = (1.0, 1.0, 1.0)
 
     def __post_init__(self):
-        try:
-            position = np.asarray(self.position, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError, OverflowError):
-            raise ParameterError("light.position", "3 finite numbers", self.position) from None
+        position = real_array("light.position", self.position, "3 finite numbers").reshape(-1)
         if position.shape != (3,) or not np.all(np.isfinite(position)):
             raise ParameterError("light.position", "3 finite numbers", self.position)
         if np.abs(position).max() > COORDINATE_MAX:
@@ -112,6 +105,24 @@ class Material:
             raise ParameterError("material.model", f"one of {', '.join(REFLECTION_MODELS)}", self.model)
 
 
+def checked_lights(name: str, lights) -> tuple:
+    """``lights``, a PointLight or a non-empty list of them, as a tuple; else ParameterError naming
+    ``name`` (sr.render's ``light``, a Scene's ``lights``): the one check of a list of lights."""
+    if isinstance(lights, PointLight):
+        return (lights,)
+    if not (isinstance(lights, (list, tuple)) and lights and all(isinstance(light, PointLight) for light in lights)):
+        raise ParameterError(name, "a PointLight or a non-empty list of PointLight", lights)
+    return tuple(lights)
+
+
+def _points(name: str, value) -> np.ndarray:
+    """``value`` as an array (no copy) when it is (N, 3) real numbers, else ParameterError naming ``name``."""
+    array = np.asarray(value)
+    if array.ndim != 2 or array.shape[1] != 3 or array.dtype.kind not in "iuf":
+        raise ParameterError(name, "an (N, 3) array of real numbers", f"an array of {array.dtype} of shape {array.shape}")
+    return array
+
+
 def quiet_float_errors(function):
     """``function`` run with numpy's underflow, overflow and invalid-operation reports off (no
     RuntimeWarning, no error under ``np.errstate(all="raise")``): a tiny cosine's power becomes
@@ -147,6 +158,9 @@ def normalize(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     come out as (0, 0, 0) instead of NaN. float32 in, float32 out; anything else gives float64.
     (Any (..., 3) shape; in the layout of ``vectors``.)"""
     vectors = np.asarray(vectors)
+    if vectors.ndim == 0 or vectors.shape[-1] != 3 or vectors.dtype.kind not in "iuf":
+        raise ParameterError("vectors", "an (..., 3) array of real numbers",
+                             f"an array of {vectors.dtype} of shape {vectors.shape}")
     if vectors.dtype not in (np.float32, np.float64):
         vectors = vectors.astype(np.float64)
     length = np.sqrt(dot(vectors, vectors))
@@ -253,11 +267,14 @@ def specular_power(cosine: np.ndarray, shininess: float) -> np.ndarray:
     result multiplied by cosine^(2^k) where bit k is set), in the type of cosine; any other n as
     2^(n log2 cosine) in float64 from additions and multiplications (:func:`_deterministic_log2`,
     :func:`_deterministic_exp2`), rounded once to the type of cosine. NaN stays NaN (but NaN^0
-    = 1, as C's pow); any type but float32 is computed and returned as float64."""
+    = 1, as C's pow); any type but float32 is computed and returned as float64. shininess: a
+    finite number >= 0 (as :class:`Material`'s); ParameterError for it or a cosine not of numbers."""
     cosine = np.asarray(cosine)
+    if cosine.dtype.kind not in "iuf":
+        raise ParameterError("cosine", "real numbers", cosine.dtype)
     if cosine.dtype != np.float32:
         cosine = cosine.astype(np.float64)
-    n = float(shininess)
+    n = checked_number("shininess", shininess, "a finite number >= 0", 0.0)
     if n == int(n) and 0 <= n <= SQUARING_MAX[cosine.dtype.type]:
         remaining = int(n)
         result = None
@@ -308,9 +325,20 @@ def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, materi
     normal had zero length or was not finite: those get exactly the ambient colour k_a.
     At a point on a light's position L is taken as (0, 0, 0) (GLSL's normalize(0) is undefined),
     so that light adds nothing there for n > 0; nothing here produces NaN for finite positions.
+    ParameterError naming a bad argument.
     """
-    if isinstance(lights, PointLight):
-        lights = (lights,)
+    lights = checked_lights("lights", lights)
+    if not isinstance(material, Material):
+        raise ParameterError("material", "a softraster.Material", type(material).__name__)
+    try:
+        working = None if dtype is None else np.dtype(dtype)  # (np.dtype(None) would be float64)
+    except (TypeError, ValueError):  # not a type
+        working = None
+    if working is None or working not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise ParameterError("dtype", "float (float64) or np.float32", dtype)
+    if _points("position", position).shape != _points("normal", normal).shape:
+        raise ParameterError("normal", f"one normal per position, {np.shape(position)}", np.shape(normal))
+    eye = finite_vector("eye", eye)
     position = component_major(position, dtype)
     unit_normal, degenerate = normalize(component_major(normal, dtype))
     view_dir, _ = normalize(np.asarray(eye, dtype=dtype) - position)

@@ -26,7 +26,7 @@ import numpy as np
 
 from .errors import ParameterError
 from .fragments import Fragments, pixel_items
-from .lighting import (Material, PointLight, normalize_in_place, phong_lighting, phong_lighting_components,
+from .lighting import (Material, PointLight, checked_lights, normalize_in_place, phong_lighting, phong_lighting_components,
                        quiet_float_errors)
 from .shading import ShadingContext, register_shader
 from .triangle_setup import at_corners
@@ -34,14 +34,7 @@ from .triangle_setup import at_corners
 
 def resolve_lighting(light, material) -> tuple[tuple[PointLight, ...], Material]:
     """Defaults and checks: light None -> (PointLight(),), a PointLight -> (light,), a list -> tuple."""
-    if light is None:
-        lights = (PointLight(),)
-    elif isinstance(light, PointLight):
-        lights = (light,)
-    elif isinstance(light, (list, tuple)) and light and all(isinstance(item, PointLight) for item in light):
-        lights = tuple(light)
-    else:
-        raise ParameterError("light", "a PointLight or a non-empty list of PointLight", light)
+    lights = (PointLight(),) if light is None else checked_lights("light", light)
     if material is None:
         material = Material()
     elif not isinstance(material, Material):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import pathlib
 import re
@@ -9,8 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .conventions import checked_number
-from .errors import MeshError, checked_path
+from .conventions import checked_count, checked_number
+from .errors import MeshError, ParameterError, checked_path
 from .files import irregular_file, refuse_irregular_file
 
 #: Environment variable: folders (os.pathsep-separated) searched for mesh files.
@@ -29,7 +30,9 @@ def mesh_search_path(scene_folder: str | None) -> list[str]:
     (when there is one), then the folders of SOFTRASTER_MESH_PATH (os.pathsep-separated); when
     that variable is unset or empty, the project's shared mesh folder :data:`DEFAULT_MESH_FOLDER`
     if it exists. The one search rule of scene files, :func:`load_mesh` and the command line."""
-    folders = [scene_folder] if scene_folder else []
+    if scene_folder is not None and not isinstance(scene_folder, (str, os.PathLike)):
+        raise ParameterError("scene_folder", "None or a folder path (str or os.PathLike)", type(scene_folder).__name__)
+    folders = [os.fspath(scene_folder)] if scene_folder else []
     configured = [p for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p]
     if configured:
         folders += configured
@@ -95,12 +98,25 @@ def _real_array(value, name: str, what: str) -> np.ndarray:
     return _numeric_array(value, f"mesh '{name}': {what} must be real numbers of shape (V, 3)").astype(np.float64)
 
 
+def _rows(name: str, value, kinds: str, words: str, columns: int = 3) -> np.ndarray:
+    """``value`` itself when it is a numpy array (N, columns) of the dtype kinds ``kinds``, else
+    ParameterError naming ``name``: the shape and dtype check of the mesh helpers' arrays (no copy,
+    no pass over the values)."""
+    if not (isinstance(value, np.ndarray) and value.ndim == 2 and value.shape[1] == columns
+            and value.dtype.kind in kinds):
+        shown = f"an array of {value.dtype} of shape {value.shape}" if isinstance(value, np.ndarray) else type(value).__name__
+        raise ParameterError(name, f"an (N, {columns}) numpy array of {words}", shown)
+    return value
+
+
 def validate_faces(value, vertex_count: int, name: str = "mesh") -> np.ndarray:
     """Face indices as (F, 3) int64 in [0, vertex_count - 1], else MeshError.
 
     Accepted: integer arrays of any width and float arrays of whole numbers; rejected with a
     message: booleans, strings, None, complex numbers, fractions, NaN, indices out of range
-    (reported as the values given, e.g. 2^63 of a uint64 array, not their int64 wrap-around)."""
+    (reported as the values given, e.g. 2^63 of a uint64 array, not their int64 wrap-around).
+    vertex_count: an integer >= 1 (ParameterError otherwise)."""
+    vertex_count = checked_count("vertex_count", vertex_count, 1, _INT64_MAX)
     faces = _numeric_array(value, f"mesh '{name}': faces must be integer vertex indices of shape (F, 3)")
     if faces.size == 0:
         raise MeshError(f"mesh '{name}': has no faces")
@@ -123,8 +139,10 @@ def validate_faces(value, vertex_count: int, name: str = "mesh") -> np.ndarray:
 def face_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Unnormalised face normals ``cross(b - a, c - a)`` (length = twice the area).
 
-    positions (V, 3) float64, faces (F, 3) int64 -> (F, 3) float64.
+    positions (V, 3) float64, faces (F, 3) int64 -> (F, 3) float64 (ParameterError for other shapes
+    or dtypes; the indices are not checked: :func:`validate_faces` does).
     """
+    positions, faces = _rows("positions", positions, "iuf", "real numbers"), _rows("faces", faces, "iu", "integers")
     a, b, c = (positions[faces[:, k]] for k in range(3))
     return np.cross(b - a, c - a)
 
@@ -133,10 +151,16 @@ def area_weighted_vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np
     """Per-vertex normals: the area-weighted average of the incident face normals.
 
     positions (V, 3) float64, faces (F, 3) int64 -> normals (V, 3) float64, unit length;
-    (0, 0, 0) for a vertex with no face of non-zero area.
+    (0, 0, 0) for a vertex with no face of non-zero area. The positions are first scaled by the
+    power of two that brings the largest finite coordinate into [1/2, 1) (exact: the same normals,
+    bit for bit), so that the cross products of a mesh of any finite size neither overflow (a
+    cube of 1e200) nor underflow (one of 1e-170) to no normal.
     """
-    with np.errstate(over="ignore", invalid="ignore"):  # huge or infinite corners: no normal
-        weighted = face_normals(positions, faces)  # |n| = 2 area: the weight comes for free
+    positions, faces = _rows("positions", positions, "iuf", "real numbers"), _rows("faces", faces, "iu", "integers")
+    with np.errstate(over="ignore", invalid="ignore"):  # infinite corners: no normal
+        largest = float(np.max(np.abs(positions), where=np.isfinite(positions), initial=0.0))
+        exponent = math.frexp(largest)[1] if largest > 0 else 0
+        weighted = face_normals(np.ldexp(positions, -exponent), faces)  # |n| = 2 area: the weight comes for free
         summed = np.zeros_like(positions, dtype=np.float64)
         for corner in range(3):
             np.add.at(summed, faces[:, corner], weighted)
@@ -151,7 +175,12 @@ def area_weighted_vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np
 def bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
     """(centre (3,) float64, radius float) of points (N, 3) float64, N >= 1, finite: the centre
     of their bounding box and the largest distance of a point from it (scaled before squaring,
-    so no overflow for any finite coordinates; the radius is inf only where it is)."""
+    so no overflow for any finite coordinates; the radius is inf only where it is). ParameterError
+    for anything else (no point, a non-finite one, another shape)."""
+    points = _rows("points", points, "iuf", "real numbers")
+    if points.shape[0] == 0 or not np.isfinite(points).all():
+        raise ParameterError("points", "at least one point, all finite", f"{points.shape[0]} point(s), "
+                             f"{int(np.count_nonzero(~np.isfinite(points).all(axis=1)))} not finite")
     low, high = points.min(axis=0), points.max(axis=0)
     centre = low / 2.0 + high / 2.0
     with np.errstate(over="ignore", invalid="ignore"):
@@ -182,6 +211,8 @@ class Mesh:
     name: str = field(default="mesh", compare=False)
 
     def __post_init__(self):
+        if not isinstance(self.name, str):
+            raise ParameterError("name", "a str (the mesh's label in reports)", type(self.name).__name__)
         positions = _real_array(self.positions, self.name, "positions")
         if positions.ndim != 2 or positions.shape[1] != 3 or positions.shape[0] == 0:
             raise MeshError(f"mesh '{self.name}': positions must have shape (V, 3) with V >= 1, got {positions.shape}")
@@ -239,10 +270,15 @@ def fan_triangulate(polygons: list[np.ndarray]) -> np.ndarray:
 
     polygons: arrays of corner indices, grouped by corner count (each (P, k) int64, k >= 3).
     Returns (F, 3) int64; the triangles of one polygon are consecutive, polygons keep their order
-    when the groups are given in file order (see :func:`_read_obj`).
+    when the groups are given in file order (see :func:`_read_obj`). ParameterError for anything else.
     """
+    if not isinstance(polygons, (list, tuple)):
+        raise ParameterError("polygons", "a list of (P, k) integer arrays of corner indices", type(polygons).__name__)
     pieces = []
-    for group in polygons:
+    for index, group in enumerate(polygons):
+        if not (isinstance(group, np.ndarray) and group.ndim == 2 and group.shape[1] >= 3 and group.dtype.kind in "iu"):
+            shown = f"an array of {group.dtype} of shape {group.shape}" if isinstance(group, np.ndarray) else type(group).__name__
+            raise ParameterError(f"polygons[{index}]", "a (P, k) integer array of corner indices, k >= 3", shown)
         corners = group.shape[1]
         fan = np.stack(
             [np.repeat(group[:, :1], corners - 2, axis=1), group[:, 1:-1], group[:, 2:]], axis=-1

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .conventions import checked_number
+from .conventions import checked_count, checked_number
 from .errors import ParameterError
 from .mesh import Mesh
 
@@ -21,19 +21,13 @@ from .mesh import Mesh
 # (the API, a scene file's [mesh] table, the command line's cube:size=0).
 
 
-def _count(name: str, value, low: int, high: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
-        raise ParameterError(name, f"an integer in [{low}, {high}]", value)
-    return int(value)
-
-
 def _positive(name: str, value) -> float:
     return checked_number(name, value, "a finite number > 0", 0.0, above=True)
 
 
 def icosphere(subdivisions: int = 3, radius: float = 1.0) -> Mesh:
     """Icosahedron subdivided ``subdivisions`` times (20 * 4^s faces), projected on the sphere."""
-    subdivisions = _count("icosphere subdivisions", subdivisions, 0, 8)
+    subdivisions = checked_count("icosphere subdivisions", subdivisions, 0, 8)
     radius = _positive("icosphere radius", radius)
     t = (1.0 + 5.0**0.5) / 2.0
     positions = np.array(
@@ -73,8 +67,8 @@ def _sin_cos(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def uv_sphere(rows: int = 16, cols: int = 32, radius: float = 1.0) -> Mesh:
     """Latitude-longitude sphere: ``rows`` bands, ``cols`` segments, poles on +-y."""
-    rows = _count("uv_sphere rows", rows, 2, 4096)
-    cols = _count("uv_sphere cols", cols, 3, 4096)
+    rows = checked_count("uv_sphere rows", rows, 2, 4096)
+    cols = checked_count("uv_sphere cols", cols, 3, 4096)
     radius = _positive("uv_sphere radius", radius)
     theta = np.linspace(0.0, np.pi, rows + 1)[1:-1]  # inner latitude rings, from +y down
     phi = np.arange(cols) * (2.0 * np.pi / cols)
@@ -101,11 +95,14 @@ def uv_sphere(rows: int = 16, cols: int = 32, radius: float = 1.0) -> Mesh:
 
 
 def torus(major_radius: float = 1.0, minor_radius: float = 0.35, major_segments: int = 48, minor_segments: int = 24) -> Mesh:
-    """Torus around the y axis."""
+    """Torus around the y axis (its outer radius major_radius + minor_radius must be finite)."""
     major_radius = _positive("torus major_radius", major_radius)
     minor_radius = _positive("torus minor_radius", minor_radius)
-    major_segments = _count("torus major_segments", major_segments, 3, 4096)
-    minor_segments = _count("torus minor_segments", minor_segments, 3, 4096)
+    if not math.isfinite(major_radius + minor_radius):  # the outermost ring's coordinates
+        raise ParameterError("torus minor_radius", f"a radius whose sum with major_radius {major_radius:g} is finite",
+                             minor_radius)
+    major_segments = checked_count("torus major_segments", major_segments, 3, 4096)
+    minor_segments = checked_count("torus minor_segments", minor_segments, 3, 4096)
     u = np.arange(major_segments) * (2 * np.pi / major_segments)
     v = np.arange(minor_segments) * (2 * np.pi / minor_segments)
     (sin_u, cos_u), (sin_v, cos_v) = _sin_cos(u), _sin_cos(v)
@@ -139,8 +136,8 @@ def cube(size: float = 1.0) -> Mesh:
 def plane(width: float = 2.0, height: float = 2.0, segments_x: int = 1, segments_y: int = 1) -> Mesh:
     """A grid in the z = 0 plane facing +z, centred on the origin."""
     width, height = _positive("plane width", width), _positive("plane height", height)
-    segments_x = _count("plane segments_x", segments_x, 1, 4096)
-    segments_y = _count("plane segments_y", segments_y, 1, 4096)
+    segments_x = checked_count("plane segments_x", segments_x, 1, 4096)
+    segments_y = checked_count("plane segments_y", segments_y, 1, 4096)
     xs = np.linspace(-width / 2, width / 2, segments_x + 1)
     ys = np.linspace(-height / 2, height / 2, segments_y + 1)
     X, Y = np.meshgrid(xs, ys, indexing="xy")
@@ -159,7 +156,7 @@ BUILTIN_MESHES = {"icosphere": icosphere, "uv_sphere": uv_sphere, "torus": torus
 
 def builtin_mesh(name: str, **parameters) -> Mesh:
     """A built-in mesh by name with keyword parameters; ParameterError for unknown names or parameters."""
-    if name not in BUILTIN_MESHES:
+    if not isinstance(name, str) or name not in BUILTIN_MESHES:
         raise ParameterError("mesh", f"a mesh file or one of the built-in meshes {', '.join(BUILTIN_MESHES)}", name)
     try:
         return BUILTIN_MESHES[name](**parameters)

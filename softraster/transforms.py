@@ -24,7 +24,8 @@ import math
 
 import numpy as np
 
-from .conventions import COORDINATE_MAX, checked_number, matrix_product, real_array, vector_dot, vector_length
+from .conventions import (COORDINATE_MAX, checked_number, finite_vector, matrix_product, real_array, vector_dot,
+                          vector_length)
 from .errors import ParameterError
 
 
@@ -33,37 +34,28 @@ from .errors import ParameterError
 NEAR_MIN, FOV_MIN = 1e-18, 1e-6
 
 
-def finite_vector(name: str, value, length: int = 3) -> np.ndarray:
-    """``value`` as a float64 vector of ``length`` finite entries (real numbers: not strings,
-    bools or complex numbers), else ParameterError."""
-    vector = real_array(name, value, f"{length} numbers")
-    if vector.shape != (length,):
-        raise ParameterError(name, f"{length} numbers", value)
-    if not np.all(np.isfinite(vector)):
-        raise ParameterError(name, "finite numbers", value)
-    return vector
-
-
-def validate_projection(fov_y: float, aspect: float, near: float, far: float) -> None:
-    """Raise ParameterError unless 0 < fov_y < 180, aspect > 0 and 0 < near < far (all finite)."""
-    for name, value in (("fov_y", fov_y), ("aspect", aspect), ("near", near), ("far", far)):
-        checked_number(name, value, "a finite number")
+def validate_projection(fov_y: float, aspect: float, near: float, far: float) -> tuple[float, float, float, float]:
+    """(fov_y, aspect, near, far) as floats; ParameterError unless 0 < fov_y < 180, aspect > 0 and
+    0 < near < far (all finite real numbers, :func:`softraster.conventions.checked_number`)."""
+    given = {"fov_y": fov_y, "aspect": aspect, "near": near, "far": far}  # shown as given
+    fov_y, aspect, near, far = (checked_number(name, value, "a finite number") for name, value in given.items())
     if not 0.0 < fov_y < 180.0:
-        raise ParameterError("fov_y", "degrees in the open interval (0, 180)", fov_y)
+        raise ParameterError("fov_y", "degrees in the open interval (0, 180)", given["fov_y"])
     if fov_y < FOV_MIN:
         raise ParameterError("fov_y", f"at least {FOV_MIN:g} degrees (1 / tan(fov_y / 2) must stay in float32's range)",
-                             fov_y)
+                             given["fov_y"])
     if aspect <= 0.0:
-        raise ParameterError("aspect", "a positive width / height ratio", aspect)
+        raise ParameterError("aspect", "a positive width / height ratio", given["aspect"])
     if near <= 0.0:
-        raise ParameterError("near", "a positive distance (near > 0)", near)
+        raise ParameterError("near", "a positive distance (near > 0)", given["near"])
     if near < NEAR_MIN:
-        raise ParameterError("near", f"a distance of at least {NEAR_MIN:g}", near)
+        raise ParameterError("near", f"a distance of at least {NEAR_MIN:g}", given["near"])
     if far <= near:
-        raise ParameterError("far", f"a distance greater than near = {near}", far)
+        raise ParameterError("far", f"a distance greater than near = {given['near']}", given["far"])
     if far > COORDINATE_MAX:
         raise ParameterError("far", f"a distance of at most {COORDINATE_MAX:g} (2 near far must not overflow; for "
-                             "no far plane use depth_mode='reversed_infinite')", far)
+                             "no far plane use depth_mode='reversed_infinite')", given["far"])
+    return fov_y, aspect, near, far
 
 
 def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
@@ -72,9 +64,8 @@ def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.
     fov_y_deg: vertical field of view in degrees, 0 < fov < 180.
     Returns P (4, 4) float64.
     """
-    validate_projection(fov_y_deg, aspect, near, far)
+    fov_y_deg, a, n, f = validate_projection(fov_y_deg, aspect, near, far)
     c = 1.0 / math.tan(math.radians(fov_y_deg) / 2.0)
-    a, n, f = float(aspect), float(near), float(far)
     if not math.isfinite(c / a) or c / a == 0.0:
         raise ParameterError("aspect", f"a width / height ratio whose x scale cot(fov_y / 2) / aspect is finite "
                              f"and not 0 (fov_y {fov_y_deg})", aspect)
@@ -178,21 +169,28 @@ def translation(offset) -> np.ndarray:
     return T
 
 
+def _cos_sin(degrees) -> tuple[float, float]:
+    """(cos, sin) of an angle in degrees (a finite number, else ParameterError naming ``degrees``),
+    with Python's math (the C library's)."""
+    radians = math.radians(checked_number("degrees", degrees, "a finite angle in degrees"))
+    return math.cos(radians), math.sin(radians)
+
+
 def rotation_x(degrees: float) -> np.ndarray:
-    """Rx (4, 4): rotation about +x, counter-clockwise looking down the axis."""
-    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    """Rx (4, 4): rotation about +x, counter-clockwise looking down the axis (degrees: a finite number)."""
+    c, s = _cos_sin(degrees)
     return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]], dtype=np.float64)
 
 
 def rotation_y(degrees: float) -> np.ndarray:
     """Ry (4, 4): rotation about +y."""
-    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    c, s = _cos_sin(degrees)
     return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1]], dtype=np.float64)
 
 
 def rotation_z(degrees: float) -> np.ndarray:
     """Rz (4, 4): rotation about +z."""
-    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    c, s = _cos_sin(degrees)
     return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)
 
 
@@ -239,4 +237,9 @@ def normal_matrix(model: np.ndarray) -> np.ndarray:
     determinant = vector_dot(scaled[0], cofactor[0])
     if not abs(determinant) >= 1e-300:
         raise ParameterError("model", "an invertible upper-left 3x3 block")
-    return np.ldexp(cofactor / determinant, -exponent)
+    with np.errstate(over="ignore"):
+        inverse = np.ldexp(cofactor / determinant, -exponent)
+    if not np.isfinite(inverse).all():  # a scale so small (1e-309) that its inverse exceeds float64
+        raise ParameterError("model", "an upper-left 3x3 block whose inverse is finite in float64 (scales above "
+                             "about 1e-308)")
+    return inverse

@@ -26,6 +26,9 @@ def validated_model(model, name: str = "model") -> np.ndarray:
     non-finite entry, the entry and its value (not the shape, which is right)."""
     if model is None:
         return model_matrix()
+    if isinstance(model, dict):  # model_params (translate, rotate_deg, scale): the matrix is made from them
+        raise ParameterError(name, "a finite 4x4 matrix of numbers, not a dict (from translate, rotate_deg, scale: "
+                             "sr.model_matrix(**params))", sorted(model, key=str))
     matrix = real_array(name, model, "a finite 4x4 matrix of numbers")
     if matrix.shape != (4, 4):
         raise ParameterError(name, f"a finite 4x4 matrix, got one of shape {matrix.shape}")
@@ -52,16 +55,14 @@ def check_mesh_and_camera(mesh, camera) -> None:
 
 def background_color(background) -> np.ndarray:
     """RGB or RGBA of finite numbers -> (4,) float32 (alpha 1 for RGB); ParameterError naming
-    ``background`` otherwise."""
-    try:
-        with np.errstate(over="ignore", invalid="ignore"):  # beyond float32: inf, refused below
-            color = np.asarray(background, dtype=np.float32).reshape(-1)
-    except (TypeError, ValueError, OverflowError):
-        color = np.zeros(0)
+    ``background`` otherwise (real numbers: not strings or bools, :func:`real_array`)."""
+    expected = "an RGB or RGBA colour of finite numbers"
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond float32: inf, refused below
+        color = real_array("background", background, expected).reshape(-1).astype(np.float32)
     if color.shape == (3,):
         color = np.append(color, np.float32(1.0))
     if color.shape != (4,) or not np.all(np.isfinite(color)):
-        raise ParameterError("background", "an RGB or RGBA colour of finite numbers", background)
+        raise ParameterError("background", expected, background)
     return color
 
 

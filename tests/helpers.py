@@ -1,8 +1,14 @@
-"""Small builders shared by the tests: clip coordinates from window positions, coverage counts."""
+"""Small builders shared by the tests: clip coordinates from window positions, coverage counts,
+and :func:`refused` (a call refused with one ParameterError naming the parameter)."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+import pytest
+
+from softraster.errors import ParameterError
 
 from softraster.clipping import clip_triangles
 from softraster.rasterize import rasterize
@@ -29,3 +35,16 @@ def coverage_counts(clip, faces, size, cull="none") -> np.ndarray:
     for chunk in rasterize(triangles, size):
         counts += np.bincount(chunk.pixel, minlength=width * height)
     return counts.reshape(height, width)
+
+
+def refused(call, *words) -> str:
+    """The message of the ParameterError ``call()`` raises, which must hold each of ``words``;
+    no numpy RuntimeWarning or ComplexWarning on the way (every warning is an error)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ParameterError) as caught:
+            call()
+    message = str(caught.value)
+    for word in words:
+        assert word in message, message
+    return message

@@ -15,18 +15,9 @@ from softraster import shading
 from softraster.cli import main
 from softraster.errors import ParameterError, SceneError
 
+from helpers import refused
+
 MESH = sr.primitives.icosphere(1)
-
-
-def refused(call, *words):
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # no numpy RuntimeWarning or ComplexWarning on the way
-        with pytest.raises(ParameterError) as caught:
-            call()
-    message = str(caught.value)
-    for word in words:
-        assert word in message, message
-    return message
 
 
 @pytest.mark.parametrize("size", [("64", "64"), (True, 64), (64, False), "64", "64x64", (64,), (64, 64, 1), (64.5, 64),
@@ -174,3 +165,64 @@ def test_out_of_memory_is_one_line(capsys, monkeypatch, tmp_path):
     assert status == 2 and error.count("\n") == 0, error
     assert error.startswith("softraster render: error: out of memory (Unable to allocate 1.12 GiB") and "--size" in error
     assert not (tmp_path / "x.png").exists()
+
+
+def test_camera_numbers_take_what_its_vectors_take():
+    """fov_y, near and far take the numbers eye, target and up take (a 0-d numpy array, a Fraction,
+    a Decimal: checked_number and real_array agree), and refuse bools, NaN and 1-element arrays."""
+    from decimal import Decimal
+    from fractions import Fraction
+
+    plain = sr.Camera(eye=(0.0, 0.0, 5.0), fov_y=45.0, near=1.5, far=20.0)
+    for fov_y, near, far, eye in ((np.array(45.0), np.array(1.5), np.array(20), (np.array(0.0), 0, 5)),
+                                  (Fraction(45), Fraction(3, 2), Fraction(20), (Fraction(0), 0, 5)),
+                                  (Decimal("45"), Decimal("1.5"), Decimal(20), (Decimal(0), 0, 5))):
+        camera = sr.Camera(eye=eye, fov_y=fov_y, near=near, far=far)
+        assert camera == plain and all(type(getattr(camera, key)) is float for key in ("fov_y", "near", "far"))
+    assert np.array_equal(sr.perspective(np.array(45.0), Fraction(4, 3), Decimal("1.5"), 20),
+                          sr.perspective(45.0, 4 / 3, 1.5, 20.0))
+    assert sr.depth.horizontal_fov(Decimal(45), Decimal(2)) == sr.depth.horizontal_fov(45.0, 2.0)
+    for value in (np.array(True), True, np.bool_(True), Decimal("nan"), np.array([45.0]), np.array(45 + 0j), "45"):
+        refused(lambda: sr.Camera(fov_y=value), "fov_y: expected a finite number")
+    assert "got 45.0" not in refused(lambda: sr.Camera(fov_y=np.array(200.0)), "fov_y: expected degrees in")
+
+
+@pytest.mark.parametrize("background", [(True, False, 0, 1), [np.bool_(True), 0, 0], ("1", "0", "0"),
+                                        np.array([True, False, True]), {"r": 1}])
+def test_a_background_is_real_numbers_not_bools_or_strings(background):
+    refused(lambda: sr.render(MESH, sr.Camera(), size=(8, 8), background=background), "background: expected")
+
+
+def test_builtin_meshes_refuse_sizes_whose_coordinates_overflow():
+    refused(lambda: sr.primitives.torus(1e308, 1e308), "torus minor_radius", "finite")
+    assert np.isfinite(sr.primitives.torus(1.7e308).positions).all()  # its outer radius is still finite
+    refused(lambda: sr.primitives.builtin_mesh(["cube"]), "mesh: expected a mesh file or one of the built-in")
+    for value in (True, "2", None, np.nan, -1.0, 0.0):
+        refused(lambda: sr.primitives.torus(value), "torus major_radius")
+
+
+@pytest.mark.parametrize("size", [1e200, 1e-170, 1e-320, 1e308])
+def test_a_built_in_mesh_of_any_finite_size_has_its_normals(size):
+    """The area-weighted normals of a mesh whose cross products overflow (1e200) or underflow
+    (1e-170) in float64 were (0, 0, 0): silently unlit. Scaled by a power of two first, exactly."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        normals = sr.primitives.cube(size).normals
+    assert np.array_equal(normals, sr.primitives.cube().normals)
+
+
+def test_the_mesh_helpers_check_their_arguments():
+    from softraster import mesh as M
+
+    positions, faces = MESH.positions, MESH.faces
+    refused(lambda: M.face_normals("x", faces), "positions: expected an (N, 3) numpy array of real numbers")
+    refused(lambda: M.face_normals(positions, faces.astype(float)), "faces: expected an (N, 3) numpy array of integers")
+    refused(lambda: M.area_weighted_vertex_normals(positions[:, :2], faces), "positions: expected an (N, 3)")
+    refused(lambda: M.bounding_sphere(np.zeros((0, 3))), "points: expected at least one point")
+    refused(lambda: M.bounding_sphere(np.array([[0.0, np.nan, 0.0]])), "points: expected at least one point, all finite")
+    refused(lambda: M.bounding_sphere("x"), "points: expected an (N, 3)")
+    refused(lambda: M.fan_triangulate("x"), "polygons: expected a list")
+    refused(lambda: M.fan_triangulate([np.zeros((2, 2), np.int64)]), "polygons[0]: expected a (P, k) integer array")
+    refused(lambda: M.validate_faces([[0, 1, 2]], "3"), "vertex_count: expected an integer")
+    refused(lambda: M.find_mesh_file("x.obj", 3), "scene_folder: expected None or a folder path")
+    refused(lambda: sr.Mesh(positions, faces, name=3), "name: expected a str")

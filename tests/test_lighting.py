@@ -13,6 +13,8 @@ import softraster as sr
 from softraster import lighting
 from softraster.primitives import icosphere, plane, torus
 
+from helpers import refused
+
 EYE = np.array([0.0, 0.0, 5.0])
 FOV = 45.0
 
@@ -428,3 +430,43 @@ def test_lit_renders_are_deterministic():
     first = sr.render(mesh, sr.Camera(), (40, 40), "phong").color
     second = sr.render(mesh, sr.Camera(), (40, 40), "phong").color
     assert np.array_equal(first, second)
+
+
+@pytest.mark.parametrize("field, value", [("position", ("1", "2", "3")), ("position", (True, False, True)),
+                                          ("color", ("1", "2", "3")), ("color", (True, False, True)),
+                                          ("color", np.array([True, True, True]))])
+def test_light_numbers_are_real_numbers_not_strings_or_bools(field, value):
+    refused(lambda: sr.PointLight(**{field: value}), f"light.{field}: expected")
+
+
+@pytest.mark.parametrize("field", ["ambient", "diffuse", "specular"])
+def test_material_coefficients_are_real_numbers_not_strings_or_bools(field):
+    for value in (("1", "2", "3"), [True, 0, 0], "0.5"):
+        refused(lambda: sr.Material(**{field: value}), f"material.{field}: expected")
+    assert sr.Material(**{field: np.float32(0.25)}) == sr.Material(**{field: 0.25})
+
+
+def test_specular_power_checks_its_shininess_and_cosine():
+    cosine = np.array([0.0, 0.5, 1.0])
+    for shininess in ("x", None, math.inf, math.nan, -1.0, True):
+        refused(lambda: lighting.specular_power(cosine, shininess), "shininess: expected a finite number >= 0")
+    refused(lambda: lighting.specular_power(np.array(["x"]), 2.0), "cosine: expected real numbers")
+    assert np.array_equal(lighting.specular_power(cosine, np.array(2.0)), lighting.specular_power(cosine, 2.0))
+
+
+def test_phong_lighting_and_normalize_check_their_arguments():
+    position, normal = np.zeros((2, 3)), np.ones((2, 3))
+    light, material = sr.PointLight(), sr.Material()
+    refused(lambda: lighting.phong_lighting(position, normal, (0, 0, 5), light, "x"), "material: expected a softraster.Material")
+    refused(lambda: lighting.phong_lighting(position, normal, (0, 0, 5), "x", material), "lights: expected a PointLight")
+    refused(lambda: lighting.phong_lighting(position, normal, (0, 0, 5), [], material), "lights: expected a PointLight")
+    refused(lambda: lighting.phong_lighting(position[:, :2], normal, (0, 0, 5), light, material), "position: expected an (N, 3)")
+    refused(lambda: lighting.phong_lighting(position, normal[:1], (0, 0, 5), light, material), "normal: expected one normal")
+    refused(lambda: lighting.phong_lighting(position, normal, "abc", light, material), "eye: expected 3 numbers")
+    refused(lambda: lighting.phong_lighting(position, normal, (0, np.nan, 5), light, material), "eye: expected finite")
+    refused(lambda: lighting.phong_lighting(position, normal, (0, 0, 5), light, material, dtype=np.int32), "dtype: expected")
+    refused(lambda: lighting.phong_lighting(position, normal, (0, 0, 5), light, material, dtype="x"), "dtype: expected")
+    refused(lambda: lighting.normalize("x"), "vectors: expected an (..., 3) array of real numbers")
+    refused(lambda: lighting.normalize(np.ones((2, 2))), "vectors: expected an (..., 3)")
+    rgba, _ = lighting.phong_lighting(position, normal, np.array([0, 0, 5]), [light], material, dtype=np.float32)
+    assert rgba.dtype == np.float32 and rgba.shape == (2, 4)

@@ -67,3 +67,27 @@ def test_bad_camera_values_name_the_parameter(changes, parameter):
         sr.Camera(**changes)
     assert error.value.parameter == parameter
     assert isinstance(error.value, sr.SoftrasterError) and isinstance(error.value, ValueError)
+
+
+def test_rotations_take_a_finite_angle_in_degrees():
+    import warnings
+
+    from softraster import transforms
+
+    for rotation in (transforms.rotation_x, transforms.rotation_y, transforms.rotation_z):
+        for degrees in ("x", None, math.nan, math.inf, True, 10**400):
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")
+                with pytest.raises(sr.ParameterError, match=r"^degrees: expected a finite angle in degrees"):
+                    rotation(degrees)
+        assert np.array_equal(rotation(np.float32(30.0)), rotation(30.0))
+
+
+def test_normal_matrix_of_a_scale_whose_inverse_overflows_is_refused_without_a_warning():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(sr.ParameterError, match=r"^model: expected an upper-left 3x3 block whose inverse is finite"):
+            sr.normal_matrix(np.diag([1e-320, 1e-320, 1e-320, 1.0]))
+        assert np.allclose(sr.normal_matrix(np.diag([1e-120, 1e-120, 1e-120, 1.0])), np.eye(3) * 1e120)
