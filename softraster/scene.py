@@ -81,7 +81,7 @@ from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path
 from .files import refuse_irregular_file
 from .framebuffer import Framebuffer
-from .lighting import Material, PointLight
+from .lighting import Material, PointLight, checked_lights
 from .mesh import DEFAULT_MESH_FOLDER, MESH_PATH_VARIABLE, Mesh, bounding_sphere, load_mesh, mesh_search_path  # noqa: F401
 from .mesh import find_mesh_file as _find_mesh_file
 from .objects import Object
@@ -91,6 +91,7 @@ from .settings import RenderSettings
 from .shading import PRECISIONS, get_shader
 from .transforms import model_matrix
 from .triangle_setup import CULL_MODES, validate_cull
+from .validate import check_camera, check_mesh_and_camera, validated_model
 
 TOP_KEYS = {"name", "size", "shading", "cull", "background", "mesh", "model", "camera", "light", "material", "figure",
             "object", "depth_format", "depth_mode", "precision"}
@@ -137,6 +138,20 @@ class MeshSpec:
     parameters: dict = field(default_factory=dict)
     normalize: bool = False
 
+    def __post_init__(self):
+        """ParameterError naming the field unless exactly one of ``file`` and ``builtin`` is a str
+        (the other None), ``parameters`` a dict and ``normalize`` a bool."""
+        if (self.file is None) == (self.builtin is None):
+            raise ParameterError("mesh_spec", "exactly one of file and builtin", f"file={self.file!r}, builtin={self.builtin!r}")
+        for name in ("file", "builtin"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
+                raise ParameterError(f"mesh_spec.{name}", "a str", type(getattr(self, name)).__name__)
+        if not isinstance(self.parameters, dict):
+            raise ParameterError("mesh_spec.parameters", "a dict of the built-in mesh's parameters",
+                                 type(self.parameters).__name__)
+        if not isinstance(self.normalize, (bool, np.bool_)):
+            raise ParameterError("mesh_spec.normalize", "True or False", self.normalize)
+
     def describe(self) -> str:
         if self.file is not None:
             return self.file
@@ -172,6 +187,32 @@ class Scene:
     depth_format: str = "float32"
     depth_mode: str = "standard"
     precision: str = "float32"
+
+    def __post_init__(self):
+        """Every field checked, however the Scene is made (a scene file, code, :meth:`replace`):
+        ParameterError naming the field. model_params is stored with all its keys
+        (:func:`_checked_model_params`), lights and objects as tuples; the render parameters are
+        checked by building the render record (:meth:`render_settings`)."""
+        if not isinstance(self.mesh, Mesh):
+            raise ParameterError("mesh", "a softraster Mesh", type(self.mesh).__name__)
+        if not isinstance(self.mesh_spec, MeshSpec):
+            raise ParameterError("mesh_spec", "a softraster.scene.MeshSpec", type(self.mesh_spec).__name__)
+        check_camera(self.camera)
+        object.__setattr__(self, "model_params", _checked_model_params(self.model_params))
+        object.__setattr__(self, "lights", checked_lights("lights", self.lights))
+        if not isinstance(self.material, Material):
+            raise ParameterError("material", "a softraster.Material", type(self.material).__name__)
+        if not isinstance(self.name, str):
+            raise ParameterError("name", "a str", type(self.name).__name__)
+        for key in ("path", "mesh_path"):
+            if getattr(self, key) is not None and not isinstance(getattr(self, key), str):
+                raise ParameterError(key, "None or a path (a str)", type(getattr(self, key)).__name__)
+        if self.figure is not None and not isinstance(self.figure, dict):
+            raise ParameterError("figure", "None or a [figure] table as validate_figure returns it (a dict)",
+                                 type(self.figure).__name__)
+        settings = self.render_settings()  # camera, size, shading, cull, background, lights, material, depth, objects
+        object.__setattr__(self, "objects", settings.objects)
+        _check_object_specs(self.object_specs, self.objects)
 
     @property
     def model(self) -> np.ndarray:
@@ -215,24 +256,9 @@ class Scene:
                 close = difflib.get_close_matches(key, fields, 1)
                 raise ParameterError(f"Scene.replace({key}=...)", "a field of Scene"
                                      + (f" (did you mean {close[0]!r}?)" if close else f": {', '.join(fields)}"), key)
-        if "lights" in changes:
-            lights = changes["lights"]
-            if isinstance(lights, PointLight):
-                lights = (lights,)
-            if not (isinstance(lights, (list, tuple)) and lights and all(isinstance(l, PointLight) for l in lights)):
-                raise ParameterError("lights", "a PointLight or a non-empty list of PointLight", lights)
-            changes["lights"] = tuple(lights)
-        if "model_params" in changes:
-            changes["model_params"] = _checked_model_params(changes["model_params"])
-        if "mesh" in changes and not isinstance(changes["mesh"], Mesh):
-            raise ParameterError("mesh", "a softraster Mesh", type(changes["mesh"]).__name__)
-        if "mesh_spec" in changes and not isinstance(changes["mesh_spec"], MeshSpec):
-            raise ParameterError("mesh_spec", "a softraster.scene.MeshSpec", type(changes["mesh_spec"]).__name__)
-        if "camera" in changes and not isinstance(changes["camera"], Camera):
-            raise ParameterError("camera", "a softraster.Camera", type(changes["camera"]).__name__)
-        scene = dataclasses.replace(self, **changes)
-        scene.render_settings()  # camera, size, shading, cull, background, lights, material, depth, precision
-        return scene
+        if "objects" in changes and changes["objects"] is not self.objects and "object_specs" not in changes:
+            changes["object_specs"] = None  # the old specs describe the old objects
+        return dataclasses.replace(self, **changes)  # checked by __post_init__
 
     def parameters(self) -> dict:
         """Every render parameter as resolved, JSON-ready (for manifests and reports)."""
@@ -261,14 +287,32 @@ class Scene:
                  if getattr(self, key) != default}
         if self.objects is not None:
             extra["objects"] = [
-                {"mesh": spec["mesh"].describe(), "mesh_normalize": spec["mesh"].normalize,
+                {**({"mesh": spec["mesh"].describe(), "mesh_normalize": spec["mesh"].normalize} if spec is not None
+                    else {"mesh": item.mesh.name}),
                  "mesh_sha256": mesh_digest(item.mesh), "faces": item.mesh.face_count,
-                 "model": {k: (list(v) if isinstance(v, tuple) else v) for k, v in spec["model"].items()},
+                 "model": ({k: (list(v) if isinstance(v, tuple) else v) for k, v in spec["model"].items()}
+                           if spec is not None else {"matrix": item.model.tolist()}),  # objects made in code
                  "material": {k: (list(v) if isinstance(v, tuple) else v)
                               for k, v in dataclasses.asdict(item.material).items()},
                  "cull": item.cull}
-                for spec, item in zip(self.object_specs, self.objects)]
+                for spec, item in zip(self.object_specs or (None,) * len(self.objects), self.objects)]
         return extra
+
+
+def _check_object_specs(specs, objects) -> None:
+    """ParameterError naming ``object_specs`` unless it is None (objects made in code, or none) or,
+    for a scene of objects, one dict per object with its ``mesh`` (a MeshSpec) and ``model`` (its
+    model_params), as a scene file's [[object]] tables give them."""
+    if specs is None:
+        return
+    count = 0 if objects is None else len(objects)
+    if objects is None or not (isinstance(specs, (list, tuple)) and len(specs) == count and all(
+            isinstance(spec, dict) and isinstance(spec.get("mesh"), MeshSpec) and isinstance(spec.get("model"), dict)
+            for spec in specs)):
+        expected = ("None for a scene without objects" if objects is None else
+                    f"None or one dict {{mesh: MeshSpec, model: model_params}} per object ({count})")
+        raise ParameterError("object_specs", expected, type(specs).__name__ if not isinstance(specs, (list, tuple))
+                             else f"{len(specs)} item(s)")
 
 
 def _checked_model_params(params) -> dict:
@@ -287,6 +331,8 @@ def _checked_model_params(params) -> dict:
 
 def mesh_digest(mesh: Mesh) -> str:
     """sha256 of the mesh's positions, faces and normals (bytes as stored)."""
+    if not isinstance(mesh, Mesh):
+        raise ParameterError("mesh", "a softraster Mesh", type(mesh).__name__)
     digest = hashlib.sha256()
     for array in (mesh.positions, mesh.faces, mesh.normals):
         digest.update(np.ascontiguousarray(array).tobytes())
@@ -336,9 +382,11 @@ def fit_camera(camera: Camera, mesh: Mesh, size=(512, 512), model=None) -> Camer
     bounding sphere from the same direction, with the same up and field of view, from the distance
     at which the sphere fits the narrower of the two fields of view (with :data:`FIT_MARGIN`),
     and near / far just outside the sphere. The camera is returned unchanged when the mesh has no
-    finite extent (a single point, or coordinates so large that the distance overflows)."""
+    finite extent (a single point, or coordinates so large that the distance overflows).
+    ParameterError naming ``camera``, ``mesh``, ``size`` or ``model`` for a bad one."""
+    check_mesh_and_camera(mesh, camera)
     width, height = validate_size(size)
-    matrix = model_matrix() if model is None else np.asarray(model, dtype=np.float64)
+    matrix = validated_model(model)
     with np.errstate(over="ignore", invalid="ignore"):
         points = matrix_product(mesh.finite_positions(), matrix[:3, :3].T) + matrix[:3, 3]
     points = points[np.all(np.isfinite(points), axis=1)]
@@ -384,6 +432,8 @@ def _cached(key, make):
 
 def load_scene_mesh(spec: MeshSpec, scene_folder: str | None) -> tuple[Mesh, str | None]:
     """The Mesh of a MeshSpec and the file it came from (None for a built-in)."""
+    if not isinstance(spec, MeshSpec):
+        raise ParameterError("spec", "a softraster.scene.MeshSpec", type(spec).__name__)
     if spec.file is not None:
         mesh_file = find_mesh_file(spec.file, scene_folder)
         stat = os.stat(mesh_file)
@@ -424,21 +474,30 @@ def _mesh_spec(table: dict, path: str) -> MeshSpec:
 
 
 def builtin_parameters(name: str) -> dict:
-    """{parameter: default} of the built-in mesh ``name`` (its function's signature)."""
+    """{parameter: default} of the built-in mesh ``name`` (its function's signature); SceneError
+    for an unknown name (:func:`_builtin_function`)."""
     import inspect
 
-    return {key: p.default for key, p in inspect.signature(BUILTIN_MESHES[name]).parameters.items()}
+    return {key: p.default for key, p in inspect.signature(_builtin_function(name)).parameters.items()}
+
+
+def _builtin_function(name):
+    """The function of the built-in mesh ``name``, else SceneError listing them (and the closest)."""
+    if not isinstance(name, str) or name not in BUILTIN_MESHES:
+        close = difflib.get_close_matches(str(name), list(BUILTIN_MESHES), n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise SceneError(f"unknown built-in mesh {name!r} (known: {', '.join(BUILTIN_MESHES)}){hint}")
+    return BUILTIN_MESHES[name]
 
 
 def check_builtin_parameters(name, parameters: dict) -> None:
     """SceneError for an unknown built-in mesh or parameter, listing the valid ones with their
     defaults (and the closest name); the values are checked by the mesh function itself. The one
     check of scene files' [mesh] tables and the command line's ``name:key=value``."""
-    if not isinstance(name, str) or name not in BUILTIN_MESHES:
-        close = difflib.get_close_matches(str(name), list(BUILTIN_MESHES), n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else ""
-        raise SceneError(f"unknown built-in mesh {name!r} (known: {', '.join(BUILTIN_MESHES)}){hint}")
     accepted = builtin_parameters(name)
+    if not isinstance(parameters, dict):
+        raise SceneError(f"built-in mesh '{name}': parameters must be a table of name = value, got "
+                         f"{type(parameters).__name__}")
     for key in parameters:
         if key not in accepted:
             close = difflib.get_close_matches(str(key), list(accepted), n=1)
@@ -544,6 +603,8 @@ def _depth_keys(data: dict, path: str) -> tuple[str, str]:
 
 def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None, name: str = "scene") -> Scene:
     """Build and validate a Scene from parsed TOML ``data``. Errors name ``path`` and the key."""
+    if not isinstance(data, dict):
+        raise SceneError(f"{path}: a scene is a table of keys (parsed TOML, a dict), got {type(data).__name__}")
     _unknown_keys(data, TOP_KEYS, "the top level", path)
     depth_format, depth_mode = _depth_keys(data, path)
     precision = _precision_key(data, path)
@@ -674,6 +735,8 @@ def scene_file_path(value) -> str:
 def parse_scene_text(raw: bytes, path: str = "<scene>") -> dict:
     """The TOML of a scene file's bytes: UTF-8 (a leading byte-order mark is skipped), else
     SceneError naming the file, the offending byte and its offset, or TOML's own complaint."""
+    if not isinstance(raw, (bytes, bytearray)):
+        raise ParameterError("raw", "the bytes of a scene file (str.encode() a text)", type(raw).__name__)
     if raw.startswith(b"\xef\xbb\xbf"):
         raw = raw[3:]
     try:
@@ -833,6 +896,9 @@ def merge_scene_data(base: dict, override: dict) -> dict:
     Tables are merged key by key, except :data:`REPLACED_TABLES` (``mesh``, ``light``), which
     are replaced whole; ``label`` is not a scene key and is dropped. ``base`` is not changed.
     """
+    for name, value in (("base", base), ("override", override)):
+        if not isinstance(value, dict):
+            raise ParameterError(name, "a scene's data (a dict, as parsed from TOML)", type(value).__name__)
     merged = {key: (dict(value) if isinstance(value, dict) else value) for key, value in base.items()}
     for key, value in override.items():
         if key == "label":
@@ -849,7 +915,12 @@ def set_scene_parameter(data: dict, parameter: str, value) -> dict:
 
     ``light.position`` / ``light.color`` set the key of every light (of a new one if none).
     """
-    parts = parameter.split(".")
+    if not isinstance(data, dict):
+        raise ParameterError("data", "a scene's data (a dict, as parsed from TOML)", type(data).__name__)
+    parts = parameter.split(".") if isinstance(parameter, str) else []
+    if not 1 <= len(parts) <= 2 or not all(parts):
+        raise ParameterError("parameter", "a key or a dotted table.key of a scene file ('size', 'camera.fov_y')",
+                             parameter)
     data = {key: (dict(v) if isinstance(v, dict) else v) for key, v in data.items()}
     if len(parts) == 1:
         data[parts[0]] = value

@@ -320,3 +320,92 @@ def test_panel_overrides_merge_tables_but_replace_mesh_and_lights():
     assert set_scene_parameter({}, "light.color", 0.5) == {"light": [{"color": 0.5}]}
     assert set_scene_parameter(base, "camera.fov_y", 30)["camera"] == {"eye": [0, 0, 5], "near": 1.5, "fov_y": 30}
     assert set_scene_parameter(base, "size", [10, 20])["size"] == [10, 20]
+
+
+# --- a Scene made in code: every field checked when it is made -----------------------------------
+
+MESH = sr.primitives.icosphere(1)
+SPEC = scene_module.MeshSpec(builtin="icosphere", parameters={"subdivisions": 1})
+
+
+def _scene(**fields):
+    return scene_module.Scene(**{"mesh": MESH, "mesh_spec": SPEC, "size": (8, 8), **fields})
+
+
+@pytest.mark.parametrize("fields, name", [
+    ({"model_params": {"foo": 1}}, "model_params"), ({"model_params": 3}, "model_params"),
+    ({"model_params": {"scale": "x"}}, "scale"), ({"name": 3}, "name"), ({"mesh_spec": "x"}, "mesh_spec"),
+    ({"mesh": "x"}, "mesh"), ({"figure": "x"}, "figure"), ({"camera": "x"}, "camera"), ({"lights": "x"}, "lights"),
+    ({"lights": None}, "lights"), ({"material": "x"}, "material"), ({"material": None}, "material"),
+    ({"path": 3}, "path"), ({"mesh_path": b"x"}, "mesh_path"), ({"background": (True, False, 0, 1)}, "background"),
+    ({"objects": "x"}, "objects"), ({"object_specs": ({"mesh": SPEC, "model": {}},)}, "object_specs"),
+    ({"objects": (sr.Object(MESH),), "object_specs": "x"}, "object_specs"),
+    ({"objects": (sr.Object(MESH),), "object_specs": ({"mesh": SPEC, "model": {}},) * 2}, "object_specs"),
+])
+def test_a_scene_made_in_code_checks_its_fields(fields, name):
+    """Scene(...) refuses a bad field when it is made, naming it (model_params with its keys), not
+    later as a TypeError in Scene.model, an AttributeError in parameters() or fitted()."""
+    with pytest.raises(sr.ParameterError) as caught:
+        _scene(**fields)
+    assert str(caught.value).startswith(f"{name}: expected"), str(caught.value)
+    if fields == {"model_params": {"foo": 1}}:
+        assert "translate, rotate_deg, scale" in str(caught.value)
+
+
+def test_a_scene_made_in_code_is_stored_in_its_full_forms():
+    scene = _scene(model_params={"scale": 2.0}, lights=sr.PointLight(position=(1, 2, 3)), objects=[sr.Object(MESH)])
+    assert scene.model_params == {"translate": (0.0, 0.0, 0.0), "rotate_deg": (0.0, 0.0, 0.0), "scale": 2.0}
+    assert scene.lights == (sr.PointLight(position=(1, 2, 3)),)
+    assert isinstance(scene.objects, tuple) and scene.objects[0].mesh is MESH
+    described = scene.parameters()["objects"][0]  # objects made in code: no specs, described by themselves
+    assert described["mesh"] == MESH.name and described["model"] == {"matrix": np.eye(4).tolist()}
+    assert scene.fitted().render().info["objects"] == 1
+
+
+def test_scene_replace_of_the_objects_drops_the_specs_of_the_old_ones(tmp_path):
+    path = write(tmp_path, '[[object]]\n[object.mesh]\nbuiltin = "cube"\n\n[[object]]\n[object.mesh]\nbuiltin = "icosphere"\n')
+    scene = load_scene(path)
+    assert [o["mesh"] for o in scene.parameters()["objects"]] == ["cube()", "icosphere()"]
+    three = scene.replace(objects=list(scene.objects) + [sr.Object(MESH)])
+    assert three.object_specs is None and len(three.parameters()["objects"]) == 3  # not 2, zipped with the old specs
+    assert scene.replace(size=(8, 8)).object_specs == scene.object_specs
+
+
+@pytest.mark.parametrize("fields, name", [({"file": None, "builtin": None}, "mesh_spec"),
+                                          ({"file": "a.obj", "builtin": "cube"}, "mesh_spec"),
+                                          ({"builtin": 3}, "mesh_spec.builtin"), ({"file": b"a.obj"}, "mesh_spec.file"),
+                                          ({"builtin": "cube", "parameters": "x"}, "mesh_spec.parameters"),
+                                          ({"builtin": "cube", "normalize": "yes"}, "mesh_spec.normalize")])
+def test_a_mesh_spec_checks_its_fields(fields, name):
+    with pytest.raises(sr.ParameterError) as caught:
+        scene_module.MeshSpec(**fields)
+    assert str(caught.value).startswith(f"{name}: expected"), str(caught.value)
+
+
+def test_the_scene_helpers_check_their_arguments():
+    camera = sr.Camera()
+    for call, words in [
+        (lambda: scene_module.fit_camera("x", MESH), "camera: expected a softraster.Camera"),
+        (lambda: scene_module.fit_camera(camera, "x"), "mesh: expected a softraster.Mesh"),
+        (lambda: scene_module.fit_camera(camera, MESH, (8, 8), "x"), "model: expected a finite 4x4 matrix"),
+        (lambda: scene_module.fit_camera(camera, MESH, (8, 8), np.eye(3)), "model: expected a finite 4x4 matrix"),
+        (lambda: scene_module.fit_camera(camera, MESH, (8, 8), np.full((4, 4), np.nan)), "model: expected a finite"),
+        (lambda: scene_module.mesh_digest("x"), "mesh: expected a softraster Mesh"),
+        (lambda: scene_module.load_scene_mesh("x", None), "spec: expected a softraster.scene.MeshSpec"),
+        (lambda: merge_scene_data("x", {}), "base: expected a scene's data"),
+        (lambda: merge_scene_data({}, None), "override: expected a scene's data"),
+        (lambda: set_scene_parameter({}, "a.b.c", 1), "parameter: expected a key or a dotted table.key"),
+        (lambda: set_scene_parameter({}, 3, 1), "parameter: expected a key"),
+        (lambda: set_scene_parameter({}, "camera.", 1), "parameter: expected a key"),
+        (lambda: set_scene_parameter(None, "size", 1), "data: expected a scene's data"),
+        (lambda: scene_module.parse_scene_text("x = 1"), "raw: expected the bytes of a scene file"),
+    ]:
+        with pytest.raises(sr.ParameterError) as caught:
+            call()
+        assert str(caught.value).startswith(words), str(caught.value)
+    for call, words in [(lambda: scene_module.builtin_parameters("x"), "unknown built-in mesh 'x'"),
+                        (lambda: scene_module.check_builtin_parameters("cube", None), "parameters must be a table"),
+                        (lambda: scene_module.scene_from_dict(None), "<scene>: a scene is a table of keys")]:
+        with pytest.raises(sr.SceneError, match=words):
+            call()
+    assert scene_module.builtin_parameters("cube") == {"size": 1.0}
