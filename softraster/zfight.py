@@ -35,14 +35,17 @@ import numpy as np
 
 from . import depth as D
 from .clipping import clip_triangles
-from .conventions import PIXEL_CENTER, float32_toward, fma32, matrix_product, viewport_transform
-from .depth_buffer import depth_setup
+from .conventions import (COORDINATE_MAX, PIXEL_CENTER, checked_count, checked_number, float32_toward, fma32,
+                          matrix_product, validate_size, viewport_transform)
+from .depth_buffer import DepthSetup, depth_setup
 from .errors import ParameterError
+from .mesh import Mesh
 from .objects import Object, as_objects
 from .pipeline import render
-from .transforms import perspective
+from .transforms import perspective, validate_projection
 from .triangle_setup import (at_corners, keeps_triangles, setup_triangles, signed_area, snap, take_triangles,
-                             usable_corners, viewport_fused)
+                             usable_corners, validate_cull, viewport_fused)
+from .validate import check_camera, validated_model
 from .vertex import vertex_stage
 
 #: softraster.depth format names of the buffer formats and modes.
@@ -156,6 +159,14 @@ def _eye_rays(camera, size) -> np.ndarray:
 def exact_distances(item: Object, camera, size, face_id: np.ndarray) -> np.ndarray:
     """(H, W) float64 exact eye depth of ``item``'s face ``face_id`` (H, W) int64 (-1: absent,
     giving inf) at each pixel centre: the ray through the centre meets the face's plane."""
+    if not isinstance(item, Object):
+        raise ParameterError("item", "a softraster.Object", type(item).__name__)
+    check_camera(camera)
+    width, height = validate_size(size)
+    if not (isinstance(face_id, np.ndarray) and face_id.dtype.kind in "iu" and face_id.shape == (height, width)):
+        shown = (f"an array of {face_id.dtype} of shape {face_id.shape}" if isinstance(face_id, np.ndarray)
+                 else type(face_id).__name__)
+        raise ParameterError("face_id", f"an ({height}, {width}) integer array (the size's H, W)", shown)
     view = matrix_product(camera.view_matrix(), item.model)
     homogeneous = np.concatenate([item.mesh.positions, np.ones((item.mesh.positions.shape[0], 1))], axis=1)
     eye = matrix_product(homogeneous, view.T)[:, :3]
@@ -187,9 +198,27 @@ VERTEX_ARITHMETICS = ("float64", "float32")
 BOUND_SLACK = 2.0**-20
 
 
+def check_vertex_arithmetic(vertex_arithmetic) -> None:
+    """ParameterError naming ``vertex_arithmetic`` unless it is one of :data:`VERTEX_ARITHMETICS`."""
+    if not isinstance(vertex_arithmetic, str) or vertex_arithmetic not in VERTEX_ARITHMETICS:
+        raise ParameterError("vertex_arithmetic", f"one of {', '.join(VERTEX_ARITHMETICS)}", vertex_arithmetic)
+
+
+def check_setup(setup) -> None:
+    """ParameterError naming ``setup`` unless it is a :class:`softraster.depth_buffer.DepthSetup`."""
+    if not isinstance(setup, DepthSetup):
+        raise ParameterError("setup", "a softraster.depth_buffer.DepthSetup (depth_setup(format, mode))",
+                             type(setup).__name__)
+
+
 def gamma(n: int, u: float) -> float:
     """gamma_n = n u / (1 - n u): a sum or product chain of n roundings has relative error at most
-    gamma_n (Higham, Accuracy and Stability, lemma 3.1)."""
+    gamma_n (Higham, Accuracy and Stability, lemma 3.1). n: a count >= 0, u: a unit roundoff in
+    (0, 1) with n u < 1 (ParameterError otherwise)."""
+    n = checked_count("n", n, 0, 1 << 53)
+    u = checked_number("u", u, "a unit roundoff in (0, 1)", 0.0, 1.0, above=True)
+    if n * u >= 1.0:
+        raise ParameterError("n", f"a count with n u < 1 (u = {u:g}): gamma_n is unbounded beyond", n)
     return n * u / (1.0 - n * u)
 
 
@@ -198,8 +227,11 @@ def rounding_bound(magnitude) -> np.ndarray:
     round to nearest: half the float32 spacing of the binade ``magnitude`` lies in,
     2^(floor(log2 m) - 24) (at least 2^-150, half the least subnormal; inf for inf). A result that
     rounds up across a power of two still errs by at most half the spacing below it, so this is
-    valid for every real in [0, magnitude]. (N,) float64 -> (N,) float64."""
-    m = np.asarray(magnitude, dtype=np.float64)
+    valid for every real in [0, magnitude]. (N,) real numbers (any shape) -> (N,) float64."""
+    m = np.asarray(magnitude)
+    if m.dtype.kind not in "iuf":
+        raise ParameterError("magnitude", "real numbers", m.dtype)
+    m = m.astype(np.float64, copy=False)
     _, exponent = np.frexp(np.maximum(m, 2.0**-126))
     with np.errstate(invalid="ignore"):
         return np.where(np.isfinite(m), np.ldexp(1.0, exponent - 25), np.inf)
@@ -252,8 +284,7 @@ def clip_error(positions: np.ndarray, model: np.ndarray, view: np.ndarray, proje
     rounding to float32, the float64 products); "float32": gamma_16(2^-24) A (+ the float64
     reference's own gamma_16(2^-53) A).
     """
-    if vertex_arithmetic not in VERTEX_ARITHMETICS:
-        raise ParameterError("vertex_arithmetic", f"one of {', '.join(VERTEX_ARITHMETICS)}", vertex_arithmetic)
+    check_vertex_arithmetic(vertex_arithmetic)
     homogeneous = np.concatenate([positions, np.ones((positions.shape[0], 1))], axis=1)
     with np.errstate(invalid="ignore", over="ignore"):
         world = matrix_product(homogeneous, model.T)
@@ -408,12 +439,17 @@ def depth_bound(positions, faces, model, camera, size, depth_format="float32", d
                 cull="none", viewport_fma: bool = True, vertex_arithmetic: str = "float64"):
     """The pipeline's stages 1-3 for one mesh (positions (V, 3), faces (F, 3), model (4, 4)) and the
     bound of its fragments' depths: (DepthBound, face_triangle (F,) int64: the setup triangle of each
-    face, -1 where the face was dropped, culled or clipped into pieces: :meth:`DepthBound.piece_depth`)."""
+    face, -1 where the face was dropped, culled or clipped into pieces: :meth:`DepthBound.piece_depth`).
+    ParameterError (MeshError for positions and faces, checked as a softraster.Mesh takes them)
+    naming a bad argument."""
     setup = depth_setup(depth_format, depth_mode)
-    width, height = size
-    positions = np.asarray(positions, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
-    model = np.asarray(model, dtype=np.float64)
+    check_camera(camera)
+    width, height = size = validate_size(size)
+    check_vertex_arithmetic(vertex_arithmetic)
+    if not isinstance(cull, np.ndarray):  # (an (F,) array: one mode per face, as keeps_triangles takes)
+        validate_cull(cull)
+    mesh = Mesh(positions, faces, name="depth_bound")
+    positions, faces, model = mesh.positions, mesh.faces, validated_model(model)
     view, projection = camera.view_matrix(), setup.projection_matrix(camera, width / height)
     clip32 = vertex_stage(positions, np.zeros_like(positions), model, view, projection).clip
     clip64, clip_bound = clip_error(positions, model, view, projection, clip32, vertex_arithmetic)
@@ -539,6 +575,7 @@ def order_interval(window: np.ndarray, error: np.ndarray, setup) -> tuple[np.nda
     """The orders (:func:`_order`) a fragment can be stored with when its exact window depth is
     ``window`` and the computed one lies within ``error`` of it (then clamped to [0, 1], as the
     pipeline clamps): (low, high) (N,) float64, (-inf, inf) where the depth is unbounded (inf error)."""
+    check_setup(setup)
     with np.errstate(invalid="ignore"):
         low, high = _float32_within(np.clip(window - error, 0.0, 1.0), np.clip(window + error, 0.0, 1.0))
     a, b = _order(low, setup), _order(high, setup)
@@ -581,6 +618,7 @@ def code_margin(window: np.ndarray, setup) -> np.ndarray:
     divided by 2^b - 1: half a code for the final rounding, plus the float32 rounding of the product
     where its spacing is below one (llvmpipe's ``rint(float32(z (2^b - 1)))``). 0 for float32 (the
     value stored is the computed depth, whose rounding the bound E includes)."""
+    check_setup(setup)
     if setup.bits is None:
         return np.zeros(np.shape(window))
     product = np.abs(np.asarray(window, dtype=np.float64)) * setup.top_code
@@ -597,7 +635,10 @@ def predict(objects, camera, size, depth_format: str = "float32", depth_mode: st
     items = as_objects(objects)
     if items is None:
         raise ParameterError("objects", "a non-empty list of softraster.Object", type(objects).__name__)
+    check_camera(camera)
+    size = validate_size(size)
     setup = depth_setup(depth_format, depth_mode)
+    check_vertex_arithmetic(vertex_arithmetic)  # (before the renders)
     n, f = camera.near, camera.far
     width, height = size
     distances, stored, windows, errors = [], [], [], []
@@ -684,8 +725,10 @@ BUFFER_SETUPS = {"unorm16": ("unorm16", "standard"), "unorm24": ("unorm24", "sta
 
 
 def axis_window(distance, near: float, far: float, depth_mode: str = "standard") -> np.ndarray:
-    """(N,) float64 exact window depth at eye depth ``distance`` in a depth mode."""
-    d = np.asarray(distance, dtype=np.float64)
+    """(N,) float64 exact window depth at eye depth ``distance`` (any shape, distances > 0) in a depth
+    mode (:data:`softraster.depth_buffer.DEPTH_MODES`); ParameterError naming the bad argument."""
+    d = D.depth_array("distance", distance, positive=True)[0].astype(np.float64)
+    depth_setup("float32", depth_mode)  # the one check of a depth mode
     if depth_mode == "standard":
         return D.window_depth(d, near, far)
     return D.reversed_window_depth(d, near, far, infinite=depth_mode == "reversed_infinite")
@@ -698,10 +741,10 @@ def axis_error(distance, near: float, far: float, depth_mode: str = "standard") 
     to float32, the divide, the viewport) plus the roundings of a0, of the two fused multiply-adds
     and of the sum in a0 (three roundings at the window depth: a tilted plane's, whose gradient
     terms are small beside them; an exactly facing plane has none). The per-distance counterpart
-    of the per-pixel bound, for :func:`onset_distance`."""
-    d = np.atleast_1d(np.asarray(distance, dtype=np.float64))
+    of the per-pixel bound, for :func:`onset_distance`. distance: a number or (N,) (:func:`_axis_distances`)."""
+    d = np.atleast_1d(_axis_distances(distance))
     setup = depth_setup("float32", depth_mode)
-    projection = setup.projection_matrix(_AxisCamera(near, far), 1.0)
+    projection = setup.projection_matrix(_AxisCamera(*_axis_planes(near, far)), 1.0)
     eye = np.stack([np.zeros_like(d), np.zeros_like(d), -d, np.ones_like(d)], axis=1)
     clip64 = matrix_product(eye, projection.T)
     magnitude = matrix_product(np.abs(eye), np.abs(projection).T)
@@ -711,6 +754,38 @@ def axis_error(distance, near: float, far: float, depth_mode: str = "standard") 
     corner = window_error(clip32, bound, (2, 2), setup.clip_range)[:, 2]
     z = axis_window(d, near, far, depth_mode)
     return (corner + 3.0 * rounding_bound(np.abs(z))) * (1.0 + BOUND_SLACK)
+
+
+def _axis_distances(distance) -> np.ndarray:
+    """``distance`` as float64: a number or a 1-D array (N,) of eye depths in (0, COORDINATE_MAX]
+    (1e18, the camera's far at most: beyond it the float32 clip coordinates overflow), else
+    ParameterError naming ``distance``."""
+    d = D.depth_array("distance", distance, positive=True)[0].astype(np.float64)
+    if d.ndim > 1:
+        raise ParameterError("distance", "a number or a 1-D array (N,) of distances", f"an array of shape {d.shape}")
+    if np.any(d > COORDINATE_MAX):
+        raise ParameterError("distance", f"distances of at most {COORDINATE_MAX:g}", float(d[d > COORDINATE_MAX].flat[0]))
+    return d
+
+
+def _axis_planes(near, far) -> tuple[float, float]:
+    """(near, far) as floats, the planes of a perspective camera (transforms.validate_projection:
+    1e-18 <= near < far <= 1e18), else ParameterError naming ``near`` or ``far``."""
+    return validate_projection(_AxisCamera.fov_y, 1.0, near, far)[2:]
+
+
+def _separation(separation) -> float:
+    """``separation`` as a float in [0, COORDINATE_MAX] (0: coplanar surfaces), else ParameterError."""
+    return checked_number("separation", separation, f"a finite distance in [0, {COORDINATE_MAX:g}]", 0.0,
+                          COORDINATE_MAX)
+
+
+def _buffer_setup(fmt) -> tuple[str, str]:
+    """(depth_format, depth_mode) of a softraster.depth buffer format name (:data:`BUFFER_SETUPS`),
+    else ParameterError naming ``fmt``."""
+    if not isinstance(fmt, str) or fmt not in BUFFER_SETUPS:
+        raise ParameterError("fmt", f"one of {', '.join(BUFFER_SETUPS)}", fmt)
+    return BUFFER_SETUPS[fmt]
 
 
 @dataclass(frozen=True)
@@ -726,11 +801,14 @@ class _AxisCamera:
 def may_fight_at(distance, separation, near: float, far: float, fmt: str) -> np.ndarray:
     """(N,) bool: two surfaces on the view axis at eye depths d and d + S, the nearer drawn second,
     may store values that let the farther win: their exact window-depth gap is at most
-    E(d) + E(d + S) (:func:`axis_error`) plus the codes' rounding (:func:`code_margin`)."""
-    depth_format, depth_mode = BUFFER_SETUPS[fmt]
+    E(d) + E(d + S) (:func:`axis_error`) plus the codes' rounding (:func:`code_margin`).
+    distance: a number or (N,), each in (0, 1e18]; separation S in [0, 1e18]; fmt: a
+    softraster.depth buffer format (:data:`BUFFER_SETUPS`). ParameterError naming a bad one."""
+    depth_format, depth_mode = _buffer_setup(fmt)
     setup = depth_setup(depth_format, depth_mode)
-    d = np.asarray(distance, dtype=np.float64)
-    d2 = d + separation
+    d = _axis_distances(distance)
+    near, far = _axis_planes(near, far)
+    d2 = d + _separation(separation)
     z1, z2 = axis_window(d, near, far, depth_mode), axis_window(d2, near, far, depth_mode)
     margin = (axis_error(d, near, far, depth_mode) + axis_error(d2, near, far, depth_mode)
               + code_margin(z1, setup) + code_margin(z2, setup))
@@ -741,7 +819,13 @@ def onset_distance(separation: float, near: float, far: float, fmt: str, samples
     """The least eye depth d in [near, far - S] at which two surfaces S apart may fight
     (:func:`may_fight_at`), inf if none: found on a geometric grid of ``samples`` distances, then
     refined by bisection to 1e-9 relative between the last grid point where they cannot fight and
-    the first where they may. fmt: one of softraster.depth.BUFFER_FORMATS."""
+    the first where they may. fmt: one of softraster.depth.BUFFER_FORMATS; separation in [0, 1e18]
+    (0: coplanar surfaces, which may fight from near on); near, far a perspective camera's; samples
+    an integer in [2, 100000]. ParameterError naming a bad one."""
+    _buffer_setup(fmt)
+    separation = _separation(separation)
+    near, far = _axis_planes(near, far)
+    samples = checked_count("samples", samples, 2, 100_000)
     top = far - separation
     if top <= near:
         return float("inf")

@@ -23,6 +23,8 @@ from softraster.scene import load_scene
 from softraster import zfight as Z
 from softraster.zfight import predict
 
+from helpers import refused
+
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = (("unorm16", "standard"), ("unorm24", "standard"), ("float32", "standard"), ("float32", "reversed"))
 #: every format x mode the bounds are checked in
@@ -411,3 +413,69 @@ def test_gl_full_mode_decided_pixels_agree(name, fmt, mode):
     assert decided.sum() > 0.4 * covered.sum()
     np.testing.assert_array_equal(prediction.certain[decided], gl.object_id[decided])
     assert (prediction.certain == Z.UNDECIDED).sum() >= (shared.certain == Z.UNDECIDED).sum()
+
+
+@pytest.mark.parametrize("arguments, name", [
+    (("x", 1, 10, "float32"), "separation"), ((None, 1, 10, "float32"), "separation"), ((np.nan, 1, 10, "float32"), "separation"),
+    ((np.inf, 1, 10, "float32"), "separation"), ((-1.0, 1, 10, "float32"), "separation"), ((True, 1, 10, "float32"), "separation"),
+    ((np.array([0.01, 0.02]), 1, 10, "float32"), "separation"), ((1e300, 1, 10, "float32"), "separation"),
+    ((0.01, "x", 10, "float32"), "near"), ((0.01, 0, 10, "float32"), "near"), ((0.01, -1, 10, "float32"), "near"),
+    ((0.01, True, 10, "float32"), "near"), ((0.01, 1, 0.5, "float32"), "far"), ((0.01, 1, np.inf, "float32"), "far"),
+    ((0.01, 1, 1e300, "unorm16"), "far"), ((0.01, 1, 10, "x"), "fmt"), ((0.01, 1, 10, None), "fmt"),
+    ((0.01, 1, 10, ["float32"]), "fmt"), ((0.01, 1, 10, "unorm8"), "fmt"),
+])
+def test_onset_distance_checks_its_arguments(arguments, name):
+    refused(lambda: Z.onset_distance(*arguments), f"{name}: expected")
+
+
+@pytest.mark.parametrize("samples", ["x", 0, 1, -5, 1.5, True, None, 10**20])
+def test_onset_distance_checks_its_samples(samples):
+    refused(lambda: Z.onset_distance(0.01, 1, 10, "float32", samples=samples), "samples: expected an integer in [2, 100000]")
+
+
+def test_onset_distance_of_coplanar_surfaces_is_the_near_plane():
+    assert Z.onset_distance(0.0, 1.5, 20.0, "unorm24") == 1.5
+    assert Z.onset_distance(np.array(6e-4), np.array(0.1), 100, "unorm16") == Z.onset_distance(6e-4, 0.1, 100.0, "unorm16")
+
+
+@pytest.mark.parametrize("arguments, name", [
+    (("x", 0.01, 1, 10, "float32"), "distance"), ((None, 0.01, 1, 10, "float32"), "distance"),
+    (([[1, 2]], 0.01, 1, 10, "float32"), "distance"), ((np.full((2, 2), 2.0), 0.01, 1, 10, "float32"), "distance"),
+    ((-3.0, 0.01, 1, 10, "float32"), "distance"), ((0.0, 0.01, 1, 10, "float32"), "distance"),
+    (([True, False], 0.01, 1, 10, "float32"), "distance"), ((1e300, 0.01, 1, 10, "float32"), "distance"),
+    ((2.0, "x", 1, 10, "float32"), "separation"), ((2.0, None, 1, 10, "float32"), "separation"),
+    ((2.0, -1, 1, 10, "float32"), "separation"), ((2.0, np.nan, 1, 10, "float32"), "separation"),
+    ((2.0, 1e300, 1, 10, "float32"), "separation"), ((2.0, 0.01, 1, 10, "x"), "fmt"),
+    ((2.0, 0.01, 0, 10, "float32"), "near"), ((2.0, 0.01, 1, 0.5, "float32"), "far"),
+])
+def test_may_fight_at_checks_its_arguments(arguments, name):
+    refused(lambda: Z.may_fight_at(*arguments), f"{name}: expected")
+
+
+def test_the_axis_bound_and_the_prediction_check_their_arguments():
+    objects = [sr.Object(sr.primitives.icosphere(1))]
+    camera = sr.Camera()
+    for call, words in [
+        (lambda: Z.axis_window("x", 1, 10), "distance: expected real numbers"),
+        (lambda: Z.axis_window(2.0, 1, 10, "x"), "depth_mode: expected one of"),  # was the reversed mapping, silently
+        (lambda: Z.axis_error("x", 1, 10), "distance: expected real numbers"),
+        (lambda: Z.axis_error(np.ones((2, 2)) * 2, 1, 10), "distance: expected a number or a 1-D array"),
+        (lambda: Z.predict(objects, "x", (8, 8)), "camera: expected a softraster.Camera"),
+        (lambda: Z.predict(objects, None, (8, 8)), "camera: expected a softraster.Camera"),
+        (lambda: Z.predict(objects, camera, "x"), "size: expected two integers"),
+        (lambda: Z.predict(objects, camera, (8, 8, 8)), "size: expected two integers"),
+        (lambda: Z.predict(objects, camera, (8, 8), vertex_arithmetic=["x"]), "vertex_arithmetic: expected one of"),
+        (lambda: Z.gamma("x", 2**-24), "n: expected an integer"),
+        (lambda: Z.gamma(2**30, 2**-24), "n: expected a count with n u < 1"),
+        (lambda: Z.gamma(3, 2.0), "u: expected a unit roundoff in (0, 1)"),
+        (lambda: Z.rounding_bound("x"), "magnitude: expected real numbers"),
+        (lambda: Z.code_margin(np.zeros(3), None), "setup: expected a softraster.depth_buffer.DepthSetup"),
+        (lambda: Z.order_interval(np.zeros(3), np.zeros(3), "unorm24"), "setup: expected a softraster.depth_buffer.DepthSetup"),
+        (lambda: Z.exact_distances("x", camera, (8, 8), np.zeros((8, 8), np.int64)), "item: expected a softraster.Object"),
+        (lambda: Z.exact_distances(objects[0], camera, (8, 8), np.zeros((4, 4), np.int64)), "face_id: expected an (8, 8)"),
+        (lambda: Z.depth_bound(objects[0].mesh.positions, objects[0].mesh.faces, np.eye(4), "x", (8, 8)), "camera: expected"),
+        (lambda: Z.depth_bound(objects[0].mesh.positions, objects[0].mesh.faces, "x", camera, (8, 8)), "model: expected"),
+        (lambda: Z.depth_bound(objects[0].mesh.positions, objects[0].mesh.faces, np.eye(4), camera, (8, 8), cull=3), "cull"),
+    ]:
+        refused(call, words)
+    assert Z.gamma(16, Z.U32) == 16 * 2.0**-24 / (1 - 16 * 2.0**-24)
