@@ -344,6 +344,8 @@ def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, mo
     reason, candidates, depth_test, vertices, clipping, culling, edges, barycentrics, depth_codes,
     lighting, (gl).
     """
+    if not isinstance(gl, (bool, np.bool_)):  # a string "no" would be true
+        raise ParameterError("gl", "True or False", gl)
     args = _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material,
                              depth_format, depth_mode, precision)
     camera, size, shading, cull, setup = args["camera"], args["size"], args["shading"], args["cull"], args["setup"]

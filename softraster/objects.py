@@ -104,7 +104,15 @@ def combine(objects: tuple[Object, ...]) -> Combined:
 
 def split_faces(combined_id: np.ndarray, combined: Combined) -> tuple[np.ndarray, np.ndarray]:
     """A (H, W) int64 image of combined face indices (-1 empty) -> (triangle_id, object_id), both
-    (H, W) int64: the face index within its object and the object's index, -1 where empty."""
+    (H, W) int64: the face index within its object and the object's index, -1 where empty.
+    ParameterError for ``combined`` not a :class:`Combined` or ``combined_id`` not a numpy array of
+    integers (its type and dtype only, no pass over it: the indices are the pipeline's own)."""
+    if not isinstance(combined, Combined):
+        raise ParameterError("combined", "a softraster.objects.Combined (objects.combine(objects))", type(combined).__name__)
+    if not isinstance(combined_id, np.ndarray) or combined_id.dtype.kind not in "iu":
+        raise ParameterError("combined_id", "a numpy array of integer face indices (-1 empty)",
+                             f"an array of {combined_id.dtype}" if isinstance(combined_id, np.ndarray)
+                             else type(combined_id).__name__)
     covered = combined_id >= 0
     object_id = np.full(combined_id.shape, -1, np.int64)
     triangle_id = np.full(combined_id.shape, -1, np.int64)

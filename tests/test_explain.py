@@ -312,6 +312,16 @@ def test_bad_pixels_and_arguments_are_refused():
         explain_pixel("mesh.obj", (1, 1))
 
 
+def test_explain_refuses_a_gl_flag_that_is_not_a_bool_and_a_background_of_bools():
+    mesh = sr.primitives.icosphere(1)
+    for gl in ("no", "yes", 1, None):  # "no" would have been true
+        with pytest.raises(ParameterError, match=r"^gl: expected True or False"):
+            explain_pixel(mesh, (1, 1), size=(8, 8), gl=gl)
+    with pytest.raises(ParameterError, match=r"^background: expected an RGB or RGBA colour"):
+        explain_pixel(mesh, (1, 1), size=(8, 8), background=(True, False, False))
+    assert explain_pixel(mesh, (4, 4), size=(8, 8), gl=np.bool_(False))["pixel"] == [4, 4]
+
+
 # --------------------------------------------------------------------------- the command
 
 

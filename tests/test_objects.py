@@ -65,6 +65,31 @@ def test_bad_objects_get_clear_errors():
             softraster.reference.render([Object(mesh)], CAMERA, (8, 8), **{name: value})
 
 
+def test_an_object_model_given_as_model_params_says_how_to_make_the_matrix():
+    mesh = sr.primitives.icosphere(1)
+    for model in ({"translate": (1, 0, 0)}, {"foo": 1}):
+        with pytest.raises(sr.ParameterError, match=r"^object\.model: expected a finite 4x4 matrix of numbers, not a "
+                                                    r"dict .*sr\.model_matrix\(\*\*params\)"):
+            Object(mesh, model)
+    with pytest.raises(sr.ParameterError, match=r"^model: expected .* not a dict"):
+        sr.render(mesh, CAMERA, (8, 8), model={"scale": 2})
+    assert np.array_equal(Object(mesh, sr.model_matrix(translate=(1, 0, 0))).model[:3, 3], [1, 0, 0])
+
+
+def test_split_faces_checks_its_arguments():
+    from softraster.objects import combine, split_faces
+
+    combined = combine([Object(sr.primitives.icosphere(1))])
+    for call, words in [(lambda: split_faces("x", combined), "combined_id: expected a numpy array of integer"),
+                        (lambda: split_faces(np.zeros((2, 2)), combined), "combined_id: expected a numpy array of integer"),
+                        (lambda: split_faces(np.zeros((2, 2), np.int64), None), "combined: expected a softraster.objects.Combined")]:
+        with pytest.raises(sr.ParameterError) as caught:
+            call()
+        assert str(caught.value).startswith(words), str(caught.value)
+    triangle_id, object_id = split_faces(np.array([[-1, 3]]), combined)
+    assert triangle_id.tolist() == [[-1, 3]] and object_id.tolist() == [[-1, 0]]
+
+
 def test_one_object_is_the_one_mesh_render_bit_for_bit():
     item = _objects()[1]
     single = _alone(item, shading="phong")
