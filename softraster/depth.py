@@ -36,6 +36,7 @@ import math
 
 import numpy as np
 
+from .conventions import checked_number
 from .depth_mapping import (
     PROJECTIONS,
     PROJECTION_FUNCTIONS,
@@ -516,7 +517,11 @@ def report_printed_matrix(fov_deg: float, aspect: float, near: float, far: float
     evaluate it. The z and w rows (with f_x = f_y = 0) are right, so the depth equations stand.
     """
     n, f = checked_planes(near, far)
-    t = math.tan(math.radians(finite_number("fov", fov_deg)) / 2.0)
+    aspect, u_x, f_x, f_y = (finite_number(name, value) for name, value in (("aspect", aspect), ("u_x", u_x),
+                                                                          ("f_x", f_x), ("f_y", f_y)))
+    if u_x == 0.0:
+        raise ParameterError("u_x", "a finite non-zero number (the report's x scale, which it divides by)", u_x)
+    t = math.tan(math.radians(checked_number("fov", fov_deg, "degrees in (0, 180]", 0.0, 180.0, above=True)) / 2.0)
     return np.array(
         [
             [1.0, 0.0, 0.0, 0.0],

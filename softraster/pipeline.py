@@ -233,7 +233,7 @@ def render(
     "float64", the type the lit shadings compute in (docs/equations.md, "Precision"; the GL
     backend computes in float32 whatever it says).
     """
-    if backend != "numpy" and backend not in OTHER_BACKENDS:
+    if not isinstance(backend, str) or (backend != "numpy" and backend not in OTHER_BACKENDS):  # (a list: unhashable)
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
     objects = as_objects(mesh)
     if objects is None:
@@ -286,7 +286,7 @@ def warn_if_empty(framebuffer: Framebuffer, mesh, settings: RenderSettings) -> N
 
 
 def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) -> Framebuffer:
-    if backend in OTHER_BACKENDS:
+    if isinstance(backend, str) and backend in OTHER_BACKENDS:
         return OTHER_BACKENDS[backend](mesh, settings, mode=gl_mode)
     if backend != "numpy":
         raise ParameterError("backend", "'numpy' or 'gl'", backend)

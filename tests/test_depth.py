@@ -1008,3 +1008,13 @@ def test_erratum_16_resolution_at_the_ends_is_half_a_bucket():
     # and at near the bottom code 0 likewise
     assert float(D.resolution(N, N, F, "unorm24")) == pytest.approx(
         float(D.linearize(q / 2, N, F) - N), rel=1e-9)
+
+
+def test_report_printed_matrix_checks_its_numbers():
+    from helpers import refused
+
+    refused(lambda: D.report_printed_matrix(45.0, "x", 1.5, 20.0), "aspect: expected a finite number")
+    refused(lambda: D.report_printed_matrix(45.0, 1.0, 1.5, 20.0, u_x=0), "u_x: expected a finite non-zero number")
+    refused(lambda: D.report_printed_matrix(45.0, 1.0, 1.5, 20.0, f_x=None), "f_x: expected a finite number")
+    for fov in (0, -10, 200, "45", None):
+        refused(lambda: D.report_printed_matrix(fov, 1.0, 1.5, 20.0), "fov: expected degrees in (0, 180]")

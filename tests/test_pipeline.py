@@ -61,6 +61,15 @@ def test_every_framebuffer_the_backends_make_passes_its_checks():
             assert fb.depth_code.dtype == np.uint32 and fb.object_id.shape == (10, 12)
 
 
+@pytest.mark.parametrize("backend", [["numpy"], None, 3, "vulkan"])
+def test_an_unknown_backend_is_refused_by_name(backend):
+    mesh = sr.primitives.icosphere(1)
+    with pytest.raises(sr.ParameterError, match=r"^backend: expected 'numpy' or 'gl'"):
+        sr.render(mesh, CAMERA, (8, 8), backend=backend)
+    with pytest.raises(sr.ParameterError, match=r"^backend: expected 'numpy' or 'gl'"):
+        sr.scene.Scene(mesh=mesh, mesh_spec=sr.scene.MeshSpec(builtin="icosphere"), size=(8, 8)).render(backend=backend)
+
+
 def test_row_zero_is_the_top_of_the_image():
     # a triangle in the upper half of the view must land in the first rows
     mesh = sr.Mesh([(-1, 0.5, 0), (1, 0.5, 0), (0, 1.5, 0)], [[0, 1, 2]])
