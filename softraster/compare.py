@@ -262,11 +262,7 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
     for name, framebuffer in (("reference", reference), ("candidate", candidate)):
         if not isinstance(framebuffer, Framebuffer):
             raise ParameterError(name, "a softraster Framebuffer", type(framebuffer).__name__)
-        shape = np.shape(framebuffer.depth)
-        if (len(shape) != 2 or np.shape(framebuffer.color) != shape + (4,) or np.shape(framebuffer.bary) != shape + (3,)
-                or np.shape(framebuffer.triangle_id) != shape):  # (no broadcasting of a (1, 1) image)
-            raise ParameterError(name, "a Framebuffer of (H, W, 4) colour, (H, W) depth and ids, (H, W, 3) bary",
-                                 {key: np.shape(getattr(framebuffer, key)) for key in ("color", "depth", "triangle_id", "bary")})
+        # (its arrays' shapes are consistent: a Framebuffer checks them when it is made, framebuffer.check_arrays)
     if reference.depth.shape != candidate.depth.shape:
         raise ParameterError("candidate", f"a framebuffer of size {reference.size}", candidate.size)
     ref_cover, cand_cover = reference.coverage, candidate.coverage

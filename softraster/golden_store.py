@@ -30,7 +30,7 @@ from .compare import scene_file_scenes
 from .errors import GoldenError, OutputError, ParameterError, SceneError, checked_path
 from .files import refuse_irregular_file
 from .figures import list_scene_files, slug
-from .framebuffer import Framebuffer
+from .framebuffer import ARRAY_RULES, Framebuffer
 from .image_io import make_folder
 from .scene import Scene, file_digest
 from .version import __version__
@@ -97,28 +97,19 @@ def framebuffer_from_arrays(arrays: dict, source: str = "arrays") -> Framebuffer
     missing = [name for name in ARRAY_NAMES if name not in arrays]
     if missing:
         raise GoldenError(f"{source}: lacks the array(s) {', '.join(missing)} (has {', '.join(sorted(arrays))})")
-    color, depth = np.asarray(arrays["color"]), np.asarray(arrays["depth"])
-    triangle_id, bary = np.asarray(arrays["triangle_id"]), np.asarray(arrays["bary"])
-    if depth.ndim != 2 or color.shape != depth.shape + (4,) or triangle_id.shape != depth.shape or (
-        bary.shape != depth.shape + (3,)
-    ):
-        raise GoldenError(f"{source}: inconsistent array shapes: color {color.shape}, depth {depth.shape}, "
-                          f"triangle_id {triangle_id.shape}, bary {bary.shape}")
-    for name, array in (("color", color), ("depth", depth), ("triangle_id", triangle_id), ("bary", bary)):
+    arrays = {name: np.asarray(value) for name, value in arrays.items() if name in ARRAY_RULES}
+    for name, array in arrays.items():
         if array.dtype.kind not in "biuf":  # strings, objects, complex numbers: no numbers to cast
             raise GoldenError(f"{source}: {name} must be real numbers, got {array.dtype}")
-    extra = {}
-    for name, dtype in (("object_id", np.int64), ("depth_code", np.uint32)):  # issue 14's optional arrays
-        if name in arrays:
-            value = np.asarray(arrays[name])
-            if value.shape != depth.shape or value.dtype.kind not in "iu":
-                raise GoldenError(f"{source}: {name} must be integers of shape {depth.shape}, got {value.dtype} "
-                                  f"{value.shape}")
-            extra[name] = value.astype(dtype, copy=False)
-    info = {"objects": int(extra["object_id"].max(initial=-1)) + 1} if "object_id" in extra else {}
-    return Framebuffer(color=color.astype(np.float32, copy=False), depth=depth.astype(np.float32, copy=False),
-                       triangle_id=triangle_id.astype(np.int64, copy=False), bary=bary.astype(np.float32, copy=False),
-                       info=info, **extra)
+    types = {"color": np.float32, "depth": np.float32, "bary": np.float32, "triangle_id": np.int64,
+             "object_id": np.int64, "depth_code": np.uint32}
+    cast = {name: (array.astype(types[name], copy=False) if array.dtype.kind != "f" or types[name] == np.float32
+                   else array) for name, array in arrays.items()}  # float ids stay float: refused below, not truncated
+    info = {"objects": int(cast["object_id"].max(initial=-1)) + 1} if cast.get("object_id") is not None else {}
+    try:  # the Framebuffer's own check of its shapes and types (framebuffer.check_arrays)
+        return Framebuffer(info=info, **cast)
+    except ParameterError as error:
+        raise GoldenError(f"{source}: {error}") from None
 
 
 def find_scene_files(sources) -> list[str]:

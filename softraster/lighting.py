@@ -313,6 +313,26 @@ def specular(normal: np.ndarray, light_dir: np.ndarray, view_dir: np.ndarray, ma
                    specular_power(np.maximum(cosine, 0.0), material.shininess))
 
 
+def checked_lighting_arguments(position, normal, eye, lights, material, dtype) -> tuple[tuple, np.ndarray]:
+    """(lights as a tuple, eye (3,) float64) of :func:`phong_lighting`'s arguments, else
+    ParameterError naming the bad one: position and normal (N, 3) real numbers of the same
+    shape, eye three finite numbers, lights PointLight(s), material a Material, dtype float
+    (float64) or np.float32."""
+    lights = checked_lights("lights", lights)
+    if not isinstance(material, Material):
+        raise ParameterError("material", "a softraster.Material", type(material).__name__)
+    try:
+        working = None if dtype is None else np.dtype(dtype)  # (np.dtype(None) would be float64)
+    except (TypeError, ValueError):  # not a type
+        working = None
+    if working is None or working not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise ParameterError("dtype", "float (float64) or np.float32", dtype)
+    if _points("position", position).shape != _points("normal", normal).shape:
+        raise ParameterError("normal", f"one normal per position, {np.shape(position)}", np.shape(normal))
+    eye = finite_vector("eye", eye)
+    return lights, eye
+
+
 def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, material: Material,
                    dtype=float) -> tuple[np.ndarray, np.ndarray]:
     """The report's colour at points: k_a + sum over lights of light_colour (I_d + I_s).
@@ -327,18 +347,7 @@ def phong_lighting(position: np.ndarray, normal: np.ndarray, eye, lights, materi
     so that light adds nothing there for n > 0; nothing here produces NaN for finite positions.
     ParameterError naming a bad argument.
     """
-    lights = checked_lights("lights", lights)
-    if not isinstance(material, Material):
-        raise ParameterError("material", "a softraster.Material", type(material).__name__)
-    try:
-        working = None if dtype is None else np.dtype(dtype)  # (np.dtype(None) would be float64)
-    except (TypeError, ValueError):  # not a type
-        working = None
-    if working is None or working not in (np.dtype(np.float32), np.dtype(np.float64)):
-        raise ParameterError("dtype", "float (float64) or np.float32", dtype)
-    if _points("position", position).shape != _points("normal", normal).shape:
-        raise ParameterError("normal", f"one normal per position, {np.shape(position)}", np.shape(normal))
-    eye = finite_vector("eye", eye)
+    lights, eye = checked_lighting_arguments(position, normal, eye, lights, material, dtype)
     position = component_major(position, dtype)
     unit_normal, degenerate = normalize(component_major(normal, dtype))
     view_dir, _ = normalize(np.asarray(eye, dtype=dtype) - position)

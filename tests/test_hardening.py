@@ -1080,9 +1080,10 @@ def test_compare_framebuffers_takes_framebuffers_of_consistent_shapes():
     for reference, candidate, name in ((fb, "x", "candidate"), (None, fb, "reference"), (fb, np.zeros((4, 5)), "candidate")):
         with pytest.raises(sr.ParameterError, match=f"^{name}: expected a softraster Framebuffer"):
             compare_framebuffers(reference, candidate)
-    broadcast = sr.Framebuffer(fb.color, fb.depth, np.zeros((1, 1), np.int64), fb.bary)  # would broadcast
-    with pytest.raises(sr.ParameterError, match=r"^candidate: expected a Framebuffer of \(H, W, 4\) colour"):
-        compare_framebuffers(fb, broadcast)
+    with pytest.raises(sr.ParameterError, match=r"^framebuffer\.triangle_id: expected an \(H, W\) numpy array"):
+        sr.Framebuffer(fb.color, fb.depth, np.zeros((1, 1), np.int64), fb.bary)  # would broadcast in the comparison
+    with pytest.raises(sr.ParameterError, match=r"^candidate: expected a framebuffer of size \(5, 4\)"):
+        compare_framebuffers(fb, sr.render(sr.primitives.icosphere(1), sr.Camera(), (4, 5)))
     assert compare_framebuffers(fb, fb)["coverage_mismatches"] == 0
 
 
