@@ -293,6 +293,10 @@ def checked_number(name: str, value, expected: str = "a finite number", low: flo
     return number
 
 
+#: The most samples of a search or a curve (zfight.onset_distance, softraster depth's distances).
+SAMPLES_MOST = 100_000
+
+
 def checked_count(name: str, value, low: int, high: int) -> int:
     """``value`` as an int when it is an integer (a Python or numpy int, not a bool) in [low, high];
     else ParameterError naming ``name``. The one check of a count of softraster's parameters (a

@@ -669,6 +669,12 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
     return stages
 
 
+def precision_note(scene: Scene) -> str:
+    """What the contact sheet's title and the command's summary line add to the shading's name:
+    ' in float64' for a lit shading computed in float64 (not GL's float32), else ''."""
+    return f" in {scene.precision}" if scene.precision != "float32" and scene.shading in LIT_SHADINGS else ""
+
+
 def sheet_picture(picture: np.ndarray, side: int = None) -> np.ndarray:
     """(H, W, 3) uint8 as the contact sheet shows it: as it is when its longer side is at most
     ``side`` (default SHEET_PICTURE_SIDE), else scaled down to that side by averaging the pixels
@@ -689,8 +695,7 @@ def stages_sheet(frame: StageFrame, stages: list[Stage]) -> np.ndarray:
     """The contact sheet of the stage pictures (without their captions), (H, W, 3) uint8."""
     width, height = frame.size
     title = f"softraster stages: {frame.scene.name}, {width}x{height}, {frame.scene.shading}"
-    if frame.scene.precision != "float32" and frame.scene.shading in LIT_SHADINGS:
-        title += f" in {frame.scene.precision}"
+    title += precision_note(frame.scene)
     if not frame.depth.standard:
         title += f", depth {frame.depth.format} {frame.depth.mode}"
     if frame.combined is not None:

@@ -35,8 +35,8 @@ import numpy as np
 
 from . import depth as D
 from .clipping import clip_triangles
-from .conventions import (COORDINATE_MAX, PIXEL_CENTER, checked_count, checked_number, float32_toward, fma32,
-                          matrix_product, validate_size, viewport_transform)
+from .conventions import (COORDINATE_MAX, PIXEL_CENTER, SAMPLES_MOST, checked_count, checked_number, float32_toward,
+                          fma32, matrix_product, validate_size, viewport_transform)
 from .depth_buffer import DepthSetup, depth_setup
 from .errors import ParameterError
 from .mesh import Mesh
@@ -825,7 +825,7 @@ def onset_distance(separation: float, near: float, far: float, fmt: str, samples
     _buffer_setup(fmt)
     separation = _separation(separation)
     near, far = _axis_planes(near, far)
-    samples = checked_count("samples", samples, 2, 100_000)
+    samples = checked_count("samples", samples, 2, SAMPLES_MOST)
     top = far - separation
     if top <= near:
         return float("inf")

@@ -14,6 +14,7 @@ import numpy as np
 
 from .. import depth as D
 from ..compare import json_ready
+from ..conventions import SAMPLES_MOST, checked_count
 from ..errors import OutputError, ParameterError, SoftrasterError
 from ..image_io import atomic_write, check_output_paths
 from .common import add_json
@@ -55,8 +56,7 @@ def add_parser(subparsers) -> None:
 
 def distances(near: float, far: float, samples: int, spacing: str = "linear") -> np.ndarray:
     """(samples,) float64 distances from near to far inclusive."""
-    if isinstance(samples, bool) or not isinstance(samples, int) or not 2 <= samples <= 100_000:
-        raise ParameterError("samples", "an integer in [2, 100000]", samples)
+    samples = checked_count("samples", samples, 2, SAMPLES_MOST)
     if spacing == "geometric" and near > 0:
         grid = np.geomspace(near, far, samples)
     else:
@@ -299,8 +299,7 @@ def check_options(arguments: argparse.Namespace) -> None:
         raise ParameterError("--step", "a positive finite distance", step)
     if separation is not None and not (math.isfinite(separation) and separation > 0.0):
         raise ParameterError("--separation", "a positive finite distance", separation)
-    if not 2 <= arguments.samples <= 100_000:
-        raise ParameterError("--samples", "an integer in [2, 100000]", arguments.samples)
+    checked_count("--samples", arguments.samples, 2, SAMPLES_MOST)
 
 
 def run(arguments: argparse.Namespace) -> int:

@@ -38,8 +38,7 @@ def add_parser(subparsers) -> None:
 def run(arguments: argparse.Namespace) -> int:
     from ..conventions import validate_pixel
     from ..image_io import OutputSet
-    from ..shading import LIT_SHADINGS
-    from ..stages import require_matplotlib, stage_paths, write_stages
+    from ..stages import precision_note, require_matplotlib, stage_paths, write_stages
 
     require_matplotlib()  # before the folder is made
     pixel = None if arguments.pixel is None else validate_pixel(arguments.pixel)  # before the scene is read
@@ -54,6 +53,6 @@ def run(arguments: argparse.Namespace) -> int:
     x, y = output.pixel
     for path, stage in zip(output.files, output.stages):
         print(f"{path}: {stage.title}")
-    precision = f" in {scene.precision}" if scene.precision != "float32" and scene.shading in LIT_SHADINGS else ""
-    print(f"{output.sheet}: contact sheet ({scene.name}, {width}x{height}, {scene.shading}{precision}, pixel {x},{y})")
+    print(f"{output.sheet}: contact sheet ({scene.name}, {width}x{height}, {scene.shading}{precision_note(scene)}, "
+          f"pixel {x},{y})")
     return 0
