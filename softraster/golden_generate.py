@@ -27,6 +27,7 @@ from .image_io import atomic_write, npz_bytes, png_bytes
 from .pipeline import warn_if_precision_unused
 from .scene import Scene, file_digest
 from .version import __version__
+from .workers import give_threads_warning
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,7 @@ def render_golden(scene: Scene, backend: str = "numpy") -> tuple[Framebuffer, li
     """Render ``scene`` for a golden; returns the Framebuffer and the SoftrasterWarnings' messages."""
     if not isinstance(scene, Scene):
         raise ParameterError("scene", "a softraster Scene (softraster.load_scene)", type(scene).__name__)
+    give_threads_warning()  # the process's, not this scene's: given as it is, not recorded
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SoftrasterWarning)
         warn_if_precision_unused(scene.precision, backend, scene.shading)  # a GL golden of a float64 scene: said in its entry

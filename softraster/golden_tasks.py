@@ -33,6 +33,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 from .errors import GoldenError, ParameterError
 from .golden_cluster import connect
+from .workers import forget_threads_warning, give_threads_warning
 
 #: How often (seconds) a wait for the pool's next result looks for a deferred Ctrl-C.
 POLL_SECONDS = 0.05
@@ -49,6 +50,13 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
         STARTED_BLOCKED = signal.SIGINT in signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def _start_worker() -> None:
+    """Worker initializer: :func:`_ignore_sigint`, and no SOFTRASTER_THREADS warning (the parent
+    gave it: :func:`softraster.workers.forget_threads_warning`)."""
+    _ignore_sigint()
+    forget_threads_warning()
 
 
 #: In a pool's worker: whether it started with SIGINT blocked (:func:`_sigint_blocked`), as the
@@ -247,8 +255,9 @@ class ProcessExecutor:
         executor = None
         try:
             with _sigint_blocked():  # the pool's processes and threads start with SIGINT blocked
+                give_threads_warning()  # once, here: the workers inherit the environment and do not repeat it
                 executor = ProcessPoolExecutor(max_workers=min(self.jobs, len(tasks)), mp_context=_pool_context(),
-                                               initializer=_ignore_sigint)
+                                               initializer=_start_worker)
                 pending = {executor.submit(function, task): index for index, task in enumerate(tasks)}
             while pending:
                 guard.deliver()

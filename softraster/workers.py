@@ -65,13 +65,27 @@ class Workers:
         return self.executor.submit(contextvars.copy_context().run, function, *args)
 
 
-def pool() -> Workers | None:
-    """The process's pool of :data:`THREADS` worker threads (made once, reused by every frame),
-    or None when THREADS is 1. The first call gives SOFTRASTER_THREADS's warning, if it has one."""
+def give_threads_warning() -> None:
+    """SOFTRASTER_THREADS's warning, if it has one and it was not given yet in this process (the
+    first render gives it: :func:`pool`). softraster golden gives it before its renders, so that
+    it is not recorded as a scene's warning."""
     global _THREADS_WARNING
     if _THREADS_WARNING is not None:
         message, _THREADS_WARNING = _THREADS_WARNING, None
         warn(message)
+
+
+def forget_threads_warning() -> None:
+    """Never give SOFTRASTER_THREADS's warning in this process: a worker process of softraster
+    golden, whose parent gave it once for all (the workers inherit its environment)."""
+    global _THREADS_WARNING
+    _THREADS_WARNING = None
+
+
+def pool() -> Workers | None:
+    """The process's pool of :data:`THREADS` worker threads (made once, reused by every frame),
+    or None when THREADS is 1. The first call gives SOFTRASTER_THREADS's warning, if it has one."""
+    give_threads_warning()
     threads = THREADS
     if threads <= 1:
         return None

@@ -875,6 +875,23 @@ def test_a_bad_softraster_threads_is_named_not_ignored(value, threads, warning):
     assert strict.returncode == 0, strict.stderr
 
 
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_softraster_golden_gives_a_bad_softraster_threads_once_not_as_a_scene_warning(tmp_path, jobs):
+    """softraster golden gives SOFTRASTER_THREADS's warning once, before its renders: not once per
+    worker process, and not recorded in the manifest as the warning of whichever scene came first."""
+    import subprocess
+    import sys
+
+    env = {**{k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}, "SOFTRASTER_THREADS": "x"}
+    scenes = [str(SCENES / name) for name in ("torus_two_lights.toml", "cube_normals.toml", "blinn_phong.toml")]
+    for command in (["generate", *scenes, "--out", str(tmp_path / "g")], ["check", str(tmp_path / "g")]):
+        run = subprocess.run([sys.executable, "-m", "softraster", "golden", *command, "--jobs", jobs, "--no-progress"],
+                             env=env, capture_output=True, text=True)
+        assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
+        assert run.stderr.count("SOFTRASTER_THREADS='x'") == 1, run.stderr
+    assert "SOFTRASTER_THREADS" not in (tmp_path / "g" / "manifest.json").read_text()
+
+
 @pytest.mark.parametrize("changes, name", [
     ({"lights": None}, "lights"), ({"lights": 5}, "lights"), ({"lights": []}, "lights"),
     ({"model_params": None}, "model_params"), ({"model_params": {"bogus": 1}}, "model_params"),
