@@ -44,31 +44,21 @@ from .zfight import predict
 #:          colour |diff| <= 2e-4; 8-bit images identical on >= 99.9% of the pixels and never
 #:          more than 1 level apart (on same-triangle pixels: at a coverage mismatch a pixel is
 #:          background in one render and surface in the other, which the 1e-4 allowance admits).
-#:  both:   barycentrics |diff| <= :data:`BARY_MAX_ABS` (same-triangle pixels).
 TOLERANCES = {
     "shared": {
         "coverage_mismatch_fraction": 0.0,
         "triangle_id_mismatches_not_tied": 0,
         "depth_max_abs": 1e-6,
         "color_max_abs": 1e-4,
-        "bary_max_abs": 3e-3,
     },
     "full": {
         "coverage_mismatch_fraction": 1e-4,
         "depth_max_abs": 1e-5,
         "color_max_abs": 2e-4,
-        "bary_max_abs": 3e-3,
         "unorm8_identical_fraction_min": 0.999,
         "unorm8_max_level_diff": 1,
     },
 }
-#: The barycentrics' bound in both modes (a ceiling on ``bary_max_abs``): softraster interpolates
-#: them in float64, llvmpipe from float32 planes anchored at the window's origin, which is off by a
-#: few float32 ulps of ``dadx x + dady y``: most for sub-pixel triangles far from the origin.
-#: Measured (tests/test_bary_gl.py, which checks every parity case against it and a per-pixel
-#: bound): at most 2.15e-3 (icosphere(7) at 128 x 128, full mode), 5.1e-4 on Spot at fov 10.
-#: A screen-linear (not perspective-correct) interpolation is off by up to ~0.1 there.
-BARY_MAX_ABS = TOLERANCES["full"]["bary_max_abs"]
 
 #: Percentiles of the per-pixel colour difference that are reported.
 PERCENTILES = (50.0, 99.0, 99.9, 100.0)

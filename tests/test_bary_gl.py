@@ -33,7 +33,6 @@ import numpy as np
 import pytest
 
 import softraster as sr
-from softraster.compare import BARY_MAX_ABS
 from softraster.testing import running_in_ci
 
 pytestmark = pytest.mark.gl
@@ -41,7 +40,7 @@ pytestmark = pytest.mark.gl
 #: The constant of the per-pixel bound (measured ratio: at most 21.1).
 C = 32.0
 #: Every same-triangle pixel (measured: at most 2.15e-3, icosphere(7) at 128 x 128).
-ABSOLUTE = BARY_MAX_ABS  # 3e-3, the bary_max_abs bound of softraster compare's TOLERANCES
+ABSOLUTE = 3e-3
 
 
 def mesh_from_shared(name: str) -> sr.Mesh:
