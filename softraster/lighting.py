@@ -115,6 +115,14 @@ def checked_lights(name: str, lights) -> tuple:
     return tuple(lights)
 
 
+def checked_material(name: str, material) -> "Material":
+    """``material`` when it is a :class:`Material`, else ParameterError naming ``name`` (sr.render's
+    ``material``, a Scene's or an Object's): the one check of a material."""
+    if not isinstance(material, Material):
+        raise ParameterError(name, "a softraster.Material", type(material).__name__)
+    return material
+
+
 def _points(name: str, value) -> np.ndarray:
     """``value`` as an array (no copy) when it is (N, 3) real numbers, else ParameterError naming ``name``."""
     array = np.asarray(value)
@@ -319,8 +327,7 @@ def checked_lighting_arguments(position, normal, eye, lights, material, dtype) -
     shape, eye three finite numbers, lights PointLight(s), material a Material, dtype float
     (float64) or np.float32."""
     lights = checked_lights("lights", lights)
-    if not isinstance(material, Material):
-        raise ParameterError("material", "a softraster.Material", type(material).__name__)
+    checked_material("material", material)
     try:
         working = None if dtype is None else np.dtype(dtype)  # (np.dtype(None) would be float64)
     except (TypeError, ValueError):  # not a type

@@ -24,10 +24,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ParameterError
 from .fragments import Fragments, pixel_items
-from .lighting import (Material, PointLight, checked_lights, normalize_in_place, phong_lighting, phong_lighting_components,
-                       quiet_float_errors)
+from .lighting import (Material, PointLight, checked_lights, checked_material, normalize_in_place, phong_lighting,
+                       phong_lighting_components, quiet_float_errors)
 from .shading import ShadingContext, register_shader
 from .triangle_setup import at_corners
 
@@ -35,11 +34,7 @@ from .triangle_setup import at_corners
 def resolve_lighting(light, material) -> tuple[tuple[PointLight, ...], Material]:
     """Defaults and checks: light None -> (PointLight(),), a PointLight -> (light,), a list -> tuple."""
     lights = (PointLight(),) if light is None else checked_lights("light", light)
-    if material is None:
-        material = Material()
-    elif not isinstance(material, Material):
-        raise ParameterError("material", "a softraster.Material", material)
-    return lights, material
+    return lights, Material() if material is None else checked_material("material", material)
 
 
 def _faces_by_corner(context: ShadingContext) -> np.ndarray:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ParameterError
-from .lighting import Material
+from .lighting import Material, checked_material
 from .mesh import Mesh
 from .triangle_setup import validate_cull
 from .validate import validated_model
@@ -42,8 +42,8 @@ class Object:
         object.__setattr__(self, "model", matrix)
         if self.material is None:
             object.__setattr__(self, "material", Material())
-        elif not isinstance(self.material, Material):
-            raise ParameterError("object.material", "a softraster.Material", self.material)
+        else:
+            checked_material("object.material", self.material)
         try:
             validate_cull(self.cull)
         except ParameterError:

@@ -81,7 +81,7 @@ from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path
 from .files import refuse_irregular_file
 from .framebuffer import Framebuffer
-from .lighting import Material, PointLight, checked_lights
+from .lighting import Material, PointLight, checked_lights, checked_material
 from .mesh import DEFAULT_MESH_FOLDER, MESH_PATH_VARIABLE, Mesh, bounding_sphere, load_mesh, mesh_search_path  # noqa: F401
 from .mesh import find_mesh_file as _find_mesh_file
 from .objects import Object
@@ -91,7 +91,7 @@ from .settings import RenderSettings
 from .shading import PRECISIONS, get_shader
 from .transforms import model_matrix
 from .triangle_setup import CULL_MODES, validate_cull
-from .validate import check_camera, check_mesh_and_camera, validated_model
+from .validate import check_mesh_and_camera, validated_model
 
 TOP_KEYS = {"name", "size", "shading", "cull", "background", "mesh", "model", "camera", "light", "material", "figure",
             "object", "depth_format", "depth_mode", "precision"}
@@ -143,9 +143,9 @@ class MeshSpec:
         (the other None), ``parameters`` a dict and ``normalize`` a bool."""
         if (self.file is None) == (self.builtin is None):
             raise ParameterError("mesh_spec", "exactly one of file and builtin", f"file={self.file!r}, builtin={self.builtin!r}")
-        for name in ("file", "builtin"):
-            if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
-                raise ParameterError(f"mesh_spec.{name}", "a str", type(getattr(self, name)).__name__)
+        object.__setattr__(self, "file", optional_path("mesh_spec.file", self.file))
+        if self.builtin is not None and not isinstance(self.builtin, str):
+            raise ParameterError("mesh_spec.builtin", "a built-in mesh's name (a str)", type(self.builtin).__name__)
         if not isinstance(self.parameters, dict):
             raise ParameterError("mesh_spec.parameters", "a dict of the built-in mesh's parameters",
                                  type(self.parameters).__name__)
@@ -193,30 +193,30 @@ class Scene:
         ParameterError naming the field. model_params is stored with all its keys
         (:func:`_checked_model_params`), lights and objects as tuples; the render parameters are
         checked by building the render record (:meth:`render_settings`)."""
-        if not isinstance(self.mesh, Mesh):
-            raise ParameterError("mesh", "a softraster Mesh", type(self.mesh).__name__)
+        check_mesh_and_camera(self.mesh, self.camera)
         if not isinstance(self.mesh_spec, MeshSpec):
             raise ParameterError("mesh_spec", "a softraster.scene.MeshSpec", type(self.mesh_spec).__name__)
-        check_camera(self.camera)
-        object.__setattr__(self, "model_params", _checked_model_params(self.model_params))
+        params, matrix = _checked_model_params(self.model_params)
+        object.__setattr__(self, "model_params", params)
+        object.__setattr__(self, "_model", matrix)  # made once (model_matrix of model_params): :attr:`model`
         object.__setattr__(self, "lights", checked_lights("lights", self.lights))
-        if not isinstance(self.material, Material):
-            raise ParameterError("material", "a softraster.Material", type(self.material).__name__)
+        checked_material("material", self.material)
         if not isinstance(self.name, str):
             raise ParameterError("name", "a str", type(self.name).__name__)
         for key in ("path", "mesh_path"):
-            if getattr(self, key) is not None and not isinstance(getattr(self, key), str):
-                raise ParameterError(key, "None or a path (a str)", type(getattr(self, key)).__name__)
+            object.__setattr__(self, key, optional_path(key, getattr(self, key)))
         if self.figure is not None and not isinstance(self.figure, dict):
             raise ParameterError("figure", "None or a [figure] table as validate_figure returns it (a dict)",
                                  type(self.figure).__name__)
         settings = self.render_settings()  # camera, size, shading, cull, background, lights, material, depth, objects
         object.__setattr__(self, "objects", settings.objects)
+        object.__setattr__(self, "size", settings.size)  # as checked: Python ints, JSON-ready (parameters())
         _check_object_specs(self.object_specs, self.objects)
 
     @property
     def model(self) -> np.ndarray:
-        return model_matrix(**self.model_params)
+        """(4, 4) float64: model_matrix(**model_params), made once when the scene is (a copy each time)."""
+        return self._model.copy()
 
     def render(self, backend: str = "numpy", mode: str = "full") -> Framebuffer:
         """Render this scene; ``mode`` is the GL input mode with backend="gl" ("full" or "shared").
@@ -299,6 +299,17 @@ class Scene:
         return extra
 
 
+def optional_path(name: str, value) -> str | None:
+    """``value`` as a str when it is one or an os.PathLike of str (a pathlib.Path), None for None;
+    else ParameterError naming ``name``: a Scene's path and mesh_path, a MeshSpec's file."""
+    if value is None:
+        return None
+    path = os.fspath(value) if isinstance(value, os.PathLike) else value
+    if not isinstance(path, str):
+        raise ParameterError(name, "None or a path (a str or a pathlib.Path)", type(value).__name__)
+    return path
+
+
 def _check_object_specs(specs, objects) -> None:
     """ParameterError naming ``object_specs`` unless it is None (objects made in code, or none) or,
     for a scene of objects, one dict per object with its ``mesh`` (a MeshSpec) and ``model`` (its
@@ -315,9 +326,10 @@ def _check_object_specs(specs, objects) -> None:
                              else f"{len(specs)} item(s)")
 
 
-def _checked_model_params(params) -> dict:
-    """``params`` as Scene.model_params: a dict of some of the keys of :data:`DEFAULT_MODEL_PARAMS`
-    whose values model_matrix takes (each checked there), with the missing ones at their defaults."""
+def _checked_model_params(params) -> tuple[dict, np.ndarray]:
+    """(``params`` as Scene.model_params, its model matrix (4, 4)): a dict of some of the keys of
+    :data:`DEFAULT_MODEL_PARAMS` whose values model_matrix takes (each checked there), with the
+    missing ones at their defaults."""
     keys = ", ".join(DEFAULT_MODEL_PARAMS)
     if not isinstance(params, dict):
         raise ParameterError("model_params", f"a dict of {keys}", type(params).__name__)
@@ -325,8 +337,7 @@ def _checked_model_params(params) -> dict:
     if unknown:
         raise ParameterError("model_params", f"keys among {keys}", unknown[0])
     full = {**DEFAULT_MODEL_PARAMS, **params}
-    model_matrix(**full)  # bad values are ParameterErrors naming them
-    return full
+    return full, model_matrix(**full)  # bad values are ParameterErrors naming them
 
 
 def mesh_digest(mesh: Mesh) -> str:

@@ -61,6 +61,20 @@ def test_every_framebuffer_the_backends_make_passes_its_checks():
             assert fb.depth_code.dtype == np.uint32 and fb.object_id.shape == (10, 12)
 
 
+@pytest.mark.gl
+def test_every_framebuffer_the_gl_backend_makes_passes_its_checks():
+    """The GL backend's Framebuffers (read back from its targets) pass Framebuffer's check too."""
+    objects = [sr.Object(sr.primitives.icosphere(1)), sr.Object(sr.primitives.cube(), sr.model_matrix(translate=(1, 0, 0)))]
+    try:
+        for source in (sr.primitives.icosphere(1), objects):
+            for depth_format in ("float32", "unorm24"):
+                fb = sr.render(source, CAMERA, (12, 10), "phong", backend="gl", depth_format=depth_format)
+                assert fb.color.shape == (10, 12, 4) and fb.object_id.shape == (10, 12)
+                assert (fb.depth_code is None) == (depth_format == "float32")
+    except sr.GLUnavailableError as error:
+        pytest.skip(f"no OpenGL: {error}")  # conftest turns a skip into a failure in CI
+
+
 @pytest.mark.parametrize("backend", [["numpy"], None, 3, "vulkan"])
 def test_an_unknown_backend_is_refused_by_name(backend):
     mesh = sr.primitives.icosphere(1)

@@ -409,3 +409,38 @@ def test_the_scene_helpers_check_their_arguments():
         with pytest.raises(sr.SceneError, match=words):
             call()
     assert scene_module.builtin_parameters("cube") == {"size": 1.0}
+
+
+def test_scene_paths_may_be_pathlib_paths_and_are_stored_as_str():
+    """A Scene's path and mesh_path and a MeshSpec's file take a str or a pathlib.Path (stored as
+    the str); anything else is a ParameterError naming the field."""
+    from softraster.scene import MeshSpec, Scene, load_scene_data, scene_from_dict
+
+    path = REPO / "scenes" / "torus_two_lights.toml"
+    loaded = scene_from_dict(load_scene_data(str(path)), path=path)  # a Path where the file's name goes
+    assert loaded.path == str(path) and isinstance(loaded.path, str)
+    assert loaded.replace(path=pathlib.Path("x.toml")).path == "x.toml"
+    assert MeshSpec(file=pathlib.Path("a") / "suzanne.obj").file == os.path.join("a", "suzanne.obj")
+    scene = Scene(mesh=sr.primitives.cube(), mesh_spec=MeshSpec(builtin="cube"), mesh_path=pathlib.Path("m.obj"))
+    assert scene.mesh_path == "m.obj"
+    for field, value in (("path", b"x.toml"), ("mesh_path", 5), ("path", pathlib.PurePath)):
+        with pytest.raises(sr.ParameterError, match=f"^{field}: expected None or a path"):
+            scene.replace(**{field: value})
+    with pytest.raises(sr.ParameterError, match="^mesh_spec.file: expected None or a path"):
+        MeshSpec(file=b"suzanne.obj")
+
+
+def test_scene_model_is_made_once_and_handed_out_as_a_copy():
+    """Scene.model is model_matrix(**model_params), made when the scene is; changing the array it
+    returns changes nothing of the scene."""
+    from softraster.scene import MeshSpec, Scene
+
+    scene = Scene(mesh=sr.primitives.cube(), mesh_spec=MeshSpec(builtin="cube"),
+                  model_params={"rotate_deg": (10.0, 20.0, 30.0), "scale": 2.0})
+    expected = sr.model_matrix(**scene.model_params)
+    model = scene.model
+    assert np.array_equal(model, expected)
+    model[:] = 0.0
+    assert np.array_equal(scene.model, expected)
+    moved = scene.replace(model_params={"translate": (1.0, 0.0, 0.0)})
+    assert np.array_equal(moved.model, sr.model_matrix(translate=(1.0, 0.0, 0.0)))
