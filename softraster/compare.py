@@ -34,7 +34,7 @@ from .gl import render_gl
 from .gl.programs import MODES  # noqa: F401  (the GL renderer's input modes, compared here too)
 from .image_io import OutputSet, joined, png_bytes, to_unorm8
 from .pipeline import render
-from .scene import Scene, load_scene_data, scene_from_dict
+from .scene import checked_scene, load_scene_data, scene_from_dict
 from .zfight import predict
 
 #: Acceptance of issue 4 per input mode (against llvmpipe).
@@ -522,13 +522,6 @@ def checked_mode(mode) -> str:
     if not isinstance(mode, str) or mode not in TOLERANCES:
         raise ParameterError("mode", f"one of {', '.join(TOLERANCES)}", mode)
     return mode
-
-
-def checked_scene(scene) -> Scene:
-    """``scene`` if it is a :class:`softraster.scene.Scene`, else ParameterError naming ``scene``."""
-    if not isinstance(scene, Scene):
-        raise ParameterError("scene", "a softraster Scene (softraster.load_scene)", type(scene).__name__)
-    return scene
 
 
 def scene_tolerances(scene, shading: str, mode: str) -> dict:

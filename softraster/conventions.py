@@ -293,6 +293,14 @@ def checked_number(name: str, value, expected: str = "a finite number", low: flo
     return number
 
 
+def checked_flag(name: str, value) -> bool:
+    """``value`` as a bool when it is True or False (a Python or numpy bool), else ParameterError
+    naming ``name``: a string "no" or a 1 is not taken for a flag."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ParameterError(name, "True or False", value)
+    return bool(value)
+
+
 #: The most samples of a search or a curve (zfight.onset_distance, softraster depth's distances).
 SAMPLES_MOST = 100_000
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from .camera import Camera
 from .clipping import clip_triangles, outcodes, planes_to_clip
-from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, validate_pixel, validate_size, viewport_transform
+from .conventions import PIXEL_CENTER, checked_flag, SUBPIXEL_BITS, validate_pixel, validate_size, viewport_transform
 from .depth import encode, linearize, linearize_reversed
 from .depth_buffer import depth_setup, stored_as_depth, stored_depth, stored_value, wins_depth_test
 from .errors import ParameterError
@@ -344,8 +344,7 @@ def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, mo
     reason, candidates, depth_test, vertices, clipping, culling, edges, barycentrics, depth_codes,
     lighting, (gl).
     """
-    if not isinstance(gl, (bool, np.bool_)):  # a string "no" would be true
-        raise ParameterError("gl", "True or False", gl)
+    gl = checked_flag("gl", gl)  # a string "no" would be true
     args = _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material,
                              depth_format, depth_mode, precision)
     camera, size, shading, cull, setup = args["camera"], args["size"], args["shading"], args["cull"], args["setup"]

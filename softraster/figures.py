@@ -24,7 +24,7 @@ import numpy as np
 
 from .errors import ParameterError, SceneError, SoftrasterWarning, checked_path, warn
 from .image_io import OutputSet, check_output_folder, joined, png_bytes, to_unorm8
-from .scene import Scene, load_scene_data, merge_scene_data, scene_from_dict, set_scene_parameter
+from .scene import Scene, checked_scene, load_scene_data, merge_scene_data, scene_from_dict, set_scene_parameter
 
 #: Most panels of one row when the figure does not say ``columns``.
 DEFAULT_MAX_COLUMNS = 5
@@ -540,9 +540,7 @@ def zfight_boundary_overlay(image: np.ndarray, scene: Scene) -> np.ndarray:
     error bounds (:meth:`softraster.zfight.Prediction.boundary`), for the panel's format."""
     from .zfight import predict
 
-    if not isinstance(scene, Scene):
-        raise ParameterError("scene", "a softraster Scene (the panel's)", type(scene).__name__)
-    width, height = scene.size
+    width, height = checked_scene(scene).size
     if not isinstance(image, np.ndarray) or image.shape != (height, width, 3) or image.dtype != np.uint8:
         raise ParameterError("image", f"the panel's (H, W, 3) uint8 image of its scene's size {width}x{height}",
                              np.shape(image))

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .conventions import checked_flag
 from .errors import GoldenError, ParameterError, SoftrasterWarning
 from .framebuffer import Framebuffer
 from .golden_store import (BACKENDS, MANIFEST_NAME, find_scene_files, folder_lock, fsync_folder, json_parameters,
@@ -25,7 +26,7 @@ from .golden_store import (BACKENDS, MANIFEST_NAME, find_scene_files, folder_loc
 from .golden_tasks import run_tasks, task_executor
 from .image_io import atomic_write, npz_bytes, png_bytes
 from .pipeline import warn_if_precision_unused
-from .scene import Scene, file_digest
+from .scene import Scene, checked_scene, file_digest
 from .version import __version__
 from .workers import give_threads_warning
 
@@ -55,8 +56,7 @@ def _write_output(folder: str, name: str, data: bytes, digest: str) -> bool:
 
 def render_golden(scene: Scene, backend: str = "numpy") -> tuple[Framebuffer, list[str]]:
     """Render ``scene`` for a golden; returns the Framebuffer and the SoftrasterWarnings' messages."""
-    if not isinstance(scene, Scene):
-        raise ParameterError("scene", "a softraster Scene (softraster.load_scene)", type(scene).__name__)
+    checked_scene(scene)
     give_threads_warning()  # the process's, not this scene's: given as it is, not recorded
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SoftrasterWarning)
@@ -128,9 +128,7 @@ def generate(sources, out, *, backend: str = "numpy", jobs: int = 1, merge: bool
         raise ParameterError("backend", "'numpy' or 'gl'", backend)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ParameterError("jobs", "an integer >= 1", jobs)
-    for name, flag in (("merge", merge), ("force", force)):
-        if not isinstance(flag, (bool, np.bool_)):  # merge="no" would merge
-            raise ParameterError(name, "True or False", flag)
+    merge, force = checked_flag("merge", merge), checked_flag("force", force)  # merge="no" would merge
     if executor is None and scheduler is not None:  # connect first: an unreachable scheduler writes nothing
         with task_executor(jobs, scheduler) as executor:
             return generate(sources, out, backend=backend, merge=merge, force=force, progress=progress,

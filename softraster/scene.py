@@ -76,7 +76,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import Camera
-from .conventions import matrix_product, validate_size, vector_length
+from .conventions import checked_flag, matrix_product, validate_size, vector_length
 from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path
 from .files import refuse_irregular_file
@@ -149,8 +149,7 @@ class MeshSpec:
         if not isinstance(self.parameters, dict):
             raise ParameterError("mesh_spec.parameters", "a dict of the built-in mesh's parameters",
                                  type(self.parameters).__name__)
-        if not isinstance(self.normalize, (bool, np.bool_)):
-            raise ParameterError("mesh_spec.normalize", "True or False", self.normalize)
+        object.__setattr__(self, "normalize", checked_flag("mesh_spec.normalize", self.normalize))
 
     def describe(self) -> str:
         if self.file is not None:
@@ -297,6 +296,14 @@ class Scene:
                  "cull": item.cull}
                 for spec, item in zip(self.object_specs or (None,) * len(self.objects), self.objects)]
         return extra
+
+
+def checked_scene(scene, name: str = "scene") -> "Scene":
+    """``scene`` if it is a :class:`Scene`, else ParameterError naming ``name``: the one check of
+    the functions that take a Scene (render_golden, run_stages, compare_scene, ...)."""
+    if not isinstance(scene, Scene):
+        raise ParameterError(name, "a softraster Scene (softraster.load_scene)", type(scene).__name__)
+    return scene
 
 
 def optional_path(name: str, value) -> str | None:

@@ -46,7 +46,7 @@ from .image_io import OutputSet, joined, png_bytes
 from .objects import Combined, combine, split_faces
 from .pipeline import framebuffer_from_fragments, object_shader, warn_if_empty
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
-from .scene import Scene
+from .scene import Scene, checked_scene
 from .shading import LIT_SHADINGS, ShadingContext, get_shader
 from .triangle_setup import SetupTriangles, setup_triangles, take_triangles
 from .vertex import VertexOutput
@@ -211,8 +211,7 @@ def run_stages(scene: Scene) -> StageFrame:
     :func:`softraster.objects.combine` does, each fragment shaded with its own object).
 
     The framebuffer equals ``scene.render()`` bit for bit (tests/test_stages.py checks it)."""
-    if not isinstance(scene, Scene):
-        raise ParameterError("scene", "a softraster Scene", type(scene).__name__)
+    checked_scene(scene)
     settings = scene.render_settings()
     size, setup, objects = settings.size, settings.depth, settings.objects
     shader = get_shader(settings.shading)
@@ -736,8 +735,7 @@ def write_stages(scene: Scene, folder, pixel=None, *, outputs: OutputSet | None 
     given, is the caller's set, committed by the caller). On a failure (a full disk, Ctrl-C) no new
     file is left and the previous files are as they were."""
     require_matplotlib()  # before any work
-    if not isinstance(scene, Scene):
-        raise ParameterError("scene", "a softraster Scene", type(scene).__name__)
+    checked_scene(scene)
     if pixel is not None:
         validate_pixel(pixel, scene.size)
     with joined(outputs) as out:
