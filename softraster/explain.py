@@ -20,7 +20,7 @@ import numpy as np
 
 from .camera import Camera
 from .clipping import clip_triangles, outcodes, planes_to_clip
-from .conventions import PIXEL_CENTER, checked_flag, SUBPIXEL_BITS, validate_pixel, validate_size, viewport_transform
+from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, checked_flag, validate_pixel, validate_size, viewport_transform
 from .depth import encode, linearize, linearize_reversed
 from .depth_buffer import depth_setup, stored_as_depth, stored_depth, stored_value, wins_depth_test
 from .errors import ParameterError
