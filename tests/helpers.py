@@ -37,12 +37,13 @@ def coverage_counts(clip, faces, size, cull="none") -> np.ndarray:
     return counts.reshape(height, width)
 
 
-def refused(call, *words) -> str:
-    """The message of the ParameterError ``call()`` raises, which must hold each of ``words``;
-    no numpy RuntimeWarning or ComplexWarning on the way (every warning is an error)."""
+def refused(call, *words, error=ParameterError) -> str:
+    """The message of the ``error`` (default ParameterError) ``call()`` raises, which must hold
+    each of ``words``; no numpy RuntimeWarning or ComplexWarning on the way (every warning is an
+    error)."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        with pytest.raises(ParameterError) as caught:
+        with pytest.raises(error) as caught:
             call()
     message = str(caught.value)
     for word in words:

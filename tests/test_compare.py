@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import softraster as sr
+from helpers import refused
 from softraster.cli import main
 from softraster.compare import (
     EXCEPTIONS,
@@ -442,11 +443,8 @@ def test_compare_functions_refuse_bad_arguments_by_name(call, error, start):
     an unknown mode taken as shared, 1 / 0)."""
     from softraster import compare
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        with pytest.raises(error) as caught:
-            call(compare)
-    assert str(caught.value).startswith(start), str(caught.value)
+    message = refused(lambda: call(compare), error=error)
+    assert message.startswith(start), message
 
 
 def test_non_finite_colours_are_infinite_differences_without_numpy_warnings():

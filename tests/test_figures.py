@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import softraster as sr
+from helpers import refused
 from softraster.cli import main
 from softraster.commands.demo import demo_scene_path
 from softraster.figures import (
@@ -486,11 +487,8 @@ def test_figure_functions_refuse_bad_arguments_by_name(call, error, start):
     figure, n = -1 dropping the best match."""
     from softraster import figures
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        with pytest.raises(error) as caught:
-            call(figures)
-    assert str(caught.value).startswith(start), str(caught.value)
+    message = refused(lambda: call(figures), error=error)
+    assert message.startswith(start), message
 
 
 def test_contact_sheet_takes_gray_and_whole_number_images_as_8_bit():
