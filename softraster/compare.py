@@ -31,7 +31,7 @@ from .errors import OutputError, ParameterError, SceneError, checked_path
 from .figures import contact_sheet, figure_from_data, is_figure_data, panel_image, slug
 from .framebuffer import Framebuffer
 from .gl import render_gl
-from .gl.programs import MODES  # noqa: F401  (the GL renderer's input modes, compared here too)
+from .gl.programs import MODES, check_mode  # noqa: F401  (MODES: the GL renderer's input modes, compared here too)
 from .image_io import OutputSet, joined, png_bytes, to_unorm8
 from .pipeline import render
 from .scene import checked_scene, load_scene_data, scene_from_dict
@@ -350,7 +350,7 @@ def tolerance_failures(metrics: dict, mode: str | None = None, tolerances: dict 
     e.g. the SSIM of an image under 3 pixels wide, or without scikit-image) fails every bound on
     it, with a line that says so; a NaN metric fails too."""
     if tolerances is None:
-        tolerances = TOLERANCES[checked_mode(mode)]
+        tolerances = TOLERANCES[check_mode(mode)]
     checked_tolerances(tolerances)
     missing = not_measured(metrics)
     failures = []
@@ -485,7 +485,7 @@ def depth_format_tolerances(depth_format: str, mode: str) -> dict:
     rounded) differ by up to one code plus two half-ulps of float32 below 1, 2^-24 each
     (:func:`one_code_apart`)."""
     setup = depth_setup(depth_format)
-    checked_mode(mode)
+    check_mode(mode)
     if setup.bits is None:
         return {}
     if mode == "shared":
@@ -517,13 +517,6 @@ def predicted_fight_share(scene) -> float:
 _FIGHT_SHARES: dict = {}
 
 
-def checked_mode(mode) -> str:
-    """``mode`` if it is an input mode of :data:`TOLERANCES` ("shared" or "full"), else ParameterError."""
-    if not isinstance(mode, str) or mode not in TOLERANCES:
-        raise ParameterError("mode", f"one of {', '.join(TOLERANCES)}", mode)
-    return mode
-
-
 def scene_tolerances(scene, shading: str, mode: str) -> dict:
     """The acceptance of a numpy-vs-GL comparison of ``scene``: :func:`tolerances_for` with the
     bounds of its depth format (:func:`depth_format_tolerances`) and, in "full" mode, room for
@@ -546,7 +539,7 @@ def scene_allowances(tolerances: dict, scene, mode: str) -> dict:
     of predicted z-fighting ("full" mode). Only loosens; bounds ``tolerances`` lacks stay absent."""
     if not isinstance(tolerances, dict):
         raise ParameterError("tolerances", "a dict {metric: bound}", type(tolerances).__name__)
-    checked_mode(mode)
+    check_mode(mode)
     checked_scene(scene)
     tolerances = dict(tolerances)
     if mode != "full":
@@ -565,7 +558,7 @@ def scene_allowances(tolerances: dict, scene, mode: str) -> dict:
 def tolerances_for(shading: str, mode: str, extra: dict | None = None) -> dict:
     """The acceptance of ``mode`` (:data:`TOLERANCES`) for ``shading``, with :data:`EXCEPTIONS`
     and then ``extra`` ({key: limit or None}) applied; a limit of None drops that bound."""
-    checked_mode(mode)
+    check_mode(mode)
     if extra is not None and not isinstance(extra, dict):
         raise ParameterError("extra", "a dict {metric: bound or None} or None", type(extra).__name__)
     tolerances = dict(TOLERANCES[mode])
@@ -1013,8 +1006,7 @@ def compare_render(mesh, camera, size=(512, 512), shading: str = "depth", model=
     GLUnavailableError without OpenGL. depth_format / depth_mode: the depth buffer of both
     renders; a unorm format adds :func:`depth_format_tolerances` (before ``tolerances``). precision:
     the numpy render's (GL computes in float32); both hold the same tolerances."""
-    if mode not in MODES:
-        raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
+    check_mode(mode)
     if resolved is None:
         base = depth_format_tolerances(depth_format, mode)
         resolved = resolve_tolerances(shading, mode, tolerances)

@@ -92,10 +92,10 @@ def test_one_tuple_of_modes_and_compare_default():
 
     assert compare.MODES is programs.MODES and compare.DEFAULT_MODE == "shared" in compare.MODES
     assert set(compare.MODES) == set(TOLERANCES)
-    with pytest.raises(sr.ParameterError, match="'full' or 'shared'"):
-        programs.shader_source("surface.vert", "half")
-    with pytest.raises(sr.ParameterError):  # before anything is rendered: needs no GL
-        compare_scene(small(ICOSPHERE), "half")
+    for call in (lambda: programs.shader_source("surface.vert", "half"), lambda: compare_scene(small(ICOSPHERE), "half"),
+                 lambda: compare.tolerance_failures({}, "half")):  # one check (programs.check_mode): needs no GL
+        with pytest.raises(sr.ParameterError, match=r"^mode: expected one of full, shared, got 'half'$"):
+            call()
 
 
 def test_scene_file_scenes_expands_figures():

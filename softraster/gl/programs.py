@@ -42,13 +42,21 @@ PROGRAMS = {
 #: softraster's clip coordinates).
 MODES = ("full", "shared")
 
+
+def check_mode(mode) -> str:
+    """``mode`` if it is one of :data:`MODES` (GL's input: its own vertex transform, or softraster's
+    clip coordinates), else ParameterError naming ``mode``: the one check of an input mode (the GL
+    renderer, softraster compare, the viewer)."""
+    if not isinstance(mode, str) or mode not in MODES:
+        raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
+    return mode
+
 _INCLUDE = re.compile(r'^[ \t]*#include[ \t]+"([^"]+)"[ \t]*$', re.MULTILINE)
 
 
 def shader_source(name: str, mode: str, _seen: tuple[str, ...] = ()) -> str:
     """The text of shader file ``name`` with its includes substituted, for input ``mode``."""
-    if mode not in MODES:
-        raise ParameterError("mode", " or ".join(repr(m) for m in MODES), mode)
+    check_mode(mode)
     if name == "vertex_stage.glsl":
         name = f"vertex_{mode}.glsl"
     if name in _seen:

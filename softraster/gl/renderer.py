@@ -41,7 +41,7 @@ from ..transforms import normal_matrix
 from ..triangle_setup import validate_cull
 from ..validate import background_color, check_mesh_and_camera
 from .context import GL_LOWER_LEFT, GL_NEGATIVE_ONE_TO_ONE, GL_ZERO_TO_ONE, GLContext, check_gl_error, gl_context
-from .programs import MODES, program
+from .programs import check_mode, program
 from .targets import render_targets
 
 #: Most lights the GLSL programs take (lighting.glsl's MAX_LIGHTS).
@@ -249,8 +249,7 @@ def render_gl_settings(mesh, settings: RenderSettings, mode: str = "full") -> Fr
     ``settings.objects`` holds the objects): what ``sr.render(..., backend="gl")`` calls."""
     if settings.objects is None:
         check_mesh_and_camera(mesh, settings.camera)
-    if mode not in MODES:
-        raise ParameterError("mode", "'full' or 'shared'", mode)
+    check_mode(mode)
     objects, camera, size, shading, setup = settings.objects, settings.camera, settings.size, settings.shading, \
         settings.depth
     background, lights = settings.background, settings.lights

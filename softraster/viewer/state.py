@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..camera import Camera
-from ..compare import DEFAULT_MODE, MODES
+from ..compare import DEFAULT_MODE, MODES, check_mode
 from ..conventions import validate_size, vector_dot, vector_length
 from ..errors import ParameterError, SoftrasterError
 from ..lighting import REFLECTION_MODELS, PointLight
@@ -208,8 +208,7 @@ class ViewerState:
 
     def __init__(self, scene: Scene, follow_panel: bool = True, mode: str = DEFAULT_MODE, tolerances=None,
                  refit: bool = False, planes: dict | None = None):
-        if mode not in MODES:
-            raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
+        check_mode(mode)
         from ..compare import resolve_scene_tolerances
 
         resolve_scene_tolerances(scene, mode, tolerances)  # bad tolerances are bad input, refused now
