@@ -479,10 +479,10 @@ def _mesh_spec(table: dict, path: str) -> MeshSpec:
     builtin = table["builtin"]
     if not isinstance(builtin, str):
         raise SceneError(f"{path}: 'mesh.builtin' must be a string (one of {', '.join(BUILTIN_MESHES)}), got {builtin!r}")
-    if builtin not in BUILTIN_MESHES:
-        close = difflib.get_close_matches(str(builtin), list(BUILTIN_MESHES), n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else ""
-        raise SceneError(f"{path}: unknown built-in mesh '{builtin}' (known: {', '.join(BUILTIN_MESHES)}){hint}")
+    try:
+        _builtin_function(builtin)  # the one check of a built-in's name, with the closest one
+    except SceneError as error:
+        raise SceneError(f"{path}: {error}") from None
     parameters = {k: v for k, v in table.items() if k not in MESH_KEYS}
     try:
         check_builtin_parameters(builtin, parameters)
