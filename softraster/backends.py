@@ -1,7 +1,7 @@
 """What both backends start from, below them both: stage 1 for a mesh or several objects
 (:func:`vertex_output`, :func:`objects_vertex_output`; GL's shared mode draws these clip
 coordinates), the check of clip-space input (:func:`validate_clip_faces`), the info entries of a
-render's depth buffer (:func:`depth_info`), and the registry of backends other than numpy
+render's depth buffer (:func:`depth_info`), the GL input modes (:func:`check_gl_mode`), and the registry of backends other than numpy
 (:func:`register_backend`, which :mod:`softraster.gl` calls for "gl").
 
 :mod:`softraster.pipeline` (the numpy backend and ``sr.render``, the front door) and
@@ -19,6 +19,19 @@ from .errors import ParameterError
 from .mesh import Mesh
 from .validate import check_camera, check_mesh_and_camera, validated_model
 from .vertex import VertexOutput, vertex_stage
+
+#: The GL backend's input modes: "full" (GL's vertex shader transforms the mesh) or "shared" (GL
+#: draws softraster's clip coordinates, :func:`vertex_output`).
+GL_MODES = ("full", "shared")
+
+
+def check_gl_mode(mode, name: str = "mode") -> str:
+    """``mode`` if it is one of :data:`GL_MODES`, else ParameterError naming ``name``: the one check
+    of a GL input mode (``sr.render``'s gl_mode, whatever the backend; the GL renderer, softraster
+    compare, the viewer)."""
+    if not isinstance(mode, str) or mode not in GL_MODES:
+        raise ParameterError(name, f"one of {', '.join(GL_MODES)}", mode)
+    return mode
 
 
 def vertex_output_unchecked(mesh: Mesh, camera: Camera, size: tuple[int, int], model: np.ndarray,

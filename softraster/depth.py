@@ -521,7 +521,10 @@ def report_printed_matrix(fov_deg: float, aspect: float, near: float, far: float
                                                                           ("f_x", f_x), ("f_y", f_y)))
     if u_x == 0.0:
         raise ParameterError("u_x", "a finite non-zero number (the report's x scale, which it divides by)", u_x)
-    t = math.tan(math.radians(checked_number("fov", fov_deg, "degrees in (0, 180]", 0.0, 180.0, above=True)) / 2.0)
+    fov = checked_number("fov", fov_deg, "degrees in the open interval (0, 180)", 0.0, 180.0, above=True)
+    if fov == 180.0:  # as validate_projection: tan(90 degrees) is no scale
+        raise ParameterError("fov", "degrees in the open interval (0, 180)", fov_deg)
+    t = math.tan(math.radians(fov) / 2.0)
     return np.array(
         [
             [1.0, 0.0, 0.0, 0.0],

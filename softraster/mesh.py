@@ -109,6 +109,18 @@ def _rows(name: str, value, kinds: str, words: str, columns: int = 3) -> np.ndar
     return value
 
 
+def _positions_and_faces(positions, faces) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh helpers' (V, 3) positions and (F, 3) faces (:func:`_rows`), the faces' indices in
+    [0, V - 1] (one pass over them: a negative index would wrap around to the last vertices,
+    silently), else ParameterError naming "faces"."""
+    positions, faces = _rows("positions", positions, "iuf", "real numbers"), _rows("faces", faces, "iu", "integers")
+    if faces.size:
+        low, high = int(faces.min()), int(faces.max())
+        if low < 0 or high >= positions.shape[0]:
+            raise ParameterError("faces", f"vertex indices in [0, {positions.shape[0] - 1}] (found {low}..{high})")
+    return positions, faces
+
+
 def validate_faces(value, vertex_count: int, name: str = "mesh") -> np.ndarray:
     """Face indices as (F, 3) int64 in [0, vertex_count - 1], else MeshError.
 
@@ -140,9 +152,9 @@ def face_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Unnormalised face normals ``cross(b - a, c - a)`` (length = twice the area).
 
     positions (V, 3) float64, faces (F, 3) int64 -> (F, 3) float64 (ParameterError for other shapes
-    or dtypes; the indices are not checked: :func:`validate_faces` does).
+    or dtypes, and for indices outside [0, V - 1]).
     """
-    positions, faces = _rows("positions", positions, "iuf", "real numbers"), _rows("faces", faces, "iu", "integers")
+    positions, faces = _positions_and_faces(positions, faces)
     a, b, c = (positions[faces[:, k]] for k in range(3))
     return np.cross(b - a, c - a)
 
@@ -154,9 +166,9 @@ def area_weighted_vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np
     (0, 0, 0) for a vertex with no face of non-zero area. The positions are first scaled by the
     power of two that brings the largest finite coordinate into [1/2, 1) (exact: the same normals,
     bit for bit), so that the cross products of a mesh of any finite size neither overflow (a
-    cube of 1e200) nor underflow (one of 1e-170) to no normal.
+    cube of 1e200) nor underflow (one of 1e-170) to no normal. ParameterError as :func:`face_normals`.
     """
-    positions, faces = _rows("positions", positions, "iuf", "real numbers"), _rows("faces", faces, "iu", "integers")
+    positions, faces = _positions_and_faces(positions, faces)
     with np.errstate(over="ignore", invalid="ignore"):  # infinite corners: no normal
         largest = float(np.max(np.abs(positions), where=np.isfinite(positions), initial=0.0))
         exponent = math.frexp(largest)[1] if largest > 0 else 0

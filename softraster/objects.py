@@ -106,13 +106,18 @@ def split_faces(combined_id: np.ndarray, combined: Combined) -> tuple[np.ndarray
     """A (H, W) int64 image of combined face indices (-1 empty) -> (triangle_id, object_id), both
     (H, W) int64: the face index within its object and the object's index, -1 where empty.
     ParameterError for ``combined`` not a :class:`Combined` or ``combined_id`` not a numpy array of
-    integers (its type and dtype only, no pass over it: the indices are the pipeline's own)."""
+    integers, or holding an index outside [-1, F - 1] (F = the combined faces; one min and max pass:
+    an index past the last face would be given to the last object, silently)."""
     if not isinstance(combined, Combined):
         raise ParameterError("combined", "a softraster.objects.Combined (objects.combine(objects))", type(combined).__name__)
     if not isinstance(combined_id, np.ndarray) or combined_id.dtype.kind not in "iu":
         raise ParameterError("combined_id", "a numpy array of integer face indices (-1 empty)",
                              f"an array of {combined_id.dtype}" if isinstance(combined_id, np.ndarray)
                              else type(combined_id).__name__)
+    if combined_id.size:
+        low, high, total = int(combined_id.min()), int(combined_id.max()), int(combined.face_offset[-1])
+        if low < -1 or high >= total:
+            raise ParameterError("combined_id", f"face indices in [0, {total - 1}], or -1 where empty (found {low}..{high})")
     covered = combined_id >= 0
     object_id = np.full(combined_id.shape, -1, np.int64)
     triangle_id = np.full(combined_id.shape, -1, np.int64)

@@ -20,7 +20,7 @@ import itertools
 import numpy as np
 
 from .camera import Camera
-from .backends import OTHER_BACKENDS, depth_info, vertex_output_unchecked, validate_clip_faces
+from .backends import OTHER_BACKENDS, check_gl_mode, depth_info, vertex_output_unchecked, validate_clip_faces
 from .clipping import clip_triangles
 from .coverage import warn_if_nothing_covered
 from .conventions import DEPTH_CLEAR, validate_size, window_band_to_image
@@ -264,6 +264,7 @@ def render_with(mesh, settings: RenderSettings, backend: str = "numpy", gl_mode:
     (``sr.render``, scenes, golden, the viewer) and the backend. Huge or infinite vertices become
     inf / NaN in the transforms and the clipper drops their triangles with softraster's own
     warning (errors.warn_dropped_nonfinite): numpy's overflow RuntimeWarnings are not raised."""
+    check_gl_mode(gl_mode, "gl_mode")  # whatever the backend: a typo is not ignored until backend="gl"
     with np.errstate(over="ignore", invalid="ignore"):
         framebuffer = _render_backend(mesh, settings, backend, gl_mode)
     warn_if_empty(framebuffer, mesh, settings)

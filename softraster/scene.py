@@ -75,6 +75,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .backends import check_gl_mode
 from .camera import Camera
 from .conventions import checked_flag, matrix_product, validate_size, vector_length
 from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
@@ -210,6 +211,8 @@ class Scene:
         settings = self.render_settings()  # camera, size, shading, cull, background, lights, material, depth, objects
         object.__setattr__(self, "objects", settings.objects)
         object.__setattr__(self, "size", settings.size)  # as checked: Python ints, JSON-ready (parameters())
+        background = tuple(float(v) for v in np.asarray(self.background, dtype=np.float64).reshape(-1))  # checked above
+        object.__setattr__(self, "background", background)  # Python floats as given (numpy scalars too), JSON-ready
         _check_object_specs(self.object_specs, self.objects)
 
     @property
@@ -226,6 +229,7 @@ class Scene:
         render so every frame; ``sr.render`` and ``softraster render`` warn). Vertices that overflow
         float32 become infinite and are dropped with the NaN warning, without numpy's
         RuntimeWarning."""
+        check_gl_mode(mode)  # named as here (render_with calls it gl_mode)
         with np.errstate(over="ignore", invalid="ignore"):  # huge / infinite vertices: dropped and counted
             return render_with(self.mesh if self.objects is None else None, self.render_settings(), backend, mode)
 

@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from .camera import Camera
+from .conventions import checked_flag
 from .depth_mapping import linearize
 from .errors import ParameterError
 from .fragments import Fragments
@@ -124,8 +125,7 @@ def register_shader(name: str, shader: Shader, geometry_stage: bool = False) -> 
                              "whose GLSL twins the comparison with OpenGL runs", name)
     if not callable(shader):
         raise ParameterError("shader", "a callable shader(fragments, context) -> (N, 4) colours", shader)
-    if not (isinstance(geometry_stage, (bool, np.bool_)) or (isinstance(geometry_stage, int) and geometry_stage in (0, 1))):
-        raise ParameterError("geometry_stage", "True or False", geometry_stage)
+    geometry_stage = checked_flag("geometry_stage", geometry_stage)
     _SHADERS[name] = shader
     if geometry_stage:
         _GEOMETRY_STAGE.add(name)

@@ -1016,5 +1016,5 @@ def test_report_printed_matrix_checks_its_numbers():
     refused(lambda: D.report_printed_matrix(45.0, "x", 1.5, 20.0), "aspect: expected a finite number")
     refused(lambda: D.report_printed_matrix(45.0, 1.0, 1.5, 20.0, u_x=0), "u_x: expected a finite non-zero number")
     refused(lambda: D.report_printed_matrix(45.0, 1.0, 1.5, 20.0, f_x=None), "f_x: expected a finite number")
-    for fov in (0, -10, 200, "45", None):
-        refused(lambda: D.report_printed_matrix(fov, 1.0, 1.5, 20.0), "fov: expected degrees in (0, 180]")
+    for fov in (0, -10, 180, 200, "45", None):  # 180: tan(90 degrees), as validate_projection refuses
+        refused(lambda: D.report_printed_matrix(fov, 1.0, 1.5, 20.0), "fov: expected degrees in the open interval (0, 180)")

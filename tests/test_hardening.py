@@ -135,6 +135,15 @@ BAD_INPUTS = [
     ("obj-vertex-values", "an OBJ vertex of 8 values", "cli", ["render", "{d}/eight.obj", "-o", "{d}/s.png"],
      "expected 3 (x y z), 4 (x y z w), 6 (x y z r g b) or 7 (x y z r g b a)"),
     ("mesh-device", "a device given as a mesh", "api", "load_mesh_device", [], "is a character device, not a regular file"),
+    ("tolerance-count-fraction", "a fractional count as a tolerance", "cli",
+     ["golden", "check", "{d}", "--tolerance", "coverage_mismatches=1.5"], "coverage_mismatches"),
+    ("scene-replace-unknown", "Scene.replace of a field a Scene has not", "api", "scene_replace_unknown", [],
+     "Scene.replace(lights_=...): expected a field of Scene"),
+    ("framebuffer-float-ids", "a Framebuffer of float triangle ids", "api", "framebuffer_float_ids", [], "triangle_id"),
+    ("gl-mode-typo", "a GL input mode misspelt, with the numpy backend", "api", "render_gl_mode_typo", [],
+     "gl_mode: expected one of full, shared"),
+    ("face-normals-index", "face_normals of an index past the last vertex", "api", "face_normals_index", [],
+     "faces: expected vertex indices in [0, 2] (found 0..3)"),
 ]
 
 
@@ -142,6 +151,13 @@ def render_size_strings(): sr.render(sr.primitives.cube(), sr.Camera(), ("64", "
 def camera_eye_strings(): sr.Camera(eye=("0", "0", "5"))
 def register_builtin_shader(): sr.register_shader("phong", lambda fragments, context: None)
 def load_mesh_device(): sr.load_mesh("/dev/null")
+def render_gl_mode_typo(): sr.render(sr.primitives.cube(), sr.Camera(), (8, 8), gl_mode="shraed")
+def face_normals_index(): sr.mesh.face_normals(np.array(TRIANGLE, float), np.array([[0, 1, 3]]))
+def scene_replace_unknown():
+    Scene(mesh=sr.primitives.cube(), mesh_spec=sr.scene.MeshSpec(builtin="cube")).replace(lights_=())
+def framebuffer_float_ids():
+    sr.Framebuffer(color=np.zeros((2, 2, 4), np.float32), depth=np.ones((2, 2), np.float32),
+                   triangle_id=np.zeros((2, 2)), bary=np.zeros((2, 2, 3), np.float32))
 
 
 def mesh_faces_strings(): sr.Mesh(TRIANGLE, [["0", "1", "2"]])
@@ -911,6 +927,24 @@ def test_scene_replace_checks_what_it_changes(changes, name):
     good = scene.replace(lights=sr.PointLight(position=(1, 2, 3)), model_params={"scale": 2.0})
     assert good.lights == (sr.PointLight(position=(1, 2, 3)),) and good.model_params["scale"] == 2.0
     assert good.model_params["translate"] == (0.0, 0.0, 0.0) and good.render().color.shape == (16, 16, 4)
+
+
+def test_a_scene_stores_its_background_as_python_floats():
+    """A background of numpy scalars or a numpy array was stored as given: parameters() (what the
+    golden manifest and --json record) could not be written as JSON. Stored as the Python floats
+    of the values given, the same numbers; replace keeps them."""
+    import json
+    from fractions import Fraction
+
+    spec = sr.scene.MeshSpec(builtin="icosphere")
+    for given, stored in [((np.float32(0.5), 0, np.float64(0.1), 1), (0.5, 0.0, 0.1, 1.0)),
+                          (np.array([0.25, 0.5, 1.0]), (0.25, 0.5, 1.0)), ([Fraction(1, 4), 0, 0], (0.25, 0.0, 0.0))]:
+        scene = Scene(mesh=sr.primitives.icosphere(1), mesh_spec=spec, size=(8, 8), background=given)
+        assert scene.background == stored and all(type(v) is float for v in scene.background)
+        assert json.loads(json.dumps(scene.parameters()))["background"] == list(stored)
+        assert scene.replace(shading="flat").background == stored
+    with pytest.raises(sr.ParameterError, match="^background: expected"):
+        Scene(mesh=sr.primitives.icosphere(1), mesh_spec=spec, background=(0, 0))
 
 
 @pytest.mark.parametrize("figure, message", [

@@ -93,6 +93,7 @@ def test_register_shader_refuses_bad_names_shaders_and_built_ins():
     refused(lambda: sr.register_shader("caf\u00e9", lambda f, c: None), "shading name")
     refused(lambda: sr.register_shader("toon_x", None), "callable")
     refused(lambda: sr.register_shader("toon_x", lambda f, c: None, geometry_stage="yes"), "geometry_stage")
+    refused(lambda: sr.register_shader("toon_x", lambda f, c: None, geometry_stage=1), "geometry_stage: expected True or False")  # as every flag
     assert "toon_x" not in sr.shading_names() and shading.get_shader("phong") is not None
     assert sr.shading_names() == tuple(sorted(sr.shading_names()))  # still sortable: no int name got in
 
@@ -218,6 +219,12 @@ def test_the_mesh_helpers_check_their_arguments():
     refused(lambda: M.face_normals("x", faces), "positions: expected an (N, 3) numpy array of real numbers")
     refused(lambda: M.face_normals(positions, faces.astype(float)), "faces: expected an (N, 3) numpy array of integers")
     refused(lambda: M.area_weighted_vertex_normals(positions[:, :2], faces), "positions: expected an (N, 3)")
+    top = positions.shape[0] - 1
+    for bad, shown in [(-1, f"-1..{top}"), (top + 1, f"0..{top + 1}")]:  # -1 used to wrap to the last vertex
+        wrong = faces.copy()
+        wrong[0, 0] = bad
+        for helper in (M.face_normals, M.area_weighted_vertex_normals):
+            refused(lambda: helper(positions, wrong), f"faces: expected vertex indices in [0, {top}] (found {shown})")
     refused(lambda: M.bounding_sphere(np.zeros((0, 3))), "points: expected at least one point")
     refused(lambda: M.bounding_sphere(np.array([[0.0, np.nan, 0.0]])), "points: expected at least one point, all finite")
     refused(lambda: M.bounding_sphere("x"), "points: expected an (N, 3)")

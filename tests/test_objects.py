@@ -82,7 +82,10 @@ def test_split_faces_checks_its_arguments():
     combined = combine([Object(sr.primitives.icosphere(1))])
     for call, words in [(lambda: split_faces("x", combined), "combined_id: expected a numpy array of integer"),
                         (lambda: split_faces(np.zeros((2, 2)), combined), "combined_id: expected a numpy array of integer"),
-                        (lambda: split_faces(np.zeros((2, 2), np.int64), None), "combined: expected a softraster.objects.Combined")]:
+                        (lambda: split_faces(np.zeros((2, 2), np.int64), None), "combined: expected a softraster.objects.Combined"),
+                        (lambda: split_faces(np.array([[-1, 80]]), combined),  # past the last face: the last object's, silently
+                         "combined_id: expected face indices in [0, 79], or -1 where empty (found -1..80)"),
+                        (lambda: split_faces(np.array([[-2, 3]]), combined), "combined_id: expected face indices in [0, 79]")]:
         with pytest.raises(sr.ParameterError) as caught:
             call()
         assert str(caught.value).startswith(words), str(caught.value)

@@ -84,6 +84,17 @@ def test_an_unknown_backend_is_refused_by_name(backend):
         sr.scene.Scene(mesh=mesh, mesh_spec=sr.scene.MeshSpec(builtin="icosphere"), size=(8, 8)).render(backend=backend)
 
 
+@pytest.mark.parametrize("mode", ["Full", "bogus", None, ["full"]])
+def test_an_unknown_gl_mode_is_refused_by_name_whatever_the_backend(mode):
+    """A typo in gl_mode (Scene.render's mode) was ignored by the numpy backend: the same call
+    with backend="gl" failed only then."""
+    mesh = sr.primitives.icosphere(1)
+    with pytest.raises(sr.ParameterError, match=r"^gl_mode: expected one of full, shared"):
+        sr.render(mesh, CAMERA, (8, 8), gl_mode=mode)
+    with pytest.raises(sr.ParameterError, match=r"^mode: expected one of full, shared"):
+        sr.scene.Scene(mesh=mesh, mesh_spec=sr.scene.MeshSpec(builtin="icosphere"), size=(8, 8)).render(mode=mode)
+
+
 def test_row_zero_is_the_top_of_the_image():
     # a triangle in the upper half of the view must land in the first rows
     mesh = sr.Mesh([(-1, 0.5, 0), (1, 0.5, 0), (0, 1.5, 0)], [[0, 1, 2]])

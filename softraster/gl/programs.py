@@ -22,6 +22,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from ..backends import GL_MODES, check_gl_mode
 from ..errors import GLUnavailableError, ParameterError
 from .context import GLContext
 
@@ -37,19 +38,12 @@ PROGRAMS = {
     "normals": ("surface.vert", None, "normals.frag"),
 }
 
-#: The input modes, the one tuple of them (softraster.compare and the renderer use it): "full"
-#: (GL's vertex shader computes the clip coordinates; render_gl's default) and "shared" (GL gets
-#: softraster's clip coordinates).
-MODES = ("full", "shared")
-
-
-def check_mode(mode) -> str:
-    """``mode`` if it is one of :data:`MODES` (GL's input: its own vertex transform, or softraster's
-    clip coordinates), else ParameterError naming ``mode``: the one check of an input mode (the GL
-    renderer, softraster compare, the viewer)."""
-    if not isinstance(mode, str) or mode not in MODES:
-        raise ParameterError("mode", f"one of {', '.join(MODES)}", mode)
-    return mode
+#: The input modes (:data:`softraster.backends.GL_MODES`, the one tuple of them): "full" (GL's vertex
+#: shader computes the clip coordinates; render_gl's default) and "shared" (GL gets softraster's
+#: clip coordinates). ``check_mode``: their one check (:func:`softraster.backends.check_gl_mode`),
+#: which the renderer, softraster compare and the viewer call.
+MODES = GL_MODES
+check_mode = check_gl_mode
 
 _INCLUDE = re.compile(r'^[ \t]*#include[ \t]+"([^"]+)"[ \t]*$', re.MULTILINE)
 
