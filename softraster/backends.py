@@ -23,6 +23,9 @@ from .vertex import VertexOutput, vertex_stage
 #: The GL backend's input modes: "full" (GL's vertex shader transforms the mesh) or "shared" (GL
 #: draws softraster's clip coordinates, :func:`vertex_output`).
 GL_MODES = ("full", "shared")
+#: The mode a comparison with GL uses unless told (softraster compare, explain --gl, the viewer):
+#: "shared", in which coverage and depth are bit-exact; the GL renderer itself defaults to "full".
+DEFAULT_GL_MODE = "shared"
 
 
 def check_gl_mode(mode, name: str = "mode") -> str:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .backends import DEFAULT_GL_MODE
 from .conventions import checked_number, real_array
 from .depth_buffer import depth_setup
 from .errors import OutputError, ParameterError, SceneError, checked_path
@@ -231,6 +232,14 @@ def measured(metrics: dict, key: str, digits: int = 3) -> str:
     return "n/a" if key in not_measured(metrics) else number(metrics.get(key), digits)
 
 
+#: compare_framebuffers measures bands of whole rows of at most this many pixels at a time (at
+#: least :data:`COMPARE_BAND_ROWS_LEAST` rows): a frame of up to 2048 x 2048 is one band, and the
+#: metrics' temporaries (about 280 bytes a pixel) no longer grow with the frame (16000 x 4000 asked
+#: for 25 GB of them).
+COMPARE_BAND = 1 << 22
+COMPARE_BAND_ROWS_LEAST = 16
+
+
 def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict:
     """Metrics of ``candidate`` (e.g. GL) against ``reference`` (e.g. numpy), both (W, H) the same.
 
@@ -258,6 +267,12 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
       depth_max_abs_covered_both when none is covered in both; {} otherwise). Their values are 0
       here; the reports show them as "n/a: why" and the JSON as null (:func:`reported_metrics`),
       and a bound on one of them holds (there is no pixel to exceed it).
+
+    Measured band by band (:data:`COMPARE_BAND`): the memory beyond the two framebuffers is a
+    band's temporaries and 8 bytes per same-triangle pixel (the colour differences the percentiles
+    need), whatever the size. A frame of one band gets the numbers of one whole-frame computation;
+    over several bands, the sums of PSNR and SSIM are added band by band (SSIM's windows see the
+    rows either side of a band: the same map, the mean's roundings aside).
     """
     for name, framebuffer in (("reference", reference), ("candidate", candidate)):
         if not isinstance(framebuffer, Framebuffer):
@@ -265,82 +280,180 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
         # (its arrays' shapes are consistent: a Framebuffer checks them when it is made, framebuffer.check_arrays)
     if reference.depth.shape != candidate.depth.shape:
         raise ParameterError("candidate", f"a framebuffer of size {reference.size}", candidate.size)
-    ref_cover, cand_cover = reference.coverage, candidate.coverage
-    mismatch = ref_cover != cand_cover
-    both = ref_cover & cand_cover
-    same = both & (reference.triangle_id == candidate.triangle_id) & (reference.object_id == candidate.object_id)
-    id_mismatch = both & ~same
-    tied = id_mismatch & (reference.depth == candidate.depth)
+    height, width = reference.depth.shape
+    rows = max(COMPARE_BAND_ROWS_LEAST, COMPARE_BAND // width)
+    starts = list(range(0, height, rows))
+    if len(starts) > 1 and height - starts[-1] < COMPARE_BAND_ROWS_LEAST:  # a short last band joins the one before
+        starts.pop()
+    bands = [_band_metrics(reference, candidate, row0, stop) for row0, stop in zip(starts, starts[1:] + [height])]
+    whole = len(bands) == 1
 
-    def max_or_zero(values):
-        return float(values.max()) if values.size else 0.0
+    def total(key):
+        return sum(band[key] for band in bands)
 
-    # infinite colours, depths or barycentrics (a float32 overflow) give NaN or infinite metrics, which fail
-    # every bound: without numpy's warnings (inf - inf, inf * 255)
-    with np.errstate(over="ignore", invalid="ignore"):
-        depth_diff = np.abs(reference.depth.astype(np.float64) - candidate.depth.astype(np.float64))
-        color_diff = np.abs(reference.color.astype(np.float64) - candidate.color.astype(np.float64)).max(axis=-1)
-        bary_diff = np.abs(reference.bary.astype(np.float64) - candidate.bary.astype(np.float64)).max(axis=-1)
-        ref8, cand8 = to_unorm8(reference.color), to_unorm8(candidate.color)
-        channel_diff = ref8 != cand8  # (H, W, 4)
-        level_diff = np.abs(ref8.astype(np.int16) - cand8.astype(np.int16)).max(axis=-1)
-        levels = np.nan_to_num(reference.color.astype(np.float64)) * 255.0
-        at_half_level = np.abs(levels - np.floor(levels) - 0.5) <= HALF_LEVEL_TIE
-        ties = same & np.any(channel_diff, axis=-1) & np.all(~channel_diff | at_half_level, axis=-1)
-        identical = int(np.count_nonzero(~np.any(channel_diff, axis=-1)))
-        same_color = color_diff[same]
-        percentiles = (
-            {p: float(v) for p, v in zip(PERCENTILES, np.percentile(same_color, PERCENTILES))}
-            if same_color.size
-            else {p: 0.0 for p in PERCENTILES}
-        )
-    ref_rgb = np.clip(np.nan_to_num(reference.color[..., :3].astype(np.float64)), 0.0, 1.0)
-    cand_rgb = np.clip(np.nan_to_num(candidate.color[..., :3].astype(np.float64)), 0.0, 1.0)
-    union = int(np.count_nonzero(ref_cover | cand_cover))
-    mismatches = int(np.count_nonzero(mismatch))
+    def largest(key, where):  # the largest of the bands' maxima (NaN wins, as in one max), 0 where none
+        values = [band[key] for band in bands if band[where]]
+        return np.max(values) if values else 0
+
+    same_color = np.concatenate([band["same_color"] for band in bands])
+    with np.errstate(over="ignore", invalid="ignore"):  # infinite differences (inf - inf in the interpolation)
+        percentiles = ({p: float(v) for p, v in zip(PERCENTILES, np.percentile(same_color, PERCENTILES))}
+                       if same_color.size else {p: 0.0 for p in PERCENTILES})
+    pixels, union, mismatches = height * width, total("covered_union"), total("coverage_mismatches")
+    same_any, both_any = total("same_triangle") > 0, total("covered_both") > 0
+    identical, ties = total("identical"), total("unorm8_half_level_ties")
     codes = {}
     if reference.depth_code is not None and candidate.depth_code is not None:  # unorm buffers: the stored codes
-        code_diff = np.abs(reference.depth_code.astype(np.int64) - candidate.depth_code.astype(np.int64))
-        codes = {"depth_code_mismatches": int(np.count_nonzero(code_diff)),
-                 "depth_code_max_diff": int(code_diff[same].max()) if same.any() else 0}
+        codes = {"depth_code_mismatches": total("depth_code_mismatches"),
+                 "depth_code_max_diff": int(largest("depth_code_max_diff", "same_triangle"))}
     missing = {}
-    if not same.any():
+    if not same_any:
         missing.update({key: NO_SAME_FACE for key in SAME_FACE_METRICS if key in codes or not key.startswith("depth_code")})
-    if not both.any():
+    if not both_any:
         missing["depth_max_abs_covered_both"] = NO_COVERED_BOTH
     return {
         **codes,
         "not_measured": missing,
-        "object_id_mismatches": int(np.count_nonzero(both & (reference.object_id != candidate.object_id))),
-        "pixels": int(mismatch.size),
-        "covered_reference": int(np.count_nonzero(ref_cover)),
-        "covered_candidate": int(np.count_nonzero(cand_cover)),
+        "object_id_mismatches": total("object_id_mismatches"),
+        "pixels": pixels,
+        "covered_reference": total("covered_reference"),
+        "covered_candidate": total("covered_candidate"),
         "covered_union": union,
         "coverage_mismatches": mismatches,
+        "only_reference": total("only_reference"),
+        "only_candidate": total("only_candidate"),
+        "coverage_mismatch_fraction": mismatches / union if union else 0.0,
+        "coverage_mismatch_pixels": np.concatenate([band["coverage_mismatch_pixels"] for band in bands]),
+        "covered_both": total("covered_both"),
+        "same_triangle": total("same_triangle"),
+        "triangle_id_mismatches": total("triangle_id_mismatches"),
+        "triangle_id_mismatches_tied": total("triangle_id_mismatches_tied"),
+        "triangle_id_mismatches_not_tied": total("triangle_id_mismatches_not_tied"),
+        "triangle_id_mismatch_pixels": np.concatenate([band["triangle_id_mismatch_pixels"] for band in bands]),
+        "depth_max_abs": float(largest("depth_max_abs", "same_triangle")),
+        "depth_max_ulps": int(largest("depth_max_ulps", "same_triangle")),
+        "depth_max_abs_covered_both": float(largest("depth_max_abs_covered_both", "covered_both")),
+        "color_max_abs": float(same_color.max()) if same_color.size else 0.0,
+        "color_percentiles": percentiles,
+        "bary_max_abs": float(largest("bary_max_abs", "same_triangle")),
+        "unorm8_identical_fraction": identical / pixels,
+        "unorm8_half_level_ties": ties,
+        "unorm8_identical_fraction_excluding_ties": identical / max(1, pixels - ties),
+        "unorm8_max_level_diff": int(largest("unorm8_max_level_diff", "same_triangle")),
+        "unorm8_max_level_diff_all": int(largest("unorm8_max_level_diff_all", "pixels")),
+        "psnr": bands[0]["psnr"] if whole else _banded_psnr(bands, pixels),
+        "ssim": bands[0]["ssim"] if whole else _banded_ssim(bands),
+    }
+
+
+def _band_metrics(reference: Framebuffer, candidate: Framebuffer, row0: int, row1: int) -> dict:
+    """The counts, maxima and sums of :func:`compare_framebuffers` over the rows [row0, row1) (a
+    band of B pixels): what it adds up; ``same_color`` (M,) float64 the colour differences of the
+    band's same-triangle pixels, the mismatch pixels (n, 2) in frame rows. A band that is the whole
+    frame has its ``psnr`` and ``ssim`` (:func:`_psnr`, :func:`_ssim`), the others the sums of
+    :func:`_banded_psnr` and :func:`_banded_ssim`."""
+    height = reference.depth.shape[0]
+    rows = slice(row0, row1)
+    ref_cover, cand_cover = reference.coverage[rows], candidate.coverage[rows]
+    mismatch = ref_cover != cand_cover
+    both = ref_cover & cand_cover
+    ref_depth, cand_depth = reference.depth[rows], candidate.depth[rows]
+    same = both & (reference.triangle_id[rows] == candidate.triangle_id[rows]) & (
+        reference.object_id[rows] == candidate.object_id[rows])
+    id_mismatch = both & ~same
+    tied = id_mismatch & (ref_depth == cand_depth)
+    ref_color, cand_color = reference.color[rows], candidate.color[rows]
+    # infinite colours, depths or barycentrics (a float32 overflow) give NaN or infinite metrics, which fail
+    # every bound: without numpy's warnings (inf - inf, inf * 255)
+    with np.errstate(over="ignore", invalid="ignore"):
+        depth_diff = np.abs(ref_depth.astype(np.float64) - cand_depth.astype(np.float64))
+        color_diff = np.abs(ref_color.astype(np.float64) - cand_color.astype(np.float64)).max(axis=-1)
+        bary_diff = np.abs(reference.bary[rows].astype(np.float64) - candidate.bary[rows].astype(np.float64)).max(axis=-1)
+        ref8, cand8 = to_unorm8(ref_color), to_unorm8(cand_color)
+        channel_diff = ref8 != cand8  # (b, W, 4)
+        level_diff = np.abs(ref8.astype(np.int16) - cand8.astype(np.int16)).max(axis=-1)
+        levels = np.nan_to_num(ref_color.astype(np.float64)) * 255.0
+        at_half_level = np.abs(levels - np.floor(levels) - 0.5) <= HALF_LEVEL_TIE
+        ties = same & np.any(channel_diff, axis=-1) & np.all(~channel_diff | at_half_level, axis=-1)
+    same_any, both_any = bool(same.any()), bool(both.any())
+    band = {
+        "covered_reference": int(np.count_nonzero(ref_cover)), "covered_candidate": int(np.count_nonzero(cand_cover)),
+        "covered_union": int(np.count_nonzero(ref_cover | cand_cover)), "coverage_mismatches": int(np.count_nonzero(mismatch)),
         "only_reference": int(np.count_nonzero(ref_cover & ~cand_cover)),
         "only_candidate": int(np.count_nonzero(cand_cover & ~ref_cover)),
-        "coverage_mismatch_fraction": mismatches / union if union else 0.0,
-        "coverage_mismatch_pixels": np.argwhere(mismatch),
-        "covered_both": int(np.count_nonzero(both)),
-        "same_triangle": int(np.count_nonzero(same)),
+        "coverage_mismatch_pixels": np.argwhere(mismatch) + (row0, 0),
+        "covered_both": int(np.count_nonzero(both)), "same_triangle": int(np.count_nonzero(same)),
+        "object_id_mismatches": int(np.count_nonzero(both & (reference.object_id[rows] != candidate.object_id[rows]))),
         "triangle_id_mismatches": int(np.count_nonzero(id_mismatch)),
         "triangle_id_mismatches_tied": int(np.count_nonzero(tied)),
         "triangle_id_mismatches_not_tied": int(np.count_nonzero(id_mismatch & ~tied)),
-        "triangle_id_mismatch_pixels": np.argwhere(id_mismatch),
-        "depth_max_abs": max_or_zero(depth_diff[same]),
-        "depth_max_ulps": int(float32_ulps(reference.depth[same], candidate.depth[same]).max()) if same.any() else 0,
-        "depth_max_abs_covered_both": max_or_zero(depth_diff[both]),
-        "color_max_abs": max_or_zero(same_color),
-        "color_percentiles": percentiles,
-        "bary_max_abs": max_or_zero(bary_diff[same]),
-        "unorm8_identical_fraction": identical / mismatch.size,
+        "triangle_id_mismatch_pixels": np.argwhere(id_mismatch) + (row0, 0),
+        "depth_max_abs": depth_diff[same].max() if same_any else 0.0,
+        "depth_max_ulps": float32_ulps(ref_depth[same], cand_depth[same]).max() if same_any else 0,
+        "depth_max_abs_covered_both": depth_diff[both].max() if both_any else 0.0,
+        "same_color": color_diff[same],
+        "bary_max_abs": bary_diff[same].max() if same_any else 0.0,
+        "identical": int(np.count_nonzero(~np.any(channel_diff, axis=-1))),
         "unorm8_half_level_ties": int(np.count_nonzero(ties)),
-        "unorm8_identical_fraction_excluding_ties": identical / max(1, mismatch.size - int(np.count_nonzero(ties))),
-        "unorm8_max_level_diff": int(level_diff[same].max()) if same.any() else 0,
-        "unorm8_max_level_diff_all": int(level_diff.max()),
-        "psnr": _psnr(ref_rgb, cand_rgb),
-        "ssim": _ssim(ref_rgb, cand_rgb),
+        "unorm8_max_level_diff": level_diff[same].max() if same_any else 0,
+        "unorm8_max_level_diff_all": level_diff.max(), "pixels": True,
     }
+    if reference.depth_code is not None and candidate.depth_code is not None:
+        code_diff = np.abs(reference.depth_code[rows].astype(np.int64) - candidate.depth_code[rows].astype(np.int64))
+        band["depth_code_mismatches"] = int(np.count_nonzero(code_diff))
+        band["depth_code_max_diff"] = code_diff[same].max() if same_any else 0
+    del depth_diff, color_diff, bary_diff, ref8, cand8, channel_diff, level_diff, levels, at_half_level
+    halo = slice(max(0, row0 - SSIM_HALO), min(height, row1 + SSIM_HALO))  # the rows SSIM's windows reach
+    ref_rgb = np.clip(np.nan_to_num(reference.color[halo, :, :3].astype(np.float64)), 0.0, 1.0)
+    cand_rgb = np.clip(np.nan_to_num(candidate.color[halo, :, :3].astype(np.float64)), 0.0, 1.0)
+    if row0 == 0 and row1 == height:
+        band.update(psnr=_psnr(ref_rgb, cand_rgb), ssim=_ssim(ref_rgb, cand_rgb))
+    else:
+        own = slice(row0 - halo.start, row1 - halo.start)  # the band's own rows of the halo's
+        band.update(squared_error=float(np.sum((ref_rgb[own] - cand_rgb[own]) ** 2, dtype=np.float64)),
+                    ssim_sums=_ssim_sums(ref_rgb, cand_rgb, own.start, own.stop, row0, height))
+    return band
+
+
+#: Rows either side of a band that SSIM's 7 x 7 windows (:func:`_ssim`) reach.
+SSIM_HALO = 3
+
+
+def _banded_psnr(bands: list, pixels: int) -> float | None:
+    """The PSNR of :func:`_psnr` from the bands' sums of squared RGB differences (3 per pixel)."""
+    if _psnr(np.zeros((1, 1, 3)), np.ones((1, 1, 3))) is None:  # no scikit-image: None, as a whole frame's
+        return None
+    error = sum(band["squared_error"] for band in bands) / (3 * pixels)
+    return math.inf if error == 0.0 else float(10.0 * np.log10(1.0 / error))
+
+
+def _ssim_sums(reference: np.ndarray, candidate: np.ndarray, first: int, stop: int, row0: int, height: int):
+    """(sums (3,) float64, count) of scikit-image's SSIM map of the RGB rows ``reference``,
+    ``candidate`` (h, W, 3) over their rows [first, stop) (frame rows from ``row0``) that the
+    whole frame's mean keeps (not within the window's radius of an edge); None without scikit-image
+    or for a frame too small for SSIM (as :func:`_ssim`)."""
+    try:
+        from skimage.metrics import structural_similarity
+    except ImportError:
+        return None
+    width = reference.shape[1]
+    win = min(7, height if height % 2 else height - 1, width if width % 2 else width - 1)
+    if win < 3:
+        return None
+    pad = (win - 1) // 2
+    _, ssim_map = structural_similarity(reference, candidate, data_range=1.0, channel_axis=-1, win_size=win, full=True)
+    keep_first, keep_stop = max(first, pad - row0 + first), min(stop, height - pad - row0 + first)
+    kept = ssim_map[max(keep_first, 0):max(keep_stop, 0), pad:width - pad]
+    return kept.sum(axis=(0, 1), dtype=np.float64), kept.shape[0] * kept.shape[1]
+
+
+def _banded_ssim(bands: list) -> float | None:
+    """The mean SSIM of :func:`_ssim` (the channels' means, averaged) from the bands' sums."""
+    sums = [band["ssim_sums"] for band in bands]
+    if any(item is None for item in sums):
+        return None
+    count = sum(n for _, n in sums)
+    return float(np.mean(np.sum([total for total, _ in sums], axis=0) / count)) if count else None
 
 
 def tolerance_failures(metrics: dict, mode: str | None = None, tolerances: dict | None = None) -> list[str]:
@@ -469,9 +582,9 @@ EXCEPTIONS = {
     ("normals", "full"): {"unorm8_identical_fraction_min": None, "unorm8_identical_fraction_excluding_ties_min": 0.999},
 }
 
-#: The input mode a numpy-vs-GL comparison uses unless told (one of :data:`MODES`, the GL
-#: renderer's input modes; render_gl itself defaults to "full").
-DEFAULT_MODE = "shared"
+#: The input mode a numpy-vs-GL comparison uses unless told (:data:`softraster.backends.DEFAULT_GL_MODE`,
+#: one of :data:`MODES`, the GL renderer's input modes; render_gl itself defaults to "full").
+DEFAULT_MODE = DEFAULT_GL_MODE
 #: Pixels of each list shown in a text report.
 PIXELS_IN_REPORT = 10
 

@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from .backends import DEFAULT_GL_MODE, check_gl_mode
 from .camera import Camera
 from .clipping import clip_triangles, outcodes, planes_to_clip
 from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, checked_flag, validate_pixel, validate_size, viewport_transform
@@ -333,11 +334,13 @@ def _stored_text(value, setup) -> str:
 @quiet_float_errors  # huge vertices overflow to inf: explained as numbers, without numpy's warnings
 def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, model=None, cull=None,
                   background=None, light=None, material=None, gl: bool = False, depth_format=None,
-                  depth_mode=None, precision=None) -> dict:
+                  depth_mode=None, precision=None, gl_mode: str = DEFAULT_GL_MODE) -> dict:
     """Explain pixel (x, y) = (column, row from the top), as ``fb.color[y, x]`` of the render
     of a Scene (``scene_or_mesh``; the other arguments override its values), of a Mesh or of a
     list of softraster Objects, with :func:`softraster.render`'s arguments. ``gl``: also render
-    with OpenGL and compare there. ``precision``: the lit shadings' type, "float32" or "float64".
+    with OpenGL and compare there, in the input mode ``gl_mode``: "shared" (default, as softraster
+    compare: GL draws softraster's clip coordinates, so coverage and depth agree to the bit) or
+    "full" (GL's vertex shader transforms the mesh: depth within about an ulp). ``precision``: the lit shadings' type, "float32" or "float64".
 
     Returns a dict with the keys of docs/explain.md: pixel, window_pixel, size, shading, cull,
     depth_format, depth_mode, triangle_id, object_id, depth, depth_code, color, color_8bit, bary,
@@ -345,6 +348,7 @@ def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, mo
     lighting, (gl).
     """
     gl = checked_flag("gl", gl)  # a string "no" would be true
+    gl_mode = check_gl_mode(gl_mode, "gl_mode")
     args = _render_arguments(scene_or_mesh, camera, size, shading, model, cull, background, light, material,
                              depth_format, depth_mode, precision)
     camera, size, shading, cull, setup = args["camera"], args["size"], args["shading"], args["cull"], args["setup"]
@@ -410,7 +414,7 @@ def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, mo
     else:
         report.update(_winner(held, held_depth, held_stored, triangles_of, frame, camera, size, shading, column, row))
     if gl:
-        report["gl"] = _gl_pixel(args, x, y, report)
+        report["gl"] = _gl_pixel(args, x, y, report, gl_mode)
     return report
 
 
@@ -563,14 +567,18 @@ def _lighting(shading, face, bary, depth, scene: Lighting, color) -> dict:
     return result
 
 
-def _gl_pixel(args: dict, x: int, y: int, report: dict) -> dict:
-    """GL's id, depth and colour at the pixel (the whole frame rendered by OpenGL), and the differences."""
+#: What each GL input mode means, as the text report says it.
+GL_MODE_WORDS = {"shared": "GL drew softraster's clip coordinates", "full": "GL's vertex shader transformed the mesh"}
+
+
+def _gl_pixel(args: dict, x: int, y: int, report: dict, mode: str) -> dict:
+    """GL's id, depth and colour at the pixel (the whole frame rendered by OpenGL in input ``mode``), and the differences."""
     framebuffer = render(args["mesh"], args["camera"], args["size"], args["shading"], args["model"], args["cull"],
-                         args["background"], args["light"], args["material"], backend="gl",
+                         args["background"], args["light"], args["material"], backend="gl", gl_mode=mode,
                          depth_format=args["depth_format"], depth_mode=args["depth_mode"])
     depth, color = framebuffer.depth[y, x], framebuffer.color[y, x]
     ours_depth = np.float32(report["depth"] if report["depth"] is not None else np.nan)
-    return {"renderer": framebuffer.info.get("renderer"), "triangle_id": int(framebuffer.triangle_id[y, x]),
+    return {"renderer": framebuffer.info.get("renderer"), "mode": mode, "triangle_id": int(framebuffer.triangle_id[y, x]),
             "depth": _floats(depth), "color": _floats(color), "color_8bit": to_unorm8(color).tolist(),
             "object_id": int(framebuffer.object_id[y, x]) if getattr(framebuffer, "object_id", None) is not None else None,
             "same_triangle": int(framebuffer.triangle_id[y, x]) == report["triangle_id"],
@@ -722,7 +730,8 @@ def format_report(report: dict) -> str:
     lines.append(f"   final colour {_vec(report['color'])} (float32), 8-bit {tuple(report['color_8bit'])}")
     if "gl" in report:
         gl = report["gl"]
-        lines += ["", f"OpenGL ({gl['renderer']}): triangle_id {gl['triangle_id']}, depth {gl['depth']!r}, colour "
+        how = GL_MODE_WORDS[gl["mode"]]
+        lines += ["", f"OpenGL ({gl['renderer']}; {gl['mode']} mode: {how}): triangle_id {gl['triangle_id']}, depth {gl['depth']!r}, colour "
                   f"{_vec(gl['color'])}, 8-bit {tuple(gl['color_8bit'])}; same triangle: {gl['same_triangle']}, "
                   f"depth difference {gl['depth_difference']!r}, colour difference {_vec(gl['color_difference'], 3)}"]
     return "\n".join(lines)

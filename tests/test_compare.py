@@ -465,3 +465,44 @@ def test_non_finite_colours_are_infinite_differences_without_numpy_warnings():
         assert scale == 0.0 and (image == 255).all()
         image, _ = heat_map(np.full((2, 2), 1e308), 1e-300)
         assert (image == 255).all()
+
+
+@pytest.mark.parametrize("band", [1, 700, 2_000])
+def test_compare_framebuffers_measures_band_by_band_with_the_whole_frames_numbers(band, monkeypatch):
+    """The metrics were computed on whole-frame float64 temporaries (about 280 bytes a pixel:
+    softraster compare at 16000 x 4000 was killed for 25 GB). Band by band (COMPARE_BAND pixels,
+    at least 16 rows; 1 forces 16-row bands), every count, maximum, percentile and pixel list is the
+    one-band frame's, bit for bit, and PSNR and SSIM are scikit-image's whole-frame values up to
+    the roundings of their means."""
+    from skimage.metrics import peak_signal_noise_ratio, structural_similarity
+
+    from softraster import compare as C
+    from softraster.scene import MeshSpec, Scene
+
+    scene = Scene(mesh=sr.primitives.torus(), mesh_spec=MeshSpec(builtin="torus"), size=(61, 83), shading="phong",
+                  depth_format="unorm24").fitted()
+    reference = scene.render()
+    candidate = scene.replace(model_params={"rotate_deg": (0.0, 2.0, 0.5)}, shading="gouraud").render()
+    whole = C.compare_framebuffers(reference, candidate)
+    monkeypatch.setattr(C, "COMPARE_BAND", band)
+    banded = C.compare_framebuffers(reference, candidate)
+    assert banded.keys() == whole.keys()
+    for key in whole:
+        if key in ("psnr", "ssim"):
+            assert banded[key] == pytest.approx(whole[key], rel=1e-13, abs=0), key
+        elif isinstance(whole[key], np.ndarray):
+            assert np.array_equal(banded[key], whole[key]), key
+        else:
+            assert banded[key] == whole[key], key
+    # against brute force on the whole arrays, and scikit-image on the whole image
+    ref_rgb, cand_rgb = (np.clip(fb.color[..., :3].astype(np.float64), 0, 1) for fb in (reference, candidate))
+    same = reference.coverage & candidate.coverage & (reference.triangle_id == candidate.triangle_id)
+    assert banded["ssim"] == pytest.approx(structural_similarity(ref_rgb, cand_rgb, data_range=1.0, channel_axis=-1,
+                                                                 win_size=7), rel=1e-13)
+    assert banded["psnr"] == pytest.approx(peak_signal_noise_ratio(ref_rgb, cand_rgb, data_range=1.0), rel=1e-13)
+    assert banded["coverage_mismatch_pixels"].tolist() == np.argwhere(reference.coverage != candidate.coverage).tolist()
+    assert banded["same_triangle"] == same.sum() > 0 and banded["coverage_mismatches"] > 0
+    assert banded["triangle_id_mismatches"] > 0 and 0.5 < banded["ssim"] < 0.999
+    color = np.abs(reference.color.astype(np.float64) - candidate.color).max(axis=-1)[same]
+    assert banded["color_percentiles"] == dict(zip(C.PERCENTILES, np.percentile(color, C.PERCENTILES)))
+    assert banded["depth_code_max_diff"] == np.abs(reference.depth_code.astype(np.int64) - candidate.depth_code)[same].max()

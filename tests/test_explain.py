@@ -353,8 +353,15 @@ def test_gl_section_compares_with_opengl(capsys):
     assert main(["explain", source, "--size", "48x48", "--pixel", "24,20", "--json", "--gl"]) == 0
     report = json.loads(capsys.readouterr().out)
     gl = report["gl"]
-    assert gl["triangle_id"] == report["triangle_id"] >= 0 and gl["same_triangle"]
-    assert abs(gl["depth_difference"]) < 1e-6 and gl["depth"] == pytest.approx(report["depth"], abs=1e-6)
+    assert gl["triangle_id"] == report["triangle_id"] >= 0 and gl["same_triangle"] and gl["mode"] == "shared"
+    assert gl["depth_difference"] == 0.0 and gl["depth"] == report["depth"]  # shared: the same clip coordinates
     assert max(abs(d) for d in gl["color_difference"]) < 1e-5
     assert main(["explain", source, "--size", "48x48", "--pixel", "24,20", "--gl"]) == 0
-    assert "OpenGL (" in capsys.readouterr().out
+    assert "; shared mode: GL drew softraster's clip coordinates): triangle_id" in capsys.readouterr().out
+    assert main(["explain", source, "--size", "48x48", "--pixel", "24,20", "--json", "--gl", "--mode", "full"]) == 0
+    full = json.loads(capsys.readouterr().out)["gl"]
+    assert full["mode"] == "full" and full["same_triangle"] and abs(full["depth_difference"]) < 1e-6
+    assert main(["explain", source, "--size", "48x48", "--pixel", "24,20", "--mode", "full"]) == 2  # without --gl
+    assert "--mode: expected --gl too" in capsys.readouterr().err
+    with pytest.raises(sr.ParameterError, match="^gl_mode: expected one of full, shared"):
+        explain_pixel(sr.primitives.icosphere(1), (4, 4), size=(8, 8), gl_mode="ful")
