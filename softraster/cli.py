@@ -18,7 +18,7 @@ import re
 import sys
 import warnings
 
-from .errors import SoftrasterError, SoftrasterWarning
+from .errors import SoftrasterError, SoftrasterWarning, closest_name
 from .version import __version__
 
 #: Subcommand modules, in the order ``--help`` lists them.
@@ -37,6 +37,11 @@ class HelpFormatter(argparse.HelpFormatter):
             return text
         shown = " ".join(str(v) for v in default) if isinstance(default, (list, tuple)) else "%(default)s"
         return f"{text} (default: {shown})"
+
+    def _format_args(self, action, default_metavar):
+        """An option's own words for its values (``shown_arguments``: '--background R G B [A]'
+        takes 3 or 4 numbers, which argparse's nargs cannot say), else argparse's."""
+        return getattr(action, "shown_arguments", None) or super()._format_args(action, default_metavar)
 
 
 #: What a negative number looks like on the command line: -5, -.5, -5., -1e3, -2.5E-7, -inf, -nan.
@@ -57,14 +62,47 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message):
         """One line, as every softraster error: '<prog>: error: <message>' and exit status 2
-        (argparse would print the whole usage block first)."""
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        (argparse would print the whole usage block first), with the closest choice of an invalid
+        one (a subcommand, a --cull mode)."""
+        self.exit(2, f"{self.prog}: error: {message}{closest_choice(message)}\n")
 
     def parse_known_args(self, args=None, namespace=None):
         namespace, extras = super().parse_known_args(args, namespace)
         if getattr(namespace, "command_prog", None) is None:  # the innermost parser finishes first
             namespace.command_prog = self.prog
+            # its options, for the closest one to an unrecognized option (argparse keeps no public list)
+            namespace.command_options = tuple(s for action in self._actions for s in action.option_strings)
         return namespace, extras
+
+
+#: argparse's message for a value outside an argument's choices (Python 3.11 to 3.13 quote them).
+INVALID_CHOICE = re.compile(r"invalid choice: '(?P<given>[^']*)' \(choose from (?P<choices>.*)\)$")
+
+
+def closest_choice(message: str) -> str:
+    """"; did you mean 'X'?" for argparse's invalid-choice ``message`` when one choice is close to
+    the value given (letter case ignored), else ""."""
+    match = INVALID_CHOICE.search(message)
+    if not match:
+        return ""
+    choices = re.findall(r"'([^']*)'", match["choices"]) or [c.strip() for c in match["choices"].split(",")]
+    return _did_you_mean(match["given"], choices)
+
+
+def closest_option(extras: list[str], options) -> str:
+    """"; did you mean '--shading'?" for the first unrecognized token that looks like an option
+    ('--shadng', '--shadng=phong') when one of ``options`` is close, else ""."""
+    for token in extras:
+        if token.startswith("--"):
+            hint = _did_you_mean(token.partition("=")[0], [o for o in options if o.startswith("--")])
+            if hint:
+                return hint
+    return ""
+
+
+def _did_you_mean(given: str, choices) -> str:
+    close = closest_name(given, choices)
+    return f"; did you mean '{close}'?" if close else ""
 
 
 def command_name(arguments: argparse.Namespace) -> str:
@@ -102,6 +140,40 @@ def build_parser() -> argparse.ArgumentParser:
 NEGATIVE_LIST = re.compile(r"^-\d*\.?\d+(?:[eE][-+]?\d+)?(?:[,x]-?\d*\.?\d+(?:[eE][-+]?\d+)?)+$")
 
 
+def join_number_runs(argv: list[str]) -> list[str]:
+    """``["--background", "1", "0", "0", "cube"]`` -> ``["--background=1 0 0", "cube"]``: the
+    numbers after an option of :data:`softraster.commands.common.NUMBER_RUN_OPTIONS` (3 or 4 of
+    them) are its one value, so that the source after them is not taken for a fifth (argparse's
+    nargs='+' would take it, and nargs=4 refuses R G B)."""
+    from .commands.common import NUMBER_RUN_OPTIONS
+
+    joined: list[str] = []
+    tokens = iter(range(len(argv)))
+    for index in tokens:
+        token = argv[index]
+        if token == "--":  # the rest is positional
+            joined += argv[index:]
+            break
+        if token not in NUMBER_RUN_OPTIONS:
+            joined.append(token)
+            continue
+        run = index + 1
+        while run < len(argv) and _is_number(argv[run]):
+            run += 1
+        joined.append(f"{token}={' '.join(argv[index + 1:run])}")  # none: '', which its type refuses by name
+        for _ in range(run - index - 1):
+            next(tokens)
+    return joined
+
+
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
 def join_negative_lists(argv: list[str]) -> list[str]:
     """``["--pixel", "-1,10"]`` -> ``["--pixel=-1,10"]``: a negative list of numbers after a long
     option is that option's value (so ``--pixel -1,10`` and ``--size -5x10`` get the range
@@ -118,9 +190,10 @@ def join_negative_lists(argv: list[str]) -> list[str]:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    arguments, extras = parser.parse_known_args(join_negative_lists(list(sys.argv[1:] if argv is None else argv)))
+    arguments, extras = parser.parse_known_args(join_negative_lists(join_number_runs(list(sys.argv[1:] if argv is None else argv))))
     if extras:  # named by the subcommand that was given them, not by the top parser
-        print(f"{command_name(arguments)}: error: unrecognized arguments: {' '.join(extras)}", file=sys.stderr)
+        print(f"{command_name(arguments)}: error: unrecognized arguments: {' '.join(extras)}"
+              f"{closest_option(extras, getattr(arguments, 'command_options', ()))}", file=sys.stderr)
         return 2
     prefix = command_name(arguments)
     previous_format = warnings.formatwarning

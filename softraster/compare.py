@@ -18,7 +18,6 @@ Scenes against OpenGL (``softraster compare``, :func:`softraster.testing.assert_
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import os
 from dataclasses import dataclass
@@ -28,7 +27,7 @@ import numpy as np
 from .backends import DEFAULT_GL_MODE
 from .conventions import checked_number, real_array
 from .depth_buffer import depth_setup
-from .errors import OutputError, ParameterError, SceneError, checked_path
+from .errors import OutputError, ParameterError, SceneError, checked_path, closest_name
 from .figures import contact_sheet, figure_from_data, is_figure_data, panel_image, slug
 from .framebuffer import Framebuffer
 from .gl import render_gl
@@ -809,8 +808,8 @@ def checked_tolerances(tolerances: dict) -> dict:
     for key, limit in tolerances.items():
         metric = key[: -len("_min")] if isinstance(key, str) and key.endswith("_min") else key
         if metric not in known:
-            close = difflib.get_close_matches(str(key), list(known) + [k + "_min" for k in known], n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; metrics: {', '.join(known)}"
+            close = closest_name(key, list(known) + [k + "_min" for k in known])
+            hint = f"; did you mean '{close}'?" if close else f"; metrics: {', '.join(known)}"
             raise ParameterError("tolerances", f"keys that are metrics or METRIC_min{hint}", key)
         checked_bound(f"tolerance {key}", metric, limit)
     return tolerances
@@ -853,8 +852,8 @@ def parse_tolerances(specs, base: dict | None = None) -> dict:
         key, _, text = (part.strip() for part in item.partition("="))
         metric = key[: -len("_min")] if key.endswith("_min") else key
         if metric not in known:
-            close = difflib.get_close_matches(key, list(known) + [k + "_min" for k in known], n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; metrics: {', '.join(known)}"
+            close = closest_name(key, list(known) + [k + "_min" for k in known])
+            hint = f"; did you mean '{close}'?" if close else f"; metrics: {', '.join(known)}"
             raise ParameterError("tolerance", f"KEY=VALUE with KEY a metric or METRIC_min{hint}", item)
         if text.lower() == "none":
             tolerances.pop(key, None)

@@ -122,15 +122,22 @@ def warn_if_nothing_covered(framebuffer, mesh, camera, clip, size, cull: str = "
     message = nothing_covered_message(fates, mesh.name)
     finite = mesh.finite_positions()
     if fates["depth_failed"]:
-        message += (f"; near {camera.near:g}, far {camera.far:g} (far/near = {camera.far / camera.near:.3g}): "
+        message += (f"; near {_number(camera.near)}, far {_number(camera.far)} (far/near = {camera.far / camera.near:.3g}): "
                     f"{DEPTH_HINT}")
     elif finite.shape[0]:
         low, high = finite.min(axis=0), finite.max(axis=0)
         message += (f"; the mesh spans {_vector(low)} to {_vector(high)} (before the model transform), the camera "
-                    f"at {_vector(camera.eye)} looks at {_vector(camera.target)}, near {camera.near:g}, far "
-                    f"{camera.far:g}, fov_y {camera.fov_y:g}{FRAMING_HINT}")
+                    f"at {_vector(camera.eye)} looks at {_vector(camera.target)}, near {_number(camera.near)}, far "
+                    f"{_number(camera.far)}, fov_y {_number(camera.fov_y)}{FRAMING_HINT}")
     warn(message)
     return fates
+
+
+def _number(value: float) -> str:
+    """``value`` in 6 digits (``:g``) when they give it back, else all its digits: a fov_y of
+    179.9999 is not shown as the 180 it may not be."""
+    short = f"{value:g}"
+    return short if float(short) == value else repr(float(value))
 
 
 def _vector(values) -> str:

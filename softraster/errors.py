@@ -8,6 +8,18 @@ type a Python user would expect (``ValueError``, ``OSError``), so both
 
 from __future__ import annotations
 
+import difflib
+
+
+def closest_name(given, names) -> str | None:
+    """The one of ``names`` closest to ``given`` (difflib's ratio of at least 0.6, letter case
+    ignored: 'Cube' finds 'cube'), or None: the "did you mean" of every message that names a
+    misspelt key, choice, option, mesh or scene."""
+    names = [str(name) for name in names]
+    lowered = {name.lower(): name for name in reversed(names)}  # the first of names equal but for case
+    close = difflib.get_close_matches(str(given).lower(), list(lowered), n=1)
+    return lowered[close[0]] if close else None
+
 
 class SoftrasterError(Exception):
     """Root of every error softraster raises on purpose."""

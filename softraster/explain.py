@@ -630,8 +630,8 @@ def format_report(report: dict) -> str:
     x, y = report["pixel"]
     i, j = report["window_pixel"]
     lines = [f"pixel ({x}, {y}) = fb.color[{y}, {x}]: window pixel i = {i}, j = {j} (from the bottom), "
-             f"centre ({report['pixel_centre'][0]}, {report['pixel_centre'][1]}) = fixed {tuple(report['pixel_centre_fixed'])} "
-             f"in 1/256 pixel; {report['size'][0]}x{report['size'][1]}, shading {report['shading']}"
+             f"centre ({report['pixel_centre'][0]}, {report['pixel_centre'][1]}) at fixed {tuple(report['pixel_centre_fixed'])} "
+             f"= (256 i, 256 j) (snapping takes the half pixel off: X = rint((x - 0.5) 256)); {report['size'][0]}x{report['size'][1]}, shading {report['shading']}"
              + (f" in {report['precision']}" if report.get("precision") and report["shading"] in LIT_SHADINGS else "")
              + f", cull {report['cull']}, "
              f"depth buffer {report['depth_format']} {report['depth_mode']}"

@@ -16,7 +16,6 @@ the scene sources (:func:`find_scene_files`, :func:`load_scenes`). It renders no
 from __future__ import annotations
 
 import contextlib
-import difflib
 import hashlib
 import json
 import os
@@ -27,7 +26,7 @@ import zipfile
 import numpy as np
 
 from .compare import scene_file_scenes
-from .errors import GoldenError, OutputError, ParameterError, SceneError, checked_path
+from .errors import GoldenError, OutputError, ParameterError, SceneError, checked_path, closest_name
 from .files import refuse_irregular_file
 from .figures import list_scene_files, slug
 from .framebuffer import ARRAY_RULES, Framebuffer
@@ -286,8 +285,8 @@ def golden_file(folder, name: str, kind: str = "npz") -> str:
         if entry["name"] == name:
             return os.path.join(os.path.dirname(manifest_path(folder)), entry["outputs"][kind]["file"])
     names = [e["name"] for e in manifest["scenes"]]
-    close = difflib.get_close_matches(name, names, n=1)
-    hint = f"; did you mean '{close[0]}'?" if close else f"; it has: {', '.join(names) or 'no scenes'}"
+    close = closest_name(name, names)
+    hint = f"; did you mean '{close}'?" if close else f"; it has: {', '.join(names) or 'no scenes'}"
     raise GoldenError(f"{manifest_path(folder)}: no scene '{name}'{hint}")
 
 

@@ -65,7 +65,6 @@ SOFTRASTER_MESH_PATH; when that variable is unset, in the project's shared mesh 
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import math
 import os
@@ -79,7 +78,7 @@ from .backends import check_gl_mode
 from .camera import Camera
 from .conventions import checked_flag, matrix_product, validate_size, vector_length
 from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
-from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path
+from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path, closest_name
 from .files import refuse_irregular_file
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight, checked_lights, checked_material
@@ -256,9 +255,9 @@ class Scene:
         fields = [item.name for item in dataclasses.fields(self)]
         for key in changes:
             if key not in fields:
-                close = difflib.get_close_matches(key, fields, 1)
+                close = closest_name(key, fields)
                 raise ParameterError(f"Scene.replace({key}=...)", "a field of Scene"
-                                     + (f" (did you mean {close[0]!r}?)" if close else f": {', '.join(fields)}"), key)
+                                     + (f" (did you mean {close!r}?)" if close else f": {', '.join(fields)}"), key)
         if "objects" in changes and changes["objects"] is not self.objects and "object_specs" not in changes:
             changes["object_specs"] = None  # the old specs describe the old objects
         return dataclasses.replace(self, **changes)  # checked by __post_init__
@@ -364,8 +363,8 @@ def mesh_digest(mesh: Mesh) -> str:
 def _unknown_keys(table: dict, known: set, where: str, path: str) -> None:
     for key in table:
         if key not in known:
-            close = difflib.get_close_matches(key, sorted(known), n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; known keys: {', '.join(sorted(known))}"
+            close = closest_name(key, sorted(known))
+            hint = f"; did you mean '{close}'?" if close else f"; known keys: {', '.join(sorted(known))}"
             raise SceneError(f"{path}: unknown key '{key}' in {where}{hint}")
 
 
@@ -506,8 +505,8 @@ def builtin_parameters(name: str) -> dict:
 def _builtin_function(name):
     """The function of the built-in mesh ``name``, else SceneError listing them (and the closest)."""
     if not isinstance(name, str) or name not in BUILTIN_MESHES:
-        close = difflib.get_close_matches(str(name), list(BUILTIN_MESHES), n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else ""
+        close = closest_name(name, BUILTIN_MESHES)
+        hint = f"; did you mean '{close}'?" if close else ""
         raise SceneError(f"unknown built-in mesh {name!r} (known: {', '.join(BUILTIN_MESHES)}){hint}")
     return BUILTIN_MESHES[name]
 
@@ -522,8 +521,8 @@ def check_builtin_parameters(name, parameters: dict) -> None:
                          f"{type(parameters).__name__}")
     for key in parameters:
         if key not in accepted:
-            close = difflib.get_close_matches(str(key), list(accepted), n=1)
-            hint = f"did you mean '{close[0]}'? " if close else ""
+            close = closest_name(key, accepted)
+            hint = f"did you mean '{close}'? " if close else ""
             listing = ", ".join(f"{k} (default {v!r})" for k, v in accepted.items()) or "none"
             raise SceneError(f"built-in mesh '{name}' has no parameter '{key}'; {hint}its parameters: {listing}")
 
@@ -789,8 +788,8 @@ def load_scene(path) -> Scene:
 
 
 def _close_hint(key: str, known) -> str:
-    close = difflib.get_close_matches(str(key), sorted(known), n=1)
-    return f"; did you mean '{close[0]}'?" if close else f"; known: {', '.join(sorted(known))}"
+    close = closest_name(key, sorted(known))
+    return f"; did you mean '{close}'?" if close else f"; known: {', '.join(sorted(known))}"
 
 
 def _check_parameter(parameter, path: str) -> tuple[str, ...]:

@@ -25,7 +25,7 @@ import numpy as np
 from .camera import Camera
 from .conventions import checked_flag
 from .depth_mapping import linearize
-from .errors import ParameterError
+from .errors import ParameterError, closest_name
 from .fragments import Fragments
 from .mesh import Mesh
 from .vertex import VertexOutput
@@ -148,7 +148,8 @@ def get_shader(name: str) -> Shader:
     """The shader registered as ``name``; ParameterError listing the names otherwise."""
     names = shading_names()
     if not isinstance(name, str) or name not in _SHADERS:
-        raise ParameterError("shading", f"one of {', '.join(names)}", name)
+        close = closest_name(name, names) if isinstance(name, str) else None
+        raise ParameterError("shading", f"one of {', '.join(names)}" + (f" (did you mean {close!r}?)" if close else ""), name)
     return _SHADERS[name]
 
 

@@ -1154,3 +1154,64 @@ def test_combine_difference_image_and_to_unorm8_take_bad_input_without_bare_erro
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # beyond float32: clamped, without numpy's overflow warning
         assert (to_unorm8(np.full((1, 1, 4), 1e300)) == 255).all() and (to_unorm8(np.full((1, 1, 4), -1e300)) == 0).all()
+
+
+@pytest.mark.parametrize("argv, hint", [
+    (["rendr", "cube"], "did you mean 'render'?"),
+    (["Render", "cube"], "did you mean 'render'?"),
+    (["golden", "generat", "x.toml"], "did you mean 'generate'?"),
+    (["render", "cube", "--cull", "bakc"], "did you mean 'back'?"),
+    (["render", "cube", "--shadng", "phong"], "unrecognized arguments: --shadng phong; did you mean '--shading'?"),
+    (["explain", "cube", "--pixel", "1,1", "--jsno"], "did you mean '--json'?"),
+    (["render", "icosphre"], "did you mean 'icosphere'?"),
+    (["render", "Cube:size=2"], "did you mean 'cube:size=2'?"),
+    (["render", "cube", "--shading", "Phong"], "(did you mean 'phong'?)"),
+])
+def test_a_misspelt_name_gets_the_closest_one(argv, hint, capsys):
+    """Subcommands, choices, options, built-in meshes and shadings name the closest valid one,
+    letter case ignored (errors.closest_name): they were listed, or only 'unrecognized'."""
+    try:
+        status = main(argv)
+    except SystemExit as exit:  # argparse's own errors (cli.Parser.error, one line)
+        status = exit.code
+    assert status == 2
+    err = capsys.readouterr().err
+    assert hint in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+
+
+def test_a_misspelt_mesh_file_gets_the_closest_of_the_search_path(tmp_path, monkeypatch, capsys):
+    (tmp_path / "suzanne.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", str(tmp_path))
+    assert main(["render", "Suzane.obj", "-o", str(tmp_path / "x.png")]) == 2
+    assert "no such mesh file" in (err := capsys.readouterr().err) and err.rstrip().endswith("did you mean 'suzanne.obj'?")
+    assert main(["render", "zzz.obj", "-o", str(tmp_path / "x.png")]) == 2
+    assert "did you mean" not in capsys.readouterr().err  # nothing close: no guess
+
+
+def test_the_nothing_covered_warning_shows_the_camera_numbers_it_was_given():
+    """fov_y 179.9999 was shown as 180 (6 digits), the value the open interval refuses."""
+    with pytest.warns(sr.SoftrasterWarning, match=r"near 1\.5, far 20, fov_y 179\.9999 "):
+        sr.render(sr.primitives.cube(), sr.Camera(fov_y=179.9999), (16, 16))
+
+
+@pytest.mark.parametrize("argv, background", [
+    (["--background", "1", "0", "0", "cube"], (1.0, 0.0, 0.0, 1.0)),  # RGB, as a scene file's [r, g, b]
+    (["--background", "0", "0.5", "1", "0.25", "cube"], (0.0, 0.5, 1.0, 0.25)),
+    (["cube", "--background", "-0", "1e-1", "0"], (0.0, 0.1, 0.0, 1.0)),
+])
+def test_background_takes_rgb_or_rgba_and_leaves_the_source_alone(tmp_path, argv, background):
+    """--background took exactly 4 numbers (RGB was 'expected 4 arguments', where sr.render and
+    scene files take 3); with a run of 3 or 4 the source after it is still the source."""
+    out = tmp_path / "b.npz"
+    assert main(["render", *argv, "--size", "8x8", "-o", str(tmp_path / "b.png"), "--save-arrays", str(out)]) == 0
+    with np.load(out) as arrays:
+        assert tuple(arrays["color"][0, 0]) == pytest.approx(background)  # a corner pixel is background
+
+
+@pytest.mark.parametrize("values", [["1", "0"], ["1", "0", "0", "0", "0"], []])
+def test_background_of_another_count_is_refused_by_name(tmp_path, capsys, values):
+    with pytest.raises(SystemExit) as caught:
+        main(["render", "cube", "--background", *values, "-o", str(tmp_path / "b.png")])
+    err = capsys.readouterr().err
+    assert caught.value.code == 2 and "argument --background: expected 3 or 4 numbers (R G B, or R G B A)" in err, err
+    assert not (tmp_path / "b.png").exists()

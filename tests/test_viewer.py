@@ -704,7 +704,10 @@ def test_bad_input_and_no_display_are_one_clear_error(tmp_path):
                                 (["icosphere", "--timeout", "0"], "--timeout: expected a number of seconds > 0"),
                                 (["icosphere", "--timeout", "nan"], "--timeout"),
                                 (["icosphere", "--size", "64x48", "--inspect", "70", "10"],
-                                 "--inspect: expected a pixel with column < 64 and row < 48")):
+                                 "--inspect: expected a pixel with column < 64 and row < 48"),
+                                (["icosphere", "--inspect", "9999", "10"],  # the frame follows its panel: beyond the window
+                                 "--inspect: expected a pixel of the frame, which follows its panel inside the 1280x800"),
+                                (["icosphere", "--state-out", str(tmp_path / "s.json")], "--screenshot too (the headless run)\n")):
         result = run_view(arguments, None, env=environment)
         assert result.returncode == 2 and expected in result.stderr and "Traceback" not in result.stderr, result.stderr
         assert len(result.stderr.strip().splitlines()) == 1, result.stderr

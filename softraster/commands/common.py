@@ -14,12 +14,30 @@ import argparse
 import os
 import re
 
-from ..errors import ParameterError, SceneError
+from ..errors import ParameterError, SceneError, closest_name
 from ..lighting import PointLight
 from ..primitives import BUILTIN_MESHES
 from ..progress import Elapsed, ProgressBar
 from ..scene import MeshSpec, Scene, check_builtin_parameters, load_scene, load_scene_mesh
 from ..triangle_setup import CULL_MODES
+
+
+#: Options whose value is a run of 3 or 4 numbers (cli.join_number_runs makes the run one token).
+NUMBER_RUN_OPTIONS = ("--background",)
+
+
+def colour_argument(text: str) -> tuple[float, ...]:
+    """'R G B' or 'R G B A' (spaces or commas; what cli.join_number_runs makes of ``--background
+    R G B [A]``) -> (R, G, B, A) floats, alpha 1 when left out, as a scene file's background; the
+    numbers themselves are checked with the scene."""
+    parts = text.replace(",", " ").split()
+    try:
+        values = tuple(float(part) for part in parts)
+    except ValueError:
+        values = ()
+    if len(values) not in (3, 4):
+        raise argparse.ArgumentTypeError(f"expected 3 or 4 numbers (R G B, or R G B A), got {text!r}")
+    return values + (1.0,) * (4 - len(values))
 
 
 def parse_builtin(source: str) -> MeshSpec:
@@ -60,11 +78,29 @@ def scene_from_source(source: str, normalize: bool = False) -> Scene:
             raise
         raise SceneError(
             f"'{source}' is neither a scene file (.toml), a mesh file, nor a built-in mesh "
-            f"({', '.join(BUILTIN_MESHES)}): {error}"
+            f"({', '.join(BUILTIN_MESHES)}): {error}{closest_source(source)}"
         ) from None
     spec = MeshSpec(file=os.path.abspath(found), normalize=normalize)
     mesh, path = load_scene_mesh(spec, None)
     return Scene(mesh=mesh, mesh_spec=spec, name=os.path.splitext(os.path.basename(source))[0], mesh_path=path)
+
+
+def closest_source(source: str) -> str:
+    """"; did you mean 'X'?" for the built-in mesh or the mesh file of the search path whose name
+    is closest to ``source`` (its name before any ':' parameters; letter case ignored: 'Cube'
+    is 'cube'), or "" when none is close."""
+    from ..mesh import mesh_search_path
+    from .meshes import MESH_EXTENSIONS
+
+    name, _, parameters = source.partition(":")
+    names = list(BUILTIN_MESHES)
+    for folder in mesh_search_path(None):
+        if os.path.isdir(folder):
+            names += sorted(item for item in os.listdir(folder) if item.lower().endswith(MESH_EXTENSIONS))
+    found = closest_name(name, names)
+    if found is None:
+        return ""
+    return f"; did you mean '{found}{':' + parameters if parameters and found in BUILTIN_MESHES else ''}'?"
 
 
 def is_bare_mesh_file(scene: Scene) -> bool:
@@ -130,7 +166,9 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--precision", choices=PRECISIONS,
                        help="the lit shadings' arithmetic: float32 (GLSL's float, the default) or float64 (to check "
                             "the report's equations)")
-    group.add_argument("--background", type=float, nargs=4, metavar=("R", "G", "B", "A"), help="clear colour")
+    background = group.add_argument("--background", type=colour_argument, metavar="R G B [A]",
+                                    help="clear colour: R G B, or R G B A (alpha 1 when left out)")
+    background.shown_arguments = "R G B [A]"  # for the usage and help (cli.HelpFormatter)
     group.add_argument("--normalize", action="store_true", help="centre the mesh and fit it in the unit sphere")
     group.add_argument("--fit", action=argparse.BooleanOptionalAction, default=None,
                        help="frame the camera to the mesh's bounds, looking from the camera's direction (default: "
@@ -185,7 +223,7 @@ def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
         if getattr(arguments, key, None) is not None:
             changes[key] = getattr(arguments, key)
     if arguments.background is not None:
-        changes["background"] = tuple(arguments.background)
+        changes["background"] = arguments.background
     if getattr(arguments, "normalize", False) and not scene.mesh_spec.normalize:
         changes["mesh"] = scene.mesh.normalized()
         spec = scene.mesh_spec

@@ -61,7 +61,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--panels-out", metavar="DIR", help="headless: write DIR/gl.png, softraster.png, diff.png")
     parser.add_argument("--state-out", metavar="JSON", help="headless: write the state and comparison numbers")
     parser.add_argument("--window", type=window_argument, default=(1280, 800), metavar="WxH",
-                        help=f"window size (at least {MIN_WINDOW[0]}x{MIN_WINDOW[1]})")
+                        help=f"window size (at least {MIN_WINDOW[0]}x{MIN_WINDOW[1]}; default 1280x800)")
     parser.add_argument("--mode", choices=("shared", "full"), default="shared",
                         help="GL input mode of the OpenGL panel and of the comparison (as softraster compare)")
     parser.add_argument("--tolerance", action="append", metavar="KEY=VALUE",
@@ -114,7 +114,7 @@ def run(arguments: argparse.Namespace) -> int:
     if (arguments.panels_out or arguments.state_out) and not arguments.screenshot:
         from ..errors import ParameterError
 
-        raise ParameterError("--panels-out / --state-out", "--screenshot too (the headless run)", None)
+        raise ParameterError("--panels-out / --state-out", "--screenshot too (the headless run)")
     base = scene_from_source(arguments.source, arguments.normalize) if arguments.source else default_scene()
     scene = apply_overrides(base, arguments)
     state = ViewerState(scene, follow_panel=arguments.size is None, mode=arguments.mode,
@@ -136,6 +136,14 @@ def run(arguments: argparse.Namespace) -> int:
 
             raise ParameterError("--inspect", f"a pixel with column < {width} and row < {height} (--size "
                                  f"{width}x{height})", tuple(arguments.inspect))
+    if arguments.inspect is not None and arguments.size is None:  # the frame follows its panel, inside the window
+        width, height = arguments.window
+        if arguments.inspect[0] >= width or arguments.inspect[1] >= height:
+            from ..errors import ParameterError
+
+            raise ParameterError("--inspect", f"a pixel of the frame, which follows its panel inside the {width}x{height} "
+                                 f"window (column < {width} and row < {height} at the very most; --size fixes the frame)",
+                                 tuple(arguments.inspect))
     status, app = run_viewer(state, automation, window_size=arguments.window, save_dir=arguments.save_dir,
                              pinned=arguments.inspect)
     if automation is not None:
