@@ -46,6 +46,23 @@ def mesh_file_path(value, what: str = "mesh file") -> str:
     return checked_path(value, what, MeshError)
 
 
+#: The file name endings of the mesh files softraster lists in its search path (``softraster
+#: meshes``, the "did you mean" of a misspelt mesh file); any format trimesh reads still loads.
+MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+
+
+def search_path_mesh_files(scene_folder: str | None = None) -> list[dict]:
+    """[{folder, exists, files}] of :func:`mesh_search_path`, ``files`` the names of the folder's
+    mesh files (:data:`MESH_EXTENSIONS`), sorted."""
+    found = []
+    for folder in mesh_search_path(scene_folder):
+        exists = os.path.isdir(folder)
+        files = sorted(name for name in os.listdir(folder) if name.lower().endswith(MESH_EXTENSIONS)
+                       and os.path.isfile(os.path.join(folder, name))) if exists else []
+        found.append({"folder": folder, "exists": exists, "files": files})
+    return found
+
+
 def find_mesh_file(name, scene_folder: str | None = None) -> str:
     """Resolve a mesh file name: an absolute path as it is; a relative one in the working folder
     when no scene folder is given, then in :func:`mesh_search_path`. MeshError naming every place

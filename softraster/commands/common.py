@@ -89,14 +89,10 @@ def closest_source(source: str) -> str:
     """"; did you mean 'X'?" for the built-in mesh or the mesh file of the search path whose name
     is closest to ``source`` (its name before any ':' parameters; letter case ignored: 'Cube'
     is 'cube'), or "" when none is close."""
-    from ..mesh import mesh_search_path
-    from .meshes import MESH_EXTENSIONS
+    from ..mesh import search_path_mesh_files
 
     name, _, parameters = source.partition(":")
-    names = list(BUILTIN_MESHES)
-    for folder in mesh_search_path(None):
-        if os.path.isdir(folder):
-            names += sorted(item for item in os.listdir(folder) if item.lower().endswith(MESH_EXTENSIONS))
+    names = list(BUILTIN_MESHES) + [file for entry in search_path_mesh_files(None) for file in entry["files"]]
     found = closest_name(name, names)
     if found is None:
         return ""

@@ -4,15 +4,13 @@ bare name on the command line (or ``load_mesh``) finds in SOFTRASTER_MESH_PATH."
 from __future__ import annotations
 
 import argparse
-import os
 
-from ..mesh import mesh_search_path
+from ..mesh import search_path_mesh_files
 from ..primitives import BUILTIN_MESHES
 from ..scene import builtin_parameters
 from .common import add_json, print_json
 
 #: File extensions listed as mesh files (OBJ by softraster's reader, the others by trimesh).
-MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 
 
 def add_parser(subparsers) -> None:
@@ -38,12 +36,7 @@ def builtin_listing() -> list[dict]:
 
 def mesh_files() -> list[dict]:
     """[{folder, files}] of the mesh search path (without a scene folder), files sorted by name."""
-    found = []
-    for folder in mesh_search_path(None):
-        files = sorted(name for name in os.listdir(folder) if name.lower().endswith(MESH_EXTENSIONS)
-                       and os.path.isfile(os.path.join(folder, name))) if os.path.isdir(folder) else []
-        found.append({"folder": folder, "exists": os.path.isdir(folder), "files": files})
-    return found
+    return search_path_mesh_files(None)
 
 
 def run(arguments: argparse.Namespace) -> int:

@@ -573,13 +573,13 @@ class ViewerApp:
             imgui.text(label)
             for name in ("gl", "softraster"):
                 imgui.table_next_column()
-                imgui.text(show(values[name]) if name in values else "-")
+                imgui.text_wrapped(show(values[name]) if name in values else "-")  # a narrow panel wraps, not clips
         imgui.end_table()
 
     def _numbers(self) -> None:
         imgui = self.imgui
         difference = self.session.difference
-        imgui.text(f"numpy vs OpenGL ({self.state.mode} tolerances of softraster compare)")
+        imgui.text_wrapped(f"numpy vs OpenGL ({self.state.mode} tolerances of softraster compare)")
         if difference is None:
             imgui.text_disabled("waiting for both full-size renders")
             return
@@ -601,7 +601,9 @@ class ViewerApp:
         imgui, implot = self.imgui, self.implot
         scene = self.state.scene
         if scene.shading not in ("depth", "linear_depth"):
+            imgui.push_text_wrap_pos(0.0)  # wrapped at the panel's edge, as text_wrapped
             imgui.text_disabled("depth curves: choose the depth or linear_depth program")
+            imgui.pop_text_wrap_pos()
             return
         near, far = scene.camera.near, scene.camera.far
         depth_mode = getattr(scene, "depth_mode", "standard")
