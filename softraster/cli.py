@@ -67,12 +67,29 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}{closest_choice(message)}\n")
 
     def parse_known_args(self, args=None, namespace=None):
+        if args is not None:  # a subcommand's parser gets its own arguments: its runs of numbers joined
+            args = join_number_runs(list(args), self.number_run_spellings())
         namespace, extras = super().parse_known_args(args, namespace)
         if getattr(namespace, "command_prog", None) is None:  # the innermost parser finishes first
             namespace.command_prog = self.prog
             # its options, for the closest one to an unrecognized option (argparse keeps no public list)
             namespace.command_options = tuple(s for action in self._actions for s in action.option_strings)
         return namespace, extras
+
+
+    def number_run_spellings(self) -> dict:
+        """{spelling: option} of this parser's options marked ``number_run`` (``--background R G B
+        [A]``): the option and each prefix of it that names no other option (argparse's
+        abbreviations; '--back' of render, which has --backend too, stays ambiguous)."""
+        options = [s for action in self._actions for s in action.option_strings if s.startswith("--")]
+        marked = [s for action in self._actions if getattr(action, "number_run", False) for s in action.option_strings]
+        spellings = {}
+        for option in marked:
+            for end in range(3, len(option) + 1):
+                prefix = option[:end]
+                if prefix == option or [o for o in options if o.startswith(prefix)] == [option]:
+                    spellings[prefix] = option
+        return spellings
 
 
 #: argparse's message for a value outside an argument's choices (Python 3.11 to 3.13 quote them).
@@ -93,7 +110,7 @@ def closest_option(extras: list[str], options) -> str:
     """"; did you mean '--shading'?" for the first unrecognized token that looks like an option
     ('--shadng', '--shadng=phong') when one of ``options`` is close, else ""."""
     for token in extras:
-        if token.startswith("--"):
+        if token.startswith("--") and token.partition("=")[0] not in options:  # (an option itself: after '--')
             hint = _did_you_mean(token.partition("=")[0], [o for o in options if o.startswith("--")])
             if hint:
                 return hint
@@ -140,29 +157,27 @@ def build_parser() -> argparse.ArgumentParser:
 NEGATIVE_LIST = re.compile(r"^-\d*\.?\d+(?:[eE][-+]?\d+)?(?:[,x]-?\d*\.?\d+(?:[eE][-+]?\d+)?)+$")
 
 
-def join_number_runs(argv: list[str]) -> list[str]:
+def join_number_runs(argv: list[str], options: dict) -> list[str]:
     """``["--background", "1", "0", "0", "cube"]`` -> ``["--background=1 0 0", "cube"]``: the
-    numbers after an option of :data:`softraster.commands.common.NUMBER_RUN_OPTIONS` (3 or 4 of
-    them) are its one value, so that the source after them is not taken for a fifth (argparse's
-    nargs='+' would take it, and nargs=4 refuses R G B)."""
-    from .commands.common import NUMBER_RUN_OPTIONS
-
+    run of numbers after an option whose value is 3 or 4 of them (``options``: each spelling the
+    parser takes, its unique prefixes included, -> the option) is its one value, so that the source
+    after the run is not taken for one more (argparse's nargs='+' would take it, and nargs=4
+    refuses R G B). No number after it, or after '--': the tokens as they are."""
     joined: list[str] = []
-    tokens = iter(range(len(argv)))
-    for index in tokens:
+    index = 0
+    while index < len(argv):
         token = argv[index]
         if token == "--":  # the rest is positional
-            joined += argv[index:]
-            break
-        if token not in NUMBER_RUN_OPTIONS:
-            joined.append(token)
-            continue
+            return joined + argv[index:]
         run = index + 1
-        while run < len(argv) and _is_number(argv[run]):
-            run += 1
-        joined.append(f"{token}={' '.join(argv[index + 1:run])}")  # none: '', which its type refuses by name
-        for _ in range(run - index - 1):
-            next(tokens)
+        if token in options:
+            while run < len(argv) and _is_number(argv[run]):
+                run += 1
+        if run > index + 1:
+            joined.append(f"{options[token]}={' '.join(argv[index + 1:run])}")
+        else:
+            joined.append(token)
+        index = max(run, index + 1)
     return joined
 
 
@@ -190,7 +205,7 @@ def join_negative_lists(argv: list[str]) -> list[str]:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    arguments, extras = parser.parse_known_args(join_negative_lists(join_number_runs(list(sys.argv[1:] if argv is None else argv))))
+    arguments, extras = parser.parse_known_args(join_negative_lists(list(sys.argv[1:] if argv is None else argv)))
     if extras:  # named by the subcommand that was given them, not by the top parser
         print(f"{command_name(arguments)}: error: unrecognized arguments: {' '.join(extras)}"
               f"{closest_option(extras, getattr(arguments, 'command_options', ()))}", file=sys.stderr)

@@ -353,7 +353,7 @@ def _band_metrics(reference: Framebuffer, candidate: Framebuffer, row0: int, row
     :func:`_banded_psnr` and :func:`_banded_ssim`."""
     height = reference.depth.shape[0]
     rows = slice(row0, row1)
-    ref_cover, cand_cover = reference.coverage[rows], candidate.coverage[rows]
+    ref_cover, cand_cover = reference.triangle_id[rows] >= 0, candidate.triangle_id[rows] >= 0  # Framebuffer.coverage's, of the band
     mismatch = ref_cover != cand_cover
     both = ref_cover & cand_cover
     ref_depth, cand_depth = reference.depth[rows], candidate.depth[rows]

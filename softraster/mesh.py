@@ -57,8 +57,12 @@ def search_path_mesh_files(scene_folder: str | None = None) -> list[dict]:
     found = []
     for folder in mesh_search_path(scene_folder):
         exists = os.path.isdir(folder)
-        files = sorted(name for name in os.listdir(folder) if name.lower().endswith(MESH_EXTENSIONS)
-                       and os.path.isfile(os.path.join(folder, name))) if exists else []
+        try:
+            names = os.listdir(folder) if exists else []
+        except OSError:  # a folder that cannot be read lists no files (finding one in it fails by name later)
+            names = []
+        files = sorted(name for name in names if name.lower().endswith(MESH_EXTENSIONS)
+                       and os.path.isfile(os.path.join(folder, name)))
         found.append({"folder": folder, "exists": exists, "files": files})
     return found
 

@@ -506,3 +506,29 @@ def test_compare_framebuffers_measures_band_by_band_with_the_whole_frames_number
     color = np.abs(reference.color.astype(np.float64) - candidate.color).max(axis=-1)[same]
     assert banded["color_percentiles"] == dict(zip(C.PERCENTILES, np.percentile(color, C.PERCENTILES)))
     assert banded["depth_code_max_diff"] == np.abs(reference.depth_code.astype(np.int64) - candidate.depth_code)[same].max()
+
+
+@pytest.mark.parametrize("field", ["depth", "color", "bary"])
+def test_a_nan_in_a_later_band_reaches_the_maxima(field, monkeypatch):
+    """The bands' maxima are joined with np.max, which keeps a NaN whichever band it is in (Python's
+    max would drop one that comes after a finite maximum): a NaN anywhere fails the bounds."""
+    from softraster import compare as C
+    from softraster.scene import MeshSpec, Scene
+
+    scene = Scene(mesh=sr.primitives.icosphere(2), mesh_spec=MeshSpec(builtin="icosphere"), size=(64, 64),
+                  shading="phong").fitted()
+    reference = scene.render()
+    candidate = scene.replace(model_params={"rotate_deg": (0.0, 1.0, 0.0)}).render()
+    arrays = {name: getattr(candidate, name).copy() for name in ("color", "depth", "triangle_id", "bary")}
+    same = reference.coverage & candidate.coverage & (reference.triangle_id == candidate.triangle_id)
+    row, column = np.argwhere(same)[-1]  # the last same-face pixel: a band after others with finite maxima
+    assert row >= 32 and same[:16].any()
+    arrays[field][row, column] = np.nan
+    broken = sr.Framebuffer(**arrays, object_id=candidate.object_id)
+    monkeypatch.setattr(C, "COMPARE_BAND", 1)  # 16-row bands
+    metrics = C.compare_framebuffers(reference, broken)
+    key = {"depth": "depth_max_abs", "color": "color_max_abs", "bary": "bary_max_abs"}[field]
+    assert np.isnan(metrics[key]) and C.tolerance_failures(metrics, "shared"), metrics[key]
+    if field == "depth":
+        assert np.isnan(metrics["depth_max_abs_covered_both"])
+    assert not np.isnan(C.compare_framebuffers(reference, candidate)["depth_max_abs"])

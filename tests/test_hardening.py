@@ -1208,10 +1208,47 @@ def test_background_takes_rgb_or_rgba_and_leaves_the_source_alone(tmp_path, argv
         assert tuple(arrays["color"][0, 0]) == pytest.approx(background)  # a corner pixel is background
 
 
-@pytest.mark.parametrize("values", [["1", "0"], ["1", "0", "0", "0", "0"], []])
-def test_background_of_another_count_is_refused_by_name(tmp_path, capsys, values):
+@pytest.mark.parametrize("values, message", [(["1", "0"], "expected 3 or 4 numbers (R G B, or R G B A), got '1 0'"),
+                                            (["1", "0", "0", "0", "0"], "expected 3 or 4 numbers"),
+                                            ([], "expected one argument")])
+def test_background_of_another_count_is_refused_by_name(tmp_path, capsys, values, message):
     with pytest.raises(SystemExit) as caught:
         main(["render", "cube", "--background", *values, "-o", str(tmp_path / "b.png")])
     err = capsys.readouterr().err
-    assert caught.value.code == 2 and "argument --background: expected 3 or 4 numbers (R G B, or R G B A)" in err, err
+    assert caught.value.code == 2 and f"argument --background: {message}" in err, err
     assert not (tmp_path / "b.png").exists()
+
+
+@pytest.mark.parametrize("argv", [["--backg", "1", "0", "0", "cube"], ["cube", "--background", "1,0,0"],
+                                  ["cube", "--background", "1 0 0"], ["cube", "--background=1 0 0 1"]])
+def test_background_abbreviated_or_as_one_token(tmp_path, argv):
+    """An abbreviation argparse takes ('--backg') and one token ('1,0,0', '1 0 0') are the same
+    colour: the run of numbers is joined by the parser that has the option (cli.join_number_runs)."""
+    out = tmp_path / "b.npz"
+    assert main(["render", *argv, "--size", "8x8", "-o", str(tmp_path / "b.png"), "--save-arrays", str(out)]) == 0
+    with np.load(out) as arrays:
+        assert tuple(arrays["color"][0, 0]) == (1.0, 0.0, 0.0, 1.0)
+
+
+def test_numbers_after_an_option_of_another_subcommand_are_left_as_given(capsys):
+    assert main(["meshes", "--background", "1", "0", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "softraster meshes: error: unrecognized arguments: --background 1 0 0"
+    with pytest.raises(SystemExit):  # '--back' names --backend and --background: argparse's own refusal
+        main(["render", "cube", "--back", "1", "0", "0"])
+    assert "ambiguous option: --back could match --backend, --background" in capsys.readouterr().err
+
+
+def test_an_unreadable_folder_of_the_search_path_lists_no_files(tmp_path, monkeypatch, capsys):
+    """The did-you-mean of a missing mesh file lists the search path's folders: one that cannot be
+    read raised PermissionError out of the command (a traceback) instead of the missing file's error."""
+    import softraster.mesh as M
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    real = os.listdir
+    monkeypatch.setattr(M.os, "listdir", lambda path: (_ for _ in ()).throw(PermissionError(13, "denied", path))
+                        if os.path.samefile(path, locked) else real(path))
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", str(locked))
+    assert main(["render", "suzane.obj", "-o", str(tmp_path / "x.png")]) == 2
+    assert "no such mesh file" in capsys.readouterr().err
+    assert M.search_path_mesh_files(None) == [{"folder": str(locked), "exists": True, "files": []}]

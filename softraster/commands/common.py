@@ -22,13 +22,9 @@ from ..scene import MeshSpec, Scene, check_builtin_parameters, load_scene, load_
 from ..triangle_setup import CULL_MODES
 
 
-#: Options whose value is a run of 3 or 4 numbers (cli.join_number_runs makes the run one token).
-NUMBER_RUN_OPTIONS = ("--background",)
-
-
 def colour_argument(text: str) -> tuple[float, ...]:
-    """'R G B' or 'R G B A' (spaces or commas; what cli.join_number_runs makes of ``--background
-    R G B [A]``) -> (R, G, B, A) floats, alpha 1 when left out, as a scene file's background; the
+    """'R G B' or 'R G B A' (spaces or commas: what cli.join_number_runs makes of ``--background
+    R G B [A]``, or one token as given, '1,0,0' or '1 0 0') -> (R, G, B, A) floats, alpha 1 when left out, as a scene file's background; the
     numbers themselves are checked with the scene."""
     parts = text.replace(",", " ").split()
     try:
@@ -165,6 +161,7 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
     background = group.add_argument("--background", type=colour_argument, metavar="R G B [A]",
                                     help="clear colour: R G B, or R G B A (alpha 1 when left out)")
     background.shown_arguments = "R G B [A]"  # for the usage and help (cli.HelpFormatter)
+    background.number_run = True  # its value is the run of numbers after it (cli.join_number_runs)
     group.add_argument("--normalize", action="store_true", help="centre the mesh and fit it in the unit sphere")
     group.add_argument("--fit", action=argparse.BooleanOptionalAction, default=None,
                        help="frame the camera to the mesh's bounds, looking from the camera's direction (default: "

@@ -10,8 +10,6 @@ from ..primitives import BUILTIN_MESHES
 from ..scene import builtin_parameters
 from .common import add_json, print_json
 
-#: File extensions listed as mesh files (OBJ by softraster's reader, the others by trimesh).
-
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
