@@ -244,9 +244,15 @@ class Scene:
                               list(self.lights), self.material, self.depth_format, self.depth_mode, None,
                               self.precision)
 
-    def fitted(self) -> "Scene":
-        """A copy whose camera frames the mesh (:func:`fit_camera`)."""
-        return self.replace(camera=fit_camera(self.camera, self.mesh, self.size, self.model))
+    def fitted(self, carry_lights: bool = False) -> "Scene":
+        """A copy whose camera frames the mesh (:func:`fit_camera`). carry_lights: the lights move
+        with the view (:func:`carried_lights`), so that they light the framed mesh as they lit the
+        view before: what the command line does for a mesh file given on its own with the default
+        light (an off-centre mesh was lit from the side, darker than its figures)."""
+        camera = fit_camera(self.camera, self.mesh, self.size, self.model)
+        if not checked_flag("carry_lights", carry_lights):
+            return self.replace(camera=camera)
+        return self.replace(camera=camera, lights=carried_lights(self.lights, self.camera, camera))
 
     def replace(self, **changes) -> "Scene":
         """A copy with some fields changed, checked as a scene file's are: ParameterError naming
@@ -428,6 +434,24 @@ def fit_camera(camera: Camera, mesh: Mesh, size=(512, 512), model=None) -> Camer
         return camera.replace(eye=tuple(new_eye), target=tuple(centre), near=float(near), far=float(far))
     except ParameterError:  # e.g. the new eye coincides with the target in float64
         return camera
+
+
+def carried_lights(lights, before: Camera, after: Camera) -> tuple:
+    """The point lights ``lights`` moved with the view from camera ``before`` to ``after``, which
+    looks the same way (:func:`fit_camera` only moves and scales the view): each position p goes to
+    ``after.target + (p - before.target) * d_after / d_before``, d the eye's distance to its target.
+    A light that would land beyond the coordinates a light may have stays where it was."""
+    before_target, after_target = np.asarray(before.target, float), np.asarray(after.target, float)
+    scale = (vector_length(np.asarray(after.eye, float) - after_target)
+             / vector_length(np.asarray(before.eye, float) - before_target))
+    moved = []
+    for light in checked_lights("lights", lights):
+        try:
+            position = after_target + (np.asarray(light.position) - before_target) * scale
+            moved.append(dataclasses.replace(light, position=tuple(float(v) for v in position)))
+        except ParameterError:  # beyond COORDINATE_MAX: the light as it was
+            moved.append(light)
+    return tuple(moved)
 
 
 #: Recently loaded meshes (Mesh is immutable, so sharing is safe): key -> Mesh. A figure's

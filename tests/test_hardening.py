@@ -20,7 +20,8 @@ import pytest
 
 import softraster as sr
 from softraster import cli, golden, golden_generate
-from softraster.cli import main
+from softraster.cli import build_parser, main
+from softraster.commands.common import apply_overrides
 from softraster.image_io import npz_bytes, read_png, save_arrays, save_image
 from softraster.scene import Scene, fit_camera, load_scene
 
@@ -496,6 +497,42 @@ def test_fit_camera_puts_the_whole_bounding_sphere_in_view():
         ndc = clip[:, :3] / clip[:, 3:]
         assert np.all(np.abs(ndc) <= 1) and np.abs(ndc[:, :2]).max() > 0.7  # all in, and not tiny
     assert np.allclose(camera.target, (100, -7, 3))
+
+
+def _write_obj(path, mesh):
+    path.write_text("".join(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in mesh.positions)
+                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in mesh.faces))
+
+
+def test_a_mesh_file_on_its_own_is_lit_as_its_centred_copy(tmp_path):
+    """A bare mesh file is framed (--fit); its default light used to stay at world (7.5, 5, 4.5),
+    so an off-centre mesh (the report's Suzanne file is centred near (-2.5, 1.3, 4.1)) was lit from
+    the side: about 40 % darker than its figures. The light now moves with the view
+    (Scene.fitted(carry_lights=True)): the render has the numbers of the centred, normalised copy's,
+    up to roundings. A given --light, and a scene file's lights, stay where they are."""
+    sphere = sr.primitives.icosphere(3)
+    _write_obj(tmp_path / "off.obj", sr.Mesh(sphere.positions * 3.0 + (40.0, -12.0, 25.0), sphere.faces))
+    _write_obj(tmp_path / "centred.obj", sphere)
+    means = {}
+    for name, extra in (("off", []), ("centred", []), ("off_lit", ["--light", "7.5", "5", "4.5"])):
+        stem = name.split("_")[0]
+        out = tmp_path / f"{name}.npz"
+        assert main(["render", str(tmp_path / f"{stem}.obj"), "--size", "64x64", *extra, "-o", str(tmp_path / f"{name}.png"),
+                     "--save-arrays", str(out)]) == 0
+        with np.load(out) as arrays:
+            covered = arrays["triangle_id"] >= 0
+            means[name] = (int(covered.sum()), float(arrays["color"][..., :3][covered].mean()))
+    assert means["off"][0] == means["centred"][0] > 1000
+    assert means["off"][1] == pytest.approx(means["centred"][1], rel=1e-4)
+    assert means["off_lit"][1] < 0.8 * means["off"][1]  # the light where it was given: from the side
+    scene = load_scene(str(SCENES / "fig10_monkey_shading.toml")) if MESHES.joinpath("suzanne.obj").exists() else None
+    plain = Scene(mesh=sr.Mesh(sphere.positions + (9.0, 0.0, 0.0), sphere.faces), mesh_spec=sr.scene.MeshSpec(builtin="icosphere"))
+    assert plain.fitted().lights == plain.lights  # by default a fit moves only the camera
+    carried = plain.fitted(carry_lights=True)
+    assert np.allclose(carried.lights[0].position, np.array(carried.camera.target)
+                       + np.array((7.5, 5.0, 4.5)) * (np.linalg.norm(np.subtract(carried.camera.eye, carried.camera.target)) / 5.0))
+    if scene is not None:  # a scene file's lights stay, even with --fit
+        assert apply_overrides(scene, build_parser().parse_args(["render", "x", "--fit"])).lights == scene.lights
 
 
 def test_output_format_is_the_extension(tmp_path):

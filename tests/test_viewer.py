@@ -145,6 +145,25 @@ def test_a_fitted_opening_view_is_fitted_again_for_the_panel_and_later_resizes_c
     assert own.set_size((60, 120)) and own.scene.camera == wide.camera
 
 
+def test_the_refit_of_a_bare_mesh_carries_its_default_light_with_the_view():
+    """The command line carries a bare mesh file's default light with the fitted view
+    (Scene.fitted(carry_lights=True)); the viewer's refit for the first panel does the same from
+    that view, so the light ends where one fit of the original scene for the panel puts it."""
+    from softraster.scene import carried_lights
+
+    original = sphere_scene(size=(160, 120)).replace(model_params={"translate": (6.0, -2.0, 1.0)})
+    wide = original.fitted(carry_lights=True)
+    assert wide.lights != original.lights
+    state = ViewerState(wide, refit=True, carry_lights=True)
+    assert state.set_size((60, 120))
+    direct = original.replace(size=(60, 120)).fitted(carry_lights=True)
+    assert state.scene.camera == direct.camera
+    assert np.allclose(state.scene.lights[0].position, direct.lights[0].position, rtol=1e-12, atol=1e-12)
+    assert carried_lights(original.lights, original.camera, original.camera) == original.lights
+    kept = ViewerState(wide, refit=True)  # a scene's own lights (carry_lights False): where they are
+    assert kept.set_size((60, 120)) and kept.scene.lights == wide.lights
+
+
 def test_orbit_keeps_distance_and_target_zoom_scales_it():
     camera = sr.Camera(eye=(0.0, 0.0, 3.0))
     turned = orbit(camera, 90.0, 0.0)

@@ -224,7 +224,7 @@ def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
     fit = wants_fit(scene, arguments)
     scene = scene.replace(**changes)
     if fit:
-        scene = scene.fitted()
+        scene = scene.fitted(carry_lights=carries_lights(scene, arguments))
         planes = plane_overrides(arguments)
         if planes:  # the command line's planes win over the fitted ones
             scene = scene.replace(camera=scene.camera.replace(**planes))
@@ -238,6 +238,13 @@ def wants_fit(scene: Scene, arguments: argparse.Namespace) -> bool:
     if fit is None:
         fit = is_bare_mesh_file(scene) and arguments.eye is None and arguments.target is None
     return bool(fit)
+
+
+def carries_lights(scene: Scene, arguments: argparse.Namespace) -> bool:
+    """Whether a fit moves the lights with the view (Scene.fitted(carry_lights=True)): for a mesh
+    file given on its own, whose light is the default one (no --light), which lights the default
+    view; a scene file's lights, and --light, stay where they are."""
+    return is_bare_mesh_file(scene) and not arguments.light
 
 
 def plane_overrides(arguments: argparse.Namespace) -> dict:

@@ -19,10 +19,10 @@ def add_parser(subparsers) -> None:
         help="render a scene, mesh file or built-in mesh to an image",
         description="Render SOURCE (a scene .toml, a mesh file trimesh reads, or a built-in mesh such as "
         "'icosphere' or 'torus:major_radius=1.2') to an 8-bit image in the format the output's extension names "
-        "(.png, .jpg, .bmp, .tif, .webp, ...). A mesh file given on its own is framed by the camera (--fit); "
-        "a scene file keeps its camera. Every output is checked before rendering, and the outputs are renamed into "
-        "place together once all were written: a run that fails leaves no new file and the previous ones as they "
-        "were. A render that covers no pixel warns and says why.",
+        "(.png, .jpg, .bmp, .tif, .webp, ...). A mesh file given on its own is framed by the camera (--fit), "
+        "its default light moving with the view; a scene file keeps its camera. Every output is checked before "
+        "rendering, and the outputs are renamed into place together once all were written: a run that fails "
+        "leaves no new file and the previous ones as they were. A render that covers no pixel warns and says why.",
     )
     parser.add_argument("source", help="scene .toml, mesh file, or built-in mesh name[:key=value,...] "
                         "(softraster meshes lists them)")

@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 import math
 
-from .common import (add_scene_overrides, apply_overrides, plane_overrides, positive_int, scene_from_source,
-                     size_argument, wants_fit)
+from .common import (add_scene_overrides, apply_overrides, carries_lights, plane_overrides, positive_int,
+                     scene_from_source, size_argument, wants_fit)
 
 
 #: The smallest window the viewer lays out: the controls column and three panels beside it.
@@ -119,6 +119,7 @@ def run(arguments: argparse.Namespace) -> int:
     scene = apply_overrides(base, arguments)
     state = ViewerState(scene, follow_panel=arguments.size is None, mode=arguments.mode,
                         tolerances=arguments.tolerance, refit=wants_fit(base, arguments),
+                        carry_lights=wants_fit(base, arguments) and carries_lights(base, arguments),
                         planes=plane_overrides(arguments))
     automation = None
     if headless:

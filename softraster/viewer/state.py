@@ -207,7 +207,7 @@ class ViewerState:
     """
 
     def __init__(self, scene: Scene, follow_panel: bool = True, mode: str = DEFAULT_MODE, tolerances=None,
-                 refit: bool = False, planes: dict | None = None):
+                 refit: bool = False, planes: dict | None = None, carry_lights: bool = False):
         check_mode(mode)
         from ..compare import resolve_scene_tolerances
 
@@ -225,6 +225,7 @@ class ViewerState:
         # command line's near / far (``planes``) kept: the panels are tall, the fit was for scene.size
         self.refit = bool(refit) and self.follow_panel and scene.mesh is not None
         self.planes = dict(planes or {})
+        self.carry_lights = bool(carry_lights)  # the refit moves the lights with the view (Scene.fitted)
 
     # -- the one way to change the scene -------------------------------------------------------
 
@@ -323,7 +324,7 @@ class ViewerState:
         def make():
             new = validate_size(tuple(size))
             if self.refit:
-                fitted = self.base.replace(size=new).fitted()
+                fitted = self.base.replace(size=new).fitted(carry_lights=self.carry_lights)
                 if self.planes:
                     fitted = fitted.replace(camera=fitted.camera.replace(**self.planes))
                 self.base, self.refit = fitted, False
