@@ -1,7 +1,8 @@
 """What both backends start from, below them both: stage 1 for a mesh or several objects
 (:func:`vertex_output`, :func:`objects_vertex_output`; GL's shared mode draws these clip
 coordinates), the check of clip-space input (:func:`validate_clip_faces`), the info entries of a
-render's depth buffer (:func:`depth_info`), the GL input modes (:func:`check_gl_mode`), and the registry of backends other than numpy
+render's depth buffer (:func:`depth_info`), the GL input modes (:func:`check_gl_mode`), and the
+registry of backends other than numpy
 (:func:`register_backend`, which :mod:`softraster.gl` calls for "gl").
 
 :mod:`softraster.pipeline` (the numpy backend and ``sr.render``, the front door) and

@@ -38,11 +38,6 @@ class HelpFormatter(argparse.HelpFormatter):
         shown = " ".join(str(v) for v in default) if isinstance(default, (list, tuple)) else "%(default)s"
         return f"{text} (default: {shown})"
 
-    def _format_args(self, action, default_metavar):
-        """An option's own words for its values (``shown_arguments``: '--background R G B [A]'
-        takes 3 or 4 numbers, which argparse's nargs cannot say), else argparse's."""
-        return getattr(action, "shown_arguments", None) or super()._format_args(action, default_metavar)
-
 
 #: What a negative number looks like on the command line: -5, -.5, -5., -1e3, -2.5E-7, -inf, -nan.
 NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
@@ -75,7 +70,6 @@ class Parser(argparse.ArgumentParser):
             # its options, for the closest one to an unrecognized option (argparse keeps no public list)
             namespace.command_options = tuple(s for action in self._actions for s in action.option_strings)
         return namespace, extras
-
 
     def number_run_spellings(self) -> dict:
         """{spelling: option} of this parser's options marked ``number_run`` (``--background R G B

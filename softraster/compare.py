@@ -353,7 +353,7 @@ def _band_metrics(reference: Framebuffer, candidate: Framebuffer, row0: int, row
     :func:`_banded_psnr` and :func:`_banded_ssim`."""
     height = reference.depth.shape[0]
     rows = slice(row0, row1)
-    ref_cover, cand_cover = reference.triangle_id[rows] >= 0, candidate.triangle_id[rows] >= 0  # Framebuffer.coverage's, of the band
+    ref_cover, cand_cover = reference.triangle_id[rows] >= 0, candidate.triangle_id[rows] >= 0  # the band's coverage
     mismatch = ref_cover != cand_cover
     both = ref_cover & cand_cover
     ref_depth, cand_depth = reference.depth[rows], candidate.depth[rows]
@@ -377,7 +377,8 @@ def _band_metrics(reference: Framebuffer, candidate: Framebuffer, row0: int, row
     same_any, both_any = bool(same.any()), bool(both.any())
     band = {
         "covered_reference": int(np.count_nonzero(ref_cover)), "covered_candidate": int(np.count_nonzero(cand_cover)),
-        "covered_union": int(np.count_nonzero(ref_cover | cand_cover)), "coverage_mismatches": int(np.count_nonzero(mismatch)),
+        "covered_union": int(np.count_nonzero(ref_cover | cand_cover)),
+        "coverage_mismatches": int(np.count_nonzero(mismatch)),
         "only_reference": int(np.count_nonzero(ref_cover & ~cand_cover)),
         "only_candidate": int(np.count_nonzero(cand_cover & ~ref_cover)),
         "coverage_mismatch_pixels": np.argwhere(mismatch) + (row0, 0),

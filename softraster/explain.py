@@ -340,7 +340,8 @@ def explain_pixel(scene_or_mesh, pixel, camera=None, size=None, shading=None, mo
     list of softraster Objects, with :func:`softraster.render`'s arguments. ``gl``: also render
     with OpenGL and compare there, in the input mode ``gl_mode``: "shared" (default, as softraster
     compare: GL draws softraster's clip coordinates, so coverage and depth agree to the bit) or
-    "full" (GL's vertex shader transforms the mesh: depth within about an ulp). ``precision``: the lit shadings' type, "float32" or "float64".
+    "full" (GL's vertex shader transforms the mesh: depth within about an ulp). ``precision``:
+    the lit shadings' type, "float32" or "float64".
 
     Returns a dict with the keys of docs/explain.md: pixel, window_pixel, size, shading, cull,
     depth_format, depth_mode, triangle_id, object_id, depth, depth_code, color, color_8bit, bary,
@@ -572,13 +573,15 @@ GL_MODE_WORDS = {"shared": "GL drew softraster's clip coordinates", "full": "GL'
 
 
 def _gl_pixel(args: dict, x: int, y: int, report: dict, mode: str) -> dict:
-    """GL's id, depth and colour at the pixel (the whole frame rendered by OpenGL in input ``mode``), and the differences."""
+    """GL's id, depth and colour at the pixel (the whole frame rendered by OpenGL in input
+    ``mode``), and the differences."""
     framebuffer = render(args["mesh"], args["camera"], args["size"], args["shading"], args["model"], args["cull"],
                          args["background"], args["light"], args["material"], backend="gl", gl_mode=mode,
                          depth_format=args["depth_format"], depth_mode=args["depth_mode"])
     depth, color = framebuffer.depth[y, x], framebuffer.color[y, x]
     ours_depth = np.float32(report["depth"] if report["depth"] is not None else np.nan)
-    return {"renderer": framebuffer.info.get("renderer"), "mode": mode, "triangle_id": int(framebuffer.triangle_id[y, x]),
+    return {"renderer": framebuffer.info.get("renderer"), "mode": mode,
+            "triangle_id": int(framebuffer.triangle_id[y, x]),
             "depth": _floats(depth), "color": _floats(color), "color_8bit": to_unorm8(color).tolist(),
             "object_id": int(framebuffer.object_id[y, x]) if getattr(framebuffer, "object_id", None) is not None else None,
             "same_triangle": int(framebuffer.triangle_id[y, x]) == report["triangle_id"],
@@ -630,8 +633,9 @@ def format_report(report: dict) -> str:
     x, y = report["pixel"]
     i, j = report["window_pixel"]
     lines = [f"pixel ({x}, {y}) = fb.color[{y}, {x}]: window pixel i = {i}, j = {j} (from the bottom), "
-             f"centre ({report['pixel_centre'][0]}, {report['pixel_centre'][1]}) at fixed {tuple(report['pixel_centre_fixed'])} "
-             f"= (256 i, 256 j) (snapping takes the half pixel off: X = rint((x - 0.5) 256)); {report['size'][0]}x{report['size'][1]}, shading {report['shading']}"
+             f"centre ({report['pixel_centre'][0]}, {report['pixel_centre'][1]}) at fixed "
+             f"{tuple(report['pixel_centre_fixed'])} = (256 i, 256 j) (snapping takes the half pixel off: "
+             f"X = rint((x - 0.5) 256)); {report['size'][0]}x{report['size'][1]}, shading {report['shading']}"
              + (f" in {report['precision']}" if report.get("precision") and report["shading"] in LIT_SHADINGS else "")
              + f", cull {report['cull']}, "
              f"depth buffer {report['depth_format']} {report['depth_mode']}"
@@ -731,7 +735,8 @@ def format_report(report: dict) -> str:
     if "gl" in report:
         gl = report["gl"]
         how = GL_MODE_WORDS[gl["mode"]]
-        lines += ["", f"OpenGL ({gl['renderer']}; {gl['mode']} mode: {how}): triangle_id {gl['triangle_id']}, depth {gl['depth']!r}, colour "
+        lines += ["", f"OpenGL ({gl['renderer']}; {gl['mode']} mode: {how}): triangle_id {gl['triangle_id']}, "
+                  f"depth {gl['depth']!r}, colour "
                   f"{_vec(gl['color'])}, 8-bit {tuple(gl['color_8bit'])}; same triangle: {gl['same_triangle']}, "
                   f"depth difference {gl['depth_difference']!r}, colour difference {_vec(gl['color_difference'], 3)}"]
     return "\n".join(lines)

@@ -117,7 +117,8 @@ def split_faces(combined_id: np.ndarray, combined: Combined) -> tuple[np.ndarray
     if combined_id.size:
         low, high, total = int(combined_id.min()), int(combined_id.max()), int(combined.face_offset[-1])
         if low < -1 or high >= total:
-            raise ParameterError("combined_id", f"face indices in [0, {total - 1}], or -1 where empty (found {low}..{high})")
+            raise ParameterError("combined_id",
+                                 f"face indices in [0, {total - 1}], or -1 where empty (found {low}..{high})")
     covered = combined_id >= 0
     object_id = np.full(combined_id.shape, -1, np.int64)
     triangle_id = np.full(combined_id.shape, -1, np.int64)

@@ -149,7 +149,8 @@ def get_shader(name: str) -> Shader:
     names = shading_names()
     if not isinstance(name, str) or name not in _SHADERS:
         close = closest_name(name, names) if isinstance(name, str) else None
-        raise ParameterError("shading", f"one of {', '.join(names)}" + (f" (did you mean {close!r}?)" if close else ""), name)
+        hint = f" (did you mean {close!r}?)" if close else ""
+        raise ParameterError("shading", f"one of {', '.join(names)}{hint}", name)
     return _SHADERS[name]
 
 

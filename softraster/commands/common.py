@@ -24,8 +24,8 @@ from ..triangle_setup import CULL_MODES
 
 def colour_argument(text: str) -> tuple[float, ...]:
     """'R G B' or 'R G B A' (spaces or commas: what cli.join_number_runs makes of ``--background
-    R G B [A]``, or one token as given, '1,0,0' or '1 0 0') -> (R, G, B, A) floats, alpha 1 when left out, as a scene file's background; the
-    numbers themselves are checked with the scene."""
+    R G B [A]``, or one token as given, '1,0,0' or '1 0 0') -> (R, G, B, A) floats, alpha 1 when
+    left out, as a scene file's background; the numbers themselves are checked with the scene."""
     parts = text.replace(",", " ").split()
     try:
         values = tuple(float(part) for part in parts)
@@ -160,7 +160,6 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
                             "the report's equations)")
     background = group.add_argument("--background", type=colour_argument, metavar="R G B [A]",
                                     help="clear colour: R G B, or R G B A (alpha 1 when left out)")
-    background.shown_arguments = "R G B [A]"  # for the usage and help (cli.HelpFormatter)
     background.number_run = True  # its value is the run of numbers after it (cli.join_number_runs)
     group.add_argument("--normalize", action="store_true", help="centre the mesh and fit it in the unit sphere")
     group.add_argument("--fit", action=argparse.BooleanOptionalAction, default=None,
