@@ -517,7 +517,7 @@ def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shad
         "window_depth": _floats(depth), "float32_bits": _bits32(depth),
         "buffer": {"format": setup.format, "mode": setup.mode, "test": setup.function,
                    "stored": _floats(stored) if setup.bits is None else int(stored), "depth": _floats(buffer_depth)},
-        "z_eye": _floats(z_eye), "z_prime": _floats(z_eye / camera.far),
+        "z_eye": _floats(z_eye), "far": float(camera.far), "z_prime": _floats(z_eye / camera.far),
         "unorm16": int(encode(np.float64(depth), "unorm16")), "unorm24": int(encode(np.float64(depth), "unorm24")),
         "unorm24_float32_arithmetic": int(encode(np.float64(depth), "unorm24", "float32")),
         "float32": _bits32(encode(np.float64(depth), "float32")),
@@ -548,7 +548,14 @@ def _lighting(shading, face, bary, depth, scene: Lighting, color) -> dict:
     elif shading == "linear_depth":
         z_e = float(linearize(np.float64(depth), camera.near, camera.far))
         result["formula"] = f"gray = z_e / far = {z_e!r} / {camera.far!r} = {z_e / camera.far!r}"
-    elif shading in ("phong", "flat"):
+    if shading in LIT_SHADINGS:  # the constants of the equations, to check each term by hand
+        material = scene.material
+        result["material"] = {"ambient": _floats(np.broadcast_to(np.asarray(material.ambient, float), 3)),
+                              "diffuse": _floats(np.broadcast_to(np.asarray(material.diffuse, float), 3)),
+                              "specular": _floats(np.broadcast_to(np.asarray(material.specular, float), 3)),
+                              "shininess": float(material.shininess), "model": material.model}
+        result["eye"] = _floats(np.asarray(camera.eye, float))
+    if shading in ("phong", "flat"):
         position, normal = shading_point(shading, face, bary, scene)
         result.update(position=_floats(position), normal=_floats(normal),
                       where="the interpolated world position and normal" if shading == "phong" else
@@ -698,11 +705,18 @@ def format_report(report: dict) -> str:
     culling = report["culling"]
     lines.append(f"5. culling: signed area {culling['signed_area']} (fixed units^2, doubled): {culling['orientation']}, "
                  f"{'front' if culling['front_facing'] else 'back'} facing, cull {report['cull']}: kept")
-    lines.append("6. edges at the centre: " + "; ".join(f"E{e['edge']} = {e['value']} ({e['kind']}, inclusive {int(e['inclusive'])})"
-                                                       for e in report["edges"]))
+    lines.append("6. edges at the centre, of the snapped corners (integers, 1/256 pixel squared; they decide coverage): "
+                 + "; ".join(f"E{e['edge']} = {e['value']} ({e['kind']}, inclusive {int(e['inclusive'])})"
+                             for e in report["edges"]))
     barys = report["barycentrics"]
-    lines.append(f"7. barycentrics: the edge functions as planes about o = ({barys['origin'][0]!r}, {barys['origin'][1]!r}), "
-                 f"p - o = ({barys['offset'][0]!r}, {barys['offset'][1]!r})")
+    lines.append(f"7. barycentrics, of the unsnapped window corners (float64, pixels squared; they weigh the attributes, "
+                 f"not coverage): the edge functions E_k(p) as planes about o = ({barys['origin'][0]!r}, "
+                 f"{barys['origin'][1]!r}), p - o = ({barys['offset'][0]!r}, {barys['offset'][1]!r})")
+    outside = [k for k, area in enumerate(barys["sub_areas"]) if area < 0]
+    if outside:  # covered by the snapped corners, outside by the unsnapped ones
+        lines.append("   snapping decided this pixel: the unsnapped centre lies outside edge "
+                     + ", ".join(f"E{k} ({barys['sub_areas'][k]!r})" for k in outside)
+                     + "; the snapped corners put it on or inside the triangle, so its barycentrics have a negative one")
     lines += [f"   {f}" for f in barys["edge_formula"] + barys["screen_formula"] + barys["weighted_formula"]
               + barys["perspective_formula"] + (barys["face_formula"] or [])]
     codes = report["depth_codes"]
@@ -710,12 +724,18 @@ def format_report(report: dict) -> str:
     buffer = codes["buffer"]
     lines.append(f"   the {buffer['format']} buffer ({buffer['mode']}, GL_{buffer['test'].upper()}) holds {buffer['stored']!r}, "
                  f"fb.depth = {buffer['depth']!r}")
-    lines.append(f"   Z' = z_e / far = {codes['z_eye']!r} / far = {codes['z_prime']!r}; stored as unorm16 {codes['unorm16']}, "
+    lines.append(f"   Z' = z_e / far = {codes['z_eye']!r} / {codes['far']!r} = {codes['z_prime']!r}; stored as unorm16 {codes['unorm16']}, "
                  f"unorm24 {codes['unorm24']} (llvmpipe's float32 product: {codes['unorm24_float32_arithmetic']}), "
                  f"float32 {codes['float32']}")
     lighting = report["lighting"]
     d = None if report.get("precision") == "float64" else 9  # the shading's type: float64's shortest, float32's 9
     lines.append(f"9. shading ({lighting['shading']})")
+    if "material" in lighting:
+        m = lighting["material"]
+        cosine = "max(R.V, 0)" if m["model"] == "phong" else "max(N.H, 0)"
+        lines.append(f"   material ({m['model']}): k_a = {_vec(m['ambient'])}, k_d = {_vec(m['diffuse'])}, k_s = "
+                     f"{_vec(m['specular'])}, n = {m['shininess']!r}: I_d = max(N.L, 0) k_d, I_s = {cosine}^n k_s; "
+                     f"eye {_vec(lighting['eye'])}")
     if "formula" in lighting:
         lines.append(f"   {lighting['formula']}")
     if "position" in lighting:
@@ -731,7 +751,9 @@ def format_report(report: dict) -> str:
                          f"diffuse {_vec(light['diffuse'], d)}, "
                          f"specular {_vec(light['specular'], d)}")
         lines.append(f"   {label}colour = k_a + sum c (I_d + I_s) = {_vec(terms['color'], d)}")
-    lines.append(f"   final colour {_vec(report['color'])} (float32), 8-bit {tuple(report['color_8bit'])}")
+    clamped = any(not 0.0 <= c <= 1.0 for c in report["color"])  # (NaN too)
+    lines.append(f"   final colour {_vec(report['color'])} (float32), 8-bit {tuple(report['color_8bit'])}"
+                 + (" (each channel clamped to [0, 1] first, as GL's unorm8 conversion)" if clamped else ""))
     if "gl" in report:
         gl = report["gl"]
         how = GL_MODE_WORDS[gl["mode"]]

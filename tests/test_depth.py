@@ -1018,3 +1018,25 @@ def test_report_printed_matrix_checks_its_numbers():
     refused(lambda: D.report_printed_matrix(45.0, 1.0, 1.5, 20.0, f_x=None), "f_x: expected a finite number")
     for fov in (0, -10, 180, 200, "45", None):  # 180: tan(90 degrees), as validate_projection refuses
         refused(lambda: D.report_printed_matrix(fov, 1.0, 1.5, 20.0), "fov: expected degrees in the open interval (0, 180)")
+
+
+def test_command_plot_with_a_separation_draws_it(tmp_path, capsys):
+    """--plot with --separation wrote nothing, silently (the z-fighting table returned first). It
+    draws the resolution curves with the separation S and each format's 'told apart until' and
+    'may fight from' marks; a plot without them differs."""
+    if not running_in_ci():
+        pytest.importorskip("matplotlib")
+    from softraster.commands.depth import separation_report
+
+    marked, plain = tmp_path / "zsep.png", tmp_path / "plain.png"
+    assert main(["depth", "--near", "0.1", "--far", "100", "--separation", "6e-4", "--plot", str(marked)]) == 0
+    out = capsys.readouterr().out
+    assert "told apart until" in out and f"{marked}: Fig. 5, Fig. 6 and resolution curves, with the separation" in out
+    assert main(["depth", "--near", "0.1", "--far", "100", "--plot", str(plain), "--json"]) == 0
+    capsys.readouterr()
+    assert marked.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and marked.read_bytes() != plain.read_bytes()
+    assert main(["depth", "--near", "0.1", "--far", "100", "--separation", "6e-4", "--json",
+                 "--plot", str(tmp_path / "j.png")]) == 0
+    assert json.loads(capsys.readouterr().out)["separation"] == json.loads(json.dumps(
+        separation_report(6e-4, 0.1, 100.0)))  # --json prints the report, the plot beside it
+    assert (tmp_path / "j.png").exists()

@@ -365,3 +365,42 @@ def test_gl_section_compares_with_opengl(capsys):
     assert "--mode: expected --gl too" in capsys.readouterr().err
     with pytest.raises(sr.ParameterError, match="^gl_mode: expected one of full, shared"):
         explain_pixel(sr.primitives.icosphere(1), (4, 4), size=(8, 8), gl_mode="ful")
+
+
+def test_the_report_says_which_edge_values_decide_coverage_and_when_snapping_did():
+    """Step 6 (the snapped corners' integer edge values) and step 7 (the unsnapped float ones) both
+    said E_k: an edge at window x = 32.501 gives E1 = 0 (on the edge, owned by the fill rule) in
+    step 6 and E1(p) < 0 in step 7, with nothing to say why. The report names the units and what
+    each decides, and flags the pixel that snapping decided (a barycentric slightly negative)."""
+    x = 0.0313125  # window x = 32.501 at 64 pixels, fov 90, the plane 2 away
+    mesh = sr.Mesh([(-1, -1, 0), (x, -1, 0), (x, 1, 0), (1, -1, 0), (1, 1, 0)], [[0, 1, 2], [1, 3, 4], [1, 4, 2]])
+    report = explain_pixel(mesh, (32, 40), camera=sr.Camera(eye=(0, 0, 2), fov_y=90.0), size=(64, 64))
+    text = format_report(report)
+    assert report["triangle_id"] == 2 and [e["value"] for e in report["edges"]][1] == 0  # on the edge: the fill rule
+    assert report["barycentrics"]["sub_areas"][1] < 0 and report["bary"][1] < 0
+    assert "6. edges at the centre, of the snapped corners (integers, 1/256 pixel squared; they decide coverage)" in text
+    assert "7. barycentrics, of the unsnapped window corners (float64, pixels squared" in text
+    assert "   snapping decided this pixel: the unsnapped centre lies outside edge E1 (" in text
+    inside = format_report(explain_pixel(mesh, (40, 40), camera=sr.Camera(eye=(0, 0, 2), fov_y=90.0), size=(64, 64)))
+    assert "snapping decided" not in inside
+
+
+def test_the_lighting_section_gives_the_constants_of_its_equations():
+    """k_a, k_d, k_s, n and the eye were not in the report, so I_d = max(N.L, 0) k_d and
+    I_s = max(R.V, 0)^n k_s could not be checked from it; a clamped 8-bit value was not said."""
+    material = sr.Material(ambient=0.2, diffuse=(3.0, 0.5, 0.1), specular=2.0, shininess=8.0)
+    mesh = sr.primitives.icosphere(2)
+    report = explain_pixel(mesh, (16, 16), camera=sr.Camera(eye=(0, 0, 3)), size=(32, 32), shading="phong",
+                           material=material)
+    lighting = report["lighting"]
+    assert lighting["material"] == {"ambient": [0.2] * 3, "diffuse": [3.0, 0.5, 0.1], "specular": [2.0] * 3,
+                                    "shininess": 8.0, "model": "phong"} and lighting["eye"] == [0.0, 0.0, 3.0]
+    light = lighting["terms"]["lights"][0]
+    assert light["diffuse"] == pytest.approx([max(light["N.L"], 0) * k for k in (3.0, 0.5, 0.1)], rel=1e-6)
+    assert light["specular"] == pytest.approx([max(light["R.V"], 0) ** 8.0 * 2.0] * 3, rel=1e-5)
+    text = format_report(report)
+    assert "   material (phong): k_a = (0.2, 0.2, 0.2), k_d = (3, 0.5, 0.1), k_s = (2, 2, 2), n = 8.0" in text
+    assert max(report["color"][:3]) > 1 and "(each channel clamped to [0, 1] first" in text
+    assert "material" not in explain_pixel(mesh, (16, 16), camera=sr.Camera(eye=(0, 0, 3)), size=(32, 32),
+                                           shading="depth")["lighting"]
+    assert f"/ {report['depth_codes']['far']!r} = " in text  # Z' = z_e / far with far's number

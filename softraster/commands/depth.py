@@ -174,8 +174,13 @@ def check_plot_path(path) -> str:
     return path
 
 
-def plot(path: str, near: float, far: float, projection: str = "perspective", samples: int = 512) -> None:
-    """Write the report's Fig. 5, Fig. 6 and the resolution curves to a PNG, atomically."""
+def plot(path: str, near: float, far: float, projection: str = "perspective", samples: int = 512,
+         separation: dict | None = None) -> None:
+    """Write the report's Fig. 5, Fig. 6 and the resolution curves to a PNG, atomically.
+    separation: a :func:`separation_report`, drawn on the resolution curves: the separation S as a
+    level, and for each buffer format a mark where its resolution reaches S (``told apart until``,
+    solid) and where the float32 arithmetic may already make the two fight (``may fight from``,
+    dotted)."""
     try:
         import matplotlib
 
@@ -208,13 +213,25 @@ def plot(path: str, near: float, far: float, projection: str = "perspective", sa
     finite = [c[np.isfinite(c)] for c in curves.values()]
     low = 0.1 * float(np.min(curves["unorm24"]))
     high = 3.0 * max(float(np.max(c)) if c.size else 1.0 for c in finite)
+    if separation is not None:
+        s = separation["separation"]
+        low, high = min(low, 0.3 * s), max(high, 3.0 * s)
+        axes[2].axhline(s, color="black", lw=1.0, ls=(0, (6, 3)), label=f"separation S = {s:g}")
+        for fmt, entry in separation["formats"].items():
+            color = f"C{D.FORMATS.index(fmt)}"
+            if entry["told_apart_until"] is None:  # no mark to draw: said in the legend
+                axes[2].plot([], [], color=color, lw=1.2, label=f"{fmt}: told apart up to far")
+            for key, style, words in (("told_apart_until", "-", "told apart until"), ("may_fight_from", ":", "may fight from")):
+                if entry.get(key) is not None:
+                    axes[2].axvline(entry[key], color=color, lw=1.2, ls=style, label=f"{fmt}: {words} {entry[key]:.4g}")
     axes[2].set(title="resolution: smallest distance step told apart", xlabel="distance",
                 ylabel="distance step (log)", xlim=(near, far), ylim=(low, high))
     # beside the axes: inside, any corner covers a curve (unorm8 runs along the top)
     axes[2].legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    figure.suptitle(f"near {near:g}, far {far:g}, {projection}")
+    figure.suptitle(f"near {near:g}, far {far:g}, {projection}"
+                    + ("" if separation is None else f"; two surfaces {separation['separation']:g} apart"))
     figure.tight_layout()
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", metadata={"Software": None})
@@ -311,10 +328,15 @@ def run(arguments: argparse.Namespace) -> int:
         check_plot_path(arguments.plot)
     if getattr(arguments, "separation", None) is not None:
         report = separation_report(arguments.separation, near, far, projection)
+        if arguments.plot is not None:  # the resolution curves with S and where each format tells the two apart
+            plot(arguments.plot, near, far, projection, separation=report)
         if arguments.json:
             print(json.dumps(json_ready({"separation": report}), indent=1, allow_nan=False))
         else:
             print(format_separation(report), end="")
+            if arguments.plot is not None:
+                print(f"{arguments.plot}: Fig. 5, Fig. 6 and resolution curves, with the separation and where each "
+                      "format tells the two surfaces apart")
         return 0
     summary = D.precision_summary(near, far, arguments.fraction, arguments.step, D.FORMATS, projection)
     rows = table(near, far, arguments.samples, arguments.spacing, projection)
