@@ -21,7 +21,8 @@ import numpy as np
 from .backends import DEFAULT_GL_MODE, check_gl_mode
 from .camera import Camera
 from .clipping import clip_triangles, outcodes, planes_to_clip
-from .conventions import PIXEL_CENTER, SUBPIXEL_BITS, checked_flag, validate_pixel, validate_size, viewport_transform
+from .conventions import (PIXEL_CENTER, SUBPIXEL_BITS, checked_flag, depth_viewport, validate_pixel, validate_size,
+                          viewport_transform)
 from .depth import encode, linearize, linearize_reversed
 from .depth_buffer import depth_setup, stored_as_depth, stored_depth, stored_value, wins_depth_test
 from .errors import ParameterError
@@ -457,7 +458,12 @@ def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shad
                                     clip_range=setup.clip_range)
     usable = usable_corners(window)
     fixed = snap(np.where(usable[:, None], window[:, :2], np.float32(0)))
-    vertex_report = {"ids": ids.tolist(), **{k: _nested(v) for k, v in coords.items()},
+    z_scale, z_offset = depth_viewport(setup.clip_range)
+    matrices = {"model": _nested(obj.model + 0.0), "view": _nested(camera.view_matrix() + 0.0),  # (+ 0.0: no -0)
+                "projection": _nested(setup.projection_matrix(camera, size[0] / size[1]) + 0.0),
+                "viewport": f"x_w = (x_ndc + 1) * {size[0] / 2:g}, y_w = (y_ndc + 1) * {size[1] / 2:g}, "
+                            f"z_w = z_ndc * {z_scale:g} + {z_offset:g} (float32; W x H = {size[0]} x {size[1]})"}
+    vertex_report = {"ids": ids.tolist(), "matrices": matrices, **{k: _nested(v) for k, v in coords.items()},
                      "window": _nested(window), "fixed": [[int(a), int(b)] if ok else None for (a, b), ok in zip(fixed, usable)],
                      "note": None if clipped.status == "inside" else
                      "the face was clipped: NDC, window and fixed-point values of corners outside the volume "
@@ -685,6 +691,12 @@ def format_report(report: dict) -> str:
     vertices = report["vertices"]
     lines += ["", f"3. the winner, face {report['triangle_id']}" + (f" of object {report['object_id']}" if report["objects"] > 1 else "")
               + f": vertices {vertices['ids']}"]
+    matrices = vertices["matrices"]
+    for name, letter, between in (("model", "M", "object -> world"), ("view", "V", "world -> eye"),
+                                  ("projection", "P", "eye -> clip")):
+        rows = "; ".join(" ".join(_number(v, 7) for v in row) for row in matrices[name])
+        lines.append(f"   {letter} ({name}, {between}) = [{rows}]")
+    lines.append(f"   viewport (ndc -> window): {matrices['viewport']}")
     for name in ("object", "world", "eye", "clip", "ndc", "window"):
         lines.append(f"   {name:7s}" + "  ".join(_vec(v, 7) for v in vertices[name]))
     lines.append("   fixed  " + "  ".join(str(tuple(v)) if v else "-" for v in vertices["fixed"]))

@@ -131,7 +131,9 @@ DEFAULT_MODEL_PARAMS = {"translate": (0.0, 0.0, 0.0), "rotate_deg": (0.0, 0.0, 0
 
 @dataclass(frozen=True)
 class MeshSpec:
-    """Where a scene's mesh comes from: ``file`` (a path as written) or ``builtin`` with ``parameters``."""
+    """Where a scene's mesh comes from: ``file`` (a path as written) or ``builtin`` with ``parameters``;
+    neither (``MeshSpec()``, a Scene's default): a mesh made in code, which the Scene holds and no
+    file or built-in can make again (:func:`load_scene_mesh` refuses it, a scene file cannot name it)."""
 
     file: str | None = None
     builtin: str | None = None
@@ -139,21 +141,31 @@ class MeshSpec:
     normalize: bool = False
 
     def __post_init__(self):
-        """ParameterError naming the field unless exactly one of ``file`` and ``builtin`` is a str
-        (the other None), ``parameters`` a dict and ``normalize`` a bool."""
-        if (self.file is None) == (self.builtin is None):
-            raise ParameterError("mesh_spec", "exactly one of file and builtin", f"file={self.file!r}, builtin={self.builtin!r}")
+        """ParameterError naming the field unless at most one of ``file`` and ``builtin`` is a str
+        (the other None), ``parameters`` a dict (empty without a built-in) and ``normalize`` a bool."""
+        if self.file is not None and self.builtin is not None:
+            raise ParameterError("mesh_spec", "one of file and builtin, or neither for a mesh made in code",
+                                 f"file={self.file!r}, builtin={self.builtin!r}")
         object.__setattr__(self, "file", optional_path("mesh_spec.file", self.file))
         if self.builtin is not None and not isinstance(self.builtin, str):
             raise ParameterError("mesh_spec.builtin", "a built-in mesh's name (a str)", type(self.builtin).__name__)
         if not isinstance(self.parameters, dict):
             raise ParameterError("mesh_spec.parameters", "a dict of the built-in mesh's parameters",
                                  type(self.parameters).__name__)
+        if self.builtin is None and self.parameters:
+            raise ParameterError("mesh_spec.parameters", "no parameters without a built-in mesh", self.parameters)
         object.__setattr__(self, "normalize", checked_flag("mesh_spec.normalize", self.normalize))
+
+    @property
+    def in_memory(self) -> bool:
+        """Whether the mesh was made in code (neither a file nor a built-in)."""
+        return self.file is None and self.builtin is None
 
     def describe(self) -> str:
         if self.file is not None:
             return self.file
+        if self.builtin is None:
+            return "(a mesh made in code)"
         args = ", ".join(f"{k}={v}" for k, v in sorted(self.parameters.items()))
         return f"{self.builtin}({args})"
 
@@ -168,7 +180,7 @@ class Scene:
     """
 
     mesh: Mesh
-    mesh_spec: MeshSpec
+    mesh_spec: MeshSpec = field(default_factory=MeshSpec)  # MeshSpec(): a mesh made in code
     camera: Camera = Camera()
     size: tuple = (512, 512)
     shading: str = "phong"
@@ -479,6 +491,9 @@ def load_scene_mesh(spec: MeshSpec, scene_folder: str | None) -> tuple[Mesh, str
     """The Mesh of a MeshSpec and the file it came from (None for a built-in)."""
     if not isinstance(spec, MeshSpec):
         raise ParameterError("spec", "a softraster.scene.MeshSpec", type(spec).__name__)
+    if spec.in_memory:
+        raise ParameterError("spec", "a MeshSpec of a file or a built-in mesh (a mesh made in code has no "
+                             "source to load it from again)", "MeshSpec()")
     if spec.file is not None:
         mesh_file = find_mesh_file(spec.file, scene_folder)
         stat = os.stat(mesh_file)

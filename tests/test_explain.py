@@ -404,3 +404,24 @@ def test_the_lighting_section_gives_the_constants_of_its_equations():
     assert "material" not in explain_pixel(mesh, (16, 16), camera=sr.Camera(eye=(0, 0, 3)), size=(32, 32),
                                            shading="depth")["lighting"]
     assert f"/ {report['depth_codes']['far']!r} = " in text  # Z' = z_e / far with far's number
+
+
+def test_step_three_gives_the_matrices_of_the_chain_of_spaces():
+    """The chain object -> world -> eye -> clip -> NDC -> window was given as coordinates only: the
+    matrices M, V, P and the viewport were not in the report, so it could not be followed by hand.
+    They are, and they take the report's own corners from one space to the next."""
+    model = sr.model_matrix(translate=(0.2, -0.1, 0.0), rotate_deg=(10.0, 20.0, 0.0), scale=0.9)
+    camera = sr.Camera(eye=(0.5, 0.3, 4.0), fov_y=50.0)
+    report = explain_pixel(sr.primitives.icosphere(2), (24, 20), camera=camera, size=(48, 40), model=model)
+    vertices = report["vertices"]
+    m, v, p = (np.array(vertices["matrices"][k]) for k in ("model", "view", "projection"))
+    assert np.array_equal(m, model) and np.allclose(v, camera.view_matrix()) and p.shape == (4, 4)
+    homogeneous = lambda rows: np.c_[np.array(rows), np.ones(len(rows))]  # noqa: E731
+    assert np.allclose(homogeneous(vertices["object"]) @ m.T, homogeneous(vertices["world"]), atol=1e-12)
+    assert np.allclose((homogeneous(vertices["world"]) @ v.T)[:, :3], vertices["eye"], atol=1e-12)
+    assert np.allclose(homogeneous(vertices["eye"]) @ p.T, vertices["clip"], rtol=1e-6, atol=1e-6)  # float32 clip
+    ndc, window = np.array(vertices["ndc"]), np.array(vertices["window"])
+    assert np.allclose((ndc[:, 0] + 1) * 24, window[:, 0], atol=1e-4) and np.allclose((ndc[:, 1] + 1) * 20, window[:, 1], atol=1e-4)
+    text = format_report(report)
+    assert "   M (model, object -> world) = [" in text and "   P (projection, eye -> clip) = [" in text
+    assert "   viewport (ndc -> window): x_w = (x_ndc + 1) * 24, y_w = (y_ndc + 1) * 20, z_w = z_ndc * 0.5 + 0.5" in text

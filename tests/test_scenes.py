@@ -371,7 +371,7 @@ def test_scene_replace_of_the_objects_drops_the_specs_of_the_old_ones(tmp_path):
     assert scene.replace(size=(8, 8)).object_specs == scene.object_specs
 
 
-@pytest.mark.parametrize("fields, name", [({"file": None, "builtin": None}, "mesh_spec"),
+@pytest.mark.parametrize("fields, name", [({"parameters": {"radius": 2}}, "mesh_spec.parameters"),  # none: in code
                                           ({"file": "a.obj", "builtin": "cube"}, "mesh_spec"),
                                           ({"builtin": 3}, "mesh_spec.builtin"), ({"file": b"a.obj"}, "mesh_spec.file"),
                                           ({"builtin": "cube", "parameters": "x"}, "mesh_spec.parameters"),
@@ -444,3 +444,27 @@ def test_scene_model_is_made_once_and_handed_out_as_a_copy():
     assert np.array_equal(scene.model, expected)
     moved = scene.replace(model_params={"translate": (1.0, 0.0, 0.0)})
     assert np.array_equal(moved.model, sr.model_matrix(translate=(1.0, 0.0, 0.0)))
+
+
+def test_a_scene_of_a_mesh_made_in_code(tmp_path):
+    """sr.Scene(mesh=m) needed a MeshSpec of a file or a built-in, so a mesh made in code could be
+    rendered and explained but not staged, compared or viewed as a Scene. Its default MeshSpec()
+    says so: it renders as sr.render does, stages and the viewer's catalogue take it, and what would
+    need its source (loading it again, a scene file of it) is refused by name."""
+    from softraster.stages import write_stages
+    from softraster.viewer.state import ViewerState, scene_toml
+
+    mesh = sr.Mesh([(-1, -1, 0), (1, -1, 0), (0, 1, 0)], [[0, 1, 2]])
+    scene = scene_module.Scene(mesh=mesh, size=(32, 24))
+    assert scene.mesh_spec.in_memory and scene.parameters()["mesh"] == "(a mesh made in code)"
+    assert np.array_equal(scene.render().color, sr.render(mesh, scene.camera, (32, 24), "phong").color)
+    assert scene.replace(shading="flat").mesh_spec.in_memory
+    write_stages(scene, tmp_path / "st", (16, 12))
+    assert (tmp_path / "st" / "03_coverage.png").exists()
+    state = ViewerState(scene)
+    assert state.choices[0].label == "mesh made in code" and state.select_model(3) and state.select_model(0)
+    assert state.scene.mesh is mesh and state.scene.mesh_spec.in_memory
+    with pytest.raises(sr.ParameterError, match="^spec: expected a MeshSpec of a file or a built-in mesh"):
+        scene_module.load_scene_mesh(scene_module.MeshSpec(), None)
+    with pytest.raises(sr.ParameterError, match="^scene: expected a mesh from a file or a built-in"):
+        scene_toml(scene)

@@ -111,6 +111,8 @@ def model_catalogue(source: Scene) -> list[ModelChoice]:
 
 
 def _label(spec: MeshSpec) -> str:
+    if spec.in_memory:
+        return "mesh made in code"
     if spec.file is not None:
         name = os.path.basename(spec.file)
         return {"suzanne.obj": "monkey", "spot_triangulated.obj": "cow"}.get(name, f"file: {name}")
@@ -385,6 +387,9 @@ class ViewerState:
         return True
 
     def _with_mesh(self, choice: ModelChoice) -> Scene:
+        if choice.spec.in_memory:  # the opening scene's mesh made in code (the catalogue's first): it has no source
+            return self.scene.replace(mesh=self.base.mesh, mesh_spec=choice.spec, mesh_path=None,
+                                      model_params=dict(self.base.model_params), name=self.base.name)
         try:
             mesh, path = load_scene_mesh(choice.spec, None)
         except SoftrasterError as error:
@@ -424,6 +429,9 @@ def scene_toml(scene: Scene) -> str:
         raise ParameterError("scene", "a scene of one mesh (saving a scene of [[object]] tables from the viewer "
                              "is not supported; its file already reproduces it)", scene.name)
     spec = scene.mesh_spec
+    if spec.in_memory:  # a scene file names its mesh by a file or a built-in
+        raise ParameterError("scene", "a mesh from a file or a built-in (a mesh made in code has none for a scene "
+                             "file to name: write it with trimesh or as OBJ, and load that)", scene.name)
     lines = [f"# softraster view: {scene.name}", f"name = {_toml_value(scene.name)}",
              f"size = {_toml_value(list(scene.size))}", f"shading = {_toml_value(scene.shading)}",
              f"cull = {_toml_value(scene.cull)}", f"background = {_toml_value(list(scene.background))}"]
