@@ -341,7 +341,9 @@ def select_figures(paths: list[str], only, parameter: str = "only") -> list[str]
 # --- rendering and layout ---------------------------------------------------------------------
 
 
-def _font(size: int):
+def text_font(size: int):
+    """Pillow's default font at ``size`` pixels (its bitmap font where FreeType is missing): the
+    one font of the contact sheets and of the stage pictures' labels."""
     from PIL import ImageFont
 
     try:
@@ -447,7 +449,7 @@ def contact_sheet(images, labels, title: str = "", caption: str = "", columns: i
     rows = math.ceil(len(images) / columns)
     column_w = [max(image.shape[1] for image in images[c::columns]) for c in range(columns)]
     row_h = [max(image.shape[0] for image in images[r * columns : (r + 1) * columns]) for r in range(rows)]
-    title_font, label_font, caption_font = _font(TITLE_FONT_SIZE), _font(LABEL_FONT_SIZE), _font(CAPTION_FONT_SIZE)
+    title_font, label_font, caption_font = text_font(TITLE_FONT_SIZE), text_font(LABEL_FONT_SIZE), text_font(CAPTION_FONT_SIZE)
     measure = ImageDraw.Draw(Image.new("RGB", (1, 1)))
     title_h, label_h, caption_h = (_line_height(measure, f) for f in (title_font, label_font, caption_font))
     # a column is at least as wide as its widest label (up to 1.5 x the widest image)

@@ -39,7 +39,7 @@ from .conventions import SUBPIXEL_BITS, validate_pixel, window_pixels_to_image
 from .depth import linearize, linearize_reversed
 from .depth_buffer import DepthSetup, Visible, depth_test
 from .errors import ParameterError, SoftrasterError, warn, warn_dropped_nonfinite
-from .figures import contact_sheet, panel_image
+from .figures import contact_sheet, panel_image, text_font
 from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
 from .image_io import OutputSet, joined, png_bytes
@@ -582,10 +582,47 @@ def _captioned(name: str, image: np.ndarray, caption: str, data=None, scale: int
                  scale=scale)
 
 
-def _pixel_stage(name: str, data: np.ndarray, caption: str) -> Stage:
+def _pixel_stage(name: str, data: np.ndarray, caption: str, labels=None) -> Stage:
+    """A picture of one colour per pixel, each pixel a square of ``scale`` pixels (at least
+    :data:`MIN_PICTURE_SIDE` on its longer side); ``labels``: (ids (H, W) int64, -1 empty) to write
+    each id at the centre of its pixels (:func:`label_ids`)."""
     scale = max(1, MIN_PICTURE_SIDE // max(data.shape[:2]))
     image = np.repeat(np.repeat(data, scale, axis=0), scale, axis=1)
+    if labels is not None:
+        image = label_ids(image, labels, scale)
     return _captioned(name, image, caption, data=data, scale=scale)
+
+
+#: Face numbers are written on the triangle-id picture when each label fits: a face of at least
+#: this many pixels, in a picture whose pixels are drawn at least this many times their size.
+LABEL_LEAST_PIXELS, LABEL_LEAST_SCALE = 6, 4
+#: ... and at most this many faces seen (more are unreadable at any size).
+LABEL_MOST_FACES = 300
+
+
+def label_ids(image: np.ndarray, ids: np.ndarray, scale: int) -> np.ndarray:
+    """``image`` (H s, W s, 3) uint8 with each id of ``ids`` (H, W) int64 (-1 empty) written at the
+    centre of its pixels, in white on black, where the labels fit (:data:`LABEL_LEAST_PIXELS`,
+    :data:`LABEL_LEAST_SCALE`, :data:`LABEL_MOST_FACES`); the image unchanged otherwise. The
+    centres are the mean row and column of each id's pixels (one bincount each)."""
+    covered = ids >= 0
+    seen, inverse = np.unique(ids[covered], return_inverse=True)
+    if scale < LABEL_LEAST_SCALE or not 0 < seen.size <= LABEL_MOST_FACES:
+        return image
+    rows, columns = np.nonzero(covered)
+    count = np.bincount(inverse, minlength=seen.size)
+    mean_row = np.bincount(inverse, weights=rows, minlength=seen.size) / count
+    mean_column = np.bincount(inverse, weights=columns, minlength=seen.size) / count
+    from PIL import Image, ImageDraw
+
+    picture = Image.fromarray(np.ascontiguousarray(image))
+    draw = ImageDraw.Draw(picture)
+    font = text_font(max(10, min(16, 2 * scale)))
+    for face, n, row, column in zip(seen.tolist(), count.tolist(), mean_row.tolist(), mean_column.tolist()):
+        if n >= LABEL_LEAST_PIXELS:
+            draw.text(((column + 0.5) * scale, (row + 0.5) * scale), str(face), fill=(255, 255, 255), font=font,
+                      anchor="mm", stroke_width=2, stroke_fill=(0, 0, 0))
+    return np.asarray(picture)
 
 
 def depth_caption(frame: StageFrame) -> str:
@@ -660,7 +697,11 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
                 f"object's first face; fb.object_id says which object), each a fixed random colour (black: empty): ")
         of = (f"faces of {frame.faces.shape[0]} are seen, from {np.unique(framebuffer.object_id[covered]).size} "
               f"of the {count} objects.")
-    stages.append(_pixel_stage("triangle_id", id_colors(ids), what + f"{np.unique(ids[covered]).size} " + of))
+    seen = np.unique(ids[covered]).size
+    numbered = (" Each face of at least {LABEL_LEAST_PIXELS} pixels carries its number (white), as explain names it."
+                if max(1, MIN_PICTURE_SIDE // max(ids.shape)) >= LABEL_LEAST_SCALE and 0 < seen <= LABEL_MOST_FACES else "")
+    stages.append(_pixel_stage("triangle_id", id_colors(ids), what + f"{seen} " + of + numbered.format(
+        LABEL_LEAST_PIXELS=LABEL_LEAST_PIXELS), labels=ids))
     stages.append(_pixel_stage("shaded", panel_image(framebuffer.color), (
         f"The shaded frame, '{frame.scene.shading}' shading"
         + (f" computed in {frame.scene.precision}" if frame.scene.shading in LIT_SHADINGS else "")

@@ -386,3 +386,28 @@ def test_stages_at_the_extreme_planes_draws_the_clip_space_picture(tmp_path, cap
     capsys.readouterr()
     assert (out / "contact_sheet.png").is_file()
     assert (out / "01_clip.png").is_file()
+
+
+def test_a_small_frames_triangle_ids_carry_their_face_numbers(exact_frame):
+    """The triangle-id picture was random colours only, so the face explain names could not be
+    found in it. In a small frame (pixels drawn 4 times or more) each face of at least 6 pixels
+    carries its number at the centre of its pixels, in white on black: colours the id picture
+    never has inside a face (each channel >= 64), and none where the face is too small."""
+    stage = {s.name: s for s in S.stage_pictures(exact_frame, (8, 20))}["triangle_id"]
+    assert stage.scale >= S.LABEL_LEAST_SCALE
+    fb = exact_frame.framebuffer
+    ids = np.repeat(np.repeat(fb.triangle_id, stage.scale, axis=0), stage.scale, axis=1)
+    top, left = stage.box[1], stage.box[0]
+    picture = stage.picture[top:top + ids.shape[0], left:left + ids.shape[1], :3]
+    plain = S.id_colors(ids)
+    drawn = np.any(picture != plain, axis=-1)
+    for face in np.unique(fb.triangle_id[fb.triangle_id >= 0]):
+        pixels = int((fb.triangle_id == face).sum())
+        rows, columns = np.nonzero(fb.triangle_id == face)
+        centre = (int((rows.mean() + 0.5) * stage.scale), int((columns.mean() + 0.5) * stage.scale))
+        near_centre = drawn[max(0, centre[0] - 6):centre[0] + 6, max(0, centre[1] - 6):centre[1] + 6]
+        assert near_centre.any() == (pixels >= S.LABEL_LEAST_PIXELS), face
+    assert (picture[drawn & (ids >= 0)].min(axis=1) < 64).any()  # the black stroke of the numbers
+    assert "carries its number" in stage.caption
+    big = S.label_ids(np.zeros((64, 64, 3), np.uint8), np.zeros((64, 64), np.int64), 1)  # too coarse: unchanged
+    assert not big.any()
