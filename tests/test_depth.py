@@ -1040,3 +1040,19 @@ def test_command_plot_with_a_separation_draws_it(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["separation"] == json.loads(json.dumps(
         separation_report(6e-4, 0.1, 100.0)))  # --json prints the report, the plot beside it
     assert (tmp_path / "j.png").exists()
+
+
+def test_the_table_says_what_its_rows_could_be_taken_for(capsys):
+    """The default table shows unorm24 with an abs error of 1e-15 at 5.2 and 12.6 (their depths
+    happen to be codes: 2^24 - 1 is a multiple of 13 and 21), a smaller resolution at far than a
+    row before (half a bucket) and float32's 9.7e-46 at near: each said under the tables."""
+    from softraster.commands.depth import table, table_notes
+
+    assert main(["depth"]) == 0
+    out = capsys.readouterr().out
+    assert "(unorm24 at 5.2, 12.6) means the depth of that distance happens to be a value the format stores" in out
+    assert "the first and last rows' resolutions are half a bucket" in out
+    rows = table(1.5, 20.0, 11, "linear", "perspective")
+    exact = [d for d, e in zip(rows["distance"], rows["formats"]["unorm24"]["abs_error"]) if e <= 1e-12 * d]
+    assert np.allclose(exact[1:-1], [5.2, 12.6])  # the rows the note names: checked, not assumed
+    assert not any("happens to be" in line for line in table_notes(table(1.5, 20.0, 7, "geometric", "perspective")))

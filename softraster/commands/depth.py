@@ -111,6 +111,29 @@ def _g(value: float, width: int = 10) -> str:
     return f"{value:.{width - 7}e}".rjust(width) if abs(value) < 1e-3 or abs(value) >= 1e5 else f"{value:.6g}".rjust(width)
 
 
+def table_notes(rows: dict) -> list[str]:
+    """What a reader could take the wrong way in the tables, said of these rows: a depth that
+    lands on a representable value (an abs error at rounding level: a coincidence of the sampled
+    distance, not an exact format), the end rows' resolutions (the first and last values are
+    reached from one side only: half a bucket), and float32's spacing near depth 0 (subnormal)."""
+    notes = []
+    distances = rows["distance"]
+    exact = {fmt: [d for d, error in zip(distances, entry["abs_error"]) if 0 < d and error <= 1e-12 * d]
+             for fmt, entry in rows["formats"].items()}
+    inner = {fmt: [d for d in found if d not in (distances[0], distances[-1])] for fmt, found in exact.items()}
+    listed = "; ".join(f"{fmt} at {', '.join(f'{d:g}' for d in found)}" for fmt, found in inner.items() if found)
+    if listed:
+        notes.append(f"Notes: an abs error near 0 where the others are not ({listed}) means the depth of that "
+                     "distance happens to be a value the format stores, not that the format is exact there.")
+    notes.append(("  " if listed else "Notes: ") + "the first and last rows' resolutions are half a bucket: the "
+                 "format's first and last values are rounded to from one side only.")
+    if "float32" in rows["formats"] and rows["depth"][0] == 0:
+        notes.append("  float32 resolves far below its 24-bit steps near depth 0 (its spacing there is subnormal, "
+                     "down to 1.4e-45), and its 'depth f32' at near is the float32 projection's rounding, not 0.")
+    notes.append("")
+    return notes
+
+
 def format_report(rows: dict, summary: dict) -> str:
     """The tables and the claims as text."""
     out = io.StringIO()
@@ -137,6 +160,8 @@ def format_report(rows: dict, summary: dict) -> str:
             values = [d, entry["stored_depth"][i], entry["abs_error"][i], entry["rel_error"][i], entry["resolution"][i]]
             print("  " + " ".join(_g(v, 12) for v in values), file=out)
     print("", file=out)
+    for line in table_notes(rows):
+        print(line, file=out)
     frac = summary["fraction"]
     if summary["projection"] == "orthographic":
         print("Orthographic depth is linear in distance: every part of [near, far] gets its share:", file=out)
