@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import os
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +40,7 @@ from .conventions import SUBPIXEL_BITS, validate_pixel, window_pixels_to_image
 from .depth import linearize, linearize_reversed
 from .depth_buffer import DepthSetup, Visible, depth_test
 from .errors import ParameterError, SoftrasterError, warn, warn_dropped_nonfinite
-from .figures import contact_sheet, panel_image, text_font
+from .figures import SHEET_BACKGROUND, TEXT_COLOR, contact_sheet, panel_image, text_font
 from .fragments import Fragments, interpolate_fragments
 from .framebuffer import Framebuffer
 from .image_io import OutputSet, joined, png_bytes
@@ -582,15 +583,58 @@ def _captioned(name: str, image: np.ndarray, caption: str, data=None, scale: int
                  scale=scale)
 
 
-def _pixel_stage(name: str, data: np.ndarray, caption: str, labels=None) -> Stage:
+def _pixel_stage(name: str, data: np.ndarray, caption: str, labels=None, gray_range=None) -> Stage:
     """A picture of one colour per pixel, each pixel a square of ``scale`` pixels (at least
     :data:`MIN_PICTURE_SIDE` on its longer side); ``labels``: (ids (H, W) int64, -1 empty) to write
-    each id at the centre of its pixels (:func:`label_ids`)."""
+    each id at the centre of its pixels (:func:`label_ids`); ``gray_range``: (low, high) of the
+    mesh's values in a gray picture, for the scale beside it (:func:`with_gray_scale`). The frame's
+    pixels stay at ``box`` (the scale lies to their right)."""
     scale = max(1, MIN_PICTURE_SIDE // max(data.shape[:2]))
     image = np.repeat(np.repeat(data, scale, axis=0), scale, axis=1)
     if labels is not None:
         image = label_ids(image, labels, scale)
-    return _captioned(name, image, caption, data=data, scale=scale)
+    width = image.shape[1]
+    if gray_range is not None:
+        image = with_gray_scale(image, *gray_range)
+    stage = _captioned(name, image, caption, data=data, scale=scale)
+    x0, y0, _, y1 = stage.box
+    return dataclasses.replace(stage, box=(x0, y0, x0 + width, y1))
+
+
+#: The gray scale beside the depth pictures: the gap before it, its width and the room for its numbers.
+SCALE_GAP, SCALE_WIDTH, SCALE_TEXT = 10, 14, 84
+#: The colour of the bracket that marks the mesh's range on the gray scale.
+SCALE_RANGE_COLOR = (220, 30, 30)
+
+
+def with_gray_scale(image: np.ndarray, low: float, high: float) -> np.ndarray:
+    """``image`` (h, w, 3) uint8, a gray picture of values in [0, 1] (white 1), with a gray scale
+    to its right: 1 at the top to 0 at the bottom, ticks at 0, 0.5 and 1, and the mesh's values
+    [low, high] bracketed in red with their numbers (a depth of 0.95 to 0.99 looks white: the
+    scale says where it lies). (h, w + SCALE_GAP + SCALE_WIDTH + SCALE_TEXT, 3) uint8."""
+    from PIL import Image, ImageDraw
+
+    height, width = image.shape[:2]
+    canvas = np.empty((height, width + SCALE_GAP + SCALE_WIDTH + SCALE_TEXT, 3), np.uint8)
+    canvas[:] = SHEET_BACKGROUND
+    canvas[:, :width] = image
+    ramp = np.rint(np.linspace(255.0, 0.0, height)).astype(np.uint8)  # row 0: value 1
+    canvas[:, width + SCALE_GAP:width + SCALE_GAP + SCALE_WIDTH] = ramp[:, None, None]
+    picture = Image.fromarray(canvas)
+    draw = ImageDraw.Draw(picture)
+    font = text_font(11)
+    left, right = width + SCALE_GAP, width + SCALE_GAP + SCALE_WIDTH
+    draw.rectangle((left, 0, right - 1, height - 1), outline=TEXT_COLOR)
+    row = lambda value: int(round((1.0 - value) * (height - 1)))  # noqa: E731
+    for value in (0.0, 0.5, 1.0):
+        draw.text((right + 3, min(max(row(value), 6), height - 6)), f"{value:g}", fill=TEXT_COLOR, font=font, anchor="lm")
+    if np.isfinite(low) and np.isfinite(high):
+        top, bottom = row(min(max(high, 0.0), 1.0)), row(min(max(low, 0.0), 1.0))
+        draw.rectangle((left - 4, top, left - 2, bottom), fill=SCALE_RANGE_COLOR)
+        for value, y in ((high, top), (low, bottom)) if bottom - top >= 12 else ((high, top),):
+            draw.text((right + 24, min(max(y, 6), height - 6)), f"{value:.4g}", fill=SCALE_RANGE_COLOR, font=font,
+                      anchor="lm")
+    return np.asarray(picture)
 
 
 #: Face numbers are written on the triangle-id picture when each label fits: a face of at least
@@ -655,6 +699,10 @@ def depth_caption(frame: StageFrame) -> str:
     return caption
 
 
+#: The depth captions' words for the scale beside them (:func:`with_gray_scale`).
+GRAY_SCALE_WORDS = " Right: the gray scale, the mesh's range bracketed in red."
+
+
 def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> list[Stage]:
     """The seven pictures of :data:`STAGES` for ``frame``; ``pixel`` (X, Y) centres the snap crop
     (default :func:`default_pixel`)."""
@@ -675,7 +723,10 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
         f"{int(marks.sum())} pixel centres lie exactly on a triangle edge ({centres.pixel.size} (triangle, centre) "
         f"pairs): the fill rule drew {drawn_marks} of those pixels (green: a left or bottom edge owns its centres) "
         f"and left {int(marks.sum()) - drawn_marks} empty (red).")))
-    stages.append(_pixel_stage("depth_raw", gray_image(framebuffer.depth), depth_caption(frame)))
+    depth = framebuffer.depth
+    raw_range = (float(depth[covered].min()), float(depth[covered].max())) if n_covered else (np.nan, np.nan)
+    stages.append(_pixel_stage("depth_raw", gray_image(depth), depth_caption(frame) + GRAY_SCALE_WORDS,
+                               gray_range=raw_range))
     z_prime = linear_depth(frame)
     low_l = float(z_prime[covered].min()) if n_covered else 1.0
     high_l = float(z_prime[covered].max()) if n_covered else 1.0
@@ -686,7 +737,7 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
         rule = "z_e = 2nf / (f + n - z_n (f - n)), z_n = 2 z_w - 1 (softraster.depth.linearize)"
     stages.append(_pixel_stage("depth_linear", gray_image(z_prime), (
         f"The report's Z' = distance / far with {rule}: {low_l:.4f} to {high_l:.4f} on the mesh, 1.0 where "
-        f"empty.")))
+        f"empty." + GRAY_SCALE_WORDS), gray_range=(low_l, high_l) if n_covered else (np.nan, np.nan)))
     ids = frame.face_ids
     if frame.combined is None:
         what = "fb.triangle_id, each face a fixed random colour (black: -1, empty): "

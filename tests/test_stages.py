@@ -411,3 +411,24 @@ def test_a_small_frames_triangle_ids_carry_their_face_numbers(exact_frame):
     assert "carries its number" in stage.caption
     big = S.label_ids(np.zeros((64, 64, 3), np.uint8), np.zeros((64, 64), np.int64), 1)  # too coarse: unchanged
     assert not big.any()
+
+
+def test_the_depth_pictures_carry_a_gray_scale_with_the_meshs_range(exact_frame):
+    """The depth pictures had no scale: a depth of 0.95 to 0.99 looks white, a Z' of 0.1 to 0.2
+    black, and nothing said where they lie. A gray scale stands to the right of the frame (1 at
+    the top), the mesh's range bracketed in red; the frame's own pixels stay at the box."""
+    stages = {s.name: s for s in S.stage_pictures(exact_frame, (8, 20))}
+    fb = exact_frame.framebuffer
+    for name in ("depth_raw", "depth_linear"):
+        stage = stages[name]
+        x0, y0, x1, y1 = stage.box
+        assert (x1 - x0, y1 - y0) == (SIZE * stage.scale, SIZE * stage.scale)
+        assert np.array_equal(stage.picture[y0:y1:stage.scale, x0:x1:stage.scale], stage.data)
+        bar = stage.picture[y0 + 1:y1 - 1, x1 + S.SCALE_GAP + 2]  # a column inside the ramp (inside its outline)
+        assert bar[0].min() >= 250 and bar[-1].max() <= 5 and (np.diff(bar[:, 0].astype(int)) <= 0).all()
+        red = np.all(stage.picture[y0:y1, x1 + S.SCALE_GAP - 3] == S.SCALE_RANGE_COLOR, axis=-1)
+        rows = np.flatnonzero(red)
+        values = fb.depth[fb.coverage] if name == "depth_raw" else None
+        if values is not None:  # the bracket spans the mesh's depths on the 0..1 scale
+            assert abs(rows[0] - (1 - values.max()) * (y1 - y0 - 1)) <= 1 and abs(rows[-1] - (1 - values.min()) * (y1 - y0 - 1)) <= 1
+        assert rows.size and "Right: the gray scale" in stage.caption
