@@ -34,7 +34,7 @@ from .gl import render_gl
 from .gl.programs import MODES, check_mode  # noqa: F401  (MODES: the GL renderer's input modes, compared here too)
 from .image_io import OutputSet, joined, png_bytes, to_unorm8
 from .pipeline import render
-from .scene import checked_scene, load_scene_data, scene_from_dict
+from .scene import checked_scene, load_scene_data, mesh_digest, scene_from_dict
 from .zfight import predict
 
 #: Acceptance of issue 4 per input mode (against llvmpipe).
@@ -620,7 +620,8 @@ def predicted_fight_share(scene) -> float:
     (:meth:`softraster.zfight.Prediction.beyond`) in its depth format: 0.0 for a one-mesh scene."""
     if getattr(scene, "objects", None) is None or len(scene.objects) < 2:
         return 0.0
-    key = (scene.path, scene.name, scene.size, scene.depth_format, scene.depth_mode, scene.camera)
+    objects = tuple((mesh_digest(o.mesh), o.model.tobytes(), o.cull) for o in scene.objects)  # scenes made in code
+    key = (scene.path, scene.name, scene.size, scene.depth_format, scene.depth_mode, scene.camera, objects)
     if key not in _FIGHT_SHARES:
         prediction = predict(list(scene.objects), scene.camera, scene.size, scene.depth_format, scene.depth_mode)
         _FIGHT_SHARES[key] = float(prediction.beyond().mean())

@@ -461,8 +461,13 @@ def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shad
     z_scale, z_offset = depth_viewport(setup.clip_range)
     matrices = {"model": _nested(obj.model + 0.0), "view": _nested(camera.view_matrix() + 0.0),  # (+ 0.0: no -0)
                 "projection": _nested(setup.projection_matrix(camera, size[0] / size[1]) + 0.0),
-                "viewport": f"x_w = (x_ndc + 1) * {size[0] / 2:g}, y_w = (y_ndc + 1) * {size[1] / 2:g}, "
-                            f"z_w = z_ndc * {z_scale:g} + {z_offset:g} (float32; W x H = {size[0]} x {size[1]})"}
+                "viewport": f"x_w = x_ndc * {size[0] / 2:g} + {size[0] / 2:g}, y_w = y_ndc * {size[1] / 2:g} + "
+                            f"{size[1] / 2:g}, z_w = z_ndc * {z_scale:g} + {z_offset:g} (float32, W x H = {size[0]} x "
+                            f"{size[1]}: "
+                            + ("two roundings, a multiply then an add, for every corner: the program has a geometry "
+                               "shader)" if uses_geometry_stage(shading) else
+                               "one fused rounding, fma, for the mesh's corners; two for the corners the clipper "
+                               "makes)")}
     vertex_report = {"ids": ids.tolist(), "matrices": matrices, **{k: _nested(v) for k, v in coords.items()},
                      "window": _nested(window), "fixed": [[int(a), int(b)] if ok else None for (a, b), ok in zip(fixed, usable)],
                      "note": None if clipped.status == "inside" else
@@ -724,7 +729,7 @@ def format_report(report: dict) -> str:
     lines.append(f"7. barycentrics, of the unsnapped window corners (float64, pixels squared; they weigh the attributes, "
                  f"not coverage): the edge functions E_k(p) as planes about o = ({barys['origin'][0]!r}, "
                  f"{barys['origin'][1]!r}), p - o = ({barys['offset'][0]!r}, {barys['offset'][1]!r})")
-    outside = [k for k, area in enumerate(barys["sub_areas"]) if area < 0]
+    outside = [k for k, area in enumerate(barys["sub_areas"]) if area * barys["area"] < 0]  # against the face's sign
     if outside:  # covered by the snapped corners, outside by the unsnapped ones
         lines.append("   snapping decided this pixel: the unsnapped centre lies outside edge "
                      + ", ".join(f"E{k} ({barys['sub_areas'][k]!r})" for k in outside)

@@ -583,22 +583,36 @@ def _captioned(name: str, image: np.ndarray, caption: str, data=None, scale: int
                  scale=scale)
 
 
-def _pixel_stage(name: str, data: np.ndarray, caption: str, labels=None, gray_range=None) -> Stage:
+def _pixel_stage(name: str, data: np.ndarray, caption: str, labels=None, gray_range=None, named=str) -> Stage:
     """A picture of one colour per pixel, each pixel a square of ``scale`` pixels (at least
     :data:`MIN_PICTURE_SIDE` on its longer side); ``labels``: (ids (H, W) int64, -1 empty) to write
-    each id at the centre of its pixels (:func:`label_ids`); ``gray_range``: (low, high) of the
+    each id at the centre of its pixels (:func:`label_ids`, as ``named(id)`` says it); ``gray_range``: (low, high) of the
     mesh's values in a gray picture, for the scale beside it (:func:`with_gray_scale`). The frame's
     pixels stay at ``box`` (the scale lies to their right)."""
     scale = max(1, MIN_PICTURE_SIDE // max(data.shape[:2]))
     image = np.repeat(np.repeat(data, scale, axis=0), scale, axis=1)
     if labels is not None:
-        image = label_ids(image, labels, scale)
+        image = label_ids(image, labels, scale, named)
     width = image.shape[1]
     if gray_range is not None:
         image = with_gray_scale(image, *gray_range)
     stage = _captioned(name, image, caption, data=data, scale=scale)
     x0, y0, _, y1 = stage.box
     return dataclasses.replace(stage, box=(x0, y0, x0 + width, y1))
+
+
+def face_namer(combined):
+    """How the triangle-id picture names a face of the frame's numbering (:attr:`StageFrame.face_ids`)
+    as explain does: its number for one mesh (``combined`` None), "K:N" (face N of object K) for a
+    scene of several objects (the :class:`~softraster.objects.Combined` faces)."""
+    if combined is None:
+        return str
+
+    def named(face: int) -> str:
+        owner = int(combined.object_of(np.int64(face)))
+        return f"{owner}:{face - int(combined.face_offset[owner])}"
+
+    return named
 
 
 #: The gray scale beside the depth pictures: the gap before it, its width and the room for its numbers.
@@ -644,9 +658,9 @@ LABEL_LEAST_PIXELS, LABEL_LEAST_SCALE = 6, 4
 LABEL_MOST_FACES = 300
 
 
-def label_ids(image: np.ndarray, ids: np.ndarray, scale: int) -> np.ndarray:
+def label_ids(image: np.ndarray, ids: np.ndarray, scale: int, named=str) -> np.ndarray:
     """``image`` (H s, W s, 3) uint8 with each id of ``ids`` (H, W) int64 (-1 empty) written at the
-    centre of its pixels, in white on black, where the labels fit (:data:`LABEL_LEAST_PIXELS`,
+    centre of its pixels as ``named(id)`` (default its number), in white on black, where the labels fit (:data:`LABEL_LEAST_PIXELS`,
     :data:`LABEL_LEAST_SCALE`, :data:`LABEL_MOST_FACES`); the image unchanged otherwise. The
     centres are the mean row and column of each id's pixels (one bincount each)."""
     covered = ids >= 0
@@ -664,7 +678,7 @@ def label_ids(image: np.ndarray, ids: np.ndarray, scale: int) -> np.ndarray:
     font = text_font(max(10, min(16, 2 * scale)))
     for face, n, row, column in zip(seen.tolist(), count.tolist(), mean_row.tolist(), mean_column.tolist()):
         if n >= LABEL_LEAST_PIXELS:
-            draw.text(((column + 0.5) * scale, (row + 0.5) * scale), str(face), fill=(255, 255, 255), font=font,
+            draw.text(((column + 0.5) * scale, (row + 0.5) * scale), named(face), fill=(255, 255, 255), font=font,
                       anchor="mm", stroke_width=2, stroke_fill=(0, 0, 0))
     return np.asarray(picture)
 
@@ -749,10 +763,12 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
         of = (f"faces of {frame.faces.shape[0]} are seen, from {np.unique(framebuffer.object_id[covered]).size} "
               f"of the {count} objects.")
     seen = np.unique(ids[covered]).size
-    numbered = (" Each face of at least {LABEL_LEAST_PIXELS} pixels carries its number (white), as explain names it."
+    named = face_namer(frame.combined)
+    numbered = (f" Each face of at least {LABEL_LEAST_PIXELS} pixels carries its number (white)"
+                + (", object:face" if frame.combined is not None else "") + ", as explain names it."
                 if max(1, MIN_PICTURE_SIDE // max(ids.shape)) >= LABEL_LEAST_SCALE and 0 < seen <= LABEL_MOST_FACES else "")
-    stages.append(_pixel_stage("triangle_id", id_colors(ids), what + f"{seen} " + of + numbered.format(
-        LABEL_LEAST_PIXELS=LABEL_LEAST_PIXELS), labels=ids))
+    stages.append(_pixel_stage("triangle_id", id_colors(ids), what + f"{seen} " + of + numbered, labels=ids,
+                               named=named))
     stages.append(_pixel_stage("shaded", panel_image(framebuffer.color), (
         f"The shaded frame, '{frame.scene.shading}' shading"
         + (f" computed in {frame.scene.precision}" if frame.scene.shading in LIT_SHADINGS else "")

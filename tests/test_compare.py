@@ -532,3 +532,24 @@ def test_a_nan_in_a_later_band_reaches_the_maxima(field, monkeypatch):
     if field == "depth":
         assert np.isnan(metrics["depth_max_abs_covered_both"])
     assert not np.isnan(C.compare_framebuffers(reference, candidate)["depth_max_abs"])
+
+
+def test_the_predicted_fight_share_is_kept_per_scene_not_per_name():
+    """The share of pixels beyond the z-fighting boundary was cached by path and name: two scenes
+    made in code (no path, the default name) shared one entry, whatever their objects."""
+    import warnings as warning_filters
+
+    from softraster.compare import predicted_fight_share
+    from softraster.scene import Scene
+
+    plane = sr.Mesh([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [[0, 1, 2], [0, 2, 3]])
+    camera = sr.Camera(eye=(0, 0, 5))
+
+    def pair(gap):
+        return Scene(mesh=plane, size=(32, 32), camera=camera, depth_format="unorm16",
+                     objects=(sr.Object(plane), sr.Object(plane, sr.model_matrix(translate=(0, 0, gap)))))
+
+    with warning_filters.catch_warnings():
+        warning_filters.simplefilter("ignore")  # (the coplanar pair's own warnings)
+        fighting, apart = predicted_fight_share(pair(1e-6)), predicted_fight_share(pair(1.0))
+    assert fighting > 0.1 and apart == 0.0

@@ -1040,6 +1040,23 @@ def test_command_plot_with_a_separation_draws_it(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["separation"] == json.loads(json.dumps(
         separation_report(6e-4, 0.1, 100.0)))  # --json prints the report, the plot beside it
     assert (tmp_path / "j.png").exists()
+    # what is drawn: S as a level, and each format's marks at the report's distances, named in the legend
+    from softraster.commands.depth import depth_figure
+
+    report = separation_report(6e-4, 0.1, 100.0)
+    axes = depth_figure(0.1, 100.0, separation=report).axes[2]
+    marks = {line.get_label(): line for line in axes.get_lines()}
+    level = marks["separation S = 0.0006"]
+    assert list(level.get_ydata()) == [6e-4, 6e-4]
+    for fmt, entry in report["formats"].items():
+        for key, words in (("told_apart_until", "told apart until"), ("may_fight_from", "may fight from")):
+            if entry[key] is None:
+                continue
+            line = marks[f"{fmt}: {words} {entry[key]:.4g}"]
+            assert list(line.get_xdata()) == [entry[key], entry[key]], (fmt, key)
+    assert "reversed_float32: told apart up to far" in marks  # never fights: said, not drawn
+    assert not [label for label in {line.get_label() for line in depth_figure(0.1, 100.0).axes[2].get_lines()}
+                if "told apart" in label or "separation" in label]
 
 
 def test_the_table_says_what_its_rows_could_be_taken_for(capsys):

@@ -383,6 +383,11 @@ def test_the_report_says_which_edge_values_decide_coverage_and_when_snapping_did
     assert "   snapping decided this pixel: the unsnapped centre lies outside edge E1 (" in text
     inside = format_report(explain_pixel(mesh, (40, 40), camera=sr.Camera(eye=(0, 0, 2), fov_y=90.0), size=(64, 64)))
     assert "snapping decided" not in inside
+    clockwise = sr.Mesh(mesh.positions, mesh.faces[:, ::-1].copy())  # every edge value negative, none outside
+    back = explain_pixel(clockwise, (40, 40), camera=sr.Camera(eye=(0, 0, 2), fov_y=90.0), size=(64, 64))
+    assert max(back["barycentrics"]["sub_areas"]) < 0 and "snapping decided" not in format_report(back)
+    flagged = format_report(explain_pixel(clockwise, (32, 40), camera=sr.Camera(eye=(0, 0, 2), fov_y=90.0), size=(64, 64)))
+    assert "snapping decided this pixel: the unsnapped centre lies outside edge E" in flagged  # wound either way
 
 
 def test_the_lighting_section_gives_the_constants_of_its_equations():
@@ -424,4 +429,11 @@ def test_step_three_gives_the_matrices_of_the_chain_of_spaces():
     assert np.allclose((ndc[:, 0] + 1) * 24, window[:, 0], atol=1e-4) and np.allclose((ndc[:, 1] + 1) * 20, window[:, 1], atol=1e-4)
     text = format_report(report)
     assert "   M (model, object -> world) = [" in text and "   P (projection, eye -> clip) = [" in text
-    assert "   viewport (ndc -> window): x_w = (x_ndc + 1) * 24, y_w = (y_ndc + 1) * 20, z_w = z_ndc * 0.5 + 0.5" in text
+    assert "   viewport (ndc -> window): x_w = x_ndc * 24 + 24, y_w = y_ndc * 20 + 20, z_w = z_ndc * 0.5 + 0.5" in text
+    assert "one fused rounding, fma, for the mesh's corners" in text
+    for k in range(3):  # the formula as written, with fma's one rounding: the window x of each unclipped corner
+        x = np.float32(np.float64(np.float32(ndc[k, 0])) * 24 + 24)
+        assert x == np.float32(window[k, 0])
+    flat = format_report(explain_pixel(sr.primitives.icosphere(2), (24, 20), camera=camera, size=(48, 40), model=model,
+                                       shading="flat"))
+    assert "two roundings, a multiply then an add, for every corner: the program has a geometry shader" in flat

@@ -432,3 +432,22 @@ def test_the_depth_pictures_carry_a_gray_scale_with_the_meshs_range(exact_frame)
         if values is not None:  # the bracket spans the mesh's depths on the 0..1 scale
             assert abs(rows[0] - (1 - values.max()) * (y1 - y0 - 1)) <= 1 and abs(rows[-1] - (1 - values.min()) * (y1 - y0 - 1)) <= 1
         assert rows.size and "Right: the gray scale" in stage.caption
+
+
+def test_the_face_numbers_of_several_objects_are_explains_object_and_face():
+    """In a scene of [[object]] tables the picture numbered the faces across the objects (face 425)
+    where explain says "face 105 of object 1": the label is K:N, as explain names it."""
+    from softraster.explain import explain_pixel
+    from softraster.objects import Object
+
+    left = Object(sr.primitives.icosphere(1), sr.model_matrix(translate=(-1.1, 0.0, 0.0)))
+    right = Object(sr.primitives.icosphere(1), sr.model_matrix(translate=(1.1, 0.0, 0.0)))
+    scene = Scene(mesh=left.mesh, objects=(left, right), size=(40, 24), camera=Camera(eye=(0.0, 0.0, 5.0)))
+    frame = S.run_stages(scene)
+    named = S.face_namer(frame.combined)
+    report = explain_pixel(scene, (30, 12))
+    assert report["object_id"] == 1
+    assert named(int(frame.face_ids[12, 30])) == f"1:{report['triangle_id']}"
+    assert S.face_namer(None)(7) == "7"
+    stage = {s.name: s for s in S.stage_pictures(frame, (30, 12))}["triangle_id"]
+    assert "carries its number (white), object:face, as explain names it" in stage.caption

@@ -201,11 +201,22 @@ def check_plot_path(path) -> str:
 
 def plot(path: str, near: float, far: float, projection: str = "perspective", samples: int = 512,
          separation: dict | None = None) -> None:
-    """Write the report's Fig. 5, Fig. 6 and the resolution curves to a PNG, atomically.
-    separation: a :func:`separation_report`, drawn on the resolution curves: the separation S as a
-    level, and for each buffer format a mark where its resolution reaches S (``told apart until``,
-    solid) and where the float32 arithmetic may already make the two fight (``may fight from``,
-    dotted)."""
+    """Write :func:`depth_figure` (the report's Fig. 5, Fig. 6 and the resolution curves) to a PNG,
+    atomically."""
+    figure = depth_figure(near, far, projection, samples, separation)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", metadata={"Software": None})
+    with atomic_write(path) as stream:
+        stream.write(buffer.getvalue())
+
+
+def depth_figure(near: float, far: float, projection: str = "perspective", samples: int = 512,
+                 separation: dict | None = None):
+    """The matplotlib Figure of ``softraster depth --plot``: Fig. 5, Fig. 6 and the resolution
+    curves. separation: a :func:`separation_report`, drawn on the resolution curves: the separation
+    S as a level, and for each buffer format a mark where its resolution reaches S (``told apart
+    until``, solid) and where the float32 arithmetic may already make the two fight (``may fight
+    from``, dotted); each mark's legend label holds its distance."""
     try:
         import matplotlib
 
@@ -258,10 +269,7 @@ def plot(path: str, near: float, far: float, projection: str = "perspective", sa
     figure.suptitle(f"near {near:g}, far {far:g}, {projection}"
                     + ("" if separation is None else f"; two surfaces {separation['separation']:g} apart"))
     figure.tight_layout()
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", metadata={"Software": None})
-    with atomic_write(path) as stream:
-        stream.write(buffer.getvalue())
+    return figure
 
 
 #: Shares of the pixels the nearer surface still wins, reported by :func:`separation_report`.
