@@ -18,7 +18,7 @@ import re
 import sys
 import warnings
 
-from .errors import SoftrasterError, SoftrasterWarning, closest_name
+from .errors import SoftrasterError, SoftrasterWarning, did_you_mean
 from .version import __version__
 
 #: Subcommand modules, in the order ``--help`` lists them.
@@ -97,7 +97,7 @@ def closest_choice(message: str) -> str:
     if not match:
         return ""
     choices = re.findall(r"'([^']*)'", match["choices"]) or [c.strip() for c in match["choices"].split(",")]
-    return _did_you_mean(match["given"], choices)
+    return did_you_mean(match["given"], choices)
 
 
 def closest_option(extras: list[str], options) -> str:
@@ -105,15 +105,10 @@ def closest_option(extras: list[str], options) -> str:
     ('--shadng', '--shadng=phong') when one of ``options`` is close, else ""."""
     for token in extras:
         if token.startswith("--") and token.partition("=")[0] not in options:  # (an option itself: after '--')
-            hint = _did_you_mean(token.partition("=")[0], [o for o in options if o.startswith("--")])
+            hint = did_you_mean(token.partition("=")[0], [o for o in options if o.startswith("--")])
             if hint:
                 return hint
     return ""
-
-
-def _did_you_mean(given: str, choices) -> str:
-    close = closest_name(given, choices)
-    return f"; did you mean '{close}'?" if close else ""
 
 
 def command_name(arguments: argparse.Namespace) -> str:

@@ -21,6 +21,13 @@ def closest_name(given, names) -> str | None:
     return lowered[close[0]] if close else None
 
 
+def did_you_mean(given, names) -> str:
+    """"; did you mean 'X'?" with X the :func:`closest_name` of ``given`` among ``names``, or "" when
+    none is close: the ending of the messages that have nothing else to list."""
+    close = closest_name(given, names)
+    return f"; did you mean '{close}'?" if close else ""
+
+
 class SoftrasterError(Exception):
     """Root of every error softraster raises on purpose."""
 

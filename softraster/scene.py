@@ -78,7 +78,7 @@ from .backends import check_gl_mode
 from .camera import Camera
 from .conventions import checked_flag, matrix_product, validate_size, vector_length
 from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
-from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path, closest_name
+from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path, closest_name, did_you_mean
 from .files import refuse_irregular_file
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight, checked_lights, checked_material
@@ -544,9 +544,8 @@ def builtin_parameters(name: str) -> dict:
 def _builtin_function(name):
     """The function of the built-in mesh ``name``, else SceneError listing them (and the closest)."""
     if not isinstance(name, str) or name not in BUILTIN_MESHES:
-        close = closest_name(name, BUILTIN_MESHES)
-        hint = f"; did you mean '{close}'?" if close else ""
-        raise SceneError(f"unknown built-in mesh {name!r} (known: {', '.join(BUILTIN_MESHES)}){hint}")
+        raise SceneError(f"unknown built-in mesh {name!r} (known: {', '.join(BUILTIN_MESHES)})"
+                         f"{did_you_mean(name, BUILTIN_MESHES)}")
     return BUILTIN_MESHES[name]
 
 

@@ -589,7 +589,7 @@ def _pixel_stage(name: str, data: np.ndarray, caption: str, labels=None, gray_ra
     each id at the centre of its pixels (:func:`label_ids`, as ``named(id)`` says it); ``gray_range``: (low, high) of the
     mesh's values in a gray picture, for the scale beside it (:func:`with_gray_scale`). The frame's
     pixels stay at ``box`` (the scale lies to their right)."""
-    scale = max(1, MIN_PICTURE_SIDE // max(data.shape[:2]))
+    scale = picture_scale(data.shape)
     image = np.repeat(np.repeat(data, scale, axis=0), scale, axis=1)
     if labels is not None:
         image = label_ids(image, labels, scale, named)
@@ -658,6 +658,17 @@ LABEL_LEAST_PIXELS, LABEL_LEAST_SCALE = 6, 4
 LABEL_MOST_FACES = 300
 
 
+def picture_scale(shape) -> int:
+    """How many times a pixel picture of ``shape`` (H, W, ...) draws each pixel: at least
+    :data:`MIN_PICTURE_SIDE` on its longer side."""
+    return max(1, MIN_PICTURE_SIDE // max(shape[:2]))
+
+
+def labels_fit(seen: int, scale: int) -> bool:
+    """Whether :func:`label_ids` writes the numbers of ``seen`` faces on a picture drawn ``scale`` times."""
+    return scale >= LABEL_LEAST_SCALE and 0 < seen <= LABEL_MOST_FACES
+
+
 def label_ids(image: np.ndarray, ids: np.ndarray, scale: int, named=str) -> np.ndarray:
     """``image`` (H s, W s, 3) uint8 with each id of ``ids`` (H, W) int64 (-1 empty) written at the
     centre of its pixels as ``named(id)`` (default its number), in white on black, where the labels fit (:data:`LABEL_LEAST_PIXELS`,
@@ -665,7 +676,7 @@ def label_ids(image: np.ndarray, ids: np.ndarray, scale: int, named=str) -> np.n
     centres are the mean row and column of each id's pixels (one bincount each)."""
     covered = ids >= 0
     seen, inverse = np.unique(ids[covered], return_inverse=True)
-    if scale < LABEL_LEAST_SCALE or not 0 < seen.size <= LABEL_MOST_FACES:
+    if not labels_fit(seen.size, scale):
         return image
     rows, columns = np.nonzero(covered)
     count = np.bincount(inverse, minlength=seen.size)
@@ -766,7 +777,7 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
     named = face_namer(frame.combined)
     numbered = (f" Each face of at least {LABEL_LEAST_PIXELS} pixels carries its number (white)"
                 + (", object:face" if frame.combined is not None else "") + ", as explain names it."
-                if max(1, MIN_PICTURE_SIDE // max(ids.shape)) >= LABEL_LEAST_SCALE and 0 < seen <= LABEL_MOST_FACES else "")
+                if labels_fit(seen, picture_scale(ids.shape)) else "")
     stages.append(_pixel_stage("triangle_id", id_colors(ids), what + f"{seen} " + of + numbered, labels=ids,
                                named=named))
     stages.append(_pixel_stage("shaded", panel_image(framebuffer.color), (
