@@ -265,9 +265,19 @@ def _deterministic_exp2(t: np.ndarray) -> np.ndarray:
 
 
 @quiet_float_errors
+def zero_power(cosine: np.ndarray) -> np.ndarray:
+    """cosine^0 as llvmpipe's GLSL pow(cosine, 0.0) gives it: 1 for cosine > 0, 0 for cosine = 0
+    (pow(0, 0), which the GLSL spec leaves undefined: exp2(0 * log2 0) = exp2(NaN), which
+    llvmpipe's exp2 makes 0; tests/test_gl_parity.py checks it), 1 for NaN (C's pow); in the type
+    of ``cosine``."""
+    return np.where(cosine > 0, 1.0, np.where(np.isnan(cosine), 1.0, 0.0)).astype(cosine.dtype)
+
+
 def specular_power(cosine: np.ndarray, shininess: float) -> np.ndarray:
     """cosine^n for cosine >= 0 (max(R . V, 0) or max(N . H, 0)), in the type of ``cosine``
-    (float32 or float64, any shape), with 0^0 = 1 (GLSL's pow(0, 0) on llvmpipe).
+    (float32 or float64, any shape), with 0^0 = 0 as GLSL's pow(0, 0) on llvmpipe (the GLSL spec
+    leaves it undefined; llvmpipe computes pow(x, y) as exp2(y log2 x), and exp2(0 * -inf) is 0
+    there; for x > 0, x^0 = 1).
 
     One evaluation on every CPU and numpy version (numpy's ``power`` is SVML's on AVX-512
     processors and the C library's elsewhere, and their last bits differ): an integer n up to
@@ -293,12 +303,12 @@ def specular_power(cosine: np.ndarray, shininess: float) -> np.ndarray:
             remaining >>= 1
             if remaining:
                 base = base * base
-        return np.ones_like(cosine) if result is None else result
+        return zero_power(cosine) if result is None else result
     wide = np.asarray(cosine, dtype=np.float64)
     positive = wide > 0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
         raised = _deterministic_exp2(n * _deterministic_log2(np.where(positive, wide, 1.0)))
-    raised = np.where(positive, raised, 0.0 if n > 0 else 1.0)  # 0^n = 0 for n > 0, 0^0 = 1
+    raised = np.where(positive, raised, 0.0)  # 0^n = 0 for n > 0 (n = 0 took the path above)
     raised = np.where(np.isinf(wide), np.inf if n > 0 else 1.0, raised)
     if n != 0:
         raised = np.where(np.isnan(wide), np.nan, raised)
@@ -309,7 +319,7 @@ def specular(normal: np.ndarray, light_dir: np.ndarray, view_dir: np.ndarray, ma
     """I_s = max(R . V, 0)^n k_s with R = reflect(-L, N) (or max(N . H, 0)^n for Blinn-Phong).
 
     normal, light_dir, view_dir (N, 3) unit -> (N, 3), in their type. The power is
-    :func:`specular_power` (0^0 is 1, as GLSL's pow(0, 0) on llvmpipe).
+    :func:`specular_power` (0^0 is 0, as GLSL's pow(0, 0) on llvmpipe).
     """
     if material.model == "blinn_phong":
         half, _ = normalize(light_dir + view_dir)

@@ -12,7 +12,7 @@ whose framebuffer is bit-identical to ``sr.render``'s); :func:`stage_pictures` d
    (orange) and the faces it removed (red) marked;
 2. ``snap``: a zoomed crop around one pixel of the snapped corners on the 1/256 fixed-point
    grid (dots) beside their unsnapped window positions (crosses), with an inset of the 1/256 grid
-   around the corner nearest the pixel;
+   around the corner there that snapping moved most;
 3. ``coverage``: the covered pixels, with the pixels whose centre lies exactly on an edge of some
    triangle marked: green where the fill rule drew it, red where it left it out;
 4. ``depth_raw``: the window depth as gray (the report's Z-buffer), 1.0 (white) where empty;
@@ -480,10 +480,26 @@ def default_pixel(frame: StageFrame) -> tuple[int, int]:
     return width // 2, height // 2
 
 
+#: Half the side of the snap picture's inset, in fixed-point steps (1/256 pixel): snapping moves
+#: a corner by at most half a step each way, which this shows.
+INSET_SPAN = 3
+
+
+def inset_corner(fixed: np.ndarray, window: np.ndarray, pixel: tuple[int, int]) -> int:
+    """Which corner the snap picture's inset shows: of corners ``fixed`` (C, 2) int64 (snapped,
+    1/256 pixel) with their unsnapped positions ``window`` (C, 2) float64 in the same units, the
+    one snapping moved farthest (the largest of its |dx|, |dy|); on a tie, the one nearest the
+    centre of ``pixel`` (i, j) (window column and row), then the first. Returns its index."""
+    moved = np.abs(fixed - window).max(axis=1)
+    centre = np.asarray(pixel, np.int64) * (1 << SUBPIXEL_BITS)
+    distance = ((fixed - centre) ** 2).sum(axis=1)
+    return int(np.lexsort((np.arange(moved.size), distance, -moved))[0])
+
+
 def snap_picture(frame: StageFrame, pixel: tuple[int, int]) -> tuple[np.ndarray, str]:
     """Crop of (2 CROP_RADIUS + 1)^2 pixels around ``pixel`` (X, Y): pixel boundaries and centres,
     the triangles' snapped edges, snapped corners (dots) and unsnapped ones (crosses); inset: the
-    1/256 grid around the snapped corner nearest the pixel's centre."""
+    1/256 grid around the corner of the crop that snapping moved most (:func:`inset_corner`)."""
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Rectangle
 
@@ -530,24 +546,30 @@ def snap_picture(frame: StageFrame, pixel: tuple[int, int]) -> tuple[np.ndarray,
     if chosen.size:
         corners_fixed = fixed[chosen].reshape(-1, 2)
         corners_window = (triangles.window[chosen][..., :2].astype(np.float64) - 0.5).reshape(-1, 2) * unit
-        nearest = int(np.argmin(((corners_fixed - np.array([i, j]) * unit) ** 2).sum(axis=1)))
-        fx, fy = (int(v) for v in corners_fixed[nearest])
-        wx, wy = corners_window[nearest]
+        inside = np.flatnonzero(((corners_fixed >= low) & (corners_fixed <= high)).all(axis=1))
+        among = inside if inside.size else np.arange(corners_fixed.shape[0])  # else the faces' corners beyond it
+        shown = int(among[inset_corner(corners_fixed[among], corners_window[among], (i, j))])
+        fx, fy = (int(v) for v in corners_fixed[shown])
+        wx, wy = corners_window[shown]
         inset = figure.add_axes((0.62, 0.62, 0.32, 0.28))
-        span = 6
-        for k in range(-span, span + 1):
+        span = INSET_SPAN
+        for k in range(-span, span + 1):  # the 1/256 grid: a line per fixed-point step
             inset.axvline(fx + k, color="0.8", lw=0.5)
             inset.axhline(fy + k, color="0.8", lw=0.5)
+        inset.add_patch(Rectangle((fx - 0.5, fy - 0.5), 1, 1, fill=True, color="#4a90d9", alpha=0.25))
         inset.plot([wx], [wy], "x", color="#c00000", ms=8)
         inset.plot([fx], [fy], "o", color="black", ms=6)
         inset.plot([wx, fx], [wy, fy], color="#c00000", lw=0.8)
-        inset.set(xlim=(fx - span, fx + span), ylim=(fy - span, fy + span), xticks=[fx - 4, fx, fx + 4],
-                  yticks=[fy - 4, fy, fy + 4])
+        inset.set(xlim=(fx - span, fx + span), ylim=(fy - span, fy + span),
+                  xticks=list(range(fx - span + 1, fx + span)), yticks=list(range(fy - span + 1, fy + span)))
         inset.ticklabel_format(useOffset=False, style="plain")
-        inset.tick_params(labelsize=6)
-        inset.set_title("1/256 grid", fontsize=7)
-        caption += (f"Inset: the corner nearest the pixel, unsnapped at ({wx:.3f}, {wy:.3f}) / 256, snapped to "
-                    f"fixed point ({fx}, {fy}) = ({fx / unit:.5f}, {fy / unit:.5f}) pixels.")
+        inset.tick_params(labelsize=5)
+        inset.set_title(f"1/{unit} grid (a line per step)", fontsize=7)
+        whose = "of the corners in the crop" if inside.size else "of the corners of the faces crossing the crop"
+        caption += (f"Inset: {whose}, the one snapping moved most: unsnapped at "
+                    f"({wx:.3f}, {wy:.3f}) / {unit}, snapped to the nearest step, fixed point ({fx}, {fy}) = "
+                    f"({fx / unit:.5f}, {fy / unit:.5f}) pixels: moved by ({fx - wx:+.3f}, {fy - wy:+.3f}) / {unit} "
+                    f"(at most 1/2 step each way; the shaded square: the window positions that snap there).")
     else:
         caption += "No triangle corner or edge lies in this crop."
     return _figure_array(figure), caption

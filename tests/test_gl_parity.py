@@ -189,6 +189,13 @@ CASES = [
         shadings=("gouraud", "phong", "flat"),
     ),
     Case("nan_vertex_dropped", with_nan_vertex),
+    # shininess 0: pow(0, 0), undefined in GLSL, is 0 on llvmpipe (exp2(0 * log2 0)), so the
+    # pixels facing away from the reflection get no specular and the others all of k_s
+    Case("shininess_zero_phong", lambda: sr.primitives.icosphere(3),
+         material=sr.Material(specular=(0.9, 0.6, 0.3), shininess=0.0), shadings=("gouraud", "phong", "flat")),
+    Case("shininess_zero_blinn", lambda: sr.primitives.torus(), model=((0, 0, 0), (35, 20, 0), 1.0),
+         material=sr.Material(specular=(0.9, 0.6, 0.3), shininess=0.0, model="blinn_phong"),
+         shadings=("gouraud", "phong", "flat")),
 ]
 
 

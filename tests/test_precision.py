@@ -66,7 +66,7 @@ def test_integer_powers_are_within_their_bound_of_the_exact_power(dtype, n):
 @pytest.mark.parametrize("dtype", [np.float32, np.float64], ids=["float32", "float64"])
 def test_small_powers_are_the_exact_products(dtype):
     x = _cosines(dtype)
-    assert np.array_equal(specular_power(x, 0.0), np.ones_like(x))  # 0^0 = 1, as GLSL's pow on llvmpipe
+    assert np.array_equal(specular_power(x, 0.0), (x > 0).astype(dtype))  # 0^0 = 0, as GLSL's pow on llvmpipe
     assert np.array_equal(specular_power(x, 1.0), x)
     assert np.array_equal(specular_power(x, 2.0), x * x)
     assert np.array_equal(specular_power(x, 3.0), x * (x * x))

@@ -451,3 +451,27 @@ def test_the_face_numbers_of_several_objects_are_explains_object_and_face():
     assert S.face_namer(None)(7) == "7"
     stage = {s.name: s for s in S.stage_pictures(frame, (30, 12))}["triangle_id"]
     assert "carries its number (white), object:face, as explain names it" in stage.caption
+
+
+def test_the_snap_inset_shows_the_corner_snapping_moved_most():
+    """The inset showed the corner nearest the pixel, which snapping had often moved by a hundredth
+    of a step: nothing to see. It shows the one moved most (ties: nearest the pixel, then the
+    first), checked here against a brute-force search of every corner, each snapped by the rule."""
+    generator = np.random.default_rng(7)
+    from softraster.triangle_setup import snap
+
+    for trial in range(50):
+        window = generator.uniform(0, 64, size=(generator.integers(1, 12), 2)).astype(np.float32)
+        fixed = snap(window).astype(np.int64)  # the engine's rule: rint((x - 1/2) 256)
+        steps = (window.astype(np.float64) - 0.5) * 256
+        if trial % 5 == 0:  # ties on the distance moved
+            steps[-1] = steps[0]
+            fixed[-1] = fixed[0]
+        pixel = tuple(int(v) for v in generator.integers(0, 64, 2))
+        chosen = S.inset_corner(fixed, steps, pixel)
+        moved = [max(abs(float(f) - float(w)) for f, w in zip(fixed[k], steps[k])) for k in range(len(fixed))]
+        assert all(m <= 0.5 for m in moved)  # snapping moves a corner by at most half a step each way
+        best = max(moved)
+        near = [k for k in range(len(fixed)) if moved[k] == best]
+        distance = lambda k: sum((int(fixed[k][a]) - 256 * pixel[a]) ** 2 for a in range(2))  # noqa: E731
+        assert chosen == min(near, key=lambda k: (distance(k), k))
