@@ -34,7 +34,7 @@ from .objects import Object, as_objects, combine
 from .pipeline import render
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds
 from .reference.clipping import PLANE_NAMES, clip_triangle
-from .reference.depth_buffer import depths
+from .reference.depth_buffer import depths, fragcoord
 from .reference.interpolate import barycentrics
 from .reference.pipeline import background_color
 from .reference.rasterize import box, edges
@@ -445,8 +445,9 @@ def _empty_pixel(report, candidate_reports, fragments, frame: _Frame, size, colu
 
 
 def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shading, column, row) -> dict:
-    """The winner's derivation. depth: its fragment depth (gl_FragCoord.z, what shaders read);
-    stored: what the buffer holds (the float32 depth, or the unorm code)."""
+    """The winner's derivation. depth: its fragment depth, clamped to [0, 1] as the depth test
+    took it (gl_FragCoord.z, what shaders read, is recomputed unclamped here); stored: what the
+    buffer holds (the float32 depth, or the unorm code)."""
     draw_face, piece, triangle = held
     clipped, pieces = triangles_of[draw_face]
     owner, face = frame.local(draw_face)
@@ -519,13 +520,18 @@ def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shad
          + f" = {float(bary['face'][v])!r}" for v in range(3)],
     }
     plane = triangle.plane
+    frag_z = fragcoord(triangle, column, row)  # gl_FragCoord.z: what the shaders read (depth: clamped to [0, 1])
+    clamp_note = "" if frag_z == depth or np.isnan(frag_z) else (
+        f"; the depth test and the buffer take it clamped to [0, 1]: {float(depth)!r} (the depth programs show "
+        f"gl_FragCoord.z itself, {float(frag_z)!r})")
     z_eye = (linearize(np.float64(depth), camera.near, camera.far) if not setup.reversed else
              linearize_reversed(np.float64(depth), camera.near, camera.far, infinite=setup.infinite))
     buffer_depth = stored_as_depth(np.atleast_1d(stored), setup)[0]      # what fb.depth holds
     depth_codes = {
         "plane": _floats(plane), "formula": f"z = fma(dzdy, j, fma(dzdx, i, a0)) = fma({float(plane[2])!r}, {row}, "
-                                             f"fma({float(plane[1])!r}, {column}, {float(plane[0])!r})) = {float(depth)!r}",
-        "window_depth": _floats(depth), "float32_bits": _bits32(depth),
+                                             f"fma({float(plane[1])!r}, {column}, {float(plane[0])!r})) = {float(frag_z)!r}"
+                                             + clamp_note,
+        "window_depth": _floats(depth), "fragcoord_z": _floats(frag_z), "float32_bits": _bits32(depth),
         "buffer": {"format": setup.format, "mode": setup.mode, "test": setup.function,
                    "stored": _floats(stored) if setup.bits is None else int(stored), "depth": _floats(buffer_depth)},
         "z_eye": _floats(z_eye), "far": float(camera.far), "z_prime": _floats(z_eye / camera.far),
@@ -534,8 +540,8 @@ def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shad
         "float32": _bits32(encode(np.float64(depth), "float32")),
     }
     with np.errstate(under="ignore", over="ignore", invalid="ignore"):  # as the engine's shaders
-        color = shade(shading, face, bary["face"], depth, scene)
-        lighting = _lighting(shading, face, bary["face"], depth, scene, color)
+        color = shade(shading, face, bary["face"], frag_z, scene)
+        lighting = _lighting(shading, face, bary["face"], frag_z, scene, color)
     return {"triangle_id": face, "object_id": owner, "depth": _floats(buffer_depth),
             "depth_code": None if setup.bits is None else int(stored),
             "color": _floats(color), "color_8bit": to_unorm8(color).tolist(),
@@ -555,7 +561,7 @@ def _lighting(shading, face, bary, depth, scene: Lighting, color) -> dict:
     camera = scene.camera
     result = {"shading": shading, "color": _floats(color), "color_8bit": to_unorm8(color).tolist()}
     if shading == "depth":
-        result["formula"] = f"gray = window depth = {float(depth)!r}"
+        result["formula"] = f"gray = gl_FragCoord.z = {float(depth)!r}"
     elif shading == "linear_depth":
         z_e = float(linearize(np.float64(depth), camera.near, camera.far))
         result["formula"] = f"gray = z_e / far = {z_e!r} / {camera.far!r} = {z_e / camera.far!r}"

@@ -13,7 +13,7 @@ import numpy as np
 
 from .conventions import image_as_window_rows, pixel_centres, window_pixels_to_image
 from .depth_buffer import KeyBuffer, Visible
-from .interpolate import edge_planes, no_negative_zeros, original_barycentric_rows, perspective_planes
+from .interpolate import edge_planes, no_negative_zeros, original_barycentric_rows, perspective_planes, unclamped_where_clamped
 from .triangle_setup import SetupTriangles
 
 
@@ -28,9 +28,13 @@ class Fragments:
     face (N,) int64: index into mesh.faces.
     bary (N, 3) float64: sum 1, no negative zeros; ``attribute = sum_k bary[n, k] * attribute[faces[face[n], k]]``;
         stored component-major (``bary.T`` C-contiguous) by :func:`interpolate_fragments`.
-    depth (N,) float32: window depth (gl_FragCoord.z) in [0, 1].
+    depth (N,) float32: window depth in [0, 1]: gl_FragCoord.z clamped to the depth range, the
+        value the depth test compared.
     front_facing (N,) bool: gl_FrontFacing.
     depth_code (N,) uint32 or None: the stored codes of a unorm depth buffer (None for float32).
+    fragcoord_z (N,) float32 or None: gl_FragCoord.z itself, where the clamp changed it (outside
+        [0, 1] at a few extrapolated pixels: :func:`softraster.interpolate.fragcoord_depth`);
+        None when it is ``depth`` everywhere. :attr:`frag_z` gives it either way.
     dense images come from :meth:`image` (row 0 = top, as every softraster output).
     """
 
@@ -41,10 +45,22 @@ class Fragments:
     depth: np.ndarray
     front_facing: np.ndarray
     depth_code: np.ndarray | None = None
+    fragcoord_z: np.ndarray | None = None
 
     @property
     def count(self) -> int:
         return int(self.pixel.size)
+
+    @property
+    def frag_z(self) -> np.ndarray:
+        """(N,) float32 gl_FragCoord.z, unclamped: what the report's depth programs read."""
+        return self.depth if self.fragcoord_z is None else self.fragcoord_z
+
+    def subset(self, selected) -> "Fragments":
+        """The fragments ``selected`` (a slice, or (M,) indices or mask) of these, every field taken alike."""
+        optional = lambda values: None if values is None else values[selected]  # noqa: E731
+        return Fragments(self.size, self.pixel[selected], self.face[selected], self.bary[selected], self.depth[selected],
+                         self.front_facing[selected], optional(self.depth_code), optional(self.fragcoord_z))
 
     def image(self, values: np.ndarray, fill, dtype=None, out: np.ndarray | None = None) -> np.ndarray:
         """Scatter per-fragment values (N, ...) into an (H, W, ...) image, ``fill`` elsewhere
@@ -87,7 +103,7 @@ class Fragments:
         (:func:`softraster.conventions.window_band_to_image`)."""
         width, _ = self.size
         band = Fragments((width, row1 - row0), self.pixel - row0 * width, self.face, self.bary, self.depth,
-                         self.front_facing, self.depth_code)
+                         self.front_facing, self.depth_code, self.fragcoord_z)
         known = self.__dict__.get("_band")  # (row0, row1, covered) of a piece decoded from those rows
         if known is not None and known[:2] == (row0, row1) and known[2].shape == (row1 - row0, width):
             band.__dict__["_covered"] = known[2]  # its pixels are exactly the True entries: image() assigns by mask
@@ -104,8 +120,7 @@ class Fragments:
         size = size or SHADING_BLOCK
         for start in range(0, max(self.count, 1), size):
             part = slice(start, start + size)
-            piece = Fragments(self.size, self.pixel[part], self.face[part], self.bary[part], self.depth[part],
-                              self.front_facing[part], None if self.depth_code is None else self.depth_code[part])
+            piece = self.subset(part)
             if "image_pixel" in self.__dict__:  # already computed for the whole: shared, else each piece its own
                 piece.__dict__["image_pixel"] = self.image_pixel[part]
             yield piece
@@ -215,6 +230,7 @@ def interpolate_fragments(visible: Visible, triangles: SetupTriangles, size: tup
         depth=visible.depth,
         front_facing=triangles.front_facing[visible.triangle],
         depth_code=visible.code,
+        fragcoord_z=unclamped_where_clamped(visible.depth, triangles.depth_plane, visible.triangle, visible.pixel, size[0]),
     )
 
 
@@ -297,8 +313,10 @@ def fragment_blocks(visible: Visible | KeyBuffer, triangles: SetupTriangles, siz
     def piece(winners: Visible, part: slice) -> Fragments:
         winner = winners.triangle[part]
         bary = interpolate_block(winners, triangles, size, part, np.empty((3, winner.size)).T, table)
-        return Fragments(size, winners.pixel[part], triangles.face[winner], bary, winners.depth[part],
-                         front_facing[winner], None if winners.code is None else winners.code[part])
+        depth, pixel = winners.depth[part], winners.pixel[part]
+        return Fragments(size, pixel, triangles.face[winner], bary, depth, front_facing[winner],
+                         None if winners.code is None else winners.code[part],
+                         unclamped_where_clamped(depth, triangles.depth_plane, winner, pixel, size[0]))
 
     def decoded(row0: int, row1: int) -> Fragments:  # the rows [row0, row1) of a KeyBuffer
         winners, covered = visible.band(row0, row1)

@@ -3,7 +3,8 @@
 * Depth is interpolated linearly in window space (GL's gl_FragCoord.z): ``z = sum_k b_k z_k``
   with the screen-space barycentrics b_k, evaluated as llvmpipe does, as the float32 plane
   ``a0 + dzdx i + dzdy j`` of :func:`softraster.triangle_setup.depth_plane` with fused
-  multiply-adds, then clamped to the depth range.
+  multiply-adds (:func:`fragcoord_depth`, what the depth shadings read), then clamped to the
+  depth range for the depth test (:func:`fragment_depth`).
 * Barycentrics for attributes come from the unsnapped window positions (the snapped ones decide
   coverage only), in float64, as planes set up once per triangle (llvmpipe's way, lp_setup_tri.c
   and lp_bld_interp.c): the edge function ``E_k(p)`` of the edge opposite corner k, twice the
@@ -94,12 +95,46 @@ def plane_barycentrics(planes: np.ndarray, origin: np.ndarray, column: np.ndarra
         return (values * reciprocal).T
 
 
+def fragcoord_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """gl_FragCoord.z at pixel centres, before the clamp: plane (N, 3) float32 (a0, dzdx, dzdy),
+    column i (N,), row j (N,) -> (N,) float32, ``fma(dzdy, j, fma(dzdx, i, a0))``. Outside [0, 1]
+    where the plane is extrapolated: at a pixel centre the snapped corners cover but the
+    triangle's own corners do not (an edge-on sliver), or beyond a clip plane's rounding. What
+    the depth shadings show (llvmpipe's fragment shader reads this value; only the depth test
+    and the buffer get it clamped)."""
+    inner = fma32(plane[:, 1], column, plane[:, 0])  # integer pixel indices: exact as floats
+    return fma32(plane[:, 2], row, inner)
+
+
+def clamp_depth(depth: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Window depths (N,) float32 clamped to the depth range [0, 1], as the depth test and the
+    buffer take them (GL's depth clamp of the fragment's z); NaN stays NaN."""
+    return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]), out=out)
+
+
 def fragment_depth(plane: np.ndarray, column: np.ndarray, row: np.ndarray) -> np.ndarray:
     """Window depth at pixel centres: plane (N, 3) float32 (a0, dzdx, dzdy), column i (N,),
-    row j (N,) -> (N,) float32, ``fma(dzdy, j, fma(dzdx, i, a0))`` clamped to the depth range."""
-    inner = fma32(plane[:, 1], column, plane[:, 0])  # integer pixel indices: exact as floats
-    depth = fma32(plane[:, 2], row, inner)
-    return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]))  # NaN stays NaN
+    row j (N,) -> (N,) float32, ``fma(dzdy, j, fma(dzdx, i, a0))`` clamped to the depth range:
+    :func:`clamp_depth` of :func:`fragcoord_depth`, what the depth test compares."""
+    return clamp_depth(fragcoord_depth(plane, column, row))
+
+
+def unclamped_where_clamped(depth: np.ndarray, plane: np.ndarray, triangle: np.ndarray, pixel: np.ndarray,
+                            width: int) -> np.ndarray | None:
+    """gl_FragCoord.z of visible fragments from their clamped depths: ``depth`` (N,) float32
+    (:func:`fragment_depth`'s, the winners'), ``plane`` (T, 3) float32 the triangles' depth
+    planes, ``triangle`` (N,) int64 each fragment's, ``pixel`` (N,) int64 window index
+    ``j * W + i`` (``width`` = W). Where a depth lies on a bound of the depth range, the clamp may
+    have changed it: there :func:`fragcoord_depth` is evaluated again. Returns the (N,) float32
+    values, or None when no depth is on a bound (then gl_FragCoord.z is ``depth`` itself)."""
+    low, high = np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1])
+    if depth.size == 0 or (depth.min() > low and depth.max() < high):  # the usual case: two reductions
+        return None
+    at = np.flatnonzero((depth <= low) | (depth >= high))
+    result = depth.copy()
+    row, column = np.divmod(pixel[at], width)
+    result[at] = fragcoord_depth(plane[triangle[at]], column, row)
+    return result
 
 
 def depth_plane_table(plane: np.ndarray) -> np.ndarray:
@@ -163,7 +198,7 @@ def table_fragment_depth(table: np.ndarray, triangle: np.ndarray, column: np.nda
         gathered[0] = fused_round(gathered[1], gathered[0])  # fma(dzdx, i, a0)
         gathered[2] *= row
         depth = fused_round(gathered[2], gathered[0])  # fma(dzdy, j, inner)
-    return np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]), out=depth)  # NaN stays NaN
+    return clamp_depth(depth, out=depth)  # NaN stays NaN
 
 
 def original_barycentrics(perspective_bary: np.ndarray, weights: np.ndarray) -> np.ndarray:

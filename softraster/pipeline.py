@@ -15,6 +15,7 @@ draw order (:func:`softraster.objects.combine`) and go through the same stages o
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -316,9 +317,8 @@ def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) 
 def object_fragments(part: Fragments, combined: Combined, index: int, selected: np.ndarray) -> Fragments:
     """The fragments ``selected`` (M,) int64 of ``part`` that belong to object ``index``, with
     their face index made local to the object (what its shader and mesh expect)."""
-    return Fragments(part.size, part.pixel[selected], part.face[selected] - combined.face_offset[index],
-                     part.bary[selected], part.depth[selected], part.front_facing[selected],
-                     None if part.depth_code is None else part.depth_code[selected])
+    subset = part.subset(selected)
+    return dataclasses.replace(subset, face=subset.face - combined.face_offset[index])
 
 
 def object_shader(shader, combined: Combined, contexts: list) -> object:

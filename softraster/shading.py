@@ -161,14 +161,17 @@ def gray(values: np.ndarray) -> np.ndarray:
 
 
 def depth_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
-    """The report's Z-buffer: gray = gl_FragCoord.z. GLSL twin: gl/shaders/depth.frag."""
-    return gray(fragments.depth)
+    """The report's Z-buffer: gray = gl_FragCoord.z (unclamped, :attr:`Fragments.frag_z`: the
+    depth test and the buffer see it clamped to [0, 1], the shader does not). GLSL twin:
+    gl/shaders/depth.frag."""
+    return gray(fragments.frag_z)
 
 
 def linear_depth_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
-    """The report's Z'-buffer: gray = linearize(depth) / far. GLSL twin: gl/shaders/linear_depth.frag."""
+    """The report's Z'-buffer: gray = linearize(gl_FragCoord.z) / far (unclamped, as depth_shader's).
+    GLSL twin: gl/shaders/linear_depth.frag."""
     camera = context.camera
-    return gray(linearize(fragments.depth.astype(np.float64), camera.near, camera.far) / camera.far)
+    return gray(linearize(fragments.frag_z.astype(np.float64), camera.near, camera.far) / camera.far)
 
 
 register_shader("depth", depth_shader)

@@ -437,3 +437,24 @@ def test_step_three_gives_the_matrices_of_the_chain_of_spaces():
     flat = format_report(explain_pixel(sr.primitives.icosphere(2), (24, 20), camera=camera, size=(48, 40), model=model,
                                        shading="flat"))
     assert "two roundings, a multiply then an add, for every corner: the program has a geometry shader" in flat
+
+
+@pytest.mark.parametrize("shading", ["depth", "linear_depth"])
+def test_an_extrapolated_depth_is_explained_unclamped_and_clamped(shading):
+    """An edge-on sliver's one pixel: its centre is covered by the snapped corners only, where the
+    depth plane extrapolates to about -20. The depth test and the buffer take 0; the depth
+    programs show gl_FragCoord.z itself, as GL's do. explain says both and gives the render's colour."""
+    mesh = sr.Mesh([[-0.29082561, -0.20768282, 0.95646806], [-0.61892421, -0.44198282, -0.69261175],
+                    [0.68412893, 0.48854646, -0.69087179]], [[0, 1, 2]], name="sliver")
+    camera, size = sr.Camera(eye=(0.0, 0.0, 5.0), near=1.0, far=20.0), (48, 48)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sr.SoftrasterWarning)
+        fb = sr.render(mesh, camera, size, shading)
+        row, column = (int(v) for v in np.argwhere(fb.coverage)[0])
+        report = explain_pixel(mesh, (column, row), camera=camera, size=size, shading=shading)
+    codes = report["depth_codes"]
+    assert codes["fragcoord_z"] < -1 and codes["window_depth"] == 0.0 == fb.depth[row, column]
+    assert "clamped to [0, 1]: 0.0" in codes["formula"]
+    assert np.array_equal(np.float32(report["color"]), fb.color[row, column])
+    if shading == "depth":
+        assert report["color"][0] == codes["fragcoord_z"]

@@ -250,6 +250,8 @@ def test_parity(case, shading, mode):
     if mode == "shared":  # coverage, faces and depth to the last bit, on every program
         np.testing.assert_array_equal(reference.triangle_id, candidate.triangle_id)
         np.testing.assert_array_equal(reference.depth, candidate.depth)
+        if shading == "depth":  # gray = gl_FragCoord.z unclamped, to the last bit: the colour too
+            np.testing.assert_array_equal(reference.color, candidate.color)
 
 
 # --------------------------------------------------------------------------- the GL renderer itself
@@ -764,3 +766,37 @@ if __name__ == "__main__":
     print("\n".join(measurement_table([c for c in CASES if not wanted or c.name in wanted])))
     if not wanted or "scenes" in wanted:
         print("\n".join(scene_table()))
+
+
+@pytest.mark.parametrize("depth_mode", ["standard", "reversed", "reversed_infinite"])
+@pytest.mark.parametrize("depth_format", ["float32", "unorm24"])
+def test_the_depth_programs_show_gl_fragcoord_z_unclamped(depth_mode, depth_format):
+    """gl_FragCoord.z is the depth plane at the centre, not clamped: at a pixel whose centre the
+    snapped corners cover and the real ones do not (an edge-on sliver), the plane extrapolates to
+    -20 here, which llvmpipe's Z-buffer program shows while its depth test and buffer take 0.
+    numpy showed the clamped 0. Both depth programs, in shared mode: the depth program's colour
+    to the last bit (GL's own gl_FragCoord.z read back is the same number), Z' within 1e-6 (its
+    division in float32 on GL), the reference pipeline equal to the engine."""
+    from softraster.gl import render_gl
+
+    mesh = sr.Mesh([[-0.29082561, -0.20768282, 0.95646806], [-0.61892421, -0.44198282, -0.69261175],
+                    [0.68412893, 0.48854646, -0.69087179]], [[0, 1, 2]], name="edge_on_sliver")
+    camera, size = sr.Camera(eye=(0.0, 0.0, 5.0), near=1.0, far=20.0), (48, 48)
+    settings = dict(depth_mode=depth_mode, depth_format=depth_format)
+    for shading in ("depth", "linear_depth"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sr.SoftrasterWarning)
+            reference = sr.render(mesh, camera, size, shading, **settings)
+            candidate = render_gl(mesh, camera, size, shading, mode="shared", **settings)
+            readable = sr.reference.render(mesh, camera, size, shading, **settings)
+        covered = candidate.coverage
+        assert covered.sum() >= 1 and np.array_equal(reference.coverage, covered)
+        fragcoord_z = candidate.info["fragcoord_z"][covered]
+        assert (fragcoord_z < 0).any() or (fragcoord_z > 1).any(), "the case no longer extrapolates: it tests nothing"
+        np.testing.assert_array_equal(reference.depth, candidate.depth)  # the buffer: clamped, to the bit
+        if shading == "depth":
+            np.testing.assert_array_equal(reference.color[covered][:, 0], fragcoord_z)
+            np.testing.assert_array_equal(reference.color, candidate.color)
+        else:
+            np.testing.assert_allclose(reference.color, candidate.color, rtol=0, atol=1e-6)
+        np.testing.assert_array_equal(readable.color, reference.color)

@@ -3,7 +3,9 @@
 
 For each covered pixel centre (i, j) of a triangle, in draw order::
 
-    z = fma(dzdy, j, fma(dzdx, i, a0)), clamped to [0, 1]      fragment_depth (the depth plane)
+    z = fma(dzdy, j, fma(dzdx, i, a0)), clamped to [0, 1]      fragment_depth (the depth plane;
+                                                               unclamped, gl_FragCoord.z, the shaders'
+                                                               depth: fragcoord)
     s = what the buffer stores for z                           stored_value: float32 z itself,
                                                                or the code rint(float32(z (2^b - 1)))
     if s < the stored value (> for reversed Z):                wins_depth_test
@@ -17,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..depth_buffer import STANDARD, stored_depth, stored_value, wins_depth_test
-from ..interpolate import fragment_depth
+from ..interpolate import fragcoord_depth, fragment_depth
 
 
 def depths(triangle, pixels: list) -> np.ndarray:
@@ -28,11 +30,17 @@ def depths(triangle, pixels: list) -> np.ndarray:
     return fragment_depth(plane, column, row)                       # the depth plane, fused multiply-adds
 
 
+def fragcoord(triangle, column: int, row: int) -> np.float32:
+    """gl_FragCoord.z of one fragment (float32): the depth plane at the centre, not clamped (what
+    the depth programs show; the test and the buffer take it clamped, :func:`depths`)."""
+    return fragcoord_depth(triangle.plane[None], np.array([column]), np.array([row]))[0]
+
+
 class DepthBuffer:
     """The depth buffer and the id of the triangle stored at each pixel, window pixel
     index j * W + i (j from the bottom). A cleared pixel holds the clear value (1.0; 0.0 for
     reversed Z; as a code for unorm buffers) and triangle -1. ``depth`` keeps the winning
-    fragment's gl_FragCoord.z (what the shaders read), ``stored`` what the buffer holds."""
+    fragment's depth (clamped, as tested), ``stored`` what the buffer holds."""
 
     def __init__(self, pixel_count: int, setup=None):
         setup = STANDARD if setup is None else setup                # a DepthSetup: format and test

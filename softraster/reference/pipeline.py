@@ -36,7 +36,7 @@ from ..shading import ShadingContext, check_precision, get_shader, uses_geometry
 from ..triangle_setup import validate_cull
 from ..validate import background_color, check_camera, check_mesh_and_camera, check_object_arguments
 from .clipping import clip_triangle
-from .depth_buffer import DepthBuffer, depths
+from .depth_buffer import DepthBuffer, depths, fragcoord
 from .interpolate import barycentrics
 from .rasterize import covered_pixels
 from .setup import setup_triangle
@@ -133,13 +133,14 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
         face = triangle.face - int(combined.face_offset[owner])                  # its face in that object
         column, row = int(pixel % width), int(pixel // width)
         bary = barycentrics(triangle, column, row)["face"]                       # stage 5
+        frag_z = fragcoord(triangle, column, row)                                # gl_FragCoord.z, unclamped
         at = int(window_pixels_to_image(np.int64(pixel), size))                  # row 0 at the top
         if registered is None:
             with np.errstate(under="ignore", over="ignore", invalid="ignore"):     # as the engine's shaders
-                image[at] = shade(shading, face, bary, buffer.depth[pixel], scenes[owner])   # stage 7
+                image[at] = shade(shading, face, bary, frag_z, scenes[owner])     # stage 7
         else:                                                                    # stage 7, one fragment
             one = Fragments(size, np.array([pixel]), np.array([face]), bary[None], buffer.depth[pixel:pixel + 1],
-                            np.array([triangle.front_facing]))
+                            np.array([triangle.front_facing]), fragcoord_z=np.array([frag_z]))
             color = np.asarray(registered(one, contexts[owner]), dtype=np.float32)
             if color.shape != (1, 4):
                 raise ParameterError("shading", "a shader returning (1, 4) RGBA colours for one fragment", color.shape)
