@@ -553,3 +553,76 @@ def test_the_predicted_fight_share_is_kept_per_scene_not_per_name():
         warning_filters.simplefilter("ignore")  # (the coplanar pair's own warnings)
         fighting, apart = predicted_fight_share(pair(1e-6)), predicted_fight_share(pair(1.0))
     assert fighting > 0.1 and apart == 0.0
+
+
+# --------------------------------------------------------------------------- metrics against hand counts
+
+
+def _hand_framebuffer(ids, depth, color=None):
+    """A Framebuffer of the given (H, W) ids and depths (colour gray 0.5 unless given)."""
+    from softraster.framebuffer import Framebuffer
+
+    ids = np.asarray(ids, np.int64)
+    depth = np.asarray(depth, np.float32)
+    if color is None:
+        color = np.full(ids.shape + (4,), 0.5, np.float32)
+    return Framebuffer(color=np.asarray(color, np.float32), depth=depth, triangle_id=ids,
+                       bary=np.zeros(ids.shape + (3,), np.float32))
+
+
+def test_float32_ulps_counts_steps_across_zero_as_nextafter_does():
+    """The ulp distance is the number of float32 steps between two values, zero and the sign
+    of zero included: counted here by stepping with nextafter."""
+    from softraster.compare import float32_ulps
+
+    tiny = np.float32(1e-45)
+    assert float32_ulps(np.array([-tiny]), np.array([tiny]))[0] == 2  # -s, (+-)0, +s
+    assert float32_ulps(np.array([np.float32(-0.0)]), np.array([np.float32(0.0)]))[0] == 0
+    generator = np.random.default_rng(3)
+    for _ in range(40):
+        start = np.float32(generator.choice([-1.0, 1.0]) * generator.uniform(0, 1e-44))
+        steps = int(generator.integers(0, 30))
+        value = start
+        for _ in range(steps):  # brute force: one step up at a time
+            value = np.nextafter(value, np.float32(np.inf))
+        assert float32_ulps(np.array([start]), np.array([value]))[0] == steps, (start, steps)  # (-0.0 is a step)
+
+
+def test_half_level_ties_are_within_their_bound_and_no_wider():
+    """A colour 1e-5 of a level from a half level (k + 0.5) / 255 whose two sides round one level
+    apart is a tie; one 0.005 of a level from it is not (HALF_LEVEL_TIE = 1e-4 levels)."""
+    ids = np.zeros((1, 2), np.int64)
+    depth = np.full((1, 2), 0.5)
+    for offset, tie in ((1e-5, True), (5e-3, False)):
+        below, above = (100.5 - offset) / 255.0, (100.5 + offset) / 255.0
+        reference = _hand_framebuffer(ids, depth, np.array([[[below] * 3 + [1.0], [0.2, 0.2, 0.2, 1.0]]]))
+        candidate = _hand_framebuffer(ids, depth, np.array([[[above] * 3 + [1.0], [0.2, 0.2, 0.2, 1.0]]]))
+        metrics = sr.compare.compare_framebuffers(reference, candidate)
+        assert metrics["unorm8_max_level_diff"] == 1
+        assert metrics["unorm8_half_level_ties"] == int(tie), offset
+        assert metrics["unorm8_identical_fraction"] == 0.5
+
+
+def test_coverage_and_depth_metrics_are_the_hand_counts():
+    """Reference covers 5 pixels, candidate 4: 2 only in the reference, 1 only in the candidate,
+    3 in both, of which 1 shows another face at a depth 0.25 away (so depth_max_abs_covered_both
+    is 0.25) and 2 the same face 1/1024 apart (depth_max_abs)."""
+    reference = _hand_framebuffer([[0, 0, 1, 2, 3, -1]], [[0.5, 0.5, 0.5, 0.5, 0.5, 1.0]])
+    candidate = _hand_framebuffer([[0, 0, 7, -1, -1, 4]],
+                                  [[0.5, 0.5 + 1 / 1024, 0.75, 1.0, 1.0, 0.5]])
+    metrics = sr.compare.compare_framebuffers(reference, candidate)
+    assert (metrics["only_reference"], metrics["only_candidate"]) == (2, 1)
+    assert metrics["coverage_mismatches"] == 3 and metrics["covered_both"] == 3 and metrics["same_triangle"] == 2
+    assert metrics["triangle_id_mismatches"] == 1 and metrics["triangle_id_mismatches_tied"] == 0
+    assert metrics["depth_max_abs"] == 1 / 1024
+    assert metrics["depth_max_abs_covered_both"] == 0.25
+
+
+def test_the_eight_bit_difference_rounds_each_side_to_its_level():
+    """0.6 / 255 and 0.4 / 255 are levels 1 and 0 under GL's rounding: one level apart (a floor
+    would put both at 0)."""
+    from softraster.compare import difference_image
+
+    got = difference_image(np.full((1, 1, 3), 0.6 / 255), np.full((1, 1, 3), 0.4 / 255), eight_bit=True)
+    assert got[0, 0] == 1 / 255
+    assert difference_image(np.full((1, 1, 3), 0.6 / 255), np.full((1, 1, 3), 0.4 / 255))[0, 0] == pytest.approx(0.2 / 255)

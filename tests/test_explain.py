@@ -458,3 +458,38 @@ def test_an_extrapolated_depth_is_explained_unclamped_and_clamped(shading):
     assert np.array_equal(np.float32(report["color"]), fb.color[row, column])
     if shading == "depth":
         assert report["color"][0] == codes["fragcoord_z"]
+
+
+@pytest.mark.parametrize("faces", [[[0, 1, 2]], [[0, 2, 1]]], ids=["counter_clockwise", "clockwise"])
+def test_each_edge_runs_from_its_corner_to_its_corner(faces):
+    """Each edge's from_corner and to_corner name the snapped corners it runs between: (dx, dy)
+    is fixed[to] - fixed[from] (a clockwise triangle's edges run backwards), and the edge
+    function's point a is one of the two; every edge starts where another ends."""
+    mesh = sr.Mesh([[-0.5, -0.4, 0.0], [0.6, -0.3, 0.0], [0.1, 0.5, 0.0]], faces, name="one")
+    report = explain_pixel(mesh, (16, 16), camera=sr.Camera(eye=(0.0, 0.0, 3.0)), size=(32, 32), shading="depth")
+    fixed = np.array(report["vertices"]["fixed"])
+    edges = report["candidates"][0]["pieces"][0]["edges"]
+    for edge in edges:
+        start, end = fixed[edge["from_corner"]], fixed[edge["to_corner"]]
+        assert [int(v) for v in end - start] == [edge["dx"], edge["dy"]], edge
+        assert edge["a"] in (start.tolist(), end.tolist())
+    assert sorted(e["from_corner"] for e in edges) == [0, 1, 2] == sorted(e["to_corner"] for e in edges)
+
+
+@pytest.mark.gl
+def test_the_unorm24_code_of_llvmpipes_float32_product_is_the_code_gl_stores():
+    """explain's ``unorm24_float32_arithmetic`` is the code llvmpipe stores (its product
+    z (2^24 - 1) in float32, then rounded), read back from GL's DEPTH_COMPONENT24 buffer in shared
+    mode at every pixel tried; the exact code differs from it at a third of them here."""
+    from softraster.gl import render_gl
+
+    mesh, camera, size = sr.primitives.icosphere(2), sr.Camera(eye=(0.0, 0.0, 3.0)), (24, 24)
+    gl = render_gl(mesh, camera, size, "depth", mode="shared", depth_format="unorm24")
+    rows, columns = np.nonzero(gl.coverage)
+    differ = 0
+    for row, column in list(zip(rows.tolist(), columns.tolist()))[::7][:30]:
+        codes = explain_pixel(mesh, (column, row), camera=camera, size=size, shading="depth",
+                              depth_format="unorm24")["depth_codes"]
+        assert codes["unorm24_float32_arithmetic"] == int(gl.depth_code[row, column]), (row, column)
+        differ += codes["unorm24"] != codes["unorm24_float32_arithmetic"]
+    assert differ > 0, "no pixel where the two roundings differ: the test tells nothing"

@@ -108,6 +108,17 @@ def test_obj_negative_indices_count_back_from_the_last_vertex_so_far(tmp_path):
     loaded(path, positions=SQUARE + [(5, 5, 5)], faces=[[0, 1, 2], [0, 2, 3], [0, 4, 3]])
 
 
+@pytest.mark.parametrize("corner", ["{}", "{}/1", "{}/1/1", "{}//1"])
+def test_obj_negative_indices_without_the_first_vertex_in_every_corner_form(tmp_path, corner):
+    """f -3 -2 -1 of 4 vertices is vertices 1, 2, 3 (0-based): no index is -4 here, so a reader
+    that takes -1 for 'the last' by another rule is caught (the test above names -4 and -5, whose
+    fall-back path reads them right). Every corner form of the fast reader."""
+    face = " ".join(corner.format(i) for i in (-3, -2, -1))
+    path = write(tmp_path, "neg3.obj", f"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf {face}\n")
+    mesh = sr.load_mesh(path)  # (unused vertices may be dropped: the corners are what is read)
+    np.testing.assert_array_equal(mesh.positions[mesh.faces], [[SQUARE[1], SQUARE[2], SQUARE[3]]])
+
+
 def test_obj_polygons_fan_in_file_order_with_every_corner_form(tmp_path):
     path = write(tmp_path, "forms.obj",
                  "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nvt 0 0\nvt 1 0\nvn 0 0 1\n"

@@ -176,6 +176,26 @@ def test_orbit_keeps_distance_and_target_zoom_scales_it():
         zoom(camera, 0.0)
 
 
+def test_a_drag_turns_the_model_with_the_cursor_both_ways():
+    """Dragging a panel right moved the model's front to the left while dragging it down moved it
+    down: the yaw ran against the cursor. Now the surface under the cursor follows the drag both
+    ways (the front point of the sphere, projected before and after), and orbit's yaw is
+    right-handed about up."""
+    assert np.allclose(orbit(sr.Camera(eye=(0.0, 0.0, 3.0)), 90.0, 0.0).eye, (3.0, 0.0, 0.0), atol=1e-12)
+    front = np.array([0.0, 0.0, 1.0, 1.0])
+
+    def on_screen(camera):  # NDC x right, y up
+        clip = camera.projection_matrix(1.0) @ camera.view_matrix() @ front
+        return clip[:2] / clip[3]
+
+    for dx, dy, moved in ((12, 0, (1, 0)), (-12, 0, (-1, 0)), (0, 12, (0, -1)), (0, -12, (0, 1))):
+        state = ViewerState(sphere_scene())
+        before = on_screen(state.scene.camera)
+        assert state.drag(dx, dy)
+        shift = on_screen(state.scene.camera) - before
+        assert np.allclose(np.sign(np.round(shift, 9)), moved), (dx, dy, shift)
+
+
 def test_failed_model_load_keeps_the_model(tmp_path):
     state = ViewerState(sphere_scene())
     before = state.scene

@@ -34,8 +34,7 @@ CONTROLS_WIDTH = 340
 INFO_HEIGHT = 250
 PANELS = ("gl", "softraster", "difference")
 PANEL_TITLES = {"gl": "OpenGL", "softraster": "softraster (numpy)", "difference": "difference"}
-#: Orbit: degrees per pixel of mouse drag; zoom: factor per wheel notch.
-ORBIT_DEGREES_PER_PIXEL = 0.4
+#: Zoom: factor per wheel notch (the orbit's degrees per pixel: state.ORBIT_DEGREES_PER_PIXEL).
 ZOOM_PER_NOTCH = 0.9
 #: The frame rate the window is capped at (it would spin as fast as llvmpipe draws under Xvfb).
 MAX_FPS = 60
@@ -450,7 +449,7 @@ class ViewerApp:
             self._dragged = True
             delta = io.mouse_delta
             if delta.x or delta.y:
-                state.orbit(-delta.x * ORBIT_DEGREES_PER_PIXEL, delta.y * ORBIT_DEGREES_PER_PIXEL)
+                state.drag(delta.x, delta.y)
         if imgui.is_item_deactivated():
             if not self._dragged:
                 self.pinned = self._pixel(io.mouse_pos, origin, width, height)

@@ -149,10 +149,15 @@ def fit_size(image: tuple[int, int], panel: tuple[float, float]) -> tuple[float,
     return image[0] * scale, image[1] * scale
 
 
+#: Orbit: degrees per pixel of a panel's drag (:meth:`ViewerState.drag`).
+ORBIT_DEGREES_PER_PIXEL = 0.4
+
+
 def orbit(camera, yaw_deg: float, pitch_deg: float):
     """The camera turned about its target: ``yaw_deg`` about the world's up axis (the camera's
-    ``up``), ``pitch_deg`` towards it; the elevation stays :data:`ORBIT_POLE_MARGIN` degrees from
-    the poles, so that up never becomes parallel to the view direction. Distance kept."""
+    ``up``), right-handed (+90 takes an eye on +z to +x for up +y), ``pitch_deg`` towards up; the
+    elevation stays :data:`ORBIT_POLE_MARGIN` degrees from the poles, so that up never becomes
+    parallel to the view direction. Distance kept."""
     target = np.asarray(camera.target)
     up = np.asarray(camera.up) / vector_length(camera.up)
     offset = np.asarray(camera.eye) - target
@@ -164,7 +169,7 @@ def orbit(camera, yaw_deg: float, pitch_deg: float):
         flat = np.cross(up, [1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.cross(up, [0.0, 0.0, 1.0])
     back = flat / vector_length(flat)
     right = np.cross(up, back)
-    azimuth = math.radians(-yaw_deg)
+    azimuth = math.radians(yaw_deg)
     back = back * math.cos(azimuth) + right * math.sin(azimuth)
     limit = 90.0 - ORBIT_POLE_MARGIN
     elevation = math.radians(max(-limit, min(limit, elevation + pitch_deg)))
@@ -345,6 +350,12 @@ class ViewerState:
 
     def orbit(self, yaw_deg: float, pitch_deg: float) -> bool:
         return self.change(lambda: self.scene.replace(camera=orbit(self.scene.camera, yaw_deg, pitch_deg)))
+
+    def drag(self, dx_pixels: float, dy_pixels: float) -> bool:
+        """A panel dragged by (dx, dy) pixels (x to the right, y down, as the mouse moves): the
+        camera orbits so that the surface under the cursor follows it, both ways
+        (:data:`ORBIT_DEGREES_PER_PIXEL`): right turns the model right, down tilts its front down."""
+        return self.orbit(-dx_pixels * ORBIT_DEGREES_PER_PIXEL, dy_pixels * ORBIT_DEGREES_PER_PIXEL)
 
     def zoom(self, factor: float) -> bool:
         return self.change(lambda: self.scene.replace(camera=zoom(self.scene.camera, factor)))
