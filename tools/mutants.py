@@ -144,10 +144,8 @@ MUTANTS = (
              "np.multiply(planes[:, k, c], inv_w[:, k] * 0 + 1, out=out[:, k, c])"),
     ), ("tests/test_bary_gl.py",)),
     Mutant("depth_clamp_removed", "the depth clamp to the depth range removed", (
-        Edit("softraster/interpolate.py", "fragment_depth",
-             "np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]))", "depth"),
-        Edit("softraster/interpolate.py", "table_fragment_depth",
-             "np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]), out=depth)", "depth"),
+        Edit("softraster/interpolate.py", "clamp_depth",
+             "np.clip(depth, np.float32(DEPTH_RANGE[0]), np.float32(DEPTH_RANGE[1]), out=out)", "depth"),
     ), ("tests/test_clip_planes.py",)),
     Mutant("fma32_unfused", "fma32 rounds twice (a * b + c in float32)", (
         Edit("softraster/conventions.py", "fma32", "return fused_round(product, np.asarray(c, dtype=np.float64))",
@@ -232,6 +230,15 @@ MUTANTS = (
     Mutant("linearize_window_depth", "depth linearization with the window depth as z_ndc (no 2 d - 1)", (
         Edit("softraster/depth_mapping.py", "linearize", "z_n = dtype.type(2) * z - dtype.type(1)", "z_n = z"),
     ), ("tests/test_depth.py",)),
+    Mutant("zero_power_one", "lighting: 0^0 = 1 (C's pow), not llvmpipe's 0", (
+        Edit("softraster/lighting.py", "zero_power", "np.where(np.isnan(cosine), 1.0, 0.0)", "1.0"),
+    ), ("tests/test_precision.py", "tests/test_gl_parity.py::test_parity[shininess_zero_phong-phong-shared]")),
+    Mutant("depth_program_clamped", "the depth programs show the depth clamped to [0, 1], not gl_FragCoord.z", (
+        Edit("softraster/shading.py", "depth_shader", "gray(fragments.frag_z)", "gray(fragments.depth)"),
+    ), ("tests/test_gl_parity.py::test_the_depth_programs_show_gl_fragcoord_z_unclamped",)),
+    Mutant("orbit_yaw_against_the_cursor", "viewer: a sideways drag turns the model against the cursor", (
+        Edit("softraster/viewer/state.py", "orbit", "math.radians(yaw_deg)", "math.radians(-yaw_deg)"),
+    ), ("tests/test_viewer.py::test_a_drag_turns_the_model_with_the_cursor_both_ways",)),
 )
 
 GUARD_PLUGIN = '''"""Loaded by tools/mutants.py (pytest -p mutant_guard): the tests must import the mutated copy."""
