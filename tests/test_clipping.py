@@ -134,3 +134,32 @@ def test_corner_exactly_on_a_plane_and_at_w_zero_clips_without_error():
     covered.reshape(-1)[softraster.conventions.window_pixels_to_image(fragments.pixel, SIZE)] = True
     assert covered.sum() > 100 and stats["triangles_rasterized"] >= 2
     assert not np.any((covered != (reference_id >= 0)) & (margin >= 1.0 / 128))
+
+
+def test_a_corner_exactly_on_a_plane_stays_a_mesh_corner_and_both_its_edges_emit_a_vertex():
+    """Mesa's loop (draw_pipe_clip.c), traced by hand for corners 0 on the right plane x = w
+    (distance 0), 1 outside it (-2) and 2 inside (+1): corner 0 is kept (dist >= 0), edge 0 -> 1
+    emits a vertex (DIFFERENT_SIGNS: 0 * -2 <= 0 and 0 != -2) at corner 0's position, edge 1 -> 2
+    one between them, corner 2 is kept, and edge 2 -> 0 emits one at corner 0 again: five corners,
+    corner 0 first and unmade by the clipper (its viewport rounding is the mesh corner's fused one),
+    so the apex of the fan's three triangles. The engine makes the same triangles from the same corners."""
+    from softraster.clipping import clip_triangles
+    from softraster.reference.clipping import clip_triangle
+
+    corners = np.array([[1.0, 0.0, 0.0, 1.0], [3.0, 0.5, 0.0, 1.0], [0.0, 0.5, 0.0, 1.0]], np.float32)
+    clipped = clip_triangle(corners)
+    assert clipped.status == "clipped"
+    (cut,) = clipped.cuts
+    assert (cut.name.split()[0], cut.corners_before, cut.corners_after) == ("right", 3, 5)
+    assert len(clipped.pieces) == 3  # the fan (v[k], v[k+1], v[0]) of [c0, n01, n12, c2, n20]
+    for piece in clipped.pieces:  # v[0], the apex of every piece: corner 0 itself, not made
+        assert not piece[2].created and np.array_equal(piece[2].position, corners[0])
+    assert [c.created for c in clipped.pieces[1][:2]] == [True, False]  # n12, then corner 2 kept
+    made = [corner for piece in clipped.pieces for corner in piece if corner.created]
+    assert sum(np.array_equal(c.position, corners[0]) for c in made) >= 1  # a made vertex on corner 0 itself
+    engine = clip_triangles(corners, np.array([[0, 1, 2]]))
+    assert engine.corners.shape[0] == 3
+    np.testing.assert_array_equal(engine.vertices[engine.corners],
+                                  np.array([[c.position for c in piece] for piece in clipped.pieces]))
+    np.testing.assert_array_equal(engine.created[engine.corners],
+                                  [[c.created for c in piece] for piece in clipped.pieces])
