@@ -91,6 +91,17 @@ def sliver_fan(count: int = 400) -> sr.Mesh:
     return sr.Mesh(positions, faces, name="sliver_fan")
 
 
+def with_bad_normals() -> sr.Mesh:
+    """Vertex normals that are NaN (every fourth) or zero (every seventh): both sides shade a pixel
+    whose interpolated normal is not finite or of zero length with the ambient term alone (the
+    shared mode's upload had turned NaN into 0, which GL then lit)."""
+    mesh = sr.primitives.icosphere(2)
+    normals = mesh.normals.copy()
+    normals[1::4] = np.nan
+    normals[::7] = 0.0
+    return sr.Mesh(mesh.positions, mesh.faces, normals, name="icosphere_bad_normals")
+
+
 def with_nan_vertex() -> sr.Mesh:
     mesh = sr.primitives.icosphere(2)
     positions = mesh.positions.copy()
@@ -189,6 +200,7 @@ CASES = [
         shadings=("gouraud", "phong", "flat"),
     ),
     Case("nan_vertex_dropped", with_nan_vertex),
+    Case("nan_and_zero_normals", with_bad_normals, shadings=("gouraud", "phong", "flat", "normals")),
     # shininess 0: pow(0, 0), undefined in GLSL, is 0 on llvmpipe (exp2(0 * log2 0)), so the
     # pixels facing away from the reflection get no specular and the others all of k_s
     Case("shininess_zero_phong", lambda: sr.primitives.icosphere(3),

@@ -236,6 +236,13 @@ MUTANTS = (
     Mutant("depth_program_clamped", "the depth programs show the depth clamped to [0, 1], not gl_FragCoord.z", (
         Edit("softraster/shading.py", "depth_shader", "gray(fragments.frag_z)", "gray(fragments.depth)"),
     ), ("tests/test_gl_parity.py::test_the_depth_programs_show_gl_fragcoord_z_unclamped",)),
+    Mutant("clip_corner_on_plane_outside", "clipping: a corner exactly on a plane counts as outside (dist > 0)", (
+        Edit("softraster/clipping.py", "keeps_corner", "return dist >= 0", "return dist > 0"),
+    ), ("tests/test_clipping.py",)),
+    Mutant("gl_nan_normals_zeroed", "GL's shared-mode upload turns NaN normals into 0 (GL lights them)", (
+        Edit("softraster/gl/renderer.py", "_mesh_attributes", "expand_faces(vertices.world_normal, faces)",
+             "expand_faces(np.nan_to_num(vertices.world_normal), faces)"),
+    ), ("tests/test_gl_parity.py::test_parity[nan_and_zero_normals-phong-shared]",)),
     Mutant("orbit_yaw_against_the_cursor", "viewer: a sideways drag turns the model against the cursor", (
         Edit("softraster/viewer/state.py", "orbit", "math.radians(yaw_deg)", "math.radians(-yaw_deg)"),
     ), ("tests/test_viewer.py::test_a_drag_turns_the_model_with_the_cursor_both_ways",)),

@@ -205,7 +205,7 @@ def _mesh_attributes(mesh: Mesh, vertices, mode: str, kept: np.ndarray) -> dict[
     return {
         "clip": np.where(np.repeat(kept, 3)[:, None], expand_faces(vertices.clip, faces), 0.0).astype(np.float32),
         "world_position": expand_faces(np.nan_to_num(vertices.world_position), faces),
-        "world_normal": expand_faces(np.nan_to_num(vertices.world_normal), faces),
+        "world_normal": expand_faces(vertices.world_normal, faces),
         "corner": corner,
     }
 
