@@ -9,7 +9,8 @@ whose framebuffer is bit-identical to ``sr.render``'s); :func:`stage_pictures` d
 
 1. ``clip``: the mesh in clip space (side view y against w, where the view volume is the wedge
    |y| <= w between the near plane z = -w and the far plane z = w) and the clipper's output in NDC (x, y in [-1, 1]), with the faces the clipper cut
-   (orange) and the faces it removed (red) marked;
+   (orange) and the faces it removed (red) marked; below, when a face was cut, that face clipped
+   plane by plane (:func:`draw_clip_passes`) and its triangles as they leave the clipper;
 2. ``snap``: a zoomed crop around one pixel of the snapped corners on the 1/256 fixed-point
    grid (dots) beside their unsnapped window positions (crosses), with an inset of the 1/256 grid
    around the corner there that snapping moved most;
@@ -35,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .backends import depth_info, objects_vertex_output, validate_clip_faces, vertex_output
-from .clipping import ClippedTriangles, clip_triangles
+from .clipping import ClippedTriangles, clip_planes, clip_triangles, outcodes, plane_distances, planes_to_clip
 from .conventions import SUBPIXEL_BITS, validate_pixel, window_pixels_to_image
 from .depth import linearize, linearize_reversed
 from .depth_buffer import DepthSetup, Visible, depth_test
@@ -47,6 +48,7 @@ from .image_io import OutputSet, joined, png_bytes
 from .objects import Combined, combine, split_faces
 from .pipeline import framebuffer_from_fragments, object_shader, warn_if_empty
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
+from .reference.clipping import clip_triangle
 from .scene import Scene, checked_scene
 from .shading import LIT_SHADINGS, ShadingContext, get_shader
 from .triangle_setup import SetupTriangles, setup_triangles, take_triangles
@@ -391,13 +393,83 @@ def _sample(count: int) -> np.ndarray:
     return np.arange(count) if count <= MAX_DRAWN_FACES else np.linspace(0, count - 1, MAX_DRAWN_FACES).astype(np.int64)
 
 
+#: The clip coordinate each plane of :data:`softraster.clipping.CLIP_PLANES` tests against w.
+PLANE_AXES = ("x", "x", "y", "y", "z", "z")
+
+
+def passes_face(frame: StageFrame) -> int | None:
+    """The face whose clipping the clip picture shows pass by pass: of the faces the clipper cut,
+    the one cut by the most planes, then the one a plane cuts most evenly (the share of its
+    corners' distance on the inside of its planes nearest a half, so that both sides show), then
+    the lowest index; None when no face was cut."""
+    cut = np.flatnonzero(face_status(frame) == 1)
+    if cut.size == 0:
+        return None
+    corners = frame.vertices.clip[frame.faces[cut]]  # (n, 3, 4)
+    mask = planes_to_clip(outcodes(corners, frame.depth.clip_range))  # (n,) bits
+    planes = sum((mask >> plane) & 1 for plane in range(len(PLANE_AXES)))  # the passes of each face
+    distance = plane_distances(corners, frame.depth.clip_range).astype(np.float64)  # (n, 3, 6)
+    used = ((mask[:, None] >> np.arange(len(PLANE_AXES))) & 1).astype(bool)[:, None, :]  # (n, 1, 6)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inside = np.where(used, np.maximum(distance, 0), 0).sum(axis=(1, 2)) / np.where(used, np.abs(distance), 0).sum(axis=(1, 2))
+    unevenness = np.nan_to_num(np.abs(inside - 0.5), nan=1.0)
+    return int(cut[np.lexsort((cut, unevenness, -planes))[0]])
+
+
+def draw_clip_passes(axes_row, corners: np.ndarray, clip_range: str) -> list:
+    """One Sutherland-Hodgman pass per axes of ``axes_row``: the polygon before the pass (dashed)
+    and after it (filled), drawn against the pass's own test: across, the signed distance to its
+    plane (``dist = plane . v``, inside where >= 0, shaded; the plane is the line dist = 0),
+    up, another clip coordinate (y for the x planes, x for the others), so that each corner's side
+    of the plane is exactly where the picture puts it. corners (3, 4) float32 clip coordinates of
+    one face; the passes are those of :func:`softraster.reference.clipping.clip_triangle`.
+    Returns its cuts."""
+    clipped = clip_triangle(corners, clip_range)
+    planes = clip_planes(clip_range).astype(np.float64)
+    before = [np.asarray(corner, np.float64) for corner in np.asarray(corners)]
+    for axes, cut in zip(axes_row, clipped.cuts):
+        other = 1 if PLANE_AXES[cut.plane] == "x" else 0
+        after = [corner.position.astype(np.float64) for corner in cut.polygon]
+        flat = lambda polygon: np.array([[planes[cut.plane] @ v, v[other]] for v in polygon]).reshape(-1, 2)  # noqa: E731
+        points = np.vstack([flat(before), flat(after)])
+        centre = (points.min(axis=0) + points.max(axis=0)) / 2
+        half = 0.6 * np.maximum(points.max(axis=0) - points.min(axis=0), 1e-9) + 1e-12
+        (x_low, y_low), (x_high, y_high) = centre - half, centre + half
+        axes.axvspan(0.0, max(x_high, 0.0), color="#4a90d9", alpha=0.14, lw=0)  # inside: dist >= 0
+        axes.axvline(0.0, color="#1f5fa0", lw=1.2)
+        ring = lambda polygon: np.vstack([flat(polygon), flat(polygon)[:1]])  # noqa: E731
+        axes.plot(*ring(before).T, color="0.45", lw=1.0, ls="--")
+        if after:
+            axes.fill(*flat(after).T, facecolor="#ffb347", edgecolor="#d2691e", lw=1.2, alpha=0.8)
+        made = flat([np.asarray(new["position"], np.float64) for new in cut.new_vertices])  # this pass's own
+        axes.plot(made[:, 0], made[:, 1], "o", color="#c00000", ms=4)
+        axes.set(xlim=(x_low, x_high), ylim=(y_low, y_high), xlabel=f"distance to the plane ({cut.name.split()[0]})",
+                 ylabel=f"{'xyz'[other]}_clip")
+        axes.set_title(f"{cut.name}: {cut.corners_before} -> {cut.corners_after} corners", fontsize=8)
+        axes.tick_params(labelsize=6)
+        axes.xaxis.label.set_fontsize(7)
+        axes.yaxis.label.set_fontsize(7)
+        before = after
+    return clipped.cuts
+
+
 def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
     """The mesh against the view volume: a side view (w, y) of clip space and the clipper's output
-    in NDC (x, y). Returns (RGB, caption)."""
+    in NDC (x, y); below, when a face was cut, that face's clipping pass by pass
+    (:func:`passes_face`, :func:`draw_clip_passes`). Returns (RGB, caption)."""
     from matplotlib.collections import PolyCollection
 
-    figure = _matplotlib_figure(10.0, 5.0)
-    left, right = figure.subplots(1, 2)
+    shown_face = passes_face(frame)
+    corners = None if shown_face is None else frame.vertices.clip[frame.faces[shown_face]]
+    passes = 0 if corners is None else len(clip_triangle(corners, frame.depth.clip_range).cuts)
+    figure = _matplotlib_figure(10.0, 5.0 if not passes else 8.6)
+    if passes:
+        columns = max(passes + 1, 2)  # the passes, then the pieces that leave the clipper
+        grid = figure.add_gridspec(2, 2 * columns, height_ratios=(1.6, 1.0), hspace=0.45)
+        left, right = figure.add_subplot(grid[0, :columns]), figure.add_subplot(grid[0, columns:])
+        pass_axes = [figure.add_subplot(grid[1, 2 * k:2 * k + 2]) for k in range(passes + 1)]
+    else:
+        left, right = figure.subplots(1, 2)
     status = face_status(frame)
     faces = frame.faces
     clip = frame.vertices.clip.astype(np.float64)
@@ -452,6 +524,16 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
               title="after clipping, NDC (volume: [-1, 1]^2)")
     right.title.set_fontsize(9)
     right.set_aspect("equal")
+    if passes:
+        draw_clip_passes(pass_axes[:-1], corners, frame.depth.clip_range)
+        own = np.flatnonzero(frame.clipped.face == shown_face)  # the engine's triangles of that face
+        face_ndc = ndc[own]
+        pass_axes[-1].add_collection(PolyCollection(face_ndc, facecolors="#ffb347", edgecolors="#d2691e", linewidths=1.0))
+        pass_axes[-1].plot(*np.vstack([face_ndc.reshape(-1, 2)]).T, "o", color="#c00000", ms=0)
+        pass_axes[-1].autoscale()
+        pass_axes[-1].set_aspect("equal", adjustable="datalim")
+        pass_axes[-1].set_title(f"the {own.size} triangle(s) out, NDC", fontsize=8)
+        pass_axes[-1].tick_params(labelsize=6)
     image = _figure_array(figure)
     counts = np.bincount(status, minlength=3)
     cut_pieces = int(piece_flag.sum())
@@ -461,6 +543,11 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
                f"right: the clipper's {pieces.shape[0]} output triangles divided by w.")
     if faces.shape[0] > MAX_DRAWN_FACES or pieces.shape[0] > MAX_DRAWN_FACES:
         caption += f" (An even sample of {MAX_DRAWN_FACES} triangles is drawn.)"
+    if passes:
+        made = int(np.count_nonzero(frame.clipped.face == shown_face))
+        caption += (f" Below: face {face_namer(frame.combined)(shown_face)} clipped plane by plane (Sutherland-Hodgman), each "
+                    f"pass drawn against its own test, the signed distance to its plane (inside, shaded, where it is >= 0): "
+                    f"dashed the polygon before, orange after, red dots the corners the pass made (on the plane); right: its {made} triangle(s) as they leave the clipper (the engine's), the fan of the last polygon, in NDC.")
     return image, caption
 
 

@@ -475,3 +475,38 @@ def test_the_snap_inset_shows_the_corner_snapping_moved_most():
         near = [k for k in range(len(fixed)) if moved[k] == best]
         distance = lambda k: sum((int(fixed[k][a]) - 256 * pixel[a]) ** 2 for a in range(2))  # noqa: E731
         assert chosen == min(near, key=lambda k: (distance(k), k))
+
+
+def test_the_clip_picture_shows_one_cut_face_pass_by_pass():
+    """Below the clip-space views, one face cut by the clipper, plane by plane: the face is one of
+    those cut by the most planes (counted here by the reference clipper's passes, face by face),
+    each pass starts from the polygon the last one left, every corner a pass makes lies on its
+    plane, and the triangles the caption counts are the engine's for that face, which are the
+    fan of the last polygon. A frame that cuts nothing says nothing of passes."""
+    from softraster.clipping import plane_distance
+    from softraster.reference.clipping import clip_triangle
+
+    frame = S.run_stages(small_scene("icosphere:subdivisions=2", (48, 40), eye=(0.6, 0.5, 1.4), near=0.9))
+    face = S.passes_face(frame)
+    status = S.face_status(frame)
+    passes = {int(f): len(clip_triangle(frame.vertices.clip[frame.faces[f]]).cuts) for f in np.flatnonzero(status == 1)}
+    assert face is not None and passes[face] == max(passes.values()) >= 2
+    corners = frame.vertices.clip[frame.faces[face]]
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, passes[face])
+    cuts = S.draw_clip_passes(np.atleast_1d(axes), corners, "negative_one_to_one")
+    plt.close(figure)
+    count = 3
+    for cut in cuts:
+        assert cut.corners_before == count
+        count = cut.corners_after
+        for new in cut.new_vertices:
+            assert abs(float(plane_distance(np.asarray(new["position"], np.float32), cut.plane))) <= 1e-6
+    engine = int(np.count_nonzero(frame.clipped.face == face))
+    assert engine == count - 2 == len(clip_triangle(corners).pieces)
+    caption = {s.name: s for s in S.stage_pictures(frame)}["clip"].caption
+    assert f"Below: face {face} clipped plane by plane" in caption and f"its {engine} triangle(s)" in caption
+    uncut = S.run_stages(small_scene())
+    assert S.passes_face(uncut) is None
+    assert "Below:" not in {s.name: s for s in S.stage_pictures(uncut)}["clip"].caption

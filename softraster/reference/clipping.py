@@ -52,13 +52,15 @@ class Corner:
 @dataclass
 class Cut:
     """What one plane did to the polygon: the new vertices, each with the edge it lies on
-    (slots of the polygon before the cut), its base corner slot, t and the new corner."""
+    (slots of the polygon before the cut), its base corner slot, t and the new corner; ``polygon``
+    the Corners the pass left (what the next plane gets)."""
 
     plane: int
     name: str
     corners_before: int
     corners_after: int
     new_vertices: list = field(default_factory=list)
+    polygon: list = field(default_factory=list)
 
 
 @dataclass
@@ -120,5 +122,5 @@ def clip_polygon(polygon: list, plane: int, clip_range: str = "negative_one_to_o
             cut.new_vertices.append({"edge": [k, (k + 1) % count], "base": (k + 1) % count if base_is_cur else k,
                                      "distances": [float(dist_prev), float(dist_cur)], "t": float(t),
                                      "position": new.position, "weights": new.weights})
-    cut.corners_after = len(result)
+    cut.corners_after, cut.polygon = len(result), result
     return result, cut
