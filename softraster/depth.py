@@ -46,6 +46,7 @@ from .depth_mapping import (
     depth_coefficients,
     depth_derivative,
     distance_derivative,
+    eye_distance,
     finite_number,
     first_bad,
     linearize,

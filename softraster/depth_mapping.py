@@ -301,6 +301,26 @@ def linearize_reversed(reversed_depth, near: float, far: float, infinite: bool =
         return n * f / (n + r * (f - n))
 
 
+#: The depth buffer modes :func:`eye_distance` reads (:data:`softraster.depth_buffer.DEPTH_MODES`).
+EYE_DISTANCE_MODES = ("standard", "reversed", "reversed_infinite")
+
+
+def eye_distance(depth, near: float, far: float, depth_mode: str = "standard"):
+    """The eye-space distance z_e a window depth encodes in a depth buffer of ``depth_mode``:
+    :func:`linearize` (the report's equation) for "standard", :func:`linearize_reversed` for
+    "reversed" and "reversed_infinite" (inf where a reversed infinite depth is 0). In the type of
+    ``depth`` (float32 stays float32, as GLSL computes; anything else float64). What the Z'-buffer
+    program shows divided by far (:func:`softraster.shading.linear_depth_shader`, its GLSL twin in
+    gl/shaders/linear_depth.frag), the viewer's inspector, stages and explain. ParameterError for
+    another mode."""
+    if depth_mode == "standard":
+        return linearize(depth, near, far)
+    if depth_mode not in EYE_DISTANCE_MODES:
+        raise ParameterError("depth_mode", "standard, reversed or reversed_infinite", depth_mode)
+    with np.errstate(divide="ignore"):
+        return linearize_reversed(depth, near, far, infinite=depth_mode == "reversed_infinite")
+
+
 # --------------------------------------------------------------------------- dispatch
 
 

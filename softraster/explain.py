@@ -23,7 +23,7 @@ from .camera import Camera
 from .clipping import clip_triangles, outcodes, planes_to_clip
 from .conventions import (PIXEL_CENTER, SUBPIXEL_BITS, checked_flag, depth_viewport, validate_pixel, validate_size,
                           viewport_transform)
-from .depth import encode, linearize, linearize_reversed
+from .depth import encode, eye_distance
 from .depth_buffer import depth_setup, stored_as_depth, stored_depth, stored_value, wins_depth_test
 from .errors import ParameterError
 from .image_io import to_unorm8
@@ -43,7 +43,7 @@ from .reference.shading import Lighting, SHADINGS, interpolated, lighting_terms,
 from .reference.vertex import transform_vertices, vertex_coordinates
 from .scene import Scene
 from .settings import RenderSettings
-from .shading import LIT_SHADINGS, check_precision, get_shader, uses_geometry_stage
+from .shading import LIT_SHADINGS, PRECISION_SHADINGS, check_precision, get_shader, uses_geometry_stage
 from .transforms import model_matrix
 from .triangle_setup import orientation, setup_triangles, signed_area, snap, usable_corners, validate_cull
 
@@ -276,8 +276,8 @@ class _Frame:
         self.clip = np.concatenate([part.clip for part in self.parts])
         self.faces = self.combined.faces
         self.cull = args["cull"]
-        self.scenes = [Lighting(o.mesh, self.parts[k], args["camera"], lights, o.material, args["precision"])
-                       for k, o in enumerate(objects)]
+        self.scenes = [Lighting(o.mesh, self.parts[k], args["camera"], lights, o.material, args["precision"],
+                                self.setup.mode) for k, o in enumerate(objects)]
 
     def face_cull(self, face: int) -> str:
         return str(self.combined.cull[face]) if self.several else self.cull
@@ -524,8 +524,8 @@ def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shad
     clamp_note = "" if frag_z == depth or np.isnan(frag_z) else (
         f"; the depth test and the buffer take it clamped to [0, 1]: {float(depth)!r} (the depth programs show "
         f"gl_FragCoord.z itself, {float(frag_z)!r})")
-    z_eye = (linearize(np.float64(depth), camera.near, camera.far) if not setup.reversed else
-             linearize_reversed(np.float64(depth), camera.near, camera.far, infinite=setup.infinite))
+    with np.errstate(divide="ignore"):
+        z_eye = eye_distance(np.float64(depth), camera.near, camera.far, setup.mode)
     buffer_depth = stored_as_depth(np.atleast_1d(stored), setup)[0]      # what fb.depth holds
     depth_codes = {
         "plane": _floats(plane), "formula": f"z = fma(dzdy, j, fma(dzdx, i, a0)) = fma({float(plane[2])!r}, {row}, "
@@ -563,8 +563,11 @@ def _lighting(shading, face, bary, depth, scene: Lighting, color) -> dict:
     if shading == "depth":
         result["formula"] = f"gray = gl_FragCoord.z = {float(depth)!r}"
     elif shading == "linear_depth":
-        z_e = float(linearize(np.float64(depth), camera.near, camera.far))
-        result["formula"] = f"gray = z_e / far = {z_e!r} / {camera.far!r} = {z_e / camera.far!r}"
+        with np.errstate(divide="ignore"):
+            z_e = eye_distance(np.asarray([depth], scene.dtype), camera.near, camera.far, scene.depth_mode)[0]
+        result["formula"] = (f"gray = z_e / far = {float(z_e)!r} / {camera.far!r} = "
+                             f"{float(z_e / scene.dtype(camera.far))!r} (in {np.dtype(scene.dtype).name}; z_e of "
+                             f"the {scene.depth_mode} depth mapping)")
     if shading in LIT_SHADINGS:  # the constants of the equations, to check each term by hand
         material = scene.material
         result["material"] = {"ambient": _floats(np.broadcast_to(np.asarray(material.ambient, float), 3)),
@@ -660,7 +663,7 @@ def format_report(report: dict) -> str:
              f"centre ({report['pixel_centre'][0]}, {report['pixel_centre'][1]}) at fixed "
              f"{tuple(report['pixel_centre_fixed'])} = (256 i, 256 j) (snapping takes the half pixel off: "
              f"X = rint((x - 0.5) 256)); {report['size'][0]}x{report['size'][1]}, shading {report['shading']}"
-             + (f" in {report['precision']}" if report.get("precision") and report["shading"] in LIT_SHADINGS else "")
+             + (f" in {report['precision']}" if report.get("precision") and report["shading"] in PRECISION_SHADINGS else "")
              + f", cull {report['cull']}, "
              f"depth buffer {report['depth_format']} {report['depth_mode']}"
              + (f", {report['objects']} objects" if report["objects"] > 1 else ""),

@@ -33,7 +33,7 @@ from .memory import frame_arrays
 from .objects import Combined, as_objects, combine, split_faces
 from .occlusion import occlusion_key_buffer
 from .settings import RenderSettings
-from .shading import LIT_SHADINGS, ShadingContext, get_shader
+from .shading import PRECISION_SHADINGS, ShadingContext, get_shader
 from .triangle_setup import setup_triangles
 from .validate import background_color, check_mesh_and_camera
 from .workers import pool as workers_pool, run_in_order
@@ -247,11 +247,11 @@ def render(
 
 def warn_if_precision_unused(precision: str, backend: str, shading: str) -> None:
     """Warn (SoftrasterWarning) when float64 is asked of a backend that computes in float32 for a
-    lit shading (:data:`softraster.shading.LIT_SHADINGS`, the ones the precision changes): the GL
+    shading the precision changes (:data:`softraster.shading.PRECISION_SHADINGS`): the GL
     backend's shaders compute GLSL's float whatever the precision (its framebuffer's
     ``info["precision"]`` says "float32"). What ``sr.render``, ``softraster render`` and golden
     generation say; ``Scene.render`` (the viewer's and compare's GL panel) does not."""
-    if backend != "numpy" and precision != "float32" and shading in LIT_SHADINGS:
+    if backend != "numpy" and precision != "float32" and shading in PRECISION_SHADINGS:
         warn(f"precision {precision!r} is the numpy backend's: the {backend} backend computes the shading in "
              "float32 (GLSL's float)")
 
@@ -303,7 +303,7 @@ def _render_backend(mesh, settings: RenderSettings, backend: str, gl_mode: str) 
     warn_dropped_nonfinite(mesh.name, stats["dropped_nonfinite"])
     context = ShadingContext(mesh=mesh, vertices=vertices, camera=camera, model=settings.model, lights=settings.lights,
                              material=settings.material,
-                             precision=settings.precision)
+                             precision=settings.precision, depth_mode=setup.mode)
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, "precision": settings.precision, **stats,
             **depth_info(setup)}
     framebuffer = assemble_framebuffer(size, fragment_blocks(buffer, triangles, size, lazy=True), None,
@@ -350,7 +350,7 @@ def _render_objects(settings: RenderSettings):
                                              setup.format, setup.mode)
     warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects)), stats["dropped_nonfinite"])
     contexts = [ShadingContext(mesh=o.mesh, vertices=parts[k], camera=camera, model=o.model, lights=settings.lights,
-                               material=o.material, precision=settings.precision)
+                               material=o.material, precision=settings.precision, depth_mode=setup.mode)
                 for k, o in enumerate(objects)]
     info = {"backend": "numpy", "renderer": "softraster", "shading": shading, "precision": settings.precision, **stats,
             **depth_info(setup), "objects": len(objects)}

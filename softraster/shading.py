@@ -24,7 +24,7 @@ import numpy as np
 
 from .camera import Camera
 from .conventions import checked_flag
-from .depth_mapping import linearize
+from .depth_mapping import eye_distance
 from .errors import ParameterError, closest_name
 from .fragments import Fragments
 from .mesh import Mesh
@@ -34,8 +34,11 @@ from .vertex import VertexOutput
 #: The types the lit shadings may compute in (``RenderSettings.precision``): float32, GLSL's
 #: ``float`` (the default), or float64.
 PRECISIONS = ("float32", "float64")
-#: The built-in shadings whose arithmetic the precision sets (softraster.lighting_shaders).
+#: The built-in lit shadings (softraster.lighting_shaders): the lighting equations and a material.
 LIT_SHADINGS = ("gouraud", "phong", "flat", "normals")
+#: The built-in shadings whose arithmetic the precision sets: the lit ones and the Z'-buffer's
+#: linearization (the Z-buffer's gray is gl_FragCoord.z itself, the same in both).
+PRECISION_SHADINGS = LIT_SHADINGS + ("linear_depth",)
 
 
 def check_precision(precision) -> str:
@@ -57,7 +60,9 @@ class ShadingContext:
     mesh: the mesh drawn; vertices: the vertex stage's output for it (world positions, normals);
     camera: the camera; model (4, 4) float64; lights: tuple of lights; material: the material
     (both from :mod:`softraster.lighting`, None for the depth views); precision: "float32" or
-    "float64", the type the lit shadings compute in (:data:`softraster.shading.PRECISIONS`).
+    "float64", the type the lit shadings and the Z'-buffer compute in
+    (:data:`softraster.shading.PRECISIONS`); depth_mode: the depth buffer's mode ("standard",
+    "reversed", "reversed_infinite"), which the Z'-buffer's linearization follows.
     """
 
     mesh: Mesh
@@ -67,6 +72,7 @@ class ShadingContext:
     lights: tuple = ()
     material: object = None
     precision: str = "float32"
+    depth_mode: str = "standard"
     cache: dict = field(default_factory=dict)
     degenerate: Counter = field(default_factory=Counter)
     lock: object = field(default_factory=threading.RLock, compare=False, repr=False)
@@ -168,10 +174,14 @@ def depth_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
 
 
 def linear_depth_shader(fragments: Fragments, context: ShadingContext) -> np.ndarray:
-    """The report's Z'-buffer: gray = linearize(gl_FragCoord.z) / far (unclamped, as depth_shader's).
-    GLSL twin: gl/shaders/linear_depth.frag."""
-    camera = context.camera
-    return gray(linearize(fragments.frag_z.astype(np.float64), camera.near, camera.far) / camera.far)
+    """The report's Z'-buffer: gray = z_e / far, z_e the eye distance of gl_FragCoord.z (unclamped,
+    as depth_shader's) in the depth buffer's mode (:func:`softraster.depth.eye_distance`: the
+    report's linearize for the standard mapping, linearize_reversed for reversed Z), computed in
+    the context's precision (float32, GLSL's float, by default). GLSL twin:
+    gl/shaders/linear_depth.frag."""
+    camera, dtype = context.camera, context.dtype
+    z_prime = eye_distance(fragments.frag_z.astype(dtype), camera.near, camera.far, context.depth_mode) / dtype(camera.far)
+    return gray(z_prime)
 
 
 register_shader("depth", depth_shader)

@@ -38,7 +38,7 @@ import numpy as np
 from .backends import depth_info, objects_vertex_output, validate_clip_faces, vertex_output
 from .clipping import ClippedTriangles, clip_planes, clip_triangles, outcodes, plane_distances, planes_to_clip
 from .conventions import SUBPIXEL_BITS, validate_pixel, window_pixels_to_image
-from .depth import linearize, linearize_reversed
+from .depth import eye_distance
 from .depth_buffer import DepthSetup, Visible, depth_test
 from .errors import ParameterError, SoftrasterError, warn, warn_dropped_nonfinite
 from .figures import SHEET_BACKGROUND, TEXT_COLOR, contact_sheet, panel_image, text_font
@@ -50,7 +50,7 @@ from .pipeline import framebuffer_from_fragments, object_shader, warn_if_empty
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds, rasterize
 from .reference.clipping import clip_triangle
 from .scene import Scene, checked_scene
-from .shading import LIT_SHADINGS, ShadingContext, get_shader
+from .shading import PRECISION_SHADINGS, ShadingContext, get_shader
 from .triangle_setup import SetupTriangles, setup_triangles, take_triangles
 from .vertex import VertexOutput
 
@@ -243,7 +243,7 @@ def run_stages(scene: Scene) -> StageFrame:
     if objects is None:
         contexts = [ShadingContext(mesh=mesh, vertices=vertices, camera=settings.camera, model=settings.model,
                                    lights=settings.lights, material=settings.material,
-                                   precision=settings.precision)]
+                                   precision=settings.precision, depth_mode=setup.mode)]
 
         def shade(part: Fragments) -> np.ndarray:
             return shader(part, contexts[0])
@@ -255,7 +255,7 @@ def run_stages(scene: Scene) -> StageFrame:
                                world_normal=vertices.world_normal[first:last])
             contexts.append(ShadingContext(mesh=o.mesh, vertices=own, camera=settings.camera, model=o.model,
                                            lights=settings.lights, material=o.material,
-                                           precision=settings.precision))
+                                           precision=settings.precision, depth_mode=setup.mode))
         info["objects"] = len(objects)
         shade = object_shader(shader, combined, contexts)
     framebuffer = framebuffer_from_fragments(fragments, shade, settings.background, info, shade_name="shading",
@@ -319,15 +319,11 @@ def gray_image(values: np.ndarray) -> np.ndarray:
 
 def linear_depth(frame: StageFrame) -> np.ndarray:
     """(H, W) float32: the report's Z' = d / far, d the eye distance of the stored depth
-    (:func:`softraster.depth.linearize` for the standard mode, :func:`softraster.depth.linearize_reversed`
+    (:func:`softraster.depth.eye_distance`: linearize for the standard mode, linearize_reversed
     for the reversed ones); 1.0 where empty."""
     camera = frame.scene.camera
-    depth = frame.framebuffer.depth
-    if frame.depth.reversed:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            distance = linearize_reversed(depth, camera.near, camera.far, infinite=frame.depth.infinite)
-    else:
-        distance = linearize(depth, camera.near, camera.far)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        distance = eye_distance(frame.framebuffer.depth, camera.near, camera.far, frame.depth.mode)
     z_prime = (distance / np.float32(camera.far)).astype(np.float32)
     return np.where(frame.framebuffer.coverage, z_prime, np.float32(1.0)).astype(np.float32)
 
@@ -891,7 +887,7 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
                                named=named))
     stages.append(_pixel_stage("shaded", panel_image(framebuffer.color), (
         f"The shaded frame, '{frame.scene.shading}' shading"
-        + (f" computed in {frame.scene.precision}" if frame.scene.shading in LIT_SHADINGS else "")
+        + (f" computed in {frame.scene.precision}" if frame.scene.shading in PRECISION_SHADINGS else "")
         + ", as softraster render writes it (8-bit).")))
     return stages
 
@@ -899,7 +895,7 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
 def precision_note(scene: Scene) -> str:
     """What the contact sheet's title and the command's summary line add to the shading's name:
     ' in float64' for a lit shading computed in float64 (not GL's float32), else ''."""
-    return f" in {scene.precision}" if scene.precision != "float32" and scene.shading in LIT_SHADINGS else ""
+    return f" in {scene.precision}" if scene.precision != "float32" and scene.shading in PRECISION_SHADINGS else ""
 
 
 def sheet_picture(picture: np.ndarray, side: int = None) -> np.ndarray:

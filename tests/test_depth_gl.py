@@ -62,6 +62,25 @@ def test_softraster_linear_depth_view_is_distance_over_far():
         np.testing.assert_allclose(fb.color[..., 0], distance / F, rtol=4 * D.roundtrip_bound(distance, N, F, np.float32))
 
 
+@pytest.mark.parametrize("depth_mode", ["reversed", "reversed_infinite"])
+def test_the_linear_depth_view_is_distance_over_far_with_reversed_z_too(depth_mode):
+    """The Z'-buffer program linearizes the depth it reads by the buffer's own mapping: with
+    reversed Z, z_e = n f / (n + r (f - n)) (n / r at infinity), not the report's
+    2nf / (f + n - z_n (f - n)), which read a reversed depth of a plane at 2 as 0.2287 of far
+    where 2 / 20 = 0.1 is right. numpy and GL alike (float32, as GLSL; both within 1e-6 of the
+    exact distance / far)."""
+    from softraster.gl import render_gl
+
+    for distance in (2.0, 10.0):
+        model = _plane_model(distance)
+        fb = sr.render(PLANE, CAMERA, SIZE, shading="linear_depth", model=model, depth_mode=depth_mode)
+        gl = render_gl(PLANE, CAMERA, SIZE, "linear_depth", model=model, depth_mode=depth_mode, mode="shared")
+        covered = fb.coverage
+        assert covered.sum() > 100
+        np.testing.assert_allclose(fb.color[..., 0][covered], distance / F, rtol=1e-6)
+        np.testing.assert_array_equal(fb.color, gl.color)
+
+
 # --------------------------------------------------------------------------- GL
 
 

@@ -262,7 +262,7 @@ def test_parity(case, shading, mode):
     if mode == "shared":  # coverage, faces and depth to the last bit, on every program
         np.testing.assert_array_equal(reference.triangle_id, candidate.triangle_id)
         np.testing.assert_array_equal(reference.depth, candidate.depth)
-        if shading == "depth":  # gray = gl_FragCoord.z unclamped, to the last bit: the colour too
+        if shading in ("depth", "linear_depth"):  # gray = gl_FragCoord.z (unclamped), or its z_e / far in float32: to the bit
             np.testing.assert_array_equal(reference.color, candidate.color)
 
 

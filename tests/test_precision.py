@@ -153,14 +153,15 @@ def test_lights_and_coefficients_stay_where_float32_lighting_is_exact_enough():
 def test_only_the_colour_of_the_lit_shadings_depends_on_the_precision(shading):
     """Depth, ids and barycentrics are the same arrays; the float32 colour is within 2e-5 of the
     float64 one (a few float32 roundings of colours below 1.4), and differs somewhere (it is
-    computed in float32, not rounded from float64) for the lit shadings."""
+    computed in float32, not rounded from float64) for the lit shadings and the Z'-buffer, whose
+    linearization is computed in the precision too; the Z-buffer's gray is the depth itself."""
     single = sr.render(MESH, CAMERA, (96, 96), shading)
     double = sr.render(MESH, CAMERA, (96, 96), shading, precision="float64")
     for name in ("depth", "triangle_id", "bary"):
         assert np.array_equal(getattr(single, name), getattr(double, name))
     difference = np.abs(single.color.astype(np.float64) - double.color)
     assert difference.max() <= 2e-5
-    assert (difference.max() > 0) == (shading in LIT)
+    assert (difference.max() > 0) == (shading in LIT + ("linear_depth",))
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
@@ -286,10 +287,12 @@ def test_a_gl_golden_of_a_float64_scene_says_that_gl_computed_float32(tmp_path):
 
 
 def test_float64_asked_of_gl_warns_once_and_only_for_the_lit_shadings():
+    """Only where the precision changes the numbers: the lit shadings and the Z'-buffer's
+    linearization (the GL backend computes both in float32), not the Z-buffer's gray."""
     from softraster.pipeline import warn_if_precision_unused
 
     for precision, backend, shading, warns in (("float64", "gl", "phong", True), ("float64", "gl", "depth", False),
-                                               ("float64", "gl", "linear_depth", False), ("float32", "gl", "phong", False),
+                                               ("float64", "gl", "linear_depth", True), ("float32", "gl", "phong", False),
                                                ("float64", "numpy", "phong", False)):
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

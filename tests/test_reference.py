@@ -320,9 +320,9 @@ RULES = {  # rule function -> the engine module that defines it: the reference m
     "setup.py": {"viewport_transform", "snap", "signed_area", "keeps_triangle", "usable_corners", "depth_plane",
                  "viewport_fused"},
     "rasterize.py": {"inclusive_edges", "edge_function", "covers", "pixel_bounds"},
-    "depth_buffer.py": {"fragment_depth", "wins_depth_test", "stored_depth"},
+    "depth_buffer.py": {"fragment_depth", "fragcoord_depth", "wins_depth_test", "stored_depth"},
     "interpolate.py": {"edge_planes", "perspective_planes", "plane_barycentrics", "original_barycentrics"},
-    "shading.py": {"phong_lighting", "linearize", "interpolate_attribute", "face_normal_and_centroid"},
+    "shading.py": {"phong_lighting", "eye_distance", "interpolate_attribute", "face_normal_and_centroid"},
 }
 
 

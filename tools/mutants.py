@@ -243,6 +243,10 @@ MUTANTS = (
         Edit("softraster/gl/renderer.py", "_mesh_attributes", "expand_faces(vertices.world_normal, faces)",
              "expand_faces(np.nan_to_num(vertices.world_normal), faces)"),
     ), ("tests/test_gl_parity.py::test_parity[nan_and_zero_normals-phong-shared]",)),
+    Mutant("linear_depth_standard_mapping", "the Z'-buffer linearizes a reversed depth by the standard mapping", (
+        Edit("softraster/shading.py", "linear_depth_shader", "camera.near, camera.far, context.depth_mode)",
+             "camera.near, camera.far, \"standard\")"),
+    ), ("tests/test_depth_gl.py::test_the_linear_depth_view_is_distance_over_far_with_reversed_z_too",)),
     Mutant("orbit_yaw_against_the_cursor", "viewer: a sideways drag turns the model against the cursor", (
         Edit("softraster/viewer/state.py", "orbit", "math.radians(yaw_deg)", "math.radians(-yaw_deg)"),
     ), ("tests/test_viewer.py::test_a_drag_turns_the_model_with_the_cursor_both_ways",)),

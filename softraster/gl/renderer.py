@@ -29,7 +29,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..conventions import validate_size
-from ..depth_buffer import STANDARD, DepthSetup, depth_setup, stored_as_depth
+from ..depth_buffer import DEPTH_MODES, STANDARD, DepthSetup, depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
 from ..framebuffer import Framebuffer
 from ..lighting import Material
@@ -273,6 +273,7 @@ def render_gl_settings(mesh, settings: RenderSettings, mode: str = "full") -> Fr
             _set_lighting(prog, camera, lights, item.material)
             _set_uniform(prog, "near", camera.near)
             _set_uniform(prog, "far", camera.far)
+            _set_uniform(prog, "depth_mode", DEPTH_MODES.index(setup.mode))  # the Z'-buffer's linearization
             _set_uniform(prog, "primitive_offset", offset)
 
         passes.append((_mesh_attributes(item.mesh, vertices, mode, kept), item.cull, prepare))

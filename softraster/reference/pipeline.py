@@ -124,8 +124,9 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
     bary_image = np.zeros((height * width, 3), np.float32)
     code_image = None if setup.bits is None else np.full(height * width, 0 if setup.reversed else setup.top_code,
                                                          np.uint32)                 # the clear code
-    scenes = [Lighting(o.mesh, parts[k], camera, lights, o.material, precision) for k, o in enumerate(objects)]
-    contexts = [ShadingContext(o.mesh, parts[k], camera, o.model, lights, o.material, precision)
+    scenes = [Lighting(o.mesh, parts[k], camera, lights, o.material, precision, setup.mode)
+              for k, o in enumerate(objects)]
+    contexts = [ShadingContext(o.mesh, parts[k], camera, o.model, lights, o.material, precision, setup.mode)
                 for k, o in enumerate(objects)]
     for pixel in np.flatnonzero(buffer.triangle >= 0):                           # every pixel drawn
         triangle = kept[buffer.triangle[pixel]]

@@ -5,7 +5,8 @@ The pixel's face has vertices (v0, v1, v2) and the pixel the perspective-correct
 (:func:`softraster.interpolate.interpolate_attribute`)::
 
     depth         gray = window depth z (gl_FragCoord.z)
-    linear_depth  gray = z_e / far, z_e = 2 n f / (f + n - (2 z - 1)(f - n))    depth.linearize
+    linear_depth  gray = z_e / far, z_e = 2 n f / (f + n - (2 z - 1)(f - n))    depth.eye_distance
+                  (z_e = n f / (n + z (f - n)) for reversed Z), in the render's precision
     gouraud       colour = the lighting at each vertex, interpolated
     phong         the world position and normal interpolated, then the lighting there
     flat          the lighting at the face's centroid with its normal cross(b - a, c - a)
@@ -30,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..depth_mapping import linearize
+from ..depth_mapping import eye_distance
 from ..interpolate import interpolate_attribute
 from ..lighting import ambient, diffuse, dot, normalize, phong_lighting, reflect, specular
 from ..lighting_shaders import face_normal_and_centroid
@@ -43,7 +44,8 @@ SHADINGS = ("depth", "linear_depth", "gouraud", "phong", "flat", "normals")
 @dataclass(frozen=True)
 class Lighting:
     """What shading reads besides the pixel: the mesh, the vertex stage's output, the camera,
-    the lights (tuple of PointLight), the material and the precision ("float32" or "float64")."""
+    the lights (tuple of PointLight), the material, the precision ("float32" or "float64") and the
+    depth buffer's mode (the Z'-buffer's linearization follows it)."""
 
     mesh: object
     vertices: object
@@ -51,6 +53,7 @@ class Lighting:
     lights: tuple
     material: object
     precision: str = "float32"
+    depth_mode: str = "standard"
 
     @property
     def dtype(self) -> type:
@@ -91,7 +94,8 @@ def shade(shading: str, face: int, bary: np.ndarray, depth, scene: Lighting) -> 
     if shading == "depth":
         return gray(depth)                                           # the Z-buffer
     if shading == "linear_depth":                                    # the Z'-buffer: z_e / far
-        return gray(linearize(np.array([depth], dtype=np.float64), camera.near, camera.far)[0] / camera.far)
+        distance = eye_distance(np.array([depth], dtype=dtype), camera.near, camera.far, scene.depth_mode)[0]
+        return gray(distance / dtype(camera.far))                    # in the render's precision
     if shading == "gouraud":                                         # light the 3 vertices, interpolate
         position, normal = vertices.world_position[scene.mesh.faces[face]], vertices.world_normal[scene.mesh.faces[face]]
         vertex_colors, _ = phong_lighting(position, normal, camera.eye, scene.lights, scene.material, dtype)

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from ..compare import SceneComparison, check_comparison, resolve_scene_tolerances
-from ..depth import linearize, window_depth
+from ..depth import eye_distance, linearize, window_depth
 from ..errors import ParameterError
 from ..framebuffer import Framebuffer
 from ..image_io import to_unorm8
@@ -34,21 +34,6 @@ def pixel_at(position, image_min, image_size, framebuffer_size) -> tuple[int, in
         return None
     width, height = framebuffer_size
     return min(width - 1, int(u * width)), min(height - 1, int(v * height))
-
-
-def eye_distance(depth, near: float, far: float, depth_mode: str = "standard"):
-    """The eye-space distance z_e a stored window depth encodes: softraster.depth.linearize (the
-    report's equation) for the standard mapping, linearize_reversed for reversed Z (depth_mode
-    "reversed" or "reversed_infinite"); float64 like the depth given, inf where a reversed
-    infinite depth is 0."""
-    if depth_mode == "standard":
-        return linearize(depth, near, far)
-    if depth_mode not in ("reversed", "reversed_infinite"):
-        raise ParameterError("depth_mode", "standard, reversed or reversed_infinite", depth_mode)
-    from ..depth import linearize_reversed
-
-    with np.errstate(divide="ignore"):
-        return linearize_reversed(depth, near, far, infinite=depth_mode == "reversed_infinite")
 
 
 def pixel_values(framebuffer: Framebuffer, column: int, row: int, near: float, far: float,
