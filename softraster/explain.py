@@ -607,7 +607,14 @@ def _gl_pixel(args: dict, x: int, y: int, report: dict, mode: str) -> dict:
                          depth_format=args["depth_format"], depth_mode=args["depth_mode"])
     depth, color = framebuffer.depth[y, x], framebuffer.color[y, x]
     ours_depth = np.float32(report["depth"] if report["depth"] is not None else np.nan)
+    bary = framebuffer.bary[y, x]  # GL's own barycentrics (its interpolated corner weights) and gl_FragCoord.z
+    fragcoord = framebuffer.info.get("fragcoord_z")
+    ours_fragcoord = (report.get("depth_codes") or {}).get("fragcoord_z")
     return {"renderer": framebuffer.info.get("renderer"), "mode": mode,
+            "bary": _floats(bary), "bary_difference": _floats(bary.astype(np.float64) - np.asarray(report["bary"], np.float64)),
+            "fragcoord_z": None if fragcoord is None else _floats(fragcoord[y, x]),
+            "fragcoord_z_difference": None if fragcoord is None or ours_fragcoord is None else
+            _floats(np.float64(fragcoord[y, x]) - np.float64(ours_fragcoord)),
             "triangle_id": int(framebuffer.triangle_id[y, x]),
             "depth": _floats(depth), "color": _floats(color), "color_8bit": to_unorm8(color).tolist(),
             "object_id": int(framebuffer.object_id[y, x]) if getattr(framebuffer, "object_id", None) is not None else None,
@@ -787,4 +794,10 @@ def format_report(report: dict) -> str:
                   f"depth {gl['depth']!r}, colour "
                   f"{_vec(gl['color'])}, 8-bit {tuple(gl['color_8bit'])}; same triangle: {gl['same_triangle']}, "
                   f"depth difference {gl['depth_difference']!r}, colour difference {_vec(gl['color_difference'], 3)}"]
+        if gl["same_triangle"] and report["triangle_id"] >= 0:  # the intermediate values GL hands back too
+            lines.append(f"   GL's barycentrics {_vec(gl['bary'])} (ours {_vec(report['bary'])}: difference "
+                         f"{_vec(gl['bary_difference'], 3)}), its gl_FragCoord.z {gl['fragcoord_z']!r} (difference "
+                         f"{gl['fragcoord_z_difference']!r}): GL's float32 attribute planes against softraster's "
+                         f"float64 ones; " + ("the depth plane is the same (the same clip coordinates)" if gl["mode"] == "shared"
+                                              else "GL's own vertex transform rounds the corners, so its planes, apart"))
     return "\n".join(lines)

@@ -356,8 +356,14 @@ def test_gl_section_compares_with_opengl(capsys):
     assert gl["triangle_id"] == report["triangle_id"] >= 0 and gl["same_triangle"] and gl["mode"] == "shared"
     assert gl["depth_difference"] == 0.0 and gl["depth"] == report["depth"]  # shared: the same clip coordinates
     assert max(abs(d) for d in gl["color_difference"]) < 1e-5
+    # GL's intermediate values at the pixel: its gl_FragCoord.z (the same plane: 0 apart) and its
+    # barycentrics (float32 planes: within 1e-5 of ours), read back from its own targets
+    assert gl["fragcoord_z"] == report["depth_codes"]["fragcoord_z"] and gl["fragcoord_z_difference"] == 0.0
+    assert 0 < max(abs(d) for d in gl["bary_difference"]) < 1e-5 and abs(sum(gl["bary"]) - 1) < 1e-6
     assert main(["explain", source, "--size", "48x48", "--pixel", "24,20", "--gl"]) == 0
-    assert "; shared mode: GL drew softraster's clip coordinates): triangle_id" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "; shared mode: GL drew softraster's clip coordinates): triangle_id" in text
+    assert "   GL's barycentrics (" in text and "the depth plane is the same" in text
     assert main(["explain", source, "--size", "48x48", "--pixel", "24,20", "--json", "--gl", "--mode", "full"]) == 0
     full = json.loads(capsys.readouterr().out)["gl"]
     assert full["mode"] == "full" and full["same_triangle"] and abs(full["depth_difference"]) < 1e-6
