@@ -163,3 +163,22 @@ def test_a_corner_exactly_on_a_plane_stays_a_mesh_corner_and_both_its_edges_emit
                                   np.array([[c.position for c in piece] for piece in clipped.pieces]))
     np.testing.assert_array_equal(engine.created[engine.corners],
                                   [[c.created for c in piece] for piece in clipped.pieces])
+
+
+def test_an_edge_lying_on_a_plane_emits_no_vertex():
+    """Mesa's DIFFERENT_SIGNS needs dist_cur != dist_prev: an edge with both ends on the plane
+    (distances 0 and 0) is not crossed (t would be 0 / 0). Corners 0 and 1 on x = w, corner 2
+    outside: kept c0, c1; new vertices on edges 1 -> 2 (at c1) and 2 -> 0 (at c0): four finite
+    corners, none NaN; the engine's pieces are the same corners."""
+    from softraster.clipping import clip_triangles
+    from softraster.reference.clipping import clip_triangle
+
+    corners = np.array([[1.0, 0.0, 0.0, 1.0], [1.0, 0.5, 0.0, 1.0], [3.0, 0.2, 0.0, 1.0]], np.float32)
+    (cut,) = clip_triangle(corners).cuts
+    assert (cut.corners_before, cut.corners_after) == (3, 4)
+    assert [new["edge"] for new in cut.new_vertices] == [[1, 2], [2, 0]]
+    assert all(np.isfinite(corner.position).all() for corner in cut.polygon)
+    engine = clip_triangles(corners, np.array([[0, 1, 2]]))
+    assert np.isfinite(engine.vertices[engine.corners]).all()
+    np.testing.assert_array_equal(engine.vertices[engine.corners],
+                                  [[c.position for c in piece] for piece in clip_triangle(corners).pieces])

@@ -201,6 +201,10 @@ CASES = [
     ),
     Case("nan_vertex_dropped", with_nan_vertex),
     Case("nan_and_zero_normals", with_bad_normals, shadings=("gouraud", "phong", "flat", "normals")),
+    # lit from behind: for a zero normal reflect(-L, 0) = -L, so R.V > 0 here: a degenerate pixel that
+    # were lit would get specular; both sides give it the ambient term alone
+    Case("nan_and_zero_normals_backlit", with_bad_normals, light=sr.PointLight(position=(0.5, 1.0, -6.0)),
+         shadings=("gouraud", "phong")),
     # shininess 0: pow(0, 0), undefined in GLSL, is 0 on llvmpipe (exp2(0 * log2 0)), so the
     # pixels facing away from the reflection get no specular and the others all of k_s
     Case("shininess_zero_phong", lambda: sr.primitives.icosphere(3),

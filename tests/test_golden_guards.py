@@ -365,3 +365,16 @@ def test_golden_diff_of_a_nan_colour_says_nan_and_an_infinite_largest_difference
     assert "largest difference inf (NaN colour)" in out, out
     comparison = golden.compare(str(tmp_path / "a.npz"), str(tmp_path / "b.npz"))
     assert comparison.max_abs == np.inf
+
+
+def test_the_manifest_lists_its_scenes_by_name_whatever_order_it_is_given():
+    """manifest_bytes sorts the scenes by name itself (the same bytes for any order of the
+    entries, so a set regenerated in another order is byte-identical)."""
+    import json
+
+    from softraster.golden_store import manifest_bytes
+
+    entries = [{"name": name, "value": index} for index, name in enumerate(["b", "c", "a"])]
+    written = json.loads(manifest_bytes(entries))
+    assert [scene["name"] for scene in written["scenes"]] == ["a", "b", "c"]
+    assert manifest_bytes(entries) == manifest_bytes(entries[::-1])

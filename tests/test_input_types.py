@@ -233,3 +233,16 @@ def test_the_mesh_helpers_check_their_arguments():
     refused(lambda: M.validate_faces([[0, 1, 2]], "3"), "vertex_count: expected an integer")
     refused(lambda: M.find_mesh_file("x.obj", 3), "scene_folder: expected None or a folder path")
     refused(lambda: sr.Mesh(positions, faces, name=3), "name: expected a str")
+
+
+def test_a_size_of_exactly_the_pixel_bound_is_accepted_and_one_row_more_refused():
+    """W * H <= MAX_PIXELS (2^26) with sides up to MAX_SIDE: 8192 x 8192 and 16384 x 4096 are
+    exactly the bound, 16384 x 4097 one row over it."""
+    from softraster.conventions import MAX_PIXELS, MAX_SIDE, validate_size
+
+    assert validate_size((8192, 8192)) == (8192, 8192) and 8192 * 8192 == MAX_PIXELS
+    assert validate_size((MAX_SIDE, MAX_PIXELS // MAX_SIDE)) == (MAX_SIDE, MAX_PIXELS // MAX_SIDE)
+    with pytest.raises(sr.ParameterError, match=f"at most {MAX_PIXELS} pixels"):
+        validate_size((MAX_SIDE, MAX_PIXELS // MAX_SIDE + 1))
+    with pytest.raises(sr.ParameterError, match=f"between 1 and {MAX_SIDE}"):
+        validate_size((MAX_SIDE + 1, 1))

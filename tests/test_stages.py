@@ -510,3 +510,11 @@ def test_the_clip_picture_shows_one_cut_face_pass_by_pass():
     uncut = S.run_stages(small_scene())
     assert S.passes_face(uncut) is None
     assert "Below:" not in {s.name: s for s in S.stage_pictures(uncut)}["clip"].caption
+
+
+def test_the_snap_inset_breaks_a_tie_on_the_distance_moved_by_the_nearest_corner():
+    """Two corners moved by the same 0.25 of a step: the one nearer the pixel's centre is shown."""
+    fixed = np.array([[2560, 0], [256, 256]], np.int64)  # pixel (1, 1)'s centre is (256, 256)
+    window = fixed + np.array([[0.25, 0.0], [-0.25, 0.1]])
+    assert S.inset_corner(fixed, window, (1, 1)) == 1
+    assert S.inset_corner(fixed[::-1], window[::-1], (1, 1)) == 0
