@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .backends import depth_info, objects_vertex_output, validate_clip_faces, vertex_output
-from .clipping import ClippedTriangles, clip_planes, clip_triangles, outcodes, plane_distances, planes_to_clip
+from .clipping import ClippedTriangles, clip_triangles, outcodes, plane_distance, plane_distances, planes_to_clip
 from .conventions import SUBPIXEL_BITS, validate_pixel, window_pixels_to_image
 from .depth import eye_distance
 from .depth_buffer import DepthSetup, Visible, depth_test
@@ -421,12 +421,12 @@ def draw_clip_passes(axes_row, corners: np.ndarray, clip_range: str) -> list:
     one face; the passes are those of :func:`softraster.reference.clipping.clip_triangle`.
     Returns its cuts."""
     clipped = clip_triangle(corners, clip_range)
-    planes = clip_planes(clip_range).astype(np.float64)
     before = [np.asarray(corner, np.float64) for corner in np.asarray(corners)]
     for axes, cut in zip(axes_row, clipped.cuts):
         other = 1 if PLANE_AXES[cut.plane] == "x" else 0
         after = [corner.position.astype(np.float64) for corner in cut.polygon]
-        flat = lambda polygon: np.array([[planes[cut.plane] @ v, v[other]] for v in polygon]).reshape(-1, 2)  # noqa: E731
+        flat = lambda polygon: np.array([[float(plane_distance(np.float32(v), cut.plane, clip_range)), v[other]]  # noqa: E731
+                                         for v in polygon]).reshape(-1, 2)  # the clipper's own distance
         points = np.vstack([flat(before), flat(after)])
         centre = (points.min(axis=0) + points.max(axis=0)) / 2
         half = 0.6 * np.maximum(points.max(axis=0) - points.min(axis=0), 1e-9) + 1e-12
