@@ -247,6 +247,17 @@ MUTANTS = (
         Edit("softraster/shading.py", "linear_depth_shader", "camera.near, camera.far, context.depth_mode)",
              "camera.near, camera.far, \"standard\")"),
     ), ("tests/test_depth_gl.py::test_the_linear_depth_view_is_distance_over_far_with_reversed_z_too",)),
+    Mutant("occlusion_tie_culled", "occlusion test: a bound equal to the stored depth culls (>=, not >)", (
+        Edit("softraster/occlusion.py", "occluded", "return nearest > farthest", "return nearest >= farthest"),
+    ), ("tests/test_occlusion_adversarial.py",)),
+    Mutant("occlusion_level_one_cell_short", "occlusion test: a box of exactly the level's span reads one cell too few", (
+        Edit("softraster/occlusion.py", "level_shifts",
+             "wide = ((x1 >> shift) - (x0 >> shift) >= most) | ((y1 >> shift) - (y0 >> shift) >= most)",
+             "wide = ((x1 >> shift) - (x0 >> shift) > most) | ((y1 >> shift) - (y0 >> shift) > most)"),
+    ), ("tests/test_occlusion_adversarial.py",)),
+    Mutant("occlusion_cell_edge_centres_dropped", "occlusion cell test: centres on an inclusive edge not counted", (
+        Edit("softraster/occlusion.py", "occluded_in_cells", "inside &= largest > 0", "inside &= largest > 256"),
+    ), ("tests/test_occlusion_adversarial.py",)),
     Mutant("orbit_yaw_against_the_cursor", "viewer: a sideways drag turns the model against the cursor", (
         Edit("softraster/viewer/state.py", "orbit", "math.radians(yaw_deg)", "math.radians(-yaw_deg)"),
     ), ("tests/test_viewer.py::test_a_drag_turns_the_model_with_the_cursor_both_ways",)),
