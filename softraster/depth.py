@@ -427,7 +427,8 @@ def precision_summary(near: float, far: float, fraction: float = 0.1, step: floa
       and their ratio (f/n)^2 for perspective;
     * per format: resolution (exact) at near and far, max storage error over [near, far]
       (1025 geometric samples), the ``limit_distance`` for ``step`` (None = never within
-      [near, far]) and, for unorm, the codes spent on the first ``fraction``.
+      [near, far]) and, for unorm, the codes spent on the first ``fraction`` (how many: codes 0 to
+      the code of its far end, ``codes_first_fraction``, of ``codes_total`` = 2^b).
     """
     n, f = analysis_planes(near, far, projection)
     fraction, step = finite_number("fraction", fraction), finite_number("step", step)  # numbers, before float()
@@ -456,7 +457,8 @@ def precision_summary(near: float, far: float, fraction: float = 0.1, step: floa
         entry["limit_distance"] = None if math.isinf(limit) else limit
         if fmt in _UNORM_BITS:
             codes = float(2 ** _UNORM_BITS[fmt] - 1)
-            entry["codes_first_fraction"] = int(round(summary["share_first_fraction"] * codes))
+            # codes 0 .. rint(share (2^b - 1)) hold the first fraction's depths: how many codes that is
+            entry["codes_first_fraction"] = int(round(summary["share_first_fraction"] * codes)) + 1
             entry["codes_total"] = int(codes) + 1
             if projection == "perspective":
                 entry["crossing_distance"] = unorm_crossing_distance(step, n, f, fmt)

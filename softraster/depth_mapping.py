@@ -106,8 +106,11 @@ def depth_coefficients(near: float, far: float) -> tuple[float, float]:
 def window_depth(distance, near: float, far: float):
     """Window depth in [0, 1] of points at ``distance`` (= -z_eye) from the eye.
 
-    float32 input is computed the way a float32 GL pipeline does: z_ndc = z_clip / w_clip, then
-    (z_ndc + 1) / 2 (so 5.96e-08, not 0, at the near plane). float64 input uses the closed form
+    float32 input is computed in float32 by the closed form of z_clip / w_clip,
+    z_ndc = (f + n) / (f - n) - 2 n f / ((f - n) d), then (z_ndc + 1) / 2 (so 5.96e-08, not 0, at
+    the near plane): a float32 evaluation of the mapping with the cancellation of a float32
+    pipeline, not the renderers' arithmetic bit for bit (softraster stores 0 at the near plane and
+    0.930232525 at 10.75 with near 1.5, far 20, where this gives 0.930232584). float64 input uses the closed form
     f (d - n) / (d (f - n)) of the same function, which is exactly 0 at d = n and exactly 1 at
     d = f (the GL form gives -1.11e-16 at the near plane) and has no cancellation near n.
     distance: scalar or array (> 0); returns the same shape, float64 (or float32 for float32 input).

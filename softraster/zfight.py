@@ -815,6 +815,34 @@ def may_fight_at(distance, separation, near: float, far: float, fmt: str) -> np.
     return np.abs(z2 - z1) <= margin
 
 
+#: The share S / r(d) of pixels the nearer of two surfaces wins beyond its limit distance is a
+#: prediction of storage alone: it holds where the two depths' float32 error E is below this part
+#: of the storage step r(d) (both in window-depth units), so that the stored values are the exact
+#: depths' buckets (measured, scenes/zfight_planes.toml: unorm16 0.281 rendered against 0.283
+#: predicted; where E is near a step or above, as for unorm24 and float32 with near 0.1, far 100
+#: around d = 50, the rendered shares 0.48 to 0.81 follow the rounding, not the geometry).
+SHARE_ERROR_PART = 0.25
+
+
+def share_predicted_at(distance, separation, near: float, far: float, fmt: str) -> np.ndarray:
+    """(N,) bool: whether the storage share S / r(d) predicts how often the nearer of two surfaces
+    S apart at eye depth d wins (the depths' bound E(d) + E(d + S), :func:`axis_error`, at most
+    :data:`SHARE_ERROR_PART` of the storage step at d: one code of a unorm buffer, the float32
+    spacing of the stored value of a float one). Arguments as :func:`may_fight_at`'s."""
+    depth_format, depth_mode = _buffer_setup(fmt)
+    setup = depth_setup(depth_format, depth_mode)
+    d = _axis_distances(distance)
+    near, far = _axis_planes(near, far)
+    d2 = d + _separation(separation)
+    z1 = axis_window(d, near, far, depth_mode)
+    error = axis_error(d, near, far, depth_mode) + axis_error(d2, near, far, depth_mode)
+    if setup.bits is not None:
+        step = np.full(np.shape(z1), 1.0 / setup.top_code)
+    else:
+        step = np.spacing(np.abs(z1).astype(np.float32)).astype(np.float64)
+    return error <= SHARE_ERROR_PART * step
+
+
 def onset_distance(separation: float, near: float, far: float, fmt: str, samples: int = 4096) -> float:
     """The least eye depth d in [near, far - S] at which two surfaces S apart may fight
     (:func:`may_fight_at`), inf if none: found on a geometric grid of ``samples`` distances, then

@@ -137,6 +137,7 @@ def test_roundtrip_numbers_for_the_report_planes():
     back32 = D.linearize(D.window_depth(d32, N, F), N, F).astype(np.float64)
     worst32 = np.max(np.abs(back32 - d32) / d32)
     assert worst64 < 3e-15 and worst32 < 1.2e-6
+    assert worst64 == pytest.approx(2.9e-15, rel=0.01) and worst32 == pytest.approx(9.7e-7, rel=0.01)  # as quoted
     assert worst32 < D.roundtrip_bound(F, N, F, np.float32) == pytest.approx(3.656e-6, rel=1e-3)
     assert D.roundtrip_bound(F, N, F, np.float64) == pytest.approx(6.81e-15, rel=1e-3)
 
@@ -341,7 +342,10 @@ def test_quantified_claims():
     assert formats["unorm16"]["limit_distance"] is None
     assert formats["unorm16"]["crossing_distance"] == pytest.approx(32.60, rel=1e-3)
     assert formats["unorm8"]["limit_distance"] == pytest.approx(2.035, rel=1e-3)  # the 8-bit image: 2 m
-    assert formats["unorm24"]["codes_first_fraction"] == 10016248  # 59.7 % of the 2^24 codes
+    # codes 0 .. rint(depth(3.35) (2^24 - 1)) = 10016248: 10016249 codes, 59.7 % of the 2^24
+    top = int(np.rint(D.window_depth(N + 0.1 * (F - N), N, F) * (2 ** 24 - 1)))
+    assert formats["unorm24"]["codes_first_fraction"] == top + 1 == 10016249
+    assert formats["unorm16"]["codes_first_fraction"] == int(np.rint(D.window_depth(3.35, N, F) * 65535)) + 1 == 39126
     # with a farther far plane the unorm24 limit falls inside the range: near 1.5, far 1000
     limit = D.limit_distance(0.01, N, 1000.0, "unorm24")
     assert limit == pytest.approx(D.unorm_crossing_distance(0.01, N, 1000.0, "unorm24"), rel=1e-4)
@@ -815,10 +819,15 @@ def test_numbers_quoted_in_docs_depth_md():
     # Fig. 7 is the 8-bit image of the Z-buffer
     grays = D.encode(D.window_depth([3.35, 5.0, 10.0, 10.75, 20.0], N, F), "unorm8")
     assert list(grays) == [152, 193, 234, 237, 255]
-    # the float32 pipeline's depth error over [1.5, 20]
-    d = np.geomspace(N, F, 10001).astype(np.float32)
-    error = np.abs(D.window_depth(d, N, F).astype(np.float64) - D.window_depth(d.astype(np.float64), N, F))
-    assert np.max(error) == pytest.approx(9.7e-8, rel=0.01)
+    # the float32 form's depth error over [1.5, 20], at every float32 distance (docs/depth.md: 1.08e-7;
+    # a grid of 10,001 saw 9.7e-8 only)
+    low, high = int(np.float32(N).view(np.uint32)), int(np.float32(F).view(np.uint32))
+    largest = 0.0
+    for start in range(low, high + 1, 1 << 22):
+        d = np.arange(start, min(start + (1 << 22), high + 1), dtype=np.uint32).view(np.float32)
+        error = np.abs(D.window_depth(d, N, F).astype(np.float64) - D.window_depth(d.astype(np.float64), N, F))
+        largest = max(largest, float(error.max()))
+    assert largest == pytest.approx(1.0795e-7, rel=1e-4) and largest <= 1.08e-7
     assert D.limit_distance(0.01, N, 1000.0, "unorm24") == pytest.approx(502.0, abs=0.05)
     assert D.unorm_crossing_distance(0.01, N, F, "unorm24") == pytest.approx(521.6, abs=0.05)
 
@@ -1073,3 +1082,18 @@ def test_the_table_says_what_its_rows_could_be_taken_for(capsys):
     exact = [d for d, e in zip(rows["distance"], rows["formats"]["unorm24"]["abs_error"]) if e <= 1e-12 * d]
     assert np.allclose(exact[1:-1], [5.2, 12.6])  # the rows the note names: checked, not assumed
     assert not any("happens to be" in line for line in table_notes(table(1.5, 20.0, 7, "geometric", "perspective")))
+
+
+def test_the_float32_form_is_a_few_ulps_from_what_the_pipeline_stores():
+    """docs/depth.md: window_depth's float32 form is not the renderer's arithmetic: a plane at
+    distance d facing the camera is stored with softraster's own roundings (0 at near, where the
+    form gives 2^-24; 0.930232525 at 10.75, where it gives 0.930232584)."""
+    import warnings
+
+    for distance, stored, form in ((1.5, 0.0, 2.0 ** -24), (10.75, 0.9302325248718262, 0.930232584476471)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sr.SoftrasterWarning)
+            fb = sr.render(sr.primitives.plane(), sr.Camera(eye=(0.0, 0.0, distance), target=(0.0, 0.0, 0.0),
+                                                          near=N, far=F), (8, 8), "depth")
+        assert float(fb.depth[4, 4]) == stored
+        assert float(D.window_depth(np.float32(distance), N, F)) == pytest.approx(form, abs=1e-12)

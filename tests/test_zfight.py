@@ -479,3 +479,30 @@ def test_the_axis_bound_and_the_prediction_check_their_arguments():
     ]:
         refused(call, words)
     assert Z.gamma(16, Z.U32) == 16 * 2.0**-24 / (1 - 16 * 2.0**-24)
+
+
+def test_no_share_is_predicted_where_the_float32_rounding_decides_the_winner():
+    """Beyond 'told apart until' the nearer wins about S / r(d) of the pixels only where the two
+    depths' float32 error is small beside the storage step: rendered on scenes/zfight_planes.toml
+    (near 0.1, far 100, S = 6e-4) unorm16 gave 0.281, 0.128, 0.061 against 0.283, 0.128, 0.058
+    predicted, but unorm24 and float32 gave 0.48, 0.56, 0.81 where 0.75, 0.36, 0.18 were
+    predicted: their step (one code, or one float32 spacing below 1: about 6e-8) is below the
+    error (about 1e-7). The report says '(rounding)' there instead of a distance."""
+    from softraster.commands.depth import format_separation, separation_report
+    from softraster.zfight import SHARE_ERROR_PART, axis_error, axis_window, share_predicted_at
+
+    report = separation_report(6e-4, 0.1, 100.0)
+    formats = report["formats"]
+    assert formats["unorm16"]["share_by_rounding"] == []
+    for fmt in ("unorm24", "float32"):
+        assert "nearer_wins_half_beyond" in formats[fmt]["share_by_rounding"]
+    for fmt, mode, step in (("unorm16", "standard", 1 / 65535), ("unorm24", "standard", 1 / 16777215)):
+        d = formats[fmt]["nearer_wins_half_beyond"]
+        error = float(np.ravel(axis_error(d, 0.1, 100.0, mode))[0] + np.ravel(axis_error(d + 6e-4, 0.1, 100.0, mode))[0])
+        assert bool(np.ravel(share_predicted_at(d, 6e-4, 0.1, 100.0, fmt))[0]) == (error <= SHARE_ERROR_PART * step), fmt
+    d = formats["float32"]["nearer_wins_half_beyond"]
+    spacing = float(np.spacing(np.float32(np.ravel(axis_window(d, 0.1, 100.0))[0])))
+    assert float(np.ravel(axis_error(d, 0.1, 100.0))[0]) > SHARE_ERROR_PART * spacing
+    text = format_separation(report)
+    assert "(rounding)" in text and "no share is predicted" in text
+    assert "(rounding)" not in format_separation(separation_report(1e-3, 1.5, 20.0))

@@ -129,7 +129,9 @@ def table_notes(rows: dict) -> list[str]:
                  "format's first and last values are rounded to from one side only.")
     if "float32" in rows["formats"] and rows["depth"][0] == 0:
         notes.append("  float32 resolves far below its 24-bit steps near depth 0 (its spacing there is subnormal, "
-                     "down to 1.4e-45), and its 'depth f32' at near is the float32 projection's rounding, not 0.")
+                     "down to 1.4e-45), and its 'depth f32' at near (the float32 closed form of the mapping, "
+                     "softraster.depth.window_depth) is that form's rounding, not 0; the renderers' own roundings "
+                     "differ from it by a few ulps.")
     notes.append("")
     return notes
 
@@ -285,7 +287,9 @@ def separation_report(separation: float, near: float, far: float, projection: st
     then the surface drawn first keeps the pixel. So the nearer surface, drawn second, wins
     everywhere up to ``told_apart_until`` (limit_distance(S): r(d) <= S), and beyond it only in a
     share S / r(d) of the pixels: ``nearer_wins_half_beyond`` (r = 2 S) and
-    ``nearer_wins_tenth_beyond`` (r = 10 S). Those count storage alone; the pipeline's float32
+    ``nearer_wins_tenth_beyond`` (r = 10 S), where that share is a prediction: where the float32
+    error of the two depths is near a storage step or above (softraster.zfight.share_predicted_at),
+    the rounding decides which wins, and the key is listed in ``share_by_rounding``. Those count storage alone; the pipeline's float32
     arithmetic errs too (the bound E of docs/depth.md, "The error of a fragment's depth"), so the
     nearer is certain to win only up to ``may_fight_from`` (softraster.zfight.onset_distance: the
     window-depth gap of the two falls to the quantisation plus both bounds there), which lies
@@ -301,11 +305,15 @@ def separation_report(separation: float, near: float, far: float, projection: st
         for share, key in zip(WIN_SHARES, ("told_apart_until", "nearer_wins_half_beyond", "nearer_wins_tenth_beyond")):
             limit = D.limit_distance(s / share, near, far, fmt, projection)
             entry[key] = None if math.isinf(limit) else float(limit)
+        entry["share_by_rounding"] = []  # the share keys whose distance the float32 error decides
         if projection == "perspective":  # the error bound models the perspective pipeline
-            from ..zfight import onset_distance
+            from ..zfight import onset_distance, share_predicted_at
 
             onset = onset_distance(s, near, far, fmt)
             entry["may_fight_from"] = None if math.isinf(onset) else onset
+            for key in ("nearer_wins_half_beyond", "nearer_wins_tenth_beyond"):
+                if entry[key] is not None and not share_predicted_at(entry[key], s, near, far, fmt)[0]:
+                    entry["share_by_rounding"].append(key)  # E is near a step or above there: no share predicted
         else:
             entry["may_fight_from"] = None
         entry["resolution_near"] = float(D.resolution(near, near, far, fmt, projection))
@@ -331,11 +339,17 @@ def format_separation(report: dict) -> str:
     for fmt, entry in report["formats"].items():
         values = [entry.get("may_fight_from"), entry["told_apart_until"], entry["nearer_wins_half_beyond"],
                   entry["nearer_wins_tenth_beyond"]]
-        cells = ["(far)" if v is None else f"{v:.6g}" for v in values]
+        keys = ("may_fight_from", "told_apart_until", "nearer_wins_half_beyond", "nearer_wins_tenth_beyond")
+        cells = ["(far)" if v is None else "(rounding)" if key in entry.get("share_by_rounding", ()) else f"{v:.6g}"
+                 for key, v in zip(keys, values)]
         print("  " + " ".join(c.rjust(17) for c in [fmt] + cells + [f"{entry['resolution_near']:.3e}",
                                                                     f"{entry['resolution_far']:.3e}"]), file=out)
     print("  (far): not within [near, far]. Resolutions of storage alone (softraster.depth.resolution); 'may fight", file=out)
     print("  from' adds the bound on the pipeline's float32 error (softraster.zfight.onset_distance, docs/depth.md).", file=out)
+    if any(entry.get("share_by_rounding") for entry in report["formats"].values()):
+        print("  (rounding): the float32 error of the two depths is near the storage step there or above it, so the", file=out)
+        print("  share the nearer wins follows the rounding, not separation / resolution: no share is predicted", file=out)
+        print("  (softraster.zfight.share_predicted_at).", file=out)
     return out.getvalue()
 
 
