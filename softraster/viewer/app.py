@@ -612,7 +612,10 @@ class ViewerApp:
         if implot.begin_plot(f"depth, near {near:g}, far {far:g}", (-1, -1)):
             implot.setup_axes("distance from the eye", "value")
             implot.setup_axes_limits(0.0, far * 1.05, 0.0, 1.05, imgui.Cond_.always)
-            implot.plot_line("window depth (Fig. 5)" if depth_mode == "standard" else f"window depth ({depth_mode})",
+            # the legend above the plot, in a row: inside it covered the inspected pixel's points
+            implot.setup_legend(implot.Location_.north, implot.LegendFlags_.outside | implot.LegendFlags_.horizontal)
+            implot.plot_line("window depth (Fig. 5)" if depth_mode == "standard" else
+                             {"reversed": "reversed depth", "reversed_infinite": "reversed depth, far at inf"}[depth_mode],
                              curves["distance"], curves["depth"])
             implot.plot_line("Z' (Fig. 6)", curves["distance"], curves["z_prime"])
             values = self.inspected
