@@ -412,15 +412,15 @@ def passes_face(frame: StageFrame) -> int | None:
     return int(cut[np.lexsort((cut, unevenness, -planes))[0]])
 
 
-def draw_clip_passes(axes_row, corners: np.ndarray, clip_range: str) -> list:
+def draw_clip_passes(axes_row, corners: np.ndarray, clip_range: str, clipped=None) -> list:
     """One Sutherland-Hodgman pass per axes of ``axes_row``: the polygon before the pass (dashed)
     and after it (filled), drawn against the pass's own test: across, the signed distance to its
     plane (``dist = plane . v``, inside where >= 0, shaded; the plane is the line dist = 0),
     up, another clip coordinate (y for the x planes, x for the others), so that each corner's side
     of the plane is exactly where the picture puts it. corners (3, 4) float32 clip coordinates of
-    one face; the passes are those of :func:`softraster.reference.clipping.clip_triangle`.
-    Returns its cuts."""
-    clipped = clip_triangle(corners, clip_range)
+    one face; the passes are those of :func:`softraster.reference.clipping.clip_triangle` (its
+    result ``clipped``, made here when not given). Returns its cuts."""
+    clipped = clip_triangle(corners, clip_range) if clipped is None else clipped
     before = [np.asarray(corner, np.float64) for corner in np.asarray(corners)]
     for axes, cut in zip(axes_row, clipped.cuts):
         other = 1 if PLANE_AXES[cut.plane] == "x" else 0
@@ -457,7 +457,8 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
 
     shown_face = passes_face(frame)
     corners = None if shown_face is None else frame.vertices.clip[frame.faces[shown_face]]
-    passes = 0 if corners is None else len(clip_triangle(corners, frame.depth.clip_range).cuts)
+    clipped_face = None if corners is None else clip_triangle(corners, frame.depth.clip_range)
+    passes = 0 if clipped_face is None else len(clipped_face.cuts)
     figure = _matplotlib_figure(10.0, 5.0 if not passes else 8.6)
     if passes:
         columns = max(passes + 1, 2)  # the passes, then the pieces that leave the clipper
@@ -521,12 +522,13 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
     right.title.set_fontsize(9)
     right.set_aspect("equal")
     if passes:
-        draw_clip_passes(pass_axes[:-1], corners, frame.depth.clip_range)
+        draw_clip_passes(pass_axes[:-1], corners, frame.depth.clip_range, clipped_face)
         own = np.flatnonzero(frame.clipped.face == shown_face)  # the engine's triangles of that face
         face_ndc = ndc[own]
         pass_axes[-1].add_collection(PolyCollection(face_ndc, facecolors="#ffb347", edgecolors="#d2691e", linewidths=1.0))
-        pass_axes[-1].plot(*np.vstack([face_ndc.reshape(-1, 2)]).T, "o", color="#c00000", ms=0)
-        pass_axes[-1].autoscale()
+        low, high = face_ndc.reshape(-1, 2).min(axis=0), face_ndc.reshape(-1, 2).max(axis=0)
+        margin = 0.1 * max(float((high - low).max()), 1e-9)
+        pass_axes[-1].set(xlim=(low[0] - margin, high[0] + margin), ylim=(low[1] - margin, high[1] + margin))
         pass_axes[-1].set_aspect("equal", adjustable="datalim")
         pass_axes[-1].set_title(f"the {own.size} triangle(s) out, NDC", fontsize=8)
         pass_axes[-1].tick_params(labelsize=6)
@@ -540,7 +542,7 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
     if faces.shape[0] > MAX_DRAWN_FACES or pieces.shape[0] > MAX_DRAWN_FACES:
         caption += f" (An even sample of {MAX_DRAWN_FACES} triangles is drawn.)"
     if passes:
-        made = int(np.count_nonzero(frame.clipped.face == shown_face))
+        made = own.size
         caption += (f" Below: face {face_namer(frame.combined)(shown_face)} clipped plane by plane (Sutherland-Hodgman), each "
                     f"pass drawn against its own test, the signed distance to its plane (inside, shaded, where it is >= 0): "
                     f"dashed the polygon before, orange after, red dots the corners the pass made (on the plane); right: its {made} triangle(s) as they leave the clipper (the engine's), the fan of the last polygon, in NDC.")
