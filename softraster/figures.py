@@ -144,10 +144,21 @@ def panel_label(override: dict) -> str:
     return ", ".join(f"{k} = {format_value(v)}" for k, v in _flatten(override)) or "base scene"
 
 
-def figure_panel_data(data: dict, figure: dict) -> list[tuple[str, dict, bool]]:
+def scaled_size(value, scale):
+    """A panel's own ``size`` value (W, H) scaled by ``scale`` (sx, sy), each side rounded, at
+    least 1; anything else (not two numbers: the scene check names it) unchanged."""
+    if scale is None or not (isinstance(value, list) and len(value) == 2 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        return value
+    return [max(1, round(value[0] * scale[0])), max(1, round(value[1] * scale[1]))]
+
+
+def figure_panel_data(data: dict, figure: dict, scale=None) -> list[tuple[str, dict, bool]]:
     """The panels of a validated ``figure`` (from :func:`softraster.scene.validate_figure`) over
     the scene ``data`` (parsed TOML): a list of (label, scene data, whether the panel sets
-    ``size`` itself), row-major. With both ``panels`` and ``sweep``: panels x sweep values."""
+    ``size`` itself), row-major. With both ``panels`` and ``sweep``: panels x sweep values.
+    scale: None, or (sx, sy) by which the panels' own sizes (an aspect sweep, a panel's ``size``)
+    are scaled (:func:`scaled_size`) before they are labelled, so that a label says the size drawn."""
     if not isinstance(data, dict):
         raise ParameterError("data", "the parsed TOML of a scene file (a dict)", type(data).__name__)
     if not isinstance(figure, dict) or not {"panels", "sweep"} <= figure.keys():
@@ -158,12 +169,16 @@ def figure_panel_data(data: dict, figure: dict) -> list[tuple[str, dict, bool]]:
     sweep = figure["sweep"]
     result = []
     for panel in panels:
-        panel_data = merge_scene_data(base, panel) if panel is not None else base
         sets_size = panel is not None and "size" in panel
+        if sets_size and scale is not None:
+            panel = {**panel, "size": scaled_size(panel["size"], scale)}
+        panel_data = merge_scene_data(base, panel) if panel is not None else base
         if sweep is None:
             result.append((panel_label(panel), panel_data, sets_size))
             continue
         for value in sweep["values"]:
+            if sweep["parameter"] == "size":
+                value = scaled_size(value, scale)
             label = sweep_label(sweep["parameter"], value, sweep["label"])
             if panel is not None:
                 label = f"{panel_label(panel)}, {label}"
@@ -210,18 +225,10 @@ def figure_from_data(data: dict, path, size=None) -> Figure:
         size = validate_size(size)
         scale = (size[0] / base.size[0], size[1] / base.size[1])
     panels = []
-    for index, (label, panel_data, sets_size) in enumerate(figure_panel_data(data, base.figure)):
+    for index, (label, panel_data, sets_size) in enumerate(figure_panel_data(data, base.figure, scale)):
         where = f"{path} [figure] panel #{index + 1} ({label})"
-        if scale is not None:
-            if sets_size:
-                value = panel_data.get("size")
-                if isinstance(value, list) and len(value) == 2 and all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
-                ):
-                    panel_data = {**panel_data, "size": [max(1, round(value[0] * scale[0])),
-                                                         max(1, round(value[1] * scale[1]))]}
-            else:
-                panel_data = {**panel_data, "size": list(size)}
+        if scale is not None and not sets_size:  # (the panels' own sizes are scaled, and labelled so)
+            panel_data = {**panel_data, "size": list(size)}
         scene = scene_from_dict(panel_data, path=where, folder=folder, name=f"{name}#{index + 1}")
         panels.append(Panel(label=label, scene=scene.replace(path=path)))
     columns = base.figure["columns"] or _default_columns(len(panels))

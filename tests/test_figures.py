@@ -278,7 +278,7 @@ def test_size_option_scales_an_aspect_sweep(tmp_path):
     """))
     figure = load_figure(path, size=(80, 40))
     assert [p.scene.size for p in figure.panels] == [(80, 40), (40, 40)]
-    assert [p.label for p in figure.panels] == ["size 200x100 (aspect 2)", "size 100x100 (aspect 1)"]
+    assert [p.label for p in figure.panels] == ["size 80x40 (aspect 2)", "size 40x40 (aspect 1)"]  # the sizes drawn
     other = load_figure(SCENES / "lowpoly_shading.toml", size=(50, 30))
     assert {p.scene.size for p in other.panels} == {(50, 30)}
 
@@ -515,3 +515,16 @@ def test_figures_scenes_of_an_empty_name_is_refused(capsys):
     assert main(["figures", "--scenes", "", "--list"]) == 2
     captured = capsys.readouterr()
     assert "--scenes: expected a folder of scene files" in captured.err and captured.out == "", captured
+
+
+def test_a_scaled_aspect_sweep_labels_the_sizes_it_draws():
+    """With --size, an aspect sweep's panels are scaled by the factors of the base size; their
+    labels said the file's sizes (384x256, aspect 1.5) under panels of 96 x 48. Each label now
+    names its panel's own size and aspect."""
+    figure = load_figure(SCENES / "fig01_aspect.toml", (64, 48))
+    for panel in figure.panels:
+        width, height = panel.scene.size
+        assert panel.label == f"size {width}x{height} (aspect {width / height:.3g})", panel.label
+    assert [p.scene.size for p in figure.panels] == [(96, 48), (64, 48), (48, 48), (32, 48)]
+    unscaled = load_figure(SCENES / "fig01_aspect.toml")
+    assert [p.label for p in unscaled.panels][0] == "size 384x256 (aspect 1.5)"

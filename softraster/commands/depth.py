@@ -32,7 +32,8 @@ def add_parser(subparsers) -> None:
         "8-bit gray of a PNG, what the report's figures show).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--near", type=float, default=1.5, help="near plane distance (> 0)")
+    parser.add_argument("--near", type=float, default=1.5,
+                        help="near plane distance (> 0; 0 allowed with --projection orthographic)")
     parser.add_argument("--far", type=float, default=20.0, help="far plane distance (> near)")
     parser.add_argument("--samples", type=int, default=11, help="number of distances tabulated (>= 2)")
     parser.add_argument("--spacing", choices=("linear", "geometric"), default="linear",
