@@ -528,3 +528,24 @@ def test_a_scaled_aspect_sweep_labels_the_sizes_it_draws():
     assert [p.scene.size for p in figure.panels] == [(96, 48), (64, 48), (48, 48), (32, 48)]
     unscaled = load_figure(SCENES / "fig01_aspect.toml")
     assert [p.label for p in unscaled.panels][0] == "size 384x256 (aspect 1.5)"
+
+
+@pytest.mark.parametrize("command", [["render", "-o", "{out}/x.png"], ["stages", "--out", "{out}/st"],
+                                     ["explain", "--pixel", "1,1"]])
+def test_a_figure_file_with_a_bad_panel_is_refused_by_every_command(tmp_path, capsys, command):
+    """figures, compare and golden refused a figure file whose sweep sets near = -2 in a panel;
+    render, stages and explain rendered its base scene as if nothing were wrong. Every command
+    that takes the file refuses it, naming the panel."""
+    path = tmp_path / "bad.toml"
+    path.write_text(textwrap.dedent("""
+        size = [16, 16]
+        [mesh]
+        builtin = "icosphere"
+        [figure]
+        sweep = { parameter = "camera.near", values = [1, -2] }
+    """))
+    argv = [command[0], str(path)] + [part.format(out=tmp_path) for part in command[1:]]
+    assert main(argv) == 2
+    error = capsys.readouterr().err
+    assert "panel #2 (camera.near = -2): near: expected a positive distance" in error and "Traceback" not in error
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]  # nothing written

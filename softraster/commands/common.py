@@ -56,9 +56,16 @@ def parse_builtin(source: str) -> MeshSpec:
 
 
 def scene_from_source(source: str, normalize: bool = False) -> Scene:
-    """A scene file (.toml), a mesh file, or a built-in mesh name (with parameters)."""
+    """A scene file (.toml), a mesh file, or a built-in mesh name (with parameters). A figure file
+    is its base scene, and its panels are checked as ``softraster figures`` and ``compare`` check
+    them (a bad panel is the file's error here too, not only there)."""
     if source.lower().endswith(".toml"):
-        return load_scene(source)
+        scene = load_scene(source)
+        if scene.figure is not None:
+            from ..figures import load_figure
+
+            load_figure(source)  # every panel's scene validated: SceneError naming the panel
+        return scene
     if source.partition(":")[0] in BUILTIN_MESHES and not os.path.exists(source):
         spec = parse_builtin(source)
         spec = MeshSpec(builtin=spec.builtin, parameters=spec.parameters, normalize=normalize)
