@@ -62,9 +62,15 @@ def cases():
 CASES = list(cases())
 
 
-def skip_problems(mesh, camera, size, depth_format, depth_mode) -> list[str]:
-    """Brute force: what is wrong with the triangles the occlusion test skips (empty: nothing)."""
+def skip_problems(mesh, camera, size, depth_format, depth_mode) -> tuple[list[str], int]:
+    """Brute force: what is wrong with the triangles the occlusion test skips (empty: nothing),
+    and how many it skipped."""
     triangles, setup = setup_of(mesh, camera, size, depth_format, depth_mode)
+    return triangle_problems(triangles, size, setup)
+
+
+def triangle_problems(triangles, size, setup) -> tuple[list[str], int]:
+    """:func:`skip_problems` of set-up triangles (also planted ones: test_occlusion_adversarial.py)."""
     width, height = size
     problems = []
     plain = depth_test(rasterize(triangles, size), triangles, width * height, setup, width)

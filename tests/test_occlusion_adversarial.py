@@ -28,6 +28,7 @@ from softraster.depth_buffer import (cleared_buffer, depth_setup, depth_test, fo
 from softraster.interpolate import fragcoord_depth
 from softraster.rasterize import pixel_bounds, rasterize
 from softraster.triangle_setup import SetupTriangles, signed_area
+from test_occlusion import triangle_problems
 
 SUBPIXEL = 256
 
@@ -69,15 +70,11 @@ def transposed(shapes):
     return [([(y, x) for x, y in corners], depth, front) for corners, depth, front in shapes]
 
 
-def visible_fields(visible):
-    return {field: getattr(visible, field) for field in ("pixel", "triangle", "depth", "code")}
-
-
 def problems(triangles: SetupTriangles, size, setup, monkeypatch) -> list[str]:
     """What is wrong with the occlusion test on these triangles (empty: nothing): its result
-    against the culling-off render (ENABLED = False) and the one-pass depth_test, bit for bit, and
-    the skipped triangles' fragments against pass 1's buffer (each must fail: a greater key)."""
-    width, height = size
+    against the culling-off render (ENABLED = False), bit for bit, then test_occlusion.py's brute
+    force: the one-pass depth_test, and the skipped triangles' fragments against pass 1's buffer and
+    the final one (each must fail: a greater key)."""
     found = []
     culled_keys = occlusion.occlusion_key_buffer(triangles, size, setup)
     with monkeypatch.context() as patch:
@@ -85,27 +82,7 @@ def problems(triangles: SetupTriangles, size, setup, monkeypatch) -> list[str]:
         off_keys = occlusion.occlusion_key_buffer(triangles, size, setup)
     if culled_keys.keys.tobytes() != off_keys.keys.tobytes():
         found.append("keys differ from ENABLED = False")
-    plain = depth_test(rasterize(triangles, size), triangles, width * height, setup, width)
-    culled = culled_keys.visible()
-    for name, a in visible_fields(plain).items():
-        b = getattr(culled, name)
-        if (a is None) != (b is None) or (a is not None and (a.dtype != b.dtype or a.tobytes() != b.tobytes())):
-            found.append(f"{name} differs")
-    first = triangles.orientation > 0
-    buffer = cleared_buffer(width * height, setup)
-    keys_of = fragment_keys(triangles, setup)
-    fold_chunks(buffer, rasterize(triangles, size, only=first), keys_of)
-    hidden = occlusion.occluded_triangles(buffer, triangles, np.flatnonzero(~first), size, setup)
-    if hidden.size != culled.triangles_occluded:
-        found.append("triangles_occluded is not the number skipped")
-    if np.isin(plain.triangle, hidden).any():
-        found.append("a skipped triangle shows in the culling-off render")
-    mask = np.zeros(first.size, bool)
-    mask[hidden] = True
-    for chunk in rasterize(triangles, size, only=mask):
-        if not (keys_of(chunk) > buffer[chunk.pixel]).all():
-            found.append("a skipped fragment passes against pass 1's buffer")
-    return found
+    return found + triangle_problems(triangles, size, setup)[0]  # the brute force of test_occlusion.py
 
 
 def shown(triangles, size, setup, triangle: int) -> int:
