@@ -141,3 +141,16 @@ def test_a_non_finite_model_entry_is_named_by_its_row_and_column():
     model[0, 3] = np.nan
     with pytest.raises(sr.ParameterError, match=r"model\[0\]\[3\]"):
         sr.render(sr.primitives.icosphere(1), sr.Camera(), (8, 8), model=model)
+
+
+def test_json_output_turns_the_progress_bar_off(tmp_path, capsys):
+    """A command asked for --json prints the JSON alone: no progress lines on stderr either (a
+    script reading both streams gets nothing to filter); without --json, the bar is there."""
+    scene = tmp_path / "s.toml"
+    scene.write_text('size = [8, 8]\n[mesh]\nbuiltin = "icosphere"\n')
+    assert main(["golden", "generate", str(scene), "--out", str(tmp_path / "g"), "--json"]) == 0
+    captured = capsys.readouterr()
+    json.loads(captured.out)
+    assert "golden [" not in captured.err and "#" not in captured.err
+    assert main(["golden", "generate", str(scene), "--out", str(tmp_path / "h")]) == 0
+    assert "[" in capsys.readouterr().err  # the plain bar of a stream that is not a terminal
