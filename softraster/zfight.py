@@ -804,15 +804,21 @@ def may_fight_at(distance, separation, near: float, far: float, fmt: str) -> np.
     E(d) + E(d + S) (:func:`axis_error`) plus the codes' rounding (:func:`code_margin`).
     distance: a number or (N,), each in (0, 1e18]; separation S in [0, 1e18]; fmt: a
     softraster.depth buffer format (:data:`BUFFER_SETUPS`). ParameterError naming a bad one."""
+    setup, z1, z2, error = _axis_pair(distance, separation, near, far, fmt)
+    return np.abs(z2 - z1) <= error + code_margin(z1, setup) + code_margin(z2, setup)
+
+
+def _axis_pair(distance, separation, near: float, far: float, fmt: str):
+    """(setup, z1, z2, E(d) + E(d + S)) of two surfaces on the view axis at eye depths d and d + S
+    in buffer format ``fmt``: its DepthSetup, their exact window depths and the sum of their
+    bounds (:func:`axis_error`). The arguments checked as :func:`may_fight_at` says."""
     depth_format, depth_mode = _buffer_setup(fmt)
     setup = depth_setup(depth_format, depth_mode)
     d = _axis_distances(distance)
     near, far = _axis_planes(near, far)
     d2 = d + _separation(separation)
     z1, z2 = axis_window(d, near, far, depth_mode), axis_window(d2, near, far, depth_mode)
-    margin = (axis_error(d, near, far, depth_mode) + axis_error(d2, near, far, depth_mode)
-              + code_margin(z1, setup) + code_margin(z2, setup))
-    return np.abs(z2 - z1) <= margin
+    return setup, z1, z2, axis_error(d, near, far, depth_mode) + axis_error(d2, near, far, depth_mode)
 
 
 #: The share S / r(d) of pixels the nearer of two surfaces wins beyond its limit distance is a
@@ -829,13 +835,7 @@ def share_predicted_at(distance, separation, near: float, far: float, fmt: str) 
     S apart at eye depth d wins (the depths' bound E(d) + E(d + S), :func:`axis_error`, at most
     :data:`SHARE_ERROR_PART` of the storage step at d: one code of a unorm buffer, the float32
     spacing of the stored value of a float one). Arguments as :func:`may_fight_at`'s."""
-    depth_format, depth_mode = _buffer_setup(fmt)
-    setup = depth_setup(depth_format, depth_mode)
-    d = _axis_distances(distance)
-    near, far = _axis_planes(near, far)
-    d2 = d + _separation(separation)
-    z1 = axis_window(d, near, far, depth_mode)
-    error = axis_error(d, near, far, depth_mode) + axis_error(d2, near, far, depth_mode)
+    setup, z1, _, error = _axis_pair(distance, separation, near, far, fmt)
     if setup.bits is not None:
         step = np.full(np.shape(z1), 1.0 / setup.top_code)
     else:

@@ -338,11 +338,9 @@ def format_separation(report: dict) -> str:
     print("  " + " ".join(h.rjust(17) for h in ("format", "may fight from", "told apart until", "wins half beyond",
                                               "wins 1/10 beyond", "resolution near", "resolution far")), file=out)
     for fmt, entry in report["formats"].items():
-        values = [entry.get("may_fight_from"), entry["told_apart_until"], entry["nearer_wins_half_beyond"],
-                  entry["nearer_wins_tenth_beyond"]]
         keys = ("may_fight_from", "told_apart_until", "nearer_wins_half_beyond", "nearer_wins_tenth_beyond")
-        cells = ["(far)" if v is None else "(rounding)" if key in entry.get("share_by_rounding", ()) else f"{v:.6g}"
-                 for key, v in zip(keys, values)]
+        cells = ["(far)" if entry.get(key) is None else "(rounding)" if key in entry.get("share_by_rounding", ())
+                 else f"{entry[key]:.6g}" for key in keys]
         print("  " + " ".join(c.rjust(17) for c in [fmt] + cells + [f"{entry['resolution_near']:.3e}",
                                                                     f"{entry['resolution_far']:.3e}"]), file=out)
     print("  (far): not within [near, far]. Resolutions of storage alone (softraster.depth.resolution); 'may fight", file=out)
