@@ -80,10 +80,18 @@ def load_arrays(path) -> dict[str, np.ndarray]:
     path = checked_path(path, ".npz file", GoldenError)
     refuse_irregular_file(path, "an .npz file", GoldenError)
     try:
+        with open(path, "rb") as handle:
+            magic = handle.read(6)
+        if not magic.startswith((b"PK\x03\x04", b"PK\x05\x06")):  # a zip (or an empty one); np.load reads a .npy as one array, anything else as a pickle
+            what = "a single .npy array" if magic == b"\x93NUMPY" else "not a zip archive"
+            raise GoldenError(f"{path}: cannot be read as an .npz ({what}; expected the zip archive of named "
+                              "arrays that numpy.savez writes)")
         with np.load(path, allow_pickle=False) as archive:
             return {name: archive[name] for name in archive.files}
     except FileNotFoundError:
         raise GoldenError(f"{path}: no such file") from None
+    except GoldenError:
+        raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
         raise GoldenError(f"{path}: cannot be read as an .npz ({error})") from None
 

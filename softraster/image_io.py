@@ -677,6 +677,8 @@ def save_arrays(path, *, outputs: OutputSet | None = None, **arrays: np.ndarray)
 def read_png(path) -> np.ndarray:
     """Read a PNG (or any image Pillow reads) as (H, W, C) uint8. ``path``: a file path or an
     open binary file; ParameterError for anything else."""
+    import struct
+
     from PIL import Image, UnidentifiedImageError
 
     if not hasattr(path, "read"):
@@ -695,5 +697,7 @@ def read_png(path) -> np.ndarray:
                 return np.asarray(image.convert("RGBA" if image.mode in ("RGBA", "LA", "P") else "RGB"))
     except (Image.DecompressionBombError, Image.DecompressionBombWarning) as error:
         raise OutputError(f"{path}: an image too large to read ({error})") from None
-    except (OSError, UnidentifiedImageError) as error:
-        raise OutputError(f"{path}: cannot be read as an image ({error})") from None
+    except (OSError, UnidentifiedImageError, ValueError, SyntaxError, EOFError, IndexError, struct.error) as error:
+        # Pillow's plugins raise more than OSError for a malformed file: ValueError (a PPM cut short
+        # in its header, a bad maxval, an SGI or FTEX header), SyntaxError, EOFError, struct.error
+        raise OutputError(f"{path}: cannot be read as an image ({error or type(error).__name__})") from None

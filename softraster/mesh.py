@@ -88,6 +88,11 @@ def find_mesh_file(name, scene_folder: str | None = None) -> str:
     if os.path.isabs(name):
         raise MeshError(f"{name}: no such mesh file")
     hint = "" if os.environ.get(MESH_PATH_VARIABLE) else f" (set {MESH_PATH_VARIABLE} to the folder that holds it)"
+    not_folders = [p for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p and os.path.lexists(p)
+                   and not os.path.isdir(p)]
+    if not_folders:
+        hint = (f" ({MESH_PATH_VARIABLE} names {', '.join(not_folders)}, which is not a folder; expected folders "
+                f"separated by '{os.pathsep}')")
     raise MeshError(f"{name}: no such mesh file; searched: {', '.join(candidates)}{hint}")
 
 
@@ -1003,6 +1008,8 @@ def _ply_binary(path: str, body: bytes, order: str, elements: list):
                 if lengths[name] < 0:
                     negative(element, 0, name, lengths[name])
                 at += int(kind[1]) + lengths[name] * int(value[1])
+                if at > len(body):  # the first row alone runs past the file (a huge list length: no dtype for it)
+                    truncated(element, 0)
         fields = []
         for k, (name, value, kind) in enumerate(element.properties):
             if kind is not None:

@@ -91,7 +91,7 @@ from .settings import RenderSettings
 from .shading import PRECISIONS, get_shader
 from .transforms import model_matrix
 from .triangle_setup import CULL_MODES, validate_cull
-from .validate import check_mesh_and_camera, validated_model
+from .validate import background_color, check_mesh_and_camera, validated_model
 
 TOP_KEYS = {"name", "size", "shading", "cull", "background", "mesh", "model", "camera", "light", "material", "figure",
             "object", "depth_format", "depth_mode", "precision"}
@@ -398,13 +398,24 @@ def _numbers(value, length: int, key: str, path: str) -> tuple:
         isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
     ):
         raise SceneError(f"{path}: '{key}' must be a list of {length} numbers, got {value!r}")
-    return tuple(float(v) for v in value)
+    return tuple(_as_float(v, key, path) for v in value)
 
 
 def _number(value, key: str, path: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SceneError(f"{path}: '{key}' must be a number, got {value!r}")
-    return float(value)
+    return _as_float(value, key, path)
+
+
+def _as_float(value, key: str, path: str) -> float:
+    """``float(value)`` of a scene file's number; SceneError for a TOML integer beyond the range of
+    a float (more than about 1.8e308: float() raises OverflowError)."""
+    try:
+        return float(value)
+    except OverflowError:
+        digits = int(abs(value).bit_length() * 0.30103) + 1  # str() of it may exceed Python's 4300-digit limit
+        raise SceneError(f"{path}: '{key}' must be a finite number, got an integer of about {digits} digits "
+                         "(beyond the range of a float, about 1.8e308)") from None
 
 
 def find_mesh_file(name: str, scene_folder: str | None) -> str:
@@ -737,6 +748,7 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
         background = _numbers(background, len(background), "background", path)
         if len(background) == 3:
             background = background + (1.0,)
+        background_color(background)  # NaN, inf or beyond float32: refused here, where the file is named
     except SceneError:
         raise
     except SoftrasterError as error:
@@ -807,6 +819,8 @@ def parse_scene_text(raw: bytes, path: str = "<scene>") -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
+        raise SceneError(f"{path}: not valid TOML ({error})") from None
+    except ValueError as error:  # an integer of more than 4300 digits: int()'s limit, raised through tomllib
         raise SceneError(f"{path}: not valid TOML ({error})") from None
     except RecursionError:
         raise SceneError(f"{path}: not valid TOML (nested too deeply)") from None

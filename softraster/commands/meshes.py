@@ -4,6 +4,7 @@ bare name on the command line (or ``load_mesh``) finds in SOFTRASTER_MESH_PATH."
 from __future__ import annotations
 
 import argparse
+import os
 
 from ..mesh import search_path_mesh_files
 from ..primitives import BUILTIN_MESHES
@@ -52,6 +53,7 @@ def run(arguments: argparse.Namespace) -> int:
     if not files:
         print("  none: the search path is empty (set SOFTRASTER_MESH_PATH)")
     for entry in files:
-        state = "" if entry["exists"] else " (does not exist)"
+        state = ("" if entry["exists"] else " (not a folder)" if os.path.lexists(entry["folder"])
+                 else " (does not exist)")
         print(f"  {entry['folder']}{state}: {', '.join(entry['files']) or 'no mesh files'}")
     return 0

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import os
 from dataclasses import dataclass
 
@@ -153,11 +154,27 @@ def fit_size(image: tuple[int, int], panel: tuple[float, float]) -> tuple[float,
 ORBIT_DEGREES_PER_PIXEL = 0.4
 
 
+def _finite(name: str, value) -> float:
+    """``value`` as a float when it is a finite real number (not a bool), else ParameterError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ParameterError(name, "a finite number", value)
+    return float(value)
+
+
+def _as_tuple(name: str, value) -> tuple:
+    """``tuple(value)``, else ParameterError naming ``name`` (a number, None: not a vector)."""
+    try:
+        return tuple(value)
+    except TypeError:
+        raise ParameterError(name, "a sequence of numbers", value) from None
+
+
 def orbit(camera, yaw_deg: float, pitch_deg: float):
     """The camera turned about its target: ``yaw_deg`` about the world's up axis (the camera's
     ``up``), right-handed (+90 takes an eye on +z to +x for up +y), ``pitch_deg`` towards up; the
     elevation stays :data:`ORBIT_POLE_MARGIN` degrees from the poles, so that up never becomes
     parallel to the view direction. Distance kept."""
+    yaw_deg, pitch_deg = _finite("orbit yaw", yaw_deg), _finite("orbit pitch", pitch_deg)
     target = np.asarray(camera.target)
     up = np.asarray(camera.up) / vector_length(camera.up)
     offset = np.asarray(camera.eye) - target
@@ -180,7 +197,7 @@ def orbit(camera, yaw_deg: float, pitch_deg: float):
 def zoom(camera, factor: float):
     """The camera moved along its view line: the distance to the target times ``factor``
     (> 0), kept within :data:`ZOOM_RANGE`."""
-    if not (math.isfinite(factor) and factor > 0):
+    if isinstance(factor, bool) or not isinstance(factor, numbers.Real) or not (math.isfinite(factor) and factor > 0):
         raise ParameterError("zoom factor", "a finite number > 0", factor)
     target = np.asarray(camera.target)
     offset = np.asarray(camera.eye) - target
@@ -192,6 +209,7 @@ def zoom(camera, factor: float):
 def check_planes(near: float, far: float, changed: str = "near") -> None:
     """The viewer's rule for near and far, stated before Camera's own check: ParameterError,
     naming the plane that was ``changed``, unless 0 < near < far (both finite)."""
+    near, far = _finite("near", near), _finite("far", far)
     if not (math.isfinite(near) and near > 0):
         raise ParameterError("near", "a finite distance > 0", near)
     if not (math.isfinite(far) and far > 0):
@@ -277,8 +295,9 @@ class ViewerState:
         """Change the first light's position or colour (the other lights stay)."""
         def make():
             first = self.scene.lights[0]
-            light = PointLight(position=first.position if position is None else tuple(position),
-                               color=first.color if color is None else tuple(color))
+            light = PointLight(position=first.position if position is None else _as_tuple("light.position", position),
+                               color=first.color if color is None else (color if isinstance(color, numbers.Real)
+                                                                        else _as_tuple("light.color", color)))
             return self.scene.replace(lights=(light,) + tuple(self.scene.lights[1:]))
         return self.change(make)
 
@@ -287,6 +306,10 @@ class ViewerState:
         def make():
             if "model" in changes and changes["model"] not in REFLECTION_MODELS:
                 raise ParameterError("material.model", f"one of {', '.join(REFLECTION_MODELS)}", changes["model"])
+            fields = [field.name for field in dataclasses.fields(self.scene.material)]
+            unknown = sorted(set(changes) - set(fields))
+            if unknown:
+                raise ParameterError("material", f"fields among {', '.join(fields)}", unknown)
             return self.scene.replace(material=dataclasses.replace(self.scene.material, **changes))
         return self.change(make)
 
@@ -329,7 +352,7 @@ class ViewerState:
         fields of view frames the model), keeping the command line's near / far; later resizes crop,
         as the report's Fig. 1 shows, and never move the camera; a scene's own camera is never moved."""
         def make():
-            new = validate_size(tuple(size))
+            new = validate_size(_as_tuple("size", size))
             if self.refit:
                 fitted = self.base.replace(size=new).fitted(carry_lights=self.carry_lights)
                 if self.planes:
@@ -374,8 +397,8 @@ class ViewerState:
     def select_model(self, index: int) -> bool:
         """Show the catalogue's model ``index``; a mesh that fails to load leaves the current model
         and sets ``message``."""
-        if not 0 <= index < len(self.choices):
-            self.message = f"refused: model: expected an index in [0, {len(self.choices) - 1}], got {index}"
+        if isinstance(index, bool) or not isinstance(index, numbers.Integral) or not 0 <= index < len(self.choices):
+            self.message = f"refused: model: expected an index in [0, {len(self.choices) - 1}], got {index!r}"
             return False
         choice = self.choices[index]
         if self.change(lambda: self._with_mesh(choice)):
@@ -385,7 +408,10 @@ class ViewerState:
 
     def load_file(self, path: str) -> bool:
         """Load a mesh file (added to the catalogue); on failure the current model stays."""
-        path = os.path.expanduser(path.strip())
+        if not isinstance(path, (str, os.PathLike)):
+            self.message = f"refused: mesh file: expected a file name, got {type(path).__name__}"
+            return False
+        path = os.path.expanduser(os.fspath(path).strip())
         if not path:
             self.message = "refused: mesh file: expected a file name"
             return False

@@ -1,0 +1,176 @@
+"""Bad inputs a hunt of the fifth session found unrefused (huge TOML integers, a PLY list length
+beyond the file, images Pillow refuses with ValueError, the viewer's setters given wrong types, a
+mesh search path naming a file, a scene's background, an .npz that is no zip): each gets one
+line from softraster's exception hierarchy, never a traceback, and writes nothing."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import pathlib
+import shutil
+import struct
+
+import numpy as np
+import pytest
+
+import softraster as sr
+from softraster.cli import main
+from softraster.image_io import read_png
+
+HUGE = "9" * 400  # a TOML integer beyond float's range (about 1.8e308)
+
+
+def _run(argv, capsys) -> tuple[int, str]:
+    """(exit status, stderr) of the softraster command; a traceback fails the test by raising."""
+    status = main([str(a) for a in argv])
+    return status, capsys.readouterr().err
+
+
+# --- finding 1: TOML integers beyond float's range, or beyond int()'s 4300 digits ---------------------
+
+@pytest.mark.parametrize("text, key", [
+    (f'[mesh]\nbuiltin = "cube"\n[camera]\neye = [{HUGE}, 0, 5]\n', "camera.eye"),
+    (f'size = [{HUGE}, 16]\n[mesh]\nbuiltin = "cube"\n', "size"),
+    (f'[mesh]\nbuiltin = "cube"\n[camera]\nfov_y = {HUGE}\n', "camera.fov_y"),
+    (f'[mesh]\nbuiltin = "cube"\n[model]\nscale = {HUGE}\n', "model.scale"),
+    (f'[mesh]\nbuiltin = "cube"\n[[light]]\ncolor = {HUGE}\n', "light.color"),
+    (f'[mesh]\nbuiltin = "cube"\n[material]\nshininess = {HUGE}\n', "material.shininess"),
+    (f'background = [{HUGE}, 0, 0]\n[mesh]\nbuiltin = "cube"\n', "background"),
+])
+def test_a_scene_integer_beyond_float_range_names_the_key(tmp_path, capsys, text, key):
+    scene = tmp_path / "huge.toml"
+    scene.write_text(text)
+    with pytest.raises(sr.SceneError, match=rf"huge\.toml: '{key}' must be a finite number"):
+        sr.load_scene(scene)
+    status, err = _run(["render", scene, "-o", tmp_path / "x.png", "--no-progress"], capsys)
+    assert status == 2 and "Traceback" not in err and f"'{key}'" in err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_a_scene_integer_of_5000_digits_is_not_valid_toml(tmp_path):
+    scene = tmp_path / "digits.toml"
+    scene.write_text(f'x = {"9" * 5000}\n[mesh]\nbuiltin = "cube"\n')
+    with pytest.raises(sr.SceneError, match=r"digits\.toml: not valid TOML \(.*4300 digits"):
+        sr.load_scene(scene)
+
+
+def test_one_figure_file_with_a_huge_integer_does_not_break_figures_list(tmp_path, capsys):
+    (tmp_path / "ok.toml").write_text('size = [8, 8]\n[mesh]\nbuiltin = "cube"\n'
+                                      '[figure]\nsweep = {parameter = "camera.fov_y", values = [30, 40]}\n')
+    (tmp_path / "bad.toml").write_text('size = [8, 8]\n[mesh]\nbuiltin = "cube"\n'
+                                       f'[figure]\nsweep = {{parameter = "camera.fov_y", values = [{HUGE}]}}\n')
+    status, err = _run(["figures", "--scenes", tmp_path, "--list"], capsys)
+    assert "Traceback" not in err and "OverflowError" not in err
+    assert "'camera.fov_y' must be a finite number" in err
+
+
+# --- finding 2: a binary PLY list length that no numpy dtype can hold ---------------------------------
+
+@pytest.mark.parametrize("count_type, code, length", [("uint", "<I", 2**32 - 1), ("int", "<i", 2**31 - 1),
+                                                       ("uint", "<I", 2**31)])
+def test_a_binary_ply_with_a_huge_list_length_is_truncated_not_a_numpy_error(tmp_path, capsys, count_type, code,
+                                                                                length):
+    header = ("ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+              f"property float z\nelement face 1\nproperty list {count_type} int vertex_indices\nend_header\n")
+    body = struct.pack("<9f", 0, 0, 0, 1, 0, 0, 0, 1, 0) + struct.pack(code, length) + struct.pack("<3i", 0, 1, 2)
+    path = tmp_path / "huge_list.ply"
+    path.write_bytes(header.encode() + body)
+    with pytest.raises(sr.MeshError, match=r"huge_list\.ply: the binary data ends in face 1 of the 1"):
+        sr.load_mesh(path)
+    status, err = _run(["render", path, "-o", tmp_path / "x.png", "--no-progress"], capsys)
+    assert status == 2 and "Traceback" not in err and not (tmp_path / "x.png").exists()
+
+
+def test_the_viewer_refuses_a_ply_with_a_huge_list_length_without_raising(tmp_path):
+    from softraster.viewer.state import ViewerState
+
+    header = ("ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+              "property float z\nelement face 1\nproperty list uint int vertex_indices\nend_header\n")
+    path = tmp_path / "huge_list.ply"
+    path.write_bytes(header.encode() + struct.pack("<9f", 0, 0, 0, 1, 0, 0, 0, 1, 0) + struct.pack("<I", 2**32 - 1))
+    state = ViewerState(sr.Scene(mesh=sr.primitives.cube(), camera=sr.Camera()))
+    assert state.load_file(str(path)) is False
+    assert state.message.startswith("refused: ") and "huge_list.ply" in state.message
+
+
+# --- finding 3: image files Pillow rejects with ValueError -----------------------------------------------
+
+@pytest.mark.parametrize("name, data", [
+    ("eof.png", b"P3\n"),                                        # a PPM cut short in its header
+    ("maxval.png", b"P6\n8 8\n0\n" + b"\0" * 192),               # maxval 0
+    ("token.png", b"P2\n8 8\n255\n" + b"x " * 64),               # a PGM of letters
+    ("sgi.png", b"\x01\xda" + b"\xff" * 510),                    # an SGI header of nonsense
+    ("qoi.png", b"qoif" + struct.pack(">II", 8, 8) + b"\x03\x00" + b"\x00" * 3),  # a QOI without data
+])
+def test_a_malformed_image_is_an_output_error(tmp_path, capsys, name, data):
+    path = tmp_path / name
+    path.write_bytes(data)
+    with pytest.raises(sr.OutputError, match=rf"{name}: cannot be read as an image"):
+        read_png(path)
+    sr.save_png(np.zeros((8, 8, 4), np.float32), tmp_path / "a.png")
+    status, err = _run(["golden", "diff", tmp_path / "a.png", path], capsys)
+    assert status == 2 and "Traceback" not in err and "cannot be read as an image" in err
+
+
+# --- finding 4: the viewer's state refuses values of the wrong type, as it refuses bad values ---------------
+
+@pytest.mark.parametrize("change", [
+    lambda s: s.set_camera(near="1"),
+    lambda s: s.set_camera(far=None),
+    lambda s: s.set_light(position=5),
+    lambda s: s.set_material(gloss=1.0),
+    lambda s: s.set_size(5),
+    lambda s: s.orbit(float("inf"), 0.0),
+    lambda s: s.zoom("2"),
+    lambda s: s.select_model("1"),
+    lambda s: s.select_model(1.5),
+    lambda s: s.load_file(None),
+], ids=["near-str", "far-none", "light-int", "material-unknown", "size-int", "orbit-inf", "zoom-str",
+        "model-str", "model-float", "file-none"])
+def test_viewer_state_changes_never_raise(change):
+    from softraster.viewer.state import ViewerState
+
+    state = ViewerState(sr.Scene(mesh=sr.primitives.cube(), camera=sr.Camera()))
+    before = state.scene
+    assert change(state) is False
+    assert state.scene is before and state.message.startswith("refused: ")
+
+
+# --- finding 5: SOFTRASTER_MESH_PATH naming a file ------------------------------------------------------
+
+def test_a_mesh_path_naming_a_file_is_said_to_be_no_folder(tmp_path, monkeypatch, capsys):
+    mesh = tmp_path / "tri.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", str(mesh))
+    monkeypatch.chdir(tmp_path / "..")
+    with pytest.raises(sr.MeshError, match=r"SOFTRASTER_MESH_PATH names .*tri\.obj, which is not a folder"):
+        sr.load_mesh("tri.obj")
+    assert main(["meshes"]) == 0
+    assert f"{mesh} (not a folder)" in capsys.readouterr().out
+
+
+# --- finding 6: a scene file's NaN background names the file -------------------------------------------
+
+def test_a_scene_files_nan_background_names_the_file(tmp_path):
+    scene = tmp_path / "bg.toml"
+    scene.write_text('background = [nan, 0, 0]\n[mesh]\nbuiltin = "cube"\n')
+    with pytest.raises(sr.SceneError, match=r"bg\.toml: background: expected an RGB or RGBA colour of finite"):
+        sr.load_scene(scene)
+
+
+# --- finding 7: an .npz that is no zip archive -----------------------------------------------------------
+
+@pytest.mark.parametrize("kind, make, fragment", [
+    ("npy", lambda p: np.save(open(p, "wb"), np.zeros((4, 4))), "a single .npy array"),
+    ("text", lambda p: p.write_text("hello"), "not a zip archive"),
+])
+def test_an_npz_that_is_not_a_zip_archive_says_so(tmp_path, capsys, kind, make, fragment):
+    good = tmp_path / "good.npz"
+    sr.save_arrays(good, **sr.render(sr.primitives.cube(), sr.Camera(), (4, 4)).arrays())
+    bad = tmp_path / f"{kind}.npz"
+    make(bad)
+    status, err = _run(["golden", "diff", good, bad], capsys)
+    assert status == 2 and "Traceback" not in err
+    assert fragment in err and "pickled" not in err
