@@ -31,7 +31,9 @@ Vectorisation, two paths (issue 12), with the same output:
 * Larger boxes, and small ones of rare shapes, are rasterized by exact integer row spans
   (:func:`span_fragments`): on each row of the box the covered centres are one run of columns,
   and :func:`edge_span` solves ``covers(E_k + t * step_x_k)`` for the run's ends by floor
-  division, per edge (:func:`floor_quotient`: exact, in float64 where the operands allow). Only covered pixels are ever made (power-of-two tiles evaluated 5.4 samples per fragment on the
+  division, per edge (:func:`floor_quotient`: exact), or :func:`float_edge_span`, the same ends
+  in float64 where every edge number of the frame is below 2^51 (the usual case: no integer
+  division or conversion). Only covered pixels are ever made (power-of-two tiles evaluated 5.4 samples per fragment on the
   1,280-triangle icosphere at 1024 x 1024). The rows of all boxes are cut into runs of at most
   :data:`BLOCK_SAMPLES` box samples.
 
@@ -225,6 +227,31 @@ def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarra
         hi[flat[value[flat] <= 0]] = -1  # parallel to the row and outside it: nothing
 
 
+def float_edge_span(negated: np.ndarray, divisor: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                    parallel: bool = True) -> None:
+    """:func:`edge_span` in float64, for edges whose numbers are all below
+    :data:`FLOAT_QUOTIENT_BELOW` / 2 (``small``): the same spans, with no integer division nor
+    conversions (issue 12). negated (R,) float64: ``-(E + inclusive)`` at the row's first box
+    pixel (exact integers; overwritten); divisor (R,) float64: the edge's step_x, NaN where it is
+    0 (a row along the edge); lo, hi (R,) float64 spans (exact integers), narrowed in place.
+
+    r = -value / step rounded once: for step > 0, t >= floor(-value / step) + 1 = floor(r) + 1;
+    for step < 0, t <= -1 - floor(-value / |step|) = ceil(r) - 1 (value + t step > 0 is
+    t < -value / step = r). floor and ceil of the rounded quotient are those of the exact one, as in
+    :func:`floor_quotient` (|numerator| < 2^53, so rounding never crosses an integer it did not
+    start on). Along the edge (NaN), every t or none: none where value <= 0."""
+    if parallel:
+        along = np.flatnonzero(np.isnan(divisor))
+        hi[along[negated[along] >= 0]] = -1.0  # along the row and outside it (value <= 0): nothing
+    np.divide(negated, divisor, out=negated)  # r (NaN along the edge: neither test below holds)
+    bound = np.floor(negated)
+    bound += 1.0
+    np.maximum(lo, bound, out=lo, where=divisor > 0)  # rising: t >= floor(r) + 1
+    np.ceil(negated, out=bound)
+    bound -= 1.0
+    np.minimum(hi, bound, out=hi, where=divisor < 0)  # falling: t <= ceil(r) - 1
+
+
 #: Operands of magnitude below 2^52: exact in float64, and their rounded quotient has the floor of
 #: the exact one (:func:`floor_quotient`).
 FLOAT_QUOTIENT_BELOW = 1 << 52
@@ -285,31 +312,50 @@ def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndar
     reach = sum(np.abs(origin[k]).astype(np.float64) + np.abs(step_x[k]) * across.astype(np.float64)
                 + np.abs(step_y[k]) * (rows - 1.0) for k in range(3))
     small = bool(reach.max() < FLOAT_QUOTIENT_BELOW / 2)  # half: room for the float64 rounding of reach
+    if small:  # the edges' numbers in float64, exact: -origin_k, -step_y_k, step_x_k (NaN for 0)
+        divisor = np.stack(step_x).astype(np.float64)
+        divisor[divisor == 0] = np.nan
+        table = np.concatenate([np.negative(np.stack(origin + step_y), dtype=np.float64), divisor,
+                                table[9:].astype(np.float64)])  # (13, S) float64, exact
     horizontal = [np.cumsum(step == 0) for step in step_x]  # [k][b]: boxes 0 .. b whose edge k runs along the rows
     for first, stop in _span_blocks(rows, across, BLOCK_SAMPLES):
         first_box = int(np.searchsorted(row_end, first, "right"))  # the boxes holding rows first .. stop - 1
         last_box = int(np.searchsorted(row_end, stop - 1, "right"))
         in_block = np.minimum(row_end[first_box:last_box + 1], stop) - np.maximum(row_start[first_box:last_box + 1], first)
-        box = np.repeat(np.arange(first_box, last_box + 1), in_block)  # (R,) the box of each row
-        local = np.arange(first, stop) - row_start[box]  # row within its box
-        own = np.take(table, box, axis=1)  # (13, R)
-        lo = np.zeros(box.size, np.int64)
-        hi = own[9] - 1
-        for k in range(3):
-            value = own[6 + k] * local
-            value += own[k]  # E_k + inclusive_k at the row's first box pixel
-            parallel = horizontal[k][last_box] > (horizontal[k][first_box - 1] if first_box else 0)  # in this block
-            edge_span(value, own[3 + k], lo, hi, small, bool(parallel))
+        # the boxes' rows are consecutive: each box's numbers repeated for its rows (no gather)
+        local = np.arange(first, stop) - np.repeat(row_start[first_box:last_box + 1], in_block)  # row within its box
+        own = np.repeat(table[:, first_box:last_box + 1], in_block, axis=1)  # (13, R)
+        parallel = [bool(horizontal[k][last_box] > (horizontal[k][first_box - 1] if first_box else 0))
+                    for k in range(3)]  # an edge along the rows in this block
+        if small:  # float64 (float_edge_span): the same spans, exact
+            local_float = local.astype(np.float64)
+            lo = np.zeros(local.size)
+            hi = own[9] - 1.0
+            for k in range(3):
+                negated = own[3 + k] * local_float
+                negated += own[k]  # -(E_k + inclusive_k) at the row's first box pixel
+                float_edge_span(negated, own[6 + k], lo, hi, parallel[k])
+            own = own[9:].astype(np.int64)  # across, x_min, y_min, triangle: exact integers
+        else:
+            lo = np.zeros(local.size, np.int64)
+            hi = own[9] - 1
+            for k in range(3):
+                value = own[6 + k] * local
+                value += own[k]  # E_k + inclusive_k at the row's first box pixel
+                edge_span(value, own[3 + k], lo, hi, False, parallel[k])
+            own = own[9:]
+        lo = lo.astype(np.int64, copy=False)
+        hi = hi.astype(np.int64, copy=False)
         length = np.maximum(hi - lo + 1, 0)
         count = int(length.sum())
         if count == 0:
             continue
         # run n of length L_n starts at output position p_n = cumsum - L_n; column = x_min + lo_n + (q - p_n)
-        offset = own[10] + lo - (np.cumsum(length) - length)
+        offset = own[1] + lo - (np.cumsum(length) - length)  # own: across, x_min, y_min, triangle
         column = np.repeat(offset, length)
         column += np.arange(count)
-        row = np.repeat(own[11] + local, length)
-        triangle = np.repeat(own[12], length)
+        row = np.repeat(own[2] + local, length)
+        triangle = np.repeat(own[3], length)
         pixel = row * width
         pixel += column
         yield FragmentChunk(pixel=pixel, column=column, row=row, triangle=triangle)

@@ -244,8 +244,8 @@ def test_floor_quotient_in_float64_is_numpy_floor_divide():
 
 def test_edge_span_ends_are_the_same_in_float64_and_in_integers():
     """edge_span with small=True (float64 quotients) narrows the spans exactly as in int64, and
-    parallel=False (no step 0) as parallel=True where no step is 0."""
-    from softraster.rasterize import edge_span
+    parallel=False (no step 0) as parallel=True where no step is 0; float_edge_span as both."""
+    from softraster.rasterize import edge_span, float_edge_span
 
     rng = np.random.default_rng(22)
     count = 30000
@@ -264,6 +264,17 @@ def test_edge_span_ends_are_the_same_in_float64_and_in_integers():
     sloped = slice(500, None)  # no step 0 there: the test for rows along the edge may be skipped
     lo, hi = np.zeros(count - 500, np.int64), np.full(count - 500, 4096, np.int64)
     edge_span(value[sloped].copy(), step[sloped], lo, hi, True, parallel=False)
+    np.testing.assert_array_equal(lo, spans[0][0][sloped])
+    np.testing.assert_array_equal(hi, spans[0][1][sloped])
+    # float_edge_span (the spans of blocks whose numbers are small, in float64): the same ends
+    lo, hi = np.zeros(count), np.full(count, 4096.0)
+    divisor = step.astype(np.float64)
+    divisor[step == 0] = np.nan
+    float_edge_span(-value.astype(np.float64), divisor, lo, hi)
+    np.testing.assert_array_equal(lo, spans[0][0])
+    np.testing.assert_array_equal(hi, spans[0][1])
+    lo, hi = np.zeros(count - 500), np.full(count - 500, 4096.0)
+    float_edge_span(-value[sloped].astype(np.float64), divisor[sloped], lo, hi, parallel=False)
     np.testing.assert_array_equal(lo, spans[0][0][sloped])
     np.testing.assert_array_equal(hi, spans[0][1][sloped])
 
@@ -392,3 +403,31 @@ def test_float32_quantum_from_the_exponent_bits_is_frexps():
     expected = np.ldexp(1.0, np.maximum(exponent - 24, -149))
     expected[values == 0] = np.inf
     np.testing.assert_array_equal(_float32_quantum(values), expected)
+
+
+
+def test_spans_in_float64_and_in_integers_are_the_same_fragments(monkeypatch):
+    """span_fragments finds its spans in float64 where every edge number is small
+    (float_edge_span) and in int64 otherwise (edge_span): the same fragments in the same order."""
+    from softraster import rasterize as rasterize_module
+    from softraster.backends import clip_coordinates
+    from softraster.clipping import clip_triangles
+    from softraster.triangle_setup import setup_triangles
+
+    mesh, size = sr.primitives.icosphere(3), (331, 217)
+    camera = sr.Camera(eye=(0.4, 0.2, 1.6), near=0.1)  # large and small triangles, rows along edges
+    triangles = setup_triangles(clip_triangles(clip_coordinates(mesh, camera, size), mesh.faces), size)
+    index = np.arange(triangles.face.size)
+    bounds = rasterize_module.pixel_bounds(triangles.fixed, size)
+    index = index[(bounds[0] <= bounds[2]) & (bounds[1] <= bounds[3])]
+
+    def fragments():
+        chunks = list(rasterize_module.span_fragments(triangles, index, bounds[:, index], size[0]))
+        return [np.concatenate([getattr(chunk, name) for chunk in chunks]) for name in ("pixel", "triangle")]
+
+    in_float = fragments()
+    monkeypatch.setattr(rasterize_module, "FLOAT_QUOTIENT_BELOW", 0)  # no block is small: int64 throughout
+    in_integers = fragments()
+    assert in_float[0].size > 20000
+    for got, expected in zip(in_float, in_integers):
+        np.testing.assert_array_equal(got, expected)

@@ -115,6 +115,9 @@ MUTANTS = (
     Mutant("fill_rule_bottom_edge", "fill rule: bottom edge dx > 0 becomes dx < 0", (
         Edit("softraster/rasterize.py", "inclusive_edges", "(dy == 0) & (dx > 0)", "(dy == 0) & (dx < 0)"),
     ), ("tests/test_snapping_exact.py",)),
+    Mutant("float_span_falling_floor", "spans in float64: a falling edge's last pixel from floor, not ceil", (
+        Edit("softraster/rasterize.py", "float_edge_span", "np.ceil(negated, out=bound)", "np.floor(negated, out=bound)"),
+    ), ("tests/test_fast_paths.py::test_spans_in_float64_and_in_integers_are_the_same_fragments",)),
     Mutant("snap_floor", "snapping: rint becomes floor", (
         Edit("softraster/triangle_setup.py", "snap", "np.rint(shifted)", "np.floor(shifted)"),
     ), ("tests/test_snapping_exact.py",)),
