@@ -431,3 +431,22 @@ def test_spans_in_float64_and_in_integers_are_the_same_fragments(monkeypatch):
     assert in_float[0].size > 20000
     for got, expected in zip(in_float, in_integers):
         np.testing.assert_array_equal(got, expected)
+
+
+def test_errstate_reaches_a_workers_task():
+    """workers.Workers runs each task in a copy of the submitting thread's context, so that numpy's
+    error state (np.errstate, a context variable) is the caller's in the pool's threads too (the
+    engine's float-error silencing, quiet_float_errors, and a caller's np.errstate reach the depth
+    keys and the shading that run there): a task submitted under a state sees that state."""
+    from softraster import workers
+
+    pool = workers.Workers(workers.ThreadPoolExecutor(max_workers=1))
+    try:
+        with np.errstate(all="raise"):
+            state = pool.submit(np.geterr).result()
+        assert state["invalid"] == "raise" and state["divide"] == "raise"
+        with np.errstate(all="ignore"):
+            state = pool.submit(np.geterr).result()
+        assert state["invalid"] == "ignore"
+    finally:
+        pool.executor.shutdown()

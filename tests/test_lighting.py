@@ -470,3 +470,23 @@ def test_phong_lighting_and_normalize_check_their_arguments():
     refused(lambda: lighting.normalize(np.ones((2, 2))), "vectors: expected an (..., 3)")
     rgba, _ = lighting.phong_lighting(position, normal, np.array([0, 0, 5]), [light], material, dtype=np.float32)
     assert rgba.dtype == np.float32 and rgba.shape == (2, 4)
+
+
+@pytest.mark.parametrize("shading", ["phong", "gouraud"])
+def test_zero_normals_give_exactly_the_ambient_colour_with_the_light_behind(shading):
+    """Zero-length normals give the ambient colour k_a, never more (lighting_shaders, lighting.phong_lighting):
+    with N = 0 the diffuse term is 0, but R = reflect(-L, N) = -L, and with the light behind the
+    plane, across from the eye, R . V = -L . V is about 1: the specular term would light the pixel
+    unless the degenerate normal is replaced by the ambient colour."""
+    positions = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]])
+    mesh = sr.Mesh(positions, np.array([[0, 1, 2], [0, 2, 3]]), normals=np.zeros((4, 3)))
+    camera = sr.Camera(eye=(0.0, 0.0, 5.0), target=(0.0, 0.0, 0.0))
+    material = sr.Material(ambient=0.1, diffuse=0.7, specular=0.5, shininess=8.0)
+    light = sr.PointLight((0.0, 0.0, -5.0))  # behind the plane, on the eye's axis
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sr.SoftrasterWarning)  # the zero-length normals' warning
+        fb = sr.render(mesh, camera, (33, 33), shading, light=light, material=material)
+    drawn = fb.coverage
+    assert drawn.sum() > 100
+    np.testing.assert_allclose(fb.color[drawn][:, :3], 0.1, atol=1e-6)  # (gouraud: b_0 + b_1 + b_2 rounded)
+    np.testing.assert_allclose(fb.color[drawn][:, 3], 1.0, atol=1e-6)

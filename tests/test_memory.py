@@ -144,3 +144,37 @@ def test_recycled_memory_never_shows_in_a_render(monkeypatch, shading, depth_for
                 same = array.tobytes() == got.arrays()[name].tobytes()  # a bool: a failure reports at once
                 assert same, name
             del got
+
+
+def test_a_free_block_of_another_size_is_not_handed_to_a_smaller_array(monkeypatch):
+    """memory.frame_arrays: a tracked block nothing uses is handed to the next array *of that
+    size* (the next frame of the same size gets its old memory back); a smaller frame gets blocks
+    of its own size, so that a kept small image never pins a big frame's block (the module's
+    promise: a kept image keeps its own block, only its own) and the big frame that follows finds
+    its blocks free again."""
+    monkeypatch.setattr(memory, "_tracked", [])
+    big_kind = [((512, 512, 4), np.float32)]   # 4 MiB: on large pages
+    small_kind = [((64, 64, 4), np.float32)]   # 64 KiB
+    big = frame_arrays(big_kind)[0]
+    big_address = _address(big)
+    del big
+    small = frame_arrays(small_kind)[0]
+    assert small.base.nbytes <= small.nbytes + ALIGN  # a block of its own size, not the free 4 MiB one
+    again = frame_arrays(big_kind)[0]
+    assert _address(again) == big_address  # the big frame's block waited for a frame of its size
+    assert again.base.nbytes <= again.nbytes + LARGE_PAGE
+    del small, again
+
+
+def test_a_small_frame_after_a_big_one_keeps_small_blocks(monkeypatch):
+    """The same through sr.render: after a 512 x 512 frame is dropped, a kept 64 x 48 frame's
+    images hold blocks of about their own size (not the big frame's)."""
+    monkeypatch.setattr(memory, "_tracked", [])
+    camera = sr.Camera(eye=(0.0, 0.0, 3.0))
+    mesh = sr.primitives.icosphere(1)
+    big = sr.render(mesh, camera, (512, 512), "depth")
+    del big
+    small = sr.render(mesh, camera, (64, 48), "depth")
+    for image in (small.color, small.depth, small.bary):
+        assert image.base is not None
+        assert image.base.nbytes <= image.nbytes + LARGE_PAGE + ALIGN

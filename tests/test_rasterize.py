@@ -259,3 +259,105 @@ def test_the_two_paths_and_their_routing_give_the_same_fragments(monkeypatch, ro
     monkeypatch.setattr(rasterize_module, "EXACT_SIDE", 0)  # every box as spans
     spans = _pairs(triangles, size)
     assert all(np.array_equal(mine, theirs) for mine, theirs in zip((pixel, triangle, column, row), spans))
+
+
+# Round 4 of planted bugs: the clamps of the boxes to the framebuffer, the zero-area drop, the
+# corner limit (a brute force over the window with Python integers, independent of both paths).
+
+def _brute_force_cover(fixed, orientation, size):
+    """The covered centres of one set-up triangle over the window, with Python integers: the
+    edge functions E_k at every centre (256 i, 256 j) and the fill rule (left or bottom edges own
+    their centres), independent of pixel_bounds, edge_span and the tiles."""
+    from softraster.conventions import SUBPIXEL_BITS
+
+    width, height = size
+    v = [(int(x), int(y)) for x, y in fixed]
+    covered = set()
+    for j in range(height):
+        for i in range(width):
+            px, py = i << SUBPIXEL_BITS, j << SUBPIXEL_BITS
+            inside = True
+            for k in range(3):
+                (ax, ay), (bx, by) = v[(k + 1) % 3], v[(k + 2) % 3]
+                dx, dy = (bx - ax) * orientation, (by - ay) * orientation
+                edge = dx * (py - ay) - dy * (px - ax)
+                owns = dy < 0 or (dy == 0 and dx > 0)
+                if edge < 0 or (edge == 0 and not owns):
+                    inside = False
+                    break
+            if inside:
+                covered.add((i, j))
+    return covered
+
+
+@pytest.mark.parametrize("corners", [
+    [(-40.3, -30.7), (100.2, 10.1), (20.6, 90.9)],   # a big triangle past every side of the window
+    [(-3.2, -2.1), (4.7, -1.3), (1.1, 5.9)],         # a small box over the bottom-left corner
+    [(61.3, 40.2), (70.8, 44.6), (62.1, 53.3)],      # a small box over the top-right corner
+    [(-1e5, 20.25), (30.5, -1e5), (30.5, 1e5)],      # corners far outside, as the float32 clipper makes them
+])
+def test_rasterize_never_makes_a_pixel_outside_the_window(corners):
+    """pixel_bounds clamps each box to the framebuffer (and rasterize yields covered pixels of the
+    window only): a set-up triangle whose corners lie outside the window (the float32 clipper's
+    rounding of minute clip coordinates lands corners up to ~1e6 pixels away, usable_corners) covers
+    exactly the window's centres inside it, none beyond the left, right, bottom or top side (a
+    column W would wrap into the next row's column 0, a negative one into the row below)."""
+    from softraster.clipping import ClippedTriangles
+    from softraster.triangle_setup import setup_triangles
+
+    size = (64, 48)
+    clip = window_to_clip(corners, size)
+    clipped = ClippedTriangles(vertices=clip, corners=np.array([[0, 1, 2]]), created=np.zeros(3, bool),
+                               weights=None, face=np.array([0]))
+    triangles = setup_triangles(clipped, size)
+    assert triangles.face.size == 1
+    chunks = list(rasterize_module.rasterize(triangles, size))
+    column = np.concatenate([c.column for c in chunks]) if chunks else np.zeros(0, np.int64)
+    row = np.concatenate([c.row for c in chunks]) if chunks else np.zeros(0, np.int64)
+    pixel = np.concatenate([c.pixel for c in chunks]) if chunks else np.zeros(0, np.int64)
+    assert np.all((column >= 0) & (column < size[0]) & (row >= 0) & (row < size[1]))
+    assert np.array_equal(pixel, row * size[0] + column)
+    got = set(zip(column.tolist(), row.tolist()))
+    assert len(got) == column.size  # each pixel once
+    expected = _brute_force_cover(triangles.fixed[0], int(triangles.orientation[0]), size)
+    assert expected and got == expected
+
+
+@pytest.mark.parametrize("cull", ["none", "back", "front"])
+def test_zero_area_triangles_are_dropped_whatever_the_cull_mode(cull):
+    """triangle_setup: zero-area triangles are always dropped (SetupTriangles holds triangles of
+    non-zero area only), culled or not: a collinear face is never counted as rasterized, in any
+    cull mode, beside one counter-clockwise and one clockwise face."""
+    size = (32, 32)
+    positions = [(2.5, 2.5), (12.5, 2.5), (2.5, 12.5),        # counter-clockwise (front)
+                 (20.5, 20.5), (20.5, 28.5), (28.5, 20.5),    # clockwise (back)
+                 (4.5, 20.5), (8.5, 24.5), (12.5, 28.5)]      # collinear: zero area once snapped
+    faces = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8]])
+    _, stats = sr.rasterize_clip(window_to_clip(positions, size), faces, size, cull=cull)
+    assert stats["triangles_rasterized"] == {"none": 2, "back": 1, "front": 1}[cull]
+
+
+@pytest.mark.parametrize("far_x, kept", [(2.0 ** 21 - 4096, True), (3.0e6, False), (5.0e6, False), (-5.0e6, False)])
+def test_a_corner_beyond_2_21_pixels_drops_its_triangle(far_x, kept):
+    """triangle_setup.usable_corners: a corner more than 2^21 pixels from the window's origin drops
+    its triangle quietly (below it the snapped coordinates, up to 2^29, and the edge functions' products
+    of two differences are exact in int64; beyond it they can overflow). A corner just inside the
+    limit is kept, and then covers the window's centres the exact (Python integer) edge functions say."""
+    from softraster.clipping import ClippedTriangles
+    from softraster.triangle_setup import setup_triangles
+
+    size = (64, 48)
+    corners = [(far_x, 20.25), (30.5, 2.5), (30.5, 40.5)] if far_x > 0 else [(far_x, 20.25), (30.5, 40.5), (30.5, 2.5)]
+    width, height = size
+    ndc = np.array([[2.0 * x / width - 1.0, 2.0 * y / height - 1.0] for x, y in corners])
+    clip = np.concatenate([ndc, np.zeros((3, 1)), np.ones((3, 1))], axis=1).astype(np.float32)
+    clipped = ClippedTriangles(vertices=clip, corners=np.array([[0, 1, 2]]), created=np.zeros(3, bool),
+                               weights=None, face=np.array([0]))
+    triangles = setup_triangles(clipped, size)
+    assert triangles.face.size == (1 if kept else 0)
+    chunks = list(rasterize_module.rasterize(triangles, size))
+    got = {(int(c), int(r)) for chunk in chunks for c, r in zip(chunk.column, chunk.row)}
+    if kept:
+        assert got and got == _brute_force_cover(triangles.fixed[0], int(triangles.orientation[0]), size)
+    else:
+        assert not got

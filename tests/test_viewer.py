@@ -1202,3 +1202,60 @@ if __name__ == "__main__":
         run_idle_script(sys.argv[2])
     else:
         sys.exit(f"usage: {sys.argv[0]} session | gui RESULTS.json SAVE_DIR | idle RESULTS.json")
+
+
+@pytest.mark.parametrize("size, factor", [((1023, 767), 4), ((1023, 1022), 4), ((10, 7), 4), ((3, 1), 4),
+                                          ((641, 479), 2), ((1, 1), 2)])
+def test_the_reduced_size_is_the_size_over_the_factor_rounded(size, factor):
+    """viewer.state.reduced_size: (W, H) divided by the factor, rounded to the nearest whole pixel
+    (Python's round: halves to even), at least 1 each: the dragged preview keeps the panel's aspect
+    as closely as whole pixels can (1023 / 4 = 255.75 is 256, not 255)."""
+    from softraster.viewer.state import reduced_size
+
+    expected = tuple(max(1, round(n / factor)) for n in size)
+    assert reduced_size(size, factor) == expected
+    if size == (1023, 1022):
+        assert reduced_size(size, factor) == (256, 256)
+
+
+def _small_state():
+    from softraster.viewer.state import ViewerState
+
+    spec = MeshSpec(builtin="icosphere", parameters={"subdivisions": 1})
+    mesh, _ = load_scene_mesh(spec, None)
+    scene = Scene(mesh=mesh, mesh_spec=spec, camera=sr.Camera(eye=(0.0, 0.0, 3.0)), size=(32, 24), name="sphere")
+    return ViewerState(scene)
+
+
+def test_changing_the_gl_mode_is_a_new_revision_and_the_same_mode_is_not():
+    """ViewerState.set_mode: renders are requested per revision, so a new GL input mode (the GL
+    panel renders anew with it) counts as one; the mode it already has does not."""
+    state = _small_state()
+    from softraster.compare import MODES
+
+    other = next(mode for mode in MODES if mode != state.mode)
+    before = state.revision
+    assert state.set_mode(other) and state.mode == other and state.revision == before + 1
+    assert state.set_mode(other) and state.revision == before + 1
+    assert not state.set_mode("no such mode") and state.revision == before + 1
+
+
+def test_zoom_keeps_the_distance_within_its_range_both_ways():
+    """viewer.state.zoom: the distance to the target times the factor, kept within ZOOM_RANGE (so a
+    long wheel spin can neither reach the target nor run off to infinity); the direction is kept."""
+    from softraster.viewer.state import ZOOM_RANGE, zoom
+
+    camera = sr.Camera(eye=(0.0, 0.0, 3.0))
+    far = zoom(camera, 1e9)
+    assert np.linalg.norm(far.eye) == ZOOM_RANGE[1] and math.isclose(far.eye[2], ZOOM_RANGE[1])
+    near = zoom(camera, 1e-9)
+    assert np.linalg.norm(near.eye) == ZOOM_RANGE[0] and near.eye[2] > 0
+
+
+def test_a_model_index_past_the_catalogue_is_refused_with_a_message():
+    """ViewerState.select_model: an index outside [0, len(choices) - 1] is refused (False, a message,
+    the model kept), the last index itself is taken."""
+    state = _small_state()
+    count = len(state.choices)
+    assert not state.select_model(count) and state.model == 0 and "refused: model" in state.message
+    assert not state.select_model(-1) and state.model == 0

@@ -8,7 +8,7 @@
 
 How it works (docs/testing.md says the same in prose):
 
-1. The package (softraster/), the tests (tests/), scenes/, docs/, README.md and pyproject.toml are
+1. The package (softraster/), the tests (tests/), scenes/, docs/, README.md, pyproject.toml and .gitignore are
    copied once from the working tree into a temporary folder: the *base*. The working tree is
    never written to (several people share it).
 2. The fast subset (:data:`FAST_SUBSET`) runs once against the base: it must pass, or nothing
@@ -50,7 +50,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 #: What is copied into the temporary folder (the package, its tests and what they read).
-COPIED = ("softraster", "tests", "scenes", "docs", "README.md", "pyproject.toml")
+COPIED = ("softraster", "tests", "scenes", "docs", "README.md", "pyproject.toml", ".gitignore")  # .gitignore: test_hardening reads it
 
 #: The fast subset of the suite every mutant runs against (after its own ``first`` tests), 13 s on
 #: the idle 2-core machine when nothing fails (35 s under a load of 5): everything but the slow
@@ -264,6 +264,27 @@ MUTANTS = (
     Mutant("orbit_yaw_against_the_cursor", "viewer: a sideways drag turns the model against the cursor", (
         Edit("softraster/viewer/state.py", "orbit", "math.radians(yaw_deg)", "math.radians(-yaw_deg)"),
     ), ("tests/test_viewer.py::test_a_drag_turns_the_model_with_the_cursor_both_ways",)),
+    Mutant("span_right_column_past_the_box", "span rasterizer: each row's run may reach one column past the box (column W wraps into the next row)", (
+        Edit("softraster/rasterize.py", "span_fragments", "hi = own[9] - 1.0", "hi = own[9] + 0.0"),
+    ), ("tests/test_rasterize.py::test_rasterize_never_makes_a_pixel_outside_the_window",)),
+    Mutant("front_cull_keeps_zero_area", "cull front keeps zero-area triangles (area <= 0)", (
+        Edit("softraster/triangle_setup.py", "keeps_triangle", "return area < 0", "return area <= 0"),
+    ), ("tests/test_rasterize.py::test_zero_area_triangles_are_dropped_whatever_the_cull_mode",)),
+    Mutant("far_corner_limit_2_23", "the far-corner drop at 2^23 pixels, not 2^21 (int64 edge functions can overflow)", (
+        Edit("softraster/triangle_setup.py", "<module>", "_WINDOW_LIMIT = np.float32(1 << 21)", "_WINDOW_LIMIT = np.float32(1 << 23)"),
+    ), ("tests/test_rasterize.py::test_a_corner_beyond_2_21_pixels_drops_its_triangle",)),
+    Mutant("reduced_size_truncated", "viewer: the dragged preview's size truncated (W // 4), not rounded", (
+        Edit("softraster/viewer/state.py", "reduced_size", "return max(1, round(width / factor)), max(1, round(height / factor))",
+             "return max(1, width // factor), max(1, height // factor)"),
+    ), ("tests/test_viewer.py::test_the_reduced_size_is_the_size_over_the_factor_rounded",)),
+    Mutant("recycle_any_bigger_block", "frame memory: a free block of any larger size is handed to a smaller array", (
+        Edit("softraster/memory.py", "_block", "if _tracked[k].size == nbytes:", "if _tracked[k].size >= nbytes:"),
+    ), ("tests/test_memory.py::test_a_free_block_of_another_size_is_not_handed_to_a_smaller_array",)),
+    Mutant("workers_without_callers_context", "worker threads run without a copy of the caller's context (np.errstate lost)", (
+        Edit("softraster/workers.py", "Workers.submit",
+             "return self.executor.submit(contextvars.copy_context().run, function, *args)",
+             "return self.executor.submit(function, *args)"),
+    ), ("tests/test_fast_paths.py::test_errstate_reaches_a_workers_task",)),
 )
 
 GUARD_PLUGIN = '''"""Loaded by tools/mutants.py (pytest -p mutant_guard): the tests must import the mutated copy."""
