@@ -12,9 +12,18 @@ database), so that a CI failure reproduces.
 
 from __future__ import annotations
 
+import signal
+
 import pytest
 
 from softraster.testing import running_in_ci
+
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    # pytest started as a background job of a non-interactive shell (``cmd &``) inherits SIGINT
+    # ignored, and so would every command the Ctrl-C tests start (a Python process keeps an
+    # inherited SIG_IGN): they would run to the end instead of stopping with status 130. Python's
+    # own handler here; the processes started from here then get the default, as from a terminal.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 if running_in_ci():
     from hypothesis import settings
