@@ -700,4 +700,4 @@ def read_png(path) -> np.ndarray:
     except (OSError, UnidentifiedImageError, ValueError, SyntaxError, EOFError, IndexError, struct.error) as error:
         # Pillow's plugins raise more than OSError for a malformed file: ValueError (a PPM cut short
         # in its header, a bad maxval, an SGI or FTEX header), SyntaxError, EOFError, struct.error
-        raise OutputError(f"{path}: cannot be read as an image ({error or type(error).__name__})") from None
+        raise OutputError(f"{path}: cannot be read as an image ({str(error) or type(error).__name__})") from None

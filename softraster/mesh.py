@@ -88,7 +88,7 @@ def find_mesh_file(name, scene_folder: str | None = None) -> str:
     if os.path.isabs(name):
         raise MeshError(f"{name}: no such mesh file")
     hint = "" if os.environ.get(MESH_PATH_VARIABLE) else f" (set {MESH_PATH_VARIABLE} to the folder that holds it)"
-    not_folders = [p for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p and os.path.lexists(p)
+    not_folders = [p for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p and os.path.exists(p)
                    and not os.path.isdir(p)]
     if not_folders:
         hint = (f" ({MESH_PATH_VARIABLE} names {', '.join(not_folders)}, which is not a folder; expected folders "

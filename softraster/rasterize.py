@@ -32,8 +32,8 @@ Vectorisation, two paths (issue 12), with the same output:
   (:func:`span_fragments`): on each row of the box the covered centres are one run of columns,
   and :func:`edge_span` solves ``covers(E_k + t * step_x_k)`` for the run's ends by floor
   division, per edge (:func:`floor_quotient`: exact), or :func:`float_edge_span`, the same ends
-  in float64 where every edge number of the frame is below 2^51 (the usual case: no integer
-  division or conversion). Only covered pixels are ever made (power-of-two tiles evaluated 5.4 samples per fragment on the
+  in float64 where the edge functions' reach over every span box of the call is below 2^51
+  (the usual case: no integer division, fewer conversions). Only covered pixels are ever made (power-of-two tiles evaluated 5.4 samples per fragment on the
   1,280-triangle icosphere at 1024 x 1024). The rows of all boxes are cut into runs of at most
   :data:`BLOCK_SAMPLES` box samples.
 
@@ -213,7 +213,8 @@ def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarra
     for step > 0, t <= -floor(-value / -step) - 1 for step < 0, every t or none for step = 0.
     small: every |value| and |step| is below :data:`FLOAT_QUOTIENT_BELOW`, so that the floor
     quotients may be found in float64 (:func:`floor_quotient`, the same integers). parallel: False
-    when no step is 0 (no row runs along this edge: the test for them is skipped).
+    when no step is 0 (no row runs along this edge: the test for them is skipped). The engine
+    calls it only where the numbers are too large for :func:`float_edge_span` (small False).
     """
     magnitude = np.abs(step)
     np.maximum(magnitude, 1, out=magnitude)
@@ -229,9 +230,9 @@ def edge_span(value: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarra
 
 def float_edge_span(negated: np.ndarray, divisor: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                     parallel: bool = True) -> None:
-    """:func:`edge_span` in float64, for edges whose numbers are all below
-    :data:`FLOAT_QUOTIENT_BELOW` / 2 (``small``): the same spans, with no integer division nor
-    conversions (issue 12). negated (R,) float64: ``-(E + inclusive)`` at the row's first box
+    """:func:`edge_span` in float64, for a block whose edge numbers are all below
+    :data:`FLOAT_QUOTIENT_BELOW` / 2 (span_fragments' ``small``): the same spans, with no integer
+    division nor per-edge conversions (issue 12). negated (R,) float64: ``-(E + inclusive)`` at the row's first box
     pixel (exact integers; overwritten); divisor (R,) float64: the edge's step_x, NaN where it is
     0 (a row along the edge); lo, hi (R,) float64 spans (exact integers), narrowed in place.
 
@@ -239,17 +240,19 @@ def float_edge_span(negated: np.ndarray, divisor: np.ndarray, lo: np.ndarray, hi
     for step < 0, t <= -1 - floor(-value / |step|) = ceil(r) - 1 (value + t step > 0 is
     t < -value / step = r). floor and ceil of the rounded quotient are those of the exact one, as in
     :func:`floor_quotient` (|numerator| < 2^53, so rounding never crosses an integer it did not
-    start on). Along the edge (NaN), every t or none: none where value <= 0."""
-    if parallel:
-        along = np.flatnonzero(np.isnan(divisor))
-        hi[along[negated[along] >= 0]] = -1.0  # along the row and outside it (value <= 0): nothing
-    np.divide(negated, divisor, out=negated)  # r (NaN along the edge: neither test below holds)
-    bound = np.floor(negated)
-    bound += 1.0
-    np.maximum(lo, bound, out=lo, where=divisor > 0)  # rising: t >= floor(r) + 1
-    np.ceil(negated, out=bound)
-    bound -= 1.0
-    np.minimum(hi, bound, out=hi, where=divisor < 0)  # falling: t <= ceil(r) - 1
+    start on); and ceil(fl(x)) = -floor(fl(-x)), rounding to nearest being symmetric, so ceil is exact
+    too. Along the edge (NaN), every t or none: none where value <= 0."""
+    with np.errstate(invalid="ignore"):  # NaN divisors: neither test holds, quietly (whatever numpy's version)
+        if parallel:
+            along = np.flatnonzero(np.isnan(divisor))
+            hi[along[negated[along] >= 0]] = -1.0  # along the row and outside it (value <= 0): nothing
+        np.divide(negated, divisor, out=negated)  # r (NaN along the edge: neither test below holds)
+        bound = np.floor(negated)
+        bound += 1.0
+        np.maximum(lo, bound, out=lo, where=divisor > 0)  # rising: t >= floor(r) + 1
+        np.ceil(negated, out=bound)
+        bound -= 1.0
+        np.minimum(hi, bound, out=hi, where=divisor < 0)  # falling: t <= ceil(r) - 1
 
 
 #: Operands of magnitude below 2^52: exact in float64, and their rounded quotient has the floor of
@@ -297,18 +300,19 @@ def _span_blocks(rows: np.ndarray, width: np.ndarray, budget: int):
 def span_fragments(triangles: SetupTriangles, index: np.ndarray, bounds: np.ndarray, width: int):
     """The covered pixels of triangles ``index`` (S,) int64 with boxes ``bounds`` (4, S) (none
     empty) by exact integer row spans: for each row of a box, the covered columns are one run
-    [lo, hi], found from the three edge functions by :func:`edge_span`. Yields FragmentChunks of
+    [lo, hi], found from the three edge functions by :func:`float_edge_span` (or :func:`edge_span`
+    where the numbers are too large for float64). Yields FragmentChunks of
     at most :data:`BLOCK_SAMPLES` box samples each, rows in box order."""
     rows = bounds[3] - bounds[1] + 1
     across = bounds[2] - bounds[0] + 1
     origin, step_x, step_y = edge_functions(take_triangles(triangles.fixed, index), triangles.orientation[index],
                                             bounds[0], bounds[1])  # at each box's first pixel, fill rule folded in
-    # one table of everything a row needs from its box: one gather per block instead of thirteen
+    # one table of everything a row needs from its box, repeated for the box's rows in each block
     table = np.stack(origin + step_x + step_y + [across, bounds[0], bounds[1], index])  # (13, S)
     row_end = np.cumsum(rows)
     row_start = row_end - rows
     # |E| at any pixel of a box is at most |origin| + |step_x| (across - 1) + |step_y| (rows - 1), and
-    # |step_x| is at most |step_x| across too: the quotients of edge_span may be float64 ones below 2^52
+    # |step_x| is at most |step_x| across too: below 2^51, float_edge_span's float64 quotients are exact
     reach = sum(np.abs(origin[k]).astype(np.float64) + np.abs(step_x[k]) * across.astype(np.float64)
                 + np.abs(step_y[k]) * (rows - 1.0) for k in range(3))
     small = bool(reach.max() < FLOAT_QUOTIENT_BELOW / 2)  # half: room for the float64 rounding of reach

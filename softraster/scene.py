@@ -820,8 +820,9 @@ def parse_scene_text(raw: bytes, path: str = "<scene>") -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise SceneError(f"{path}: not valid TOML ({error})") from None
-    except ValueError as error:  # an integer of more than 4300 digits: int()'s limit, raised through tomllib
-        raise SceneError(f"{path}: not valid TOML ({error})") from None
+    except ValueError:  # an integer of more than 4300 digits: int()'s limit, raised through tomllib
+        raise SceneError(f"{path}: an integer of more than 4300 digits (the most Python reads as a number; "
+                         "a scene's numbers are floats, at most about 1.8e308)") from None
     except RecursionError:
         raise SceneError(f"{path}: not valid TOML (nested too deeply)") from None
 

@@ -254,6 +254,12 @@ def test_edge_span_ends_are_the_same_in_float64_and_in_integers():
     step[500:][step[500:] == 0] = 1
     step[:500] = 0
     value[:250] = rng.integers(-5, 1, 250)  # parallel and outside (value <= 0) or on the edge
+    # quotients that are whole numbers or a step from one: centres exactly on a sloped edge, where
+    # floor and ceil differ from a rounding's neighbours (steps up to 2^20, values up to 2^50)
+    close = slice(500, 20500)
+    near_step = rng.integers(1, 1 << 20, 20000) * rng.choice([-1, 1], 20000)
+    quotient = rng.integers(-(1 << 29), 1 << 29, 20000)
+    step[close], value[close] = near_step, -quotient * near_step + rng.integers(-1, 2, 20000)
     spans = []
     for small in (False, True):
         lo, hi = np.zeros(count, np.int64), np.full(count, 4096, np.int64)
@@ -425,9 +431,17 @@ def test_spans_in_float64_and_in_integers_are_the_same_fragments(monkeypatch):
         chunks = list(rasterize_module.span_fragments(triangles, index, bounds[:, index], size[0]))
         return [np.concatenate([getattr(chunk, name) for chunk in chunks]) for name in ("pixel", "triangle")]
 
+    calls = {"float": 0, "int": 0}
+    for name, kind in (("float_edge_span", "float"), ("edge_span", "int")):
+        def counted(*args, _function=getattr(rasterize_module, name), _kind=kind, **kwargs):
+            calls[_kind] += 1
+            return _function(*args, **kwargs)
+        monkeypatch.setattr(rasterize_module, name, counted)
     in_float = fragments()
+    assert calls["int"] == 0 and calls["float"] > 0  # every block in float64
     monkeypatch.setattr(rasterize_module, "FLOAT_QUOTIENT_BELOW", 0)  # no block is small: int64 throughout
     in_integers = fragments()
+    assert calls["int"] == calls["float"] > 0
     assert in_float[0].size > 20000
     for got, expected in zip(in_float, in_integers):
         np.testing.assert_array_equal(got, expected)

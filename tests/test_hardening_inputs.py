@@ -5,11 +5,6 @@ line from softraster's exception hierarchy, never a traceback, and writes nothin
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
-import pathlib
-import shutil
 import struct
 
 import numpy as np
@@ -49,10 +44,10 @@ def test_a_scene_integer_beyond_float_range_names_the_key(tmp_path, capsys, text
     assert not (tmp_path / "x.png").exists()
 
 
-def test_a_scene_integer_of_5000_digits_is_not_valid_toml(tmp_path):
+def test_a_scene_integer_of_5000_digits_is_refused_by_its_size(tmp_path):
     scene = tmp_path / "digits.toml"
     scene.write_text(f'x = {"9" * 5000}\n[mesh]\nbuiltin = "cube"\n')
-    with pytest.raises(sr.SceneError, match=r"digits\.toml: not valid TOML \(.*4300 digits"):
+    with pytest.raises(sr.SceneError, match=r"digits\.toml: an integer of more than 4300 digits"):
         sr.load_scene(scene)
 
 
@@ -162,8 +157,14 @@ def test_a_scene_files_nan_background_names_the_file(tmp_path):
 
 # --- finding 7: an .npz that is no zip archive -----------------------------------------------------------
 
+
+def _save_npy(path) -> None:
+    """One .npy array written under ``path`` (an .npz name), the file closed."""
+    with open(path, "wb") as handle:
+        np.save(handle, np.zeros((4, 4)))
+
 @pytest.mark.parametrize("kind, make, fragment", [
-    ("npy", lambda p: np.save(open(p, "wb"), np.zeros((4, 4))), "a single .npy array"),
+    ("npy", lambda p: _save_npy(p), "a single .npy array"),
     ("text", lambda p: p.write_text("hello"), "not a zip archive"),
 ])
 def test_an_npz_that_is_not_a_zip_archive_says_so(tmp_path, capsys, kind, make, fragment):

@@ -1191,19 +1191,6 @@ def test_ctrl_c_closes_the_interactive_command(xvfb_display, tmp_path):
     assert "interrupted" in stderr and "Traceback" not in stderr, stderr[-2000:]
 
 
-if __name__ == "__main__":
-    if sys.argv[1:] == ["session"]:
-        for check in SESSION_CHECKS:
-            check()
-            print(check.__name__, flush=True)
-    elif len(sys.argv) == 4 and sys.argv[1] == "gui":
-        run_gui_tests(sys.argv[2], sys.argv[3])
-    elif len(sys.argv) == 3 and sys.argv[1] == "idle":
-        run_idle_script(sys.argv[2])
-    else:
-        sys.exit(f"usage: {sys.argv[0]} session | gui RESULTS.json SAVE_DIR | idle RESULTS.json")
-
-
 @pytest.mark.parametrize("size, factor", [((1023, 767), 4), ((1023, 1022), 4), ((10, 7), 4), ((3, 1), 4),
                                           ((641, 479), 2), ((1, 1), 2)])
 def test_the_reduced_size_is_the_size_over_the_factor_rounded(size, factor):
@@ -1259,3 +1246,17 @@ def test_a_model_index_past_the_catalogue_is_refused_with_a_message():
     count = len(state.choices)
     assert not state.select_model(count) and state.model == 0 and "refused: model" in state.message
     assert not state.select_model(-1) and state.model == 0
+    assert state.select_model(count - 1) and state.model == count - 1  # the last index itself is taken
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["session"]:
+        for check in SESSION_CHECKS:
+            check()
+            print(check.__name__, flush=True)
+    elif len(sys.argv) == 4 and sys.argv[1] == "gui":
+        run_gui_tests(sys.argv[2], sys.argv[3])
+    elif len(sys.argv) == 3 and sys.argv[1] == "idle":
+        run_idle_script(sys.argv[2])
+    else:
+        sys.exit(f"usage: {sys.argv[0]} session | gui RESULTS.json SAVE_DIR | idle RESULTS.json")

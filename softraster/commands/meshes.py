@@ -53,7 +53,7 @@ def run(arguments: argparse.Namespace) -> int:
     if not files:
         print("  none: the search path is empty (set SOFTRASTER_MESH_PATH)")
     for entry in files:
-        state = ("" if entry["exists"] else " (not a folder)" if os.path.lexists(entry["folder"])
+        state = ("" if entry["exists"] else " (not a folder)" if os.path.exists(entry["folder"])
                  else " (does not exist)")
         print(f"  {entry['folder']}{state}: {', '.join(entry['files']) or 'no mesh files'}")
     return 0

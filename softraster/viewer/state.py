@@ -154,11 +154,19 @@ def fit_size(image: tuple[int, int], panel: tuple[float, float]) -> tuple[float,
 ORBIT_DEGREES_PER_PIXEL = 0.4
 
 
-def _finite(name: str, value) -> float:
-    """``value`` as a float when it is a finite real number (not a bool), else ParameterError naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ParameterError(name, "a finite number", value)
-    return float(value)
+def _finite(name: str, value, expected: str = "a finite number") -> float:
+    """``value`` as a float when it is a finite real number (not a bool), else ParameterError
+    naming ``name`` with ``expected`` (an integer beyond a float's range too: shown by its size,
+    as its digits may be more than Python prints)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterError(name, expected, value)
+    try:
+        number = float(value)
+    except OverflowError:
+        raise ParameterError(name, expected, f"an integer of {int(value).bit_length()} bits, beyond a float's range") from None
+    if not math.isfinite(number):
+        raise ParameterError(name, expected, value)
+    return number
 
 
 def _as_tuple(name: str, value) -> tuple:
@@ -197,7 +205,8 @@ def orbit(camera, yaw_deg: float, pitch_deg: float):
 def zoom(camera, factor: float):
     """The camera moved along its view line: the distance to the target times ``factor``
     (> 0), kept within :data:`ZOOM_RANGE`."""
-    if isinstance(factor, bool) or not isinstance(factor, numbers.Real) or not (math.isfinite(factor) and factor > 0):
+    factor = _finite("zoom factor", factor, "a finite number > 0")
+    if not factor > 0:
         raise ParameterError("zoom factor", "a finite number > 0", factor)
     target = np.asarray(camera.target)
     offset = np.asarray(camera.eye) - target
@@ -209,10 +218,10 @@ def zoom(camera, factor: float):
 def check_planes(near: float, far: float, changed: str = "near") -> None:
     """The viewer's rule for near and far, stated before Camera's own check: ParameterError,
     naming the plane that was ``changed``, unless 0 < near < far (both finite)."""
-    near, far = _finite("near", near), _finite("far", far)
-    if not (math.isfinite(near) and near > 0):
+    near, far = _finite("near", near, "a finite distance > 0"), _finite("far", far, "a finite distance > 0")
+    if not near > 0:
         raise ParameterError("near", "a finite distance > 0", near)
-    if not (math.isfinite(far) and far > 0):
+    if not far > 0:
         raise ParameterError("far", "a finite distance > 0", far)
     if not near < far:
         if changed == "far":
