@@ -32,12 +32,30 @@ class SoftrasterError(Exception):
     """Root of every error softraster raises on purpose."""
 
 
+class _HugeInteger:
+    """How a message shows an integer too long to print whole (Python refuses str() of one of more
+    than 4300 digits): by its size."""
+
+    def __init__(self, value: int):
+        self.bits = int(value).bit_length()
+
+    def __repr__(self) -> str:
+        return f"an integer of {self.bits} bits"
+
+
+#: Integers of more bits than this are shown by their size (:class:`_HugeInteger`), not their digits.
+SHOWN_INTEGER_BITS = 256
+
+
 def _plain(value):
-    """numpy scalars (and tuples of them) as Python numbers, so messages read ``0.0``, not ``np.float64(0.0)``."""
+    """numpy scalars (and tuples of them) as Python numbers, so messages read ``0.0``, not
+    ``np.float64(0.0)``; integers of more than :data:`SHOWN_INTEGER_BITS` bits by their size."""
     if isinstance(value, tuple):
         return tuple(_plain(v) for v in value)
     if isinstance(value, list):
         return [_plain(v) for v in value]
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > SHOWN_INTEGER_BITS:
+        return _HugeInteger(value)
     return value.item() if hasattr(value, "item") and getattr(value, "ndim", None) == 0 else value
 
 

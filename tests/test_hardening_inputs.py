@@ -175,3 +175,22 @@ def test_an_npz_that_is_not_a_zip_archive_says_so(tmp_path, capsys, kind, make, 
     status, err = _run(["golden", "diff", good, bad], capsys)
     assert status == 2 and "Traceback" not in err
     assert fragment in err and "pickled" not in err
+
+
+@pytest.mark.parametrize("digits", [400, 5000])  # beyond a float; beyond what Python prints (4300 digits)
+def test_a_huge_integer_is_refused_and_shown_by_its_size(digits):
+    """ParameterError shows an integer of more than SHOWN_INTEGER_BITS bits by its size: its digits
+    may be more than str() prints (ValueError), and thousands of them say nothing. The viewer's
+    setters refuse one with that message instead of raising (OverflowError from float())."""
+    from softraster.scene import MeshSpec, Scene, load_scene_mesh
+    from softraster.viewer.state import ViewerState
+
+    huge = 10 ** digits
+    with pytest.raises(sr.ParameterError, match=r"got \(an integer of \d+ bits, 0, 3\)$"):
+        sr.Camera(eye=(huge, 0, 3))
+    spec = MeshSpec(builtin="icosphere", parameters={"subdivisions": 1})
+    mesh, _ = load_scene_mesh(spec, None)
+    state = ViewerState(Scene(mesh=mesh, mesh_spec=spec, camera=sr.Camera(eye=(0.0, 0.0, 3.0)), size=(32, 24),
+                              name="s"))
+    for change in (lambda: state.set_camera(near=huge), lambda: state.orbit(huge, 0), lambda: state.zoom(huge)):
+        assert change() is False and "an integer of" in state.message and len(state.message) < 120, state.message

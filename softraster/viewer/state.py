@@ -21,7 +21,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..compare import DEFAULT_MODE, MODES, check_mode
-from ..conventions import validate_size, vector_dot, vector_length
+from ..conventions import checked_number, validate_size, vector_dot, vector_length
 from ..errors import ParameterError, SoftrasterError
 from ..lighting import REFLECTION_MODELS, PointLight
 from ..scene import OPTIONAL_PARAMETERS, MeshSpec, Scene, find_mesh_file, load_scene_mesh
@@ -154,21 +154,6 @@ def fit_size(image: tuple[int, int], panel: tuple[float, float]) -> tuple[float,
 ORBIT_DEGREES_PER_PIXEL = 0.4
 
 
-def _finite(name: str, value, expected: str = "a finite number") -> float:
-    """``value`` as a float when it is a finite real number (not a bool), else ParameterError
-    naming ``name`` with ``expected`` (an integer beyond a float's range too: shown by its size,
-    as its digits may be more than Python prints)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(name, expected, value)
-    try:
-        number = float(value)
-    except OverflowError:
-        raise ParameterError(name, expected, f"an integer of {int(value).bit_length()} bits, beyond a float's range") from None
-    if not math.isfinite(number):
-        raise ParameterError(name, expected, value)
-    return number
-
-
 def _as_tuple(name: str, value) -> tuple:
     """``tuple(value)``, else ParameterError naming ``name`` (a number, None: not a vector)."""
     try:
@@ -182,7 +167,7 @@ def orbit(camera, yaw_deg: float, pitch_deg: float):
     ``up``), right-handed (+90 takes an eye on +z to +x for up +y), ``pitch_deg`` towards up; the
     elevation stays :data:`ORBIT_POLE_MARGIN` degrees from the poles, so that up never becomes
     parallel to the view direction. Distance kept."""
-    yaw_deg, pitch_deg = _finite("orbit yaw", yaw_deg), _finite("orbit pitch", pitch_deg)
+    yaw_deg, pitch_deg = checked_number("orbit yaw", yaw_deg), checked_number("orbit pitch", pitch_deg)
     target = np.asarray(camera.target)
     up = np.asarray(camera.up) / vector_length(camera.up)
     offset = np.asarray(camera.eye) - target
@@ -205,9 +190,7 @@ def orbit(camera, yaw_deg: float, pitch_deg: float):
 def zoom(camera, factor: float):
     """The camera moved along its view line: the distance to the target times ``factor``
     (> 0), kept within :data:`ZOOM_RANGE`."""
-    factor = _finite("zoom factor", factor, "a finite number > 0")
-    if not factor > 0:
-        raise ParameterError("zoom factor", "a finite number > 0", factor)
+    factor = checked_number("zoom factor", factor, "a finite number > 0", 0.0, above=True)
     target = np.asarray(camera.target)
     offset = np.asarray(camera.eye) - target
     distance = vector_length(offset)
@@ -218,11 +201,8 @@ def zoom(camera, factor: float):
 def check_planes(near: float, far: float, changed: str = "near") -> None:
     """The viewer's rule for near and far, stated before Camera's own check: ParameterError,
     naming the plane that was ``changed``, unless 0 < near < far (both finite)."""
-    near, far = _finite("near", near, "a finite distance > 0"), _finite("far", far, "a finite distance > 0")
-    if not near > 0:
-        raise ParameterError("near", "a finite distance > 0", near)
-    if not far > 0:
-        raise ParameterError("far", "a finite distance > 0", far)
+    near = checked_number("near", near, "a finite distance > 0", 0.0, above=True)
+    far = checked_number("far", far, "a finite distance > 0", 0.0, above=True)
     if not near < far:
         if changed == "far":
             raise ParameterError("far", f"a distance beyond near ({near:g}); far must stay beyond near", far)
