@@ -37,6 +37,38 @@ def coverage_counts(clip, faces, size, cull="none") -> np.ndarray:
     return counts.reshape(height, width)
 
 
+def covered_centres(corners, size) -> set[tuple[int, int]]:
+    """Brute force: the pixels (i, j) (j from the bottom) whose centres a triangle covers under
+    GL's fill rule, with Python integers. corners: three (x, y) integers in 1/256 pixel relative
+    to the pixel centres (centre (i, j) at (256 i, 256 j)), either winding; zero area covers
+    nothing. Only the window's centres (size (W, H)) are tried."""
+    (ax, ay), (bx, by), (cx, cy) = corners = [(int(x), int(y)) for x, y in corners]
+    area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
+    if area == 0:
+        return set()
+    if area < 0:
+        corners = [corners[0], corners[2], corners[1]]  # counter-clockwise
+    edges = [(corners[(k + 1) % 3], corners[(k + 2) % 3]) for k in range(3)]
+    covered = set()
+    width, height = size
+    low = [max(0, -(-min(c[axis] for c in corners) // 256)) for axis in (0, 1)]  # first centre at or above
+    high = [min(limit - 1, max(c[axis] for c in corners) // 256) for axis, limit in ((0, width), (1, height))]
+    for j in range(low[1], high[1] + 1):
+        for i in range(low[0], high[0] + 1):
+            px, py = 256 * i, 256 * j
+            inside = True
+            for (ex, ey), (fx, fy) in edges:
+                dx, dy = fx - ex, fy - ey
+                value = dx * (py - ey) - dy * (px - ex)
+                owns = dy < 0 or (dy == 0 and dx > 0)  # left and bottom edges own their centres
+                if value < 0 or (value == 0 and not owns):
+                    inside = False
+                    break
+            if inside:
+                covered.add((i, j))
+    return covered
+
+
 def refused(call, *words, error=ParameterError) -> str:
     """The message of the ``error`` (default ParameterError) ``call()`` raises, which must hold
     each of ``words``; no numpy RuntimeWarning or ComplexWarning on the way (every warning is an

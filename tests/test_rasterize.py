@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 import softraster as sr
 
-from helpers import coverage_counts, window_to_clip
+from helpers import coverage_counts, covered_centres, window_to_clip
 from softraster import rasterize as rasterize_module
 
 SIZE = (32, 32)
@@ -264,32 +264,6 @@ def test_the_two_paths_and_their_routing_give_the_same_fragments(monkeypatch, ro
 # Round 4 of planted bugs: the clamps of the boxes to the framebuffer, the zero-area drop, the
 # corner limit (a brute force over the window with Python integers, independent of both paths).
 
-def _brute_force_cover(fixed, orientation, size):
-    """The covered centres of one set-up triangle over the window, with Python integers: the
-    edge functions E_k at every centre (256 i, 256 j) and the fill rule (left or bottom edges own
-    their centres), independent of pixel_bounds, edge_span and the tiles."""
-    from softraster.conventions import SUBPIXEL_BITS
-
-    width, height = size
-    v = [(int(x), int(y)) for x, y in fixed]
-    covered = set()
-    for j in range(height):
-        for i in range(width):
-            px, py = i << SUBPIXEL_BITS, j << SUBPIXEL_BITS
-            inside = True
-            for k in range(3):
-                (ax, ay), (bx, by) = v[(k + 1) % 3], v[(k + 2) % 3]
-                dx, dy = (bx - ax) * orientation, (by - ay) * orientation
-                edge = dx * (py - ay) - dy * (px - ax)
-                owns = dy < 0 or (dy == 0 and dx > 0)
-                if edge < 0 or (edge == 0 and not owns):
-                    inside = False
-                    break
-            if inside:
-                covered.add((i, j))
-    return covered
-
-
 @pytest.mark.parametrize("corners", [
     [(-40.3, -30.7), (100.2, 10.1), (20.6, 90.9)],   # a big triangle past every side of the window
     [(-3.2, -2.1), (4.7, -1.3), (1.1, 5.9)],         # a small box over the bottom-left corner
@@ -319,7 +293,7 @@ def test_rasterize_never_makes_a_pixel_outside_the_window(corners):
     assert np.array_equal(pixel, row * size[0] + column)
     got = set(zip(column.tolist(), row.tolist()))
     assert len(got) == column.size  # each pixel once
-    expected = _brute_force_cover(triangles.fixed[0], int(triangles.orientation[0]), size)
+    expected = covered_centres(triangles.fixed[0], size)
     assert expected and got == expected
 
 
@@ -358,6 +332,6 @@ def test_a_corner_beyond_2_21_pixels_drops_its_triangle(far_x, kept):
     chunks = list(rasterize_module.rasterize(triangles, size))
     got = {(int(c), int(r)) for chunk in chunks for c, r in zip(chunk.column, chunk.row)}
     if kept:
-        assert got and got == _brute_force_cover(triangles.fixed[0], int(triangles.orientation[0]), size)
+        assert got and got == covered_centres(triangles.fixed[0], size)
     else:
         assert not got

@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 import softraster as sr
+from helpers import covered_centres
 
 SIZE = (32, 32)
 STEP = Fraction(1, 256)
@@ -53,32 +54,7 @@ def snapped(point, rounding=round_half_even, scale=256) -> tuple[int, int]:
 
 def exact_coverage(triangle, size=SIZE, rounding=round_half_even, scale=256) -> set[tuple[int, int]]:
     """The pixels (i, j) (j from the bottom) whose centres the triangle covers, exactly."""
-    corners = [snapped(p, rounding, scale) for p in triangle]
-    (ax, ay), (bx, by), (cx, cy) = corners
-    area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
-    if area == 0:
-        return set()
-    if area < 0:
-        corners = [corners[0], corners[2], corners[1]]  # counter-clockwise
-    edges = [(corners[(k + 1) % 3], corners[(k + 2) % 3]) for k in range(3)]
-    covered = set()
-    width, height = size
-    low = [max(0, -(-min(c[axis] for c in corners) // 256)) for axis in (0, 1)]  # first centre at or above
-    high = [min(limit - 1, max(c[axis] for c in corners) // 256) for axis, limit in ((0, width), (1, height))]
-    for j in range(low[1], high[1] + 1):
-        for i in range(low[0], high[0] + 1):
-            px, py = 256 * i, 256 * j
-            inside = True
-            for (ex, ey), (fx, fy) in edges:
-                dx, dy = fx - ex, fy - ey
-                value = dx * (py - ey) - dy * (px - ex)
-                owns = dy < 0 or (dy == 0 and dx > 0)
-                if value < 0 or (value == 0 and not owns):
-                    inside = False
-                    break
-            if inside:
-                covered.add((i, j))
-    return covered
+    return covered_centres([snapped(p, rounding, scale) for p in triangle], size)
 
 
 def clip_of(triangle, size=SIZE) -> np.ndarray:
