@@ -28,6 +28,13 @@ def check_arrays(arrays: dict) -> None:
     pixels, no copy."""
     depth = arrays.get("depth")
     height_width = depth.shape if isinstance(depth, np.ndarray) and depth.ndim == 2 else None
+    others = {value.shape[:2] for name, value in arrays.items()  # (H, W) of the others, each of its rule's rank
+              if name != "depth" and name in ARRAY_RULES and isinstance(value, np.ndarray)
+              and value.ndim == 2 + len(ARRAY_RULES[name][0])}
+    if height_width is not None and len(others) == 1 and height_width not in others and len(arrays) > 2:
+        (shared,) = others  # every other array agrees: depth is the one of another size
+        raise ParameterError("framebuffer.depth", f"an (H, W) numpy array of real numbers (H, W = {shared[0]}, "
+                             f"{shared[1]}: the other arrays' shape)", f"an array of {depth.dtype} of shape {depth.shape}")
     for name, (trailing, kinds, words) in ARRAY_RULES.items():
         value = arrays.get(name)
         if value is None and name in ("object_id", "depth_code"):

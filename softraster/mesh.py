@@ -378,6 +378,27 @@ def _parsed(token: str, convert):
         raise ValueError(token) from None
 
 
+#: The longest token or record of a mesh file a message shows whole (longer ones: their start and length).
+SHOWN_CHARACTERS = 80
+
+
+def _shown(text: str) -> str:
+    """``repr(text)`` of a mesh file's token or record, or, past :data:`SHOWN_CHARACTERS`, of its
+    start with its length: a message never repeats a line of megabytes."""
+    if len(text) <= SHOWN_CHARACTERS:
+        return repr(text)
+    return f"{text[:SHOWN_CHARACTERS // 2]!r}... ({len(text)} characters)"
+
+
+def _not_whole(token: str) -> str:
+    """Why ``token`` is no index or count (:func:`_int` refused it): not a whole number, or one of
+    more digits than Python reads (4,300) and than any index could have."""
+    digits = token[1:] if token[:1] in "+-" else token
+    if digits.isascii() and digits.isdigit():
+        return f"{_shown(token)} is a whole number of {len(digits)} digits, far beyond any count or index"
+    return f"{_shown(token)} is not a whole number"
+
+
 def _float(token: str) -> float:
     """A number of a mesh file (:func:`_parsed`)."""
     return _parsed(token, float)
@@ -468,7 +489,7 @@ def _obj_floats(values: list[str], counts: tuple, expected: str, plain: bool) ->
     try:
         return [_float(v) for v in values]
     except ValueError as error:
-        raise _ObjMalformed(f"{error.args[0]!r} is not a number") from None
+        raise _ObjMalformed(f"{_shown(error.args[0])} is not a number") from None
 
 
 def _obj_indices(indices: list[int], count: int) -> list[int]:
@@ -520,7 +541,7 @@ def _obj_face(values: list[str], counts: dict, where: str, plain: bool) -> tuple
         except MeshError:
             raise
         except ValueError as error:
-            raise _ObjMalformed(f"corner {corner!r}: {error.args[0]!r} is not a whole number") from None
+            raise _ObjMalformed(f"corner {_shown(corner)}: {_not_whole(error.args[0])}") from None
     return corners, normals if len(normals) == len(corners) else None
 
 
@@ -551,7 +572,7 @@ def _read_obj(path: str, data: bytes) -> Mesh:
             elif tag == "f":
                 if len(values) < 3:
                     raise MeshError(f"{path}:{line_number}: a face needs at least 3 corners, got {len(values)}: "
-                                    f"{' '.join(tokens)!r}")
+                                    f"{_shown(' '.join(tokens))}")
                 corners, corner_normals = _obj_face(values, counts, f"{path}:{line_number}", plain)
                 polygons.append(corners)
                 normal_refs.append(corner_normals)
@@ -571,12 +592,12 @@ def _read_obj(path: str, data: bytes) -> Mesh:
                 unknown.setdefault(tag, [0, line_number])[0] += 1
             else:
                 hint = " (the line has bytes that are not UTF-8)" if "\ufffd" in tag else ""
-                raise MeshError(f"{path}:{line_number}: unknown OBJ record {tag!r}{hint}; expected v, vt, vn, f, "
+                raise MeshError(f"{path}:{line_number}: unknown OBJ record {_shown(tag)}{hint}; expected v, vt, vn, f, "
                                 "another OBJ statement (o, g, s, usemtl, mtllib, l, p, ...) or a comment (#)")
         except _ObjMalformed as error:
             record = " ".join(tokens)
             hint = " (the line has bytes that are not UTF-8)" if "\ufffd" in record else ""
-            raise MeshError(f"{path}:{line_number}: malformed '{tag}' record {record!r}: {error}{hint}") from None
+            raise MeshError(f"{path}:{line_number}: malformed {_shown(tag)} record {_shown(record)}: {error}{hint}") from None
     if not positions:
         raise MeshError(f"{path}: no vertices ('v' records) found; expected an OBJ file of 'v' and 'f' records")
     if not polygons:
@@ -645,14 +666,14 @@ def _read_off(path: str, data: bytes) -> Mesh:
             line, tokens = records[0]
     elif not tokens[0][:1].isdigit():
         raise MeshError(f"{path}:{line}: expected the OFF header keyword ('OFF', 'COFF', 'NOFF', ...) or the "
-                        f"counts 'vertex_count face_count edge_count', got {tokens[0]!r}")
+                        f"counts 'vertex_count face_count edge_count', got {_shown(tokens[0])}")
     try:
         counts = [_int(t) for t in tokens]
         if len(counts) not in (2, 3) or min(counts) < 0:
             raise ValueError
     except ValueError:
         raise MeshError(f"{path}:{line}: expected the counts 'vertex_count face_count edge_count' (whole numbers "
-                        f">= 0), got {' '.join(tokens)!r}") from None
+                        f">= 0), got {_shown(' '.join(tokens))}") from None
     vertex_count, face_count, counts_line = counts[0], counts[1], line
     if vertex_count == 0 or face_count == 0:
         raise MeshError(f"{path}:{line}: declares {_plural(vertex_count, 'vertex', 'vertices')} "
@@ -676,7 +697,7 @@ def _read_off(path: str, data: bytes) -> Mesh:
         try:
             values = [_float(t) for t in tokens]
         except ValueError as error:
-            raise MeshError(f"{path}:{line}: vertex {k + 1}: {error.args[0]!r} is not a number") from None
+            raise MeshError(f"{path}:{line}: vertex {k + 1}: {_shown(error.args[0])} is not a number") from None
         positions[k] = values[:3]
         if normal:
             normals[k] = values[3:6]
@@ -687,7 +708,7 @@ def _read_off(path: str, data: bytes) -> Mesh:
             corners = _int(tokens[0])
             indices = [_int(t) for t in tokens[1:corners + 1]]
         except ValueError as error:
-            raise MeshError(f"{where}: {error.args[0]!r} is not a whole number; expected the corner count n, "
+            raise MeshError(f"{where}: {_not_whole(error.args[0])}; expected the corner count n, "
                             "n vertex indices, then an optional colour") from None
         if corners < 3:
             raise MeshError(f"{where}: {corners} corners; a face needs at least 3")
@@ -767,7 +788,7 @@ def _read_ascii_stl(path: str, data: bytes) -> Mesh:
             try:
                 return [_float(t) for t in tokens[start:]]
             except ValueError as error:
-                raise MeshError(f"{where}: {error.args[0]!r} is not a number") from None
+                raise MeshError(f"{where}: {_shown(error.args[0])} is not a number") from None
 
         if state == "outside" and keyword == "solid":
             state = "solid"
@@ -837,26 +858,32 @@ def _ply_header(path: str, data: bytes):
         position, where = end + 1, f"{path}:{number}"
         if number == 1:
             if tokens != ["ply"]:
-                raise MeshError(f"{where}: expected 'ply' alone on the first line, got {' '.join(tokens)!r}")
+                raise MeshError(f"{where}: expected 'ply' alone on the first line, got {_shown(' '.join(tokens))}")
             continue
         if not tokens or tokens[0] in ("comment", "obj_info"):
             continue
         if tokens == ["end_header"]:
             break
         if tokens[0] == "format" and len(tokens) == 3 and tokens[1] in _PLY_FORMATS and order == "?":
+            if tokens[2] not in ("1.0", "1"):  # the one version of PLY there is
+                raise MeshError(f"{where}: PLY version {_shown(tokens[2])}; expected 1.0 (the only version of the format)")
             order = _PLY_FORMATS[tokens[1]]
         elif tokens[0] == "element" and len(tokens) == 3 and tokens[2].isascii() and tokens[2].isdigit():
             if any(e.name == tokens[1] for e in elements):
                 raise MeshError(f"{where}: a second element '{tokens[1]}' (the first at line "
                                 f"{next(e.line for e in elements if e.name == tokens[1])}); expected each element once")
-            elements.append(_PlyElement(tokens[1], int(tokens[2]), number))
+            try:
+                count = _int(tokens[2])
+            except ValueError:  # digits past Python's 4,300
+                raise MeshError(f"{where}: element {_shown(tokens[1])}: {_not_whole(tokens[2])}") from None
+            elements.append(_PlyElement(tokens[1], count, number))
         elif tokens[0] == "property" and elements and len(tokens) == 3 and tokens[1] in _PLY_TYPES:
             elements[-1].properties.append((tokens[2], _PLY_TYPES[tokens[1]], None))
         elif (tokens[0] == "property" and elements and len(tokens) == 5 and tokens[1] == "list"
               and tokens[2] in _PLY_TYPES and tokens[3] in _PLY_TYPES and _PLY_TYPES[tokens[2]][0] in "iu"):
             elements[-1].properties.append((tokens[4], _PLY_TYPES[tokens[3]], _PLY_TYPES[tokens[2]]))
         else:
-            raise MeshError(f"{where}: unexpected PLY header line {' '.join(tokens)!r}; expected 'format ascii|"
+            raise MeshError(f"{where}: unexpected PLY header line {_shown(' '.join(tokens))}; expected 'format ascii|"
                             "binary_little_endian|binary_big_endian 1.0' (once), 'element NAME COUNT', 'property "
                             "TYPE NAME', 'property list COUNT_TYPE TYPE NAME' (after an element), 'comment ...' "
                             "or 'end_header'")
@@ -969,8 +996,8 @@ def _ply_ascii_lists(path: str, element: _PlyElement, rows, lines, wanted: str) 
                 try:
                     lists.append([_int(t) for t in tokens[at + 1:at + 1 + length]])
                 except ValueError as error:
-                    raise MeshError(f"{path}:{lines[k]}: {element.name} {k + 1}: {error.args[0]!r} in list "
-                                    f"'{name}' is not a whole number") from None
+                    raise MeshError(f"{path}:{lines[k]}: {element.name} {k + 1}: {_not_whole(error.args[0])} (in list "
+                                    f"'{name}')") from None
             at += 1 + length
     return lists
 

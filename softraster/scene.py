@@ -854,6 +854,9 @@ def _check_parameter(parameter, path: str) -> tuple[str, ...]:
     if top not in PANEL_KEYS - {"label"}:
         raise SceneError(f"{path}: figure.sweep.parameter '{parameter}': unknown key '{top}'"
                          f"{_close_hint(top, PANEL_KEYS - {'label'})}")
+    if top == "object":  # a list of tables, not a key of one: no dotted key names a value in it
+        raise SceneError(f"{path}: figure.sweep.parameter '{parameter}': the [[object]] tables are a list, which a "
+                         "sweep cannot vary; give each arrangement as a panel (figure.panels) instead")
     if top in VALUE_KEYS:
         if len(parts) != 1:
             raise SceneError(f"{path}: figure.sweep.parameter '{parameter}': '{top}' is a value, not a table")

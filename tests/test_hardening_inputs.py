@@ -1,6 +1,7 @@
-"""Bad inputs a hunt of the fifth session found unrefused (huge TOML integers, a PLY list length
+"""Bad inputs hunts found unrefused (huge TOML integers, a PLY list length
 beyond the file, images Pillow refuses with ValueError, the viewer's setters given wrong types, a
-mesh search path naming a file, a scene's background, an .npz that is no zip): each gets one
+mesh search path naming a file, a scene's background, an .npz that is no zip; mesh file tokens of
+thousands of characters, a PLY of another version, a sweep over [[object]], panel sizes): each gets one
 line from softraster's exception hierarchy, never a traceback, and writes nothing."""
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ import pytest
 
 import softraster as sr
 from softraster.cli import main
+from softraster.figures import load_figure
 from softraster.image_io import read_png
+from softraster.viewer.state import fit_size, panel_size, reduced_size
 
 HUGE = "9" * 400  # a TOML integer beyond float's range (about 1.8e308)
 
@@ -194,3 +197,84 @@ def test_a_huge_integer_is_refused_and_shown_by_its_size(digits):
                               name="s"))
     for change in (lambda: state.set_camera(near=huge), lambda: state.orbit(huge, 0), lambda: state.zoom(huge)):
         assert change() is False and "an integer of" in state.message and len(state.message) < 120, state.message
+
+
+# --- round six: long tokens of mesh files, the PLY version, a sweep over [[object]], a framebuffer's depth ---
+
+DIGITS = "9" * 5000  # past Python's 4,300-digit limit of int()
+
+PLY_TRIANGLE = ("ply\nformat ascii {version}\nelement vertex {count}\nproperty float x\nproperty float y\n"
+                "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                "0 0 0\n1 0 0\n0 1 0\n3 0 1 {last}\n")
+
+
+@pytest.mark.parametrize("name, text, words", [
+    ("index.obj", f"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 {DIGITS}\n", "a whole number of 5000 digits"),
+    ("word.obj", f"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x{'a' * 5000}\n", "is not a whole number"),
+    ("number.obj", f"v 0 0 x{'a' * 5000}\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "is not a number"),
+    ("list.ply", PLY_TRIANGLE.format(version="1.0", count=3, last=DIGITS), "a whole number of 5000 digits"),
+    ("count.ply", PLY_TRIANGLE.format(version="1.0", count=DIGITS, last=2), "element 'vertex': '9999"),
+    ("header.ply", PLY_TRIANGLE.format(version="1.0", count=3, last=2).replace("end_header", "x" * 5000 + "\nend_header"),
+     "unexpected PLY header line"),
+    ("counts.off", f"OFF\n3 1 {DIGITS}\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "expected the counts"),
+])
+def test_a_mesh_file_token_of_thousands_of_characters_is_shown_shortened(tmp_path, capsys, name, text, words):
+    """A token of 5000 characters is named by its start and length (the message stays short), and a
+    whole number beyond int()'s 4300 digits is said to be one (before: 'is not a whole number', or,
+    in a PLY header's element count, a ValueError traceback)."""
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(sr.MeshError) as caught:
+        sr.load_mesh(str(path))
+    message = str(caught.value)
+    assert words in message and "characters)" in message, message[:300]
+    assert len(message) < 800, len(message)
+    status, err = _run(["render", path, "-o", tmp_path / "out.png"], capsys)
+    assert status != 0 and "Traceback" not in err and len(err) < 900 and not (tmp_path / "out.png").exists()
+
+
+def test_a_ply_of_another_version_is_refused(tmp_path):
+    path = tmp_path / "v2.ply"
+    path.write_text(PLY_TRIANGLE.format(version="2.0", count=3, last=2))
+    with pytest.raises(sr.MeshError, match=r"v2\.ply:2: PLY version '2\.0'; expected 1\.0"):
+        sr.load_mesh(str(path))
+    path.write_text(PLY_TRIANGLE.format(version="1.0", count=3, last=2))
+    assert sr.load_mesh(str(path)).faces.shape == (1, 3)  # the same file at version 1.0 reads
+
+
+@pytest.mark.parametrize("parameter", ["object", "object.mesh", "object.model.scale"])
+def test_a_sweep_over_the_object_list_is_refused_with_what_to_do(tmp_path, parameter):
+    """[[object]] is a list of tables: no dotted key names one value of it (before, the message
+    suggested 'object.builtin', itself refused)."""
+    path = tmp_path / "sweep.toml"
+    path.write_text(f'[mesh]\nbuiltin = "cube"\n[figure]\nsweep = {{ parameter = "{parameter}", values = [1, 2] }}\n')
+    with pytest.raises(sr.SceneError, match=r"\[\[object\]\] tables are a list.*figure\.panels") as caught:
+        load_figure(str(path))
+    assert "object.builtin" not in str(caught.value)
+
+
+def test_a_framebuffer_whose_depth_alone_has_another_size_blames_depth():
+    """When colour, ids and barycentrics agree on (H, W) and depth does not, the message names
+    depth (before: colour, measured against depth's shape)."""
+    arrays = dict(color=np.zeros((4, 5, 4), np.float32), triangle_id=np.zeros((4, 5), np.int64),
+                  bary=np.zeros((4, 5, 3), np.float32))
+    with pytest.raises(sr.ParameterError, match=r"framebuffer\.depth: .*H, W = 4, 5: the other arrays' shape.*\(3, 5\)"):
+        sr.Framebuffer(depth=np.zeros((3, 5), np.float32), **arrays)
+    arrays["color"] = np.zeros((3, 5, 4), np.float32)  # colour the odd one out: colour is named
+    with pytest.raises(sr.ParameterError, match=r"framebuffer\.color: .*H, W = 4, 5: depth's shape"):
+        sr.Framebuffer(depth=np.zeros((4, 5), np.float32), **arrays)
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: fit_size((0, 5), (10, 10)), "size"),
+    (lambda: fit_size((5, 5), (None, 10)), "panel size"),
+    (lambda: fit_size((5, 5), (1, 2, 3)), "panel size"),
+    (lambda: reduced_size((5, 5), 0), "reduced size factor"),
+    (lambda: reduced_size((0, 5)), "size"),
+    (lambda: panel_size(None, 3), "panel size"),
+    (lambda: panel_size("3", 3), "panel size"),
+])
+def test_the_viewers_panel_sizes_refuse_what_imgui_never_gives(call, name):
+    """No ZeroDivisionError or TypeError from the panel arithmetic: a ParameterError naming it."""
+    with pytest.raises(sr.ParameterError, match=rf"^{name}: expected"):
+        call()

@@ -131,22 +131,31 @@ def panel_size(width: float, height: float) -> tuple[int, int]:
     imgui gives them): whole pixels, at least 1 x 1, within the framebuffer limits. The projection
     uses W / H of this size, so the image follows the panel's shape (report Fig. 1: it crops,
     never squashes)."""
-    if not (math.isfinite(width) and math.isfinite(height)):
-        raise ParameterError("panel size", "finite numbers of pixels", (width, height))
+    expected = "finite numbers of pixels"
+    width = checked_number("panel size", width, expected, shown=(width, height))
+    height = checked_number("panel size", height, expected, shown=(width, height))
     return validate_size((max(1, int(width)), max(1, int(height))))
 
 
 def reduced_size(size: tuple[int, int], factor: int = REDUCED_FACTOR) -> tuple[int, int]:
     """(W, H) divided by ``factor`` (rounded, at least 1): the numpy panel's size while a
     control is being dragged."""
-    width, height = size
+    width, height = validate_size(size)
+    if isinstance(factor, bool) or not isinstance(factor, numbers.Integral) or factor < 1:
+        raise ParameterError("reduced size factor", "a whole number >= 1", factor)
     return max(1, round(width / factor)), max(1, round(height / factor))
 
 
 def fit_size(image: tuple[int, int], panel: tuple[float, float]) -> tuple[float, float]:
     """The largest (w, h) of the aspect of ``image`` (W, H) that fits in ``panel``: how a
     framebuffer of a fixed size is shown, letterboxed, never squashed."""
-    scale = min(panel[0] / image[0], panel[1] / image[1])
+    image = validate_size(image)
+    panel = _as_tuple("panel size", panel)
+    if len(panel) != 2:
+        raise ParameterError("panel size", "(width, height)", panel)
+    width, height = (checked_number("panel size", side, "finite numbers of pixels >= 0", low=0.0, shown=panel)
+                     for side in panel)
+    scale = min(width / image[0], height / image[1])
     return image[0] * scale, image[1] * scale
 
 
