@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import contextlib
 import os
 import re
 import sys
@@ -192,6 +193,35 @@ def join_negative_lists(argv: list[str]) -> list[str]:
     return joined
 
 
+class _StdoutFailed(Exception):
+    """A write to standard output failed (other than a closed pipe): ``args[0]`` the OSError."""
+
+
+class _GuardedStdout:
+    """Standard output while a command runs: what a failing write raises is told apart from the
+    command's other errors (a full disk under ``> /dev/full`` is standard output's, not a file's)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _guarded(self, call, *args):
+        try:
+            return call(*args)
+        except BrokenPipeError:
+            raise
+        except OSError as error:
+            raise _StdoutFailed(error) from None
+
+    def write(self, text):
+        return self._guarded(self._stream.write, text)
+
+    def flush(self):
+        return self._guarded(self._stream.flush)
+
+    def __getattr__(self, name):  # fileno, encoding, isatty, buffer, ...: the stream's own
+        return getattr(self._stream, name)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     arguments, extras = parser.parse_known_args(join_negative_lists(list(sys.argv[1:] if argv is None else argv)))
@@ -202,8 +232,18 @@ def main(argv=None) -> int:
     prefix = command_name(arguments)
     previous_format = warnings.formatwarning
     warnings.formatwarning = format_warning(prefix)
+    stdout = sys.stdout
+    sys.stdout = _GuardedStdout(stdout)
     try:
-        return int(arguments.func(arguments) or 0)
+        status = int(arguments.func(arguments) or 0)
+        sys.stdout.flush()  # a full disk is said here, not as an error at exit
+        return status
+    except _StdoutFailed as failed:
+        error = failed.args[0]
+        with contextlib.suppress(OSError, ValueError):  # nothing fails again when Python exits
+            os.dup2(os.open(os.devnull, os.O_WRONLY), stdout.fileno())
+        print(f"{prefix}: error: cannot write to standard output ({error.strerror or error})", file=sys.stderr)
+        return 2
     except SoftrasterError as error:
         print(f"{prefix}: error: {error}", file=sys.stderr)
         return 2
@@ -219,6 +259,7 @@ def main(argv=None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
         return 141
     finally:
+        sys.stdout = stdout
         warnings.formatwarning = previous_format
 
 

@@ -347,6 +347,14 @@ def fsync_folder(folder: str) -> None:
             os.close(descriptor)
 
 
+def _holds(path: str, digest) -> bool:
+    """Whether the file ``path`` has the sha256 ``digest`` (a manifest's record of an output)."""
+    try:
+        return isinstance(digest, str) and file_digest(path) == digest
+    except OSError:
+        return False
+
+
 def _content_addressed(path: str, name: str) -> bool:
     """Whether ``name`` (matching OUTPUT_PATTERN) really is a file of ours: its sha256 starts
     with the digits in its name (a user's file that merely looks like one is left alone)."""
@@ -360,13 +368,16 @@ def _content_addressed(path: str, name: str) -> bool:
 
 
 def remove_unreferenced(folder: str, entries, previous: dict | None) -> list[str]:
-    """Remove the output files no entry of ``entries`` names: those of the ``previous`` manifest,
-    orphans of interrupted runs (content-addressed names, checked), and atomic_write's leftover
-    temporary files of ours. Returns the names removed, sorted."""
+    """Remove the output files no entry of ``entries`` names: those of the ``previous`` manifest
+    whose content is still what it records (its sha256: a file a hand-edited manifest names, a
+    scene file or a user's notes, is never removed), orphans of interrupted runs
+    (content-addressed names, checked), and atomic_write's leftover temporary files of ours.
+    Returns the names removed, sorted."""
     keep = {entry["outputs"][kind]["file"] for entry in entries for kind in ("png", "npz")}
-    old = set()
+    old = {}  # name -> the sha256 the previous manifest records for it
     if previous is not None:
-        old = {entry["outputs"][kind]["file"] for entry in previous["scenes"] for kind in ("png", "npz")}
+        old = {entry["outputs"][kind]["file"]: entry["outputs"][kind].get("sha256")
+               for entry in previous["scenes"] for kind in ("png", "npz")}
     removed = []
     for name in sorted(os.listdir(folder)):
         if name in keep or name == MANIFEST_NAME:
@@ -374,7 +385,7 @@ def remove_unreferenced(folder: str, entries, previous: dict | None) -> list[str
         path = os.path.join(folder, name)
         if not os.path.isfile(path) or os.path.islink(path):
             continue
-        if name in old or TEMP_PATTERN.match(name) or _content_addressed(path, name):
+        if (name in old and _holds(path, old[name])) or TEMP_PATTERN.match(name) or _content_addressed(path, name):
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(path)
                 removed.append(name)

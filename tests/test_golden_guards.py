@@ -20,6 +20,7 @@ from __future__ import annotations
 import builtins
 import errno
 import io
+import json
 import os
 import pathlib
 import signal
@@ -378,3 +379,25 @@ def test_the_manifest_lists_its_scenes_by_name_whatever_order_it_is_given():
     written = json.loads(manifest_bytes(entries))
     assert [scene["name"] for scene in written["scenes"]] == ["a", "b", "c"]
     assert manifest_bytes(entries) == manifest_bytes(entries[::-1])
+
+
+def test_a_regeneration_removes_only_old_outputs_that_still_hold_what_the_manifest_recorded(tmp_path):
+    """A hand-edited manifest that names a user's file (or a scene file) as an output does not
+    get it deleted when the set is regenerated: an old output is removed only when its sha256 is
+    still the one recorded (before, any name of the old manifest was unlinked)."""
+    scenes = write_scenes(tmp_path / "set", 0.0)
+    golden.generate([scenes / "ball.toml", scenes / "facets.toml"], scenes)
+    (scenes / "notes.txt").write_text("precious")
+    manifest_path = scenes / golden.MANIFEST_NAME
+    manifest = json.loads(manifest_path.read_text())
+    by_name = {entry["name"]: entry for entry in manifest["scenes"]}
+    old_outputs = [by_name["ball"]["outputs"]["npz"]["file"], by_name["facets"]["outputs"]["npz"]["file"]]
+    by_name["ball"]["outputs"]["png"]["file"] = "notes.txt"  # sha256 kept: the png's, not the notes'
+    by_name["facets"]["outputs"]["png"]["file"] = "facets.toml"
+    manifest_path.write_text(json.dumps(manifest))
+    golden.generate([scenes / "ball.toml"], scenes)  # facets dropped: its old outputs unreferenced
+    assert (scenes / "notes.txt").read_text() == "precious"
+    assert (scenes / "facets.toml").exists()
+    assert not (scenes / old_outputs[1]).exists()  # facets' npz: still what was recorded, removed
+    assert (scenes / old_outputs[0]).exists()  # ball's: regenerated, the same content, kept
+    assert golden.check(scenes).passed

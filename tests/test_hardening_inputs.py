@@ -6,7 +6,11 @@ line from softraster's exception hierarchy, never a traceback, and writes nothin
 
 from __future__ import annotations
 
+import errno
+import io
 import struct
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -278,3 +282,29 @@ def test_the_viewers_panel_sizes_refuse_what_imgui_never_gives(call, name):
     """No ZeroDivisionError or TypeError from the panel arithmetic: a ParameterError naming it."""
     with pytest.raises(sr.ParameterError, match=rf"^{name}: expected"):
         call()
+
+
+class _FullStream(io.StringIO):
+    """Standard output on a full disk: every write fails as /dev/full's does."""
+
+    def write(self, text):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+
+@pytest.mark.parametrize("argv", [["depth"], ["meshes"], ["explain", "cube", "--size", "16x16", "--pixel", "8,8", "--json"]])
+def test_a_failing_standard_output_is_one_line_not_a_traceback(monkeypatch, capsys, argv):
+    monkeypatch.setattr(sys, "stdout", _FullStream())
+    status = main(argv)
+    err = capsys.readouterr().err
+    assert status == 2 and "cannot write to standard output (No space left on device)" in err and "Traceback" not in err
+    assert isinstance(sys.stdout, _FullStream)  # given back as it was
+
+
+def test_output_redirected_to_dev_full_is_said_to_fail(tmp_path):
+    """The real thing: ``softraster render ... > /dev/full`` (before: an OSError traceback from print)."""
+    with open("/dev/full", "w") as full:
+        run = subprocess.run([sys.executable, "-m", "softraster", "render", "cube", "--size", "16x16", "-o",
+                              str(tmp_path / "r.png")], stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.strip().endswith("cannot write to standard output (No space left on device)"), run.stderr
+    assert "Traceback" not in run.stderr
