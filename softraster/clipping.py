@@ -125,7 +125,8 @@ def plane_distances(vertices: np.ndarray, clip_range: str = "negative_one_to_one
 
     vertices (..., 4) float32 -> (..., 6) float32; >= 0 means inside that plane.
     """
-    return np.asarray(vertices, dtype=np.float32) @ clip_planes(clip_range).T
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond float32's range: inf (the sign is what counts)
+        return np.asarray(vertices, dtype=np.float32) @ clip_planes(clip_range).T
 
 
 def outcodes(vertices: np.ndarray, clip_range: str = "negative_one_to_one") -> np.ndarray:
@@ -137,7 +138,8 @@ def outcodes(vertices: np.ndarray, clip_range: str = "negative_one_to_one") -> n
 def plane_distance(vertices: np.ndarray, plane_index: int, clip_range: str = "negative_one_to_one") -> np.ndarray:
     """Signed distance to one plane, ``dot(clip_planes(clip_range)[plane_index], v)`` in float32
     (as :func:`plane_distances`, one plane). vertices (..., 4) float32 -> (...,) float32."""
-    return vertices @ clip_planes(clip_range)[plane_index]
+    with np.errstate(over="ignore", invalid="ignore"):  # as plane_distances: inf beyond float32's range
+        return vertices @ clip_planes(clip_range)[plane_index]
 
 
 def planes_to_clip(codes: np.ndarray) -> np.ndarray:
@@ -163,7 +165,8 @@ def crosses_plane(dist_prev: np.ndarray, dist_cur: np.ndarray) -> np.ndarray:
     dist_prev), ``dist_cur * dist_prev <= 0 and dist_cur != dist_prev`` (so an edge with one
     end exactly on the plane and the other strictly off it crosses, and emits a vertex there).
     (...,) float32 each -> (...,) bool."""
-    return (dist_cur * dist_prev <= 0) & (dist_cur != dist_prev)
+    with np.errstate(over="ignore"):  # a product past float32's range is +-inf: its sign is the test's
+        return (dist_cur * dist_prev <= 0) & (dist_cur != dist_prev)
 
 
 def intersection(dist_prev: np.ndarray, dist_cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -190,7 +193,8 @@ def clip_vertex(base: np.ndarray, other: np.ndarray, t: np.ndarray) -> np.ndarra
     for clip positions, float64 for the varyings (t widened first). The same t serves the
     position and every varying. base, other (..., C); t broadcastable to them."""
     t = np.asarray(t).astype(base.dtype)
-    return (base + t * (other - base)).astype(base.dtype, copy=False)
+    with np.errstate(over="ignore", invalid="ignore"):  # coordinates near float32's range: inf or NaN, dropped later
+        return (base + t * (other - base)).astype(base.dtype, copy=False)
 
 
 def fan_corners(k: np.ndarray) -> tuple:

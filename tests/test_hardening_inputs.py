@@ -11,6 +11,7 @@ import io
 import struct
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -308,3 +309,19 @@ def test_output_redirected_to_dev_full_is_said_to_fail(tmp_path):
     assert run.returncode == 2, run.stderr
     assert run.stderr.strip().endswith("cannot write to standard output (No space left on device)"), run.stderr
     assert "Traceback" not in run.stderr
+
+
+def test_clipping_coordinates_near_float32s_range_warn_nothing_in_any_caller(tmp_path, capsys):
+    """The clipper's rules (plane distances, DIFFERENT_SIGNS, the new vertex) overflow quietly
+    wherever they are called: sr.render did, but zfight.predict and the stages' clip picture
+    printed numpy's RuntimeWarnings (a plane scaled by 1e19 or 1e30)."""
+    from softraster import zfight
+
+    plane = sr.primitives.plane()
+    scene = tmp_path / "huge.toml"
+    scene.write_text('size = [16, 16]\n[mesh]\nbuiltin = "plane"\n[model]\nscale = 1e30\n')
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        zfight.predict([sr.Object(plane, model=np.diag([1e19] * 3 + [1])), sr.Object(plane)], sr.Camera(), (16, 16))
+        status, err = _run(["stages", scene, "--out", tmp_path / "stages"], capsys)
+    assert status == 0 and "RuntimeWarning" not in err, err
