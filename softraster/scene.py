@@ -276,6 +276,12 @@ class Scene:
                 close = closest_name(key, fields)
                 raise ParameterError(f"Scene.replace({key}=...)", "a field of Scene"
                                      + (f" (did you mean {close!r}?)" if close else f": {', '.join(fields)}"), key)
+        if changes.get("objects", self.objects) is not None:  # a scene of objects: no one-mesh field to change
+            ignored = [key for key in ONE_MESH_FIELDS if key in changes and not _same(changes[key], getattr(self, key))]
+            if ignored:
+                raise ParameterError(f"Scene.replace({ignored[0]}=...)", "no change of the one-mesh fields "
+                                     f"({', '.join(ONE_MESH_FIELDS)}) in a scene of objects: each sr.Object has its own "
+                                     "mesh, model, material and cull (replace objects, or set objects=None)", ignored)
         if "objects" in changes and changes["objects"] is not self.objects and "object_specs" not in changes:
             changes["object_specs"] = None  # the old specs describe the old objects
         return dataclasses.replace(self, **changes)  # checked by __post_init__
@@ -317,6 +323,21 @@ class Scene:
                  "cull": item.cull}
                 for spec, item in zip(self.object_specs or (None,) * len(self.objects), self.objects)]
         return extra
+
+
+#: The fields of a one-mesh Scene that a scene of objects (``Scene.objects``) does not render with:
+#: each object has its own (:meth:`Scene.replace` refuses to change them there).
+ONE_MESH_FIELDS = ("mesh", "mesh_spec", "mesh_path", "model_params", "material", "cull")
+
+
+def _same(new, old) -> bool:
+    """Whether a field's new value is its old one (the same object, or equal; arrays never compared)."""
+    if new is old:
+        return True
+    try:
+        return bool(new == old)
+    except Exception:  # noqa: BLE001 - an array or an object without a plain ==: not the same
+        return False
 
 
 def checked_scene(scene, name: str = "scene") -> "Scene":

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import errno
 import io
+import pathlib
 import struct
 import subprocess
 import sys
@@ -22,6 +23,7 @@ from softraster.figures import load_figure
 from softraster.image_io import read_png
 from softraster.viewer.state import fit_size, panel_size, reduced_size
 
+SCENES = pathlib.Path(__file__).resolve().parent.parent / "scenes"
 HUGE = "9" * 400  # a TOML integer beyond float's range (about 1.8e308)
 
 
@@ -325,3 +327,37 @@ def test_clipping_coordinates_near_float32s_range_warn_nothing_in_any_caller(tmp
         zfight.predict([sr.Object(plane, model=np.diag([1e19] * 3 + [1])), sr.Object(plane)], sr.Camera(), (16, 16))
         status, err = _run(["stages", scene, "--out", tmp_path / "stages"], capsys)
     assert status == 0 and "RuntimeWarning" not in err, err
+
+
+@pytest.mark.parametrize("field, value", [("mesh", None), ("model_params", {"scale": 0.2}), ("material", None),
+                                          ("cull", "front")])
+def test_one_mesh_changes_to_a_scene_of_objects_are_refused_not_dropped(field, value):
+    """Scene.replace(mesh=..., model_params=..., material=..., cull=...) on a scene of [[object]]
+    tables was taken and rendered nothing different (each object has its own); the command line
+    already refused them. The same values (a no-op) and the scene-wide fields still pass."""
+    from softraster.scene import load_scene
+
+    scene = load_scene(str(SCENES / "zfight_planes.toml"))
+    assert scene.objects is not None
+    if field in ("mesh", "material"):
+        value = sr.primitives.torus() if field == "mesh" else sr.Material(ambient=1.0)
+    with pytest.raises(sr.ParameterError, match=rf"^Scene\.replace\({field}=\.\.\.\): expected no change of the "
+                                                r"one-mesh fields.*each sr\.Object has its own"):
+        scene.replace(**{field: value})
+    assert scene.replace(**{field: getattr(scene, field)}) is not None  # the same value: nothing changes
+    assert scene.replace(camera=scene.camera.replace(fov_y=30.0)).camera.fov_y == 30.0
+    plain = scene.replace(objects=None, object_specs=None, **{field: value})  # one mesh again: taken
+    assert plain.objects is None
+
+
+def test_the_viewer_refuses_one_mesh_controls_on_a_scene_of_objects():
+    from softraster.scene import load_scene
+    from softraster.viewer.state import ViewerState
+
+    state = ViewerState(load_scene(str(SCENES / "zfight_planes.toml")))
+    revision = state.revision
+    for change, word in ((lambda: state.set_material(ambient=(1.0, 1.0, 1.0)), "material"),
+                         (lambda: state.set_model_params(scale=0.2), "model")):
+        assert change() is False
+        assert state.message.startswith(f"refused: {word}: expected a scene of one mesh"), state.message
+    assert state.revision == revision  # nothing taken

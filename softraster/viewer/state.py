@@ -275,11 +275,18 @@ class ViewerState:
             return self.scene.replace(camera=camera.replace(**changes))
         return self.change(make)
 
+    def _one_mesh(self, what: str) -> None:
+        """ParameterError naming ``what`` when the scene is one of [[object]] tables, each with its own."""
+        if self.scene.objects is not None:
+            raise ParameterError(what, f"a scene of one mesh: this scene's {len(self.scene.objects)} [[object]] tables "
+                                 f"each give their own {what}")
+
     def set_model_params(self, **changes) -> bool:
         """Change translate, rotate_deg or scale of the model transform."""
         def make():
             from ..transforms import model_matrix
 
+            self._one_mesh("model")
             params = {**self.scene.model_params, **{k: (tuple(v) if isinstance(v, (list, tuple)) else v)
                                                      for k, v in changes.items()}}
             unknown = set(params) - {"translate", "rotate_deg", "scale"}
@@ -302,6 +309,7 @@ class ViewerState:
     def set_material(self, **changes) -> bool:
         """Change ambient, diffuse, specular, shininess or model ("phong" / "blinn_phong")."""
         def make():
+            self._one_mesh("material")
             if "model" in changes and changes["model"] not in REFLECTION_MODELS:
                 raise ParameterError("material.model", f"one of {', '.join(REFLECTION_MODELS)}", changes["model"])
             fields = [field.name for field in dataclasses.fields(self.scene.material)]
@@ -422,6 +430,7 @@ class ViewerState:
         return True
 
     def _with_mesh(self, choice: ModelChoice) -> Scene:
+        self._one_mesh("mesh")
         if choice.spec.in_memory:  # the opening scene's mesh made in code (the catalogue's first): it has no source
             return self.scene.replace(mesh=self.base.mesh, mesh_spec=choice.spec, mesh_path=None,
                                       model_params=dict(self.base.model_params), name=self.base.name)
