@@ -361,3 +361,37 @@ def test_the_viewer_refuses_one_mesh_controls_on_a_scene_of_objects():
         assert change() is False
         assert state.message.startswith(f"refused: {word}: expected a scene of one mesh"), state.message
     assert state.revision == revision  # nothing taken
+
+
+def _two_pngs(tmp_path, capsys):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    assert _run(["render", "cube", "--size", "32x32", "-o", a], capsys)[0] == 0
+    assert _run(["render", "cube", "--size", "32x32", "--rotate", "0", "5", "0", "-o", b], capsys)[0] == 0
+    return a, b
+
+
+def test_golden_diff_refuses_bounds_named_on_what_two_images_do_not_hold(tmp_path, capsys):
+    """``--tolerance depth_max_abs=0`` on two PNGs passed silently (images have no depth); a
+    profile (exact) still checks its colour bounds, as docs/golden.md says."""
+    a, b = _two_pngs(tmp_path, capsys)
+    status, err = _run(["golden", "diff", a, b, "--tolerance", "depth_max_abs=0,triangle_id_mismatches=0"], capsys)
+    assert status == 2 and "--tolerance depth_max_abs: expected bounds on colours alone" in err, err
+    assert "triangle_id_mismatches" in err
+    status, _ = _run(["golden", "diff", a, b, "--tolerance", "exact"], capsys)
+    assert status == 1  # the colours differ: exact's colour bounds fail
+    status, err = _run(["golden", "diff", a, b, "--tolerance", "depth_max_abs=none"], capsys)
+    assert status == 1 and "expected bounds" not in err, err  # dropped by name: not refused; the default's colour bounds fail
+
+
+def test_golden_diff_ssim_min_alone_bounds_the_ssim_only(tmp_path, capsys):
+    """``--ssim-min X`` alone failed on any differing pixel (max_abs 0 and fraction 0 came with it);
+    it now bounds the SSIM alone, failing only when the SSIM is below X."""
+    a, b = _two_pngs(tmp_path, capsys)
+    from softraster import golden
+
+    ssim = golden.compare(str(a), str(b)).metrics["ssim"]
+    assert 0.5 < ssim < 0.999
+    assert _run(["golden", "diff", a, b, "--ssim-min", "0.5"], capsys)[0] == 0
+    status, out = main(["golden", "diff", str(a), str(b), "--ssim-min", "0.9999"]), capsys.readouterr().out
+    assert status == 1 and "SSIM" in out and "pixels (" not in out.split("FAIL", 1)[1]
+    assert _run(["golden", "diff", a, b, "--ssim-min", "0.5", "--max-abs", "0"], capsys)[0] == 1  # pixels bounded too

@@ -16,7 +16,8 @@ import sys
 import time
 
 from .. import golden
-from ..compare import checked_scale, json_ready, reported_metrics, summary, tolerance_failures
+from ..compare import IMAGE_UNMEASURED, checked_scale, json_ready, reported_metrics, summary, tolerance_failures
+from ..errors import ParameterError
 from ..image_io import check_extension
 from .common import add_jobs, add_json, add_progress, progress
 
@@ -88,8 +89,10 @@ def add_parser(subparsers) -> None:
     differ.add_argument("--max-abs", type=float, default=None,
                         help="a pixel differs when a channel differs by more than this (1/255 = one 8-bit level)")
     differ.add_argument("--max-differing-fraction", type=float, default=None,
-                        help="the largest fraction of differing pixels allowed (default 0 when --max-abs is given)")
-    differ.add_argument("--ssim-min", type=float, default=None, help="the lowest SSIM allowed")
+                        help="the largest fraction of differing pixels allowed (default 0 when --max-abs is given); "
+                        "with this alone, a pixel differs when any channel does (--max-abs 0)")
+    differ.add_argument("--ssim-min", type=float, default=None,
+                        help="the lowest SSIM allowed (given alone, the only bound: no pixel need be identical)")
     differ.add_argument("--tolerance", action="append", metavar="SPEC",
                         help="bounds on the metrics as for 'golden check' (arrays: every metric; images: colour)")
     add_json(differ, "print the metrics as JSON")
@@ -167,6 +170,13 @@ def run_check(arguments: argparse.Namespace) -> int:
     return 0 if report.passed else 1
 
 
+def _bounds_named(specs) -> list[str]:
+    """The metric bounds ``--tolerance`` specs set by name (``KEY=VALUE``, not ``KEY=none``), in order."""
+    items = [item.strip() for spec in specs for item in spec.split(",")]
+    return [item.split("=", 1)[0].strip() for item in items
+            if "=" in item and item.split("=", 1)[1].strip().lower() != "none"]
+
+
 def run_diff(arguments: argparse.Namespace) -> int:
     # every bound and the scale checked as typed, before anything is read (one rule: compare.bound_rule)
     golden.checked_image_bounds(arguments.max_abs or 0.0, arguments.max_differing_fraction or 0.0, arguments.ssim_min,
@@ -179,9 +189,17 @@ def run_diff(arguments: argparse.Namespace) -> int:
     comparison = golden.compare(arguments.reference, arguments.candidate)
     bounded = any(v is not None for v in (arguments.max_abs, arguments.max_differing_fraction, arguments.ssim_min))
     max_abs = arguments.max_abs if arguments.max_abs is not None else 0.0
-    fraction = arguments.max_differing_fraction if arguments.max_differing_fraction is not None else 0.0
+    pixel_bounded = arguments.max_abs is not None or arguments.max_differing_fraction is not None
+    fraction = (arguments.max_differing_fraction if arguments.max_differing_fraction is not None
+                else 0.0 if pixel_bounded else 1.0)  # --ssim-min alone bounds the SSIM, not the pixels
     failures = golden.image_failures(comparison, max_abs, fraction, arguments.ssim_min) if bounded else []
     if tolerances is not None:
+        unmeasurable = [key for key in _bounds_named(arguments.tolerance)
+                        if comparison.kind != "arrays" and key.removesuffix("_min") in IMAGE_UNMEASURED]
+        if unmeasurable:  # asked for by name: not a bound to pass silently
+            raise ParameterError(f"--tolerance {unmeasurable[0]}", "bounds on colours alone: A and B are compared as "
+                                 "images (a PNG, or an .npz without softraster's depth, triangle_id and bary), which "
+                                 "have no coverage, faces, depth or barycentrics", ", ".join(unmeasurable))
         failures += tolerance_failures(comparison.metrics, tolerances=tolerances)
     scale = golden.save_heat_map(comparison, arguments.out, arguments.scale) if arguments.out else None
     metrics = comparison.metrics
