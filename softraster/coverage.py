@@ -15,6 +15,8 @@ float32 depth, or is NaN): that is said as such, not as a framing problem.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .clipping import clip_triangles, outcodes
@@ -128,9 +130,44 @@ def warn_if_nothing_covered(framebuffer, mesh, camera, clip, size, cull: str = "
         low, high = finite.min(axis=0), finite.max(axis=0)
         message += (f"; the mesh spans {_vector(low)} to {_vector(high)} (before the model transform), the camera "
                     f"at {_vector(camera.eye)} looks at {_vector(camera.target)}, near {_number(camera.near)}, far "
-                    f"{_number(camera.far)}, fov_y {_number(camera.fov_y)}{FRAMING_HINT}")
+                    f"{_number(camera.far)}, fov_y {_number(camera.fov_y)}{framing_hint(fates, clip, mesh.faces, finite)}")
     warn(message)
     return fates
+
+
+def framing_hint(fates: dict, clip: np.ndarray, faces: np.ndarray, positions: np.ndarray) -> str:
+    """What to try when nothing is covered and the depth test is not the cause: where the clip
+    planes alone remove the faces, the view depths that a near and far plane must take in (the
+    camera's framing cannot help: :meth:`Scene.fitted` keeps the planes); where the coordinates
+    overflow or vanish in float32, scaling the mesh (``--normalize``); else :data:`FRAMING_HINT`.
+    clip (V, 4) float32 the vertex stage's output, faces (F, 3), positions (V', 3) the finite ones."""
+    removed = fates["faces"] - fates["nonfinite"] - fates["behind_camera"]
+    planes = fates["before_near"] + fates["beyond_far"]
+    w = clip[np.unique(faces), 3].astype(np.float64)
+    w = w[np.isfinite(w)]
+    if planes and planes == removed and w.size and not np.all(w == 1.0):  # perspective: w is the view depth
+        near, far = _rounded(float(w.min()), math.floor), _rounded(float(w.max()), math.ceil)
+        return (f" (the mesh lies at view depths {near:g} to {far:g} from the eye: a near plane below {near:g} and "
+                f"a far plane beyond {far:g} take it in; framing it keeps the planes)")
+    if planes and planes == removed:
+        return " (lower the near plane or raise the far plane to take it in; framing it keeps the planes)"
+    extent = float(np.abs(positions).max()) if positions.size else 0.0
+    if fates["nonfinite"] and extent > 1e30:
+        return (f" (its coordinates, up to {extent:.3g}, overflow float32 once transformed: scale the mesh down, "
+                "e.g. with --normalize)")
+    if 0.0 < extent < 1e-30 or (positions.size and extent == 0.0):
+        return (f" (its coordinates, at most {extent:.3g}, vanish in float32: scale the mesh up, e.g. with "
+                "--normalize)")
+    return FRAMING_HINT
+
+
+def _rounded(value: float, direction) -> float:
+    """``value`` rounded to 3 significant digits by ``direction`` (math.floor: down, math.ceil: up),
+    so that a bound said in few digits still holds (a near plane "below 1.74" of a mesh from 1.7438)."""
+    if value == 0 or not math.isfinite(value):
+        return value
+    scale = 10.0 ** (math.floor(math.log10(abs(value))) - 2)
+    return direction(value / scale) * scale
 
 
 def _number(value: float) -> str:

@@ -45,15 +45,43 @@ class _HugeInteger:
 
 #: Integers of more bits than this are shown by their size (:class:`_HugeInteger`), not their digits.
 SHOWN_INTEGER_BITS = 256
+#: Strings of more characters than this are shown by their start and length (:func:`shown`).
+SHOWN_CHARACTERS = 80
+#: Lists and tuples of more items than this are shown by their first items and length.
+SHOWN_ITEMS = 16
+
+
+class _Shortened:
+    """How a message shows a value too long to print whole: its start and its length."""
+
+    def __init__(self, text: str):
+        self.text = text
+
+    def __repr__(self) -> str:
+        return self.text
+
+
+def shown(value):
+    """``value`` as a message shows it (its ``repr`` is what the message prints): a string past
+    :data:`SHOWN_CHARACTERS` by its start and length, a list or tuple past :data:`SHOWN_ITEMS` by
+    its first items and length, an integer past :data:`SHOWN_INTEGER_BITS` bits by its size,
+    numpy scalars as Python numbers; anything else as it is. A message never repeats a megabyte
+    of its input."""
+    if isinstance(value, str) and len(value) > SHOWN_CHARACTERS:
+        return _Shortened(f"{value[:SHOWN_CHARACTERS // 2]!r}... ({len(value)} characters)")
+    if isinstance(value, (list, tuple)) and len(value) > SHOWN_ITEMS:
+        first = ", ".join(repr(shown(v)) for v in value[:4])
+        return _Shortened(f"a {type(value).__name__} of {len(value)} items ({first}, ...)")
+    return _plain(value)
 
 
 def _plain(value):
     """numpy scalars (and tuples of them) as Python numbers, so messages read ``0.0``, not
     ``np.float64(0.0)``; integers of more than :data:`SHOWN_INTEGER_BITS` bits by their size."""
     if isinstance(value, tuple):
-        return tuple(_plain(v) for v in value)
+        return tuple(shown(v) for v in value)
     if isinstance(value, list):
-        return [_plain(v) for v in value]
+        return [shown(v) for v in value]
     if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > SHOWN_INTEGER_BITS:
         return _HugeInteger(value)
     return value.item() if hasattr(value, "item") and getattr(value, "ndim", None) == 0 else value
@@ -71,7 +99,7 @@ class ParameterError(SoftrasterError, ValueError):
         self.got = got[0] if got else None
         message = f"{parameter}: expected {expected}"
         if got:
-            message += f", got {_plain(got[0])!r}"
+            message += f", got {shown(got[0])!r}"
         super().__init__(message)
         self._given = bool(got)
 

@@ -470,6 +470,12 @@ def atomic_write(path, mode: str = "wb"):
 # --- images and arrays -------------------------------------------------------------------------------
 
 
+#: Extensions of the Netpbm family whose images are not 8-bit colour: Pillow takes them for PPM and
+#: would write a colour PPM (P6) under them.
+NOT_COLOUR_EXTENSIONS = {".pbm": "a 1-bit bitmap (PBM)", ".pgm": "a gray image (PGM)",
+                         ".pfm": "a float image (PFM)"}
+
+
 def image_format(path) -> str:
     """The image format (Pillow's name, e.g. "PNG", "JPEG") that ``path``'s extension names, if
     Pillow can write it; OutputError otherwise, listing the extensions that can be written."""
@@ -479,6 +485,9 @@ def image_format(path) -> str:
     extension = os.path.splitext(path)[1].lower()
     formats = Image.registered_extensions()
     writable = {ext: fmt for ext, fmt in formats.items() if fmt in Image.SAVE}
+    if extension in NOT_COLOUR_EXTENSIONS:  # Pillow would write a colour PPM under a name that says otherwise
+        raise OutputError(f"{path}: '{extension}' names {NOT_COLOUR_EXTENSIONS[extension]}, but softraster's images "
+                          "are 8-bit colour (Pillow would write a colour PPM under this name); use .ppm or .png")
     if extension in writable:
         return writable[extension]
     known = ", ".join(sorted(e for e in writable if e in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp",

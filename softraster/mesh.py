@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .conventions import checked_count, checked_number
-from .errors import MeshError, ParameterError, checked_path
+from .errors import MeshError, ParameterError, checked_path, shown
 from .files import irregular_file, refuse_irregular_file
 
 #: Environment variable: folders (os.pathsep-separated) searched for mesh files.
@@ -67,11 +67,18 @@ def search_path_mesh_files(scene_folder: str | None = None) -> list[dict]:
     return found
 
 
+#: The longest file name and path a file system takes (Linux's NAME_MAX and PATH_MAX).
+NAME_MAX, PATH_MAX = 255, 4096
+
+
 def find_mesh_file(name, scene_folder: str | None = None) -> str:
     """Resolve a mesh file name: an absolute path as it is; a relative one in the working folder
     when no scene folder is given, then in :func:`mesh_search_path`. MeshError naming every place
     searched when it is nowhere, and saying so when the name is a folder."""
     name = mesh_file_path(name)
+    if len(name) > PATH_MAX or len(os.path.basename(name)) > NAME_MAX:
+        raise MeshError(f"{shown(name)!r}: no such mesh file: a name of {len(name)} characters is longer than a "
+                        f"file system takes ({NAME_MAX} a name, {PATH_MAX} a path)")
     if os.path.isabs(name):
         candidates = [name]
     else:
@@ -378,16 +385,10 @@ def _parsed(token: str, convert):
         raise ValueError(token) from None
 
 
-#: The longest token or record of a mesh file a message shows whole (longer ones: their start and length).
-SHOWN_CHARACTERS = 80
-
-
 def _shown(text: str) -> str:
-    """``repr(text)`` of a mesh file's token or record, or, past :data:`SHOWN_CHARACTERS`, of its
-    start with its length: a message never repeats a line of megabytes."""
-    if len(text) <= SHOWN_CHARACTERS:
-        return repr(text)
-    return f"{text[:SHOWN_CHARACTERS // 2]!r}... ({len(text)} characters)"
+    """How a message of a mesh file shows its token or record: :func:`softraster.errors.shown`'s
+    ``repr`` (past 80 characters, its start and length: a message never repeats a line of megabytes)."""
+    return repr(shown(text))
 
 
 def _not_whole(token: str) -> str:

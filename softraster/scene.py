@@ -78,7 +78,8 @@ from .backends import check_gl_mode
 from .camera import Camera
 from .conventions import checked_flag, matrix_product, validate_size, vector_length
 from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
-from .errors import MeshError, ParameterError, SceneError, SoftrasterError, checked_path, closest_name, did_you_mean
+from .errors import (MeshError, ParameterError, SceneError, SoftrasterError, checked_path, closest_name, did_you_mean,
+                     shown)
 from .files import refuse_irregular_file
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight, checked_lights, checked_material
@@ -404,7 +405,7 @@ def _unknown_keys(table: dict, known: set, where: str, path: str) -> None:
         if key not in known:
             close = closest_name(key, sorted(known))
             hint = f"; did you mean '{close}'?" if close else f"; known keys: {', '.join(sorted(known))}"
-            raise SceneError(f"{path}: unknown key '{key}' in {where}{hint}")
+            raise SceneError(f"{path}: unknown key {shown(key)!r} in {where}{hint}")
 
 
 def _table(data: dict, key: str, path: str) -> dict:
@@ -418,13 +419,13 @@ def _numbers(value, length: int, key: str, path: str) -> tuple:
     if not isinstance(value, list) or len(value) != length or not all(
         isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
     ):
-        raise SceneError(f"{path}: '{key}' must be a list of {length} numbers, got {value!r}")
+        raise SceneError(f"{path}: '{key}' must be a list of {length} numbers, got {shown(value)!r}")
     return tuple(_as_float(v, key, path) for v in value)
 
 
 def _number(value, key: str, path: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SceneError(f"{path}: '{key}' must be a number, got {value!r}")
+        raise SceneError(f"{path}: '{key}' must be a number, got {shown(value)!r}")
     return _as_float(value, key, path)
 
 
@@ -544,7 +545,7 @@ def _mesh_spec(table: dict, path: str) -> MeshSpec:
         raise SceneError(f"{path}: [mesh] needs exactly one of 'file' or 'builtin'")
     normalize = table.get("normalize", False)
     if not isinstance(normalize, bool):
-        raise SceneError(f"{path}: 'mesh.normalize' must be true or false, got {normalize!r}")
+        raise SceneError(f"{path}: 'mesh.normalize' must be true or false, got {shown(normalize)!r}")
     if "file" in table:
         _unknown_keys(table, MESH_KEYS, "[mesh]", path)
         if not isinstance(table["file"], str):
@@ -552,7 +553,7 @@ def _mesh_spec(table: dict, path: str) -> MeshSpec:
         return MeshSpec(file=table["file"], normalize=normalize)
     builtin = table["builtin"]
     if not isinstance(builtin, str):
-        raise SceneError(f"{path}: 'mesh.builtin' must be a string (one of {', '.join(BUILTIN_MESHES)}), got {builtin!r}")
+        raise SceneError(f"{path}: 'mesh.builtin' must be a string (one of {', '.join(BUILTIN_MESHES)}), got {shown(builtin)!r}")
     try:
         _builtin_function(builtin)  # the one check of a built-in's name, with the closest one
     except SceneError as error:
@@ -576,7 +577,7 @@ def builtin_parameters(name: str) -> dict:
 def _builtin_function(name):
     """The function of the built-in mesh ``name``, else SceneError listing them (and the closest)."""
     if not isinstance(name, str) or name not in BUILTIN_MESHES:
-        raise SceneError(f"unknown built-in mesh {name!r} (known: {', '.join(BUILTIN_MESHES)})"
+        raise SceneError(f"unknown built-in mesh {shown(name)!r} (known: {', '.join(BUILTIN_MESHES)})"
                          f"{did_you_mean(name, BUILTIN_MESHES)}")
     return BUILTIN_MESHES[name]
 
@@ -594,7 +595,7 @@ def check_builtin_parameters(name, parameters: dict) -> None:
             close = closest_name(key, accepted)
             hint = f"did you mean '{close}'? " if close else ""
             listing = ", ".join(f"{k} (default {v!r})" for k, v in accepted.items()) or "none"
-            raise SceneError(f"built-in mesh '{name}' has no parameter '{key}'; {hint}its parameters: {listing}")
+            raise SceneError(f"built-in mesh '{name}' has no parameter {shown(key)!r}; {hint}its parameters: {listing}")
 
 
 def _model_params(model_table: dict, path: str, where: str = "model") -> dict:
@@ -663,7 +664,7 @@ def _scene_objects(data: dict, path: str, folder: str | None) -> tuple[tuple, tu
         material = _material(table.get("material", {}), path, f"object #{number} material")
         cull = table.get("cull", "none")
         if not isinstance(cull, str) or cull not in CULL_MODES:
-            raise SceneError(f"{path}: {where}: 'cull' must be one of {', '.join(CULL_MODES)}, got {cull!r}")
+            raise SceneError(f"{path}: {where}: 'cull' must be one of {', '.join(CULL_MODES)}, got {shown(cull)!r}")
         try:
             mesh, mesh_file = load_scene_mesh(spec, folder)
         except SoftrasterError as error:
@@ -677,7 +678,7 @@ def _precision_key(data: dict, path: str) -> str:
     """The scene's ``precision`` (SceneError naming the key)."""
     precision = data.get("precision", OPTIONAL_PARAMETERS["precision"])
     if not isinstance(precision, str) or precision not in PRECISIONS:
-        raise SceneError(f"{path}: 'precision' must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+        raise SceneError(f"{path}: 'precision' must be one of {', '.join(PRECISIONS)}, got {shown(precision)!r}")
     return precision
 
 
@@ -685,10 +686,10 @@ def _depth_keys(data: dict, path: str) -> tuple[str, str]:
     """depth_format and depth_mode of a scene (SceneError naming the key)."""
     depth_format = data.get("depth_format", "float32")
     if not isinstance(depth_format, str) or depth_format not in DEPTH_FORMATS:
-        raise SceneError(f"{path}: 'depth_format' must be one of {', '.join(DEPTH_FORMATS)}, got {depth_format!r}")
+        raise SceneError(f"{path}: 'depth_format' must be one of {', '.join(DEPTH_FORMATS)}, got {shown(depth_format)!r}")
     depth_mode = data.get("depth_mode", "standard")
     if not isinstance(depth_mode, str) or depth_mode not in DEPTH_MODES:
-        raise SceneError(f"{path}: 'depth_mode' must be one of {', '.join(DEPTH_MODES)}, got {depth_mode!r}")
+        raise SceneError(f"{path}: 'depth_mode' must be one of {', '.join(DEPTH_MODES)}, got {shown(depth_mode)!r}")
     return depth_format, depth_mode
 
 
@@ -765,7 +766,7 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
         validate_cull(cull)
         background = data.get("background", [0, 0, 0, 1])
         if not isinstance(background, list) or len(background) not in (3, 4):
-            raise SceneError(f"{path}: 'background' must be a list of 3 or 4 numbers, got {background!r}")
+            raise SceneError(f"{path}: 'background' must be a list of 3 or 4 numbers, got {shown(background)!r}")
         background = _numbers(background, len(background), "background", path)
         if len(background) == 3:
             background = background + (1.0,)
@@ -869,7 +870,7 @@ def _close_hint(key: str, known) -> str:
 def _check_parameter(parameter, path: str) -> tuple[str, ...]:
     """A sweep parameter: a dotted key of a scene file ('camera.fov_y', 'size', 'mesh.subdivisions')."""
     if not isinstance(parameter, str) or not parameter:
-        raise SceneError(f"{path}: 'figure.sweep.parameter' must be a dotted key such as \"camera.fov_y\", got {parameter!r}")
+        raise SceneError(f"{path}: 'figure.sweep.parameter' must be a dotted key such as \"camera.fov_y\", got {shown(parameter)!r}")
     parts = tuple(parameter.split("."))
     top = parts[0]
     if top not in PANEL_KEYS - {"label"}:
@@ -910,7 +911,7 @@ def _check_figure_text(text: str, what: str) -> None:
     for _, _, spec, _ in fields:
         widths = [int(number) for number in re.findall(r"\d+", spec or "")]
         if widths and max(widths) > FIGURE_TEXT_MAX:
-            raise SceneError(f"{what} asks for a field {max(widths):,} characters wide (in {spec!r}); "
+            raise SceneError(f"{what} asks for a field {max(widths):,} characters wide (in {shown(spec)!r}); "
                              f"expected at most {FIGURE_TEXT_MAX:,}")
 
 
@@ -929,26 +930,26 @@ def validate_figure(table, path: str) -> dict:
     figure = {"title": table.get("title", ""), "caption": table.get("caption", ""), "columns": None,
               "panels": [], "sweep": None, "overlay": table.get("overlay")}
     if figure["overlay"] is not None and figure["overlay"] not in FIGURE_OVERLAYS:
-        raise SceneError(f"{where} 'overlay' must be one of {', '.join(FIGURE_OVERLAYS)}, got {figure['overlay']!r}")
+        raise SceneError(f"{where} 'overlay' must be one of {', '.join(FIGURE_OVERLAYS)}, got {shown(figure['overlay'])!r}")
     for key in ("title", "caption"):
         if not isinstance(figure[key], str):
-            raise SceneError(f"{where} '{key}' must be a string, got {figure[key]!r}")
+            raise SceneError(f"{where} '{key}' must be a string, got {shown(figure[key])!r}")
         _check_figure_text(figure[key], f"{where} '{key}'")
     if "columns" in table:
         columns = table["columns"]
         if isinstance(columns, bool) or not isinstance(columns, int) or columns < 1:
-            raise SceneError(f"{where} 'columns' must be an integer >= 1, got {columns!r}")
+            raise SceneError(f"{where} 'columns' must be an integer >= 1, got {shown(columns)!r}")
         figure["columns"] = columns
     if "panels" not in table and "sweep" not in table:
         raise SceneError(f"{where} needs 'panels' (a list of {{label = ..., overrides}}) or 'sweep'")
     if "panels" in table:
         panels = table["panels"]
         if not isinstance(panels, list) or not panels or not all(isinstance(p, dict) for p in panels):
-            raise SceneError(f"{where} 'panels' must be a non-empty list of tables, got {panels!r}")
+            raise SceneError(f"{where} 'panels' must be a non-empty list of tables, got {shown(panels)!r}")
         for index, panel in enumerate(panels):
             _unknown_keys(panel, PANEL_KEYS, f"[figure] panel #{index + 1}", path)
             if "label" in panel and not isinstance(panel["label"], str):
-                raise SceneError(f"{where} panel #{index + 1}: 'label' must be a string, got {panel['label']!r}")
+                raise SceneError(f"{where} panel #{index + 1}: 'label' must be a string, got {shown(panel['label'])!r}")
             if "label" in panel:
                 _check_figure_text(panel["label"], f"{where} panel #{index + 1}: 'label'")
             for key, value in panel.items():
@@ -956,7 +957,7 @@ def validate_figure(table, path: str) -> dict:
                     ok = isinstance(value, dict) or (key == "light" and isinstance(value, list)
                                                      and all(isinstance(v, dict) for v in value))
                     if not ok:
-                        raise SceneError(f"{where} panel #{index + 1}: '{key}' must be a table, got {value!r}")
+                        raise SceneError(f"{where} panel #{index + 1}: '{key}' must be a table, got {shown(value)!r}")
                     if key in TABLE_KEYS:
                         for item in (value if isinstance(value, list) else [value]):
                             _unknown_keys(item, TABLE_KEYS[key], f"[{key}] of [figure] panel #{index + 1}", path)
@@ -964,24 +965,24 @@ def validate_figure(table, path: str) -> dict:
     if "sweep" in table:
         sweep = table["sweep"]
         if not isinstance(sweep, dict):
-            raise SceneError(f"{where} 'sweep' must be a table {{parameter = ..., values = [...]}}, got {sweep!r}")
+            raise SceneError(f"{where} 'sweep' must be a table {{parameter = ..., values = [...]}}, got {shown(sweep)!r}")
         _unknown_keys(sweep, SWEEP_KEYS, "[figure.sweep]", path)
         if "parameter" not in sweep or "values" not in sweep:
             raise SceneError(f"{where} 'sweep' needs 'parameter' and 'values'")
         parts = _check_parameter(sweep["parameter"], path)
         values = sweep["values"]
         if not isinstance(values, list) or not values:
-            raise SceneError(f"{where} 'sweep.values' must be a non-empty list, got {values!r}")
+            raise SceneError(f"{where} 'sweep.values' must be a non-empty list, got {shown(values)!r}")
         label = sweep.get("label")
         if label is not None:
             if not isinstance(label, str):
-                raise SceneError(f"{where} 'sweep.label' must be a string, got {label!r}")
+                raise SceneError(f"{where} 'sweep.label' must be a string, got {shown(label)!r}")
             _check_figure_text(label, f"{where} 'sweep.label'")
             for value in values:
                 try:
                     text = label.format(value=value, parameter=sweep["parameter"])
                 except (KeyError, IndexError, ValueError, TypeError, AttributeError, OverflowError) as error:
-                    raise SceneError(f"{where} 'sweep.label' {label[:60]!r} cannot format the value {value!r} "
+                    raise SceneError(f"{where} 'sweep.label' {shown(label[:60])!r} cannot format the value {shown(value)!r} "
                                      f"({type(error).__name__}: {error}); use {{value}}") from None
                 _check_figure_text(text, f"{where} 'sweep.label' for the value {value!r}")
         figure["sweep"] = {"parameter": ".".join(parts), "values": list(values), "label": label}

@@ -395,3 +395,100 @@ def test_golden_diff_ssim_min_alone_bounds_the_ssim_only(tmp_path, capsys):
     status, out = main(["golden", "diff", str(a), str(b), "--ssim-min", "0.9999"]), capsys.readouterr().out
     assert status == 1 and "SSIM" in out and "pixels (" not in out.split("FAIL", 1)[1]
     assert _run(["golden", "diff", a, b, "--ssim-min", "0.5", "--max-abs", "0"], capsys)[0] == 1  # pixels bounded too
+
+
+LONG = "x" * 100_000
+
+
+@pytest.mark.parametrize("text", [
+    f'shading = "{LONG}"\n[mesh]\nbuiltin = "cube"\n',
+    f'{LONG} = 1\n[mesh]\nbuiltin = "cube"\n',
+    f'[mesh]\nbuiltin = "{LONG}"\n',
+    f'[mesh]\nbuiltin = "cube"\n{LONG} = 1\n',
+    f'depth_format = "{LONG}"\n[mesh]\nbuiltin = "cube"\n',
+    'background = [' + ", ".join(["0.5"] * 100_000) + ']\n[mesh]\nbuiltin = "cube"\n',
+    f'[mesh]\nfile = "{LONG}.obj"\n',
+    f'cull = "{LONG}"\n[mesh]\nbuiltin = "cube"\n',
+    f'[mesh]\nbuiltin = "cube"\n[camera]\neye = "{LONG}"\n',
+])
+def test_a_scene_value_of_100000_characters_is_shown_by_its_start_and_length(tmp_path, capsys, text):
+    """Every scene-file message echoed the value whole: a 100,000-character shading name made a
+    100 KB line (a background of 100,000 numbers, 500 KB)."""
+    scene = tmp_path / "long.toml"
+    scene.write_text(text)
+    status, err = _run(["render", scene, "-o", tmp_path / "out.png"], capsys)
+    assert status == 2 and err.startswith("softraster render: error: ") and len(err) < 600, err[:600]
+    assert "characters)" in err or "items (" in err, err
+    assert not (tmp_path / "out.png").exists()
+
+
+def test_shown_keeps_short_values_as_they_are_and_shortens_long_ones():
+    from softraster.errors import SHOWN_CHARACTERS, SHOWN_ITEMS, shown
+
+    assert shown("phong") == "phong" and shown((1, 2)) == (1, 2) and shown(np.float64(0.5)) == 0.5
+    assert repr(shown("y" * (SHOWN_CHARACTERS + 1))) == f"{'y' * (SHOWN_CHARACTERS // 2)!r}... ({SHOWN_CHARACTERS + 1} characters)"
+    assert repr(shown(list(range(SHOWN_ITEMS + 1)))) == f"a list of {SHOWN_ITEMS + 1} items (0, 1, 2, 3, ...)"
+    error = sr.ParameterError("shading", "a shading's name", "z" * 5000)
+    assert str(error) == f"shading: expected a shading's name, got {'z' * 40!r}... (5000 characters)"
+
+
+@pytest.mark.parametrize("name, hint", [("nope.obj", None), ("spot.obj", None), ("suzane.obj", "suzanne.obj"),
+                                        ("suzanne.ply", "suzanne.obj"), ("cubee", "cube")])
+def test_did_you_mean_compares_mesh_names_without_their_extension(tmp_path, capsys, monkeypatch, name, hint):
+    """'nope.obj' was 'close' to 'suzanne.obj' for the '.obj' they share."""
+    monkeypatch.chdir(tmp_path)
+    status, err = _run(["render", name, "-o", tmp_path / "o.png"], capsys)
+    assert status == 2
+    assert (f"did you mean '{hint}'?" in err) if hint else ("did you mean" not in err), err
+
+
+def _nothing_covered_warning(mesh, camera) -> str:
+    with pytest.warns(sr.SoftrasterWarning) as caught:
+        sr.render(mesh, camera, size=(32, 32))
+    return " ".join(str(w.message) for w in caught if "nothing covered" in str(w.message))
+
+
+def test_a_mesh_lost_to_the_clip_planes_is_told_the_depths_to_take_it_in_not_to_frame_it():
+    """Before: 'frame it with --fit', which keeps the planes and cannot help. The depths are the
+    vertices' w (eye at 5, a unit sphere: 4 to 6), rounded outwards."""
+    message = _nothing_covered_warning(sr.primitives.icosphere(2), sr.Camera(eye=(0, 0, 5), near=10.0, far=20.0))
+    assert "view depths 4 to 6 from the eye: a near plane below 4 and a far plane beyond 6" in message, message
+    assert "--fit" not in message
+    message = _nothing_covered_warning(sr.primitives.icosphere(2), sr.Camera(eye=(0, 0, 5), near=0.5, far=3.3))
+    assert "a near plane below 4 and a far plane beyond 6" in message, message
+
+
+@pytest.mark.parametrize("scale, words", [(1e300, "overflow float32 once transformed"), (1e-300, "vanish in float32")])
+def test_a_mesh_beyond_float32s_range_is_told_to_be_scaled_not_framed(scale, words):
+    """A mesh of coordinates near 1e300 or 1e-300 cannot be framed (Scene.fitted leaves the camera):
+    the hint says to scale it."""
+    mesh = sr.Mesh(positions=np.array([[0, 0, 0], [scale, 0, 0], [0, scale, 0]], float), faces=np.array([[0, 1, 2]]))
+    message = _nothing_covered_warning(mesh, sr.Camera())
+    assert words in message and "--normalize" in message and "--fit" not in message, message
+
+
+@pytest.mark.parametrize("extension", [".pbm", ".pgm", ".pfm"])
+def test_an_output_named_as_a_bitmap_gray_or_float_netpbm_is_refused_before_rendering(tmp_path, capsys, extension):
+    """Pillow takes these for PPM and wrote a colour P6 under a name that says 1-bit, gray or float."""
+    status, err = _run(["render", "cube", "--size", "16x16", "-o", tmp_path / f"x{extension}"], capsys)
+    assert status == 2 and f"'{extension}' names" in err and "use .ppm or .png" in err, err
+    assert not list(tmp_path.iterdir())
+    assert _run(["render", "cube", "--size", "16x16", "-o", tmp_path / "x.ppm"], capsys)[0] == 0
+    assert (tmp_path / "x.ppm").read_bytes()[:2] == b"P6"
+
+
+def test_a_saved_view_of_a_scene_named_with_control_characters_reads_back(tmp_path):
+    """The viewer's scene file escaped only backslashes and quotes: a name with a newline, NUL,
+    DEL or ESC (possible through a TOML escape) gave a file softraster could not read."""
+    import tomllib
+
+    from softraster.scene import load_scene
+    from softraster.viewer.state import scene_toml
+
+    name = 'a\nb\x00c\x7fd\x1be\t"q"\\ é ✓'
+    scene = sr.Scene(mesh=sr.primitives.cube(), mesh_spec=sr.scene.MeshSpec(builtin="cube"), name=name)
+    text = scene_toml(scene)
+    assert tomllib.loads(text)["name"] == name
+    path = tmp_path / "saved.toml"
+    path.write_text(text, encoding="utf-8")
+    assert load_scene(str(path)).name == name

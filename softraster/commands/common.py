@@ -95,10 +95,14 @@ def closest_source(source: str) -> str:
     from ..mesh import search_path_mesh_files
 
     name, _, parameters = source.partition(":")
-    names = list(BUILTIN_MESHES) + [file for entry in search_path_mesh_files(None) for file in entry["files"]]
-    found = closest_name(name, names)
+    files = [file for entry in search_path_mesh_files(None) for file in entry["files"]]
+    by_stem = {}  # the files by their names without the extension, which alone are compared ('nope.obj'
+    for file in files:  # is not close to 'suzanne.obj' for the '.obj' they share)
+        by_stem.setdefault(os.path.splitext(file)[0], file)
+    found = closest_name(os.path.splitext(name)[0], list(BUILTIN_MESHES) + list(by_stem))
     if found is None:
         return ""
+    found = by_stem.get(found, found) if found not in BUILTIN_MESHES else found
     return f"; did you mean '{found}{':' + parameters if parameters and found in BUILTIN_MESHES else ''}'?"
 
 

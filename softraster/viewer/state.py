@@ -448,6 +448,10 @@ class ViewerState:
 # --- saving a view as a scene file --------------------------------------------------------------
 
 
+#: The short escapes of TOML's basic strings (the other characters below U+0020, and U+007F, as \uXXXX).
+_TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r", "\b": "\\b", "\f": "\\f"}
+
+
 def _toml_value(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -458,8 +462,9 @@ def _toml_value(value) -> str:
         if not math.isfinite(value):
             raise ParameterError("scene value", "finite numbers (a scene file holds no inf or nan)", value)
         return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, str):  # a TOML basic string: backslash, quote and control characters escaped
+        return '"' + "".join(_TOML_ESCAPES.get(c, f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else c)
+                             for c in value) + '"'
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     raise ParameterError("scene value", "a number, string, boolean or list", type(value).__name__)
@@ -476,7 +481,7 @@ def scene_toml(scene: Scene) -> str:
     if spec.in_memory:  # a scene file names its mesh by a file or a built-in
         raise ParameterError("scene", "a mesh from a file or a built-in (a mesh made in code has none for a scene "
                              "file to name: write it with trimesh or as OBJ, and load that)", scene.name)
-    lines = [f"# softraster view: {scene.name}", f"name = {_toml_value(scene.name)}",
+    lines = [f"# softraster view: {_toml_value(scene.name)[1:-1]}", f"name = {_toml_value(scene.name)}",
              f"size = {_toml_value(list(scene.size))}", f"shading = {_toml_value(scene.shading)}",
              f"cull = {_toml_value(scene.cull)}", f"background = {_toml_value(list(scene.background))}"]
     for key, default in OPTIONAL_PARAMETERS.items():  # written when not the default, as Scene.parameters
