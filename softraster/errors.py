@@ -8,6 +8,7 @@ type a Python user would expect (``ValueError``, ``OSError``), so both
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 
 
@@ -175,3 +176,25 @@ def warn_dropped_nonfinite(mesh_name: str, count: int) -> None:
         warn(f"mesh '{mesh_name}': {count} triangle(s) with NaN or infinite vertices dropped (in clip space, after "
              f"the float32 vertex transform: a NaN or infinite position, or one beyond float32's range, about 3.4e38, "
              f"once transformed)")
+
+
+@contextlib.contextmanager
+def warnings_named(prefix: str, empty_on_purpose: bool = False):
+    """Within the block, softraster's warnings (SoftrasterWarning) are given again with ``prefix``
+    first ('fig03_near, panel 'near = 3.8': mesh ...'), so that a run of many scenes says which
+    one each comes from; other warnings pass as they are. empty_on_purpose: a "nothing covered"
+    warning keeps its reason and drops the mesh's extent and the framing advice (a figure's panel
+    may be empty on purpose, as the report's near-plane sweep is; its scene file is the figure)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield
+    for item in caught:
+        message = str(item.message)
+        if not issubclass(item.category, SoftrasterWarning):
+            warnings.warn(item.message, item.category, stacklevel=3)
+            continue
+        if empty_on_purpose and "nothing covered" in message:
+            message = message.split("; the mesh spans")[0]
+        warn(f"{prefix}: {message}")

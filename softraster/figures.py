@@ -17,12 +17,11 @@ import math
 import os
 import pathlib
 import re
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError, SceneError, SoftrasterWarning, checked_path, warn
+from .errors import ParameterError, SceneError, checked_path, warnings_named
 from .image_io import OutputSet, check_output_folder, joined, png_bytes, to_unorm8
 from .scene import Scene, checked_scene, load_scene_data, merge_scene_data, scene_from_dict, set_scene_parameter
 
@@ -505,17 +504,8 @@ def render_panel(figure: Figure, panel) -> np.ndarray:
     checked_figure(figure)
     if not isinstance(panel, Panel):
         raise ParameterError("panel", "a Panel of the figure (figure.panels)", type(panel).__name__)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with warnings_named(f"{figure.name}, panel '{panel.label}'", empty_on_purpose=True):
         color = panel.scene.render().color
-    for item in caught:
-        message = str(item.message)
-        if not issubclass(item.category, SoftrasterWarning):
-            warnings.warn(item.message, item.category, stacklevel=2)
-            continue
-        if "nothing covered" in message:
-            message = message.split("; the mesh spans")[0]
-        warn(f"{figure.name}, panel '{panel.label}': {message}")
     return color
 
 

@@ -492,3 +492,17 @@ def test_a_saved_view_of_a_scene_named_with_control_characters_reads_back(tmp_pa
     path = tmp_path / "saved.toml"
     path.write_text(text, encoding="utf-8")
     assert load_scene(str(path)).name == name
+
+
+@pytest.mark.gl
+def test_compare_names_the_figure_panel_each_warning_comes_from(capsys):
+    """`softraster compare scenes/` opened with two anonymous 'nothing covered' warnings (of the
+    report's near and far sweeps, empty on purpose); they now name the panel, as figures does,
+    without the framing advice."""
+    with pytest.warns(sr.SoftrasterWarning) as caught:
+        status = main(["compare", str(SCENES / "fig03_near.toml"), "--no-progress"])
+    assert status == 0
+    empty = [str(w.message) for w in caught if "nothing covered" in str(w.message)]
+    assert empty and all(m.startswith("fig03_near, panel 'near = 3.8': mesh 'suzanne.obj': nothing covered") for m in empty), empty
+    assert all("--fit" not in m for m in empty)
+

@@ -17,6 +17,7 @@ import os
 import sys
 
 from ..compare import DEFAULT_MODE, MODES, compare_scene, image_paths, resolve_scene_tolerances, summary
+from ..errors import warnings_named
 from ..figures import slug
 from ..image_io import OutputSet
 from .common import add_json, add_progress, add_scene_overrides, apply_overrides, progress, scenes_from_sources
@@ -96,7 +97,9 @@ def run(arguments: argparse.Namespace) -> int:
         comparisons, documents = [], []
         try:
             for (label, scene), tolerances, stem in zip(items, resolved, stems):
-                comparison = compare_scene(scene, arguments.mode, label=label, resolved=tolerances)
+                named = scene.name if label is None else f"{scene.name.split('#')[0]}, panel '{label}'"
+                with warnings_named(named, empty_on_purpose=label is not None):  # which scene each warning is of
+                    comparison = compare_scene(scene, arguments.mode, label=label, resolved=tolerances)
                 document = comparison.to_json()
                 if folder is not None:
                     document["images"] = comparison.write_images(folder, stem=stem, outputs=outputs)
