@@ -141,8 +141,19 @@ def size_argument(text: str) -> tuple[int, int]:
 
 
 def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
-    """The options that override a scene's parameters."""
-    group = parser.add_argument_group("scene overrides")
+    """The options that override a scene's parameters (the group's text gives the defaults a mesh
+    file or a built-in mesh starts from: Scene's and Camera's own)."""
+    from ..camera import Camera
+
+    camera, scene = Camera(), Scene.__dataclass_fields__
+    numbers = lambda values: ", ".join(f"{v:g}" for v in values)  # noqa: E731
+    group = parser.add_argument_group(
+        "scene overrides",
+        "each replaces the scene file's value; a mesh file or a built-in mesh starts from "
+        f"size {'x'.join(map(str, scene['size'].default))}, shading {scene['shading'].default}, "
+        f"fov {camera.fov_y:g}, near {camera.near:g}, far {camera.far:g}, eye ({numbers(camera.eye)}) looking at "
+        f"({numbers(camera.target)}), up ({numbers(camera.up)}), cull {scene['cull'].default} (a mesh file is then "
+        "framed: --fit)")
     group.add_argument("--shading", help="depth, linear_depth, gouraud, phong, flat or normals")
     group.add_argument("--size", type=size_argument, metavar="WxH", help="framebuffer size, e.g. 640x480")
     group.add_argument("--fov", type=float, help="vertical field of view in degrees")

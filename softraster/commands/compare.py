@@ -34,7 +34,7 @@ def add_parser(subparsers) -> None:
         "with the numpy renderer and with OpenGL (moderngl, headless EGL: Mesa llvmpipe or a GPU), and compare: "
         "coverage mismatches (count and pixels), triangle ids (with exact depth ties), depth |difference| "
         "(absolute and float32 ulps), colour |difference| and percentiles on pixels showing the same face, "
-        "identical 8-bit pixels, PSNR and SSIM. Tolerances: issue 4's acceptance of the mode (see "
+        "identical 8-bit pixels, PSNR and SSIM. Tolerances: the acceptance of the mode (docs/compare.md, "
         "softraster.compare.TOLERANCES and EXCEPTIONS). Exit status 1 when a tolerance is exceeded, 2 for bad input.",
     )
     parser.add_argument("scenes", nargs="+", metavar="SCENE",

@@ -36,7 +36,7 @@ def add_parser(subparsers) -> None:
     make = actions.add_parser(
         "generate", help="render scenes into a golden folder",
         description="Render each scene (scene .toml files, or folders of them) and write, per scene, an 8-bit "
-        "PNG and an .npz (color, depth, triangle_id, bary) into DIR, then DIR/manifest.json. Files are "
+        "PNG and an .npz (color, depth, triangle_id, bary; object_id and depth_code where the scene has them) into DIR, then DIR/manifest.json. Files are "
         "content-addressed and the manifest is written last, atomically: an interrupted run leaves the "
         "previous goldens intact. Output bytes do not depend on --jobs.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
