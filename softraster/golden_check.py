@@ -24,6 +24,7 @@ from .compare import (DEFAULT_TOLERANCE, MAX_PIXELS_IN_JSON, TOLERANCE_PROFILES,
                       tolerance_failures)
 from .errors import GLUnavailableError, GoldenError, ParameterError, SceneError, SoftrasterError
 from .framebuffer import Framebuffer
+from .image_io import read_png, to_unorm8
 from . import gl
 from .golden_generate import render_golden
 from .golden_store import (BACKENDS, folder_lock, framebuffer_from_arrays, json_parameters, load_arrays,
@@ -175,7 +176,7 @@ def _check_one(task: dict) -> dict:
                 scene = entry_scene(scene_path, entry["name"])
             except SoftrasterError as error:
                 fail("scene_error", f"scene cannot be loaded: {error}")
-    stored = None
+    stored, png_path = None, None
     for kind in ("png", "npz"):
         output = entry["outputs"][kind]
         path = os.path.join(folder, output["file"])
@@ -186,11 +187,17 @@ def _check_one(task: dict) -> dict:
         if digest != output["sha256"]:
             fail("output_changed", f"stored output changed: {path} (sha256 {digest[:12]}..., the manifest says "
                                    f"{output['sha256'][:12]}...)")
-        elif kind == "npz":
+        elif kind == "png":
+            png_path = path
+        else:
             try:
                 stored = framebuffer_from_arrays(load_arrays(path), path)
             except GoldenError as error:
                 fail("output_corrupt", str(error))
+    if stored is not None and png_path is not None:  # the PNG is the .npz's colour in 8 bits (as generated)
+        problem = png_disagreement(png_path, stored)
+        if problem:
+            fail("output_mismatch", problem)
     if scene is not None:
         changes = parameter_changes(entry["parameters"], json_parameters(scene))
         if changes:
@@ -220,6 +227,25 @@ def _check_one(task: dict) -> dict:
                         fail("tolerance", line)
     result["passed"] = not failures
     return result
+
+
+def png_disagreement(path: str, stored: Framebuffer) -> str | None:
+    """Why the stored PNG ``path`` is not the stored arrays' colour in 8 bits (GL's unorm conversion,
+    :func:`softraster.image_io.to_unorm8`, as generation writes it), or None when it is: a manifest
+    whose entries were swapped by hand, each file with its own sha256, is caught here."""
+    try:
+        image = read_png(path)
+    except SoftrasterError as error:
+        return f"stored PNG unreadable: {error}"
+    expected = to_unorm8(stored.color)
+    if image.shape != expected.shape:
+        return (f"stored PNG {path} is {image.shape[1]}x{image.shape[0]} with {image.shape[2]} channel(s), but the "
+                f"stored arrays' colour is {expected.shape[1]}x{expected.shape[0]} RGBA: not the same golden")
+    differing = int(np.any(image != expected, axis=2).sum())
+    if differing:
+        return (f"stored PNG {path} differs from the stored arrays' colour at {differing} of {image.shape[0] * image.shape[1]} "
+                "pixels: not the same golden (the manifest edited by hand?)")
+    return None
 
 
 def _entry_scenes(entries, folder: str) -> list[tuple[Scene | None, str | None]]:

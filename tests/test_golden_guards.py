@@ -401,3 +401,21 @@ def test_a_regeneration_removes_only_old_outputs_that_still_hold_what_the_manife
     assert not (scenes / old_outputs[1]).exists()  # facets' npz: still what was recorded, removed
     assert (scenes / old_outputs[0]).exists()  # ball's: regenerated, the same content, kept
     assert golden.check(scenes).passed
+
+
+def test_golden_check_catches_a_png_swapped_between_two_entries(golden_set):
+    """Each entry's PNG is named with its own sha256, so swapping two entries' png records by hand
+    kept every file consistent with the manifest: check passed. The PNG must be the stored arrays'
+    colour in 8 bits (an independent decode: Pillow's, against GL's unorm conversion of the .npz)."""
+    _, out, _ = golden_set
+    assert golden.check(out).passed
+    manifest_path = out / golden.MANIFEST_NAME
+    manifest = json.loads(manifest_path.read_text())
+    first, second = manifest["scenes"][0]["outputs"], manifest["scenes"][1]["outputs"]
+    first["png"], second["png"] = second["png"], first["png"]
+    manifest_path.write_text(json.dumps(manifest))
+    report = golden.check(out)
+    assert not report.passed
+    kinds = [[failure["kind"] for failure in scene["failures"]] for scene in report.scenes]
+    assert kinds == [["output_mismatch"], ["output_mismatch"]], kinds
+    assert "differs from the stored arrays' colour" in report.scenes[0]["failures"][0]["message"]
