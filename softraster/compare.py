@@ -35,6 +35,7 @@ from .gl.programs import MODES, check_mode  # noqa: F401  (MODES: the GL rendere
 from .image_io import OutputSet, joined, png_bytes, to_unorm8
 from .pipeline import render
 from .scene import checked_scene, load_scene_data, mesh_digest, scene_from_dict
+from .shading import shading_names
 from .zfight import predict
 
 #: Acceptance of issue 4 per input mode (against llvmpipe).
@@ -75,11 +76,18 @@ def float32_ulps(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
     Uses the monotonic mapping of IEEE bit patterns to integers, so it is right across zero too.
     """
-    def ordered(x):
-        bits = np.asarray(x, dtype=np.float32).view(np.int32).astype(np.int64)
+    def ordered(name, x):
+        values = np.asarray(x)
+        if values.dtype.kind not in "biuf":
+            raise ParameterError(name, "an array of real numbers", f"an array of {values.dtype}")
+        with np.errstate(over="ignore"):  # beyond float32's range: +-inf, as the float32 buffers hold it
+            bits = values.astype(np.float32).view(np.int32).astype(np.int64)
         return np.where(bits < 0, -(bits & 0x7FFFFFFF), bits)
 
-    return np.abs(ordered(a) - ordered(b))
+    first, second = ordered("a", a), ordered("b", b)
+    if first.shape != second.shape:
+        raise ParameterError("b", f"an array of a's shape {first.shape}", second.shape)
+    return np.abs(first - second)
 
 
 def _ssim(reference: np.ndarray, candidate: np.ndarray) -> float | None:
@@ -279,6 +287,8 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
         # (its arrays' shapes are consistent: a Framebuffer checks them when it is made, framebuffer.check_arrays)
     if reference.depth.shape != candidate.depth.shape:
         raise ParameterError("candidate", f"a framebuffer of size {reference.size}", candidate.size)
+    if reference.depth.size == 0:  # a Framebuffer may be made empty; no render is
+        raise ParameterError("reference", "a framebuffer of at least 1 x 1 pixels", reference.size)
     height, width = reference.depth.shape
     rows = max(COMPARE_BAND_ROWS_LEAST, COMPARE_BAND // width)
     starts = list(range(0, height, rows))
@@ -462,10 +472,10 @@ def tolerance_failures(metrics: dict, mode: str | None = None, tolerances: dict 
     :data:`TOLERANCES` of ``mode`` ("shared" or "full"). A metric that was not measured (None,
     e.g. the SSIM of an image under 3 pixels wide, or without scikit-image) fails every bound on
     it, with a line that says so; a NaN metric fails too."""
+    missing = not_measured(metrics)  # (metrics checked first: a bad one is named as such)
     if tolerances is None:
         tolerances = TOLERANCES[check_mode(mode)]
     checked_tolerances(tolerances)
-    missing = not_measured(metrics)
     failures = []
     for key, limit in tolerances.items():
         floor = key.endswith("_min")
@@ -883,6 +893,8 @@ def resolve_tolerances(shading: str, mode: str, overrides=None, base: dict | Non
     ParameterError naming the closest one. base: the tolerances the overrides apply to (default
     :func:`tolerances_for` (shading, mode)).
     """
+    if shading not in shading_names():
+        raise ParameterError("shading", f"one of {', '.join(shading_names())}", shading)
     if base is None:
         base = tolerances_for(shading, mode)
     elif not isinstance(base, dict):

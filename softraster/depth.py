@@ -373,6 +373,10 @@ def range_share(fraction, near: float, far: float, projection: str = "perspectiv
     return depth_share(n, n + frac * (f - n), n, f, projection)
 
 
+#: The most grid points :func:`limit_distance` takes (8 MB of float64 a grid; the bisection refines it).
+LIMIT_SAMPLES_MAX = 1 << 20
+
+
 def limit_distance(step: float, near: float, far: float, fmt: str, projection: str = "perspective",
                    method: str = "exact", samples: int = 4097) -> float:
     """The nearest distance in [near, far] beyond which ``fmt`` can no longer tell ``step`` apart.
@@ -385,6 +389,8 @@ def limit_distance(step: float, near: float, far: float, fmt: str, projection: s
     step = finite_number("step", step)
     if step <= 0:
         raise ParameterError("step", "a positive distance", step)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or not 2 <= samples <= LIMIT_SAMPLES_MAX:
+        raise ParameterError("samples", f"a whole number of grid points from 2 to {LIMIT_SAMPLES_MAX:,}", samples)
     n, f = analysis_planes(near, far, projection)
     grid = np.geomspace(n, f, samples) if n > 0 else np.linspace(n, f, samples)
     worse = resolution(grid, n, f, fmt, projection, method) > step

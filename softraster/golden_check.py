@@ -90,8 +90,15 @@ def parameter_changes(stored: dict, current: dict) -> list[str]:
     leaf that changed (``lights[0].position[1]``, ``mesh``) and both values, sorted by path;
     a list that changed length is one change of the whole list. An absent optional parameter
     (:data:`softraster.scene.OPTIONAL_PARAMETERS`) is its default on either side."""
+    for name, side in (("stored", stored), ("current", current)):
+        if not isinstance(side, dict):
+            raise ParameterError(name, "a dict of render parameters (Scene.parameters())", type(side).__name__)
     stored, current = ({**OPTIONAL_PARAMETERS, **side} for side in (stored, current))
-    old, new = _flatten(stored), _flatten(current)
+    try:
+        old, new = _flatten(stored), _flatten(current)
+    except RecursionError:  # a manifest's JSON is refused deeper than this already (json's own limit)
+        raise ParameterError("stored", "render parameters nested a few levels deep, as Scene.parameters() gives them",
+                             "parameters nested deeper than Python's recursion limit") from None
     absent = _ABSENT
     changes, whole_lists = [], set()
     for key in sorted(set(old) | set(new)):

@@ -50,18 +50,19 @@ class Object:
             raise ParameterError("object.cull", "one of none, back, front", self.cull) from None
 
 
-def as_objects(source) -> tuple[Object, ...] | None:
+def as_objects(source, name: str = "mesh") -> tuple[Object, ...] | None:
     """The objects of ``source`` when it is an Object or a non-empty list/tuple of them; None
     when it is something else (a single Mesh: the one-mesh form). A list holding anything but
-    Objects, or an empty one, is a ParameterError naming ``mesh``."""
+    Objects, or an empty one, is a ParameterError naming ``name`` (``mesh``: sr.render's argument)."""
     if isinstance(source, Object):
         return (source,)
     if isinstance(source, (list, tuple)):
         if not source:
-            raise ParameterError("mesh", "a softraster.Mesh or a non-empty list of softraster.Object", "[]")
+            raise ParameterError(name, "a softraster.Mesh or a non-empty list of softraster.Object"
+                                 if name == "mesh" else "a non-empty list of softraster.Object", "[]")
         for index, item in enumerate(source):
             if not isinstance(item, Object):
-                raise ParameterError(f"mesh[{index}]", "a softraster.Object (sr.Object(mesh, model, material, cull))",
+                raise ParameterError(f"{name}[{index}]", "a softraster.Object (sr.Object(mesh, model, material, cull))",
                                      type(item).__name__)
         return tuple(source)
     return None

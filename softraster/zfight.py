@@ -632,7 +632,7 @@ def predict(objects, camera, size, depth_format: str = "float32", depth_mode: st
     ``depth_format`` tested as ``depth_mode`` (see the module docstring). vertex_arithmetic:
     "float64" (softraster, and GL in shared mode) or "float32" (GL's own vertex shader, full mode)
     for the bounds (:func:`clip_error`)."""
-    items = as_objects(objects)
+    items = as_objects(objects, "objects")
     if items is None:
         raise ParameterError("objects", "a non-empty list of softraster.Object", type(objects).__name__)
     check_camera(camera)

@@ -506,3 +506,54 @@ def test_compare_names_the_figure_panel_each_warning_comes_from(capsys):
     assert empty and all(m.startswith("fig03_near, panel 'near = 3.8': mesh 'suzanne.obj': nothing covered") for m in empty), empty
     assert all("--fit" not in m for m in empty)
 
+
+
+def _empty_framebuffer():
+    return sr.Framebuffer(color=np.zeros((0, 0, 4), np.float32), depth=np.zeros((0, 0), np.float32),
+                          triangle_id=np.zeros((0, 0), np.int64), bary=np.zeros((0, 0, 3), np.float32))
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: sr.depth.limit_distance(0.01, 1.5, 20, "unorm16", samples=10 ** 12), "samples"),  # was MemoryError
+    (lambda: sr.depth.limit_distance(0.01, 1.5, 20, "unorm16", samples=4.5), "samples"),  # was TypeError
+    (lambda: sr.compare.compare_framebuffers(_empty_framebuffer(), _empty_framebuffer()), "reference"),  # ZeroDivision
+    (lambda: sr.compare.float32_ulps(np.zeros(3), np.zeros(4)), "b"),  # was numpy's broadcast ValueError
+    (lambda: sr.compare.float32_ulps("a", "b"), "a"),  # was float()'s ValueError
+    (lambda: sr.golden.parameter_changes("x", "y"), "stored"),  # was TypeError
+    (lambda: sr.compare.tolerance_failures("x"), "metrics"),  # blamed mode
+    (lambda: sr.compare.resolve_tolerances("x", "shared"), "shading"),  # was accepted
+    (lambda: sr.depth.eye_distance(float("nan"), 1.5, 20, "reversed"), "depth"),  # blamed reversed_depth
+    (lambda: sr.zfight.predict([], sr.Camera(), (16, 16)), "objects"),  # blamed mesh
+    (lambda: sr.zfight.predict([sr.primitives.cube()], sr.Camera(), (16, 16)), r"objects\[0\]"),  # blamed mesh[0]
+])
+def test_public_helpers_refuse_bad_arguments_naming_them(call, name):
+    with pytest.raises(sr.ParameterError, match=rf"^{name}: expected"):
+        call()
+
+
+def test_parameter_changes_of_parameters_nested_past_the_recursion_limit_is_a_parameter_error():
+    deep = current = {}
+    for _ in range(5000):
+        current["a"] = {}
+        current = current["a"]
+    with pytest.raises(sr.ParameterError, match=r"^stored: expected render parameters nested a few levels deep"):
+        sr.golden.parameter_changes(deep, {})
+
+
+def test_float32_ulps_of_values_beyond_float32_is_quiet():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        ulps = sr.compare.float32_ulps(np.array([1e300]), np.array([np.finfo(np.float32).max]))
+    assert ulps.tolist() == [1]  # inf is one step past the largest float32
+
+
+@pytest.mark.parametrize("change, name", [("set_light(color='white')", "light.color"), ("set_size('32x32')", "size"),
+                                          ("set_size({1: 2})", "size"), ("set_light(position='abc')", "light.position")])
+def test_the_viewer_refuses_a_string_or_dict_for_a_vector_not_its_characters(change, name):
+    """set_light(color="white") said got ('w', 'h', 'i', 't', 'e'); set_size({1: 2}) got (1,)."""
+    from softraster.viewer.state import ViewerState
+
+    state = ViewerState(sr.Scene(mesh=sr.primitives.cube(), mesh_spec=sr.scene.MeshSpec(builtin="cube")))
+    assert eval(f"state.{change}") is False  # noqa: S307 - the test's own literal calls
+    assert state.message.startswith(f"refused: {name}: expected a sequence of numbers (a list, tuple or array), got ")
+    assert "('" not in state.message

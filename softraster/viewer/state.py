@@ -164,11 +164,11 @@ ORBIT_DEGREES_PER_PIXEL = 0.4
 
 
 def _as_tuple(name: str, value) -> tuple:
-    """``tuple(value)``, else ParameterError naming ``name`` (a number, None: not a vector)."""
-    try:
-        return tuple(value)
-    except TypeError:
-        raise ParameterError(name, "a sequence of numbers", value) from None
+    """``tuple(value)`` of a list, tuple or array, else ParameterError naming ``name`` (a number,
+    None, a string, a dict or a set: not a vector; a string's characters are not its numbers)."""
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        raise ParameterError(name, "a sequence of numbers (a list, tuple or array)", value)
+    return tuple(value)
 
 
 def orbit(camera, yaw_deg: float, pitch_deg: float):
