@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .conventions import checked_number
+from .conventions import checked_flag, checked_number
 from .errors import ParameterError
 from .transforms import perspective
 
@@ -266,6 +266,7 @@ def perspective_reversed(fov_y_deg: float, aspect: float, near: float, far: floa
     whose window depth is z_ndc (glDepthRange(0, 1)); verified against real GL in
     tests/test_depth_gl.py.
     """
+    infinite = checked_flag("infinite", infinite)
     n, f = checked_planes(near, None if infinite else far)
     matrix = perspective(fov_y_deg, aspect, n, 2.0 * n if infinite else f)  # validates fov and aspect
     matrix[2, 2:] = (0.0, n) if infinite else (n / (f - n), n * f / (f - n))
@@ -282,6 +283,7 @@ def reversed_window_depth(distance, near: float, far: float, infinite: bool = Fa
     ``r = z_clip / w_clip = n (f - d) / ((f - n) d)`` (``n / d``), computed here that way.
     Same shape and dtype rule as :func:`window_depth`.
     """
+    infinite = checked_flag("infinite", infinite)
     n, f = checked_planes(near, None if infinite else far)
     d, dtype = depth_array("distance", distance, positive=True)
     n = dtype.type(n)
@@ -294,6 +296,7 @@ def reversed_window_depth(distance, near: float, far: float, infinite: bool = Fa
 
 def linearize_reversed(reversed_depth, near: float, far: float, infinite: bool = False):
     """Inverse of :func:`reversed_window_depth`: d = n f / (n + r (f - n)) (``n / r`` when infinite)."""
+    infinite = checked_flag("infinite", infinite)
     n, f = checked_planes(near, None if infinite else far)
     r, dtype = depth_array("reversed_depth", reversed_depth)
     n = dtype.type(n)

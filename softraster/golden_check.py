@@ -168,7 +168,7 @@ def _check_one(task: dict) -> dict:
     scene_path = scene_file_path(entry["scene_file"], folder)
     scene = None
     if not os.path.isfile(scene_path):
-        fail("scene_missing", f"scene file missing: {scene_path}")
+        fail("scene_missing", f"scene file {_not_a_file(scene_path)}: {scene_path}")
     else:
         digest = file_digest(scene_path)
         if digest != entry["scene_sha256"]:
@@ -188,7 +188,7 @@ def _check_one(task: dict) -> dict:
         output = entry["outputs"][kind]
         path = os.path.join(folder, output["file"])
         if not os.path.isfile(path):
-            fail("output_missing", f"stored output missing: {path}")
+            fail("output_missing", f"stored output {_not_a_file(path)}: {path}")
             continue
         digest = file_digest(path)
         if digest != output["sha256"]:
@@ -234,6 +234,17 @@ def _check_one(task: dict) -> dict:
                         fail("tolerance", line)
     result["passed"] = not failures
     return result
+
+
+def _not_a_file(path: str) -> str:
+    """Why ``path`` (not a regular file) cannot be read as one, for a check's failure line."""
+    if os.path.isdir(path):
+        return "is a folder, not a file"
+    if os.path.islink(path):
+        return "is a broken or looping link"
+    if os.path.lexists(path):
+        return "is not a regular file (a device, a pipe, ...)"
+    return "missing"
 
 
 def png_disagreement(path: str, stored: Framebuffer) -> str | None:

@@ -878,6 +878,9 @@ def _ply_header(path: str, data: bytes):
             except ValueError:  # digits past Python's 4,300
                 raise MeshError(f"{where}: element {_shown(tokens[1])}: {_not_whole(tokens[2])}") from None
             elements.append(_PlyElement(tokens[1], count, number))
+        elif tokens[0] == "property" and elements and tokens[-1] in {p[0] for p in elements[-1].properties}:
+            raise MeshError(f"{where}: a second property {_shown(tokens[-1])} in element '{elements[-1].name}'; "
+                            "expected each property of an element once")
         elif tokens[0] == "property" and elements and len(tokens) == 3 and tokens[1] in _PLY_TYPES:
             elements[-1].properties.append((tokens[2], _PLY_TYPES[tokens[1]], None))
         elif (tokens[0] == "property" and elements and len(tokens) == 5 and tokens[1] == "list"

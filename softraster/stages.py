@@ -395,12 +395,14 @@ PLANE_AXES = ("x", "x", "y", "y", "z", "z")
 
 def passes_face(frame: StageFrame) -> int | None:
     """The face whose clipping the clip picture shows pass by pass: of the faces the clipper cut,
-    the one cut by the most planes, then the one a plane cuts most evenly (the share of its
-    corners' distance on the inside of its planes nearest a half, so that both sides show), then
-    the lowest index; None when no face was cut."""
+    the one cut by the most planes; of those, the ones whose triangles out of the clipper cover at
+    least :data:`PASSES_FACE_AREA` of the largest such area in NDC (not a sliver seen edge-on);
+    then the one a plane cuts most evenly (the share of its corners' distance on the inside of its
+    planes nearest a half, so that both sides show), then the lowest index; None when no face was cut."""
     cut = np.flatnonzero(face_status(frame) == 1)
     if cut.size == 0:
         return None
+    area = clipped_ndc_areas(frame, cut)
     corners = frame.vertices.clip[frame.faces[cut]]  # (n, 3, 4)
     mask = planes_to_clip(outcodes(corners, frame.depth.clip_range))  # (n,) bits
     planes = sum((mask >> plane) & 1 for plane in range(len(PLANE_AXES)))  # the passes of each face
@@ -409,7 +411,28 @@ def passes_face(frame: StageFrame) -> int | None:
     with np.errstate(invalid="ignore", divide="ignore"):
         inside = np.where(used, np.maximum(distance, 0), 0).sum(axis=(1, 2)) / np.where(used, np.abs(distance), 0).sum(axis=(1, 2))
     unevenness = np.nan_to_num(np.abs(inside - 0.5), nan=1.0)
-    return int(cut[np.lexsort((cut, unevenness, -planes))[0]])
+    most = planes == planes.max()
+    sliver = area < PASSES_FACE_AREA * area[most].max()  # next to the largest of those cut by as many planes
+    return int(cut[np.lexsort((cut, unevenness, sliver, -planes))[0]])
+
+
+#: A cut face whose clipped triangles cover less than this share of the largest such area (NDC) is
+#: shown pass by pass only when no other face is cut by as many planes (:func:`passes_face`).
+PASSES_FACE_AREA = 0.25
+
+
+def clipped_ndc_areas(frame: StageFrame, faces: np.ndarray) -> np.ndarray:
+    """(n,) float64: the area in NDC (x / w, y / w) of the triangles that leave the clipper for each
+    of the mesh faces ``faces`` (n,) int64 (0 for a face the clipper left nothing of)."""
+    clipped = frame.clipped
+    position = clipped.vertices[clipped.corners].astype(np.float64)  # (T, 3, 4)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ndc = position[..., :2] / position[..., 3:4]
+    edge1, edge2 = ndc[:, 1] - ndc[:, 0], ndc[:, 2] - ndc[:, 0]
+    triangle_area = np.nan_to_num(np.abs(edge1[:, 0] * edge2[:, 1] - edge1[:, 1] * edge2[:, 0]) / 2, nan=0.0,
+                                  posinf=0.0)
+    total = np.bincount(clipped.face, weights=triangle_area, minlength=frame.faces.shape[0])
+    return total[faces]
 
 
 def draw_clip_passes(axes_row, corners: np.ndarray, clip_range: str, clipped=None) -> list:
@@ -528,8 +551,9 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
         pass_axes[-1].add_collection(PolyCollection(face_ndc, facecolors="#ffb347", edgecolors="#d2691e", linewidths=1.0))
         low, high = face_ndc.reshape(-1, 2).min(axis=0), face_ndc.reshape(-1, 2).max(axis=0)
         margin = 0.1 * max(float((high - low).max()), 1e-9)
-        pass_axes[-1].set(xlim=(low[0] - margin, high[0] + margin), ylim=(low[1] - margin, high[1] + margin))
-        pass_axes[-1].set_aspect("equal", adjustable="datalim")
+        centre, half = (low + high) / 2, float((high - low).max()) / 2 + margin  # a square view: equal axes, no
+        pass_axes[-1].set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half))
+        pass_axes[-1].set_aspect("equal", adjustable="box")  # matplotlib warning that it ignores fixed limits
         pass_axes[-1].set_title(f"the {own.size} triangle(s) out, NDC", fontsize=8)
         pass_axes[-1].tick_params(labelsize=6)
     image = _figure_array(figure)

@@ -518,3 +518,30 @@ def test_the_snap_inset_breaks_a_tie_on_the_distance_moved_by_the_nearest_corner
     window = fixed + np.array([[0.25, 0.0], [-0.25, 0.1]])
     assert S.inset_corner(fixed, window, (1, 1)) == 1
     assert S.inset_corner(fixed[::-1], window[::-1], (1, 1)) == 0
+
+
+def test_the_clip_picture_shows_a_cut_face_that_is_not_a_sliver():
+    """Of the faces cut by the most planes, the one shown pass by pass covers at least
+    PASSES_FACE_AREA of the largest NDC area among them (areas from the reference clipper's
+    pieces, face by face); before, an edge-on face near the silhouette could be chosen, its
+    triangles out of the clipper drawn as a line."""
+    from softraster.reference.clipping import clip_triangle
+
+    frame = S.run_stages(small_scene("icosphere:subdivisions=2", (160, 120), eye=(0.0, 0.3, 1.9), near=1.0))
+    status = S.face_status(frame)
+    areas, passes = {}, {}
+    for face in np.flatnonzero(status == 1):
+        clipped = clip_triangle(frame.vertices.clip[frame.faces[face]])
+        passes[int(face)] = len(clipped.cuts)
+        total = 0.0
+        for piece in clipped.pieces:
+            p = np.array([np.asarray(corner.position, np.float64) for corner in piece])
+            ndc = p[:, :2] / p[:, 3:4]
+            total += abs((ndc[1, 0] - ndc[0, 0]) * (ndc[2, 1] - ndc[0, 1]) - (ndc[1, 1] - ndc[0, 1]) * (ndc[2, 0] - ndc[0, 0])) / 2
+        areas[int(face)] = total
+    most = max(passes.values())
+    largest = max(area for face, area in areas.items() if passes[face] == most)
+    chosen = S.passes_face(frame)
+    assert passes[chosen] == most and areas[chosen] >= S.PASSES_FACE_AREA * largest, (areas[chosen], largest)
+    slivers = [face for face, area in areas.items() if passes[face] == most and area < S.PASSES_FACE_AREA * largest]
+    assert slivers  # the scene has slivers to avoid: the rule is tested, not idle

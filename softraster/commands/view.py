@@ -107,6 +107,9 @@ def check_view_outputs(arguments: argparse.Namespace) -> None:
 
 def run(arguments: argparse.Namespace) -> int:
     check_view_outputs(arguments)  # every output path, before the viewer is imported or the window opens
+    from ..image_io import check_output_folder
+
+    arguments.save_dir = check_output_folder(arguments.save_dir, "--save-dir")  # where the save button writes
     from ..viewer.app import Automation, run_viewer
     from ..viewer.state import ViewerState, default_scene
 
