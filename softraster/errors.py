@@ -70,6 +70,8 @@ def shown(value):
     of its input."""
     if isinstance(value, str) and len(value) > SHOWN_CHARACTERS:
         return _Shortened(f"{value[:SHOWN_CHARACTERS // 2]!r}... ({len(value)} characters)")
+    if type(value).__name__ == "ndarray" and (value.ndim > 1 or value.size > SHOWN_ITEMS):  # (numpy not imported here)
+        return _Shortened(f"an array of {value.dtype} of shape {value.shape}")
     if isinstance(value, (list, tuple)) and len(value) > SHOWN_ITEMS:
         first = ", ".join(repr(shown(v)) for v in value[:4])
         return _Shortened(f"a {type(value).__name__} of {len(value)} items ({first}, ...)")

@@ -42,7 +42,8 @@ INTENSITY_MAX = float(np.finfo(np.float32).max)
 def _rgb(name: str, value) -> tuple[float, float, float]:
     """``value`` (one number or three) as an RGB triple of finite floats, else ParameterError (real
     numbers: not strings or bools, :func:`softraster.conventions.real_array`)."""
-    array = real_array(name, value, "a number or an RGB triple of finite numbers").reshape(-1)
+    array = real_array(name, value, "a number or an RGB triple of finite numbers")
+    array = array.reshape(1) if array.ndim == 0 else array  # one number; nested lists are not flattened
     if array.shape == (1,):
         array = np.repeat(array, 3)
     if array.shape != (3,) or not np.all(np.isfinite(array)):

@@ -58,7 +58,7 @@ def background_color(background) -> np.ndarray:
     ``background`` otherwise (real numbers: not strings or bools, :func:`real_array`)."""
     expected = "an RGB or RGBA colour of finite numbers"
     with np.errstate(over="ignore", invalid="ignore"):  # beyond float32: inf, refused below
-        color = real_array("background", background, expected).reshape(-1).astype(np.float32)
+        color = real_array("background", background, expected).astype(np.float32)
     if color.shape == (3,):
         color = np.append(color, np.float32(1.0))
     if color.shape != (4,) or not np.all(np.isfinite(color)):

@@ -557,3 +557,34 @@ def test_the_viewer_refuses_a_string_or_dict_for_a_vector_not_its_characters(cha
     assert eval(f"state.{change}") is False  # noqa: S307 - the test's own literal calls
     assert state.message.startswith(f"refused: {name}: expected a sequence of numbers (a list, tuple or array), got ")
     assert "('" not in state.message
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: sr.render(sr.primitives.cube(), sr.Camera(), size=(8, 8), background=np.array([[0.1, 0.2], [0.3, 0.4]])),
+     "background"),
+    (lambda: sr.Material(ambient=np.ones((3, 1))), r"material\.ambient"),
+    (lambda: sr.PointLight(color=[[1.0, 1.0, 1.0]]), r"light\.color"),
+])
+def test_nested_colours_are_refused_not_flattened(call, name):
+    """The API flattened a (2, 2) background into RGBA and a (3, 1) ambient into RGB; a scene file's
+    nested lists were already refused."""
+    with pytest.raises(sr.ParameterError, match=rf"^{name}: expected"):
+        call()
+
+
+@pytest.mark.parametrize("argv", [["render", "cube", "--near", "1_0"], ["render", "cube", "--eye", "0", "0", "\u0665"],
+                                  ["depth", "--far", "2_0"], ["render", "cube", "--background", "1_0", "0", "0"]])
+def test_command_line_numbers_refuse_underscores_and_other_scripts_digits(tmp_path, capsys, argv):
+    """float() reads '1_0' as 10 and Arabic-Indic digits as numbers; a mesh file's numbers refuse
+    both, and now so does the command line."""
+    with pytest.raises(SystemExit) as caught:
+        main(argv + (["-o", str(tmp_path / "o.png")] if argv[0] == "render" else []))
+    assert caught.value.code == 2
+    err = capsys.readouterr().err
+    assert "expected a number, got" in err or "expected 3 or 4 numbers" in err, err
+    assert not (tmp_path / "o.png").exists()
+
+
+def test_a_geometric_depth_table_from_near_zero_is_refused(capsys):
+    status, err = _run(["depth", "--spacing", "geometric", "--projection", "orthographic", "--near", "0"], capsys)
+    assert status == 2 and "--spacing geometric: expected a near distance > 0" in err, err

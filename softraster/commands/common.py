@@ -22,14 +22,26 @@ from ..scene import MeshSpec, Scene, check_builtin_parameters, load_scene, load_
 from ..triangle_setup import CULL_MODES
 
 
+def number_argument(text: str) -> float:
+    """A number given on the command line: as float() reads it, but ASCII and without underscores
+    (float() takes '1_0' for 10 and other scripts' digits; a mesh file's numbers are read the same
+    way). The ranges are checked where the value is used."""
+    if not isinstance(text, str) or not text.isascii() or "_" in text:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
 def colour_argument(text: str) -> tuple[float, ...]:
     """'R G B' or 'R G B A' (spaces or commas: what cli.join_number_runs makes of ``--background
     R G B [A]``, or one token as given, '1,0,0' or '1 0 0') -> (R, G, B, A) floats, alpha 1 when
     left out, as a scene file's background; the numbers themselves are checked with the scene."""
     parts = text.replace(",", " ").split()
     try:
-        values = tuple(float(part) for part in parts)
-    except ValueError:
+        values = tuple(number_argument(part) for part in parts)
+    except argparse.ArgumentTypeError:
         values = ()
     if len(values) not in (3, 4):
         raise argparse.ArgumentTypeError(f"expected 3 or 4 numbers (R G B, or R G B A), got {text!r}")
@@ -156,16 +168,16 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
         "framed: --fit)")
     group.add_argument("--shading", help="depth, linear_depth, gouraud, phong, flat or normals")
     group.add_argument("--size", type=size_argument, metavar="WxH", help="framebuffer size, e.g. 640x480")
-    group.add_argument("--fov", type=float, help="vertical field of view in degrees")
-    group.add_argument("--near", type=float, help="near plane distance (> 0)")
-    group.add_argument("--far", type=float, help="far plane distance (> near)")
-    group.add_argument("--eye", type=float, nargs=3, metavar=("X", "Y", "Z"), help="camera position")
-    group.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "Z"), help="point looked at")
-    group.add_argument("--up", type=float, nargs=3, metavar=("X", "Y", "Z"), help="camera up vector")
-    group.add_argument("--translate", type=float, nargs=3, metavar=("X", "Y", "Z"), help="model translation")
-    group.add_argument("--rotate", type=float, nargs=3, metavar=("RX", "RY", "RZ"), help="model rotation in degrees")
-    group.add_argument("--scale", type=float, help="uniform model scale")
-    group.add_argument("--light", type=float, nargs=3, action="append", metavar=("X", "Y", "Z"),
+    group.add_argument("--fov", type=number_argument, help="vertical field of view in degrees")
+    group.add_argument("--near", type=number_argument, help="near plane distance (> 0)")
+    group.add_argument("--far", type=number_argument, help="far plane distance (> near)")
+    group.add_argument("--eye", type=number_argument, nargs=3, metavar=("X", "Y", "Z"), help="camera position")
+    group.add_argument("--target", type=number_argument, nargs=3, metavar=("X", "Y", "Z"), help="point looked at")
+    group.add_argument("--up", type=number_argument, nargs=3, metavar=("X", "Y", "Z"), help="camera up vector")
+    group.add_argument("--translate", type=number_argument, nargs=3, metavar=("X", "Y", "Z"), help="model translation")
+    group.add_argument("--rotate", type=number_argument, nargs=3, metavar=("RX", "RY", "RZ"), help="model rotation in degrees")
+    group.add_argument("--scale", type=number_argument, help="uniform model scale")
+    group.add_argument("--light", type=number_argument, nargs=3, action="append", metavar=("X", "Y", "Z"),
                        help="a point light position (repeat for several lights)")
     group.add_argument("--cull", choices=CULL_MODES, help="face culling")
     from ..depth_buffer import DEPTH_FORMATS, DEPTH_MODES

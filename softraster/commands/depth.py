@@ -17,7 +17,7 @@ from ..compare import json_ready
 from ..conventions import SAMPLES_MOST, checked_count
 from ..errors import OutputError, ParameterError, SoftrasterError
 from ..image_io import atomic_write, check_output_paths
-from .common import add_json
+from .common import add_json, number_argument
 
 
 def add_parser(subparsers) -> None:
@@ -32,19 +32,19 @@ def add_parser(subparsers) -> None:
         "8-bit gray of a PNG, what the report's figures show).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--near", type=float, default=1.5,
+    parser.add_argument("--near", type=number_argument, default=1.5,
                         help="near plane distance (> 0; 0 allowed with --projection orthographic)")
-    parser.add_argument("--far", type=float, default=20.0, help="far plane distance (> near)")
+    parser.add_argument("--far", type=number_argument, default=20.0, help="far plane distance (> near)")
     parser.add_argument("--samples", type=int, default=11, help="number of distances tabulated (>= 2)")
     parser.add_argument("--spacing", choices=("linear", "geometric"), default="linear",
                         help="spacing of the tabulated distances")
     parser.add_argument("--projection", choices=D.PROJECTIONS, default="perspective",
                         help="perspective (the report's), infinite far plane, or orthographic")
-    parser.add_argument("--fraction", type=float, default=0.1,
+    parser.add_argument("--fraction", type=number_argument, default=0.1,
                         help="claim: share of the depth range used by this first fraction of [near, far]")
-    parser.add_argument("--step", type=float, default=0.01,
+    parser.add_argument("--step", type=number_argument, default=0.01,
                         help="claim: the distance beyond which each format no longer tells this step apart")
-    parser.add_argument("--separation", type=float, metavar="S",
+    parser.add_argument("--separation", type=number_argument, metavar="S",
                         help="z-fighting: per depth buffer format, the distance beyond which two surfaces S apart "
                         "along the view axis may store the same value (the nearer then wins only sometimes, in a "
                         "share S / resolution of the pixels), and where it wins only half and a tenth of the time")
@@ -58,7 +58,9 @@ def add_parser(subparsers) -> None:
 def distances(near: float, far: float, samples: int, spacing: str = "linear") -> np.ndarray:
     """(samples,) float64 distances from near to far inclusive."""
     samples = checked_count("samples", samples, 2, SAMPLES_MOST)
-    if spacing == "geometric" and near > 0:
+    if spacing == "geometric" and not near > 0:  # a geometric grid needs a distance > 0 to start from
+        raise ParameterError("--spacing geometric", "a near distance > 0 (an orthographic --near 0 takes linear)", near)
+    if spacing == "geometric":
         grid = np.geomspace(near, far, samples)
     else:
         grid = np.linspace(near, far, samples)

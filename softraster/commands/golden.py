@@ -19,7 +19,7 @@ from .. import golden
 from ..compare import IMAGE_UNMEASURED, checked_scale, json_ready, reported_metrics, summary, tolerance_failures
 from ..errors import ParameterError
 from ..image_io import check_extension
-from .common import add_jobs, add_json, add_progress, progress
+from .common import add_jobs, add_json, add_progress, number_argument, progress
 
 
 def add_parser(subparsers) -> None:
@@ -84,14 +84,14 @@ def add_parser(subparsers) -> None:
     differ.add_argument("reference", metavar="A", help="reference PNG or .npz (e.g. a golden)")
     differ.add_argument("candidate", metavar="B", help="PNG or .npz to check against A")
     differ.add_argument("--out", metavar="PNG", help="write the difference heat map here")
-    differ.add_argument("--scale", type=float, default=None,
+    differ.add_argument("--scale", type=number_argument, default=None,
                         help="difference drawn white in the heat map (default: the largest)")
-    differ.add_argument("--max-abs", type=float, default=None,
+    differ.add_argument("--max-abs", type=number_argument, default=None,
                         help="a pixel differs when a channel differs by more than this (1/255 = one 8-bit level)")
-    differ.add_argument("--max-differing-fraction", type=float, default=None,
+    differ.add_argument("--max-differing-fraction", type=number_argument, default=None,
                         help="the largest fraction of differing pixels allowed (default 0 when --max-abs is given); "
                         "with this alone, a pixel differs when any channel does (--max-abs 0)")
-    differ.add_argument("--ssim-min", type=float, default=None,
+    differ.add_argument("--ssim-min", type=number_argument, default=None,
                         help="the lowest SSIM allowed (given alone, the only bound: no pixel need be identical)")
     differ.add_argument("--tolerance", action="append", metavar="SPEC",
                         help="bounds on the metrics as for 'golden check' (arrays: every metric; images: colour)")
