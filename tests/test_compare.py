@@ -626,3 +626,40 @@ def test_the_eight_bit_difference_rounds_each_side_to_its_level():
     got = difference_image(np.full((1, 1, 3), 0.6 / 255), np.full((1, 1, 3), 0.4 / 255), eight_bit=True)
     assert got[0, 0] == 1 / 255
     assert difference_image(np.full((1, 1, 3), 0.6 / 255), np.full((1, 1, 3), 0.4 / 255))[0, 0] == pytest.approx(0.2 / 255)
+
+
+# --- round five of planted bugs: the survivors' tests ---------------------------------------------
+
+
+def test_the_coverage_mismatch_fraction_is_of_the_covered_union_not_of_the_frame():
+    """6 pixels, 4 covered by either render (the union), 2 of them by one only: the fraction the
+    shared-mode bound of 0 and full mode's 1e-4 are about is 2 / 4, not 2 / 6 (hand count)."""
+    reference = _hand_framebuffer([[0, 0, 1, -1, -1, -1]], [[0.5, 0.5, 0.5, 1.0, 1.0, 1.0]])
+    candidate = _hand_framebuffer([[0, -1, 1, 2, -1, -1]], [[0.5, 1.0, 0.5, 0.5, 1.0, 1.0]])
+    metrics = sr.compare.compare_framebuffers(reference, candidate)
+    assert (metrics["covered_union"], metrics["coverage_mismatches"], metrics["pixels"]) == (4, 2, 6)
+    assert metrics["coverage_mismatch_fraction"] == 0.5
+
+
+def test_depth_ulps_are_measured_on_same_triangle_pixels_only():
+    """Pixel 0 shows face 0 in both, one float32 step apart (1 ulp, counted by nextafter); pixel 1
+    shows faces 1 and 2 at depths 0.5 and 0.75 (no common value): depth_max_ulps is 1, as
+    depth_max_abs is that one step."""
+    step = np.nextafter(np.float32(0.5), np.float32(1.0))
+    reference = _hand_framebuffer([[0, 1]], [[0.5, 0.5]])
+    candidate = _hand_framebuffer([[0, 2]], [[step, 0.75]])
+    metrics = sr.compare.compare_framebuffers(reference, candidate)
+    assert metrics["depth_max_ulps"] == 1
+    assert metrics["depth_max_abs"] == float(step) - 0.5
+
+
+def test_the_all_pixels_level_difference_counts_the_coverage_mismatches():
+    """unorm8_max_level_diff_all is over every pixel: a pixel the reference draws white and the
+    candidate leaves black is 255 levels apart, while the same-triangle pixel is 1 level apart
+    (hand levels: 128 / 255 against 127 / 255)."""
+    white, black = [1.0, 1.0, 1.0, 1.0], [0.0, 0.0, 0.0, 1.0]
+    reference = _hand_framebuffer([[0, 1]], [[0.5, 0.5]], [[[128 / 255] * 3 + [1.0], white]])
+    candidate = _hand_framebuffer([[0, -1]], [[0.5, 1.0]], [[[127 / 255] * 3 + [1.0], black]])
+    metrics = sr.compare.compare_framebuffers(reference, candidate)
+    assert metrics["unorm8_max_level_diff"] == 1
+    assert metrics["unorm8_max_level_diff_all"] == 255

@@ -11,6 +11,7 @@ import pathlib
 import re
 import sys
 import warnings
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -1097,3 +1098,57 @@ def test_the_float32_form_is_a_few_ulps_from_what_the_pipeline_stores():
                                                           near=N, far=F), (8, 8), "depth")
         assert float(fb.depth[4, 4]) == stored
         assert float(D.window_depth(np.float32(distance), N, F)) == pytest.approx(form, abs=1e-12)
+
+
+# --- round five of planted bugs: the survivors' tests ---------------------------------------------
+
+
+
+def _exact_window_depth(d, n=N, f=F) -> Fraction:
+    """The perspective window depth f (d - n) / (d (f - n)) in exact rational arithmetic."""
+    d, n, f = Fraction(d), Fraction(n), Fraction(f)
+    return f * (d - n) / (d * (f - n))
+
+
+@pytest.mark.parametrize("fmt, codes", [("unorm8", 255), ("unorm16", 65535)])
+def test_unorm_crossing_distance_is_where_one_code_spans_the_step(fmt, codes):
+    """The analytic resolution of a unorm buffer of 2^b - 1 steps is q d^2 / |b| with q = 1 / (2^b - 1)
+    and b = -n f / (f - n): it equals the step at d^2 = step (2^b - 1) n f / (f - n), computed here
+    in exact rationals (for unorm8 a code count of 2^8 instead of 2^8 - 1 moves it by 0.2 %)."""
+    step = Fraction(1, 100)
+    n, f = Fraction(N), Fraction(F)
+    squared = step * codes * n * f / (f - n)
+    assert D.unorm_crossing_distance(0.01, N, F, fmt) == pytest.approx(float(squared) ** 0.5, rel=1e-13)
+
+
+def test_depth_share_is_the_same_whichever_distance_comes_first():
+    """The share of the depth range between two distances is |depth(d1) - depth(d0)|, positive
+    and symmetric in the two (exact rationals of f (d - n) / (d (f - n)) as the truth)."""
+    expected = float(_exact_window_depth(8.0) - _exact_window_depth(2.0))
+    assert D.depth_share(2.0, 8.0, N, F) == pytest.approx(expected, rel=1e-14)
+    assert D.depth_share(8.0, 2.0, N, F) == pytest.approx(expected, rel=1e-14)
+    shares = D.depth_share(np.array([2.0, 8.0]), np.array([8.0, 2.0]), N, F)
+    np.testing.assert_allclose(shares, [expected, expected], rtol=1e-14)
+
+
+def test_limit_distance_is_near_when_the_step_is_never_told_apart():
+    """A step far below the 8-bit resolution at near (half a bucket there: the distances of depths
+    [0, 0.5 / 255], d(z) = n f / (f - z (f - n)) exactly) is lost from the first distance on: the
+    limit is near itself, not the next sample of the search grid."""
+    n, f = Fraction(N), Fraction(F)
+    z = Fraction(1, 2 * 255)
+    half_bucket = n * f / (f - z * (f - n)) - n
+    step = 1e-6
+    assert half_bucket > step  # the precondition, exactly
+    assert D.limit_distance(step, N, F, "unorm8") == N
+    assert D.limit_distance(step, N, F, "unorm8", samples=3) == N
+
+
+def test_depth_command_table_z_prime_is_the_distance_over_far():
+    """The table's Z' column is the report's Z' = z_e / far: near / far at the first row, 1 at the
+    last, d / far between (the linearization inverts the mapping to a few ulps)."""
+    from softraster.commands.depth import table
+
+    rows = table(N, F, samples=5)
+    np.testing.assert_allclose(rows["z_prime"], rows["distance"] / F, rtol=1e-12)
+    assert rows["z_prime"][0] == pytest.approx(N / F, rel=1e-12) and rows["z_prime"][-1] == pytest.approx(1.0, rel=1e-12)

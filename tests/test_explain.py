@@ -18,6 +18,8 @@ from softraster.errors import ParameterError
 from softraster.explain import explain_pixel, format_report, to_json
 from softraster.figures import is_figure_file, load_figure
 from softraster.scene import load_scene
+from softraster.primitives import icosphere
+from reference import brute_force
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 SCENES = REPO / "scenes"
@@ -499,3 +501,81 @@ def test_the_unorm24_code_of_llvmpipes_float32_product_is_the_code_gl_stores():
         assert codes["unorm24_float32_arithmetic"] == int(gl.depth_code[row, column]), (row, column)
         differ += codes["unorm24"] != codes["unorm24_float32_arithmetic"]
     assert differ > 0, "no pixel where the two roundings differ: the test tells nothing"
+
+
+# --- round five of planted bugs: the survivors' tests ---------------------------------------------
+
+
+def test_the_barycentric_sub_areas_are_the_edge_functions_at_the_pixel_centre():
+    """Corners on the centres of pixels (2, 2), (12, 2), (2, 12) and the centre p = (5.5, 4.5):
+    by hand, E_k(p) = area2(p, v[k+1], v[k+2]) = 50, 30, 20 (pixels^2), their sum twice the area,
+    100; the report's offset is p minus the planes' origin, and its evaluated sub-areas are those."""
+    mesh = sr.Mesh(np.array(on_plane([(2.5, 2.5), (12.5, 2.5), (2.5, 12.5)])), np.array([[0, 1, 2]]))
+    report = explain_pixel(mesh, (5, SIZE[1] - 1 - 4), camera=CAMERA, size=SIZE)
+    barys = report["barycentrics"]
+    np.testing.assert_allclose(barys["sub_areas"], [50.0, 30.0, 20.0], rtol=1e-5)
+    assert barys["area"] == pytest.approx(100.0, rel=1e-5)
+    ox, oy = barys["origin"]
+    assert barys["offset"] == [5.5 - ox, 4.5 - oy]
+    np.testing.assert_allclose(barys["weighted"], [50.0, 30.0, 20.0], rtol=1e-5)  # all w = 1
+
+
+def test_an_empty_pixel_of_a_reversed_unorm_buffer_holds_the_clear_code_zero():
+    """Reversed Z clears the buffer to depth 0 (GL_GREATER): an empty pixel of a reversed unorm24
+    buffer holds code 0, depth 0, as the framebuffer says; the standard buffer's empty pixel the top code."""
+    mesh = sr.Mesh(np.array(on_plane([(2.5, 2.5), (12.5, 2.5), (2.5, 12.5)])), np.array([[0, 1, 2]]))
+    empty = (14, 1)  # image pixel (x, y) far from the triangle
+    for mode, code, depth in (("reversed", 0, 0.0), ("standard", 2**24 - 1, 1.0)):
+        report = explain_pixel(mesh, empty, camera=CAMERA, size=SIZE, depth_format="unorm24", depth_mode=mode)
+        framebuffer = sr.render(mesh, CAMERA, SIZE, "depth", depth_format="unorm24", depth_mode=mode)
+        assert report["triangle_id"] == -1
+        assert report["depth_code"] == code == framebuffer.depth_code[empty[1], empty[0]]
+        assert report["depth"] == depth == framebuffer.depth[empty[1], empty[0]]
+
+
+def test_faces_crossing_the_eye_plane_in_a_tall_frame_are_clipped_away_where_the_ray_says():
+    """A floor running from behind the eye (w < 0) to far in front, in a frame three times taller
+    than wide: a pixel is "clipped away" exactly where the line of sight through its centre meets
+    the floor in front of the eye but nearer than the near plane (3). The truth is the independent
+    brute-force ray caster (tests/reference.py) on the clip coordinates of a camera whose near plane
+    is 0.05: it draws those pixels, the real render does not. Pixels within a quarter pixel of an
+    edge or cut are left out."""
+    floor = sr.Mesh(np.array([[-10.0, -1.0, 5.0], [10.0, -1.0, 5.0], [10.0, -1.0, -40.0], [-10.0, -1.0, -40.0]]),
+                    np.array([[0, 1, 2], [0, 2, 3]]))
+    size = (8, 24)
+    camera = sr.Camera(eye=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), up=(0.0, 1.0, 0.0), fov_y=60.0, near=3.0, far=100.0)
+    framebuffer = sr.render(floor, camera, size, "depth")
+    ids, _, _, margin = brute_force(sr.clip_coordinates(floor, camera.replace(near=0.05), size), floor.faces, size)
+    checked = clipped = 0
+    x = 4
+    for y in range(size[1]):
+        if framebuffer.triangle_id[y, x] >= 0 or margin[y, x] < 0.25:
+            continue
+        report = explain_pixel(floor, (x, y), camera=camera, size=size, shading="depth")
+        expected = ids[y, x] >= 0
+        assert report["reason"].startswith("clipped away") == expected, (y, report["reason"])
+        checked += 1
+        clipped += expected
+    assert checked >= 15 and clipped >= 5  # both kinds of empty pixel were seen
+
+
+def test_the_vertices_ndc_are_the_ones_their_window_coordinates_come_from():
+    """Step 3's NDC are what the viewport transforms: for every vertex of an icosphere in a
+    40 x 36 frame (viewport scales 20 and 18, not powers of two), the report's window x, y is the
+    fused multiply-add of its ndc, round(ndc s + o) (computed exactly in float64, rounded once),
+    and its ndc is the clip coordinates times the float32 reciprocal of w, as llvmpipe divides."""
+    from softraster.conventions import viewport_transform
+    from softraster.reference.vertex import transform_vertices, vertex_coordinates
+
+    mesh = icosphere(2)
+    camera = sr.Camera(eye=(0.3, 0.4, 3.1), fov_y=50.0)
+    size = (40, 36)
+    vertices = transform_vertices(mesh, camera, size)
+    ids = np.arange(mesh.vertex_count)
+    coords = vertex_coordinates(mesh, camera, size, None, ids, vertices)
+    clip = coords["clip"]
+    window = viewport_transform(clip, size, fused=True)
+    for axis, half in ((0, 20.0), (1, 18.0)):
+        exact = coords["ndc"][:, axis].astype(np.float64) * half + half
+        np.testing.assert_array_equal(window[:, axis], exact.astype(np.float32))
+    np.testing.assert_array_equal(coords["ndc"], clip[:, :3] * (np.float32(1.0) / clip[:, 3:4]))

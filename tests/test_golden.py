@@ -30,6 +30,8 @@ from softraster.compare import compare_framebuffers, one_code_apart, tolerance_f
 from softraster.image_io import png_bytes, read_png, to_unorm8
 from softraster.scene import file_digest, load_scene
 from softraster.testing import assert_matches_golden, failure_paths
+from softraster.golden_check import parameter_changes
+from softraster.golden_images import compare
 
 SIZE = (48, 40)
 REPO = pathlib.Path(__file__).resolve().parent.parent
@@ -1159,3 +1161,33 @@ def test_golden_compare_of_infinite_colours_fails_without_numpy_warnings():
         comparison = golden.compare(np.full((4, 4, 4), np.inf, np.float32), np.full((4, 4, 4), np.inf, np.float32))
         assert comparison.max_abs == np.inf and golden.image_failures(comparison)
         assert golden.levels_text(float("nan"), True) == "nan"
+
+
+# --- round five of planted bugs: the survivors' tests ---------------------------------------------
+
+
+def test_an_rgb_image_is_compared_on_rgb_only_whatever_the_other_sides_alpha():
+    """An (H, W, 3) image has no alpha: against an RGBA image of the same RGB and alpha 128 / 255
+    the comparison is on RGB only (golden_images.compare's rule: RGB when either side has no
+    alpha), so nothing differs; the other way round too."""
+    rgb = np.arange(2 * 3 * 3, dtype=np.uint8).reshape(2, 3, 3) * 7
+    rgba = np.concatenate([rgb, np.full((2, 3, 1), 128, np.uint8)], axis=2)
+    for reference, candidate in ((rgb, rgba), (rgba, rgb)):
+        comparison = compare(reference, candidate)
+        assert comparison.max_abs == 0.0 and comparison.differing_count() == 0
+    assert compare(rgba, rgba.copy()).max_abs == 0.0
+    other = rgba.copy()
+    other[..., 3] = 255
+    assert compare(rgba, other).max_abs == 127 / 255  # two RGBA images: alpha counts
+
+
+def test_a_list_that_grew_is_one_change_of_the_whole_list():
+    """parameter_changes: a light added to the list is one line for 'lights' (both lists shown), not
+    one line per leaf of the new light; a changed leaf of a list of the same length keeps its path."""
+    stored = {"lights": [{"position": [1.0, 2.0, 3.0], "color": [1.0, 1.0, 1.0]}]}
+    grown = {"lights": [{"position": [1.0, 2.0, 3.0], "color": [1.0, 1.0, 1.0]},
+                        {"position": [4.0, 5.0, 6.0], "color": [0.5, 0.5, 0.5]}]}
+    changes = parameter_changes(stored, grown)
+    assert len(changes) == 1 and changes[0].startswith("lights: [") and "-> [" in changes[0], changes
+    moved = {"lights": [{"position": [1.0, 2.5, 3.0], "color": [1.0, 1.0, 1.0]}]}
+    assert parameter_changes(stored, moved) == ["lights[0].position[1]: 2.0 -> 2.5"]

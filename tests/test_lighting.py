@@ -490,3 +490,41 @@ def test_zero_normals_give_exactly_the_ambient_colour_with_the_light_behind(shad
     assert drawn.sum() > 100
     np.testing.assert_allclose(fb.color[drawn][:, :3], 0.1, atol=1e-6)  # (gouraud: b_0 + b_1 + b_2 rounded)
     np.testing.assert_allclose(fb.color[drawn][:, 3], 1.0, atol=1e-6)
+
+
+# --- round five of planted bugs: the survivors' tests ---------------------------------------------
+
+
+@pytest.mark.parametrize("huge", [3e38, 1e30])
+def test_a_normal_whose_length_overflows_float32_gets_exactly_the_ambient_colour(huge):
+    """A float32 normal (h, h, 0) with h^2 beyond float32 has an infinite length: it is a
+    non-finite normal (docs: such points get exactly k_a, never NaN, and are counted), in the
+    per-pixel shaders' component form as in phong_lighting; a unit normal beside it is lit."""
+    position = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], np.float32)
+    normal = np.array([[huge, huge, 0.0], [0.0, 0.0, 1.0]], np.float32)
+    material = sr.Material(ambient=0.25, diffuse=0.5, specular=0.5, shininess=4.0)
+    light = sr.PointLight((1.0, 2.0, 3.0))
+    eye = (0.0, 1.0, 4.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rows, degenerate = lighting.phong_lighting_components(position.T.copy(), normal.T.copy(), eye, light, material)
+    assert degenerate.tolist() == [True, False]
+    np.testing.assert_array_equal(rows.T[0], np.float32([0.25, 0.25, 0.25, 1.0]))
+    assert rows.T[1, 0] > 0.25
+    with np.errstate(over="ignore"):  # (called directly: its squares overflow, as on the GPU)
+        mask = lighting.normalize_in_place(normal.T.copy(), np.empty(2, np.float32))
+    assert mask.tolist() == [True, False]
+
+
+def test_gouraud_counts_only_the_zero_normals_of_vertices_a_face_uses():
+    """The warning counts the vertices shaded with a zero-length normal: a vertex no face uses is
+    never shaded (by hand: 0 vertices), so a mesh whose only zero normal is on an unused vertex
+    renders without the warning."""
+    mesh = plane(width=8.0, height=8.0)
+    positions = np.concatenate([mesh.positions, [[100.0, 100.0, 0.0]]])
+    normals = np.concatenate([mesh.normals, [[0.0, 0.0, 0.0]]])
+    lonely = sr.Mesh(positions, mesh.faces, normals)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sr.SoftrasterWarning)
+        fb = sr.render(lonely, sr.Camera(eye=tuple(EYE), fov_y=FOV), (17, 17), "gouraud")
+    assert fb.coverage.any()

@@ -509,3 +509,16 @@ def test_ascii_stl_facet_normals_are_not_read(tmp_path, facet):
     normal at all, reads as well as a plain one."""
     text = f"solid t\n{facet}\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n"
     loaded(write(tmp_path, "t.stl", text), positions=TRIANGLE, faces=[[0, 1, 2]])
+
+
+# --- round five of planted bugs: the survivors' tests ---------------------------------------------
+
+
+@pytest.mark.parametrize("face", ["-3 -2/-1 -1/-1/-1", "-3 -2 -1\u00a0", "-3/-1 -2 -1//-1"])
+def test_obj_negative_indices_in_faces_the_fast_reader_leaves_to_the_careful_one(tmp_path, face):
+    """Faces that mix corner forms (v, v/vt, v/vt/vn in one record) or whose line is not plain ASCII
+    (a no-break space) are read corner by corner (mesh._obj_face), and there too f -3 -2 -1 of 4
+    vertices is vertices 1, 2, 3 (0-based: -1 is the last vertex so far), by hand."""
+    path = write(tmp_path, "mixed.obj", f"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf {face}\n")
+    mesh = sr.load_mesh(path)
+    np.testing.assert_array_equal(mesh.positions[mesh.faces], [[SQUARE[1], SQUARE[2], SQUARE[3]]])

@@ -65,3 +65,36 @@ def test_the_bounding_sphere_is_the_box_centre_and_the_farthest_point():
         assert radius == pytest.approx(distances.max(), rel=1e-12)
     centre, radius = bounding_sphere(np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0]]))
     assert centre.tolist() == [1.5, 2.0, 0.0] and radius == 2.5
+
+
+# --- round five of planted bugs: the survivors' tests ---------------------------------------------
+
+
+@pytest.mark.parametrize("width, height, sx, sy", [(4.0, 2.0, 1, 1), (3.0, 5.0, 3, 2), (2.0, 2.0, 4, 4)])
+def test_the_plane_spans_its_width_and_height_and_faces_plus_z(width, height, sx, sy):
+    """plane(width, height): the grid [-w/2, w/2] x [-h/2, h/2] at z = 0 (sides given separately),
+    every face counter-clockwise seen from +z (cross(b - a, c - a) along +z, so front facing for a
+    camera on +z), the faces tiling the rectangle (their areas sum to w h), normals +z."""
+    mesh = primitives.plane(width, height, sx, sy)
+    np.testing.assert_allclose(mesh.positions.min(axis=0), [-width / 2, -height / 2, 0.0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(mesh.positions.max(axis=0), [width / 2, height / 2, 0.0], rtol=0, atol=1e-15)
+    a, b, c = (mesh.positions[mesh.faces[:, k]] for k in range(3))
+    cross = np.cross(b - a, c - a)
+    assert (cross[:, 2] > 0).all() and np.allclose(cross[:, :2], 0.0)
+    assert cross[:, 2].sum() / 2.0 == pytest.approx(width * height, rel=1e-12)
+    assert mesh.faces.shape == (2 * sx * sy, 3)
+    np.testing.assert_array_equal(mesh.normals, np.tile([0.0, 0.0, 1.0], (mesh.vertex_count, 1)))
+
+
+@pytest.mark.parametrize("rows, cols", [(4, 3), (8, 12), (16, 32)])
+def test_uv_sphere_longitudes_are_evenly_spaced_all_around(rows, cols):
+    """The cols meridians of uv_sphere(rows, cols) lie at longitudes 2 pi j / cols (atan2(x, z) of
+    each ring vertex): evenly spaced over the whole turn, so the last segment is as wide as the
+    others; the latitudes are pi i / rows from the +y pole."""
+    mesh = primitives.uv_sphere(rows, cols)
+    ring = mesh.positions[1:-1].reshape(rows - 1, cols, 3)
+    longitude = np.mod(np.arctan2(ring[..., 0], ring[..., 2]), 2 * math.pi)
+    expected = 2 * math.pi * np.arange(cols) / cols
+    np.testing.assert_allclose(longitude, np.broadcast_to(expected, longitude.shape), rtol=0, atol=1e-12)
+    latitude = np.arccos(np.clip(ring[:, 0, 1], -1.0, 1.0))
+    np.testing.assert_allclose(latitude, math.pi * np.arange(1, rows) / rows, rtol=0, atol=1e-12)

@@ -26,6 +26,8 @@ from softraster.scene import load_scene
 
 from test_clipping import CAMERA as CLIP_CAMERA
 from test_clipping import CASES as CLIP_CASES
+from softraster.reference import clipping as reference_clipping
+from softraster.reference.depth_buffer import DepthBuffer
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 SCENES = REPO / "scenes"
@@ -336,3 +338,40 @@ def test_reference_stages_import_the_engine_rules_and_define_none_of_them(module
     assert not RULES[module] & defined
     assert not any(alias.name.startswith("_") for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
                    for alias in node.names), "no private names across modules"
+
+
+# --- round five of planted bugs: the survivors' tests ---------------------------------------------
+
+
+def test_each_new_vertex_names_its_base_corner_the_one_nearer_the_plane():
+    """A triangle with one corner beyond the right plane (x <= w, dist = w - x): corners at dist 1,
+    -2, 1. Each edge that crosses gets a vertex on the plane (dist 0), interpolated from the corner
+    nearer the plane (Mesa's rule, clipping.intersection): the recorded base is that corner's slot,
+    t = 1/3 from it, and base + t (other - base) is the recorded position and its weights."""
+    corners = np.array([[0.0, 0.0, 0.0, 1.0], [3.0, 0.0, 0.0, 1.0], [0.0, 0.5, 0.0, 1.0]], np.float32)
+    clipped = reference_clipping.clip_triangle(corners)
+    assert clipped.status == "clipped" and [cut.plane for cut in clipped.cuts] == [0]
+    new = clipped.cuts[0].new_vertices
+    assert [vertex["base"] for vertex in new] == [0, 2]
+    for vertex in new:
+        base = vertex["base"]
+        other = vertex["edge"][1] if vertex["edge"][0] == base else vertex["edge"][0]
+        distance = {slot: d for slot, d in zip(vertex["edge"], vertex["distances"])}
+        assert abs(distance[base]) < abs(distance[other])
+        assert vertex["t"] == np.float32(1.0 / 3.0)
+        position = corners[base].astype(np.float64) + vertex["t"] * (corners[other] - corners[base].astype(np.float64))
+        np.testing.assert_allclose(vertex["position"], position, rtol=0, atol=1e-7)
+        assert abs(float(vertex["position"][3] - vertex["position"][0])) <= 1e-7  # on the plane x = w
+        weights = np.eye(3)[base] + vertex["t"] * (np.eye(3)[other] - np.eye(3)[base])
+        np.testing.assert_allclose(vertex["weights"], weights, rtol=0, atol=1e-15)
+
+
+def test_the_reference_depth_buffer_keeps_negative_zero_as_positive_zero():
+    """A fragment depth of -0.0 (an fma of opposite-signed zeros) passes against the cleared 1.0
+    and is kept as +0.0, the one zero a depth buffer holds (depth_buffer.stored_depth: -0.0 + 0.0):
+    in the stored value and in the depth the registered shaders read."""
+    buffer = DepthBuffer(2)
+    assert buffer.test(1, np.float32(-0.0), 0)
+    assert buffer.depth[1] == 0.0 and not np.signbit(buffer.depth[1])
+    assert not np.signbit(buffer.stored[1])
+    assert not buffer.test(1, np.float32(0.0), 1)  # +0.0 ties with it: the earlier triangle keeps the pixel

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import softraster as sr
+from softraster import transforms
 
 
 @pytest.mark.parametrize("fov, aspect, near, far", [(45.0, 1.0, 1.5, 20.0), (90.0, 16 / 9, 0.1, 100.0), (10.0, 0.5, 2.0, 3.0)])
@@ -91,3 +92,39 @@ def test_normal_matrix_of_a_scale_whose_inverse_overflows_is_refused_without_a_w
         with pytest.raises(sr.ParameterError, match=r"^model: expected an upper-left 3x3 block whose inverse is finite"):
             sr.normal_matrix(np.diag([1e-320, 1e-320, 1e-320, 1.0]))
         assert np.allclose(sr.normal_matrix(np.diag([1e-120, 1e-120, 1e-120, 1.0])), np.eye(3) * 1e120)
+
+
+# --- round five of planted bugs: the survivors' tests ---------------------------------------------
+
+
+def test_orthographic_maps_an_off_centre_box_onto_the_ndc_cube():
+    """glOrtho's box [l, r] x [b, t] x [-n, -f] (eye space, the camera looking down -z) maps onto
+    [-1, 1]^3 corner for corner (the glOrtho specification), for a box that is not centred on the
+    axis: (l, b, -n) -> (-1, -1, -1), (r, t, -f) -> (1, 1, 1), the centre to the origin."""
+    left, right, bottom, top, near, far = -1.0, 3.0, 2.0, 6.0, 0.5, 8.5
+    M = sr.orthographic(left, right, bottom, top, near, far)
+    for point, expected in (((left, bottom, -near), (-1, -1, -1)), ((right, top, -far), (1, 1, 1)),
+                            ((right, bottom, -near), (1, -1, -1)), ((left, top, -far), (-1, 1, 1)),
+                            (((left + right) / 2, (bottom + top) / 2, -(near + far) / 2), (0, 0, 0))):
+        np.testing.assert_allclose(M @ np.append(point, 1.0), np.append(expected, 1.0), rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("rotation, axis, start, end", [
+    (transforms.rotation_x, "x", (0, 1, 0), (0, 0, 1)),
+    (transforms.rotation_y, "y", (0, 0, 1), (1, 0, 0)),
+    (transforms.rotation_z, "z", (1, 0, 0), (0, 1, 0)),
+])
+def test_each_rotation_turns_counter_clockwise_looking_down_its_axis(rotation, axis, start, end):
+    """A right-handed rotation by +90 degrees about an axis takes the next axis of the cycle
+    x -> y -> z -> x onto the one after it (counter-clockwise seen from the axis' positive end):
+    Rx: +y -> +z, Ry: +z -> +x, Rz: +x -> +y; and +30 degrees has the sine where the cycle says."""
+    np.testing.assert_allclose(rotation(90.0) @ np.append(start, 1.0), np.append(end, 1.0), atol=1e-15)
+    turned = rotation(30.0) @ np.append(start, 1.0)
+    np.testing.assert_allclose(turned[:3], 0.8660254037844387 * np.asarray(start) + 0.5 * np.asarray(end), atol=1e-15)
+
+
+def test_model_matrix_rotates_about_z_counter_clockwise():
+    """rotate_deg = (0, 0, 90) turns +x onto +y (then the translation): the z rotation of the
+    model matrix has the right-handed sense, as x and y have."""
+    M = sr.model_matrix(translate=(0.0, 0.0, -2.0), rotate_deg=(0.0, 0.0, 90.0))
+    np.testing.assert_allclose(M @ [1.0, 0.0, 0.0, 1.0], [0.0, 1.0, -2.0, 1.0], atol=1e-15)

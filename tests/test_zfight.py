@@ -24,6 +24,7 @@ from softraster import zfight as Z
 from softraster.zfight import predict
 
 from helpers import refused
+from softraster.depth_buffer import depth_setup
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = (("unorm16", "standard"), ("unorm24", "standard"), ("float32", "standard"), ("float32", "reversed"))
@@ -506,3 +507,66 @@ def test_no_share_is_predicted_where_the_float32_rounding_decides_the_winner():
     text = format_separation(report)
     assert "(rounding)" in text and "no share is predicted" in text
     assert "(rounding)" not in format_separation(separation_report(1e-3, 1.5, 20.0))
+
+
+# --- round five of planted bugs: the survivors' tests ---------------------------------------------
+
+
+def _prediction(window, margin, nearer, farther, certain=None):
+    """A Prediction of K = 2 objects made by hand: exact window depths (2, H, W), the margins,
+    the nearer / farther object and the certain winner (H, W); the other arrays are unused here."""
+    window = np.asarray(window, np.float64)
+    shape = window.shape[1:]
+    unused = np.full(window.shape, np.nan)
+    flat = np.full(shape, np.nan)
+    return Z.Prediction(distance=unused, window=window, error=unused, low=unused, high=unused, stored=unused,
+                             winner=np.zeros(shape, np.int64),
+                             certain=np.zeros(shape, np.int64) if certain is None else np.asarray(certain, np.int64),
+                             nearer=np.asarray(nearer, np.int64), farther=np.asarray(farther, np.int64),
+                             margin=np.asarray(margin, np.float64), separation=flat, resolution=flat, ratio=flat)
+
+
+def test_the_boundary_of_the_fight_includes_the_frames_edge():
+    """The boundary is the outline of may_fight: its pixels with a 4-neighbour outside it *or on the
+    image's edge* (the docstring's rule, computed here pixel by pixel). A fight that fills the
+    frame is outlined along the frame; an inner blob by its own rim."""
+    height, width = 6, 7
+    gap = np.ones((height, width))
+    gap[:, :5] = 0.0  # may fight in columns 0..4 (gap 0 <= margin), not in 5, 6
+    window = np.stack([np.full((height, width), 0.5), 0.5 + gap])
+    prediction = _prediction(window, np.full((height, width), 0.1), np.zeros((height, width)), np.ones((height, width)))
+    inside = prediction.may_fight()
+    assert inside[:, :5].all() and not inside[:, 5:].any()
+    expected = np.zeros((height, width), bool)
+    for r in range(height):
+        for c in range(width):
+            if inside[r, c]:
+                neighbours = [(r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)]
+                expected[r, c] = any(not (0 <= i < height and 0 <= j < width) or not inside[i, j] for i, j in neighbours)
+    np.testing.assert_array_equal(prediction.boundary(), expected)
+    assert expected[0, 2] and expected[height - 1, 2] and expected[3, 0]  # the frame's edge is outlined
+
+
+def test_a_pixel_the_cleared_buffer_keeps_is_far_not_one():
+    """classes(): with two surfaces at a pixel, the cleared buffer winning certainly (certain = -1)
+    is FAR (the nearer does not win), as the docstring says; NEAR, UNDECIDED and ONE by hand."""
+    certain = [[0, 1, -1, Z.UNDECIDED, -1]]
+    prediction = _prediction(np.full((2, 1, 5), 0.5), np.zeros((1, 5)), [[0, 0, 0, 0, 0]], [[1, 1, 1, 1, -1]], certain)
+    expected = [[Z.NEAR, Z.FAR, Z.FAR, Z.UNDECIDED_CLASS, Z.ONE]]
+    np.testing.assert_array_equal(prediction.classes(), expected)
+
+
+def test_the_code_margin_bounds_llvmpipes_float32_product_and_rint():
+    """llvmpipe stores a float32 depth z as rint(float32(z (2^24 - 1))) (tests/test_depth_gl.py): the
+    product rounded to float32 first, then to the nearest code (ties to even). Computed here in
+    numpy's float32 for 20000 depths of every binade from 2^-8 up, the code never differs from the
+    exact z (2^24 - 1) by more than code_margin(z) (2^24 - 1): half a code plus the product's
+    rounding (three quarters of a code for depths in [1/4, 1/2), where that product is a multiple of 1/2)."""
+    setup = depth_setup("unorm24")
+    top = 2**24 - 1
+    generator = np.random.default_rng(11)
+    z = np.ldexp(generator.uniform(0.5, 1.0, 20000), generator.integers(-7, 1, 20000)).astype(np.float32)
+    code = np.rint((z * np.float32(top)).astype(np.float64))  # float32 product, then rint
+    error = np.abs(code - z.astype(np.float64) * top)
+    assert error.max() > 0.5  # the precondition: the float32 product costs more than half a code
+    assert np.all(error <= Z.code_margin(z.astype(np.float64), setup) * top * (1 + 1e-12))

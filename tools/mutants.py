@@ -285,6 +285,29 @@ MUTANTS = (
              "return self.executor.submit(contextvars.copy_context().run, function, *args)",
              "return self.executor.submit(function, *args)"),
     ), ("tests/test_fast_paths.py::test_errstate_reaches_a_workers_task",)),
+    Mutant("rotation_z_clockwise", "rotation_z turns clockwise (the sines' signs swapped)", (
+        Edit("softraster/transforms.py", "rotation_z", "[[c, -s, 0, 0], [s, c, 0, 0]", "[[c, s, 0, 0], [-s, c, 0, 0]"),
+    ), ("tests/test_transforms.py::test_each_rotation_turns_counter_clockwise_looking_down_its_axis",)),
+    Mutant("normalize_in_place_inf_length_kept", "lighting: an infinite normal length (float32 overflow) not flagged degenerate", (
+        Edit("softraster/lighting.py", "normalize_in_place", "good = np.less(length, np.inf)",
+             "good = np.less(length, np.inf) | np.isinf(length)"),
+    ), ("tests/test_lighting.py::test_a_normal_whose_length_overflows_float32_gets_exactly_the_ambient_colour",)),
+    Mutant("coverage_fraction_of_the_frame", "compare: coverage_mismatch_fraction of all pixels, not of the covered union", (
+        Edit("softraster/compare.py", "compare_framebuffers", '"coverage_mismatch_fraction": mismatches / union if union else 0.0',
+             '"coverage_mismatch_fraction": mismatches / pixels if union else 0.0'),
+    ), ("tests/test_compare.py::test_the_coverage_mismatch_fraction_is_of_the_covered_union_not_of_the_frame",)),
+    Mutant("code_margin_without_float32_product", "zfight: the unorm code margin forgets the float32 rounding of z (2^b - 1)", (
+        Edit("softraster/zfight.py", "code_margin", "return (0.5 + np.where(rounding < 0.5, rounding, 0.0)) / setup.top_code",
+             "return 0.5 / setup.top_code"),
+    ), ("tests/test_zfight.py::test_the_code_margin_bounds_llvmpipes_float32_product_and_rint",)),
+    Mutant("sight_line_ndc_y_over_width", "explain: the line of sight's NDC y divided by the width (non-square frames)", (
+        Edit("softraster/explain.py", "_crossing_faces_clipped_away", "2.0 * (row + PIXEL_CENTER) / height - 1.0",
+             "2.0 * (row + PIXEL_CENTER) / width - 1.0"),
+    ), ("tests/test_explain.py::test_faces_crossing_the_eye_plane_in_a_tall_frame_are_clipped_away_where_the_ray_says",)),
+    Mutant("plane_height_from_width", "primitives.plane: the y extent taken from the width", (
+        Edit("softraster/primitives.py", "plane", "ys = np.linspace(-height / 2, height / 2, segments_y + 1)",
+             "ys = np.linspace(-width / 2, width / 2, segments_y + 1)"),
+    ), ("tests/test_primitives.py::test_the_plane_spans_its_width_and_height_and_faces_plus_z",)),
 )
 
 GUARD_PLUGIN = '''"""Loaded by tools/mutants.py (pytest -p mutant_guard): the tests must import the mutated copy."""

@@ -35,7 +35,9 @@ def vertex_coordinates(mesh, camera, size, model, vertex_ids, vertices: VertexOu
 
     vertex_ids (K,) int; vertices: :func:`transform_vertices` of the mesh. Returns a dict of
     (K, n) float64 arrays: object (K, 3), world (K, 3), eye (K, 3), clip (K, 4) (the float32
-    gl_Position, as the clipper sees it) and ndc (K, 3) = clip.xyz / clip.w (in float32).
+    gl_Position, as the clipper sees it) and ndc (K, 3) = clip.xyz * (1 / clip.w) in float32: the
+    reciprocal first, as llvmpipe and the engine's viewport transform divide (a true division
+    differs in the last bit for about a quarter of the values).
     """
     width, height = validate_size(size)
     ids = np.asarray(vertex_ids, dtype=np.int64)
