@@ -215,6 +215,9 @@ class _GuardedStdout:
     def write(self, text):
         return self._guarded(self._stream.write, text)
 
+    def writelines(self, lines):
+        return self._guarded(self._stream.writelines, lines)
+
     def flush(self):
         return self._guarded(self._stream.flush)
 
@@ -233,15 +236,20 @@ def main(argv=None) -> int:
     previous_format = warnings.formatwarning
     warnings.formatwarning = format_warning(prefix)
     stdout = sys.stdout
-    sys.stdout = _GuardedStdout(stdout)
+    if stdout is not None:  # (None when standard output is closed: print() then writes nothing, as before)
+        sys.stdout = _GuardedStdout(stdout)
     try:
         status = int(arguments.func(arguments) or 0)
-        sys.stdout.flush()  # a full disk is said here, not as an error at exit
+        if sys.stdout is not None:
+            sys.stdout.flush()  # a full disk is said here, not as an error at exit
         return status
     except _StdoutFailed as failed:
         error = failed.args[0]
         with contextlib.suppress(OSError, ValueError):  # nothing fails again when Python exits
-            os.dup2(os.open(os.devnull, os.O_WRONLY), stdout.fileno())
+            descriptor = stdout.fileno()
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, descriptor)
+            os.close(null)
         print(f"{prefix}: error: cannot write to standard output ({error.strerror or error})", file=sys.stderr)
         return 2
     except SoftrasterError as error:

@@ -165,7 +165,8 @@ def crosses_plane(dist_prev: np.ndarray, dist_cur: np.ndarray) -> np.ndarray:
     dist_prev), ``dist_cur * dist_prev <= 0 and dist_cur != dist_prev`` (so an edge with one
     end exactly on the plane and the other strictly off it crosses, and emits a vertex there).
     (...,) float32 each -> (...,) bool."""
-    with np.errstate(over="ignore"):  # a product past float32's range is +-inf: its sign is the test's
+    # past float32's range a product is +-inf, its sign the test's; inf * 0 is NaN: no crossing, as in Mesa's C
+    with np.errstate(over="ignore", invalid="ignore"):
         return (dist_cur * dist_prev <= 0) & (dist_cur != dist_prev)
 
 

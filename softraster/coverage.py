@@ -145,6 +145,9 @@ def framing_hint(fates: dict, clip: np.ndarray, faces: np.ndarray, positions: np
     planes = fates["before_near"] + fates["beyond_far"]
     w = clip[np.unique(faces), 3].astype(np.float64)
     w = w[np.isfinite(w)]
+    if planes and planes == removed and w.size and w.min() <= 0:  # it reaches the eye or goes behind it
+        return (" (the mesh reaches the eye's plane or goes behind it: no near plane takes it all in; move the "
+                "camera back or the mesh away)")
     if planes and planes == removed and w.size and not np.all(w == 1.0):  # perspective: w is the view depth
         near, far = _rounded(float(w.min()), math.floor), _rounded(float(w.max()), math.ceil)
         return (f" (the mesh lies at view depths {near:g} to {far:g} from the eye: a near plane below {near:g} and "
@@ -155,7 +158,7 @@ def framing_hint(fates: dict, clip: np.ndarray, faces: np.ndarray, positions: np
     if fates["nonfinite"] and extent > 1e30:
         return (f" (its coordinates, up to {extent:.3g}, overflow float32 once transformed: scale the mesh down, "
                 "e.g. with --normalize)")
-    if 0.0 < extent < 1e-30 or (positions.size and extent == 0.0):
+    if 0.0 < extent < 1e-30:
         return (f" (its coordinates, at most {extent:.3g}, vanish in float32: scale the mesh up, e.g. with "
                 "--normalize)")
     return FRAMING_HINT

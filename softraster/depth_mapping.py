@@ -323,9 +323,13 @@ def eye_distance(depth, near: float, far: float, depth_mode: str = "standard"):
         return linearize(depth, near, far)
     if depth_mode not in EYE_DISTANCE_MODES:
         raise ParameterError("depth_mode", "standard, reversed or reversed_infinite", depth_mode)
-    depth_array("depth", depth)  # named as here (linearize_reversed names it reversed_depth)
-    with np.errstate(divide="ignore"):
-        return linearize_reversed(depth, near, far, infinite=depth_mode == "reversed_infinite")
+    try:
+        with np.errstate(divide="ignore"):
+            return linearize_reversed(depth, near, far, infinite=depth_mode == "reversed_infinite")
+    except ParameterError as error:  # named as here (linearize_reversed names it reversed_depth)
+        if error.parameter != "reversed_depth":
+            raise
+        raise ParameterError("depth", error.expected, error.got) from None
 
 
 # --------------------------------------------------------------------------- dispatch

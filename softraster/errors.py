@@ -72,6 +72,11 @@ def shown(value):
         return _Shortened(f"{value[:SHOWN_CHARACTERS // 2]!r}... ({len(value)} characters)")
     if type(value).__name__ == "ndarray" and (value.ndim > 1 or value.size > SHOWN_ITEMS):  # (numpy not imported here)
         return _Shortened(f"an array of {value.dtype} of shape {value.shape}")
+    if isinstance(value, (dict, set, frozenset)):  # a TOML table, a set: its repr, capped
+        text = repr(value)
+        if len(text) > SHOWN_CHARACTERS or len(value) > SHOWN_ITEMS:
+            return _Shortened(f"a {type(value).__name__} of {len(value)} items ({text[:SHOWN_CHARACTERS // 2]}...)")
+        return value
     if isinstance(value, (list, tuple)) and len(value) > SHOWN_ITEMS:
         first = ", ".join(repr(shown(v)) for v in value[:4])
         return _Shortened(f"a {type(value).__name__} of {len(value)} items ({first}, ...)")

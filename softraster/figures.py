@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError, SceneError, checked_path, warnings_named
+from .errors import ParameterError, SceneError, checked_path, shown, warnings_named
 from .image_io import OutputSet, check_output_folder, joined, png_bytes, to_unorm8
 from .scene import Scene, checked_scene, load_scene_data, merge_scene_data, scene_from_dict, set_scene_parameter
 
@@ -225,7 +225,7 @@ def figure_from_data(data: dict, path, size=None) -> Figure:
         scale = (size[0] / base.size[0], size[1] / base.size[1])
     panels = []
     for index, (label, panel_data, sets_size) in enumerate(figure_panel_data(data, base.figure, scale)):
-        where = f"{path} [figure] panel #{index + 1} ({label})"
+        where = f"{path} [figure] panel #{index + 1} ({shown(label)})"
         if scale is not None and not sets_size:  # (the panels' own sizes are scaled, and labelled so)
             panel_data = {**panel_data, "size": list(size)}
         scene = scene_from_dict(panel_data, path=where, folder=folder, name=f"{name}#{index + 1}")

@@ -23,6 +23,7 @@ from .compare import (DEFAULT_TOLERANCE, MAX_PIXELS_IN_JSON, TOLERANCE_PROFILES,
                       json_ready, reported_metrics, scene_allowances, scene_file_scenes, summary,
                       tolerance_failures)
 from .errors import GLUnavailableError, GoldenError, ParameterError, SceneError, SoftrasterError
+from .files import irregular_file
 from .framebuffer import Framebuffer
 from .image_io import read_png, to_unorm8
 from . import gl
@@ -237,14 +238,11 @@ def _check_one(task: dict) -> dict:
 
 
 def _not_a_file(path: str) -> str:
-    """Why ``path`` (not a regular file) cannot be read as one, for a check's failure line."""
+    """Why ``path`` (not a regular file) cannot be read as one, for a check's failure line
+    (:func:`softraster.files.irregular_file`'s phrase, or a folder's, or "missing")."""
     if os.path.isdir(path):
         return "is a folder, not a file"
-    if os.path.islink(path):
-        return "is a broken or looping link"
-    if os.path.lexists(path):
-        return "is not a regular file (a device, a pipe, ...)"
-    return "missing"
+    return irregular_file(path) or "missing"
 
 
 def png_disagreement(path: str, stored: Framebuffer) -> str | None:

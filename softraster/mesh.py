@@ -77,8 +77,10 @@ def find_mesh_file(name, scene_folder: str | None = None) -> str:
     searched when it is nowhere, and saying so when the name is a folder."""
     name = mesh_file_path(name)
     if len(name) > PATH_MAX or len(os.path.basename(name)) > NAME_MAX:
-        raise MeshError(f"{shown(name)!r}: no such mesh file: a name of {len(name)} characters is longer than a "
-                        f"file system takes ({NAME_MAX} a name, {PATH_MAX} a path)")
+        what = (f"a path of {len(name)} characters" if len(name) > PATH_MAX
+                else f"a file name of {len(os.path.basename(name))} characters")
+        raise MeshError(f"{shown(name)!r}: no such mesh file: {what} is longer than a file system takes "
+                        f"({NAME_MAX} a name, {PATH_MAX} a path)")
     if os.path.isabs(name):
         candidates = [name]
     else:
@@ -447,7 +449,7 @@ def _obj_index(token: str, count: int, where: str, tag: str) -> int:
     index = value - 1 if value > 0 else count + value
     if value == 0 or not 0 <= index < count:
         detail = "; OBJ indices start at 1 (negative ones count back from the last record)" if value == 0 else ""
-        raise MeshError(f"{where}: index {value} out of range for the {_OBJ_KINDS[tag]} "
+        raise MeshError(f"{where}: index {shown(value)} out of range for the {_OBJ_KINDS[tag]} "
                         f"({_plural(count, repr(tag) + ' record')} before this line){detail}")
     return index
 
@@ -532,7 +534,7 @@ def _obj_face(values: list[str], counts: dict, where: str, plain: bool) -> tuple
         fields = corner.split("/")
         if len(fields) > 3 or not fields[0] or (len(fields) == 2 and not fields[1]) or \
                 (len(fields) == 3 and not fields[2]):
-            raise _ObjMalformed(f"corner {corner!r}; expected v, v/vt, v/vt/vn or v//vn (whole numbers)")
+            raise _ObjMalformed(f"corner {_shown(corner)}; expected v, v/vt, v/vt/vn or v//vn (whole numbers)")
         try:
             corners.append(_obj_index(fields[0], counts["v"], where, "v"))
             if len(fields) >= 2 and fields[1]:
@@ -1132,8 +1134,15 @@ def _read_ply(path: str, data: bytes) -> Mesh:
         where = f"{path}:{face_lines[k]}" if face_lines else path
         raise MeshError(f"{where}: face {k + 1} of {face.count}: {_plural(int(sizes[k]), 'corner')}; a face needs "
                         "at least 3")
-    flat = np.concatenate([np.asarray(p, np.int64).ravel() for p in polygons]) if isinstance(polygons, list) \
-        else polygons.ravel()
+    try:
+        flat = np.concatenate([np.asarray(p, np.int64).ravel() for p in polygons]) if isinstance(polygons, list) \
+            else polygons.ravel()
+    except OverflowError:  # an ASCII index past int64: out of range of any vertex list
+        k = next(k for k, p in enumerate(polygons) if any(not -2 ** 63 <= v < 2 ** 63 for v in p))
+        value = next(v for v in polygons[k] if not -2 ** 63 <= v < 2 ** 63)
+        where = f"{path}:{face_lines[k]}" if face_lines else path
+        raise MeshError(f"{where}: face {k + 1} of {face.count}: vertex index {shown(value)} out of range (the "
+                        f"file has {_plural(vertex.count, 'vertex', 'vertices')}, indices 0..{vertex.count - 1})") from None
     outside = (flat < 0) | (flat >= vertex.count)
     if outside.any():
         k = int(np.searchsorted(np.cumsum(sizes), int(np.flatnonzero(outside)[0]), side="right"))

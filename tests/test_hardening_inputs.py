@@ -588,3 +588,72 @@ def test_command_line_numbers_refuse_underscores_and_other_scripts_digits(tmp_pa
 def test_a_geometric_depth_table_from_near_zero_is_refused(capsys):
     status, err = _run(["depth", "--spacing", "geometric", "--projection", "orthographic", "--near", "0"], capsys)
     assert status == 2 and "--spacing geometric: expected a near distance > 0" in err, err
+
+
+def test_a_closed_standard_output_still_runs_the_command(monkeypatch, tmp_path):
+    """With standard output closed (``>&-``: sys.stdout is None) print() writes nothing and the
+    command succeeds, as before standard output was guarded (then: AttributeError on None)."""
+    monkeypatch.setattr(sys, "stdout", None)
+    assert main(["render", "cube", "--size", "16x16", "-o", str(tmp_path / "r.png")]) == 0
+    assert (tmp_path / "r.png").exists() and sys.stdout is None
+    run = subprocess.run(f'"{sys.executable}" -m softraster depth >&-', shell=True, capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
+
+
+def test_a_panel_squeezed_below_nothing_shows_nothing_and_does_not_stop_the_viewer():
+    """A window narrower than the controls gives the image panels a negative width (imgui's
+    available space minus spacing): fit_size shows nothing there instead of refusing it, which
+    would stop the viewer every frame; NaN is still refused."""
+    assert fit_size((640, 480), (-5.3, 300.0)) == (0.0, 0.0)
+    assert fit_size((640, 480), (320.0, 300.0)) == (320.0, 240.0)
+    with pytest.raises(sr.ParameterError, match="^panel size: expected finite numbers of pixels"):
+        fit_size((640, 480), (float("nan"), 300.0))
+
+
+def test_a_mesh_through_the_eyes_plane_is_not_told_a_negative_near_plane():
+    plane = sr.primitives.plane()
+    model = sr.model_matrix(translate=(0, 0, 4.8), rotate_deg=(90, 0, 0), scale=0.5)
+    with pytest.warns(sr.SoftrasterWarning) as caught:
+        sr.render(plane, sr.Camera(), size=(32, 32), model=model)
+    message = " ".join(str(w.message) for w in caught if "nothing covered" in str(w.message))
+    assert "reaches the eye's plane or goes behind it" in message and "below -" not in message, message
+
+
+def test_an_ascii_ply_index_past_int64_is_out_of_range_not_an_overflow(tmp_path):
+    path = tmp_path / "huge_index.ply"
+    path.write_text(PLY_TRIANGLE.format(version="1.0", count=3, last="9" * 30))
+    with pytest.raises(sr.MeshError, match=r"huge_index\.ply:13: face 1 of 1: vertex index 9{30} out of range "
+                                           r"\(the file has 3 vertices, indices 0\.\.2\)"):
+        sr.load_mesh(str(path))
+
+
+def test_shown_caps_tables_and_sets_too():
+    from softraster.errors import shown
+
+    assert shown({"a": 1}) == {"a": 1}
+    long = repr(shown({"r": "x" * 1000}))
+    assert long.startswith("a dict of 1 items ({'r': 'xxx") and len(long) < 120
+    assert len(repr(shown([{"a": "x" * 500}]))) < 120
+
+
+def test_crossing_a_plane_from_an_infinite_distance_is_quiet():
+    """inf * 0 in DIFFERENT_SIGNS is NaN: no crossing (as Mesa's float C computes it), and no
+    RuntimeWarning from a caller outside sr.render."""
+    from softraster.clipping import crosses_plane
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        assert crosses_plane(np.float32([np.inf, 1.0]), np.float32([0.0, -1.0])).tolist() == [False, True]
+
+
+def test_a_save_folder_given_to_the_viewer_is_checked_before_the_window_opens(tmp_path, monkeypatch, capsys):
+    """--save-dir under a file is refused up front (before: when the save button was pressed);
+    the default folder is checked only when something is saved, so a file of its name in the
+    working folder does not stop the viewer from opening."""
+    from softraster.commands import view as view_command
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / view_command.SAVE_DIR_DEFAULT).write_text("not a folder")
+    status, err = _run(["view", "cube", "--save-dir", tmp_path / view_command.SAVE_DIR_DEFAULT / "x"], capsys)
+    assert status == 2 and "is a file, not a folder (--save-dir)" in err, err

@@ -111,7 +111,9 @@ def closest_source(source: str) -> str:
     by_stem = {}  # the files by their names without the extension, which alone are compared ('nope.obj'
     for file in files:  # is not close to 'suzanne.obj' for the '.obj' they share)
         by_stem.setdefault(os.path.splitext(file)[0], file)
-    found = closest_name(os.path.splitext(name)[0], list(BUILTIN_MESHES) + list(by_stem))
+    stem, extension = os.path.splitext(name)
+    # a file name (it has an extension) is answered with a file, a bare name with a built-in or a file
+    found = closest_name(stem, list(by_stem) if extension else list(BUILTIN_MESHES) + list(by_stem))
     if found is None:
         return ""
     found = by_stem.get(found, found) if found not in BUILTIN_MESHES else found

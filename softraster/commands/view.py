@@ -21,6 +21,10 @@ from .common import (add_scene_overrides, apply_overrides, carries_lights, plane
 MIN_WINDOW = (640, 400)
 
 
+#: Where the viewer's save button writes when --save-dir is not given.
+SAVE_DIR_DEFAULT = "softraster_view"
+
+
 def window_argument(text: str) -> tuple[int, int]:
     """'1280x800' -> (1280, 800), at least :data:`MIN_WINDOW` (and at most 16384 a side)."""
     width, height = size_argument(text)
@@ -69,7 +73,7 @@ def add_parser(subparsers) -> None:
                         "(e.g. color_max_abs=1e-3, or a profile: exact, shared, full)")
     parser.add_argument("--inspect", type=int, nargs=2, metavar=("COLUMN", "ROW"),
                         help="start with the inspector pinned on this pixel (row 0 at the top)")
-    parser.add_argument("--save-dir", default="softraster_view", metavar="DIR",
+    parser.add_argument("--save-dir", default=SAVE_DIR_DEFAULT, metavar="DIR",
                         help="where the save button (Ctrl+S) writes each view (scene.toml and the panels)")
     parser.add_argument("--timeout", type=seconds_argument, default=120.0, metavar="S",
                         help="headless: give up when the renders have not settled after S seconds")
@@ -107,9 +111,10 @@ def check_view_outputs(arguments: argparse.Namespace) -> None:
 
 def run(arguments: argparse.Namespace) -> int:
     check_view_outputs(arguments)  # every output path, before the viewer is imported or the window opens
-    from ..image_io import check_output_folder
+    if arguments.save_dir != SAVE_DIR_DEFAULT:  # named: checked now (the default only when something is saved)
+        from ..image_io import check_output_folder
 
-    arguments.save_dir = check_output_folder(arguments.save_dir, "--save-dir")  # where the save button writes
+        arguments.save_dir = check_output_folder(arguments.save_dir, "--save-dir")
     from ..viewer.app import Automation, run_viewer
     from ..viewer.state import ViewerState, default_scene
 

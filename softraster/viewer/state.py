@@ -153,8 +153,8 @@ def fit_size(image: tuple[int, int], panel: tuple[float, float]) -> tuple[float,
     panel = _as_tuple("panel size", panel)
     if len(panel) != 2:
         raise ParameterError("panel size", "(width, height)", panel)
-    width, height = (checked_number("panel size", side, "finite numbers of pixels >= 0", low=0.0, shown=panel)
-                     for side in panel)
+    width, height = (max(0.0, checked_number("panel size", side, "finite numbers of pixels", shown=panel))
+                     for side in panel)  # a panel squeezed below nothing (a narrow window) shows nothing
     scale = min(width / image[0], height / image[1])
     return image[0] * scale, image[1] * scale
 
