@@ -12,8 +12,8 @@ warnings as one line without a source line (:func:`format_warning`).
 from __future__ import annotations
 
 import argparse
-import importlib
 import contextlib
+import importlib
 import os
 import re
 import sys

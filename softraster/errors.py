@@ -64,10 +64,11 @@ class _Shortened:
 
 def shown(value):
     """``value`` as a message shows it (its ``repr`` is what the message prints): a string past
-    :data:`SHOWN_CHARACTERS` by its start and length, a list or tuple past :data:`SHOWN_ITEMS` by
-    its first items and length, an integer past :data:`SHOWN_INTEGER_BITS` bits by its size,
-    numpy scalars as Python numbers; anything else as it is. A message never repeats a megabyte
-    of its input."""
+    :data:`SHOWN_CHARACTERS` by its start and length; a list or tuple past :data:`SHOWN_ITEMS` by
+    its first items and length (shorter ones item by item); a dict or set whose repr is long by
+    its start and length; a numpy array of several dimensions or many items by its dtype and
+    shape; an integer past :data:`SHOWN_INTEGER_BITS` bits by its size; numpy scalars as Python
+    numbers; anything else as it is. A message never repeats a megabyte of its input."""
     if isinstance(value, str) and len(value) > SHOWN_CHARACTERS:
         return _Shortened(f"{value[:SHOWN_CHARACTERS // 2]!r}... ({len(value)} characters)")
     if type(value).__name__ == "ndarray" and (value.ndim > 1 or value.size > SHOWN_ITEMS):  # (numpy not imported here)
@@ -84,8 +85,9 @@ def shown(value):
 
 
 def _plain(value):
-    """numpy scalars (and tuples of them) as Python numbers, so messages read ``0.0``, not
-    ``np.float64(0.0)``; integers of more than :data:`SHOWN_INTEGER_BITS` bits by their size."""
+    """:func:`shown` of what is not long: numpy scalars as Python numbers, so messages read ``0.0``,
+    not ``np.float64(0.0)``; the items of tuples and lists each :func:`shown`; integers of more
+    than :data:`SHOWN_INTEGER_BITS` bits by their size."""
     if isinstance(value, tuple):
         return tuple(shown(v) for v in value)
     if isinstance(value, list):
