@@ -462,7 +462,16 @@ def run_mutant(base: Path, folder: Path, mutant: Mutant, keep: bool, count: bool
     try:
         for path, (_, mutated) in mutated_sources(copy, mutant).items():
             (copy / path).write_text(mutated)
-        code, failed, output, seconds = run_tests(copy, order(mutant), stop_at_first=not count)
+        seconds = 0.0
+        if not count:  # its own tests alone first: pytest runs a file given twice in file order, so a
+            # first test listed before its whole file (in FAST_SUBSET) would wait for the file's other tests
+            code, failed, output, seconds = run_tests(copy, list(mutant.first))
+            if code == 1 and failed:
+                return Outcome(mutant, True, failed[0], seconds, output, len(failed))
+            if code != 0:
+                raise ToolError(f"mutant {mutant.name}: pytest exited {code} without a failed test:\n{output[-3000:]}")
+        code, failed, output, more = run_tests(copy, order(mutant), stop_at_first=not count)
+        seconds += more
         if code == 1 and failed:
             return Outcome(mutant, True, failed[0], seconds, output, len(failed))
         if code == 0:
