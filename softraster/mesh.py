@@ -33,7 +33,7 @@ def mesh_search_path(scene_folder: str | None) -> list[str]:
     if scene_folder is not None and not isinstance(scene_folder, (str, os.PathLike)):
         raise ParameterError("scene_folder", "None or a folder path (str or os.PathLike)", type(scene_folder).__name__)
     folders = [os.fspath(scene_folder)] if scene_folder else []
-    configured = [p for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p]
+    configured = [os.path.expanduser(p) for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p]
     if configured:
         folders += configured
     elif DEFAULT_MESH_FOLDER.is_dir():
@@ -97,11 +97,14 @@ def find_mesh_file(name, scene_folder: str | None = None) -> str:
     if os.path.isabs(name):
         raise MeshError(f"{name}: no such mesh file")
     hint = "" if os.environ.get(MESH_PATH_VARIABLE) else f" (set {MESH_PATH_VARIABLE} to the folder that holds it)"
-    not_folders = [p for p in os.environ.get(MESH_PATH_VARIABLE, "").split(os.pathsep) if p and os.path.exists(p)
-                   and not os.path.isdir(p)]
+    configured = mesh_search_path(None) if os.environ.get(MESH_PATH_VARIABLE) else []
+    not_folders = [p for p in configured if os.path.exists(p) and not os.path.isdir(p)]
+    missing = [p for p in configured if not os.path.lexists(p)]
     if not_folders:
         hint = (f" ({MESH_PATH_VARIABLE} names {', '.join(not_folders)}, which is not a folder; expected folders "
                 f"separated by '{os.pathsep}')")
+    elif missing:
+        hint = f" ({MESH_PATH_VARIABLE} names {', '.join(missing)}, which does not exist)"
     raise MeshError(f"{name}: no such mesh file; searched: {', '.join(candidates)}{hint}")
 
 

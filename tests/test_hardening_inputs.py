@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import errno
 import io
+import os
 import pathlib
 import struct
 import subprocess
@@ -657,3 +658,17 @@ def test_a_save_folder_given_to_the_viewer_is_checked_before_the_window_opens(tm
     (tmp_path / view_command.SAVE_DIR_DEFAULT).write_text("not a folder")
     status, err = _run(["view", "cube", "--save-dir", tmp_path / view_command.SAVE_DIR_DEFAULT / "x"], capsys)
     assert status == 2 and "is a file, not a folder (--save-dir)" in err, err
+
+
+def test_the_mesh_path_expands_the_home_folder_and_names_a_folder_that_does_not_exist(tmp_path, monkeypatch, capsys):
+    """SOFTRASTER_MESH_PATH=~/meshes was searched as a folder named '~'; an entry that does not exist
+    was listed as searched without a word."""
+    home = tmp_path / "home"
+    (home / "meshes").mkdir(parents=True)
+    (home / "meshes" / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", "~/meshes")
+    assert sr.load_mesh("tri.obj").faces.shape == (1, 3)
+    monkeypatch.setenv("SOFTRASTER_MESH_PATH", f"{tmp_path / 'nowhere'}{os.pathsep}~/meshes")
+    with pytest.raises(sr.MeshError, match=rf"SOFTRASTER_MESH_PATH names {tmp_path / 'nowhere'}, which does not exist"):
+        sr.load_mesh("other.obj")
