@@ -672,3 +672,17 @@ def test_the_mesh_path_expands_the_home_folder_and_names_a_folder_that_does_not_
     monkeypatch.setenv("SOFTRASTER_MESH_PATH", f"{tmp_path / 'nowhere'}{os.pathsep}~/meshes")
     with pytest.raises(sr.MeshError, match=rf"SOFTRASTER_MESH_PATH names {tmp_path / 'nowhere'}, which does not exist"):
         sr.load_mesh("other.obj")
+
+
+def test_a_figures_output_name_collision_names_the_figure(tmp_path, capsys):
+    """Figure a's panel file a_01_x.png and figure a_01_x's sheet are one file: the message said
+    only the path twice; it now names the figure and how --panels names files."""
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    (scenes / "a.toml").write_text('size = [16, 16]\n[mesh]\nbuiltin = "cube"\n[figure]\ntitle = "t"\n'
+                                   'panels = [{ label = "x" }]\n')
+    (scenes / "a_01_x.toml").write_text('size = [16, 16]\n[mesh]\nbuiltin = "cube"\n[figure]\ntitle = "u"\n'
+                                        'panels = [{ label = "y" }]\n')
+    status, err = _run(["figures", "--scenes", scenes, "--out", tmp_path / "out", "--panels", "--no-progress"], capsys)
+    assert status == 2 and "figure a_01_x (" in err and "named twice as an output" in err and "--panels names" in err, err
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import ParameterError, SceneError
+from ..errors import OutputError, ParameterError, SceneError
 from ..figures import (default_scenes_folder, figure_from_data, figure_paths, find_figure_data, select_figures,
                        write_figure)
 from ..image_io import OutputSet
@@ -70,7 +70,12 @@ def run(arguments: argparse.Namespace) -> int:
         out = outputs.folder(arguments.out, "--out")
         for figure in figures:
             path, panel_paths = figure_paths(figure, out, panels=arguments.panels)
-            outputs.add_all([*panel_paths, path])
+            try:
+                outputs.add_all([*panel_paths, path])
+            except OutputError as error:  # which figure made the name (a panel's file is named by its label)
+                raise OutputError(f"figure {figure.name} ({figure.path}): {error}"
+                                  + (" (--panels names each panel's file by its number and label)"
+                                     if arguments.panels else "")) from None
         bar = progress(arguments, sum(len(f.panels) for f in figures), "figures")
         written = []
         try:
