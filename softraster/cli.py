@@ -225,6 +225,16 @@ class _GuardedStdout:
         return getattr(self._stream, name)
 
 
+def _silence(stream) -> None:
+    """Point ``stream``'s file descriptor at the null device, so that what is still buffered in it
+    fails nowhere when Python exits (a full disk, a reader that stopped: said once already)."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        descriptor = stream.fileno()
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, descriptor)
+        os.close(null)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     arguments, extras = parser.parse_known_args(join_negative_lists(list(sys.argv[1:] if argv is None else argv)))
@@ -245,11 +255,7 @@ def main(argv=None) -> int:
         return status
     except _StdoutFailed as failed:
         error = failed.args[0]
-        with contextlib.suppress(OSError, ValueError):  # nothing fails again when Python exits
-            descriptor = stdout.fileno()
-            null = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(null, descriptor)
-            os.close(null)
+        _silence(stdout)
         print(f"{prefix}: error: cannot write to standard output ({error.strerror or error})", file=sys.stderr)
         return 2
     except SoftrasterError as error:
@@ -264,7 +270,7 @@ def main(argv=None) -> int:
               f"use a smaller --size or a mesh with fewer faces", file=sys.stderr)
         return 2
     except BrokenPipeError:  # output piped into a command that stopped reading (| head)
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        _silence(stdout)
         return 141
     finally:
         sys.stdout = stdout

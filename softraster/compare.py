@@ -827,6 +827,20 @@ def checked_tolerances(tolerances: dict) -> dict:
     return tolerances
 
 
+def tolerance_items(specs) -> list[str]:
+    """The items of tolerance specs (strings, each a comma-separated list): ``["exact,ssim_min=0.99"]``
+    -> ``["exact", "ssim_min=0.99"]``, stripped, empty ones left out (how :func:`parse_tolerances`
+    reads them)."""
+    return [item.strip() for spec in (specs or []) for item in str(spec).split(",") if item.strip()]
+
+
+def named_bounds(specs) -> list[str]:
+    """The keys the specs set by name (``KEY=VALUE`` items, not ``KEY=none``), in order: what a
+    caller asked for explicitly, beyond the profiles (:func:`tolerance_items`)."""
+    named = [[part.strip() for part in item.partition("=")[::2]] for item in tolerance_items(specs) if "=" in item]
+    return [key for key, text in named if text.lower() != "none"]
+
+
 def parse_tolerances(specs, base: dict | None = None) -> dict:
     """Tolerances from specs such as ``["exact"]``, ``["full", "color_max_abs=1e-3"]`` or
     ``["exact,ssim_min=0.99"]``: profile names (:data:`TOLERANCE_PROFILES`) are merged in order,
@@ -843,7 +857,7 @@ def parse_tolerances(specs, base: dict | None = None) -> dict:
                              "or KEY=VALUE)", specs if isinstance(specs, (list, tuple)) else type(specs).__name__)
     if specs and any(not str(spec).strip() for spec in specs):
         raise ParameterError("tolerance", f"a profile ({', '.join(TOLERANCE_PROFILES)}) or KEY=VALUE", "")
-    items = [item.strip() for spec in (specs or []) for item in str(spec).split(",") if item.strip()]
+    items = tolerance_items(specs)
     if specs and not items:  # only commas: nothing was said
         raise ParameterError("tolerance", f"a profile ({', '.join(TOLERANCE_PROFILES)}) or KEY=VALUE", ",".join(map(str, specs)))
     if base is not None and not isinstance(base, dict):

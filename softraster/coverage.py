@@ -143,16 +143,16 @@ def framing_hint(fates: dict, clip: np.ndarray, faces: np.ndarray, positions: np
     clip (V, 4) float32 the vertex stage's output, faces (F, 3), positions (V', 3) the finite ones."""
     removed = fates["faces"] - fates["nonfinite"] - fates["behind_camera"]
     planes = fates["before_near"] + fates["beyond_far"]
-    w = clip[np.unique(faces), 3].astype(np.float64)
-    w = w[np.isfinite(w)]
-    if planes and planes == removed and w.size and w.min() <= 0:  # it reaches the eye or goes behind it
-        return (" (the mesh reaches the eye's plane or goes behind it: no near plane takes it all in; move the "
-                "camera back or the mesh away)")
-    if planes and planes == removed and w.size and not np.all(w == 1.0):  # perspective: w is the view depth
-        near, far = _rounded(float(w.min()), math.floor), _rounded(float(w.max()), math.ceil)
-        return (f" (the mesh lies at view depths {near:g} to {far:g} from the eye: a near plane below {near:g} and "
-                f"a far plane beyond {far:g} take it in; framing it keeps the planes)")
-    if planes and planes == removed:
+    if planes and planes == removed:  # the near and far planes alone remove the faces
+        w = clip[np.unique(faces), 3].astype(np.float64)
+        w = w[np.isfinite(w)]
+        if w.size and w.min() <= 0:  # it reaches the eye or goes behind it
+            return (" (the mesh reaches the eye's plane or goes behind it: no near plane takes it all in; move the "
+                    "camera back or the mesh away)")
+        if w.size and not np.all(w == 1.0):  # perspective: w is the view depth
+            near, far = _rounded(float(w.min()), math.floor), _rounded(float(w.max()), math.ceil)
+            return (f" (the mesh lies at view depths {near:g} to {far:g} from the eye: a near plane below {near:g} "
+                    f"and a far plane beyond {far:g} take it in; framing it keeps the planes)")
         return " (lower the near plane or raise the far plane to take it in; framing it keeps the planes)"
     extent = float(np.abs(positions).max()) if positions.size else 0.0
     if fates["nonfinite"] and extent > 1e30:

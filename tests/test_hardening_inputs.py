@@ -686,3 +686,12 @@ def test_a_figures_output_name_collision_names_the_figure(tmp_path, capsys):
     status, err = _run(["figures", "--scenes", scenes, "--out", tmp_path / "out", "--panels", "--no-progress"], capsys)
     assert status == 2 and "figure a_01_x (" in err and "named twice as an output" in err and "--panels names" in err, err
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+
+
+def test_output_piped_into_a_reader_that_stops_ends_quietly_with_status_141():
+    """``softraster depth --json | head -c 100`` (13 MB of JSON): the closed pipe is no error message and no
+    traceback at exit (status 141, as a shell's SIGPIPE)."""
+    run = subprocess.run(f'"{sys.executable}" -m softraster depth --samples 20000 --json | head -c 100 > /dev/null; '
+                         'echo "status=${PIPESTATUS[0]}" >&2', shell=True, executable="/bin/bash", capture_output=True,
+                         text=True, timeout=300)
+    assert run.stderr.strip() == "status=141", run.stderr

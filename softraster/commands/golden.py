@@ -16,7 +16,8 @@ import sys
 import time
 
 from .. import golden
-from ..compare import IMAGE_UNMEASURED, checked_scale, json_ready, reported_metrics, summary, tolerance_failures
+from ..compare import (IMAGE_UNMEASURED, checked_scale, json_ready, named_bounds, reported_metrics, summary,
+                       tolerance_failures)
 from ..errors import ParameterError
 from ..image_io import check_extension
 from .common import add_jobs, add_json, add_progress, number_argument, progress
@@ -170,13 +171,6 @@ def run_check(arguments: argparse.Namespace) -> int:
     return 0 if report.passed else 1
 
 
-def _bounds_named(specs) -> list[str]:
-    """The metric bounds ``--tolerance`` specs set by name (``KEY=VALUE``, not ``KEY=none``), in order."""
-    items = [item.strip() for spec in specs for item in spec.split(",")]
-    return [item.split("=", 1)[0].strip() for item in items
-            if "=" in item and item.split("=", 1)[1].strip().lower() != "none"]
-
-
 def run_diff(arguments: argparse.Namespace) -> int:
     # every bound and the scale checked as typed, before anything is read (one rule: compare.bound_rule)
     golden.checked_image_bounds(arguments.max_abs or 0.0, arguments.max_differing_fraction or 0.0, arguments.ssim_min,
@@ -194,7 +188,7 @@ def run_diff(arguments: argparse.Namespace) -> int:
                 else 0.0 if pixel_bounded else 1.0)  # --ssim-min alone bounds the SSIM, not the pixels
     failures = golden.image_failures(comparison, max_abs, fraction, arguments.ssim_min) if bounded else []
     if tolerances is not None:
-        unmeasurable = [key for key in _bounds_named(arguments.tolerance)
+        unmeasurable = [key for key in named_bounds(arguments.tolerance)
                         if comparison.kind != "arrays" and key.removesuffix("_min") in IMAGE_UNMEASURED]
         if unmeasurable:  # asked for by name: not a bound to pass silently
             raise ParameterError(f"--tolerance {unmeasurable[0]}", "bounds on colours alone: A and B are compared as "
