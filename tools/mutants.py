@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import compileall
 import difflib
 import os
 import re
@@ -404,10 +405,22 @@ def make_base(folder: Path) -> Path:
         elif source.is_file():
             shutil.copy2(source, base / name)
     (base / "mutant_guard.py").write_text(GUARD_PLUGIN)
+    # the package compiled once here, so that each copy (copy2 keeps the sources' times, which the
+    # .pyc files record) imports it without compiling every module again: 0.8 s a pytest run;
+    # the baseline's run adds pytest's rewritten tests. A mutated module's .pyc is removed
+    # (drop_bytecode), so that it is compiled from the mutated source.
+    compileall.compile_dir(str(base / "softraster"), quiet=1)
     shared = REPO.parent / "shared"  # the meshes and the report, found beside the checkout: beside the copies too
     if shared.is_dir() and not (folder / "shared").exists():
         (folder / "shared").symlink_to(shared, target_is_directory=True)
     return base
+
+
+def drop_bytecode(source: Path) -> None:
+    """Remove the compiled forms of ``source`` (its ``__pycache__/<stem>.*.pyc``, pytest's rewritten
+    ones included), so that Python compiles the file as it now reads, whatever its time stamp."""
+    for compiled in (source.parent / "__pycache__").glob(f"{source.stem}.*.pyc"):
+        compiled.unlink()
 
 
 def environment(copy: Path) -> dict[str, str]:
@@ -418,7 +431,7 @@ def environment(copy: Path) -> dict[str, str]:
     meshes = REPO.parent / "shared" / "meshes"
     if not env.get("SOFTRASTER_MESH_PATH") and meshes.is_dir():
         env["SOFTRASTER_MESH_PATH"] = str(meshes)
-    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    env.pop("PYTHONDONTWRITEBYTECODE", None)  # bytecode is written into the copies (temporary): see make_base
     return env
 
 
@@ -462,6 +475,7 @@ def run_mutant(base: Path, folder: Path, mutant: Mutant, keep: bool, count: bool
     try:
         for path, (_, mutated) in mutated_sources(copy, mutant).items():
             (copy / path).write_text(mutated)
+            drop_bytecode(copy / path)
         seconds = 0.0
         if not count:  # its own tests alone first: pytest runs a file given twice in file order, so a
             # first test listed before its whole file (in FAST_SUBSET) would wait for the file's other tests
