@@ -265,8 +265,9 @@ def compare_framebuffers(reference: Framebuffer, candidate: Framebuffer) -> dict
       bary_max_abs (same-triangle pixels);
     * unorm8_identical_fraction (all pixels, all four channels equal after GL's unorm8
       conversion), unorm8_max_level_diff (same-triangle pixels), unorm8_max_level_diff_all;
-      unorm8_half_level_ties (same-triangle pixels that differ in 8 bits only in channels whose
-      reference value is a rounding tie, :data:`HALF_LEVEL_TIE`) and
+      unorm8_half_level_ties (pixels covered by both, whatever face each shows, that differ in
+      8 bits by one level and only in channels whose reference value is a rounding tie,
+      :data:`HALF_LEVEL_TIE`) and
       unorm8_identical_fraction_excluding_ties (identical / (pixels - ties));
     * psnr, ssim (scikit-image on the clamped RGB, data_range 1; None without scikit-image);
     * not_measured: {metric: why} of the metrics there was no pixel to measure on
@@ -383,7 +384,10 @@ def _band_metrics(reference: Framebuffer, candidate: Framebuffer, row0: int, row
         level_diff = np.abs(ref8.astype(np.int16) - cand8.astype(np.int16)).max(axis=-1)
         levels = np.nan_to_num(ref_color.astype(np.float64)) * 255.0
         at_half_level = np.abs(levels - np.floor(levels) - 0.5) <= HALF_LEVEL_TIE
-        ties = same & np.any(channel_diff, axis=-1) & np.all(~channel_diff | at_half_level, axis=-1)
+        # a tie: one level off, only in channels on a half level, on any pixel covered by both (also
+        # where the faces differ: a face drawn twice, in another corner order, interpolates the same
+        # colour with other roundings, and the depth test picks either copy)
+        ties = both & (level_diff == 1) & np.all(~channel_diff | at_half_level, axis=-1)
     same_any, both_any = bool(same.any()), bool(both.any())
     band = {
         "covered_reference": int(np.count_nonzero(ref_cover)), "covered_candidate": int(np.count_nonzero(cand_cover)),

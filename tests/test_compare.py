@@ -603,6 +603,45 @@ def test_half_level_ties_are_within_their_bound_and_no_wider():
         assert metrics["unorm8_identical_fraction"] == 0.5
 
 
+def test_a_half_level_tie_counts_where_the_faces_differ_and_only_one_level_off():
+    """A pixel showing another face in each render (a face drawn twice: either copy may win) whose
+    colour sits on a half level in the reference and one level off in the candidate is a tie; one
+    whose candidate colour is far from it is not, whatever the reference's value."""
+    ids = np.array([[0, 0, 0]], np.int64)
+    other = np.array([[5, 5, 5]], np.int64)
+    depth = np.full((1, 3), 0.5)
+    half = 25.5 / 255.0  # the ambient 0.1 exactly: 25.5 levels, 26 in 8 bits; an ulp below it, 25
+    reference = _hand_framebuffer(ids, depth, np.array([[[half] * 3 + [1.0]] * 3]))
+    candidate = _hand_framebuffer(other, depth, np.array([[[np.nextafter(np.float32(half), np.float32(0))] * 3 + [1.0],
+                                                           [200 / 255.0] * 3 + [1.0], [half] * 3 + [1.0]]]))
+    metrics = sr.compare.compare_framebuffers(reference, candidate)
+    assert metrics["same_triangle"] == 0 and metrics["triangle_id_mismatches"] == 3
+    assert metrics["unorm8_identical_fraction"] == pytest.approx(1 / 3)  # the third pixel's 8 bits agree
+    assert metrics["unorm8_half_level_ties"] == 1  # the first: one level, on the half level; not the second
+    assert metrics["unorm8_identical_fraction_excluding_ties"] == pytest.approx(1 / 2)
+
+
+@gl
+def test_a_face_drawn_twice_in_another_corner_order_passes_full_mode(tmp_path):
+    """A mesh with one face listed twice (corners rotated: the same triangle) and unlit corners:
+    GL's full mode picks either copy by an ulp of depth and interpolates the ambient 0.1 (25.5
+    levels) with the other copy's roundings, so pixels land a level either side of 25.5. Those
+    are half-level ties, and the comparison passes (before, 1.4 % of the pixels failed the 8-bit
+    floor)."""
+    positions = np.array([[-0.9, -0.7, 0.1], [0.8, -0.5, -0.2], [0.1, 0.9, 0.3], [0.5, 0.5, 0.5]])
+    mesh = sr.Mesh(positions, np.array([[0, 1, 2], [1, 2, 0]]),
+                   normals=np.zeros((4, 3)))  # zero normals: the ambient term alone, 25.5 levels
+    scene = sr.Scene(mesh=mesh, size=(96, 80), camera=sr.Camera(eye=(0.0, 0.0, 3.0))).replace(shading="gouraud")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sr.SoftrasterWarning)  # the zero-length normals, said once
+        comparison = sr.compare.compare_scene(scene, "full")
+    metrics = comparison.metrics
+    assert metrics["covered_both"] > 1000
+    assert metrics["unorm8_max_level_diff_all"] <= 1
+    assert metrics["unorm8_identical_fraction_excluding_ties"] >= 0.999, metrics["unorm8_half_level_ties"]
+    assert comparison.passed, comparison.failures
+
+
 def test_coverage_and_depth_metrics_are_the_hand_counts():
     """Reference covers 5 pixels, candidate 4: 2 only in the reference, 1 only in the candidate,
     3 in both, of which 1 shows another face at a depth 0.25 away (so depth_max_abs_covered_both
