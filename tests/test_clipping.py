@@ -1,5 +1,7 @@
 """Clipping and interpolation against an independent brute-force ray caster (tests/reference.py)."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -29,8 +31,14 @@ CASES = {
 
 
 def _render_both(positions, faces, cull="none"):
+    """(framebuffer, brute force) of the faces; a render that covers nothing must say so (the
+    SoftrasterWarning "nothing covered"), and one that covers a pixel must not."""
     mesh = sr.Mesh(np.array(positions, float), np.array(faces))
-    framebuffer = sr.render(mesh, CAMERA, SIZE, "depth", cull=cull)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", sr.SoftrasterWarning)
+        framebuffer = sr.render(mesh, CAMERA, SIZE, "depth", cull=cull)
+    said_empty = any("nothing covered" in str(w.message) for w in caught)
+    assert said_empty == (not framebuffer.coverage.any()), [str(w.message) for w in caught]
     clip = sr.clip_coordinates(mesh, CAMERA, SIZE)
     return framebuffer, brute_force(clip.astype(np.float64), mesh.faces, SIZE, cull)
 

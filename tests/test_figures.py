@@ -61,14 +61,27 @@ def rendered(name):
             if "not found; searched" in str(error):
                 pytest.skip(f"mesh not available: {error}")
             raise
-        sheet, images = render_figure(figure)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", sr.SoftrasterWarning)
+            sheet, images = render_figure(figure)
         _CACHE[name] = (figure, sheet, images)
+        _WARNED[name] = [str(w.message) for w in caught]
     return _CACHE[name]
 
 
+#: figure name -> the SoftrasterWarnings its render said (rendered()).
+_WARNED: dict = {}
+
+
 def covered(figure, index):
-    """Coverage mask of a panel (from the panel's framebuffer)."""
-    return figure.panels[index].scene.render().coverage
+    """Coverage mask of a panel (from the panel's framebuffer); a panel that covers nothing must
+    say so (the SoftrasterWarning "nothing covered"), one that covers a pixel must not."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", sr.SoftrasterWarning)
+        coverage = figure.panels[index].scene.render().coverage
+    said_empty = any("nothing covered" in str(w.message) for w in caught)
+    assert said_empty == (not coverage.any()), [str(w.message) for w in caught]
+    return coverage
 
 
 def test_find_figures_lists_exactly_the_figure_files():
@@ -91,6 +104,11 @@ def test_contact_sheet_has_the_expected_panels(name):
         # the label is drawn under the panel: dark text pixels on the white sheet
         under = sheet.image[y1 + 1 : y1 + 16, x0:x1]
         assert (under < 128).any()
+    # a panel that covers nothing is named in a warning (by its label), and only such a panel
+    empty = {panel.label for panel, image in zip(figure.panels, images) if (image == image[0, 0]).all()}
+    named = {panel.label for panel in figure.panels
+             if any(f"panel {panel.label!r}" in message and "nothing covered" in message for message in _WARNED[name])}
+    assert named == empty, (named, empty)
     # boxes do not overlap
     for i, a in enumerate(sheet.boxes):
         for b in sheet.boxes[i + 1 :]:

@@ -103,10 +103,13 @@ def test_random_mesh_files(extension, tmp_path_factory, capsys):
         folder = tmp_path_factory.mktemp("mesh")
         path = folder / f"fuzz{extension}"
         path.write_bytes(data)
-        try:
-            sr.load_mesh(path)
-        except sr.SoftrasterError:
-            pass
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sr.SoftrasterWarning)  # the file's oddities, said in softraster's words
+            warnings.simplefilter("error", RuntimeWarning)  # numpy's own warnings must not leak (a traceback here)
+            try:
+                sr.load_mesh(path)
+            except sr.SoftrasterError:
+                pass
         image = folder / "out.png"
         status = run_cli(["render", str(path), "-o", str(image), "--size", "8x8", "--no-progress"])
         check_outputs(folder, image, status)

@@ -207,7 +207,9 @@ def test_obj_polygons_are_fan_triangulated_in_file_order_with_normals(tmp_path):
         "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nvn 0 0 1\nvn 0 0 -1\n"
         "f 1//1 2//1 3//1 4//1\nf 2//2 5//2 3//2\nf 1 2 3 4 5\n"
     )
-    mesh = sr.load_mesh(path)
+    with pytest.warns(sr.SoftrasterWarning, match=r"poly\.obj: the file's normals are not used: 1 of 3 faces name none "
+                                                  r"\(first at line 10\)"):
+        mesh = sr.load_mesh(path)
     # last face has no normals, so the file's normals cannot be used: positions stay as in the file
     assert mesh.faces.tolist() == [[0, 1, 2], [0, 2, 3], [1, 4, 2], [0, 1, 2], [0, 2, 3], [0, 3, 4]]
     path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nvn 0 0 1\nvn 0 0 -1\n"
@@ -271,7 +273,8 @@ def test_clip_coordinates_are_float32_and_match_the_matrices():
 
 def test_save_png_is_gl_unorm_conversion(tmp_path):
     color = np.array([[[-0.5, 0.0, 0.5, 1.0], [1.0 / 510, 3.0 / 510, 2.0, np.nan]]], np.float32)
-    sr.save_png(color, tmp_path / "x.png")
+    with pytest.warns(sr.SoftrasterWarning, match=r"^color: 1 pixel\(s\) with NaN written as 0 \(black\)"):
+        sr.save_png(color, tmp_path / "x.png")
     image = sr.read_png(tmp_path / "x.png")
     assert image.tolist() == [[[0, 0, 128, 255], [0, 2, 255, 0]]]
 
