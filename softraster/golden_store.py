@@ -26,7 +26,7 @@ import zipfile
 import numpy as np
 
 from .compare import scene_file_scenes
-from .errors import GoldenError, OutputError, ParameterError, SceneError, checked_path, closest_name
+from .errors import GoldenError, OutputError, ParameterError, SceneError, checked_path, closest_name, shown
 from .files import refuse_irregular_file
 from .figures import list_scene_files, slug
 from .framebuffer import ARRAY_RULES, Framebuffer
@@ -265,7 +265,17 @@ def _entry_problem(entry) -> str | None:
         output = entry["outputs"].get(kind)
         if not isinstance(output, dict) or not _safe_file_name(output.get("file")) or not _hex64(output.get("sha256")):
             return f"outputs.{kind} must be {{\"file\": a file name in the folder, \"sha256\": ...}}"
+        if not _count(output.get("bytes")):
+            return (f"outputs.{kind}.bytes missing or not the file's size (a whole number >= 0): "
+                    f"{shown(output.get('bytes'))!r}")
+    if not _count(entry.get("covered_pixels")):
+        return f"'covered_pixels' missing or not a whole number >= 0: {shown(entry.get('covered_pixels'))!r}"
     return None
+
+
+def _count(value) -> bool:
+    """Whether ``value`` is a JSON whole number >= 0 (not a bool, not a float)."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
 
 def manifest_bytes(entries) -> bytes:

@@ -248,6 +248,7 @@ def test_a_golden_that_disagrees_with_the_renderer_fails_on_the_metric(scenes, t
     data = golden.npz_bytes(arrays)
     (out / entry["outputs"]["npz"]["file"]).write_bytes(data)
     entry["outputs"]["npz"]["sha256"] = golden.sha256_bytes(data)
+    entry["outputs"]["npz"]["bytes"] = len(data)  # the record as a regeneration writes it
     (out / "manifest.json").write_text(json.dumps(manifest))
     report = golden.check(out)
     failed = report.failed

@@ -23,10 +23,12 @@ import io
 import json
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import softraster
@@ -416,6 +418,47 @@ def test_golden_check_catches_a_png_swapped_between_two_entries(golden_set):
     manifest_path.write_text(json.dumps(manifest))
     report = golden.check(out)
     assert not report.passed
-    kinds = [[failure["kind"] for failure in scene["failures"]] for scene in report.scenes]
-    assert kinds == [["output_mismatch"], ["output_mismatch"]], kinds
-    assert "differs from the stored arrays' colour" in report.scenes[0]["failures"][0]["message"]
+    for scene in report.scenes:  # the colour (and, when the two PNGs' sizes differ, the size) disagrees
+        assert {failure["kind"] for failure in scene["failures"]} == {"output_mismatch"}, scene["failures"]
+        assert any("differs from the stored arrays' colour" in failure["message"] for failure in scene["failures"])
+
+
+@pytest.mark.parametrize("kind", ["png", "npz"])
+def test_golden_check_compares_the_recorded_sizes_and_coverage_with_the_files(golden_set, kind):
+    """The manifest's ``bytes`` of each output and ``covered_pixels`` of each scene are checked
+    against the files (they were written and never read: edited by hand, the check passed)."""
+    _, out, _ = golden_set
+    entry = lambda data: data["scenes"][0]  # noqa: E731
+    _edited_manifest(out, lambda data: entry(data)["outputs"][kind].__setitem__("bytes", entry(data)["outputs"][kind]["bytes"] + 1))
+    failures = golden.check(out).scenes[0]["failures"]
+    assert [f["kind"] for f in failures] == ["output_mismatch"]
+    assert re.search(rf"\.{kind}: (\d+) bytes, the manifest says (\d+)$", failures[0]["message"]), failures
+    _edited_manifest(out, lambda data: entry(data)["outputs"][kind].__setitem__("bytes", entry(data)["outputs"][kind]["bytes"] - 1))
+    assert golden.check(out).passed
+    _edited_manifest(out, lambda data: entry(data).__setitem__("covered_pixels", entry(data)["covered_pixels"] + 1))
+    failures = golden.check(out).scenes[0]["failures"]
+    stored = np.load(out / json.loads((out / golden.MANIFEST_NAME).read_text())["scenes"][0]["outputs"]["npz"]["file"])
+    covered = int(np.count_nonzero(stored["triangle_id"] >= 0))  # counted here from the stored ids
+    assert [f["message"] for f in failures] == [f"stored arrays cover {covered} pixels, the manifest says {covered + 1}"]
+
+
+@pytest.mark.parametrize("where, value", [("bytes", "big"), ("bytes", -5), ("bytes", True), ("bytes", 1.5),
+                                          ("covered_pixels", "many"), ("covered_pixels", None), ("covered_pixels", -1)])
+def test_golden_check_refuses_recorded_sizes_and_coverage_that_are_not_counts(golden_set, capsys, where, value):
+    from softraster.cli import main
+
+    _, out, _ = golden_set
+
+    def edit(data):
+        entry = data["scenes"][0]
+        if where == "bytes":
+            entry["outputs"]["npz"]["bytes"] = value
+        elif value is None:
+            del entry["covered_pixels"]
+        else:
+            entry["covered_pixels"] = value
+    _edited_manifest(out, edit)
+    assert main(["golden", "check", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    field = "outputs.npz.bytes missing or not the file's size" if where == "bytes" else "'covered_pixels' missing or not"
+    assert "corrupt manifest: scene" in err and field in err and repr(value) in err and "Traceback" not in err, err
