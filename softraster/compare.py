@@ -623,8 +623,9 @@ def depth_format_tolerances(depth_format: str, mode: str) -> dict:
 def one_code_apart(top_code: int) -> float:
     """The largest difference of two neighbouring unorm codes c and c + 1 of a buffer whose top code
     is ``top_code`` (2^b - 1) as float32 depths (code / top_code rounded to float32): one code,
-    1 / top_code, plus a rounding of 2^-24 (half an ulp below 1) on each side. Checked against
-    every pair of neighbouring unorm16 codes (tests/test_compare.py)."""
+    1 / top_code, plus each depth's rounding to float32, at most half an ulp (2^-25 below 1) on each
+    side; the bound allows 2^-24 on each side, twice that, as a margin. Checked against every pair
+    of neighbouring unorm16 codes (tests/test_compare.py)."""
     checked_number("top_code", top_code, "the top code 2^b - 1 of a unorm buffer (a number >= 1)", 1.0)
     return 1.0 / top_code + 2.0 * 2.0 ** -24
 

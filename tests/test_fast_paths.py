@@ -182,7 +182,9 @@ def test_filled_image_holds_the_fill_bits_everywhere(fill, channels):
     pixel = np.empty(channels, dtype)
     pixel[...] = fill
     assert image.shape == (23, 37) + channels
-    assert _bits(image) == _bits(np.broadcast_to(pixel, image.shape))
+    expected = _bits(np.broadcast_to(pixel, image.shape))
+    same = _bits(image) == expected  # a bool: pytest's explanation of two long byte strings took minutes
+    assert same, "the image is not the fill's bits everywhere"
 
 
 def test_the_y_flip_of_window_indices():

@@ -309,6 +309,42 @@ MUTANTS = (
         Edit("softraster/primitives.py", "plane", "ys = np.linspace(-height / 2, height / 2, segments_y + 1)",
              "ys = np.linspace(-width / 2, width / 2, segments_y + 1)"),
     ), ("tests/test_primitives.py::test_the_plane_spans_its_width_and_height_and_faces_plus_z",)),
+    # the sixth round of planted bugs (tests/test_promises_round6.py)
+    Mutant("distance_zero_accepted", "depth mappings: a distance of 0 passes the check of positive distances (<, not <=)", (
+        Edit("softraster/depth_mapping.py", "depth_array", "if positive and np.any(array <= 0):",
+             "if positive and np.any(array < 0):"),
+    ), ("tests/test_promises_round6.py::test_a_distance_of_zero_is_refused_not_divided_by",)),
+    Mutant("objects_scene_replace_cull_ignored", "Scene.replace: a scene of objects takes a new one-mesh cull silently", (
+        Edit("softraster/scene.py", "<module>",
+             'ONE_MESH_FIELDS = ("mesh", "mesh_spec", "mesh_path", "model_params", "material", "cull")',
+             'ONE_MESH_FIELDS = ("mesh", "mesh_spec", "mesh_path", "model_params", "material")'),
+    ), ("tests/test_promises_round6.py::test_a_scene_of_objects_refuses_a_change_of_the_one_mesh_cull",)),
+    Mutant("same_face_ignores_object", "compare: same-triangle pixels by face index alone (face k of another object counts)", (
+        Edit("softraster/compare.py", "_band_metrics",
+             "same = both & (reference.triangle_id[rows] == candidate.triangle_id[rows]) & (\n"
+             "        reference.object_id[rows] == candidate.object_id[rows])",
+             "same = both & (reference.triangle_id[rows] == candidate.triangle_id[rows])"),
+    ), ("tests/test_promises_round6.py::test_a_face_of_another_object_is_not_the_same_triangle",)),
+    Mutant("clip_tie_base_outside", "clipping: on a tie of distances the new vertex is interpolated from the outside corner", (
+        Edit("softraster/clipping.py", "intersection", "~(-dist_prev < dist_cur)", "~(-dist_prev <= dist_cur)"),
+    ), ("tests/test_promises_round6.py::test_the_clipper_interpolates_from_the_inside_corner_on_a_tie",)),
+    Mutant("fragments_subset_fragcoord_whole", "Fragments.subset: the optional fragcoord_z not subset (the whole array kept)", (
+        Edit("softraster/fragments.py", "Fragments.subset", "optional(self.depth_code), optional(self.fragcoord_z))",
+             "optional(self.depth_code), self.fragcoord_z)"),
+    ), ("tests/test_promises_round6.py::test_a_subset_of_fragments_takes_every_field_alike",)),
+    Mutant("zfight_clear_value_passes", "zfight: an order equal to the clear value wins for certain (<=, not GL_LESS's <)", (
+        Edit("softraster/zfight.py", "certain_winner", "wins = present[a] & (hi[a] < clear)",
+             "wins = present[a] & (hi[a] <= clear)"),
+    ), ("tests/test_promises_round6.py::test_a_depth_equal_to_the_clear_value_never_wins_for_certain",)),
+    Mutant("image_extension_case_sensitive", "image_format: an upper-case extension (.PNG) read as an unknown format", (
+        Edit("softraster/image_io.py", "image_format", "extension = os.path.splitext(path)[1].lower()",
+             "extension = os.path.splitext(path)[1]"),
+    ), ("tests/test_promises_round6.py::test_image_extensions_are_read_in_any_case",)),
+    Mutant("ply_bad_index_names_the_face_before", "PLY reader: a bad first corner of face k named as face k - 1", (
+        Edit("softraster/mesh.py", "_read_ply",
+             'k = int(np.searchsorted(np.cumsum(sizes), int(np.flatnonzero(outside)[0]), side="right"))',
+             'k = int(np.searchsorted(np.cumsum(sizes), int(np.flatnonzero(outside)[0]), side="left"))'),
+    ), ("tests/test_promises_round6.py::test_a_ply_index_out_of_range_names_its_own_face",)),
 )
 
 GUARD_PLUGIN = '''"""Loaded by tools/mutants.py (pytest -p mutant_guard): the tests must import the mutated copy."""
