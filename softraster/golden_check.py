@@ -196,9 +196,9 @@ def _check_one(task: dict) -> dict:
             fail("output_changed", f"stored output changed: {path} (sha256 {digest[:12]}..., the manifest says "
                                    f"{output['sha256'][:12]}...)")
             continue
-        if os.path.getsize(path) != output["bytes"]:  # the right file, its record edited by hand
-            fail("output_mismatch", f"stored output {path}: {os.path.getsize(path)} bytes, the manifest says "
-                                    f"{output['bytes']}")
+        size = os.path.getsize(path)
+        if size != output["bytes"]:  # the right file, its record edited by hand
+            fail("output_mismatch", f"stored output {path}: {size} bytes, the manifest says {output['bytes']}")
         if kind == "png":
             png_path = path
         else:
@@ -210,9 +210,9 @@ def _check_one(task: dict) -> dict:
         problem = png_disagreement(png_path, stored)
         if problem:
             fail("output_mismatch", problem)
-    if stored is not None and int(np.count_nonzero(stored.coverage)) != entry["covered_pixels"]:
-        fail("output_mismatch", f"stored arrays cover {int(np.count_nonzero(stored.coverage))} pixels, the "
-                                f"manifest says {entry['covered_pixels']}")
+    covered = None if stored is None else int(np.count_nonzero(stored.coverage))
+    if covered is not None and covered != entry["covered_pixels"]:
+        fail("output_mismatch", f"stored arrays cover {covered} pixels, the manifest says {entry['covered_pixels']}")
     if scene is not None:
         changes = parameter_changes(entry["parameters"], json_parameters(scene))
         if changes:
