@@ -717,7 +717,8 @@ def resolve_scene_tolerances(scene, mode: str, overrides=None) -> dict:
 #:           within 1e-4 level of a half level (compare.HALF_LEVEL_TIE: Gouraud's unlit 0.1 = 25.5
 #:           levels) rounds either way in float32; measured on a 48x40 Gouraud torus against
 #:           llvmpipe: 11 of 1920 pixels such ties, all 1 level off, unorm8_identical_fraction
-#:           0.9943 < 0.999, 1.0 without the ties. unorm8_max_level_diff <= 1 still bounds them.
+#:           0.9943 < 0.999, 1.0 without the ties. A tie is one level off by definition
+#:           (unorm8_max_level_diff <= 1 bounds the same-face ones).
 def _cross_backend(values: dict) -> dict:
     values = dict(values)
     if "unorm8_identical_fraction_min" in values:

@@ -733,11 +733,11 @@ def test_reversed_float32_of_the_per_distance_predictions_is_reversed_z_with_a_f
     d = np.geomspace(1.4, 1.8, 50)
     r = n * (f - d) / ((f - n) * d)
     np.testing.assert_allclose(zfight.axis_window(d, n, f, "reversed"), r, rtol=1e-14)
+    # (share_predicted_at is all False here in every format, so it would not tell the formats apart:
+    # may_fight_at is the check; it gives 14 True of these 50 distances with plain float32)
     error = zfight.axis_error(d, n, f, "reversed") + zfight.axis_error(d + separation, n, f, "reversed")
-    step = np.spacing(np.abs(r).astype(np.float32)).astype(np.float64)
-    expected = error <= zfight.SHARE_ERROR_PART * step
-    assert zfight.share_predicted_at(d, separation, n, f, "reversed_float32").tolist() == expected.tolist()
     r2 = n * (f - d - separation) / ((f - n) * (d + separation))
     fight = np.abs(r2 - r) <= error
     assert zfight.may_fight_at(d, separation, n, f, "reversed_float32").tolist() == fight.tolist()
     assert not fight.any()  # a gap of 2 S / d^2 here; with r = n / d it would be S / d^2, inside the bound
+    assert zfight.may_fight_at(d, separation, n, f, "float32").any()  # the formats differ on these distances
