@@ -609,8 +609,7 @@ def depth_format_tolerances(depth_format: str, mode: str) -> dict:
     in "full" mode GL's float32 vertex transform moves the depth by up to a few 1e-6, which for
     unorm16 is one code (1.5e-5 > the 1e-5 of float32): depth_max_abs is one code there, as the
     depth images hold it: two neighbouring codes read back as float32 (code / (2^b - 1), each
-    rounded) differ by up to one code plus two half-ulps of float32 below 1, 2^-24 each
-    (:func:`one_code_apart`)."""
+    rounded) differ by up to one code plus each one's rounding to float32 (:func:`one_code_apart`)."""
     setup = depth_setup(depth_format)
     check_mode(mode)
     if setup.bits is None:
