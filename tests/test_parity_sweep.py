@@ -1,0 +1,73 @@
+"""tools/parity_sweep.py: random scenes against GL (docs/compare.md, "Where the default bounds do not hold")."""
+
+from __future__ import annotations
+
+import importlib.util
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+TOOL = Path(__file__).resolve().parents[1] / "tools" / "parity_sweep.py"
+
+
+@pytest.fixture(scope="module")
+def tool():
+    spec = importlib.util.spec_from_file_location("parity_sweep", TOOL)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_seed_remakes_its_scene_and_the_seeds_cover_every_choice(tool):
+    first, params = tool.random_scene(7)
+    again, params_again = tool.random_scene(7)
+    assert params == params_again and json.loads(json.dumps(params)) == params  # JSON-ready, reproducible
+    assert np.array_equal(first.mesh.positions, again.mesh.positions) and first.camera == again.camera
+    drawn = [tool.random_scene(seed)[1] for seed in range(60)]
+    for key, expected in (("shading", {"depth", "flat", "gouraud", "phong", "normals", "linear_depth"}),
+                          ("depth_format", {"float32", "unorm24", "unorm16"}),
+                          ("depth_mode", {"standard", "reversed", "reversed_infinite"}),
+                          ("cull", {"none", "back", "front"})):
+        assert {p[key] for p in drawn} == expected, key
+    assert {p["mesh"].split("+")[0].split("(")[0] for p in drawn} >= {"icosphere", "torus", "soup5", "soup6"}
+    for p in drawn:  # the camera's rules: 0 < near < far, far / near in the drawn ratios
+        assert 0 < p["near"] < p["far"] and round(p["far"] / p["near"], 6) in (1.5, 10.0, 100.0, 1e4)
+
+
+def test_slivers_are_a_hair_off_their_line(tool):
+    for seed in range(200):
+        scene, params = tool.random_scene(seed)
+        if params["mesh"].startswith("soup6") and "jitter" not in params["mesh"]:
+            corners = scene.mesh.positions[scene.mesh.faces].astype(np.float64)  # (n, 3, 3)
+            base = corners[:, 1] - corners[:, 0]
+            offset = np.cross(base, corners[:, 2] - corners[:, 0])
+            distance = np.linalg.norm(offset, axis=1) / np.linalg.norm(base, axis=1)  # the third corner off the line
+            assert np.median(distance) < 1e-3 and np.median(np.linalg.norm(base, axis=1)) > 0.1
+            return
+    pytest.fail("no plain sliver soup among seeds 0 to 199")
+
+
+@pytest.mark.gl
+def test_shared_mode_passes_random_scenes(tool):
+    out = io.StringIO()
+    assert tool.sweep(0, 6, ("shared",), out=out) == [] and out.getvalue() == ""
+
+
+@pytest.mark.gl
+def test_a_full_mode_failure_is_reported_with_its_parameters(tool):
+    out = io.StringIO()
+    problems = tool.sweep(183, 1, ("full",), out=out)  # docs/compare.md: slivers, depth 9.4e-5 > 1e-5
+    assert len(problems) == 1 and problems[0]["seed"] == 183 and problems[0]["mesh"] == "soup6"
+    assert any(line.startswith("depth_max_abs") for line in problems[0]["failures"])
+    assert json.loads(out.getvalue()) == problems[0]
+
+
+def test_bad_options_are_refused_by_name(tool, capsys):
+    for argv, text in ((["--modes", "x"], "--modes: expected"), (["--modes", ""], "--modes: expected"),
+                       (["--count", "-1"], "--count: expected")):
+        with pytest.raises(SystemExit) as stop:
+            tool.main(argv)
+        assert stop.value.code == 2 and text in capsys.readouterr().err
