@@ -664,7 +664,8 @@ def scene_allowances(tolerances: dict, scene, mode: str) -> dict:
     :data:`TOLERANCE_PROFILES` made from it) with the room ``scene`` needs against another backend
     in ``mode``, as :func:`scene_tolerances` gives it: a unorm buffer's depth bound at least one
     code (:func:`depth_format_tolerances`, "full" mode), and the 8-bit floors lowered by the share
-    of predicted z-fighting ("full" mode). Only loosens; bounds ``tolerances`` lacks stay absent."""
+    of predicted z-fighting ("full" mode), never below 0. Only loosens; bounds ``tolerances`` lacks
+    stay absent."""
     if not isinstance(tolerances, dict):
         raise ParameterError("tolerances", "a dict {metric: bound}", type(tolerances).__name__)
     check_mode(mode)
@@ -679,7 +680,9 @@ def scene_allowances(tolerances: dict, scene, mode: str) -> dict:
     if share > 0.0:
         for key in ("unorm8_identical_fraction_min", "unorm8_identical_fraction_excluding_ties_min"):
             if key in tolerances:
-                tolerances[key] = min(tolerances[key], tolerances[key] - share)
+                # a floor, never below 0: where the whole frame may fight (two copies of a surface
+                # filling it) any share of identical pixels is accepted, not a bound of -0.001
+                tolerances[key] = max(0.0, min(tolerances[key], tolerances[key] - share))
     return tolerances
 
 

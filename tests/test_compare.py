@@ -555,6 +555,32 @@ def test_the_predicted_fight_share_is_kept_per_scene_not_per_name():
     assert fighting > 0.1 and apart == 0.0
 
 
+@pytest.mark.gl
+def test_a_frame_that_fights_everywhere_lowers_the_floors_to_zero_not_below():
+    """Two copies of a plane that fill the frame: every pixel is beyond the predicted z-fighting
+    boundary (share 1.0), and the floors 0.999 minus the share were -0.001: compare_scene refused
+    its own acceptance ("unorm8_identical_fraction_min: expected a fraction in [0, 1]") in full
+    mode (found by a sweep of random scenes of several objects). A floor is never below 0."""
+    import warnings as warning_filters
+
+    from softraster import compare as C
+    from softraster.compare import compare_scene, predicted_fight_share, scene_tolerances
+    from softraster.scene import Scene
+
+    plane = sr.primitives.plane(4.0, 4.0, 4, 4)
+    scene = Scene(mesh=plane, camera=sr.Camera(eye=(0, 0, 1.5), near=0.5, far=10.0), size=(16, 12), shading="flat",
+                  objects=(sr.Object(plane), sr.Object(plane)))
+    with warning_filters.catch_warnings():
+        warning_filters.simplefilter("ignore")
+        assert predicted_fight_share(scene) == 1.0
+        floors = {key: value for key, value in scene_tolerances(scene, "flat", "full").items() if key.endswith("_min")}
+        assert floors == {"unorm8_identical_fraction_min": 0.0}
+        for mode in ("full", "shared"):  # both measured and checked; shared keeps its exact bounds
+            comparison = compare_scene(scene, mode=mode)
+            assert comparison.passed, (mode, comparison.failures)
+        assert scene_tolerances(scene, "flat", "shared") == C.TOLERANCES["shared"]
+
+
 # --------------------------------------------------------------------------- metrics against hand counts
 
 

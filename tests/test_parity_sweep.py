@@ -71,3 +71,13 @@ def test_bad_options_are_refused_by_name(tool, capsys):
         with pytest.raises(SystemExit) as stop:
             tool.main(argv)
         assert stop.value.code == 2 and text in capsys.readouterr().err
+
+
+@pytest.mark.gl
+def test_scenes_of_several_objects(tool):
+    """Shared mode on random scenes of several objects; seed 176 (four objects, one a copy of the
+    first: the whole frame may fight) raised in full mode before the floors were kept >= 0."""
+    scene, params = tool.random_objects_scene(176)
+    assert len(scene.objects) == 4 and params["objects"][-1] == {"copy_of": 0}
+    assert tool.sweep(0, 4, ("shared",), out=io.StringIO(), objects=True) == []
+    assert tool.sweep(176, 1, ("shared", "full"), out=io.StringIO(), objects=True) == []

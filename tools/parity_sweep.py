@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
 """Random scenes compared with GL in both input modes: where softraster and llvmpipe part.
 
-    python tools/parity_sweep.py [--first 0] [--count 100] [--modes shared,full] [--json OUT.json]
+    python tools/parity_sweep.py [--first 0] [--count 100] [--modes shared,full] [--objects] [--json OUT.json]
 
 Each seed makes one scene (:func:`random_scene`, reproducible from the seed with this numpy): a
 built-in mesh (icosphere, torus, cube, plane, uv_sphere; jittered half of the time) or a random
 triangle soup, plain or of slivers 1e-4 thick; a camera 0.3 to 80 away in a random direction, near
 0.001 to 0.9 of that distance, far 1.5 to 1e4 times near, fov 5 to 150 degrees; a size from 1 x 1
-to 200 x 160; a random shading, cull, depth format, depth mode and rotation. Each is compared
+to 200 x 160; a random shading, cull, depth format, depth mode and rotation (``--objects``: 2 to 4
+objects, :func:`random_objects_scene`). Each is compared
 (:func:`softraster.compare.compare_scene`, the scene's own acceptance) in each mode; a line of JSON
 is printed for every comparison that fails (the scene's parameters and the failures) or raises,
 then a summary. Exit status 1 when any comparison failed or raised.
@@ -92,14 +93,43 @@ def random_scene(seed: int):
     return scene, parameters
 
 
-def sweep(first: int, count: int, modes: tuple, out=sys.stdout) -> list[dict]:
-    """Compare the scenes of seeds first .. first + count - 1 in each of ``modes``; print (and
-    return) a dict per comparison that failed or raised."""
+def random_objects_scene(seed: int):
+    """(Scene, parameters) of one seed with ``--objects``: :func:`random_scene`'s camera, size,
+    shading, depth buffer (its mesh unused), drawn with 2 or 3 objects of :func:`random_mesh`, each
+    with its own model (moved, turned, scaled), shininess and cull, and, 3 times in 10, a copy of
+    the first object (the same surface twice: exact depth ties, z-fighting everywhere it shows)."""
+    import softraster as sr
+
+    scene, parameters = random_scene(seed)
+    rng = np.random.default_rng(10**6 + seed)
+    objects, drawn = [], []
+    for _ in range(int(rng.integers(2, 4))):
+        mesh = random_mesh(rng)
+        model = dict(translate=tuple(float(x) for x in rng.normal(size=3) * 0.3),
+                     rotate_deg=tuple(float(x) for x in rng.uniform(-180.0, 180.0, 3)),
+                     scale=float(rng.choice([0.3, 0.7, 1.0])))
+        shininess = float(rng.choice([1.0, 8.0, 64.0]))
+        cull = str(rng.choice(["none", "back", "front"]))
+        objects.append(sr.Object(mesh=mesh, model=sr.model_matrix(**model), material=sr.Material(shininess=shininess),
+                                 cull=cull))
+        drawn.append(dict(mesh=mesh.name, faces=int(mesh.faces.shape[0]), shininess=shininess, cull=cull,
+                          model={key: list(value) if isinstance(value, tuple) else value for key, value in model.items()}))
+    if rng.random() < 0.3:
+        objects.append(sr.Object(mesh=objects[0].mesh, model=objects[0].model, cull="none"))
+        drawn.append(dict(copy_of=0))
+    parameters = {key: value for key, value in parameters.items() if key not in ("mesh", "faces", "model", "cull")}
+    return scene.replace(objects=tuple(objects)), dict(parameters, objects=drawn)
+
+
+def sweep(first: int, count: int, modes: tuple, out=sys.stdout, objects: bool = False) -> list[dict]:
+    """Compare the scenes of seeds first .. first + count - 1 (:func:`random_scene`, or
+    :func:`random_objects_scene` with ``objects``) in each of ``modes``; print (and return) a dict
+    per comparison that failed or raised."""
     from softraster.compare import compare_scene
 
     problems = []
     for seed in range(first, first + count):
-        scene, parameters = random_scene(seed)
+        scene, parameters = (random_objects_scene if objects else random_scene)(seed)
         for mode in modes:
             try:
                 with warnings.catch_warnings():
@@ -120,6 +150,7 @@ def main(argv=None) -> int:
     parser.add_argument("--first", type=int, default=0, help="the first seed")
     parser.add_argument("--count", type=int, default=100, help="how many seeds")
     parser.add_argument("--modes", default="shared,full", help="comma-separated input modes")
+    parser.add_argument("--objects", action="store_true", help="scenes of 2 to 4 objects (random_objects_scene)")
     parser.add_argument("--json", help="write the failures there as a JSON list")
     arguments = parser.parse_args(argv)
     modes = tuple(mode.strip() for mode in arguments.modes.split(",") if mode.strip())
@@ -129,9 +160,9 @@ def main(argv=None) -> int:
         parser.error(f"--modes: expected a comma-separated list of {', '.join(MODES)}, got {arguments.modes!r}")
     if arguments.count < 0:
         parser.error(f"--count: expected a whole number >= 0, got {arguments.count}")
-    problems = sweep(arguments.first, arguments.count, modes)
+    problems = sweep(arguments.first, arguments.count, modes, objects=arguments.objects)
     by_mode = {mode: sum(1 for p in problems if p["mode"] == mode) for mode in modes}
-    print(f"{arguments.count} scenes (seeds {arguments.first} to {arguments.first + arguments.count - 1}): "
+    print(f"{arguments.count} scenes{' of several objects' if arguments.objects else ''} (seeds {arguments.first} to {arguments.first + arguments.count - 1}): "
           + ", ".join(f"{mode} {by_mode[mode]} failed" for mode in modes))
     if arguments.json:
         with open(arguments.json, "w") as stream:
