@@ -16,7 +16,9 @@ import contextlib
 import importlib
 import os
 import re
+import signal
 import sys
+import threading
 import warnings
 
 from .errors import SoftrasterError, SoftrasterWarning, did_you_mean
@@ -235,6 +237,38 @@ def _silence(stream) -> None:
         os.close(null)
 
 
+#: Signals that stop a command as Ctrl-C does (SIGINT): what ``timeout``, ``kill``, a CI job's
+#: cancel or ``docker stop`` send (SIGTERM), and a closed terminal (SIGHUP). Each is handed to the
+#: SIGINT handler of the moment, so that every clean-up of a Ctrl-C runs (outputs not yet complete
+#: removed, worker pools stopped); the exit status is 128 + the signal's number.
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
+class _Stopped:
+    """The stop signals as Ctrl-C while a command runs (main thread only), and which one came."""
+
+    def __init__(self):
+        self.previous, self.received = {}, None
+
+    def __enter__(self) -> "_Stopped":
+        if threading.current_thread() is threading.main_thread():
+            for number in STOP_SIGNALS:
+                self.previous[number] = signal.signal(number, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for number, handler in self.previous.items():
+            signal.signal(number, handler)
+
+    def _handler(self, number, frame) -> None:
+        self.received = number
+        handler = signal.getsignal(signal.SIGINT)  # softraster.golden_tasks defers it inside a pool's calls
+        if callable(handler):
+            handler(signal.SIGINT, frame)
+        else:
+            raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     arguments, extras = parser.parse_known_args(join_negative_lists(list(sys.argv[1:] if argv is None else argv)))
@@ -248,8 +282,10 @@ def main(argv=None) -> int:
     stdout = sys.stdout
     if stdout is not None:  # (None when standard output is closed: print() then writes nothing, as before)
         sys.stdout = _GuardedStdout(stdout)
+    stopped = _Stopped()
     try:
-        status = int(arguments.func(arguments) or 0)
+        with stopped:
+            status = int(arguments.func(arguments) or 0)
         if sys.stdout is not None:
             sys.stdout.flush()  # a full disk is said here, not as an error at exit
         return status
@@ -262,6 +298,9 @@ def main(argv=None) -> int:
         print(f"{prefix}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        if stopped.received is not None:
+            print(f"{prefix}: stopped by {signal.Signals(stopped.received).name}", file=sys.stderr)
+            return 128 + int(stopped.received)
         print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
     except MemoryError as error:  # numpy's "Unable to allocate 1.12 GiB for an array with shape ..."

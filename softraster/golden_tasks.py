@@ -42,14 +42,22 @@ POLL_SECONDS = 0.05
 STOP_SECONDS = 5.0
 
 
+#: The signals a terminal sends to the whole process group that the parent alone handles: Ctrl-C
+#: (SIGINT) and a closed terminal (SIGHUP; softraster.cli stops a command on it as on Ctrl-C).
+#: SIGTERM is not among them: the pool stops its workers with it (:func:`_stop_pool`), and
+#: multiprocessing's resource tracker ignores it itself.
+PARENT_HANDLES = tuple(getattr(signal, name) for name in ("SIGINT", "SIGHUP") if hasattr(signal, name))
+
+
 def _ignore_sigint() -> None:
     """Worker initializer: Ctrl-C reaches the whole process group; the parent handles it. The
     worker was started with SIGINT blocked (:func:`_sigint_blocked`); once ignored it is unblocked
     again, so that what the task itself starts inherits a plain mask."""
     global STARTED_BLOCKED
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for number in PARENT_HANDLES:
+        signal.signal(number, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
-        STARTED_BLOCKED = signal.SIGINT in signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        STARTED_BLOCKED = signal.SIGINT in signal.pthread_sigmask(signal.SIG_UNBLOCK, set(PARENT_HANDLES))
 
 
 def _start_worker() -> None:
@@ -71,7 +79,7 @@ def started_blocked(_=None):
 
 @contextlib.contextmanager
 def _sigint_blocked():
-    """SIGINT blocked in this thread (where the platform can): the processes and threads started
+    """SIGINT (and SIGHUP, :data:`PARENT_HANDLES`) blocked in this thread (where the platform can): the processes and threads started
     meanwhile inherit the mask, so that the forkserver and the workers cannot be interrupted before
     they ignore SIGINT (the forkserver never unblocks it; nor, then, do the workers it forks). A
     SIGINT sent to this process meanwhile waits for the mask to be restored (or reaches another
@@ -85,8 +93,10 @@ def _sigint_blocked():
     # it first (it protects itself the same way)
     from multiprocessing import resource_tracker
 
-    resource_tracker.ensure_running()
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    others = set(PARENT_HANDLES) - {signal.SIGINT}  # SIGHUP: the tracker ignores SIGINT and SIGTERM only
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, others)
+    resource_tracker.ensure_running()  # (started with SIGHUP blocked, which it leaves so)
+    signal.pthread_sigmask(signal.SIG_BLOCK, set(PARENT_HANDLES))
     try:
         yield
     finally:

@@ -615,13 +615,18 @@ def _interrupt_generation(tmp_path, signal_number, jobs):
     return out, scenes, before, new, process.returncode, stderr.decode()
 
 
-@pytest.mark.parametrize("signal_number, jobs", [(signal.SIGINT, 1), (signal.SIGKILL, 1), (signal.SIGINT, 3)],
-                         ids=["sigint", "sigkill", "ctrl-c-jobs3"])
+@pytest.mark.parametrize("signal_number, jobs", [(signal.SIGINT, 1), (signal.SIGKILL, 1), (signal.SIGINT, 3),
+                                                 (signal.SIGTERM, 1), (signal.SIGHUP, 3), (signal.SIGTERM, 3)],
+                         ids=["sigint", "sigkill", "ctrl-c-jobs3", "sigterm", "sighup-jobs3", "sigterm-jobs3"])
 def test_an_interrupted_regeneration_leaves_the_previous_goldens_intact(tmp_path, signal_number, jobs):
     out, scenes, before, new, returncode, stderr = _interrupt_generation(tmp_path, signal_number, jobs)
     assert new  # it had started writing
     if signal_number == signal.SIGINT:
         assert returncode == 130 and "interrupted" in stderr and "Traceback" not in stderr, stderr
+    elif signal_number in (signal.SIGTERM, signal.SIGHUP):  # timeout, kill, a closed terminal: as Ctrl-C
+        name = signal.Signals(signal_number).name
+        assert returncode == 128 + signal_number and f"stopped by {name}" in stderr, (returncode, stderr)
+        assert "Traceback" not in stderr, stderr
     else:
         assert returncode == -signal.SIGKILL
     after = folder_bytes(out)

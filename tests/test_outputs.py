@@ -8,6 +8,7 @@ from __future__ import annotations
 import errno
 import os
 import pathlib
+import time
 
 import numpy as np
 import pytest
@@ -215,6 +216,36 @@ def test_an_interrupted_stages_run_makes_no_folder(failure, tmp_path, capsys, mo
         assert main(["stages", "icosphere", "--out", str(target)]) == 130
         assert "interrupted" in capsys.readouterr().err
     assert listing(tmp_path) == {"kept": None, os.path.join("kept", "01_clip.png"): b"old"}
+
+
+@pytest.mark.parametrize("name", ["SIGTERM", "SIGHUP"])
+def test_a_stop_signal_cleans_up_as_ctrl_c_does(name, tmp_path, capsys, monkeypatch):
+    """timeout, kill or a CI job's cancel send SIGTERM, a closed terminal SIGHUP: they left the
+    temporary files and the new folder of a run behind (Ctrl-C did not). Now each is handed to the
+    Ctrl-C handler: the folder the run made is removed, exit status 128 + the signal's number, and
+    the handlers that were there before are put back."""
+    import signal
+
+    number = getattr(signal, name)
+    before = signal.getsignal(number)
+    real = image_io._write_data
+    calls = []
+
+    def writer(stream, data):  # the signal arrives half-way through the 4th picture
+        calls.append(len(data))
+        if len(calls) == 4:
+            stream.write(data[: len(data) // 2])
+            stream.flush()
+            os.kill(os.getpid(), number)
+            time.sleep(5)  # the handler raises before this ends
+        real(stream, data)
+
+    monkeypatch.setattr(image_io, "_write_data", writer)
+    new = tmp_path / "new" / "deeper"
+    started = time.monotonic()
+    assert main(["stages", "icosphere:subdivisions=1", "--size", "24x20", "--out", str(new)]) == 128 + number
+    assert time.monotonic() - started < 4.5 and f"stopped by {name}" in capsys.readouterr().err
+    assert listing(tmp_path) == {} and signal.getsignal(number) == before
 
 
 def test_a_rename_refused_half_way_puts_the_replaced_files_back(tmp_path, monkeypatch):
