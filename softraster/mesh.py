@@ -1128,7 +1128,14 @@ def _read_ply(path: str, data: bytes) -> Mesh:
             columns = {name: np.array([row[name] for row in vertices], np.float64) for name in wanted}
         else:
             columns = {name: np.asarray(vertices[name], np.float64) for name in wanted}
-        polygons = [row[lists[0]] for row in faces] if isinstance(faces, list) else faces[lists[0]].astype(np.int64)
+        polygons = [row[lists[0]] for row in faces] if isinstance(faces, list) else faces[lists[0]]
+        value_type = next(value for name, value, kind in face.properties if name == lists[0])
+        if value_type.startswith("f"):  # float indices: whole numbers only, as the ASCII reader takes them
+            _check_whole_indices(path, polygons, face.count, vertex.count, np.dtype(value_type))
+        if isinstance(polygons, np.ndarray):
+            polygons = polygons.astype(np.int64)
+        else:
+            polygons = [np.asarray(p).astype(np.int64) for p in polygons]
     positions = np.stack([columns[a] for a in "xyz"], axis=1)
     normals = np.stack([columns[a] for a in ("nx", "ny", "nz")], axis=1) if with_normals else None
     sizes = np.fromiter((len(p) for p in polygons), np.int64, len(polygons))
@@ -1157,6 +1164,34 @@ def _read_ply(path: str, data: bytes) -> Mesh:
     else:
         faces = _triangulate_in_file_order(polygons)
     return Mesh(positions, faces, normals, name=os.path.basename(path))
+
+
+def _check_whole_indices(path: str, polygons, count: int, vertex_count: int, dtype) -> None:
+    """MeshError naming the first face of a binary PLY whose float vertex index is not a whole
+    number (2.7, NaN, inf) or is beyond int64 (out of range of any vertex list): the ASCII reader
+    refuses the same text, and a cast would truncate 2.7 to 2 silently. polygons: (F, n) float
+    array or F arrays of floats, of ``dtype`` (float32 or float64: how the value is shown)."""
+    rows = [np.atleast_1d(np.asarray(polygons[k], np.float64)) for k in range(len(polygons))] \
+        if not isinstance(polygons, np.ndarray) else None
+    values = polygons.reshape(len(polygons), -1).astype(np.float64) if rows is None else None
+    with np.errstate(invalid="ignore"):
+        if values is not None:
+            bad_rows = np.flatnonzero(~(np.isfinite(values) & (np.floor(values) == values)
+                                        & (np.abs(values) < 2.0 ** 63)).all(axis=1))
+            first = int(bad_rows[0]) if bad_rows.size else None
+        else:
+            first = next((k for k, row in enumerate(rows)
+                          if not (np.isfinite(row) & (np.floor(row) == row) & (np.abs(row) < 2.0 ** 63)).all()), None)
+    if first is None:
+        return
+    row = values[first] if values is not None else rows[first]
+    value = next(v for v in row if not (np.isfinite(v) and np.floor(v) == v and abs(v) < 2.0 ** 63))
+    if np.isfinite(value) and np.floor(value) == value:
+        text = str(dtype.type(value))
+        raise MeshError(f"{path}: face {first + 1} of {count}: vertex index {text} out of range (the file has "
+                        f"{_plural(vertex_count, 'vertex', 'vertices')}, indices 0..{vertex_count - 1})")
+    raise MeshError(f"{path}: face {first + 1} of {count}: vertex index {str(dtype.type(value))} is not a whole number "
+                    "(a float list of vertex_indices must hold whole numbers)")
 
 
 #: The formats read by softraster itself: extension -> (reader, what the file should be).

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import gzip
 import os
+import re
 import struct
 import warnings
 
@@ -342,6 +343,31 @@ def test_ply_binary_both_byte_orders(tmp_path, order):
            normals=[(0, 0, -1)] * 5)
     triangles = [(0, 1, 2), (1, 4, 2)]  # every list of one length: read as one array
     loaded(write(tmp_path, "t.ply", ply_binary(order, triangles)), faces=triangles)
+
+
+def _ply_float_indices(order: str, polygons, code: str) -> bytes:
+    """ply_binary with the index lists stored as floats ("f" float32 or "d" float64)."""
+    encoding = {"<": "binary_little_endian", ">": "binary_big_endian"}[order]
+    body = b"".join(struct.pack(order + "6f", x, y, z, 0, 0, -1) for x, y, z in PLY_POSITIONS)
+    body += b"".join(struct.pack(f"{order}B{len(p)}{code}", len(p), *p) for p in polygons)
+    kind = {"f": "float", "d": "double"}[code]
+    return ply_header(encoding, faces=len(polygons)).replace("list uchar int", f"list uchar {kind}").encode() + body
+
+
+@pytest.mark.parametrize("code", ["f", "d"])
+@pytest.mark.parametrize("polygons, fragment", [
+    ([(0, 1, 2, 3), (1, 4, 2.7)], "face 2 of 2: vertex index 2.7 is not a whole number"),  # a list of rows
+    ([(0, 1, 2), (1, 4, 2.5)], "face 2 of 2: vertex index 2.5 is not a whole number"),  # one array
+    ([(0, 1, float("nan")), (1, 4, 2)], "face 1 of 2: vertex index nan is not a whole number"),
+    ([(0, 1, 2), (float("-inf"), 4, 2)], "face 2 of 2: vertex index -inf is not a whole number"),
+    ([(0, 1, 2), (1, 1e30, 2)], "face 2 of 2: vertex index 1e+30 out of range (the file has 5 vertices"),
+])
+def test_ply_binary_float_indices_must_be_whole_numbers(tmp_path, polygons, fragment, code):
+    """A binary PLY whose vertex_indices are floats: 2.7 was cast to 2 silently (the ASCII reader
+    refuses '2.7'), NaN and 1e30 were shown as -9223372036854775808. Whole floats are read."""
+    with pytest.raises(sr.MeshError, match=re.escape(fragment)):
+        sr.load_mesh(write(tmp_path, "f.ply", _ply_float_indices("<", polygons, code)))
+    loaded(write(tmp_path, "whole.ply", _ply_float_indices(">", PLY_POLYGONS, code)), faces=PLY_FACES)
 
 
 def test_ply_other_elements_and_properties_are_skipped(tmp_path):
