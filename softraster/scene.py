@@ -79,7 +79,7 @@ from .camera import Camera
 from .conventions import checked_flag, matrix_product, validate_size, vector_length
 from .depth_buffer import DEPTH_FORMATS, DEPTH_MODES
 from .errors import (MeshError, ParameterError, SceneError, SoftrasterError, checked_path, closest_name, did_you_mean,
-                     shown)
+                     shown, warn)
 from .files import refuse_irregular_file
 from .framebuffer import Framebuffer
 from .lighting import Material, PointLight, checked_lights, checked_material
@@ -453,8 +453,11 @@ def fit_camera(camera: Camera, mesh: Mesh, size=(512, 512), model=None) -> Camer
     """``camera`` moved to frame ``mesh`` (after ``model``): it looks at the centre of the mesh's
     bounding sphere from the same direction, with the same up and field of view, from the distance
     at which the sphere fits the narrower of the two fields of view (with :data:`FIT_MARGIN`),
-    and near / far just outside the sphere. The camera is returned unchanged when the mesh has no
-    finite extent (a single point, or coordinates so large that the distance overflows).
+    and near / far just outside the sphere. The camera is returned unchanged, with a warning naming
+    why, when the mesh has no finite extent (a single point, or coordinates so large that the
+    distance overflows) or so small an extent that no camera frames it (a radius of 1e-19: near
+    below the least near a Camera takes); silently when no position is finite at all (the
+    render says so).
     ParameterError naming ``camera``, ``mesh``, ``size`` or ``model`` for a bad one."""
     check_mesh_and_camera(mesh, camera)
     width, height = validate_size(size)
@@ -474,11 +477,20 @@ def fit_camera(camera: Camera, mesh: Mesh, size=(512, 512), model=None) -> Camer
         near, far = (distance - radius) * 0.99, (distance + radius) * 1.01
         new_eye = centre + distance * direction
     if not (radius > 0 and np.isfinite(far) and near > 0 and np.all(np.isfinite(new_eye)) and far > near):
-        return camera
+        return _not_framed(camera, mesh, float(radius), "its extent is a single point" if not radius > 0 else
+                           f"the distance it needs ({shown(float(distance))}) gives no near and far planes in floating point")
     try:
         return camera.replace(eye=tuple(new_eye), target=tuple(centre), near=float(near), far=float(far))
-    except ParameterError:  # e.g. the new eye coincides with the target in float64
-        return camera
+    except ParameterError as error:  # e.g. the new eye coincides with the target in float64
+        return _not_framed(camera, mesh, float(radius), f"the framing camera is refused ({error})")
+
+
+def _not_framed(camera: Camera, mesh: Mesh, radius: float, why: str) -> Camera:
+    """``camera``, with a warning that :func:`fit_camera` could not frame ``mesh`` and why (a fit
+    that was asked for is never skipped silently)."""
+    warn(f"fit: mesh '{mesh.name}' (bounding sphere radius {shown(radius)}) cannot be framed: {why}; the camera "
+         f"is kept (eye {shown(tuple(float(x) for x in camera.eye))}); scale the mesh (--scale, or [mesh] normalize)")
+    return camera
 
 
 def carried_lights(lights, before: Camera, after: Camera) -> tuple:

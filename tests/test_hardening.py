@@ -499,6 +499,31 @@ def test_fit_camera_puts_the_whole_bounding_sphere_in_view():
     assert np.allclose(camera.target, (100, -7, 3))
 
 
+@pytest.mark.parametrize("scale, why", [(1e-19, "the framing camera is refused (near: expected a distance of at least"),
+                                        (0.0, "its extent is a single point")])
+def test_a_fit_that_cannot_frame_the_mesh_says_so(scale, why, tmp_path, capsys):
+    """``--fit`` on a mesh of radius 1e-19 (near would be 1e-19, below the least near of a Camera)
+    kept the camera silently, and the "nothing covered" warning then advised --fit. Now the fit
+    warns, naming the mesh, its radius and why; a mesh it can frame gives no warning."""
+    sphere = sr.primitives.icosphere(1)
+    mesh = sr.Mesh(sphere.positions * scale, sphere.faces, name="small")
+    camera = sr.Camera()
+    with pytest.warns(sr.SoftrasterWarning, match=r"fit: mesh 'small' \(bounding sphere radius .*\) cannot be framed: "
+                      + re.escape(why)):
+        assert fit_camera(camera, mesh, (32, 32)) is camera
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert fit_camera(camera, sphere, (32, 32)) != camera
+        assert fit_camera(camera, sr.Mesh(np.full((3, 3), np.nan), [[0, 1, 2]]), (32, 32)) is camera  # no finite point
+    _write_obj(tmp_path / "small.obj", mesh)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert main(["render", str(tmp_path / "small.obj"), "--fit", "--size", "16x16", "-o", str(tmp_path / "s.png")]) == 0
+    texts = [str(warning.message) for warning in caught]
+    assert any(text.startswith("fit: mesh 'small.obj'") for text in texts), texts
+    assert any("nothing covered" in text for text in texts), texts  # and the render says what it drew
+
+
 def _write_obj(path, mesh):
     path.write_text("".join(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in mesh.positions)
                     + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in mesh.faces))
