@@ -536,6 +536,13 @@ IMAGE_SIDE_LIMITS = {"JPEG": (65500, 65500), "MPO": (65500, 65500), "PDF": (6550
 #: Formats whose Pillow writer may store another size than the image's (ICO: its icon sizes, at most
 #: 256x256; ICNS: 1024x1024): the size written is read back, and another one refused.
 RESCALING_FORMATS = ("ICO", "ICNS")
+#: Options of Pillow's writers, per format: WebP lossless and exact (Pillow's default is lossy,
+#: quality 80: a render came back up to 43 levels off), PDF without its creation and modification
+#: dates (the wall clock: two writes of one image differed), so that every image is deterministic.
+SAVE_OPTIONS = {"WEBP": {"lossless": True, "exact": True}, "PDF": {"creationDate": None, "modDate": None}}
+#: Formats that cannot hold every 8-bit image exactly, with what they lose: the image is read back
+#: and a warning says how many pixels changed (JPEG, and PDF, which holds a JPEG, are lossy by name).
+APPROXIMATE_FORMATS = {"GIF": "a palette of 256 colours and 1-bit transparency"}
 #: What Pillow's writers raise for an image they cannot write.
 _ENCODE_ERRORS = (OSError, ValueError, KeyError, OverflowError, RuntimeError, struct.error)
 
@@ -558,6 +565,8 @@ def image_bytes(color: np.ndarray, format: str = "PNG", path=None) -> bytes:
         raise OutputError(f"{prefix}{format} images are at most {limit[0]} pixels wide and {limit[1]} high; this one "
                           f"is {width}x{height} (PNG or TIFF hold it)")
     data = _encoded(array, format, prefix)
+    if format.upper() in APPROXIMATE_FORMATS:
+        _warn_if_changed(array, data, format, prefix)
     if format.upper() in RESCALING_FORMATS:
         with Image.open(io.BytesIO(data)) as written:
             stored = written.size
@@ -575,17 +584,33 @@ def _encoded(array: np.ndarray, format: str, prefix: str) -> bytes:
 
     image = Image.fromarray(array, mode="RGBA" if array.shape[2] == 4 else "RGB")
     buffer = io.BytesIO()
+    options = SAVE_OPTIONS.get(format.upper(), {})
     try:
-        image.save(buffer, format=format)
+        image.save(buffer, format=format, **options)
     except _ENCODE_ERRORS:
         if image.mode != "RGBA":
             raise OutputError(f"{prefix}Pillow cannot write this image as {format}") from None
         buffer = io.BytesIO()
         try:
-            image.convert("RGB").save(buffer, format=format)
+            image.convert("RGB").save(buffer, format=format, **options)
         except _ENCODE_ERRORS as error:
             raise OutputError(f"{prefix}Pillow cannot write this image as {format} ({error})") from None
     return buffer.getvalue()
+
+
+def _warn_if_changed(array: np.ndarray, data: bytes, format: str, prefix: str) -> None:
+    """A warning when ``data`` (``array`` (H, W, 3|4) uint8 encoded as ``format``, one of
+    :data:`APPROXIMATE_FORMATS`) reads back as other pixels: how many, and by how many levels."""
+    from PIL import Image
+
+    with Image.open(io.BytesIO(data)) as written:
+        back = np.asarray(written.convert("RGBA" if array.shape[2] == 4 else "RGB"))
+    if back.shape != array.shape or np.array_equal(back, array):
+        return
+    changed = np.any(back != array, axis=2)
+    levels = int(np.abs(back.astype(np.int16) - array).max())
+    warn(f"{prefix}{format} holds {APPROXIMATE_FORMATS[format.upper()]}: {int(changed.sum())} of {changed.size} "
+         f"pixels are stored with other values (up to {levels} levels off); .png stores the image exactly")
 
 
 def png_bytes(color: np.ndarray) -> bytes:
@@ -685,7 +710,8 @@ def save_arrays(path, *, outputs: OutputSet | None = None, **arrays: np.ndarray)
 
 def read_png(path) -> np.ndarray:
     """Read a PNG (or any image Pillow reads) as (H, W, C) uint8. ``path``: a file path or an
-    open binary file; ParameterError for anything else."""
+    open binary file; ParameterError for anything else. 16-bit gray is scaled to 8 bits
+    (round(v 255 / 65535)); 32-bit integer or float images are an OutputError."""
     import struct
 
     from PIL import Image, UnidentifiedImageError
@@ -703,7 +729,16 @@ def read_png(path) -> np.ndarray:
         with warnings.catch_warnings():  # Pillow warns above 89 M pixels and refuses above twice that
             warnings.simplefilter("error", Image.DecompressionBombWarning)
             with Image.open(path) as image:
-                return np.asarray(image.convert("RGBA" if image.mode in ("RGBA", "LA", "P") else "RGB"))
+                if image.mode.startswith("I;16"):  # 16-bit gray: scaled to 8 bits (convert() clips it at 255)
+                    levels = np.asarray(image).astype(np.float64) * (255.0 / 65535.0)
+                    gray = np.floor(levels + 0.5).astype(np.uint8)
+                    return np.repeat(gray[..., None], 3, axis=2)
+                if image.mode in ("I", "F"):  # 32-bit integer or float samples: no 8-bit scale to read them by
+                    raise OutputError(f"{path}: a {'32-bit integer' if image.mode == 'I' else 'floating-point'} "
+                                      "gray image; expected an image of 8 or 16 bits per channel")
+                return np.asarray(image.convert("RGBA" if image.mode in ("RGBA", "LA", "P", "PA") else "RGB"))
+    except OutputError:  # (an OSError too: said as it is)
+        raise
     except (Image.DecompressionBombError, Image.DecompressionBombWarning) as error:
         raise OutputError(f"{path}: an image too large to read ({error})") from None
     except (OSError, UnidentifiedImageError, ValueError, SyntaxError, EOFError, IndexError, struct.error) as error:

@@ -570,6 +570,60 @@ def test_output_format_is_the_extension(tmp_path):
             assert image.format == fmt
 
 
+def test_webp_is_lossless_pdf_has_no_clock_and_gif_says_what_it_loses(monkeypatch):
+    """Pillow's WebP is lossy by default (a render came back up to 43 levels off), its PDF carries
+    the wall clock's date (two writes of one image differed), and GIF's palette changes what does
+    not fit it silently. Now WebP is lossless and exact, a PDF's bytes do not depend on the clock,
+    and a GIF that cannot hold the image warns how many pixels changed."""
+    import time
+
+    from PIL import Image
+
+    from softraster.image_io import image_bytes
+
+    rng = np.random.default_rng(5)
+    color = rng.integers(0, 256, (24, 40, 4), dtype=np.uint8)  # 960 colours and 256 alphas
+    with Image.open(io.BytesIO(image_bytes(color, "WEBP"))) as image:
+        assert np.array_equal(np.asarray(image.convert("RGBA")), color)
+    first = image_bytes(color, "PDF")
+    monkeypatch.setattr(time, "gmtime", lambda *args: time.struct_time((2001, 2, 3, 4, 5, 6, 5, 34, 0)))
+    assert image_bytes(color, "PDF") == first and b"CreationDate" not in first
+    with pytest.warns(sr.SoftrasterWarning, match=r"GIF holds a palette of 256 colours and 1-bit transparency: "
+                      r"\d+ of 960 pixels are stored with other values \(up to \d+ levels off\)"):
+        image_bytes(color, "GIF")
+    two = np.zeros((4, 4, 4), np.uint8)
+    two[..., 3] = 255
+    two[:2, :, 0] = 200  # two opaque colours: a GIF holds them exactly, no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with Image.open(io.BytesIO(image_bytes(two, "GIF"))) as image:
+            assert np.array_equal(np.asarray(image.convert("RGBA")), two)
+
+
+def test_16_bit_gray_is_read_scaled_and_32_bit_images_are_refused(tmp_path, capsys):
+    """``golden diff`` of a 16-bit gray PNG against the same levels in 8 bits said 229 levels off:
+    read_png converted mode I;16 with convert("RGB"), which clips at 255. Now 16-bit gray is
+    scaled (v * 255 / 65535, rounded), and 32-bit integer or float images are refused by name."""
+    from PIL import Image
+
+    from softraster.image_io import read_png
+
+    levels = np.random.default_rng(2).integers(0, 256, (6, 9), dtype=np.uint8)
+    Image.fromarray(levels.astype(np.uint16) * 257).save(tmp_path / "g16.png")
+    Image.fromarray(np.full((6, 9), 32896, np.uint16)).save(tmp_path / "half.png")  # 128.0 of 255 levels: 128.00 -> 128
+    Image.fromarray(levels).save(tmp_path / "g8.png")
+    assert Image.open(tmp_path / "g16.png").mode.startswith("I;16")
+    assert np.array_equal(read_png(tmp_path / "g16.png"), np.repeat(levels[..., None], 3, axis=2))
+    assert np.all(read_png(tmp_path / "half.png") == 128)
+    for name, array, words in (("i.tif", levels.astype(np.int32) * 1000, "a 32-bit integer gray image"),
+                               ("f.tif", levels.astype(np.float32), "a floating-point gray image")):
+        Image.fromarray(array).save(tmp_path / name)
+        with pytest.raises(sr.OutputError, match=f"{name}: {words}; expected an image of 8 or 16 bits per channel"):
+            read_png(tmp_path / name)
+    assert main(["golden", "diff", str(tmp_path / "g8.png"), str(tmp_path / "g16.png"), "--max-abs", "0"]) == 0
+    capsys.readouterr()
+
+
 def test_save_png_warns_about_nan(tmp_path):
     color = np.zeros((2, 2, 4), np.float32)
     color[0, 0, 1] = np.nan
