@@ -27,7 +27,7 @@ import zipfile
 import numpy as np
 
 from .errors import OutputError, ParameterError, checked_path, warn
-from .files import refuse_irregular_file
+from .files import irregular_file, refuse_irregular_file
 
 #: The date of every entry of the .npz zip archives written here (the earliest a zip can hold):
 #: np.savez / np.savez_compressed take the current time, so their bytes differ run to run.
@@ -133,8 +133,15 @@ def output_path(value, what: str = "output") -> str:
 
 def check_output_path(path, what: str = "output") -> str:
     """``path`` as a string if a file can be written there (its folder exists, it is not a
-    folder itself), else OutputError: lets a command refuse before writing anything."""
+    folder itself, nor a named pipe, a device or a socket), else OutputError: lets a command
+    refuse before writing anything. A symbolic link is written through, as ``cp`` does: the path
+    returned is the file it points to (which is replaced; the link stays)."""
     path = output_path(path, what)
+    if os.path.islink(path):
+        path = os.path.realpath(path)
+    problem = irregular_file(path)
+    if problem and not os.path.isdir(path):
+        raise OutputError(f"{path}: {problem}; expected a regular file to replace, or a new name")
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         what = "is a file, not a folder" if os.path.exists(folder) else "does not exist"

@@ -248,6 +248,32 @@ def test_a_stop_signal_cleans_up_as_ctrl_c_does(name, tmp_path, capsys, monkeypa
     assert listing(tmp_path) == {} and signal.getsignal(number) == before
 
 
+def test_outputs_refuse_pipes_and_devices_and_write_through_links(tmp_path, capsys):
+    """An output that is a named pipe or a device was replaced by a regular file (as root,
+    ``-o /dev/null`` would have replaced /dev/null), and a symbolic link by the file, the file it
+    pointed to left as it was. Now a pipe or a device is refused by name before anything is
+    rendered, and a link is written through (the file it names replaced, the link kept), as ``cp``
+    does; a dangling link makes the file it names."""
+    import stat
+
+    pipe = tmp_path / "pipe.png"
+    os.mkfifo(pipe)
+    for target, words in ((pipe, "is a named pipe (FIFO), not a regular file"),
+                          (pathlib.Path(os.devnull), "is a character device, not a regular file")):
+        assert main(["render", "icosphere", "--size", "8x8", "-o", str(target)]) == 2
+        assert f"{target}: {words}; expected a regular file to replace, or a new name" in capsys.readouterr().err
+    assert stat.S_ISFIFO(os.stat(pipe).st_mode) and stat.S_ISCHR(os.stat(os.devnull).st_mode)
+    (tmp_path / "real.png").write_bytes(b"old")
+    os.symlink("real.png", tmp_path / "link.png")
+    os.symlink("new.png", tmp_path / "dangling.png")
+    for link, file in (("link.png", "real.png"), ("dangling.png", "new.png")):
+        assert main(["render", "icosphere", "--size", "8x8", "-o", str(tmp_path / link)]) == 0
+        assert os.path.islink(tmp_path / link) and os.readlink(tmp_path / link) == file
+        assert read_png(tmp_path / file).shape == (8, 8, 4)
+    capsys.readouterr()
+    assert not [name for name in os.listdir(tmp_path) if name.startswith(".tmp-")]
+
+
 def test_a_rename_refused_half_way_puts_the_replaced_files_back(tmp_path, monkeypatch):
     out = tmp_path / "out"
     out.mkdir()
