@@ -1291,11 +1291,69 @@ def _read_with_trimesh(path: str) -> Mesh:
     return Mesh(vertices, faces, normals, name=os.path.basename(path))
 
 
+#: Archives whose one mesh member softraster's own readers read when its format is theirs (other
+#: members and formats: trimesh, as before).
+_ARCHIVES = ("zip", "tar.gz", "tar.bz2", "bz2")
+
+
+def _archived_mesh(path: str) -> tuple[str, bytes] | None:
+    """(label, bytes) of the one mesh an archive ``path`` holds, when softraster's own readers read
+    its format (``archive.zip/mesh.obj``); None when it holds none of theirs, or meshes of other
+    formats besides (trimesh reads it). A bzip2 file's member is its name without ``.bz2``; one
+    that names no format is a MeshError, as is an archive that cannot be read or holds several of
+    them."""
+    import bz2
+    import tarfile
+    import zipfile
+
+    extension = _extension(path)
+    expected = _TRIMESH_EXPECTED[extension]
+    _file_bytes(path, expected, 16)  # readable, not empty
+    try:
+        if extension == "bz2":
+            inner = os.path.basename(path)[:-len(".bz2")]
+            if _extension(inner) not in _OWN_READERS and _extension(inner) not in ("glb", "gltf"):
+                raise MeshError(f"{path}: a bzip2-compressed file whose name ('{inner}' inside) names no mesh format; "
+                                "expected NAME.obj.bz2, NAME.ply.bz2, NAME.off.bz2 or NAME.stl.bz2")
+            if _extension(inner) not in _OWN_READERS:
+                return None
+            with bz2.open(path, "rb") as stream:
+                return f"{path}/{inner}", stream.read()
+        if extension == "zip":
+            with zipfile.ZipFile(path) as archive:
+                names = [info.filename for info in archive.infolist() if not info.is_dir()]
+                meshes = [name for name in names if name.lower().endswith(MESH_EXTENSIONS)]
+                if len(meshes) != 1 or _extension(meshes[0]) not in _OWN_READERS:
+                    return _several(path, meshes)
+                return f"{path}/{meshes[0]}", archive.read(meshes[0])
+        with tarfile.open(path, "r:gz" if extension == "tar.gz" else "r:bz2") as archive:
+            members = [member for member in archive.getmembers() if member.isfile()]
+            meshes = [member for member in members if member.name.lower().endswith(MESH_EXTENSIONS)]
+            if len(meshes) != 1 or _extension(meshes[0].name) not in _OWN_READERS:
+                return _several(path, [member.name for member in meshes])
+            return f"{path}/{meshes[0].name}", archive.extractfile(meshes[0]).read()
+    except MeshError:
+        raise
+    except (OSError, EOFError, zipfile.BadZipFile, tarfile.TarError, ValueError, RuntimeError) as error:
+        raise MeshError(f"{path}: cannot be read as {expected} ({str(error) or type(error).__name__})") from None
+
+
+def _several(path: str, meshes: list) -> None:
+    """None for an archive trimesh reads (no mesh of the own formats, or one of another format);
+    MeshError for one that holds several meshes (which of them would be drawn is not said)."""
+    if len(meshes) > 1:
+        shown_names = ", ".join(meshes[:5]) + (", ..." if len(meshes) > 5 else "")
+        raise MeshError(f"{path}: holds {len(meshes)} mesh files ({shown_names}); expected an archive of one mesh")
+    return None
+
+
 def load_mesh(path) -> Mesh:
     """Read a mesh file: OBJ, OFF, PLY (ASCII and binary) and STL (ASCII and binary) with
     softraster's own readers (polygons fan-triangulated in file order, the file's vertex normals
-    kept: OBJ vn, PLY nx ny nz, NOFF), any other format trimesh reads (GLB, glTF, ...) through
-    trimesh (the file's vertex normals kept where trimesh's loader for the format returns them).
+    kept: OBJ vn, PLY nx ny nz, NOFF), also as the one mesh of a .zip, .tar.gz, .tar.bz2 or of a
+    NAME.obj.bz2 (errors name ``archive.zip/mesh.obj``); any other format trimesh reads (GLB,
+    glTF, ...) through trimesh (the file's vertex normals kept where trimesh's loader for the
+    format returns them).
 
     A relative path that is not a file in the working folder is looked up in the folders of
     SOFTRASTER_MESH_PATH (default: the project's ``../shared/meshes``), as scene files do
@@ -1306,6 +1364,15 @@ def load_mesh(path) -> Mesh:
     """
     path = find_mesh_file(path)
     reader = _OWN_READERS.get(_extension(path))
+    if reader is None and _extension(path) in _ARCHIVES:
+        archived = _archived_mesh(path)
+        if archived is not None:  # the one mesh of an archive, in one of the own formats
+            label, data = archived
+            read, kind = _OWN_READERS[_extension(label)]
+            if not data:
+                raise MeshError(f"{label}: is empty (0 bytes); expected {kind}")
+            mesh = read(label, data)
+            return Mesh(mesh.positions, mesh.faces, mesh.normals, name=os.path.basename(path))
     if reader is None:
         return _read_with_trimesh(path)
     read, kind = reader

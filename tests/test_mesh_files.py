@@ -548,3 +548,60 @@ def test_obj_negative_indices_in_faces_the_fast_reader_leaves_to_the_careful_one
     path = write(tmp_path, "mixed.obj", f"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf {face}\n")
     mesh = sr.load_mesh(path)
     np.testing.assert_array_equal(mesh.positions[mesh.faces], [[SQUARE[1], SQUARE[2], SQUARE[3]]])
+
+
+# --- archives ----------------------------------------------------------------------------------------
+
+TRIANGLE_OBJ = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+
+
+def _zip(path, members: dict):
+    import zipfile
+
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return str(path)
+
+
+def _tar(path, members: dict, mode: str):
+    import io
+    import tarfile
+
+    with tarfile.open(path, mode) as archive:
+        for name, data in members.items():
+            info = tarfile.TarInfo(name)
+            info.size = len(data)
+            archive.addfile(info, io.BytesIO(data))
+    return str(path)
+
+
+@pytest.mark.parametrize("make", [
+    lambda d: _zip(d / "m.zip", {"m.obj": TRIANGLE_OBJ}),
+    lambda d: _zip(d / "m.zip", {"sub/m.obj": TRIANGLE_OBJ, "README.txt": b"not a mesh"}),
+    lambda d: _tar(d / "m.tar.gz", {"m.obj": TRIANGLE_OBJ}, "w:gz"),
+    lambda d: _tar(d / "m.tar.bz2", {"m.obj": TRIANGLE_OBJ}, "w:bz2"),
+    lambda d: write(d, "m.obj.bz2", __import__("bz2").compress(TRIANGLE_OBJ)),
+], ids=["zip", "zip-folder", "tar.gz", "tar.bz2", "obj.bz2"])
+def test_the_one_mesh_of_an_archive_is_read_by_softrasters_own_reader(tmp_path, make):
+    path = make(tmp_path)
+    mesh = sr.load_mesh(path)
+    assert mesh.faces.tolist() == [[0, 1, 2]] and mesh.name == os.path.basename(path)
+
+
+@pytest.mark.parametrize("make, fragment", [
+    # trimesh read these: index 0 became a degenerate face, a bad index "no triangle faces"
+    (lambda d: _zip(d / "z.zip", {"m.obj": b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"}),
+     "z.zip/m.obj:4: index 0 out of range for the positions (3 'v' records before this line); OBJ indices start at 1"),
+    (lambda d: _zip(d / "z.zip", {"m.obj": TRIANGLE_OBJ + b"f 1 2 9\n"}), "z.zip/m.obj:5: index 9 out of range"),
+    (lambda d: _tar(d / "t.tar.gz", {"m.obj": b""}, "w:gz"), "t.tar.gz/m.obj: is empty (0 bytes); expected an OBJ file"),
+    (lambda d: _zip(d / "two.zip", {"a.obj": TRIANGLE_OBJ, "b.ply": b"ply"}),
+     "two.zip: holds 2 mesh files (a.obj, b.ply); expected an archive of one mesh"),
+    (lambda d: write(d, "suz.bz2", __import__("bz2").compress(TRIANGLE_OBJ)),
+     "suz.bz2: a bzip2-compressed file whose name ('suz' inside) names no mesh format; expected NAME.obj.bz2"),
+    (lambda d: write(d, "bad.obj.bz2", b"BZh9garbage"), "bad.obj.bz2: cannot be read as a bzip2-compressed mesh file"),
+    (lambda d: write(d, "fake.zip", b"not a zip archive at all"), "fake.zip: cannot be read as a zip archive of mesh files"),
+], ids=["obj-index-0", "obj-bad-index", "empty-member", "two-meshes", "bz2-no-inner-format", "bad-bz2", "not-zip"])
+def test_archives_are_checked_as_their_mesh_is(tmp_path, make, fragment):
+    with pytest.raises(sr.MeshError, match=re.escape(fragment)):
+        sr.load_mesh(make(tmp_path))
