@@ -139,15 +139,15 @@ def check_output_path(path, what: str = "output") -> str:
     path = output_path(path, what)
     if os.path.islink(path):
         path = os.path.realpath(path)
-    problem = irregular_file(path)
-    if problem and not os.path.isdir(path):
-        raise OutputError(f"{path}: {problem}; expected a regular file to replace, or a new name")
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         what = "is a file, not a folder" if os.path.exists(folder) else "does not exist"
         raise OutputError(f"{path}: the folder {folder} {what}")
     if os.path.isdir(path):
         raise OutputError(f"{path}: is a folder, not a file name")
+    problem = irregular_file(path) if os.path.lexists(path) else None
+    if problem:
+        raise OutputError(f"{path}: {problem}; expected a regular file to replace, or a new name")
     return path
 
 

@@ -697,3 +697,29 @@ def test_output_piped_into_a_reader_that_stops_ends_quietly_with_status_141():
                          'echo "status=${PIPESTATUS[0]}" >&2', shell=True, executable="/bin/bash", capture_output=True,
                          text=True, timeout=300)
     assert run.stderr.strip() == "status=141", run.stderr
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["icosphere", "--near", "30"], "--near: expected a distance below far = 20 (the scene's camera; give --far too), got 30.0"),
+    (["icosphere", "--far", "1"], "--far: expected a distance beyond near = 1.5 (the scene's camera; give --near too), got 1.0"),
+    (["MESH", "--near", "100"], "--near: expected a distance below far = {far:.6g} (the camera fitted to the mesh; give --far too)"),
+    (["MESH", "--far", "1.6"], "--far: expected a distance beyond near = {near:.6g} (the camera fitted to the mesh; give --near"),
+])
+def test_a_near_or_far_given_alone_names_the_option_and_the_other_plane(tmp_path, capsys, argv, message):
+    """``--near 100`` on a mesh file said "far: expected a distance greater than near = 100.0, got
+    20.0": the check ran on the camera before the fit, and named the far plane the user never gave
+    (which the fit replaces anyway), with the fitted near's 16 digits for --far. Now the option
+    given is named, with the plane it meets and where that comes from; a fit sees the planes only
+    after it (--near 2 with a fit is accepted: the fitted far is 4.9)."""
+    mesh = tmp_path / "sphere.obj"
+    sphere = sr.primitives.icosphere(2)
+    mesh.write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in (sphere.positions * 1.3).tolist())
+                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in sphere.faces.tolist()))
+    argv = [str(mesh) if a == "MESH" else a for a in argv]
+    fitted = sr.Scene(mesh=sr.load_mesh(str(mesh))).fitted().camera  # the planes a fit gives it (about 2.2 and 4.9)
+    message = message.format(near=fitted.near, far=fitted.far)
+    status, err = _run(["render", *argv, "--size", "8x8", "-o", tmp_path / "x.png"], capsys)
+    assert status == 2 and message in err and "Traceback" not in err, err
+    assert not (tmp_path / "x.png").exists()
+    status, err = _run(["render", str(mesh), "--near", "2", "--size", "8x8", "-o", tmp_path / "y.png"], capsys)
+    assert status == 0 and (tmp_path / "y.png").exists(), err

@@ -217,14 +217,15 @@ def test_a_metric_is_shown_with_at_least_one_digit():
 
 def test_full_mode_lowers_the_eight_bit_floors_by_the_share_of_pixels_that_may_fight():
     """scene_allowances: in "full" mode the 8-bit floors drop by the share of predicted z-fighting.
-    Two copies of one plane filling the frame are coplanar (separation 0) at every pixel: share 1."""
+    Two copies of one plane filling the frame are coplanar (separation 0) at every pixel: share 1,
+    and the floor 0.999 - 1 is kept at 0 (it was -0.001, which the check then refused as a bound)."""
     from softraster.compare import scene_allowances
 
     plane = sr.primitives.plane(20.0, 20.0)
     scene = sr.Scene(mesh=plane, objects=[sr.Object(plane), sr.Object(plane)], size=(8, 6),
                      camera=sr.Camera(eye=(0, 0, 3)))
     floors = {"unorm8_identical_fraction_min": 0.999, "color_max_abs": 2e-4}
-    assert scene_allowances(floors, scene, "full") == {"unorm8_identical_fraction_min": pytest.approx(0.999 - 1.0),
+    assert scene_allowances(floors, scene, "full") == {"unorm8_identical_fraction_min": 0.0,
                                                        "color_max_abs": 2e-4}
     assert scene_allowances(floors, scene, "shared") == floors
 

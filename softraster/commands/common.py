@@ -216,15 +216,19 @@ def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
         if per_object:
             raise ParameterError(per_object[0], f"no {'/'.join(per_object)} for a scene of {len(scene.objects)} "
                                  "objects ([[object]] tables): set model, cull and mesh in each [[object]] table")
+    fit = wants_fit(scene, arguments)
     camera_changes = {
         key: value
-        for key, value in (("fov_y", arguments.fov), ("near", arguments.near), ("far", arguments.far),
-                           ("eye", arguments.eye), ("target", arguments.target), ("up", arguments.up))
+        for key, value in (("fov_y", arguments.fov), ("eye", arguments.eye), ("target", arguments.target),
+                           ("up", arguments.up))
         if value is not None
     }
     changes = {}
-    if camera_changes:
-        changes["camera"] = scene.camera.replace(**camera_changes)
+    camera = scene.camera.replace(**camera_changes) if camera_changes else scene.camera
+    if plane_overrides(arguments) and not fit:  # (with a fit, they replace the fitted planes, below)
+        camera = with_planes(camera, plane_overrides(arguments), "the scene's camera")
+    if camera is not scene.camera:
+        changes["camera"] = camera
     if arguments.shading is not None:
         from ..shading import get_shader
 
@@ -256,14 +260,26 @@ def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
         changes["mesh"] = scene.mesh.normalized()
         spec = scene.mesh_spec
         changes["mesh_spec"] = MeshSpec(file=spec.file, builtin=spec.builtin, parameters=spec.parameters, normalize=True)
-    fit = wants_fit(scene, arguments)
     scene = scene.replace(**changes)
     if fit:
         scene = scene.fitted(carry_lights=carries_lights(scene, arguments))
         planes = plane_overrides(arguments)
         if planes:  # the command line's planes win over the fitted ones
-            scene = scene.replace(camera=scene.camera.replace(**planes))
+            scene = scene.replace(camera=with_planes(scene.camera, planes, "the camera fitted to the mesh"))
     return scene
+
+
+def with_planes(camera, planes: dict, whose: str):
+    """``camera`` with the command line's ``--near`` / ``--far`` (``planes``); when one of them
+    given alone does not lie on its side of the other plane, which the user did not give, a
+    ParameterError naming the option given and where the other plane comes from (``whose``):
+    "--near: expected a distance below far = 20 (the scene's camera; give --far too), got 100"."""
+    near, far = planes.get("near", camera.near), planes.get("far", camera.far)
+    if len(planes) == 1 and isinstance(near, (int, float)) and isinstance(far, (int, float)) and 0 < near and near >= far:
+        if "near" in planes:
+            raise ParameterError("--near", f"a distance below far = {far:.6g} ({whose}; give --far too)", near)
+        raise ParameterError("--far", f"a distance beyond near = {near:.6g} ({whose}; give --near too)", far)
+    return camera.replace(**planes)
 
 
 def wants_fit(scene: Scene, arguments: argparse.Namespace) -> bool:
