@@ -72,10 +72,13 @@ NAME_MAX, PATH_MAX = 255, 4096
 
 
 def find_mesh_file(name, scene_folder: str | None = None) -> str:
-    """Resolve a mesh file name: an absolute path as it is; a relative one in the working folder
-    when no scene folder is given, then in :func:`mesh_search_path`. MeshError naming every place
-    searched when it is nowhere, and saying so when the name is a folder."""
+    """Resolve a mesh file name: an absolute path as it is (``~`` and ``~user`` at its start are
+    home folders, as in SOFTRASTER_MESH_PATH); a relative one in the working folder when no scene
+    folder is given, then in :func:`mesh_search_path`. MeshError naming every place searched when
+    it is nowhere, and saying so when the name is a folder."""
     name = mesh_file_path(name)
+    if name.startswith("~"):
+        name = os.path.expanduser(name)
     if len(name) > PATH_MAX or len(os.path.basename(name)) > NAME_MAX:
         what = (f"a path of {len(name)} characters" if len(name) > PATH_MAX
                 else f"a file name of {len(os.path.basename(name))} characters")

@@ -788,8 +788,9 @@ def scene_from_dict(data: dict, path: str = "<scene>", folder: str | None = None
     except SoftrasterError as error:
         raise SceneError(f"{path}: {error}") from None
     scene_name = data.get("name", name)
-    if not isinstance(scene_name, str):
-        raise SceneError(f"{path}: 'name' must be a string")
+    if not isinstance(scene_name, str) or ("name" in data and not scene_name.strip()):
+        raise SceneError(f"{path}: 'name' must be a string that is not empty (it names the scene's goldens "
+                         f"and reports), got {shown(scene_name)!r}")
     figure = validate_figure(data["figure"], path) if "figure" in data else None
     try:
         mesh, mesh_file = load_scene_mesh(spec, folder)

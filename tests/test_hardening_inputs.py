@@ -10,6 +10,7 @@ import errno
 import io
 import os
 import pathlib
+import re
 import struct
 import subprocess
 import sys
@@ -674,6 +675,22 @@ def test_the_mesh_path_expands_the_home_folder_and_names_a_folder_that_does_not_
     monkeypatch.setenv("SOFTRASTER_MESH_PATH", f"{tmp_path / 'nowhere'}{os.pathsep}~/meshes")
     with pytest.raises(sr.MeshError, match=rf"SOFTRASTER_MESH_PATH names {tmp_path / 'nowhere'}, which does not exist"):
         sr.load_mesh("other.obj")
+
+
+def test_a_scene_files_mesh_path_expands_the_home_folder(tmp_path, monkeypatch):
+    """``mesh.file = "~/meshes/tri.obj"`` was searched as a folder named '~' beside the scene file,
+    while SOFTRASTER_MESH_PATH expanded it; a mesh name starting with ~ is now a home folder in both
+    (and in load_mesh)."""
+    home = tmp_path / "home"
+    (home / "meshes").mkdir(parents=True)
+    (home / "meshes" / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    monkeypatch.setenv("HOME", str(home))
+    scene = tmp_path / "s.toml"
+    scene.write_text('[mesh]\nfile = "~/meshes/tri.obj"\n')
+    assert sr.load_scene(str(scene)).mesh.faces.shape == (1, 3)
+    assert sr.load_mesh("~/meshes/tri.obj").faces.shape == (1, 3)
+    with pytest.raises(sr.MeshError, match=re.escape(f"{home / 'meshes' / 'none.obj'}: no such mesh file")):
+        sr.load_mesh("~/meshes/none.obj")
 
 
 def test_a_figures_output_name_collision_names_the_figure(tmp_path, capsys):

@@ -227,6 +227,8 @@ def test_unknown_keys_name_the_key_the_file_and_a_close_match(tmp_path, text, ke
     ('[mesh]\nbuiltin = "cube"\n[camera]\nnear = 5\nfar = 2\n', "far"),
     ('[mesh]\nbuiltin = "cube"\n[model]\nscale = 0\n', "scale"),
     ('name = 3\n[mesh]\nbuiltin = "cube"\n', "'name' must be a string"),
+    ('name = ""\n[mesh]\nbuiltin = "cube"\n', "'name' must be a string that is not empty"),  # golden's listing was blank
+    ('name = "  "\n[mesh]\nbuiltin = "cube"\n', "'name' must be a string that is not empty"),
     ('[mesh]\nbuiltin = "cube"\n[material]\nshininess = -4.0\n', "material.shininess: expected a finite number >= 0"),
     ('[mesh]\nbuiltin = "cube"\n[material]\nmodel = "toon"\n', "material.model"),
     ('[mesh]\nbuiltin = "cube"\n[[light]]\nposition = [inf, 0, 0]\n', "light.position: expected 3 finite numbers"),
