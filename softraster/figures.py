@@ -230,10 +230,16 @@ def figure_from_data(data: dict, path, size=None) -> Figure:
             panel_data = {**panel_data, "size": list(size)}
         scene = scene_from_dict(panel_data, path=where, folder=folder, name=f"{name}#{index + 1}")
         panels.append(Panel(label=label, scene=scene.replace(path=path)))
+    overlay = base.figure.get("overlay")
+    if overlay == "zfight_boundary":  # it draws where two objects may fight: a panel of one mesh has none
+        single = [k + 1 for k, panel in enumerate(panels) if panel.scene.objects is None or len(panel.scene.objects) < 2]
+        if single:
+            raise SceneError(f"{path}: [figure] overlay = \"zfight_boundary\" draws the predicted z-fighting of two "
+                             f"or more [[object]] tables; panel #{single[0]} has one mesh (nothing to draw)")
     columns = base.figure["columns"] or _default_columns(len(panels))
     return Figure(name=name, title=base.figure["title"] or name,
                   caption=base.figure["caption"], columns=min(columns, len(panels)),
-                  panels=tuple(panels), path=path, overlay=base.figure.get("overlay"))
+                  panels=tuple(panels), path=path, overlay=overlay)
 
 
 def default_scenes_folder() -> pathlib.Path:

@@ -567,3 +567,19 @@ def test_a_figure_file_with_a_bad_panel_is_refused_by_every_command(tmp_path, ca
     error = capsys.readouterr().err
     assert "panel #2 (camera.near = -2): near: expected a positive distance" in error and "Traceback" not in error
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]  # nothing written
+
+
+def test_the_zfight_overlay_is_refused_on_a_panel_of_one_mesh(tmp_path):
+    """``overlay = "zfight_boundary"`` on a scene of one mesh drew nothing, without a word: it draws
+    where two [[object]] tables may fight. Now the figure is refused, naming the panel; the
+    repository's z-fight figures (two objects in every panel) load."""
+    from softraster.figures import load_figure
+
+    path = tmp_path / "ov.toml"
+    path.write_text('size = [16, 16]\n[mesh]\nbuiltin = "cube"\n[figure]\ntitle = "t"\noverlay = "zfight_boundary"\n'
+                    'panels = [{ label = "x" }]\n')
+    with pytest.raises(sr.SceneError, match=r"ov\.toml: \[figure\] overlay = \"zfight_boundary\" draws the predicted "
+                       r"z-fighting of two or more \[\[object\]\] tables; panel #1 has one mesh"):
+        load_figure(str(path))
+    scenes = pathlib.Path(__file__).resolve().parents[1] / "scenes"
+    assert load_figure(str(scenes / "zfight_planes.toml")).overlay == "zfight_boundary"
