@@ -877,6 +877,7 @@ def parse_tolerances(specs, base: dict | None = None) -> dict:
     if not items:
         return tolerances
     known = metric_keys()
+    given = {}  # key -> the KEY=VALUE item that set it: a metric bounded twice is a mistake, not the last
     for item in items:
         if "=" not in item:
             if item not in TOLERANCE_PROFILES:
@@ -889,10 +890,16 @@ def parse_tolerances(specs, base: dict | None = None) -> dict:
             close = closest_name(key, list(known) + [k + "_min" for k in known])
             hint = f"; did you mean '{close}'?" if close else f"; metrics: {', '.join(known)}"
             raise ParameterError("tolerance", f"KEY=VALUE with KEY a metric or METRIC_min{hint}", item)
+        if key in given:
+            raise ParameterError("tolerance", f"each metric bounded once ({key} is given as {given[key]} and as {item})",
+                                 ",".join(map(str, specs)))
+        given[key] = item
         if text.lower() == "none":
             tolerances.pop(key, None)
             continue
         words = bound_rule(metric)[2]
+        if not text.isascii():  # float() takes other scripts' digits ('١' is 1); a size does not
+            raise ParameterError(f"tolerance {key}", f"a number in ASCII digits ({words}, or none)", text)
         try:
             value = float(text)
         except ValueError:

@@ -581,6 +581,19 @@ def test_a_frame_that_fights_everywhere_lowers_the_floors_to_zero_not_below():
         assert scene_tolerances(scene, "flat", "shared") == C.TOLERANCES["shared"]
 
 
+def test_a_tolerance_is_ascii_and_given_once():
+    """``color_max_abs=١`` (an Arabic-Indic one) was read as 1 by float(), where --size refuses it;
+    ``color_max_abs=1,color_max_abs=2`` kept the last silently. Both are refused by name; a profile
+    then a bound of one of its metrics is not a repeat."""
+    from softraster.compare import parse_tolerances
+
+    refused(lambda: parse_tolerances(["color_max_abs=\u0661"]), "tolerance color_max_abs: expected a number in ASCII digits")
+    refused(lambda: parse_tolerances(["color_max_abs=1,color_max_abs=2"]),
+            "expected each metric bounded once (color_max_abs is given as color_max_abs=1 and as color_max_abs=2)")
+    refused(lambda: parse_tolerances(["depth_max_abs=1e-3", "depth_max_abs=none"]), "each metric bounded once")
+    assert parse_tolerances(["full", "color_max_abs=1e-3"])["color_max_abs"] == 1e-3
+
+
 # --------------------------------------------------------------------------- metrics against hand counts
 
 
