@@ -73,6 +73,8 @@ BAD_INPUTS = [
      ["render", "cube", "-o", "{d}/ok.png", "--save-arrays", "{d}/not_a_folder/x.npz"], "is a file, not a folder"),
     ("output-device", "a device as the output image", "cli", ["render", "cube", "-o", "/dev/null"],
      "/dev/null: is a character device, not a regular file; expected a regular file to replace, or a new name"),
+    ("separation-huge", "a separation beyond the coordinates softraster takes", "cli", ["depth", "--separation", "1e300"],
+     "--separation: expected a finite distance in (0, 1e+18], got 1e+300"),
     ("near-alone", "--near beyond the scene's far plane", "cli", ["render", "cube", "--near", "30", "-o", "{d}/x.png"],
      "--near: expected a distance below far = 20 (the scene's camera; give --far too), got 30.0"),
     ("output-twice", "the same file as image and arrays", "cli", ["render", "cube", "-o", "{d}/x.png", "--save-arrays", "{d}/x.png"],

@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import depth as D
 from ..compare import json_ready
-from ..conventions import SAMPLES_MOST, checked_count
+from ..conventions import COORDINATE_MAX, SAMPLES_MOST, checked_count
 from ..errors import OutputError, ParameterError, SoftrasterError
 from ..image_io import atomic_write, check_output_paths
 from .common import add_json, number_argument
@@ -375,7 +375,10 @@ def run(arguments: argparse.Namespace) -> int:
     if arguments.plot is not None:  # refused before anything is computed: a .png name in a folder that can be written
         check_plot_path(arguments.plot)
     if getattr(arguments, "separation", None) is not None:
-        report = separation_report(arguments.separation, near, far, projection)
+        separation = arguments.separation
+        if not (math.isfinite(separation) and 0 < separation <= COORDINATE_MAX):  # named as the option, as --near is
+            raise ParameterError("--separation", f"a finite distance in (0, {COORDINATE_MAX:g}]", separation)
+        report = separation_report(separation, near, far, projection)
         if arguments.plot is not None:  # the resolution curves with S and where each format tells the two apart
             plot(arguments.plot, near, far, projection, separation=report)
         if arguments.json:
