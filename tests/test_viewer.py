@@ -669,6 +669,18 @@ def run_view(arguments, display, timeout=120, env=None):
 
 
 @pytest.mark.gl
+def test_a_window_larger_than_the_screen_is_said(xvfb_display, tmp_path):
+    """``--window 4000x3000`` on a 1280x800 screen passed with a 1280x800 screenshot, without a
+    word. The command now warns, with both sizes, when the window did not open at the size asked."""
+    result = run_view(["icosphere", "--size", "64x48", "--screenshot", str(tmp_path / "w.png"), "--frames", "1",
+                       "--window", "4000x3000"], xvfb_display)
+    assert result.returncode == 0, result.stdout + result.stderr
+    height, width = read_png(tmp_path / "w.png").shape[:2]
+    said = f"--window 4000x3000: the window opened at {width}x{height}"
+    assert ((width, height) != (4000, 3000)) == (said in result.stderr), (width, height, result.stderr)
+
+
+@pytest.mark.gl
 def test_headless_command_panels_state_and_screenshot(xvfb_display, tmp_path):
     arguments = ["icosphere:subdivisions=3", "--size", "160x120", "--shading", "gouraud", "--fov", "50",
                  "--near", "1.2", "--far", "9", "--eye", "0.4", "0.3", "3", "--rotate", "10", "20", "0"]

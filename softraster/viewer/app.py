@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SoftrasterError
+from ..errors import SoftrasterError, warn
 from ..image_io import OutputSet, joined, make_folder, png_bytes, save_png
 from .analysis import depth_curves, display_image, pixel_at, pixel_values, state_document
 from .session import ViewerSession
@@ -774,6 +774,10 @@ def run_viewer(state: ViewerState, automation: Automation | None = None, window_
                     image = app.hello_imgui.final_app_window_screenshot()
                     if image is None or image.size == 0:
                         raise ViewerError("the window's screenshot is empty (no frame was rendered)")
+                    asked = tuple(int(v) for v in window_size)
+                    if (image.shape[1], image.shape[0]) != asked:  # the window manager's or the screen's size won
+                        warn(f"--window {asked[0]}x{asked[1]}: the window opened at {image.shape[1]}x{image.shape[0]} "
+                             f"(a smaller screen, or the display's scaling); the screenshot is that size")
                     save_png(np.ascontiguousarray(image), automation.screenshot, outputs=outputs)
         return app.exit_status, app
     finally:
