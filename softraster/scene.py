@@ -405,7 +405,16 @@ def _unknown_keys(table: dict, known: set, where: str, path: str) -> None:
         if key not in known:
             close = closest_name(key, sorted(known))
             hint = f"; did you mean '{close}'?" if close else f"; known keys: {', '.join(sorted(known))}"
-            raise SceneError(f"{path}: unknown key {shown(key)!r} in {where}{hint}")
+            raise SceneError(f"{path}: unknown key {shown(key)!r} in {where}{hint}{_top_level_hint(key, where)}")
+
+
+def _top_level_hint(key, where: str) -> str:
+    """For a top-level key found inside a table (written below a [table] header, where TOML puts it
+    in that table): how to mend it; "" for any other key."""
+    if where == "the top level" or not isinstance(key, str) or key not in TOP_KEYS or key in ("mesh", "model"):
+        return ""
+    return (f" ('{key}' is a top-level key: in TOML a key written below a [table] header belongs to that table; "
+            f"move it above the first table)")
 
 
 def _table(data: dict, key: str, path: str) -> dict:
@@ -574,7 +583,8 @@ def _mesh_spec(table: dict, path: str) -> MeshSpec:
     try:
         check_builtin_parameters(builtin, parameters)
     except SoftrasterError as error:
-        raise SceneError(f"{path}: [mesh]: {error}") from None
+        hint = next((_top_level_hint(key, "[mesh]") for key in parameters if _top_level_hint(key, "[mesh]")), "")
+        raise SceneError(f"{path}: [mesh]: {error}{hint}") from None
     return MeshSpec(builtin=builtin, parameters=parameters, normalize=normalize)
 
 

@@ -228,6 +228,11 @@ def test_unknown_keys_name_the_key_the_file_and_a_close_match(tmp_path, text, ke
     ('[mesh]\nbuiltin = "cube"\n[model]\nscale = 0\n', "scale"),
     ('name = 3\n[mesh]\nbuiltin = "cube"\n', "'name' must be a string"),
     ('name = ""\n[mesh]\nbuiltin = "cube"\n', "'name' must be a string that is not empty"),  # golden's listing was blank
+    # a top-level key written below a table header is TOML's key of that table: the message says how to mend it
+    ('[mesh]\nbuiltin = "cube"\ndepth_mode = "reversed"\n', "('depth_mode' is a top-level key: in TOML a key written "
+                                                            "below a [table] header belongs to that table; move it above"),
+    ('[camera]\nfov_y = 30\nshading = "flat"\n[mesh]\nbuiltin = "cube"\n', "unknown key 'shading' in [camera]; known "
+                                                                           "keys: eye, far, fov_y, near, target, up ('shading' is a top-level key"),
     ('name = "  "\n[mesh]\nbuiltin = "cube"\n', "'name' must be a string that is not empty"),
     ('[mesh]\nbuiltin = "cube"\n[material]\nshininess = -4.0\n', "material.shininess: expected a finite number >= 0"),
     ('[mesh]\nbuiltin = "cube"\n[material]\nmodel = "toon"\n', "material.model"),
