@@ -475,3 +475,33 @@ def test_a_scene_of_a_mesh_made_in_code(tmp_path):
         scene_module.load_scene_mesh(scene_module.MeshSpec(), None)
     with pytest.raises(sr.ParameterError, match="^scene: expected a mesh from a file or a built-in"):
         scene_toml(scene)
+
+
+def _toml_blocks(path) -> list[str]:
+    text = pathlib.Path(path).read_text()
+    return [block.split("```", 1)[0] for block in text.split("```toml\n")[1:]]
+
+
+def test_the_scene_file_reference_loads_and_shows_the_defaults(tmp_path):
+    """docs/scenes.md: its complete file loads, and every value it shows but the name and the mesh is
+    the default a Scene made in code has (the table's defaults); its [[object]] example, with a
+    camera, is a scene of two objects; its [figure] example, under a scene, a figure of 2 panels."""
+    from softraster.figures import load_figure
+
+    docs = pathlib.Path(__file__).resolve().parents[1] / "docs" / "scenes.md"
+    complete, objects, figure = _toml_blocks(docs)
+    path = tmp_path / "complete.toml"
+    path.write_text(complete.replace('file = "suzanne.obj"', 'builtin = "cube"').replace("normalize = true", ""))
+    scene = sr.load_scene(str(path))
+    default = sr.Scene(mesh=scene.mesh)
+    assert scene.name == "monkey_phong"
+    for field in ("size", "shading", "cull", "background", "precision", "depth_format", "depth_mode", "camera",
+                  "lights", "material", "model_params"):
+        assert getattr(scene, field) == getattr(default, field), field
+    two = tmp_path / "objects.toml"
+    two.write_text("[camera]\neye = [0.4, 0.1, 3.1]\n" + objects.replace('file = "suzanne.obj", normalize = true',
+                                                                         'builtin = "icosphere"'))
+    assert len(sr.load_scene(str(two)).objects) == 2
+    panels = tmp_path / "figure.toml"
+    panels.write_text('size = [16, 16]\n[mesh]\nbuiltin = "cube"\n' + figure.replace('overlay = "zfight_boundary"', ""))
+    assert [p.label for p in load_figure(str(panels)).panels] == ["Gouraud", "near 2.5"]
