@@ -345,6 +345,35 @@ MUTANTS = (
              'k = int(np.searchsorted(np.cumsum(sizes), int(np.flatnonzero(outside)[0]), side="right"))',
              'k = int(np.searchsorted(np.cumsum(sizes), int(np.flatnonzero(outside)[0]), side="left"))'),
     ), ("tests/test_promises_round6.py::test_a_ply_index_out_of_range_names_its_own_face",)),
+    # round 7 (tests/test_promises_round7.py)
+    Mutant("far_equal_to_near_accepted", "perspective: far == near passes the check (0 < near < far) and divides by n - f = 0", (
+        Edit("softraster/transforms.py", "validate_projection", "if far <= near:", "if far < near:"),
+    ), ("tests/test_promises_round7.py::test_perspective_refuses_far_equal_to_near_by_name",)),
+    Mutant("zero_up_vector_accepted", "look_at: up = (0, 0, 0) is not refused (a NaN view matrix)", (
+        Edit("softraster/transforms.py", "look_at", "if up_length == 0.0:", "if False:"),
+    ), ("tests/test_promises_round7.py::test_a_zero_up_vector_is_refused_by_name",)),
+    Mutant("negative_zero_depth_stored", "depth buffer: -0.0 stored as it is (orders before +0.0: the later of two depth-0 fragments wins)", (
+        Edit("softraster/depth_buffer.py", "stored_depth", "return np.asarray(depth, dtype=np.float32) + np.float32(0.0)",
+             "return np.asarray(depth, dtype=np.float32)"),
+    ), ("tests/test_promises_round7.py::test_a_negative_zero_depth_is_stored_and_ordered_as_positive_zero",)),
+    Mutant("power_of_zero_non_integer_is_one", "specular_power: 0^n = 1 for a non-integer shininess (GLSL pow(0, n) = 0)", (
+        Edit("softraster/lighting.py", "specular_power", "raised = np.where(positive, raised, 0.0)",
+             "raised = np.where(positive | (wide == 0), raised, 0.0)"),
+    ), ("tests/test_promises_round7.py::test_non_integer_shininess_powers_are_accurate_in_float64",)),
+    Mutant("float32_varyings_not_rounded", "float32 shading interpolates with the float64 barycentrics (GL rounds its varyings to float32)", (
+        Edit("softraster/lighting_shaders.py", "shading_barycentrics", "if context.dtype == np.float64:", "if True:"),
+    ), ("tests/test_promises_round7.py::test_the_normals_view_is_the_normalised_interpolated_normal_halved_and_shifted",)),
+    Mutant("normals_view_scale", "normals view: normal * 0.45 + 0.5 instead of * 0.5 + 0.5", (
+        Edit("softraster/lighting_shaders.py", "normals_shader", "np.multiply(normal, 0.5, out=rgba[:3])",
+             "np.multiply(normal, 0.45, out=rgba[:3])"),
+    ), ("tests/test_promises_round7.py::test_the_normals_view_is_the_normalised_interpolated_normal_halved_and_shifted",)),
+    Mutant("covers_any_skips_last_band", "Framebuffer.covers_any never looks at the last band of rows (a false 'nothing covered')", (
+        Edit("softraster/framebuffer.py", "Framebuffer.covers_any", "range(0, rows, band)", "range(0, rows - 1, band)"),
+    ), ("tests/test_promises_round7.py::test_covers_any_finds_a_pixel_in_any_row",)),
+    Mutant("reference_reversed_clear_depth_one", "reference pipeline: the depth image is cleared to 1.0 for reversed Z too (GL clears to 0)", (
+        Edit("softraster/reference/pipeline.py", "render", "depth_image = np.full(height * width, setup.clear_depth, np.float32)",
+             "depth_image = np.full(height * width, 1.0, np.float32)"),
+    ), ("tests/test_promises_round7.py::test_reversed_z_buffers_are_cleared_to_zero_where_nothing_is_drawn",)),
 )
 
 GUARD_PLUGIN = '''"""Loaded by tools/mutants.py (pytest -p mutant_guard): the tests must import the mutated copy."""
