@@ -217,12 +217,40 @@ def model_matrix(translate=(0.0, 0.0, 0.0), rotate_deg=(0.0, 0.0, 0.0), scale=1.
     return product
 
 
+def _balanced_normal_matrix(upper: np.ndarray) -> np.ndarray:
+    """:func:`normal_matrix` of a 3x3 block whose columns or rows differ by so many binades that
+    one scale for all leaves a determinant below 1e-300 (``scale = (1, 1e-160, 1e-160)``, turned or
+    not): each column, then each row, scaled by its own power of two, B = Dr A Dc, exactly; then
+    (A^-1)^T = Dr (B^-1)^T Dc, cofactor(B) / det(B) times those powers. ParameterError when B is
+    not invertible either (a singular block)."""
+    def exponents(values):  # the binade of each row's largest entry (0 for a row of zeros)
+        largest = np.abs(values).max(axis=1)
+        return np.array([math.frexp(float(v))[1] if v > 0 else 0 for v in largest])
+
+    columns = exponents(upper.T)
+    balanced = np.ldexp(upper, -columns[None, :])  # A Dc: each column below 1 in magnitude
+    rows = exponents(balanced)
+    balanced = np.ldexp(balanced, -rows[:, None])  # B = Dr A Dc
+    cofactor = np.array([np.cross(balanced[1], balanced[2]), np.cross(balanced[2], balanced[0]),
+                         np.cross(balanced[0], balanced[1])])
+    determinant = vector_dot(balanced[0], cofactor[0])
+    if not abs(determinant) >= 1e-300:
+        raise ParameterError("model", "an invertible upper-left 3x3 block")
+    with np.errstate(over="ignore"):
+        inverse = np.ldexp(np.ldexp(cofactor / determinant, -rows[:, None]), -columns[None, :])
+    if not np.isfinite(inverse).all():
+        raise ParameterError("model", "an upper-left 3x3 block whose inverse is finite in float64 (scales above "
+                             "about 1e-308)")
+    return inverse
+
+
 def normal_matrix(model: np.ndarray) -> np.ndarray:
     """N (3, 3) float64 = inverse transpose of M[:3, :3]; maps object normals to world normals.
     Computed as cofactor(A) / det(A) of A scaled by a power of two to entries below 1 (exact, but
     for entries 2^1022 times smaller than the largest; cross products and a dot product, each
     operation rounded once: the same bits on every CPU, where LAPACK's inverse is not). The
-    scaled determinant decides invertibility, so a tiny uniform scale (1e-120) is accepted."""
+    scaled determinant decides invertibility, so a tiny uniform scale (1e-120) is accepted; rows
+    far apart in size (a scale (1, 1e-160, 1e-160)) are each scaled on their own first.""" 
     matrix = real_array("model", model, "a 4x4 matrix of numbers")
     if matrix.shape != (4, 4) or not np.isfinite(matrix).all():
         raise ParameterError("model", "a finite 4x4 matrix", f"an array of shape {matrix.shape}"
@@ -236,7 +264,7 @@ def normal_matrix(model: np.ndarray) -> np.ndarray:
                          np.cross(scaled[0], scaled[1])])
     determinant = vector_dot(scaled[0], cofactor[0])
     if not abs(determinant) >= 1e-300:
-        raise ParameterError("model", "an invertible upper-left 3x3 block")
+        return _balanced_normal_matrix(upper)
     with np.errstate(over="ignore"):
         inverse = np.ldexp(cofactor / determinant, -exponent)
     if not np.isfinite(inverse).all():  # a scale so small (1e-309) that its inverse exceeds float64

@@ -128,3 +128,20 @@ def test_model_matrix_rotates_about_z_counter_clockwise():
     model matrix has the right-handed sense, as x and y have."""
     M = sr.model_matrix(translate=(0.0, 0.0, -2.0), rotate_deg=(0.0, 0.0, 90.0))
     np.testing.assert_allclose(M @ [1.0, 0.0, 0.0, 1.0], [0.0, 1.0, -2.0, 1.0], atol=1e-15)
+
+
+@pytest.mark.parametrize("rotate", [(0.0, 0.0, 0.0), (20.0, 30.0, 40.0), (10.0, -70.0, 5.0)])
+def test_the_normal_matrix_of_scales_far_apart_is_the_inverse_transpose(rotate):
+    """A model scaled by (1, 1e-160, 3e-170) is invertible in float64, but one power of two for the
+    whole block left its determinant near 1e-321, and normal_matrix refused it (so did every render,
+    a depth view too). Each column and row now gets its own power of two when the whole block's
+    fails: the inverse transpose within a few ulps of LAPACK's, per column; a singular block and
+    one whose inverse exceeds float64 are still refused."""
+    model = sr.model_matrix(rotate_deg=rotate, scale=(1.0, 1e-160, 3e-170))
+    normal = sr.normal_matrix(model)
+    expected = np.linalg.inv(model[:3, :3]).T
+    assert np.all(np.abs(normal - expected) <= 1e-15 * np.abs(expected).max(axis=0, keepdims=True))
+    with pytest.raises(sr.ParameterError, match="model: expected an invertible upper-left 3x3 block"):
+        sr.normal_matrix(np.array([[1.0, 1.0, 0, 0], [1.0, 1.0, 0, 0], [0, 0, 1e-200, 0], [0, 0, 0, 1.0]]))
+    with pytest.raises(sr.ParameterError, match="inverse is finite in float64"):
+        sr.normal_matrix(sr.model_matrix(scale=(1.0, 1e-160, 1e-320)))
