@@ -398,7 +398,7 @@ class ViewerApp:
     # -- panels -------------------------------------------------------------------------------------
 
     def panels(self) -> None:
-        imgui, state, session = self.imgui, self.state, self.session
+        imgui, state = self.imgui, self.state
         avail = imgui.get_content_region_avail()
         spacing = imgui.get_style().item_spacing.x
         label_height = imgui.get_text_line_height_with_spacing()
