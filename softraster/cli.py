@@ -240,7 +240,8 @@ def _silence(stream) -> None:
 #: Signals that stop a command as Ctrl-C does (SIGINT): what ``timeout``, ``kill``, a CI job's
 #: cancel or ``docker stop`` send (SIGTERM), and a closed terminal (SIGHUP). Each is handed to the
 #: SIGINT handler of the moment, so that every clean-up of a Ctrl-C runs (outputs not yet complete
-#: removed, worker pools stopped); the exit status is 128 + the signal's number.
+#: removed, worker pools stopped); the exit status is 128 + the signal's number. A signal the
+#: command inherited ignored (``nohup``, ``trap '' HUP``) stays ignored.
 STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
 
 
@@ -253,6 +254,8 @@ class _Stopped:
     def __enter__(self) -> "_Stopped":
         if threading.current_thread() is threading.main_thread():
             for number in STOP_SIGNALS:
+                if signal.getsignal(number) is signal.SIG_IGN:  # nohup, trap '' HUP: it keeps ignoring it
+                    continue
                 self.previous[number] = signal.signal(number, self._handler)
         return self
 

@@ -133,12 +133,11 @@ def output_path(value, what: str = "output") -> str:
 
 def check_output_path(path, what: str = "output") -> str:
     """``path`` as a string if a file can be written there (its folder exists, it is not a
-    folder itself, nor a named pipe, a device or a socket), else OutputError: lets a command
-    refuse before writing anything. A symbolic link is written through, as ``cp`` does: the path
-    returned is the file it points to (which is replaced; the link stays)."""
+    folder itself, nor a named pipe, a device, a socket or a broken symbolic link), else
+    OutputError: lets a command refuse before writing anything. A symbolic link to a file is
+    written through, as ``cp`` does (:func:`written_file`: the file it names is replaced, the link
+    stays); the path returned, and named in messages, is the one given."""
     path = output_path(path, what)
-    if os.path.islink(path):
-        path = os.path.realpath(path)
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         what = "is a file, not a folder" if os.path.exists(folder) else "does not exist"
@@ -149,6 +148,12 @@ def check_output_path(path, what: str = "output") -> str:
     if problem:
         raise OutputError(f"{path}: {problem}; expected a regular file to replace, or a new name")
     return path
+
+
+def written_file(path: str) -> str:
+    """The file a write to ``path`` replaces: the file a symbolic link names (every link followed),
+    else ``path`` itself. Where the temporary file is made and what it is renamed over."""
+    return os.path.realpath(path) if os.path.islink(path) else path
 
 
 def check_extension(path, extensions, written_as: str, parameter: str | None = None) -> str:
@@ -218,7 +223,7 @@ def _temporary_file(path: str, mode: str = "wb"):
     a plain new file (0666 less the umask; mkstemp's own is 0600): yields (stream, its name), and
     flushes and syncs it when the block ends. On any failure (or Ctrl-C) the temporary file is
     removed, and an OSError is raised as OutputError naming ``path``."""
-    folder = os.path.dirname(os.path.abspath(path))
+    folder = os.path.dirname(os.path.abspath(written_file(path)))  # beside the file a link names
     try:
         handle, temporary = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=os.path.basename(path)[-TEMP_NAME_CHARS:],
                                              dir=folder)
@@ -387,39 +392,40 @@ class OutputSet:
         """Rename every written file into place (only now are the targets touched); returns the
         paths. On a failure, the files replaced so far are put back and the set is aborted."""
         self._check_open()
-        done = []  # (path, backup or None, whether a file was there)
+        done = []  # (path, the file replaced, backup or None, whether a file was there)
         current = None
         try:
             for temporary, path in self._staged.values():
                 current = path
-                existed = os.path.lexists(path)
-                backup = self._backup(path) if existed else None
+                target = written_file(path)  # a link is written through: the file it names is replaced
+                existed = os.path.lexists(target)
+                backup = self._backup(target) if existed else None
                 try:
-                    os.replace(temporary, path)
+                    os.replace(temporary, target)
                 except BaseException:
                     if backup is not None:
                         with contextlib.suppress(OSError):
                             os.unlink(backup)
                     raise
-                done.append((path, backup, existed))
+                done.append((path, target, backup, existed))
         except BaseException as error:
-            for path, backup, existed in reversed(done):
+            for _, target, backup, existed in reversed(done):
                 with contextlib.suppress(OSError):
                     if backup is not None:
-                        os.replace(backup, path)
+                        os.replace(backup, target)
                     elif not existed:
-                        os.unlink(path)
+                        os.unlink(target)
             self.abort()
             if isinstance(error, OSError) and not isinstance(error, OutputError):
                 raise OutputError(f"{current}: cannot be written ({_os_reason(error)})") from None
             raise
-        for _, backup, _ in done:
+        for _, _, backup, _ in done:
             if backup is not None:
                 with contextlib.suppress(OSError):
                     os.unlink(backup)
         self.state = "committed"
         self._created = []
-        return [path for path, _, _ in done]
+        return [path for path, _, _, _ in done]
 
     def abort(self) -> None:
         """Remove every temporary file and the folders this set made (when empty); leave every
@@ -468,7 +474,7 @@ def atomic_write(path, mode: str = "wb"):
     with _temporary_file(path, mode) as (stream, temporary):
         yield stream
     try:
-        os.replace(temporary, path)
+        os.replace(temporary, written_file(path))
     except BaseException as error:
         _failed_write(temporary, path, error)
         raise
@@ -615,7 +621,11 @@ def _warn_if_changed(array: np.ndarray, data: bytes, format: str, prefix: str) -
     if back.shape != array.shape or np.array_equal(back, array):
         return
     changed = np.any(back != array, axis=2)
-    levels = int(np.abs(back.astype(np.int16) - array).max())
+    if array.shape[2] == 4:  # a pixel transparent in both shows nothing, whatever its RGB
+        changed &= ~((array[..., 3] == 0) & (back[..., 3] == 0))
+    if not changed.any():
+        return
+    levels = int(np.abs(back.astype(np.int16) - array)[changed].max())
     warn(f"{prefix}{format} holds {APPROXIMATE_FORMATS[format.upper()]}: {int(changed.sum())} of {changed.size} "
          f"pixels are stored with other values (up to {levels} levels off); .png stores the image exactly")
 
@@ -736,7 +746,8 @@ def read_png(path) -> np.ndarray:
         with warnings.catch_warnings():  # Pillow warns above 89 M pixels and refuses above twice that
             warnings.simplefilter("error", Image.DecompressionBombWarning)
             with Image.open(path) as image:
-                if image.mode.startswith("I;16"):  # 16-bit gray: scaled to 8 bits (convert() clips it at 255)
+                sixteen = image.mode.startswith("I;16") or (image.mode == "I" and image.format == "PNG")
+                if sixteen:  # 16-bit gray (Pillow before 10.3 opens a PNG's as "I"): scaled to 8 bits, not clipped
                     levels = np.asarray(image).astype(np.float64) * (255.0 / 65535.0)
                     gray = np.floor(levels + 0.5).astype(np.uint8)
                     return np.repeat(gray[..., None], 3, axis=2)

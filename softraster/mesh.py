@@ -1306,8 +1306,10 @@ def _archived_mesh(path: str) -> tuple[str, bytes] | None:
     that names no format is a MeshError, as is an archive that cannot be read or holds several of
     them."""
     import bz2
+    import lzma
     import tarfile
     import zipfile
+    import zlib
 
     extension = _extension(path)
     expected = _TRIMESH_EXPECTED[extension]
@@ -1325,20 +1327,29 @@ def _archived_mesh(path: str) -> tuple[str, bytes] | None:
         if extension == "zip":
             with zipfile.ZipFile(path) as archive:
                 names = [info.filename for info in archive.infolist() if not info.is_dir()]
-                meshes = [name for name in names if name.lower().endswith(MESH_EXTENSIONS)]
+                meshes = [name for name in names if name.lower().endswith(MESH_EXTENSIONS) and not _archive_litter(name)]
                 if len(meshes) != 1 or _extension(meshes[0]) not in _OWN_READERS:
                     return _several(path, meshes)
                 return f"{path}/{meshes[0]}", archive.read(meshes[0])
         with tarfile.open(path, "r:gz" if extension == "tar.gz" else "r:bz2") as archive:
             members = [member for member in archive.getmembers() if member.isfile()]
-            meshes = [member for member in members if member.name.lower().endswith(MESH_EXTENSIONS)]
+            meshes = [member for member in members
+                      if member.name.lower().endswith(MESH_EXTENSIONS) and not _archive_litter(member.name)]
             if len(meshes) != 1 or _extension(meshes[0].name) not in _OWN_READERS:
                 return _several(path, [member.name for member in meshes])
             return f"{path}/{meshes[0].name}", archive.extractfile(meshes[0]).read()
     except MeshError:
         raise
-    except (OSError, EOFError, zipfile.BadZipFile, tarfile.TarError, ValueError, RuntimeError) as error:
+    except (OSError, EOFError, zipfile.BadZipFile, tarfile.TarError, ValueError, RuntimeError, zlib.error,
+            lzma.LZMAError, NotImplementedError) as error:  # (a damaged member's stream, a compression zipfile lacks)
         raise MeshError(f"{path}: cannot be read as {expected} ({str(error) or type(error).__name__})") from None
+
+
+def _archive_litter(name: str) -> bool:
+    """Whether an archive member is what an archiver adds beside the files: macOS's resource forks
+    (``__MACOSX/``, ``._NAME``, what Finder's Compress writes), not a mesh of its own."""
+    parts = name.replace("\\", "/").split("/")
+    return "__MACOSX" in parts or parts[-1].startswith("._")
 
 
 def _several(path: str, meshes: list) -> None:

@@ -497,8 +497,9 @@ def fit_camera(camera: Camera, mesh: Mesh, size=(512, 512), model=None) -> Camer
 def _not_framed(camera: Camera, mesh: Mesh, radius: float, why: str) -> Camera:
     """``camera``, with a warning that :func:`fit_camera` could not frame ``mesh`` and why (a fit
     that was asked for is never skipped silently)."""
+    hint = "" if not radius > 0 else "; scale the mesh up (--scale or --normalize; normalize = true in [mesh])"
     warn(f"fit: mesh '{mesh.name}' (bounding sphere radius {shown(radius)}) cannot be framed: {why}; the camera "
-         f"is kept (eye {shown(tuple(float(x) for x in camera.eye))}); scale the mesh (--scale, or [mesh] normalize)")
+         f"is kept (eye {shown(tuple(float(x) for x in camera.eye))}){hint}")
     return camera
 
 

@@ -618,7 +618,7 @@ def test_16_bit_gray_is_read_scaled_and_32_bit_images_are_refused(tmp_path, caps
     Image.fromarray(levels.astype(np.uint16) * 257).save(tmp_path / "g16.png")
     Image.fromarray(np.full((6, 9), 32896, np.uint16)).save(tmp_path / "half.png")  # 128.0 of 255 levels: 128.00 -> 128
     Image.fromarray(levels).save(tmp_path / "g8.png")
-    assert Image.open(tmp_path / "g16.png").mode.startswith("I;16")
+    assert Image.open(tmp_path / "g16.png").mode in ("I;16", "I")  # ("I" before Pillow 10.3)
     assert np.array_equal(read_png(tmp_path / "g16.png"), np.repeat(levels[..., None], 3, axis=2))
     assert np.all(read_png(tmp_path / "half.png") == 128)
     for name, array, words in (("i.tif", levels.astype(np.int32) * 1000, "a 32-bit integer gray image"),

@@ -589,6 +589,35 @@ def test_the_one_mesh_of_an_archive_is_read_by_softrasters_own_reader(tmp_path, 
     assert mesh.faces.tolist() == [[0, 1, 2]] and mesh.name == os.path.basename(path)
 
 
+def _damaged_zip(path):
+    """A zip whose one member's deflate stream is damaged (zlib.error, once a traceback)."""
+    import zipfile
+
+    rng = np.random.default_rng(0)
+    body = "".join(f"v {x:.9f} {y:.9f} {z:.9f}\n" for x, y, z in rng.random((200, 3))).encode()
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("m.obj", body + b"f 1 2 3\n")  # a few kB of deflate stream
+    data = bytearray(pathlib_bytes(path))
+    start = data.find(b"m.obj") + len("m.obj")  # the local header's name; the deflate stream follows it
+    for k in range(start + 4, start + 40):
+        data[k] ^= 0x5A
+    with open(path, "wb") as stream:
+        stream.write(bytes(data))
+    return str(path)
+
+
+def pathlib_bytes(path) -> bytes:
+    with open(path, "rb") as stream:
+        return stream.read()
+
+
+def test_macos_resource_forks_in_an_archive_are_not_meshes(tmp_path):
+    """Finder's Compress adds __MACOSX/._m.obj beside m.obj: it was counted as a second mesh."""
+    path = _zip(tmp_path / "mac.zip", {"m.obj": TRIANGLE_OBJ, "__MACOSX/._m.obj": b"\x00\x05\x16\x07 resource fork",
+                                       "sub/._x.obj": b"\x00"})
+    assert sr.load_mesh(path).faces.tolist() == [[0, 1, 2]]
+
+
 @pytest.mark.parametrize("make, fragment", [
     # trimesh read these: index 0 became a degenerate face, a bad index "no triangle faces"
     (lambda d: _zip(d / "z.zip", {"m.obj": b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"}),
@@ -601,7 +630,11 @@ def test_the_one_mesh_of_an_archive_is_read_by_softrasters_own_reader(tmp_path, 
      "suz.bz2: a bzip2-compressed file whose name ('suz' inside) names no mesh format; expected NAME.obj.bz2"),
     (lambda d: write(d, "bad.obj.bz2", b"BZh9garbage"), "bad.obj.bz2: cannot be read as a bzip2-compressed mesh file"),
     (lambda d: write(d, "fake.zip", b"not a zip archive at all"), "fake.zip: cannot be read as a zip archive of mesh files"),
-], ids=["obj-index-0", "obj-bad-index", "empty-member", "two-meshes", "bz2-no-inner-format", "bad-bz2", "not-zip"])
+    (lambda d: _damaged_zip(d / "damaged.zip"), "damaged.zip: cannot be read as a zip archive of mesh files ("),
+    (lambda d: write(d, "damaged.tar.gz", __import__("gzip").compress(b"x" * 600)[:40]),
+     "damaged.tar.gz: cannot be read as a gzip-compressed tar archive of mesh files"),
+], ids=["obj-index-0", "obj-bad-index", "empty-member", "two-meshes", "bz2-no-inner-format", "bad-bz2", "not-zip",
+        "damaged-deflate", "damaged-tar.gz"])
 def test_archives_are_checked_as_their_mesh_is(tmp_path, make, fragment):
     with pytest.raises(sr.MeshError, match=re.escape(fragment)):
         sr.load_mesh(make(tmp_path))

@@ -6,6 +6,7 @@ byte for byte. And the output-path and image-I/O errors of the library name what
 from __future__ import annotations
 
 import errno
+import json
 import os
 import pathlib
 import time
@@ -248,12 +249,38 @@ def test_a_stop_signal_cleans_up_as_ctrl_c_does(name, tmp_path, capsys, monkeypa
     assert listing(tmp_path) == {} and signal.getsignal(number) == before
 
 
+def test_a_stop_signal_ignored_by_nohup_stays_ignored(tmp_path, capsys, monkeypatch):
+    """``nohup softraster ...`` (SIGHUP inherited ignored) stopped at a SIGHUP once the stop
+    signals became Ctrl-C; an ignored signal is now left ignored: the run completes."""
+    import signal
+
+    previous = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        real = image_io._write_data
+        calls = []
+
+        def writer(stream, data):
+            calls.append(len(data))
+            if len(calls) == 2:
+                os.kill(os.getpid(), signal.SIGHUP)
+                time.sleep(0.2)
+            real(stream, data)
+
+        monkeypatch.setattr(image_io, "_write_data", writer)
+        out = tmp_path / "out"
+        assert main(["stages", "icosphere:subdivisions=1", "--size", "24x20", "--out", str(out)]) == 0
+        assert signal.getsignal(signal.SIGHUP) is signal.SIG_IGN and len(os.listdir(out)) >= 2
+    finally:
+        signal.signal(signal.SIGHUP, previous)
+    capsys.readouterr()
+
+
 def test_outputs_refuse_pipes_and_devices_and_write_through_links(tmp_path, capsys):
     """An output that is a named pipe or a device was replaced by a regular file (as root,
     ``-o /dev/null`` would have replaced /dev/null), and a symbolic link by the file, the file it
     pointed to left as it was. Now a pipe or a device is refused by name before anything is
-    rendered, and a link is written through (the file it names replaced, the link kept), as ``cp``
-    does; a dangling link makes the file it names."""
+    rendered, and a link is written through (the file it names replaced, the link kept, the name
+    given used for the format and the messages), as ``cp`` does; a broken link is refused.""" 
     import stat
 
     pipe = tmp_path / "pipe.png"
@@ -264,13 +291,18 @@ def test_outputs_refuse_pipes_and_devices_and_write_through_links(tmp_path, caps
         assert f"{target}: {words}; expected a regular file to replace, or a new name" in capsys.readouterr().err
     assert stat.S_ISFIFO(os.stat(pipe).st_mode) and stat.S_ISCHR(os.stat(os.devnull).st_mode)
     (tmp_path / "real.png").write_bytes(b"old")
+    (tmp_path / "blob").write_bytes(b"old")
     os.symlink("real.png", tmp_path / "link.png")
-    os.symlink("new.png", tmp_path / "dangling.png")
-    for link, file in (("link.png", "real.png"), ("dangling.png", "new.png")):
-        assert main(["render", "icosphere", "--size", "8x8", "-o", str(tmp_path / link)]) == 0
+    os.symlink("blob", tmp_path / "named.png")  # the name given says the format, not the file's
+    for link, file in (("link.png", "real.png"), ("named.png", "blob")):
+        assert main(["render", "icosphere", "--size", "8x8", "-o", str(tmp_path / link), "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["outputs"]["image"] == str(tmp_path / link)  # the name given
         assert os.path.islink(tmp_path / link) and os.readlink(tmp_path / link) == file
         assert read_png(tmp_path / file).shape == (8, 8, 4)
-    capsys.readouterr()
+    os.symlink("nowhere.png", tmp_path / "dangling.png")  # as cp, a broken link is not written through
+    assert main(["render", "icosphere", "--size", "8x8", "-o", str(tmp_path / "dangling.png")]) == 2
+    assert "dangling.png: is a broken symbolic link (to 'nowhere.png')" in capsys.readouterr().err
+    assert not (tmp_path / "nowhere.png").exists()
     assert not [name for name in os.listdir(tmp_path) if name.startswith(".tmp-")]
 
 

@@ -503,5 +503,5 @@ def test_the_scene_file_reference_loads_and_shows_the_defaults(tmp_path):
                                                                          'builtin = "icosphere"'))
     assert len(sr.load_scene(str(two)).objects) == 2
     panels = tmp_path / "figure.toml"
-    panels.write_text('size = [16, 16]\n[mesh]\nbuiltin = "cube"\n' + figure.replace('overlay = "zfight_boundary"', ""))
+    panels.write_text('size = [16, 16]\n[mesh]\nbuiltin = "cube"\n' + figure)  # (its overlay line is a comment)
     assert [p.label for p in load_figure(str(panels)).panels] == ["Gouraud", "near 2.5"]
