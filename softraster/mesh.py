@@ -1174,26 +1174,19 @@ def _check_whole_indices(path: str, polygons, count: int, vertex_count: int, dty
     number (2.7, NaN, inf) or is beyond int64 (out of range of any vertex list): the ASCII reader
     refuses the same text, and a cast would truncate 2.7 to 2 silently. polygons: (F, n) float
     array or F arrays of floats, of ``dtype`` (float32 or float64: how the value is shown)."""
-    rows = [np.atleast_1d(np.asarray(polygons[k], np.float64)) for k in range(len(polygons))] \
-        if not isinstance(polygons, np.ndarray) else None
-    values = polygons.reshape(len(polygons), -1).astype(np.float64) if rows is None else None
+    rows = list(polygons) if not isinstance(polygons, np.ndarray) else polygons.reshape(len(polygons), -1)
+    flat = np.concatenate([np.ravel(row) for row in rows]).astype(np.float64)
     with np.errstate(invalid="ignore"):
-        if values is not None:
-            bad_rows = np.flatnonzero(~(np.isfinite(values) & (np.floor(values) == values)
-                                        & (np.abs(values) < 2.0 ** 63)).all(axis=1))
-            first = int(bad_rows[0]) if bad_rows.size else None
-        else:
-            first = next((k for k, row in enumerate(rows)
-                          if not (np.isfinite(row) & (np.floor(row) == row) & (np.abs(row) < 2.0 ** 63)).all()), None)
-    if first is None:
+        bad = ~(np.isfinite(flat) & (np.floor(flat) == flat) & (np.abs(flat) < 2.0 ** 63))
+    if not bad.any():
         return
-    row = values[first] if values is not None else rows[first]
-    value = next(v for v in row if not (np.isfinite(v) and np.floor(v) == v and abs(v) < 2.0 ** 63))
-    if np.isfinite(value) and np.floor(value) == value:
-        text = str(dtype.type(value))
-        raise MeshError(f"{path}: face {first + 1} of {count}: vertex index {text} out of range (the file has "
+    first = int(np.flatnonzero(bad)[0])
+    face = int(np.searchsorted(np.cumsum([np.size(row) for row in rows]), first, side="right"))
+    value = dtype.type(flat[first])
+    if np.isfinite(value) and np.floor(value) == value:  # a whole number beyond int64: past every vertex list
+        raise MeshError(f"{path}: face {face + 1} of {count}: vertex index {str(value)} out of range (the file has "
                         f"{_plural(vertex_count, 'vertex', 'vertices')}, indices 0..{vertex_count - 1})")
-    raise MeshError(f"{path}: face {first + 1} of {count}: vertex index {str(dtype.type(value))} is not a whole number "
+    raise MeshError(f"{path}: face {face + 1} of {count}: vertex index {str(value)} is not a whole number "
                     "(a float list of vertex_indices must hold whole numbers)")
 
 

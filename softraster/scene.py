@@ -411,7 +411,7 @@ def _unknown_keys(table: dict, known: set, where: str, path: str) -> None:
 def _top_level_hint(key, where: str) -> str:
     """For a top-level key found inside a table (written below a [table] header, where TOML puts it
     in that table): how to mend it; "" for any other key."""
-    if where == "the top level" or not isinstance(key, str) or key not in TOP_KEYS or key in ("mesh", "model"):
+    if where == "the top level" or key not in VALUE_KEYS | {"name"}:  # (the tables are written as [table] headers)
         return ""
     return (f" ('{key}' is a top-level key: in TOML a key written below a [table] header belongs to that table; "
             f"move it above the first table)")

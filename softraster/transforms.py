@@ -217,31 +217,26 @@ def model_matrix(translate=(0.0, 0.0, 0.0), rotate_deg=(0.0, 0.0, 0.0), scale=1.
     return product
 
 
-def _balanced_normal_matrix(upper: np.ndarray) -> np.ndarray:
-    """:func:`normal_matrix` of a 3x3 block whose columns or rows differ by so many binades that
-    one scale for all leaves a determinant below 1e-300 (``scale = (1, 1e-160, 1e-160)``, turned or
-    not): each column, then each row, scaled by its own power of two, B = Dr A Dc, exactly; then
-    (A^-1)^T = Dr (B^-1)^T Dc, cofactor(B) / det(B) times those powers. ParameterError when B is
-    not invertible either (a singular block)."""
-    def exponents(values):  # the binade of each row's largest entry (0 for a row of zeros)
-        largest = np.abs(values).max(axis=1)
-        return np.array([math.frexp(float(v))[1] if v > 0 else 0 for v in largest])
+def _binades(rows: np.ndarray) -> np.ndarray:
+    """(3,) int: the binade (frexp's exponent) of each row's largest entry, 0 for a row of zeros."""
+    return np.array([math.frexp(float(v))[1] if v > 0 else 0 for v in np.abs(rows).max(axis=1)])
 
-    columns = exponents(upper.T)
-    balanced = np.ldexp(upper, -columns[None, :])  # A Dc: each column below 1 in magnitude
-    rows = exponents(balanced)
-    balanced = np.ldexp(balanced, -rows[:, None])  # B = Dr A Dc
-    cofactor = np.array([np.cross(balanced[1], balanced[2]), np.cross(balanced[2], balanced[0]),
-                         np.cross(balanced[0], balanced[1])])
-    determinant = vector_dot(balanced[0], cofactor[0])
+
+def _inverse_transpose(upper: np.ndarray, rows: np.ndarray, columns: np.ndarray) -> np.ndarray | None:
+    """(A^-1)^T of the 3x3 block A = ``upper`` as cofactor(B) / det(B) of B = Dr A Dc, A's rows
+    and columns scaled by the powers of two Dr = 2^-rows, Dc = 2^-columns (exactly), then
+    (A^-1)^T = Dr (B^-1)^T Dc; None when det(B) is below 1e-300 (cross products and a dot
+    product, each operation rounded once: the same bits on every CPU)."""
+    powers = rows[:, None] + columns[None, :]
+    scaled = np.ldexp(upper, -powers)
+    # (B^-1)^T = cofactor(B) / det(B): the cofactor rows are the cross products of B's rows
+    cofactor = np.array([np.cross(scaled[1], scaled[2]), np.cross(scaled[2], scaled[0]),
+                         np.cross(scaled[0], scaled[1])])
+    determinant = vector_dot(scaled[0], cofactor[0])
     if not abs(determinant) >= 1e-300:
-        raise ParameterError("model", "an invertible upper-left 3x3 block")
+        return None
     with np.errstate(over="ignore"):
-        inverse = np.ldexp(np.ldexp(cofactor / determinant, -rows[:, None]), -columns[None, :])
-    if not np.isfinite(inverse).all():
-        raise ParameterError("model", "an upper-left 3x3 block whose inverse is finite in float64 (scales above "
-                             "about 1e-308)")
-    return inverse
+        return np.ldexp(cofactor / determinant, -powers)
 
 
 def normal_matrix(model: np.ndarray) -> np.ndarray:
@@ -249,8 +244,9 @@ def normal_matrix(model: np.ndarray) -> np.ndarray:
     Computed as cofactor(A) / det(A) of A scaled by a power of two to entries below 1 (exact, but
     for entries 2^1022 times smaller than the largest; cross products and a dot product, each
     operation rounded once: the same bits on every CPU, where LAPACK's inverse is not). The
-    scaled determinant decides invertibility, so a tiny uniform scale (1e-120) is accepted; rows
-    far apart in size (a scale (1, 1e-160, 1e-160)) are each scaled on their own first.""" 
+    scaled determinant decides invertibility, so a tiny uniform scale (1e-120) is accepted; when it
+    fails, columns and rows far apart in size (a scale (1, 1e-160, 1e-160)) are each scaled by their
+    own power of two (:func:`_inverse_transpose`) before the block is refused."""
     matrix = real_array("model", model, "a 4x4 matrix of numbers")
     if matrix.shape != (4, 4) or not np.isfinite(matrix).all():
         raise ParameterError("model", "a finite 4x4 matrix", f"an array of shape {matrix.shape}"
@@ -258,15 +254,12 @@ def normal_matrix(model: np.ndarray) -> np.ndarray:
     upper = matrix[:3, :3]
     largest = float(np.abs(upper).max())
     _, exponent = math.frexp(largest) if largest > 0 else (0.0, 0)
-    scaled = np.ldexp(upper, -exponent)  # entries below 1 in magnitude, exactly (a power of two)
-    # (A^-1)^T = cofactor(A) / det(A): the cofactor rows are the cross products of A's rows
-    cofactor = np.array([np.cross(scaled[1], scaled[2]), np.cross(scaled[2], scaled[0]),
-                         np.cross(scaled[0], scaled[1])])
-    determinant = vector_dot(scaled[0], cofactor[0])
-    if not abs(determinant) >= 1e-300:
-        return _balanced_normal_matrix(upper)
-    with np.errstate(over="ignore"):
-        inverse = np.ldexp(cofactor / determinant, -exponent)
+    inverse = _inverse_transpose(upper, np.full(3, exponent), np.zeros(3, int))  # one power of two: entries below 1
+    if inverse is None:  # columns or rows far apart in size (scale (1, 1e-160, 1e-160)): each its own power
+        columns = _binades(upper.T)
+        inverse = _inverse_transpose(upper, _binades(np.ldexp(upper, -columns[None, :])), columns)
+    if inverse is None:
+        raise ParameterError("model", "an invertible upper-left 3x3 block")
     if not np.isfinite(inverse).all():  # a scale so small (1e-309) that its inverse exceeds float64
         raise ParameterError("model", "an upper-left 3x3 block whose inverse is finite in float64 (scales above "
                              "about 1e-308)")
