@@ -24,6 +24,12 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     # inherited SIG_IGN): they would run to the end instead of stopping with status 130. Python's
     # own handler here; the processes started from here then get the default, as from a terminal.
     signal.signal(signal.SIGINT, signal.default_int_handler)
+for _name in ("SIGTERM", "SIGHUP"):
+    # the same for pytest started under nohup (SIGHUP ignored) or ``trap '' TERM``: softraster keeps
+    # an inherited SIG_IGN of these (softraster.cli.STOP_SIGNALS), so the tests of the stop signals
+    # start from the default, as in a terminal (the nohup test sets SIG_IGN itself)
+    if hasattr(signal, _name) and signal.getsignal(getattr(signal, _name)) is signal.SIG_IGN:
+        signal.signal(getattr(signal, _name), signal.SIG_DFL)
 
 if running_in_ci():
     from hypothesis import settings
