@@ -719,6 +719,9 @@ def test_output_piped_into_a_reader_that_stops_ends_quietly_with_status_141():
 @pytest.mark.parametrize("argv, message", [
     (["icosphere", "--near", "30"], "--near: expected a distance below far = 20 (the scene's camera; give --far too), got 30.0"),
     (["icosphere", "--far", "1"], "--far: expected a distance beyond near = 1.5 (the scene's camera; give --near too), got 1.0"),
+    (["icosphere", "--near", "0"], "--near: expected a positive distance (near > 0), got 0.0"),  # said "near:"
+    (["icosphere", "--near", "3", "--far", "2"], "--far: expected a distance greater than near = 3.0, got 2.0"),
+    (["MESH", "--near", "3", "--far", "2"], "--far: expected a distance greater than near = 3.0, got 2.0"),
     (["MESH", "--near", "100"], "--near: expected a distance below far = {far:.6g} (the camera fitted to the mesh; give --far too)"),
     (["MESH", "--far", "1.6"], "--far: expected a distance beyond near = {near:.6g} (the camera fitted to the mesh; give --near"),
 ])

@@ -279,7 +279,12 @@ def with_planes(camera, planes: dict, whose: str):
         if "near" in planes:
             raise ParameterError("--near", f"a distance below far = {far:.6g} ({whose}; give --far too)", near)
         raise ParameterError("--far", f"a distance beyond near = {near:.6g} ({whose}; give --near too)", far)
-    return camera.replace(**planes)
+    try:
+        return camera.replace(**planes)
+    except ParameterError as error:  # named as the option given (--near 0, --far 1e400, both the wrong way)
+        if error.parameter not in planes:
+            raise
+        raise ParameterError(f"--{error.parameter}", error.expected, error.got) from None  # (a plane is always given)
 
 
 def wants_fit(scene: Scene, arguments: argparse.Namespace) -> bool:
