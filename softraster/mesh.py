@@ -1322,14 +1322,14 @@ def _archived_mesh(path: str) -> tuple[str, bytes] | None:
                 names = [info.filename for info in archive.infolist() if not info.is_dir()]
                 meshes = [name for name in names if name.lower().endswith(MESH_EXTENSIONS) and not _archive_litter(name)]
                 if len(meshes) != 1 or _extension(meshes[0]) not in _OWN_READERS:
-                    return _several(path, meshes)
+                    return _several(path, meshes, names)
                 return f"{path}/{meshes[0]}", archive.read(meshes[0])
         with tarfile.open(path, "r:gz" if extension == "tar.gz" else "r:bz2") as archive:
             members = [member for member in archive.getmembers() if member.isfile()]
             meshes = [member for member in members
                       if member.name.lower().endswith(MESH_EXTENSIONS) and not _archive_litter(member.name)]
             if len(meshes) != 1 or _extension(meshes[0].name) not in _OWN_READERS:
-                return _several(path, [member.name for member in meshes])
+                return _several(path, [member.name for member in meshes], [member.name for member in members])
             return f"{path}/{meshes[0].name}", archive.extractfile(meshes[0]).read()
     except MeshError:
         raise
@@ -1345,12 +1345,26 @@ def _archive_litter(name: str) -> bool:
     return "__MACOSX" in parts or parts[-1].startswith("._")
 
 
-def _several(path: str, meshes: list) -> None:
+def _several(path: str, meshes: list, names: list) -> None:
     """None for an archive trimesh reads (no mesh of the own formats, or one of another format);
-    MeshError for one that holds several meshes (which of them would be drawn is not said)."""
+    MeshError for one that holds several meshes (which of them would be drawn is not said), or
+    whose files ``names`` (litter aside) include none of a mesh format trimesh knows (an empty
+    archive too: trimesh would only say it found no faces)."""
     if len(meshes) > 1:
         shown_names = ", ".join(meshes[:5]) + (", ..." if len(meshes) > 5 else "")
         raise MeshError(f"{path}: holds {len(meshes)} mesh files ({shown_names}); expected an archive of one mesh")
+    if not meshes:
+        files = [name for name in names if not _archive_litter(name)]
+        try:
+            import trimesh
+            known = _trimesh_formats(trimesh)[0] - set(_ARCHIVES)
+        except ImportError:  # pragma: no cover - trimesh is a runtime dependency
+            known = set()
+        if not any(_extension(name.rsplit("/", 1)[-1]) in known for name in files):
+            shown_names = ", ".join(files[:5]) + (", ..." if len(files) > 5 else "")
+            held = f"holds no mesh file ({_plural(len(files), 'file')}: {shown_names})" if files else "holds no files"
+            listed = ", ".join(MESH_EXTENSIONS)
+            raise MeshError(f"{path}: {held}; expected an archive of one mesh ({listed})")
     return None
 
 

@@ -633,8 +633,23 @@ def test_macos_resource_forks_in_an_archive_are_not_meshes(tmp_path):
     (lambda d: _damaged_zip(d / "damaged.zip"), "damaged.zip: cannot be read as a zip archive of mesh files ("),
     (lambda d: write(d, "damaged.tar.gz", __import__("gzip").compress(b"x" * 600)[:40]),
      "damaged.tar.gz: cannot be read as a gzip-compressed tar archive of mesh files"),
+    # trimesh said only "contains no triangle faces" of these
+    (lambda d: _zip(d / "docs.zip", {"readme.txt": b"hello", "__MACOSX/._readme.txt": b"\x00"}),
+     "docs.zip: holds no mesh file (1 file: readme.txt); expected an archive of one mesh (.obj, .ply, .stl, .off"),
+    (lambda d: _zip(d / "empty.zip", {}), "empty.zip: holds no files; expected an archive of one mesh"),
+    (lambda d: _tar(d / "notes.tar.bz2", {"a.txt": b"a", "b.md": b"b"}, "w:bz2"),
+     "notes.tar.bz2: holds no mesh file (2 files: a.txt, b.md); expected an archive of one mesh"),
 ], ids=["obj-index-0", "obj-bad-index", "empty-member", "two-meshes", "bz2-no-inner-format", "bad-bz2", "not-zip",
-        "damaged-deflate", "damaged-tar.gz"])
+        "damaged-deflate", "damaged-tar.gz", "no-mesh-member", "empty-zip", "no-mesh-tar"])
 def test_archives_are_checked_as_their_mesh_is(tmp_path, make, fragment):
     with pytest.raises(sr.MeshError, match=re.escape(fragment)):
         sr.load_mesh(make(tmp_path))
+
+
+def test_an_archive_of_a_format_only_trimesh_knows_is_left_to_trimesh(tmp_path):
+    """The check for an archive without a mesh does not refuse a member of trimesh's other formats
+    (COLLADA here): trimesh reads it, or says why not."""
+    path = _zip(tmp_path / "scene.zip", {"m.dae": b"<COLLADA>not really</COLLADA>", "readme.txt": b"hi"})
+    with pytest.raises(sr.MeshError) as caught:
+        sr.load_mesh(path)
+    assert "holds no mesh file" not in str(caught.value) and str(caught.value).startswith(path + ": ")
