@@ -307,7 +307,7 @@ def test_render_command_reports_bad_input_in_one_line(tmp_path):
         capture_output=True, text=True,
     )
     assert result.returncode == 2
-    assert result.stderr.strip() == "softraster render: error: near: expected a positive distance (near > 0), got 0.0"
+    assert result.stderr.strip() == "softraster render: error: --near: expected a positive distance (near > 0), got 0.0"
     assert not (tmp_path / "x.png").exists()
 
 
