@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .conventions import ndc_depth_min
+from .errors import ParameterError
 
 #: The six clip planes in Mesa's order; rows are (a, b, c, d) with dist = a x + b y + c z + d w.
 CLIP_PLANES = np.array(
@@ -97,6 +98,10 @@ class ClippedTriangles:
     piece (T,) bool or None: triangles made by clipping a face (for the others ``weights`` is the
         identity); None when weights is None.
     dropped_nonfinite: number of faces dropped because a vertex is NaN or infinite.
+    pipeline (T,) bool or None: triangles of a batch that llvmpipe's draw module runs through its
+        primitive pipeline, which culls them a second time (:func:`batch_in_pipeline`,
+        :func:`softraster.triangle_setup.keeps_in_draw_pipeline`); None when no batch is (no
+        face has a corner outside the view volume).
     """
 
     vertices: np.ndarray
@@ -106,6 +111,7 @@ class ClippedTriangles:
     face: np.ndarray
     piece: np.ndarray | None = None
     dropped_nonfinite: int = 0
+    pipeline: np.ndarray | None = None
 
     @property
     def any_clipped(self) -> bool:
@@ -301,19 +307,76 @@ def fan(position: np.ndarray, varying: np.ndarray, count: np.ndarray):
     return position[rows, corner_index], varying[rows, corner_index], polygon
 
 
+#: Triangles in one batch of llvmpipe's draw module: glDrawArrays of three vertices a face (as
+#: softraster.gl draws) is cut into segments of 4095 vertices, 1365 triangles (draw_pt_vsplit.c),
+#: counted from the first face of each draw call. A segment with a vertex outside a clip plane runs
+#: whole through the draw module's primitive pipeline, whose stages are the clipper, then (with
+#: culling on) a cull stage of its own (draw_pipe_validate.c), so that each of its triangles is
+#: culled a second time, on the float32 sign of its area (triangle_setup.keeps_in_draw_pipeline).
+#: Measured on llvmpipe (Mesa 22.3): a sliver whose float and fixed-point areas disagree in sign is
+#: culled when a clipped face is among triangles 0 .. 1364 of its draw, kept when it is triangle 1365.
+DRAW_BATCH = 1365
+
+
+def draw_batches(face_count: int, draws=None) -> np.ndarray:
+    """(F,) int64: the batch of llvmpipe's draw module (:data:`DRAW_BATCH`) of each of F faces drawn
+    in order by draw calls whose first faces are ``draws`` (K,) int (ascending, the first 0;
+    None: one draw call), numbered 0, 1, ... across the draws: face f of a draw starting at face
+    s is in that draw's batch (f - s) // DRAW_BATCH."""
+    index = np.arange(face_count, dtype=np.int64)
+    if draws is None:
+        return index // DRAW_BATCH
+    starts = np.asarray(draws, dtype=np.int64).reshape(-1)
+    if starts.size == 0 or starts[0] != 0 or (np.diff(starts) < 0).any():
+        raise ParameterError("draws", "the first faces of the draw calls, ascending from 0", starts.tolist())
+    draw = np.searchsorted(starts, index, side="right") - 1
+    key = draw * (face_count // DRAW_BATCH + 1) + (index - starts[draw]) // DRAW_BATCH  # (draw, batch in it)
+    if face_count == 0:
+        return key
+    return np.cumsum(np.concatenate([[0], key[1:] != key[:-1]]), dtype=np.int64)
+
+
+def batch_in_pipeline(outside: np.ndarray, batch: np.ndarray) -> np.ndarray:
+    """(F,) bool: the faces whose batch (``batch`` (F,) int64, :func:`draw_batches`) holds a face
+    with a corner outside a clip plane (``outside`` (F,) bool: its outcodes' OR is not 0; a face
+    clipped, wholly outside or cut to nothing; not one dropped for a non-finite corner): the
+    batches llvmpipe's draw module runs through its primitive pipeline (:data:`DRAW_BATCH`)."""
+    hit = np.zeros(int(batch.max()) + 1 if batch.size else 0, bool)
+    hit[batch[outside]] = True
+    return hit[batch]
+
+
+def faces_in_pipeline(clip: np.ndarray, faces: np.ndarray, clip_range: str = "negative_one_to_one",
+                      draws=None) -> np.ndarray:
+    """(F,) bool: :func:`batch_in_pipeline` of every face (F, 3) int64 of clip coordinates (V, 4)
+    float32, drawn by the draw calls ``draws`` (:func:`draw_batches`): the faces whose pieces
+    :func:`clip_triangles` marks ``pipeline``, for a caller that sets up faces one at a time."""
+    clip = np.ascontiguousarray(clip, dtype=np.float32)
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    finite_vertex = _all_four(np.isfinite(clip))
+    with np.errstate(invalid="ignore", over="ignore"):
+        codes = np.take(np.where(finite_vertex, outcodes(clip, clip_range), 0), faces)
+    outside = finite_vertex[faces].all(axis=1) & (planes_to_clip(codes) != 0)
+    return batch_in_pipeline(outside, draw_batches(faces.shape[0], draws))
+
+
 def _all_four(flags: np.ndarray) -> np.ndarray:
     """(V, 4) bool C-contiguous -> (V,) bool, ``flags.all(axis=1)``: the four bytes of a row read
     as one uint32 (numpy's reduction over an axis of 4 is 5 times slower)."""
     return flags.view(np.uint32)[:, 0] == np.frombuffer(b"\x01\x01\x01\x01", np.uint32)[0]
 
 
-def clip_triangles(clip: np.ndarray, faces: np.ndarray, clip_range: str = "negative_one_to_one") -> ClippedTriangles:
+def clip_triangles(clip: np.ndarray, faces: np.ndarray, clip_range: str = "negative_one_to_one",
+                   draws=None) -> ClippedTriangles:
     """Clip every face of a mesh against the view volume.
 
     clip (V, 4) float32: vertex clip coordinates; faces (F, 3) int64; clip_range: glClipControl's
-    depth mode (:func:`clip_planes`: the near plane is z >= -w or z >= 0).
+    depth mode (:func:`clip_planes`: the near plane is z >= -w or z >= 0); draws: the first faces
+    of the draw calls (objects) the faces are drawn in (:func:`draw_batches`; None: one).
     Faces wholly inside skip the clipper, faces wholly outside one plane are dropped, faces
-    with a non-finite vertex are dropped and counted. Returns :class:`ClippedTriangles`.
+    with a non-finite vertex are dropped and counted. Returns :class:`ClippedTriangles`, whose
+    ``pipeline`` says which triangles llvmpipe's draw module culls a second time
+    (:func:`batch_in_pipeline`).
     """
     clip = np.ascontiguousarray(clip, dtype=np.float32)
     finite_vertex = _all_four(np.isfinite(clip))
@@ -326,10 +389,13 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray, clip_range: str = "negat
     crossing = np.flatnonzero(finite & (any_outside != 0) & ~trivially_rejected(codes))
     kept = np.flatnonzero(inside)
     dropped = int(faces.shape[0] - finite.sum())
+    outside = finite & (any_outside != 0)  # clipped, wholly outside or cut to nothing
+    through = batch_in_pipeline(outside, draw_batches(faces.shape[0], draws)) if outside.any() else None
     if crossing.size == 0:  # nothing to clip: the faces pass in order
         return ClippedTriangles(
             vertices=clip, corners=faces if kept.size == faces.shape[0] else faces[kept],
             created=np.zeros(clip.shape[0], bool), weights=None, face=kept, dropped_nonfinite=dropped,
+            pipeline=None if through is None else through[kept],
         )
     position, varying, count = clip_polygons(clip[faces[crossing]], codes[crossing], clip_range)
     clipped_clip, clipped_varying, polygon = fan(position, varying, count)
@@ -347,4 +413,5 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray, clip_range: str = "negat
         face=all_face[order],
         piece=np.concatenate([np.zeros(kept.size, bool), np.ones(pieces, bool)])[order],
         dropped_nonfinite=dropped,
+        pipeline=through[all_face[order]],
     )

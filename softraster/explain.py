@@ -20,7 +20,7 @@ import numpy as np
 
 from .backends import DEFAULT_GL_MODE, check_gl_mode
 from .camera import Camera
-from .clipping import clip_triangles, outcodes, planes_to_clip
+from .clipping import clip_triangles, faces_in_pipeline, outcodes, planes_to_clip
 from .conventions import (PIXEL_CENTER, SUBPIXEL_BITS, checked_flag, depth_viewport, validate_pixel, validate_size,
                           viewport_transform)
 from .depth import encode, eye_distance
@@ -45,7 +45,7 @@ from .scene import Scene
 from .settings import RenderSettings
 from .shading import LIT_SHADINGS, PRECISION_SHADINGS, check_precision, get_shader, uses_geometry_stage
 from .transforms import model_matrix
-from .triangle_setup import orientation, setup_triangles, signed_area, snap, usable_corners, validate_cull
+from .triangle_setup import draw_pipeline_area, orientation, setup_triangles, signed_area, snap, usable_corners, validate_cull
 
 #: Version of the report's layout (docs/explain.md); bumped when a documented key changes.
 FORMAT_VERSION = 1
@@ -276,6 +276,8 @@ class _Frame:
         self.clip = np.concatenate([part.clip for part in self.parts])
         self.faces = self.combined.faces
         self.cull = args["cull"]
+        self.in_pipeline = faces_in_pipeline(self.clip, self.faces, self.setup.clip_range,
+                                             self.combined.face_offset[:-1])  # culled twice by llvmpipe
         self.scenes = [Lighting(o.mesh, self.parts[k], args["camera"], lights, o.material, args["precision"],
                                 self.setup.mode) for k, o in enumerate(objects)]
 
@@ -293,7 +295,8 @@ def _candidate(face: int, frame: _Frame, size, viewport_fma: bool, column: int, 
     stages. Returns (report dict, clipped, [Triangle], [(piece, Triangle, depth)] covering)."""
     clip_range, cull = frame.setup.clip_range, frame.face_cull(face)
     clipped = clip_triangle(frame.clip[frame.faces[face]], clip_range)
-    pieces = [setup_triangle(face, piece, clipped.status == "clipped", size, cull, viewport_fma, clip_range)
+    pieces = [setup_triangle(face, piece, clipped.status == "clipped", size, cull, viewport_fma, clip_range,
+                             bool(frame.in_pipeline[face]))
               for piece in clipped.pieces]
     piece_reports, covering = [], []
     for index, triangle in enumerate(pieces):
@@ -311,6 +314,11 @@ def _candidate(face: int, frame: _Frame, size, viewport_fma: bool, column: int, 
             entry["decision"] = _decision(entry["edges"]) if entry["box_holds"] else "outside: the box does not hold the centre"
             if entry["covers"] and triangle.dropped == "culled":
                 entry["decision"] += f"; but culled ({'front' if triangle.front_facing else 'back'} facing, cull={cull})"
+            elif entry["covers"] and triangle.dropped == "culled in the draw module":
+                det = float(draw_pipeline_area(triangle.window[None])[0])
+                entry["decision"] += (f"; but culled by llvmpipe's draw module (a face of its batch of the draw is clipped, "
+                                      f"so its float32 area {det!r} of the unsnapped corners is tested too: "
+                                      f"{'back facing' if not det > 0 else 'front facing'}, cull={cull})")
             elif entry["covers"]:
                 depth = depths(triangle, [(column, row)])[0]
                 entry["depth"] = _floats(depth)
@@ -319,7 +327,8 @@ def _candidate(face: int, frame: _Frame, size, viewport_fma: bool, column: int, 
     owner, local = frame.local(face)
     report = {"face": local, "object": owner, "draw_face": face, "clip_status": clipped.status, "cull": cull,
               "pieces": piece_reports, "covers": bool(covering),
-              "culled": any(p["dropped"] == "culled" and "but culled" in p.get("decision", "") for p in piece_reports)}
+              "culled": any(p["dropped"] in ("culled", "culled in the draw module") and "but culled" in p.get("decision", "")
+                            for p in piece_reports)}
     if covering:
         report["depth"] = _floats(covering[0][2])
     return report, clipped, pieces, covering
@@ -485,8 +494,10 @@ def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shad
                                            for v in cut.new_vertices]} for cut in clipped.cuts],
                 "pieces": [{"piece": n, "clip": _nested(p.clip), "dropped": p.dropped} for n, p in enumerate(pieces)],
                 "covering_piece": piece, "covering": covering}
+    twice = bool(frame.in_pipeline[draw_face]) and frame.face_cull(draw_face) != "none"  # llvmpipe's draw module too
     culling = {"signed_area": triangle.area, "orientation": "counter-clockwise" if triangle.orientation > 0 else "clockwise",
-               "front_facing": triangle.front_facing, "decision": "kept"}
+               "front_facing": triangle.front_facing, "decision": "kept",
+               "draw_module_area": float(draw_pipeline_area(triangle.window[None])[0]) if twice else None}
     edge_list = _edge_report(triangle, column, row)
 
     # barycentrics, each with the numbers of its formula (Python floats: the IEEE doubles numpy computes)
@@ -738,6 +749,9 @@ def format_report(report: dict) -> str:
     culling = report["culling"]
     lines.append(f"5. culling: signed area {culling['signed_area']} (fixed units^2, doubled): {culling['orientation']}, "
                  f"{'front' if culling['front_facing'] else 'back'} facing, cull {report['cull']}: kept")
+    if culling.get("draw_module_area") is not None:
+        lines.append(f"   a face of its batch of the draw is clipped, so llvmpipe's draw module culled it first, on the "
+                     f"float32 area of the unsnapped corners: {culling['draw_module_area']!r} (doubled, pixels^2): kept")
     lines.append("6. edges at the centre, of the snapped corners (integers, 1/256 pixel squared; they decide coverage): "
                  + "; ".join(f"E{e['edge']} = {e['value']} ({e['kind']}, inclusive {int(e['inclusive'])})"
                              for e in report["edges"]))

@@ -40,7 +40,7 @@ from .workers import pool as workers_pool, run_in_order
 
 
 def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
-                   depth_format: str = "float32", depth_mode: str = "standard"):
+                   depth_format: str = "float32", depth_mode: str = "standard", draws=None):
     """Stages 2-6 from clip coordinates (V, 4) float32 and faces (F, 3) int64.
 
     cull: "none", "back", "front", or an (F,) array of them (one per face).
@@ -50,24 +50,27 @@ def rasterize_clip(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
     depth_format, depth_mode: the depth buffer (:class:`softraster.depth_buffer.DepthSetup`); the
     reversed modes clip and map depth with the zero-to-one clip range (the clip coordinates must
     come from the reversed projection).
+    draws: the first faces of the draw calls GL draws the faces in, one per object (None: one
+    draw call); llvmpipe culls some triangles a second time batch by batch of each draw
+    (:data:`softraster.clipping.DRAW_BATCH`).
 
     Returns (fragments, stats) with stats = dict(dropped_nonfinite, triangles_rasterized,
     fragments_tested), and stats["depth_code"]: the winners' (N,) uint32 unorm codes, in the
     order of the fragments (None for float32).
     """
     size = validate_size(size)
-    visible, triangles, stats = visible_pixels(clip, faces, size, cull, viewport_fma, depth_format, depth_mode)
+    visible, triangles, stats = visible_pixels(clip, faces, size, cull, viewport_fma, depth_format, depth_mode, draws)
     return interpolate_fragments(visible, triangles, size), stats
 
 
 def visible_pixels(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
-                   depth_format: str = "float32", depth_mode: str = "standard"):
+                   depth_format: str = "float32", depth_mode: str = "standard", draws=None):
     """Stages 2-4 and 6 of :func:`rasterize_clip` (the same arguments), without the interpolation:
     (visible, triangles, stats) = the :class:`~softraster.depth_buffer.Visible` winners, the
     :class:`~softraster.triangle_setup.SetupTriangles` they index, and rasterize_clip's stats
     (:func:`tested_buffer`, decoded). :func:`softraster.fragments.fragment_blocks` interpolates
     them piece by piece."""
-    buffer, triangles, stats = tested_buffer(clip, faces, size, cull, viewport_fma, depth_format, depth_mode)
+    buffer, triangles, stats = tested_buffer(clip, faces, size, cull, viewport_fma, depth_format, depth_mode, draws)
     visible = buffer.visible()
     if not buffer.setup.standard:
         stats["depth_code"] = visible.code
@@ -75,7 +78,7 @@ def visible_pixels(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewp
 
 
 def tested_buffer(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
-                  depth_format: str = "float32", depth_mode: str = "standard"):
+                  depth_format: str = "float32", depth_mode: str = "standard", draws=None):
     """Stages 2-4 and 6 of :func:`rasterize_clip` (the same arguments), the depth buffer not decoded:
     (buffer, triangles, stats) = the :class:`~softraster.depth_buffer.KeyBuffer`, the
     :class:`~softraster.triangle_setup.SetupTriangles` its keys name, and rasterize_clip's stats
@@ -88,7 +91,7 @@ def tested_buffer(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewpo
     clip, faces = validate_clip_faces(clip, faces)
     if not isinstance(cull, str) and np.shape(cull) != (faces.shape[0],):
         raise ParameterError("cull", f"one cull mode or one per face ({faces.shape[0]})", np.shape(cull))
-    clipped = clip_triangles(clip, faces, setup.clip_range)
+    clipped = clip_triangles(clip, faces, setup.clip_range, draws)
     triangles = setup_triangles(clipped, size, cull, viewport_fma, setup.clip_range)
     buffer = occlusion_key_buffer(triangles, size, setup)  # = depth_test(rasterize(...)), occluded ones skipped
     stats = {
@@ -347,7 +350,7 @@ def _render_objects(settings: RenderSettings):
     parts = [vertex_output_unchecked(o.mesh, camera, size, o.model, setup) for o in objects]
     clip = np.concatenate([p.clip for p in parts])
     buffer, triangles, stats = tested_buffer(clip, combined.faces, size, combined.cull, settings.viewport_fma,
-                                             setup.format, setup.mode)
+                                             setup.format, setup.mode, combined.face_offset[:-1])
     warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects)), stats["dropped_nonfinite"])
     contexts = [ShadingContext(mesh=o.mesh, vertices=parts[k], camera=camera, model=o.model, lights=settings.lights,
                                material=o.material, precision=settings.precision, depth_mode=setup.mode)

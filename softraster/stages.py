@@ -230,7 +230,7 @@ def run_stages(scene: Scene) -> StageFrame:
     clip, faces = validate_clip_faces(vertices.clip, faces)
     if not isinstance(cull, str) and np.shape(cull) != (faces.shape[0],):
         raise ParameterError("cull", f"one cull mode or one per face ({faces.shape[0]})", np.shape(cull))
-    clipped = clip_triangles(clip, faces, setup.clip_range)
+    clipped = clip_triangles(clip, faces, setup.clip_range, None if combined is None else combined.face_offset[:-1])
     triangles = setup_triangles(clipped, size, cull, settings.viewport_fma, setup.clip_range)
     chunks = tuple(rasterize(triangles, size))
     visible = depth_test(chunks, triangles, size[0] * size[1], setup, size[0])

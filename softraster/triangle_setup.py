@@ -194,6 +194,60 @@ def keeps_triangle(area: np.ndarray, cull: str) -> np.ndarray:
     return area != 0
 
 
+def draw_pipeline_area(window: np.ndarray) -> np.ndarray:
+    """Twice the signed area of triangles as the cull stage of llvmpipe's draw module computes it
+    (draw_pipe_cull.c), in float32 from the *unsnapped* window corners: e = v0 - v2, f = v1 - v2,
+    ``det = e.x f.y - e.y f.x``, each operation rounded once (no fused multiply-add).
+    window (T, 3, >=2) float32 -> (T,) float32: > 0 counter-clockwise in y-up window space."""
+    window = np.asarray(window, dtype=np.float32)
+    e = window[:, 0, :2] - window[:, 2, :2]
+    f = window[:, 1, :2] - window[:, 2, :2]
+    return e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0]
+
+
+def keeps_in_draw_pipeline(det: np.ndarray, cull: str) -> np.ndarray:
+    """The cull stage of llvmpipe's draw module, which the triangles of a batch with a clipped
+    face pass through before the setup culls them on the fixed-point area
+    (:data:`softraster.clipping.DRAW_BATCH`): ``cull="back"`` keeps det > 0 (front facing), ``"front"``
+    det <= 0 (a zero det counts as back facing there), ``"none"`` every triangle (no cull stage).
+    det (T,) float32 (:func:`draw_pipeline_area`) -> (T,) bool. A sliver whose float32 and
+    fixed-point areas differ in sign (or whose float32 area is 0) is dropped by one of the two."""
+    if cull == "back":
+        return det > 0
+    if cull == "front":
+        return ~(det > 0)
+    return np.ones(det.shape, bool)
+
+
+def keeps_in_draw_pipelines(window: np.ndarray, cull, face: np.ndarray) -> np.ndarray:
+    """:func:`keeps_in_draw_pipeline` of triangles with window corners (T, 3, 3) float32, with one
+    cull mode for all (``cull`` a str) or one per mesh face (an (F,) array, ``face`` (T,) the
+    triangles' faces, as :func:`keeps_triangles`). -> (T,) bool."""
+    if isinstance(cull, str):
+        return keeps_in_draw_pipeline(draw_pipeline_area(window), cull)
+    det = draw_pipeline_area(window)
+    per_triangle = np.asarray(cull)[face]
+    keep = np.ones(det.shape, bool)
+    for mode in ("back", "front"):
+        chosen = per_triangle == mode
+        keep[chosen] = keeps_in_draw_pipeline(det[chosen], mode)
+    return keep
+
+
+def culled_in_draw_batches(keep: np.ndarray, clipped: ClippedTriangles, window: np.ndarray, corners: np.ndarray,
+                           cull) -> np.ndarray:
+    """``keep`` (T,) bool of the clipper's triangles (``clipped``, corners (3, T) rows of its
+    vertices, ``window`` (V', 3) float32 their window coordinates), with the kept triangles of a
+    batch llvmpipe's draw module runs through its pipeline (``clipped.pipeline``) culled a second
+    time (:func:`keeps_in_draw_pipelines`); ``keep`` itself where no batch does or nothing is culled."""
+    if clipped.pipeline is None or (isinstance(cull, str) and cull == "none"):
+        return keep
+    second = np.flatnonzero(clipped.pipeline & keep)
+    keep = keep.copy()
+    keep[second] = keeps_in_draw_pipelines(at_corners(window, corners[:, second]), cull, clipped.face[second])
+    return keep
+
+
 def orientation(area: np.ndarray) -> np.ndarray:
     """+1 for counter-clockwise (front facing, area > 0), -1 for clockwise. (T,) int64 -> (T,) int64."""
     return np.where(area > 0, 1, -1)
@@ -230,6 +284,7 @@ def setup_triangles(
     fixed = at_corners(fixed, corners)  # (T, 3, 2)
     area = signed_area(fixed)
     keep = usable[corners[0]] & usable[corners[1]] & usable[corners[2]] & keeps_triangles(area, cull, clipped.face)
+    keep = culled_in_draw_batches(keep, clipped, window, corners, cull)
     weights, piece, face = clipped.weights, clipped.piece, clipped.face
     if not keep.all():  # (copies only when something is dropped)
         corners, fixed, area, face = corners[:, keep], take_triangles(fixed, keep), area[keep], face[keep]

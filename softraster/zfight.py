@@ -43,8 +43,8 @@ from .mesh import Mesh
 from .objects import Object, as_objects
 from .pipeline import render
 from .transforms import perspective, validate_projection
-from .triangle_setup import (at_corners, keeps_triangles, setup_triangles, signed_area, snap, take_triangles,
-                             usable_corners, validate_cull, viewport_fused)
+from .triangle_setup import (at_corners, culled_in_draw_batches, keeps_triangles, setup_triangles, signed_area, snap,
+                             take_triangles, usable_corners, validate_cull, viewport_fused)
 from .validate import check_camera, validated_model
 from .vertex import vertex_stage
 
@@ -529,6 +529,7 @@ def _kept_corners(clipped, size, cull, viewport_fma, clip_range, tris):
     area = signed_area(at_corners(fixed, corners))
     cull_modes = cull if isinstance(cull, str) else np.asarray(cull)
     keep = usable[corners[0]] & usable[corners[1]] & usable[corners[2]] & keeps_triangles(area, cull_modes, clipped.face)
+    keep = culled_in_draw_batches(keep, clipped, window, corners, cull_modes)
     kept = clipped.corners[keep]
     if kept.shape[0] != tris.face.shape[0] or not np.array_equal(window[kept], tris.window, equal_nan=True):
         return None

@@ -374,6 +374,20 @@ MUTANTS = (
         Edit("softraster/reference/pipeline.py", "render", "depth_image = np.full(height * width, setup.clear_depth, np.float32)",
              "depth_image = np.full(height * width, 1.0, np.float32)"),
     ), ("tests/test_promises_round7.py::test_reversed_z_buffers_are_cleared_to_zero_where_nothing_is_drawn",)),
+    Mutant("draw_batch_1366", "llvmpipe's draw batches taken as 1366 triangles, not 1365 (4095 vertices)", (
+        Edit("softraster/clipping.py", "<module>", "DRAW_BATCH = 1365", "DRAW_BATCH = 1366"),
+    ), ("tests/test_draw_pipeline_cull.py",)),
+    Mutant("draw_cull_zero_front", "the draw module's cull stage takes a zero float32 area as front facing", (
+        Edit("softraster/triangle_setup.py", "keeps_in_draw_pipeline", "return det > 0", "return det >= 0"),
+    ), ("tests/test_draw_pipeline_cull.py",)),
+    Mutant("draw_batches_one_draw", "every object's faces batched as one draw call (the batches do not restart at an object)", (
+        Edit("softraster/pipeline.py", "_render_objects", "setup.format, setup.mode, combined.face_offset[:-1])",
+             "setup.format, setup.mode, None)"),
+    ), ("tests/test_draw_pipeline_cull.py",)),
+    Mutant("draw_cull_skipped", "no second cull of the triangles of a batch with a clipped face", (
+        Edit("softraster/triangle_setup.py", "culled_in_draw_batches", "second = np.flatnonzero(clipped.pipeline & keep)",
+             "second = np.flatnonzero(clipped.pipeline & False)"),
+    ), ("tests/test_draw_pipeline_cull.py",)),
 )
 
 GUARD_PLUGIN = '''"""Loaded by tools/mutants.py (pytest -p mutant_guard): the tests must import the mutated copy."""

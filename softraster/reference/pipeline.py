@@ -2,6 +2,7 @@
 
     for each face, in order (draw order):                 visibility()
         clip it against the view volume               clipping.clip_triangle
+    (then, for each face, whether a face of its batch of the draw was clipped: batch_in_pipeline)
         for each piece (one, or the clipped fan):
             set it up: divide, viewport, snap, cull   setup.setup_triangle
             for each pixel centre it covers:          rasterize.covered_pixels
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..clipping import batch_in_pipeline, draw_batches
 from ..conventions import validate_size, window_pixels_to_image
 from ..depth_buffer import depth_setup, stored_as_depth
 from ..errors import ParameterError, warn_dropped_nonfinite
@@ -45,20 +47,23 @@ from .vertex import transform_vertices
 
 
 def triangles(faces: np.ndarray, clip: np.ndarray, size, cull, viewport_fma: bool,
-              clip_range: str = "negative_one_to_one"):
+              clip_range: str = "negative_one_to_one", draws=None):
     """Stages 2 and 3 for every face (F, 3) of clip coordinates (V, 4) float32, in draw order:
     yields (face, ClippedTriangle, [Triangle]) with every piece's set-up Triangle (dropped ones
-    included, with their reason). cull: one mode, or one per face (F,)."""
-    for face, corners in enumerate(faces):
+    included, with their reason). cull: one mode, or one per face (F,); draws: the first faces of
+    the draw calls (one per object; None: one)."""
+    clipped_faces = [clip_triangle(clip[corners], clip_range) for corners in faces]          # stage 2
+    outside = np.array([c.status in ("clipped", "rejected", "emptied") for c in clipped_faces], bool)
+    in_pipeline = batch_in_pipeline(outside, draw_batches(len(faces), draws))  # llvmpipe culls these twice
+    for face, clipped in enumerate(clipped_faces):
         face_cull = cull if isinstance(cull, str) else str(cull[face])          # this face's object's
-        clipped = clip_triangle(clip[corners], clip_range)                       # stage 2
         yield face, clipped, [setup_triangle(face, piece, clipped.status == "clipped", size, face_cull, viewport_fma,
-                                             clip_range)
+                                             clip_range, bool(in_pipeline[face]))
                               for piece in clipped.pieces]                       # stage 3
 
 
 def visibility(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_fma: bool = True,
-               depth_format: str = "float32", depth_mode: str = "standard"):
+               depth_format: str = "float32", depth_mode: str = "standard", draws=None):
     """Stages 2 to 6 from clip coordinates (V, 4) float32 and faces (F, 3) int64 (the reference
     twin of :func:`softraster.pipeline.rasterize_clip`). Returns (DepthBuffer, the Triangles
     drawn, in draw order (``buffer.triangle`` indexes this list), the count of faces dropped
@@ -67,10 +72,10 @@ def visibility(clip: np.ndarray, faces: np.ndarray, size, cull="none", viewport_
     setup = depth_setup(depth_format, depth_mode)
     buffer = DepthBuffer(width * height, setup)
     kept, dropped_nonfinite = [], 0
-    for face, clipped, pieces in triangles(faces, clip, size, cull, viewport_fma, setup.clip_range):
+    for face, clipped, pieces in triangles(faces, clip, size, cull, viewport_fma, setup.clip_range, draws):
         dropped_nonfinite += clipped.status == "non-finite"
         for triangle in pieces:
-            if triangle.dropped:                                                 # far corner, zero area, culled
+            if triangle.dropped:                                                 # far corner, zero area, culled (twice)
                 continue
             triangle.index = len(kept)
             kept.append(triangle)
@@ -114,7 +119,7 @@ def render(mesh, camera, size=(512, 512), shading: str = "depth", model=None, cu
     clip = np.concatenate([p.clip for p in parts])
     buffer, kept, dropped_nonfinite = visibility(clip, combined.faces, size, combined.cull if several else cull,
                                                  not uses_geometry_stage(shading), setup.format,
-                                                 setup.mode)                     # stages 2 to 6
+                                                 setup.mode, combined.face_offset[:-1])   # stages 2 to 6
     warn_dropped_nonfinite(", ".join(dict.fromkeys(o.mesh.name for o in objects)), dropped_nonfinite)
 
     image = np.empty((height * width, 4), np.float32)

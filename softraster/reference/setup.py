@@ -12,6 +12,9 @@ For one triangle (three clip-space corners, each inside the view volume)::
     drop a corner farther than 2^21 pixels (or not finite)  usable_corners
     area   = (b - a) x (c - a) in integers                  signed_area: > 0 counter-clockwise
     drop zero area; cull on the sign of the area            keeps_triangle
+    in a batch of the draw with a clipped face, cull again on
+    the float32 sign of the unsnapped area (llvmpipe's      keeps_in_draw_pipeline
+    draw module)                                            (draw_pipeline_area)
     depth plane z(i, j) = a0 + dzdx i + dzdy j, in float32, from the *unsnapped* window
     corners (llvmpipe swaps corners 0 and 1 of counter-clockwise triangles first)   depth_plane
     1 / w per corner, for perspective-correct interpolation
@@ -28,7 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..conventions import viewport_transform
-from ..triangle_setup import depth_plane, keeps_triangle, orientation, signed_area, snap, usable_corners, viewport_fused
+from ..triangle_setup import (depth_plane, draw_pipeline_area, keeps_in_draw_pipeline, keeps_triangle, orientation,
+                              signed_area, snap, usable_corners, viewport_fused)
 
 
 @dataclass
@@ -41,7 +45,8 @@ class Triangle:
     +1 / -1; inv_w (3,) float64; plane (3,) float32: the depth plane (a0, dzdx, dzdy), computed when first
     read (only triangles that cover a pixel need it); index: the draw
     index among the triangles kept (set by the pipeline); dropped: None, "far corner",
-    "zero area" or "culled".
+    "zero area", "culled" or "culled in the draw module" (its float32 area's sign, in a batch with a
+    clipped face: keeps_in_draw_pipeline).
     """
 
     face: int
@@ -69,9 +74,11 @@ class Triangle:
 
 
 def setup_triangle(face: int, corners: list, piece: bool, size, cull: str, viewport_fma: bool,
-                   clip_range: str = "negative_one_to_one") -> Triangle:
+                   clip_range: str = "negative_one_to_one", in_pipeline: bool = False) -> Triangle:
     """Set up one triangle from its three clipper Corners (softraster.reference.clipping);
-    clip_range: glClipControl's depth mode, for the viewport's depth."""
+    clip_range: glClipControl's depth mode, for the viewport's depth; in_pipeline: its batch of
+    the draw holds a clipped face, so llvmpipe's draw module culls it first
+    (softraster.clipping.batch_in_pipeline)."""
     clip = np.stack([corner.position for corner in corners]).astype(np.float32)          # (3, 4)
     weights = np.stack([corner.weights for corner in corners])                            # (3, 3)
     created = np.array([corner.created for corner in corners])
@@ -90,4 +97,6 @@ def setup_triangle(face: int, corners: list, piece: bool, size, cull: str, viewp
         triangle.dropped = "zero area"
     elif not keeps_triangle(np.array([area]), cull)[0]:
         triangle.dropped = "culled"
+    elif in_pipeline and not keeps_in_draw_pipeline(draw_pipeline_area(window[None]), cull)[0]:
+        triangle.dropped = "culled in the draw module"              # the float32 area says the other face
     return triangle
