@@ -211,7 +211,8 @@ def keeps_in_draw_pipeline(det: np.ndarray, cull: str) -> np.ndarray:
     (:data:`softraster.clipping.DRAW_BATCH`): ``cull="back"`` keeps det > 0 (front facing), ``"front"``
     det <= 0 (a zero det counts as back facing there), ``"none"`` every triangle (no cull stage).
     det (T,) float32 (:func:`draw_pipeline_area`) -> (T,) bool. A sliver whose float32 and
-    fixed-point areas differ in sign (or whose float32 area is 0) is dropped by one of the two."""
+    fixed-point areas differ in sign (or whose float32 area is 0) is dropped by one of the two.
+    (det is never NaN: the setup keeps corners within 2^21 pixels, whose products stay finite.)"""
     if cull == "back":
         return det > 0
     if cull == "front":

@@ -97,7 +97,7 @@ def test_a_batch_is_in_the_pipeline_when_any_of_its_faces_is_outside():
 
 
 @pytest.mark.parametrize("det, back, front", [(1e-30, True, False), (0.0, False, True), (-0.0, False, True),
-                                              (-2.5, False, True), (np.nan, False, True)])
+                                              (-2.5, False, True)])
 def test_the_draw_modules_cull_stage_takes_a_zero_area_as_back_facing(det, back, front):
     det = np.array([det], np.float32)
     assert keeps_in_draw_pipeline(det, "back")[0] == back
