@@ -719,7 +719,7 @@ def format_report(report: dict) -> str:
                      f"({test['why']})")
     if report["triangle_id"] < 0:
         lines += ["", f"empty: {report['reason']}; triangle_id -1, the background colour"]
-        return "\n".join(lines)
+        return "\n".join(lines + _gl_lines(report))
     vertices = report["vertices"]
     lines += ["", f"3. the winner, face {report['triangle_id']}" + (f" of object {report['object_id']}" if report["objects"] > 1 else "")
               + f": vertices {vertices['ids']}"]
@@ -801,17 +801,23 @@ def format_report(report: dict) -> str:
     clamped = any(not 0.0 <= c <= 1.0 for c in report["color"])  # (NaN too)
     lines.append(f"   final colour {_vec(report['color'])} (float32), 8-bit {tuple(report['color_8bit'])}"
                  + (" (each channel clamped to [0, 1] first, as GL's unorm8 conversion)" if clamped else ""))
-    if "gl" in report:
-        gl = report["gl"]
-        how = GL_MODE_WORDS[gl["mode"]]
-        lines += ["", f"OpenGL ({gl['renderer']}; {gl['mode']} mode: {how}): triangle_id {gl['triangle_id']}, "
-                  f"depth {gl['depth']!r}, colour "
-                  f"{_vec(gl['color'])}, 8-bit {tuple(gl['color_8bit'])}; same triangle: {gl['same_triangle']}, "
-                  f"depth difference {gl['depth_difference']!r}, colour difference {_vec(gl['color_difference'], 3)}"]
-        if gl["same_triangle"] and report["triangle_id"] >= 0:  # the intermediate values GL hands back too
-            lines.append(f"   GL's barycentrics {_vec(gl['bary'])} (ours {_vec(report['bary'])}: difference "
-                         f"{_vec(gl['bary_difference'], 3)}), its gl_FragCoord.z {gl['fragcoord_z']!r} (difference "
-                         f"{gl['fragcoord_z_difference']!r}): GL's float32 attribute planes against softraster's "
-                         f"float64 ones; " + ("the depth plane is the same (the same clip coordinates)" if gl["mode"] == "shared"
-                                              else "GL's own vertex transform rounds the corners, so its planes, apart"))
-    return "\n".join(lines)
+    return "\n".join(lines + _gl_lines(report))
+
+
+def _gl_lines(report: dict) -> list[str]:
+    """format_report's lines of the GL comparison (``--gl``), for a covered pixel or an empty one."""
+    if "gl" not in report:
+        return []
+    lines, gl = [], report["gl"]
+    how = GL_MODE_WORDS[gl["mode"]]
+    lines += ["", f"OpenGL ({gl['renderer']}; {gl['mode']} mode: {how}): triangle_id {gl['triangle_id']}, "
+              f"depth {gl['depth']!r}, colour "
+              f"{_vec(gl['color'])}, 8-bit {tuple(gl['color_8bit'])}; same triangle: {gl['same_triangle']}, "
+              f"depth difference {gl['depth_difference']!r}, colour difference {_vec(gl['color_difference'], 3)}"]
+    if gl["same_triangle"] and report["triangle_id"] >= 0:  # the intermediate values GL hands back too
+        lines.append(f"   GL's barycentrics {_vec(gl['bary'])} (ours {_vec(report['bary'])}: difference "
+                     f"{_vec(gl['bary_difference'], 3)}), its gl_FragCoord.z {gl['fragcoord_z']!r} (difference "
+                     f"{gl['fragcoord_z_difference']!r}): GL's float32 attribute planes against softraster's "
+                     f"float64 ones; " + ("the depth plane is the same (the same clip coordinates)" if gl["mode"] == "shared"
+                                          else "GL's own vertex transform rounds the corners, so its planes, apart"))
+    return lines

@@ -244,6 +244,7 @@ def test_explain_names_the_draw_modules_cull():
     assert kept["triangle_id"] == 0 and kept["culling"]["draw_module_area"] is None
     text = format_report(report)
     assert "culled by llvmpipe's draw module" in text
+    assert "\nOpenGL (" in text and "OpenGL (" in text.split("empty: ")[1]  # --gl is reported for an empty pixel too
     # a winner of a batch with a clipped face: the draw module's float32 area is reported
     clipped = sr.render(together, CAMERA, SIZE, "depth")
     rows, columns = np.nonzero(clipped.triangle_id == 1)
