@@ -374,6 +374,28 @@ MUTANTS = (
         Edit("softraster/reference/pipeline.py", "render", "depth_image = np.full(height * width, setup.clear_depth, np.float32)",
              "depth_image = np.full(height * width, 1.0, np.float32)"),
     ), ("tests/test_promises_round7.py::test_reversed_z_buffers_are_cleared_to_zero_where_nothing_is_drawn",)),
+    Mutant("span_blocks_empty_run", "the spans' row blocks may be empty (first, first): yielded for ever where a row is wider than the budget", (
+        Edit("softraster/rasterize.py", "_span_blocks", "stop = max(stop, first + 1)", "stop = max(stop, first)"),
+    ), ("tests/test_promises_round8.py::test_span_blocks_are_consecutive_runs_of_whole_rows_of_at_least_one_row",)),
+    Mutant("nan_key_only_when_all", "a NaN depth gets the failing key only where every depth of the chunk is NaN", (
+        Edit("softraster/depth_buffer.py", "stored_keys", "if nan is not None and nan.any():",
+             "if nan is not None and nan.all():"),
+    ), ("tests/test_promises_round8.py::test_a_nan_depth_fails_the_depth_test_beside_finite_ones",)),
+    Mutant("row_counts_uint16_at_65536", "a row of 2^16 pixels counted in uint16 (wraps to 0)", (
+        Edit("softraster/depth_buffer.py", "KeyBuffer.row_counts", "count_type = np.uint16 if width < (1 << 16) else np.int64",
+             "count_type = np.uint16 if width <= (1 << 16) else np.int64"),
+    ), ("tests/test_promises_round8.py::test_row_counts_of_a_fully_covered_row_of_65536_pixels",)),
+    Mutant("edge_centres_drawn_any", "stages: an edge's centre drawn where any edge passes the fill rule, not all", (
+        Edit("softraster/stages.py", "edge_centres", "drawn = np.stack(passes, axis=1)[on].all(axis=1)",
+             "drawn = np.stack(passes, axis=1)[on].any(axis=1)"),
+    ), ("tests/test_promises_round8.py::test_edge_centres_are_drawn_only_where_every_edge_passes_the_fill_rule",)),
+    Mutant("commit_keeps_new_files", "a failed commit of outputs leaves the new files it had renamed into place", (
+        Edit("softraster/image_io.py", "OutputSet.commit", "elif not existed:", "elif False:"),
+    ), ("tests/test_promises_round8.py::test_a_failed_commit_removes_the_new_files_it_had_renamed_into_place",)),
+    Mutant("edge_planes_origin_rint", "the barycentric planes' origin rounded (rint) instead of the pixel centre of corner 0 (floor)", (
+        Edit("softraster/interpolate.py", "edge_planes", "np.floor(corner_x[0], out=origin[0])",
+             "np.rint(corner_x[0], out=origin[0])"),
+    ), ("tests/test_promises_round8.py::test_edge_planes_are_set_up_about_the_centre_of_corner_zeros_pixel",)),
     Mutant("draw_batch_1366", "llvmpipe's draw batches taken as 1366 triangles, not 1365 (4095 vertices)", (
         Edit("softraster/clipping.py", "<module>", "DRAW_BATCH = 1365", "DRAW_BATCH = 1366"),
     ), ("tests/test_draw_pipeline_cull.py",)),
