@@ -351,13 +351,20 @@ def faces_in_pipeline(clip: np.ndarray, faces: np.ndarray, clip_range: str = "ne
     """(F,) bool: :func:`batch_in_pipeline` of every face (F, 3) int64 of clip coordinates (V, 4)
     float32, drawn by the draw calls ``draws`` (:func:`draw_batches`): the faces whose pieces
     :func:`clip_triangles` marks ``pipeline``, for a caller that sets up faces one at a time."""
-    clip = np.ascontiguousarray(clip, dtype=np.float32)
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    finite, codes = face_outcodes(np.ascontiguousarray(clip, dtype=np.float32), faces, clip_range)
+    return batch_in_pipeline(finite & (planes_to_clip(codes) != 0), draw_batches(faces.shape[0], draws))
+
+
+def face_outcodes(clip: np.ndarray, faces: np.ndarray, clip_range: str = "negative_one_to_one"):
+    """(finite, codes) of faces (F, 3) int64 of clip coordinates (V, 4) float32 C-contiguous:
+    finite (F,) bool, every corner finite; codes (F, 3) int64, each corner's :func:`outcodes`
+    (0 for a non-finite corner)."""
     finite_vertex = _all_four(np.isfinite(clip))
     with np.errstate(invalid="ignore", over="ignore"):
-        codes = np.take(np.where(finite_vertex, outcodes(clip, clip_range), 0), faces)
-    outside = finite_vertex[faces].all(axis=1) & (planes_to_clip(codes) != 0)
-    return batch_in_pipeline(outside, draw_batches(faces.shape[0], draws))
+        vertex_codes = np.where(finite_vertex, outcodes(clip, clip_range), 0)  # per vertex, then per corner
+    finite = finite_vertex[faces[:, 0]] & finite_vertex[faces[:, 1]] & finite_vertex[faces[:, 2]]
+    return finite, np.take(vertex_codes, faces)
 
 
 def _all_four(flags: np.ndarray) -> np.ndarray:
@@ -379,17 +386,13 @@ def clip_triangles(clip: np.ndarray, faces: np.ndarray, clip_range: str = "negat
     (:func:`batch_in_pipeline`).
     """
     clip = np.ascontiguousarray(clip, dtype=np.float32)
-    finite_vertex = _all_four(np.isfinite(clip))
-    with np.errstate(invalid="ignore", over="ignore"):
-        vertex_codes = np.where(finite_vertex, outcodes(clip, clip_range), 0)  # per vertex, then per corner
-    finite = finite_vertex[faces[:, 0]] & finite_vertex[faces[:, 1]] & finite_vertex[faces[:, 2]]
-    codes = np.take(vertex_codes, faces)  # (F, 3)
+    finite, codes = face_outcodes(clip, faces, clip_range)
     any_outside = planes_to_clip(codes)
     inside = finite & (any_outside == 0)
-    crossing = np.flatnonzero(finite & (any_outside != 0) & ~trivially_rejected(codes))
+    outside = finite & (any_outside != 0)  # clipped, wholly outside or cut to nothing
+    crossing = np.flatnonzero(outside & ~trivially_rejected(codes))
     kept = np.flatnonzero(inside)
     dropped = int(faces.shape[0] - finite.sum())
-    outside = finite & (any_outside != 0)  # clipped, wholly outside or cut to nothing
     through = batch_in_pipeline(outside, draw_batches(faces.shape[0], draws)) if outside.any() else None
     if crossing.size == 0:  # nothing to clip: the faces pass in order
         return ClippedTriangles(
