@@ -56,6 +56,23 @@ CLIP_PLANES = np.array(
     dtype=np.float32,
 )
 
+def plane_names(clip_range: str = "negative_one_to_one") -> tuple[str, ...]:
+    """The six planes' names in Mesa's order (:data:`CLIP_PLANES`), in the camera's terms: with
+    glClipControl's zero-to-one clip range (the reversed depth modes, whose projection maps the
+    near plane to z = w and the far one, or infinity for reversed_infinite, to z = 0) plane 4,
+    z >= 0, is the far plane and plane 5, z <= w, the near one."""
+    sides = ("right (x <= w)", "left (x >= -w)", "top (y <= w)", "bottom (y >= -w)")
+    if clip_range == "zero_to_one":
+        return sides + ("far (z >= 0)", "near (z <= w)")
+    return sides + ("near (z >= -w)", "far (z <= w)")
+
+
+def near_far_bits(clip_range: str = "negative_one_to_one") -> tuple[int, int]:
+    """(near, far): the outcode bits (:func:`outcodes`) of the near and the far plane of the clip
+    range (:func:`plane_names`): bits 4 and 5, swapped for the zero-to-one range of reversed Z."""
+    return (1 << 5, 1 << 4) if clip_range == "zero_to_one" else (1 << 4, 1 << 5)
+
+
 #: Clip planes per glClipControl depth mode (:data:`softraster.conventions.CLIP_RANGES`).
 _PLANES_BY_RANGE = {}
 

@@ -19,13 +19,14 @@ import math
 
 import numpy as np
 
-from .clipping import clip_triangles, outcodes
+from .clipping import clip_triangles, near_far_bits, outcodes
 from .errors import warn
 from .rasterize import rasterize
 from .triangle_setup import setup_triangles
 
-#: Outcode bits of the clipper (clipping.CLIP_PLANES order): the four sides, near, far.
-SIDE_BITS, NEAR_BIT, FAR_BIT = 0b001111, 0b010000, 0b100000
+#: Outcode bits of the clipper (clipping.CLIP_PLANES order): the four sides, then the depth planes
+#: (near, far; far, near with reversed Z's clip range: clipping.near_far_bits).
+SIDE_BITS = 0b001111
 
 #: The reasons of :func:`face_fates`, in the order they are decided, with their wording.
 REASONS = {
@@ -73,8 +74,9 @@ def face_fates(clip: np.ndarray, faces: np.ndarray, size, cull: str = "none",
     all_outside = codes[:, 0] & codes[:, 1] & codes[:, 2]
     behind = finite & (clip[faces, 3] <= 0).all(axis=1)
     rest = finite & ~behind
-    before_near = rest & (all_outside & NEAR_BIT != 0)
-    beyond_far = rest & ~before_near & (all_outside & FAR_BIT != 0)
+    near_bit, far_bit = near_far_bits(clip_range)
+    before_near = rest & (all_outside & near_bit != 0)
+    beyond_far = rest & ~before_near & (all_outside & far_bit != 0)
     sides = rest & ~before_near & ~beyond_far & (all_outside & SIDE_BITS != 0)
     inside = rest & (all_outside == 0)
     fates = {"faces": int(faces.shape[0]), "nonfinite": int((~finite).sum()), "behind_camera": int(behind.sum()),

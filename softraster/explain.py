@@ -20,7 +20,7 @@ import numpy as np
 
 from .backends import DEFAULT_GL_MODE, check_gl_mode
 from .camera import Camera
-from .clipping import clip_triangles, faces_in_pipeline, outcodes, planes_to_clip
+from .clipping import clip_triangles, faces_in_pipeline, outcodes, plane_names, planes_to_clip
 from .conventions import (PIXEL_CENTER, SUBPIXEL_BITS, checked_flag, depth_viewport, validate_pixel, validate_size,
                           viewport_transform)
 from .depth import encode, eye_distance
@@ -33,7 +33,7 @@ from .mesh import Mesh
 from .objects import Object, as_objects, combine
 from .pipeline import render
 from .rasterize import covers, edge_function, inclusive_edges, pixel_bounds
-from .reference.clipping import PLANE_NAMES, clip_triangle
+from .reference.clipping import clip_triangle
 from .reference.depth_buffer import depths, fragcoord
 from .reference.interpolate import barycentrics
 from .reference.pipeline import background_color
@@ -124,8 +124,10 @@ def _box_holds(bounds: np.ndarray, column: int, row: int) -> np.ndarray:
     return (bounds[0] <= column) & (column <= bounds[2]) & (bounds[1] <= row) & (row <= bounds[3])
 
 
-def _plane_names(code: int) -> list[str]:
-    return [PLANE_NAMES[p].split(" ")[0] for p in range(len(PLANE_NAMES)) if (code >> p) & 1]
+def _plane_names(code: int, clip_range: str = "negative_one_to_one") -> list[str]:
+    """The names of the planes (near / far in the camera's terms: clipping.plane_names) of outcode ``code``."""
+    names = plane_names(clip_range)
+    return [names[p].split(" ")[0] for p in range(len(names)) if (code >> p) & 1]
 
 
 # --------------------------------------------------------------------------- candidates (vectorised)
@@ -176,7 +178,7 @@ def faces_clipped_away(clip: np.ndarray, faces: np.ndarray, size, column: int, r
         ax, ay = fixed[:, (k + 1) % 3, 0], fixed[:, (k + 1) % 3, 1]
         dx, dy = (fixed[:, (k + 2) % 3, 0] - ax) * turn, (fixed[:, (k + 2) % 3, 1] - ay) * turn
         inside &= covers(edge_function(ax, ay, dx, dy, px, py), inclusive_edges(dx, dy))
-    whole = [{"face": int(selected[n]), "outside": _plane_names(int(planes_to_clip(face_codes[selected[n]])))}
+    whole = [{"face": int(selected[n]), "outside": _plane_names(int(planes_to_clip(face_codes[selected[n]])), clip_range)}
              for n in np.flatnonzero(inside)]
     return sorted(whole + crossing, key=lambda item: item["face"])
 
@@ -222,7 +224,7 @@ def _crossing_faces_clipped_away(clip, faces, size, column, row, selected_mask, 
     b, hit = sight_line_hits(corners, ndc_x, ndc_y)
     point = (b[:, :, None] * corners).sum(axis=1).astype(np.float32)          # (S, 4) the face at the pixel
     codes = outcodes(point, clip_range)
-    return [{"face": int(selected[n]), "outside": _plane_names(int(codes[n]))}
+    return [{"face": int(selected[n]), "outside": _plane_names(int(codes[n]), clip_range)}
             for n in np.flatnonzero(hit & (codes != 0))]
 
 
@@ -434,12 +436,14 @@ def _empty_pixel(report, candidate_reports, fragments, frame: _Frame, size, colu
     for item in away:                                                # faces as the framebuffer numbers them
         item["object"], item["face"] = frame.local(item["face"])
     culled = [c["face"] for c in candidate_reports if c["culled"]]
+    clipped_away = "clipped away: " + ", ".join(f"face {a['face']} (outside {', '.join(a['outside'])})" for a in away)
     if fragments:
         reason = "every fragment failed the depth test"
     elif culled:
-        reason = "culled: " + ", ".join(f"face {f}" for f in culled) + " would cover the centre"
+        reason = ("culled: " + ", ".join(f"face {f}" for f in culled) + " would cover the centre"
+                  + (f"; and {clipped_away}" if away else ""))
     elif away:
-        reason = "clipped away: " + ", ".join(f"face {a['face']} (outside {', '.join(a['outside'])})" for a in away)
+        reason = clipped_away
     elif candidate_reports:
         reason = "outside the edges of every candidate triangle"
     else:
@@ -481,12 +485,13 @@ def _winner(held, depth, stored, triangles_of, frame: _Frame, camera, size, shad
     vertex_report = {"ids": ids.tolist(), "matrices": matrices, **{k: _nested(v) for k, v in coords.items()},
                      "window": _nested(window), "fixed": [[int(a), int(b)] if ok else None for (a, b), ok in zip(fixed, usable)],
                      "note": None if clipped.status == "inside" else
-                     "the face was clipped: NDC, window and fixed-point values of corners outside the volume "
-                     "(w <= 0 behind the eye) are not drawn; the covering piece's corners are below"}
+                     "the face was clipped: its corners outside the volume are not drawn (and one with w <= 0, "
+                     "behind the eye, has no NDC, window or fixed-point values that mean anything); the covering "
+                     "piece's corners are below"}
     covering = {"clip": _nested(triangle.clip), "window": _nested(triangle.window), "fixed": triangle.fixed.tolist(),
                 "weights": _nested(triangle.weights), "fused_viewport": [bool(f) for f in triangle.fused]}
     clipping = {"status": clipped.status, "outcodes": list(clipped.codes),
-                "outside": [_plane_names(c) for c in clipped.codes],
+                "outside": [_plane_names(c, setup.clip_range) for c in clipped.codes],
                 "cuts": [{"plane": cut.plane, "name": cut.name, "corners_before": cut.corners_before,
                           "corners_after": cut.corners_after,
                           "new_vertices": [{"edge": v["edge"], "base": v["base"], "distances": v["distances"], "t": v["t"],
@@ -771,16 +776,18 @@ def format_report(report: dict) -> str:
     buffer = codes["buffer"]
     lines.append(f"   the {buffer['format']} buffer ({buffer['mode']}, GL_{buffer['test'].upper()}) holds {buffer['stored']!r}, "
                  f"fb.depth = {buffer['depth']!r}")
-    lines.append(f"   Z' = z_e / far = {codes['z_eye']!r} / {codes['far']!r} = {codes['z_prime']!r}; stored as unorm16 {codes['unorm16']}, "
+    lines.append(f"   this window depth would be stored as unorm16 {codes['unorm16']}, "
                  f"unorm24 {codes['unorm24']} (llvmpipe's float32 product: {codes['unorm24_float32_arithmetic']}), "
                  f"float32 {codes['float32']}")
+    lines.append(f"   eye depth z_e = {codes['z_eye']!r} (linearized), Z' = z_e / far = {codes['z_eye']!r} / {codes['far']!r} "
+                 f"= {codes['z_prime']!r} (what the Z'-buffer shows)")
     lighting = report["lighting"]
     d = None if report.get("precision") == "float64" else 9  # the shading's type: float64's shortest, float32's 9
     lines.append(f"9. shading ({lighting['shading']})")
     if "material" in lighting:
         m = lighting["material"]
         cosine = "max(R.V, 0)" if m["model"] == "phong" else "max(N.H, 0)"
-        lines.append(f"   material ({m['model']}): k_a = {_vec(m['ambient'])}, k_d = {_vec(m['diffuse'])}, k_s = "
+        lines.append(f"   material (reflection model {m['model']}): k_a = {_vec(m['ambient'])}, k_d = {_vec(m['diffuse'])}, k_s = "
                      f"{_vec(m['specular'])}, n = {m['shininess']!r}: I_d = max(N.L, 0) k_d, I_s = {cosine}^n k_s; "
                      f"eye {_vec(lighting['eye'])}")
     if "formula" in lighting:

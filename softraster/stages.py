@@ -502,17 +502,25 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
             face_color, edge_color = palette[code]
             left.add_collection(PolyCollection(clip[faces[chosen]][..., [3, 1]], facecolors=face_color,
                                                edgecolors=edge_color, linewidths=0.3))
-    # where the near (z = -w) and far (z = w) planes cut the w axis, from the projection's z and w rows
+    # where the near and far planes cut the w axis, from the projection's z and w rows: z = -w and
+    # z = w for GL's clip range; z = w and z = 0 for reversed Z's zero-to-one range (no far plane
+    # for reversed_infinite, whose z = 0 is at infinity)
     width, height = frame.size
-    P = frame.scene.camera.projection_matrix(width / height)
+    reversed_z = frame.depth.clip_range == "zero_to_one"
+    P = frame.depth.projection_matrix(frame.scene.camera, width / height)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        w_near = float(P[3, 2] * -P[2, 3] / (P[2, 2] + P[3, 2]))
-        w_far = float(P[3, 2] * -P[2, 3] / (P[2, 2] - P[3, 2]))
+        if reversed_z:
+            w_near = float(P[3, 2] * -P[2, 3] / (P[2, 2] - P[3, 2]))
+            w_far = float(P[3, 2] * -P[2, 3] / P[2, 2]) if P[2, 2] != 0 else math.inf
+        else:
+            w_near = float(P[3, 2] * -P[2, 3] / (P[2, 2] + P[3, 2]))
+            w_far = float(P[3, 2] * -P[2, 3] / (P[2, 2] - P[3, 2]))
     camera = frame.scene.camera  # where the matrix's rows cancel (far / near near 1e36): the planes as given
+    infinite = frame.depth.infinite
     w_near = w_near if math.isfinite(w_near) and w_near > 0 else float(camera.near)
-    w_far = w_far if math.isfinite(w_far) and w_far > w_near else float(camera.far)
+    w_far = math.inf if infinite else (w_far if math.isfinite(w_far) and w_far > w_near else float(camera.far))
     w_values, y_values = clip[finite, 3], clip[finite, 1]
-    w_high = min(max(float(np.max(w_values, initial=w_near)), w_near) * 1.15, w_far * 1.05)
+    w_high = min(max(float(np.max(w_values, initial=w_near)), w_near) * 1.15, w_far * 1.05)  # (inf: no far plane)
     w_low = min(float(np.min(w_values, initial=0.0)), 0.0) - 0.05 * w_high
     volume_end = min(w_far, w_high)
     left.fill([w_near, volume_end, volume_end, w_near], [-w_near, -volume_end, volume_end, w_near],
@@ -522,12 +530,14 @@ def clip_picture(frame: StageFrame) -> tuple[np.ndarray, str]:
     left.axvline(w_near, color="#1f5fa0", lw=1.2)
     if w_far <= w_high:
         left.axvline(w_far, color="#1f5fa0", lw=1.2)
-    left.text(w_near, 0.02, " near: z = -w", color="#1f5fa0", fontsize=8, transform=left.get_xaxis_transform())
+    left.text(w_near, 0.02, " near: z = w" if reversed_z else " near: z = -w", color="#1f5fa0", fontsize=8,
+              transform=left.get_xaxis_transform())
     left.text(0.98, 0.96, "top: y = w", color="#1f5fa0", fontsize=8, ha="right", va="top", transform=left.transAxes)
     left.text(0.98, 0.04, "bottom: y = -w", color="#1f5fa0", fontsize=8, ha="right", transform=left.transAxes)
     y_span = max(float(np.max(np.abs(y_values), initial=1.0)), w_high) * 1.05
     left.set(xlim=(w_low, w_high), ylim=(-y_span, y_span), xlabel="w_clip (= distance in front of the eye)",
-             ylabel="y_clip", title="clip space, side view: volume |y| <= w, -w <= z <= w")
+             ylabel="y_clip", title="clip space, side view: volume |y| <= w, "
+             + ("0 <= z <= w (reversed Z" + (", no far plane)" if infinite else ")") if reversed_z else "-w <= z <= w"))
     left.title.set_fontsize(9)
     pieces = frame.clipped.clip.astype(np.float64)
     ndc = pieces[..., :2] / pieces[..., 3:4]

@@ -412,7 +412,7 @@ def test_the_lighting_section_gives_the_constants_of_its_equations():
     assert light["diffuse"] == pytest.approx([max(light["N.L"], 0) * k for k in (3.0, 0.5, 0.1)], rel=1e-6)
     assert light["specular"] == pytest.approx([max(light["R.V"], 0) ** 8.0 * 2.0] * 3, rel=1e-5)
     text = format_report(report)
-    assert "   material (phong): k_a = (0.2, 0.2, 0.2), k_d = (3, 0.5, 0.1), k_s = (2, 2, 2), n = 8.0" in text
+    assert "   material (reflection model phong): k_a = (0.2, 0.2, 0.2), k_d = (3, 0.5, 0.1), k_s = (2, 2, 2), n = 8.0" in text
     assert max(report["color"][:3]) > 1 and "(each channel clamped to [0, 1] first" in text
     assert "material" not in explain_pixel(mesh, (16, 16), camera=sr.Camera(eye=(0, 0, 3)), size=(32, 32),
                                            shading="depth")["lighting"]

@@ -167,7 +167,8 @@ def add_scene_overrides(parser: argparse.ArgumentParser) -> None:
         f"size {'x'.join(map(str, scene['size'].default))}, shading {scene['shading'].default}, "
         f"fov {camera.fov_y:g}, near {camera.near:g}, far {camera.far:g}, eye ({numbers(camera.eye)}) looking at "
         f"({numbers(camera.target)}), up ({numbers(camera.up)}), cull {scene['cull'].default} (a mesh file is then "
-        "framed: --fit)")
+        "framed, --fit: the eye moved back along its view until the mesh fills the field of view, near and far "
+        "set just outside its bounding sphere; --near / --far replace those)")
     group.add_argument("--shading", help="depth, linear_depth, gouraud, phong, flat or normals")
     group.add_argument("--size", type=size_argument, metavar="WxH", help="framebuffer size, e.g. 640x480")
     group.add_argument("--fov", type=number_argument, help="vertical field of view in degrees")

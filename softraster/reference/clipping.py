@@ -32,11 +32,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..clipping import (CLIP_PLANES, clip_vertex, crosses_plane, fan_corners, intersection, keeps_corner,
-                        outcodes, plane_distance, planes_to_clip, trivially_rejected)
+                        outcodes, plane_distance, plane_names, planes_to_clip, trivially_rejected)
 
-#: The planes' names, in Mesa's order.
-PLANE_NAMES = ("right (x <= w)", "left (x >= -w)", "top (y <= w)", "bottom (y >= -w)",
-               "near (z >= -w)", "far (z <= w)")
+#: The planes' names, in Mesa's order, for GL's default clip range (the reversed depth modes'
+#: zero-to-one range swaps near and far: softraster.clipping.plane_names).
+PLANE_NAMES = plane_names()
 
 
 @dataclass
@@ -106,7 +106,7 @@ def clip_polygon(polygon: list, plane: int, clip_range: str = "negative_one_to_o
     """One Sutherland-Hodgman pass: the polygon (list of Corners) against one plane."""
     count = len(polygon)
     distance = [plane_distance(corner.position, plane, clip_range) for corner in polygon]   # float32, >= 0 inside
-    result, cut = [], Cut(plane, PLANE_NAMES[plane], count, 0)
+    result, cut = [], Cut(plane, plane_names(clip_range)[plane], count, 0)
     for k in range(count):                                               # the edge prev -> cur
         prev, cur = polygon[k], polygon[(k + 1) % count]
         dist_prev, dist_cur = distance[k], distance[(k + 1) % count]
