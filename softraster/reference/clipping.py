@@ -34,10 +34,6 @@ import numpy as np
 from ..clipping import (CLIP_PLANES, clip_vertex, crosses_plane, fan_corners, intersection, keeps_corner,
                         outcodes, plane_distance, plane_names, planes_to_clip, trivially_rejected)
 
-#: The planes' names, in Mesa's order, for GL's default clip range (the reversed depth modes'
-#: zero-to-one range swaps near and far: softraster.clipping.plane_names).
-PLANE_NAMES = plane_names()
-
 
 @dataclass
 class Corner:
