@@ -113,6 +113,10 @@ class ParameterError(SoftrasterError, ValueError):
         super().__init__(message)
         self._given = bool(got)
 
+    def renamed(self, parameter: str) -> "ParameterError":
+        """The same error naming ``parameter`` instead (a command-line option for the field it sets)."""
+        return type(self)(parameter, self.expected, *((self.got,) if self._given else ()))
+
     def __reduce__(self):
         # the default (type, self.args) would call __init__ with the one formatted message:
         # a worker process's ParameterError could not be unpickled in the parent

@@ -1127,7 +1127,7 @@ def test_library_functions_refuse_bad_arguments_by_name(call, error, start):
 @pytest.mark.parametrize("flags, message", [
     (["--eye", "-1e1", "0", "5"], None), (["--eye", "-2.5E+0", "1e-1", "5"], None),
     (["--background", "-1e39", "0", "0", "1"], "background: expected an RGB or RGBA colour of finite numbers"),
-    (["--eye", "-inf", "0", "5"], "eye: expected finite numbers"),
+    (["--eye", "-inf", "0", "5"], "--eye: expected finite numbers"),
 ])
 def test_negative_numbers_in_scientific_notation_are_values_not_options(tmp_path, capsys, flags, message):
     """'--eye -1e1 0 5': argparse's own pattern of negative numbers knows only -5 and -.5, and took

@@ -716,6 +716,32 @@ def test_output_piped_into_a_reader_that_stops_ends_quietly_with_status_141():
     assert run.stderr.strip() == "status=141", run.stderr
 
 
+@pytest.mark.parametrize("command, argv, message", [
+    ("render", ["--fov", "-10"], "softraster render: error: --fov: expected degrees in the open interval (0, 180), got -10.0"),
+    ("explain", ["--pixel", "1,1", "--fov", "180"], "softraster explain: error: --fov: expected degrees in the open interval"),
+    ("render", ["--eye", "1e300", "0", "0"], "softraster render: error: --eye: expected coordinates of magnitude at most 1e+18"),
+    ("stages", ["--target", "1e300", "0", "0"], "softraster stages: error: --target: expected coordinates of magnitude"),
+    ("render", ["--up", "0", "0", "0"], "softraster render: error: --up: expected a non-zero vector, got (0.0, 0.0, 0.0)"),
+])
+def test_a_camera_option_is_named_as_given(tmp_path, capsys, command, argv, message):
+    """``--fov -10`` said "fov_y: expected ...", the camera's field; now the option is named, as
+    --near and --far are."""
+    out = ["-o", str(tmp_path / "x.png")] if command == "render" else (["--out", str(tmp_path / "st")]
+                                                                          if command == "stages" else [])
+    status, err = _run([command, "icosphere", *argv, "--size", "8x8", *out], capsys)
+    assert status == 2 and message in err and "Traceback" not in err and err.count("\n") == 1, err
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_renamed_parameter_error_keeps_its_value_or_its_absence():
+    from softraster.errors import ParameterError
+
+    given = ParameterError("fov_y", "degrees", None).renamed("--fov")
+    assert str(given) == "--fov: expected degrees, got None" and given.parameter == "--fov" and given.got is None
+    absent = ParameterError("fov_y", "degrees").renamed("--fov")
+    assert str(absent) == "--fov: expected degrees" and absent.expected == "degrees"
+
+
 @pytest.mark.parametrize("argv, message", [
     (["icosphere", "--near", "30"], "--near: expected a distance below far = 20 (the scene's camera; give --far too), got 30.0"),
     (["icosphere", "--far", "1"], "--far: expected a distance beyond near = 1.5 (the scene's camera; give --near too), got 1.0"),

@@ -225,7 +225,12 @@ def apply_overrides(scene: Scene, arguments: argparse.Namespace) -> Scene:
         if value is not None
     }
     changes = {}
-    camera = scene.camera.replace(**camera_changes) if camera_changes else scene.camera
+    try:
+        camera = scene.camera.replace(**camera_changes) if camera_changes else scene.camera
+    except ParameterError as error:  # named as the option given: --fov, --eye, --target, --up
+        if error.parameter not in camera_changes:
+            raise
+        raise error.renamed("--fov" if error.parameter == "fov_y" else f"--{error.parameter}") from None
     if plane_overrides(arguments) and not fit:  # (with a fit, they replace the fitted planes, below)
         camera = with_planes(camera, plane_overrides(arguments), "the scene's camera")
     if camera is not scene.camera:
@@ -285,7 +290,7 @@ def with_planes(camera, planes: dict, whose: str):
     except ParameterError as error:  # named as the option given (--near 0, --far 1e400, both the wrong way)
         if error.parameter not in planes:
             raise
-        raise ParameterError(f"--{error.parameter}", error.expected, error.got) from None  # (a plane is always given)
+        raise error.renamed(f"--{error.parameter}") from None
 
 
 def wants_fit(scene: Scene, arguments: argparse.Namespace) -> bool:
