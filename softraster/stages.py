@@ -884,8 +884,12 @@ def stage_pictures(frame: StageFrame, pixel: tuple[int, int] | None = None) -> l
     stages.append(_captioned("clip", image, caption))
     image, caption = snap_picture(frame, pixel)
     stages.append(_captioned("snap", image, caption))
+    dropped = frame.clipped.face.size - frame.triangles.face.size  # by the setup: zero area, culled, far corners
+    dropped_text = (f" (the setup dropped {dropped} of the clipper's {frame.clipped.face.size}: zero area, culled or "
+                    "a corner too far)" if dropped else "")
     stages.append(_pixel_stage("coverage", coverage_image(frame), (
-        f"{n_covered} of {covered.size} pixels covered (gray) by {frame.triangles.face.size} rasterized triangles. "
+        f"{n_covered} of {covered.size} pixels covered (gray) by {frame.triangles.face.size} rasterized triangles"
+        f"{dropped_text}. "
         f"{int(marks.sum())} pixel centres lie exactly on a triangle edge ({centres.pixel.size} (triangle, centre) "
         f"pairs): the fill rule drew {drawn_marks} of those pixels (green: a left or bottom edge owns its centres) "
         f"and left {int(marks.sum()) - drawn_marks} empty (red).")))
