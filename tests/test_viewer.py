@@ -773,6 +773,20 @@ def test_bad_input_and_no_display_are_one_clear_error(tmp_path):
 
 
 @pytest.mark.gl
+def test_an_inspected_pixel_beyond_the_panels_frame_is_moved_and_said(xvfb_display, tmp_path):
+    """--inspect 900 10 fits the 1280x800 window but not the frame that follows its panel (about
+    300 wide): the inspector pins the nearest pixel of the frame, and the headless run says so (the
+    window's status line says it too)."""
+    result = run_view(["icosphere:subdivisions=1", "--inspect", "900", "10", "--screenshot", str(tmp_path / "w.png")],
+                      xvfb_display)
+    assert result.returncode == 0 and (tmp_path / "w.png").exists(), result.stderr
+    warning = [line for line in result.stderr.splitlines() if "--inspect (900, 10)" in line]
+    assert len(warning) == 1 and "softraster view: warning: --inspect (900, 10): outside the " in warning[0], result.stderr
+    width = int(warning[0].split("outside the ")[1].split("x")[0])
+    assert f"the inspector pinned ({width - 1}, 10)" in warning[0] and width < 900
+
+
+@pytest.mark.gl
 def test_gl_context_failure_is_one_clear_error(xvfb_display, tmp_path):
     """softraster's EGL context cannot be made (no EGL vendor): status 2 and the install hint."""
     environment = {**os.environ, "__EGL_VENDOR_LIBRARY_FILENAMES": str(tmp_path / "none.json")}

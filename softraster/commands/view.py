@@ -156,6 +156,12 @@ def run(arguments: argparse.Namespace) -> int:
     status, app = run_viewer(state, automation, window_size=arguments.window, save_dir=arguments.save_dir,
                              pinned=arguments.inspect)
     if automation is not None:
+        if arguments.inspect is not None and app.pinned is not None and tuple(app.pinned) != tuple(arguments.inspect):
+            from ..errors import warn  # the status line says it in the window; here the terminal does
+
+            width, height = state.scene.size
+            warn(f"--inspect {tuple(arguments.inspect)}: outside the {width}x{height} frame that followed its panel; "
+                 f"the inspector pinned {tuple(app.pinned)} (--size fixes the frame)")
         numbers = app.session.difference.numbers
         print(f"softraster view: {scene.name}, {scene.shading}, {state.scene.size[0]}x{state.scene.size[1]}: "
               f"coverage mismatches {numbers['coverage_mismatches']}, triangle mismatches "
