@@ -747,6 +747,11 @@ def test_bad_input_and_no_display_are_one_clear_error(tmp_path):
     result = run_view(["icosphere", "--screenshot", str(tmp_path / "w.png")], None, env=environment)
     assert result.returncode == 2 and "xvfb-run -a -s '-screen 0 1280x800x24' softraster view" in result.stderr
     assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    # a DISPLAY no X server answers: one line (GLFW printed "Glfw Error 65550: ... Failed to open display" first)
+    assert not os.path.exists("/tmp/.X11-unix/X4321")
+    result = run_view(["icosphere", "--screenshot", str(tmp_path / "w.png")], None, env={**environment, "DISPLAY": ":4321"})
+    assert result.returncode == 2 and "the X display ':4321' (DISPLAY) cannot be opened" in result.stderr, result.stderr
+    assert "Glfw" not in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
     for arguments, expected in ((["icosphere", "--near", "30"], "near"), (["nowhere.obj"], "nowhere.obj"),
                                 (["icosphere", "--tolerance", "colour=1"], "colour"),
                                 (["icosphere", "--state-out", str(tmp_path / "s.json")], "--screenshot"),

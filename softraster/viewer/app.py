@@ -88,10 +88,39 @@ def import_imgui():
 
 
 def check_display() -> None:
-    """ViewerError with the Xvfb command when there is no display to open a window on (Linux)."""
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    """ViewerError with the Xvfb command when there is no display to open a window on (Linux): none
+    set, or an X display (DISPLAY, no Wayland) that libX11's XOpenDisplay cannot open, which GLFW
+    would report in a line of its own before failing."""
+    if not sys.platform.startswith("linux"):
+        return
+    display = os.environ.get("DISPLAY")
+    if not (display or os.environ.get("WAYLAND_DISPLAY")):
         raise ViewerError(f"no display (DISPLAY is not set) to open the viewer's window on; run it under a virtual "
                           f"X server: {XVFB_HINT} (Debian: apt-get install xvfb xauth)")
+    if display and not os.environ.get("WAYLAND_DISPLAY") and x_display_opens(display) is False:
+        raise ViewerError(f"the X display {display!r} (DISPLAY) cannot be opened: no X server answers there, or it "
+                          f"refuses this user; run the viewer under a virtual X server: {XVFB_HINT}")
+
+
+def x_display_opens(display: str) -> bool | None:
+    """Whether libX11 opens X display ``display`` (closed again at once); None where libX11 cannot
+    be loaded (GLFW then says what it finds)."""
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("X11")
+    try:
+        xlib = ctypes.CDLL(name or "libX11.so.6")
+    except OSError:
+        return None
+    xlib.XOpenDisplay.restype = ctypes.c_void_p
+    xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    handle = xlib.XOpenDisplay(display.encode())
+    if not handle:
+        return False
+    xlib.XCloseDisplay(handle)
+    return True
 
 
 class ViewerApp:
