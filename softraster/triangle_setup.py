@@ -44,13 +44,20 @@ def keeps_triangles(area: np.ndarray, cull, face: np.ndarray) -> np.ndarray:
     """:func:`keeps_triangle` with one cull mode for all (``cull`` a str) or one per mesh face
     (``cull`` an (F,) array of :data:`CULL_MODES`, as scenes of several objects have; triangle t
     takes the mode of its ``face[t]``). area (T,) int64, face (T,) int64 -> (T,) bool."""
+    return by_cull_mode(keeps_triangle, area, cull, face)
+
+
+def by_cull_mode(rule, values: np.ndarray, cull, face: np.ndarray) -> np.ndarray:
+    """``rule(values, mode) -> (T,) bool`` with one cull mode for all (``cull`` a str) or one per
+    mesh face (an (F,) array of :data:`CULL_MODES`; triangle t takes the mode of its ``face[t]``):
+    each mode's triangles at once. values (T,), face (T,) int64 -> (T,) bool."""
     if isinstance(cull, str):
-        return keeps_triangle(area, cull)
+        return rule(values, cull)
     per_triangle = np.asarray(cull)[face]
-    keep = np.zeros(area.shape, bool)
+    keep = np.zeros(values.shape, bool)
     for mode in CULL_MODES:  # three modes, each over all its triangles at once
         chosen = np.flatnonzero(per_triangle == mode)
-        keep[chosen] = keeps_triangle(area[chosen], mode)
+        keep[chosen] = rule(values[chosen], mode)
     return keep
 
 
@@ -220,32 +227,19 @@ def keeps_in_draw_pipeline(det: np.ndarray, cull: str) -> np.ndarray:
     return np.ones(det.shape, bool)
 
 
-def keeps_in_draw_pipelines(window: np.ndarray, cull, face: np.ndarray) -> np.ndarray:
-    """:func:`keeps_in_draw_pipeline` of triangles with window corners (T, 3, 3) float32, with one
-    cull mode for all (``cull`` a str) or one per mesh face (an (F,) array, ``face`` (T,) the
-    triangles' faces, as :func:`keeps_triangles`). -> (T,) bool."""
-    if isinstance(cull, str):
-        return keeps_in_draw_pipeline(draw_pipeline_area(window), cull)
-    det = draw_pipeline_area(window)
-    per_triangle = np.asarray(cull)[face]
-    keep = np.ones(det.shape, bool)
-    for mode in ("back", "front"):
-        chosen = per_triangle == mode
-        keep[chosen] = keeps_in_draw_pipeline(det[chosen], mode)
-    return keep
-
-
 def culled_in_draw_batches(keep: np.ndarray, clipped: ClippedTriangles, window: np.ndarray, corners: np.ndarray,
                            cull) -> np.ndarray:
     """``keep`` (T,) bool of the clipper's triangles (``clipped``, corners (3, T) rows of its
     vertices, ``window`` (V', 3) float32 their window coordinates), with the kept triangles of a
     batch llvmpipe's draw module runs through its pipeline (``clipped.pipeline``) culled a second
-    time (:func:`keeps_in_draw_pipelines`); ``keep`` itself where no batch does or nothing is culled."""
+    time (:func:`keeps_in_draw_pipeline` of :func:`draw_pipeline_area`, by each face's cull mode);
+    ``keep`` itself where no batch does or nothing is culled."""
     if clipped.pipeline is None or (isinstance(cull, str) and cull == "none"):
         return keep
     second = np.flatnonzero(clipped.pipeline & keep)
     keep = keep.copy()
-    keep[second] = keeps_in_draw_pipelines(at_corners(window, corners[:, second]), cull, clipped.face[second])
+    keep[second] = by_cull_mode(keeps_in_draw_pipeline, draw_pipeline_area(at_corners(window, corners[:, second])),
+                                cull, clipped.face[second])
     return keep
 
 
